@@ -1,0 +1,47 @@
+# crmgen: every user-facing target does its own set-up (venv, pip, Debian packages, codegen).
+SHELL := /bin/bash
+PYTHON ?= python3
+VENV := .venv
+PY := $(VENV)/bin/python
+CRMGEN := $(VENV)/bin/crmgen
+DESIGN ?= vehicles/ghv_m6_80kft.toml
+GEN := build/gen
+NUMERIC ?= float32
+
+# Debian packages: what the tests need (cross compilers, emulator, analysers) and what the SIL needs.
+DEBS_SIL  := gcc make
+DEBS_TEST := $(DEBS_SIL) gcc-arm-none-eabi libnewlib-arm-none-eabi clang clang-tidy valgrind \
+             frama-c-base cppcheck qemu-system-arm libclang-rt-14-dev libfuzzer-14-dev
+
+.PHONY: all setup setup-sil venv codegen sil test firmware verify bench fuzz clean distclean
+
+all: codegen
+
+$(VENV)/.stamp: pyproject.toml
+	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install -q --upgrade pip
+	$(PY) -m pip install -q -e '.[test]'
+	@touch $@
+
+venv: $(VENV)/.stamp
+
+setup-sil: venv
+	@tools/ensure-debs.sh $(DEBS_SIL)
+
+setup: venv
+	@tools/ensure-debs.sh $(DEBS_TEST)
+
+codegen: venv
+	$(CRMGEN) codegen $(DESIGN) -o $(GEN) --numeric $(NUMERIC)
+
+test: setup
+	$(PY) -m pytest -q
+
+clean:
+	rm -rf build
+
+distclean: clean
+	rm -rf $(VENV)
+
+# Each area adds its own targets in mk/<area>.mk (firmware, sil, verify, bench...).
+include $(sort $(wildcard mk/*.mk))

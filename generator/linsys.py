@@ -1,0 +1,260 @@
+"""Linear-system facts the synthesis needs: augmentation, ranks, transmission zeros, assumption checks.
+
+Tolerances are scaled to the data (``tol = max(shape) * eps * ||M||`` as in numpy's ``matrix_rank``, with a
+looser "near" threshold for warnings) so a plant given in other units gets the same verdicts.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.linalg as sla
+
+from .errors import AssumptionError
+from .model import Axis
+
+NEAR_RANK_REL = 1e-6       # a singular value below this (relative) is "nearly rank deficient"
+NEAR_ZERO_ABS = 0.1        # a transmission zero within this distance of the imaginary axis is "near"
+
+
+@dataclass(frozen=True)
+class Augmented:
+    """The integral-augmented system of eqs. (3)-(4): x = [x_p; x_e], y = [y_p; x_e]."""
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    Bcmd: np.ndarray
+
+
+def augment(ax: Axis) -> Augmented:
+    """Integral augmentation, eqs. (3)-(4), with the erratum B_cmd = [0_{n_p x n_e}; I]."""
+    n_p, n_e, m, ell = ax.n_p, ax.n_e, ax.m, ax.ell
+    A = np.block([[ax.Ap, np.zeros((n_p, n_e))], [-ax.Cpz, np.zeros((n_e, n_e))]])
+    B = np.vstack([ax.Bp, -ax.Dpz])
+    C = np.block([[ax.Cp, np.zeros((ell, n_e))], [np.zeros((n_e, n_p)), np.eye(n_e)]])
+    Bcmd = np.vstack([np.zeros((n_p, n_e)), np.eye(n_e)])
+    return Augmented(A=A, B=B, C=C, Bcmd=Bcmd)
+
+
+def rank_tol(M: np.ndarray) -> float:
+    s = np.linalg.svd(M, compute_uv=False) if M.size else np.zeros(0)
+    return max(M.shape) * np.finfo(float).eps * (s[0] if s.size else 0.0)
+
+
+def rank_and_margin(M: np.ndarray) -> tuple[int, float]:
+    """Numerical rank and the relative size of the smallest singular value kept (sigma_r / sigma_1)."""
+    s = np.linalg.svd(M, compute_uv=False)
+    if s.size == 0 or s[0] == 0.0:
+        return 0, 0.0
+    r = int(np.sum(s > max(M.shape) * np.finfo(float).eps * s[0]))
+    return r, float(s[r - 1] / s[0]) if r else 0.0
+
+
+def ctrb_matrix(A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    n = A.shape[0]
+    blocks = [B]
+    for _ in range(n - 1):
+        blocks.append(A @ blocks[-1])
+    return np.hstack(blocks)
+
+
+def pbh_uncontrollable(A: np.ndarray, B: np.ndarray) -> tuple[float, float]:
+    """Smallest relative PBH rank margin over the eigenvalues of A: min_i sigma_n([A - l_i I, B]) / scale.
+
+    Returns (margin, eigenvalue at which it occurs). Better conditioned than the Kalman matrix for n ~ 10.
+    """
+    n = A.shape[0]
+    scale = max(np.linalg.norm(A, 2), np.linalg.norm(B, 2), 1e-300)
+    worst, where = np.inf, 0.0
+    for lam in np.linalg.eigvals(A):
+        s = np.linalg.svd(np.hstack([A - lam * np.eye(n), B]), compute_uv=False)
+        if s[n - 1] / scale < worst:
+            worst, where = float(s[n - 1] / scale), lam
+    return worst, where
+
+
+def transmission_zeros(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray | None = None) -> np.ndarray:
+    """Finite transmission (invariant) zeros of (A, B, C, D) from the Rosenbrock system pencil.
+
+    s is a zero where the pencil P(s) = [[A - sI, B], [C, D]] loses normal rank. A non-square pencil is
+    squared by an orthogonal projection (onto the dominant left, or right, singular subspace of its constant
+    part), whose finite generalised eigenvalues contain every zero; spurious ones are removed by testing the
+    rank of the full pencil at each candidate. Cross-checked by ``zeros_by_minors``.
+
+    Returns
+    -------
+    ndarray of complex, sorted, rad/s
+    """
+    n, m = B.shape
+    p = C.shape[0]
+    D = np.zeros((p, m)) if D is None else D
+    M = np.block([[A, B], [C, D]])
+    N = np.block([[np.eye(n), np.zeros((n, m))], [np.zeros((p, n)), np.zeros((p, m))]])
+    if p > m:
+        # Column-compress: zeros of a tall pencil are the common zeros of all its maximal minors. Project on
+        # the (n+m)-dimensional subspace that maximises the rank of the constant part: for generic data this
+        # keeps exactly the invariant zeros; the result is cross-checked by zeros_by_minors.
+        U, _, _ = np.linalg.svd(M)
+        Z = U[:, : n + m]
+        M, N = Z.T @ M, Z.T @ N
+    elif p < m:
+        _, _, Vt = np.linalg.svd(M)
+        W = Vt.T[:, : n + p]
+        M, N = M @ W, N @ W
+    w = sla.eigvals(M, N)
+    finite = w[np.isfinite(w) & (np.abs(w) < 1e8 * max(1.0, np.linalg.norm(A, 2)))]
+    if p != m:
+        finite = np.array([z for z in finite if _pencil_rank_drops(A, B, C, D, z)], dtype=complex)
+    return np.sort_complex(finite)
+
+
+def _pencil_rank_drops(A, B, C, D, z) -> bool:
+    n, m = B.shape
+    P = np.block([[A - z * np.eye(n), B], [C, D]])
+    s = np.linalg.svd(P, compute_uv=False)
+    scale = max(np.linalg.norm(np.block([[A, B], [C, D]]), 2), 1.0)
+    return bool(s[min(P.shape) - 1] <= 1e-7 * scale * max(1.0, abs(z)))
+
+
+def zeros_by_minors(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray | None = None) -> np.ndarray:
+    """Second method: zeros of a tall system as the zeros of each square subsystem of m outputs that are
+    common to all of them (a zero of the tall system is a zero of every square subsystem).
+    """
+    from itertools import combinations
+
+    n, m = B.shape
+    p = C.shape[0]
+    D = np.zeros((p, m)) if D is None else D
+    common: list[complex] | None = None
+    for rows in combinations(range(p), m):
+        r = list(rows)
+        Msq = np.block([[A, B], [C[r], D[r]]])
+        Nsq = np.block([[np.eye(n), np.zeros((n, m))], [np.zeros((m, n + m))]])
+        w = sla.eigvals(Msq, Nsq)
+        w = w[np.isfinite(w) & (np.abs(w) < 1e8 * max(1.0, np.linalg.norm(A, 2)))]
+        if common is None:
+            common = list(w)
+        else:
+            common = [z for z in common if np.min(np.abs(w - z), initial=np.inf) <= 1e-6 * max(1.0, abs(z))]
+    return np.sort_complex(np.array(common or [], dtype=complex))
+
+
+@dataclass
+class AssumptionReport:
+    checks: dict[str, dict] = field(default_factory=dict)
+    warnings: list[str] = field(default_factory=list)
+    zeros: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=complex))
+
+
+def _fmt_complex(z: complex) -> str:
+    return f"{z.real:+.5g}" if abs(z.imag) < 1e-12 else f"{z.real:+.5g}{z.imag:+.5g}j"
+
+
+def check_assumptions(ax: Axis, aug: Augmented) -> AssumptionReport:
+    """Check Assumption 2 a-f (and 1D's rank condition) and return the numbers, raising on a violation.
+
+    Raises
+    ------
+    AssumptionError
+        Naming the assumption and the number that broke it.
+    """
+    A, B, C = aug.A, aug.B, aug.C
+    n, m = B.shape
+    p = C.shape[0]
+    rep = AssumptionReport()
+
+    # 2f: tall. Checked first: the rest of the procedure is for tall systems only.
+    rep.checks["assumption_2f_tall"] = {"value": p - m, "ok": p > m}
+    if p <= m:
+        kind = "square" if p == m else "wide"
+        raise AssumptionError(f"Assumption 2f: the augmented system is {kind} (p = {p} outputs, m = {m} inputs); "
+                              "this procedure needs p > m")
+
+    # 2a, 2b: controllability and observability, by the PBH test (relative rank margin).
+    c_margin, c_at = pbh_uncontrollable(A, B)
+    o_margin, o_at = pbh_uncontrollable(A.T, C.T)
+    rep.checks["assumption_2a_controllable"] = {"value": c_margin, "ok": c_margin > 1e-10}
+    rep.checks["assumption_2b_observable"] = {"value": o_margin, "ok": o_margin > 1e-10}
+    if c_margin <= 1e-10:
+        raise AssumptionError(f"Assumption 2a: (A, B) is not controllable: mode {_fmt_complex(c_at)} has PBH "
+                              f"rank margin {c_margin:.3g}")
+    if o_margin <= 1e-10:
+        raise AssumptionError(f"Assumption 2b: (A, C) is not observable: mode {_fmt_complex(o_at)} has PBH "
+                              f"rank margin {o_margin:.3g}")
+    for label, marg, at in (("controllable", c_margin, c_at), ("observable", o_margin, o_at)):
+        if marg < NEAR_RANK_REL:
+            rep.warnings.append(f"Assumption 2{'a' if label == 'controllable' else 'b'}: nearly un{label}: "
+                                f"mode {_fmt_complex(at)} has PBH rank margin {marg:.3g}")
+
+    # 2c: B, C and CB full rank.
+    for name, M, full in (("B", B, m), ("C", C, p), ("CB", C @ B, m)):
+        r, rel = rank_and_margin(M)
+        rep.checks[f"assumption_2c_rank_{name}"] = {"value": r, "ok": r == full}
+        if r < full:
+            raise AssumptionError(f"Assumption 2c: {name} is rank deficient: rank {r} < {full} "
+                                  f"(smallest singular value ratio {np.linalg.svd(M, compute_uv=False)[-1]:.3g})")
+        if rel < NEAR_RANK_REL:
+            rep.warnings.append(f"Assumption 2c: {name} is nearly rank deficient: sigma_min/sigma_max = {rel:.3g}")
+
+    # 1D rank condition on the plant: rank [[Ap, Bp], [-Cpz, Dpz]] = n_p + n_e.
+    R1d = np.block([[ax.Ap, ax.Bp], [-ax.Cpz, ax.Dpz]])
+    r, rel = rank_and_margin(R1d)
+    rep.checks["assumption_1d_rank"] = {"value": r, "ok": r == ax.n_p + ax.n_e}
+    if r < ax.n_p + ax.n_e:
+        raise AssumptionError(f"Assumption 1D: rank [[Ap, Bp], [-Cpz, Dpz]] = {r} < n_p + n_e = "
+                              f"{ax.n_p + ax.n_e}")
+    if rel < NEAR_RANK_REL:
+        rep.warnings.append(f"Assumption 1D: [[Ap, Bp], [-Cpz, Dpz]] nearly rank deficient: ratio {rel:.3g}")
+
+    # 2d: finite transmission zeros strictly stable; two methods must agree.
+    z1 = transmission_zeros(A, B, C)
+    z2 = zeros_by_minors(A, B, C)
+    agree = len(z1) == len(z2) and all(np.min(np.abs(z2 - z)) <= 1e-6 * max(1.0, abs(z)) for z in z1)
+    rep.checks["transmission_zeros_methods_agree"] = {"value": int(len(z1)), "ok": bool(agree)}
+    if not agree:
+        rep.warnings.append("transmission zeros: pencil gives [" + ", ".join(map(_fmt_complex, z1)) +
+                            "], common zeros of square subsystems give [" + ", ".join(map(_fmt_complex, z2)) + "]")
+    zeros = z1 if agree else np.concatenate([z1, z2])
+    rep.zeros = z1
+    worst = max((z.real for z in zeros), default=-np.inf)
+    rep.checks["assumption_2d_zeros_stable"] = {"value": None if not np.isfinite(worst) else float(worst),
+                                                "ok": bool(worst < 0.0)}
+    if worst >= 0.0:
+        bad = max(zeros, key=lambda z: z.real)
+        raise AssumptionError(f"Assumption 2d: transmission zero at {_fmt_complex(bad)} is not strictly stable")
+    for z in zeros:
+        if z.real > -NEAR_ZERO_ABS:
+            rep.warnings.append(f"Assumption 2d: transmission zero at {_fmt_complex(z)} is close to the imaginary axis")
+
+    # Near-zeros: a square subsystem zero that is almost common to all (e.g. the lateral -0.0726).
+    near = _near_zeros(A, B, C, z1)
+    for z, dist in near:
+        rep.warnings.append(f"near transmission zero at {_fmt_complex(z)}: pencil rank margin {dist:.3g} "
+                            "(exact under a small change of the data)")
+    return rep
+
+
+def _near_zeros(A, B, C, exact: np.ndarray) -> list[tuple[complex, float]]:
+    """Candidates from square subsystems where the tall pencil almost loses rank (relative margin < 1e-3)."""
+    from itertools import combinations
+
+    n, m = B.shape
+    p = C.shape[0]
+    scale = max(np.linalg.norm(np.block([[A, B], [C, np.zeros((p, m))]]), 2), 1.0)
+    seen: list[tuple[complex, float]] = []
+    for rows in combinations(range(p), m):
+        r = list(rows)
+        Msq = np.block([[A, B], [C[r], np.zeros((m, m))]])
+        Nsq = np.block([[np.eye(n), np.zeros((n, m))], [np.zeros((m, n + m))]])
+        for z in sla.eigvals(Msq, Nsq):
+            if not np.isfinite(z) or abs(z) > 1e6:
+                continue
+            if exact.size and np.min(np.abs(exact - z)) < 1e-6 * max(1.0, abs(z)):
+                continue
+            P = np.block([[A - z * np.eye(n), B], [C, np.zeros((p, m))]])
+            s = np.linalg.svd(P, compute_uv=False)[n + m - 1] / (scale * max(1.0, abs(z)))
+            if s < 1e-3 and not any(abs(z - w) < 1e-6 * max(1.0, abs(z)) for w, _ in seen):
+                seen.append((complex(z), float(s)))
+    return seen

@@ -1,0 +1,276 @@
+"""Synthesis: the LQR baseline and the nine-step S1 / L procedure of Section IV-B.
+
+Conventions follow the paper: A_m = A + B Kx^T (so Kx = -K_lqr^T), the CRM is
+x_m' = A_m x_m + B_cmd z_cmd + L (y_m - y), and the error model (14) is made SPR with P B = (S1 C)^T.
+"""
+
+from __future__ import annotations
+
+import time
+import warnings
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.linalg as sla
+
+from .errors import AssumptionError, SynthesisError
+from .linsys import Augmented
+from .model import Axis
+
+
+def lqr(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray) -> np.ndarray:
+    """Continuous LQR gain K (u = -K x) from the stabilising solution of the CARE.
+
+    Raises
+    ------
+    SynthesisError
+        If the Riccati equation has no stabilising solution (e.g. (A, Q) has unobservable modes on the
+        imaginary axis).
+    """
+    try:
+        X = sla.solve_continuous_are(A, B, Q, R)
+    except (np.linalg.LinAlgError, ValueError) as exc:
+        raise SynthesisError(f"LQR: no stabilising Riccati solution ({exc})") from None
+    K = np.linalg.solve(R, B.T @ X)
+    if np.max(np.linalg.eigvals(A - B @ K).real) >= 0.0:
+        raise SynthesisError("LQR: the Riccati solution does not stabilise A - B K "
+                             "(check that (A, Q^1/2) has no unobservable modes on the imaginary axis)")
+    return K
+
+
+def kalman_gain(A: np.ndarray, B: np.ndarray, C: np.ndarray, q: float, w0: float) -> np.ndarray:
+    """Loop-transfer-recovery Kalman gain in the CRM's sign convention (L(y_m - y)): L_KF = -P C^T.
+
+    Process noise W = w0 I + q^2 B B^T, measurement noise V = I.
+    """
+    n = A.shape[0]
+    W = w0 * np.eye(n) + q * q * (B @ B.T)
+    Pf = sla.solve_continuous_are(A.T, C.T, W, np.eye(C.shape[0]))
+    return -(Pf @ C.T)
+
+
+@dataclass
+class CrmDesign:
+    """Everything the nine steps produce, named as in the paper."""
+
+    Kx: np.ndarray
+    S1: np.ndarray
+    Bperp: np.ndarray
+    Cperp: np.ndarray          # M = C^{T perp}
+    G: np.ndarray
+    H: np.ndarray
+    J: np.ndarray
+    U: np.ndarray
+    K: np.ndarray
+    N2: np.ndarray
+    F: np.ndarray
+    Xi: np.ndarray
+    N: np.ndarray
+    A32: np.ndarray
+    Q: np.ndarray
+    Q_eps: np.ndarray
+    X: np.ndarray
+    P: np.ndarray
+    L: np.ndarray
+    L_target: np.ndarray | None
+    remark4: bool
+    lmi_margin: float          # delta of the strict LMI (18): lambda_max(...) <= -delta
+    solver: dict = field(default_factory=dict)
+    timing_s: dict = field(default_factory=dict)
+    warnings: list[str] = field(default_factory=list)
+
+
+def _orth_null(M: np.ndarray) -> np.ndarray:
+    return sla.null_space(M)
+
+
+def _full_col_rank(M: np.ndarray) -> bool:
+    if M.shape[1] == 0:
+        return True
+    s = np.linalg.svd(M, compute_uv=False)
+    if s.size < M.shape[1] or s[0] == 0.0:
+        return False
+    return bool(s[M.shape[1] - 1] > 1e-8 * s[0] and s[M.shape[1] - 1] > 1e-12)
+
+
+def _stabilise_reduced(G: np.ndarray, H: np.ndarray, weight: float) -> np.ndarray:
+    """Step 3: U such that A32 = G + U H is Hurwitz, as an LQR on the dual pair (G^T, H^T).
+
+    Only the part of the state space that (G^T, H^T) controls is moved; its uncontrollable modes are the
+    transmission zeros (Section IV-A) and must already be stable.
+    """
+    k = G.shape[0]
+    if H.size == 0 or np.linalg.norm(H) <= 1e-14 * max(1.0, np.linalg.norm(G)):
+        U = np.zeros((k, H.shape[0]))
+    else:
+        # Controllable subspace of (G^T, H^T) by an orthonormal Kalman decomposition.
+        Ct = np.hstack([np.linalg.matrix_power(G.T, i) @ H.T for i in range(k)])
+        Uc, s, _ = np.linalg.svd(Ct)
+        r = int(np.sum(s > max(Ct.shape) * np.finfo(float).eps * (s[0] if s.size else 0.0) * 1e3))
+        T = Uc  # orthonormal: first r columns span the controllable subspace
+        At = T.T @ G.T @ T
+        Bt = T.T @ H.T
+        Acc, Bc = At[:r, :r], Bt[:r, :]
+        # Scale the input so the Riccati equation is well posed even for a tiny H (lateral as printed).
+        bscale = max(np.linalg.norm(Bc, 2), 1e-300)
+        Kc = lqr(Acc, Bc / bscale, np.eye(r), weight * np.eye(Bc.shape[1])) / bscale
+        Kt = np.hstack([Kc, np.zeros((Kc.shape[0], k - r))])
+        Ut_T = -(Kt @ T.T)          # U^T = -K in the dual problem
+        U = Ut_T.T
+    A32 = G + U @ H
+    worst = np.max(np.linalg.eigvals(A32).real)
+    if worst >= 0.0:
+        raise AssumptionError(f"Assumption 2d: A32 = G + U H keeps an eigenvalue at {worst:+.5g} that no U can "
+                              "move (a transmission zero that is not strictly stable)")
+    return U
+
+
+def synthesise(ax: Axis, aug: Augmented) -> CrmDesign:
+    """Run the LQR design and the nine steps of Section IV-B, then solve LMI (18) for L.
+
+    Raises
+    ------
+    AssumptionError, SynthesisError
+    """
+    A, B, C = aug.A, aug.B, aug.C
+    n, m = B.shape
+    p = C.shape[0]
+    timing: dict[str, float] = {}
+    notes: list[str] = []
+
+    t0 = time.perf_counter()
+    K_lqr = lqr(A, B, ax.lqr_Q, ax.lqr_R)
+    Kx = -K_lqr.T
+    timing["lqr"] = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    # Step 1: S1 as the left inverse of CB, eq. (17).
+    CB = C @ B
+    S1 = np.linalg.solve(CB.T @ CB, CB.T)
+    Cs = S1 @ C
+    # Step 2: annihilators, orthonormal: B^T Bperp = 0, C Cperp = 0.
+    Bperp = _orth_null(B.T)
+    Cperp = _orth_null(C)
+    M = Cperp
+    # Step 3: G, H, J of (39), (41), (42); U with A32 = G + U H Hurwitz.
+    T = Bperp.T @ Cperp
+    Tp = np.linalg.pinv(T)
+    J = T @ Tp
+    BAC = Bperp.T @ A @ Cperp
+    G = Tp @ BAC
+    H = (np.eye(n - m) - J) @ BAC
+    Q = 2.0 * ax.omega * np.linalg.norm(Cs, 2) * np.eye(n)          # eq. (43)
+    Q_eps = ax.q_eps_factor * Q
+    MQM = M.T @ Q_eps @ M
+    remark4 = ax.X22 is not None
+    if remark4:
+        if not _full_col_rank(H):
+            s = np.linalg.svd(H, compute_uv=False) if H.size else np.zeros(0)
+            raise AssumptionError(
+                f"Remark 4: tuning.X22 was given but H does not have full column rank "
+                f"(singular values {', '.join(f'{v:.3g}' for v in s) or 'none'}); use X22 = \"eq34\"")
+        X22 = np.array(ax.X22)
+        # A32* solving A32*^T X22 + X22 A32* = -M^T Q_eps M: the symmetric choice -X22^-1 M^T Q_eps M / 2.
+        A32_star = -0.5 * np.linalg.solve(X22, MQM)
+        U = (A32_star - G) @ np.linalg.pinv(H)                         # eq. (44)
+    else:
+        U = _stabilise_reduced(G, H, ax.u_weight)
+    A32 = G + U @ H                                                     # eq. (40)
+    # Step 4: K of (38) and N2 of (35).
+    K = Tp + U @ (np.eye(n - m) - J)
+    N2 = K @ Bperp.T
+    # Step 5: F in null(N2), orthonormal, orthogonal to range(B), so that Xi = [B F M] is invertible.
+    nullN2 = _orth_null(N2)
+    Qb, _ = np.linalg.qr(B)
+    proj = nullN2 - Qb @ (Qb.T @ nullN2)
+    Uf, sf, _ = np.linalg.svd(proj, full_matrices=False)
+    F = Uf[:, : p - m]
+    Xi = np.hstack([B, F, M])
+    if np.linalg.cond(Xi) > 1e12:
+        raise SynthesisError(f"step 5: Xi = [B F M] is singular to working precision (cond {np.linalg.cond(Xi):.3g})")
+    # Step 6: N = N0 Xi^-1 (last n - m rows of Xi^-1), M = Cperp.
+    Xi_inv = np.linalg.inv(Xi)
+    N = Xi_inv[m:, :]
+    # Step 7: X22 from (34) unless chosen by Remark 4; X = blkdiag(X11, X22) of (33).
+    if remark4:
+        X22 = np.array(ax.X22)
+    else:
+        X22 = sla.solve_continuous_lyapunov(A32.T, -MQM)
+        X22 = 0.5 * (X22 + X22.T)
+    if np.min(np.linalg.eigvalsh(X22)) <= 0.0:
+        raise SynthesisError("step 7: X22 from (34) is not positive definite")
+    X = sla.block_diag(np.array(ax.X11), X22)
+    # Step 8: P of (22).
+    P = Cs.T @ np.linalg.solve((Cs @ B).T, Cs) + N.T @ X @ N
+    P = 0.5 * (P + P.T)
+    timing["nine_steps"] = time.perf_counter() - t0
+
+    # Step 9: L from LMI (18).
+    t0 = time.perf_counter()
+    L_target = None
+    if ax.L_objective == "kalman":
+        try:
+            L_target = kalman_gain(A, B, C, ax.kalman_q, ax.kalman_w0)
+        except (np.linalg.LinAlgError, ValueError) as exc:
+            raise SynthesisError(f"tuning.L: Kalman target has no stabilising Riccati solution ({exc})") from None
+    L, delta, solver = solve_lmi_18(A, C, P, Q, L_target)
+    timing["lmi"] = time.perf_counter() - t0
+    return CrmDesign(Kx=Kx, S1=S1, Bperp=Bperp, Cperp=Cperp, G=G, H=H, J=J, U=U, K=K, N2=N2, F=F, Xi=Xi, N=N,
+                     A32=A32, Q=Q, Q_eps=Q_eps, X=X, P=P, L=L, L_target=L_target, remark4=remark4,
+                     lmi_margin=delta, solver=solver, timing_s=timing, warnings=notes)
+
+
+def solve_lmi_18(A: np.ndarray, C: np.ndarray, P: np.ndarray, Q: np.ndarray,
+                 L_target: np.ndarray | None) -> tuple[np.ndarray, float, dict]:
+    """Solve (A + L C)^T P + P (A + L C) + Q <= -delta I for L with cvxpy and Clarabel.
+
+    The LMI is solved on a congruence-scaled copy (D P D with D = diag(P)^-1/2) so that a badly conditioned P
+    (the lateral axis) does not decide the solver's tolerances. With a target, ||L - L_target||_F is
+    minimised (relative to ||L_target||); without, a feasibility problem is solved, maximising the margin
+    delta up to a cap. Strictness is enforced as a margin of 1e-6 of ||Q|| in the scaled problem.
+
+    Returns
+    -------
+    L, delta (the achieved lambda_max of the unscaled left-hand side, negated), solver info.
+    """
+    import cvxpy as cp
+
+    n, p = A.shape[0], C.shape[0]
+    d = 1.0 / np.sqrt(np.diag(P))
+    D = np.diag(d)
+    Ps = D @ P @ D                                   # unit diagonal
+    As = np.diag(1.0 / d) @ A @ D                    # D^-1 A D
+    Qs = D @ Q @ D
+    Lvar = cp.Variable((n, p))
+    # Scaled LMI: D [ (A+LC)^T P + P(A+LC) + Q ] D = (As + Ls C D)^T Ps + Ps (As + Ls C D) + Qs, Ls = D^-1 L.
+    Cd = C @ D
+    Y = Ps @ (As + Lvar @ Cd)
+    lhs = Y + Y.T + Qs
+    scale = float(np.linalg.norm(Qs, 2))
+    eps = 1e-6 * scale
+    sym = 0.5 * (lhs + lhs.T)
+    constraints = [sym << -eps * np.eye(n)]
+    if L_target is not None:
+        Lt = np.diag(1.0 / d) @ L_target
+        norm_t = max(np.linalg.norm(Lt), 1e-12)
+        objective = cp.Minimize(cp.norm(Lvar - Lt, "fro") / norm_t)
+    else:
+        t = cp.Variable()
+        constraints = [sym << -t * np.eye(n), t >= eps, t <= scale]
+        objective = cp.Maximize(t)
+    prob = cp.Problem(objective, constraints)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        try:
+            prob.solve(solver=cp.CLARABEL)
+        except cp.error.SolverError as exc:
+            raise SynthesisError(f"LMI (18): Clarabel failed ({exc})") from None
+    if prob.status not in ("optimal", "optimal_inaccurate") or Lvar.value is None:
+        raise SynthesisError(f"LMI (18): Clarabel reports {prob.status}")
+    L = np.diag(1.0 / d) @ Lvar.value
+    Acl = A + L @ C
+    lam = float(np.max(np.linalg.eigvalsh(Acl.T @ P + P @ Acl + Q)))
+    info = {"name": "CLARABEL", "status": prob.status, "objective": float(prob.value),
+            "iterations": int(prob.solver_stats.num_iters or 0) if prob.solver_stats else 0,
+            "solve_time_s": float(prob.solver_stats.solve_time or 0.0) if prob.solver_stats else 0.0}
+    return L, -lam, info
