@@ -37,6 +37,10 @@ codegen: venv
 test: setup
 	$(PY) -m pytest -q
 
+# Benchmarks: every bench/bench_*.py, in name order, each printing its figures and target ratios.
+bench: setup codegen
+	@for b in $(sort $(wildcard bench/bench_*.py)); do echo "== $$b"; $(PY) $$b || exit 1; done
+
 clean:
 	rm -rf build
 

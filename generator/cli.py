@@ -1,0 +1,62 @@
+"""The ``crmgen`` command line.
+
+Each subcommand lives in its own module, which provides ``register(subparsers)``: it adds its parser and
+sets ``func`` (called with the parsed arguments, returning an exit code). Modules keep heavy imports (cvxpy,
+matplotlib, the plant) inside ``func`` so that ``crmgen --help`` stays fast.
+
+Exit codes: 0 success, 1 a check or run failed (e.g. certificate), 2 bad input (design file, assumption).
+Every :class:`generator.errors.CrmgenError` is printed as one line ``crmgen: <message>``, never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from . import __version__
+from .errors import CrmgenError
+
+# Subcommand modules, in the order `crmgen --help` lists them. A module that is not present yet is skipped.
+SUBCOMMANDS = (
+    "generator.cmd_design",
+    "generator.codegen.cli",
+    "sil.plant.cli",
+    "sil.cli",
+    "sil.campaign.cli",
+)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="crmgen", description="CRM adaptive output-feedback flight-code generator")
+    parser.add_argument("--version", action="version", version=f"crmgen {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name in SUBCOMMANDS:
+        try:
+            module = importlib.import_module(name)
+        except ModuleNotFoundError as exc:
+            if exc.name is not None and name.startswith(exc.name):
+                continue
+            raise
+        module.register(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 2
+    try:
+        return int(args.func(args) or 0)
+    except CrmgenError as exc:
+        print(f"crmgen: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("crmgen: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())
