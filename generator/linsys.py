@@ -16,6 +16,7 @@ from .model import Axis
 
 NEAR_RANK_REL = 1e-6       # a singular value below this (relative) is "nearly rank deficient"
 NEAR_ZERO_ABS = 0.1        # a transmission zero within this distance of the imaginary axis is "near"
+NEAR_ZERO_REL = 1e-8       # pencil rank margin below which a square-subsystem zero is a "near" zero of the tall plant
 
 
 @dataclass(frozen=True)
@@ -110,12 +111,19 @@ def transmission_zeros(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarra
     return np.sort_complex(finite)
 
 
-def _pencil_rank_drops(A, B, C, D, z) -> bool:
+EXACT_ZERO_REL = 1e-11     # pencil rank margin (relative to ||P(z)||) below which a zero counts as exact
+
+
+def pencil_margin(A, B, C, D, z) -> float:
+    """sigma_min of the system pencil at z relative to its norm: 0 at an exact transmission zero."""
     n, m = B.shape
     P = np.block([[A - z * np.eye(n), B], [C, D]])
     s = np.linalg.svd(P, compute_uv=False)
-    scale = max(np.linalg.norm(np.block([[A, B], [C, D]]), 2), 1.0)
-    return bool(s[min(P.shape) - 1] <= 1e-7 * scale * max(1.0, abs(z)))
+    return float(s[min(P.shape) - 1] / max(s[0], 1e-300))
+
+
+def _pencil_rank_drops(A, B, C, D, z) -> bool:
+    return pencil_margin(A, B, C, D, z) <= EXACT_ZERO_REL
 
 
 def zeros_by_minors(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray | None = None) -> np.ndarray:
@@ -208,16 +216,21 @@ def check_assumptions(ax: Axis, aug: Augmented) -> AssumptionReport:
     if rel < NEAR_RANK_REL:
         rep.warnings.append(f"Assumption 1D: [[Ap, Bp], [-Cpz, Dpz]] nearly rank deficient: ratio {rel:.3g}")
 
-    # 2d: finite transmission zeros strictly stable; two methods must agree.
+    # 2d: finite transmission zeros strictly stable. A zero counts when both methods find it; a candidate of
+    # only one method is reported (it is a zero of a slightly different plant, or a numerical artefact).
     z1 = transmission_zeros(A, B, C)
     z2 = zeros_by_minors(A, B, C)
-    agree = len(z1) == len(z2) and all(np.min(np.abs(z2 - z)) <= 1e-6 * max(1.0, abs(z)) for z in z1)
-    rep.checks["transmission_zeros_methods_agree"] = {"value": int(len(z1)), "ok": bool(agree)}
-    if not agree:
-        rep.warnings.append("transmission zeros: pencil gives [" + ", ".join(map(_fmt_complex, z1)) +
-                            "], common zeros of square subsystems give [" + ", ".join(map(_fmt_complex, z2)) + "]")
-    zeros = z1 if agree else np.concatenate([z1, z2])
-    rep.zeros = z1
+    def _in(z, zs):
+        return zs.size > 0 and float(np.min(np.abs(zs - z))) <= 1e-6 * max(1.0, abs(z))
+    zeros = np.array([z for z in z1 if _in(z, z2)], dtype=complex)
+    unconfirmed = [z for z in z1 if not _in(z, z2)] + [z for z in z2 if not _in(z, z1)]
+    # Candidates of one method only are not counted as zeros, but an unstable one would still be a concern.
+    rep.checks["transmission_zeros_unconfirmed_stable"] = {
+        "value": len(unconfirmed), "ok": all(z.real < 0.0 for z in unconfirmed)}
+    for z in unconfirmed:
+        rep.warnings.append(f"transmission zeros: candidate {_fmt_complex(z)} found by one method only "
+                            f"(pencil rank margin {pencil_margin(A, B, C, np.zeros((p, m)), z):.3g}); not counted")
+    rep.zeros = zeros
     worst = max((z.real for z in zeros), default=-np.inf)
     rep.checks["assumption_2d_zeros_stable"] = {"value": None if not np.isfinite(worst) else float(worst),
                                                 "ok": bool(worst < 0.0)}
@@ -229,7 +242,7 @@ def check_assumptions(ax: Axis, aug: Augmented) -> AssumptionReport:
             rep.warnings.append(f"Assumption 2d: transmission zero at {_fmt_complex(z)} is close to the imaginary axis")
 
     # Near-zeros: a square subsystem zero that is almost common to all (e.g. the lateral -0.0726).
-    near = _near_zeros(A, B, C, z1)
+    near = _near_zeros(A, B, C, np.concatenate([zeros, np.array(unconfirmed, dtype=complex)]))
     for z, dist in near:
         rep.warnings.append(f"near transmission zero at {_fmt_complex(z)}: pencil rank margin {dist:.3g} "
                             "(exact under a small change of the data)")
@@ -237,12 +250,11 @@ def check_assumptions(ax: Axis, aug: Augmented) -> AssumptionReport:
 
 
 def _near_zeros(A, B, C, exact: np.ndarray) -> list[tuple[complex, float]]:
-    """Candidates from square subsystems where the tall pencil almost loses rank (relative margin < 1e-3)."""
+    """Candidates from square subsystems where the tall pencil almost loses rank (relative margin < NEAR_ZERO_REL)."""
     from itertools import combinations
 
     n, m = B.shape
     p = C.shape[0]
-    scale = max(np.linalg.norm(np.block([[A, B], [C, np.zeros((p, m))]]), 2), 1.0)
     seen: list[tuple[complex, float]] = []
     for rows in combinations(range(p), m):
         r = list(rows)
@@ -253,8 +265,7 @@ def _near_zeros(A, B, C, exact: np.ndarray) -> list[tuple[complex, float]]:
                 continue
             if exact.size and np.min(np.abs(exact - z)) < 1e-6 * max(1.0, abs(z)):
                 continue
-            P = np.block([[A - z * np.eye(n), B], [C, np.zeros((p, m))]])
-            s = np.linalg.svd(P, compute_uv=False)[n + m - 1] / (scale * max(1.0, abs(z)))
-            if s < 1e-3 and not any(abs(z - w) < 1e-6 * max(1.0, abs(z)) for w, _ in seen):
+            s = pencil_margin(A, B, C, np.zeros((p, m)), z)
+            if s < NEAR_ZERO_REL and not any(abs(z - w) < 1e-3 * max(1.0, abs(z)) for w, _ in seen):
                 seen.append((complex(z), float(s)))
     return seen

@@ -64,6 +64,7 @@ class Axis:
     kalman_q: float
     kalman_w0: float
     u_weight: float            # weight of the reduced state-feedback problem of step 3
+    reference: dict            # published margins to report beside ours: {loop: {gain_margin_db, phase_margin_deg}}
 
     @property
     def n_p(self) -> int:
@@ -310,13 +311,14 @@ def _axis(r: _Reader, name: str) -> tuple[Axis, dict[str, Any]]:
     kalman_w0 = lt.number("kalman_w0", default=1e-3, positive=True)
     lt.finish()
     tu.finish()
+    reference = _reference(r.sub("reference", optional=True))
     r.finish()
 
     axis = Axis(name=name, prefix=prefix, states=states, inputs=inputs, outputs=outputs, regulated=regulated,
                 Ap=Ap, Bp=Bp, Cp=Cp, Cpz=Cpz, Dpz=Dpz, lqr_Q=lqr_Q, lqr_R=lqr_R, omega=omega,
                 lambda_sign=lambda_sign, gamma=gamma, theta_max=theta_max, deadzone=deadzone, X11=X11,
                 X22=X22, q_eps_factor=q_eps_factor, L_objective=objective, kalman_q=kalman_q,
-                kalman_w0=kalman_w0, u_weight=u_weight)
+                kalman_w0=kalman_w0, u_weight=u_weight, reference=reference)
     canonical = {
         "prefix": prefix,
         "states": [s.__dict__ for s in states], "inputs": [s.__dict__ for s in inputs],
@@ -330,6 +332,25 @@ def _axis(r: _Reader, name: str) -> tuple[Axis, dict[str, Any]]:
                    "L": {"objective": objective, "kalman_q": kalman_q, "kalman_w0": kalman_w0}},
     }
     return axis, canonical
+
+
+def _reference(r: _Reader) -> dict:
+    """Optional published margins: {loop: {"gain_margin_db": [lo, hi], "phase_margin_deg": x}} (inf allowed)."""
+    out: dict = {}
+    for loop in sorted(r.table):
+        if loop == "source":
+            out["source"] = r.string("source")
+            continue
+        if loop not in ("state_feedback", "output_feedback", "classical"):
+            raise r.error(loop, "unknown key (expected state_feedback, output_feedback, classical, source)")
+        t = r.sub(loop)
+        gm = t.raw("gain_margin_db")
+        if not (isinstance(gm, list) and len(gm) == 2 and all(isinstance(v, (int, float)) and not isinstance(v, bool)
+                                                              and not math.isnan(v) for v in gm)):
+            raise t.error("gain_margin_db", "expected [lo, hi] in dB (inf allowed)")
+        out[loop] = {"gain_margin_db": [float(v) for v in gm], "phase_margin_deg": t.number("phase_margin_deg")}
+        t.finish()
+    return out
 
 
 def _merge(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:

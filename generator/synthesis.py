@@ -222,42 +222,41 @@ def synthesise(ax: Axis, aug: Augmented) -> CrmDesign:
 
 def solve_lmi_18(A: np.ndarray, C: np.ndarray, P: np.ndarray, Q: np.ndarray,
                  L_target: np.ndarray | None) -> tuple[np.ndarray, float, dict]:
-    """Solve (A + L C)^T P + P (A + L C) + Q <= -delta I for L with cvxpy and Clarabel.
+    """Solve (A + L C)^T P + P (A + L C) + Q < 0 for L with cvxpy and Clarabel.
 
-    The LMI is solved on a congruence-scaled copy (D P D with D = diag(P)^-1/2) so that a badly conditioned P
-    (the lateral axis) does not decide the solver's tolerances. With a target, ||L - L_target||_F is
-    minimised (relative to ||L_target||); without, a feasibility problem is solved, maximising the margin
-    delta up to a cap. Strictness is enforced as a margin of 1e-6 of ||Q|| in the scaled problem.
+    The LMI is solved after the congruence T = P^-1/2, in which it reads
+    He(P^1/2 A P^-1/2 + W C P^-1/2) + P^-1/2 Q P^-1/2 < 0 with W = P^1/2 L. This removes P's conditioning
+    (1e12 for the lateral Appendix design) from the solver's tolerances: in the original coordinates terms of
+    size ||P|| ||A|| have to cancel to within ||Q||, which is beyond double precision there. Strictness is a
+    margin of 1e-9 ||P^-1/2 Q P^-1/2|| in the scaled problem. With a target, ||L - L_target||_F / ||L_target||_F is
+    minimised; without, a plain feasibility problem (zero objective) is solved.
 
     Returns
     -------
-    L, delta (the achieved lambda_max of the unscaled left-hand side, negated), solver info.
+    L, delta (minus the largest eigenvalue of the unscaled left-hand side), solver info.
     """
     import cvxpy as cp
 
     n, p = A.shape[0], C.shape[0]
-    d = 1.0 / np.sqrt(np.diag(P))
-    D = np.diag(d)
-    Ps = D @ P @ D                                   # unit diagonal
-    As = np.diag(1.0 / d) @ A @ D                    # D^-1 A D
-    Qs = D @ Q @ D
-    Lvar = cp.Variable((n, p))
-    # Scaled LMI: D [ (A+LC)^T P + P(A+LC) + Q ] D = (As + Ls C D)^T Ps + Ps (As + Ls C D) + Qs, Ls = D^-1 L.
-    Cd = C @ D
-    Y = Ps @ (As + Lvar @ Cd)
+    w, V = np.linalg.eigh(P)
+    if w.min() <= 0.0:
+        raise SynthesisError(f"LMI (18): P is not positive definite (smallest eigenvalue {w.min():.3g})")
+    Pih = (V * w ** -0.5) @ V.T          # P^-1/2
+    Ph = (V * w ** 0.5) @ V.T            # P^1/2
+    As = Ph @ A @ Pih
+    Cs = C @ Pih
+    Qs = Pih @ Q @ Pih
+    Qs = 0.5 * (Qs + Qs.T)
+    Wvar = cp.Variable((n, p))
+    Y = As + Wvar @ Cs
     lhs = Y + Y.T + Qs
-    scale = float(np.linalg.norm(Qs, 2))
-    eps = 1e-6 * scale
-    sym = 0.5 * (lhs + lhs.T)
-    constraints = [sym << -eps * np.eye(n)]
+    eps = 1e-9 * float(np.linalg.norm(Qs, 2))
+    constraints = [0.5 * (lhs + lhs.T) << -eps * np.eye(n)]
     if L_target is not None:
-        Lt = np.diag(1.0 / d) @ L_target
-        norm_t = max(np.linalg.norm(Lt), 1e-12)
-        objective = cp.Minimize(cp.norm(Lvar - Lt, "fro") / norm_t)
+        norm_t = max(float(np.linalg.norm(L_target)), 1e-12)
+        objective = cp.Minimize(cp.norm(Pih @ Wvar - L_target, "fro") / norm_t)
     else:
-        t = cp.Variable()
-        constraints = [sym << -t * np.eye(n), t >= eps, t <= scale]
-        objective = cp.Maximize(t)
+        objective = cp.Minimize(0)
     prob = cp.Problem(objective, constraints)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -265,9 +264,9 @@ def solve_lmi_18(A: np.ndarray, C: np.ndarray, P: np.ndarray, Q: np.ndarray,
             prob.solve(solver=cp.CLARABEL)
         except cp.error.SolverError as exc:
             raise SynthesisError(f"LMI (18): Clarabel failed ({exc})") from None
-    if prob.status not in ("optimal", "optimal_inaccurate") or Lvar.value is None:
+    if prob.status not in ("optimal", "optimal_inaccurate") or Wvar.value is None:
         raise SynthesisError(f"LMI (18): Clarabel reports {prob.status}")
-    L = np.diag(1.0 / d) @ Lvar.value
+    L = Pih @ Wvar.value
     Acl = A + L @ C
     lam = float(np.max(np.linalg.eigvalsh(Acl.T @ P + P @ Acl + Q)))
     info = {"name": "CLARABEL", "status": prob.status, "objective": float(prob.value),

@@ -1,0 +1,129 @@
+"""The whole synthesis of a design file, as one JSON-ready object (what `crmgen design --json` writes).
+
+Layout of the object (matrices as lists of rows, infinite margins as null)::
+
+    {"vehicle", "design_file", "design_sha256", "rate_hz", "crmgen_version", "certificate_ok",
+     "axes": {AXIS: {"A","B","C","Bcmd": augmented matrices, "Kx","S1","L","P","X","U","Q": matrices,
+                     "Cpz","Dpz", "prefix", "signals": {...}, "adaptive": {...},
+                     "margins": {"state_feedback", "output_feedback", "classical", "classical_output_feedback"},
+                     "checks": {NAME: {"value", "ok"}}, "certificate_ok": bool,
+                     "zeros": [[re, im]...], "warnings": [str], "timing_s": {...}}}}
+
+Downstream code (codegen, SIL) consumes only this object; it never re-runs the synthesis its own way.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from . import __version__
+from . import certificate, linsys, margins, model, synthesis
+
+
+def _mat(M: np.ndarray) -> list[list[float]]:
+    return [[float(x) for x in row] for row in np.atleast_2d(M)]
+
+
+def _finite_or_none(x):
+    if isinstance(x, list):
+        return [_finite_or_none(v) for v in x]
+    if isinstance(x, dict):
+        return {k: _finite_or_none(v) for k, v in x.items()}
+    if isinstance(x, float) and not np.isfinite(x):
+        return None
+    return x
+
+
+def _signal(s: model.Signal) -> dict[str, Any]:
+    out: dict[str, Any] = {"name": s.name, "unit": s.unit}
+    for key in ("min", "max", "rate_max"):
+        if getattr(s, key) is not None:
+            out[key] = getattr(s, key)
+    return out
+
+
+def design_axis(ax: model.Axis) -> dict[str, Any]:
+    """Synthesise one axis: assumptions, LQR, nine steps, LMI, certificate, margins."""
+    t_all = time.perf_counter()
+    aug = linsys.augment(ax)
+    t0 = time.perf_counter()
+    assumptions = linsys.check_assumptions(ax, aug)
+    t_checks = time.perf_counter() - t0
+    crm = synthesis.synthesise(ax, aug)
+    t0 = time.perf_counter()
+    checks = dict(assumptions.checks)
+    cert = certificate.certify(aug.A, aug.B, aug.C, crm.Kx, crm.S1, crm.L, crm.P, crm.Q)
+    checks.update(cert)
+    t_cert = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    sf_loop = margins.state_feedback_loop(aug.A, aug.B, crm.Kx)
+    of_loop = margins.output_feedback_loop(aug.A, aug.B, aug.C, crm.Kx, crm.L)
+    mg = {
+        "state_feedback": margins.singular_value_margins(sf_loop),
+        "output_feedback": margins.singular_value_margins(of_loop),
+        "classical": margins.classical_margins(sf_loop),
+        "classical_output_feedback": margins.classical_margins(of_loop),
+    }
+    t_margins = time.perf_counter() - t0
+    warnings = list(assumptions.warnings) + list(crm.warnings)
+    if not cert["cond_P"]["ok"]:
+        warnings.append(f"cond(P) = {cert['cond_P']['value']:.3g}: the SPR certificate is at the edge of double "
+                        "precision (PAPER-NOTES: expected for the lateral Appendix data as printed)")
+    if crm.L_target is not None:
+        rel = float(np.linalg.norm(crm.L - crm.L_target) / np.linalg.norm(crm.L_target))
+        if rel > 1e-3:
+            warnings.append(f"L objective: the Kalman target violates LMI (18); L is {rel:.3g} (relative) away "
+                            f"from it (||L|| = {np.linalg.norm(crm.L, 2):.3g}, ||L_KF|| = "
+                            f"{np.linalg.norm(crm.L_target, 2):.3g})")
+    cert_ok = all(item["ok"] for item in checks.values())
+    timing = {"assumptions": t_checks, **crm.timing_s, "certificate": t_cert, "margins": t_margins,
+              "total": time.perf_counter() - t_all}
+    timing["synthesis"] = crm.timing_s["lqr"] + crm.timing_s["nine_steps"] + crm.timing_s["lmi"]
+    return {
+        "prefix": ax.prefix,
+        "A": _mat(aug.A), "B": _mat(aug.B), "C": _mat(aug.C), "Bcmd": _mat(aug.Bcmd),
+        "Cpz": _mat(ax.Cpz), "Dpz": _mat(ax.Dpz),
+        "Kx": _mat(crm.Kx), "S1": _mat(crm.S1), "L": _mat(crm.L), "P": _mat(crm.P), "X": _mat(crm.X),
+        "U": _mat(crm.U), "Q": _mat(crm.Q), "Q_eps": _mat(crm.Q_eps), "A32": _mat(crm.A32),
+        "L_target": None if crm.L_target is None else _mat(crm.L_target),
+        "signals": {"states": [_signal(s) for s in ax.states], "inputs": [_signal(s) for s in ax.inputs],
+                    "outputs": [_signal(s) for s in ax.outputs],
+                    "regulated": [{"name": s.name, "unit": s.unit, "cmd_min": s.min, "cmd_max": s.max}
+                                  for s in ax.regulated]},
+        "adaptive": {"gamma": _mat(ax.gamma), "lambda_sign": [float(x) for x in ax.lambda_sign],
+                     "theta_max": ax.theta_max, "deadzone": ax.deadzone, "omega": ax.omega},
+        "tuning": {"remark4": crm.remark4, "L_objective": ax.L_objective, "kalman_q": ax.kalman_q,
+                   "q_eps_factor": ax.q_eps_factor, "lmi_margin": crm.lmi_margin, "solver": crm.solver},
+        "zeros": [[float(z.real), float(z.imag)] for z in assumptions.zeros],
+        "margins": _finite_or_none(mg),
+        "reference": _finite_or_none(ax.reference),
+        "checks": _finite_or_none(checks),
+        "certificate_ok": bool(cert_ok),
+        "warnings": warnings,
+        "timing_s": timing,
+    }
+
+
+def design_vehicle(vehicle: model.Vehicle) -> dict[str, Any]:
+    """Synthesise every axis of a validated design file (axes in file order; JSON is written sorted)."""
+    axes = {name: design_axis(ax) for name, ax in vehicle.axes.items()}
+    return {
+        "vehicle": vehicle.vehicle,
+        "description": vehicle.description,
+        "design_file": vehicle.path,
+        "design_sha256": vehicle.sha256,
+        "rate_hz": vehicle.rate_hz,
+        "condition": vehicle.condition,
+        "crmgen_version": __version__,
+        "certificate_ok": all(a["certificate_ok"] for a in axes.values()),
+        "axes": axes,
+    }
+
+
+def run(path: str | Path) -> dict[str, Any]:
+    """Load, validate and synthesise a design file. Raises CrmgenError subclasses on bad input."""
+    return design_vehicle(model.load(path))

@@ -1,0 +1,80 @@
+"""The readable design report printed by `crmgen design`: one block of tables per axis."""
+
+from __future__ import annotations
+
+from typing import Any
+
+
+def _db(x: float | None) -> str:
+    return "inf" if x is None else f"{x:+.1f}"
+
+
+def _gm(pair: list | None) -> str:
+    if pair is None:
+        return "-"
+    lo, hi = pair
+    return f"[{'-inf' if lo is None else f'{lo:+.1f}'}, {_db(hi)}] dB"
+
+
+def _pm(x: float | None) -> str:
+    return "inf" if x is None else f"{x:.1f} deg"
+
+
+def _num(x: Any) -> str:
+    if x is None:
+        return "-"
+    if isinstance(x, bool):
+        return str(x)
+    if isinstance(x, int):
+        return str(x)
+    return f"{x:.4g}"
+
+
+def render(design: dict[str, Any]) -> str:
+    lines = [f"crmgen {design['crmgen_version']} design report: {design['vehicle']} ({design['design_file']})",
+             f"design sha256 {design['design_sha256'][:16]}...  flight-code rate {design['rate_hz']:g} Hz", ""]
+    for name, ax in design["axes"].items():
+        n, m, p = len(ax["A"]), len(ax["B"][0]), len(ax["C"])
+        lines.append(f"== axis {name} (prefix {ax['prefix']}): n = {n}, m = {m}, p = {p}")
+        zeros = ", ".join(f"{re:+.5g}" + (f"{im:+.5g}j" if im else "") for re, im in ax["zeros"]) or "none"
+        lines.append(f"transmission zeros: {zeros}")
+        kx = "; ".join(" ".join(f"{v:+.4g}" for v in col) for col in zip(*ax["Kx"]))
+        lines.append(f"Kx^T = [{kx}]   (A_m = A + B Kx^T)")
+        lines.append("X = diag(" + ", ".join(f"{ax['X'][i][i]:.4g}" for i in range(len(ax["X"]))) + ")"
+                     + ("  (Remark 4: X22 chosen)" if ax["tuning"]["remark4"] else "  (X22 from eq. (34))"))
+        lines.append(f"L objective: {ax['tuning']['L_objective']}"
+                     + (f" (Kalman target q = {ax['tuning']['kalman_q']:g})" if ax["tuning"]["L_objective"] == "kalman"
+                        else ""))
+        lines.append("")
+        lines.append(f"  {'check':34s} {'value':>12s}  verdict")
+        for key in sorted(ax["checks"]):
+            item = ax["checks"][key]
+            lines.append(f"  {key:34s} {_num(item['value']):>12s}  {'pass' if item['ok'] else 'FAIL'}")
+        lines.append(f"  certificate: {'PASS' if ax['certificate_ok'] else 'FAIL'}")
+        lines.append("")
+        ref = ax.get("reference") or {}
+        lines.append(f"  {'margins at the plant input':34s} {'gain margin':>22s} {'phase':>10s}   reference")
+        rows = (("state feedback (singular value)", "state_feedback", "state_feedback"),
+                ("output feedback (singular value)", "output_feedback", "output_feedback"),
+                ("state feedback (loop at a time)", "classical", "classical"),
+                ("output feedback (loop at a time)", "classical_output_feedback", None))
+        for label, key, refkey in rows:
+            mg = ax["margins"][key]
+            r = ref.get(refkey) if refkey else None
+            rtxt = f"{_gm(r['gain_margin_db'])}, {_pm(r['phase_margin_deg'])}" if r else ""
+            lines.append(f"  {label:34s} {_gm(mg['gain_margin_db']):>22s} {_pm(mg['phase_margin_deg']):>10s}   {rtxt}")
+        if ref.get("source"):
+            lines.append(f"  (reference: {ref['source']})")
+        cc = ax["margins"]["classical"]["cross_check"]
+        lines.append(f"  python-control cross-check: max |dGM| {cc['max_gain_margin_diff_db']:.2g} dB, "
+                     f"max |dPM| {cc['max_phase_margin_diff_deg']:.2g} deg")
+        t = ax["timing_s"]
+        lines.append(f"  timing: synthesis {1e3 * t['synthesis']:.1f} ms (LMI {1e3 * t['lmi']:.1f} ms), "
+                     f"margins {1e3 * t['margins']:.1f} ms")
+        for w in ax["warnings"]:
+            lines.append(f"  warning: {w}")
+        lines.append("")
+    lines.append(f"certificate: {'PASS' if design['certificate_ok'] else 'FAIL'} for all axes"
+                 if design["certificate_ok"] else
+                 "certificate: FAIL for " + ", ".join(k for k, a in design["axes"].items() if not a["certificate_ok"]))
+    return "\n".join(lines)
