@@ -1,0 +1,239 @@
+"""Build the SIL flight computer: codecs from the bus definitions, the axis adapter, and gcc.
+
+Everything lands in one build directory (``build/sil/<numeric>/`` by default), never in the repository:
+
+- ``can/ghv.h, ghv.c``: ``cantools generate_c_source --use-round --use-float`` of ``sil/can/ghv.dbc``;
+- ``mavlink/``: mavgen's C headers of ``sil/mavlink/crmgen.xml`` (which includes pymavlink's common.xml),
+  and ``pymav/crmgen.py``, the Python side from the same XML;
+- ``fcu_axes.c``: rendered from ``sil/fcu/fcu_axes.c.j2`` and the codegen manifest (which axis drives which
+  surface, which sensor feeds which output);
+- ``libfcu.so`` (in-process mode, loaded with cffi) and ``fcu_sil`` (separate-process mode, MAVLink HIL).
+
+A stamp file holds the SHA-256 of every input and of the compiler command; an unchanged build is skipped.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import shutil
+import subprocess
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+from generator.errors import CrmgenError
+
+ROOT = Path(__file__).resolve().parent.parent
+SIL = ROOT / "sil"
+DBC = SIL / "can" / "ghv.dbc"
+DIALECT = SIL / "mavlink" / "crmgen.xml"
+FCU_DIR = SIL / "fcu"
+RUNTIME = ROOT / "c_runtime"
+
+CFLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-fno-fast-math", "-ffp-contract=off"]
+# mavgen's headers and cantools' output are not ours: no -Werror on warnings they raise.
+CFLAGS_3RDPARTY = ["-Wno-address-of-packed-member", "-Wno-unused-parameter", "-Wno-sign-compare"]
+
+# Sensor signals of the FCU (sil/fcu/fcu_axes.h), by the names a design uses for its measured outputs.
+SIGNALS = ("p", "q", "r", "phi", "theta", "psi", "ax", "ay", "az", "alpha", "beta", "mach")
+SURFACES = ("elevator", "aileron", "rudder")
+COMMANDS = ("phi", "q")
+
+
+class BuildError(CrmgenError, RuntimeError):
+    """The SIL flight computer could not be built (missing tool, compiler error, unusable manifest)."""
+
+
+@dataclass(frozen=True)
+class Build:
+    """Paths of one build of the SIL flight computer."""
+
+    out: Path
+    gen: Path
+    lib: Path
+    exe: Path
+    pymav: Path
+    manifest: dict
+
+    @property
+    def numeric(self) -> str:
+        return str(self.manifest.get("numeric", "float32"))
+
+
+def _run(cmd: list[str], what: str) -> None:
+    proc = subprocess.run(cmd, capture_output=True, text=True)
+    if proc.returncode != 0:
+        err = (proc.stderr or proc.stdout).strip().splitlines()
+        first = next((ln for ln in err if "error" in ln.lower()), err[0] if err else "")
+        raise BuildError(f"{what} failed: {first.strip()}")
+
+
+def check_dbc(db) -> None:
+    """Every frame carries COUNTER in bits 48-51 and CHECKSUM in byte 7 (little endian), as fcu.c assumes."""
+    for msg in db.messages:
+        sig = {s.name: s for s in msg.signals}
+        where = f"{DBC.relative_to(ROOT)}: {msg.name}"
+        if msg.length != 8:
+            raise BuildError(f"{where}: frames must be 8 bytes, got {msg.length}")
+        c, k = sig.get("COUNTER"), sig.get("CHECKSUM")
+        if c is None or (c.start, c.length, c.byte_order) != (48, 4, "little_endian"):
+            raise BuildError(f"{where}: COUNTER must be bits 48-51, little endian")
+        if k is None or (k.start, k.length, k.byte_order) != (56, 8, "little_endian"):
+            raise BuildError(f"{where}: CHECKSUM must be byte 7, little endian")
+
+
+def _manifest(gen: Path) -> dict:
+    path = gen / "manifest.json"
+    try:
+        return json.loads(path.read_text())
+    except FileNotFoundError:
+        raise BuildError(f"{path}: no codegen manifest; run `crmgen codegen DESIGN -o {gen}` first") from None
+    except json.JSONDecodeError as exc:
+        raise BuildError(f"{path}: not JSON ({exc.msg}, line {exc.lineno})") from None
+
+
+def axes_ir(manifest: dict, where: str) -> list[dict]:
+    """The adapter's view of each axis: prefix, and the index into the FCU's signals/surfaces/commands."""
+    out = []
+    axes = manifest.get("axes")
+    if not isinstance(axes, dict) or not axes:
+        raise BuildError(f"{where}: manifest has no axes")
+    for name in sorted(axes):
+        ax = axes[name]
+        sig = ax.get("signals", {})
+        try:
+            outs = [s["name"] for s in sig["outputs"]]
+            ins = [s["name"] for s in sig["inputs"]]
+            regs = [s["name"] for s in sig["regulated"]]
+        except (KeyError, TypeError):
+            raise BuildError(f"{where}: axes.{name}.signals needs outputs, inputs and regulated names") from None
+        for label, names, known in (("outputs", outs, SIGNALS), ("inputs", ins, SURFACES),
+                                    ("regulated", regs, COMMANDS)):
+            for n in names:
+                if n not in known:
+                    raise BuildError(f"{where}: axes.{name}.signals.{label}: {n!r} is not one the FCU provides "
+                                     f"({', '.join(known)})")
+        out.append({
+            "name": name, "prefix": ax["prefix"], "PREFIX": ax["prefix"].upper(),
+            "y_sig": [SIGNALS.index(n) for n in outs],
+            "u_surf": [SURFACES.index(n) for n in ins],
+            "z_cmd": [COMMANDS.index(n) for n in regs],
+            "z_sig": [SIGNALS.index(n) for n in regs],
+            "cmd_min": [s.get("cmd_min") for s in sig["regulated"]],
+            "cmd_max": [s.get("cmd_max") for s in sig["regulated"]],
+        })
+    return out
+
+
+def _render_axes(manifest: dict, where: str) -> str:
+    import jinja2
+
+    env = jinja2.Environment(loader=jinja2.FileSystemLoader(str(FCU_DIR)), undefined=jinja2.StrictUndefined,
+                             trim_blocks=True, lstrip_blocks=True, keep_trailing_newline=True)
+    axes = axes_ir(manifest, where)
+    cmd_min, cmd_max = [0.0] * len(COMMANDS), [0.0] * len(COMMANDS)
+    for ax in axes:
+        for i, c in enumerate(ax["z_cmd"]):
+            cmd_min[c], cmd_max[c] = float(ax["cmd_min"][i]), float(ax["cmd_max"][i])
+    roles = {"lon": -1, "lat": -1}
+    for i, ax in enumerate(axes):
+        if ax["name"].startswith("lon"):
+            roles["lon"] = i
+        elif ax["name"].startswith("lat"):
+            roles["lat"] = i
+    return env.get_template("fcu_axes.c.j2").render(
+        axes=axes, numeric=manifest.get("numeric", "float32"), cmd_min=cmd_min, cmd_max=cmd_max,
+        lon_index=roles["lon"], lat_index=roles["lat"], n_cmd=len(COMMANDS))
+
+
+def _sha(paths: list[Path], extra: str) -> str:
+    h = hashlib.sha256(extra.encode())
+    for p in sorted(paths):
+        h.update(str(p.relative_to(ROOT) if p.is_relative_to(ROOT) else p).encode())
+        h.update(p.read_bytes())
+    return h.hexdigest()
+
+
+def _mavlink_xml_dir() -> Path:
+    import pymavlink
+
+    return Path(pymavlink.__file__).resolve().parent / "dialects" / "v20"
+
+
+def build(gen: Path, out: Path, cc: str = "gcc") -> Build:
+    """Generate the codecs and compile the FCU against the generated flight code in ``gen``.
+
+    Raises
+    ------
+    BuildError
+        Missing manifest, a signal the FCU cannot feed, a failing code generator or compiler.
+    """
+    gen, out = Path(gen), Path(out)
+    manifest = _manifest(gen)
+    where = str(gen / "manifest.json")
+    c_gen = sorted(gen.glob("*.c"))
+    if not c_gen:
+        raise BuildError(f"{gen}: no generated C files")
+    runtime_c = sorted(RUNTIME.glob("*.c"))
+    fcu_src = [FCU_DIR / "fcu.c", FCU_DIR / "fcu.h", FCU_DIR / "fcu_axes.h", FCU_DIR / "fcu_axes.c.j2",
+               FCU_DIR / "fcu_main.c"]
+    inputs = [DBC, DIALECT, *fcu_src, *c_gen, *sorted(gen.glob("*.h")), gen / "manifest.json", *runtime_c,
+              *sorted(RUNTIME.glob("*.h"))]
+    import cantools
+    import pymavlink
+
+    key = _sha(inputs, json.dumps([cc, CFLAGS, cantools.__version__, pymavlink.__version__,
+                                   Path(__file__).read_text()]))
+    b = Build(out=out, gen=gen, lib=out / "libfcu.so", exe=out / "fcu_sil", pymav=out / "pymav",
+              manifest=manifest)
+    stamp = out / "build.stamp"
+    if stamp.exists() and stamp.read_text() == key and b.lib.exists() and b.exe.exists():
+        return b
+    if shutil.which(cc) is None:
+        raise BuildError(f"{cc}: compiler not found (run `make setup-sil`)")
+    out.mkdir(parents=True, exist_ok=True)
+
+    db = cantools.database.load_file(str(DBC))
+    check_dbc(db)
+    can_dir = out / "can"
+    can_dir.mkdir(exist_ok=True)
+    _run([sys.executable, "-m", "cantools", "generate_c_source", "--use-round", "--use-float",
+          "-o", str(can_dir), str(DBC)], "cantools generate_c_source")
+
+    xml_dir = out / "mavlink_xml"
+    xml_dir.mkdir(exist_ok=True)
+    for name in ("common.xml", "standard.xml", "minimal.xml"):
+        shutil.copyfile(_mavlink_xml_dir() / name, xml_dir / name)
+    shutil.copyfile(DIALECT, xml_dir / DIALECT.name)
+    mav_dir = out / "mavlink"
+    if mav_dir.exists():
+        shutil.rmtree(mav_dir)
+    _run([sys.executable, "-m", "pymavlink.tools.mavgen", "--lang=C", "--wire-protocol=2.0", "-o", str(mav_dir),
+          str(xml_dir / DIALECT.name)], "mavgen (C)")
+    b.pymav.mkdir(exist_ok=True)
+    _run([sys.executable, "-m", "pymavlink.tools.mavgen", "--lang=Python3", "--wire-protocol=2.0",
+          "-o", str(b.pymav / "crmgen.py"), str(xml_dir / DIALECT.name)], "mavgen (Python)")
+
+    (out / "fcu_axes.c").write_text(_render_axes(manifest, where))
+
+    inc = ["-I", str(FCU_DIR), "-I", str(gen), "-I", str(RUNTIME), "-I", str(can_dir), "-I", str(mav_dir)]
+    srcs = [FCU_DIR / "fcu.c", out / "fcu_axes.c", can_dir / "ghv.c", *c_gen, *runtime_c]
+    flags = [*CFLAGS, *CFLAGS_3RDPARTY]
+    _run([cc, *flags, "-fPIC", "-shared", *inc, *map(str, srcs), "-lm", "-o", str(b.lib)], "gcc (libfcu.so)")
+    _run([cc, *flags, *inc, *map(str, srcs), str(FCU_DIR / "fcu_main.c"), "-lm", "-o", str(b.exe)],
+         "gcc (fcu_sil)")
+    stamp.write_text(key)
+    return b
+
+
+def codegen(design: Path, gen: Path, numeric: str) -> None:
+    """Generate the flight code of ``design`` into ``gen`` with ``crmgen codegen`` (its own directory)."""
+    crmgen = Path(sys.executable).with_name("crmgen")
+    cmd = [str(crmgen) if crmgen.exists() else "crmgen", "codegen", str(design), "-o", str(gen),
+           "--numeric", numeric]
+    proc = subprocess.run(cmd, capture_output=True, text=True, env={**os.environ})
+    if proc.returncode != 0:
+        msg = (proc.stderr or proc.stdout).strip().splitlines()
+        raise BuildError(f"crmgen codegen {design} failed: {msg[-1] if msg else 'no output'}")

@@ -1,0 +1,54 @@
+/* The FCU's view of the generated controllers: one call steps every axis of the design.
+ *
+ * The implementation (build/sil/fcu_axes.c) is rendered by sil/build.py from sil/fcu/fcu_axes.c.j2 and
+ * the codegen manifest: it maps the design's measured outputs, regulated outputs and inputs to the signals
+ * below by name, converts to the back-end's number format (float32 or fixed) and calls P_step.
+ */
+#ifndef CRMGEN_FCU_AXES_H
+#define CRMGEN_FCU_AXES_H
+
+#include <stdint.h>
+
+/* Sensor signals of a sample (design units: rad, rad/s; accelerations m/s^2). */
+enum {
+    FCU_SIG_P = 0, FCU_SIG_Q, FCU_SIG_R,
+    FCU_SIG_PHI, FCU_SIG_THETA, FCU_SIG_PSI,
+    FCU_SIG_AX, FCU_SIG_AY, FCU_SIG_AZ,
+    FCU_SIG_ALPHA, FCU_SIG_BETA, FCU_SIG_MACH,
+    FCU_N_SIG
+};
+
+/* Surfaces, in bus order. */
+enum { FCU_SURF_ELEV = 0, FCU_SURF_AIL, FCU_SURF_RUD, FCU_N_SURF };
+
+/* Set-points: roll angle (rad) and pitch rate (rad/s). */
+enum { FCU_CMD_PHI = 0, FCU_CMD_Q, FCU_N_CMD };
+
+#define FCU_MAX_AXES 4
+
+typedef struct {
+    uint32_t n_axes;
+    float theta_norm[FCU_MAX_AXES];   /* ||Theta||_F per axis, in axis order of the manifest */
+    float z_err[FCU_MAX_AXES];        /* z_cmd - z of the first regulated output per axis */
+    uint32_t faults[FCU_MAX_AXES];    /* fault count of the flight code per axis */
+} fcu_axes_telem_t;
+
+/* P_init on every axis, and the trim the controllers work about: the sample's trim (subtracted before the
+ * step) and the surfaces' trim (added to the flight code's perturbation commands, within the limits). */
+void fcu_axes_init(const float y_trim[FCU_N_SIG], const float u_trim_deg[FCU_N_SURF]);
+/* P_reset_adaptation on every axis. */
+void fcu_axes_reset_adaptation(void);
+/* One step of every axis: sig[] the sample (NaN where missing), cmd[] set-points, adapt switch;
+ * u_deg[] receives the total limited commands of the surfaces the axes drive (others untouched). */
+void fcu_axes_step(const float sig[FCU_N_SIG], const float cmd[FCU_N_CMD], uint8_t adapt,
+                   float u_deg[FCU_N_SURF]);
+/* Declared range of each set-point (from the design's regulated outputs); a set-point outside is refused. */
+extern const float fcu_axes_cmd_min[FCU_N_CMD];
+extern const float fcu_axes_cmd_max[FCU_N_CMD];
+/* Telemetry of the axes after the last step. */
+void fcu_axes_telemetry(fcu_axes_telem_t *t);
+/* Index of the axes in the telemetry, by role: longitudinal and lateral (-1 if the design has none). */
+extern const int fcu_axes_lon_index;
+extern const int fcu_axes_lat_index;
+
+#endif /* CRMGEN_FCU_AXES_H */

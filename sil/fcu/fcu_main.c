@@ -1,0 +1,257 @@
+/* crmgen SIL flight computer as a separate process: MAVLink HIL over UDP on 127.0.0.1, as PX4 SITL does.
+ *
+ * The simulator sends HIL_STATE_QUATERNION then HIL_SENSOR per tick; the FCU steps once on HIL_SENSOR and
+ * answers HIL_ACTUATOR_CONTROLS (controls[0..2] = elevator, aileron, rudder over their limits, -1..1).
+ * A COMMAND_LONG MAV_CMD_REQUEST_MESSAGE for CRM_STATUS is answered on both links with the counters
+ * (the ground copy first, so that the simulator knows how many ground messages to wait for).
+ * The ground link (CRM_SETPOINT in; telemetry out) is a second socket. Replies go to whoever sent last.
+ *
+ * Usage: fcu_sil --hil PORT --gcs PORT [--u-trim E,A,R] [--y-trim V0,..,V11] [--limit E,A,R]
+ *                 [--phi-cmd RAD] [--q-cmd RAD_S] [--adapt 0|1]
+ * Binds 127.0.0.1 only. Prints "fcu_sil ready" on stdout once both sockets are bound. */
+#define _POSIX_C_SOURCE 200809L
+#include <arpa/inet.h>
+#include <errno.h>
+#include <math.h>
+#include <netinet/in.h>
+#include <poll.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include "fcu.h"
+#include "crmgen/mavlink.h"
+
+static int bind_udp(int port)
+{
+    int fd = socket(AF_INET, SOCK_DGRAM, 0);
+    if (fd < 0) {
+        return -1;
+    }
+    struct sockaddr_in a;
+    memset(&a, 0, sizeof a);
+    a.sin_family = AF_INET;
+    a.sin_port = htons((uint16_t)port);
+    a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    if (bind(fd, (struct sockaddr *)&a, sizeof a) != 0) {
+        close(fd);
+        return -1;
+    }
+    return fd;
+}
+
+static int parse_list(const char *s, float *out, int n)
+{
+    char *end = NULL;
+    for (int i = 0; i < n; i++) {
+        out[i] = strtof(s, &end);
+        if (end == s) {
+            return -1;
+        }
+        s = end;
+        if (i + 1 < n) {
+            if (*s != ',') {
+                return -1;
+            }
+            s++;
+        }
+    }
+    return (*s == '\0') ? 0 : -1;
+}
+
+static int usage(const char *why)
+{
+    fprintf(stderr, "fcu_sil: %s\n", why);
+    return 2;
+}
+
+typedef struct {
+    int fd;
+    struct sockaddr_in peer;
+    int have_peer;
+    mavlink_message_t msg;
+    mavlink_status_t status;
+} link_t;
+
+static void link_send(link_t *l, const uint8_t *buf, size_t n)
+{
+    if (l->have_peer) {
+        (void)sendto(l->fd, buf, n, 0, (struct sockaddr *)&l->peer, sizeof l->peer);
+    }
+}
+
+static void flush_gcs(link_t *gcs)
+{
+    uint8_t buf[MAVLINK_MAX_PACKET_LEN];
+    size_t n;
+    while ((n = fcu_gcs_tx(buf, sizeof buf)) > 0u) {
+        link_send(gcs, buf, n);
+    }
+}
+
+static void quat_to_euler(const float q[4], float *phi, float *theta, float *psi)
+{
+    /* q = [w, x, y, z], body to NED (HIL_STATE_QUATERNION convention) */
+    *phi = atan2f(2.0f * (q[0] * q[1] + q[2] * q[3]), 1.0f - 2.0f * (q[1] * q[1] + q[2] * q[2]));
+    float s = 2.0f * (q[0] * q[2] - q[3] * q[1]);
+    s = (s > 1.0f) ? 1.0f : ((s < -1.0f) ? -1.0f : s);
+    *theta = asinf(s);
+    *psi = atan2f(2.0f * (q[0] * q[3] + q[1] * q[2]), 1.0f - 2.0f * (q[2] * q[2] + q[3] * q[3]));
+}
+
+int main(int argc, char **argv)
+{
+    int hil_port = 0;
+    int gcs_port = 0;
+    fcu_config_t cfg;
+    memset(&cfg, 0, sizeof cfg);
+    for (int i = 0; i < FCU_N_SURF; i++) {
+        cfg.surf_limit_deg[i] = 30.0f;
+    }
+    for (int i = 1; i < argc; i++) {
+        const char *k = argv[i];
+        if (i + 1 >= argc) {
+            return usage("option without a value");
+        }
+        const char *v = argv[++i];
+        int bad = 0;
+        if (strcmp(k, "--hil") == 0) {
+            hil_port = atoi(v);
+        } else if (strcmp(k, "--gcs") == 0) {
+            gcs_port = atoi(v);
+        } else if (strcmp(k, "--u-trim") == 0) {
+            bad = parse_list(v, cfg.u_trim_deg, FCU_N_SURF);
+        } else if (strcmp(k, "--y-trim") == 0) {
+            bad = parse_list(v, cfg.y_trim, FCU_N_SIG);
+        } else if (strcmp(k, "--limit") == 0) {
+            bad = parse_list(v, cfg.surf_limit_deg, FCU_N_SURF);
+        } else if (strcmp(k, "--phi-cmd") == 0) {
+            bad = parse_list(v, &cfg.phi_cmd_rad, 1);
+        } else if (strcmp(k, "--q-cmd") == 0) {
+            bad = parse_list(v, &cfg.q_cmd_rad_s, 1);
+        } else if (strcmp(k, "--adapt") == 0) {
+            cfg.adapt = (uint8_t)(atoi(v) != 0);
+        } else {
+            return usage("unknown option");
+        }
+        if (bad != 0) {
+            return usage("bad list value");
+        }
+    }
+    if ((hil_port <= 0) || (gcs_port <= 0)) {
+        return usage("--hil PORT and --gcs PORT are required");
+    }
+    link_t hil;
+    link_t gcs;
+    memset(&hil, 0, sizeof hil);
+    memset(&gcs, 0, sizeof gcs);
+    hil.fd = bind_udp(hil_port);
+    gcs.fd = bind_udp(gcs_port);
+    if ((hil.fd < 0) || (gcs.fd < 0)) {
+        fprintf(stderr, "fcu_sil: cannot bind 127.0.0.1 (%s)\n", strerror(errno));
+        return 1;
+    }
+    fcu_init(&cfg);
+    printf("fcu_sil ready\n");
+    fflush(stdout);
+
+    float sig[FCU_N_SIG];
+    for (int i = 0; i < FCU_N_SIG; i++) {
+        sig[i] = NAN;
+    }
+    uint32_t hil_rx = 0u;
+    uint32_t hil_tx = 0u;
+    uint8_t buf[2048];
+    for (;;) {
+        struct pollfd pf[2] = { { hil.fd, POLLIN, 0 }, { gcs.fd, POLLIN, 0 } };
+        if (poll(pf, 2, -1) < 0) {
+            if (errno == EINTR) {
+                continue;
+            }
+            return 1;
+        }
+        if ((pf[1].revents & POLLIN) != 0) {
+            socklen_t al = sizeof gcs.peer;
+            ssize_t n = recvfrom(gcs.fd, buf, sizeof buf, 0, (struct sockaddr *)&gcs.peer, &al);
+            if (n > 0) {
+                gcs.have_peer = 1;
+                (void)fcu_gcs_rx(buf, (size_t)n);
+                flush_gcs(&gcs);
+            }
+        }
+        if ((pf[0].revents & POLLIN) == 0) {
+            continue;
+        }
+        socklen_t al = sizeof hil.peer;
+        ssize_t n = recvfrom(hil.fd, buf, sizeof buf, 0, (struct sockaddr *)&hil.peer, &al);
+        if (n <= 0) {
+            continue;
+        }
+        hil.have_peer = 1;
+        for (ssize_t i = 0; i < n; i++) {
+            if (mavlink_parse_char(MAVLINK_COMM_1, buf[i], &hil.msg, &hil.status) == 0u) {
+                continue;
+            }
+            hil_rx++;
+            mavlink_message_t out;
+            uint8_t tx[MAVLINK_MAX_PACKET_LEN];
+            switch (hil.msg.msgid) {
+            case MAVLINK_MSG_ID_HIL_STATE_QUATERNION: {
+                mavlink_hil_state_quaternion_t s;
+                mavlink_msg_hil_state_quaternion_decode(&hil.msg, &s);
+                quat_to_euler(s.attitude_quaternion, &sig[FCU_SIG_PHI], &sig[FCU_SIG_THETA], &sig[FCU_SIG_PSI]);
+                break;
+            }
+            case MAVLINK_MSG_ID_HIL_SENSOR: {
+                mavlink_hil_sensor_t s;
+                mavlink_msg_hil_sensor_decode(&hil.msg, &s);
+                sig[FCU_SIG_P] = s.xgyro;
+                sig[FCU_SIG_Q] = s.ygyro;
+                sig[FCU_SIG_R] = s.zgyro;
+                sig[FCU_SIG_AX] = s.xacc;
+                sig[FCU_SIG_AY] = s.yacc;
+                sig[FCU_SIG_AZ] = s.zacc;
+                fcu_step_sample(s.time_usec, sig);
+                flush_gcs(&gcs);
+                fcu_status_t st;
+                fcu_get_status(&st);
+                float controls[16] = { 0.0f };
+                for (int k = 0; k < FCU_N_SURF; k++) {
+                    controls[k] = st.u_cmd_deg[k] / cfg.surf_limit_deg[k];
+                }
+                (void)mavlink_msg_hil_actuator_controls_pack_chan(
+                    FCU_SYSID, FCU_COMPID, MAVLINK_COMM_1, &out, s.time_usec, controls,
+                    (uint8_t)(MAV_MODE_FLAG_SAFETY_ARMED | MAV_MODE_FLAG_HIL_ENABLED),
+                    (uint64_t)HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP);
+                link_send(&hil, tx, mavlink_msg_to_send_buffer(tx, &out));
+                hil_tx++;
+                break;
+            }
+            case MAVLINK_MSG_ID_COMMAND_LONG: {
+                mavlink_command_long_t c;
+                mavlink_msg_command_long_decode(&hil.msg, &c);
+                if ((c.command == MAV_CMD_REQUEST_MESSAGE) && ((int)c.param1 == MAVLINK_MSG_ID_CRM_STATUS)) {
+                    fcu_hil_counted(hil_rx, hil_tx + 1u);
+                    fcu_gcs_send_status();
+                    flush_gcs(&gcs);
+                    fcu_status_t st;
+                    fcu_get_status(&st);
+                    const fcu_counters_t *k = &st.c;
+                    (void)mavlink_msg_crm_status_pack_chan(FCU_SYSID, FCU_COMPID, MAVLINK_COMM_1, &out,
+                                                           (uint32_t)(st.t_us / 1000u), k->steps, k->can_rx,
+                                                           k->can_tx, k->can_rejected, k->gcs_rx, k->gcs_tx,
+                                                           k->stale, k->faults_lon, k->faults_lat,
+                                                           k->hil_rx, k->hil_tx);
+                    link_send(&hil, tx, mavlink_msg_to_send_buffer(tx, &out));
+                    hil_tx++;
+                }
+                break;
+            }
+            default:
+                break;
+            }
+        }
+    }
+}

@@ -1,0 +1,62 @@
+<?xml version="1.0"?>
+<!-- crmgen project dialect: the adaptive flight code's telemetry and set-points, on top of common.xml.
+     Message IDs 54000-54009 are reserved for this dialect (no collision with the dialects pymavlink ships). -->
+<mavlink>
+  <include>common.xml</include>
+  <version>3</version>
+  <dialect>0</dialect>
+  <enums>
+    <enum name="CRM_SETPOINT_RESULT">
+      <description>Answer of the flight computer to CRM_SETPOINT.</description>
+      <entry value="0" name="CRM_SETPOINT_ACCEPTED"><description>Set-point accepted and in use from the next step.</description></entry>
+      <entry value="1" name="CRM_SETPOINT_REJECTED_RANGE"><description>A command is outside its declared range or not finite; the previous set-point stays.</description></entry>
+    </enum>
+  </enums>
+  <messages>
+    <message id="54000" name="CRM_SETPOINT">
+      <description>Ground to flight computer: roll-angle and pitch-rate commands of the CRM controllers, and whether adaptation runs. Answered by CRM_SETPOINT_ACK.</description>
+      <field type="uint8_t" name="target_system">System ID</field>
+      <field type="uint8_t" name="target_component">Component ID</field>
+      <field type="uint16_t" name="seq">Set-point sequence number, echoed in the answer</field>
+      <field type="float" name="phi_cmd" units="rad">Roll-angle command (lateral axis)</field>
+      <field type="float" name="q_cmd" units="rad/s">Pitch-rate command (longitudinal axis)</field>
+      <field type="uint8_t" name="adapt">1: adaptive laws run; 0: baseline only (Theta held at 0)</field>
+    </message>
+    <message id="54001" name="CRM_SETPOINT_ACK">
+      <description>Flight computer to ground: answer to CRM_SETPOINT.</description>
+      <field type="uint32_t" name="time_boot_ms" units="ms">Simulation time of the step that takes the set-point</field>
+      <field type="uint16_t" name="seq">Sequence number of the answered CRM_SETPOINT</field>
+      <field type="uint8_t" name="result" enum="CRM_SETPOINT_RESULT">Result</field>
+    </message>
+    <message id="54002" name="CRM_SURFACES">
+      <description>Surface commands of the flight code and positions reported by the servos.</description>
+      <field type="uint32_t" name="time_boot_ms" units="ms">Simulation time</field>
+      <field type="float[3]" name="cmd" units="deg">Commanded deflection: elevator, aileron, rudder</field>
+      <field type="float[3]" name="pos" units="deg">Servo-reported position: elevator, aileron, rudder</field>
+    </message>
+    <message id="54003" name="CRM_ADAPT">
+      <description>State of the adaptive laws (eq. 45) per axis.</description>
+      <field type="uint32_t" name="time_boot_ms" units="ms">Simulation time</field>
+      <field type="float" name="theta_norm_lon">Frobenius norm of Theta, longitudinal</field>
+      <field type="float" name="theta_norm_lat">Frobenius norm of Theta, lateral</field>
+      <field type="float" name="z_err_lon" units="rad/s">Tracking error z_cmd - z, longitudinal (pitch rate)</field>
+      <field type="float" name="z_err_lat" units="rad">Tracking error z_cmd - z, lateral (roll angle)</field>
+      <field type="uint8_t" name="adapt">1 while adaptation is enabled</field>
+    </message>
+    <message id="54004" name="CRM_STATUS">
+      <description>Flight computer health: bus counters and the fault counters of the flight code.</description>
+      <field type="uint32_t" name="time_boot_ms" units="ms">Simulation time</field>
+      <field type="uint32_t" name="steps">Controller steps taken</field>
+      <field type="uint32_t" name="can_rx">CAN frames received and accepted</field>
+      <field type="uint32_t" name="can_tx">CAN frames sent</field>
+      <field type="uint32_t" name="can_rejected">CAN frames rejected (unknown ID, length, checksum, counter, range)</field>
+      <field type="uint32_t" name="gcs_rx">MAVLink messages received on the ground link</field>
+      <field type="uint32_t" name="gcs_tx">MAVLink messages sent on the ground link</field>
+      <field type="uint32_t" name="stale">Steps taken with a missing or invalid sensor sample</field>
+      <field type="uint32_t" name="faults_lon">Fault count reported by the longitudinal flight code</field>
+      <field type="uint32_t" name="faults_lat">Fault count reported by the lateral flight code</field>
+      <field type="uint32_t" name="hil_rx">HIL messages received (separate-process mode; 0 in-process)</field>
+      <field type="uint32_t" name="hil_tx">HIL messages sent, this one included when sent on the HIL link</field>
+    </message>
+  </messages>
+</mavlink>
