@@ -1,0 +1,126 @@
+"""The plant the SIL flies: one GHV, trimmed, stepped at its integration rate.
+
+    from sil.plant import Plant, PlantConfig, Uncertainty
+    plant = Plant(PlantConfig(uncertainty=Uncertainty.paper()))
+    tp = plant.trim(mach=6.0, altitude_ft=80000.0)     # sets the state; tp.commands_deg holds the trim
+    plant.step(tp.commands_deg, 1.0 / 400.0)           # 5 RK4 steps of 0.5 ms, commands held (deg)
+    y = plant.sensors()                                # dict of true measurements (sensors.CHANNELS)
+
+``step`` runs in the compiled kernel (kernel.c through cffi) by default; ``backend="numpy"`` runs the
+vectorised numpy dynamics of sixdof.py, which the batch uses too. Both give the same numbers to rounding.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from . import sixdof
+from .config import PlantConfig
+from .errors import VehicleLost
+from .sensors import truth
+from .trim import TrimPoint, trim
+
+
+class Plant:
+    """One vehicle. State in the layout of sixdof.STATES (ft, ft/s, rad, rad/s, deg, deg/s)."""
+
+    def __init__(self, config: PlantConfig | None = None, backend: str = "numpy"):
+        self.config = config if config is not None else PlantConfig()
+        if backend not in ("c", "numpy"):
+            raise ValueError(f"backend must be 'c' or 'numpy', got {backend!r}")
+        self.backend = backend
+        self._kernel = None
+        if backend == "c":
+            from .kernel import load
+            self._kernel = load()
+        self.dt_s = self.config.dt_s
+        self.t_s = 0.0
+        self.trim_point: TrimPoint | None = None
+        self._x = np.zeros(sixdof.NSTATE)
+        self._P = self.config.params(0.0)
+        self._u = np.zeros(3)
+
+    # -- set-up ---------------------------------------------------------------------------------------------
+    def trim(self, mach: float = 6.0, altitude_ft: float = 80000.0) -> TrimPoint:
+        """Trim (trim.trim), set the state and thrust to it, and reset the time to 0."""
+        tp = trim(self.config, mach, altitude_ft)
+        self.trim_point = tp
+        self._x = tp.state.copy()
+        self._P = tp.params.copy()
+        self._u = tp.commands_deg.copy()
+        self.t_s = 0.0
+        return tp
+
+    @property
+    def state(self) -> np.ndarray:
+        """A copy of the state (18,)."""
+        return self._x.copy()
+
+    @state.setter
+    def state(self, x: np.ndarray) -> None:
+        x = np.asarray(x, dtype=float)
+        if x.shape != (sixdof.NSTATE,):
+            raise ValueError(f"state must have shape ({sixdof.NSTATE},), got {x.shape}")
+        self._x = x.copy()
+
+    @property
+    def params(self) -> np.ndarray:
+        return self._P.copy()
+
+    @property
+    def thrust_lbf(self) -> float:
+        return float(self._P[sixdof.IP["thrust"]])
+
+    def set_thrust(self, thrust_lbf: float) -> None:
+        self._P[sixdof.IP["thrust"]] = float(thrust_lbf)
+
+    # -- simulation -----------------------------------------------------------------------------------------
+    def step(self, u_cmd_deg, dt_s: float | None = None) -> None:
+        """Advance by ``dt_s`` (a whole number of integration steps; default one) holding the surface
+        commands ``u_cmd_deg`` = (elevator, aileron, rudder), deg.
+
+        Raises
+        ------
+        ValueError
+            If dt_s is not a positive whole multiple of the integration step.
+        VehicleLost
+            If the state leaves the model (the state is left at the last valid step).
+        """
+        n = 1 if dt_s is None else self._substeps(dt_s)
+        u = self._u
+        u[0], u[1], u[2] = u_cmd_deg
+        if self._kernel is not None:
+            ok = self._kernel.step(self._x, u, self._P, self.dt_s, n)
+            done = n if ok < 0 else ok
+        else:
+            x = self._x[:, None]
+            P = self._P[:, None]
+            uu = u[:, None]
+            done = n
+            for k in range(n):
+                xn = sixdof.rk4_step(x, uu, P, self.dt_s)
+                if sixdof.lost(xn)[0]:
+                    done = k
+                    break
+                x = xn
+            self._x = x[:, 0].copy()
+        self.t_s += done * self.dt_s
+        if done < n:
+            raise VehicleLost(f"vehicle lost at t = {self.t_s + self.dt_s:.4f} s: state left the model "
+                              f"(|theta| > 89 deg, outside the atmosphere, or non-finite)", self.t_s + self.dt_s)
+
+    def _substeps(self, dt_s: float) -> int:
+        n = round(dt_s / self.dt_s)
+        if n < 1 or not math.isclose(n * self.dt_s, dt_s, rel_tol=1e-9, abs_tol=0.0):
+            raise ValueError(f"dt_s = {dt_s:g} s is not a whole multiple of the plant step {self.dt_s:g} s")
+        return n
+
+    def derivative(self) -> np.ndarray:
+        """State derivative at the current state and the last commands."""
+        return sixdof.derivative(self._x[:, None], self._u[:, None], self._P[:, None])[:, 0]
+
+    def sensors(self) -> dict[str, float]:
+        """True (noise-free) measurements at the current state; sensors.SensorModel adds errors."""
+        return truth(self._x, self._u, self._P)

@@ -1,0 +1,128 @@
+"""Trim: straight and level, wings level flight at a given Mach number and altitude.
+
+Unknowns z = [alpha (rad), beta (rad), thrust (lbf), elevator, aileron, rudder (deg)], with phi = 0,
+theta = alpha (so that the flight path is level for any beta), psi = 0, p = q = r = 0 and every actuator at
+rest at its deflection. Equations: the six body-axis accelerations u', v', w' (ft/s^2) and p', q', r'
+(rad/s^2) vanish. scipy's MINPACK hybrid solver finds the root, then Newton steps with a central-difference
+Jacobian polish it until the largest residual is below 1e-8 (typically about 1e-13).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import root
+
+from .atmosphere import atmosphere
+from .config import PlantConfig
+from .errors import TrimError
+from .sixdof import IP, NSTATE, derivative
+
+TOL = 1e-8
+
+
+@dataclass(frozen=True)
+class TrimPoint:
+    """A trimmed flight condition."""
+
+    mach: float
+    altitude_ft: float
+    airspeed_ft_s: float
+    qbar_psf: float
+    alpha_rad: float
+    beta_rad: float
+    thrust_lbf: float
+    surfaces_deg: tuple[float, float, float]   # elevator, aileron, rudder
+    state: np.ndarray                          # (18,) plant state at trim
+    params: np.ndarray                         # (NPARAM,) parameters with the trim thrust
+    residual: float                            # largest |acceleration| left, ft/s^2 or rad/s^2
+
+    @property
+    def commands_deg(self) -> np.ndarray:
+        """The surface commands that hold the trim."""
+        return np.array(self.surfaces_deg)
+
+
+def trim_state(z: np.ndarray, airspeed: float, altitude_ft: float) -> np.ndarray:
+    """Plant state for trim unknowns z (columns: z may be (6,) or (6, N))."""
+    z = np.asarray(z, dtype=float)
+    alpha, beta = z[0], z[1]
+    x = np.zeros((NSTATE,) + z.shape[1:])
+    x[2] = -altitude_ft
+    x[3] = airspeed * np.cos(alpha) * np.cos(beta)
+    x[4] = airspeed * np.sin(beta)
+    x[5] = airspeed * np.sin(alpha) * np.cos(beta)
+    x[7] = alpha
+    x[12:15] = z[3:6]
+    return x
+
+
+def _residuals(z: np.ndarray, airspeed: float, altitude_ft: float, P: np.ndarray) -> np.ndarray:
+    """Accelerations at the trim unknowns z, (6,) or (6, N)."""
+    x = trim_state(z, airspeed, altitude_ft)
+    two_d = x.ndim == 2
+    if not two_d:
+        x = x[:, None]
+        z = z[:, None]
+    PP = np.repeat(P[:, None], x.shape[1], axis=1)
+    PP[IP["thrust"]] = z[2]
+    d = derivative(x, x[12:15], PP)
+    res = np.concatenate([d[3:6], d[9:12]])
+    return res if two_d else res[:, 0]
+
+
+def trim(config: PlantConfig, mach: float, altitude_ft: float) -> TrimPoint:
+    """Trim the vehicle of ``config`` at ``mach`` and ``altitude_ft`` (geometric).
+
+    Raises
+    ------
+    TrimError
+        If the solver does not reach residuals below 1e-8, or a surface would exceed its position limit.
+    """
+    if not (math.isfinite(mach) and mach > 0.0):
+        raise TrimError(f"trim: Mach must be a positive number, got {mach:g}")
+    try:
+        _, _, rho, a = atmosphere(altitude_ft)
+    except ValueError as exc:
+        raise TrimError(f"trim: {exc}") from None
+    V = mach * a
+    cal = config.calibration
+    P = config.params(0.0)
+    z0 = np.array([math.radians(cal.alpha_deg), 0.0, config.aero().thrust_lbf, cal.elevator_deg, 0.0, 0.0])
+    scale = np.array([1e-2, 1e-2, 1e2, 1.0, 1.0, 1.0])
+
+    sol = root(lambda s: _residuals(z0 + scale * s, V, altitude_ft, P), np.zeros(6), method="hybr",
+               options={"xtol": 1e-14, "maxfev": 2000})
+    z = z0 + scale * sol.x
+    # Newton polish with a central-difference Jacobian (all 12 perturbations in one vectorised call).
+    for _ in range(8):
+        r = _residuals(z, V, altitude_ft, P)
+        if np.max(np.abs(r)) < 1e-13:
+            break
+        h = 1e-6 * scale
+        Z = np.repeat(z[:, None], 12, axis=1)
+        Z[np.arange(6), np.arange(6)] += h
+        Z[np.arange(6), 6 + np.arange(6)] -= h
+        R = _residuals(Z, V, altitude_ft, P)
+        J = (R[:, :6] - R[:, 6:]) / (2.0 * h)
+        z = z - np.linalg.solve(J, r)
+    r = _residuals(z, V, altitude_ft, P)
+    resid = float(np.max(np.abs(r)))
+    if not np.all(np.isfinite(z)) or resid >= TOL:
+        raise TrimError(f"trim at Mach {mach:g}, {altitude_ft:g} ft ({config.uncertainty.describe()}): "
+                        f"no convergence (largest residual {resid:.3g})")
+    act = config.actuators
+    for name, value in zip(("elevator", "aileron", "rudder"), z[3:6]):
+        if abs(value) > act.pos_max_deg:
+            raise TrimError(f"trim at Mach {mach:g}, {altitude_ft:g} ft ({config.uncertainty.describe()}): "
+                            f"{name} needs {value:.2f} deg, beyond its +-{act.pos_max_deg:g} deg limit")
+    if z[2] < 0.0:
+        raise TrimError(f"trim at Mach {mach:g}, {altitude_ft:g} ft: needs negative thrust ({z[2]:.1f} lbf)")
+    Pt = P.copy()
+    Pt[IP["thrust"]] = z[2]
+    return TrimPoint(mach=mach, altitude_ft=altitude_ft, airspeed_ft_s=V, qbar_psf=0.5 * rho * V * V,
+                     alpha_rad=float(z[0]), beta_rad=float(z[1]), thrust_lbf=float(z[2]),
+                     surfaces_deg=(float(z[3]), float(z[4]), float(z[5])), state=trim_state(z, V, altitude_ft),
+                     params=Pt, residual=resid)
