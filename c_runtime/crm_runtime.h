@@ -1,0 +1,203 @@
+/* crm_runtime: the model-independent support library of crmgen-generated flight code.
+ *
+ * Everything here is independent of any vehicle: saturating fixed-point arithmetic, position and rate
+ * limiters, the projection scale factor, fault counters and status flags. Generated modules include this
+ * header and check CRM_RUNTIME_ABI at compile time; a change to any type or function signature below bumps it.
+ *
+ * Memory: no allocation, no globals, no recursion; every loop is bounded by a constant. Cost figures are for
+ * one call on a 32-bit core without an FPU divide unless stated otherwise.
+ *
+ * MISRA C:2012 deviations, labelled where they occur:
+ *  - Rule 10.1 / 12.2 (implementation-defined right shift of a negative signed value) in crm_rshift_rnd64:
+ *    arithmetic shift is required and checked at compile time below.
+ */
+#ifndef CRM_RUNTIME_H
+#define CRM_RUNTIME_H
+
+#include <stdint.h>
+
+#define CRM_RUNTIME_ABI 1
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+/* The fixed-point back-end relies on arithmetic right shift of negative values (gcc, clang, armcc, IAR). */
+#if ((-1) >> 1) != -1
+#error "crm_runtime: signed right shift is not arithmetic on this compiler"
+#endif
+
+/* ---- Status flags (P_out_t.status) ------------------------------------------------------------------- */
+#define CRM_STATUS_INPUT_FAULT     0x0001u  /* an input was non-finite or out of its declared range: held */
+#define CRM_STATUS_POS_LIMITED     0x0002u  /* a surface command was clipped to its position limit */
+#define CRM_STATUS_RATE_LIMITED    0x0004u  /* a surface command was clipped by its rate limit */
+#define CRM_STATUS_ADAPT_FROZEN    0x0008u  /* adaptation did not run (adapt == 0 or an input fault) */
+#define CRM_STATUS_DEADZONE        0x0010u  /* adaptation enabled but ||S1 e_y|| within the dead-zone */
+#define CRM_STATUS_PROJECTED       0x0020u  /* Theta was projected back onto ||Theta||_F <= theta_max */
+#define CRM_STATUS_INTEGRATOR_HELD 0x0040u  /* anti-windup: the integral state was frozen or clamped */
+
+/* ---- Fault and event counters (saturate at UINT32_MAX, never wrap) ------------------------------------ */
+typedef struct {
+    uint32_t steps;            /* calls of the step since init */
+    uint32_t input_faults;     /* steps with at least one rejected input */
+    uint32_t limited_steps;    /* steps with a position or rate limit active */
+    uint32_t projections;      /* steps in which the projection acted */
+    uint32_t integrator_held;  /* steps with the integrator frozen or clamped */
+} crm_counters_t;
+
+/* Increment a counter, saturating. Cost: 2-3 instructions. */
+static inline void crm_count(uint32_t *c)
+{
+    if (*c != UINT32_MAX) {
+        *c += 1u;
+    }
+}
+
+/* ---- float32 helpers ---------------------------------------------------------------------------------- */
+
+/* 1 if lo <= x <= hi; 0 otherwise, including NaN and +-Inf (every comparison with NaN is false, and the
+ * bounds are finite). Valid without isfinite(), so no libm is needed. */
+static inline int crm_in_range_f(float x, float lo, float hi)
+{
+    return (x >= lo) && (x <= hi);
+}
+
+/* Position then rate limit of one surface command. prev is the last emitted command (within [lo, hi]),
+ * du the largest change per step (> 0). A non-finite command holds prev. Sets CRM_STATUS_POS_LIMITED or
+ * CRM_STATUS_RATE_LIMITED in *status. The result is always within [lo, hi] and within du of prev.
+ * Cost: 4 compares. */
+static inline float crm_limit_f(float cmd, float prev, float lo, float hi, float du, uint32_t *status)
+{
+    float out = cmd;
+    if (!(out >= lo)) {            /* also catches NaN */
+        out = (out != out) ? prev : lo;
+        *status |= CRM_STATUS_POS_LIMITED;
+    } else if (out > hi) {
+        out = hi;
+        *status |= CRM_STATUS_POS_LIMITED;
+    } else {
+        /* within limits */
+    }
+    if (out > prev + du) {
+        out = prev + du;
+        *status |= CRM_STATUS_RATE_LIMITED;
+    } else if (out < prev - du) {
+        out = prev - du;
+        *status |= CRM_STATUS_RATE_LIMITED;
+    } else {
+        /* within the rate limit */
+    }
+    if (!(out >= lo)) {            /* only if prev broke its contract (NaN or outside [lo, hi]) */
+        out = lo;
+    } else if (out > hi) {
+        out = hi;
+    } else {
+        /* the normal case */
+    }
+    return out;
+}
+
+/* Clamp to [-lim, lim]; returns 1 if it clamped. */
+static inline int crm_clamp_sym_f(float *x, float lim)
+{
+    if (*x > lim) {
+        *x = lim;
+        return 1;
+    }
+    if (*x < -lim) {
+        *x = -lim;
+        return 1;
+    }
+    return 0;
+}
+
+/* Scale factor that maps a matrix of squared Frobenius norm sumsq > bound^2 onto the ball of radius bound:
+ * bound / sqrt(sumsq), rounded down so the scaled matrix is within the ball despite float rounding.
+ * No libm: reciprocal square root by Newton iteration from an exponent-halving first guess (4 iterations,
+ * relative error below 1e-7). Precondition: sumsq > 0 and finite. Cost: about 20 flops. */
+float crm_proj_scale_f(float sumsq, float bound);
+
+/* ---- fixed-point helpers (int32 signals, int64 accumulators) ------------------------------------------ */
+
+/* Saturate a 64-bit value to int32. */
+static inline int32_t crm_sat32(int64_t x)
+{
+    if (x > (int64_t)INT32_MAX) {
+        return INT32_MAX;
+    }
+    if (x < (int64_t)INT32_MIN) {
+        return INT32_MIN;
+    }
+    return (int32_t)x;
+}
+
+/* Round-half-up right shift of an accumulator by s bits (1 <= s <= 62), then saturate to int32.
+ * MISRA 10.1/12.2 deviation: arithmetic shift of a negative value, checked at compile time above. */
+static inline int32_t crm_rshift_rnd64(int64_t acc, unsigned s)
+{
+    return crm_sat32((acc + ((int64_t)1 << (s - 1u))) >> s);
+}
+
+static inline int32_t crm_add_sat32(int32_t a, int32_t b)
+{
+    return crm_sat32((int64_t)a + (int64_t)b);
+}
+
+static inline int32_t crm_sub_sat32(int32_t a, int32_t b)
+{
+    return crm_sat32((int64_t)a - (int64_t)b);
+}
+
+/* Position then rate limit of a raw fixed-point command (same contract as crm_limit_f, no NaN case). */
+static inline int32_t crm_limit_q(int32_t cmd, int32_t prev, int32_t lo, int32_t hi, int32_t du, uint32_t *status)
+{
+    int32_t out = cmd;
+    if (out < lo) {
+        out = lo;
+        *status |= CRM_STATUS_POS_LIMITED;
+    } else if (out > hi) {
+        out = hi;
+        *status |= CRM_STATUS_POS_LIMITED;
+    } else {
+        /* within limits */
+    }
+    if ((int64_t)out > (int64_t)prev + (int64_t)du) {
+        out = crm_add_sat32(prev, du);
+        *status |= CRM_STATUS_RATE_LIMITED;
+    } else if ((int64_t)out < (int64_t)prev - (int64_t)du) {
+        out = crm_sub_sat32(prev, du);
+        *status |= CRM_STATUS_RATE_LIMITED;
+    } else {
+        /* within the rate limit */
+    }
+    return out;
+}
+
+/* Clamp to [-lim, lim] (lim >= 0); returns 1 if it clamped. */
+static inline int crm_clamp_sym_q(int32_t *x, int32_t lim)
+{
+    if (*x > lim) {
+        *x = lim;
+        return 1;
+    }
+    if (*x < -lim) {
+        *x = -lim;
+        return 1;
+    }
+    return 0;
+}
+
+/* Ceiling of the square root of x, for x < 2^63 (result < 2^32). Bit-by-bit, 32 iterations,
+ * no division. Cost: about 200 instructions. */
+uint32_t crm_isqrt_ceil64(uint64_t x);
+
+/* Projection in fixed point: scale every entry of t[0..count-1] by bound / ceil(sqrt(sumsq)) (Q31 factor,
+ * truncated toward zero so that the result is inside the ball). Precondition: sumsq > bound^2, bound > 0.
+ * Cost: one 64-bit division and count 64-bit multiplies. */
+void crm_project_q(int32_t *t, unsigned count, uint64_t sumsq, int32_t bound);
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif /* CRM_RUNTIME_H */

@@ -1,0 +1,53 @@
+"""``crmgen codegen FILE -o DIR [--numeric float32|fixed] [--force] [--axis NAME]``."""
+
+from __future__ import annotations
+
+import argparse
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("codegen", help="generate the C99 flight code of a design",
+                              description="Generate C99 flight code (one module per axis), the runtime and "
+                                          "manifest.json from a design file.")
+    p.add_argument("design", help="design file (TOML)")
+    p.add_argument("-o", "--output", default="build/gen", help="output directory (default build/gen)")
+    p.add_argument("--numeric", default="float32", choices=("float32", "fixed"), help="back-end (default float32)")
+    p.add_argument("--force", action="store_true",
+                   help="generate even if a certificate or the discrete closed-loop check fails")
+    p.add_argument("--axis", action="append", default=None, help="generate this axis only (repeatable)")
+    p.set_defaults(func=run)
+
+
+def _fmt_margin(m: dict) -> str:
+    g = m["gain_margin_db"]
+    f = lambda x: "inf" if x is None else f"{x:+.1f}"
+    pm = m["phase_margin_deg"]
+    return f"[{f(g[0])}, {f(g[1])}] dB, {'inf' if pm is None else f'{pm:.1f}'} deg"
+
+
+def run(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from .generate import generate
+    from .render import write_outputs
+    from .source import load_design
+
+    design = load_design(args.design)
+    gen = generate(design, numeric=args.numeric, force=args.force, axes=args.axis)
+    names = write_outputs(Path(args.output), gen.files, gen.manifest)
+    print(f"crmgen codegen: {design['design_file']} -> {args.output} ({args.numeric}, {design['rate_hz']:g} Hz)")
+    for r in gen.axes:
+        mg = r.loop.margins
+        line = f"  {r.name:<13} {r.prefix}.c/.h  spectral radius {r.loop.rho:.6f}"
+        print(line)
+        if mg and "discrete" in mg:
+            for kind in ("singular_value", "classical"):
+                print(f"    {kind:<15} continuous {_fmt_margin(mg['continuous'][kind])}  ->  "
+                      f"discrete {_fmt_margin(mg['discrete'][kind])}")
+        if r.formats is not None:
+            for line in r.formats.summary():
+                print("    " + line)
+    print("  files: " + " ".join(names))
+    for w in gen.warnings:
+        print(f"  warning: {w}")
+    return 0

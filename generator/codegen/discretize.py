@@ -1,0 +1,335 @@
+"""The discrete flight-code algorithm of one axis: exact ZOH of the compensator and its closed-loop check.
+
+The compensator the flight code runs is the CRM of eq. (5) used as an observer, with the integral state x_e of
+eq. (3) computed in the flight code itself. With y = [y_p; x_e] and L = [L_p, L_e] (columns split like y):
+
+    x_m' = (A + B Kx^T + L C) x_m - L_e x_e + B_cmd z_cmd - L_p dy        (eq. 5, y_m = C x_m)
+    x_e' = v,  v = z_cmd - z,  z = E dy + D_pz u                            (eq. 3, z from the measurements)
+
+with dy the measured outputs relative to trim. The controller state x_c = [x_m; x_e] and the inputs
+w = [z_cmd; dy; v] form one linear system, discretised jointly by a zero-order hold on w: this is exact for
+the ramp that x_e describes inside a sample, and the integrator row comes out as x_e[k+1] = x_e[k] + T v[k].
+Anti-windup sets v = 0 for a step, which the same matrices represent exactly.
+
+One step (the order the C code and :mod:`.reference` follow) uses x_c[k] and the inputs of sample k, then
+outputs u[k] = (Kx + Theta)^T x_m[k+1]: the CRM's fast modes settle within a sample, so the command uses the
+observer state that already includes y[k] (no extra sample of delay).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg as sla
+
+from ..errors import CertificateError, DesignFileError
+
+
+@dataclass(frozen=True)
+class DiscreteAxis:
+    """Every matrix of the discrete step of one axis (float64), with the dimensions and limits it needs.
+
+    Shapes: n = n_p + n_e augmented states, m inputs, ell measured outputs, n_e regulated outputs.
+    ``Ad`` is (n + n_e) x (n + n_e) over x_c = [x_m; x_e]; ``Bd`` is (n + n_e) x (n_e + ell + n_e) over
+    w = [z_cmd; dy; v]. ``Kx`` is n x m (u = Kx^T x_m); ``C`` p x n; ``S1`` m x p; ``gamma`` n x n.
+    """
+
+    name: str
+    prefix: str
+    T: float                      # sample period, s
+    n: int
+    n_p: int
+    n_e: int
+    m: int
+    ell: int
+    Ac: np.ndarray                # continuous compensator (for frequency-response and margin comparisons)
+    Bc: np.ndarray
+    Ad: np.ndarray
+    Bd: np.ndarray
+    E: np.ndarray                 # n_e x ell: z = E dy + Dz u
+    Dz: np.ndarray                # n_e x m
+    Kx: np.ndarray
+    C: np.ndarray
+    S1: np.ndarray
+    gamma: np.ndarray
+    lambda_sign: np.ndarray
+    theta_max: float
+    deadzone: float
+    u_min: np.ndarray             # total command limits, deg
+    u_max: np.ndarray
+    du_max: np.ndarray            # per-step rate limit, deg (rate_max * T)
+    y_min: np.ndarray
+    y_max: np.ndarray
+    z_min: np.ndarray
+    z_max: np.ndarray
+    xe_max: np.ndarray            # integrator clamp, per regulated output
+    Ap: np.ndarray                # design plant, for the closed-loop check
+    Bp: np.ndarray
+    Cp: np.ndarray
+
+
+def zoh(A: np.ndarray, B: np.ndarray, T: float) -> tuple[np.ndarray, np.ndarray]:
+    """Exact zero-order-hold discretisation: (expm(A T), int_0^T expm(A s) ds B) from one block exponential."""
+    n, k = B.shape
+    M = np.zeros((n + k, n + k))
+    M[:n, :n] = A
+    M[:n, n:] = B
+    E = sla.expm(M * T)
+    return E[:n, :n], E[:n, n:]
+
+
+def _mat(ax: dict, key: str, where: str) -> np.ndarray:
+    try:
+        return np.array(ax[key], dtype=float)
+    except KeyError:
+        raise DesignFileError(f"{where}: design object has no key {key!r}") from None
+
+
+def build(design: dict, axis: str) -> DiscreteAxis:
+    """The discrete algorithm of one axis of a design object (the dict of ``crmgen design --json``).
+
+    Raises
+    ------
+    DesignFileError
+        If z cannot be computed from the measured outputs (C_pz not in the row space of C_p), or a limit is
+        missing.
+    """
+    where = f"{design.get('design_file', '<design>')}: axes.{axis}"
+    ax = design["axes"][axis]
+    T = 1.0 / float(design["rate_hz"])
+    A, B, C, Bcmd = (_mat(ax, k, where) for k in ("A", "B", "C", "Bcmd"))
+    Kx, S1, L = (_mat(ax, k, where) for k in ("Kx", "S1", "L"))
+    Cpz, Dpz = _mat(ax, "Cpz", where), _mat(ax, "Dpz", where)
+    sig = ax["signals"]
+    n, m = B.shape
+    n_e = len(sig["regulated"])
+    ell = len(sig["outputs"])
+    n_p = n - n_e
+    Cp = C[:ell, :n_p]
+    # z from the measurements: Cpz = E Cp must hold exactly (to rounding).
+    E = Cpz @ np.linalg.pinv(Cp)
+    resid = np.linalg.norm(E @ Cp - Cpz) / max(1.0, np.linalg.norm(Cpz))
+    if resid > 1e-9:
+        raise DesignFileError(f"{where}.Cpz: the regulated output z cannot be computed from the measured outputs "
+                              f"y_p (||E Cp - Cpz|| / ||Cpz|| = {resid:.3g}); measure it or change Cpz")
+    E[np.abs(E) < 1e-14] = 0.0
+    Lp, Le = L[:, :ell], L[:, ell:]
+    Acrm = A + B @ Kx.T + L @ C
+    Ac = np.block([[Acrm, -Le], [np.zeros((n_e, n)), np.zeros((n_e, n_e))]])
+    Bc = np.block([[Bcmd, -Lp, np.zeros((n, n_e))], [np.zeros((n_e, n_e + ell)), np.eye(n_e)]])
+    Ad, Bd = zoh(Ac, Bc, T)
+    # The integrator rows are exact by construction; remove the rounding of expm there.
+    Ad[n:, :] = np.hstack([np.zeros((n_e, n)), np.eye(n_e)])
+    Bd[n:, :] = np.hstack([np.zeros((n_e, n_e + ell)), T * np.eye(n_e)])
+
+    ins, outs, regs = sig["inputs"], sig["outputs"], sig["regulated"]
+    u_min = np.array([s["min"] for s in ins], dtype=float)
+    u_max = np.array([s["max"] for s in ins], dtype=float)
+    rate = np.array([s["rate_max"] for s in ins], dtype=float)
+    y_min = np.array([s["min"] for s in outs], dtype=float)
+    y_max = np.array([s["max"] for s in outs], dtype=float)
+    z_min = np.array([s["cmd_min"] for s in regs], dtype=float)
+    z_max = np.array([s["cmd_max"] for s in regs], dtype=float)
+    for label, arr in (("inputs", np.concatenate([u_min, u_max, rate])), ("outputs", np.concatenate([y_min, y_max])),
+                       ("regulated", np.concatenate([z_min, z_max]))):
+        if not np.all(np.isfinite(arr)):
+            raise DesignFileError(f"{where}.{label}: every signal needs finite limits for code generation")
+    xe_max = integrator_clamp(Acrm, Le, Kx, u_max - u_min)
+    adp = ax["adaptive"]
+    return DiscreteAxis(
+        name=axis, prefix=ax["prefix"], T=T, n=n, n_p=n_p, n_e=n_e, m=m, ell=ell, Ac=Ac, Bc=Bc, Ad=Ad, Bd=Bd,
+        E=E, Dz=Dpz, Kx=Kx, C=C, S1=S1, gamma=np.array(adp["gamma"], dtype=float),
+        lambda_sign=np.array(adp["lambda_sign"], dtype=float).reshape(-1), theta_max=float(adp["theta_max"]),
+        deadzone=float(adp["deadzone"]), u_min=u_min, u_max=u_max, du_max=rate * T, y_min=y_min, y_max=y_max,
+        z_min=z_min, z_max=z_max, xe_max=xe_max, Ap=A[:n_p, :n_p], Bp=B[:n_p, :], Cp=Cp)
+
+
+def integrator_clamp(Acrm: np.ndarray, Le: np.ndarray, Kx: np.ndarray, u_span: np.ndarray) -> np.ndarray:
+    """Bound on |x_e| beyond which the integrator can only wind up.
+
+    G = Kx^T Acrm^-1 L_e is the steady command per unit x_e through the CRM (y held); an integral state that
+    alone would command twice a surface's full travel carries no more information, so x_e is clamped at
+    2 max_i(span_i / |G_ij|). This also gives the fixed-point range analysis a finite bound on x_e.
+    """
+    G = Kx.T @ np.linalg.solve(Acrm, Le)
+    out = np.empty(G.shape[1])
+    for j in range(G.shape[1]):
+        g = np.abs(G[:, j])
+        ok = g > 1e-12 * max(1.0, float(np.max(g)))
+        out[j] = 2.0 * float(np.max(u_span[ok] / g[ok])) if np.any(ok) else math.inf
+    if not np.all(np.isfinite(out)):
+        raise DesignFileError("integrator has no steady effect on any surface: cannot bound x_e")
+    return out
+
+
+# ------------------------------------------------------------------------------------------------------------
+# Closed loops and margins
+
+def _controller_ss(d: DiscreteAxis, discrete: bool):
+    """The compensator from dy to u (z_cmd = 0, adaptation off, no limits) as (A, B, C, D)."""
+    n, n_e, ell = d.n, d.n_e, d.ell
+    Kc = np.hstack([d.Kx.T, np.zeros((d.m, n_e))])
+    if discrete:
+        Ad, Bd = d.Ad, d.Bd
+        By = Bd[:, n_e:n_e + ell]
+        Bv = Bd[:, n_e + ell:]
+        if np.any(d.Dz):
+            # u_prev is an extra state: v = -E dy - Dz u_prev.
+            Ak = np.block([[Ad, -Bv @ d.Dz], [Kc @ Ad, -Kc @ Bv @ d.Dz]])
+            Bk = np.vstack([By - Bv @ d.E, Kc @ (By - Bv @ d.E)])
+            Ck = np.hstack([Kc @ Ad, -Kc @ Bv @ d.Dz])
+        else:
+            Ak, Bk, Ck = Ad, By - Bv @ d.E, Kc @ Ad
+        Dk = Kc @ (By - Bv @ d.E)
+        return Ak, Bk, Ck, Dk
+    By = d.Bc[:, n_e:n_e + ell]
+    Bv = d.Bc[:, n_e + ell:]
+    Ak = d.Ac - Bv @ d.Dz @ Kc
+    return Ak, By - Bv @ d.E, Kc, np.zeros((d.m, ell))
+
+
+def closed_loop_discrete(d: DiscreteAxis) -> np.ndarray:
+    """State matrix of design plant (ZOH) + discrete flight code (adaptation off, no limits)."""
+    Phi, Gam = zoh(d.Ap, d.Bp, d.T)
+    Ak, Bk, Ck, Dk = _controller_ss(d, True)
+    # u[k] = Ck xk[k] + Dk Cp xp[k];  xp+ = Phi xp + Gam u;  xk+ = Ak xk + Bk Cp xp
+    return np.block([[Phi + Gam @ Dk @ d.Cp, Gam @ Ck], [Bk @ d.Cp, Ak]])
+
+
+def closed_loop_continuous(d: DiscreteAxis) -> np.ndarray:
+    Ak, Bk, Ck, _ = _controller_ss(d, False)
+    return np.block([[d.Ap, d.Bp @ Ck], [Bk @ d.Cp, Ak]])
+
+
+def loop_at_input(d: DiscreteAxis, discrete: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Loop transfer broken at the plant input, negative-feedback convention: L = -K P, as (A, B, C, D)."""
+    Ak, Bk, Ck, Dk = _controller_ss(d, discrete)
+    if discrete:
+        Pa, Pb = zoh(d.Ap, d.Bp, d.T)
+    else:
+        Pa, Pb = d.Ap, d.Bp
+    n_p = d.n_p
+    A = np.block([[Pa, np.zeros((n_p, Ak.shape[0]))], [Bk @ d.Cp, Ak]])
+    B = np.vstack([Pb, np.zeros((Ak.shape[0], d.m))])
+    Cl = -np.hstack([Dk @ d.Cp, Ck])
+    return A, B, Cl, np.zeros((d.m, d.m))
+
+
+def _freq(A, B, C, D, s: np.ndarray) -> np.ndarray:
+    n = A.shape[0]
+    M = s[:, None, None] * np.eye(n)[None] - A[None]
+    X = np.linalg.solve(M, np.broadcast_to(B.astype(complex), (s.size,) + B.shape))
+    return C[None] @ X + D[None]
+
+
+def _sv_margins(Lw: np.ndarray) -> dict:
+    """The paper's singular-value margins from L on a frequency grid (PAPER-NOTES, "Which margins")."""
+    m = Lw.shape[1]
+    I = np.eye(m)[None]
+    S = np.linalg.inv(I + Lw)
+    Tm = Lw @ S
+    alpha = 1.0 / np.max(np.linalg.svd(S, compute_uv=False)[:, 0])
+    beta = 1.0 / np.max(np.linalg.svd(Tm, compute_uv=False)[:, 0])
+    lo = min(1.0 / (1.0 + alpha), 1.0 - beta)
+    hi = max(1.0 / abs(1.0 - alpha) if alpha != 1.0 else math.inf, 1.0 + beta)
+    pm = max(2.0 * math.asin(min(alpha, 2.0) / 2.0), 2.0 * math.asin(min(beta, 2.0) / 2.0))
+    db = lambda g: None if not math.isfinite(g) or g > 1e8 else (20.0 * math.log10(g) if g > 0 else None)
+    return {"gain_margin_db": [db(lo), db(hi)], "phase_margin_deg": math.degrees(pm)}
+
+
+def _siso_margins(f, w: np.ndarray) -> dict:
+    """Classical margins of a SISO loop L = f(w) (complex) on a grid, refined by root finding.
+
+    Gain margin interval from the phase crossovers (Im L = 0, Re L < 0: the gains 1/|L| that destabilise),
+    phase margin from the gain crossovers (|L| = 1). Computed from the frequency response because
+    python-control's polynomial root finding is unreliable for discrete loops with poles near z = 0.
+    """
+    from scipy.optimize import brentq
+
+    Lw = f(w)
+    lower, upper, pms = [], [], []
+    im = Lw.imag
+    for k in range(w.size - 1):
+        if im[k] * im[k + 1] < 0.0:
+            wc = brentq(lambda x: f(np.array([x]))[0].imag, w[k], w[k + 1], xtol=1e-12)
+            val = f(np.array([wc]))[0]
+            if val.real < 0.0:
+                g = 1.0 / abs(val.real)
+                (upper if g > 1.0 else lower).append(g)
+    if abs(im[-1]) <= 1e-9 * abs(Lw[-1]) and Lw[-1].real < 0.0:      # Nyquist of a discrete loop: L is real
+        g = 1.0 / abs(Lw[-1].real)
+        (upper if g > 1.0 else lower).append(g)
+    lm = np.log(np.abs(Lw))
+    for k in range(w.size - 1):
+        if lm[k] * lm[k + 1] < 0.0:
+            wc = brentq(lambda x: math.log(abs(f(np.array([x]))[0])), w[k], w[k + 1], xtol=1e-12)
+            val = f(np.array([wc]))[0]
+            pms.append(abs((math.degrees(math.atan2(val.imag, val.real)) + 360.0) % 360.0 - 180.0))
+    db = lambda g: 20.0 * math.log10(g)
+    return {"gain_margin_db": [db(max(lower)) if lower else None, db(min(upper)) if upper else None],
+            "phase_margin_deg": min(pms) if pms else None}
+
+
+def _classical(A, B, C, D, w, dt) -> dict:
+    """Loop-at-a-time classical margins (each input loop broken, the others closed), worst over channels."""
+    m = B.shape[1]
+    lo, hi, pm = [], [], []
+    for i in range(m):
+        So = np.eye(m)
+        So[i, i] = 0.0
+        Ai = A - B @ So @ C
+        Bi, Ci, Di = B[:, [i]], C[[i], :], D[[i]][:, [i]]
+        s_of = (lambda x: np.exp(1j * x * dt)) if dt else (lambda x: 1j * x)
+        r = _siso_margins(lambda x: _freq(Ai, Bi, Ci, Di, s_of(np.asarray(x)))[:, 0, 0], w)
+        lo.append(r["gain_margin_db"][0])
+        hi.append(r["gain_margin_db"][1])
+        pm.append(r["phase_margin_deg"])
+    worst = lambda vals, pick: None if all(v is None for v in vals) else pick(v for v in vals if v is not None)
+    return {"gain_margin_db": [worst(lo, max), worst(hi, min)], "phase_margin_deg": worst(pm, min)}
+
+
+def margins(d: DiscreteAxis) -> dict:
+    """Margins at the plant input, continuous compensator vs discrete flight code, on the same grid up to
+    0.9 of Nyquist; the difference is what discretisation costs."""
+    wN = math.pi / d.T
+    w = np.logspace(-3, math.log10(0.9 * wN), 1500)
+    Lc = _freq(*loop_at_input(d, False), 1j * w)
+    Ad, Bd, Cd, Dd = loop_at_input(d, True)
+    Ld = _freq(Ad, Bd, Cd, Dd, np.exp(1j * w * d.T))
+    wd = np.linspace(1e-3, wN, 20000)
+    out = {"continuous": {"singular_value": _sv_margins(Lc),
+                          "classical": _classical(*loop_at_input(d, False), np.logspace(-3, 6, 20000), None)},
+           "discrete": {"singular_value": _sv_margins(Ld), "classical": _classical(Ad, Bd, Cd, Dd, wd, d.T)}}
+    return out
+
+
+@dataclass(frozen=True)
+class LoopCheck:
+    rho: float                    # spectral radius of the discrete closed loop
+    ok: bool
+    continuous_max_real: float    # largest real part of the continuous closed loop, 1/s
+    margins: dict
+
+
+def check_closed_loop(d: DiscreteAxis, force: bool = False) -> LoopCheck:
+    """Stability of design plant + discrete flight code at the design rate.
+
+    Raises
+    ------
+    CertificateError
+        If the sampled loop is unstable (spectral radius >= 1) and ``force`` is not set.
+    """
+    rho = float(np.max(np.abs(np.linalg.eigvals(closed_loop_discrete(d)))))
+    cmax = float(np.max(np.linalg.eigvals(closed_loop_continuous(d)).real))
+    ok = rho < 1.0
+    if not ok and not force:
+        raise CertificateError(f"axis {d.name}: the discrete closed loop (design plant + flight code at "
+                               f"{1.0 / d.T:g} Hz) is unstable: spectral radius {rho:.4g} >= 1 "
+                               "(use --force to generate anyway)")
+    try:
+        marg = margins(d) if ok else {}
+    except (np.linalg.LinAlgError, ValueError) as exc:
+        marg = {"error": str(exc)}
+    return LoopCheck(rho=rho, ok=ok, continuous_max_real=cmax, margins=marg)

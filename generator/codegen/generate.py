@@ -1,0 +1,111 @@
+"""From a design object to the generated files: the checks, the IR of every axis, rendering, the manifest."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from .. import __version__
+from ..errors import CertificateError, CrmgenError
+from . import discretize, render
+from .ir import build_ir
+
+NUMERICS = ("float32", "fixed")
+
+
+@dataclass
+class AxisResult:
+    name: str
+    prefix: str
+    discrete: discretize.DiscreteAxis
+    loop: discretize.LoopCheck
+    ir: dict
+    formats: object | None = None
+
+
+@dataclass
+class Generated:
+    files: dict[str, tuple[str, str]]          # output name -> (template, text)
+    manifest: dict
+    axes: list[AxisResult] = field(default_factory=list)
+    warnings: list[str] = field(default_factory=list)
+
+
+def _failed_checks(ax: dict) -> list[str]:
+    return sorted(name for name, c in ax.get("checks", {}).items() if not c.get("ok", False))
+
+
+def generate(design: dict, numeric: str = "float32", force: bool = False,
+             axes: list[str] | None = None) -> Generated:
+    """Generate the flight code of the selected axes (all, in design order, by default).
+
+    Raises
+    ------
+    CertificateError
+        If an axis' certificate failed or its discrete closed loop is unstable, unless ``force``.
+    CrmgenError
+        For an unknown back-end or axis.
+    """
+    if numeric not in NUMERICS:
+        raise CrmgenError(f"--numeric: expected one of {', '.join(NUMERICS)}, got {numeric!r}")
+    names = list(design["axes"])
+    if axes:
+        unknown = [a for a in axes if a not in design["axes"]]
+        if unknown:
+            raise CrmgenError(f"--axis: no axis {unknown[0]!r} in {design['design_file']} (axes: {', '.join(names)})")
+        names = [a for a in names if a in axes]
+    sha = design["design_sha256"]           # SHA-256 of the canonical (validated) design, not the file bytes
+    warnings: list[str] = []
+    results: list[AxisResult] = []
+    files: dict[str, tuple[str, str]] = {}
+    env = render.environment()
+    for name in names:
+        ax = design["axes"][name]
+        if not ax.get("certificate_ok", False):
+            failed = _failed_checks(ax)
+            msg = (f"axis {name}: certificate failed ({', '.join(failed) or 'certificate_ok is false'}); "
+                   "refusing to generate flight code (use --force to override)")
+            if not force:
+                raise CertificateError(msg)
+            warnings.append("forced: " + msg)
+        d = discretize.build(design, name)
+        loop = discretize.check_closed_loop(d, force=force)
+        if not loop.ok:
+            warnings.append(f"forced: axis {name}: discrete closed loop unstable (spectral radius {loop.rho:.4g})")
+        formats = None
+        if numeric == "fixed":
+            from .fixedpoint import analyse
+
+            formats = analyse(d)
+        ir = build_ir(design, d, numeric, sha, __version__, formats)
+        results.append(AxisResult(name=name, prefix=d.prefix, discrete=d, loop=loop, ir=ir, formats=formats))
+        files.update(render.render_axis(ir, env))
+    manifest = {
+        "generator": f"crmgen {__version__}",
+        "vehicle": design["vehicle"],
+        "design_file": design["design_file"],
+        "design_sha256": sha,
+        "numeric": numeric,
+        "rate_hz": float(design["rate_hz"]),
+        "runtime_abi": 1,
+        "forced": bool(warnings),
+        "warnings": warnings,
+        "axes": {r.name: _manifest_axis(r) for r in results},
+    }
+    return Generated(files=files, manifest=manifest, axes=results, warnings=warnings)
+
+
+def _manifest_axis(r: AxisResult) -> dict:
+    ir = r.ir
+    out = {
+        "prefix": r.prefix,
+        "header": f"{r.prefix}.h",
+        "source": f"{r.prefix}.c",
+        "dims": ir["dims"],
+        "signals": ir["signals"],
+        "macs_per_step": ir["macs"],
+        "discrete_closed_loop": {"spectral_radius": r.loop.rho, "stable": r.loop.ok, "margins": r.loop.margins},
+        "integrator_clamp": r.discrete.xe_max.tolist(),
+    }
+    if r.formats is not None:
+        out["formats"] = r.formats.manifest()
+    return out

@@ -1,0 +1,161 @@
+"""The intermediate representation the templates render: every number computed, every name chosen.
+
+:func:`build_ir` turns a :class:`~.discretize.DiscreteAxis` (and, for the fixed back-end, its
+:class:`~.fixedpoint.Formats`) into plain dicts and lists of strings in a fixed order. The templates only
+place these strings; they never compute. The same matrices (after pruning of negligible coefficients) feed
+the Python reference models in :mod:`.reference`, so C and model run the same algorithm.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .discretize import DiscreteAxis
+
+PRUNE_ABS = 1e-30          # coefficients below this are exact zeros for the flight code (|c x| < 1e-24)
+
+
+@dataclass(frozen=True)
+class Step:
+    """The matrices of one step, as the flight code uses them (float64, pruned). Rows name the outputs.
+
+    * ``Ez`` (n_e x (ell + m)): z = Ez [dy; u_prev]
+    * ``Cy`` (p x n): y_m = Cy x_m; e_y = [dy; x_e] - y_m
+    * ``S1l`` (m x p): s = diag(sgn Lambda) S1 e_y
+    * ``TG`` (n x n): g = T Gamma x_m
+    * ``M`` ((n + n_e) x (n + n_e + n_e + ell + n_e)): x_c+ = M [x_c; z_cmd; dy; v]
+    * ``KxT`` (m x n): u = (KxT + Theta^T) x_m
+    """
+
+    Ez: np.ndarray
+    Cy: np.ndarray
+    S1l: np.ndarray
+    TG: np.ndarray
+    M: np.ndarray
+    KxT: np.ndarray
+
+
+def _prune(A: np.ndarray) -> np.ndarray:
+    B = np.array(A, dtype=float)
+    B[np.abs(B) < PRUNE_ABS] = 0.0
+    return B
+
+
+def step_matrices(d: DiscreteAxis) -> Step:
+    return Step(Ez=_prune(np.hstack([d.E, d.Dz])), Cy=_prune(d.C), S1l=_prune(np.diag(d.lambda_sign) @ d.S1),
+                TG=_prune(d.T * d.gamma), M=_prune(np.hstack([d.Ad, d.Bd])), KxT=_prune(d.Kx.T))
+
+
+def mac_count(st: Step, d: DiscreteAxis) -> dict:
+    """Multiply-accumulates of one step: dense (as the algorithm is written) and nonzero (as emitted)."""
+    n, m = d.n, d.m
+    mats = [st.Ez, st.Cy, st.S1l, st.TG, st.M, st.KxT]
+    dense = sum(A.size for A in mats) + 3 * n * m        # + Theta^T x_m, Theta update, ||Theta||^2
+    nonzero = sum(int(np.count_nonzero(A)) for A in mats) + 3 * n * m
+    return {"dense": int(dense), "nonzero": int(nonzero)}
+
+
+def f32_literal(x: float) -> str:
+    """A float literal that rounds to the same float32 as x, with the f suffix (no double in the code)."""
+    v = float(np.float32(x))
+    if v == 0.0:
+        return "0.0f"
+    if not math.isfinite(v):
+        raise ValueError(f"non-finite coefficient {x!r}")
+    s = f"{v:.9g}"
+    if "e" not in s and "." not in s:
+        s += ".0"
+    return s + "f"
+
+
+def _f32_row(coefs: np.ndarray, names: list[str]) -> str:
+    """C expression of sum_j coefs[j] * names[j] in float32 over the nonzero coefficients, in index order."""
+    terms = []
+    for c, x in zip(coefs, names):
+        c32 = float(np.float32(c))
+        if c32 == 0.0:
+            continue
+        if c32 == 1.0:
+            terms.append(("+", x))
+        elif c32 == -1.0:
+            terms.append(("-", x))
+        elif c32 < 0.0:
+            terms.append(("-", f"{f32_literal(-c32)} * {x}"))
+        else:
+            terms.append(("+", f"{f32_literal(c32)} * {x}"))
+    if not terms:
+        return "0.0f"
+    first_sign, first = terms[0]
+    out = first if first_sign == "+" else f"-{first}"
+    for sign, t in terms[1:]:
+        out += f" {sign} {t}"
+    return out
+
+
+def _names(base: str, count: int) -> list[str]:
+    return [f"{base}[{i}]" for i in range(count)]
+
+
+def _sig_list(signals: list[dict], keys: tuple[str, ...]) -> list[dict]:
+    return [{k: s.get(k) for k in ("name", "unit") + keys} for s in signals]
+
+
+def build_ir(design: dict, d: DiscreteAxis, numeric: str, sha256: str, version: str, formats=None) -> dict:
+    """The IR of one axis for one back-end ("float32" or "fixed")."""
+    st = step_matrices(d)
+    ax = design["axes"][d.name]
+    sig = ax["signals"]
+    n, n_e, m, ell = d.n, d.n_e, d.m, d.ell
+    p = ell + n_e
+    prefix = d.prefix
+    xm = [f"ctl->xc[{i}]" for i in range(n)]
+    xe = [f"ctl->xc[{n + j}]" for j in range(n_e)]
+    xn = _names("xn", n + n_e)
+    ir: dict = {
+        "prefix": prefix,
+        "PREFIX": prefix.upper(),
+        "axis": d.name,
+        "vehicle": design["vehicle"],
+        "design_file": design["design_file"],
+        "sha256": sha256,
+        "version": version,
+        "numeric": numeric,
+        "rate_hz": f"{1.0 / d.T:g}",
+        "period_us": f"{round(d.T * 1e6):d}",
+        "dims": {"NY": ell, "NZ": n_e, "NU": m, "NX": n, "NE": n_e, "NC": n + n_e, "NP": p,
+                 "NTHETA": n * m},
+        "signals": {
+            "y": _sig_list(sig["outputs"], ("min", "max")),
+            "z": _sig_list(sig["regulated"], ("cmd_min", "cmd_max")),
+            "u": _sig_list(sig["inputs"], ("min", "max", "rate_max")),
+            "x": [{"name": s["name"], "unit": s["unit"]} for s in sig["states"]] +
+                 [{"name": f"xe_{s['name']}", "unit": f"{s['unit']}*s"} for s in sig["regulated"]],
+        },
+        "macs": mac_count(st, d),
+        "theta_index": [[i, j] for i in range(n) for j in range(m)],
+    }
+    if numeric == "float32":
+        lit = f32_literal
+        ir["y_checks"] = [{"i": i, "lo": lit(d.y_min[i]), "hi": lit(d.y_max[i])} for i in range(ell)]
+        ir["z_checks"] = [{"i": i, "lo": lit(d.z_min[i]), "hi": lit(d.z_max[i])} for i in range(n_e)]
+        ir["u_limits"] = [{"i": i, "lo": lit(d.u_min[i]), "hi": lit(d.u_max[i]), "du": lit(d.du_max[i])}
+                          for i in range(m)]
+        ir["xe_clamp"] = [{"i": n + j, "lim": lit(d.xe_max[j])} for j in range(n_e)]
+        ir["theta_max"] = lit(d.theta_max)
+        ir["theta_max_sq"] = lit(d.theta_max ** 2)
+        ir["deadzone_sq"] = lit(d.deadzone ** 2)
+        ir["z_rows"] = [_f32_row(st.Ez[i], _names("dy", ell) + _names("ctl->u_prev", m)) for i in range(n_e)]
+        ym = [_f32_row(st.Cy[i], xm) for i in range(p)]
+        yfull = _names("dy", ell) + xe
+        ir["ey_rows"] = [f"{yfull[i]} - ({ym[i]})" for i in range(p)]
+        ir["s_rows"] = [_f32_row(st.S1l[j], _names("ey", p)) for j in range(m)]
+        ir["g_rows"] = [_f32_row(st.TG[i], xm) for i in range(n)]
+        w = [f"ctl->xc[{i}]" for i in range(n + n_e)] + _names("zc", n_e) + _names("dy", ell) + _names("v", n_e)
+        ir["crm_rows"] = [_f32_row(st.M[i], w) for i in range(n + n_e)]
+        ir["u_rows"] = [_f32_row(st.KxT[j], xn[:n]) for j in range(m)]
+    else:
+        ir.update(formats.ir_fields(d, st))
+    return ir

@@ -1,0 +1,56 @@
+"""Render the IR with Jinja2 into the generated files. The (template, output) pairs are listed here."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from pathlib import Path
+
+import jinja2
+
+ROOT = Path(__file__).resolve().parents[2]
+TEMPLATES = ROOT / "templates"
+RUNTIME = ROOT / "c_runtime"
+RUNTIME_FILES = ("crm_runtime.h", "crm_runtime.c")
+
+
+def pairs(ir: dict) -> list[tuple[str, str]]:
+    """(template, output file) of one axis, in emission order."""
+    src = "controller_float32.c.j2" if ir["numeric"] == "float32" else "controller_fixed.c.j2"
+    return [("controller.h.j2", f"{ir['prefix']}.h"), (src, f"{ir['prefix']}.c")]
+
+
+def environment() -> jinja2.Environment:
+    return jinja2.Environment(loader=jinja2.FileSystemLoader(str(TEMPLATES)), undefined=jinja2.StrictUndefined,
+                              trim_blocks=True, lstrip_blocks=True, keep_trailing_newline=True,
+                              autoescape=False)
+
+
+def render_axis(ir: dict, env: jinja2.Environment | None = None) -> dict[str, tuple[str, str]]:
+    """{output file: (template, text)} for one axis."""
+    env = env or environment()
+    return {out: (tpl, env.get_template(tpl).render(**ir)) for tpl, out in pairs(ir)}
+
+
+def sha256_text(text: str | bytes) -> str:
+    data = text.encode() if isinstance(text, str) else text
+    return hashlib.sha256(data).hexdigest()
+
+
+def write_outputs(outdir: Path, files: dict[str, tuple[str, str]], manifest: dict) -> list[str]:
+    """Write the generated files, a byte copy of the runtime and manifest.json; returns the file names."""
+    outdir.mkdir(parents=True, exist_ok=True)
+    entries = []
+    for name in sorted(files):
+        tpl, text = files[name]
+        (outdir / name).write_text(text, encoding="utf-8", newline="\n")
+        entries.append({"path": name, "template": f"templates/{tpl}", "sha256": sha256_text(text)})
+    for name in RUNTIME_FILES:
+        data = (RUNTIME / name).read_bytes()
+        (outdir / name).write_bytes(data)
+        entries.append({"path": name, "template": f"c_runtime/{name} (copied)", "sha256": sha256_text(data)})
+    manifest = dict(manifest)
+    manifest["files"] = entries
+    (outdir / "manifest.json").write_text(json.dumps(manifest, indent=2, sort_keys=True) + "\n", encoding="utf-8",
+                                          newline="\n")
+    return [e["path"] for e in entries] + ["manifest.json"]
