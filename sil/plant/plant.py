@@ -19,14 +19,14 @@ import numpy as np
 from . import sixdof
 from .config import PlantConfig
 from .errors import VehicleLost
-from .sensors import truth
+from .sensors import channels, truth
 from .trim import TrimPoint, trim
 
 
 class Plant:
     """One vehicle. State in the layout of sixdof.STATES (ft, ft/s, rad, rad/s, deg, deg/s)."""
 
-    def __init__(self, config: PlantConfig | None = None, backend: str = "numpy"):
+    def __init__(self, config: PlantConfig | None = None, backend: str = "c"):
         self.config = config if config is not None else PlantConfig()
         if backend not in ("c", "numpy"):
             raise ValueError(f"backend must be 'c' or 'numpy', got {backend!r}")
@@ -38,18 +38,23 @@ class Plant:
         self.dt_s = self.config.dt_s
         self.t_s = 0.0
         self.trim_point: TrimPoint | None = None
+        # Fixed buffers: the kernel keeps pointers to them, so they are only ever written in place.
         self._x = np.zeros(sixdof.NSTATE)
         self._P = self.config.params(0.0)
         self._u = np.zeros(3)
+        self._aux = np.zeros(sixdof.NAUX)
+        if self._kernel is not None:
+            k = self._kernel
+            self._c = (k.lib.ghv_step, k.ptr(self._x), k.ptr(self._u), k.ptr(self._P))
 
     # -- set-up ---------------------------------------------------------------------------------------------
     def trim(self, mach: float = 6.0, altitude_ft: float = 80000.0) -> TrimPoint:
         """Trim (trim.trim), set the state and thrust to it, and reset the time to 0."""
         tp = trim(self.config, mach, altitude_ft)
         self.trim_point = tp
-        self._x = tp.state.copy()
-        self._P = tp.params.copy()
-        self._u = tp.commands_deg.copy()
+        self._x[:] = tp.state
+        self._P[:] = tp.params
+        self._u[:] = tp.commands_deg
         self.t_s = 0.0
         return tp
 
@@ -63,7 +68,7 @@ class Plant:
         x = np.asarray(x, dtype=float)
         if x.shape != (sixdof.NSTATE,):
             raise ValueError(f"state must have shape ({sixdof.NSTATE},), got {x.shape}")
-        self._x = x.copy()
+        self._x[:] = x
 
     @property
     def params(self) -> np.ndarray:
@@ -92,7 +97,8 @@ class Plant:
         u = self._u
         u[0], u[1], u[2] = u_cmd_deg
         if self._kernel is not None:
-            ok = self._kernel.step(self._x, u, self._P, self.dt_s, n)
+            fn, px, pu, pp = self._c
+            ok = fn(px, pu, pp, self.dt_s, n)
             done = n if ok < 0 else ok
         else:
             x = self._x[:, None]
@@ -105,7 +111,7 @@ class Plant:
                     done = k
                     break
                 x = xn
-            self._x = x[:, 0].copy()
+            self._x[:] = x[:, 0]
         self.t_s += done * self.dt_s
         if done < n:
             raise VehicleLost(f"vehicle lost at t = {self.t_s + self.dt_s:.4f} s: state left the model "
@@ -119,8 +125,13 @@ class Plant:
 
     def derivative(self) -> np.ndarray:
         """State derivative at the current state and the last commands."""
+        if self._kernel is not None:
+            return self._kernel.derivative(self._x, self._u, self._P)
         return sixdof.derivative(self._x[:, None], self._u[:, None], self._P[:, None])[:, 0]
 
     def sensors(self) -> dict[str, float]:
         """True (noise-free) measurements at the current state; sensors.SensorModel adds errors."""
+        if self._kernel is not None:
+            self._kernel.derivative(self._x, self._u, self._P, self._aux)
+            return channels(self._x, self._aux)
         return truth(self._x, self._u, self._P)

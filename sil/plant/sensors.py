@@ -5,7 +5,7 @@ bias, white Gaussian noise (seeded numpy Generator, so a run is repeatable) and 
 samples at the rate it is read (e.g. 400 Hz). Channels (units):
 
     p q r              body rates, rad/s (gyros)
-    phi theta psi      Euler attitude, rad
+    phi theta psi      Euler attitude, rad (phi and psi wrapped to [-pi, pi))
     ax ay az           specific force at the CG, body axes, ft/s^2 (accelerometers: aero + thrust, no gravity)
     alpha beta         incidence angles, rad (air data)
     mach qbar airspeed altitude   air data: -, lbf/ft^2, ft/s, ft
@@ -31,9 +31,18 @@ def truth(x: np.ndarray, u: np.ndarray, P: np.ndarray) -> dict[str, float]:
     """Exact value of every channel at state x (18,), commands u (3,), parameters P."""
     aux = np.empty((NAUX, 1))
     derivative(x[:, None], u[:, None], P[:, None], aux)
-    a = aux[:, 0]
+    return channels(x, aux[:, 0])
+
+
+def _wrap(angle: float) -> float:
+    """Angle in [-pi, pi): the state's Euler angles are continuous, a sensor reports them wrapped."""
+    return (angle + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def channels(x: np.ndarray, a: np.ndarray) -> dict[str, float]:
+    """Every channel from a state x (18,) and the derivative's auxiliary outputs a (NAUX,)."""
     return {"p": float(x[9]), "q": float(x[10]), "r": float(x[11]),
-            "phi": float(x[6]), "theta": float(x[7]), "psi": float(x[8]),
+            "phi": _wrap(float(x[6])), "theta": float(x[7]), "psi": _wrap(float(x[8])),
             "ax": float(a[_AUX["fx"]]), "ay": float(a[_AUX["fy"]]), "az": float(a[_AUX["fz"]]),
             "alpha": float(a[_AUX["alpha"]]), "beta": float(a[_AUX["beta"]]), "mach": float(a[_AUX["mach"]]),
             "qbar": float(a[_AUX["qbar"]]), "airspeed": float(a[_AUX["airspeed"]]),
