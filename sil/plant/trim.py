@@ -126,3 +126,66 @@ def trim(config: PlantConfig, mach: float, altitude_ft: float) -> TrimPoint:
                      alpha_rad=float(z[0]), beta_rad=float(z[1]), thrust_lbf=float(z[2]),
                      surfaces_deg=(float(z[3]), float(z[4]), float(z[5])), state=trim_state(z, V, altitude_ft),
                      params=Pt, residual=resid)
+
+
+def trim_many(configs, mach: float, altitude_ft: float) -> list[TrimPoint]:
+    """Trim many vehicles at one flight condition with one vectorised Newton iteration for all of them.
+
+    Starts from the calibration trim; each iteration evaluates the 12 central-difference perturbations of
+    every vehicle in one call. Raises TrimError naming the first vehicle that does not converge below 1e-8 or
+    needs a surface beyond its limit. Gives the same trim as :func:`trim` to the solver tolerance.
+    """
+    configs = list(configs)
+    if not configs:
+        return []
+    try:
+        _, _, rho, a = atmosphere(altitude_ft)
+    except ValueError as exc:
+        raise TrimError(f"trim: {exc}") from None
+    V = mach * a
+    N = len(configs)
+    P = np.stack([c.params(0.0) for c in configs], axis=1)
+    cal = configs[0].calibration
+    z = np.repeat(np.array([math.radians(cal.alpha_deg), 0.0, configs[0].aero().thrust_lbf, cal.elevator_deg,
+                            0.0, 0.0])[:, None], N, axis=1)
+    scale = np.array([1e-2, 1e-2, 1e2, 1.0, 1.0, 1.0])
+    P12 = np.repeat(P, 12, axis=1)                      # vehicle-major: columns 12 k .. 12 k + 11
+
+    def residuals(zz: np.ndarray, PP: np.ndarray) -> np.ndarray:
+        x = trim_state(zz, V, altitude_ft)
+        PP = PP.copy()
+        PP[IP["thrust"]] = zz[2]
+        d = derivative(x, x[12:15], PP)
+        return np.concatenate([d[3:6], d[9:12]])
+
+    eye = np.eye(6)
+    h = 1e-6 * scale
+    pert = np.concatenate([eye * h, -eye * h], axis=1)  # (6, 12)
+    for _ in range(30):
+        r = residuals(z, P)
+        if np.max(np.abs(r)) < 1e-13:
+            break
+        Z = (z[:, :, None] + pert[:, None, :]).reshape(6, N * 12)
+        R = residuals(Z, P12).reshape(6, N, 12)
+        J = (R[:, :, :6] - R[:, :, 6:]) / (2.0 * h)     # (6 eq, N, 6 unknowns)
+        step = np.linalg.solve(np.transpose(J, (1, 0, 2)), r.T[:, :, None])[:, :, 0].T
+        z = z - step
+    r = residuals(z, P)
+    out = []
+    for k, config in enumerate(configs):
+        resid = float(np.max(np.abs(r[:, k])))
+        if not np.all(np.isfinite(z[:, k])) or resid >= TOL:
+            raise TrimError(f"trim of vehicle {k} ({config.uncertainty.describe()}) at Mach {mach:g}, "
+                            f"{altitude_ft:g} ft: no convergence (largest residual {resid:.3g})")
+        lim = config.actuators.pos_max_deg
+        for name, value in zip(("elevator", "aileron", "rudder"), z[3:6, k]):
+            if abs(value) > lim:
+                raise TrimError(f"trim of vehicle {k} ({config.uncertainty.describe()}) at Mach {mach:g}, "
+                                f"{altitude_ft:g} ft: {name} needs {value:.2f} deg, beyond its +-{lim:g} deg limit")
+        Pt = P[:, k].copy()
+        Pt[IP["thrust"]] = z[2, k]
+        out.append(TrimPoint(mach=mach, altitude_ft=altitude_ft, airspeed_ft_s=V, qbar_psf=0.5 * rho * V * V,
+                             alpha_rad=float(z[0, k]), beta_rad=float(z[1, k]), thrust_lbf=float(z[2, k]),
+                             surfaces_deg=(float(z[3, k]), float(z[4, k]), float(z[5, k])),
+                             state=trim_state(z[:, k], V, altitude_ft), params=Pt, residual=resid))
+    return out
