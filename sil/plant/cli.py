@@ -1,0 +1,200 @@
+"""`crmgen linearize`: write a design file of the plant's own linearisation at a flight condition.
+
+    crmgen linearize [--mach 6] [--altitude-ft 80000] [--effectiveness 0.6] [--cg-shift-ft 1.6]
+                     [--roll-scale 0.1 [--roll-scale-controls]] [--base vehicles/ghv_m6_80kft.toml] --out FILE
+
+The output keeps every non-matrix setting of the base design file (LQR weights, adaptive and tuning settings,
+signal ranges) and replaces the flight condition and, per axis, Ap, Bp, Cp, Cpz by the plant's linearisation
+at its trim. It is checked with generator.model.load before the command succeeds. With knobs set, it also
+prints Lambda and Psi of eq. (1) relative to the nominal vehicle's linearisation.
+"""
+
+from __future__ import annotations
+
+import argparse
+import shlex
+import sys
+from pathlib import Path
+
+DEFAULT_BASE = "vehicles/ghv_m6_80kft.toml"
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("linearize", help="write a design file of the 6-DOF plant's own linearisation",
+                       description="Trim the GHV 6-DOF plant, linearise it (central differences) and write a "
+                                   "design file with the base file's settings and the plant's Ap, Bp, Cp, Cpz.")
+    p.add_argument("--mach", type=float, default=6.0, help="flight Mach number (default 6)")
+    p.add_argument("--altitude-ft", type=float, default=80000.0, help="geometric altitude, ft (default 80000)")
+    p.add_argument("--effectiveness", type=float, default=1.0, help="control effectiveness, fraction (paper 0.6)")
+    p.add_argument("--cg-shift-ft", type=float, default=0.0, help="CG shift, ft, positive aft (paper 1.6)")
+    p.add_argument("--roll-scale", type=float, default=1.0, help="scale of C_lb, C_lp, C_lr (paper 0.1)")
+    p.add_argument("--roll-scale-controls", action="store_true", help="also scale C_lda, C_ldr by --roll-scale")
+    p.add_argument("--base", default=DEFAULT_BASE, help=f"design file whose settings are kept (default {DEFAULT_BASE})")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a setting of the base, KEY a dotted path, VALUE a TOML value "
+                        "(e.g. axes.lateral.tuning.X22='\"eq34\"'); repeatable")
+    p.add_argument("--out", help="design file to write (required)")
+    p.add_argument("--quiet", action="store_true", help="print nothing on success")
+
+    def one_line_error(message: str) -> None:
+        print(f"crmgen linearize: {message}", file=sys.stderr)
+        sys.exit(2)
+
+    p.error = one_line_error  # argparse's own errors (bad number, unknown option) as one line, exit 2
+    p.set_defaults(func=run)
+
+
+_NUMBER_ARRAY = None
+
+
+def _compact(text: str) -> str:
+    """tomli_w writes one array element per line; put each array of plain numbers (a matrix row, a diagonal)
+    on one line so that a matrix reads as a matrix and reviews as a diff."""
+    import re
+
+    global _NUMBER_ARRAY
+    if _NUMBER_ARRAY is None:
+        num = r"[-+]?(?:inf|nan|[0-9][0-9_]*(?:\.[0-9_]+)?(?:[eE][-+]?[0-9_]+)?)"
+        _NUMBER_ARRAY = re.compile(r"\[\n(?:[ ]*" + num + r",\n)+[ ]*\]")
+    return _NUMBER_ARRAY.sub(lambda m: "[" + ", ".join(v.strip().rstrip(",") for v in m.group(0)[1:-1].split("\n")
+                                                        if v.strip()) + "]", text)
+
+
+def _command(args: argparse.Namespace) -> str:
+    """The canonical command line that regenerates the output (recorded in its header)."""
+    parts = ["crmgen", "linearize", "--mach", f"{args.mach:g}", "--altitude-ft", f"{args.altitude_ft:g}"]
+    for flag, value, default in (("--effectiveness", args.effectiveness, 1.0), ("--cg-shift-ft", args.cg_shift_ft, 0.0),
+                                 ("--roll-scale", args.roll_scale, 1.0)):
+        if value != default:
+            parts += [flag, f"{value:g}"]
+    if args.roll_scale_controls:
+        parts.append("--roll-scale-controls")
+    if args.base != DEFAULT_BASE:
+        parts += ["--base", args.base]
+    for item in args.set:
+        parts += ["--set", item]
+    parts += ["--out", args.out]
+    return " ".join(shlex.quote(p) for p in parts)
+
+
+def _override(data: dict, item: str) -> None:
+    """Apply one --set KEY=VALUE to the raw design data, in place."""
+    import tomllib
+
+    from generator.errors import CrmgenError
+
+    key, sep, text = item.partition("=")
+    path = key.strip().split(".")
+    if not sep or not all(p.strip() for p in path):
+        raise CrmgenError(f"linearize: --set {item!r}: expected KEY=VALUE with a dotted KEY")
+    try:
+        value = tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError as exc:
+        raise CrmgenError(f"linearize: --set {key}: value {text!r} is not a TOML value ({exc})") from None
+    table = data
+    for i, part in enumerate(path[:-1]):
+        nxt = table.get(part)
+        if not isinstance(nxt, dict):
+            raise CrmgenError(f"linearize: --set {key}: {'.'.join(path[:i + 1])} is not a table of the base")
+        table = nxt
+    table[path[-1]] = value
+
+
+def run(args: argparse.Namespace) -> int:
+    import math
+
+    import numpy as np
+    import tomli_w
+
+    from generator import model
+    from generator.errors import CrmgenError, DesignFileError
+
+    from .config import PlantConfig
+    from .linearize import AXES, axis_matrices, jacobian, lambda_psi
+    from .trim import trim
+    from .uncertainty import Uncertainty
+
+    if not args.out:
+        raise CrmgenError("linearize: --out FILE is required")
+    for name in ("mach", "altitude_ft"):
+        if not math.isfinite(getattr(args, name)):
+            raise CrmgenError(f"linearize: --{name.replace('_', '-')} must be finite")
+    try:
+        unc = Uncertainty(effectiveness=args.effectiveness, cg_shift_ft=args.cg_shift_ft,
+                          roll_scale=args.roll_scale, roll_scale_controls=args.roll_scale_controls)
+    except ValueError as exc:
+        raise CrmgenError(f"linearize: {exc}") from None
+
+    base = model.load(args.base)
+    raw = model._read_toml(Path(args.base))   # the base file's settings as written (extends resolved)
+    for name, axis in base.axes.items():
+        if name not in AXES:
+            raise DesignFileError(f"{args.base}: axes.{name}: the plant linearises only the axes "
+                                  f"{', '.join(sorted(AXES))}")
+        states, inputs = AXES[name]
+        have = tuple(s.name for s in axis.states)
+        if have != states:
+            raise DesignFileError(f"{args.base}: axes.{name}.states: the plant's are {list(states)}, got {list(have)}")
+        have = tuple(s.name for s in axis.inputs)
+        if have != inputs:
+            raise DesignFileError(f"{args.base}: axes.{name}.inputs: the plant's are {list(inputs)}, got {list(have)}")
+        for key, sigs in (("outputs", axis.outputs), ("regulated", axis.regulated)):
+            for s in sigs:
+                if s.name not in states:
+                    raise DesignFileError(f"{args.base}: axes.{name}.{key}: {s.name!r} is not a state of the axis "
+                                          f"({', '.join(states)}); the plant measures states directly")
+
+    for item in args.set:
+        _override(raw, item)
+
+    config = PlantConfig(uncertainty=unc)
+    tp = trim(config, args.mach, args.altitude_ft)
+    A, B = jacobian(tp)
+
+    out = dict(raw)
+    out["vehicle"] = f"{base.vehicle}_linearized"
+    out["description"] = (f"GHV 6-DOF plant (sil/plant) linearised at Mach {args.mach:g}, {args.altitude_ft:g} ft, "
+                          f"{unc.describe()}; settings from {args.base}")
+    cond = dict(raw.get("condition", {}))
+    cond.update(mach=float(args.mach), altitude_ft=float(args.altitude_ft),
+                dynamic_pressure_psf=round(tp.qbar_psf, 3))
+    out["condition"] = cond
+    out["axes"] = {k: dict(v) for k, v in raw["axes"].items()}
+    results = {}
+    for name, axis in base.axes.items():
+        states, _ = AXES[name]
+        Ap, Bp = axis_matrices(A, B, name)
+        Cp = np.array([[1.0 if s == o.name else 0.0 for s in states] for o in axis.outputs])
+        Cpz = np.array([[1.0 if s == o.name else 0.0 for s in states] for o in axis.regulated])
+        sig = lambda M: [[float(f"{v:.10g}") for v in row] for row in M]  # noqa: E731 (FD noise is ~1e-10)
+        out["axes"][name].update(Ap=sig(Ap), Bp=sig(Bp), Cp=Cp.tolist(), Cpz=Cpz.tolist())
+        results[name] = (Ap, Bp)
+
+    cmd = _command(args)
+    header = (f"# Generated by `{cmd}` from the GHV 6-DOF plant (sil/plant, docs/ghv-model.md): the plant's own\n"
+              f"# linearisation at its trim (alpha {math.degrees(tp.alpha_rad):.4f} deg, elevator "
+              f"{tp.surfaces_deg[0]:.4f} deg, thrust {tp.thrust_lbf:.2f} lbf, residual {tp.residual:.1e}).\n"
+              f"# Settings other than the condition and Ap, Bp, Cp, Cpz are those of {args.base}. Regenerate, do not edit.\n")
+    path = Path(args.out)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(header + _compact(tomli_w.dumps(out)))
+    model.load(path)   # the file must be a valid design file; a failure here is a bug, shown as such
+
+    if not args.quiet:
+        np.set_printoptions(precision=5, suppress=False, linewidth=120)
+        print(f"trim: Mach {args.mach:g}, {args.altitude_ft:g} ft, {unc.describe()}: alpha "
+              f"{math.degrees(tp.alpha_rad):.4f} deg, elevator {tp.surfaces_deg[0]:.4f} deg, thrust "
+              f"{tp.thrust_lbf:.2f} lbf, qbar {tp.qbar_psf:.2f} psf, residual {tp.residual:.1e}")
+        nominal = None
+        if unc != Uncertainty():
+            nominal = jacobian(trim(PlantConfig(), args.mach, args.altitude_ft))
+        for name, (Ap, Bp) in results.items():
+            print(f"{name}: Ap =\n{Ap}\nBp =\n{Bp}")
+            if nominal is not None:
+                A0, B0 = axis_matrices(*nominal, name)
+                lp = lambda_psi(A0, B0, Ap, Bp)
+                print(f"  against the nominal plant: Lambda =\n{lp.Lambda}\n  Psi (n_p x m) =\n{lp.Psi}\n"
+                      f"  ||Psi||_2 = {lp.psi_norm:.4g}, unmatched ||dA - B Psi^T|| = {lp.psi_residual:.3g}, "
+                      f"||B1 - B0 Lambda|| = {lp.lambda_residual:.3g}")
+        print(f"wrote {path}")
+    return 0
