@@ -79,36 +79,26 @@ def pbh_uncontrollable(A: np.ndarray, B: np.ndarray) -> tuple[float, float]:
 def transmission_zeros(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray | None = None) -> np.ndarray:
     """Finite transmission (invariant) zeros of (A, B, C, D) from the Rosenbrock system pencil.
 
-    s is a zero where the pencil P(s) = [[A - sI, B], [C, D]] loses normal rank. A non-square pencil is
-    squared by an orthogonal projection (onto the dominant left, or right, singular subspace of its constant
-    part), whose finite generalised eigenvalues contain every zero; spurious ones are removed by testing the
-    rank of the full pencil at each candidate. Cross-checked by ``zeros_by_minors``.
+    SLICOT's AB08ND (through slycot) reduces the pencil [[A - sI, B], [C, D]] by orthogonal transformations to a
+    regular pencil (Af - s Bf) of the same finite zeros (Emami-Naeini and Van Dooren, 1982); the zeros are its
+    generalised eigenvalues. Cross-checked by ``zeros_by_minors``.
 
     Returns
     -------
     ndarray of complex, sorted, rad/s
     """
+    from slycot import ab08nd
+
     n, m = B.shape
     p = C.shape[0]
     D = np.zeros((p, m)) if D is None else D
-    M = np.block([[A, B], [C, D]])
-    N = np.block([[np.eye(n), np.zeros((n, m))], [np.zeros((p, n)), np.zeros((p, m))]])
-    if p > m:
-        # Column-compress: zeros of a tall pencil are the common zeros of all its maximal minors. Project on
-        # the (n+m)-dimensional subspace that maximises the rank of the constant part: for generic data this
-        # keeps exactly the invariant zeros; the result is cross-checked by zeros_by_minors.
-        U, _, _ = np.linalg.svd(M)
-        Z = U[:, : n + m]
-        M, N = Z.T @ M, Z.T @ N
-    elif p < m:
-        _, _, Vt = np.linalg.svd(M)
-        W = Vt.T[:, : n + p]
-        M, N = M @ W, N @ W
-    w = sla.eigvals(M, N)
-    finite = w[np.isfinite(w) & (np.abs(w) < 1e8 * max(1.0, np.linalg.norm(A, 2)))]
-    if p != m:
-        finite = np.array([z for z in finite if _pencil_rank_drops(A, B, C, D, z)], dtype=complex)
-    return np.sort_complex(finite)
+    out = ab08nd(n, m, p, np.array(A, dtype=float), np.array(B, dtype=float), np.array(C, dtype=float),
+                 np.array(D, dtype=float))
+    nu = out[0]
+    if nu == 0:
+        return np.zeros(0, dtype=complex)
+    w = sla.eigvals(out[8][:nu, :nu], out[9][:nu, :nu])
+    return np.sort_complex(w[np.isfinite(w)].astype(complex))
 
 
 EXACT_ZERO_REL = 1e-11     # pencil rank margin (relative to ||P(z)||) below which a zero counts as exact
@@ -140,6 +130,10 @@ def zeros_by_minors(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray |
         r = list(rows)
         Msq = np.block([[A, B], [C[r], D[r]]])
         Nsq = np.block([[np.eye(n), np.zeros((n, m))], [np.zeros((m, n + m))]])
+        # A square subsystem whose pencil is singular (normal rank < n + m, e.g. an output and its integral)
+        # has every s as a "zero": it says nothing and is skipped.
+        if any(pencil_margin(A, B, C[r], D[r], s0) < 1e-10 for s0 in (0.3711 + 1.2917j, -2.113 + 0.517j)):
+            continue
         w = sla.eigvals(Msq, Nsq)
         w = w[np.isfinite(w) & (np.abs(w) < 1e8 * max(1.0, np.linalg.norm(A, 2)))]
         if common is None:
@@ -180,6 +174,16 @@ def check_assumptions(ax: Axis, aug: Augmented) -> AssumptionReport:
         raise AssumptionError(f"Assumption 2f: the augmented system is {kind} (p = {p} outputs, m = {m} inputs); "
                               "this procedure needs p > m")
 
+    # 1D rank condition on the plant (first: without it the augmentation loses controllability, Remark 1): rank [[Ap, Bp], [-Cpz, Dpz]] = n_p + n_e.
+    R1d = np.block([[ax.Ap, ax.Bp], [-ax.Cpz, ax.Dpz]])
+    r, rel = rank_and_margin(R1d)
+    rep.checks["assumption_1d_rank"] = {"value": r, "ok": r == ax.n_p + ax.n_e}
+    if r < ax.n_p + ax.n_e:
+        raise AssumptionError(f"Assumption 1D: rank [[Ap, Bp], [-Cpz, Dpz]] = {r} < n_p + n_e = "
+                              f"{ax.n_p + ax.n_e}")
+    if rel < NEAR_RANK_REL:
+        rep.warnings.append(f"Assumption 1D: [[Ap, Bp], [-Cpz, Dpz]] nearly rank deficient: ratio {rel:.3g}")
+
     # 2a, 2b: controllability and observability, by the PBH test (relative rank margin).
     c_margin, c_at = pbh_uncontrollable(A, B)
     o_margin, o_at = pbh_uncontrollable(A.T, C.T)
@@ -205,16 +209,6 @@ def check_assumptions(ax: Axis, aug: Augmented) -> AssumptionReport:
                                   f"(smallest singular value ratio {np.linalg.svd(M, compute_uv=False)[-1]:.3g})")
         if rel < NEAR_RANK_REL:
             rep.warnings.append(f"Assumption 2c: {name} is nearly rank deficient: sigma_min/sigma_max = {rel:.3g}")
-
-    # 1D rank condition on the plant: rank [[Ap, Bp], [-Cpz, Dpz]] = n_p + n_e.
-    R1d = np.block([[ax.Ap, ax.Bp], [-ax.Cpz, ax.Dpz]])
-    r, rel = rank_and_margin(R1d)
-    rep.checks["assumption_1d_rank"] = {"value": r, "ok": r == ax.n_p + ax.n_e}
-    if r < ax.n_p + ax.n_e:
-        raise AssumptionError(f"Assumption 1D: rank [[Ap, Bp], [-Cpz, Dpz]] = {r} < n_p + n_e = "
-                              f"{ax.n_p + ax.n_e}")
-    if rel < NEAR_RANK_REL:
-        rep.warnings.append(f"Assumption 1D: [[Ap, Bp], [-Cpz, Dpz]] nearly rank deficient: ratio {rel:.3g}")
 
     # 2d: finite transmission zeros strictly stable. A zero counts when both methods find it; a candidate of
     # only one method is reported (it is a zero of a slightly different plant, or a numerical artefact).

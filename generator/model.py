@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from .errors import DesignFileError
+from .errors import AssumptionError, DesignFileError
 
 SCHEMA_VERSION = 1
 L_OBJECTIVES = ("kalman", "feasibility")
@@ -265,6 +265,11 @@ def _axis(r: _Reader, name: str) -> tuple[Axis, dict[str, Any]]:
     Dpz = r.matrix("Dpz", n_e, m, default=[[0.0] * m for _ in range(n_e)])
     n = n_p + n_e
     p = ell + n_e
+
+    if p <= m:
+        kind = "square" if p == m else "wide"
+        raise AssumptionError(f"{r.src}: {r.path}: Assumption 2f: the augmented system is {kind} (p = {p} outputs "
+                              f"incl. {n_e} integral states, m = {m} inputs); this procedure needs p > m")
 
     lqr = r.sub("lqr")
     lqr_Q = lqr.square_or_diag("Q", n)

@@ -100,23 +100,21 @@ def _stabilise_reduced(G: np.ndarray, H: np.ndarray, weight: float) -> np.ndarra
     transmission zeros (Section IV-A) and must already be stable.
     """
     k = G.shape[0]
+    if k == 0:                      # n = p: the whole state is measured, there is no A32 to stabilise
+        return np.zeros((0, H.shape[0]))
     if H.size == 0 or np.linalg.norm(H) <= 1e-14 * max(1.0, np.linalg.norm(G)):
         U = np.zeros((k, H.shape[0]))
     else:
-        # Controllable subspace of (G^T, H^T) by an orthonormal Kalman decomposition.
-        Ct = np.hstack([np.linalg.matrix_power(G.T, i) @ H.T for i in range(k)])
-        Uc, s, _ = np.linalg.svd(Ct)
-        r = int(np.sum(s > max(Ct.shape) * np.finfo(float).eps * (s[0] if s.size else 0.0) * 1e3))
-        T = Uc  # orthonormal: first r columns span the controllable subspace
-        At = T.T @ G.T @ T
-        Bt = T.T @ H.T
-        Acc, Bc = At[:r, :r], Bt[:r, :]
-        # Scale the input so the Riccati equation is well posed even for a tiny H (lateral as printed).
-        bscale = max(np.linalg.norm(Bc, 2), 1e-300)
-        Kc = lqr(Acc, Bc / bscale, np.eye(r), weight * np.eye(Bc.shape[1])) / bscale
-        Kt = np.hstack([Kc, np.zeros((Kc.shape[0], k - r))])
-        Ut_T = -(Kt @ T.T)          # U^T = -K in the dual problem
-        U = Ut_T.T
+        # Scale the input so the Riccati equation is well posed even for a tiny H (lateral as printed). The
+        # CARE has a stabilising solution exactly when (G^T, H^T) is stabilisable, i.e. when the uncontrollable
+        # modes (the transmission zeros) are stable.
+        Bd = H.T
+        bscale = max(np.linalg.norm(Bd, 2), 1e-300)
+        try:
+            Kd = lqr(G.T, Bd / bscale, np.eye(k), weight * np.eye(Bd.shape[1])) / bscale
+        except SynthesisError:
+            Kd = np.zeros((Bd.shape[1], k))
+        U = -Kd.T                                     # U^T = -K in the dual problem
     A32 = G + U @ H
     worst = np.max(np.linalg.eigvals(A32).real)
     if worst >= 0.0:
@@ -194,10 +192,12 @@ def synthesise(ax: Axis, aug: Augmented) -> CrmDesign:
     # Step 7: X22 from (34) unless chosen by Remark 4; X = blkdiag(X11, X22) of (33).
     if remark4:
         X22 = np.array(ax.X22)
+    elif n == p:
+        X22 = np.zeros((0, 0))
     else:
         X22 = sla.solve_continuous_lyapunov(A32.T, -MQM)
         X22 = 0.5 * (X22 + X22.T)
-    if np.min(np.linalg.eigvalsh(X22)) <= 0.0:
+    if X22.size and np.min(np.linalg.eigvalsh(X22)) <= 0.0:
         raise SynthesisError("step 7: X22 from (34) is not positive definite")
     X = sla.block_diag(np.array(ax.X11), X22)
     # Step 8: P of (22).
@@ -214,6 +214,33 @@ def synthesise(ax: Axis, aug: Augmented) -> CrmDesign:
         except (np.linalg.LinAlgError, ValueError) as exc:
             raise SynthesisError(f"tuning.L: Kalman target has no stabilising Riccati solution ({exc})") from None
     L, delta, solver = solve_lmi_18(A, C, P, Q, L_target)
+    # Remark 5: the CRM A + L C + B Kx^T must be Hurwitz. It is not implied by (18); when the first L misses
+    # it, it is enforced by the sufficient condition He(P (A_m + L C)) < 0, also an LMI in L for this P.
+    Am = A + B @ Kx.T
+    if np.max(np.linalg.eigvals(Am + L @ C).real) >= 0.0:
+        try:
+            L2, delta2, solver2 = solve_lmi_18(A, C, P, Q, L_target, Am=Am)
+        except SynthesisError as exc:
+            notes.append(f"Remark 5: A + LC + B Kx^T is not Hurwitz, and the added LMI He(P(A_m + LC)) < 0 "
+                         f"is not feasible ({exc})")
+        else:
+            notes.append("Remark 5: the first L left A + LC + B Kx^T unstable; enforced by the added LMI "
+                         "He(P (A_m + L C)) < 0")
+            L, delta, solver = L2, delta2, solver2
+    if np.max(np.linalg.eigvals(Am + L @ C).real) >= 0.0 and L_target is not None:
+        # Last resort: move the Kalman target (its weight q by decades); report the q used.
+        for factor in (10.0, 0.1, 100.0, 0.01):
+            q2 = ax.kalman_q * factor
+            try:
+                Lt2 = kalman_gain(A, B, C, q2, ax.kalman_w0)
+                L2, delta2, solver2 = solve_lmi_18(A, C, P, Q, Lt2)
+            except (SynthesisError, np.linalg.LinAlgError, ValueError):
+                continue
+            if np.max(np.linalg.eigvals(Am + L2 @ C).real) < 0.0:
+                notes.append(f"Remark 5: met with the Kalman target at q = {q2:g} instead of tuning.L.kalman_q = "
+                             f"{ax.kalman_q:g}")
+                L, delta, solver, L_target = L2, delta2, solver2, Lt2
+                break
     timing["lmi"] = time.perf_counter() - t0
     return CrmDesign(Kx=Kx, S1=S1, Bperp=Bperp, Cperp=Cperp, G=G, H=H, J=J, U=U, K=K, N2=N2, F=F, Xi=Xi, N=N,
                      A32=A32, Q=Q, Q_eps=Q_eps, X=X, P=P, L=L, L_target=L_target, remark4=remark4,
@@ -221,15 +248,16 @@ def synthesise(ax: Axis, aug: Augmented) -> CrmDesign:
 
 
 def solve_lmi_18(A: np.ndarray, C: np.ndarray, P: np.ndarray, Q: np.ndarray,
-                 L_target: np.ndarray | None) -> tuple[np.ndarray, float, dict]:
+                 L_target: np.ndarray | None, Am: np.ndarray | None = None) -> tuple[np.ndarray, float, dict]:
     """Solve (A + L C)^T P + P (A + L C) + Q < 0 for L with cvxpy and Clarabel.
 
     The LMI is solved after the congruence T = P^-1/2, in which it reads
     He(P^1/2 A P^-1/2 + W C P^-1/2) + P^-1/2 Q P^-1/2 < 0 with W = P^1/2 L. This removes P's conditioning
     (1e12 for the lateral Appendix design) from the solver's tolerances: in the original coordinates terms of
     size ||P|| ||A|| have to cancel to within ||Q||, which is beyond double precision there. Strictness is a
-    margin of 1e-9 ||P^-1/2 Q P^-1/2|| in the scaled problem. With a target, ||L - L_target||_F / ||L_target||_F is
-    minimised; without, a plain feasibility problem (zero objective) is solved.
+    margin of 1e-6 ||P^-1/2 Q P^-1/2|| in the scaled problem. With a target, ||L - L_target||_F / ||L_target||_F is
+    minimised; without, a plain feasibility problem (zero objective) is solved. With ``Am``, the extra
+    constraint He(P (Am + L C)) < 0 (a sufficient condition for Remark 5) is added.
 
     Returns
     -------
@@ -250,8 +278,11 @@ def solve_lmi_18(A: np.ndarray, C: np.ndarray, P: np.ndarray, Q: np.ndarray,
     Wvar = cp.Variable((n, p))
     Y = As + Wvar @ Cs
     lhs = Y + Y.T + Qs
-    eps = 1e-9 * float(np.linalg.norm(Qs, 2))
+    eps = 1e-6 * float(np.linalg.norm(Qs, 2))
     constraints = [0.5 * (lhs + lhs.T) << -eps * np.eye(n)]
+    if Am is not None:
+        Y5 = Ph @ Am @ Pih + Wvar @ Cs
+        constraints.append(0.5 * (Y5 + Y5.T) << -eps * np.eye(n))
     if L_target is not None:
         norm_t = max(float(np.linalg.norm(L_target)), 1e-12)
         objective = cp.Minimize(cp.norm(Pih @ Wvar - L_target, "fro") / norm_t)

@@ -1,0 +1,137 @@
+"""Python models of the generated step: float64, and bit-exact fixed point.
+
+Both follow the C step of ``templates/controller_*.c.j2`` operation by operation (same order, same
+decisions), using the matrices of :func:`.ir.step_matrices` (float64) or the integers of
+:class:`.fixedpoint.Formats` (fixed). They are the independent answers of the back-to-back tests: the
+fixed-point C must match :class:`FixedModel` bit for bit, the float32 C must stay within a stated tolerance
+of :class:`FloatModel`.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .discretize import DiscreteAxis
+from .ir import Step, step_matrices
+
+# Status flags, as in c_runtime/crm_runtime.h.
+INPUT_FAULT, POS_LIMITED, RATE_LIMITED, ADAPT_FROZEN, DEADZONE, PROJECTED, INTEGRATOR_HELD = (
+    0x01, 0x02, 0x04, 0x08, 0x10, 0x20, 0x40)
+
+
+class FloatModel:
+    """The step in float64 (the algorithm as designed, without float32 rounding)."""
+
+    def __init__(self, d: DiscreteAxis, st: Step | None = None):
+        self.d = d
+        self.st = st or step_matrices(d)
+        self.init()
+
+    def init(self) -> None:
+        d = self.d
+        self.xc = np.zeros(d.n + d.n_e)
+        self.theta = np.zeros((d.n, d.m))
+        self.u_prev = np.zeros(d.m)
+        self.y_hold = np.zeros(d.ell)
+        self.z_hold = np.zeros(d.n_e)
+        self.y_trim = np.zeros(d.ell)
+        self.u_trim = np.zeros(d.m)
+        self.limited = False
+        self.primed = False
+        self.y_faults = np.zeros(d.ell, dtype=int)
+        self.z_faults = np.zeros(d.n_e, dtype=int)
+
+    def set_trim(self, y_trim, u_trim) -> int:
+        d = self.d
+        y_trim, u_trim = np.asarray(y_trim, float), np.asarray(u_trim, float)
+        if not (np.all(y_trim >= d.y_min) and np.all(y_trim <= d.y_max)):
+            return -1
+        if not (np.all(u_trim >= d.u_min) and np.all(u_trim <= d.u_max)):
+            return -1
+        self.y_trim, self.y_hold, self.u_trim = y_trim.copy(), y_trim.copy(), u_trim.copy()
+        if not self.primed:
+            self.u_prev = u_trim.copy()
+        return 0
+
+    def reset_adaptation(self) -> None:
+        self.theta[:] = 0.0
+
+    def step(self, y, z_cmd, adapt: bool) -> tuple[np.ndarray, int]:
+        d, st = self.d, self.st
+        n, n_e = d.n, d.n_e
+        status = 0
+        if not self.primed:
+            self.u_prev = self.u_trim.copy()
+            self.primed = True
+        valid = True
+        for i, yi in enumerate(y):
+            if d.y_min[i] <= yi <= d.y_max[i]:
+                self.y_hold[i] = yi
+            else:
+                self.y_faults[i] += 1
+                valid = False
+        for i, zi in enumerate(z_cmd):
+            if d.z_min[i] <= zi <= d.z_max[i]:
+                self.z_hold[i] = zi
+            else:
+                self.z_faults[i] += 1
+                valid = False
+        if not valid:
+            status |= INPUT_FAULT
+        dy = self.y_hold - self.y_trim
+        zc = self.z_hold.copy()
+        z = st.Ez @ np.concatenate([dy, self.u_prev])
+        v = np.zeros(n_e) if self.limited else zc - z
+        if self.limited:
+            status |= INTEGRATOR_HELD
+        xm = self.xc[:n]
+        ey = np.concatenate([dy, self.xc[n:]]) - st.Cy @ xm
+        s = st.S1l @ ey
+        g = st.TG @ xm
+        xn = st.M @ np.concatenate([self.xc, zc, dy, v])
+        for j in range(n_e):
+            lim = d.xe_max[j]
+            if abs(xn[n + j]) > lim:
+                xn[n + j] = math.copysign(lim, xn[n + j])
+                status |= INTEGRATOR_HELD
+        if not adapt or not valid:
+            status |= ADAPT_FROZEN
+        elif float(s @ s) <= d.deadzone ** 2:
+            status |= DEADZONE
+        else:
+            self.theta = self.theta - np.outer(g, s)
+            sumsq = float(np.sum(self.theta ** 2))
+            if sumsq > d.theta_max ** 2:
+                self.theta *= d.theta_max / math.sqrt(sumsq)
+                status |= PROJECTED
+        self.xc = xn
+        uc = st.KxT @ xn[:n] + self.theta.T @ xn[:n]
+        out = np.empty(d.m)
+        for j in range(d.m):
+            out[j], status = _limit(self.u_trim[j] + uc[j], self.u_prev[j], d.u_min[j], d.u_max[j], d.du_max[j], status)
+        self.u_prev = out.copy()
+        self.limited = bool(status & (POS_LIMITED | RATE_LIMITED))
+        return out, status
+
+
+def _limit(cmd, prev, lo, hi, du, status):
+    out = cmd
+    if not out >= lo:
+        out = prev if out != out else lo
+        status |= POS_LIMITED
+    elif out > hi:
+        out = hi
+        status |= POS_LIMITED
+    if out > prev + du:
+        out = prev + du
+        status |= RATE_LIMITED
+    elif out < prev - du:
+        out = prev - du
+        status |= RATE_LIMITED
+    if not out >= lo:
+        out = lo
+    elif out > hi:
+        out = hi
+    return out, status

@@ -1,0 +1,120 @@
+"""Bad input: every violated assumption and every malformed file gives exit code 2 and one line, no traceback."""
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from conftest import GHV, ROOT
+from randplants import design_toml, tall_plant
+
+
+def _run(capsys, path):
+    from generator.cli import main
+
+    rc = main(["design", str(path), "--quiet"])
+    err = capsys.readouterr().err.strip()
+    return rc, err
+
+
+def _write(tmp_path, text, name="bad.toml"):
+    f = tmp_path / name
+    f.write_text(text)
+    return f
+
+
+def _override(tmp_path, text):
+    return _write(tmp_path, f'extends = "{GHV}"\n' + text)
+
+
+@pytest.mark.parametrize("override, expect", [
+    # Unstable transmission zero: the longitudinal zero sits where Bp's alpha entry puts it; flip the sign
+    # of the alpha-row entry of Bp (from -1e-4 to +1e-3) to move it into the right half plane.
+    ("[axes.longitudinal]\nBp = [[0.02], [-0.18561]]\n", "Assumption 2d: transmission zero at +"),
+    # Rank-deficient CB: the lateral rudder column mirrors the aileron column in the measured rows.
+    ("[axes.lateral]\nBp = [[0.0, 0.0], [-8.1073, -8.1073], [0.0320, 0.0320], [0.0, 0.0]]\n",
+     "Assumption 2c: B is rank deficient"),
+    # Uncontrollable: a decoupled alpha that no input reaches.
+    ("[axes.longitudinal]\nAp = [[-0.2398, 0.0], [0.0, -0.1189]]\nBp = [[0.0], [-0.18561]]\n", "Assumption 2a"),
+    # Unobservable: alpha never reaches q.
+    ("[axes.longitudinal]\nAp = [[-0.2398, 1.0], [0.0, -0.1189]]\n", "Assumption 2b"),
+    # Rank condition 1D: a zero at s = 0 from elevator to q (rank [[Ap, Bp], [-Cpz, Dpz]] = 2 < 3).
+    ("[axes.longitudinal]\nAp = [[0.0, 1.0], [4.5689, -0.1189]]\nBp = [[0.0], [-0.18561]]\n",
+     "Assumption 1D: rank"),
+])
+def test_violated_assumption_names_it_with_exit_code_2(tmp_path, capsys, override, expect):
+    rc, err = _run(capsys, _override(tmp_path, override))
+    assert rc == 2
+    assert len(err.splitlines()) == 1 and err.startswith("crmgen: ")
+    assert expect in err
+
+
+def test_square_system_is_refused_as_assumption_2f(tmp_path, capsys):
+    # Lateral with p = m: measure only phi (and x_e); two inputs.
+    text = ('[axes.lateral]\noutputs = [{ name = "phi", unit = "rad", min = -3.2, max = 3.2 }]\n'
+            'Cp = [[0.0, 0.0, 0.0, 1.0]]\n')
+    rc, err = _run(capsys, _override(tmp_path, text))
+    assert rc == 2 and "Assumption 2f" in err and "square" in err
+
+
+def test_wide_system_is_refused_as_assumption_2f(tmp_path, capsys):
+    rng = np.random.default_rng(3)
+    Ap, Bp, Cp, Cpz = tall_plant(rng, 4, 3, 3)
+    Cp = Cp[:1]
+    Cpz = Cp.copy()
+    rc, err = _run(capsys, _write(tmp_path, design_toml(Ap, Bp, Cp, Cpz)))
+    assert rc == 2 and "Assumption 2f" in err and "wide" in err
+
+
+def test_rank_deficient_cb_is_refused(tmp_path, capsys):
+    # Two inputs acting identically on every state: B (and CB) rank 1.
+    text = "[axes.lateral]\nBp = [[0.0, 0.0], [-8.1073, -8.1073], [0.032, 0.032], [0.0, 0.0]]\n"
+    rc, err = _run(capsys, _override(tmp_path, text))
+    assert rc == 2 and ("Assumption 2a" in err or "Assumption 2c" in err)
+
+
+@pytest.mark.parametrize("override, key", [
+    ("[axes.longitudinal]\nBp = [[-0.0001, 0.0], [-0.18561, 1.0]]\n", "axes.longitudinal.Bp"),
+    ("[axes.longitudinal]\nAp = [[-0.2398, 1.0], [4.5689]]\n", "axes.longitudinal.Ap"),
+    ("[axes.longitudinal]\nCp = [[0.0, \"one\"]]\n", "axes.longitudinal.Cp"),
+    ("[axes.longitudinal]\nCp = [[0.0, nan]]\n", "axes.longitudinal.Cp"),
+    ("[axes.longitudinal]\nBq = [[1.0]]\n", "axes.longitudinal.Bq"),
+    ("[axes.longitudinal.lqr]\nQ = [0.0, -0.3, 170.0]\n", "axes.longitudinal.lqr.Q"),
+    ("[axes.longitudinal.lqr]\nR = [0.0]\n", "axes.longitudinal.lqr.R"),
+    ("[axes.lateral.adaptive]\nomega = -1.0\n", "axes.lateral.adaptive.omega"),
+    ("[axes.lateral.adaptive]\nlambda_sign = [1, 0]\n", "axes.lateral.adaptive.lambda_sign"),
+    ("[axes.lateral.tuning]\nq_eps_factor = 1.0\n", "axes.lateral.tuning.q_eps_factor"),
+    ("[axes.lateral.tuning.L]\nobjective = \"fastest\"\n", "axes.lateral.tuning.L.objective"),
+    ("[flight_code]\nrate_hz = \"fast\"\n", "flight_code.rate_hz"),
+    ("[axes.longitudinal]\ninputs = [{ name = \"elevator\", unit = \"deg\", min = 30.0, max = -30.0, rate_max = 100.0 }]\n",
+     "axes.longitudinal.inputs[0].max"),
+])
+def test_malformed_file_names_the_key_path(tmp_path, capsys, override, key):
+    rc, err = _run(capsys, _override(tmp_path, override))
+    assert rc == 2
+    assert len(err.splitlines()) == 1
+    assert f": {key}: " in err
+
+
+def test_missing_key_and_missing_file(tmp_path, capsys):
+    text = (ROOT / "vehicles" / "ghv_m6_80kft.toml").read_text().replace("Cpz = [[0.0, 1.0]]\n", "", 1)
+    rc, err = _run(capsys, _write(tmp_path, text))
+    assert rc == 2 and "axes.longitudinal.Cpz: missing key" in err
+    rc, err = _run(capsys, tmp_path / "nope.toml")
+    assert rc == 2 and "no such file" in err
+    rc, err = _run(capsys, _write(tmp_path, "vehicle = [unclosed\n", "broken.toml"))
+    assert rc == 2 and "not valid TOML" in err
+
+
+def test_remark4_on_plant_without_full_rank_h_is_refused(tmp_path, capsys):
+    rc, err = _run(capsys, _override(tmp_path, "[axes.longitudinal.tuning]\nX22 = [[13.3]]\n"))
+    assert rc == 2 and "Remark 4" in err and "full column rank" in err
+
+
+def test_cli_error_is_one_line_without_traceback_as_a_process(tmp_path):
+    f = _override(tmp_path, "[axes.longitudinal]\nBp = [[0.02], [-0.18561]]\n")
+    p = subprocess.run([sys.executable, "-m", "generator.cli", "design", str(f)], capture_output=True, text=True)
+    assert p.returncode == 2
+    assert "Traceback" not in p.stderr
+    assert len(p.stderr.strip().splitlines()) == 1

@@ -1,0 +1,128 @@
+"""The GHV Appendix design reproduces the paper's margins (Sec. V) and the JSON object has the documented form."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from conftest import GHV
+
+
+def _gm(axis, loop):
+    return axis["margins"][loop]["gain_margin_db"]
+
+
+def test_longitudinal_design_reproduces_paper_state_feedback_margins(ghv_design):
+    lon = ghv_design["axes"]["longitudinal"]
+    lo, hi = _gm(lon, "state_feedback")
+    assert abs(lo - (-14.5)) <= 0.3
+    assert hi is None  # infinite: the paper's 165.7 dB is the end of its frequency grid
+    assert abs(lon["margins"]["state_feedback"]["phase_margin_deg"] - 60.0) <= 1.0
+
+
+def test_lateral_design_reproduces_paper_state_feedback_margins(ghv_design):
+    lat = ghv_design["axes"]["lateral"]
+    lo, hi = _gm(lat, "state_feedback")
+    assert abs(lo - (-6.5)) <= 0.3
+    assert hi is None
+    assert abs(lat["margins"]["state_feedback"]["phase_margin_deg"] - 60.0) <= 1.0
+
+
+def test_longitudinal_output_feedback_margins_near_paper(ghv_design):
+    lon = ghv_design["axes"]["longitudinal"]
+    lo, hi = _gm(lon, "output_feedback")
+    assert abs(lo - (-14.2)) <= 1.0
+    assert abs(hi - 33.2) <= 1.0
+    assert abs(lon["margins"]["output_feedback"]["phase_margin_deg"] - 59.0) <= 2.0
+
+
+def test_longitudinal_classical_margins_match_loop_at_a_time_values(ghv_design):
+    # PAPER-NOTES: classical loop-at-a-time margins of the LQR loop are [-32.4, inf] dB, 68.9 deg.
+    cl = ghv_design["axes"]["longitudinal"]["margins"]["classical"]
+    assert abs(cl["gain_margin_db"][0] - (-32.4)) <= 0.1
+    assert cl["gain_margin_db"][1] is None
+    assert abs(cl["phase_margin_deg"] - 68.9) <= 0.1
+
+
+@pytest.mark.parametrize("axis", ["longitudinal", "lateral"])
+def test_classical_margins_agree_with_python_control(ghv_design, axis):
+    for loop in ("classical", "classical_output_feedback"):
+        cc = ghv_design["axes"][axis]["margins"][loop]["cross_check"]
+        assert cc["max_gain_margin_diff_db"] < 1e-3
+        assert cc["max_phase_margin_diff_deg"] < 1e-3
+
+
+def test_longitudinal_certificate_passes_with_paper_structure(ghv_design):
+    lon = ghv_design["axes"]["longitudinal"]
+    assert lon["certificate_ok"]
+    assert all(item["ok"] for item in lon["checks"].values())
+    # Transmission zero at -0.24226 (PAPER-NOTES) and X22 = M^T Q_eps M / (2 * 0.24226) for unit-length M.
+    assert lon["zeros"] == [[pytest.approx(-0.24226, abs=1e-5), 0.0]]
+    Q_eps = np.array(lon["Q_eps"])
+    assert lon["X"][1][1] == pytest.approx(Q_eps[0, 0] / (2 * 0.242261), rel=1e-4)
+    assert lon["X"][0][0] == 2.0
+
+
+def test_lateral_report_is_honest_about_conditioning(ghv_design):
+    lat = ghv_design["axes"]["lateral"]
+    # The Appendix lateral data as printed: H tiny, U large, P badly conditioned (PAPER-NOTES "Numerics").
+    assert lat["checks"]["cond_P"]["value"] > 1e10
+    assert not lat["checks"]["cond_P"]["ok"]
+    assert not lat["certificate_ok"]
+    assert abs(lat["U"][0][1]) > 1e4
+    assert any("cond(P)" in w for w in lat["warnings"])
+    assert any("-0.0725" in w for w in lat["warnings"])  # near transmission zero
+    # The SPR items themselves still hold for the L found.
+    for key in ("lmi18_lambda_max", "spr_frequency_min_eig", "spr_high_frequency", "remark5_crm_hurwitz",
+                "PB_minus_S1C_T"):
+        assert lat["checks"][key]["ok"], key
+
+
+def test_design_json_has_documented_shape(ghv_design, tmp_path):
+    from generator.cli import main
+
+    out = tmp_path / "d.json"
+    rc = main(["design", str(GHV), "--json", str(out), "--quiet"])
+    assert rc == 1  # the lateral certificate fails (cond P), see above
+    d = json.loads(out.read_text())
+    assert d["vehicle"] == "ghv_m6_80kft"
+    assert set(d["axes"]) == {"longitudinal", "lateral"}
+    for name, ax in d["axes"].items():
+        n, m, p = len(ax["A"]), len(ax["B"][0]), len(ax["C"])
+        for key, shape in (("A", (n, n)), ("B", (n, m)), ("C", (p, n)), ("Bcmd", (n, 1)), ("Kx", (n, m)),
+                           ("S1", (m, p)), ("L", (n, p)), ("P", (n, n)), ("X", (n - m, n - m)),
+                           ("U", (n - p, n - m)), ("Q", (n, n))):
+            assert np.array(ax[key]).shape == shape, (name, key)
+        for loop in ("state_feedback", "output_feedback", "classical"):
+            mg = ax["margins"][loop]
+            assert len(mg["gain_margin_db"]) == 2 and "phase_margin_deg" in mg
+        for item in ax["checks"].values():
+            assert set(item) == {"value", "ok"} and isinstance(item["ok"], bool)
+        assert isinstance(ax["warnings"], list) and "lmi" in ax["timing_s"]
+
+
+def test_design_json_is_deterministic_apart_from_timing(tmp_path):
+    from generator import design
+
+    def strip(d):
+        for ax in d["axes"].values():
+            ax.pop("timing_s")
+            ax["tuning"]["solver"].pop("solve_time_s", None)
+        return json.dumps(d, sort_keys=True)
+
+    assert strip(design.run(GHV)) == strip(design.run(GHV))
+
+
+def test_feasibility_objective_gives_poorer_margins_than_kalman_target(tmp_path):
+    # PAPER-NOTES: a plain feasibility L gives poor output-feedback margins; the default objective recovers
+    # the state-feedback loop.
+    from generator import design
+
+    f = tmp_path / "feas.toml"
+    f.write_text(f'extends = "{GHV}"\n[axes.longitudinal.tuning.L]\nobjective = "feasibility"\n')
+    d = design.run(f)
+    feas = d["axes"]["longitudinal"]
+    assert all(item["ok"] for k, item in feas["checks"].items() if k.startswith(("lmi", "spr", "PB")))
+    pm_feas = feas["margins"]["output_feedback"]["phase_margin_deg"]
+    assert pm_feas < 58.0

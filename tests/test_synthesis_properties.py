@@ -1,0 +1,66 @@
+"""Property tests: on random tall plants satisfying Assumption 2, every certificate item holds."""
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from randplants import design_toml, tall_plant
+
+
+@st.composite
+def plants(draw):
+    seed = draw(st.integers(0, 2**31 - 1))
+    m = draw(st.integers(1, 4))
+    ell = draw(st.integers(m + 1, m + 4))           # tall plant: more measured outputs than inputs
+    n_p = draw(st.integers(ell, 9))                  # n = n_p + 1 <= 10
+    with_zero = draw(st.booleans()) and n_p > ell
+    zero = -draw(st.floats(0.2, 5.0)) if with_zero else None
+    rng = np.random.default_rng(seed)
+    return tall_plant(rng, n_p, m, ell, zero), zero
+
+
+@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(plants())
+def test_every_certificate_item_holds_on_random_tall_plants(tmp_path_factory, case):
+    from generator import design
+
+    (Ap, Bp, Cp, Cpz), zero = case
+    f = tmp_path_factory.mktemp("rnd") / "plant.toml"
+    f.write_text(design_toml(Ap, Bp, Cp, Cpz))
+    d = design.run(f)
+    ax = d["axes"]["a"]
+    failed = {k: v["value"] for k, v in ax["checks"].items() if not v["ok"]}
+    assert not failed
+    if zero is not None:
+        zs = [complex(re, im) for re, im in ax["zeros"]]
+        assert min(abs(z - zero) for z in zs) < 1e-6 * max(1.0, abs(zero))
+    # Independent check of the SPR relation P B = (S1 C)^T and of the LMI (18).
+    A, B, C = (np.array(ax[k]) for k in "ABC")
+    P, L, Q, S1 = (np.array(ax[k]) for k in ("P", "L", "Q", "S1"))
+    assert np.allclose(P @ B, (S1 @ C).T, atol=1e-8 * np.linalg.norm(P @ B))
+    Acl = A + L @ C
+    assert np.max(np.linalg.eigvalsh(Acl.T @ P + P @ Acl + Q)) < 0.0
+
+
+def test_zero_construction_places_the_requested_transmission_zero():
+    from generator import linsys
+
+    rng = np.random.default_rng(7)
+    Ap, Bp, Cp, _ = tall_plant(rng, 6, 2, 3, zero=-1.25)
+    zs = linsys.transmission_zeros(Ap, Bp, Cp)
+    assert np.min(np.abs(zs + 1.25)) < 1e-9
+    assert np.min(np.abs(linsys.zeros_by_minors(Ap, Bp, Cp) + 1.25)) < 1e-9
+
+
+def test_lqr_gain_matches_python_control():
+    import control
+
+    from conftest import GHV
+    from generator import linsys, model, synthesis
+
+    for ax in model.load(GHV).axes.values():
+        aug = linsys.augment(ax)
+        K = synthesis.lqr(aug.A, aug.B, ax.lqr_Q, ax.lqr_R)
+        Kc, _, _ = control.lqr(aug.A, aug.B, ax.lqr_Q, ax.lqr_R)
+        assert np.allclose(K, Kc, rtol=1e-8, atol=1e-10)
