@@ -104,11 +104,11 @@ def axes_ir(manifest: dict, where: str) -> list[dict]:
         ax = axes[name]
         sig = ax.get("signals", {})
         try:
-            outs = [s["name"] for s in sig["outputs"]]
-            ins = [s["name"] for s in sig["inputs"]]
-            regs = [s["name"] for s in sig["regulated"]]
+            outs = [s["name"] for s in sig["y"]]
+            ins = [s["name"] for s in sig["u"]]
+            regs = [s["name"] for s in sig["z"]]
         except (KeyError, TypeError):
-            raise BuildError(f"{where}: axes.{name}.signals needs outputs, inputs and regulated names") from None
+            raise BuildError(f"{where}: axes.{name}.signals needs the names of y, u and z") from None
         for label, names, known in (("outputs", outs, SIGNALS), ("inputs", ins, SURFACES),
                                     ("regulated", regs, COMMANDS)):
             for n in names:
@@ -121,8 +121,8 @@ def axes_ir(manifest: dict, where: str) -> list[dict]:
             "u_surf": [SURFACES.index(n) for n in ins],
             "z_cmd": [COMMANDS.index(n) for n in regs],
             "z_sig": [SIGNALS.index(n) for n in regs],
-            "cmd_min": [s.get("cmd_min") for s in sig["regulated"]],
-            "cmd_max": [s.get("cmd_max") for s in sig["regulated"]],
+            "cmd_min": [s["cmd_min"] for s in sig["z"]],
+            "cmd_max": [s["cmd_max"] for s in sig["z"]],
         })
     return out
 
@@ -176,11 +176,11 @@ def build(gen: Path, out: Path, cc: str = "gcc") -> Build:
     c_gen = sorted(gen.glob("*.c"))
     if not c_gen:
         raise BuildError(f"{gen}: no generated C files")
-    runtime_c = sorted(RUNTIME.glob("*.c"))
+    # codegen copies c_runtime/ beside the generated modules: compile that copy, the one the code was made for
+    runtime_c = [] if (gen / "crm_runtime.c").exists() else sorted(RUNTIME.glob("*.c"))
     fcu_src = [FCU_DIR / "fcu.c", FCU_DIR / "fcu.h", FCU_DIR / "fcu_axes.h", FCU_DIR / "fcu_axes.c.j2",
                FCU_DIR / "fcu_main.c"]
-    inputs = [DBC, DIALECT, *fcu_src, *c_gen, *sorted(gen.glob("*.h")), gen / "manifest.json", *runtime_c,
-              *sorted(RUNTIME.glob("*.h"))]
+    inputs = [DBC, DIALECT, *fcu_src, *c_gen, *sorted(gen.glob("*.h")), gen / "manifest.json", *runtime_c]
     import cantools
     import pymavlink
 
@@ -218,7 +218,8 @@ def build(gen: Path, out: Path, cc: str = "gcc") -> Build:
 
     (out / "fcu_axes.c").write_text(_render_axes(manifest, where))
 
-    inc = ["-I", str(FCU_DIR), "-I", str(gen), "-I", str(RUNTIME), "-I", str(can_dir), "-I", str(mav_dir)]
+    inc = ["-I", str(FCU_DIR), "-I", str(gen), *([] if not runtime_c else ["-I", str(RUNTIME)]),
+           "-I", str(can_dir), "-I", str(mav_dir)]
     srcs = [FCU_DIR / "fcu.c", out / "fcu_axes.c", can_dir / "ghv.c", *c_gen, *runtime_c]
     flags = [*CFLAGS, *CFLAGS_3RDPARTY]
     _run([cc, *flags, "-fPIC", "-shared", *inc, *map(str, srcs), "-lm", "-o", str(b.lib)], "gcc (libfcu.so)")

@@ -430,3 +430,13 @@ void fcu_get_status(fcu_status_t *s)
 {
     *s = F.st;
 }
+
+size_t fcu_sizeof(int which)
+{
+    switch (which) {
+    case 0: return sizeof(fcu_status_t);
+    case 1: return sizeof(fcu_config_t);
+    case 2: return sizeof(fcu_can_frame_t);
+    default: return 0u;
+    }
+}

@@ -121,6 +121,10 @@ void fcu_gcs_send_status(void);
 /* Copy of the status. */
 void fcu_get_status(fcu_status_t *s);
 
+/* sizeof of the public types (0: fcu_status_t, 1: fcu_config_t, 2: fcu_can_frame_t), for bindings that
+ * declare them again (cffi in ABI mode) to check they agree with this header. */
+size_t fcu_sizeof(int which);
+
 /* CRC-8/SAE-J1850 over the frame ID (low byte, high byte) and data[0..6]; the value for data[7]. */
 uint8_t fcu_crc8(uint32_t id, const uint8_t *data);
 

@@ -9,7 +9,7 @@
 
 #include <stdint.h>
 
-/* Sensor signals of a sample (design units: rad, rad/s; accelerations m/s^2). */
+/* Sensor signals of a sample (design units: rad, rad/s; specific force ft/s^2; Mach). */
 enum {
     FCU_SIG_P = 0, FCU_SIG_Q, FCU_SIG_R,
     FCU_SIG_PHI, FCU_SIG_THETA, FCU_SIG_PSI,

@@ -1,0 +1,130 @@
+"""The in-process flight computer: ``libfcu.so`` loaded with cffi (ABI mode).
+
+The declarations below repeat ``sil/fcu/fcu.h``; :class:`Fcu` checks at load time that every struct has the
+size the C compiler gave it (``fcu_sizeof``), so a header change that is not carried here fails loudly.
+One FCU per process: the C layer keeps its state in static memory, as firmware does.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import cffi
+
+N_SIG = 12
+N_SURF = 3
+SIGNALS = ("p", "q", "r", "phi", "theta", "psi", "ax", "ay", "az", "alpha", "beta", "mach")
+
+CDEF = """
+typedef struct {
+    uint32_t steps, can_rx, can_tx, can_rejected, can_bad_id, can_bad_len, can_bad_crc, can_repeated,
+             can_skipped, gcs_rx, gcs_tx, gcs_dropped, gcs_bad_setpoint, hil_rx, hil_tx, stale,
+             faults_lon, faults_lat;
+} fcu_counters_t;
+typedef struct {
+    float u_trim_deg[3];
+    float y_trim[12];
+    float surf_limit_deg[3];
+    float phi_cmd_rad;
+    float q_cmd_rad_s;
+    uint8_t adapt;
+} fcu_config_t;
+typedef struct {
+    uint32_t n_axes;
+    float theta_norm[4];
+    float z_err[4];
+    uint32_t faults[4];
+} fcu_axes_telem_t;
+typedef struct {
+    uint64_t t_us;
+    float sig[12];
+    float u_cmd_deg[3];
+    float surf_pos_deg[3];
+    float phi_cmd_rad;
+    float q_cmd_rad_s;
+    uint8_t adapt;
+    fcu_axes_telem_t axes;
+    fcu_counters_t c;
+} fcu_status_t;
+typedef struct {
+    uint32_t id;
+    uint8_t len;
+    uint8_t data[8];
+} fcu_can_frame_t;
+void fcu_init(const fcu_config_t *cfg);
+int fcu_can_rx(uint32_t id, const uint8_t *data, uint8_t len);
+int fcu_can_tx(fcu_can_frame_t *f);
+uint32_t fcu_gcs_rx(const uint8_t *buf, size_t len);
+size_t fcu_gcs_tx(uint8_t *buf, size_t cap);
+void fcu_step_sample(uint64_t t_us, const float sig[12]);
+void fcu_get_status(fcu_status_t *s);
+void fcu_gcs_send_status(void);
+size_t fcu_sizeof(int which);
+uint8_t fcu_crc8(uint32_t id, const uint8_t *data);
+const int fcu_axes_lon_index;
+const int fcu_axes_lat_index;
+"""
+
+_ffi = cffi.FFI()
+_ffi.cdef(CDEF)
+_loaded: dict[str, object] = {}
+
+
+class Fcu:
+    """Thin wrapper of the C FCU: frames in, frames out, ground-link bytes in and out, status."""
+
+    STEPPED = 1
+
+    def __init__(self, lib_path: str | Path):
+        path = str(Path(lib_path).resolve())
+        if path not in _loaded:
+            _loaded[path] = _ffi.dlopen(path)
+        self.lib = _loaded[path]
+        for which, name in enumerate(("fcu_status_t", "fcu_config_t", "fcu_can_frame_t")):
+            c_size = self.lib.fcu_sizeof(which)
+            if c_size != _ffi.sizeof(name):
+                raise RuntimeError(f"{path}: {name} is {c_size} bytes in C, {_ffi.sizeof(name)} in sil/fcu_lib.py "
+                                   "(fcu.h changed: update CDEF)")
+        self._frame = _ffi.new("fcu_can_frame_t *")
+        self._status = _ffi.new("fcu_status_t *")
+        self._buf = _ffi.new("uint8_t[]", 512)
+        self._data = _ffi.new("uint8_t[8]")
+
+    def init(self, u_trim_deg, y_trim: dict[str, float], surf_limit_deg, phi_cmd_rad: float, q_cmd_rad_s: float,
+             adapt: bool) -> None:
+        cfg = _ffi.new("fcu_config_t *")
+        cfg.u_trim_deg = list(map(float, u_trim_deg))
+        cfg.y_trim = [float(y_trim.get(s, 0.0)) for s in SIGNALS]
+        cfg.surf_limit_deg = list(map(float, surf_limit_deg))
+        cfg.phi_cmd_rad = phi_cmd_rad
+        cfg.q_cmd_rad_s = q_cmd_rad_s
+        cfg.adapt = 1 if adapt else 0
+        self.lib.fcu_init(cfg)
+
+    def can_rx(self, frame_id: int, data: bytes | bytearray) -> int:
+        self._data[0:len(data)] = bytes(data)
+        return self.lib.fcu_can_rx(frame_id, self._data, len(data))
+
+    def can_tx(self):
+        f = self._frame
+        while self.lib.fcu_can_tx(f):
+            yield f.id, bytes(_ffi.buffer(f.data, f.len))
+
+    def gcs_rx(self, data: bytes) -> int:
+        return self.lib.fcu_gcs_rx(data, len(data))
+
+    def gcs_tx(self):
+        while (n := self.lib.fcu_gcs_tx(self._buf, 512)) > 0:
+            yield bytes(_ffi.buffer(self._buf, n))
+
+    def status(self):
+        self.lib.fcu_get_status(self._status)
+        return self._status
+
+    def counters(self) -> dict[str, int]:
+        c = self.status().c
+        return {k: int(getattr(c, k)) for k, _ in _ffi.typeof("fcu_counters_t").fields}
+
+    @staticmethod
+    def crc8(lib, frame_id: int, data: bytes) -> int:
+        return lib.fcu_crc8(frame_id, data)

@@ -1,0 +1,187 @@
+"""The ground link: MAVLink v2 over UDP on 127.0.0.1, with pymavlink and the project dialect.
+
+:class:`GroundStation` is what a ground station (MAVProxy, QGroundControl) would be: it sends the set-points
+(CRM_SETPOINT, answered by CRM_SETPOINT_ACK) and receives the telemetry (HEARTBEAT, ATTITUDE, CRM_SURFACES,
+CRM_ADAPT, CRM_STATUS). It writes every message of the link, both directions, to a .tlog.
+
+:class:`FcuGroundPort` is the in-process FCU's end of the link: a UDP socket whose datagrams it hands to the
+C FCU's MAVLink parser, and which sends what the C FCU queued. (In separate-process mode the FCU executable
+owns that socket itself.)
+
+Time stamps in the .tlog are simulation time: a set-point is stamped with the tick it was sent at; a received
+message with its own ``time_boot_ms`` (or, for a message without one, the stamp of the one before it on the
+same stream). The log is therefore the same however fast the run went and however the datagrams were drained.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import select
+import socket
+import struct
+import sys
+import time
+from pathlib import Path
+
+from generator.errors import CrmgenError
+
+DIALECT_MODULE = "pymavlink.dialects.v20.crmgen"
+GCS_SYSID, GCS_COMPID = 255, 190
+FCU_SYSID = 1
+WAIT_S = 5.0  # longest wait for an answer on loopback before the link is declared broken
+
+
+class LinkError(CrmgenError, RuntimeError):
+    """A lockstep answer did not arrive (message lost, FCU not running)."""
+
+
+def load_dialect(pymav_dir: Path):
+    """The pymavlink module mavgen generated for sil/mavlink/crmgen.xml, registered as
+    ``pymavlink.dialects.v20.crmgen`` so that ``mavutil.mavlink_connection(path, dialect="crmgen")`` reads
+    our .tlog files."""
+    if DIALECT_MODULE in sys.modules:
+        return sys.modules[DIALECT_MODULE]
+    path = Path(pymav_dir) / "crmgen.py"
+    spec = importlib.util.spec_from_file_location(DIALECT_MODULE, path)
+    if spec is None or spec.loader is None:
+        raise LinkError(f"{path}: cannot load the generated MAVLink dialect")
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[DIALECT_MODULE] = mod
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def udp_socket() -> socket.socket:
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
+    s.bind(("127.0.0.1", 0))
+    s.setblocking(False)
+    return s
+
+
+def _drain(sock: socket.socket) -> list[bytes]:
+    out = []
+    while True:
+        try:
+            out.append(sock.recv(65535))
+        except BlockingIOError:
+            return out
+
+
+class GroundStation:
+    """Set-points out, telemetry in, everything to a .tlog."""
+
+    def __init__(self, dialect, fcu_addr: tuple[str, int] | None, tlog_path: Path):
+        self.d = dialect
+        self.sock = udp_socket()
+        self.addr = self.sock.getsockname()
+        self.fcu_addr = fcu_addr
+        self.mav = dialect.MAVLink(None, srcSystem=GCS_SYSID, srcComponent=GCS_COMPID)
+        self.mav.robust_parsing = True
+        self.tlog_path = Path(tlog_path)
+        self._records: list[tuple[int, int, int, bytes]] = []   # (stamp_us, direction, index, bytes)
+        self._rx_stamp = 0
+        self.sent = 0
+        self.received = 0
+        self.bad = 0
+        self.seq = 0
+        self.acks: dict[int, int] = {}          # set-point seq -> result
+        self.last: dict[str, object] = {}       # last message of each type
+        self.telemetry: list[tuple[int, object]] = []  # (stamp_us, CRM_ADAPT / CRM_SURFACES / ATTITUDE)
+
+    def send_setpoint(self, t_us: int, phi_rad: float, q_rad_s: float, adapt: bool) -> int:
+        self.seq = (self.seq + 1) & 0xFFFF
+        msg = self.mav.crm_setpoint_encode(FCU_SYSID, 0, self.seq, phi_rad, q_rad_s, 1 if adapt else 0)
+        buf = msg.pack(self.mav)
+        self._send(t_us, buf)
+        return self.seq
+
+    def _send(self, t_us: int, buf: bytes) -> None:
+        if self.fcu_addr is None:
+            raise LinkError("ground link: FCU address unknown")
+        self.sock.sendto(buf, self.fcu_addr)
+        self._records.append((t_us, 0, len(self._records), buf))
+        self.sent += 1
+
+    def poll(self) -> int:
+        """Receive what is waiting; returns messages received."""
+        n = 0
+        for data in _drain(self.sock):
+            msgs = self.mav.parse_buffer(data) or []
+            for m in msgs:
+                if m.get_type() == "BAD_DATA":
+                    self.bad += 1
+                    continue
+                self._on_message(m)
+                n += 1
+        return n
+
+    def _on_message(self, m) -> None:
+        self.received += 1
+        ms = getattr(m, "time_boot_ms", None)
+        if ms is not None:
+            self._rx_stamp = max(self._rx_stamp, int(ms) * 1000)
+        self._records.append((self._rx_stamp, 1, len(self._records), m.get_msgbuf()))
+        t = m.get_type()
+        self.last[t] = m
+        if t == "CRM_SETPOINT_ACK":
+            self.acks[m.seq] = m.result
+        elif t in ("CRM_ADAPT", "CRM_SURFACES", "ATTITUDE"):
+            self.telemetry.append((self._rx_stamp, m))
+
+    def wait(self, done, pump=None, what: str = "answer") -> None:
+        """Poll (and run ``pump``, the FCU side in-process) until ``done()``; LinkError after WAIT_S."""
+        deadline = time.monotonic() + WAIT_S
+        while not done():
+            if pump is not None:
+                pump(0.001)
+            if not done():
+                select.select([self.sock], [], [], 0.001 if pump is not None else 0.05)
+                self.poll()
+            if time.monotonic() > deadline:
+                raise LinkError(f"ground link: no {what} within {WAIT_S:g} s (message lost or FCU stopped)")
+
+    def write_tlog(self) -> None:
+        """The link as a .tlog: 8-byte big-endian microsecond stamp, then the MAVLink packet."""
+        recs = sorted(self._records)
+        with open(self.tlog_path, "wb") as fh:
+            for stamp, _, _, buf in recs:
+                fh.write(struct.pack(">Q", stamp))
+                fh.write(buf)
+
+    def close(self) -> None:
+        self.sock.close()
+
+
+class FcuGroundPort:
+    """The in-process FCU's UDP end of the ground link."""
+
+    def __init__(self, fcu):
+        self.fcu = fcu
+        self.sock = udp_socket()
+        self.addr = self.sock.getsockname()
+        self.peer: tuple[str, int] | None = None
+        self.rx = 0
+        self.tx = 0
+
+    def pump(self, timeout_s: float = 0.0) -> None:
+        """Hand received datagrams to the FCU; send what it queued."""
+        if timeout_s > 0.0:
+            select.select([self.sock], [], [], timeout_s)
+        while True:
+            try:
+                data, peer = self.sock.recvfrom(65535)
+            except BlockingIOError:
+                break
+            self.peer = peer
+            self.rx += self.fcu.gcs_rx(data)
+        self.flush()
+
+    def flush(self) -> None:
+        for buf in self.fcu.gcs_tx():
+            if self.peer is not None:
+                self.sock.sendto(buf, self.peer)
+                self.tx += 1
+
+    def close(self) -> None:
+        self.sock.close()

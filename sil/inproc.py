@@ -1,0 +1,94 @@
+"""In-process mode: the FCU as a shared library (cffi), CAN frames on python-can's virtual bus.
+
+Nodes on the bus: the sensor node, one servo node per surface, the FCU node, and a bus monitor that writes
+the CAN log (BLF, through can.Logger). The ground link is real UDP on 127.0.0.1 (sil/ground.py).
+"""
+
+from __future__ import annotations
+
+import itertools
+from pathlib import Path
+
+from .build import Build
+from .bus import SURFACES, BusMonitor, FcuNode, SensorNode, ServoNode, load_dbc
+from .fcu_lib import Fcu
+from .ground import FcuGroundPort, LinkError
+
+_run_ids = itertools.count()
+
+
+class InProcess:
+    def __init__(self, build: Build, can_log: Path, tick_us: int, initial_cmd_deg):
+        self.can_log = Path(can_log)
+        self.fcu = Fcu(build.lib)
+        db = load_dbc()
+        channel = f"crmgen-sil-{next(_run_ids)}"
+        self.monitor = BusMonitor(channel, str(self.can_log))
+        self.sensor = SensorNode(db, channel)
+        self.servos = [ServoNode(db, channel, s, initial_cmd_deg[i]) for i, s in enumerate(SURFACES)]
+        self.node = FcuNode(self.fcu, channel)
+        self.port = FcuGroundPort(self.fcu)
+        self.gcs_addr = self.port.addr
+        self._limits = None
+        self._rate = None
+
+    def start(self, u_trim_deg, y_trim, limits_deg, phi_cmd_rad, q_cmd_rad_s, adapt) -> None:
+        self.fcu.init(u_trim_deg, y_trim, limits_deg, phi_cmd_rad, q_cmd_rad_s, adapt)
+        self._limits = [float(v) for v in limits_deg]
+
+    def set_ground(self, addr) -> None:
+        self.port.peer = addr
+
+    def pump_ground(self, timeout_s: float = 0.0) -> None:
+        self.port.pump(timeout_s)
+
+    def exchange(self, k: int, t_s: float, t_us: int, sample: dict, x) -> list[float]:
+        for i, servo in enumerate(self.servos):
+            pos, rate = float(x[12 + i]), float(x[15 + i])
+            servo.feedback(k, t_s, pos, rate, abs(pos) >= self._limits[i] - 1e-9)
+        self.sensor.publish(k, t_s, t_us, sample)
+        if self.node.poll(t_s) != 1:
+            raise LinkError(f"t = {t_s:.4f} s: the FCU did not step exactly once on the sample set")
+        for servo in self.servos:
+            servo.poll()
+        self.port.pump()
+        self.monitor.poll()
+        return [servo.command_deg for servo in self.servos]
+
+    def finish(self, ground) -> dict[str, int]:
+        """Ask for the final CRM_STATUS, wait until the ground has every message the FCU sent; the counts."""
+        self.fcu.lib.fcu_gcs_send_status()
+        self.port.flush()
+        ground.wait(lambda: ground.received >= self.port.tx, pump=self.port.pump, what="final telemetry")
+        self.monitor.poll()
+        c = self.fcu.counters()
+        plant_sent = self.sensor.counts.sent + sum(s.counts.sent for s in self.servos)
+        return {
+            "can_frames_sent": plant_sent + self.node.counts.sent,
+            "can_frames_on_wire": self.monitor.frames,
+            "can_plant_sent": plant_sent,
+            "can_fcu_received": self.node.counts.received,
+            "can_fcu_accepted": c["can_rx"],
+            "can_fcu_sent": self.node.counts.sent,
+            "can_servo_received": sum(s.counts.received for s in self.servos),
+            "can_frames_rejected": c["can_rejected"] + sum(s.counts.rejected for s in self.servos),
+            "can_counter_skips": c["can_skipped"],
+            "fcu_steps": c["steps"],
+            "fcu_stale": c["stale"],
+            "fcu_gcs_rx": c["gcs_rx"],
+            "fcu_gcs_tx": c["gcs_tx"],
+            "fcu_gcs_dropped": c["gcs_dropped"],
+            "fcu_faults_lon": c["faults_lon"],
+            "fcu_faults_lat": c["faults_lat"],
+            "hil_sent": 0,
+            "hil_received": 0,
+        }
+
+    def files(self) -> dict[str, str]:
+        return {"can_log": str(self.can_log)}
+
+    def close(self) -> None:
+        self.monitor.close()
+        for node in (self.sensor, self.node, *self.servos):
+            node.bus.shutdown()
+        self.port.close()

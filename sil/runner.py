@@ -1,0 +1,193 @@
+"""The lockstep loop: the plant owns time, the flight computer steps once per tick and answers.
+
+Per tick k (t = k T, T the flight-code period of the manifest):
+
+1. a set-point due at t is sent by the ground station; the tick waits for the FCU's CRM_SETPOINT_ACK;
+2. the plant's sensors at t are published, stamped t (CAN sample set closed by IMU_TIME, or HIL_SENSOR);
+3. the FCU steps once on the sample and answers with the servo commands (CAN) or HIL_ACTUATOR_CONTROLS;
+4. telemetry goes out on the ground link; the plant integrates to t + T holding the commands;
+5. the scenario's divergence envelope is checked on the plant's true state: outside it the run stops.
+
+Nothing here depends on wall-clock time, so a run is the same at any speed and when repeated. The loop only
+executes the scenario: set-points, uncertainty and limits all come from the scenario file.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .build import Build
+from .scenario import Scenario
+
+MODES = ("inproc", "process")
+RAD = math.pi / 180.0
+
+
+@dataclass
+class RunResult:
+    scenario: Scenario
+    mode: str
+    numeric: str
+    out_dir: Path
+    diverged: bool
+    reason: str
+    t_end_s: float
+    traces: dict[str, np.ndarray]
+    telemetry: dict[str, np.ndarray]
+    counts: dict[str, int]
+    wall_s: float
+    files: dict[str, str] = field(default_factory=dict)
+
+
+def _condition(build: Build) -> tuple[float, float]:
+    """Flight condition of the design the flight code was generated from (the design file's [condition])."""
+    from generator.errors import DesignFileError
+
+    path = build.manifest.get("design_file")
+    try:
+        with open(path, "rb") as fh:
+            cond = tomllib.load(fh)["condition"]
+        return float(cond["mach"]), float(cond["altitude_ft"])
+    except (OSError, KeyError, TypeError, ValueError, tomllib.TOMLDecodeError) as exc:
+        raise DesignFileError(f"{path}: condition.mach / condition.altitude_ft needed by the SIL ({exc})") from None
+
+
+def run(scenario: Scenario, build: Build, out_dir: Path, mode: str = "inproc",
+        duration_s: float | None = None) -> RunResult:
+    """Fly ``scenario`` with the FCU of ``build``; write the logs into ``out_dir``.
+
+    ``duration_s`` shortens the flight (tests); the scenario's own duration otherwise.
+    """
+    from sil.plant import Plant, PlantConfig, Uncertainty, VehicleLost
+
+    from .ground import GroundStation, load_dialect
+
+    if mode not in MODES:
+        raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    rate_hz = float(build.manifest["rate_hz"])
+    period_us = int(round(1e6 / rate_hz))
+    if abs(period_us * rate_hz - 1e6) > 1e-6:
+        raise ValueError(f"flight-code rate {rate_hz:g} Hz is not a whole number of microseconds")
+    T = period_us * 1e-6
+    duration = scenario.duration_s if duration_s is None else min(duration_s, scenario.duration_s)
+    n_ticks = int(round(duration / T))
+    mach, alt = _condition(build)
+
+    unc = Uncertainty(effectiveness=scenario.effectiveness, cg_shift_ft=scenario.cg_shift_ft,
+                      roll_scale=scenario.cl_scale, roll_scale_controls=scenario.cl_scale_controls)
+    plant = Plant(PlantConfig(uncertainty=unc), backend=_plant_backend())
+    tp = plant.trim(mach, alt)
+    if scenario.trim == "plant":
+        fcu_trim, y_trim = tp.commands_deg, plant.sensors()
+    else:
+        nominal = Plant(PlantConfig(), backend="numpy")
+        fcu_trim, y_trim = nominal.trim(mach, alt).commands_deg, nominal.sensors()
+    limits = [float(plant.config.actuators.pos_max_deg)] * 3
+    sp0 = scenario.setpoints[0]
+
+    dialect = load_dialect(build.pymav)
+    ground = GroundStation(dialect, None, out_dir / "ground.tlog")
+    if mode == "inproc":
+        from .inproc import InProcess
+        link = InProcess(build, out_dir / "can.blf", tick_us=period_us, initial_cmd_deg=fcu_trim)
+    else:
+        from .hil import SeparateProcess
+        link = SeparateProcess(build, out_dir / "hil.tlog", dialect)
+    try:
+        link.start(u_trim_deg=fcu_trim, y_trim=y_trim, limits_deg=limits, phi_cmd_rad=sp0.phi_deg * RAD,
+                   q_cmd_rad_s=sp0.q_deg_s * RAD, adapt=scenario.adapt)
+        ground.fcu_addr = link.gcs_addr
+        link.set_ground(ground.addr)
+        return _loop(scenario, mode, build, out_dir, plant, VehicleLost, ground, link, n_ticks, period_us, T)
+    finally:
+        link.close()
+        ground.close()
+
+
+def _plant_backend() -> str:
+    """The plant's compiled kernel when it is available, else its numpy dynamics (same numbers)."""
+    try:
+        from sil.plant import kernel  # noqa: F401
+    except ImportError:
+        return "numpy"
+    return "c"
+
+
+def _loop(scenario, mode, build, out_dir, plant, VehicleLost, ground, link, n_ticks, period_us, T) -> RunResult:
+    names = ("t", "phi", "theta", "psi", "p", "q", "r", "alpha", "beta", "cmd_elev", "cmd_ail", "cmd_rud",
+             "pos_elev", "pos_ail", "pos_rud", "rate_elev", "rate_ail", "rate_rud", "phi_cmd", "q_cmd")
+    tr = np.full((n_ticks + 1, len(names)), np.nan)
+    setpoints = list(scenario.setpoints)
+    sp_next = 0
+    phi_cmd = q_cmd = 0.0
+    diverged, reason = False, ""
+    k_end = n_ticks
+    wall0 = time.perf_counter()
+    for k in range(n_ticks + 1):
+        t_us = k * period_us
+        t_s = t_us * 1e-6
+        while sp_next < len(setpoints) and setpoints[sp_next].t_s <= t_s + 1e-12:
+            sp = setpoints[sp_next]
+            phi_cmd, q_cmd = sp.phi_deg * RAD, sp.q_deg_s * RAD
+            seq = ground.send_setpoint(t_us, phi_cmd, q_cmd, scenario.adapt)
+            ground.wait(lambda: seq in ground.acks, pump=link.pump_ground, what=f"CRM_SETPOINT_ACK {seq}")
+            if ground.acks[seq] != 0:
+                raise ValueError(f"{scenario.path}: setpoint[{sp_next}] refused by the FCU (outside the design's "
+                                 f"command range)")
+            sp_next += 1
+        s = plant.sensors()
+        x = plant.state
+        row = tr[k]
+        row[0] = t_s
+        row[1:9] = (s["phi"], s["theta"], s["psi"], s["p"], s["q"], s["r"], s["alpha"], s["beta"])
+        row[12:15] = x[12:15]
+        row[15:18] = x[15:18]
+        row[18:20] = (phi_cmd, q_cmd)
+        why = _diverged(scenario, x, s)
+        if why:
+            diverged, reason, k_end = True, why, k
+            break
+        if k == n_ticks:
+            break
+        u = link.exchange(k, t_s, t_us, s, x)
+        row[9:12] = u
+        ground.poll()
+        try:
+            plant.step(u, T)
+        except VehicleLost as exc:
+            diverged, reason, k_end = True, str(exc), k + 1
+            break
+    counts = link.finish(ground)
+    wall = time.perf_counter() - wall0
+    ground.poll()
+    ground.write_tlog()
+    counts.update({"gcs_sent": ground.sent, "gcs_received": ground.received, "gcs_bad": ground.bad})
+    traces = {n: tr[: k_end + 1, i].copy() for i, n in enumerate(names)}
+    return RunResult(scenario=scenario, mode=mode, numeric=build.numeric, out_dir=out_dir, diverged=diverged,
+                     reason=reason, t_end_s=k_end * T, traces=traces, telemetry=_telemetry(ground),
+                     counts=counts, wall_s=wall, files=link.files() | {"ground_tlog": str(ground.tlog_path)})
+
+
+def _diverged(scenario: Scenario, x: np.ndarray, s: dict) -> str:
+    if not np.all(np.isfinite(x)):
+        return "non-finite plant state"
+    a, b = abs(s["alpha"]) / RAD, abs(s["beta"]) / RAD
+    if not (a <= scenario.abs_alpha_deg):
+        return f"|alpha| = {a:.2f} deg beyond the envelope {scenario.abs_alpha_deg:g} deg"
+    if not (b <= scenario.abs_beta_deg):
+        return f"|beta| = {b:.2f} deg beyond the envelope {scenario.abs_beta_deg:g} deg"
+    return ""
+
+
+def _telemetry(ground) -> dict[str, np.ndarray]:
+    rows = [(t, m.theta_norm_lon, m.theta_norm_lat) for t, m in ground.telemetry if m.get_type() == "CRM_ADAPT"]
+    arr = np.array(rows, dtype=float).reshape(-1, 3)
+    return {"t": arr[:, 0] * 1e-6, "theta_norm_lon": arr[:, 1], "theta_norm_lat": arr[:, 2]}
