@@ -1,0 +1,72 @@
+# Firmware integration (issue 8): bare-metal images of the generated controllers and processor-in-the-loop
+# under QEMU. Everything lands in build/fw/; codegen runs into build/fw/gen-<numeric> (never build/gen).
+#
+#   make firmware     codegen (float32, fixed) + images: m4-float32, m4-fixed (Cortex-M4F, mps2-an386),
+#                     m0plus-fixed (Cortex-M0+, no FPU), the selftest images and the host twins
+#   make pil          run every image under QEMU against its host twin and compare (tools/pil.py)
+#   make fw-report    size and worst-case stack per module (tools/stack_report.py)
+#
+# FW_DESIGN: the design the images are built from. The Appendix design's lateral axis is refused by codegen
+# (certificate: cond(P)); a linearised design file is used when one exists, otherwise codegen runs with
+# --force and every output names the build FORCED (fit for build, size and PIL equivalence, not for flight).
+
+FW := build/fw
+FW_DESIGN ?= $(firstword $(wildcard vehicles/ghv_m6_80kft_linearized.toml) $(DESIGN))
+FW_NUMERICS := float32 fixed
+FW_CODEGEN_DEPS := $(FW_DESIGN) $(shell find generator templates c_runtime -type f \( -name '*.py' -o -name '*.j2' -o -name '*.c' -o -name '*.h' \) 2>/dev/null)
+FW_SRC_DEPS := $(wildcard firmware/src/*.c firmware/src/*.h firmware/ld/*.ld firmware/host/*.c) \
+               firmware/image.mk firmware/crmgen.mk
+
+.PHONY: firmware fw-selftest fw-plugin pil fw-report fw-clean
+
+# Codegen into a directory of our own. A refusal (exit 2) is retried with --force and said so loudly.
+$(FW)/gen-%/manifest.json: $(FW_CODEGEN_DEPS) | venv
+	@rm -rf $(FW)/gen-$*
+	@$(CRMGEN) codegen $(FW_DESIGN) -o $(FW)/gen-$* --numeric $* > $(FW)/codegen-$*.log 2>&1 || { \
+	  echo "firmware: codegen refused $(FW_DESIGN) ($*): $$(tail -1 $(FW)/codegen-$*.log)"; \
+	  echo "firmware: building it with --force: FORCED build, for build, size and PIL equivalence only"; \
+	  rm -rf $(FW)/gen-$*; \
+	  $(CRMGEN) codegen $(FW_DESIGN) -o $(FW)/gen-$* --numeric $* --force > $(FW)/codegen-$*.log 2>&1 || \
+	    { cat $(FW)/codegen-$*.log; exit 1; }; }
+
+$(FW)/glue-%/fw_axes.h: $(FW)/gen-%/manifest.json tools/fw_axes.py
+	$(PY) tools/fw_axes.py $< $@
+
+# One image per (CPU, numeric); image.mk is a sub-make so that it sees the generated files.
+$(FW)/m4-%/image.elf: $(FW)/glue-%/fw_axes.h $(FW_SRC_DEPS)
+	@$(MAKE) --no-print-directory -f firmware/image.mk OUT=$(FW)/m4-$* CPU=m4 APP=pil \
+	  GEN_DIR=$(FW)/gen-$* GLUE_DIR=$(FW)/glue-$*
+
+$(FW)/m0plus-%/image.elf: $(FW)/glue-%/fw_axes.h $(FW_SRC_DEPS)
+	@$(MAKE) --no-print-directory -f firmware/image.mk OUT=$(FW)/m0plus-$* CPU=m0plus APP=pil \
+	  GEN_DIR=$(FW)/gen-$* GLUE_DIR=$(FW)/glue-$*
+
+$(FW)/%-selftest/image.elf: $(FW_SRC_DEPS)
+	@$(MAKE) --no-print-directory -f firmware/image.mk OUT=$(FW)/$*-selftest CPU=$* APP=selftest
+
+# The host twin: the same PIL core and generated sources, host gcc, stdio instead of semihosting.
+$(FW)/host-%/image.elf: $(FW)/glue-%/fw_axes.h $(FW_SRC_DEPS)
+	@$(MAKE) --no-print-directory -f firmware/image.mk OUT=$(FW)/host-$* CPU=host APP=pil \
+	  GEN_DIR=$(FW)/gen-$* GLUE_DIR=$(FW)/glue-$*
+
+$(FW)/insn_window.so: firmware/qemu/insn_window.c
+	@mkdir -p $(@D)
+	gcc -shared -fPIC -O2 -Wall -Wextra -Werror -fvisibility=hidden -o $@ $<
+
+fw-selftest: $(FW)/m4-selftest/image.elf $(FW)/m0plus-selftest/image.elf
+fw-plugin: $(FW)/insn_window.so
+
+firmware: setup $(FW)/m4-float32/image.elf $(FW)/m4-fixed/image.elf $(FW)/m0plus-fixed/image.elf \
+          $(FW)/host-float32/image.elf $(FW)/host-fixed/image.elf fw-selftest fw-plugin
+
+pil: firmware
+	$(PY) tools/pil.py
+
+fw-report: firmware
+	$(PY) tools/stack_report.py $(FW)/m4-float32 $(FW)/m4-fixed $(FW)/m0plus-fixed
+
+fw-clean:
+	rm -rf $(FW)
+
+# Pattern-rule products that make would otherwise delete as intermediates.
+.PRECIOUS: $(FW)/gen-%/manifest.json $(FW)/glue-%/fw_axes.h
