@@ -10,6 +10,8 @@ import time
 import warnings
 from dataclasses import dataclass, field
 
+import clarabel  # noqa: F401  (imported here so that cvxpy's first solve does not pay for it)
+import cvxpy as cp
 import numpy as np
 import scipy.linalg as sla
 
@@ -263,8 +265,6 @@ def solve_lmi_18(A: np.ndarray, C: np.ndarray, P: np.ndarray, Q: np.ndarray,
     -------
     L, delta (minus the largest eigenvalue of the unscaled left-hand side), solver info.
     """
-    import cvxpy as cp
-
     n, p = A.shape[0], C.shape[0]
     w, V = np.linalg.eigh(P)
     if w.min() <= 0.0:
