@@ -135,3 +135,170 @@ def _limit(cmd, prev, lo, hi, du, status):
     elif out > hi:
         out = hi
     return out, status
+
+
+# ------------------------------------------------------------------------------------------------------------
+# Bit-exact fixed point
+
+_I64 = 2 ** 63
+
+
+def _chk64(x: int) -> int:
+    if not -_I64 <= x < _I64:
+        raise OverflowError(f"int64 overflow in the fixed-point step ({x}): the C code would be undefined")
+    return x
+
+
+def sat32(x: int) -> int:
+    return max(-2 ** 31, min(2 ** 31 - 1, x))
+
+
+def rshift_rnd64(acc: int, s: int) -> int:
+    return sat32(_chk64(acc + (1 << (s - 1))) >> s)
+
+
+def isqrt_ceil(x: int) -> int:
+    r = math.isqrt(x)
+    return r if r * r == x else r + 1
+
+
+def limit_q(cmd: int, prev: int, lo: int, hi: int, du: int, status: int) -> tuple[int, int]:
+    out = cmd
+    if out < lo:
+        out = lo
+        status |= POS_LIMITED
+    elif out > hi:
+        out = hi
+        status |= POS_LIMITED
+    if out > prev + du:
+        out = sat32(prev + du)
+        status |= RATE_LIMITED
+    elif out < prev - du:
+        out = sat32(prev - du)
+        status |= RATE_LIMITED
+    return out, status
+
+
+def to_raw(x: float, frac: int) -> int:
+    """A design-unit value as a raw int32 of the given format (round to nearest, saturate)."""
+    return sat32(int(round(x * 2.0 ** frac)))
+
+
+class FixedModel:
+    """The fixed-point step in Python integers, operation for operation as templates/controller_fixed.c.j2."""
+
+    def __init__(self, d: DiscreteAxis, fm):
+        self.d, self.fm = d, fm
+        self.init()
+
+    def init(self) -> None:
+        d = self.d
+        self.xc = [0] * (d.n + d.n_e)
+        self.theta = [[0] * d.m for _ in range(d.n)]
+        self.u_prev = [0] * d.m
+        self.y_hold = [0] * d.ell
+        self.z_hold = [0] * d.n_e
+        self.y_trim = [0] * d.ell
+        self.u_trim = [0] * d.m
+        self.limited = False
+        self.primed = False
+        self.y_faults = [0] * d.ell
+        self.z_faults = [0] * d.n_e
+
+    def set_trim(self, y_trim, u_trim) -> int:
+        I = self.fm.ints
+        if any(not I["y_lo"][i] <= v <= I["y_hi"][i] for i, v in enumerate(y_trim)):
+            return -1
+        if any(not I["u_lo"][i] <= v <= I["u_hi"][i] for i, v in enumerate(u_trim)):
+            return -1
+        self.y_trim, self.y_hold, self.u_trim = list(y_trim), list(y_trim), list(u_trim)
+        if not self.primed:
+            self.u_prev = list(u_trim)
+        return 0
+
+    def reset_adaptation(self) -> None:
+        self.theta = [[0] * self.d.m for _ in range(self.d.n)]
+
+    @staticmethod
+    def _row(r, vec: dict) -> int:
+        acc = 0
+        for c, (name, i) in r.terms:
+            acc = _chk64(acc + c * vec[name][i])
+        return rshift_rnd64(acc, r.shift)
+
+    def step(self, y, z_cmd, adapt: bool) -> tuple[list[int], int]:
+        d, fm, I = self.d, self.fm, self.fm.ints
+        n, n_e, m = d.n, d.n_e, d.m
+        status = 0
+        if not self.primed:
+            self.u_prev = list(self.u_trim)
+            self.primed = True
+        valid = True
+        for i, v in enumerate(y):
+            if I["y_lo"][i] <= v <= I["y_hi"][i]:
+                self.y_hold[i] = int(v)
+            else:
+                self.y_faults[i] += 1
+                valid = False
+        for i, v in enumerate(z_cmd):
+            if I["z_lo"][i] <= v <= I["z_hi"][i]:
+                self.z_hold[i] = int(v)
+            else:
+                self.z_faults[i] += 1
+                valid = False
+        if not valid:
+            status |= INPUT_FAULT
+        vec = {"dy": [sat32(a - b) for a, b in zip(self.y_hold, self.y_trim)], "zc": list(self.z_hold),
+               "u_prev": self.u_prev, "xc": self.xc}
+        if self.limited:
+            status |= INTEGRATOR_HELD
+            vec["v"] = [0] * n_e
+        else:
+            vec["v"] = [self._row(r, vec) for r in fm.rows["v"]]
+        vec["ey"] = [self._row(r, vec) for r in fm.rows["ey"]]
+        s = [self._row(r, vec) for r in fm.rows["s"]]
+        g = [self._row(r, vec) for r in fm.rows["g"]]
+        xn = [self._row(r, vec) for r in fm.rows["xn"]]
+        for j in range(n_e):
+            lim = I["xe_max"][j]
+            if abs(xn[n + j]) > lim:
+                xn[n + j] = lim if xn[n + j] > 0 else -lim
+                status |= INTEGRATOR_HELD
+        if not adapt or not valid:
+            status |= ADAPT_FROZEN
+        elif sum(x * x for x in s) <= I["deadzone_sq"][0]:
+            status |= DEADZONE
+        else:
+            tmax = I["theta_max"][0]
+            sumsq = 0
+            for i in range(n):
+                for j in range(m):
+                    t = sat32(self.theta[i][j] - rshift_rnd64(g[i] * s[j], fm.theta_shift[i][j]))
+                    t = max(-tmax, min(tmax, t))
+                    self.theta[i][j] = t
+                    sumsq = _chk64(sumsq + t * t)
+            if sumsq > I["theta_max_sq"][0]:
+                r = isqrt_ceil(sumsq)
+                factor = (tmax << 31) // r
+                for i in range(n):
+                    for j in range(m):
+                        t = self.theta[i][j]
+                        mag = (abs(t) * factor) >> 31
+                        self.theta[i][j] = -mag if t < 0 else mag
+                status |= PROJECTED
+        self.xc = xn
+        vec["xn"] = xn
+        out = []
+        for j, r in enumerate(fm.rows["u"]):
+            acc = 0
+            for c, (name, i) in r.terms:
+                acc = _chk64(acc + c * vec[name][i])
+            for i in range(n):
+                acc = _chk64(acc + ((self.theta[i][j] * xn[i]) >> fm.u_theta_shift[j][i]))
+            uc = rshift_rnd64(acc, r.shift)
+            u, status = limit_q(sat32(self.u_trim[j] + uc), self.u_prev[j], I["u_lo"][j], I["u_hi"][j], I["du"][j],
+                                status)
+            out.append(u)
+        self.u_prev = list(out)
+        self.limited = bool(status & (POS_LIMITED | RATE_LIMITED))
+        return out, status

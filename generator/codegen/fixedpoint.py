@@ -1,0 +1,312 @@
+"""Fixed-point back-end: range analysis, Q formats and the integer form of every linear row of the step.
+
+Signals are int32 with a per-signal number of fractional bits F (raw r means r 2^-F). A linear row
+out = sum_j c_j x_j is computed as acc = sum_j c_int_j x_int_j in int64 with c_int_j = round(c_j
+2^(F_out + S - F_j)), then out = sat32(round(acc 2^-S)): one accumulator format per row, no per-term shift.
+S is the largest shift for which every coefficient fits int32 and the accumulator provably fits int64.
+
+Ranges (proven bounds on |x|), from the declared input ranges:
+* dy: the span of each measurement range (y and its trim both inside the declared range);
+* z_cmd, u_prev: their declared ranges; x_e: the integrator clamp (plus one step before the clamp);
+* x_m: the l1 norm of the discrete CRM (x_m+ = A_mm x_m + B_w w, w = [x_e; z_cmd; dy; v]) applied to
+  the bounds of w: exact for independent inputs, evaluated as a finite sum plus a geometric tail bound;
+* e_y, s, g, v: interval bounds of their rows; Theta: the projection bound theta_max.
+Every format keeps one guard bit, so a bound exceeded by rounding saturates instead of overflowing.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import CrmgenError
+from .discretize import DiscreteAxis
+from .ir import Step, step_matrices
+
+I32 = 2 ** 31 - 1
+FRAC_MAX = 40
+
+
+def frac_for(bound: float, guard: int = 1, limit: float = I32) -> int:
+    """Fractional bits so that bound 2^F <= limit / 2^guard."""
+    if bound <= 0.0 or not math.isfinite(bound):
+        return FRAC_MAX
+    return min(FRAC_MAX, math.floor(math.log2(limit / (bound * (1.0 + 1e-9)))) - guard)
+
+
+def l1_bounds(A: np.ndarray, B: np.ndarray, wmax: np.ndarray, tol: float = 1e-12) -> np.ndarray:
+    """Upper bounds on |x_i| for x+ = A x + B w, x0 = 0, |w_j| <= wmax_j: sum_k |A^k B| wmax.
+
+    The sum runs until ||A^k||_inf < tol; the tail beyond is bounded by a geometric series in
+    q = ||A^K||_inf < 1 for the block length K reached.
+    """
+    n = A.shape[0]
+    acc = np.zeros(n)
+    P = np.eye(n)
+    blk = None
+    for k in range(2_000_000):
+        acc += np.abs(P @ B) @ wmax
+        P = P @ A
+        nrm = float(np.max(np.sum(np.abs(P), axis=1)))
+        if nrm < tol:
+            blk = k + 1
+            break
+    if blk is None:
+        raise CrmgenError("range analysis: the discrete CRM does not decay (is it stable?)")
+    # Tail sum_{k >= K} |A^k B| w <= sum_{r >= 1} q^r * (sum_{k < K} |A^k B| w)  elementwise-in-norm:
+    head = float(np.max(acc))
+    return acc + nrm / (1.0 - nrm) * head
+
+
+@dataclass
+class Row:
+    """out = sat32(round(sum_j c_int_j x_j 2^-shift)); terms are (c_int, (vector, index))."""
+
+    out: tuple[str, int]
+    terms: list[tuple[int, tuple[str, int]]]
+    shift: int
+    coef_err: float        # largest |c_eff - c| / max|c| of the row
+
+
+@dataclass
+class Formats:
+    """Every fixed-point format and integer constant of one axis."""
+
+    frac: dict[str, list[int]]          # vector -> fractional bits per element
+    bound: dict[str, list[float]]       # vector -> proven |x| bound per element
+    rows: dict[str, list[Row]]          # "v", "ey", "s", "g", "xn", "u"
+    theta_frac: int
+    theta_shift: list[list[int]]        # Theta update: (g_i s_j) >> shift[i][j] lands in Theta's format
+    u_theta_shift: list[list[int]]      # control law: (Theta_ij xn_i) >> shift[j][i] lands in u_j's accumulator
+    ints: dict[str, list[int]]          # integer constants: limits, clamps, theta_max, deadzone^2
+    notes: list[str] = field(default_factory=list)
+
+    # -- reporting -------------------------------------------------------------------------------------
+    def table(self, d: DiscreteAxis) -> list[dict]:
+        names = {
+            "y": [f"y[{i}]" for i in range(d.ell)], "dy": [f"dy[{i}] (y - y_trim)" for i in range(d.ell)],
+            "zc": [f"z_cmd[{i}]" for i in range(d.n_e)], "u": [f"u[{i}]" for i in range(d.m)],
+            "v": [f"v[{i}] (z_cmd - z)" for i in range(d.n_e)], "xm": [f"x_m[{i}]" for i in range(d.n)],
+            "xe": [f"x_e[{i}]" for i in range(d.n_e)], "ey": [f"e_y[{i}]" for i in range(d.n_e + d.ell)],
+            "s": [f"s[{i}] (sgn(Lambda) S1 e_y)" for i in range(d.m)], "g": [f"g[{i}] (T Gamma x_m)" for i in range(d.n)],
+            "theta": ["Theta[i][j]"],
+        }
+        out = []
+        for vec in ("y", "dy", "zc", "u", "v", "xm", "xe", "ey", "s", "g", "theta"):
+            for name, f, b in zip(names[vec], self.frac[vec], self.bound[vec]):
+                out.append({"name": name, "frac": f, "int_bits": 31 - f, "bound": f"{b:.6g}", "res": f"{2.0 ** -f:.3g}"})
+        return out
+
+    def manifest(self) -> dict:
+        return {vec: [{"frac_bits": f, "bound": b} for f, b in zip(self.frac[vec], self.bound[vec])]
+                for vec in sorted(self.frac)}
+
+    def summary(self) -> list[str]:
+        return list(self.notes)
+
+
+def _row(out: tuple[str, int], coefs: list[tuple[float, tuple[str, int]]], frac: dict, bound: dict,
+         f_out: int) -> Row:
+    terms = [(c, ref) for c, ref in coefs if c != 0.0]
+    if not terms:
+        return Row(out=out, terms=[], shift=1, coef_err=0.0)
+    s_coef = min(math.floor(math.log2(I32 / abs(c))) - f_out + frac[ref[0]][ref[1]] for c, ref in terms)
+    acc_bound = sum(abs(c) * (bound[ref[0]][ref[1]] + 2.0 ** -frac[ref[0]][ref[1]]) for c, ref in terms)
+    s_acc = 61 - f_out - math.ceil(math.log2(max(acc_bound, 2.0 ** -60)))
+    S = min(s_coef, s_acc, 62)
+    if S < 1:
+        raise CrmgenError(f"fixed point: row {out[0]}[{out[1]}] has no valid accumulator shift (S = {S})")
+    ints, err = [], 0.0
+    cmax = max(abs(c) for c, _ in terms)
+    for c, ref in terms:
+        e = f_out + S - frac[ref[0]][ref[1]]
+        ci = int(round(c * 2.0 ** e))
+        if ci != 0:
+            ints.append((ci, ref))
+        err = max(err, abs(ci * 2.0 ** -e - c) / cmax)
+    return Row(out=out, terms=ints, shift=S, coef_err=err)
+
+
+def analyse(d: DiscreteAxis, st: Step | None = None) -> Formats:
+    """Range analysis and formats of one axis (see the module docstring)."""
+    st = st or step_matrices(d)
+    n, n_e, m, ell = d.n, d.n_e, d.m, d.ell
+    p = ell + n_e
+    B: dict[str, list[float]] = {}
+    F: dict[str, list[int]] = {}
+    y_abs = np.maximum(np.abs(d.y_min), np.abs(d.y_max))
+    span = d.y_max - d.y_min
+    fy = frac_for(float(np.max(np.maximum(span, y_abs))))
+    B["y"], F["y"] = y_abs.tolist(), [fy] * ell
+    B["dy"], F["dy"] = span.tolist(), [fy] * ell
+    z_abs = np.maximum(np.abs(d.z_min), np.abs(d.z_max))
+    fz = frac_for(float(np.max(z_abs)))
+    B["zc"], F["zc"] = z_abs.tolist(), [fz] * n_e
+    u_abs = np.maximum(np.abs(d.u_min), np.abs(d.u_max))
+    fu = frac_for(float(np.max(u_abs)) * 2.0)          # room for u_trim + u before the limiter saturates it
+    B["u"], F["u"] = u_abs.tolist(), [fu] * m
+    # v = z_cmd - Ez [dy; u_prev]
+    Bv = z_abs + np.abs(st.Ez) @ np.concatenate([span, u_abs])
+    B["v"], F["v"] = Bv.tolist(), [frac_for(b) for b in Bv]
+    # x_e: clamp, and one step beyond it before the clamp acts.
+    Bxe = d.xe_max + d.T * Bv
+    B["xe"], F["xe"] = Bxe.tolist(), [frac_for(b) for b in Bxe]
+    # x_m: l1 bound of the CRM rows of the step.
+    Amm = st.M[:n, :n]
+    Bw = st.M[:n, n:]
+    wmax = np.concatenate([Bxe, z_abs, span, Bv])
+    Bxm = l1_bounds(Amm, Bw, wmax) * (1.0 + 1e-6)
+    B["xm"], F["xm"] = Bxm.tolist(), [frac_for(b) for b in Bxm]
+    yfull = np.concatenate([span, Bxe])
+    Bey = yfull + np.abs(st.Cy) @ Bxm
+    B["ey"], F["ey"] = Bey.tolist(), [frac_for(b) for b in Bey]
+    Bs = np.abs(st.S1l) @ Bey
+    fs = frac_for(float(np.max(Bs)), guard=0, limit=2.0 ** 29)    # s_int < 2^29: sum of squares fits int64
+    B["s"], F["s"] = Bs.tolist(), [fs] * m
+    Bg = np.abs(st.TG) @ Bxm
+    B["g"], F["g"] = Bg.tolist(), [frac_for(b) for b in Bg]
+    ftheta = frac_for(d.theta_max * math.sqrt(n * m), guard=0)     # sum of n m squares < 2^62
+    B["theta"], F["theta"] = [d.theta_max], [ftheta]
+    F["xc"] = F["xm"] + F["xe"]
+    B["xc"] = B["xm"] + B["xe"]
+    F["xn"], B["xn"] = F["xc"], B["xc"]
+    F["u_prev"], B["u_prev"] = F["u"], B["u"]
+
+    rows: dict[str, list[Row]] = {}
+    ref = lambda vec, count: [(vec, i) for i in range(count)]
+    # v = [I, -Ez] [zc; dy; u_prev]
+    vin = ref("zc", n_e) + ref("dy", ell) + ref("u_prev", m)
+    rows["v"] = [_row(("v", i), list(zip(np.concatenate([np.eye(n_e)[i], -st.Ez[i]]), vin)), F, B, F["v"][i])
+                 for i in range(n_e)]
+    # e_y = [dy; x_e] - Cy x_m
+    rows["ey"] = []
+    for i in range(p):
+        first = ("dy", i) if i < ell else ("xc", n + i - ell)
+        coefs = [(1.0, first)] + list(zip(-st.Cy[i], ref("xc", n)))
+        rows["ey"].append(_row(("ey", i), coefs, F, B, F["ey"][i]))
+    rows["s"] = [_row(("s", j), list(zip(st.S1l[j], ref("ey", p))), F, B, fs) for j in range(m)]
+    rows["g"] = [_row(("g", i), list(zip(st.TG[i], ref("xc", n))), F, B, F["g"][i]) for i in range(n)]
+    win = ref("xc", n + n_e) + ref("zc", n_e) + ref("dy", ell) + ref("v", n_e)
+    rows["xn"] = [_row(("xn", i), list(zip(st.M[i], win)), F, B, F["xc"][i]) for i in range(n + n_e)]
+    # Control law: acc_j = sum_i Kx_ij xn_i (coefficient rows) + sum_i (Theta_ij xn_i) >> shift; the row's
+    # accumulator must also hold the Theta terms: enlarge its bound by theta_max ||x_m||_2.
+    rows["u"] = []
+    u_theta_shift = []
+    for j in range(m):
+        rows["u"].append(_control_row(j, st.KxT[j], F, B, fu, ftheta, d.theta_max))
+        u_theta_shift.append([ftheta + F["xm"][i] - (fu + rows["u"][j].shift) for i in range(n)])
+    theta_shift = [[F["g"][i] + fs - ftheta for j in range(m)] for i in range(n)]
+    if min(min(r) for r in theta_shift) < 1:
+        raise CrmgenError("fixed point: Theta increment format finer than g s (shift < 1)")
+
+    q = lambda x, f: int(round(x * 2.0 ** f))
+    ints = {
+        "y_lo": [math.ceil(v * 2.0 ** fy) for v in d.y_min], "y_hi": [math.floor(v * 2.0 ** fy) for v in d.y_max],
+        "z_lo": [math.ceil(v * 2.0 ** fz) for v in d.z_min], "z_hi": [math.floor(v * 2.0 ** fz) for v in d.z_max],
+        "u_lo": [math.ceil(v * 2.0 ** fu) for v in d.u_min], "u_hi": [math.floor(v * 2.0 ** fu) for v in d.u_max],
+        "du": [max(1, math.floor(v * 2.0 ** fu)) for v in d.du_max],
+        "xe_max": [math.floor(v * 2.0 ** f) for v, f in zip(d.xe_max, F["xe"])],
+        "theta_max": [math.floor(d.theta_max * 2.0 ** ftheta)],
+        "deadzone_sq": [min(2 ** 62, q(d.deadzone, fs) ** 2)],
+    }
+    ints["theta_max_sq"] = [ints["theta_max"][0] ** 2]
+    fm = Formats(frac=F, bound=B, rows=rows, theta_frac=ftheta, theta_shift=theta_shift,
+                 u_theta_shift=u_theta_shift, ints=ints)
+    worst = max(r.coef_err for rs in rows.values() for r in rs)
+    typical = 0.1 * float(np.max(Bxm[: d.n])) * d.T * float(np.max(np.abs(np.diag(d.gamma))))
+    fm.notes = [
+        f"fixed point: Theta resolution 2^-{ftheta} = {2.0 ** -ftheta:.3g}; an update at 10 % of the x_m bound "
+        f"is lost below |S1 e_y| = {2.0 ** -ftheta / max(typical, 1e-300):.3g}",
+        f"fixed point: largest relative coefficient quantisation error {worst:.3g} (of the row's largest)",
+        f"fixed point: formats y Q{31 - fy}.{fy}, z_cmd Q{31 - fz}.{fz}, u Q{31 - fu}.{fu}, Theta Q{31 - ftheta}.{ftheta}",
+    ]
+    return fm
+
+
+def _control_row(j: int, kx: np.ndarray, F: dict, B: dict, fu: int, ftheta: int, theta_max: float) -> Row:
+    """Control law row of u_j: Kx coefficients plus room for sum_i (Theta_ij xn_i) >> shift_i.
+
+    The accumulator format is F_u + S. S must let every Kx coefficient fit int32, the Theta products be
+    aligned by right shifts (S <= F_theta + F_xm_i - F_u), and the accumulator hold
+    sum |Kx_ij| |xn_i| + theta_max ||xn||_2 below 2^61.
+    """
+    n = kx.size
+    terms = [(float(c), ("xn", i)) for i, c in enumerate(kx) if c != 0.0]
+    s_coef = min((math.floor(math.log2(I32 / abs(c))) - fu + F["xm"][ref[1]] for c, ref in terms), default=62)
+    s_theta = min(ftheta + F["xm"][i] - fu for i in range(n))
+    xm_b = np.array(B["xm"])
+    acc_bound = sum(abs(c) * (xm_b[ref[1]] + 2.0 ** -F["xm"][ref[1]]) for c, ref in terms) + \
+        theta_max * float(np.linalg.norm(xm_b + 2.0 ** -np.array(F["xm"], dtype=float))) + n
+    s_acc = 61 - fu - math.ceil(math.log2(acc_bound))
+    S = min(s_coef, s_theta, s_acc, 62)
+    if S < 1:
+        raise CrmgenError(f"fixed point: control-law row u[{j}] has no valid accumulator shift (S = {S})")
+    ints, err = [], 0.0
+    cmax = max((abs(c) for c, _ in terms), default=1.0)
+    for c, ref in terms:
+        e = fu + S - F["xm"][ref[1]]
+        ci = int(round(c * 2.0 ** e))
+        if ci != 0:
+            ints.append((ci, ref))
+        err = max(err, abs(ci * 2.0 ** -e - c) / cmax)
+    return Row(out=("u", j), terms=ints, shift=S, coef_err=err)
+
+
+_C_NAMES = {"dy": "dy[{i}]", "zc": "zc[{i}]", "u_prev": "ctl->u_prev[{i}]", "xc": "ctl->xc[{i}]", "v": "v[{i}]",
+            "ey": "ey[{i}]", "xn": "xn[{i}]"}
+
+
+def _c_ref(ref: tuple[str, int]) -> str:
+    return _C_NAMES[ref[0]].format(i=ref[1])
+
+
+def _c_sum(terms: list[tuple[int, tuple[str, int]]]) -> str:
+    """C expression of sum c_int * x in int64, in term order (negative coefficients as subtractions)."""
+    if not terms:
+        return "(int64_t)0"
+    parts = []
+    for k, (c, ref) in enumerate(terms):
+        prod = f"(int64_t){_c_ref(ref)} * {abs(c)}"
+        if k == 0:
+            parts.append(prod if c > 0 else f"-((int64_t){_c_ref(ref)} * {abs(c)})")
+        else:
+            parts.append(("+ " if c > 0 else "- ") + prod)
+    return " ".join(parts)
+
+
+def _c_row(r: Row) -> str:
+    return f"crm_rshift_rnd64({_c_sum(r.terms)}, {r.shift}u)"
+
+
+def _ir_fields(self: Formats, d: DiscreteAxis, st: Step) -> dict:
+    """The strings the fixed-point templates place (see templates/controller_fixed.c.j2)."""
+    n, m = d.n, d.m
+    I = self.ints
+    i64 = lambda v: f"INT64_C({v})"
+    return {
+        "api_frac": {"y": self.frac["y"][0], "z": self.frac["zc"][0], "u": self.frac["u"][0]},
+        "format_table": self.table(d),
+        "y_checks": [{"i": i, "lo": str(I["y_lo"][i]), "hi": str(I["y_hi"][i])} for i in range(d.ell)],
+        "z_checks": [{"i": i, "lo": str(I["z_lo"][i]), "hi": str(I["z_hi"][i])} for i in range(d.n_e)],
+        "u_limits": [{"i": i, "lo": str(I["u_lo"][i]), "hi": str(I["u_hi"][i]), "du": str(I["du"][i])}
+                     for i in range(m)],
+        "xe_clamp": [{"i": n + j, "lim": str(I["xe_max"][j])} for j in range(d.n_e)],
+        "theta_max": str(I["theta_max"][0]),
+        "theta_max_sq": i64(I["theta_max_sq"][0]),
+        "deadzone_sq": i64(I["deadzone_sq"][0]),
+        "v_rows": [_c_row(r) for r in self.rows["v"]],
+        "ey_rows": [_c_row(r) for r in self.rows["ey"]],
+        "s_rows": [_c_row(r) for r in self.rows["s"]],
+        "g_rows": [_c_row(r) for r in self.rows["g"]],
+        "crm_rows": [_c_row(r) for r in self.rows["xn"]],
+        "theta_updates": [{"i": i, "j": j, "shift": self.theta_shift[i][j]} for i in range(n) for j in range(m)],
+        "u_rows": [{"j": j, "acc": _c_sum(r.terms), "shift": r.shift,
+                    "theta_terms": [{"i": i, "shift": self.u_theta_shift[j][i]} for i in range(n)]}
+                   for j, r in enumerate(self.rows["u"])],
+        "theta_frac": self.theta_frac,
+    }
+
+
+Formats.ir_fields = _ir_fields

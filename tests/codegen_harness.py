@@ -1,0 +1,159 @@
+"""Helpers of the codegen tests: generate into a directory, build a generated module with cffi, run it.
+
+Not a test module; imported by tests/test_codegen_*.py.
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import importlib.util
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from generator.codegen.generate import Generated, generate
+from generator.codegen.render import write_outputs
+from generator.codegen.source import load_design
+
+ROOT = Path(__file__).resolve().parents[1]
+GHV = str(ROOT / "vehicles" / "ghv_m6_80kft.toml")
+WARN = ["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-Wconversion", "-Wdouble-promotion", "-Wshadow"]
+
+
+@functools.lru_cache(maxsize=None)
+def ghv_design() -> dict:
+    return load_design("vehicles/ghv_m6_80kft.toml") if (ROOT / "vehicles").is_dir() else load_design(GHV)
+
+
+@functools.lru_cache(maxsize=None)
+def ghv_generated(numeric: str) -> Generated:
+    """The GHV longitudinal axis (the lateral design as printed is refused, see test_codegen_refusal)."""
+    return generate(ghv_design(), numeric=numeric, axes=["longitudinal"])
+
+
+def write(gen: Generated, outdir: Path) -> Path:
+    write_outputs(outdir, gen.files, gen.manifest)
+    return outdir
+
+
+def _cdef(prefix: str, dims: dict, real: str) -> str:
+    d = dims
+    return f"""
+typedef struct {{ uint32_t steps; uint32_t input_faults; uint32_t limited_steps; uint32_t projections;
+                 uint32_t integrator_held; }} crm_counters_t;
+typedef struct {{ {real} y[{d['NY']}]; {real} z_cmd[{d['NZ']}]; int adapt; }} {prefix}_in_t;
+typedef struct {{ {real} u[{d['NU']}]; uint32_t status; }} {prefix}_out_t;
+typedef struct {{
+    {real} y_trim[{d['NY']}]; {real} u_trim[{d['NU']}]; crm_counters_t counters;
+    uint32_t y_faults[{d['NY']}]; uint32_t z_faults[{d['NZ']}];
+    {real} xc[{d['NC']}]; {real} theta[{d['NX']}][{d['NU']}]; {real} u_prev[{d['NU']}];
+    ...;
+}} {prefix}_t;
+void {prefix}_init({prefix}_t *ctl);
+int {prefix}_set_trim({prefix}_t *ctl, const {real} *y_trim, const {real} *u_trim);
+void {prefix}_step({prefix}_t *ctl, const {prefix}_in_t *in, {prefix}_out_t *out);
+void {prefix}_reset_adaptation({prefix}_t *ctl);
+"""
+
+
+class Compiled:
+    """A generated axis compiled as a CPython extension (cffi API mode: struct layouts checked by cffi)."""
+
+    def __init__(self, gendir: Path, ir: dict, extra_cflags: tuple[str, ...] = ()):
+        import cffi
+
+        self.ir = ir
+        self.prefix = p = ir["prefix"]
+        self.real = "float" if ir["numeric"] == "float32" else "int32_t"
+        src = [(gendir / f"{p}.c"), (gendir / "crm_runtime.c")]
+        tag = hashlib.sha256(b"".join(f.read_bytes() for f in src) + " ".join(extra_cflags).encode()).hexdigest()[:12]
+        modname = f"_cg_{p}_{tag}"
+        ffi = cffi.FFI()
+        ffi.cdef(_cdef(p, ir["dims"], self.real))
+        ffi.set_source(modname, f'#include "{p}.h"', sources=[str(s) for s in src], include_dirs=[str(gendir)],
+                       extra_compile_args=["-std=c99", "-O2", *extra_cflags])
+        build = gendir / "_cffi"
+        build.mkdir(exist_ok=True)
+        path = ffi.compile(tmpdir=str(build), verbose=False)
+        spec = importlib.util.spec_from_file_location(modname, path)
+        mod = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(mod)
+        sys.modules[modname] = mod
+        self.ffi, self.lib = mod.ffi, mod.lib
+        self.fn = lambda name: getattr(self.lib, f"{p}_{name}")
+        self.ctl = self.ffi.new(f"{p}_t *")
+        self.inp = self.ffi.new(f"{p}_in_t *")
+        self.out = self.ffi.new(f"{p}_out_t *")
+        self.init()
+
+    def init(self) -> None:
+        self.fn("init")(self.ctl)
+
+    def set_trim(self, y_trim, u_trim) -> int:
+        yt = self.ffi.new(f"{self.real}[]", [self._conv(v) for v in y_trim])
+        ut = self.ffi.new(f"{self.real}[]", [self._conv(v) for v in u_trim])
+        return int(self.fn("set_trim")(self.ctl, yt, ut))
+
+    def _conv(self, v):
+        return float(v) if self.real == "float" else int(v)
+
+    def step(self, y, z_cmd, adapt) -> tuple[np.ndarray, int]:
+        for i, v in enumerate(y):
+            self.inp.y[i] = self._conv(v)
+        for i, v in enumerate(z_cmd):
+            self.inp.z_cmd[i] = self._conv(v)
+        self.inp.adapt = 1 if adapt else 0
+        self.fn("step")(self.ctl, self.inp, self.out)
+        nu = self.ir["dims"]["NU"]
+        return np.array([self.out.u[j] for j in range(nu)]), int(self.out.status)
+
+    def theta(self) -> np.ndarray:
+        d = self.ir["dims"]
+        return np.array([[self.ctl.theta[i][j] for j in range(d["NU"])] for i in range(d["NX"])])
+
+    def xc(self) -> np.ndarray:
+        return np.array([self.ctl.xc[i] for i in range(self.ir["dims"]["NC"])])
+
+
+def sequences(d, steps: int, seed: int, kind: str = "random"):
+    """Input sequences (y, z_cmd, adapt) per step, in design units, of one of these kinds:
+
+    * ``random``: band-limited random y and z_cmd within their declared ranges, adaptation on;
+    * ``saturating``: large commands and measurements that drive the surfaces onto position and rate limits;
+    * ``faults``: random sequences with NaN, Inf and out-of-range values injected and adapt toggled.
+    """
+    rng = np.random.default_rng(seed)
+    ell, n_e = d.ell, d.n_e
+
+    def smooth(count, lo, hi, frac):
+        x = np.zeros((steps, count))
+        state = np.zeros(count)
+        for k in range(steps):
+            state = 0.98 * state + 0.2 * rng.standard_normal(count)
+            x[k] = state
+        mid, half = (hi + lo) / 2.0, (hi - lo) / 2.0
+        return mid + frac * half * np.tanh(x / 3.0)
+
+    if kind == "random":
+        Y = smooth(ell, d.y_min, d.y_max, 0.05)
+        Z = smooth(n_e, d.z_min, d.z_max, 0.3)
+        A = np.ones(steps, dtype=bool)
+    elif kind == "saturating":
+        Y = smooth(ell, d.y_min, d.y_max, 0.9)
+        Z = np.where((np.arange(steps) // 200 % 2 == 0)[:, None], d.z_max, d.z_min) * np.ones((1, n_e))
+        A = np.ones(steps, dtype=bool)
+    elif kind == "faults":
+        Y = smooth(ell, d.y_min, d.y_max, 0.05)
+        Z = smooth(n_e, d.z_min, d.z_max, 0.3)
+        A = (np.arange(steps) // 150) % 3 != 2
+        bad = [np.nan, np.inf, -np.inf, 10.0 * d.y_max[0] + 1.0]
+        for k in rng.choice(steps, size=steps // 25, replace=False):
+            i = rng.integers(ell)
+            Y[k, i] = bad[rng.integers(len(bad))]
+        for k in rng.choice(steps, size=steps // 50, replace=False):
+            Z[k, rng.integers(n_e)] = bad[rng.integers(len(bad))] if rng.random() < 0.5 else 2.0 * d.z_max[0] + 1.0
+    else:
+        raise ValueError(kind)
+    return Y, Z, A
