@@ -1,0 +1,19 @@
+# SIL (issue 5): `make sil` flies the paper's three scenarios (Sec. V-C) with the float32 flight code;
+# `make sil-fixed` the same with the fixed-point back-end; `make sil-process` in separate-process mode.
+# Each does its own set-up (venv + Debian packages via setup-sil) and generates its own flight code into
+# build/sil/gen/<numeric> (never build/gen, which `make codegen` owns).
+SIL_DESIGN ?= vehicles/ghv_m6_80kft_linearized.toml
+SIL_SCENARIOS ?= scenarios/a_nominal_baseline.toml scenarios/b_uncertain_baseline.toml \
+                 scenarios/c_uncertain_adaptive.toml
+SIL_OUT ?= build/sil
+
+.PHONY: sil sil-fixed sil-process
+
+sil: setup-sil
+	$(CRMGEN) sil run $(SIL_SCENARIOS) --design $(SIL_DESIGN) --numeric float32 --out $(SIL_OUT)
+
+sil-fixed: setup-sil
+	$(CRMGEN) sil run $(SIL_SCENARIOS) --design $(SIL_DESIGN) --numeric fixed --out $(SIL_OUT)
+
+sil-process: setup-sil
+	$(CRMGEN) sil run $(SIL_SCENARIOS) --design $(SIL_DESIGN) --numeric float32 --mode process --out $(SIL_OUT)

@@ -1,0 +1,101 @@
+"""``crmgen sil``: fly scenarios with the generated flight code in the loop.
+
+    crmgen sil run scenarios/a_nominal_baseline.toml [...] [--design FILE | --gen DIR] [--numeric float32|fixed]
+                   [--mode inproc|process] [--out build/sil] [--duration S]
+    crmgen sil build [--design FILE | --gen DIR] [--numeric ...]     (codecs + FCU only)
+
+``run`` generates the flight code of the design into ``<out>/gen/<numeric>`` (or takes ``--gen``), builds the
+FCU into ``<out>/fcu/<numeric>``, flies each scenario into ``<out>/<scenario>/`` (float32) or
+``<out>/fixed/<scenario>/`` and writes ``summary.md`` beside them. A diverged scenario is a result, not an
+error: the exit code is 0 when every run completed.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+DEFAULT_DESIGN = "vehicles/ghv_m6_80kft_linearized.toml"
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("sil", help="software-in-the-loop: fly scenarios against the GHV plant",
+                              description="Fly the generated flight code against the 6-DOF GHV in lockstep, "
+                                          "over virtual CAN (in-process) or MAVLink HIL (separate process).")
+    sub = p.add_subparsers(dest="sil_command", metavar="SUBCOMMAND", required=True)
+
+    def common(q):
+        g = q.add_mutually_exclusive_group()
+        g.add_argument("--design", default=None, help=f"design file to generate from (default {DEFAULT_DESIGN})")
+        g.add_argument("--gen", default=None, help="use flight code already generated in this directory")
+        q.add_argument("--numeric", default="float32", choices=("float32", "fixed"), help="back-end")
+        q.add_argument("--out", default="build/sil", help="output directory (default build/sil)")
+
+    r = sub.add_parser("run", help="fly scenario files")
+    r.add_argument("scenarios", nargs="+", help="scenario files (TOML)")
+    common(r)
+    r.add_argument("--mode", default="inproc", choices=("inproc", "process"),
+                   help="inproc: FCU library over virtual CAN (default); process: FCU executable over MAVLink HIL")
+    r.add_argument("--duration", type=float, default=None, help="shorten every flight to this many seconds")
+    r.set_defaults(func=cmd_run)
+    b = sub.add_parser("build", help="generate the codecs and build the FCU")
+    common(b)
+    b.set_defaults(func=cmd_build)
+
+
+def _build(args):
+    from pathlib import Path
+
+    from .build import build, codegen
+
+    out = Path(args.out)
+    if args.gen is not None:
+        gen = Path(args.gen)
+    else:
+        gen = out / "gen" / args.numeric
+        codegen(Path(args.design or DEFAULT_DESIGN), gen, args.numeric)
+    b = build(gen, out / "fcu" / args.numeric)
+    if b.numeric != args.numeric:
+        from .build import BuildError
+        raise BuildError(f"{gen}/manifest.json: numeric back-end is {b.numeric!r}, --numeric asked {args.numeric!r}")
+    return b
+
+
+def cmd_build(args: argparse.Namespace) -> int:
+    b = _build(args)
+    print(f"crmgen sil build: {b.lib} and {b.exe} ({b.numeric}, from {b.gen})")
+    return 0
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from . import report, runner, scenario
+
+    if args.duration is not None and not args.duration > 0:
+        from .scenario import ScenarioError
+        raise ScenarioError(f"--duration: must be > 0, got {args.duration:g}")
+    scenarios = [scenario.load(p) for p in args.scenarios]   # every file checked before anything flies
+    names = [s.name for s in scenarios]
+    if len(set(names)) != len(names):
+        from .scenario import ScenarioError
+        raise ScenarioError(f"{scenarios[0].path}: two scenarios named the same ({', '.join(names)})")
+    b = _build(args)
+    out = Path(args.out) if args.numeric == "float32" else Path(args.out) / args.numeric
+    if args.mode == "process":
+        out = out / "process"
+    results = []
+    for sc in scenarios:
+        r = runner.run(sc, b, out / sc.name, mode=args.mode, duration_s=args.duration)
+        m = report.write(r)
+        results.append((r, m))
+        state = f"DIVERGED at {m['t_end_s']:.3f} s ({r.reason})" if m["diverged"] else f"flew {m['t_end_s']:.2f} s"
+        settle = "never" if m["settle_time_s"] is None else f"{m['settle_time_s']:.2f} s"
+        print(f"crmgen sil: {sc.name}: {state}; phi RMSE {m['phi_rmse_deg']:.2f} deg, overshoot "
+              f"{m['phi_overshoot_pct']:.1f} %, settle {settle}, peak surface {m['max_surface_deg']:.1f} deg, "
+              f"||Theta|| {m['theta_norm_end']:.3g}; CAN {m['can_frames_sent']} sent / "
+              f"{m['can_frames_rejected']} rejected, MAVLink {m['mavlink_msgs']}; {m['realtime_factor']:.1f}x "
+              f"real time -> {out / sc.name}")
+    design = b.manifest.get("design_file", str(b.gen))
+    report.summary(results, out / "summary.md", b.numeric, design)
+    print(f"crmgen sil: summary {out / 'summary.md'}")
+    return 0

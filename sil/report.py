@@ -1,0 +1,202 @@
+"""What a SIL run shows: metrics.json, the plots of Figures 2-4, and the summary page of several runs.
+
+Metric definitions (all from the plant's true state, not from what the FCU believes):
+
+- ``phi_rmse_deg``: RMS of phi - phi_cmd over the whole flight (phi_cmd: the set-point schedule);
+- ``phi_overshoot_pct``: for the last roll step, the largest excursion past the new command, in % of the step
+  (0 if phi never passes it);
+- ``settle_time_s``: time from the last roll step until |phi - phi_cmd| stays inside the scenario's band
+  (``settle_band_pct`` of the step) to the end of the flight; null if it never does (or the run diverged);
+- ``max_abs_q_deg_s``, ``max_surface_deg``, ``max_surface_rate_deg_s``: peaks of the plant's q and of the
+  actuator positions and rates (all three surfaces);
+- ``theta_norm_end``: sqrt(||Theta_lon||_F^2 + ||Theta_lat||_F^2) in the last CRM_ADAPT telemetry;
+- ``can_frames_sent``: CAN frames sent by every node; ``can_frames_rejected``: rejected by any receiver;
+- ``mavlink_msgs``: MAVLink messages on the ground link (both ways) plus the HIL link (separate-process mode);
+- ``wall_s``: wall time of the lockstep loop; ``realtime_factor``: t_end_s / wall_s.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+METRIC_KEYS = ("scenario", "diverged", "t_end_s", "phi_rmse_deg", "phi_overshoot_pct", "settle_time_s",
+               "max_abs_q_deg_s", "max_surface_deg", "max_surface_rate_deg_s", "theta_norm_end",
+               "can_frames_sent", "can_frames_rejected", "mavlink_msgs", "wall_s", "realtime_factor")
+DEG = 180.0 / math.pi
+
+
+def _finite_max(a: np.ndarray) -> float:
+    a = np.abs(a[np.isfinite(a)])
+    return float(a.max()) if a.size else float("nan")
+
+
+def metrics(result) -> dict:
+    tr, sc = result.traces, result.scenario
+    t = tr["t"]
+    err = (tr["phi"] - tr["phi_cmd"]) * DEG
+    rmse = float(np.sqrt(np.mean(err ** 2))) if t.size else float("nan")
+    # the last roll step of the schedule that the flight reached
+    steps = [(sp.t_s, sp.phi_deg) for sp in sc.setpoints]
+    overshoot, settle = 0.0, None
+    prev_phi = 0.0
+    step_t, step_from, step_to = None, 0.0, 0.0
+    for ts, phi in steps:
+        if ts <= result.t_end_s and phi != prev_phi:
+            step_t, step_from, step_to = ts, prev_phi, phi
+        prev_phi = phi
+    if step_t is not None:
+        amp = step_to - step_from
+        after = t >= step_t - 1e-12
+        phi_deg = tr["phi"][after] * DEG
+        past = (phi_deg - step_to) * math.copysign(1.0, amp)
+        overshoot = max(0.0, float(np.nanmax(past)) / abs(amp) * 100.0) if past.size else 0.0
+        band = sc.settle_band_pct / 100.0 * abs(amp)
+        outside = np.nonzero(~(np.abs(phi_deg - step_to) <= band))[0]
+        if not result.diverged:
+            if outside.size == 0:
+                settle = 0.0
+            elif outside[-1] + 1 < phi_deg.size:
+                settle = float(t[after][outside[-1] + 1] - step_t)
+    surf = np.concatenate([tr["pos_elev"], tr["pos_ail"], tr["pos_rud"]])
+    rate = np.concatenate([tr["rate_elev"], tr["rate_ail"], tr["rate_rud"]])
+    tel = result.telemetry
+    theta_end = float(math.hypot(tel["theta_norm_lon"][-1], tel["theta_norm_lat"][-1])) if tel["t"].size else 0.0
+    c = result.counts
+    wall = result.wall_s
+    m = {
+        "scenario": sc.name,
+        "diverged": bool(result.diverged),
+        "t_end_s": round(result.t_end_s, 6),
+        "phi_rmse_deg": rmse,
+        "phi_overshoot_pct": overshoot,
+        "settle_time_s": settle,
+        "max_abs_q_deg_s": _finite_max(tr["q"] * DEG),
+        "max_surface_deg": _finite_max(surf),
+        "max_surface_rate_deg_s": _finite_max(rate),
+        "theta_norm_end": theta_end,
+        "can_frames_sent": int(c.get("can_frames_sent", 0)),
+        "can_frames_rejected": int(c.get("can_frames_rejected", 0)),
+        "mavlink_msgs": int(c["gcs_sent"] + c["gcs_received"] + c.get("hil_sent", 0) + c.get("hil_received", 0)),
+        "wall_s": wall,
+        "realtime_factor": result.t_end_s / wall if wall > 0 else float("inf"),
+    }
+    assert tuple(m) == METRIC_KEYS
+    return m
+
+
+def _json_safe(v):
+    if isinstance(v, float) and not math.isfinite(v):
+        return None
+    return v
+
+
+def write(result, out_dir: Path | None = None) -> dict:
+    """Write metrics.json, counts.json (every counter of both sides) and the plot; return the metrics."""
+    out = Path(out_dir or result.out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    m = metrics(result)
+    (out / "metrics.json").write_text(json.dumps({k: _json_safe(v) for k, v in m.items()}, indent=2) + "\n")
+    extra = {"mode": result.mode, "numeric": result.numeric, "reason": result.reason, "counts": result.counts,
+             "files": result.files}
+    (out / "run.json").write_text(json.dumps(extra, indent=2, sort_keys=True) + "\n")
+    plot(result, out / "response.png")
+    return m
+
+
+def plot(result, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    tr, tel = result.traces, result.telemetry
+    t = tr["t"]
+    fig, ax = plt.subplots(4, 2, figsize=(11, 11), sharex=True)
+    title = f"{result.scenario.name}: {result.scenario.description}"
+    if result.diverged:
+        title += f"\nDIVERGED at t = {result.t_end_s:.3f} s: {result.reason}"
+    fig.suptitle(title, fontsize=10)
+    a = ax[0, 0]
+    a.plot(t, tr["phi"] * DEG, label="phi")
+    a.plot(t, tr["phi_cmd"] * DEG, "k--", lw=0.8, label="phi_cmd")
+    a.set_ylabel("roll angle, deg")
+    a.legend(fontsize=8)
+    a = ax[0, 1]
+    a.plot(t, tr["q"] * DEG, label="q")
+    a.plot(t, tr["q_cmd"] * DEG, "k--", lw=0.8, label="q_cmd")
+    a.set_ylabel("pitch rate, deg/s")
+    a.legend(fontsize=8)
+    ax[1, 0].plot(t, tr["alpha"] * DEG)
+    ax[1, 0].set_ylabel("alpha, deg")
+    ax[1, 1].plot(t, tr["beta"] * DEG)
+    ax[1, 1].set_ylabel("beta, deg")
+    for name, lab in (("elev", "elevator"), ("ail", "aileron"), ("rud", "rudder")):
+        ax[2, 0].plot(t, tr[f"pos_{name}"], label=lab)
+        ax[2, 1].plot(t, tr[f"rate_{name}"], label=lab)
+        ax[3, 1].plot(t, tr[f"cmd_{name}"], label=lab)
+    ax[2, 0].set_ylabel("surface deflection, deg")
+    ax[2, 1].set_ylabel("surface rate, deg/s")
+    ax[3, 1].set_ylabel("FCU surface command, deg")
+    ax[2, 0].legend(fontsize=8)
+    a = ax[3, 0]
+    a.plot(tel["t"], tel["theta_norm_lon"], label="longitudinal")
+    a.plot(tel["t"], tel["theta_norm_lat"], label="lateral")
+    a.set_ylabel("||Theta||_F (telemetry)")
+    a.legend(fontsize=8)
+    for a in ax[3]:
+        a.set_xlabel("t, s")
+    for a in ax.flat:
+        a.grid(True, lw=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+
+
+def _fmt(v) -> str:
+    if v is None:
+        return "never"
+    if isinstance(v, bool):
+        return "yes" if v else "no"
+    if isinstance(v, float):
+        return "n/a" if not math.isfinite(v) else f"{v:.4g}"
+    return str(v)
+
+
+def summary(results: list[tuple[object, dict]], path: Path, numeric: str, design: str) -> None:
+    """One Markdown page with the scenarios side by side, their plots, and what the numbers say."""
+    names = [m["scenario"] for _, m in results]
+    lines = [f"# SIL: the paper's Section V-C with the generated flight code ({numeric})", "",
+             f"Design: `{design}`. Lockstep, plant 6-DOF (sil/plant), FCU {results[0][0].mode if results else ''}"
+             " mode. Metrics from the plant's true state; definitions in `sil/report.py`.", "",
+             "| metric | " + " | ".join(names) + " |", "|---|" + "---|" * len(names)]
+    for k in METRIC_KEYS[1:]:
+        lines.append(f"| {k} | " + " | ".join(_fmt(m[k]) for _, m in results) + " |")
+    lines += ["", "## What it shows", ""]
+    for r, m in results:
+        sc = r.scenario
+        if m["diverged"]:
+            verdict = f"**lost the vehicle** at t = {m['t_end_s']:.2f} s ({r.reason})"
+        else:
+            kept = f"kept the vehicle for {m['t_end_s']:.1f} s"
+            tracked = (f"roll settled within {sc.settle_band_pct:g} % in {m['settle_time_s']:.2f} s"
+                       if m["settle_time_s"] is not None else "roll did **not** settle within the band")
+            verdict = f"{kept}; {tracked}, overshoot {m['phi_overshoot_pct']:.1f} %"
+        limits = "within" if m["max_surface_deg"] < 30.0 - 1e-6 else "**on**"
+        lines.append(f"- `{sc.name}` ({sc.description}): {verdict}; peak surface {m['max_surface_deg']:.1f} deg "
+                     f"({limits} the 30 deg limit), peak rate {m['max_surface_rate_deg_s']:.0f} deg/s, "
+                     f"||Theta|| at the end {m['theta_norm_end']:.3g}.")
+    by = {m["scenario"][0]: (r, m) for r, m in results}
+    if "b" in by and not by["b"][1]["diverged"]:
+        m = by["b"][1]
+        lines += ["", f"Scenario (b) did **not** lose the vehicle in this model, unlike the paper's Figure 3: "
+                  f"phi RMSE {m['phi_rmse_deg']:.2f} deg, overshoot {m['phi_overshoot_pct']:.1f} %, peak surface "
+                  f"{m['max_surface_deg']:.1f} deg over {m['t_end_s']:.1f} s. The plant was not tuned to make it so."]
+    lines += ["", "Adaptation in (c) is outside what the theory covers here (PAPER-NOTES: ||Psi|| beyond Omega, "
+              "non-diagonal Lambda, a trim bias): a recovery is empirical evidence from this model, not a proof.", ""]
+    for r, m in results:
+        lines += [f"## {m['scenario']}", "", f"![{m['scenario']}]({m['scenario']}/response.png)", ""]
+    Path(path).write_text("\n".join(lines) + "\n")
