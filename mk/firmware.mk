@@ -19,15 +19,18 @@ FW_SRC_DEPS := $(wildcard firmware/src/*.c firmware/src/*.h firmware/ld/*.ld fir
 
 .PHONY: firmware fw-selftest fw-plugin pil fw-report fw-clean
 
-# Codegen into a directory of our own. A refusal (exit 2) is retried with --force and said so loudly.
+# Codegen into a directory of our own. A refusal (exit status 2: a check failed) is retried with --force and
+# said so loudly; any other failure stops the build with codegen's log.
 $(FW)/gen-%/manifest.json: $(FW_CODEGEN_DEPS) | venv
-	@rm -rf $(FW)/gen-$*
-	@$(CRMGEN) codegen $(FW_DESIGN) -o $(FW)/gen-$* --numeric $* > $(FW)/codegen-$*.log 2>&1 || { \
+	@rm -rf $(FW)/gen-$*; mkdir -p $(FW)
+	@rc=0; $(CRMGEN) codegen $(FW_DESIGN) -o $(FW)/gen-$* --numeric $* > $(FW)/codegen-$*.log 2>&1 || rc=$$?; \
+	if [ $$rc -eq 2 ]; then \
 	  echo "firmware: codegen refused $(FW_DESIGN) ($*): $$(tail -1 $(FW)/codegen-$*.log)"; \
 	  echo "firmware: building it with --force: FORCED build, for build, size and PIL equivalence only"; \
-	  rm -rf $(FW)/gen-$*; \
-	  $(CRMGEN) codegen $(FW_DESIGN) -o $(FW)/gen-$* --numeric $* --force > $(FW)/codegen-$*.log 2>&1 || \
-	    { cat $(FW)/codegen-$*.log; exit 1; }; }
+	  rm -rf $(FW)/gen-$*; rc=0; \
+	  $(CRMGEN) codegen $(FW_DESIGN) -o $(FW)/gen-$* --numeric $* --force > $(FW)/codegen-$*.log 2>&1 || rc=$$?; \
+	fi; \
+	if [ $$rc -ne 0 ]; then cat $(FW)/codegen-$*.log; rm -rf $(FW)/gen-$*; exit 1; fi
 
 $(FW)/glue-%/fw_axes.h: $(FW)/gen-%/manifest.json tools/fw_axes.py
 	$(PY) tools/fw_axes.py $< $@

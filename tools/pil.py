@@ -104,10 +104,12 @@ class Build:
 
 
 def _fracs(gen_dir: Path, ax: dict, kind: str, n: int) -> list[int] | None:
-    """Fraction bits of the fixed back-end's signals, as the generated header defines them."""
-    fmt = ax.get("qformat", {}).get(kind) if isinstance(ax.get("qformat"), dict) else None
-    if fmt is not None:
-        return [int(f) for f in (fmt if isinstance(fmt, list) else [fmt] * n)]
+    """Fraction bits of the fixed back-end's signals: the manifest's formats, else the generated header's."""
+    fmts = ax.get("formats", {}).get({"y": "y", "z": "zc", "u": "u"}[kind])
+    if fmts is not None:
+        if len(fmts) != n:
+            raise PilError(f"manifest: {len(fmts)} formats for {n} {kind} signals of {ax['prefix']}")
+        return [int(f["frac_bits"]) for f in fmts]
     header = (gen_dir / ax["header"]).read_text()
     p = ax["prefix"].upper()
     per = [re.search(rf"#define\s+{p}_{kind.upper()}{i}_FRAC_BITS\s+(\d+)", header) for i in range(n)]
@@ -312,7 +314,7 @@ def run_qemu(elf: Path, args: list[str], cwd: Path, cpu: str = "m4", timeout: fl
         raise PilError(f"QEMU did not finish within {timeout} s: {' '.join(cmd)}") from exc
     console = r.stdout + r.stderr
     summary = {}
-    m = re.search(r"(?:pil|selftest): (ticks=.*)$", console, re.M)
+    m = re.search(r"^(?:pil|selftest): (\w+=\d+.*)$", console, re.M)
     if m:
         summary = {k: int(v) for k, v in re.findall(r"(\w+)=(\d+)", m.group(1))}
     windows: list[int] = []
