@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 OBJDUMP = "arm-none-eabi-objdump"
+ROOT = Path(__file__).resolve().parents[1]  # firmware/image.mk runs here: map paths are relative to it
 
 # Output sections of firmware/ld/sections.ld and the column of the report they count in.
 SECTION_KIND = {".text": "text", ".ARM.exidx": "text", ".data": "data", ".bss": "bss"}
@@ -219,7 +220,7 @@ def parse_su(obj_dir: Path) -> dict[tuple[str, str], tuple[int, str]]:
     """(object path as in the map, function) -> (bytes, qualifier)."""
     out: dict[tuple[str, str], tuple[int, str]] = {}
     for su in sorted(obj_dir.rglob("*.su")):
-        obj = str(su.with_suffix(".o"))
+        obj = str(su.with_suffix(".o").resolve())
         for line in su.read_text().splitlines():
             loc, nbytes, qual = line.rsplit("\t", 2)
             func = loc.rsplit(":", 1)[1]
@@ -238,7 +239,7 @@ def module_of(obj: str) -> str:
         return {"c_nano": "newlib libc", "c": "newlib libc", "m": "newlib libm", "gcc": "libgcc"}.get(
             lib.group(1), "lib" + lib.group(1))
     p = Path(obj)
-    if "/c_runtime/" in f"/{obj}":
+    if "/c_runtime/" in f"/{obj}" or p.stem == "crm_runtime":  # codegen copies the runtime beside its output
         return "crm runtime"
     if p.parent.name.startswith("gen-") or "/gen" in str(p.parent):
         return f"controller {p.stem}"
@@ -303,7 +304,10 @@ def build_report(image_dir: Path) -> dict:
     frame: dict[str, Frame] = {}
     for name, fn in funcs.items():
         obj = info.symbol_object.get(name)
+        obj = str((ROOT / obj).resolve()) if obj else None
         key = (obj, name) if obj else None
+        if key not in su and obj:
+            key = (obj, re.sub(r"\.\d+$", "", name))  # .su names a clone "f.constprop", the ELF "f.constprop.0"
         if key in su:
             nbytes, qual = su[key]
             frame[name] = Frame(nbytes, qual.startswith("dynamic") and "bounded" not in qual, "su")

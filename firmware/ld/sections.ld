@@ -36,9 +36,8 @@ SECTIONS
     } > RAM
 
     /* The stack is a region of its own, so that the link fails if data and stack do not fit together. */
-    .stack (NOLOAD) :
+    .stack (NOLOAD) : ALIGN(8)
     {
-        . = ALIGN(8);
         __stack_bottom = .;
         . = . + FW_STACK_SIZE;
         . = ALIGN(8);
