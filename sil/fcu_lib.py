@@ -19,7 +19,7 @@ CDEF = """
 typedef struct {
     uint32_t steps, can_rx, can_tx, can_rejected, can_bad_id, can_bad_len, can_bad_crc, can_repeated,
              can_skipped, gcs_rx, gcs_tx, gcs_dropped, gcs_bad_setpoint, hil_rx, hil_tx, stale,
-             faults_lon, faults_lat;
+             faults_lon, faults_lat, can_tx_dropped;
 } fcu_counters_t;
 typedef struct {
     float u_trim_deg[3];

@@ -73,6 +73,7 @@ class InProcess:
             "can_servo_received": sum(s.counts.received for s in self.servos),
             "can_frames_rejected": c["can_rejected"] + sum(s.counts.rejected for s in self.servos),
             "can_counter_skips": c["can_skipped"],
+            "can_fcu_tx_dropped": c["can_tx_dropped"],
             "fcu_steps": c["steps"],
             "fcu_stale": c["stale"],
             "fcu_gcs_rx": c["gcs_rx"],

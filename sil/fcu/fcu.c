@@ -224,7 +224,8 @@ void fcu_hil_counted(uint32_t rx, uint32_t tx)
 static void can_queue(uint32_t id, const uint8_t data[8])
 {
     if (F.can_n >= CAN_TXQ) {
-        return; /* cannot happen: three frames per step, queue drained by the node every step */
+        F.st.c.can_tx_dropped++; /* the bus node did not drain the queue since the last step */
+        return;
     }
     fcu_can_frame_t *f = &F.can_q[(F.can_head + F.can_n) % CAN_TXQ];
     f->id = id;

@@ -55,6 +55,7 @@ typedef struct {
     uint32_t stale;           /* steps taken with a missing sensor group in the sample */
     uint32_t faults_lon;      /* fault count of the longitudinal flight code */
     uint32_t faults_lat;      /* fault count of the lateral flight code */
+    uint32_t can_tx_dropped;  /* servo command frames not queued: queue full (not drained since last step) */
 } fcu_counters_t;
 
 /* Configuration: nominal trim of the vehicle the flight code was designed for (the controllers work in

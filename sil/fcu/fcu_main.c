@@ -8,7 +8,8 @@
  *
  * Usage: fcu_sil --hil PORT --gcs PORT [--u-trim E,A,R] [--y-trim V0,..,V11] [--limit E,A,R]
  *                 [--phi-cmd RAD] [--q-cmd RAD_S] [--adapt 0|1]
- * Binds 127.0.0.1 only. Prints "fcu_sil ready" on stdout once both sockets are bound. */
+ * Binds 127.0.0.1 only (PORT 0: any free port). Prints "fcu_sil ready HIL_PORT GCS_PORT" on stdout once
+ * both sockets are bound. */
 #define _POSIX_C_SOURCE 200809L
 #include <arpa/inet.h>
 #include <errno.h>
@@ -23,6 +24,16 @@
 
 #include "fcu.h"
 #include "crmgen/mavlink.h"
+
+static int bound_port(int fd)
+{
+    struct sockaddr_in a;
+    socklen_t n = sizeof a;
+    if (getsockname(fd, (struct sockaddr *)&a, &n) != 0) {
+        return -1;
+    }
+    return (int)ntohs(a.sin_port);
+}
 
 static int bind_udp(int port)
 {
@@ -140,8 +151,8 @@ int main(int argc, char **argv)
             return usage("bad list value");
         }
     }
-    if ((hil_port <= 0) || (gcs_port <= 0)) {
-        return usage("--hil PORT and --gcs PORT are required");
+    if ((hil_port < 0) || (gcs_port < 0) || (hil_port > 65535) || (gcs_port > 65535)) {
+        return usage("--hil PORT and --gcs PORT must be 0 to 65535");
     }
     link_t hil;
     link_t gcs;
@@ -154,7 +165,7 @@ int main(int argc, char **argv)
         return 1;
     }
     fcu_init(&cfg);
-    printf("fcu_sil ready\n");
+    printf("fcu_sil ready %d %d\n", bound_port(hil.fd), bound_port(gcs.fd));
     fflush(stdout);
 
     float sig[FCU_N_SIG];
@@ -210,9 +221,10 @@ int main(int argc, char **argv)
                 sig[FCU_SIG_P] = s.xgyro;
                 sig[FCU_SIG_Q] = s.ygyro;
                 sig[FCU_SIG_R] = s.zgyro;
-                sig[FCU_SIG_AX] = s.xacc;
-                sig[FCU_SIG_AY] = s.yacc;
-                sig[FCU_SIG_AZ] = s.zacc;
+                /* HIL_SENSOR carries m/s^2; the FCU's signals are in the vehicle's ft/s^2 */
+                sig[FCU_SIG_AX] = s.xacc / 0.3048f;
+                sig[FCU_SIG_AY] = s.yacc / 0.3048f;
+                sig[FCU_SIG_AZ] = s.zacc / 0.3048f;
                 fcu_step_sample(s.time_usec, sig);
                 flush_gcs(&gcs);
                 fcu_status_t st;

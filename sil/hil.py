@@ -1,0 +1,155 @@
+"""Separate-process mode: the FCU executable over MAVLink HIL on UDP 127.0.0.1, as PX4 SITL does.
+
+Per tick the simulator sends HIL_STATE_QUATERNION (attitude) and HIL_SENSOR (gyros, accelerometers), both
+stamped with simulation time; the FCU steps once on HIL_SENSOR and answers HIL_ACTUATOR_CONTROLS with the
+same time_usec (controls[0..2]: elevator, aileron, rudder over their position limits). The simulator waits
+for that answer before it integrates: lockstep. Every HIL message, both ways, goes to ``hil.tlog``.
+
+Encoding against the in-process mode: here the FCU receives float32 rates and a float32 quaternion (phi from
+atan2f in the FCU, about 1e-7 rad), and the plant receives float32 normalised commands; on CAN the rates and
+angles are 1e-4 rad(/s) integers (rounding error up to 5e-5) and the commands 0.001 deg integers (up to
+5e-4 deg). The two modes therefore differ by that quantisation, fed through the closed loop
+(tests/test_sil_modes.py states and checks the bound).
+"""
+
+from __future__ import annotations
+
+import math
+import select
+import socket
+import struct
+import subprocess
+import time
+from pathlib import Path
+
+from .build import Build
+from .ground import WAIT_S, LinkError, udp_socket
+
+SIM_COMPID = 200   # the simulator's component ID on the HIL link
+FT = 0.3048
+G0 = 9.80665
+
+
+def _quat(phi: float, theta: float, psi: float) -> list[float]:
+    cr, sr = math.cos(phi / 2), math.sin(phi / 2)
+    cp, sp = math.cos(theta / 2), math.sin(theta / 2)
+    cy, sy = math.cos(psi / 2), math.sin(psi / 2)
+    return [cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
+            cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy]
+
+
+def _i16(v: float) -> int:
+    return max(-32768, min(32767, int(round(v))))
+
+
+class SeparateProcess:
+    def __init__(self, build: Build, hil_tlog: Path, dialect):
+        self.build = build
+        self.d = dialect
+        self.tlog_path = Path(hil_tlog)
+        self.sock = udp_socket()
+        self.mav = dialect.MAVLink(None, srcSystem=1, srcComponent=SIM_COMPID)
+        self.mav.robust_parsing = True
+        self.proc: subprocess.Popen | None = None
+        self.fcu_addr = None
+        self.gcs_addr = None
+        self.limits = [30.0, 30.0, 30.0]
+        self.sent = 0
+        self.received = 0
+        self._tlog = open(self.tlog_path, "wb")
+        self._t_last = 0
+
+    def start(self, u_trim_deg, y_trim, limits_deg, phi_cmd_rad, q_cmd_rad_s, adapt) -> None:
+        from .fcu_lib import SIGNALS
+
+        self.limits = [float(v) for v in limits_deg]
+        lst = lambda vs: ",".join(repr(float(v)) for v in vs)
+        cmd = [str(self.build.exe), "--hil", "0", "--gcs", "0", "--u-trim", lst(u_trim_deg),
+               "--y-trim", lst(float(y_trim.get(s, 0.0)) for s in SIGNALS), "--limit", lst(self.limits),
+               "--phi-cmd", repr(float(phi_cmd_rad)), "--q-cmd", repr(float(q_cmd_rad_s)),
+               "--adapt", "1" if adapt else "0"]
+        self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        ready, _, _ = select.select([self.proc.stdout], [], [], WAIT_S)
+        line = self.proc.stdout.readline().split() if ready else []
+        if len(line) != 4 or line[:2] != ["fcu_sil", "ready"]:
+            err = self.proc.stderr.read() if self.proc.poll() is not None else ""
+            raise LinkError(f"{self.build.exe}: did not start ({err.strip() or 'no ready line'})")
+        self.fcu_addr = ("127.0.0.1", int(line[2]))
+        self.gcs_addr = ("127.0.0.1", int(line[3]))
+
+    def set_ground(self, addr) -> None:
+        """The FCU executable answers the ground station at the address it hears from (as PX4 does)."""
+
+    def pump_ground(self, timeout_s: float = 0.0) -> None:
+        """Nothing to pump: the FCU process serves its ground socket itself."""
+
+    def _send(self, t_us: int, msg) -> None:
+        buf = msg.pack(self.mav)
+        self.sock.sendto(buf, self.fcu_addr)
+        self._tlog.write(struct.pack(">Q", t_us) + buf)
+        self.sent += 1
+
+    def _recv_until(self, want: str, t_us: int, check=None):
+        deadline = time.monotonic() + WAIT_S
+        while True:
+            r, _, _ = select.select([self.sock], [], [], max(0.0, deadline - time.monotonic()))
+            if not r:
+                if self.proc is not None and self.proc.poll() is not None:
+                    raise LinkError(f"{self.build.exe}: exited with {self.proc.returncode} "
+                                    f"({self.proc.stderr.read().strip()})")
+                raise LinkError(f"HIL link: no {want} within {WAIT_S:g} s at t = {t_us * 1e-6:.4f} s")
+            data = self.sock.recv(65535)
+            for m in self.mav.parse_buffer(data) or []:
+                if m.get_type() == "BAD_DATA":
+                    continue
+                self.received += 1
+                self._tlog.write(struct.pack(">Q", t_us) + m.get_msgbuf())
+                if m.get_type() == want and (check is None or check(m)):
+                    return m
+
+    def exchange(self, k: int, t_s: float, t_us: int, s: dict, x) -> list[float]:
+        self._t_last = t_us
+        q = _quat(s["phi"], s["theta"], s["psi"])
+        self._send(t_us, self.mav.hil_state_quaternion_encode(
+            t_us, q, s["p"], s["q"], s["r"], 0, 0, int(round(s["altitude"] * FT * 1000.0)),
+            _i16(x[3] * FT * 100.0), _i16(x[4] * FT * 100.0), _i16(x[5] * FT * 100.0),  # cm/s, saturated
+            min(65535, int(round(s["airspeed"] * FT * 100.0))), min(65535, int(round(s["airspeed"] * FT * 100.0))),
+            _i16(s["ax"] * FT / G0 * 1000.0), _i16(s["ay"] * FT / G0 * 1000.0), _i16(s["az"] * FT / G0 * 1000.0)))
+        updated = 0x3F  # accelerometer and gyro axes
+        self._send(t_us, self.mav.hil_sensor_encode(
+            t_us, s["ax"] * FT, s["ay"] * FT, s["az"] * FT, s["p"], s["q"], s["r"], 0.0, 0.0, 0.0,
+            0.0, 0.0, 0.0, 0.0, updated, 0))
+        m = self._recv_until("HIL_ACTUATOR_CONTROLS", t_us, lambda m: m.time_usec == t_us)
+        return [m.controls[i] * self.limits[i] for i in range(3)]
+
+    def finish(self, ground) -> dict[str, int]:
+        t_us = self._t_last
+        self._send(t_us, self.mav.command_long_encode(1, 1, self.d.MAV_CMD_REQUEST_MESSAGE, 0,
+                                                      float(self.d.MAVLINK_MSG_ID_CRM_STATUS), 0, 0, 0, 0, 0, 0))
+        st = self._recv_until("CRM_STATUS", t_us)
+        ground.wait(lambda: ground.received >= st.gcs_tx, what="final telemetry")
+        return {
+            "can_frames_sent": 0, "can_frames_rejected": 0,
+            "fcu_steps": st.steps, "fcu_stale": st.stale, "fcu_gcs_rx": st.gcs_rx, "fcu_gcs_tx": st.gcs_tx,
+            "fcu_faults_lon": st.faults_lon, "fcu_faults_lat": st.faults_lat,
+            "hil_sent": self.sent, "hil_received": self.received,
+            "fcu_hil_rx": st.hil_rx, "fcu_hil_tx": st.hil_tx,
+        }
+
+    def files(self) -> dict[str, str]:
+        return {"hil_tlog": str(self.tlog_path)}
+
+    def close(self) -> None:
+        if self.proc is not None and self.proc.poll() is None:
+            self.proc.terminate()
+            try:
+                self.proc.wait(timeout=5)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+        if self.proc is not None:
+            for f in (self.proc.stdout, self.proc.stderr):
+                if f is not None:
+                    f.close()
+        self._tlog.close()
+        self.sock.close()
