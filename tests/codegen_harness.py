@@ -16,6 +16,7 @@ import numpy as np
 from generator.codegen.generate import Generated, generate
 from generator.codegen.render import write_outputs
 from generator.codegen.source import load_design
+from generator.codegen.reference import closed_loop_sequence  # noqa: F401  (re-exported for the tests)
 
 ROOT = Path(__file__).resolve().parents[1]
 GHV = str(ROOT / "vehicles" / "ghv_m6_80kft.toml")
@@ -117,10 +118,10 @@ class Compiled:
         return np.array([self.ctl.xc[i] for i in range(self.ir["dims"]["NC"])])
 
 
-def sequences(d, steps: int, seed: int, kind: str = "random"):
+def sequences(d, steps: int, seed: int, kind: str = "random", amplitude: float = 0.05):
     """Input sequences (y, z_cmd, adapt) per step, in design units, of one of these kinds:
 
-    * ``random``: band-limited random y and z_cmd within their declared ranges, adaptation on;
+    * ``random``: band-limited random y (``amplitude`` of the half range) and z_cmd, adaptation on;
     * ``saturating``: large commands and measurements that drive the surfaces onto position and rate limits;
     * ``faults``: random sequences with NaN, Inf and out-of-range values injected and adapt toggled.
     """
@@ -128,25 +129,29 @@ def sequences(d, steps: int, seed: int, kind: str = "random"):
     ell, n_e = d.ell, d.n_e
 
     def smooth(count, lo, hi, frac):
+        # Two cascaded first-order lags (time constants 50 and 20 samples), unit-variance scaled: smooth
+        # enough that the controller's large high-frequency gain does not keep the surfaces rate-limited.
         x = np.zeros((steps, count))
-        state = np.zeros(count)
+        s1 = np.zeros(count)
+        s2 = np.zeros(count)
         for k in range(steps):
-            state = 0.98 * state + 0.2 * rng.standard_normal(count)
-            x[k] = state
+            s1 = 0.98 * s1 + 0.2 * rng.standard_normal(count)
+            s2 = 0.95 * s2 + 0.05 * s1
+            x[k] = s2 * 3.0
         mid, half = (hi + lo) / 2.0, (hi - lo) / 2.0
         return mid + frac * half * np.tanh(x / 3.0)
 
     if kind == "random":
-        Y = smooth(ell, d.y_min, d.y_max, 0.05)
-        Z = smooth(n_e, d.z_min, d.z_max, 0.3)
+        Y = smooth(ell, d.y_min, d.y_max, amplitude)
+        Z = smooth(n_e, d.z_min, d.z_max, min(0.3, 6.0 * amplitude))
         A = np.ones(steps, dtype=bool)
     elif kind == "saturating":
         Y = smooth(ell, d.y_min, d.y_max, 0.9)
         Z = np.where((np.arange(steps) // 200 % 2 == 0)[:, None], d.z_max, d.z_min) * np.ones((1, n_e))
         A = np.ones(steps, dtype=bool)
     elif kind == "faults":
-        Y = smooth(ell, d.y_min, d.y_max, 0.05)
-        Z = smooth(n_e, d.z_min, d.z_max, 0.3)
+        Y = smooth(ell, d.y_min, d.y_max, amplitude)
+        Z = smooth(n_e, d.z_min, d.z_max, min(0.3, 6.0 * amplitude))
         A = (np.arange(steps) // 150) % 3 != 2
         bad = [np.nan, np.inf, -np.inf, 10.0 * d.y_max[0] + 1.0]
         for k in rng.choice(steps, size=steps // 25, replace=False):
@@ -157,3 +162,47 @@ def sequences(d, steps: int, seed: int, kind: str = "random"):
     else:
         raise ValueError(kind)
     return Y, Z, A
+
+
+PHYS_LATERAL = "lateral_physical_phi"
+
+
+@functools.lru_cache(maxsize=None)
+def physical_lateral_design(tmpdir: str = "/tmp") -> dict:
+    """The GHV lateral axis with the rigid-body phi row (phi' = p) and X22 from (34): a two-input axis whose
+    synthesis completes. Its certificate fails on cond(P) and its sampled loop is marginal at 400 Hz, so it
+    is generated with force=True: the back-to-back tests drive the controller open loop, which is all they
+    need from it."""
+    text = (ROOT / "vehicles" / "ghv_m6_80kft.toml").read_text()
+    text = text.replace("[-0.0002, 0.8536, 0.0, 0.0]]", "[-0.0002, 1.0, 0.0, 0.0]]")
+    text = text.replace('X22 = [[2.0]]             # Remark 4 (p - m >= n - p): X22 chosen, A32 solved from (34), U from (44)',
+                        'X22 = "eq34"')
+    assert "1.0, 0.0, 0.0]]" in text and text.count('X22 = "eq34"') == 2, "design file layout changed"
+    path = Path(tmpdir) / "crmgen_test_ghv_lateral_physical.toml"
+    path.write_text(text)
+    return load_design(str(path))
+
+
+def design_with(design: dict, axis: str, **adaptive) -> dict:
+    """A deep copy of a design object with some adaptive settings replaced (e.g. a small theta_max)."""
+    import copy
+
+    out = copy.deepcopy(design)
+    out["axes"][axis]["adaptive"].update(adaptive)
+    return out
+
+
+def run_pair(c: "Compiled", model, Y, Z, A, to_c=None):
+    """Run a sequence through the compiled step and a reference model; returns (Uc, Sc, Um, Sm, theta_c, theta_m)."""
+    c.init()
+    model.init()
+    Uc, Sc, Um, Sm = [], [], [], []
+    for k in range(len(A)):
+        y, z = (Y[k], Z[k]) if to_c is None else to_c(Y[k], Z[k])
+        u1, s1 = c.step(y, z, A[k])
+        u2, s2 = model.step(y, z, A[k])
+        Uc.append(u1)
+        Sc.append(s1)
+        Um.append(np.asarray(u2, dtype=float))
+        Sm.append(s2)
+    return np.array(Uc), np.array(Sc), np.array(Um), np.array(Sm), c.theta(), np.asarray(model.theta, dtype=float)

@@ -44,6 +44,9 @@ def run(args: argparse.Namespace) -> int:
             for kind in ("singular_value", "classical"):
                 print(f"    {kind:<15} continuous {_fmt_margin(mg['continuous'][kind])}  ->  "
                       f"discrete {_fmt_margin(mg['discrete'][kind])}")
+        q = r.quantisation
+        print(f"    quantisation: max |u - u_float64| = {q['max_command_difference_deg']:.3g} deg "
+              f"(of {q['max_command_deg']:.3g} deg) on {q['scenario']}")
         if r.formats is not None:
             for line in r.formats.summary():
                 print("    " + line)

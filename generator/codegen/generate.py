@@ -8,6 +8,7 @@ from .. import __version__
 from ..errors import CertificateError, CrmgenError
 from . import discretize, render
 from .ir import build_ir
+from .reference import quantisation_effect
 
 NUMERICS = ("float32", "fixed")
 
@@ -20,6 +21,7 @@ class AxisResult:
     loop: discretize.LoopCheck
     ir: dict
     formats: object | None = None
+    quantisation: dict | None = None
 
 
 @dataclass
@@ -77,7 +79,9 @@ def generate(design: dict, numeric: str = "float32", force: bool = False,
 
             formats = analyse(d)
         ir = build_ir(design, d, numeric, sha, __version__, formats)
-        results.append(AxisResult(name=name, prefix=d.prefix, discrete=d, loop=loop, ir=ir, formats=formats))
+        quant = quantisation_effect(d, numeric, formats)
+        results.append(AxisResult(name=name, prefix=d.prefix, discrete=d, loop=loop, ir=ir, formats=formats,
+                                  quantisation=quant))
         files.update(render.render_axis(ir, env))
     manifest = {
         "generator": f"crmgen {__version__}",
@@ -105,6 +109,7 @@ def _manifest_axis(r: AxisResult) -> dict:
         "macs_per_step": ir["macs"],
         "discrete_closed_loop": {"spectral_radius": r.loop.rho, "stable": r.loop.ok, "margins": r.loop.margins},
         "integrator_clamp": r.discrete.xe_max.tolist(),
+        "quantisation_effect": r.quantisation,
     }
     if r.formats is not None:
         out["formats"] = r.formats.manifest()

@@ -302,3 +302,67 @@ class FixedModel:
         self.u_prev = list(out)
         self.limited = bool(status & (POS_LIMITED | RATE_LIMITED))
         return out, status
+
+
+# ------------------------------------------------------------------------------------------------------------
+# Scenario and quantisation effect
+
+def closed_loop_sequence(d: DiscreteAxis, model, steps: int, z_step: float, noise: float, seed: int,
+                         adapt: bool = True):
+    """A scenario: ``model`` flies the design plant (ZOH at the flight-code rate) through a step of z_cmd of
+    size z_step at 10 % of the run, with white measurement noise of std ``noise`` (design units).
+
+    Returns (Y, Z, A): measurements consistent with the plant, to replay into other models or the C step.
+    """
+    from .discretize import zoh
+
+    rng = np.random.default_rng(seed)
+    Phi, Gam = zoh(d.Ap, d.Bp, d.T)
+    x = np.zeros(d.n_p)
+    model.init()
+    Y = np.zeros((steps, d.ell))
+    Z = np.zeros((steps, d.n_e))
+    Z[steps // 10:, :] = z_step
+    A = np.full(steps, adapt)
+    for k in range(steps):
+        Y[k] = np.clip(d.Cp @ x + noise * rng.standard_normal(d.ell), d.y_min, d.y_max)
+        u, _ = model.step(Y[k], Z[k], A[k])
+        x = Phi @ x + Gam @ np.asarray(u, dtype=float)
+    return Y, Z, A
+
+
+def float32_coefficients(st: Step) -> Step:
+    """The step matrices rounded to float32, as the float32 back-end stores them."""
+    return Step(**{k: getattr(st, k).astype(np.float32).astype(float) for k in ("Ez", "Cy", "S1l", "TG", "M", "KxT")})
+
+
+def quantisation_effect(d: DiscreteAxis, numeric: str, formats=None, steps: int = 800) -> dict:
+    """Largest command difference between the float64 model and the back-end's quantised model on a fixed
+    scenario (design plant, z_cmd step of 5 % of its range, adaptation on, seed 0).
+
+    float32: the float64 model with float32-rounded coefficients (the coefficient effect; float32
+    arithmetic is measured against it in the back-to-back tests). fixed: the bit-exact fixed-point model.
+    """
+    ref = FloatModel(d)
+    z_step = 0.05 * float(np.min(d.z_max - d.z_min))
+    Y, Z, A = closed_loop_sequence(d, FloatModel(d), steps, z_step, 0.0, 0)
+    ref.init()
+    if numeric == "float32":
+        q = FloatModel(d, float32_coefficients(step_matrices(d)))
+        conv = lambda y, z: (y, z)
+        scale = 1.0
+    else:
+        q = FixedModel(d, formats)
+        fy, fz, fu = formats.frac["y"][0], formats.frac["zc"][0], formats.frac["u"][0]
+        conv = lambda y, z: ([to_raw(v, fy) for v in y], [to_raw(v, fz) for v in z])
+        scale = 2.0 ** -fu
+    du = 0.0
+    umax = 0.0
+    for k in range(steps):
+        u0, _ = ref.step(Y[k], Z[k], A[k])
+        y, z = conv(Y[k], Z[k])
+        u1, _ = q.step(y, z, A[k])
+        du = max(du, float(np.max(np.abs(np.asarray(u1, dtype=float) * scale - u0))))
+        umax = max(umax, float(np.max(np.abs(u0))))
+    return {"scenario": f"design plant, z_cmd step {z_step:g}, {steps} steps, adaptation on",
+            "max_command_difference_deg": du, "max_command_deg": umax}
