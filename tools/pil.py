@@ -390,10 +390,12 @@ def compare(build: Build, host: Output, target: Output, run: TargetRun | None = 
 
 
 def pil_run(numeric: str, cpu: str = "m4", n_ticks: int = 1600, input_file: Path | None = None,
-            workdir: Path | None = None) -> tuple[Build, Comparison, TargetRun]:
-    """Make one PIL comparison: same input to the host twin and to the target image under QEMU."""
+            workdir: Path | None = None, elf: Path | None = None) -> tuple[Build, Comparison, TargetRun]:
+    """Make one PIL comparison: same input to the host twin and to the target image under QEMU.
+
+    elf: another image of the same build (default build/fw/<cpu>-<numeric>/image.elf)."""
     build = load_build(numeric)
-    elf = FW / f"{cpu}-{numeric}" / "image.elf"
+    elf = elf or FW / f"{cpu}-{numeric}" / "image.elf"
     host_exe = FW / f"host-{numeric}" / "image.elf"
     for p in (elf, host_exe):
         if not p.exists():
