@@ -69,3 +69,17 @@ def test_a_lost_vehicle_is_frozen_and_the_others_fly_on():
     assert batch.t_lost_s[1] == pytest.approx(lost.value.t_s, abs=1e-9)
     assert np.all(np.isfinite(batch.x))
     np.testing.assert_allclose(batch.x[:, 1], single.state, rtol=1e-12, atol=1e-9)
+
+
+@pytest.mark.parametrize("backend", ["c", "numpy"])
+def test_non_finite_command_is_refused_before_it_reaches_the_dynamics(backend):
+    plant = Plant(PlantConfig(), backend=backend)
+    plant.trim()
+    x0 = plant.state
+    with pytest.raises(ValueError, match="must be finite"):
+        plant.step((float("nan"), 0.0, 0.0), 1.0 / 400.0)
+    np.testing.assert_array_equal(plant.state, x0)
+    batch = PlantBatch([PlantConfig()])
+    batch.trim()
+    with pytest.raises(ValueError, match="must be finite"):
+        batch.step(np.array([0.0, float("inf"), 0.0]))

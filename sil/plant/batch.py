@@ -60,7 +60,10 @@ class PlantBatch:
             n = round(dt_s / self.dt_s)
             if n < 1 or not math.isclose(n * self.dt_s, dt_s, rel_tol=1e-9, abs_tol=0.0):
                 raise ValueError(f"dt_s = {dt_s:g} s is not a whole multiple of the plant step {self.dt_s:g} s")
-        self.u[:] = np.broadcast_to(np.asarray(u_cmd_deg, dtype=float).reshape(3, -1), self.u.shape)
+        u = np.asarray(u_cmd_deg, dtype=float).reshape(3, -1)
+        if not np.all(np.isfinite(u)):
+            raise ValueError("surface commands must be finite")
+        self.u[:] = np.broadcast_to(u, self.u.shape)
         x = self.x
         with np.errstate(all="ignore"):
             for _ in range(n):

@@ -7,6 +7,10 @@ class TrimError(CrmgenError, RuntimeError):
     """No trim: the solver did not converge, or the trim needs a surface beyond its limit."""
 
 
+class PlantBuildError(CrmgenError, RuntimeError):
+    """The compiled kernel could not be built (no C compiler, or cffi failed)."""
+
+
 class VehicleLost(RuntimeError):
     """The state left the model (non-finite, |theta| > 89 deg, or outside the atmosphere): the vehicle is lost.
 

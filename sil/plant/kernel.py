@@ -21,6 +21,7 @@ import numpy as np
 
 from . import atmosphere as atm
 from . import sixdof
+from .errors import PlantBuildError
 
 HERE = Path(__file__).resolve().parent
 BUILD = HERE.parents[1] / "build" / "plant-kernel"
@@ -95,7 +96,8 @@ def load() -> Kernel:
                 try:
                     built = Path(ffi.compile(tmpdir=tmp, verbose=False))
                 except Exception as exc:  # cffi raises distutils/setuptools errors of several kinds
-                    raise RuntimeError(f"cannot build the plant kernel {HERE / 'kernel.c'}: {exc}") from exc
+                    raise PlantBuildError(f"cannot build the plant kernel {HERE / 'kernel.c'} "
+                                          f"(Plant(backend='numpy') needs no compiler): {exc}") from exc
                 target = BUILD / built.name
                 shutil.move(str(built), str(target))
                 os.chmod(target, 0o755)

@@ -89,13 +89,17 @@ class Plant:
         Raises
         ------
         ValueError
-            If dt_s is not a positive whole multiple of the integration step.
+            If dt_s is not a positive whole multiple of the integration step, or a command is not finite
+            (the flight computer's glue must not pass one on).
         VehicleLost
             If the state leaves the model (the state is left at the last valid step).
         """
         n = 1 if dt_s is None else self._substeps(dt_s)
+        e, a, r = u_cmd_deg
+        if not (math.isfinite(e) and math.isfinite(a) and math.isfinite(r)):
+            raise ValueError(f"surface commands must be finite, got {tuple(u_cmd_deg)!r}")
         u = self._u
-        u[0], u[1], u[2] = u_cmd_deg
+        u[0], u[1], u[2] = e, a, r
         if self._kernel is not None:
             fn, px, pu, pp = self._c
             ok = fn(px, pu, pp, self.dt_s, n)

@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .atmosphere import density_and_sound
+from .atmosphere import ALT_MAX_FT, ALT_MIN_FT, density_and_sound
 
 STATES = ("north", "east", "down", "u", "v", "w", "phi", "theta", "psi", "p", "q", "r",
           "elevator", "aileron", "rudder", "elevator_rate", "aileron_rate", "rudder_rate")
@@ -181,7 +181,6 @@ def rk4_step(x: np.ndarray, u: np.ndarray, P: np.ndarray, dt: float) -> np.ndarr
 
 def lost(x: np.ndarray) -> np.ndarray:
     """Vehicles (bool, N) whose state left the model: non-finite, Euler singularity, or out of the atmosphere."""
-    from .atmosphere import ALT_MAX_FT, ALT_MIN_FT
     finite = np.all(np.isfinite(x), axis=0)
     alt = -x[2]
     with np.errstate(invalid="ignore"):
