@@ -75,3 +75,10 @@ def test_missing_base_names_the_file(capsys, tmp_path):
     code = cli.main(["linearize", "--base", str(tmp_path / "none.toml"), "--out", str(tmp_path / "x.toml")])
     err = capsys.readouterr().err
     assert code == 2 and "none.toml: no such file" in err and len(err.strip().splitlines()) == 1
+
+
+def test_crmgen_design_accepts_the_committed_linearisation():
+    from generator import design
+
+    d = design.run(COMMITTED)
+    assert d["certificate_ok"] is True
