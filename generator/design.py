@@ -70,6 +70,10 @@ def design_axis(ax: model.Axis) -> dict[str, Any]:
     }
     t_margins = time.perf_counter() - t0
     warnings = list(assumptions.warnings) + list(crm.warnings)
+    if crm.solver.get("retries"):
+        warnings.append("LMI (18): solved on retry (" + "; ".join(crm.solver["retries"]) + "), with strictness "
+                        f"margin {crm.solver['strictness_margin_rel']:g} and the {crm.solver['objective_used']} "
+                        "objective")
     if not cert["cond_P"]["ok"]:
         warnings.append(f"cond(P) = {cert['cond_P']['value']:.3g}: the SPR certificate is at the edge of double "
                         "precision (PAPER-NOTES: expected for the lateral Appendix data as printed)")

@@ -14,6 +14,7 @@ import scipy.linalg as sla
 from .errors import AssumptionError
 from .model import Axis
 
+AB08ND_TOL = 1e-12
 NEAR_RANK_REL = 1e-6       # a singular value below this (relative) is "nearly rank deficient"
 NEAR_ZERO_ABS = 0.1        # a transmission zero within this distance of the imaginary axis is "near"
 NEAR_ZERO_REL = 1e-8       # pencil rank margin below which a square-subsystem zero is a "near" zero of the tall plant
@@ -92,8 +93,10 @@ def transmission_zeros(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarra
     n, m = B.shape
     p = C.shape[0]
     D = np.zeros((p, m)) if D is None else D
+    # Rank decisions: SLICOT's default tolerance misses exact zeros of some random plants; 1e-12 (a reciprocal
+    # condition number) finds them and is still far below the near-zeros of the lateral GHV data (1e-10).
     out = ab08nd(n, m, p, np.array(A, dtype=float), np.array(B, dtype=float), np.array(C, dtype=float),
-                 np.array(D, dtype=float))
+                 np.array(D, dtype=float), equil="S", tol=AB08ND_TOL)
     nu = out[0]
     if nu == 0:
         return np.zeros(0, dtype=complex)

@@ -275,32 +275,60 @@ def solve_lmi_18(A: np.ndarray, C: np.ndarray, P: np.ndarray, Q: np.ndarray,
     Cs = C @ Pih
     Qs = Pih @ Q @ Pih
     Qs = 0.5 * (Qs + Qs.T)
-    Wvar = cp.Variable((n, p))
-    Y = As + Wvar @ Cs
-    lhs = Y + Y.T + Qs
-    eps = 1e-6 * float(np.linalg.norm(Qs, 2))
-    constraints = [0.5 * (lhs + lhs.T) << -eps * np.eye(n)]
-    if Am is not None:
-        Y5 = Ph @ Am @ Pih + Wvar @ Cs
-        constraints.append(0.5 * (Y5 + Y5.T) << -eps * np.eye(n))
-    if L_target is not None:
-        norm_t = max(float(np.linalg.norm(L_target)), 1e-12)
-        objective = cp.Minimize(cp.norm(Pih @ Wvar - L_target, "fro") / norm_t)
-    else:
-        objective = cp.Minimize(0)
-    prob = cp.Problem(objective, constraints)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        try:
-            prob.solve(solver=cp.CLARABEL)
-        except cp.error.SolverError as exc:
-            raise SynthesisError(f"LMI (18): Clarabel failed ({exc})") from None
-    if prob.status not in ("optimal", "optimal_inaccurate") or Wvar.value is None:
-        raise SynthesisError(f"LMI (18): Clarabel reports {prob.status}")
-    L = Pih @ Wvar.value
-    Acl = A + L @ C
-    lam = float(np.max(np.linalg.eigvalsh(Acl.T @ P + P @ Acl + Q)))
-    info = {"name": "CLARABEL", "status": prob.status, "objective": float(prob.value),
-            "iterations": int(prob.solver_stats.num_iters or 0) if prob.solver_stats else 0,
-            "solve_time_s": float(prob.solver_stats.solve_time or 0.0) if prob.solver_stats else 0.0}
-    return L, -lam, info
+    # Normalise the scaled LMI (dividing by sc changes nothing but the solver's numerics).
+    sc = max(float(np.linalg.norm(As, 2)), float(np.linalg.norm(Qs, 2)), 1e-300)
+    As, Qs = As / sc, Qs / sc
+    qn = float(np.linalg.norm(Qs, 2))
+    failures = []
+    # The strictness margin starts at 1e-6 ||Qs||; if Clarabel fails or returns a point that does not satisfy
+    # the strict LMI when checked in double precision, the margin is raised (a smaller feasible set, further
+    # from the boundary), then SCS is tried, then the objective is dropped. Every point is verified.
+    attempts = [("CLARABEL", 1e-6, L_target), ("CLARABEL", 1e-4, L_target), ("CLARABEL", 1e-3, L_target),
+                ("SCS", 1e-4, L_target), ("CLARABEL", 1e-4, None), ("SCS", 1e-4, None)]
+    seen = set()
+    for solver, rel, target in attempts:
+        if (solver, rel, target is None) in seen:
+            continue
+        seen.add((solver, rel, target is None))
+        eps = rel * qn
+        Wvar = cp.Variable((n, p))          # W / sc
+        Y = As + Wvar @ Cs
+        lhs = Y + Y.T + Qs
+        constraints = [0.5 * (lhs + lhs.T) << -eps * np.eye(n)]
+        if Am is not None:
+            Y5 = Ph @ Am @ Pih / sc + Wvar @ Cs
+            constraints.append(0.5 * (Y5 + Y5.T) << -eps * np.eye(n))
+        if target is not None:
+            norm_t = max(float(np.linalg.norm(target)), 1e-12)
+            objective = cp.Minimize(cp.norm(sc * (Pih @ Wvar) - target, "fro") / norm_t)
+        else:
+            objective = cp.Minimize(0)
+        prob = cp.Problem(objective, constraints)
+        tag = f"{solver} margin {rel:g}{'' if target is not None else ' feasibility'}"
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            try:
+                prob.solve(solver=solver)
+            except cp.error.SolverError as exc:
+                failures.append(f"{tag}: {str(exc).split('.')[0]}")
+                continue
+        if prob.status not in ("optimal", "optimal_inaccurate") or Wvar.value is None:
+            failures.append(f"{tag}: {prob.status}")
+            continue
+        Wv = Wvar.value
+        Ms = As + Wv @ Cs
+        lam_s = float(np.max(np.linalg.eigvalsh(Ms + Ms.T + Qs)))
+        if lam_s >= 0.0:
+            failures.append(f"{tag}: point outside the strict LMI (lambda_max {lam_s:.3g})")
+            continue
+        L = sc * (Pih @ Wv)
+        Acl = A + L @ C
+        lam = float(np.max(np.linalg.eigvalsh(Acl.T @ P + P @ Acl + Q)))
+        info = {"name": solver, "status": prob.status, "objective": float(prob.value),
+                "strictness_margin_rel": rel, "objective_used": "target" if target is not None else "feasibility",
+                "retries": failures,
+                "iterations": int(prob.solver_stats.num_iters or 0) if prob.solver_stats else 0,
+                "solve_time_s": float(prob.solver_stats.solve_time or 0.0) if prob.solver_stats else 0.0}
+        return L, -lam, info
+    raise SynthesisError(f"LMI (18): no strictly feasible L found with cond(P) = {w.max() / w.min():.3g} ("
+                         + "; ".join(failures) + ")")

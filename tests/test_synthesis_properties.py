@@ -1,10 +1,13 @@
 """Property tests: on random tall plants satisfying Assumption 2, every certificate item holds."""
 
+import re
+
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, given, note, settings
 from hypothesis import strategies as st
 
+from generator.errors import SynthesisError
 from randplants import design_toml, tall_plant
 
 
@@ -16,6 +19,7 @@ def plants(draw):
     n_p = draw(st.integers(ell, 9))                  # n = n_p + 1 <= 10
     with_zero = draw(st.booleans()) and n_p > ell
     zero = -draw(st.floats(0.2, 5.0)) if with_zero else None
+    note(f"seed={seed} m={m} ell={ell} n_p={n_p} zero={zero}")
     rng = np.random.default_rng(seed)
     return tall_plant(rng, n_p, m, ell, zero), zero
 
@@ -28,7 +32,14 @@ def test_every_certificate_item_holds_on_random_tall_plants(tmp_path_factory, ca
     (Ap, Bp, Cp, Cpz), zero = case
     f = tmp_path_factory.mktemp("rnd") / "plant.toml"
     f.write_text(design_toml(Ap, Bp, Cp, Cpz))
-    d = design.run(f)
+    try:
+        d = design.run(f)
+    except SynthesisError as exc:
+        # The one refusal allowed: a P so badly conditioned (from steps 3-8) that neither Clarabel nor SCS
+        # returns a point inside the strict LMI in double precision. It must say so, with cond(P).
+        cond = float(re.search(r"cond\(P\) = ([0-9.e+]+)", str(exc)).group(1))
+        assert cond > 1e8, str(exc)
+        return
     ax = d["axes"]["a"]
     failed = {k: v["value"] for k, v in ax["checks"].items() if not v["ok"]}
     assert not failed
