@@ -26,6 +26,8 @@ from pathlib import Path
 from generator.errors import CrmgenError
 
 DIALECT_MODULE = "pymavlink.dialects.v20.crmgen"
+# mavutil imports pymavlink.dialects.v10.<name> unless MAVLINK20 is set; both names get the v2 module.
+DIALECT_ALIASES = ("pymavlink.dialects.v10.crmgen",)
 GCS_SYSID, GCS_COMPID = 255, 190
 FCU_SYSID = 1
 WAIT_S = 5.0  # longest wait for an answer on loopback before the link is declared broken
@@ -48,6 +50,10 @@ def load_dialect(pymav_dir: Path):
     mod = importlib.util.module_from_spec(spec)
     sys.modules[DIALECT_MODULE] = mod
     spec.loader.exec_module(mod)
+    for name in (DIALECT_MODULE, *DIALECT_ALIASES):
+        sys.modules[name] = mod
+        package, _, leaf = name.rpartition(".")
+        setattr(importlib.import_module(package), leaf, mod)   # mavutil walks the attributes
     return mod
 
 

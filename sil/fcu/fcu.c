@@ -70,6 +70,9 @@ static void set_nan(float *v, uint32_t n)
 void fcu_init(const fcu_config_t *cfg)
 {
     memset(&F, 0, sizeof F);
+    /* mavlink_helpers keeps the channel's parser state and packet sequence in its own static memory:
+     * reset it too, so that an init is a reboot (a second run in the same process sends the same bytes) */
+    memset(mavlink_get_channel_status(MAVLINK_COMM_0), 0, sizeof(mavlink_status_t));
     F.cfg = *cfg;
     set_nan(F.pending, FCU_N_SIG);
     set_nan(F.st.sig, FCU_N_SIG);
