@@ -84,3 +84,19 @@ def test_trim_holds_for_a_second_of_flight():
     x = plant.state
     assert x[0] == pytest.approx(tp.airspeed_ft_s, rel=1e-9)
     np.testing.assert_allclose(x[1:], x0[1:], atol=1e-7)
+
+
+@pytest.mark.parametrize("mach", [5.0, 7.0])
+def test_trim_converges_around_the_condition_and_alpha_rises_with_altitude(mach):
+    alphas = []
+    for alt in (70000.0, 80000.0, 90000.0):
+        tp = trim(PlantConfig(), mach, alt)
+        assert tp.residual < 1e-8
+        # Lift balance in stability axes, from the trim's own numbers: qbar S C_L + T sin(alpha) = m g.
+        cfg = PlantConfig()
+        c, mg = cfg.aero().coefficients, cfg.mass_geometry
+        CL = c.CL0 + c.CLa * tp.alpha_rad + c.CLde * tp.surfaces_deg[0]
+        lift = tp.qbar_psf * mg.area_ft2 * CL + tp.thrust_lbf * math.sin(tp.alpha_rad)
+        assert lift == pytest.approx(mg.mass_slug * cfg.aero().gravity_ft_s2, rel=1e-10)
+        alphas.append(tp.alpha_rad)
+    assert alphas[0] < alphas[1] < alphas[2]          # thinner air, more incidence for the same lift
