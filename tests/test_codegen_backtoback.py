@@ -1,0 +1,186 @@
+"""Back-to-back: the generated C (compiled with cffi) against the Python models of the same discrete step.
+
+* fixed: bit for bit against FixedModel (every command, every status word, Theta at the end);
+* float32: within a stated tolerance of the float64 model. Longitudinal: against the float64 model as
+  designed (tolerance 2e-3 deg). Two-input lateral axis: its design is so sensitive that rounding the
+  coefficients to float32 alone moves the command by about 0.9 deg (codegen reports this as the quantisation
+  effect), so the float32 C is checked against the float64 model with the float32 coefficients the C
+  really has. Even then float32 arithmetic drifts in its slow near-unit modes (0.9987): the measured
+  difference reaches 14 % of the command over 1500 steps, and the stated tolerance is 20 % of the largest
+  command (plus 1e-3 deg), and the same for Theta. This is a property of that design (cond(P) 8e10), which its certificate already
+  flags, not of the code: for the well-conditioned longitudinal axis the difference is 2e-5 deg.
+  The status words must agree on at least 99 % of the steps.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from codegen_harness import (Compiled, closed_loop_sequence, design_with, ghv_design, physical_lateral_design,
+                             sequences, write)
+from generator.codegen.generate import generate
+from generator.codegen.ir import step_matrices
+from generator.codegen.reference import (ADAPT_FROZEN, DEADZONE, INPUT_FAULT, POS_LIMITED, PROJECTED, RATE_LIMITED,
+                                         FixedModel, FloatModel, float32_coefficients, to_raw)
+
+STEPS = 1500
+
+
+def _axis(kind: str):
+    """(design, axis, force) of the two test axes."""
+    if kind == "longitudinal":
+        return ghv_design(), "longitudinal", False
+    return physical_lateral_design(), "lateral", True
+
+
+_BUILT: dict = {}
+
+
+def _build(design, axis, numeric, force, tmp_path_factory, tag=""):
+    key = (id(design), axis, numeric, tag)
+    if key not in _BUILT:
+        gen = generate(design, numeric=numeric, force=force, axes=[axis])
+        out = write(gen, tmp_path_factory.mktemp(f"{axis}_{numeric}{tag}"))
+        r = gen.axes[0]
+        _BUILT[key] = (Compiled(out, r.ir), r)
+    return _BUILT[key]
+
+
+def _scenarios(d, seed):
+    amp = 0.05 if d.m == 1 else 0.0005
+    zstep = 0.05 * float(np.min(d.z_max - d.z_min)) if d.m == 1 else 0.01
+    out = {kind: sequences(d, STEPS, seed, kind, amp) for kind in ("random", "saturating", "faults")}
+    out["closed_loop"] = closed_loop_sequence(d, FloatModel(d), STEPS, zstep, 1e-4 if d.m == 1 else 1e-5, seed)
+    return out
+
+
+def _fixed_inputs(fm):
+    fy, fz = fm.frac["y"][0], fm.frac["zc"][0]
+    bad = 2 ** 31 - 1
+
+    def conv(y, z):
+        return ([to_raw(v, fy) if np.isfinite(v) else bad for v in y],
+                [to_raw(v, fz) if np.isfinite(v) else -bad for v in z])
+    return conv
+
+
+@pytest.mark.parametrize("axis_kind", ["longitudinal", "lateral"])
+def test_fixed_point_c_matches_python_model_bit_for_bit(axis_kind, tmp_path_factory):
+    design, axis, force = _axis(axis_kind)
+    c, r = _build(design, axis, "fixed", force, tmp_path_factory)
+    seen = 0
+    for kind, (Y, Z, A) in _scenarios(r.discrete, 11).items():
+        Uc, Sc, Um, Sm, tc, tm = _run(c, FixedModel(r.discrete, r.formats), Y, Z, A, _fixed_inputs(r.formats))
+        assert np.array_equal(Uc, Um), f"{kind}: first mismatch at step {int(np.argmax(np.any(Uc != Um, axis=1)))}"
+        assert np.array_equal(Sc, Sm), kind
+        assert np.array_equal(tc, tm), kind
+        seen |= int(np.bitwise_or.reduce(Sm))
+    # The sequences exercised the limiters, the input checks and the freezing of adaptation.
+    for flag in (POS_LIMITED, RATE_LIMITED, INPUT_FAULT, ADAPT_FROZEN):
+        assert seen & flag, hex(flag)
+
+
+def _run(c, model, Y, Z, A, conv=None):
+    from codegen_harness import run_pair
+
+    return run_pair(c, model, Y, Z, A, conv)
+
+
+@pytest.mark.parametrize("axis_kind", ["longitudinal", "lateral"])
+def test_float32_c_stays_within_tolerance_of_float64_model(axis_kind, tmp_path_factory):
+    design, axis, force = _axis(axis_kind)
+    c, r = _build(design, axis, "float32", force, tmp_path_factory)
+    d = r.discrete
+    if d.m == 1:
+        model, tol_u = FloatModel(d), 2e-3
+    else:
+        model, tol_u = FloatModel(d, float32_coefficients(step_matrices(d))), None
+    for kind, (Y, Z, A) in _scenarios(d, 12).items():
+        Uc, Sc, Um, Sm, tc, tm = _run(c, model, Y, Z, A)
+        assert np.all(np.isfinite(Uc)), kind
+        tol = tol_u if tol_u is not None else 0.2 * float(np.max(np.abs(Um))) + 1e-3
+        assert np.max(np.abs(Uc - Um)) <= tol, (kind, float(np.max(np.abs(Uc - Um))))
+        assert np.mean(Sc == Sm) >= 0.99, kind
+        rel = 1e-3 if tol_u is not None else 0.2          # Theta: same reasoning, relative to its size
+        assert np.max(np.abs(tc - tm)) <= rel * max(1.0, float(np.max(np.abs(tm)))) + 1e-3, kind
+
+
+@pytest.mark.parametrize("numeric", ["float32", "fixed"])
+def test_projection_keeps_theta_within_bound_and_matches_model(numeric, tmp_path_factory):
+    design = design_with(ghv_design(), "longitudinal", theta_max=0.05)
+    c, r = _build(design, "longitudinal", numeric, False, tmp_path_factory, tag="_proj")
+    d = r.discrete
+    Y, Z, A = sequences(d, STEPS, 5, "saturating")
+    if numeric == "fixed":
+        Uc, Sc, Um, Sm, tc, tm = _run(c, FixedModel(d, r.formats), Y, Z, A, _fixed_inputs(r.formats))
+        assert np.array_equal(Uc, Um) and np.array_equal(Sc, Sm) and np.array_equal(tc, tm)
+        bound = r.formats.ints["theta_max"][0]
+        norm = np.sqrt(np.sum(tc.astype(float) ** 2))
+    else:
+        Uc, Sc, Um, Sm, tc, tm = _run(c, FloatModel(d), Y, Z, A)
+        assert np.max(np.abs(Uc - Um)) <= 2e-3
+        bound, norm = 0.05, float(np.sqrt(np.sum(tc ** 2)))
+    assert np.any(Sc & PROJECTED), "the scenario must make the projection act"
+    assert norm <= bound
+
+
+@pytest.mark.parametrize("numeric", ["float32", "fixed"])
+def test_update_law_freezes_when_inputs_invalid_or_adapt_off(numeric, tmp_path_factory):
+    c, r = _build(ghv_design(), "longitudinal", numeric, False, tmp_path_factory)
+    d = r.discrete
+    conv = _fixed_inputs(r.formats) if numeric == "fixed" else (lambda y, z: (y, z))
+    c.init()
+    y_ok = [0.05]
+    for _ in range(50):                       # build up some Theta
+        c.step(*conv(y_ok, [0.1]), True)
+    theta0 = c.theta().copy()
+    assert np.any(theta0 != 0)
+    for bad in ([np.nan], [np.inf], [5.0 * d.y_max[0]]):
+        u_before = c.out.u[0]
+        u, status = c.step(*conv(bad, [0.1]), True)
+        assert status & INPUT_FAULT and status & ADAPT_FROZEN
+        assert np.array_equal(c.theta(), theta0)
+        assert np.isfinite(u[0])
+        lo, hi = (d.u_min[0], d.u_max[0])
+        scale = 1.0 if numeric == "float32" else 2.0 ** -r.formats.frac["u"][0]
+        assert lo <= u[0] * scale <= hi and abs(u[0] - u_before) * scale <= d.du_max[0] * (1 + 1e-6)
+    assert c.ctl.y_faults[0] == 3 and c.ctl.counters.input_faults == 3
+    u, status = c.step(*conv(y_ok, [0.1]), False)
+    assert status & ADAPT_FROZEN and np.array_equal(c.theta(), theta0)
+
+
+def test_deadzone_stops_adaptation_for_small_errors(tmp_path_factory):
+    design = design_with(ghv_design(), "longitudinal", deadzone=1e3)
+    c, r = _build(design, "longitudinal", "float32", False, tmp_path_factory, tag="_dz")
+    c.init()
+    for _ in range(20):
+        _, status = c.step([0.05], [0.1], True)
+        assert status & DEADZONE
+    assert np.all(c.theta() == 0.0)
+
+
+def test_trim_is_added_and_limits_apply_to_the_total_command(tmp_path_factory):
+    c, r = _build(ghv_design(), "longitudinal", "float32", False, tmp_path_factory)
+    d = r.discrete
+    m = FloatModel(d)
+    c.init()
+    assert c.set_trim([0.0], [29.0]) == 0 and m.set_trim([0.0], [29.0]) == 0
+    assert c.set_trim([0.0], [31.0]) == -1 and c.set_trim([np.nan], [0.0]) == -1
+    u, status = c.step([0.0], [0.0], False)
+    assert u[0] == pytest.approx(29.0, abs=1e-5)
+    hit = 0
+    for _ in range(200):                      # a large error drives the total onto a limit
+        u, status = c.step([-0.9], [0.2], False)
+        assert d.u_min[0] <= u[0] <= d.u_max[0]
+        hit |= status
+    assert hit & POS_LIMITED
+    c.init()
+    m.init()
+    c.set_trim([0.0], [7.8])
+    m.set_trim([0.0], [7.8])
+    Y, Z, A = sequences(d, 400, 9, "saturating")
+    for k in range(400):
+        u1, s1 = c.step(Y[k], Z[k], A[k])
+        u2, s2 = m.step(Y[k], Z[k], A[k])
+        assert abs(u1[0] - u2[0]) <= 2e-3 and d.u_min[0] <= u1[0] <= d.u_max[0]
