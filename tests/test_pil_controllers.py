@@ -14,6 +14,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -85,3 +86,21 @@ def test_pil_measured_stack_is_within_the_static_worst_case(built, numeric, cpu)
     rep = stack_report.build_report(FW / f"{cpu}-{numeric}")
     assert rep["bounded"], rep["unbounded"]
     assert 0 < run.summary["stack_used"] <= rep["worst_case_stack"] <= rep["stack_reserved"]
+
+
+def test_pil_fixed_target_matches_the_generators_bit_exact_python_model(built):
+    """An answer independent of any C compiler: generator.codegen.reference.FixedModel, stepped on the same
+    inputs, gives every command and status word the Cortex-M4 gave."""
+    build, cmp, run = pil_result("fixed", "m4")
+    trim, frames = pil.sequence(build, N_TICKS)
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as tmp:
+        d = Path(tmp)
+        pil.write_input(d / "in.bin", build, trim, frames)
+        r = pil.run_qemu(FW / "m4-fixed" / "image.elf", ["pil", "in.bin", "out.bin"], d, count_insns=False)
+        assert r.returncode == 0, r.console
+        target = pil.target_u_status(build, pil.read_output(d / "out.bin", build).frames)
+    ref = pil.reference_outputs(build, trim, frames)
+    diff = target != ref
+    assert not diff.any(), f"first difference at step {int(np.argwhere(diff)[0][0])}"

@@ -389,6 +389,56 @@ def compare(build: Build, host: Output, target: Output, run: TargetRun | None = 
                       insns=insns)
 
 
+def reference_outputs(build: Build, trim: np.ndarray, frames: np.ndarray) -> np.ndarray:
+    """u and status of every step from the generator's bit-exact Python model of the fixed-point step
+    (generator.codegen.reference.FixedModel), for the same inputs: [n_ticks, sum(NU + 1)] uint32.
+
+    An answer independent of any C compiler: the target must equal it bit for bit."""
+    if build.numeric != "fixed":
+        raise PilError("the bit-exact reference model exists for the fixed back-end only")
+    sys.path.insert(0, str(ROOT))
+    from generator.codegen import discretize
+    from generator.codegen.fixedpoint import analyse
+    from generator.codegen.reference import FixedModel
+    from generator.codegen.source import load_design
+
+    # The same path as generator.codegen.generate for the fixed back-end: discrete axis, then formats.
+    design = load_design(str(ROOT / build.manifest["design_file"]))
+    out = np.zeros((frames.shape[0], sum(ax.nu + 1 for ax in build.axes)), dtype=np.uint32)
+    ti, col_in, col_out = 0, 0, 0
+    for ax in build.axes:
+        d = discretize.build(design, ax.name)
+        model = FixedModel(d, analyse(d))
+        y_trim = [int(v) for v in trim[ti:ti + ax.ny].view(np.int32)]
+        u_trim = [int(v) for v in trim[ti + ax.ny:ti + ax.ny + ax.nu].view(np.int32)]
+        ti += ax.ny + ax.nu
+        if model.set_trim(y_trim, u_trim) != 0:
+            raise PilError(f"{ax.name}: the reference model refuses the trim")
+        block = frames[:, col_in:col_in + ax.words_in]
+        y_all = block[:, :ax.ny].view(np.int32)
+        z_all = block[:, ax.ny:ax.ny + ax.nz].view(np.int32)
+        ctl = block[:, ax.ny + ax.nz]
+        for k in range(frames.shape[0]):
+            if ctl[k] & CTL_RESET_ADAPTATION:
+                model.reset_adaptation()
+            u, status = model.step([int(v) for v in y_all[k]], [int(v) for v in z_all[k]],
+                                   bool(ctl[k] & CTL_ADAPT))
+            out[k, col_out:col_out + ax.nu] = np.array(u, dtype=np.int64).astype(np.int32).view(np.uint32)
+            out[k, col_out + ax.nu] = status
+        col_in += ax.words_in
+        col_out += ax.nu + 1
+    return out
+
+
+def target_u_status(build: Build, frames: np.ndarray) -> np.ndarray:
+    """The u and status words of output frames (the state hashes dropped), as reference_outputs lays them."""
+    cols, col = [], 0
+    for ax in build.axes:
+        cols.extend(range(col, col + ax.nu + 1))
+        col += ax.words_out
+    return frames[:, cols]
+
+
 def pil_run(numeric: str, cpu: str = "m4", n_ticks: int = 1600, input_file: Path | None = None,
             workdir: Path | None = None, elf: Path | None = None) -> tuple[Build, Comparison, TargetRun]:
     """Make one PIL comparison: same input to the host twin and to the target image under QEMU.
