@@ -79,7 +79,7 @@ class _Framer:
         v["COUNTER"] = self.counter
         v["CHECKSUM"] = 0
         self.counter = (self.counter + 1) & 0x0F
-        data = bytearray(self.msg.encode(v, scaling=True, padding=False, strict=True))
+        data = bytearray(self.msg.encode(v, scaling=True, padding=False, strict=False))  # clipped above
         data[7] = crc8(self.id, data)
         return data
 

@@ -1,0 +1,53 @@
+"""SIL real-time factor: the full stack (plant + CAN or MAVLink HIL + ground link + generated C) on one core,
+scenario (c) (uncertain plant, adaptive). Target: at least 50x real time.
+
+Prints, per mode, simulated seconds over wall seconds of the lockstep loop, and, to show where the time goes,
+the plant alone (the same number of ticks with the commands held) on the same core."""
+
+import os
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+TARGET = 50.0
+FLIGHT_S = 5.0
+
+
+def main() -> int:
+    os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})   # one core; the FCU process inherits it
+    from sil import build, runner, scenario
+    from sil.plant import Plant, PlantConfig, Uncertainty
+
+    out = ROOT / "build" / "sil" / "bench"
+    gen = out / "gen" / "float32"
+    build.codegen(ROOT / "vehicles" / "ghv_m6_80kft_linearized.toml", gen, "float32")
+    b = build.build(gen, out / "fcu" / "float32")
+    sc = scenario.load(ROOT / "scenarios" / "c_uncertain_adaptive.toml")
+    print(f"scenario {sc.name}, {FLIGHT_S:g} s of flight at {b.manifest['rate_hz']:g} Hz, one core "
+          f"(cpu {sorted(os.sched_getaffinity(0))})")
+    for mode, what in (("inproc", "in-process: cffi FCU, python-can virtual CAN (6 nodes), BLF log, UDP ground link"),
+                       ("process", "separate process: FCU executable, MAVLink HIL over UDP, UDP ground link")):
+        best = None
+        for _ in range(2):
+            r = runner.run(sc, b, out / mode, mode=mode, duration_s=FLIGHT_S)
+            rtf = r.t_end_s / r.wall_s
+            best = rtf if best is None else max(best, rtf)
+        print(f"{what}: {best:.1f}x real time ({1e6 * r.wall_s / (r.t_end_s * b.manifest['rate_hz']):.0f} us "
+              f"per tick); target >= {TARGET:g}x: ratio {best / TARGET:.2f}")
+    p = Plant(PlantConfig(uncertainty=Uncertainty(0.6, 1.6, 0.1)))
+    tp = p.trim(6.0, 80000.0)
+    n = int(FLIGHT_S * b.manifest["rate_hz"])
+    t0 = time.perf_counter()
+    for _ in range(n):
+        p.sensors()
+        p.step(tp.commands_deg, 1.0 / b.manifest["rate_hz"])
+    wall = time.perf_counter() - t0
+    print(f"plant alone ({p.backend} kernel, sensors + step per tick): {FLIGHT_S / wall:.0f}x real time "
+          f"({1e6 * wall / n:.0f} us per tick): the rest of a tick is the harness, python-can and cantools")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
