@@ -121,6 +121,8 @@ def axes_ir(manifest: dict, where: str) -> list[dict]:
             "u_surf": [SURFACES.index(n) for n in ins],
             "z_cmd": [COMMANDS.index(n) for n in regs],
             "z_sig": [SIGNALS.index(n) for n in regs],
+            # fixed back-end: Theta's fractional bits (manifest formats.theta), for the telemetry norm
+            "theta_frac": (ax.get("formats", {}).get("theta") or [{}])[0].get("frac_bits"),
             "cmd_min": [s["cmd_min"] for s in sig["z"]],
             "cmd_max": [s["cmd_max"] for s in sig["z"]],
         })
@@ -133,6 +135,10 @@ def _render_axes(manifest: dict, where: str) -> str:
     env = jinja2.Environment(loader=jinja2.FileSystemLoader(str(FCU_DIR)), undefined=jinja2.StrictUndefined,
                              trim_blocks=True, lstrip_blocks=True, keep_trailing_newline=True)
     axes = axes_ir(manifest, where)
+    if manifest.get("numeric") == "fixed":
+        for ax in axes:
+            if not isinstance(ax["theta_frac"], int):
+                raise BuildError(f"{where}: axes.{ax['name']}.formats.theta[0].frac_bits missing (fixed back-end)")
     cmd_min, cmd_max = [0.0] * len(COMMANDS), [0.0] * len(COMMANDS)
     for ax in axes:
         for i, c in enumerate(ax["z_cmd"]):
