@@ -1,0 +1,17 @@
+# Flight-code generation (issue 3): extra targets. `make codegen` itself is in the main Makefile.
+.PHONY: codegen-fixed codegen-test codegen-golden bench-codegen
+
+# Both back-ends side by side, for the compile matrix and the benchmarks.
+codegen-fixed: venv
+	$(CRMGEN) codegen $(DESIGN) -o build/gen-fixed --numeric fixed $(CODEGEN_FLAGS)
+
+codegen-test: setup
+	$(PY) -m pytest -q tests/test_codegen_backtoback.py tests/test_codegen_discrete.py tests/test_codegen_output.py
+
+# Refresh tests/golden/ from the current generator: the only way golden files change. Review the diff.
+codegen-golden: venv
+	CRMGEN_UPDATE_GOLDEN=1 $(PY) -m pytest -q tests/test_codegen_output.py -k golden
+	git diff --stat -- tests/golden
+
+bench-codegen: setup
+	$(PY) bench/bench_codegen.py
