@@ -7,7 +7,7 @@ SIL_SCENARIOS ?= scenarios/a_nominal_baseline.toml scenarios/b_uncertain_baselin
                  scenarios/c_uncertain_adaptive.toml
 SIL_OUT ?= build/sil
 
-.PHONY: sil sil-fixed sil-process
+.PHONY: sil sil-fixed sil-process sil-variants
 
 sil: setup-sil
 	$(CRMGEN) sil run $(SIL_SCENARIOS) --design $(SIL_DESIGN) --numeric float32 --out $(SIL_OUT)
@@ -17,3 +17,9 @@ sil-fixed: setup-sil
 
 sil-process: setup-sil
 	$(CRMGEN) sil run $(SIL_SCENARIOS) --design $(SIL_DESIGN) --numeric float32 --mode process --out $(SIL_OUT)
+
+# The same uncertain scenarios with other readings of the paper's set-up (scenarios/variants/): the FCU
+# working about the nominal trim, and C_l scaled on the control terms as well.
+sil-variants: setup-sil
+	$(CRMGEN) sil run $(sort $(wildcard scenarios/variants/*.toml)) --design $(SIL_DESIGN) --numeric float32 \
+	    --out $(SIL_OUT)/variants

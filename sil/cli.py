@@ -36,6 +36,8 @@ def register(subparsers) -> None:
     r.add_argument("--mode", default="inproc", choices=("inproc", "process"),
                    help="inproc: FCU library over virtual CAN (default); process: FCU executable over MAVLink HIL")
     r.add_argument("--duration", type=float, default=None, help="shorten every flight to this many seconds")
+    r.add_argument("--pace", type=float, default=None,
+                   help="run at most this many times real time (1: live); the results do not change")
     r.set_defaults(func=cmd_run)
     b = sub.add_parser("build", help="generate the codecs and build the FCU")
     common(b)
@@ -71,13 +73,15 @@ def cmd_run(args: argparse.Namespace) -> int:
 
     from . import report, runner, scenario
 
-    if args.duration is not None and not args.duration > 0:
-        from .scenario import ScenarioError
-        raise ScenarioError(f"--duration: must be > 0, got {args.duration:g}")
+    from .scenario import ScenarioError
+
+    for opt in ("duration", "pace"):
+        v = getattr(args, opt)
+        if v is not None and not v > 0:
+            raise ScenarioError(f"--{opt}: must be > 0, got {v:g}")
     scenarios = [scenario.load(p) for p in args.scenarios]   # every file checked before anything flies
     names = [s.name for s in scenarios]
     if len(set(names)) != len(names):
-        from .scenario import ScenarioError
         raise ScenarioError(f"{scenarios[0].path}: two scenarios named the same ({', '.join(names)})")
     b = _build(args)
     out = Path(args.out) if args.numeric == "float32" else Path(args.out) / args.numeric
@@ -85,7 +89,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         out = out / "process"
     results = []
     for sc in scenarios:
-        r = runner.run(sc, b, out / sc.name, mode=args.mode, duration_s=args.duration)
+        r = runner.run(sc, b, out / sc.name, mode=args.mode, duration_s=args.duration, pace=args.pace)
         m = report.write(r)
         results.append((r, m))
         state = f"DIVERGED at {m['t_end_s']:.3f} s ({r.reason})" if m["diverged"] else f"flew {m['t_end_s']:.2f} s"

@@ -189,9 +189,9 @@ def summary(results: list[tuple[object, dict]], path: Path, numeric: str, design
         lines.append(f"- `{sc.name}` ({sc.description}): {verdict}; peak surface {m['max_surface_deg']:.1f} deg "
                      f"({limits} the 30 deg limit), peak rate {m['max_surface_rate_deg_s']:.0f} deg/s, "
                      f"||Theta|| at the end {m['theta_norm_end']:.3g}.")
-    by = {m["scenario"][0]: (r, m) for r, m in results}
-    if "b" in by and not by["b"][1]["diverged"]:
-        m = by["b"][1]
+    by = {m["scenario"]: (r, m) for r, m in results}
+    if "b_uncertain_baseline" in by and not by["b_uncertain_baseline"][1]["diverged"]:
+        m = by["b_uncertain_baseline"][1]
         lines += ["", f"Scenario (b) did **not** lose the vehicle in this model, unlike the paper's Figure 3: "
                   f"phi RMSE {m['phi_rmse_deg']:.2f} deg, overshoot {m['phi_overshoot_pct']:.1f} %, peak surface "
                   f"{m['max_surface_deg']:.1f} deg over {m['t_end_s']:.1f} s. The plant was not tuned to make it so."]

@@ -59,11 +59,15 @@ def _condition(build: Build) -> tuple[float, float]:
 
 
 def run(scenario: Scenario, build: Build, out_dir: Path, mode: str = "inproc",
-        duration_s: float | None = None) -> RunResult:
+        duration_s: float | None = None, pace: float | None = None) -> RunResult:
     """Fly ``scenario`` with the FCU of ``build``; write the logs into ``out_dir``.
 
-    ``duration_s`` shortens the flight (tests); the scenario's own duration otherwise.
+    ``duration_s`` shortens the flight (tests); the scenario's own duration otherwise. ``pace`` slows the loop
+    to at most that many times real time (e.g. 1.0 to watch it live from a ground station); it changes when
+    ticks happen on the wall clock, never what they compute.
     """
+    if pace is not None and not pace > 0:
+        raise ValueError(f"pace must be > 0, got {pace!r}")
     from sil.plant import Plant, PlantConfig, Uncertainty, VehicleLost
 
     from .ground import GroundStation, load_dialect
@@ -106,7 +110,8 @@ def run(scenario: Scenario, build: Build, out_dir: Path, mode: str = "inproc",
                    q_cmd_rad_s=sp0.q_deg_s * RAD, adapt=scenario.adapt)
         ground.fcu_addr = link.gcs_addr
         link.set_ground(ground.addr)
-        return _loop(scenario, mode, build, out_dir, plant, VehicleLost, ground, link, n_ticks, period_us, T)
+        return _loop(scenario, mode, build, out_dir, plant, VehicleLost, ground, link, n_ticks, period_us, T,
+                     pace)
     finally:
         link.close()
         ground.close()
@@ -121,7 +126,8 @@ def _plant_backend() -> str:
     return "c"
 
 
-def _loop(scenario, mode, build, out_dir, plant, VehicleLost, ground, link, n_ticks, period_us, T) -> RunResult:
+def _loop(scenario, mode, build, out_dir, plant, VehicleLost, ground, link, n_ticks, period_us, T,
+          pace) -> RunResult:
     names = ("t", "phi", "theta", "psi", "p", "q", "r", "alpha", "beta", "cmd_elev", "cmd_ail", "cmd_rud",
              "pos_elev", "pos_ail", "pos_rud", "rate_elev", "rate_ail", "rate_rud", "phi_cmd", "q_cmd")
     tr = np.full((n_ticks + 1, len(names)), np.nan)
@@ -134,6 +140,10 @@ def _loop(scenario, mode, build, out_dir, plant, VehicleLost, ground, link, n_ti
     for k in range(n_ticks + 1):
         t_us = k * period_us
         t_s = t_us * 1e-6
+        if pace is not None:
+            lag = wall0 + t_s / pace - time.perf_counter()
+            if lag > 0:
+                time.sleep(lag)
         while sp_next < len(setpoints) and setpoints[sp_next].t_s <= t_s + 1e-12:
             sp = setpoints[sp_next]
             phi_cmd, q_cmd = sp.phi_deg * RAD, sp.q_deg_s * RAD

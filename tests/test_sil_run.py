@@ -154,3 +154,28 @@ def test_metrics_file_has_exactly_the_keys_of_the_issue(twice):
     assert on_disk["scenario"] == "c_uncertain_adaptive" and on_disk["diverged"] is False
     assert on_disk["can_frames_rejected"] == 0 and on_disk["mavlink_msgs"] > 0
     assert (twice[0].out_dir / "response.png").stat().st_size > 10_000
+
+
+def test_a_run_paced_to_real_time_writes_the_same_logs_as_a_run_at_full_speed(fcu_build, adaptive, tmp_path):
+    fast = runner.run(adaptive, fcu_build, tmp_path / "fast", duration_s=0.6)
+    slow = runner.run(adaptive, fcu_build, tmp_path / "slow", duration_s=0.6, pace=1.0)
+    assert slow.wall_s >= 0.55 > fast.wall_s
+    for name in ("can.blf", "ground.tlog"):
+        assert (fast.out_dir / name).read_bytes() == (slow.out_dir / name).read_bytes(), name
+
+
+def test_crmgen_sil_run_writes_metrics_plots_and_summary(fcu_build, tmp_path):
+    import subprocess
+    import sys
+
+    from sil_support import ROOT
+
+    proc = subprocess.run([sys.executable, "-m", "generator.cli", "sil", "run",
+                           str(SCENARIOS / "a_nominal_baseline.toml"), "--gen", str(fcu_build.gen),
+                           "--out", str(tmp_path), "--duration", "1.0"], capture_output=True, text=True, cwd=ROOT)
+    assert proc.returncode == 0, proc.stderr
+    assert "a_nominal_baseline: flew 1.00 s" in proc.stdout
+    m = json.loads((tmp_path / "a_nominal_baseline" / "metrics.json").read_text())
+    assert tuple(m) == report.METRIC_KEYS and m["t_end_s"] == 1.0
+    assert (tmp_path / "a_nominal_baseline" / "response.png").exists()
+    assert "| phi_rmse_deg |" in (tmp_path / "summary.md").read_text()
