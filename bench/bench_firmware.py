@@ -16,6 +16,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tools"))
 import pil  # noqa: E402
+import pil_sil  # noqa: E402
 import stack_report  # noqa: E402
 
 IMAGES = ["m4-float32", "m4-fixed", "m0plus-fixed"]
@@ -48,6 +49,17 @@ def main() -> int:
                   f"{c['max']:6d}   {t_us:8.1f} us = {100 * t_us / period_us:4.1f} % of {period_us:.0f} us")
         print(f"  {'':14s} outputs vs host twin: {'identical' if cmp.identical else 'DIFFER: ' + str(cmp.first)}"
               + (" [FORCED build]" if build.forced else ""))
+    print()
+    print(f"instructions per step during a SIL flight ({pil_sil.DEFAULT_SCENARIO.name}, replayed on the M4):")
+    for numeric in ("float32", "fixed"):
+        rep = pil_sil.replay(numeric, pil_sil.DEFAULT_SCENARIO, duration_s=None)
+        ok = ok and rep.comparison.identical and rep.matches_sil
+        for ax in rep.build.axes:
+            c = rep.comparison.insns[ax.name]
+            print(f"  m4-{numeric:10s} {ax.name:13s} min {c['min']:5d}  median {c['median']:5.0f}  max {c['max']:5d}")
+        print(f"  {'':14s} {rep.recording.steps} steps; target vs SIL surface commands: "
+              f"{'identical' if rep.matches_sil else 'DIFFER'}; vs host twin: "
+              f"{'identical' if rep.comparison.identical else 'DIFFER'}")
     return 0 if ok else 1
 
 

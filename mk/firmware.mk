@@ -64,6 +64,8 @@ firmware: setup $(FW)/m4-float32/image.elf $(FW)/m4-fixed/image.elf $(FW)/m0plus
 
 pil: firmware
 	$(PY) tools/pil.py
+	$(PY) tools/pil_sil.py --numeric float32
+	$(PY) tools/pil_sil.py --numeric fixed
 
 fw-report: firmware
 	$(PY) tools/stack_report.py $(FW)/m4-float32 $(FW)/m4-fixed $(FW)/m0plus-fixed
