@@ -38,6 +38,9 @@ def register(subparsers) -> None:
     r.add_argument("--duration", type=float, default=None, help="shorten every flight to this many seconds")
     r.add_argument("--pace", type=float, default=None,
                    help="run at most this many times real time (1: live); the results do not change")
+    r.add_argument("--gcs-mirror", default=None, metavar="127.0.0.1:PORT",
+                   help="also send the telemetry to an outside ground station, e.g. MAVProxy with "
+                        "--master=udpin:127.0.0.1:PORT (use with --pace 1 to watch live)")
     r.set_defaults(func=cmd_run)
     b = sub.add_parser("build", help="generate the codecs and build the FCU")
     common(b)
@@ -79,6 +82,10 @@ def cmd_run(args: argparse.Namespace) -> int:
         v = getattr(args, opt)
         if v is not None and not v > 0:
             raise ScenarioError(f"--{opt}: must be > 0, got {v:g}")
+    mirror = None
+    if args.gcs_mirror is not None:
+        from .ground import loopback_address
+        mirror = loopback_address(args.gcs_mirror, "--gcs-mirror")
     scenarios = [scenario.load(p) for p in args.scenarios]   # every file checked before anything flies
     names = [s.name for s in scenarios]
     if len(set(names)) != len(names):
@@ -89,7 +96,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         out = out / "process"
     results = []
     for sc in scenarios:
-        r = runner.run(sc, b, out / sc.name, mode=args.mode, duration_s=args.duration, pace=args.pace)
+        r = runner.run(sc, b, out / sc.name, mode=args.mode, duration_s=args.duration, pace=args.pace,
+                       gcs_mirror=mirror)
         m = report.write(r)
         results.append((r, m))
         state = f"DIVERGED at {m['t_end_s']:.3f} s ({r.reason})" if m["diverged"] else f"flew {m['t_end_s']:.2f} s"

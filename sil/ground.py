@@ -57,6 +57,15 @@ def load_dialect(pymav_dir: Path):
     return mod
 
 
+def loopback_address(text: str, what: str) -> tuple[str, int]:
+    """``127.0.0.1:PORT`` (or ``udp:127.0.0.1:PORT``, ``udpout:...`` as MAVProxy writes it); loopback only."""
+    t = text.split(":", 1)[1] if text.split(":", 1)[0] in ("udp", "udpout", "udpin") else text
+    host, _, port = t.rpartition(":")
+    if host not in ("127.0.0.1", "localhost") or not port.isdigit() or not 0 < int(port) < 65536:
+        raise LinkError(f"{what}: expected 127.0.0.1:PORT (loopback only), got {text!r}")
+    return "127.0.0.1", int(port)
+
+
 def udp_socket() -> socket.socket:
     s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     s.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
@@ -77,8 +86,10 @@ def _drain(sock: socket.socket) -> list[bytes]:
 class GroundStation:
     """Set-points out, telemetry in, everything to a .tlog."""
 
-    def __init__(self, dialect, fcu_addr: tuple[str, int] | None, tlog_path: Path):
+    def __init__(self, dialect, fcu_addr: tuple[str, int] | None, tlog_path: Path,
+                 mirror: tuple[str, int] | None = None):
         self.d = dialect
+        self.mirror = mirror            # an outside ground station (e.g. MAVProxy) that gets every telemetry packet
         self.sock = udp_socket()
         self.addr = self.sock.getsockname()
         self.fcu_addr = fcu_addr
@@ -127,7 +138,10 @@ class GroundStation:
         ms = getattr(m, "time_boot_ms", None)
         if ms is not None:
             self._rx_stamp = max(self._rx_stamp, int(ms) * 1000)
-        self._records.append((self._rx_stamp, 1, len(self._records), m.get_msgbuf()))
+        buf = m.get_msgbuf()
+        self._records.append((self._rx_stamp, 1, len(self._records), buf))
+        if self.mirror is not None:
+            self.sock.sendto(buf, self.mirror)
         t = m.get_type()
         self.last[t] = m
         if t == "CRM_SETPOINT_ACK":

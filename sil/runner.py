@@ -59,12 +59,14 @@ def _condition(build: Build) -> tuple[float, float]:
 
 
 def run(scenario: Scenario, build: Build, out_dir: Path, mode: str = "inproc",
-        duration_s: float | None = None, pace: float | None = None) -> RunResult:
+        duration_s: float | None = None, pace: float | None = None,
+        gcs_mirror: tuple[str, int] | None = None) -> RunResult:
     """Fly ``scenario`` with the FCU of ``build``; write the logs into ``out_dir``.
 
     ``duration_s`` shortens the flight (tests); the scenario's own duration otherwise. ``pace`` slows the loop
     to at most that many times real time (e.g. 1.0 to watch it live from a ground station); it changes when
-    ticks happen on the wall clock, never what they compute.
+    ticks happen on the wall clock, never what they compute. ``gcs_mirror`` (127.0.0.1, port): an outside ground
+    station (MAVProxy: ``mavproxy.py --master=udpin:127.0.0.1:PORT``) that receives a copy of the telemetry.
     """
     if pace is not None and not pace > 0:
         raise ValueError(f"pace must be > 0, got {pace!r}")
@@ -98,7 +100,7 @@ def run(scenario: Scenario, build: Build, out_dir: Path, mode: str = "inproc",
     sp0 = scenario.setpoints[0]
 
     dialect = load_dialect(build.pymav)
-    ground = GroundStation(dialect, None, out_dir / "ground.tlog")
+    ground = GroundStation(dialect, None, out_dir / "ground.tlog", mirror=gcs_mirror)
     if mode == "inproc":
         from .inproc import InProcess
         link = InProcess(build, out_dir / "can.blf", tick_us=period_us, initial_cmd_deg=fcu_trim)

@@ -179,3 +179,32 @@ def test_crmgen_sil_run_writes_metrics_plots_and_summary(fcu_build, tmp_path):
     assert tuple(m) == report.METRIC_KEYS and m["t_end_s"] == 1.0
     assert (tmp_path / "a_nominal_baseline" / "response.png").exists()
     assert "| phi_rmse_deg |" in (tmp_path / "summary.md").read_text()
+
+
+def test_an_outside_ground_station_gets_every_telemetry_packet(fcu_build, adaptive, tmp_path):
+    import socket
+
+    gcs = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    gcs.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
+    gcs.bind(("127.0.0.1", 0))
+    gcs.settimeout(2.0)
+    r = runner.run(adaptive, fcu_build, tmp_path, duration_s=0.5, gcs_mirror=gcs.getsockname())
+    got = []
+    while len(got) < r.counts["gcs_received"]:
+        got.append(gcs.recv(65535))
+    gcs.close()
+    from pymavlink import mavutil  # noqa: F401  (the dialect is registered by the run)
+    from sil.ground import load_dialect
+
+    mav = load_dialect(fcu_build.pymav).MAVLink(None)
+    types = {m.get_type() for d in got for m in (mav.parse_buffer(d) or [])}
+    assert {"HEARTBEAT", "ATTITUDE", "CRM_ADAPT", "CRM_SURFACES", "CRM_STATUS"} <= types
+
+
+def test_the_ground_link_refuses_anything_but_loopback():
+    from sil.ground import LinkError, loopback_address
+
+    assert loopback_address("udpout:127.0.0.1:14550", "x") == ("127.0.0.1", 14550)
+    for bad in ("10.0.0.1:14550", "224.0.0.1:5000", "127.0.0.1:99999", "127.0.0.1"):
+        with pytest.raises(LinkError):
+            loopback_address(bad, "--gcs-mirror")
