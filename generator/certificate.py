@@ -4,7 +4,7 @@ Items and their pass criteria (thresholds relative to the data where a ratio is 
 
 ================================  =====================================================================
 P_positive_definite               lambda_min(P) / lambda_max(P) > 0 (P symmetric by construction)
-PB_minus_S1C_T                    ||P B - (S1 C)^T||_2 / ||P B||_2 < 1e-8 (eq. (16))
+PB_minus_S1C_T                    ||P B - (S1 C)^T||_2 / (||P||_2 ||B||_2) < 1e-10 (eq. (16))
 lmi18_lambda_max                  lambda_max((A+LC)^T P + P (A+LC) + Q) < 0 (eq. (18))
 lmi18_lambda_max_scaled           the same after the congruence P^-1/2 (what the solver saw) < 0
 spr_A_LC_hurwitz                  max Re eig(A + L C) < 0
@@ -22,7 +22,7 @@ from __future__ import annotations
 import numpy as np
 
 COND_P_MAX = 1e10
-PB_REL_TOL = 1e-8
+PB_REL_TOL = 1e-10
 
 
 def _item(value: float | None, ok: bool) -> dict:
@@ -36,7 +36,9 @@ def certify(A: np.ndarray, B: np.ndarray, C: np.ndarray, Kx: np.ndarray, S1: np.
     eigP = np.linalg.eigvalsh(P)
     checks["P_positive_definite"] = _item(eigP[0] / eigP[-1], eigP[0] > 0.0)
     PB = P @ B
-    rel = np.linalg.norm(PB - (S1 @ C).T, 2) / max(np.linalg.norm(PB, 2), 1e-300)
+    # Relative to ||P|| ||B||: P = Cs^T (Cs B)^-T Cs + N^T X N meets (16) only to rounding in N B = 0, whose size
+    # grows with ||N^T X N|| ~ ||P||, not with ||P B||.
+    rel = np.linalg.norm(PB - (S1 @ C).T, 2) / max(np.linalg.norm(P, 2) * np.linalg.norm(B, 2), 1e-300)
     checks["PB_minus_S1C_T"] = _item(rel, rel < PB_REL_TOL)
     Acl = A + L @ C
     M = Acl.T @ P + P @ Acl + Q

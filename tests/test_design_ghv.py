@@ -126,3 +126,23 @@ def test_feasibility_objective_gives_poorer_margins_than_kalman_target(tmp_path)
     assert all(item["ok"] for k, item in feas["checks"].items() if k.startswith(("lmi", "spr", "PB")))
     pm_feas = feas["margins"]["output_feedback"]["phase_margin_deg"]
     assert pm_feas < 58.0
+
+
+@pytest.mark.parametrize("axis", ["longitudinal", "lateral"])
+def test_singular_value_margins_agree_with_python_control_frequency_response(ghv_design, axis):
+    """alpha = min sigma_min(I + L(jw)) from python-control's frequency response of the same loops."""
+    import control
+
+    from generator import margins
+
+    ax = ghv_design["axes"][axis]
+    A, B, C, Kx, L = (np.array(ax[k]) for k in ("A", "B", "C", "Kx", "L"))
+    w = np.logspace(-3, 6, 3000)
+    for key, loop in (("state_feedback", margins.state_feedback_loop(A, B, Kx)),
+                      ("output_feedback", margins.output_feedback_loop(A, B, C, Kx, L))):
+        sys_ = control.ss(loop.A, loop.B, loop.C, np.zeros((loop.m, loop.m)))
+        resp = control.frequency_response(sys_, w)
+        Lw = np.moveaxis(np.atleast_3d(resp.complex).reshape(loop.m, loop.m, -1), -1, 0)
+        smin = np.linalg.svd(np.eye(loop.m)[None] + Lw, compute_uv=False)[:, -1]
+        alpha_pc = min(1.0, float(smin.min()))
+        assert ax["margins"][key]["alpha"] == pytest.approx(alpha_pc, rel=2e-3, abs=1e-6)

@@ -301,9 +301,9 @@ def _ir_fields(self: Formats, d: DiscreteAxis, st: Step) -> dict:
         "s_rows": [_c_row(r) for r in self.rows["s"]],
         "g_rows": [_c_row(r) for r in self.rows["g"]],
         "crm_rows": [_c_row(r) for r in self.rows["xn"]],
-        "theta_updates": [{"i": i, "j": j, "shift": self.theta_shift[i][j]} for i in range(n) for j in range(m)],
+        "theta_shifts": ", ".join(f"{self.theta_shift[i][0]}u" for i in range(n)),
         "u_rows": [{"j": j, "acc": _c_sum(r.terms), "shift": r.shift,
-                    "theta_terms": [{"i": i, "shift": self.u_theta_shift[j][i]} for i in range(n)]}
+                    "theta_shift_list": ", ".join(f"{self.u_theta_shift[j][i]}u" for i in range(n))}
                    for j, r in enumerate(self.rows["u"])],
         "theta_frac": self.theta_frac,
     }
