@@ -32,9 +32,12 @@ DIALECT = SIL / "mavlink" / "crmgen.xml"
 FCU_DIR = SIL / "fcu"
 RUNTIME = ROOT / "c_runtime"
 
-CFLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-fno-fast-math", "-ffp-contract=off"]
-# mavgen's headers and cantools' output are not ours: no -Werror on warnings they raise.
-CFLAGS_3RDPARTY = ["-Wno-address-of-packed-member", "-Wno-unused-parameter", "-Wno-sign-compare"]
+# Our C (the FCU layer, its adapter) and the generated controllers: the flags firmware would use. The codecs
+# that cantools and mavgen generate are included as system headers (-isystem) and cantools' ghv.c is compiled
+# with plain -Wall: their style is theirs.
+CFLAGS = ["-std=c99", "-O2", "-fPIC", "-fno-fast-math", "-ffp-contract=off"]
+CFLAGS_STRICT = ["-Wall", "-Wextra", "-Werror", "-pedantic", "-Wconversion", "-Wdouble-promotion", "-Wshadow"]
+CFLAGS_CODEC = ["-Wall"]
 
 # Sensor signals of the FCU (sil/fcu/fcu_axes.h), by the names a design uses for its measured outputs.
 SIGNALS = ("p", "q", "r", "phi", "theta", "psi", "ax", "ay", "az", "alpha", "beta", "mach")
@@ -109,8 +112,8 @@ def axes_ir(manifest: dict, where: str) -> list[dict]:
             regs = [s["name"] for s in sig["z"]]
         except (KeyError, TypeError):
             raise BuildError(f"{where}: axes.{name}.signals needs the names of y, u and z") from None
-        for label, names, known in (("outputs", outs, SIGNALS), ("inputs", ins, SURFACES),
-                                    ("regulated", regs, COMMANDS)):
+        for label, names, known in (("y", outs, SIGNALS), ("u", ins, SURFACES),
+                                    ("z", regs, COMMANDS)):
             for n in names:
                 if n not in known:
                     raise BuildError(f"{where}: axes.{name}.signals.{label}: {n!r} is not one the FCU provides "
@@ -190,7 +193,7 @@ def build(gen: Path, out: Path, cc: str = "gcc") -> Build:
     import cantools
     import pymavlink
 
-    key = _sha(inputs, json.dumps([cc, CFLAGS, cantools.__version__, pymavlink.__version__,
+    key = _sha(inputs, json.dumps([cc, CFLAGS, CFLAGS_STRICT, cantools.__version__, pymavlink.__version__,
                                    Path(__file__).read_text()]))
     b = Build(out=out, gen=gen, lib=out / "libfcu.so", exe=out / "fcu_sil", pymav=out / "pymav",
               manifest=manifest)
@@ -225,12 +228,18 @@ def build(gen: Path, out: Path, cc: str = "gcc") -> Build:
     (out / "fcu_axes.c").write_text(_render_axes(manifest, where))
 
     inc = ["-I", str(FCU_DIR), "-I", str(gen), *([] if not runtime_c else ["-I", str(RUNTIME)]),
-           "-I", str(can_dir), "-I", str(mav_dir)]
-    srcs = [FCU_DIR / "fcu.c", out / "fcu_axes.c", can_dir / "ghv.c", *c_gen, *runtime_c]
-    flags = [*CFLAGS, *CFLAGS_3RDPARTY]
-    _run([cc, *flags, "-fPIC", "-shared", *inc, *map(str, srcs), "-lm", "-o", str(b.lib)], "gcc (libfcu.so)")
-    _run([cc, *flags, *inc, *map(str, srcs), str(FCU_DIR / "fcu_main.c"), "-lm", "-o", str(b.exe)],
-         "gcc (fcu_sil)")
+           "-isystem", str(can_dir), "-isystem", str(mav_dir)]
+    obj_dir = out / "obj"
+    obj_dir.mkdir(exist_ok=True)
+    objs = []
+    for src in [FCU_DIR / "fcu.c", out / "fcu_axes.c", *c_gen, *runtime_c, can_dir / "ghv.c",
+                FCU_DIR / "fcu_main.c"]:
+        obj = obj_dir / (src.stem + ".o")
+        warn = CFLAGS_CODEC if src.parent == can_dir else CFLAGS_STRICT
+        _run([cc, *CFLAGS, *warn, *inc, "-c", str(src), "-o", str(obj)], f"gcc {src.name}")
+        objs.append(str(obj))
+    _run([cc, "-shared", *objs[:-1], "-lm", "-o", str(b.lib)], "gcc (libfcu.so)")
+    _run([cc, *objs, "-lm", "-o", str(b.exe)], "gcc (fcu_sil)")
     stamp.write_text(key)
     return b
 

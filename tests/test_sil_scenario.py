@@ -62,3 +62,32 @@ def test_cli_reports_a_missing_scenario_file(tmp_path):
     proc = subprocess.run([sys.executable, "-m", "generator.cli", "sil", "run", str(tmp_path / "none.toml")],
                           capture_output=True, text=True, cwd=ROOT)
     assert proc.returncode == 2 and proc.stderr.strip().endswith("none.toml: no such scenario file")
+
+
+def test_build_refuses_a_manifest_whose_signals_the_fcu_cannot_feed(tmp_path):
+    import json
+
+    from sil import build
+
+    with pytest.raises(build.BuildError, match=r"manifest\.json: no codegen manifest; run `crmgen codegen"):
+        build.build(tmp_path, tmp_path / "out")
+    manifest = {"axes": {"lateral": {"prefix": "x_lat", "signals": {
+        "y": [{"name": "p"}, {"name": "nz"}], "u": [{"name": "aileron"}], "z": [{"name": "phi", "cmd_min": -1,
+                                                                                 "cmd_max": 1}]}}}}
+    (tmp_path / "manifest.json").write_text(json.dumps(manifest))
+    with pytest.raises(build.BuildError) as exc:
+        build.axes_ir(manifest, str(tmp_path / "manifest.json"))
+    assert "axes.lateral.signals.y: 'nz' is not one the FCU provides" in str(exc.value)
+
+
+def test_dbc_frames_keep_counter_and_checksum_where_the_fcu_reads_them():
+    from sil import build, bus
+
+    db = bus.load_dbc()
+    build.check_dbc(db)
+    assert {m.name for m in db.messages} >= {"IMU_RATES", "IMU_ATT", "IMU_TIME", "SRV_CMD_ELEV", "SRV_CMD_AIL",
+                                             "SRV_CMD_RUD", "SRV_FB_ELEV", "SRV_FB_AIL", "SRV_FB_RUD"}
+    moved = db.get_message_by_name("IMU_RATES")
+    moved.get_signal_by_name("COUNTER").start = 44
+    with pytest.raises(build.BuildError, match="IMU_RATES: COUNTER must be bits 48-51"):
+        build.check_dbc(db)
