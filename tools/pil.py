@@ -470,9 +470,13 @@ def format_result(build: Build, cpu: str, cmp: Comparison, run: TargetRun) -> st
     lines = [f"PIL {cpu}-{build.numeric} ({MACHINES[cpu][0]}) vs host twin: "
              + ("identical, bit for bit" if cmp.identical else f"{cmp.mismatches} words DIFFER; first at {cmp.first}")
              + (" [FORCED build: " + "; ".join(build.manifest.get("warnings", [])) + "]" if build.forced else "")]
-    lines.append(f"  steps {s.get('ticks')} at {build.manifest['rate_hz']:g} Hz, overruns {s.get('overruns')}, "
-                 f"busy max {s.get('busy_max_cycles')} of {s.get('period_cycles')} cycles per period "
-                 f"(virtual clock, -icount {ICOUNT}), stack used {s.get('stack_used')} B (painted)")
+    if cpu == "m4":
+        lines.append(f"  steps {s.get('ticks')} at {build.manifest['rate_hz']:g} Hz, overruns {s.get('overruns')}, "
+                     f"busy max {s.get('busy_max_cycles')} of {s.get('period_cycles')} SysTick counts per period "
+                     f"(virtual clock, -icount {ICOUNT}), stack used {s.get('stack_used')} B (painted)")
+    else:
+        lines.append(f"  steps {s.get('ticks')}, stack used {s.get('stack_used')} B (painted); no timing figures: "
+                     f"the image assumes a 25 MHz core clock, the {MACHINES[cpu][0]} model's differs")
     lines.append(f"  max |u_target - u_host| = {cmp.max_abs_diff_u:g}"
                  + (" (raw counts)" if build.numeric == "fixed" else " deg")
                  + f"; state sizes equal: {cmp.state_sizes_match}")

@@ -22,6 +22,7 @@ handler's own worst case on top of the deepest thread-mode path.
 from __future__ import annotations
 
 import argparse
+import bisect
 import json
 import re
 import subprocess
@@ -131,6 +132,7 @@ class Function:
     name: str
     addr: int
     calls: set[str] = field(default_factory=set)
+    targets: set[tuple[int, bool]] = field(default_factory=set)  # (address, is a bl/blx) before resolution
     indirect: bool = False      # calls through a register
     prologue_bytes: int = 0     # frame from push / vpush / sub sp before the first branch
     prologue_dynamic: bool = False
@@ -138,7 +140,7 @@ class Function:
 
 _FUNC = re.compile(r"^([0-9a-f]+) <([^>]+)>:$")
 _INSN = re.compile(r"^\s*([0-9a-f]+):\s+(\S+)\s*(.*)$")
-_TARGET = re.compile(r"<([^>+]+)(\+0x[0-9a-f]+)?>")
+_ADDR = re.compile(r"^\s*([0-9a-f]+)\s+<")
 
 
 def _reglist_count(text: str) -> int:
@@ -175,17 +177,17 @@ def parse_disassembly(elf: Path) -> dict[str, Function]:
         op, args = m.group(2), m.group(3)
         base = op.split(".")[0]
         if base in ("bl", "blx"):
-            t = _TARGET.search(args)
-            if t and not re.match(r"^r\d|^ip|^lr", args):
-                cur.calls.add(t.group(1))
+            a = _ADDR.match(args)
+            if a:
+                cur.targets.add((int(a.group(1), 16), True))
             else:
                 cur.indirect = True
             in_prologue = False
         elif base == "b" or re.match(r"^b(eq|ne|cs|cc|hs|lo|mi|pl|vs|vc|hi|ls|ge|lt|gt|le)$", base) or \
                 base in ("cbz", "cbnz"):
-            t = _TARGET.search(args)
-            if t and t.group(2) is None and t.group(1) != cur.name:
-                cur.calls.add(t.group(1))  # a branch to the start of another function: a tail call
+            a = _ADDR.search(args)
+            if a:
+                cur.targets.add((int(a.group(1), 16), False))
             in_prologue = False
         elif base == "bx":
             if not args.startswith("lr"):
@@ -202,6 +204,21 @@ def parse_disassembly(elf: Path) -> dict[str, Function]:
                     cur.prologue_bytes += int(imm.group(1))
                 else:
                     cur.prologue_dynamic = True
+    # Resolve branch targets by address, not by objdump's label (which may name an absolute linker symbol
+    # that happens to lie below the target). A bl into the middle of its own function is a far branch
+    # (ARMv6-M has no long conditional branch), a branch to the start of another function a (tail) call.
+    starts = sorted((f.addr, f.name) for f in funcs.values())
+    addrs = [a for a, _ in starts]
+    for f in funcs.values():
+        for addr, is_call in f.targets:
+            i = bisect.bisect_right(addrs, addr) - 1
+            if i < 0:
+                continue
+            start, name = starts[i]
+            if name == f.name and addr != start:
+                continue
+            if addr == start or is_call:
+                f.calls.add(name)
     return funcs
 
 
