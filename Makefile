@@ -4,7 +4,9 @@ PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 CRMGEN := $(VENV)/bin/crmgen
-DESIGN ?= vehicles/ghv_m6_80kft.toml
+# The design the SIL flies and `make codegen` generates: the 6-DOF plant's own linearisation (physical phi row).
+# vehicles/ghv_m6_80kft.toml is the Appendix as printed; its lateral certificate fails (cond P = 1.7e12).
+DESIGN ?= vehicles/ghv_m6_80kft_linearized.toml
 GEN := build/gen
 NUMERIC ?= float32
 
