@@ -45,12 +45,10 @@ typedef struct {
     uint32_t integrator_held;  /* steps with the integrator frozen or clamped */
 } crm_counters_t;
 
-/* Increment a counter, saturating. Cost: 2-3 instructions. */
+/* Increment a counter, saturating (branch-free). Cost: 3 instructions. */
 static inline void crm_count(uint32_t *c)
 {
-    if (*c != UINT32_MAX) {
-        *c += 1u;
-    }
+    *c += (*c != UINT32_MAX) ? 1u : 0u;
 }
 
 /* ---- float32 helpers ---------------------------------------------------------------------------------- */
@@ -119,16 +117,14 @@ float crm_proj_scale_f(float sumsq, float bound);
 
 /* ---- fixed-point helpers (int32 signals, int64 accumulators) ------------------------------------------ */
 
-/* Saturate a 64-bit value to int32. */
+/* Saturate a 64-bit value to int32. The in-range test is one unsigned compare (well defined: unsigned
+ * arithmetic wraps), so the common case costs an add, a compare and a branch. */
 static inline int32_t crm_sat32(int64_t x)
 {
-    if (x > (int64_t)INT32_MAX) {
-        return INT32_MAX;
+    if (((uint64_t)x + UINT64_C(0x80000000)) <= UINT64_C(0xFFFFFFFF)) {
+        return (int32_t)x;
     }
-    if (x < (int64_t)INT32_MIN) {
-        return INT32_MIN;
-    }
-    return (int32_t)x;
+    return (x < 0) ? INT32_MIN : INT32_MAX;
 }
 
 /* Round-half-up right shift of an accumulator by s bits (1 <= s <= 62), then saturate to int32.

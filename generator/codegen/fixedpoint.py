@@ -303,7 +303,7 @@ def _ir_fields(self: Formats, d: DiscreteAxis, st: Step) -> dict:
         "crm_rows": [_c_row(r) for r in self.rows["xn"]],
         "theta_shifts": ", ".join(f"{self.theta_shift[i][0]}u" for i in range(n)),
         "u_rows": [{"j": j, "acc": _c_sum(r.terms), "shift": r.shift,
-                    "theta_shift_list": ", ".join(f"{self.u_theta_shift[j][i]}u" for i in range(n))}
+                    "theta_terms": [{"i": i, "shift": self.u_theta_shift[j][i]} for i in range(n)]}
                    for j, r in enumerate(self.rows["u"])],
         "theta_frac": self.theta_frac,
     }

@@ -13,6 +13,8 @@
  * followed by one rounding shift (crm_rshift_rnd64) and saturation to int32; the formats and shifts come
  * from the range analysis, so the accumulators cannot overflow for inputs within their declared ranges. */
 
+/* Update law: (g_i s_j) >> k_theta_shift[i] is in Theta's format (Q10.21). */
+static const uint8_t k_theta_shift[GHV_LON_NX] = { 28u, 30u, 31u };
 void ghv_lon_init(ghv_lon_t *ctl)
 {
     (void)memset(ctl, 0, sizeof *ctl);
@@ -40,7 +42,7 @@ int ghv_lon_set_trim(ghv_lon_t *ctl, const int32_t y_trim[GHV_LON_NY], const int
     return 0;
 }
 
-void ghv_lon_step(ghv_lon_t *ctl, const ghv_lon_in_t *in, ghv_lon_out_t *out)
+void ghv_lon_step(ghv_lon_t *restrict ctl, const ghv_lon_in_t *restrict in, ghv_lon_out_t *restrict out)
 {
     int32_t dy[GHV_LON_NY];
     int32_t zc[GHV_LON_NZ];
@@ -124,19 +126,24 @@ void ghv_lon_step(ghv_lon_t *ctl, const ghv_lon_in_t *in, ghv_lon_out_t *out)
         status |= CRM_STATUS_DEADZONE;
     } else {
         int64_t sumsq = 0;
-        int32_t t;
-        t = crm_sub_sat32(ctl->theta[0][0], crm_rshift_rnd64((int64_t)g[0] * s[0], 28u));
-        (void)crm_clamp_sym_q(&t, 838860800);
-        ctl->theta[0][0] = t;
-        sumsq += (int64_t)t * t;
-        t = crm_sub_sat32(ctl->theta[1][0], crm_rshift_rnd64((int64_t)g[1] * s[0], 30u));
-        (void)crm_clamp_sym_q(&t, 838860800);
-        ctl->theta[1][0] = t;
-        sumsq += (int64_t)t * t;
-        t = crm_sub_sat32(ctl->theta[2][0], crm_rshift_rnd64((int64_t)g[2] * s[0], 31u));
-        (void)crm_clamp_sym_q(&t, 838860800);
-        ctl->theta[2][0] = t;
-        sumsq += (int64_t)t * t;
+        unsigned j;
+        for (i = 0u; i < GHV_LON_NX; ++i) {
+            for (j = 0u; j < GHV_LON_NU; ++j) {
+                /* |Theta| <= theta_max < 2^31 and the increment is int32: the difference fits int64, and one
+                 * clamp to +-theta_max (implied by the ball) saturates it. */
+                int64_t t = (int64_t)ctl->theta[i][j] -
+                            (int64_t)crm_rshift_rnd64((int64_t)g[i] * s[j], k_theta_shift[i]);
+                if (t > 838860800) {
+                    t = 838860800;
+                } else if (t < -838860800) {
+                    t = -838860800;
+                } else {
+                    /* inside */
+                }
+                ctl->theta[i][j] = (int32_t)t;
+                sumsq += t * t;
+            }
+        }
         if (sumsq > INT64_C(703687441776640000)) {
             crm_project_q(&ctl->theta[0][0], GHV_LON_NX * GHV_LON_NU, (uint64_t)sumsq, 838860800);
             status |= CRM_STATUS_PROJECTED;

@@ -36,7 +36,7 @@ int ghv_lon_set_trim(ghv_lon_t *ctl, const float y_trim[GHV_LON_NY], const float
     return 0;
 }
 
-void ghv_lon_step(ghv_lon_t *ctl, const ghv_lon_in_t *in, ghv_lon_out_t *out)
+void ghv_lon_step(ghv_lon_t *restrict ctl, const ghv_lon_in_t *restrict in, ghv_lon_out_t *restrict out)
 {
     float dy[GHV_LON_NY];
     float zc[GHV_LON_NZ];

@@ -1,0 +1,167 @@
+"""Benchmark of the generated flight code, per axis and back-end.
+
+* instructions per step (valgrind --tool=callgrind, host x86-64 gcc -O2, inclusive cost of P_step over
+  2000 steps of a typical scenario and of a stress sequence, adaptation on), against the multiply-accumulate count of the
+  algorithm (nonzero MACs as emitted; dense MACs as written). Target: <= 3 instructions per MAC.
+* text/data/bss of the axis module (cortex-m4, -Os, float32 with the hard-float ABI), stack of P_step
+  (-fstack-usage) and sizeof(P_t). Target: <= 2 KB text and <= 256 B RAM (sizeof(P_t) + step stack) per axis.
+
+The lateral axis of vehicles/ghv_m6_80kft.toml fails its certificate; it is generated with force=True
+here because code size and speed do not depend on whether the design is good.
+
+Run: .venv/bin/python bench/bench_codegen.py  (or make bench-codegen)
+"""
+
+from __future__ import annotations
+
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "tests"))
+
+from generator.codegen.generate import generate  # noqa: E402
+from generator.codegen.reference import to_raw  # noqa: E402
+from generator.codegen.render import write_outputs  # noqa: E402
+from generator.codegen.source import load_design  # noqa: E402
+
+DESIGN = "vehicles/ghv_m6_80kft.toml"
+OUT = ROOT / "build" / "bench-codegen"
+STEPS = 2000
+TARGET_IPM, TARGET_TEXT, TARGET_RAM = 3.0, 2048, 256
+M4 = ["-mcpu=cortex-m4", "-mthumb", "-mfloat-abi=hard", "-mfpu=fpv4-sp-d16"]
+
+DRIVER = r"""
+#include <stdio.h>
+#include <stdint.h>
+#include HEADER
+#define CAT_(a, b) a##b
+#define CAT(a, b) CAT_(a, b)
+#define F(x) CAT(PFX, x)
+int main(void)
+{
+    static F(_t) ctl;
+    F(_in_t) in;
+    F(_out_t) out;
+    int32_t adapt;
+    uint32_t acc = 0u;
+    F(_init)(&ctl);
+    while (fread(in.y, sizeof in.y, 1, stdin) == 1 && fread(in.z_cmd, sizeof in.z_cmd, 1, stdin) == 1 &&
+           fread(&adapt, sizeof adapt, 1, stdin) == 1) {
+        in.adapt = (int)adapt;
+        F(_step)(&ctl, &in, &out);
+        acc ^= out.status;
+    }
+    return (int)(acc & 0x80000000u);
+}
+"""
+
+SIZEOF = "#include HEADER\n#define CAT_(a, b) a##b\n#define CAT(a, b) CAT_(a, b)\nchar sizeof_ctl[sizeof(CAT(PFX, _t))];\n"
+
+
+def sh(args, cwd, **kw):
+    r = subprocess.run(args, cwd=cwd, capture_output=True, text=True, **kw)
+    if r.returncode != 0:
+        raise SystemExit(f"bench_codegen: {' '.join(map(str, args))} failed:\n{r.stderr}")
+    return r
+
+
+def inputs(r, numeric: str, kind: str) -> bytes:
+    """Input records of one of two runs: "scenario" (the float64 model flies the design plant through a
+    z_cmd step: typical flight, adaptation on) or "stress" (random inputs driving limits, faults and, for
+    the lateral axis, the projection on most steps)."""
+    from codegen_harness import sequences
+    from generator.codegen.reference import FloatModel, closed_loop_sequence
+
+    d = r.discrete
+    if kind == "scenario":
+        zstep = 0.05 * float(np.min(d.z_max - d.z_min)) if d.m == 1 else 0.01
+        Y, Z, A = closed_loop_sequence(d, FloatModel(d), STEPS, zstep, 1e-4 if d.m == 1 else 1e-5, 3)
+    else:
+        Y, Z, A = sequences(d, STEPS, 3, "random", 0.05 if d.m == 1 else 0.0005)
+    real = np.float32 if numeric == "float32" else np.int32
+    if numeric == "fixed":
+        fy, fz = r.formats.frac["y"][0], r.formats.frac["zc"][0]
+        Y = np.array([[to_raw(v, fy) for v in row] for row in Y])
+        Z = np.array([[to_raw(v, fz) for v in row] for row in Z])
+    return b"".join(np.asarray(Y[k], dtype=real).tobytes() + np.asarray(Z[k], dtype=real).tobytes() +
+                    np.int32(1).tobytes() for k in range(STEPS))
+
+
+def callgrind_ir(out: Path, prefix: str, data: bytes) -> float:
+    sh(["gcc", "-std=c99", "-O2", f'-DHEADER="{prefix}.h"', f"-DPFX={prefix}", "drv.c", f"{prefix}.c",
+        "crm_runtime.c", "-o", f"drv_{prefix}"], out)
+    cg = out / f"callgrind.{prefix}.out"
+    r = subprocess.run(["valgrind", "--tool=callgrind", f"--callgrind-out-file={cg}",
+                        f"--toggle-collect={prefix}_step", f"./drv_{prefix}"], cwd=out, input=data,
+                       capture_output=True)
+    if r.returncode not in (0,):
+        raise SystemExit(f"bench_codegen: valgrind failed: {r.stderr.decode()[-1000:]}")
+    text = cg.read_text()
+    m = re.search(r"^summary:\s+(\d+)", text, re.M) or re.search(r"^totals:\s+(\d+)", text, re.M)
+    return int(m.group(1)) / STEPS
+
+
+def m4_sizes(out: Path, prefix: str) -> dict:
+    sh(["arm-none-eabi-gcc", "-std=c99", *M4, "-Os", "-ffunction-sections", "-fdata-sections", "-fstack-usage",
+        "-c", f"{prefix}.c", "-o", f"{prefix}.m4.o"], out)
+    sz = sh(["arm-none-eabi-size", f"{prefix}.m4.o"], out).stdout.splitlines()[1].split()
+    su = (out / f"{prefix}.m4.su").read_text()
+    stack = max(int(m.group(1)) for m in re.finditer(rf"{prefix}_step\s+(\d+)", su))
+    (out / "sizeof.c").write_text(SIZEOF)
+    sh(["arm-none-eabi-gcc", "-std=c99", *M4, "-Os", f'-DHEADER="{prefix}.h"', f"-DPFX={prefix}", "-c", "sizeof.c",
+        "-o", "sizeof.o"], out)
+    nm = sh(["arm-none-eabi-nm", "-S", "sizeof.o"], out).stdout
+    ctl = int(re.search(r"^\S+\s+(\S+)\s+\w\s+sizeof_ctl", nm, re.M).group(1), 16)
+    return {"text": int(sz[0]), "data": int(sz[1]), "bss": int(sz[2]), "stack": stack, "ctl": ctl}
+
+
+def runtime_size(out: Path) -> dict:
+    sh(["arm-none-eabi-gcc", "-std=c99", *M4, "-Os", "-ffunction-sections", "-c", "crm_runtime.c", "-o", "rt.m4.o"],
+       out)
+    sz = sh(["arm-none-eabi-size", "rt.m4.o"], out).stdout.splitlines()[1].split()
+    return {"text": int(sz[0])}
+
+
+def main() -> int:
+    for tool in ("valgrind", "arm-none-eabi-gcc", "gcc"):
+        if shutil.which(tool) is None:
+            raise SystemExit(f"bench_codegen: {tool} not found (make setup installs it)")
+    design = load_design(DESIGN)
+    print(f"bench_codegen: {DESIGN}, {STEPS} steps per run; targets <= {TARGET_IPM:g} instr/MAC, "
+          f"<= {TARGET_TEXT} B text, <= {TARGET_RAM} B RAM per axis")
+    print("instr/step: typical scenario (stress run in brackets); instr/MAC and its ratio from the scenario")
+    print(f"{'axis':<13}{'numeric':<9}{'instr/step':>19}{'MACs nz/dense':>15}{'instr/MAC':>11}{'ratio':>7}"
+          f"{'text':>7}{'data':>6}{'bss':>5}{'stack':>7}{'ctl':>6}{'RAM':>6}{'ratio':>7}")
+    worst = 0.0
+    for numeric in ("float32", "fixed"):
+        gen = generate(design, numeric=numeric, force=True)
+        out = OUT / numeric
+        write_outputs(out, gen.files, gen.manifest)
+        (out / "drv.c").write_text(DRIVER)
+        for r in gen.axes:
+            ipstep = callgrind_ir(out, r.prefix, inputs(r, numeric, "scenario"))
+            stress = callgrind_ir(out, r.prefix, inputs(r, numeric, "stress"))
+            macs = r.ir["macs"]
+            ipm = ipstep / macs["nonzero"]
+            s = m4_sizes(out, r.prefix)
+            ram = s["ctl"] + s["stack"]
+            print(f"{r.name:<13}{numeric:<9}{ipstep:>10.1f} [{stress:>6.1f}]{macs['nonzero']:>8d}/{macs['dense']:<6d}{ipm:>11.2f}"
+                  f"{ipm / TARGET_IPM:>7.2f}{s['text']:>7d}{s['data']:>6d}{s['bss']:>5d}{s['stack']:>7d}{s['ctl']:>6d}"
+                  f"{ram:>6d}{max(s['text'] / TARGET_TEXT, ram / TARGET_RAM):>7.2f}")
+            worst = max(worst, ipm / TARGET_IPM, s["text"] / TARGET_TEXT, ram / TARGET_RAM)
+        rt = runtime_size(out)
+        print(f"  crm_runtime ({numeric} build, shared by all axes, gc-sections keeps what is used): "
+              f"text {rt['text']} B")
+    print(f"worst ratio to target: {worst:.2f} ({'met' if worst <= 1.0 else 'NOT met'})")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
