@@ -1,0 +1,78 @@
+"""Shared pieces of the verification commands: paths, code generation into build/verify, tool checks."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+OUT = ROOT / "build" / "verify"
+DESIGN = ROOT / "vehicles" / "ghv_m6_80kft_linearized.toml"
+NUMERICS = ("fixed", "float32")
+
+
+class VerifyError(RuntimeError):
+    """A verification step could not run (missing tool, failing code generation): never a silent pass."""
+
+
+def need(tool: str) -> str:
+    path = shutil.which(tool)
+    if path is None:
+        raise VerifyError(f"{tool}: not installed (run `make setup`, which installs DEBS_TEST)")
+    return path
+
+
+def crmgen() -> list[str]:
+    exe = Path(sys.executable).with_name("crmgen")
+    return [str(exe)] if exe.exists() else [sys.executable, "-m", "generator.cli"]
+
+
+def _inputs_sha(design: Path, numeric: str) -> str:
+    """SHA-256 of everything codegen reads: the design (and what it extends), generator, templates, runtime."""
+    h = hashlib.sha256(numeric.encode())
+    files = sorted(design.parent.glob("*.toml")) + sorted(
+        p for d in ("generator", "templates", "c_runtime") for p in (ROOT / d).rglob("*")
+        if p.is_file() and p.suffix in (".py", ".j2", ".c", ".h"))
+    for p in files:
+        h.update(rel(p).encode())
+        h.update(p.read_bytes())
+    return h.hexdigest()
+
+
+def codegen(numeric: str, design: Path = DESIGN, out: Path = OUT) -> Path:
+    """Generate the flight code of ``design`` into ``out/gen-<numeric>`` (a directory of our own).
+
+    Skipped when a stamp shows the same inputs (design files, generator, templates, runtime) made it.
+    """
+    gen = out / f"gen-{numeric}"
+    key = _inputs_sha(Path(design), numeric)
+    stamp = out / f"gen-{numeric}.stamp"
+    if stamp.exists() and stamp.read_text() == key and (gen / "manifest.json").exists():
+        return gen
+    if gen.exists():
+        shutil.rmtree(gen)
+    out.mkdir(parents=True, exist_ok=True)
+    proc = subprocess.run([*crmgen(), "codegen", str(design), "-o", str(gen), "--numeric", numeric],
+                          capture_output=True, text=True)
+    if proc.returncode != 0:
+        tail = (proc.stderr or proc.stdout).strip().splitlines()
+        raise VerifyError(f"crmgen codegen {design.name} --numeric {numeric} failed (exit {proc.returncode}): "
+                          f"{tail[-1] if tail else 'no output'}")
+    stamp.write_text(key)
+    return gen
+
+
+def manifest(gen: Path) -> dict:
+    return json.loads((gen / "manifest.json").read_text())
+
+
+def rel(p: Path | str) -> str:
+    p = Path(p)
+    try:
+        return str(p.resolve().relative_to(ROOT))
+    except ValueError:
+        return str(p)
