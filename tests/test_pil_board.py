@@ -51,6 +51,13 @@ def test_pil_fixed_rate_loop_runs_every_period_without_overrun(images, tmp_path)
     assert run.summary["overruns"] == 0
 
 
+def test_pil_fixed_rate_loop_counts_a_long_period_as_one_overrun_and_does_not_catch_up(images, tmp_path):
+    (tmp_path / "in.bin").write_bytes(b"")
+    run = pil.run_qemu(images["m4"], ["selftest", "in.bin", "out.bin", "overrun"], tmp_path)
+    # One late period is one overrun, however many ticks it spanned; the periods after it are on time.
+    assert run.summary["overruns"] == 1
+
+
 @pytest.mark.parametrize("cpu", ["m4", "m0plus"])
 def test_pil_instruction_window_counts_exactly_the_bracketed_instructions(images, cpu, tmp_path):
     (tmp_path / "in.bin").write_bytes(b"")

@@ -6,8 +6,10 @@
  * It also brackets exactly 100 NOPs with an instruction-count window (after an empty calibration window),
  * so a test can check the QEMU plugin's count: the difference of the two windows must be 100.
  *
- * Command line (semihosting): selftest IN OUT [fault]. With "fault" it then executes an undefined
- * instruction, which must come back as exit status 128 + 3 (HardFault) through fw_fault(). */
+ * Command line (semihosting): selftest IN OUT [fault|overrun]. With "fault" it then executes an undefined
+ * instruction, which must come back as exit status 128 + 3 (HardFault) through fw_fault(). With "overrun"
+ * the work of period 10 takes several periods (a busy loop of 400000 iterations), which the loop must count
+ * as one overrun without running the missed periods. */
 #include "fw.h"
 #include "fw_text.h"
 #include "fw_window.h"
@@ -136,6 +138,11 @@ int main(void)
     }
     for (i = 0u; i < SELFTEST_TICKS; ++i) {
         fw_loop_wait();
+        if (i == 10u && argc > 3u && strcmp(argv[3], "overrun") == 0) {
+            volatile uint32_t spin;
+            for (spin = 0u; spin < 400000u; spin = spin + 1u) {
+            }
+        }
     }
     fw_loop_stop();
 
