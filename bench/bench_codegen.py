@@ -6,8 +6,9 @@
 * text/data/bss of the axis module (cortex-m4, -Os, float32 with the hard-float ABI), stack of P_step
   (-fstack-usage) and sizeof(P_t). Target: <= 2 KB text and <= 256 B RAM (sizeof(P_t) + step stack) per axis.
 
-The lateral axis of vehicles/ghv_m6_80kft.toml fails its certificate; it is generated with force=True
-here because code size and speed do not depend on whether the design is good.
+Design: vehicles/ghv_m6_80kft_linearized.toml (the default of make codegen: both axes pass), or the
+file given as the first argument (generated with force=True: size and speed do not depend on whether the
+design is good).
 
 Run: .venv/bin/python bench/bench_codegen.py  (or make bench-codegen)
 """
@@ -31,7 +32,7 @@ from generator.codegen.reference import to_raw  # noqa: E402
 from generator.codegen.render import write_outputs  # noqa: E402
 from generator.codegen.source import load_design  # noqa: E402
 
-DESIGN = "vehicles/ghv_m6_80kft.toml"
+DESIGN = "vehicles/ghv_m6_80kft_linearized.toml"
 OUT = ROOT / "build" / "bench-codegen"
 STEPS = 2000
 TARGET_IPM, TARGET_TEXT, TARGET_RAM = 3.0, 2048, 256
@@ -74,17 +75,17 @@ def sh(args, cwd, **kw):
 
 def inputs(r, numeric: str, kind: str) -> bytes:
     """Input records of one of two runs: "scenario" (the float64 model flies the design plant through a
-    z_cmd step: typical flight, adaptation on) or "stress" (random inputs driving limits, faults and, for
-    the lateral axis, the projection on most steps)."""
+    z_cmd step: typical flight, adaptation on) or "stress" (large random inputs that keep the surfaces on
+    their limits and Theta growing)."""
     from codegen_harness import sequences
     from generator.codegen.reference import FloatModel, closed_loop_sequence
 
     d = r.discrete
     if kind == "scenario":
-        zstep = 0.05 * float(np.min(d.z_max - d.z_min)) if d.m == 1 else 0.01
-        Y, Z, A = closed_loop_sequence(d, FloatModel(d), STEPS, zstep, 1e-4 if d.m == 1 else 1e-5, 3)
+        zstep = 0.05 * float(np.min(d.z_max - d.z_min))
+        Y, Z, A = closed_loop_sequence(d, FloatModel(d), STEPS, zstep, 1e-4, 3)
     else:
-        Y, Z, A = sequences(d, STEPS, 3, "random", 0.05 if d.m == 1 else 0.0005)
+        Y, Z, A = sequences(d, STEPS, 3, "saturating")
     real = np.float32 if numeric == "float32" else np.int32
     if numeric == "fixed":
         fy, fz = r.formats.frac["y"][0], r.formats.frac["zc"][0]
@@ -133,8 +134,9 @@ def main() -> int:
     for tool in ("valgrind", "arm-none-eabi-gcc", "gcc"):
         if shutil.which(tool) is None:
             raise SystemExit(f"bench_codegen: {tool} not found (make setup installs it)")
-    design = load_design(DESIGN)
-    print(f"bench_codegen: {DESIGN}, {STEPS} steps per run; targets <= {TARGET_IPM:g} instr/MAC, "
+    path = sys.argv[1] if len(sys.argv) > 1 else DESIGN
+    design = load_design(path)
+    print(f"bench_codegen: {path}, {STEPS} steps per run; targets <= {TARGET_IPM:g} instr/MAC, "
           f"<= {TARGET_TEXT} B text, <= {TARGET_RAM} B RAM per axis")
     print("instr/step: typical scenario (stress run in brackets); instr/MAC and its ratio from the scenario")
     print(f"{'axis':<13}{'numeric':<9}{'instr/step':>19}{'MACs nz/dense':>15}{'instr/MAC':>11}{'ratio':>7}"

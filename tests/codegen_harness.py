@@ -30,7 +30,7 @@ def ghv_design() -> dict:
 
 @functools.lru_cache(maxsize=None)
 def ghv_generated(numeric: str) -> Generated:
-    """The GHV longitudinal axis (the lateral design as printed is refused, see test_codegen_refusal)."""
+    """The GHV longitudinal axis of the Appendix design (its lateral axis as printed is refused)."""
     return generate(ghv_design(), numeric=numeric, axes=["longitudinal"])
 
 
@@ -164,23 +164,14 @@ def sequences(d, steps: int, seed: int, kind: str = "random", amplitude: float =
     return Y, Z, A
 
 
-PHYS_LATERAL = "lateral_physical_phi"
+LINEARIZED = "vehicles/ghv_m6_80kft_linearized.toml"
 
 
 @functools.lru_cache(maxsize=None)
-def physical_lateral_design(tmpdir: str = "/tmp") -> dict:
-    """The GHV lateral axis with the rigid-body phi row (phi' = p) and X22 from (34): a two-input axis whose
-    synthesis completes. Its certificate fails on cond(P) and its sampled loop is marginal at 400 Hz, so it
-    is generated with force=True: the back-to-back tests drive the controller open loop, which is all they
-    need from it."""
-    text = (ROOT / "vehicles" / "ghv_m6_80kft.toml").read_text()
-    text = text.replace("[-0.0002, 0.8536, 0.0, 0.0]]", "[-0.0002, 1.0, 0.0, 0.0]]")
-    text = text.replace('X22 = [[2.0]]             # Remark 4 (p - m >= n - p): X22 chosen, A32 solved from (34), U from (44)',
-                        'X22 = "eq34"')
-    assert "1.0, 0.0, 0.0]]" in text and text.count('X22 = "eq34"') == 2, "design file layout changed"
-    path = Path(tmpdir) / "crmgen_test_ghv_lateral_physical.toml"
-    path.write_text(text)
-    return load_design(str(path))
+def linearized_design() -> dict:
+    """The design built from the plant's own linearisation (physical phi row): both axes pass their
+    certificates and the discrete closed-loop check, so the lateral (two-input) axis is generated unforced."""
+    return load_design(LINEARIZED)
 
 
 def design_with(design: dict, axis: str, **adaptive) -> dict:

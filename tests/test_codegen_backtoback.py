@@ -1,15 +1,12 @@
 """Back-to-back: the generated C (compiled with cffi) against the Python models of the same discrete step.
 
 * fixed: bit for bit against FixedModel (every command, every status word, Theta at the end);
-* float32: within a stated tolerance of the float64 model. Longitudinal: against the float64 model as
-  designed (tolerance 2e-3 deg). Two-input lateral axis: its design is so sensitive that rounding the
-  coefficients to float32 alone moves the command by about 0.9 deg (codegen reports this as the quantisation
-  effect), so the float32 C is checked against the float64 model with the float32 coefficients the C
-  really has. Even then float32 arithmetic drifts in its slow near-unit modes (0.9987): the measured
-  difference reaches 14 % of the command over 1500 steps, and the stated tolerance is 20 % of the largest
-  command (plus 1e-3 deg), and the same for Theta. This is a property of that design (cond(P) 8e10), which its certificate already
-  flags, not of the code: for the well-conditioned longitudinal axis the difference is 2e-5 deg.
-  The status words must agree on at least 99 % of the steps.
+* float32: within 2e-3 deg (commands) and 1e-3 relative (Theta) of the float64 model, with the status
+  words equal on at least 99 % of the steps (a limit decided differently by one rounding may flip one).
+  Measured: up to 8e-4 deg on saturating sequences, 4e-5 deg on random ones.
+
+Axes: the GHV longitudinal axis (one input) and the lateral axis of the plant's own linearisation
+(vehicles/ghv_m6_80kft_linearized.toml: two inputs, three measurements).
 """
 
 from __future__ import annotations
@@ -17,12 +14,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from codegen_harness import (Compiled, closed_loop_sequence, design_with, ghv_design, physical_lateral_design,
+from codegen_harness import (Compiled, closed_loop_sequence, design_with, ghv_design, linearized_design,
                              sequences, write)
 from generator.codegen.generate import generate
-from generator.codegen.ir import step_matrices
 from generator.codegen.reference import (ADAPT_FROZEN, DEADZONE, INPUT_FAULT, POS_LIMITED, PROJECTED, RATE_LIMITED,
-                                         FixedModel, FloatModel, float32_coefficients, to_raw)
+                                         FixedModel, FloatModel, to_raw)
 
 STEPS = 1500
 
@@ -31,7 +27,7 @@ def _axis(kind: str):
     """(design, axis, force) of the two test axes."""
     if kind == "longitudinal":
         return ghv_design(), "longitudinal", False
-    return physical_lateral_design(), "lateral", True
+    return linearized_design(), "lateral", False
 
 
 _BUILT: dict = {}
@@ -48,10 +44,9 @@ def _build(design, axis, numeric, force, tmp_path_factory, tag=""):
 
 
 def _scenarios(d, seed):
-    amp = 0.05 if d.m == 1 else 0.0005
-    zstep = 0.05 * float(np.min(d.z_max - d.z_min)) if d.m == 1 else 0.01
-    out = {kind: sequences(d, STEPS, seed, kind, amp) for kind in ("random", "saturating", "faults")}
-    out["closed_loop"] = closed_loop_sequence(d, FloatModel(d), STEPS, zstep, 1e-4 if d.m == 1 else 1e-5, seed)
+    zstep = 0.05 * float(np.min(d.z_max - d.z_min))
+    out = {kind: sequences(d, STEPS, seed, kind) for kind in ("random", "saturating", "faults")}
+    out["closed_loop"] = closed_loop_sequence(d, FloatModel(d), STEPS, zstep, 1e-4, seed)
     return out
 
 
@@ -92,18 +87,13 @@ def test_float32_c_stays_within_tolerance_of_float64_model(axis_kind, tmp_path_f
     design, axis, force = _axis(axis_kind)
     c, r = _build(design, axis, "float32", force, tmp_path_factory)
     d = r.discrete
-    if d.m == 1:
-        model, tol_u = FloatModel(d), 2e-3
-    else:
-        model, tol_u = FloatModel(d, float32_coefficients(step_matrices(d))), None
+    model = FloatModel(d)
     for kind, (Y, Z, A) in _scenarios(d, 12).items():
         Uc, Sc, Um, Sm, tc, tm = _run(c, model, Y, Z, A)
         assert np.all(np.isfinite(Uc)), kind
-        tol = tol_u if tol_u is not None else 0.2 * float(np.max(np.abs(Um))) + 1e-3
-        assert np.max(np.abs(Uc - Um)) <= tol, (kind, float(np.max(np.abs(Uc - Um))))
+        assert np.max(np.abs(Uc - Um)) <= 2e-3, (kind, float(np.max(np.abs(Uc - Um))))
         assert np.mean(Sc == Sm) >= 0.99, kind
-        rel = 1e-3 if tol_u is not None else 0.2          # Theta: same reasoning, relative to its size
-        assert np.max(np.abs(tc - tm)) <= rel * max(1.0, float(np.max(np.abs(tm)))) + 1e-3, kind
+        assert np.max(np.abs(tc - tm)) <= 1e-3 * max(1.0, float(np.max(np.abs(tm)))), kind
 
 
 @pytest.mark.parametrize("numeric", ["float32", "fixed"])

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from codegen_harness import (ROOT, WARN, closed_loop_sequence, ghv_design, ghv_generated, physical_lateral_design,
+from codegen_harness import (ROOT, WARN, closed_loop_sequence, ghv_design, ghv_generated, linearized_design,
                              sequences, write)
 from generator.codegen.generate import generate
 from generator.codegen.reference import FixedModel, FloatModel, to_raw
@@ -97,7 +97,7 @@ def _gcc(args, cwd):
 
 @pytest.mark.parametrize("numeric", NUMERICS)
 def test_compiles_warning_free_natively_and_for_cortex_m(numeric, tmp_path):
-    gen = generate(physical_lateral_design(), numeric=numeric, force=True)   # both axes, one and two inputs
+    gen = generate(linearized_design(), numeric=numeric)   # both axes: one and two inputs
     out = write(gen, tmp_path)
     for src in ("ghv_lon.c", "ghv_lat.c", "crm_runtime.c"):
         r = _gcc(["gcc", *WARN, "-O2", "-c", src, "-o", f"{src}.o"], out)

@@ -208,3 +208,18 @@ def test_the_ground_link_refuses_anything_but_loopback():
     for bad in ("10.0.0.1:14550", "224.0.0.1:5000", "127.0.0.1:99999", "127.0.0.1"):
         with pytest.raises(LinkError):
             loopback_address(bad, "--gcs-mirror")
+
+
+def test_with_can_resolution_on_the_hil_link_the_mode_difference_collapses(twice, separate, fcu_build, adaptive,
+                                                                           tmp_path):
+    """The encodings are what separates the modes: give the HIL values CAN's resolutions and the difference
+    shrinks in every channel (measured 5x on aileron and rudder to 200x on the elevator). What is left: values
+    within float32 rounding of a half-LSB tie that C's roundf and the simulator's round resolve differently
+    (one 0.001 deg command step), and float32 rounding of the quaternion and atan2f path."""
+    q = runner.run(adaptive, fcu_build, tmp_path, mode="process", duration_s=FLIGHT_S, hil_quantise_like_can=True)
+    a = twice[0]
+    plain = {k: float(np.max(np.abs(a.traces[k] - separate[0].traces[k]))) for k in BOUND}
+    quant = {k: float(np.max(np.abs(a.traces[k] - q.traces[k]))) for k in BOUND}
+    for k in BOUND:
+        assert quant[k] <= plain[k] / 4.0, (k, quant[k], plain[k])
+    assert quant["pos_elev"] <= plain["pos_elev"] / 50.0
