@@ -9,7 +9,10 @@ Encoding against the in-process mode: here the FCU receives float32 rates and a 
 atan2f in the FCU, about 1e-7 rad), and the plant receives float32 normalised commands; on CAN the rates and
 angles are 1e-4 rad(/s) integers (rounding error up to 5e-5) and the commands 0.001 deg integers (up to
 5e-4 deg). The two modes therefore differ by that quantisation, fed through the closed loop
-(tests/test_sil_modes.py states and checks the bound).
+(tests/test_sil_run.py states and checks the bound). ``quantise_like_can`` rounds the HIL values to the
+DBC's resolutions on the simulator side (rates and angles before sending, commands after receiving): the
+difference between the modes then shrinks 5x to 200x (tests/test_sil_run.py), the rest being half-LSB ties
+that float32 and float64 rounding resolve differently and float32 rounding of the quaternion path.
 """
 
 from __future__ import annotations
@@ -42,9 +45,21 @@ def _i16(v: float) -> int:
     return max(-32768, min(32767, int(round(v))))
 
 
+def _can_lsb() -> dict[str, float]:
+    """Resolutions of the signals the controllers use, from the DBC (the CAN path's quantisation)."""
+    from .bus import load_dbc
+
+    db = load_dbc()
+    lsb = {k.lower(): db.get_message_by_name("IMU_RATES").get_signal_by_name(k).scale for k in ("P", "Q", "R")}
+    lsb |= {k.lower(): db.get_message_by_name("IMU_ATT").get_signal_by_name(k).scale for k in ("PHI", "THETA", "PSI")}
+    lsb["cmd"] = db.get_message_by_name("SRV_CMD_ELEV").get_signal_by_name("CMD").scale
+    return lsb
+
+
 class SeparateProcess:
-    def __init__(self, build: Build, hil_tlog: Path, dialect):
+    def __init__(self, build: Build, hil_tlog: Path, dialect, quantise_like_can: bool = False):
         self.build = build
+        self.lsb = _can_lsb() if quantise_like_can else None
         self.d = dialect
         self.tlog_path = Path(hil_tlog)
         self.sock = udp_socket()
@@ -109,6 +124,10 @@ class SeparateProcess:
 
     def exchange(self, k: int, t_s: float, t_us: int, s: dict, x) -> list[float]:
         self._t_last = t_us
+        if self.lsb is not None:
+            s = dict(s)
+            for k in ("p", "q", "r", "phi", "theta", "psi"):
+                s[k] = round(s[k] / self.lsb[k]) * self.lsb[k]
         q = _quat(s["phi"], s["theta"], s["psi"])
         self._send(t_us, self.mav.hil_state_quaternion_encode(
             t_us, q, s["p"], s["q"], s["r"], 0, 0, int(round(s["altitude"] * FT * 1000.0)),
@@ -120,7 +139,10 @@ class SeparateProcess:
             t_us, s["ax"] * FT, s["ay"] * FT, s["az"] * FT, s["p"], s["q"], s["r"], 0.0, 0.0, 0.0,
             0.0, 0.0, 0.0, 0.0, updated, 0))
         m = self._recv_until("HIL_ACTUATOR_CONTROLS", t_us, lambda m: m.time_usec == t_us)
-        return [m.controls[i] * self.limits[i] for i in range(3)]
+        u = [m.controls[i] * self.limits[i] for i in range(3)]
+        if self.lsb is not None:
+            u = [round(v / self.lsb["cmd"]) * self.lsb["cmd"] for v in u]
+        return u
 
     def finish(self, ground) -> dict[str, int]:
         t_us = self._t_last

@@ -60,13 +60,14 @@ def _condition(build: Build) -> tuple[float, float]:
 
 def run(scenario: Scenario, build: Build, out_dir: Path, mode: str = "inproc",
         duration_s: float | None = None, pace: float | None = None,
-        gcs_mirror: tuple[str, int] | None = None) -> RunResult:
+        gcs_mirror: tuple[str, int] | None = None, hil_quantise_like_can: bool = False) -> RunResult:
     """Fly ``scenario`` with the FCU of ``build``; write the logs into ``out_dir``.
 
     ``duration_s`` shortens the flight (tests); the scenario's own duration otherwise. ``pace`` slows the loop
     to at most that many times real time (e.g. 1.0 to watch it live from a ground station); it changes when
     ticks happen on the wall clock, never what they compute. ``gcs_mirror`` (127.0.0.1, port): an outside ground
     station (MAVProxy: ``mavproxy.py --master=udpin:127.0.0.1:PORT``) that receives a copy of the telemetry.
+    ``hil_quantise_like_can`` (separate-process mode): round the HIL values to the CAN resolutions (sil/hil.py).
     """
     if pace is not None and not pace > 0:
         raise ValueError(f"pace must be > 0, got {pace!r}")
@@ -106,7 +107,7 @@ def run(scenario: Scenario, build: Build, out_dir: Path, mode: str = "inproc",
         link = InProcess(build, out_dir / "can.blf", tick_us=period_us, initial_cmd_deg=fcu_trim)
     else:
         from .hil import SeparateProcess
-        link = SeparateProcess(build, out_dir / "hil.tlog", dialect)
+        link = SeparateProcess(build, out_dir / "hil.tlog", dialect, quantise_like_can=hil_quantise_like_can)
     try:
         link.start(u_trim_deg=fcu_trim, y_trim=y_trim, limits_deg=limits, phi_cmd_rad=sp0.phi_deg * RAD,
                    q_cmd_rad_s=sp0.q_deg_s * RAD, adapt=scenario.adapt)
