@@ -1,0 +1,154 @@
+"""The batch C step: batch.c.j2 rendered for a generated design, compiled with the generated code, the C
+runtime and the plant's kernel into one shared library, loaded with cffi (ABI mode).
+
+Built into ``<gen>/../cbatch-<hash>/`` (under build/, never the repository) once per content hash; a file lock
+makes concurrent first uses by campaign workers build it once. The controllers are compiled with the SIL's
+flags (sil/build.py) and the plant kernel with the plant's (sil/plant/kernel.py), so a vehicle gives the
+numbers of the SIL's flight code and of Plant(backend="c").
+"""
+
+from __future__ import annotations
+
+import fcntl
+import hashlib
+import json
+import os
+import shutil
+import subprocess
+import tempfile
+from pathlib import Path
+
+import cffi
+import numpy as np
+
+from generator.errors import CrmgenError
+
+HERE = Path(__file__).resolve().parent
+TEMPLATE = HERE / "batch.c.j2"
+
+CDEF = """
+size_t cb_sizeof_vehicle(void);
+void cb_init(void *v, uint32_t n, const float *y_trim, const float *u_trim_deg);
+void cb_step(void *v, uint32_t n, const float *sig, const float *cmd, const uint8_t *adapt, float *u_deg,
+             float *theta_norm, uint32_t *faults);
+void cb_plant_aux(uint32_t n, const double *x, const double *u, const double *P, double *aux);
+uint32_t cb_plant_step(uint32_t n, double *x, const double *u, const double *P, double dt_s, int substeps,
+                       uint8_t *lost, int32_t *done, double *aux);
+"""
+
+_ffi = cffi.FFI()
+_ffi.cdef(CDEF)
+_LOADED: dict[str, object] = {}
+
+
+class BatchBuildError(CrmgenError, RuntimeError):
+    """The batch library could not be built (no manifest, no compiler, a compiler error)."""
+
+
+def _render(manifest: dict, where: str) -> tuple[str, list[dict]]:
+    import jinja2
+
+    from sil.build import COMMANDS, SIGNALS, axes_ir
+    from sil.plant import sixdof
+
+    env = jinja2.Environment(loader=jinja2.FileSystemLoader(str(HERE)), undefined=jinja2.StrictUndefined,
+                             trim_blocks=True, lstrip_blocks=True, keep_trailing_newline=True)
+    axes = axes_ir(manifest, where)
+    text = env.get_template(TEMPLATE.name).render(
+        axes=axes, numeric=manifest.get("numeric", "float32"), n_sig=len(SIGNALS), n_cmd=len(COMMANDS),
+        nstate=sixdof.NSTATE, nparam=sixdof.NPARAM, naux=sixdof.NAUX)
+    return text, axes
+
+
+def _run(cmd: list[str], what: str) -> None:
+    proc = subprocess.run(cmd, capture_output=True, text=True)
+    if proc.returncode != 0:
+        err = (proc.stderr or proc.stdout).strip().splitlines()
+        first = next((ln for ln in err if "error" in ln.lower()), err[0] if err else "")
+        raise BatchBuildError(f"{what} failed: {first.strip()}")
+
+
+class BatchLib:
+    """The loaded library and the axes it steps (in manifest order)."""
+
+    def __init__(self, path: Path, axes: list[dict], manifest: dict):
+        key = str(path)
+        if key not in _LOADED:
+            _LOADED[key] = _ffi.dlopen(key)
+        self.lib = _LOADED[key]
+        self.ffi = _ffi
+        self.path = path
+        self.axes = [a["name"] for a in axes]
+        self.manifest = manifest
+        self.vehicle_size = int(self.lib.cb_sizeof_vehicle())
+
+    def ptr(self, a: np.ndarray, ctype: str):
+        if not a.flags.c_contiguous:
+            raise ValueError("batch arrays must be C-contiguous")
+        return _ffi.from_buffer(ctype + "[]", a)
+
+
+def build(gen: str | Path, cc: str = "gcc") -> BatchLib:
+    """Build (or reuse) the batch library for the flight code generated in ``gen``.
+
+    Raises
+    ------
+    BatchBuildError
+        Missing manifest or generated C, unusable manifest, no compiler, compiler error.
+    """
+    from sil.build import CFLAGS
+    from sil.plant import kernel
+
+    gen = Path(gen).resolve()
+    mpath = gen / "manifest.json"
+    try:
+        manifest = json.loads(mpath.read_text())
+    except FileNotFoundError:
+        raise BatchBuildError(f"{mpath}: no codegen manifest") from None
+    except json.JSONDecodeError as exc:
+        raise BatchBuildError(f"{mpath}: not JSON ({exc.msg}, line {exc.lineno})") from None
+    try:
+        text, axes = _render(manifest, str(mpath))
+    except CrmgenError as exc:
+        raise BatchBuildError(str(exc)) from None
+    c_gen = sorted(gen.glob("*.c"))
+    if not c_gen:
+        raise BatchBuildError(f"{gen}: no generated C files")
+    ksrc = kernel.source()
+    h = hashlib.sha256()
+    for part in (text, ksrc, json.dumps([cc, CFLAGS, kernel.CFLAGS])):
+        h.update(part.encode())
+    for p in [*c_gen, *sorted(gen.glob("*.h"))]:
+        h.update(p.name.encode())
+        h.update(p.read_bytes())
+    digest = h.hexdigest()[:16]
+    out = gen.parent / f"cbatch-{gen.name}-{digest}"
+    lib = out / "libcbatch.so"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with open(gen.parent / f".cbatch-{gen.name}.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if not lib.exists():
+            if shutil.which(cc) is None:
+                raise BatchBuildError(f"{cc}: compiler not found (run `make setup-sil`)")
+            with tempfile.TemporaryDirectory(dir=out.parent) as tmp:
+                t = Path(tmp)
+                (t / "batch.c").write_text(text)
+                (t / "plant_kernel.c").write_text(ksrc)
+                objs = []
+                for src in [t / "batch.c", *c_gen]:
+                    obj = t / (src.stem + ".o")
+                    _run([cc, *CFLAGS, "-fPIC", "-I", str(gen), "-c", str(src), "-o", str(obj)], f"gcc {src.name}")
+                    objs.append(obj)
+                kobj = t / "plant_kernel.o"
+                _run([cc, *kernel.CFLAGS, "-fPIC", "-Dghv_step=cbk_ghv_step", "-Dghv_derivative=cbk_ghv_derivative",
+                      "-c", str(t / "plant_kernel.c"), "-o", str(kobj)], "gcc plant kernel")
+                _run([cc, "-shared", *map(str, objs), str(kobj), "-lm", "-o", str(t / "libcbatch.so")],
+                     "gcc (libcbatch.so)")
+                tmp_out = t / "out"
+                tmp_out.mkdir()
+                shutil.move(str(t / "libcbatch.so"), str(tmp_out / "libcbatch.so"))
+                (tmp_out / "batch.c").write_text(text)
+                if out.exists():
+                    shutil.rmtree(out)
+                os.replace(tmp_out, out)
+    return BatchLib(lib, axes, manifest)
