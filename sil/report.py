@@ -197,6 +197,6 @@ def summary(results: list[tuple[object, dict]], path: Path, numeric: str, design
                   f"{m['max_surface_deg']:.1f} deg over {m['t_end_s']:.1f} s. The plant was not tuned to make it so."]
     lines += ["", "Adaptation in (c) is outside what the theory covers here (PAPER-NOTES: ||Psi|| beyond Omega, "
               "non-diagonal Lambda, a trim bias): a recovery is empirical evidence from this model, not a proof.", ""]
-    for r, m in results:
-        lines += [f"## {m['scenario']}", "", f"![{m['scenario']}]({m['scenario']}/response.png)", ""]
+    lines += ["## Side by side", "", "| " + " | ".join(names) + " |", "|" + "---|" * len(names),
+              "| " + " | ".join(f"![{n}]({n}/response.png)" for n in names) + " |", ""]
     Path(path).write_text("\n".join(lines) + "\n")
