@@ -1,0 +1,55 @@
+"""Static analysis of the generated flight code and c_runtime/ (verify/static.py): cppcheck + MISRA, clang-tidy,
+gcc -fanalyzer, against the committed deviation list."""
+
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from verify import static  # noqa: E402
+from verify.common import VerifyError  # noqa: E402
+
+
+def test_every_deviation_has_a_justification_and_a_scope():
+    devs = static.load_deviations()
+    assert devs, "the deviation list is empty or unreadable"
+    for d in devs:
+        assert d.tool in ("cppcheck", "clang-tidy", "gcc-analyzer"), d
+        assert d.pattern and len(d.why) >= 20, d
+
+
+def test_deviation_list_refuses_an_entry_without_justification(tmp_path):
+    bad = tmp_path / "dev.txt"
+    bad.write_text("cppcheck | misra-c2012-15.5 | * | return | ok\n")
+    with pytest.raises(VerifyError, match="justification"):
+        static.load_deviations(bad)
+
+
+def test_a_deviation_covers_only_its_construct():
+    d = static.Deviation("cppcheck", "misra-c2012-10.1", "crm_runtime.h", r">> s\);", "x" * 30, 1)
+    hit = static.Finding("cppcheck", "misra-c2012-10.1", "c_runtime", "crm_runtime.h", 1, "m",
+                         "return crm_sat32((acc + ((int64_t)1 << (s - 1u))) >> s);")
+    other = static.Finding("cppcheck", "misra-c2012-10.1", "c_runtime", "crm_runtime.h", 2, "m", "x = y >> 3;")
+    assert d.matches(hit) and not d.matches(other)
+
+
+@pytest.fixture(scope="module")
+def result():
+    return static.run()
+
+
+def test_the_analysers_ran_and_saw_the_code(result):
+    # the MISRA addon always has something to say about these units (deviated or not): zero would mean it
+    # did not run
+    assert result.per_tool["cppcheck"] > 0
+    units = {f.unit for f in result.findings}
+    assert {"gen-fixed", "gen-float32", "c_runtime"} <= units
+
+
+def test_static_analysis_has_no_finding_outside_the_deviation_list(result):
+    static.report(result, static.OUT / "static.md")
+    assert not result.unlisted, "unlisted findings (see verify/FINDINGS.md):\n" + "\n".join(
+        str(f) for f in result.unlisted)
