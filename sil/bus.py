@@ -123,6 +123,10 @@ class SensorNode:
         self.counts = NodeCounts()
 
     def publish(self, tick: int, t_s: float, t_us: int, sample: dict[str, float]) -> None:
+        # A transmit-only node: the virtual bus still queues every other node's frames for it; drop them
+        # (otherwise a long flight accumulates them all in memory).
+        while self.bus.recv(timeout=0.0) is not None:
+            pass
         valid = 0
         for fr, sig, div in self.frames:
             if tick % div:
