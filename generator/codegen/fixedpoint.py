@@ -11,7 +11,8 @@ Ranges (proven bounds on |x|), from the declared input ranges:
 * x_m: the l1 norm of the discrete CRM (x_m+ = A_mm x_m + B_w w, w = [x_e; z_cmd; dy; v]) applied to
   the bounds of w: exact for independent inputs, evaluated as a finite sum plus a geometric tail bound;
 * e_y, s, g, v: interval bounds of their rows; Theta: the projection bound theta_max.
-Every format keeps one guard bit, so a bound exceeded by rounding saturates instead of overflowing.
+The x_m bound is then re-proven with the quantisation of its rows (rounding and coefficient errors) as an
+extra bounded disturbance, and must still fit the chosen format. Every format keeps one guard bit.
 """
 
 from __future__ import annotations
@@ -197,6 +198,24 @@ def analyse(d: DiscreteAxis, st: Step | None = None) -> Formats:
     for j in range(m):
         rows["u"].append(_control_row(j, st.KxT[j], F, B, fu, ftheta, d.theta_max))
         u_theta_shift.append([ftheta + F["xm"][i] - (fu + rows["u"][j].shift) for i in range(n)])
+    # Quantisation as a disturbance of the CRM rows: rounding of each row (1/2 LSB of x_m) and the
+    # coefficient errors (at most 1/2 LSB of each integer coefficient times its input's bound). The x_m
+    # bound must still fit its format with this disturbance added; it is the bound the header states.
+    dist = np.zeros(n)
+    for i, r in enumerate(rows["xn"][:n]):
+        coef_err = sum(2.0 ** -(F["xc"][i] + r.shift - F[ref[0]][ref[1]] + 1) * B[ref[0]][ref[1]]
+                       for _, ref in r.terms)
+        dist[i] = 2.0 ** -(F["xc"][i] + 1) + coef_err + sum(
+            2.0 ** -(F["xc"][i] + r.shift - F[ref[0]][ref[1]] + 1) * B[ref[0]][ref[1]]
+            for c, ref in zip(st.M[i], win) if c != 0.0 and all(t[1] != ref for t in r.terms))
+    Bxm_q = l1_bounds(Amm, np.hstack([Bw, np.eye(n)]), np.concatenate([wmax, dist])) * (1.0 + 1e-6)
+    for i in range(n):
+        if Bxm_q[i] * 2.0 ** F["xm"][i] >= 2.0 ** 31:
+            raise CrmgenError(f"fixed point: x_m[{i}] bound {Bxm_q[i]:.6g} with quantisation exceeds its format "
+                              f"Q{31 - F['xm'][i]}.{F['xm'][i]}")
+    B["xm"] = Bxm_q.tolist()
+    B["xc"] = B["xm"] + B["xe"]
+    B["xn"] = B["xc"]
     theta_shift = [[F["g"][i] + fs - ftheta for j in range(m)] for i in range(n)]
     if min(min(r) for r in theta_shift) < 1:
         raise CrmgenError("fixed point: Theta increment format finer than g s (shift < 1)")
