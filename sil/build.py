@@ -171,8 +171,14 @@ def _mavlink_xml_dir() -> Path:
     return Path(pymavlink.__file__).resolve().parent / "dialects" / "v20"
 
 
-def build(gen: Path, out: Path, cc: str = "gcc") -> Build:
+SANITIZE = ["-fsanitize=address,undefined", "-fno-sanitize-recover=all", "-fno-omit-frame-pointer", "-g"]
+
+
+def build(gen: Path, out: Path, cc: str = "gcc", sanitize: bool = False) -> Build:
     """Generate the codecs and compile the FCU against the generated flight code in ``gen``.
+
+    ``sanitize``: build with AddressSanitizer and UndefinedBehaviorSanitizer, aborting on the first finding
+    (the separate-process executable then dies and the HIL link reports it).
 
     Raises
     ------
@@ -193,7 +199,7 @@ def build(gen: Path, out: Path, cc: str = "gcc") -> Build:
     import cantools
     import pymavlink
 
-    key = _sha(inputs, json.dumps([cc, CFLAGS, CFLAGS_STRICT, cantools.__version__, pymavlink.__version__,
+    key = _sha(inputs, json.dumps([cc, CFLAGS, CFLAGS_STRICT, sanitize, cantools.__version__, pymavlink.__version__,
                                    Path(__file__).read_text()]))
     b = Build(out=out, gen=gen, lib=out / "libfcu.so", exe=out / "fcu_sil", pymav=out / "pymav",
               manifest=manifest)
@@ -236,10 +242,12 @@ def build(gen: Path, out: Path, cc: str = "gcc") -> Build:
                 FCU_DIR / "fcu_main.c"]:
         obj = obj_dir / (src.stem + ".o")
         warn = CFLAGS_CODEC if src.parent == can_dir else CFLAGS_STRICT
-        _run([cc, *CFLAGS, *warn, *inc, "-c", str(src), "-o", str(obj)], f"gcc {src.name}")
+        san = SANITIZE if sanitize else []
+        _run([cc, *CFLAGS, *san, *warn, *inc, "-c", str(src), "-o", str(obj)], f"gcc {src.name}")
         objs.append(str(obj))
-    _run([cc, "-shared", *objs[:-1], "-lm", "-o", str(b.lib)], "gcc (libfcu.so)")
-    _run([cc, *objs, "-lm", "-o", str(b.exe)], "gcc (fcu_sil)")
+    san = SANITIZE if sanitize else []
+    _run([cc, *san, "-shared", *objs[:-1], "-lm", "-o", str(b.lib)], "gcc (libfcu.so)")
+    _run([cc, *san, *objs, "-lm", "-o", str(b.exe)], "gcc (fcu_sil)")
     stamp.write_text(key)
     return b
 

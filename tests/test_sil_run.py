@@ -223,3 +223,16 @@ def test_with_can_resolution_on_the_hil_link_the_mode_difference_collapses(twice
     for k in BOUND:
         assert quant[k] <= plain[k] / 4.0, (k, quant[k], plain[k])
     assert quant["pos_elev"] <= plain["pos_elev"] / 50.0
+
+
+def test_fcu_executable_flies_clean_under_address_and_undefined_behaviour_sanitizers(fcu_build, adaptive,
+                                                                                    tmp_path):
+    """The C application layer, codecs and generated controllers, built with ASan and UBSan (abort on the
+    first finding), fly a second of scenario (c) in separate-process mode to the end."""
+    from sil import build
+
+    from sil_support import OUT
+
+    b = build.build(fcu_build.gen, OUT / "fcu" / "float32-sanitize", sanitize=True)
+    r = runner.run(adaptive, b, tmp_path, mode="process", duration_s=1.0)
+    assert not r.diverged and r.counts["fcu_steps"] == int(round(1.0 * b.manifest["rate_hz"]))
