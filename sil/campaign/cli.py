@@ -103,8 +103,9 @@ def cmd_campaign(args: argparse.Namespace) -> int:
         r = d["phi_rmse_deg_kept"]
         p50 = "-" if r["p50"] is None else f"{r['p50']:.2f}"
         p90 = "-" if r["p90"] is None else f"{r['p90']:.2f}"
-        print(f"crmgen campaign: {c}: lost {d['lost']} of {d['flights']} ({100 * d['loss_rate']:.1f} %); phi RMSE "
-              f"of kept flights p50 {p50} / p90 {p90} deg")
+        rate = "-" if d["loss_rate"] is None else f"{100 * d['loss_rate']:.1f} %"
+        print(f"crmgen campaign: {c}: lost {d['lost']} of {d['flights']} flights ({rate}; {d['untrimmable']} cases "
+              f"untrimmable, not flown); phi RMSE of kept flights p50 {p50} / p90 {p90} deg")
     if "paired" in s:
         p = s["paired"]
         print(f"crmgen campaign: lost by the baseline and kept by the adaptive code: "

@@ -45,11 +45,15 @@ def summarise(campaign: Campaign, rows: list[dict]) -> dict:
         d.key.removeprefix("dispersions."): d.describe() for d in campaign.dispersions}}
     shown = [k for k in ("cg_shift_ft", "effectiveness", "cl_scale") if k in rows[0]] if rows else []
     shown += [k for k in dispersed(campaign) if k not in shown]
-    for c, rs in by.items():
+    for c, all_rs in by.items():
+        # a vehicle that has no trim within the surface limits is not flown: it is counted apart, since no
+        # flight code can be judged on it
+        rs = [r for r in all_rs if not _untrimmable(r)]
         lost = [r for r in rs if r["lost"]]
         kept = [r for r in rs if not r["lost"]]
         worst = sorted(rs, key=lambda r: (not r["lost"], r["t_end_s"] if r["lost"] else -r["phi_rmse_deg"]))[:WORST]
         out["controllers"][c] = {
+            "untrimmable": len(all_rs) - len(rs),
             "flights": len(rs), "lost": len(lost), "loss_rate": len(lost) / len(rs) if rs else None,
             "reasons": _reasons(lost),
             "phi_rmse_deg_kept": _pct([r["phi_rmse_deg"] for r in kept]),
@@ -62,7 +66,7 @@ def summarise(campaign: Campaign, rows: list[dict]) -> dict:
     if "baseline" in by and "adaptive" in by:
         b = {r["case"]: r for r in by["baseline"]}
         a = {r["case"]: r for r in by["adaptive"]}
-        both = sorted(set(a) & set(b))
+        both = sorted(c for c in set(a) & set(b) if not _untrimmable(a[c]))
         out["paired"] = {
             "cases": len(both),
             "lost_by_baseline_kept_by_adaptive": [c for c in both if b[c]["lost"] and not a[c]["lost"]],
@@ -71,6 +75,10 @@ def summarise(campaign: Campaign, rows: list[dict]) -> dict:
             "kept_by_both": sum(1 for c in both if not a[c]["lost"] and not b[c]["lost"]),
         }
     return out
+
+
+def _untrimmable(r: dict) -> bool:
+    return r["lost"] and r["reason"].startswith("no trim")
 
 
 def _reasons(lost: list[dict]) -> dict:
@@ -102,12 +110,16 @@ def maps(campaign: Campaign, rows: list[dict], out: Path) -> list[Path]:
         for ax, c in zip(axes[0], ctl):
             rs = [r for r in rows if r["controller"] == c]
             kept = [r for r in rs if not r["lost"]]
-            lost = [r for r in rs if r["lost"]]
+            lost = [r for r in rs if r["lost"] and not _untrimmable(r)]
+            untr = [r for r in rs if _untrimmable(r)]
+            if untr:
+                ax.scatter([r[xk] for r in untr], [r[yk] for r in untr], s=10, marker="s", c="0.75",
+                           label=f"no trim, not flown ({len(untr)})")
             ax.scatter([r[xk] for r in kept], [r[yk] for r in kept], s=14, marker="o", c="tab:green",
                        label=f"kept ({len(kept)})")
             ax.scatter([r[xk] for r in lost], [r[yk] for r in lost], s=20, marker="x", c="tab:red",
                        label=f"lost ({len(lost)})")
-            ax.set_title(f"{c}: {len(lost)} of {len(rs)} lost")
+            ax.set_title(f"{c}: {len(lost)} of {len(rs) - len(untr)} flights lost")
             ax.set_xlabel(LABELS.get(xk, xk))
             ax.grid(True, alpha=0.3)
             ax.legend(loc="lower left", fontsize=8)
@@ -129,12 +141,15 @@ def markdown(campaign: Campaign, s: dict, map_files: list[Path], extra: list[str
     lines = [f"# Campaign {campaign.name}", "", campaign.description, "",
              f"{s['cases']} cases, each flown with: {', '.join(campaign.controllers)}. Config `{campaign.path}`, "
              f"seed {campaign.seed}.", "", "Dispersions: " + "; ".join(f"{k} {v}" for k, v in s["dispersions"].items()),
-             "", "| controller | flights | lost | loss rate | why lost | phi RMSE p50 / p90 / p99 / max (kept), deg "
-             "| final phi error p50 / p90 / max (kept), deg |", "|---|---|---|---|---|---|---|"]
+             "", "Flights: cases that trim within the surface limits (the others cannot be flown by any flight code and "
+             "are counted as untrimmable). Lost: left the scenario's envelope or the model.", "",
+             "| controller | untrimmable | flights | lost | loss rate | why lost | phi RMSE p50 / p90 / p99 / max (kept), deg "
+             "| final phi error p50 / p90 / max (kept), deg |", "|---|---|---|---|---|---|---|---|"]
     for c, d in s["controllers"].items():
         r, f = d["phi_rmse_deg_kept"], d["phi_err_final_deg_kept"]
         why = ", ".join(f"{k} {n}" for k, n in d["reasons"].items()) or "-"
-        lines.append(f"| {c} | {d['flights']} | {d['lost']} | {100 * d['loss_rate']:.1f} % | {why} | "
+        rate = "-" if d["loss_rate"] is None else f"{100 * d['loss_rate']:.1f} %"
+        lines.append(f"| {c} | {d['untrimmable']} | {d['flights']} | {d['lost']} | {rate} | {why} | "
                      f"{_f(r['p50'])} / {_f(r['p90'])} / {_f(r['p99'])} / {_f(r['max'])} | "
                      f"{_f(f['p50'], '.3f')} / {_f(f['p90'], '.3f')} / {_f(f['max'], '.3f')} |")
     if "paired" in s:
