@@ -11,13 +11,13 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from . import tomlio
 from .errors import AssumptionError, DesignFileError
 
 SCHEMA_VERSION = 1
@@ -358,36 +358,6 @@ def _reference(r: _Reader) -> dict:
     return out
 
 
-def _merge(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
-    out = dict(base)
-    for k, v in over.items():
-        if isinstance(v, dict) and isinstance(out.get(k), dict):
-            out[k] = _merge(out[k], v)
-        else:
-            out[k] = v
-    return out
-
-
-def _read_toml(path: Path, depth: int = 0) -> dict[str, Any]:
-    try:
-        with open(path, "rb") as fh:
-            data = tomllib.load(fh)
-    except FileNotFoundError:
-        raise DesignFileError(f"{path}: no such file") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise DesignFileError(f"{path}: not valid TOML: {exc}") from None
-    except OSError as exc:
-        raise DesignFileError(f"{path}: cannot read: {exc.strerror}") from None
-    if "extends" in data:
-        base = data.pop("extends")
-        if not isinstance(base, str):
-            raise DesignFileError(f"{path}: extends: expected a file name")
-        if depth > 4:
-            raise DesignFileError(f"{path}: extends: chain too deep")
-        data = _merge(_read_toml(path.parent / base, depth + 1), data)
-    return data
-
-
 def load(path: str | Path) -> Vehicle:
     """Load and validate a design file.
 
@@ -408,7 +378,7 @@ def load(path: str | Path) -> Vehicle:
     """
     path = Path(path)
     src = str(path)
-    data = _read_toml(path)
+    data = tomlio.read_extending(path, DesignFileError, "file")
     r = _Reader(src, data, "")
     schema = r.raw("schema", SCHEMA_VERSION)
     if schema != SCHEMA_VERSION:
