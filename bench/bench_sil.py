@@ -34,6 +34,8 @@ def main() -> int:
             r = runner.run(sc, b, out / mode, mode=mode, duration_s=FLIGHT_S)
             rtf = r.t_end_s / r.wall_s
             best = rtf if best is None else max(best, rtf)
+            if mode == "inproc":
+                fps = r.counts["can_frames_sent"] / r.t_end_s   # CAN frames per second of flight
         print(f"{what}: {best:.1f}x real time ({1e6 * r.wall_s / (r.t_end_s * b.manifest['rate_hz']):.0f} us "
               f"per tick); target >= {TARGET:g}x: ratio {best / TARGET:.2f}")
     p = Plant(PlantConfig(uncertainty=Uncertainty(0.6, 1.6, 0.1)))
@@ -45,7 +47,24 @@ def main() -> int:
         p.step(tp.commands_deg, 1.0 / b.manifest["rate_hz"])
     wall = time.perf_counter() - t0
     print(f"plant alone ({p.backend} kernel, sensors + step per tick): {FLIGHT_S / wall:.0f}x real time "
-          f"({1e6 * wall / n:.0f} us per tick): the rest of a tick is the harness, python-can and cantools")
+          f"({1e6 * wall / n:.0f} us per tick)")
+    # What one CAN frame costs on python-can's virtual bus with the SIL's six nodes (send + every node's recv).
+    import can
+
+    buses = [can.Bus(interface="virtual", channel="bench-sil", preserve_timestamps=True) for _ in range(6)]
+    msg = can.Message(arbitration_id=0x100, data=bytes(8), is_extended_id=False)
+    frames = 4000
+    t0 = time.perf_counter()
+    for _ in range(frames):
+        buses[0].send(msg)
+        for bb in buses[1:]:
+            bb.recv(timeout=0.0)
+    per_frame = (time.perf_counter() - t0) / frames
+    for bb in buses:
+        bb.shutdown()
+    print(f"python-can virtual bus, 6 nodes: {1e6 * per_frame:.0f} us per frame delivered; the SIL's "
+          f"{fps:.0f} frames per second of flight alone cap the in-process mode at {1.0 / (fps * per_frame):.0f}x "
+          "real time")
     return 0
 
 
