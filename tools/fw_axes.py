@@ -30,6 +30,7 @@ def render(manifest: dict) -> str:
     items = " ".join(f"X({p}, {p.upper()})" for _, p in axes)
     includes = "\n".join(f'#include "{manifest["axes"][name]["header"]}"' for name, _ in axes)
     forced = " (FORCED: " + "; ".join(manifest.get("warnings", [])) + ")" if manifest.get("forced") else ""
+    forced = forced.replace("*/", "* /")  # the text goes into a C comment
     return (
         "/* Written by tools/fw_axes.py from manifest.json -- do not edit.\n"
         f" * Vehicle {manifest['vehicle']}, numeric {manifest['numeric']}, design sha256 {manifest['design_sha256']}"

@@ -167,12 +167,11 @@ def sequence(build: Build, n_ticks: int = 1600, seed: int = 8) -> tuple[np.ndarr
     Phases (fractions of the run): 0-25 % nominal tracking (sinusoids and noise within 3.5 % of the
     declared ranges, command steps within half the command range); 25-45 % saturation (commands at their
     limits against measurements at 80 % of theirs, so that position and rate limits act); 45-55 % sensor
-    faults, one every 8 steps (NaN, +-Inf, +-150 % of range, command out of range, a subnormal, -0.0).
-    Outside the saturation phase a measured output that is also regulated (same name) follows its command
-    0.1 s late, as it would in closed loop;
-    55-65 % adaptation off; then a reset of the adaptation and nominal tracking with random steps, with a
-    further reset every 200 steps. The trim is y_trim = 0 and u_trim = a quarter of each upper surface
-    limit, so that the trim path is exercised too.
+    faults, one every 8 steps (NaN, +-Inf, +-150 % of range, command out of range, a subnormal, -0.0);
+    55-65 % adaptation off; 65-100 % nominal tracking, with a reset of the adaptation at 65 % and every
+    200 steps after. Outside the saturation phase a measured output that is also regulated (same name)
+    follows its command 0.1 s late, as it would in closed loop. The trim is y_trim = 0 and u_trim = a
+    quarter of each upper surface limit, so that the trim path is exercised too.
     """
     rng = np.random.default_rng(seed)
     t = np.arange(n_ticks)
