@@ -6,12 +6,12 @@
 #   make pil          run every image under QEMU against its host twin and compare (tools/pil.py)
 #   make fw-report    size and worst-case stack per module (tools/stack_report.py)
 #
-# FW_DESIGN: the design the images are built from. The Appendix design's lateral axis is refused by codegen
-# (certificate: cond(P)); a linearised design file is used when one exists, otherwise codegen runs with
-# --force and every output names the build FORCED (fit for build, size and PIL equivalence, not for flight).
+# FW_DESIGN: the design the images are built from ($(DESIGN) by default). If codegen refuses it (the
+# Appendix design's lateral axis fails its certificate: cond(P)), codegen runs again with --force and every
+# output names the build FORCED (fit for build, size and PIL equivalence, not for flight).
 
 FW := build/fw
-FW_DESIGN ?= $(firstword $(wildcard vehicles/ghv_m6_80kft_linearized.toml) $(DESIGN))
+FW_DESIGN ?= $(DESIGN)
 FW_NUMERICS := float32 fixed
 FW_CODEGEN_DEPS := $(FW_DESIGN) $(shell find generator templates c_runtime -type f \( -name '*.py' -o -name '*.j2' -o -name '*.c' -o -name '*.h' \) 2>/dev/null)
 FW_SRC_DEPS := $(wildcard firmware/src/*.c firmware/src/*.h firmware/ld/*.ld firmware/host/*.c) \
