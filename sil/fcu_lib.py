@@ -19,7 +19,7 @@ CDEF = """
 typedef struct {
     uint32_t steps, can_rx, can_tx, can_rejected, can_bad_id, can_bad_len, can_bad_crc, can_repeated,
              can_skipped, gcs_rx, gcs_tx, gcs_dropped, gcs_bad_setpoint, hil_rx, hil_tx, stale,
-             faults_lon, faults_lat, can_tx_dropped;
+             faults_lon, faults_lat, can_tx_dropped, trim_refused;
 } fcu_counters_t;
 typedef struct {
     float u_trim_deg[3];
@@ -51,7 +51,7 @@ typedef struct {
     uint8_t len;
     uint8_t data[8];
 } fcu_can_frame_t;
-void fcu_init(const fcu_config_t *cfg);
+int fcu_init(const fcu_config_t *cfg);
 int fcu_can_rx(uint32_t id, const uint8_t *data, uint8_t len);
 int fcu_can_tx(fcu_can_frame_t *f);
 uint32_t fcu_gcs_rx(const uint8_t *buf, size_t len);
@@ -99,7 +99,11 @@ class Fcu:
         cfg.phi_cmd_rad = phi_cmd_rad
         cfg.q_cmd_rad_s = q_cmd_rad_s
         cfg.adapt = 1 if adapt else 0
-        self.lib.fcu_init(cfg)
+        refused = self.lib.fcu_init(cfg)
+        if refused:
+            from generator.errors import CrmgenError
+            raise CrmgenError(f"FCU: {refused} axis/axes refused the trim (u_trim {list(u_trim_deg)} deg, y_trim "
+                              f"{y_trim}): outside the design's declared ranges")
 
     def can_rx(self, frame_id: int, data: bytes | bytearray) -> int:
         self._data[0:len(data)] = bytes(data)

@@ -92,3 +92,31 @@ def test_c_codec_decodes_what_python_cantools_encodes_to_half_a_bit(fcu):
             scale = db.get_message_by_name(msg).get_signal_by_name(sig_name).scale
             assert abs(got[i] - sample[s]) <= 0.5 * scale * (1 + 1e-3) + 4e-7 * abs(sample[s]), s
     assert fcu.counters()["can_tx_dropped"] == 0
+
+
+def test_fcu_refuses_to_start_on_a_trim_outside_the_declared_ranges():
+    from generator.errors import CrmgenError
+
+    f = Fcu(built().lib)
+    with pytest.raises(CrmgenError, match="refused the trim"):
+        f.init([45.0, 0.0, 0.0], {}, [30.0] * 3, 0.0, 0.0, False)
+    assert f.counters()["trim_refused"] == 1
+    f.init([7.8, 0.0, 0.0], {}, [30.0] * 3, 0.0, 0.0, False)
+    assert f.counters()["trim_refused"] == 0
+
+
+def test_a_sample_flagged_invalid_is_stepped_as_missing_and_the_flight_code_counts_it(fcu):
+    db = bus.load_dbc()
+    fcu.init([7.8, 0.0, 0.0], {}, [30.0] * 3, 0.0, 0.0, False)
+    for k, valid in enumerate((0b11, 0b01, 0b11)):          # the middle set: attitude flagged invalid
+        for name, values in (("IMU_RATES", {"P": 0.0, "Q": 0.0, "R": 0.0}),
+                             ("IMU_ATT", {"PHI": 0.1, "THETA": 0.0, "PSI": 0.0}),
+                             ("IMU_TIME", {"TIME_US": 2500 * k, "VALID": valid})):
+            fid, data = _frame(db, name, values, counter=k)
+            fcu.can_rx(fid, data)
+        list(fcu.can_tx())
+        if k == 1:
+            assert math.isnan(fcu.status().sig[SIGNALS.index("phi")])
+    c = fcu.counters()
+    assert c["steps"] == 3 and c["stale"] == 1 and c["faults_lat"] == 1 and c["faults_lon"] == 0
+    assert all(math.isfinite(u) and abs(u) <= 30.0 for u in fcu.status().u_cmd_deg)

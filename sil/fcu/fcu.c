@@ -67,7 +67,7 @@ static void set_nan(float *v, uint32_t n)
     }
 }
 
-void fcu_init(const fcu_config_t *cfg)
+int fcu_init(const fcu_config_t *cfg)
 {
     memset(&F, 0, sizeof F);
     /* mavlink_helpers keeps the channel's parser state and packet sequence in its own static memory:
@@ -86,7 +86,9 @@ void fcu_init(const fcu_config_t *cfg)
     F.st.phi_cmd_rad = cfg->phi_cmd_rad;
     F.st.q_cmd_rad_s = cfg->q_cmd_rad_s;
     F.st.adapt = cfg->adapt;
-    fcu_axes_init(cfg->y_trim, cfg->u_trim_deg);
+    int refused = fcu_axes_init(cfg->y_trim, cfg->u_trim_deg);
+    F.st.c.trim_refused = (uint32_t)refused;
+    return refused;
 }
 
 /* ---- ground link (MAVLink channel 0) ---- */
@@ -412,6 +414,9 @@ int fcu_can_rx(uint32_t id, const uint8_t *data, uint8_t len)
     default: { /* RX_IMU_TIME: the sample set is complete, step on it */
         struct ghv_imu_time_t m;
         (void)ghv_imu_time_unpack(&m, data, len);
+        /* a group the sensor itself flags invalid counts as missing, whatever its frame said */
+        const uint32_t received = F.pending_groups;
+        F.pending_groups &= (uint32_t)m.valid;
         if ((F.pending_groups & GRP_CONTROL) != GRP_CONTROL) {
             F.st.c.stale++;
         }
@@ -421,6 +426,12 @@ int fcu_can_rx(uint32_t id, const uint8_t *data, uint8_t len)
         }
         if ((F.pending_groups & GRP_ATT) == 0u) {
             set_nan(&p[FCU_SIG_PHI], 3u);
+        }
+        if (((received & GRP_ACC) != 0u) && ((F.pending_groups & GRP_ACC) == 0u)) {
+            set_nan(&p[FCU_SIG_AX], 3u);
+        }
+        if (((received & GRP_AIR) != 0u) && ((F.pending_groups & GRP_AIR) == 0u)) {
+            set_nan(&p[FCU_SIG_ALPHA], 3u);
         }
         fcu_step_sample((uint64_t)m.time_us, p);
         F.pending_groups = 0u;

@@ -56,6 +56,7 @@ typedef struct {
     uint32_t faults_lon;      /* fault count of the longitudinal flight code */
     uint32_t faults_lat;      /* fault count of the lateral flight code */
     uint32_t can_tx_dropped;  /* servo command frames not queued: queue full (not drained since last step) */
+    uint32_t trim_refused;    /* axes whose flight code refused the configured trim (fcu_init): do not fly */
 } fcu_counters_t;
 
 /* Configuration: nominal trim of the vehicle the flight code was designed for (the controllers work in
@@ -95,8 +96,9 @@ typedef struct {
 #define FCU_RX_BAD_CRC (-3)
 #define FCU_RX_REPEATED (-4)
 
-/* Reset everything (controllers, counters, queues, parser state) and take cfg. */
-void fcu_init(const fcu_config_t *cfg);
+/* Reset everything (controllers, counters, queues, parser state) and take cfg. Returns 0, or the number
+ * of axes that refused the trim (outside the declared measurement or surface ranges): do not fly then. */
+int fcu_init(const fcu_config_t *cfg);
 
 /* One CAN frame from the bus. Cost: one decode, plus one step of both axes on IMU_TIME. */
 int fcu_can_rx(uint32_t id, const uint8_t *data, uint8_t len);

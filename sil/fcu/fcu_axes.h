@@ -35,7 +35,9 @@ typedef struct {
 
 /* P_init on every axis, and the trim the controllers work about: the sample's trim (subtracted before the
  * step) and the surfaces' trim (added to the flight code's perturbation commands, within the limits). */
-void fcu_axes_init(const float y_trim[FCU_N_SIG], const float u_trim_deg[FCU_N_SURF]);
+int fcu_axes_init(const float y_trim[FCU_N_SIG], const float u_trim_deg[FCU_N_SURF]);
+/* (returns the number of axes whose flight code refused the trim as outside its declared ranges; such an
+ * axis flies about zero trim, and the caller must not fly it) */
 /* P_reset_adaptation on every axis. */
 void fcu_axes_reset_adaptation(void);
 /* One step of every axis: sig[] the sample (NaN where missing), cmd[] set-points, adapt switch;

@@ -164,7 +164,10 @@ int main(int argc, char **argv)
         fprintf(stderr, "fcu_sil: cannot bind 127.0.0.1 (%s)\n", strerror(errno));
         return 1;
     }
-    fcu_init(&cfg);
+    if (fcu_init(&cfg) != 0) {
+        fprintf(stderr, "fcu_sil: the flight code refused the trim (outside the declared ranges)\n");
+        return 2;
+    }
     printf("fcu_sil ready %d %d\n", bound_port(hil.fd), bound_port(gcs.fd));
     fflush(stdout);
 
