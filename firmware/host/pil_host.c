@@ -12,9 +12,18 @@ void fw_window_open(void) {}
 void fw_window_close(void) {}
 void fw_window_calibrate(void) {}
 
+static FILE *fin, *fout;
+
+/* Report, close what is open, and give the exit status. */
 static int fail(const char *what, const char *path)
 {
     fprintf(stderr, "pil_host: %s %s\n", what, path);
+    if (fin != NULL) {
+        fclose(fin);
+    }
+    if (fout != NULL) {
+        fclose(fout);
+    }
     return 2;
 }
 
@@ -24,7 +33,6 @@ int main(int argc, char **argv)
     static uint32_t frame_out[PIL_MAX_FRAME_WORDS];
     pil_in_header_t hin;
     pil_out_header_t hout;
-    FILE *fin, *fout;
     uint32_t i;
 
     if (argc != 3) {
@@ -68,7 +76,9 @@ int main(int argc, char **argv)
         }
     }
     fclose(fin);
+    fin = NULL;
     if (fclose(fout) != 0) {
+        fout = NULL;
         return fail("cannot close", argv[2]);
     }
     return 0;

@@ -66,22 +66,32 @@ __attribute__((section(".isr_vector"), used)) static const fw_vector_t fw_vector
 
 #define FW_STACK_PAINT 0xC0FFEE5Au
 
+/* Linker symbols are distinct objects to C: comparing pointers to two of them is undefined, so the loops
+ * below count words from their addresses instead (MISRA C:2012 Rule 11.4 deviation: pointer to integer). */
+static uint32_t fw_words_between(const uint32_t *lo, const uint32_t *hi)
+{
+    return (uint32_t)(((uintptr_t)hi - (uintptr_t)lo) / sizeof(uint32_t));
+}
+
 void fw_reset_handler(void)
 {
-    uint32_t *dst;
-    const uint32_t *src;
-    uint32_t sp;
+    uint32_t i, n;
+    uintptr_t sp;
 
-    for (src = __data_load, dst = __data_start; dst < __data_end; ++src, ++dst) {
-        *dst = *src;
+    n = fw_words_between(__data_start, __data_end);
+    for (i = 0u; i < n; ++i) {
+        __data_start[i] = __data_load[i];
     }
-    for (dst = __bss_start; dst < __bss_end; ++dst) {
-        *dst = 0u;
+    n = fw_words_between(__bss_start, __bss_end);
+    for (i = 0u; i < n; ++i) {
+        __bss_start[i] = 0u;
     }
     /* Paint the stack below what this function uses (64 bytes of margin). */
     __asm__ volatile("mov %0, sp" : "=r"(sp));
-    for (dst = __stack_bottom; (uintptr_t)dst < (uintptr_t)(sp - 64u); ++dst) {
-        *dst = FW_STACK_PAINT;
+    n = (sp > (uintptr_t)__stack_bottom + 64u) ? (uint32_t)((sp - 64u - (uintptr_t)__stack_bottom) / sizeof(uint32_t))
+                                                : 0u;
+    for (i = 0u; i < n; ++i) {
+        __stack_bottom[i] = FW_STACK_PAINT;
     }
 #if defined(__ARM_FP)
     /* CPACR: full access to CP10 and CP11 (the FPU) before the first floating-point instruction. */
@@ -93,9 +103,10 @@ void fw_reset_handler(void)
 
 uint32_t fw_stack_used_bytes(void)
 {
-    const uint32_t *p = __stack_bottom;
-    while (p < __stack_top && *p == FW_STACK_PAINT) {
-        ++p;
+    uint32_t n = fw_words_between(__stack_bottom, __stack_top);
+    uint32_t i = 0u;
+    while (i < n && __stack_bottom[i] == FW_STACK_PAINT) {
+        ++i;
     }
-    return (uint32_t)((uintptr_t)__stack_top - (uintptr_t)p);
+    return (n - i) * (uint32_t)sizeof(uint32_t);
 }
