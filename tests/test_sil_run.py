@@ -236,3 +236,20 @@ def test_fcu_executable_flies_clean_under_address_and_undefined_behaviour_saniti
     b = build.build(fcu_build.gen, OUT / "fcu" / "float32-sanitize", sanitize=True)
     r = runner.run(adaptive, b, tmp_path, mode="process", duration_s=1.0)
     assert not r.diverged and r.counts["fcu_steps"] == int(round(1.0 * b.manifest["rate_hz"]))
+
+
+def test_fixed_point_flight_code_flies_the_scenario_like_the_float32_code(twice, adaptive, tmp_path):
+    """The same 2 s of scenario (c) with the fixed-point back-end. Both see the same CAN-quantised sensors;
+    they differ by float32 against Q-format rounding inside the controllers (the generator reports about
+    1e-4 deg on the design plant), amplified by the closed loop and the adaptive laws. Measured: phi 6e-6 rad,
+    elevator 0.017 deg, Theta_lat norm within 0.3 %."""
+    from sil_support import built as built_numeric
+
+    r = runner.run(adaptive, built_numeric("fixed"), tmp_path, duration_s=FLIGHT_S)
+    f = twice[0]
+    assert r.numeric == "fixed" and not r.diverged and r.counts["can_frames_rejected"] == 0
+    assert np.max(np.abs(r.traces["phi"] - f.traces["phi"])) <= 0.01 * RAD
+    for k in ("pos_elev", "pos_ail", "pos_rud"):
+        assert np.max(np.abs(r.traces[k] - f.traces[k])) <= 0.1, k
+    th_f, th_x = f.telemetry["theta_norm_lat"][-1], r.telemetry["theta_norm_lat"][-1]
+    assert th_x == pytest.approx(th_f, rel=0.02) and th_x > 0.0
