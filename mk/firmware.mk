@@ -3,7 +3,7 @@
 #
 #   make firmware     codegen (float32, fixed) + images: m4-float32, m4-fixed (Cortex-M4F, mps2-an386),
 #                     m0plus-fixed (Cortex-M0+, no FPU), the selftest images and the host twins
-#   make pil          run every image under QEMU against its host twin and compare (tools/pil.py)
+#   make pil          run every image under QEMU against its host twin and compare (tools/fw_pil.py)
 #   make fw-report    size and worst-case stack per module (tools/stack_report.py)
 #
 # FW_DESIGN: the design the images are built from ($(DESIGN) by default). If codegen refuses it (the
@@ -63,7 +63,7 @@ firmware: setup $(FW)/m4-float32/image.elf $(FW)/m4-fixed/image.elf $(FW)/m0plus
           $(FW)/host-float32/image.elf $(FW)/host-fixed/image.elf fw-selftest fw-plugin
 
 pil: firmware
-	$(PY) tools/pil.py
+	$(PY) tools/fw_pil.py
 	$(PY) tools/pil_sil.py --numeric float32
 	$(PY) tools/pil_sil.py --numeric fixed
 

@@ -19,7 +19,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tools"))
-import pil  # noqa: E402
+import fw_pil as pil  # noqa: E402
 import stack_report  # noqa: E402
 
 FW = ROOT / "build" / "fw"

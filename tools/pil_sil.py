@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-import pil  # noqa: E402
+import fw_pil as pil  # noqa: E402
 
 ROOT = pil.ROOT
 FW = pil.FW
