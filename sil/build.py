@@ -260,4 +260,5 @@ def codegen(design: Path, gen: Path, numeric: str) -> None:
     proc = subprocess.run(cmd, capture_output=True, text=True, env={**os.environ})
     if proc.returncode != 0:
         msg = (proc.stderr or proc.stdout).strip().splitlines()
-        raise BuildError(f"crmgen codegen {design} failed: {msg[-1] if msg else 'no output'}")
+        last = msg[-1].removeprefix("crmgen: ") if msg else "no output"
+        raise BuildError(f"crmgen codegen {design} failed: {last}")

@@ -71,7 +71,9 @@ def run(scenario: Scenario, build: Build, out_dir: Path, mode: str = "inproc",
     """
     if pace is not None and not pace > 0:
         raise ValueError(f"pace must be > 0, got {pace!r}")
-    from sil.plant import Plant, PlantConfig, Uncertainty, VehicleLost
+    from sil.plant import Plant, PlantConfig, TrimError, Uncertainty, VehicleLost
+
+    from .scenario import ScenarioError
 
     from .ground import GroundStation, load_dialect
 
@@ -91,7 +93,10 @@ def run(scenario: Scenario, build: Build, out_dir: Path, mode: str = "inproc",
     unc = Uncertainty(effectiveness=scenario.effectiveness, cg_shift_ft=scenario.cg_shift_ft,
                       roll_scale=scenario.cl_scale, roll_scale_controls=scenario.cl_scale_controls)
     plant = Plant(PlantConfig(uncertainty=unc), backend=_plant_backend())
-    tp = plant.trim(mach, alt)
+    try:
+        tp = plant.trim(mach, alt)
+    except TrimError as exc:
+        raise ScenarioError(f"{scenario.path}: plant: {exc}") from None
     if scenario.trim == "plant":
         fcu_trim, y_trim = tp.commands_deg, plant.sensors()
     else:
