@@ -32,8 +32,8 @@ typedef struct {
     uint32_t period_cycles;  /* length of one period, core cycles */
 } fw_loop_stats_t;
 
-/* Start SysTick at rate_hz. Returns 0, or -1 when core_hz / rate_hz does not fit SysTick's 24 bits or is 0.
- * Enables interrupts. */
+/* Start SysTick at rate_hz. Returns 0, or -1 when core_hz / rate_hz is not a whole number of cycles
+ * (the period would be approximate), is 0, or does not fit SysTick's 24 bits. Enables interrupts. */
 int32_t fw_loop_start(uint32_t core_hz, uint32_t rate_hz);
 
 /* End the work of the current period and sleep (WFI) until the next tick. When the work already ran past

@@ -25,7 +25,8 @@ void fw_systick_handler(void)
 int32_t fw_loop_start(uint32_t core_hz, uint32_t rate_hz)
 {
     uint32_t reload;
-    if (rate_hz == 0u || core_hz / rate_hz == 0u || core_hz / rate_hz > 0x1000000u) {
+    /* The flight code is discretised for its period exactly: a rate SysTick can only approximate is refused. */
+    if (rate_hz == 0u || core_hz / rate_hz == 0u || core_hz / rate_hz > 0x1000000u || core_hz % rate_hz != 0u) {
         return -1;
     }
     reload = core_hz / rate_hz - 1u;
