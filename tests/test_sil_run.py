@@ -253,3 +253,12 @@ def test_fixed_point_flight_code_flies_the_scenario_like_the_float32_code(twice,
         assert np.max(np.abs(r.traces[k] - f.traces[k])) <= 0.1, k
     th_f, th_x = f.telemetry["theta_norm_lat"][-1], r.telemetry["theta_norm_lat"][-1]
     assert th_x == pytest.approx(th_f, rel=0.02) and th_x > 0.0
+
+
+def test_a_scenario_the_plant_cannot_trim_is_a_one_line_error_naming_the_file(fcu_build, adaptive, tmp_path):
+    from sil.scenario import ScenarioError
+
+    with pytest.raises(ScenarioError) as exc:
+        runner.run(dataclasses.replace(adaptive, cg_shift_ft=4.0), fcu_build, tmp_path, duration_s=0.1)
+    msg = str(exc.value)
+    assert msg.startswith(f"{adaptive.path}: plant: trim") and "beyond its" in msg and "\n" not in msg
