@@ -1,0 +1,42 @@
+"""libFuzzer harnesses (verify/fuzz.py): every committed seed replays without a crash, and every target fuzzes
+for a short budget (ASan + UBSan, invariants of the harness) without one; executions are counted."""
+
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from verify import fuzz  # noqa: E402
+
+SECONDS = 10
+TARGETS = [f"{k}-{n}" for n in ("fixed", "float32") for k in ("can", "mavlink")] + [
+    f"step-{n}-{p}" for n in ("fixed", "float32") for p in ("ghv_lat", "ghv_lon")]
+
+
+@pytest.fixture(scope="module")
+def targets():
+    return {t.name: t for t in fuzz.build()}
+
+
+def test_every_harness_builds_with_its_committed_corpus(targets):
+    assert sorted(targets) == sorted(TARGETS)
+    for name in TARGETS:
+        assert any((fuzz.CORPUS / name).iterdir()), f"no committed seeds for {name}"
+
+
+@pytest.mark.parametrize("name", TARGETS)
+def test_committed_corpus_replays_without_a_crash(targets, name):
+    r = fuzz.replay(targets[name])
+    assert not r.crashed, f"{name}: replay crashed, log {r.log}"
+    assert r.executions == r.corpus_size
+
+
+@pytest.mark.parametrize("name", TARGETS)
+def test_fuzzing_finds_no_crash(targets, name, tmp_path):
+    r = fuzz.fuzz(targets[name], SECONDS, out=tmp_path)
+    print(f"{name}: {r.executions} executions in {SECONDS} s, corpus {r.corpus_size}")
+    assert not r.crashed, f"{name}: crash, artifacts {r.artifacts}, log {r.log}"
+    assert r.executions > 0

@@ -1,0 +1,327 @@
+"""libFuzzer harnesses (clang, ASan + UBSan) of the flight code and of the FCU's bus paths (issue 6, "Fuzzing").
+
+Targets (sources in verify/fuzz/, binaries and working corpora in build/verify/fuzz/):
+
+- ``can-<numeric>``: the FCU's CAN receive path (frame checks, cantools decoders) and the steps it triggers;
+- ``mavlink-<numeric>``: mavlink_parse_char and the FCU's CRM_SETPOINT handling, interleaved with steps;
+- ``step-<numeric>-<prefix>``: one generated controller step fed arbitrary bytes as inputs.
+
+Each harness aborts on a violated invariant (non-finite or out-of-limit command, a rate step exceeded, an
+invalid input not flagged or adapted on, Theta beyond its bound); ASan and UBSan (no recovery) abort on
+memory errors and undefined behaviour. ``python -m verify.fuzz run --seconds S`` fuzzes every target for S
+seconds starting from the committed seeds (verify/fuzz/corpus/<target>/, never written by a run) and prints
+the executions; ``replay`` runs every committed seed once. Exit 1 on any crash, 2 if a harness cannot be built.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import math
+import re
+import shutil
+import struct
+import subprocess
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+from .common import DESIGN, NUMERICS, OUT, ROOT, VerifyError, codegen, manifest, need, rel
+
+SRC = ROOT / "verify" / "fuzz"
+CORPUS = SRC / "corpus"
+FUZZ_OUT = OUT / "fuzz"
+SAN = ["-fsanitize=fuzzer,address,undefined,float-divide-by-zero", "-fno-sanitize-recover=all"]
+CFLAGS = ["-std=c99", "-g", "-O1", "-fno-omit-frame-pointer", "-Wall", "-Wno-address-of-packed-member",
+          "-Wno-unused-parameter", "-Wno-sign-compare", "-Wno-unused-function"]
+FCU_SURFACES = ("elevator", "aileron", "rudder")
+
+
+@dataclass
+class Target:
+    name: str
+    kind: str          # can, mavlink, step
+    numeric: str
+    binary: Path
+
+
+@dataclass
+class FuzzResult:
+    target: str
+    executions: int
+    seconds: float
+    crashed: bool
+    artifacts: list[str]
+    corpus_size: int
+    log: Path
+
+
+def _c_num(v: float | int, fixed: bool) -> str:
+    if fixed:
+        return str(int(v))
+    t = f"{float(v):.9g}"
+    if not any(c in t for c in ".en"):
+        t += ".0"
+    return t + "f"
+
+
+def _arr(name: str, ctype: str, vals, fixed: bool) -> str:
+    return f"static const {ctype} {name}[] = {{ {', '.join(_c_num(v, fixed) for v in vals)} }};"
+
+
+def render_step_limits(m: dict, axis: str, formats: dict) -> str:
+    """fuzz_limits.h of a step harness: the declared ranges and limits, in the back-end's number format.
+
+    Fixed point: raw values rounded inward (lo up, hi and the rate step down), as the generator does, so
+    that the harness' idea of "valid" is the flight code's.
+    """
+    ax = m["axes"][axis]
+    sig, d, p = ax["signals"], ax["dims"], ax["prefix"]
+    fixed = m["numeric"] == "fixed"
+    rate = float(m["rate_hz"])
+    theta_max = float(formats["theta"][0]["bound"])
+    if fixed:
+        fy = [e["frac_bits"] for e in formats["y"]]
+        fz = [e["frac_bits"] for e in formats["zc"]]
+        fu = [e["frac_bits"] for e in formats["u"]]
+        ft = formats["theta"][0]["frac_bits"]
+        y_lo = [math.ceil(s["min"] * 2.0 ** f) for s, f in zip(sig["y"], fy)]
+        y_hi = [math.floor(s["max"] * 2.0 ** f) for s, f in zip(sig["y"], fy)]
+        z_lo = [math.ceil(s["cmd_min"] * 2.0 ** f) for s, f in zip(sig["z"], fz)]
+        z_hi = [math.floor(s["cmd_max"] * 2.0 ** f) for s, f in zip(sig["z"], fz)]
+        u_lo = [math.ceil(s["min"] * 2.0 ** f) for s, f in zip(sig["u"], fu)]
+        u_hi = [math.floor(s["max"] * 2.0 ** f) for s, f in zip(sig["u"], fu)]
+        du = [max(1, math.floor(s["rate_max"] / rate * 2.0 ** f)) for s, f in zip(sig["u"], fu)]
+        th = math.floor(theta_max * 2.0 ** ft)
+    else:
+        y_lo, y_hi = [s["min"] for s in sig["y"]], [s["max"] for s in sig["y"]]
+        z_lo, z_hi = [s["cmd_min"] for s in sig["z"]], [s["cmd_max"] for s in sig["z"]]
+        u_lo, u_hi = [s["min"] for s in sig["u"]], [s["max"] for s in sig["u"]]
+        du = [s["rate_max"] / rate for s in sig["u"]]
+        th = theta_max
+    t = f"{p}_real_t"
+    return "\n".join([
+        f"/* Rendered by verify/fuzz.py from the codegen manifest ({m['numeric']}, {p}) -- do not edit. */",
+        "#ifndef CRMGEN_FUZZ_LIMITS_H", "#define CRMGEN_FUZZ_LIMITS_H", f"#include \"{p}.h\"",
+        f"#define FZ_FIXED {1 if fixed else 0}", f"#define FZ_NY {d['NY']}u", f"#define FZ_NZ {d['NZ']}u",
+        f"#define FZ_NU {d['NU']}u", f"#define FZ_NX {d['NX']}u",
+        _arr("fz_y_lo", t, y_lo, fixed), _arr("fz_y_hi", t, y_hi, fixed),
+        _arr("fz_z_lo", t, z_lo, fixed), _arr("fz_z_hi", t, z_hi, fixed),
+        _arr("fz_u_lo", t, u_lo, fixed), _arr("fz_u_hi", t, u_hi, fixed), _arr("fz_du", t, du, fixed),
+        f"static const {t} fz_theta_max = {_c_num(th, fixed)};", "#endif", ""])
+
+
+def render_fcu_limits(m: dict) -> str:
+    lo, hi = [0.0] * 3, [0.0] * 3
+    for ax in m["axes"].values():
+        for s in ax["signals"]["u"]:
+            i = FCU_SURFACES.index(s["name"])
+            lo[i], hi[i] = s["min"], s["max"]
+    return "\n".join([
+        "/* Rendered by verify/fuzz.py from the codegen manifest: surface limits in FCU order -- do not edit. */",
+        "#ifndef CRMGEN_FUZZ_LIMITS_H", "#define CRMGEN_FUZZ_LIMITS_H",
+        _arr("fz_surf_lo", "float", lo, False), _arr("fz_surf_hi", "float", hi, False), "#endif", ""])
+
+
+def _clang(args: list[str], what: str) -> None:
+    """Compile, unless a stamp shows the same command over the same sources and include directories."""
+    out = Path(args[args.index("-o") + 1])
+    h = hashlib.sha256("\0".join(args).encode())
+    dirs = [Path(args[k + 1]) for k, a in enumerate(args) if a == "-I"]
+    files = [Path(a) for a in args if a.endswith(".c")] + [p for d in dirs for p in sorted(d.rglob("*.h"))]
+    for f in files:
+        h.update(str(f).encode())
+        h.update(f.read_bytes())
+    stamp = out.with_suffix(".stamp")
+    if out.exists() and stamp.exists() and stamp.read_text() == h.hexdigest():
+        return
+    proc = subprocess.run([need("clang"), *args], capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise VerifyError(f"clang ({what}) failed: {proc.stderr.strip()[-600:]}")
+    stamp.write_text(h.hexdigest())
+
+
+def build(design: Path = DESIGN, out: Path = FUZZ_OUT) -> list[Target]:
+    """Generate the flight code, the SIL codecs (sil.build) and compile every harness."""
+    from sil import build as silbuild
+
+    targets = []
+    fixed_formats = {a: v["formats"] for a, v in manifest(codegen("fixed", design, OUT))["axes"].items()}
+    for numeric in NUMERICS:
+        gen = codegen(numeric, design, OUT)
+        m = manifest(gen)
+        runtime = [str(gen / "crm_runtime.c")]
+        # the FCU: cantools/mavgen codecs and the axis adapter, as the SIL builds them
+        sb = silbuild.build(gen, OUT / f"sil-{numeric}")
+        d = out / f"fcu-{numeric}"
+        d.mkdir(parents=True, exist_ok=True)
+        (d / "fuzz_limits.h").write_text(render_fcu_limits(m))
+        inc = ["-I", str(d), "-I", str(SRC), "-I", str(ROOT / "sil" / "fcu"), "-I", str(gen),
+               "-I", str(sb.out / "can"), "-I", str(sb.out / "mavlink")]
+        fcu_src = [str(ROOT / "sil" / "fcu" / "fcu.c"), str(sb.out / "fcu_axes.c"), str(sb.out / "can" / "ghv.c"),
+                   *map(str, sorted(gen.glob("ghv_*.c"))), *runtime]
+        for kind in ("can", "mavlink"):
+            name = f"{kind}-{numeric}"
+            binary = out / "bin" / name
+            binary.parent.mkdir(parents=True, exist_ok=True)
+            _clang([*CFLAGS, *SAN, *inc, str(SRC / f"fuzz_{kind}.c"), *fcu_src, "-lm", "-o", str(binary)], name)
+            targets.append(Target(name, kind, numeric, binary))
+        for axis in sorted(m["axes"]):
+            p = m["axes"][axis]["prefix"]
+            name = f"step-{numeric}-{p}"
+            d = out / name
+            d.mkdir(parents=True, exist_ok=True)
+            (d / "fuzz_limits.h").write_text(render_step_limits(m, axis, fixed_formats[axis]))
+            binary = out / "bin" / name
+            _clang([*CFLAGS, *SAN, "-I", str(d), "-I", str(SRC), "-I", str(gen), f"-DFZ_PREFIX={p}",
+                    str(SRC / "fuzz_step.c"), str(gen / f"{p}.c"), *runtime, "-lm", "-o", str(binary)], name)
+            targets.append(Target(name, "step", numeric, binary))
+    return targets
+
+
+_EXECS = re.compile(r"stat::number_of_executed_units:\s*(\d+)")
+_TIME = re.compile(r"stat::.*?time.*?:\s*(\d+)")
+
+
+def _artifacts(d: Path) -> list[str]:
+    return sorted(str(p) for p in d.glob("*") if p.name.split("-")[0] in ("crash", "leak", "timeout", "oom"))
+
+
+def fuzz(t: Target, seconds: int, out: Path = FUZZ_OUT) -> FuzzResult:
+    seeds = CORPUS / t.name
+    if not seeds.is_dir() or not any(seeds.iterdir()):
+        raise VerifyError(f"{rel(seeds)}: no committed seed corpus for {t.name}")
+    work = out / "corpus" / t.name
+    work.mkdir(parents=True, exist_ok=True)
+    art = out / "artifacts" / t.name
+    if art.exists():
+        shutil.rmtree(art)
+    art.mkdir(parents=True)
+    log = out / f"{t.name}.log"
+    cmd = [str(t.binary), f"-max_total_time={seconds}", "-print_final_stats=1", "-timeout=10", "-rss_limit_mb=2048",
+           "-max_len=4096", f"-artifact_prefix={art}/", str(work), str(seeds)]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=seconds * 3 + 120)
+    text = proc.stdout + proc.stderr
+    log.write_text(" ".join(cmd) + "\n\n" + text)
+    m = _EXECS.search(text)
+    arts = _artifacts(art)
+    crashed = proc.returncode != 0 or bool(arts)
+    if m is None and not crashed:
+        raise VerifyError(f"{t.name}: libFuzzer printed no execution count; log {rel(log)}")
+    return FuzzResult(t.name, int(m.group(1)) if m else 0, float(seconds), crashed, arts,
+                      sum(1 for _ in work.iterdir()), log)
+
+
+def replay(t: Target, out: Path = FUZZ_OUT) -> FuzzResult:
+    seeds = CORPUS / t.name
+    files = sorted(p for p in seeds.iterdir()) if seeds.is_dir() else []
+    if not files:
+        raise VerifyError(f"{rel(seeds)}: no committed seed corpus for {t.name}")
+    art = out / "artifacts" / f"replay-{t.name}"
+    if art.exists():
+        shutil.rmtree(art)
+    art.mkdir(parents=True)
+    log = out / f"replay-{t.name}.log"
+    cmd = [str(t.binary), f"-artifact_prefix={art}/", "-runs=1", *map(str, files)]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    text = proc.stdout + proc.stderr
+    log.write_text(" ".join(cmd) + "\n\n" + text)
+    ran = len(re.findall(r"^Running: ", text, flags=re.M))
+    arts = _artifacts(art)
+    if ran != len(files) and proc.returncode == 0:
+        raise VerifyError(f"{t.name}: replay ran {ran} of {len(files)} seeds; log {rel(log)}")
+    return FuzzResult(f"replay {t.name}", ran, 0.0, proc.returncode != 0 or bool(arts), arts, len(files), log)
+
+
+# ---- committed seeds -----------------------------------------------------------------------------------------
+
+def _can_seeds() -> dict[str, bytes]:
+    """Sample sets as the plant's sensor node sends them (CRC fixed by the harness, counters in order)."""
+    def frame(sel: int, data: bytes, flag: int = 3) -> bytes:
+        return bytes([sel, 8]) + data + bytes([flag])
+
+    def sample(k: int) -> bytes:
+        c = k & 0x0F
+        out = b""
+        for sel in (0, 1, 2, 3):          # rates, attitude, accelerations, air data: small values, counter c
+            out += frame(sel, struct.pack("<hhh", 10 * k % 300, -5 * k % 200, 3) + bytes([c, 0]))
+        out += frame(4, struct.pack("<I", 2500 * k) + bytes([0, 0, c, 0]))     # IMU_TIME closes the set
+        return out
+
+    nominal = b"".join(sample(k) for k in range(1, 40))
+    corrupt = (sample(1) + frame(5, bytes(8), 0) + bytes([0, 7]) + bytes(8) + b"\x03" + sample(2) + sample(2)
+               + frame(0xE5, bytes(8)) + sample(4))
+    return {"nominal_sets": nominal, "corrupted_frames": corrupt, "garbage": bytes(range(256))}
+
+
+def _mavlink_seeds() -> dict[str, bytes]:
+    sp = lambda phi, q, adapt, sel=0x80: bytes([sel, 1, 7, 0]) + struct.pack("<ff", phi, q) + bytes([adapt])
+    steps = bytes([0xCF]) * 20
+    return {"setpoint_then_steps": sp(0.5, 0.01, 1) + steps + sp(0.0, 0.0, 0) + steps,
+            "nan_and_range": sp(float("nan"), 0.0, 1) + steps + sp(10.0, 0.0, 1) + steps + sp(0.1, 0.0, 7) + steps,
+            "corrupted": sp(0.3, 0.0, 1, sel=0x82) + bytes([5, 0xFF]) + steps,
+            "garbage": bytes([0x7F]) + bytes((i * 37) & 0xFF for i in range(128)) + steps}
+
+
+def _step_seeds() -> dict[str, bytes]:
+    def rec(flags: int, reps: int, n_vals: int, pattern: bytes) -> bytes:
+        return bytes([flags, reps]) + (pattern * n_vals)[: 4 * n_vals]
+
+    n = 8   # enough values for the widest axis (NY + NZ <= 8); extra bytes start the next record
+    inrange = bytes([3]) + bytes(40) + b"".join(rec(7, 255, n, struct.pack("<I", 0x9E3779B9 * k & 0xFFFFFFFF))
+                                                for k in range(1, 12))
+    nonfinite = bytes([0]) + bytes(40) + rec(4, 20, n, struct.pack("<f", float("nan"))) + \
+        rec(4, 20, n, struct.pack("<f", float("inf"))) + rec(7, 200, n, b"\x10\x20\x30\x40")
+    return {"in_range_adapting": inrange, "nonfinite_and_out_of_range": nonfinite}
+
+
+def write_seeds(targets: list[Target]) -> None:
+    for t in targets:
+        seeds = {"can": _can_seeds, "mavlink": _mavlink_seeds, "step": _step_seeds}[t.kind]()
+        d = CORPUS / t.name
+        d.mkdir(parents=True, exist_ok=True)
+        for name, data in seeds.items():
+            (d / name).write_bytes(data)
+
+
+def report(results: list[FuzzResult], path: Path) -> str:
+    L = ["# Fuzzing (libFuzzer, clang, -fsanitize=fuzzer,address,undefined,float-divide-by-zero, no recovery)", "",
+         "| target | executions | seconds | corpus | result |", "|---|---|---|---|---|"]
+    for r in results:
+        res = "CRASH: " + ", ".join(rel(a) for a in r.artifacts) if r.crashed else "no crash"
+        if r.crashed and not r.artifacts:
+            res = f"FAILED (see {rel(r.log)})"
+        L.append(f"| {r.target} | {r.executions} | {r.seconds:g} | {r.corpus_size} | {res} |")
+    text = "\n".join(L) + "\n"
+    path.write_text(text)
+    return text
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m verify.fuzz", description=__doc__.splitlines()[0])
+    ap.add_argument("command", choices=("run", "replay", "seeds"))
+    ap.add_argument("--seconds", type=int, default=60, help="time budget per target (run)")
+    ap.add_argument("--only", action="append", help="target name(s), default all")
+    args = ap.parse_args(argv)
+    try:
+        targets = build()
+        if args.only:
+            targets = [t for t in targets if t.name in args.only]
+            if not targets:
+                raise VerifyError(f"no target named {args.only}")
+        if args.command == "seeds":
+            write_seeds(targets)
+            print(f"seeds written to {rel(CORPUS)}/")
+            return 0
+        results = [replay(t) if args.command == "replay" else fuzz(t, args.seconds) for t in targets]
+    except VerifyError as exc:
+        print(f"verify.fuzz: {exc}", file=sys.stderr)
+        return 2
+    path = FUZZ_OUT / f"{args.command}.md"
+    print(report(results, path), end="")
+    print(f"report: {rel(path)}")
+    return 1 if any(r.crashed for r in results) else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

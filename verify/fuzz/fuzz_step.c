@@ -1,0 +1,139 @@
+/* libFuzzer harness: one generated controller step (either back-end) fed arbitrary bytes as inputs.
+ *
+ * Built once per (back-end, axis) with -DFZ_PREFIX=<prefix> -include <prefix>.h and the rendered
+ * fuzz_limits.h. The input is a trim (possibly refused) and then a sequence of steps; each step takes a flag
+ * byte and raw values for y and z_cmd: any bit pattern (NaN, Inf, out of range, in range), or, with a flag
+ * bit, a value mapped into the declared range so that the CRM and the adaptive law really evolve; a count
+ * byte repeats a step to drive long runs. After every step:
+ *   - every command is finite, within its position limits and within one rate step of the last one;
+ *   - an input outside its declared range (or non-finite) sets CRM_STATUS_INPUT_FAULT and freezes Theta
+ *     (bit for bit unchanged) and the status says CRM_STATUS_ADAPT_FROZEN;
+ *   - each Theta entry stays within the projection bound (|Theta_ij| <= ||Theta||_F <= theta_max).
+ */
+#include <float.h>
+
+#include "fuzz_common.h"
+#include "fuzz_limits.h"
+
+#define FZ_CAT_(a, b) a##b
+#define FZ_CAT(a, b) FZ_CAT_(a, b)
+#define FZ(name) FZ_CAT(FZ_PREFIX, name)
+
+typedef FZ(_real_t) real_t;
+
+static real_t value_in(fz_reader_t *r, int mapped, real_t lo, real_t hi)
+{
+#if FZ_FIXED
+    uint32_t b = fz_u32(r);
+    if (mapped) {
+        uint64_t span = (uint64_t)((int64_t)hi - (int64_t)lo) + 1u;
+        return (real_t)((int64_t)lo + (int64_t)((uint64_t)b % span));
+    }
+    return (real_t)b;
+#else
+    if (mapped) {
+        float t = (float)fz_u32(r) * 2.3283064e-10f;   /* [0, 1] */
+        float v = lo + (hi - lo) * t;
+        return (v < lo) ? lo : ((v > hi) ? hi : v);
+    }
+    return fz_f32(r);
+#endif
+}
+
+static int in_range(real_t v, real_t lo, real_t hi)
+{
+    return (v >= lo) && (v <= hi);   /* false for NaN */
+}
+
+static FZ(_t) ctl;
+
+int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
+{
+    fz_reader_t r = { data, size, 0u };
+    FZ(_in_t) in;
+    FZ(_out_t) out;
+    real_t prev[FZ_NU];
+    real_t ytrim[FZ_NY];
+    real_t utrim[FZ_NU];
+    real_t theta_before[FZ_NX][FZ_NU];
+    unsigned i;
+    unsigned j;
+    unsigned steps = 0u;
+
+    FZ(_init)(&ctl);
+    {
+        uint8_t tf = fz_u8(&r);
+        for (i = 0u; i < FZ_NY; ++i) {
+            ytrim[i] = value_in(&r, (tf & 1u) != 0u, fz_y_lo[i], fz_y_hi[i]);
+        }
+        for (i = 0u; i < FZ_NU; ++i) {
+            utrim[i] = value_in(&r, (tf & 2u) != 0u, fz_u_lo[i], fz_u_hi[i]);
+        }
+        int ok = 1;
+        for (i = 0u; i < FZ_NY; ++i) {
+            ok = ok && in_range(ytrim[i], fz_y_lo[i], fz_y_hi[i]);
+        }
+        for (i = 0u; i < FZ_NU; ++i) {
+            ok = ok && in_range(utrim[i], fz_u_lo[i], fz_u_hi[i]);
+        }
+        int rc = FZ(_set_trim)(&ctl, ytrim, utrim);
+        FZ_CHECK(rc == (ok ? 0 : -1), "set_trim returned %d for a trim %s its declared range", rc,
+                 ok ? "within" : "outside");
+    }
+    for (i = 0u; i < FZ_NU; ++i) {
+        prev[i] = ctl.u_trim[i];
+    }
+    while (fz_more(&r) && steps < 20000u) {
+        uint8_t flags = fz_u8(&r);
+        unsigned reps = 1u + (unsigned)fz_u8(&r);
+        int valid = 1;
+        for (i = 0u; i < FZ_NY; ++i) {
+            in.y[i] = value_in(&r, (flags & 1u) != 0u, fz_y_lo[i], fz_y_hi[i]);
+            valid = valid && in_range(in.y[i], fz_y_lo[i], fz_y_hi[i]);
+        }
+        for (i = 0u; i < FZ_NZ; ++i) {
+            in.z_cmd[i] = value_in(&r, (flags & 2u) != 0u, fz_z_lo[i], fz_z_hi[i]);
+            valid = valid && in_range(in.z_cmd[i], fz_z_lo[i], fz_z_hi[i]);
+        }
+        in.adapt = (flags & 4u) ? 1 : 0;
+        for (unsigned k = 0u; k < reps && steps < 20000u; ++k, ++steps) {
+            memcpy(theta_before, ctl.theta, sizeof theta_before);
+            FZ(_step)(&ctl, &in, &out);
+            for (j = 0u; j < FZ_NU; ++j) {
+                real_t u = out.u[j];
+#if FZ_FIXED
+                long long du = (long long)u - (long long)prev[j];
+                FZ_CHECK(u >= fz_u_lo[j] && u <= fz_u_hi[j], "u[%u] = %ld outside its limits", j, (long)u);
+                FZ_CHECK(du >= -(long long)fz_du[j] && du <= (long long)fz_du[j], "u[%u] moved %lld > %ld",
+                         j, du, (long)fz_du[j]);
+#else
+                FZ_CHECK(isfinite(u), "u[%u] not finite", j);
+                FZ_CHECK(u >= fz_u_lo[j] && u <= fz_u_hi[j], "u[%u] = %g outside its limits", j, (double)u);
+                /* prev + du is rounded once to float: allow one rounding of the larger magnitude */
+                FZ_CHECK(fabsf(u - prev[j]) <= fz_du[j] + 2.0f * FLT_EPSILON * fmaxf(fabsf(u), fabsf(prev[j])),
+                         "u[%u] moved %.9g > %.9g", j, (double)(u - prev[j]), (double)fz_du[j]);
+#endif
+                prev[j] = u;
+            }
+            if (!valid) {
+                FZ_CHECK((out.status & CRM_STATUS_INPUT_FAULT) != 0u, "invalid input not flagged");
+                FZ_CHECK((out.status & CRM_STATUS_ADAPT_FROZEN) != 0u, "adaptation not frozen on invalid input");
+                FZ_CHECK(memcmp(theta_before, ctl.theta, sizeof theta_before) == 0, "Theta moved on invalid input");
+            } else {
+                FZ_CHECK((out.status & CRM_STATUS_INPUT_FAULT) == 0u, "valid input flagged as a fault");
+            }
+            for (i = 0u; i < FZ_NX; ++i) {
+                for (j = 0u; j < FZ_NU; ++j) {
+#if FZ_FIXED
+                    FZ_CHECK(ctl.theta[i][j] >= -fz_theta_max && ctl.theta[i][j] <= fz_theta_max,
+                             "Theta[%u][%u] = %ld beyond the bound", i, j, (long)ctl.theta[i][j]);
+#else
+                    FZ_CHECK(isfinite(ctl.theta[i][j]) && fabsf(ctl.theta[i][j]) <= fz_theta_max * 1.00001f,
+                             "Theta[%u][%u] = %g beyond the bound", i, j, (double)ctl.theta[i][j]);
+#endif
+                }
+            }
+        }
+    }
+    return 0;
+}
