@@ -98,11 +98,14 @@ class SeparateProcess:
     def pump_ground(self, timeout_s: float = 0.0) -> None:
         """Nothing to pump: the FCU process serves its ground socket itself."""
 
-    def _send(self, t_us: int, msg) -> None:
-        buf = msg.pack(self.mav)
-        self.sock.sendto(buf, self.fcu_addr)
-        self._tlog.write(struct.pack(">Q", t_us) + buf)
-        self.sent += 1
+    def _send(self, t_us: int, *msgs) -> None:
+        """Send messages in one datagram (MAVLink over UDP allows several), each logged on its own."""
+        bufs = [m.pack(self.mav) for m in msgs]
+        self.sock.sendto(b"".join(bufs), self.fcu_addr)
+        stamp = struct.pack(">Q", t_us)
+        for buf in bufs:
+            self._tlog.write(stamp + buf)
+        self.sent += len(bufs)
 
     def _recv_until(self, want: str, t_us: int, check=None):
         deadline = time.monotonic() + WAIT_S
@@ -129,15 +132,16 @@ class SeparateProcess:
             for k in ("p", "q", "r", "phi", "theta", "psi"):
                 s[k] = round(s[k] / self.lsb[k]) * self.lsb[k]
         q = _quat(s["phi"], s["theta"], s["psi"])
-        self._send(t_us, self.mav.hil_state_quaternion_encode(
+        state = self.mav.hil_state_quaternion_encode(
             t_us, q, s["p"], s["q"], s["r"], 0, 0, int(round(s["altitude"] * FT * 1000.0)),
             _i16(x[3] * FT * 100.0), _i16(x[4] * FT * 100.0), _i16(x[5] * FT * 100.0),  # cm/s, saturated
             min(65535, int(round(s["airspeed"] * FT * 100.0))), min(65535, int(round(s["airspeed"] * FT * 100.0))),
-            _i16(s["ax"] * FT / G0 * 1000.0), _i16(s["ay"] * FT / G0 * 1000.0), _i16(s["az"] * FT / G0 * 1000.0)))
+            _i16(s["ax"] * FT / G0 * 1000.0), _i16(s["ay"] * FT / G0 * 1000.0), _i16(s["az"] * FT / G0 * 1000.0))
         updated = 0x3F  # accelerometer and gyro axes
-        self._send(t_us, self.mav.hil_sensor_encode(
+        sensor = self.mav.hil_sensor_encode(
             t_us, s["ax"] * FT, s["ay"] * FT, s["az"] * FT, s["p"], s["q"], s["r"], 0.0, 0.0, 0.0,
-            0.0, 0.0, 0.0, 0.0, updated, 0))
+            0.0, 0.0, 0.0, 0.0, updated, 0)
+        self._send(t_us, state, sensor)   # the state first: the FCU steps on HIL_SENSOR
         m = self._recv_until("HIL_ACTUATOR_CONTROLS", t_us, lambda m: m.time_usec == t_us)
         u = [m.controls[i] * self.limits[i] for i in range(3)]
         if self.lsb is not None:
