@@ -1,0 +1,49 @@
+"""Frama-C Eva on the generated steps (verify/eva.py). Fixed point: zero alarms (no overflow, no undefined
+behaviour, no out-of-bounds access) from the range analysis' state box with any input, and the command limits,
+Theta bound and held inputs proved. float32: what Eva proves on finite inputs (commands finite and within limits)."""
+
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from verify import eva  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def results():
+    return eva.run()
+
+
+def test_fixed_point_step_has_zero_eva_alarms(results):
+    eva.report(results, eva.OUT / "eva.md")
+    fixed = [r for r in results if r.required]
+    assert len(fixed) == 2
+    for r in fixed:
+        assert r.alarms == 0, f"{r.prefix}: {r.alarms} alarms: {r.alarm_lines}"
+
+
+def test_fixed_point_step_proves_limits_theta_bound_and_held_inputs(results):
+    for r in (r for r in results if r.required):
+        unproved = {k: v for k, v in r.gated.items() if v != "Valid"}
+        assert not unproved, f"{r.prefix}: {unproved}"
+
+
+def test_float32_step_commands_are_proved_finite_and_within_limits(results):
+    fl = [r for r in results if r.numeric == "float32"]
+    assert len(fl) == 2
+    for r in fl:
+        cmds = {k: v for k, v in r.assertions.items() if k.endswith(("_finite", "_within_limits"))}
+        assert cmds and all(v == "Valid" for v in cmds.values()), f"{r.prefix}: {cmds}"
+
+
+def test_a_driver_states_every_input_over_the_whole_int32_range():
+    gen = eva.codegen("fixed")
+    m = eva.manifest(gen)
+    src = eva.render_driver(m, "lateral", m["axes"]["lateral"]["formats"])
+    assert "in.y[i] = Frama_C_interval(INT32_MIN, INT32_MAX)" in src
+    assert "in.z_cmd[i] = Frama_C_interval(INT32_MIN, INT32_MAX)" in src
+    assert "in.adapt = Frama_C_interval(INT32_MIN, INT32_MAX)" in src
