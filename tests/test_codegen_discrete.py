@@ -34,29 +34,45 @@ def _continuous_compensator(ax: dict):
     return control.ss(Ak, Bk, Ck, np.zeros((Kx.shape[1], n_e + ell)))
 
 
-def test_c_step_frequency_response_matches_continuous_compensator_below_nyquist(tmp_path):
+@pytest.mark.parametrize("numeric", ["float32", "fixed"])
+def test_c_step_frequency_response_matches_continuous_compensator_below_nyquist(numeric, tmp_path):
     """Impulse responses of the compiled float32 step (adaptation off), z-transformed on |z| = e^(sigma T)
     (sigma = 0.5 1/s, so the integrator's response converges), against the continuous compensator at
     s = sigma + j w. A ZOH on the inputs plus the command from x_m[k+1] gives Gd = Gc (1 + O(s T / 2)):
-    the tolerance is 0.6 |s| T, checked up to w = 60 rad/s (5 % of Nyquist)."""
-    gen = ghv_generated("float32")
+    the tolerance is 0.6 |s| T, checked up to w = 60 rad/s (5 % of Nyquist). Impulses of 0.05 (z_cmd) and
+    1e-3 (y) keep every command change below the 0.25 deg rate limit, so the step stays linear. The fixed
+    back-end is evaluated on |z| = e^(5 T) (sigma = 5 1/s): its slow pole 0.9994 rounds a decaying state
+    back onto itself below 0.5 / (1 - 0.9994) LSB (the dead band of a fixed-point recursion, here about
+    1e-5 rad of the alpha estimate), and with sigma = 0.5 that frozen residual of the small impulse
+    response would dominate the 80 s sum.
+    """
+    gen = ghv_generated(numeric)
     r = gen.axes[0]
     c = Compiled(write(gen, tmp_path), r.ir)
+    if numeric == "fixed":
+        fy, fz, fu = (r.formats.frac[k][0] for k in ("y", "zc", "u"))
+        scale_in = {"y": 2.0 ** fy, "z": 2.0 ** fz}
+        scale_u = 2.0 ** -fu
+    else:
+        scale_in, scale_u = {"y": 1.0, "z": 1.0}, 1.0
     comp = _continuous_compensator(ghv_design()["axes"]["longitudinal"])
-    T, sigma = r.discrete.T, 0.5
+    T, sigma = r.discrete.T, (0.5 if numeric == "float32" else 5.0)
     N = int(np.ceil(40.0 / (sigma * T)))
-    a = 1e-4                                 # small enough that no limit acts: the step stays linear
+    amp = {"z": 0.05, "y": 1e-3}
     n_e = r.discrete.n_e
     H = []
     for ch in range(n_e + r.discrete.ell):
+        a = amp["z"] if ch < n_e else amp["y"]
         c.init()
         h = np.zeros((N, r.discrete.m))
         for k in range(N):
-            z = [a if (k == 0 and ch == j) else 0.0 for j in range(n_e)]
-            y = [a if (k == 0 and ch == n_e + i) else 0.0 for i in range(r.discrete.ell)]
+            z = [(a if (k == 0 and ch == j) else 0.0) * scale_in["z"] for j in range(n_e)]
+            y = [(a if (k == 0 and ch == n_e + i) else 0.0) * scale_in["y"] for i in range(r.discrete.ell)]
+            if numeric == "fixed":
+                z, y = [round(v) for v in z], [round(v) for v in y]
             u, status = c.step(y, z, False)
             assert status & ~ADAPT_FROZEN == 0
-            h[k] = u / a
+            h[k] = u * scale_u / a
         H.append(h)
     for w in (0.1, 1.0, 5.0, 20.0, 60.0):
         s = sigma + 1j * w

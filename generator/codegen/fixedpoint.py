@@ -63,12 +63,20 @@ def l1_bounds(A: np.ndarray, B: np.ndarray, wmax: np.ndarray, tol: float = 1e-12
 
 @dataclass
 class Row:
-    """out = sat32(round(sum_j c_int_j x_j 2^-shift)); terms are (c_int, (vector, index))."""
+    """out = sat32(round((sum_j c_j x_j + (sum_k f_k x_k >> fine_shift)) 2^-shift)).
+
+    ``terms`` are (c_int, (vector, index)) in the row's accumulator format; ``fine`` holds the small
+    coefficients, scaled by a further 2^fine_shift so that they keep about 30 significant bits (one
+    accumulator cannot: its shift is capped by the largest term, and a coefficient 1e-5 of the largest would
+    keep only a dozen bits, a systematic gain error that slow CRM modes integrate).
+    """
 
     out: tuple[str, int]
     terms: list[tuple[int, tuple[str, int]]]
     shift: int
     coef_err: float        # largest |c_eff - c| / max|c| of the row
+    fine: list[tuple[int, tuple[str, int]]] = field(default_factory=list)
+    fine_shift: int = 0
 
 
 @dataclass
@@ -119,15 +127,27 @@ def _row(out: tuple[str, int], coefs: list[tuple[float, tuple[str, int]]], frac:
     S = min(s_coef, s_acc, 62)
     if S < 1:
         raise CrmgenError(f"fixed point: row {out[0]}[{out[1]}] has no valid accumulator shift (S = {S})")
-    ints, err = [], 0.0
     cmax = max(abs(c) for c, _ in terms)
+    fx = lambda ref: frac[ref[0]][ref[1]]
+    # Small coefficients (fewer than 20 significant bits at this shift) go to a second accumulator with a
+    # larger shift, if that gains at least 4 bits.
+    small = [(c, ref) for c, ref in terms if abs(c) * 2.0 ** (f_out + S - fx(ref)) < 2.0 ** 20]
+    fine_shift = 0
+    if small:
+        s2_coef = min(math.floor(math.log2(I32 / abs(c))) - f_out + fx(ref) for c, ref in small)
+        b2 = sum(abs(c) * (bound[ref[0]][ref[1]] + 2.0 ** -fx(ref)) for c, ref in small)
+        s2_acc = 61 - f_out - math.ceil(math.log2(max(b2, 2.0 ** -60)))
+        S2 = min(s2_coef, s2_acc, 62)
+        fine_shift = S2 - S if S2 - S >= 4 else 0
+    small_refs = {ref for _, ref in small} if fine_shift else set()
+    ints, fine, err = [], [], 0.0
     for c, ref in terms:
-        e = f_out + S - frac[ref[0]][ref[1]]
+        e = f_out + S - fx(ref) + (fine_shift if ref in small_refs else 0)
         ci = int(round(c * 2.0 ** e))
         if ci != 0:
-            ints.append((ci, ref))
+            (fine if ref in small_refs else ints).append((ci, ref))
         err = max(err, abs(ci * 2.0 ** -e - c) / cmax)
-    return Row(out=out, terms=ints, shift=S, coef_err=err)
+    return Row(out=out, terms=ints, shift=S, coef_err=err, fine=fine, fine_shift=fine_shift)
 
 
 def analyse(d: DiscreteAxis, st: Step | None = None) -> Formats:
@@ -203,11 +223,14 @@ def analyse(d: DiscreteAxis, st: Step | None = None) -> Formats:
     # bound must still fit its format with this disturbance added; it is the bound the header states.
     dist = np.zeros(n)
     for i, r in enumerate(rows["xn"][:n]):
-        coef_err = sum(2.0 ** -(F["xc"][i] + r.shift - F[ref[0]][ref[1]] + 1) * B[ref[0]][ref[1]]
-                       for _, ref in r.terms)
-        dist[i] = 2.0 ** -(F["xc"][i] + 1) + coef_err + sum(
-            2.0 ** -(F["xc"][i] + r.shift - F[ref[0]][ref[1]] + 1) * B[ref[0]][ref[1]]
-            for c, ref in zip(st.M[i], win) if c != 0.0 and all(t[1] != ref for t in r.terms))
+        fine_refs = {ref for _, ref in r.fine}
+        err = 0.0
+        for c, ref in zip(st.M[i], win):
+            if c == 0.0:
+                continue
+            e = F["xc"][i] + r.shift - F[ref[0]][ref[1]] + (r.fine_shift if ref in fine_refs else 0)
+            err += 2.0 ** -(e + 1) * B[ref[0]][ref[1]]         # half an LSB of the integer coefficient
+        dist[i] = 2.0 ** -(F["xc"][i] + 1) + err              # + the row's own rounding
     Bxm_q = l1_bounds(Amm, np.hstack([Bw, np.eye(n)]), np.concatenate([wmax, dist])) * (1.0 + 1e-6)
     for i in range(n):
         if Bxm_q[i] * 2.0 ** F["xm"][i] >= 2.0 ** 31:
@@ -296,6 +319,9 @@ def _c_sum(terms: list[tuple[int, tuple[str, int]]]) -> str:
 
 
 def _c_row(r: Row) -> str:
+    if r.fine:
+        # MISRA 10.1 deviation: arithmetic right shift of the fine accumulator (see crm_runtime.h).
+        return f"crm_rshift_rnd64({_c_sum(r.terms)} + (({_c_sum(r.fine)}) >> {r.fine_shift}), {r.shift}u)"
     return f"crm_rshift_rnd64({_c_sum(r.terms)}, {r.shift}u)"
 
 

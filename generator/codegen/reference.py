@@ -224,6 +224,11 @@ class FixedModel:
         acc = 0
         for c, (name, i) in r.terms:
             acc = _chk64(acc + c * vec[name][i])
+        if r.fine:
+            fine = 0
+            for c, (name, i) in r.fine:
+                fine = _chk64(fine + c * vec[name][i])
+            acc = _chk64(acc + (fine >> r.fine_shift))
         return rshift_rnd64(acc, r.shift)
 
     def step(self, y, z_cmd, adapt: bool) -> tuple[list[int], int]:

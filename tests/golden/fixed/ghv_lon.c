@@ -109,9 +109,9 @@ void ghv_lon_step(ghv_lon_t *restrict ctl, const ghv_lon_in_t *restrict in, ghv_
 
     /* CRM, eq. (5), with the integral state of eq. (3): exact ZOH of x_c' = A_c x_c + B_c [z_cmd; dy; v]
      * at 400 Hz (the CRM's fastest modes make explicit integration unusable). */
-    xn[0] = crm_rshift_rnd64((int64_t)ctl->xc[0] * 2146183368 - (int64_t)ctl->xc[1] * 266944 + (int64_t)ctl->xc[2] * 28662 + (int64_t)ctl->xc[3] * 189 + (int64_t)zc[0] * 6 + (int64_t)dy[0] * 1602302 + (int64_t)v[0] * 7, 31u);
-    xn[1] = crm_rshift_rnd64(-((int64_t)ctl->xc[0] * 317080) + (int64_t)ctl->xc[1] * 172766586 + (int64_t)ctl->xc[2] * 237348915 - (int64_t)ctl->xc[3] * 19339 + (int64_t)zc[0] * 51291 + (int64_t)dy[0] * 1926048146 - (int64_t)v[0] * 2066, 31u);
-    xn[2] = crm_rshift_rnd64(-((int64_t)ctl->xc[0] * 2) + (int64_t)ctl->xc[1] * 7881 + (int64_t)ctl->xc[2] * 2138805163 + (int64_t)ctl->xc[3] * 542508 + (int64_t)zc[0] * 669732 - (int64_t)dy[0] * 10723921 + (int64_t)v[0] * 21715, 31u);
+    xn[0] = crm_rshift_rnd64((int64_t)ctl->xc[0] * 2146183368 + (int64_t)dy[0] * 1602302 + ((-((int64_t)ctl->xc[1] * 1093403059) + (int64_t)ctl->xc[2] * 117400143 + (int64_t)ctl->xc[3] * 774701 + (int64_t)zc[0] * 26213 + (int64_t)v[0] * 30299) >> 12), 31u);
+    xn[1] = crm_rshift_rnd64((int64_t)ctl->xc[1] * 172766586 + (int64_t)ctl->xc[2] * 237348915 + (int64_t)dy[0] * 1926048146 + ((-((int64_t)ctl->xc[0] * 1298758483) - (int64_t)ctl->xc[3] * 79210761 + (int64_t)zc[0] * 210088889 - (int64_t)v[0] * 8461740) >> 12), 31u);
+    xn[2] = crm_rshift_rnd64((int64_t)ctl->xc[2] * 2138805163 - (int64_t)dy[0] * 10723921 + ((-((int64_t)ctl->xc[0] * 4518) + (int64_t)ctl->xc[1] * 16141158 + (int64_t)ctl->xc[3] * 1111057095 + (int64_t)zc[0] * 1371610429 + (int64_t)v[0] * 44472285) >> 11), 31u);
     xn[3] = crm_rshift_rnd64((int64_t)ctl->xc[3] * 1073741824 + (int64_t)v[0] * 85899346, 30u);
     if (crm_clamp_sym_q(&xn[3], 809838570) != 0) {
         status |= CRM_STATUS_INTEGRATOR_HELD;

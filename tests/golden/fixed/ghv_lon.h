@@ -42,7 +42,8 @@ extern "C" {
  *
  * Cost: one step is straight-line code of 42 multiply-accumulates (59 with
  * the zeros of the dense algorithm), no loops except bounded ones over Theta (3 entries),
- * no division, no libm, no recursion.
+ * no division except in the projection (taken only when ||Theta||_F exceeds its bound), no libm,
+ * no recursion.
  * Memory: sizeof(ghv_lon_t), static or on the caller's stack.
  */
 
@@ -73,7 +74,7 @@ extern "C" {
  *   z_cmd[0]: Q-1.32 (32 fractional bits), |x| <= 0.2, resolution 2.33e-10
  *   u[0]: Q7.24 (24 fractional bits), |x| <= 30, resolution 5.96e-08
  *   v[0] (z_cmd - z): Q3.28 (28 fractional bits), |x| <= 2.2, resolution 3.73e-09
- *   x_m[0]: Q5.26 (26 fractional bits), |x| <= 8.28582, resolution 1.49e-08
+ *   x_m[0]: Q5.26 (26 fractional bits), |x| <= 8.2858, resolution 1.49e-08
  *   x_m[1]: Q3.28 (28 fractional bits), |x| <= 2.29574, resolution 3.73e-09
  *   x_m[2]: Q2.29 (29 fractional bits), |x| <= 1.46099, resolution 1.86e-09
  *   x_e[0]: Q-2.33 (33 fractional bits), |x| <= 0.0997776, resolution 1.16e-10

@@ -1,0 +1,100 @@
+"""Batch mode: many vehicles per call give the numbers of single runs, bit for bit; the batch C step's
+flight computer is the SIL FCU's, bit for bit."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from campaign_support import OUT, flight, gen, same
+
+from sil.campaign import cbatch, sim
+
+
+@pytest.fixture(scope="module")
+def small_flight(tmp_path_factory):
+    return flight(tmp_path_factory.mktemp("batch") / "c.toml", cases=6, duration=2.0)
+
+
+@pytest.fixture(scope="module")
+def batch_rows(small_flight):
+    return sim.fly_batch(small_flight, list(range(6)))
+
+
+def test_batch_gives_the_numbers_of_single_runs_through_the_plant_api(small_flight, batch_rows):
+    single = [r for i in range(6) for r in sim.fly_single(small_flight, i)]
+    assert same(batch_rows, single)
+    # the small campaign has both outcomes and every kind of dispersion, so the comparison means something
+    assert {r["lost"] for r in batch_rows} == {True, False}
+    assert any(r["delay_s"] > 0 for r in batch_rows) and any(r["delay_s"] == 0 for r in batch_rows)
+
+
+def test_a_case_gives_the_same_result_in_any_batch(small_flight, batch_rows):
+    alone = sim.fly_batch(small_flight, [3])
+    other = sim.fly_batch(small_flight, [5, 3, 1])
+    assert same(alone, [r for r in batch_rows if r["case"] == 3])
+    assert same(other, [r for r in batch_rows if r["case"] in (1, 3, 5)])
+
+
+def test_rows_hold_every_case_value_and_metric(small_flight, batch_rows):
+    assert [(r["case"], r["controller"]) for r in batch_rows] == [(i, c) for i in range(6)
+                                                                  for c in ("baseline", "adaptive")]
+    for r in batch_rows:
+        assert set(sim.METRICS) <= set(r)
+        if not r["lost"]:
+            assert r["t_end_s"] == pytest.approx(2.0)
+            assert r["reason"] == "" and math.isfinite(r["phi_rmse_deg"])
+        elif not r["reason"].startswith("no trim"):
+            assert 0.0 < r["t_end_s"] < 2.0 and ("envelope" in r["reason"] or "left the model" in r["reason"])
+        if r["controller"] == "baseline":
+            assert r["theta_norm_lat"] == 0.0 and r["theta_norm_lon"] == 0.0
+
+
+def test_batch_flight_computer_commands_equal_the_sil_fcu_bit_for_bit():
+    """Same trim, same samples, same set-point: the batch adapter (batch.c.j2) and the SIL FCU's
+    fcu_axes (through fcu_step_sample of libfcu.so) give identical float32 commands."""
+    from sil import build
+    from sil.fcu_lib import SIGNALS, Fcu
+    from sil.plant import Plant, PlantConfig, Uncertainty
+
+    g = gen()
+    b = build.build(g, OUT / "fcu" / "float32")
+    lib = cbatch.build(g)
+    plant = Plant(PlantConfig(uncertainty=Uncertainty.paper()))
+    tp = plant.trim()
+    y_trim = plant.sensors()
+    phi_cmd = math.radians(45.0)
+    fcu = Fcu(b.lib)
+    fcu.init(tp.commands_deg, y_trim, [30.0] * 3, phi_cmd, 0.0, True)
+    ffi = lib.ffi
+    veh = ffi.new("char[]", lib.vehicle_size)
+    yt = np.array([[y_trim[s] for s in SIGNALS]], dtype=np.float32)
+    ut = np.array([tp.commands_deg], dtype=np.float32)
+    lib.lib.cb_init(veh, 1, lib.ptr(yt, "float"), lib.ptr(ut, "float"))
+    rng = np.random.default_rng(3)
+    sig = np.zeros((1, 12), dtype=np.float32)
+    cmd = np.array([[phi_cmd, 0.0]], dtype=np.float32)
+    adapt = np.ones(1, dtype=np.uint8)
+    u = np.zeros((1, 3), dtype=np.float32)
+    th = np.zeros((1, len(lib.axes)), dtype=np.float32)
+    fa = np.zeros((1, len(lib.axes)), dtype=np.uint32)
+    ffi_fcu = __import__("sil.fcu_lib", fromlist=["_ffi"])._ffi
+    differ = 0
+    for k in range(800):
+        phase = k / 400.0
+        s = {n: y_trim[n] for n in SIGNALS}
+        s["phi"] = y_trim["phi"] + 0.6 * (1 - math.exp(-phase)) + 1e-3 * rng.standard_normal()
+        s["p"] = 0.6 * math.exp(-phase) + 1e-3 * rng.standard_normal()
+        s["q"] = y_trim["q"] + 2e-3 * rng.standard_normal()
+        s["r"] = 1e-3 * rng.standard_normal()
+        sig[0] = [s[n] for n in SIGNALS]
+        fcu.lib.fcu_step_sample(k * 2500, ffi_fcu.new("float[12]", [float(v) for v in sig[0]]))
+        lib.lib.cb_step(veh, 1, lib.ptr(sig, "float"), lib.ptr(cmd, "float"), lib.ptr(adapt, "uint8_t"),
+                        lib.ptr(u, "float"), lib.ptr(th, "float"), lib.ptr(fa, "uint32_t"))
+        st = fcu.status()
+        ref = np.array([st.u_cmd_deg[i] for i in range(3)], dtype=np.float32)
+        differ += int(np.any(ref.view(np.uint32) != u[0].view(np.uint32)))
+    assert differ == 0
+    assert float(th[0].max()) > 0.0      # adaptation ran: the comparison covers the update law too

@@ -1,0 +1,96 @@
+"""The model-independent runtime (c_runtime/), compiled with cffi and checked against exact answers."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from codegen_harness import ROOT
+
+
+@pytest.fixture(scope="module")
+def rt(tmp_path_factory):
+    import cffi
+    import importlib.util
+
+    out = tmp_path_factory.mktemp("rt")
+    ffi = cffi.FFI()
+    ffi.cdef("""
+        uint32_t crm_isqrt_ceil64(uint64_t x);
+        void crm_project_q(int32_t *t, unsigned count, uint64_t sumsq, int32_t bound);
+        float crm_proj_scale_f(float sumsq, float bound);
+        int32_t rt_rshift_rnd64(int64_t acc, unsigned s);
+        int32_t rt_sat32(int64_t x);
+        float rt_limit_f(float cmd, float prev, float lo, float hi, float du, uint32_t *status);
+    """)
+    ffi.set_source("_crm_rt_test", """
+        #include "crm_runtime.h"
+        int32_t rt_rshift_rnd64(int64_t acc, unsigned s) { return crm_rshift_rnd64(acc, s); }
+        int32_t rt_sat32(int64_t x) { return crm_sat32(x); }
+        float rt_limit_f(float cmd, float prev, float lo, float hi, float du, uint32_t *status)
+        { return crm_limit_f(cmd, prev, lo, hi, du, status); }
+    """, sources=[str(ROOT / "c_runtime" / "crm_runtime.c")], include_dirs=[str(ROOT / "c_runtime")],
+                   extra_compile_args=["-std=c99", "-O2"])
+    path = ffi.compile(tmpdir=str(out))
+    spec = importlib.util.spec_from_file_location("_crm_rt_test", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_isqrt_ceil_is_exact(rt):
+    rng = np.random.default_rng(0)
+    xs = [0, 1, 2, 3, 4, 15, 16, 17, 2 ** 62, 2 ** 63 - 1, (2 ** 31) ** 2, (2 ** 31) ** 2 + 1]
+    xs += [int(v) for v in rng.integers(0, 2 ** 63 - 1, size=2000, dtype=np.int64)]
+    xs += [int(v) ** 2 + d for v in rng.integers(0, 2 ** 31, size=500) for d in (-1, 0, 1) if int(v) ** 2 + d >= 0]
+    for x in xs:
+        r = math.isqrt(x)
+        assert rt.lib.crm_isqrt_ceil64(x) == (r if r * r == x else r + 1), x
+
+
+def test_fixed_projection_lands_inside_the_ball(rt):
+    rng = np.random.default_rng(1)
+    for _ in range(500):
+        bound = int(rng.integers(1000, 2 ** 28))
+        t = rng.integers(-2 * bound, 2 * bound, size=10)
+        sumsq = int(np.sum(t.astype(object) ** 2))
+        if sumsq <= bound * bound:
+            continue
+        buf = rt.ffi.new("int32_t[]", [int(v) for v in t])
+        rt.lib.crm_project_q(buf, 10, sumsq, bound)
+        got = [buf[i] for i in range(10)]
+        assert sum(v * v for v in got) <= bound * bound
+        # close to the exact radial projection (within a few LSB per entry), signs kept
+        exact = t * (bound / math.sqrt(sumsq))
+        assert np.max(np.abs(np.array(got) - exact)) <= 2.0
+        assert all((g == 0) or (np.sign(g) == np.sign(v)) for g, v in zip(got, t))
+
+
+def test_float_projection_scale_is_accurate_and_never_too_large(rt):
+    rng = np.random.default_rng(2)
+    for _ in range(3000):
+        bound = float(np.float32(10.0 ** rng.uniform(-3, 4)))
+        sumsq = float(np.float32(bound * bound * 10.0 ** rng.uniform(0.0, 6.0)))
+        k = rt.lib.crm_proj_scale_f(sumsq, bound)
+        exact = bound / math.sqrt(sumsq)
+        assert k <= exact and k >= exact * (1.0 - 2e-6)
+
+
+def test_rounding_shift_and_saturation(rt):
+    for acc, s in [(5, 1), (-5, 1), (3, 2), (-3, 2), (2 ** 40 + 2 ** 9, 10), (-(2 ** 40) - 2 ** 9, 10)]:
+        assert rt.lib.rt_rshift_rnd64(acc, s) == max(-2 ** 31, min(2 ** 31 - 1, (acc + 2 ** (s - 1)) >> s))
+    for x in (2 ** 31 - 1, 2 ** 31, -(2 ** 31), -(2 ** 31) - 1, 2 ** 62, -(2 ** 62), 0, -1):
+        assert rt.lib.rt_sat32(x) == max(-2 ** 31, min(2 ** 31 - 1, x))
+
+
+def test_float_limiter_never_emits_nan_or_out_of_limit(rt):
+    st = rt.ffi.new("uint32_t *")
+    for cmd in (float("nan"), float("inf"), -float("inf"), 1e30, -1e30, 3.0):
+        for prev in (0.0, 29.9, -29.9):
+            st[0] = 0
+            u = rt.lib.rt_limit_f(cmd, prev, -30.0, 30.0, 0.25, st)
+            assert -30.0 <= u <= 30.0 and abs(u - prev) <= 0.25 + 1e-6
+    st[0] = 0
+    assert rt.lib.rt_limit_f(float("nan"), float("nan"), -30.0, 30.0, 0.25, st) == -30.0   # broken contract: still in limits
