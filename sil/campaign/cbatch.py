@@ -34,6 +34,19 @@ void cb_step(void *v, uint32_t n, const float *sig, const float *cmd, const uint
 void cb_plant_aux(uint32_t n, const double *x, const double *u, const double *P, double *aux);
 uint32_t cb_plant_step(uint32_t n, double *x, const double *u, const double *P, double dt_s, int substeps,
                        uint8_t *lost, int32_t *done, double *aux);
+typedef struct {
+    uint32_t n;
+    int32_t n_ticks, k0, k1, substeps, dmax, k_final;
+    double dt_plant_s, rad, env_alpha_deg, env_beta_deg, limit_deg;
+    const double *phi_cmd;
+    const double *q_cmd;
+    const uint8_t *bias_on;
+    const uint8_t *noise_on;
+} cb_run_t;
+void cb_run(const cb_run_t *c, void *veh, double *x, double *u, const double *P, double *aux, double *hist,
+            const int32_t *delay, const double *bias, const double *sigma, const double *z, const uint8_t *adapt,
+            const double *alpha0, uint8_t *state, int32_t *ended_k, int32_t *code, double *code_value,
+            double *acc, int64_t *cnt, float *theta, uint32_t *faults);
 """
 
 _ffi = cffi.FFI()
@@ -54,9 +67,13 @@ def _render(manifest: dict, where: str) -> tuple[str, list[dict]]:
     env = jinja2.Environment(loader=jinja2.FileSystemLoader(str(HERE)), undefined=jinja2.StrictUndefined,
                              trim_blocks=True, lstrip_blocks=True, keep_trailing_newline=True)
     axes = axes_ir(manifest, where)
+    ia = {n: i for i, n in enumerate(sixdof.AUX)}
+    if SIGNALS != ("p", "q", "r", "phi", "theta", "psi", "ax", "ay", "az", "alpha", "beta", "mach"):
+        raise BatchBuildError(f"sil.build.SIGNALS changed ({', '.join(SIGNALS)}): update cb_run in {TEMPLATE}")
     text = env.get_template(TEMPLATE.name).render(
         axes=axes, numeric=manifest.get("numeric", "float32"), n_sig=len(SIGNALS), n_cmd=len(COMMANDS),
-        nstate=sixdof.NSTATE, nparam=sixdof.NPARAM, naux=sixdof.NAUX)
+        nstate=sixdof.NSTATE, nparam=sixdof.NPARAM, naux=sixdof.NAUX,
+        aux_f=[ia["fx"], ia["fy"], ia["fz"]], aux_air=[ia["alpha"], ia["beta"], ia["mach"]])
     return text, axes
 
 

@@ -73,15 +73,30 @@ def _period(manifest: dict) -> tuple[int, float]:
     return us, us * 1e-6
 
 
-def _signals(x: np.ndarray, aux: np.ndarray) -> np.ndarray:
-    """True FCU signals (sil.build.SIGNALS order) of vehicles x (V, 18), aux (V, NAUX): (V, 12) float64."""
+def _signals(x: np.ndarray, aux: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+    """True FCU signals (sil.build.SIGNALS order) of vehicles x (V, 18), aux (V, NAUX): (V, 12) float64.
+    phi and psi are wrapped to [-pi, pi) as sensors.channels does (numpy's remainder is Python's float %)."""
+    if out is None:
+        out = np.empty((x.shape[0], 12))
+    out[:, 0:3] = x[:, 9:12]
+    np.remainder(x[:, 6] + np.pi, 2.0 * np.pi, out=out[:, 3])
+    out[:, 3] -= np.pi
+    out[:, 4] = x[:, 7]
+    np.remainder(x[:, 8] + np.pi, 2.0 * np.pi, out=out[:, 5])
+    out[:, 5] -= np.pi
+    out[:, 6:9] = aux[:, _IA_F]
+    out[:, 9:12] = aux[:, _IA_AIR]
+    return out
+
+
+def _aux_index():
     from sil.plant.sixdof import AUX
 
     ia = {n: i for i, n in enumerate(AUX)}
-    wrap = lambda a: (a + np.pi) % (2.0 * np.pi) - np.pi  # noqa: E731  (sensors.channels: [-pi, pi))
-    return np.stack([x[:, 9], x[:, 10], x[:, 11], wrap(x[:, 6]), x[:, 7], wrap(x[:, 8]),
-                     aux[:, ia["fx"]], aux[:, ia["fy"]], aux[:, ia["fz"]], aux[:, ia["alpha"]],
-                     aux[:, ia["beta"]], aux[:, ia["mach"]]], axis=1)
+    return [ia["fx"], ia["fy"], ia["fz"]], [ia["alpha"], ia["beta"], ia["mach"]]
+
+
+_IA_F, _IA_AIR = _aux_index()
 
 
 def _sig_dict_to_row(s: dict) -> np.ndarray:
@@ -108,21 +123,30 @@ class _Record:
         self.faults = np.zeros((n, n_axes), dtype=np.uint32)
 
     def sample(self, k: int, active: np.ndarray, x: np.ndarray, truth: np.ndarray, phi_cmd: float,
-               alpha0: np.ndarray, limit: float) -> None:
+               alpha0: np.ndarray, limit: float, all_active: bool = False) -> None:
+        """Take tick k's true sample of the active vehicles (``all_active``: every one, the fast path)."""
         with np.errstate(invalid="ignore"):
-            e = np.where(active, (phi_cmd - truth[:, 3]) / RAD, 0.0)
+            e = (phi_cmd - truth[:, 3]) / RAD
+            q = np.abs(truth[:, 1]) / RAD
+            al = np.abs(truth[:, 9] - alpha0) / RAD
+            be = np.abs(truth[:, 10]) / RAD
+            pos = np.max(np.abs(x[:, 12:15]), axis=1)
+            if not all_active:
+                e = np.where(active, e, 0.0)
+                q = np.where(active, q, self.q)
+                al = np.where(active, al, self.alpha)
+                be = np.where(active, be, self.beta)
+                pos = np.where(active, pos, self.surf)
             self.sq += e * e
             self.count += active
             if k >= self.k_final:
                 self.fin += np.abs(e)
                 self.fin_count += active
-            a = active
-            self.q = np.where(a, np.maximum(self.q, np.abs(truth[:, 1]) / RAD), self.q)
-            self.alpha = np.where(a, np.maximum(self.alpha, np.abs(truth[:, 9] - alpha0) / RAD), self.alpha)
-            self.beta = np.where(a, np.maximum(self.beta, np.abs(truth[:, 10]) / RAD), self.beta)
-            pos = np.max(np.abs(x[:, 12:15]), axis=1)
-            self.surf = np.where(a, np.maximum(self.surf, pos), self.surf)
-            self.at_limit += a & (pos >= limit - 1e-9)
+            np.maximum(self.q, q, out=self.q)
+            np.maximum(self.alpha, al, out=self.alpha)
+            np.maximum(self.beta, be, out=self.beta)
+            np.maximum(self.surf, pos, out=self.surf)
+            self.at_limit += active & (pos >= limit - 1e-9)
 
 
 def _diverged(scenario, x: np.ndarray, truth: np.ndarray) -> list[str]:
@@ -218,143 +242,145 @@ def fly_batch(flight: Flight, indices: list[int]) -> list[dict]:
 
 
 def _fly(lib, scenario, flown, ctl, mach, alt, T, n_ticks, duration, results) -> None:
+    """Every (case, controller) of ``flown`` as one vehicle of the batch; cb_run steps them a chunk of ticks
+    per call. Vehicle j = case j // len(ctl), controller j % len(ctl)."""
     from sil.build import SIGNALS
-    from sil.plant import PlantConfig
+    from sil.plant import PlantConfig, SensorModel
     from sil.plant.sixdof import NAUX, NPARAM, NSTATE
 
-    ffi = lib.ffi
+    ffi, C = lib.ffi, lib.lib
     n_c = len(ctl)
     V = len(flown) * n_c
+    NS = len(SIGNALS)
     cache: dict = {}
     x = np.zeros((V, NSTATE))
     P = np.zeros((V, NPARAM))
     u = np.zeros((V, 3))
-    y_trim = np.zeros((V, len(SIGNALS)), dtype=np.float32)
+    y_trim = np.zeros((V, NS), dtype=np.float32)
     u_trim = np.zeros((V, 3), dtype=np.float32)
     adapt = np.zeros(V, dtype=np.uint8)
     alpha0 = np.zeros(V)
-    delay = np.zeros(V, dtype=np.int64)
-    bias = np.zeros((V, len(SIGNALS)))
-    sigma = np.zeros((V, len(SIGNALS)))
+    delay = np.zeros(V, dtype=np.int32)
+    bias = np.zeros((V, NS))
+    sigma = np.zeros((V, NS))
     gens = []
     noise_names: list[str] = []
-    rate_hz = 1.0 / T
-    limit = float(PlantConfig().actuators.pos_max_deg)
+    bias_names: set[str] = set()
     for ci, (c, tp) in enumerate(flown):
         ut, yt = _fcu_trim(tp, scenario, mach, alt, cache)
         x0 = c.initial_state(tp.state)
         err = c.sensor_errors()
-        from sil.plant import SensorModel
-        d = SensorModel(err, rate_hz=rate_hz).delay_samples      # the sensor model's own rounding of the delay
-        noise_names = sorted(err.noise)           # the same channels for every case of a campaign
+        d = SensorModel(err, rate_hz=1.0 / T).delay_samples      # the sensor model's own rounding of the delay
+        noise_names = sorted(err.noise)                          # the same channels in every case of a campaign
+        bias_names |= set(err.bias)
         gens.append(np.random.default_rng(err.seed))
         for k, name in enumerate(ctl):
             j = ci * n_c + k
-            x[j] = x0
-            P[j] = tp.params
-            u[j] = tp.commands_deg
-            y_trim[j] = yt
-            u_trim[j] = ut
+            x[j], P[j], u[j] = x0, tp.params, tp.commands_deg
+            y_trim[j], u_trim[j] = yt, ut
             adapt[j] = 1 if name == "adaptive" else 0
             alpha0[j] = tp.alpha_rad
             delay[j] = d
-            for n, b in err.bias.items():
+            for n, v in err.bias.items():
                 if n in SIGNALS:
-                    bias[j, SIGNALS.index(n)] = b
-            for n, s in err.noise.items():
+                    bias[j, SIGNALS.index(n)] = v
+            for n, v in err.noise.items():
                 if n in SIGNALS:
-                    sigma[j, SIGNALS.index(n)] = s
+                    sigma[j, SIGNALS.index(n)] = v
+    bias_on = np.array([n in bias_names for n in SIGNALS], dtype=np.uint8)
+    noise_on = np.array([n in noise_names for n in SIGNALS], dtype=np.uint8)
+    # one draw per noisy channel and read, in the sensor model's order (sorted channel names); draws of
+    # channels the FCU does not read are taken from the same stream and dropped
+    cols = [(i, SIGNALS.index(n)) for i, n in enumerate(noise_names) if n in SIGNALS]
     n_axes = len(lib.axes)
     veh = ffi.new("char[]", lib.vehicle_size * V)
-    lib.lib.cb_init(veh, V, lib.ptr(y_trim, "float"), lib.ptr(u_trim, "float"))
+    C.cb_init(veh, V, lib.ptr(y_trim, "float"), lib.ptr(u_trim, "float"))
     aux = np.zeros((V, NAUX))
-    stop = np.zeros(V, dtype=np.uint8)
-    done = np.full(V, -1, dtype=np.int32)
-    ended_k = np.full(V, -1, dtype=np.int64)
-    reason = [""] * V
+    C.cb_plant_aux(V, lib.ptr(x, "double"), lib.ptr(u, "double"), lib.ptr(P, "double"), lib.ptr(aux, "double"))
+    dmax = int(delay.max())
+    hist = np.zeros((V, dmax + 1, NS))
+    state = np.zeros(V, dtype=np.uint8)
+    ended_k = np.full(V, -1, dtype=np.int32)
+    code = np.zeros(V, dtype=np.int32)
+    code_value = np.zeros(V)
+    acc = np.zeros((V, 6))
+    cnt = np.zeros((V, 3), dtype=np.int64)
     theta = np.zeros((V, n_axes), dtype=np.float32)
     faults = np.zeros((V, n_axes), dtype=np.uint32)
-    sig32 = np.zeros((V, len(SIGNALS)), dtype=np.float32)
-    cmd32 = np.zeros((V, 2), dtype=np.float32)
-    u32 = np.zeros((V, 3), dtype=np.float32)
-    px, pu, pP, paux = lib.ptr(x, "double"), lib.ptr(u, "double"), lib.ptr(P, "double"), lib.ptr(aux, "double")
-    pstop, pdone = lib.ptr(stop, "uint8_t"), lib.ptr(done, "int32_t")
-    psig, pcmd, pu32 = lib.ptr(sig32, "float"), lib.ptr(cmd32, "float"), lib.ptr(u32, "float")
-    pad, pth, pfa = lib.ptr(adapt, "uint8_t"), lib.ptr(theta, "float"), lib.ptr(faults, "uint32_t")
-    lib.lib.cb_plant_aux(V, px, pu, pP, paux)
-    dmax = int(delay.max())
-    hist = np.zeros((dmax + 1, V, len(SIGNALS)))
-    rows = np.arange(V)
-    case_of = np.arange(V) // n_c
-    chunk = 400
-    # one draw per noisy channel and read, in the sensor model's order (sorted channel names); the draws of
-    # channels the FCU does not read are taken (same stream) and dropped
-    noise_cols = [i for i, n in enumerate(noise_names) if n in SIGNALS]
-    noise_sig = [SIGNALS.index(noise_names[i]) for i in noise_cols]
-    Z = None
-    rec = _Record(V, n_ticks, T, duration, n_axes)
-    setpoints = list(scenario.setpoints)
-    sp_next = 0
-    phi_cmd = q_cmd = 0.0
     dt_plant = PlantConfig().dt_s
     substeps = int(round(T / dt_plant))
     if not math.isclose(substeps * dt_plant, T, rel_tol=1e-9):
         raise ValueError(f"flight-code period {T:g} s is not a whole number of plant steps {dt_plant:g} s")
+    # set-point of every tick, as the runner takes them (due at t_s <= t + 1e-12)
+    phi_cmd = np.zeros(n_ticks + 1)
+    q_cmd = np.zeros(n_ticks + 1)
+    cur = (0.0, 0.0)
+    sps, nxt = list(scenario.setpoints), 0
     for k in range(n_ticks + 1):
-        t_s = k * T
-        while sp_next < len(setpoints) and setpoints[sp_next].t_s <= t_s + 1e-12:
-            phi_cmd, q_cmd = setpoints[sp_next].phi_deg * RAD, setpoints[sp_next].q_deg_s * RAD
-            sp_next += 1
-        truth = _signals(x, aux)
-        active = stop == 0
-        rec.sample(k, active, x, truth, phi_cmd, alpha0, limit)
-        for j, why in enumerate(_diverged(scenario, x, truth)) if _any_out(scenario, x, truth, active) else ():
-            if why and stop[j] == 0:
-                stop[j] = 1
-                ended_k[j] = k
-                reason[j] = why
-        if k == n_ticks or not np.any(stop == 0):
+        while nxt < len(sps) and sps[nxt].t_s <= k * T + 1e-12:
+            cur = (sps[nxt].phi_deg * RAD, sps[nxt].q_deg_s * RAD)
+            nxt += 1
+        phi_cmd[k], q_cmd[k] = cur
+    k_final = int(math.ceil((duration - FINAL_WINDOW_S) / T - 1e-9))
+    limit = float(PlantConfig().actuators.pos_max_deg)
+    chunk = 400
+    ptr = lib.ptr
+    keep = [x, u, P, aux, hist, delay, bias, sigma, adapt, alpha0, state, ended_k, code, code_value, acc, cnt,
+            theta, faults, bias_on, noise_on]                    # buffers the C side points into
+    for k0 in range(0, n_ticks + 1, chunk):
+        k1 = min(k0 + chunk, n_ticks + 1)
+        z = np.zeros((V, k1 - k0, NS))
+        if cols:
+            for ci, g in enumerate(gens):
+                draws = g.standard_normal((k1 - k0, len(noise_names)))
+                for col, si in cols:
+                    z[ci * n_c:(ci + 1) * n_c, :, si] = draws[:, col]
+        pc, qc = np.ascontiguousarray(phi_cmd[k0:k1]), np.ascontiguousarray(q_cmd[k0:k1])
+        run = ffi.new("cb_run_t *", dict(
+            n=V, n_ticks=n_ticks, k0=k0, k1=k1, substeps=substeps, dmax=dmax, k_final=k_final,
+            dt_plant_s=dt_plant, rad=RAD, env_alpha_deg=scenario.abs_alpha_deg, env_beta_deg=scenario.abs_beta_deg,
+            limit_deg=limit, phi_cmd=ptr(pc, "double"), q_cmd=ptr(qc, "double"), bias_on=ptr(bias_on, "uint8_t"),
+            noise_on=ptr(noise_on, "uint8_t")))
+        C.cb_run(run, veh, ptr(x, "double"), ptr(u, "double"), ptr(P, "double"), ptr(aux, "double"),
+                 ptr(hist, "double"), ptr(delay, "int32_t"), ptr(bias, "double"), ptr(sigma, "double"),
+                 ptr(z, "double"), ptr(adapt, "uint8_t"), ptr(alpha0, "double"), ptr(state, "uint8_t"),
+                 ptr(ended_k, "int32_t"), ptr(code, "int32_t"), ptr(code_value, "double"), ptr(acc, "double"),
+                 ptr(cnt, "int64_t"), ptr(theta, "float"), ptr(faults, "uint32_t"))
+        if not np.any(state == 0):
             break
-        # sensors: truth of D samples ago (the first sample repeated until the line fills), + bias, + noise
-        hist[k % (dmax + 1)] = truth
-        meas = hist[np.maximum(k - delay, 0) % (dmax + 1), rows] + bias
-        if noise_cols:
-            if k % chunk == 0:
-                Z = np.stack([g.standard_normal((chunk, len(noise_names))) for g in gens], axis=1)
-            z = Z[k % chunk][case_of]
-            meas[:, noise_sig] = meas[:, noise_sig] + sigma[:, noise_sig] * z[:, noise_cols]
-        sig32[:] = meas
-        cmd32[:, 0] = phi_cmd
-        cmd32[:, 1] = q_cmd
-        lib.lib.cb_step(veh, V, psig, pcmd, pad, pu32, pth, pfa)
-        u[:] = u32
-        before = stop.copy()
-        lib.lib.cb_plant_step(V, px, pu, pP, dt_plant, substeps, pstop, pdone, paux)
-        for j in np.flatnonzero(stop != before):
-            ended_k[j] = k + 1
-            reason[j] = LOST_MODEL
-        stepped = before == 0
-        rec.theta[stepped] = theta[stepped]
-        rec.faults[stepped] = faults[stepped]
+    del keep
     ax_idx = {name: i for i, name in enumerate(lib.axes)}
     for ci, (c, tp) in enumerate(flown):
         for kk, name in enumerate(ctl):
             j = ci * n_c + kk
-            lost = ended_k[j] >= 0
+            lost = bool(code[j] != 0)
             k_end = int(ended_k[j]) if lost else n_ticks
-            n = max(int(rec.count[j]), 1)
+            n = max(int(cnt[j, 0]), 1)
             row = {
-                "lost": bool(lost), "reason": reason[j], "t_end_s": k_end * T,
-                "phi_rmse_deg": math.sqrt(rec.sq[j] / n),
-                "phi_err_final_deg": (rec.fin[j] / rec.fin_count[j]) if (not lost and rec.fin_count[j]) else math.nan,
-                "max_abs_q_deg_s": rec.q[j], "max_abs_alpha_dev_deg": rec.alpha[j], "max_abs_beta_deg": rec.beta[j],
-                "max_abs_surface_deg": rec.surf[j], "surface_limit_frac": rec.at_limit[j] / n,
-                "theta_norm_lon": float(rec.theta[j, ax_idx["longitudinal"]]) if "longitudinal" in ax_idx else math.nan,
-                "theta_norm_lat": float(rec.theta[j, ax_idx["lateral"]]) if "lateral" in ax_idx else math.nan,
-                "faults_lon": int(rec.faults[j, ax_idx["longitudinal"]]) if "longitudinal" in ax_idx else 0,
-                "faults_lat": int(rec.faults[j, ax_idx["lateral"]]) if "lateral" in ax_idx else 0,
+                "lost": lost, "reason": _reason(int(code[j]), float(code_value[j]), scenario), "t_end_s": k_end * T,
+                "phi_rmse_deg": math.sqrt(acc[j, 0] / n),
+                "phi_err_final_deg": (acc[j, 1] / cnt[j, 1]) if (not lost and cnt[j, 1]) else math.nan,
+                "max_abs_q_deg_s": acc[j, 2], "max_abs_alpha_dev_deg": acc[j, 3], "max_abs_beta_deg": acc[j, 4],
+                "max_abs_surface_deg": acc[j, 5], "surface_limit_frac": cnt[j, 2] / n,
+                "theta_norm_lon": float(theta[j, ax_idx["longitudinal"]]) if "longitudinal" in ax_idx else math.nan,
+                "theta_norm_lat": float(theta[j, ax_idx["lateral"]]) if "lateral" in ax_idx else math.nan,
+                "faults_lon": int(faults[j, ax_idx["longitudinal"]]) if "longitudinal" in ax_idx else 0,
+                "faults_lat": int(faults[j, ax_idx["lateral"]]) if "lateral" in ax_idx else 0,
             }
             results[(c.index, name)] = _plain(row)
+
+
+def _reason(code: int, value: float, scenario) -> str:
+    """cb_run's end codes as the runner words them (sil/runner.py _diverged)."""
+    if code == 0:
+        return ""
+    if code == 1:
+        return "non-finite plant state"
+    if code == 2:
+        return f"|alpha| = {value:.2f} deg beyond the envelope {scenario.abs_alpha_deg:g} deg"
+    if code == 3:
+        return f"|beta| = {value:.2f} deg beyond the envelope {scenario.abs_beta_deg:g} deg"
+    return LOST_MODEL
 
 
 def _plain(row: dict) -> dict:
@@ -364,14 +390,6 @@ def _plain(row: dict) -> dict:
         v = row[m]
         out[m] = v if isinstance(v, (bool, str)) else (int(v) if m.startswith("faults") else float(v))
     return out
-
-
-def _any_out(scenario, x, truth, active) -> bool:
-    """Cheap vectorised pre-check: is any active vehicle outside the envelope this tick?"""
-    with np.errstate(invalid="ignore"):
-        inside = (np.all(np.isfinite(x), axis=1) & (np.abs(truth[:, 9]) / RAD <= scenario.abs_alpha_deg)
-                  & (np.abs(truth[:, 10]) / RAD <= scenario.abs_beta_deg))
-    return bool(np.any(active & ~inside))
 
 
 def fly_single(flight: Flight, index: int, seed: int | None = None) -> list[dict]:
