@@ -262,3 +262,24 @@ def test_a_scenario_the_plant_cannot_trim_is_a_one_line_error_naming_the_file(fc
         runner.run(dataclasses.replace(adaptive, cg_shift_ft=4.0), fcu_build, tmp_path, duration_s=0.1)
     msg = str(exc.value)
     assert msg.startswith(f"{adaptive.path}: plant: trim") and "beyond its" in msg and "\n" not in msg
+
+
+def test_logs_open_in_the_usual_command_line_tools(twice, tmp_path):
+    """mavlogdump (pymavlink) prints the ground link with the common dialect; python-can's logconvert turns the
+    BLF into ASC with the same frames."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    r = twice[0]
+    dump = Path(sys.executable).with_name("mavlogdump.py")
+    proc = subprocess.run([sys.executable, str(dump), "--types", "ATTITUDE", str(r.out_dir / "ground.tlog")],
+                          capture_output=True, text=True, timeout=120)
+    lines = [ln for ln in proc.stdout.splitlines() if "ATTITUDE" in ln]
+    assert proc.returncode == 0 and len(lines) == int(FLIGHT_S * 50)          # 50 Hz telemetry
+    assert lines[0].startswith("1970-01-01 00:00:00.00") and "time_boot_ms : 0" in lines[0]
+    asc = tmp_path / "can.asc"
+    proc = subprocess.run([sys.executable, "-m", "can.logconvert", str(r.out_dir / "can.blf"), str(asc)],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert len(list(can.LogReader(str(asc)))) == r.counts["can_frames_sent"]
