@@ -90,6 +90,7 @@ class Formats:
     theta_shift: list[list[int]]        # Theta update: (g_i s_j) >> shift[i][j] lands in Theta's format
     u_theta_shift: list[list[int]]      # control law: (Theta_ij xn_i) >> shift[j][i] lands in u_j's accumulator
     ints: dict[str, list[int]]          # integer constants: limits, clamps, theta_max, deadzone^2
+    xm_err: list[float] = field(default_factory=list)   # proven |x_m fixed - x_m exact| bound per state
     notes: list[str] = field(default_factory=list)
 
     # -- reporting -------------------------------------------------------------------------------------
@@ -104,13 +105,18 @@ class Formats:
         }
         out = []
         for vec in ("y", "dy", "zc", "u", "v", "xm", "xe", "ey", "s", "g", "theta"):
-            for name, f, b in zip(names[vec], self.frac[vec], self.bound[vec]):
-                out.append({"name": name, "frac": f, "int_bits": 31 - f, "bound": f"{b:.6g}", "res": f"{2.0 ** -f:.3g}"})
+            for k, (name, f, b) in enumerate(zip(names[vec], self.frac[vec], self.bound[vec])):
+                err = f", rounding error <= {self.xm_err[k]:.3g} given its inputs" if vec == "xm" and self.xm_err else ""
+                out.append({"name": name, "frac": f, "int_bits": 31 - f, "bound": f"{b:.6g}",
+                            "res": f"{2.0 ** -f:.3g}{err}"})
         return out
 
     def manifest(self) -> dict:
-        return {vec: [{"frac_bits": f, "bound": b} for f, b in zip(self.frac[vec], self.bound[vec])]
-                for vec in sorted(self.frac)}
+        out = {vec: [{"frac_bits": f, "bound": b} for f, b in zip(self.frac[vec], self.bound[vec])]
+               for vec in sorted(self.frac)}
+        for k, e in enumerate(self.xm_err):
+            out["xm"][k]["quantisation_error"] = e
+        return out
 
     def summary(self) -> list[str]:
         return list(self.notes)
@@ -237,6 +243,11 @@ def analyse(d: DiscreteAxis, st: Step | None = None) -> Formats:
             raise CrmgenError(f"fixed point: x_m[{i}] bound {Bxm_q[i]:.6g} with quantisation exceeds its format "
                               f"Q{31 - F['xm'][i]}.{F['xm'][i]}")
     B["xm"] = Bxm_q.tolist()
+    # Deviation of the fixed-point x_m from the exact CRM recursion driven by the same inputs (x_e, z_cmd,
+    # dy, v as computed): the l1 norm of
+    # the CRM applied to the same quantisation disturbance. It includes the dead band of the slow modes
+    # (a state decaying with pole lambda stops within about 0.5 / (1 - lambda) LSB).
+    xm_err = l1_bounds(Amm, np.eye(n), dist).tolist()
     B["xc"] = B["xm"] + B["xe"]
     B["xn"] = B["xc"]
     theta_shift = [[F["g"][i] + fs - ftheta for j in range(m)] for i in range(n)]
@@ -255,13 +266,14 @@ def analyse(d: DiscreteAxis, st: Step | None = None) -> Formats:
     }
     ints["theta_max_sq"] = [ints["theta_max"][0] ** 2]
     fm = Formats(frac=F, bound=B, rows=rows, theta_frac=ftheta, theta_shift=theta_shift,
-                 u_theta_shift=u_theta_shift, ints=ints)
+                 u_theta_shift=u_theta_shift, ints=ints, xm_err=xm_err)
     worst = max(r.coef_err for rs in rows.values() for r in rs)
     typical = 0.1 * float(np.max(Bxm[: d.n])) * d.T * float(np.max(np.abs(np.diag(d.gamma))))
     fm.notes = [
         f"fixed point: Theta resolution 2^-{ftheta} = {2.0 ** -ftheta:.3g}; an update at 10 % of the x_m bound "
         f"is lost below |S1 e_y| = {2.0 ** -ftheta / max(typical, 1e-300):.3g}",
-        f"fixed point: largest relative coefficient quantisation error {worst:.3g} (of the row's largest)",
+        f"fixed point: largest relative coefficient quantisation error {worst:.3g} (of the row's largest); "
+        f"x_m rounding error (CRM rows, given their inputs) within [{', '.join(f'{e:.2g}' for e in xm_err)}]",
         f"fixed point: formats y Q{31 - fy}.{fy}, z_cmd Q{31 - fz}.{fz}, u Q{31 - fu}.{fu}, Theta Q{31 - ftheta}.{ftheta}",
     ]
     return fm

@@ -74,9 +74,9 @@ extern "C" {
  *   z_cmd[0]: Q-1.32 (32 fractional bits), |x| <= 0.2, resolution 2.33e-10
  *   u[0]: Q7.24 (24 fractional bits), |x| <= 30, resolution 5.96e-08
  *   v[0] (z_cmd - z): Q3.28 (28 fractional bits), |x| <= 2.2, resolution 3.73e-09
- *   x_m[0]: Q5.26 (26 fractional bits), |x| <= 8.2858, resolution 1.49e-08
- *   x_m[1]: Q3.28 (28 fractional bits), |x| <= 2.29574, resolution 3.73e-09
- *   x_m[2]: Q2.29 (29 fractional bits), |x| <= 1.46099, resolution 1.86e-09
+ *   x_m[0]: Q5.26 (26 fractional bits), |x| <= 8.2858, resolution 1.49e-08, rounding error <= 1.86e-05 given its inputs
+ *   x_m[1]: Q3.28 (28 fractional bits), |x| <= 2.29574, resolution 3.73e-09, rounding error <= 9.41e-08 given its inputs
+ *   x_m[2]: Q2.29 (29 fractional bits), |x| <= 1.46099, resolution 1.86e-09, rounding error <= 3.72e-07 given its inputs
  *   x_e[0]: Q-2.33 (33 fractional bits), |x| <= 0.0997776, resolution 1.16e-10
  *   e_y[0]: Q4.27 (27 fractional bits), |x| <= 4.29574, resolution 7.45e-09
  *   e_y[1]: Q2.29 (29 fractional bits), |x| <= 1.56077, resolution 1.86e-09
