@@ -252,23 +252,35 @@ int fcu_can_tx(fcu_can_frame_t *f)
     return 1;
 }
 
-static int16_t cmd_raw(float deg)
+/* The flight code never emits NaN or a command beyond +-30 deg (its contract); the clamp and the NaN check
+ * keep the float-to-int16 conversion defined whatever arrives (NaN sends 0, with ENABLE 0: servo holds). */
+static float cmd_clamp(float deg, uint8_t *enable)
 {
-    /* the flight code limits its commands to +-30 deg; the clamp keeps the conversion defined anyway */
-    float v = (deg > 32.7f) ? 32.7f : ((deg < -32.7f) ? -32.7f : deg);
-    return ghv_srv_cmd_elev_cmd_encode(v);
+    if (!(deg == deg)) {
+        *enable = 0u;
+        return 0.0f;
+    }
+    return (deg > 32.7f) ? 32.7f : ((deg < -32.7f) ? -32.7f : deg);
 }
 
 static void send_commands(void)
 {
     uint8_t d[8];
-    struct ghv_srv_cmd_elev_t e = { cmd_raw(F.st.u_cmd_deg[FCU_SURF_ELEV]), 1u, F.tx_counter[0], 0u };
+    uint8_t en[FCU_N_SURF] = { 1u, 1u, 1u };
+    float c[FCU_N_SURF];
+    for (uint32_t i = 0u; i < FCU_N_SURF; i++) {
+        c[i] = cmd_clamp(F.st.u_cmd_deg[i], &en[i]);
+    }
+    struct ghv_srv_cmd_elev_t e = { ghv_srv_cmd_elev_cmd_encode(c[FCU_SURF_ELEV]), en[FCU_SURF_ELEV],
+                                    F.tx_counter[0], 0u };
     (void)ghv_srv_cmd_elev_pack(d, &e, sizeof d);
     can_queue(GHV_SRV_CMD_ELEV_FRAME_ID, d);
-    struct ghv_srv_cmd_ail_t a = { cmd_raw(F.st.u_cmd_deg[FCU_SURF_AIL]), 1u, F.tx_counter[1], 0u };
+    struct ghv_srv_cmd_ail_t a = { ghv_srv_cmd_ail_cmd_encode(c[FCU_SURF_AIL]), en[FCU_SURF_AIL],
+                                   F.tx_counter[1], 0u };
     (void)ghv_srv_cmd_ail_pack(d, &a, sizeof d);
     can_queue(GHV_SRV_CMD_AIL_FRAME_ID, d);
-    struct ghv_srv_cmd_rud_t r = { cmd_raw(F.st.u_cmd_deg[FCU_SURF_RUD]), 1u, F.tx_counter[2], 0u };
+    struct ghv_srv_cmd_rud_t r = { ghv_srv_cmd_rud_cmd_encode(c[FCU_SURF_RUD]), en[FCU_SURF_RUD],
+                                   F.tx_counter[2], 0u };
     (void)ghv_srv_cmd_rud_pack(d, &r, sizeof d);
     can_queue(GHV_SRV_CMD_RUD_FRAME_ID, d);
     for (uint32_t i = 0u; i < FCU_N_SURF; i++) {
