@@ -122,13 +122,12 @@ void ghv_lon_step(ghv_lon_t *restrict ctl, const ghv_lon_in_t *restrict in, ghv_
         status |= CRM_STATUS_DEADZONE;
     } else {
         float sumsq = 0.0f;
-        for (i = 0u; i < GHV_LON_NX; ++i) {
-            for (j = 0u; j < GHV_LON_NU; ++j) {
-                float t = ctl->theta[i][j] - g[i] * s[j];
-                ctl->theta[i][j] = t;
-                sumsq += t * t;
-            }
-        }
+        ctl->theta[0][0] -= g[0] * s[0];
+        sumsq += ctl->theta[0][0] * ctl->theta[0][0];
+        ctl->theta[1][0] -= g[1] * s[0];
+        sumsq += ctl->theta[1][0] * ctl->theta[1][0];
+        ctl->theta[2][0] -= g[2] * s[0];
+        sumsq += ctl->theta[2][0] * ctl->theta[2][0];
         if (sumsq > 160000.0f) {
             float k = crm_proj_scale_f(sumsq, 400.0f);
             for (i = 0u; i < GHV_LON_NX; ++i) {
@@ -144,11 +143,9 @@ void ghv_lon_step(ghv_lon_t *restrict ctl, const ghv_lon_in_t *restrict in, ghv_
 
     /* Control law, eq. (7): u = (Kx + Theta)^T x_m, on the updated CRM state. */
     uc[0] = 24.8336964f * xn[0] + 130.954178f * xn[1] - 1303.84045f * xn[2];
-    for (j = 0u; j < GHV_LON_NU; ++j) {
-        for (i = 0u; i < GHV_LON_NX; ++i) {
-            uc[j] += ctl->theta[i][j] * xn[i];
-        }
-    }
+    uc[0] += ctl->theta[0][0] * xn[0];
+    uc[0] += ctl->theta[1][0] * xn[1];
+    uc[0] += ctl->theta[2][0] * xn[2];
 
     /* Position and rate limits on the total command (Table 1). */
     out->u[0] = crm_limit_f(ctl->u_trim[0] + uc[0], ctl->u_prev[0], -30.0f, 30.0f, 0.25f, &status);
