@@ -69,7 +69,7 @@ def _lines(path):
 
 
 def test_interrupted_campaign_resumes_to_the_uninterrupted_results(tmp_path):
-    cfg = small(tmp_path / "c.toml", cases=40, duration=8.0, batch=1)
+    cfg = small(tmp_path / "c.toml", cases=60, duration=10.0, batch=1)
     g = gen()
     ref_out, out = tmp_path / "ref", tmp_path / "run"
     p = _cli([cfg, "--out", ref_out, "--gen", g, "--workers", "1", "--no-progress"])
@@ -88,18 +88,18 @@ def test_interrupted_campaign_resumes_to_the_uninterrupted_results(tmp_path):
     camp = config.load(cfg)
     partial = store.Store(out, camp).read()
     n_partial = len(store.completed(partial, camp.controllers))
-    assert 1 <= n_partial < 40
+    assert 1 <= n_partial < 60
 
     with open(csv, "a") as fh:            # a torn last line, as if the machine died mid-write
-        fh.write("39,123,base")
+        fh.write("59,123,base")
     p = _cli([cfg, "--out", out, "--gen", g, "--workers", "2", "--no-progress"])
     stdout, err = p.communicate(timeout=600)
     assert p.returncode == 0, err
-    assert f"{40 - n_partial} to fly ({n_partial} already in" in stdout
-    a = store.ordered(store.Store(ref_out, camp).read(), camp.controllers, 40)
-    b = store.ordered(store.Store(out, camp).read(), camp.controllers, 40)
-    assert len(a) == 80 and same(a, b)
-    assert (ref_out / "summary.md").read_text().split("Flown in")[0] == (out / "summary.md").read_text().split("Flown in")[0]
+    assert f"{60 - n_partial} to fly ({n_partial} already in" in stdout
+    a = store.ordered(store.Store(ref_out, camp).read(), camp.controllers, 60)
+    b = store.ordered(store.Store(out, camp).read(), camp.controllers, 60)
+    assert len(a) == 120 and same(a, b)
+    assert (ref_out / "summary.md").read_text().split("This run flew")[0] == (out / "summary.md").read_text().split("This run flew")[0]
 
 
 def test_results_of_another_campaign_are_not_mixed_in(tmp_path):

@@ -93,7 +93,7 @@ def cmd_campaign(args: argparse.Namespace) -> int:
         bar.close()
     wall = time.perf_counter() - t0
     final = store.ordered(rows, camp.controllers, camp.cases)
-    extra = [f"Flown in {wall:.1f} s wall on {eng.describe()} ({len(todo)} cases this run)."]
+    extra = [f"This run flew {len(todo)} cases in {wall:.1f} s wall on {eng.describe()}."]
     if camp.full_stack_sample:
         from . import fullstack
 

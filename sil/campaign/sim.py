@@ -10,11 +10,19 @@ Per 400 Hz tick k (t = k T), for every vehicle, what the SIL runner does (sil/ru
 4. the plant integrates to t + T holding the commands (5 RK4 steps of the plant kernel); a vehicle that leaves
    the model is lost at t + T.
 
-``fly_batch`` does this for many vehicles per call (the batch C step: N flight computers and N plant kernels
-in one call per tick, numpy for the sensors). ``fly_single`` does it for one case with the plant's own
-public API (Plant, SensorModel), one Python call per tick: the reference the batch is tested against.
-Both give the same numbers, bit for bit. The FCU works about the trim the scenario says ("plant": the trim
-of the vehicle flown, as the SIL scenarios; "nominal": the nominal vehicle's).
+``fly_batch`` does this for many vehicles per process: the batch C step (batch.c.j2, ``cb_run``) runs the
+whole tick loop of every vehicle (sensors, record, envelope, N flight computers, N plant kernels) for a chunk
+of ticks per call; Python draws the sensor noise per chunk from each case's seeded generator.
+``fly_single`` does it for one case with the plant's own public API (Plant, SensorModel) and numpy for the
+record, one Python call per tick: the reference the batch is tested against. Both give the same numbers, bit
+for bit. Each case is trimmed on its own (trim.trim), so that its result does not depend on its batch. The FCU
+works about the trim the scenario says ("plant": the trim of the vehicle flown, as the SIL scenarios;
+"nominal": the nominal vehicle's).
+
+What it records per flight (METRICS): lost and why (the runner's words), the end time, the roll-tracking RMS
+error over the flight (true phi against the command, deg: the 45 deg step included), the mean |error| over the
+last second (kept flights), peaks of |q|, |alpha - alpha_trim|, |beta| and surface deflection, the fraction of
+ticks with a surface on its stop, ||Theta|| per axis and the flight code's input-fault counts at the end.
 """
 
 from __future__ import annotations

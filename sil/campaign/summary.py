@@ -44,7 +44,7 @@ def summarise(campaign: Campaign, rows: list[dict]) -> dict:
     out = {"campaign": campaign.name, "cases": len(cases), "controllers": {}, "dispersions": {
         d.key.removeprefix("dispersions."): d.describe() for d in campaign.dispersions}}
     shown = [k for k in ("cg_shift_ft", "effectiveness", "cl_scale") if k in rows[0]] if rows else []
-    shown += [k for k in dispersed(campaign) if k not in shown]
+    shown += [k for k in dispersed(campaign) if k not in shown and "." not in k]   # scalar knobs, not noise etc.
     for c, all_rs in by.items():
         # a vehicle that has no trim within the surface limits is not flown: it is counted apart, since no
         # flight code can be judged on it
@@ -63,6 +63,7 @@ def summarise(campaign: Campaign, rows: list[dict]) -> dict:
                        "phi_rmse_deg": r["phi_rmse_deg"], "reason": r["reason"],
                        **{k: r[k] for k in shown}} for r in worst],
         }
+    out["bins"] = _bins(campaign, rows)
     if "baseline" in by and "adaptive" in by:
         b = {r["case"]: r for r in by["baseline"]}
         a = {r["case"]: r for r in by["adaptive"]}
@@ -74,6 +75,30 @@ def summarise(campaign: Campaign, rows: list[dict]) -> dict:
             "lost_by_both": sum(1 for c in both if a[c]["lost"] and b[c]["lost"]),
             "kept_by_both": sum(1 for c in both if not a[c]["lost"] and not b[c]["lost"]),
         }
+    return out
+
+
+BINS = 4
+
+
+def _bins(campaign: Campaign, rows: list[dict]) -> list[dict]:
+    """Loss rate of the flown cases per controller in BINS equal bins of each dispersed map quantity."""
+    out = []
+    keys = [k for k in dict.fromkeys(k for pair in MAP_PAIRS for k in pair) if k in dispersed(campaign)]
+    for key in keys:
+        d = campaign.dist(f"dispersions.{key}")
+        lo, hi = d.support
+        if not hi > lo:
+            continue
+        edges = np.linspace(lo, hi, BINS + 1)
+        for i in range(BINS):
+            a, b = edges[i], edges[i + 1]
+            cell = {"key": key, "low": float(a), "high": float(b)}
+            for c in campaign.controllers:
+                rs = [r for r in rows if r["controller"] == c and not _untrimmable(r)
+                      and (a <= r[key] < b or (i == BINS - 1 and r[key] == b))]
+                cell[c] = {"flights": len(rs), "lost": sum(r["lost"] for r in rs)}
+            out.append(cell)
     return out
 
 
@@ -105,7 +130,7 @@ def maps(campaign: Campaign, rows: list[dict], out: Path) -> list[Path]:
         if xk not in disp or yk not in disp:
             continue
         ctl = list(campaign.controllers)
-        fig, axes = plt.subplots(1, len(ctl), figsize=(5.2 * len(ctl), 4.4), sharex=True, sharey=True,
+        fig, axes = plt.subplots(1, len(ctl), figsize=(5.2 * len(ctl), 4.8), sharex=True, sharey=True,
                                  squeeze=False)
         for ax, c in zip(axes[0], ctl):
             rs = [r for r in rows if r["controller"] == c]
@@ -122,7 +147,7 @@ def maps(campaign: Campaign, rows: list[dict], out: Path) -> list[Path]:
             ax.set_title(f"{c}: {len(lost)} of {len(rs) - len(untr)} flights lost")
             ax.set_xlabel(LABELS.get(xk, xk))
             ax.grid(True, alpha=0.3)
-            ax.legend(loc="lower left", fontsize=8)
+            ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=3, fontsize=8, frameon=False)
         axes[0][0].set_ylabel(LABELS.get(yk, yk))
         fig.suptitle(f"{campaign.name}: robustness map ({len({r['case'] for r in rows})} cases)")
         fig.tight_layout()
@@ -158,6 +183,17 @@ def markdown(campaign: Campaign, s: dict, map_files: list[Path], extra: list[str
                       f"by the adaptive code **{len(p['lost_by_baseline_kept_by_adaptive'])}**; lost by the adaptive "
                       f"code and kept by the baseline **{len(p['lost_by_adaptive_kept_by_baseline'])}**; lost by both "
                       f"{p['lost_by_both']}; kept by both {p['kept_by_both']}."]
+    if s.get("bins"):
+        ctl = list(campaign.controllers)
+        lines += ["", "Where vehicles are lost (flown cases in each bin of one quantity, the others dispersed):", "",
+                  "| quantity | bin | " + " | ".join(f"{c} lost / flights" for c in ctl) + " |",
+                  "|---|---|" + "---|" * len(ctl)]
+        for cell in s["bins"]:
+            parts = []
+            for c in ctl:
+                f, n = cell[c]["flights"], cell[c]["lost"]
+                parts.append(f"{n} / {f}" + (f" ({100 * n / f:.0f} %)" if f else ""))
+            lines.append(f"| {cell['key']} | {cell['low']:.3g} .. {cell['high']:.3g} | " + " | ".join(parts) + " |")
     for c, d in s["controllers"].items():
         keys = [k for k in d["worst"][0] if k not in ("case", "seed", "lost", "t_end_s", "phi_rmse_deg", "reason")] \
             if d["worst"] else []
