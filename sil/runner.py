@@ -26,6 +26,7 @@ from .build import Build
 from .scenario import Scenario
 
 MODES = ("inproc", "process")
+GROUND_POLL_TICKS = 8   # read the ground station's socket every 8 ticks (1 MB buffer; the end drains the rest)
 RAD = math.pi / 180.0
 
 
@@ -177,7 +178,8 @@ def _loop(scenario, mode, build, out_dir, plant, VehicleLost, ground, link, n_ti
             break
         u = link.exchange(k, t_s, t_us, s, x)
         row[9:12] = u
-        ground.poll()
+        if k % GROUND_POLL_TICKS == 0:
+            ground.poll()   # telemetry is stamped with its own time: when it is read does not matter
         try:
             plant.step(u, T)
         except VehicleLost as exc:
