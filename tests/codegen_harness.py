@@ -5,6 +5,7 @@ Not a test module; imported by tests/test_codegen_*.py.
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import hashlib
 import importlib.util
@@ -25,7 +26,9 @@ WARN = ["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-Wconversion", 
 
 @functools.lru_cache(maxsize=None)
 def ghv_design() -> dict:
-    return load_design("vehicles/ghv_m6_80kft.toml") if (ROOT / "vehicles").is_dir() else load_design(GHV)
+    """The Appendix design, loaded by its repository-relative path (the banner and golden files name it)."""
+    with contextlib.chdir(ROOT):
+        return load_design("vehicles/ghv_m6_80kft.toml")
 
 
 @functools.lru_cache(maxsize=None)
@@ -171,7 +174,8 @@ LINEARIZED = "vehicles/ghv_m6_80kft_linearized.toml"
 def linearized_design() -> dict:
     """The design built from the plant's own linearisation (physical phi row): both axes pass their
     certificates and the discrete closed-loop check, so the lateral (two-input) axis is generated unforced."""
-    return load_design(LINEARIZED)
+    with contextlib.chdir(ROOT):
+        return load_design(LINEARIZED)
 
 
 def design_with(design: dict, axis: str, **adaptive) -> dict:
