@@ -93,7 +93,7 @@ def run(scenario: Scenario, build: Build, out_dir: Path, mode: str = "inproc",
 
     unc = Uncertainty(effectiveness=scenario.effectiveness, cg_shift_ft=scenario.cg_shift_ft,
                       roll_scale=scenario.cl_scale, roll_scale_controls=scenario.cl_scale_controls)
-    plant = Plant(PlantConfig(uncertainty=unc), backend=_plant_backend())
+    plant = Plant(PlantConfig(uncertainty=unc))   # the plant's compiled kernel (its default)
     try:
         tp = plant.trim(mach, alt)
     except TrimError as exc:
@@ -101,7 +101,7 @@ def run(scenario: Scenario, build: Build, out_dir: Path, mode: str = "inproc",
     if scenario.trim == "plant":
         fcu_trim, y_trim = tp.commands_deg, plant.sensors()
     else:
-        nominal = Plant(PlantConfig(), backend="numpy")
+        nominal = Plant(PlantConfig())
         fcu_trim, y_trim = nominal.trim(mach, alt).commands_deg, nominal.sensors()
     limits = [float(plant.config.actuators.pos_max_deg)] * 3
     sp0 = scenario.setpoints[0]
@@ -124,15 +124,6 @@ def run(scenario: Scenario, build: Build, out_dir: Path, mode: str = "inproc",
     finally:
         link.close()
         ground.close()
-
-
-def _plant_backend() -> str:
-    """The plant's compiled kernel when it is available, else its numpy dynamics (same numbers)."""
-    try:
-        from sil.plant import kernel  # noqa: F401
-    except ImportError:
-        return "numpy"
-    return "c"
 
 
 def _loop(scenario, mode, build, out_dir, plant, VehicleLost, ground, link, n_ticks, period_us, T,

@@ -193,7 +193,6 @@ def test_an_outside_ground_station_gets_every_telemetry_packet(fcu_build, adapti
     while len(got) < r.counts["gcs_received"]:
         got.append(gcs.recv(65535))
     gcs.close()
-    from pymavlink import mavutil  # noqa: F401  (the dialect is registered by the run)
     from sil.ground import load_dialect
 
     mav = load_dialect(fcu_build.pymav).MAVLink(None)
