@@ -1,0 +1,530 @@
+"""Fault layer of the SIL (issue 6): fault scenarios as data (``scenarios/faults/*.toml``), injected between the
+plant's nodes and the flight computer, with the FCU's answer measured every tick.
+
+A fault scenario names a nominal scenario (``base``, flown as ``sil/runner.py`` flies it: plant, FCU set-up,
+set-points) and a list of faults, each active over a time window::
+
+    schema = 1
+    name = "f01_rates_dropout"
+    description = "IMU_RATES frames lost for 0.5 s"
+    base = "../c_uncertain_adaptive.toml"
+    duration_s = 6.0                      # optional: shorter than the base scenario
+    [[fault]]
+    kind = "drop"                         # see KINDS
+    frame = "IMU_RATES"
+    t_start_s = 2.0
+    t_end_s = 2.5
+    [expect]
+    counters = ["stale", "faults_lon", "faults_lat"]   # FCU counters that must rise (the detection)
+    # or: undetectable = "why the FCU cannot see this fault"  (reported as such, never as detected)
+    outcome = "flies"                     # "flies", or "lost" (the vehicle leaves the envelope, declared)
+
+Fault kinds (frame: IMU_RATES, IMU_ATT, IMU_ACC, ADS_AIR, IMU_TIME, or ALL for drop):
+
+- ``drop`` frame: not sent; ``repeat`` frame: the last frame sent before the window, resent unchanged (stale
+  data, repeated counter); ``skip_counter`` frame: the rolling counter jumps by 2; ``bad_crc`` frame: one data
+  bit flipped after the checksum; ``bad_length`` frame: sent with 7 bytes; ``unknown_id``: ``count`` extra
+  frames per tick with identifier ``id``; ``value`` frame/signal/value: a physical value encoded in place of
+  the measurement (the DBC clips to its range; values beyond the flight code's declared range must be
+  refused); ``nonfinite`` signal/value (nan, inf, -inf): the sample handed to the FCU on its sample path
+  (fcu_step_sample, as a HIL_SENSOR float carries it: CAN's integer signals cannot);
+- ``flood`` factor: factor - 1 extra copies of every frame of the tick (repeated counters) and as many frames
+  of an unknown identifier: the bus at ``factor`` times its nominal rate;
+- ``delay`` ticks: every sample is the one of ``ticks`` ticks earlier; ``jitter`` max_ticks seed: each tick's
+  sample is 0..max_ticks ticks old (random, seeded), so samples repeat and go back in time;
+- ``gcs_garbage`` bytes seed: that many random bytes per tick on the ground link; ``gcs_malformed`` at t_start:
+  a CRM_SETPOINT with a bad CRC, a truncated one, one with NaN, one with an unknown message id;
+- ``surface_stuck`` surface [at_deg]: from t_start the surface stays where it was (or at at_deg);
+- ``setpoint`` phi_deg q_deg_s at t_start: a set-point beyond the design's command envelope, sent by the ground.
+
+Per tick the FCU's own status is read (commands, Theta norms, counters); the result has what the report
+needs: NaN or limit violations, which counters rose, whether Theta moved on a step whose input was refused,
+whether the vehicle stayed in the envelope, the worst tracking error after the fault, and whether the logs
+are complete (every CAN frame on the wire in the CAN log, every ground-link message received).
+"""
+
+from __future__ import annotations
+
+import math
+import random
+import struct
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .scenario import Scenario, ScenarioError
+from .scenario import load as load_scenario
+
+KINDS = ("drop", "repeat", "skip_counter", "bad_crc", "bad_length", "unknown_id", "value", "nonfinite", "flood",
+         "delay", "jitter", "gcs_garbage", "gcs_malformed", "surface_stuck", "setpoint")
+FRAMES = ("IMU_RATES", "IMU_ATT", "IMU_ACC", "ADS_AIR", "IMU_TIME", "ALL")
+COUNTERS = ("stale", "faults_lon", "faults_lat", "can_rejected", "can_bad_id", "can_bad_len", "can_bad_crc",
+            "can_repeated", "can_skipped", "gcs_bad_setpoint", "gcs_rx")
+SIGNALS = ("p", "q", "r", "phi", "theta", "psi", "ax", "ay", "az", "alpha", "beta", "mach")
+RAD = math.pi / 180.0
+
+
+@dataclass(frozen=True)
+class Fault:
+    kind: str
+    t_start_s: float
+    t_end_s: float
+    params: dict
+
+    def active(self, t_s: float) -> bool:
+        return self.t_start_s <= t_s + 1e-12 < self.t_end_s
+
+
+@dataclass(frozen=True)
+class FaultScenario:
+    path: str
+    name: str
+    description: str
+    base: Scenario
+    duration_s: float
+    faults: tuple[Fault, ...]
+    counters: tuple[str, ...]
+    undetectable: str
+    outcome: str
+    drift: dict = field(default_factory=dict)
+
+    @property
+    def t_fault_s(self) -> float:
+        return min((f.t_start_s for f in self.faults), default=0.0)
+
+
+def _fail(path, key, msg):
+    return ScenarioError(f"{path}: {key}: {msg}")
+
+
+def _num(v, path, key, lo=None, hi=None):
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise _fail(path, key, f"expected a number, got {v!r}")
+    if lo is not None and not v >= lo:
+        raise _fail(path, key, f"must be >= {lo:g}, got {v!r}")
+    if hi is not None and not v <= hi:
+        raise _fail(path, key, f"must be <= {hi:g}, got {v!r}")
+    return float(v)
+
+
+_PARAMS = {
+    "drop": {"frame"}, "repeat": {"frame"}, "skip_counter": {"frame"}, "bad_crc": {"frame"},
+    "bad_length": {"frame"}, "unknown_id": {"id", "count"}, "value": {"frame", "signal", "value"},
+    "nonfinite": {"signal", "value"}, "flood": {"factor"}, "delay": {"ticks"}, "jitter": {"max_ticks", "seed"},
+    "gcs_garbage": {"bytes", "seed"}, "gcs_malformed": set(), "surface_stuck": {"surface", "at_deg"},
+    "setpoint": {"phi_deg", "q_deg_s"},
+}
+_OPTIONAL = {"at_deg"}
+
+
+def load(path: str | Path) -> FaultScenario:
+    """Load and check a fault scenario; ScenarioError names the file and the key."""
+    p = str(path)
+    try:
+        with open(p, "rb") as fh:
+            doc = tomllib.load(fh)
+    except FileNotFoundError:
+        raise ScenarioError(f"{p}: no such fault scenario") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{p}: TOML syntax: {exc}") from None
+    known = {"schema", "name", "description", "base", "duration_s", "fault", "expect", "drift"}
+    for k in sorted(doc):
+        if k not in known:
+            raise _fail(p, k, f"unknown key (known: {', '.join(sorted(known))})")
+    if doc.get("schema") != 1:
+        raise _fail(p, "schema", f"expected 1, got {doc.get('schema')!r}")
+    for k in ("name", "base"):
+        if not isinstance(doc.get(k), str) or not doc[k]:
+            raise _fail(p, k, "missing or not a string")
+    base = load_scenario(Path(p).parent / doc["base"])
+    duration = _num(doc.get("duration_s", base.duration_s), p, "duration_s", lo=0.01, hi=3600.0)
+    faults = []
+    for i, f in enumerate(doc.get("fault", [])):
+        key = f"fault[{i}]"
+        kind = f.get("kind")
+        if kind not in KINDS:
+            raise _fail(p, f"{key}.kind", f"expected one of {', '.join(KINDS)}, got {kind!r}")
+        params = {k: v for k, v in f.items() if k not in ("kind", "t_start_s", "t_end_s")}
+        for k in sorted(params):
+            if k not in _PARAMS[kind]:
+                raise _fail(p, f"{key}.{k}", f"unknown for kind {kind!r} (known: {', '.join(sorted(_PARAMS[kind]))})")
+        for k in sorted(_PARAMS[kind] - _OPTIONAL):
+            if k not in params:
+                raise _fail(p, f"{key}.{k}", "missing")
+        if "frame" in params and params["frame"] not in FRAMES:
+            raise _fail(p, f"{key}.frame", f"expected one of {', '.join(FRAMES)}")
+        if params.get("frame") == "ALL" and kind != "drop":
+            raise _fail(p, f"{key}.frame", "ALL only for kind drop")
+        if "signal" in params and params["signal"] not in SIGNALS:
+            raise _fail(p, f"{key}.signal", f"expected one of {', '.join(SIGNALS)}")
+        if kind == "nonfinite" and math.isfinite(_num(params["value"], p, f"{key}.value")):
+            raise _fail(p, f"{key}.value", "expected nan, inf or -inf")
+        t0 = _num(f.get("t_start_s"), p, f"{key}.t_start_s", lo=0.0, hi=duration)
+        t1 = _num(f.get("t_end_s", duration), p, f"{key}.t_end_s", lo=t0, hi=duration)
+        faults.append(Fault(kind, t0, t1, params))
+    exp = doc.get("expect", {})
+    for k in sorted(exp):
+        if k not in ("counters", "undetectable", "outcome"):
+            raise _fail(p, f"expect.{k}", "unknown key (known: counters, outcome, undetectable)")
+    counters = tuple(exp.get("counters", ()))
+    for c in counters:
+        if c not in COUNTERS:
+            raise _fail(p, "expect.counters", f"{c!r} is not an FCU counter ({', '.join(COUNTERS)})")
+    undetectable = exp.get("undetectable", "")
+    if faults and not counters and not undetectable:
+        raise _fail(p, "expect", "name the counters that detect the fault, or say why it is undetectable")
+    outcome = exp.get("outcome", "flies")
+    if outcome not in ("flies", "lost"):
+        raise _fail(p, "expect.outcome", f"expected flies or lost, got {outcome!r}")
+    drift = doc.get("drift", {})
+    for k in sorted(drift):
+        if k not in ("noise", "disturbance_deg", "disturbance_period_s", "seed"):
+            raise _fail(p, f"drift.{k}", "unknown key (known: disturbance_deg, disturbance_period_s, noise, seed)")
+    return FaultScenario(p, doc["name"], str(doc.get("description", "")), base, duration, tuple(faults), counters,
+                         str(undetectable), outcome, drift)
+
+
+# ---- the run ---------------------------------------------------------------------------------------------------
+
+@dataclass
+class FaultResult:
+    scenario: FaultScenario
+    numeric: str
+    ticks: int
+    t_end_s: float
+    diverged: bool
+    reason: str
+    nonfinite_cmd: int            # ticks with a non-finite command held by the FCU or sent to a servo
+    limit_violations: int         # ticks with a command beyond its position limit
+    counters_before: dict
+    counters_end: dict
+    telemetry_status: dict        # last CRM_STATUS received by the ground
+    theta_moved_on_fault: int     # steps where an axis refused its input and its Theta still changed
+    fault_steps: int              # steps where an axis refused its input
+    worst_phi_err_deg: float
+    worst_q_err_deg_s: float
+    setpoint_acks: dict
+    logs_complete: bool
+    logs_detail: str
+    traces: dict = field(default_factory=dict)
+
+    def rose(self) -> dict[str, int]:
+        return {c: self.counters_end[c] - self.counters_before[c] for c in COUNTERS
+                if self.counters_end[c] != self.counters_before[c]}
+
+    @property
+    def detected(self) -> bool:
+        if not self.scenario.counters:
+            return False
+        r = self.rose()
+        return all(r.get(c, 0) > 0 for c in self.scenario.counters)
+
+
+def run(fs: FaultScenario, build, out_dir: Path, duration_s: float | None = None) -> FaultResult:
+    """Fly ``fs`` in-process with the FCU of ``build``, faults injected; logs into ``out_dir``."""
+    import can
+
+    from sil.plant import Plant, PlantConfig, Uncertainty, VehicleLost
+    from sil.plant.sensors import SensorErrors, SensorModel
+
+    from .ground import GroundStation, load_dialect
+    from .inproc import InProcess
+
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    sc = fs.base
+    rate_hz = float(build.manifest["rate_hz"])
+    period_us = int(round(1e6 / rate_hz))
+    T = period_us * 1e-6
+    duration = fs.duration_s if duration_s is None else min(duration_s, fs.duration_s)
+    n_ticks = int(round(duration / T))
+    mach, alt = _condition(build)
+    unc = Uncertainty(effectiveness=sc.effectiveness, cg_shift_ft=sc.cg_shift_ft, roll_scale=sc.cl_scale,
+                      roll_scale_controls=sc.cl_scale_controls)
+    plant = Plant(PlantConfig(uncertainty=unc))   # the plant's compiled kernel (its default), as the runner
+    tp = plant.trim(mach, alt)
+    if sc.trim == "plant":
+        fcu_trim, y_trim = tp.commands_deg, plant.sensors()
+    else:
+        nominal = Plant(PlantConfig())
+        fcu_trim, y_trim = nominal.trim(mach, alt).commands_deg, nominal.sensors()
+    limits = [float(plant.config.actuators.pos_max_deg)] * 3
+    noise = SensorModel(SensorErrors(noise=dict(fs.drift.get("noise", {})), seed=int(fs.drift.get("seed", 0))),
+                        rate_hz) if fs.drift.get("noise") else None
+    dist_amp = float(fs.drift.get("disturbance_deg", 0.0))
+    dist_period = float(fs.drift.get("disturbance_period_s", 7.0))
+
+    dialect = load_dialect(build.pymav)
+    ground = GroundStation(dialect, None, out_dir / "ground.tlog")
+    link = InProcess(build, out_dir / "can.blf", tick_us=period_us, initial_cmd_deg=fcu_trim)
+    try:
+        sp0 = sc.setpoints[0]
+        link.start(u_trim_deg=fcu_trim, y_trim=y_trim, limits_deg=limits, phi_cmd_rad=sp0.phi_deg * RAD,
+                   q_cmd_rad_s=sp0.q_deg_s * RAD, adapt=sc.adapt)
+        ground.fcu_addr = link.gcs_addr
+        link.set_ground(ground.addr)
+        inj = _Injector(fs, link, ground, can, period_us)
+        # the adapter's axis order: the manifest's axes sorted by name (sil/build.py)
+        axes = sorted(build.manifest["axes"])
+        lon_i = next((i for i, a in enumerate(axes) if a.startswith("lon")), -1)
+        lat_i = next((i for i, a in enumerate(axes) if a.startswith("lat")), -1)
+        setpoints = list(sc.setpoints)
+        sp_next = 0
+        phi_cmd = q_cmd = 0.0
+        acks: dict[str, int] = {}
+        diverged, reason, k_end = False, "", n_ticks
+        nonfinite = violations = moved = fault_steps = 0
+        worst_phi = worst_q = 0.0
+        before = None
+        rows = []
+        samples: list[dict] = []
+        stuck: dict[int, float] = {}
+        for k in range(n_ticks + 1):
+            t_us = k * period_us
+            t_s = t_us * 1e-6
+            while sp_next < len(setpoints) and setpoints[sp_next].t_s <= t_s + 1e-12:
+                sp = setpoints[sp_next]
+                phi_cmd, q_cmd = sp.phi_deg * RAD, sp.q_deg_s * RAD
+                seq = ground.send_setpoint(t_us, phi_cmd, q_cmd, sc.adapt)
+                ground.wait(lambda: seq in ground.acks, pump=link.pump_ground, what=f"CRM_SETPOINT_ACK {seq}")
+                acks[f"setpoint[{sp_next}]"] = int(ground.acks[seq])
+                sp_next += 1
+            if before is None and t_s + 1e-12 >= fs.t_fault_s:
+                before = link.fcu.counters()
+            for f in fs.faults:
+                if f.kind == "setpoint" and f.active(t_s) and f"fault@{f.t_start_s:g}" not in acks:
+                    seq = ground.send_setpoint(t_us, f.params["phi_deg"] * RAD, f.params["q_deg_s"] * RAD, sc.adapt)
+                    ground.wait(lambda: seq in ground.acks, pump=link.pump_ground, what=f"CRM_SETPOINT_ACK {seq}")
+                    acks[f"fault@{f.t_start_s:g}"] = int(ground.acks[seq])
+            s = plant.sensors()
+            x = plant.state
+            why = _diverged(sc, x, s)
+            if why:
+                diverged, reason, k_end = True, why, k
+                break
+            if k == n_ticks:
+                break
+            meas = noise.read(s) if noise is not None else dict(s)
+            samples.append(meas)
+            st0 = link.fcu.status()
+            th0 = [float(st0.axes.theta_norm[i]) for i in range(len(axes))]
+            f0 = [int(st0.axes.faults[i]) for i in range(len(axes))]
+            u = inj.exchange(k, t_s, t_us, samples, x)
+            inj.ground_faults(k, t_s, t_us)
+            st = link.fcu.status()
+            ucmd = [float(st.u_cmd_deg[i]) for i in range(3)]
+            for i in range(3):
+                if not math.isfinite(ucmd[i]) or not math.isfinite(u[i]):
+                    nonfinite += 1
+                elif abs(ucmd[i]) > limits[i] + 1e-6 or abs(u[i]) > limits[i] + 1e-3:
+                    violations += 1
+            for i in range(len(axes)):
+                if int(st.axes.faults[i]) != f0[i]:
+                    fault_steps += 1
+                    if float(st.axes.theta_norm[i]) != th0[i]:
+                        moved += 1
+            for f in fs.faults:
+                if f.kind == "surface_stuck" and f.active(t_s):
+                    i = ("elevator", "aileron", "rudder").index(f.params["surface"])
+                    stuck.setdefault(i, float(f.params.get("at_deg", x[12 + i])))
+            u_plant = list(u)
+            for i, v in stuck.items():
+                u_plant[i] = v
+            if dist_amp > 0.0:
+                w = 2.0 * math.pi / dist_period
+                d = dist_amp * np.array([math.sin(w * t_s), math.sin(1.3 * w * t_s + 1.0), math.sin(0.7 * w * t_s + 2.0)])
+                u_plant = [u_plant[i] + float(d[i]) for i in range(3)]
+            if t_s + 1e-12 >= fs.t_fault_s:
+                worst_phi = max(worst_phi, abs(s["phi"] - phi_cmd) / RAD)
+                worst_q = max(worst_q, abs(s["q"] - q_cmd) / RAD)
+            if k % 4 == 0:
+                rows.append((t_s, s["phi"] / RAD, phi_cmd / RAD, s["q"] / RAD, q_cmd / RAD, *ucmd,
+                             float(st.axes.theta_norm[lon_i]) if lon_i >= 0 else float("nan"),
+                             float(st.axes.theta_norm[lat_i]) if lat_i >= 0 else float("nan")))
+            ground.poll()
+            try:
+                plant.step(u_plant, T)
+            except VehicleLost as exc:
+                diverged, reason, k_end = True, str(exc), k + 1
+                break
+        if before is None:
+            before = link.fcu.counters()
+        counts = link.finish(ground)
+        ground.poll()
+        ground.write_tlog()
+        end = link.fcu.counters()
+        wire = link.monitor.frames
+        sent = inj.sent + counts["can_plant_sent"] - link.sensor.counts.sent + counts["can_fcu_sent"]
+        complete = (wire == sent) and ground.received >= link.port.tx and ground.bad == 0
+        detail = (f"CAN: {wire} frames logged of {sent} sent; ground link: {ground.received} of {link.port.tx} "
+                  f"FCU messages received, {ground.bad} bad")
+        status_msg = ground.last.get("CRM_STATUS")
+        tel = {c: int(getattr(status_msg, c)) for c in ("can_rejected", "stale", "faults_lon", "faults_lat", "gcs_rx")
+               } if status_msg is not None else {}
+    finally:
+        link.close()
+        ground.close()
+    names = ("t", "phi_deg", "phi_cmd_deg", "q_deg_s", "q_cmd_deg_s", "cmd_elev", "cmd_ail", "cmd_rud",
+             "theta_norm_lon", "theta_norm_lat")
+    arr = np.array(rows, dtype=float).reshape(-1, len(names))
+    traces = {n: arr[:, i] for i, n in enumerate(names)}
+    return FaultResult(fs, build.numeric, k_end, k_end * T, diverged, reason, nonfinite, violations,
+                       {c: int(before.get(c, 0)) for c in COUNTERS}, {c: int(end.get(c, 0)) for c in COUNTERS},
+                       tel, moved, fault_steps, worst_phi, worst_q, acks, complete, detail, traces)
+
+
+def _condition(build) -> tuple[float, float]:
+    """Flight condition of the design the flight code was generated from (its [condition] table)."""
+    path = build.manifest.get("design_file")
+    try:
+        with open(path, "rb") as fh:
+            cond = tomllib.load(fh)["condition"]
+        return float(cond["mach"]), float(cond["altitude_ft"])
+    except (OSError, KeyError, TypeError, ValueError, tomllib.TOMLDecodeError) as exc:
+        raise ScenarioError(f"{path}: condition.mach / condition.altitude_ft needed by the SIL ({exc})") from None
+
+
+def _diverged(sc: Scenario, x, s: dict) -> str:
+    """The base scenario's envelope, on the plant's true state (the same test as sil/runner.py)."""
+    if not np.all(np.isfinite(x)):
+        return "non-finite plant state"
+    a, b = abs(s["alpha"]) / RAD, abs(s["beta"]) / RAD
+    if not (a <= sc.abs_alpha_deg):
+        return f"|alpha| = {a:.2f} deg beyond the envelope {sc.abs_alpha_deg:g} deg"
+    if not (b <= sc.abs_beta_deg):
+        return f"|beta| = {b:.2f} deg beyond the envelope {sc.abs_beta_deg:g} deg"
+    return ""
+
+
+class _Injector:
+    """The sensor node's tick, with the scenario's faults applied to the frames and samples it sends."""
+
+    def __init__(self, fs: FaultScenario, link, ground, can, period_us: int):
+        self.fs, self.link, self.ground, self.can = fs, link, ground, can
+        self.period_us = period_us
+        self.sent = 0                       # sensor-side frames put on the wire (faulty ones included)
+        self.last: dict[int, bytes] = {}    # last frame sent per identifier (for repeat)
+        self.rng = {id(f): random.Random(int(f.params.get("seed", 0))) for f in fs.faults}
+        self.malformed_done: set[int] = set()
+
+    def _active(self, t_s: float, kind: str):
+        return [f for f in self.fs.faults if f.kind == kind and f.active(t_s)]
+
+    def _sample(self, k: int, t_s: float, samples: list[dict]) -> tuple[dict, int]:
+        age = 0
+        for f in self._active(t_s, "delay"):
+            age = max(age, int(f.params["ticks"]))
+        for f in self._active(t_s, "jitter"):
+            age = max(age, self.rng[id(f)].randint(0, int(f.params["max_ticks"])))
+        j = max(0, len(samples) - 1 - age)
+        return samples[j], j
+
+    def _send(self, fid: int, data: bytes, t_s: float) -> None:
+        self.link.sensor.bus.send(self.can.Message(timestamp=t_s, arbitration_id=fid, data=bytes(data),
+                                                   is_extended_id=False))
+        self.sent += 1
+
+    def exchange(self, k: int, t_s: float, t_us: int, samples: list[dict], x) -> list[float]:
+        from .bus import VALID_BITS
+
+        link = self.link
+        for i, servo in enumerate(link.servos):
+            pos, rate = float(x[12 + i]), float(x[15 + i])
+            servo.feedback(k, t_s, pos, rate, abs(pos) >= link._limits[i] - 1e-9)
+        sample, j = self._sample(k, t_s, samples)
+        sample_us = j * self.period_us
+        nonfinite = self._active(t_s, "nonfinite")
+        steps_before = link.node.steps
+        if nonfinite:
+            # the HIL sample path: floats, so NaN and Inf can be carried
+            sig = [float(sample[n]) for n in SIGNALS]
+            for f in nonfinite:
+                sig[SIGNALS.index(f.params["signal"])] = float(f.params["value"])
+            from .fcu_lib import _ffi
+            link.fcu.lib.fcu_step_sample(sample_us, _ffi.new("float[]", sig))
+            for fid, data in link.fcu.can_tx():
+                link.node.bus.send(self.can.Message(timestamp=t_s, arbitration_id=fid, data=data,
+                                                    is_extended_id=False))
+                link.node.counts.sent += 1
+            link.node.steps += 1
+        else:
+            sensor = link.sensor
+            while sensor.bus.recv(timeout=0.0) is not None:
+                pass
+            frames = []
+            valid = 0
+            for fr, sig, div in sensor.frames:
+                if k % div:
+                    continue
+                values = {kk: sample[v] for kk, v in sig.items()}
+                for f in self._active(t_s, "value"):
+                    if f.params["frame"] == fr.msg.name:
+                        values[_dbc_signal(f.params["signal"])] = float(f.params["value"])
+                frames.append((fr, values))
+                valid |= VALID_BITS[fr.msg.name]
+            frames.append((sensor.time, {"TIME_US": sample_us & 0xFFFFFFFF, "VALID": valid}))
+            drop_all = any(f.params["frame"] == "ALL" for f in self._active(t_s, "drop"))
+            wire = []
+            for fr, values in frames:
+                name = fr.msg.name
+                if drop_all or any(f.params["frame"] == name for f in self._active(t_s, "drop")):
+                    continue
+                if any(f.params["frame"] == name for f in self._active(t_s, "repeat")) and fr.id in self.last:
+                    wire.append((fr.id, self.last[fr.id]))
+                    continue
+                if any(f.params["frame"] == name for f in self._active(t_s, "skip_counter")):
+                    fr.counter = (fr.counter + 1) & 0x0F
+                data = bytearray(fr.encode(values))
+                self.last[fr.id] = bytes(data)
+                if any(f.params["frame"] == name for f in self._active(t_s, "bad_crc")):
+                    data[0] ^= 0x01
+                if any(f.params["frame"] == name for f in self._active(t_s, "bad_length")):
+                    data = data[:7]
+                wire.append((fr.id, bytes(data)))
+            for f in self._active(t_s, "unknown_id"):
+                wire[:0] = [(int(f.params["id"]), bytes(8))] * int(f.params["count"])
+            for f in self._active(t_s, "flood"):
+                extra = []
+                for fid, data in wire:
+                    extra += [(fid, data)] * (int(f.params["factor"]) - 1)
+                    extra += [(0x7F0, bytes(8))] * (int(f.params["factor"]) - 1)
+                wire += extra
+            for fid, data in wire:
+                self._send(fid, data, t_s)
+            stepped = link.node.poll(t_s)
+            if stepped > 1:
+                from .ground import LinkError
+                raise LinkError(f"t = {t_s:.4f} s: the FCU stepped {stepped} times on one tick")
+        for servo in link.servos:
+            servo.poll()
+        link.port.pump()
+        link.monitor.poll()
+        self.stepped = link.node.steps - steps_before
+        return [servo.command_deg for servo in link.servos]
+
+    def ground_faults(self, k: int, t_s: float, t_us: int) -> None:
+        g = self.ground
+        for f in self._active(t_s, "gcs_garbage"):
+            r = self.rng[id(f)]
+            g._send(t_us, bytes(r.randrange(256) for _ in range(int(f.params["bytes"]))))
+        for f in self._active(t_s, "gcs_malformed"):
+            if id(f) in self.malformed_done:
+                continue
+            self.malformed_done.add(id(f))
+            mav = g.mav
+            good = mav.crm_setpoint_encode(1, 0, 60000, 0.1, 0.0, 1).pack(mav)
+            bad_crc = bytearray(good)
+            bad_crc[-1] ^= 0xFF
+            nan_sp = mav.crm_setpoint_encode(1, 0, 60001, float("nan"), 0.0, 1).pack(mav)
+            unknown = bytearray(good)
+            unknown[7:10] = struct.pack("<I", 0x00FFFE)[:3]        # a message id no dialect defines
+            # the truncated packet goes last: the parser would take the next packet's bytes as its remainder
+            for buf in (nan_sp, bytes(bad_crc), bytes(unknown), good[: len(good) // 2]):
+                g._send(t_us, buf)
+        self.link.pump_ground()
+
+
+def _dbc_signal(name: str) -> str:
+    return name.upper()
