@@ -52,15 +52,16 @@ def test_rows_hold_every_case_value_and_metric(small_flight, batch_rows):
             assert r["theta_norm_lat"] == 0.0 and r["theta_norm_lon"] == 0.0
 
 
-def test_batch_flight_computer_commands_equal_the_sil_fcu_bit_for_bit():
+@pytest.mark.parametrize("numeric", ["float32", "fixed"])
+def test_batch_flight_computer_commands_equal_the_sil_fcu_bit_for_bit(numeric):
     """Same trim, same samples, same set-point: the batch adapter (batch.c.j2) and the SIL FCU's
-    fcu_axes (through fcu_step_sample of libfcu.so) give identical float32 commands."""
+    fcu_axes (through fcu_step_sample of libfcu.so) give identical commands, for both back-ends."""
     from sil import build
     from sil.fcu_lib import SIGNALS, Fcu
     from sil.plant import Plant, PlantConfig, Uncertainty
 
-    g = gen()
-    b = build.build(g, OUT / "fcu" / "float32")
+    g = gen(numeric)
+    b = build.build(g, OUT / "fcu" / numeric)
     lib = cbatch.build(g)
     plant = Plant(PlantConfig(uncertainty=Uncertainty.paper()))
     tp = plant.trim()

@@ -50,6 +50,21 @@ def test_dask_cluster_on_loopback_gives_the_same_per_case_results(fl, local_rows
     assert same(rows, local_rows)
 
 
+def test_cli_scheduler_option_runs_the_campaign_on_dask(tmp_path, fl, local_rows):
+    from distributed import LocalCluster
+
+    from generator.cli import main as crmgen
+
+    cfg = small(tmp_path / "c.toml", cases=8, duration=2.0, batch=3)
+    with LocalCluster(n_workers=1, threads_per_worker=2, processes=True, host="127.0.0.1",
+                      dashboard_address=None) as cluster:
+        assert crmgen(["campaign", str(cfg), "--out", str(tmp_path / "o"), "--gen", str(gen()), "--no-progress",
+                       "--scheduler", cluster.scheduler_address]) == 0
+    camp = config.load(cfg)
+    rows = store.ordered(store.Store(tmp_path / "o", camp).read(), camp.controllers, camp.cases)
+    assert same(rows, local_rows)       # read back from the CSV: the store round-trips every float exactly
+
+
 def test_unreachable_scheduler_is_a_one_line_error():
     from sil.campaign.config import CampaignError
 
