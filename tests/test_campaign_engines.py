@@ -3,7 +3,6 @@ results; an interrupted campaign resumes to the results of an uninterrupted one.
 
 from __future__ import annotations
 
-import os
 import signal
 import subprocess
 import sys

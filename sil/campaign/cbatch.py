@@ -32,8 +32,6 @@ void cb_init(void *v, uint32_t n, const float *y_trim, const float *u_trim_deg);
 void cb_step(void *v, uint32_t n, const float *sig, const float *cmd, const uint8_t *adapt, float *u_deg,
              float *theta_norm, uint32_t *faults);
 void cb_plant_aux(uint32_t n, const double *x, const double *u, const double *P, double *aux);
-uint32_t cb_plant_step(uint32_t n, double *x, const double *u, const double *P, double dt_s, int substeps,
-                       uint8_t *lost, int32_t *done, double *aux);
 typedef struct {
     uint32_t n;
     int32_t n_ticks, k0, k1, substeps, dmax, k_final;

@@ -22,7 +22,7 @@ import numpy as np
 
 from .config import CampaignError
 from .dispersions import cases as make_cases
-from .sim import RAD, Flight, _condition, _diverged, _fcu_trim, _period, _Record, _scenario, _sig_dict_to_row
+from .sim import RAD, Flight, _condition, _diverged, _period, _Record, _scenario, _sig_dict_to_row
 
 TRUE_CHANNELS = ("alpha", "beta")
 
@@ -59,7 +59,7 @@ def fly_case(flight: Flight, index: int, controller: str, out: Path, build) -> d
     from sil import runner
     from sil.ground import GroundStation, load_dialect
     from sil.inproc import InProcess
-    from sil.plant import Plant, SensorModel, VehicleLost
+    from sil.plant import Plant, PlantConfig, SensorModel, VehicleLost
 
     camp = flight.campaign
     sc = _scenario(camp)
@@ -79,7 +79,7 @@ def fly_case(flight: Flight, index: int, controller: str, out: Path, build) -> d
     if sc.trim == "plant":
         fcu_trim, y_trim = tp.commands_deg, plant.sensors()
     else:
-        nominal = Plant(type(plant.config)(), backend="c")
+        nominal = Plant(PlantConfig(), backend="c")
         fcu_trim, y_trim = nominal.trim(mach, alt).commands_deg, nominal.sensors()
     plant.state = case.initial_state(tp.state)
     sensed = _Sensed(plant, SensorModel(case.sensor_errors(), rate_hz=1.0 / T))

@@ -219,8 +219,6 @@ def fly_batch(flight: Flight, indices: list[int]) -> list[dict]:
     Returns one row per (case, controller), in case order then controller order: case index, seed,
     controller, the case's values and METRICS.
     """
-    from sil.plant.sixdof import NAUX, NSTATE
-
     from . import cbatch
 
     camp = flight.campaign
@@ -228,7 +226,7 @@ def fly_batch(flight: Flight, indices: list[int]) -> list[dict]:
     lib = cbatch.build(flight.gen)
     manifest = lib.manifest
     mach, alt = _condition(manifest)
-    period_us, T = _period(manifest)
+    _, T = _period(manifest)
     duration = scenario.duration_s if camp.duration_s is None else camp.duration_s
     n_ticks = int(round(duration / T))
     cases = make_cases(camp, indices)

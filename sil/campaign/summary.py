@@ -162,7 +162,8 @@ def _f(v, fmt=".2f") -> str:
     return "-" if v is None or (isinstance(v, float) and not math.isfinite(v)) else format(v, fmt)
 
 
-def markdown(campaign: Campaign, s: dict, map_files: list[Path], extra: list[str] | None = None) -> str:
+def markdown(campaign: Campaign, s: dict, map_files: list[Path], rows: list[dict],
+             extra: list[str] | None = None) -> str:
     lines = [f"# Campaign {campaign.name}", "", campaign.description, "",
              f"{s['cases']} cases, each flown with: {', '.join(campaign.controllers)}. Config `{campaign.path}`, "
              f"seed {campaign.seed}.", "", "Dispersions: " + "; ".join(f"{k} {v}" for k, v in s["dispersions"].items()),
@@ -183,6 +184,11 @@ def markdown(campaign: Campaign, s: dict, map_files: list[Path], extra: list[str
                       f"by the adaptive code **{len(p['lost_by_baseline_kept_by_adaptive'])}**; lost by the adaptive "
                       f"code and kept by the baseline **{len(p['lost_by_adaptive_kept_by_baseline'])}**; lost by both "
                       f"{p['lost_by_both']}; kept by both {p['kept_by_both']}."]
+        seeds = {r["case"]: r["seed"] for r in rows}
+        rev = p["lost_by_adaptive_kept_by_baseline"]
+        if rev:
+            lines += ["", "Lost by the adaptive code and kept by the baseline (case: seed): "
+                      + ", ".join(f"{c}: {seeds[c]}" for c in rev[:20]) + (" ..." if len(rev) > 20 else "")]
     if s.get("bins"):
         ctl = list(campaign.controllers)
         lines += ["", "Where vehicles are lost (flown cases in each bin of one quantity, the others dispersed):", "",
@@ -218,7 +224,7 @@ def write(campaign: Campaign, rows: list[dict], out: Path, extra: list[str] | No
     files = maps(campaign, rows, out) if rows else []
     s["maps"] = [p.name for p in files]
     (out / "summary.json").write_text(json.dumps(_clean(s), indent=1, allow_nan=False) + "\n")
-    (out / "summary.md").write_text(markdown(campaign, s, files, extra))
+    (out / "summary.md").write_text(markdown(campaign, s, files, rows, extra))
     return s
 
 
