@@ -131,7 +131,7 @@ def campaign(numerics=NUMERICS, drift_numerics=("float32",), names=None, drift_s
              design: Path = DESIGN, out: Path = SIL_OUT / "faults") -> tuple[list, list]:
     from sil import faults
 
-    files = sorted(FAULT_DIR.glob("*.toml"))
+    files = sorted([*FAULT_DIR.glob("f*.toml"), *FAULT_DIR.glob("d*.toml")])   # base_*.toml are base flights
     if names:
         files = [f for f in files if f.stem in names]
     scen = [faults.load(f) for f in files]
@@ -193,6 +193,18 @@ def report(rows, drift, path: Path, bounds: dict) -> str:
             n = len(th)
             pick = [th[max(0, int(n * f) - 1)] for f in (0.1, 0.5, 1.0)] if n else [float("nan")] * 3
             L.append(f"| {role} | {np.nanmax(th):.4g} | {bounds[role]:g} | {' / '.join(f'{v:.4g}' for v in pick)} |")
+        t = r.traces["t"]
+        half = t >= t[-1] / 2 if t.size else t
+        rates = []
+        for role, th in (("lon", th_lon), ("lat", th_lat)):
+            if t.size > 2 and half.sum() > 2:
+                slope = float(np.polyfit(t[half], th[half], 1)[0])
+                eta = (bounds[role] - th[-1]) / slope / 3600.0 if slope > 0 else float("inf")
+                rates.append(f"{role} {slope:.3g} /s over the second half"
+                             + (f" (the bound would be reached after another {eta:.3g} h at that rate)"
+                                if math.isfinite(eta) else ""))
+        L += ["", "Growth of ||Theta||: " + "; ".join(rates) + ". The design has no dead-zone (adaptive.deadzone = "
+              "0), so noise keeps feeding the update law; the projection is what bounds it."]
         L += ["", f"Worst tracking error: phi {r.worst_phi_err_deg:.3g} deg, q {r.worst_q_err_deg_s:.3g} deg/s; "
               f"NaN / limit: {r.nonfinite_cmd} / {r.limit_violations}; logs {r.logs_detail}.", "",
               f"Verdict: {'ok' if not bad else 'FAIL: ' + '; '.join(bad)}", "",

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import hashlib
+import os
 import math
 import re
 import shutil
@@ -54,6 +55,7 @@ class FuzzResult:
     artifacts: list[str]
     corpus_size: int
     log: Path
+    exercised: str = ""
 
 
 def _c_num(v: float | int, fixed: bool) -> str:
@@ -209,7 +211,22 @@ def fuzz(t: Target, seconds: int, out: Path = FUZZ_OUT) -> FuzzResult:
     if m is None and not crashed:
         raise VerifyError(f"{t.name}: libFuzzer printed no execution count; log {rel(log)}")
     return FuzzResult(t.name, int(m.group(1)) if m else 0, float(seconds), crashed, arts,
-                      sum(1 for _ in work.iterdir()), log)
+                      sum(1 for _ in work.iterdir()), log, "" if crashed else exercised(t, work))
+
+
+def exercised(t: Target, corpus: Path) -> str:
+    """What the corpus reached in a step harness: steps, projections, limited steps, refused inputs (summed)."""
+    if t.kind != "step":
+        return ""
+    proc = subprocess.run([str(t.binary), "-runs=0", str(corpus)], capture_output=True, text=True, timeout=600,
+                          env={**os.environ, "FZ_REPORT": "1"})
+    tot: dict[str, int] = {}
+    for ln in proc.stderr.splitlines():
+        if ln.startswith("fz_report "):
+            for kv in ln.split()[1:]:
+                k, v = kv.split("=")
+                tot[k] = tot.get(k, 0) + int(v)
+    return ", ".join(f"{k} {v}" for k, v in sorted(tot.items()))
 
 
 def replay(t: Target, out: Path = FUZZ_OUT) -> FuzzResult:
@@ -286,12 +303,13 @@ def write_seeds(targets: list[Target]) -> None:
 
 def report(results: list[FuzzResult], path: Path) -> str:
     L = ["# Fuzzing (libFuzzer, clang, -fsanitize=fuzzer,address,undefined,float-divide-by-zero, no recovery)", "",
-         "| target | executions | seconds | corpus | result |", "|---|---|---|---|---|"]
+         "| target | executions | seconds | corpus | result | corpus exercised (step harnesses) |",
+         "|---|---|---|---|---|---|"]
     for r in results:
         res = "CRASH: " + ", ".join(rel(a) for a in r.artifacts) if r.crashed else "no crash"
         if r.crashed and not r.artifacts:
             res = f"FAILED (see {rel(r.log)})"
-        L.append(f"| {r.target} | {r.executions} | {r.seconds:g} | {r.corpus_size} | {res} |")
+        L.append(f"| {r.target} | {r.executions} | {r.seconds:g} | {r.corpus_size} | {res} | {r.exercised} |")
     text = "\n".join(L) + "\n"
     path.write_text(text)
     return text

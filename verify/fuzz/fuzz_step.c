@@ -8,7 +8,7 @@
  *   - every command is finite, within its position limits and within one rate step of the last one;
  *   - an input outside its declared range (or non-finite) sets CRM_STATUS_INPUT_FAULT and freezes Theta
  *     (bit for bit unchanged) and the status says CRM_STATUS_ADAPT_FROZEN;
- *   - each Theta entry stays within the projection bound (|Theta_ij| <= ||Theta||_F <= theta_max).
+ *   - Theta stays inside the projection ball, ||Theta||_F <= theta_max (float32: up to rounding, 1e-5).
  */
 #include <float.h>
 
@@ -122,8 +122,18 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
             } else {
                 FZ_CHECK((out.status & CRM_STATUS_INPUT_FAULT) == 0u, "valid input flagged as a fault");
             }
+#if FZ_FIXED
+            long long ss = 0;
+#else
+            double ss = 0.0;
+#endif
             for (i = 0u; i < FZ_NX; ++i) {
                 for (j = 0u; j < FZ_NU; ++j) {
+#if FZ_FIXED
+                    ss += (long long)ctl.theta[i][j] * ctl.theta[i][j];
+#else
+                    ss += (double)ctl.theta[i][j] * (double)ctl.theta[i][j];
+#endif
 #if FZ_FIXED
                     FZ_CHECK(ctl.theta[i][j] >= -fz_theta_max && ctl.theta[i][j] <= fz_theta_max,
                              "Theta[%u][%u] = %ld beyond the bound", i, j, (long)ctl.theta[i][j]);
@@ -133,7 +143,19 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
 #endif
                 }
             }
+#if FZ_FIXED
+            FZ_CHECK(ss <= (long long)fz_theta_max * fz_theta_max, "||Theta||_F^2 = %lld beyond the ball", ss);
+#else
+            FZ_CHECK(ss <= (double)fz_theta_max * (double)fz_theta_max * 1.00002, "||Theta||_F^2 = %g beyond the ball",
+                     ss);
+#endif
         }
+    }
+    if (getenv("FZ_REPORT") != NULL) {
+        /* what an input exercised (verify/fuzz.py coverage of the projection and the limiters) */
+        fprintf(stderr, "fz_report steps=%u projections=%u limited=%u input_faults=%u\n", steps,
+                (unsigned)ctl.counters.projections, (unsigned)ctl.counters.limited_steps,
+                (unsigned)ctl.counters.input_faults);
     }
     return 0;
 }
