@@ -106,7 +106,7 @@ def run(args: argparse.Namespace) -> int:
     import numpy as np
     import tomli_w
 
-    from generator import model
+    from generator import model, tomlio
     from generator.errors import CrmgenError, DesignFileError
 
     from .config import PlantConfig
@@ -126,7 +126,7 @@ def run(args: argparse.Namespace) -> int:
         raise CrmgenError(f"linearize: {exc}") from None
 
     base = model.load(args.base)
-    raw = model._read_toml(Path(args.base))   # the base file's settings as written (extends resolved)
+    raw = tomlio.read_extending(args.base, DesignFileError)   # the base file's settings as written
     for name, axis in base.axes.items():
         if name not in AXES:
             raise DesignFileError(f"{args.base}: axes.{name}: the plant linearises only the axes "
