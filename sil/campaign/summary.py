@@ -82,21 +82,28 @@ BINS = 4
 
 
 def _bins(campaign: Campaign, rows: list[dict]) -> list[dict]:
-    """Loss rate of the flown cases per controller in BINS equal bins of each dispersed map quantity."""
+    """Loss rate of the flown cases per controller in BINS equal bins of each dispersed map quantity, and per
+    value of each dispersed quantity drawn from a choice (e.g. the sensor delay)."""
     out = []
     keys = [k for k in dict.fromkeys(k for pair in MAP_PAIRS for k in pair) if k in dispersed(campaign)]
+    keys += [d.key.removeprefix("dispersions.") for d in campaign.dispersions if d.kind == "choice"
+             and d.key.removeprefix("dispersions.") not in keys]
     for key in keys:
         d = campaign.dist(f"dispersions.{key}")
         lo, hi = d.support
         if not hi > lo:
             continue
-        edges = np.linspace(lo, hi, BINS + 1)
-        for i in range(BINS):
-            a, b = edges[i], edges[i + 1]
+        if d.kind == "choice":
+            cells = [(v, v, lambda x, v=v: x == v) for v in sorted(set(d.params))]
+        else:
+            edges = np.linspace(lo, hi, BINS + 1)
+            cells = [(edges[i], edges[i + 1],
+                      lambda x, a=edges[i], b=edges[i + 1], last=(i == BINS - 1): a <= x < b or (last and x == b))
+                     for i in range(BINS)]
+        for a, b, inside in cells:
             cell = {"key": key, "low": float(a), "high": float(b)}
             for c in campaign.controllers:
-                rs = [r for r in rows if r["controller"] == c and not _untrimmable(r)
-                      and (a <= r[key] < b or (i == BINS - 1 and r[key] == b))]
+                rs = [r for r in rows if r["controller"] == c and not _untrimmable(r) and inside(r[key])]
                 cell[c] = {"flights": len(rs), "lost": sum(r["lost"] for r in rs)}
             out.append(cell)
     return out
@@ -199,7 +206,8 @@ def markdown(campaign: Campaign, s: dict, map_files: list[Path], rows: list[dict
             for c in ctl:
                 f, n = cell[c]["flights"], cell[c]["lost"]
                 parts.append(f"{n} / {f}" + (f" ({100 * n / f:.0f} %)" if f else ""))
-            lines.append(f"| {cell['key']} | {cell['low']:.3g} .. {cell['high']:.3g} | " + " | ".join(parts) + " |")
+            where = f"{cell['low']:.3g}" if cell["low"] == cell["high"] else f"{cell['low']:.3g} .. {cell['high']:.3g}"
+            lines.append(f"| {cell['key']} | {where} | " + " | ".join(parts) + " |")
     for c, d in s["controllers"].items():
         keys = [k for k in d["worst"][0] if k not in ("case", "seed", "lost", "t_end_s", "phi_rmse_deg", "reason")] \
             if d["worst"] else []
