@@ -21,8 +21,8 @@ works about the trim the scenario says ("plant": the trim of the vehicle flown, 
 
 What it records per flight (METRICS): lost and why (the runner's words), the end time, the roll-tracking RMS
 error over the flight (true phi against the command, deg: the 45 deg step included), the mean |error| over the
-last second (kept flights), peaks of |q|, |alpha - alpha_trim|, |beta| and surface deflection, the fraction of
-ticks with a surface on its stop, ||Theta|| per axis and the flight code's input-fault counts at the end.
+last second (kept flights), peaks of |q|, |alpha - alpha_trim|, |beta| and surface deflection, the fractions of
+ticks with any surface and with the elevator on its stop, ||Theta|| per axis and the flight code's input-fault counts at the end.
 """
 
 from __future__ import annotations
@@ -39,6 +39,7 @@ RAD = math.pi / 180.0
 #: Result fields of one flight (a case flown with one controller), in column order.
 METRICS = ("lost", "reason", "t_end_s", "phi_rmse_deg", "phi_err_final_deg", "max_abs_q_deg_s",
            "max_abs_alpha_dev_deg", "max_abs_beta_deg", "max_abs_surface_deg", "surface_limit_frac",
+           "elevator_limit_frac",
            "theta_norm_lon", "theta_norm_lat", "faults_lon", "faults_lat")
 #: Reason of a vehicle that left the model (the plant's VehicleLost); its time is t_end_s.
 LOST_MODEL = "vehicle lost: state left the model (|theta| > 89 deg, outside the atmosphere, or non-finite)"
@@ -126,6 +127,7 @@ class _Record:
         self.beta = np.zeros(n)
         self.surf = np.zeros(n)
         self.at_limit = np.zeros(n, dtype=np.int64)
+        self.elev_limit = np.zeros(n, dtype=np.int64)
         self.k_final = int(math.ceil((duration - FINAL_WINDOW_S) / T - 1e-9))
         self.theta = np.zeros((n, n_axes), dtype=np.float32)
         self.faults = np.zeros((n, n_axes), dtype=np.uint32)
@@ -155,6 +157,7 @@ class _Record:
             np.maximum(self.beta, be, out=self.beta)
             np.maximum(self.surf, pos, out=self.surf)
             self.at_limit += active & (pos >= limit - 1e-9)
+            self.elev_limit += active & (np.abs(x[:, 12]) >= limit - 1e-9)
 
 
 def _diverged(scenario, x: np.ndarray, truth: np.ndarray) -> list[str]:
@@ -310,7 +313,7 @@ def _fly(lib, scenario, flown, ctl, mach, alt, T, n_ticks, duration, results) ->
     code = np.zeros(V, dtype=np.int32)
     code_value = np.zeros(V)
     acc = np.zeros((V, 6))
-    cnt = np.zeros((V, 3), dtype=np.int64)
+    cnt = np.zeros((V, 4), dtype=np.int64)
     theta = np.zeros((V, n_axes), dtype=np.float32)
     faults = np.zeros((V, n_axes), dtype=np.uint32)
     dt_plant = PlantConfig().dt_s
@@ -368,6 +371,7 @@ def _fly(lib, scenario, flown, ctl, mach, alt, T, n_ticks, duration, results) ->
                 "phi_err_final_deg": (acc[j, 1] / cnt[j, 1]) if (not lost and cnt[j, 1]) else math.nan,
                 "max_abs_q_deg_s": acc[j, 2], "max_abs_alpha_dev_deg": acc[j, 3], "max_abs_beta_deg": acc[j, 4],
                 "max_abs_surface_deg": acc[j, 5], "surface_limit_frac": cnt[j, 2] / n,
+                "elevator_limit_frac": cnt[j, 3] / n,
                 "theta_norm_lon": float(theta[j, ax_idx["longitudinal"]]) if "longitudinal" in ax_idx else math.nan,
                 "theta_norm_lat": float(theta[j, ax_idx["lateral"]]) if "lateral" in ax_idx else math.nan,
                 "faults_lon": int(faults[j, ax_idx["longitudinal"]]) if "longitudinal" in ax_idx else 0,
@@ -484,6 +488,7 @@ def fly_single(flight: Flight, index: int, seed: int | None = None) -> list[dict
             "phi_err_final_deg": (rec.fin[0] / rec.fin_count[0]) if (not lost and rec.fin_count[0]) else math.nan,
             "max_abs_q_deg_s": rec.q[0], "max_abs_alpha_dev_deg": rec.alpha[0], "max_abs_beta_deg": rec.beta[0],
             "max_abs_surface_deg": rec.surf[0], "surface_limit_frac": rec.at_limit[0] / n,
+            "elevator_limit_frac": rec.elev_limit[0] / n,
             "theta_norm_lon": float(rec.theta[0, ax_idx["longitudinal"]]) if "longitudinal" in ax_idx else math.nan,
             "theta_norm_lat": float(rec.theta[0, ax_idx["lateral"]]) if "lateral" in ax_idx else math.nan,
             "faults_lon": int(rec.faults[0, ax_idx["longitudinal"]]) if "longitudinal" in ax_idx else 0,
