@@ -117,8 +117,8 @@ def _reasons(lost: list[dict]) -> dict:
     kinds: dict[str, int] = {}
     for r in lost:
         why = r["reason"]
-        k = ("no trim" if why.startswith("no trim") else "|alpha| envelope" if "|alpha|" in why
-             else "|beta| envelope" if "|beta|" in why else "left the model" if "left the model" in why
+        k = ("no trim" if why.startswith("no trim") else "alpha envelope" if "|alpha|" in why
+             else "beta envelope" if "|beta|" in why else "left the model" if "left the model" in why
              else "non-finite" if "non-finite" in why else why)
         kinds[k] = kinds.get(k, 0) + 1
     return dict(sorted(kinds.items()))
