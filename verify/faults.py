@@ -111,15 +111,22 @@ def plot_drift(r, bounds: dict, path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
-    for a, role, name in ((ax[0], "lon", "longitudinal"), (ax[1], "lat", "lateral")):
-        a.plot(r.traces["t"], r.traces[f"theta_norm_{role}"], lw=0.8, label=r"$\|\Theta\|_F$")
-        a.axhline(bounds[role], color="r", ls="--", lw=0.8, label=r"projection bound $\theta_{max}$")
-        a.set_ylabel(f"{name}")
-        a.set_ylim(0.0, bounds[role] * 1.1)
-        a.grid(True, lw=0.3)
-        a.legend(loc="lower right", fontsize=8)
-    ax[1].set_xlabel("t, s")
+    fig, ax = plt.subplots(2, 2, figsize=(11, 6), sharex=True)
+    for row, role, name in ((0, "lon", "longitudinal"), (1, "lat", "lateral")):
+        th = r.traces[f"theta_norm_{role}"]
+        for col in (0, 1):
+            a = ax[row][col]
+            a.plot(r.traces["t"], th, lw=0.8, label=r"$\|\Theta\|_F$")
+            if col == 0:
+                a.axhline(bounds[role], color="r", ls="--", lw=0.8, label=r"projection bound $\theta_{max}$")
+                a.set_ylim(0.0, bounds[role] * 1.1)
+                a.set_ylabel(name)
+            else:
+                a.set_title("same, own scale", fontsize=8)
+            a.grid(True, lw=0.3)
+            a.legend(loc="upper left", fontsize=8)
+    for col in (0, 1):
+        ax[1][col].set_xlabel("t, s")
     fig.suptitle(f"{r.scenario.name} ({r.numeric}): ||Theta|| over {r.t_end_s:g} s, sensor noise and a bounded "
                  "disturbance", fontsize=9)
     fig.tight_layout()
