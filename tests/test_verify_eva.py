@@ -22,14 +22,17 @@ def test_fixed_point_step_has_zero_eva_alarms(results):
     eva.report(results, eva.OUT / "eva.md")
     fixed = [r for r in results if r.required]
     assert len(fixed) == 2
-    for r in fixed:
-        assert r.alarms == 0, f"{r.prefix}: {r.alarms} alarms: {r.alarm_lines}"
+    bad = [f"{r.prefix}: {r.alarms} alarm(s):\n  " + "\n  ".join(r.alarm_lines) for r in fixed if r.alarms]
+    if bad:
+        pytest.fail("Eva alarms on the fixed-point step (report build/verify/eva.md, see verify/FINDINGS.md):\n"
+                    + "\n".join(bad), pytrace=False)
 
 
 def test_fixed_point_step_proves_limits_theta_bound_and_held_inputs(results):
-    for r in (r for r in results if r.required):
-        unproved = {k: v for k, v in r.gated.items() if v != "Valid"}
-        assert not unproved, f"{r.prefix}: {unproved}"
+    unproved = {r.prefix: {k: v for k, v in r.gated.items() if v != "Valid"} for r in results if r.required}
+    unproved = {k: v for k, v in unproved.items() if v}
+    if unproved:
+        pytest.fail(f"assertions Eva did not prove on the fixed-point step: {unproved}", pytrace=False)
 
 
 def test_float32_step_commands_are_proved_finite_and_within_limits(results):

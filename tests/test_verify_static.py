@@ -51,5 +51,7 @@ def test_the_analysers_ran_and_saw_the_code(result):
 
 def test_static_analysis_has_no_finding_outside_the_deviation_list(result):
     static.report(result, static.OUT / "static.md")
-    assert not result.unlisted, "unlisted findings (see verify/FINDINGS.md):\n" + "\n".join(
-        str(f) for f in result.unlisted)
+    if result.unlisted:
+        pytest.fail(f"{len(result.unlisted)} finding(s) outside verify/misra-deviations.txt (routed in "
+                    "verify/FINDINGS.md; report build/verify/static.md):\n" + "\n".join(str(f) for f in result.unlisted),
+                    pytrace=False)
