@@ -17,7 +17,8 @@ static void fz_fcu_init(void)
         cfg.surf_limit_deg[i] = fz_surf_hi[i];
     }
     cfg.adapt = 1u;
-    fcu_init(&cfg);
+    int refused = fcu_init(&cfg);
+    FZ_CHECK(refused == 0, "fcu_init refused a zero trim on %d axes", refused);
 }
 
 /* After a step: the commands the FCU holds and the servo frames it queued are finite and within limits,
