@@ -18,6 +18,11 @@ set-points) and a list of faults, each active over a time window::
     counters = ["stale", "faults_lon", "faults_lat"]   # FCU counters that must rise (the detection)
     # or: undetectable = "why the FCU cannot see this fault"  (reported as such, never as detected)
     outcome = "flies"                     # "flies", or "lost" (the vehicle leaves the envelope, declared)
+    [drift]                               # optional (a long run with no [[fault]]): measurement errors and a
+    noise = { p = 0.002, q = 0.002 }      # bounded disturbance; noise: standard deviation per sensor channel
+    disturbance_deg = 0.5                 # amplitude of three sines added to the surface positions the plant gets
+    disturbance_period_s = 7.0            # base period of the sines (periods 7, 5.4, 10 s by default)
+    seed = 600                            # of the noise generator
 
 Fault kinds (frame: IMU_RATES, IMU_ATT, IMU_ACC, ADS_AIR, IMU_TIME, or ALL for drop):
 
@@ -436,7 +441,6 @@ class _Injector:
         sample, j = self._sample(k, t_s, samples)
         sample_us = j * self.period_us
         nonfinite = self._active(t_s, "nonfinite")
-        steps_before = link.node.steps
         if nonfinite:
             # the HIL sample path: floats, so NaN and Inf can be carried
             sig = [float(sample[n]) for n in SIGNALS]
@@ -501,7 +505,6 @@ class _Injector:
             servo.poll()
         link.port.pump()
         link.monitor.poll()
-        self.stepped = link.node.steps - steps_before
         return [servo.command_deg for servo in link.servos]
 
     def ground_faults(self, k: int, t_s: float, t_us: int) -> None:
