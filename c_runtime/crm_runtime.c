@@ -1,24 +1,29 @@
 /* crm_runtime: out-of-line helpers (see crm_runtime.h for the contracts). */
 #include "crm_runtime.h"
 
-#include <string.h>
-
 float crm_proj_scale_f(float sumsq, float bound)
 {
-    /* First guess of 1/sqrt(sumsq) from the exponent (relative error < 3.5 %), then Newton steps
-     * r <- r (1.5 - 0.5 x r^2), each squaring the relative error. memcpy is the C99-defined type pun. */
-    uint32_t bits;
+    /* bound / sqrt(sumsq) = 1 / sqrt(x) with x = sumsq / bound^2 > 1. Scale x into (1, 4] by powers of 4
+     * (exact in binary floating point), start Newton's iteration r <- r (1.5 - 0.5 x r^2) for 1/sqrt(x) from
+     * the chord 1.25 - 0.1875 x (relative error < 24 % on (1, 4]) and take 6 steps (error < 1e-7 after 5).
+     * No bit-level tricks, no libm: every operation is a float multiply or add. */
+    float x = sumsq / (bound * bound);
+    float scale = 1.0f;
     float r;
-    float half = 0.5f * sumsq;
     unsigned k;
-    memcpy(&bits, &sumsq, sizeof bits);
-    bits = 0x5f3759dfu - (bits >> 1);
-    memcpy(&r, &bits, sizeof r);
-    for (k = 0u; k < 4u; ++k) {
-        r = r * (1.5f - half * r * r);
+    for (k = 0u; k < 64u; ++k) {          /* bounded: a finite float is below 4^64 */
+        if (x <= 4.0f) {
+            break;
+        }
+        x *= 0.25f;
+        scale *= 0.5f;
+    }
+    r = 1.25f - (0.1875f * x);
+    for (k = 0u; k < 6u; ++k) {
+        r = r * (1.5f - (0.5f * x * r * r));
     }
     /* 4 ulp below the exact factor: the scaled norm can then not exceed the bound after rounding. */
-    return bound * r * (1.0f - 4.8e-7f);
+    return r * scale * (1.0f - 4.8e-7f);
 }
 
 uint32_t crm_isqrt_ceil64(uint64_t x)

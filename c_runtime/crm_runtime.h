@@ -111,20 +111,24 @@ static inline int crm_clamp_sym_f(float *x, float lim)
 
 /* Scale factor that maps a matrix of squared Frobenius norm sumsq > bound^2 onto the ball of radius bound:
  * bound / sqrt(sumsq), rounded down so the scaled matrix is within the ball despite float rounding.
- * No libm: reciprocal square root by Newton iteration from an exponent-halving first guess (4 iterations,
- * relative error below 1e-7). Precondition: sumsq > 0 and finite. Cost: about 20 flops. */
+ * No libm: reciprocal square root by Newton's iteration after an exact power-of-4 range reduction.
+ * Precondition: sumsq > bound^2 > 0, both finite. Cost: one division, at most 64 + 6 short loop iterations
+ * (about 10 when sumsq is near bound^2, the case of a projection after one update). */
 float crm_proj_scale_f(float sumsq, float bound);
 
 /* ---- fixed-point helpers (int32 signals, int64 accumulators) ------------------------------------------ */
 
-/* Saturate a 64-bit value to int32. The in-range test is one unsigned compare (well defined: unsigned
- * arithmetic wraps), so the common case costs an add, a compare and a branch. */
+/* Saturate a 64-bit value to int32. Two signed compares (not one wrapping unsigned compare): Frama-C Eva's
+ * interval domain proves the fixed-point step free of overflow with this form, not with the other. */
 static inline int32_t crm_sat32(int64_t x)
 {
-    if (((uint64_t)x + UINT64_C(0x80000000)) <= UINT64_C(0xFFFFFFFF)) {
-        return (int32_t)x;
+    if (x > (int64_t)INT32_MAX) {
+        return INT32_MAX;
     }
-    return (x < 0) ? INT32_MIN : INT32_MAX;
+    if (x < (int64_t)INT32_MIN) {
+        return INT32_MIN;
+    }
+    return (int32_t)x;
 }
 
 /* Round-half-up right shift of an accumulator by s bits (1 <= s <= 62), then saturate to int32.

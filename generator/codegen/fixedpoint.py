@@ -322,9 +322,9 @@ def _c_sum(terms: list[tuple[int, tuple[str, int]]]) -> str:
         return "(int64_t)0"
     parts = []
     for k, (c, ref) in enumerate(terms):
-        prod = f"(int64_t){_c_ref(ref)} * {abs(c)}"
+        prod = f"(int64_t){_c_ref(ref)}" if abs(c) == 1 else f"(int64_t){_c_ref(ref)} * {abs(c)}"
         if k == 0:
-            parts.append(prod if c > 0 else f"-((int64_t){_c_ref(ref)} * {abs(c)})")
+            parts.append(prod if c > 0 else f"-({prod})")
         else:
             parts.append(("+ " if c > 0 else "- ") + prod)
     return " ".join(parts)

@@ -13,8 +13,6 @@
  * followed by one rounding shift (crm_rshift_rnd64) and saturation to int32; the formats and shifts come
  * from the range analysis, so the accumulators cannot overflow for inputs within their declared ranges. */
 
-/* Update law: (g_i s_j) >> k_theta_shift[i] is in Theta's format (Q10.21). */
-static const uint8_t k_theta_shift[GHV_LON_NX] = { 28u, 30u, 31u };
 void ghv_lon_init(ghv_lon_t *ctl)
 {
     (void)memset(ctl, 0, sizeof *ctl);
@@ -42,7 +40,7 @@ int ghv_lon_set_trim(ghv_lon_t *ctl, const int32_t y_trim[GHV_LON_NY], const int
     return 0;
 }
 
-void ghv_lon_step(ghv_lon_t *restrict ctl, const ghv_lon_in_t *restrict in, ghv_lon_out_t *restrict out)
+void ghv_lon_step(ghv_lon_t *ctl, const ghv_lon_in_t *in, ghv_lon_out_t *out)
 {
     int32_t dy[GHV_LON_NY];
     int32_t zc[GHV_LON_NZ];
@@ -125,6 +123,8 @@ void ghv_lon_step(ghv_lon_t *restrict ctl, const ghv_lon_in_t *restrict in, ghv_
     } else if ((int64_t)s[0] * s[0] <= INT64_C(0)) {
         status |= CRM_STATUS_DEADZONE;
     } else {
+        /* (g_i s_j) >> k_theta_shift[i] is in Theta's format (Q10.21). */
+        static const uint8_t k_theta_shift[GHV_LON_NX] = { 28u, 30u, 31u };
         int64_t sumsq = 0;
         unsigned j;
         for (i = 0u; i < GHV_LON_NX; ++i) {
@@ -155,7 +155,7 @@ void ghv_lon_step(ghv_lon_t *restrict ctl, const ghv_lon_in_t *restrict in, ghv_
     /* Control law, eq. (7): u = (Kx + Theta)^T x_m, on the updated CRM state. The Theta products are
      * aligned to the row's accumulator by arithmetic right shifts (MISRA 10.1 deviation, see crm_runtime.h). */
     acc = (int64_t)xn[0] * 52080035 + (int64_t)xn[1] * 68657704 - (int64_t)xn[2] * 341793959;
-    acc += ((int64_t)ctl->theta[0][0] * xn[0]) >> 0;
+    acc += (int64_t)ctl->theta[0][0] * xn[0];
     acc += ((int64_t)ctl->theta[1][0] * xn[1]) >> 2;
     acc += ((int64_t)ctl->theta[2][0] * xn[2]) >> 3;
     uc[0] = crm_rshift_rnd64(acc, 23u);

@@ -21,10 +21,10 @@ void ghv_lon_reset_adaptation(ghv_lon_t *ctl)
 
 int ghv_lon_set_trim(ghv_lon_t *ctl, const float y_trim[GHV_LON_NY], const float u_trim[GHV_LON_NU])
 {
-    if (!crm_in_range_f(y_trim[0], -1.0f, 1.0f)) {
+    if ((crm_in_range_f(y_trim[0], -1.0f, 1.0f) == 0)) {
         return -1;
     }
-    if (!crm_in_range_f(u_trim[0], -30.0f, 30.0f)) {
+    if ((crm_in_range_f(u_trim[0], -30.0f, 30.0f) == 0)) {
         return -1;
     }
     (void)memcpy(ctl->y_trim, y_trim, sizeof ctl->y_trim);
@@ -36,7 +36,7 @@ int ghv_lon_set_trim(ghv_lon_t *ctl, const float y_trim[GHV_LON_NY], const float
     return 0;
 }
 
-void ghv_lon_step(ghv_lon_t *restrict ctl, const ghv_lon_in_t *restrict in, ghv_lon_out_t *restrict out)
+void ghv_lon_step(ghv_lon_t *ctl, const ghv_lon_in_t *in, ghv_lon_out_t *out)
 {
     float dy[GHV_LON_NY];
     float zc[GHV_LON_NZ];
@@ -60,13 +60,13 @@ void ghv_lon_step(ghv_lon_t *restrict ctl, const ghv_lon_in_t *restrict in, ghv_
     }
 
     /* Input validation: out of the declared range (or NaN/Inf) -> hold the last accepted value. */
-    if (crm_in_range_f(in->y[0], -1.0f, 1.0f)) {
+    if (crm_in_range_f(in->y[0], -1.0f, 1.0f) != 0) {
         ctl->y_hold[0] = in->y[0];
     } else {
         crm_count(&ctl->y_faults[0]);
         valid = 0;
     }
-    if (crm_in_range_f(in->z_cmd[0], -0.200000003f, 0.200000003f)) {
+    if (crm_in_range_f(in->z_cmd[0], -0.200000003f, 0.200000003f) != 0) {
         ctl->z_hold[0] = in->z_cmd[0];
     } else {
         crm_count(&ctl->z_faults[0]);

@@ -15,10 +15,6 @@
 extern "C" {
 #endif
 
-#if defined(__cplusplus) && !defined(restrict)
-#define restrict __restrict
-#endif
-
 /* ghv_lon: CRM adaptive output-feedback controller, ghv_m6_80kft, longitudinal axis, at 400 Hz.
  *
  * Call ghv_lon_init() once, optionally set the trim (below), then ghv_lon_step() every
@@ -103,7 +99,7 @@ int ghv_lon_set_trim(ghv_lon_t *ctl, const ghv_lon_real_t y_trim[GHV_LON_NY], co
 
 /* One control step (eqs. 3, 5, 7, 45 of Wiese et al. 2014). ctl, in and out must be valid and distinct.
  * Cannot fail: faults are counted and flagged in out->status. */
-void ghv_lon_step(ghv_lon_t *restrict ctl, const ghv_lon_in_t *restrict in, ghv_lon_out_t *restrict out);
+void ghv_lon_step(ghv_lon_t *ctl, const ghv_lon_in_t *in, ghv_lon_out_t *out);
 
 /* Theta = 0; the CRM, integrator, trim and counters are kept. */
 void ghv_lon_reset_adaptation(ghv_lon_t *ctl);
