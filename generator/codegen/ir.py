@@ -136,6 +136,14 @@ def build_ir(design: dict, d: DiscreteAxis, numeric: str, sha256: str, version: 
         },
         "macs": mac_count(st, d),
         "theta_index": [[i, j] for i in range(n) for j in range(m)],
+        "settings": {
+            "theta_max": f"{d.theta_max:g}",
+            "deadzone": f"{d.deadzone:g}",
+            "gamma": ("diag(" + ", ".join(f"{g:g}" for g in np.diag(d.gamma)) + ")")
+            if np.count_nonzero(d.gamma - np.diag(np.diag(d.gamma))) == 0 else "a full matrix (design object)",
+            "xe_max": [f"{v:.6g}" for v in d.xe_max],
+            "lambda_sign": ", ".join(f"{v:+g}" for v in d.lambda_sign),
+        },
     }
     if numeric == "float32":
         lit = f32_literal

@@ -36,6 +36,20 @@ extern "C" {
  * ctl->z_faults[i] and ctl->counters.input_faults, flagged CRM_STATUS_INPUT_FAULT, and adaptation is
  * frozen for that step. The emitted command is always finite and within its limits.
  *
+ * One step, in this order (the equations of the paper are named in the source):
+ *   1. input validation (above);
+ *   2. integral error, eq. (3): v = z_cmd - z, z computed from y; v = 0 while the previous command was at a
+ *      position or rate limit (anti-windup), and x_e clamped to +-[0.0942776] (twice the
+ *      integral state that alone commands a surface's full travel);
+ *   3. e_y = [y - y_trim; x_e] - C x_m and s = sgn(Lambda) S1 e_y, sgn(Lambda) = [+1];
+ *   4. CRM, eq. (5), exact zero-order hold at 400 Hz: x_m[k+1] from x_m[k], x_e, z_cmd, y;
+ *   5. update law, eq. (45): Theta -= T Gamma x_m[k] s^T, Gamma = diag(1000, 1000, 1000), unless adapt == 0,
+ *      an input was rejected, or ||s|| <= 0 (dead-zone); then projection onto
+ *      ||Theta||_F <= 400;
+ *   6. control law, eq. (7): u = u_trim + (Kx + Theta)^T x_m[k+1] (the CRM settles within a sample, so the
+ *      command already uses y[k]: no extra sample of delay), then position and rate limits.
+ * Status flags (out->status): CRM_STATUS_* of crm_runtime.h.
+ *
  * Cost: one step is straight-line code of 42 multiply-accumulates (59 with
  * the zeros of the dense algorithm), no loops except bounded ones over Theta (3 entries),
  * no division except in the projection (taken only when ||Theta||_F exceeds its bound), no libm,
