@@ -72,11 +72,9 @@ def run(scenario: Scenario, build: Build, out_dir: Path, mode: str = "inproc",
     """
     if pace is not None and not pace > 0:
         raise ValueError(f"pace must be > 0, got {pace!r}")
-    from sil.plant import Plant, PlantConfig, TrimError, Uncertainty, VehicleLost
+    from sil.plant import Plant, PlantConfig, TrimError, Uncertainty
 
     from .scenario import ScenarioError
-
-    from .ground import GroundStation, load_dialect
 
     if mode not in MODES:
         raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
@@ -103,6 +101,29 @@ def run(scenario: Scenario, build: Build, out_dir: Path, mode: str = "inproc",
     else:
         nominal = Plant(PlantConfig())
         fcu_trim, y_trim = nominal.trim(mach, alt).commands_deg, nominal.sensors()
+    return fly(scenario, build, out_dir, plant, fcu_trim, y_trim, mode=mode, n_ticks=n_ticks, pace=pace,
+               gcs_mirror=gcs_mirror, hil_quantise_like_can=hil_quantise_like_can)
+
+
+def fly(scenario: Scenario, build: Build, out_dir: Path, plant, fcu_trim, y_trim, mode: str = "inproc",
+        n_ticks: int | None = None, pace: float | None = None, gcs_mirror: tuple[str, int] | None = None,
+        hil_quantise_like_can: bool = False) -> RunResult:
+    """Fly a plant that is already built and trimmed (its state is the initial condition) with the FCU of
+    ``build``, engaged about ``fcu_trim`` (surfaces, deg) and ``y_trim`` (sensor values).
+
+    :func:`run` builds the plant of a scenario and calls this; a campaign (sil.campaign.fullstack) passes a
+    dispersed plant whose ``sensors()`` adds the case's sensor errors.
+    """
+    from sil.plant import VehicleLost
+
+    from .ground import GroundStation, load_dialect
+
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    period_us = int(round(1e6 / float(build.manifest["rate_hz"])))
+    T = period_us * 1e-6
+    if n_ticks is None:
+        n_ticks = int(round(scenario.duration_s / T))
     limits = [float(plant.config.actuators.pos_max_deg)] * 3
     sp0 = scenario.setpoints[0]
 

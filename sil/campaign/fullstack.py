@@ -3,8 +3,8 @@ python-can's virtual CAN bus with the DBC codecs, set-points and telemetry over 
 written (sil/runner.py's lockstep loop), with the case's dispersed vehicle, initial state and sensor errors.
 
 The runner builds its plant from a scenario file, which knows neither per-surface effectiveness, nor initial
-offsets, nor sensor errors; so the case's plant is built here as the runner builds its own and handed to the
-runner's loop (``runner._loop``), wrapped so that the FCU reads the case's sensor model. alpha and beta stay
+offsets, nor sensor errors; so the case's plant is built here as the runner builds its own and flown by
+``runner.fly``, wrapped so that the FCU reads the case's sensor model. alpha and beta stay
 true in what the wrapper returns, because the runner's envelope check reads them there (the designs do not
 measure them; a design that does is refused here). The outcome is compared with the campaign's own flight of
 the same case: the same loss or survival, and the difference in roll tracking that the CAN encoding's
@@ -57,9 +57,7 @@ class _Sensed:
 
 def fly_case(flight: Flight, index: int, controller: str, out: Path, build) -> dict:
     from sil import runner
-    from sil.ground import GroundStation, load_dialect
-    from sil.inproc import InProcess
-    from sil.plant import Plant, PlantConfig, SensorModel, VehicleLost
+    from sil.plant import Plant, PlantConfig, SensorModel
 
     camp = flight.campaign
     sc = _scenario(camp)
@@ -86,21 +84,7 @@ def fly_case(flight: Flight, index: int, controller: str, out: Path, build) -> d
     scenario = replace(sc, adapt=(controller == "adaptive"), duration_s=duration)
     limits = [float(plant.config.actuators.pos_max_deg)] * 3
     d = out / f"case{index:06d}_{controller}"
-    d.mkdir(parents=True, exist_ok=True)
-    dialect = load_dialect(build.pymav)
-    ground = GroundStation(dialect, None, d / "ground.tlog")
-    link = InProcess(build, d / "can.blf", tick_us=period_us, initial_cmd_deg=fcu_trim)
-    sp0 = scenario.setpoints[0]
-    try:
-        link.start(u_trim_deg=fcu_trim, y_trim=y_trim, limits_deg=limits, phi_cmd_rad=sp0.phi_deg * RAD,
-                   q_cmd_rad_s=sp0.q_deg_s * RAD, adapt=scenario.adapt)
-        ground.fcu_addr = link.gcs_addr
-        link.set_ground(ground.addr)
-        res = runner._loop(scenario, "inproc", build, d, sensed, VehicleLost, ground, link, n_ticks, period_us, T,
-                           None)
-    finally:
-        link.close()
-        ground.close()
+    res = runner.fly(scenario, build, d, sensed, fcu_trim, y_trim, mode="inproc", n_ticks=n_ticks)
     # the campaign's metrics from the true samples the loop saw (the last one is where it stopped)
     rec = _Record(1, n_ticks, T, duration, 1)
     setpoints = list(scenario.setpoints)
