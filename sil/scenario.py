@@ -34,11 +34,11 @@ Schema (every key is checked; an unknown key is an error, a typo must not fall b
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from generator import tomlio
 from generator.errors import CrmgenError
 
 
@@ -135,15 +135,7 @@ def load(path: str | Path) -> Scenario:
         Unreadable file, TOML syntax, unknown or missing key, wrong type or out-of-range value, naming the key.
     """
     p = str(path)
-    try:
-        with open(p, "rb") as fh:
-            doc = tomllib.load(fh)
-    except FileNotFoundError:
-        raise ScenarioError(f"{p}: no such scenario file") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{p}: TOML syntax: {exc}") from None
-    except OSError as exc:
-        raise ScenarioError(f"{p}: {exc.strerror}") from None
+    doc = tomlio.read(p, ScenarioError, "scenario file")
     for k in sorted(doc):
         if k not in _TOP:
             raise _fail(p, k, f"unknown key (known: {', '.join(sorted(_TOP))})")

@@ -37,7 +37,7 @@ def test_paper_scenarios_load_with_the_uncertainties_of_section_v_c():
     (lambda t: t.replace("nonfinite = true", "nonfinite = false"), "diverged.nonfinite"),
     (lambda t: t.replace("schema = 1", "schema = 2"), "schema: expected 1"),
     (lambda t: t + "\n[extra]\n", "extra: unknown key"),
-    (lambda t: t.replace("[plant]", "[plant"), "TOML syntax"),
+    (lambda t: t.replace("[plant]", "[plant"), "not valid TOML"),
 ])
 def test_scenario_mistakes_name_the_file_and_key(tmp_path, edit, key):
     p = tmp_path / "bad.toml"

@@ -39,11 +39,11 @@ high), ``normal`` (mean, std, and low/high where the quantity is bounded: the dr
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from generator import tomlio
 from generator.errors import CrmgenError
 
 
@@ -228,15 +228,7 @@ def load(path: str | Path, cases: int | None = None) -> Campaign:
     from sil.plant.sensors import CHANNELS
 
     p = str(path)
-    try:
-        with open(p, "rb") as fh:
-            doc = tomllib.load(fh)
-    except FileNotFoundError:
-        raise CampaignError(f"{p}: no such campaign file") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise CampaignError(f"{p}: TOML syntax: {exc}") from None
-    except OSError as exc:
-        raise CampaignError(f"{p}: {exc.strerror}") from None
+    doc = tomlio.read(p, CampaignError, "campaign file")
     base = Path(p).resolve().parent
     for k in sorted(doc):
         if k not in _TOP:
