@@ -174,3 +174,16 @@ def test_trim_is_added_and_limits_apply_to_the_total_command(tmp_path_factory):
         u1, s1 = c.step(Y[k], Z[k], A[k])
         u2, s2 = m.step(Y[k], Z[k], A[k])
         assert abs(u1[0] - u2[0]) <= 2e-3 and d.u_min[0] <= u1[0] <= d.u_max[0]
+
+
+@pytest.mark.parametrize("numeric", ["float32", "fixed"])
+def test_reset_adaptation_zeroes_theta_and_keeps_the_rest(numeric, tmp_path_factory):
+    c, r = _build(ghv_design(), "longitudinal", numeric, False, tmp_path_factory)
+    conv = _fixed_inputs(r.formats) if numeric == "fixed" else (lambda y, z: (y, z))
+    c.init()
+    for _ in range(100):
+        c.step(*conv([0.05], [0.1]), True)
+    xc, steps = c.xc().copy(), c.ctl.counters.steps
+    assert np.any(c.theta() != 0)
+    c.fn("reset_adaptation")(c.ctl)
+    assert np.all(c.theta() == 0) and np.array_equal(c.xc(), xc) and c.ctl.counters.steps == steps
