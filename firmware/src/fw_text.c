@@ -50,3 +50,23 @@ void fw_text_hex32(fw_text_t *t, uint32_t v)
         fw_text_char(t, hex[(v >> (uint32_t)shift) & 0xFu]);
     }
 }
+
+size_t fw_split_words(char *s, char **words, size_t max)
+{
+    size_t n = 0u;
+    while (*s != '\0' && n < max) {
+        while (*s == ' ') {
+            *s = '\0';
+            ++s;
+        }
+        if (*s == '\0') {
+            break;
+        }
+        words[n] = s;
+        n += 1u;
+        while (*s != '\0' && *s != ' ') {
+            ++s;
+        }
+    }
+    return n;
+}

@@ -16,5 +16,7 @@ void fw_text_init(fw_text_t *t, char *buf, size_t cap);
 void fw_text_str(fw_text_t *t, const char *s);
 void fw_text_u32(fw_text_t *t, uint32_t v);
 void fw_text_hex32(fw_text_t *t, uint32_t v);
+/* Split a command line in place at spaces into at most max words; returns the number of words. */
+size_t fw_split_words(char *s, char **words, size_t max);
 
 #endif /* FW_TEXT_H */

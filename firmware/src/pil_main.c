@@ -59,26 +59,6 @@ static int32_t read_exact(int32_t fd, void *buf, size_t len)
     return 0;
 }
 
-static size_t split_words(char *s, char **words, size_t max)
-{
-    size_t n = 0u;
-    while (*s != '\0' && n < max) {
-        while (*s == ' ') {
-            *s = '\0';
-            ++s;
-        }
-        if (*s == '\0') {
-            break;
-        }
-        words[n] = s;
-        n += 1u;
-        while (*s != '\0' && *s != ' ') {
-            ++s;
-        }
-    }
-    return n;
-}
-
 static void say_summary(void)
 {
     char line[200];
@@ -110,7 +90,7 @@ int main(void)
     int32_t fin, fout;
     uint32_t i;
 
-    if (sh_get_cmdline(cmdline, sizeof cmdline) < 0 || split_words(cmdline, argv, 3u) != 3u) {
+    if (sh_get_cmdline(cmdline, sizeof cmdline) < 0 || fw_split_words(cmdline, argv, 3u) != 3u) {
         say("usage: pil IN OUT (semihosting command line)", "");
         return 2;
     }

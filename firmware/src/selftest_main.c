@@ -57,27 +57,6 @@ void fw_fault(uint32_t exception)
     sh_exit((int32_t)(128u + exception));
 }
 
-/* Split the command line in place at spaces; returns the number of words. */
-static size_t split_words(char *s, char **words, size_t max)
-{
-    size_t n = 0u;
-    while (*s != '\0' && n < max) {
-        while (*s == ' ') {
-            *s = '\0';
-            ++s;
-        }
-        if (*s == '\0') {
-            break;
-        }
-        words[n] = s;
-        n += 1u;
-        while (*s != '\0' && *s != ' ') {
-            ++s;
-        }
-    }
-    return n;
-}
-
 int main(void)
 {
     static char cmdline[256];
@@ -97,7 +76,7 @@ int main(void)
         say("selftest: no semihosting command line", "");
         return 2;
     }
-    argc = split_words(cmdline, argv, 4u);
+    argc = fw_split_words(cmdline, argv, 4u);
     if (argc < 3u) {
         say("selftest: usage: selftest IN OUT [fault]", "");
         return 2;
