@@ -106,13 +106,13 @@ def _finding(tool: str, unit: str, udir: Path, file: str, line: int, rule: str, 
     return Finding(tool, rule, unit, p.name, line, msg.strip(), _source(p, line))
 
 
-def run_cppcheck(unit: str, udir: Path, work: Path) -> list[Finding]:
+def run_cppcheck(unit: str, udir: Path) -> list[Finding]:
     exe = need("cppcheck")
-    work.mkdir(parents=True, exist_ok=True)
+    # no --cppcheck-build-dir: its cache kept addon results (line numbers) of an older version of a header
     srcs = sorted(str(p) for p in udir.glob("*.c"))
     tmpl = "{file}\t{line}\t{id}\t{message}"
     cmd = [exe, "--addon=misra", "--enable=warning,style,performance,portability", "--std=c99", "--platform=unix32",
-           "--inline-suppr", f"--cppcheck-build-dir={work}", "-I", str(udir), "--suppress=missingIncludeSystem",
+           "--inline-suppr", "-I", str(udir), "--suppress=missingIncludeSystem",
            "--error-exitcode=0", f"--template={tmpl}", "--quiet", *srcs]
     proc = subprocess.run(cmd, capture_output=True, text=True)
     if proc.returncode != 0:
@@ -183,7 +183,7 @@ def run(design: Path = DESIGN, out: Path = OUT, deviations: Path = DEVIATIONS) -
     devs = load_deviations(deviations)
     findings: list[Finding] = []
     for unit, udir in _units(design, out).items():
-        findings += run_cppcheck(unit, udir, out / "cppcheck" / unit)
+        findings += run_cppcheck(unit, udir)
         findings += run_clang_tidy(unit, udir)
         findings += run_gcc_analyzer(unit, udir)
     unlisted, deviated = [], []
