@@ -52,6 +52,7 @@ from __future__ import annotations
 
 import math
 import random
+from collections import deque
 import struct
 import tomllib
 from dataclasses import dataclass, field
@@ -166,6 +167,9 @@ def load(path: str | Path) -> FaultScenario:
             raise _fail(p, f"{key}.signal", f"expected one of {', '.join(SIGNALS)}")
         if kind == "nonfinite" and math.isfinite(_num(params["value"], p, f"{key}.value")):
             raise _fail(p, f"{key}.value", "expected nan, inf or -inf")
+        for k in ("ticks", "max_ticks"):
+            if k in params and (not isinstance(params[k], int) or not 0 <= params[k] <= 255):
+                raise _fail(p, f"{key}.{k}", f"expected a whole number of ticks 0..255, got {params[k]!r}")
         t0 = _num(f.get("t_start_s"), p, f"{key}.t_start_s", lo=0.0, hi=duration)
         t1 = _num(f.get("t_end_s", duration), p, f"{key}.t_end_s", lo=t0, hi=duration)
         faults.append(Fault(kind, t0, t1, params))
@@ -284,7 +288,7 @@ def run(fs: FaultScenario, build, out_dir: Path, duration_s: float | None = None
         worst_phi = worst_q = 0.0
         before = None
         rows = []
-        samples: list[dict] = []
+        samples: deque[dict] = deque(maxlen=256)   # the last samples (delay, jitter), not the whole flight
         stuck: dict[int, float] = {}
         for k in range(n_ticks + 1):
             t_us = k * period_us
@@ -417,21 +421,22 @@ class _Injector:
     def _active(self, t_s: float, kind: str):
         return [f for f in self.fs.faults if f.kind == kind and f.active(t_s)]
 
-    def _sample(self, k: int, t_s: float, samples: list[dict]) -> tuple[dict, int]:
+    def _sample(self, k: int, t_s: float, samples) -> tuple[dict, int]:
+        """The sample handed over at tick k and the tick it was taken at (older under delay or jitter)."""
         age = 0
         for f in self._active(t_s, "delay"):
             age = max(age, int(f.params["ticks"]))
         for f in self._active(t_s, "jitter"):
             age = max(age, self.rng[id(f)].randint(0, int(f.params["max_ticks"])))
-        j = max(0, len(samples) - 1 - age)
-        return samples[j], j
+        age = min(age, len(samples) - 1)
+        return samples[len(samples) - 1 - age], k - age
 
     def _send(self, fid: int, data: bytes, t_s: float) -> None:
         self.link.sensor.bus.send(self.can.Message(timestamp=t_s, arbitration_id=fid, data=bytes(data),
                                                    is_extended_id=False))
         self.sent += 1
 
-    def exchange(self, k: int, t_s: float, t_us: int, samples: list[dict], x) -> list[float]:
+    def exchange(self, k: int, t_s: float, t_us: int, samples, x) -> list[float]:
         from .bus import VALID_BITS
 
         link = self.link
