@@ -80,3 +80,12 @@ def test_parameter_drift_short_run_keeps_theta_inside_the_projection_bound(build
         th = r.traces[f"theta_norm_{role}"]
         assert th.size > 1000 and all(math.isfinite(v) for v in th)
         assert th.max() <= bounds[role]
+
+
+def test_injected_faults_are_counted_exactly_as_the_scenario_defines_them(build, tmp_path):
+    # f01: IMU_RATES dropped over [2.0, 2.5) s at 400 Hz -> 200 stale samples, refused by both axes
+    r = faults.run(faults.load(FAULTS / "f01_rates_dropout.toml"), build, tmp_path / "f01")
+    assert r.rose() == {"stale": 200, "faults_lon": 200, "faults_lat": 200}
+    # f09: 5 frames of an unknown identifier per tick over [2.0, 4.0) s -> 4000 rejected as bad id
+    r = faults.run(faults.load(FAULTS / "f09_unknown_ids.toml"), build, tmp_path / "f09")
+    assert r.rose() == {"can_bad_id": 4000, "can_rejected": 4000}
