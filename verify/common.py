@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import contextlib
+import fcntl
 import hashlib
 import json
 import shutil
@@ -43,7 +45,25 @@ def _inputs_sha(design: Path, numeric: str) -> str:
     return h.hexdigest()
 
 
+@contextlib.contextmanager
+def locked(out: Path = OUT):
+    """Serialise what rewrites build/verify (codegen, the SIL build) between concurrent verification runs."""
+    out.mkdir(parents=True, exist_ok=True)
+    with open(out / ".lock", "w") as fh:
+        fcntl.flock(fh, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(fh, fcntl.LOCK_UN)
+
+
 def codegen(numeric: str, design: Path = DESIGN, out: Path = OUT) -> Path:
+    """Generate the flight code of ``design`` into ``out/gen-<numeric>`` (see _codegen), under the lock."""
+    with locked(out):
+        return _codegen(numeric, design, out)
+
+
+def _codegen(numeric: str, design: Path, out: Path) -> Path:
     """Generate the flight code of ``design`` into ``out/gen-<numeric>`` (a directory of our own).
 
     Skipped when a stamp shows the same inputs (design files, generator, templates, runtime) made it.

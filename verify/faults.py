@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .common import DESIGN, NUMERICS, OUT, ROOT, VerifyError, codegen, manifest, rel
+from .common import DESIGN, NUMERICS, OUT, ROOT, VerifyError, codegen, locked, manifest, rel
 
 FAULT_DIR = ROOT / "scenarios" / "faults"
 SIL_OUT = ROOT / "build" / "sil"
@@ -33,7 +33,8 @@ def _build(numeric: str, design: Path):
     from sil import build as silbuild
 
     gen = codegen(numeric, design, OUT)
-    return silbuild.build(gen, OUT / f"sil-{numeric}")
+    with locked():
+        return silbuild.build(gen, OUT / f"sil-{numeric}")
 
 
 def theta_bounds(design: Path = DESIGN) -> dict[str, float]:

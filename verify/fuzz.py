@@ -27,7 +27,7 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
-from .common import DESIGN, NUMERICS, OUT, ROOT, VerifyError, codegen, manifest, need, rel
+from .common import DESIGN, NUMERICS, OUT, ROOT, VerifyError, codegen, locked, manifest, need, rel
 
 SRC = ROOT / "verify" / "fuzz"
 CORPUS = SRC / "corpus"
@@ -154,7 +154,8 @@ def build(design: Path = DESIGN, out: Path = FUZZ_OUT) -> list[Target]:
         m = manifest(gen)
         runtime = [str(gen / "crm_runtime.c")]
         # the FCU: cantools/mavgen codecs and the axis adapter, as the SIL builds them
-        sb = silbuild.build(gen, OUT / f"sil-{numeric}")
+        with locked():
+            sb = silbuild.build(gen, OUT / f"sil-{numeric}")
         d = out / f"fcu-{numeric}"
         d.mkdir(parents=True, exist_ok=True)
         (d / "fuzz_limits.h").write_text(render_fcu_limits(m))
