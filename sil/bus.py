@@ -189,8 +189,10 @@ class FcuNode:
         self.counts = NodeCounts()
         self.steps = 0
 
-    def poll(self, t_s: float) -> int:
-        """Deliver the frames waiting on the bus; after a step, send its commands. Returns steps taken."""
+    def poll(self, t_s: float, t_us: int | None = None) -> int:
+        """Deliver the frames waiting on the bus; after a step, send its commands; then tick the FCU's watchdog
+        with the tick's time (``t_us``, or ``t_s`` rounded to microseconds): the node is the FCU's scheduler,
+        and the watchdog is what notices a tick with no sample at all. Returns steps taken."""
         stepped = 0
         while (m := self.bus.recv(timeout=0.0)) is not None:
             self.counts.received += 1
@@ -200,6 +202,7 @@ class FcuNode:
                     self.bus.send(can.Message(timestamp=t_s, arbitration_id=fid, data=data,
                                               is_extended_id=False))
                     self.counts.sent += 1
+        self.fcu.tick(int(round(t_s * 1e6)) if t_us is None else int(t_us))
         self.steps += stepped
         return stepped
 

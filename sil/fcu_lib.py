@@ -14,12 +14,16 @@ import cffi
 N_SIG = 12
 N_SURF = 3
 SIGNALS = ("p", "q", "r", "phi", "theta", "psi", "ax", "ay", "az", "alpha", "beta", "mach")
+# fcu_status_t.flags (sil/fcu/fcu.h FCU_FLAG_*, the dialect's CRM_STATUS_FLAGS)
+FLAG_SENSOR_LOST, FLAG_SURF_ELEV, FLAG_SURF_AIL, FLAG_SURF_RUD, FLAG_SAMPLE_LATE, FLAG_TRIM_REFUSED = (
+    0x01, 0x02, 0x04, 0x08, 0x10, 0x20)
 
 CDEF = """
 typedef struct {
     uint32_t steps, can_rx, can_tx, can_rejected, can_bad_id, can_bad_len, can_bad_crc, can_repeated,
              can_skipped, gcs_rx, gcs_tx, gcs_dropped, gcs_bad_setpoint, hil_rx, hil_tx, stale,
-             faults_lon, faults_lat, can_tx_dropped, trim_refused;
+             faults_lon, faults_lat, can_tx_dropped, trim_refused, gcs_parse_errors, time_stale, time_gap,
+             sample_missed, sample_late, sensor_lost, surf_fault_elev, surf_fault_ail, surf_fault_rud;
 } fcu_counters_t;
 typedef struct {
     float u_trim_deg[3];
@@ -45,6 +49,8 @@ typedef struct {
     uint8_t adapt;
     fcu_axes_telem_t axes;
     fcu_counters_t c;
+    uint32_t flags;
+    uint64_t tick_us;
 } fcu_status_t;
 typedef struct {
     uint32_t id;
@@ -56,11 +62,14 @@ int fcu_can_rx(uint32_t id, const uint8_t *data, uint8_t len);
 int fcu_can_tx(fcu_can_frame_t *f);
 uint32_t fcu_gcs_rx(const uint8_t *buf, size_t len);
 size_t fcu_gcs_tx(uint8_t *buf, size_t cap);
-void fcu_step_sample(uint64_t t_us, const float sig[12]);
+int fcu_step_sample(uint64_t t_us, const float sig[12]);
+void fcu_tick(uint64_t now_us);
+size_t fcu_hil_status(uint8_t *buf, size_t cap);
 void fcu_get_status(fcu_status_t *s);
 void fcu_gcs_send_status(void);
 size_t fcu_sizeof(int which);
 uint8_t fcu_crc8(uint32_t id, const uint8_t *data);
+const uint32_t fcu_axes_period_us;
 const int fcu_axes_lon_index;
 const int fcu_axes_lat_index;
 """
@@ -120,6 +129,10 @@ class Fcu:
     def gcs_tx(self):
         while (n := self.lib.fcu_gcs_tx(self._buf, 512)) > 0:
             yield bytes(_ffi.buffer(self._buf, n))
+
+    def tick(self, now_us: int) -> None:
+        """The scheduler's tick (fcu_tick): after the period's frames, with the time of the period."""
+        self.lib.fcu_tick(now_us)
 
     def status(self):
         self.lib.fcu_get_status(self._status)

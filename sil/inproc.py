@@ -47,7 +47,7 @@ class InProcess:
             pos, rate = float(x[12 + i]), float(x[15 + i])
             servo.feedback(k, t_s, pos, rate, abs(pos) >= self._limits[i] - 1e-9)
         self.sensor.publish(k, t_s, t_us, sample)
-        if self.node.poll(t_s) != 1:
+        if self.node.poll(t_s, t_us) != 1:
             raise LinkError(f"t = {t_s:.4f} s: the FCU did not step exactly once on the sample set")
         for servo in self.servos:
             servo.poll()

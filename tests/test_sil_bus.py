@@ -72,13 +72,14 @@ def test_c_codec_decodes_what_python_cantools_encodes_to_half_a_bit(fcu):
     db = bus.load_dbc()
     rng = random.Random(11)
     counters = {}
-    for _ in range(50):
+    for n in range(50):
         sample = {"p": rng.uniform(-3, 3), "q": rng.uniform(-1, 1), "r": rng.uniform(-1, 1),
                   "phi": rng.uniform(-3.1, 3.1), "theta": rng.uniform(-1, 1), "psi": rng.uniform(-3.1, 3.1),
                   "ax": rng.uniform(-300, 300), "ay": rng.uniform(-300, 300), "az": rng.uniform(-300, 300),
                   "alpha": rng.uniform(-0.5, 0.5), "beta": rng.uniform(-0.5, 0.5), "mach": rng.uniform(0, 8)}
         for name, sig in (*bus.SENSOR_FRAMES.items(), ("IMU_TIME", None)):
-            values = {"TIME_US": 1000, "VALID": 15} if sig is None else {k: sample[v] for k, v in sig.items()}
+            # one sample period apart: the FCU refuses a sample whose stamp does not advance (time_stale)
+            values = {"TIME_US": 2500 * n, "VALID": 15} if sig is None else {k: sample[v] for k, v in sig.items()}
             c = counters.get(name, 0)
             counters[name] = (c + 1) & 15
             fid, data = _frame(db, name, values, c)

@@ -24,6 +24,18 @@ enum {
 #define CAN_TXQ 8u
 #define GCS_TXQ 16u
 
+/* The header's flags are the dialect's CRM_STATUS_FLAGS (mavgen makes them an enum, which #if cannot see):
+ * a negative array size stops the build if they part. */
+typedef char fcu_flag_lost_check[(FCU_FLAG_SENSOR_LOST == (uint32_t)CRM_STATUS_SENSOR_LOST) ? 1 : -1];
+typedef char fcu_flag_elev_check[(FCU_FLAG_SURF_ELEV == (uint32_t)CRM_STATUS_SURF_ELEV) ? 1 : -1];
+typedef char fcu_flag_ail_check[(FCU_FLAG_SURF_AIL == (uint32_t)CRM_STATUS_SURF_AIL) ? 1 : -1];
+typedef char fcu_flag_rud_check[(FCU_FLAG_SURF_RUD == (uint32_t)CRM_STATUS_SURF_RUD) ? 1 : -1];
+typedef char fcu_flag_late_check[(FCU_FLAG_SAMPLE_LATE == (uint32_t)CRM_STATUS_SAMPLE_LATE) ? 1 : -1];
+typedef char fcu_flag_trim_check[(FCU_FLAG_TRIM_REFUSED == (uint32_t)CRM_STATUS_TRIM_REFUSED) ? 1 : -1];
+#if (FCU_SENSOR_LOST_PERIODS < 1u) || (FCU_SURF_FAULT_SAMPLES < 1u) || (FCU_SURF_FAULT_SAMPLES > 255u)
+#error "fcu: FCU_SENSOR_LOST_PERIODS must be >= 1, FCU_SURF_FAULT_SAMPLES 1..255"
+#endif
+
 typedef struct {
     uint16_t len;
     uint8_t data[MAVLINK_MAX_PACKET_LEN];
@@ -42,7 +54,28 @@ static struct {
     uint32_t gcs_head, gcs_n;
     mavlink_message_t gcs_msg;
     mavlink_status_t gcs_status;
+    uint8_t gcs_err_carry;          /* parse error of the last byte not yet reported by the parser */
+    /* sample time check */
+    uint8_t have_sample;            /* a sample was accepted since fcu_init */
+    uint64_t last_sample_us;        /* its time stamp */
+    /* watchdog (fcu_tick) */
+    uint8_t wd_started;
+    uint8_t wd_rx;                  /* a sample was accepted since the last tick */
+    uint64_t wd_rx_us;              /* scheduler's time of the last tick that had one (or of the first tick) */
+    uint64_t wd_counted;            /* periods of the current gap already counted in sample_missed */
+    uint64_t wd_status_next;        /* overdue periods at which the next CRM_STATUS is due while lost */
+    /* surface monitor */
+    float cmd_sent_deg[FCU_N_SURF]; /* last command queued to each servo */
+    uint8_t cmd_sent[FCU_N_SURF];   /* 1: an enabled command was queued (the servo follows it) */
+    uint8_t surf_out[FCU_N_SURF];   /* feedback samples in a row outside the band */
+    uint8_t surf_in[FCU_N_SURF];    /* ... inside the band while declared */
 } F;
+
+/* Counters saturate instead of wrapping: a counter that went back to 0 would hide a fault. */
+static void count_add(uint32_t *c, uint64_t n)
+{
+    *c = ((uint64_t)(UINT32_MAX - *c) < n) ? UINT32_MAX : (uint32_t)(*c + n);
+}
 
 uint8_t fcu_crc8(uint32_t id, const uint8_t *data)
 {
@@ -88,6 +121,9 @@ int fcu_init(const fcu_config_t *cfg)
     F.st.adapt = cfg->adapt;
     int refused = fcu_axes_init(cfg->y_trim, cfg->u_trim_deg);
     F.st.c.trim_refused = (uint32_t)refused;
+    if (refused != 0) {
+        F.st.flags |= FCU_FLAG_TRIM_REFUSED;
+    }
     return refused;
 }
 
@@ -120,9 +156,12 @@ size_t fcu_gcs_tx(uint8_t *buf, size_t cap)
     return slot->len;
 }
 
+/* Time of a message: the scheduler's, when it is ahead of the last sample (a message sent while the sensors
+ * are lost or late says when it was sent). */
 static uint32_t time_ms(void)
 {
-    return (uint32_t)(F.st.t_us / 1000u);
+    const uint64_t t = (F.st.tick_us > F.st.t_us) ? F.st.tick_us : F.st.t_us;
+    return (uint32_t)(t / 1000u);
 }
 
 static void on_setpoint(const mavlink_message_t *msg)
@@ -163,8 +202,18 @@ static void on_setpoint(const mavlink_message_t *msg)
 uint32_t fcu_gcs_rx(const uint8_t *buf, size_t len)
 {
     uint32_t done = 0u;
+    const mavlink_status_t *chan = mavlink_get_channel_status(MAVLINK_COMM_0);
     for (size_t i = 0u; i < len; i++) {
-        if (mavlink_parse_char(MAVLINK_COMM_0, buf[i], &F.gcs_msg, &F.gcs_status) != 0u) {
+        const uint8_t got = mavlink_parse_char(MAVLINK_COMM_0, buf[i], &F.gcs_msg, &F.gcs_status);
+        /* mavlink_helpers reports in packet_rx_drop_count the parse errors since the previous byte (bad
+         * length, incompatible flags, and the previous byte's bad CRC or signature, which it counts after
+         * its per-byte reset); this byte's bad CRC stays in the channel's parse_error until the next byte.
+         * Count each error once, when it happens. */
+        const uint32_t now_err = chan->parse_error;
+        count_add(&F.st.c.gcs_parse_errors,
+                  (uint64_t)F.gcs_status.packet_rx_drop_count - (uint64_t)F.gcs_err_carry + (uint64_t)now_err);
+        F.gcs_err_carry = (uint8_t)now_err;
+        if (got != 0u) {
             F.st.c.gcs_rx++;
             done++;
             if (F.gcs_msg.msgid == MAVLINK_MSG_ID_CRM_SETPOINT) {
@@ -175,6 +224,17 @@ uint32_t fcu_gcs_rx(const uint8_t *buf, size_t len)
     return done;
 }
 
+/* HEARTBEAT: MAV_STATE_CRITICAL while any fault is declared. */
+static void heartbeat(void)
+{
+    mavlink_message_t msg;
+    mavlink_msg_heartbeat_pack(FCU_SYSID, FCU_COMPID, &msg, MAV_TYPE_FIXED_WING, MAV_AUTOPILOT_GENERIC,
+                               (uint8_t)(MAV_MODE_FLAG_SAFETY_ARMED | MAV_MODE_FLAG_HIL_ENABLED
+                                         | MAV_MODE_FLAG_STABILIZE_ENABLED),
+                               0u, (uint8_t)((F.st.flags != 0u) ? MAV_STATE_CRITICAL : MAV_STATE_ACTIVE));
+    gcs_queue(&msg);
+}
+
 static void telemetry(void)
 {
     mavlink_message_t msg;
@@ -182,11 +242,7 @@ static void telemetry(void)
     const uint32_t ms = time_ms();
     const float *s = F.st.sig;
     if ((k % FCU_HEARTBEAT_DIV) == 1u) {
-        mavlink_msg_heartbeat_pack(FCU_SYSID, FCU_COMPID, &msg, MAV_TYPE_FIXED_WING, MAV_AUTOPILOT_GENERIC,
-                                   (uint8_t)(MAV_MODE_FLAG_SAFETY_ARMED | MAV_MODE_FLAG_HIL_ENABLED
-                                             | MAV_MODE_FLAG_STABILIZE_ENABLED),
-                                   0u, MAV_STATE_ACTIVE);
-        gcs_queue(&msg);
+        heartbeat();
     }
     if ((k % FCU_TELEM_DIV) == 1u) {
         mavlink_msg_attitude_pack(FCU_SYSID, FCU_COMPID, &msg, ms, s[FCU_SIG_PHI], s[FCU_SIG_THETA],
@@ -207,15 +263,64 @@ static void telemetry(void)
     }
 }
 
+/* Every counter of fcu_counters_t and the flags, by name. */
+static void status_fill(mavlink_crm_status_t *m, uint32_t gcs_tx)
+{
+    const fcu_counters_t *c = &F.st.c;
+    memset(m, 0, sizeof *m);
+    m->time_boot_ms = time_ms();
+    m->steps = c->steps;
+    m->can_rx = c->can_rx;
+    m->can_tx = c->can_tx;
+    m->can_rejected = c->can_rejected;
+    m->gcs_rx = c->gcs_rx;
+    m->gcs_tx = gcs_tx;
+    m->stale = c->stale;
+    m->faults_lon = c->faults_lon;
+    m->faults_lat = c->faults_lat;
+    m->hil_rx = c->hil_rx;
+    m->hil_tx = c->hil_tx;
+    m->flags = F.st.flags;
+    m->can_bad_id = c->can_bad_id;
+    m->can_bad_len = c->can_bad_len;
+    m->can_bad_crc = c->can_bad_crc;
+    m->can_repeated = c->can_repeated;
+    m->can_skipped = c->can_skipped;
+    m->can_tx_dropped = c->can_tx_dropped;
+    m->gcs_dropped = c->gcs_dropped;
+    m->gcs_bad_setpoint = c->gcs_bad_setpoint;
+    m->gcs_parse_errors = c->gcs_parse_errors;
+    m->time_stale = c->time_stale;
+    m->time_gap = c->time_gap;
+    m->sample_missed = c->sample_missed;
+    m->sample_late = c->sample_late;
+    m->sensor_lost = c->sensor_lost;
+    m->surf_fault_elev = c->surf_fault_elev;
+    m->surf_fault_ail = c->surf_fault_ail;
+    m->surf_fault_rud = c->surf_fault_rud;
+    m->trim_refused = c->trim_refused;
+}
+
 void fcu_gcs_send_status(void)
 {
     mavlink_message_t msg;
-    const fcu_counters_t *c = &F.st.c;
+    mavlink_crm_status_t m;
     /* gcs_tx counts this message too: the ground compares it with what it received */
-    mavlink_msg_crm_status_pack(FCU_SYSID, FCU_COMPID, &msg, time_ms(), c->steps, c->can_rx, c->can_tx,
-                                c->can_rejected, c->gcs_rx, c->gcs_tx + 1u, c->stale, c->faults_lon,
-                                c->faults_lat, c->hil_rx, c->hil_tx);
+    status_fill(&m, F.st.c.gcs_tx + 1u);
+    (void)mavlink_msg_crm_status_encode(FCU_SYSID, FCU_COMPID, &msg, &m);
     gcs_queue(&msg);
+}
+
+size_t fcu_hil_status(uint8_t *buf, size_t cap)
+{
+    mavlink_message_t msg;
+    mavlink_crm_status_t m;
+    if (cap < (size_t)MAVLINK_MAX_PACKET_LEN) {
+        return 0u;
+    }
+    status_fill(&m, F.st.c.gcs_tx);
+    (void)mavlink_msg_crm_status_encode_chan(FCU_SYSID, FCU_COMPID, MAVLINK_COMM_1, &msg, &m);
+    return (size_t)mavlink_msg_to_send_buffer(buf, &msg);
 }
 
 void fcu_hil_counted(uint32_t rx, uint32_t tx)
@@ -226,11 +331,12 @@ void fcu_hil_counted(uint32_t rx, uint32_t tx)
 
 /* ---- servo commands ---- */
 
-static void can_queue(uint32_t id, const uint8_t data[8])
+/* Returns 1 if queued. */
+static int can_queue(uint32_t id, const uint8_t data[8])
 {
     if (F.can_n >= CAN_TXQ) {
         F.st.c.can_tx_dropped++; /* the bus node did not drain the queue since the last step */
-        return;
+        return 0;
     }
     fcu_can_frame_t *f = &F.can_q[(F.can_head + F.can_n) % CAN_TXQ];
     f->id = id;
@@ -239,6 +345,7 @@ static void can_queue(uint32_t id, const uint8_t data[8])
     f->data[7] = fcu_crc8(id, f->data);
     F.can_n++;
     F.st.c.can_tx++;
+    return 1;
 }
 
 int fcu_can_tx(fcu_can_frame_t *f)
@@ -273,24 +380,155 @@ static void send_commands(void)
     }
     struct ghv_srv_cmd_elev_t e = { ghv_srv_cmd_elev_cmd_encode(c[FCU_SURF_ELEV]), en[FCU_SURF_ELEV],
                                     F.tx_counter[0], 0u };
+    int queued[FCU_N_SURF];
     (void)ghv_srv_cmd_elev_pack(d, &e, sizeof d);
-    can_queue(GHV_SRV_CMD_ELEV_FRAME_ID, d);
+    queued[FCU_SURF_ELEV] = can_queue(GHV_SRV_CMD_ELEV_FRAME_ID, d);
     struct ghv_srv_cmd_ail_t a = { ghv_srv_cmd_ail_cmd_encode(c[FCU_SURF_AIL]), en[FCU_SURF_AIL],
                                    F.tx_counter[1], 0u };
     (void)ghv_srv_cmd_ail_pack(d, &a, sizeof d);
-    can_queue(GHV_SRV_CMD_AIL_FRAME_ID, d);
+    queued[FCU_SURF_AIL] = can_queue(GHV_SRV_CMD_AIL_FRAME_ID, d);
     struct ghv_srv_cmd_rud_t r = { ghv_srv_cmd_rud_cmd_encode(c[FCU_SURF_RUD]), en[FCU_SURF_RUD],
                                    F.tx_counter[2], 0u };
     (void)ghv_srv_cmd_rud_pack(d, &r, sizeof d);
-    can_queue(GHV_SRV_CMD_RUD_FRAME_ID, d);
+    queued[FCU_SURF_RUD] = can_queue(GHV_SRV_CMD_RUD_FRAME_ID, d);
     for (uint32_t i = 0u; i < FCU_N_SURF; i++) {
         F.tx_counter[i] = (uint8_t)((F.tx_counter[i] + 1u) & 0x0Fu);
+        /* what the servo follows from now: this command if it went out enabled; with ENABLE 0 it holds a
+         * position the FCU does not know, so the monitor waits for the next enabled command */
+        if (queued[i] != 0) {
+            F.cmd_sent_deg[i] = c[i];
+            F.cmd_sent[i] = en[i];
+        }
+    }
+}
+
+/* ---- surface monitor (FCU_SURF_BAND_deg in fcu.h: the band and why) ---- */
+
+static void surf_monitor(uint32_t i, float pos_deg)
+{
+    const uint32_t bit = FCU_FLAG_SURF_ELEV << i;
+    if (F.cmd_sent[i] == 0u) {
+        F.surf_out[i] = 0u;
+        F.surf_in[i] = 0u;
+        return;
+    }
+    const float err = F.cmd_sent_deg[i] - pos_deg;
+    if ((err <= FCU_SURF_BAND_deg) && (err >= -FCU_SURF_BAND_deg)) {
+        F.surf_out[i] = 0u;
+        if ((F.st.flags & bit) != 0u) {
+            F.surf_in[i]++;
+            if (F.surf_in[i] >= FCU_SURF_FAULT_SAMPLES) {
+                F.st.flags &= ~bit;
+                F.surf_in[i] = 0u;
+            }
+        }
+        return;
+    }
+    F.surf_in[i] = 0u;
+    if (F.surf_out[i] < FCU_SURF_FAULT_SAMPLES) {
+        F.surf_out[i]++;
+    }
+    if ((F.surf_out[i] >= FCU_SURF_FAULT_SAMPLES) && ((F.st.flags & bit) == 0u)) {
+        F.st.flags |= bit;
+        uint32_t *n = (i == FCU_SURF_ELEV) ? &F.st.c.surf_fault_elev
+                      : ((i == FCU_SURF_AIL) ? &F.st.c.surf_fault_ail : &F.st.c.surf_fault_rud);
+        count_add(n, 1u);
+        fcu_gcs_send_status(); /* declared in telemetry at once, not at the next status period */
+    }
+}
+
+/* ---- sample time and the watchdog ---- */
+
+/* The time stamp of a sample against the last accepted one: 1 (take it) or 0 (refused, counted). */
+static int time_accept(uint64_t t_us)
+{
+    const uint64_t p = (uint64_t)fcu_axes_period_us;
+    if (F.have_sample != 0u) {
+        if ((t_us <= F.last_sample_us) || ((t_us - F.last_sample_us) < p)) {
+            F.st.c.time_stale++; /* repeated, older, or early: stepping on it would run the loop off its rate */
+            return 0;
+        }
+        count_add(&F.st.c.time_gap, ((t_us - F.last_sample_us) / p) - 1u);
+    }
+    F.have_sample = 1u;
+    F.last_sample_us = t_us;
+    F.wd_rx = 1u;
+    if ((F.st.flags & FCU_FLAG_SENSOR_LOST) != 0u) {
+        F.st.flags &= ~FCU_FLAG_SENSOR_LOST;
+        fcu_gcs_send_status(); /* the recovery, as the loss, reaches the ground at once */
+    }
+    return 1;
+}
+
+/* IMU_TIME's 32-bit TIME_US (wraps after 71.6 min) to 64 bits, nearest to the last accepted sample's time
+ * (or the scheduler's, before the first): a stamp up to 2^31 us older comes out older, so it is refused. */
+static uint64_t unwrap_us(uint32_t stamp)
+{
+    uint64_t ref;
+    if (F.have_sample != 0u) {
+        ref = F.last_sample_us;
+    } else if (F.wd_started != 0u) {
+        ref = F.st.tick_us;
+    } else {
+        return (uint64_t)stamp;
+    }
+    const uint32_t d = stamp - (uint32_t)(ref & 0xFFFFFFFFu);
+    if (d < 0x80000000u) {
+        return ref + (uint64_t)d;
+    }
+    const uint64_t back = 0x100000000u - (uint64_t)d;
+    return (back > ref) ? 0u : (ref - back);
+}
+
+void fcu_tick(uint64_t now_us)
+{
+    const uint64_t p = (uint64_t)fcu_axes_period_us;
+    if (F.wd_started == 0u) {
+        F.wd_started = 1u;
+        F.wd_rx_us = now_us;
+    } else if (now_us < F.st.tick_us) {
+        return;
+    }
+    F.st.tick_us = now_us;
+    if (F.wd_rx != 0u) {
+        F.wd_rx = 0u;
+        F.wd_rx_us = now_us;
+        F.wd_counted = 0u;
+        if ((F.last_sample_us <= now_us) && ((now_us - F.last_sample_us) >= p)) {
+            F.st.c.sample_late++;
+            F.st.flags |= FCU_FLAG_SAMPLE_LATE;
+        } else {
+            F.st.flags &= ~FCU_FLAG_SAMPLE_LATE;
+        }
+        return;
+    }
+    const uint64_t overdue = (now_us - F.wd_rx_us) / p;
+    if (overdue > F.wd_counted) {
+        count_add(&F.st.c.sample_missed, overdue - F.wd_counted);
+        F.wd_counted = overdue;
+    }
+    if (overdue < (uint64_t)FCU_SENSOR_LOST_PERIODS) {
+        return;
+    }
+    if ((F.st.flags & FCU_FLAG_SENSOR_LOST) == 0u) {
+        /* Declared: no step runs, so the servos hold the last command and Theta does not move (the design's
+         * answer to a sample it cannot trust); the ground is told now, and every FCU_STATUS_DIV periods. */
+        F.st.flags |= FCU_FLAG_SENSOR_LOST;
+        count_add(&F.st.c.sensor_lost, 1u);
+        heartbeat();
+        fcu_gcs_send_status();
+        F.wd_status_next = overdue + FCU_STATUS_DIV;
+    } else if (overdue >= F.wd_status_next) {
+        fcu_gcs_send_status();
+        F.wd_status_next = overdue + FCU_STATUS_DIV;
+    } else {
+        /* lost, status not due */
     }
 }
 
 /* ---- the step ---- */
 
-void fcu_step_sample(uint64_t t_us, const float sig[FCU_N_SIG])
+static void step(uint64_t t_us, const float sig[FCU_N_SIG])
 {
     F.st.t_us = t_us;
     memcpy(F.st.sig, sig, sizeof F.st.sig);
@@ -304,6 +542,15 @@ void fcu_step_sample(uint64_t t_us, const float sig[FCU_N_SIG])
     F.st.c.steps++;
     send_commands();
     telemetry();
+}
+
+int fcu_step_sample(uint64_t t_us, const float sig[FCU_N_SIG])
+{
+    if (time_accept(t_us) == 0) {
+        return 0;
+    }
+    step(t_us, sig);
+    return 1;
 }
 
 /* Rolling counter: a repeat is stale data (rejected), a jump means frames were lost (accepted, counted). */
@@ -409,23 +656,31 @@ int fcu_can_rx(uint32_t id, const uint8_t *data, uint8_t len)
         struct ghv_srv_fb_elev_t m;
         (void)ghv_srv_fb_elev_unpack(&m, data, len);
         F.st.surf_pos_deg[FCU_SURF_ELEV] = ghv_srv_fb_elev_pos_decode(m.pos);
+        surf_monitor(FCU_SURF_ELEV, F.st.surf_pos_deg[FCU_SURF_ELEV]);
         break;
     }
     case RX_FB_AIL: {
         struct ghv_srv_fb_ail_t m;
         (void)ghv_srv_fb_ail_unpack(&m, data, len);
         F.st.surf_pos_deg[FCU_SURF_AIL] = ghv_srv_fb_ail_pos_decode(m.pos);
+        surf_monitor(FCU_SURF_AIL, F.st.surf_pos_deg[FCU_SURF_AIL]);
         break;
     }
     case RX_FB_RUD: {
         struct ghv_srv_fb_rud_t m;
         (void)ghv_srv_fb_rud_unpack(&m, data, len);
         F.st.surf_pos_deg[FCU_SURF_RUD] = ghv_srv_fb_rud_pos_decode(m.pos);
+        surf_monitor(FCU_SURF_RUD, F.st.surf_pos_deg[FCU_SURF_RUD]);
         break;
     }
     default: { /* RX_IMU_TIME: the sample set is complete, step on it */
         struct ghv_imu_time_t m;
         (void)ghv_imu_time_unpack(&m, data, len);
+        const uint64_t t_us = unwrap_us(m.time_us);
+        if (time_accept(t_us) == 0) {
+            F.pending_groups = 0u; /* the set belongs to a time already stepped on: not stepped again */
+            return FCU_RX_OK;
+        }
         /* a group the sensor itself flags invalid counts as missing, whatever its frame said */
         const uint32_t received = F.pending_groups;
         F.pending_groups &= (uint32_t)m.valid;
@@ -445,7 +700,7 @@ int fcu_can_rx(uint32_t id, const uint8_t *data, uint8_t len)
         if (((received & GRP_AIR) != 0u) && ((F.pending_groups & GRP_AIR) == 0u)) {
             set_nan(&p[FCU_SIG_ALPHA], 3u);
         }
-        fcu_step_sample((uint64_t)m.time_us, p);
+        step(t_us, p);
         F.pending_groups = 0u;
         return FCU_RX_STEPPED;
     }

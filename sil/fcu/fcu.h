@@ -8,8 +8,27 @@
  *
  * Memory: static only (one FCU per process). No malloc, no recursion, bounded loops.
  * Time: the FCU never reads a clock. Time comes with the sample (IMU_TIME frame or HIL_SENSOR.time_usec),
- * so a run is the same at any speed.
- * Faults are counted in fcu_counters_t, never printed.
+ * and the scheduler that owns time (in the SIL: the bus node or the HIL loop) calls fcu_tick(now) once per
+ * tick, so a run is the same at any speed.
+ * Faults are counted in fcu_counters_t, never printed; the faults present now are bits of fcu_status_t.flags.
+ * Every counter and the flags go to the ground in CRM_STATUS.
+ *
+ * Faults the FCU detects, and what it does:
+ * - frame faults (unknown ID, length, CRC, repeated rolling counter): frame rejected, counted per reason;
+ *   a counter jump is accepted and counted (can_skipped);
+ * - a sensor group missing or flagged invalid: stepped as missing (NaN), counted (stale); the flight code
+ *   refuses the step's input and holds (its faults_lon / faults_lat), adaptation frozen;
+ * - a sample whose time stamp does not advance (repeated, older, less than one period later): refused, not
+ *   stepped (time_stale); one that advances by more than one period: stepped, the skipped periods counted
+ *   (time_gap);
+ * - no sample at all: fcu_tick counts every sample period that passes without one (sample_missed); after
+ *   FCU_SENSOR_LOST_PERIODS the FCU declares sensor loss (FCU_FLAG_SENSOR_LOST, sensor_lost, a CRM_STATUS
+ *   and a HEARTBEAT with MAV_STATE_CRITICAL at once): it takes no step, so the servos hold the last command
+ *   and Theta does not move; the flag clears at the next accepted sample;
+ * - a sample older than the scheduler's time (transport delay): stepped, counted (sample_late, flag);
+ * - a surface that does not follow its command: FCU_FLAG_SURF_* and surf_fault_* (see FCU_SURF_BAND_deg);
+ * - bytes on the ground link the MAVLink parser cannot frame: gcs_parse_errors; a set-point out of range
+ *   or not finite: refused, answered REJECTED, counted (gcs_bad_setpoint).
  */
 #ifndef CRMGEN_FCU_H
 #define CRMGEN_FCU_H
@@ -19,7 +38,45 @@
 
 #include "fcu_axes.h"
 
-#define FCU_ABI 1
+#define FCU_ABI 2
+
+/* Sample periods of the scheduler's time with no accepted sample after which the FCU declares sensor loss.
+ * 4 periods (10 ms at 400 Hz): the period of the slow sensor groups (IMU_ACC, ADS_AIR at 100 Hz), about the
+ * servo's own lag (2 zeta / wn = 9.3 ms); longer, the held command is older than anything the loop was
+ * designed with. */
+#ifndef FCU_SENSOR_LOST_PERIODS
+#define FCU_SENSOR_LOST_PERIODS 4u
+#endif
+
+/* Surface monitor: a surface is declared not following (stuck, failed, disconnected) when |command - reported
+ * position| exceeds FCU_SURF_BAND_deg on FCU_SURF_FAULT_SAMPLES SRV_FB samples in a row (100 Hz: 30 ms), and
+ * cleared after as many samples inside the band. The command compared is the one sent last, which the
+ * servo has been following for one tick when its feedback arrives.
+ * The band from the actuator model (Table 1: second order, wn 150 rad/s, zeta 0.7, 100 deg/s, +-30 deg) and
+ * the flight code's own rate limit on its commands (100 deg/s, 0.25 deg per 2.5 ms step): a healthy servo
+ * lags a ramp at the rate limit by 2 zeta / wn * 100 deg/s = 0.93 deg; the worst over any command the flight
+ * code can emit is the L1 norm of the servo's sampled step-error response times 0.25 deg, 0.95 deg (linear),
+ * and 1.02 deg measured with the rate-limited model over triangle commands at the rate limit (periods 2.5 ms
+ * to 1 s, amplitudes 0.5 to 29 deg). Quantisation (0.001 deg each way) is negligible. The band is twice the
+ * worst healthy lag: it leaves room for the 0.5 deg surface disturbance of the drift runs and for a slower
+ * servo, and a stuck surface shows within a few samples of the commands moving 2 deg away from it. Measured
+ * in the SIL (float32): at most 0.03 deg in the paper's three scenarios, 1.10 deg over the 600 s drift run
+ * (sensor noise, 0.5 deg disturbance on every surface).
+ * A surface stuck where the command happens to be cannot be seen until the command moves. */
+#ifndef FCU_SURF_BAND_deg
+#define FCU_SURF_BAND_deg 2.0f
+#endif
+#ifndef FCU_SURF_FAULT_SAMPLES
+#define FCU_SURF_FAULT_SAMPLES 3u
+#endif
+
+/* fcu_status_t.flags: faults declared now (the values of the dialect's CRM_STATUS_FLAGS, checked in fcu.c). */
+#define FCU_FLAG_SENSOR_LOST 0x01u
+#define FCU_FLAG_SURF_ELEV 0x02u      /* FCU_FLAG_SURF_ELEV << surface index */
+#define FCU_FLAG_SURF_AIL 0x04u
+#define FCU_FLAG_SURF_RUD 0x08u
+#define FCU_FLAG_SAMPLE_LATE 0x10u
+#define FCU_FLAG_TRIM_REFUSED 0x20u
 
 /* Telemetry period, in controller steps: ATTITUDE, CRM_SURFACES, CRM_ADAPT. */
 #ifndef FCU_TELEM_DIV
@@ -57,6 +114,16 @@ typedef struct {
     uint32_t faults_lat;      /* fault count of the lateral flight code */
     uint32_t can_tx_dropped;  /* servo command frames not queued: queue full (not drained since last step) */
     uint32_t trim_refused;    /* axes whose flight code refused the configured trim (fcu_init): do not fly */
+    uint32_t gcs_parse_errors;/* ground-link parse errors (mavlink_parse_char: bad CRC or signature, bad
+                               * length, incompatible flags); bytes outside a packet are skipped, not counted */
+    uint32_t time_stale;      /* samples refused: time stamp repeated, older, or less than a period later */
+    uint32_t time_gap;        /* sample periods skipped by the stamps of accepted samples */
+    uint32_t sample_missed;   /* sample periods of the scheduler's time without an accepted sample (fcu_tick) */
+    uint32_t sample_late;     /* accepted samples a period or more older than the scheduler's time (fcu_tick) */
+    uint32_t sensor_lost;     /* sensor-loss declarations (FCU_FLAG_SENSOR_LOST raised) */
+    uint32_t surf_fault_elev; /* surface-monitor declarations, per surface (FCU_FLAG_SURF_* raised) */
+    uint32_t surf_fault_ail;
+    uint32_t surf_fault_rud;
 } fcu_counters_t;
 
 /* Configuration: nominal trim of the vehicle the flight code was designed for (the controllers work in
@@ -80,6 +147,8 @@ typedef struct {
     uint8_t adapt;
     fcu_axes_telem_t axes;           /* theta norms, tracking errors, fault counts */
     fcu_counters_t c;
+    uint32_t flags;                  /* FCU_FLAG_*: faults declared now */
+    uint64_t tick_us;                /* scheduler's time of the last fcu_tick (0 before the first) */
 } fcu_status_t;
 
 typedef struct {
@@ -89,7 +158,7 @@ typedef struct {
 } fcu_can_frame_t;
 
 /* Return values of fcu_can_rx. */
-#define FCU_RX_OK 0
+#define FCU_RX_OK 0           /* frame accepted (an IMU_TIME whose time stamp is refused too: time_stale) */
 #define FCU_RX_STEPPED 1      /* the frame closed a sample set: the FCU stepped, commands are queued */
 #define FCU_RX_BAD_ID (-1)
 #define FCU_RX_BAD_LEN (-2)
@@ -112,14 +181,30 @@ uint32_t fcu_gcs_rx(const uint8_t *buf, size_t len);
 /* Pop the next ground-link message to send, as one datagram: returns its length (0: none). */
 size_t fcu_gcs_tx(uint8_t *buf, size_t cap);
 
-/* Step on a sample given directly (the HIL path): sig in design units, NaN where missing. */
-void fcu_step_sample(uint64_t t_us, const float sig[FCU_N_SIG]);
+/* Step on a sample given directly (the HIL path): sig in design units, NaN where missing. Returns 1 if the
+ * FCU stepped, 0 if it refused the sample for its time stamp (time_stale): the first sample after
+ * fcu_init is taken at any time; after it, t_us must be at least fcu_axes_period_us later than the last
+ * accepted sample (more: stepped, the skipped periods counted in time_gap). The CAN path (IMU_TIME) does
+ * the same with the frame's 32-bit TIME_US, unwrapped against the last accepted time (or fcu_tick's). */
+int fcu_step_sample(uint64_t t_us, const float sig[FCU_N_SIG]);
+
+/* The scheduler's tick: call once per sample period, after the period's frames (or sample) were handed
+ * over, with the scheduler's time now_us (the time the period's sample is stamped with when on time).
+ * Counts the sample periods that passed without an accepted sample (sample_missed), declares and clears
+ * sensor loss, counts late samples. While the sensors are lost it queues a CRM_STATUS every FCU_STATUS_DIV
+ * periods (the FCU takes no step, so nothing else reports). A time earlier than the last tick is ignored.
+ * Cost: a few compares; queues at most two ground-link messages. */
+void fcu_tick(uint64_t now_us);
 
 /* The HIL transport's counters (separate-process mode), reported in CRM_STATUS. */
 void fcu_hil_counted(uint32_t rx, uint32_t tx);
 
 /* Queue a CRM_STATUS on the ground link now (answer to a request; counts itself in gcs_tx). */
 void fcu_gcs_send_status(void);
+
+/* CRM_STATUS packed for the HIL link (MAVLink channel 1) into buf, as one datagram: returns its length, or
+ * 0 if cap is too small (MAVLINK_MAX_PACKET_LEN is enough). Sent by the caller, counted in hil_tx by it. */
+size_t fcu_hil_status(uint8_t *buf, size_t cap);
 
 /* Copy of the status. */
 void fcu_get_status(fcu_status_t *s);

@@ -49,6 +49,8 @@ extern const float fcu_axes_cmd_min[FCU_N_CMD];
 extern const float fcu_axes_cmd_max[FCU_N_CMD];
 /* Telemetry of the axes after the last step. */
 void fcu_axes_telemetry(fcu_axes_telem_t *t);
+/* Sample period of the flight code, us (every axis' P_PERIOD_us: they must agree). */
+extern const uint32_t fcu_axes_period_us;
 /* Index of the axes in the telemetry, by role: longitudinal and lateral (-1 if the design has none). */
 extern const int fcu_axes_lon_index;
 extern const int fcu_axes_lat_index;

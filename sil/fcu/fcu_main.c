@@ -5,6 +5,8 @@
  * A COMMAND_LONG MAV_CMD_REQUEST_MESSAGE for CRM_STATUS is answered on both links with the counters
  * (the ground copy first, so that the simulator knows how many ground messages to wait for).
  * The ground link (CRM_SETPOINT in; telemetry out) is a second socket. Replies go to whoever sent last.
+ * The simulator owns time: after each HIL datagram the FCU's watchdog is ticked (fcu_tick) with the
+ * time_usec of the newest HIL_STATE_QUATERNION or HIL_SENSOR in it, after the sample was stepped on.
  *
  * Usage: fcu_sil --hil PORT --gcs PORT [--u-trim E,A,R] [--y-trim V0,..,V11] [--limit E,A,R]
  *                 [--phi-cmd RAD] [--q-cmd RAD_S] [--adapt 0|1]
@@ -177,6 +179,8 @@ int main(int argc, char **argv)
     }
     uint32_t hil_rx = 0u;
     uint32_t hil_tx = 0u;
+    uint64_t sim_us = 0u;   /* newest simulation time heard on the HIL link */
+    int sim_heard = 0;
     uint8_t buf[2048];
     for (;;) {
         struct pollfd pf[2] = { { hil.fd, POLLIN, 0 }, { gcs.fd, POLLIN, 0 } };
@@ -215,6 +219,8 @@ int main(int argc, char **argv)
             case MAVLINK_MSG_ID_HIL_STATE_QUATERNION: {
                 mavlink_hil_state_quaternion_t s;
                 mavlink_msg_hil_state_quaternion_decode(&hil.msg, &s);
+                sim_us = (s.time_usec > sim_us) ? s.time_usec : sim_us;
+                sim_heard = 1;
                 quat_to_euler(s.attitude_quaternion, &sig[FCU_SIG_PHI], &sig[FCU_SIG_THETA], &sig[FCU_SIG_PSI]);
                 break;
             }
@@ -228,7 +234,9 @@ int main(int argc, char **argv)
                 sig[FCU_SIG_AX] = s.xacc / 0.3048f;
                 sig[FCU_SIG_AY] = s.yacc / 0.3048f;
                 sig[FCU_SIG_AZ] = s.zacc / 0.3048f;
-                fcu_step_sample(s.time_usec, sig);
+                sim_us = (s.time_usec > sim_us) ? s.time_usec : sim_us;
+                sim_heard = 1;
+                (void)fcu_step_sample(s.time_usec, sig); /* refused (time_stale): the last command is answered */
                 flush_gcs(&gcs);
                 fcu_status_t st;
                 fcu_get_status(&st);
@@ -251,15 +259,7 @@ int main(int argc, char **argv)
                     fcu_hil_counted(hil_rx, hil_tx + 1u);
                     fcu_gcs_send_status();
                     flush_gcs(&gcs);
-                    fcu_status_t st;
-                    fcu_get_status(&st);
-                    const fcu_counters_t *k = &st.c;
-                    (void)mavlink_msg_crm_status_pack_chan(FCU_SYSID, FCU_COMPID, MAVLINK_COMM_1, &out,
-                                                           (uint32_t)(st.t_us / 1000u), k->steps, k->can_rx,
-                                                           k->can_tx, k->can_rejected, k->gcs_rx, k->gcs_tx,
-                                                           k->stale, k->faults_lon, k->faults_lat,
-                                                           k->hil_rx, k->hil_tx);
-                    link_send(&hil, tx, mavlink_msg_to_send_buffer(tx, &out));
+                    link_send(&hil, tx, fcu_hil_status(tx, sizeof tx));
                     hil_tx++;
                 }
                 break;
@@ -267,6 +267,10 @@ int main(int argc, char **argv)
             default:
                 break;
             }
+        }
+        if (sim_heard != 0) {
+            fcu_tick(sim_us);
+            flush_gcs(&gcs);
         }
     }
 }

@@ -11,6 +11,15 @@
       <entry value="0" name="CRM_SETPOINT_ACCEPTED"><description>Set-point accepted and in use from the next step.</description></entry>
       <entry value="1" name="CRM_SETPOINT_REJECTED_RANGE"><description>A command is outside its declared range or not finite; the previous set-point stays.</description></entry>
     </enum>
+    <enum name="CRM_STATUS_FLAGS" bitmask="true">
+      <description>Faults the flight computer declares now (CRM_STATUS.flags). Each has a counter of its own in CRM_STATUS that keeps what happened after the flag clears.</description>
+      <entry value="1" name="CRM_STATUS_SENSOR_LOST"><description>No sensor sample accepted for FCU_SENSOR_LOST_PERIODS sample periods of the scheduler's time: the FCU does not step, the servos hold the last command, adaptation does not run. Clears at the next accepted sample.</description></entry>
+      <entry value="2" name="CRM_STATUS_SURF_ELEV"><description>Elevator does not follow its command: |command - reported position| beyond the tracking band for FCU_SURF_FAULT_SAMPLES feedback samples in a row.</description></entry>
+      <entry value="4" name="CRM_STATUS_SURF_AIL"><description>Aileron does not follow its command (as CRM_STATUS_SURF_ELEV).</description></entry>
+      <entry value="8" name="CRM_STATUS_SURF_RUD"><description>Rudder does not follow its command (as CRM_STATUS_SURF_ELEV).</description></entry>
+      <entry value="16" name="CRM_STATUS_SAMPLE_LATE"><description>The newest accepted sample was one sample period or more older than the scheduler's time at the last tick.</description></entry>
+      <entry value="32" name="CRM_STATUS_TRIM_REFUSED"><description>The flight code refused the configured trim: do not fly.</description></entry>
+    </enum>
   </enums>
   <messages>
     <message id="54000" name="CRM_SETPOINT">
@@ -44,7 +53,7 @@
       <field type="uint8_t" name="adapt">1 while adaptation is enabled</field>
     </message>
     <message id="54004" name="CRM_STATUS">
-      <description>Flight computer health: bus counters and the fault counters of the flight code.</description>
+      <description>Flight computer health: the faults declared now (flags), every per-reason counter of the bus, ground-link and sample checks, and the fault counters of the flight code. Sent every FCU_STATUS_DIV steps, at once when a fault is declared, and every FCU_STATUS_DIV sample periods while the sensors are lost.</description>
       <field type="uint32_t" name="time_boot_ms" units="ms">Simulation time</field>
       <field type="uint32_t" name="steps">Controller steps taken</field>
       <field type="uint32_t" name="can_rx">CAN frames received and accepted</field>
@@ -57,6 +66,26 @@
       <field type="uint32_t" name="faults_lat">Fault count reported by the lateral flight code</field>
       <field type="uint32_t" name="hil_rx">HIL messages received (separate-process mode; 0 in-process)</field>
       <field type="uint32_t" name="hil_tx">HIL messages sent, this one included when sent on the HIL link</field>
+      <extensions/>
+      <field type="uint32_t" name="flags" enum="CRM_STATUS_FLAGS" display="bitmask">Faults declared now</field>
+      <field type="uint32_t" name="can_bad_id">CAN frames rejected: unknown identifier</field>
+      <field type="uint32_t" name="can_bad_len">CAN frames rejected: wrong length</field>
+      <field type="uint32_t" name="can_bad_crc">CAN frames rejected: checksum mismatch</field>
+      <field type="uint32_t" name="can_repeated">CAN frames rejected: rolling counter repeated (stale data)</field>
+      <field type="uint32_t" name="can_skipped">CAN frames accepted whose rolling counter jumped (frames lost upstream)</field>
+      <field type="uint32_t" name="can_tx_dropped">Servo command frames not queued (transmit queue full)</field>
+      <field type="uint32_t" name="gcs_dropped">Ground-link messages not queued (transmit queue full)</field>
+      <field type="uint32_t" name="gcs_bad_setpoint">CRM_SETPOINT rejected (range or not finite)</field>
+      <field type="uint32_t" name="gcs_parse_errors">Ground-link parse errors of the MAVLink parser (bad CRC or signature, bad length, incompatible flags)</field>
+      <field type="uint32_t" name="time_stale">Samples refused: time stamp repeated, older, or less than one sample period after the last accepted one</field>
+      <field type="uint32_t" name="time_gap">Sample periods skipped by the time stamps of accepted samples</field>
+      <field type="uint32_t" name="sample_missed">Sample periods of the scheduler's time that passed without an accepted sample (watchdog)</field>
+      <field type="uint32_t" name="sample_late">Accepted samples one sample period or more older than the scheduler's time</field>
+      <field type="uint32_t" name="sensor_lost">Sensor-loss declarations (CRM_STATUS_SENSOR_LOST raised)</field>
+      <field type="uint32_t" name="surf_fault_elev">Elevator tracking-fault declarations (CRM_STATUS_SURF_ELEV raised)</field>
+      <field type="uint32_t" name="surf_fault_ail">Aileron tracking-fault declarations</field>
+      <field type="uint32_t" name="surf_fault_rud">Rudder tracking-fault declarations</field>
+      <field type="uint32_t" name="trim_refused">Axes whose flight code refused the configured trim</field>
     </message>
   </messages>
 </mavlink>
