@@ -54,11 +54,12 @@ import math
 import random
 from collections import deque
 import struct
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+
+from generator import tomlio
 
 from .scenario import Scenario, ScenarioError
 from .scenario import load as load_scenario
@@ -128,13 +129,7 @@ _OPTIONAL = {"at_deg"}
 def load(path: str | Path) -> FaultScenario:
     """Load and check a fault scenario; ScenarioError names the file and the key."""
     p = str(path)
-    try:
-        with open(p, "rb") as fh:
-            doc = tomllib.load(fh)
-    except FileNotFoundError:
-        raise ScenarioError(f"{p}: no such fault scenario") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{p}: TOML syntax: {exc}") from None
+    doc = tomlio.read(p, ScenarioError, "fault scenario")
     known = {"schema", "name", "description", "base", "duration_s", "fault", "expect", "drift"}
     for k in sorted(doc):
         if k not in known:
@@ -385,14 +380,9 @@ def run(fs: FaultScenario, build, out_dir: Path, duration_s: float | None = None
 
 
 def _condition(build) -> tuple[float, float]:
-    """Flight condition of the design the flight code was generated from (its [condition] table)."""
-    path = build.manifest.get("design_file")
-    try:
-        with open(path, "rb") as fh:
-            cond = tomllib.load(fh)["condition"]
-        return float(cond["mach"]), float(cond["altitude_ft"])
-    except (OSError, KeyError, TypeError, ValueError, tomllib.TOMLDecodeError) as exc:
-        raise ScenarioError(f"{path}: condition.mach / condition.altitude_ft needed by the SIL ({exc})") from None
+    from .runner import flight_condition
+
+    return flight_condition(build.manifest)
 
 
 def _diverged(sc: Scenario, x, s: dict) -> str:

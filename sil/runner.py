@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import math
 import time
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -46,17 +45,21 @@ class RunResult:
     files: dict[str, str] = field(default_factory=dict)
 
 
-def _condition(build: Build) -> tuple[float, float]:
-    """Flight condition of the design the flight code was generated from (the design file's [condition])."""
+def flight_condition(manifest: dict) -> tuple[float, float]:
+    """Mach and altitude (ft) of the design the flight code was generated from (its [condition], which codegen
+    copies into manifest.json)."""
     from generator.errors import DesignFileError
 
-    path = build.manifest.get("design_file")
+    cond = manifest.get("condition", {})
     try:
-        with open(path, "rb") as fh:
-            cond = tomllib.load(fh)["condition"]
         return float(cond["mach"]), float(cond["altitude_ft"])
-    except (OSError, KeyError, TypeError, ValueError, tomllib.TOMLDecodeError) as exc:
-        raise DesignFileError(f"{path}: condition.mach / condition.altitude_ft needed by the SIL ({exc})") from None
+    except (KeyError, TypeError, ValueError) as exc:
+        raise DesignFileError(f"{manifest.get('design_file')}: condition.mach / condition.altitude_ft needed by the "
+                              f"SIL (missing {exc})") from None
+
+
+def _condition(build: Build) -> tuple[float, float]:
+    return flight_condition(build.manifest)
 
 
 def run(scenario: Scenario, build: Build, out_dir: Path, mode: str = "inproc",

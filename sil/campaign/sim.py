@@ -62,18 +62,9 @@ def _scenario(campaign: Campaign):
 
 
 def _condition(manifest: dict) -> tuple[float, float]:
-    import tomllib
+    from sil.runner import flight_condition
 
-    from generator.errors import DesignFileError
-
-    path = manifest.get("design_file")
-    try:
-        with open(path, "rb") as fh:
-            cond = tomllib.load(fh)["condition"]
-        return float(cond["mach"]), float(cond["altitude_ft"])
-    except (OSError, KeyError, TypeError, ValueError, tomllib.TOMLDecodeError) as exc:
-        raise DesignFileError(f"{path}: condition.mach / condition.altitude_ft needed by the campaign ({exc})") \
-            from None
+    return flight_condition(manifest)
 
 
 def _period(manifest: dict) -> tuple[int, float]:
