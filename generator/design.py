@@ -112,13 +112,25 @@ def design_axis(ax: model.Axis) -> dict[str, Any]:
     }
 
 
+def display_path(path: str) -> str:
+    """The design file as generated code and reports name it: relative to the working directory when it lies
+    below it (no absolute paths in generated files: the same design gives the same bytes in any checkout)."""
+    p = Path(path)
+    if p.is_absolute():
+        try:
+            return str(p.resolve().relative_to(Path.cwd().resolve()))
+        except ValueError:
+            return str(p)
+    return str(p)
+
+
 def design_vehicle(vehicle: model.Vehicle) -> dict[str, Any]:
     """Synthesise every axis of a validated design file (axes in file order; JSON is written sorted)."""
     axes = {name: design_axis(ax) for name, ax in vehicle.axes.items()}
     return {
         "vehicle": vehicle.vehicle,
         "description": vehicle.description,
-        "design_file": vehicle.path,
+        "design_file": display_path(vehicle.path),
         "design_sha256": vehicle.sha256,
         "rate_hz": vehicle.rate_hz,
         "condition": vehicle.condition,

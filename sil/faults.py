@@ -68,7 +68,9 @@ KINDS = ("drop", "repeat", "skip_counter", "bad_crc", "bad_length", "unknown_id"
          "delay", "jitter", "gcs_garbage", "gcs_malformed", "surface_stuck", "setpoint")
 FRAMES = ("IMU_RATES", "IMU_ATT", "IMU_ACC", "ADS_AIR", "IMU_TIME", "ALL")
 COUNTERS = ("stale", "faults_lon", "faults_lat", "can_rejected", "can_bad_id", "can_bad_len", "can_bad_crc",
-            "can_repeated", "can_skipped", "gcs_bad_setpoint", "gcs_rx")
+            "can_repeated", "can_skipped", "gcs_bad_setpoint", "gcs_rx", "gcs_parse_errors", "time_stale",
+            "time_gap", "sample_missed", "sample_late", "sensor_lost", "surf_fault_elev", "surf_fault_ail",
+            "surf_fault_rud")
 SIGNALS = ("p", "q", "r", "phi", "theta", "psi", "ax", "ay", "az", "alpha", "beta", "mach")
 RAD = math.pi / 180.0
 
@@ -96,6 +98,7 @@ class FaultScenario:
     undetectable: str
     outcome: str
     drift: dict = field(default_factory=dict)
+    design: str = ""              # drift runs: the design file to fly (default: the campaign's), resolved path
 
     @property
     def t_fault_s(self) -> float:
@@ -130,7 +133,7 @@ def load(path: str | Path) -> FaultScenario:
     """Load and check a fault scenario; ScenarioError names the file and the key."""
     p = str(path)
     doc = tomlio.read(p, ScenarioError, "fault scenario")
-    known = {"schema", "name", "description", "base", "duration_s", "fault", "expect", "drift"}
+    known = {"schema", "name", "description", "base", "duration_s", "fault", "expect", "drift", "design"}
     for k in sorted(doc):
         if k not in known:
             raise _fail(p, k, f"unknown key (known: {', '.join(sorted(known))})")
@@ -186,8 +189,15 @@ def load(path: str | Path) -> FaultScenario:
     for k in sorted(drift):
         if k not in ("noise", "disturbance_deg", "disturbance_period_s", "seed"):
             raise _fail(p, f"drift.{k}", "unknown key (known: disturbance_deg, disturbance_period_s, noise, seed)")
+    design = ""
+    if "design" in doc:
+        if faults or not isinstance(doc["design"], str):
+            raise _fail(p, "design", "a design file name (relative to this file), for drift runs only")
+        design = str((Path(p).parent / doc["design"]).resolve())
+        if not Path(design).is_file():
+            raise _fail(p, "design", f"no such design file {design}")
     return FaultScenario(p, doc["name"], str(doc.get("description", "")), base, duration, tuple(faults), counters,
-                         str(undetectable), outcome, drift)
+                         str(undetectable), outcome, drift, design)
 
 
 # ---- the run ---------------------------------------------------------------------------------------------------
@@ -365,8 +375,7 @@ def run(fs: FaultScenario, build, out_dir: Path, duration_s: float | None = None
         detail = (f"CAN: {wire} frames logged of {sent} sent; ground link: {ground.received} of {link.port.tx} "
                   f"FCU messages received, {ground.bad} bad")
         status_msg = ground.last.get("CRM_STATUS")
-        tel = {c: int(getattr(status_msg, c)) for c in ("can_rejected", "stale", "faults_lon", "faults_lat", "gcs_rx")
-               } if status_msg is not None else {}
+        tel = {c: int(getattr(status_msg, c)) for c in (*COUNTERS, "flags")} if status_msg is not None else {}
     finally:
         link.close()
         ground.close()

@@ -29,12 +29,12 @@ FAULT_DIR = ROOT / "scenarios" / "faults"
 SIL_OUT = ROOT / "build" / "sil"
 
 
-def _build(numeric: str, design: Path):
+def _build(numeric: str, design: Path, out: Path = OUT):
     from sil import build as silbuild
 
-    gen = codegen(numeric, design, OUT)
+    gen = codegen(numeric, design, out)
     with locked():
-        return silbuild.build(gen, OUT / f"sil-{numeric}")
+        return silbuild.build(gen, out / f"sil-{numeric}")
 
 
 def theta_bounds(design: Path = DESIGN) -> dict[str, float]:
@@ -58,6 +58,17 @@ def _deviation(r, ref) -> tuple[float, float]:
     dphi = np.abs(r.traces["phi_deg"][:n] - ref.traces["phi_deg"][:n])[sel]
     dq = np.abs(r.traces["q_deg_s"][:n] - ref.traces["q_deg_s"][:n])[sel]
     return float(np.max(dphi)), float(np.max(dq))
+
+
+def drift_png(r) -> str:
+    return f"faults_drift_{r.scenario.name}_{r.numeric}.png"
+
+
+def _design_of(r) -> dict:
+    """The axes' settings of the design a drift run flew (validated model, canonical form)."""
+    from generator import model
+
+    return model.load(r.scenario.design or DESIGN).canonical["axes"]
 
 
 def verdict(r, dev, bounds=None) -> list[str]:
@@ -160,12 +171,14 @@ def campaign(numerics=NUMERICS, drift_numerics=("float32",), names=None, drift_s
             dev = _deviation(r, refs[key])
             rows.append((r, dev, verdict(r, dev), time.perf_counter() - t0))
     for numeric in drift_numerics:
-        b = _build(numeric, design)
         for fs in scen:
             if fs.faults:
                 continue
+            # A drift run may fly its own design (e.g. with a dead-zone): built in a directory of its own.
+            own = Path(fs.design) if fs.design else None
+            b = _build(numeric, own, OUT / own.stem) if own else _build(numeric, design)
             r = faults.run(fs, b, out / numeric / fs.name, duration_s=drift_s)
-            drift.append((r, verdict(r, None, bounds)))
+            drift.append((r, verdict(r, None, theta_bounds(own) if own else bounds)))
     return rows, drift
 
 
@@ -211,12 +224,19 @@ def report(rows, drift, path: Path, bounds: dict) -> str:
                 rates.append(f"{role} {slope:.3g} /s over the second half"
                              + (f" (the bound would be reached after another {eta:.3g} h at that rate)"
                                 if math.isfinite(eta) else ""))
-        L += ["", "Growth of ||Theta||: " + "; ".join(rates) + ". The design has no dead-zone (adaptive.deadzone = "
-              "0), so noise keeps feeding the update law; the projection is what bounds it."]
+        dz = {name: ax["adaptive"]["deadzone"] for name, ax in _design_of(r).items()}
+        if any(dz.values()):
+            why = ("The design has a dead-zone on ||S1 e_y|| (" + ", ".join(f"{k} {v:g}" for k, v in dz.items())
+                   + "): errors below it, the level flight's noise and disturbance, do not feed the update law.")
+        else:
+            why = ("The design has no dead-zone (adaptive.deadzone = 0), so noise and the disturbance keep feeding "
+                   "the update law; the projection is what bounds it.")
+        L += ["", f"Design {rel(Path(r.scenario.design)) if r.scenario.design else rel(DESIGN)}.",
+              "", "Growth of ||Theta||: " + ("; ".join(rates) or "none") + ". " + why]
         L += ["", f"Worst tracking error: phi {r.worst_phi_err_deg:.3g} deg, q {r.worst_q_err_deg_s:.3g} deg/s; "
               f"NaN / limit: {r.nonfinite_cmd} / {r.limit_violations}; logs {r.logs_detail}.", "",
               f"Verdict: {'ok' if not bad else 'FAIL: ' + '; '.join(bad)}", "",
-              f"![||Theta|| over time](faults_drift_{r.numeric}.png)"]
+              f"![||Theta|| over time]({drift_png(r)})"]
     text = "\n".join(L) + "\n"
     path.write_text(text)
     return text
@@ -239,7 +259,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     SIL_OUT.mkdir(parents=True, exist_ok=True)
     for r, _ in drift:
-        plot_drift(r, bounds, SIL_OUT / f"faults_drift_{r.numeric}.png")
+        plot_drift(r, bounds, SIL_OUT / drift_png(r))
     path = SIL_OUT / "faults.md"
     print(report(rows, drift, path, bounds), end="")
     print(f"report: {rel(path)}")
