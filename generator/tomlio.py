@@ -30,6 +30,18 @@ def read(path: str | Path, error: type[Exception], what: str = "file") -> dict[s
         raise error(f"{p}: cannot read: {exc.strerror}") from None
 
 
+def check_top(path: str | Path, doc: dict[str, Any], known, error: type[Exception], schema: int = 1) -> None:
+    """The checks every input file starts with: no unknown top-level key, and ``schema`` equal to ``schema``.
+
+    Raises ``error("<path>: <key>: <reason>")``.
+    """
+    for k in sorted(doc):
+        if k not in known:
+            raise error(f"{path}: {k}: unknown key (known: {', '.join(sorted(known))})")
+    if doc.get("schema") != schema:
+        raise error(f"{path}: schema: expected {schema}, got {doc.get('schema')!r}")
+
+
 def merge(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
     """Deep merge: tables merge key by key, any other value of ``over`` replaces the one of ``base``."""
     out = dict(base)

@@ -133,12 +133,8 @@ def load(path: str | Path) -> FaultScenario:
     """Load and check a fault scenario; ScenarioError names the file and the key."""
     p = str(path)
     doc = tomlio.read(p, ScenarioError, "fault scenario")
-    known = {"schema", "name", "description", "base", "duration_s", "fault", "expect", "drift", "design"}
-    for k in sorted(doc):
-        if k not in known:
-            raise _fail(p, k, f"unknown key (known: {', '.join(sorted(known))})")
-    if doc.get("schema") != 1:
-        raise _fail(p, "schema", f"expected 1, got {doc.get('schema')!r}")
+    tomlio.check_top(p, doc, {"schema", "name", "description", "base", "duration_s", "fault", "expect", "drift",
+                              "design"}, ScenarioError)
     for k in ("name", "base"):
         if not isinstance(doc.get(k), str) or not doc[k]:
             raise _fail(p, k, "missing or not a string")

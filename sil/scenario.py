@@ -136,11 +136,7 @@ def load(path: str | Path) -> Scenario:
     """
     p = str(path)
     doc = tomlio.read(p, ScenarioError, "scenario file")
-    for k in sorted(doc):
-        if k not in _TOP:
-            raise _fail(p, k, f"unknown key (known: {', '.join(sorted(_TOP))})")
-    if doc.get("schema") != 1:
-        raise _fail(p, "schema", f"expected 1, got {doc.get('schema')!r}")
+    tomlio.check_top(p, doc, _TOP, ScenarioError)
     for k in ("name", "duration_s"):
         if k not in doc:
             raise _fail(p, k, "missing")

@@ -230,11 +230,7 @@ def load(path: str | Path, cases: int | None = None) -> Campaign:
     p = str(path)
     doc = tomlio.read(p, CampaignError, "campaign file")
     base = Path(p).resolve().parent
-    for k in sorted(doc):
-        if k not in _TOP:
-            raise _fail(p, k, f"unknown key (known: {', '.join(sorted(_TOP))})")
-    if doc.get("schema") != 1:
-        raise _fail(p, "schema", f"expected 1, got {doc.get('schema')!r}")
+    tomlio.check_top(p, doc, _TOP, CampaignError)
     for k in ("name", "scenario", "design", "cases", "seed"):
         if k not in doc:
             raise _fail(p, k, "missing")
