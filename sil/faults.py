@@ -501,11 +501,7 @@ class _Injector:
             if stepped > 1:
                 from .ground import LinkError
                 raise LinkError(f"t = {t_s:.4f} s: the FCU stepped {stepped} times on one tick")
-        for servo in link.servos:
-            servo.poll()
-        link.port.pump()
-        link.monitor.poll()
-        return [servo.command_deg for servo in link.servos]
+        return link.deliver()
 
     def ground_faults(self, k: int, t_s: float, t_us: int) -> None:
         g = self.ground

@@ -49,6 +49,11 @@ class InProcess:
         self.sensor.publish(k, t_s, t_us, sample)
         if self.node.poll(t_s, t_us) != 1:
             raise LinkError(f"t = {t_s:.4f} s: the FCU did not step exactly once on the sample set")
+        return self.deliver()
+
+    def deliver(self) -> list[float]:
+        """After the FCU's turn: servos take their command frames, the ground link and the bus log catch up;
+        the surface commands (deg) the servos now hold."""
         for servo in self.servos:
             servo.poll()
         self.port.pump()
