@@ -38,30 +38,7 @@ STEPS = 2000
 TARGET_IPM, TARGET_TEXT, TARGET_RAM = 3.0, 2048, 256
 M4 = ["-mcpu=cortex-m4", "-mthumb", "-mfloat-abi=hard", "-mfpu=fpv4-sp-d16"]
 
-DRIVER = r"""
-#include <stdio.h>
-#include <stdint.h>
-#include HEADER
-#define CAT_(a, b) a##b
-#define CAT(a, b) CAT_(a, b)
-#define F(x) CAT(PFX, x)
-int main(void)
-{
-    static F(_t) ctl;
-    F(_in_t) in;
-    F(_out_t) out;
-    int32_t adapt;
-    uint32_t acc = 0u;
-    F(_init)(&ctl);
-    while (fread(in.y, sizeof in.y, 1, stdin) == 1 && fread(in.z_cmd, sizeof in.z_cmd, 1, stdin) == 1 &&
-           fread(&adapt, sizeof adapt, 1, stdin) == 1) {
-        in.adapt = (int)adapt;
-        F(_step)(&ctl, &in, &out);
-        acc ^= out.status;
-    }
-    return (int)(acc & 0x80000000u);
-}
-"""
+DRIVER = (ROOT / "tests" / "step_driver.c").read_text()
 
 SIZEOF = "#include HEADER\n#define CAT_(a, b) a##b\n#define CAT(a, b) CAT_(a, b)\nchar sizeof_ctl[sizeof(CAT(PFX, _t))];\n"
 

@@ -127,31 +127,7 @@ def test_refuses_to_build_against_another_runtime_abi(tmp_path):
     assert r.returncode != 0 and "generated for crm_runtime ABI 1" in r.stderr
 
 
-DRIVER = r"""
-#include <stdio.h>
-#include <stdint.h>
-#include HEADER
-#define CAT_(a, b) a##b
-#define CAT(a, b) CAT_(a, b)
-#define F(x) CAT(PFX, x)
-int main(void)
-{
-    static F(_t) ctl;
-    F(_in_t) in;
-    F(_out_t) out;
-    int32_t adapt;
-    F(_init)(&ctl);
-    while (fread(in.y, sizeof in.y, 1, stdin) == 1 && fread(in.z_cmd, sizeof in.z_cmd, 1, stdin) == 1 &&
-           fread(&adapt, sizeof adapt, 1, stdin) == 1) {
-        in.adapt = (int)adapt;
-        F(_step)(&ctl, &in, &out);
-        if (fwrite(out.u, sizeof out.u, 1, stdout) != 1 || fwrite(&out.status, sizeof out.status, 1, stdout) != 1) {
-            return 1;
-        }
-    }
-    return 0;
-}
-"""
+DRIVER = (Path(__file__).parent / "step_driver.c").read_text()
 
 
 @pytest.mark.parametrize("numeric", NUMERICS)
@@ -163,7 +139,7 @@ def test_back_to_back_again_under_asan_and_ubsan(numeric, tmp_path):
     (out / "driver.c").write_text(DRIVER)
     exe = out / "driver"
     b = _gcc(["gcc", "-std=c99", "-O1", "-g", "-fsanitize=address,undefined", "-fno-sanitize-recover=all",
-              "-DHEADER=\"ghv_lon.h\"", "-DPFX=ghv_lon", "driver.c", "ghv_lon.c", "crm_runtime.c", "-o", str(exe)], out)
+              "-DHEADER=\"ghv_lon.h\"", "-DPFX=ghv_lon", "-DSTEP_DRIVER_WRITE_OUTPUTS", "driver.c", "ghv_lon.c", "crm_runtime.c", "-o", str(exe)], out)
     assert b.returncode == 0, b.stderr
     real = np.float32 if numeric == "float32" else np.int32
     rec = []
