@@ -183,8 +183,11 @@ def load(path: str | Path) -> FaultScenario:
         raise _fail(p, "expect.outcome", f"expected flies or lost, got {outcome!r}")
     drift = doc.get("drift", {})
     for k in sorted(drift):
-        if k not in ("noise", "disturbance_deg", "disturbance_period_s", "seed"):
-            raise _fail(p, f"drift.{k}", "unknown key (known: disturbance_deg, disturbance_period_s, noise, seed)")
+        if k not in ("noise", "disturbance_deg", "disturbance_period_s", "seed", "max_growth_per_s"):
+            raise _fail(p, f"drift.{k}", "unknown key (known: disturbance_deg, disturbance_period_s, "
+                                         "max_growth_per_s, noise, seed)")
+    if "max_growth_per_s" in drift:
+        _num(drift["max_growth_per_s"], p, "drift.max_growth_per_s", lo=0.0)
     design = ""
     if "design" in doc:
         if faults or not isinstance(doc["design"], str):

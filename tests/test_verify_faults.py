@@ -5,6 +5,7 @@ short version of the parameter-drift run. `make sil-faults` flies all of them wi
 import math
 import sys
 from dataclasses import replace
+from types import SimpleNamespace
 from pathlib import Path
 
 import pytest
@@ -80,6 +81,28 @@ def test_parameter_drift_short_run_keeps_theta_inside_the_projection_bound(build
         th = r.traces[f"theta_norm_{role}"]
         assert th.size > 1000 and all(math.isfinite(v) for v in th)
         assert th.max() <= bounds[role]
+
+
+def test_parameter_drift_with_the_dead_zone_design_does_not_grow_theta(tmp_path):
+    fs = faults.load(FAULTS / "d02_parameter_drift_600s_deadzone.toml")
+    own = Path(fs.design)
+    b = campaign._build("float32", own, campaign.OUT / own.stem)
+    r = faults.run(fs, b, tmp_path, duration_s=30.0)
+    assert not r.diverged, r.reason
+    assert campaign.verdict(r, None, campaign.theta_bounds(own)) == []
+    assert campaign.growth(r) == {"lon": 0.0, "lat": 0.0}
+
+
+def test_drift_verdict_fails_when_theta_grows_faster_than_the_scenario_allows():
+    import numpy as np
+
+    fs = faults.load(FAULTS / "d02_parameter_drift_600s_deadzone.toml")
+    t = np.linspace(0.0, 100.0, 1001)
+    growing = SimpleNamespace(scenario=fs, nonfinite_cmd=0, limit_violations=0, theta_moved_on_fault=0,
+                              logs_complete=True, diverged=False, reason="",
+                              traces={"t": t, "theta_norm_lon": 1e-3 * t, "theta_norm_lat": 0.0 * t})
+    bad = campaign.verdict(growing, None, {"lon": 400.0, "lat": 200.0})
+    assert len(bad) == 1 and "Theta_lon|| grows 0.001 /s" in bad[0]
 
 
 def test_injected_faults_are_counted_exactly_as_the_scenario_defines_them(build, tmp_path):

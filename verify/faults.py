@@ -95,7 +95,23 @@ def verdict(r, dev, bounds=None) -> list[str]:
             th = r.traces[f"theta_norm_{role}"]
             if th.size and not np.all(th <= bounds[role] * (1.0 + 1e-5)):
                 bad.append(f"||Theta_{role}|| {np.nanmax(th):.6g} beyond the bound {bounds[role]:g}")
+    limit = fs.drift.get("max_growth_per_s")
+    if limit is not None:
+        for role, slope in growth(r).items():
+            if slope > limit:
+                bad.append(f"||Theta_{role}|| grows {slope:.3g} /s over the second half, more than {limit:g} /s")
     return bad
+
+
+def growth(r) -> dict[str, float]:
+    """Slope of ||Theta||_F per axis over the second half of a run (1/s, least squares); 0 for short runs."""
+    t = r.traces["t"]
+    half = t >= t[-1] / 2 if t.size else t
+    out = {}
+    for role in ("lon", "lat"):
+        th = r.traces[f"theta_norm_{role}"]
+        out[role] = float(np.polyfit(t[half], th[half], 1)[0]) if t.size > 2 and half.sum() > 2 else 0.0
+    return out
 
 
 def _fault_text(fs) -> str:
@@ -214,16 +230,15 @@ def report(rows, drift, path: Path, bounds: dict) -> str:
             n = len(th)
             pick = [th[max(0, int(n * f) - 1)] for f in (0.1, 0.5, 1.0)] if n else [float("nan")] * 3
             L.append(f"| {role} | {np.nanmax(th):.4g} | {bounds[role]:g} | {' / '.join(f'{v:.4g}' for v in pick)} |")
-        t = r.traces["t"]
-        half = t >= t[-1] / 2 if t.size else t
         rates = []
-        for role, th in (("lon", th_lon), ("lat", th_lat)):
-            if t.size > 2 and half.sum() > 2:
-                slope = float(np.polyfit(t[half], th[half], 1)[0])
-                eta = (bounds[role] - th[-1]) / slope / 3600.0 if slope > 0 else float("inf")
-                rates.append(f"{role} {slope:.3g} /s over the second half"
-                             + (f" (the bound would be reached after another {eta:.3g} h at that rate)"
-                                if math.isfinite(eta) else ""))
+        for (role, slope), th in zip(growth(r).items(), (th_lon, th_lat)):
+            eta = (bounds[role] - th[-1]) / slope / 3600.0 if slope > 0 and th.size else float("inf")
+            rates.append(f"{role} {slope:.3g} /s over the second half"
+                         + (f" (the bound would be reached after another {eta:.3g} h at that rate)"
+                            if math.isfinite(eta) else ""))
+        limit = r.scenario.drift.get("max_growth_per_s")
+        if limit is not None:
+            rates.append(f"required at most {limit:g} /s")
         dz = {name: ax["adaptive"]["deadzone"] for name, ax in _design_of(r).items()}
         if any(dz.values()):
             why = ("The design has a dead-zone on ||S1 e_y|| (" + ", ".join(f"{k} {v:g}" for k, v in dz.items())
