@@ -40,11 +40,6 @@ def augment(ax: Axis) -> Augmented:
     return Augmented(A=A, B=B, C=C, Bcmd=Bcmd)
 
 
-def rank_tol(M: np.ndarray) -> float:
-    s = np.linalg.svd(M, compute_uv=False) if M.size else np.zeros(0)
-    return max(M.shape) * np.finfo(float).eps * (s[0] if s.size else 0.0)
-
-
 def rank_and_margin(M: np.ndarray) -> tuple[int, float]:
     """Numerical rank and the relative size of the smallest singular value kept (sigma_r / sigma_1)."""
     s = np.linalg.svd(M, compute_uv=False)
@@ -52,14 +47,6 @@ def rank_and_margin(M: np.ndarray) -> tuple[int, float]:
         return 0, 0.0
     r = int(np.sum(s > max(M.shape) * np.finfo(float).eps * s[0]))
     return r, float(s[r - 1] / s[0]) if r else 0.0
-
-
-def ctrb_matrix(A: np.ndarray, B: np.ndarray) -> np.ndarray:
-    n = A.shape[0]
-    blocks = [B]
-    for _ in range(n - 1):
-        blocks.append(A @ blocks[-1])
-    return np.hstack(blocks)
 
 
 def pbh_uncontrollable(A: np.ndarray, B: np.ndarray) -> tuple[float, float]:
@@ -104,19 +91,12 @@ def transmission_zeros(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarra
     return np.sort_complex(w[np.isfinite(w)].astype(complex))
 
 
-EXACT_ZERO_REL = 1e-11     # pencil rank margin (relative to ||P(z)||) below which a zero counts as exact
-
-
 def pencil_margin(A, B, C, D, z) -> float:
     """sigma_min of the system pencil at z relative to its norm: 0 at an exact transmission zero."""
     n, m = B.shape
     P = np.block([[A - z * np.eye(n), B], [C, D]])
     s = np.linalg.svd(P, compute_uv=False)
     return float(s[min(P.shape) - 1] / max(s[0], 1e-300))
-
-
-def _pencil_rank_drops(A, B, C, D, z) -> bool:
-    return pencil_margin(A, B, C, D, z) <= EXACT_ZERO_REL
 
 
 def zeros_by_minors(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray | None = None) -> np.ndarray:

@@ -82,10 +82,6 @@ class CrmDesign:
     warnings: list[str] = field(default_factory=list)
 
 
-def _orth_null(M: np.ndarray) -> np.ndarray:
-    return sla.null_space(M)
-
-
 def _full_col_rank(M: np.ndarray) -> bool:
     if M.shape[1] == 0:
         return True
@@ -149,8 +145,8 @@ def synthesise(ax: Axis, aug: Augmented) -> CrmDesign:
     S1 = np.linalg.solve(CB.T @ CB, CB.T)
     Cs = S1 @ C
     # Step 2: annihilators, orthonormal: B^T Bperp = 0, C Cperp = 0.
-    Bperp = _orth_null(B.T)
-    Cperp = _orth_null(C)
+    Bperp = sla.null_space(B.T)
+    Cperp = sla.null_space(C)
     M = Cperp
     # Step 3: G, H, J of (39), (41), (42); U with A32 = G + U H Hurwitz.
     T = Bperp.T @ Cperp
@@ -180,7 +176,7 @@ def synthesise(ax: Axis, aug: Augmented) -> CrmDesign:
     K = Tp + U @ (np.eye(n - m) - J)
     N2 = K @ Bperp.T
     # Step 5: F in null(N2), orthonormal, orthogonal to range(B), so that Xi = [B F M] is invertible.
-    nullN2 = _orth_null(N2)
+    nullN2 = sla.null_space(N2)
     Qb, _ = np.linalg.qr(B)
     proj = nullN2 - Qb @ (Qb.T @ nullN2)
     Uf, sf, _ = np.linalg.svd(proj, full_matrices=False)
