@@ -3,8 +3,8 @@
 * instructions per step (valgrind --tool=callgrind, host x86-64 gcc -O2, inclusive cost of P_step over
   2000 steps of a typical scenario and of a stress sequence, adaptation on), against the multiply-accumulate count of the
   algorithm (nonzero MACs as emitted; dense MACs as written). Target: <= 3 instructions per MAC.
-* text/data/bss of the axis module (cortex-m4, -Os, float32 with the hard-float ABI), stack of P_step
-  (-fstack-usage) and sizeof(P_t). Target: <= 2 KB text and <= 256 B RAM (sizeof(P_t) + step stack) per axis.
+* text/data/bss of the axis module (cortex-m4, -Os, float32 with the hard-float ABI), worst-case stack of
+  P_step with everything it calls (gcc -fcallgraph-info=su over the module and crm_runtime) and sizeof(P_t). Target: <= 2 KB text and <= 256 B RAM (sizeof(P_t) + step stack) per axis.
 
 Design: vehicles/ghv_m6_80kft_linearized.toml (the default of make codegen: both axes pass), or the
 file given as the first argument (generated with force=True: size and speed do not depend on whether the
@@ -86,18 +86,36 @@ def callgrind_ir(out: Path, prefix: str, data: bytes) -> float:
     return int(m.group(1)) / STEPS
 
 
+def _callgraph(ci_text: str, nodes: dict, edges: dict) -> None:
+    """Add the nodes (stack bytes) and edges of one gcc -fcallgraph-info=su file."""
+    for m in re.finditer(r'node: \{ title: "([^"]+)" label: "[^"]*?(?:\\n(\d+) bytes \([^)]*\))?"', ci_text):
+        if m.group(2) is not None:
+            nodes[m.group(1).split(":")[-1]] = int(m.group(2))
+    for m in re.finditer(r'edge: \{ sourcename: "([^"]+)" targetname: "([^"]+)"', ci_text):
+        edges.setdefault(m.group(1).split(":")[-1], set()).add(m.group(2).split(":")[-1])
+
+
+def _worst_stack(fn: str, nodes: dict, edges: dict) -> int:
+    """Deepest stack of fn and whatever it calls (the call graph is acyclic: no recursion); compiler
+    built-ins (memcpy, memset) count as leaves of 0 bytes."""
+    return nodes.get(fn, 0) + max((_worst_stack(c, nodes, edges) for c in edges.get(fn, ()) if c != fn), default=0)
+
+
 def m4_sizes(out: Path, prefix: str) -> dict:
-    sh(["arm-none-eabi-gcc", "-std=c99", *M4, "-Os", "-ffunction-sections", "-fdata-sections", "-fstack-usage",
-        "-c", f"{prefix}.c", "-o", f"{prefix}.m4.o"], out)
+    nodes: dict = {}
+    edges: dict = {}
+    for src, obj in ((f"{prefix}.c", f"{prefix}.m4.o"), ("crm_runtime.c", "rt.m4.o")):
+        sh(["arm-none-eabi-gcc", "-std=c99", *M4, "-Os", "-ffunction-sections", "-fdata-sections",
+            "-fcallgraph-info=su", "-c", src, "-o", obj], out)
+        _callgraph((out / (obj[:-2] + ".ci")).read_text(), nodes, edges)
     sz = sh(["arm-none-eabi-size", f"{prefix}.m4.o"], out).stdout.splitlines()[1].split()
-    su = (out / f"{prefix}.m4.su").read_text()
-    stack = max(int(m.group(1)) for m in re.finditer(rf"{prefix}_step\s+(\d+)", su))
     (out / "sizeof.c").write_text(SIZEOF)
     sh(["arm-none-eabi-gcc", "-std=c99", *M4, "-Os", f'-DHEADER="{prefix}.h"', f"-DPFX={prefix}", "-c", "sizeof.c",
         "-o", "sizeof.o"], out)
     nm = sh(["arm-none-eabi-nm", "-S", "sizeof.o"], out).stdout
     ctl = int(re.search(r"^\S+\s+(\S+)\s+\w\s+sizeof_ctl", nm, re.M).group(1), 16)
-    return {"text": int(sz[0]), "data": int(sz[1]), "bss": int(sz[2]), "stack": stack, "ctl": ctl}
+    return {"text": int(sz[0]), "data": int(sz[1]), "bss": int(sz[2]), "stack": _worst_stack(f"{prefix}_step", nodes, edges),
+            "ctl": ctl}
 
 
 def runtime_size(out: Path) -> dict:

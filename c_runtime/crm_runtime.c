@@ -26,6 +26,15 @@ float crm_proj_scale_f(float sumsq, float bound)
     return r * scale * (1.0f - 4.8e-7f);
 }
 
+void crm_project_f(float t[], unsigned count, float sumsq, float bound)
+{
+    const float k = crm_proj_scale_f(sumsq, bound);
+    unsigned i;
+    for (i = 0u; i < count; ++i) {
+        t[i] *= k;
+    }
+}
+
 uint32_t crm_isqrt_ceil64(uint64_t x)
 {
     uint64_t rem = x;
@@ -60,4 +69,113 @@ void crm_project_q(int32_t *t, unsigned count, uint64_t sumsq, int32_t bound)
         int64_t scaled = (mag * factor) >> 31;
         t[i] = (int32_t)((v < 0) ? -scaled : scaled);
     }
+}
+
+float crm_limit_f(float cmd, float prev, float lo, float hi, float du, uint32_t *status)
+{
+    float out = cmd;
+    if (!(out >= lo)) {            /* also catches NaN */
+        out = (out != out) ? prev : lo;
+        *status |= CRM_STATUS_POS_LIMITED;
+    } else if (out > hi) {
+        out = hi;
+        *status |= CRM_STATUS_POS_LIMITED;
+    } else {
+        /* within limits */
+    }
+    if (out > prev + du) {
+        out = prev + du;
+        *status |= CRM_STATUS_RATE_LIMITED;
+    } else if (out < prev - du) {
+        out = prev - du;
+        *status |= CRM_STATUS_RATE_LIMITED;
+    } else {
+        /* within the rate limit */
+    }
+    if (!(out >= lo)) {            /* only if prev broke its contract (NaN or outside [lo, hi]) */
+        out = lo;
+    } else if (out > hi) {
+        out = hi;
+    } else {
+        /* the normal case */
+    }
+    return out;
+}
+
+unsigned crm_accept_f(const float x[], float hold[], uint32_t faults[], const float lo[], const float hi[],
+                      unsigned n)
+{
+    unsigned rejected = 0u;
+    unsigned i;
+    for (i = 0u; i < n; ++i) {
+        if (crm_in_range_f(x[i], lo[i], hi[i]) != 0) {
+            hold[i] = x[i];
+        } else {
+            crm_count(&faults[i]);
+            ++rejected;
+        }
+    }
+    return rejected;
+}
+
+int crm_all_in_range_f(const float x[], const float lo[], const float hi[], unsigned n)
+{
+    unsigned i;
+    for (i = 0u; i < n; ++i) {
+        if (crm_in_range_f(x[i], lo[i], hi[i]) == 0) {
+            return 0;
+        }
+    }
+    return 1;
+}
+
+int32_t crm_limit_q(int32_t cmd, int32_t prev, int32_t lo, int32_t hi, int32_t du, uint32_t *status)
+{
+    int32_t out = cmd;
+    if (out < lo) {
+        out = lo;
+        *status |= CRM_STATUS_POS_LIMITED;
+    } else if (out > hi) {
+        out = hi;
+        *status |= CRM_STATUS_POS_LIMITED;
+    } else {
+        /* within limits */
+    }
+    if ((int64_t)out > (int64_t)prev + (int64_t)du) {
+        out = crm_add_sat32(prev, du);
+        *status |= CRM_STATUS_RATE_LIMITED;
+    } else if ((int64_t)out < (int64_t)prev - (int64_t)du) {
+        out = crm_sub_sat32(prev, du);
+        *status |= CRM_STATUS_RATE_LIMITED;
+    } else {
+        /* within the rate limit */
+    }
+    return out;
+}
+
+unsigned crm_accept_q(const int32_t x[], int32_t hold[], uint32_t faults[], const int32_t lo[], const int32_t hi[],
+                      unsigned n)
+{
+    unsigned rejected = 0u;
+    unsigned i;
+    for (i = 0u; i < n; ++i) {
+        if ((x[i] >= lo[i]) && (x[i] <= hi[i])) {
+            hold[i] = x[i];
+        } else {
+            crm_count(&faults[i]);
+            ++rejected;
+        }
+    }
+    return rejected;
+}
+
+int crm_all_in_range_q(const int32_t x[], const int32_t lo[], const int32_t hi[], unsigned n)
+{
+    unsigned i;
+    for (i = 0u; i < n; ++i) {
+        if ((x[i] < lo[i]) || (x[i] > hi[i])) {
+            return 0;
+        }
+    }
+    return 1;
 }

@@ -16,7 +16,7 @@
 
 #include <stdint.h>
 
-#define CRM_RUNTIME_ABI 1
+#define CRM_RUNTIME_ABI 2
 
 #ifdef __cplusplus
 extern "C" {
@@ -63,37 +63,17 @@ static inline int crm_in_range_f(float x, float lo, float hi)
 /* Position then rate limit of one surface command. prev is the last emitted command (within [lo, hi]),
  * du the largest change per step (> 0). A non-finite command holds prev. Sets CRM_STATUS_POS_LIMITED or
  * CRM_STATUS_RATE_LIMITED in *status. The result is always within [lo, hi] and within du of prev.
- * Cost: 4 compares. */
-static inline float crm_limit_f(float cmd, float prev, float lo, float hi, float du, uint32_t *status)
-{
-    float out = cmd;
-    if (!(out >= lo)) {            /* also catches NaN */
-        out = (out != out) ? prev : lo;
-        *status |= CRM_STATUS_POS_LIMITED;
-    } else if (out > hi) {
-        out = hi;
-        *status |= CRM_STATUS_POS_LIMITED;
-    } else {
-        /* within limits */
-    }
-    if (out > prev + du) {
-        out = prev + du;
-        *status |= CRM_STATUS_RATE_LIMITED;
-    } else if (out < prev - du) {
-        out = prev - du;
-        *status |= CRM_STATUS_RATE_LIMITED;
-    } else {
-        /* within the rate limit */
-    }
-    if (!(out >= lo)) {            /* only if prev broke its contract (NaN or outside [lo, hi]) */
-        out = lo;
-    } else if (out > hi) {
-        out = hi;
-    } else {
-        /* the normal case */
-    }
-    return out;
-}
+ * Cost: 4 to 6 compares. Out of line: one copy serves every surface of every axis. */
+float crm_limit_f(float cmd, float prev, float lo, float hi, float du, uint32_t *status);
+
+/* Input validation of n values against their declared ranges: for each i, x[i] within [lo[i], hi[i]]
+ * (NaN and +-Inf fail) is copied to hold[i]; otherwise hold[i] is kept and faults[i] counted.
+ * Returns the number of values rejected. Cost: 2 compares per value. */
+unsigned crm_accept_f(const float x[], float hold[], uint32_t faults[], const float lo[], const float hi[],
+                      unsigned n);
+
+/* 1 if every x[i] is within [lo[i], hi[i]] (NaN and +-Inf fail), else 0. */
+int crm_all_in_range_f(const float x[], const float lo[], const float hi[], unsigned n);
 
 /* Clamp to [-lim, lim]; returns 1 if it clamped. */
 static inline int crm_clamp_sym_f(float *x, float lim)
@@ -115,6 +95,11 @@ static inline int crm_clamp_sym_f(float *x, float lim)
  * Precondition: sumsq > bound^2 > 0, both finite. Cost: one division, at most 64 + 6 short loop iterations
  * (about 10 when sumsq is near bound^2, the case of a projection after one update). */
 float crm_proj_scale_f(float sumsq, float bound);
+
+/* Projection in float32: scale every entry of t[0..count-1] by crm_proj_scale_f(sumsq, bound), which puts
+ * the matrix inside the ball of radius bound. Precondition as crm_proj_scale_f; sumsq is the squared norm
+ * of t. Cost: crm_proj_scale_f and count multiplies. */
+void crm_project_f(float t[], unsigned count, float sumsq, float bound);
 
 /* ---- fixed-point helpers (int32 signals, int64 accumulators) ------------------------------------------ */
 
@@ -148,30 +133,16 @@ static inline int32_t crm_sub_sat32(int32_t a, int32_t b)
     return crm_sat32((int64_t)a - (int64_t)b);
 }
 
-/* Position then rate limit of a raw fixed-point command (same contract as crm_limit_f, no NaN case). */
-static inline int32_t crm_limit_q(int32_t cmd, int32_t prev, int32_t lo, int32_t hi, int32_t du, uint32_t *status)
-{
-    int32_t out = cmd;
-    if (out < lo) {
-        out = lo;
-        *status |= CRM_STATUS_POS_LIMITED;
-    } else if (out > hi) {
-        out = hi;
-        *status |= CRM_STATUS_POS_LIMITED;
-    } else {
-        /* within limits */
-    }
-    if ((int64_t)out > (int64_t)prev + (int64_t)du) {
-        out = crm_add_sat32(prev, du);
-        *status |= CRM_STATUS_RATE_LIMITED;
-    } else if ((int64_t)out < (int64_t)prev - (int64_t)du) {
-        out = crm_sub_sat32(prev, du);
-        *status |= CRM_STATUS_RATE_LIMITED;
-    } else {
-        /* within the rate limit */
-    }
-    return out;
-}
+/* Position then rate limit of a raw fixed-point command (same contract as crm_limit_f, no NaN case).
+ * Out of line, like crm_limit_f. */
+int32_t crm_limit_q(int32_t cmd, int32_t prev, int32_t lo, int32_t hi, int32_t du, uint32_t *status);
+
+/* Input validation of n raw values (the contract of crm_accept_f without the NaN case). */
+unsigned crm_accept_q(const int32_t x[], int32_t hold[], uint32_t faults[], const int32_t lo[], const int32_t hi[],
+                      unsigned n);
+
+/* 1 if every x[i] is within [lo[i], hi[i]], else 0. */
+int crm_all_in_range_q(const int32_t x[], const int32_t lo[], const int32_t hi[], unsigned n);
 
 /* Clamp to [-lim, lim] (lim >= 0); returns 1 if it clamped. */
 static inline int crm_clamp_sym_q(int32_t *x, int32_t lim)
