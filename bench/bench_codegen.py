@@ -72,8 +72,17 @@ def inputs(r, numeric: str, kind: str) -> bytes:
                     np.int32(1).tobytes() for k in range(STEPS))
 
 
-def callgrind_ir(out: Path, prefix: str, data: bytes) -> float:
-    sh(["gcc", "-std=c99", "-O2", f'-DHEADER="{prefix}.h"', f"-DPFX={prefix}", "drv.c", f"{prefix}.c",
+# Source lines of the generated step that are the multiply-accumulate rows (both back-ends): the linear rows,
+# the Theta update with its sum of squares, and the Theta terms of the control law.
+MAC_LINE = re.compile(r"^\s*((xn|s|ey|g|z|v|uc)\[\d+\] \+?= |acc \+?= |ctl->theta\[\d+\]\[\d+\] -= |sumsq \+= |"
+                      r"int64_t t = |\(int64_t\)crm_rshift_rnd64\(\(int64_t\)g)")
+
+
+def callgrind_ir(out: Path, prefix: str, data: bytes) -> tuple[float, float]:
+    """Instructions per step of P_step with its callees, and the part spent on the MAC rows' source lines
+    (-g does not change gcc's code; the rows' rounding and saturation, inlined from crm_runtime.h, count as
+    the rest)."""
+    sh(["gcc", "-std=c99", "-O2", "-g", f'-DHEADER="{prefix}.h"', f"-DPFX={prefix}", "drv.c", f"{prefix}.c",
         "crm_runtime.c", "-o", f"drv_{prefix}"], out)
     cg = out / f"callgrind.{prefix}.out"
     r = subprocess.run(["valgrind", "--tool=callgrind", f"--callgrind-out-file={cg}",
@@ -83,7 +92,14 @@ def callgrind_ir(out: Path, prefix: str, data: bytes) -> float:
         raise SystemExit(f"bench_codegen: valgrind failed: {r.stderr.decode()[-1000:]}")
     text = cg.read_text()
     m = re.search(r"^summary:\s+(\d+)", text, re.M) or re.search(r"^totals:\s+(\d+)", text, re.M)
-    return int(m.group(1)) / STEPS
+    ann = sh(["callgrind_annotate", "--auto=no", "--show-percs=no", "--threshold=100", str(cg), f"{prefix}.c"],
+             out).stdout
+    rows = 0
+    for line in ann.splitlines():
+        mm = re.match(r"^\s*([\d,]+) (.*)$", line)
+        if mm and MAC_LINE.match(mm.group(2)):
+            rows += int(mm.group(1).replace(",", ""))
+    return int(m.group(1)) / STEPS, rows / STEPS
 
 
 def _callgraph(ci_text: str, nodes: dict, edges: dict) -> None:
@@ -137,18 +153,20 @@ def main() -> int:
     print(f"{'axis':<13}{'numeric':<9}{'instr/step':>19}{'MACs nz/dense':>15}{'instr/MAC':>11}{'ratio':>7}"
           f"{'text':>7}{'data':>6}{'bss':>5}{'stack':>7}{'ctl':>6}{'RAM':>6}{'ratio':>7}")
     worst = 0.0
+    rows = []
     for numeric in ("float32", "fixed"):
         gen = generate(design, numeric=numeric, force=True)
         out = OUT / numeric
         write_outputs(out, gen.files, gen.manifest)
         (out / "drv.c").write_text(DRIVER)
         for r in gen.axes:
-            ipstep = callgrind_ir(out, r.prefix, inputs(r, numeric, "scenario"))
-            stress = callgrind_ir(out, r.prefix, inputs(r, numeric, "stress"))
+            ipstep, in_rows = callgrind_ir(out, r.prefix, inputs(r, numeric, "scenario"))
+            stress, _ = callgrind_ir(out, r.prefix, inputs(r, numeric, "stress"))
             macs = r.ir["macs"]
             ipm = ipstep / macs["nonzero"]
             s = m4_sizes(out, r.prefix)
             ram = s["ctl"] + s["stack"]
+            rows.append(f"{r.name:<13}{numeric:<9}{in_rows / macs['nonzero']:>9.2f}{ipstep - in_rows:>9.1f}")
             print(f"{r.name:<13}{numeric:<9}{ipstep:>10.1f} [{stress:>6.1f}]{macs['nonzero']:>8d}/{macs['dense']:<6d}{ipm:>11.2f}"
                   f"{ipm / TARGET_IPM:>7.2f}{s['text']:>7d}{s['data']:>6d}{s['bss']:>5d}{s['stack']:>7d}{s['ctl']:>6d}"
                   f"{ram:>6d}{max(s['text'] / TARGET_TEXT, ram / TARGET_RAM):>7.2f}")
@@ -156,6 +174,10 @@ def main() -> int:
         rt = runtime_size(out)
         print(f"  crm_runtime ({numeric} build, shared by all axes, gc-sections keeps what is used): "
               f"text {rt['text']} B")
+    print("where the instructions go (scenario run): the MAC rows' source lines per nonzero MAC, and the rest of the "
+          "step (input checks, rounding and saturation, limits, status, counters)")
+    print(f"{'axis':<13}{'numeric':<9}{'rows/MAC':>9}{'rest':>9}")
+    print("\n".join(rows))
     print(f"worst ratio to target: {worst:.2f} ({'met' if worst <= 1.0 else 'NOT met'})")
     return 0
 
