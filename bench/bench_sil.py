@@ -36,8 +36,8 @@ def main() -> int:
             best = rtf if best is None else max(best, rtf)
             if mode == "inproc":
                 fps = r.counts["can_frames_sent"] / r.t_end_s   # CAN frames per second of flight
-        print(f"{what}: {best:.1f}x real time ({1e6 * r.wall_s / (r.t_end_s * b.manifest['rate_hz']):.0f} us "
-              f"per tick); target >= {TARGET:g}x: ratio {best / TARGET:.2f}")
+        print(f"{what}: {best:.1f}x real time ({1e6 / (best * b.manifest['rate_hz']):.0f} us per tick, the "
+              f"better of two runs); target >= {TARGET:g}x: ratio {best / TARGET:.2f}")
     p = Plant(PlantConfig(uncertainty=Uncertainty(0.6, 1.6, 0.1)))
     tp = p.trim(6.0, 80000.0)
     n = int(FLIGHT_S * b.manifest["rate_hz"])

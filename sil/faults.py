@@ -244,6 +244,7 @@ def run(fs: FaultScenario, build, out_dir: Path, duration_s: float | None = None
 
     from .ground import GroundStation, load_dialect
     from .inproc import InProcess
+    from .runner import _diverged   # the base scenario's envelope, on the plant's true state
 
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -391,18 +392,6 @@ def _condition(build) -> tuple[float, float]:
     from .runner import flight_condition
 
     return flight_condition(build.manifest)
-
-
-def _diverged(sc: Scenario, x, s: dict) -> str:
-    """The base scenario's envelope, on the plant's true state (the same test as sil/runner.py)."""
-    if not np.all(np.isfinite(x)):
-        return "non-finite plant state"
-    a, b = abs(s["alpha"]) / RAD, abs(s["beta"]) / RAD
-    if not (a <= sc.abs_alpha_deg):
-        return f"|alpha| = {a:.2f} deg beyond the envelope {sc.abs_alpha_deg:g} deg"
-    if not (b <= sc.abs_beta_deg):
-        return f"|beta| = {b:.2f} deg beyond the envelope {sc.abs_beta_deg:g} deg"
-    return ""
 
 
 class _Injector:

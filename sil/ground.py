@@ -74,6 +74,23 @@ def udp_socket() -> socket.socket:
     return s
 
 
+def parse_datagram(d, mav, data: bytes) -> list:
+    """The messages of one UDP datagram, as ``mav.parse_buffer`` gives them (``d``: the dialect module).
+
+    A datagram that is exactly one unsigned MAVLink 2 packet, with nothing left in the parser, goes straight
+    to ``mav.decode``, which is what parse_buffer would call on it (its byte-by-byte framing costs more than
+    the decode; only pymavlink's receive counters are not advanced). Anything else, or a packet decode
+    refuses, goes through parse_buffer."""
+    n = len(data)
+    if n > 2 and data[0] == d.PROTOCOL_MARKER_V2 and data[2] == 0 and n == data[1] + d.HEADER_LEN_V2 + 2 \
+            and mav.buf_len() == 0:
+        try:
+            return [mav.decode(bytearray(data))]
+        except d.MAVError:
+            pass
+    return mav.parse_buffer(data) or []
+
+
 def _drain(sock: socket.socket) -> list[bytes]:
     out = []
     while True:
@@ -124,8 +141,7 @@ class GroundStation:
         """Receive what is waiting; returns messages received."""
         n = 0
         for data in _drain(self.sock):
-            msgs = self.mav.parse_buffer(data) or []
-            for m in msgs:
+            for m in parse_datagram(self.d, self.mav, data):
                 if m.get_type() == "BAD_DATA":
                     self.bad += 1
                     continue

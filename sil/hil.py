@@ -19,17 +19,18 @@ from __future__ import annotations
 
 import math
 import select
+import socket
 import struct
 import subprocess
-import time
 from pathlib import Path
 
 from .build import Build
-from .ground import WAIT_S, LinkError, udp_socket
+from .ground import WAIT_S, LinkError, parse_datagram, udp_socket
 
 SIM_COMPID = 200   # the simulator's component ID on the HIL link
 FT = 0.3048
 G0 = 9.80665
+_stamp = struct.Struct(">Q").pack   # .tlog record stamp: microseconds, big-endian
 
 
 def _quat(phi: float, theta: float, psi: float) -> list[float]:
@@ -41,7 +42,9 @@ def _quat(phi: float, theta: float, psi: float) -> list[float]:
 
 
 def _i16(v: float) -> int:
-    return max(-32768, min(32767, int(round(v))))
+    """v rounded and saturated to int16 (comparisons: cheaper than min/max calls at six a tick)."""
+    r = round(v)
+    return r if -32768 <= r <= 32767 else (32767 if r > 0 else -32768)
 
 
 def _can_lsb() -> dict[str, float]:
@@ -62,8 +65,18 @@ class SeparateProcess:
         self.d = dialect
         self.tlog_path = Path(hil_tlog)
         self.sock = udp_socket()
+        # Blocking, with the kernel's receive timeout: send and recv are one syscall each (settimeout would
+        # poll before each); recv raises BlockingIOError after WAIT_S without a datagram.
+        self.sock.setblocking(True)
+        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVTIMEO, struct.pack("ll", int(WAIT_S), 0))
         self.mav = dialect.MAVLink(None, srcSystem=1, srcComponent=SIM_COMPID)
         self.mav.robust_parsing = True
+        # The two HIL messages of a tick, created once: exchange updates their fields and packs them again
+        # (cheaper than encoding new ones). lat, lon and the sensors not simulated stay 0.
+        self._state = self.mav.hil_state_quaternion_encode(0, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, 0, 0, 0, 0, 0, 0,
+                                                           0, 0, 0, 0, 0)
+        self._sensor = self.mav.hil_sensor_encode(0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+                                                  0x3F, 0)   # fields_updated: accelerometer and gyro axes
         self.proc: subprocess.Popen | None = None
         self.fcu_addr = None
         self.gcs_addr = None
@@ -89,6 +102,7 @@ class SeparateProcess:
             err = self.proc.stderr.read() if self.proc.poll() is not None else ""
             raise LinkError(f"{self.build.exe}: did not start ({err.strip() or 'no ready line'})")
         self.fcu_addr = ("127.0.0.1", int(line[2]))
+        self.sock.connect(self.fcu_addr)   # send without an address; receive from the FCU only
         self.gcs_addr = ("127.0.0.1", int(line[3]))
 
     def set_ground(self, addr) -> None:
@@ -100,28 +114,27 @@ class SeparateProcess:
     def _send(self, t_us: int, *msgs) -> None:
         """Send messages in one datagram (MAVLink over UDP allows several), each logged on its own."""
         bufs = [m.pack(self.mav) for m in msgs]
-        self.sock.sendto(b"".join(bufs), self.fcu_addr)
-        stamp = struct.pack(">Q", t_us)
-        for buf in bufs:
-            self._tlog.write(stamp + buf)
+        self.sock.send(b"".join(bufs))
+        stamp = _stamp(t_us)
+        self._tlog.write(stamp + stamp.join(bufs))   # each message after its stamp
         self.sent += len(bufs)
 
     def _recv_until(self, want: str, t_us: int, check=None):
-        deadline = time.monotonic() + WAIT_S
         while True:
-            r, _, _ = select.select([self.sock], [], [], max(0.0, deadline - time.monotonic()))
-            if not r:
+            try:
+                data = self.sock.recv(65535)
+            except (BlockingIOError, ConnectionRefusedError):   # nothing for WAIT_S; nobody at the FCU's port
                 if self.proc is not None and self.proc.poll() is not None:
                     raise LinkError(f"{self.build.exe}: exited with {self.proc.returncode} "
-                                    f"({self.proc.stderr.read().strip()})")
-                raise LinkError(f"HIL link: no {want} within {WAIT_S:g} s at t = {t_us * 1e-6:.4f} s")
-            data = self.sock.recv(65535)
-            for m in self.mav.parse_buffer(data) or []:
-                if m.get_type() == "BAD_DATA":
+                                    f"({self.proc.stderr.read().strip()})") from None
+                raise LinkError(f"HIL link: no {want} within {WAIT_S:g} s at t = {t_us * 1e-6:.4f} s") from None
+            for m in parse_datagram(self.d, self.mav, data):
+                kind = m.get_type()
+                if kind == "BAD_DATA":
                     continue
                 self.received += 1
-                self._tlog.write(struct.pack(">Q", t_us) + m.get_msgbuf())
-                if m.get_type() == want and (check is None or check(m)):
+                self._tlog.write(_stamp(t_us) + m.get_msgbuf())
+                if kind == want and (check is None or check(m)):
                     return m
 
     def exchange(self, k: int, t_s: float, t_us: int, s: dict, x) -> list[float]:
@@ -130,19 +143,22 @@ class SeparateProcess:
             s = dict(s)
             for k in ("p", "q", "r", "phi", "theta", "psi"):
                 s[k] = round(s[k] / self.lsb[k]) * self.lsb[k]
-        q = _quat(s["phi"], s["theta"], s["psi"])
-        state = self.mav.hil_state_quaternion_encode(
-            t_us, q, s["p"], s["q"], s["r"], 0, 0, int(round(s["altitude"] * FT * 1000.0)),
-            _i16(x[3] * FT * 100.0), _i16(x[4] * FT * 100.0), _i16(x[5] * FT * 100.0),  # cm/s, saturated
-            min(65535, int(round(s["airspeed"] * FT * 100.0))), min(65535, int(round(s["airspeed"] * FT * 100.0))),
-            _i16(s["ax"] * FT / G0 * 1000.0), _i16(s["ay"] * FT / G0 * 1000.0), _i16(s["az"] * FT / G0 * 1000.0))
-        updated = 0x3F  # accelerometer and gyro axes
-        sensor = self.mav.hil_sensor_encode(
-            t_us, s["ax"] * FT, s["ay"] * FT, s["az"] * FT, s["p"], s["q"], s["r"], 0.0, 0.0, 0.0,
-            0.0, 0.0, 0.0, 0.0, updated, 0)
-        self._send(t_us, state, sensor)   # the state first: the FCU steps on HIL_SENSOR
+        p, q, r, ax, ay, az = s["p"], s["q"], s["r"], s["ax"], s["ay"], s["az"]
+        tas = min(65535, round(s["airspeed"] * FT * 100.0))
+        st, se = self._state, self._sensor
+        st.time_usec, st.attitude_quaternion = t_us, _quat(s["phi"], s["theta"], s["psi"])
+        st.rollspeed, st.pitchspeed, st.yawspeed = p, q, r
+        st.alt = round(s["altitude"] * FT * 1000.0)
+        st.vx, st.vy, st.vz = _i16(x[3] * FT * 100.0), _i16(x[4] * FT * 100.0), _i16(x[5] * FT * 100.0)  # cm/s
+        st.ind_airspeed = st.true_airspeed = tas
+        st.xacc, st.yacc, st.zacc = (_i16(ax * FT / G0 * 1000.0), _i16(ay * FT / G0 * 1000.0),  # milli-g
+                                     _i16(az * FT / G0 * 1000.0))
+        se.time_usec, se.xgyro, se.ygyro, se.zgyro = t_us, p, q, r
+        se.xacc, se.yacc, se.zacc = ax * FT, ay * FT, az * FT   # m/s^2
+        self._send(t_us, st, se)   # the state first: the FCU steps on HIL_SENSOR
         m = self._recv_until("HIL_ACTUATOR_CONTROLS", t_us, lambda m: m.time_usec == t_us)
-        u = [m.controls[i] * self.limits[i] for i in range(3)]
+        c, lim = m.controls, self.limits
+        u = [c[0] * lim[0], c[1] * lim[1], c[2] * lim[2]]
         if self.lsb is not None:
             u = [round(v / self.lsb["cmd"]) * self.lsb["cmd"] for v in u]
         return u

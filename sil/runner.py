@@ -25,7 +25,9 @@ from .build import Build
 from .scenario import Scenario
 
 MODES = ("inproc", "process")
-GROUND_POLL_TICKS = 8   # read the ground station's socket every 8 ticks (1 MB buffer; the end drains the rest)
+# Read the ground station's socket every 32 ticks (about 13 datagrams of telemetry, 1 MB buffer; the end
+# drains the rest): the per-read cost is paid less often, and the .tlog is the same whenever it is read.
+GROUND_POLL_TICKS = 32
 RAD = math.pi / 180.0
 
 
@@ -154,7 +156,8 @@ def _loop(scenario, mode, build, out_dir, plant, VehicleLost, ground, link, n_ti
           pace) -> RunResult:
     names = ("t", "phi", "theta", "psi", "p", "q", "r", "alpha", "beta", "cmd_elev", "cmd_ail", "cmd_rud",
              "pos_elev", "pos_ail", "pos_rud", "rate_elev", "rate_ail", "rate_rud", "phi_cmd", "q_cmd")
-    tr = np.full((n_ticks + 1, len(names)), np.nan)
+    rows = []   # one tuple of floats per tick, in the order of names
+    no_cmd = (math.nan,) * 3
     setpoints = list(scenario.setpoints)
     sp_next = 0
     phi_cmd = q_cmd = 0.0
@@ -178,41 +181,40 @@ def _loop(scenario, mode, build, out_dir, plant, VehicleLost, ground, link, n_ti
                                  f"command range)")
             sp_next += 1
         s = plant.sensors()
-        x = plant.state
-        row = tr[k]
-        row[0] = t_s
-        row[1:9] = (s["phi"], s["theta"], s["psi"], s["p"], s["q"], s["r"], s["alpha"], s["beta"])
-        row[12:15] = x[12:15]
-        row[15:18] = x[15:18]
-        row[18:20] = (phi_cmd, q_cmd)
+        x = plant.state.tolist()
+        head = (t_s, s["phi"], s["theta"], s["psi"], s["p"], s["q"], s["r"], s["alpha"], s["beta"])
+        tail = (*x[12:18], phi_cmd, q_cmd)   # surface positions and rates, set-points
         why = _diverged(scenario, x, s)
-        if why:
-            diverged, reason, k_end = True, why, k
-            break
-        if k == n_ticks:
+        if why or k == n_ticks:   # the last row: no command
+            rows.append(head + no_cmd + tail)
+            if why:
+                diverged, reason, k_end = True, why, k
             break
         u = link.exchange(k, t_s, t_us, s, x)
-        row[9:12] = u
+        rows.append(head + tuple(u) + tail)
         if k % GROUND_POLL_TICKS == 0:
             ground.poll()   # telemetry is stamped with its own time: when it is read does not matter
         try:
             plant.step(u, T)
         except VehicleLost as exc:
             diverged, reason, k_end = True, str(exc), k + 1
+            rows.append((math.nan,) * len(names))   # the tick the vehicle did not reach
             break
     counts = link.finish(ground)
     wall = time.perf_counter() - wall0
     ground.poll()
     ground.write_tlog()
     counts.update({"gcs_sent": ground.sent, "gcs_received": ground.received, "gcs_bad": ground.bad})
-    traces = {n: tr[: k_end + 1, i].copy() for i, n in enumerate(names)}
+    tr = np.array(rows, dtype=float)
+    traces = {n: tr[:, i].copy() for i, n in enumerate(names)}
     return RunResult(scenario=scenario, mode=mode, numeric=build.numeric, out_dir=out_dir, diverged=diverged,
                      reason=reason, t_end_s=k_end * T, traces=traces, telemetry=_telemetry(ground),
                      counts=counts, wall_s=wall, files=link.files() | {"ground_tlog": str(ground.tlog_path)})
 
 
-def _diverged(scenario: Scenario, x: np.ndarray, s: dict) -> str:
-    if not np.all(np.isfinite(x)):
+def _diverged(scenario: Scenario, x, s: dict) -> str:
+    """Why the run stops at plant state x (a sequence of floats) and sensors s; '' if it goes on."""
+    if not all(map(math.isfinite, x)):
         return "non-finite plant state"
     a, b = abs(s["alpha"]) / RAD, abs(s["beta"]) / RAD
     if not (a <= scenario.abs_alpha_deg):

@@ -46,6 +46,8 @@ class Plant:
         if self._kernel is not None:
             k = self._kernel
             self._c = (k.lib.ghv_step, k.ptr(self._x), k.ptr(self._u), k.ptr(self._P))
+            self._d = np.zeros(sixdof.NSTATE)   # sensors() needs only the auxiliary outputs
+            self._c_aux = (k.lib.ghv_derivative, k.ptr(self._d), k.ptr(self._aux))
 
     # -- set-up ---------------------------------------------------------------------------------------------
     def trim(self, mach: float = 6.0, altitude_ft: float = 80000.0) -> TrimPoint:
@@ -136,6 +138,8 @@ class Plant:
     def sensors(self) -> dict[str, float]:
         """True (noise-free) measurements at the current state; sensors.SensorModel adds errors."""
         if self._kernel is not None:
-            self._kernel.derivative(self._x, self._u, self._P, self._aux)
+            _, px, pu, pp = self._c
+            fn, pd, pa = self._c_aux
+            fn(px, pu, pp, pd, pa)
             return channels(self._x, self._aux)
         return truth(self._x, self._u, self._P)

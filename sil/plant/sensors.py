@@ -25,6 +25,8 @@ from .sixdof import AUX, NAUX, derivative
 CHANNELS = ("p", "q", "r", "phi", "theta", "psi", "ax", "ay", "az", "alpha", "beta", "mach", "qbar",
             "airspeed", "altitude", "elevator", "aileron", "rudder")
 _AUX = {name: i for i, name in enumerate(AUX)}
+_FX, _FY, _FZ, _ALPHA, _BETA, _MACH, _QBAR, _AIRSPEED, _ALTITUDE = (
+    _AUX[n] for n in ("fx", "fy", "fz", "alpha", "beta", "mach", "qbar", "airspeed", "altitude"))
 
 
 def truth(x: np.ndarray, u: np.ndarray, P: np.ndarray) -> dict[str, float]:
@@ -41,13 +43,13 @@ def _wrap(angle: float) -> float:
 
 def channels(x: np.ndarray, a: np.ndarray) -> dict[str, float]:
     """Every channel from a state x (18,) and the derivative's auxiliary outputs a (NAUX,)."""
-    return {"p": float(x[9]), "q": float(x[10]), "r": float(x[11]),
-            "phi": _wrap(float(x[6])), "theta": float(x[7]), "psi": _wrap(float(x[8])),
-            "ax": float(a[_AUX["fx"]]), "ay": float(a[_AUX["fy"]]), "az": float(a[_AUX["fz"]]),
-            "alpha": float(a[_AUX["alpha"]]), "beta": float(a[_AUX["beta"]]), "mach": float(a[_AUX["mach"]]),
-            "qbar": float(a[_AUX["qbar"]]), "airspeed": float(a[_AUX["airspeed"]]),
-            "altitude": float(a[_AUX["altitude"]]),
-            "elevator": float(x[12]), "aileron": float(x[13]), "rudder": float(x[14])}
+    x, a = x.tolist(), a.tolist()   # Python floats: cheaper to index than numpy scalars
+    return {"p": x[9], "q": x[10], "r": x[11],
+            "phi": _wrap(x[6]), "theta": x[7], "psi": _wrap(x[8]),
+            "ax": a[_FX], "ay": a[_FY], "az": a[_FZ],
+            "alpha": a[_ALPHA], "beta": a[_BETA], "mach": a[_MACH],
+            "qbar": a[_QBAR], "airspeed": a[_AIRSPEED], "altitude": a[_ALTITUDE],
+            "elevator": x[12], "aileron": x[13], "rudder": x[14]}
 
 
 @dataclass(frozen=True)
