@@ -9,7 +9,7 @@
 #error "ghv_lon: generated for crm_runtime ABI 2"
 #endif
 
-/* Surface limits (position, deg), indexed as out->u: for set_trim and the step. */
+/* Surface position limits, deg (the design file's inputs[].min/max), indexed as out->u: for set_trim and the step. */
 static const float ghv_lon_u_lo[GHV_LON_NU] = { -30.0f };
 static const float ghv_lon_u_hi[GHV_LON_NU] = { 30.0f };
 
@@ -25,7 +25,7 @@ void ghv_lon_reset_adaptation(ghv_lon_t *ctl)
 
 int ghv_lon_set_trim(ghv_lon_t *ctl, const float y_trim[GHV_LON_NY], const float u_trim[GHV_LON_NU])
 {
-    /* Declared ranges of y (design file [ranges]; the step checks them inline). */
+    /* Declared ranges of y (the design file's outputs[].min/max; the step checks them inline). */
     static const float y_lo[GHV_LON_NY] = { -1.0f };
     static const float y_hi[GHV_LON_NY] = { 1.0f };
     if ((crm_all_in_range_f(y_trim, y_lo, y_hi, GHV_LON_NY) == 0) ||
@@ -147,7 +147,7 @@ void ghv_lon_step(ghv_lon_t *ctl, const ghv_lon_in_t *in, ghv_lon_out_t *out)
 
     /* Position and rate limits on the total command (Table 1). */
     {
-        /* rate limits, deg per step */
+        /* rate limits, deg per step (inputs[].rate_max / flight_code.rate_hz) */
         static const float du[GHV_LON_NU] = { 0.25f };
         for (i = 0u; i < GHV_LON_NU; ++i) {
             out->u[i] = crm_limit_f(ctl->u_trim[i] + uc[i], ctl->u_prev[i], ghv_lon_u_lo[i], ghv_lon_u_hi[i], du[i],
