@@ -1,5 +1,6 @@
 # SIL (issue 5): `make sil` flies the paper's three scenarios (Sec. V-C) with the float32 flight code;
-# `make sil-fixed` the same with the fixed-point back-end; `make sil-process` in separate-process mode.
+# `make sil-fixed` the same with the fixed-point back-end; `make sil-process` in separate-process mode, on one
+# CPU (crmgen sil run --one-core: the lockstep ping-pong is 3x faster without cross-core wake-ups).
 # Each does its own set-up (venv + Debian packages via setup-sil) and generates its own flight code into
 # build/sil/gen/<numeric> (never build/gen, which `make codegen` owns).
 SIL_DESIGN ?= vehicles/ghv_m6_80kft_linearized.toml
@@ -16,7 +17,8 @@ sil-fixed: setup-sil
 	$(CRMGEN) sil run $(SIL_SCENARIOS) --design $(SIL_DESIGN) --numeric fixed --out $(SIL_OUT)
 
 sil-process: setup-sil
-	$(CRMGEN) sil run $(SIL_SCENARIOS) --design $(SIL_DESIGN) --numeric float32 --mode process --out $(SIL_OUT)
+	$(CRMGEN) sil run $(SIL_SCENARIOS) --design $(SIL_DESIGN) --numeric float32 --mode process --one-core \
+	    --out $(SIL_OUT)
 
 # The same uncertain scenarios with other readings of the paper's set-up (scenarios/variants/): the FCU
 # working about the nominal trim, and C_l scaled on the control terms as well.

@@ -41,6 +41,10 @@ def register(subparsers) -> None:
     r.add_argument("--gcs-mirror", default=None, metavar="127.0.0.1:PORT",
                    help="also send the telemetry to an outside ground station, e.g. MAVProxy with "
                         "--master=udpin:127.0.0.1:PORT (use with --pace 1 to watch live)")
+    r.add_argument("--one-core", action="store_true",
+                   help="run the simulator and the FCU process on one CPU (the lowest this process may use): the "
+                        "lockstep then costs no cross-core wake-up per message (separate-process mode about 3x "
+                        "faster on a 2-core VM); the results do not change")
     r.set_defaults(func=cmd_run)
     b = sub.add_parser("build", help="generate the codecs and build the FCU")
     common(b)
@@ -90,6 +94,9 @@ def cmd_run(args: argparse.Namespace) -> int:
     names = [s.name for s in scenarios]
     if len(set(names)) != len(names):
         raise ScenarioError(f"{scenarios[0].path}: two scenarios named the same ({', '.join(names)})")
+    if args.one_core:
+        import os
+        os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})   # the FCU process inherits it
     b = _build(args)
     out = Path(args.out) if args.numeric == "float32" else Path(args.out) / args.numeric
     if args.mode == "process":

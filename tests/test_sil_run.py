@@ -181,6 +181,22 @@ def test_crmgen_sil_run_writes_metrics_plots_and_summary(fcu_build, tmp_path):
     assert "| phi_rmse_deg |" in (tmp_path / "summary.md").read_text()
 
 
+def test_one_core_changes_the_speed_of_a_separate_process_run_not_its_logs(fcu_build, adaptive, tmp_path):
+    import subprocess
+    import sys
+
+    from sil_support import ROOT
+
+    proc = subprocess.run([sys.executable, "-m", "generator.cli", "sil", "run", str(adaptive.path), "--gen",
+                           str(fcu_build.gen), "--out", str(tmp_path / "pinned"), "--duration", "0.5", "--mode",
+                           "process", "--one-core"], capture_output=True, text=True, cwd=ROOT)
+    assert proc.returncode == 0, proc.stderr
+    free = runner.run(adaptive, fcu_build, tmp_path / "free", mode="process", duration_s=0.5)
+    pinned = tmp_path / "pinned" / "process" / adaptive.name
+    for name in ("hil.tlog", "ground.tlog"):
+        assert (pinned / name).read_bytes() == (free.out_dir / name).read_bytes(), name
+
+
 def test_an_outside_ground_station_gets_every_telemetry_packet(fcu_build, adaptive, tmp_path):
     import socket
 
