@@ -102,22 +102,6 @@ float crm_limit_f(float cmd, float prev, float lo, float hi, float du, uint32_t 
     return out;
 }
 
-unsigned crm_accept_f(const float x[], float hold[], uint32_t faults[], const float lo[], const float hi[],
-                      unsigned n)
-{
-    unsigned rejected = 0u;
-    unsigned i;
-    for (i = 0u; i < n; ++i) {
-        if (crm_in_range_f(x[i], lo[i], hi[i]) != 0) {
-            hold[i] = x[i];
-        } else {
-            crm_count(&faults[i]);
-            ++rejected;
-        }
-    }
-    return rejected;
-}
-
 int crm_all_in_range_f(const float x[], const float lo[], const float hi[], unsigned n)
 {
     unsigned i;
@@ -151,31 +135,4 @@ int32_t crm_limit_q(int32_t cmd, int32_t prev, int32_t lo, int32_t hi, int32_t d
         /* within the rate limit */
     }
     return out;
-}
-
-unsigned crm_accept_q(const int32_t x[], int32_t hold[], uint32_t faults[], const int32_t lo[], const int32_t hi[],
-                      unsigned n)
-{
-    unsigned rejected = 0u;
-    unsigned i;
-    for (i = 0u; i < n; ++i) {
-        if ((x[i] >= lo[i]) && (x[i] <= hi[i])) {
-            hold[i] = x[i];
-        } else {
-            crm_count(&faults[i]);
-            ++rejected;
-        }
-    }
-    return rejected;
-}
-
-int crm_all_in_range_q(const int32_t x[], const int32_t lo[], const int32_t hi[], unsigned n)
-{
-    unsigned i;
-    for (i = 0u; i < n; ++i) {
-        if ((x[i] < lo[i]) || (x[i] > hi[i])) {
-            return 0;
-        }
-    }
-    return 1;
 }

@@ -66,12 +66,6 @@ static inline int crm_in_range_f(float x, float lo, float hi)
  * Cost: 4 to 6 compares. Out of line: one copy serves every surface of every axis. */
 float crm_limit_f(float cmd, float prev, float lo, float hi, float du, uint32_t *status);
 
-/* Input validation of n values against their declared ranges: for each i, x[i] within [lo[i], hi[i]]
- * (NaN and +-Inf fail) is copied to hold[i]; otherwise hold[i] is kept and faults[i] counted.
- * Returns the number of values rejected. Cost: 2 compares per value. */
-unsigned crm_accept_f(const float x[], float hold[], uint32_t faults[], const float lo[], const float hi[],
-                      unsigned n);
-
 /* 1 if every x[i] is within [lo[i], hi[i]] (NaN and +-Inf fail), else 0. */
 int crm_all_in_range_f(const float x[], const float lo[], const float hi[], unsigned n);
 
@@ -136,13 +130,6 @@ static inline int32_t crm_sub_sat32(int32_t a, int32_t b)
 /* Position then rate limit of a raw fixed-point command (same contract as crm_limit_f, no NaN case).
  * Out of line, like crm_limit_f. */
 int32_t crm_limit_q(int32_t cmd, int32_t prev, int32_t lo, int32_t hi, int32_t du, uint32_t *status);
-
-/* Input validation of n raw values (the contract of crm_accept_f without the NaN case). */
-unsigned crm_accept_q(const int32_t x[], int32_t hold[], uint32_t faults[], const int32_t lo[], const int32_t hi[],
-                      unsigned n);
-
-/* 1 if every x[i] is within [lo[i], hi[i]], else 0. */
-int crm_all_in_range_q(const int32_t x[], const int32_t lo[], const int32_t hi[], unsigned n);
 
 /* Clamp to [-lim, lim] (lim >= 0); returns 1 if it clamped. */
 static inline int crm_clamp_sym_q(int32_t *x, int32_t lim)

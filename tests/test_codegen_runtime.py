@@ -24,6 +24,8 @@ def rt(tmp_path_factory):
         int32_t rt_rshift_rnd64(int64_t acc, unsigned s);
         int32_t rt_sat32(int64_t x);
         float rt_limit_f(float cmd, float prev, float lo, float hi, float du, uint32_t *status);
+        int crm_all_in_range_f(const float x[], const float lo[], const float hi[], unsigned n);
+        void crm_project_f(float t[], unsigned count, float sumsq, float bound);
     """)
     ffi.set_source("_crm_rt_test", """
         #include "crm_runtime.h"
@@ -94,3 +96,30 @@ def test_float_limiter_never_emits_nan_or_out_of_limit(rt):
             assert -30.0 <= u <= 30.0 and abs(u - prev) <= 0.25 + 1e-6
     st[0] = 0
     assert rt.lib.rt_limit_f(float("nan"), float("nan"), -30.0, 30.0, 0.25, st) == -30.0   # broken contract: still in limits
+
+
+def test_range_check_of_a_vector_fails_on_any_value_outside_nan_or_inf(rt):
+    lo, hi = [-1.0, 0.0, -3.0], [1.0, 2.0, 3.0]
+    ok = rt.lib.crm_all_in_range_f
+    assert ok([-1.0, 2.0, 0.0], lo, hi, 3) == 1                  # the bounds themselves are inside
+    for i in range(3):
+        for bad in (lo[i] - 0.01, hi[i] + 0.01, math.nan, math.inf, -math.inf):
+            x = [0.5, 1.0, 0.0]
+            x[i] = bad
+            assert ok(x, lo, hi, 3) == 0, (i, bad)
+    assert ok([math.nan], lo, hi, 0) == 1                        # n = 0 reads nothing
+
+
+def test_float_projection_of_a_matrix_lands_inside_the_ball(rt):
+    rng = np.random.default_rng(3)
+    for _ in range(500):
+        bound = float(np.float32(10.0 ** rng.uniform(-2, 3)))
+        t = (rng.standard_normal(10) * bound * rng.uniform(0.5, 50.0)).astype(np.float32)
+        sumsq = float(np.sum(t.astype(np.float32) * t, dtype=np.float32))
+        if not sumsq > bound * bound:
+            continue
+        buf = rt.ffi.new("float[]", [float(v) for v in t])
+        rt.lib.crm_project_f(buf, 10, sumsq, bound)
+        got = np.array([buf[i] for i in range(10)], dtype=np.float64)
+        assert math.sqrt(float(np.sum(got * got))) <= bound * (1.0 + 1e-6)
+        np.testing.assert_allclose(got, t * (bound / math.sqrt(sumsq)), rtol=1e-5, atol=1e-30)
