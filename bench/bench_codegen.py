@@ -78,20 +78,24 @@ MAC_LINE = re.compile(r"^\s*((xn|s|ey|g|z|v|uc)\[\d+\] \+?= |acc \+?= |ctl->thet
                       r"int64_t t = |\(int64_t\)crm_rshift_rnd64\(\(int64_t\)g)")
 
 
-def callgrind_ir(out: Path, prefix: str, data: bytes) -> tuple[float, float]:
-    """Instructions per step of P_step with its callees, and the part spent on the MAC rows' source lines
-    (-g does not change gcc's code; the rows' rounding and saturation, inlined from crm_runtime.h, count as
-    the rest)."""
+def build_driver(out: Path, prefix: str) -> str:
+    """The host step driver of one axis (x86-64 gcc -O2; -g does not change gcc's code, it gives callgrind
+    the source lines)."""
+    exe = f"drv_{prefix}"
     sh(["gcc", "-std=c99", "-O2", "-g", f'-DHEADER="{prefix}.h"', f"-DPFX={prefix}", "drv.c", f"{prefix}.c",
-        "crm_runtime.c", "-o", f"drv_{prefix}"], out)
-    cg = out / f"callgrind.{prefix}.out"
+        "crm_runtime.c", "-o", exe], out)
+    return exe
+
+
+def callgrind_ir(out: Path, exe: str, prefix: str, data: bytes, kind: str) -> tuple[float, float]:
+    """Instructions per step of P_step with its callees, and the part spent on the MAC rows' source lines
+    (the rows' rounding and saturation, inlined from crm_runtime.h, count as the rest)."""
+    cg = out / f"callgrind.{prefix}.{kind}.out"
     r = subprocess.run(["valgrind", "--tool=callgrind", f"--callgrind-out-file={cg}",
-                        f"--toggle-collect={prefix}_step", f"./drv_{prefix}"], cwd=out, input=data,
-                       capture_output=True)
-    if r.returncode not in (0,):
+                        f"--toggle-collect={prefix}_step", f"./{exe}"], cwd=out, input=data, capture_output=True)
+    if r.returncode != 0:
         raise SystemExit(f"bench_codegen: valgrind failed: {r.stderr.decode()[-1000:]}")
-    text = cg.read_text()
-    m = re.search(r"^summary:\s+(\d+)", text, re.M) or re.search(r"^totals:\s+(\d+)", text, re.M)
+    m = re.search(r"^summary:\s+(\d+)", cg.read_text(), re.M) or re.search(r"^totals:\s+(\d+)", cg.read_text(), re.M)
     ann = sh(["callgrind_annotate", "--auto=no", "--show-percs=no", "--threshold=100", str(cg), f"{prefix}.c"],
              out).stdout
     rows = 0
@@ -117,14 +121,26 @@ def _worst_stack(fn: str, nodes: dict, edges: dict) -> int:
     return nodes.get(fn, 0) + max((_worst_stack(c, nodes, edges) for c in edges.get(fn, ()) if c != fn), default=0)
 
 
-def m4_sizes(out: Path, prefix: str) -> dict:
+def _m4_object(out: Path, src: str, obj: str, nodes: dict, edges: dict) -> list[str]:
+    """Compile src for the M4 (-Os), add its call graph to nodes/edges; the text/data/bss of the object."""
+    sh(["arm-none-eabi-gcc", "-std=c99", *M4, "-Os", "-ffunction-sections", "-fdata-sections", "-fcallgraph-info=su",
+        "-c", src, "-o", obj], out)
+    _callgraph((out / (obj[:-2] + ".ci")).read_text(), nodes, edges)
+    return sh(["arm-none-eabi-size", obj], out).stdout.splitlines()[1].split()
+
+
+def runtime_graph(out: Path) -> tuple[int, dict, dict]:
+    """crm_runtime on the M4, once per back-end: its text and its call graph (shared by every axis)."""
     nodes: dict = {}
     edges: dict = {}
-    for src, obj in ((f"{prefix}.c", f"{prefix}.m4.o"), ("crm_runtime.c", "rt.m4.o")):
-        sh(["arm-none-eabi-gcc", "-std=c99", *M4, "-Os", "-ffunction-sections", "-fdata-sections",
-            "-fcallgraph-info=su", "-c", src, "-o", obj], out)
-        _callgraph((out / (obj[:-2] + ".ci")).read_text(), nodes, edges)
-    sz = sh(["arm-none-eabi-size", f"{prefix}.m4.o"], out).stdout.splitlines()[1].split()
+    sz = _m4_object(out, "crm_runtime.c", "rt.m4.o", nodes, edges)
+    return int(sz[0]), nodes, edges
+
+
+def m4_sizes(out: Path, prefix: str, rt_nodes: dict, rt_edges: dict) -> dict:
+    nodes = dict(rt_nodes)
+    edges = {k: set(v) for k, v in rt_edges.items()}
+    sz = _m4_object(out, f"{prefix}.c", f"{prefix}.m4.o", nodes, edges)
     (out / "sizeof.c").write_text(SIZEOF)
     sh(["arm-none-eabi-gcc", "-std=c99", *M4, "-Os", f'-DHEADER="{prefix}.h"', f"-DPFX={prefix}", "-c", "sizeof.c",
         "-o", "sizeof.o"], out)
@@ -132,13 +148,6 @@ def m4_sizes(out: Path, prefix: str) -> dict:
     ctl = int(re.search(r"^\S+\s+(\S+)\s+\w\s+sizeof_ctl", nm, re.M).group(1), 16)
     return {"text": int(sz[0]), "data": int(sz[1]), "bss": int(sz[2]), "stack": _worst_stack(f"{prefix}_step", nodes, edges),
             "ctl": ctl}
-
-
-def runtime_size(out: Path) -> dict:
-    sh(["arm-none-eabi-gcc", "-std=c99", *M4, "-Os", "-ffunction-sections", "-c", "crm_runtime.c", "-o", "rt.m4.o"],
-       out)
-    sz = sh(["arm-none-eabi-size", "rt.m4.o"], out).stdout.splitlines()[1].split()
-    return {"text": int(sz[0])}
 
 
 def main() -> int:
@@ -159,26 +168,30 @@ def main() -> int:
         out = OUT / numeric
         write_outputs(out, gen.files, gen.manifest)
         (out / "drv.c").write_text(DRIVER)
+        rt_text, rt_nodes, rt_edges = runtime_graph(out)
         for r in gen.axes:
-            ipstep, in_rows = callgrind_ir(out, r.prefix, inputs(r, numeric, "scenario"))
-            stress, _ = callgrind_ir(out, r.prefix, inputs(r, numeric, "stress"))
+            exe = build_driver(out, r.prefix)
+            ipstep, in_rows = callgrind_ir(out, exe, r.prefix, inputs(r, numeric, "scenario"), "scenario")
+            stress, _ = callgrind_ir(out, exe, r.prefix, inputs(r, numeric, "stress"), "stress")
             macs = r.ir["macs"]
             ipm = ipstep / macs["nonzero"]
-            s = m4_sizes(out, r.prefix)
+            s = m4_sizes(out, r.prefix, rt_nodes, rt_edges)
             ram = s["ctl"] + s["stack"]
-            rows.append(f"{r.name:<13}{numeric:<9}{in_rows / macs['nonzero']:>9.2f}{ipstep - in_rows:>9.1f}")
+            rows.append(f"{r.name:<13}{numeric:<9}{in_rows / macs['nonzero']:>9.2f}"
+                        f"{in_rows / macs['nonzero'] / TARGET_IPM:>7.2f}{ipstep - in_rows:>9.1f}")
             print(f"{r.name:<13}{numeric:<9}{ipstep:>10.1f} [{stress:>6.1f}]{macs['nonzero']:>8d}/{macs['dense']:<6d}{ipm:>11.2f}"
                   f"{ipm / TARGET_IPM:>7.2f}{s['text']:>7d}{s['data']:>6d}{s['bss']:>5d}{s['stack']:>7d}{s['ctl']:>6d}"
                   f"{ram:>6d}{max(s['text'] / TARGET_TEXT, ram / TARGET_RAM):>7.2f}")
-            worst = max(worst, ipm / TARGET_IPM, s["text"] / TARGET_TEXT, ram / TARGET_RAM)
-        rt = runtime_size(out)
+            # the verdict also holds the stress run (the worst step) to the target
+            worst = max(worst, max(ipstep, stress) / macs["nonzero"] / TARGET_IPM, s["text"] / TARGET_TEXT,
+                        ram / TARGET_RAM)
         print(f"  crm_runtime ({numeric} build, shared by all axes, gc-sections keeps what is used): "
-              f"text {rt['text']} B")
+              f"text {rt_text} B")
     print("where the instructions go (scenario run): the MAC rows' source lines per nonzero MAC, and the rest of the "
           "step (input checks, rounding and saturation, limits, status, counters)")
-    print(f"{'axis':<13}{'numeric':<9}{'rows/MAC':>9}{'rest':>9}")
+    print(f"{'axis':<13}{'numeric':<9}{'rows/MAC':>9}{'ratio':>7}{'rest':>9}")
     print("\n".join(rows))
-    print(f"worst ratio to target: {worst:.2f} ({'met' if worst <= 1.0 else 'NOT met'})")
+    print(f"worst ratio to target (scenario and stress runs, text, RAM): {worst:.2f} ({'met' if worst <= 1.0 else 'NOT met'})")
     return 0
 
 
