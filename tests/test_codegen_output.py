@@ -85,7 +85,7 @@ def test_manifest_lists_files_prefixes_backend_rate_hash_and_formats(tmp_path):
     gen = ghv_generated("fixed")
     write(gen, tmp_path)
     man = json.loads((tmp_path / "manifest.json").read_text())
-    assert man["numeric"] == "fixed" and man["rate_hz"] == 400.0 and man["runtime_abi"] == 1
+    assert man["numeric"] == "fixed" and man["rate_hz"] == 400.0 and man["runtime_abi"] == ABI
     assert man["design_sha256"] == ghv_design()["design_sha256"]
     names = {f["path"] for f in man["files"]}
     assert {"ghv_lon.h", "ghv_lon.c", "crm_runtime.h", "crm_runtime.c"} <= names

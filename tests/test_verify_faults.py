@@ -89,7 +89,7 @@ def test_parameter_drift_with_the_dead_zone_design_does_not_grow_theta(tmp_path)
     b = campaign._build("float32", own, campaign.OUT / own.stem)
     r = faults.run(fs, b, tmp_path, duration_s=30.0)
     assert not r.diverged, r.reason
-    assert campaign.verdict(r, None, campaign.theta_bounds(own)) == []
+    assert campaign.verdict(r, None, campaign.theta_bounds(own, campaign.OUT / own.stem)) == []
     assert campaign.growth(r) == {"lon": 0.0, "lat": 0.0}
 
 

@@ -37,9 +37,10 @@ def _build(numeric: str, design: Path, out: Path = OUT):
         return silbuild.build(gen, out / f"sil-{numeric}")
 
 
-def theta_bounds(design: Path = DESIGN) -> dict[str, float]:
-    """Projection bound of ||Theta||_F per axis role (lon, lat), from the fixed-point manifest's Theta format."""
-    m = manifest(codegen("fixed", design, OUT))
+def theta_bounds(design: Path = DESIGN, out: Path = OUT) -> dict[str, float]:
+    """Projection bound of ||Theta||_F per axis role (lon, lat), from the fixed-point manifest's Theta format
+    (generated into ``out``: a design other than the default uses a directory of its own, as _build does)."""
+    m = manifest(codegen("fixed", design, out))
     out = {}
     for name, ax in m["axes"].items():
         out["lon" if name.startswith("lon") else "lat"] = float(ax["formats"]["theta"][0]["bound"])
@@ -194,11 +195,12 @@ def campaign(numerics=NUMERICS, drift_numerics=("float32",), names=None, drift_s
             own = Path(fs.design) if fs.design else None
             b = _build(numeric, own, OUT / own.stem) if own else _build(numeric, design)
             r = faults.run(fs, b, out / numeric / fs.name, duration_s=drift_s)
-            drift.append((r, verdict(r, None, theta_bounds(own) if own else bounds)))
+            own_bounds = theta_bounds(own, OUT / own.stem) if own else bounds
+            drift.append((r, verdict(r, None, own_bounds), own_bounds))
     return rows, drift
 
 
-def report(rows, drift, path: Path, bounds: dict) -> str:
+def report(rows, drift, path: Path) -> str:
     L = ["# SIL fault scenarios", "",
          f"Design {rel(DESIGN)}; base flight: each scenario's `base` (the paper's Figure 4 case: uncertain plant, "
          "adaptation on, 45 deg roll step at 0.5 s). Faults injected between the plant's nodes and the FCU "
@@ -220,7 +222,7 @@ def report(rows, drift, path: Path, bounds: dict) -> str:
         L += ["", "Set-point answers (CRM_SETPOINT_ACK result, 0 accepted): " + "; ".join(
             f"{r.scenario.name}/{r.numeric}: {r.setpoint_acks}" for r, *_ in rows
             if any(k.startswith("fault") for k in r.setpoint_acks))]
-    for r, bad in drift:
+    for r, bad, bounds in drift:
         th_lon, th_lat = r.traces["theta_norm_lon"], r.traces["theta_norm_lat"]
         L += ["", f"## Parameter drift: {r.scenario.name} ({r.numeric})", "",
               f"{r.scenario.description}. Flown {r.t_end_s:g} s; "
@@ -266,19 +268,18 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--drift-s", type=float, help="shorten the drift run (s)")
     args = ap.parse_args(argv)
     try:
-        bounds = theta_bounds()
         rows, drift = campaign(tuple(args.numeric or NUMERICS), tuple(args.drift_numeric or ("float32",)),
                                args.only, args.drift_s)
     except (VerifyError, OSError, ValueError, RuntimeError) as exc:
         print(f"verify.faults: {exc}", file=sys.stderr)
         return 2
     SIL_OUT.mkdir(parents=True, exist_ok=True)
-    for r, _ in drift:
+    for r, _, bounds in drift:
         plot_drift(r, bounds, SIL_OUT / drift_png(r))
     path = SIL_OUT / "faults.md"
-    print(report(rows, drift, path, bounds), end="")
+    print(report(rows, drift, path), end="")
     print(f"report: {rel(path)}")
-    failed = [r.scenario.name for r, _, bad, _ in rows if bad] + [r.scenario.name for r, bad in drift if bad]
+    failed = [r.scenario.name for r, _, bad, _ in rows if bad] + [r.scenario.name for r, bad, _ in drift if bad]
     if failed:
         print(f"verify.faults: FAILED: {', '.join(failed)}", file=sys.stderr)
         return 1

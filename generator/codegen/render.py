@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import re
 from pathlib import Path
 
 import jinja2
@@ -12,6 +13,8 @@ ROOT = Path(__file__).resolve().parents[2]
 TEMPLATES = ROOT / "templates"
 RUNTIME = ROOT / "c_runtime"
 RUNTIME_FILES = ("crm_runtime.h", "crm_runtime.c")
+# The runtime ABI the generated code is checked against at compile time: the runtime header's own number.
+RUNTIME_ABI = int(re.search(r"^#define CRM_RUNTIME_ABI (\d+)$", (RUNTIME / "crm_runtime.h").read_text(), re.M).group(1))
 
 
 def pairs(ir: dict) -> list[tuple[str, str]]:
@@ -29,7 +32,7 @@ def environment() -> jinja2.Environment:
 def render_axis(ir: dict, env: jinja2.Environment | None = None) -> dict[str, tuple[str, str]]:
     """{output file: (template, text)} for one axis."""
     env = env or environment()
-    return {out: (tpl, env.get_template(tpl).render(**ir)) for tpl, out in pairs(ir)}
+    return {out: (tpl, env.get_template(tpl).render(**ir, runtime_abi=RUNTIME_ABI)) for tpl, out in pairs(ir)}
 
 
 def sha256_text(text: str | bytes) -> str:
