@@ -37,28 +37,44 @@ def frac_for(bound: float, guard: int = 1, limit: float = I32) -> int:
     return min(FRAC_MAX, math.floor(math.log2(limit / (bound * (1.0 + 1e-9)))) - guard)
 
 
-def l1_bounds(A: np.ndarray, B: np.ndarray, wmax: np.ndarray, tol: float = 1e-12) -> np.ndarray:
-    """Upper bounds on |x_i| for x+ = A x + B w, x0 = 0, |w_j| <= wmax_j: sum_k |A^k B| wmax.
+def l1_series(A: np.ndarray, B: np.ndarray, tol: float = 1e-12, block: int = 256) -> tuple[np.ndarray, np.ndarray, float]:
+    """The power series of a stable x+ = A x + B w: (sum_k |A^k B|, sum_k |A^k|, q), summed over k < K where K
+    is the first power with q = ||A^K||_inf < tol. With them, for any input bound wmax, sum_k |A^k B| wmax
+    and sum_k |A^k| d (quantisation disturbance d) follow without another pass (l1_bound).
 
-    The sum runs until ||A^k||_inf < tol; the tail beyond is bounded by a geometric series in
-    q = ||A^K||_inf < 1 for the block length K reached.
+    The powers are formed a block at a time (A^j A^(bK) for j < block, one batched product), not one by one.
     """
     n = A.shape[0]
-    acc = np.zeros(n)
-    P = np.eye(n)
-    blk = None
-    for k in range(2_000_000):
-        acc += np.abs(P @ B) @ wmax
-        P = P @ A
-        nrm = float(np.max(np.sum(np.abs(P), axis=1)))
-        if nrm < tol:
-            blk = k + 1
-            break
-    if blk is None:
-        raise CrmgenError("range analysis: the discrete CRM does not decay (is it stable?)")
-    # Tail sum_{k >= K} |A^k B| w <= sum_{r >= 1} q^r * (sum_{k < K} |A^k B| w)  elementwise-in-norm:
-    head = float(np.max(acc))
-    return acc + nrm / (1.0 - nrm) * head
+    pw = [np.eye(n)]
+    for _ in range(block - 1):
+        pw.append(pw[-1] @ A)
+    pw = np.stack(pw)                       # A^0 .. A^(block-1)
+    step = pw[-1] @ A                       # A^block
+    SB = np.zeros((n, B.shape[1]))
+    SA = np.zeros((n, n))
+    P = np.eye(n)                           # A^(start of the block)
+    for _ in range(2_000_000 // block):
+        Pk = pw @ P
+        absP = np.abs(Pk)
+        norms = absP.sum(axis=2).max(axis=1)
+        small = np.flatnonzero(norms[1:] < tol)
+        j = int(small[0]) + 1 if small.size else block      # terms of this block that enter the sum
+        SB += np.abs(Pk[:j] @ B).sum(axis=0)
+        SA += absP[:j].sum(axis=0)
+        if small.size:
+            return SB, SA, float(norms[j])
+        q_next = step @ P
+        if float(np.max(np.sum(np.abs(q_next), axis=1))) < tol:
+            return SB, SA, float(np.max(np.sum(np.abs(q_next), axis=1)))
+        P = q_next
+    raise CrmgenError("range analysis: the discrete CRM does not decay (is it stable?)")
+
+
+def l1_bound(S: np.ndarray, w: np.ndarray, q: float) -> np.ndarray:
+    """Upper bounds on |x_i| for x+ = A x + B w, x0 = 0, |w_j| <= w_j, from S = sum_{k<K} |A^k B| (l1_series):
+    S w plus the tail, bounded by a geometric series in q = ||A^K||_inf < 1 over the head's largest entry."""
+    head = S @ w
+    return head + q / (1.0 - q) * float(np.max(head))
 
 
 @dataclass
@@ -184,7 +200,8 @@ def analyse(d: DiscreteAxis, st: Step | None = None) -> Formats:
     Amm = st.M[:n, :n]
     Bw = st.M[:n, n:]
     wmax = np.concatenate([Bxe, z_abs, span, Bv])
-    Bxm = l1_bounds(Amm, Bw, wmax) * (1.0 + 1e-6)
+    SB, SA, q_tail = l1_series(Amm, Bw)     # one pass serves the bounds below and the quantisation ones
+    Bxm = l1_bound(SB, wmax, q_tail) * (1.0 + 1e-6)
     B["xm"], F["xm"] = Bxm.tolist(), [frac_for(b) for b in Bxm]
     yfull = np.concatenate([span, Bxe])
     Bey = yfull + np.abs(st.Cy) @ Bxm
@@ -237,7 +254,7 @@ def analyse(d: DiscreteAxis, st: Step | None = None) -> Formats:
             e = F["xc"][i] + r.shift - F[ref[0]][ref[1]] + (r.fine_shift if ref in fine_refs else 0)
             err += 2.0 ** -(e + 1) * B[ref[0]][ref[1]]         # half an LSB of the integer coefficient
         dist[i] = 2.0 ** -(F["xc"][i] + 1) + err              # + the row's own rounding
-    Bxm_q = l1_bounds(Amm, np.hstack([Bw, np.eye(n)]), np.concatenate([wmax, dist])) * (1.0 + 1e-6)
+    Bxm_q = l1_bound(np.hstack([SB, SA]), np.concatenate([wmax, dist]), q_tail) * (1.0 + 1e-6)
     for i in range(n):
         if Bxm_q[i] * 2.0 ** F["xm"][i] >= 2.0 ** 31:
             raise CrmgenError(f"fixed point: x_m[{i}] bound {Bxm_q[i]:.6g} with quantisation exceeds its format "
@@ -247,7 +264,7 @@ def analyse(d: DiscreteAxis, st: Step | None = None) -> Formats:
     # dy, v as computed): the l1 norm of
     # the CRM applied to the same quantisation disturbance. It includes the dead band of the slow modes
     # (a state decaying with pole lambda stops within about 0.5 / (1 - lambda) LSB).
-    xm_err = l1_bounds(Amm, np.eye(n), dist).tolist()
+    xm_err = l1_bound(SA, dist, q_tail).tolist()
     B["xc"] = B["xm"] + B["xe"]
     B["xn"] = B["xc"]
     theta_shift = [[F["g"][i] + fs - ftheta for j in range(m)] for i in range(n)]
