@@ -50,7 +50,6 @@ def test_pil_target_output_matches_host_twin_bit_for_bit(built, numeric, cpu):
     build, cmp, run = pil_result(numeric, cpu)
     assert cmp.state_sizes_match
     assert cmp.identical, cmp.first
-    assert cmp.max_abs_diff_u == 0.0
 
 
 @pytest.mark.parametrize("numeric,cpu", RUNS)

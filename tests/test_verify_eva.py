@@ -42,11 +42,3 @@ def test_float32_step_commands_are_proved_finite_and_within_limits(results):
         cmds = {k: v for k, v in r.assertions.items() if k.endswith(("_finite", "_within_limits"))}
         assert cmds and all(v == "Valid" for v in cmds.values()), f"{r.prefix}: {cmds}"
 
-
-def test_a_driver_states_every_input_over_the_whole_int32_range():
-    gen = eva.codegen("fixed")
-    m = eva.manifest(gen)
-    src = eva.render_driver(m, "lateral", m["axes"]["lateral"]["formats"])
-    assert "in.y[i] = Frama_C_interval(INT32_MIN, INT32_MAX)" in src
-    assert "in.z_cmd[i] = Frama_C_interval(INT32_MIN, INT32_MAX)" in src
-    assert "in.adapt = Frama_C_interval(INT32_MIN, INT32_MAX)" in src

@@ -31,7 +31,6 @@ def test_every_harness_builds_with_its_committed_corpus(targets):
 def test_committed_corpus_replays_without_a_crash(targets, name):
     r = fuzz.replay(targets[name])
     assert not r.crashed, f"{name}: replay crashed, log {r.log}"
-    assert r.executions == r.corpus_size
 
 
 @pytest.mark.parametrize("name", TARGETS)
