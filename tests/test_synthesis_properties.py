@@ -4,7 +4,7 @@ import re
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, note, settings
+from hypothesis import HealthCheck, assume, given, note, settings
 from hypothesis import strategies as st
 
 from generator.errors import SynthesisError
@@ -39,7 +39,7 @@ def test_every_certificate_item_holds_on_random_tall_plants(tmp_path_factory, ca
         # returns a point inside the strict LMI in double precision. It must say so, with cond(P).
         cond = float(re.search(r"cond\(P\) = ([0-9.e+]+)", str(exc)).group(1))
         assert cond > 1e8, str(exc)
-        return
+        assume(False)   # counted as filtered, not as a pass
     ax = d["axes"]["a"]
     failed = {k: v["value"] for k, v in ax["checks"].items() if not v["ok"]}
     assert not failed
