@@ -1,7 +1,6 @@
 """GHV 6-DOF plant speed: 1 s of flight at the plant's integration rate (2000 Hz, RK4) single (target
 < 10 ms), and 1,000 vehicles stepped together (target: at least 50x cheaper per vehicle than one)."""
 
-import statistics
 import sys
 import time
 
@@ -14,7 +13,7 @@ def best_of(fn, repeats):
         t0 = time.perf_counter()
         fn()
         times.append(time.perf_counter() - t0)
-    return min(times), statistics.median(times)
+    return min(times)
 
 
 def main() -> int:
@@ -42,9 +41,9 @@ def main() -> int:
                 plant.step(u, 1.0 / 400.0)
 
         reps = 7 if backend == "c" else 2
-        t_trim = best_of(lambda: plant.trim(), reps)[0]
-        s_best, s_med = best_of(per_step, reps)
-        f_best, f_med = best_of(per_frame, reps)
+        t_trim = best_of(lambda: plant.trim(), reps)
+        s_best = best_of(per_step, reps)
+        f_best = best_of(per_frame, reps)
         s_best -= t_trim
         f_best -= t_trim
         results[backend] = s_best / steps
@@ -63,11 +62,11 @@ def main() -> int:
     batch.trim()
     t_trim = time.perf_counter() - t0
     k = 100
-    b_best, _ = best_of(lambda: batch.step(batch.u, k / RATE_HZ), 3)
+    b_best = best_of(lambda: batch.step(batch.u, k / RATE_HZ), 3)
     per_vehicle = b_best / k / n
     print(f"batch (numpy) of {n} vehicles, own knobs each: trim {1e3 * t_trim:.0f} ms; "
           f"{1e6 * b_best / k:.0f} us per step of all = {1e6 * per_vehicle:.2f} us per vehicle-step; "
-          f"1 s of flight of all {n}: {b_best / k * steps:.1f} s")
+          f"1 s of flight of all {n}: {b_best / k * steps:.1f} s (target: per vehicle-step, against the two below)")
     for backend, label in (("numpy", "numpy single step (same code, N = 1)"), ("c", "compiled single step")):
         ratio = results[backend] / per_vehicle
         print(f"  per vehicle vs the {label} ({1e6 * results[backend]:.2f} us): {ratio:.1f}x cheaper; "
