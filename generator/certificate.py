@@ -12,9 +12,11 @@ spr_frequency_min_eig             min over the sweep of lambda_min(G(jw) + G(jw)
 spr_high_frequency                lambda_min(-(S1 C (A+LC) B + (.)^T)) > 0: w^2 He G(jw) stays positive as w -> inf
 remark5_crm_hurwitz               max Re eig(A + L C + B Kx^T) < 0
 cond_P                            cond(P) < 1e10 (beyond, the LMI certificate is not meaningful in double)
-norm_L                            ||L||_2 (reported; passes when finite)
-fastest_crm_mode_rad_s            max |eig(A + B Kx^T + L C)|, rad/s (reported; codegen checks its sampling)
 ================================  =====================================================================
+
+Figures reported beside them, without a pass criterion: norm_L = ||L||_2 and fastest_crm_mode_rad_s =
+max |eig(A + B Kx^T + L C)| (the CRM's fastest mode; codegen discretises the CRM exactly, so any is sampled
+correctly, and checks the sampled closed loop instead).
 """
 
 from __future__ import annotations
@@ -30,8 +32,9 @@ def _item(value: float | None, ok: bool) -> dict:
 
 
 def certify(A: np.ndarray, B: np.ndarray, C: np.ndarray, Kx: np.ndarray, S1: np.ndarray, L: np.ndarray,
-            P: np.ndarray, Q: np.ndarray, w_grid: np.ndarray | None = None) -> dict[str, dict]:
-    """Compute every certificate item. Returns {name: {"value": float, "ok": bool}}."""
+            P: np.ndarray, Q: np.ndarray, w_grid: np.ndarray | None = None) -> tuple[dict[str, dict], dict]:
+    """Compute every certificate item and the reported figures: ({name: {"value": float, "ok": bool}},
+    {name: float})."""
     checks: dict[str, dict] = {}
     eigP = np.linalg.eigvalsh(P)
     checks["P_positive_definite"] = _item(eigP[0] / eigP[-1], eigP[0] > 0.0)
@@ -75,7 +78,5 @@ def certify(A: np.ndarray, B: np.ndarray, C: np.ndarray, Kx: np.ndarray, S1: np.
     checks["remark5_crm_hurwitz"] = _item(float(np.max(ev5.real)), np.max(ev5.real) < 0.0)
     condP = float(eigP[-1] / eigP[0]) if eigP[0] > 0.0 else float("inf")
     checks["cond_P"] = _item(condP if np.isfinite(condP) else None, condP < COND_P_MAX)
-    nL = float(np.linalg.norm(L, 2))
-    checks["norm_L"] = _item(nL, np.isfinite(nL))
-    checks["fastest_crm_mode_rad_s"] = _item(float(np.max(np.abs(ev5))), bool(np.all(np.isfinite(ev5))))
-    return checks
+    figures = {"norm_L": float(np.linalg.norm(L, 2)), "fastest_crm_mode_rad_s": float(np.max(np.abs(ev5)))}
+    return checks, figures

@@ -6,7 +6,7 @@ Layout of the object (matrices as lists of rows, infinite margins as null)::
      "axes": {AXIS: {"A","B","C","Bcmd": augmented matrices, "Kx","S1","L","P","X","U","Q": matrices,
                      "Cpz","Dpz", "prefix", "signals": {...}, "adaptive": {...},
                      "margins": {"state_feedback", "output_feedback", "classical", "classical_output_feedback"},
-                     "checks": {NAME: {"value", "ok"}}, "certificate_ok": bool,
+                     "checks": {NAME: {"value", "ok"}}, "figures": {NAME: value}, "certificate_ok": bool,
                      "zeros": [[re, im]...], "warnings": [str], "timing_s": {...}}}}
 
 Downstream code (codegen, SIL) consumes only this object; it never re-runs the synthesis its own way.
@@ -56,7 +56,7 @@ def design_axis(ax: model.Axis) -> dict[str, Any]:
     crm = synthesis.synthesise(ax, aug)
     t0 = time.perf_counter()
     checks = dict(assumptions.checks)
-    cert = certificate.certify(aug.A, aug.B, aug.C, crm.Kx, crm.S1, crm.L, crm.P, crm.Q)
+    cert, figures = certificate.certify(aug.A, aug.B, aug.C, crm.Kx, crm.S1, crm.L, crm.P, crm.Q)
     checks.update(cert)
     t_cert = time.perf_counter() - t0
     t0 = time.perf_counter()
@@ -106,6 +106,7 @@ def design_axis(ax: model.Axis) -> dict[str, Any]:
         "margins": _finite_or_none(mg),
         "reference": _finite_or_none(ax.reference),
         "checks": _finite_or_none(checks),
+        "figures": _finite_or_none(figures),
         "certificate_ok": bool(cert_ok),
         "warnings": warnings,
         "timing_s": timing,

@@ -50,6 +50,8 @@ def render(design: dict[str, Any]) -> str:
         for key in sorted(ax["checks"]):
             item = ax["checks"][key]
             lines.append(f"  {key:34s} {_num(item['value']):>12s}  {'pass' if item['ok'] else 'FAIL'}")
+        for key in sorted(ax["figures"]):
+            lines.append(f"  {key:34s} {_num(ax['figures'][key]):>12s}  (reported)")
         lines.append(f"  certificate: {'PASS' if ax['certificate_ok'] else 'FAIL'}")
         lines.append("")
         ref = ax.get("reference") or {}
