@@ -150,12 +150,9 @@ def check_assumptions(ax: Axis, aug: Augmented) -> AssumptionReport:
     p = C.shape[0]
     rep = AssumptionReport()
 
-    # 2f: tall. Checked first: the rest of the procedure is for tall systems only.
+    # 2f: tall. The design-file loader refuses a square or wide system (model.py, naming the key); the number
+    # is reported with the others.
     rep.checks["assumption_2f_tall"] = {"value": p - m, "ok": p > m}
-    if p <= m:
-        kind = "square" if p == m else "wide"
-        raise AssumptionError(f"Assumption 2f: the augmented system is {kind} (p = {p} outputs, m = {m} inputs); "
-                              "this procedure needs p > m")
 
     # 1D rank condition on the plant (first: without it the augmentation loses controllability, Remark 1): rank [[Ap, Bp], [-Cpz, Dpz]] = n_p + n_e.
     R1d = np.block([[ax.Ap, ax.Bp], [-ax.Cpz, ax.Dpz]])

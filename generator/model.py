@@ -123,9 +123,6 @@ class _Reader:
         where = self.path if key is None else (f"{self.path}.{key}" if self.path else key)
         return DesignFileError(f"{self.src}: {where}: {msg}")
 
-    def has(self, key: str) -> bool:
-        return key in self.table
-
     def raw(self, key: str, default: Any = ...) -> Any:
         self.used.add(key)
         if key not in self.table:
@@ -293,9 +290,8 @@ def _axis(r: _Reader, name: str) -> tuple[Axis, dict[str, Any]]:
     ad.finish()
 
     tu = r.sub("tuning")
-    X11 = tu.square_or_diag("X11", p - m) if p > m else np.zeros((0, 0))
-    if p > m:
-        _check_psd(tu, "X11", X11, strict=True)
+    X11 = tu.square_or_diag("X11", p - m)         # p > m: Assumption 2f, checked above
+    _check_psd(tu, "X11", X11, strict=True)
     x22_raw = tu.raw("X22", "eq34")
     if x22_raw == "eq34":
         X22 = None

@@ -53,21 +53,12 @@ def kalman_gain(A: np.ndarray, B: np.ndarray, C: np.ndarray, q: float, w0: float
 
 @dataclass
 class CrmDesign:
-    """Everything the nine steps produce, named as in the paper."""
+    """What the nine steps produce for the design (named as in the paper); the intermediate quantities of the
+    steps (Bperp, M, G, H, J, K, N2, F, Xi, N) stay local to synthesise()."""
 
     Kx: np.ndarray
     S1: np.ndarray
-    Bperp: np.ndarray
-    Cperp: np.ndarray          # M = C^{T perp}
-    G: np.ndarray
-    H: np.ndarray
-    J: np.ndarray
     U: np.ndarray
-    K: np.ndarray
-    N2: np.ndarray
-    F: np.ndarray
-    Xi: np.ndarray
-    N: np.ndarray
     A32: np.ndarray
     Q: np.ndarray
     Q_eps: np.ndarray
@@ -179,7 +170,7 @@ def synthesise(ax: Axis, aug: Augmented) -> CrmDesign:
     nullN2 = sla.null_space(N2)
     Qb, _ = np.linalg.qr(B)
     proj = nullN2 - Qb @ (Qb.T @ nullN2)
-    Uf, sf, _ = np.linalg.svd(proj, full_matrices=False)
+    Uf = np.linalg.svd(proj, full_matrices=False)[0]
     F = Uf[:, : p - m]
     Xi = np.hstack([B, F, M])
     if np.linalg.cond(Xi) > 1e12:
@@ -188,11 +179,9 @@ def synthesise(ax: Axis, aug: Augmented) -> CrmDesign:
     Xi_inv = np.linalg.inv(Xi)
     N = Xi_inv[m:, :]
     # Step 7: X22 from (34) unless chosen by Remark 4; X = blkdiag(X11, X22) of (33).
-    if remark4:
-        X22 = np.array(ax.X22)
-    elif n == p:
+    if not remark4 and n == p:
         X22 = np.zeros((0, 0))
-    else:
+    elif not remark4:
         X22 = sla.solve_continuous_lyapunov(A32.T, -MQM)
         X22 = 0.5 * (X22 + X22.T)
     if X22.size and np.min(np.linalg.eigvalsh(X22)) <= 0.0:
@@ -240,8 +229,7 @@ def synthesise(ax: Axis, aug: Augmented) -> CrmDesign:
                 L, delta, solver, L_target = L2, delta2, solver2, Lt2
                 break
     timing["lmi"] = time.perf_counter() - t0
-    return CrmDesign(Kx=Kx, S1=S1, Bperp=Bperp, Cperp=Cperp, G=G, H=H, J=J, U=U, K=K, N2=N2, F=F, Xi=Xi, N=N,
-                     A32=A32, Q=Q, Q_eps=Q_eps, X=X, P=P, L=L, L_target=L_target, remark4=remark4,
+    return CrmDesign(Kx=Kx, S1=S1, U=U, A32=A32, Q=Q, Q_eps=Q_eps, X=X, P=P, L=L, L_target=L_target, remark4=remark4,
                      lmi_margin=delta, solver=solver, timing_s=timing, warnings=notes)
 
 

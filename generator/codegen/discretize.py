@@ -309,7 +309,6 @@ def margins(d: DiscreteAxis) -> dict:
 class LoopCheck:
     rho: float                    # spectral radius of the discrete closed loop
     ok: bool
-    continuous_max_real: float    # largest real part of the continuous closed loop, 1/s
     margins: dict
 
 
@@ -322,7 +321,6 @@ def check_closed_loop(d: DiscreteAxis, force: bool = False) -> LoopCheck:
         If the sampled loop is unstable (spectral radius >= 1) and ``force`` is not set.
     """
     rho = float(np.max(np.abs(np.linalg.eigvals(closed_loop_discrete(d)))))
-    cmax = float(np.max(np.linalg.eigvals(closed_loop_continuous(d)).real))
     ok = rho < 1.0
     if not ok and not force:
         raise CertificateError(f"axis {d.name}: the discrete closed loop (design plant + flight code at "
@@ -332,4 +330,4 @@ def check_closed_loop(d: DiscreteAxis, force: bool = False) -> LoopCheck:
         marg = margins(d) if ok else {}
     except (np.linalg.LinAlgError, ValueError) as exc:
         marg = {"error": str(exc)}
-    return LoopCheck(rho=rho, ok=ok, continuous_max_real=cmax, margins=marg)
+    return LoopCheck(rho=rho, ok=ok, margins=marg)

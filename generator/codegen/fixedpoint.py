@@ -103,7 +103,7 @@ class Formats:
     bound: dict[str, list[float]]       # vector -> proven |x| bound per element
     rows: dict[str, list[Row]]          # "v", "ey", "s", "g", "xn", "u"
     theta_frac: int
-    theta_shift: list[list[int]]        # Theta update: (g_i s_j) >> shift[i][j] lands in Theta's format
+    theta_shift: list[int]              # Theta update: (g_i s_j) >> shift[i] lands in Theta's format (any j)
     u_theta_shift: list[list[int]]      # control law: (Theta_ij xn_i) >> shift[j][i] lands in u_j's accumulator
     ints: dict[str, list[int]]          # integer constants: limits, clamps, theta_max, deadzone^2
     xm_err: list[float] = field(default_factory=list)   # proven |x_m fixed - x_m exact| bound per state
@@ -137,6 +137,33 @@ class Formats:
     def summary(self) -> list[str]:
         return list(self.notes)
 
+    def ir_fields(self, d: DiscreteAxis, st: Step) -> dict:
+        """The strings the fixed-point templates place (see templates/controller_fixed.c.j2)."""
+        n, m = d.n, d.m
+        I = self.ints
+        i64 = lambda v: f"INT64_C({v})"
+        return {
+            "api_frac": {"y": self.frac["y"][0], "z": self.frac["zc"][0], "u": self.frac["u"][0]},
+            "format_table": self.table(d),
+            "y_checks": [{"i": i, "lo": str(I["y_lo"][i]), "hi": str(I["y_hi"][i])} for i in range(d.ell)],
+            "z_checks": [{"i": i, "lo": str(I["z_lo"][i]), "hi": str(I["z_hi"][i])} for i in range(d.n_e)],
+            "u_limits": [{"i": i, "lo": str(I["u_lo"][i]), "hi": str(I["u_hi"][i]), "du": str(I["du"][i])}
+                         for i in range(m)],
+            "xe_clamp": [{"i": n + j, "lim": str(I["xe_max"][j])} for j in range(d.n_e)],
+            "theta_max": str(I["theta_max"][0]),
+            "theta_max_sq": i64(I["theta_max_sq"][0]),
+            "deadzone_sq": i64(I["deadzone_sq"][0]),
+            "v_rows": [_c_row(r) for r in self.rows["v"]],
+            "ey_rows": [_c_row(r) for r in self.rows["ey"]],
+            "s_rows": [_c_row(r) for r in self.rows["s"]],
+            "g_rows": [_c_row(r) for r in self.rows["g"]],
+            "crm_rows": [_c_row(r) for r in self.rows["xn"]],
+            "theta_shifts": ", ".join(f"{v}u" for v in self.theta_shift),
+            "u_rows": [{"j": j, "acc": _c_sum(r.terms), "shift": r.shift,
+                        "theta_terms": [{"i": i, "shift": self.u_theta_shift[j][i]} for i in range(n)]}
+                       for j, r in enumerate(self.rows["u"])],
+            "theta_frac": self.theta_frac,
+        }
 
 def _row(out: tuple[str, int], coefs: list[tuple[float, tuple[str, int]]], frac: dict, bound: dict,
          f_out: int) -> Row:
@@ -267,8 +294,8 @@ def analyse(d: DiscreteAxis, st: Step | None = None) -> Formats:
     xm_err = l1_bound(SA, dist, q_tail).tolist()
     B["xc"] = B["xm"] + B["xe"]
     B["xn"] = B["xc"]
-    theta_shift = [[F["g"][i] + fs - ftheta for j in range(m)] for i in range(n)]
-    if min(min(r) for r in theta_shift) < 1:
+    theta_shift = [F["g"][i] + fs - ftheta for i in range(n)]   # s has one format for every j
+    if min(theta_shift) < 1:
         raise CrmgenError("fixed point: Theta increment format finer than g s (shift < 1)")
 
     q = lambda x, f: int(round(x * 2.0 ** f))
@@ -352,35 +379,3 @@ def _c_row(r: Row) -> str:
         # MISRA 10.1 deviation: arithmetic right shift of the fine accumulator (see crm_runtime.h).
         return f"crm_rshift_rnd64({_c_sum(r.terms)} + (({_c_sum(r.fine)}) >> {r.fine_shift}), {r.shift}u)"
     return f"crm_rshift_rnd64({_c_sum(r.terms)}, {r.shift}u)"
-
-
-def _ir_fields(self: Formats, d: DiscreteAxis, st: Step) -> dict:
-    """The strings the fixed-point templates place (see templates/controller_fixed.c.j2)."""
-    n, m = d.n, d.m
-    I = self.ints
-    i64 = lambda v: f"INT64_C({v})"
-    return {
-        "api_frac": {"y": self.frac["y"][0], "z": self.frac["zc"][0], "u": self.frac["u"][0]},
-        "format_table": self.table(d),
-        "y_checks": [{"i": i, "lo": str(I["y_lo"][i]), "hi": str(I["y_hi"][i])} for i in range(d.ell)],
-        "z_checks": [{"i": i, "lo": str(I["z_lo"][i]), "hi": str(I["z_hi"][i])} for i in range(d.n_e)],
-        "u_limits": [{"i": i, "lo": str(I["u_lo"][i]), "hi": str(I["u_hi"][i]), "du": str(I["du"][i])}
-                     for i in range(m)],
-        "xe_clamp": [{"i": n + j, "lim": str(I["xe_max"][j])} for j in range(d.n_e)],
-        "theta_max": str(I["theta_max"][0]),
-        "theta_max_sq": i64(I["theta_max_sq"][0]),
-        "deadzone_sq": i64(I["deadzone_sq"][0]),
-        "v_rows": [_c_row(r) for r in self.rows["v"]],
-        "ey_rows": [_c_row(r) for r in self.rows["ey"]],
-        "s_rows": [_c_row(r) for r in self.rows["s"]],
-        "g_rows": [_c_row(r) for r in self.rows["g"]],
-        "crm_rows": [_c_row(r) for r in self.rows["xn"]],
-        "theta_shifts": ", ".join(f"{self.theta_shift[i][0]}u" for i in range(n)),
-        "u_rows": [{"j": j, "acc": _c_sum(r.terms), "shift": r.shift,
-                    "theta_terms": [{"i": i, "shift": self.u_theta_shift[j][i]} for i in range(n)]}
-                   for j, r in enumerate(self.rows["u"])],
-        "theta_frac": self.theta_frac,
-    }
-
-
-Formats.ir_fields = _ir_fields

@@ -125,7 +125,7 @@ def build_ir(design: dict, d: DiscreteAxis, numeric: str, sha256: str, version: 
         "numeric": numeric,
         "rate_hz": f"{1.0 / d.T:g}",
         "period_us": f"{round(d.T * 1e6):d}",
-        "dims": {"NY": ell, "NZ": n_e, "NU": m, "NX": n, "NE": n_e, "NC": n + n_e, "NP": p,
+        "dims": {"NY": ell, "NZ": n_e, "NU": m, "NX": n, "NC": n + n_e, "NP": p,
                  "NTHETA": n * m},
         "signals": {
             "y": _sig_list(sig["outputs"], ("min", "max")),
