@@ -212,3 +212,13 @@ def test_cli_refusal_is_one_line_exit_2_and_success_prints_summary(tmp_path):
     assert (tmp_path / "b" / "ghv_lon.c").exists() and (tmp_path / "b" / "manifest.json").exists()
     r = _crmgen("codegen", "vehicles/ghv_m6_80kft.toml", "-o", str(tmp_path / "c"), "--axis", "vertical")
     assert r.returncode == 2 and "no axis 'vertical'" in r.stderr
+
+
+@pytest.mark.parametrize("numeric", NUMERICS)
+def test_quantisation_effect_on_the_commands_is_below_a_thousandth_of_a_degree(numeric):
+    """The generator's own figure (printed by crmgen codegen, in the manifest): the back-end's quantised model
+    against float64 on the fixed scenario; measured 1.9e-5 deg (float32) and 1.4e-4 deg (fixed)."""
+    for r in ghv_generated(numeric).axes:
+        q = r.quantisation
+        assert 0.0 <= q["max_command_difference_deg"] < 1e-3, q
+        assert q["max_command_deg"] > 0.1, q          # the scenario really moves the surface

@@ -278,7 +278,7 @@ class FixedModel:
             sumsq = 0
             for i in range(n):
                 for j in range(m):
-                    t = sat32(self.theta[i][j] - rshift_rnd64(g[i] * s[j], fm.theta_shift[i][j]))
+                    t = sat32(self.theta[i][j] - rshift_rnd64(g[i] * s[j], fm.theta_shift[i]))
                     t = max(-tmax, min(tmax, t))
                     self.theta[i][j] = t
                     sumsq = _chk64(sumsq + t * t)
@@ -313,11 +313,12 @@ class FixedModel:
 # Scenario and quantisation effect
 
 def closed_loop_sequence(d: DiscreteAxis, model, steps: int, z_step: float, noise: float, seed: int,
-                         adapt: bool = True):
+                         adapt: bool = True, commands: list | None = None):
     """A scenario: ``model`` flies the design plant (ZOH at the flight-code rate) through a step of z_cmd of
     size z_step at 10 % of the run, with white measurement noise of std ``noise`` (design units).
 
-    Returns (Y, Z, A): measurements consistent with the plant, to replay into other models or the C step.
+    Returns (Y, Z, A): measurements consistent with the plant, to replay into other models or the C step;
+    the model's commands are appended to ``commands`` when it is given.
     """
     from .discretize import zoh
 
@@ -332,6 +333,8 @@ def closed_loop_sequence(d: DiscreteAxis, model, steps: int, z_step: float, nois
     for k in range(steps):
         Y[k] = np.clip(d.Cp @ x + noise * rng.standard_normal(d.ell), d.y_min, d.y_max)
         u, _ = model.step(Y[k], Z[k], A[k])
+        if commands is not None:
+            commands.append(u)
         x = Phi @ x + Gam @ np.asarray(u, dtype=float)
     return Y, Z, A
 
@@ -348,10 +351,9 @@ def quantisation_effect(d: DiscreteAxis, numeric: str, formats=None, steps: int 
     float32: the float64 model with float32-rounded coefficients (the coefficient effect; float32
     arithmetic is measured against it in the back-to-back tests). fixed: the bit-exact fixed-point model.
     """
-    ref = FloatModel(d)
     z_step = 0.05 * float(np.min(d.z_max - d.z_min))
-    Y, Z, A = closed_loop_sequence(d, FloatModel(d), steps, z_step, 0.0, 0)
-    ref.init()
+    U0: list = []                           # the float64 model's commands on its own flight
+    Y, Z, A = closed_loop_sequence(d, FloatModel(d), steps, z_step, 0.0, 0, commands=U0)
     if numeric == "float32":
         q = FloatModel(d, float32_coefficients(step_matrices(d)))
         conv = lambda y, z: (y, z)
@@ -364,7 +366,7 @@ def quantisation_effect(d: DiscreteAxis, numeric: str, formats=None, steps: int 
     du = 0.0
     umax = 0.0
     for k in range(steps):
-        u0, _ = ref.step(Y[k], Z[k], A[k])
+        u0 = np.asarray(U0[k], dtype=float)
         y, z = conv(Y[k], Z[k])
         u1, _ = q.step(y, z, A[k])
         du = max(du, float(np.max(np.abs(np.asarray(u1, dtype=float) * scale - u0))))
