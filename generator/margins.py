@@ -112,16 +112,20 @@ def singular_value_margins(loop: Loop) -> dict:
     mS, wS = _refine_max(fS, w, sS)
     mT, wT = _refine_max(fT, w, sT)
     # As w -> infinity, S -> I for a strictly proper loop: sigma_max(S) >= 1 in the limit.
-    mS = max(mS, 1.0)
-    alpha = 1.0 / mS
-    beta = 1.0 / mT
+    return {**sv_margins_from_peaks(max(mS, 1.0), mT), "w_alpha_rad_s": wS, "w_beta_rad_s": wT}
+
+
+def sv_margins_from_peaks(max_sigma_S: float, max_sigma_T: float) -> dict:
+    """The margins of the formula above from the peaks of sigma_max(S) and sigma_max(T) (any loop, continuous
+    or sampled): gain_margin_db [lo, hi] (None for an infinite bound), phase_margin_deg, alpha, beta."""
+    alpha = 1.0 / max_sigma_S
+    beta = 1.0 / max_sigma_T
     lo_a, hi_a = 1.0 / (1.0 + alpha), (math.inf if abs(1.0 - alpha) < 1e-9 else 1.0 / abs(1.0 - alpha))
     lo_b, hi_b = (1.0 - beta) if beta < 1.0 else 0.0, 1.0 + beta
     lo = min(lo_a, lo_b) if lo_b > 0.0 else lo_a
     hi = max(hi_a, hi_b)
     pm = max(2.0 * math.asin(min(alpha, 2.0) / 2.0), 2.0 * math.asin(min(beta, 2.0) / 2.0))
-    return {"gain_margin_db": [db(lo), db(hi)], "phase_margin_deg": math.degrees(pm),
-            "alpha": alpha, "beta": beta, "w_alpha_rad_s": wS, "w_beta_rad_s": wT}
+    return {"gain_margin_db": [db(lo), db(hi)], "phase_margin_deg": math.degrees(pm), "alpha": alpha, "beta": beta}
 
 
 def _loop_at_a_time(loop: Loop, i: int) -> Loop:

@@ -25,6 +25,7 @@ import numpy as np
 import scipy.linalg as sla
 
 from ..errors import CertificateError, DesignFileError
+from ..margins import sv_margins_from_peaks
 
 
 @dataclass(frozen=True)
@@ -68,6 +69,7 @@ class DiscreteAxis:
     Ap: np.ndarray                # design plant, for the closed-loop check
     Bp: np.ndarray
     Cp: np.ndarray
+    margins_continuous: dict      # the design's output-feedback margins at the plant input (singular value, classical)
 
 
 def zoh(A: np.ndarray, B: np.ndarray, T: float) -> tuple[np.ndarray, np.ndarray]:
@@ -143,7 +145,9 @@ def build(design: dict, axis: str) -> DiscreteAxis:
         E=E, Dz=Dpz, Kx=Kx, C=C, S1=S1, gamma=np.array(adp["gamma"], dtype=float),
         lambda_sign=np.array(adp["lambda_sign"], dtype=float).reshape(-1), theta_max=float(adp["theta_max"]),
         deadzone=float(adp["deadzone"]), u_min=u_min, u_max=u_max, du_max=rate * T, y_min=y_min, y_max=y_max,
-        z_min=z_min, z_max=z_max, xe_max=xe_max, Ap=A[:n_p, :n_p], Bp=B[:n_p, :], Cp=Cp)
+        z_min=z_min, z_max=z_max, xe_max=xe_max, Ap=A[:n_p, :n_p], Bp=B[:n_p, :], Cp=Cp,
+        margins_continuous={"singular_value": ax["margins"]["output_feedback"],
+                            "classical": ax["margins"]["classical_output_feedback"]})
 
 
 def integrator_clamp(Acrm: np.ndarray, Le: np.ndarray, Kx: np.ndarray, u_span: np.ndarray) -> np.ndarray:
@@ -203,13 +207,11 @@ def closed_loop_continuous(d: DiscreteAxis) -> np.ndarray:
     return np.block([[d.Ap, d.Bp @ Ck], [Bk @ d.Cp, Ak]])
 
 
-def loop_at_input(d: DiscreteAxis, discrete: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Loop transfer broken at the plant input, negative-feedback convention: L = -K P, as (A, B, C, D)."""
-    Ak, Bk, Ck, Dk = _controller_ss(d, discrete)
-    if discrete:
-        Pa, Pb = zoh(d.Ap, d.Bp, d.T)
-    else:
-        Pa, Pb = d.Ap, d.Bp
+def loop_at_input(d: DiscreteAxis) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Sampled loop (design plant by ZOH, discrete flight code) broken at the plant input, negative-feedback
+    convention: L = -K P, as (A, B, C, D)."""
+    Ak, Bk, Ck, Dk = _controller_ss(d, True)
+    Pa, Pb = zoh(d.Ap, d.Bp, d.T)
     n_p = d.n_p
     A = np.block([[Pa, np.zeros((n_p, Ak.shape[0]))], [Bk @ d.Cp, Ak]])
     B = np.vstack([Pb, np.zeros((Ak.shape[0], d.m))])
@@ -225,18 +227,12 @@ def _freq(A, B, C, D, s: np.ndarray) -> np.ndarray:
 
 
 def _sv_margins(Lw: np.ndarray) -> dict:
-    """The paper's singular-value margins from L on a frequency grid (PAPER-NOTES, "Which margins")."""
-    m = Lw.shape[1]
-    I = np.eye(m)[None]
-    S = np.linalg.inv(I + Lw)
-    Tm = Lw @ S
-    alpha = 1.0 / np.max(np.linalg.svd(S, compute_uv=False)[:, 0])
-    beta = 1.0 / np.max(np.linalg.svd(Tm, compute_uv=False)[:, 0])
-    lo = min(1.0 / (1.0 + alpha), 1.0 - beta)
-    hi = max(1.0 / abs(1.0 - alpha) if alpha != 1.0 else math.inf, 1.0 + beta)
-    pm = max(2.0 * math.asin(min(alpha, 2.0) / 2.0), 2.0 * math.asin(min(beta, 2.0) / 2.0))
-    db = lambda g: None if not math.isfinite(g) or g > 1e8 else (20.0 * math.log10(g) if g > 0 else None)
-    return {"gain_margin_db": [db(lo), db(hi)], "phase_margin_deg": math.degrees(pm)}
+    """The paper's singular-value margins (PAPER-NOTES, "Which margins") of L on a frequency grid: the peaks of
+    sigma_max(S) and sigma_max(T) into the design's formula (generator.margins)."""
+    S = np.linalg.inv(np.eye(Lw.shape[1])[None] + Lw)
+    peak = lambda M: float(np.max(np.linalg.svd(M, compute_uv=False)[:, 0]))
+    mg = sv_margins_from_peaks(peak(S), peak(Lw @ S))
+    return {"gain_margin_db": mg["gain_margin_db"], "phase_margin_deg": mg["phase_margin_deg"]}
 
 
 def _siso_margins(f, w: np.ndarray) -> dict:
@@ -272,7 +268,7 @@ def _siso_margins(f, w: np.ndarray) -> dict:
             "phase_margin_deg": min(pms) if pms else None}
 
 
-def _classical(A, B, C, D, w, dt) -> dict:
+def _classical(A, B, C, D, w, dt: float) -> dict:
     """Loop-at-a-time classical margins (each input loop broken, the others closed), worst over channels."""
     m = B.shape[1]
     lo, hi, pm = [], [], []
@@ -281,8 +277,7 @@ def _classical(A, B, C, D, w, dt) -> dict:
         So[i, i] = 0.0
         Ai = A - B @ So @ C
         Bi, Ci, Di = B[:, [i]], C[[i], :], D[[i]][:, [i]]
-        s_of = (lambda x: np.exp(1j * x * dt)) if dt else (lambda x: 1j * x)
-        r = _siso_margins(lambda x: _freq(Ai, Bi, Ci, Di, s_of(np.asarray(x)))[:, 0, 0], w)
+        r = _siso_margins(lambda x: _freq(Ai, Bi, Ci, Di, np.exp(1j * np.asarray(x) * dt))[:, 0, 0], w)
         lo.append(r["gain_margin_db"][0])
         hi.append(r["gain_margin_db"][1])
         pm.append(r["phase_margin_deg"])
@@ -291,18 +286,15 @@ def _classical(A, B, C, D, w, dt) -> dict:
 
 
 def margins(d: DiscreteAxis) -> dict:
-    """Margins at the plant input, continuous compensator vs discrete flight code, on the same grid up to
-    0.9 of Nyquist; the difference is what discretisation costs."""
+    """Margins at the plant input: the design's continuous output-feedback compensator (from the design
+    object, never recomputed here) against the discrete flight code on the sampled plant, up to 0.9 of
+    Nyquist for the singular values; the difference is what discretisation costs."""
     wN = math.pi / d.T
-    w = np.logspace(-3, math.log10(0.9 * wN), 1500)
-    Lc = _freq(*loop_at_input(d, False), 1j * w)
-    Ad, Bd, Cd, Dd = loop_at_input(d, True)
-    Ld = _freq(Ad, Bd, Cd, Dd, np.exp(1j * w * d.T))
-    wd = np.linspace(1e-3, wN, 20000)
-    out = {"continuous": {"singular_value": _sv_margins(Lc),
-                          "classical": _classical(*loop_at_input(d, False), np.logspace(-3, 6, 20000), None)},
-           "discrete": {"singular_value": _sv_margins(Ld), "classical": _classical(Ad, Bd, Cd, Dd, wd, d.T)}}
-    return out
+    Ad, Bd, Cd, Dd = loop_at_input(d)
+    Ld = _freq(Ad, Bd, Cd, Dd, np.exp(1j * np.logspace(-3, math.log10(0.9 * wN), 1500) * d.T))
+    return {"continuous": d.margins_continuous,
+            "discrete": {"singular_value": _sv_margins(Ld),
+                         "classical": _classical(Ad, Bd, Cd, Dd, np.linspace(1e-3, wN, 20000), d.T)}}
 
 
 @dataclass(frozen=True)
