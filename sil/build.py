@@ -65,12 +65,13 @@ class Build:
         return str(self.manifest.get("numeric", "float32"))
 
 
-def _run(cmd: list[str], what: str) -> None:
+def run_tool(cmd: list[str], what: str, error: type[Exception] = BuildError) -> None:
+    """Run ``cmd``; on a non-zero exit raise ``error`` with its first line that says "error" (or its first)."""
     proc = subprocess.run(cmd, capture_output=True, text=True)
     if proc.returncode != 0:
         err = (proc.stderr or proc.stdout).strip().splitlines()
         first = next((ln for ln in err if "error" in ln.lower()), err[0] if err else "")
-        raise BuildError(f"{what} failed: {first.strip()}")
+        raise error(f"{what} failed: {first.strip()}")
 
 
 def check_dbc(db) -> None:
@@ -87,14 +88,23 @@ def check_dbc(db) -> None:
             raise BuildError(f"{where}: CHECKSUM must be byte 7, little endian")
 
 
-def _manifest(gen: Path) -> dict:
+def load_manifest(gen: Path, error: type[Exception] = BuildError) -> dict:
+    """The codegen manifest of the flight code in ``gen``; ``error`` if it is missing or not JSON."""
     path = gen / "manifest.json"
     try:
         return json.loads(path.read_text())
     except FileNotFoundError:
-        raise BuildError(f"{path}: no codegen manifest; run `crmgen codegen DESIGN -o {gen}` first") from None
+        raise error(f"{path}: no codegen manifest; run `crmgen codegen DESIGN -o {gen}` first") from None
     except json.JSONDecodeError as exc:
-        raise BuildError(f"{path}: not JSON ({exc.msg}, line {exc.lineno})") from None
+        raise error(f"{path}: not JSON ({exc.msg}, line {exc.lineno})") from None
+
+
+def template_env(folder: Path):
+    """The Jinja environment the C templates are rendered with (strict, block whitespace trimmed)."""
+    import jinja2
+
+    return jinja2.Environment(loader=jinja2.FileSystemLoader(str(folder)), undefined=jinja2.StrictUndefined,
+                              trim_blocks=True, lstrip_blocks=True, keep_trailing_newline=True)
 
 
 def axes_ir(manifest: dict, where: str) -> list[dict]:
@@ -133,10 +143,7 @@ def axes_ir(manifest: dict, where: str) -> list[dict]:
 
 
 def _render_axes(manifest: dict, where: str) -> str:
-    import jinja2
-
-    env = jinja2.Environment(loader=jinja2.FileSystemLoader(str(FCU_DIR)), undefined=jinja2.StrictUndefined,
-                             trim_blocks=True, lstrip_blocks=True, keep_trailing_newline=True)
+    env = template_env(FCU_DIR)
     axes = axes_ir(manifest, where)
     if manifest.get("numeric") == "fixed":
         for ax in axes:
@@ -186,7 +193,7 @@ def build(gen: Path, out: Path, cc: str = "gcc", sanitize: bool = False) -> Buil
         Missing manifest, a signal the FCU cannot feed, a failing code generator or compiler.
     """
     gen, out = Path(gen), Path(out)
-    manifest = _manifest(gen)
+    manifest = load_manifest(gen)
     where = str(gen / "manifest.json")
     c_gen = sorted(gen.glob("*.c"))
     if not c_gen:
@@ -214,7 +221,7 @@ def build(gen: Path, out: Path, cc: str = "gcc", sanitize: bool = False) -> Buil
     check_dbc(db)
     can_dir = out / "can"
     can_dir.mkdir(exist_ok=True)
-    _run([sys.executable, "-m", "cantools", "generate_c_source", "--use-round", "--use-float",
+    run_tool([sys.executable, "-m", "cantools", "generate_c_source", "--use-round", "--use-float",
           "-o", str(can_dir), str(DBC)], "cantools generate_c_source")
 
     xml_dir = out / "mavlink_xml"
@@ -225,10 +232,10 @@ def build(gen: Path, out: Path, cc: str = "gcc", sanitize: bool = False) -> Buil
     mav_dir = out / "mavlink"
     if mav_dir.exists():
         shutil.rmtree(mav_dir)
-    _run([sys.executable, "-m", "pymavlink.tools.mavgen", "--lang=C", "--wire-protocol=2.0", "-o", str(mav_dir),
+    run_tool([sys.executable, "-m", "pymavlink.tools.mavgen", "--lang=C", "--wire-protocol=2.0", "-o", str(mav_dir),
           str(xml_dir / DIALECT.name)], "mavgen (C)")
     b.pymav.mkdir(exist_ok=True)
-    _run([sys.executable, "-m", "pymavlink.tools.mavgen", "--lang=Python3", "--wire-protocol=2.0",
+    run_tool([sys.executable, "-m", "pymavlink.tools.mavgen", "--lang=Python3", "--wire-protocol=2.0",
           "-o", str(b.pymav / "crmgen.py"), str(xml_dir / DIALECT.name)], "mavgen (Python)")
 
     (out / "fcu_axes.c").write_text(_render_axes(manifest, where))
@@ -243,11 +250,11 @@ def build(gen: Path, out: Path, cc: str = "gcc", sanitize: bool = False) -> Buil
         obj = obj_dir / (src.stem + ".o")
         warn = CFLAGS_CODEC if src.parent == can_dir else CFLAGS_STRICT
         san = SANITIZE if sanitize else []
-        _run([cc, *CFLAGS, *san, *warn, *inc, "-c", str(src), "-o", str(obj)], f"gcc {src.name}")
+        run_tool([cc, *CFLAGS, *san, *warn, *inc, "-c", str(src), "-o", str(obj)], f"gcc {src.name}")
         objs.append(str(obj))
     san = SANITIZE if sanitize else []
-    _run([cc, *san, "-shared", *objs[:-1], "-lm", "-o", str(b.lib)], "gcc (libfcu.so)")
-    _run([cc, *san, *objs, "-lm", "-o", str(b.exe)], "gcc (fcu_sil)")
+    run_tool([cc, *san, "-shared", *objs[:-1], "-lm", "-o", str(b.lib)], "gcc (libfcu.so)")
+    run_tool([cc, *san, *objs, "-lm", "-o", str(b.exe)], "gcc (fcu_sil)")
     stamp.write_text(key)
     return b
 

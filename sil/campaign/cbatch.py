@@ -10,11 +10,11 @@ numbers of the SIL's flight code and of Plant(backend="c").
 from __future__ import annotations
 
 import fcntl
+import functools
 import hashlib
 import json
 import os
 import shutil
-import subprocess
 import tempfile
 from pathlib import Path
 
@@ -57,13 +57,10 @@ class BatchBuildError(CrmgenError, RuntimeError):
 
 
 def _render(manifest: dict, where: str) -> tuple[str, list[dict]]:
-    import jinja2
-
-    from sil.build import COMMANDS, SIGNALS, axes_ir
+    from sil.build import COMMANDS, SIGNALS, axes_ir, template_env
     from sil.plant import sixdof
 
-    env = jinja2.Environment(loader=jinja2.FileSystemLoader(str(HERE)), undefined=jinja2.StrictUndefined,
-                             trim_blocks=True, lstrip_blocks=True, keep_trailing_newline=True)
+    env = template_env(HERE)
     axes = axes_ir(manifest, where)
     ia = {n: i for i, n in enumerate(sixdof.AUX)}
     if SIGNALS != ("p", "q", "r", "phi", "theta", "psi", "ax", "ay", "az", "alpha", "beta", "mach"):
@@ -73,14 +70,6 @@ def _render(manifest: dict, where: str) -> tuple[str, list[dict]]:
         nstate=sixdof.NSTATE, nparam=sixdof.NPARAM, naux=sixdof.NAUX,
         aux_f=[ia["fx"], ia["fy"], ia["fz"]], aux_air=[ia["alpha"], ia["beta"], ia["mach"]])
     return text, axes
-
-
-def _run(cmd: list[str], what: str) -> None:
-    proc = subprocess.run(cmd, capture_output=True, text=True)
-    if proc.returncode != 0:
-        err = (proc.stderr or proc.stdout).strip().splitlines()
-        first = next((ln for ln in err if "error" in ln.lower()), err[0] if err else "")
-        raise BatchBuildError(f"{what} failed: {first.strip()}")
 
 
 class BatchLib:
@@ -111,17 +100,13 @@ def build(gen: str | Path, cc: str = "gcc") -> BatchLib:
     BatchBuildError
         Missing manifest or generated C, unusable manifest, no compiler, compiler error.
     """
-    from sil.build import CFLAGS
+    from sil.build import CFLAGS, load_manifest, run_tool
     from sil.plant import kernel
 
+    run = functools.partial(run_tool, error=BatchBuildError)
     gen = Path(gen).resolve()
     mpath = gen / "manifest.json"
-    try:
-        manifest = json.loads(mpath.read_text())
-    except FileNotFoundError:
-        raise BatchBuildError(f"{mpath}: no codegen manifest") from None
-    except json.JSONDecodeError as exc:
-        raise BatchBuildError(f"{mpath}: not JSON ({exc.msg}, line {exc.lineno})") from None
+    manifest = load_manifest(gen, error=BatchBuildError)
     try:
         text, axes = _render(manifest, str(mpath))
     except CrmgenError as exc:
@@ -152,13 +137,13 @@ def build(gen: str | Path, cc: str = "gcc") -> BatchLib:
                 objs = []
                 for src in [t / "batch.c", *c_gen]:
                     obj = t / (src.stem + ".o")
-                    _run([cc, *CFLAGS, "-fPIC", "-I", str(gen), "-c", str(src), "-o", str(obj)], f"gcc {src.name}")
+                    run([cc, *CFLAGS, "-fPIC", "-I", str(gen), "-c", str(src), "-o", str(obj)], f"gcc {src.name}")
                     objs.append(obj)
                 kobj = t / "plant_kernel.o"
-                _run([cc, *kernel.CFLAGS, "-fPIC", "-Dghv_step=cbk_ghv_step", "-Dghv_derivative=cbk_ghv_derivative",
-                      "-c", str(t / "plant_kernel.c"), "-o", str(kobj)], "gcc plant kernel")
-                _run([cc, "-shared", *map(str, objs), str(kobj), "-lm", "-o", str(t / "libcbatch.so")],
-                     "gcc (libcbatch.so)")
+                run([cc, *kernel.CFLAGS, "-fPIC", "-Dghv_step=cbk_ghv_step", "-Dghv_derivative=cbk_ghv_derivative",
+                     "-c", str(t / "plant_kernel.c"), "-o", str(kobj)], "gcc plant kernel")
+                run([cc, "-shared", *map(str, objs), str(kobj), "-lm", "-o", str(t / "libcbatch.so")],
+                    "gcc (libcbatch.so)")
                 tmp_out = t / "out"
                 tmp_out.mkdir()
                 shutil.move(str(t / "libcbatch.so"), str(tmp_out / "libcbatch.so"))
