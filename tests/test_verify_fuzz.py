@@ -39,3 +39,10 @@ def test_fuzzing_finds_no_crash(targets, name, tmp_path):
     print(f"{name}: {r.executions} executions in {SECONDS} s, corpus {r.corpus_size}")
     assert not r.crashed, f"{name}: crash, artifacts {r.artifacts}, log {r.log}"
     assert r.executions > 0
+    if name.startswith("step-"):
+        # the corpus drove the step through the Theta projection, the limiters and the input checks
+        assert r.reached is not None
+        for k in ("projections", "limited", "input_faults"):
+            assert r.reached.get(k, 0) > 0, f"{name}: corpus never reached {k} ({r.exercised}), log {r.log}"
+    else:
+        assert r.reached is None

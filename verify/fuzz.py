@@ -36,6 +36,9 @@ SAN = ["-fsanitize=fuzzer,address,undefined,float-divide-by-zero", "-fno-sanitiz
 CFLAGS = ["-std=c99", "-g", "-O1", "-fno-omit-frame-pointer", "-Wall", "-Wno-address-of-packed-member",
           "-Wno-unused-parameter", "-Wno-sign-compare", "-Wno-unused-function"]
 FCU_SURFACES = ("elevator", "aileron", "rudder")
+# What a step harness' corpus must drive the step through (fz_report of fuzz_step.c): the Theta projection,
+# the command limiters and the input checks; a run whose corpus leaves one of them at zero fails.
+MUST_REACH = ("projections", "limited", "input_faults")
 
 
 @dataclass
@@ -55,7 +58,18 @@ class FuzzResult:
     artifacts: list[str]
     corpus_size: int
     log: Path
-    exercised: str = ""
+    reached: dict[str, int] | None = None   # step harnesses after a run: counters summed over the corpus
+
+    @property
+    def exercised(self) -> str:
+        return ", ".join(f"{k} {v}" for k, v in sorted(self.reached.items())) if self.reached else ""
+
+    @property
+    def unreached(self) -> list[str]:
+        """The counters of MUST_REACH a step harness' corpus left at zero (empty for other targets)."""
+        if self.reached is None:
+            return []
+        return [k for k in MUST_REACH if self.reached.get(k, 0) <= 0]
 
 
 def _c_num(v: float | int, fixed: bool) -> str:
@@ -212,13 +226,14 @@ def fuzz(t: Target, seconds: int, out: Path = FUZZ_OUT) -> FuzzResult:
     if m is None and not crashed:
         raise VerifyError(f"{t.name}: libFuzzer printed no execution count; log {rel(log)}")
     return FuzzResult(t.name, int(m.group(1)) if m else 0, float(seconds), crashed, arts,
-                      sum(1 for _ in work.iterdir()), log, "" if crashed else exercised(t, work))
+                      sum(1 for _ in work.iterdir()), log, None if crashed else exercised(t, work))
 
 
-def exercised(t: Target, corpus: Path) -> str:
-    """What the corpus reached in a step harness: steps, projections, limited steps, refused inputs (summed)."""
+def exercised(t: Target, corpus: Path) -> dict[str, int] | None:
+    """What the corpus reached in a step harness: steps, projections, limited steps, refused inputs (summed);
+    None for the other harnesses."""
     if t.kind != "step":
-        return ""
+        return None
     proc = subprocess.run([str(t.binary), "-runs=0", str(corpus)], capture_output=True, text=True, timeout=600,
                           env={**os.environ, "FZ_REPORT": "1"})
     tot: dict[str, int] = {}
@@ -227,7 +242,9 @@ def exercised(t: Target, corpus: Path) -> str:
             for kv in ln.split()[1:]:
                 k, v = kv.split("=")
                 tot[k] = tot.get(k, 0) + int(v)
-    return ", ".join(f"{k} {v}" for k, v in sorted(tot.items()))
+    if not tot:
+        raise VerifyError(f"{t.name}: the harness printed no fz_report over {rel(corpus)}")
+    return tot
 
 
 def replay(t: Target, out: Path = FUZZ_OUT) -> FuzzResult:
@@ -310,6 +327,8 @@ def report(results: list[FuzzResult], path: Path) -> str:
         res = "CRASH: " + ", ".join(rel(a) for a in r.artifacts) if r.crashed else "no crash"
         if r.crashed and not r.artifacts:
             res = f"FAILED (see {rel(r.log)})"
+        elif r.unreached:
+            res = "FAILED: corpus never reached " + ", ".join(r.unreached)
         L.append(f"| {r.target} | {r.executions} | {r.seconds:g} | {r.corpus_size} | {res} | {r.exercised} |")
     text = "\n".join(L) + "\n"
     path.write_text(text)
@@ -339,7 +358,10 @@ def main(argv: list[str] | None = None) -> int:
     path = FUZZ_OUT / f"{args.command}.md"
     print(report(results, path), end="")
     print(f"report: {rel(path)}")
-    return 1 if any(r.crashed for r in results) else 0
+    for r in results:
+        if r.unreached:
+            print(f"verify.fuzz: {r.target}: the corpus never reached {', '.join(r.unreached)}", file=sys.stderr)
+    return 1 if any(r.crashed or r.unreached for r in results) else 0
 
 
 if __name__ == "__main__":
