@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from codegen_harness import (Compiled, closed_loop_sequence, design_with, ghv_design, linearized_design,
-                             sequences, write)
+                             run_pair, sequences, write)
 from generator.codegen.generate import generate
 from generator.codegen.reference import (ADAPT_FROZEN, DEADZONE, INPUT_FAULT, POS_LIMITED, PROJECTED, RATE_LIMITED,
                                          FixedModel, FloatModel, to_raw)
@@ -24,19 +24,19 @@ STEPS = 1500
 
 
 def _axis(kind: str):
-    """(design, axis, force) of the two test axes."""
+    """(design, axis) of the two test axes."""
     if kind == "longitudinal":
-        return ghv_design(), "longitudinal", False
-    return linearized_design(), "lateral", False
+        return ghv_design(), "longitudinal"
+    return linearized_design(), "lateral"
 
 
 _BUILT: dict = {}
 
 
-def _build(design, axis, numeric, force, tmp_path_factory, tag=""):
+def _build(design, axis, numeric, tmp_path_factory, tag=""):
     key = (id(design), axis, numeric, tag)
     if key not in _BUILT:
-        gen = generate(design, numeric=numeric, force=force, axes=[axis])
+        gen = generate(design, numeric=numeric, axes=[axis])
         out = write(gen, tmp_path_factory.mktemp(f"{axis}_{numeric}{tag}"))
         r = gen.axes[0]
         _BUILT[key] = (Compiled(out, r.ir), r)
@@ -62,11 +62,11 @@ def _fixed_inputs(fm):
 
 @pytest.mark.parametrize("axis_kind", ["longitudinal", "lateral"])
 def test_fixed_point_c_matches_python_model_bit_for_bit(axis_kind, tmp_path_factory):
-    design, axis, force = _axis(axis_kind)
-    c, r = _build(design, axis, "fixed", force, tmp_path_factory)
+    design, axis = _axis(axis_kind)
+    c, r = _build(design, axis, "fixed", tmp_path_factory)
     seen = 0
     for kind, (Y, Z, A) in _scenarios(r.discrete, 11).items():
-        Uc, Sc, Um, Sm, tc, tm = _run(c, FixedModel(r.discrete, r.formats), Y, Z, A, _fixed_inputs(r.formats))
+        Uc, Sc, Um, Sm, tc, tm = run_pair(c, FixedModel(r.discrete, r.formats), Y, Z, A, _fixed_inputs(r.formats))
         assert np.array_equal(Uc, Um), f"{kind}: first mismatch at step {int(np.argmax(np.any(Uc != Um, axis=1)))}"
         assert np.array_equal(Sc, Sm), kind
         assert np.array_equal(tc, tm), kind
@@ -76,20 +76,14 @@ def test_fixed_point_c_matches_python_model_bit_for_bit(axis_kind, tmp_path_fact
         assert seen & flag, hex(flag)
 
 
-def _run(c, model, Y, Z, A, conv=None):
-    from codegen_harness import run_pair
-
-    return run_pair(c, model, Y, Z, A, conv)
-
-
 @pytest.mark.parametrize("axis_kind", ["longitudinal", "lateral"])
 def test_float32_c_stays_within_tolerance_of_float64_model(axis_kind, tmp_path_factory):
-    design, axis, force = _axis(axis_kind)
-    c, r = _build(design, axis, "float32", force, tmp_path_factory)
+    design, axis = _axis(axis_kind)
+    c, r = _build(design, axis, "float32", tmp_path_factory)
     d = r.discrete
     model = FloatModel(d)
     for kind, (Y, Z, A) in _scenarios(d, 12).items():
-        Uc, Sc, Um, Sm, tc, tm = _run(c, model, Y, Z, A)
+        Uc, Sc, Um, Sm, tc, tm = run_pair(c, model, Y, Z, A)
         assert np.all(np.isfinite(Uc)), kind
         assert np.max(np.abs(Uc - Um)) <= 2e-3, (kind, float(np.max(np.abs(Uc - Um))))
         assert np.mean(Sc == Sm) >= 0.99, kind
@@ -99,16 +93,16 @@ def test_float32_c_stays_within_tolerance_of_float64_model(axis_kind, tmp_path_f
 @pytest.mark.parametrize("numeric", ["float32", "fixed"])
 def test_projection_keeps_theta_within_bound_and_matches_model(numeric, tmp_path_factory):
     design = design_with(ghv_design(), "longitudinal", theta_max=0.05)
-    c, r = _build(design, "longitudinal", numeric, False, tmp_path_factory, tag="_proj")
+    c, r = _build(design, "longitudinal", numeric, tmp_path_factory, tag="_proj")
     d = r.discrete
     Y, Z, A = sequences(d, STEPS, 5, "saturating")
     if numeric == "fixed":
-        Uc, Sc, Um, Sm, tc, tm = _run(c, FixedModel(d, r.formats), Y, Z, A, _fixed_inputs(r.formats))
+        Uc, Sc, Um, Sm, tc, tm = run_pair(c, FixedModel(d, r.formats), Y, Z, A, _fixed_inputs(r.formats))
         assert np.array_equal(Uc, Um) and np.array_equal(Sc, Sm) and np.array_equal(tc, tm)
         bound = r.formats.ints["theta_max"][0]
         norm = np.sqrt(np.sum(tc.astype(float) ** 2))
     else:
-        Uc, Sc, Um, Sm, tc, tm = _run(c, FloatModel(d), Y, Z, A)
+        Uc, Sc, Um, Sm, tc, tm = run_pair(c, FloatModel(d), Y, Z, A)
         assert np.max(np.abs(Uc - Um)) <= 2e-3
         bound, norm = 0.05, float(np.sqrt(np.sum(tc ** 2)))
     assert np.any(Sc & PROJECTED), "the scenario must make the projection act"
@@ -117,7 +111,7 @@ def test_projection_keeps_theta_within_bound_and_matches_model(numeric, tmp_path
 
 @pytest.mark.parametrize("numeric", ["float32", "fixed"])
 def test_update_law_freezes_when_inputs_invalid_or_adapt_off(numeric, tmp_path_factory):
-    c, r = _build(ghv_design(), "longitudinal", numeric, False, tmp_path_factory)
+    c, r = _build(ghv_design(), "longitudinal", numeric, tmp_path_factory)
     d = r.discrete
     conv = _fixed_inputs(r.formats) if numeric == "fixed" else (lambda y, z: (y, z))
     c.init()
@@ -142,7 +136,7 @@ def test_update_law_freezes_when_inputs_invalid_or_adapt_off(numeric, tmp_path_f
 
 def test_deadzone_stops_adaptation_for_small_errors(tmp_path_factory):
     design = design_with(ghv_design(), "longitudinal", deadzone=1e3)
-    c, r = _build(design, "longitudinal", "float32", False, tmp_path_factory, tag="_dz")
+    c, r = _build(design, "longitudinal", "float32", tmp_path_factory, tag="_dz")
     c.init()
     for _ in range(20):
         _, status = c.step([0.05], [0.1], True)
@@ -151,7 +145,7 @@ def test_deadzone_stops_adaptation_for_small_errors(tmp_path_factory):
 
 
 def test_trim_is_added_and_limits_apply_to_the_total_command(tmp_path_factory):
-    c, r = _build(ghv_design(), "longitudinal", "float32", False, tmp_path_factory)
+    c, r = _build(ghv_design(), "longitudinal", "float32", tmp_path_factory)
     d = r.discrete
     m = FloatModel(d)
     c.init()
@@ -178,7 +172,7 @@ def test_trim_is_added_and_limits_apply_to_the_total_command(tmp_path_factory):
 
 @pytest.mark.parametrize("numeric", ["float32", "fixed"])
 def test_reset_adaptation_zeroes_theta_and_keeps_the_rest(numeric, tmp_path_factory):
-    c, r = _build(ghv_design(), "longitudinal", numeric, False, tmp_path_factory)
+    c, r = _build(ghv_design(), "longitudinal", numeric, tmp_path_factory)
     conv = _fixed_inputs(r.formats) if numeric == "fixed" else (lambda y, z: (y, z))
     c.init()
     for _ in range(100):

@@ -29,6 +29,9 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+from generator.codegen import reference  # noqa: E402
+
 FW = ROOT / "build" / "fw"
 
 PIL_MAGIC_IN = 0x4E494C50
@@ -37,10 +40,12 @@ PIL_FORMAT = 1
 CTL_ADAPT = 0x1
 CTL_RESET_ADAPTATION = 0x2
 
-# Status flags of c_runtime/crm_runtime.h (P_out_t.status).
+# Status flags of c_runtime/crm_runtime.h (P_out_t.status), as the generator's reference model names them.
 STATUS = {
-    "input_fault": 0x0001, "pos_limited": 0x0002, "rate_limited": 0x0004, "adapt_frozen": 0x0008,
-    "deadzone": 0x0010, "projected": 0x0020, "integrator_held": 0x0040,
+    "input_fault": reference.INPUT_FAULT, "pos_limited": reference.POS_LIMITED,
+    "rate_limited": reference.RATE_LIMITED, "adapt_frozen": reference.ADAPT_FROZEN,
+    "deadzone": reference.DEADZONE, "projected": reference.PROJECTED,
+    "integrator_held": reference.INTEGRATOR_HELD,
 }
 
 # QEMU boards: AN386 is the Cortex-M4F; the micro:bit's nRF51 is a Cortex-M0, ARMv6-M like the M0+ (QEMU 7.2
@@ -103,22 +108,15 @@ class Build:
         return bool(self.manifest.get("forced"))
 
 
-def _fracs(gen_dir: Path, ax: dict, kind: str, n: int) -> list[int] | None:
-    """Fraction bits of the fixed back-end's signals: the manifest's formats, else the generated header's."""
+def _fracs(ax: dict, kind: str, n: int) -> list[int]:
+    """Fraction bits of the fixed back-end's signals, from the manifest's formats (generator.codegen.generate
+    writes them for every fixed-point axis)."""
     fmts = ax.get("formats", {}).get({"y": "y", "z": "zc", "u": "u"}[kind])
-    if fmts is not None:
-        if len(fmts) != n:
-            raise PilError(f"manifest: {len(fmts)} formats for {n} {kind} signals of {ax['prefix']}")
-        return [int(f["frac_bits"]) for f in fmts]
-    header = (gen_dir / ax["header"]).read_text()
-    p = ax["prefix"].upper()
-    per = [re.search(rf"#define\s+{p}_{kind.upper()}{i}_FRAC_BITS\s+(\d+)", header) for i in range(n)]
-    if all(per):
-        return [int(m.group(1)) for m in per]
-    one = re.search(rf"#define\s+{p}_{kind.upper()}_FRAC_BITS\s+(\d+)", header)
-    if one:
-        return [int(one.group(1))] * n
-    raise PilError(f"{ax['header']}: no {p}_{kind.upper()}_FRAC_BITS: cannot scale the fixed-point inputs")
+    if fmts is None:
+        raise PilError(f"manifest: no {kind} formats for {ax['prefix']}: cannot scale the fixed-point inputs")
+    if len(fmts) != n:
+        raise PilError(f"manifest: {len(fmts)} formats for {n} {kind} signals of {ax['prefix']}")
+    return [int(f["frac_bits"]) for f in fmts]
 
 
 def load_build(numeric: str, gen_dir: Path | None = None) -> Build:
@@ -134,9 +132,9 @@ def load_build(numeric: str, gen_dir: Path | None = None) -> Build:
         fixed = manifest["numeric"] == "fixed"
         axes.append(Axis(
             name=name, prefix=ax["prefix"], ny=d["NY"], nz=d["NZ"], nu=d["NU"], y=s["y"], z=s["z"], u=s["u"],
-            y_frac=_fracs(gen_dir, ax, "y", d["NY"]) if fixed else None,
-            z_frac=_fracs(gen_dir, ax, "z", d["NZ"]) if fixed else None,
-            u_frac=_fracs(gen_dir, ax, "u", d["NU"]) if fixed else None))
+            y_frac=_fracs(ax, "y", d["NY"]) if fixed else None,
+            z_frac=_fracs(ax, "z", d["NZ"]) if fixed else None,
+            u_frac=_fracs(ax, "u", d["NU"]) if fixed else None))
     return Build(numeric=manifest["numeric"], manifest=manifest, axes=axes)
 
 
@@ -395,10 +393,8 @@ def reference_outputs(build: Build, trim: np.ndarray, frames: np.ndarray) -> np.
     An answer independent of any C compiler: the target must equal it bit for bit."""
     if build.numeric != "fixed":
         raise PilError("the bit-exact reference model exists for the fixed back-end only")
-    sys.path.insert(0, str(ROOT))
     from generator.codegen import discretize
     from generator.codegen.fixedpoint import analyse
-    from generator.codegen.reference import FixedModel
     from generator.codegen.source import load_design
 
     # The same path as generator.codegen.generate for the fixed back-end: discrete axis, then formats.
@@ -407,7 +403,7 @@ def reference_outputs(build: Build, trim: np.ndarray, frames: np.ndarray) -> np.
     ti, col_in, col_out = 0, 0, 0
     for ax in build.axes:
         d = discretize.build(design, ax.name)
-        model = FixedModel(d, analyse(d))
+        model = reference.FixedModel(d, analyse(d))
         y_trim = [int(v) for v in trim[ti:ti + ax.ny].view(np.int32)]
         u_trim = [int(v) for v in trim[ti + ax.ny:ti + ax.ny + ax.nu].view(np.int32)]
         ti += ax.ny + ax.nu

@@ -355,6 +355,7 @@ def build_report(image_dir: Path) -> dict:
     thread = roots.get("fw_reset_handler", {"bytes": 0, "unbounded": ["no fw_reset_handler"]})
     unbounded = sorted({u for r in roots.values() for u in r["unbounded"]})
     worst_total = thread["bytes"] + exc_frame + worst_handler
+    reachable = _reachable(roots, funcs)
     return {
         "image": str(image_dir),
         "modules": dict(sorted(modules.items())),
@@ -368,9 +369,8 @@ def build_report(image_dir: Path) -> dict:
         "worst_case_stack": worst_total,
         "bounded": not unbounded,
         "unbounded": unbounded,
-        "frames_from_prologue": sorted(n for n, f in frame.items() if f.source == "prologue"
-                                       and _reachable(n, roots, funcs)),
-        "frame_checks": _frame_checks(funcs, frame, su, info),
+        "frames_from_prologue": sorted(n for n, f in frame.items() if f.source == "prologue" and n in reachable),
+        "frame_checks": _frame_checks(funcs, frame),
     }
 
 
@@ -380,7 +380,8 @@ def _elf_has_fpu(elf: Path) -> bool:
     return "Tag_FP_arch" in out
 
 
-def _reachable(name: str, roots: dict, funcs: dict[str, Function]) -> bool:
+def _reachable(roots: dict, funcs: dict[str, Function]) -> set[str]:
+    """Every function the call graph reaches from the roots."""
     seen: set[str] = set()
     todo = [r for r in roots]
     while todo:
@@ -389,10 +390,10 @@ def _reachable(name: str, roots: dict, funcs: dict[str, Function]) -> bool:
             continue
         seen.add(n)
         todo.extend(funcs[n].calls if n in funcs else ())
-    return name in seen
+    return seen
 
 
-def _frame_checks(funcs, frame, su, info) -> dict:
+def _frame_checks(funcs, frame) -> dict:
     """Where both exist, the -fstack-usage frame must equal the prologue's: a cross-check of the parser."""
     agree, differ = 0, []
     for name, fr in frame.items():

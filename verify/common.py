@@ -21,6 +21,20 @@ class VerifyError(RuntimeError):
     """A verification step could not run (missing tool, failing code generation): never a silent pass."""
 
 
+
+def c_num(v: float | int, fixed: bool = False, outward: bool = False) -> str:
+    """A C literal of v: a raw integer for the fixed back-end, else a float literal (rounded away from zero by
+    1e-7 relative when ``outward``: a superset box)."""
+    if fixed:
+        return str(int(v))
+    v = float(v)
+    if outward:
+        v = v * (1.0 + 1e-7)
+    t = f"{v:.9g}"
+    if not any(c in t for c in ".en"):
+        t += ".0"
+    return t + "f"
+
 def need(tool: str) -> str:
     path = shutil.which(tool)
     if path is None:

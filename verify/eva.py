@@ -41,7 +41,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .common import DESIGN, NUMERICS, OUT, VerifyError, codegen, manifest, need, rel
+from .common import DESIGN, NUMERICS, OUT, VerifyError, c_num, codegen, manifest, need, rel
 
 MACHDEP = "x86_32"
 # "out.u - prev within one rate step" relates two values; Eva's interval domain (and its octagons, which do
@@ -85,16 +85,6 @@ class EvaResult:
 def _raw_range(lo: float, hi: float, frac: int) -> tuple[int, int]:
     """Raw interval that contains [lo, hi] in a format with ``frac`` fractional bits (a superset: sound)."""
     return math.floor(lo * 2.0 ** frac), math.ceil(hi * 2.0 ** frac)
-
-
-def _f(v: float, outward: bool = False) -> str:
-    """A C float literal of v (rounded away from zero by 1e-7 relative when ``outward``: a superset box)."""
-    if outward:
-        v = v * (1.0 + 1e-7)
-    t = f"{v:.9g}"
-    if not any(c in t for c in ".en"):
-        t += ".0"
-    return t + "f"
 
 
 def render_driver(m: dict, axis: str, bounds: dict, state: str = "bounds") -> str:
@@ -141,18 +131,19 @@ def render_driver(m: dict, axis: str, bounds: dict, state: str = "bounds") -> st
     else:
         L.append("    /* state: x_c within the range analysis' bounds */")
         for i, b in enumerate(bounds["xc"]):
-            L.append(f"    ctl.xc[{i}] = Frama_C_float_interval({_f(-b['bound'], True)}, {_f(b['bound'], True)});")
+            lo, hi = c_num(-b["bound"], outward=True), c_num(b["bound"], outward=True)
+            L.append(f"    ctl.xc[{i}] = Frama_C_float_interval({lo}, {hi});")
         for i in range(d["NX"]):
             for j in range(d["NU"]):
-                L.append(f"    ctl.theta[{i}][{j}] = Frama_C_float_interval({_f(-theta_max)}, {_f(theta_max)});")
+                L.append(f"    ctl.theta[{i}][{j}] = Frama_C_float_interval({c_num(-theta_max)}, {c_num(theta_max)});")
         for j, u in enumerate(sig["u"]):
-            L.append(f"    ctl.u_prev[{j}] = Frama_C_float_interval({_f(u['min'])}, {_f(u['max'])});")
-            L.append(f"    ctl.u_trim[{j}] = Frama_C_float_interval({_f(u['min'])}, {_f(u['max'])});")
+            L.append(f"    ctl.u_prev[{j}] = Frama_C_float_interval({c_num(u['min'])}, {c_num(u['max'])});")
+            L.append(f"    ctl.u_trim[{j}] = Frama_C_float_interval({c_num(u['min'])}, {c_num(u['max'])});")
         for i, y in enumerate(sig["y"]):
-            L.append(f"    ctl.y_hold[{i}] = Frama_C_float_interval({_f(y['min'])}, {_f(y['max'])});")
-            L.append(f"    ctl.y_trim[{i}] = Frama_C_float_interval({_f(y['min'])}, {_f(y['max'])});")
+            L.append(f"    ctl.y_hold[{i}] = Frama_C_float_interval({c_num(y['min'])}, {c_num(y['max'])});")
+            L.append(f"    ctl.y_trim[{i}] = Frama_C_float_interval({c_num(y['min'])}, {c_num(y['max'])});")
         for i, z in enumerate(sig["z"]):
-            L.append(f"    ctl.z_hold[{i}] = Frama_C_float_interval({_f(z['cmd_min'])}, {_f(z['cmd_max'])});")
+            L.append(f"    ctl.z_hold[{i}] = Frama_C_float_interval({c_num(z['cmd_min'])}, {c_num(z['cmd_max'])});")
         L.append("    /* inputs: any finite float */")
         L.append(f"    for (i = 0u; i < {P}_NY; ++i) {{ in.y[i] = Frama_C_float_interval(-FLT_MAX, FLT_MAX); }}")
         L.append(f"    for (i = 0u; i < {P}_NZ; ++i) {{ in.z_cmd[i] = Frama_C_float_interval(-FLT_MAX, FLT_MAX); }}")

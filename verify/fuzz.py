@@ -27,7 +27,7 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
-from .common import DESIGN, NUMERICS, OUT, ROOT, VerifyError, codegen, locked, manifest, need, rel
+from .common import DESIGN, NUMERICS, OUT, ROOT, VerifyError, c_num, codegen, locked, manifest, need, rel
 
 SRC = ROOT / "verify" / "fuzz"
 CORPUS = SRC / "corpus"
@@ -35,7 +35,6 @@ FUZZ_OUT = OUT / "fuzz"
 SAN = ["-fsanitize=fuzzer,address,undefined,float-divide-by-zero", "-fno-sanitize-recover=all"]
 CFLAGS = ["-std=c99", "-g", "-O1", "-fno-omit-frame-pointer", "-Wall", "-Wno-address-of-packed-member",
           "-Wno-unused-parameter", "-Wno-sign-compare", "-Wno-unused-function"]
-FCU_SURFACES = ("elevator", "aileron", "rudder")
 # What a step harness' corpus must drive the step through (fz_report of fuzz_step.c): the Theta projection,
 # the command limiters and the input checks; a run whose corpus leaves one of them at zero fails.
 MUST_REACH = ("projections", "limited", "input_faults")
@@ -72,17 +71,8 @@ class FuzzResult:
         return [k for k in MUST_REACH if self.reached.get(k, 0) <= 0]
 
 
-def _c_num(v: float | int, fixed: bool) -> str:
-    if fixed:
-        return str(int(v))
-    t = f"{float(v):.9g}"
-    if not any(c in t for c in ".en"):
-        t += ".0"
-    return t + "f"
-
-
 def _arr(name: str, ctype: str, vals, fixed: bool) -> str:
-    return f"static const {ctype} {name}[] = {{ {', '.join(_c_num(v, fixed) for v in vals)} }};"
+    return f"static const {ctype} {name}[] = {{ {', '.join(c_num(v, fixed) for v in vals)} }};"
 
 
 def render_step_limits(m: dict, axis: str, formats: dict) -> str:
@@ -124,14 +114,16 @@ def render_step_limits(m: dict, axis: str, formats: dict) -> str:
         _arr("fz_y_lo", t, y_lo, fixed), _arr("fz_y_hi", t, y_hi, fixed),
         _arr("fz_z_lo", t, z_lo, fixed), _arr("fz_z_hi", t, z_hi, fixed),
         _arr("fz_u_lo", t, u_lo, fixed), _arr("fz_u_hi", t, u_hi, fixed), _arr("fz_du", t, du, fixed),
-        f"static const {t} fz_theta_max = {_c_num(th, fixed)};", "#endif", ""])
+        f"static const {t} fz_theta_max = {c_num(th, fixed)};", "#endif", ""])
 
 
 def render_fcu_limits(m: dict) -> str:
-    lo, hi = [0.0] * 3, [0.0] * 3
+    from sil.build import SURFACES
+
+    lo, hi = [0.0] * len(SURFACES), [0.0] * len(SURFACES)
     for ax in m["axes"].values():
         for s in ax["signals"]["u"]:
-            i = FCU_SURFACES.index(s["name"])
+            i = SURFACES.index(s["name"])
             lo[i], hi[i] = s["min"], s["max"]
     return "\n".join([
         "/* Rendered by verify/fuzz.py from the codegen manifest: surface limits in FCU order -- do not edit. */",
@@ -197,7 +189,6 @@ def build(design: Path = DESIGN, out: Path = FUZZ_OUT) -> list[Target]:
 
 
 _EXECS = re.compile(r"stat::number_of_executed_units:\s*(\d+)")
-_TIME = re.compile(r"stat::.*?time.*?:\s*(\d+)")
 
 
 def _artifacts(d: Path) -> list[str]:
