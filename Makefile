@@ -39,8 +39,9 @@ codegen: venv
 test: setup
 	$(PY) -m pytest -q
 
-# Benchmarks: every bench/bench_*.py, in name order, each printing its figures and target ratios.
-bench: setup codegen
+# Benchmarks: every bench/bench_*.py, in name order, each printing its figures and target ratios. Each generates
+# the flight code it measures into a folder of its own (none reads build/gen), so no codegen prerequisite.
+bench: setup
 	@for b in $(sort $(wildcard bench/bench_*.py)); do echo "== $$b"; $(PY) $$b || exit 1; done
 
 clean:

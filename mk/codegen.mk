@@ -1,9 +1,5 @@
 # Flight-code generation (issue 3): extra targets. `make codegen` itself is in the main Makefile.
-.PHONY: codegen-fixed codegen-test codegen-golden bench-codegen
-
-# Both back-ends side by side, for the compile matrix and the benchmarks.
-codegen-fixed: venv
-	$(CRMGEN) codegen $(DESIGN) -o build/gen-fixed --numeric fixed $(CODEGEN_FLAGS)
+.PHONY: codegen-test codegen-golden bench-codegen
 
 codegen-test: setup
 	$(PY) -m pytest -q tests/test_codegen_backtoback.py tests/test_codegen_discrete.py tests/test_codegen_output.py
