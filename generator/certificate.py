@@ -23,6 +23,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .margins import Loop
+
 COND_P_MAX = 1e10
 PB_REL_TOL = 1e-10
 
@@ -61,9 +63,7 @@ def certify(A: np.ndarray, B: np.ndarray, C: np.ndarray, Kx: np.ndarray, S1: np.
         lo = max(1e-4, 0.01 * float(np.min(np.abs(ev))))
         hi = 100.0 * float(np.max(np.abs(ev)))
         w_grid = np.logspace(np.log10(lo), np.log10(hi), 1500)
-    n = A.shape[0]
-    Mw = 1j * w_grid[:, None, None] * np.eye(n)[None] - Acl[None]
-    G = Cs[None] @ np.linalg.solve(Mw, np.broadcast_to(B.astype(complex), (w_grid.size,) + B.shape))
+    G = Loop(Acl, B, Cs).freq(w_grid)
     He = G + np.conj(np.transpose(G, (0, 2, 1)))
     min_eig = np.linalg.eigvalsh(He)[:, 0]
     # Relative to the size of G at that frequency, so the test is meaningful where |G| ~ 1/w is small.

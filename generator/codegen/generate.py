@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 from .. import __version__
 from ..errors import CertificateError, CrmgenError
 from . import discretize, render
-from .ir import build_ir
+from .ir import build_ir, step_matrices
 from .reference import quantisation_effect
 
 NUMERICS = ("float32", "fixed")
@@ -73,13 +73,14 @@ def generate(design: dict, numeric: str = "float32", force: bool = False,
         loop = discretize.check_closed_loop(d, force=force)
         if not loop.ok:
             warnings.append(f"forced: axis {name}: discrete closed loop unstable (spectral radius {loop.rho:.4g})")
+        st = step_matrices(d)               # the step's matrices, for every stage below
         formats = None
         if numeric == "fixed":
             from .fixedpoint import analyse
 
-            formats = analyse(d)
-        ir = build_ir(design, d, numeric, sha, __version__, formats)
-        quant = quantisation_effect(d, numeric, formats)
+            formats = analyse(d, st)
+        ir = build_ir(design, d, numeric, sha, __version__, formats, st)
+        quant = quantisation_effect(d, numeric, formats, st=st)
         results.append(AxisResult(name=name, prefix=d.prefix, discrete=d, loop=loop, ir=ir, formats=formats,
                                   quantisation=quant))
         files.update(render.render_axis(ir, env))

@@ -103,9 +103,10 @@ def _sig_list(signals: list[dict], keys: tuple[str, ...]) -> list[dict]:
     return [{k: s.get(k) for k in ("name", "unit") + keys} for s in signals]
 
 
-def build_ir(design: dict, d: DiscreteAxis, numeric: str, sha256: str, version: str, formats=None) -> dict:
-    """The IR of one axis for one back-end ("float32" or "fixed")."""
-    st = step_matrices(d)
+def build_ir(design: dict, d: DiscreteAxis, numeric: str, sha256: str, version: str, formats=None,
+             st: Step | None = None) -> dict:
+    """The IR of one axis for one back-end ("float32" or "fixed"); ``st``: its step_matrices, if at hand."""
+    st = st or step_matrices(d)
     ax = design["axes"][d.name]
     sig = ax["signals"]
     n, n_e, m, ell = d.n, d.n_e, d.m, d.ell

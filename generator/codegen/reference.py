@@ -344,7 +344,7 @@ def float32_coefficients(st: Step) -> Step:
     return Step(**{k: getattr(st, k).astype(np.float32).astype(float) for k in ("Ez", "Cy", "S1l", "TG", "M", "KxT")})
 
 
-def quantisation_effect(d: DiscreteAxis, numeric: str, formats=None, steps: int = 800) -> dict:
+def quantisation_effect(d: DiscreteAxis, numeric: str, formats=None, steps: int = 800, st: Step | None = None) -> dict:
     """Largest command difference between the float64 model and the back-end's quantised model on a fixed
     scenario (design plant, z_cmd step of 5 % of its range, adaptation on, seed 0).
 
@@ -353,9 +353,10 @@ def quantisation_effect(d: DiscreteAxis, numeric: str, formats=None, steps: int 
     """
     z_step = 0.05 * float(np.min(d.z_max - d.z_min))
     U0: list = []                           # the float64 model's commands on its own flight
-    Y, Z, A = closed_loop_sequence(d, FloatModel(d), steps, z_step, 0.0, 0, commands=U0)
+    st = st or step_matrices(d)
+    Y, Z, A = closed_loop_sequence(d, FloatModel(d, st), steps, z_step, 0.0, 0, commands=U0)
     if numeric == "float32":
-        q = FloatModel(d, float32_coefficients(step_matrices(d)))
+        q = FloatModel(d, float32_coefficients(st))
         conv = lambda y, z: (y, z)
         scale = 1.0
     else:
