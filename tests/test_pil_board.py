@@ -41,7 +41,7 @@ def test_pil_fault_in_image_comes_back_as_exit_status_128_plus_hardfault(images,
     (tmp_path / "in.bin").write_bytes(b"x")
     run = pil.run_qemu(images[cpu], ["selftest", "in.bin", "out.bin", "fault"], tmp_path, cpu=cpu)
     assert run.returncode == 128 + 3, run.console
-    assert "fault, exception 3" in run.console
+    assert "selftest: fault, exception 3" in run.console   # the image names itself (fw_image_tag)
 
 
 def test_pil_fixed_rate_loop_runs_every_period_without_overrun(images, tmp_path):

@@ -28,22 +28,8 @@ static void say(const char *a, const char *b)
     sh_write0(line);
 }
 
-void fw_fault(uint32_t exception)
-{
-    char line[64];
-    fw_text_t t;
-    fw_text_init(&t, line, sizeof line);
-    fw_text_str(&t, "pil: fault, exception ");
-    fw_text_u32(&t, exception);
-    fw_text_str(&t, "\n");
-    sh_write0(line);
-    sh_exit((int32_t)(128u + exception));
-}
-
-void fw_main_returned(int status)
-{
-    sh_exit((int32_t)status);
-}
+/* fw_fault and fw_main_returned: semihost.c, under this tag. */
+const char fw_image_tag[] = "pil";
 
 static int32_t read_exact(int32_t fd, void *buf, size_t len)
 {

@@ -45,17 +45,8 @@ static void say(const char *a, const char *b)
     sh_write0(line);
 }
 
-void fw_fault(uint32_t exception)
-{
-    char line[64];
-    fw_text_t t;
-    fw_text_init(&t, line, sizeof line);
-    fw_text_str(&t, "selftest: fault, exception ");
-    fw_text_u32(&t, exception);
-    fw_text_str(&t, "\n");
-    sh_write0(line);
-    sh_exit((int32_t)(128u + exception));
-}
+/* fw_fault and fw_main_returned: semihost.c, under this tag. */
+const char fw_image_tag[] = "selftest";
 
 int main(void)
 {
@@ -143,9 +134,4 @@ int main(void)
         __asm__ volatile("udf #0");
     }
     return (int)(crc & 0x3Fu) + 1;
-}
-
-void fw_main_returned(int status)
-{
-    sh_exit((int32_t)status);
 }

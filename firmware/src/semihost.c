@@ -1,6 +1,9 @@
 /* Minimal ARM semihosting client: see semihost.h for the contract. */
 #include "semihost.h"
 
+#include "fw.h"
+#include "fw_text.h"
+
 #include <string.h>
 
 /* Operation numbers from the semihosting specification. */
@@ -93,4 +96,22 @@ void sh_exit(int32_t status)
     for (;;) {
         __asm__ volatile("bkpt 0x00");
     }
+}
+
+void fw_fault(uint32_t exception)
+{
+    char line[64];
+    fw_text_t t;
+    fw_text_init(&t, line, sizeof line);
+    fw_text_str(&t, fw_image_tag);
+    fw_text_str(&t, ": fault, exception ");
+    fw_text_u32(&t, exception);
+    fw_text_str(&t, "\n");
+    sh_write0(line);
+    sh_exit((int32_t)(128u + exception));
+}
+
+void fw_main_returned(int status)
+{
+    sh_exit((int32_t)status);
 }

@@ -37,4 +37,9 @@ int32_t sh_get_cmdline(char *buf, size_t len);
 /* Stop the target and hand status to the host as the emulator's exit status (SYS_EXIT_EXTENDED). */
 void sh_exit(int32_t status) __attribute__((noreturn));
 
+/* The name an image linking this client reports itself by ("pil", "selftest"): each image's main file
+ * defines it. With it, semihost.c overrides startup.c's weak fw_fault() (prints "<tag>: fault, exception N"
+ * and exits with 128 + N) and fw_main_returned() (exits with main()'s status). */
+extern const char fw_image_tag[];
+
 #endif /* FW_SEMIHOST_H */

@@ -2,7 +2,8 @@
  *
  * The reset handler copies .data, clears .bss, paints the stack (so a run can report its high-water mark),
  * enables the FPU when the image is built for one, and calls main(). Faults and unexpected interrupts go to
- * fw_fault(), which an application may override (the PIL images report the fault and stop the emulator). */
+ * fw_fault(), which an application may override (semihost.c does for the PIL images: it reports the fault
+ * and stops the emulator). */
 #include "fw.h"
 
 #include <stdint.h>
