@@ -99,25 +99,30 @@ def pencil_margin(A, B, C, D, z) -> float:
     return float(s[min(P.shape) - 1] / max(s[0], 1e-300))
 
 
+def _square_subsystems(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray):
+    """Each square subsystem of m of the p outputs: (its output rows, the generalised eigenvalues of its
+    Rosenbrock pencil [[A, B], [C_r, D_r]] - s [[I, 0], [0, 0]])."""
+    from itertools import combinations
+
+    n, m = B.shape
+    Nsq = np.block([[np.eye(n), np.zeros((n, m))], [np.zeros((m, n + m))]])
+    for rows in combinations(range(C.shape[0]), m):
+        r = list(rows)
+        yield r, sla.eigvals(np.block([[A, B], [C[r], D[r]]]), Nsq)
+
+
 def zeros_by_minors(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray | None = None) -> np.ndarray:
     """Second method: zeros of a tall system as the zeros of each square subsystem of m outputs that are
     common to all of them (a zero of the tall system is a zero of every square subsystem).
     """
-    from itertools import combinations
-
-    n, m = B.shape
-    p = C.shape[0]
-    D = np.zeros((p, m)) if D is None else D
+    m = B.shape[1]
+    D = np.zeros((C.shape[0], m)) if D is None else D
     common: list[complex] | None = None
-    for rows in combinations(range(p), m):
-        r = list(rows)
-        Msq = np.block([[A, B], [C[r], D[r]]])
-        Nsq = np.block([[np.eye(n), np.zeros((n, m))], [np.zeros((m, n + m))]])
+    for r, w in _square_subsystems(A, B, C, D):
         # A square subsystem whose pencil is singular (normal rank < n + m, e.g. an output and its integral)
         # has every s as a "zero": it says nothing and is skipped.
         if any(pencil_margin(A, B, C[r], D[r], s0) < 1e-10 for s0 in (0.3711 + 1.2917j, -2.113 + 0.517j)):
             continue
-        w = sla.eigvals(Msq, Nsq)
         w = w[np.isfinite(w) & (np.abs(w) < 1e8 * max(1.0, np.linalg.norm(A, 2)))]
         if common is None:
             common = list(w)
@@ -225,16 +230,11 @@ def check_assumptions(ax: Axis, aug: Augmented) -> AssumptionReport:
 
 def _near_zeros(A, B, C, exact: np.ndarray) -> list[tuple[complex, float]]:
     """Candidates from square subsystems where the tall pencil almost loses rank (relative margin < NEAR_ZERO_REL)."""
-    from itertools import combinations
-
-    n, m = B.shape
+    m = B.shape[1]
     p = C.shape[0]
     seen: list[tuple[complex, float]] = []
-    for rows in combinations(range(p), m):
-        r = list(rows)
-        Msq = np.block([[A, B], [C[r], np.zeros((m, m))]])
-        Nsq = np.block([[np.eye(n), np.zeros((n, m))], [np.zeros((m, n + m))]])
-        for z in sla.eigvals(Msq, Nsq):
+    for _, w in _square_subsystems(A, B, C, np.zeros((p, m))):
+        for z in w:
             if not np.isfinite(z) or abs(z) > 1e6:
                 continue
             if exact.size and np.min(np.abs(exact - z)) < 1e-6 * max(1.0, abs(z)):
