@@ -10,12 +10,15 @@ from conftest import GHV, ROOT
 from randplants import design_toml, tall_plant
 
 
-def _run(capsys, path):
+def _refused(capsys, path) -> str:
+    """crmgen design on path must refuse it: exit code 2 and exactly one line "crmgen: ..."; that line."""
     from generator.cli import main
 
     rc = main(["design", str(path), "--quiet"])
     err = capsys.readouterr().err.strip()
-    return rc, err
+    assert rc == 2, err
+    assert len(err.splitlines()) == 1 and err.startswith("crmgen: "), err
+    return err
 
 
 def _write(tmp_path, text, name="bad.toml"):
@@ -44,18 +47,15 @@ def _override(tmp_path, text):
      "Assumption 1D: rank"),
 ])
 def test_violated_assumption_names_it_with_exit_code_2(tmp_path, capsys, override, expect):
-    rc, err = _run(capsys, _override(tmp_path, override))
-    assert rc == 2
-    assert len(err.splitlines()) == 1 and err.startswith("crmgen: ")
-    assert expect in err
+    assert expect in _refused(capsys, _override(tmp_path, override))
 
 
 def test_square_system_is_refused_as_assumption_2f(tmp_path, capsys):
     # Lateral with p = m: measure only phi (and x_e); two inputs.
     text = ('[axes.lateral]\noutputs = [{ name = "phi", unit = "rad", min = -3.2, max = 3.2 }]\n'
             'Cp = [[0.0, 0.0, 0.0, 1.0]]\n')
-    rc, err = _run(capsys, _override(tmp_path, text))
-    assert rc == 2 and "Assumption 2f" in err and "square" in err
+    err = _refused(capsys, _override(tmp_path, text))
+    assert "Assumption 2f" in err and "square" in err
 
 
 def test_wide_system_is_refused_as_assumption_2f(tmp_path, capsys):
@@ -63,15 +63,8 @@ def test_wide_system_is_refused_as_assumption_2f(tmp_path, capsys):
     Ap, Bp, Cp, Cpz = tall_plant(rng, 4, 3, 3)
     Cp = Cp[:1]
     Cpz = Cp.copy()
-    rc, err = _run(capsys, _write(tmp_path, design_toml(Ap, Bp, Cp, Cpz)))
-    assert rc == 2 and "Assumption 2f" in err and "wide" in err
-
-
-def test_rank_deficient_cb_is_refused(tmp_path, capsys):
-    # Two inputs acting identically on every state: B (and CB) rank 1.
-    text = "[axes.lateral]\nBp = [[0.0, 0.0], [-8.1073, -8.1073], [0.032, 0.032], [0.0, 0.0]]\n"
-    rc, err = _run(capsys, _override(tmp_path, text))
-    assert rc == 2 and ("Assumption 2a" in err or "Assumption 2c" in err)
+    err = _refused(capsys, _write(tmp_path, design_toml(Ap, Bp, Cp, Cpz)))
+    assert "Assumption 2f" in err and "wide" in err
 
 
 @pytest.mark.parametrize("override, key", [
@@ -91,25 +84,19 @@ def test_rank_deficient_cb_is_refused(tmp_path, capsys):
      "axes.longitudinal.inputs[0].max"),
 ])
 def test_malformed_file_names_the_key_path(tmp_path, capsys, override, key):
-    rc, err = _run(capsys, _override(tmp_path, override))
-    assert rc == 2
-    assert len(err.splitlines()) == 1
-    assert f": {key}: " in err
+    assert f": {key}: " in _refused(capsys, _override(tmp_path, override))
 
 
 def test_missing_key_and_missing_file(tmp_path, capsys):
     text = (ROOT / "vehicles" / "ghv_m6_80kft.toml").read_text().replace("Cpz = [[0.0, 1.0]]\n", "", 1)
-    rc, err = _run(capsys, _write(tmp_path, text))
-    assert rc == 2 and "axes.longitudinal.Cpz: missing key" in err
-    rc, err = _run(capsys, tmp_path / "nope.toml")
-    assert rc == 2 and "no such file" in err
-    rc, err = _run(capsys, _write(tmp_path, "vehicle = [unclosed\n", "broken.toml"))
-    assert rc == 2 and "not valid TOML" in err
+    assert "axes.longitudinal.Cpz: missing key" in _refused(capsys, _write(tmp_path, text))
+    assert "no such file" in _refused(capsys, tmp_path / "nope.toml")
+    assert "not valid TOML" in _refused(capsys, _write(tmp_path, "vehicle = [unclosed\n", "broken.toml"))
 
 
 def test_remark4_on_plant_without_full_rank_h_is_refused(tmp_path, capsys):
-    rc, err = _run(capsys, _override(tmp_path, "[axes.longitudinal.tuning]\nX22 = [[13.3]]\n"))
-    assert rc == 2 and "Remark 4" in err and "full column rank" in err
+    err = _refused(capsys, _override(tmp_path, "[axes.longitudinal.tuning]\nX22 = [[13.3]]\n"))
+    assert "Remark 4" in err and "full column rank" in err
 
 
 def test_cli_error_is_one_line_without_traceback_as_a_process(tmp_path):

@@ -79,7 +79,7 @@ def test_lateral_report_is_honest_about_conditioning(ghv_design):
         assert lat["checks"][key]["ok"], key
 
 
-def test_design_json_has_documented_shape(ghv_design, tmp_path):
+def test_design_json_has_documented_shape(tmp_path):
     from generator.cli import main
 
     out = tmp_path / "d.json"
@@ -99,10 +99,14 @@ def test_design_json_has_documented_shape(ghv_design, tmp_path):
             assert len(mg["gain_margin_db"]) == 2 and "phase_margin_deg" in mg
         for item in ax["checks"].values():
             assert set(item) == {"value", "ok"} and isinstance(item["ok"], bool)
+        assert set(ax["figures"]) == {"norm_L", "fastest_crm_mode_rad_s"}
+        assert all(v > 0.0 for v in ax["figures"].values())
         assert isinstance(ax["warnings"], list) and "lmi" in ax["timing_s"]
 
 
-def test_design_json_is_deterministic_apart_from_timing(tmp_path):
+def test_design_json_is_deterministic_apart_from_timing(ghv_design):
+    import copy
+
     from generator import design
 
     def strip(d):
@@ -111,7 +115,7 @@ def test_design_json_is_deterministic_apart_from_timing(tmp_path):
             ax["tuning"]["solver"].pop("solve_time_s", None)
         return json.dumps(d, sort_keys=True)
 
-    assert strip(design.run(GHV)) == strip(design.run(GHV))
+    assert strip(design.run(GHV)) == strip(copy.deepcopy(ghv_design))   # the session's run, made earlier
 
 
 def test_feasibility_objective_gives_poorer_margins_than_kalman_target(tmp_path):
