@@ -15,7 +15,7 @@ from verify import eva  # noqa: E402
 
 @pytest.fixture(scope="module")
 def results():
-    return eva.run()
+    return eva.run(any_state=False)   # the `any` state runs are reported by `make verify`, gated nowhere
 
 
 def test_fixed_point_step_has_zero_eva_alarms(results):

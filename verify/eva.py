@@ -247,7 +247,9 @@ def run_one(gen: Path, numeric: str, axis: str, bounds: dict, out: Path, state: 
                      seconds=secs, log=log, final=final)
 
 
-def run(numerics=NUMERICS, design: Path = DESIGN, out: Path = OUT) -> list[EvaResult]:
+def run(numerics=NUMERICS, design: Path = DESIGN, out: Path = OUT, any_state: bool = True) -> list[EvaResult]:
+    """Eva on every axis of each back-end; with ``any_state`` also the fixed-point steps from any x_c
+    (state ``any``: reported, not gated; two more Frama-C runs)."""
     fixed_gen = codegen("fixed", design, out)
     bounds_by_axis = {a: v["formats"] for a, v in manifest(fixed_gen)["axes"].items()}
     results = []
@@ -255,7 +257,7 @@ def run(numerics=NUMERICS, design: Path = DESIGN, out: Path = OUT) -> list[EvaRe
         gen = fixed_gen if numeric == "fixed" else codegen(numeric, design, out)
         for axis in sorted(manifest(gen)["axes"]):
             results.append(run_one(gen, numeric, axis, bounds_by_axis[axis], out / "eva" / numeric))
-        if numeric == "fixed":
+        if numeric == "fixed" and any_state:
             for axis in sorted(manifest(gen)["axes"]):
                 results.append(run_one(gen, numeric, axis, bounds_by_axis[axis], out / "eva" / "fixed-anystate",
                                        state="any"))
