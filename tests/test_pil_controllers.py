@@ -90,16 +90,9 @@ def test_pil_measured_stack_is_within_the_static_worst_case(built, numeric, cpu)
 def test_pil_fixed_target_matches_the_generators_bit_exact_python_model(built):
     """An answer independent of any C compiler: generator.codegen.reference.FixedModel, stepped on the same
     inputs, gives every command and status word the Cortex-M4 gave."""
-    build, cmp, run = pil_result("fixed", "m4")
+    build, cmp, run = pil_result("fixed", "m4")     # the PIL run of the sequence below, output kept
     trim, frames = pil.sequence(build, N_TICKS)
-    import tempfile
-
-    with tempfile.TemporaryDirectory() as tmp:
-        d = Path(tmp)
-        pil.write_input(d / "in.bin", build, trim, frames)
-        r = pil.run_qemu(FW / "m4-fixed" / "image.elf", ["pil", "in.bin", "out.bin"], d, count_insns=False)
-        assert r.returncode == 0, r.console
-        target = pil.target_u_status(build, pil.read_output(d / "out.bin", build).frames)
+    target = pil.target_u_status(build, run.output.frames)
     ref = pil.reference_outputs(build, trim, frames)
     diff = target != ref
     assert not diff.any(), f"first difference at step {int(np.argwhere(diff)[0][0])}"

@@ -284,6 +284,7 @@ class TargetRun:
     console: str
     summary: dict[str, int]
     windows: list[int]      # instruction counts, in order; windows[0] is the empty calibration window
+    output: "Output | None" = None   # what the image wrote (pil_run fills it in)
 
 
 def run_qemu(elf: Path, args: list[str], cwd: Path, cpu: str = "m4", timeout: float = 120.0,
@@ -435,10 +436,13 @@ def target_u_status(build: Build, frames: np.ndarray) -> np.ndarray:
 
 
 def pil_run(numeric: str, cpu: str = "m4", n_ticks: int = 1600, input_file: Path | None = None,
-            workdir: Path | None = None, elf: Path | None = None) -> tuple[Build, Comparison, TargetRun]:
+            workdir: Path | None = None, elf: Path | None = None,
+            inputs: tuple[np.ndarray, np.ndarray] | None = None) -> tuple[Build, Comparison, TargetRun]:
     """Make one PIL comparison: same input to the host twin and to the target image under QEMU.
 
-    elf: another image of the same build (default build/fw/<cpu>-<numeric>/image.elf)."""
+    The input: ``inputs`` (trim words, frames), else ``input_file``, else :func:`sequence` of n_ticks.
+    elf: another image of the same build (default build/fw/<cpu>-<numeric>/image.elf). The target's output
+    comes back in the run's ``output``."""
     build = load_build(numeric)
     elf = elf or FW / f"{cpu}-{numeric}" / "image.elf"
     host_exe = FW / f"host-{numeric}" / "image.elf"
@@ -447,7 +451,9 @@ def pil_run(numeric: str, cpu: str = "m4", n_ticks: int = 1600, input_file: Path
             raise PilError(f"{p} not found: run make firmware")
     with tempfile.TemporaryDirectory(dir=workdir) as tmp:
         d = Path(tmp)
-        if input_file is not None:
+        if inputs is not None:
+            trim, frames = inputs
+        elif input_file is not None:
             trim, frames = read_input(input_file, build)
         else:
             trim, frames = sequence(build, n_ticks)
@@ -456,7 +462,8 @@ def pil_run(numeric: str, cpu: str = "m4", n_ticks: int = 1600, input_file: Path
         run = run_qemu(elf, ["pil", "in.bin", "target.bin"], d, cpu=cpu)
         if run.returncode != 0:
             raise PilError(f"target run failed (exit {run.returncode}): {run.console.strip()}")
-        cmp = compare(build, read_output(d / "host.bin", build), read_output(d / "target.bin", build), run)
+        run.output = read_output(d / "target.bin", build)
+        cmp = compare(build, read_output(d / "host.bin", build), run.output, run)
     return build, cmp, run
 
 

@@ -159,20 +159,12 @@ class Replay:
 
 def replay(numeric: str = "float32", scenario_path: Path = DEFAULT_SCENARIO, duration_s: float | None = 1.0,
            keep: Path | None = None) -> Replay:
-    build = pil.load_build(numeric)
     with tempfile.TemporaryDirectory() as tmp:
-        d = Path(tmp)
-        rec = record(numeric, scenario_path, duration_s, d)
-        pil.write_input(d / "in.bin", build, rec.trim, rec.frames)
-        if keep is not None:
-            keep.write_bytes((d / "in.bin").read_bytes())
-        pil.run_host(FW / f"host-{numeric}" / "image.elf", d / "in.bin", d / "host.bin")
-        run = pil.run_qemu(FW / f"m4-{numeric}" / "image.elf", ["pil", "in.bin", "target.bin"], d)
-        if run.returncode != 0:
-            raise pil.PilError(f"target run failed (exit {run.returncode}): {run.console.strip()}")
-        target = pil.read_output(d / "target.bin", build)
-        cmp = pil.compare(build, pil.read_output(d / "host.bin", build), target, run)
-    return Replay(recording=rec, comparison=cmp, run=run, u_target=target_u(build, target.frames), build=build)
+        rec = record(numeric, scenario_path, duration_s, Path(tmp))
+    if keep is not None:
+        pil.write_input(keep, pil.load_build(numeric), rec.trim, rec.frames)
+    build, cmp, run = pil.pil_run(numeric, "m4", inputs=(rec.trim, rec.frames))
+    return Replay(recording=rec, comparison=cmp, run=run, u_target=target_u(build, run.output.frames), build=build)
 
 
 def main(argv: list[str] | None = None) -> int:
