@@ -99,11 +99,12 @@ def load_manifest(gen: Path, error: type[Exception] = BuildError) -> dict:
         raise error(f"{path}: not JSON ({exc.msg}, line {exc.lineno})") from None
 
 
-def template_env(folder: Path):
-    """The Jinja environment the C templates are rendered with (strict, block whitespace trimmed)."""
+def template_env(*folders: Path):
+    """The Jinja environment the C templates of ``folders`` are rendered with (strict, block whitespace
+    trimmed)."""
     import jinja2
 
-    return jinja2.Environment(loader=jinja2.FileSystemLoader(str(folder)), undefined=jinja2.StrictUndefined,
+    return jinja2.Environment(loader=jinja2.FileSystemLoader([str(f) for f in folders]), undefined=jinja2.StrictUndefined,
                               trim_blocks=True, lstrip_blocks=True, keep_trailing_newline=True)
 
 
@@ -201,7 +202,7 @@ def build(gen: Path, out: Path, cc: str = "gcc", sanitize: bool = False) -> Buil
     # codegen copies c_runtime/ beside the generated modules: compile that copy, the one the code was made for
     runtime_c = [] if (gen / "crm_runtime.c").exists() else sorted(RUNTIME.glob("*.c"))
     fcu_src = [FCU_DIR / "fcu.c", FCU_DIR / "fcu.h", FCU_DIR / "fcu_axes.h", FCU_DIR / "fcu_axes.c.j2",
-               FCU_DIR / "fcu_main.c"]
+               FCU_DIR / "fcu_axes_common.j2", FCU_DIR / "fcu_main.c"]
     inputs = [DBC, DIALECT, *fcu_src, *c_gen, *sorted(gen.glob("*.h")), gen / "manifest.json", *runtime_c]
     import cantools
     import pymavlink

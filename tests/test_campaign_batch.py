@@ -52,6 +52,41 @@ def test_rows_hold_every_case_value_and_metric(small_flight, batch_rows):
             assert r["theta_norm_lat"] == 0.0 and r["theta_norm_lon"] == 0.0
 
 
+def test_a_trim_the_flight_code_refuses_is_reported_and_not_flown(small_flight, batch_rows, monkeypatch):
+    """One case's FCU trim outside the flight code's declared ranges (aileron trim 40 deg, beyond its 30 deg
+    limit: the lateral axis refuses it, as fcu_axes_init would): that case is recorded as not flown, with the
+    untrimmable ones, in a batch and alone; the other vehicles of the batch keep their numbers."""
+    from sil.campaign import summary
+    from sil.campaign.dispersions import cases
+
+    flown = [r["case"] for r in batch_rows[::2] if not r["reason"].startswith("no trim")]
+    target = flown[1]
+    scenario = sim._scenario(small_flight.campaign)
+    mach, alt = sim._condition(cbatch.build(small_flight.gen).manifest)
+    (bad,) = sim._trims(cases(small_flight.campaign, [target]), scenario, mach, alt)
+    real = sim._fcu_trim
+    hits = []
+
+    def fcu_trim(tp, *args):
+        ut, yt = real(tp, *args)
+        if np.array_equal(tp.state, bad.state) and np.array_equal(tp.params, bad.params):
+            hits.append(tp)
+            ut = np.array(ut, dtype=float)
+            ut[1] = 40.0
+        return ut, yt
+
+    monkeypatch.setattr(sim, "_fcu_trim", fcu_trim)
+    rows = sim.fly_batch(small_flight, list(range(6)))
+    alone = sim.fly_single(small_flight, target)
+    assert len(hits) == 1 + len(small_flight.campaign.controllers)
+    mine = [r for r in rows if r["case"] == target]
+    assert same(mine, alone) and len(mine) == 2
+    for r in mine:
+        assert r["lost"] and r["t_end_s"] == 0.0 and summary._untrimmable(r)
+        assert r["reason"].startswith("no trim: the flight code refused the FCU trim on 1 axis")
+    assert same([r for r in rows if r["case"] != target], [r for r in batch_rows if r["case"] != target])
+
+
 @pytest.mark.parametrize("numeric", ["float32", "fixed"])
 def test_batch_flight_computer_commands_equal_the_sil_fcu_bit_for_bit(numeric):
     """Same trim, same samples, same set-point: the batch adapter (batch.c.j2) and the SIL FCU's
@@ -73,7 +108,9 @@ def test_batch_flight_computer_commands_equal_the_sil_fcu_bit_for_bit(numeric):
     veh = ffi.new("char[]", lib.vehicle_size)
     yt = np.array([[y_trim[s] for s in SIGNALS]], dtype=np.float32)
     ut = np.array([tp.commands_deg], dtype=np.float32)
-    lib.lib.cb_init(veh, 1, lib.ptr(yt, "float"), lib.ptr(ut, "float"))
+    refused = np.ones(1, dtype=np.uint8)
+    lib.lib.cb_init(veh, 1, lib.ptr(yt, "float"), lib.ptr(ut, "float"), lib.ptr(refused, "uint8_t"))
+    assert refused[0] == 0
     rng = np.random.default_rng(3)
     sig = np.zeros((1, 12), dtype=np.float32)
     cmd = np.array([[phi_cmd, 0.0]], dtype=np.float32)

@@ -28,7 +28,7 @@ TEMPLATE = HERE / "batch.c.j2"
 
 CDEF = """
 size_t cb_sizeof_vehicle(void);
-void cb_init(void *v, uint32_t n, const float *y_trim, const float *u_trim_deg);
+void cb_init(void *v, uint32_t n, const float *y_trim, const float *u_trim_deg, uint8_t *refused);
 void cb_step(void *v, uint32_t n, const float *sig, const float *cmd, const uint8_t *adapt, float *u_deg,
              float *theta_norm, uint32_t *faults);
 void cb_plant_aux(uint32_t n, const double *x, const double *u, const double *P, double *aux);
@@ -57,10 +57,10 @@ class BatchBuildError(CrmgenError, RuntimeError):
 
 
 def _render(manifest: dict, where: str) -> tuple[str, list[dict]]:
-    from sil.build import COMMANDS, SIGNALS, axes_ir, template_env
+    from sil.build import COMMANDS, FCU_DIR, SIGNALS, axes_ir, template_env
     from sil.plant import sixdof
 
-    env = template_env(HERE)
+    env = template_env(HERE, FCU_DIR)
     axes = axes_ir(manifest, where)
     ia = {n: i for i, n in enumerate(sixdof.AUX)}
     if SIGNALS != ("p", "q", "r", "phi", "theta", "psi", "ax", "ay", "az", "alpha", "beta", "mach"):

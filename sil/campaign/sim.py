@@ -294,12 +294,14 @@ def _fly(lib, scenario, flown, ctl, mach, alt, T, n_ticks, duration, results) ->
     cols = [(i, SIGNALS.index(n)) for i, n in enumerate(noise_names) if n in SIGNALS]
     n_axes = len(lib.axes)
     veh = ffi.new("char[]", lib.vehicle_size * V)
-    C.cb_init(veh, V, lib.ptr(y_trim, "float"), lib.ptr(u_trim, "float"))
+    refused = np.zeros(V, dtype=np.uint8)
+    C.cb_init(veh, V, lib.ptr(y_trim, "float"), lib.ptr(u_trim, "float"), lib.ptr(refused, "uint8_t"))
     aux = np.zeros((V, NAUX))
     C.cb_plant_aux(V, lib.ptr(x, "double"), lib.ptr(u, "double"), lib.ptr(P, "double"), lib.ptr(aux, "double"))
     dmax = int(delay.max())
     hist = np.zeros((V, dmax + 1, NS))
     state = np.zeros(V, dtype=np.uint8)
+    state[refused != 0] = 1                                      # CB_ENDED before the first tick: not flown
     ended_k = np.full(V, -1, dtype=np.int32)
     code = np.zeros(V, dtype=np.int32)
     code_value = np.zeros(V)
@@ -353,6 +355,9 @@ def _fly(lib, scenario, flown, ctl, mach, alt, T, n_ticks, duration, results) ->
     for ci, (c, tp) in enumerate(flown):
         for kk, name in enumerate(ctl):
             j = ci * n_c + kk
+            if refused[j]:
+                results[(c.index, name)] = _lost_row(_trim_refused(int(refused[j])))
+                continue
             lost = bool(code[j] != 0)
             k_end = int(ended_k[j]) if lost else n_ticks
             n = max(int(cnt[j, 0]), 1)
@@ -369,6 +374,13 @@ def _fly(lib, scenario, flown, ctl, mach, alt, T, n_ticks, duration, results) ->
                 "faults_lat": int(faults[j, ax_idx["lateral"]]) if "lateral" in ax_idx else 0,
             }
             results[(c.index, name)] = _plain(row)
+
+
+def _trim_refused(n_axes: int) -> str:
+    """Reason of a vehicle whose flight code refused the FCU's trim (fcu_axes_init): not flown, as the SIL's
+    FCU would not fly it; counted with the untrimmable cases ("no trim")."""
+    return (f"no trim: the flight code refused the FCU trim on {n_axes} axis/axes (outside its declared "
+            "measurement or surface ranges)")
 
 
 def _reason(code: int, value: float, scenario) -> str:
@@ -432,7 +444,12 @@ def fly_single(flight: Flight, index: int, seed: int | None = None) -> list[dict
         veh = ffi.new("char[]", lib.vehicle_size)
         y32 = np.asarray(yt, dtype=np.float32).reshape(1, -1).copy()
         u32t = np.asarray(ut, dtype=np.float32).reshape(1, -1).copy()
-        lib.lib.cb_init(veh, 1, lib.ptr(y32, "float"), lib.ptr(u32t, "float"))
+        refused = np.zeros(1, dtype=np.uint8)
+        lib.lib.cb_init(veh, 1, lib.ptr(y32, "float"), lib.ptr(u32t, "float"), lib.ptr(refused, "uint8_t"))
+        if refused[0]:
+            rows.append({"case": case.index, "seed": case.seed, "controller": name, **case.values,
+                         **_lost_row(_trim_refused(int(refused[0])))})
+            continue
         adapt = np.array([1 if name == "adaptive" else 0], dtype=np.uint8)
         sig32 = np.zeros((1, len(SIGNALS)), dtype=np.float32)
         cmd32 = np.zeros((1, 2), dtype=np.float32)
