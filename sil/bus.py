@@ -11,7 +11,7 @@ to, and the virtual bus is told to keep them (``preserve_timestamps``), so the l
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import can
 import cantools
@@ -101,11 +101,6 @@ class NodeCounts:
     sent: int = 0
     received: int = 0
     rejected: int = 0
-    reasons: dict[str, int] = field(default_factory=dict)
-
-    def reject(self, why: str) -> None:
-        self.rejected += 1
-        self.reasons[why] = self.reasons.get(why, 0) + 1
 
 
 def _bus(channel: str) -> can.BusABC:
@@ -148,7 +143,6 @@ class ServoNode:
 
     def __init__(self, db, channel: str, surface: str, initial_cmd_deg: float):
         tag = _SURF_TAG[surface]
-        self.surface = surface
         self.cmd_msg = db.get_message_by_name(f"SRV_CMD_{tag}")
         self.cmd = _Framer(self.cmd_msg)
         self.fb = _Framer(db.get_message_by_name(f"SRV_FB_{tag}"))
@@ -163,9 +157,8 @@ class ServoNode:
         while (m := self.bus.recv(timeout=0.0)) is not None:
             if m.arbitration_id != self.cmd.id:
                 continue
-            why = self.cmd.check(m.data)
-            if why is not None:
-                self.counts.reject(why)
+            if self.cmd.check(m.data) is not None:
+                self.counts.rejected += 1
                 continue
             self.counts.received += 1
             d = self.cmd_msg.decode(bytes(m.data), scaling=True, decode_choices=False)
@@ -187,7 +180,6 @@ class FcuNode:
         self.fcu = fcu
         self.bus = _bus(channel)
         self.counts = NodeCounts()
-        self.steps = 0
 
     def poll(self, t_s: float, t_us: int | None = None) -> int:
         """Deliver the frames waiting on the bus; after a step, send its commands; then tick the FCU's watchdog
@@ -203,7 +195,6 @@ class FcuNode:
                                               is_extended_id=False))
                     self.counts.sent += 1
         self.fcu.tick(int(round(t_s * 1e6)) if t_us is None else int(t_us))
-        self.steps += stepped
         return stepped
 
 

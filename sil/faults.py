@@ -244,7 +244,7 @@ def run(fs: FaultScenario, build, out_dir: Path, duration_s: float | None = None
 
     from .ground import GroundStation, load_dialect
     from .inproc import InProcess
-    from .runner import _diverged   # the base scenario's envelope, on the plant's true state
+    from .runner import _diverged, flight_condition   # _diverged: the base scenario's envelope, on the true state
 
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -254,7 +254,7 @@ def run(fs: FaultScenario, build, out_dir: Path, duration_s: float | None = None
     T = period_us * 1e-6
     duration = fs.duration_s if duration_s is None else min(duration_s, fs.duration_s)
     n_ticks = int(round(duration / T))
-    mach, alt = _condition(build)
+    mach, alt = flight_condition(build.manifest)
     unc = Uncertainty(effectiveness=sc.effectiveness, cg_shift_ft=sc.cg_shift_ft, roll_scale=sc.cl_scale,
                       roll_scale_controls=sc.cl_scale_controls)
     plant = Plant(PlantConfig(uncertainty=unc))   # the plant's compiled kernel (its default), as the runner
@@ -388,12 +388,6 @@ def run(fs: FaultScenario, build, out_dir: Path, duration_s: float | None = None
                        tel, moved, fault_steps, worst_phi, worst_q, acks, complete, detail, traces)
 
 
-def _condition(build) -> tuple[float, float]:
-    from .runner import flight_condition
-
-    return flight_condition(build.manifest)
-
-
 class _Injector:
     """The sensor node's tick, with the scenario's faults applied to the frames and samples it sends."""
 
@@ -444,7 +438,6 @@ class _Injector:
                 link.node.bus.send(self.can.Message(timestamp=t_s, arbitration_id=fid, data=data,
                                                     is_extended_id=False))
                 link.node.counts.sent += 1
-            link.node.steps += 1
         else:
             sensor = link.sensor
             while sensor.bus.recv(timeout=0.0) is not None:

@@ -11,8 +11,6 @@ from pathlib import Path
 
 import cffi
 
-N_SIG = 12
-N_SURF = 3
 SIGNALS = ("p", "q", "r", "phi", "theta", "psi", "ax", "ay", "az", "alpha", "beta", "mach")
 # fcu_status_t.flags (sil/fcu/fcu.h FCU_FLAG_*, the dialect's CRM_STATUS_FLAGS)
 FLAG_SENSOR_LOST, FLAG_SURF_ELEV, FLAG_SURF_AIL, FLAG_SURF_RUD, FLAG_SAMPLE_LATE, FLAG_TRIM_REFUSED = (
@@ -141,7 +139,3 @@ class Fcu:
     def counters(self) -> dict[str, int]:
         c = self.status().c
         return {k: int(getattr(c, k)) for k, _ in _ffi.typeof("fcu_counters_t").fields}
-
-    @staticmethod
-    def crc8(lib, frame_id: int, data: bytes) -> int:
-        return lib.fcu_crc8(frame_id, data)

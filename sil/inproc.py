@@ -30,7 +30,6 @@ class InProcess:
         self.port = FcuGroundPort(self.fcu)
         self.gcs_addr = self.port.addr
         self._limits = None
-        self._rate = None
 
     def start(self, u_trim_deg, y_trim, limits_deg, phi_cmd_rad, q_cmd_rad_s, adapt) -> None:
         self.fcu.init(u_trim_deg, y_trim, limits_deg, phi_cmd_rad, q_cmd_rad_s, adapt)

@@ -60,10 +60,6 @@ def flight_condition(manifest: dict) -> tuple[float, float]:
                               f"SIL (missing {exc})") from None
 
 
-def _condition(build: Build) -> tuple[float, float]:
-    return flight_condition(build.manifest)
-
-
 def run(scenario: Scenario, build: Build, out_dir: Path, mode: str = "inproc",
         duration_s: float | None = None, pace: float | None = None,
         gcs_mirror: tuple[str, int] | None = None, hil_quantise_like_can: bool = False) -> RunResult:
@@ -92,7 +88,7 @@ def run(scenario: Scenario, build: Build, out_dir: Path, mode: str = "inproc",
     T = period_us * 1e-6
     duration = scenario.duration_s if duration_s is None else min(duration_s, scenario.duration_s)
     n_ticks = int(round(duration / T))
-    mach, alt = _condition(build)
+    mach, alt = flight_condition(build.manifest)
 
     unc = Uncertainty(effectiveness=scenario.effectiveness, cg_shift_ft=scenario.cg_shift_ft,
                       roll_scale=scenario.cl_scale, roll_scale_controls=scenario.cl_scale_controls)

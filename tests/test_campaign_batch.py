@@ -58,11 +58,12 @@ def test_a_trim_the_flight_code_refuses_is_reported_and_not_flown(small_flight, 
     untrimmable ones, in a batch and alone; the other vehicles of the batch keep their numbers."""
     from sil.campaign import summary
     from sil.campaign.dispersions import cases
+    from sil.runner import flight_condition
 
     flown = [r["case"] for r in batch_rows[::2] if not r["reason"].startswith("no trim")]
     target = flown[1]
     scenario = sim._scenario(small_flight.campaign)
-    mach, alt = sim._condition(cbatch.build(small_flight.gen).manifest)
+    mach, alt = flight_condition(cbatch.build(small_flight.gen).manifest)
     (bad,) = sim._trims(cases(small_flight.campaign, [target]), scenario, mach, alt)
     real = sim._fcu_trim
     hits = []

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 import zlib
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -134,7 +134,3 @@ def cases(campaign: Campaign, indices=None) -> list[Case]:
     idx = range(campaign.cases) if indices is None else sorted(indices)
     return [case_from_seed(campaign, i, case_seed(campaign.seed, i), centre) for i in idx]
 
-
-def with_values(case: Case, **values: float) -> Case:
-    """A copy of a case with some values replaced (tests, what-if runs)."""
-    return replace(case, values=dict(sorted({**case.values, **values}.items())))

@@ -22,7 +22,7 @@ import numpy as np
 
 from .config import CampaignError
 from .dispersions import cases as make_cases
-from .sim import RAD, Flight, _condition, _diverged, _period, _Record, _scenario, _sig_dict_to_row
+from .sim import RAD, Flight, _diverged, _period, _Record, _scenario, _sig_dict_to_row
 
 TRUE_CHANNELS = ("alpha", "beta")
 
@@ -61,7 +61,7 @@ def fly_case(flight: Flight, index: int, controller: str, out: Path, build) -> d
 
     camp = flight.campaign
     sc = _scenario(camp)
-    mach, alt = _condition(build.manifest)
+    mach, alt = runner.flight_condition(build.manifest)
     period_us, T = _period(build.manifest)
     duration = sc.duration_s if camp.duration_s is None else camp.duration_s
     n_ticks = int(round(duration / T))
@@ -86,7 +86,7 @@ def fly_case(flight: Flight, index: int, controller: str, out: Path, build) -> d
     d = out / f"case{index:06d}_{controller}"
     res = runner.fly(scenario, build, d, sensed, fcu_trim, y_trim, mode="inproc", n_ticks=n_ticks)
     # the campaign's metrics from the true samples the loop saw (the last one is where it stopped)
-    rec = _Record(1, n_ticks, T, duration, 1)
+    rec = _Record(1, T, duration, 1)
     setpoints = list(scenario.setpoints)
     phi_cmd, sp_next = 0.0, 0
     for k, (s, x) in enumerate(zip(sensed.truth, sensed.states)):

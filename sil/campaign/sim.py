@@ -61,12 +61,6 @@ def _scenario(campaign: Campaign):
     return load(campaign.scenario_path)
 
 
-def _condition(manifest: dict) -> tuple[float, float]:
-    from sil.runner import flight_condition
-
-    return flight_condition(manifest)
-
-
 def _period(manifest: dict) -> tuple[int, float]:
     rate = float(manifest["rate_hz"])
     us = int(round(1e6 / rate))
@@ -108,7 +102,7 @@ def _sig_dict_to_row(s: dict) -> np.ndarray:
 class _Record:
     """Per-vehicle accumulators of the result fields."""
 
-    def __init__(self, n: int, n_ticks: int, T: float, duration: float, n_axes: int):
+    def __init__(self, n: int, T: float, duration: float, n_axes: int):
         self.sq = np.zeros(n)
         self.count = np.zeros(n, dtype=np.int64)
         self.fin = np.zeros(n)
@@ -124,20 +118,19 @@ class _Record:
         self.faults = np.zeros((n, n_axes), dtype=np.uint32)
 
     def sample(self, k: int, active: np.ndarray, x: np.ndarray, truth: np.ndarray, phi_cmd: float,
-               alpha0: np.ndarray, limit: float, all_active: bool = False) -> None:
-        """Take tick k's true sample of the active vehicles (``all_active``: every one, the fast path)."""
+               alpha0: np.ndarray, limit: float) -> None:
+        """Take tick k's true sample of the active vehicles."""
         with np.errstate(invalid="ignore"):
             e = (phi_cmd - truth[:, 3]) / RAD
             q = np.abs(truth[:, 1]) / RAD
             al = np.abs(truth[:, 9] - alpha0) / RAD
             be = np.abs(truth[:, 10]) / RAD
             pos = np.max(np.abs(x[:, 12:15]), axis=1)
-            if not all_active:
-                e = np.where(active, e, 0.0)
-                q = np.where(active, q, self.q)
-                al = np.where(active, al, self.alpha)
-                be = np.where(active, be, self.beta)
-                pos = np.where(active, pos, self.surf)
+            e = np.where(active, e, 0.0)
+            q = np.where(active, q, self.q)
+            al = np.where(active, al, self.alpha)
+            be = np.where(active, be, self.beta)
+            pos = np.where(active, pos, self.surf)
             self.sq += e * e
             self.count += active
             if k >= self.k_final:
@@ -213,13 +206,15 @@ def fly_batch(flight: Flight, indices: list[int]) -> list[dict]:
     Returns one row per (case, controller), in case order then controller order: case index, seed,
     controller, the case's values and METRICS.
     """
+    from sil.runner import flight_condition
+
     from . import cbatch
 
     camp = flight.campaign
     scenario = _scenario(camp)
     lib = cbatch.build(flight.gen)
     manifest = lib.manifest
-    mach, alt = _condition(manifest)
+    mach, alt = flight_condition(manifest)
     _, T = _period(manifest)
     duration = scenario.duration_s if camp.duration_s is None else camp.duration_s
     n_ticks = int(round(duration / T))
@@ -411,13 +406,14 @@ def fly_single(flight: Flight, index: int, seed: int | None = None) -> list[dict
     step with N = 1. The reference ``fly_batch`` is checked against; rows as fly_batch."""
     from sil.build import SIGNALS
     from sil.plant import Plant, SensorModel, TrimError, VehicleLost
+    from sil.runner import flight_condition
 
     from . import cbatch
 
     camp = flight.campaign
     scenario = _scenario(camp)
     lib = cbatch.build(flight.gen)
-    mach, alt = _condition(lib.manifest)
+    mach, alt = flight_condition(lib.manifest)
     _, T = _period(lib.manifest)
     duration = scenario.duration_s if camp.duration_s is None else camp.duration_s
     n_ticks = int(round(duration / T))
@@ -456,7 +452,7 @@ def fly_single(flight: Flight, index: int, seed: int | None = None) -> list[dict
         u32 = np.zeros((1, 3), dtype=np.float32)
         theta = np.zeros((1, n_axes), dtype=np.float32)
         faults = np.zeros((1, n_axes), dtype=np.uint32)
-        rec = _Record(1, n_ticks, T, duration, n_axes)
+        rec = _Record(1, T, duration, n_axes)
         alpha0 = np.array([tp.alpha_rad])
         limit = float(plant.config.actuators.pos_max_deg)
         setpoints = list(scenario.setpoints)

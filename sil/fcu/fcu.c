@@ -42,7 +42,6 @@ typedef struct {
 } gcs_slot_t;
 
 static struct {
-    fcu_config_t cfg;
     fcu_status_t st;
     float pending[FCU_N_SIG];       /* sample being assembled from frames */
     uint32_t pending_groups;
@@ -106,7 +105,6 @@ int fcu_init(const fcu_config_t *cfg)
     /* mavlink_helpers keeps the channel's parser state and packet sequence in its own static memory:
      * reset it too, so that an init is a reboot (a second run in the same process sends the same bytes) */
     memset(mavlink_get_channel_status(MAVLINK_COMM_0), 0, sizeof(mavlink_status_t));
-    F.cfg = *cfg;
     set_nan(F.pending, FCU_N_SIG);
     set_nan(F.st.sig, FCU_N_SIG);
     set_nan(F.st.surf_pos_deg, FCU_N_SURF);

@@ -51,7 +51,8 @@ def source() -> str:
 
 
 class Kernel:
-    """The loaded kernel: ``step`` and ``derivative`` on float64 numpy arrays (C-contiguous)."""
+    """The loaded kernel: ``lib`` (ghv_step and ghv_derivative, for pointers from ``ptr``) and ``derivative``
+    on float64 numpy arrays (C-contiguous)."""
 
     def __init__(self, module):
         self.ffi = module.ffi
@@ -61,9 +62,6 @@ class Kernel:
         if a.dtype != np.float64 or not a.flags.c_contiguous:
             raise ValueError("kernel arrays must be C-contiguous float64")
         return self.ffi.from_buffer("double[]", a)
-
-    def step(self, x: np.ndarray, u: np.ndarray, P: np.ndarray, dt: float, n: int) -> int:
-        return self.lib.ghv_step(self.ptr(x), self.ptr(u), self.ptr(P), dt, n)
 
     def derivative(self, x: np.ndarray, u: np.ndarray, P: np.ndarray, aux: np.ndarray | None = None) -> np.ndarray:
         d = np.empty(sixdof.NSTATE)
