@@ -72,6 +72,7 @@ def parse_map(path: Path) -> MapInfo:
     stack = 0
     out_kind: str | None = None
     current_obj: str | None = None
+    hi = 0   # end address of what the current output section has counted so far
     i = start
     while i < len(lines):
         line = lines[i]
@@ -86,6 +87,7 @@ def parse_map(path: Path) -> MapInfo:
                 else:
                     stack = int(m.group(3), 16)
             current_obj = None
+            hi = 0
             i += 1
             continue
         if out_kind is None:
@@ -94,6 +96,7 @@ def parse_map(path: Path) -> MapInfo:
         f = _MAP_FILL.match(line)
         if f:
             fill[out_kind] += int(f.group(2), 16)
+            hi = max(hi, int(f.group(1), 16) + int(f.group(2), 16))
             i += 1
             continue
         m = _MAP_SECTION.match(line)
@@ -108,7 +111,12 @@ def parse_map(path: Path) -> MapInfo:
                 i += 1
             if size is not None and obj is not None:
                 obj = obj.strip()
-                sizes.setdefault(obj, {"text": 0, "data": 0, "bss": 0})[out_kind] += int(size, 16)
+                # Merged string sections (SHF_MERGE, .rodata.*.str1.1) can overlap: the map lists one at the
+                # start of another whose strings absorbed it. Count each byte once, for the first listed.
+                lo, n = int(addr, 16), int(size, 16)
+                counted = max(0, lo + n - max(lo, hi))
+                hi = max(hi, lo + n)
+                sizes.setdefault(obj, {"text": 0, "data": 0, "bss": 0})[out_kind] += counted
                 current_obj = obj
                 # -ffunction-sections names a function's section after it: this also places static
                 # functions, which the map does not list as symbols.
