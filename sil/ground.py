@@ -121,7 +121,7 @@ class GroundStation:
         self.seq = 0
         self.acks: dict[int, int] = {}          # set-point seq -> result
         self.last: dict[str, object] = {}       # last message of each type
-        self.telemetry: list[tuple[int, object]] = []  # (stamp_us, CRM_ADAPT / CRM_SURFACES / ATTITUDE)
+        self.adapt: list[tuple[int, float, float]] = []  # each CRM_ADAPT: (stamp_us, theta_norm_lon, _lat)
 
     def send_setpoint(self, t_us: int, phi_rad: float, q_rad_s: float, adapt: bool) -> int:
         self.seq = (self.seq + 1) & 0xFFFF
@@ -162,8 +162,8 @@ class GroundStation:
         self.last[t] = m
         if t == "CRM_SETPOINT_ACK":
             self.acks[m.seq] = m.result
-        elif t in ("CRM_ADAPT", "CRM_SURFACES", "ATTITUDE"):
-            self.telemetry.append((self._rx_stamp, m))
+        elif t == "CRM_ADAPT":
+            self.adapt.append((self._rx_stamp, m.theta_norm_lon, m.theta_norm_lat))
 
     def wait(self, done, pump=None, what: str = "answer") -> None:
         """Poll (and run ``pump``, the FCU side in-process) until ``done()``; LinkError after WAIT_S."""

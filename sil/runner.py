@@ -221,6 +221,5 @@ def _diverged(scenario: Scenario, x, s: dict) -> str:
 
 
 def _telemetry(ground) -> dict[str, np.ndarray]:
-    rows = [(t, m.theta_norm_lon, m.theta_norm_lat) for t, m in ground.telemetry if m.get_type() == "CRM_ADAPT"]
-    arr = np.array(rows, dtype=float).reshape(-1, 3)
+    arr = np.array(ground.adapt, dtype=float).reshape(-1, 3)
     return {"t": arr[:, 0] * 1e-6, "theta_norm_lon": arr[:, 1], "theta_norm_lat": arr[:, 2]}
