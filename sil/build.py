@@ -74,6 +74,16 @@ def run_tool(cmd: list[str], what: str, error: type[Exception] = BuildError) -> 
         raise error(f"{what} failed: {first.strip()}")
 
 
+def period_us(manifest: dict) -> int:
+    """The flight code's sample period in whole microseconds (the FCU's and the lockstep loop's time unit), from
+    the manifest's rate_hz; ValueError if the rate is not a whole number of microseconds."""
+    rate_hz = float(manifest["rate_hz"])
+    us = int(round(1e6 / rate_hz))
+    if abs(us * rate_hz - 1e6) > 1e-6:
+        raise ValueError(f"flight-code rate {rate_hz:g} Hz is not a whole number of microseconds")
+    return us
+
+
 def check_dbc(db) -> None:
     """Every frame carries COUNTER in bits 48-51 and CHECKSUM in byte 7 (little endian), as fcu.c assumes."""
     for msg in db.messages:

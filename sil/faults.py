@@ -243,14 +243,15 @@ def run(fs: FaultScenario, build, out_dir: Path, duration_s: float | None = None
     from sil.plant.sensors import SensorErrors, SensorModel
 
     from .ground import GroundStation, load_dialect
+    from . import build as silbuild
     from .inproc import InProcess
     from .runner import _diverged, flight_condition   # _diverged: the base scenario's envelope, on the true state
 
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     sc = fs.base
-    rate_hz = float(build.manifest["rate_hz"])
-    period_us = int(round(1e6 / rate_hz))
+    rate_hz = float(build.manifest["rate_hz"])   # the sensor model's rate
+    period_us = silbuild.period_us(build.manifest)
     T = period_us * 1e-6
     duration = fs.duration_s if duration_s is None else min(duration_s, fs.duration_s)
     n_ticks = int(round(duration / T))

@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .build import Build
+from .build import Build, period_us
 from .scenario import Scenario
 
 MODES = ("inproc", "process")
@@ -81,11 +81,7 @@ def run(scenario: Scenario, build: Build, out_dir: Path, mode: str = "inproc",
         raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    rate_hz = float(build.manifest["rate_hz"])
-    period_us = int(round(1e6 / rate_hz))
-    if abs(period_us * rate_hz - 1e6) > 1e-6:
-        raise ValueError(f"flight-code rate {rate_hz:g} Hz is not a whole number of microseconds")
-    T = period_us * 1e-6
+    T = period_us(build.manifest) * 1e-6
     duration = scenario.duration_s if duration_s is None else min(duration_s, scenario.duration_s)
     n_ticks = int(round(duration / T))
     mach, alt = flight_condition(build.manifest)
@@ -121,8 +117,8 @@ def fly(scenario: Scenario, build: Build, out_dir: Path, plant, fcu_trim, y_trim
 
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    period_us = int(round(1e6 / float(build.manifest["rate_hz"])))
-    T = period_us * 1e-6
+    tick_us = period_us(build.manifest)
+    T = tick_us * 1e-6
     if n_ticks is None:
         n_ticks = int(round(scenario.duration_s / T))
     limits = [float(plant.config.actuators.pos_max_deg)] * 3
@@ -132,7 +128,7 @@ def fly(scenario: Scenario, build: Build, out_dir: Path, plant, fcu_trim, y_trim
     ground = GroundStation(dialect, None, out_dir / "ground.tlog", mirror=gcs_mirror)
     if mode == "inproc":
         from .inproc import InProcess
-        link = InProcess(build, out_dir / "can.blf", tick_us=period_us, initial_cmd_deg=fcu_trim)
+        link = InProcess(build, out_dir / "can.blf", tick_us=tick_us, initial_cmd_deg=fcu_trim)
     else:
         from .hil import SeparateProcess
         link = SeparateProcess(build, out_dir / "hil.tlog", dialect, quantise_like_can=hil_quantise_like_can)
@@ -141,7 +137,7 @@ def fly(scenario: Scenario, build: Build, out_dir: Path, plant, fcu_trim, y_trim
                    q_cmd_rad_s=sp0.q_deg_s * RAD, adapt=scenario.adapt)
         ground.fcu_addr = link.gcs_addr
         link.set_ground(ground.addr)
-        return _loop(scenario, mode, build, out_dir, plant, VehicleLost, ground, link, n_ticks, period_us, T,
+        return _loop(scenario, mode, build, out_dir, plant, VehicleLost, ground, link, n_ticks, tick_us, T,
                      pace)
     finally:
         link.close()

@@ -22,7 +22,7 @@ import numpy as np
 
 from .config import CampaignError
 from .dispersions import cases as make_cases
-from .sim import RAD, Flight, _diverged, _period, _Record, _scenario, _sig_dict_to_row
+from .sim import RAD, Flight, _diverged, _Record, _scenario, _sig_dict_to_row
 
 TRUE_CHANNELS = ("alpha", "beta")
 
@@ -57,12 +57,13 @@ class _Sensed:
 
 def fly_case(flight: Flight, index: int, controller: str, out: Path, build) -> dict:
     from sil import runner
+    from sil.build import period_us
     from sil.plant import Plant, PlantConfig, SensorModel
 
     camp = flight.campaign
     sc = _scenario(camp)
     mach, alt = runner.flight_condition(build.manifest)
-    period_us, T = _period(build.manifest)
+    T = period_us(build.manifest) * 1e-6
     duration = sc.duration_s if camp.duration_s is None else camp.duration_s
     n_ticks = int(round(duration / T))
     (case,) = make_cases(camp, [index])

@@ -61,12 +61,6 @@ def _scenario(campaign: Campaign):
     return load(campaign.scenario_path)
 
 
-def _period(manifest: dict) -> tuple[int, float]:
-    rate = float(manifest["rate_hz"])
-    us = int(round(1e6 / rate))
-    return us, us * 1e-6
-
-
 def _signals(x: np.ndarray, aux: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
     """True FCU signals (sil.build.SIGNALS order) of vehicles x (V, 18), aux (V, NAUX): (V, 12) float64.
     phi and psi are wrapped to [-pi, pi) as sensors.channels does (numpy's remainder is Python's float %)."""
@@ -206,6 +200,7 @@ def fly_batch(flight: Flight, indices: list[int]) -> list[dict]:
     Returns one row per (case, controller), in case order then controller order: case index, seed,
     controller, the case's values and METRICS.
     """
+    from sil.build import period_us
     from sil.runner import flight_condition
 
     from . import cbatch
@@ -215,7 +210,7 @@ def fly_batch(flight: Flight, indices: list[int]) -> list[dict]:
     lib = cbatch.build(flight.gen)
     manifest = lib.manifest
     mach, alt = flight_condition(manifest)
-    _, T = _period(manifest)
+    T = period_us(manifest) * 1e-6
     duration = scenario.duration_s if camp.duration_s is None else camp.duration_s
     n_ticks = int(round(duration / T))
     cases = make_cases(camp, indices)
@@ -404,7 +399,7 @@ def fly_single(flight: Flight, index: int, seed: int | None = None) -> list[dict
     """Fly case ``index`` (or the case of ``seed``) with every controller through the plant's public API,
     one tick at a time: Plant (compiled kernel) with its trim, SensorModel for the sensor errors, the batch C
     step with N = 1. The reference ``fly_batch`` is checked against; rows as fly_batch."""
-    from sil.build import SIGNALS
+    from sil.build import SIGNALS, period_us
     from sil.plant import Plant, SensorModel, TrimError, VehicleLost
     from sil.runner import flight_condition
 
@@ -414,7 +409,7 @@ def fly_single(flight: Flight, index: int, seed: int | None = None) -> list[dict
     scenario = _scenario(camp)
     lib = cbatch.build(flight.gen)
     mach, alt = flight_condition(lib.manifest)
-    _, T = _period(lib.manifest)
+    T = period_us(lib.manifest) * 1e-6
     duration = scenario.duration_s if camp.duration_s is None else camp.duration_s
     n_ticks = int(round(duration / T))
     if seed is None:
