@@ -61,6 +61,7 @@ import numpy as np
 
 from generator import tomlio
 
+from .build import SIGNALS
 from .scenario import Scenario, ScenarioError
 from .scenario import load as load_scenario
 
@@ -71,7 +72,6 @@ COUNTERS = ("stale", "faults_lon", "faults_lat", "can_rejected", "can_bad_id", "
             "can_repeated", "can_skipped", "gcs_bad_setpoint", "gcs_rx", "gcs_parse_errors", "time_stale",
             "time_gap", "sample_missed", "sample_late", "sensor_lost", "surf_fault_elev", "surf_fault_ail",
             "surf_fault_rud")
-SIGNALS = ("p", "q", "r", "phi", "theta", "psi", "ax", "ay", "az", "alpha", "beta", "mach")
 RAD = math.pi / 180.0
 
 

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import cffi
 
-SIGNALS = ("p", "q", "r", "phi", "theta", "psi", "ax", "ay", "az", "alpha", "beta", "mach")
+from .build import SIGNALS
 # fcu_status_t.flags (sil/fcu/fcu.h FCU_FLAG_*, the dialect's CRM_STATUS_FLAGS)
 FLAG_SENSOR_LOST, FLAG_SURF_ELEV, FLAG_SURF_AIL, FLAG_SURF_RUD, FLAG_SAMPLE_LATE, FLAG_TRIM_REFUSED = (
     0x01, 0x02, 0x04, 0x08, 0x10, 0x20)

@@ -87,7 +87,7 @@ class SeparateProcess:
         self._t_last = 0
 
     def start(self, u_trim_deg, y_trim, limits_deg, phi_cmd_rad, q_cmd_rad_s, adapt) -> None:
-        from .fcu_lib import SIGNALS
+        from .build import SIGNALS
 
         self.limits = [float(v) for v in limits_deg]
         lst = lambda vs: ",".join(repr(float(v)) for v in vs)

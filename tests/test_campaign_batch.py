@@ -93,7 +93,8 @@ def test_batch_flight_computer_commands_equal_the_sil_fcu_bit_for_bit(numeric):
     """Same trim, same samples, same set-point: the batch adapter (batch.c.j2) and the SIL FCU's
     fcu_axes (through fcu_step_sample of libfcu.so) give identical commands, for both back-ends."""
     from sil import build
-    from sil.fcu_lib import SIGNALS, Fcu
+    from sil.build import SIGNALS
+    from sil.fcu_lib import Fcu
     from sil.plant import Plant, PlantConfig, Uncertainty
 
     g = gen(numeric)

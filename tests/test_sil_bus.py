@@ -7,7 +7,8 @@ import random
 import pytest
 
 from sil import bus
-from sil.fcu_lib import SIGNALS, Fcu
+from sil.build import SIGNALS
+from sil.fcu_lib import Fcu
 from sil_support import built
 
 

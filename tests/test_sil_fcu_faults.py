@@ -9,8 +9,9 @@ import pytest
 
 from sil import bus, faults, runner
 from sil import scenario as scen
+from sil.build import SIGNALS
 from sil.fcu_lib import (FLAG_SAMPLE_LATE, FLAG_SENSOR_LOST, FLAG_SURF_AIL, FLAG_SURF_ELEV, FLAG_SURF_RUD,
-                         SIGNALS, Fcu, _ffi)
+                         Fcu, _ffi)
 from sil.ground import load_dialect
 from sil_support import SCENARIOS, built
 

@@ -63,12 +63,18 @@ def _render(manifest: dict, where: str) -> tuple[str, list[dict]]:
     env = template_env(HERE, FCU_DIR)
     axes = axes_ir(manifest, where)
     ia = {n: i for i, n in enumerate(sixdof.AUX)}
-    if SIGNALS != ("p", "q", "r", "phi", "theta", "psi", "ax", "ay", "az", "alpha", "beta", "mach"):
-        raise BatchBuildError(f"sil.build.SIGNALS changed ({', '.join(SIGNALS)}): update cb_run in {TEMPLATE}")
+    # cb_run's true value of each FCU signal, from the state x and the plant's auxiliary outputs aux
+    truth = {"p": "x[9]", "q": "x[10]", "r": "x[11]", "phi": "py_mod(x[6] + pi, 2.0 * pi) - pi", "theta": "x[7]",
+             "psi": "py_mod(x[8] + pi, 2.0 * pi) - pi", "ax": f"aux[{ia['fx']}]", "ay": f"aux[{ia['fy']}]",
+             "az": f"aux[{ia['fz']}]", "alpha": f"aux[{ia['alpha']}]", "beta": f"aux[{ia['beta']}]",
+             "mach": f"aux[{ia['mach']}]"}
+    if set(truth) != set(SIGNALS):
+        raise BatchBuildError(f"sil.build.SIGNALS ({', '.join(SIGNALS)}) and the true signals of cb_run "
+                              f"({', '.join(truth)}) differ: update {Path(__file__).name}")
     text = env.get_template(TEMPLATE.name).render(
         axes=axes, numeric=manifest.get("numeric", "float32"), n_sig=len(SIGNALS), n_cmd=len(COMMANDS),
-        nstate=sixdof.NSTATE, nparam=sixdof.NPARAM, naux=sixdof.NAUX,
-        aux_f=[ia["fx"], ia["fy"], ia["fz"]], aux_air=[ia["alpha"], ia["beta"], ia["mach"]])
+        nstate=sixdof.NSTATE, nparam=sixdof.NPARAM, naux=sixdof.NAUX, truth=[truth[n] for n in SIGNALS],
+        phi=SIGNALS.index("phi"), q=SIGNALS.index("q"), alpha=SIGNALS.index("alpha"), beta=SIGNALS.index("beta"))
     return text, axes
 
 
