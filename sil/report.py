@@ -23,6 +23,8 @@ from pathlib import Path
 
 import numpy as np
 
+#: The keys of metrics.json, in order (the issue's; metrics() builds them in this order, tests/test_sil_run.py
+#: checks the file against it).
 METRIC_KEYS = ("scenario", "diverged", "t_end_s", "phi_rmse_deg", "phi_overshoot_pct", "settle_time_s",
                "max_abs_q_deg_s", "max_surface_deg", "max_surface_rate_deg_s", "theta_norm_end",
                "can_frames_sent", "can_frames_rejected", "mavlink_msgs", "wall_s", "realtime_factor")
@@ -84,7 +86,6 @@ def metrics(result) -> dict:
         "wall_s": wall,
         "realtime_factor": result.t_end_s / wall if wall > 0 else float("inf"),
     }
-    assert tuple(m) == METRIC_KEYS
     return m
 
 
