@@ -22,21 +22,20 @@ import numpy as np
 
 from .config import CampaignError
 from .dispersions import cases as make_cases
-from .sim import RAD, Flight, _diverged, _Record, _scenario, _sig_dict_to_row
+from .sim import RAD, Flight, _scenario
 
 TRUE_CHANNELS = ("alpha", "beta")
 
 
 class _Sensed:
     """The plant as the runner's loop sees it: sensors() gives the case's sensor model's reading (alpha and
-    beta true), and every true sample is kept for the campaign's metrics."""
+    beta true), and the true phi of every sample is kept for the campaign's roll RMS error."""
 
     def __init__(self, plant, sensors):
         self.plant = plant
         self.model = sensors
         self.config = plant.config
-        self.truth: list[dict] = []
-        self.states: list[np.ndarray] = []
+        self.phi: list[float] = []       # true phi of each tick the loop sampled
 
     @property
     def state(self):
@@ -44,8 +43,7 @@ class _Sensed:
 
     def sensors(self):
         s = self.plant.sensors()
-        self.truth.append(s)
-        self.states.append(self.plant.state)
+        self.phi.append(s["phi"])
         m = self.model.read(s)
         for k in TRUE_CHANNELS:
             m[k] = s[k]
@@ -83,24 +81,19 @@ def fly_case(flight: Flight, index: int, controller: str, out: Path, build) -> d
     plant.state = case.initial_state(tp.state)
     sensed = _Sensed(plant, SensorModel(case.sensor_errors(), rate_hz=1.0 / T))
     scenario = replace(sc, adapt=(controller == "adaptive"), duration_s=duration)
-    limits = [float(plant.config.actuators.pos_max_deg)] * 3
     d = out / f"case{index:06d}_{controller}"
     res = runner.fly(scenario, build, d, sensed, fcu_trim, y_trim, mode="inproc", n_ticks=n_ticks)
-    # the campaign's metrics from the true samples the loop saw (the last one is where it stopped)
-    rec = _Record(1, T, duration, 1)
-    setpoints = list(scenario.setpoints)
-    phi_cmd, sp_next = 0.0, 0
-    for k, (s, x) in enumerate(zip(sensed.truth, sensed.states)):
-        while sp_next < len(setpoints) and setpoints[sp_next].t_s <= k * T + 1e-12:
-            phi_cmd = setpoints[sp_next].phi_deg * RAD
-            sp_next += 1
-        truth = _sig_dict_to_row(s)[None, :]
-        rec.sample(k, np.array([True]), x[None, :], truth, phi_cmd, np.array([tp.alpha_rad]), limits[0])
-        if _diverged(scenario, x[None, :], truth)[0]:
-            break
-    n = max(int(rec.count[0]), 1)
+    # the roll RMS error as the campaign's record takes it (sim._Record: true phi against the command of each
+    # tick the loop sampled, the one it stopped at included, summed in tick order); the set-points are the
+    # loop's own, one row per sample (a loss in the plant's step adds a NaN row, the tick not reached)
+    phi = np.array(sensed.phi)
+    e = (res.traces["phi_cmd"][:phi.size] - phi) / RAD
+    sq = 0.0
+    for v in (e * e).tolist():
+        sq += v
+    rmse = math.sqrt(sq / max(phi.size, 1))
     return {"case": index, "controller": controller, "lost": bool(res.diverged), "t_end_s": float(res.t_end_s),
-            "phi_rmse_deg": math.sqrt(rec.sq[0] / n), "can_frames_sent": int(res.counts.get("can_frames_sent", 0)),
+            "phi_rmse_deg": rmse, "can_frames_sent": int(res.counts.get("can_frames_sent", 0)),
             "can_frames_rejected": int(res.counts.get("can_frames_rejected", 0)), "reason": res.reason,
             "logs": str(d)}
 
