@@ -1,15 +1,14 @@
-"""Shared set-up of the campaign tests: the SIL design's flight code generated once per session, and small
-campaign files (a few cases of a few seconds) written where a test wants them."""
+"""Shared set-up of the campaign tests: the SIL design's flight code (the SIL tests' own build,
+sil_support.built), and small campaign files (a few cases of a few seconds) written where a test wants them."""
 
 from __future__ import annotations
 
 import functools
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-DESIGN = ROOT / "vehicles" / "ghv_m6_80kft_linearized.toml"
+from sil_support import DESIGN, ROOT, built
+
 SCENARIO = ROOT / "scenarios" / "c_uncertain_adaptive.toml"
-OUT = ROOT / "build" / "campaign-test"
 
 SMALL = """schema = 1
 name = "small"
@@ -42,11 +41,8 @@ beta_deg = {{ dist = "normal", mean = 0.0, std = 0.1, low = -0.3, high = 0.3 }}
 
 @functools.lru_cache(maxsize=None)
 def gen(numeric: str = "float32") -> Path:
-    from sil import build
-
-    d = OUT / "gen" / numeric
-    build.codegen(DESIGN, d, numeric)
-    return d.resolve()
+    """The generated flight code of the SIL tests (generated and its FCU built once per session)."""
+    return built(numeric).gen.resolve()
 
 
 def small(path: Path, cases: int = 8, seed: int = 5, duration: float = 2.0, batch: int = 4, sample: int = 0) -> Path:

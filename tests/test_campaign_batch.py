@@ -8,7 +8,8 @@ import math
 import numpy as np
 import pytest
 
-from campaign_support import OUT, flight, gen, same
+from campaign_support import flight, same
+from sil_support import built
 
 from sil.campaign import cbatch, sim
 
@@ -92,14 +93,12 @@ def test_a_trim_the_flight_code_refuses_is_reported_and_not_flown(small_flight, 
 def test_batch_flight_computer_commands_equal_the_sil_fcu_bit_for_bit(numeric):
     """Same trim, same samples, same set-point: the batch adapter (batch.c.j2) and the SIL FCU's
     fcu_axes (through fcu_step_sample of libfcu.so) give identical commands, for both back-ends."""
-    from sil import build
     from sil.build import SIGNALS
     from sil.fcu_lib import Fcu
     from sil.plant import Plant, PlantConfig, Uncertainty
 
-    g = gen(numeric)
-    b = build.build(g, OUT / "fcu" / numeric)
-    lib = cbatch.build(g)
+    b = built(numeric)
+    lib = cbatch.build(b.gen)
     plant = Plant(PlantConfig(uncertainty=Uncertainty.paper()))
     tp = plant.trim()
     y_trim = plant.sensors()
