@@ -20,7 +20,8 @@ import numpy as np
 from scipy.optimize import minimize_scalar
 
 W_MIN, W_MAX, N_GRID = 1e-4, 1e7, 2400   # rad/s
-GM_INF = 1e8   # a gain margin beyond 160 dB comes from |L| ~ 1e-8 at the end of a grid: reported as infinite
+GM_INF = 1e8   # a gain margin beyond +-160 dB comes from |L| ~ 1e-8 (or 1e8) at the end of a grid or from rounding
+               # (python-control reports 1e-16 for a loop whose phase only touches -180 deg): reported as infinite
 
 
 def db(x: float) -> float | None:
@@ -161,7 +162,7 @@ def _siso_margins(loop: Loop) -> dict:
             val = f_im(10.0 ** wc)
             if val.real < 0.0:
                 g = 1.0 / abs(val.real)
-                if g < GM_INF:
+                if 1.0 / GM_INF < g < GM_INF:
                     (upper if g > 1.0 else lower).append((g, 10.0 ** wc))
     # Gain crossovers: |L| = 1.
     pms = []
@@ -203,7 +204,7 @@ def classical_margins(loop: Loop) -> dict:
         gm_all = np.atleast_1d(gm_all)
         pm_all = np.atleast_1d(pm_all)
         ups = [g for g in gm_all if np.isfinite(g) and 1.0 < g < GM_INF]
-        los = [g for g in gm_all if np.isfinite(g) and 0.0 < g < 1.0]
+        los = [g for g in gm_all if np.isfinite(g) and 1.0 / GM_INF < g < 1.0]
         pc = {"gain_margin_db": [db(max(los)) if los else None, db(min(ups)) if ups else None],
               "phase_margin_deg": float(np.min(np.abs(pm_all))) if pm_all.size and np.all(np.isfinite(pm_all)) else None}
         for a, b in zip(mine["gain_margin_db"], pc["gain_margin_db"]):

@@ -20,6 +20,11 @@ def _pm(x: float | None) -> str:
     return "inf" if x is None else f"{x:.1f} deg"
 
 
+def _diff(x: float | None, unit: str) -> str:
+    """A cross-check difference; None (infinite in JSON) means one method found a finite margin, the other none."""
+    return "DISAGREE (finite in one method, infinite in the other)" if x is None else f"{x:.2g} {unit}"
+
+
 def _num(x: Any) -> str:
     if x is None:
         return "-"
@@ -68,8 +73,8 @@ def render(design: dict[str, Any]) -> str:
         if ref.get("source"):
             lines.append(f"  (reference: {ref['source']})")
         cc = ax["margins"]["classical"]["cross_check"]
-        lines.append(f"  python-control cross-check: max |dGM| {cc['max_gain_margin_diff_db']:.2g} dB, "
-                     f"max |dPM| {cc['max_phase_margin_diff_deg']:.2g} deg")
+        lines.append(f"  python-control cross-check: max |dGM| {_diff(cc['max_gain_margin_diff_db'], 'dB')}, "
+                     f"max |dPM| {_diff(cc['max_phase_margin_diff_deg'], 'deg')}")
         t = ax["timing_s"]
         lines.append(f"  timing: synthesis {1e3 * t['synthesis']:.1f} ms (LMI {1e3 * t['lmi']:.1f} ms), "
                      f"margins {1e3 * t['margins']:.1f} ms")

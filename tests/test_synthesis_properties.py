@@ -1,5 +1,8 @@
-"""Property tests: on random tall plants satisfying Assumption 2, every certificate item holds."""
+"""Property tests: on random tall plants satisfying Assumption 2, every certificate item holds, and every design
+goes through the user's whole path: the text report, the JSON object and codegen of both back-ends."""
 
+import io
+import json
 import re
 
 import numpy as np
@@ -7,7 +10,7 @@ import pytest
 from hypothesis import HealthCheck, assume, given, note, settings
 from hypothesis import strategies as st
 
-from generator.errors import SynthesisError
+from generator.errors import CertificateError, SynthesisError
 from randplants import design_toml, tall_plant
 
 
@@ -52,6 +55,46 @@ def test_every_certificate_item_holds_on_random_tall_plants(tmp_path_factory, ca
     assert np.allclose(P @ B, (S1 @ C).T, atol=1e-8 * np.linalg.norm(P @ B))
     Acl = A + L @ C
     assert np.max(np.linalg.eigvalsh(Acl.T @ P + P @ Acl + Q)) < 0.0
+    _report_json_codegen(d)
+
+
+def _report_json_codegen(d):
+    """What `crmgen design` (with its report), `--json` and `crmgen codegen` do with the design object."""
+    from generator import cmd_design, report
+    from generator.codegen.generate import generate
+
+    text = report.render(d)
+    assert "certificate: PASS" in text
+    buf = io.StringIO()
+    real, cmd_design.sys.stdout = cmd_design.sys.stdout, buf
+    try:
+        cmd_design.write_json(d, "-")
+    finally:
+        cmd_design.sys.stdout = real
+    obj = json.loads(buf.getvalue())
+    for numeric in ("float32", "fixed"):
+        try:
+            gen = generate(obj, numeric=numeric)
+        except CertificateError as exc:
+            # codegen's one refusal of a passing certificate: the sampled loop at 400 Hz is unstable
+            assert "spectral radius" in str(exc), str(exc)
+            return
+        assert set(gen.manifest["axes"]) == {"a"}
+        assert any(name.endswith(".c") for name in gen.files)
+
+
+def test_report_prints_loop_at_a_time_margins_infinite_on_both_sides(tmp_path):
+    """A plant whose loop-at-a-time gain margin is infinite both ways (python-control puts a lower margin at
+    1e-16, rounding) used to crash the text report on the cross-check; it must print [-inf, inf] dB."""
+    from generator import design, report
+
+    f = tmp_path / "plant.toml"
+    f.write_text(design_toml(*tall_plant(np.random.default_rng(18), 2, 1, 2)))
+    d = design.run(f)
+    cl = d["axes"]["a"]["margins"]["classical"]
+    assert cl["gain_margin_db"] == [None, None]
+    assert cl["cross_check"]["max_gain_margin_diff_db"] < 1e-6
+    assert "[-inf, inf] dB" in report.render(d)
 
 
 def test_zero_construction_places_the_requested_transmission_zero():
