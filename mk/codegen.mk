@@ -4,9 +4,11 @@
 codegen-test: setup
 	$(PY) -m pytest -q tests/test_codegen_backtoback.py tests/test_codegen_discrete.py tests/test_codegen_output.py
 
-# Refresh tests/golden/ from the current generator: the only way golden files change. Review the diff.
+# Refresh tests/golden/ from the current generator: the only way golden files change. Review the diff. The
+# golden tests fail in this mode (an update never passes a run), so their exit status is ignored here.
 codegen-golden: venv
-	CRMGEN_UPDATE_GOLDEN=1 $(PY) -m pytest -q tests/test_codegen_output.py -k golden
+	-CRMGEN_UPDATE_GOLDEN=1 $(PY) -m pytest -q tests/test_codegen_output.py -k golden
+	git status --short -- tests/golden
 	git diff --stat -- tests/golden
 
 bench-codegen: setup

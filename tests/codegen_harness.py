@@ -178,6 +178,12 @@ def linearized_design() -> dict:
         return load_design(LINEARIZED)
 
 
+@functools.lru_cache(maxsize=None)
+def linearized_generated(numeric: str) -> Generated:
+    """Both axes of the SIL's design (the lateral axis is the one with two inputs)."""
+    return generate(linearized_design(), numeric=numeric)
+
+
 def design_with(design: dict, axis: str, **adaptive) -> dict:
     """A deep copy of a design object with some adaptive settings replaced (e.g. a small theta_max)."""
     import copy

@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 
 from codegen_harness import (ROOT, WARN, closed_loop_sequence, ghv_design, ghv_generated, linearized_design,
-                             sequences, write)
+                             linearized_generated, sequences, write)
 from generator.codegen.generate import generate
 from generator.codegen.reference import FixedModel, FloatModel, to_raw
 from generator.errors import CertificateError, DesignFileError
@@ -40,18 +40,38 @@ def test_generation_is_deterministic(numeric, tmp_path):
         assert f.read_bytes() == (tmp_path / "b" / f.name).read_bytes(), f.name
 
 
+def _golden_set(which: str, numeric: str):
+    """(generated, golden dir): the Appendix longitudinal axis, or both axes of the SIL's design (the lateral,
+    two-input axis included)."""
+    if which == "appendix":
+        return ghv_generated(numeric), GOLDEN / numeric
+    return linearized_generated(numeric), GOLDEN / numeric / "linearized"
+
+
 @pytest.mark.parametrize("numeric", NUMERICS)
-def test_generated_files_match_golden(numeric):
-    gen = ghv_generated(numeric)
-    gold = GOLDEN / numeric
+@pytest.mark.parametrize("which", ("appendix", "linearized"))
+def test_generated_files_and_manifest_match_golden_bytes(which, numeric, tmp_path):
+    """Every generated source and manifest.json, as written to disk, byte for byte. With CRMGEN_UPDATE_GOLDEN=1
+    the golden files are rewritten and the test fails, so that an update never passes a run unreviewed."""
+    gen, gold = _golden_set(which, numeric)
+    write(gen, tmp_path)
+    names = sorted(gen.files) + ["manifest.json"]
     if os.environ.get("CRMGEN_UPDATE_GOLDEN") == "1":
+        if gold.exists():
+            for old in gold.iterdir():
+                if old.is_file():
+                    old.unlink()
         gold.mkdir(parents=True, exist_ok=True)
-        for name, (_, text) in gen.files.items():
-            (gold / name).write_text(text, newline="\n")
-    for name, (_, text) in sorted(gen.files.items()):
-        path = gold / name
-        assert path.exists(), f"missing golden file {path}: run make codegen-golden and review"
-        assert path.read_text() == text, f"{name} differs from {path}: review, then make codegen-golden"
+        for name in names:
+            (gold / name).write_bytes((tmp_path / name).read_bytes())
+        pytest.fail(f"golden files rewritten in {gold.relative_to(ROOT)}: review the diff (git diff -- tests/golden), "
+                    "then run the tests without CRMGEN_UPDATE_GOLDEN", pytrace=False)
+    present = sorted(p.name for p in gold.iterdir() if p.is_file()) if gold.exists() else []
+    assert present == sorted(names), f"{gold.relative_to(ROOT)} holds {present}, generation gives {sorted(names)}: " \
+                                     "run make codegen-golden and review"
+    for name in names:
+        assert (tmp_path / name).read_bytes() == (gold / name).read_bytes(), \
+            f"{name} differs from {gold.relative_to(ROOT) / name}: review, then make codegen-golden"
 
 
 ABI = int(re.search(r"#define CRM_RUNTIME_ABI (\d+)", (ROOT / "c_runtime" / "crm_runtime.h").read_text()).group(1))

@@ -1,10 +1,12 @@
-"""Frama-C Eva on the generated steps (verify/eva.py). Fixed point: zero alarms (no overflow, no undefined
-behaviour, no out-of-bounds access) from the range analysis' state box with any input, and the command limits,
-Theta bound and held inputs proved. float32: what Eva proves on finite inputs (commands finite and within limits)."""
+"""Frama-C Eva on the generated steps (verify/eva.py). Fixed point: from the range analysis' box (which one step
+maps into itself) with any input, zero alarms, the state back in its box (x_c, Theta, u_prev, held inputs), the
+commands within limits and no saturation that alters the algorithm; from any state, zero alarms. float32: zero
+alarms on finite inputs, commands finite and within limits."""
 
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -15,30 +17,71 @@ from verify import eva  # noqa: E402
 
 @pytest.fixture(scope="module")
 def results():
-    return eva.run(any_state=False)   # the `any` state runs are reported by `make verify`, gated nowhere
+    return eva.run(any_state=True)
 
 
-def test_fixed_point_step_has_zero_eva_alarms(results):
+def _by(results, numeric, state):
+    rs = [r for r in results if r.numeric == numeric and r.state == state]
+    assert len(rs) == 2, f"{numeric} {state}: {len(rs)} runs"
+    return rs
+
+
+def test_fixed_point_step_has_zero_eva_alarms_from_the_box_and_from_any_state(results):
     eva.report(results, eva.OUT / "eva.md")
-    fixed = [r for r in results if r.required]
-    assert len(fixed) == 2
-    bad = [f"{r.prefix}: {r.alarms} alarm(s):\n  " + "\n  ".join(r.alarm_lines) for r in fixed if r.alarms]
+    bad = [f"{r.prefix} ({r.state}): {r.alarms} alarm(s):\n  " + "\n  ".join(r.alarm_lines)
+           for r in _by(results, "fixed", "bounds") + _by(results, "fixed", "any") if r.alarms or r.kernel_errors
+           or r.eva_errors]
     if bad:
-        pytest.fail("Eva alarms on the fixed-point step (report build/verify/eva.md, see verify/FINDINGS.md):\n"
-                    + "\n".join(bad), pytrace=False)
+        pytest.fail("Eva alarms on the fixed-point step (report build/verify/eva.md):\n" + "\n".join(bad),
+                    pytrace=False)
 
 
-def test_fixed_point_step_proves_limits_theta_bound_and_held_inputs(results):
-    unproved = {r.prefix: {k: v for k, v in r.gated.items() if v != "Valid"} for r in results if r.required}
-    unproved = {k: v for k, v in unproved.items() if v}
-    if unproved:
-        pytest.fail(f"assertions Eva did not prove on the fixed-point step: {unproved}", pytrace=False)
+def test_fixed_point_step_leaves_the_state_in_its_box_and_never_saturates_in_range(results):
+    m = eva.manifest(eva.codegen("fixed"))
+    n_c = {ax["prefix"]: ax["dims"]["NC"] for ax in m["axes"].values()}
+    for r in _by(results, "fixed", "bounds"):
+        assert r.box_invariant, f"{r.prefix}: the manifest's x_c box is not the invariant one"
+        inv = {k: v for k, v in r.gated.items() if k.endswith(eva.INVARIANT)}
+        nosat = {k: v for k, v in r.gated.items() if k.endswith(eva.NO_SAT)}
+        # one invariant assertion per controller state, one no-saturation assertion per gated call site
+        assert len(inv) == n_c[r.prefix]
+        assert len(nosat) == len([s for s in r.sat_sites if not s.clamped_by]) >= 10
+        unproved = {k: v for k, v in r.gated.items() if v != "Valid"}
+        assert not unproved, f"{r.prefix}: assertions Eva did not prove: {unproved}"
+        assert r.proven
 
 
-def test_float32_step_commands_are_proved_finite_and_within_limits(results):
-    fl = [r for r in results if r.numeric == "float32"]
-    assert len(fl) == 2
-    for r in fl:
+def test_saturation_sites_left_ungated_are_only_those_a_clamp_follows(results):
+    for r in _by(results, "fixed", "bounds"):
+        clamped = [s for s in r.sat_sites if s.clamped_by]
+        assert clamped and len(clamped) < len(r.sat_sites) / 2
+        assert {s.call for s in clamped} <= {"crm_rshift_rnd64", "crm_add_sat32"}
+
+
+def test_invariant_box_is_a_fixed_point_of_the_interval_step_and_contains_the_reachable_states():
+    """Independent of Frama-C: the box b of generator.codegen.fixedpoint satisfies |A| b + |B| w <= b, and it
+    contains every state of a long random run of the exact (float64) CRM recursion from 0."""
+    from generator.codegen.fixedpoint import invariant_box
+
+    rng = np.random.default_rng(3)
+    A = np.array([[0.99, 0.05], [-0.05, 0.99]])       # a lightly damped rotation: rho(|A|) = 1.04 > 1
+    assert invariant_box(A, np.eye(2), np.ones(2)) is None
+    A = np.array([[0.95, 0.03], [-0.02, 0.9]])
+    B = np.array([[0.1, -0.2], [0.05, 0.3]])
+    w = np.array([1.0, 2.0])
+    b = invariant_box(A, B, w)
+    assert np.all(np.abs(A) @ b + np.abs(B) @ w <= b * (1 + 1e-12))
+    x = np.zeros(2)
+    for _ in range(20000):
+        x = A @ x + B @ (w * rng.choice([-1.0, 1.0], size=2))
+        assert np.all(np.abs(x) <= b)
+
+
+def test_float32_step_commands_are_proved_finite_and_within_limits_with_zero_alarms(results):
+    for r in _by(results, "float32", "bounds"):
+        assert r.alarms == 0, r.alarm_lines
         cmds = {k: v for k, v in r.assertions.items() if k.endswith(("_finite", "_within_limits"))}
-        assert cmds and all(v == "Valid" for v in cmds.values()), f"{r.prefix}: {cmds}"
-
+        assert len(cmds) == len(r.gated) and cmds and all(v == "Valid" for v in cmds.values()), f"{r.prefix}: {cmds}"
+        # the held inputs, against the float32 roundings of their declared bounds, are proved too
+        held = {k: v for k, v in r.assertions.items() if k.endswith("_held_in_range")}
+        assert held and all(v == "Valid" for v in held.values()), held

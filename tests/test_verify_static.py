@@ -54,3 +54,31 @@ def test_static_analysis_has_no_finding_outside_the_deviation_list(result):
         pytest.fail(f"{len(result.unlisted)} finding(s) outside verify/misra-deviations.txt (routed in "
                     "verify/FINDINGS.md; report build/verify/static.md):\n" + "\n".join(str(f) for f in result.unlisted),
                     pytrace=False)
+
+
+def test_static_analysis_gates_pass_stale_none_silent_none_and_every_analyser_flags_the_control(result):
+    assert not result.stale, [f"line {d.lineno}: {d.tool} {d.rule}" for d in result.stale]
+    assert not result.silent, result.silent
+    assert not result.canary_missed, result.canary_missed
+    assert not result.failed
+
+
+def test_a_stale_deviation_and_a_silent_analyser_fail_the_run(tmp_path):
+    """A deviation that matches nothing, and counts that say gcc -fanalyzer found something on the fixed-point
+    code before (it finds nothing there today): both must fail the run, and the exit status with them."""
+    devs = tmp_path / "dev.txt"
+    devs.write_text(static.DEVIATIONS.read_text() + "cppcheck | misra-c2012-17.7 | ghv_*.c | ^no such line$ | "
+                    "A deviation written for code that is no longer generated.\n")
+    counts = tmp_path / "counts.txt"
+    counts.write_text(static.COUNTS.read_text().replace("gcc-analyzer gen-fixed 0", "gcc-analyzer gen-fixed 3"))
+    r = static.run(deviations=devs, counts=counts)
+    assert [d.rule for d in r.stale] == ["misra-c2012-17.7"]
+    assert r.silent == [("gcc-analyzer", "gen-fixed", 3)]
+    assert r.failed and not r.unlisted
+
+
+def test_counts_file_names_known_tools_only(tmp_path):
+    bad = tmp_path / "counts.txt"
+    bad.write_text("splint gen-fixed 3\n")
+    with pytest.raises(VerifyError, match="tool unit count"):
+        static.load_counts(bad)

@@ -6,27 +6,33 @@ and the inputs to every value the bus can deliver, then one step runs and ACSL a
 step must guarantee. Eva (abstract interpretation, sound for the analysed machine model) then either proves
 that no run of the step from such a state has undefined behaviour, or reports an alarm where it could not.
 
-Fixed point (the proof the issue asks for, zero alarms required):
+Fixed point, state ``bounds`` (gated):
 
-- state: every CRM / integral state x_c over the whole int32 range (the proof does not lean on the
-  generator's l1 range analysis), Theta entry-wise within +-theta_max (the step clamps each entry before it
-  stores it and the projection only shrinks), u_prev within the surface limits (an invariant of the
-  limiter, checked below), held inputs within their declared ranges (only checked values are held), the
-  trim within its declared range (``P_set_trim`` refuses others), ``limited``/``primed`` 0 or 1, every
-  counter over the whole uint32 range (saturation);
+- state: x_c within the manifest's box (generator/codegen/fixedpoint.py: the box that one step maps into
+  itself for every admissible input, ``xc_box_invariant``), Theta entry-wise within +-theta_max (the step
+  clamps each entry before it stores it and the projection only shrinks), u_prev within the surface limits,
+  held inputs within their declared ranges (only checked values are held), the trim within its declared range
+  (``P_set_trim`` refuses others), ``limited``/``primed`` 0 or 1, every counter over the whole uint32 range;
 - inputs: y, z_cmd and adapt over the whole int32 range, which contains the declared ranges and every
   value outside them that the flight code must reject;
 - checked: signed overflow, shifts, out-of-bounds accesses, uninitialised reads, invalid pointers (Eva's
   default alarms) and, with ``-warn-signed-downcast``, every narrowing conversion that changes a value;
 - asserted after the step: each command within its position limits and within one rate step of the last
-  command; each Theta entry within +-theta_max; each held input within its declared range.
+  command; each Theta entry within +-theta_max; each held input within its declared range; each x_c back in
+  its starting box. Together: the state the step leaves satisfies the assumptions the step started from, so
+  the one-step proof holds for every step of a flight;
+- no saturation alters the algorithm: the step is analysed in a copy whose every saturating call asserts
+  that its exact result fits int32 (instrument_saturations; the sites a clamp follows are reported).
 
-float32: the same state box with x_c within the range analysis' bounds, finite inputs over the whole float
-range (Eva alarms on any non-finite intermediate, ``-warn-special-float non-finite``), the same assertions.
+Fixed point, state ``any`` (gated on no alarm): x_c anywhere in int32, the rest as above: no run-time error
+from any state, whatever the state's history.
+
+float32 (gated: no alarm, commands finite and within limits): the same state box, finite inputs over the
+whole float range (Eva alarms on any non-finite intermediate, ``-warn-special-float non-finite``), the same
+assertions; those that stay unknown are listed in UNPROVED_FLOAT32 with the reason.
 
 Machine model: x86_32 (ILP32, the data model of a Cortex-M with the arm-none-eabi ABI: int and long 32 bits,
-long long 64). Exit status: 0 if every fixed-point step has zero alarms and every fixed-point assertion is
-valid; 1 otherwise; 2 if Eva could not run.
+long long 64). Exit status: 0 if every run passes its gate; 1 otherwise; 2 if Eva could not run.
 """
 
 from __future__ import annotations
@@ -48,6 +54,29 @@ MACHDEP = "x86_32"
 # not follow the value through crm_limit_q and the memcpy of the state) cannot prove it, so its status is
 # reported, not gated. The fuzzers assert it on every execution (verify/fuzz/fuzz_step.c).
 RELATIONAL = "_within_rate"
+# The post-step assertions that x_c is back in its starting box (the invariant of the range analysis).
+INVARIANT = "_in_box_after_step"
+# float32 assertions reported, not gated, and why Eva leaves them unknown
+UNPROVED_FLOAT32 = (
+    ("_within_bound", "Theta after the projection: the bound follows from the scale factor and the sum of "
+     "squares together, a relation Eva's non-relational float domain does not keep"),
+    (INVARIANT, "x_c back in its box: float32 rounding of each row (about 1e-7 relative) is amplified by up to "
+     "1 / (1 - rho(|A_mm|)) (1.7e3 to 6.9e3 on the GHV axes), more than the box's 1e-6 margin"),
+    (RELATIONAL, "relational, as in fixed point"),
+)
+NO_SAT = "_never_saturates"                 # gated
+CLAMPED = "_saturates_before_a_clamp"      # reported: see CLAMPED_NEXT
+# The fixed-point run from the box analyses a copy of the generated source in which every saturating call
+# (crm_rshift_rnd64, crm_add_sat32, crm_sub_sat32) goes through a wrapper that asserts its exact result
+# already fits int32: within the declared ranges the saturations must never alter the algorithm. Two kinds of
+# site may saturate without altering it, because a clamp to a much narrower range follows at once (and a
+# saturation to +-2^31 keeps the sign, so saturate-then-clamp equals clamp): the control law's sum
+# (u_trim + u, then the position limit, |limit| < 2^30 raw) and the Theta increment (then the clamp to
+# +-theta_max, 2 theta_max < 2^31 raw). Each site's status is reported; the others are gated.
+SATURATING = ("crm_rshift_rnd64", "crm_add_sat32", "crm_sub_sat32")
+CLAMPED_NEXT = (("uc[", "the position limit (crm_limit_q) follows"),
+                ("crm_add_sat32(ctl->u_trim", "the position limit (crm_limit_q) follows"),
+                ("k_theta_shift", "the clamp to +-theta_max follows"))
 EVA_FLAGS = ["-eva", "-eva-precision", "5", "-warn-signed-downcast", "-warn-special-float", "non-finite",
              "-eva-warn-undefined-pointer-comparison", "pointer"]
 
@@ -65,21 +94,31 @@ class EvaResult:
     seconds: float
     log: Path
     final: list[str] = field(default_factory=list)
+    sat_sites: list = field(default_factory=list)
 
-    @property
-    def required(self) -> bool:
-        """The issue's gate: the fixed-point step from the range analysis' state box."""
-        return self.numeric == "fixed" and self.state == "bounds"
+    box_invariant: bool = False         # the manifest's x_c bounds are a box one step maps into itself
 
     @property
     def gated(self) -> dict[str, str]:
-        """The assertions the verdict needs: all but the relational rate-limit ones (see RELATIONAL)."""
-        return {k: v for k, v in self.assertions.items() if not k.endswith(RELATIONAL)}
+        """The assertions the verdict needs. Fixed point from the box: all but the relational rate-limit ones
+        (RELATIONAL) and the saturations a clamp follows (CLAMPED). float32: what the README claims, commands
+        finite and within their limits (the others are reported, with the reason they stay unproved, in
+        UNPROVED_FLOAT32). Fixed point from any state: none (the gate is no alarm: no run-time error)."""
+        if self.state == "any":
+            return {}
+        if self.numeric == "float32":
+            return {k: v for k, v in self.assertions.items() if k.endswith(("_finite", "_within_limits"))}
+        return {k: v for k, v in self.assertions.items() if not k.endswith((RELATIONAL, CLAMPED))}
 
     @property
     def proven(self) -> bool:
-        return (self.alarms == 0 and self.kernel_errors == 0 and self.eva_errors == 0 and bool(self.gated)
-                and all(v == "Valid" for v in self.gated.values()))
+        """Every run is gated: no alarm, no analyser error, every gated assertion valid; and, for the fixed
+        point from the box, the box is the invariant one (else a one-step proof says nothing of step two)."""
+        clean = self.alarms == 0 and self.kernel_errors == 0 and self.eva_errors == 0
+        if self.state == "any":
+            return clean
+        ok = clean and bool(self.gated) and all(v == "Valid" for v in self.gated.values())
+        return ok and (self.box_invariant or self.numeric == "float32")
 
 
 def _raw_range(lo: float, hi: float, frac: int) -> tuple[int, int]:
@@ -173,12 +212,26 @@ def render_driver(m: dict, axis: str, bounds: dict, state: str = "bounds") -> st
             # one float32 ulp of the limit of slack: prev +- du is rounded
             L.append(f"    /*@ assert u{j}_within_rate: -{du * (1 + 2e-7)!r} <= out.u[{j}] - prev[{j}] <= "
                      f"{du * (1 + 2e-7)!r}; */")
-    for i, y in enumerate(sig["y"]):
+    # float32: the step accepts what lies within the float32 roundings of the declared bounds (3.2f is above
+    # 3.2), so that is the range a held input is asserted to be in
+    held = [("y", "y_hold", "y", "min", "max", i, sig_i) for i, sig_i in enumerate(sig["y"])] + \
+           [("z", "z_hold", "zc", "cmd_min", "cmd_max", i, sig_i) for i, sig_i in enumerate(sig["z"])]
+    for tag, field_, fmt, kmin, kmax, i, sg in held:
         if fixed:
-            lo, hi = _raw_range(y["min"], y["max"], fr["y"][i])
+            lo, hi = _raw_range(sg[kmin], sg[kmax], fr[fmt][i])
         else:
-            lo, hi = y["min"], y["max"]
-        L.append(f"    /*@ assert y{i}_held_in_range: {lo!r} <= ctl.y_hold[{i}] <= {hi!r}; */")
+            lo, hi = c_num(sg[kmin]), c_num(sg[kmax])
+        L.append(f"    /*@ assert {tag}{i}_held_in_range: {lo} <= ctl.{field_}[{i}] <= {hi}; */")
+    if state == "bounds":
+        # The invariant: the state the step leaves is back in the box it started from (x_c; Theta, u_prev and
+        # the held inputs are asserted above), so the one-step proof carries over to every later step.
+        for i, b in enumerate(bounds["xc"]):
+            if fixed:
+                r = min(math.ceil(b["bound"] * 2.0 ** b["frac_bits"]), 2**31 - 1)
+                L.append(f"    /*@ assert xc{i}{INVARIANT}: {-r} <= ctl.xc[{i}] <= {r}; */")
+            else:
+                lo, hi = c_num(-b["bound"], outward=True), c_num(b["bound"], outward=True)
+                L.append(f"    /*@ assert xc{i}{INVARIANT}: {lo} <= ctl.xc[{i}] <= {hi}; */")
     for i in range(d["NX"]):
         for j in range(d["NU"]):
             lim = th if fixed else repr(theta_max * (1 + 1e-6))
@@ -190,6 +243,54 @@ def render_driver(m: dict, axis: str, bounds: dict, state: str = "bounds") -> st
 _STATUS = re.compile(r"^\[\s*(Valid|Unknown|Invalid|Partial|Dead|Alarm|Unreachable)[^\]]*\]\s*Assertion '([A-Za-z0-9_]+)'")
 
 
+@dataclass
+class SatSite:
+    name: str           # the assertion's name: sat_L<line>_<k>
+    line: int           # line of the generated source
+    call: str           # crm_rshift_rnd64 / crm_add_sat32 / crm_sub_sat32
+    clamped_by: str     # "" (gated) or why a saturation there cannot alter the result
+
+
+def instrument_saturations(src: str, header: str) -> tuple[str, list[SatSite]]:
+    """A copy of generated source ``src`` whose saturating calls assert that they do not saturate (see
+    SATURATING); the wrappers go on the first blank line after ``#include "<header>"``, so every line keeps
+    its number.
+    Raises VerifyError if the source has no saturating call or no include line (a template change)."""
+    lines = src.split("\n")
+    inc = [k for k, ln in enumerate(lines) if ln.strip() == f'#include "{header}"']
+    if not inc:
+        raise VerifyError(f"saturation instrumentation: no '#include \"{header}\"' line in the generated source")
+    wrappers, sites = [], []
+    call_re = re.compile(r"\b(" + "|".join(SATURATING) + r")\(")
+    for k, ln in enumerate(lines):
+        if k <= inc[0] or ln.lstrip().startswith(("/*", "*")):
+            continue
+
+        def wrap(mm: re.Match, k: int = k, ln: str = ln) -> str:
+            call = mm.group(1)
+            name = f"sat_L{k + 1}_{len(sites)}"
+            why = next((w for pat, w in CLAMPED_NEXT if pat in ln), "")
+            sites.append(SatSite(name, k + 1, call, why))
+            if call == "crm_rshift_rnd64":
+                wrappers.append(f"static int32_t w_{name}(int64_t acc, unsigned s) {{ /*@ assert {name}: "
+                                f"INT32_MIN <= ((acc + ((int64_t)1 << (s - 1u))) >> s) <= INT32_MAX; */ "
+                                f"return crm_rshift_rnd64(acc, s); }}")
+            else:
+                op = "+" if call == "crm_add_sat32" else "-"
+                wrappers.append(f"static int32_t w_{name}(int32_t a, int32_t b) {{ /*@ assert {name}: "
+                                f"INT32_MIN <= (int64_t)a {op} (int64_t)b <= INT32_MAX; */ return {call}(a, b); }}")
+            return f"w_{name}("
+
+        lines[k] = call_re.sub(wrap, ln)
+    if not sites:
+        raise VerifyError("saturation instrumentation: no saturating call found in the generated source")
+    blank = next((k for k in range(inc[0] + 1, len(lines)) if not lines[k].strip()), None)
+    if blank is None:
+        raise VerifyError(f"saturation instrumentation: no blank line after '#include \"{header}\"'")
+    lines[blank] = " ".join(wrappers)
+    return "\n".join(lines), sites
+
+
 def run_one(gen: Path, numeric: str, axis: str, bounds: dict, out: Path, state: str = "bounds") -> EvaResult:
     m = manifest(gen)
     prefix = m["axes"][axis]["prefix"]
@@ -198,8 +299,14 @@ def run_one(gen: Path, numeric: str, axis: str, bounds: dict, out: Path, state: 
     drv.write_text(render_driver(m, axis, bounds, state))
     log = out / f"{prefix}_eva.log"
     csvf = out / f"{prefix}_report.csv"
+    src = gen / f"{prefix}.c"
+    sites: list[SatSite] = []
+    if numeric == "fixed" and state == "bounds":
+        text, sites = instrument_saturations(src.read_text(), f"{prefix}.h")
+        src = out / f"{prefix}_satcheck.c"
+        src.write_text(text)
     cmd = [need("frama-c"), "-machdep", MACHDEP, "-cpp-extra-args=-I" + str(gen), str(drv),
-           str(gen / f"{prefix}.c"), str(gen / "crm_runtime.c"), *EVA_FLAGS, "-then", "-report",
+           str(src), str(gen / "crm_runtime.c"), *EVA_FLAGS, "-then", "-report",
            "-report-csv", str(csvf)]
     t0 = time.perf_counter()
     proc = subprocess.run(cmd, capture_output=True, text=True)
@@ -218,19 +325,27 @@ def run_one(gen: Path, numeric: str, axis: str, bounds: dict, out: Path, state: 
         nxt = lines[k + 1].strip() if k + 1 < len(lines) else ""
         if ln.startswith("[eva:alarm]") and not nxt.startswith("assertion '"):
             alarm_lines.append((ln + " " + (lines[k + 1].strip() if k + 1 < len(lines) else "")).strip())
-    # the CSV names properties by file and line; the driver has one named assertion per line
+    # the CSV names properties by file and line (the driver has one named assertion per line) or, for the
+    # saturation wrappers, which all sit on one line, by the function that holds them
     names = {}
     for k, ln in enumerate(drv.read_text().splitlines(), start=1):
         mm = re.search(r"assert ([A-Za-z0-9_]+):", ln)
         if mm:
             names[k] = mm.group(1)
     assertions: dict[str, str] = {names[k]: "missing from the report" for k in names}
+    sat_status = {site.name: "missing from the report" for site in sites}
     with open(csvf, newline="") as fh:
         for row in csv.DictReader(fh, delimiter="\t"):
-            if row.get("property kind") == "user assertion" and row.get("file") == drv.name:
+            if row.get("property kind") != "user assertion":
+                continue
+            if row.get("file") == drv.name:
                 name = names.get(int(row["line"]))
                 if name:
                     assertions[name] = row["status"]
+            elif row.get("function", "").startswith("w_sat_L"):
+                sat_status[row["function"][2:]] = row["status"]
+    for site in sites:
+        assertions[f"{site.name}{NO_SAT}" if not site.clamped_by else f"{site.name}{CLAMPED}"] = sat_status[site.name]
     final = []
     grab = False
     for ln in lines:
@@ -244,12 +359,13 @@ def run_one(gen: Path, numeric: str, axis: str, bounds: dict, out: Path, state: 
                 final.append(ln.rstrip())
     return EvaResult(numeric=numeric, prefix=prefix, state=state, alarms=alarms, alarm_lines=alarm_lines, assertions=assertions,
                      kernel_errors=int(kern.group(1)) if kern else -1, eva_errors=int(eva.group(1)) if eva else -1,
-                     seconds=secs, log=log, final=final)
+                     seconds=secs, log=log, final=final, sat_sites=sites,
+                     box_invariant=bool(m["axes"][axis].get("xc_box_invariant", False)) if numeric == "fixed" else False)
 
 
 def run(numerics=NUMERICS, design: Path = DESIGN, out: Path = OUT, any_state: bool = True) -> list[EvaResult]:
     """Eva on every axis of each back-end; with ``any_state`` also the fixed-point steps from any x_c
-    (state ``any``: reported, not gated; two more Frama-C runs)."""
+    (state ``any``, gated on no alarm; two more Frama-C runs)."""
     fixed_gen = codegen("fixed", design, out)
     bounds_by_axis = {a: v["formats"] for a, v in manifest(fixed_gen)["axes"].items()}
     results = []
@@ -268,14 +384,19 @@ def report(results: list[EvaResult], path: Path) -> str:
     L = ["# Frama-C Eva on the generated step functions", "",
          f"Design {rel(DESIGN)}, machine model {MACHDEP}, `frama-c {' '.join(EVA_FLAGS)}`; drivers and logs in "
          f"{rel(path.parent)}/eva/. Contract of each driver: verify/eva.py.", "",
-         "State `bounds`: x_c within the range analysis' bounds (the required proof). State `any`: x_c anywhere "
-         "in int32, beyond what the range analysis guarantees (reported: robustness, not gated).", "",
+         "State `bounds`: x_c within the range analysis' box, which one step maps into itself (fixed point: no "
+         "alarm, the step leaves x_c, Theta, u_prev and the held inputs in their boxes, and no saturation of "
+         "the step alters the algorithm; float32: no alarm with finite inputs, commands finite and within "
+         "their limits). State `any`: x_c anywhere in int32 (gated: no alarm, i.e. no run-time error from any "
+         "state). Every row is gated.", "",
          "| back-end | step | state | alarms | assertions valid | time, s | verdict |",
          "|---|---|---|---|---|---|---|"]
     for r in results:
         ok = sum(1 for v in r.assertions.values() if v == "Valid")
         okg = sum(1 for v in r.gated.values() if v == "Valid")
-        verdict = "proved" if r.proven else ("NOT PROVED (required)" if r.required else "not proved")
+        verdict = "proved" if r.proven else "NOT PROVED"
+        if r.numeric == "fixed" and r.state == "bounds" and not r.box_invariant:
+            verdict += " (the manifest's x_c box is not invariant: no step-to-step proof)"
         L.append(f"| {r.numeric} | {r.prefix}_step | {r.state} | {r.alarms} | {okg}/{len(r.gated)} gated, {ok}/"
                  f"{len(r.assertions)} all | {r.seconds:.1f} | {verdict} |")
     L += ["", f"Assertions ending in `{RELATIONAL}` (|u - u_prev| <= one rate step) are relational: Eva's "
@@ -285,8 +406,18 @@ def report(results: list[EvaResult], path: Path) -> str:
         L += ["", f"## {r.numeric} {r.prefix}_step, state {r.state}", ""]
         for a in r.alarm_lines:
             L.append(f"- alarm: `{a}`")
+        clamps = {site.name: site for site in r.sat_sites}
         for name in sorted(r.assertions):
-            gate = "" if name in r.gated else " (relational, not gated)"
+            if name in r.gated:
+                gate = ""
+            elif name.endswith(CLAMPED):
+                site = clamps[name[: -len(CLAMPED)]]
+                gate = f" (line {site.line}, {site.call}: not gated, {site.clamped_by})"
+            elif r.numeric == "float32":
+                gate = " (not gated: " + next((why for suf, why in UNPROVED_FLOAT32 if name.endswith(suf)),
+                                               "reported") + ")"
+            else:
+                gate = " (not gated)"
             L.append(f"- `{name}`: {r.assertions[name]}{gate}")
         if r.final:
             L += ["", "Values after the step (Eva's final state):", "", "```", *r.final, "```"]
@@ -307,9 +438,9 @@ def main(argv: list[str] | None = None) -> int:
     path = OUT / "eva.md"
     print(report(results, path), end="")
     print(f"report: {rel(path)}")
-    bad = [r for r in results if r.required and not r.proven]
+    bad = [r for r in results if not r.proven]
     if bad:
-        print("verify.eva: FAILED: fixed-point step(s) not proved: " + ", ".join(r.prefix for r in bad),
+        print("verify.eva: FAILED: not proved: " + ", ".join(f"{r.numeric} {r.prefix} ({r.state})" for r in bad),
               file=sys.stderr)
         return 1
     return 0

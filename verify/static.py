@@ -3,7 +3,13 @@
 Three units are analysed: the generated code of the SIL's design for each back-end (build/verify/gen-fixed,
 build/verify/gen-float32: the axis modules with the copy of the runtime they were generated with) and
 c_runtime/ itself. Every finding is compared with verify/misra-deviations.txt; a finding no entry accounts
-for fails the run (exit 1). A deviation that no longer matches anything is reported as stale.
+for fails the run (exit 1). A deviation that no longer matches anything is stale and fails the run too.
+
+A silent analyser must not pass for a clean one, so findings are counted per tool: a positive control
+(verify/canary/canary.c, one known defect per analyser: each must report its rule there) and the counts of
+the last reviewed run (verify/static-counts.txt: a tool that reports nothing on a unit where it found
+something before fails the run; update the file, with the reason in the commit, when a count changes on
+purpose).
 
 cppcheck's MISRA addon runs without --rule-texts: Debian ships the addon, not the (licensed) rule texts,
 so findings carry the rule number only.
@@ -22,6 +28,12 @@ from pathlib import Path
 from .common import DESIGN, NUMERICS, OUT, ROOT, VerifyError, codegen, need, rel
 
 DEVIATIONS = ROOT / "verify" / "misra-deviations.txt"
+COUNTS = ROOT / "verify" / "static-counts.txt"
+CANARY = ROOT / "verify" / "canary"
+# the rule each analyser must report on the positive control
+CANARY_RULES = {"cppcheck": "misra-c2012-15.1", "clang-tidy": "readability-braces-around-statements",
+                "gcc-analyzer": "-Wanalyzer-double-free"}
+TOOLS = tuple(CANARY_RULES)
 TIDY_CHECKS = ",".join([
     "-*", "bugprone-*", "cert-*", "clang-analyzer-*",
     "readability-braces-around-statements", "readability-else-after-return", "readability-misleading-indentation",
@@ -170,6 +182,23 @@ def run_gcc_analyzer(unit: str, udir: Path) -> list[Finding]:
     return sorted(found, key=lambda f: (f.file, f.line, f.rule))
 
 
+RUNNERS = {"cppcheck": run_cppcheck, "clang-tidy": run_clang_tidy, "gcc-analyzer": run_gcc_analyzer}
+
+
+def load_counts(path: Path = COUNTS) -> dict[tuple[str, str], int]:
+    """``tool unit count`` per line (# comments): the findings of the last reviewed run."""
+    out = {}
+    for k, raw in enumerate(path.read_text().splitlines(), start=1):
+        line = raw.split("#", 1)[0].strip()
+        if not line:
+            continue
+        parts = line.split()
+        if len(parts) != 3 or parts[0] not in TOOLS or not parts[2].isdigit():
+            raise VerifyError(f"{rel(path)}:{k}: expected 'tool unit count' with tool one of {', '.join(TOOLS)}")
+        out[(parts[0], parts[1])] = int(parts[2])
+    return out
+
+
 @dataclass
 class StaticResult:
     findings: list[Finding]
@@ -177,15 +206,27 @@ class StaticResult:
     deviated: list[tuple[Finding, Deviation]]
     stale: list[Deviation]
     per_tool: dict[str, int]
+    per_unit: dict[tuple[str, str], int]          # (tool, unit) -> findings
+    silent: list[tuple[str, str, int]]             # (tool, unit, count before): reported nothing this time
+    canary_missed: list[str]                       # tools that did not report their rule on the control
+
+    @property
+    def failed(self) -> bool:
+        return bool(self.unlisted or self.stale or self.silent or self.canary_missed)
 
 
-def run(design: Path = DESIGN, out: Path = OUT, deviations: Path = DEVIATIONS) -> StaticResult:
+def run(design: Path = DESIGN, out: Path = OUT, deviations: Path = DEVIATIONS, counts: Path = COUNTS) -> StaticResult:
     devs = load_deviations(deviations)
+    before = load_counts(counts)
     findings: list[Finding] = []
-    for unit, udir in _units(design, out).items():
-        findings += run_cppcheck(unit, udir)
-        findings += run_clang_tidy(unit, udir)
-        findings += run_gcc_analyzer(unit, udir)
+    units = _units(design, out)
+    for unit, udir in units.items():
+        for tool in TOOLS:
+            findings += RUNNERS[tool](unit, udir)
+    control = {tool: {f.rule for f in RUNNERS[tool]("canary", CANARY)} for tool in TOOLS}
+    canary_missed = [t for t in TOOLS if CANARY_RULES[t] not in control[t]]
+    per_unit = {(t, u): sum(1 for f in findings if f.tool == t and f.unit == u) for t in TOOLS for u in units}
+    silent = [(t, u, n) for (t, u), n in sorted(before.items()) if n > 0 and per_unit.get((t, u), 0) == 0]
     unlisted, deviated = [], []
     for f in findings:
         d = next((d for d in devs if d.matches(f)), None)
@@ -194,8 +235,9 @@ def run(design: Path = DESIGN, out: Path = OUT, deviations: Path = DEVIATIONS) -
         else:
             d.used += 1
             deviated.append((f, d))
-    per_tool = {t: sum(1 for f in findings if f.tool == t) for t in ("cppcheck", "clang-tidy", "gcc-analyzer")}
-    return StaticResult(findings, unlisted, deviated, [d for d in devs if d.used == 0], per_tool)
+    per_tool = {t: sum(1 for f in findings if f.tool == t) for t in TOOLS}
+    return StaticResult(findings, unlisted, deviated, [d for d in devs if d.used == 0], per_tool, per_unit, silent,
+                        canary_missed)
 
 
 def report(r: StaticResult, path: Path) -> str:
@@ -207,6 +249,15 @@ def report(r: StaticResult, path: Path) -> str:
     for t, n in r.per_tool.items():
         dv = sum(1 for f, _ in r.deviated if f.tool == t)
         L.append(f"| {t} | {n} | {dv} | {n - dv} |")
+    before = load_counts()
+    L += ["", "Findings per tool and unit, against the last reviewed run (verify/static-counts.txt; a tool that "
+          "reports nothing where it found something before fails):", "", "| tool | unit | findings | before |",
+          "|---|---|---|---|"]
+    for (t, u), n in sorted(r.per_unit.items()):
+        flag = " **SILENT**" if (t, u, before.get((t, u), 0)) in r.silent else ""
+        L.append(f"| {t} | {u} | {n}{flag} | {before.get((t, u), '-')} |")
+    L += ["", "Positive control (verify/canary/canary.c): " + ", ".join(
+        f"{t} {CANARY_RULES[t]} {'MISSED' if t in r.canary_missed else 'reported'}" for t in TOOLS)]
     L += ["", f"## Unlisted findings ({len(r.unlisted)})", ""] + [f"- `{f}`" for f in r.unlisted]
     by_dev: dict[int, list[Finding]] = {}
     devs = {}
@@ -218,7 +269,7 @@ def report(r: StaticResult, path: Path) -> str:
         d = devs[k]
         L.append(f"- {d.tool} {d.rule} ({d.files}, `{d.pattern}`): {len(by_dev[k])} finding(s). {d.why}")
     if r.stale:
-        L += ["", "## Stale deviations (match nothing: remove them)", ""]
+        L += ["", "## Stale deviations (match nothing: remove them; the run fails until then)", ""]
         L += [f"- line {d.lineno}: {d.tool} {d.rule} {d.files} `{d.pattern}`" for d in r.stale]
     text = "\n".join(L) + "\n"
     path.write_text(text)
@@ -241,8 +292,12 @@ def main(argv: list[str] | None = None) -> int:
     for f in r.unlisted:
         print(f"  UNLISTED {f}")
     for d in r.stale:
-        print(f"  stale deviation {rel(DEVIATIONS)}:{d.lineno}: {d.tool} {d.rule} {d.files} {d.pattern}")
-    return 1 if r.unlisted else 0
+        print(f"  STALE deviation {rel(DEVIATIONS)}:{d.lineno}: {d.tool} {d.rule} {d.files} {d.pattern}")
+    for t, u, n in r.silent:
+        print(f"  SILENT {t} on {u}: no finding where the last reviewed run had {n} ({rel(COUNTS)})")
+    for t in r.canary_missed:
+        print(f"  CONTROL {t} did not report {CANARY_RULES[t]} on {rel(CANARY)}/canary.c: is it running?")
+    return 1 if r.failed else 0
 
 
 if __name__ == "__main__":

@@ -8,8 +8,12 @@ S is the largest shift for which every coefficient fits int32 and the accumulato
 Ranges (proven bounds on |x|), from the declared input ranges:
 * dy: the span of each measurement range (y and its trim both inside the declared range);
 * z_cmd, u_prev: their declared ranges; x_e: the integrator clamp (plus one step before the clamp);
-* x_m: the l1 norm of the discrete CRM (x_m+ = A_mm x_m + B_w w, w = [x_e; z_cmd; dy; v]) applied to
-  the bounds of w: exact for independent inputs, evaluated as a finite sum plus a geometric tail bound;
+* x_m: the smallest box invariant under one step in interval arithmetic: b = |A_mm| b + |B_w| wmax for
+  x_m+ = A_mm x_m + B_w w, w = [x_e; z_cmd; dy; v], i.e. b = (I - |A_mm|)^-1 |B_w| wmax, which exists when the
+  spectral radius of |A_mm| is below 1. A state in that box stays in it for every admissible input, which is
+  what a one-step proof (Frama-C Eva) can carry from step to step. It contains the l1 bound (the states
+  reachable from x_m = 0: sum_k |A^k B_w| wmax, a finite sum plus a geometric tail bound), which is used
+  instead, with a note, for a design with no invariant box (rho(|A_mm|) >= 1);
 * e_y, s, g, v: interval bounds of their rows; Theta: the projection bound theta_max.
 The x_m bound is then re-proven with the quantisation of its rows (rounding and coefficient errors) as an
 extra bounded disturbance, and must still fit the chosen format. Every format keeps one guard bit.
@@ -70,6 +74,19 @@ def l1_series(A: np.ndarray, B: np.ndarray, tol: float = 1e-12, block: int = 256
     raise CrmgenError("range analysis: the discrete CRM does not decay (is it stable?)")
 
 
+def invariant_box(A: np.ndarray, B: np.ndarray, w: np.ndarray) -> np.ndarray | None:
+    """The smallest box |x| <= b that one step x+ = A x + B w maps into itself in interval arithmetic for every
+    |w_j| <= w_j: b = |A| b + |B| w, so b = (I - |A|)^-1 |B| w = sum_k |A|^k |B| w. None if the spectral radius
+    of |A| is not below 1 (then no box is invariant under interval arithmetic in these coordinates)."""
+    absA = np.abs(A)
+    if not np.all(np.isfinite(absA)) or float(np.max(np.abs(np.linalg.eigvals(absA)))) >= 1.0 - 1e-12:
+        return None
+    b = np.linalg.solve(np.eye(A.shape[0]) - absA, np.abs(B) @ w)
+    if np.any(b < 0.0) or np.any(absA @ b + np.abs(B) @ w > b * (1.0 + 1e-9)):
+        return None                         # (I - |A|) too badly conditioned to solve reliably
+    return b
+
+
 def l1_bound(S: np.ndarray, w: np.ndarray, q: float) -> np.ndarray:
     """Upper bounds on |x_i| for x+ = A x + B w, x0 = 0, |w_j| <= w_j, from S = sum_{k<K} |A^k B| (l1_series):
     S w plus the tail, bounded by a geometric series in q = ||A^K||_inf < 1 over the head's largest entry."""
@@ -107,6 +124,7 @@ class Formats:
     u_theta_shift: list[list[int]]      # control law: (Theta_ij xn_i) >> shift[j][i] lands in u_j's accumulator
     ints: dict[str, list[int]]          # integer constants: limits, clamps, theta_max, deadzone^2
     xm_err: list[float] = field(default_factory=list)   # proven |x_m fixed - x_m exact| bound per state
+    xc_invariant: bool = False          # the x_m bounds form a box that one step maps into itself
     notes: list[str] = field(default_factory=list)
 
     # -- reporting -------------------------------------------------------------------------------------
@@ -223,12 +241,15 @@ def analyse(d: DiscreteAxis, st: Step | None = None) -> Formats:
     # x_e: clamp, and one step beyond it before the clamp acts.
     Bxe = d.xe_max + d.T * Bv
     B["xe"], F["xe"] = Bxe.tolist(), [frac_for(b) for b in Bxe]
-    # x_m: l1 bound of the CRM rows of the step.
+    # x_m: the box invariant under one step (interval arithmetic), else the l1 bound of the CRM rows.
     Amm = st.M[:n, :n]
     Bw = st.M[:n, n:]
     wmax = np.concatenate([Bxe, z_abs, span, Bv])
     SB, SA, q_tail = l1_series(Amm, Bw)     # one pass serves the bounds below and the quantisation ones
-    Bxm = l1_bound(SB, wmax, q_tail) * (1.0 + 1e-6)
+    Bxm_l1 = l1_bound(SB, wmax, q_tail) * (1.0 + 1e-6)
+    Binv = invariant_box(Amm, Bw, wmax)
+    invariant = Binv is not None
+    Bxm = np.maximum(Binv * (1.0 + 1e-6), Bxm_l1) if invariant else Bxm_l1
     B["xm"], F["xm"] = Bxm.tolist(), [frac_for(b) for b in Bxm]
     yfull = np.concatenate([span, Bxe])
     Bey = yfull + np.abs(st.Cy) @ Bxm
@@ -282,6 +303,11 @@ def analyse(d: DiscreteAxis, st: Step | None = None) -> Formats:
             err += 2.0 ** -(e + 1) * B[ref[0]][ref[1]]         # half an LSB of the integer coefficient
         dist[i] = 2.0 ** -(F["xc"][i] + 1) + err              # + the row's own rounding
     Bxm_q = l1_bound(np.hstack([SB, SA]), np.concatenate([wmax, dist]), q_tail) * (1.0 + 1e-6)
+    if invariant:
+        Binv_q = invariant_box(Amm, np.hstack([Bw, np.eye(n)]), np.concatenate([wmax, dist]))
+        invariant = Binv_q is not None
+        if invariant:
+            Bxm_q = np.maximum(Binv_q * (1.0 + 1e-6), Bxm_q)
     for i in range(n):
         if Bxm_q[i] * 2.0 ** F["xm"][i] >= 2.0 ** 31:
             raise CrmgenError(f"fixed point: x_m[{i}] bound {Bxm_q[i]:.6g} with quantisation exceeds its format "
@@ -310,7 +336,7 @@ def analyse(d: DiscreteAxis, st: Step | None = None) -> Formats:
     }
     ints["theta_max_sq"] = [ints["theta_max"][0] ** 2]
     fm = Formats(frac=F, bound=B, rows=rows, theta_frac=ftheta, theta_shift=theta_shift,
-                 u_theta_shift=u_theta_shift, ints=ints, xm_err=xm_err)
+                 u_theta_shift=u_theta_shift, ints=ints, xm_err=xm_err, xc_invariant=invariant)
     worst = max(r.coef_err for rs in rows.values() for r in rs)
     typical = 0.1 * float(np.max(Bxm[: d.n])) * d.T * float(np.max(np.abs(np.diag(d.gamma))))
     fm.notes = [
@@ -319,6 +345,10 @@ def analyse(d: DiscreteAxis, st: Step | None = None) -> Formats:
         f"fixed point: largest relative coefficient quantisation error {worst:.3g} (of the row's largest); "
         f"x_m rounding error (CRM rows, given their inputs) within [{', '.join(f'{e:.2g}' for e in xm_err)}]",
         f"fixed point: formats y Q{31 - fy}.{fy}, z_cmd Q{31 - fz}.{fz}, u Q{31 - fu}.{fu}, Theta Q{31 - ftheta}.{ftheta}",
+        (f"fixed point: x_m box invariant under the step (rho(|A_mm|) < 1), {np.max(Bxm_q / Bxm_l1):.3g} x the "
+         "states reachable from 0 at most" if invariant else
+         "fixed point: no box is invariant under the step's interval arithmetic (rho(|A_mm|) >= 1): x_m bound "
+         "from the states reachable from x_m = 0 (a one-step proof cannot carry it from step to step)"),
     ]
     return fm
 

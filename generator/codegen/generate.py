@@ -115,4 +115,5 @@ def _manifest_axis(r: AxisResult) -> dict:
     }
     if r.formats is not None:
         out["formats"] = r.formats.manifest()
+        out["xc_box_invariant"] = r.formats.xc_invariant   # formats.xc bounds: a box one step maps into itself
     return out

@@ -77,23 +77,24 @@ extern "C" {
 /* Fixed-point formats. A raw value r of a signal with F fractional bits means r * 2^-F; Qm.F has m integer
  * bits (negative for a signal below 0.5), F fractional bits and a sign bit.
  * API: y, z_cmd and u are int32_t raw values in the formats below.
- * Every internal signal: format, proven range (|value| bound from the l1-norm range analysis of the
- * discrete system and the declared input ranges; Theta from the projection), resolution.
+ * Every internal signal: format, proven range (|value| bound from the range analysis of the discrete system
+ * and the declared input ranges: x_m in a box that one step maps into itself, see generator/codegen/
+ * fixedpoint.py; Theta from the projection), resolution.
  *   y[0]: Q3.28 (28 fractional bits), |x| <= 1, resolution 3.73e-09
  *   dy[0] (y - y_trim): Q3.28 (28 fractional bits), |x| <= 2, resolution 3.73e-09
  *   z_cmd[0]: Q-1.32 (32 fractional bits), |x| <= 0.2, resolution 2.33e-10
  *   u[0]: Q7.24 (24 fractional bits), |x| <= 30, resolution 5.96e-08
  *   v[0] (z_cmd - z): Q3.28 (28 fractional bits), |x| <= 2.2, resolution 3.73e-09
- *   x_m[0]: Q5.26 (26 fractional bits), |x| <= 8.2858, resolution 1.49e-08, rounding error <= 1.86e-05 given its inputs
- *   x_m[1]: Q3.28 (28 fractional bits), |x| <= 2.29574, resolution 3.73e-09, rounding error <= 9.41e-08 given its inputs
- *   x_m[2]: Q2.29 (29 fractional bits), |x| <= 1.46099, resolution 1.86e-09, rounding error <= 3.72e-07 given its inputs
+ *   x_m[0]: Q5.26 (26 fractional bits), |x| <= 12.0093, resolution 1.49e-08, rounding error <= 2e-05 given its inputs
+ *   x_m[1]: Q3.28 (28 fractional bits), |x| <= 2.30294, resolution 3.73e-09, rounding error <= 9.42e-08 given its inputs
+ *   x_m[2]: Q2.29 (29 fractional bits), |x| <= 1.46276, resolution 1.86e-09, rounding error <= 3.73e-07 given its inputs
  *   x_e[0]: Q-2.33 (33 fractional bits), |x| <= 0.0997776, resolution 1.16e-10
- *   e_y[0]: Q4.27 (27 fractional bits), |x| <= 4.29574, resolution 7.45e-09
- *   e_y[1]: Q2.29 (29 fractional bits), |x| <= 1.56077, resolution 1.86e-09
- *   s[0] (sgn(Lambda) S1 e_y): Q7.24 (24 fractional bits), |x| <= 23.1439, resolution 5.96e-08
- *   g[0] (T Gamma x_m): Q6.25 (25 fractional bits), |x| <= 20.7145, resolution 2.98e-08
- *   g[1] (T Gamma x_m): Q4.27 (27 fractional bits), |x| <= 5.73936, resolution 7.45e-09
- *   g[2] (T Gamma x_m): Q3.28 (28 fractional bits), |x| <= 3.65247, resolution 3.73e-09
+ *   e_y[0]: Q4.27 (27 fractional bits), |x| <= 4.30294, resolution 7.45e-09
+ *   e_y[1]: Q2.29 (29 fractional bits), |x| <= 1.56254, resolution 1.86e-09
+ *   s[0] (sgn(Lambda) S1 e_y): Q7.24 (24 fractional bits), |x| <= 23.1827, resolution 5.96e-08
+ *   g[0] (T Gamma x_m): Q6.25 (25 fractional bits), |x| <= 30.0232, resolution 2.98e-08
+ *   g[1] (T Gamma x_m): Q4.27 (27 fractional bits), |x| <= 5.75735, resolution 7.45e-09
+ *   g[2] (T Gamma x_m): Q3.28 (28 fractional bits), |x| <= 3.6569, resolution 3.73e-09
  *   Theta[i][j]: Q10.21 (21 fractional bits), |x| <= 400, resolution 4.77e-07
  */
 #define GHV_LON_Y_FRAC_BITS 28
