@@ -207,3 +207,90 @@ def run_pair(c: "Compiled", model, Y, Z, A, to_c=None):
         Um.append(np.asarray(u2, dtype=float))
         Sm.append(s2)
     return np.array(Uc), np.array(Sc), np.array(Um), np.array(Sm), c.theta(), np.asarray(model.theta, dtype=float)
+
+
+def continuous_compensator(ax: dict):
+    """From the design object alone (independent of generator/codegen/discretize.py), with python-control: the
+    flight code's linear part as a continuous system u = Kx^T x_m, inputs [z_cmd; dy]; the CRM of eq. (5)
+    driven by the output error, and the integral error v = z_cmd - z with z = E dy (E = C_pz C_p^+)."""
+    import control
+
+    A, B, C, Bcmd, Kx, L = (np.array(ax[k], dtype=float) for k in ("A", "B", "C", "Bcmd", "Kx", "L"))
+    n, n_e, ell = A.shape[0], len(ax["signals"]["regulated"]), len(ax["signals"]["outputs"])
+    E = np.array(ax["Cpz"]) @ np.linalg.pinv(C[:ell, : n - n_e])
+    Ak = np.block([[A + B @ Kx.T + L @ C, -L[:, ell:]], [np.zeros((n_e, n + n_e))]])
+    Bk = np.block([[Bcmd, -L[:, :ell]], [np.eye(n_e), -E]])
+    Ck = np.hstack([Kx.T, np.zeros((Kx.shape[1], n_e))])
+    return control.ss(Ak, Bk, Ck, np.zeros((Kx.shape[1], n_e + ell)))
+
+
+FREQ_W = (0.1, 1.0, 5.0, 20.0, 60.0)
+
+
+def step_frequency_response_error(c: "Compiled", r, ax: dict) -> float:
+    """Largest error of the compiled step's frequency response (adaptation off) against the continuous
+    compensator, relative to the tolerance: <= 1 passes.
+
+    Impulse responses of each input channel are z-transformed on |z| = e^(sigma T) (float32 sigma = 0.5 1/s, so
+    the integrator's response converges; fixed point sigma = 5 1/s: its slow pole rounds a decaying state back
+    onto itself below 0.5 / (1 - pole) LSB, the dead band of a fixed-point recursion, whose frozen residual
+    would dominate a longer sum) and compared at s = sigma + j w. A ZOH on the inputs plus the command from
+    x_m[k+1] gives Gd = Gc (1 + O(s T / 2)): the tolerance is 0.6 |s| T, up to w = 60 rad/s (5 % of Nyquist).
+    Each impulse starts large (the fixed-point dead band, up to 0.5 / (1 - 0.99985) LSB on the lateral axis, is
+    then small beside the response) and is halved until no limiter acts (the step must stay linear). An entry of Gc below 1e-6 of its
+    column's largest is compared in absolute terms against that largest. Fixed point: plus the proven rounding
+    bound of x_m carried to u (see below).
+    """
+    d = r.discrete
+    fixed = r.ir["numeric"] == "fixed"
+    if fixed:
+        fy, fz, fu = (r.formats.frac[k][0] for k in ("y", "zc", "u"))
+        scale_in, scale_u = {"y": 2.0 ** fy, "z": 2.0 ** fz}, 2.0 ** -fu
+    else:
+        scale_in, scale_u = {"y": 1.0, "z": 1.0}, 1.0
+    comp = continuous_compensator(ax)
+    T, sigma = d.T, (5.0 if fixed else 0.5)
+    N = int(np.ceil(40.0 / (sigma * T)))
+    n_e = d.n_e
+    u_trim = np.zeros(d.m)
+    H, amps = [], []
+    for ch in range(n_e + d.ell):
+        a = 0.05 if ch < n_e else 0.2       # as large as the limits allow (see below): above the dead band
+        for _ in range(24):
+            c.init()
+            h = np.zeros((N, d.m))
+            linear = True
+            for k in range(N):
+                z = [(a if (k == 0 and ch == j) else 0.0) * scale_in["z"] for j in range(n_e)]
+                y = [(a if (k == 0 and ch == n_e + i) else 0.0) * scale_in["y"] for i in range(d.ell)]
+                if fixed:
+                    z, y = [round(v) for v in z], [round(v) for v in y]
+                u, status = c.step(y, z, False)
+                if status & (0x0002 | 0x0004 | 0x0040):        # position, rate limit, integrator held
+                    linear = False
+                    break
+                h[k] = (u * scale_u - u_trim) / a
+            if linear:
+                break
+            a /= 2.0
+        else:
+            raise AssertionError(f"channel {ch}: the step limits even a tiny impulse")
+        H.append(h)
+        amps.append(a)
+    # Fixed point: the x_m of the step differs from the exact recursion by at most the range analysis' proven
+    # rounding bound (manifest xm_err), so u by at most du = |Kx^T| xm_err per step, whose z-transform on
+    # |z| = e^(sigma T) is at most du / (1 - e^(-sigma T)); divided by the impulse's amplitude it adds to the
+    # tolerance. float32: no such term (its rounding is far below the ZOH term).
+    du = np.abs(np.array(ax["Kx"], dtype=float)).T @ np.array(r.formats.xm_err) if fixed else np.zeros(d.m)
+    wsum = 1.0 / (1.0 - np.exp(-sigma * T))
+    worst = 0.0
+    for w in FREQ_W:
+        s = sigma + 1j * w
+        zk = np.exp(-s * T * np.arange(N))
+        Gc = np.atleast_2d(comp(s))
+        for ch, h in enumerate(H):
+            Gd = zk @ h
+            ref = np.abs(Gc[:, ch])
+            allowed = 0.6 * abs(s) * T * np.maximum(ref, 1e-6 * float(np.max(ref))) + du * wsum / amps[ch]
+            worst = max(worst, float(np.max(np.abs(Gd - Gc[:, ch]) / allowed)))
+    return worst
