@@ -11,7 +11,7 @@ from sil.plant import PlantConfig, trim
 from sil.plant.aero import APPENDIX_LAT_A, APPENDIX_LAT_B, APPENDIX_LON_A, APPENDIX_LON_B
 from sil.plant.linearize import axis_matrices, jacobian
 
-REL = 1e-3
+REL = 3e-10     # the README states "to about 1e-10 relative"; measured 1.1e-10 (longitudinal A_p)
 
 
 @pytest.fixture(scope="module")
