@@ -112,3 +112,18 @@ def test_injected_faults_are_counted_exactly_as_the_scenario_defines_them(build,
     # f09: 5 frames of an unknown identifier per tick over [2.0, 4.0) s -> 4000 rejected as bad id
     r = faults.run(faults.load(FAULTS / "f09_unknown_ids.toml"), build, tmp_path / "f09")
     assert r.rose() == {"can_bad_id": 4000, "can_rejected": 4000}
+
+
+@pytest.mark.parametrize("numeric", ["float32", "fixed"])
+def test_every_fault_scenario_short_run_passes_its_verdict(numeric):
+    """A short run of every scenarios/faults/f*.toml (verify.faults.short_duration: the fault's first second
+    and half a second of recovery; the whole flight where the vehicle is expected lost) with this back-end:
+    detected, no NaN or out-of-limit command, Theta frozen on refused input, logs complete, expected outcome."""
+    names = [f.stem for f in sorted(FAULTS.glob("f*.toml"))]
+    rows, drift = campaign.campaign((numeric,), (), names, short=True,
+                                    out=campaign.SIL_OUT / "faults-short")
+    assert not drift and len(rows) == len(names)
+    failed = {r.scenario.name: bad for r, _, bad, _ in rows if bad}
+    assert not failed, failed
+    lost = {r.scenario.name for r, *_ in rows if r.diverged}
+    assert lost == {"f16_elevator_stuck", "f17_aileron_stuck_hardover"}

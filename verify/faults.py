@@ -1,5 +1,5 @@
-"""SIL fault campaign (issue 6): every scenarios/faults/f*.toml flown with each back-end, and the parameter-drift
-run (scenarios/faults/d*.toml), with a table and a plot in build/sil/faults.md.
+"""SIL fault campaign: every scenarios/faults/f*.toml flown with each back-end, and the parameter-drift runs
+(scenarios/faults/d*.toml) with each back-end too, with a table and plots in build/sil/faults.md.
 
 For each fault scenario the table gives: the fault, whether the FCU detected it (the counters the scenario
 names rose, in the FCU and in the CRM_STATUS telemetry the ground received), the outcome (kept flying or left
@@ -163,8 +163,24 @@ def plot_drift(r, bounds: dict, path: Path) -> None:
     plt.close(fig)
 
 
-def campaign(numerics=NUMERICS, drift_numerics=("float32",), names=None, drift_s: float | None = None,
-             design: Path = DESIGN, out: Path = SIL_OUT / "faults") -> tuple[list, list]:
+SHORT_AFTER_S = 0.5     # a short run: the fault's first second at most, then this long to see the recovery
+
+
+def short_duration(fs) -> float:
+    """Flight time of a short run of fault scenario ``fs`` (``make test``): up to the end of its faults (at most
+    one second of each) plus SHORT_AFTER_S; the whole flight when the scenario expects the vehicle lost (the
+    run stops there) or has no fault."""
+    if not fs.faults or fs.outcome == "lost":
+        return fs.duration_s
+    end = max(min(f.t_end_s, f.t_start_s + 1.0) for f in fs.faults)
+    return min(fs.duration_s, end + SHORT_AFTER_S)
+
+
+def campaign(numerics=NUMERICS, drift_numerics=NUMERICS, names=None, drift_s: float | None = None,
+             design: Path = DESIGN, out: Path = SIL_OUT / "faults", short: bool = False) -> tuple[list, list]:
+    """Every fault scenario (or ``names``) with each back-end of ``numerics``, and the drift runs with each of
+    ``drift_numerics``. ``short``: each fault scenario flown for short_duration(fs) only (and its reference
+    flight as long), for the test suite."""
     from sil import faults
 
     files = sorted([*FAULT_DIR.glob("f*.toml"), *FAULT_DIR.glob("d*.toml")])   # base_*.toml are base flights
@@ -179,12 +195,13 @@ def campaign(numerics=NUMERICS, drift_numerics=("float32",), names=None, drift_s
         for fs in scen:
             if not fs.faults:
                 continue
-            key = (fs.base.path, fs.duration_s)
+            dur = short_duration(fs) if short else fs.duration_s
+            key = (fs.base.path, dur)
             if key not in refs:
                 ref_fs = replace(fs, name=f"reference_{fs.base.name}", faults=())
-                refs[key] = faults.run(ref_fs, b, out / numeric / ref_fs.name)
+                refs[key] = faults.run(ref_fs, b, out / numeric / f"{ref_fs.name}_{dur:g}s", duration_s=dur)
             t0 = time.perf_counter()
-            r = faults.run(fs, b, out / numeric / fs.name)
+            r = faults.run(fs, b, out / numeric / fs.name, duration_s=dur)
             dev = _deviation(r, refs[key])
             rows.append((r, dev, verdict(r, dev), time.perf_counter() - t0))
     for numeric in drift_numerics:
@@ -262,13 +279,13 @@ def report(rows, drift, path: Path) -> str:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m verify.faults", description=__doc__.splitlines()[0])
     ap.add_argument("--numeric", choices=NUMERICS, action="append", help="back-end(s) of the fault runs (both)")
-    ap.add_argument("--drift-numeric", choices=NUMERICS, action="append", help="back-end(s) of the drift run "
-                    "(float32)")
+    ap.add_argument("--drift-numeric", choices=NUMERICS, action="append", help="back-end(s) of the drift runs "
+                    "(both)")
     ap.add_argument("--only", action="append", help="scenario file stem(s)")
     ap.add_argument("--drift-s", type=float, help="shorten the drift run (s)")
     args = ap.parse_args(argv)
     try:
-        rows, drift = campaign(tuple(args.numeric or NUMERICS), tuple(args.drift_numeric or ("float32",)),
+        rows, drift = campaign(tuple(args.numeric or NUMERICS), tuple(args.drift_numeric or NUMERICS),
                                args.only, args.drift_s)
     except (VerifyError, OSError, ValueError, RuntimeError) as exc:
         print(f"verify.faults: {exc}", file=sys.stderr)
