@@ -26,6 +26,13 @@ def rt(tmp_path_factory):
         float rt_limit_f(float cmd, float prev, float lo, float hi, float du, uint32_t *status);
         int crm_all_in_range_f(const float x[], const float lo[], const float hi[], unsigned n);
         void crm_project_f(float t[], unsigned count, float sumsq, float bound);
+        int32_t crm_limit_q(int32_t cmd, int32_t prev, int32_t lo, int32_t hi, int32_t du, uint32_t *status);
+        int32_t rt_add_sat32(int32_t a, int32_t b);
+        int32_t rt_sub_sat32(int32_t a, int32_t b);
+        void rt_count(uint32_t *c);
+        int rt_clamp_sym_q(int32_t *x, int32_t lim);
+        int rt_clamp_sym_f(float *x, float lim);
+        int rt_in_range_f(float x, float lo, float hi);
     """)
     ffi.set_source("_crm_rt_test", """
         #include "crm_runtime.h"
@@ -33,6 +40,12 @@ def rt(tmp_path_factory):
         int32_t rt_sat32(int64_t x) { return crm_sat32(x); }
         float rt_limit_f(float cmd, float prev, float lo, float hi, float du, uint32_t *status)
         { return crm_limit_f(cmd, prev, lo, hi, du, status); }
+        int32_t rt_add_sat32(int32_t a, int32_t b) { return crm_add_sat32(a, b); }
+        int32_t rt_sub_sat32(int32_t a, int32_t b) { return crm_sub_sat32(a, b); }
+        void rt_count(uint32_t *c) { crm_count(c); }
+        int rt_clamp_sym_q(int32_t *x, int32_t lim) { return crm_clamp_sym_q(x, lim); }
+        int rt_clamp_sym_f(float *x, float lim) { return crm_clamp_sym_f(x, lim); }
+        int rt_in_range_f(float x, float lo, float hi) { return crm_in_range_f(x, lo, hi); }
     """, sources=[str(ROOT / "c_runtime" / "crm_runtime.c")], include_dirs=[str(ROOT / "c_runtime")],
                    extra_compile_args=["-std=c99", "-O2"])
     path = ffi.compile(tmpdir=str(out))
@@ -123,3 +136,89 @@ def test_float_projection_of_a_matrix_lands_inside_the_ball(rt):
         got = np.array([buf[i] for i in range(10)], dtype=np.float64)
         assert math.sqrt(float(np.sum(got * got))) <= bound * (1.0 + 1e-6)
         np.testing.assert_allclose(got, t * (bound / math.sqrt(sumsq)), rtol=1e-5, atol=1e-30)
+
+
+POS, RATE = 0x0002, 0x0004          # CRM_STATUS_POS_LIMITED, CRM_STATUS_RATE_LIMITED
+I32_MIN, I32_MAX, U32_MAX = -2 ** 31, 2 ** 31 - 1, 2 ** 32 - 1
+
+
+def _limit_reference(cmd, prev, lo, hi, du):
+    """The header's contract, written out: clip to [lo, hi] (POS if it clipped), then to [prev - du, prev + du]
+    (RATE if it clipped)."""
+    flags = 0
+    out = min(max(cmd, lo), hi)
+    if out != cmd:
+        flags |= POS
+    if out > prev + du:
+        out, flags = prev + du, flags | RATE
+    elif out < prev - du:
+        out, flags = prev - du, flags | RATE
+    return out, flags
+
+
+def test_fixed_limiter_gives_exact_values_and_flags_on_every_case_of_a_grid(rt):
+    lo, hi, du = -1000, 1000, 25
+    st = rt.ffi.new("uint32_t *")
+    cmds = [I32_MIN, I32_MIN + 1, -1001, -1000, -999, -26, -25, -24, 0, 24, 25, 26, 999, 1000, 1001, I32_MAX]
+    prevs = [-1000, -999, -976, -975, -1, 0, 1, 975, 976, 999, 1000]
+    for cmd in cmds:
+        for prev in prevs:
+            st[0] = 0x0100                       # a flag set before the call stays set
+            got = rt.lib.crm_limit_q(cmd, prev, lo, hi, du, st)
+            want, flags = _limit_reference(cmd, prev, lo, hi, du)
+            assert (got, st[0]) == (want, flags | 0x0100), (cmd, prev)
+
+
+def test_fixed_limiter_at_the_ends_of_int32_does_not_wrap(rt):
+    st = rt.ffi.new("uint32_t *")
+    st[0] = 0
+    # the widest legal limits: prev + du beyond int32 saturates instead of wrapping
+    assert rt.lib.crm_limit_q(I32_MAX, I32_MAX - 1, I32_MIN, I32_MAX, I32_MAX, st) == I32_MAX and st[0] == 0
+    assert rt.lib.crm_limit_q(I32_MIN, I32_MIN + 1, I32_MIN, I32_MAX, I32_MAX, st) == I32_MIN and st[0] == 0
+    assert rt.lib.crm_limit_q(I32_MIN, I32_MAX, I32_MIN, I32_MAX, 5, st) == I32_MAX - 5 and st[0] == RATE
+
+
+def test_float_limiter_gives_exact_values_and_flags_and_holds_prev_on_nan(rt):
+    st = rt.ffi.new("uint32_t *")
+    lo, hi, du = -30.0, 30.0, 0.25
+    for cmd in (-31.0, -30.0, -29.5, -0.5, -0.25, 0.0, 0.125, 0.25, 0.5, 29.875, 30.0, 31.0, 1e30, -1e30):
+        for prev in (-30.0, -29.75, -0.5, 0.0, 0.5, 29.75, 30.0):
+            st[0] = 0
+            got = rt.lib.rt_limit_f(cmd, prev, lo, hi, du, st)
+            want, flags = _limit_reference(cmd, prev, lo, hi, du)     # every value here is exact in float32
+            assert (got, st[0]) == (want, flags), (cmd, prev)
+    for prev in (-30.0, 0.5, 30.0):
+        st[0] = 0
+        assert rt.lib.rt_limit_f(math.nan, prev, lo, hi, du, st) == prev and st[0] == POS
+
+
+def test_saturating_add_and_subtract_are_exact_at_and_beyond_the_ends_of_int32(rt):
+    vals = [I32_MIN, I32_MIN + 1, -(2 ** 30), -1, 0, 1, 2 ** 30, I32_MAX - 1, I32_MAX]
+    for a in vals:
+        for b in vals:
+            assert rt.lib.rt_add_sat32(a, b) == min(I32_MAX, max(I32_MIN, a + b)), (a, b)
+            assert rt.lib.rt_sub_sat32(a, b) == min(I32_MAX, max(I32_MIN, a - b)), (a, b)
+
+
+def test_counters_count_up_to_their_maximum_and_stay_there(rt):
+    c = rt.ffi.new("uint32_t *")
+    for start, want in ((0, 1), (41, 42), (U32_MAX - 2, U32_MAX - 1), (U32_MAX - 1, U32_MAX), (U32_MAX, U32_MAX)):
+        c[0] = start
+        rt.lib.rt_count(c)
+        assert c[0] == want, start
+    rt.lib.rt_count(c)
+    assert c[0] == U32_MAX
+
+
+def test_symmetric_clamps_return_exact_values_and_whether_they_clamped(rt):
+    x = rt.ffi.new("int32_t *")
+    for v, lim, want, flag in ((5, 5, 5, 0), (6, 5, 5, 1), (-5, 5, -5, 0), (-6, 5, -5, 1), (I32_MIN, I32_MAX, -I32_MAX, 1),
+                               (I32_MAX, 0, 0, 1), (0, 0, 0, 0)):
+        x[0] = v
+        assert rt.lib.rt_clamp_sym_q(x, lim) == flag and x[0] == want, (v, lim)
+    f = rt.ffi.new("float *")
+    for v, want, flag in ((2.5, 2.5, 0), (2.5000002, 2.5, 1), (-3.0, -2.5, 1), (math.inf, 2.5, 1), (-math.inf, -2.5, 1)):
+        f[0] = v
+        assert rt.lib.rt_clamp_sym_f(f, 2.5) == flag and f[0] == want, v
+    assert [rt.lib.rt_in_range_f(v, -1.0, 1.0) for v in (-1.0, 1.0, 0.0, 1.0000001, math.nan, math.inf)] == \
+        [1, 1, 1, 0, 0, 0]
