@@ -6,11 +6,13 @@
 #                          step), fuzz replay of the committed corpora and FUZZ_S seconds of fuzzing per target;
 #                          exit non-zero on any unlisted finding, Eva alarm on the fixed-point step or crash
 #   make fuzz FUZZ_S=60    each fuzzer for FUZZ_S seconds (default 60)
-#   make sil-faults        fault scenarios in the SIL and the parameter-drift run: build/sil/faults.md
+#   make sil-faults        fault scenarios and the parameter-drift runs in the SIL, both back-ends: build/sil/faults.md
+#   make mutation          seeded defects x checks (back-to-back, frequency response, Eva, fuzz):
+#                          build/verify/mutation.md; exit non-zero if a defect is caught by no check
 FUZZ_S ?= 60
 VERIFY_FUZZ_S ?= 20
 
-.PHONY: verify verify-static verify-eva fuzz fuzz-replay sil-faults
+.PHONY: verify verify-static verify-eva fuzz fuzz-replay sil-faults mutation
 
 verify-static: setup
 	$(PY) -m verify.static
@@ -36,3 +38,6 @@ verify: setup
 
 sil-faults: setup
 	$(PY) -m verify.faults
+
+mutation: setup
+	$(PY) -m verify.mutation

@@ -1,5 +1,5 @@
 """libFuzzer harnesses (verify/fuzz.py): every committed seed replays without a crash, and every target fuzzes
-for a short budget (ASan + UBSan, invariants of the harness) without one; executions are counted."""
+for a fixed number of executions from a fixed seed (ASan + UBSan, invariants of the harness) without one; executions are counted."""
 
 import sys
 from pathlib import Path
@@ -11,7 +11,10 @@ sys.path.insert(0, str(ROOT))
 
 from verify import fuzz  # noqa: E402
 
-SECONDS = 10
+# executions per target from a fixed seed: the same inputs on every run, no wall clock (the FCU harnesses run
+# the cantools/MAVLink paths, about ten times slower per input than the step)
+RUNS = {"step": 20000, "can": 3000, "mavlink": 3000}
+SEED = 1
 TARGETS = [f"{k}-{n}" for n in ("fixed", "float32") for k in ("can", "mavlink")] + [
     f"step-{n}-{p}" for n in ("fixed", "float32") for p in ("ghv_lat", "ghv_lon")]
 
@@ -35,8 +38,8 @@ def test_committed_corpus_replays_without_a_crash(targets, name):
 
 @pytest.mark.parametrize("name", TARGETS)
 def test_fuzzing_finds_no_crash(targets, name, tmp_path):
-    r = fuzz.fuzz(targets[name], SECONDS, out=tmp_path)
-    print(f"{name}: {r.executions} executions in {SECONDS} s, corpus {r.corpus_size}")
+    r = fuzz.fuzz(targets[name], out=tmp_path, runs=RUNS[targets[name].kind], seed=SEED)
+    print(f"{name}: {r.executions} executions (seed {SEED}), corpus {r.corpus_size}")
     assert not r.crashed, f"{name}: crash, artifacts {r.artifacts}, log {r.log}"
     assert r.executions > 0
     if name.startswith("step-"):

@@ -176,16 +176,25 @@ def build(design: Path = DESIGN, out: Path = FUZZ_OUT) -> list[Target]:
             _clang([*CFLAGS, *SAN, *inc, str(SRC / f"fuzz_{kind}.c"), *fcu_src, "-lm", "-o", str(binary)], name)
             targets.append(Target(name, kind, numeric, binary))
         for axis in sorted(m["axes"]):
-            p = m["axes"][axis]["prefix"]
-            name = f"step-{numeric}-{p}"
-            d = out / name
-            d.mkdir(parents=True, exist_ok=True)
-            (d / "fuzz_limits.h").write_text(render_step_limits(m, axis, fixed_formats[axis]))
-            binary = out / "bin" / name
-            _clang([*CFLAGS, *SAN, "-I", str(d), "-I", str(SRC), "-I", str(gen), f"-DFZ_PREFIX={p}",
-                    str(SRC / "fuzz_step.c"), str(gen / f"{p}.c"), *runtime, "-lm", "-o", str(binary)], name)
-            targets.append(Target(name, "step", numeric, binary))
+            targets.append(build_step(gen, axis, fixed_formats[axis], out))
     return targets
+
+
+def build_step(gen: Path, axis: str, fixed_formats: dict, out: Path = FUZZ_OUT) -> Target:
+    """The step harness of one axis of the generated code in ``gen`` (its manifest, the fixed back-end's
+    formats of the same design for the limits the harness asserts)."""
+    m = manifest(gen)
+    numeric = m["numeric"]
+    p = m["axes"][axis]["prefix"]
+    name = f"step-{numeric}-{p}"
+    d = out / name
+    d.mkdir(parents=True, exist_ok=True)
+    (d / "fuzz_limits.h").write_text(render_step_limits(m, axis, fixed_formats))
+    binary = out / "bin" / name
+    binary.parent.mkdir(parents=True, exist_ok=True)
+    _clang([*CFLAGS, *SAN, "-I", str(d), "-I", str(SRC), "-I", str(gen), f"-DFZ_PREFIX={p}",
+            str(SRC / "fuzz_step.c"), str(gen / f"{p}.c"), str(gen / "crm_runtime.c"), "-lm", "-o", str(binary)], name)
+    return Target(name, "step", numeric, binary)
 
 
 _EXECS = re.compile(r"stat::number_of_executed_units:\s*(\d+)")
@@ -195,7 +204,12 @@ def _artifacts(d: Path) -> list[str]:
     return sorted(str(p) for p in d.glob("*") if p.name.split("-")[0] in ("crash", "leak", "timeout", "oom"))
 
 
-def fuzz(t: Target, seconds: int, out: Path = FUZZ_OUT) -> FuzzResult:
+def fuzz(t: Target, seconds: int | None = None, out: Path = FUZZ_OUT, runs: int | None = None,
+         seed: int | None = None) -> FuzzResult:
+    """Fuzz ``t`` from its committed seeds for ``seconds`` (exploring: libFuzzer picks its seed) or, for the
+    tests, for ``runs`` executions from a fixed ``seed`` (the same inputs on every run, no wall clock)."""
+    if (seconds is None) == (runs is None):
+        raise VerifyError("fuzz: give seconds or runs")
     seeds = CORPUS / t.name
     if not seeds.is_dir() or not any(seeds.iterdir()):
         raise VerifyError(f"{rel(seeds)}: no committed seed corpus for {t.name}")
@@ -206,9 +220,12 @@ def fuzz(t: Target, seconds: int, out: Path = FUZZ_OUT) -> FuzzResult:
         shutil.rmtree(art)
     art.mkdir(parents=True)
     log = out / f"{t.name}.log"
-    cmd = [str(t.binary), f"-max_total_time={seconds}", "-print_final_stats=1", "-timeout=10", "-rss_limit_mb=2048",
+    budget = [f"-max_total_time={seconds}"] if seconds is not None else [f"-runs={runs}"]
+    if seed is not None:
+        budget.append(f"-seed={seed}")
+    cmd = [str(t.binary), *budget, "-print_final_stats=1", "-timeout=10", "-rss_limit_mb=2048",
            "-max_len=4096", f"-artifact_prefix={art}/", str(work), str(seeds)]
-    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=seconds * 3 + 120)
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=(seconds or 600) * 3 + 120)
     text = proc.stdout + proc.stderr
     log.write_text(" ".join(cmd) + "\n\n" + text)
     m = _EXECS.search(text)
@@ -216,7 +233,7 @@ def fuzz(t: Target, seconds: int, out: Path = FUZZ_OUT) -> FuzzResult:
     crashed = proc.returncode != 0 or bool(arts)
     if m is None and not crashed:
         raise VerifyError(f"{t.name}: libFuzzer printed no execution count; log {rel(log)}")
-    return FuzzResult(t.name, int(m.group(1)) if m else 0, float(seconds), crashed, arts,
+    return FuzzResult(t.name, int(m.group(1)) if m else 0, float(seconds or 0.0), crashed, arts,
                       sum(1 for _ in work.iterdir()), log, None if crashed else exercised(t, work))
 
 
