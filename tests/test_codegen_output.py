@@ -242,3 +242,17 @@ def test_quantisation_effect_on_the_commands_is_below_a_thousandth_of_a_degree(n
         q = r.quantisation
         assert 0.0 <= q["max_command_difference_deg"] < 1e-3, q
         assert q["max_command_deg"] > 0.1, q          # the scenario really moves the surface
+
+
+def test_generated_files_do_not_depend_on_time_zone_or_locale(tmp_path):
+    """The same bytes under two time zones and locales (codegen as a process, as a user runs it)."""
+    outs = []
+    for k, env in enumerate(({"TZ": "UTC", "LC_ALL": "C"},
+                             {"TZ": "Asia/Kathmandu", "LC_ALL": "C.UTF-8", "LANG": "de_DE.UTF-8"})):
+        out = tmp_path / f"gen{k}"
+        proc = subprocess.run([sys.executable, "-m", "generator.cli", "codegen", "vehicles/ghv_m6_80kft.toml",
+                               "--axis", "longitudinal", "--numeric", "fixed", "-o", str(out)], cwd=ROOT,
+                              capture_output=True, text=True, env={**os.environ, **env})
+        assert proc.returncode == 0, proc.stderr
+        outs.append({p.name: p.read_bytes() for p in sorted(out.iterdir())})
+    assert outs[0] == outs[1]

@@ -159,7 +159,7 @@ def test_metrics_file_has_exactly_the_keys_of_the_issue(twice):
 def test_a_run_paced_to_real_time_writes_the_same_logs_as_a_run_at_full_speed(fcu_build, adaptive, tmp_path):
     fast = runner.run(adaptive, fcu_build, tmp_path / "fast", duration_s=0.6)
     slow = runner.run(adaptive, fcu_build, tmp_path / "slow", duration_s=0.6, pace=1.0)
-    assert slow.wall_s >= 0.55 > fast.wall_s
+    assert slow.wall_s >= 0.55          # paced: never faster than the flight (no upper bound: the machine may be busy)
     for name in ("can.blf", "ground.tlog"):
         assert (fast.out_dir / name).read_bytes() == (slow.out_dir / name).read_bytes(), name
 

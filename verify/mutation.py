@@ -79,7 +79,10 @@ def _times(f: float, real: bool = False):
 
 
 def _fmt(v: float, real: bool) -> str:
-    return f"{v:.9g}" if real else str(int(round(v)))
+    if not real:
+        return str(int(round(v)))
+    text = f"{v:.9g}"
+    return text if any(c in text for c in ".en") else text + ".0"     # 1 -> 1.0 (then the literal's f)
 
 
 MUTANTS: tuple[Mutant, ...] = (
@@ -268,6 +271,15 @@ def check_fuzz(base: Baseline, numeric: str, gen: Path, out: Path) -> tuple[bool
 
 def run_checks(base: Baseline, numeric: str, gen: Path, work: Path, checks=CHECKS) -> dict[str, tuple[bool, str]]:
     """Every check on the generated code in ``gen``: name -> (passed, detail)."""
+    try:
+        return _run_checks(base, numeric, gen, work, checks)
+    except Exception as exc:    # noqa: BLE001 - a mutant the C compiler refuses is a broken mutant, not a kill
+        if type(exc).__name__ in ("VerificationError", "CompileError"):
+            raise MutationError(f"{gen}: the mutated code does not compile ({exc}); rewrite the mutant") from exc
+        raise
+
+
+def _run_checks(base: Baseline, numeric: str, gen: Path, work: Path, checks) -> dict[str, tuple[bool, str]]:
     out = {}
     for name in checks:
         if name == "back-to-back":
