@@ -102,6 +102,7 @@ class Vehicle:
     rate_hz: float
     axes: dict[str, Axis] = field(default_factory=dict)
     canonical: dict[str, Any] = field(default_factory=dict)
+    plant: dict[str, Any] = field(default_factory=dict)   # [plant]: the nonlinear plant the SIL rebuilds
 
     @property
     def sha256(self) -> str:
@@ -354,6 +355,30 @@ def _reference(r: _Reader) -> dict:
     return out
 
 
+#: The optional [plant] table: which nonlinear plant the file was linearised from, so that the SIL can rebuild it.
+PLANT_FDMS = ("ghv", "jsbsim")
+PLANT_STRINGS = ("fdm", "aircraft", "aircraft_dir")
+PLANT_NUMBERS = ("gamma_deg", "fallback_limit_deg", "fallback_rate_deg_s", "rate_hz")
+
+
+def _plant(r: _Reader) -> dict[str, Any]:
+    if not r.table:
+        return {}
+    out: dict[str, Any] = {"fdm": r.string("fdm")}
+    if out["fdm"] not in PLANT_FDMS:
+        raise r.error("fdm", f"expected one of {', '.join(PLANT_FDMS)}, got {out['fdm']!r}")
+    for key in PLANT_STRINGS[1:]:
+        if key in r.table:
+            out[key] = r.string(key)
+    if out["fdm"] == "jsbsim" and "aircraft" not in out:
+        raise r.error("aircraft", "required with fdm = \"jsbsim\"")
+    for key in PLANT_NUMBERS:
+        if key in r.table:
+            out[key] = r.number(key)
+    r.finish()
+    return out
+
+
 def load(path: str | Path) -> Vehicle:
     """Load and validate a design file.
 
@@ -385,6 +410,7 @@ def load(path: str | Path) -> Vehicle:
     description = r.string("description", default=vehicle)
     cond_r = r.sub("condition", optional=True)
     condition = {k: cond_r.number(k) for k in sorted(cond_r.table)}
+    plant = _plant(r.sub("plant", optional=True))
     fc = r.sub("flight_code")
     rate_hz = fc.number("rate_hz", positive=True)
     fc.finish()
@@ -407,5 +433,7 @@ def load(path: str | Path) -> Vehicle:
     r.finish()
     canonical = {"schema": SCHEMA_VERSION, "vehicle": vehicle, "description": description,
                  "condition": condition, "flight_code": {"rate_hz": rate_hz}, "axes": canon_axes}
+    if plant:
+        canonical["plant"] = plant
     return Vehicle(path=src, vehicle=vehicle, description=description, condition=condition, rate_hz=rate_hz,
-                   axes=axes, canonical=canonical)
+                   axes=axes, canonical=canonical, plant=plant)

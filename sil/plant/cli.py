@@ -2,11 +2,16 @@
 
     crmgen linearize [--mach 6] [--altitude-ft 80000] [--effectiveness 0.6] [--cg-shift-ft 1.6]
                      [--roll-scale 0.1 [--roll-scale-controls]] [--base vehicles/ghv_m6_80kft.toml] --out FILE
+    crmgen linearize --fdm jsbsim --aircraft NAME [--aircraft-dir DIR] --mach M --altitude-ft H [--gamma-deg G]
+                     [--fallback-limit-deg 25] [--fallback-rate-deg-s 60] [--set KEY=VALUE] --out FILE
 
 The output keeps every non-matrix setting of the base design file (LQR weights, adaptive and tuning settings,
 signal ranges) and replaces the flight condition and, per axis, Ap, Bp, Cp, Cpz by the plant's linearisation
 at its trim. It is checked with generator.model.load before the command succeeds. With knobs set, it also
 prints Lambda and Psi of eq. (1) relative to the nominal vehicle's linearisation.
+
+With ``--fdm jsbsim`` the plant is a JSBSim aircraft (sil/jsbsim, docs/jsbsim-plant.md) and the file is written
+from scratch with starting tuning (sil/jsbsim/design_file.py); the GHV-only options are refused there.
 """
 
 from __future__ import annotations
@@ -21,10 +26,21 @@ DEFAULT_BASE = "vehicles/ghv_m6_80kft.toml"
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("linearize", help="write a design file of the 6-DOF plant's own linearisation",
-                       description="Trim the GHV 6-DOF plant, linearise it (central differences) and write a "
-                                   "design file with the base file's settings and the plant's Ap, Bp, Cp, Cpz.")
-    p.add_argument("--mach", type=float, default=6.0, help="flight Mach number (default 6)")
-    p.add_argument("--altitude-ft", type=float, default=80000.0, help="geometric altitude, ft (default 80000)")
+                       description="Trim the GHV 6-DOF plant (or, with --fdm jsbsim, a JSBSim aircraft), linearise "
+                                   "it and write a design file: for the GHV with the base file's settings and the "
+                                   "plant's Ap, Bp, Cp, Cpz; for JSBSim with starting tuning.")
+    p.add_argument("--fdm", choices=("ghv", "jsbsim"), default="ghv",
+                   help="the plant: the GHV 6-DOF (default) or a JSBSim aircraft")
+    p.add_argument("--aircraft", help="--fdm jsbsim: the aircraft (a folder of --aircraft-dir, default the "
+                                      "aircraft installed with jsbsim, e.g. f16)")
+    p.add_argument("--aircraft-dir", help="--fdm jsbsim: folder holding NAME/NAME.xml (a user's own aircraft)")
+    p.add_argument("--gamma-deg", type=float, default=0.0, help="--fdm jsbsim: flight-path angle, deg (default 0)")
+    p.add_argument("--fallback-limit-deg", type=float, default=25.0,
+                   help="--fdm jsbsim: surface position limit where the aircraft's FCS defines none (default 25)")
+    p.add_argument("--fallback-rate-deg-s", type=float, default=60.0,
+                   help="--fdm jsbsim: surface rate limit where the aircraft's FCS defines none (default 60)")
+    p.add_argument("--mach", type=float, default=None, help="flight Mach number (GHV default 6)")
+    p.add_argument("--altitude-ft", type=float, default=None, help="geometric altitude, ft (GHV default 80000)")
     p.add_argument("--effectiveness", type=float, default=1.0, help="control effectiveness, fraction (paper 0.6)")
     p.add_argument("--cg-shift-ft", type=float, default=0.0, help="CG shift, ft, positive aft (paper 1.6)")
     p.add_argument("--roll-scale", type=float, default=1.0, help="scale of C_lb, C_lp, C_lr (paper 0.1)")
@@ -101,6 +117,14 @@ def _override(data: dict, item: str) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.fdm == "jsbsim":
+        from sil.jsbsim.cli import run as run_jsbsim
+
+        return run_jsbsim(args)
+    return run_ghv(args)
+
+
+def run_ghv(args: argparse.Namespace) -> int:
     import math
 
     import numpy as np
@@ -116,6 +140,13 @@ def run(args: argparse.Namespace) -> int:
 
     if not args.out:
         raise CrmgenError("linearize: --out FILE is required")
+    for flag, value in (("--aircraft", args.aircraft), ("--aircraft-dir", args.aircraft_dir),
+                        ("--gamma-deg", args.gamma_deg or None), ("--fallback-limit-deg", args.fallback_limit_deg != 25.0 or None),
+                        ("--fallback-rate-deg-s", args.fallback_rate_deg_s != 60.0 or None)):
+        if value is not None:
+            raise CrmgenError(f"linearize: {flag} needs --fdm jsbsim")
+    args.mach = 6.0 if args.mach is None else args.mach
+    args.altitude_ft = 80000.0 if args.altitude_ft is None else args.altitude_ft
     for name in ("mach", "altitude_ft"):
         if not math.isfinite(getattr(args, name)):
             raise CrmgenError(f"linearize: --{name.replace('_', '-')} must be finite")

@@ -1,0 +1,73 @@
+"""`crmgen linearize --fdm jsbsim`: trim a JSBSim aircraft, linearise it two ways and write a design file.
+
+    crmgen linearize --fdm jsbsim --aircraft f16 --mach 0.6 --altitude-ft 15000 --out vehicles/f16_m06_15kft.toml
+
+Prints the plant (surfaces, their limits and where each comes from, what of the aircraft's FCS was bypassed),
+the trim (kind and residuals), both linearisations' agreement, the dropped cross-coupling and the design axes'
+Ap, Bp. Every bad input is a one-line error (exit 2).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+from pathlib import Path
+
+from generator.errors import CrmgenError
+
+
+def run(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from generator import model
+
+    from . import design_file
+    from .linearize import axis_matrices, linearize
+    from .plant import JsbsimPlant
+    from .tuning import tuning_defaults
+
+    if not args.out:
+        raise CrmgenError("linearize: --out FILE is required")
+    if not args.aircraft:
+        raise CrmgenError("linearize: --fdm jsbsim needs --aircraft NAME (e.g. f16)")
+    for flag in ("effectiveness", "cg_shift_ft", "roll_scale"):
+        if getattr(args, flag) != {"effectiveness": 1.0, "cg_shift_ft": 0.0, "roll_scale": 1.0}[flag]:
+            raise CrmgenError(f"linearize: --{flag.replace('_', '-')} is an option of the GHV plant; a JSBSim "
+                              f"design file is of the nominal aircraft (the SIL sets the knobs)")
+    if args.roll_scale_controls or args.base != "vehicles/ghv_m6_80kft.toml":
+        raise CrmgenError("linearize: --roll-scale-controls and --base are options of the GHV plant")
+    if args.mach is None or args.altitude_ft is None:
+        raise CrmgenError("linearize: --fdm jsbsim needs --mach and --altitude-ft")
+    for flag, value in (("--mach", args.mach), ("--altitude-ft", args.altitude_ft), ("--gamma-deg", args.gamma_deg),
+                        ("--fallback-limit-deg", args.fallback_limit_deg),
+                        ("--fallback-rate-deg-s", args.fallback_rate_deg_s)):
+        if not math.isfinite(value):
+            raise CrmgenError(f"linearize: {flag} must be finite, got {value!r}")
+    if args.aircraft_dir is not None and not Path(args.aircraft_dir).is_dir():
+        raise CrmgenError(f"linearize: --aircraft-dir {args.aircraft_dir!r}: not a folder")
+
+    plant = JsbsimPlant(args.aircraft, aircraft_dir=args.aircraft_dir, fallback_limit_deg=args.fallback_limit_deg,
+                        fallback_rate_deg_s=args.fallback_rate_deg_s)
+    plant.trim(args.mach, args.altitude_ft, args.gamma_deg)
+    lin = linearize(plant)
+    tuning = tuning_defaults(plant, lin)
+    design_file.apply_sets(tuning, args.set)
+    path = Path(args.out)
+    design_file.write(path, args, plant, lin, tuning)
+    model.load(path)   # the file must be a valid design file; a failure here is a bug, shown as such
+
+    if not args.quiet:
+        np.set_printoptions(precision=5, suppress=False, linewidth=120)
+        for line in plant.describe():
+            print(line)
+        tp = plant.trim_point
+        print(f"trim: {tp.summary()}")
+        print("  residuals (ft/s^2, rad/s^2): " + ", ".join(f"{k} {v:.1e}" for k, v in tp.residuals.items()))
+        print("linearisation: central differences against JSBSim's FGLinearization, largest difference "
+              + ", ".join(f"{k} {v:.1e}" for k, v in lin.disagreement.items()) + " (of the row's largest entry)")
+        print("dropped cross-coupling: " + ", ".join(f"{k} {v:.1e}" for k, v in lin.coupling.items()))
+        for name in ("longitudinal", "lateral"):
+            Ap, Bp = axis_matrices(lin.A, lin.B, name)
+            print(f"{name}: Ap =\n{Ap}\nBp (per deg) =\n{Bp}")
+        print(f"wrote {path}")
+    return 0

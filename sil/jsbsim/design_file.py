@@ -1,0 +1,229 @@
+"""`crmgen linearize --fdm jsbsim`: a schema-1 design file from a JSBSim aircraft's trim and linearisation.
+
+The file carries the trim (kind and residuals in its header), [plant] (what the SIL needs to rebuild the
+plant), the design axes' Ap, Bp (central differences, cross-checked with FGLinearization; both agreements and
+the dropped cross-coupling in the header), the surfaces' position and rate limits as the plant has them, and
+starting tuning with a comment per default saying how it was chosen (``tuning_defaults``). It is written by
+hand rather than by tomli_w so that the comments stay beside their keys; ``generator.model.load`` checks it
+before the command succeeds.
+"""
+
+from __future__ import annotations
+
+import math
+import shlex
+from pathlib import Path
+
+import numpy as np
+
+from generator.errors import CrmgenError
+
+from .linearize import Linearization, axis_matrices
+
+#: Design axes: states, inputs, measured outputs (with declared ranges), regulated output and command range.
+AXES = {
+    "longitudinal": {"prefix": "lon", "states": (("alpha", "rad"), ("q", "rad/s")), "inputs": ("elevator",),
+                     "outputs": (("q", "rad/s", -2.0, 2.0),), "regulated": ("q", "rad/s", -0.5, 0.5)},
+    "lateral": {"prefix": "lat", "states": (("beta", "rad"), ("p", "rad/s"), ("r", "rad/s"), ("phi", "rad")),
+                "inputs": ("aileron", "rudder"),
+                "outputs": (("p", "rad/s", -6.0, 6.0), ("r", "rad/s", -2.0, 2.0), ("phi", "rad", -3.2, 3.2)),
+                "regulated": ("phi", "rad", -1.2, 1.2)},
+}
+OUTPUT_RANGE_NOTE = {
+    "longitudinal": "declared ranges: q +-2 rad/s (115 deg/s) is beyond any pitch rate of a manned fighter; the "
+                    "command q_cmd +-0.5 rad/s (29 deg/s)",
+    "lateral": "declared ranges: p +-6 rad/s (344 deg/s, above a fighter's peak roll rate), r +-2 rad/s, phi +-3.2 "
+               "rad (a full turn of the wrapped angle); the command phi_cmd +-1.2 rad (69 deg)",
+}
+
+
+def _toml(value) -> str:
+    """One TOML value: numbers with 10 significant digits (the linearisation agrees to about 1e-9)."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, str):
+        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(value, (int, np.integer)):
+        return str(int(value))
+    if isinstance(value, (float, np.floating)):
+        v = float(value)
+        if math.isinf(v):
+            return "inf" if v > 0 else "-inf"
+        text = f"{v:.10g}"
+        return text if any(c in text for c in ".en") else text + ".0"
+    if isinstance(value, (list, tuple, np.ndarray)):
+        return "[" + ", ".join(_toml(v) for v in value) + "]"
+    if isinstance(value, dict):
+        return "{ " + ", ".join(f"{k} = {_toml(v)}" for k, v in value.items()) + " }"
+    raise TypeError(type(value))
+
+
+class _Writer:
+    def __init__(self):
+        self.lines: list[str] = []
+
+    def comment(self, text: str) -> None:
+        for line in text.split("\n"):
+            self.lines.append(f"# {line}".rstrip())
+
+    def key(self, key: str, value, comment: str | None = None) -> None:
+        if comment:
+            self.comment(comment)
+        self.lines.append(f"{key} = {_toml(value)}")
+
+    def matrix(self, key: str, M) -> None:
+        self.lines.append(f"{key} = [")
+        for row in np.atleast_2d(M):
+            self.lines.append(f"    {_toml(list(row))},")
+        self.lines.append("]")
+
+    def table(self, name: str, comment: str | None = None) -> None:
+        self.lines.append("")
+        if comment:
+            self.comment(comment)
+        self.lines.append(f"[{name}]")
+
+    def text(self) -> str:
+        return "\n".join(self.lines) + "\n"
+
+
+def command_line(args) -> str:
+    """The canonical command that regenerates the file (its header records it)."""
+    parts = ["crmgen", "linearize", "--fdm", "jsbsim", "--aircraft", args.aircraft]
+    if args.aircraft_dir:
+        parts += ["--aircraft-dir", args.aircraft_dir]
+    parts += ["--mach", f"{args.mach:g}", "--altitude-ft", f"{args.altitude_ft:g}"]
+    if args.gamma_deg != 0.0:
+        parts += ["--gamma-deg", f"{args.gamma_deg:g}"]
+    for flag, value, default in (("--fallback-limit-deg", args.fallback_limit_deg, 25.0),
+                                 ("--fallback-rate-deg-s", args.fallback_rate_deg_s, 60.0)):
+        if value != default:
+            parts += [flag, f"{value:g}"]
+    for item in args.set:
+        parts += ["--set", item]
+    parts += ["--out", args.out]
+    return " ".join(shlex.quote(p) for p in parts)
+
+
+def vehicle_name(aircraft: str, mach: float, altitude_ft: float) -> str:
+    """e.g. f16_m06_15kft: the aircraft, the Mach number without its point, the altitude in kft."""
+    m = f"{mach:g}".replace(".", "")
+    h = f"{altitude_ft / 1000.0:g}".replace(".", "p")
+    name = "".join(c if c.isalnum() else "_" for c in aircraft.lower())
+    name = name if name[:1].isalpha() else f"a_{name}"
+    return f"{name}_m{m}_{h}kft"
+
+
+def write(path: Path, args, plant, lin: Linearization, tuning: dict) -> str:
+    """Write the design file and return its text."""
+    tp = plant.trim_point
+    w = _Writer()
+    res = ", ".join(f"{k} {v:.1e}" for k, v in tp.residuals.items())
+    w.comment(f"Generated by `{command_line(args)}`\n"
+              f"from JSBSim {_jsbsim_version()}'s aircraft {args.aircraft!r} through a copy whose flight control passes "
+              f"the flight code's surface\ncommands through rate-limited actuators (docs/jsbsim-plant.md). "
+              f"Regenerate, do not edit.\n"
+              f"Trim: {tp.summary()}.\n"
+              f"  residuals (ft/s^2, rad/s^2): {res}; throttle fcs/throttle-cmd-norm {tp.throttle_cmd:.6f}.\n"
+              f"Linearisation: central differences (written below), cross-checked with JSBSim's FGLinearization: "
+              f"largest difference\n  " + ", ".join(f"{k} {v:.1e}" for k, v in lin.disagreement.items())
+              + " of the row's largest entry.\n"
+              "Dropped cross-coupling (||other axis' columns|| / ||own [Ap Bp]||, 2-norms): "
+              + ", ".join(f"{k} {v:.1e}" for k, v in lin.coupling.items()) + ".")
+    for line in plant.describe()[1:]:
+        w.comment(line)
+    w.key("schema", 1)
+    name = vehicle_name(args.aircraft, args.mach, args.altitude_ft)
+    w.key("vehicle", name)
+    w.key("description", f"JSBSim {args.aircraft} linearised at Mach {args.mach:g}, {args.altitude_ft:g} ft, gamma "
+                         f"{args.gamma_deg:g} deg ({tp.kind} trim)")
+
+    w.table("plant", "The nonlinear plant the SIL rebuilds to fly this design.")
+    w.key("fdm", "jsbsim")
+    w.key("aircraft", args.aircraft)
+    if args.aircraft_dir:
+        w.key("aircraft_dir", args.aircraft_dir)
+    w.key("gamma_deg", float(args.gamma_deg))
+    w.key("rate_hz", plant.rate_hz, "JSBSim's integration rate (a whole multiple of flight_code.rate_hz)")
+    w.key("fallback_limit_deg", float(args.fallback_limit_deg))
+    w.key("fallback_rate_deg_s", float(args.fallback_rate_deg_s))
+
+    w.table("condition")
+    w.key("mach", float(args.mach))
+    w.key("altitude_ft", float(args.altitude_ft))
+    w.key("dynamic_pressure_psf", round(tp.qbar_psf, 4))
+    w.key("airspeed_ft_s", round(tp.airspeed_ft_s, 4))
+    w.key("alpha_trim_deg", round(tp.alpha_deg, 6))
+    w.key("elevator_trim_deg", round(tp.surfaces_deg[0], 6))
+    w.key("throttle_trim", round(tp.throttle_cmd, 6))
+    w.key("axial_acceleration_ft_s2", round(tp.axial_ft_s2, 6),
+          "dV/dt left at trim (non-zero only for a frozen-point trim)")
+
+    w.table("flight_code")
+    w.key("rate_hz", 400.0)
+
+    for axis, spec in AXES.items():
+        Ap, Bp = axis_matrices(lin.A, lin.B, axis)
+        states = [s for s, _ in spec["states"]]
+        t = tuning[axis]
+        w.table(f"axes.{axis}", OUTPUT_RANGE_NOTE[axis])
+        w.key("prefix", f"{name.split('_m')[0]}_{spec['prefix']}")
+        w.lines.append("states = [")
+        for s, unit in spec["states"]:
+            w.lines.append(f"    {_toml({'name': s, 'unit': unit})},")
+        w.lines.append("]")
+        w.comment("surface limits: those of the plant's actuators (see the header for where each comes from)")
+        w.lines.append("inputs = [")
+        for s in spec["inputs"]:
+            surf = plant.surfaces[s]
+            lim = round(surf.position_limit_deg, 4)
+            w.lines.append("    " + _toml({"name": s, "unit": "deg", "min": -lim, "max": lim,
+                                            "rate_max": round(surf.rate_limit_deg_s, 4)}) + ",")
+        w.lines.append("]")
+        w.lines.append("outputs = [")
+        for s, unit, lo, hi in spec["outputs"]:
+            w.lines.append("    " + _toml({"name": s, "unit": unit, "min": lo, "max": hi}) + ",")
+        w.lines.append("]")
+        z, unit, lo, hi = spec["regulated"]
+        w.lines.append("regulated = [")
+        w.lines.append("    " + _toml({"name": z, "unit": unit, "cmd_min": lo, "cmd_max": hi}) + ",")
+        w.lines.append("]")
+        w.matrix("Ap", Ap)
+        w.matrix("Bp", Bp)
+        w.matrix("Cp", [[1.0 if s == o[0] else 0.0 for s in states] for o in spec["outputs"]])
+        w.matrix("Cpz", [[1.0 if s == z else 0.0 for s in states]])
+        for section in ("lqr", "adaptive", "tuning", "tuning.L"):
+            w.table(f"axes.{axis}.{section}")
+            for key, (value, why) in t[section].items():
+                w.key(key, value, why)
+    text = w.text()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(text)
+    return text
+
+
+def _jsbsim_version() -> str:
+    import jsbsim
+
+    return jsbsim.__version__
+
+
+def apply_sets(tuning: dict, items: list[str]) -> None:
+    """--set axes.AXIS.SECTION.KEY=VALUE on the tuning (the only settings a user changes in this file)."""
+    import tomllib
+
+    for item in items:
+        key, sep, text = item.partition("=")
+        parts = key.strip().split(".")
+        if not sep or len(parts) < 4 or parts[0] != "axes" or parts[1] not in tuning:
+            raise CrmgenError(f"linearize: --set {item!r}: expected axes.AXIS.SECTION.KEY=VALUE with AXIS one of "
+                              f"{', '.join(tuning)}")
+        section, leaf = ".".join(parts[2:-1]), parts[-1]
+        if section not in tuning[parts[1]] or leaf not in tuning[parts[1]][section]:
+            known = ", ".join(f"{s}.{k}" for s, kv in tuning[parts[1]].items() for k in kv)
+            raise CrmgenError(f"linearize: --set {key}: not a tuning key of the generated file (keys: {known})")
+        try:
+            value = tomllib.loads(f"v = {text}")["v"]
+        except tomllib.TOMLDecodeError as exc:
+            raise CrmgenError(f"linearize: --set {key}: value {text!r} is not a TOML value ({exc})") from None
+        tuning[parts[1]][section][leaf] = (value, f"set on the command line (--set {key}=...)")

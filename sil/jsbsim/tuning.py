@@ -1,0 +1,127 @@
+"""Starting tuning for a design file of a JSBSim aircraft, each default with the reason it was chosen.
+
+The LQR weights follow Bryson's rule for the inputs (a full deflection costs 1: R = 1 / limit^2) and put a
+small weight on the measured rates for damping; the weight on the integral of the tracking error is then
+chosen (bisection on its logarithm) so that the state-feedback loop of the design plant answers a command
+step with the time constant TARGET_TAU_S (the time to 63 % of the step): the bandwidth a newcomer expects of
+a fighter's inner loops. The adaptive and CRM settings start from those of this repository's GHV design
+(vehicles/ghv_m6_80kft.toml, after Wiese et al. 2014, Sec. V), which the certificate and codegen's
+sampled-loop check then judge for this plant.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import scipy.linalg
+
+from .linearize import Linearization, axis_matrices
+
+#: Target time constant of the state-feedback response to a command step, s, per axis (regulated output).
+TARGET_TAU_S = {"longitudinal": 0.25, "lateral": 0.6}
+#: Weight on the measured rates' squares (per (rad/s)^2), relative to the full-deflection cost of 1.
+RATE_WEIGHT = 1.0
+#: Sideslip the lateral LQR trades against a full deflection (Bryson: weight 1 / BETA_REF_RAD^2): it makes the
+#: rudder coordinate the roll instead of rolling the aircraft through its dihedral.
+BETA_REF_RAD = math.radians(1.0)
+
+
+GHV = "vehicles/ghv_m6_80kft.toml"
+
+
+def _augmented(Ap, Bp, Cpz):
+    n_p, n_e = Ap.shape[0], Cpz.shape[0]
+    A = np.block([[Ap, np.zeros((n_p, n_e))], [Cpz, np.zeros((n_e, n_e))]])
+    B = np.vstack([Bp, np.zeros((n_e, Bp.shape[1]))])
+    return A, B
+
+
+def lqr(A, B, Q, R):
+    P = scipy.linalg.solve_continuous_are(A, B, Q, R)
+    return np.linalg.solve(R, B.T @ P)
+
+
+def step_tau(Ap, Bp, Cpz, Q, R, t_end: float = 10.0, dt: float = 1e-3) -> float:
+    """Time to 63 % of a unit command step of the state-feedback loop u = -K x (x = [x_p; x_e], x_e' = z -
+    z_cmd), s (inf if not reached within t_end); exact discretisation at dt."""
+    A, B = _augmented(Ap, Bp, Cpz)
+    K = lqr(A, B, Q, R)
+    n_p, n_e = Ap.shape[0], Cpz.shape[0]
+    Acl = A - B @ K
+    Bcmd = np.vstack([np.zeros((n_p, n_e)), -np.eye(n_e)])
+    Ad = scipy.linalg.expm(Acl * dt)
+    bd = np.linalg.solve(Acl, (Ad - np.eye(len(Ad))) @ Bcmd)[:, 0]
+    c = np.concatenate([Cpz[0], np.zeros(n_e)])
+    x = np.zeros(len(Ad))
+    target = 1.0 - math.exp(-1.0)
+    for k in range(int(t_end / dt)):
+        x = Ad @ x + bd
+        if c @ x >= target:
+            return (k + 1) * dt
+    return math.inf
+
+
+def _integral_weight(Ap, Bp, Cpz, Qx, R, tau_target) -> tuple[float, float]:
+    lo, hi = -4.0, 8.0                  # log10 of the weight
+    tau = math.inf
+    for _ in range(40):
+        mid = 0.5 * (lo + hi)
+        Q = np.diag(np.concatenate([Qx, [10.0 ** mid]]))
+        tau = step_tau(Ap, Bp, Cpz, Q, R)
+        if tau > tau_target:
+            lo = mid
+        else:
+            hi = mid
+    w = float(f"{10.0 ** hi:.3g}")
+    Q = np.diag(np.concatenate([Qx, [w]]))
+    return w, step_tau(Ap, Bp, Cpz, Q, R)
+
+
+def tuning_defaults(plant, lin: Linearization) -> dict:
+    """{axis: {section: {key: (value, why)}}} for the design file."""
+    out = {}
+    for axis, states, inputs, z in (("longitudinal", ("alpha", "q"), ("elevator",), "q"),
+                                    ("lateral", ("beta", "p", "r", "phi"), ("aileron", "rudder"), "phi")):
+        Ap, Bp = axis_matrices(lin.A, lin.B, axis)
+        Cpz = np.array([[1.0 if s == z else 0.0 for s in states]])
+        lims = [plant.surfaces[s].position_limit_deg for s in inputs]
+        R = np.diag([float(f"{1.0 / lim ** 2:.4g}") for lim in lims])
+        rates = {"q", "p", "r"}
+        Qx = np.array([RATE_WEIGHT if s in rates and s != z else 1.0 / BETA_REF_RAD ** 2 if s == "beta" else 0.0
+                       for s in states])
+        w, tau = _integral_weight(Ap, Bp, Cpz, Qx, R, TARGET_TAU_S[axis])
+        n = len(states) + 1
+        m = len(inputs)
+        ell = 1 if axis == "longitudinal" else 3
+        lqr = {
+            "Q": ([*Qx.tolist(), w],
+                  f"diagonal on [{', '.join(states)}, integral of {z} error]: {RATE_WEIGHT:g} per (rad/s)^2 on the "
+                  f"measured rates other than {z} (damping)"
+                  + (f", 1 / ({math.degrees(BETA_REF_RAD):g} deg)^2 on beta (the rudder coordinates the roll)"
+                     if "beta" in states else "")
+                  + f", 0 on the rest;\nthe integral weight by bisection for a state-feedback step time constant of "
+                    f"{TARGET_TAU_S[axis]:g} s (achieved {tau:.3f} s)"),
+            "R": (np.diag(R).tolist(), "Bryson's rule: 1 / limit^2 per surface (deg^-2), a full deflection "
+                                        "costs 1"),
+        }
+        adaptive = {
+            "omega": (0.6, f"as the GHV design ({GHV}): the bound on ||Psi|| of Assumption 1E-b"),
+            "lambda_sign": ([1] * m, "nominal effectiveness is positive: sgn(Lambda) = +1 per surface"),
+            "gamma": ([1000.0] * n, f"as the GHV design ({GHV}), the same on every regressor"),
+            "theta_max": (400.0 if axis == "longitudinal" else 200.0, f"as the GHV design ({GHV})"),
+            "deadzone": (0.0, "no dead-zone: the SIL's sensors are exact unless a scenario adds noise"),
+        }
+        tuning = {
+            "X11": ((2.0 * np.eye(ell + 1 - m)).tolist(),
+                    f"as the GHV design ({GHV})"),
+            "X22": ("eq34", "from the Lyapunov equation (34)"),
+            "q_eps_factor": (1.05 if axis == "longitudinal" else 5.0, f"as the GHV design ({GHV})"),
+        }
+        L = {
+            "objective": ("kalman", f"L steered toward a Kalman gain, as the GHV design ({GHV})"),
+            "kalman_q": (5300.0 if axis == "longitudinal" else 3000.0, f"as the GHV design ({GHV})"),
+            "kalman_w0": (0.001, f"as the GHV design ({GHV})"),
+        }
+        out[axis] = {"lqr": lqr, "adaptive": adaptive, "tuning": tuning, "tuning.L": L}
+    return out
