@@ -37,7 +37,7 @@ RATE_HZ = 400.0
 INITIAL = ("phi_deg", "alpha_deg", "beta_deg", "p_deg_s", "q_deg_s", "r_deg_s")
 RAD = math.pi / 180.0
 #: The initial condition of a run, in the order it is written to JSBSim.
-IC_KEYS = ("ic/h-sl-ft", "ic/phi-deg", "ic/theta-deg", "ic/psi-true-deg", "ic/u-fps", "ic/v-fps", "ic/w-fps",
+IC_KEYS = ("ic/lat-geod-deg", "ic/long-gc-deg", "ic/h-sl-ft", "ic/phi-deg", "ic/theta-deg", "ic/psi-true-deg", "ic/u-fps", "ic/v-fps", "ic/w-fps",
            "ic/p-rad_sec", "ic/q-rad_sec", "ic/r-rad_sec")
 
 
@@ -153,6 +153,7 @@ class JsbsimPlant:
             fdm = jsbsim.FGFDMExec(self.copy.root_dir)
             fdm.set_debug_level(0)
             fdm.set_aircraft_path(self.copy.aircraft_path)
+            fdm.set_dt(self.dt_s)      # before loading: the flight-control components keep the step they load with
             if not fdm.load_model(aircraft):
                 raise acft.AircraftError(f"aircraft {aircraft!r}: JSBSim could not load the generated copy in "
                                          f"{self.copy.aircraft_path}")
@@ -237,6 +238,7 @@ class JsbsimPlant:
             fdm.set_trim_status(False)
             fdm.run()                          # the derivatives at the state, with the engines as they now are
             fdm.resume_integration()
+        fdm.set_dt(self.dt_s)                  # FGLinearization leaves the step at 0: always restore it
         fdm["propulsion/fuel_freeze"] = 1
         self._prev_pos = [p.get_double_value() for p in self._pos]
         self._rate = (0.0, 0.0, 0.0)
