@@ -128,6 +128,10 @@ class Fcu:
         while (n := self.lib.fcu_gcs_tx(self._buf, 512)) > 0:
             yield bytes(_ffi.buffer(self._buf, n))
 
+    def step_sample(self, sample_us: int, signals) -> None:
+        """A sample handed straight to the FCU's sample path (fcu_step_sample; floats in SIGNALS order)."""
+        self.lib.fcu_step_sample(sample_us, _ffi.new("float[]", [float(v) for v in signals]))
+
     def tick(self, now_us: int) -> None:
         """The scheduler's tick (fcu_tick): after the period's frames, with the time of the period."""
         self.lib.fcu_tick(now_us)

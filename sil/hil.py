@@ -137,7 +137,7 @@ class SeparateProcess:
                 if kind == want and (check is None or check(m)):
                     return m
 
-    def exchange(self, k: int, t_s: float, t_us: int, s: dict, x) -> list[float]:
+    def exchange(self, k: int, t_s: float, t_us: int, s: dict, truth) -> list[float]:
         self._t_last = t_us
         if self.lsb is not None:
             s = dict(s)
@@ -149,7 +149,8 @@ class SeparateProcess:
         st.time_usec, st.attitude_quaternion = t_us, _quat(s["phi"], s["theta"], s["psi"])
         st.rollspeed, st.pitchspeed, st.yawspeed = p, q, r
         st.alt = round(s["altitude"] * FT * 1000.0)
-        st.vx, st.vy, st.vz = _i16(x[3] * FT * 100.0), _i16(x[4] * FT * 100.0), _i16(x[5] * FT * 100.0)  # cm/s
+        vu, vv, vw = truth.velocity_body_ft_s
+        st.vx, st.vy, st.vz = _i16(vu * FT * 100.0), _i16(vv * FT * 100.0), _i16(vw * FT * 100.0)  # cm/s
         st.ind_airspeed = st.true_airspeed = tas
         st.xacc, st.yacc, st.zacc = (_i16(ax * FT / G0 * 1000.0), _i16(ay * FT / G0 * 1000.0),  # milli-g
                                      _i16(az * FT / G0 * 1000.0))

@@ -29,11 +29,11 @@ class InProcess:
         self.node = FcuNode(self.fcu, channel)
         self.port = FcuGroundPort(self.fcu)
         self.gcs_addr = self.port.addr
-        self._limits = None
+        self.limits_deg: list[float] = []
 
     def start(self, u_trim_deg, y_trim, limits_deg, phi_cmd_rad, q_cmd_rad_s, adapt) -> None:
         self.fcu.init(u_trim_deg, y_trim, limits_deg, phi_cmd_rad, q_cmd_rad_s, adapt)
-        self._limits = [float(v) for v in limits_deg]
+        self.limits_deg = [float(v) for v in limits_deg]
 
     def set_ground(self, addr) -> None:
         self.port.peer = addr
@@ -41,14 +41,36 @@ class InProcess:
     def pump_ground(self, timeout_s: float = 0.0) -> None:
         self.port.pump(timeout_s)
 
-    def exchange(self, k: int, t_s: float, t_us: int, sample: dict, x) -> list[float]:
-        for i, servo in enumerate(self.servos):
-            pos, rate = float(x[12 + i]), float(x[15 + i])
-            servo.feedback(k, t_s, pos, rate, abs(pos) >= self._limits[i] - 1e-9)
+    def exchange(self, k: int, t_s: float, t_us: int, sample: dict, truth) -> list[float]:
+        """One tick: servo feedback and the sample set on the bus, the FCU's step, its commands delivered."""
+        self.servo_feedback(k, t_s, truth)
         self.sensor.publish(k, t_s, t_us, sample)
         if self.node.poll(t_s, t_us) != 1:
             raise LinkError(f"t = {t_s:.4f} s: the FCU did not step exactly once on the sample set")
         return self.deliver()
+
+    def servo_feedback(self, k: int, t_s: float, truth) -> None:
+        """Each servo reports the surface's true position and rate (sil.plant.interface.Truth)."""
+        for i, servo in enumerate(self.servos):
+            pos, rate = truth.surface_deg[i], truth.surface_rate_deg_s[i]
+            servo.feedback(k, t_s, pos, rate, abs(pos) >= self.limits_deg[i] - 1e-9)
+
+    def send_sensor_frame(self, frame_id: int, data: bytes, t_s: float) -> None:
+        """A frame put on the bus as the sensor node would (a fault injector's own frames)."""
+        import can
+
+        self.sensor.bus.send(can.Message(timestamp=t_s, arbitration_id=frame_id, data=bytes(data),
+                                         is_extended_id=False))
+
+    def step_sample(self, sample_us: int, signals, t_s: float) -> None:
+        """Hand the FCU a sample directly on its sample path (fcu_step_sample, as a HIL_SENSOR carries one:
+        floats, so NaN and Inf can be), and put its commands on the bus."""
+        import can
+
+        self.fcu.step_sample(sample_us, signals)
+        for fid, data in self.fcu.can_tx():
+            self.node.bus.send(can.Message(timestamp=t_s, arbitration_id=fid, data=data, is_extended_id=False))
+            self.node.counts.sent += 1
 
     def deliver(self) -> list[float]:
         """After the FCU's turn: servos take their command frames, the ground link and the bus log catch up;

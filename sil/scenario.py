@@ -11,10 +11,20 @@ Schema (every key is checked; an unknown key is an error, a typo must not fall b
     description = "..."
     duration_s = 10.0                    # > 0
     [plant]
+    model = "ghv"                        # "ghv" (default: the GHV 6-DOF of sil/plant) or "jsbsim"
+    aircraft = "f16"                     # jsbsim: an aircraft of the jsbsim package, or of aircraft_dir
+    aircraft_dir = "../aircraft"         # jsbsim: a folder of the user's own aircraft (relative to the file)
     effectiveness = 0.6                  # control effectiveness factor (1: nominal), (0, 1]
+    effectiveness_elevator = 1.0         # per surface, on top of effectiveness (jsbsim), (0, 1]
+    effectiveness_aileron = 1.0
+    effectiveness_rudder = 1.0
     cg_shift_ft = 1.6                    # CG shift aft, ft
-    cl_scale = 0.1                       # rolling-moment coefficient scale (airframe terms), (0, 1]
-    cl_scale_controls = false            # also scale the control rolling terms
+    mass_scale = 1.0                     # mass (and inertias) scale (jsbsim), [0.5, 2]
+    cl_scale = 0.1                       # rolling-moment coefficient scale (airframe terms, ghv), (0, 1]
+    cl_scale_controls = false            # also scale the control rolling terms (ghv)
+
+A knob the chosen plant does not implement, set away from its nominal value, is an error when the scenario
+is flown (sil.flight.make_plant), never a silent nominal flight.
     [fcu]
     adapt = true                         # adaptive laws on (Theta evolves) or baseline only (Theta = 0)
     trim = "nominal"                     # trim the FCU works about: "nominal" vehicle or "plant" (engaged at
@@ -69,14 +79,29 @@ class Scenario:
     abs_alpha_deg: float
     abs_beta_deg: float
     settle_band_pct: float
+    plant_model: str = "ghv"
+    aircraft: str | None = None
+    aircraft_dir: str | None = None
+    effectiveness_elevator: float = 1.0
+    effectiveness_aileron: float = 1.0
+    effectiveness_rudder: float = 1.0
+    mass_scale: float = 1.0
 
     @property
     def uncertain(self) -> bool:
-        return self.effectiveness != 1.0 or self.cg_shift_ft != 0.0 or self.cl_scale != 1.0
+        return bool(self.knobs())
+
+    def knobs(self) -> dict[str, float | bool]:
+        """The uncertainty knobs set away from the nominal vehicle (names of sil.plant.interface.KNOBS)."""
+        return {k: getattr(self, k) for k, nominal in _KNOBS.items() if getattr(self, k) != nominal}
 
 
 _TOP = {"schema", "name", "description", "duration_s", "plant", "fcu", "setpoint", "diverged", "metrics"}
-_PLANT = {"effectiveness": 1.0, "cg_shift_ft": 0.0, "cl_scale": 1.0, "cl_scale_controls": False}
+_KNOBS = {"effectiveness": 1.0, "effectiveness_elevator": 1.0, "effectiveness_aileron": 1.0,
+          "effectiveness_rudder": 1.0, "cg_shift_ft": 0.0, "mass_scale": 1.0, "cl_scale": 1.0,
+          "cl_scale_controls": False}
+_PLANT = {"model": "ghv", "aircraft": "", "aircraft_dir": "", **_KNOBS}
+PLANTS = ("ghv", "jsbsim")
 _FCU = {"adapt": None, "trim": "nominal"}
 _DIVERGED = {"abs_alpha_deg": None, "abs_beta_deg": None, "nonfinite": True}
 _METRICS = {"settle_band_pct": 5.0}
@@ -149,8 +174,30 @@ def load(path: str | Path) -> Scenario:
     duration = _num(doc["duration_s"], p, "duration_s", lo=0.0, lo_open=True, hi=3600.0)
 
     plant = _table(doc, "plant", _PLANT, p)
+    model = plant["model"]
+    if model not in PLANTS:
+        raise _fail(p, "plant.model", f"expected one of {', '.join(PLANTS)}, got {model!r}")
+    aircraft = aircraft_dir = None
+    for k in ("aircraft", "aircraft_dir"):
+        if not isinstance(plant[k], str):
+            raise _fail(p, f"plant.{k}", f"expected a string, got {plant[k]!r}")
+    if model == "jsbsim":
+        aircraft = plant["aircraft"]
+        if not aircraft:
+            raise _fail(p, "plant.aircraft", "missing (the JSBSim aircraft to fly, e.g. \"f16\")")
+        if plant["aircraft_dir"]:
+            aircraft_dir = str((Path(p).parent / plant["aircraft_dir"]).resolve())
+            if not Path(aircraft_dir).is_dir():
+                raise _fail(p, "plant.aircraft_dir", f"no folder {aircraft_dir}")
+    else:
+        for k in ("aircraft", "aircraft_dir"):
+            if plant[k]:
+                raise _fail(p, f"plant.{k}", f"only for model = \"jsbsim\" (model is {model!r})")
     eff = _num(plant["effectiveness"], p, "plant.effectiveness", lo=0.0, lo_open=True, hi=1.0)
+    eff_s = {s: _num(plant[f"effectiveness_{s}"], p, f"plant.effectiveness_{s}", lo=0.0, lo_open=True, hi=1.0)
+             for s in ("elevator", "aileron", "rudder")}
     cg = _num(plant["cg_shift_ft"], p, "plant.cg_shift_ft", lo=-5.0, hi=5.0)
+    mass = _num(plant["mass_scale"], p, "plant.mass_scale", lo=0.5, hi=2.0)
     cl = _num(plant["cl_scale"], p, "plant.cl_scale", lo=0.0, lo_open=True, hi=1.0)
     clc = _bool(plant["cl_scale_controls"], p, "plant.cl_scale_controls")
 
@@ -191,4 +238,7 @@ def load(path: str | Path) -> Scenario:
     band = _num(met["settle_band_pct"], p, "metrics.settle_band_pct", lo=0.0, lo_open=True, hi=100.0)
     return Scenario(path=p, name=name, description=desc, duration_s=duration, effectiveness=eff,
                     cg_shift_ft=cg, cl_scale=cl, cl_scale_controls=clc, adapt=adapt, trim=fcu["trim"],
-                    setpoints=tuple(setpoints), abs_alpha_deg=a, abs_beta_deg=b, settle_band_pct=band)
+                    setpoints=tuple(setpoints), abs_alpha_deg=a, abs_beta_deg=b, settle_band_pct=band,
+                    plant_model=model, aircraft=aircraft, aircraft_dir=aircraft_dir,
+                    effectiveness_elevator=eff_s["elevator"], effectiveness_aileron=eff_s["aileron"],
+                    effectiveness_rudder=eff_s["rudder"], mass_scale=mass)

@@ -41,6 +41,7 @@ class Truth:
     beta: float
     surface_deg: tuple[float, float, float]          # positions, order SURFACES
     surface_rate_deg_s: tuple[float, float, float]
+    velocity_body_ft_s: tuple[float, float, float]   # u, v, w (body axes)
     finite: bool                                     # every state variable finite
 
 

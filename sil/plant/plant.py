@@ -19,12 +19,19 @@ import numpy as np
 from . import sixdof
 from .config import PlantConfig
 from .errors import VehicleLost
+from .interface import Truth
 from .sensors import channels, truth
 from .trim import TrimPoint, trim
 
 
 class Plant:
-    """One vehicle. State in the layout of sixdof.STATES (ft, ft/s, rad, rad/s, deg, deg/s)."""
+    """One vehicle. State in the layout of sixdof.STATES (ft, ft/s, rad, rad/s, deg, deg/s).
+
+    It implements sil.plant.interface.FlightPlant, the flight core's view of a plant."""
+
+    model = "ghv"
+    #: the uncertainty knobs of sil.plant.uncertainty (scenario and campaign names)
+    knobs = frozenset({"effectiveness", "cg_shift_ft", "cl_scale", "cl_scale_controls"})
 
     def __init__(self, config: PlantConfig | None = None, backend: str = "c"):
         self.config = config if config is not None else PlantConfig()
@@ -36,8 +43,10 @@ class Plant:
             from .kernel import load
             self._kernel = load()
         self.dt_s = self.config.dt_s
+        self.limits_deg = (float(self.config.actuators.pos_max_deg),) * 3
         self.t_s = 0.0
         self.trim_point: TrimPoint | None = None
+        self._sensed: dict[str, float] | None = None   # sensors() at the current state, until it changes
         # Fixed buffers: the kernel keeps pointers to them, so they are only ever written in place.
         self._x = np.zeros(sixdof.NSTATE)
         self._P = self.config.params(0.0)
@@ -58,6 +67,7 @@ class Plant:
         self._P[:] = tp.params
         self._u[:] = tp.commands_deg
         self.t_s = 0.0
+        self._sensed = None
         return tp
 
     @property
@@ -71,6 +81,7 @@ class Plant:
         if x.shape != (sixdof.NSTATE,):
             raise ValueError(f"state must have shape ({sixdof.NSTATE},), got {x.shape}")
         self._x[:] = x
+        self._sensed = None
 
     @property
     def params(self) -> np.ndarray:
@@ -82,6 +93,7 @@ class Plant:
 
     def set_thrust(self, thrust_lbf: float) -> None:
         self._P[sixdof.IP["thrust"]] = float(thrust_lbf)
+        self._sensed = None
 
     # -- simulation -----------------------------------------------------------------------------------------
     def step(self, u_cmd_deg, dt_s: float | None = None) -> None:
@@ -102,6 +114,7 @@ class Plant:
             raise ValueError(f"surface commands must be finite, got {tuple(u_cmd_deg)!r}")
         u = self._u
         u[0], u[1], u[2] = e, a, r
+        self._sensed = None
         if self._kernel is not None:
             fn, px, pu, pp = self._c
             ok = fn(px, pu, pp, self.dt_s, n)
@@ -135,11 +148,23 @@ class Plant:
             return self._kernel.derivative(self._x, self._u, self._P)
         return sixdof.derivative(self._x[:, None], self._u[:, None], self._P[:, None])[:, 0]
 
+    def truth(self) -> Truth:
+        """The true state the flight core reads (attitude, rates, incidence, surfaces)."""
+        x = self._x.tolist()
+        s = self._sensed if self._sensed is not None else self.sensors()
+        return Truth(phi=s["phi"], theta=s["theta"], psi=s["psi"], p=s["p"], q=s["q"], r=s["r"],
+                     alpha=s["alpha"], beta=s["beta"], surface_deg=(x[12], x[13], x[14]),
+                     surface_rate_deg_s=(x[15], x[16], x[17]), velocity_body_ft_s=(x[3], x[4], x[5]),
+                     finite=all(map(math.isfinite, x)))
+
     def sensors(self) -> dict[str, float]:
         """True (noise-free) measurements at the current state; sensors.SensorModel adds errors."""
         if self._kernel is not None:
             _, px, pu, pp = self._c
             fn, pd, pa = self._c_aux
             fn(px, pu, pp, pd, pa)
-            return channels(self._x, self._aux)
-        return truth(self._x, self._u, self._P)
+            s = channels(self._x, self._aux)
+        else:
+            s = truth(self._x, self._u, self._P)
+        self._sensed = s   # truth() at the same state reads it (the core asks for both every tick)
+        return dict(s)

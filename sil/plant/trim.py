@@ -44,6 +44,13 @@ class TrimPoint:
         """The surface commands that hold the trim."""
         return np.array(self.surfaces_deg)
 
+    @property
+    def summary(self) -> str:
+        """One line for the logs: the trim and its residual."""
+        return (f"GHV trim at Mach {self.mach:g}, {self.altitude_ft:g} ft: alpha {math.degrees(self.alpha_rad):.4f} "
+                f"deg, elevator {self.surfaces_deg[0]:.4f} deg, thrust {self.thrust_lbf:.2f} lbf, residual "
+                f"{self.residual:.1e}")
+
 
 def trim_state(z: np.ndarray, airspeed: float, altitude_ft: float) -> np.ndarray:
     """Plant state for trim unknowns z (columns: z may be (6,) or (6, N))."""
