@@ -117,11 +117,14 @@ class SensorNode:
         self.time = _Framer(db.get_message_by_name("IMU_TIME"))
         self.counts = NodeCounts()
 
-    def publish(self, tick: int, t_s: float, t_us: int, sample: dict[str, float]) -> None:
-        # A transmit-only node: the virtual bus still queues every other node's frames for it; drop them
-        # (otherwise a long flight accumulates them all in memory).
+    def drain(self) -> None:
+        """A transmit-only node: the virtual bus still queues every other node's frames for it; drop them
+        (otherwise a long flight accumulates them all in memory)."""
         while self.bus.recv(timeout=0.0) is not None:
             pass
+
+    def publish(self, tick: int, t_s: float, t_us: int, sample: dict[str, float]) -> None:
+        self.drain()
         valid = 0
         for fr, sig, div in self.frames:
             if tick % div:

@@ -62,6 +62,8 @@ import numpy as np
 from generator import tomlio
 
 from .build import SIGNALS
+from .flight import Hook
+from .plant.interface import SURFACES
 from .scenario import Scenario, ScenarioError
 from .scenario import load as load_scenario
 
@@ -236,175 +238,162 @@ class FaultResult:
 
 
 def run(fs: FaultScenario, build, out_dir: Path, duration_s: float | None = None) -> FaultResult:
-    """Fly ``fs`` in-process with the FCU of ``build``, faults injected; logs into ``out_dir``."""
-    import can
-
-    from sil.plant import Plant, PlantConfig, Uncertainty, VehicleLost
+    """Fly ``fs`` in-process with the FCU of ``build`` through the flight core (sil/flight.py), the faults
+    injected by a :class:`FaultHook`; logs into ``out_dir``."""
     from sil.plant.sensors import SensorErrors, SensorModel
 
-    from .ground import GroundStation, load_dialect
     from . import build as silbuild
-    from .inproc import InProcess
-    from .runner import _diverged, flight_condition   # _diverged: the base scenario's envelope, on the true state
+    from .flight import fly, trimmed
 
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
     sc = fs.base
     rate_hz = float(build.manifest["rate_hz"])   # the sensor model's rate
-    period_us = silbuild.period_us(build.manifest)
-    T = period_us * 1e-6
+    T = silbuild.period_us(build.manifest) * 1e-6
     duration = fs.duration_s if duration_s is None else min(duration_s, fs.duration_s)
-    n_ticks = int(round(duration / T))
-    mach, alt = flight_condition(build.manifest)
-    unc = Uncertainty(effectiveness=sc.effectiveness, cg_shift_ft=sc.cg_shift_ft, roll_scale=sc.cl_scale,
-                      roll_scale_controls=sc.cl_scale_controls)
-    plant = Plant(PlantConfig(uncertainty=unc))   # the plant's compiled kernel (its default), as the runner
-    tp = plant.trim(mach, alt)
-    if sc.trim == "plant":
-        fcu_trim, y_trim = tp.commands_deg, plant.sensors()
-    else:
-        nominal = Plant(PlantConfig())
-        fcu_trim, y_trim = nominal.trim(mach, alt).commands_deg, nominal.sensors()
-    limits = [float(plant.config.actuators.pos_max_deg)] * 3
+    plant, fcu_trim, y_trim, summary = trimmed(sc, build)
     noise = SensorModel(SensorErrors(noise=dict(fs.drift.get("noise", {})), seed=int(fs.drift.get("seed", 0))),
                         rate_hz) if fs.drift.get("noise") else None
-    dist_amp = float(fs.drift.get("disturbance_deg", 0.0))
-    dist_period = float(fs.drift.get("disturbance_period_s", 7.0))
+    hook = FaultHook(fs, build)
+    res = fly(sc, build, out_dir, plant, fcu_trim, y_trim, mode="inproc", n_ticks=int(round(duration / T)),
+              sensor_model=noise, hooks=(hook,), trim_summary=summary)
+    return hook.result(res)
 
-    dialect = load_dialect(build.pymav)
-    ground = GroundStation(dialect, None, out_dir / "ground.tlog")
-    link = InProcess(build, out_dir / "can.blf", tick_us=period_us, initial_cmd_deg=fcu_trim)
-    try:
-        sp0 = sc.setpoints[0]
-        link.start(u_trim_deg=fcu_trim, y_trim=y_trim, limits_deg=limits, phi_cmd_rad=sp0.phi_deg * RAD,
-                   q_cmd_rad_s=sp0.q_deg_s * RAD, adapt=sc.adapt)
-        ground.fcu_addr = link.gcs_addr
-        link.set_ground(ground.addr)
-        inj = _Injector(fs, link, ground, can, period_us)
+
+class FaultHook(Hook):
+    """The fault scenario's injections and the per-tick measurements of the FCU's answer.
+
+    It takes over the tick's exchange (the sensor node's frames, with the faults applied to the frames and
+    samples it sends), sends the scenario's own set-points beyond the envelope, garbles the ground link, holds
+    stuck surfaces and adds the drift run's disturbance to what the plant receives; it reads the FCU's status
+    around every step (NaN and limit checks, Theta frozen on refused inputs)."""
+
+    def __init__(self, fs: FaultScenario, build):
+        self.fs = fs
+        self.numeric = build.numeric
+        self.sent = 0                       # sensor-side frames put on the wire (faulty ones included)
+        self.last: dict[int, bytes] = {}    # last frame sent per identifier (for repeat)
+        self.rng = {id(f): random.Random(int(f.params.get("seed", 0))) for f in fs.faults}
+        self.malformed_done: set[int] = set()
+        self.samples: deque[dict] = deque(maxlen=256)   # the last samples (delay, jitter), not the whole flight
+        self.before: dict | None = None
+        self.nonfinite = self.violations = self.moved = self.fault_steps = 0
+        self.worst_phi = self.worst_q = 0.0
+        self.rows: list[tuple] = []
+        self.stuck: dict[int, float] = {}
+        self.dist_amp = float(fs.drift.get("disturbance_deg", 0.0))
+        self.dist_period = float(fs.drift.get("disturbance_period_s", 7.0))
         # the adapter's axis order: the manifest's axes sorted by name (sil/build.py)
         axes = sorted(build.manifest["axes"])
-        lon_i = next((i for i, a in enumerate(axes) if a.startswith("lon")), -1)
-        lat_i = next((i for i, a in enumerate(axes) if a.startswith("lat")), -1)
-        setpoints = list(sc.setpoints)
-        sp_next = 0
-        phi_cmd = q_cmd = 0.0
-        acks: dict[str, int] = {}
-        diverged, reason, k_end = False, "", n_ticks
-        nonfinite = violations = moved = fault_steps = 0
-        worst_phi = worst_q = 0.0
-        before = None
-        rows = []
-        samples: deque[dict] = deque(maxlen=256)   # the last samples (delay, jitter), not the whole flight
-        stuck: dict[int, float] = {}
-        for k in range(n_ticks + 1):
-            t_us = k * period_us
-            t_s = t_us * 1e-6
-            while sp_next < len(setpoints) and setpoints[sp_next].t_s <= t_s + 1e-12:
-                sp = setpoints[sp_next]
-                phi_cmd, q_cmd = sp.phi_deg * RAD, sp.q_deg_s * RAD
-                seq = ground.send_setpoint(t_us, phi_cmd, q_cmd, sc.adapt)
-                ground.wait(lambda: seq in ground.acks, pump=link.pump_ground, what=f"CRM_SETPOINT_ACK {seq}")
-                acks[f"setpoint[{sp_next}]"] = int(ground.acks[seq])
-                sp_next += 1
-            if before is None and t_s + 1e-12 >= fs.t_fault_s:
-                before = link.fcu.counters()
-            for f in fs.faults:
-                if f.kind == "setpoint" and f.active(t_s) and f"fault@{f.t_start_s:g}" not in acks:
-                    seq = ground.send_setpoint(t_us, f.params["phi_deg"] * RAD, f.params["q_deg_s"] * RAD, sc.adapt)
-                    ground.wait(lambda: seq in ground.acks, pump=link.pump_ground, what=f"CRM_SETPOINT_ACK {seq}")
-                    acks[f"fault@{f.t_start_s:g}"] = int(ground.acks[seq])
-            s = plant.sensors()
-            x = plant.state
-            why = _diverged(sc, x, s)
-            if why:
-                diverged, reason, k_end = True, why, k
-                break
-            if k == n_ticks:
-                break
-            meas = noise.read(s) if noise is not None else dict(s)
-            samples.append(meas)
-            st0 = link.fcu.status()
-            th0 = [float(st0.axes.theta_norm[i]) for i in range(len(axes))]
-            f0 = [int(st0.axes.faults[i]) for i in range(len(axes))]
-            u = inj.exchange(k, t_s, t_us, samples, x)
-            inj.ground_faults(k, t_s, t_us)
-            st = link.fcu.status()
-            ucmd = [float(st.u_cmd_deg[i]) for i in range(3)]
-            for i in range(3):
-                if not math.isfinite(ucmd[i]) or not math.isfinite(u[i]):
-                    nonfinite += 1
-                elif abs(ucmd[i]) > limits[i] + 1e-6 or abs(u[i]) > limits[i] + 1e-3:
-                    violations += 1
-            for i in range(len(axes)):
-                if int(st.axes.faults[i]) != f0[i]:
-                    fault_steps += 1
-                    if float(st.axes.theta_norm[i]) != th0[i]:
-                        moved += 1
-            for f in fs.faults:
-                if f.kind == "surface_stuck" and f.active(t_s):
-                    i = ("elevator", "aileron", "rudder").index(f.params["surface"])
-                    stuck.setdefault(i, float(f.params.get("at_deg", x[12 + i])))
-            u_plant = list(u)
-            for i, v in stuck.items():
-                u_plant[i] = v
-            if dist_amp > 0.0:
-                w = 2.0 * math.pi / dist_period
-                d = dist_amp * np.array([math.sin(w * t_s), math.sin(1.3 * w * t_s + 1.0), math.sin(0.7 * w * t_s + 2.0)])
-                u_plant = [u_plant[i] + float(d[i]) for i in range(3)]
-            if t_s + 1e-12 >= fs.t_fault_s:
-                worst_phi = max(worst_phi, abs(s["phi"] - phi_cmd) / RAD)
-                worst_q = max(worst_q, abs(s["q"] - q_cmd) / RAD)
-            if k % 4 == 0:
-                rows.append((t_s, s["phi"] / RAD, phi_cmd / RAD, s["q"] / RAD, q_cmd / RAD, *ucmd,
-                             float(st.axes.theta_norm[lon_i]) if lon_i >= 0 else float("nan"),
-                             float(st.axes.theta_norm[lat_i]) if lat_i >= 0 else float("nan")))
-            ground.poll()
-            try:
-                plant.step(u_plant, T)
-            except VehicleLost as exc:
-                diverged, reason, k_end = True, str(exc), k + 1
-                break
-        if before is None:
-            before = link.fcu.counters()
-        counts = link.finish(ground)
-        ground.poll()
-        ground.write_tlog()
+        self.n_axes = len(axes)
+        self.lon_i = next((i for i, a in enumerate(axes) if a.startswith("lon")), -1)
+        self.lat_i = next((i for i, a in enumerate(axes) if a.startswith("lat")), -1)
+        self._ucmd: list[float] = []
+        self._theta: list[float] = []
+        self._ctx = None
+
+    def _active(self, t_s: float, kind: str):
+        return [f for f in self.fs.faults if f.kind == kind and f.active(t_s)]
+
+    # -- hooks ------------------------------------------------------------------------------------------------
+    def start(self, ctx) -> None:
+        self._ctx = ctx
+
+    def before_tick(self, ctx, k, t_s, t_us) -> None:
+        if self.before is None and t_s + 1e-12 >= self.fs.t_fault_s:
+            self.before = ctx.link.fcu.counters()
+        for f in self.fs.faults:
+            if f.kind == "setpoint" and f.active(t_s) and f"fault@{f.t_start_s:g}" not in ctx.acks:
+                ctx.send_setpoint(t_us, f.params["phi_deg"] * RAD, f.params["q_deg_s"] * RAD, ctx.scenario.adapt,
+                                  label=f"fault@{f.t_start_s:g}")
+
+    def sample(self, ctx, k, t_s, sample):
+        self.samples.append(sample)
+        return sample
+
+    def exchange(self, ctx, k, t_s, t_us, sample, truth) -> list[float]:
+        fcu = ctx.link.fcu
+        st0 = fcu.status()
+        th0 = [float(st0.axes.theta_norm[i]) for i in range(self.n_axes)]
+        f0 = [int(st0.axes.faults[i]) for i in range(self.n_axes)]
+        u = self._inject(ctx, k, t_s, t_us, truth)
+        self._ground_faults(ctx, t_us, t_s)
+        st = fcu.status()
+        ucmd = [float(st.u_cmd_deg[i]) for i in range(3)]
+        limits = ctx.limits_deg
+        for i in range(3):
+            if not math.isfinite(ucmd[i]) or not math.isfinite(u[i]):
+                self.nonfinite += 1
+            elif abs(ucmd[i]) > limits[i] + 1e-6 or abs(u[i]) > limits[i] + 1e-3:
+                self.violations += 1
+        for i in range(self.n_axes):
+            if int(st.axes.faults[i]) != f0[i]:
+                self.fault_steps += 1
+                if float(st.axes.theta_norm[i]) != th0[i]:
+                    self.moved += 1
+        self._ucmd = ucmd
+        self._theta = [float(st.axes.theta_norm[i]) for i in range(self.n_axes)]
+        return u
+
+    def plant_commands(self, ctx, k, t_s, u, truth) -> list[float]:
+        for f in self.fs.faults:
+            if f.kind == "surface_stuck" and f.active(t_s):
+                i = SURFACES.index(f.params["surface"])
+                self.stuck.setdefault(i, float(f.params.get("at_deg", truth.surface_deg[i])))
+        u_plant = list(u)
+        for i, v in self.stuck.items():
+            u_plant[i] = v
+        if self.dist_amp > 0.0:
+            w = 2.0 * math.pi / self.dist_period
+            d = self.dist_amp * np.array([math.sin(w * t_s), math.sin(1.3 * w * t_s + 1.0),
+                                          math.sin(0.7 * w * t_s + 2.0)])
+            u_plant = [u_plant[i] + float(d[i]) for i in range(3)]
+        return u_plant
+
+    def tick(self, ctx, tick) -> None:
+        if tick.u is None:      # the tick the flight ended at: sampled, not stepped
+            return
+        s, t_s = tick.sensors, tick.t_s
+        if t_s + 1e-12 >= self.fs.t_fault_s:
+            self.worst_phi = max(self.worst_phi, abs(s["phi"] - tick.phi_cmd) / RAD)
+            self.worst_q = max(self.worst_q, abs(s["q"] - tick.q_cmd) / RAD)
+        if tick.k % 4 == 0:
+            th = self._theta
+            self.rows.append((t_s, s["phi"] / RAD, tick.phi_cmd / RAD, s["q"] / RAD, tick.q_cmd / RAD, *self._ucmd,
+                              th[self.lon_i] if self.lon_i >= 0 else float("nan"),
+                              th[self.lat_i] if self.lat_i >= 0 else float("nan")))
+
+    def finish(self, ctx) -> None:
+        if self.before is None:
+            self.before = ctx.link.fcu.counters()
+
+    # -- the result -----------------------------------------------------------------------------------------
+    def result(self, res) -> FaultResult:
+        """The FaultResult of the flight ``res`` (sil.flight.RunResult) this hook was part of."""
+        ctx = self._ctx
+        link, ground = ctx.link, ctx.ground
+        counts = res.counts
         end = link.fcu.counters()
         wire = link.monitor.frames
-        sent = inj.sent + counts["can_plant_sent"] - link.sensor.counts.sent + counts["can_fcu_sent"]
+        sent = self.sent + counts["can_plant_sent"] - link.sensor.counts.sent + counts["can_fcu_sent"]
         complete = (wire == sent) and ground.received >= link.port.tx and ground.bad == 0
         detail = (f"CAN: {wire} frames logged of {sent} sent; ground link: {ground.received} of {link.port.tx} "
                   f"FCU messages received, {ground.bad} bad")
         status_msg = ground.last.get("CRM_STATUS")
         tel = {c: int(getattr(status_msg, c)) for c in (*COUNTERS, "flags")} if status_msg is not None else {}
-    finally:
-        link.close()
-        ground.close()
-    names = ("t", "phi_deg", "phi_cmd_deg", "q_deg_s", "q_cmd_deg_s", "cmd_elev", "cmd_ail", "cmd_rud",
-             "theta_norm_lon", "theta_norm_lat")
-    arr = np.array(rows, dtype=float).reshape(-1, len(names))
-    traces = {n: arr[:, i] for i, n in enumerate(names)}
-    return FaultResult(fs, build.numeric, k_end, k_end * T, diverged, reason, nonfinite, violations,
-                       {c: int(before.get(c, 0)) for c in COUNTERS}, {c: int(end.get(c, 0)) for c in COUNTERS},
-                       tel, moved, fault_steps, worst_phi, worst_q, acks, complete, detail, traces)
+        names = ("t", "phi_deg", "phi_cmd_deg", "q_deg_s", "q_cmd_deg_s", "cmd_elev", "cmd_ail", "cmd_rud",
+                 "theta_norm_lon", "theta_norm_lat")
+        arr = np.array(self.rows, dtype=float).reshape(-1, len(names))
+        traces = {n: arr[:, i] for i, n in enumerate(names)}
+        T = ctx.period_us * 1e-6
+        ticks = int(round(res.t_end_s / T))
+        return FaultResult(self.fs, self.numeric, ticks, res.t_end_s, res.diverged, res.reason, self.nonfinite,
+                           self.violations, {c: int(self.before.get(c, 0)) for c in COUNTERS},
+                           {c: int(end.get(c, 0)) for c in COUNTERS}, tel, self.moved, self.fault_steps,
+                           self.worst_phi, self.worst_q, dict(ctx.acks), complete, detail, traces)
 
-
-class _Injector:
-    """The sensor node's tick, with the scenario's faults applied to the frames and samples it sends."""
-
-    def __init__(self, fs: FaultScenario, link, ground, can, period_us: int):
-        self.fs, self.link, self.ground, self.can = fs, link, ground, can
-        self.period_us = period_us
-        self.sent = 0                       # sensor-side frames put on the wire (faulty ones included)
-        self.last: dict[int, bytes] = {}    # last frame sent per identifier (for repeat)
-        self.rng = {id(f): random.Random(int(f.params.get("seed", 0))) for f in fs.faults}
-        self.malformed_done: set[int] = set()
-
-    def _active(self, t_s: float, kind: str):
-        return [f for f in self.fs.faults if f.kind == kind and f.active(t_s)]
-
-    def _sample(self, k: int, t_s: float, samples) -> tuple[dict, int]:
+    # -- the injections -----------------------------------------------------------------------------------------
+    def _sample(self, k: int, t_s: float) -> tuple[dict, int]:
         """The sample handed over at tick k and the tick it was taken at (older under delay or jitter)."""
+        samples = self.samples
         age = 0
         for f in self._active(t_s, "delay"):
             age = max(age, int(f.params["ticks"]))
@@ -413,36 +402,23 @@ class _Injector:
         age = min(age, len(samples) - 1)
         return samples[len(samples) - 1 - age], k - age
 
-    def _send(self, fid: int, data: bytes, t_s: float) -> None:
-        self.link.sensor.bus.send(self.can.Message(timestamp=t_s, arbitration_id=fid, data=bytes(data),
-                                                   is_extended_id=False))
-        self.sent += 1
-
-    def exchange(self, k: int, t_s: float, t_us: int, samples, x) -> list[float]:
+    def _inject(self, ctx, k: int, t_s: float, t_us: int, truth) -> list[float]:
         from .bus import VALID_BITS
 
-        link = self.link
-        for i, servo in enumerate(link.servos):
-            pos, rate = float(x[12 + i]), float(x[15 + i])
-            servo.feedback(k, t_s, pos, rate, abs(pos) >= link._limits[i] - 1e-9)
-        sample, j = self._sample(k, t_s, samples)
-        sample_us = j * self.period_us
+        link = ctx.link
+        link.servo_feedback(k, t_s, truth)
+        sample, j = self._sample(k, t_s)
+        sample_us = j * ctx.period_us
         nonfinite = self._active(t_s, "nonfinite")
         if nonfinite:
             # the HIL sample path: floats, so NaN and Inf can be carried
             sig = [float(sample[n]) for n in SIGNALS]
             for f in nonfinite:
                 sig[SIGNALS.index(f.params["signal"])] = float(f.params["value"])
-            from .fcu_lib import _ffi
-            link.fcu.lib.fcu_step_sample(sample_us, _ffi.new("float[]", sig))
-            for fid, data in link.fcu.can_tx():
-                link.node.bus.send(self.can.Message(timestamp=t_s, arbitration_id=fid, data=data,
-                                                    is_extended_id=False))
-                link.node.counts.sent += 1
+            link.step_sample(sample_us, sig, t_s)
         else:
             sensor = link.sensor
-            while sensor.bus.recv(timeout=0.0) is not None:
-                pass
+            sensor.drain()
             frames = []
             valid = 0
             for fr, sig, div in sensor.frames:
@@ -482,18 +458,19 @@ class _Injector:
                     extra += [(0x7F0, bytes(8))] * (int(f.params["factor"]) - 1)
                 wire += extra
             for fid, data in wire:
-                self._send(fid, data, t_s)
+                link.send_sensor_frame(fid, data, t_s)
+                self.sent += 1
             stepped = link.node.poll(t_s)
             if stepped > 1:
                 from .ground import LinkError
                 raise LinkError(f"t = {t_s:.4f} s: the FCU stepped {stepped} times on one tick")
         return link.deliver()
 
-    def ground_faults(self, k: int, t_s: float, t_us: int) -> None:
-        g = self.ground
+    def _ground_faults(self, ctx, t_us: int, t_s: float) -> None:
+        g = ctx.ground
         for f in self._active(t_s, "gcs_garbage"):
             r = self.rng[id(f)]
-            g._send(t_us, bytes(r.randrange(256) for _ in range(int(f.params["bytes"]))))
+            g.send_raw(t_us, bytes(r.randrange(256) for _ in range(int(f.params["bytes"]))))
         for f in self._active(t_s, "gcs_malformed"):
             if id(f) in self.malformed_done:
                 continue
@@ -507,8 +484,8 @@ class _Injector:
             unknown[7:10] = struct.pack("<I", 0x00FFFE)[:3]        # a message id no dialect defines
             # the truncated packet goes last: the parser would take the next packet's bytes as its remainder
             for buf in (nan_sp, bytes(bad_crc), bytes(unknown), good[: len(good) // 2]):
-                g._send(t_us, buf)
-        self.link.pump_ground()
+                g.send_raw(t_us, buf)
+        ctx.link.pump_ground()
 
 
 def _dbc_signal(name: str) -> str:

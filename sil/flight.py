@@ -127,14 +127,16 @@ class Context:
     limits_deg: tuple[float, float, float]
     phi_cmd: float = 0.0
     q_cmd: float = 0.0
+    acks: dict[str, int] = field(default_factory=dict)   # label -> the FCU's answer (0 accepted), in order
 
-    def send_setpoint(self, t_us: int, phi_rad: float, q_rad_s: float, adapt: bool) -> int:
+    def send_setpoint(self, t_us: int, phi_rad: float, q_rad_s: float, adapt: bool, label: str) -> int:
         """Send a set-point over the ground link and wait for its acknowledgement; the FCU's result code
-        (0 accepted)."""
+        (0 accepted), also kept in ``acks[label]``."""
         g = self.ground
         seq = g.send_setpoint(t_us, phi_rad, q_rad_s, adapt)
         g.wait(lambda: seq in g.acks, pump=self.link.pump_ground, what=f"CRM_SETPOINT_ACK {seq}")
-        return int(g.acks[seq])
+        self.acks[label] = int(g.acks[seq])
+        return self.acks[label]
 
 
 # -- the plant of a scenario ---------------------------------------------------------------------------------
@@ -298,7 +300,7 @@ def _loop(ctx: Context, mode, out_dir, n_ticks, pace, sensor_model, hooks) -> Ru
         while sp_next < len(setpoints) and setpoints[sp_next].t_s <= t_s + 1e-12:
             sp = setpoints[sp_next]
             ctx.phi_cmd, ctx.q_cmd = sp.phi_deg * RAD, sp.q_deg_s * RAD
-            if ctx.send_setpoint(t_us, ctx.phi_cmd, ctx.q_cmd, scenario.adapt) != 0:
+            if ctx.send_setpoint(t_us, ctx.phi_cmd, ctx.q_cmd, scenario.adapt, f"setpoint[{sp_next}]") != 0:
                 raise ScenarioError(f"{scenario.path}: setpoint[{sp_next}] refused by the FCU (outside the design's "
                                     f"command range)")
             sp_next += 1

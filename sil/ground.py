@@ -130,6 +130,10 @@ class GroundStation:
         self._send(t_us, buf)
         return self.seq
 
+    def send_raw(self, t_us: int, buf: bytes) -> None:
+        """Bytes sent to the FCU as they are (a fault scenario's garbage or malformed packets), logged."""
+        self._send(t_us, buf)
+
     def _send(self, t_us: int, buf: bytes) -> None:
         if self.fcu_addr is None:
             raise LinkError("ground link: FCU address unknown")
