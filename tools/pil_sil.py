@@ -11,8 +11,8 @@ adaptation off. The PIL run of that file on the target must then give the SIL's 
 
     python3 tools/pil_sil.py [--numeric float32|fixed] [--scenario FILE] [--duration S] [--keep FILE]
 
-It observes the SIL through its Python classes (sil.inproc.InProcess.start and .exchange, wrapped for the
-duration of the run) and edits nothing of it; if those change, it stops with an error.
+It observes the SIL through a hook of the flight core (sil.flight.Hook: the FCU's status read before and after
+every step) and changes nothing of the flight.
 """
 
 from __future__ import annotations
@@ -28,6 +28,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import fw_pil as pil  # noqa: E402
+
+from sil.flight import Hook  # noqa: E402
 
 ROOT = pil.ROOT
 FW = pil.FW
@@ -59,38 +61,40 @@ class Recording:
     steps: int
 
 
+class _Recorder(Hook):
+    """A flight-core hook (sil.flight.Hook) that reads the FCU's status around every step."""
+
+    def __init__(self):
+        self.start_cfg = None
+        self.steps: list = []
+        self._pre = None
+
+    def start(self, ctx) -> None:
+        self.start_cfg = ([np.float32(v) for v in ctx.fcu_trim], {k: np.float32(v) for k, v in ctx.y_trim.items()},
+                          int(ctx.scenario.adapt))
+
+    def before_tick(self, ctx, k, t_s, t_us) -> None:
+        st = ctx.link.fcu.status()
+        self._pre = ([np.float32(st.phi_cmd_rad), np.float32(st.q_cmd_rad_s)], int(st.adapt))
+
+    def after_exchange(self, ctx, k, t_s, t_us) -> None:
+        st = ctx.link.fcu.status()
+        self.steps.append((self._pre, [np.float32(v) for v in st.sig], [np.float32(v) for v in st.u_cmd_deg]))
+
+
 def record(numeric: str, scenario_path: Path, duration_s: float | None, workdir: Path) -> Recording:
-    from sil import inproc, runner
+    from sil import runner
     from sil import scenario as scn
     from sil.build import COMMANDS, SIGNALS, SURFACES
     from sil.build import build as sil_build
-
     build = pil.load_build(numeric)
     sil_b = sil_build(FW / f"gen-{numeric}", FW / f"sil-fcu-{numeric}")
     sc = scn.load(str(scenario_path))
-    cap: dict = {"start": None, "steps": []}
-    orig_start, orig_exchange = inproc.InProcess.start, inproc.InProcess.exchange
-
-    def start(self, u_trim_deg, y_trim, limits_deg, phi_cmd_rad, q_cmd_rad_s, adapt):
-        cap["start"] = ([np.float32(v) for v in u_trim_deg], {k: np.float32(v) for k, v in y_trim.items()},
-                        int(adapt))
-        return orig_start(self, u_trim_deg, y_trim, limits_deg, phi_cmd_rad, q_cmd_rad_s, adapt)
-
-    def exchange(self, k, t_s, t_us, sample, x):
-        st = self.fcu.status()
-        pre = ([np.float32(st.phi_cmd_rad), np.float32(st.q_cmd_rad_s)], int(st.adapt))
-        u = orig_exchange(self, k, t_s, t_us, sample, x)
-        st = self.fcu.status()
-        cap["steps"].append((pre, [np.float32(v) for v in st.sig], [np.float32(v) for v in st.u_cmd_deg]))
-        return u
-
-    inproc.InProcess.start, inproc.InProcess.exchange = start, exchange
-    try:
-        runner.run(sc, sil_b, workdir / "sil", mode="inproc", duration_s=duration_s)
-    finally:
-        inproc.InProcess.start, inproc.InProcess.exchange = orig_start, orig_exchange
-    if cap["start"] is None or not cap["steps"]:
-        raise pil.PilError("the SIL run did not start the in-process FCU (has sil.inproc changed?)")
+    rec = _Recorder()
+    runner.run(sc, sil_b, workdir / "sil", mode="inproc", duration_s=duration_s, hooks=(rec,))
+    if rec.start_cfg is None or not rec.steps:
+        raise pil.PilError("the SIL run recorded no step")
+    cap = {"start": rec.start_cfg, "steps": rec.steps}
 
     u_trim, y_trim, adapt0 = cap["start"]
     fixed = numeric == "fixed"

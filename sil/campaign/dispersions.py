@@ -19,7 +19,7 @@ import numpy as np
 from sil.plant import PlantConfig, SensorErrors, Uncertainty
 from sil.plant.sixdof import IP, IX
 
-from .config import Campaign
+from .config import Campaign, CampaignError
 
 #: Coefficients scaled by each surface's own effectiveness: every force and moment increment of that surface.
 SURFACE_COEFFS = {"elevator": ("CLde", "Cmde"), "aileron": ("CYda", "Clda", "Cnda"),
@@ -73,6 +73,19 @@ class Case:
                           roll_scale_controls=cl_scale_controls)
         return DispersedConfig(uncertainty=unc, surface_effectiveness=tuple(
             v[f"effectiveness_{s}"] for s in SURFACES))
+
+    def plant(self, scenario, manifest: dict):
+        """This case's vehicle as a flight-core plant (sil.plant.interface.FlightPlant) of the scenario's
+        model, untrimmed."""
+        from sil.plant import Plant
+
+        if scenario.plant_model == "ghv":
+            return Plant(self.plant_config(scenario.cl_scale_controls), backend="c")
+        raise CampaignError(f"{scenario.path}: plant.model {scenario.plant_model!r}: not supported by campaigns")
+
+    def set_initial_state(self, plant) -> None:
+        """Move a trimmed plant to this case's initial condition (offsets from its trim)."""
+        plant.state = self.initial_state(plant.state)
 
     def sensor_errors(self) -> SensorErrors:
         return SensorErrors(noise=self.noise, bias=self.bias, delay_s=self.values["delay_s"], seed=self.sensor_seed)

@@ -1,14 +1,9 @@
 """A sample of a campaign's cases flown through the full SIL stack: the FCU application (libfcu.so) over
 python-can's virtual CAN bus with the DBC codecs, set-points and telemetry over the MAVLink ground link, logs
-written (sil/runner.py's lockstep loop), with the case's dispersed vehicle, initial state and sensor errors.
+written, by the flight core (sil/flight.py) with the case's dispersed vehicle, initial state and sensor errors.
 
-The runner builds its plant from a scenario file, which knows neither per-surface effectiveness, nor initial
-offsets, nor sensor errors; so the case's plant is built here as the runner builds its own and flown by
-``runner.fly``, wrapped so that the FCU reads the case's sensor model. alpha and beta stay
-true in what the wrapper returns, because the runner's envelope check reads them there (the designs do not
-measure them; a design that does is refused here). The outcome is compared with the campaign's own flight of
-the same case: the same loss or survival, and the difference in roll tracking that the CAN encoding's
-resolution explains.
+The outcome is compared with the campaign's own flight of the same case: the same loss or survival, and the
+difference in roll tracking that the CAN encoding's resolution explains.
 """
 
 from __future__ import annotations
@@ -20,73 +15,45 @@ from pathlib import Path
 
 import numpy as np
 
-from .config import CampaignError
+from sil.flight import Hook
+
 from .dispersions import cases as make_cases
 from .sim import RAD, Flight, _scenario
 
-TRUE_CHANNELS = ("alpha", "beta")
 
+class _TruePhi(Hook):
+    """Keeps the true phi of every tick the flight sampled (the one it ended at included)."""
 
-class _Sensed:
-    """The plant as the runner's loop sees it: sensors() gives the case's sensor model's reading (alpha and
-    beta true), and the true phi of every sample is kept for the campaign's roll RMS error."""
+    def __init__(self):
+        self.phi: list[float] = []
 
-    def __init__(self, plant, sensors):
-        self.plant = plant
-        self.model = sensors
-        self.config = plant.config
-        self.phi: list[float] = []       # true phi of each tick the loop sampled
-
-    @property
-    def state(self):
-        return self.plant.state
-
-    def sensors(self):
-        s = self.plant.sensors()
-        self.phi.append(s["phi"])
-        m = self.model.read(s)
-        for k in TRUE_CHANNELS:
-            m[k] = s[k]
-        return m
-
-    def step(self, u, dt_s=None):
-        self.plant.step(u, dt_s)
+    def tick(self, ctx, tick) -> None:
+        self.phi.append(tick.sensors["phi"])
 
 
 def fly_case(flight: Flight, index: int, controller: str, out: Path, build) -> dict:
-    from sil import runner
+    from sil import flight as core
     from sil.build import period_us
-    from sil.plant import Plant, PlantConfig, SensorModel
+    from sil.plant import SensorModel
 
     camp = flight.campaign
     sc = _scenario(camp)
-    mach, alt = runner.flight_condition(build.manifest)
     T = period_us(build.manifest) * 1e-6
     duration = sc.duration_s if camp.duration_s is None else camp.duration_s
     n_ticks = int(round(duration / T))
     (case,) = make_cases(camp, [index])
-    for ax in build.manifest["axes"].values():
-        used = {s["name"] for s in ax["signals"]["y"]}
-        if used & set(TRUE_CHANNELS) and (case.noise or case.bias or case.values["delay_s"]):
-            raise CampaignError(f"{camp.path}: engine.full_stack_sample: the design measures "
-                                f"{', '.join(sorted(used & set(TRUE_CHANNELS)))}, which the full-stack sample "
-                                f"keeps true")
-    plant = Plant(case.plant_config(sc.cl_scale_controls), backend="c")
-    tp = plant.trim(mach, alt)
-    if sc.trim == "plant":
-        fcu_trim, y_trim = tp.commands_deg, plant.sensors()
-    else:
-        nominal = Plant(PlantConfig(), backend="c")
-        fcu_trim, y_trim = nominal.trim(mach, alt).commands_deg, nominal.sensors()
-    plant.state = case.initial_state(tp.state)
-    sensed = _Sensed(plant, SensorModel(case.sensor_errors(), rate_hz=1.0 / T))
+    plant, fcu_trim, y_trim, summary = core.trimmed(sc, build, plant=case.plant(sc, build.manifest))
+    case.set_initial_state(plant)
+    true_phi = _TruePhi()
     scenario = replace(sc, adapt=(controller == "adaptive"), duration_s=duration)
     d = out / f"case{index:06d}_{controller}"
-    res = runner.fly(scenario, build, d, sensed, fcu_trim, y_trim, mode="inproc", n_ticks=n_ticks)
+    res = core.fly(scenario, build, d, plant, fcu_trim, y_trim, mode="inproc", n_ticks=n_ticks,
+                   sensor_model=SensorModel(case.sensor_errors(), rate_hz=1.0 / T), hooks=(true_phi,),
+                   trim_summary=summary)
     # the roll RMS error as the campaign's record takes it (sim._Record: true phi against the command of each
     # tick the loop sampled, the one it stopped at included, summed in tick order); the set-points are the
     # loop's own, one row per sample (a loss in the plant's step adds a NaN row, the tick not reached)
-    phi = np.array(sensed.phi)
+    phi = np.array(true_phi.phi)
     e = (res.traces["phi_cmd"][:phi.size] - phi) / RAD
     sq = 0.0
     for v in (e * e).tolist():
