@@ -37,6 +37,8 @@ from .plant.interface import SURFACES, FlightPlant, Truth
 from .scenario import Scenario, ScenarioError
 
 MODES = ("inproc", "process")
+#: Modes of the core: the two SIL transports, and "direct" (no bus: the campaign's flights, sil/direct.py)
+CORE_MODES = (*MODES, "direct")
 # Read the ground station's socket every 32 ticks (about 13 datagrams of telemetry, 1 MB buffer; the end
 # drains the rest): the per-read cost is paid less often, and the .tlog is the same whenever it is read.
 GROUND_POLL_TICKS = 32
@@ -62,6 +64,7 @@ class RunResult:
     files: dict[str, str] = field(default_factory=dict)
     plant: str = "ghv"
     trim: str = ""
+    left_model: bool = False        # the flight ended because the plant's state left its model (VehicleLost)
 
 
 @dataclass(frozen=True)
@@ -131,8 +134,12 @@ class Context:
 
     def send_setpoint(self, t_us: int, phi_rad: float, q_rad_s: float, adapt: bool, label: str) -> int:
         """Send a set-point over the ground link and wait for its acknowledgement; the FCU's result code
-        (0 accepted), also kept in ``acks[label]``."""
+        (0 accepted), also kept in ``acks[label]``. Without a ground link (direct mode) it goes to the flight
+        code as it is."""
         g = self.ground
+        if g is None:
+            self.acks[label] = self.link.setpoint(phi_rad, q_rad_s, adapt)
+            return self.acks[label]
         seq = g.send_setpoint(t_us, phi_rad, q_rad_s, adapt)
         g.wait(lambda: seq in g.acks, pump=self.link.pump_ground, what=f"CRM_SETPOINT_ACK {seq}")
         self.acks[label] = int(g.acks[seq])
@@ -173,16 +180,14 @@ def make_plant(scenario: Scenario, manifest: dict, uncertain: bool = True) -> Fl
                           roll_scale=knobs.get("cl_scale", 1.0),
                           roll_scale_controls=knobs.get("cl_scale_controls", False))
         return Plant(PlantConfig(uncertainty=unc))   # the plant's compiled kernel (its default)
-    from .jsbsim import JsbsimPlant, Uncertainty as JsbsimUncertainty
+    from .jsbsim import JsbsimPlant
 
     ac = cond.get("aircraft")
     if ac is not None and ac != scenario.aircraft:
         raise ScenarioError(f"{scenario.path}: plant.aircraft: {scenario.aircraft!r}, but the design "
                             f"{manifest.get('design_file')} was linearised from {ac!r}")
-    plant = JsbsimPlant(aircraft=scenario.aircraft, aircraft_dir=scenario.aircraft_dir,
-                        uncertainty=JsbsimUncertainty.from_knobs(knobs) if knobs else None)
-    _check_knobs(scenario, knobs, plant.knobs, f"the JSBSim plant ({scenario.aircraft})")
-    return plant
+    _check_knobs(scenario, knobs, JsbsimPlant.knobs, f"the JSBSim plant ({scenario.aircraft})")
+    return JsbsimPlant(aircraft=scenario.aircraft, aircraft_dir=scenario.aircraft_dir, uncertainty=knobs)
 
 
 def _check_knobs(scenario: Scenario, knobs: dict, supported, what: str) -> None:
@@ -192,26 +197,33 @@ def _check_knobs(scenario: Scenario, knobs: dict, supported, what: str) -> None:
                                 f"(it has: {', '.join(sorted(supported))})")
 
 
+def fcu_trim(scenario: Scenario, manifest: dict, plant: FlightPlant, trim) -> tuple[tuple, dict]:
+    """The trim the FCU works about, for ``plant`` just trimmed (``trim``): that of the vehicle flown
+    (scenario trim "plant": its commands and its true sensors there) or of the nominal vehicle ("nominal").
+
+    Raises sil.plant.TrimError when the nominal vehicle has no trim."""
+    if scenario.trim == "plant":
+        return tuple(trim.commands_deg), plant.sensors()
+    mach, alt = flight_condition(manifest)
+    nominal = make_plant(scenario, manifest, uncertain=False)
+    tn = nominal.trim(mach, alt)
+    return tuple(tn.commands_deg), nominal.sensors()
+
+
 def trimmed(scenario: Scenario, build: Build, plant: FlightPlant | None = None):
     """The scenario's plant trimmed at the design's flight condition, and the trim the FCU works about:
     (plant, fcu_trim_deg, y_trim, trim summary). ``plant`` replaces the scenario's own (a campaign's dispersed
-    vehicle); the FCU trim is that of the vehicle flown ("plant") or of the nominal vehicle ("nominal")."""
+    vehicle). A condition with no trim is a ScenarioError naming the scenario."""
     from .plant import TrimError
 
     mach, alt = flight_condition(build.manifest)
     plant = make_plant(scenario, build.manifest) if plant is None else plant
     try:
         tp = plant.trim(mach, alt)
+        u_trim, y_trim = fcu_trim(scenario, build.manifest, plant, tp)
     except TrimError as exc:
         raise ScenarioError(f"{scenario.path}: plant: {exc}") from None
-    if scenario.trim == "plant":
-        return plant, tuple(tp.commands_deg), plant.sensors(), tp.summary
-    nominal = make_plant(scenario, build.manifest, uncertain=False)
-    try:
-        tn = nominal.trim(mach, alt)
-    except TrimError as exc:
-        raise ScenarioError(f"{scenario.path}: nominal plant: {exc}") from None
-    return plant, tuple(tn.commands_deg), nominal.sensors(), tp.summary
+    return plant, u_trim, y_trim, tp.summary
 
 
 # -- the loop ---------------------------------------------------------------------------------------------
@@ -227,35 +239,42 @@ def fly(scenario: Scenario, build: Build, out_dir: Path, plant: FlightPlant, fcu
     compute. ``gcs_mirror`` (127.0.0.1, port): an outside ground station that receives a copy of the telemetry.
     ``hil_quantise_like_can`` (separate-process mode): the HIL values rounded to the CAN resolutions.
     ``sensor_model`` (sil.plant.SensorModel): measurement errors between the plant's true sensors and the FCU.
-    ``hooks``: :class:`Hook` objects (observers, injectors).
+    ``hooks``: :class:`Hook` objects (observers, injectors). ``mode="direct"``: no bus and no ground link,
+    ``build`` is then the flight code's batch library (sil.campaign.cbatch.BatchLib, see sil/direct.py).
     """
     from .ground import GroundStation, load_dialect
 
     if pace is not None and not pace > 0:
         raise ValueError(f"pace must be > 0, got {pace!r}")
-    if mode not in MODES:
-        raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
+    if mode not in CORE_MODES:
+        raise ValueError(f"mode must be one of {CORE_MODES}, got {mode!r}")
     out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
+    if mode != "direct":   # a direct flight writes no logs
+        out_dir.mkdir(parents=True, exist_ok=True)
     tick_us = period_us(build.manifest)
     if n_ticks is None:
         n_ticks = int(round(scenario.duration_s / (tick_us * 1e-6)))
     limits = tuple(float(v) for v in plant.limits_deg)
     sp0 = scenario.setpoints[0]
 
-    dialect = load_dialect(build.pymav)
-    ground = GroundStation(dialect, None, out_dir / "ground.tlog", mirror=gcs_mirror)
-    if mode == "inproc":
-        from .inproc import InProcess
-        link = InProcess(build, out_dir / "can.blf", tick_us=tick_us, initial_cmd_deg=fcu_trim)
+    if mode == "direct":
+        from .direct import Direct
+        ground, link = None, Direct(build)
     else:
-        from .hil import SeparateProcess
-        link = SeparateProcess(build, out_dir / "hil.tlog", dialect, quantise_like_can=hil_quantise_like_can)
+        dialect = load_dialect(build.pymav)
+        ground = GroundStation(dialect, None, out_dir / "ground.tlog", mirror=gcs_mirror)
+        if mode == "inproc":
+            from .inproc import InProcess
+            link = InProcess(build, out_dir / "can.blf", tick_us=tick_us, initial_cmd_deg=fcu_trim)
+        else:
+            from .hil import SeparateProcess
+            link = SeparateProcess(build, out_dir / "hil.tlog", dialect, quantise_like_can=hil_quantise_like_can)
     try:
         link.start(u_trim_deg=fcu_trim, y_trim=y_trim, limits_deg=list(limits), phi_cmd_rad=sp0.phi_deg * RAD,
                    q_cmd_rad_s=sp0.q_deg_s * RAD, adapt=scenario.adapt)
-        ground.fcu_addr = link.gcs_addr
-        link.set_ground(ground.addr)
+        if ground is not None:
+            ground.fcu_addr = link.gcs_addr
+            link.set_ground(ground.addr)
         ctx = Context(scenario=scenario, build=build, plant=plant, link=link, ground=ground,
                       fcu_trim=tuple(fcu_trim), y_trim=dict(y_trim), period_us=tick_us, limits_deg=limits)
         for h in hooks:
@@ -265,7 +284,8 @@ def fly(scenario: Scenario, build: Build, out_dir: Path, plant: FlightPlant, fcu
         return res
     finally:
         link.close()
-        ground.close()
+        if ground is not None:
+            ground.close()
 
 
 def _loop(ctx: Context, mode, out_dir, n_ticks, pace, sensor_model, hooks) -> RunResult:
@@ -278,7 +298,7 @@ def _loop(ctx: Context, mode, out_dir, n_ticks, pace, sensor_model, hooks) -> Ru
     no_cmd = (math.nan,) * 3
     setpoints = list(scenario.setpoints)
     sp_next = 0
-    diverged, reason = False, ""
+    diverged, reason, left_model = False, "", False
     k_end = n_ticks
     exchangers = [h for h in hooks if type(h).exchange is not Hook.exchange]
     if len(exchangers) > 1:
@@ -333,27 +353,30 @@ def _loop(ctx: Context, mode, out_dir, n_ticks, pace, sensor_model, hooks) -> Ru
             u_plant = h.plant_commands(ctx, k, t_s, u_plant, tr)
         for h in observers:
             h.tick(ctx, Tick(k, t_s, t_us, tr, s, sample, u, u_plant, ctx.phi_cmd, ctx.q_cmd))
-        if k % GROUND_POLL_TICKS == 0:
+        if k % GROUND_POLL_TICKS == 0 and ground is not None:
             ground.poll()   # telemetry is stamped with its own time: when it is read does not matter
         try:
             plant.step(u_plant, T)
         except VehicleLost as exc:
-            diverged, reason, k_end = True, str(exc), k + 1
+            diverged, reason, k_end, left_model = True, str(exc), k + 1, True
             rows.append((math.nan,) * len(TRACE_NAMES))   # the tick the vehicle did not reach
             break
     for h in hooks:
         h.finish(ctx)
     counts = link.finish(ground)
     wall = time.perf_counter() - wall0
-    ground.poll()
-    ground.write_tlog()
-    counts.update({"gcs_sent": ground.sent, "gcs_received": ground.received, "gcs_bad": ground.bad})
+    files = link.files()
+    if ground is not None:
+        ground.poll()
+        ground.write_tlog()
+        counts.update({"gcs_sent": ground.sent, "gcs_received": ground.received, "gcs_bad": ground.bad})
+        files["ground_tlog"] = str(ground.tlog_path)
     arr = np.array(rows, dtype=float)
     traces = {n: arr[:, i].copy() for i, n in enumerate(TRACE_NAMES)}
-    return RunResult(scenario=scenario, mode=mode, numeric=build.numeric, out_dir=out_dir, diverged=diverged,
-                     reason=reason, t_end_s=k_end * T, traces=traces, telemetry=_telemetry(ground),
-                     counts=counts, wall_s=wall, files=link.files() | {"ground_tlog": str(ground.tlog_path)},
-                     plant=plant.model)
+    return RunResult(scenario=scenario, mode=mode, numeric=str(build.manifest.get("numeric", "float32")),
+                     out_dir=out_dir, diverged=diverged, reason=reason, t_end_s=k_end * T, traces=traces,
+                     telemetry=_telemetry(ground), counts=counts, wall_s=wall, files=files, plant=plant.model,
+                     left_model=left_model)
 
 
 def _diverged(scenario: Scenario, tr: Truth) -> str:
@@ -369,7 +392,7 @@ def _diverged(scenario: Scenario, tr: Truth) -> str:
 
 
 def _telemetry(ground) -> dict[str, np.ndarray]:
-    arr = np.array(ground.adapt, dtype=float).reshape(-1, 3)
+    arr = np.array(ground.adapt if ground is not None else [], dtype=float).reshape(-1, 3)
     return {"t": arr[:, 0] * 1e-6, "theta_norm_lon": arr[:, 1], "theta_norm_lat": arr[:, 2]}
 
 

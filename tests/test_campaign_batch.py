@@ -77,7 +77,17 @@ def test_a_trim_the_flight_code_refuses_is_reported_and_not_flown(small_flight, 
             ut[1] = 40.0
         return ut, yt
 
+    def core_fcu_trim(scenario_, manifest, plant, tp):   # fly_single's flights: the flight core's FCU trim
+        ut, yt = real_core(scenario_, manifest, plant, tp)
+        if np.array_equal(tp.state, bad.state) and np.array_equal(tp.params, bad.params):
+            hits.append(tp)
+            ut = (ut[0], 40.0, ut[2])
+        return ut, yt
+
+    from sil import flight
+    real_core = flight.fcu_trim
     monkeypatch.setattr(sim, "_fcu_trim", fcu_trim)
+    monkeypatch.setattr(flight, "fcu_trim", core_fcu_trim)
     rows = sim.fly_batch(small_flight, list(range(6)))
     alone = sim.fly_single(small_flight, target)
     assert len(hits) == 1 + len(small_flight.campaign.controllers)

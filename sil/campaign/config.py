@@ -63,7 +63,8 @@ SCALARS = {
     "effectiveness_elevator": (0.05, 1.5, "fraction, elevator (multiplies effectiveness)"),
     "effectiveness_aileron": (0.05, 1.5, "fraction, aileron"),
     "effectiveness_rudder": (0.05, 1.5, "fraction, rudder"),
-    "cl_scale": (0.01, 2.0, "scale of C_lb, C_lp, C_lr"),
+    "cl_scale": (0.01, 2.0, "scale of C_lb, C_lp, C_lr (GHV)"),
+    "mass_scale": (0.5, 2.0, "mass and inertia scale (JSBSim: empty weight and inertias)"),
     "delay_s": (0.0, 0.1, "s, sensor delay (whole 400 Hz samples)"),
 }
 #: Initial-condition offsets from trim, and their ranges.

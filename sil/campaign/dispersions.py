@@ -79,13 +79,27 @@ class Case:
         model, untrimmed."""
         from sil.plant import Plant
 
+        v = self.values
         if scenario.plant_model == "ghv":
+            if v.get("mass_scale", 1.0) != 1.0:
+                raise CampaignError(f"{scenario.path}: dispersions.mass_scale: the GHV plant has no mass knob")
             return Plant(self.plant_config(scenario.cl_scale_controls), backend="c")
-        raise CampaignError(f"{scenario.path}: plant.model {scenario.plant_model!r}: not supported by campaigns")
+        from sil.jsbsim import JsbsimPlant
+
+        if v.get("cl_scale", 1.0) != 1.0 or scenario.cl_scale_controls:
+            raise CampaignError(f"{scenario.path}: dispersions.cl_scale: the JSBSim plant has no C_l knob "
+                                f"(knobs: {', '.join(sorted(JsbsimPlant.knobs))})")
+        knobs = {k: v[k] for k in ("effectiveness", "effectiveness_elevator", "effectiveness_aileron",
+                                   "effectiveness_rudder", "cg_shift_ft", "mass_scale") if k in v}
+        return JsbsimPlant(aircraft=scenario.aircraft, aircraft_dir=scenario.aircraft_dir, uncertainty=knobs)
 
     def set_initial_state(self, plant) -> None:
         """Move a trimmed plant to this case's initial condition (offsets from its trim)."""
-        plant.state = self.initial_state(plant.state)
+        if hasattr(plant, "set_initial"):   # a JSBSim plant: offsets by name
+            plant.set_initial({k.removeprefix("initial."): val for k, val in self.values.items()
+                               if k.startswith("initial.")})
+        else:
+            plant.state = self.initial_state(plant.state)
 
     def sensor_errors(self) -> SensorErrors:
         return SensorErrors(noise=self.noise, bias=self.bias, delay_s=self.values["delay_s"], seed=self.sensor_seed)
@@ -121,9 +135,14 @@ def _centre(campaign: Campaign) -> dict[str, float]:
     from sil.scenario import load as load_scenario
 
     sc = load_scenario(campaign.scenario_path)
-    return {"cg_shift_ft": sc.cg_shift_ft, "effectiveness": sc.effectiveness, "cl_scale": sc.cl_scale,
-            "effectiveness_elevator": 1.0, "effectiveness_aileron": 1.0, "effectiveness_rudder": 1.0,
-            "delay_s": 0.0}
+    centre = {"cg_shift_ft": sc.cg_shift_ft, "effectiveness": sc.effectiveness,
+              "effectiveness_elevator": sc.effectiveness_elevator, "effectiveness_aileron": sc.effectiveness_aileron,
+              "effectiveness_rudder": sc.effectiveness_rudder, "delay_s": 0.0}
+    if sc.plant_model == "ghv":
+        centre["cl_scale"] = sc.cl_scale
+    else:
+        centre["mass_scale"] = sc.mass_scale
+    return centre
 
 
 def columns(campaign: Campaign) -> list[str]:

@@ -10,7 +10,8 @@ Per 400 Hz tick k (t = k T), for every vehicle, what the SIL runner does (sil/ru
 4. the plant integrates to t + T holding the commands (5 RK4 steps of the plant kernel); a vehicle that leaves
    the model is lost at t + T.
 
-``fly_batch`` does this for many vehicles per process: the batch C step (batch.c.j2, ``cb_run``) runs the
+``fly_batch`` does this for many vehicles per process (GHV plants; the flights of other plants, JSBSim's, go one
+at a time through ``fly_one``): the batch C step (batch.c.j2, ``cb_run``) runs the
 whole tick loop of every vehicle (sensors, record, envelope, N flight computers, N plant kernels) for a chunk
 of ticks per call; Python draws the sensor noise per chunk from each case's seeded generator.
 ``fly_single`` does it for one case with the plant's own public API (Plant, SensorModel) and numpy for the
@@ -28,9 +29,12 @@ ticks with any surface and with the elevator on its stop, ||Theta|| per axis and
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+from pathlib import Path
 
 import numpy as np
+
+from sil.flight import Hook
 
 from .config import Campaign
 from .dispersions import Case, cases as make_cases
@@ -214,6 +218,10 @@ def fly_batch(flight: Flight, indices: list[int]) -> list[dict]:
     duration = scenario.duration_s if camp.duration_s is None else camp.duration_s
     n_ticks = int(round(duration / T))
     cases = make_cases(camp, indices)
+    if scenario.plant_model != "ghv":
+        # no batch kernel for this plant: each flight through the flight core, one at a time (fly_one)
+        return [{"case": c.index, "seed": c.seed, "controller": name, **c.values,
+                 **fly_one(lib, scenario, c, name, n_ticks, duration)} for c in cases for name in camp.controllers]
     trims = _trims(cases, scenario, mach, alt)
     ctl = camp.controllers
     flown = [(c, tp) for c, tp in zip(cases, trims) if not isinstance(tp, str)]
@@ -395,20 +403,83 @@ def _plain(row: dict) -> dict:
     return out
 
 
+class _RecordHook(Hook):
+    """The campaign's record of one flight (_Record with one vehicle), as a flight-core hook: every sampled
+    tick's truth (the one the flight ended at included), and the flight code's Theta norms and fault counts
+    after each step."""
+
+    def __init__(self, T: float, duration: float, n_axes: int, alpha0: float):
+        self.rec = _Record(1, T, duration, n_axes)
+        self.alpha0 = np.array([alpha0])
+        self.active = np.array([True])
+
+    def tick(self, ctx, tick) -> None:
+        tr = tick.truth
+        x = np.zeros((1, 15))
+        x[0, 12:15] = tr.surface_deg
+        truth = np.zeros((1, 12))
+        truth[0, 1], truth[0, 3], truth[0, 9], truth[0, 10] = tr.q, tr.phi, tr.alpha, tr.beta
+        self.rec.sample(tick.k, self.active, x, truth, tick.phi_cmd, self.alpha0, ctx.limits_deg[0])
+        if tick.u is not None:
+            self.rec.theta[:] = ctx.link.theta
+            self.rec.faults[:] = ctx.link.faults
+
+
+def fly_one(lib, scenario, case: Case, controller: str, n_ticks: int, duration: float) -> dict:
+    """Fly ``case`` with one controller through the flight core in direct mode (sil/direct.py: the batch
+    step with one vehicle, no bus), on the plant of the scenario's model; the METRICS of the flight."""
+    from sil import flight as core
+    from sil.build import period_us
+    from sil.direct import TrimRefused
+    from sil.plant import SensorModel, TrimError
+
+    T = period_us(lib.manifest) * 1e-6
+    mach, alt = core.flight_condition(lib.manifest)
+    plant = case.plant(scenario, lib.manifest)
+    try:
+        tp = plant.trim(mach, alt)
+        ut, yt = core.fcu_trim(scenario, lib.manifest, plant, tp)
+    except TrimError as exc:
+        return _lost_row(f"no trim: {exc}")
+    case.set_initial_state(plant)
+    hook = _RecordHook(T, duration, len(lib.axes), tp.alpha_rad)
+    sc = replace(scenario, adapt=(controller == "adaptive"))
+    try:
+        res = core.fly(sc, lib, Path("."), plant, ut, yt, mode="direct", n_ticks=n_ticks,
+                       sensor_model=SensorModel(case.sensor_errors(), rate_hz=1.0 / T), hooks=(hook,))
+    except TrimRefused as exc:
+        return _lost_row(_trim_refused(exc.n_axes))
+    rec = hook.rec
+    ax_idx = {name: i for i, name in enumerate(lib.axes)}
+    lost = res.diverged
+    n = max(int(rec.count[0]), 1)
+    row = {
+        "lost": lost, "reason": LOST_MODEL if res.left_model else res.reason, "t_end_s": res.t_end_s,
+        "phi_rmse_deg": math.sqrt(rec.sq[0] / n),
+        "phi_err_final_deg": (rec.fin[0] / rec.fin_count[0]) if (not lost and rec.fin_count[0]) else math.nan,
+        "max_abs_q_deg_s": rec.q[0], "max_abs_alpha_dev_deg": rec.alpha[0], "max_abs_beta_deg": rec.beta[0],
+        "max_abs_surface_deg": rec.surf[0], "surface_limit_frac": rec.at_limit[0] / n,
+        "elevator_limit_frac": rec.elev_limit[0] / n,
+        "theta_norm_lon": float(rec.theta[0, ax_idx["longitudinal"]]) if "longitudinal" in ax_idx else math.nan,
+        "theta_norm_lat": float(rec.theta[0, ax_idx["lateral"]]) if "lateral" in ax_idx else math.nan,
+        "faults_lon": int(rec.faults[0, ax_idx["longitudinal"]]) if "longitudinal" in ax_idx else 0,
+        "faults_lat": int(rec.faults[0, ax_idx["lateral"]]) if "lateral" in ax_idx else 0,
+    }
+    return _plain(row)
+
+
 def fly_single(flight: Flight, index: int, seed: int | None = None) -> list[dict]:
-    """Fly case ``index`` (or the case of ``seed``) with every controller through the plant's public API,
-    one tick at a time: Plant (compiled kernel) with its trim, SensorModel for the sensor errors, the batch C
-    step with N = 1. The reference ``fly_batch`` is checked against; rows as fly_batch."""
-    from sil.build import SIGNALS, period_us
-    from sil.plant import Plant, SensorModel, TrimError, VehicleLost
-    from sil.runner import flight_condition
+    """Fly case ``index`` (or the case of ``seed``) with every controller, one flight at a time through the
+    flight core (``fly_one``): the plant's public API, SensorModel for the sensor errors, the batch C step with
+    N = 1. The reference ``fly_batch`` is checked against, and how campaigns fly plants without a batch kernel
+    (JSBSim); rows as fly_batch."""
+    from sil.build import period_us
 
     from . import cbatch
 
     camp = flight.campaign
     scenario = _scenario(camp)
     lib = cbatch.build(flight.gen)
-    mach, alt = flight_condition(lib.manifest)
     T = period_us(lib.manifest) * 1e-6
     duration = scenario.duration_s if camp.duration_s is None else camp.duration_s
     n_ticks = int(round(duration / T))
@@ -417,82 +488,5 @@ def fly_single(flight: Flight, index: int, seed: int | None = None) -> list[dict
     else:
         from .dispersions import case_from_seed
         case = case_from_seed(camp, index, seed)
-    rows = []
-    ax_idx = {name: i for i, name in enumerate(lib.axes)}
-    n_axes = len(lib.axes)
-    ffi = lib.ffi
-    for name in camp.controllers:
-        plant = Plant(case.plant_config(scenario.cl_scale_controls), backend="c")
-        try:
-            tp = plant.trim(mach, alt)
-        except TrimError as exc:
-            rows.append({"case": case.index, "seed": case.seed, "controller": name, **case.values,
-                         **_lost_row(f"no trim: {exc}")})
-            continue
-        ut, yt = _fcu_trim(tp, scenario, mach, alt, {})
-        plant.state = case.initial_state(tp.state)
-        sensors = SensorModel(case.sensor_errors(), rate_hz=1.0 / T)
-        veh = ffi.new("char[]", lib.vehicle_size)
-        y32 = np.asarray(yt, dtype=np.float32).reshape(1, -1).copy()
-        u32t = np.asarray(ut, dtype=np.float32).reshape(1, -1).copy()
-        refused = np.zeros(1, dtype=np.uint8)
-        lib.lib.cb_init(veh, 1, lib.ptr(y32, "float"), lib.ptr(u32t, "float"), lib.ptr(refused, "uint8_t"))
-        if refused[0]:
-            rows.append({"case": case.index, "seed": case.seed, "controller": name, **case.values,
-                         **_lost_row(_trim_refused(int(refused[0])))})
-            continue
-        adapt = np.array([1 if name == "adaptive" else 0], dtype=np.uint8)
-        sig32 = np.zeros((1, len(SIGNALS)), dtype=np.float32)
-        cmd32 = np.zeros((1, 2), dtype=np.float32)
-        u32 = np.zeros((1, 3), dtype=np.float32)
-        theta = np.zeros((1, n_axes), dtype=np.float32)
-        faults = np.zeros((1, n_axes), dtype=np.uint32)
-        rec = _Record(1, T, duration, n_axes)
-        alpha0 = np.array([tp.alpha_rad])
-        limit = float(plant.config.actuators.pos_max_deg)
-        setpoints = list(scenario.setpoints)
-        sp_next = 0
-        phi_cmd = q_cmd = 0.0
-        lost, why, k_end = False, "", n_ticks
-        for k in range(n_ticks + 1):
-            t_s = k * T
-            while sp_next < len(setpoints) and setpoints[sp_next].t_s <= t_s + 1e-12:
-                phi_cmd, q_cmd = setpoints[sp_next].phi_deg * RAD, setpoints[sp_next].q_deg_s * RAD
-                sp_next += 1
-            s = plant.sensors()
-            x = plant.state[None, :]
-            truth = _sig_dict_to_row(s)[None, :]
-            rec.sample(k, np.array([True]), x, truth, phi_cmd, alpha0, limit)
-            w = _diverged(scenario, x, truth)[0]
-            if w:
-                lost, why, k_end = True, w, k
-                break
-            if k == n_ticks:
-                break
-            m = sensors.read(s)
-            sig32[0] = [m[n] for n in SIGNALS]
-            cmd32[0] = (phi_cmd, q_cmd)
-            lib.lib.cb_step(veh, 1, lib.ptr(sig32, "float"), lib.ptr(cmd32, "float"), lib.ptr(adapt, "uint8_t"),
-                            lib.ptr(u32, "float"), lib.ptr(theta, "float"), lib.ptr(faults, "uint32_t"))
-            rec.theta[:] = theta
-            rec.faults[:] = faults
-            try:
-                plant.step([float(v) for v in u32[0]], T)
-            except VehicleLost:
-                lost, why, k_end = True, LOST_MODEL, k + 1
-                break
-        n = max(int(rec.count[0]), 1)
-        row = {
-            "lost": lost, "reason": why, "t_end_s": k_end * T, "phi_rmse_deg": math.sqrt(rec.sq[0] / n),
-            "phi_err_final_deg": (rec.fin[0] / rec.fin_count[0]) if (not lost and rec.fin_count[0]) else math.nan,
-            "max_abs_q_deg_s": rec.q[0], "max_abs_alpha_dev_deg": rec.alpha[0], "max_abs_beta_deg": rec.beta[0],
-            "max_abs_surface_deg": rec.surf[0], "surface_limit_frac": rec.at_limit[0] / n,
-            "elevator_limit_frac": rec.elev_limit[0] / n,
-            "theta_norm_lon": float(rec.theta[0, ax_idx["longitudinal"]]) if "longitudinal" in ax_idx else math.nan,
-            "theta_norm_lat": float(rec.theta[0, ax_idx["lateral"]]) if "lateral" in ax_idx else math.nan,
-            "faults_lon": int(rec.faults[0, ax_idx["longitudinal"]]) if "longitudinal" in ax_idx else 0,
-            "faults_lat": int(rec.faults[0, ax_idx["lateral"]]) if "lateral" in ax_idx else 0,
-        }
-        rows.append({"case": case.index, "seed": case.seed, "controller": name, **case.values,
-                     **_plain(row)})
-    return rows
+    return [{"case": case.index, "seed": case.seed, "controller": name, **case.values,
+             **fly_one(lib, scenario, case, name, n_ticks, duration)} for name in camp.controllers]

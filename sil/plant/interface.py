@@ -47,10 +47,12 @@ class Truth:
 
 @dataclass(frozen=True)
 class Trim:
-    """What the core needs of a trim: the surface commands that hold it (deg, order SURFACES), a one-line
-    description for the logs (with the residual, and whether it is a frozen-point trim)."""
+    """What the core needs of a trim: the surface commands that hold it (deg, order SURFACES), the angle of
+    attack (rad: campaigns measure alpha's excursion from it), a one-line description for the logs (with the
+    residual, and whether it is a frozen-point trim)."""
 
     commands_deg: tuple[float, float, float]
+    alpha_rad: float
     summary: str
 
 
