@@ -65,6 +65,7 @@ class RunResult:
     plant: str = "ghv"
     trim: str = ""
     left_model: bool = False        # the flight ended because the plant's state left its model (VehicleLost)
+    limits_deg: tuple[float, ...] = ()   # the plant's surface position limits
 
 
 @dataclass(frozen=True)
@@ -376,7 +377,7 @@ def _loop(ctx: Context, mode, out_dir, n_ticks, pace, sensor_model, hooks) -> Ru
     return RunResult(scenario=scenario, mode=mode, numeric=str(build.manifest.get("numeric", "float32")),
                      out_dir=out_dir, diverged=diverged, reason=reason, t_end_s=k_end * T, traces=traces,
                      telemetry=_telemetry(ground), counts=counts, wall_s=wall, files=files, plant=plant.model,
-                     left_model=left_model)
+                     left_model=left_model, limits_deg=ctx.limits_deg)
 
 
 def _diverged(scenario: Scenario, tr: Truth) -> str:

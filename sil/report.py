@@ -7,6 +7,8 @@ Metric definitions (all from the plant's true state, not from what the FCU belie
   (0 if phi never passes it);
 - ``settle_time_s``: time from the last roll step until |phi - phi_cmd| stays inside the scenario's band
   (``settle_band_pct`` of the step) to the end of the flight; null if it never does (or the run diverged);
+- ``q_rmse_deg_s``, ``q_overshoot_pct``, ``q_settle_time_s``: the same for the pitch rate q against q_cmd
+  (its last step in the schedule; 0 and null when the schedule has no pitch-rate step);
 - ``max_abs_q_deg_s``, ``max_surface_deg``, ``max_surface_rate_deg_s``: peaks of the plant's q and of the
   actuator positions and rates (all three surfaces);
 - ``theta_norm_end``: sqrt(||Theta_lon||_F^2 + ||Theta_lat||_F^2) in the last CRM_ADAPT telemetry;
@@ -23,10 +25,11 @@ from pathlib import Path
 
 import numpy as np
 
-#: The keys of metrics.json, in order (the issue's; metrics() builds them in this order, tests/test_sil_run.py
-#: checks the file against it).
+#: The keys of metrics.json, in order (metrics() builds them in this order, tests/test_sil_run.py checks the
+#: file against it).
 METRIC_KEYS = ("scenario", "diverged", "t_end_s", "phi_rmse_deg", "phi_overshoot_pct", "settle_time_s",
-               "max_abs_q_deg_s", "max_surface_deg", "max_surface_rate_deg_s", "theta_norm_end",
+               "q_rmse_deg_s", "q_overshoot_pct", "q_settle_time_s", "max_abs_q_deg_s", "max_surface_deg",
+               "max_surface_rate_deg_s", "theta_norm_end",
                "can_frames_sent", "can_frames_rejected", "mavlink_msgs", "wall_s", "realtime_factor")
 DEG = 180.0 / math.pi
 
@@ -36,33 +39,49 @@ def _finite_max(a: np.ndarray) -> float:
     return float(a.max()) if a.size else float("nan")
 
 
+def step_response(t: np.ndarray, y_deg: np.ndarray, steps, t_end_s: float, band_pct: float,
+                  diverged: bool) -> tuple[float, float | None]:
+    """Overshoot (%) and settling time (s, None: never) of the last step of ``steps`` ((t_s, value) of the
+    set-point schedule, values in the unit of ``y_deg``) that the flight reached by ``t_end_s``.
+
+    Overshoot: the largest excursion of y past the new command after the step, in % of the step (0 if y never
+    passes it). Settling: from the step until |y - command| stays within ``band_pct`` % of the step to the end of
+    the flight (None if it never does, or the flight diverged). No step reached: (0, None)."""
+    overshoot, settle = 0.0, None
+    prev = 0.0
+    step_t, step_from, step_to = None, 0.0, 0.0
+    for ts, v in steps:
+        if ts <= t_end_s and v != prev:
+            step_t, step_from, step_to = ts, prev, v
+        prev = v
+    if step_t is None:
+        return overshoot, settle
+    amp = step_to - step_from
+    after = t >= step_t - 1e-12
+    ya = y_deg[after]
+    past = (ya - step_to) * math.copysign(1.0, amp)
+    overshoot = max(0.0, float(np.nanmax(past)) / abs(amp) * 100.0) if past.size else 0.0
+    band = band_pct / 100.0 * abs(amp)
+    outside = np.nonzero(~(np.abs(ya - step_to) <= band))[0]
+    if not diverged:
+        if outside.size == 0:
+            settle = 0.0
+        elif outside[-1] + 1 < ya.size:
+            settle = float(t[after][outside[-1] + 1] - step_t)
+    return overshoot, settle
+
+
 def metrics(result) -> dict:
     tr, sc = result.traces, result.scenario
     t = tr["t"]
     err = (tr["phi"] - tr["phi_cmd"]) * DEG
     rmse = float(np.sqrt(np.mean(err ** 2))) if t.size else float("nan")
-    # the last roll step of the schedule that the flight reached
-    steps = [(sp.t_s, sp.phi_deg) for sp in sc.setpoints]
-    overshoot, settle = 0.0, None
-    prev_phi = 0.0
-    step_t, step_from, step_to = None, 0.0, 0.0
-    for ts, phi in steps:
-        if ts <= result.t_end_s and phi != prev_phi:
-            step_t, step_from, step_to = ts, prev_phi, phi
-        prev_phi = phi
-    if step_t is not None:
-        amp = step_to - step_from
-        after = t >= step_t - 1e-12
-        phi_deg = tr["phi"][after] * DEG
-        past = (phi_deg - step_to) * math.copysign(1.0, amp)
-        overshoot = max(0.0, float(np.nanmax(past)) / abs(amp) * 100.0) if past.size else 0.0
-        band = sc.settle_band_pct / 100.0 * abs(amp)
-        outside = np.nonzero(~(np.abs(phi_deg - step_to) <= band))[0]
-        if not result.diverged:
-            if outside.size == 0:
-                settle = 0.0
-            elif outside[-1] + 1 < phi_deg.size:
-                settle = float(t[after][outside[-1] + 1] - step_t)
+    q_err = (tr["q"] - tr["q_cmd"]) * DEG
+    q_rmse = float(np.sqrt(np.mean(q_err ** 2))) if t.size else float("nan")
+    overshoot, settle = step_response(t, tr["phi"] * DEG, [(sp.t_s, sp.phi_deg) for sp in sc.setpoints],
+                                      result.t_end_s, sc.settle_band_pct, result.diverged)
+    q_overshoot, q_settle = step_response(t, tr["q"] * DEG, [(sp.t_s, sp.q_deg_s) for sp in sc.setpoints],
+                                          result.t_end_s, sc.settle_band_pct, result.diverged)
     surf = np.concatenate([tr["pos_elev"], tr["pos_ail"], tr["pos_rud"]])
     rate = np.concatenate([tr["rate_elev"], tr["rate_ail"], tr["rate_rud"]])
     tel = result.telemetry
@@ -76,6 +95,9 @@ def metrics(result) -> dict:
         "phi_rmse_deg": rmse,
         "phi_overshoot_pct": overshoot,
         "settle_time_s": settle,
+        "q_rmse_deg_s": q_rmse,
+        "q_overshoot_pct": q_overshoot,
+        "q_settle_time_s": q_settle,
         "max_abs_q_deg_s": _finite_max(tr["q"] * DEG),
         "max_surface_deg": _finite_max(surf),
         "max_surface_rate_deg_s": _finite_max(rate),
@@ -170,8 +192,9 @@ def _fmt(v) -> str:
 def summary(results: list[tuple[object, dict]], path: Path, numeric: str, design: str) -> None:
     """One Markdown page with the scenarios side by side, their plots, and what the numbers say."""
     names = [m["scenario"] for _, m in results]
-    lines = [f"# SIL: the paper's Section V-C with the generated flight code ({numeric})", "",
-             f"Design: `{design}`. Lockstep, plant 6-DOF (sil/plant), FCU {results[0][0].mode if results else ''}"
+    plants = sorted({r.plant for r, _ in results})
+    lines = [f"# SIL: scenarios flown with the generated flight code ({numeric})", "",
+             f"Design: `{design}`. Lockstep, plant {', '.join(plants)}, FCU {results[0][0].mode if results else ''}"
              " mode. Metrics from the plant's true state; definitions in `sil/report.py`.", "",
              "| metric | " + " | ".join(names) + " |", "|---|" + "---|" * len(names)]
     for k in METRIC_KEYS[1:]:
@@ -182,13 +205,20 @@ def summary(results: list[tuple[object, dict]], path: Path, numeric: str, design
         if m["diverged"]:
             verdict = f"**lost the vehicle** at t = {m['t_end_s']:.2f} s ({r.reason})"
         else:
-            kept = f"kept the vehicle for {m['t_end_s']:.1f} s"
-            tracked = (f"roll settled within {sc.settle_band_pct:g} % in {m['settle_time_s']:.2f} s"
-                       if m["settle_time_s"] is not None else "roll did **not** settle within the band")
-            verdict = f"{kept}; {tracked}, overshoot {m['phi_overshoot_pct']:.1f} %"
-        limits = "within" if m["max_surface_deg"] < 30.0 - 1e-6 else "**on**"
+            parts = [f"kept the vehicle for {m['t_end_s']:.1f} s"]
+            for what, key, unit, settle, over in (("roll", "phi_deg", "phi", "settle_time_s", "phi_overshoot_pct"),
+                                                  ("pitch rate", "q_deg_s", "q", "q_settle_time_s",
+                                                   "q_overshoot_pct")):
+                if not any(getattr(sp, key) != 0.0 for sp in sc.setpoints):
+                    continue   # no step of this command in the schedule
+                tracked = (f"{what} settled within {sc.settle_band_pct:g} % in {m[settle]:.2f} s"
+                           if m[settle] is not None else f"{what} did **not** settle within the band")
+                parts.append(f"{tracked}, overshoot {m[over]:.1f} %")
+            verdict = "; ".join(parts)
+        lim = min(r.limits_deg) if r.limits_deg else 30.0
+        limits = "within" if m["max_surface_deg"] < lim - 1e-6 else "**on**"
         lines.append(f"- `{sc.name}` ({sc.description}): {verdict}; peak surface {m['max_surface_deg']:.1f} deg "
-                     f"({limits} the 30 deg limit), peak rate {m['max_surface_rate_deg_s']:.0f} deg/s, "
+                     f"({limits} the {lim:g} deg limit), peak rate {m['max_surface_rate_deg_s']:.0f} deg/s, "
                      f"||Theta|| at the end {m['theta_norm_end']:.3g}.")
     by = {m["scenario"]: (r, m) for r, m in results}
     if "b_uncertain_baseline" in by and not by["b_uncertain_baseline"][1]["diverged"]:
@@ -196,8 +226,10 @@ def summary(results: list[tuple[object, dict]], path: Path, numeric: str, design
         lines += ["", f"Scenario (b) did **not** lose the vehicle in this model, unlike the paper's Figure 3: "
                   f"phi RMSE {m['phi_rmse_deg']:.2f} deg, overshoot {m['phi_overshoot_pct']:.1f} %, peak surface "
                   f"{m['max_surface_deg']:.1f} deg over {m['t_end_s']:.1f} s. The plant was not tuned to make it so."]
-    lines += ["", "Adaptation in (c) is outside what the theory covers here (PAPER-NOTES: ||Psi|| beyond Omega, "
-              "non-diagonal Lambda, a trim bias): a recovery is empirical evidence from this model, not a proof.", ""]
+    if "c_uncertain_adaptive" in by:
+        lines += ["", "Adaptation in (c) is outside what the theory covers here (PAPER-NOTES: ||Psi|| beyond Omega, "
+                  "non-diagonal Lambda, a trim bias): a recovery is empirical evidence from this model, not a proof."]
+    lines += [""]
     lines += ["## Side by side", "", "| " + " | ".join(names) + " |", "|" + "---|" * len(names),
               "| " + " | ".join(f"![{n}]({n}/response.png)" for n in names) + " |", ""]
     Path(path).write_text("\n".join(lines) + "\n")
