@@ -170,7 +170,8 @@ class JsbsimPlant:
         names = ("velocities/p-rad_sec", "velocities/q-rad_sec", "velocities/r-rad_sec", "attitude/phi-rad",
                  "attitude/theta-rad", "attitude/psi-rad", "forces/fbx-total-lbs", "forces/fby-total-lbs",
                  "forces/fbz-total-lbs", "inertia/mass-slugs", "aero/alpha-rad", "aero/beta-rad", "velocities/mach",
-                 "aero/qbar-psf", "velocities/vt-fps", "position/h-sl-ft")
+                 "aero/qbar-psf", "velocities/vt-fps", "position/h-sl-ft", "velocities/u-fps", "velocities/v-fps",
+                 "velocities/w-fps")
         self._nodes = [node(p) for p in names]
         if any(n is None for n in self._cmd + self._pos + self._nodes):
             raise acft.AircraftError(f"aircraft {aircraft!r}: a property the plant reads is missing in the copy")
@@ -190,7 +191,7 @@ class JsbsimPlant:
         tp = trim(self, mach, altitude_ft, gamma_deg)
         self.trim_point = tp
         self.set_initial({})
-        return Trim(commands_deg=tp.surfaces_deg, summary=tp.summary())
+        return Trim(commands_deg=tp.surfaces_deg, alpha_rad=tp.alpha_deg * RAD, summary=tp.summary())
 
     def set_initial(self, offsets: Mapping[str, float]) -> None:
         """Start from the trim with offsets (INITIAL: phi, alpha, beta in deg, p, q, r in deg/s; alpha and beta
@@ -281,7 +282,7 @@ class JsbsimPlant:
         """True (noise-free) measurements of every channel of sil.plant.sensors.CHANNELS (rad, rad/s,
         ft/s^2 specific force at the CG without gravity, ft, surfaces deg)."""
         (p, q, r, phi, theta, psi, fx, fy, fz, m, alpha, beta, mach, qbar, vt, h) = [
-            n.get_double_value() for n in self._nodes]
+            n.get_double_value() for n in self._nodes[:16]]
         e, a, rd = [n.get_double_value() for n in self._pos]
         return {"p": p, "q": q, "r": r, "phi": _wrap(phi), "theta": theta, "psi": _wrap(psi),
                 "ax": fx / m, "ay": fy / m, "az": fz / m, "alpha": alpha, "beta": beta, "mach": mach,
@@ -290,8 +291,9 @@ class JsbsimPlant:
     def truth(self) -> Truth:
         v = [self._nodes[i].get_double_value() for i in (3, 4, 5, 0, 1, 2, 10, 11)]
         s = tuple(n.get_double_value() for n in self._pos)
+        uvw = tuple(self._nodes[i].get_double_value() for i in (16, 17, 18))
         return Truth(phi=v[0], theta=v[1], psi=v[2], p=v[3], q=v[4], r=v[5], alpha=v[6], beta=v[7],
-                     surface_deg=s, surface_rate_deg_s=self._rate,
+                     surface_deg=s, surface_rate_deg_s=self._rate, velocity_body_ft_s=uvw,
                      finite=all(math.isfinite(x) for x in v) and all(math.isfinite(x) for x in s))
 
     def describe(self) -> list[str]:
