@@ -8,6 +8,7 @@ set-points) and a list of faults, each active over a time window::
     name = "f01_rates_dropout"
     description = "IMU_RATES frames lost for 0.5 s"
     base = "../c_uncertain_adaptive.toml"
+    design = "../../vehicles/x.toml"      # optional: the design to fly (default: the fault table's design)
     duration_s = 6.0                      # optional: shorter than the base scenario
     [[fault]]
     kind = "drop"                         # see KINDS
@@ -100,7 +101,7 @@ class FaultScenario:
     undetectable: str
     outcome: str
     drift: dict = field(default_factory=dict)
-    design: str = ""              # drift runs: the design file to fly (default: the campaign's), resolved path
+    design: str = ""              # the design file to fly (default: the fault table's), resolved path
 
     @property
     def t_fault_s(self) -> float:
@@ -192,8 +193,8 @@ def load(path: str | Path) -> FaultScenario:
         _num(drift["max_growth_per_s"], p, "drift.max_growth_per_s", lo=0.0)
     design = ""
     if "design" in doc:
-        if faults or not isinstance(doc["design"], str):
-            raise _fail(p, "design", "a design file name (relative to this file), for drift runs only")
+        if not isinstance(doc["design"], str):
+            raise _fail(p, "design", "a design file name (relative to this file)")
         design = str((Path(p).parent / doc["design"]).resolve())
         if not Path(design).is_file():
             raise _fail(p, "design", f"no such design file {design}")
