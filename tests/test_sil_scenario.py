@@ -38,6 +38,13 @@ def test_paper_scenarios_load_with_the_uncertainties_of_section_v_c():
     (lambda t: t.replace("schema = 1", "schema = 2"), "schema: expected 1"),
     (lambda t: t + "\n[extra]\n", "extra: unknown key"),
     (lambda t: t.replace("[plant]", "[plant"), "not valid TOML"),
+    (lambda t: t.replace("[plant]", '[plant]\nmodel = "xplane"'), "plant.model: expected one of ghv, jsbsim"),
+    (lambda t: t.replace("[plant]", '[plant]\nmodel = "jsbsim"'), "plant.aircraft: missing"),
+    (lambda t: t.replace("[plant]", '[plant]\naircraft = "f16"'), 'plant.aircraft: only for model = "jsbsim"'),
+    (lambda t: t.replace("[plant]", '[plant]\nmodel = "jsbsim"\naircraft = "f16"\naircraft_dir = "nowhere"'),
+     "plant.aircraft_dir: no folder"),
+    (lambda t: t.replace("[plant]", "[plant]\nmass_scale = 3.0"), "plant.mass_scale: must be <= 2"),
+    (lambda t: t.replace("[plant]", "[plant]\neffectiveness_rudder = 0.0"), "plant.effectiveness_rudder: must be > 0"),
 ])
 def test_scenario_mistakes_name_the_file_and_key(tmp_path, edit, key):
     p = tmp_path / "bad.toml"
@@ -46,6 +53,31 @@ def test_scenario_mistakes_name_the_file_and_key(tmp_path, edit, key):
         scenario.load(p)
     msg = str(exc.value)
     assert msg.startswith(f"{p}: ") and key in msg and "\n" not in msg
+
+
+def test_f16_scenarios_load_as_jsbsim_flights_with_their_knobs():
+    a = scenario.load(ROOT / "scenarios" / "f16" / "a_nominal_roll30.toml")
+    c = scenario.load(ROOT / "scenarios" / "f16" / "c_uncertain_baseline.toml")
+    d = scenario.load(ROOT / "scenarios" / "f16" / "d_uncertain_adaptive.toml")
+    assert (a.plant_model, a.aircraft, a.aircraft_dir) == ("jsbsim", "f16", None) and a.knobs() == {}
+    assert c.knobs() == d.knobs() == {"effectiveness": 0.5, "cg_shift_ft": 0.5}
+    assert not c.adapt and d.adapt and a.setpoints[-1].phi_deg == 30.0
+
+
+def test_a_knob_the_plant_does_not_implement_is_refused_when_flown(tmp_path):
+    """A GHV scenario with a mass scale, a JSBSim one with a C_l scale: refused with the knob's name, never
+    flown nominal."""
+    from sil import flight
+
+    manifest = {"condition": {"mach": 6.0, "altitude_ft": 80000.0}, "design_file": "d.toml"}
+    p = tmp_path / "ghv.toml"
+    p.write_text(GOOD.replace("[plant]", "[plant]\nmass_scale = 1.2"))
+    with pytest.raises(ScenarioError, match=r"plant\.mass_scale: not an uncertainty the GHV plant implements"):
+        flight.make_plant(scenario.load(p), manifest)
+    p = tmp_path / "f16.toml"
+    p.write_text(GOOD.replace("[plant]", '[plant]\nmodel = "jsbsim"\naircraft = "f16"'))
+    with pytest.raises(ScenarioError, match=r"plant\.cl_scale: not an uncertainty the JSBSim plant \(f16\)"):
+        flight.make_plant(scenario.load(p), manifest)
 
 
 def test_cli_reports_a_bad_scenario_in_one_line_with_exit_2(tmp_path):

@@ -1,0 +1,118 @@
+"""The flight core (sil/flight.py): one loop, and what its hooks see and may change."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from sil import flight, scenario
+from sil.plant import SensorErrors, SensorModel
+
+from sil_support import SCENARIOS, built
+
+RAD = math.pi / 180.0
+
+
+@pytest.fixture(scope="module")
+def fcu_build():
+    return built("float32")
+
+
+@pytest.fixture(scope="module")
+def adaptive():
+    return scenario.load(SCENARIOS / "c_uncertain_adaptive.toml")
+
+
+class Recorder(flight.Hook):
+    def __init__(self):
+        self.started = self.finished = 0
+        self.ticks: list[flight.Tick] = []
+
+    def start(self, ctx):
+        self.started += 1
+
+    def tick(self, ctx, tick):
+        self.ticks.append(tick)
+
+    def finish(self, ctx):
+        self.finished += 1
+
+
+def _fly(sc, b, out, n_ticks, **kw):
+    plant, u_trim, y_trim, summary = flight.trimmed(sc, b)
+    return flight.fly(sc, b, out, plant, u_trim, y_trim, n_ticks=n_ticks, trim_summary=summary, **kw)
+
+
+def test_observers_see_every_tick_and_the_last_one_without_a_command(fcu_build, adaptive, tmp_path):
+    rec = Recorder()
+    res = _fly(adaptive, fcu_build, tmp_path, 40, hooks=(rec,))
+    assert rec.started == rec.finished == 1
+    assert [t.k for t in rec.ticks] == list(range(41))
+    assert all(t.u is not None for t in rec.ticks[:-1]) and rec.ticks[-1].u is None
+    # the trace rows are the ticks' true values and the FCU's commands
+    assert np.array_equal(res.traces["phi"], [t.truth.phi for t in rec.ticks])
+    assert np.array_equal(res.traces["cmd_ail"][:-1], [t.u[1] for t in rec.ticks[:-1]])
+    assert np.array_equal(res.traces["pos_elev"], [t.truth.surface_deg[0] for t in rec.ticks])
+    assert res.trim.startswith("GHV trim at Mach 6, 80000 ft") and res.plant == "ghv"
+
+
+def test_a_plant_commands_hook_changes_what_the_plant_gets_not_what_the_fcu_sent(fcu_build, adaptive, tmp_path):
+    class HoldAileron(flight.Hook):
+        def plant_commands(self, ctx, k, t_s, u, truth):
+            return [u[0], ctx.fcu_trim[1] + 5.0, u[2]]
+
+    rec = Recorder()
+    res = _fly(adaptive, fcu_build, tmp_path, 400, hooks=(HoldAileron(), rec))
+    sent = np.array([t.u[1] for t in rec.ticks[:-1]])
+    given = np.array([t.u_plant[1] for t in rec.ticks[:-1]])
+    assert np.all(given == res.traces["cmd_ail"][0] * 0 + rec.ticks[0].u_plant[1])
+    assert np.ptp(sent) > 0.1                      # the FCU fights the held surface
+    # the actuator converges to the held 5 deg step from trim (second order, 150 rad/s: settled in 0.1 s)
+    assert rec.ticks[-1].truth.surface_deg[1] == pytest.approx(given[0], abs=1e-3)
+
+
+def test_the_sensor_model_sits_between_the_plant_and_the_fcu(fcu_build, adaptive, tmp_path):
+    rec = Recorder()
+    model = SensorModel(SensorErrors(bias={"p": 0.01}, noise={"q": 1e-3}, seed=7), rate_hz=400.0)
+    _fly(adaptive, fcu_build, tmp_path, 20, hooks=(rec,), sensor_model=model)
+    t = rec.ticks[5]
+    assert t.sample["p"] - t.sensors["p"] == pytest.approx(0.01, abs=1e-15)
+    assert t.sample["q"] != t.sensors["q"] and t.sample["phi"] == t.sensors["phi"]
+
+
+def test_a_hooks_setpoint_is_answered_and_kept_with_the_scheduled_ones(fcu_build, adaptive, tmp_path):
+    class Beyond(flight.Hook):
+        def before_tick(self, ctx, k, t_s, t_us):
+            if k == 3:
+                ctx.send_setpoint(t_us, 100.0 * RAD, 0.0, True, label="beyond")
+
+    acks = {}
+
+    class Keep(flight.Hook):
+        def finish(self, ctx):
+            acks.update(ctx.acks)
+
+    _fly(adaptive, fcu_build, tmp_path, 10, hooks=(Beyond(), Keep()))
+    assert list(acks) == ["setpoint[0]", "beyond"]
+    assert acks["setpoint[0]"] == 0 and acks["beyond"] != 0     # 100 deg: outside the design's command range
+
+
+def test_only_one_hook_may_take_the_exchange_over(fcu_build, adaptive, tmp_path):
+    class Taker(flight.Hook):
+        def exchange(self, ctx, k, t_s, t_us, sample, truth):
+            return ctx.link.exchange(k, t_s, t_us, sample, truth)
+
+    with pytest.raises(ValueError, match="at most one hook may do the exchange"):
+        _fly(adaptive, fcu_build, tmp_path, 5, hooks=(Taker(), Taker()))
+    res = _fly(adaptive, fcu_build, tmp_path / "one", 5, hooks=(Taker(),))
+    assert not res.diverged and res.counts["fcu_steps"] == 5
+
+
+def test_a_design_linearised_from_another_plant_is_refused(adaptive):
+    manifest = {"condition": {"mach": 0.6, "altitude_ft": 15000.0}, "plant": {"fdm": "jsbsim", "aircraft": "f16"},
+                "design_file": "vehicles/f16_m06_15kft.toml"}
+    with pytest.raises(scenario.ScenarioError, match=r"plant\.model: 'ghv', but the design .* was linearised "
+                                                     r"from 'jsbsim'"):
+        flight.make_plant(adaptive, manifest)
