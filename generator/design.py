@@ -135,6 +135,7 @@ def design_vehicle(vehicle: model.Vehicle) -> dict[str, Any]:
         "design_sha256": vehicle.sha256,
         "rate_hz": vehicle.rate_hz,
         "condition": vehicle.condition,
+        **({"plant": vehicle.plant} if vehicle.plant else {}),   # the nonlinear plant the SIL rebuilds
         "crmgen_version": __version__,
         "certificate_ok": all(a["certificate_ok"] for a in axes.values()),
         "axes": axes,

@@ -109,10 +109,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         m = report.write(r)
         results.append((r, m))
         state = f"DIVERGED at {m['t_end_s']:.3f} s ({r.reason})" if m["diverged"] else f"flew {m['t_end_s']:.2f} s"
-        settle = "never" if m["settle_time_s"] is None else f"{m['settle_time_s']:.2f} s"
         print(f"crmgen sil: {sc.name}: {r.plant}, {r.trim}")
-        print(f"crmgen sil: {sc.name}: {state}; phi RMSE {m['phi_rmse_deg']:.2f} deg, overshoot "
-              f"{m['phi_overshoot_pct']:.1f} %, settle {settle}, q RMSE {m['q_rmse_deg_s']:.2f} deg/s, peak surface {m['max_surface_deg']:.1f} deg, "
+        print(f"crmgen sil: {sc.name}: {state}; {report.tracking(sc, m)}; peak surface {m['max_surface_deg']:.1f} deg, "
               f"||Theta|| {m['theta_norm_end']:.3g}; CAN {m['can_frames_sent']} sent / "
               f"{m['can_frames_rejected']} rejected, MAVLink {m['mavlink_msgs']}; {m['realtime_factor']:.1f}x "
               f"real time -> {out / sc.name}")

@@ -165,9 +165,10 @@ def make_plant(scenario: Scenario, manifest: dict, uncertain: bool = True) -> Fl
     """The plant a scenario flies ([plant] model), with its uncertainty knobs (``uncertain``) or nominal.
 
     Raises ScenarioError when the scenario sets a knob the plant does not implement, or flies a plant other
-    than the one the design was linearised from (the manifest's condition.fdm / condition.aircraft)."""
+    than the one the design was linearised from (the manifest's plant.fdm / plant.aircraft, from the design
+    file's [plant])."""
     knobs = scenario.knobs() if uncertain else {}
-    cond = manifest.get("condition", {})
+    cond = manifest.get("plant", {})
     fdm = cond.get("fdm")
     if fdm is not None and fdm != scenario.plant_model:
         raise ScenarioError(f"{scenario.path}: plant.model: {scenario.plant_model!r}, but the design "
@@ -188,7 +189,16 @@ def make_plant(scenario: Scenario, manifest: dict, uncertain: bool = True) -> Fl
         raise ScenarioError(f"{scenario.path}: plant.aircraft: {scenario.aircraft!r}, but the design "
                             f"{manifest.get('design_file')} was linearised from {ac!r}")
     _check_knobs(scenario, knobs, JsbsimPlant.knobs, f"the JSBSim plant ({scenario.aircraft})")
-    return JsbsimPlant(aircraft=scenario.aircraft, aircraft_dir=scenario.aircraft_dir, uncertainty=knobs)
+    return JsbsimPlant(aircraft=scenario.aircraft, aircraft_dir=scenario.aircraft_dir, uncertainty=knobs,
+                       **jsbsim_options(manifest))
+
+
+def jsbsim_options(manifest: dict) -> dict:
+    """The JSBSim plant's build options the design was linearised with (its [plant]: integration rate, fallback
+    surface limits, flight-path angle), so that the SIL flies the plant the design describes."""
+    plant = manifest.get("plant", {})
+    return {k: float(plant[k]) for k in ("rate_hz", "fallback_limit_deg", "fallback_rate_deg_s", "gamma_deg")
+            if k in plant}
 
 
 def _check_knobs(scenario: Scenario, knobs: dict, supported, what: str) -> None:

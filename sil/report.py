@@ -111,6 +111,22 @@ def metrics(result) -> dict:
     return m
 
 
+#: The commands a scenario can step, with their metrics: (name, set-point field, unit, RMSE, overshoot, settle).
+TRACKED = (("phi", "phi_deg", "deg", "phi_rmse_deg", "phi_overshoot_pct", "settle_time_s"),
+           ("q", "q_deg_s", "deg/s", "q_rmse_deg_s", "q_overshoot_pct", "q_settle_time_s"))
+
+
+def tracking(sc, m: dict) -> str:
+    """One line on the tracking of each command the scenario steps (RMSE, overshoot, settling)."""
+    parts = []
+    for name, field, unit, rmse, over, settle in TRACKED:
+        if not any(getattr(sp, field) != 0.0 for sp in sc.setpoints):
+            continue
+        st = "never" if m[settle] is None else f"{m[settle]:.2f} s"
+        parts.append(f"{name} RMSE {m[rmse]:.2f} {unit}, overshoot {m[over]:.1f} %, settle {st}")
+    return "; ".join(parts) if parts else "no command step"
+
+
 def _json_safe(v):
     if isinstance(v, float) and not math.isfinite(v):
         return None
@@ -206,19 +222,19 @@ def summary(results: list[tuple[object, dict]], path: Path, numeric: str, design
             verdict = f"**lost the vehicle** at t = {m['t_end_s']:.2f} s ({r.reason})"
         else:
             parts = [f"kept the vehicle for {m['t_end_s']:.1f} s"]
-            for what, key, unit, settle, over in (("roll", "phi_deg", "phi", "settle_time_s", "phi_overshoot_pct"),
-                                                  ("pitch rate", "q_deg_s", "q", "q_settle_time_s",
-                                                   "q_overshoot_pct")):
+            for name, key, _, _, over, settle in TRACKED:
                 if not any(getattr(sp, key) != 0.0 for sp in sc.setpoints):
                     continue   # no step of this command in the schedule
+                what = {"phi": "roll", "q": "pitch rate"}[name]
                 tracked = (f"{what} settled within {sc.settle_band_pct:g} % in {m[settle]:.2f} s"
                            if m[settle] is not None else f"{what} did **not** settle within the band")
                 parts.append(f"{tracked}, overshoot {m[over]:.1f} %")
             verdict = "; ".join(parts)
-        lim = min(r.limits_deg) if r.limits_deg else 30.0
-        limits = "within" if m["max_surface_deg"] < lim - 1e-6 else "**on**"
+        on = [s for s, name, lim in zip(("elevator", "aileron", "rudder"), ("elev", "ail", "rud"), r.limits_deg)
+              if _finite_max(r.traces[f"pos_{name}"]) >= lim - 1e-6]
+        limits = f"**on the stop**: {', '.join(on)}" if on else "within every surface's limit"
         lines.append(f"- `{sc.name}` ({sc.description}): {verdict}; peak surface {m['max_surface_deg']:.1f} deg "
-                     f"({limits} the {lim:g} deg limit), peak rate {m['max_surface_rate_deg_s']:.0f} deg/s, "
+                     f"({limits}), peak rate {m['max_surface_rate_deg_s']:.0f} deg/s, "
                      f"||Theta|| at the end {m['theta_norm_end']:.3g}.")
     by = {m["scenario"]: (r, m) for r, m in results}
     if "b_uncertain_baseline" in by and not by["b_uncertain_baseline"][1]["diverged"]:

@@ -91,7 +91,10 @@ class Case:
                                 f"(knobs: {', '.join(sorted(JsbsimPlant.knobs))})")
         knobs = {k: v[k] for k in ("effectiveness", "effectiveness_elevator", "effectiveness_aileron",
                                    "effectiveness_rudder", "cg_shift_ft", "mass_scale") if k in v}
-        return JsbsimPlant(aircraft=scenario.aircraft, aircraft_dir=scenario.aircraft_dir, uncertainty=knobs)
+        from sil.flight import jsbsim_options
+
+        return JsbsimPlant(aircraft=scenario.aircraft, aircraft_dir=scenario.aircraft_dir, uncertainty=knobs,
+                           **jsbsim_options(manifest))
 
     def set_initial_state(self, plant) -> None:
         """Move a trimmed plant to this case's initial condition (offsets from its trim)."""

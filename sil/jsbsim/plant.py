@@ -127,7 +127,7 @@ class JsbsimPlant:
     def __init__(self, aircraft: str = "f16", aircraft_dir: str | os.PathLike | None = None,
                  uncertainty: "JsbsimUncertainty | Mapping[str, float] | None" = None, rate_hz: float = RATE_HZ,
                  cache_dir: str | os.PathLike | None = None, fallback_limit_deg: float = 25.0,
-                 fallback_rate_deg_s: float = 60.0):
+                 fallback_rate_deg_s: float = 60.0, gamma_deg: float = 0.0):
         import jsbsim
 
         if not (isinstance(rate_hz, (int, float)) and math.isfinite(rate_hz) and rate_hz > 0.0):
@@ -137,6 +137,7 @@ class JsbsimPlant:
         except ValueError as exc:
             raise acft.AircraftError(str(exc)) from None
         self.aircraft = aircraft
+        self.gamma_deg = float(gamma_deg)
         self.aircraft_dir = None if aircraft_dir is None else str(aircraft_dir)
         self.copy = acft.build(aircraft, default_cache_dir() if cache_dir is None else cache_dir, aircraft_dir,
                                acft.Knobs(cg_shift_ft=self.uncertainty.cg_shift_ft,
@@ -181,14 +182,15 @@ class JsbsimPlant:
         self.trim_point: TrimPoint | None = None
 
     # -- set-up ---------------------------------------------------------------------------------------------
-    def trim(self, mach: float, altitude_ft: float, gamma_deg: float = 0.0):
+    def trim(self, mach: float, altitude_ft: float, gamma_deg: float | None = None):
         """Trim at the flight condition (trim.trim: JSBSim's own, else Newton, else frozen-point), set the state
-        to it and reset the time to 0. Raises sil.plant.TrimError (one line) where no trim exists."""
+        to it and reset the time to 0. Raises sil.plant.TrimError (one line) where no trim exists. ``gamma_deg``:
+        the flight-path angle (default: the plant's own, given when it was built; level unless said)."""
         from sil.plant.interface import Trim
 
         from .trim import trim
 
-        tp = trim(self, mach, altitude_ft, gamma_deg)
+        tp = trim(self, mach, altitude_ft, self.gamma_deg if gamma_deg is None else gamma_deg)
         self.trim_point = tp
         self.set_initial({})
         return Trim(commands_deg=tp.surfaces_deg, alpha_rad=tp.alpha_deg * RAD, summary=tp.summary())
