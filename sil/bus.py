@@ -21,7 +21,7 @@ from .build import DBC
 SURFACES = ("elevator", "aileron", "rudder")
 _SURF_TAG = {"elevator": "ELEV", "aileron": "AIL", "rudder": "RUD"}
 
-# Sensor frames: DBC signal -> key of the sensor sample dict the runner builds from the plant's sensors.
+# Sensor frames: DBC signal -> key of the sensor sample dict the flight core builds from the plant's sensors.
 SENSOR_FRAMES = {
     "IMU_RATES": {"P": "p", "Q": "q", "R": "r"},
     "IMU_ATT": {"PHI": "phi", "THETA": "theta", "PSI": "psi"},

@@ -1,8 +1,8 @@
 """Fault layer of the SIL (issue 6): fault scenarios as data (``scenarios/faults/*.toml``), injected between the
 plant's nodes and the flight computer, with the FCU's answer measured every tick.
 
-A fault scenario names a nominal scenario (``base``, flown as ``sil/runner.py`` flies it: plant, FCU set-up,
-set-points) and a list of faults, each active over a time window::
+A fault scenario names a nominal scenario (``base``, flown through the flight core as ``crmgen sil run`` flies
+it: plant, FCU set-up, set-points) and a list of faults, each active over a time window::
 
     schema = 1
     name = "f01_rates_dropout"

@@ -9,6 +9,6 @@ adaptive flight code, on local processes or a Dask cluster, in batches of many v
     engine.py       local processes (default) or Dask distributed (--scheduler)
     store.py        per-case results (CSV), resume
     summary.py      loss rates, tracking-error percentiles, worst cases, robustness maps (PNG)
-    fullstack.py    a sample of cases through the full CAN/MAVLink SIL stack (sil/runner.py)
+    fullstack.py    a sample of cases through the full CAN/MAVLink SIL stack (the flight core, sil/flight.py)
     cli.py          ``crmgen campaign``
 """

@@ -86,7 +86,7 @@ def run_sample(flight: Flight, rows: list[dict], out: Path) -> list[str]:
             fs["direct_phi_rmse_deg"] = dr["phi_rmse_deg"]
             results.append(fs)
     (out / "fullstack.json").write_text(json.dumps(results, indent=1) + "\n")
-    lines = [f"Full CAN/MAVLink SIL stack on a sample of {len(picked)} cases (sil/runner.py's loop, logs in "
+    lines = [f"Full CAN/MAVLink SIL stack on a sample of {len(picked)} cases (the flight core, sil/flight.py; logs in "
              f"`fullstack/`), against this campaign's own flight of the same case:", "",
              "| case | controller | campaign: outcome, phi RMSE deg | full stack: outcome, phi RMSE deg | CAN frames "
              "sent / rejected |", "|---|---|---|---|---|"]

@@ -1,6 +1,6 @@
 """Flying the cases of a campaign, without the bus stack: the flight code stepped on the plant's sensors.
 
-Per 400 Hz tick k (t = k T), for every vehicle, what the SIL runner does (sil/runner.py) minus the codecs:
+Per 400 Hz tick k (t = k T), for every vehicle, what the SIL flight core does (sil/flight.py) minus the codecs:
 
 1. the set-point due at t (scenario) is taken;
 2. the true state is checked against the scenario's envelope (non-finite, |alpha|, |beta|): outside, the
@@ -20,7 +20,7 @@ for bit. Each case is trimmed on its own (trim.trim), so that its result does no
 works about the trim the scenario says ("plant": the trim of the vehicle flown, as the SIL scenarios;
 "nominal": the nominal vehicle's).
 
-What it records per flight (METRICS): lost and why (the runner's words), the end time, the roll-tracking RMS
+What it records per flight (METRICS): lost and why (the flight core's words), the end time, the roll-tracking RMS
 error over the flight (true phi against the command, deg: the 45 deg step included), the mean |error| over the
 last second (kept flights), peaks of |q|, |alpha - alpha_trim|, |beta| and surface deflection, the fractions of
 ticks with any surface and with the elevator on its stop, ||Theta|| per axis and the flight code's input-fault counts at the end.
@@ -143,7 +143,7 @@ class _Record:
 
 
 def _diverged(scenario, x: np.ndarray, truth: np.ndarray) -> list[str]:
-    """The runner's envelope (sil/runner.py _diverged) for every vehicle: '' inside, else the reason."""
+    """The flight core's envelope (sil/flight.py _diverged) for every vehicle: '' inside, else the reason."""
     out = []
     finite = np.all(np.isfinite(x), axis=1)
     a = np.abs(truth[:, 9]) / RAD
@@ -311,7 +311,7 @@ def _fly(lib, scenario, flown, ctl, mach, alt, T, n_ticks, duration, results) ->
     substeps = int(round(T / dt_plant))
     if not math.isclose(substeps * dt_plant, T, rel_tol=1e-9):
         raise ValueError(f"flight-code period {T:g} s is not a whole number of plant steps {dt_plant:g} s")
-    # set-point of every tick, as the runner takes them (due at t_s <= t + 1e-12)
+    # set-point of every tick, as the flight core takes them (due at t_s <= t + 1e-12)
     phi_cmd = np.zeros(n_ticks + 1)
     q_cmd = np.zeros(n_ticks + 1)
     cur = (0.0, 0.0)
@@ -382,7 +382,7 @@ def _trim_refused(n_axes: int) -> str:
 
 
 def _reason(code: int, value: float, scenario) -> str:
-    """cb_run's end codes as the runner words them (sil/runner.py _diverged)."""
+    """cb_run's end codes as the flight core words them (sil/flight.py _diverged)."""
     if code == 0:
         return ""
     if code == 1:
