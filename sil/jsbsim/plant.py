@@ -36,6 +36,8 @@ RATE_HZ = 400.0
 #: Initial-condition offsets from trim a run may start with (the campaigns' dispersions).
 INITIAL = ("phi_deg", "alpha_deg", "beta_deg", "p_deg_s", "q_deg_s", "r_deg_s")
 RAD = math.pi / 180.0
+#: Beyond this pitch attitude the Euler angles the sensors report are singular: the vehicle is lost.
+THETA_MAX_RAD = 89.0 * RAD
 #: The initial condition of a run, in the order it is written to JSBSim.
 IC_KEYS = ("ic/lat-geod-deg", "ic/long-gc-deg", "ic/h-sl-ft", "ic/phi-deg", "ic/theta-deg", "ic/psi-true-deg", "ic/u-fps", "ic/v-fps", "ic/w-fps",
            "ic/p-rad_sec", "ic/q-rad_sec", "ic/r-rad_sec")
@@ -263,17 +265,19 @@ class JsbsimPlant:
         pos = self._pos
         prev = self._prev_pos
         h_node, th_node = self._nodes[15], self._nodes[4]
-        for _ in range(n):
-            prev = [p.get_double_value() for p in pos]
+        for k in range(n):
+            if k == n - 1 and n > 1:       # the surface rate is that of the last step
+                prev = [pos[0].get_double_value(), pos[1].get_double_value(), pos[2].get_double_value()]
             run()
             self.t_s += self.dt_s
             h = h_node.get_double_value()
             th = th_node.get_double_value()
-            if not (h > 0.0 and abs(th) <= 89.0 * RAD):     # also false for a NaN
+            if not (h > 0.0 and abs(th) <= THETA_MAX_RAD):     # also false for a NaN
                 raise VehicleLost(f"vehicle lost at t = {self.t_s:.4f} s: state left the model (altitude "
                                   f"{h:.0f} ft, theta {th / RAD:.1f} deg, or non-finite)", self.t_s)
-        now = [p.get_double_value() for p in pos]
-        self._rate = tuple((x1 - x0) * self.rate_hz for x0, x1 in zip(prev, now))
+        now = [pos[0].get_double_value(), pos[1].get_double_value(), pos[2].get_double_value()]
+        rate = self.rate_hz
+        self._rate = ((now[0] - prev[0]) * rate, (now[1] - prev[1]) * rate, (now[2] - prev[2]) * rate)
         self._prev_pos = now
 
     def _substeps(self, dt_s: float) -> int:
@@ -293,12 +297,17 @@ class JsbsimPlant:
                 "qbar": qbar, "airspeed": vt, "altitude": h, "elevator": e, "aileron": a, "rudder": rd}
 
     def truth(self) -> Truth:
-        v = [self._nodes[i].get_double_value() for i in (3, 4, 5, 0, 1, 2, 10, 11)]
-        s = tuple(n.get_double_value() for n in self._pos)
-        uvw = tuple(self._nodes[i].get_double_value() for i in (16, 17, 18))
-        return Truth(phi=v[0], theta=v[1], psi=v[2], p=v[3], q=v[4], r=v[5], alpha=v[6], beta=v[7],
-                     surface_deg=s, surface_rate_deg_s=self._rate, velocity_body_ft_s=uvw,
-                     finite=all(math.isfinite(x) for x in v) and all(math.isfinite(x) for x in s))
+        n = self._nodes
+        phi, theta, psi = n[3].get_double_value(), n[4].get_double_value(), n[5].get_double_value()
+        p, q, r = n[0].get_double_value(), n[1].get_double_value(), n[2].get_double_value()
+        alpha, beta = n[10].get_double_value(), n[11].get_double_value()
+        uvw = (n[16].get_double_value(), n[17].get_double_value(), n[18].get_double_value())
+        pos = self._pos
+        s = (pos[0].get_double_value(), pos[1].get_double_value(), pos[2].get_double_value())
+        # A sum of finite values of these sizes is finite; a NaN or an infinity anywhere makes it non-finite.
+        finite = math.isfinite(phi + theta + psi + p + q + r + alpha + beta + s[0] + s[1] + s[2])
+        return Truth(phi=phi, theta=theta, psi=psi, p=p, q=q, r=r, alpha=alpha, beta=beta, surface_deg=s,
+                     surface_rate_deg_s=self._rate, velocity_body_ft_s=uvw, finite=finite)
 
     def describe(self) -> list[str]:
         """How the plant is built, one line each (for the design file and the docs)."""
