@@ -40,7 +40,8 @@ FGL_INPUTS = {"DeCmd": "elevator", "DaCmd": "aileron", "DrCmd": "rudder"}
 
 def _ic(w: np.ndarray) -> dict[str, float]:
     V, alpha, beta, p, q, r, phi, theta, psi, h = (float(x) for x in w)
-    ic = {"ic/lat-geod-deg": 0.0, "ic/long-gc-deg": 0.0, "ic/h-sl-ft": h, "ic/phi-deg": phi * DEG, "ic/theta-deg": theta * DEG, "ic/psi-true-deg": psi * DEG,
+    ic = {"ic/lat-geod-deg": 0.0, "ic/long-gc-deg": 0.0, "ic/h-sl-ft": h, "ic/phi-deg": phi * DEG,
+          "ic/theta-deg": theta * DEG, "ic/psi-true-deg": psi * DEG,
           "ic/u-fps": V * math.cos(alpha) * math.cos(beta), "ic/v-fps": V * math.sin(beta),
           "ic/w-fps": V * math.sin(alpha) * math.cos(beta), "ic/p-rad_sec": p, "ic/q-rad_sec": q,
           "ic/r-rad_sec": r}

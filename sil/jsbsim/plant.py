@@ -39,7 +39,8 @@ RAD = math.pi / 180.0
 #: Beyond this pitch attitude the Euler angles the sensors report are singular: the vehicle is lost.
 THETA_MAX_RAD = 89.0 * RAD
 #: The initial condition of a run, in the order it is written to JSBSim.
-IC_KEYS = ("ic/lat-geod-deg", "ic/long-gc-deg", "ic/h-sl-ft", "ic/phi-deg", "ic/theta-deg", "ic/psi-true-deg", "ic/u-fps", "ic/v-fps", "ic/w-fps",
+IC_KEYS = ("ic/lat-geod-deg", "ic/long-gc-deg", "ic/h-sl-ft", "ic/phi-deg", "ic/theta-deg", "ic/psi-true-deg",
+           "ic/u-fps", "ic/v-fps", "ic/w-fps",
            "ic/p-rad_sec", "ic/q-rad_sec", "ic/r-rad_sec")
 
 
@@ -221,7 +222,9 @@ class JsbsimPlant:
         self.t_s = 0.0
 
     def apply_ic(self, ic: Mapping[str, float], surfaces_deg, throttle_cmd: float) -> None:
-        """Initialise JSBSim at the condition ``ic`` (every ic/ property of IC_KEYS), the actuators at ``surfaces_deg`` and the engines running steadily at ``throttle_cmd``."""
+        """Initialise JSBSim at the condition ``ic`` (every ic/ property of IC_KEYS, in that order: the attitude
+        before the body velocities, which then keep alpha and beta), the actuators at ``surfaces_deg`` and the
+        engines running steadily at ``throttle_cmd``."""
         fdm = self.fdm
         for n, (name, pos) in enumerate(zip(SURFACES, surfaces_deg)):
             self._cmd[n].set_double_value(float(pos))

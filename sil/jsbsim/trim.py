@@ -44,7 +44,8 @@ def level_ic(plant, mach: float, altitude_ft: float, gamma_deg: float, alpha_deg
     """The initial condition of straight flight at Mach, altitude, gamma and alpha (wings level, beta 0)."""
     V = airspeed(plant, mach, altitude_ft)
     a = alpha_deg * RAD
-    return {"ic/lat-geod-deg": 0.0, "ic/long-gc-deg": 0.0, "ic/h-sl-ft": altitude_ft, "ic/phi-deg": 0.0, "ic/theta-deg": alpha_deg + gamma_deg,
+    return {"ic/lat-geod-deg": 0.0, "ic/long-gc-deg": 0.0, "ic/h-sl-ft": altitude_ft, "ic/phi-deg": 0.0,
+            "ic/theta-deg": alpha_deg + gamma_deg,
             "ic/psi-true-deg": 0.0, "ic/u-fps": V * math.cos(a), "ic/v-fps": 0.0, "ic/w-fps": V * math.sin(a),
             "ic/p-rad_sec": 0.0, "ic/q-rad_sec": 0.0, "ic/r-rad_sec": 0.0}
 

@@ -140,10 +140,11 @@ def run_ghv(args: argparse.Namespace) -> int:
 
     if not args.out:
         raise CrmgenError("linearize: --out FILE is required")
-    for flag, value in (("--aircraft", args.aircraft), ("--aircraft-dir", args.aircraft_dir),
-                        ("--gamma-deg", args.gamma_deg or None), ("--fallback-limit-deg", args.fallback_limit_deg != 25.0 or None),
-                        ("--fallback-rate-deg-s", args.fallback_rate_deg_s != 60.0 or None)):
-        if value is not None:
+    jsbsim_only = (("--aircraft", args.aircraft is not None), ("--aircraft-dir", args.aircraft_dir is not None),
+                   ("--gamma-deg", args.gamma_deg != 0.0), ("--fallback-limit-deg", args.fallback_limit_deg != 25.0),
+                   ("--fallback-rate-deg-s", args.fallback_rate_deg_s != 60.0))
+    for flag, given in jsbsim_only:
+        if given:
             raise CrmgenError(f"linearize: {flag} needs --fdm jsbsim")
     args.mach = 6.0 if args.mach is None else args.mach
     args.altitude_ft = 80000.0 if args.altitude_ft is None else args.altitude_ft
