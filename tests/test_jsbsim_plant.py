@@ -18,7 +18,8 @@ def f16():
 
 
 def jsbsim_own_trim_of_the_unmodified_f16():
-    """JSBSim's F-16 as installed (its own flight control), trimmed by JSBSim: the independent reference."""
+    """JSBSim's F-16 as installed (its own flight control), gear up, trimmed by JSBSim: the independent
+    reference (JSBSim's default is gear down: fcs/gear-pos-norm = 1)."""
     import jsbsim
 
     from sil.jsbsim.quiet import quiet
@@ -31,12 +32,14 @@ def jsbsim_own_trim_of_the_unmodified_f16():
         fdm["ic/h-sl-ft"] = 15000.0
         fdm["ic/mach"] = 0.6
         fdm.set_dt(1.0 / 400.0)
+        fdm["gear/gear-cmd-norm"] = 0.0
+        fdm["gear/gear-pos-norm"] = 0.0
         fdm.run_ic()
         fdm["propulsion/set-running"] = -1
         fdm.run()
         fdm["simulation/do_simple_trim"] = 1
     return {"alpha_deg": fdm["aero/alpha-deg"], "elevator_deg": fdm["fcs/elevator-pos-deg"],
-            "throttle": fdm["fcs/throttle-cmd-norm"]}
+            "throttle": fdm["fcs/throttle-cmd-norm"], "gear": fdm["gear/gear-pos-norm"]}
 
 
 def test_plant_implements_the_flight_core_interface(f16):
@@ -55,7 +58,8 @@ def test_trim_matches_jsbsims_own_trim_of_the_unmodified_aircraft(f16):
     assert tp.alpha_deg == pytest.approx(ref["alpha_deg"], abs=1e-3)
     assert tp.surfaces_deg[0] == pytest.approx(ref["elevator_deg"], abs=1e-3)
     assert tp.throttle_cmd == pytest.approx(ref["throttle"], abs=1e-4)
-    assert tp.alpha_deg == pytest.approx(1.94, abs=0.01) and tp.surfaces_deg[0] == pytest.approx(-1.1, abs=0.01)
+    assert ref["gear"] == 0.0
+    assert tp.alpha_deg == pytest.approx(1.946, abs=0.001) and tp.surfaces_deg[0] == pytest.approx(-1.188, abs=0.001)
 
 
 def test_newton_trim_finds_the_same_point_where_jsbsims_trim_is_not_used(monkeypatch, f16):

@@ -64,7 +64,7 @@ ENGINE_CONTROL = re.compile(r"^(fcs/(throttle|mixture|advance|feather|propeller|
 #: written, never declared again.
 STANDARD = re.compile(r"^fcs/((elevator|aileron|rudder|flap|speedbrake|spoiler|steer|throttle|mixture|"
                       r"pitch-trim|roll-trim|yaw-trim)-cmd-norm|(left-aileron|right-aileron|elevator|rudder|flap|"
-                      r"speedbrake|spoiler)-pos-(rad|deg|norm|mag)|(throttle|mixture)-pos-norm)")
+                      r"speedbrake|spoiler)-pos-(rad|deg|norm|mag)|(throttle|mixture)-pos-norm)|^gear/gear-(cmd|pos)-norm$")
 COMPONENTS = ("actuator", "aerosurface_scale", "kinematic", "pure_gain", "summer", "scheduled_gain", "switch",
               "fcs_function", "pid", "lag_filter", "lead_lag_filter", "washout_filter", "second_order_filter",
               "integrator", "deadband", "gradient", "distributor", "linear_actuator", "magnetometer",
@@ -108,6 +108,7 @@ class Copy:
     surfaces: tuple[Surface, ...]
     held_at_zero: tuple[str, ...]        # aerodynamic fcs/ properties nothing drives (clean configuration)
     removed: tuple[str, ...]             # what of the aircraft's own FCS was removed, one entry per item
+    gear_retractable: bool               # the plant flies a retractable gear up
 
 
 def default_root() -> Path:
@@ -250,6 +251,22 @@ def _limits(fcs: ET.Element | None, prop: str) -> tuple[float | None, str, float
     return pos, pos_src, None, "no rate limiter on the path " + " <- ".join(path)
 
 
+def _components_of(part: ET.Element) -> list[ET.Element]:
+    """The components of a channel, or of every channel of a system."""
+    if part.tag == "channel":
+        return [c for c in part if c.tag in COMPONENTS]
+    return _components(part)
+
+
+def _reads(part: ET.Element) -> set[str]:
+    """Properties a flight-control part reads: inputs, function properties, table variables, and the
+    property paths of its switch tests (``velocities/mach gt 0.9``)."""
+    names = {_prop(e.text) for tag in ("input", "property", "independentVar") for e in part.iter(tag)}
+    for test in part.iter("test"):
+        names.update(tok.lstrip("-") for tok in (test.text or "").split() if "/" in tok)
+    return {n for n in names if n}
+
+
 def _aero_reads(tree: ET.Element) -> set[str]:
     aero = tree.find("aerodynamics")
     if aero is None:
@@ -387,13 +404,17 @@ def plan(aircraft: str, aircraft_dir=None, fallback_limit_deg: float = 25.0,
     surfaces = tuple(surfaces)
     driven = {p for s in surfaces for p, _ in s.aero_properties}
     kept, removed = [], []
+    removed_written: set[str] = set()      # what the removed parts wrote: read elsewhere, it is held at 0
+    kept_parts: list[ET.Element] = []
     if fcs is not None:
         for ch in fcs.iter("channel"):
             written = [p for c in ch if c.tag in COMPONENTS for p in _written(c)]
             if written and all(ENGINE_CONTROL.match(p) for p in written):
                 kept.append(ch)
+                kept_parts.append(ch)
             else:
                 removed.append(f"flight_control channel {ch.get('name', '?')!r}")
+                removed_written.update(written)
     watched = driven | {p for s in SURFACES for p in NORM_COMMANDS[s]}
     for tag in ("system", "autopilot"):
         for elem in tree.findall(tag):
@@ -403,11 +424,16 @@ def plan(aircraft: str, aircraft_dir=None, fallback_limit_deg: float = 25.0,
                 continue
             if content is None:
                 continue        # JSBSim will report a system file it cannot find itself
-            if any(p in watched for c in _components(content) for p in _written(c)):
+            written = [p for c in _components(content) for p in _written(c)]
+            if any(p in watched for p in written):
                 removed.append(f"system {elem.get('file') or elem.get('name', '?')!r}")
-    kept_written = {p for ch in kept for c in ch if c.tag in COMPONENTS for p in _written(c)}
-    held = tuple(sorted(p for p in reads if p.startswith("fcs/") and p not in driven and p not in kept_written
-                        and not STANDARD.match(p)))
+                removed_written.update(written)
+            else:
+                kept_parts.append(content)
+    kept_written = {p for part in kept_parts for c in _components_of(part) for p in _written(c)}
+    still_read = reads | {p for part in kept_parts for p in _reads(part)}
+    held = tuple(sorted(p for p in (still_read & removed_written) | {r for r in reads if r.startswith("fcs/")}
+                        if p not in driven and p not in kept_written and not STANDARD.match(p)))
     return tree, src, surfaces, held, kept, tuple(removed)
 
 
@@ -462,5 +488,6 @@ def build(aircraft: str, cache_dir: str | os.PathLike, aircraft_dir=None, knobs:
             if not (target / f"{aircraft}.xml").is_file():
                 raise
     root = default_root()
+    retractable = any((_number(c.find("retractable")) or 0.0) != 0.0 for c in tree.iter("contact"))
     return Copy(name=aircraft, root_dir=str(root), aircraft_path=str(base / "aircraft"), surfaces=surfaces,
-                held_at_zero=held, removed=removed)
+                held_at_zero=held, removed=removed, gear_retractable=retractable)

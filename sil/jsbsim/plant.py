@@ -158,7 +158,12 @@ class JsbsimPlant:
             fdm.set_debug_level(0)
             fdm.set_aircraft_path(self.copy.aircraft_path)
             fdm.set_dt(self.dt_s)      # before loading: the flight-control components keep the step they load with
-            if not fdm.load_model(aircraft):
+            try:
+                loaded = fdm.load_model(aircraft)
+            except jsbsim.BaseError as exc:
+                raise acft.AircraftError(f"aircraft {aircraft!r}: JSBSim cannot load it: "
+                                         f"{' '.join(str(exc).split())}") from None
+            if not loaded:
                 raise acft.AircraftError(f"aircraft {aircraft!r}: JSBSim could not load the generated copy in "
                                          f"{self.copy.aircraft_path}")
         self.fdm = fdm
@@ -225,6 +230,8 @@ class JsbsimPlant:
         """Initialise JSBSim at the condition ``ic`` (every ic/ property of IC_KEYS, in that order: the attitude
         before the body velocities, which then keep alpha and beta), the actuators at ``surfaces_deg`` and the
         engines running steadily at ``throttle_cmd``."""
+        import jsbsim
+
         fdm = self.fdm
         for n, (name, pos) in enumerate(zip(SURFACES, surfaces_deg)):
             self._cmd[n].set_double_value(float(pos))
@@ -232,10 +239,17 @@ class JsbsimPlant:
                 fdm[p] = 0.0
         for i in range(self.n_engines):
             fdm[f"fcs/throttle-cmd-norm[{i}]"] = throttle_cmd
+        if self.copy.gear_retractable:         # clean: JSBSim's default is gear down (fcs/gear-pos-norm = 1)
+            fdm["gear/gear-cmd-norm"] = 0.0
+            fdm["gear/gear-pos-norm"] = 0.0
         for k in IC_KEYS:                      # attitude before the body velocities, which keep alpha, beta
             fdm[k] = ic[k]
         with quiet():
-            fdm.run_ic()
+            try:
+                fdm.run_ic()
+            except jsbsim.BaseError as exc:
+                raise acft.AircraftError(f"aircraft {self.aircraft!r}: JSBSim cannot initialise it: "
+                                         f"{' '.join(str(exc).split())}") from None
             # Start the engines, then bring them to the steady state of the throttle (starting sets a turbine's
             # spool to 100 %): one run in trim mode and JSBSim's steady-state search, without integrating.
             fdm["propulsion/set-running"] = -1
