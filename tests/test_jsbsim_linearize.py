@@ -12,7 +12,7 @@ from sil.jsbsim.linearize import axis_matrices, linearize
 from sil.plant.linearize import IW, lambda_psi
 
 #: The two linearisations agree on every entry of the design axes' [Ap Bp] to this fraction of the row's largest
-#: entry (measured: 4.8e-10 longitudinal, 6.6e-10 lateral).
+#: entry (measured: 1.8e-11 longitudinal, 6.6e-10 lateral).
 METHODS_AGREE = 1e-6
 #: Doublets (1 s, 400 Hz): the linear model driven by the actuators' positions follows the nonlinear plant to
 #: this fraction of the response's peak (measured: see each case).
@@ -44,7 +44,13 @@ def test_central_differences_agree_with_fglinearization(nominal):
     (2, 1.0, ("p", "r", "beta")),    # measured 5.8e-3
 ])
 def test_small_doublet_linear_and_nonlinear_responses_agree(nominal, surface, amp_deg, channels):
-    plant, lin = nominal
+    err = doublet_errors(*nominal, surface, amp_deg, channels)
+    assert all(e < DOUBLET_TOL for e in err.values()), err
+
+
+def doublet_errors(plant, lin, surface, amp_deg, channels) -> dict[str, float]:
+    """A 1 s doublet of one surface on the nonlinear plant and on the linear model driven by the positions the
+    actuators reached (the design plant has no actuator): {channel: largest difference / the linear peak}."""
     tp = plant.trim_point
     plant.set_initial({})
     dt = 1.0 / 400.0
@@ -59,14 +65,13 @@ def test_small_doublet_linear_and_nonlinear_responses_agree(nominal, surface, am
         du = np.zeros(3)
         du[surface] = amp_deg if k < 200 else -amp_deg if k < 400 else 0.0
         plant.step(tuple(u0 + du), dt)
-        # The design plant has no actuator: drive it with the positions the actuators reached.
         x = Phi @ x + Gam @ (np.array(plant.truth().surface_deg) - u0)
         y = plant.sensors()
         nl.append([y[c] - y0[c] for c in channels])
         li.append([x[IW[c]] for c in channels])
     nl, li = np.array(nl), np.array(li)
     err = np.abs(nl - li).max(axis=0) / np.abs(li).max(axis=0)
-    assert np.all(err < DOUBLET_TOL), dict(zip(channels, err))
+    return {c: float(e) for c, e in zip(channels, err)}
 
 
 def axis_lin(unc):
@@ -115,3 +120,19 @@ def test_mass_scale_divides_z_alpha_by_the_mass(nominal):
     d_alpha = math.radians(plant1.trim_point.alpha_deg - plant0.trim_point.alpha_deg)
     assert d_alpha == pytest.approx((m1 - m0) * plant0.fdm["accelerations/gravity-ft_sec2"] / -z_alpha, rel=0.03)
     assert math.isclose(plant1.fdm["inertia/iyy-slugs_ft2"] / plant0.fdm["inertia/iyy-slugs_ft2"], 1.2, rel_tol=0.02)
+
+
+def test_where_the_methods_differ_the_nonlinear_plant_sides_with_central_differences():
+    """JSBSim's F-15 has alpha-dot aerodynamics (C_L_alpha-dot, C_m_alpha-dot): there FGLinearization's alpha row
+    is 4 % off (measured 4.3e-2 of the row), and an elevator doublet on the nonlinear plant follows the central
+    differences (measured 0.6 % of the peak alpha) rather than FGLinearization (3.7 %)."""
+    import dataclasses
+
+    plant = JsbsimPlant("f15")
+    plant.trim(0.8, 25000.0)
+    lin = linearize(plant)
+    assert lin.disagreement["longitudinal"] > 1e-2
+    fgl = dataclasses.replace(lin, A=lin.A_fgl, B=lin.B_fgl)
+    central_err = doublet_errors(plant, lin, 0, 0.5, ("alpha",))["alpha"]
+    fgl_err = doublet_errors(plant, fgl, 0, 0.5, ("alpha",))["alpha"]
+    assert central_err < DOUBLET_TOL < fgl_err

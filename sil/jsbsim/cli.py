@@ -22,7 +22,7 @@ def run(args: argparse.Namespace) -> int:
     from generator import model
 
     from . import design_file
-    from .linearize import axis_matrices, linearize
+    from .linearize import AGREE, axis_matrices, linearize
     from .plant import JsbsimPlant
     from .tuning import tuning_defaults
 
@@ -65,6 +65,11 @@ def run(args: argparse.Namespace) -> int:
         print("  residuals (ft/s^2, rad/s^2): " + ", ".join(f"{k} {v:.1e}" for k, v in tp.residuals.items()))
         print("linearisation: central differences against JSBSim's FGLinearization, largest difference "
               + ", ".join(f"{k} {v:.1e}" for k, v in lin.disagreement.items()) + " (of the row's largest entry)")
+        for name, d in lin.disagreement.items():
+            if d > AGREE:
+                print(f"warning: {name}: the two linearisations differ by {d:.1e} (beyond {AGREE:g}); the file "
+                      f"carries the central differences (where JSBSim's aerodynamics have alpha-dot terms, "
+                      f"FGLinearization's alpha row is off: docs/jsbsim-plant.md)")
         print("dropped cross-coupling: " + ", ".join(f"{k} {v:.1e}" for k, v in lin.coupling.items()))
         for name in ("longitudinal", "lateral"):
             Ap, Bp = axis_matrices(lin.A, lin.B, name)

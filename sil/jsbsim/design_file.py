@@ -18,7 +18,7 @@ import numpy as np
 
 from generator.errors import CrmgenError
 
-from .linearize import Linearization, axis_matrices
+from .linearize import AGREE, Linearization, axis_matrices
 
 #: Design axes: states, inputs, measured outputs (with declared ranges), regulated output and command range.
 AXES = {
@@ -88,10 +88,10 @@ class _Writer:
         return "\n".join(self.lines) + "\n"
 
 
-def rounded_rows(Ap: np.ndarray, Bp: np.ndarray, digits: int = 10) -> tuple[np.ndarray, np.ndarray]:
+def rounded_rows(Ap: np.ndarray, Bp: np.ndarray, digits: int = 8) -> tuple[np.ndarray, np.ndarray]:
     """Ap, Bp with each row rounded to ``digits`` significant digits of the row's largest entry of [Ap Bp]: the
-    two linearisations agree to about 1e-9 of it, so the digits below are differencing noise, and dropping them
-    keeps the file the same where only that noise changes."""
+    two linearisations agree to about 1e-9 of it, so the digits below are differencing noise (they move with the
+    trim's last digits), and dropping them keeps the file the same where only that noise changes."""
     M = np.hstack([Ap, Bp])
     out = np.empty_like(M)
     for i, row in enumerate(M):
@@ -140,8 +140,12 @@ def write(path: Path, args, plant, lin: Linearization, tuning: dict) -> str:
               f"Trim: {tp.summary()}.\n"
               f"  residuals (ft/s^2, rad/s^2): {res}; throttle fcs/throttle-cmd-norm {tp.throttle_cmd:.6f}.\n"
               f"Linearisation: central differences (written below), cross-checked with JSBSim's FGLinearization: "
-              f"largest difference\n  " + ", ".join(f"{k} {v:.1e}" for k, v in lin.disagreement.items())
-              + " of the row's largest entry.\n"
+              f"largest difference\n  " + ", ".join(f"{k} {_below(v)}" for k, v in lin.disagreement.items())
+              + " of the row's largest entry"
+              + ("" if max(lin.disagreement.values()) <= AGREE else
+                 f" (beyond {AGREE:g}: the central differences are written; where the aerodynamics have alpha-dot "
+                 f"terms FGLinearization's alpha row is off)")
+              + ".\n"
               "Dropped cross-coupling (||other axis' columns|| / ||own [Ap Bp]||, 2-norms): "
               + ", ".join(f"{k} {v:.1e}" for k, v in lin.coupling.items()) + ".")
     for line in plant.describe()[1:]:
@@ -214,6 +218,11 @@ def write(path: Path, args, plant, lin: Linearization, tuning: dict) -> str:
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(text)
     return text
+
+
+def _below(x: float) -> str:
+    """A differencing-noise figure as the power of ten it stays below ("< 1e-9"): its digits are noise."""
+    return f"< 1e{math.floor(math.log10(x)) + 1}" if x > 0.0 else "0"
 
 
 def _jsbsim_version() -> str:

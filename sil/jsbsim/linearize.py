@@ -32,6 +32,10 @@ from .quiet import quiet
 from .trim import accelerations
 
 DEG = 180.0 / math.pi
+#: Beyond this disagreement (of a row's largest entry) the command warns: on the bundled aircraft without
+#: alpha-dot aerodynamics the methods agree to 1e-9; with them (the F-15) FGLinearization's alpha row is a few
+#: per cent off, and a doublet on the nonlinear plant sides with the central differences.
+AGREE = 1e-6
 #: FGLinearization's state and input names in WIND / SURFACES terms.
 FGL_STATES = {"Vt": "V", "Alpha": "alpha", "Beta": "beta", "P": "p", "Q": "q", "R": "r", "Phi": "phi",
               "Theta": "theta", "Psi": "psi", "Alt": "h"}

@@ -36,6 +36,8 @@ RATE_HZ = 400.0
 #: Initial-condition offsets from trim a run may start with (the campaigns' dispersions).
 INITIAL = ("phi_deg", "alpha_deg", "beta_deg", "p_deg_s", "q_deg_s", "r_deg_s")
 RAD = math.pi / 180.0
+#: Most evaluations of the derivatives per initialisation (the alpha-dot loop converges in a few).
+ACC_ITERATIONS = 100
 #: Beyond this pitch attitude the Euler angles the sensors report are singular: the vehicle is lost.
 THETA_MAX_RAD = 89.0 * RAD
 #: The initial condition of a run, in the order it is written to JSBSim.
@@ -183,7 +185,9 @@ class JsbsimPlant:
                  "aero/qbar-psf", "velocities/vt-fps", "position/h-sl-ft", "velocities/u-fps", "velocities/v-fps",
                  "velocities/w-fps")
         self._nodes = [node(p) for p in names]
-        if any(n is None for n in self._cmd + self._pos + self._nodes):
+        self._acc = [node(f"accelerations/{a}") for a in ("udot-ft_sec2", "vdot-ft_sec2", "wdot-ft_sec2",
+                                                          "pdot-rad_sec2", "qdot-rad_sec2", "rdot-rad_sec2")]
+        if any(n is None for n in self._cmd + self._pos + self._nodes + self._acc):
             raise acft.AircraftError(f"aircraft {aircraft!r}: a property the plant reads is missing in the copy")
         self._prev_pos = [0.0, 0.0, 0.0]
         self._rate = (0.0, 0.0, 0.0)
@@ -258,7 +262,17 @@ class JsbsimPlant:
             fdm.run()
             fdm.get_propulsion().get_steady_state()
             fdm.set_trim_status(False)
-            fdm.run()                          # the derivatives at the state, with the engines as they now are
+            # The derivatives at the state, with the engines as they now are. JSBSim's aerodynamics read the
+            # alpha-dot and beta-dot of the previous evaluation (C_L_alpha-dot, C_m_alpha-dot terms): repeat
+            # until the accelerations no longer change, which solves that implicit loop (FGLinearization does
+            # the same); without such terms one repeat suffices.
+            last = None
+            for _ in range(ACC_ITERATIONS):
+                fdm.run()
+                acc = [n.get_double_value() for n in self._acc]
+                if last is not None and all(abs(a - b) <= 1e-13 * (1.0 + abs(b)) for a, b in zip(acc, last)):
+                    break
+                last = acc
             fdm.resume_integration()
         fdm.set_dt(self.dt_s)                  # FGLinearization leaves the step at 0: always restore it
         fdm["propulsion/fuel_freeze"] = 1

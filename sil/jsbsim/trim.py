@@ -50,6 +50,17 @@ def level_ic(plant, mach: float, altitude_ft: float, gamma_deg: float, alpha_deg
             "ic/p-rad_sec": 0.0, "ic/q-rad_sec": 0.0, "ic/r-rad_sec": 0.0}
 
 
+def current_ic(plant) -> dict[str, float]:
+    """The initial condition of the plant's current state (JSBSim's full trim also sets beta and phi)."""
+    f = plant.fdm
+    return {"ic/lat-geod-deg": 0.0, "ic/long-gc-deg": 0.0, "ic/h-sl-ft": f["position/h-sl-ft"],
+            "ic/phi-deg": f["attitude/phi-deg"], "ic/theta-deg": f["attitude/theta-deg"],
+            "ic/psi-true-deg": f["attitude/psi-deg"], "ic/u-fps": f["velocities/u-fps"],
+            "ic/v-fps": f["velocities/v-fps"], "ic/w-fps": f["velocities/w-fps"],
+            "ic/p-rad_sec": f["velocities/p-rad_sec"], "ic/q-rad_sec": f["velocities/q-rad_sec"],
+            "ic/r-rad_sec": f["velocities/r-rad_sec"]}
+
+
 def airspeed(plant, mach: float, altitude_ft: float) -> float:
     fdm = plant.fdm
     fdm["ic/h-sl-ft"] = altitude_ft
@@ -90,8 +101,8 @@ def trim(plant, mach: float, altitude_ft: float, gamma_deg: float = 0.0):
     where = f"Mach {mach:g}, {altitude_ft:g} ft, gamma {gamma_deg:g} deg"
     limits = plant.limits_deg
 
-    def point(kind, alpha_deg, surfaces, throttle, note=""):
-        ic = level_ic(plant, mach, altitude_ft, gamma_deg, alpha_deg)
+    def point(kind, alpha_deg, surfaces, throttle, note="", ic=None):
+        ic = level_ic(plant, mach, altitude_ft, gamma_deg, alpha_deg) if ic is None else ic
         plant.apply_ic(ic, surfaces, throttle)
         acc = accelerations(plant)
         vdot = _wind_residual(plant, acc)[0]
@@ -104,18 +115,21 @@ def trim(plant, mach: float, altitude_ft: float, gamma_deg: float = 0.0):
 
     # 1. JSBSim's own trim.
     failed = _jsbsim_trim(plant, mach, altitude_ft, gamma_deg)
+    jsbsim_tp = None          # JSBSim's trim where it returned with residuals above ACCEPT
     if failed is None:
         f = plant.fdm
         alpha_deg = float(f["aero/alpha-deg"])
         surfaces = tuple(float(f[f"fcs/crm/{n}-demand-deg"]) for n in ("elevator", "aileron", "rudder"))
         throttle = float(f["fcs/throttle-cmd-norm[0]"])
-        tp = point("jsbsim", alpha_deg, surfaces, throttle)
+        tp = point("jsbsim", alpha_deg, surfaces, throttle, ic=current_ic(plant))
         if all(abs(tp.residuals[k]) < ACCEPT[0] for k in ("udot", "vdot", "wdot")) and \
                 all(abs(tp.residuals[k]) < ACCEPT[1] for k in ("pdot", "qdot", "rdot")) and \
                 all(abs(s) < lim for s, lim in zip(tp.surfaces_deg, limits)):
             return tp
-        failed = (f"its residuals {max(abs(v) for v in tp.residuals.values()):.1e} exceed the accepted "
-                  f"{ACCEPT[0]:g} ft/s^2, {ACCEPT[1]:g} rad/s^2 or a surface is at its limit")
+        failed = (f"its residuals {_worst(tp):.1e} exceed the accepted {ACCEPT[0]:g} ft/s^2, {ACCEPT[1]:g} "
+                  f"rad/s^2 or a surface is at its limit")
+        if all(abs(s) < lim for s, lim in zip(tp.surfaces_deg, limits)):
+            jsbsim_tp = tp
 
     # 2. Newton on alpha, elevator, throttle; 3. frozen-point where the throttle leaves [0, 1].
     def residual(z, throttle):
@@ -134,7 +148,12 @@ def trim(plant, mach: float, altitude_ft: float, gamma_deg: float = 0.0):
         return float(residual(z, throttle)[0])
 
     kind, note = "newton", f"JSBSim's own trim failed: {failed}"
-    lo, hi = lift_pitch(0.0), lift_pitch(1.0)
+    try:
+        lo, hi = lift_pitch(0.0), lift_pitch(1.0)
+    except TrimError as exc:
+        if jsbsim_tp is None:
+            raise
+        return _kept(jsbsim_tp, f"the Newton trim found none ({exc})")
     if lo > 0.0 or hi < 0.0:
         # Thrust cannot balance drag: hold the throttle at the bound nearest to it, trim lift and pitch alone.
         throttle = 0.0 if lo > 0.0 else 1.0
@@ -147,7 +166,24 @@ def trim(plant, mach: float, altitude_ft: float, gamma_deg: float = 0.0):
         throttle = brentq(lift_pitch, 0.0, 1.0, xtol=1e-12, rtol=4 * np.finfo(float).eps, maxiter=100)
     lift_pitch(throttle)
     z = state["z"]
-    return point(kind, float(z[0]), (float(z[1]), 0.0, 0.0), float(throttle), note)
+    tp = point(kind, float(z[0]), (float(z[1]), 0.0, 0.0), float(throttle), note)
+    if jsbsim_tp is not None and _worst(jsbsim_tp) <= _worst(tp):
+        # The Newton trim is longitudinal (wings level, aileron and rudder centred): where the aircraft is not
+        # symmetric (a propeller's torque and slipstream), JSBSim's full trim can be the better of the two.
+        return _kept(jsbsim_tp, f"the Newton trim (longitudinal only) left {_worst(tp):.1e}")
+    return tp
+
+
+def _worst(tp) -> float:
+    return max(abs(v) for v in tp.residuals.values())
+
+
+def _kept(tp, why: str):
+    """JSBSim's trim, kept although its residuals exceed ACCEPT, and why."""
+    from dataclasses import replace
+
+    return replace(tp, note=f"kept although its residuals {_worst(tp):.1e} exceed the accepted {ACCEPT[0]:g} "
+                            f"ft/s^2, {ACCEPT[1]:g} rad/s^2: {why}")
 
 
 def _jsbsim_trim(plant, mach, altitude_ft, gamma_deg) -> str | None:
