@@ -10,8 +10,9 @@ The aircraft flown is a generated copy (aircraft.py) whose flight control passes
 rate-limited actuators to the surfaces. JSBSim integrates at ``rate_hz`` (a whole multiple of the flight-code
 rate; default 400 Hz, one step per frame) with Adams-Bashforth 2 for the rates and the positions (INTEGRATORS):
 at 400 Hz its small-input responses match the linearisation (tests/test_jsbsim_linearize.py). The fuel is frozen
-(mass and CG stay those of the trim for the whole run) and the engines run. A run is deterministic: the same
-calls give the same numbers.
+(mass and CG stay those of the trim for the whole run), the engines run at the steady state of the throttle and
+a retractable gear is up. Two fresh plants given the same calls give the same numbers bit for bit; a plant
+initialised again after flying starts from the same state to rounding (docs/jsbsim-plant.md).
 """
 
 from __future__ import annotations
