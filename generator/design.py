@@ -76,7 +76,7 @@ def design_axis(ax: model.Axis) -> dict[str, Any]:
                         "objective")
     if not cert["cond_P"]["ok"]:
         warnings.append(f"cond(P) = {cert['cond_P']['value']:.3g}: the SPR certificate is at the edge of double "
-                        "precision (PAPER-NOTES: expected for the lateral Appendix data as printed)")
+                        "precision (expected for the lateral Appendix data as printed, docs/paper.md)")
     if crm.L_target is not None:
         rel = float(np.linalg.norm(crm.L - crm.L_target) / np.linalg.norm(crm.L_target))
         if rel > 1e-3:

@@ -1,6 +1,6 @@
 """Stability margins at the plant input.
 
-Two kinds, both reported (PAPER-NOTES, "Which margins the paper reports"):
+Two kinds, both reported (docs/paper.md, "Which margins the paper's figures are"):
 
 * singular-value margins (the paper's): alpha = min_w sigma_min(I + L(jw)) and beta = min_w sigma_min(I + L^-1(jw)),
   GM = [min(1/(1+alpha), 1-beta), max(1/|1-alpha|, 1+beta)], PM = max(2 asin(alpha/2), 2 asin(beta/2));

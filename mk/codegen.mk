@@ -1,4 +1,4 @@
-# Flight-code generation (issue 3): extra targets. `make codegen` itself is in the main Makefile.
+# Flight-code generation: extra targets. `make codegen` itself is in the main Makefile.
 .PHONY: codegen-test codegen-golden bench-codegen
 
 codegen-test: setup

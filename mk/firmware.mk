@@ -1,4 +1,4 @@
-# Firmware integration (issue 8): bare-metal images of the generated controllers and processor-in-the-loop
+# Firmware integration: bare-metal images of the generated controllers and processor-in-the-loop
 # under QEMU. Everything lands in build/fw/; codegen runs into build/fw/gen-<numeric> (never build/gen).
 #
 #   make firmware     codegen (float32, fixed) + images: m4-float32, m4-fixed (Cortex-M4F, mps2-an386),

@@ -1,4 +1,4 @@
-# SIL (issue 5): `make sil` flies the paper's three scenarios (Sec. V-C) with the float32 flight code;
+# SIL: `make sil` flies the paper's three scenarios (Sec. V-C) with the float32 flight code;
 # `make sil-fixed` the same with the fixed-point back-end; `make sil-process` in separate-process mode, on one
 # CPU (crmgen sil run --one-core: the lockstep ping-pong is 3x faster without cross-core wake-ups).
 # Each does its own set-up (venv + Debian packages via setup-sil) and generates its own flight code into

@@ -1,4 +1,4 @@
-# Verification (issue 6): static analysis, Frama-C Eva, libFuzzer, SIL fault scenarios. Everything is generated
+# Verification: static analysis, Frama-C Eva, libFuzzer, SIL fault scenarios. Everything is generated
 # into build/verify/ (codegen into build/verify/gen-<numeric>, never build/gen).
 #
 #   make verify            static analysis (cppcheck + MISRA, clang-tidy, gcc -fanalyzer) against

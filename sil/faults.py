@@ -1,4 +1,4 @@
-"""Fault layer of the SIL (issue 6): fault scenarios as data (``scenarios/faults/*.toml``), injected between the
+"""Fault layer of the SIL: fault scenarios as data (``scenarios/faults/*.toml``), injected between the
 plant's nodes and the flight computer, with the FCU's answer measured every tick.
 
 A fault scenario names a nominal scenario (``base``, flown as ``sil/runner.py`` flies it: plant, FCU set-up,

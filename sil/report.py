@@ -196,7 +196,7 @@ def summary(results: list[tuple[object, dict]], path: Path, numeric: str, design
         lines += ["", f"Scenario (b) did **not** lose the vehicle in this model, unlike the paper's Figure 3: "
                   f"phi RMSE {m['phi_rmse_deg']:.2f} deg, overshoot {m['phi_overshoot_pct']:.1f} %, peak surface "
                   f"{m['max_surface_deg']:.1f} deg over {m['t_end_s']:.1f} s. The plant was not tuned to make it so."]
-    lines += ["", "Adaptation in (c) is outside what the theory covers here (PAPER-NOTES: ||Psi|| beyond Omega, "
+    lines += ["", "Adaptation in (c) is outside what the theory covers here (docs/paper.md: ||Psi|| beyond Omega, "
               "non-diagonal Lambda, a trim bias): a recovery is empirical evidence from this model, not a proof.", ""]
     lines += ["## Side by side", "", "| " + " | ".join(names) + " |", "|" + "---|" * len(names),
               "| " + " | ".join(f"![{n}]({n}/response.png)" for n in names) + " |", ""]

@@ -38,7 +38,7 @@ def test_longitudinal_output_feedback_margins_near_paper(ghv_design):
 
 
 def test_longitudinal_classical_margins_match_loop_at_a_time_values(ghv_design):
-    # PAPER-NOTES: classical loop-at-a-time margins of the LQR loop are [-32.4, inf] dB, 68.9 deg.
+    # docs/paper.md: classical loop-at-a-time margins of the LQR loop are [-32.4, inf] dB, 68.9 deg.
     cl = ghv_design["axes"]["longitudinal"]["margins"]["classical"]
     assert abs(cl["gain_margin_db"][0] - (-32.4)) <= 0.1
     assert cl["gain_margin_db"][1] is None
@@ -57,7 +57,7 @@ def test_longitudinal_certificate_passes_with_paper_structure(ghv_design):
     lon = ghv_design["axes"]["longitudinal"]
     assert lon["certificate_ok"]
     assert all(item["ok"] for item in lon["checks"].values())
-    # Transmission zero at -0.24226 (PAPER-NOTES) and X22 = M^T Q_eps M / (2 * 0.24226) for unit-length M.
+    # Transmission zero at -0.24226 (docs/paper.md) and X22 = M^T Q_eps M / (2 * 0.24226) for unit-length M.
     assert lon["zeros"] == [[pytest.approx(-0.24226, abs=1e-5), 0.0]]
     Q_eps = np.array(lon["Q_eps"])
     assert lon["X"][1][1] == pytest.approx(Q_eps[0, 0] / (2 * 0.242261), rel=1e-4)
@@ -66,7 +66,7 @@ def test_longitudinal_certificate_passes_with_paper_structure(ghv_design):
 
 def test_lateral_report_is_honest_about_conditioning(ghv_design):
     lat = ghv_design["axes"]["lateral"]
-    # The Appendix lateral data as printed: H tiny, U large, P badly conditioned (PAPER-NOTES "Numerics").
+    # The Appendix lateral data as printed: H tiny, U large, P badly conditioned (docs/paper.md, "Numerics").
     assert lat["checks"]["cond_P"]["value"] > 1e10
     assert not lat["checks"]["cond_P"]["ok"]
     assert not lat["certificate_ok"]
@@ -119,7 +119,7 @@ def test_design_json_is_deterministic_apart_from_timing(ghv_design):
 
 
 def test_feasibility_objective_gives_poorer_margins_than_kalman_target(tmp_path):
-    # PAPER-NOTES: a plain feasibility L gives poor output-feedback margins; the default objective recovers
+    # docs/paper.md: a plain feasibility L gives poor output-feedback margins; the default objective recovers
     # the state-feedback loop.
     from generator import design
 

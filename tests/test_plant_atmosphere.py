@@ -1,4 +1,4 @@
-"""US 1976 atmosphere against the standard's published values and PAPER-NOTES' trim condition."""
+"""US 1976 atmosphere against the standard's published values and the paper's trim condition (docs/paper.md)."""
 
 import math
 

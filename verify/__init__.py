@@ -1,4 +1,4 @@
-"""crmgen verification (issue 6): static analysis, Frama-C Eva, fuzzing and SIL fault scenarios.
+"""crmgen verification: static analysis, Frama-C Eva, fuzzing and SIL fault scenarios.
 
 Each module is a command (``python -m verify.static``, ``verify.eva``, ``verify.fuzz``, ``verify.faults``) that
 works on flight code generated into ``build/verify/`` from the SIL's design, exits non-zero on any finding it

@@ -1,4 +1,4 @@
-"""Frama-C Eva on the generated step functions (issue 6, "overflow proof").
+"""Frama-C Eva on the generated step functions (the overflow proof).
 
 For every axis of the SIL's design and each back-end, a driver is rendered from the codegen manifest
 (``build/verify/eva/<numeric>/<prefix>_driver.c``): the controller state is set to every value it can hold

@@ -1,4 +1,4 @@
-"""SIL fault campaign (issue 6): every scenarios/faults/f*.toml flown with each back-end, and the parameter-drift
+"""SIL fault campaign: every scenarios/faults/f*.toml flown with each back-end, and the parameter-drift
 run (scenarios/faults/d*.toml), with a table and a plot in build/sil/faults.md.
 
 For each fault scenario the table gives: the fault, whether the FCU detected it (the counters the scenario

@@ -1,4 +1,4 @@
-"""libFuzzer harnesses (clang, ASan + UBSan) of the flight code and of the FCU's bus paths (issue 6, "Fuzzing").
+"""libFuzzer harnesses (clang, ASan + UBSan) of the flight code and of the FCU's bus paths.
 
 Targets (sources in verify/fuzz/, binaries and working corpora in build/verify/fuzz/):
 

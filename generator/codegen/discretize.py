@@ -227,7 +227,7 @@ def _freq(A, B, C, D, s: np.ndarray) -> np.ndarray:
 
 
 def _sv_margins(Lw: np.ndarray) -> dict:
-    """The paper's singular-value margins (PAPER-NOTES, "Which margins") of L on a frequency grid: the peaks of
+    """The paper's singular-value margins (docs/paper.md, "Which margins") of L on a frequency grid: the peaks of
     sigma_max(S) and sigma_max(T) into the design's formula (generator.margins)."""
     S = np.linalg.inv(np.eye(Lw.shape[1])[None] + Lw)
     peak = lambda M: float(np.max(np.linalg.svd(M, compute_uv=False)[:, 0]))

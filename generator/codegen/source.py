@@ -7,7 +7,7 @@ from __future__ import annotations
 
 
 def load_design(path: str) -> dict:
-    """The design object of a design file (see issue 2 for its keys)."""
+    """The design object of a design file (its keys: generator/design.py)."""
     from ..design import run
 
     return run(path)

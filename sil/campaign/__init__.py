@@ -1,4 +1,4 @@
-"""Monte Carlo campaigns (issue 7): N dispersed cases of a SIL scenario, each flown with the baseline and the
+"""Monte Carlo campaigns: N dispersed cases of a SIL scenario, each flown with the baseline and the
 adaptive flight code, on local processes or a Dask cluster, in batches of many vehicles per process.
 
     config.py       campaign files (campaigns/*.toml): schema and validation

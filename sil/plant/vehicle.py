@@ -29,7 +29,7 @@ class MassGeometry:
 
 @dataclass(frozen=True)
 class Calibration:
-    """Where the aerodynamics are calibrated: the paper's trim (Section V and PAPER-NOTES)."""
+    """Where the aerodynamics are calibrated: the paper's trim (Section V; docs/paper.md, Units)."""
 
     mach: float = 6.0
     altitude_ft: float = 80000.0
