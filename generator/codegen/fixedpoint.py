@@ -162,7 +162,7 @@ class Formats:
             "u_rows": [{"j": j, "acc": _c_sum(r.terms), "shift": r.shift,
                         "theta_terms": [{"i": i, "shift": self.u_theta_shift[j][i]} for i in range(n)]}
                        for j, r in enumerate(self.rows["u"])],
-            "theta_frac": self.theta_frac,
+            "theta_q": f"Q{31 - self.theta_frac}.{self.theta_frac}",
         }
 
 def _row(out: tuple[str, int], coefs: list[tuple[float, tuple[str, int]]], frac: dict, bound: dict,

@@ -1,0 +1,180 @@
+"""The rules between the stages (docs/architecture.md), each checked on the code itself: the runtime knows no
+vehicle, templates compute nothing, the plant never imports the synthesis, the controller reads no clock, bus or
+parameter."""
+
+from __future__ import annotations
+
+import ast
+import re
+import shutil
+import subprocess
+import sys
+import tomllib
+from pathlib import Path
+
+import jinja2
+import pytest
+from jinja2 import nodes
+
+from codegen_harness import ROOT, linearized_design, write
+from generator.codegen.generate import generate
+
+RUNTIME = ROOT / "c_runtime"
+TEMPLATES = sorted((ROOT / "templates").glob("*.j2")) + sorted((ROOT / "sil" / "fcu").glob("*.j2"))
+
+
+# -- the runtime knows no vehicle ------------------------------------------------------------------------------
+
+def _vehicle_words() -> set[str]:
+    """Every name a design file gives: vehicle, axes, prefixes, signals (three letters or more, so that 'p' or 'q'
+    are not mistaken for a vehicle), and the words of the GHV that a runtime has no business knowing."""
+    words = {"ghv", "hypersonic", "mach", "scramjet"}
+    for f in (ROOT / "vehicles").glob("*.toml"):
+        doc = tomllib.loads(f.read_text())
+        if "vehicle" in doc:
+            words.add(doc["vehicle"])
+        for axis, ax in doc.get("axes", {}).items():
+            words.add(axis)
+            if "prefix" in ax:
+                words.add(ax["prefix"])
+            for key in ("states", "inputs", "outputs", "regulated"):
+                words |= {s["name"] for s in ax.get(key, [])}
+    return {w.lower() for w in words if len(w) >= 3}
+
+
+def test_runtime_sources_name_no_vehicle_axis_or_signal():
+    words = _vehicle_words()
+    assert {"ghv_m6_80kft", "longitudinal", "lateral", "elevator", "aileron", "rudder", "alpha"} <= words
+    pattern = re.compile(r"\b(" + "|".join(sorted(map(re.escape, words))) + r")\b", re.IGNORECASE)
+    hits = [f"{f.name}:{n}: {m.group(0)}" for f in sorted(RUNTIME.iterdir())
+            for n, line in enumerate(f.read_text().splitlines(), 1) for m in pattern.finditer(line)]
+    assert not hits, "the C runtime names a vehicle, axis or signal: " + ", ".join(hits)
+
+
+def test_runtime_includes_only_the_c_standard_library_and_itself():
+    for f in sorted(RUNTIME.iterdir()):
+        for inc in re.findall(r'^\s*#\s*include\s+([<"][^>"]+[>"])', f.read_text(), re.MULTILINE):
+            assert inc in ('"crm_runtime.h"', "<stdint.h>", "<stddef.h>", "<string.h>", "<math.h>"), (f.name, inc)
+
+
+# -- templates compute nothing ---------------------------------------------------------------------------------
+
+ARITHMETIC_FILTERS = {"abs", "float", "int", "round", "sum", "max", "min", "sort", "unique", "reverse"}
+
+
+def _arithmetic_in(template: Path) -> list[str]:
+    tree = jinja2.Environment().parse(template.read_text())
+    found = [f"line {n.lineno}: {type(n).__name__}" for n in tree.find_all((nodes.BinExpr, nodes.Neg, nodes.Pos))]
+    found += [f"line {n.lineno}: filter {n.name}" for n in tree.find_all(nodes.Filter)
+              if n.name in ARITHMETIC_FILTERS]
+    return found
+
+
+@pytest.mark.parametrize("template", TEMPLATES, ids=lambda p: str(p.relative_to(ROOT)))
+def test_template_contains_no_arithmetic(template):
+    found = _arithmetic_in(template)
+    assert not found, f"{template.relative_to(ROOT)} computes (the generator must hand it the number): {found}"
+
+
+def test_arithmetic_check_sees_operators_and_numeric_filters(tmp_path):
+    t = tmp_path / "t.j2"
+    t.write_text("Q{{ 31 - f }}.{{ f }} {{ -x }} {{ xs | sum }} {{ n * 2 }} {{ a ~ b }} {{ xs | join(', ') }}")
+    kinds = [s.split(": ")[1] for s in _arithmetic_in(t)]
+    assert sorted(kinds) == ["Mul", "Neg", "Sub", "filter sum"]    # string concatenation and join are printing
+
+
+# -- the plant never imports the synthesis ---------------------------------------------------------------------
+
+# What the plant may take from the generator: its errors, and the design-file schema it writes (crmgen linearize).
+PLANT_MAY_IMPORT = {"generator.errors", "generator.model", "generator.tomlio"}
+
+
+def _generator_imports(path: Path) -> set[str]:
+    out = set()
+    for n in ast.walk(ast.parse(path.read_text(), filename=str(path))):
+        if isinstance(n, ast.Import):
+            out |= {a.name for a in n.names if a.name.split(".")[0] == "generator"}
+        elif isinstance(n, ast.ImportFrom) and n.level == 0 and n.module.split(".")[0] == "generator":
+            out |= {f"{n.module}.{a.name}" if n.module == "generator" else n.module for a in n.names}
+    return out
+
+
+def test_plant_imports_nothing_of_the_generator_but_its_errors_and_design_file_schema():
+    bad = {f"{f.relative_to(ROOT)}: {m}" for f in sorted((ROOT / "sil" / "plant").rglob("*.py"))
+           for m in _generator_imports(f) if m not in PLANT_MAY_IMPORT}
+    assert not bad, f"the plant reaches into the synthesis: {sorted(bad)}"
+
+
+def test_importing_the_plant_loads_no_synthesis_module():
+    code = ("import sys, sil.plant, sil.plant.cli, sil.plant.linearize; "
+            "print(' '.join(sorted(m for m in sys.modules if m.split('.')[0] in "
+            "('generator', 'cvxpy', 'control', 'slycot', 'clarabel'))))")
+    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, check=True, capture_output=True, text=True)
+    loaded = set(out.stdout.split())
+    assert loaded <= PLANT_MAY_IMPORT | {"generator"}, sorted(loaded)
+
+
+def test_import_check_sees_a_forbidden_import(tmp_path):
+    f = tmp_path / "m.py"
+    f.write_text("def f():\n    from generator import synthesis\n    import generator.margins as mg\n")
+    assert _generator_imports(f) == {"generator.synthesis", "generator.margins"}
+
+
+# -- the controller reads no clock, bus or parameter -----------------------------------------------------------
+
+ALLOWED_EXTERNAL = {"memset", "memcpy"}   # string.h; everything else must be the runtime's own crm_ functions
+
+
+def _symbols(obj: Path) -> list[tuple[str, str]]:
+    out = subprocess.run(["nm", "-P", str(obj)], check=True, capture_output=True, text=True).stdout
+    return [(line.split()[0], line.split()[1]) for line in out.splitlines() if line.strip()]
+
+
+@pytest.fixture(scope="module")
+def compiled_controllers(tmp_path_factory):
+    if shutil.which("gcc") is None or shutil.which("nm") is None:
+        pytest.fail("gcc and nm (binutils) are needed to inspect the generated controllers")
+    out = {}
+    for numeric in ("float32", "fixed"):
+        gen = write(generate(linearized_design(), numeric=numeric), tmp_path_factory.mktemp(numeric))
+        rt = gen / "crm_runtime.o"
+        subprocess.run(["gcc", "-std=c99", "-O2", "-c", str(gen / "crm_runtime.c"), "-o", str(rt)], check=True)
+        for c in sorted(gen.glob("*.c")):
+            if c.name == "crm_runtime.c":
+                continue
+            o = c.with_suffix(".o")
+            subprocess.run(["gcc", "-std=c99", "-O2", "-c", str(c), "-o", str(o)], check=True)
+            out[f"{numeric}/{c.name}"] = (c, o, rt)
+    assert len(out) == 4, sorted(out)
+    return out
+
+
+def test_controller_calls_only_the_runtime_and_string_h(compiled_controllers):
+    for name, (_, obj, rt) in compiled_controllers.items():
+        runtime_defs = {s for s, t in _symbols(rt) if t in "TtRr"}
+        undefined = {s for s, t in _symbols(obj) if t == "U"}
+        assert undefined <= runtime_defs | ALLOWED_EXTERNAL, (name, sorted(undefined - runtime_defs))
+
+
+def test_runtime_calls_nothing_outside_itself_but_string_h(compiled_controllers):
+    _, _, rt = next(iter(compiled_controllers.values()))
+    undefined = {s for s, t in _symbols(rt) if t == "U"}
+    assert undefined <= ALLOWED_EXTERNAL, sorted(undefined)
+
+
+def test_controller_has_no_storage_of_its_own_all_state_is_the_callers(compiled_controllers):
+    # Writable data or bss would be state (or a parameter) outside the ctl struct the caller passes in.
+    for name, (_, obj, _) in compiled_controllers.items():
+        writable = [(s, t) for s, t in _symbols(obj) if t in "DdBbCcGgSs"]
+        assert not writable, (name, writable)
+
+
+def test_controller_includes_only_its_header_the_runtime_and_the_c_library(compiled_controllers):
+    for name, (src, _, _) in compiled_controllers.items():
+        text = src.read_text()
+        incs = set(re.findall(r'^\s*#\s*include\s+([<"][^>"]+[>"])', text, re.MULTILINE))
+        header = f'"{src.stem}.h"'
+        assert incs <= {header, '"crm_runtime.h"', "<stdint.h>", "<string.h>"}, (name, sorted(incs))
+        own = src.with_suffix(".h").read_text()
+        incs_h = set(re.findall(r'^\s*#\s*include\s+([<"][^>"]+[>"])', own, re.MULTILINE))
+        assert incs_h <= {'"crm_runtime.h"', "<stdint.h>"}, (name, sorted(incs_h))
