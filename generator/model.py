@@ -110,6 +110,26 @@ class Vehicle:
         return hashlib.sha256(text.encode()).hexdigest()
 
 
+PERIOD_US_MAX = 2**32 - 1      # the flight code's period is a uint32_t count of microseconds (<prefix>_PERIOD_us)
+
+
+def period_us(rate_hz: float) -> int:
+    """The flight code's sample period in whole microseconds, for a rate that :func:`load` has accepted."""
+    return round(1e6 / rate_hz)
+
+
+def _check_period_us(r: "_Reader", rate_hz: float) -> None:
+    """The generated code counts time in whole microseconds: 1e6 / rate_hz must be an integer (to rounding)."""
+    period = 1e6 / rate_hz
+    whole = round(period)
+    if not 1 <= whole <= PERIOD_US_MAX:
+        raise r.error("rate_hz", f"{rate_hz:g} Hz is a period of {period:.6g} us, outside 1 us to {PERIOD_US_MAX} us")
+    if abs(period - whole) > 1e-9 * period:
+        lo, hi = math.floor(period), math.ceil(period)
+        raise r.error("rate_hz", f"{rate_hz:.10g} Hz is a period of {period:.10g} us, not a whole number of "
+                                 f"microseconds (nearest: {1e6 / hi:.10g} Hz = {hi} us, {1e6 / lo:.10g} Hz = {lo} us)")
+
+
 class _Reader:
     """Walks a parsed TOML table, tracking the key path for error messages and unknown keys."""
 
@@ -387,6 +407,7 @@ def load(path: str | Path) -> Vehicle:
     condition = {k: cond_r.number(k) for k in sorted(cond_r.table)}
     fc = r.sub("flight_code")
     rate_hz = fc.number("rate_hz", positive=True)
+    _check_period_us(fc, rate_hz)
     fc.finish()
     axes_r = r.sub("axes")
     if not axes_r.table:

@@ -105,3 +105,23 @@ def test_cli_error_is_one_line_without_traceback_as_a_process(tmp_path):
     assert p.returncode == 2
     assert "Traceback" not in p.stderr
     assert len(p.stderr.strip().splitlines()) == 1
+
+
+@pytest.mark.parametrize("rate", ["333.3", "0.0001", "2e6", "401.0"])
+def test_rate_that_is_not_a_whole_number_of_microseconds_is_refused_at_load(tmp_path, capsys, rate):
+    f = _override(tmp_path, f"[flight_code]\nrate_hz = {rate}\n")
+    err = _refused(capsys, f)
+    assert f"{f}: flight_code.rate_hz: " in err and " us" in err
+
+
+def test_rate_of_a_whole_microsecond_period_is_accepted_with_that_period(tmp_path):
+    from fractions import Fraction
+
+    from generator import model
+
+    for period in (2500, 3000, 1000, 7):
+        rate = 1e6 / period            # 333.3333333333333 Hz for 3000 us: as a user would write it
+        f = _override(tmp_path, f"[flight_code]\nrate_hz = {rate!r}\n")
+        v = model.load(str(f))
+        assert model.period_us(v.rate_hz) == period
+        assert abs(Fraction(10**6) / Fraction(v.rate_hz) - period) < Fraction(1, 10**6)
