@@ -41,7 +41,7 @@ test: setup
 
 # Benchmarks: every bench/bench_*.py, in name order, each printing its figures and target ratios. Each generates
 # the flight code it measures into a folder of its own (none reads build/gen), so no codegen prerequisite.
-bench: setup
+bench: setup $(VENV)/.stamp-bench
 	@for b in $(sort $(wildcard bench/bench_*.py)); do echo "== $$b"; $(PY) $$b || exit 1; done
 
 clean:
