@@ -165,38 +165,49 @@ class Formats:
             "theta_q": f"Q{31 - self.theta_frac}.{self.theta_frac}",
         }
 
-def _row(out: tuple[str, int], coefs: list[tuple[float, tuple[str, int]]], frac: dict, bound: dict,
-         f_out: int) -> Row:
-    terms = [(c, ref) for c, ref in coefs if c != 0.0]
-    if not terms:
-        return Row(out=out, terms=[], shift=1, coef_err=0.0)
-    s_coef = min(math.floor(math.log2(I32 / abs(c))) - f_out + frac[ref[0]][ref[1]] for c, ref in terms)
-    acc_bound = sum(abs(c) * (bound[ref[0]][ref[1]] + 2.0 ** -frac[ref[0]][ref[1]]) for c, ref in terms)
+def _acc_shift(terms: list[tuple[float, tuple[str, int]]], frac: dict, bound: dict, f_out: int,
+               extra_bound: float = 0.0, cap: int = 62) -> int:
+    """The largest accumulator shift S of a row out = sum_j c_j x_j in the format F_out + S: every integer
+    coefficient round(c_j 2^(F_out + S - F_j)) fits int32, and the accumulator, bounded by
+    sum_j |c_j| (|x_j| + 1 LSB) + extra_bound, fits int64 with a guard bit; at most ``cap``."""
+    fx = lambda ref: frac[ref[0]][ref[1]]
+    s_coef = min((math.floor(math.log2(I32 / abs(c))) - f_out + fx(ref) for c, ref in terms), default=62)
+    acc_bound = sum(abs(c) * (bound[ref[0]][ref[1]] + 2.0 ** -fx(ref)) for c, ref in terms) + extra_bound
     s_acc = 61 - f_out - math.ceil(math.log2(max(acc_bound, 2.0 ** -60)))
-    S = min(s_coef, s_acc, 62)
+    return min(s_coef, s_acc, cap, 62)
+
+
+def _row(out: tuple[str, int], coefs: list[tuple[float, tuple[str, int]]], frac: dict, bound: dict,
+         f_out: int, extra_bound: float = 0.0, cap: int = 62, fine: bool = True, what: str = "row") -> Row:
+    """Shift and quantise one linear row (every fixed-point row of the step goes through here).
+
+    ``extra_bound`` enlarges the accumulator's bound and ``cap`` limits its shift, for terms added outside the
+    coefficient list (the control law's Theta products); ``fine`` allows the second accumulator for small
+    coefficients (see Row)."""
+    terms = [(float(c), ref) for c, ref in coefs if c != 0.0]
+    if not terms and extra_bound == 0.0:
+        return Row(out=out, terms=[], shift=1, coef_err=0.0)
+    S = _acc_shift(terms, frac, bound, f_out, extra_bound, cap)
     if S < 1:
-        raise CrmgenError(f"fixed point: row {out[0]}[{out[1]}] has no valid accumulator shift (S = {S})")
-    cmax = max(abs(c) for c, _ in terms)
+        raise CrmgenError(f"fixed point: {what} {out[0]}[{out[1]}] has no valid accumulator shift (S = {S})")
+    cmax = max((abs(c) for c, _ in terms), default=1.0)
     fx = lambda ref: frac[ref[0]][ref[1]]
     # Small coefficients (fewer than 20 significant bits at this shift) go to a second accumulator with a
     # larger shift, if that gains at least 4 bits.
-    small = [(c, ref) for c, ref in terms if abs(c) * 2.0 ** (f_out + S - fx(ref)) < 2.0 ** 20]
+    small = [(c, ref) for c, ref in terms if abs(c) * 2.0 ** (f_out + S - fx(ref)) < 2.0 ** 20] if fine else []
     fine_shift = 0
     if small:
-        s2_coef = min(math.floor(math.log2(I32 / abs(c))) - f_out + fx(ref) for c, ref in small)
-        b2 = sum(abs(c) * (bound[ref[0]][ref[1]] + 2.0 ** -fx(ref)) for c, ref in small)
-        s2_acc = 61 - f_out - math.ceil(math.log2(max(b2, 2.0 ** -60)))
-        S2 = min(s2_coef, s2_acc, 62)
+        S2 = _acc_shift(small, frac, bound, f_out)
         fine_shift = S2 - S if S2 - S >= 4 else 0
     small_refs = {ref for _, ref in small} if fine_shift else set()
-    ints, fine, err = [], [], 0.0
+    ints, fine_terms, err = [], [], 0.0
     for c, ref in terms:
         e = f_out + S - fx(ref) + (fine_shift if ref in small_refs else 0)
         ci = int(round(c * 2.0 ** e))
         if ci != 0:
-            (fine if ref in small_refs else ints).append((ci, ref))
+            (fine_terms if ref in small_refs else ints).append((ci, ref))
         err = max(err, abs(ci * 2.0 ** -e - c) / cmax)
-    return Row(out=out, terms=ints, shift=S, coef_err=err, fine=fine, fine_shift=fine_shift)
+    return Row(out=out, terms=ints, shift=S, coef_err=err, fine=fine_terms, fine_shift=fine_shift)
 
 
 def analyse(d: DiscreteAxis, st: Step | None = None) -> Formats:
@@ -331,25 +342,13 @@ def _control_row(j: int, kx: np.ndarray, F: dict, B: dict, fu: int, ftheta: int,
     sum |Kx_ij| |xn_i| + theta_max ||xn||_2 below 2^61.
     """
     n = kx.size
-    terms = [(float(c), ("xn", i)) for i, c in enumerate(kx) if c != 0.0]
-    s_coef = min((math.floor(math.log2(I32 / abs(c))) - fu + F["xm"][ref[1]] for c, ref in terms), default=62)
-    s_theta = min(ftheta + F["xm"][i] - fu for i in range(n))
     xm_b = np.array(B["xm"])
-    acc_bound = sum(abs(c) * (xm_b[ref[1]] + 2.0 ** -F["xm"][ref[1]]) for c, ref in terms) + \
-        theta_max * float(np.linalg.norm(xm_b + 2.0 ** -np.array(F["xm"], dtype=float))) + n
-    s_acc = 61 - fu - math.ceil(math.log2(acc_bound))
-    S = min(s_coef, s_theta, s_acc, 62)
-    if S < 1:
-        raise CrmgenError(f"fixed point: control-law row u[{j}] has no valid accumulator shift (S = {S})")
-    ints, err = [], 0.0
-    cmax = max((abs(c) for c, _ in terms), default=1.0)
-    for c, ref in terms:
-        e = fu + S - F["xm"][ref[1]]
-        ci = int(round(c * 2.0 ** e))
-        if ci != 0:
-            ints.append((ci, ref))
-        err = max(err, abs(ci * 2.0 ** -e - c) / cmax)
-    return Row(out=("u", j), terms=ints, shift=S, coef_err=err)
+    theta_bound = theta_max * float(np.linalg.norm(xm_b + 2.0 ** -np.array(F["xm"], dtype=float))) + n
+    s_theta = min(ftheta + F["xm"][i] - fu for i in range(n))
+    # xn[i] for i < n is x_m[i]: the same format and bound.
+    xm = {"xn": F["xm"]}, {"xn": B["xm"]}
+    return _row(("u", j), [(c, ("xn", i)) for i, c in enumerate(kx)], xm[0], xm[1], fu, extra_bound=theta_bound,
+                cap=s_theta, fine=False, what="control-law row")
 
 
 _C_NAMES = {"dy": "dy[{i}]", "zc": "zc[{i}]", "u_prev": "ctl->u_prev[{i}]", "xc": "ctl->xc[{i}]", "v": "v[{i}]",
