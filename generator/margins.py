@@ -9,7 +9,9 @@ Two kinds, both reported (docs/paper.md, "Which margins the paper's figures are"
 * classical loop-at-a-time margins: each input loop broken with the others closed, gain margin interval from the
   phase crossovers and phase margin from the gain crossovers; cross-checked against python-control.
 
-Loops use the negative-feedback convention: the closed loop is u = -L(s) u + (reference terms).
+Loops use the negative-feedback convention: the closed loop is u = -L(s) u + (reference terms). A loop with a
+sample time ``dt`` is a sampled loop, L(z) evaluated on the unit circle z = exp(j w dt) up to the Nyquist frequency
+pi / dt; every function here serves continuous and sampled loops alike.
 """
 
 from __future__ import annotations
@@ -31,24 +33,29 @@ def db(x: float) -> float | None:
 
 
 class Loop:
-    """A square loop transfer L(s) = C_L (sI - A_L)^-1 B_L (strictly proper), evaluated by eigen-decomposition."""
+    """A square loop transfer L = C_L (sI - A_L)^-1 B_L (strictly proper), continuous (dt None) or sampled with
+    sample time dt in s (L(z), z = exp(j w dt))."""
 
-    def __init__(self, A: np.ndarray, B: np.ndarray, C: np.ndarray):
+    def __init__(self, A: np.ndarray, B: np.ndarray, C: np.ndarray, dt: float | None = None):
         self.A, self.B, self.C = A, B, C
         self.m = B.shape[1]
+        self.dt = dt
 
     def freq(self, w: np.ndarray | float) -> np.ndarray:
-        """L(jw) for each w: array (len(w), m, m)."""
+        """L at the frequencies w (rad/s): array (len(w), m, m)."""
         w = np.atleast_1d(np.asarray(w, dtype=float))
+        s = 1j * w if self.dt is None else np.exp(1j * w * self.dt)
         n = self.A.shape[0]
-        M = 1j * w[:, None, None] * np.eye(n)[None] - self.A[None]
+        M = s[:, None, None] * np.eye(n)[None] - self.A[None]
         X = np.linalg.solve(M, np.broadcast_to(self.B.astype(complex), (w.size,) + self.B.shape))
         return self.C[None] @ X
 
     def to_control(self):
         import control
 
-        return control.ss(self.A, self.B, self.C, np.zeros((self.m, self.m)))
+        D = np.zeros((self.m, self.m))
+        return control.ss(self.A, self.B, self.C, D) if self.dt is None else control.ss(self.A, self.B, self.C, D,
+                                                                                       self.dt)
 
 
 def state_feedback_loop(A: np.ndarray, B: np.ndarray, Kx: np.ndarray) -> Loop:
@@ -70,8 +77,10 @@ def output_feedback_loop(A: np.ndarray, B: np.ndarray, C: np.ndarray, Kx: np.nda
     return Loop(AL, BL, CL)
 
 
-def _grid() -> np.ndarray:
-    return np.logspace(math.log10(W_MIN), math.log10(W_MAX), N_GRID)
+def _grid(loop: Loop) -> np.ndarray:
+    """W_MIN to W_MAX for a continuous loop; W_MIN to the Nyquist frequency pi / dt for a sampled one."""
+    w_max = W_MAX if loop.dt is None else math.pi / loop.dt
+    return np.logspace(math.log10(W_MIN), math.log10(w_max), N_GRID)
 
 
 def _sigma_max_S_T(loop: Loop, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -105,14 +114,16 @@ def singular_value_margins(loop: Loop) -> dict:
     dict with gain_margin_db [lo, hi] (None for an infinite bound), phase_margin_deg, alpha, beta and the
     frequencies (rad/s) at which they occur.
     """
-    w = _grid()
+    w = _grid(loop)
     sS, sT = _sigma_max_S_T(loop, w)
     fS = lambda x: _sigma_max_S_T(loop, np.array([x]))[0][0]
     fT = lambda x: _sigma_max_S_T(loop, np.array([x]))[1][0]
     mS, wS = _refine_max(fS, w, sS)
     mT, wT = _refine_max(fT, w, sT)
-    # As w -> infinity, S -> I for a strictly proper loop: sigma_max(S) >= 1 in the limit.
-    return {**sv_margins_from_peaks(max(mS, 1.0), mT), "w_alpha_rad_s": wS, "w_beta_rad_s": wT}
+    if loop.dt is None:
+        # As w -> infinity, S -> I for a strictly proper loop: sigma_max(S) >= 1 in the limit.
+        mS = max(mS, 1.0)
+    return {**sv_margins_from_peaks(mS, mT), "w_alpha_rad_s": wS, "w_beta_rad_s": wT}
 
 
 def sv_margins_from_peaks(max_sigma_S: float, max_sigma_T: float) -> dict:
@@ -133,12 +144,14 @@ def _loop_at_a_time(loop: Loop, i: int) -> Loop:
     S_o = np.eye(loop.m)
     S_o[i, i] = 0.0
     Ai = loop.A - loop.B @ S_o @ loop.C
-    return Loop(Ai, loop.B[:, [i]], loop.C[[i], :])
+    return Loop(Ai, loop.B[:, [i]], loop.C[[i], :], loop.dt)
 
 
 def _siso_margins(loop: Loop) -> dict:
-    """Classical SISO margins from the frequency response: GM interval (phase crossovers), PM (gain crossovers)."""
-    w = _grid()
+    """Classical SISO margins from the frequency response: GM interval (phase crossovers), PM (gain crossovers).
+    Computed from the frequency response, not from python-control's polynomial roots, which are unreliable for
+    sampled loops with poles near z = 0."""
+    w = _grid(loop)
     Lw = loop.freq(w)[:, 0, 0]
     ph = np.unwrap(np.angle(Lw))
     mag = np.abs(Lw)
@@ -147,12 +160,18 @@ def _siso_margins(loop: Loop) -> dict:
     from scipy.optimize import brentq
 
     # Phase crossovers: Im L = 0 with Re L < 0 (L real negative: -1/L is the critical gain), including w = 0
-    # when L has no pole there (a finite negative DC gain bounds the gain reduction).
-    if abs(np.linalg.det(loop.A)) > 0.0 and np.linalg.cond(loop.A) < 1e12:
-        dc = float((-loop.C @ np.linalg.solve(loop.A, loop.B))[0, 0])
+    # when L has no pole there (a finite negative DC gain bounds the gain reduction) and, for a sampled loop, the
+    # Nyquist frequency, where L is real.
+    A0 = loop.A if loop.dt is None else loop.A - np.eye(loop.A.shape[0])      # pole at s = 0 or at z = 1
+    if abs(np.linalg.det(A0)) > 0.0 and np.linalg.cond(A0) < 1e12:
+        dc = float((-loop.C @ np.linalg.solve(A0, loop.B))[0, 0])
         if dc < 0.0:
             g = 1.0 / abs(dc)
             (upper if g > 1.0 else lower).append((g, 0.0))
+    if loop.dt is not None and abs(Lw[-1].imag) <= 1e-9 * abs(Lw[-1]) and Lw[-1].real < 0.0:
+        g = 1.0 / abs(Lw[-1].real)
+        if g < GM_INF:
+            (upper if g > 1.0 else lower).append((g, w[-1]))
     im = Lw.imag
     for k in range(w.size - 1):
         if im[k] == 0.0 or im[k] * im[k + 1] < 0.0:
@@ -189,31 +208,25 @@ def classical_margins(loop: Loop) -> dict:
     -------
     dict: per channel index (as str) the SISO margins; ``gain_margin_db`` / ``phase_margin_deg`` at the top
     level are the worst over channels; ``cross_check`` holds python-control's answer and the largest
-    disagreement (dB, deg).
+    disagreement (dB, deg), for a continuous loop only (None for a sampled one: python-control's margins of a
+    discrete loop come from polynomial roots, unreliable with poles near z = 0).
     """
-    import control
-
     channels = {}
     worst_lo, worst_hi, worst_pm = -math.inf, math.inf, math.inf
     max_dgm, max_dpm = 0.0, 0.0
     for i in range(loop.m):
         li = _loop_at_a_time(loop, i)
         mine = _siso_margins(li)
-        gm_all, pm_all, _, wpc, wgc, _ = control.stability_margins(li.to_control(), returnall=True)
-        gm_all = np.atleast_1d(gm_all)
-        pm_all = np.atleast_1d(pm_all)
-        ups = [g for g in gm_all if np.isfinite(g) and 1.0 < g < GM_INF]
-        los = [g for g in gm_all if np.isfinite(g) and 0.0 < g < 1.0]
-        pc = {"gain_margin_db": [db(max(los)) if los else None, db(min(ups)) if ups else None],
-              "phase_margin_deg": float(np.min(np.abs(pm_all))) if pm_all.size and np.all(np.isfinite(pm_all)) else None}
-        for a, b in zip(mine["gain_margin_db"], pc["gain_margin_db"]):
-            if a is not None and b is not None:
-                max_dgm = max(max_dgm, abs(a - b))
-            elif (a is None) != (b is None):
-                max_dgm = math.inf
-        if mine["phase_margin_deg"] is not None and pc["phase_margin_deg"] is not None:
-            max_dpm = max(max_dpm, abs(mine["phase_margin_deg"] - pc["phase_margin_deg"]))
-        mine["python_control"] = pc
+        if loop.dt is None:
+            pc = _python_control_margins(li)
+            for a, b in zip(mine["gain_margin_db"], pc["gain_margin_db"]):
+                if a is not None and b is not None:
+                    max_dgm = max(max_dgm, abs(a - b))
+                elif (a is None) != (b is None):
+                    max_dgm = math.inf
+            if mine["phase_margin_deg"] is not None and pc["phase_margin_deg"] is not None:
+                max_dpm = max(max_dpm, abs(mine["phase_margin_deg"] - pc["phase_margin_deg"]))
+            mine["python_control"] = pc
         channels[str(i)] = mine
         lo, hi = mine["gain_margin_db"]
         worst_lo = max(worst_lo, lo if lo is not None else -math.inf)
@@ -224,4 +237,18 @@ def classical_margins(loop: Loop) -> dict:
                                None if not np.isfinite(worst_hi) else worst_hi],
             "phase_margin_deg": None if not np.isfinite(worst_pm) else worst_pm,
             "channels": channels,
-            "cross_check": {"max_gain_margin_diff_db": max_dgm, "max_phase_margin_diff_deg": max_dpm}}
+            "cross_check": None if loop.dt is not None else {"max_gain_margin_diff_db": max_dgm,
+                                                                "max_phase_margin_diff_deg": max_dpm}}
+
+
+def _python_control_margins(loop: Loop) -> dict:
+    """python-control's stability_margins of a SISO loop, in the form of _siso_margins (the cross-check)."""
+    import control
+
+    gm_all, pm_all, _, _, _, _ = control.stability_margins(loop.to_control(), returnall=True)
+    gm_all = np.atleast_1d(gm_all)
+    pm_all = np.atleast_1d(pm_all)
+    ups = [g for g in gm_all if np.isfinite(g) and 1.0 < g < GM_INF]
+    los = [g for g in gm_all if np.isfinite(g) and 0.0 < g < 1.0]
+    return {"gain_margin_db": [db(max(los)) if los else None, db(min(ups)) if ups else None],
+            "phase_margin_deg": float(np.min(np.abs(pm_all))) if pm_all.size and np.all(np.isfinite(pm_all)) else None}

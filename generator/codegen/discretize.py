@@ -25,7 +25,7 @@ import numpy as np
 import scipy.linalg as sla
 
 from ..errors import CertificateError, DesignFileError
-from ..margins import sv_margins_from_peaks
+from ..margins import Loop, classical_margins, singular_value_margins
 
 
 @dataclass(frozen=True)
@@ -207,94 +207,28 @@ def closed_loop_continuous(d: DiscreteAxis) -> np.ndarray:
     return np.block([[d.Ap, d.Bp @ Ck], [Bk @ d.Cp, Ak]])
 
 
-def loop_at_input(d: DiscreteAxis) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def loop_at_input(d: DiscreteAxis) -> Loop:
     """Sampled loop (design plant by ZOH, discrete flight code) broken at the plant input, negative-feedback
-    convention: L = -K P, as (A, B, C, D)."""
+    convention: L = -K P (strictly proper: the ZOH plant has no feedthrough)."""
     Ak, Bk, Ck, Dk = _controller_ss(d, True)
     Pa, Pb = zoh(d.Ap, d.Bp, d.T)
     n_p = d.n_p
     A = np.block([[Pa, np.zeros((n_p, Ak.shape[0]))], [Bk @ d.Cp, Ak]])
     B = np.vstack([Pb, np.zeros((Ak.shape[0], d.m))])
     Cl = -np.hstack([Dk @ d.Cp, Ck])
-    return A, B, Cl, np.zeros((d.m, d.m))
-
-
-def _freq(A, B, C, D, s: np.ndarray) -> np.ndarray:
-    n = A.shape[0]
-    M = s[:, None, None] * np.eye(n)[None] - A[None]
-    X = np.linalg.solve(M, np.broadcast_to(B.astype(complex), (s.size,) + B.shape))
-    return C[None] @ X + D[None]
-
-
-def _sv_margins(Lw: np.ndarray) -> dict:
-    """The paper's singular-value margins (docs/paper.md, "Which margins") of L on a frequency grid: the peaks of
-    sigma_max(S) and sigma_max(T) into the design's formula (generator.margins)."""
-    S = np.linalg.inv(np.eye(Lw.shape[1])[None] + Lw)
-    peak = lambda M: float(np.max(np.linalg.svd(M, compute_uv=False)[:, 0]))
-    mg = sv_margins_from_peaks(peak(S), peak(Lw @ S))
-    return {"gain_margin_db": mg["gain_margin_db"], "phase_margin_deg": mg["phase_margin_deg"]}
-
-
-def _siso_margins(f, w: np.ndarray) -> dict:
-    """Classical margins of a SISO loop L = f(w) (complex) on a grid, refined by root finding.
-
-    Gain margin interval from the phase crossovers (Im L = 0, Re L < 0: the gains 1/|L| that destabilise),
-    phase margin from the gain crossovers (|L| = 1). Computed from the frequency response because
-    python-control's polynomial root finding is unreliable for discrete loops with poles near z = 0.
-    """
-    from scipy.optimize import brentq
-
-    Lw = f(w)
-    lower, upper, pms = [], [], []
-    im = Lw.imag
-    for k in range(w.size - 1):
-        if im[k] * im[k + 1] < 0.0:
-            wc = brentq(lambda x: f(np.array([x]))[0].imag, w[k], w[k + 1], xtol=1e-12)
-            val = f(np.array([wc]))[0]
-            if val.real < 0.0:
-                g = 1.0 / abs(val.real)
-                (upper if g > 1.0 else lower).append(g)
-    if abs(im[-1]) <= 1e-9 * abs(Lw[-1]) and Lw[-1].real < 0.0:      # Nyquist of a discrete loop: L is real
-        g = 1.0 / abs(Lw[-1].real)
-        (upper if g > 1.0 else lower).append(g)
-    lm = np.log(np.abs(Lw))
-    for k in range(w.size - 1):
-        if lm[k] * lm[k + 1] < 0.0:
-            wc = brentq(lambda x: math.log(abs(f(np.array([x]))[0])), w[k], w[k + 1], xtol=1e-12)
-            val = f(np.array([wc]))[0]
-            pms.append(abs((math.degrees(math.atan2(val.imag, val.real)) + 360.0) % 360.0 - 180.0))
-    db = lambda g: 20.0 * math.log10(g)
-    return {"gain_margin_db": [db(max(lower)) if lower else None, db(min(upper)) if upper else None],
-            "phase_margin_deg": min(pms) if pms else None}
-
-
-def _classical(A, B, C, D, w, dt: float) -> dict:
-    """Loop-at-a-time classical margins (each input loop broken, the others closed), worst over channels."""
-    m = B.shape[1]
-    lo, hi, pm = [], [], []
-    for i in range(m):
-        So = np.eye(m)
-        So[i, i] = 0.0
-        Ai = A - B @ So @ C
-        Bi, Ci, Di = B[:, [i]], C[[i], :], D[[i]][:, [i]]
-        r = _siso_margins(lambda x: _freq(Ai, Bi, Ci, Di, np.exp(1j * np.asarray(x) * dt))[:, 0, 0], w)
-        lo.append(r["gain_margin_db"][0])
-        hi.append(r["gain_margin_db"][1])
-        pm.append(r["phase_margin_deg"])
-    worst = lambda vals, pick: None if all(v is None for v in vals) else pick(v for v in vals if v is not None)
-    return {"gain_margin_db": [worst(lo, max), worst(hi, min)], "phase_margin_deg": worst(pm, min)}
+    return Loop(A, B, Cl, dt=d.T)
 
 
 def margins(d: DiscreteAxis) -> dict:
     """Margins at the plant input: the design's continuous output-feedback compensator (from the design
-    object, never recomputed here) against the discrete flight code on the sampled plant, up to 0.9 of
-    Nyquist for the singular values; the difference is what discretisation costs."""
-    wN = math.pi / d.T
-    Ad, Bd, Cd, Dd = loop_at_input(d)
-    Ld = _freq(Ad, Bd, Cd, Dd, np.exp(1j * np.logspace(-3, math.log10(0.9 * wN), 1500) * d.T))
+    object, never recomputed here) against the discrete flight code on the sampled plant, by the same
+    functions as the design's (generator.margins) with the sample time; the difference is what discretisation
+    costs."""
+    loop = loop_at_input(d)
+    pick = lambda mg: {"gain_margin_db": mg["gain_margin_db"], "phase_margin_deg": mg["phase_margin_deg"]}
     return {"continuous": d.margins_continuous,
-            "discrete": {"singular_value": _sv_margins(Ld),
-                         "classical": _classical(Ad, Bd, Cd, Dd, np.linspace(1e-3, wN, 20000), d.T)}}
+            "discrete": {"singular_value": pick(singular_value_margins(loop)),
+                         "classical": pick(classical_margins(loop))}}
 
 
 @dataclass(frozen=True)
