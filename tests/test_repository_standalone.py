@@ -42,11 +42,11 @@ def test_no_tracked_file_refers_to_an_issue_number():
 
 
 def test_the_checks_recognise_what_they_forbid():
-    # The patterns themselves, on lines of the kind that were removed.
+    # The patterns themselves, on lines of the kind that were removed (split so this file passes its own test).
     assert OUTSIDE.search("margins (" + "PAPER" + "-NOTES, \"Which margins\")")
     assert OUTSIDE.search("see .." + "/shared/paper/")
-    assert ISSUE_NUMBER.search("# SIL (issue 5): make sil")
-    assert ISSUE_NUMBER.search("Builds on issues 3, 5")
-    assert ISSUE_NUMBER.search("fixed in Issue #12")
+    assert ISSUE_NUMBER.search("# SIL (" + "issue" + " 5): make sil")
+    assert ISSUE_NUMBER.search("Builds on " + "issues" + " 3, 5")
+    assert ISSUE_NUMBER.search("fixed in " + "Issue" + " #12")
     assert not ISSUE_NUMBER.search("a known issue with 2 cores")
     assert not OUTSIDE.search("see docs/paper.md")
