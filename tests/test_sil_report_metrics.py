@@ -17,12 +17,15 @@ DT = 1e-4
 RAD = math.pi / 180.0
 
 
-def _result(t, phi_deg, setpoints, band_pct=5.0, diverged=False, theta=(0.0, 0.0)):
+def _result(t, phi_deg, setpoints, band_pct=5.0, diverged=False, theta=(0.0, 0.0), q_deg_s=None):
     phi_cmd = np.zeros_like(t)
+    q_cmd = np.zeros_like(t)
     for sp in setpoints:
         phi_cmd[t >= sp.t_s] = sp.phi_deg
+        q_cmd[t >= sp.t_s] = sp.q_deg_s
     zeros = np.zeros_like(t)
-    traces = {"t": t, "phi": phi_deg * RAD, "phi_cmd": phi_cmd * RAD, "q": zeros,
+    q = zeros if q_deg_s is None else q_deg_s * RAD
+    traces = {"t": t, "phi": phi_deg * RAD, "phi_cmd": phi_cmd * RAD, "q": q, "q_cmd": q_cmd * RAD,
               "pos_elev": zeros + 1.5, "pos_ail": -2.5 + zeros, "pos_rud": zeros,
               "rate_elev": zeros, "rate_ail": zeros + 4.0, "rate_rud": zeros}
     sc = SimpleNamespace(name="synthetic", setpoints=tuple(setpoints), settle_band_pct=band_pct)
@@ -43,6 +46,19 @@ def test_first_order_step_has_no_overshoot_and_settles_at_tau_ln_20():
     ms = amp ** 2 * tau / 2.0 * (1.0 - math.exp(-2.0 * (T - t0) / tau)) / T
     assert m["phi_rmse_deg"] == pytest.approx(math.sqrt(ms), rel=1e-3)
     assert m["max_surface_deg"] == 2.5 and m["max_surface_rate_deg_s"] == 4.0
+
+
+def test_a_pitch_rate_step_has_its_own_overshoot_settling_and_rms_error():
+    """A first-order q step (no roll step): the q metrics follow the closed form, the roll ones stay empty."""
+    tau, t0, amp, T = 0.2, 0.5, 3.0, 4.0
+    t = np.arange(0.0, T + DT / 2, DT)
+    q = np.where(t >= t0, amp * (1.0 - np.exp(-(t - t0) / tau)), 0.0)
+    m = report.metrics(_result(t, np.zeros_like(t), [Setpoint(0.0, 0.0, 0.0), Setpoint(t0, 0.0, amp)], q_deg_s=q))
+    assert m["q_overshoot_pct"] == 0.0
+    assert m["q_settle_time_s"] == pytest.approx(tau * math.log(20.0), abs=2 * DT)
+    ms = amp ** 2 * tau / 2.0 * (1.0 - math.exp(-2.0 * (T - t0) / tau)) / T
+    assert m["q_rmse_deg_s"] == pytest.approx(math.sqrt(ms), rel=1e-3)
+    assert m["phi_overshoot_pct"] == 0.0 and m["settle_time_s"] is None and m["phi_rmse_deg"] == 0.0
 
 
 def test_underdamped_step_overshoot_matches_the_second_order_closed_form():
