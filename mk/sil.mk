@@ -25,3 +25,11 @@ sil-process: setup-sil
 sil-variants: setup-sil
 	$(CRMGEN) sil run $(sort $(wildcard scenarios/variants/*.toml)) --design $(SIL_DESIGN) --numeric float32 \
 	    --out $(SIL_OUT)/variants
+
+# JSBSim's F-16 at Mach 0.6, 15,000 ft (vehicles/f16_m06_15kft.toml, from `crmgen linearize --fdm jsbsim`):
+# nominal roll and pitch-rate steps, the uncertain aircraft (baseline, adaptive) and the edge of its trim.
+F16_DESIGN ?= vehicles/f16_m06_15kft.toml
+.PHONY: sil-f16
+sil-f16: setup-sil
+	$(CRMGEN) sil run $(sort $(wildcard scenarios/f16/*.toml)) --design $(F16_DESIGN) --numeric float32 \
+	    --out $(SIL_OUT)/f16

@@ -26,6 +26,8 @@ import numpy as np
 from .common import DESIGN, NUMERICS, OUT, ROOT, VerifyError, codegen, locked, manifest, rel
 
 FAULT_DIR = ROOT / "scenarios" / "faults"
+#: Fault scenarios of other aircraft, each naming the design it flies (``design``): the F-16 of JSBSim.
+OTHER_FAULT_DIRS = (ROOT / "scenarios" / "f16" / "faults",)
 SIL_OUT = ROOT / "build" / "sil"
 
 
@@ -184,17 +186,23 @@ def campaign(numerics=NUMERICS, drift_numerics=NUMERICS, names=None, drift_s: fl
     from sil import faults
 
     files = sorted([*FAULT_DIR.glob("f*.toml"), *FAULT_DIR.glob("d*.toml")])   # base_*.toml are base flights
+    files += sorted(f for d in OTHER_FAULT_DIRS for f in d.glob("*.toml"))
     if names:
         files = [f for f in files if f.stem in names]
     scen = [faults.load(f) for f in files]
     bounds = theta_bounds(design)
     rows, drift = [], []
     for numeric in numerics:
-        b = _build(numeric, design)
+        builds = {}
         refs = {}
         for fs in scen:
             if not fs.faults:
                 continue
+            # a scenario naming its own design (another aircraft) flies that design, built in a folder of its own
+            own = Path(fs.design) if fs.design else None
+            if own not in builds:
+                builds[own] = _build(numeric, own, OUT / own.stem) if own else _build(numeric, design)
+            b = builds[own]
             dur = short_duration(fs) if short else fs.duration_s
             key = (fs.base.path, dur)
             if key not in refs:
@@ -231,7 +239,8 @@ def report(rows, drift, path: Path) -> str:
         frozen = (f"yes ({r.fault_steps} refused steps, Theta moved on 0)" if r.fault_steps and
                   not r.theta_moved_on_fault else (f"NO ({r.theta_moved_on_fault} of {r.fault_steps})"
                                                     if r.theta_moved_on_fault else "n/a (no input refused)"))
-        L.append(f"| {r.scenario.name} | {r.numeric} | {_fault_text(r.scenario)} | {_detected_text(r)} | {outcome} "
+        name = r.scenario.name + (f" ({rel(Path(r.scenario.design))})" if r.scenario.design else "")
+        L.append(f"| {name} | {r.numeric} | {_fault_text(r.scenario)} | {_detected_text(r)} | {outcome} "
                  f"| {r.worst_phi_err_deg:.3g} / {r.worst_q_err_deg_s:.3g} | {dev[0]:.3g} / {dev[1]:.3g} | "
                  f"{r.nonfinite_cmd} / {r.limit_violations} | {frozen} | "
                  f"{'complete' if r.logs_complete else 'INCOMPLETE'} | {'ok' if not bad else 'FAIL: ' + '; '.join(bad)} |")
