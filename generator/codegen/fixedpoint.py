@@ -8,8 +8,12 @@ S is the largest shift for which every coefficient fits int32 and the accumulato
 Ranges (proven bounds on |x|), from the declared input ranges:
 * dy: the span of each measurement range (y and its trim both inside the declared range);
 * z_cmd, u_prev: their declared ranges; x_e: the integrator clamp (plus one step before the clamp);
-* x_m: the l1 norm of the discrete CRM (x_m+ = A_mm x_m + B_w w, w = [x_e; z_cmd; dy; v]) applied to
-  the bounds of w: exact for independent inputs, evaluated as a finite sum plus a geometric tail bound;
+* x_m: the smallest box invariant under one step in interval arithmetic: b = |A_mm| b + |B_w| wmax for
+  x_m+ = A_mm x_m + B_w w, w = [x_e; z_cmd; dy; v], i.e. b = (I - |A_mm|)^-1 |B_w| wmax, which exists when the
+  spectral radius of |A_mm| is below 1. A state in that box stays in it for every admissible input, which is
+  what a one-step proof (Frama-C Eva) can carry from step to step. It contains the l1 bound (the states
+  reachable from x_m = 0: sum_k |A^k B_w| wmax, a finite sum plus a geometric tail bound), which is used
+  instead, with a note, for a design with no invariant box (rho(|A_mm|) >= 1);
 * e_y, s, g, v: interval bounds of their rows; Theta: the projection bound theta_max.
 The x_m bound is then re-proven with the quantisation of its rows (rounding and coefficient errors) as an
 extra bounded disturbance, and must still fit the chosen format. Every format keeps one guard bit.
@@ -70,6 +74,19 @@ def l1_series(A: np.ndarray, B: np.ndarray, tol: float = 1e-12, block: int = 256
     raise CrmgenError("range analysis: the discrete CRM does not decay (is it stable?)")
 
 
+def invariant_box(A: np.ndarray, B: np.ndarray, w: np.ndarray) -> np.ndarray | None:
+    """The smallest box |x| <= b that one step x+ = A x + B w maps into itself in interval arithmetic for every
+    |w_j| <= w_j: b = |A| b + |B| w, so b = (I - |A|)^-1 |B| w = sum_k |A|^k |B| w. None if the spectral radius
+    of |A| is not below 1 (then no box is invariant under interval arithmetic in these coordinates)."""
+    absA = np.abs(A)
+    if not np.all(np.isfinite(absA)) or float(np.max(np.abs(np.linalg.eigvals(absA)))) >= 1.0 - 1e-12:
+        return None
+    b = np.linalg.solve(np.eye(A.shape[0]) - absA, np.abs(B) @ w)
+    if np.any(b < 0.0) or np.any(absA @ b + np.abs(B) @ w > b * (1.0 + 1e-9)):
+        return None                         # (I - |A|) too badly conditioned to solve reliably
+    return b
+
+
 def l1_bound(S: np.ndarray, w: np.ndarray, q: float) -> np.ndarray:
     """Upper bounds on |x_i| for x+ = A x + B w, x0 = 0, |w_j| <= w_j, from S = sum_{k<K} |A^k B| (l1_series):
     S w plus the tail, bounded by a geometric series in q = ||A^K||_inf < 1 over the head's largest entry."""
@@ -107,6 +124,7 @@ class Formats:
     u_theta_shift: list[list[int]]      # control law: (Theta_ij xn_i) >> shift[j][i] lands in u_j's accumulator
     ints: dict[str, list[int]]          # integer constants: limits, clamps, theta_max, deadzone^2
     xm_err: list[float] = field(default_factory=list)   # proven |x_m fixed - x_m exact| bound per state
+    xc_invariant: bool = False          # the x_m bounds form a box that one step maps into itself
     notes: list[str] = field(default_factory=list)
 
     # -- reporting -------------------------------------------------------------------------------------
@@ -162,41 +180,52 @@ class Formats:
             "u_rows": [{"j": j, "acc": _c_sum(r.terms), "shift": r.shift,
                         "theta_terms": [{"i": i, "shift": self.u_theta_shift[j][i]} for i in range(n)]}
                        for j, r in enumerate(self.rows["u"])],
-            "theta_frac": self.theta_frac,
+            "theta_q": f"Q{31 - self.theta_frac}.{self.theta_frac}",
         }
 
-def _row(out: tuple[str, int], coefs: list[tuple[float, tuple[str, int]]], frac: dict, bound: dict,
-         f_out: int) -> Row:
-    terms = [(c, ref) for c, ref in coefs if c != 0.0]
-    if not terms:
-        return Row(out=out, terms=[], shift=1, coef_err=0.0)
-    s_coef = min(math.floor(math.log2(I32 / abs(c))) - f_out + frac[ref[0]][ref[1]] for c, ref in terms)
-    acc_bound = sum(abs(c) * (bound[ref[0]][ref[1]] + 2.0 ** -frac[ref[0]][ref[1]]) for c, ref in terms)
+def _acc_shift(terms: list[tuple[float, tuple[str, int]]], frac: dict, bound: dict, f_out: int,
+               extra_bound: float = 0.0, cap: int = 62) -> int:
+    """The largest accumulator shift S of a row out = sum_j c_j x_j in the format F_out + S: every integer
+    coefficient round(c_j 2^(F_out + S - F_j)) fits int32, and the accumulator, bounded by
+    sum_j |c_j| (|x_j| + 1 LSB) + extra_bound, fits int64 with a guard bit; at most ``cap``."""
+    fx = lambda ref: frac[ref[0]][ref[1]]
+    s_coef = min((math.floor(math.log2(I32 / abs(c))) - f_out + fx(ref) for c, ref in terms), default=62)
+    acc_bound = sum(abs(c) * (bound[ref[0]][ref[1]] + 2.0 ** -fx(ref)) for c, ref in terms) + extra_bound
     s_acc = 61 - f_out - math.ceil(math.log2(max(acc_bound, 2.0 ** -60)))
-    S = min(s_coef, s_acc, 62)
+    return min(s_coef, s_acc, cap, 62)
+
+
+def _row(out: tuple[str, int], coefs: list[tuple[float, tuple[str, int]]], frac: dict, bound: dict,
+         f_out: int, extra_bound: float = 0.0, cap: int = 62, fine: bool = True, what: str = "row") -> Row:
+    """Shift and quantise one linear row (every fixed-point row of the step goes through here).
+
+    ``extra_bound`` enlarges the accumulator's bound and ``cap`` limits its shift, for terms added outside the
+    coefficient list (the control law's Theta products); ``fine`` allows the second accumulator for small
+    coefficients (see Row)."""
+    terms = [(float(c), ref) for c, ref in coefs if c != 0.0]
+    if not terms and extra_bound == 0.0:
+        return Row(out=out, terms=[], shift=1, coef_err=0.0)
+    S = _acc_shift(terms, frac, bound, f_out, extra_bound, cap)
     if S < 1:
-        raise CrmgenError(f"fixed point: row {out[0]}[{out[1]}] has no valid accumulator shift (S = {S})")
-    cmax = max(abs(c) for c, _ in terms)
+        raise CrmgenError(f"fixed point: {what} {out[0]}[{out[1]}] has no valid accumulator shift (S = {S})")
+    cmax = max((abs(c) for c, _ in terms), default=1.0)
     fx = lambda ref: frac[ref[0]][ref[1]]
     # Small coefficients (fewer than 20 significant bits at this shift) go to a second accumulator with a
     # larger shift, if that gains at least 4 bits.
-    small = [(c, ref) for c, ref in terms if abs(c) * 2.0 ** (f_out + S - fx(ref)) < 2.0 ** 20]
+    small = [(c, ref) for c, ref in terms if abs(c) * 2.0 ** (f_out + S - fx(ref)) < 2.0 ** 20] if fine else []
     fine_shift = 0
     if small:
-        s2_coef = min(math.floor(math.log2(I32 / abs(c))) - f_out + fx(ref) for c, ref in small)
-        b2 = sum(abs(c) * (bound[ref[0]][ref[1]] + 2.0 ** -fx(ref)) for c, ref in small)
-        s2_acc = 61 - f_out - math.ceil(math.log2(max(b2, 2.0 ** -60)))
-        S2 = min(s2_coef, s2_acc, 62)
+        S2 = _acc_shift(small, frac, bound, f_out)
         fine_shift = S2 - S if S2 - S >= 4 else 0
     small_refs = {ref for _, ref in small} if fine_shift else set()
-    ints, fine, err = [], [], 0.0
+    ints, fine_terms, err = [], [], 0.0
     for c, ref in terms:
         e = f_out + S - fx(ref) + (fine_shift if ref in small_refs else 0)
         ci = int(round(c * 2.0 ** e))
         if ci != 0:
-            (fine if ref in small_refs else ints).append((ci, ref))
+            (fine_terms if ref in small_refs else ints).append((ci, ref))
         err = max(err, abs(ci * 2.0 ** -e - c) / cmax)
-    return Row(out=out, terms=ints, shift=S, coef_err=err, fine=fine, fine_shift=fine_shift)
+    return Row(out=out, terms=ints, shift=S, coef_err=err, fine=fine_terms, fine_shift=fine_shift)
 
 
 def analyse(d: DiscreteAxis, st: Step | None = None) -> Formats:
@@ -223,12 +252,15 @@ def analyse(d: DiscreteAxis, st: Step | None = None) -> Formats:
     # x_e: clamp, and one step beyond it before the clamp acts.
     Bxe = d.xe_max + d.T * Bv
     B["xe"], F["xe"] = Bxe.tolist(), [frac_for(b) for b in Bxe]
-    # x_m: l1 bound of the CRM rows of the step.
+    # x_m: the box invariant under one step (interval arithmetic), else the l1 bound of the CRM rows.
     Amm = st.M[:n, :n]
     Bw = st.M[:n, n:]
     wmax = np.concatenate([Bxe, z_abs, span, Bv])
     SB, SA, q_tail = l1_series(Amm, Bw)     # one pass serves the bounds below and the quantisation ones
-    Bxm = l1_bound(SB, wmax, q_tail) * (1.0 + 1e-6)
+    Bxm_l1 = l1_bound(SB, wmax, q_tail) * (1.0 + 1e-6)
+    Binv = invariant_box(Amm, Bw, wmax)
+    invariant = Binv is not None
+    Bxm = np.maximum(Binv * (1.0 + 1e-6), Bxm_l1) if invariant else Bxm_l1
     B["xm"], F["xm"] = Bxm.tolist(), [frac_for(b) for b in Bxm]
     yfull = np.concatenate([span, Bxe])
     Bey = yfull + np.abs(st.Cy) @ Bxm
@@ -282,6 +314,11 @@ def analyse(d: DiscreteAxis, st: Step | None = None) -> Formats:
             err += 2.0 ** -(e + 1) * B[ref[0]][ref[1]]         # half an LSB of the integer coefficient
         dist[i] = 2.0 ** -(F["xc"][i] + 1) + err              # + the row's own rounding
     Bxm_q = l1_bound(np.hstack([SB, SA]), np.concatenate([wmax, dist]), q_tail) * (1.0 + 1e-6)
+    if invariant:
+        Binv_q = invariant_box(Amm, np.hstack([Bw, np.eye(n)]), np.concatenate([wmax, dist]))
+        invariant = Binv_q is not None
+        if invariant:
+            Bxm_q = np.maximum(Binv_q * (1.0 + 1e-6), Bxm_q)
     for i in range(n):
         if Bxm_q[i] * 2.0 ** F["xm"][i] >= 2.0 ** 31:
             raise CrmgenError(f"fixed point: x_m[{i}] bound {Bxm_q[i]:.6g} with quantisation exceeds its format "
@@ -310,7 +347,7 @@ def analyse(d: DiscreteAxis, st: Step | None = None) -> Formats:
     }
     ints["theta_max_sq"] = [ints["theta_max"][0] ** 2]
     fm = Formats(frac=F, bound=B, rows=rows, theta_frac=ftheta, theta_shift=theta_shift,
-                 u_theta_shift=u_theta_shift, ints=ints, xm_err=xm_err)
+                 u_theta_shift=u_theta_shift, ints=ints, xm_err=xm_err, xc_invariant=invariant)
     worst = max(r.coef_err for rs in rows.values() for r in rs)
     typical = 0.1 * float(np.max(Bxm[: d.n])) * d.T * float(np.max(np.abs(np.diag(d.gamma))))
     fm.notes = [
@@ -319,6 +356,10 @@ def analyse(d: DiscreteAxis, st: Step | None = None) -> Formats:
         f"fixed point: largest relative coefficient quantisation error {worst:.3g} (of the row's largest); "
         f"x_m rounding error (CRM rows, given their inputs) within [{', '.join(f'{e:.2g}' for e in xm_err)}]",
         f"fixed point: formats y Q{31 - fy}.{fy}, z_cmd Q{31 - fz}.{fz}, u Q{31 - fu}.{fu}, Theta Q{31 - ftheta}.{ftheta}",
+        (f"fixed point: x_m box invariant under the step (rho(|A_mm|) < 1), {np.max(Bxm_q / Bxm_l1):.3g} x the "
+         "states reachable from 0 at most" if invariant else
+         "fixed point: no box is invariant under the step's interval arithmetic (rho(|A_mm|) >= 1): x_m bound "
+         "from the states reachable from x_m = 0 (a one-step proof cannot carry it from step to step)"),
     ]
     return fm
 
@@ -331,25 +372,13 @@ def _control_row(j: int, kx: np.ndarray, F: dict, B: dict, fu: int, ftheta: int,
     sum |Kx_ij| |xn_i| + theta_max ||xn||_2 below 2^61.
     """
     n = kx.size
-    terms = [(float(c), ("xn", i)) for i, c in enumerate(kx) if c != 0.0]
-    s_coef = min((math.floor(math.log2(I32 / abs(c))) - fu + F["xm"][ref[1]] for c, ref in terms), default=62)
-    s_theta = min(ftheta + F["xm"][i] - fu for i in range(n))
     xm_b = np.array(B["xm"])
-    acc_bound = sum(abs(c) * (xm_b[ref[1]] + 2.0 ** -F["xm"][ref[1]]) for c, ref in terms) + \
-        theta_max * float(np.linalg.norm(xm_b + 2.0 ** -np.array(F["xm"], dtype=float))) + n
-    s_acc = 61 - fu - math.ceil(math.log2(acc_bound))
-    S = min(s_coef, s_theta, s_acc, 62)
-    if S < 1:
-        raise CrmgenError(f"fixed point: control-law row u[{j}] has no valid accumulator shift (S = {S})")
-    ints, err = [], 0.0
-    cmax = max((abs(c) for c, _ in terms), default=1.0)
-    for c, ref in terms:
-        e = fu + S - F["xm"][ref[1]]
-        ci = int(round(c * 2.0 ** e))
-        if ci != 0:
-            ints.append((ci, ref))
-        err = max(err, abs(ci * 2.0 ** -e - c) / cmax)
-    return Row(out=("u", j), terms=ints, shift=S, coef_err=err)
+    theta_bound = theta_max * float(np.linalg.norm(xm_b + 2.0 ** -np.array(F["xm"], dtype=float))) + n
+    s_theta = min(ftheta + F["xm"][i] - fu for i in range(n))
+    # xn[i] for i < n is x_m[i]: the same format and bound.
+    xm = {"xn": F["xm"]}, {"xn": B["xm"]}
+    return _row(("u", j), [(c, ("xn", i)) for i, c in enumerate(kx)], xm[0], xm[1], fu, extra_bound=theta_bound,
+                cap=s_theta, fine=False, what="control-law row")
 
 
 _C_NAMES = {"dy": "dy[{i}]", "zc": "zc[{i}]", "u_prev": "ctl->u_prev[{i}]", "xc": "ctl->xc[{i}]", "v": "v[{i}]",
