@@ -17,9 +17,9 @@ def f16():
     return plant
 
 
-def jsbsim_own_trim_of_the_unmodified_f16():
-    """JSBSim's F-16 as installed (its own flight control), gear up, trimmed by JSBSim: the independent
-    reference (JSBSim's default is gear down: fcs/gear-pos-norm = 1)."""
+def jsbsim_own_trim_of_the_unmodified_f16(gear: float = 1.0):
+    """JSBSim's F-16 as installed (its own flight control), trimmed by JSBSim: the independent reference
+    (``gear``: JSBSim's default is down, gear/gear-pos-norm = 1)."""
     import jsbsim
 
     from sil.jsbsim.quiet import quiet
@@ -32,8 +32,8 @@ def jsbsim_own_trim_of_the_unmodified_f16():
         fdm["ic/h-sl-ft"] = 15000.0
         fdm["ic/mach"] = 0.6
         fdm.set_dt(1.0 / 400.0)
-        fdm["gear/gear-cmd-norm"] = 0.0
-        fdm["gear/gear-pos-norm"] = 0.0
+        fdm["gear/gear-cmd-norm"] = gear
+        fdm["gear/gear-pos-norm"] = gear
         fdm.run_ic()
         fdm["propulsion/set-running"] = -1
         fdm.run()
@@ -58,8 +58,22 @@ def test_trim_matches_jsbsims_own_trim_of_the_unmodified_aircraft(f16):
     assert tp.alpha_deg == pytest.approx(ref["alpha_deg"], abs=1e-3)
     assert tp.surfaces_deg[0] == pytest.approx(ref["elevator_deg"], abs=1e-3)
     assert tp.throttle_cmd == pytest.approx(ref["throttle"], abs=1e-4)
-    assert ref["gear"] == 0.0
-    assert tp.alpha_deg == pytest.approx(1.946, abs=0.001) and tp.surfaces_deg[0] == pytest.approx(-1.188, abs=0.001)
+    assert ref["gear"] == 1.0 and f16.fdm["gear/gear-pos-norm"] == 1.0
+    assert tp.alpha_deg == pytest.approx(1.94, abs=0.01) and tp.surfaces_deg[0] == pytest.approx(-1.1, abs=0.01)
+    assert f16.fdm["fcs/throttle-pos-norm"] == pytest.approx(0.71, abs=0.01)
+
+
+def test_retracted_gear_matches_jsbsims_gear_up_trim_and_sheds_the_gears_drag(f16):
+    ref = jsbsim_own_trim_of_the_unmodified_f16(gear=0.0)
+    plant = JsbsimPlant("f16", retract_gear=True)
+    plant.trim(0.6, 15000.0)
+    tp = plant.trim_point
+    assert ref["gear"] == 0.0 and plant.fdm["gear/gear-pos-norm"] == 0.0
+    assert tp.alpha_deg == pytest.approx(ref["alpha_deg"], abs=1e-3)
+    assert tp.surfaces_deg[0] == pytest.approx(ref["elevator_deg"], abs=1e-3)
+    assert tp.throttle_cmd == pytest.approx(ref["throttle"], abs=1e-4)
+    assert plant.fdm["aero/coefficient/CDgear"] == 0.0 < f16.fdm["aero/coefficient/CDgear"]
+    assert plant.fdm["propulsion/engine/thrust-lbs"] < 0.6 * f16.fdm["propulsion/engine/thrust-lbs"]
 
 
 def test_newton_trim_finds_the_same_point_where_jsbsims_trim_is_not_used(monkeypatch, f16):

@@ -10,9 +10,10 @@ The aircraft flown is a generated copy (aircraft.py) whose flight control passes
 rate-limited actuators to the surfaces. JSBSim integrates at ``rate_hz`` (a whole multiple of the flight-code
 rate; default 400 Hz, one step per frame) with Adams-Bashforth 2 for the rates and the positions (INTEGRATORS):
 at 400 Hz its small-input responses match the linearisation (tests/test_jsbsim_linearize.py). The fuel is frozen
-(mass and CG stay those of the trim for the whole run), the engines run at the steady state of the throttle and
-a retractable gear is up. Two fresh plants given the same calls give the same numbers bit for bit; a plant
-initialised again after flying starts from the same state to rounding (docs/jsbsim-plant.md).
+(mass and CG stay those of the trim for the whole run) and the engines run at the steady state of the throttle;
+the gear is where JSBSim initialises it (down) unless ``retract_gear``. Two fresh plants given the same calls
+give the same numbers bit for bit; a plant initialised again after flying starts from the same state to rounding
+(docs/jsbsim-plant.md).
 """
 
 from __future__ import annotations
@@ -133,7 +134,7 @@ class JsbsimPlant:
     def __init__(self, aircraft: str = "f16", aircraft_dir: str | os.PathLike | None = None,
                  uncertainty: "JsbsimUncertainty | Mapping[str, float] | None" = None, rate_hz: float = RATE_HZ,
                  cache_dir: str | os.PathLike | None = None, fallback_limit_deg: float = 25.0,
-                 fallback_rate_deg_s: float = 60.0, gamma_deg: float = 0.0):
+                 fallback_rate_deg_s: float = 60.0, gamma_deg: float = 0.0, retract_gear: bool = False):
         import jsbsim
 
         if not (isinstance(rate_hz, (int, float)) and math.isfinite(rate_hz) and rate_hz > 0.0):
@@ -144,11 +145,18 @@ class JsbsimPlant:
             raise acft.AircraftError(str(exc)) from None
         self.aircraft = aircraft
         self.gamma_deg = float(gamma_deg)
+        if not isinstance(retract_gear, bool):
+            raise acft.AircraftError(f"retract_gear: expected true or false, got {retract_gear!r}")
         self.aircraft_dir = None if aircraft_dir is None else str(aircraft_dir)
         self.copy = acft.build(aircraft, default_cache_dir() if cache_dir is None else cache_dir, aircraft_dir,
                                acft.Knobs(cg_shift_ft=self.uncertainty.cg_shift_ft,
                                           mass_scale=self.uncertainty.mass_scale),
                                fallback_limit_deg, fallback_rate_deg_s)
+        if retract_gear and not self.copy.gear_retractable:
+            raise acft.AircraftError(f"aircraft {aircraft!r}: retract_gear, but its gear is not retractable")
+        # JSBSim initialises every gear down, and so does the plant unless told (docs/jsbsim-plant.md: on the
+        # F-16 at Mach 0.6, 15,000 ft the gear's drag is almost half the drag; the design axes barely move).
+        self.retract_gear = retract_gear
         self.model = f"jsbsim:{aircraft}"
         self.surfaces = {s.name: s for s in self.copy.surfaces}
         self.limits_deg = tuple(self.surfaces[n].position_limit_deg for n in SURFACES)
@@ -244,7 +252,7 @@ class JsbsimPlant:
                 fdm[p] = 0.0
         for i in range(self.n_engines):
             fdm[f"fcs/throttle-cmd-norm[{i}]"] = throttle_cmd
-        if self.copy.gear_retractable:         # clean: JSBSim's default is gear down (fcs/gear-pos-norm = 1)
+        if self.retract_gear:                  # JSBSim initialises the gear down (gear/gear-pos-norm = 1)
             fdm["gear/gear-cmd-norm"] = 0.0
             fdm["gear/gear-pos-norm"] = 0.0
         for k in IC_KEYS:                      # attitude before the body velocities, which keep alpha, beta
