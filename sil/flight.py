@@ -161,6 +161,14 @@ def flight_condition(manifest: dict) -> tuple[float, float]:
                               f"SIL (missing {exc})") from None
 
 
+def condition(scenario: Scenario, manifest: dict) -> tuple[float, float]:
+    """Where the scenario flies: its own [plant] mach / altitude_ft (an off-design flight) where it gives them,
+    else the design's flight condition."""
+    mach, alt = flight_condition(manifest)
+    return (mach if scenario.mach is None else scenario.mach,
+            alt if scenario.altitude_ft is None else scenario.altitude_ft)
+
+
 def make_plant(scenario: Scenario, manifest: dict, uncertain: bool = True) -> FlightPlant:
     """The plant a scenario flies ([plant] model), with its uncertainty knobs (``uncertain``) or nominal.
 
@@ -215,7 +223,7 @@ def fcu_trim(scenario: Scenario, manifest: dict, plant: FlightPlant, trim) -> tu
     Raises sil.plant.TrimError when the nominal vehicle has no trim."""
     if scenario.trim == "plant":
         return tuple(trim.commands_deg), plant.sensors()
-    mach, alt = flight_condition(manifest)
+    mach, alt = condition(scenario, manifest)
     nominal = make_plant(scenario, manifest, uncertain=False)
     tn = nominal.trim(mach, alt)
     return tuple(tn.commands_deg), nominal.sensors()
@@ -227,7 +235,7 @@ def trimmed(scenario: Scenario, build: Build, plant: FlightPlant | None = None):
     vehicle). A condition with no trim is a ScenarioError naming the scenario."""
     from .plant import TrimError
 
-    mach, alt = flight_condition(build.manifest)
+    mach, alt = condition(scenario, build.manifest)
     plant = make_plant(scenario, build.manifest) if plant is None else plant
     try:
         tp = plant.trim(mach, alt)
@@ -407,5 +415,6 @@ def _telemetry(ground) -> dict[str, np.ndarray]:
     return {"t": arr[:, 0] * 1e-6, "theta_norm_lon": arr[:, 1], "theta_norm_lat": arr[:, 2]}
 
 
-__all__ = ["MODES", "SURFACES", "TRACE_NAMES", "Context", "Hook", "RunResult", "Tick", "flight_condition", "fly",
+__all__ = ["MODES", "SURFACES", "TRACE_NAMES", "Context", "Hook", "RunResult", "Tick", "condition",
+           "flight_condition", "fly",
            "make_plant", "trimmed"]

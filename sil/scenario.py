@@ -14,6 +14,8 @@ Schema (every key is checked; an unknown key is an error, a typo must not fall b
     model = "ghv"                        # "ghv" (default: the GHV 6-DOF of sil/plant) or "jsbsim"
     aircraft = "f16"                     # jsbsim: an aircraft of the jsbsim package, or of aircraft_dir
     aircraft_dir = "../aircraft"         # jsbsim: a folder of the user's own aircraft (relative to the file)
+    mach = 0.65                          # optional: fly off the design's condition (default: the design's
+    altitude_ft = 12000.0                #   [condition], from the manifest)
     effectiveness = 0.6                  # control effectiveness factor (1: nominal), (0, 1]
     effectiveness_elevator = 1.0         # per surface, on top of effectiveness (jsbsim), (0, 1]
     effectiveness_aileron = 1.0
@@ -86,6 +88,8 @@ class Scenario:
     effectiveness_aileron: float = 1.0
     effectiveness_rudder: float = 1.0
     mass_scale: float = 1.0
+    mach: float | None = None            # None: the design's flight condition
+    altitude_ft: float | None = None
 
     @property
     def uncertain(self) -> bool:
@@ -100,7 +104,8 @@ _TOP = {"schema", "name", "description", "duration_s", "plant", "fcu", "setpoint
 _KNOBS = {"effectiveness": 1.0, "effectiveness_elevator": 1.0, "effectiveness_aileron": 1.0,
           "effectiveness_rudder": 1.0, "cg_shift_ft": 0.0, "mass_scale": 1.0, "cl_scale": 1.0,
           "cl_scale_controls": False}
-_PLANT = {"model": "ghv", "aircraft": "", "aircraft_dir": "", **_KNOBS}
+_ABSENT = object()   # default of an optional key without a value of its own
+_PLANT = {"model": "ghv", "aircraft": "", "aircraft_dir": "", "mach": _ABSENT, "altitude_ft": _ABSENT, **_KNOBS}
 PLANTS = ("ghv", "jsbsim")
 _FCU = {"adapt": None, "trim": "nominal"}
 _DIVERGED = {"abs_alpha_deg": None, "abs_beta_deg": None, "nonfinite": True}
@@ -199,6 +204,9 @@ def load(path: str | Path) -> Scenario:
     cg = _num(plant["cg_shift_ft"], p, "plant.cg_shift_ft", lo=-5.0, hi=5.0)
     mass = _num(plant["mass_scale"], p, "plant.mass_scale", lo=0.5, hi=2.0)
     cl = _num(plant["cl_scale"], p, "plant.cl_scale", lo=0.0, lo_open=True, hi=1.0)
+    mach = None if plant["mach"] is _ABSENT else _num(plant["mach"], p, "plant.mach", lo=0.0, lo_open=True, hi=30.0)
+    alt = (None if plant["altitude_ft"] is _ABSENT else
+           _num(plant["altitude_ft"], p, "plant.altitude_ft", lo=-1000.0, hi=300000.0))
     clc = _bool(plant["cl_scale_controls"], p, "plant.cl_scale_controls")
 
     fcu = _table(doc, "fcu", _FCU, p)
@@ -241,4 +249,4 @@ def load(path: str | Path) -> Scenario:
                     setpoints=tuple(setpoints), abs_alpha_deg=a, abs_beta_deg=b, settle_band_pct=band,
                     plant_model=model, aircraft=aircraft, aircraft_dir=aircraft_dir,
                     effectiveness_elevator=eff_s["elevator"], effectiveness_aileron=eff_s["aileron"],
-                    effectiveness_rudder=eff_s["rudder"], mass_scale=mass)
+                    effectiveness_rudder=eff_s["rudder"], mass_scale=mass, mach=mach, altitude_ft=alt)

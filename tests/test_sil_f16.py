@@ -145,3 +145,16 @@ def test_a_short_f16_campaign_flies_every_case_with_both_controllers(fcu_build, 
     # the full CAN/MAVLink stack flies the same case to the same outcome
     lines = run_sample(flight, rows, tmp_path)
     assert "Outcome agreement: 2 of 2 flights." in lines
+
+
+def test_a_scenario_may_fly_off_the_designs_condition(fcu_build, tmp_path):
+    """[plant] mach / altitude_ft: the aircraft is trimmed there (the FCU about that trim) and flown with the
+    flight code of Mach 0.6, 15,000 ft; without them the design's condition."""
+    text = (F16 / "a_nominal_roll30.toml").read_text().replace('aircraft = "f16"', 'aircraft = "f16"\nmach = 0.7\n'
+                                                                 'altitude_ft = 12000.0')
+    p = tmp_path / "off.toml"
+    p.write_text(text)
+    off = runner.run(scenario.load(p), fcu_build, tmp_path / "off", duration_s=3.0)
+    on = runner.run(scenario.load(F16 / "a_nominal_roll30.toml"), fcu_build, tmp_path / "on", duration_s=0.1)
+    assert "Mach 0.7, 12000 ft" in off.trim and "Mach 0.6, 15000 ft" in on.trim
+    assert not off.diverged and abs(off.traces["phi"][-1] * DEG - 30.0) < 3.0

@@ -116,3 +116,31 @@ def test_a_design_linearised_from_another_plant_is_refused(adaptive):
     with pytest.raises(scenario.ScenarioError, match=r"plant\.model: 'ghv', but the design .* was linearised "
                                                      r"from 'jsbsim'"):
         flight.make_plant(adaptive, manifest)
+
+
+@pytest.mark.parametrize("which", ["ghv", "f16"])
+def test_both_plants_linearise_through_the_interface_to_their_design_files(which):
+    """FlightPlant.linearize at the trim gives the A_p, B_p the committed design file holds (written by
+    `crmgen linearize` from the same plant): the GHV's to 1e-9 of the largest entry, the F-16's to the
+    rounding of its file (8 significant digits of B's largest entry: 2e-8 of it)."""
+    from generator import model
+    from sil.jsbsim import JsbsimPlant
+    from sil.plant import Plant, PlantConfig
+    from sil.plant.interface import FlightPlant
+
+    from sil_support import ROOT
+
+    if which == "ghv":
+        plant, path, cond, tol = Plant(PlantConfig()), "ghv_m6_80kft_linearized.toml", (6.0, 80000.0), 1e-9
+    else:
+        plant, path, cond, tol = JsbsimPlant("f16"), "f16_m06_15kft.toml", (0.6, 15000.0), 2e-8
+    assert isinstance(plant, FlightPlant)
+    plant.trim(*cond)
+    lin = plant.linearize()
+    design = model.load(ROOT / "vehicles" / path)
+    for name, (Ap, Bp) in lin.items():
+        ax = design.axes[name]
+        for got, want in ((Ap, ax.Ap), (Bp, ax.Bp)):
+            want = np.asarray(want)
+            assert got.shape == want.shape
+            assert np.max(np.abs(got - want)) <= tol * np.max(np.abs(want))

@@ -44,6 +44,8 @@ def test_paper_scenarios_load_with_the_uncertainties_of_section_v_c():
     (lambda t: t.replace("[plant]", '[plant]\nmodel = "jsbsim"\naircraft = "f16"\naircraft_dir = "nowhere"'),
      "plant.aircraft_dir: no folder"),
     (lambda t: t.replace("[plant]", "[plant]\nmass_scale = 3.0"), "plant.mass_scale: must be <= 2"),
+    (lambda t: t.replace("[plant]", "[plant]\nmach = false"), "plant.mach: expected a number"),
+    (lambda t: t.replace("[plant]", "[plant]\naltitude_ft = 1e6"), "plant.altitude_ft: must be <= 300000"),
     (lambda t: t.replace("[plant]", "[plant]\neffectiveness_rudder = 0.0"), "plant.effectiveness_rudder: must be > 0"),
 ])
 def test_scenario_mistakes_name_the_file_and_key(tmp_path, edit, key):

@@ -205,7 +205,7 @@ def fly_batch(flight: Flight, indices: list[int]) -> list[dict]:
     controller, the case's values and METRICS.
     """
     from sil.build import period_us
-    from sil.runner import flight_condition
+    from sil.flight import condition
 
     from . import cbatch
 
@@ -213,7 +213,7 @@ def fly_batch(flight: Flight, indices: list[int]) -> list[dict]:
     scenario = _scenario(camp)
     lib = cbatch.build(flight.gen)
     manifest = lib.manifest
-    mach, alt = flight_condition(manifest)
+    mach, alt = condition(scenario, manifest)
     T = period_us(manifest) * 1e-6
     duration = scenario.duration_s if camp.duration_s is None else camp.duration_s
     n_ticks = int(round(duration / T))
@@ -434,7 +434,7 @@ def fly_one(lib, scenario, case: Case, controller: str, n_ticks: int, duration: 
     from sil.plant import SensorModel, TrimError
 
     T = period_us(lib.manifest) * 1e-6
-    mach, alt = core.flight_condition(lib.manifest)
+    mach, alt = core.condition(scenario, lib.manifest)
     plant = case.plant(scenario, lib.manifest)
     try:
         tp = plant.trim(mach, alt)

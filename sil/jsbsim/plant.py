@@ -312,6 +312,16 @@ class JsbsimPlant:
         return Truth(phi=phi, theta=theta, psi=psi, p=p, q=q, r=r, alpha=alpha, beta=beta, surface_deg=s,
                      surface_rate_deg_s=self._rate, velocity_body_ft_s=uvw, finite=finite)
 
+    def linearize(self) -> dict:
+        """The design axes' (A_p, B_p) about the last trim (sil.jsbsim.linearize: central differences, checked
+        against FGLinearization there); see sil.plant.interface."""
+        from sil.plant.linearize import AXES
+
+        from .linearize import axis_matrices, linearize
+
+        lin = linearize(self)
+        return {axis: axis_matrices(lin.A, lin.B, axis) for axis in AXES}
+
     def describe(self) -> list[str]:
         """How the plant is built, one line each (for the design file and the docs)."""
         lines = [f"JSBSim {_version()} aircraft {self.aircraft!r}"

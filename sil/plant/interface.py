@@ -8,7 +8,8 @@ A plant is one vehicle with its state. The flight core
 - reads ``sensors()`` (true values of ``sensors.CHANNELS``; sensor errors are the core's ``SensorModel``),
   and ``truth()`` (attitude, rates, incidence and the surfaces, for metrics, the envelope and servo feedback);
 - steps it with the flight code's surface commands (deg, order ``SURFACES``) held over a whole number of the
-  plant's own integration steps (``step``), which raises ``VehicleLost`` when the state leaves the model.
+  plant's own integration steps (``step``), which raises ``VehicleLost`` when the state leaves the model;
+- and, for the design side, linearises it about the trim into the design file's axes (``linearize``).
 
 The uncertainty knobs a plant supports are named in ``knobs``; a scenario or campaign that sets another one is
 refused with the knob's name rather than silently flown nominal.
@@ -74,3 +75,7 @@ class FlightPlant(Protocol):
     def sensors(self) -> dict[str, float]: ...
 
     def truth(self) -> Truth: ...
+
+    def linearize(self) -> dict:
+        """The design axes' (A_p, B_p) about the last trim: {"longitudinal": ((alpha, q) x (elevator)),
+        "lateral": ((beta, p, r, phi) x (aileron, rudder))}, rad, rad/s, B per deg of surface."""

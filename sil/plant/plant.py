@@ -157,6 +157,16 @@ class Plant:
                      surface_rate_deg_s=(x[15], x[16], x[17]), velocity_body_ft_s=(x[3], x[4], x[5]),
                      finite=all(map(math.isfinite, x)))
 
+    def linearize(self) -> dict:
+        """The design axes' (A_p, B_p) about the last trim (linearize.jacobian: central differences of the
+        dynamics in wind variables, B per deg); see sil.plant.interface."""
+        from .linearize import AXES, axis_matrices, jacobian
+
+        if self.trim_point is None:
+            raise RuntimeError("linearize needs a trim first")
+        A, B = jacobian(self.trim_point, self._P)
+        return {axis: axis_matrices(A, B, axis) for axis in AXES}
+
     def sensors(self) -> dict[str, float]:
         """True (noise-free) measurements at the current state; sensors.SensorModel adds errors."""
         if self._kernel is not None:
