@@ -170,7 +170,11 @@ def _render_axes(manifest: dict, where: str) -> str:
             roles["lon"] = i
         elif ax["name"].startswith("lat"):
             roles["lat"] = i
+    sha = str(manifest.get("design_sha256", ""))
+    if len(sha) != 64 or any(c not in "0123456789abcdef" for c in sha):
+        raise BuildError(f"{where}: design_sha256 must be 64 lower-case hex digits, got {sha!r}")
     return env.get_template("fcu_axes.c.j2").render(
+        design_sha256=[", ".join(f"0x{sha[i + j:i + j + 2]}u" for j in range(0, 16, 2)) for i in range(0, 64, 16)],
         axes=axes, numeric=manifest.get("numeric", "float32"), cmd_min=cmd_min, cmd_max=cmd_max,
         lon_index=roles["lon"], lat_index=roles["lat"], n_cmd=len(COMMANDS))
 

@@ -21,7 +21,8 @@ typedef struct {
     uint32_t steps, can_rx, can_tx, can_rejected, can_bad_id, can_bad_len, can_bad_crc, can_repeated,
              can_skipped, gcs_rx, gcs_tx, gcs_dropped, gcs_bad_setpoint, hil_rx, hil_tx, stale,
              faults_lon, faults_lat, can_tx_dropped, trim_refused, gcs_parse_errors, time_stale, time_gap,
-             sample_missed, sample_late, sensor_lost, surf_fault_elev, surf_fault_ail, surf_fault_rud;
+             sample_missed, sample_late, sensor_lost, surf_fault_elev, surf_fault_ail, surf_fault_rud,
+             gcs_bad_command, gcs_out_rx, gcs_out_tx, gcs_out_dropped, gcs_out_parse_errors;
 } fcu_counters_t;
 typedef struct {
     float u_trim_deg[3];
@@ -30,6 +31,7 @@ typedef struct {
     float phi_cmd_rad;
     float q_cmd_rad_s;
     uint8_t adapt;
+    uint8_t servo_hil;
 } fcu_config_t;
 typedef struct {
     uint32_t n_axes;
@@ -60,6 +62,9 @@ int fcu_can_rx(uint32_t id, const uint8_t *data, uint8_t len);
 int fcu_can_tx(fcu_can_frame_t *f);
 uint32_t fcu_gcs_rx(const uint8_t *buf, size_t len);
 size_t fcu_gcs_tx(uint8_t *buf, size_t cap);
+uint32_t fcu_gcs_link_rx(uint32_t link, const uint8_t *buf, size_t len);
+size_t fcu_gcs_link_tx(uint32_t link, uint8_t *buf, size_t cap);
+void fcu_gcs_link_enable(uint32_t link, int enabled);
 int fcu_step_sample(uint64_t t_us, const float sig[12]);
 void fcu_tick(uint64_t now_us);
 size_t fcu_hil_status(uint8_t *buf, size_t cap);
@@ -121,12 +126,18 @@ class Fcu:
         while self.lib.fcu_can_tx(f):
             yield f.id, bytes(_ffi.buffer(f.data, f.len))
 
-    def gcs_rx(self, data: bytes) -> int:
-        return self.lib.fcu_gcs_rx(data, len(data))
+    def gcs_rx(self, data: bytes, link: int = 0) -> int:
+        """Bytes from ground link ``link`` (0: the SIL's ground station, 1: an outside one); messages parsed."""
+        return self.lib.fcu_gcs_link_rx(link, data, len(data))
 
-    def gcs_tx(self):
-        while (n := self.lib.fcu_gcs_tx(self._buf, 512)) > 0:
+    def gcs_tx(self, link: int = 0):
+        """The datagrams queued on ground link ``link``."""
+        while (n := self.lib.fcu_gcs_link_tx(link, self._buf, 512)) > 0:
             yield bytes(_ffi.buffer(self._buf, n))
+
+    def gcs_link_enable(self, link: int, enabled: bool = True) -> None:
+        """Serve ground link ``link`` (1: an outside ground station) from now on (fcu_init disables it)."""
+        self.lib.fcu_gcs_link_enable(link, 1 if enabled else 0)
 
     def tick(self, now_us: int) -> None:
         """The scheduler's tick (fcu_tick): after the period's frames, with the time of the period."""

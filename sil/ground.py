@@ -1,12 +1,18 @@
 """The ground link: MAVLink v2 over UDP on 127.0.0.1, with pymavlink and the project dialect.
 
-:class:`GroundStation` is what a ground station (MAVProxy, QGroundControl) would be: it sends the set-points
-(CRM_SETPOINT, answered by CRM_SETPOINT_ACK) and receives the telemetry (HEARTBEAT, ATTITUDE, CRM_SURFACES,
-CRM_ADAPT, CRM_STATUS). It writes every message of the link, both directions, to a .tlog.
+:class:`GroundStation` is the SIL's own ground station (ground link 0 of the FCU): it sends the scenario's
+set-points (CRM_SETPOINT, answered by CRM_SETPOINT_ACK) and receives the telemetry (HEARTBEAT, SYS_STATUS,
+ATTITUDE, CRM_SURFACES, CRM_ADAPT, CRM_STATUS). It writes every message of its link, both directions, to a
+.tlog: its own packets carry system 255, component 190; the FCU's system 1, component 1.
 
-:class:`FcuGroundPort` is the in-process FCU's end of the link: a UDP socket whose datagrams it hands to the
+An outside ground station (MAVProxy, QGroundControl) is ground link 1, linked as ArduPilot's and PX4's SITL
+do it: the FCU sends its telemetry to the station's port (``--gcs 127.0.0.1:PORT``) and takes what comes back
+to its own port. The FCU answers it on that link only and keeps its counters apart, so link 0, and with it
+ground.tlog, is the same with or without it, but for what its own commands change in the flight.
+
+:class:`FcuGroundPort` is the in-process FCU's end of one link: a UDP socket whose datagrams it hands to the
 C FCU's MAVLink parser, and which sends what the C FCU queued. (In separate-process mode the FCU executable
-owns that socket itself.)
+owns those sockets itself.)
 
 Time stamps in the .tlog are simulation time: a set-point is stamped with the tick it was sent at; a received
 message with its own ``time_boot_ms`` (or, for a message without one, the stamp of the one before it on the
@@ -66,6 +72,16 @@ def loopback_address(text: str, what: str) -> tuple[str, int]:
     return "127.0.0.1", int(port)
 
 
+def pack(mav, msg) -> bytes:
+    """``msg`` packed by ``mav`` with the link's next sequence number, as ``mav.send`` would (``msg.pack``
+    alone leaves the sequence where it is: every packet would carry the same one)."""
+    buf = msg.pack(mav)
+    mav.seq = (mav.seq + 1) % 256
+    mav.total_packets_sent += 1
+    mav.total_bytes_sent += len(buf)
+    return buf
+
+
 def udp_socket() -> socket.socket:
     s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     s.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
@@ -91,22 +107,23 @@ def parse_datagram(d, mav, data: bytes) -> list:
     return mav.parse_buffer(data) or []
 
 
-def _drain(sock: socket.socket) -> list[bytes]:
+def _drain(sock: socket.socket, source: tuple[str, int] | None = None) -> list[bytes]:
+    """Every datagram waiting on ``sock`` (non-blocking), those from ``source`` only when it is given."""
     out = []
     while True:
         try:
-            out.append(sock.recv(65535))
+            data, addr = sock.recvfrom(65535)
         except BlockingIOError:
             return out
+        if source is None or addr == source:
+            out.append(data)
 
 
 class GroundStation:
     """Set-points out, telemetry in, everything to a .tlog."""
 
-    def __init__(self, dialect, fcu_addr: tuple[str, int] | None, tlog_path: Path,
-                 mirror: tuple[str, int] | None = None):
+    def __init__(self, dialect, fcu_addr: tuple[str, int] | None, tlog_path: Path):
         self.d = dialect
-        self.mirror = mirror            # an outside ground station (e.g. MAVProxy) that gets every telemetry packet
         self.sock = udp_socket()
         self.addr = self.sock.getsockname()
         self.fcu_addr = fcu_addr
@@ -120,14 +137,15 @@ class GroundStation:
         self.bad = 0
         self.seq = 0
         self.acks: dict[int, int] = {}          # set-point seq -> result
+        self._sent_at: dict[int, int] = {}      # set-point seq -> stamp it was sent at (us)
         self.last: dict[str, object] = {}       # last message of each type
         self.adapt: list[tuple[int, float, float]] = []  # each CRM_ADAPT: (stamp_us, theta_norm_lon, _lat)
 
     def send_setpoint(self, t_us: int, phi_rad: float, q_rad_s: float, adapt: bool) -> int:
         self.seq = (self.seq + 1) & 0xFFFF
         msg = self.mav.crm_setpoint_encode(FCU_SYSID, 0, self.seq, phi_rad, q_rad_s, 1 if adapt else 0)
-        buf = msg.pack(self.mav)
-        self._send(t_us, buf)
+        self._sent_at[self.seq] = t_us
+        self._send(t_us, pack(self.mav, msg))
         return self.seq
 
     def _send(self, t_us: int, buf: bytes) -> None:
@@ -140,7 +158,7 @@ class GroundStation:
     def poll(self) -> int:
         """Receive what is waiting; returns messages received."""
         n = 0
-        for data in _drain(self.sock):
+        for data in _drain(self.sock, self.fcu_addr):   # the FCU's only: nobody else writes to this log
             for m in parse_datagram(self.d, self.mav, data):
                 if m.get_type() == "BAD_DATA":
                     self.bad += 1
@@ -154,11 +172,12 @@ class GroundStation:
         ms = getattr(m, "time_boot_ms", None)
         if ms is not None:
             self._rx_stamp = max(self._rx_stamp, int(ms) * 1000)
-        buf = m.get_msgbuf()
-        self._records.append((self._rx_stamp, 1, len(self._records), buf))
-        if self.mirror is not None:
-            self.sock.sendto(buf, self.mirror)
         t = m.get_type()
+        if t == "CRM_SETPOINT_ACK" and m.seq in self._sent_at:
+            # received no earlier than the set-point it answers was sent (its time_boot_ms, the step that
+            # takes the set-point, is in whole ms, so it can fall before a tick that is not)
+            self._rx_stamp = max(self._rx_stamp, self._sent_at[m.seq])
+        self._records.append((self._rx_stamp, 1, len(self._records), m.get_msgbuf()))
         self.last[t] = m
         if t == "CRM_SETPOINT_ACK":
             self.acks[m.seq] = m.result
@@ -190,13 +209,16 @@ class GroundStation:
 
 
 class FcuGroundPort:
-    """The in-process FCU's UDP end of the ground link."""
+    """The in-process FCU's UDP end of ground link ``link`` (0: the SIL's ground station, 1: an outside one,
+    whose address ``peer`` is known from the start)."""
 
-    def __init__(self, fcu):
+    def __init__(self, fcu, link: int = 0, peer: tuple[str, int] | None = None):
         self.fcu = fcu
+        self.link = link
         self.sock = udp_socket()
         self.addr = self.sock.getsockname()
-        self.peer: tuple[str, int] | None = None
+        self.peer = peer
+        self.fixed_peer = peer is not None
         self.rx = 0
         self.tx = 0
 
@@ -207,14 +229,15 @@ class FcuGroundPort:
         while True:
             try:
                 data, peer = self.sock.recvfrom(65535)
-            except BlockingIOError:
+            except (BlockingIOError, ConnectionRefusedError):   # refused: an ICMP error of an earlier send
                 break
-            self.peer = peer
-            self.rx += self.fcu.gcs_rx(data)
+            if not self.fixed_peer:
+                self.peer = peer
+            self.rx += self.fcu.gcs_rx(data, self.link)
         self.flush()
 
     def flush(self) -> None:
-        for buf in self.fcu.gcs_tx():
+        for buf in self.fcu.gcs_tx(self.link):
             if self.peer is not None:
                 self.sock.sendto(buf, self.peer)
                 self.tx += 1

@@ -25,7 +25,7 @@ import subprocess
 from pathlib import Path
 
 from .build import Build
-from .ground import WAIT_S, LinkError, parse_datagram, udp_socket
+from .ground import WAIT_S, LinkError, pack, parse_datagram, udp_socket
 
 SIM_COMPID = 200   # the simulator's component ID on the HIL link
 FT = 0.3048
@@ -59,7 +59,9 @@ def _can_lsb() -> dict[str, float]:
 
 
 class SeparateProcess:
-    def __init__(self, build: Build, hil_tlog: Path, dialect, quantise_like_can: bool = False):
+    def __init__(self, build: Build, hil_tlog: Path, dialect, quantise_like_can: bool = False,
+                 outside_gcs: tuple[str, int] | None = None):
+        self.outside_gcs = outside_gcs   # ground link 1 of the FCU executable (--gcs-out)
         self.build = build
         self.lsb = _can_lsb() if quantise_like_can else None
         self.d = dialect
@@ -95,6 +97,8 @@ class SeparateProcess:
                "--y-trim", lst(float(y_trim.get(s, 0.0)) for s in SIGNALS), "--limit", lst(self.limits),
                "--phi-cmd", repr(float(phi_cmd_rad)), "--q-cmd", repr(float(q_cmd_rad_s)),
                "--adapt", "1" if adapt else "0"]
+        if self.outside_gcs is not None:
+            cmd += ["--gcs-out", str(int(self.outside_gcs[1]))]
         self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         ready, _, _ = select.select([self.proc.stdout], [], [], WAIT_S)
         line = self.proc.stdout.readline().split() if ready else []
@@ -113,7 +117,7 @@ class SeparateProcess:
 
     def _send(self, t_us: int, *msgs) -> None:
         """Send messages in one datagram (MAVLink over UDP allows several), each logged on its own."""
-        bufs = [m.pack(self.mav) for m in msgs]
+        bufs = [pack(self.mav, m) for m in msgs]
         self.sock.send(b"".join(bufs))
         stamp = _stamp(t_us)
         self._tlog.write(stamp + stamp.join(bufs))   # each message after its stamp
@@ -172,6 +176,7 @@ class SeparateProcess:
         return {
             "can_frames_sent": 0, "can_frames_rejected": 0,
             "fcu_steps": st.steps, "fcu_stale": st.stale, "fcu_gcs_rx": st.gcs_rx, "fcu_gcs_tx": st.gcs_tx,
+            "fcu_gcs_bad_setpoint": st.gcs_bad_setpoint, "fcu_gcs_bad_command": st.gcs_bad_command,
             "fcu_faults_lon": st.faults_lon, "fcu_faults_lat": st.faults_lat,
             "hil_sent": self.sent, "hil_received": self.received,
             "fcu_hil_rx": st.hil_rx, "fcu_hil_tx": st.hil_tx,

@@ -1,7 +1,8 @@
 """In-process mode: the FCU as a shared library (cffi), CAN frames on python-can's virtual bus.
 
 Nodes on the bus: the sensor node, one servo node per surface, the FCU node, and a bus monitor that writes
-the CAN log (BLF, through can.Logger). The ground link is real UDP on 127.0.0.1 (sil/ground.py).
+the CAN log (BLF, through can.Logger). The ground links are real UDP on 127.0.0.1 (sil/ground.py): link 0 to
+the SIL's ground station, link 1 to an outside one when ``outside_gcs`` is given.
 """
 
 from __future__ import annotations
@@ -18,7 +19,8 @@ _run_ids = itertools.count()
 
 
 class InProcess:
-    def __init__(self, build: Build, can_log: Path, tick_us: int, initial_cmd_deg):
+    def __init__(self, build: Build, can_log: Path, tick_us: int, initial_cmd_deg,
+                 outside_gcs: tuple[str, int] | None = None):
         self.can_log = Path(can_log)
         self.fcu = Fcu(build.lib)
         db = load_dbc()
@@ -29,10 +31,14 @@ class InProcess:
         self.node = FcuNode(self.fcu, channel)
         self.port = FcuGroundPort(self.fcu)
         self.gcs_addr = self.port.addr
+        self.outside = None if outside_gcs is None else FcuGroundPort(self.fcu, link=1, peer=outside_gcs)
         self._limits = None
 
     def start(self, u_trim_deg, y_trim, limits_deg, phi_cmd_rad, q_cmd_rad_s, adapt) -> None:
         self.fcu.init(u_trim_deg, y_trim, limits_deg, phi_cmd_rad, q_cmd_rad_s, adapt)
+        if self.outside is not None:
+            self.fcu.gcs_link_enable(1)
+            self.outside.flush()
         self._limits = [float(v) for v in limits_deg]
 
     def set_ground(self, addr) -> None:
@@ -56,6 +62,8 @@ class InProcess:
         for servo in self.servos:
             servo.poll()
         self.port.pump()
+        if self.outside is not None:
+            self.outside.pump()
         self.monitor.poll()
         return [servo.command_deg for servo in self.servos]
 
@@ -85,6 +93,10 @@ class InProcess:
             "fcu_gcs_dropped": c["gcs_dropped"],
             "fcu_faults_lon": c["faults_lon"],
             "fcu_faults_lat": c["faults_lat"],
+            "fcu_gcs_bad_setpoint": c["gcs_bad_setpoint"],
+            "fcu_gcs_bad_command": c["gcs_bad_command"],
+            "fcu_gcs_out_rx": c["gcs_out_rx"],
+            "fcu_gcs_out_tx": c["gcs_out_tx"],
             "hil_sent": 0,
             "hil_received": 0,
         }
@@ -97,3 +109,5 @@ class InProcess:
         for node in (self.sensor, self.node, *self.servos):
             node.bus.shutdown()
         self.port.close()
+        if self.outside is not None:
+            self.outside.close()

@@ -68,7 +68,8 @@ def run(scenario: Scenario, build: Build, out_dir: Path, mode: str = "inproc",
     ``duration_s`` shortens the flight (tests); the scenario's own duration otherwise. ``pace`` slows the loop
     to at most that many times real time (e.g. 1.0 to watch it live from a ground station); it changes when
     ticks happen on the wall clock, never what they compute. ``gcs_mirror`` (127.0.0.1, port): an outside ground
-    station (MAVProxy: ``mavproxy.py --master=udpin:127.0.0.1:PORT``) that receives a copy of the telemetry.
+    station (MAVProxy: ``mavproxy.py --master=udpin:127.0.0.1:PORT``), the FCU's ground link 1: the FCU sends
+    its telemetry there and serves what comes back (sil/ground.py).
     ``hil_quantise_like_can`` (separate-process mode): round the HIL values to the CAN resolutions (sil/hil.py).
     """
     if pace is not None and not pace > 0:
@@ -125,13 +126,15 @@ def fly(scenario: Scenario, build: Build, out_dir: Path, plant, fcu_trim, y_trim
     sp0 = scenario.setpoints[0]
 
     dialect = load_dialect(build.pymav)
-    ground = GroundStation(dialect, None, out_dir / "ground.tlog", mirror=gcs_mirror)
+    ground = GroundStation(dialect, None, out_dir / "ground.tlog")
     if mode == "inproc":
         from .inproc import InProcess
-        link = InProcess(build, out_dir / "can.blf", tick_us=tick_us, initial_cmd_deg=fcu_trim)
+        link = InProcess(build, out_dir / "can.blf", tick_us=tick_us, initial_cmd_deg=fcu_trim,
+                         outside_gcs=gcs_mirror)
     else:
         from .hil import SeparateProcess
-        link = SeparateProcess(build, out_dir / "hil.tlog", dialect, quantise_like_can=hil_quantise_like_can)
+        link = SeparateProcess(build, out_dir / "hil.tlog", dialect, quantise_like_can=hil_quantise_like_can,
+                               outside_gcs=gcs_mirror)
     try:
         link.start(u_trim_deg=fcu_trim, y_trim=y_trim, limits_deg=limits, phi_cmd_rad=sp0.phi_deg * RAD,
                    q_cmd_rad_s=sp0.q_deg_s * RAD, adapt=scenario.adapt)

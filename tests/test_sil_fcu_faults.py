@@ -263,14 +263,16 @@ def test_crm_status_carries_every_counter_of_the_fcu_by_name(bench, mav):
     c = bench.fcu.counters()
     assert c["can_repeated"] and c["can_bad_id"] and c["can_bad_len"] and c["can_skipped"] and c["gcs_bad_setpoint"]
     for name, value in c.items():
-        assert getattr(s, name) == value, name
+        if not name.startswith("gcs_out_"):   # ground link 1's: in its own CRM_STATUS, as gcs_* (test_sil_gcs.py)
+            assert getattr(s, name) == value, name
     assert s.flags == bench.fcu.status().flags
     # the separate-process copy on the HIL link: the same fields
     buf = _ffi.new("uint8_t[]", 300)
     n = bench.fcu.lib.fcu_hil_status(buf, 300)
     h = [m for m in mav.parse_buffer(bytes(_ffi.buffer(buf, n))) if m.get_type() == "CRM_STATUS"][0]
     for name, value in c.items():
-        assert getattr(h, name) == value, name
+        if not name.startswith("gcs_out_"):
+            assert getattr(h, name) == value, name
 
 
 # ---- no false alarm ---------------------------------------------------------------------------------------

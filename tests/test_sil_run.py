@@ -206,8 +206,11 @@ def test_an_outside_ground_station_gets_every_telemetry_packet(fcu_build, adapti
     gcs.settimeout(2.0)
     r = runner.run(adaptive, fcu_build, tmp_path, duration_s=0.5, gcs_mirror=gcs.getsockname())
     got = []
-    while len(got) < r.counts["gcs_received"]:
+    while len(got) < r.counts["fcu_gcs_out_tx"]:
         got.append(gcs.recv(65535))
+    gcs.settimeout(0.2)
+    with pytest.raises(TimeoutError):   # and nothing more
+        gcs.recv(65535)
     gcs.close()
     from sil.ground import load_dialect
 

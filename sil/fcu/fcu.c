@@ -24,6 +24,16 @@ enum {
 #define CAN_TXQ 8u
 #define GCS_TXQ 16u
 
+/* Read-only parameters (PARAM_VALUE). */
+enum {
+    PAR_SHA0 = 0,                   /* 16 words of the design's SHA-256, first hex digits first */
+    PAR_RATE = 16, PAR_NUMERIC, PAR_ABI,
+    PAR_LIM_ELEV, PAR_LIM_AIL, PAR_LIM_RUD,
+    PAR_TRIM_ELEV, PAR_TRIM_AIL, PAR_TRIM_RUD,
+    PAR_PHI_MIN, PAR_PHI_MAX, PAR_Q_MIN, PAR_Q_MAX,
+    FCU_N_PARAMS
+};
+
 /* The header's flags are the dialect's CRM_STATUS_FLAGS (mavgen makes them an enum, which #if cannot see):
  * a negative array size stops the build if they part. */
 typedef char fcu_flag_lost_check[(FCU_FLAG_SENSOR_LOST == (uint32_t)CRM_STATUS_SENSOR_LOST) ? 1 : -1];
@@ -32,6 +42,13 @@ typedef char fcu_flag_ail_check[(FCU_FLAG_SURF_AIL == (uint32_t)CRM_STATUS_SURF_
 typedef char fcu_flag_rud_check[(FCU_FLAG_SURF_RUD == (uint32_t)CRM_STATUS_SURF_RUD) ? 1 : -1];
 typedef char fcu_flag_late_check[(FCU_FLAG_SAMPLE_LATE == (uint32_t)CRM_STATUS_SAMPLE_LATE) ? 1 : -1];
 typedef char fcu_flag_trim_check[(FCU_FLAG_TRIM_REFUSED == (uint32_t)CRM_STATUS_TRIM_REFUSED) ? 1 : -1];
+typedef char fcu_mode_base_check[(FCU_MODE_BASELINE == (uint32_t)CRM_MODE_BASELINE) ? 1 : -1];
+typedef char fcu_mode_adapt_check[(FCU_MODE_ADAPTIVE == (uint32_t)CRM_MODE_ADAPTIVE) ? 1 : -1];
+typedef char fcu_mode_frozen_check[(FCU_MODE_ADAPT_FROZEN == (uint32_t)CRM_MODE_ADAPT_FROZEN) ? 1 : -1];
+typedef char fcu_mode_hold_check[(FCU_MODE_HOLD == (uint32_t)CRM_MODE_HOLD) ? 1 : -1];
+#if (MAVLINK_COMM_NUM_BUFFERS < 3) || (FCU_GCS_LINKS != 2u)
+#error "fcu: ground links use MAVLink channels 0 and 2 (1 is the HIL link)"
+#endif
 #if (FCU_SENSOR_LOST_PERIODS < 1u) || (FCU_SURF_FAULT_SAMPLES < 1u) || (FCU_SURF_FAULT_SAMPLES > 255u)
 #error "fcu: FCU_SENSOR_LOST_PERIODS must be >= 1, FCU_SURF_FAULT_SAMPLES 1..255"
 #endif
@@ -41,6 +58,18 @@ typedef struct {
     uint8_t data[MAVLINK_MAX_PACKET_LEN];
 } gcs_slot_t;
 
+/* One ground link: its transmit queue, its parser, its counters. */
+typedef struct {
+    gcs_slot_t q[GCS_TXQ];
+    uint32_t head, n;
+    mavlink_message_t msg;
+    mavlink_status_t status;
+    uint8_t err_carry;              /* parse error of the last byte not yet reported by the parser */
+    uint8_t enabled;
+    uint16_t param_next;            /* next PARAM_VALUE of a list request (FCU_N_PARAMS: none pending) */
+    uint32_t *rx, *tx, *dropped, *parse_errors;   /* into F.st.c */
+} gcs_link_t;
+
 static struct {
     fcu_status_t st;
     float pending[FCU_N_SIG];       /* sample being assembled from frames */
@@ -49,11 +78,9 @@ static struct {
     uint8_t tx_counter[FCU_N_SURF];
     fcu_can_frame_t can_q[CAN_TXQ];
     uint32_t can_head, can_n;
-    gcs_slot_t gcs_q[GCS_TXQ];
-    uint32_t gcs_head, gcs_n;
-    mavlink_message_t gcs_msg;
-    mavlink_status_t gcs_status;
-    uint8_t gcs_err_carry;          /* parse error of the last byte not yet reported by the parser */
+    gcs_link_t gcs[FCU_GCS_LINKS];
+    fcu_config_t cfg;
+    uint8_t frozen;                 /* the last step's input was refused by an axis (adaptation frozen) */
     /* sample time check */
     uint8_t have_sample;            /* a sample was accepted since fcu_init */
     uint64_t last_sample_us;        /* its time stamp */
@@ -105,6 +132,20 @@ int fcu_init(const fcu_config_t *cfg)
     /* mavlink_helpers keeps the channel's parser state and packet sequence in its own static memory:
      * reset it too, so that an init is a reboot (a second run in the same process sends the same bytes) */
     memset(mavlink_get_channel_status(MAVLINK_COMM_0), 0, sizeof(mavlink_status_t));
+    memset(mavlink_get_channel_status(MAVLINK_COMM_2), 0, sizeof(mavlink_status_t));
+    F.cfg = *cfg;
+    F.gcs[0].enabled = 1u;
+    F.gcs[0].rx = &F.st.c.gcs_rx;
+    F.gcs[0].tx = &F.st.c.gcs_tx;
+    F.gcs[0].dropped = &F.st.c.gcs_dropped;
+    F.gcs[0].parse_errors = &F.st.c.gcs_parse_errors;
+    F.gcs[1].rx = &F.st.c.gcs_out_rx;
+    F.gcs[1].tx = &F.st.c.gcs_out_tx;
+    F.gcs[1].dropped = &F.st.c.gcs_out_dropped;
+    F.gcs[1].parse_errors = &F.st.c.gcs_out_parse_errors;
+    for (uint32_t i = 0u; i < FCU_GCS_LINKS; i++) {
+        F.gcs[i].param_next = (uint16_t)FCU_N_PARAMS;
+    }
     set_nan(F.pending, FCU_N_SIG);
     set_nan(F.st.sig, FCU_N_SIG);
     set_nan(F.st.surf_pos_deg, FCU_N_SURF);
@@ -125,33 +166,146 @@ int fcu_init(const fcu_config_t *cfg)
     return refused;
 }
 
-/* ---- ground link (MAVLink channel 0) ---- */
+/* ---- ground links (MAVLink channel 0: link 0; channel 2: link 1; channel 1 is the HIL link) ---- */
 
-static void gcs_queue(const mavlink_message_t *msg)
+static const uint8_t gcs_chan[FCU_GCS_LINKS] = { (uint8_t)MAVLINK_COMM_0, (uint8_t)MAVLINK_COMM_2 };
+
+static const char *const par_names[FCU_N_PARAMS - 16] = {
+    "FCU_RATE_HZ", "FCU_NUMERIC", "FCU_ABI", "SURF_LIM_ELEV", "SURF_LIM_AIL", "SURF_LIM_RUD",
+    "TRIM_ELEV", "TRIM_AIL", "TRIM_RUD", "CMD_PHI_MIN", "CMD_PHI_MAX", "CMD_Q_MIN", "CMD_Q_MAX"
+};
+
+/* Name (16 chars, NUL-padded as PARAM_VALUE carries it), value and MAV_PARAM_TYPE of parameter i. */
+static void param_get(uint32_t i, char id[16], float *value, uint8_t *type)
 {
-    if (F.gcs_n >= GCS_TXQ) {
-        F.st.c.gcs_dropped++;
+    memset(id, 0, 16u);
+    *type = (uint8_t)MAV_PARAM_TYPE_REAL32;
+    if (i < 16u) {
+        static const char hex[] = "0123456789ABCDEF";
+        memcpy(id, "DSGN_SHA256_", 12u);
+        id[12] = hex[(i >> 4) & 0xFu];
+        id[13] = hex[i & 0xFu];
+        *value = (float)(((uint32_t)fcu_axes_design_sha256[2u * i] << 8) | fcu_axes_design_sha256[2u * i + 1u]);
+        *type = (uint8_t)MAV_PARAM_TYPE_UINT16;
         return;
     }
-    gcs_slot_t *slot = &F.gcs_q[(F.gcs_head + F.gcs_n) % GCS_TXQ];
-    slot->len = mavlink_msg_to_send_buffer(slot->data, msg);
-    F.gcs_n++;
-    F.st.c.gcs_tx++;
+    const char *name = par_names[i - 16u];
+    memcpy(id, name, strlen(name));
+    switch (i) {
+    case PAR_RATE: *value = 1.0e6f / (float)fcu_axes_period_us; break;
+    case PAR_NUMERIC: *value = (float)fcu_axes_numeric_fixed; *type = (uint8_t)MAV_PARAM_TYPE_UINT8; break;
+    case PAR_ABI: *value = (float)FCU_ABI; *type = (uint8_t)MAV_PARAM_TYPE_UINT8; break;
+    case PAR_LIM_ELEV: case PAR_LIM_AIL: case PAR_LIM_RUD: *value = F.cfg.surf_limit_deg[i - PAR_LIM_ELEV]; break;
+    case PAR_TRIM_ELEV: case PAR_TRIM_AIL: case PAR_TRIM_RUD: *value = F.cfg.u_trim_deg[i - PAR_TRIM_ELEV]; break;
+    case PAR_PHI_MIN: *value = fcu_axes_cmd_min[FCU_CMD_PHI]; break;
+    case PAR_PHI_MAX: *value = fcu_axes_cmd_max[FCU_CMD_PHI]; break;
+    case PAR_Q_MIN: *value = fcu_axes_cmd_min[FCU_CMD_Q]; break;
+    default: *value = fcu_axes_cmd_max[FCU_CMD_Q]; break;
+    }
 }
 
-size_t fcu_gcs_tx(uint8_t *buf, size_t cap)
+/* Index of the parameter named id (up to 16 chars, NUL-padded or not), or -1. */
+static int param_find(const char *id)
 {
-    if (F.gcs_n == 0u) {
+    for (uint32_t i = 0u; i < (uint32_t)FCU_N_PARAMS; i++) {
+        char name[16];
+        float v;
+        uint8_t t;
+        param_get(i, name, &v, &t);
+        if (strncmp(name, id, 16u) == 0) {
+            return (int)i;
+        }
+    }
+    return -1;
+}
+
+static void link_slot_put(gcs_link_t *l, const mavlink_message_t *msg)
+{
+    if (l->n >= GCS_TXQ) {
+        count_add(l->dropped, 1u);
+        return;
+    }
+    gcs_slot_t *slot = &l->q[(l->head + l->n) % GCS_TXQ];
+    slot->len = mavlink_msg_to_send_buffer(slot->data, msg);
+    l->n++;
+    count_add(l->tx, 1u);
+}
+
+/* msg packed for link 0's channel: queued on link `link` with that link's sequence number (re-finalised on
+ * its channel: the payload beyond the trimmed length is still the packed struct's, so this is exact). */
+static void gcs_queue_on(uint32_t link, const mavlink_message_t *msg)
+{
+    gcs_link_t *l = &F.gcs[link];
+    if (l->enabled == 0u) {
+        return;
+    }
+    if (link == 0u) {
+        link_slot_put(l, msg);
+        return;
+    }
+    const mavlink_msg_entry_t *e = mavlink_get_msg_entry(msg->msgid);
+    if (e == NULL) {
+        return;
+    }
+    mavlink_message_t m = *msg;
+    (void)mavlink_finalize_message_chan(&m, FCU_SYSID, FCU_COMPID, gcs_chan[link], e->min_msg_len,
+                                        e->max_msg_len, e->crc_extra);
+    link_slot_put(l, &m);
+}
+
+/* Telemetry: to every enabled link. */
+static void gcs_queue(const mavlink_message_t *msg)
+{
+    for (uint32_t i = 0u; i < FCU_GCS_LINKS; i++) {
+        gcs_queue_on(i, msg);
+    }
+}
+
+static void param_send(uint32_t link, uint32_t i)
+{
+    mavlink_message_t msg;
+    char id[16];
+    float v;
+    uint8_t t;
+    param_get(i, id, &v, &t);
+    (void)mavlink_msg_param_value_pack_chan(FCU_SYSID, FCU_COMPID, MAVLINK_COMM_0, &msg, id, v, t,
+                                            (uint16_t)FCU_N_PARAMS, (uint16_t)i);
+    gcs_queue_on(link, &msg);
+}
+
+size_t fcu_gcs_link_tx(uint32_t link, uint8_t *buf, size_t cap)
+{
+    if (link >= FCU_GCS_LINKS) {
         return 0u;
     }
-    const gcs_slot_t *slot = &F.gcs_q[F.gcs_head];
+    gcs_link_t *l = &F.gcs[link];
+    if ((l->n == 0u) && (l->param_next < (uint16_t)FCU_N_PARAMS)) {
+        param_send(link, l->param_next);
+        l->param_next++;
+    }
+    if (l->n == 0u) {
+        return 0u;
+    }
+    const gcs_slot_t *slot = &l->q[l->head];
     if ((size_t)slot->len > cap) {
         return 0u;
     }
     memcpy(buf, slot->data, slot->len);
-    F.gcs_head = (F.gcs_head + 1u) % GCS_TXQ;
-    F.gcs_n--;
+    l->head = (l->head + 1u) % GCS_TXQ;
+    l->n--;
     return slot->len;
+}
+
+size_t fcu_gcs_tx(uint8_t *buf, size_t cap)
+{
+    return fcu_gcs_link_tx(0u, buf, cap);
+}
+
+void fcu_gcs_link_enable(uint32_t link, int enabled)
+{
+    if ((link > 0u) && (link < FCU_GCS_LINKS)) {
+        F.gcs[link].enabled = (uint8_t)(enabled != 0);
+    }
 }
 
 /* Time of a message: the scheduler's, when it is ahead of the last sample (a message sent while the sensors
@@ -162,7 +316,48 @@ static uint32_t time_ms(void)
     return (uint32_t)(t / 1000u);
 }
 
-static void on_setpoint(const mavlink_message_t *msg)
+/* Time of the step that will take a command received now: one period after the last accepted sample or
+ * the scheduler's last tick, whichever is later (0 before either: the first step). */
+static uint32_t next_step_ms(void)
+{
+    const uint64_t p = (uint64_t)fcu_axes_period_us;
+    const uint64_t a = (F.have_sample != 0u) ? (F.last_sample_us + p) : 0u;
+    const uint64_t b = (F.wd_started != 0u) ? (F.st.tick_us + p) : 0u;
+    return (uint32_t)(((a > b) ? a : b) / 1000u);
+}
+
+static uint32_t custom_mode(void)
+{
+    if ((F.st.flags & FCU_FLAG_SENSOR_LOST) != 0u) {
+        return FCU_MODE_HOLD;
+    }
+    if (F.st.adapt == 0u) {
+        return FCU_MODE_BASELINE;
+    }
+    return (F.frozen != 0u) ? FCU_MODE_ADAPT_FROZEN : FCU_MODE_ADAPTIVE;
+}
+
+static void heartbeat_on(uint32_t link);
+static void status_send_on(uint32_t link);
+static void status_send(void);
+static void sys_status_on(uint32_t link);
+
+/* Adaptation on or off, from any command; a change is announced with a HEARTBEAT on every link. */
+static void set_adapt(uint8_t adapt)
+{
+    if ((F.st.adapt != 0u) && (adapt == 0u)) {
+        fcu_axes_reset_adaptation(); /* baseline only means Theta = 0, not a frozen Theta */
+    }
+    const uint8_t changed = (uint8_t)(F.st.adapt != adapt);
+    F.st.adapt = adapt;
+    if (changed != 0u) {
+        for (uint32_t i = 0u; i < FCU_GCS_LINKS; i++) {
+            heartbeat_on(i);
+        }
+    }
+}
+
+static void on_setpoint(uint32_t link, const mavlink_message_t *msg)
 {
     mavlink_crm_setpoint_t sp;
     mavlink_msg_crm_setpoint_decode(msg, &sp);
@@ -182,55 +377,240 @@ static void on_setpoint(const mavlink_message_t *msg)
     if (sp.adapt > 1u) {
         result = CRM_SETPOINT_REJECTED_RANGE;
     }
+    mavlink_message_t ack;
+    mavlink_msg_crm_setpoint_ack_pack(FCU_SYSID, FCU_COMPID, &ack, next_step_ms(), sp.seq, result);
+    gcs_queue_on(link, &ack);   /* the answer first: a mode change's HEARTBEAT follows it */
     if (result == CRM_SETPOINT_ACCEPTED) {
         F.st.phi_cmd_rad = cmd[FCU_CMD_PHI];
         F.st.q_cmd_rad_s = cmd[FCU_CMD_Q];
-        if ((F.st.adapt != 0u) && (sp.adapt == 0u)) {
-            fcu_axes_reset_adaptation(); /* baseline only means Theta = 0, not a frozen Theta */
-        }
-        F.st.adapt = sp.adapt;
+        set_adapt(sp.adapt);
     } else {
-        F.st.c.gcs_bad_setpoint++;
+        count_add(&F.st.c.gcs_bad_setpoint, 1u);
     }
-    mavlink_message_t ack;
-    mavlink_msg_crm_setpoint_ack_pack(FCU_SYSID, FCU_COMPID, &ack, time_ms(), sp.seq, result);
-    gcs_queue(&ack);
 }
 
-uint32_t fcu_gcs_rx(const uint8_t *buf, size_t len)
+static void command_ack(uint32_t link, const mavlink_message_t *req, uint16_t command, uint8_t result)
 {
+    mavlink_message_t ack;
+    (void)mavlink_msg_command_ack_pack(FCU_SYSID, FCU_COMPID, &ack, command, result, 0u, 0, req->sysid,
+                                       req->compid);
+    gcs_queue_on(link, &ack);
+    if (result == (uint8_t)MAV_RESULT_DENIED) {
+        count_add(&F.st.c.gcs_bad_command, 1u);
+    }
+}
+
+/* A mode asked for by DO_SET_MODE or SET_MODE: the base mode must say "custom mode". */
+static uint8_t set_mode(uint32_t base_mode, uint32_t mode)
+{
+    if (((base_mode & (uint32_t)MAV_MODE_FLAG_CUSTOM_MODE_ENABLED) == 0u)
+        || ((mode != FCU_MODE_BASELINE) && (mode != FCU_MODE_ADAPTIVE))) {
+        return (uint8_t)MAV_RESULT_DENIED;
+    }
+    return (uint8_t)MAV_RESULT_ACCEPTED;
+}
+
+static void on_command(uint32_t link, const mavlink_message_t *msg)
+{
+    mavlink_command_long_t c;
+    mavlink_msg_command_long_decode(msg, &c);
+    if (((c.target_system != 0u) && (c.target_system != FCU_SYSID))
+        || ((c.target_component != 0u) && (c.target_component != FCU_COMPID))) {
+        return;
+    }
+    uint8_t result = (uint8_t)MAV_RESULT_UNSUPPORTED;
+    uint8_t adapt = F.st.adapt;
+    uint32_t reply = 0u;   /* message asked for by MAV_CMD_REQUEST_MESSAGE (0: none; HEARTBEAT is id 0) */
+    uint8_t want = 0u;
+    switch (c.command) {
+    case MAV_CMD_DO_SET_MODE:
+        /* a float param carries a mode exactly (integers below 2^24); out of range is refused */
+        if ((c.param1 >= 0.0f) && (c.param1 <= 255.0f) && (c.param2 >= 0.0f) && (c.param2 <= 65535.0f)) {
+            result = set_mode((uint32_t)c.param1, (uint32_t)c.param2);
+            adapt = (uint8_t)((uint32_t)c.param2 == FCU_MODE_ADAPTIVE);
+        } else {
+            result = (uint8_t)MAV_RESULT_DENIED;
+        }
+        break;
+    case MAV_CMD_COMPONENT_ARM_DISARM:
+        /* the vehicle flies: it is armed, and stays so */
+        result = (c.param1 == 1.0f) ? (uint8_t)MAV_RESULT_ACCEPTED : (uint8_t)MAV_RESULT_DENIED;
+        break;
+    case MAV_CMD_REQUEST_MESSAGE:
+        if ((c.param1 == (float)MAVLINK_MSG_ID_HEARTBEAT) || (c.param1 == (float)MAVLINK_MSG_ID_SYS_STATUS)
+            || (c.param1 == (float)MAVLINK_MSG_ID_CRM_STATUS)) {
+            result = (uint8_t)MAV_RESULT_ACCEPTED;
+            reply = (uint32_t)c.param1;
+            want = 1u;
+        }
+        break;
+    default:
+        break;
+    }
+    command_ack(link, msg, c.command, result);
+    if ((c.command == MAV_CMD_DO_SET_MODE) && (result == (uint8_t)MAV_RESULT_ACCEPTED)) {
+        set_adapt(adapt);
+    }
+    if (want != 0u) {
+        if (reply == (uint32_t)MAVLINK_MSG_ID_HEARTBEAT) {
+            heartbeat_on(link);
+        } else if (reply == (uint32_t)MAVLINK_MSG_ID_SYS_STATUS) {
+            sys_status_on(link);
+        } else {
+            status_send_on(link);
+        }
+    }
+}
+
+static void on_set_mode(uint32_t link, const mavlink_message_t *msg)
+{
+    mavlink_set_mode_t m;
+    mavlink_msg_set_mode_decode(msg, &m);
+    if ((m.target_system != 0u) && (m.target_system != FCU_SYSID)) {
+        return;
+    }
+    const uint8_t result = set_mode(m.base_mode, m.custom_mode);
+    command_ack(link, msg, (uint16_t)MAV_CMD_DO_SET_MODE, result);
+    if (result == (uint8_t)MAV_RESULT_ACCEPTED) {
+        set_adapt((uint8_t)(m.custom_mode == FCU_MODE_ADAPTIVE));
+    }
+}
+
+static void on_param(uint32_t link, const mavlink_message_t *msg)
+{
+    switch (msg->msgid) {
+    case MAVLINK_MSG_ID_PARAM_REQUEST_LIST: {
+        mavlink_param_request_list_t r;
+        mavlink_msg_param_request_list_decode(msg, &r);
+        if ((r.target_system == 0u) || (r.target_system == FCU_SYSID)) {
+            F.gcs[link].param_next = 0u;   /* streamed as the link drains (fcu_gcs_link_tx) */
+        }
+        break;
+    }
+    case MAVLINK_MSG_ID_PARAM_REQUEST_READ: {
+        mavlink_param_request_read_t r;
+        mavlink_msg_param_request_read_decode(msg, &r);
+        if ((r.target_system != 0u) && (r.target_system != FCU_SYSID)) {
+            break;
+        }
+        const int i = (r.param_index >= 0) ? (int)r.param_index : param_find(r.param_id);
+        if ((i >= 0) && (i < (int)FCU_N_PARAMS)) {
+            param_send(link, (uint32_t)i);
+        }
+        break;
+    }
+    default: { /* PARAM_SET: read-only; the protocol's answer to a refused write is the current value */
+        mavlink_param_set_t r;
+        mavlink_msg_param_set_decode(msg, &r);
+        if ((r.target_system != 0u) && (r.target_system != FCU_SYSID)) {
+            break;
+        }
+        const int i = param_find(r.param_id);
+        if (i >= 0) {
+            count_add(&F.st.c.gcs_bad_command, 1u);
+            param_send(link, (uint32_t)i);
+        }
+        break;
+    }
+    }
+}
+
+uint32_t fcu_gcs_link_rx(uint32_t link, const uint8_t *buf, size_t len)
+{
+    if ((link >= FCU_GCS_LINKS) || (F.gcs[link].enabled == 0u)) {
+        return 0u;
+    }
+    gcs_link_t *l = &F.gcs[link];
+    const mavlink_channel_t chan = (mavlink_channel_t)gcs_chan[link];
     uint32_t done = 0u;
-    const mavlink_status_t *chan = mavlink_get_channel_status(MAVLINK_COMM_0);
+    const mavlink_status_t *cs = mavlink_get_channel_status(chan);
     for (size_t i = 0u; i < len; i++) {
-        const uint8_t got = mavlink_parse_char(MAVLINK_COMM_0, buf[i], &F.gcs_msg, &F.gcs_status);
+        const uint8_t got = mavlink_parse_char(chan, buf[i], &l->msg, &l->status);
         /* mavlink_helpers reports in packet_rx_drop_count the parse errors since the previous byte (bad
          * length, incompatible flags, and the previous byte's bad CRC or signature, which it counts after
          * its per-byte reset); this byte's bad CRC stays in the channel's parse_error until the next byte.
          * Count each error once, when it happens. */
-        const uint32_t now_err = chan->parse_error;
-        count_add(&F.st.c.gcs_parse_errors,
-                  (uint64_t)F.gcs_status.packet_rx_drop_count - (uint64_t)F.gcs_err_carry + (uint64_t)now_err);
-        F.gcs_err_carry = (uint8_t)now_err;
-        if (got != 0u) {
-            F.st.c.gcs_rx++;
-            done++;
-            if (F.gcs_msg.msgid == MAVLINK_MSG_ID_CRM_SETPOINT) {
-                on_setpoint(&F.gcs_msg);
-            }
+        const uint32_t now_err = cs->parse_error;
+        count_add(l->parse_errors,
+                  (uint64_t)l->status.packet_rx_drop_count - (uint64_t)l->err_carry + (uint64_t)now_err);
+        l->err_carry = (uint8_t)now_err;
+        if (got == 0u) {
+            continue;
+        }
+        count_add(l->rx, 1u);
+        done++;
+        switch (l->msg.msgid) {
+        case MAVLINK_MSG_ID_CRM_SETPOINT: on_setpoint(link, &l->msg); break;
+        case MAVLINK_MSG_ID_COMMAND_LONG: on_command(link, &l->msg); break;
+        case MAVLINK_MSG_ID_SET_MODE: on_set_mode(link, &l->msg); break;
+        case MAVLINK_MSG_ID_PARAM_REQUEST_LIST:
+        case MAVLINK_MSG_ID_PARAM_REQUEST_READ:
+        case MAVLINK_MSG_ID_PARAM_SET: on_param(link, &l->msg); break;
+        default: break; /* the ground station's HEARTBEAT and the rest: nothing to do */
         }
     }
     return done;
 }
 
-/* HEARTBEAT: MAV_STATE_CRITICAL while any fault is declared. */
+uint32_t fcu_gcs_rx(const uint8_t *buf, size_t len)
+{
+    return fcu_gcs_link_rx(0u, buf, len);
+}
+
+/* HEARTBEAT: custom_mode the CRM_MODE, MAV_STATE_CRITICAL while any fault is declared. */
+static void heartbeat_pack(mavlink_message_t *msg)
+{
+    mavlink_msg_heartbeat_pack(FCU_SYSID, FCU_COMPID, msg, MAV_TYPE_FIXED_WING, MAV_AUTOPILOT_GENERIC,
+                               (uint8_t)(MAV_MODE_FLAG_SAFETY_ARMED | MAV_MODE_FLAG_HIL_ENABLED
+                                         | MAV_MODE_FLAG_STABILIZE_ENABLED | MAV_MODE_FLAG_CUSTOM_MODE_ENABLED),
+                               custom_mode(),
+                               (uint8_t)((F.st.flags != 0u) ? MAV_STATE_CRITICAL : MAV_STATE_ACTIVE));
+}
+
 static void heartbeat(void)
 {
     mavlink_message_t msg;
-    mavlink_msg_heartbeat_pack(FCU_SYSID, FCU_COMPID, &msg, MAV_TYPE_FIXED_WING, MAV_AUTOPILOT_GENERIC,
-                               (uint8_t)(MAV_MODE_FLAG_SAFETY_ARMED | MAV_MODE_FLAG_HIL_ENABLED
-                                         | MAV_MODE_FLAG_STABILIZE_ENABLED),
-                               0u, (uint8_t)((F.st.flags != 0u) ? MAV_STATE_CRITICAL : MAV_STATE_ACTIVE));
+    heartbeat_pack(&msg);
     gcs_queue(&msg);
+}
+
+static void heartbeat_on(uint32_t link)
+{
+    mavlink_message_t msg;
+    heartbeat_pack(&msg);
+    gcs_queue_on(link, &msg);
+}
+
+/* SYS_STATUS: the sensors and the control the FCU has, and their health from the faults declared now. */
+static void sys_status_pack(mavlink_message_t *msg, uint32_t link)
+{
+    const uint32_t sensors = (uint32_t)(MAV_SYS_STATUS_SENSOR_3D_GYRO | MAV_SYS_STATUS_SENSOR_3D_ACCEL
+                                        | MAV_SYS_STATUS_SENSOR_DIFFERENTIAL_PRESSURE | MAV_SYS_STATUS_AHRS);
+    const uint32_t control = (uint32_t)(MAV_SYS_STATUS_SENSOR_ANGULAR_RATE_CONTROL
+                                        | MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION);
+    const uint32_t present = sensors | control | (uint32_t)MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS;
+    uint32_t health = present;
+    if ((F.st.flags & FCU_FLAG_SENSOR_LOST) != 0u) {
+        health &= ~sensors;
+    }
+    if (((F.st.flags & (FCU_FLAG_SENSOR_LOST | FCU_FLAG_TRIM_REFUSED)) != 0u) || (F.frozen != 0u)) {
+        health &= ~control;
+    }
+    if ((F.st.flags & (FCU_FLAG_SURF_ELEV | FCU_FLAG_SURF_AIL | FCU_FLAG_SURF_RUD)) != 0u) {
+        health &= ~(uint32_t)MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS;
+    }
+    const uint32_t perr = *F.gcs[link].parse_errors;
+    /* no battery and no load measured: the protocol's "unknown" values */
+    (void)mavlink_msg_sys_status_pack(FCU_SYSID, FCU_COMPID, msg, present, present, health, 0u, UINT16_MAX, -1,
+                                      -1, 0u, (uint16_t)((perr > UINT16_MAX) ? UINT16_MAX : perr), 0u, 0u, 0u,
+                                      0u, 0u, 0u, 0u);
+}
+
+static void sys_status_on(uint32_t link)
+{
+    mavlink_message_t msg;
+    sys_status_pack(&msg, link);
+    gcs_queue_on(link, &msg);
 }
 
 static void telemetry(void)
@@ -257,12 +637,12 @@ static void telemetry(void)
         gcs_queue(&msg);
     }
     if ((k % FCU_STATUS_DIV) == 1u) {
-        fcu_gcs_send_status();
+        status_send();
     }
 }
 
 /* Every counter of fcu_counters_t and the flags, by name. */
-static void status_fill(mavlink_crm_status_t *m, uint32_t gcs_tx)
+static void status_fill(mavlink_crm_status_t *m, uint32_t link, uint32_t gcs_tx)
 {
     const fcu_counters_t *c = &F.st.c;
     memset(m, 0, sizeof *m);
@@ -271,7 +651,7 @@ static void status_fill(mavlink_crm_status_t *m, uint32_t gcs_tx)
     m->can_rx = c->can_rx;
     m->can_tx = c->can_tx;
     m->can_rejected = c->can_rejected;
-    m->gcs_rx = c->gcs_rx;
+    m->gcs_rx = *F.gcs[link].rx;
     m->gcs_tx = gcs_tx;
     m->stale = c->stale;
     m->faults_lon = c->faults_lon;
@@ -285,9 +665,9 @@ static void status_fill(mavlink_crm_status_t *m, uint32_t gcs_tx)
     m->can_repeated = c->can_repeated;
     m->can_skipped = c->can_skipped;
     m->can_tx_dropped = c->can_tx_dropped;
-    m->gcs_dropped = c->gcs_dropped;
+    m->gcs_dropped = *F.gcs[link].dropped;
     m->gcs_bad_setpoint = c->gcs_bad_setpoint;
-    m->gcs_parse_errors = c->gcs_parse_errors;
+    m->gcs_parse_errors = *F.gcs[link].parse_errors;
     m->time_stale = c->time_stale;
     m->time_gap = c->time_gap;
     m->sample_missed = c->sample_missed;
@@ -297,16 +677,36 @@ static void status_fill(mavlink_crm_status_t *m, uint32_t gcs_tx)
     m->surf_fault_ail = c->surf_fault_ail;
     m->surf_fault_rud = c->surf_fault_rud;
     m->trim_refused = c->trim_refused;
+    m->gcs_bad_command = c->gcs_bad_command;
+}
+
+/* CRM_STATUS and SYS_STATUS on one link, with its own counters. */
+static void status_send_on(uint32_t link)
+{
+    if (F.gcs[link].enabled == 0u) {
+        return;
+    }
+    mavlink_message_t msg;
+    mavlink_crm_status_t m;
+    /* gcs_tx counts this message (and the SYS_STATUS after it) too: the ground compares it with what it
+     * received */
+    status_fill(&m, link, *F.gcs[link].tx + 2u);
+    (void)mavlink_msg_crm_status_encode(FCU_SYSID, FCU_COMPID, &msg, &m);
+    gcs_queue_on(link, &msg);
+    sys_status_on(link);
+}
+
+/* Telemetry status: on every link. */
+static void status_send(void)
+{
+    for (uint32_t i = 0u; i < FCU_GCS_LINKS; i++) {
+        status_send_on(i);
+    }
 }
 
 void fcu_gcs_send_status(void)
 {
-    mavlink_message_t msg;
-    mavlink_crm_status_t m;
-    /* gcs_tx counts this message too: the ground compares it with what it received */
-    status_fill(&m, F.st.c.gcs_tx + 1u);
-    (void)mavlink_msg_crm_status_encode(FCU_SYSID, FCU_COMPID, &msg, &m);
-    gcs_queue(&msg);
+    status_send_on(0u);
 }
 
 size_t fcu_hil_status(uint8_t *buf, size_t cap)
@@ -316,7 +716,7 @@ size_t fcu_hil_status(uint8_t *buf, size_t cap)
     if (cap < (size_t)MAVLINK_MAX_PACKET_LEN) {
         return 0u;
     }
-    status_fill(&m, F.st.c.gcs_tx);
+    status_fill(&m, 0u, F.st.c.gcs_tx);
     (void)mavlink_msg_crm_status_encode_chan(FCU_SYSID, FCU_COMPID, MAVLINK_COMM_1, &msg, &m);
     return (size_t)mavlink_msg_to_send_buffer(buf, &msg);
 }
@@ -431,7 +831,7 @@ static void surf_monitor(uint32_t i, float pos_deg)
         uint32_t *n = (i == FCU_SURF_ELEV) ? &F.st.c.surf_fault_elev
                       : ((i == FCU_SURF_AIL) ? &F.st.c.surf_fault_ail : &F.st.c.surf_fault_rud);
         count_add(n, 1u);
-        fcu_gcs_send_status(); /* declared in telemetry at once, not at the next status period */
+        status_send(); /* declared in telemetry at once, not at the next status period */
     }
 }
 
@@ -453,7 +853,7 @@ static int time_accept(uint64_t t_us)
     F.wd_rx = 1u;
     if ((F.st.flags & FCU_FLAG_SENSOR_LOST) != 0u) {
         F.st.flags &= ~FCU_FLAG_SENSOR_LOST;
-        fcu_gcs_send_status(); /* the recovery, as the loss, reaches the ground at once */
+        status_send(); /* the recovery, as the loss, reaches the ground at once */
     }
     return 1;
 }
@@ -514,10 +914,10 @@ void fcu_tick(uint64_t now_us)
         F.st.flags |= FCU_FLAG_SENSOR_LOST;
         count_add(&F.st.c.sensor_lost, 1u);
         heartbeat();
-        fcu_gcs_send_status();
+        status_send();
         F.wd_status_next = overdue + FCU_STATUS_DIV;
     } else if (overdue >= F.wd_status_next) {
-        fcu_gcs_send_status();
+        status_send();
         F.wd_status_next = overdue + FCU_STATUS_DIV;
     } else {
         /* lost, status not due */
@@ -535,10 +935,14 @@ static void step(uint64_t t_us, const float sig[FCU_N_SIG])
     cmd[FCU_CMD_Q] = F.st.q_cmd_rad_s;
     fcu_axes_step(sig, cmd, F.st.adapt, F.st.u_cmd_deg);
     fcu_axes_telemetry(&F.st.axes);
+    const uint32_t faults_before = F.st.c.faults_lon + F.st.c.faults_lat;
     F.st.c.faults_lon = (fcu_axes_lon_index >= 0) ? F.st.axes.faults[fcu_axes_lon_index] : 0u;
     F.st.c.faults_lat = (fcu_axes_lat_index >= 0) ? F.st.axes.faults[fcu_axes_lat_index] : 0u;
+    F.frozen = (uint8_t)((F.st.c.faults_lon + F.st.c.faults_lat) != faults_before);
     F.st.c.steps++;
-    send_commands();
+    if (F.cfg.servo_hil == 0u) {
+        send_commands(); /* over HIL the caller sends u_cmd_deg itself: no frame would be drained */
+    }
     telemetry();
 }
 

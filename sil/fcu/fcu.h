@@ -28,7 +28,20 @@
  * - a sample older than the scheduler's time (transport delay): stepped, counted (sample_late, flag);
  * - a surface that does not follow its command: FCU_FLAG_SURF_* and surf_fault_* (see FCU_SURF_BAND_deg);
  * - bytes on the ground link the MAVLink parser cannot frame: gcs_parse_errors; a set-point out of range
- *   or not finite: refused, answered REJECTED, counted (gcs_bad_setpoint).
+ *   or not finite: refused, answered REJECTED, counted (gcs_bad_setpoint); a command it cannot carry out (a
+ *   mode that cannot be set, disarm in flight, a parameter write): refused, answered, counted
+ *   (gcs_bad_command).
+ *
+ * Ground links (FCU_GCS_LINKS): link 0 is the SIL's own ground station, link 1 an outside one (MAVProxy,
+ * QGroundControl) once fcu_gcs_link_enable(1, 1) is called. Telemetry goes to every enabled link, each with
+ * its own MAVLink channel (packet sequence) and its own counters; an answer (CRM_SETPOINT_ACK, COMMAND_ACK,
+ * PARAM_VALUE, a requested message) goes to the link the request came on. What link 1 sends reaches the
+ * flight only through its own commands: link 0's messages and counters are the same with or without it.
+ * The ground link serves: CRM_SETPOINT; COMMAND_LONG MAV_CMD_DO_SET_MODE (CRM_MODE_BASELINE or _ADAPTIVE),
+ * MAV_CMD_COMPONENT_ARM_DISARM (arm: accepted, the vehicle flies armed; disarm: refused),
+ * MAV_CMD_REQUEST_MESSAGE (HEARTBEAT, SYS_STATUS, CRM_STATUS), anything else answered UNSUPPORTED; SET_MODE;
+ * and the parameter protocol, read-only (PARAM_REQUEST_LIST, PARAM_REQUEST_READ, PARAM_SET answered with
+ * the unchanged value): the design's SHA-256, rate, back-end, surface limits and trim, set-point ranges.
  */
 #ifndef CRMGEN_FCU_H
 #define CRMGEN_FCU_H
@@ -38,7 +51,7 @@
 
 #include "fcu_axes.h"
 
-#define FCU_ABI 2
+#define FCU_ABI 3
 
 /* Sample periods of the scheduler's time with no accepted sample after which the FCU declares sensor loss.
  * 4 periods (10 ms at 400 Hz): the period of the slow sensor groups (IMU_ACC, ADS_AIR at 100 Hz), about the
@@ -90,6 +103,15 @@
 #define FCU_HEARTBEAT_DIV 400u
 #endif
 
+/* Ground links: 0 the SIL's own ground station, 1 an outside one. */
+#define FCU_GCS_LINKS 2u
+
+/* HEARTBEAT custom_mode: the dialect's CRM_MODE (checked in fcu.c). */
+#define FCU_MODE_BASELINE 100u
+#define FCU_MODE_ADAPTIVE 101u
+#define FCU_MODE_ADAPT_FROZEN 102u
+#define FCU_MODE_HOLD 103u
+
 #define FCU_SYSID 1u
 #define FCU_COMPID 1u /* MAV_COMP_ID_AUTOPILOT1 */
 
@@ -103,9 +125,9 @@ typedef struct {
     uint32_t can_bad_crc;     /* checksum mismatch */
     uint32_t can_repeated;    /* rolling counter repeated: stale data */
     uint32_t can_skipped;     /* rolling counter jumped: frames lost upstream (frame accepted) */
-    uint32_t gcs_rx;          /* ground-link MAVLink messages received (parsed, CRC good) */
-    uint32_t gcs_tx;          /* ground-link MAVLink messages queued for sending */
-    uint32_t gcs_dropped;     /* ground-link messages not queued: queue full */
+    uint32_t gcs_rx;          /* ground link 0: MAVLink messages received (parsed, CRC good) */
+    uint32_t gcs_tx;          /* ground link 0: MAVLink messages queued for sending */
+    uint32_t gcs_dropped;     /* ground link 0: messages not queued, queue full */
     uint32_t gcs_bad_setpoint;/* CRM_SETPOINT rejected (range or non-finite) */
     uint32_t hil_rx;          /* HIL messages received (separate-process mode) */
     uint32_t hil_tx;          /* HIL messages sent (separate-process mode) */
@@ -124,6 +146,11 @@ typedef struct {
     uint32_t surf_fault_elev; /* surface-monitor declarations, per surface (FCU_FLAG_SURF_* raised) */
     uint32_t surf_fault_ail;
     uint32_t surf_fault_rud;
+    uint32_t gcs_bad_command; /* commands refused (mode not settable, disarm, PARAM_SET), any link */
+    uint32_t gcs_out_rx;      /* gcs_rx, gcs_tx, gcs_dropped, gcs_parse_errors of ground link 1 (outside) */
+    uint32_t gcs_out_tx;
+    uint32_t gcs_out_dropped;
+    uint32_t gcs_out_parse_errors;
 } fcu_counters_t;
 
 /* Configuration: nominal trim of the vehicle the flight code was designed for (the controllers work in
@@ -135,6 +162,8 @@ typedef struct {
     float phi_cmd_rad;              /* initial set-point */
     float q_cmd_rad_s;
     uint8_t adapt;                  /* initial adaptation switch */
+    uint8_t servo_hil;              /* 1: the servos take u_cmd_deg over HIL, no CAN command frame is queued;
+                                     * 0: SRV_CMD_* frames each step, drained with fcu_can_tx */
 } fcu_config_t;
 
 typedef struct {
@@ -175,11 +204,20 @@ int fcu_can_rx(uint32_t id, const uint8_t *data, uint8_t len);
 /* Pop the next frame to send (servo commands). Returns 1 and fills *f, or 0 when the queue is empty. */
 int fcu_can_tx(fcu_can_frame_t *f);
 
-/* Bytes received on the ground link (any split; MAVLink v2 parser). Returns messages completed. */
+/* Bytes received on ground link 0 (any split; MAVLink v2 parser). Returns messages completed. */
 uint32_t fcu_gcs_rx(const uint8_t *buf, size_t len);
 
-/* Pop the next ground-link message to send, as one datagram: returns its length (0: none). */
+/* Pop the next message to send on ground link 0, as one datagram: returns its length (0: none). */
 size_t fcu_gcs_tx(uint8_t *buf, size_t cap);
+
+/* The same on ground link `link` (< FCU_GCS_LINKS; another link: nothing done, 0 returned). A parameter
+ * list requested on a link is sent as the link is drained, one PARAM_VALUE per call once its queue is
+ * empty, so that it never fills the queue. */
+uint32_t fcu_gcs_link_rx(uint32_t link, const uint8_t *buf, size_t len);
+size_t fcu_gcs_link_tx(uint32_t link, uint8_t *buf, size_t cap);
+
+/* Link 1 gets telemetry and is served only once enabled (fcu_init disables it); link 0 always is. */
+void fcu_gcs_link_enable(uint32_t link, int enabled);
 
 /* Step on a sample given directly (the HIL path): sig in design units, NaN where missing. Returns 1 if the
  * FCU stepped, 0 if it refused the sample for its time stamp (time_stale): the first sample after
@@ -199,7 +237,7 @@ void fcu_tick(uint64_t now_us);
 /* The HIL transport's counters (separate-process mode), reported in CRM_STATUS. */
 void fcu_hil_counted(uint32_t rx, uint32_t tx);
 
-/* Queue a CRM_STATUS on the ground link now (answer to a request; counts itself in gcs_tx). */
+/* Queue a CRM_STATUS on ground link 0 now (answer to a request; counts itself in gcs_tx). */
 void fcu_gcs_send_status(void);
 
 /* CRM_STATUS packed for the HIL link (MAVLink channel 1) into buf, as one datagram: returns its length, or

@@ -51,6 +51,10 @@ extern const float fcu_axes_cmd_max[FCU_N_CMD];
 void fcu_axes_telemetry(fcu_axes_telem_t *t);
 /* Sample period of the flight code, us (every axis' P_PERIOD_us: they must agree). */
 extern const uint32_t fcu_axes_period_us;
+/* SHA-256 of the canonical design the flight code was generated from (the manifest's design_sha256), and
+ * its back-end (0 float32, 1 fixed point): what the ground station reads as parameters. */
+extern const uint8_t fcu_axes_design_sha256[32];
+extern const uint8_t fcu_axes_numeric_fixed;
 /* Index of the axes in the telemetry, by role: longitudinal and lateral (-1 if the design has none). */
 extern const int fcu_axes_lon_index;
 extern const int fcu_axes_lat_index;

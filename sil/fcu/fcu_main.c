@@ -5,10 +5,14 @@
  * A COMMAND_LONG MAV_CMD_REQUEST_MESSAGE for CRM_STATUS is answered on both links with the counters
  * (the ground copy first, so that the simulator knows how many ground messages to wait for).
  * The ground link (CRM_SETPOINT in; telemetry out) is a second socket. Replies go to whoever sent last.
+ * With --gcs-out PORT a third socket is ground link 1, to an outside ground station listening on
+ * 127.0.0.1:PORT (MAVProxy --master=udpin:127.0.0.1:PORT): the FCU sends its telemetry there and takes
+ * what comes back to this socket, as ArduPilot's and PX4's SITL do.
+ * The servos are commanded over HIL: no CAN command frame is queued (fcu_config_t.servo_hil).
  * The simulator owns time: after each HIL datagram the FCU's watchdog is ticked (fcu_tick) with the
  * time_usec of the newest HIL_STATE_QUATERNION or HIL_SENSOR in it, after the sample was stepped on.
  *
- * Usage: fcu_sil --hil PORT --gcs PORT [--u-trim E,A,R] [--y-trim V0,..,V11] [--limit E,A,R]
+ * Usage: fcu_sil --hil PORT --gcs PORT [--gcs-out PORT] [--u-trim E,A,R] [--y-trim V0,..,V11] [--limit E,A,R]
  *                 [--phi-cmd RAD] [--q-cmd RAD_S] [--adapt 0|1]
  * Binds 127.0.0.1 only (PORT 0: any free port). Prints "fcu_sil ready HIL_PORT GCS_PORT" on stdout once
  * both sockets are bound. */
@@ -95,12 +99,20 @@ static void link_send(link_t *l, const uint8_t *buf, size_t n)
     }
 }
 
+static link_t *gcs_out_link = NULL;   /* ground link 1, when --gcs-out is given */
+
+/* Send what the FCU queued on both ground links. */
 static void flush_gcs(link_t *gcs)
 {
     uint8_t buf[MAVLINK_MAX_PACKET_LEN];
     size_t n;
     while ((n = fcu_gcs_tx(buf, sizeof buf)) > 0u) {
         link_send(gcs, buf, n);
+    }
+    if (gcs_out_link != NULL) {
+        while ((n = fcu_gcs_link_tx(1u, buf, sizeof buf)) > 0u) {
+            link_send(gcs_out_link, buf, n);
+        }
     }
 }
 
@@ -118,6 +130,7 @@ int main(int argc, char **argv)
 {
     int hil_port = 0;
     int gcs_port = 0;
+    int out_port = -1;
     fcu_config_t cfg;
     memset(&cfg, 0, sizeof cfg);
     for (int i = 0; i < FCU_N_SURF; i++) {
@@ -134,6 +147,9 @@ int main(int argc, char **argv)
             hil_port = atoi(v);
         } else if (strcmp(k, "--gcs") == 0) {
             gcs_port = atoi(v);
+        } else if (strcmp(k, "--gcs-out") == 0) {
+            out_port = atoi(v);
+            bad = ((out_port < 1) || (out_port > 65535)) ? -1 : 0;
         } else if (strcmp(k, "--u-trim") == 0) {
             bad = parse_list(v, cfg.u_trim_deg, FCU_N_SURF);
         } else if (strcmp(k, "--y-trim") == 0) {
@@ -166,10 +182,27 @@ int main(int argc, char **argv)
         fprintf(stderr, "fcu_sil: cannot bind 127.0.0.1 (%s)\n", strerror(errno));
         return 1;
     }
+    cfg.servo_hil = 1u;
+    link_t gout;
+    memset(&gout, 0, sizeof gout);
+    gout.fd = -1;
+    if (out_port > 0) {
+        gout.fd = bind_udp(0);
+        if (gout.fd < 0) {
+            fprintf(stderr, "fcu_sil: cannot bind 127.0.0.1 (%s)\n", strerror(errno));
+            return 1;
+        }
+        gout.peer.sin_family = AF_INET;
+        gout.peer.sin_port = htons((uint16_t)out_port);
+        gout.peer.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+        gout.have_peer = 1;
+        gcs_out_link = &gout;
+    }
     if (fcu_init(&cfg) != 0) {
         fprintf(stderr, "fcu_sil: the flight code refused the trim (outside the declared ranges)\n");
         return 2;
     }
+    fcu_gcs_link_enable(1u, out_port > 0);
     printf("fcu_sil ready %d %d\n", bound_port(hil.fd), bound_port(gcs.fd));
     fflush(stdout);
 
@@ -183,8 +216,8 @@ int main(int argc, char **argv)
     int sim_heard = 0;
     uint8_t buf[2048];
     for (;;) {
-        struct pollfd pf[2] = { { hil.fd, POLLIN, 0 }, { gcs.fd, POLLIN, 0 } };
-        if (poll(pf, 2, -1) < 0) {
+        struct pollfd pf[3] = { { hil.fd, POLLIN, 0 }, { gcs.fd, POLLIN, 0 }, { gout.fd, POLLIN, 0 } };
+        if (poll(pf, (gout.fd >= 0) ? 3u : 2u, -1) < 0) {
             if (errno == EINTR) {
                 continue;
             }
@@ -196,6 +229,13 @@ int main(int argc, char **argv)
             if (n > 0) {
                 gcs.have_peer = 1;
                 (void)fcu_gcs_rx(buf, (size_t)n);
+                flush_gcs(&gcs);
+            }
+        }
+        if ((gout.fd >= 0) && ((pf[2].revents & POLLIN) != 0)) {
+            ssize_t n = recv(gout.fd, buf, sizeof buf, 0);
+            if (n > 0) {
+                (void)fcu_gcs_link_rx(1u, buf, (size_t)n);
                 flush_gcs(&gcs);
             }
         }

@@ -11,6 +11,13 @@
       <entry value="0" name="CRM_SETPOINT_ACCEPTED"><description>Set-point accepted and in use from the next step.</description></entry>
       <entry value="1" name="CRM_SETPOINT_REJECTED_RANGE"><description>A command is outside its declared range or not finite; the previous set-point stays.</description></entry>
     </enum>
+    <enum name="CRM_MODE">
+      <description>HEARTBEAT.custom_mode of the flight computer (with MAV_MODE_FLAG_CUSTOM_MODE_ENABLED in base_mode). Numbered from 100: pymavlink's mode_string_v10, and so MAVProxy, read every fixed-wing custom mode below that as an ArduPlane mode name; these show as Mode(100) to Mode(103). A ground station sets BASELINE or ADAPTIVE with COMMAND_LONG MAV_CMD_DO_SET_MODE (param1 MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, param2 the mode), SET_MODE, or CRM_SETPOINT.adapt; the other two are states the flight computer enters by itself.</description>
+      <entry value="100" name="CRM_MODE_BASELINE"><description>Baseline flight code only: the adaptive laws off, Theta held at 0.</description></entry>
+      <entry value="101" name="CRM_MODE_ADAPTIVE"><description>Adaptive laws running (eq. 45).</description></entry>
+      <entry value="102" name="CRM_MODE_ADAPT_FROZEN"><description>Adaptation enabled but frozen: the flight code refused the last step's input (a missing or invalid measurement) and held its command and Theta.</description></entry>
+      <entry value="103" name="CRM_MODE_HOLD"><description>Sensors lost (CRM_STATUS_SENSOR_LOST): no step runs, the servos hold the last command, Theta does not move.</description></entry>
+    </enum>
     <enum name="CRM_STATUS_FLAGS" bitmask="true">
       <description>Faults the flight computer declares now (CRM_STATUS.flags). Each has a counter of its own in CRM_STATUS that keeps what happened after the flag clears.</description>
       <entry value="1" name="CRM_STATUS_SENSOR_LOST"><description>No sensor sample accepted for FCU_SENSOR_LOST_PERIODS sample periods of the scheduler's time: the FCU does not step, the servos hold the last command, adaptation does not run. Clears at the next accepted sample.</description></entry>
@@ -33,7 +40,7 @@
     </message>
     <message id="54001" name="CRM_SETPOINT_ACK">
       <description>Flight computer to ground: answer to CRM_SETPOINT.</description>
-      <field type="uint32_t" name="time_boot_ms" units="ms">Simulation time of the step that takes the set-point</field>
+      <field type="uint32_t" name="time_boot_ms" units="ms">Simulation time of the step that takes the set-point: the sample period after the last step (or the scheduler's last tick, whichever is later), the first step's time 0 before any</field>
       <field type="uint16_t" name="seq">Sequence number of the answered CRM_SETPOINT</field>
       <field type="uint8_t" name="result" enum="CRM_SETPOINT_RESULT">Result</field>
     </message>
@@ -59,8 +66,8 @@
       <field type="uint32_t" name="can_rx">CAN frames received and accepted</field>
       <field type="uint32_t" name="can_tx">CAN frames sent</field>
       <field type="uint32_t" name="can_rejected">CAN frames rejected (unknown ID, length, checksum, counter, range)</field>
-      <field type="uint32_t" name="gcs_rx">MAVLink messages received on the ground link</field>
-      <field type="uint32_t" name="gcs_tx">MAVLink messages sent on the ground link</field>
+      <field type="uint32_t" name="gcs_rx">MAVLink messages received on the ground link this message is sent on (each ground link has its own gcs_* counters)</field>
+      <field type="uint32_t" name="gcs_tx">MAVLink messages sent on the ground link this message is sent on, this one included</field>
       <field type="uint32_t" name="stale">Steps taken with a missing or invalid sensor sample</field>
       <field type="uint32_t" name="faults_lon">Fault count reported by the longitudinal flight code</field>
       <field type="uint32_t" name="faults_lat">Fault count reported by the lateral flight code</field>
@@ -74,9 +81,9 @@
       <field type="uint32_t" name="can_repeated">CAN frames rejected: rolling counter repeated (stale data)</field>
       <field type="uint32_t" name="can_skipped">CAN frames accepted whose rolling counter jumped (frames lost upstream)</field>
       <field type="uint32_t" name="can_tx_dropped">Servo command frames not queued (transmit queue full)</field>
-      <field type="uint32_t" name="gcs_dropped">Ground-link messages not queued (transmit queue full)</field>
-      <field type="uint32_t" name="gcs_bad_setpoint">CRM_SETPOINT rejected (range or not finite)</field>
-      <field type="uint32_t" name="gcs_parse_errors">Ground-link parse errors of the MAVLink parser (bad CRC or signature, bad length, incompatible flags)</field>
+      <field type="uint32_t" name="gcs_dropped">Messages not queued on this ground link (transmit queue full)</field>
+      <field type="uint32_t" name="gcs_bad_setpoint">CRM_SETPOINT rejected (range or not finite), from any ground link</field>
+      <field type="uint32_t" name="gcs_parse_errors">This ground link's parse errors of the MAVLink parser (bad CRC or signature, bad length, incompatible flags)</field>
       <field type="uint32_t" name="time_stale">Samples refused: time stamp repeated, older, or less than one sample period after the last accepted one</field>
       <field type="uint32_t" name="time_gap">Sample periods skipped by the time stamps of accepted samples</field>
       <field type="uint32_t" name="sample_missed">Sample periods of the scheduler's time that passed without an accepted sample (watchdog)</field>
@@ -86,6 +93,7 @@
       <field type="uint32_t" name="surf_fault_ail">Aileron tracking-fault declarations</field>
       <field type="uint32_t" name="surf_fault_rud">Rudder tracking-fault declarations</field>
       <field type="uint32_t" name="trim_refused">Axes whose flight code refused the configured trim</field>
+      <field type="uint32_t" name="gcs_bad_command">Commands refused, from any ground link: MAV_CMD_DO_SET_MODE or SET_MODE to a mode that cannot be set, disarm in flight, PARAM_SET (the parameters are read-only). Unsupported commands are answered MAV_RESULT_UNSUPPORTED and not counted.</field>
     </message>
   </messages>
 </mavlink>
