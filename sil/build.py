@@ -193,6 +193,27 @@ def _mavlink_xml_dir() -> Path:
     return Path(pymavlink.__file__).resolve().parent / "dialects" / "v20"
 
 
+INCLUDED_XML = ("common.xml", "standard.xml", "minimal.xml")   # what crmgen.xml includes, and they in turn
+
+
+def dialect_xml(dest: Path) -> Path:
+    """``sil/mavlink/crmgen.xml`` and the message definitions it includes (common.xml, which includes
+    standard.xml and minimal.xml; from the installed pymavlink) side by side in ``dest``: mavgen looks for
+    an include in the folder of the file that includes it. Returns the path of the dialect's copy."""
+    dest.mkdir(parents=True, exist_ok=True)
+    for name in INCLUDED_XML:
+        shutil.copyfile(_mavlink_xml_dir() / name, dest / name)
+    shutil.copyfile(DIALECT, dest / DIALECT.name)
+    return dest / DIALECT.name
+
+
+def mavgen(xml: Path, lang: str, out: Path) -> None:
+    """pymavlink's mavgen on ``xml`` (MAVLink 2): ``lang`` "C" (headers into the folder ``out``) or "Python3"
+    (the module file ``out``)."""
+    run_tool([sys.executable, "-m", "pymavlink.tools.mavgen", f"--lang={lang}", "--wire-protocol=2.0",
+              "-o", str(out), str(xml)], f"mavgen ({lang})")
+
+
 SANITIZE = ["-fsanitize=address,undefined", "-fno-sanitize-recover=all", "-fno-omit-frame-pointer", "-g"]
 
 
@@ -239,19 +260,13 @@ def build(gen: Path, out: Path, cc: str = "gcc", sanitize: bool = False) -> Buil
     run_tool([sys.executable, "-m", "cantools", "generate_c_source", "--use-round", "--use-float",
           "-o", str(can_dir), str(DBC)], "cantools generate_c_source")
 
-    xml_dir = out / "mavlink_xml"
-    xml_dir.mkdir(exist_ok=True)
-    for name in ("common.xml", "standard.xml", "minimal.xml"):
-        shutil.copyfile(_mavlink_xml_dir() / name, xml_dir / name)
-    shutil.copyfile(DIALECT, xml_dir / DIALECT.name)
+    xml = dialect_xml(out / "mavlink_xml")
     mav_dir = out / "mavlink"
     if mav_dir.exists():
         shutil.rmtree(mav_dir)
-    run_tool([sys.executable, "-m", "pymavlink.tools.mavgen", "--lang=C", "--wire-protocol=2.0", "-o", str(mav_dir),
-          str(xml_dir / DIALECT.name)], "mavgen (C)")
+    mavgen(xml, "C", mav_dir)
     b.pymav.mkdir(exist_ok=True)
-    run_tool([sys.executable, "-m", "pymavlink.tools.mavgen", "--lang=Python3", "--wire-protocol=2.0",
-          "-o", str(b.pymav / "crmgen.py"), str(xml_dir / DIALECT.name)], "mavgen (Python)")
+    mavgen(xml, "Python3", b.pymav / "crmgen.py")
 
     (out / "fcu_axes.c").write_text(_render_axes(manifest, where))
 

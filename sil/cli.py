@@ -3,6 +3,7 @@
     crmgen sil run scenarios/a_nominal_baseline.toml [...] [--design FILE | --gen DIR] [--numeric float32|fixed]
                    [--mode inproc|process] [--out build/sil] [--duration S]
     crmgen sil build [--design FILE | --gen DIR] [--numeric ...]     (codecs + FCU only)
+    crmgen mavlink-dialect (--out DIR | --install)                    (the ground link's dialect for other tools)
 
 ``run`` generates the flight code of the design into ``<out>/gen/<numeric>`` (or takes ``--gen``), builds the
 FCU into ``<out>/fcu/<numeric>``, flies each scenario into ``<out>/<scenario>/`` (float32) or
@@ -38,9 +39,10 @@ def register(subparsers) -> None:
     r.add_argument("--duration", type=float, default=None, help="shorten every flight to this many seconds")
     r.add_argument("--pace", type=float, default=None,
                    help="run at most this many times real time (1: live); the results do not change")
-    r.add_argument("--gcs-mirror", default=None, metavar="127.0.0.1:PORT",
-                   help="also send the telemetry to an outside ground station, e.g. MAVProxy with "
-                        "--master=udpin:127.0.0.1:PORT (use with --pace 1 to watch live)")
+    r.add_argument("--gcs", "--gcs-mirror", dest="gcs", default=None, metavar="127.0.0.1:PORT",
+                   help="an outside ground station listening there, e.g. MAVProxy with "
+                        "--master=udpin:127.0.0.1:PORT: the FCU sends it its telemetry and serves what it sends "
+                        "back (set-points, mode, parameters); use with --pace 1 to fly live")
     r.add_argument("--one-core", action="store_true",
                    help="run the simulator and the FCU process on one CPU (the lowest this process may use): the "
                         "lockstep then costs no cross-core wake-up per message (separate-process mode about 3x "
@@ -49,6 +51,56 @@ def register(subparsers) -> None:
     b = sub.add_parser("build", help="generate the codecs and build the FCU")
     common(b)
     b.set_defaults(func=cmd_build)
+
+    d = subparsers.add_parser("mavlink-dialect", help="the ground link's MAVLink dialect, for outside tools",
+                              description="Write the SIL's MAVLink dialect (sil/mavlink/crmgen.xml with the "
+                                          "pymavlink message definitions it includes, mavgen's Python module and C "
+                                          "headers) into a folder, or install it into this environment's "
+                                          "pymavlink, where MAVProxy (--dialect=crmgen) and mavutil "
+                                          "(dialect=\"crmgen\") find it.")
+    g = d.add_mutually_exclusive_group(required=True)
+    g.add_argument("--out", default=None, help="folder to write into (created)")
+    g.add_argument("--install", action="store_true",
+                   help="install as pymavlink.dialects.v20.crmgen in the running Python's pymavlink")
+    d.set_defaults(func=cmd_dialect)
+
+
+def out_folder(path, option: str = "--out"):
+    """``path`` as a folder to write into: an error naming it if it exists and is not a folder."""
+    from pathlib import Path
+
+    from .build import BuildError
+
+    p = Path(path)
+    if p.exists() and not p.is_dir():
+        raise BuildError(f"{option} {p}: exists and is not a folder")
+    return p
+
+
+def cmd_dialect(args: argparse.Namespace) -> int:
+    import tempfile
+    from pathlib import Path
+
+    from .build import INCLUDED_XML, _mavlink_xml_dir, dialect_xml, mavgen
+
+    if args.install:
+        dest = _mavlink_xml_dir()
+        with tempfile.TemporaryDirectory() as tmp:
+            xml = dialect_xml(Path(tmp))
+            mavgen(xml, "Python3", Path(tmp) / "crmgen.py")
+            for name in ("crmgen.py", "crmgen.xml"):
+                (dest / name).write_bytes((Path(tmp) / name).read_bytes())
+        print(f"crmgen mavlink-dialect: installed {dest / 'crmgen.py'} (pymavlink.dialects.v20.crmgen): "
+              f"mavproxy.py --dialect=crmgen, mavutil.mavlink_connection(..., dialect=\"crmgen\") with MAVLINK20=1")
+        return 0
+    out = out_folder(args.out)
+    xml = dialect_xml(out)
+    mavgen(xml, "Python3", out / "crmgen.py")
+    mavgen(xml, "C", out / "c")
+    print(f"crmgen mavlink-dialect: {xml} (with {', '.join(INCLUDED_XML)} "
+          f"beside it: `mavgen.py --lang=C --wire-protocol=2.0 {xml}` works there), {out / 'crmgen.py'} (pymavlink "
+          f"module), {out / 'c'} (C headers)")
+    return 0
 
 
 def _build(args):
@@ -70,6 +122,7 @@ def _build(args):
 
 
 def cmd_build(args: argparse.Namespace) -> int:
+    out_folder(args.out)
     b = _build(args)
     print(f"crmgen sil build: {b.lib} and {b.exe} ({b.numeric}, from {b.gen})")
     return 0
@@ -87,9 +140,10 @@ def cmd_run(args: argparse.Namespace) -> int:
         if v is not None and not v > 0:
             raise ScenarioError(f"--{opt}: must be > 0, got {v:g}")
     mirror = None
-    if args.gcs_mirror is not None:
+    if args.gcs is not None:
         from .ground import loopback_address
-        mirror = loopback_address(args.gcs_mirror, "--gcs-mirror")
+        mirror = loopback_address(args.gcs, "--gcs")
+    out_folder(args.out)
     scenarios = [scenario.load(p) for p in args.scenarios]   # every file checked before anything flies
     names = [s.name for s in scenarios]
     if len(set(names)) != len(names):
