@@ -22,7 +22,8 @@ typedef struct {
              can_skipped, gcs_rx, gcs_tx, gcs_dropped, gcs_bad_setpoint, hil_rx, hil_tx, stale,
              faults_lon, faults_lat, can_tx_dropped, trim_refused, gcs_parse_errors, time_stale, time_gap,
              sample_missed, sample_late, sensor_lost, surf_fault_elev, surf_fault_ail, surf_fault_rud,
-             gcs_bad_command, gcs_out_rx, gcs_out_tx, gcs_out_dropped, gcs_out_parse_errors;
+             gcs_bad_command, gcs_out_rx, gcs_out_tx, gcs_out_dropped, gcs_out_parse_errors,
+             gcs_out_bad_setpoint, gcs_out_bad_command;
 } fcu_counters_t;
 typedef struct {
     float u_trim_deg[3];

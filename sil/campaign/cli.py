@@ -58,6 +58,8 @@ def cmd_campaign(args: argparse.Namespace) -> int:
         raise CampaignError(f"--workers: expected a positive integer, got {args.workers}")
     camp = config.load(args.config, cases=args.cases)
     out = Path(args.out) if args.out else Path("build/campaign") / camp.name
+    if out.exists() and not out.is_dir():
+        raise CampaignError(f"--out {out}: exists and is not a folder")
     gen = _gen(args, camp, out)
     lib = cbatch.build(gen)
     if lib.manifest.get("numeric") != camp.numeric:

@@ -46,8 +46,8 @@ typedef char fcu_mode_base_check[(FCU_MODE_BASELINE == (uint32_t)CRM_MODE_BASELI
 typedef char fcu_mode_adapt_check[(FCU_MODE_ADAPTIVE == (uint32_t)CRM_MODE_ADAPTIVE) ? 1 : -1];
 typedef char fcu_mode_frozen_check[(FCU_MODE_ADAPT_FROZEN == (uint32_t)CRM_MODE_ADAPT_FROZEN) ? 1 : -1];
 typedef char fcu_mode_hold_check[(FCU_MODE_HOLD == (uint32_t)CRM_MODE_HOLD) ? 1 : -1];
-#if (MAVLINK_COMM_NUM_BUFFERS < 3) || (FCU_GCS_LINKS != 2u)
-#error "fcu: ground links use MAVLink channels 0 and 2 (1 is the HIL link)"
+#if (MAVLINK_COMM_NUM_BUFFERS < 4) || (FCU_GCS_LINKS != 2u)
+#error "fcu: ground links use MAVLink channels 0 and 2 (1 is the HIL link, 3 packs)"
 #endif
 #if (FCU_SENSOR_LOST_PERIODS < 1u) || (FCU_SURF_FAULT_SAMPLES < 1u) || (FCU_SURF_FAULT_SAMPLES > 255u)
 #error "fcu: FCU_SENSOR_LOST_PERIODS must be >= 1, FCU_SURF_FAULT_SAMPLES 1..255"
@@ -67,7 +67,7 @@ typedef struct {
     uint8_t err_carry;              /* parse error of the last byte not yet reported by the parser */
     uint8_t enabled;
     uint16_t param_next;            /* next PARAM_VALUE of a list request (FCU_N_PARAMS: none pending) */
-    uint32_t *rx, *tx, *dropped, *parse_errors;   /* into F.st.c */
+    uint32_t *rx, *tx, *dropped, *parse_errors, *bad_setpoint, *bad_command;   /* into F.st.c */
 } gcs_link_t;
 
 static struct {
@@ -139,10 +139,14 @@ int fcu_init(const fcu_config_t *cfg)
     F.gcs[0].tx = &F.st.c.gcs_tx;
     F.gcs[0].dropped = &F.st.c.gcs_dropped;
     F.gcs[0].parse_errors = &F.st.c.gcs_parse_errors;
+    F.gcs[0].bad_setpoint = &F.st.c.gcs_bad_setpoint;
+    F.gcs[0].bad_command = &F.st.c.gcs_bad_command;
     F.gcs[1].rx = &F.st.c.gcs_out_rx;
     F.gcs[1].tx = &F.st.c.gcs_out_tx;
     F.gcs[1].dropped = &F.st.c.gcs_out_dropped;
     F.gcs[1].parse_errors = &F.st.c.gcs_out_parse_errors;
+    F.gcs[1].bad_setpoint = &F.st.c.gcs_out_bad_setpoint;
+    F.gcs[1].bad_command = &F.st.c.gcs_out_bad_command;
     for (uint32_t i = 0u; i < FCU_GCS_LINKS; i++) {
         F.gcs[i].param_next = (uint16_t)FCU_N_PARAMS;
     }
@@ -169,6 +173,9 @@ int fcu_init(const fcu_config_t *cfg)
 /* ---- ground links (MAVLink channel 0: link 0; channel 2: link 1; channel 1 is the HIL link) ---- */
 
 static const uint8_t gcs_chan[FCU_GCS_LINKS] = { (uint8_t)MAVLINK_COMM_0, (uint8_t)MAVLINK_COMM_2 };
+/* Ground-link messages are packed on a channel of their own, whose sequence nobody reads, and finalised on
+ * the channel of each link they go to (gcs_queue_on). */
+#define PACK_CHAN ((uint8_t)MAVLINK_COMM_3)
 
 static const char *const par_names[FCU_N_PARAMS - 16] = {
     "FCU_RATE_HZ", "FCU_NUMERIC", "FCU_ABI", "SURF_LIM_ELEV", "SURF_LIM_AIL", "SURF_LIM_RUD",
@@ -231,16 +238,13 @@ static void link_slot_put(gcs_link_t *l, const mavlink_message_t *msg)
     count_add(l->tx, 1u);
 }
 
-/* msg packed for link 0's channel: queued on link `link` with that link's sequence number (re-finalised on
- * its channel: the payload beyond the trimmed length is still the packed struct's, so this is exact). */
+/* msg packed on PACK_CHAN: queued on link `link`, finalised on the link's channel, so that each link numbers
+ * its own packets. MAVLink 2 trims the payload's trailing zero bytes and writes the checksum after what is
+ * left: those bytes go back to zero before the payload is finalised again at its full length. */
 static void gcs_queue_on(uint32_t link, const mavlink_message_t *msg)
 {
     gcs_link_t *l = &F.gcs[link];
     if (l->enabled == 0u) {
-        return;
-    }
-    if (link == 0u) {
-        link_slot_put(l, msg);
         return;
     }
     const mavlink_msg_entry_t *e = mavlink_get_msg_entry(msg->msgid);
@@ -248,6 +252,9 @@ static void gcs_queue_on(uint32_t link, const mavlink_message_t *msg)
         return;
     }
     mavlink_message_t m = *msg;
+    if (m.len < e->max_msg_len) {
+        memset(&_MAV_PAYLOAD_NON_CONST(&m)[m.len], 0, (size_t)e->max_msg_len - (size_t)m.len);
+    }
     (void)mavlink_finalize_message_chan(&m, FCU_SYSID, FCU_COMPID, gcs_chan[link], e->min_msg_len,
                                         e->max_msg_len, e->crc_extra);
     link_slot_put(l, &m);
@@ -268,7 +275,7 @@ static void param_send(uint32_t link, uint32_t i)
     float v;
     uint8_t t;
     param_get(i, id, &v, &t);
-    (void)mavlink_msg_param_value_pack_chan(FCU_SYSID, FCU_COMPID, MAVLINK_COMM_0, &msg, id, v, t,
+    (void)mavlink_msg_param_value_pack_chan(FCU_SYSID, FCU_COMPID, PACK_CHAN, &msg, id, v, t,
                                             (uint16_t)FCU_N_PARAMS, (uint16_t)i);
     gcs_queue_on(link, &msg);
 }
@@ -378,25 +385,25 @@ static void on_setpoint(uint32_t link, const mavlink_message_t *msg)
         result = CRM_SETPOINT_REJECTED_RANGE;
     }
     mavlink_message_t ack;
-    mavlink_msg_crm_setpoint_ack_pack(FCU_SYSID, FCU_COMPID, &ack, next_step_ms(), sp.seq, result);
+    mavlink_msg_crm_setpoint_ack_pack_chan(FCU_SYSID, FCU_COMPID, PACK_CHAN, &ack, next_step_ms(), sp.seq, result);
     gcs_queue_on(link, &ack);   /* the answer first: a mode change's HEARTBEAT follows it */
     if (result == CRM_SETPOINT_ACCEPTED) {
         F.st.phi_cmd_rad = cmd[FCU_CMD_PHI];
         F.st.q_cmd_rad_s = cmd[FCU_CMD_Q];
         set_adapt(sp.adapt);
     } else {
-        count_add(&F.st.c.gcs_bad_setpoint, 1u);
+        count_add(F.gcs[link].bad_setpoint, 1u);
     }
 }
 
 static void command_ack(uint32_t link, const mavlink_message_t *req, uint16_t command, uint8_t result)
 {
     mavlink_message_t ack;
-    (void)mavlink_msg_command_ack_pack(FCU_SYSID, FCU_COMPID, &ack, command, result, 0u, 0, req->sysid,
+    (void)mavlink_msg_command_ack_pack_chan(FCU_SYSID, FCU_COMPID, PACK_CHAN, &ack, command, result, 0u, 0, req->sysid,
                                        req->compid);
     gcs_queue_on(link, &ack);
     if (result == (uint8_t)MAV_RESULT_DENIED) {
-        count_add(&F.st.c.gcs_bad_command, 1u);
+        count_add(F.gcs[link].bad_command, 1u);
     }
 }
 
@@ -507,7 +514,7 @@ static void on_param(uint32_t link, const mavlink_message_t *msg)
         }
         const int i = param_find(r.param_id);
         if (i >= 0) {
-            count_add(&F.st.c.gcs_bad_command, 1u);
+            count_add(F.gcs[link].bad_command, 1u);
             param_send(link, (uint32_t)i);
         }
         break;
@@ -560,7 +567,7 @@ uint32_t fcu_gcs_rx(const uint8_t *buf, size_t len)
 /* HEARTBEAT: custom_mode the CRM_MODE, MAV_STATE_CRITICAL while any fault is declared. */
 static void heartbeat_pack(mavlink_message_t *msg)
 {
-    mavlink_msg_heartbeat_pack(FCU_SYSID, FCU_COMPID, msg, MAV_TYPE_FIXED_WING, MAV_AUTOPILOT_GENERIC,
+    mavlink_msg_heartbeat_pack_chan(FCU_SYSID, FCU_COMPID, PACK_CHAN, msg, MAV_TYPE_FIXED_WING, MAV_AUTOPILOT_GENERIC,
                                (uint8_t)(MAV_MODE_FLAG_SAFETY_ARMED | MAV_MODE_FLAG_HIL_ENABLED
                                          | MAV_MODE_FLAG_STABILIZE_ENABLED | MAV_MODE_FLAG_CUSTOM_MODE_ENABLED),
                                custom_mode(),
@@ -601,7 +608,7 @@ static void sys_status_pack(mavlink_message_t *msg, uint32_t link)
     }
     const uint32_t perr = *F.gcs[link].parse_errors;
     /* no battery and no load measured: the protocol's "unknown" values */
-    (void)mavlink_msg_sys_status_pack(FCU_SYSID, FCU_COMPID, msg, present, present, health, 0u, UINT16_MAX, -1,
+    (void)mavlink_msg_sys_status_pack_chan(FCU_SYSID, FCU_COMPID, PACK_CHAN, msg, present, present, health, 0u, UINT16_MAX, -1,
                                       -1, 0u, (uint16_t)((perr > UINT16_MAX) ? UINT16_MAX : perr), 0u, 0u, 0u,
                                       0u, 0u, 0u, 0u);
 }
@@ -623,17 +630,17 @@ static void telemetry(void)
         heartbeat();
     }
     if ((k % FCU_TELEM_DIV) == 1u) {
-        mavlink_msg_attitude_pack(FCU_SYSID, FCU_COMPID, &msg, ms, s[FCU_SIG_PHI], s[FCU_SIG_THETA],
+        mavlink_msg_attitude_pack_chan(FCU_SYSID, FCU_COMPID, PACK_CHAN, &msg, ms, s[FCU_SIG_PHI], s[FCU_SIG_THETA],
                                   s[FCU_SIG_PSI], s[FCU_SIG_P], s[FCU_SIG_Q], s[FCU_SIG_R]);
         gcs_queue(&msg);
-        mavlink_msg_crm_surfaces_pack(FCU_SYSID, FCU_COMPID, &msg, ms, F.st.u_cmd_deg, F.st.surf_pos_deg);
+        mavlink_msg_crm_surfaces_pack_chan(FCU_SYSID, FCU_COMPID, PACK_CHAN, &msg, ms, F.st.u_cmd_deg, F.st.surf_pos_deg);
         gcs_queue(&msg);
         const fcu_axes_telem_t *a = &F.st.axes;
         float th_lon = (fcu_axes_lon_index >= 0) ? a->theta_norm[fcu_axes_lon_index] : NAN;
         float th_lat = (fcu_axes_lat_index >= 0) ? a->theta_norm[fcu_axes_lat_index] : NAN;
         float e_lon = (fcu_axes_lon_index >= 0) ? a->z_err[fcu_axes_lon_index] : NAN;
         float e_lat = (fcu_axes_lat_index >= 0) ? a->z_err[fcu_axes_lat_index] : NAN;
-        mavlink_msg_crm_adapt_pack(FCU_SYSID, FCU_COMPID, &msg, ms, th_lon, th_lat, e_lon, e_lat, F.st.adapt);
+        mavlink_msg_crm_adapt_pack_chan(FCU_SYSID, FCU_COMPID, PACK_CHAN, &msg, ms, th_lon, th_lat, e_lon, e_lat, F.st.adapt);
         gcs_queue(&msg);
     }
     if ((k % FCU_STATUS_DIV) == 1u) {
@@ -666,7 +673,7 @@ static void status_fill(mavlink_crm_status_t *m, uint32_t link, uint32_t gcs_tx)
     m->can_skipped = c->can_skipped;
     m->can_tx_dropped = c->can_tx_dropped;
     m->gcs_dropped = *F.gcs[link].dropped;
-    m->gcs_bad_setpoint = c->gcs_bad_setpoint;
+    m->gcs_bad_setpoint = *F.gcs[link].bad_setpoint;
     m->gcs_parse_errors = *F.gcs[link].parse_errors;
     m->time_stale = c->time_stale;
     m->time_gap = c->time_gap;
@@ -677,7 +684,7 @@ static void status_fill(mavlink_crm_status_t *m, uint32_t link, uint32_t gcs_tx)
     m->surf_fault_ail = c->surf_fault_ail;
     m->surf_fault_rud = c->surf_fault_rud;
     m->trim_refused = c->trim_refused;
-    m->gcs_bad_command = c->gcs_bad_command;
+    m->gcs_bad_command = *F.gcs[link].bad_command;
 }
 
 /* CRM_STATUS and SYS_STATUS on one link, with its own counters. */
@@ -691,7 +698,7 @@ static void status_send_on(uint32_t link)
     /* gcs_tx counts this message (and the SYS_STATUS after it) too: the ground compares it with what it
      * received */
     status_fill(&m, link, *F.gcs[link].tx + 2u);
-    (void)mavlink_msg_crm_status_encode(FCU_SYSID, FCU_COMPID, &msg, &m);
+    (void)mavlink_msg_crm_status_encode_chan(FCU_SYSID, FCU_COMPID, PACK_CHAN, &msg, &m);
     gcs_queue_on(link, &msg);
     sys_status_on(link);
 }

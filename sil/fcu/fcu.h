@@ -36,7 +36,8 @@
  * QGroundControl) once fcu_gcs_link_enable(1, 1) is called. Telemetry goes to every enabled link, each with
  * its own MAVLink channel (packet sequence) and its own counters; an answer (CRM_SETPOINT_ACK, COMMAND_ACK,
  * PARAM_VALUE, a requested message) goes to the link the request came on. What link 1 sends reaches the
- * flight only through its own commands: link 0's messages and counters are the same with or without it.
+ * flight only through its own commands: link 0's messages and counters (the gcs_* counters are per link) are
+ * the same with or without it.
  * The ground link serves: CRM_SETPOINT; COMMAND_LONG MAV_CMD_DO_SET_MODE (CRM_MODE_BASELINE or _ADAPTIVE),
  * MAV_CMD_COMPONENT_ARM_DISARM (arm: accepted, the vehicle flies armed; disarm: refused),
  * MAV_CMD_REQUEST_MESSAGE (HEARTBEAT, SYS_STATUS, CRM_STATUS), anything else answered UNSUPPORTED; SET_MODE;
@@ -128,7 +129,7 @@ typedef struct {
     uint32_t gcs_rx;          /* ground link 0: MAVLink messages received (parsed, CRC good) */
     uint32_t gcs_tx;          /* ground link 0: MAVLink messages queued for sending */
     uint32_t gcs_dropped;     /* ground link 0: messages not queued, queue full */
-    uint32_t gcs_bad_setpoint;/* CRM_SETPOINT rejected (range or non-finite) */
+    uint32_t gcs_bad_setpoint;/* ground link 0: CRM_SETPOINT rejected (range or non-finite) */
     uint32_t hil_rx;          /* HIL messages received (separate-process mode) */
     uint32_t hil_tx;          /* HIL messages sent (separate-process mode) */
     uint32_t stale;           /* steps taken with a missing sensor group in the sample */
@@ -146,11 +147,13 @@ typedef struct {
     uint32_t surf_fault_elev; /* surface-monitor declarations, per surface (FCU_FLAG_SURF_* raised) */
     uint32_t surf_fault_ail;
     uint32_t surf_fault_rud;
-    uint32_t gcs_bad_command; /* commands refused (mode not settable, disarm, PARAM_SET), any link */
-    uint32_t gcs_out_rx;      /* gcs_rx, gcs_tx, gcs_dropped, gcs_parse_errors of ground link 1 (outside) */
-    uint32_t gcs_out_tx;
+    uint32_t gcs_bad_command; /* ground link 0: commands refused (mode not settable, disarm, PARAM_SET) */
+    uint32_t gcs_out_rx;      /* gcs_rx, gcs_tx, gcs_dropped, gcs_parse_errors, gcs_bad_setpoint and */
+    uint32_t gcs_out_tx;      /* gcs_bad_command of ground link 1 (outside) */
     uint32_t gcs_out_dropped;
     uint32_t gcs_out_parse_errors;
+    uint32_t gcs_out_bad_setpoint;
+    uint32_t gcs_out_bad_command;
 } fcu_counters_t;
 
 /* Configuration: nominal trim of the vehicle the flight code was designed for (the controllers work in

@@ -82,7 +82,7 @@
       <field type="uint32_t" name="can_skipped">CAN frames accepted whose rolling counter jumped (frames lost upstream)</field>
       <field type="uint32_t" name="can_tx_dropped">Servo command frames not queued (transmit queue full)</field>
       <field type="uint32_t" name="gcs_dropped">Messages not queued on this ground link (transmit queue full)</field>
-      <field type="uint32_t" name="gcs_bad_setpoint">CRM_SETPOINT rejected (range or not finite), from any ground link</field>
+      <field type="uint32_t" name="gcs_bad_setpoint">CRM_SETPOINT rejected on this ground link (range or not finite)</field>
       <field type="uint32_t" name="gcs_parse_errors">This ground link's parse errors of the MAVLink parser (bad CRC or signature, bad length, incompatible flags)</field>
       <field type="uint32_t" name="time_stale">Samples refused: time stamp repeated, older, or less than one sample period after the last accepted one</field>
       <field type="uint32_t" name="time_gap">Sample periods skipped by the time stamps of accepted samples</field>
@@ -93,7 +93,7 @@
       <field type="uint32_t" name="surf_fault_ail">Aileron tracking-fault declarations</field>
       <field type="uint32_t" name="surf_fault_rud">Rudder tracking-fault declarations</field>
       <field type="uint32_t" name="trim_refused">Axes whose flight code refused the configured trim</field>
-      <field type="uint32_t" name="gcs_bad_command">Commands refused, from any ground link: MAV_CMD_DO_SET_MODE or SET_MODE to a mode that cannot be set, disarm in flight, PARAM_SET (the parameters are read-only). Unsupported commands are answered MAV_RESULT_UNSUPPORTED and not counted.</field>
+      <field type="uint32_t" name="gcs_bad_command">Commands refused on this ground link: MAV_CMD_DO_SET_MODE or SET_MODE to a mode that cannot be set, disarm in flight, PARAM_SET (the parameters are read-only). Unsupported commands are answered MAV_RESULT_UNSUPPORTED and not counted.</field>
     </message>
   </messages>
 </mavlink>

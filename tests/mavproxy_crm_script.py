@@ -1,0 +1,52 @@
+"""A MAVProxy module for the tests: what a user would type at MAVProxy's prompt, each step once the answer to
+the one before has come (MAVProxy runs headless, --non-interactive, so nobody types).
+
+Loaded with ``--load-module=mavproxy_crm_script`` (this folder on PYTHONPATH). The steps come from the
+environment: CRM_SCRIPT_PHI_RAD (the roll set-point), CRM_SCRIPT_MODE (the custom mode to set). Each step and
+what answered it is printed as a line starting with "crm-script:".
+"""
+
+import os
+
+from MAVProxy.modules.lib import mp_module
+
+
+class CrmScript(mp_module.MPModule):
+    def __init__(self, mpstate):
+        super().__init__(mpstate, "crm_script", "scripted ground-station session for the tests")
+        self.phi = float(os.environ["CRM_SCRIPT_PHI_RAD"])
+        self.mode = int(os.environ["CRM_SCRIPT_MODE"])
+        self.step = "wait-vehicle"
+        self.params: dict[int, str] = {}
+        self.count = None
+
+    def say(self, text):
+        print(f"crm-script: {text}", flush=True)
+
+    def mavlink_packet(self, m):
+        t = m.get_type()
+        if self.step == "wait-vehicle" and t == "HEARTBEAT" and m.get_srcSystem() == 1:
+            self.say(f"vehicle custom_mode {m.custom_mode}")
+            self.step = "params"
+            self.mpstate.functions.process_stdin("param fetch")
+        elif self.step == "params" and t == "PARAM_VALUE":
+            self.count = m.param_count
+            self.params[m.param_index] = m.param_id
+            if len(self.params) == self.count:
+                self.say(f"params {self.count}")
+                self.step = "setpoint"
+                self.mpstate.functions.process_stdin(f"message CRM_SETPOINT 1 1 77 {self.phi!r} 0.0 1")
+        elif self.step == "setpoint" and t == "CRM_SETPOINT_ACK" and m.seq == 77:
+            self.say(f"setpoint ack result {m.result} time_boot_ms {m.time_boot_ms}")
+            self.step = "mode"
+            self.mpstate.functions.process_stdin(f"mode {self.mode}")
+        elif self.step == "mode" and t == "COMMAND_ACK" and m.command == 176:
+            self.say(f"mode ack result {m.result}")
+            self.step = "done"
+        elif self.step == "done" and t == "HEARTBEAT" and m.get_srcSystem() == 1:
+            self.say(f"vehicle custom_mode {m.custom_mode}")
+            self.step = "finished"
+
+
+def init(mpstate):
+    return CrmScript(mpstate)

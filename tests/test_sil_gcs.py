@@ -1,0 +1,363 @@
+"""The FCU's ground links: the SIL's own ground station (link 0) and an outside one (link 1, MAVProxy).
+
+The FCU library is driven directly through cffi for exact answers (commands, parameters, refusals, what each
+link gets); short SIL runs check the set-point answers and that a healthy run reports no fault; MAVProxy from
+PyPI, headless, commands a paced run."""
+
+import math
+import os
+import socket
+import struct
+import subprocess
+import sys
+from pathlib import Path
+
+import can
+import numpy as np
+import pytest
+
+from sil import runner, scenario
+from sil.fcu_lib import Fcu, _ffi
+from sil.ground import load_dialect
+from sil_support import ROOT, SCENARIOS, built
+
+PERIOD_US = 2500
+LIMIT_DEG = 30.0
+TRIM_DEG = [7.8, 0.0, 0.0]
+MODE_BASELINE, MODE_ADAPTIVE, MODE_ADAPT_FROZEN, MODE_HOLD = 100, 101, 102, 103
+# common.xml
+MAV_CMD_DO_SET_MODE, MAV_CMD_COMPONENT_ARM_DISARM, MAV_CMD_REQUEST_MESSAGE = 176, 400, 512
+MAV_RESULT_ACCEPTED, MAV_RESULT_DENIED, MAV_RESULT_UNSUPPORTED = 0, 2, 3
+MAV_MODE_FLAG_CUSTOM_MODE_ENABLED = 1
+# every counter that means a fault: none may be non-zero on a healthy run
+FAULT_COUNTERS = ("can_rejected", "can_bad_id", "can_bad_len", "can_bad_crc", "can_repeated", "can_skipped",
+                  "can_tx_dropped", "gcs_dropped", "gcs_bad_setpoint", "gcs_parse_errors", "gcs_bad_command",
+                  "stale", "faults_lon", "faults_lat", "time_stale", "time_gap", "sample_missed", "sample_late",
+                  "sensor_lost", "surf_fault_elev", "surf_fault_ail", "surf_fault_rud", "trim_refused")
+
+
+@pytest.fixture(scope="module")
+def b():
+    return built()
+
+
+@pytest.fixture(scope="module")
+def d(b):
+    return load_dialect(b.pymav)
+
+
+class Station:
+    """One ground station's end of an FCU link, in memory: packs with its own sequence, parses what it gets."""
+
+    def __init__(self, d, fcu, link, sysid=255, compid=230):
+        self.fcu, self.link = fcu, link
+        self.mav = d.MAVLink(None, srcSystem=sysid, srcComponent=compid)
+        self.mav.robust_parsing = True
+
+    def send(self, msg):
+        buf = msg.pack(self.mav)
+        self.mav.seq = (self.mav.seq + 1) % 256
+        return self.fcu.gcs_rx(buf, self.link)
+
+    def receive(self):
+        """(raw datagrams, decoded messages) queued for this station."""
+        raw = list(self.fcu.gcs_tx(self.link))
+        msgs = [m for buf in raw for m in (self.mav.parse_buffer(buf) or []) if m.get_type() != "BAD_DATA"]
+        return raw, msgs
+
+
+def _fcu(b, outside: bool):
+    fcu = Fcu(b.lib)
+    fcu.init(TRIM_DEG, {}, [LIMIT_DEG] * 3, 0.0, 0.0, True)
+    if outside:
+        fcu.gcs_link_enable(1)
+    return fcu
+
+
+def _step(fcu, k):
+    sig = _ffi.new("float[12]", [0.0] * 12)
+    assert fcu.lib.fcu_step_sample(k * PERIOD_US, sig) == 1
+    fcu.tick(k * PERIOD_US)
+
+
+def _of(msgs, kind):
+    return [m for m in msgs if m.get_type() == kind]
+
+
+def test_an_outside_station_leaves_the_sils_own_link_byte_for_byte_the_same(b, d):
+    """Link 1's heartbeats, parameter fetch, refused commands and requests change nothing link 0 carries."""
+    def fly(outside):
+        fcu = _fcu(b, outside)
+        own, gcs = Station(d, fcu, 0, compid=190), Station(d, fcu, 1)
+        raw0 = []
+        for k in range(120):
+            if k == 3:
+                own.send(own.mav.crm_setpoint_encode(1, 0, 1, 0.2, 0.0, 1))
+            if outside and k % 10 == 0:
+                gcs.send(gcs.mav.heartbeat_encode(6, 8, 0, 0, 0, 3))
+                gcs.send(gcs.mav.param_request_list_encode(1, 1))
+                gcs.send(gcs.mav.command_long_encode(1, 1, MAV_CMD_REQUEST_MESSAGE, 0, 54004, 0, 0, 0, 0, 0, 0))
+                gcs.send(gcs.mav.command_long_encode(1, 1, MAV_CMD_DO_SET_MODE, 0, 1, MODE_HOLD, 0, 0, 0, 0, 0))
+                gcs.send(gcs.mav.param_set_encode(1, 1, b"FCU_RATE_HZ", 50.0, 9))
+            _step(fcu, k)
+            raw0 += own.receive()[0]
+            if outside:
+                gcs.receive()
+        return raw0, fcu.counters()
+
+    alone, c_alone = fly(False)
+    watched, c_watched = fly(True)
+    assert alone == watched
+    assert c_watched["gcs_out_rx"] == 5 * 12 and c_watched["gcs_out_tx"] > 0 and c_alone["gcs_out_tx"] == 0
+    assert c_watched["gcs_out_bad_command"] == 2 * 12       # the mode it may not set, the parameter write
+    assert c_watched["gcs_bad_command"] == 0
+
+
+def test_commands_are_answered_on_the_link_they_came_on_and_refusals_are_counted(b, d):
+    fcu = _fcu(b, True)
+    own, gcs = Station(d, fcu, 0, compid=190), Station(d, fcu, 1)
+    _step(fcu, 0)
+    own.receive(), gcs.receive()
+
+    def ask(cmd, *params):
+        gcs.send(gcs.mav.command_long_encode(1, 1, cmd, 0, *params, *[0.0] * (7 - len(params))))
+        acks = _of(gcs.receive()[1], "COMMAND_ACK")
+        assert len(acks) == 1 and acks[0].command == cmd and acks[0].target_system == 255
+        return acks[0].result
+
+    assert ask(MAV_CMD_DO_SET_MODE, MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, MODE_BASELINE) == MAV_RESULT_ACCEPTED
+    assert fcu.status().adapt == 0
+    hb = _of(own.receive()[1], "HEARTBEAT")                   # the change is announced on every link
+    assert [h.custom_mode for h in hb] == [MODE_BASELINE] and not _of(own.receive()[1], "COMMAND_ACK")
+    assert ask(MAV_CMD_DO_SET_MODE, MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, MODE_ADAPT_FROZEN) == MAV_RESULT_DENIED
+    assert ask(MAV_CMD_DO_SET_MODE, 0, MODE_ADAPTIVE) == MAV_RESULT_DENIED        # base mode without custom
+    assert ask(MAV_CMD_COMPONENT_ARM_DISARM, 1) == MAV_RESULT_ACCEPTED            # it flies armed
+    assert ask(MAV_CMD_COMPONENT_ARM_DISARM, 0) == MAV_RESULT_DENIED              # and may not disarm
+    assert ask(31000) == MAV_RESULT_UNSUPPORTED                                   # not a refusal: not counted
+    assert ask(MAV_CMD_DO_SET_MODE, MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, MODE_ADAPTIVE) == MAV_RESULT_ACCEPTED
+    gcs.receive()
+    gcs.send(gcs.mav.set_mode_encode(1, MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, MODE_BASELINE))   # legacy SET_MODE
+    assert [a.result for a in _of(gcs.receive()[1], "COMMAND_ACK")] == [MAV_RESULT_ACCEPTED]
+    assert fcu.status().adapt == 0
+    gcs.send(gcs.mav.crm_setpoint_encode(1, 0, 5, 3.0, 0.0, 1))               # 172 deg: outside the envelope
+    gcs.send(gcs.mav.crm_setpoint_encode(1, 0, 6, 0.3, 0.0, 1))
+    acks = _of(gcs.receive()[1], "CRM_SETPOINT_ACK")
+    assert [(a.seq, a.result) for a in acks] == [(5, 1), (6, 0)]
+    assert fcu.status().phi_cmd_rad == pytest.approx(0.3) and fcu.status().adapt == 1
+    assert not _of(own.receive()[1], "CRM_SETPOINT_ACK")
+    c = fcu.counters()
+    assert c["gcs_out_bad_command"] == 3 and c["gcs_out_bad_setpoint"] == 1
+    assert c["gcs_bad_command"] == 0 and c["gcs_bad_setpoint"] == 0
+    gcs.send(gcs.mav.command_long_encode(1, 1, MAV_CMD_REQUEST_MESSAGE, 0, 54004, 0, 0, 0, 0, 0, 0))
+    st = _of(gcs.receive()[1], "CRM_STATUS")[0]                    # link 1's own counters under gcs_*
+    c = fcu.counters()
+    assert (st.gcs_rx, st.gcs_bad_command, st.gcs_bad_setpoint) == (c["gcs_out_rx"], 3, 1)
+    assert st.gcs_tx == c["gcs_out_tx"] and c["gcs_rx"] == 0   # itself and the SYS_STATUS after it counted
+
+
+def test_the_parameters_give_the_design_hash_rate_back_end_limits_and_ranges(b, d):
+    fcu = _fcu(b, True)
+    gcs = Station(d, fcu, 1)
+    _step(fcu, 0)
+    gcs.receive()
+    gcs.send(gcs.mav.param_request_list_encode(1, 1))
+    params = {m.param_id: m for m in _of(gcs.receive()[1], "PARAM_VALUE")}
+    assert len(params) == params["FCU_RATE_HZ"].param_count == 29
+    assert sorted(m.param_index for m in params.values()) == list(range(29))
+    assert fcu.counters()["gcs_out_dropped"] == 0          # streamed as the link drains, never over the queue
+    sha = "".join(f"{int(params[f'DSGN_SHA256_{i:02X}'].param_value):04x}" for i in range(16))
+    assert sha == b.manifest["design_sha256"]
+    assert params["FCU_RATE_HZ"].param_value == b.manifest["rate_hz"]
+    assert params["FCU_NUMERIC"].param_value == 0                           # float32 back-end
+    for i, s in enumerate(("ELEV", "AIL", "RUD")):
+        assert params[f"SURF_LIM_{s}"].param_value == LIMIT_DEG
+        assert params[f"TRIM_{s}"].param_value == pytest.approx(TRIM_DEG[i])
+    z = {s["name"]: s for ax in b.manifest["axes"].values() for s in ax["signals"]["z"]}
+    for name, key in (("PHI", "phi"), ("Q", "q")):
+        assert params[f"CMD_{name}_MIN"].param_value == pytest.approx(z[key]["cmd_min"], rel=1e-7)
+        assert params[f"CMD_{name}_MAX"].param_value == pytest.approx(z[key]["cmd_max"], rel=1e-7)
+    gcs.send(gcs.mav.param_request_read_encode(1, 1, b"CMD_Q_MAX", -1))
+    gcs.send(gcs.mav.param_set_encode(1, 1, b"FCU_RATE_HZ", 50.0, 9))          # read-only: the value stays
+    got = _of(gcs.receive()[1], "PARAM_VALUE")
+    assert [(m.param_id, m.param_index) for m in got] == [("CMD_Q_MAX", 28), ("FCU_RATE_HZ", 16)]
+    assert got[1].param_value == b.manifest["rate_hz"]
+
+
+def test_each_link_numbers_its_packets_in_sequence(b, d):
+    fcu = _fcu(b, True)
+    own, gcs = Station(d, fcu, 0, compid=190), Station(d, fcu, 1)
+    seqs = {0: [], 1: []}
+    for k in range(200):
+        _step(fcu, k)
+        for link, st in ((0, own), (1, gcs)):
+            seqs[link] += [buf[4] for buf in st.receive()[0]]   # MAVLink 2 header: seq is byte 4
+        if k == 50:
+            gcs.send(gcs.mav.param_request_list_encode(1, 1))  # link 1 only: link 0 numbering goes on
+    for link, s in seqs.items():
+        assert len(s) > 60 and all((b_ - a_) % 256 == 1 for a_, b_ in zip(s, s[1:])) and s[0] == 0, link
+
+
+def _tlog(path: Path):
+    """(stamp_us, packet bytes) of every record of a .tlog."""
+    data, out, i = path.read_bytes(), [], 0
+    while i < len(data):
+        stamp = struct.unpack(">Q", data[i:i + 8])[0]
+        n = data[i + 9] + 12                                    # MAVLink 2, unsigned: header 10, CRC 2
+        out.append((stamp, data[i + 8:i + 8 + n]))
+        i += 8 + n
+    return out
+
+
+@pytest.fixture(scope="module")
+def short_runs(b, tmp_path_factory):
+    sc = scenario.load(SCENARIOS / "c_uncertain_adaptive.toml")
+    return {mode: runner.run(sc, b, tmp_path_factory.mktemp(mode), mode=mode, duration_s=0.75)
+            for mode in ("inproc", "process")}
+
+
+@pytest.mark.parametrize("mode", ["inproc", "process"])
+def test_a_setpoint_is_acknowledged_with_the_time_of_the_step_that_takes_it(short_runs, d, mode):
+    r = short_runs[mode]
+    mav = d.MAVLink(None)
+    recs = [(t, m) for t, buf in _tlog(r.out_dir / "ground.tlog") for m in mav.parse_buffer(buf) or []]
+    sent = [(t, m) for t, m in recs if m.get_type() == "CRM_SETPOINT"]
+    acks = {m.seq: (t, m) for t, m in recs if m.get_type() == "CRM_SETPOINT_ACK"}
+    assert [round(s.t_s * 1e6) for s in r.scenario.setpoints] == [t for t, _ in sent]
+    for t, m in sent:
+        t_ack, ack = acks[m.seq]
+        assert ack.result == 0 and ack.time_boot_ms == t // 1000 and t_ack >= t
+    # the SIL's ground station numbers its packets: consecutive sequence numbers
+    assert [m.get_seq() for _, m in sent] == list(range(len(sent)))
+
+
+@pytest.mark.parametrize("mode", ["inproc", "process"])
+def test_a_healthy_run_reports_no_fault_in_either_mode(short_runs, d, mode):
+    r = short_runs[mode]
+    mav = d.MAVLink(None)
+    msgs = [m for _, buf in _tlog(r.out_dir / "ground.tlog") for m in mav.parse_buffer(buf) or []]
+    st = _of(msgs, "CRM_STATUS")[-1]
+    assert {k: getattr(st, k) for k in FAULT_COUNTERS if getattr(st, k)} == {} and st.flags == 0
+    assert st.steps == 300
+    assert {h.custom_mode for h in _of(msgs, "HEARTBEAT")} == {MODE_ADAPTIVE}
+    sys_status = _of(msgs, "SYS_STATUS")
+    assert sys_status and all(s.onboard_control_sensors_health == s.onboard_control_sensors_present
+                              for s in sys_status)
+    if mode == "process":
+        assert st.can_tx == 0                         # servos over HIL: no frame queued that nothing drains
+
+
+def test_the_dialect_cli_gives_mavgen_a_folder_it_can_build_and_pymavlink_a_module(b, tmp_path, short_runs):
+    out = tmp_path / "dialect"
+    p = subprocess.run([sys.executable, "-m", "generator.cli", "mavlink-dialect", "--out", str(out)],
+                       capture_output=True, text=True, cwd=tmp_path)
+    assert p.returncode == 0, p.stderr
+    c = tmp_path / "c"
+    p = subprocess.run([sys.executable, "-m", "pymavlink.tools.mavgen", "--lang=C", "--wire-protocol=2.0", "-o",
+                        str(c), str(out / "crmgen.xml")], capture_output=True, text=True, cwd=tmp_path)
+    assert p.returncode == 0, p.stderr
+    assert (c / "crmgen" / "mavlink_msg_crm_setpoint.h").exists()
+    # the module written reads the SIL's ground log (a fresh interpreter: nothing registered before)
+    code = ("import importlib.util, sys; s = importlib.util.spec_from_file_location('crmgen', sys.argv[1]); "
+            "m = importlib.util.module_from_spec(s); s.loader.exec_module(m); mav = m.MAVLink(None); "
+            "mav.robust_parsing = True; d = open(sys.argv[2], 'rb').read(); "
+            "print(sum(1 for x in (mav.parse_buffer(d) or []) if x.get_type() == 'CRM_STATUS'))")
+    tlog = short_runs["inproc"].out_dir / "ground.tlog"
+    p = subprocess.run([sys.executable, "-c", code, str(out / "crmgen.py"), str(tlog)], capture_output=True,
+                       text=True)
+    mav = load_dialect(b.pymav).MAVLink(None)
+    n_status = sum(1 for _, buf in _tlog(tlog) for m in mav.parse_buffer(buf) or [] if m.get_type() == "CRM_STATUS")
+    assert p.returncode == 0 and int(p.stdout) == n_status > 5, p.stderr
+
+
+def test_the_dbc_states_each_frames_cycle_time_as_its_tick_divider_at_the_flight_code_rate(b):
+    from sil.bus import load_dbc, tick_divider
+
+    db = load_dbc()
+    for m in db.messages:
+        assert m.cycle_time == pytest.approx(tick_divider(m) * 1e3 / b.manifest["rate_hz"]), m.name
+
+
+@pytest.mark.parametrize("args", [["sil", "run", str(SCENARIOS / "a_nominal_baseline.toml")],
+                                  ["sil", "build"], ["mavlink-dialect"],
+                                  ["campaign", str(ROOT / "campaigns" / "ghv_roll45.toml")]])
+def test_out_naming_an_existing_file_is_a_one_line_error(tmp_path, args):
+    f = tmp_path / "results"
+    f.write_text("not a folder")
+    p = subprocess.run([sys.executable, "-m", "generator.cli", *args, "--out", str(f)], capture_output=True,
+                       text=True, cwd=ROOT)
+    assert p.returncode == 2 and p.stderr.strip().count("\n") == 0 and str(f) in p.stderr, p.stderr
+    assert "Traceback" not in p.stderr and f.read_text() == "not a folder"
+
+
+# ---- MAVProxy ------------------------------------------------------------------------------------------
+
+MAVPROXY_LAUNCH = ("import runpy, sys; from sil.ground import load_dialect; load_dialect(sys.argv.pop(1)); "
+                   "sys.argv[0] = 'mavproxy.py'; runpy.run_module('MAVProxy.mavproxy', run_name='__main__')")
+
+
+def _free_udp_port() -> int:
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()
+    return port
+
+
+def test_mavproxy_fetches_parameters_and_sets_the_roll_setpoint_and_the_mode_of_a_live_run(b, d, tmp_path):
+    """MAVProxy (PyPI), headless, on the dialect `crmgen mavlink-dialect` writes: it sees the vehicle, fetches
+    the parameters, sends a 20 deg roll set-point and then the baseline mode (tests/mavproxy_crm_script.py
+    types what a user would, once the answer before has come). The flight takes both; the SIL's own logs are
+    those of a flight without MAVProxy up to the first command it took."""
+    pytest.importorskip("MAVProxy")
+    dialect = tmp_path / "dialect"
+    subprocess.run([sys.executable, "-m", "generator.cli", "mavlink-dialect", "--out", str(dialect)], check=True,
+                   capture_output=True, cwd=tmp_path)
+    sc = scenario.load(SCENARIOS / "c_uncertain_adaptive.toml")
+    flight_s = 8.0
+    port = _free_udp_port()
+    state = tmp_path / "mavproxy"
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT / "tests"), str(ROOT)]),
+           "CRM_SCRIPT_PHI_RAD": repr(math.radians(20.0)), "CRM_SCRIPT_MODE": str(MODE_BASELINE)}
+    mp = subprocess.Popen([sys.executable, "-c", MAVPROXY_LAUNCH, str(dialect), f"--master=udpin:127.0.0.1:{port}",
+                           "--non-interactive", "--dialect=crmgen", "--default-modules=link,param,mode,message",
+                           "--load-module=mavproxy_crm_script", f"--state-basedir={state}"],
+                          stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env, cwd=tmp_path)
+    try:
+        r = runner.run(sc, b, tmp_path / "live", duration_s=flight_s, pace=1.0, gcs_mirror=("127.0.0.1", port))
+    finally:
+        mp.terminate()
+        out = mp.communicate(timeout=20)[0]
+    script = [ln.split("crm-script: ", 1)[1] for ln in out.splitlines() if "crm-script: " in ln]  # after a prompt
+    assert len(script) == 5 and script[:2] == ["vehicle custom_mode 101", "params 29"], out
+    assert script[2].startswith("setpoint ack result 0 ") and script[3] == "mode ack result 0", out
+    assert script[4] == "vehicle custom_mode 100" and "Mode(100)" in out, out
+    t_cmd_ms = int(script[2].rsplit(" ", 1)[1])
+    assert 0 < t_cmd_ms < (flight_s - 3.0) * 1e3, "MAVProxy's set-point came too late to show in the flight"
+
+    # the flight shows both: phi goes toward 20 deg from the scenario's 45, Theta back to 0 in baseline
+    mav = d.MAVLink(None)
+    msgs = [(t, m) for t, buf in _tlog(r.out_dir / "ground.tlog") for m in mav.parse_buffer(buf) or []]
+    adapt = [(t, m) for t, m in msgs if m.get_type() == "CRM_ADAPT"]
+    assert adapt[-1][1].adapt == 0 and adapt[-1][1].theta_norm_lat == 0.0
+    assert max(m.theta_norm_lat for t, m in adapt if t < t_cmd_ms * 1000) > 0.0
+    phi_end = math.degrees(r.traces["phi"][-1])
+    assert abs(phi_end - 20.0) < abs(phi_end - 45.0) and 10.0 < phi_end < 30.0, phi_end
+    assert {m.custom_mode for t, m in msgs if m.get_type() == "HEARTBEAT"} == {MODE_ADAPTIVE, MODE_BASELINE}
+    # nothing of MAVProxy's in the SIL's ground log, and its counters are link 0's alone
+    assert not [m for _, m in msgs if m.get_srcSystem() == 255 and m.get_srcComponent() != 190]
+    st = [m for _, m in msgs if m.get_type() == "CRM_STATUS"][-1]
+    assert st.gcs_rx == len(sc.setpoints) and st.gcs_bad_command == 0 and st.gcs_bad_setpoint == 0
+    assert r.counts["fcu_gcs_out_rx"] > 3
+
+    # the SIL's own logs, up to the step that took MAVProxy's set-point, are those of a flight without it
+    ref = runner.run(sc, b, tmp_path / "alone", duration_s=flight_s)
+    # (a HEARTBEAT that announces the mode carries no time: the ground station stamps it with the time of the
+    # message before it, the step before the one that takes the set-point, in whole ms)
+    t_cut = t_cmd_ms * 1000 - PERIOD_US - 1000
+    before = lambda recs: [x for x in recs if x[0] < t_cut]
+    assert before(_tlog(r.out_dir / "ground.tlog")) == before(_tlog(ref.out_dir / "ground.tlog"))
+    frames = lambda run: [(m.timestamp, m.arbitration_id, bytes(m.data))
+                          for m in can.LogReader(str(run.out_dir / "can.blf")) if m.timestamp < t_cut * 1e-6]
+    assert frames(r) == frames(ref)
+    k_cut = int(t_cut // PERIOD_US)
+    np.testing.assert_array_equal(r.traces["phi"][:k_cut], ref.traces["phi"][:k_cut])
