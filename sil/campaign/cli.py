@@ -1,6 +1,7 @@
 """``crmgen campaign``: Monte Carlo campaigns of a SIL scenario with baseline and adaptive flight code.
 
-    crmgen campaign CONFIG [--cases N] [--out DIR] [--scheduler tcp://HOST:PORT] [--workers N] [--gen DIR]
+    crmgen campaign CONFIG [--cases N] [--out DIR] [--scheduler tcp://HOST:PORT [--scheduler-timeout S]]
+                           [--workers N] [--gen DIR]
                            [--replay SEED] [--no-progress]
 
 Generates the flight code of the campaign's design into ``<out>/gen/<numeric>`` (or takes ``--gen``), flies
@@ -26,6 +27,8 @@ def register(subparsers) -> None:
     p.add_argument("--out", default=None, help="results directory (default build/campaign/<name>)")
     p.add_argument("--scheduler", default=None, metavar="ADDR",
                    help="run on the Dask distributed cluster of this scheduler (tcp://HOST:PORT)")
+    p.add_argument("--scheduler-timeout", type=float, default=10.0, metavar="S",
+                   help="longest wait for the scheduler's answer and for a first worker (default 10 s)")
     p.add_argument("--workers", type=int, default=None, help="local processes (default: all cores)")
     p.add_argument("--gen", default=None, help="use flight code already generated in this directory")
     p.add_argument("--replay", type=int, default=None, metavar="SEED", help="fly the one case of this seed")
@@ -57,6 +60,10 @@ def cmd_campaign(args: argparse.Namespace) -> int:
     if args.workers is not None and args.workers < 1:
         raise CampaignError(f"--workers: expected a positive integer, got {args.workers}")
     camp = config.load(args.config, cases=args.cases)
+    if not args.scheduler_timeout > 0:
+        raise CampaignError(f"--scheduler-timeout: must be > 0 s, got {args.scheduler_timeout:g}")
+    eng = (engine.DaskEngine(args.scheduler, timeout_s=args.scheduler_timeout) if args.scheduler
+           else engine.LocalEngine(args.workers))   # a malformed address is refused before anything is built
     out = Path(args.out) if args.out else Path("build/campaign") / camp.name
     if out.exists() and not out.is_dir():
         raise CampaignError(f"--out {out}: exists and is not a folder")
@@ -74,7 +81,6 @@ def cmd_campaign(args: argparse.Namespace) -> int:
     done = store.completed(rows, camp.controllers)
     todo = [i for i in range(camp.cases) if i not in done]
     tasks = engine.batches(todo, camp.batch_size)
-    eng = engine.DaskEngine(args.scheduler) if args.scheduler else engine.LocalEngine(args.workers)
     n_done = camp.cases - len(todo)
     print(f"crmgen campaign: {camp.name}: {camp.cases} cases x {len(camp.controllers)} controllers, "
           f"{len(todo)} to fly ({n_done} already in {st.csv}), {len(tasks)} tasks of up to {camp.batch_size} "

@@ -5,15 +5,22 @@ Each task is ``sim.fly_batch(flight, indices)`` and returns its rows; the engine
 tasks finish (any order: a case's result does not depend on its batch or on the order tasks run in).
 
 - ``LocalEngine``: a multiprocessing pool on all cores (``os.cpu_count()``), or ``workers``.
-- ``DaskEngine``: a Dask distributed cluster at ``tcp://HOST:PORT`` (``--scheduler``). The workers import
-  this package and read the generated flight code from the path the client gives, so they share the
-  client's filesystem (a checkout at the same path); each builds the batch library on first use.
+- ``DaskEngine``: a Dask distributed cluster at ``tcp://HOST:PORT`` (``--scheduler``). A worker needs only
+  this package installed: the client ships what a task reads besides it (the generated flight code, the
+  scenario file and the batch library the client built) once to every worker, which writes them into its
+  local directory and flies from there (a worker whose package renders a different batch step builds its
+  own library from the shipped code).
 """
 
 from __future__ import annotations
 
+import asyncio
+import dataclasses
+import hashlib
 import os
 import signal
+import tempfile
+from pathlib import Path
 from typing import Callable, Iterable
 
 from .config import CampaignError
@@ -70,17 +77,47 @@ class DaskEngine:
     name = "dask"
 
     def __init__(self, address: str, timeout_s: float = 10.0):
-        if not address.startswith(("tcp://", "tls://", "inproc://")) or ":" not in address.split("://", 1)[1]:
-            raise CampaignError(f"--scheduler: expected tcp://HOST:PORT, got {address!r}")
+        scheme, _, rest = address.partition("://")
+        host, _, port = rest.rpartition(":")
+        if scheme not in ("tcp", "tls") or not host or not port.isdigit() or not 0 < int(port) < 65536:
+            raise CampaignError(f"--scheduler: expected tcp://HOST:PORT with PORT 1 to 65535, got {address!r}")
         self.address = address
         self.timeout_s = timeout_s
 
     def describe(self) -> str:
         return f"Dask scheduler {self.address}"
 
+    def probe(self) -> dict:
+        """The scheduler's identity (its ``identity`` handler), asked over Dask's own comm with every wait
+        bounded by ``timeout_s``: Client(timeout=...) bounds the TCP connect only, and waits for ever on a
+        port that accepts but never answers Dask's handshake."""
+        from distributed.comm import connect
+
+        async def ask():
+            comm = await asyncio.wait_for(connect(self.address, timeout=self.timeout_s), self.timeout_s)
+            try:
+                await asyncio.wait_for(comm.write({"op": "identity", "reply": True}), self.timeout_s)
+                return await asyncio.wait_for(comm.read(), self.timeout_s)
+            finally:
+                comm.abort()
+
+        where = f"--scheduler {self.address}"
+        try:
+            info = asyncio.run(ask())
+        except (asyncio.TimeoutError, TimeoutError):
+            raise CampaignError(f"{where}: no Dask scheduler answered within {self.timeout_s:g} s") from None
+        except OSError as exc:
+            raise CampaignError(f"{where}: cannot connect ({exc})") from None
+        except Exception as exc:   # a server that answers, but not in Dask's protocol
+            raise CampaignError(f"{where}: not a Dask scheduler ({type(exc).__name__}: {exc})") from None
+        if not isinstance(info, dict) or info.get("type") != "Scheduler":
+            raise CampaignError(f"{where}: not a Dask scheduler (it answered {str(info)[:60]!r})")
+        return info
+
     def run(self, flight: Flight, tasks: list[list[int]], on_rows: Callable[[list[dict]], None]) -> None:
         if not tasks:
             return
+        self.probe()
         from distributed import Client, as_completed
 
         try:
@@ -89,9 +126,15 @@ class DaskEngine:
             raise CampaignError(f"--scheduler {self.address}: cannot connect ({exc})") from None
         futures = []
         try:
-            remote_flight = client.scatter(flight, broadcast=True)
-            futures = [client.submit(fly_batch, remote_flight, idx, key=f"campaign-{flight.campaign.name}-{idx[0]}-"
-                                                                          f"{idx[-1]}-{os.getpid()}", pure=False)
+            try:
+                client.wait_for_workers(1, timeout=self.timeout_s)
+            except TimeoutError:
+                raise CampaignError(f"--scheduler {self.address}: no worker joined within {self.timeout_s:g} s "
+                                    f"(start one with `dask worker {self.address}`)") from None
+            shipped = client.scatter(payload(flight), broadcast=True, hash=False)
+            futures = [client.submit(fly_shipped, shipped, flight.campaign, idx,
+                                     key=f"campaign-{flight.campaign.name}-{idx[0]}-{idx[-1]}-{os.getpid()}",
+                                     pure=False)
                        for idx in tasks]
             for fut in as_completed(futures):
                 on_rows(fut.result())
@@ -101,3 +144,66 @@ class DaskEngine:
             raise
         finally:
             client.close()
+
+
+# ---- what a worker needs besides the package --------------------------------------------------------------
+
+def payload(flight: Flight) -> dict:
+    """Everything a task reads besides this package, as bytes: the generated flight code (``flight.gen``:
+    its manifest, C sources and headers), the campaign's scenario file, and the batch library built from
+    them (which the worker uses when its own package renders the same batch step: the same content hash)."""
+    from . import cbatch
+
+    gen = Path(flight.gen)
+    lib = cbatch.build(gen)
+    scen = Path(flight.campaign.scenario_path)
+    files = {p.name: p.read_bytes() for p in sorted(gen.iterdir())
+             if p.is_file() and (p.suffix in (".c", ".h") or p.name == "manifest.json")}
+    h = hashlib.sha256()
+    for name, data in [*files.items(), (scen.name, scen.read_bytes()), (lib.path.parent.name, b"")]:
+        h.update(name.encode() + b"\0" + hashlib.sha256(data).digest())
+    return {"key": h.hexdigest()[:24], "gen_name": gen.name, "gen": files, "scenario_name": scen.name,
+            "scenario": scen.read_bytes(), "lib_dir": lib.path.parent.name, "lib": lib.path.read_bytes()}
+
+
+_MATERIALISED: dict[str, Path] = {}
+
+
+def materialise(shipped: dict, where: Path | None = None) -> Path:
+    """Write a :func:`payload` into ``where`` (a Dask worker's local directory; else the temporary one) once
+    per process, atomically (a folder renamed into place); returns the folder that holds it."""
+    key = shipped["key"]
+    if key in _MATERIALISED:
+        return _MATERIALISED[key]
+    if where is None:
+        try:
+            from distributed import get_worker
+
+            where = Path(get_worker().local_directory)
+        except (ImportError, ValueError):
+            where = Path(tempfile.gettempdir())
+    root = where / f"crmgen-task-{key}"
+    if not root.exists():
+        tmp = Path(tempfile.mkdtemp(prefix=".crmgen-task-", dir=where))
+        gen = tmp / shipped["gen_name"]
+        gen.mkdir()
+        for name, data in shipped["gen"].items():
+            (gen / name).write_bytes(data)
+        (tmp / shipped["scenario_name"]).write_bytes(shipped["scenario"])
+        (tmp / shipped["lib_dir"]).mkdir()
+        (tmp / shipped["lib_dir"] / "libcbatch.so").write_bytes(shipped["lib"])
+        try:
+            os.rename(tmp, root)
+        except OSError:   # another process of this worker's machine put it there first
+            import shutil
+
+            shutil.rmtree(tmp, ignore_errors=True)
+    _MATERIALISED[key] = root
+    return root
+
+
+def fly_shipped(shipped: dict, campaign, indices: list[int]) -> list[dict]:
+    """A Dask task: :func:`sil.campaign.sim.fly_batch` on the worker's copy of what the client shipped."""
+    root = materialise(shipped)
+    camp = dataclasses.replace(campaign, scenario_path=str(root / shipped["scenario_name"]))
+    return fly_batch(Flight(campaign=camp, gen=str(root / shipped["gen_name"])), indices)
