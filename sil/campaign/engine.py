@@ -5,6 +5,7 @@ Each task is ``sim.fly_batch(flight, indices)`` and returns its rows; the engine
 tasks finish (any order: a case's result does not depend on its batch or on the order tasks run in).
 
 - ``LocalEngine``: a multiprocessing pool on all cores (``os.cpu_count()``), or ``workers``.
+- Both cut small campaigns finer than ``batch_size`` (:func:`recut`): at least four tasks per worker.
 - ``DaskEngine``: a Dask distributed cluster at ``tcp://HOST:PORT`` (``--scheduler``). A worker needs only
   this package installed: the client ships what a task reads besides it (the generated flight code, the
   scenario file and the batch library the client built) once to every worker, which writes them into its
@@ -58,6 +59,7 @@ class LocalEngine:
             for idx in tasks:
                 on_rows(fly_batch(flight, idx))
             return
+        tasks = recut(tasks, self.workers)
         import multiprocessing as mp
 
         ctx = mp.get_context("fork")
@@ -132,6 +134,8 @@ class DaskEngine:
                 raise CampaignError(f"--scheduler {self.address}: no worker joined within {self.timeout_s:g} s "
                                     f"(start one with `dask worker {self.address}`)") from None
             shipped = client.scatter(payload(flight), broadcast=True, hash=False)
+            threads = sum(w.get("nthreads", 1) for w in client.scheduler_info()["workers"].values())
+            tasks = recut(tasks, threads)
             futures = [client.submit(fly_shipped, shipped, flight.campaign, idx,
                                      key=f"campaign-{flight.campaign.name}-{idx[0]}-{idx[-1]}-{os.getpid()}",
                                      pure=False)
@@ -144,6 +148,22 @@ class DaskEngine:
             raise
         finally:
             client.close()
+
+
+TASKS_PER_THREAD = 4
+
+
+def recut(tasks: list[list[int]], threads: int) -> list[list[int]]:
+    """The cases of ``tasks`` cut again for ``threads`` workers (local processes or Dask worker threads): at
+    least TASKS_PER_THREAD tasks per worker (never larger than the tasks given), so that a slow or late
+    worker (a Dask worker's first task also imports the package and writes the shipped files) takes fewer
+    and the last tasks end together. A task costs about 0.1 ms locally and 2 ms on Dask, a case about 40 ms
+    of CPU (bench/bench_dask.py); batches of 5 cases cost about 10 % more CPU per case than batches of 40."""
+    cases = sorted(i for t in tasks for i in t)
+    if not cases:
+        return []
+    size = max(1, min(max(map(len, tasks)), -(-len(cases) // (TASKS_PER_THREAD * max(1, threads)))))
+    return batches(cases, size)
 
 
 # ---- what a worker needs besides the package --------------------------------------------------------------
