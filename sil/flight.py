@@ -255,7 +255,9 @@ def fly(scenario: Scenario, build: Build, out_dir: Path, plant: FlightPlant, fcu
 
     ``n_ticks``: flight length in periods (the scenario's duration by default). ``pace``: at most that many
     times real time (e.g. 1.0 to watch it live); it changes when ticks happen on the wall clock, never what they
-    compute. ``gcs_mirror`` (127.0.0.1, port): an outside ground station that receives a copy of the telemetry.
+    compute. ``gcs_mirror`` (127.0.0.1, port): an outside ground station (MAVProxy: ``mavproxy.py
+    --master=udpin:127.0.0.1:PORT``), the FCU's ground link 1: the FCU sends its telemetry there and serves what
+    comes back (sil/ground.py).
     ``hil_quantise_like_can`` (separate-process mode): the HIL values rounded to the CAN resolutions.
     ``sensor_model`` (sil.plant.SensorModel): measurement errors between the plant's true sensors and the FCU.
     ``hooks``: :class:`Hook` objects (observers, injectors). ``mode="direct"``: no bus and no ground link,
@@ -281,13 +283,15 @@ def fly(scenario: Scenario, build: Build, out_dir: Path, plant: FlightPlant, fcu
         ground, link = None, Direct(build)
     else:
         dialect = load_dialect(build.pymav)
-        ground = GroundStation(dialect, None, out_dir / "ground.tlog", mirror=gcs_mirror)
+        ground = GroundStation(dialect, None, out_dir / "ground.tlog")
         if mode == "inproc":
             from .inproc import InProcess
-            link = InProcess(build, out_dir / "can.blf", tick_us=tick_us, initial_cmd_deg=fcu_trim)
+            link = InProcess(build, out_dir / "can.blf", tick_us=tick_us, initial_cmd_deg=fcu_trim,
+                             outside_gcs=gcs_mirror)
         else:
             from .hil import SeparateProcess
-            link = SeparateProcess(build, out_dir / "hil.tlog", dialect, quantise_like_can=hil_quantise_like_can)
+            link = SeparateProcess(build, out_dir / "hil.tlog", dialect, quantise_like_can=hil_quantise_like_can,
+                                   outside_gcs=gcs_mirror)
     try:
         link.start(u_trim_deg=fcu_trim, y_trim=y_trim, limits_deg=list(limits), phi_cmd_rad=sp0.phi_deg * RAD,
                    q_cmd_rad_s=sp0.q_deg_s * RAD, adapt=scenario.adapt)
