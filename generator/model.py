@@ -435,6 +435,12 @@ def load(path: str | Path) -> Vehicle:
     rate_hz = fc.number("rate_hz", positive=True)
     _check_period_us(fc, rate_hz)
     fc.finish()
+    if "rate_hz" in plant:
+        # the SIL's lockstep steps the plant a whole number of its own steps per flight-code period
+        ratio = plant["rate_hz"] / rate_hz
+        if not (plant["rate_hz"] > 0 and ratio >= 1 and abs(ratio - round(ratio)) <= 1e-9 * ratio):
+            raise DesignFileError(f"{r.src}: plant.rate_hz: {plant['rate_hz']:g} Hz is not a whole multiple of "
+                                  f"flight_code.rate_hz {rate_hz:g} Hz")
     axes_r = r.sub("axes")
     if not axes_r.table:
         raise axes_r.error(None, "no axes defined")

@@ -125,3 +125,23 @@ def test_rate_of_a_whole_microsecond_period_is_accepted_with_that_period(tmp_pat
         v = model.load(str(f))
         assert model.period_us(v.rate_hz) == period
         assert abs(Fraction(10**6) / Fraction(v.rate_hz) - period) < Fraction(1, 10**6)
+
+
+def test_a_plant_rate_that_is_not_a_whole_multiple_of_the_flight_code_rate_is_refused(tmp_path):
+    """The SIL steps the plant a whole number of its own steps per period: 1000 Hz under 400 Hz is refused at
+    load, in one line naming the key."""
+    from generator import model
+    from generator.errors import DesignFileError
+
+    root = ROOT
+    p = tmp_path / "f16_1000.toml"
+    p.write_text(f'extends = "{root / "vehicles" / "f16_m06_15kft.toml"}"\n[plant]\nrate_hz = 1000.0\n')
+    with pytest.raises(DesignFileError, match=r"plant\.rate_hz: 1000 Hz is not a whole multiple of "
+                                              r"flight_code\.rate_hz 400 Hz"):
+        model.load(p)
+    ok = tmp_path / "f16_800.toml"
+    ok.write_text(f'extends = "{root / "vehicles" / "f16_m06_15kft.toml"}"\n[plant]\nrate_hz = 800.0\n')
+    assert model.load(ok).plant["rate_hz"] == 800.0
+    proc = subprocess.run([sys.executable, "-m", "generator.cli", "design", str(p), "--quiet"],
+                          capture_output=True, text=True, cwd=root)
+    assert proc.returncode == 2 and proc.stderr.count("\n") == 1 and "Traceback" not in proc.stderr
