@@ -161,6 +161,14 @@ def flight_condition(manifest: dict) -> tuple[float, float]:
                               f"SIL (missing {exc})") from None
 
 
+def condition(scenario: Scenario, manifest: dict) -> tuple[float, float]:
+    """Where the scenario flies: its own [plant] mach / altitude_ft (an off-design flight) where it gives them,
+    else the design's flight condition."""
+    mach, alt = flight_condition(manifest)
+    return (mach if scenario.mach is None else scenario.mach,
+            alt if scenario.altitude_ft is None else scenario.altitude_ft)
+
+
 def make_plant(scenario: Scenario, manifest: dict, uncertain: bool = True) -> FlightPlant:
     """The plant a scenario flies ([plant] model), with its uncertainty knobs (``uncertain``) or nominal.
 
@@ -215,7 +223,7 @@ def fcu_trim(scenario: Scenario, manifest: dict, plant: FlightPlant, trim) -> tu
     Raises sil.plant.TrimError when the nominal vehicle has no trim."""
     if scenario.trim == "plant":
         return tuple(trim.commands_deg), plant.sensors()
-    mach, alt = flight_condition(manifest)
+    mach, alt = condition(scenario, manifest)
     nominal = make_plant(scenario, manifest, uncertain=False)
     tn = nominal.trim(mach, alt)
     return tuple(tn.commands_deg), nominal.sensors()
@@ -227,7 +235,7 @@ def trimmed(scenario: Scenario, build: Build, plant: FlightPlant | None = None):
     vehicle). A condition with no trim is a ScenarioError naming the scenario."""
     from .plant import TrimError
 
-    mach, alt = flight_condition(build.manifest)
+    mach, alt = condition(scenario, build.manifest)
     plant = make_plant(scenario, build.manifest) if plant is None else plant
     try:
         tp = plant.trim(mach, alt)
@@ -247,7 +255,9 @@ def fly(scenario: Scenario, build: Build, out_dir: Path, plant: FlightPlant, fcu
 
     ``n_ticks``: flight length in periods (the scenario's duration by default). ``pace``: at most that many
     times real time (e.g. 1.0 to watch it live); it changes when ticks happen on the wall clock, never what they
-    compute. ``gcs_mirror`` (127.0.0.1, port): an outside ground station that receives a copy of the telemetry.
+    compute. ``gcs_mirror`` (127.0.0.1, port): an outside ground station (MAVProxy: ``mavproxy.py
+    --master=udpin:127.0.0.1:PORT``), the FCU's ground link 1: the FCU sends its telemetry there and serves what
+    comes back (sil/ground.py).
     ``hil_quantise_like_can`` (separate-process mode): the HIL values rounded to the CAN resolutions.
     ``sensor_model`` (sil.plant.SensorModel): measurement errors between the plant's true sensors and the FCU.
     ``hooks``: :class:`Hook` objects (observers, injectors). ``mode="direct"``: no bus and no ground link,
@@ -273,13 +283,15 @@ def fly(scenario: Scenario, build: Build, out_dir: Path, plant: FlightPlant, fcu
         ground, link = None, Direct(build)
     else:
         dialect = load_dialect(build.pymav)
-        ground = GroundStation(dialect, None, out_dir / "ground.tlog", mirror=gcs_mirror)
+        ground = GroundStation(dialect, None, out_dir / "ground.tlog")
         if mode == "inproc":
             from .inproc import InProcess
-            link = InProcess(build, out_dir / "can.blf", tick_us=tick_us, initial_cmd_deg=fcu_trim)
+            link = InProcess(build, out_dir / "can.blf", tick_us=tick_us, initial_cmd_deg=fcu_trim,
+                             outside_gcs=gcs_mirror)
         else:
             from .hil import SeparateProcess
-            link = SeparateProcess(build, out_dir / "hil.tlog", dialect, quantise_like_can=hil_quantise_like_can)
+            link = SeparateProcess(build, out_dir / "hil.tlog", dialect, quantise_like_can=hil_quantise_like_can,
+                                   outside_gcs=gcs_mirror)
     try:
         link.start(u_trim_deg=fcu_trim, y_trim=y_trim, limits_deg=list(limits), phi_cmd_rad=sp0.phi_deg * RAD,
                    q_cmd_rad_s=sp0.q_deg_s * RAD, adapt=scenario.adapt)
@@ -407,5 +419,6 @@ def _telemetry(ground) -> dict[str, np.ndarray]:
     return {"t": arr[:, 0] * 1e-6, "theta_norm_lon": arr[:, 1], "theta_norm_lat": arr[:, 2]}
 
 
-__all__ = ["MODES", "SURFACES", "TRACE_NAMES", "Context", "Hook", "RunResult", "Tick", "flight_condition", "fly",
+__all__ = ["MODES", "SURFACES", "TRACE_NAMES", "Context", "Hook", "RunResult", "Tick", "condition",
+           "flight_condition", "fly",
            "make_plant", "trimmed"]

@@ -22,8 +22,9 @@ def run(scenario: Scenario, build: Build, out_dir: Path, mode: str = "inproc",
         hooks=()) -> RunResult:
     """Fly ``scenario`` with the FCU of ``build``; write the logs into ``out_dir``.
 
-    ``duration_s`` shortens the flight (tests); the scenario's own duration otherwise. ``pace``, ``gcs_mirror``,
-    ``hil_quantise_like_can`` and ``hooks``: see sil.flight.fly.
+    ``duration_s`` shortens the flight (tests); the scenario's own duration otherwise. ``pace``, ``gcs_mirror``
+    (an outside ground station: the FCU's ground link 1), ``hil_quantise_like_can`` and ``hooks``: see
+    sil.flight.fly.
     """
     from .build import period_us
 
