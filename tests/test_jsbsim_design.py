@@ -146,3 +146,17 @@ def test_a_users_aircraft_folder_is_flown_with_limits_from_the_fallbacks(tmp_pat
     assert all("fallback" in s.position_source for s in plant.copy.surfaces)
     plant.trim(0.6, 15000.0)
     assert plant.trim_point.alpha_deg == pytest.approx(1.94, abs=0.01)
+
+
+def test_frozen_point_trim_and_tuning_overrides_are_written_with_their_reasons(tmp_path, capsys):
+    out = tmp_path / "dive.toml"
+    assert cli.main(["linearize", "--fdm", "jsbsim", "--aircraft", "f16", "--mach", "0.6", "--altitude-ft", "15000",
+                     "--gamma-deg", "-30", "--set", "axes.lateral.tuning.L.kalman_q=1000", "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "trim: frozen-point trim" in printed and "axial acceleration kept" in printed
+    text = out.read_text()
+    v = model.load(out)
+    assert "# Trim: frozen-point trim" in text and "--gamma-deg -30" in text.splitlines()[0]
+    assert v.plant["gamma_deg"] == -30.0 and v.condition["axial_acceleration_ft_s2"] > 1.0
+    assert v.axes["lateral"].kalman_q == 1000.0
+    assert "# set on the command line (--set axes.lateral.tuning.L.kalman_q=...)\nkalman_q = 1000" in text
