@@ -89,16 +89,18 @@ class _Writer:
 
 
 def rounded_rows(Ap: np.ndarray, Bp: np.ndarray, digits: int = 8) -> tuple[np.ndarray, np.ndarray]:
-    """Ap, Bp with each row rounded to ``digits`` significant digits of the row's largest entry of [Ap Bp]: the
+    """Ap and Bp with each row of each rounded to ``digits`` significant digits of that row's largest entry: the
     two linearisations agree to about 1e-9 of it, so the digits below are differencing noise (they move with the
     trim's last digits), and dropping them keeps the file the same where only that noise changes."""
-    M = np.hstack([Ap, Bp])
-    out = np.empty_like(M)
-    for i, row in enumerate(M):
-        big = float(np.abs(row).max())
-        q = 10.0 ** (math.floor(math.log10(big)) - digits + 1) if big > 0.0 else 1.0
-        out[i] = np.round(row / q) * q + 0.0
-    return out[:, :Ap.shape[1]], out[:, Ap.shape[1]:]
+    def rounded(M: np.ndarray) -> np.ndarray:
+        out = np.empty_like(M)
+        for i, row in enumerate(M):
+            big = float(np.abs(row).max())
+            q = 10.0 ** (math.floor(math.log10(big)) - digits + 1) if big > 0.0 else 1.0
+            out[i] = np.round(row / q) * q + 0.0
+        return out
+
+    return rounded(Ap), rounded(Bp)
 
 
 def command_line(args) -> str:
