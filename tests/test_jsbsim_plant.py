@@ -212,3 +212,13 @@ def test_copy_bypasses_the_aircrafts_flight_control_and_keeps_the_installed_pack
     assert limits["rudder"] == pytest.approx((math.degrees(0.524), math.degrees(0.524) * 2.0 / 0.4))
     assert limits["aileron"] == pytest.approx((math.degrees(0.375), 60.0))     # rate: the fallback
     assert "fallback" in c.surfaces[1].rate_source and "aircraft's FCS" in c.surfaces[0].rate_source
+
+
+def test_cache_keeps_the_most_recently_used_copies(tmp_path, monkeypatch):
+    monkeypatch.setattr(aircraft, "CACHE_COPIES", 3)
+    paths = [aircraft.build("f16", tmp_path, knobs=aircraft.Knobs(cg_shift_ft=0.1 * i)).aircraft_path
+             for i in range(3)]
+    aircraft.build("f16", tmp_path, knobs=aircraft.Knobs(cg_shift_ft=0.0))      # reused: now the most recent
+    newest = aircraft.build("f16", tmp_path, knobs=aircraft.Knobs(cg_shift_ft=0.3)).aircraft_path
+    left = {str(p / "aircraft") for p in tmp_path.iterdir() if not p.name.startswith(".")}
+    assert left == {paths[0], paths[2], newest}                  # the least recently used (0.1 ft) went

@@ -437,6 +437,26 @@ def plan(aircraft: str, aircraft_dir=None, fallback_limit_deg: float = 25.0,
     return tree, src, surfaces, held, kept, tuple(removed)
 
 
+#: Copies kept in a cache folder (about 80 kB each for the F-16): a campaign that disperses the CG or the mass
+#: writes one per case, JSBSim reads a copy only while it loads it, so the least recently used go beyond this.
+CACHE_COPIES = 256
+
+
+def _prune(cache: Path, keep: Path) -> None:
+    """Remove the least recently used copies beyond CACHE_COPIES (never ``keep``, the one just built)."""
+    copies = [p for p in cache.iterdir() if p.is_dir() and not p.name.startswith(".") and p != keep]
+    if len(copies) < CACHE_COPIES:
+        return
+    def used(p: Path) -> float:
+        try:
+            return p.stat().st_mtime
+        except OSError:                    # removed meanwhile by another process's prune
+            return math.inf
+    copies.sort(key=used)
+    for p in copies[:len(copies) - CACHE_COPIES + 1]:
+        shutil.rmtree(p, ignore_errors=True)
+
+
 def build(aircraft: str, cache_dir: str | os.PathLike, aircraft_dir=None, knobs: Knobs = Knobs(),
           fallback_limit_deg: float = 25.0, fallback_rate_deg_s: float = 60.0) -> Copy:
     """Write (or reuse) the pass-through copy of ``aircraft`` under ``cache_dir`` and describe it."""
@@ -487,6 +507,9 @@ def build(aircraft: str, cache_dir: str | os.PathLike, aircraft_dir=None, knobs:
             shutil.rmtree(tmp, ignore_errors=True)
             if not (target / f"{aircraft}.xml").is_file():
                 raise
+        _prune(base.parent, keep=base)
+    else:
+        os.utime(base)                     # most recently used: the last a prune removes
     root = default_root()
     retractable = any((_number(c.find("retractable")) or 0.0) != 0.0 for c in tree.iter("contact"))
     return Copy(name=aircraft, root_dir=str(root), aircraft_path=str(base / "aircraft"), surfaces=surfaces,
