@@ -139,3 +139,18 @@ def test_readme_f16_campaign_result(tmp_path):
         rmse = np.array([r["phi_rmse_deg"] for r in mine])
         assert _near(float(np.percentile(rmse, 50)), 7.46, 2) and _near(float(np.percentile(rmse, 90)), p90, 2)
     assert math.isfinite(rows[0]["phi_rmse_deg"])
+
+
+def test_readme_f16_gear_up_trims_at_alpha_1_95_and_moves_the_design_axes_under_1_percent():
+    import numpy as np
+
+    from sil.jsbsim import JsbsimPlant
+
+    down, up = JsbsimPlant("f16"), JsbsimPlant("f16", retract_gear=True)
+    down.trim(0.6, 15000.0)
+    t = up.trim(0.6, 15000.0)
+    assert _near(math.degrees(t.alpha_rad), 1.95, 2)
+    a, b = down.linearize(), up.linearize()
+    for axis in a:
+        for m_down, m_up in zip(a[axis], b[axis]):
+            assert np.linalg.norm(m_up - m_down) < 0.01 * np.linalg.norm(m_down), axis
