@@ -176,8 +176,8 @@ def make_plant(scenario: Scenario, manifest: dict, uncertain: bool = True) -> Fl
     than the one the design was linearised from (the manifest's plant.fdm / plant.aircraft, from the design
     file's [plant])."""
     knobs = scenario.knobs() if uncertain else {}
-    cond = manifest.get("plant", {})
-    fdm = cond.get("fdm")
+    designed = manifest.get("plant", {})   # the plant the design was linearised from
+    fdm = designed.get("fdm")
     if fdm is not None and fdm != scenario.plant_model:
         raise ScenarioError(f"{scenario.path}: plant.model: {scenario.plant_model!r}, but the design "
                             f"{manifest.get('design_file')} was linearised from {fdm!r}")
@@ -192,13 +192,18 @@ def make_plant(scenario: Scenario, manifest: dict, uncertain: bool = True) -> Fl
         return Plant(PlantConfig(uncertainty=unc))   # the plant's compiled kernel (its default)
     from .jsbsim import JsbsimPlant
 
-    ac = cond.get("aircraft")
+    ac = designed.get("aircraft")
     if ac is not None and ac != scenario.aircraft:
         raise ScenarioError(f"{scenario.path}: plant.aircraft: {scenario.aircraft!r}, but the design "
                             f"{manifest.get('design_file')} was linearised from {ac!r}")
     _check_knobs(scenario, knobs, JsbsimPlant.knobs, f"the JSBSim plant ({scenario.aircraft})")
-    return JsbsimPlant(aircraft=scenario.aircraft, aircraft_dir=scenario.aircraft_dir, uncertainty=knobs,
-                       **jsbsim_options(manifest))
+    from .jsbsim import AircraftError
+
+    try:
+        return JsbsimPlant(aircraft=scenario.aircraft, aircraft_dir=scenario.aircraft_dir, uncertainty=knobs,
+                           **jsbsim_options(manifest))
+    except AircraftError as exc:
+        raise ScenarioError(f"{scenario.path}: plant: {exc}") from None
 
 
 def jsbsim_options(manifest: dict) -> dict:
@@ -230,7 +235,8 @@ def fcu_trim(scenario: Scenario, manifest: dict, plant: FlightPlant, trim) -> tu
 
 
 def trimmed(scenario: Scenario, build: Build, plant: FlightPlant | None = None):
-    """The scenario's plant trimmed at the design's flight condition, and the trim the FCU works about:
+    """The scenario's plant trimmed where it flies (``condition``: the design's flight condition unless the
+    scenario names its own), and the trim the FCU works about:
     (plant, fcu_trim_deg, y_trim, trim summary). ``plant`` replaces the scenario's own (a campaign's dispersed
     vehicle). A condition with no trim is a ScenarioError naming the scenario."""
     from .plant import TrimError

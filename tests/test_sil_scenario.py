@@ -125,3 +125,15 @@ def test_dbc_frames_keep_counter_and_checksum_where_the_fcu_reads_them():
     moved.get_signal_by_name("COUNTER").start = 44
     with pytest.raises(build.BuildError, match="IMU_RATES: COUNTER must be bits 48-51"):
         build.check_dbc(db)
+
+
+def test_an_unknown_jsbsim_aircraft_is_one_line_naming_the_scenario(tmp_path):
+    from sil import flight
+
+    p = tmp_path / "nosuch.toml"
+    p.write_text(GOOD.replace("[plant]", '[plant]\nmodel = "jsbsim"\naircraft = "nosuch"').replace(
+        "cl_scale = 0.1", "cl_scale = 1.0"))
+    with pytest.raises(ScenarioError) as exc:
+        flight.make_plant(scenario.load(p), {"condition": {"mach": 0.6, "altitude_ft": 15000.0}})
+    msg = str(exc.value)
+    assert msg.startswith(f"{p}: plant: aircraft 'nosuch': no nosuch/nosuch.xml") and "\n" not in msg
