@@ -25,7 +25,7 @@ import subprocess
 from pathlib import Path
 
 from .build import Build
-from .ground import WAIT_S, LinkError, pack, parse_datagram, udp_socket
+from .ground import WAIT_S, LinkError, parse_datagram, udp_socket
 
 SIM_COMPID = 200   # the simulator's component ID on the HIL link
 FT = 0.3048
@@ -117,7 +117,11 @@ class SeparateProcess:
 
     def _send(self, t_us: int, *msgs) -> None:
         """Send messages in one datagram (MAVLink over UDP allows several), each logged on its own."""
-        bufs = [pack(self.mav, m) for m in msgs]
+        mav = self.mav
+        bufs = []
+        for m in msgs:   # ground.pack's sequence step, inline: this runs twice a tick
+            bufs.append(m.pack(mav))
+            mav.seq = (mav.seq + 1) & 0xFF
         self.sock.send(b"".join(bufs))
         stamp = _stamp(t_us)
         self._tlog.write(stamp + stamp.join(bufs))   # each message after its stamp

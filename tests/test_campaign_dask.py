@@ -160,3 +160,14 @@ def test_the_engine_refuses_malformed_scheduler_addresses():
     for bad in ("127.0.0.1:8786", "tcp://127.0.0.1", "tcp://:8786", "tcp://127.0.0.1:0", "tcp://h:99999"):
         with pytest.raises(CampaignError):
             engine.DaskEngine(bad)
+
+
+def test_a_small_campaign_is_cut_into_at_least_four_tasks_per_worker_and_no_case_is_lost():
+    tasks = engine.batches([i for i in range(40) if i % 7], 25)          # resumed: some cases already done
+    for threads in (1, 2, 3, 16):
+        cut = engine.recut(tasks, threads)
+        assert sorted(i for t in cut for i in t) == sorted(i for t in tasks for i in t)
+        assert max(map(len, cut)) <= 25 and len(cut) >= min(4 * threads, 34)
+    big = engine.batches(range(1000), 25)
+    assert engine.recut(big, 2) == big                                  # a large campaign keeps its batches
+    assert engine.recut([], 2) == []

@@ -162,7 +162,7 @@ def recut(tasks: list[list[int]], threads: int) -> list[list[int]]:
     cases = sorted(i for t in tasks for i in t)
     if not cases:
         return []
-    size = max(1, min(max(map(len, tasks)), -(-len(cases) // (TASKS_PER_THREAD * max(1, threads)))))
+    size = max(1, min(max(map(len, tasks)), len(cases) // (TASKS_PER_THREAD * max(1, threads))))
     return batches(cases, size)
 
 

@@ -345,8 +345,8 @@ static uint32_t custom_mode(void)
 }
 
 static void heartbeat_on(uint32_t link);
-static void status_send_on(uint32_t link);
-static void status_send(void);
+static void status_send_on(uint32_t link, uint8_t with_sys);
+static void status_send(uint8_t with_sys);
 static void sys_status_on(uint32_t link);
 
 /* Adaptation on or off, from any command; a change is announced with a HEARTBEAT on every link. */
@@ -464,7 +464,7 @@ static void on_command(uint32_t link, const mavlink_message_t *msg)
         } else if (reply == (uint32_t)MAVLINK_MSG_ID_SYS_STATUS) {
             sys_status_on(link);
         } else {
-            status_send_on(link);
+            status_send_on(link, 0u);
         }
     }
 }
@@ -644,7 +644,7 @@ static void telemetry(void)
         gcs_queue(&msg);
     }
     if ((k % FCU_STATUS_DIV) == 1u) {
-        status_send();
+        status_send((uint8_t)((k % FCU_HEARTBEAT_DIV) == 1u));
     }
 }
 
@@ -687,33 +687,35 @@ static void status_fill(mavlink_crm_status_t *m, uint32_t link, uint32_t gcs_tx)
     m->gcs_bad_command = *F.gcs[link].bad_command;
 }
 
-/* CRM_STATUS and SYS_STATUS on one link, with its own counters. */
-static void status_send_on(uint32_t link)
+/* CRM_STATUS on one link, with its own counters, and SYS_STATUS after it if with_sys. */
+static void status_send_on(uint32_t link, uint8_t with_sys)
 {
     if (F.gcs[link].enabled == 0u) {
         return;
     }
     mavlink_message_t msg;
     mavlink_crm_status_t m;
-    /* gcs_tx counts this message (and the SYS_STATUS after it) too: the ground compares it with what it
+    /* gcs_tx counts this message (and a SYS_STATUS after it) too: the ground compares it with what it
      * received */
-    status_fill(&m, link, *F.gcs[link].tx + 2u);
+    status_fill(&m, link, *F.gcs[link].tx + 1u + (uint32_t)with_sys);
     (void)mavlink_msg_crm_status_encode_chan(FCU_SYSID, FCU_COMPID, PACK_CHAN, &msg, &m);
     gcs_queue_on(link, &msg);
-    sys_status_on(link);
+    if (with_sys != 0u) {
+        sys_status_on(link);
+    }
 }
 
-/* Telemetry status: on every link. */
-static void status_send(void)
+/* Status on every link: with SYS_STATUS once a second and whenever a fault is declared or cleared. */
+static void status_send(uint8_t with_sys)
 {
     for (uint32_t i = 0u; i < FCU_GCS_LINKS; i++) {
-        status_send_on(i);
+        status_send_on(i, with_sys);
     }
 }
 
 void fcu_gcs_send_status(void)
 {
-    status_send_on(0u);
+    status_send_on(0u, 1u);
 }
 
 size_t fcu_hil_status(uint8_t *buf, size_t cap)
@@ -838,7 +840,7 @@ static void surf_monitor(uint32_t i, float pos_deg)
         uint32_t *n = (i == FCU_SURF_ELEV) ? &F.st.c.surf_fault_elev
                       : ((i == FCU_SURF_AIL) ? &F.st.c.surf_fault_ail : &F.st.c.surf_fault_rud);
         count_add(n, 1u);
-        status_send(); /* declared in telemetry at once, not at the next status period */
+        status_send(1u); /* declared in telemetry at once, not at the next status period */
     }
 }
 
@@ -860,7 +862,7 @@ static int time_accept(uint64_t t_us)
     F.wd_rx = 1u;
     if ((F.st.flags & FCU_FLAG_SENSOR_LOST) != 0u) {
         F.st.flags &= ~FCU_FLAG_SENSOR_LOST;
-        status_send(); /* the recovery, as the loss, reaches the ground at once */
+        status_send(1u); /* the recovery, as the loss, reaches the ground at once */
     }
     return 1;
 }
@@ -921,10 +923,10 @@ void fcu_tick(uint64_t now_us)
         F.st.flags |= FCU_FLAG_SENSOR_LOST;
         count_add(&F.st.c.sensor_lost, 1u);
         heartbeat();
-        status_send();
+        status_send(1u);
         F.wd_status_next = overdue + FCU_STATUS_DIV;
     } else if (overdue >= F.wd_status_next) {
-        status_send();
+        status_send(0u);
         F.wd_status_next = overdue + FCU_STATUS_DIV;
     } else {
         /* lost, status not due */
