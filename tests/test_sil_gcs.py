@@ -352,8 +352,8 @@ def test_mavproxy_fetches_parameters_and_sets_the_roll_setpoint_and_the_mode_of_
     # the SIL's own logs, up to the step that took MAVProxy's set-point, are those of a flight without it
     ref = runner.run(sc, b, tmp_path / "alone", duration_s=flight_s)
     # (a HEARTBEAT that announces the mode carries no time: the ground station stamps it with the time of the
-    # message before it, the step before the one that takes the set-point, in whole ms)
-    t_cut = t_cmd_ms * 1000 - PERIOD_US - 1000
+    # message before it, telemetry of up to FCU_TELEM_DIV = 8 steps before, in whole ms)
+    t_cut = t_cmd_ms * 1000 - 8 * PERIOD_US - 1000
     before = lambda recs: [x for x in recs if x[0] < t_cut]
     assert before(_tlog(r.out_dir / "ground.tlog")) == before(_tlog(ref.out_dir / "ground.tlog"))
     frames = lambda run: [(m.timestamp, m.arbitration_id, bytes(m.data))
@@ -361,3 +361,53 @@ def test_mavproxy_fetches_parameters_and_sets_the_roll_setpoint_and_the_mode_of_
     assert frames(r) == frames(ref)
     k_cut = int(t_cut // PERIOD_US)
     np.testing.assert_array_equal(r.traces["phi"][:k_cut], ref.traces["phi"][:k_cut])
+
+
+def test_the_fcu_process_serves_an_outside_station_on_its_own_port(b, d, tmp_path):
+    """Separate-process mode: the FCU executable's ground link 1 (--gcs-out), a plain UDP socket as the
+    station: it answers the parameter fetch and the mode change from its own port, and the flight takes it."""
+    gcs = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    gcs.bind(("127.0.0.1", 0))
+    gcs.settimeout(10.0)
+    mav = d.MAVLink(None, srcSystem=255, srcComponent=230)
+    mav.robust_parsing = True
+    got, errors = [], []
+
+    def station():
+        try:
+            fcu_port = None
+            while fcu_port is None:
+                data, addr = gcs.recvfrom(65535)
+                if any(m.get_type() == "HEARTBEAT" for m in mav.parse_buffer(data) or []):
+                    fcu_port = addr
+            for msg in (mav.param_request_list_encode(1, 1),
+                        mav.command_long_encode(1, 1, MAV_CMD_DO_SET_MODE, 0, MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+                                                MODE_BASELINE, 0, 0, 0, 0, 0)):
+                gcs.sendto(msg.pack(mav), fcu_port)
+                mav.seq += 1
+            while not (len(_of(got, "PARAM_VALUE")) == 29 and _of(got, "COMMAND_ACK")):
+                got.extend(m for m in mav.parse_buffer(gcs.recv(65535)) or [] if m.get_type() != "BAD_DATA")
+        except Exception as exc:   # reported by the test below
+            errors.append(exc)
+
+    import threading
+
+    th = threading.Thread(target=station)
+    th.start()
+    sc = scenario.load(SCENARIOS / "c_uncertain_adaptive.toml")
+    r = runner.run(sc, b, tmp_path, mode="process", duration_s=3.0, pace=1.0, gcs_mirror=gcs.getsockname())
+    th.join(timeout=15)
+    gcs.close()
+    assert not errors and not th.is_alive(), errors
+    assert [a.result for a in _of(got, "COMMAND_ACK")] == [MAV_RESULT_ACCEPTED]
+    assert sorted(m.param_index for m in _of(got, "PARAM_VALUE")) == list(range(29))
+    mav0 = d.MAVLink(None)
+    msgs = [m for _, buf in _tlog(r.out_dir / "ground.tlog") for m in mav0.parse_buffer(buf) or []]
+    # baseline from the station's command until the next mode change (the scenario's set-point at 0.5 s asks
+    # for adaptation again, if the command came before it), adaptive before
+    hb = [i for i, m in enumerate(msgs) if m.get_type() == "HEARTBEAT"]
+    k = next(i for i in hb if msgs[i].custom_mode == MODE_BASELINE)
+    k2 = next((i for i in hb if i > k), len(msgs))
+    during = _of(msgs[k:k2], "CRM_ADAPT")
+    assert during and {m.adapt for m in during} == {0} and {m.adapt for m in _of(msgs[:k], "CRM_ADAPT")} == {1}
+    assert not _of(msgs, "PARAM_VALUE") and not _of(msgs, "COMMAND_ACK")      # answers went to the station only
