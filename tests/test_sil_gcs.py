@@ -308,7 +308,7 @@ def test_mavproxy_fetches_parameters_and_sets_the_roll_setpoint_and_the_mode_of_
     the parameters, sends a 20 deg roll set-point and then the baseline mode (tests/mavproxy_crm_script.py
     types what a user would, once the answer before has come). The flight takes both; the SIL's own logs are
     those of a flight without MAVProxy up to the first command it took."""
-    pytest.importorskip("MAVProxy")
+    import MAVProxy  # noqa: F401  (the test extra installs it; missing, this fails rather than skips)
     dialect = tmp_path / "dialect"
     subprocess.run([sys.executable, "-m", "generator.cli", "mavlink-dialect", "--out", str(dialect)], check=True,
                    capture_output=True, cwd=tmp_path)
