@@ -28,6 +28,19 @@ from .margins import Loop
 COND_P_MAX = 1e10
 PB_REL_TOL = 1e-10
 
+#: The pass criterion of each item, as a reader of a report sees it (the table above, one line each).
+CRITERIA = {
+    "P_positive_definite": "lambda_min(P) / lambda_max(P) > 0",
+    "PB_minus_S1C_T": f"||P B - (S1 C)^T|| / (||P|| ||B||) < {PB_REL_TOL:g} (eq. 16)",
+    "lmi18_lambda_max": "lambda_max((A+LC)^T P + P (A+LC) + Q) < 0 (eq. 18)",
+    "lmi18_lambda_max_scaled": "the same after the congruence P^-1/2 < 0",
+    "spr_A_LC_hurwitz": "max Re eig(A + L C) < 0, 1/s",
+    "spr_frequency_min_eig": "min_w lambda_min(G + G^H) / ||G|| > 0, G = S1 C (jwI - A - LC)^-1 B",
+    "spr_high_frequency": "lambda_min(-(S1 C (A+LC) B + (.)^T)) > 0",
+    "remark5_crm_hurwitz": "max Re eig(A + L C + B Kx^T) < 0, 1/s (Remark 5)",
+    "cond_P": f"cond(P) < {COND_P_MAX:g}",
+}
+
 
 def _item(value: float | None, ok: bool) -> dict:
     return {"value": None if value is None else float(value), "ok": bool(ok)}

@@ -24,6 +24,7 @@ SUBCOMMANDS = (
     "sil.plant.cli",
     "sil.cli",
     "sil.campaign.cli",
+    "review.cli",
 )
 
 

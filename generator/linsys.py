@@ -18,6 +18,20 @@ AB08ND_TOL = 1e-12
 NEAR_RANK_REL = 1e-6       # a singular value below this (relative) is "nearly rank deficient"
 NEAR_ZERO_ABS = 0.1        # a transmission zero within this distance of the imaginary axis is "near"
 NEAR_ZERO_REL = 1e-8       # pencil rank margin below which a square-subsystem zero is a "near" zero of the tall plant
+PBH_MIN_REL = 1e-10        # a PBH rank margin at or below this (relative) is a lost mode (Assumption 2a, 2b)
+
+#: The pass criterion of each assumption check, as a reader of a report sees it (the value is in the check).
+CRITERIA = {
+    "assumption_1d_rank": "rank [[Ap, Bp], [-Cpz, Dpz]] = n_p + n_e (numpy matrix_rank tolerance)",
+    "assumption_2a_controllable": f"min PBH rank margin of (A, B), relative > {PBH_MIN_REL:g}",
+    "assumption_2b_observable": f"min PBH rank margin of (A, C), relative > {PBH_MIN_REL:g}",
+    "assumption_2c_rank_B": "rank B = m",
+    "assumption_2c_rank_C": "rank C = p",
+    "assumption_2c_rank_CB": "rank C B = m",
+    "assumption_2d_zeros_stable": "largest real part of a transmission zero < 0, 1/s",
+    "assumption_2f_tall": "p - m > 0 (more outputs than inputs)",
+    "transmission_zeros_unconfirmed_stable": "zeros found by one method only (value: count) all have Re < 0",
+}
 
 
 @dataclass(frozen=True)
@@ -172,12 +186,12 @@ def check_assumptions(ax: Axis, aug: Augmented) -> AssumptionReport:
     # 2a, 2b: controllability and observability, by the PBH test (relative rank margin).
     c_margin, c_at = pbh_uncontrollable(A, B)
     o_margin, o_at = pbh_uncontrollable(A.T, C.T)
-    rep.checks["assumption_2a_controllable"] = {"value": c_margin, "ok": c_margin > 1e-10}
-    rep.checks["assumption_2b_observable"] = {"value": o_margin, "ok": o_margin > 1e-10}
-    if c_margin <= 1e-10:
+    rep.checks["assumption_2a_controllable"] = {"value": c_margin, "ok": c_margin > PBH_MIN_REL}
+    rep.checks["assumption_2b_observable"] = {"value": o_margin, "ok": o_margin > PBH_MIN_REL}
+    if c_margin <= PBH_MIN_REL:
         raise AssumptionError(f"Assumption 2a: (A, B) is not controllable: mode {_fmt_complex(c_at)} has PBH "
                               f"rank margin {c_margin:.3g}")
-    if o_margin <= 1e-10:
+    if o_margin <= PBH_MIN_REL:
         raise AssumptionError(f"Assumption 2b: (A, C) is not observable: mode {_fmt_complex(o_at)} has PBH "
                               f"rank margin {o_margin:.3g}")
     for label, marg, at in (("controllable", c_margin, c_at), ("observable", o_margin, o_at)):

@@ -70,16 +70,25 @@ def output_feedback_loop(A: np.ndarray, B: np.ndarray, C: np.ndarray, Kx: np.nda
     return Loop(AL, BL, CL)
 
 
-def _grid() -> np.ndarray:
+def grid() -> np.ndarray:
+    """The frequency grid of every continuous margin, rad/s."""
     return np.logspace(math.log10(W_MIN), math.log10(W_MAX), N_GRID)
 
 
-def _sigma_max_S_T(loop: Loop, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    Lw = loop.freq(w)
-    S = np.linalg.inv(np.eye(loop.m)[None] + Lw)
+def sigma_max_S_T(Lw: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """sigma_max of S = (I + L)^-1 and of T = L S at each frequency of a response L(jw), array (len(w), m, m).
+
+    Their reciprocals are the curves behind the singular-value margins: sigma_min(I + L) = 1 / sigma_max(S) and
+    sigma_min(I + L^-1) = 1 / sigma_max(T) (L is never inverted).
+    """
+    S = np.linalg.inv(np.eye(Lw.shape[1])[None] + Lw)
     smax_S = np.linalg.svd(S, compute_uv=False)[:, 0]
     smax_T = np.linalg.svd(Lw @ S, compute_uv=False)[:, 0]
     return smax_S, smax_T
+
+
+def _sigma_max_S_T(loop: Loop, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    return sigma_max_S_T(loop.freq(w))
 
 
 def _refine_max(f, w: np.ndarray, vals: np.ndarray) -> tuple[float, float]:
@@ -105,7 +114,7 @@ def singular_value_margins(loop: Loop) -> dict:
     dict with gain_margin_db [lo, hi] (None for an infinite bound), phase_margin_deg, alpha, beta and the
     frequencies (rad/s) at which they occur.
     """
-    w = _grid()
+    w = grid()
     sS, sT = _sigma_max_S_T(loop, w)
     fS = lambda x: _sigma_max_S_T(loop, np.array([x]))[0][0]
     fT = lambda x: _sigma_max_S_T(loop, np.array([x]))[1][0]
@@ -128,7 +137,7 @@ def sv_margins_from_peaks(max_sigma_S: float, max_sigma_T: float) -> dict:
     return {"gain_margin_db": [db(lo), db(hi)], "phase_margin_deg": math.degrees(pm), "alpha": alpha, "beta": beta}
 
 
-def _loop_at_a_time(loop: Loop, i: int) -> Loop:
+def loop_at_a_time(loop: Loop, i: int) -> Loop:
     """Loop i broken, the others closed: A_i = A_L - B_L S_o C_L (S_o selects the other channels)."""
     S_o = np.eye(loop.m)
     S_o[i, i] = 0.0
@@ -138,7 +147,7 @@ def _loop_at_a_time(loop: Loop, i: int) -> Loop:
 
 def _siso_margins(loop: Loop) -> dict:
     """Classical SISO margins from the frequency response: GM interval (phase crossovers), PM (gain crossovers)."""
-    w = _grid()
+    w = grid()
     Lw = loop.freq(w)[:, 0, 0]
     ph = np.unwrap(np.angle(Lw))
     mag = np.abs(Lw)
@@ -197,7 +206,7 @@ def classical_margins(loop: Loop) -> dict:
     worst_lo, worst_hi, worst_pm = -math.inf, math.inf, math.inf
     max_dgm, max_dpm = 0.0, 0.0
     for i in range(loop.m):
-        li = _loop_at_a_time(loop, i)
+        li = loop_at_a_time(loop, i)
         mine = _siso_margins(li)
         gm_all, pm_all, _, wpc, wgc, _ = control.stability_margins(li.to_control(), returnall=True)
         gm_all = np.atleast_1d(gm_all)

@@ -219,6 +219,30 @@ def loop_at_input(d: DiscreteAxis) -> tuple[np.ndarray, np.ndarray, np.ndarray, 
     return A, B, Cl, np.zeros((d.m, d.m))
 
 
+def sampled_state_feedback_loop(A: np.ndarray, B: np.ndarray, Kx: np.ndarray, T: float):
+    """The LQR loop sampled: the augmented plant (A, B) by ZOH with u[k] = Kx^T x[k], broken at the plant input
+    (negative-feedback convention, L = Kx^T (zI - Phi)^-1 Gamma with the sign of generator.margins), as (A, B,
+    C, D). The flight code runs the output-feedback loop; this one separates what sampling costs from what the
+    observer costs."""
+    Phi, Gam = zoh(A, B, T)
+    return Phi, Gam, -Kx.T, np.zeros((B.shape[1], B.shape[1]))
+
+
+def sv_grid(d: DiscreteAxis) -> np.ndarray:
+    """Frequencies (rad/s) of the sampled singular-value margins: 1e-3 rad/s to 0.9 of Nyquist."""
+    return np.logspace(-3, math.log10(0.9 * math.pi / d.T), 1500)
+
+
+def frequency_response(A, B, C, D, w: np.ndarray, T: float) -> np.ndarray:
+    """L(e^{j w T}) of a discrete (A, B, C, D) at the frequencies w (rad/s): array (len(w), m, m)."""
+    return _freq(A, B, C, D, np.exp(1j * np.asarray(w, dtype=float) * T))
+
+
+def sampled_loop_response(d: DiscreteAxis, w: np.ndarray) -> np.ndarray:
+    """The sampled output-feedback loop at the plant input (loop_at_input) at the frequencies w (rad/s)."""
+    return frequency_response(*loop_at_input(d), w, d.T)
+
+
 def _freq(A, B, C, D, s: np.ndarray) -> np.ndarray:
     n = A.shape[0]
     M = s[:, None, None] * np.eye(n)[None] - A[None]
@@ -291,7 +315,7 @@ def margins(d: DiscreteAxis) -> dict:
     Nyquist for the singular values; the difference is what discretisation costs."""
     wN = math.pi / d.T
     Ad, Bd, Cd, Dd = loop_at_input(d)
-    Ld = _freq(Ad, Bd, Cd, Dd, np.exp(1j * np.logspace(-3, math.log10(0.9 * wN), 1500) * d.T))
+    Ld = sampled_loop_response(d, sv_grid(d))
     return {"continuous": d.margins_continuous,
             "discrete": {"singular_value": _sv_margins(Ld),
                          "classical": _classical(Ad, Bd, Cd, Dd, np.linspace(1e-3, wN, 20000), d.T)}}

@@ -1,0 +1,227 @@
+"""The report's figures: pole map, singular-value curves, Bode and Nichols of each loop at a time.
+
+Every curve is evaluated with the generator's own functions (``generator.margins`` for the continuous loops,
+``generator.codegen.discretize`` for the sampled ones) from the design object; every marked margin is the
+design object's or the codegen manifest's number, drawn where it was found, never a second computation.
+
+Figures are drawn for print (black on white, line styles as well as colours, 9 pt text) and exported twice: SVG
+text for the page (fonts as paths: the page needs no font) and PNG beside it.
+"""
+
+from __future__ import annotations
+
+import io
+import math
+from pathlib import Path
+
+import numpy as np
+
+from generator import margins as gm
+
+#: Line styles per series, so that a grey-scale print still tells the curves apart.
+STYLES = ({"color": "#1f4e9a", "ls": "-"}, {"color": "#b2182b", "ls": "--"}, {"color": "#1a7837", "ls": "-."},
+          {"color": "#6a3d9a", "ls": ":"}, {"color": "#e08214", "ls": (0, (5, 1, 1, 1))})
+DPI_PNG = 150
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    plt.rcParams.update({"font.size": 9, "axes.titlesize": 9.5, "legend.fontsize": 7.5, "svg.fonttype": "path",
+                         "axes.grid": True, "grid.alpha": 0.35, "figure.dpi": 100})
+    return plt
+
+
+def export(fig, name: str, outdir: Path) -> str:
+    """Write ``outdir/name.png`` and return the figure as SVG text for inlining (no XML prolog, ids salted
+    with the figure name so that several figures on one page never share an id; no date: same input, same
+    bytes)."""
+    import matplotlib
+    import matplotlib.pyplot as plt
+
+    outdir.mkdir(parents=True, exist_ok=True)
+    fig.savefig(outdir / f"{name}.png", dpi=DPI_PNG, metadata={"Software": None})
+    buf = io.StringIO()
+    with matplotlib.rc_context({"svg.hashsalt": name}):
+        fig.savefig(buf, format="svg", metadata={"Date": None, "Creator": None})
+    plt.close(fig)
+    svg = buf.getvalue()
+    return svg[svg.index("<svg"):]
+
+
+def _arr(ax: dict, key: str) -> np.ndarray:
+    return np.array(ax[key], dtype=float)
+
+
+def loops(ax: dict) -> dict[str, gm.Loop]:
+    """The two continuous loops at the plant input, built by the generator's functions from the design object."""
+    A, B, C, Kx, L = (_arr(ax, k) for k in ("A", "B", "C", "Kx", "L"))
+    return {"state_feedback": gm.state_feedback_loop(A, B, Kx), "output_feedback": gm.output_feedback_loop(A, B, C, Kx, L)}
+
+
+LOOP_LABEL = {"state_feedback": "state feedback (LQR)", "output_feedback": "output feedback (CRM observer)"}
+
+
+def pole_map(name: str, ax: dict):
+    """Open-loop plant poles, the closed loop with the output-feedback compensator, the CRM poles (Remark 5) and
+    the transmission zeros, on symmetric-log axes (the CRM modes are 1e5 times faster than the slowest)."""
+    plt = _plt()
+    A, B, C, Kx, L = (_arr(ax, k) for k in ("A", "B", "C", "Kx", "L"))
+    n_e = len(ax["signals"]["regulated"])
+    n_p = A.shape[0] - n_e
+    of = loops(ax)["output_feedback"]
+    series = [("open-loop plant, eig(Ap)", np.linalg.eigvals(A[:n_p, :n_p]), "x", 40),
+              ("reference model, eig(A + B Kx^T)", np.linalg.eigvals(A + B @ Kx.T), "+", 50),
+              ("CRM, eig(A + B Kx^T + L C)", np.linalg.eigvals(A + B @ Kx.T + L @ C), "s", 22),
+              ("closed loop with the compensator", np.linalg.eigvals(of.A - of.B @ of.C), "^", 18),
+              ("transmission zeros", np.array([complex(r, i) for r, i in ax["zeros"]], dtype=complex), "o", 36)]
+    fig, a = plt.subplots(figsize=(7.5, 4.2), layout="constrained")
+    for k, (label, z, marker, size) in enumerate(series):
+        st = STYLES[k]
+        if marker in ("o", "s", "^"):     # hollow, so that coinciding poles of two series both show
+            a.scatter(z.real, z.imag, marker=marker, s=size, facecolors="none", edgecolors=st["color"], label=label,
+                      linewidths=1.0, zorder=3)
+        else:
+            a.scatter(z.real, z.imag, marker=marker, s=size, c=st["color"], label=label, linewidths=1.0, zorder=3)
+    a.set_xscale("symlog", linthresh=0.01)
+    a.set_yscale("symlog", linthresh=0.1)
+    a.axvline(0.0, color="k", lw=0.8)
+    a.set_xlabel("Re s, rad/s (symmetric log scale, linear within 0.01)")
+    a.set_ylabel("Im s, rad/s (symmetric log, linear within 0.1)")
+    a.set_title(f"{name}: poles and zeros")
+    a.legend(loc="best")
+    return fig
+
+
+def _mark(a, x, y, text, color):
+    a.plot([x], [y], "o", ms=5, mfc="none", mec=color, mew=1.2, zorder=4)
+    a.annotate(text, (x, y), textcoords="offset points", xytext=(6, 6), fontsize=7.5, color=color)
+
+
+def sigma_curves(ax: dict, sampled: dict | None) -> list[dict]:
+    """The curves of the singular-value figure: per loop, w (rad/s), sigma_min(I + L) and sigma_min(I + L^-1).
+
+    ``sampled`` holds the discrete axis (``d``) and the sampled state-feedback loop (``sf``) when the design
+    could be discretised (see page.sampled_loops)."""
+    from generator.codegen import discretize
+
+    out = []
+    w = gm.grid()
+    for key, loop in loops(ax).items():
+        sS, sT = gm.sigma_max_S_T(loop.freq(w))
+        mg = ax["margins"][key]
+        out.append({"label": f"{LOOP_LABEL[key]}, continuous", "w": w, "a": 1.0 / sS, "b": 1.0 / sT,
+                    "alpha": (mg["w_alpha_rad_s"], mg["alpha"]), "beta": (mg["w_beta_rad_s"], mg["beta"])})
+    if sampled:
+        d = sampled["d"]
+        ws = discretize.sv_grid(d)
+        for key, Lw in (("state_feedback", discretize.frequency_response(*sampled["sf"], ws, d.T)),
+                        ("output_feedback", discretize.sampled_loop_response(d, ws))):
+            sS, sT = gm.sigma_max_S_T(Lw)
+            ka, kb = int(np.argmax(sS)), int(np.argmax(sT))
+            out.append({"label": f"{LOOP_LABEL[key]}, sampled at {1.0 / d.T:g} Hz", "w": ws, "a": 1.0 / sS,
+                        "b": 1.0 / sT, "alpha": (ws[ka], 1.0 / sS[ka]), "beta": (ws[kb], 1.0 / sT[kb])})
+    return out
+
+
+def sigma_plot(name: str, curves: list[dict], nyquist_rad_s: float | None):
+    plt = _plt()
+    fig, axs = plt.subplots(1, 2, figsize=(10, 4.2), layout="constrained", sharex=True)
+    for k, c in enumerate(curves):
+        st = STYLES[k]
+        for a, key, mark, sym in ((axs[0], "a", "alpha", "alpha"), (axs[1], "b", "beta", "beta")):
+            a.loglog(c["w"], c[key], color=st["color"], ls=st["ls"], lw=1.2, label=c["label"])
+            wm, v = c[mark]
+            _mark(a, wm, v, f"{sym} = {v:.3g}", st["color"])
+    for a, what in ((axs[0], "sigma_min(I + L(jw))"), (axs[1], "sigma_min(I + L(jw)^-1)")):
+        if nyquist_rad_s:
+            a.axvline(nyquist_rad_s, color="0.3", lw=0.8, ls=":")
+            a.annotate("Nyquist", (nyquist_rad_s, 0.98), xycoords=("data", "axes fraction"), fontsize=7,
+                       ha="right", va="top", rotation=90)
+        a.set_xlabel("frequency w, rad/s")
+        a.set_ylabel(f"{what}, dimensionless")
+        a.set_title(f"{name}: {what}")
+    axs[0].legend(loc="upper right")
+    return fig
+
+
+def _channel_names(ax: dict) -> list[str]:
+    return [s["name"] for s in ax["signals"]["inputs"]]
+
+
+def bode_plot(name: str, ax: dict):
+    """Each loop at a time (the other inputs' loops closed), both continuous loops; the design object's
+    classical margins marked at their crossover frequencies."""
+    plt = _plt()
+    fig, (am, ap) = plt.subplots(2, 1, figsize=(7.5, 6.2), layout="constrained", sharex=True)
+    w = gm.grid()
+    k = 0
+    for key, loop in loops(ax).items():
+        chans = ax["margins"]["classical" if key == "state_feedback" else "classical_output_feedback"]["channels"]
+        for i, ch in enumerate(_channel_names(ax)):
+            st = STYLES[k % len(STYLES)]
+            k += 1
+            li = gm.loop_at_a_time(loop, i)
+            Lw = li.freq(w)[:, 0, 0]
+            mag = 20.0 * np.log10(np.abs(Lw))
+            ph = np.degrees(np.unwrap(np.angle(Lw)))
+            label = f"{ch} loop, {LOOP_LABEL[key]}"
+            am.semilogx(w, mag, color=st["color"], ls=st["ls"], lw=1.1, label=label)
+            ap.semilogx(w, ph, color=st["color"], ls=st["ls"], lw=1.1, label=label)
+            mg = chans[str(i)]
+            wgc = mg.get("w_gain_crossover_rad_s")
+            if wgc and mg["phase_margin_deg"] is not None:
+                _mark(ap, wgc, float(np.interp(math.log10(wgc), np.log10(w), ph)),
+                      f"PM {mg['phase_margin_deg']:.1f} deg", st["color"])
+            for wpc, g in zip(mg["w_phase_crossover_rad_s"], mg["gain_margin_db"]):
+                if wpc and g is not None:
+                    _mark(am, wpc, -g, f"GM {g:+.1f} dB", st["color"])
+    am.axhline(0.0, color="k", lw=0.7)
+    am.set_ylabel("|L(jw)|, dB")
+    ap.set_ylabel("phase of L(jw), deg (unwrapped)")
+    ap.set_xlabel("frequency w, rad/s")
+    am.set_title(f"{name}: loop at a time, Bode (margins of the design object marked)")
+    am.legend(loc="upper right")
+    return fig
+
+
+def nichols_plot(name: str, ax: dict):
+    plt = _plt()
+    fig, a = plt.subplots(figsize=(7.5, 5.0), layout="constrained")
+    w = gm.grid()
+    k = 0
+    crit = set()
+    for key, loop in loops(ax).items():
+        chans = ax["margins"]["classical" if key == "state_feedback" else "classical_output_feedback"]["channels"]
+        for i, ch in enumerate(_channel_names(ax)):
+            st = STYLES[k % len(STYLES)]
+            k += 1
+            Lw = gm.loop_at_a_time(loop, i).freq(w)[:, 0, 0]
+            mag = 20.0 * np.log10(np.abs(Lw))
+            ph = np.degrees(np.unwrap(np.angle(Lw)))
+            mg = chans[str(i)]
+            wgc = mg.get("w_gain_crossover_rad_s")
+            # shift by whole turns so that the gain crossover lies in [-360, 0) deg, where -180 is critical
+            ref = float(np.interp(math.log10(wgc), np.log10(w), ph)) if wgc else float(ph[0])
+            ph = ph - 360.0 * (math.floor(ref / 360.0) + 1)
+            a.plot(ph, mag, color=st["color"], ls=st["ls"], lw=1.1, label=f"{ch} loop, {LOOP_LABEL[key]}")
+            if wgc and mg["phase_margin_deg"] is not None:
+                _mark(a, float(np.interp(math.log10(wgc), np.log10(w), ph)), 0.0,
+                      f"PM {mg['phase_margin_deg']:.1f} deg", st["color"])
+            for wpc, g in zip(mg["w_phase_crossover_rad_s"], mg["gain_margin_db"]):
+                if wpc and g is not None:
+                    p = float(np.interp(math.log10(wpc), np.log10(w), ph))
+                    _mark(a, p, -g, f"GM {g:+.1f} dB", st["color"])
+                    crit.add(round((p + 180.0) / 360.0) * 360.0 - 180.0)
+    crit.add(-180.0)
+    for c in sorted(crit):
+        a.plot([c], [0.0], "k+", ms=10, mew=1.5)
+    a.set_ylim(-80.0, 80.0)
+    a.set_xlabel("phase of L(jw), deg (unwrapped; + marks the critical points)")
+    a.set_ylabel("|L(jw)|, dB")
+    a.set_title(f"{name}: loop at a time, Nichols")
+    a.legend(loc="lower left")
+    return fig

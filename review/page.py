@@ -1,0 +1,404 @@
+"""The design review page: a model of every table and figure (numbers formatted here, with the place in the
+inputs each comes from), rendered by Jinja2 into one self-contained ``index.html``.
+
+Every number in a table carries ``data-src="KIND:KEY:PATH"`` naming where it was read (``design::axes.lateral.
+checks.cond_P.value``, ``manifest:float32:axes...``, ``metrics:a_nominal_baseline:phi_rmse_deg``, ``campaign:
+ghv_roll45:controllers.baseline.loss_rate``), so that a test can compare the page with its inputs. Numbers the
+report computes itself (open-loop poles, matrix norms) carry no ``data-src`` and say so.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import math
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import jinja2
+import numpy as np
+
+from generator import __version__, certificate, linsys
+from generator.errors import CrmgenError
+
+from . import figures, inputs
+
+TEMPLATE = Path(__file__).with_name("report.html.j2")
+
+
+def num(x, src: str | None = None, spec: str = ".4g", none: str = "none") -> dict:
+    """A table cell: the number as shown and where it came from. Integers exactly, floats to ``spec``."""
+    if x is None:
+        text = none
+    elif isinstance(x, bool):
+        text = "yes" if x else "no"
+    elif isinstance(x, int):
+        text = str(x)
+    else:
+        text = format(float(x), spec)
+    return {"text": text, "src": src}
+
+
+def text(s: str) -> dict:
+    return {"text": s, "src": None}
+
+
+def _gm(pair, src: str | None, spec: str = "+.2f") -> list[dict]:
+    """Gain-margin interval cells; None is an infinite bound (-inf below, +inf above)."""
+    lo, hi = pair if pair is not None else (None, None)
+    return [num(lo, src and f"{src}.0", spec, "-inf"), num(hi, src and f"{src}.1", spec, "+inf")]
+
+
+def png_data_uri(path: Path) -> str:
+    return "data:image/png;base64," + base64.b64encode(path.read_bytes()).decode("ascii")
+
+
+def markdown_html(path: Path) -> str:
+    """A report another stage wrote in Markdown, as HTML, its local images inlined (a missing one named)."""
+    import markdown
+
+    body = markdown.markdown(path.read_text(encoding="utf-8"), extensions=["tables", "fenced_code"])
+
+    def inline(m: re.Match) -> str:
+        src = html.unescape(m.group(2))
+        f = (path.parent / src)
+        if re.match(r"^[a-z]+:", src) or not f.is_file():
+            return f'<span class="missing">[image {html.escape(src)} not found beside {html.escape(path.name)}]</span>'
+        return f'{m.group(1)}"{png_data_uri(f)}"'
+
+    body = re.sub(r'(<img\b[^>]*?\bsrc=)"([^"]*)"', inline, body)
+    # links to other files of the build would leave the page: keep their text, drop the target
+    return re.sub(r'<a\b[^>]*href="(?!#)[^"]*"[^>]*>(.*?)</a>', r"\1", body, flags=re.S)
+
+
+@dataclass
+class Figure:
+    name: str
+    caption: str
+    svg: str
+
+
+@dataclass
+class Inputs:
+    design_arg: str
+    gen: list[str] = field(default_factory=list)
+    sil: str | None = None
+    campaign: str | None = None
+    verify: str | None = None
+
+
+def _state_names(ax: dict) -> tuple[list[str], list[str]]:
+    sig = ax["signals"]
+    regs = sig["regulated"]
+    xe = [f"x_e {r['name']} [{r['unit']}*s]" for r in regs]
+    states = [f"{s['name']} [{s['unit']}]" for s in sig["states"]] + xe
+    outputs = [f"{s['name']} [{s['unit']}]" for s in sig["outputs"]] + xe
+    return states, outputs
+
+
+def _matrix(ax_name: str, ax: dict, key: str, rows: list[str], cols: list[str]) -> dict:
+    M = ax[key]
+    return {"name": key, "cols": cols,
+            "rows": [{"label": rows[i], "cells": [num(v, f"design::axes.{ax_name}.{key}.{i}.{j}")
+                                                  for j, v in enumerate(r)]} for i, r in enumerate(M)]}
+
+
+def _eig_text(z: np.ndarray) -> str:
+    z = sorted(z, key=lambda v: (v.real, v.imag))
+    return ", ".join(f"{v.real:.4g}" + (f" {'+' if v.imag >= 0 else '-'} {abs(v.imag):.4g}j" if abs(v.imag) > 1e-12
+                                        else "") for v in z)
+
+
+def _check_rows(ax_name: str, ax: dict, criteria: dict, keys: list[str]) -> list[dict]:
+    return [{"name": k, "value": num(ax["checks"][k]["value"], f"design::axes.{ax_name}.checks.{k}.value"),
+             "criterion": criteria.get(k, "criterion not documented by the generator"),
+             "ok": ax["checks"][k]["ok"]} for k in keys]
+
+
+MARGIN_ROWS = (("state feedback, singular value", "state_feedback", "state_feedback"),
+               ("output feedback, singular value", "output_feedback", "output_feedback"),
+               ("state feedback, loop at a time", "classical", "classical"),
+               ("output feedback, loop at a time", "classical_output_feedback", None))
+
+
+def _margin_rows(ax_name: str, ax: dict) -> list[dict]:
+    ref = ax.get("reference") or {}
+    rows = []
+    for label, key, refkey in MARGIN_ROWS:
+        mg = ax["margins"][key]
+        src = f"design::axes.{ax_name}.margins.{key}"
+        r = ref.get(refkey) if refkey else None
+        rsrc = f"design::axes.{ax_name}.reference.{refkey}"
+        rows.append({"label": label,
+                     "ours": _gm(mg["gain_margin_db"], f"{src}.gain_margin_db")
+                     + [num(mg["phase_margin_deg"], f"{src}.phase_margin_deg", ".2f", "inf")],
+                     "ref": (_gm(r["gain_margin_db"], f"{rsrc}.gain_margin_db", "+.1f")
+                             + [num(r["phase_margin_deg"], f"{rsrc}.phase_margin_deg", ".1f", "inf")]) if r else None,
+                     "freq": [num(mg.get("w_alpha_rad_s"), f"{src}.w_alpha_rad_s"),
+                              num(mg.get("w_beta_rad_s"), f"{src}.w_beta_rad_s")] if "alpha" in mg else None})
+    return rows
+
+
+def sampled_loops(design: dict, name: str) -> dict:
+    """The axis discretised as codegen does (generator.codegen.discretize), the spectral radius of its sampled
+    closed loop and the sampled LQR loop; ``error`` when the design cannot be discretised."""
+    from generator.codegen import discretize
+
+    try:
+        d = discretize.build(design, name)
+    except CrmgenError as exc:
+        return {"error": str(exc)}
+    ax = design["axes"][name]
+    rho = float(np.max(np.abs(np.linalg.eigvals(discretize.closed_loop_discrete(d)))))
+    sf = discretize.sampled_state_feedback_loop(np.array(ax["A"]), np.array(ax["B"]), np.array(ax["Kx"]), d.T)
+    return {"d": d, "sf": sf, "rho": rho, "stable": rho < 1.0}
+
+
+def _axis(design: dict, name: str, outdir: Path) -> dict:
+    ax = design["axes"][name]
+    A = np.array(ax["A"])
+    n_e = len(ax["signals"]["regulated"])
+    n_p = A.shape[0] - n_e
+    states, outputs = _state_names(ax)
+    ins = [f"{s['name']} [{s['unit']}]" for s in ax["signals"]["inputs"]]
+    assumption_keys = sorted(k for k in ax["checks"] if k in linsys.CRITERIA)
+    cert_keys = sorted(k for k in ax["checks"] if k not in linsys.CRITERIA)
+    sampled = sampled_loops(design, name)
+    figs = []
+    fig = figures.pole_map(name, ax)
+    figs.append(Figure(f"{name}_poles", "Poles and zeros. The closed loop with the compensator has the reference "
+                       "model's poles and those of A + L C (separation); the CRM's own poles are those of Remark 5.",
+                       figures.export(fig, f"{name}_poles", outdir)))
+    ok_sampled = "d" in sampled
+    curves = figures.sigma_curves(ax, sampled if ok_sampled else None)
+    nyq = math.pi * float(design["rate_hz"]) if ok_sampled else None
+    cap = ("Singular values behind the margins at the plant input: alpha = min sigma(I + L), beta = min sigma(I + "
+           "L^-1), marked where they occur (continuous: the design object's; sampled: the minimum of the plotted "
+           "curve, on codegen's grid up to 0.9 of Nyquist).")
+    if ok_sampled and not sampled["stable"]:
+        cap += (f" The sampled closed loop is UNSTABLE (spectral radius {sampled['rho']:.4g}): its curves are not "
+                "margins.")
+    if not ok_sampled:
+        cap += f" No sampled curves: {sampled['error']}"
+    figs.append(Figure(f"{name}_sigma", cap, figures.export(figures.sigma_plot(name, curves, nyq), f"{name}_sigma",
+                                                            outdir)))
+    figs.append(Figure(f"{name}_bode", "Each input loop broken with the others closed, continuous state-feedback and "
+                       "output-feedback loops; the design object's classical margins marked at their crossovers.",
+                       figures.export(figures.bode_plot(name, ax), f"{name}_bode", outdir)))
+    figs.append(Figure(f"{name}_nichols", "The same loops in the Nichols plane; GM and PM of the design object marked.",
+                       figures.export(figures.nichols_plot(name, ax), f"{name}_nichols", outdir)))
+    P, Kx, U, X = (np.array(ax[k]) for k in ("P", "Kx", "U", "X"))
+    tun = ax["tuning"]
+    src = f"design::axes.{name}"
+    conditioning = [
+        ("cond(P)", num(ax["checks"]["cond_P"]["value"], f"{src}.checks.cond_P.value"), "certificate item"),
+        ("||L||_2", num(ax["figures"]["norm_L"], f"{src}.figures.norm_L"), "observer gain"),
+        ("fastest CRM mode, rad/s", num(ax["figures"]["fastest_crm_mode_rad_s"], f"{src}.figures.fastest_crm_mode_rad_s"),
+         "max |eig(A + B Kx^T + L C)|"),
+        ("LMI (18) margin", num(tun["lmi_margin"], f"{src}.tuning.lmi_margin"), "-lambda_max of (18)"),
+        ("LMI strictness margin (relative)", num(tun["solver"].get("strictness_margin_rel"),
+                                                 f"{src}.tuning.solver.strictness_margin_rel"), "solver set-up"),
+        ("Q_eps factor", num(tun["q_eps_factor"], f"{src}.tuning.q_eps_factor"), "design file"),
+        ("||Kx||_2", num(float(np.linalg.norm(Kx, 2))), "computed by the report from Kx"),
+        ("||P||_2", num(float(np.linalg.norm(P, 2))), "computed by the report from P"),
+        ("||U||_2", num(float(np.linalg.norm(U, 2))), "computed by the report from U"),
+        ("cond(X)", num(float(np.linalg.cond(X))), "computed by the report from X"),
+    ]
+    solver = tun["solver"]
+    return {
+        "name": name, "prefix": ax["prefix"], "n": A.shape[0], "m": len(ax["B"][0]), "p": len(ax["C"]),
+        "n_p": n_p, "n_e": n_e,
+        "matrices": [_matrix(name, ax, "A", states, states), _matrix(name, ax, "B", states, ins),
+                     _matrix(name, ax, "C", outputs, states)],
+        "gain": _matrix(name, ax, "Kx", states, ins),
+        "open_loop_poles": _eig_text(np.linalg.eigvals(A[:n_p, :n_p])),
+        "zeros": [{"re": num(z[0], f"{src}.zeros.{i}.0"), "im": num(z[1], f"{src}.zeros.{i}.1")}
+                  for i, z in enumerate(ax["zeros"])],
+        "assumptions": _check_rows(name, ax, linsys.CRITERIA, assumption_keys),
+        "certificate": _check_rows(name, ax, certificate.CRITERIA, cert_keys),
+        "certificate_ok": ax["certificate_ok"],
+        "failed": [k for k in sorted(ax["checks"]) if not ax["checks"][k]["ok"]],
+        "conditioning": conditioning,
+        "solver": f"{solver.get('name')} {solver.get('status')}, {solver.get('iterations')} iterations, objective "
+                  f"{solver.get('objective_used')}" + (f"; retries: {'; '.join(solver['retries'])}"
+                                                       if solver.get("retries") else ""),
+        "margins": _margin_rows(name, ax),
+        "reference_source": (ax.get("reference") or {}).get("source"),
+        "warnings": list(ax["warnings"]),
+        "sampled": {"rho": sampled.get("rho"), "stable": sampled.get("stable"), "error": sampled.get("error")},
+        "figures": figs,
+    }
+
+
+FORMAT_VECTORS = ("y", "dy", "zc", "u", "v", "xm", "xe", "ey", "s", "g", "theta")
+
+
+def _format_names(ax: dict, vec: str, k: int) -> tuple[str, str]:
+    """(signal, unit) of element k of a fixed-point vector, from the design object's signal list."""
+    sig = ax["signals"]
+    states, outputs = _state_names(ax)
+    reg = sig["regulated"]
+    table = {"y": [(f"y {s['name']}", s["unit"]) for s in sig["outputs"]],
+             "dy": [(f"dy {s['name']} (y - y_trim)", s["unit"]) for s in sig["outputs"]],
+             "zc": [(f"z_cmd {s['name']}", s["unit"]) for s in reg],
+             "u": [(f"u {s['name']}", s["unit"]) for s in sig["inputs"]],
+             "v": [(f"v {s['name']} (z_cmd - z)", s["unit"]) for s in reg],
+             "xm": [(f"x_m {s}", "") for s in states],
+             "xe": [(f"x_e {s['name']}", f"{s['unit']}*s") for s in reg],
+             "ey": [(f"e_y {s}", "") for s in outputs],
+             "s": [(f"s[{i}] (sgn(Lambda) S1 e_y)", "") for i in range(len(sig["inputs"]))],
+             "g": [(f"g[{i}] (T Gamma x_m)", "") for i in range(len(states))],
+             "theta": [("Theta (every element)", "")]}
+    names = table.get(vec, [])
+    return names[k] if k < len(names) else (f"{vec}[{k}]", "")
+
+
+def _flight_code(design: dict, fc: inputs.FlightCode) -> dict:
+    m = fc.manifest
+    src = f"manifest:{fc.numeric}"
+    axes = []
+    for name, ma in m["axes"].items():
+        dcl = ma["discrete_closed_loop"]
+        asrc = f"{src}:axes.{name}.discrete_closed_loop"
+        rows = []
+        mg = dcl.get("margins") or {}
+        for kind, label in (("singular_value", "singular value"), ("classical", "loop at a time")):
+            if "continuous" not in mg:
+                break
+            c, dd = mg["continuous"][kind], mg["discrete"][kind]
+            loss = [None if (a is None or b is None) else b - a
+                    for a, b in ((c["gain_margin_db"][1], dd["gain_margin_db"][1]),
+                                 (c["phase_margin_deg"], dd["phase_margin_deg"]))]
+            rows.append({"label": label,
+                         "cont": _gm(c["gain_margin_db"], f"{asrc}.margins.continuous.{kind}.gain_margin_db")
+                         + [num(c["phase_margin_deg"], f"{asrc}.margins.continuous.{kind}.phase_margin_deg", ".2f", "inf")],
+                         "disc": _gm(dd["gain_margin_db"], f"{asrc}.margins.discrete.{kind}.gain_margin_db")
+                         + [num(dd["phase_margin_deg"], f"{asrc}.margins.discrete.{kind}.phase_margin_deg", ".2f", "inf")],
+                         "loss": [num(loss[0], None, "+.2f", "-"), num(loss[1], None, "+.2f", "-")]})
+        formats = []
+        if "formats" in ma:
+            dax = design["axes"].get(name)
+            for vec in FORMAT_VECTORS:
+                for k, e in enumerate(ma["formats"].get(vec, [])):
+                    sig, unit = _format_names(dax, vec, k) if dax else (f"{vec}[{k}]", "")
+                    f = e["frac_bits"]
+                    fsrc = f"{src}:axes.{name}.formats.{vec}.{k}"
+                    formats.append({"signal": sig, "unit": unit, "format": f"Q{31 - f}.{f} (int32)",
+                                    "frac": num(f, f"{fsrc}.frac_bits"), "bound": num(e["bound"], f"{fsrc}.bound"),
+                                    "res": num(2.0 ** -f, None, ".3g")})
+        q = ma.get("quantisation_effect") or {}
+        axes.append({"name": name, "prefix": ma["prefix"],
+                     "rho": num(dcl["spectral_radius"], f"{asrc}.spectral_radius", ".6f"), "stable": dcl["stable"],
+                     "macs": num(ma["macs_per_step"]["nonzero"], f"{src}:axes.{name}.macs_per_step.nonzero"),
+                     "macs_dense": num(ma["macs_per_step"]["dense"], f"{src}:axes.{name}.macs_per_step.dense"),
+                     "margins": rows, "formats": formats,
+                     "quant": {"diff": num(q.get("max_command_difference_deg"),
+                                           f"{src}:axes.{name}.quantisation_effect.max_command_difference_deg", ".3g"),
+                               "max": num(q.get("max_command_deg"),
+                                          f"{src}:axes.{name}.quantisation_effect.max_command_deg", ".3g"),
+                               "scenario": q.get("scenario", "")}})
+    files = [{"path": f.path, "template": f.template, "size": num(f.size_bytes, None, "d", "missing"),
+              "sha256": f.sha256_disk or "missing", "ok": f.sha256_disk == f.sha256_manifest} for f in fc.files]
+    return {"numeric": fc.numeric, "folder": fc.folder, "origin": fc.origin,
+            "rate": num(m["rate_hz"], f"{src}:rate_hz", "g"), "period_us": num(1e6 / float(m["rate_hz"]), None, "g"),
+            "runtime_abi": m.get("runtime_abi"), "generator": m.get("generator", ""), "axes": axes, "files": files,
+            "warnings": list(m.get("warnings", [])),
+            "same_design": m.get("design_sha256") == design["design_sha256"],
+            "design_file": m.get("design_file", "")}
+
+
+METRIC_LABELS = {"diverged": "lost", "t_end_s": "flown, s", "phi_rmse_deg": "phi RMSE, deg",
+                 "phi_overshoot_pct": "phi overshoot, %", "settle_time_s": "settle (band), s",
+                 "max_abs_q_deg_s": "max |q|, deg/s", "max_surface_deg": "peak surface, deg",
+                 "max_surface_rate_deg_s": "peak surface rate, deg/s", "theta_norm_end": "||Theta|| end",
+                 "can_frames_sent": "CAN frames sent", "can_frames_rejected": "CAN frames rejected",
+                 "mavlink_msgs": "MAVLink messages", "realtime_factor": "x real time"}
+
+
+def _sil(sil: inputs.Sil) -> dict:
+    runs = []
+    for r in sil.runs:
+        cells = []
+        for key, label in METRIC_LABELS.items():
+            v = r.metrics.get(key)
+            spec = "d" if isinstance(v, int) and not isinstance(v, bool) else ".3g"
+            cells.append(num(v, f"metrics:{r.name}:{key}", spec, "never" if key == "settle_time_s" else "none"))
+        runs.append({"name": r.name, "scenario": r.metrics.get("scenario", r.name), "cells": cells,
+                     "lost": bool(r.metrics.get("diverged")), "reason": r.run.get("reason", ""),
+                     "mode": r.run.get("mode", ""), "numeric": r.run.get("numeric", ""),
+                     "png": png_data_uri(r.png) if r.png else None})
+    return {"folder": sil.folder, "labels": list(METRIC_LABELS.values()), "runs": runs,
+            "faults": markdown_html(sil.faults_md) if sil.faults_md else None}
+
+
+def _campaign(c: inputs.CampaignResult) -> dict:
+    s = c.summary
+    tag = Path(c.folder).name
+    ctrls = []
+    for name, v in s["controllers"].items():
+        src = f"campaign:{tag}:controllers.{name}"
+        pr = v.get("phi_rmse_deg_kept") or {}
+        ctrls.append({"name": name, "flights": num(v["flights"], f"{src}.flights"),
+                      "untrimmable": num(v.get("untrimmable"), f"{src}.untrimmable"),
+                      "lost": num(v["lost"], f"{src}.lost"), "loss_rate": num(v["loss_rate"], f"{src}.loss_rate", ".3g"),
+                      "p50": num(pr.get("p50"), f"{src}.phi_rmse_deg_kept.p50", ".3g"),
+                      "p90": num(pr.get("p90"), f"{src}.phi_rmse_deg_kept.p90", ".3g"),
+                      "reasons": ", ".join(f"{k} {n}" for k, n in sorted((v.get("reasons") or {}).items()))})
+    paired = s.get("paired")
+    return {"name": s.get("campaign", tag), "folder": c.folder, "tag": tag,
+            "cases": num(s.get("cases"), f"campaign:{tag}:cases"), "controllers": ctrls,
+            "paired": paired and {
+                "cases": num(paired["cases"], f"campaign:{tag}:paired.cases"),
+                "b_not_a": len(paired["lost_by_baseline_kept_by_adaptive"]),
+                "a_not_b": len(paired["lost_by_adaptive_kept_by_baseline"]),
+                "both": num(paired["lost_by_both"], f"campaign:{tag}:paired.lost_by_both"),
+                "neither": num(paired["kept_by_both"], f"campaign:{tag}:paired.kept_by_both")},
+            "dispersions": sorted((k, str(v)) for k, v in (s.get("dispersions") or {}).items()),
+            "maps": [{"name": p.name, "png": png_data_uri(p)} for p in c.maps]}
+
+
+@dataclass
+class Page:
+    html: str
+    certificate_ok: bool
+    notes: list[str]
+    figures: list[str]
+
+
+def build(design: dict, outdir: Path, *, flight_code: list[inputs.FlightCode], sil: inputs.Sil | None,
+          campaigns: list[inputs.CampaignResult] | None, verify: list[Path] | None, given: Inputs,
+          notes: list[str]) -> Page:
+    """Compose the page. ``notes`` are facts about the inputs (missing folders, refused codegen) for the summary;
+    ``None`` for sil/campaigns/verify means the input was not given or not found (the note says which)."""
+    axes = [_axis(design, name, outdir) for name in design["axes"]]
+    fcs = [_flight_code(design, fc) for fc in flight_code]
+    warnings = [f"{a['name']}: {w}" for a in axes for w in a["warnings"]]
+    for fc in fcs:
+        warnings += [f"flight code {fc['numeric']}: {w}" for w in fc["warnings"]]
+        if not fc["same_design"]:
+            warnings.append(f"flight code {fc['numeric']} in {fc['folder']} was generated from another design "
+                            f"({fc['design_file']}, other sha256)")
+        bad = [f["path"] for f in fc["files"] if not f["ok"]]
+        if bad:
+            warnings.append(f"flight code {fc['numeric']} in {fc['folder']}: {', '.join(bad)} missing or changed "
+                            "since codegen (SHA-256 differs from manifest.json)")
+    for a in axes:
+        if a["sampled"]["stable"] is False:
+            warnings.append(f"{a['name']}: the sampled closed loop at {design['rate_hz']:g} Hz is unstable "
+                            f"(spectral radius {a['sampled']['rho']:.4g}); codegen refuses it")
+    sil_page = _sil(sil) if sil is not None else None
+    model = {
+        "design": design, "version": __version__, "given": given, "axes": axes, "flight_code": fcs,
+        "sil": sil_page, "campaigns": [_campaign(c) for c in campaigns] if campaigns is not None else None,
+        "verify": [{"name": str(p.relative_to(Path(given.verify))) if given.verify else p.name,
+                    "html": markdown_html(p)} for p in verify] if verify is not None else None,
+        "notes": notes, "warnings": warnings,
+        "condition": sorted((design.get("condition") or {}).items()),
+    }
+    env = jinja2.Environment(loader=jinja2.FileSystemLoader(str(TEMPLATE.parent)), undefined=jinja2.StrictUndefined,
+                             autoescape=True, trim_blocks=True, lstrip_blocks=True)
+    env.filters["safe_svg"] = lambda s: jinja2.utils.markupsafe.Markup(s)
+    page = env.get_template(TEMPLATE.name).render(**model)
+    return Page(html=page, certificate_ok=bool(design["certificate_ok"]), notes=notes,
+                figures=[f.name for a in axes for f in a["figures"]])
