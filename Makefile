@@ -13,7 +13,7 @@ NUMERIC ?= float32
 # Debian packages: what the tests need (cross compilers, emulator, analysers) and what the SIL needs.
 DEBS_SIL  := gcc make
 DEBS_TEST := $(DEBS_SIL) gcc-arm-none-eabi libnewlib-arm-none-eabi clang clang-tidy valgrind \
-             frama-c-base cppcheck qemu-system-arm libclang-rt-14-dev libfuzzer-14-dev cmake
+             frama-c-base cppcheck qemu-system-arm libclang-rt-14-dev libfuzzer-14-dev cmake chromium
 
 .PHONY: all setup setup-sil venv codegen sil test firmware verify bench fuzz clean distclean
 

@@ -88,17 +88,28 @@ def pole_map(name: str, ax: dict):
             a.scatter(z.real, z.imag, marker=marker, s=size, c=st["color"], label=label, linewidths=1.0, zorder=3)
     a.set_xscale("symlog", linthresh=0.01)
     a.set_yscale("symlog", linthresh=0.1)
+    # every other decade on the real axis: a tick per decade over 1e-2 .. 1e5 would print labels on each other
+    lo, hi = a.get_xlim()
+    ticks = [0.0] + [s * 10.0 ** e for e in range(-1, 7, 2) for s in (-1.0, 1.0) if lo <= s * 10.0 ** e <= hi]
+    a.set_xticks(sorted(ticks))
     a.axvline(0.0, color="k", lw=0.8)
     a.set_xlabel("Re s, rad/s (symmetric log scale, linear within 0.01)")
     a.set_ylabel("Im s, rad/s (symmetric log, linear within 0.1)")
     a.set_title(f"{name}: poles and zeros")
-    a.legend(loc="best")
+    fig.legend(*a.get_legend_handles_labels(), loc="outside right center")
     return fig
 
 
-def _mark(a, x, y, text, color):
+def _mark(a, x, y, text, color, k: int = 0):
+    """A marked point with its label; ``k`` (the series index) staggers labels of neighbouring points."""
     a.plot([x], [y], "o", ms=5, mfc="none", mec=color, mew=1.2, zorder=4)
-    a.annotate(text, (x, y), textcoords="offset points", xytext=(6, 6), fontsize=7.5, color=color)
+    a.annotate(text, (x, y), textcoords="offset points", xytext=(6, 5 + 10 * k), fontsize=7.5, color=color)
+
+
+def _phase_deg(Lw: np.ndarray) -> np.ndarray:
+    """Unwrapped phase, deg, shifted by whole turns so that it starts in (-360, 0]."""
+    ph = np.degrees(np.unwrap(np.angle(Lw)))
+    return ph - 360.0 * math.ceil(ph[0] / 360.0)
 
 
 def sigma_curves(ax: dict, sampled: dict | None) -> list[dict]:
@@ -135,16 +146,16 @@ def sigma_plot(name: str, curves: list[dict], nyquist_rad_s: float | None):
         for a, key, mark, sym in ((axs[0], "a", "alpha", "alpha"), (axs[1], "b", "beta", "beta")):
             a.loglog(c["w"], c[key], color=st["color"], ls=st["ls"], lw=1.2, label=c["label"])
             wm, v = c[mark]
-            _mark(a, wm, v, f"{sym} = {v:.3g}", st["color"])
+            _mark(a, wm, v, f"{sym} = {v:.3g}", st["color"], k)
     for a, what in ((axs[0], "sigma_min(I + L(jw))"), (axs[1], "sigma_min(I + L(jw)^-1)")):
         if nyquist_rad_s:
             a.axvline(nyquist_rad_s, color="0.3", lw=0.8, ls=":")
-            a.annotate("Nyquist", (nyquist_rad_s, 0.98), xycoords=("data", "axes fraction"), fontsize=7,
-                       ha="right", va="top", rotation=90)
+            a.annotate("Nyquist", (nyquist_rad_s, 0.02), xycoords=("data", "axes fraction"), fontsize=7,
+                       ha="right", va="bottom", rotation=90)
         a.set_xlabel("frequency w, rad/s")
         a.set_ylabel(f"{what}, dimensionless")
         a.set_title(f"{name}: {what}")
-    axs[0].legend(loc="upper right")
+    fig.legend(*axs[0].get_legend_handles_labels(), loc="outside lower center", ncols=2)
     return fig
 
 
@@ -167,7 +178,7 @@ def bode_plot(name: str, ax: dict):
             li = gm.loop_at_a_time(loop, i)
             Lw = li.freq(w)[:, 0, 0]
             mag = 20.0 * np.log10(np.abs(Lw))
-            ph = np.degrees(np.unwrap(np.angle(Lw)))
+            ph = _phase_deg(Lw)
             label = f"{ch} loop, {LOOP_LABEL[key]}"
             am.semilogx(w, mag, color=st["color"], ls=st["ls"], lw=1.1, label=label)
             ap.semilogx(w, ph, color=st["color"], ls=st["ls"], lw=1.1, label=label)
@@ -175,16 +186,16 @@ def bode_plot(name: str, ax: dict):
             wgc = mg.get("w_gain_crossover_rad_s")
             if wgc and mg["phase_margin_deg"] is not None:
                 _mark(ap, wgc, float(np.interp(math.log10(wgc), np.log10(w), ph)),
-                      f"PM {mg['phase_margin_deg']:.1f} deg", st["color"])
+                      f"PM {mg['phase_margin_deg']:.1f} deg", st["color"], k)
             for wpc, g in zip(mg["w_phase_crossover_rad_s"], mg["gain_margin_db"]):
                 if wpc and g is not None:
-                    _mark(am, wpc, -g, f"GM {g:+.1f} dB", st["color"])
+                    _mark(am, wpc, -g, f"GM {g:+.1f} dB", st["color"], k)
     am.axhline(0.0, color="k", lw=0.7)
     am.set_ylabel("|L(jw)|, dB")
     ap.set_ylabel("phase of L(jw), deg (unwrapped)")
     ap.set_xlabel("frequency w, rad/s")
     am.set_title(f"{name}: loop at a time, Bode (margins of the design object marked)")
-    am.legend(loc="upper right")
+    fig.legend(*am.get_legend_handles_labels(), loc="outside lower center", ncols=2)
     return fig
 
 
@@ -201,7 +212,7 @@ def nichols_plot(name: str, ax: dict):
             k += 1
             Lw = gm.loop_at_a_time(loop, i).freq(w)[:, 0, 0]
             mag = 20.0 * np.log10(np.abs(Lw))
-            ph = np.degrees(np.unwrap(np.angle(Lw)))
+            ph = _phase_deg(Lw)
             mg = chans[str(i)]
             wgc = mg.get("w_gain_crossover_rad_s")
             # shift by whole turns so that the gain crossover lies in [-360, 0) deg, where -180 is critical
@@ -210,11 +221,11 @@ def nichols_plot(name: str, ax: dict):
             a.plot(ph, mag, color=st["color"], ls=st["ls"], lw=1.1, label=f"{ch} loop, {LOOP_LABEL[key]}")
             if wgc and mg["phase_margin_deg"] is not None:
                 _mark(a, float(np.interp(math.log10(wgc), np.log10(w), ph)), 0.0,
-                      f"PM {mg['phase_margin_deg']:.1f} deg", st["color"])
+                      f"PM {mg['phase_margin_deg']:.1f} deg", st["color"], k)
             for wpc, g in zip(mg["w_phase_crossover_rad_s"], mg["gain_margin_db"]):
                 if wpc and g is not None:
                     p = float(np.interp(math.log10(wpc), np.log10(w), ph))
-                    _mark(a, p, -g, f"GM {g:+.1f} dB", st["color"])
+                    _mark(a, p, -g, f"GM {g:+.1f} dB", st["color"], k)
                     crit.add(round((p + 180.0) / 360.0) * 360.0 - 180.0)
     crit.add(-180.0)
     for c in sorted(crit):
@@ -223,5 +234,5 @@ def nichols_plot(name: str, ax: dict):
     a.set_xlabel("phase of L(jw), deg (unwrapped; + marks the critical points)")
     a.set_ylabel("|L(jw)|, dB")
     a.set_title(f"{name}: loop at a time, Nichols")
-    a.legend(loc="lower left")
+    fig.legend(*a.get_legend_handles_labels(), loc="outside lower center", ncols=2)
     return fig

@@ -231,7 +231,9 @@ def _axis(design: dict, name: str, outdir: Path) -> dict:
     }
 
 
-FORMAT_VECTORS = ("y", "dy", "zc", "u", "v", "xm", "xe", "ey", "s", "g", "theta")
+#: The order of the formats table (the generated header's, then the step's working vectors); a vector of the
+#: manifest not named here follows in name order, so none is left out.
+FORMAT_VECTORS = ("y", "dy", "zc", "u", "v", "xm", "xe", "ey", "s", "g", "theta", "xc", "xn", "u_prev")
 
 
 def _format_names(ax: dict, vec: str, k: int) -> tuple[str, str]:
@@ -249,7 +251,10 @@ def _format_names(ax: dict, vec: str, k: int) -> tuple[str, str]:
              "ey": [(f"e_y {s}", "") for s in outputs],
              "s": [(f"s[{i}] (sgn(Lambda) S1 e_y)", "") for i in range(len(sig["inputs"]))],
              "g": [(f"g[{i}] (T Gamma x_m)", "") for i in range(len(states))],
-             "theta": [("Theta (every element)", "")]}
+             "theta": [("Theta (every element)", "")],
+             "xc": [(f"x_c {s} (controller state [x_m; x_e])", "") for s in states],
+             "xn": [(f"x_c+ {s} (next controller state)", "") for s in states],
+             "u_prev": [(f"u_prev {s['name']} (last command)", s["unit"]) for s in sig["inputs"]]}
     names = table.get(vec, [])
     return names[k] if k < len(names) else (f"{vec}[{k}]", "")
 
@@ -279,8 +284,9 @@ def _flight_code(design: dict, fc: inputs.FlightCode) -> dict:
         formats = []
         if "formats" in ma:
             dax = design["axes"].get(name)
-            for vec in FORMAT_VECTORS:
-                for k, e in enumerate(ma["formats"].get(vec, [])):
+            vecs = [v for v in FORMAT_VECTORS if v in ma["formats"]]
+            for vec in vecs + sorted(set(ma["formats"]) - set(vecs)):
+                for k, e in enumerate(ma["formats"][vec]):
                     sig, unit = _format_names(dax, vec, k) if dax else (f"{vec}[{k}]", "")
                     f = e["frac_bits"]
                     fsrc = f"{src}:axes.{name}.formats.{vec}.{k}"
