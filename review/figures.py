@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import io
 import math
+import re
 from pathlib import Path
 
 import numpy as np
@@ -49,7 +50,12 @@ def export(fig, name: str, outdir: Path) -> str:
         fig.savefig(buf, format="svg", metadata={"Date": None, "Creator": None})
     plt.close(fig)
     svg = buf.getvalue()
-    return svg[svg.index("<svg"):]
+    svg = svg[svg.index("<svg"):]
+    # glyph and clip-path ids are the same in every figure (DejaVuSans-31, ...): prefix them with the figure's
+    # name so that the page's ids stay unique and each figure refers to its own definitions
+    svg = re.sub(r'\bid="([^"]+)"', rf'id="{name}-\1"', svg)
+    svg = re.sub(r'\b(xlink:href|href)="#([^"]+)"', rf'\1="#{name}-\2"', svg)
+    return re.sub(r"url\(#([^)]+)\)", rf"url(#{name}-\1)", svg)
 
 
 def _arr(ax: dict, key: str) -> np.ndarray:

@@ -48,8 +48,30 @@ def passing(tmp_path_factory):
     assert crmgen(["campaign", str(small(tmp / "c.toml", cases=4, duration=1.0, batch=4)), "--out", str(camp),
                    "--gen", g, "--workers", "1", "--no-progress"]) == 0
     gf = str(gen("fixed"))
-    rc, out, truth = _report(tmp, DESIGN, "--gen", g, "--gen", gf, "--sil", str(sil), "--campaign", str(camp))
-    return {"rc": rc, "out": out, "design": truth, "gen": Path(g), "gen_fixed": Path(gf), "sil": sil, "camp": camp}
+    verify = _verify_folder(tmp / "verify")
+    rc, out, truth = _report(tmp, DESIGN, "--gen", g, "--gen", gf, "--sil", str(sil), "--campaign", str(camp),
+                             "--verify", str(verify))
+    return {"rc": rc, "out": out, "design": truth, "gen": Path(g), "gen_fixed": Path(gf), "sil": sil, "camp": camp,
+            "verify": verify}
+
+
+def _verify_folder(d: Path) -> Path:
+    """A verification folder as verify/ writes it: Markdown reports, one with a table, a plot beside it and a
+    link to another file of the build (which the page must not follow)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    (d / "fuzz").mkdir(parents=True)
+    fig, a = plt.subplots(figsize=(4, 2))
+    a.plot([0, 1], [0, 1])
+    fig.savefig(d / "drift.png", dpi=50)
+    plt.close(fig)
+    (d / "static.md").write_text("# Static analysis\n\n| tool | findings |\n|---|---|\n| cppcheck | 3 |\n\n"
+                                 "![drift](drift.png)\n\nLog: [cppcheck.log](cppcheck.log)\n")
+    (d / "fuzz" / "replay.md").write_text("# Fuzz replay\n\nno crash\n")
+    return d
 
 
 @pytest.fixture(scope="module")
@@ -166,6 +188,26 @@ def test_each_inline_figure_has_its_png_beside_the_page(passing, pass_page):
     for name, w, h in figs:
         img = mpimg.imread(passing["out"] / f"{name}.png")
         assert img.shape[1] / img.shape[0] == pytest.approx(w / h, rel=0.02), name
+
+
+def test_ids_on_the_page_are_unique(pass_page):
+    ids = pass_page["page"].eval_on_selector_all("[id]", "els => els.map(e => e.id)")
+    assert len(ids) > 100 and len(set(ids)) == len(ids)
+
+
+def test_verification_reports_are_rendered_with_their_images_inline(passing, pass_page):
+    import matplotlib.image as mpimg
+
+    page = pass_page["page"]
+    sec = page.locator("#verification").locator("xpath=following-sibling::*")
+    text = " ".join(sec.all_inner_texts())
+    assert "static.md" in text and "fuzz/replay.md" in text and "no crash" in text
+    cells = page.eval_on_selector_all("div.md table td", "tds => tds.map(t => t.textContent)")
+    assert cells[:2] == ["cppcheck", "3"]
+    png = mpimg.imread(passing["verify"] / "drift.png")
+    widths = page.eval_on_selector_all("div.md img", "ims => ims.map(i => [i.naturalWidth, i.naturalHeight])")
+    assert widths == [[png.shape[1], png.shape[0]]]
+    assert page.eval_on_selector_all("div.md a[href]", "as => as.length") == 0
 
 
 # -- numbers -------------------------------------------------------------------------------------------------
