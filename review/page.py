@@ -36,7 +36,7 @@ def num(x, src: str | None = None, spec: str = ".4g", none: str = "none") -> dic
     elif isinstance(x, int):
         text = str(x)
     else:
-        text = format(float(x), spec)
+        text = format(float(x) + 0.0, spec)    # + 0.0: a negative zero shows as 0
     return {"text": text, "src": src}
 
 

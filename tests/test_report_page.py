@@ -29,11 +29,13 @@ CHROMIUM = "/usr/bin/chromium"
 APPENDIX = ROOT / "vehicles" / "ghv_m6_80kft.toml"
 
 
-def _report(tmp: Path, design: Path, *args: str) -> tuple[int, Path, dict]:
+def _report(tmp: Path, design: Path, *args: str, from_json: bool = False) -> tuple[int, Path, dict]:
+    """The design JSON of ``crmgen design`` (run on its own) and the report of the design file, or of that
+    JSON when ``from_json``."""
     truth = tmp / "design.json"
     crmgen(["design", str(design), "--json", str(truth), "--quiet"])
     out = tmp / "report"
-    rc = crmgen(["report", str(design), "-o", str(out), *args])
+    rc = crmgen(["report", str(truth if from_json else design), "-o", str(out), *args])
     return rc, out, json.loads(truth.read_text())
 
 
@@ -77,7 +79,7 @@ def _verify_folder(d: Path) -> Path:
 @pytest.fixture(scope="module")
 def failing(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("report_fail")
-    rc, out, truth = _report(tmp, APPENDIX, "--sil", str(tmp / "no_such_sil"))
+    rc, out, truth = _report(tmp, APPENDIX, "--sil", str(tmp / "no_such_sil"), from_json=True)
     return {"rc": rc, "out": out, "design": truth}
 
 
@@ -295,6 +297,12 @@ def test_failed_certificate_and_missing_sil_folder_are_stated_on_the_page(failin
     bad = [(s, t) for s, t in _cells(page) if s.startswith("design::")
            and not _agrees(t, _at(failing["design"], s[8:]))]
     assert bad == []
+    # with no flight code given, codegen generated the axis it accepts into the report's folder
+    for numeric in ("float32", "fixed"):
+        files = page.eval_on_selector_all(f"#files-{numeric} tr", "rs => rs.slice(1).map(r => r.cells[0].textContent)")
+        assert {"ghv_lon.c", "ghv_lon.h"} <= set(files) and not any(f.startswith("ghv_lat") for f in files)
+        m = json.loads((failing["out"] / "gen" / numeric / "manifest.json").read_text())
+        assert list(m["axes"]) == ["longitudinal"]
 
 
 # -- the curves behind the margins ---------------------------------------------------------------------------
