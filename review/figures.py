@@ -109,7 +109,7 @@ def pole_map(name: str, ax: dict):
 def _mark(a, x, y, text, color, k: int = 0):
     """A marked point with its label; ``k`` (the series index) staggers labels of neighbouring points."""
     a.plot([x], [y], "o", ms=5, mfc="none", mec=color, mew=1.2, zorder=4)
-    a.annotate(text, (x, y), textcoords="offset points", xytext=(6, 5 + 10 * k), fontsize=7.5, color=color)
+    a.annotate(text, (x, y), textcoords="offset points", xytext=(6, 5 + 12 * k), fontsize=7.5, color=color)
 
 
 def _phase_deg(Lw: np.ndarray) -> np.ndarray:
@@ -146,7 +146,8 @@ def sigma_curves(ax: dict, sampled: dict | None) -> list[dict]:
 
 def sigma_plot(name: str, curves: list[dict], nyquist_rad_s: float | None):
     plt = _plt()
-    fig, axs = plt.subplots(1, 2, figsize=(10, 4.2), layout="constrained", sharex=True)
+    # stacked, 7.5 in wide like every figure: printed on A4 at about its own size, so 9 pt stays 9 pt
+    fig, axs = plt.subplots(2, 1, figsize=(7.5, 7.0), layout="constrained", sharex=True)
     for k, c in enumerate(curves):
         st = STYLES[k]
         for a, key, mark, sym in ((axs[0], "a", "alpha", "alpha"), (axs[1], "b", "beta", "beta")):
@@ -158,9 +159,9 @@ def sigma_plot(name: str, curves: list[dict], nyquist_rad_s: float | None):
             a.axvline(nyquist_rad_s, color="0.3", lw=0.8, ls=":")
             a.annotate("Nyquist", (nyquist_rad_s, 0.02), xycoords=("data", "axes fraction"), fontsize=7,
                        ha="right", va="bottom", rotation=90)
-        a.set_xlabel("frequency w, rad/s")
         a.set_ylabel(f"{what}, dimensionless")
         a.set_title(f"{name}: {what}")
+    axs[1].set_xlabel("frequency w, rad/s")
     fig.legend(*axs[0].get_legend_handles_labels(), loc="outside lower center", ncols=2)
     return fig
 

@@ -88,13 +88,17 @@ class Inputs:
     verify: str | None = None
 
 
-def _state_names(ax: dict) -> tuple[list[str], list[str]]:
+def _augmented(ax: dict) -> tuple[list[tuple[str, str]], list[tuple[str, str]]]:
+    """(name, unit) of the augmented state x = [x_p; x_e] and output y = [y_p; x_e] (eqs. 3-4)."""
     sig = ax["signals"]
-    regs = sig["regulated"]
-    xe = [f"x_e {r['name']} [{r['unit']}*s]" for r in regs]
-    states = [f"{s['name']} [{s['unit']}]" for s in sig["states"]] + xe
-    outputs = [f"{s['name']} [{s['unit']}]" for s in sig["outputs"]] + xe
-    return states, outputs
+    xe = [(f"x_e {r['name']}", f"{r['unit']}*s") for r in sig["regulated"]]
+    return ([(s["name"], s["unit"]) for s in sig["states"]] + xe,
+            [(s["name"], s["unit"]) for s in sig["outputs"]] + xe)
+
+
+def _state_names(ax: dict) -> tuple[list[str], list[str]]:
+    states, outputs = _augmented(ax)
+    return [f"{n} [{u}]" for n, u in states], [f"{n} [{u}]" for n, u in outputs]
 
 
 def _matrix(ax_name: str, ax: dict, key: str, rows: list[str], cols: list[str]) -> dict:
@@ -239,21 +243,23 @@ FORMAT_VECTORS = ("y", "dy", "zc", "u", "v", "xm", "xe", "ey", "s", "g", "theta"
 def _format_names(ax: dict, vec: str, k: int) -> tuple[str, str]:
     """(signal, unit) of element k of a fixed-point vector, from the design object's signal list."""
     sig = ax["signals"]
-    states, outputs = _state_names(ax)
+    states, outputs = _augmented(ax)
     reg = sig["regulated"]
+    # the flight code's controller state x_c = [x_m; x_e]: the CRM state, then the integrator
+    xc = [(f"x_m {n}", u) for n, u in states] + [(f"x_e {r['name']}", f"{r['unit']}*s") for r in reg]
     table = {"y": [(f"y {s['name']}", s["unit"]) for s in sig["outputs"]],
              "dy": [(f"dy {s['name']} (y - y_trim)", s["unit"]) for s in sig["outputs"]],
              "zc": [(f"z_cmd {s['name']}", s["unit"]) for s in reg],
              "u": [(f"u {s['name']}", s["unit"]) for s in sig["inputs"]],
              "v": [(f"v {s['name']} (z_cmd - z)", s["unit"]) for s in reg],
-             "xm": [(f"x_m {s}", "") for s in states],
+             "xm": [(f"x_m {n}", u) for n, u in states],
              "xe": [(f"x_e {s['name']}", f"{s['unit']}*s") for s in reg],
-             "ey": [(f"e_y {s}", "") for s in outputs],
+             "ey": [(f"e_y {n} (y - y_m)", u) for n, u in outputs],
              "s": [(f"s[{i}] (sgn(Lambda) S1 e_y)", "") for i in range(len(sig["inputs"]))],
              "g": [(f"g[{i}] (T Gamma x_m)", "") for i in range(len(states))],
              "theta": [("Theta (every element)", "")],
-             "xc": [(f"x_c {s} (controller state [x_m; x_e])", "") for s in states],
-             "xn": [(f"x_c+ {s} (next controller state)", "") for s in states],
+             "xc": [(f"x_c: {n} (controller state)", u) for n, u in xc],
+             "xn": [(f"x_c+: {n} (next controller state)", u) for n, u in xc],
              "u_prev": [(f"u_prev {s['name']} (last command)", s["unit"]) for s in sig["inputs"]]}
     names = table.get(vec, [])
     return names[k] if k < len(names) else (f"{vec}[{k}]", "")
