@@ -320,27 +320,42 @@ def _flight_code(design: dict, fc: inputs.FlightCode) -> dict:
             "design_file": m.get("design_file", "")}
 
 
+#: Column headings of the metrics the SIL defines (sil/report.py documents each); a key without one is shown
+#: by its name.
 METRIC_LABELS = {"diverged": "lost", "t_end_s": "flown, s", "phi_rmse_deg": "phi RMSE, deg",
-                 "phi_overshoot_pct": "phi overshoot, %", "settle_time_s": "settle (band), s",
+                 "phi_overshoot_pct": "phi overshoot, %", "settle_time_s": "phi settle (band), s",
+                 "q_rmse_deg_s": "q RMSE, deg/s", "q_overshoot_pct": "q overshoot, %",
+                 "q_settle_time_s": "q settle (band), s",
                  "max_abs_q_deg_s": "max |q|, deg/s", "max_surface_deg": "peak surface, deg",
                  "max_surface_rate_deg_s": "peak surface rate, deg/s", "theta_norm_end": "||Theta|| end",
                  "can_frames_sent": "CAN frames sent", "can_frames_rejected": "CAN frames rejected",
-                 "mavlink_msgs": "MAVLink messages", "realtime_factor": "x real time"}
+                 "mavlink_msgs": "MAVLink messages", "wall_s": "wall time, s", "realtime_factor": "x real time"}
+
+
+def _metric_keys(runs: list[inputs.SilRun]) -> list[str]:
+    """The metrics of the runs: the SIL's order (sil.report.METRIC_KEYS), then any other key by name."""
+    from sil.report import METRIC_KEYS
+
+    present = {k for r in runs for k in r.metrics} - {"scenario"}
+    return [k for k in METRIC_KEYS if k in present] + sorted(present - set(METRIC_KEYS))
 
 
 def _sil(sil: inputs.Sil) -> dict:
     runs = []
+    keys = _metric_keys(sil.runs)
     for r in sil.runs:
         cells = []
-        for key, label in METRIC_LABELS.items():
+        for key in keys:
             v = r.metrics.get(key)
             spec = "d" if isinstance(v, int) and not isinstance(v, bool) else ".3g"
-            cells.append(num(v, f"metrics:{r.name}:{key}", spec, "never" if key == "settle_time_s" else "none"))
+            never = "never" if key.endswith("settle_time_s") else "none"
+            cells.append(num(v, f"metrics:{r.name}:{key}", spec, never) if key in r.metrics
+                         else {"text": "-", "src": None})
         runs.append({"name": r.name, "scenario": r.metrics.get("scenario", r.name), "cells": cells,
                      "lost": bool(r.metrics.get("diverged")), "reason": r.run.get("reason", ""),
                      "mode": r.run.get("mode", ""), "numeric": r.run.get("numeric", ""),
                      "png": png_data_uri(r.png) if r.png else None})
-    return {"folder": sil.folder, "labels": list(METRIC_LABELS.values()), "runs": runs,
+    return {"folder": sil.folder, "labels": [METRIC_LABELS.get(k, k) for k in keys], "runs": runs,
             "faults": markdown_html(sil.faults_md) if sil.faults_md else None}
 
 
