@@ -144,6 +144,25 @@ def _margin_rows(ax_name: str, ax: dict) -> list[dict]:
     return rows
 
 
+def _channel_rows(ax_name: str, ax: dict) -> list[dict]:
+    """Loop-at-a-time margins per input channel (the design object's), python-control's answer beside them."""
+    rows = []
+    for key, label in (("classical", "state feedback"), ("classical_output_feedback", "output feedback")):
+        for i, sig in enumerate(ax["signals"]["inputs"]):
+            ch = ax["margins"][key]["channels"][str(i)]
+            src = f"design::axes.{ax_name}.margins.{key}.channels.{i}"
+            pc = ch["python_control"]
+            rows.append({"label": f"{sig['name']} loop, {label}",
+                         "cells": _gm(ch["gain_margin_db"], f"{src}.gain_margin_db")
+                         + [num(ch["phase_margin_deg"], f"{src}.phase_margin_deg", ".2f", "inf"),
+                            num(ch["w_gain_crossover_rad_s"], f"{src}.w_gain_crossover_rad_s", ".4g", "-")]
+                         + [num(w, f"{src}.w_phase_crossover_rad_s.{k}", ".4g", "-")
+                            for k, w in enumerate(ch["w_phase_crossover_rad_s"])]
+                         + _gm(pc["gain_margin_db"], f"{src}.python_control.gain_margin_db")
+                         + [num(pc["phase_margin_deg"], f"{src}.python_control.phase_margin_deg", ".2f", "inf")]})
+    return rows
+
+
 def sampled_loops(design: dict, name: str) -> dict:
     """The axis discretised as codegen does (generator.codegen.discretize), the spectral radius of its sampled
     closed loop and the sampled LQR loop; ``error`` when the design cannot be discretised."""
@@ -166,6 +185,7 @@ def _axis(design: dict, name: str, outdir: Path) -> dict:
     n_p = A.shape[0] - n_e
     states, outputs = _state_names(ax)
     ins = [f"{s['name']} [{s['unit']}]" for s in ax["signals"]["inputs"]]
+    regs = [f"z {s['name']} [{s['unit']}]" for s in ax["signals"]["regulated"]]
     assumption_keys = sorted(k for k in ax["checks"] if k in linsys.CRITERIA)
     cert_keys = sorted(k for k in ax["checks"] if k not in linsys.CRITERIA)
     sampled = sampled_loops(design, name)
@@ -214,7 +234,8 @@ def _axis(design: dict, name: str, outdir: Path) -> dict:
         "name": name, "prefix": ax["prefix"], "n": A.shape[0], "m": len(ax["B"][0]), "p": len(ax["C"]),
         "n_p": n_p, "n_e": n_e,
         "matrices": [_matrix(name, ax, "A", states, states), _matrix(name, ax, "B", states, ins),
-                     _matrix(name, ax, "C", outputs, states)],
+                     _matrix(name, ax, "C", outputs, states),
+                     _matrix(name, ax, "Cpz", regs, states[:n_p]), _matrix(name, ax, "Dpz", regs, ins)],
         "gain": _matrix(name, ax, "Kx", states, ins),
         "open_loop_poles": _eig_text(np.linalg.eigvals(A[:n_p, :n_p])),
         "zeros": [{"re": num(z[0], f"{src}.zeros.{i}.0"), "im": num(z[1], f"{src}.zeros.{i}.1")}
@@ -228,6 +249,7 @@ def _axis(design: dict, name: str, outdir: Path) -> dict:
                   f"{solver.get('objective_used')}" + (f"; retries: {'; '.join(solver['retries'])}"
                                                        if solver.get("retries") else ""),
         "margins": _margin_rows(name, ax),
+        "channels": _channel_rows(name, ax),
         "reference_source": (ax.get("reference") or {}).get("source"),
         "warnings": list(ax["warnings"]),
         "sampled": {"rho": sampled.get("rho"), "stable": sampled.get("stable"), "error": sampled.get("error")},
@@ -422,6 +444,7 @@ def build(design: dict, outdir: Path, *, flight_code: list[inputs.FlightCode], s
                     "html": markdown_html(p)} for p in verify] if verify is not None else None,
         "notes": notes, "warnings": warnings,
         "condition": sorted((design.get("condition") or {}).items()),
+        "plant": sorted((design.get("plant") or {}).items()),
     }
     env = jinja2.Environment(loader=jinja2.FileSystemLoader(str(TEMPLATE.parent)), undefined=jinja2.StrictUndefined,
                              autoescape=True, trim_blocks=True, lstrip_blocks=True)
