@@ -130,13 +130,13 @@ def _at(obj, path: str):
     return obj
 
 
-INFINITE = {"none", "inf", "+inf", "-inf", "never"}
+ABSENT = {"none", "inf", "+inf", "-inf", "never", "-"}   # how the page shows None: infinite or absent
 
 
 def _agrees(shown: str, value) -> bool:
     """The shown text is the value rounded to the digits shown (None: an infinite or absent figure)."""
     if value is None:
-        return shown in INFINITE
+        return shown in ABSENT
     if isinstance(value, bool):
         return shown == ("yes" if value else "no")
     d = Decimal(shown)
