@@ -45,6 +45,7 @@ def export(fig, name: str, outdir: Path) -> str:
 
     outdir.mkdir(parents=True, exist_ok=True)
     fig.savefig(outdir / f"{name}.png", dpi=DPI_PNG, metadata={"Software": None})
+    fig.set_layout_engine("none")       # keep the layout just computed: the SVG is the same figure, laid out once
     buf = io.StringIO()
     with matplotlib.rc_context({"svg.hashsalt": name}):
         fig.savefig(buf, format="svg", metadata={"Date": None, "Creator": None})
