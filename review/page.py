@@ -407,6 +407,26 @@ def _campaign(c: inputs.CampaignResult) -> dict:
             "maps": [{"name": p.name, "png": png_data_uri(p)} for p in c.maps]}
 
 
+def open_warnings(design: dict, axes: list[dict], fcs: list[dict]) -> list[str]:
+    """The summary's open warnings: the synthesis' per axis, codegen's, flight code from another design or
+    changed since codegen, and unstable sampled loops."""
+    warnings = [f"{a['name']}: {w}" for a in axes for w in a["warnings"]]
+    for fc in fcs:
+        warnings += [f"flight code {fc['numeric']}: {w}" for w in fc["warnings"]]
+        if not fc["same_design"]:
+            warnings.append(f"flight code {fc['numeric']} in {fc['folder']} was generated from another design "
+                            f"({fc['design_file']}, other sha256)")
+        bad = [f["path"] for f in fc["files"] if not f["ok"]]
+        if bad:
+            warnings.append(f"flight code {fc['numeric']} in {fc['folder']}: {', '.join(bad)} missing or changed "
+                            "since codegen (SHA-256 differs from manifest.json)")
+    for a in axes:
+        if a["sampled"]["stable"] is False:
+            warnings.append(f"{a['name']}: the sampled closed loop at {design['rate_hz']:g} Hz is unstable "
+                            f"(spectral radius {a['sampled']['rho']:.4g}); codegen refuses it")
+    return warnings
+
+
 @dataclass
 class Page:
     html: str
@@ -422,20 +442,7 @@ def build(design: dict, outdir: Path, *, flight_code: list[inputs.FlightCode], s
     ``None`` for sil/campaigns/verify means the input was not given or not found (the note says which)."""
     axes = [_axis(design, name, outdir) for name in design["axes"]]
     fcs = [_flight_code(design, fc) for fc in flight_code]
-    warnings = [f"{a['name']}: {w}" for a in axes for w in a["warnings"]]
-    for fc in fcs:
-        warnings += [f"flight code {fc['numeric']}: {w}" for w in fc["warnings"]]
-        if not fc["same_design"]:
-            warnings.append(f"flight code {fc['numeric']} in {fc['folder']} was generated from another design "
-                            f"({fc['design_file']}, other sha256)")
-        bad = [f["path"] for f in fc["files"] if not f["ok"]]
-        if bad:
-            warnings.append(f"flight code {fc['numeric']} in {fc['folder']}: {', '.join(bad)} missing or changed "
-                            "since codegen (SHA-256 differs from manifest.json)")
-    for a in axes:
-        if a["sampled"]["stable"] is False:
-            warnings.append(f"{a['name']}: the sampled closed loop at {design['rate_hz']:g} Hz is unstable "
-                            f"(spectral radius {a['sampled']['rho']:.4g}); codegen refuses it")
+    warnings = open_warnings(design, axes, fcs)
     sil_page = _sil(sil) if sil is not None else None
     model = {
         "design": design, "version": __version__, "given": given, "axes": axes, "flight_code": fcs,
