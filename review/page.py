@@ -354,6 +354,18 @@ METRIC_LABELS = {"diverged": "lost", "t_end_s": "flown, s", "phi_rmse_deg": "phi
                  "mavlink_msgs": "MAVLink messages", "wall_s": "wall time, s", "realtime_factor": "x real time"}
 
 
+#: What the summary says of each run, beside kept or lost.
+SUMMARY_METRICS = (("t_end_s", "flown", "s"), ("phi_overshoot_pct", "phi overshoot", "%"),
+                   ("settle_time_s", "settle", "s"), ("max_surface_deg", "peak surface", "deg"),
+                   ("theta_norm_end", "||Theta|| end", ""))
+
+
+def _short(v, unit: str) -> str:
+    if v is None:
+        return "never"
+    return f"{v:.3g}" + (f" {unit}" if unit else "")
+
+
 def _metric_keys(runs: list[inputs.SilRun]) -> list[str]:
     """The metrics of the runs: the SIL's order (sil.report.METRIC_KEYS), then any other key by name."""
     from sil.report import METRIC_KEYS
@@ -373,7 +385,9 @@ def _sil(sil: inputs.Sil) -> dict:
             never = "never" if key.endswith("settle_time_s") else "none"
             cells.append(num(v, f"metrics:{r.name}:{key}", spec, never) if key in r.metrics
                          else {"text": "-", "src": None})
-        runs.append({"name": r.name, "scenario": r.metrics.get("scenario", r.name), "cells": cells,
+        m = r.metrics
+        brief = ", ".join(f"{label} {_short(m[k], unit)}" for k, label, unit in SUMMARY_METRICS if k in m)
+        runs.append({"name": r.name, "scenario": r.metrics.get("scenario", r.name), "cells": cells, "brief": brief,
                      "lost": bool(r.metrics.get("diverged")), "reason": r.run.get("reason", ""),
                      "mode": r.run.get("mode", ""), "numeric": r.run.get("numeric", ""),
                      "png": png_data_uri(r.png) if r.png else None})
