@@ -95,8 +95,7 @@ def run(args: argparse.Namespace) -> int:
     else:
         verify = inputs.load_verify(Path(args.verify))
     fcs = _flight_code(design, args, sil, outdir, notes)
-    given = page.Inputs(design_arg=args.design, gen=[fc.folder for fc in fcs], sil=args.sil,
-                        campaign=args.campaign, verify=args.verify)
+    given = page.Inputs(design_arg=args.design, sil=args.sil, campaign=args.campaign, verify=args.verify)
     pg = page.build(design, outdir, flight_code=fcs, sil=sil, campaigns=campaigns, verify=verify, given=given,
                     notes=notes)
     (outdir / "index.html").write_text(pg.html, encoding="utf-8", newline="\n")

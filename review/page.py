@@ -13,7 +13,7 @@ import base64
 import html
 import math
 import re
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import jinja2
@@ -40,10 +40,6 @@ def num(x, src: str | None = None, spec: str = ".4g", none: str = "none") -> dic
     return {"text": text, "src": src}
 
 
-def text(s: str) -> dict:
-    return {"text": s, "src": None}
-
-
 def _gm(pair, src: str | None, spec: str = "+.2f") -> list[dict]:
     """Gain-margin interval cells; None is an infinite bound (-inf below, +inf above)."""
     lo, hi = pair if pair is not None else (None, None)
@@ -62,7 +58,7 @@ def markdown_html(path: Path) -> str:
 
     def inline(m: re.Match) -> str:
         src = html.unescape(m.group(2))
-        f = (path.parent / src)
+        f = path.parent / src
         if re.match(r"^[a-z]+:", src) or not f.is_file():
             return f'<span class="missing">[image {html.escape(src)} not found beside {html.escape(path.name)}]</span>'
         return f'{m.group(1)}"{png_data_uri(f)}"'
@@ -82,7 +78,6 @@ class Figure:
 @dataclass
 class Inputs:
     design_arg: str
-    gen: list[str] = field(default_factory=list)
     sil: str | None = None
     campaign: str | None = None
     verify: str | None = None
@@ -445,7 +440,6 @@ def open_warnings(design: dict, axes: list[dict], fcs: list[dict]) -> list[str]:
 class Page:
     html: str
     certificate_ok: bool
-    notes: list[str]
     figures: list[str]
 
 
@@ -471,5 +465,5 @@ def build(design: dict, outdir: Path, *, flight_code: list[inputs.FlightCode], s
                              autoescape=True, trim_blocks=True, lstrip_blocks=True)
     env.filters["safe_svg"] = lambda s: jinja2.utils.markupsafe.Markup(s)
     page = env.get_template(TEMPLATE.name).render(**model)
-    return Page(html=page, certificate_ok=bool(design["certificate_ok"]), notes=notes,
+    return Page(html=page, certificate_ok=bool(design["certificate_ok"]),
                 figures=[f.name for a in axes for f in a["figures"]])
