@@ -305,6 +305,17 @@ def test_failed_certificate_and_missing_sil_folder_are_stated_on_the_page(failin
         assert list(m["axes"]) == ["longitudinal"]
 
 
+def test_the_same_inputs_give_the_same_bytes(failing, tmp_path):
+    again = tmp_path / "again"
+    crmgen(["report", str(failing["out"].parent / "design.json"), "-o", str(again), "--sil",
+            str(failing["out"].parent / "no_such_sil")])
+    names = sorted(p.name for p in failing["out"].glob("*.*"))
+    assert "index.html" in names and len(names) == 1 + 4 * len(failing["design"]["axes"])
+    assert sorted(p.name for p in again.glob("*.*")) == names
+    for n in names:
+        assert (again / n).read_bytes() == (failing["out"] / n).read_bytes(), n
+
+
 # -- the curves behind the margins ---------------------------------------------------------------------------
 
 def test_singular_value_curves_match_python_control_frequency_responses(passing):
