@@ -1,4 +1,4 @@
-# SIL (issue 5): `make sil` flies the paper's three scenarios (Sec. V-C) with the float32 flight code;
+# SIL: `make sil` flies the paper's three scenarios (Sec. V-C) with the float32 flight code;
 # `make sil-fixed` the same with the fixed-point back-end; `make sil-process` in separate-process mode, on one
 # CPU (crmgen sil run --one-core: the lockstep ping-pong is 3x faster without cross-core wake-ups).
 # Each does its own set-up (venv + Debian packages via setup-sil) and generates its own flight code into
@@ -25,3 +25,11 @@ sil-process: setup-sil
 sil-variants: setup-sil
 	$(CRMGEN) sil run $(sort $(wildcard scenarios/variants/*.toml)) --design $(SIL_DESIGN) --numeric float32 \
 	    --out $(SIL_OUT)/variants
+
+# JSBSim's F-16 at Mach 0.6, 15,000 ft (vehicles/f16_m06_15kft.toml, from `crmgen linearize --fdm jsbsim`):
+# nominal roll and pitch-rate steps, the uncertain aircraft (baseline, adaptive) and the edge of its trim.
+F16_DESIGN ?= vehicles/f16_m06_15kft.toml
+.PHONY: sil-f16
+sil-f16: setup-sil
+	$(CRMGEN) sil run $(sort $(wildcard scenarios/f16/*.toml)) --design $(F16_DESIGN) --numeric float32 \
+	    --out $(SIL_OUT)/f16

@@ -1,8 +1,9 @@
 """The report's figures: pole map, singular-value curves, Bode and Nichols of each loop at a time.
 
-Every curve is evaluated with the generator's own functions (``generator.margins`` for the continuous loops,
-``generator.codegen.discretize`` for the sampled ones) from the design object; every marked margin is the
-design object's or the codegen manifest's number, drawn where it was found, never a second computation.
+Every curve is evaluated with the generator's own functions from the design object: the loops of
+``generator.margins`` (continuous) and ``generator.codegen.discretize`` (sampled), on the margin functions' own
+frequency grids. A marked margin is the design object's number where it has one (continuous loops), else what
+``generator.margins`` finds on the sampled loop (the function codegen's sampled margins come from).
 
 Figures are drawn for print (black on white, line styles as well as colours, 9 pt text) and exported twice: SVG
 text for the page (fonts as paths: the page needs no font) and PNG beside it.
@@ -120,28 +121,22 @@ def _phase_deg(Lw: np.ndarray) -> np.ndarray:
 
 
 def sigma_curves(ax: dict, sampled: dict | None) -> list[dict]:
-    """The curves of the singular-value figure: per loop, w (rad/s), sigma_min(I + L) and sigma_min(I + L^-1).
+    """The curves of the singular-value figure: per loop, w (rad/s, the margin functions' own grid), sigma_min(I +
+    L) and sigma_min(I + L^-1), and the points alpha and beta as (w, value).
 
-    ``sampled`` holds the discrete axis (``d``) and the sampled state-feedback loop (``sf``) when the design
-    could be discretised (see page.sampled_loops)."""
-    from generator.codegen import discretize
-
+    Continuous loops are marked with the design object's alpha and beta. ``sampled`` holds the sampled loops
+    (see page.sampled_loops) when the design could be discretised; they are marked with what
+    generator.margins.singular_value_margins finds on them, the function codegen's sampled margins come from."""
     out = []
-    w = gm.grid()
-    for key, loop in loops(ax).items():
-        sS, sT = gm.sigma_max_S_T(loop.freq(w))
-        mg = ax["margins"][key]
-        out.append({"label": f"{LOOP_LABEL[key]}, continuous", "w": w, "a": 1.0 / sS, "b": 1.0 / sT,
-                    "alpha": (mg["w_alpha_rad_s"], mg["alpha"]), "beta": (mg["w_beta_rad_s"], mg["beta"])})
+    marked = [(key, loop, ax["margins"][key], "continuous") for key, loop in loops(ax).items()]
     if sampled:
-        d = sampled["d"]
-        ws = discretize.sv_grid(d)
-        for key, Lw in (("state_feedback", discretize.frequency_response(*sampled["sf"], ws, d.T)),
-                        ("output_feedback", discretize.sampled_loop_response(d, ws))):
-            sS, sT = gm.sigma_max_S_T(Lw)
-            ka, kb = int(np.argmax(sS)), int(np.argmax(sT))
-            out.append({"label": f"{LOOP_LABEL[key]}, sampled at {1.0 / d.T:g} Hz", "w": ws, "a": 1.0 / sS,
-                        "b": 1.0 / sT, "alpha": (ws[ka], 1.0 / sS[ka]), "beta": (ws[kb], 1.0 / sT[kb])})
+        for key, loop in (("state_feedback", sampled["sf"]), ("output_feedback", sampled["of"])):
+            marked.append((key, loop, gm.singular_value_margins(loop), f"sampled at {1.0 / loop.dt:g} Hz"))
+    for key, loop, mg, how in marked:
+        w = gm.grid(loop)
+        sS, sT = gm.sigma_max_S_T(loop.freq(w))
+        out.append({"label": f"{LOOP_LABEL[key]}, {how}", "w": w, "a": 1.0 / sS, "b": 1.0 / sT,
+                    "alpha": (mg["w_alpha_rad_s"], mg["alpha"]), "beta": (mg["w_beta_rad_s"], mg["beta"])})
     return out
 
 

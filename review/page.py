@@ -170,7 +170,7 @@ def sampled_loops(design: dict, name: str) -> dict:
     ax = design["axes"][name]
     rho = float(np.max(np.abs(np.linalg.eigvals(discretize.closed_loop_discrete(d)))))
     sf = discretize.sampled_state_feedback_loop(np.array(ax["A"]), np.array(ax["B"]), np.array(ax["Kx"]), d.T)
-    return {"d": d, "sf": sf, "rho": rho, "stable": rho < 1.0}
+    return {"d": d, "sf": sf, "of": discretize.loop_at_input(d), "rho": rho, "stable": rho < 1.0}
 
 
 def _axis(design: dict, name: str, outdir: Path) -> dict:
@@ -193,8 +193,8 @@ def _axis(design: dict, name: str, outdir: Path) -> dict:
     curves = figures.sigma_curves(ax, sampled if ok_sampled else None)
     nyq = math.pi * float(design["rate_hz"]) if ok_sampled else None
     cap = ("Singular values behind the margins at the plant input: alpha = min sigma(I + L), beta = min sigma(I + "
-           "L^-1), marked where they occur (continuous: the design object's; sampled: the minimum of the plotted "
-           "curve, on codegen's grid up to 0.9 of Nyquist).")
+           "L^-1), marked where they occur (continuous: the design object's; sampled: found on the sampled loop, up "
+           "to the Nyquist frequency, by the margin function codegen's sampled margins come from).")
     if ok_sampled and not sampled["stable"]:
         cap += (f" The sampled closed loop is UNSTABLE (spectral radius {sampled['rho']:.4g}): its curves are not "
                 "margins.")

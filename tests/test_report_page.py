@@ -321,35 +321,34 @@ def test_the_same_inputs_give_the_same_bytes(failing, tmp_path):
 def test_singular_value_curves_match_python_control_frequency_responses(passing):
     import control
 
-    from generator.codegen import discretize
+    from generator.margins import sv_margins_from_peaks
     from review import figures, page
 
     design = passing["design"]
     ax = design["axes"]["lateral"]
     sampled = page.sampled_loops(design, "lateral")
     curves = figures.sigma_curves(ax, sampled)
-    loops = figures.loops(ax)
-    d = sampled["d"]
-    systems = [control.ss(lp.A, lp.B, lp.C, 0) for lp in loops.values()]
-    systems += [control.ss(*sampled["sf"], d.T), control.ss(*discretize.loop_at_input(d), d.T)]
-    for c, sys_ in zip(curves, systems):
-        idx = np.linspace(0, c["w"].size - 1, 25).astype(int)
-        for k in idx:
-            Lw = np.atleast_2d(sys_(np.exp(1j * c["w"][k] * d.T)) if sys_.isdtime() else sys_(1j * c["w"][k]))
+    loops = list(figures.loops(ax).values()) + [sampled["sf"], sampled["of"]]
+    assert len(curves) == len(loops) == 4
+    for c, lp in zip(curves, loops):
+        sys_ = control.ss(lp.A, lp.B, lp.C, 0) if lp.dt is None else control.ss(lp.A, lp.B, lp.C, 0, lp.dt)
+        for k in np.linspace(0, c["w"].size - 1, 25).astype(int):
+            w = c["w"][k]
+            Lw = np.atleast_2d(sys_(1j * w) if lp.dt is None else sys_(np.exp(1j * w * lp.dt)))
             I = np.eye(Lw.shape[0])
             assert c["a"][k] == pytest.approx(np.linalg.svd(I + Lw, compute_uv=False)[-1], rel=1e-7)
             assert c["b"][k] == pytest.approx(np.linalg.svd(I + np.linalg.inv(Lw), compute_uv=False)[-1], rel=1e-6)
-    # the continuous curve's minimum is the design object's alpha; the sampled one gives codegen's margins
-    of = curves[1]
-    assert of["alpha"][1] == ax["margins"]["output_feedback"]["alpha"]
-    assert float(np.min(of["a"])) >= of["alpha"][1] * (1 - 1e-9)
-    from generator.margins import sv_margins_from_peaks
-
+        # no point of a curve lies below the alpha and beta marked on it
+        assert float(np.min(c["a"])) >= c["alpha"][1] * (1 - 1e-9)
+        assert float(np.min(c["b"])) >= c["beta"][1] * (1 - 1e-9)
+    assert curves[1]["alpha"][1] == ax["margins"]["output_feedback"]["alpha"]
+    # the sampled output-feedback marks give codegen's sampled margins (manifest.json)
     ofs = curves[3]
-    mg = sv_margins_from_peaks(1.0 / float(np.min(ofs["a"])), 1.0 / float(np.min(ofs["b"])))
+    mg = sv_margins_from_peaks(1.0 / ofs["alpha"][1], 1.0 / ofs["beta"][1])
     disc = json.loads((passing["gen"] / "manifest.json").read_text())["axes"]["lateral"]["discrete_closed_loop"]
-    assert mg["phase_margin_deg"] == pytest.approx(disc["margins"]["discrete"]["singular_value"]["phase_margin_deg"],
-                                                   rel=1e-12)
+    sv = disc["margins"]["discrete"]["singular_value"]
+    assert mg["phase_margin_deg"] == pytest.approx(sv["phase_margin_deg"], rel=1e-12)
+    assert mg["gain_margin_db"] == pytest.approx(sv["gain_margin_db"], rel=1e-12)
 
 
 # -- bad input -----------------------------------------------------------------------------------------------
