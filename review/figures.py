@@ -171,9 +171,9 @@ def bode_plot(name: str, ax: dict):
     classical margins marked at their crossover frequencies."""
     plt = _plt()
     fig, (am, ap) = plt.subplots(2, 1, figsize=(7.5, 6.2), layout="constrained", sharex=True)
-    w = gm.grid()
     k = 0
     for key, loop in loops(ax).items():
+        w = gm.grid(loop)
         chans = ax["margins"]["classical" if key == "state_feedback" else "classical_output_feedback"]["channels"]
         for i, ch in enumerate(_channel_names(ax)):
             st = STYLES[k % len(STYLES)]
@@ -205,10 +205,10 @@ def bode_plot(name: str, ax: dict):
 def nichols_plot(name: str, ax: dict):
     plt = _plt()
     fig, a = plt.subplots(figsize=(7.5, 5.0), layout="constrained")
-    w = gm.grid()
     k = 0
     crit = set()
     for key, loop in loops(ax).items():
+        w = gm.grid(loop)
         chans = ax["margins"]["classical" if key == "state_feedback" else "classical_output_feedback"]["channels"]
         for i, ch in enumerate(_channel_names(ax)):
             st = STYLES[k % len(STYLES)]
