@@ -12,6 +12,7 @@ from __future__ import annotations
 import base64
 import html
 import math
+import mimetypes
 import re
 from dataclasses import dataclass
 from pathlib import Path
@@ -46,8 +47,10 @@ def _gm(pair, src: str | None, spec: str = "+.2f") -> list[dict]:
     return [num(lo, src and f"{src}.0", spec, "-inf"), num(hi, src and f"{src}.1", spec, "+inf")]
 
 
-def png_data_uri(path: Path) -> str:
-    return "data:image/png;base64," + base64.b64encode(path.read_bytes()).decode("ascii")
+def data_uri(path: Path) -> str:
+    """The file inlined as a data: URI (the page loads nothing beside itself)."""
+    mime = mimetypes.guess_type(path.name)[0] or "application/octet-stream"
+    return f"data:{mime};base64," + base64.b64encode(path.read_bytes()).decode("ascii")
 
 
 def markdown_html(path: Path) -> str:
@@ -61,9 +64,9 @@ def markdown_html(path: Path) -> str:
         f = path.parent / src
         if re.match(r"^[a-z]+:", src) or not f.is_file():
             return f'<span class="missing">[image {html.escape(src)} not found beside {html.escape(path.name)}]</span>'
-        return f'{m.group(1)}"{png_data_uri(f)}"'
+        return f'<img{m.group(1)}src="{data_uri(f)}"{m.group(3)}>'
 
-    body = re.sub(r'(<img\b[^>]*?\bsrc=)"([^"]*)"', inline, body)
+    body = re.sub(r'<img\b([^>]*?)\bsrc="([^"]*)"([^>]*)>', inline, body)
     # links to other files of the build would leave the page: keep their text, drop the target
     return re.sub(r'<a\b[^>]*href="(?!#)[^"]*"[^>]*>(.*?)</a>', r"\1", body, flags=re.S)
 
@@ -385,7 +388,7 @@ def _sil(sil: inputs.Sil) -> dict:
         runs.append({"name": r.name, "scenario": r.metrics.get("scenario", r.name), "cells": cells, "brief": brief,
                      "lost": bool(r.metrics.get("diverged")), "reason": r.run.get("reason", ""),
                      "mode": r.run.get("mode", ""), "numeric": r.run.get("numeric", ""),
-                     "png": png_data_uri(r.png) if r.png else None})
+                     "png": data_uri(r.png) if r.png else None})
     return {"folder": sil.folder, "labels": [METRIC_LABELS.get(k, k) for k in keys], "runs": runs,
             "faults": markdown_html(sil.faults_md) if sil.faults_md else None}
 
@@ -413,7 +416,7 @@ def _campaign(c: inputs.CampaignResult) -> dict:
                 "both": num(paired["lost_by_both"], f"campaign:{tag}:paired.lost_by_both"),
                 "neither": num(paired["kept_by_both"], f"campaign:{tag}:paired.kept_by_both")},
             "dispersions": sorted((k, str(v)) for k, v in (s.get("dispersions") or {}).items()),
-            "maps": [{"name": p.name, "png": png_data_uri(p)} for p in c.maps]}
+            "maps": [{"name": p.name, "png": data_uri(p)} for p in c.maps]}
 
 
 def open_warnings(design: dict, axes: list[dict], fcs: list[dict]) -> list[str]:

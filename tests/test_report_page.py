@@ -71,7 +71,7 @@ def _verify_folder(d: Path) -> Path:
     fig.savefig(d / "drift.png", dpi=50)
     plt.close(fig)
     (d / "static.md").write_text("# Static analysis\n\n| tool | findings |\n|---|---|\n| cppcheck | 3 |\n\n"
-                                 "![drift](drift.png)\n\nLog: [cppcheck.log](cppcheck.log)\n")
+                                 "![drift](drift.png)\n\n![gone](gone.png)\n\nLog: [cppcheck.log](cppcheck.log)\n")
     (d / "fuzz" / "replay.md").write_text("# Fuzz replay\n\nno crash\n")
     return d
 
@@ -210,6 +210,8 @@ def test_verification_reports_are_rendered_with_their_images_inline(passing, pas
     widths = page.eval_on_selector_all("div.md img", "ims => ims.map(i => [i.naturalWidth, i.naturalHeight])")
     assert widths == [[png.shape[1], png.shape[0]]]
     assert page.eval_on_selector_all("div.md a[href]", "as => as.length") == 0
+    # an image the report does not have beside it is named, and nothing of its tag is left over
+    assert "[image gone.png not found beside static.md]" in text and "alt=" not in text
 
 
 # -- numbers -------------------------------------------------------------------------------------------------
