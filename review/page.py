@@ -149,7 +149,7 @@ def _channel_rows(ax_name: str, ax: dict) -> list[dict]:
         for i, sig in enumerate(ax["signals"]["inputs"]):
             ch = ax["margins"][key]["channels"][str(i)]
             src = f"design::axes.{ax_name}.margins.{key}.channels.{i}"
-            pc = ch["python_control"]
+            pc = ch.get("python_control") or {"gain_margin_db": None, "phase_margin_deg": None}
             rows.append({"label": f"{sig['name']} loop, {label}",
                          "cells": _gm(ch["gain_margin_db"], f"{src}.gain_margin_db")
                          + [num(ch["phase_margin_deg"], f"{src}.phase_margin_deg", ".2f", "inf"),

@@ -222,6 +222,8 @@ def test_table_numbers_equal_the_design_json(passing, pass_page):
     bad = [(s, t, _at(design, s[8:])) for s, t in cells if not _agrees(t, _at(design, s[8:]))]
     assert bad == []
     shown = {s[8:] for s, _ in cells}
+    # every check has the pass criterion the generator states for it
+    assert "criterion not documented" not in pass_page["page"].inner_text("body")
     for name, ax in design["axes"].items():
         for check in ax["checks"]:
             assert f"axes.{name}.checks.{check}.value" in shown
