@@ -22,7 +22,8 @@ from generator import margins as gm
 
 #: Line styles per series, so that a grey-scale print still tells the curves apart.
 STYLES = ({"color": "#1f4e9a", "ls": "-"}, {"color": "#b2182b", "ls": "--"}, {"color": "#1a7837", "ls": "-."},
-          {"color": "#6a3d9a", "ls": ":"}, {"color": "#e08214", "ls": (0, (5, 1, 1, 1))})
+          {"color": "#6a3d9a", "ls": ":"}, {"color": "#e08214", "ls": (0, (5, 1, 1, 1))},
+          {"color": "#000000", "ls": (0, (1, 1))})
 DPI_PNG = 150
 
 
@@ -111,7 +112,9 @@ def pole_map(name: str, ax: dict):
 def _mark(a, x, y, text, color, k: int = 0):
     """A marked point with its label; ``k`` (the series index) staggers labels of neighbouring points."""
     a.plot([x], [y], "o", ms=5, mfc="none", mec=color, mew=1.2, zorder=4)
-    a.annotate(text, (x, y), textcoords="offset points", xytext=(6, 5 + 12 * k), fontsize=7.5, color=color)
+    right = (k // 3) % 2 == 0          # three heights on the right, then three on the left
+    a.annotate(text, (x, y), textcoords="offset points", xytext=(6 if right else -6, 5 + 11 * (k % 3)),
+               ha="left" if right else "right", fontsize=7.5, color=color)
 
 
 def _phase_deg(Lw: np.ndarray) -> np.ndarray:
@@ -166,70 +169,78 @@ def _channel_names(ax: dict) -> list[str]:
     return [s["name"] for s in ax["signals"]["inputs"]]
 
 
-def bode_plot(name: str, ax: dict):
-    """Each loop at a time (the other inputs' loops closed), both continuous loops; the design object's
-    classical margins marked at their crossover frequencies."""
-    plt = _plt()
-    fig, (am, ap) = plt.subplots(2, 1, figsize=(7.5, 6.2), layout="constrained", sharex=True)
-    k = 0
-    for key, loop in loops(ax).items():
+CLASSICAL = {"state_feedback": "classical", "output_feedback": "classical_output_feedback"}
+
+
+def classical_series(ax: dict, sampled: dict | None = None) -> list[tuple[str, gm.Loop, np.ndarray, dict]]:
+    """Each loop at a time to draw: (label, the SISO loop, its frequency grid, its classical margins).
+
+    The continuous loops carry the design object's margins; the sampled output-feedback loop (the flight code
+    on the sampled plant, when ``sampled`` is given) those generator.margins.classical_margins finds on it, the
+    function codegen's sampled margins come from."""
+    sets = [(key, loop, ax["margins"][CLASSICAL[key]]["channels"], "") for key, loop in loops(ax).items()]
+    if sampled:
+        of = sampled["of"]
+        sets.append(("output_feedback", of, gm.classical_margins(of)["channels"], f", sampled at {1.0 / of.dt:g} Hz"))
+    out = []
+    for key, loop, chans, how in sets:
         w = gm.grid(loop)
-        chans = ax["margins"]["classical" if key == "state_feedback" else "classical_output_feedback"]["channels"]
         for i, ch in enumerate(_channel_names(ax)):
-            st = STYLES[k % len(STYLES)]
-            k += 1
-            li = gm.loop_at_a_time(loop, i)
-            Lw = li.freq(w)[:, 0, 0]
-            mag = 20.0 * np.log10(np.abs(Lw))
-            ph = _phase_deg(Lw)
-            label = f"{ch} loop, {LOOP_LABEL[key]}"
-            am.semilogx(w, mag, color=st["color"], ls=st["ls"], lw=1.1, label=label)
-            ap.semilogx(w, ph, color=st["color"], ls=st["ls"], lw=1.1, label=label)
-            mg = chans[str(i)]
-            wgc = mg.get("w_gain_crossover_rad_s")
-            if wgc and mg["phase_margin_deg"] is not None:
-                _mark(ap, wgc, float(np.interp(math.log10(wgc), np.log10(w), ph)),
-                      f"PM {mg['phase_margin_deg']:.1f} deg", st["color"], k)
-            for wpc, g in zip(mg["w_phase_crossover_rad_s"], mg["gain_margin_db"]):
-                if wpc and g is not None:
-                    _mark(am, wpc, -g, f"GM {g:+.1f} dB", st["color"], k)
+            out.append((f"{ch} loop, {LOOP_LABEL[key]}{how}", gm.loop_at_a_time(loop, i), w, chans[str(i)]))
+    return out
+
+
+def bode_plot(name: str, ax: dict, sampled: dict | None = None):
+    """Each loop at a time (the other inputs' loops closed): both continuous loops and, given ``sampled``, the
+    flight code's sampled loop; the classical margins marked at their crossover frequencies."""
+    plt = _plt()
+    fig, (am, ap) = plt.subplots(2, 1, figsize=(7.5, 6.6), layout="constrained", sharex=True)
+    for k, (label, li, w, mg) in enumerate(classical_series(ax, sampled), start=1):
+        st = STYLES[(k - 1) % len(STYLES)]
+        Lw = li.freq(w)[:, 0, 0]
+        ph = _phase_deg(Lw)
+        am.semilogx(w, 20.0 * np.log10(np.abs(Lw)), color=st["color"], ls=st["ls"], lw=1.1, label=label)
+        ap.semilogx(w, ph, color=st["color"], ls=st["ls"], lw=1.1, label=label)
+        wgc = mg.get("w_gain_crossover_rad_s")
+        if wgc and mg["phase_margin_deg"] is not None:
+            _mark(ap, wgc, float(np.interp(math.log10(wgc), np.log10(w), ph)),
+                  f"PM {mg['phase_margin_deg']:.1f} deg", st["color"], k)
+        for wpc, g in zip(mg["w_phase_crossover_rad_s"], mg["gain_margin_db"]):
+            if wpc and g is not None:
+                _mark(am, wpc, -g, f"GM {g:+.1f} dB", st["color"], k)
     am.axhline(0.0, color="k", lw=0.7)
+    for a in (am, ap):
+        a.margins(y=0.2)               # room above the curves for the margins' labels
     am.set_ylabel("|L(jw)|, dB")
     ap.set_ylabel("phase of L(jw), deg (unwrapped)")
     ap.set_xlabel("frequency w, rad/s")
-    am.set_title(f"{name}: loop at a time, Bode (margins of the design object marked)")
+    am.set_title(f"{name}: loop at a time, Bode (classical margins marked)")
     fig.legend(*am.get_legend_handles_labels(), loc="outside lower center", ncols=2)
     return fig
 
 
-def nichols_plot(name: str, ax: dict):
+def nichols_plot(name: str, ax: dict, sampled: dict | None = None):
     plt = _plt()
-    fig, a = plt.subplots(figsize=(7.5, 5.0), layout="constrained")
-    k = 0
+    fig, a = plt.subplots(figsize=(7.5, 5.4), layout="constrained")
     crit = set()
-    for key, loop in loops(ax).items():
-        w = gm.grid(loop)
-        chans = ax["margins"]["classical" if key == "state_feedback" else "classical_output_feedback"]["channels"]
-        for i, ch in enumerate(_channel_names(ax)):
-            st = STYLES[k % len(STYLES)]
-            k += 1
-            Lw = gm.loop_at_a_time(loop, i).freq(w)[:, 0, 0]
-            mag = 20.0 * np.log10(np.abs(Lw))
-            ph = _phase_deg(Lw)
-            mg = chans[str(i)]
-            wgc = mg.get("w_gain_crossover_rad_s")
-            # shift by whole turns so that the gain crossover lies in [-360, 0) deg, where -180 is critical
-            ref = float(np.interp(math.log10(wgc), np.log10(w), ph)) if wgc else float(ph[0])
-            ph = ph - 360.0 * (math.floor(ref / 360.0) + 1)
-            a.plot(ph, mag, color=st["color"], ls=st["ls"], lw=1.1, label=f"{ch} loop, {LOOP_LABEL[key]}")
-            if wgc and mg["phase_margin_deg"] is not None:
-                _mark(a, float(np.interp(math.log10(wgc), np.log10(w), ph)), 0.0,
-                      f"PM {mg['phase_margin_deg']:.1f} deg", st["color"], k)
-            for wpc, g in zip(mg["w_phase_crossover_rad_s"], mg["gain_margin_db"]):
-                if wpc and g is not None:
-                    p = float(np.interp(math.log10(wpc), np.log10(w), ph))
-                    _mark(a, p, -g, f"GM {g:+.1f} dB", st["color"], k)
-                    crit.add(round((p + 180.0) / 360.0) * 360.0 - 180.0)
+    for k, (label, li, w, mg) in enumerate(classical_series(ax, sampled), start=1):
+        st = STYLES[(k - 1) % len(STYLES)]
+        Lw = li.freq(w)[:, 0, 0]
+        mag = 20.0 * np.log10(np.abs(Lw))
+        ph = _phase_deg(Lw)
+        wgc = mg.get("w_gain_crossover_rad_s")
+        # shift by whole turns so that the gain crossover lies in [-360, 0) deg, where -180 is critical
+        ref = float(np.interp(math.log10(wgc), np.log10(w), ph)) if wgc else float(ph[0])
+        ph = ph - 360.0 * (math.floor(ref / 360.0) + 1)
+        a.plot(ph, mag, color=st["color"], ls=st["ls"], lw=1.1, label=label)
+        if wgc and mg["phase_margin_deg"] is not None:
+            _mark(a, float(np.interp(math.log10(wgc), np.log10(w), ph)), 0.0,
+                  f"PM {mg['phase_margin_deg']:.1f} deg", st["color"], k)
+        for wpc, g in zip(mg["w_phase_crossover_rad_s"], mg["gain_margin_db"]):
+            if wpc and g is not None:
+                p = float(np.interp(math.log10(wpc), np.log10(w), ph))
+                _mark(a, p, -g, f"GM {g:+.1f} dB", st["color"], k)
+                crit.add(round((p + 180.0) / 360.0) * 360.0 - 180.0)
     crit.add(-180.0)
     for c in sorted(crit):
         a.plot([c], [0.0], "k+", ms=10, mew=1.5)

@@ -205,11 +205,16 @@ def _axis(design: dict, name: str, outdir: Path) -> dict:
         cap += f" No sampled curves: {sampled['error']}"
     figs.append(Figure(f"{name}_sigma", cap, figures.export(figures.sigma_plot(name, curves, nyq), f"{name}_sigma",
                                                             outdir)))
-    figs.append(Figure(f"{name}_bode", "Each input loop broken with the others closed, continuous state-feedback and "
-                       "output-feedback loops; the design object's classical margins marked at their crossovers.",
-                       figures.export(figures.bode_plot(name, ax), f"{name}_bode", outdir)))
-    figs.append(Figure(f"{name}_nichols", "The same loops in the Nichols plane; GM and PM of the design object marked.",
-                       figures.export(figures.nichols_plot(name, ax), f"{name}_nichols", outdir)))
+    sampled_ok = sampled if ok_sampled and sampled["stable"] else None
+    how = ("continuous state-feedback and output-feedback loops with the design object's classical margins, and "
+           "the flight code's sampled loop (up to Nyquist) with the margins found on it" if sampled_ok else
+           "continuous state-feedback and output-feedback loops with the design object's classical margins "
+           "(no sampled loop: " + (sampled.get("error") or "unstable at the design rate") + ")")
+    figs.append(Figure(f"{name}_bode", f"Each input loop broken with the others closed: {how}; the margins marked "
+                       "at their crossovers.",
+                       figures.export(figures.bode_plot(name, ax, sampled_ok), f"{name}_bode", outdir)))
+    figs.append(Figure(f"{name}_nichols", "The same loops in the Nichols plane, the same margins marked.",
+                       figures.export(figures.nichols_plot(name, ax, sampled_ok), f"{name}_nichols", outdir)))
     P, Kx, U, X = (np.array(ax[k]) for k in ("P", "Kx", "U", "X"))
     tun = ax["tuning"]
     src = f"design::axes.{name}"

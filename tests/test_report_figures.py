@@ -70,3 +70,19 @@ def test_sigma_curves_reach_the_design_alpha_and_beta_and_no_lower(drawn, ghv_de
             assert float(np.min(c["b"])) >= mg["beta"] * (1 - 1e-9)
             # the grid minimum is within the refinement the margins did between grid points
             assert float(np.min(c["b"])) == pytest.approx(mg["beta"], rel=1e-3)
+
+
+def test_the_sampled_loops_drawn_carry_codegen_s_sampled_margins(ghv_design):
+    from generator.codegen import discretize
+
+    sampled = page.sampled_loops(ghv_design, "longitudinal")
+    assert sampled["stable"]
+    series = figures.classical_series(ghv_design["axes"]["longitudinal"], sampled)
+    drawn = [mg for label, _, _, mg in series if "sampled" in label]
+    assert len(drawn) == len(ghv_design["axes"]["longitudinal"]["signals"]["inputs"])
+    codegen = discretize.check_closed_loop(sampled["d"]).margins["discrete"]["classical"]
+    assert min(mg["phase_margin_deg"] for mg in drawn) == codegen["phase_margin_deg"]
+    assert min(mg["gain_margin_db"][1] for mg in drawn) == codegen["gain_margin_db"][1]
+    # the sampled loop's frequencies end at Nyquist
+    w = [w for label, _, w, _ in series if "sampled" in label][0]
+    assert w[-1] == pytest.approx(math.pi * ghv_design["rate_hz"])
