@@ -78,18 +78,26 @@ def output_feedback_loop(A: np.ndarray, B: np.ndarray, C: np.ndarray, Kx: np.nda
     return Loop(AL, BL, CL)
 
 
-def _grid(loop: Loop) -> np.ndarray:
+def grid(loop: Loop) -> np.ndarray:
     """W_MIN to W_MAX for a continuous loop; W_MIN to the Nyquist frequency pi / dt for a sampled one."""
     w_max = W_MAX if loop.dt is None else math.pi / loop.dt
     return np.logspace(math.log10(W_MIN), math.log10(w_max), N_GRID)
 
 
-def _sigma_max_S_T(loop: Loop, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    Lw = loop.freq(w)
-    S = np.linalg.inv(np.eye(loop.m)[None] + Lw)
+def sigma_max_S_T(Lw: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """sigma_max of S = (I + L)^-1 and of T = L S at each frequency of a response L, array (len(w), m, m).
+
+    Their reciprocals are the curves behind the singular-value margins: sigma_min(I + L) = 1 / sigma_max(S) and
+    sigma_min(I + L^-1) = 1 / sigma_max(T) (L is never inverted).
+    """
+    S = np.linalg.inv(np.eye(Lw.shape[1])[None] + Lw)
     smax_S = np.linalg.svd(S, compute_uv=False)[:, 0]
     smax_T = np.linalg.svd(Lw @ S, compute_uv=False)[:, 0]
     return smax_S, smax_T
+
+
+def _sigma_max_S_T(loop: Loop, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    return sigma_max_S_T(loop.freq(w))
 
 
 def _refine_max(f, w: np.ndarray, vals: np.ndarray) -> tuple[float, float]:
@@ -115,7 +123,7 @@ def singular_value_margins(loop: Loop) -> dict:
     dict with gain_margin_db [lo, hi] (None for an infinite bound), phase_margin_deg, alpha, beta and the
     frequencies (rad/s) at which they occur.
     """
-    w = _grid(loop)
+    w = grid(loop)
     sS, sT = _sigma_max_S_T(loop, w)
     fS = lambda x: _sigma_max_S_T(loop, np.array([x]))[0][0]
     fT = lambda x: _sigma_max_S_T(loop, np.array([x]))[1][0]
@@ -140,7 +148,7 @@ def sv_margins_from_peaks(max_sigma_S: float, max_sigma_T: float) -> dict:
     return {"gain_margin_db": [db(lo), db(hi)], "phase_margin_deg": math.degrees(pm), "alpha": alpha, "beta": beta}
 
 
-def _loop_at_a_time(loop: Loop, i: int) -> Loop:
+def loop_at_a_time(loop: Loop, i: int) -> Loop:
     """Loop i broken, the others closed: A_i = A_L - B_L S_o C_L (S_o selects the other channels)."""
     S_o = np.eye(loop.m)
     S_o[i, i] = 0.0
@@ -152,7 +160,7 @@ def _siso_margins(loop: Loop) -> dict:
     """Classical SISO margins from the frequency response: GM interval (phase crossovers), PM (gain crossovers).
     Computed from the frequency response, not from python-control's polynomial roots, which are unreliable for
     sampled loops with poles near z = 0."""
-    w = _grid(loop)
+    w = grid(loop)
     Lw = loop.freq(w)[:, 0, 0]
     ph = np.unwrap(np.angle(Lw))
     mag = np.abs(Lw)
@@ -216,7 +224,7 @@ def classical_margins(loop: Loop) -> dict:
     worst_lo, worst_hi, worst_pm = -math.inf, math.inf, math.inf
     max_dgm, max_dpm = 0.0, 0.0
     for i in range(loop.m):
-        li = _loop_at_a_time(loop, i)
+        li = loop_at_a_time(loop, i)
         mine = _siso_margins(li)
         if loop.dt is None:
             pc = _python_control_margins(li)

@@ -219,6 +219,15 @@ def loop_at_input(d: DiscreteAxis) -> Loop:
     return Loop(A, B, Cl, dt=d.T)
 
 
+def sampled_state_feedback_loop(A: np.ndarray, B: np.ndarray, Kx: np.ndarray, T: float) -> Loop:
+    """The LQR loop sampled: the augmented plant (A, B) by ZOH with u[k] = Kx^T x[k], broken at the plant input
+    (L = -Kx^T (zI - Phi)^-1 Gamma, the convention of generator.margins.state_feedback_loop). The flight code runs
+    the output-feedback loop (loop_at_input); this one separates what sampling costs from what the observer
+    costs."""
+    Phi, Gam = zoh(A, B, T)
+    return Loop(Phi, Gam, -Kx.T, dt=T)
+
+
 def margins(d: DiscreteAxis) -> dict:
     """Margins at the plant input: the design's continuous output-feedback compensator (from the design
     object, never recomputed here) against the discrete flight code on the sampled plant, by the same
