@@ -102,12 +102,33 @@ class Vehicle:
     rate_hz: float
     axes: dict[str, Axis] = field(default_factory=dict)
     canonical: dict[str, Any] = field(default_factory=dict)
+    plant: dict[str, Any] = field(default_factory=dict)   # [plant]: the nonlinear plant the SIL rebuilds
 
     @property
     def sha256(self) -> str:
         """SHA-256 of the canonical design (sorted-key JSON of the validated model), not of the file bytes."""
         text = json.dumps(self.canonical, sort_keys=True, separators=(",", ":"))
         return hashlib.sha256(text.encode()).hexdigest()
+
+
+PERIOD_US_MAX = 2**32 - 1      # the flight code's period is a uint32_t count of microseconds (<prefix>_PERIOD_us)
+
+
+def period_us(rate_hz: float) -> int:
+    """The flight code's sample period in whole microseconds, for a rate that :func:`load` has accepted."""
+    return round(1e6 / rate_hz)
+
+
+def _check_period_us(r: "_Reader", rate_hz: float) -> None:
+    """The generated code counts time in whole microseconds: 1e6 / rate_hz must be an integer (to rounding)."""
+    period = 1e6 / rate_hz
+    whole = round(period)
+    if not 1 <= whole <= PERIOD_US_MAX:
+        raise r.error("rate_hz", f"{rate_hz:g} Hz is a period of {period:.6g} us, outside 1 us to {PERIOD_US_MAX} us")
+    if abs(period - whole) > 1e-9 * period:
+        lo, hi = math.floor(period), math.ceil(period)
+        raise r.error("rate_hz", f"{rate_hz:.10g} Hz is a period of {period:.10g} us, not a whole number of "
+                                 f"microseconds (nearest: {1e6 / hi:.10g} Hz = {hi} us, {1e6 / lo:.10g} Hz = {lo} us)")
 
 
 class _Reader:
@@ -354,6 +375,30 @@ def _reference(r: _Reader) -> dict:
     return out
 
 
+#: The optional [plant] table: which nonlinear plant the file was linearised from, so that the SIL can rebuild it.
+PLANT_FDMS = ("ghv", "jsbsim")
+PLANT_STRINGS = ("fdm", "aircraft", "aircraft_dir")
+PLANT_NUMBERS = ("gamma_deg", "fallback_limit_deg", "fallback_rate_deg_s", "rate_hz")
+
+
+def _plant(r: _Reader) -> dict[str, Any]:
+    if not r.table:
+        return {}
+    out: dict[str, Any] = {"fdm": r.string("fdm")}
+    if out["fdm"] not in PLANT_FDMS:
+        raise r.error("fdm", f"expected one of {', '.join(PLANT_FDMS)}, got {out['fdm']!r}")
+    for key in PLANT_STRINGS[1:]:
+        if key in r.table:
+            out[key] = r.string(key)
+    if out["fdm"] == "jsbsim" and "aircraft" not in out:
+        raise r.error("aircraft", "required with fdm = \"jsbsim\"")
+    for key in PLANT_NUMBERS:
+        if key in r.table:
+            out[key] = r.number(key)
+    r.finish()
+    return out
+
+
 def load(path: str | Path) -> Vehicle:
     """Load and validate a design file.
 
@@ -385,9 +430,17 @@ def load(path: str | Path) -> Vehicle:
     description = r.string("description", default=vehicle)
     cond_r = r.sub("condition", optional=True)
     condition = {k: cond_r.number(k) for k in sorted(cond_r.table)}
+    plant = _plant(r.sub("plant", optional=True))
     fc = r.sub("flight_code")
     rate_hz = fc.number("rate_hz", positive=True)
+    _check_period_us(fc, rate_hz)
     fc.finish()
+    if "rate_hz" in plant:
+        # the SIL's lockstep steps the plant a whole number of its own steps per flight-code period
+        ratio = plant["rate_hz"] / rate_hz
+        if not (plant["rate_hz"] > 0 and ratio >= 1 and abs(ratio - round(ratio)) <= 1e-9 * ratio):
+            raise DesignFileError(f"{r.src}: plant.rate_hz: {plant['rate_hz']:g} Hz is not a whole multiple of "
+                                  f"flight_code.rate_hz {rate_hz:g} Hz")
     axes_r = r.sub("axes")
     if not axes_r.table:
         raise axes_r.error(None, "no axes defined")
@@ -407,5 +460,7 @@ def load(path: str | Path) -> Vehicle:
     r.finish()
     canonical = {"schema": SCHEMA_VERSION, "vehicle": vehicle, "description": description,
                  "condition": condition, "flight_code": {"rate_hz": rate_hz}, "axes": canon_axes}
+    if plant:
+        canonical["plant"] = plant
     return Vehicle(path=src, vehicle=vehicle, description=description, condition=condition, rate_hz=rate_hz,
-                   axes=axes, canonical=canonical)
+                   axes=axes, canonical=canonical, plant=plant)

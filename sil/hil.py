@@ -59,7 +59,9 @@ def _can_lsb() -> dict[str, float]:
 
 
 class SeparateProcess:
-    def __init__(self, build: Build, hil_tlog: Path, dialect, quantise_like_can: bool = False):
+    def __init__(self, build: Build, hil_tlog: Path, dialect, quantise_like_can: bool = False,
+                 outside_gcs: tuple[str, int] | None = None):
+        self.outside_gcs = outside_gcs   # ground link 1 of the FCU executable (--gcs-out)
         self.build = build
         self.lsb = _can_lsb() if quantise_like_can else None
         self.d = dialect
@@ -95,6 +97,8 @@ class SeparateProcess:
                "--y-trim", lst(float(y_trim.get(s, 0.0)) for s in SIGNALS), "--limit", lst(self.limits),
                "--phi-cmd", repr(float(phi_cmd_rad)), "--q-cmd", repr(float(q_cmd_rad_s)),
                "--adapt", "1" if adapt else "0"]
+        if self.outside_gcs is not None:
+            cmd += ["--gcs-out", str(int(self.outside_gcs[1]))]
         self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         ready, _, _ = select.select([self.proc.stdout], [], [], WAIT_S)
         line = self.proc.stdout.readline().split() if ready else []
@@ -113,7 +117,11 @@ class SeparateProcess:
 
     def _send(self, t_us: int, *msgs) -> None:
         """Send messages in one datagram (MAVLink over UDP allows several), each logged on its own."""
-        bufs = [m.pack(self.mav) for m in msgs]
+        mav = self.mav
+        bufs = []
+        for m in msgs:   # ground.pack's sequence step, inline: this runs twice a tick
+            bufs.append(m.pack(mav))
+            mav.seq = (mav.seq + 1) & 0xFF
         self.sock.send(b"".join(bufs))
         stamp = _stamp(t_us)
         self._tlog.write(stamp + stamp.join(bufs))   # each message after its stamp
@@ -137,7 +145,7 @@ class SeparateProcess:
                 if kind == want and (check is None or check(m)):
                     return m
 
-    def exchange(self, k: int, t_s: float, t_us: int, s: dict, x) -> list[float]:
+    def exchange(self, k: int, t_s: float, t_us: int, s: dict, truth) -> list[float]:
         self._t_last = t_us
         if self.lsb is not None:
             s = dict(s)
@@ -149,7 +157,8 @@ class SeparateProcess:
         st.time_usec, st.attitude_quaternion = t_us, _quat(s["phi"], s["theta"], s["psi"])
         st.rollspeed, st.pitchspeed, st.yawspeed = p, q, r
         st.alt = round(s["altitude"] * FT * 1000.0)
-        st.vx, st.vy, st.vz = _i16(x[3] * FT * 100.0), _i16(x[4] * FT * 100.0), _i16(x[5] * FT * 100.0)  # cm/s
+        vu, vv, vw = truth.velocity_body_ft_s
+        st.vx, st.vy, st.vz = _i16(vu * FT * 100.0), _i16(vv * FT * 100.0), _i16(vw * FT * 100.0)  # cm/s
         st.ind_airspeed = st.true_airspeed = tas
         st.xacc, st.yacc, st.zacc = (_i16(ax * FT / G0 * 1000.0), _i16(ay * FT / G0 * 1000.0),  # milli-g
                                      _i16(az * FT / G0 * 1000.0))
@@ -172,6 +181,7 @@ class SeparateProcess:
         return {
             "can_frames_sent": 0, "can_frames_rejected": 0,
             "fcu_steps": st.steps, "fcu_stale": st.stale, "fcu_gcs_rx": st.gcs_rx, "fcu_gcs_tx": st.gcs_tx,
+            "fcu_gcs_bad_setpoint": st.gcs_bad_setpoint, "fcu_gcs_bad_command": st.gcs_bad_command,
             "fcu_faults_lon": st.faults_lon, "fcu_faults_lat": st.faults_lat,
             "hil_sent": self.sent, "hil_received": self.received,
             "fcu_hil_rx": st.hil_rx, "fcu_hil_tx": st.hil_tx,

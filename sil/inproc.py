@@ -1,7 +1,8 @@
 """In-process mode: the FCU as a shared library (cffi), CAN frames on python-can's virtual bus.
 
 Nodes on the bus: the sensor node, one servo node per surface, the FCU node, and a bus monitor that writes
-the CAN log (BLF, through can.Logger). The ground link is real UDP on 127.0.0.1 (sil/ground.py).
+the CAN log (BLF, through can.Logger). The ground links are real UDP on 127.0.0.1 (sil/ground.py): link 0 to
+the SIL's ground station, link 1 to an outside one when ``outside_gcs`` is given.
 """
 
 from __future__ import annotations
@@ -18,7 +19,8 @@ _run_ids = itertools.count()
 
 
 class InProcess:
-    def __init__(self, build: Build, can_log: Path, tick_us: int, initial_cmd_deg):
+    def __init__(self, build: Build, can_log: Path, tick_us: int, initial_cmd_deg,
+                 outside_gcs: tuple[str, int] | None = None):
         self.can_log = Path(can_log)
         self.fcu = Fcu(build.lib)
         db = load_dbc()
@@ -29,11 +31,15 @@ class InProcess:
         self.node = FcuNode(self.fcu, channel)
         self.port = FcuGroundPort(self.fcu)
         self.gcs_addr = self.port.addr
-        self._limits = None
+        self.outside = None if outside_gcs is None else FcuGroundPort(self.fcu, link=1, peer=outside_gcs)
+        self.limits_deg: list[float] = []
 
     def start(self, u_trim_deg, y_trim, limits_deg, phi_cmd_rad, q_cmd_rad_s, adapt) -> None:
         self.fcu.init(u_trim_deg, y_trim, limits_deg, phi_cmd_rad, q_cmd_rad_s, adapt)
-        self._limits = [float(v) for v in limits_deg]
+        if self.outside is not None:
+            self.fcu.gcs_link_enable(1)
+            self.outside.flush()
+        self.limits_deg = [float(v) for v in limits_deg]
 
     def set_ground(self, addr) -> None:
         self.port.peer = addr
@@ -41,14 +47,36 @@ class InProcess:
     def pump_ground(self, timeout_s: float = 0.0) -> None:
         self.port.pump(timeout_s)
 
-    def exchange(self, k: int, t_s: float, t_us: int, sample: dict, x) -> list[float]:
-        for i, servo in enumerate(self.servos):
-            pos, rate = float(x[12 + i]), float(x[15 + i])
-            servo.feedback(k, t_s, pos, rate, abs(pos) >= self._limits[i] - 1e-9)
+    def exchange(self, k: int, t_s: float, t_us: int, sample: dict, truth) -> list[float]:
+        """One tick: servo feedback and the sample set on the bus, the FCU's step, its commands delivered."""
+        self.servo_feedback(k, t_s, truth)
         self.sensor.publish(k, t_s, t_us, sample)
         if self.node.poll(t_s, t_us) != 1:
             raise LinkError(f"t = {t_s:.4f} s: the FCU did not step exactly once on the sample set")
         return self.deliver()
+
+    def servo_feedback(self, k: int, t_s: float, truth) -> None:
+        """Each servo reports the surface's true position and rate (sil.plant.interface.Truth)."""
+        for i, servo in enumerate(self.servos):
+            pos, rate = truth.surface_deg[i], truth.surface_rate_deg_s[i]
+            servo.feedback(k, t_s, pos, rate, abs(pos) >= self.limits_deg[i] - 1e-9)
+
+    def send_sensor_frame(self, frame_id: int, data: bytes, t_s: float) -> None:
+        """A frame put on the bus as the sensor node would (a fault injector's own frames)."""
+        import can
+
+        self.sensor.bus.send(can.Message(timestamp=t_s, arbitration_id=frame_id, data=bytes(data),
+                                         is_extended_id=False))
+
+    def step_sample(self, sample_us: int, signals, t_s: float) -> None:
+        """Hand the FCU a sample directly on its sample path (fcu_step_sample, as a HIL_SENSOR carries one:
+        floats, so NaN and Inf can be), and put its commands on the bus."""
+        import can
+
+        self.fcu.step_sample(sample_us, signals)
+        for fid, data in self.fcu.can_tx():
+            self.node.bus.send(can.Message(timestamp=t_s, arbitration_id=fid, data=data, is_extended_id=False))
+            self.node.counts.sent += 1
 
     def deliver(self) -> list[float]:
         """After the FCU's turn: servos take their command frames, the ground link and the bus log catch up;
@@ -56,6 +84,8 @@ class InProcess:
         for servo in self.servos:
             servo.poll()
         self.port.pump()
+        if self.outside is not None:
+            self.outside.pump()
         self.monitor.poll()
         return [servo.command_deg for servo in self.servos]
 
@@ -85,6 +115,10 @@ class InProcess:
             "fcu_gcs_dropped": c["gcs_dropped"],
             "fcu_faults_lon": c["faults_lon"],
             "fcu_faults_lat": c["faults_lat"],
+            "fcu_gcs_bad_setpoint": c["gcs_bad_setpoint"],
+            "fcu_gcs_bad_command": c["gcs_bad_command"],
+            "fcu_gcs_out_rx": c["gcs_out_rx"],
+            "fcu_gcs_out_tx": c["gcs_out_tx"],
             "hil_sent": 0,
             "hil_received": 0,
         }
@@ -97,3 +131,5 @@ class InProcess:
         for node in (self.sensor, self.node, *self.servos):
             node.bus.shutdown()
         self.port.close()
+        if self.outside is not None:
+            self.outside.close()

@@ -105,3 +105,43 @@ def test_cli_error_is_one_line_without_traceback_as_a_process(tmp_path):
     assert p.returncode == 2
     assert "Traceback" not in p.stderr
     assert len(p.stderr.strip().splitlines()) == 1
+
+
+@pytest.mark.parametrize("rate", ["333.3", "0.0001", "2e6", "401.0"])
+def test_rate_that_is_not_a_whole_number_of_microseconds_is_refused_at_load(tmp_path, capsys, rate):
+    f = _override(tmp_path, f"[flight_code]\nrate_hz = {rate}\n")
+    err = _refused(capsys, f)
+    assert f"{f}: flight_code.rate_hz: " in err and " us" in err
+
+
+def test_rate_of_a_whole_microsecond_period_is_accepted_with_that_period(tmp_path):
+    from fractions import Fraction
+
+    from generator import model
+
+    for period in (2500, 3000, 1000, 7):
+        rate = 1e6 / period            # 333.3333333333333 Hz for 3000 us: as a user would write it
+        f = _override(tmp_path, f"[flight_code]\nrate_hz = {rate!r}\n")
+        v = model.load(str(f))
+        assert model.period_us(v.rate_hz) == period
+        assert abs(Fraction(10**6) / Fraction(v.rate_hz) - period) < Fraction(1, 10**6)
+
+
+def test_a_plant_rate_that_is_not_a_whole_multiple_of_the_flight_code_rate_is_refused(tmp_path):
+    """The SIL steps the plant a whole number of its own steps per period: 1000 Hz under 400 Hz is refused at
+    load, in one line naming the key."""
+    from generator import model
+    from generator.errors import DesignFileError
+
+    root = ROOT
+    p = tmp_path / "f16_1000.toml"
+    p.write_text(f'extends = "{root / "vehicles" / "f16_m06_15kft.toml"}"\n[plant]\nrate_hz = 1000.0\n')
+    with pytest.raises(DesignFileError, match=r"plant\.rate_hz: 1000 Hz is not a whole multiple of "
+                                              r"flight_code\.rate_hz 400 Hz"):
+        model.load(p)
+    ok = tmp_path / "f16_800.toml"
+    ok.write_text(f'extends = "{root / "vehicles" / "f16_m06_15kft.toml"}"\n[plant]\nrate_hz = 800.0\n')
+    assert model.load(ok).plant["rate_hz"] == 800.0
+    proc = subprocess.run([sys.executable, "-m", "generator.cli", "design", str(p), "--quiet"],
+                          capture_output=True, text=True, cwd=root)
+    assert proc.returncode == 2 and proc.stderr.count("\n") == 1 and "Traceback" not in proc.stderr

@@ -8,7 +8,8 @@ A plant is one vehicle with its state. The flight core
 - reads ``sensors()`` (true values of ``sensors.CHANNELS``; sensor errors are the core's ``SensorModel``),
   and ``truth()`` (attitude, rates, incidence and the surfaces, for metrics, the envelope and servo feedback);
 - steps it with the flight code's surface commands (deg, order ``SURFACES``) held over a whole number of the
-  plant's own integration steps (``step``), which raises ``VehicleLost`` when the state leaves the model.
+  plant's own integration steps (``step``), which raises ``VehicleLost`` when the state leaves the model;
+- and, for the design side, linearises it about the trim into the design file's axes (``linearize``).
 
 The uncertainty knobs a plant supports are named in ``knobs``; a scenario or campaign that sets another one is
 refused with the knob's name rather than silently flown nominal.
@@ -41,15 +42,18 @@ class Truth:
     beta: float
     surface_deg: tuple[float, float, float]          # positions, order SURFACES
     surface_rate_deg_s: tuple[float, float, float]
+    velocity_body_ft_s: tuple[float, float, float]   # u, v, w (body axes)
     finite: bool                                     # every state variable finite
 
 
 @dataclass(frozen=True)
 class Trim:
-    """What the core needs of a trim: the surface commands that hold it (deg, order SURFACES), a one-line
-    description for the logs (with the residual, and whether it is a frozen-point trim)."""
+    """What the core needs of a trim: the surface commands that hold it (deg, order SURFACES), the angle of
+    attack (rad: campaigns measure alpha's excursion from it), a one-line description for the logs (with the
+    residual, and whether it is a frozen-point trim)."""
 
     commands_deg: tuple[float, float, float]
+    alpha_rad: float
     summary: str
 
 
@@ -71,3 +75,7 @@ class FlightPlant(Protocol):
     def sensors(self) -> dict[str, float]: ...
 
     def truth(self) -> Truth: ...
+
+    def linearize(self) -> dict:
+        """The design axes' (A_p, B_p) about the last trim: {"longitudinal": ((alpha, q) x (elevator)),
+        "lateral": ((beta, p, r, phi) x (aileron, rudder))}, rad, rad/s, B per deg of surface."""
