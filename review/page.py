@@ -357,10 +357,12 @@ METRIC_LABELS = {"diverged": "lost", "t_end_s": "flown, s", "phi_rmse_deg": "phi
                  "mavlink_msgs": "MAVLink messages", "wall_s": "wall time, s", "realtime_factor": "x real time"}
 
 
-#: What the summary says of each run, beside kept or lost.
-SUMMARY_METRICS = (("t_end_s", "flown", "s"), ("phi_overshoot_pct", "phi overshoot", "%"),
-                   ("settle_time_s", "settle", "s"), ("max_surface_deg", "peak surface", "deg"),
-                   ("theta_norm_end", "||Theta|| end", ""))
+#: What the summary says of each run, beside kept or lost: the flight time, the tracking of each command the
+#: run's schedule stepped (run.json "commanded"; roll alone for a run.json without it), the peaks.
+SUMMARY_METRICS = (("t_end_s", "flown", "s"),)
+SUMMARY_TRACKING = {"phi": (("phi_overshoot_pct", "phi overshoot", "%"), ("settle_time_s", "phi settle", "s")),
+                    "q": (("q_overshoot_pct", "q overshoot", "%"), ("q_settle_time_s", "q settle", "s"))}
+SUMMARY_PEAKS = (("max_surface_deg", "peak surface", "deg"), ("theta_norm_end", "||Theta|| end", ""))
 
 
 def _short(v, unit: str) -> str:
@@ -389,7 +391,11 @@ def _sil(sil: inputs.Sil) -> dict:
             cells.append(num(v, f"metrics:{r.name}:{key}", spec, never) if key in r.metrics
                          else {"text": "-", "src": None})
         m = r.metrics
-        brief = ", ".join(f"{label} {_short(m[k], unit)}" for k, label, unit in SUMMARY_METRICS if k in m)
+        said = list(SUMMARY_METRICS)
+        for cmd in r.run.get("commanded", ["phi"]):
+            said += SUMMARY_TRACKING.get(cmd, ())
+        said += SUMMARY_PEAKS
+        brief = ", ".join(f"{label} {_short(m[k], unit)}" for k, label, unit in said if k in m)
         runs.append({"name": r.name, "scenario": r.metrics.get("scenario", r.name), "cells": cells, "brief": brief,
                      "lost": bool(r.metrics.get("diverged")), "reason": r.run.get("reason", ""),
                      "mode": r.run.get("mode", ""), "numeric": r.run.get("numeric", ""),

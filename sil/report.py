@@ -139,8 +139,10 @@ def write(result, out_dir: Path | None = None) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     m = metrics(result)
     (out / "metrics.json").write_text(json.dumps({k: _json_safe(v) for k, v in m.items()}, indent=2) + "\n")
+    sc = result.scenario
+    commanded = [name for name, field, *_ in TRACKED if any(getattr(sp, field) != 0.0 for sp in sc.setpoints)]
     extra = {"mode": result.mode, "numeric": result.numeric, "reason": result.reason, "counts": result.counts,
-             "files": result.files}
+             "files": result.files, "plant": result.plant, "trim": result.trim, "commanded": commanded}
     (out / "run.json").write_text(json.dumps(extra, indent=2, sort_keys=True) + "\n")
     plot(result, out / "response.png")
     return m
