@@ -177,7 +177,7 @@ static const uint8_t gcs_chan[FCU_GCS_LINKS] = { (uint8_t)MAVLINK_COMM_0, (uint8
  * the channel of each link they go to (gcs_queue_on). */
 #define PACK_CHAN ((uint8_t)MAVLINK_COMM_3)
 
-static const char *const par_names[FCU_N_PARAMS - 16] = {
+static const char *const par_names[FCU_N_PARAMS - PAR_RATE] = {
     "FCU_RATE_HZ", "FCU_NUMERIC", "FCU_ABI", "SURF_LIM_ELEV", "SURF_LIM_AIL", "SURF_LIM_RUD",
     "TRIM_ELEV", "TRIM_AIL", "TRIM_RUD", "CMD_PHI_MIN", "CMD_PHI_MAX", "CMD_Q_MIN", "CMD_Q_MAX"
 };
@@ -187,7 +187,7 @@ static void param_get(uint32_t i, char id[16], float *value, uint8_t *type)
 {
     memset(id, 0, 16u);
     *type = (uint8_t)MAV_PARAM_TYPE_REAL32;
-    if (i < 16u) {
+    if (i < (uint32_t)PAR_RATE) {   /* PAR_SHA0 .. */
         static const char hex[] = "0123456789ABCDEF";
         memcpy(id, "DSGN_SHA256_", 12u);
         id[12] = hex[(i >> 4) & 0xFu];
@@ -196,7 +196,7 @@ static void param_get(uint32_t i, char id[16], float *value, uint8_t *type)
         *type = (uint8_t)MAV_PARAM_TYPE_UINT16;
         return;
     }
-    const char *name = par_names[i - 16u];
+    const char *name = par_names[i - (uint32_t)PAR_RATE];
     memcpy(id, name, strlen(name));
     switch (i) {
     case PAR_RATE: *value = 1.0e6f / (float)fcu_axes_period_us; break;

@@ -240,7 +240,8 @@ void fcu_tick(uint64_t now_us);
 /* The HIL transport's counters (separate-process mode), reported in CRM_STATUS. */
 void fcu_hil_counted(uint32_t rx, uint32_t tx);
 
-/* Queue a CRM_STATUS on ground link 0 now (answer to a request; counts itself in gcs_tx). */
+/* Queue a CRM_STATUS and a SYS_STATUS on ground link 0 now (answer to a request; the CRM_STATUS's gcs_tx
+ * counts both). */
 void fcu_gcs_send_status(void);
 
 /* CRM_STATUS packed for the HIL link (MAVLink channel 1) into buf, as one datagram: returns its length, or
