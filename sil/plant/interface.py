@@ -18,7 +18,7 @@ refused with the knob's name rather than silently flown nominal.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Protocol, runtime_checkable
+from typing import NamedTuple, Protocol, runtime_checkable
 
 #: The surfaces the flight computer commands, in the order of every command vector (deg).
 SURFACES = ("elevator", "aileron", "rudder")
@@ -28,9 +28,9 @@ KNOBS = ("effectiveness", "effectiveness_elevator", "effectiveness_aileron", "ef
          "cg_shift_ft", "mass_scale", "cl_scale", "cl_scale_controls")
 
 
-@dataclass(frozen=True)
-class Truth:
-    """The true state the core reads each tick (rad, rad/s, deg, deg/s)."""
+class Truth(NamedTuple):
+    """The true state the core reads each tick (rad, rad/s, deg, deg/s). A NamedTuple: one is made every tick,
+    three times cheaper than a frozen dataclass."""
 
     phi: float
     theta: float
