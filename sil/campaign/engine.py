@@ -227,3 +227,14 @@ def fly_shipped(shipped: dict, campaign, indices: list[int]) -> list[dict]:
     root = materialise(shipped)
     camp = dataclasses.replace(campaign, scenario_path=str(root / shipped["scenario_name"]))
     return fly_batch(Flight(campaign=camp, gen=str(root / shipped["gen_name"])), indices)
+
+
+def dask_setup(worker) -> None:
+    """Warm a Dask worker started with ``--preload sil.campaign.engine`` before its first task: the modules a
+    task imports (scipy's root finder for the trims, cffi for the batch library) and the plant's compiled
+    kernel, so that the first campaign on a fresh cluster does not pay them inside its tasks."""
+    from sil.plant import kernel, trim  # noqa: F401
+
+    from . import cbatch, dispersions  # noqa: F401
+
+    kernel.load()
