@@ -69,9 +69,11 @@ def cluster(tmp_path_factory):
             d = outside / f"worker{i}"
             d.mkdir()
             locals_.append(d / "local")
+            # one worker as the README starts them (--preload: warmed by engine.dask_setup), one without
+            preload = ["--preload", "sil.campaign.engine"] if i == 0 else []
             procs.append(_dask(["worker", "--scheduler-file", str(sfile), "--nthreads", "1", "--no-nanny",
-                                "--no-dashboard", "--host", "127.0.0.1", "--local-directory", str(d / "local")],
-                               d, d / "worker.log"))
+                                "--no-dashboard", "--host", "127.0.0.1", "--local-directory", str(d / "local"),
+                                *preload], d, d / "worker.log"))
         from distributed import Client
 
         with Client(address, timeout=30) as c:
