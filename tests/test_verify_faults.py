@@ -127,3 +127,11 @@ def test_every_fault_scenario_short_run_passes_its_verdict(numeric):
     assert not failed, failed
     lost = {r.scenario.name for r, *_ in rows if r.diverged}
     assert lost == {"f16_elevator_stuck", "f17_aileron_stuck_hardover"}
+
+
+def test_the_fault_table_flies_the_readmes_19_ghv_scenarios_and_the_f16_one_with_its_own_design():
+    ghv = sorted(campaign.FAULT_DIR.glob("f*.toml"))
+    other = sorted(f for d in campaign.OTHER_FAULT_DIRS for f in d.glob("*.toml"))
+    assert len(ghv) == 19 and len(other) == 1
+    fs = faults.load(other[0])
+    assert fs.design.endswith("vehicles/f16_m06_15kft.toml") and fs.base.plant_model == "jsbsim"
