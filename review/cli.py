@@ -77,25 +77,9 @@ def run(args: argparse.Namespace) -> int:
     outdir = Path(args.output)
     outdir.mkdir(parents=True, exist_ok=True)
     notes: list[str] = []
-    sil = campaigns = verify = None
-    if args.sil is None:
-        notes.append("SIL: no folder given (--sil): no SIL results on this page")
-    elif not Path(args.sil).is_dir():
-        notes.append(f"SIL: folder {args.sil} does not exist: no SIL results on this page")
-    else:
-        sil = inputs.load_sil(Path(args.sil))
-    if args.campaign is None:
-        notes.append("campaign: no folder given (--campaign): no campaign results on this page")
-    elif not Path(args.campaign).is_dir():
-        notes.append(f"campaign: folder {args.campaign} does not exist: no campaign results on this page")
-    else:
-        campaigns = inputs.load_campaigns(Path(args.campaign))
-    if args.verify is None:
-        notes.append("verification: no folder given (--verify): no verification results on this page")
-    elif not Path(args.verify).is_dir():
-        notes.append(f"verification: folder {args.verify} does not exist: no verification results on this page")
-    else:
-        verify = inputs.load_verify(Path(args.verify))
+    sil, campaigns, verify = (_optional(arg, what, key, loader, notes) for arg, what, key, loader in (
+        (args.sil, "SIL", "--sil", inputs.load_sil), (args.campaign, "campaign", "--campaign", inputs.load_campaigns),
+        (args.verify, "verification", "--verify", inputs.load_verify)))
     fcs = _flight_code(design, args, sil, outdir, notes)
     given = page.Inputs(design_arg=args.design, sil=args.sil, campaign=args.campaign, verify=args.verify)
     pg = page.build(design, outdir, flight_code=fcs, sil=sil, campaigns=campaigns, verify=verify, given=given,
@@ -106,3 +90,16 @@ def run(args: argparse.Namespace) -> int:
     for n in notes:
         print(f"  note: {n}", file=sys.stderr)
     return 0 if pg.certificate_ok else 1
+
+
+def _optional(arg, what: str, option: str, loader, notes: list[str]):
+    """The results in folder ``arg`` read by ``loader``, or None with a note saying why the page has none."""
+    from pathlib import Path
+
+    if arg is None:
+        notes.append(f"{what}: no folder given ({option}): no {what} results on this page")
+        return None
+    if not Path(arg).is_dir():
+        notes.append(f"{what}: folder {arg} does not exist: no {what} results on this page")
+        return None
+    return loader(Path(arg))
