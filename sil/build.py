@@ -30,6 +30,10 @@ SIL = ROOT / "sil"
 DBC = SIL / "can" / "ghv.dbc"
 DIALECT = SIL / "mavlink" / "crmgen.xml"
 FCU_DIR = SIL / "fcu"
+# The FCU application, by job (sil/fcu/fcu_internal.h says which file does what); fcu_main.c is the HIL
+# process around it, linked into fcu_sil only.
+FCU_SOURCES = [FCU_DIR / f for f in ("fcu.c", "fcu_can.c", "fcu_gcs.c", "fcu_surface.c", "fcu_time.c")]
+FCU_HEADERS = [FCU_DIR / f for f in ("fcu.h", "fcu_internal.h", "fcu_axes.h")]
 RUNTIME = ROOT / "c_runtime"
 
 # Our C (the FCU layer, its adapter) and the generated controllers: the flags firmware would use. The codecs
@@ -85,7 +89,7 @@ def period_us(manifest: dict) -> int:
 
 
 def check_dbc(db) -> None:
-    """Every frame carries COUNTER in bits 48-51 and CHECKSUM in byte 7 (little endian), as fcu.c assumes."""
+    """Every frame carries COUNTER in bits 48-51 and CHECKSUM in byte 7 (little endian), as fcu_can.c assumes."""
     for msg in db.messages:
         sig = {s.name: s for s in msg.signals}
         where = f"{DBC.relative_to(ROOT)}: {msg.name}"
@@ -236,8 +240,8 @@ def build(gen: Path, out: Path, cc: str = "gcc", sanitize: bool = False) -> Buil
         raise BuildError(f"{gen}: no generated C files")
     # codegen copies c_runtime/ beside the generated modules: compile that copy, the one the code was made for
     runtime_c = [] if (gen / "crm_runtime.c").exists() else sorted(RUNTIME.glob("*.c"))
-    fcu_src = [FCU_DIR / "fcu.c", FCU_DIR / "fcu.h", FCU_DIR / "fcu_axes.h", FCU_DIR / "fcu_axes.c.j2",
-               FCU_DIR / "fcu_axes_common.j2", FCU_DIR / "fcu_main.c"]
+    fcu_src = [*FCU_SOURCES, *FCU_HEADERS, FCU_DIR / "fcu_axes.c.j2", FCU_DIR / "fcu_axes_common.j2",
+               FCU_DIR / "fcu_main.c"]
     inputs = [DBC, DIALECT, *fcu_src, *c_gen, *sorted(gen.glob("*.h")), gen / "manifest.json", *runtime_c]
     import cantools
     import pymavlink
@@ -275,8 +279,8 @@ def build(gen: Path, out: Path, cc: str = "gcc", sanitize: bool = False) -> Buil
     obj_dir = out / "obj"
     obj_dir.mkdir(exist_ok=True)
     objs = []
-    for src in [FCU_DIR / "fcu.c", out / "fcu_axes.c", *c_gen, *runtime_c, can_dir / "ghv.c",
-                FCU_DIR / "fcu_main.c"]:
+    for src in [*FCU_SOURCES, out / "fcu_axes.c", *c_gen, *runtime_c, can_dir / "ghv.c",
+                FCU_DIR / "fcu_main.c"]:   # fcu_main.c last: libfcu.so is every object but it
         obj = obj_dir / (src.stem + ".o")
         warn = CFLAGS_CODEC if src.parent == can_dir else CFLAGS_STRICT
         san = SANITIZE if sanitize else []

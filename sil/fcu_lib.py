@@ -49,7 +49,7 @@ typedef struct {
     float q_cmd_rad_s;
     uint8_t adapt;
     fcu_axes_telem_t axes;
-    fcu_counters_t c;
+    fcu_counters_t counters;
     uint32_t flags;
     uint64_t tick_us;
 } fcu_status_t;
@@ -153,5 +153,5 @@ class Fcu:
         return self._status
 
     def counters(self) -> dict[str, int]:
-        c = self.status().c
+        c = self.status().counters
         return {k: int(getattr(c, k)) for k, _ in _ffi.typeof("fcu_counters_t").fields}

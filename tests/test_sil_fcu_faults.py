@@ -227,7 +227,7 @@ def test_a_surface_off_its_command_for_three_feedback_samples_is_declared_and_cl
     bench.ground()
     bench.feedback("AIL", cmd + 10.0)                        # third outside in a row
     st = bench.fcu.status()
-    assert st.flags & FLAG_SURF_AIL and st.c.surf_fault_ail == 1
+    assert st.flags & FLAG_SURF_AIL and st.counters.surf_fault_ail == 1
     assert not st.flags & (FLAG_SURF_ELEV | FLAG_SURF_RUD)
     s = _statuses(bench.ground())
     assert s and s[-1].flags & FLAG_SURF_AIL and s[-1].surf_fault_ail == 1   # in telemetry at once

@@ -167,7 +167,7 @@ def build(design: Path = DESIGN, out: Path = FUZZ_OUT) -> list[Target]:
         (d / "fuzz_limits.h").write_text(render_fcu_limits(m))
         inc = ["-I", str(d), "-I", str(SRC), "-I", str(ROOT / "sil" / "fcu"), "-I", str(gen),
                "-I", str(sb.out / "can"), "-I", str(sb.out / "mavlink")]
-        fcu_src = [str(ROOT / "sil" / "fcu" / "fcu.c"), str(sb.out / "fcu_axes.c"), str(sb.out / "can" / "ghv.c"),
+        fcu_src = [*map(str, silbuild.FCU_SOURCES), str(sb.out / "fcu_axes.c"), str(sb.out / "can" / "ghv.c"),
                    *map(str, sorted(gen.glob("ghv_*.c"))), *runtime]
         for kind in ("can", "mavlink"):
             name = f"{kind}-{numeric}"

@@ -11,6 +11,7 @@
  * and the scheduler that owns time (in the SIL: the bus node or the HIL loop) calls fcu_tick(now) once per
  * tick, so a run is the same at any speed.
  * Faults are counted in fcu_counters_t, never printed; the faults present now are bits of fcu_status_t.flags.
+ * Counters saturate: one at UINT32_MAX stays there (a counter that wrapped to 0 would hide a fault).
  * Every counter and the flags go to the ground in CRM_STATUS.
  *
  * Faults the FCU detects, and what it does:
@@ -84,7 +85,7 @@
 #define FCU_SURF_FAULT_SAMPLES 3u
 #endif
 
-/* fcu_status_t.flags: faults declared now (the values of the dialect's CRM_STATUS_FLAGS, checked in fcu.c). */
+/* fcu_status_t.flags: faults declared now (the values of the dialect's CRM_STATUS_FLAGS, checked in fcu_gcs.c). */
 #define FCU_FLAG_SENSOR_LOST 0x01u
 #define FCU_FLAG_SURF_ELEV 0x02u      /* FCU_FLAG_SURF_ELEV << surface index */
 #define FCU_FLAG_SURF_AIL 0x04u
@@ -107,7 +108,7 @@
 /* Ground links: 0 the SIL's own ground station, 1 an outside one. */
 #define FCU_GCS_LINKS 2u
 
-/* HEARTBEAT custom_mode: the dialect's CRM_MODE (checked in fcu.c). */
+/* HEARTBEAT custom_mode: the dialect's CRM_MODE (checked in fcu_gcs.c). */
 #define FCU_MODE_BASELINE 100u
 #define FCU_MODE_ADAPTIVE 101u
 #define FCU_MODE_ADAPT_FROZEN 102u
@@ -178,7 +179,7 @@ typedef struct {
     float q_cmd_rad_s;
     uint8_t adapt;
     fcu_axes_telem_t axes;           /* theta norms, tracking errors, fault counts */
-    fcu_counters_t c;
+    fcu_counters_t counters;
     uint32_t flags;                  /* FCU_FLAG_*: faults declared now */
     uint64_t tick_us;                /* scheduler's time of the last fcu_tick (0 before the first) */
 } fcu_status_t;
@@ -239,6 +240,10 @@ void fcu_tick(uint64_t now_us);
 
 /* The HIL transport's counters (separate-process mode), reported in CRM_STATUS. */
 void fcu_hil_counted(uint32_t rx, uint32_t tx);
+
+/* The FCU's one way to count: *counter + n, saturating at UINT32_MAX. Every counter of fcu_counters_t is
+ * incremented or added to with it, and so are the scheduler's own (fcu_main.c's HIL counts). */
+void fcu_count_add(uint32_t *counter, uint64_t n);
 
 /* Queue a CRM_STATUS and a SYS_STATUS on ground link 0 now (answer to a request; the CRM_STATUS's gcs_tx
  * counts both). */

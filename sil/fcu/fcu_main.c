@@ -252,7 +252,7 @@ int main(int argc, char **argv)
             if (mavlink_parse_char(MAVLINK_COMM_1, buf[i], &hil.msg, &hil.status) == 0u) {
                 continue;
             }
-            hil_rx++;
+            fcu_count_add(&hil_rx, 1u);
             mavlink_message_t out;
             uint8_t tx[MAVLINK_MAX_PACKET_LEN];
             switch (hil.msg.msgid) {
@@ -289,18 +289,20 @@ int main(int argc, char **argv)
                     (uint8_t)(MAV_MODE_FLAG_SAFETY_ARMED | MAV_MODE_FLAG_HIL_ENABLED),
                     (uint64_t)HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP);
                 link_send(&hil, tx, mavlink_msg_to_send_buffer(tx, &out));
-                hil_tx++;
+                fcu_count_add(&hil_tx, 1u);
                 break;
             }
             case MAVLINK_MSG_ID_COMMAND_LONG: {
                 mavlink_command_long_t c;
                 mavlink_msg_command_long_decode(&hil.msg, &c);
                 if ((c.command == MAV_CMD_REQUEST_MESSAGE) && ((int)c.param1 == MAVLINK_MSG_ID_CRM_STATUS)) {
-                    fcu_hil_counted(hil_rx, hil_tx + 1u);
+                    uint32_t hil_tx_next = hil_tx;   /* with the CRM_STATUS answered now */
+                    fcu_count_add(&hil_tx_next, 1u);
+                    fcu_hil_counted(hil_rx, hil_tx_next);
                     fcu_gcs_send_status();
                     flush_gcs(&gcs);
                     link_send(&hil, tx, fcu_hil_status(tx, sizeof tx));
-                    hil_tx++;
+                    fcu_count_add(&hil_tx, 1u);
                 }
                 break;
             }

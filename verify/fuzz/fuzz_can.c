@@ -1,4 +1,4 @@
-/* libFuzzer harness: the FCU's CAN receive path (sil/fcu/fcu.c: frame validation by identifier, length,
+/* libFuzzer harness: the FCU's CAN receive path (sil/fcu/fcu_can.c: frame validation by identifier, length,
  * CRC-8 and rolling counter, then the cantools-generated decoders of sil/can/ghv.dbc), and the steps it
  * triggers. The input is a sequence of 11-byte records: a selector, a length, 8 data bytes and a flag.
  * The selector picks one of the DBC's identifiers (or, above 0xE0, an arbitrary 11-bit one); flag bit 0

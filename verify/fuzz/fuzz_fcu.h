@@ -32,7 +32,7 @@ static void fz_fcu_check(void)
         FZ_CHECK(st.u_cmd_deg[i] >= fz_surf_lo[i] && st.u_cmd_deg[i] <= fz_surf_hi[i],
                  "surface %u command %g outside its limits", i, (double)st.u_cmd_deg[i]);
     }
-    FZ_CHECK(st.c.can_rejected == st.c.can_bad_id + st.c.can_bad_len + st.c.can_bad_crc + st.c.can_repeated,
+    FZ_CHECK(st.counters.can_rejected == st.counters.can_bad_id + st.counters.can_bad_len + st.counters.can_bad_crc + st.counters.can_repeated,
              "rejection counters do not add up");
     fcu_can_frame_t f;
     while (fcu_can_tx(&f) != 0) {
