@@ -23,6 +23,7 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
+from generator import contract
 from generator.errors import CrmgenError
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -75,13 +76,18 @@ def run_tool(cmd: list[str], what: str, error: type[Exception] = BuildError) -> 
 
 
 def period_us(manifest: dict) -> int:
-    """The flight code's sample period in whole microseconds (the FCU's and the lockstep loop's time unit), from
-    the manifest's rate_hz; ValueError if the rate is not a whole number of microseconds."""
-    rate_hz = float(manifest["rate_hz"])
-    us = int(round(1e6 / rate_hz))
-    if abs(us * rate_hz - 1e6) > 1e-6:
-        raise ValueError(f"flight-code rate {rate_hz:g} Hz is not a whole number of microseconds")
-    return us
+    """The flight code's sample period in whole microseconds (the FCU's and the lockstep loop's time unit): the
+    manifest's period_us, which codegen wrote from a rate checked when the design file was read."""
+    return contract_of(manifest).period_us
+
+
+def contract_of(manifest: dict, where: str = "manifest.json", error: type[Exception] = BuildError) -> contract.Manifest:
+    """The checked view (generator/contract.py) of a manifest already loaded; ``error`` with its one-line
+    message if it is not a schema-2 manifest."""
+    try:
+        return contract.parse(manifest, where)
+    except contract.ManifestError as exc:
+        raise error(str(exc)) from None
 
 
 def check_dbc(db) -> None:
@@ -99,14 +105,12 @@ def check_dbc(db) -> None:
 
 
 def load_manifest(gen: Path, error: type[Exception] = BuildError) -> dict:
-    """The codegen manifest of the flight code in ``gen``; ``error`` if it is missing or not JSON."""
-    path = gen / "manifest.json"
+    """The codegen manifest of the flight code in ``gen``, checked by the one reader (generator/contract.py);
+    ``error`` if it is missing, not JSON or not a schema-2 manifest. Returned as the parsed JSON object."""
     try:
-        return json.loads(path.read_text())
-    except FileNotFoundError:
-        raise error(f"{path}: no codegen manifest; run `crmgen codegen DESIGN -o {gen}` first") from None
-    except json.JSONDecodeError as exc:
-        raise error(f"{path}: not JSON ({exc.msg}, line {exc.lineno})") from None
+        return contract.read(Path(gen) / "manifest.json").raw
+    except contract.ManifestError as exc:
+        raise error(str(exc)) from None
 
 
 def template_env(*folders: Path):
@@ -121,18 +125,10 @@ def template_env(*folders: Path):
 def axes_ir(manifest: dict, where: str) -> list[dict]:
     """The adapter's view of each axis: prefix, and the index into the FCU's signals/surfaces/commands."""
     out = []
-    axes = manifest.get("axes")
-    if not isinstance(axes, dict) or not axes:
-        raise BuildError(f"{where}: manifest has no axes")
-    for name in sorted(axes):
-        ax = axes[name]
-        sig = ax.get("signals", {})
-        try:
-            outs = [s["name"] for s in sig["y"]]
-            ins = [s["name"] for s in sig["u"]]
-            regs = [s["name"] for s in sig["z"]]
-        except (KeyError, TypeError):
-            raise BuildError(f"{where}: axes.{name}.signals needs the names of y, u and z") from None
+    m = contract_of(manifest, where)
+    for axis in m.axes:
+        name, ax, sig = axis.name, axis.raw, axis.signals
+        outs, ins, regs = axis.names("y"), axis.names("u"), axis.names("z")
         for label, names, known in (("y", outs, SIGNALS), ("u", ins, SURFACES),
                                     ("z", regs, COMMANDS)):
             for n in names:
@@ -140,7 +136,7 @@ def axes_ir(manifest: dict, where: str) -> list[dict]:
                     raise BuildError(f"{where}: axes.{name}.signals.{label}: {n!r} is not one the FCU provides "
                                      f"({', '.join(known)})")
         out.append({
-            "name": name, "prefix": ax["prefix"], "PREFIX": ax["prefix"].upper(),
+            "name": name, "role": axis.role, "prefix": ax["prefix"], "PREFIX": ax["prefix"].upper(),
             "y_sig": [SIGNALS.index(n) for n in outs],
             "u_surf": [SURFACES.index(n) for n in ins],
             "z_cmd": [COMMANDS.index(n) for n in regs],
@@ -155,24 +151,14 @@ def axes_ir(manifest: dict, where: str) -> list[dict]:
 
 def _render_axes(manifest: dict, where: str) -> str:
     env = template_env(FCU_DIR)
-    axes = axes_ir(manifest, where)
-    if manifest.get("numeric") == "fixed":
-        for ax in axes:
-            if not isinstance(ax["theta_frac"], int):
-                raise BuildError(f"{where}: axes.{ax['name']}.formats.theta[0].frac_bits missing (fixed back-end)")
+    axes = axes_ir(manifest, where)   # the contract checked formats.theta of a fixed build
     cmd_min, cmd_max = [0.0] * len(COMMANDS), [0.0] * len(COMMANDS)
     for ax in axes:
         for i, c in enumerate(ax["z_cmd"]):
             cmd_min[c], cmd_max[c] = float(ax["cmd_min"][i]), float(ax["cmd_max"][i])
-    roles = {"lon": -1, "lat": -1}
-    for i, ax in enumerate(axes):
-        if ax["name"].startswith("lon"):
-            roles["lon"] = i
-        elif ax["name"].startswith("lat"):
-            roles["lat"] = i
-    sha = str(manifest.get("design_sha256", ""))
-    if len(sha) != 64 or any(c not in "0123456789abcdef" for c in sha):
-        raise BuildError(f"{where}: design_sha256 must be 64 lower-case hex digits, got {sha!r}")
+    m = contract_of(manifest, where)
+    roles = {"lon": m.index("longitudinal"), "lat": m.index("lateral")}
+    sha = m.design_sha256
     return env.get_template("fcu_axes.c.j2").render(
         design_sha256=[", ".join(f"0x{sha[i + j:i + j + 2]}u" for j in range(0, 16, 2)) for i in range(0, 64, 16)],
         axes=axes, numeric=manifest.get("numeric", "float32"), cmd_min=cmd_min, cmd_max=cmd_max,

@@ -63,6 +63,7 @@ import numpy as np
 from generator import tomlio
 
 from .build import SIGNALS
+from . import build as silbuild
 from .flight import Hook
 from .plant.interface import SURFACES
 from .scenario import Scenario, ScenarioError
@@ -282,11 +283,10 @@ class FaultHook(Hook):
         self.stuck: dict[int, float] = {}
         self.dist_amp = float(fs.drift.get("disturbance_deg", 0.0))
         self.dist_period = float(fs.drift.get("disturbance_period_s", 7.0))
-        # the adapter's axis order: the manifest's axes sorted by name (sil/build.py)
-        axes = sorted(build.manifest["axes"])
-        self.n_axes = len(axes)
-        self.lon_i = next((i for i, a in enumerate(axes) if a.startswith("lon")), -1)
-        self.lat_i = next((i for i, a in enumerate(axes) if a.startswith("lat")), -1)
+        # the adapter's axis order is the manifest's (sil/build.py), the roles are the manifest's
+        m = silbuild.contract_of(build.manifest)
+        self.n_axes = len(m.axes)
+        self.lon_i, self.lat_i = m.index("longitudinal"), m.index("lateral")
         self._ucmd: list[float] = []
         self._theta: list[float] = []
         self._ctx = None

@@ -105,9 +105,8 @@ def test_build_refuses_a_manifest_whose_signals_the_fcu_cannot_feed(tmp_path):
 
     with pytest.raises(build.BuildError, match=r"manifest\.json: no codegen manifest; run `crmgen codegen"):
         build.build(tmp_path, tmp_path / "out")
-    manifest = {"axes": {"lateral": {"prefix": "x_lat", "signals": {
-        "y": [{"name": "p"}, {"name": "nz"}], "u": [{"name": "aileron"}], "z": [{"name": "phi", "cmd_min": -1,
-                                                                                 "cmd_max": 1}]}}}}
+    manifest = json.loads((ROOT / "tests" / "golden" / "float32" / "linearized" / "manifest.json").read_text())
+    manifest["axes"]["lateral"]["signals"]["y"][1]["name"] = "nz"
     (tmp_path / "manifest.json").write_text(json.dumps(manifest))
     with pytest.raises(build.BuildError) as exc:
         build.axes_ir(manifest, str(tmp_path / "manifest.json"))

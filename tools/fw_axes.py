@@ -3,30 +3,30 @@
 
     python3 tools/fw_axes.py build/fw/gen-float32/manifest.json build/fw/glue-float32/fw_axes.h
 
-The header lists the axes in the manifest's order (sorted by axis name) as an X-macro,
-``FW_AXES(X) X(ghv_lat, GHV_LAT) X(ghv_lon, GHV_LON)``, and the loop rate ``FW_RATE_HZ``. It is glue of the
+The header lists the axes in the manifest's order (its axis_order, the design file's) as an X-macro,
+``FW_AXES(X) X(ghv_lon, GHV_LON) X(ghv_lat, GHV_LAT)``, and the loop rate ``FW_RATE_HZ``. It is glue of the
 firmware build, derived only from the manifest; the generated files themselves are not touched.
 """
 
 from __future__ import annotations
 
-import json
 import sys
 from pathlib import Path
 
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+from generator import contract  # noqa: E402
 
-def axes_of(manifest: dict) -> list[tuple[str, str]]:
+
+def axes_of(manifest: dict, where: str = "manifest.json") -> list[tuple[str, str]]:
     """(axis name, prefix) in manifest order."""
-    return [(name, manifest["axes"][name]["prefix"]) for name in sorted(manifest["axes"])]
+    return [(a.name, a.prefix) for a in contract.parse(manifest, where).axes]
 
 
-def render(manifest: dict) -> str:
+def render(manifest: dict, where: str = "manifest.json") -> str:
     rate = float(manifest["rate_hz"])
     if rate != int(rate) or rate <= 0:
         raise ValueError(f"rate_hz {rate} is not a positive whole number of Hz: SysTick needs an integer rate")
-    axes = axes_of(manifest)
-    if not axes:
-        raise ValueError("manifest lists no axes")
+    axes = axes_of(manifest, where)
     items = " ".join(f"X({p}, {p.upper()})" for _, p in axes)
     includes = "\n".join(f'#include "{manifest["axes"][name]["header"]}"' for name, _ in axes)
     forced = " (FORCED: " + "; ".join(manifest.get("warnings", [])) + ")" if manifest.get("forced") else ""
@@ -48,10 +48,15 @@ def main(argv: list[str]) -> int:
     if len(argv) != 3:
         print("usage: fw_axes.py MANIFEST OUT_HEADER", file=sys.stderr)
         return 2
-    manifest = json.loads(Path(argv[1]).read_text())
+    try:
+        m = contract.read(argv[1])
+        text = render(m.raw, m.path)
+    except (contract.ManifestError, ValueError) as exc:
+        print(f"fw_axes.py: {exc}", file=sys.stderr)
+        return 2
     out = Path(argv[2])
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(render(manifest))
+    out.write_text(text)
     return 0
 
 

@@ -16,7 +16,6 @@ Needs ``make firmware`` first.
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import re
 import struct
@@ -30,6 +29,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+from generator import contract  # noqa: E402
 from generator.codegen import reference  # noqa: E402
 
 FW = ROOT / "build" / "fw"
@@ -124,10 +124,14 @@ def load_build(numeric: str, gen_dir: Path | None = None) -> Build:
     path = gen_dir / "manifest.json"
     if not path.exists():
         raise PilError(f"{path} not found: run make firmware")
-    manifest = json.loads(path.read_text())
+    try:
+        m = contract.read(path)
+    except contract.ManifestError as exc:
+        raise PilError(str(exc)) from None
+    manifest = m.raw
     axes = []
-    for name in sorted(manifest["axes"]):
-        ax = manifest["axes"][name]
+    for a in m.axes:
+        name, ax = a.name, a.raw
         d, s = ax["dims"], ax["signals"]
         fixed = manifest["numeric"] == "fixed"
         axes.append(Axis(
@@ -387,6 +391,23 @@ def compare(build: Build, host: Output, target: Output, run: TargetRun | None = 
                       insns=insns)
 
 
+def check_design_matches(design_file: Path, manifest: dict) -> None:
+    """PilError unless ``design_file`` is the design the firmware was generated from (the SHA-256 of its
+    canonical design equals the manifest's): the reference would otherwise model another controller than
+    the one on the target. A missing or invalid design file is a PilError too."""
+    from generator import model
+    from generator.errors import CrmgenError
+
+    try:
+        sha = model.load(design_file).sha256
+    except CrmgenError as exc:
+        raise PilError(str(exc)) from None
+    if sha != manifest["design_sha256"]:
+        raise PilError(f"{design_file}: design sha256 {sha[:12]}... differs from the "
+                       f"manifest's {manifest['design_sha256'][:12]}... (the file changed since codegen: rebuild "
+                       "the firmware with make firmware)")
+
+
 def reference_outputs(build: Build, trim: np.ndarray, frames: np.ndarray) -> np.ndarray:
     """u and status of every step from the generator's bit-exact Python model of the fixed-point step
     (generator.codegen.reference.FixedModel), for the same inputs: [n_ticks, sum(NU + 1)] uint32.
@@ -399,7 +420,9 @@ def reference_outputs(build: Build, trim: np.ndarray, frames: np.ndarray) -> np.
     from generator.codegen.source import load_design
 
     # The same path as generator.codegen.generate for the fixed back-end: discrete axis, then formats.
-    design = load_design(str(ROOT / build.manifest["design_file"]))
+    design_file = ROOT / build.manifest["design_file"]
+    check_design_matches(design_file, build.manifest)      # before the synthesis, which takes seconds
+    design = load_design(str(design_file))
     out = np.zeros((frames.shape[0], sum(ax.nu + 1 for ax in build.axes)), dtype=np.uint32)
     ti, col_in, col_out = 0, 0, 0
     for ax in build.axes:

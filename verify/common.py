@@ -5,11 +5,12 @@ from __future__ import annotations
 import contextlib
 import fcntl
 import hashlib
-import json
 import shutil
 import subprocess
 import sys
 from pathlib import Path
+
+from generator import contract
 
 ROOT = Path(__file__).resolve().parent.parent
 OUT = ROOT / "build" / "verify"
@@ -102,7 +103,13 @@ def _codegen(numeric: str, design: Path, out: Path) -> Path:
 
 
 def manifest(gen: Path) -> dict:
-    return json.loads((gen / "manifest.json").read_text())
+    """The codegen manifest of ``gen``, checked by the one reader (generator/contract.py), as parsed JSON."""
+    return contract.read(gen).raw
+
+
+def axis_names(gen: Path) -> list[str]:
+    """The axes of the code in ``gen`` in manifest order (the design file's)."""
+    return contract.read(gen).names
 
 
 def rel(p: Path | str) -> str:

@@ -47,7 +47,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .common import DESIGN, NUMERICS, OUT, VerifyError, c_num, codegen, manifest, need, rel
+from .common import DESIGN, NUMERICS, OUT, VerifyError, axis_names, c_num, codegen, manifest, need, rel
 
 MACHDEP = "x86_32"
 # "out.u - prev within one rate step" relates two values; Eva's interval domain (and its octagons, which do
@@ -371,10 +371,10 @@ def run(numerics=NUMERICS, design: Path = DESIGN, out: Path = OUT, any_state: bo
     results = []
     for numeric in numerics:
         gen = fixed_gen if numeric == "fixed" else codegen(numeric, design, out)
-        for axis in sorted(manifest(gen)["axes"]):
+        for axis in axis_names(gen):
             results.append(run_one(gen, numeric, axis, bounds_by_axis[axis], out / "eva" / numeric))
         if numeric == "fixed" and any_state:
-            for axis in sorted(manifest(gen)["axes"]):
+            for axis in axis_names(gen):
                 results.append(run_one(gen, numeric, axis, bounds_by_axis[axis], out / "eva" / "fixed-anystate",
                                        state="any"))
     return results

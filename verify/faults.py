@@ -23,7 +23,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .common import DESIGN, NUMERICS, OUT, ROOT, VerifyError, codegen, locked, manifest, rel
+from generator import contract
+
+from .common import DESIGN, NUMERICS, OUT, ROOT, VerifyError, codegen, locked, rel
 
 FAULT_DIR = ROOT / "scenarios" / "faults"
 #: Fault scenarios of other aircraft, each naming the design it flies (``design``): the F-16 of JSBSim.
@@ -42,11 +44,9 @@ def _build(numeric: str, design: Path, out: Path = OUT):
 def theta_bounds(design: Path = DESIGN, out: Path = OUT) -> dict[str, float]:
     """Projection bound of ||Theta||_F per axis role (lon, lat), from the fixed-point manifest's Theta format
     (generated into ``out``: a design other than the default uses a directory of its own, as _build does)."""
-    m = manifest(codegen("fixed", design, out))
-    out = {}
-    for name, ax in m["axes"].items():
-        out["lon" if name.startswith("lon") else "lat"] = float(ax["formats"]["theta"][0]["bound"])
-    return out
+    m = contract.read(codegen("fixed", design, out))
+    short = {"longitudinal": "lon", "lateral": "lat"}
+    return {short[a.role]: float(a.formats["theta"][0]["bound"]) for a in m.axes if a.role in short}
 
 
 def _deviation(r, ref) -> tuple[float, float]:

@@ -27,7 +27,8 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
-from .common import DESIGN, NUMERICS, OUT, ROOT, VerifyError, c_num, codegen, locked, manifest, need, rel
+from .common import (DESIGN, NUMERICS, OUT, ROOT, VerifyError, axis_names, c_num, codegen, locked, manifest, need,
+                     rel)
 
 SRC = ROOT / "verify" / "fuzz"
 CORPUS = SRC / "corpus"
@@ -175,7 +176,7 @@ def build(design: Path = DESIGN, out: Path = FUZZ_OUT) -> list[Target]:
             binary.parent.mkdir(parents=True, exist_ok=True)
             _clang([*CFLAGS, *SAN, *inc, str(SRC / f"fuzz_{kind}.c"), *fcu_src, "-lm", "-o", str(binary)], name)
             targets.append(Target(name, kind, numeric, binary))
-        for axis in sorted(m["axes"]):
+        for axis in axis_names(gen):
             targets.append(build_step(gen, axis, fixed_formats[axis], out))
     return targets
 

@@ -199,9 +199,9 @@ class Baseline:
 
 
 def _manifest(gen: Path) -> dict:
-    import json
+    from generator import contract
 
-    return json.loads((gen / "manifest.json").read_text())
+    return contract.read(gen).raw
 
 
 def check_back_to_back(base: Baseline, numeric: str, gen: Path) -> tuple[bool, str]:

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from .. import __version__
+from .. import __version__, contract
+from ..model import period_us
 from ..errors import CertificateError, CrmgenError
 from . import discretize, render
 from .ir import build_ir, step_matrices
@@ -90,12 +91,15 @@ def generate(design: dict, numeric: str = "float32", force: bool = False,
         "design_file": design["design_file"],
         "design_sha256": sha,
         "numeric": numeric,
+        "manifest_schema": contract.SCHEMA,
         "rate_hz": float(design["rate_hz"]),
+        "period_us": period_us(float(design["rate_hz"])),
         "condition": {k: float(v) for k, v in sorted(design.get("condition", {}).items())},
         **({"plant": dict(sorted(design["plant"].items()))} if design.get("plant") else {}),
         "runtime_abi": render.RUNTIME_ABI,
         "forced": bool(warnings),
         "warnings": warnings,
+        "axis_order": [r.name for r in results],   # the design file's order: JSON objects are written sorted
         "axes": {r.name: _manifest_axis(r) for r in results},
     }
     return Generated(files=files, manifest=manifest, axes=results, warnings=warnings)
@@ -104,6 +108,7 @@ def generate(design: dict, numeric: str = "float32", force: bool = False,
 def _manifest_axis(r: AxisResult) -> dict:
     ir = r.ir
     out = {
+        "role": contract.role_of(r.name),
         "prefix": r.prefix,
         "header": f"{r.prefix}.h",
         "source": f"{r.prefix}.c",

@@ -1,0 +1,174 @@
+"""The codegen manifest's one reader (generator/contract.py): axis order, roles, the period, and its errors;
+and that no consumer re-derives axis order or roles on its own."""
+
+import ast
+import copy
+import json
+import re
+from pathlib import Path
+
+import pytest
+
+from generator import contract, model
+
+ROOT = Path(__file__).resolve().parents[1]
+GOLDEN = ROOT / "tests" / "golden"
+TWO_AXES = GOLDEN / "fixed" / "linearized" / "manifest.json"
+
+
+def _two_axes() -> dict:
+    return json.loads(TWO_AXES.read_text())
+
+
+def _toml_axis_order(path: Path) -> list[str]:
+    """The [axes.NAME] tables of a design file in the order they are written (read as text: an independent
+    answer to the TOML parser's, which the generator uses)."""
+    names = []
+    for line in path.read_text().splitlines():
+        m = re.match(r"\[axes\.([A-Za-z_][A-Za-z0-9_]*)\]\s*$", line.strip())
+        if m and m.group(1) not in names:
+            names.append(m.group(1))
+    return names
+
+
+def test_reader_gives_axes_in_the_design_files_order_not_sorted_by_name():
+    m = contract.read(TWO_AXES)
+    assert m.names == ["longitudinal", "lateral"]          # sorted by name it would be lateral first
+    assert m.names == _toml_axis_order(ROOT / m.design_file)
+
+
+def test_reader_reports_each_axis_role_and_the_position_of_a_role():
+    m = contract.read(TWO_AXES)
+    assert [(a.name, a.role) for a in m.axes] == [("longitudinal", "longitudinal"), ("lateral", "lateral")]
+    assert (m.index("longitudinal"), m.index("lateral")) == (0, 1)
+    one = contract.read(GOLDEN / "float32" / "manifest.json")
+    assert one.index("longitudinal") == 0 and one.index("lateral") == -1
+
+
+def test_reader_gives_signal_names_units_and_fixed_point_formats_of_an_axis():
+    ax = contract.read(TWO_AXES).axis("longitudinal")
+    assert ax.names("u") == ["elevator"] and ax.names("z") == ["q"]
+    assert ax.signals["y"][0]["unit"] == "rad/s" and (ax.signals["u"][0]["min"], ax.signals["u"][0]["max"]) == \
+        (-30.0, 30.0)
+    assert isinstance(ax.formats["theta"][0]["frac_bits"], int)
+    assert (ax.prefix, ax.header, ax.source) == ("ghv_lon", "ghv_lon.h", "ghv_lon.c")
+
+
+def test_period_is_the_whole_microseconds_of_the_design_rate_and_the_sha_is_the_canonical_designs():
+    m = contract.read(TWO_AXES)
+    assert m.period_us * m.rate_hz == 1e6 and m.period_us == 2500
+    assert m.design_sha256 == model.load(ROOT / m.design_file).sha256
+    assert m.runtime_abi >= 1 and m.numeric == "fixed"
+
+
+def test_unknown_axis_is_a_one_line_error_naming_the_file():
+    m = contract.read(TWO_AXES)
+    with pytest.raises(contract.ManifestError, match=r"manifest\.json: axes: no axis 'roll'"):
+        m.axis("roll")
+
+
+def _error(data: dict) -> str:
+    with pytest.raises(contract.ManifestError) as exc:
+        contract.parse(data, "gen/manifest.json")
+    msg = str(exc.value)
+    assert "\n" not in msg
+    return msg
+
+
+def _with(change) -> dict:
+    d = copy.deepcopy(_two_axes())
+    change(d)
+    return d
+
+
+@pytest.mark.parametrize("change, message", [
+    (lambda d: d.pop("manifest_schema"), "gen/manifest.json: manifest_schema: None, this crmgen reads 2"),
+    (lambda d: d.update(manifest_schema=1), "gen/manifest.json: manifest_schema: 1, this crmgen reads 2"),
+    (lambda d: d.pop("axis_order"), "gen/manifest.json: axis_order: missing"),
+    (lambda d: d.update(axis_order=["lateral"]), "gen/manifest.json: axis_order: ['lateral'] does not list each"),
+    (lambda d: d.update(axis_order=["lateral", "lateral"]), "does not list each of axes"),
+    (lambda d: d.update(axis_order=[]), "gen/manifest.json: axis_order: no axes"),
+    (lambda d: d["axes"]["lateral"].pop("role"), "gen/manifest.json: axes.lateral.role: missing"),
+    (lambda d: d["axes"]["lateral"].update(role="yaw"), "axes.lateral.role: 'yaw' is not one of longitudinal"),
+    (lambda d: d["axes"]["lateral"].update(role="longitudinal"), "axes.lateral.role: two axes of role"),
+    (lambda d: d.update(period_us=2499), "gen/manifest.json: period_us: 2499 is not the period of rate_hz 400"),
+    (lambda d: d.update(period_us=2500.0), "gen/manifest.json: period_us: expected int, got 2500.0"),
+    (lambda d: d.update(rate_hz=True), "gen/manifest.json: rate_hz: expected int or float, got true"),
+    (lambda d: d.update(design_sha256="ABC"), "gen/manifest.json: design_sha256: must be 64 lower-case hex"),
+    (lambda d: d.update(numeric="double"), "gen/manifest.json: numeric: 'double' is not float32 or fixed"),
+    (lambda d: d["axes"]["longitudinal"]["signals"].pop("z"), "axes.longitudinal.signals.z: missing"),
+    (lambda d: d["axes"]["longitudinal"]["signals"]["y"][0].pop("name"), "axes.longitudinal.signals.y[0]: needs"),
+    (lambda d: d["axes"]["longitudinal"].pop("formats"), "axes.longitudinal.formats: missing"),
+    (lambda d: d["axes"]["lateral"]["formats"].pop("theta"), "axes.lateral.formats.theta[0].frac_bits: missing"),
+])
+def test_malformed_manifest_is_a_one_line_error_naming_file_and_key(change, message):
+    assert message in _error(_with(change))
+
+
+def test_missing_and_broken_files_are_one_line_errors(tmp_path):
+    with pytest.raises(contract.ManifestError, match=r"manifest\.json: no codegen manifest; run `crmgen codegen"):
+        contract.read(tmp_path)
+    (tmp_path / "manifest.json").write_text("{not json")
+    with pytest.raises(contract.ManifestError, match=r"manifest\.json: not JSON \(.*line 1\)"):
+        contract.read(tmp_path)
+
+
+def test_codegen_writes_the_axes_in_design_order_with_roles(tmp_path):
+    from codegen_harness import LINEARIZED, linearized_design
+    from generator.codegen.generate import generate
+    from generator.codegen.render import write_outputs
+
+    gen = generate(linearized_design(), numeric="float32")
+    write_outputs(tmp_path, gen.files, gen.manifest)
+    m = contract.read(tmp_path)
+    design = ROOT / LINEARIZED
+    assert m.names == _toml_axis_order(design)
+    assert [a.role for a in m.axes] == [contract.role_of(n) for n in m.names]
+    assert m.period_us == model.period_us(model.load(design).rate_hz)
+
+
+# -- architecture: nobody reads axis order or roles around the reader -------------------------------------------
+CONSUMERS = ("sil", "verify", "tools", "bench", "firmware", "review", "tests")
+
+
+def _consumer_files():
+    for top in CONSUMERS:
+        yield from sorted((ROOT / top).rglob("*.py"))
+
+
+def _mentions_axes(node: ast.AST) -> bool:
+    """Does the expression read axes: ``m["axes"]``, ``m.get("axes")``, ``x.axes`` or a name ``axes``?"""
+    for n in ast.walk(node):
+        if isinstance(n, ast.Subscript) and isinstance(n.slice, ast.Constant) and n.slice.value == "axes":
+            return True
+        if isinstance(n, ast.Call) and isinstance(n.func, ast.Attribute) and n.func.attr == "get" and n.args \
+                and isinstance(n.args[0], ast.Constant) and n.args[0].value == "axes":
+            return True
+        if (isinstance(n, ast.Attribute) and n.attr == "axes") or (isinstance(n, ast.Name) and n.id == "axes"):
+            return True
+    return False
+
+
+def _sorted_axes(source: str, name: str) -> list[int]:
+    """Lines of ``source`` that call sorted() on something that reads axes."""
+    return [n.lineno for n in ast.walk(ast.parse(source, name))
+            if isinstance(n, ast.Call) and isinstance(n.func, ast.Name) and n.func.id == "sorted" and n.args
+            and _mentions_axes(n.args[0])]
+
+
+def test_no_consumer_sorts_the_manifest_axes():
+    found = [f"{p.relative_to(ROOT)}:{line}" for p in _consumer_files() for line in _sorted_axes(p.read_text(), str(p))]
+    assert found == [], "manifest axes sorted (use generator.contract's order): " + ", ".join(found)
+
+
+def test_no_consumer_guesses_an_axis_role_from_its_name():
+    pattern = re.compile(r"""\.startswith\(\s*["'](lon|lat)""")
+    found = [f"{p.relative_to(ROOT)}:{i}" for p in _consumer_files()
+             for i, line in enumerate(p.read_text().splitlines(), 1) if pattern.search(line)]
+    assert found == [], "axis role guessed from a name prefix (use Axis.role): " + ", ".join(found)
+
+
+def test_the_architecture_check_catches_each_way_of_sorting_axes():
+    src = ('a = sorted(manifest["axes"])\nb = sorted(m["axes"].items())\naxes = m.get("axes")\nc = sorted(axes)\n'
+           'd = sorted(m.get("axes", {}))\ne = sorted(lib.axes)\nf = sorted(m["signals"])\n')
+    assert _sorted_axes(src, "example.py") == [1, 2, 4, 5, 6]
