@@ -41,7 +41,7 @@ def main() -> int:
         cpu, numeric = image.split("-", 1)
         build, cmp, run = pil.pil_run(numeric, cpu)
         ok = ok and cmp.identical
-        period_us = 1e6 / build.manifest["rate_hz"]
+        period_us = build.manifest["period_us"]   # whole microseconds, checked by the manifest reader
         for ax in build.axes:
             c = cmp.insns[ax.name]
             t_us = c["max"] / 25.0

@@ -11,6 +11,7 @@ import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from generator import contract
 from generator.errors import CrmgenError
 
 
@@ -62,10 +63,12 @@ class FlightCode:
 
 def load_gen(folder: Path, origin: str) -> FlightCode:
     """A codegen folder: manifest.json and the files it lists, hashed again on disk."""
-    m = _json(folder / "manifest.json")
-    for key in ("numeric", "design_sha256", "axes", "files"):
-        if key not in m:
-            raise ReportError(f"{folder / 'manifest.json'}: not a crmgen codegen manifest: no key {key!r}")
+    try:
+        m = contract.read(folder / "manifest.json").raw
+    except contract.ManifestError as exc:
+        raise ReportError(str(exc)) from None
+    if not isinstance(m.get("files"), list):
+        raise ReportError(f"{folder / 'manifest.json'}: files: missing (not a crmgen codegen manifest)")
     files = []
     for e in m["files"]:
         f = folder / e["path"]

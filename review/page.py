@@ -294,7 +294,8 @@ def _flight_code(design: dict, fc: inputs.FlightCode) -> dict:
     m = fc.manifest
     src = f"manifest:{fc.numeric}"
     axes = []
-    for name, ma in m["axes"].items():
+    for name in m["axis_order"]:          # the manifest's order (inputs.load_gen read it through the contract)
+        ma = m["axes"][name]
         dcl = ma["discrete_closed_loop"]
         asrc = f"{src}:axes.{name}.discrete_closed_loop"
         rows = []

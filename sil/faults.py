@@ -244,7 +244,6 @@ def run(fs: FaultScenario, build, out_dir: Path, duration_s: float | None = None
     injected by a :class:`FaultHook`; logs into ``out_dir``."""
     from sil.plant.sensors import SensorErrors, SensorModel
 
-    from . import build as silbuild
     from .flight import fly, trimmed
 
     sc = fs.base

@@ -1,6 +1,6 @@
 """The rules between the stages (docs/architecture.md), each checked on the code itself: the runtime knows no
 vehicle, templates compute nothing, the plant never imports the synthesis, the controller reads no clock, bus or
-parameter."""
+parameter, every consumer takes axis order and roles from the manifest's one reader."""
 
 from __future__ import annotations
 
@@ -178,3 +178,50 @@ def test_controller_includes_only_its_header_the_runtime_and_the_c_library(compi
         own = src.with_suffix(".h").read_text()
         incs_h = set(re.findall(r'^\s*#\s*include\s+([<"][^>"]+[>"])', own, re.MULTILINE))
         assert incs_h <= {'"crm_runtime.h"', "<stdint.h>"}, (name, sorted(incs_h))
+
+
+# -- one manifest, one reader -------------------------------------------------------------------------------
+CONSUMERS = ("sil", "verify", "tools", "bench", "firmware", "review", "tests")
+
+
+def _consumer_files():
+    for top in CONSUMERS:
+        yield from sorted((ROOT / top).rglob("*.py"))
+
+
+def _mentions_axes(node: ast.AST) -> bool:
+    """Does the expression read axes: ``m["axes"]``, ``m.get("axes")``, ``x.axes`` or a name ``axes``?"""
+    for n in ast.walk(node):
+        if isinstance(n, ast.Subscript) and isinstance(n.slice, ast.Constant) and n.slice.value == "axes":
+            return True
+        if isinstance(n, ast.Call) and isinstance(n.func, ast.Attribute) and n.func.attr == "get" and n.args \
+                and isinstance(n.args[0], ast.Constant) and n.args[0].value == "axes":
+            return True
+        if (isinstance(n, ast.Attribute) and n.attr == "axes") or (isinstance(n, ast.Name) and n.id == "axes"):
+            return True
+    return False
+
+
+def _sorted_axes(source: str, name: str) -> list[int]:
+    """Lines of ``source`` that call sorted() on something that reads axes."""
+    return [n.lineno for n in ast.walk(ast.parse(source, name))
+            if isinstance(n, ast.Call) and isinstance(n.func, ast.Name) and n.func.id == "sorted" and n.args
+            and _mentions_axes(n.args[0])]
+
+
+def test_no_consumer_sorts_the_manifest_axes():
+    found = [f"{p.relative_to(ROOT)}:{line}" for p in _consumer_files() for line in _sorted_axes(p.read_text(), str(p))]
+    assert found == [], "manifest axes sorted (use generator.contract's order): " + ", ".join(found)
+
+
+def test_no_consumer_guesses_an_axis_role_from_its_name():
+    pattern = re.compile(r"""\.startswith\(\s*["'](lon|lat)""")
+    found = [f"{p.relative_to(ROOT)}:{i}" for p in _consumer_files()
+             for i, line in enumerate(p.read_text().splitlines(), 1) if pattern.search(line)]
+    assert found == [], "axis role guessed from a name prefix (use Axis.role): " + ", ".join(found)
+
+
+def test_the_architecture_check_catches_each_way_of_sorting_axes():
+    src = ('a = sorted(manifest["axes"])\nb = sorted(m["axes"].items())\naxes = m.get("axes")\nc = sorted(axes)\n'
+           'd = sorted(m.get("axes", {}))\ne = sorted(lib.axes)\nf = sorted(m["signals"])\n')
+    assert _sorted_axes(src, "example.py") == [1, 2, 4, 5, 6]

@@ -1,0 +1,53 @@
+"""The PIL reference (tools/fw_pil.py) models the controller of the design the firmware was generated from:
+a design file whose canonical SHA-256 differs from the manifest's is refused before any synthesis."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "tools"))
+import fw_pil as pil  # noqa: E402
+
+from generator import model  # noqa: E402
+
+GOLDEN = ROOT / "tests" / "golden" / "fixed" / "manifest.json"
+
+
+def _build_with_design(tmp_path: Path, design: Path):
+    manifest = json.loads(GOLDEN.read_text())
+    manifest["design_file"] = str(design)
+    (tmp_path / "manifest.json").write_text(json.dumps(manifest))
+    return pil.load_build("fixed", tmp_path)
+
+
+def test_reference_refuses_a_design_file_changed_since_codegen(tmp_path):
+    design = tmp_path / "ghv.toml"
+    text = (ROOT / "vehicles" / "ghv_m6_80kft.toml").read_text()
+    design.write_text(text.replace('description = "GHV at Mach 6', 'description = "Edited GHV at Mach 6', 1))
+    assert model.load(design).sha256 != json.loads(GOLDEN.read_text())["design_sha256"]   # really another design
+    build = _build_with_design(tmp_path, design)
+    with pytest.raises(pil.PilError) as exc:
+        pil.reference_outputs(build, np.zeros(8, dtype=np.uint32), np.zeros((1, 8), dtype=np.uint32))
+    msg = str(exc.value)
+    assert "\n" not in msg and msg.startswith(f"{design}: design sha256 ")
+    assert "differs from the manifest's 5f2edacf85d8" in msg
+
+
+def test_reference_accepts_the_design_file_the_manifest_names(tmp_path):
+    design = tmp_path / "ghv.toml"
+    shutil.copyfile(ROOT / "vehicles" / "ghv_m6_80kft.toml", design)
+    build = _build_with_design(tmp_path, design)
+    pil.check_design_matches(design, build.manifest)     # the same canonical design: no error
+
+
+def test_reference_reports_a_missing_design_file_in_one_line(tmp_path):
+    build = _build_with_design(tmp_path, tmp_path / "gone.toml")
+    with pytest.raises(pil.PilError, match=r"gone\.toml"):
+        pil.check_design_matches(tmp_path / "gone.toml", build.manifest)
