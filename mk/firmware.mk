@@ -32,7 +32,7 @@ $(FW)/gen-%/manifest.json: $(FW_CODEGEN_DEPS) | venv
 	fi; \
 	if [ $$rc -ne 0 ]; then cat $(FW)/codegen-$*.log; rm -rf $(FW)/gen-$*; exit 1; fi
 
-$(FW)/glue-%/fw_axes.h: $(FW)/gen-%/manifest.json tools/fw_axes.py
+$(FW)/glue-%/fw_axes.h: $(FW)/gen-%/manifest.json tools/fw_axes.py generator/contract.py
 	$(PY) tools/fw_axes.py $< $@
 
 # One image per (CPU, numeric); image.mk is a sub-make so that it sees the generated files.

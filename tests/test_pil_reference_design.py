@@ -51,3 +51,21 @@ def test_reference_reports_a_missing_design_file_in_one_line(tmp_path):
     build = _build_with_design(tmp_path, tmp_path / "gone.toml")
     with pytest.raises(pil.PilError, match=r"gone\.toml"):
         pil.check_design_matches(tmp_path / "gone.toml", build.manifest)
+
+
+def test_firmware_axis_list_follows_the_manifest_order_and_refuses_an_old_manifest(tmp_path):
+    import subprocess
+
+    two = ROOT / "tests" / "golden" / "fixed" / "linearized" / "manifest.json"
+    out = tmp_path / "fw_axes.h"
+    r = subprocess.run([sys.executable, str(ROOT / "tools" / "fw_axes.py"), str(two), str(out)],
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert "#define FW_AXES(X) X(ghv_lon, GHV_LON) X(ghv_lat, GHV_LAT)\n" in out.read_text()
+    old = json.loads(two.read_text())
+    del old["manifest_schema"], old["axis_order"]
+    (tmp_path / "manifest.json").write_text(json.dumps(old))
+    r = subprocess.run([sys.executable, str(ROOT / "tools" / "fw_axes.py"), str(tmp_path / "manifest.json"),
+                        str(out)], capture_output=True, text=True)
+    assert r.returncode == 2 and r.stderr.count("\n") == 1
+    assert r.stderr.startswith(f"fw_axes.py: {tmp_path / 'manifest.json'}: manifest_schema: None, this crmgen reads 2")
