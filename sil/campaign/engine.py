@@ -104,6 +104,15 @@ class DaskEngine:
                 comm.abort()
 
         where = f"--scheduler {self.address}"
+        # A plain TCP connect first: a refused or unreachable port is told at once and as such (Dask's own
+        # connect retries a refused port until its timeout, which would then race the bound below).
+        import socket
+
+        host, _, port = self.address.partition("://")[2].rpartition(":")
+        try:
+            socket.create_connection((host, int(port)), timeout=self.timeout_s).close()
+        except OSError as exc:
+            raise CampaignError(f"{where}: cannot connect ({exc})") from None
         try:
             info = asyncio.run(ask())
         except (asyncio.TimeoutError, TimeoutError):
