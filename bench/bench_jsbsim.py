@@ -5,17 +5,10 @@ Target: the JSBSim plant costs at most 2x the GHV plant per tick."""
 import sys
 import time
 
+from bench_plant import best_of   # bench/ is the script's folder, first on sys.path
+
 TARGET = 2.0
 TICKS = 4000                 # 10 s of flight at 400 Hz
-
-
-def best_of(fn, repeats):
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return min(times)
 
 
 def per_tick(plant, commands, restart) -> float:

@@ -60,14 +60,18 @@ def test_observers_see_every_tick_and_the_last_one_without_a_command(fcu_build, 
 
 def test_a_plant_commands_hook_changes_what_the_plant_gets_not_what_the_fcu_sent(fcu_build, adaptive, tmp_path):
     class HoldAileron(flight.Hook):
-        def plant_commands(self, ctx, k, t_s, u, truth):
-            return [u[0], ctx.fcu_trim[1] + 5.0, u[2]]
+        held = None
 
-    rec = Recorder()
-    res = _fly(adaptive, fcu_build, tmp_path, 400, hooks=(HoldAileron(), rec))
+        def plant_commands(self, ctx, k, t_s, u, truth):
+            self.held = ctx.fcu_trim[1] + 5.0
+            return [u[0], self.held, u[2]]
+
+    rec, hold = Recorder(), HoldAileron()
+    res = _fly(adaptive, fcu_build, tmp_path, 400, hooks=(hold, rec))
     sent = np.array([t.u[1] for t in rec.ticks[:-1]])
     given = np.array([t.u_plant[1] for t in rec.ticks[:-1]])
-    assert np.all(given == res.traces["cmd_ail"][0] * 0 + rec.ticks[0].u_plant[1])
+    assert np.all(given == hold.held)
+    assert np.array_equal(res.traces["cmd_ail"][:-1], sent)     # the trace keeps what the FCU sent
     assert np.ptp(sent) > 0.1                      # the FCU fights the held surface
     # the actuator converges to the held 5 deg step from trim (second order, 150 rad/s: settled in 0.1 s)
     assert rec.ticks[-1].truth.surface_deg[1] == pytest.approx(given[0], abs=1e-3)
