@@ -51,7 +51,7 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-for p in (ROOT, ROOT / "tests", ROOT / "bench", ROOT / "tools"):
+for p in (ROOT, ROOT / "tests", ROOT / "bench", ROOT / "firmware" / "tools"):
     sys.path.insert(0, str(p))
 
 import bench_codegen as bc  # noqa: E402

@@ -7,7 +7,7 @@
 # CPU: m4 (Cortex-M4F, hard float; QEMU mps2-an386), m0plus (no FPU), or host (the host twin of the PIL
 #      image: host gcc, stdio; the reference the target run is compared with).
 # APP: selftest (board bring-up, no controller) or pil (the generated controllers in the fixed-rate loop).
-# Every object is compiled with -fstack-usage; the link writes a map file. tools/stack_report.py reads both.
+# Every object is compiled with -fstack-usage; the link writes a map file. firmware/tools/stack_report.py reads both.
 
 SHELL := /bin/bash
 OUT ?= $(error OUT not set)

@@ -3,8 +3,8 @@
 #
 #   make firmware     codegen (float32, fixed) + images: m4-float32, m4-fixed (Cortex-M4F, mps2-an386),
 #                     m0plus-fixed (Cortex-M0+, no FPU), the selftest images and the host twins
-#   make pil          run every image under QEMU against its host twin and compare (tools/fw_pil.py)
-#   make fw-report    size and worst-case stack per module (tools/stack_report.py)
+#   make pil          run every image under QEMU against its host twin and compare (firmware/tools/fw_pil.py)
+#   make fw-report    size and worst-case stack per module (firmware/tools/stack_report.py)
 #
 # FW_DESIGN: the design the images are built from ($(DESIGN) by default). If codegen refuses it (the
 # Appendix design's lateral axis fails its certificate: cond(P)), codegen runs again with --force and every
@@ -32,8 +32,8 @@ $(FW)/gen-%/manifest.json: $(FW_CODEGEN_DEPS) | venv
 	fi; \
 	if [ $$rc -ne 0 ]; then cat $(FW)/codegen-$*.log; rm -rf $(FW)/gen-$*; exit 1; fi
 
-$(FW)/glue-%/fw_axes.h: $(FW)/gen-%/manifest.json tools/fw_axes.py generator/contract.py
-	$(PY) tools/fw_axes.py $< $@
+$(FW)/glue-%/fw_axes.h: $(FW)/gen-%/manifest.json firmware/tools/fw_axes.py generator/contract.py
+	$(PY) firmware/tools/fw_axes.py $< $@
 
 # One image per (CPU, numeric); image.mk is a sub-make so that it sees the generated files.
 $(FW)/m4-%/image.elf: $(FW)/glue-%/fw_axes.h $(FW_SRC_DEPS)
@@ -63,12 +63,12 @@ firmware: setup $(FW)/m4-float32/image.elf $(FW)/m4-fixed/image.elf $(FW)/m0plus
           $(FW)/host-float32/image.elf $(FW)/host-fixed/image.elf fw-selftest fw-plugin
 
 pil: firmware
-	$(PY) tools/fw_pil.py
-	$(PY) tools/pil_sil.py --numeric float32
-	$(PY) tools/pil_sil.py --numeric fixed
+	$(PY) firmware/tools/fw_pil.py
+	$(PY) firmware/tools/pil_sil.py --numeric float32
+	$(PY) firmware/tools/pil_sil.py --numeric fixed
 
 fw-report: firmware
-	$(PY) tools/stack_report.py $(FW)/m4-float32 $(FW)/m4-fixed $(FW)/m0plus-fixed
+	$(PY) firmware/tools/stack_report.py $(FW)/m4-float32 $(FW)/m4-fixed $(FW)/m0plus-fixed
 
 fw-clean:
 	rm -rf $(FW)

@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "tools"))
+sys.path.insert(0, str(ROOT / "firmware" / "tools"))
 import fw_pil as pil  # noqa: E402
 
 FW = ROOT / "build" / "fw"

@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "tools"))
+sys.path.insert(0, str(ROOT / "firmware" / "tools"))
 import fw_pil as pil  # noqa: E402
 import stack_report  # noqa: E402
 

@@ -1,4 +1,4 @@
-"""The PIL reference (tools/fw_pil.py) models the controller of the design the firmware was generated from:
+"""The PIL reference (firmware/tools/fw_pil.py) models the controller of the design the firmware was generated from:
 a design file whose canonical SHA-256 differs from the manifest's is refused before any synthesis."""
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "tools"))
+sys.path.insert(0, str(ROOT / "firmware" / "tools"))
 import fw_pil as pil  # noqa: E402
 
 from generator import model  # noqa: E402
@@ -58,14 +58,14 @@ def test_firmware_axis_list_follows_the_manifest_order_and_refuses_an_old_manife
 
     two = ROOT / "tests" / "golden" / "fixed" / "linearized" / "manifest.json"
     out = tmp_path / "fw_axes.h"
-    r = subprocess.run([sys.executable, str(ROOT / "tools" / "fw_axes.py"), str(two), str(out)],
+    r = subprocess.run([sys.executable, str(ROOT / "firmware" / "tools" / "fw_axes.py"), str(two), str(out)],
                        capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
     assert "#define FW_AXES(X) X(ghv_lon, GHV_LON) X(ghv_lat, GHV_LAT)\n" in out.read_text()
     old = json.loads(two.read_text())
     del old["manifest_schema"], old["axis_order"]
     (tmp_path / "manifest.json").write_text(json.dumps(old))
-    r = subprocess.run([sys.executable, str(ROOT / "tools" / "fw_axes.py"), str(tmp_path / "manifest.json"),
+    r = subprocess.run([sys.executable, str(ROOT / "firmware" / "tools" / "fw_axes.py"), str(tmp_path / "manifest.json"),
                         str(out)], capture_output=True, text=True)
     assert r.returncode == 2 and r.stderr.count("\n") == 1
     assert r.stderr.startswith(f"fw_axes.py: {tmp_path / 'manifest.json'}: manifest_schema: None, this crmgen reads 2")

@@ -16,7 +16,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "tools"))
+sys.path.insert(0, str(ROOT / "firmware" / "tools"))
 import fw_pil as pil  # noqa: E402
 import pil_sil  # noqa: E402
 

@@ -1,4 +1,4 @@
-"""Size and stack report of the firmware images (tools/stack_report.py), checked against the toolchain's own
+"""Size and stack report of the firmware images (firmware/tools/stack_report.py), checked against the toolchain's own
 figures: module sizes from the linker map must add up to arm-none-eabi-size, and frame sizes read from
 prologues must equal GCC's -fstack-usage wherever both exist."""
 
@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "tools"))
+sys.path.insert(0, str(ROOT / "firmware" / "tools"))
 import stack_report  # noqa: E402
 
 FW = ROOT / "build" / "fw"

@@ -6,7 +6,7 @@ cmake_minimum_required(VERSION 3.19)
 project(crmgen_pil_example C)
 
 set(CRMGEN_GEN_DIR "" CACHE PATH "directory written by crmgen codegen")
-set(FW_GLUE_DIR "" CACHE PATH "directory of fw_axes.h (tools/fw_axes.py)")
+set(FW_GLUE_DIR "" CACHE PATH "directory of fw_axes.h (firmware/tools/fw_axes.py)")
 set(FW "${CMAKE_CURRENT_LIST_DIR}/..")
 
 include(${FW}/crmgen.cmake)

@@ -1,5 +1,5 @@
 /* PIL core: see pil_core.h. The axis list comes from fw_axes.h, written from codegen's manifest.json by
- * tools/fw_axes.py as FW_AXES(X) X(prefix, PREFIX) ... */
+ * firmware/tools/fw_axes.py as FW_AXES(X) X(prefix, PREFIX) ... */
 #include "pil_core.h"
 
 #include "fw_axes.h"

@@ -9,7 +9,7 @@ the step (after it). From these it writes the controller inputs exactly as the F
 the fixed back-end's rounding conversion, the trim, and a reset of the adaptation where the FCU switched
 adaptation off. The PIL run of that file on the target must then give the SIL's surface commands.
 
-    python3 tools/pil_sil.py [--numeric float32|fixed] [--scenario FILE] [--duration S] [--keep FILE]
+    python3 firmware/tools/pil_sil.py [--numeric float32|fixed] [--scenario FILE] [--duration S] [--keep FILE]
 
 It observes the SIL through a hook of the flight core (sil.flight.Hook: the FCU's status read before and after
 every step) and changes nothing of the flight.

@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Write fw_axes.h, the axis list of the PIL core (firmware/src/pil_core.c), from codegen's manifest.json.
 
-    python3 tools/fw_axes.py build/fw/gen-float32/manifest.json build/fw/glue-float32/fw_axes.h
+    python3 firmware/tools/fw_axes.py build/fw/gen-float32/manifest.json build/fw/glue-float32/fw_axes.h
 
 The header lists the axes in the manifest's order (its axis_order, the design file's) as an X-macro,
 ``FW_AXES(X) X(ghv_lon, GHV_LON) X(ghv_lat, GHV_LAT)``, and the loop rate ``FW_RATE_HZ``. It is glue of the
@@ -13,7 +13,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 from generator import contract  # noqa: E402
 
 
@@ -32,7 +32,7 @@ def render(manifest: dict, where: str = "manifest.json") -> str:
     forced = " (FORCED: " + "; ".join(manifest.get("warnings", [])) + ")" if manifest.get("forced") else ""
     forced = forced.replace("*/", "* /")  # the text goes into a C comment
     return (
-        "/* Written by tools/fw_axes.py from manifest.json -- do not edit.\n"
+        "/* Written by firmware/tools/fw_axes.py from manifest.json -- do not edit.\n"
         f" * Vehicle {manifest['vehicle']}, numeric {manifest['numeric']}, design sha256 {manifest['design_sha256']}"
         f"{forced}. */\n"
         "#ifndef FW_AXES_H\n#define FW_AXES_H\n\n"

@@ -16,7 +16,7 @@ frames and recursion make a bound impossible: they are reported, never hidden. A
 hardware stack frame (8 words, 26 with the FPU's lazily stacked context on a core with an FPU) and its
 handler's own worst case on top of the deepest thread-mode path.
 
-    python3 tools/stack_report.py build/fw/m4-float32 [--json]
+    python3 firmware/tools/stack_report.py build/fw/m4-float32 [--json]
 """
 
 from __future__ import annotations
@@ -31,7 +31,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 OBJDUMP = "arm-none-eabi-objdump"
-ROOT = Path(__file__).resolve().parents[1]  # firmware/image.mk runs here: map paths are relative to it
+ROOT = Path(__file__).resolve().parents[2]  # firmware/image.mk runs here: map paths are relative to it
 
 # Output sections of firmware/ld/sections.ld and the column of the report they count in.
 SECTION_KIND = {".text": "text", ".ARM.exidx": "text", ".data": "data", ".bss": "bss"}

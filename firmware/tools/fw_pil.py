@@ -6,7 +6,7 @@ fixed-rate loop, instruction-count windows from the TCG plugin ``build/fw/insn_w
 build of the same sources (``build/fw/host-<numeric>/image.elf``). Both write every output of every step and
 a hash of every controller state after it; the comparison is word for word.
 
-    python3 tools/fw_pil.py [--numeric float32 fixed] [--ticks N] [--input FILE]
+    python3 firmware/tools/fw_pil.py [--numeric float32 fixed] [--ticks N] [--input FILE]
 
 The input is a deterministic sequence from :func:`sequence` (nominal tracking, saturation, sensor faults,
 adaptation off and reset), or, with ``--input``, a recorded one (the file format of firmware/src/pil_core.h).
@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 from generator import contract  # noqa: E402
 from generator.codegen import reference  # noqa: E402
