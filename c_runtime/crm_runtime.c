@@ -1,29 +1,52 @@
 /* crm_runtime: out-of-line helpers (see crm_runtime.h for the contracts). */
 #include "crm_runtime.h"
 
-float crm_proj_scale_f(float sumsq, float bound)
+float crm_rsqrt_f(float x)
 {
-    /* bound / sqrt(sumsq) = 1 / sqrt(x) with x = sumsq / bound^2 > 1. Scale x into (1, 4] by powers of 4
-     * (exact in binary floating point), start Newton's iteration r <- r (1.5 - 0.5 x r^2) for 1/sqrt(x) from
-     * the chord 1.25 - 0.1875 x (relative error < 24 % on (1, 4]) and take 6 steps (error < 1e-7 after 5).
-     * No bit-level tricks, no libm: every operation is a float multiply or add. */
-    float x = sumsq / (bound * bound);
+    /* Scale x into (1, 4] by powers of 4 (exact in binary floating point: 1/sqrt(4 x) = 1/sqrt(x) / 2), start
+     * Newton's iteration r <- r (1.5 - 0.5 x r^2) for 1/sqrt(x) from the chord 1.25 - 0.1875 x (relative error
+     * < 24 % on (1, 4]) and take 6 steps (error < 1e-7 after 5). No bit-level tricks, no libm: every
+     * operation is a float multiply or add. */
+    float v = x;
     float scale = 1.0f;
     float r;
     unsigned k;
     for (k = 0u; k < 64u; ++k) {          /* bounded: a finite float is below 4^64 */
-        if (x <= 4.0f) {
+        if (v <= 4.0f) {
             break;
         }
-        x *= 0.25f;
+        v *= 0.25f;
         scale *= 0.5f;
     }
-    r = 1.25f - (0.1875f * x);
-    for (k = 0u; k < 6u; ++k) {
-        r = r * (1.5f - (0.5f * x * r * r));
+    for (k = 0u; k < 75u; ++k) {          /* bounded: the smallest subnormal float is 4^-74.5 */
+        if (v > 1.0f) {
+            break;
+        }
+        v *= 4.0f;
+        scale *= 2.0f;
     }
-    /* 4 ulp below the exact factor: the scaled norm can then not exceed the bound after rounding. */
-    return r * scale * (1.0f - 4.8e-7f);
+    r = 1.25f - (0.1875f * v);
+    for (k = 0u; k < 6u; ++k) {
+        r = r * (1.5f - (0.5f * v * r * r));
+    }
+    return r * scale;
+}
+
+float crm_norm_f(const float t[], unsigned count)
+{
+    float sumsq = 0.0f;
+    unsigned i;
+    for (i = 0u; i < count; ++i) {
+        sumsq += t[i] * t[i];
+    }
+    return (sumsq > 0.0f) ? (sumsq * crm_rsqrt_f(sumsq)) : 0.0f;
+}
+
+float crm_proj_scale_f(float sumsq, float bound)
+{
+    /* bound / sqrt(sumsq) = 1 / sqrt(x) with x = sumsq / bound^2 > 1, and 4 ulp below the exact factor: the
+     * scaled norm can then not exceed the bound after rounding. */
+    return crm_rsqrt_f(sumsq / (bound * bound)) * (1.0f - 4.8e-7f);
 }
 
 void crm_project_f(float t[], unsigned count, float sumsq, float bound)
@@ -55,6 +78,17 @@ uint32_t crm_isqrt_ceil64(uint64_t x)
         root += 1u;
     }
     return (uint32_t)root;
+}
+
+uint32_t crm_norm_q(const int32_t t[], unsigned count)
+{
+    uint64_t sumsq = 0u;
+    unsigned i;
+    for (i = 0u; i < count; ++i) {
+        const uint64_t sq = (uint64_t)((int64_t)t[i] * (int64_t)t[i]);   /* <= 2^62 */
+        sumsq = (sq > ((uint64_t)INT64_MAX - sumsq)) ? (uint64_t)INT64_MAX : (sumsq + sq);
+    }
+    return crm_isqrt_ceil64(sumsq);
 }
 
 void crm_project_q(int32_t *t, unsigned count, uint64_t sumsq, int32_t bound)
@@ -102,15 +136,15 @@ float crm_limit_f(float cmd, float prev, float lo, float hi, float du, uint32_t 
     return out;
 }
 
-int crm_all_in_range_f(const float x[], const float lo[], const float hi[], unsigned n)
+bool crm_all_in_range_f(const float x[], const float lo[], const float hi[], unsigned n)
 {
     unsigned i;
     for (i = 0u; i < n; ++i) {
-        if (crm_in_range_f(x[i], lo[i], hi[i]) == 0) {
-            return 0;
+        if (!crm_in_range_f(x[i], lo[i], hi[i])) {
+            return false;
         }
     }
-    return 1;
+    return true;
 }
 
 int32_t crm_limit_q(int32_t cmd, int32_t prev, int32_t lo, int32_t hi, int32_t du, uint32_t *status)

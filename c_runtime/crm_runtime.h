@@ -14,9 +14,10 @@
 #ifndef CRM_RUNTIME_H
 #define CRM_RUNTIME_H
 
+#include <stdbool.h>
 #include <stdint.h>
 
-#define CRM_RUNTIME_ABI 2
+#define CRM_RUNTIME_ABI 3
 
 #ifdef __cplusplus
 extern "C" {
@@ -26,6 +27,19 @@ extern "C" {
 #if ((-1) >> 1) != -1
 #error "crm_runtime: signed right shift is not arithmetic on this compiler"
 #endif
+
+/* ---- Error codes ---------------------------------------------------------------------------------------
+ * Returned as int32_t by every generated function that can fail (P_set_trim and the accessors), the same for
+ * every axis: zero is success, each failure has its own negative code, and a failed call changes nothing. */
+#define CRM_OK                     0   /* success */
+#define CRM_ERR_INVALID_ARGUMENT (-2)  /* a pointer argument was NULL */
+#define CRM_ERR_Y_TRIM_RANGE     (-3)  /* a y_trim entry is outside its declared range (or NaN, +-Inf) */
+#define CRM_ERR_U_TRIM_RANGE     (-4)  /* a u_trim entry is outside its surface's position limits (or NaN) */
+
+/* The raw fixed-point value that marks a y or z_cmd sample as invalid (a sensor known to be bad, a value that
+ * did not convert): the generator checks that it is below every declared range of every fixed-point axis, so
+ * the step always rejects it, holds the last accepted value and counts it like any out-of-range sample. */
+#define CRM_Q_INVALID INT32_MIN
 
 /* ---- Status flags (P_out_t.status) ------------------------------------------------------------------- */
 #define CRM_STATUS_INPUT_FAULT     0x0001u  /* an input was non-finite or out of its declared range: held */
@@ -45,6 +59,29 @@ typedef struct {
     uint32_t integrator_held;  /* steps with the integrator frozen or clamped */
 } crm_counters_t;
 
+/* Adaptation on the last step, as P_get_adapt_status() reports it. Before the first step every flag is
+ * false. Exactly one of adapting, frozen and deadzone is true after a step; projected implies adapting. */
+typedef struct {
+    bool adapting;         /* the update law, eq. (45), ran */
+    bool frozen;           /* it did not run: adapt was false or an input was rejected */
+    bool deadzone;         /* it did not run: ||S1 e_y|| within the dead-zone */
+    bool projected;        /* it ran and Theta was projected back onto ||Theta||_F <= theta_max */
+    uint32_t projections;  /* steps in which the projection acted since init (saturating) */
+} crm_adapt_status_t;
+
+/* The adaptation status from the status word of the last step (ignored unless stepped) and the projection
+ * counter. Cost: a few compares. Cannot fail. */
+static inline crm_adapt_status_t crm_adapt_status(uint32_t last_status, bool stepped, uint32_t projections)
+{
+    crm_adapt_status_t a;
+    a.frozen = stepped && ((last_status & CRM_STATUS_ADAPT_FROZEN) != 0u);
+    a.deadzone = stepped && ((last_status & CRM_STATUS_DEADZONE) != 0u);
+    a.adapting = stepped && !a.frozen && !a.deadzone;
+    a.projected = stepped && ((last_status & CRM_STATUS_PROJECTED) != 0u);
+    a.projections = projections;
+    return a;
+}
+
 /* Increment a counter, saturating (branch-free). Cost: 3 instructions. */
 static inline void crm_count(uint32_t *c)
 {
@@ -53,9 +90,9 @@ static inline void crm_count(uint32_t *c)
 
 /* ---- float32 helpers ---------------------------------------------------------------------------------- */
 
-/* 1 if lo <= x <= hi; 0 otherwise, including NaN and +-Inf (every comparison with NaN is false, and the
- * bounds are finite). Valid without isfinite(), so no libm is needed. */
-static inline int crm_in_range_f(float x, float lo, float hi)
+/* true if lo <= x <= hi; false otherwise, including NaN and +-Inf (every comparison with NaN is false, and
+ * the bounds are finite). Valid without isfinite(), so no libm is needed. */
+static inline bool crm_in_range_f(float x, float lo, float hi)
 {
     return (x >= lo) && (x <= hi);
 }
@@ -66,22 +103,32 @@ static inline int crm_in_range_f(float x, float lo, float hi)
  * Cost: 4 to 6 compares. Out of line: one copy serves every surface of every axis. */
 float crm_limit_f(float cmd, float prev, float lo, float hi, float du, uint32_t *status);
 
-/* 1 if every x[i] is within [lo[i], hi[i]] (NaN and +-Inf fail), else 0. */
-int crm_all_in_range_f(const float x[], const float lo[], const float hi[], unsigned n);
+/* true if every x[i] is within [lo[i], hi[i]] (NaN and +-Inf fail), else false. Cost: at most 2 n compares. */
+bool crm_all_in_range_f(const float x[], const float lo[], const float hi[], unsigned n);
 
-/* Clamp to [-lim, lim]; returns 1 if it clamped. */
-static inline int crm_clamp_sym_f(float *x, float lim)
+/* Clamp to [-lim, lim]; returns true if it clamped. */
+static inline bool crm_clamp_sym_f(float *x, float lim)
 {
     if (*x > lim) {
         *x = lim;
-        return 1;
+        return true;
     }
     if (*x < -lim) {
         *x = -lim;
-        return 1;
+        return true;
     }
-    return 0;
+    return false;
 }
+
+/* 1 / sqrt(x) for a finite x > 0, within 2 ulp. No libm: an exact power-of-4 range reduction into (1, 4],
+ * then Newton's iteration. Cost: at most 75 short loop iterations of the reduction (about 1 per factor 4
+ * away from 1) and 6 Newton steps; no division. */
+float crm_rsqrt_f(float x);
+
+/* Frobenius norm sqrt(sum t[i]^2) of t[0..count-1], float32, without libm (sumsq * crm_rsqrt_f(sumsq)); 0
+ * for a zero matrix. Precondition: every entry finite and the sum of squares finite. Cost: count multiply-
+ * adds and crm_rsqrt_f. */
+float crm_norm_f(const float t[], unsigned count);
 
 /* Scale factor that maps a matrix of squared Frobenius norm sumsq > bound^2 onto the ball of radius bound:
  * bound / sqrt(sumsq), rounded down so the scaled matrix is within the ball despite float rounding.
@@ -131,23 +178,29 @@ static inline int32_t crm_sub_sat32(int32_t a, int32_t b)
  * Out of line, like crm_limit_f. */
 int32_t crm_limit_q(int32_t cmd, int32_t prev, int32_t lo, int32_t hi, int32_t du, uint32_t *status);
 
-/* Clamp to [-lim, lim] (lim >= 0); returns 1 if it clamped. */
-static inline int crm_clamp_sym_q(int32_t *x, int32_t lim)
+/* Clamp to [-lim, lim] (lim >= 0); returns true if it clamped. */
+static inline bool crm_clamp_sym_q(int32_t *x, int32_t lim)
 {
     if (*x > lim) {
         *x = lim;
-        return 1;
+        return true;
     }
     if (*x < -lim) {
         *x = -lim;
-        return 1;
+        return true;
     }
-    return 0;
+    return false;
 }
 
 /* Ceiling of the square root of x, for x < 2^63 (result < 2^32). Bit-by-bit, 32 iterations,
  * no division. Cost: about 200 instructions. */
 uint32_t crm_isqrt_ceil64(uint64_t x);
+
+/* Frobenius norm of t[0..count-1] in the entries' own format: ceil(sqrt(sum t[i]^2)) by crm_isqrt_ceil64,
+ * integers only, no division. The sum of squares saturates at INT64_MAX (the result is then 3037000500, a
+ * bound, not the norm); for Theta, whose ball keeps the sum below theta_max^2 < 2^62, it is exact. Cost: count 64-bit multiply-adds and
+ * crm_isqrt_ceil64. */
+uint32_t crm_norm_q(const int32_t t[], unsigned count);
 
 /* Projection in fixed point: scale every entry of t[0..count-1] by bound / ceil(sqrt(sumsq)) (Q31 factor,
  * truncated toward zero so that the result is inside the ball). Precondition: sumsq > bound^2, bound > 0.

@@ -44,10 +44,18 @@ def write(gen: Generated, outdir: Path) -> Path:
 
 def _cdef(prefix: str, dims: dict, real: str) -> str:
     d = dims
+    sentinel = f"#define {prefix.upper()}_SAMPLE_INVALID ..." if real == "int32_t" else ""
     return f"""
+#define CRM_OK ...
+#define CRM_ERR_INVALID_ARGUMENT ...
+#define CRM_ERR_Y_TRIM_RANGE ...
+#define CRM_ERR_U_TRIM_RANGE ...
+{sentinel}
 typedef struct {{ uint32_t steps; uint32_t input_faults; uint32_t limited_steps; uint32_t projections;
                  uint32_t integrator_held; }} crm_counters_t;
-typedef struct {{ {real} y[{d['NY']}]; {real} z_cmd[{d['NZ']}]; int adapt; }} {prefix}_in_t;
+typedef struct {{ _Bool adapting; _Bool frozen; _Bool deadzone; _Bool projected; uint32_t projections; }}
+    crm_adapt_status_t;
+typedef struct {{ {real} y[{d['NY']}]; {real} z_cmd[{d['NZ']}]; _Bool adapt; }} {prefix}_in_t;
 typedef struct {{ {real} u[{d['NU']}]; uint32_t status; }} {prefix}_out_t;
 typedef struct {{
     {real} y_trim[{d['NY']}]; {real} u_trim[{d['NU']}]; crm_counters_t counters;
@@ -56,9 +64,12 @@ typedef struct {{
     ...;
 }} {prefix}_t;
 void {prefix}_init({prefix}_t *ctl);
-int {prefix}_set_trim({prefix}_t *ctl, const {real} *y_trim, const {real} *u_trim);
+int32_t {prefix}_set_trim({prefix}_t *ctl, const {real} *y_trim, const {real} *u_trim);
 void {prefix}_step({prefix}_t *ctl, const {prefix}_in_t *in, {prefix}_out_t *out);
 void {prefix}_reset_adaptation({prefix}_t *ctl);
+int32_t {prefix}_get_theta_norm(const {prefix}_t *ctl, {real} *norm);
+int32_t {prefix}_get_adapt_status(const {prefix}_t *ctl, crm_adapt_status_t *status);
+const crm_counters_t *{prefix}_get_counters(const {prefix}_t *ctl);
 """
 
 
@@ -108,7 +119,7 @@ class Compiled:
             self.inp.y[i] = self._conv(v)
         for i, v in enumerate(z_cmd):
             self.inp.z_cmd[i] = self._conv(v)
-        self.inp.adapt = 1 if adapt else 0
+        self.inp.adapt = bool(adapt)
         self.fn("step")(self.ctl, self.inp, self.out)
         nu = self.ir["dims"]["NU"]
         return np.array([self.out.u[j] for j in range(nu)]), int(self.out.status)

@@ -54,7 +54,7 @@ def test_runtime_sources_name_no_vehicle_axis_or_signal():
 def test_runtime_includes_only_the_c_standard_library_and_itself():
     for f in sorted(RUNTIME.iterdir()):
         for inc in re.findall(r'^\s*#\s*include\s+([<"][^>"]+[>"])', f.read_text(), re.MULTILINE):
-            assert inc in ('"crm_runtime.h"', "<stdint.h>", "<stddef.h>", "<string.h>", "<math.h>"), (f.name, inc)
+            assert inc in ('"crm_runtime.h"', "<stdbool.h>", "<stdint.h>", "<stddef.h>", "<string.h>", "<math.h>"), (f.name, inc)
 
 
 # -- templates compute nothing ---------------------------------------------------------------------------------
@@ -174,10 +174,10 @@ def test_controller_includes_only_its_header_the_runtime_and_the_c_library(compi
         text = src.read_text()
         incs = set(re.findall(r'^\s*#\s*include\s+([<"][^>"]+[>"])', text, re.MULTILINE))
         header = f'"{src.stem}.h"'
-        assert incs <= {header, '"crm_runtime.h"', "<stdint.h>", "<string.h>"}, (name, sorted(incs))
+        assert incs <= {header, '"crm_runtime.h"', "<stdbool.h>", "<stdint.h>", "<string.h>"}, (name, sorted(incs))
         own = src.with_suffix(".h").read_text()
         incs_h = set(re.findall(r'^\s*#\s*include\s+([<"][^>"]+[>"])', own, re.MULTILINE))
-        assert incs_h <= {'"crm_runtime.h"', "<stdint.h>"}, (name, sorted(incs_h))
+        assert incs_h <= {'"crm_runtime.h"', "<stdbool.h>", "<stdint.h>"}, (name, sorted(incs_h))
 
 
 # -- one manifest, one reader -------------------------------------------------------------------------------

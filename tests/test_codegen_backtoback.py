@@ -11,6 +11,8 @@ Axes: the GHV longitudinal axis (one input) and the lateral axis of the plant's 
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -150,7 +152,7 @@ def test_trim_is_added_and_limits_apply_to_the_total_command(tmp_path_factory):
     m = FloatModel(d)
     c.init()
     assert c.set_trim([0.0], [29.0]) == 0 and m.set_trim([0.0], [29.0]) == 0
-    assert c.set_trim([0.0], [31.0]) == -1 and c.set_trim([np.nan], [0.0]) == -1
+    assert c.set_trim([0.0], [31.0]) != 0 and c.set_trim([np.nan], [0.0]) != 0
     u, status = c.step([0.0], [0.0], False)
     assert u[0] == pytest.approx(29.0, abs=1e-5)
     hit = 0
@@ -181,3 +183,105 @@ def test_reset_adaptation_zeroes_theta_and_keeps_the_rest(numeric, tmp_path_fact
     assert np.any(c.theta() != 0)
     c.fn("reset_adaptation")(c.ctl)
     assert np.all(c.theta() == 0) and np.array_equal(c.xc(), xc) and c.ctl.counters.steps == steps
+
+
+def _state_bytes(c) -> bytes:
+    return bytes(c.ffi.buffer(c.ctl))
+
+
+@pytest.mark.parametrize("numeric", ["float32", "fixed"])
+def test_set_trim_returns_the_named_error_of_each_case_and_leaves_the_state_unchanged(numeric, tmp_path_factory):
+    c, r = _build(*_axis("lateral"), numeric, tmp_path_factory)
+    lib, ffi, api = c.lib, c.ffi, r.ir["api"]
+    d = r.discrete
+    if numeric == "fixed":
+        y_ok = [int(s["raw_min"]) for s in api["y"]]
+        u_ok = [int(s["raw_max"]) for s in api["u"]]
+        y_bad = {"below": int(api["y"][1]["raw_min"]) - 1, "above": int(api["y"][1]["raw_max"]) + 1,
+                 "sentinel": getattr(lib, f"{c.prefix.upper()}_SAMPLE_INVALID")}
+        u_bad = {"below": int(api["u"][1]["raw_min"]) - 1, "above": int(api["u"][1]["raw_max"]) + 1}
+        assert y_bad["sentinel"] == -2 ** 31
+    else:
+        y_ok, u_ok = list(d.y_min), list(d.u_max)
+        y_bad = {"below": float(np.nextafter(np.float32(d.y_min[1]), np.float32(-np.inf))),
+                 "above": float(np.nextafter(np.float32(d.y_max[1]), np.float32(np.inf))),
+                 "nan": np.nan, "inf": np.inf}
+        u_bad = {"below": d.u_min[1] - 0.01, "above": d.u_max[1] + 0.01, "nan": np.nan}
+    c.init()
+    for _ in range(5):
+        c.step(y_ok, [0] * len(api["z"]), False)
+    assert c.set_trim(y_ok, u_ok) == lib.CRM_OK           # the bounds themselves are inside
+    before = _state_bytes(c)
+    for case, v in y_bad.items():
+        y = list(y_ok)
+        y[1] = v
+        assert c.set_trim(y, u_ok) == lib.CRM_ERR_Y_TRIM_RANGE, case
+        assert _state_bytes(c) == before, case
+    for case, v in u_bad.items():
+        u = list(u_ok)
+        u[1] = v
+        assert c.set_trim(y_ok, u) == lib.CRM_ERR_U_TRIM_RANGE, case
+        assert _state_bytes(c) == before, case
+    yt = ffi.new(f"{c.real}[]", [c._conv(v) for v in y_ok])
+    ut = ffi.new(f"{c.real}[]", [c._conv(v) for v in u_ok])
+    set_trim = c.fn("set_trim")
+    for args in ((ffi.NULL, yt, ut), (c.ctl, ffi.NULL, ut), (c.ctl, yt, ffi.NULL)):
+        assert set_trim(*args) == lib.CRM_ERR_INVALID_ARGUMENT
+        assert _state_bytes(c) == before
+    codes = {lib.CRM_OK, lib.CRM_ERR_INVALID_ARGUMENT, lib.CRM_ERR_Y_TRIM_RANGE, lib.CRM_ERR_U_TRIM_RANGE}
+    assert len(codes) == 4 and lib.CRM_OK == 0 and all(e < 0 for e in codes - {0})
+
+
+@pytest.mark.parametrize("numeric", ["float32", "fixed"])
+def test_theta_norm_accessor_agrees_with_numpy_norm_of_the_state(numeric, tmp_path_factory):
+    c, r = _build(*_axis("lateral"), numeric, tmp_path_factory)
+    d = r.discrete
+    conv = _fixed_inputs(r.formats) if numeric == "fixed" else (lambda y, z: (y, z))
+    norm = c.ffi.new(f"{c.real} *")
+    get = c.fn("get_theta_norm")
+    c.init()
+    assert get(c.ctl, norm) == c.lib.CRM_OK and norm[0] == 0
+    Y, Z, A = sequences(d, 600, 11, "saturating")
+    seen = 0
+    for k in range(600):
+        c.step(*conv(Y[k], Z[k]), True)
+        if k % 7:
+            continue
+        th = c.theta()
+        assert get(c.ctl, norm) == c.lib.CRM_OK
+        if numeric == "fixed":
+            ss = int(sum(int(v) ** 2 for v in th.ravel()))
+            root = math.isqrt(ss)
+            assert norm[0] == root + (0 if root * root == ss else 1)       # the exact ceiling
+            assert 0 <= norm[0] - np.linalg.norm(th.astype(float)) < 1.0  # within one LSB of numpy
+        else:
+            exact = float(np.linalg.norm(th.astype(np.float64)))
+            assert abs(norm[0] - exact) <= 8 * np.finfo(np.float32).eps * exact
+        seen += norm[0] > 0
+    assert seen > 10
+    assert get(c.ffi.NULL, norm) == c.lib.CRM_ERR_INVALID_ARGUMENT
+    assert get(c.ctl, c.ffi.NULL) == c.lib.CRM_ERR_INVALID_ARGUMENT
+
+
+@pytest.mark.parametrize("numeric", ["float32", "fixed"])
+def test_adapt_status_and_counters_accessors_report_the_last_step(numeric, tmp_path_factory):
+    c, r = _build(*_axis("lateral"), numeric, tmp_path_factory)
+    d = r.discrete
+    conv = _fixed_inputs(r.formats) if numeric == "fixed" else (lambda y, z: (y, z))
+    st = c.ffi.new("crm_adapt_status_t *")
+    get = c.fn("get_adapt_status")
+    c.init()
+    assert get(c.ctl, st) == c.lib.CRM_OK
+    assert not (st.adapting or st.frozen or st.deadzone or st.projected) and st.projections == 0
+    Y, Z, A = sequences(d, 800, 12, "faults")
+    for k in range(800):
+        _, status = c.step(*conv(Y[k], Z[k]), A[k])
+        assert get(c.ctl, st) == c.lib.CRM_OK
+        assert st.frozen == bool(status & ADAPT_FROZEN) and st.deadzone == bool(status & DEADZONE)
+        assert st.projected == bool(status & PROJECTED)
+        assert st.adapting == (not st.frozen and not st.deadzone)
+        assert st.projections == c.ctl.counters.projections
+    counters = c.fn("get_counters")(c.ctl)
+    assert counters == c.ffi.addressof(c.ctl.counters) and counters.steps == 800
+    assert c.fn("get_counters")(c.ffi.NULL) == c.ffi.NULL
+    assert get(c.ffi.NULL, st) == c.lib.CRM_ERR_INVALID_ARGUMENT and get(c.ctl, c.ffi.NULL) == c.lib.CRM_ERR_INVALID_ARGUMENT

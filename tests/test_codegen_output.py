@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import copy
 import json
+import math
 import os
 import re
 import shutil
@@ -256,3 +257,58 @@ def test_generated_files_do_not_depend_on_time_zone_or_locale(tmp_path):
         assert proc.returncode == 0, proc.stderr
         outs.append({p.name: p.read_bytes() for p in sorted(out.iterdir())})
     assert outs[0] == outs[1]
+
+
+_SIGNAL_ROW = re.compile(r"^ \*   (y|z_cmd|u)\[(\d+)\]\s+(\S+) \[([^\]]+)\] int32_t Q(-?\d+)\.(\d+), (\S+) \.\. (\S+) = raw (-?\d+) \.\. "
+                         r"(-?\d+)", re.M)
+
+
+@pytest.fixture(scope="module")
+def linearized_fixed():
+    return generate(linearized_design(), numeric="fixed")
+
+
+def test_fixed_header_gives_each_signal_its_raw_type_q_format_units_and_ranges_as_in_the_manifest(linearized_fixed):
+    man = linearized_fixed.manifest
+    vec = {"y": ("y", "y", "min", "max"), "z_cmd": ("zc", "z", "cmd_min", "cmd_max"), "u": ("u", "u", "min", "max")}
+    for name, ax in man["axes"].items():
+        hdr = linearized_fixed.files[f"{ax['prefix']}.h"][1]
+        rows = _SIGNAL_ROW.findall(hdr)
+        want = sum(len(ax["signals"][vec[k][1]]) for k in vec)
+        assert len(rows) == want, (name, rows)
+        for kind, i, sig, unit, ibits, frac, lo, hi, raw_lo, raw_hi in rows:
+            fvec, svec, kmin, kmax = vec[kind]
+            s = ax["signals"][svec][int(i)]
+            f = ax["formats"][fvec][int(i)]["frac_bits"]
+            assert (sig, unit) == (s["name"], s["unit"]) and int(frac) == f and int(ibits) == 31 - f, (name, kind, i)
+            assert (float(lo), float(hi)) == (s[kmin], s[kmax])
+            # raw range: the integers inside [min, max] * 2^F, and the invalid-sample marker below all of them
+            assert int(raw_lo) == math.ceil(s[kmin] * 2.0 ** f) and int(raw_hi) == math.floor(s[kmax] * 2.0 ** f)
+            assert -2 ** 31 < int(raw_lo) <= int(raw_hi) < 2 ** 31
+        assert f"#define {ax['prefix'].upper()}_SAMPLE_INVALID CRM_Q_INVALID" in hdr
+
+
+def test_fixed_header_has_no_float_wording(linearized_fixed):
+    for name, (tpl, text) in linearized_fixed.files.items():
+        if not name.endswith(".h") or name.startswith("crm_"):
+            continue
+        low = text.lower()
+        for word in ("nan", "inf", "float", "finite", "total values in deg", "in deg"):
+            assert not re.search(rf"\b{word}\b", low), (name, word)
+
+
+@pytest.mark.parametrize("numeric", NUMERICS)
+def test_flags_and_predicates_of_the_generated_api_are_bool(numeric, tmp_path):
+    """C11 _Generic reports the declared type of each flag (the header is C99; _Generic only in this probe)."""
+    gen = generate(linearized_design(), numeric=numeric, axes=["lateral"])
+    write(gen, tmp_path)
+    p = gen.axes[0].ir["prefix"]
+    exprs = [f"(({p}_in_t *)0)->adapt", f"(({p}_t *)0)->limited", f"(({p}_t *)0)->primed",
+             "((crm_adapt_status_t *)0)->adapting", "((crm_adapt_status_t *)0)->projected"]
+    (tmp_path / "probe.c").write_text(f'#include "{p}.h"\n' + "".join(
+        f'_Static_assert(_Generic({e}, _Bool: 1, default: 0), "{e} is not bool");\n' for e in exprs))
+    r = subprocess.run(["gcc", "-std=c11", "-Wall", "-Werror", "-c", "probe.c", "-o", "probe.o"], cwd=tmp_path,
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    src = gen.files[f"{p}.c"][1]
+    assert "bool valid = true;" in src and "int valid" not in src

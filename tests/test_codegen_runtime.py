@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import subprocess
 
 import numpy as np
 import pytest
@@ -24,15 +25,18 @@ def rt(tmp_path_factory):
         int32_t rt_rshift_rnd64(int64_t acc, unsigned s);
         int32_t rt_sat32(int64_t x);
         float rt_limit_f(float cmd, float prev, float lo, float hi, float du, uint32_t *status);
-        int crm_all_in_range_f(const float x[], const float lo[], const float hi[], unsigned n);
+        _Bool crm_all_in_range_f(const float x[], const float lo[], const float hi[], unsigned n);
+        float crm_rsqrt_f(float x);
+        float crm_norm_f(const float t[], unsigned count);
+        uint32_t crm_norm_q(const int32_t t[], unsigned count);
         void crm_project_f(float t[], unsigned count, float sumsq, float bound);
         int32_t crm_limit_q(int32_t cmd, int32_t prev, int32_t lo, int32_t hi, int32_t du, uint32_t *status);
         int32_t rt_add_sat32(int32_t a, int32_t b);
         int32_t rt_sub_sat32(int32_t a, int32_t b);
         void rt_count(uint32_t *c);
-        int rt_clamp_sym_q(int32_t *x, int32_t lim);
-        int rt_clamp_sym_f(float *x, float lim);
-        int rt_in_range_f(float x, float lo, float hi);
+        _Bool rt_clamp_sym_q(int32_t *x, int32_t lim);
+        _Bool rt_clamp_sym_f(float *x, float lim);
+        _Bool rt_in_range_f(float x, float lo, float hi);
     """)
     ffi.set_source("_crm_rt_test", """
         #include "crm_runtime.h"
@@ -43,11 +47,11 @@ def rt(tmp_path_factory):
         int32_t rt_add_sat32(int32_t a, int32_t b) { return crm_add_sat32(a, b); }
         int32_t rt_sub_sat32(int32_t a, int32_t b) { return crm_sub_sat32(a, b); }
         void rt_count(uint32_t *c) { crm_count(c); }
-        int rt_clamp_sym_q(int32_t *x, int32_t lim) { return crm_clamp_sym_q(x, lim); }
-        int rt_clamp_sym_f(float *x, float lim) { return crm_clamp_sym_f(x, lim); }
-        int rt_in_range_f(float x, float lo, float hi) { return crm_in_range_f(x, lo, hi); }
+        _Bool rt_clamp_sym_q(int32_t *x, int32_t lim) { return crm_clamp_sym_q(x, lim); }
+        _Bool rt_clamp_sym_f(float *x, float lim) { return crm_clamp_sym_f(x, lim); }
+        _Bool rt_in_range_f(float x, float lo, float hi) { return crm_in_range_f(x, lo, hi); }
     """, sources=[str(ROOT / "c_runtime" / "crm_runtime.c")], include_dirs=[str(ROOT / "c_runtime")],
-                   extra_compile_args=["-std=c99", "-O2"])
+                   extra_compile_args=["-std=c99", "-O2", "-Werror=incompatible-pointer-types"])
     path = ffi.compile(tmpdir=str(out))
     spec = importlib.util.spec_from_file_location("_crm_rt_test", path)
     mod = importlib.util.module_from_spec(spec)
@@ -222,3 +226,49 @@ def test_symmetric_clamps_return_exact_values_and_whether_they_clamped(rt):
         assert rt.lib.rt_clamp_sym_f(f, 2.5) == flag and f[0] == want, v
     assert [rt.lib.rt_in_range_f(v, -1.0, 1.0) for v in (-1.0, 1.0, 0.0, 1.0000001, math.nan, math.inf)] == \
         [1, 1, 1, 0, 0, 0]
+
+
+def test_runtime_predicates_and_clamps_return_bool(tmp_path):
+    """C11 _Generic tells the type each predicate really returns (not what a cffi declaration claims)."""
+    src = tmp_path / "is_bool.c"
+    checks = ["crm_in_range_f(0.0f, 0.0f, 1.0f)", "crm_all_in_range_f(&f, &f, &f, 1u)", "crm_clamp_sym_f(&f, 1.0f)",
+              "crm_clamp_sym_q(&q, 1)", "crm_adapt_status(0u, true, 0u).adapting"]
+    src.write_text('#include "crm_runtime.h"\nstatic float f;\nstatic int32_t q;\nvoid probe(void);\nvoid probe(void)\n{\n' +
+                   "".join(f'    _Static_assert(_Generic(({c}), _Bool: 1, default: 0), "{c} is not bool");\n'
+                           for c in checks) + "}\n")
+    r = subprocess.run(["gcc", "-std=c11", "-Wall", "-Werror", "-c", str(src), "-o", str(tmp_path / "o.o"),
+                        f"-I{ROOT / 'c_runtime'}"], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+
+
+def test_reciprocal_square_root_is_within_two_ulp_of_the_exact_one_from_subnormal_to_huge(rt):
+    rng = np.random.default_rng(5)
+    xs = np.concatenate([np.float32([1.4e-45, 1e-40, 1.1754944e-38, 0.25, 1.0, 1.0000001, 4.0, 4.0000005, 3.4e38]),
+                         (2.0 ** rng.uniform(-149, 127.9, 4000)).astype(np.float32)])
+    for x in xs:
+        got = rt.lib.crm_rsqrt_f(float(x))
+        exact = 1.0 / math.sqrt(float(x))
+        assert abs(got - exact) <= 2.0 * float(np.spacing(np.float32(exact))), x
+
+
+def test_float_frobenius_norm_agrees_with_numpy_to_float_rounding(rt):
+    rng = np.random.default_rng(6)
+    assert rt.lib.crm_norm_f([0.0] * 10, 10) == 0.0
+    for _ in range(500):
+        t = (rng.standard_normal(10) * 10.0 ** rng.uniform(-6, 3)).astype(np.float32)
+        exact = float(np.linalg.norm(t.astype(np.float64)))
+        got = rt.lib.crm_norm_f(t.tolist(), len(t))
+        assert abs(got - exact) <= 8.0 * float(np.finfo(np.float32).eps) * exact, (t, got, exact)
+
+
+def test_fixed_frobenius_norm_is_the_exact_ceiling_of_the_integer_square_root(rt):
+    rng = np.random.default_rng(7)
+    assert rt.lib.crm_norm_q([0] * 10, 10) == 0
+    for _ in range(500):
+        t = [int(v) for v in rng.integers(-(2 ** 31) // 4, 2 ** 31 // 4, 10)]
+        ss = sum(v * v for v in t)
+        want = math.isqrt(ss) + (0 if math.isqrt(ss) ** 2 == ss else 1)
+        assert rt.lib.crm_norm_q(t, 10) == want
+        assert want - 1 < float(np.linalg.norm(np.array(t, dtype=float))) <= want
+    # a sum beyond INT64_MAX saturates to a bound instead of wrapping
+    assert rt.lib.crm_norm_q([I32_MIN] * 4, 4) == math.isqrt(2 ** 63 - 1) + 1

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..errors import SynthesisError
 from .discretize import DiscreteAxis
 
 PRUNE_ABS = 1e-30          # coefficients below this are exact zeros for the flight code (|c x| < 1e-24)
@@ -167,4 +168,45 @@ def build_ir(design: dict, d: DiscreteAxis, numeric: str, sha256: str, version: 
         ir["u_rows"] = [_f32_row(st.KxT[j], xn[:n]) for j in range(m)]
     else:
         ir.update(formats.ir_fields(d, st))
+    ir["api"] = api_fields(d, sig, numeric, formats)
     return ir
+
+
+INT32_MIN = -(2 ** 31)
+
+
+def api_fields(d: DiscreteAxis, sig: dict, numeric: str, formats=None) -> dict:
+    """What the generated header documents per API signal: name, unit, declared range (real, and for the
+    fixed back-end raw int32 with its Q format), and the rate limit of each surface.
+
+    For the fixed back-end every raw range must lie above ``CRM_Q_INVALID`` (INT32_MIN), the marker of an
+    invalid sample, so that the step always rejects it; a format that leaves no room is a SynthesisError.
+    """
+    def entry(s: dict, lo: float, hi: float, vec: str, i: int, raw_lo=None, raw_hi=None) -> dict:
+        e = {"name": s["name"], "unit": s["unit"], "min": f"{lo:g}", "max": f"{hi:g}"}
+        if numeric == "fixed":
+            frac = formats.frac[vec][i]
+            if raw_lo is not None and raw_lo <= INT32_MIN:
+                raise SynthesisError(f"axis {d.name}: {vec}[{i}] ({s['name']}): raw range starts at {raw_lo}, "
+                                     "no room below it for the invalid-sample marker INT32_MIN")
+            e.update({"q": f"Q{31 - frac}.{frac}", "frac": frac, "raw_min": str(raw_lo), "raw_max": str(raw_hi)})
+        return e
+
+    I = formats.ints if numeric == "fixed" else {}
+    raw = (lambda key, i: I[key][i]) if numeric == "fixed" else (lambda key, i: None)
+    y = [entry(s, d.y_min[i], d.y_max[i], "y", i, raw("y_lo", i), raw("y_hi", i))
+         for i, s in enumerate(sig["outputs"])]
+    z = [entry(s, d.z_min[i], d.z_max[i], "zc", i, raw("z_lo", i), raw("z_hi", i))
+         for i, s in enumerate(sig["regulated"])]
+    u = []
+    for i, s in enumerate(sig["inputs"]):
+        e = entry(s, d.u_min[i], d.u_max[i], "u", i, raw("u_lo", i), raw("u_hi", i))
+        e["rate"] = f"{s['rate_max']:g}"
+        if numeric == "fixed":
+            e["raw_du"] = str(I["du"][i])
+        u.append(e)
+    out = {"y": y, "z": z, "u": u}
+    if numeric == "fixed":
+        out["theta_frac"] = formats.theta_frac
+        out["theta_q"] = f"Q{31 - formats.theta_frac}.{formats.theta_frac}"
+    return out
