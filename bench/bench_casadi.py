@@ -353,7 +353,7 @@ M4_CRM = """    {{
             (void)memcpy(in.y, &in_{p}[k * {rec}u], sizeof in.y);
             (void)memcpy(in.z_cmd, &in_{p}[k * {rec}u + {ny}u], sizeof in.z_cmd);
             (void)memcpy(&a, &in_{p}[k * {rec}u + {ny}u + {nz}u], sizeof a);
-            in.adapt = (int)a;
+            in.adapt = (a != 0);
             fw_window_open();
             {p}_step(&ctl, &in, &o);
             fw_window_close();

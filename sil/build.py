@@ -145,8 +145,6 @@ def axes_ir(manifest: dict, where: str) -> list[dict]:
             "u_surf": [SURFACES.index(n) for n in ins],
             "z_cmd": [COMMANDS.index(n) for n in regs],
             "z_sig": [SIGNALS.index(n) for n in regs],
-            # fixed back-end: Theta's fractional bits (manifest formats.theta), for the telemetry norm
-            "theta_frac": (ax.get("formats", {}).get("theta") or [{}])[0].get("frac_bits"),
             "cmd_min": [s["cmd_min"] for s in sig["z"]],
             "cmd_max": [s["cmd_max"] for s in sig["z"]],
         })
@@ -155,7 +153,7 @@ def axes_ir(manifest: dict, where: str) -> list[dict]:
 
 def _render_axes(manifest: dict, where: str) -> str:
     env = template_env(FCU_DIR)
-    axes = axes_ir(manifest, where)   # the contract checked formats.theta of a fixed build
+    axes = axes_ir(manifest, where)
     cmd_min, cmd_max = [0.0] * len(COMMANDS), [0.0] * len(COMMANDS)
     for ax in axes:
         for i, c in enumerate(ax["z_cmd"]):

@@ -20,7 +20,7 @@ int main(void)
     F(_init)(&ctl);
     while (fread(in.y, sizeof in.y, 1, stdin) == 1 && fread(in.z_cmd, sizeof in.z_cmd, 1, stdin) == 1 &&
            fread(&adapt, sizeof adapt, 1, stdin) == 1) {
-        in.adapt = (int)adapt;
+        in.adapt = (adapt != 0);
         F(_step)(&ctl, &in, &out);
 #ifdef STEP_DRIVER_WRITE_OUTPUTS
         if (fwrite(out.u, sizeof out.u, 1, stdout) != 1 || fwrite(&out.status, sizeof out.status, 1, stdout) != 1) {

@@ -256,7 +256,7 @@ def test_theta_norm_accessor_agrees_with_numpy_norm_of_the_state(numeric, tmp_pa
             assert 0 <= norm[0] - np.linalg.norm(th.astype(float)) < 1.0  # within one LSB of numpy
         else:
             exact = float(np.linalg.norm(th.astype(np.float64)))
-            assert abs(norm[0] - exact) <= 8 * np.finfo(np.float32).eps * exact
+            assert abs(norm[0] - exact) <= (th.size + 3) * np.finfo(np.float32).eps * exact
         seen += norm[0] > 0
     assert seen > 10
     assert get(c.ffi.NULL, norm) == c.lib.CRM_ERR_INVALID_ARGUMENT

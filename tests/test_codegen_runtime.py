@@ -258,7 +258,12 @@ def test_float_frobenius_norm_agrees_with_numpy_to_float_rounding(rt):
         t = (rng.standard_normal(10) * 10.0 ** rng.uniform(-6, 3)).astype(np.float32)
         exact = float(np.linalg.norm(t.astype(np.float64)))
         got = rt.lib.crm_norm_f(t.tolist(), len(t))
-        assert abs(got - exact) <= 8.0 * float(np.finfo(np.float32).eps) * exact, (t, got, exact)
+        assert abs(got - exact) <= (len(t) + 3) * float(np.finfo(np.float32).eps) * exact, (t, got, exact)
+    # entries so small that their squares underflow: the absolute bound 2^-75 sqrt(2 count)
+    for scale in (1e-20, 1e-25, 1e-40):
+        t = (rng.standard_normal(10) * scale).astype(np.float32)
+        exact = float(np.linalg.norm(t.astype(np.float64)))
+        assert abs(rt.lib.crm_norm_f(t.tolist(), 10) - exact) <= 2.0 ** -75 * math.sqrt(20) + 13 * 1.2e-7 * exact
 
 
 def test_fixed_frobenius_norm_is_the_exact_ceiling_of_the_integer_square_root(rt):

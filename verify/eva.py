@@ -12,9 +12,10 @@ Fixed point, state ``bounds`` (gated):
   itself for every admissible input, ``xc_box_invariant``), Theta entry-wise within +-theta_max (the step
   clamps each entry before it stores it and the projection only shrinks), u_prev within the surface limits,
   held inputs within their declared ranges (only checked values are held), the trim within its declared range
-  (``P_set_trim`` refuses others), ``limited``/``primed`` 0 or 1, every counter over the whole uint32 range;
-- inputs: y, z_cmd and adapt over the whole int32 range, which contains the declared ranges and every
-  value outside them that the flight code must reject;
+  (``P_set_trim`` refuses others), ``limited``/``primed`` false or true, every counter and the last status
+  word over the whole uint32 range (the driver sets the private fields too: it is a white-box proof);
+- inputs: y and z_cmd over the whole int32 range, which contains the declared ranges and every value outside
+  them that the flight code must reject (``P_SAMPLE_INVALID`` = INT32_MIN included), adapt false or true;
 - checked: signed overflow, shifts, out-of-bounds accesses, uninitialised reads, invalid pointers (Eva's
   default alarms) and, with ``-warn-signed-downcast``, every narrowing conversion that changes a value;
 - asserted after the step: each command within its position limits and within one rate step of the last
@@ -137,7 +138,7 @@ def render_driver(m: dict, axis: str, bounds: dict, state: str = "bounds") -> st
     theta_max = float(bounds["theta"][0]["bound"])
     L = [f"/* Frama-C Eva driver of {p}_step ({m['numeric']}), rendered by verify/eva.py from the codegen manifest",
          f" * of {m['design_file']} -- do not edit. Contract and reasoning: verify/eva.py. */",
-         "#include \"__fc_builtin.h\"", "#include <float.h>", "#include <stdint.h>", f"#include \"{p}.h\"", "",
+         "#include \"__fc_builtin.h\"", "#include <float.h>", "#include <stdbool.h>", "#include <stdint.h>", f"#include \"{p}.h\"", "",
          f"static {p}_t ctl;", "", "int main(void)", "{", f"    {p}_in_t in;", f"    {p}_out_t out;",
          f"    {p}_real_t prev[{P}_NU];", "    unsigned i;", f"    {p}_init(&ctl);"]
     if fixed:
@@ -186,8 +187,9 @@ def render_driver(m: dict, axis: str, bounds: dict, state: str = "bounds") -> st
         L.append("    /* inputs: any finite float */")
         L.append(f"    for (i = 0u; i < {P}_NY; ++i) {{ in.y[i] = Frama_C_float_interval(-FLT_MAX, FLT_MAX); }}")
         L.append(f"    for (i = 0u; i < {P}_NZ; ++i) {{ in.z_cmd[i] = Frama_C_float_interval(-FLT_MAX, FLT_MAX); }}")
-    L += ["    ctl.limited = (uint8_t)Frama_C_interval(0, 1);",
-          "    ctl.primed = (uint8_t)Frama_C_interval(0, 1);",
+    L += ["    ctl.limited = (Frama_C_interval(0, 1) != 0);",
+          "    ctl.primed = (Frama_C_interval(0, 1) != 0);",
+          "    ctl.last_status = Frama_C_unsigned_int_interval(0u, UINT32_MAX);",
           "    ctl.counters.steps = Frama_C_unsigned_int_interval(0u, UINT32_MAX);",
           "    ctl.counters.input_faults = Frama_C_unsigned_int_interval(0u, UINT32_MAX);",
           "    ctl.counters.limited_steps = Frama_C_unsigned_int_interval(0u, UINT32_MAX);",
@@ -195,9 +197,9 @@ def render_driver(m: dict, axis: str, bounds: dict, state: str = "bounds") -> st
           "    ctl.counters.integrator_held = Frama_C_unsigned_int_interval(0u, UINT32_MAX);",
           f"    for (i = 0u; i < {P}_NY; ++i) {{ ctl.y_faults[i] = Frama_C_unsigned_int_interval(0u, UINT32_MAX); }}",
           f"    for (i = 0u; i < {P}_NZ; ++i) {{ ctl.z_faults[i] = Frama_C_unsigned_int_interval(0u, UINT32_MAX); }}",
-          "    in.adapt = Frama_C_interval(INT32_MIN, INT32_MAX);",
+          "    in.adapt = (Frama_C_interval(0, 1) != 0);",
           "    /* the rate limiter starts from the trim on the first step, from the last command after */",
-          f"    for (i = 0u; i < {P}_NU; ++i) {{ prev[i] = (ctl.primed != 0u) ? ctl.u_prev[i] : ctl.u_trim[i]; }}",
+          f"    for (i = 0u; i < {P}_NU; ++i) {{ prev[i] = ctl.primed ? ctl.u_prev[i] : ctl.u_trim[i]; }}",
           f"    {p}_step(&ctl, &in, &out);"]
     for j, u in enumerate(sig["u"]):
         du = float(u["rate_max"]) / rate_hz

@@ -110,7 +110,7 @@ MUTANTS: tuple[Mutant, ...] = (
     Mutant("input_check_removed", "fixed", "the range check of the roll-rate measurement y[1] removed",
            (Sub("{p}.c", r"^    if \(\(in->y\[1\] >= -?\d+\) && \(in->y\[1\] <= \d+\)\) \{$", "    if (1) {"),)),
     Mutant("input_check_removed", "float32", "the range (and NaN) check of the roll-rate measurement y[1] removed",
-           (Sub("{p}.c", r"^    if \(crm_in_range_f\(in->y\[1\], [^)]*\) != 0\) \{$", "    if (1) {"),)),
+           (Sub("{p}.c", r"^    if \(crm_in_range_f\(in->y\[1\], [^)]*\)\) \{$", "    if (1) {"),)),
     Mutant("position_limit_removed", "fixed", "the runtime's position limit (crm_limit_q) never clips",
            (Sub("crm_runtime.c", r"^(int32_t crm_limit_q\(.*\n\{\n    int32_t out = cmd;\n)    if \(out < lo\) \{$",
                 r"\1    if (0) {"),
@@ -131,10 +131,10 @@ MUTANTS: tuple[Mutant, ...] = (
     Mutant("rate_limit_off_by_one_step", "float32", "the surface rate limit one rate step per step looser (2 du)",
            (Sub("{p}.c", r"^(        static const float du\[\w+\] = \{ )([0-9.e+-]+)(f, )", _times(2.0, True)),)),
     Mutant("antiwindup_dropped", "fixed", "the integral error no longer frozen while a command is limited",
-           (Sub("{p}.c", r"^    if \(ctl->limited != 0u\) \{(\n        status \|= CRM_STATUS_INTEGRATOR_HELD;\n"
+           (Sub("{p}.c", r"^    if \(ctl->limited\) \{(\n        status \|= CRM_STATUS_INTEGRATOR_HELD;\n"
                 r"        \(void\)memset\(v, 0, sizeof v\);)", r"    if (0) {\1"),)),
     Mutant("antiwindup_dropped", "float32", "the integral error no longer frozen while a command is limited",
-           (Sub("{p}.c", r"^(        v\[i\] = )\(ctl->limited != 0u\) \? 0\.0f : \((zc\[i\] - z\[i\])\);$", r"\1\2;"),)),
+           (Sub("{p}.c", r"^(        v\[i\] = )ctl->limited \? 0\.0f : \((zc\[i\] - z\[i\])\);$", r"\1\2;"),)),
     Mutant("shift_off_by_one", "fixed", "the rounding shift of the CRM row x_m[1] one bit short",
            (Sub("{p}.c", r"^(    xn\[1\] = crm_rshift_rnd64\(.*, )(\d+)(u\);)$", _plus(-1)),)),
 )

@@ -87,7 +87,7 @@ void pil_init(void)
 int32_t pil_set_trim(const uint32_t *words)
 {
     const uint32_t *src = words;
-    int32_t rc = 0;
+    int32_t rc = CRM_OK;
 #define PIL_AXIS_TRIM(p, P) \
     { \
         p##_real_t p##_y_trim[P##_NY]; \
@@ -96,8 +96,11 @@ int32_t pil_set_trim(const uint32_t *words)
         src += (P##_NY); \
         memcpy(p##_u_trim, src, sizeof p##_u_trim); \
         src += (P##_NU); \
-        if (p##_set_trim(&p##_state, p##_y_trim, p##_u_trim) != 0) { \
-            rc = -1; \
+        { \
+            const int32_t p##_rc = p##_set_trim(&p##_state, p##_y_trim, p##_u_trim); \
+            if ((p##_rc != CRM_OK) && (rc == CRM_OK)) { \
+                rc = p##_rc; \
+            } \
         } \
     }
     FW_AXES(PIL_AXIS_TRIM)
@@ -120,7 +123,7 @@ void pil_tick(const uint32_t *in, uint32_t *out)
         src += (P##_NZ); \
         p##_ctl = *src; \
         src += 1; \
-        p##_in.adapt = ((p##_ctl & PIL_CTL_ADAPT) != 0u) ? 1 : 0; \
+        p##_in.adapt = (p##_ctl & PIL_CTL_ADAPT) != 0u; \
         if ((p##_ctl & PIL_CTL_RESET_ADAPTATION) != 0u) { \
             p##_reset_adaptation(&p##_state); \
         } \

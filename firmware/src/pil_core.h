@@ -53,8 +53,9 @@ uint32_t pil_trim_words(void);
 /* Initialise every controller (<prefix>_init). */
 void pil_init(void);
 
-/* Set the trim of every axis from pil_trim_words() words (<prefix>_set_trim). Returns 0, or -1 when a
- * controller refuses its trim (outside the declared ranges or not finite). Call after pil_init(). */
+/* Set the trim of every axis from pil_trim_words() words (<prefix>_set_trim). Returns CRM_OK, or the error
+ * code (CRM_ERR_* of crm_runtime.h) of the first axis that refuses its trim; every other axis is still set.
+ * Call after pil_init(). */
 int32_t pil_set_trim(const uint32_t *words);
 
 /* One period: for each axis, unpack in[], step it inside an instruction-count window (fw_window.h) and

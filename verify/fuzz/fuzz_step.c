@@ -8,7 +8,12 @@
  *   - every command is finite, within its position limits and within one rate step of the last one;
  *   - an input outside its declared range (or non-finite) sets CRM_STATUS_INPUT_FAULT and freezes Theta
  *     (bit for bit unchanged) and the status says CRM_STATUS_ADAPT_FROZEN;
- *   - Theta stays inside the projection ball, ||Theta||_F <= theta_max (float32: up to rounding, 1e-5).
+ *   - Theta stays inside the projection ball, ||Theta||_F <= theta_max (float32: up to rounding, 1e-5);
+ *   - the accessors agree with the state: <prefix>_get_theta_norm with the norm computed here (fixed: the
+ *     exact ceiling of the integer square root; float32: within 2e-6 relative, the rounding of a sum of squares, or 1e-21 where
+ *     the squares underflow), <prefix>_get_adapt_status
+ *     with the status word, and <prefix>_set_trim returns the error code of the range a trim breaks.
+ * White-box: Theta is read from the private state, to check it bit for bit and entry by entry.
  */
 #include <float.h>
 
@@ -69,19 +74,20 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         for (i = 0u; i < FZ_NU; ++i) {
             utrim[i] = value_in(&r, (tf & 2u) != 0u, fz_u_lo[i], fz_u_hi[i]);
         }
-        int ok = 1;
+        int y_ok = 1;
+        int u_ok = 1;
         for (i = 0u; i < FZ_NY; ++i) {
-            ok = ok && in_range(ytrim[i], fz_y_lo[i], fz_y_hi[i]);
+            y_ok = y_ok && in_range(ytrim[i], fz_y_lo[i], fz_y_hi[i]);
         }
         for (i = 0u; i < FZ_NU; ++i) {
-            ok = ok && in_range(utrim[i], fz_u_lo[i], fz_u_hi[i]);
+            u_ok = u_ok && in_range(utrim[i], fz_u_lo[i], fz_u_hi[i]);
         }
-        int rc = FZ(_set_trim)(&ctl, ytrim, utrim);
-        FZ_CHECK(rc == (ok ? 0 : -1), "set_trim returned %d for a trim %s its declared range", rc,
-                 ok ? "within" : "outside");
-    }
-    for (i = 0u; i < FZ_NU; ++i) {
-        prev[i] = ctl.u_trim[i];
+        int32_t want = !y_ok ? CRM_ERR_Y_TRIM_RANGE : (!u_ok ? CRM_ERR_U_TRIM_RANGE : CRM_OK);
+        int32_t rc = FZ(_set_trim)(&ctl, ytrim, utrim);
+        FZ_CHECK(rc == want, "set_trim returned %ld, expected %ld", (long)rc, (long)want);
+        for (i = 0u; i < FZ_NU; ++i) {
+            prev[i] = (rc == CRM_OK) ? utrim[i] : (real_t)0;   /* the rate limiter starts from the trim */
+        }
     }
     while (fz_more(&r) && steps < 20000u) {
         uint8_t flags = fz_u8(&r);
@@ -95,7 +101,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
             in.z_cmd[i] = value_in(&r, (flags & 2u) != 0u, fz_z_lo[i], fz_z_hi[i]);
             valid = valid && in_range(in.z_cmd[i], fz_z_lo[i], fz_z_hi[i]);
         }
-        in.adapt = (flags & 4u) ? 1 : 0;
+        in.adapt = (flags & 4u) != 0u;
         for (unsigned k = 0u; k < reps && steps < 20000u; ++k, ++steps) {
             memcpy(theta_before, ctl.theta, sizeof theta_before);
             FZ(_step)(&ctl, &in, &out);
@@ -122,6 +128,14 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
             } else {
                 FZ_CHECK((out.status & CRM_STATUS_INPUT_FAULT) == 0u, "valid input flagged as a fault");
             }
+            {
+                crm_adapt_status_t a;
+                FZ_CHECK(FZ(_get_adapt_status)(&ctl, &a) == CRM_OK, "get_adapt_status failed");
+                FZ_CHECK(a.frozen == (!in.adapt || !valid), "adapt status frozen = %d", (int)a.frozen);
+                FZ_CHECK(a.deadzone == ((out.status & CRM_STATUS_DEADZONE) != 0u) &&
+                         a.projected == ((out.status & CRM_STATUS_PROJECTED) != 0u) &&
+                         a.adapting == (!a.frozen && !a.deadzone), "adapt status disagrees with the status word");
+            }
 #if FZ_FIXED
             long long ss = 0;
 #else
@@ -143,19 +157,25 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
 #endif
                 }
             }
+            real_t norm;
+            FZ_CHECK(FZ(_get_theta_norm)(&ctl, &norm) == CRM_OK, "get_theta_norm failed");
 #if FZ_FIXED
             FZ_CHECK(ss <= (long long)fz_theta_max * fz_theta_max, "||Theta||_F^2 = %lld beyond the ball", ss);
+            FZ_CHECK((long long)norm * norm >= ss && (norm == 0 || (long long)(norm - 1) * (norm - 1) < ss),
+                     "get_theta_norm = %ld is not ceil(sqrt(%lld))", (long)norm, ss);
 #else
             FZ_CHECK(ss <= (double)fz_theta_max * (double)fz_theta_max * 1.00002, "||Theta||_F^2 = %g beyond the ball",
                      ss);
+            FZ_CHECK(fabs((double)norm - sqrt(ss)) <= 2e-6 * sqrt(ss) + 1e-21, "get_theta_norm = %.9g, sqrt = %.9g",
+                     (double)norm, sqrt(ss));
 #endif
         }
     }
     if (getenv("FZ_REPORT") != NULL) {
         /* what an input exercised (verify/fuzz.py coverage of the projection and the limiters) */
+        const crm_counters_t *c = FZ(_get_counters)(&ctl);
         fprintf(stderr, "fz_report steps=%u projections=%u limited=%u input_faults=%u\n", steps,
-                (unsigned)ctl.counters.projections, (unsigned)ctl.counters.limited_steps,
-                (unsigned)ctl.counters.input_faults);
+                (unsigned)c->projections, (unsigned)c->limited_steps, (unsigned)c->input_faults);
     }
     return 0;
 }

@@ -185,7 +185,8 @@ int32_t ghv_lon_get_theta_norm(const ghv_lon_t *ctl, int32_t *norm_raw)
     if ((ctl == NULL) || (norm_raw == NULL)) {
         return CRM_ERR_INVALID_ARGUMENT;
     }
-    /* Theta stays in its ball (entries clamped, then projected): the norm is <= theta_max < 2^31. */
+    /* Each entry is within +-theta_max (clamped, then projected), so the norm is at most theta_max
+     * sqrt(NX NU), below 2^31 by the choice of Theta's format: the conversion keeps the value. */
     *norm_raw = (int32_t)crm_norm_q(&ctl->theta[0][0], GHV_LON_NX * GHV_LON_NU);
     return CRM_OK;
 }

@@ -133,7 +133,8 @@ void ghv_lon_step(ghv_lon_t *ctl, const ghv_lon_in_t *in, ghv_lon_out_t *out);
 void ghv_lon_reset_adaptation(ghv_lon_t *ctl);
 
 /* ||Theta||_F into *norm, float32 without libm (crm_norm_f: the sum of squares times its reciprocal square
- * root; within a few float32 rounding errors of the exact norm). Returns CRM_OK or CRM_ERR_INVALID_ARGUMENT
+ * root; within 3 + 3 float32 rounding errors of the exact norm, or 1e-21 absolute for a Theta so
+ * small that its squares underflow). Returns CRM_OK or CRM_ERR_INVALID_ARGUMENT
  * (a NULL argument; *norm unchanged). Cost: 3 multiply-adds and crm_rsqrt_f (no division). */
 int32_t ghv_lon_get_theta_norm(const ghv_lon_t *ctl, float *norm);
 
