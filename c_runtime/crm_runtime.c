@@ -85,8 +85,9 @@ uint32_t crm_norm_q(const int32_t t[], unsigned count)
     uint64_t sumsq = 0u;
     unsigned i;
     for (i = 0u; i < count; ++i) {
-        const uint64_t sq = (uint64_t)((int64_t)t[i] * (int64_t)t[i]);   /* <= 2^62 */
-        sumsq = (sq > ((uint64_t)INT64_MAX - sumsq)) ? (uint64_t)INT64_MAX : (sumsq + sq);
+        const int64_t sq = (int64_t)t[i] * (int64_t)t[i];   /* 0 <= sq <= 2^62 */
+        const uint64_t usq = (uint64_t)sq;
+        sumsq = (usq > ((uint64_t)INT64_MAX - sumsq)) ? (uint64_t)INT64_MAX : (sumsq + usq);
     }
     return crm_isqrt_ceil64(sumsq);
 }

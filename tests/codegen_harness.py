@@ -61,6 +61,7 @@ typedef struct {{
     {real} y_trim[{d['NY']}]; {real} u_trim[{d['NU']}]; crm_counters_t counters;
     uint32_t y_faults[{d['NY']}]; uint32_t z_faults[{d['NZ']}];
     {real} xc[{d['NC']}]; {real} theta[{d['NX']}][{d['NU']}]; {real} u_prev[{d['NU']}];
+    {real} y_hold[{d['NY']}];
     ...;
 }} {prefix}_t;
 void {prefix}_init({prefix}_t *ctl);

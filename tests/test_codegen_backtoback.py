@@ -285,3 +285,24 @@ def test_adapt_status_and_counters_accessors_report_the_last_step(numeric, tmp_p
     assert counters == c.ffi.addressof(c.ctl.counters) and counters.steps == 800
     assert c.fn("get_counters")(c.ffi.NULL) == c.ffi.NULL
     assert get(c.ffi.NULL, st) == c.lib.CRM_ERR_INVALID_ARGUMENT and get(c.ctl, c.ffi.NULL) == c.lib.CRM_ERR_INVALID_ARGUMENT
+
+
+def test_fixed_invalid_sample_marker_is_rejected_held_and_counted(tmp_path_factory):
+    c, r = _build(*_axis("lateral"), "fixed", tmp_path_factory)
+    invalid = getattr(c.lib, f"{c.prefix.upper()}_SAMPLE_INVALID")
+    api = r.ir["api"]
+    y_ok = [(int(s["raw_min"]) + int(s["raw_max"])) // 2 + 1000 for s in api["y"]]
+    c.init()
+    u_ok, status = c.step(y_ok, [0], True)
+    assert not status & INPUT_FAULT
+    for i in range(len(y_ok)):
+        y = list(y_ok)
+        y[i] = invalid
+        before = (c.ctl.y_faults[i], c.ctl.counters.input_faults, c.theta().copy())
+        _, status = c.step(y, [0], True)
+        assert status & INPUT_FAULT and status & ADAPT_FROZEN
+        assert c.ctl.y_faults[i] == before[0] + 1 and c.ctl.counters.input_faults == before[1] + 1
+        assert np.array_equal(c.theta(), before[2])
+        assert c.ctl.y_hold[i] == y_ok[i]                      # the last accepted value is held
+    _, status = c.step(y_ok, [invalid], True)
+    assert status & INPUT_FAULT and c.ctl.z_faults[0] == 1
