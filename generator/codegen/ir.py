@@ -206,6 +206,8 @@ def api_fields(d: DiscreteAxis, sig: dict, numeric: str, formats=None) -> dict:
             e["raw_du"] = str(I["du"][i])
         u.append(e)
     out = {"y": y, "z": z, "u": u}
+    # crm_norm_f: (count + 3) float32 rounding errors (the sum of squares, the reciprocal root, the product)
+    out["norm_rel_err"] = f"{(d.n * d.m + 3) * 2.0 ** -23:.2g}"
     if numeric == "fixed":
         out["theta_frac"] = formats.theta_frac
         out["theta_q"] = f"Q{31 - formats.theta_frac}.{formats.theta_frac}"

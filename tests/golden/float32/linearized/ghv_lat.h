@@ -94,9 +94,9 @@ typedef struct {
 } ghv_lat_out_t;
 
 /* The state of one axis: static or on the caller's stack, no heap. The caller may READ the fields of the
- * first group (or use the accessors below); every field of the second group is PRIVATE: written only by
- * the ghv_lat_* functions, not to be read or written by the caller (its meaning may change without an
- * ABI bump of the accessors). */
+ * first group (or use the accessors below) and never writes any field. Every field of the second group is
+ * PRIVATE: only the ghv_lat_* functions read or write it, and its layout may change from one generator
+ * version to the next; the accessors and the first group keep their contract. */
 typedef struct {
     /* Read-only for the caller: fault and event counters (saturating). */
     crm_counters_t counters;
@@ -123,10 +123,10 @@ void ghv_lat_init(ghv_lat_t *ctl);
  *   CRM_ERR_INVALID_ARGUMENT  ctl, y_trim or u_trim is NULL;
  *   CRM_ERR_Y_TRIM_RANGE      a y_trim[i] is outside the declared range of y[i] (NaN and +-Inf always are);
  *   CRM_ERR_U_TRIM_RANGE      a u_trim[j] is outside the position limits of u[j] (or NaN).
- * On success the held y restarts from y_trim. Before the first step the rate limiter starts from u_trim. After the first step the new trim applies from the next step: the
- * CRM, the integrator and Theta are kept, and the rate limiter continues from the last emitted command, so
- * a change of u_trim reaches the surfaces at most at their rate limits. Cost: 2 (NY + NU) compares and three
- * copies of NY or NU entries. */
+ * On success the held y restarts from y_trim. Before the first step the rate limiter starts from u_trim.
+ * After the first step the new trim applies from the next step: the CRM, the integrator and Theta are kept,
+ * and the rate limiter continues from the last emitted command, so a change of u_trim reaches the surfaces
+ * at most at their rate limits. Cost: 2 (NY + NU) compares and three copies of NY or NU entries. */
 int32_t ghv_lat_set_trim(ghv_lat_t *ctl, const ghv_lat_real_t y_trim[GHV_LAT_NY], const ghv_lat_real_t u_trim[GHV_LAT_NU]);
 
 /* One control step (eqs. 3, 5, 7, 45 of Wiese et al. 2014). ctl, in and out must be valid and distinct:
@@ -138,8 +138,8 @@ void ghv_lat_step(ghv_lat_t *ctl, const ghv_lat_in_t *in, ghv_lat_out_t *out);
 void ghv_lat_reset_adaptation(ghv_lat_t *ctl);
 
 /* ||Theta||_F into *norm, float32 without libm (crm_norm_f: the sum of squares times its reciprocal square
- * root; within 10 + 3 float32 rounding errors of the exact norm, or 1e-21 absolute for a Theta so
- * small that its squares underflow). Returns CRM_OK or CRM_ERR_INVALID_ARGUMENT
+ * root; within 1.5e-06 relative of the exact norm, or 1e-21 absolute for a Theta so small that
+ * its squares underflow). Returns CRM_OK or CRM_ERR_INVALID_ARGUMENT
  * (a NULL argument; *norm unchanged). Cost: 10 multiply-adds and crm_rsqrt_f (no division). */
 int32_t ghv_lat_get_theta_norm(const ghv_lat_t *ctl, float *norm);
 
