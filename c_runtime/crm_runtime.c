@@ -1,12 +1,12 @@
 /* crm_runtime: out-of-line helpers (see crm_runtime.h for the contracts). */
 #include "crm_runtime.h"
 
-float crm_rsqrt_f(float x)
+/* 1 / sqrt(x) for a finite x > 1: scale x into (1, 4] by powers of 4 (exact in binary floating point:
+ * 1/sqrt(4 x) = 1/sqrt(x) / 2), start Newton's iteration r <- r (1.5 - 0.5 x r^2) for 1/sqrt(x) from the chord
+ * 1.25 - 0.1875 x (relative error < 24 % on (1, 4]) and take 6 steps (error < 1e-7 after 5). No bit-level
+ * tricks, no libm: every operation is a float multiply or add. The projection calls this part alone. */
+static float crm_rsqrt_above_1_f(float x)
 {
-    /* Scale x into (1, 4] by powers of 4 (exact in binary floating point: 1/sqrt(4 x) = 1/sqrt(x) / 2), start
-     * Newton's iteration r <- r (1.5 - 0.5 x r^2) for 1/sqrt(x) from the chord 1.25 - 0.1875 x (relative error
-     * < 24 % on (1, 4]) and take 6 steps (error < 1e-7 after 5). No bit-level tricks, no libm: every
-     * operation is a float multiply or add. */
     float v = x;
     float scale = 1.0f;
     float r;
@@ -18,6 +18,19 @@ float crm_rsqrt_f(float x)
         v *= 0.25f;
         scale *= 0.5f;
     }
+    r = 1.25f - (0.1875f * v);
+    for (k = 0u; k < 6u; ++k) {
+        r = r * (1.5f - (0.5f * v * r * r));
+    }
+    return r * scale;
+}
+
+float crm_rsqrt_f(float x)
+{
+    /* x <= 1: scale up into (1, 4] first (1/sqrt(x) = 2 / sqrt(4 x)). */
+    float v = x;
+    float scale = 1.0f;
+    unsigned k;
     for (k = 0u; k < 75u; ++k) {          /* bounded: the smallest subnormal float is 4^-74.5 */
         if (v > 1.0f) {
             break;
@@ -25,11 +38,7 @@ float crm_rsqrt_f(float x)
         v *= 4.0f;
         scale *= 2.0f;
     }
-    r = 1.25f - (0.1875f * v);
-    for (k = 0u; k < 6u; ++k) {
-        r = r * (1.5f - (0.5f * v * r * r));
-    }
-    return r * scale;
+    return crm_rsqrt_above_1_f(v) * scale;
 }
 
 float crm_norm_f(const float t[], unsigned count)
@@ -46,7 +55,7 @@ float crm_proj_scale_f(float sumsq, float bound)
 {
     /* bound / sqrt(sumsq) = 1 / sqrt(x) with x = sumsq / bound^2 > 1, and 4 ulp below the exact factor: the
      * scaled norm can then not exceed the bound after rounding. */
-    return crm_rsqrt_f(sumsq / (bound * bound)) * (1.0f - 4.8e-7f);
+    return crm_rsqrt_above_1_f(sumsq / (bound * bound)) * (1.0f - 4.8e-7f);
 }
 
 void crm_project_f(float t[], unsigned count, float sumsq, float bound)
