@@ -5,6 +5,7 @@ parameter, every consumer takes axis order and roles from the manifest's one rea
 from __future__ import annotations
 
 import ast
+import dataclasses
 import re
 import shutil
 import subprocess
@@ -13,10 +14,12 @@ import tomllib
 from pathlib import Path
 
 import jinja2
+import numpy as np
 import pytest
 from jinja2 import nodes
 
 from codegen_harness import ROOT, linearized_design, write
+from generator.codegen import emit_c
 from generator.codegen.generate import generate
 
 RUNTIME = ROOT / "c_runtime"
@@ -81,6 +84,53 @@ def test_arithmetic_check_sees_operators_and_numeric_filters(tmp_path):
     t.write_text("Q{{ 31 - f }}.{{ f }} {{ -x }} {{ xs | sum }} {{ n * 2 }} {{ a ~ b }} {{ xs | join(', ') }}")
     kinds = [s.split(": ")[1] for s in _arithmetic_in(t)]
     assert sorted(kinds) == ["Mul", "Neg", "Sub", "filter sum"]    # string concatenation and join are printing
+
+
+# -- the IR is data, the emit stage prints C -------------------------------------------------------------------
+
+# C spellings that must not be found in any string of the IR: a state or pointer access, an indexed operand, an
+# operator between spaces, a float literal with its f suffix, an integer-constant macro, a cast, a runtime call.
+C_SYNTAX = re.compile(r"->|\w\[\d+\]| [-+*/] |(?<![\w.])\d+(\.\d*)?([eE][-+]?\d+)?f\b|INT64_C|\(u?int\d+_t\)"
+                      r"|\bcrm_\w+\(|;")
+IR_LEAVES = (str, int, float, bool, type(None))
+
+
+def _c_in_ir(value, path: str = "ir") -> list[str]:
+    """Where the IR holds C: a string with C syntax, or a value that is not plain data (numbers, names, lists,
+    dicts, tuples and dataclasses of them)."""
+    if isinstance(value, str):
+        return [f"{path}: {value[:60]!r}"] if C_SYNTAX.search(value) else []
+    if isinstance(value, IR_LEAVES):
+        return []
+    if isinstance(value, dict):
+        return [f for k, v in value.items() for f in _c_in_ir(v, f"{path}.{k}")]
+    if isinstance(value, (list, tuple)):
+        return [f for i, v in enumerate(value) for f in _c_in_ir(v, f"{path}[{i}]")]
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return [f for fl in dataclasses.fields(value) for f in _c_in_ir(getattr(value, fl.name), f"{path}.{fl.name}")]
+    return [f"{path}: not plain data ({type(value).__name__})"]
+
+
+@pytest.mark.parametrize("numeric", ["float32", "fixed"])
+def test_ir_holds_data_and_no_c(numeric):
+    gen = generate(linearized_design(), numeric=numeric)
+    found = [f for r in gen.axes for f in _c_in_ir(r.ir, f"{r.name}")]
+    assert found == [], "the IR holds C (print it in generator/codegen/emit_c.py): " + "; ".join(found[:5])
+    # and the emit stage is what makes C of it: the rows it prints are C expressions of the IR's operands
+    rows = emit_c.context(gen.axes[0].ir)["crm_rows"]
+    assert rows and all("ctl->xc[" in r for r in rows)
+
+
+def test_ir_check_sees_each_c_spelling():
+    @dataclasses.dataclass
+    class Row:
+        terms: list
+
+    ir = {"ok": ["lateral", "deg*s", "GHV (Mach 6)", "vehicles/ghv_m6_80kft.toml", ("xc", 3), 1.5, 7, None],
+          "a": "ctl->xc[0]", "b": "dy[1]", "c": "0.5f", "d": "x * y", "e": "INT64_C(4)", "f": "(int64_t)v",
+          "g": "crm_rshift_rnd64(a, 3u)", "h": Row(terms=[(2, "xn[0]")]), "i": np.float32(1.0), "j": "1e-05f"}
+    found = sorted(f.split(":")[0] for f in _c_in_ir(ir))
+    assert found == ["ir.a", "ir.b", "ir.c", "ir.d", "ir.e", "ir.f", "ir.g", "ir.h.terms[0][1]", "ir.i", "ir.j"]
 
 
 # -- the plant never imports the synthesis ---------------------------------------------------------------------

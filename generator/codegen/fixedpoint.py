@@ -32,6 +32,8 @@ from .ir import Step, step_matrices
 
 I32 = 2 ** 31 - 1
 FRAC_MAX = 40
+# The vectors of the format table, in the order the header lists them.
+TABLE_VECTORS = ("y", "dy", "zc", "u", "v", "xm", "xe", "ey", "s", "g", "theta")
 
 
 def frac_for(bound: float, guard: int = 1, limit: float = I32) -> int:
@@ -128,21 +130,15 @@ class Formats:
     notes: list[str] = field(default_factory=list)
 
     # -- reporting -------------------------------------------------------------------------------------
-    def table(self, d: DiscreteAxis) -> list[dict]:
-        names = {
-            "y": [f"y[{i}]" for i in range(d.ell)], "dy": [f"dy[{i}] (y - y_trim)" for i in range(d.ell)],
-            "zc": [f"z_cmd[{i}]" for i in range(d.n_e)], "u": [f"u[{i}]" for i in range(d.m)],
-            "v": [f"v[{i}] (z_cmd - z)" for i in range(d.n_e)], "xm": [f"x_m[{i}]" for i in range(d.n)],
-            "xe": [f"x_e[{i}]" for i in range(d.n_e)], "ey": [f"e_y[{i}]" for i in range(d.n_e + d.ell)],
-            "s": [f"s[{i}] (sgn(Lambda) S1 e_y)" for i in range(d.m)], "g": [f"g[{i}] (T Gamma x_m)" for i in range(d.n)],
-            "theta": ["Theta[i][j]"],
-        }
+    def table(self) -> list[dict]:
+        """Every element's format, as data: vector and index, fractional and integer bits, proven bound,
+        resolution, and for x_m the proven rounding error given its inputs (None elsewhere)."""
         out = []
-        for vec in ("y", "dy", "zc", "u", "v", "xm", "xe", "ey", "s", "g", "theta"):
-            for k, (name, f, b) in enumerate(zip(names[vec], self.frac[vec], self.bound[vec])):
-                err = f", rounding error <= {self.xm_err[k]:.3g} given its inputs" if vec == "xm" and self.xm_err else ""
-                out.append({"name": name, "frac": f, "int_bits": 31 - f, "bound": f"{b:.6g}",
-                            "res": f"{2.0 ** -f:.3g}{err}"})
+        for vec in TABLE_VECTORS:
+            for k, (f, b) in enumerate(zip(self.frac[vec], self.bound[vec])):
+                err = self.xm_err[k] if vec == "xm" and self.xm_err else None
+                out.append({"vector": vec, "index": k, "frac": f, "int_bits": 31 - f, "bound": float(b),
+                            "resolution": 2.0 ** -f, "rounding_error": err})
         return out
 
     def manifest(self) -> dict:
@@ -156,31 +152,30 @@ class Formats:
         return list(self.notes)
 
     def ir_fields(self, d: DiscreteAxis, st: Step) -> dict:
-        """The strings the fixed-point templates place (see templates/controller_fixed.c.j2)."""
+        """The fixed back-end's part of the IR: integer limits and constants, the rows (as :class:`Row`), the
+        shifts; data only (:mod:`.emit_c` prints the C)."""
         n, m = d.n, d.m
         I = self.ints
-        i64 = lambda v: f"INT64_C({v})"
         return {
             "api_frac": {"y": self.frac["y"][0], "z": self.frac["zc"][0], "u": self.frac["u"][0]},
-            "format_table": self.table(d),
-            "y_checks": [{"i": i, "lo": str(I["y_lo"][i]), "hi": str(I["y_hi"][i])} for i in range(d.ell)],
-            "z_checks": [{"i": i, "lo": str(I["z_lo"][i]), "hi": str(I["z_hi"][i])} for i in range(d.n_e)],
-            "u_limits": [{"i": i, "lo": str(I["u_lo"][i]), "hi": str(I["u_hi"][i]), "du": str(I["du"][i])}
-                         for i in range(m)],
-            "xe_clamp": [{"i": n + j, "lim": str(I["xe_max"][j])} for j in range(d.n_e)],
-            "theta_max": str(I["theta_max"][0]),
-            "theta_max_sq": i64(I["theta_max_sq"][0]),
-            "deadzone_sq": i64(I["deadzone_sq"][0]),
-            "v_rows": [_c_row(r) for r in self.rows["v"]],
-            "ey_rows": [_c_row(r) for r in self.rows["ey"]],
-            "s_rows": [_c_row(r) for r in self.rows["s"]],
-            "g_rows": [_c_row(r) for r in self.rows["g"]],
-            "crm_rows": [_c_row(r) for r in self.rows["xn"]],
-            "theta_shifts": ", ".join(f"{v}u" for v in self.theta_shift),
-            "u_rows": [{"j": j, "acc": _c_sum(r.terms), "shift": r.shift,
+            "format_table": self.table(),
+            "y_checks": [{"i": i, "lo": I["y_lo"][i], "hi": I["y_hi"][i]} for i in range(d.ell)],
+            "z_checks": [{"i": i, "lo": I["z_lo"][i], "hi": I["z_hi"][i]} for i in range(d.n_e)],
+            "u_limits": [{"i": i, "lo": I["u_lo"][i], "hi": I["u_hi"][i], "du": I["du"][i]} for i in range(m)],
+            "xe_clamp": [{"i": n + j, "lim": I["xe_max"][j]} for j in range(d.n_e)],
+            "theta_max": I["theta_max"][0],
+            "theta_max_sq": I["theta_max_sq"][0],
+            "deadzone_sq": I["deadzone_sq"][0],
+            "v_rows": list(self.rows["v"]),
+            "ey_rows": list(self.rows["ey"]),
+            "s_rows": list(self.rows["s"]),
+            "g_rows": list(self.rows["g"]),
+            "crm_rows": list(self.rows["xn"]),
+            "theta_shifts": list(self.theta_shift),
+            "u_rows": [{"j": j, "row": r, "shift": r.shift,
                         "theta_terms": [{"i": i, "shift": self.u_theta_shift[j][i]} for i in range(n)]}
                        for j, r in enumerate(self.rows["u"])],
-            "theta_q": f"Q{31 - self.theta_frac}.{self.theta_frac}",
+            "theta_frac": self.theta_frac,
         }
 
 def _acc_shift(terms: list[tuple[float, tuple[str, int]]], frac: dict, bound: dict, f_out: int,
@@ -379,32 +374,3 @@ def _control_row(j: int, kx: np.ndarray, F: dict, B: dict, fu: int, ftheta: int,
     xm = {"xn": F["xm"]}, {"xn": B["xm"]}
     return _row(("u", j), [(c, ("xn", i)) for i, c in enumerate(kx)], xm[0], xm[1], fu, extra_bound=theta_bound,
                 cap=s_theta, fine=False, what="control-law row")
-
-
-_C_NAMES = {"dy": "dy[{i}]", "zc": "zc[{i}]", "u_prev": "ctl->u_prev[{i}]", "xc": "ctl->xc[{i}]", "v": "v[{i}]",
-            "ey": "ey[{i}]", "xn": "xn[{i}]"}
-
-
-def _c_ref(ref: tuple[str, int]) -> str:
-    return _C_NAMES[ref[0]].format(i=ref[1])
-
-
-def _c_sum(terms: list[tuple[int, tuple[str, int]]]) -> str:
-    """C expression of sum c_int * x in int64, in term order (negative coefficients as subtractions)."""
-    if not terms:
-        return "(int64_t)0"
-    parts = []
-    for k, (c, ref) in enumerate(terms):
-        prod = f"(int64_t){_c_ref(ref)}" if abs(c) == 1 else f"(int64_t){_c_ref(ref)} * {abs(c)}"
-        if k == 0:
-            parts.append(prod if c > 0 else f"-({prod})")
-        else:
-            parts.append(("+ " if c > 0 else "- ") + prod)
-    return " ".join(parts)
-
-
-def _c_row(r: Row) -> str:
-    if r.fine:
-        # MISRA 10.1 deviation: arithmetic right shift of the fine accumulator (see crm_runtime.h).
-        return f"crm_rshift_rnd64({_c_sum(r.terms)} + (({_c_sum(r.fine)}) >> {r.fine_shift}), {r.shift}u)"
-    return f"crm_rshift_rnd64({_c_sum(r.terms)}, {r.shift}u)"

@@ -1,14 +1,16 @@
-"""The intermediate representation the templates render: every number computed, every name chosen.
+"""The intermediate representation of one axis: every number computed, every name chosen, as data.
 
 :func:`build_ir` turns a :class:`~.discretize.DiscreteAxis` (and, for the fixed back-end, its
-:class:`~.fixedpoint.Formats`) into plain dicts and lists of strings in a fixed order. The templates only
-place these strings; they never compute. The same matrices (after pruning of negligible coefficients) feed
-the Python reference models in :mod:`.reference`, so C and model run the same algorithm.
+:class:`~.fixedpoint.Formats`) into plain dicts, lists, numbers and names in a fixed order. It holds no C:
+a linear row is its list of (coefficient, operand) terms, an operand is a (vector, index) reference, a limit
+is a number, a fixed-point row carries its accumulator shift. :mod:`.emit_c` prints C from it; the templates
+place what the emit stage printed. The same data (after pruning of negligible coefficients, and for float32
+after rounding of the coefficients) feeds the Python reference models in :mod:`.reference`, so C and model run
+the same algorithm.
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -16,6 +18,11 @@ import numpy as np
 from .discretize import DiscreteAxis
 
 PRUNE_ABS = 1e-30          # coefficients below this are exact zeros for the flight code (|c x| < 1e-24)
+
+# The vectors a row's operand can name: the step's locals and the controller state it reads.
+OPERANDS = ("dy", "zc", "u_prev", "xc", "v", "ey", "xn")
+
+Ref = tuple[str, int]      # an operand: (vector of OPERANDS, index)
 
 
 @dataclass(frozen=True)
@@ -38,6 +45,15 @@ class Step:
     KxT: np.ndarray
 
 
+@dataclass(frozen=True)
+class FloatRow:
+    """A float32 row: out = sum_k c_k x_k over ``terms`` (c_k a float32 value, nonzero, in operand order), or
+    out = minuend - sum_k c_k x_k when ``minuend`` is given (the output error e_y = [dy; x_e] - C x_m)."""
+
+    terms: tuple[tuple[float, Ref], ...]
+    minuend: Ref | None = None
+
+
 def _prune(A: np.ndarray) -> np.ndarray:
     B = np.array(A, dtype=float)
     B[np.abs(B) < PRUNE_ABS] = 0.0
@@ -49,6 +65,11 @@ def step_matrices(d: DiscreteAxis) -> Step:
                 TG=_prune(d.T * d.gamma), M=_prune(np.hstack([d.Ad, d.Bd])), KxT=_prune(d.Kx.T))
 
 
+def float32_coefficients(st: Step) -> Step:
+    """The step matrices rounded to float32, as the float32 back-end stores them."""
+    return Step(**{k: getattr(st, k).astype(np.float32).astype(float) for k in ("Ez", "Cy", "S1l", "TG", "M", "KxT")})
+
+
 def mac_count(st: Step, d: DiscreteAxis) -> dict:
     """Multiply-accumulates of one step: dense (as the algorithm is written) and nonzero (as emitted)."""
     n, m = d.n, d.m
@@ -58,49 +79,28 @@ def mac_count(st: Step, d: DiscreteAxis) -> dict:
     return {"dense": int(dense), "nonzero": int(nonzero)}
 
 
-def f32_literal(x: float) -> str:
-    """A float literal that rounds to the same float32 as x, with the f suffix (no double in the code)."""
-    v = float(np.float32(x))
-    if v == 0.0:
-        return "0.0f"
-    if not math.isfinite(v):
-        raise ValueError(f"non-finite coefficient {x!r}")
-    s = f"{v:.9g}"
-    if "e" not in s and "." not in s:
-        s += ".0"
-    return s + "f"
+def f32(x: float) -> float:
+    """x rounded to the nearest float32, as a Python float (inf beyond float32's range: the emit stage refuses it)."""
+    with np.errstate(over="ignore"):
+        return float(np.float32(x))
 
 
-def _f32_row(coefs: np.ndarray, names: list[str]) -> str:
-    """C expression of sum_j coefs[j] * names[j] in float32 over the nonzero coefficients, in index order."""
-    terms = []
-    for c, x in zip(coefs, names):
-        c32 = float(np.float32(c))
-        if c32 == 0.0:
-            continue
-        if c32 == 1.0:
-            terms.append(("+", x))
-        elif c32 == -1.0:
-            terms.append(("-", x))
-        elif c32 < 0.0:
-            terms.append(("-", f"{f32_literal(-c32)} * {x}"))
-        else:
-            terms.append(("+", f"{f32_literal(c32)} * {x}"))
-    if not terms:
-        return "0.0f"
-    first_sign, first = terms[0]
-    out = first if first_sign == "+" else f"-{first}"
-    for sign, t in terms[1:]:
-        out += f" {sign} {t}"
-    return out
+def _refs(vec: str, count: int, start: int = 0) -> list[Ref]:
+    return [(vec, start + i) for i in range(count)]
 
 
-def _names(base: str, count: int) -> list[str]:
-    return [f"{base}[{i}]" for i in range(count)]
+def float_row(coefs: np.ndarray, refs: list[Ref], minuend: Ref | None = None) -> FloatRow:
+    """The row sum_j coefs[j] refs[j] over the coefficients that are nonzero in float32, in operand order."""
+    terms = tuple((f32(c), ref) for c, ref in zip(coefs, refs) if f32(c) != 0.0)
+    return FloatRow(terms=terms, minuend=minuend)
 
 
 def _sig_list(signals: list[dict], keys: tuple[str, ...]) -> list[dict]:
     return [{k: s.get(k) for k in ("name", "unit") + keys} for s in signals]
+
+
+def _floats(v) -> list[float]:
+    return [float(x) for x in v]
 
 
 def build_ir(design: dict, d: DiscreteAxis, numeric: str, sha256: str, version: str, formats=None,
@@ -112,9 +112,7 @@ def build_ir(design: dict, d: DiscreteAxis, numeric: str, sha256: str, version: 
     n, n_e, m, ell = d.n, d.n_e, d.m, d.ell
     p = ell + n_e
     prefix = d.prefix
-    xm = [f"ctl->xc[{i}]" for i in range(n)]
-    xe = [f"ctl->xc[{n + j}]" for j in range(n_e)]
-    xn = _names("xn", n + n_e)
+    gamma = np.asarray(d.gamma, dtype=float)
     ir: dict = {
         "prefix": prefix,
         "PREFIX": prefix.upper(),
@@ -124,8 +122,8 @@ def build_ir(design: dict, d: DiscreteAxis, numeric: str, sha256: str, version: 
         "sha256": sha256,
         "version": version,
         "numeric": numeric,
-        "rate_hz": f"{1.0 / d.T:g}",
-        "period_us": f"{round(d.T * 1e6):d}",
+        "rate_hz": 1.0 / d.T,
+        "period_us": int(round(d.T * 1e6)),
         "dims": {"NY": ell, "NZ": n_e, "NU": m, "NX": n, "NC": n + n_e, "NP": p,
                  "NTHETA": n * m},
         "signals": {
@@ -138,33 +136,34 @@ def build_ir(design: dict, d: DiscreteAxis, numeric: str, sha256: str, version: 
         "macs": mac_count(st, d),
         "theta_index": [[i, j] for i in range(n) for j in range(m)],
         "settings": {
-            "theta_max": f"{d.theta_max:g}",
-            "deadzone": f"{d.deadzone:g}",
-            "gamma": ("diag(" + ", ".join(f"{g:g}" for g in np.diag(d.gamma)) + ")")
-            if np.count_nonzero(d.gamma - np.diag(np.diag(d.gamma))) == 0 else "a full matrix (design object)",
-            "xe_max": [f"{v:.6g}" for v in d.xe_max],
-            "lambda_sign": ", ".join(f"{v:+g}" for v in d.lambda_sign),
+            "theta_max": float(d.theta_max),
+            "deadzone": float(d.deadzone),
+            # Gamma's diagonal when it is diagonal, else None (a full matrix: the design object holds it).
+            "gamma_diag": _floats(np.diag(gamma)) if np.count_nonzero(gamma - np.diag(np.diag(gamma))) == 0
+            else None,
+            "xe_max": _floats(d.xe_max),
+            "lambda_sign": _floats(d.lambda_sign),
         },
     }
     if numeric == "float32":
-        lit = f32_literal
-        ir["y_checks"] = [{"i": i, "lo": lit(d.y_min[i]), "hi": lit(d.y_max[i])} for i in range(ell)]
-        ir["z_checks"] = [{"i": i, "lo": lit(d.z_min[i]), "hi": lit(d.z_max[i])} for i in range(n_e)]
-        ir["u_limits"] = [{"i": i, "lo": lit(d.u_min[i]), "hi": lit(d.u_max[i]), "du": lit(d.du_max[i])}
+        ir["y_checks"] = [{"i": i, "lo": f32(d.y_min[i]), "hi": f32(d.y_max[i])} for i in range(ell)]
+        ir["z_checks"] = [{"i": i, "lo": f32(d.z_min[i]), "hi": f32(d.z_max[i])} for i in range(n_e)]
+        ir["u_limits"] = [{"i": i, "lo": f32(d.u_min[i]), "hi": f32(d.u_max[i]), "du": f32(d.du_max[i])}
                           for i in range(m)]
-        ir["xe_clamp"] = [{"i": n + j, "lim": lit(d.xe_max[j])} for j in range(n_e)]
-        ir["theta_max"] = lit(d.theta_max)
-        ir["theta_max_sq"] = lit(d.theta_max ** 2)
-        ir["deadzone_sq"] = lit(d.deadzone ** 2)
-        ir["z_rows"] = [_f32_row(st.Ez[i], _names("dy", ell) + _names("ctl->u_prev", m)) for i in range(n_e)]
-        ym = [_f32_row(st.Cy[i], xm) for i in range(p)]
-        yfull = _names("dy", ell) + xe
-        ir["ey_rows"] = [f"{yfull[i]} - ({ym[i]})" for i in range(p)]
-        ir["s_rows"] = [_f32_row(st.S1l[j], _names("ey", p)) for j in range(m)]
-        ir["g_rows"] = [_f32_row(st.TG[i], xm) for i in range(n)]
-        w = [f"ctl->xc[{i}]" for i in range(n + n_e)] + _names("zc", n_e) + _names("dy", ell) + _names("v", n_e)
-        ir["crm_rows"] = [_f32_row(st.M[i], w) for i in range(n + n_e)]
-        ir["u_rows"] = [_f32_row(st.KxT[j], xn[:n]) for j in range(m)]
+        ir["xe_clamp"] = [{"i": n + j, "lim": f32(d.xe_max[j])} for j in range(n_e)]
+        ir["theta_max"] = f32(d.theta_max)
+        ir["theta_max_sq"] = f32(d.theta_max ** 2)
+        ir["deadzone_sq"] = f32(d.deadzone ** 2)
+        st = float32_coefficients(st)     # the coefficients the float32 C and its reference model hold
+        xm = _refs("xc", n)
+        ir["z_rows"] = [float_row(st.Ez[i], _refs("dy", ell) + _refs("u_prev", m)) for i in range(n_e)]
+        yfull = _refs("dy", ell) + _refs("xc", n_e, start=n)
+        ir["ey_rows"] = [float_row(st.Cy[i], xm, minuend=yfull[i]) for i in range(p)]
+        ir["s_rows"] = [float_row(st.S1l[j], _refs("ey", p)) for j in range(m)]
+        ir["g_rows"] = [float_row(st.TG[i], xm) for i in range(n)]
+        w = _refs("xc", n + n_e) + _refs("zc", n_e) + _refs("dy", ell) + _refs("v", n_e)
+        ir["crm_rows"] = [float_row(st.M[i], w) for i in range(n + n_e)]
+        ir["u_rows"] = [float_row(st.KxT[j], _refs("xn", n)) for j in range(m)]
     else:
         ir.update(formats.ir_fields(d, st))
     return ir

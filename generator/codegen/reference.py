@@ -14,7 +14,7 @@ import math
 import numpy as np
 
 from .discretize import DiscreteAxis
-from .ir import Step, step_matrices
+from .ir import Step, float32_coefficients, step_matrices
 
 # Status flags, as in c_runtime/crm_runtime.h.
 INPUT_FAULT, POS_LIMITED, RATE_LIMITED, ADAPT_FROZEN, DEADZONE, PROJECTED, INTEGRATOR_HELD = (
@@ -337,11 +337,6 @@ def closed_loop_sequence(d: DiscreteAxis, model, steps: int, z_step: float, nois
             commands.append(u)
         x = Phi @ x + Gam @ np.asarray(u, dtype=float)
     return Y, Z, A
-
-
-def float32_coefficients(st: Step) -> Step:
-    """The step matrices rounded to float32, as the float32 back-end stores them."""
-    return Step(**{k: getattr(st, k).astype(np.float32).astype(float) for k in ("Ez", "Cy", "S1l", "TG", "M", "KxT")})
 
 
 def quantisation_effect(d: DiscreteAxis, numeric: str, formats=None, steps: int = 800, st: Step | None = None) -> dict:

@@ -9,6 +9,8 @@ from pathlib import Path
 
 import jinja2
 
+from . import emit_c
+
 ROOT = Path(__file__).resolve().parents[2]
 TEMPLATES = ROOT / "templates"
 RUNTIME = ROOT / "c_runtime"
@@ -30,9 +32,10 @@ def environment() -> jinja2.Environment:
 
 
 def render_axis(ir: dict, env: jinja2.Environment | None = None) -> dict[str, tuple[str, str]]:
-    """{output file: (template, text)} for one axis."""
+    """{output file: (template, text)} for one axis: the emit stage prints the IR as C, the templates place it."""
     env = env or environment()
-    return {out: (tpl, env.get_template(tpl).render(**ir, runtime_abi=RUNTIME_ABI)) for tpl, out in pairs(ir)}
+    ctx = emit_c.context(ir)
+    return {out: (tpl, env.get_template(tpl).render(**ctx, runtime_abi=RUNTIME_ABI)) for tpl, out in pairs(ir)}
 
 
 def sha256_text(text: str | bytes) -> str:

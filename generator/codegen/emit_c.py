@@ -1,0 +1,160 @@
+"""The emit stage: C99 text from the IR of one axis.
+
+:func:`context` turns the data of :func:`.ir.build_ir` (numbers, operand references, rows of terms, shifts) into
+the strings the templates place: C literals (``1.5f``, ``INT64_C(...)``), operand names (``ctl->xc[3]``) and
+row expressions. Every C spelling of the generator lives here; the IR holds none, and the templates print
+these strings as they are. The context has the IR's keys (plus ``theta_q``, the Theta format's Q notation).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .fixedpoint import Row
+from .ir import FloatRow, Ref
+
+# How each operand vector of a row is spelled in the generated step (locals, or the controller state).
+OPERAND_C = {"dy": "dy[{i}]", "zc": "zc[{i}]", "u_prev": "ctl->u_prev[{i}]", "xc": "ctl->xc[{i}]", "v": "v[{i}]",
+             "ey": "ey[{i}]", "xn": "xn[{i}]"}
+
+# Labels of the fixed back-end's format table in the header, per vector.
+_TABLE_LABEL = {"y": "y[{i}]", "dy": "dy[{i}] (y - y_trim)", "zc": "z_cmd[{i}]", "u": "u[{i}]",
+                "v": "v[{i}] (z_cmd - z)", "xm": "x_m[{i}]", "xe": "x_e[{i}]", "ey": "e_y[{i}]",
+                "s": "s[{i}] (sgn(Lambda) S1 e_y)", "g": "g[{i}] (T Gamma x_m)", "theta": "Theta[i][j]"}
+
+
+def c_operand(ref: Ref) -> str:
+    """The C name of an operand (vector, index)."""
+    return OPERAND_C[ref[0]].format(i=ref[1])
+
+
+# -- float32 ---------------------------------------------------------------------------------------------------
+
+def f32_literal(x: float) -> str:
+    """A float literal that rounds to the same float32 as x, with the f suffix (no double in the code)."""
+    with np.errstate(over="ignore"):
+        v = float(np.float32(x))
+    if v == 0.0:
+        return "0.0f"
+    if not math.isfinite(v):
+        raise ValueError(f"non-finite coefficient {x!r}")
+    s = f"{v:.9g}"
+    if "e" not in s and "." not in s:
+        s += ".0"
+    return s + "f"
+
+
+def f32_sum(terms) -> str:
+    """C expression of sum_k c_k x_k in float32, in term order: a unit coefficient is dropped, a negative one
+    printed as a subtraction."""
+    parts = []
+    for c, ref in terms:
+        x = c_operand(ref)
+        if c == 1.0:
+            parts.append(("+", x))
+        elif c == -1.0:
+            parts.append(("-", x))
+        elif c < 0.0:
+            parts.append(("-", f"{f32_literal(-c)} * {x}"))
+        else:
+            parts.append(("+", f"{f32_literal(c)} * {x}"))
+    if not parts:
+        return "0.0f"
+    first_sign, first = parts[0]
+    out = first if first_sign == "+" else f"-{first}"
+    for sign, t in parts[1:]:
+        out += f" {sign} {t}"
+    return out
+
+
+def f32_row(row: FloatRow) -> str:
+    """C expression of a float32 row (see :class:`.ir.FloatRow`)."""
+    if row.minuend is not None:
+        return f"{c_operand(row.minuend)} - ({f32_sum(row.terms)})"
+    return f32_sum(row.terms)
+
+
+# -- fixed point -----------------------------------------------------------------------------------------------
+
+def q_sum(terms) -> str:
+    """C expression of sum c_int * x in int64, in term order (negative coefficients as subtractions)."""
+    if not terms:
+        return "(int64_t)0"
+    parts = []
+    for k, (c, ref) in enumerate(terms):
+        prod = f"(int64_t){c_operand(ref)}" if abs(c) == 1 else f"(int64_t){c_operand(ref)} * {abs(c)}"
+        if k == 0:
+            parts.append(prod if c > 0 else f"-({prod})")
+        else:
+            parts.append(("+ " if c > 0 else "- ") + prod)
+    return " ".join(parts)
+
+
+def q_row(r: Row) -> str:
+    """C expression of a fixed-point row: its accumulator (and fine accumulator), shifted and rounded to int32."""
+    if r.fine:
+        # MISRA 10.1 deviation: arithmetic right shift of the fine accumulator (see crm_runtime.h).
+        return f"crm_rshift_rnd64({q_sum(r.terms)} + (({q_sum(r.fine)}) >> {r.fine_shift}), {r.shift}u)"
+    return f"crm_rshift_rnd64({q_sum(r.terms)}, {r.shift}u)"
+
+
+def q_int64(v: int) -> str:
+    return f"INT64_C({v})"
+
+
+def q_format(frac: int) -> str:
+    """The Q notation of an int32 with ``frac`` fractional bits."""
+    return f"Q{31 - frac}.{frac}"
+
+
+def format_table(table: list[dict]) -> list[dict]:
+    """The header's format table: one line's fields per element of :meth:`.fixedpoint.Formats.table`."""
+    out = []
+    for e in table:
+        err = "" if e["rounding_error"] is None else f", rounding error <= {e['rounding_error']:.3g} given its inputs"
+        out.append({"name": _TABLE_LABEL[e["vector"]].format(i=e["index"]), "frac": e["frac"],
+                    "int_bits": e["int_bits"], "bound": f"{e['bound']:.6g}", "res": f"{e['resolution']:.3g}{err}"})
+    return out
+
+
+# -- the template context --------------------------------------------------------------------------------------
+
+def _limits(entries: list[dict], lit) -> list[dict]:
+    return [{k: (v if k == "i" else lit(v)) for k, v in e.items()} for e in entries]
+
+
+def _settings(s: dict) -> dict:
+    gamma = ("diag(" + ", ".join(f"{g:g}" for g in s["gamma_diag"]) + ")" if s["gamma_diag"] is not None
+             else "a full matrix (design object)")
+    return {"theta_max": f"{s['theta_max']:g}", "deadzone": f"{s['deadzone']:g}", "gamma": gamma,
+            "xe_max": [f"{v:.6g}" for v in s["xe_max"]], "lambda_sign": ", ".join(f"{v:+g}" for v in s["lambda_sign"])}
+
+
+def context(ir: dict) -> dict:
+    """The template context of one axis: the IR's keys, with every number, row and format printed as C (or as
+    the header's text). Keys the emit stage does not print are handed on as they are."""
+    ctx = dict(ir)
+    ctx["rate_hz"] = f"{ir['rate_hz']:g}"
+    ctx["period_us"] = f"{ir['period_us']:d}"
+    ctx["settings"] = _settings(ir["settings"])
+    if ir["numeric"] == "float32":
+        lit, row, wide = f32_literal, f32_row, f32_literal
+        rows = ("z_rows", "ey_rows", "s_rows", "g_rows", "crm_rows", "u_rows")
+    else:
+        lit, row, wide = str, q_row, q_int64
+        rows = ("v_rows", "ey_rows", "s_rows", "g_rows", "crm_rows")
+        ctx["format_table"] = format_table(ir["format_table"])
+        ctx["theta_shifts"] = ", ".join(f"{v}u" for v in ir["theta_shifts"])
+        ctx["theta_q"] = q_format(ir["theta_frac"])
+        ctx["u_rows"] = [{"j": u["j"], "acc": q_sum(u["row"].terms), "shift": u["shift"],
+                          "theta_terms": u["theta_terms"]} for u in ir["u_rows"]]
+    for key in ("y_checks", "z_checks", "u_limits", "xe_clamp"):
+        ctx[key] = _limits(ir[key], lit)
+    ctx["theta_max"] = lit(ir["theta_max"])
+    ctx["theta_max_sq"] = wide(ir["theta_max_sq"])
+    ctx["deadzone_sq"] = wide(ir["deadzone_sq"])
+    for key in rows:
+        ctx[key] = [row(r) for r in ir[key]]
+    return ctx
