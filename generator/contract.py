@@ -4,20 +4,23 @@ Codegen writes it; the SIL, the campaign batch, the firmware glue, the PIL refer
 read it only through :func:`read` (or :func:`parse` for a manifest already in memory). The reader checks what
 they rely on and gives one-line errors naming the file and the key.
 
-What a consumer may rely on (manifest schema 2):
+What a consumer may rely on (manifest schema 3):
 
-- ``axis_order``: the axes in the design file's order. Every consumer steps, indexes and lists axes in this
-  order; nobody sorts axis names (JSON objects are written with sorted keys, so ``axes`` itself carries no
-  order).
-- ``axes.<name>.role``: what the axis does for the flight computer, one of :data:`ROLES`
+- ``axes``: an ordered list of axis objects, in the design file's order. Every consumer steps, indexes and
+  lists axes in this order (:attr:`Manifest.axes`, :attr:`Manifest.names`) and finds one by name with
+  :meth:`Manifest.axis`; nobody sorts axis names. Each object has:
+- ``name``, and ``role``: what the axis does for the flight computer, one of :data:`ROLES`
   (``longitudinal``: the pitch axis, ``lateral``: roll and yaw; ``other``: an axis the SIL's adapter has no
   surface for). Consumers read the role; they never guess it from the axis name.
-- ``axes.<name>.signals``: measured outputs ``y`` and regulated outputs ``z`` with units and ranges, surfaces
-  ``u`` with limits, states ``x``; ``formats`` (fixed back-end): every vector's bound and fractional bits.
+- ``signals``: measured outputs ``y`` and regulated outputs ``z`` with units and ranges, surfaces ``u`` with
+  limits, states ``x``; ``formats`` (fixed back-end): every vector's bound and fractional bits.
 - ``period_us``: the sample period in whole microseconds (the design file's rate was checked to be one when
   it was read), and ``rate_hz``.
 - ``design_sha256``: SHA-256 of the canonical design; ``runtime_abi``: ``CRM_RUNTIME_ABI`` the code was made
   for.
+
+Schema 2 (an object of axes keyed by name beside an ``axis_order`` list) and older are refused with one line
+naming the file and ``manifest_schema``: regenerate with ``crmgen codegen``.
 """
 
 from __future__ import annotations
@@ -30,7 +33,7 @@ from typing import Any
 
 from .errors import CrmgenError
 
-SCHEMA = 2
+SCHEMA = 3
 ROLES = ("longitudinal", "lateral", "other")
 _SHA = re.compile(r"[0-9a-f]{64}")
 
@@ -77,7 +80,7 @@ class Manifest:
     vehicle: str
     forced: bool
     warnings: tuple[str, ...]
-    axes: tuple[Axis, ...]            # in axis_order
+    axes: tuple[Axis, ...]            # in the design file's order
     raw: dict[str, Any]
 
     def axis(self, name: str) -> Axis:
@@ -148,17 +151,17 @@ def parse(data: Any, where: str) -> Manifest:
     if not _SHA.fullmatch(sha):
         raise ManifestError(f"{at}design_sha256: must be 64 lower-case hex digits, got {sha[:70]!r}")
     abi = _need(data, "runtime_abi", int, at)
-    order = _need(data, "axis_order", list, at)
-    entries = _need(data, "axes", dict, at)
-    if not order:
-        raise ManifestError(f"{at}axis_order: no axes")
-    if sorted(order) != sorted(entries) or len(set(order)) != len(order):
-        raise ManifestError(f"{at}axis_order: {order} does not list each of axes ({', '.join(sorted(entries))}) "
-                            "once")
-    axes = []
-    for name in order:
-        wa = f"{at}axes.{name}."
-        ax = _need(entries, name, dict, f"{at}axes.")
+    entries = _need(data, "axes", list, at)
+    if not entries:
+        raise ManifestError(f"{at}axes: no axes")
+    axes: list[Axis] = []
+    for k, ax in enumerate(entries):
+        wa = f"{at}axes[{k}]."
+        if not isinstance(ax, dict):
+            raise ManifestError(f"{at}axes[{k}]: expected an object, got {json.dumps(ax)[:40]}")
+        name = _need(ax, "name", str, wa)
+        if name in [a.name for a in axes]:
+            raise ManifestError(f"{wa}name: {name!r} twice")
         role = _need(ax, "role", str, wa)
         if role not in ROLES:
             raise ManifestError(f"{wa}role: {role!r} is not one of {', '.join(ROLES)}")

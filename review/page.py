@@ -294,10 +294,10 @@ def _flight_code(design: dict, fc: inputs.FlightCode) -> dict:
     m = fc.manifest
     src = f"manifest:{fc.numeric}"
     axes = []
-    for name in m["axis_order"]:          # the manifest's order (inputs.load_gen read it through the contract)
-        ma = m["axes"][name]
+    for pos, ma in enumerate(m["axes"]):  # the manifest's order (inputs.load_gen read it through the contract)
+        name = ma["name"]
         dcl = ma["discrete_closed_loop"]
-        asrc = f"{src}:axes.{name}.discrete_closed_loop"
+        asrc = f"{src}:axes.{pos}.discrete_closed_loop"
         rows = []
         mg = dcl.get("margins") or {}
         for kind, label in (("singular_value", "singular value"), ("classical", "loop at a time")):
@@ -321,20 +321,20 @@ def _flight_code(design: dict, fc: inputs.FlightCode) -> dict:
                 for k, e in enumerate(ma["formats"][vec]):
                     sig, unit = _format_names(dax, vec, k) if dax else (f"{vec}[{k}]", "")
                     f = e["frac_bits"]
-                    fsrc = f"{src}:axes.{name}.formats.{vec}.{k}"
+                    fsrc = f"{src}:axes.{pos}.formats.{vec}.{k}"
                     formats.append({"signal": sig, "unit": unit, "format": f"Q{31 - f}.{f} (int32)",
                                     "frac": num(f, f"{fsrc}.frac_bits"), "bound": num(e["bound"], f"{fsrc}.bound"),
                                     "res": num(2.0 ** -f, None, ".3g")})
         q = ma.get("quantisation_effect") or {}
         axes.append({"name": name, "prefix": ma["prefix"],
                      "rho": num(dcl["spectral_radius"], f"{asrc}.spectral_radius", ".6f"), "stable": dcl["stable"],
-                     "macs": num(ma["macs_per_step"]["nonzero"], f"{src}:axes.{name}.macs_per_step.nonzero"),
-                     "macs_dense": num(ma["macs_per_step"]["dense"], f"{src}:axes.{name}.macs_per_step.dense"),
+                     "macs": num(ma["macs_per_step"]["nonzero"], f"{src}:axes.{pos}.macs_per_step.nonzero"),
+                     "macs_dense": num(ma["macs_per_step"]["dense"], f"{src}:axes.{pos}.macs_per_step.dense"),
                      "margins": rows, "formats": formats,
                      "quant": {"diff": num(q.get("max_command_difference_deg"),
-                                           f"{src}:axes.{name}.quantisation_effect.max_command_difference_deg", ".3g"),
+                                           f"{src}:axes.{pos}.quantisation_effect.max_command_difference_deg", ".3g"),
                                "max": num(q.get("max_command_deg"),
-                                          f"{src}:axes.{name}.quantisation_effect.max_command_deg", ".3g"),
+                                          f"{src}:axes.{pos}.quantisation_effect.max_command_deg", ".3g"),
                                "scenario": q.get("scenario", "")}})
     files = [{"path": f.path, "template": f.template, "size": num(f.size_bytes, None, "d", "missing"),
               "sha256": f.sha256_disk or "missing", "ok": f.sha256_disk == f.sha256_manifest} for f in fc.files]

@@ -130,14 +130,14 @@ def axes_ir(manifest: dict, where: str) -> list[dict]:
     """The adapter's view of each axis: prefix, and the index into the FCU's signals/surfaces/commands."""
     out = []
     m = contract_of(manifest, where)
-    for axis in m.axes:
+    for k, axis in enumerate(m.axes):
         name, ax, sig = axis.name, axis.raw, axis.signals
         outs, ins, regs = axis.names("y"), axis.names("u"), axis.names("z")
         for label, names, known in (("y", outs, SIGNALS), ("u", ins, SURFACES),
                                     ("z", regs, COMMANDS)):
             for n in names:
                 if n not in known:
-                    raise BuildError(f"{where}: axes.{name}.signals.{label}: {n!r} is not one the FCU provides "
+                    raise BuildError(f"{where}: axes[{k}].signals.{label}: {n!r} ({name} axis) is not one the FCU provides "
                                      f"({', '.join(known)})")
         out.append({
             "name": name, "role": axis.role, "prefix": ax["prefix"], "PREFIX": ax["prefix"].upper(),

@@ -264,6 +264,23 @@ def test_no_consumer_sorts_the_manifest_axes():
     assert found == [], "manifest axes sorted (use generator.contract's order): " + ", ".join(found)
 
 
+def _reads_axis_order(source: str, name: str) -> list[int]:
+    """Lines of ``source`` that name the schema-2 key ``axis_order`` (a string constant of exactly that)."""
+    return [n.lineno for n in ast.walk(ast.parse(source, name)) if isinstance(n, ast.Constant) and n.value == "axis_order"]
+
+
+def test_no_consumer_reads_axis_order_the_axes_list_is_the_order():
+    files = [p for p in _consumer_files() if p.parts[len(ROOT.parts)] != "tests"]   # tests write schema 2 to see it refused
+    files += sorted((ROOT / "generator").rglob("*.py"))
+    found = [f"{p.relative_to(ROOT)}:{line}" for p in files for line in _reads_axis_order(p.read_text(), str(p))]
+    assert found == [], "schema-2 key axis_order read (the manifest's axes list is in order): " + ", ".join(found)
+
+
+def test_the_architecture_check_sees_axis_order_read():
+    src = 'a = m["axis_order"]\nb = m.get("axis_order", [])\nc = "the axis_order of schema 2"\n'
+    assert _reads_axis_order(src, "example.py") == [1, 2]
+
+
 def test_no_consumer_guesses_an_axis_role_from_its_name():
     pattern = re.compile(r"""\.startswith\(\s*["'](lon|lat)""")
     found = [f"{p.relative_to(ROOT)}:{i}" for p in _consumer_files()

@@ -109,7 +109,8 @@ def test_manifest_lists_files_prefixes_backend_rate_hash_and_formats(tmp_path):
     assert man["design_sha256"] == ghv_design()["design_sha256"]
     names = {f["path"] for f in man["files"]}
     assert {"ghv_lon.h", "ghv_lon.c", "crm_runtime.h", "crm_runtime.c"} <= names
-    ax = man["axes"]["longitudinal"]
+    assert [a["name"] for a in man["axes"]] == ["longitudinal"]
+    ax = man["axes"][0]
     assert ax["prefix"] == "ghv_lon" and ax["formats"]["xm"][0]["frac_bits"] > 0
     assert ax["discrete_closed_loop"]["stable"] is True
 

@@ -36,6 +36,21 @@ def test_reader_gives_axes_in_the_design_files_order_not_sorted_by_name():
     assert m.names == _toml_axis_order(ROOT / m.design_file)
 
 
+def test_manifest_lists_the_axes_in_order_each_object_naming_its_axis():
+    data = _two_axes()
+    assert data["manifest_schema"] == 3 and "axis_order" not in data
+    assert [a["name"] for a in data["axes"]] == _toml_axis_order(ROOT / data["design_file"])
+    m = contract.parse(data, "gen/manifest.json")
+    assert [m.axis(n).raw is a for n, a in zip(m.names, data["axes"])] == [True, True]
+
+
+def test_reader_follows_the_list_order_whatever_it_is():
+    data = _two_axes()
+    data["axes"].reverse()
+    m = contract.parse(data, "gen/manifest.json")
+    assert m.names == ["lateral", "longitudinal"] and (m.index("longitudinal"), m.index("lateral")) == (1, 0)
+
+
 def test_reader_reports_each_axis_role_and_the_position_of_a_role():
     m = contract.read(TWO_AXES)
     assert [(a.name, a.role) for a in m.axes] == [("longitudinal", "longitudinal"), ("lateral", "lateral")]
@@ -80,25 +95,35 @@ def _with(change) -> dict:
     return d
 
 
+def _schema2(d: dict) -> None:
+    """The same manifest as schema 2 wrote it: axes an object keyed by name, their order in axis_order."""
+    d["axis_order"] = [a["name"] for a in d["axes"]]
+    d["axes"] = {a.pop("name"): a for a in d["axes"]}
+    d["manifest_schema"] = 2
+
+
 @pytest.mark.parametrize("change, message", [
-    (lambda d: d.pop("manifest_schema"), "gen/manifest.json: manifest_schema: None, this crmgen reads 2"),
-    (lambda d: d.update(manifest_schema=1), "gen/manifest.json: manifest_schema: 1, this crmgen reads 2"),
-    (lambda d: d.pop("axis_order"), "gen/manifest.json: axis_order: missing"),
-    (lambda d: d.update(axis_order=["lateral"]), "gen/manifest.json: axis_order: ['lateral'] does not list each"),
-    (lambda d: d.update(axis_order=["lateral", "lateral"]), "does not list each of axes"),
-    (lambda d: d.update(axis_order=[]), "gen/manifest.json: axis_order: no axes"),
-    (lambda d: d["axes"]["lateral"].pop("role"), "gen/manifest.json: axes.lateral.role: missing"),
-    (lambda d: d["axes"]["lateral"].update(role="yaw"), "axes.lateral.role: 'yaw' is not one of longitudinal"),
-    (lambda d: d["axes"]["lateral"].update(role="longitudinal"), "axes.lateral.role: two axes of role"),
+    (lambda d: d.pop("manifest_schema"), "gen/manifest.json: manifest_schema: None, this crmgen reads 3"),
+    (lambda d: d.update(manifest_schema=1), "gen/manifest.json: manifest_schema: 1, this crmgen reads 3"),
+    (_schema2, "gen/manifest.json: manifest_schema: 2, this crmgen reads 3 (regenerate with `crmgen codegen`)"),
+    (lambda d: d.pop("axes"), "gen/manifest.json: axes: missing"),
+    (lambda d: d.update(axes={"lateral": d["axes"][1]}), "gen/manifest.json: axes: expected list, got {"),
+    (lambda d: d.update(axes=[]), "gen/manifest.json: axes: no axes"),
+    (lambda d: d["axes"].__setitem__(1, "lateral"), "gen/manifest.json: axes[1]: expected an object, got \"lateral\""),
+    (lambda d: d["axes"][1].pop("name"), "gen/manifest.json: axes[1].name: missing"),
+    (lambda d: d["axes"][1].update(name="longitudinal"), "gen/manifest.json: axes[1].name: 'longitudinal' twice"),
+    (lambda d: d["axes"][1].pop("role"), "gen/manifest.json: axes[1].role: missing"),
+    (lambda d: d["axes"][1].update(role="yaw"), "axes[1].role: 'yaw' is not one of longitudinal"),
+    (lambda d: d["axes"][1].update(role="longitudinal"), "axes[1].role: two axes of role"),
     (lambda d: d.update(period_us=2499), "gen/manifest.json: period_us: 2499 is not the period of rate_hz 400"),
     (lambda d: d.update(period_us=2500.0), "gen/manifest.json: period_us: expected int, got 2500.0"),
     (lambda d: d.update(rate_hz=True), "gen/manifest.json: rate_hz: expected int or float, got true"),
     (lambda d: d.update(design_sha256="ABC"), "gen/manifest.json: design_sha256: must be 64 lower-case hex"),
     (lambda d: d.update(numeric="double"), "gen/manifest.json: numeric: 'double' is not float32 or fixed"),
-    (lambda d: d["axes"]["longitudinal"]["signals"].pop("z"), "axes.longitudinal.signals.z: missing"),
-    (lambda d: d["axes"]["longitudinal"]["signals"]["y"][0].pop("name"), "axes.longitudinal.signals.y[0]: needs"),
-    (lambda d: d["axes"]["longitudinal"].pop("formats"), "axes.longitudinal.formats: missing"),
-    (lambda d: d["axes"]["lateral"]["formats"].pop("theta"), "axes.lateral.formats.theta[0].frac_bits: missing"),
+    (lambda d: d["axes"][0]["signals"].pop("z"), "axes[0].signals.z: missing"),
+    (lambda d: d["axes"][0]["signals"]["y"][0].pop("name"), "axes[0].signals.y[0]: needs"),
+    (lambda d: d["axes"][0].pop("formats"), "axes[0].formats: missing"),
+    (lambda d: d["axes"][1]["formats"].pop("theta"), "axes[1].formats.theta[0].frac_bits: missing"),
 ])
 def test_malformed_manifest_is_a_one_line_error_naming_file_and_key(change, message):
     assert message in _error(_with(change))

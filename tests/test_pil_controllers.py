@@ -17,6 +17,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from generator import contract
+
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "firmware" / "tools"))
 import fw_pil as pil  # noqa: E402
@@ -75,7 +77,7 @@ def test_pil_instruction_window_brackets_the_whole_step(built, numeric, cpu):
     """Each step executes at least one instruction per multiply-accumulate the generator counted."""
     build, cmp, run = pil_result(numeric, cpu)
     for ax in build.axes:
-        macs = build.manifest["axes"][ax.name]["macs_per_step"]["nonzero"]
+        macs = contract.parse(build.manifest, "manifest.json").axis(ax.name).raw["macs_per_step"]["nonzero"]
         assert cmp.insns[ax.name]["min"] >= macs
 
 

@@ -63,9 +63,11 @@ def test_firmware_axis_list_follows_the_manifest_order_and_refuses_an_old_manife
     assert r.returncode == 0, r.stderr
     assert "#define FW_AXES(X) X(ghv_lon, GHV_LON) X(ghv_lat, GHV_LAT)\n" in out.read_text()
     old = json.loads(two.read_text())
-    del old["manifest_schema"], old["axis_order"]
+    old["manifest_schema"] = 2
+    old["axis_order"] = [a["name"] for a in old["axes"]]
+    old["axes"] = {a.pop("name"): a for a in old["axes"]}      # as schema 2 wrote it
     (tmp_path / "manifest.json").write_text(json.dumps(old))
     r = subprocess.run([sys.executable, str(ROOT / "firmware" / "tools" / "fw_axes.py"), str(tmp_path / "manifest.json"),
                         str(out)], capture_output=True, text=True)
     assert r.returncode == 2 and r.stderr.count("\n") == 1
-    assert r.stderr.startswith(f"fw_axes.py: {tmp_path / 'manifest.json'}: manifest_schema: None, this crmgen reads 2")
+    assert r.stderr.startswith(f"fw_axes.py: {tmp_path / 'manifest.json'}: manifest_schema: 2, this crmgen reads 3")

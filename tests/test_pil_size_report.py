@@ -4,12 +4,13 @@ prologues must equal GCC's -fstack-usage wherever both exist."""
 
 from __future__ import annotations
 
-import json
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
+
+from generator import contract
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "firmware" / "tools"))
@@ -54,7 +55,7 @@ def test_pil_every_controller_step_has_a_bounded_stack(reports, image):
     rep = reports[image]
     assert rep["bounded"], rep["unbounded"]
     numeric = image.split("-", 1)[1]
-    prefixes = {ax["prefix"] for ax in json.loads((FW / f"gen-{numeric}" / "manifest.json").read_text())["axes"].values()}
+    prefixes = {ax.prefix for ax in contract.read(FW / f"gen-{numeric}").axes}
     assert prefixes and set(rep["steps"]) == {f"{p}_step" for p in prefixes}
     for step in rep["steps"].values():
         assert step["unbounded"] == [] and step["bytes"] > 0

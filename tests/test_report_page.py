@@ -23,6 +23,7 @@ import pytest
 from campaign_support import gen, small
 from sil_support import DESIGN, ROOT, SCENARIOS
 
+from generator import contract
 from generator.cli import main as crmgen
 
 CHROMIUM = "/usr/bin/chromium"
@@ -244,7 +245,8 @@ def test_table_numbers_equal_the_manifest_sil_metrics_and_campaign_summary(passi
         kind, tag, path = s.split(":", 2)
         assert _agrees(t, _at(src[kind][tag], path)), (s, t)
     # the fixed-point formats table: one row per signal element of the manifest, none left out
-    for name, ax in src["manifest"]["fixed"]["axes"].items():
+    for ax in src["manifest"]["fixed"]["axes"]:
+        name = ax["name"]
         rows = pass_page["page"].eval_on_selector_all(f"#formats-fixed-{name} tr", "rs => rs.length - 1")
         assert rows == sum(len(v) for v in ax["formats"].values())
 
@@ -306,7 +308,7 @@ def test_failed_certificate_and_missing_sil_folder_are_stated_on_the_page(failin
         files = page.eval_on_selector_all(f"#files-{numeric} tr", "rs => rs.slice(1).map(r => r.cells[0].textContent)")
         assert {"ghv_lon.c", "ghv_lon.h"} <= set(files) and not any(f.startswith("ghv_lat") for f in files)
         m = json.loads((failing["out"] / "gen" / numeric / "manifest.json").read_text())
-        assert list(m["axes"]) == ["longitudinal"]
+        assert [a["name"] for a in m["axes"]] == ["longitudinal"]
 
 
 def test_the_same_inputs_give_the_same_bytes(failing, tmp_path):
@@ -349,7 +351,7 @@ def test_singular_value_curves_match_python_control_frequency_responses(passing)
     # the sampled output-feedback marks give codegen's sampled margins (manifest.json)
     ofs = curves[3]
     mg = sv_margins_from_peaks(1.0 / ofs["alpha"][1], 1.0 / ofs["beta"][1])
-    disc = json.loads((passing["gen"] / "manifest.json").read_text())["axes"]["lateral"]["discrete_closed_loop"]
+    disc = contract.read(passing["gen"]).axis("lateral").raw["discrete_closed_loop"]
     sv = disc["margins"]["discrete"]["singular_value"]
     assert mg["phase_margin_deg"] == pytest.approx(sv["phase_margin_deg"], rel=1e-12)
     assert mg["gain_margin_db"] == pytest.approx(sv["gain_margin_db"], rel=1e-12)

@@ -172,7 +172,7 @@ def test_the_parameters_give_the_design_hash_rate_back_end_limits_and_ranges(b, 
     for i, s in enumerate(("ELEV", "AIL", "RUD")):
         assert params[f"SURF_LIM_{s}"].param_value == LIMIT_DEG
         assert params[f"TRIM_{s}"].param_value == pytest.approx(TRIM_DEG[i])
-    z = {s["name"]: s for ax in b.manifest["axes"].values() for s in ax["signals"]["z"]}
+    z = {s["name"]: s for ax in b.manifest["axes"] for s in ax["signals"]["z"]}
     for name, key in (("PHI", "phi"), ("Q", "q")):
         assert params[f"CMD_{name}_MIN"].param_value == pytest.approx(z[key]["cmd_min"], rel=1e-7)
         assert params[f"CMD_{name}_MAX"].param_value == pytest.approx(z[key]["cmd_max"], rel=1e-7)

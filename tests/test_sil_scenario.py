@@ -106,11 +106,12 @@ def test_build_refuses_a_manifest_whose_signals_the_fcu_cannot_feed(tmp_path):
     with pytest.raises(build.BuildError, match=r"manifest\.json: no codegen manifest; run `crmgen codegen"):
         build.build(tmp_path, tmp_path / "out")
     manifest = json.loads((ROOT / "tests" / "golden" / "float32" / "linearized" / "manifest.json").read_text())
-    manifest["axes"]["lateral"]["signals"]["y"][1]["name"] = "nz"
+    lateral = next(a for a in manifest["axes"] if a["name"] == "lateral")
+    lateral["signals"]["y"][1]["name"] = "nz"
     (tmp_path / "manifest.json").write_text(json.dumps(manifest))
     with pytest.raises(build.BuildError) as exc:
         build.axes_ir(manifest, str(tmp_path / "manifest.json"))
-    assert "axes.lateral.signals.y: 'nz' is not one the FCU provides" in str(exc.value)
+    assert "axes[1].signals.y: 'nz' (lateral axis) is not one the FCU provides" in str(exc.value)
 
 
 def test_dbc_frames_keep_counter_and_checksum_where_the_fcu_reads_them():

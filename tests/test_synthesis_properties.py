@@ -79,7 +79,7 @@ def _report_json_codegen(d):
             # codegen's one refusal of a passing certificate: the sampled loop at 400 Hz is unstable
             assert "spectral radius" in str(exc), str(exc)
             return
-        assert set(gen.manifest["axes"]) == {"a"}
+        assert [a["name"] for a in gen.manifest["axes"]] == ["a"]
         assert any(name.endswith(".c") for name in gen.files)
 
 

@@ -38,7 +38,7 @@ def test_fixed_point_step_has_zero_eva_alarms_from_the_box_and_from_any_state(re
 
 def test_fixed_point_step_leaves_the_state_in_its_box_and_never_saturates_in_range(results):
     m = eva.manifest(eva.codegen("fixed"))
-    n_c = {ax["prefix"]: ax["dims"]["NC"] for ax in m["axes"].values()}
+    n_c = {ax.prefix: ax.raw["dims"]["NC"] for ax in m.axes}
     for r in _by(results, "fixed", "bounds"):
         assert r.box_invariant, f"{r.prefix}: the manifest's x_c box is not the invariant one"
         inv = {k: v for k, v in r.gated.items() if k.endswith(eva.INVARIANT)}

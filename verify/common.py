@@ -102,9 +102,9 @@ def _codegen(numeric: str, design: Path, out: Path) -> Path:
     return gen
 
 
-def manifest(gen: Path) -> dict:
-    """The codegen manifest of ``gen``, checked by the one reader (generator/contract.py), as parsed JSON."""
-    return contract.read(gen).raw
+def manifest(gen: Path) -> contract.Manifest:
+    """The codegen manifest of ``gen``, read and checked by the one reader (generator/contract.py)."""
+    return contract.read(gen)
 
 
 def axis_names(gen: Path) -> list[str]:

@@ -47,6 +47,8 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from generator import contract
+
 from .common import DESIGN, NUMERICS, OUT, VerifyError, axis_names, c_num, codegen, manifest, need, rel
 
 MACHDEP = "x86_32"
@@ -126,17 +128,17 @@ def _raw_range(lo: float, hi: float, frac: int) -> tuple[int, int]:
     return math.floor(lo * 2.0 ** frac), math.ceil(hi * 2.0 ** frac)
 
 
-def render_driver(m: dict, axis: str, bounds: dict, state: str = "bounds") -> str:
+def render_driver(m: contract.Manifest, axis: str, bounds: dict, state: str = "bounds") -> str:
     """The driver for one axis. ``bounds`` is the fixed back-end's ``formats`` table (range analysis)."""
-    ax = m["axes"][axis]
+    ax = m.axis(axis).raw
     p, P = ax["prefix"], ax["prefix"].upper()
     d = ax["dims"]
     sig = ax["signals"]
-    fixed = m["numeric"] == "fixed"
-    rate_hz = float(m["rate_hz"])
+    fixed = m.numeric == "fixed"
+    rate_hz = m.rate_hz
     theta_max = float(bounds["theta"][0]["bound"])
-    L = [f"/* Frama-C Eva driver of {p}_step ({m['numeric']}), rendered by verify/eva.py from the codegen manifest",
-         f" * of {m['design_file']} -- do not edit. Contract and reasoning: verify/eva.py. */",
+    L = [f"/* Frama-C Eva driver of {p}_step ({m.numeric}), rendered by verify/eva.py from the codegen manifest",
+         f" * of {m.design_file} -- do not edit. Contract and reasoning: verify/eva.py. */",
          "#include \"__fc_builtin.h\"", "#include <float.h>", "#include <stdint.h>", f"#include \"{p}.h\"", "",
          f"static {p}_t ctl;", "", "int main(void)", "{", f"    {p}_in_t in;", f"    {p}_out_t out;",
          f"    {p}_real_t prev[{P}_NU];", "    unsigned i;", f"    {p}_init(&ctl);"]
@@ -293,7 +295,7 @@ def instrument_saturations(src: str, header: str) -> tuple[str, list[SatSite]]:
 
 def run_one(gen: Path, numeric: str, axis: str, bounds: dict, out: Path, state: str = "bounds") -> EvaResult:
     m = manifest(gen)
-    prefix = m["axes"][axis]["prefix"]
+    prefix = m.axis(axis).prefix
     out.mkdir(parents=True, exist_ok=True)
     drv = out / f"{prefix}_driver.c"
     drv.write_text(render_driver(m, axis, bounds, state))
@@ -360,14 +362,14 @@ def run_one(gen: Path, numeric: str, axis: str, bounds: dict, out: Path, state: 
     return EvaResult(numeric=numeric, prefix=prefix, state=state, alarms=alarms, alarm_lines=alarm_lines, assertions=assertions,
                      kernel_errors=int(kern.group(1)) if kern else -1, eva_errors=int(eva.group(1)) if eva else -1,
                      seconds=secs, log=log, final=final, sat_sites=sites,
-                     box_invariant=bool(m["axes"][axis].get("xc_box_invariant", False)) if numeric == "fixed" else False)
+                     box_invariant=bool(m.axis(axis).raw.get("xc_box_invariant", False)) if numeric == "fixed" else False)
 
 
 def run(numerics=NUMERICS, design: Path = DESIGN, out: Path = OUT, any_state: bool = True) -> list[EvaResult]:
     """Eva on every axis of each back-end; with ``any_state`` also the fixed-point steps from any x_c
     (state ``any``, gated on no alarm; two more Frama-C runs)."""
     fixed_gen = codegen("fixed", design, out)
-    bounds_by_axis = {a: v["formats"] for a, v in manifest(fixed_gen)["axes"].items()}
+    bounds_by_axis = {a.name: a.formats for a in manifest(fixed_gen).axes}
     results = []
     for numeric in numerics:
         gen = fixed_gen if numeric == "fixed" else codegen(numeric, design, out)

@@ -27,6 +27,8 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
+from generator import contract
+
 from .common import (DESIGN, NUMERICS, OUT, ROOT, VerifyError, axis_names, c_num, codegen, locked, manifest, need,
                      rel)
 
@@ -76,16 +78,16 @@ def _arr(name: str, ctype: str, vals, fixed: bool) -> str:
     return f"static const {ctype} {name}[] = {{ {', '.join(c_num(v, fixed) for v in vals)} }};"
 
 
-def render_step_limits(m: dict, axis: str, formats: dict) -> str:
+def render_step_limits(m: contract.Manifest, axis: str, formats: dict) -> str:
     """fuzz_limits.h of a step harness: the declared ranges and limits, in the back-end's number format.
 
     Fixed point: raw values rounded inward (lo up, hi and the rate step down), as the generator does, so
     that the harness' idea of "valid" is the flight code's.
     """
-    ax = m["axes"][axis]
+    ax = m.axis(axis).raw
     sig, d, p = ax["signals"], ax["dims"], ax["prefix"]
-    fixed = m["numeric"] == "fixed"
-    rate = float(m["rate_hz"])
+    fixed = m.numeric == "fixed"
+    rate = m.rate_hz
     theta_max = float(formats["theta"][0]["bound"])
     if fixed:
         fy = [e["frac_bits"] for e in formats["y"]]
@@ -108,7 +110,7 @@ def render_step_limits(m: dict, axis: str, formats: dict) -> str:
         th = theta_max
     t = f"{p}_real_t"
     return "\n".join([
-        f"/* Rendered by verify/fuzz.py from the codegen manifest ({m['numeric']}, {p}) -- do not edit. */",
+        f"/* Rendered by verify/fuzz.py from the codegen manifest ({m.numeric}, {p}) -- do not edit. */",
         "#ifndef CRMGEN_FUZZ_LIMITS_H", "#define CRMGEN_FUZZ_LIMITS_H", f"#include \"{p}.h\"",
         f"#define FZ_FIXED {1 if fixed else 0}", f"#define FZ_NY {d['NY']}u", f"#define FZ_NZ {d['NZ']}u",
         f"#define FZ_NU {d['NU']}u", f"#define FZ_NX {d['NX']}u",
@@ -118,12 +120,12 @@ def render_step_limits(m: dict, axis: str, formats: dict) -> str:
         f"static const {t} fz_theta_max = {c_num(th, fixed)};", "#endif", ""])
 
 
-def render_fcu_limits(m: dict) -> str:
+def render_fcu_limits(m: contract.Manifest) -> str:
     from sil.build import SURFACES
 
     lo, hi = [0.0] * len(SURFACES), [0.0] * len(SURFACES)
-    for ax in m["axes"].values():
-        for s in ax["signals"]["u"]:
+    for ax in m.axes:
+        for s in ax.signals["u"]:
             i = SURFACES.index(s["name"])
             lo[i], hi[i] = s["min"], s["max"]
     return "\n".join([
@@ -155,7 +157,7 @@ def build(design: Path = DESIGN, out: Path = FUZZ_OUT) -> list[Target]:
     from sil import build as silbuild
 
     targets = []
-    fixed_formats = {a: v["formats"] for a, v in manifest(codegen("fixed", design, OUT))["axes"].items()}
+    fixed_formats = {a.name: a.formats for a in manifest(codegen("fixed", design, OUT)).axes}
     for numeric in NUMERICS:
         gen = codegen(numeric, design, OUT)
         m = manifest(gen)
@@ -185,8 +187,8 @@ def build_step(gen: Path, axis: str, fixed_formats: dict, out: Path = FUZZ_OUT) 
     """The step harness of one axis of the generated code in ``gen`` (its manifest, the fixed back-end's
     formats of the same design for the limits the harness asserts)."""
     m = manifest(gen)
-    numeric = m["numeric"]
-    p = m["axes"][axis]["prefix"]
+    numeric = m.numeric
+    p = m.axis(axis).prefix
     name = f"step-{numeric}-{p}"
     d = out / name
     d.mkdir(parents=True, exist_ok=True)

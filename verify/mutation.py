@@ -195,13 +195,13 @@ class Baseline:
             write_outputs(d, g.files, g.manifest)
             self.gen[numeric], self.result[numeric] = d, g.axes[0]
         self.prefix = self.result["fixed"].prefix
-        self.fixed_formats = _manifest(self.gen["fixed"])["axes"][AXIS]["formats"]
+        self.fixed_formats = _manifest(self.gen["fixed"]).axis(AXIS).formats
 
 
-def _manifest(gen: Path) -> dict:
+def _manifest(gen: Path):
     from generator import contract
 
-    return contract.read(gen).raw
+    return contract.read(gen)
 
 
 def check_back_to_back(base: Baseline, numeric: str, gen: Path) -> tuple[bool, str]:

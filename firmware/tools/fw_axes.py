@@ -17,9 +17,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 from generator import contract  # noqa: E402
 
 
-def axes_of(manifest: dict, where: str = "manifest.json") -> list[tuple[str, str]]:
-    """(axis name, prefix) in manifest order."""
-    return [(a.name, a.prefix) for a in contract.parse(manifest, where).axes]
+def axes_of(manifest: dict, where: str = "manifest.json") -> list[tuple[str, str, str]]:
+    """(axis name, prefix, header) in manifest order."""
+    return [(a.name, a.prefix, a.header) for a in contract.parse(manifest, where).axes]
 
 
 def render(manifest: dict, where: str = "manifest.json") -> str:
@@ -27,8 +27,8 @@ def render(manifest: dict, where: str = "manifest.json") -> str:
     if rate != int(rate) or rate <= 0:
         raise ValueError(f"rate_hz {rate} is not a positive whole number of Hz: SysTick needs an integer rate")
     axes = axes_of(manifest, where)
-    items = " ".join(f"X({p}, {p.upper()})" for _, p in axes)
-    includes = "\n".join(f'#include "{manifest["axes"][name]["header"]}"' for name, _ in axes)
+    items = " ".join(f"X({p}, {p.upper()})" for _, p, _ in axes)
+    includes = "\n".join(f'#include "{header}"' for _, _, header in axes)
     forced = " (FORCED: " + "; ".join(manifest.get("warnings", [])) + ")" if manifest.get("forced") else ""
     forced = forced.replace("*/", "* /")  # the text goes into a C comment
     return (

@@ -99,8 +99,7 @@ def generate(design: dict, numeric: str = "float32", force: bool = False,
         "runtime_abi": render.RUNTIME_ABI,
         "forced": bool(warnings),
         "warnings": warnings,
-        "axis_order": [r.name for r in results],   # the design file's order: JSON objects are written sorted
-        "axes": {r.name: _manifest_axis(r) for r in results},
+        "axes": [_manifest_axis(r) for r in results],   # a list: the design file's order
     }
     return Generated(files=files, manifest=manifest, axes=results, warnings=warnings)
 
@@ -108,6 +107,7 @@ def generate(design: dict, numeric: str = "float32", force: bool = False,
 def _manifest_axis(r: AxisResult) -> dict:
     ir = r.ir
     out = {
+        "name": r.name,
         "role": contract.role_of(r.name),
         "prefix": r.prefix,
         "header": f"{r.prefix}.h",
