@@ -87,7 +87,7 @@ def period_us(manifest: dict) -> int:
 
 def contract_of(manifest: dict, where: str = "manifest.json", error: type[Exception] = BuildError) -> contract.Manifest:
     """The checked view (generator/contract.py) of a manifest already loaded; ``error`` with its one-line
-    message if it is not a schema-2 manifest."""
+    message if it is not a schema-3 manifest."""
     try:
         return contract.parse(manifest, where)
     except contract.ManifestError as exc:
@@ -110,7 +110,7 @@ def check_dbc(db) -> None:
 
 def load_manifest(gen: Path, error: type[Exception] = BuildError) -> dict:
     """The codegen manifest of the flight code in ``gen``, checked by the one reader (generator/contract.py);
-    ``error`` if it is missing, not JSON or not a schema-2 manifest. Returned as the parsed JSON object."""
+    ``error`` if it is missing, not JSON or not a schema-3 manifest. Returned as the parsed JSON object."""
     try:
         return contract.read(Path(gen) / "manifest.json").raw
     except contract.ManifestError as exc:

@@ -3,7 +3,7 @@
 
     python3 firmware/tools/fw_axes.py build/fw/gen-float32/manifest.json build/fw/glue-float32/fw_axes.h
 
-The header lists the axes in the manifest's order (its axis_order, the design file's) as an X-macro,
+The header lists the axes in the manifest's order (its axes list, the design file's) as an X-macro,
 ``FW_AXES(X) X(ghv_lon, GHV_LON) X(ghv_lat, GHV_LAT)``, and the loop rate ``FW_RATE_HZ``. It is glue of the
 firmware build, derived only from the manifest; the generated files themselves are not touched.
 """
