@@ -34,7 +34,7 @@ def test_float32_row_prints_unit_and_negative_coefficients_as_plain_operands_and
 
 
 def test_fixed_row_prints_one_accumulator_shifted_and_a_fine_one_added_before_the_shift():
-    r = Row(out=("xn", 0), terms=[(-1, ("xc", 0)), (7, ("zc", 1))], shift=12, coef_err=0.0)
+    r = Row(out=("xn", 0), terms=[(-1, ("xc", 0)), (7, ("zc", 1))], shift=12, coef_err=0.0, acc_frac=40)
     assert emit_c.q_row(r) == "crm_rshift_rnd64(-((int64_t)ctl->xc[0]) + (int64_t)zc[1] * 7, 12u)"
     r.fine, r.fine_shift = [(3, ("v", 0))], 9
     assert emit_c.q_row(r) == ("crm_rshift_rnd64(-((int64_t)ctl->xc[0]) + (int64_t)zc[1] * 7 + "
@@ -81,3 +81,25 @@ def test_fixed_ir_rows_are_the_rows_the_bit_exact_model_runs():
         ctx = emit_c.context(ir)
         assert ctx["theta_max_sq"] == f"INT64_C({fm.ints['theta_max_sq'][0]})"
         assert ctx["theta_q"] == f"Q{31 - fm.theta_frac}.{fm.theta_frac}"
+
+
+def test_fixed_ir_coefficients_are_the_step_matrices_rounded_in_each_rows_accumulator_format():
+    """c_int = round(c 2^(acc_frac - F_in)) (fine terms: a further 2^fine_shift), against the float64 step."""
+    gen = linearized_generated("fixed")
+    for r in gen.axes:
+        d, fm, ir = r.discrete, r.formats, r.ir
+        st = step_matrices(d)
+        n, n_e, ell = d.n, d.n_e, d.ell
+        refs = lambda vec, count, start=0: [(vec, start + i) for i in range(count)]
+        w = refs("xc", n + n_e) + refs("zc", n_e) + refs("dy", ell) + refs("v", n_e)
+        checked = 0
+        for key, A, cols in (("crm_rows", st.M, w), ("g_rows", st.TG, refs("xc", n)),
+                             ("s_rows", st.S1l, refs("ey", ell + n_e))):
+            for i, row in enumerate(ir[key]):
+                assert row.acc_frac == fm.frac[row.out[0]][row.out[1]] + row.shift
+                for extra, terms in ((0, row.terms), (row.fine_shift, row.fine)):
+                    for c_int, ref in terms:
+                        e = row.acc_frac + extra - fm.frac[ref[0]][ref[1]]
+                        assert c_int == round(A[i, cols.index(ref)] * 2.0 ** e), (key, i, ref)
+                        checked += 1
+        assert checked >= 20, checked

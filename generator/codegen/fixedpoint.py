@@ -100,7 +100,8 @@ def l1_bound(S: np.ndarray, w: np.ndarray, q: float) -> np.ndarray:
 class Row:
     """out = sat32(round((sum_j c_j x_j + (sum_k f_k x_k >> fine_shift)) 2^-shift)).
 
-    ``terms`` are (c_int, (vector, index)) in the row's accumulator format; ``fine`` holds the small
+    ``terms`` are (c_int, (vector, index)) in the row's accumulator format (``acc_frac`` fractional bits: the
+    output's plus ``shift``; c_int = round(c_j 2^(acc_frac - F_j)) for an input of F_j bits); ``fine`` holds the small
     coefficients, scaled by a further 2^fine_shift so that they keep about 30 significant bits (one
     accumulator cannot: its shift is capped by the largest term, and a coefficient 1e-5 of the largest would
     keep only a dozen bits, a systematic gain error that slow CRM modes integrate).
@@ -110,6 +111,7 @@ class Row:
     terms: list[tuple[int, tuple[str, int]]]
     shift: int
     coef_err: float        # largest |c_eff - c| / max|c| of the row
+    acc_frac: int          # fractional bits of the accumulator: the output's format plus shift
     fine: list[tuple[int, tuple[str, int]]] = field(default_factory=list)
     fine_shift: int = 0
 
@@ -199,7 +201,7 @@ def _row(out: tuple[str, int], coefs: list[tuple[float, tuple[str, int]]], frac:
     coefficients (see Row)."""
     terms = [(float(c), ref) for c, ref in coefs if c != 0.0]
     if not terms and extra_bound == 0.0:
-        return Row(out=out, terms=[], shift=1, coef_err=0.0)
+        return Row(out=out, terms=[], shift=1, coef_err=0.0, acc_frac=f_out + 1)
     S = _acc_shift(terms, frac, bound, f_out, extra_bound, cap)
     if S < 1:
         raise CrmgenError(f"fixed point: {what} {out[0]}[{out[1]}] has no valid accumulator shift (S = {S})")
@@ -220,7 +222,7 @@ def _row(out: tuple[str, int], coefs: list[tuple[float, tuple[str, int]]], frac:
         if ci != 0:
             (fine_terms if ref in small_refs else ints).append((ci, ref))
         err = max(err, abs(ci * 2.0 ** -e - c) / cmax)
-    return Row(out=out, terms=ints, shift=S, coef_err=err, fine=fine_terms, fine_shift=fine_shift)
+    return Row(out=out, terms=ints, shift=S, coef_err=err, acc_frac=f_out + S, fine=fine_terms, fine_shift=fine_shift)
 
 
 def analyse(d: DiscreteAxis, st: Step | None = None) -> Formats:
