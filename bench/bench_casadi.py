@@ -29,6 +29,8 @@ Figures, per axis of vehicles/ghv_m6_80kft_linearized.toml (or the design file g
   everything the step pulls in (linked with --gc-sections from the step function: runtime, libgcc, libm);
   worst-case stack (gcc -fcallgraph-info=su; libm's sqrtf counts as 0); RAM = controller state + stack;
   double-precision helpers (libgcc's __aeabi_d*/__*df* and double libm functions) in that linked text;
+* Cortex-M3 (no FPU, -mfloat-abi=soft, QEMU mps2-an385), for comparison and without target: the same image and
+  the same linked text for a core that computes float in software, the cores the fixed back-end is for;
 * the MAC rows alone (host callgrind): crmgen's MAC rows' source lines, and a CasADi function of the same
   products alone, per nonzero multiply-accumulate, against the floor of 2 instructions (one load, one fused
   multiply-add) per coefficient.
@@ -63,7 +65,15 @@ from generator.codegen.source import load_design  # noqa: E402
 OUT = ROOT / "build" / "bench-casadi"
 STEPS = bc.STEPS
 TARGET_INSN, TARGET_TEXT, TARGET_RAM, FLOOR_PER_MAC = 0.8, 0.6, 512, 2.0
-M4_FLAGS = ["-std=c99", *bc.M4, "-Os", "-ffp-contract=off", "-ffunction-sections", "-fdata-sections"]
+# Cores: the Cortex-M4F of the targets, and a Cortex-M3 (no FPU: float in software, as on the cores the fixed
+# back-end is for; QEMU's mps2-an385 is the AN386 board with an M3). Machine flags, QEMU cpu of fw_pil.
+CORES = {"m4": bc.M4, "m3": ["-mcpu=cortex-m3", "-mthumb", "-mfloat-abi=soft"]}
+COMMON_FLAGS = ["-std=c99", "-Os", "-ffp-contract=off", "-ffunction-sections", "-fdata-sections"]
+M4_FLAGS = [*COMMON_FLAGS[:1], *bc.M4, *COMMON_FLAGS[1:]]
+
+
+def core_flags(core: str) -> list[str]:
+    return [*COMMON_FLAGS[:1], *CORES[core], *COMMON_FLAGS[1:]]
 HOST_FLAGS = ["-std=c99", "-O2", "-g", "-ffp-contract=off"]
 # CasADi's code in single precision: float constants, float libm (included before its own <math.h>).
 SINGLE_H = """#include <math.h>
@@ -295,16 +305,16 @@ def run_outputs(out: Path, exe: str, data: bytes, words: int) -> np.ndarray:
     return np.frombuffer(r.stdout, dtype=np.float32).reshape(-1, words)
 
 
-def m4_linked(out: Path, name: str, srcs: list[str], entry: str, extra: list[str]) -> dict:
+def m4_linked(out: Path, name: str, srcs: list[str], entry: str, extra: list[str], core: str = "m4") -> dict:
     """Text of everything `entry` pulls in (--gc-sections), its double helpers, and its worst-case stack."""
     objs, nodes, edges = [], {}, {}
     for s in srcs:
-        o = f"{name}.{Path(s).stem}.m4.o"
-        bc.sh(["arm-none-eabi-gcc", *M4_FLAGS, *extra, "-fcallgraph-info=su", "-c", s, "-o", o], out)
+        o = f"{name}.{Path(s).stem}.{core}.o"
+        bc.sh(["arm-none-eabi-gcc", *core_flags(core), *extra, "-fcallgraph-info=su", "-c", s, "-o", o], out)
         bc._callgraph((out / (o[:-2] + ".ci")).read_text(), nodes, edges)
         objs.append(o)
-    elf = f"{name}.m4.elf"
-    bc.sh(["arm-none-eabi-gcc", *bc.M4, "-nostartfiles", "-specs=nano.specs", "-Wl,--gc-sections", f"-Wl,-e,{entry}",
+    elf = f"{name}.{core}.elf"
+    bc.sh(["arm-none-eabi-gcc", *CORES[core], "-nostartfiles", "-specs=nano.specs", "-Wl,--gc-sections", f"-Wl,-e,{entry}",
            f"-Wl,-u,{entry}", "-Wl,--no-warn-rwx-segments", *objs, "-lm", "-lc", "-lgcc", "-o", elf], out)
     text = int(bc.sh(["arm-none-eabi-size", elf], out).stdout.splitlines()[1].split()[0])
     syms = {line.split()[-1] for line in bc.sh(["arm-none-eabi-nm", elf], out).stdout.splitlines()
@@ -380,8 +390,9 @@ M4_CAS = """    {{
 """
 
 
-def m4_qemu(out: Path, axes, datas: dict, with_casadi: bool) -> dict:
-    """Instructions per step on the M4 under QEMU, per (side, axis): mean and max over the records."""
+def m4_qemu(out: Path, axes, datas: dict, with_casadi: bool, core: str = "m4") -> dict:
+    """Instructions per step on the core (the M4 unless told) under QEMU, per (side, axis): mean and max over
+    the records."""
     import fw_pil
 
     fw = ROOT / "firmware" / "src"
@@ -408,23 +419,25 @@ def m4_qemu(out: Path, axes, datas: dict, with_casadi: bool) -> dict:
     srcs = [*map(str, board), "bench_m4.c", "crm_runtime.c"] + [f"{ax.prefix}.c" for ax in axes]
     objs = []
     for s in srcs:
-        o = f"m4img.{Path(s).stem}.o"
+        o = f"{core}img.{Path(s).stem}.o"
         extra = CASADI_FLAGS if "_casadi" in s else []
-        bc.sh(["arm-none-eabi-gcc", *M4_FLAGS, *extra, f"-I{fw}", "-I.", "-c", s, "-o", o], out)
+        bc.sh(["arm-none-eabi-gcc", *core_flags(core), *extra, f"-I{fw}", "-I.", "-c", s, "-o", o], out)
         objs.append(o)
     if with_casadi:
         for ax in axes:
             for s in casadi_srcs(ax.prefix):
-                o = f"m4img.{Path(s).stem}.o"
+                o = f"{core}img.{Path(s).stem}.o"
                 extra = CASADI_FLAGS if "_casadi" in s else []
-                bc.sh(["arm-none-eabi-gcc", *M4_FLAGS, *extra, "-I.", "-c", s, "-o", o], out)
+                bc.sh(["arm-none-eabi-gcc", *core_flags(core), *extra, "-I.", "-c", s, "-o", o], out)
                 objs.append(o)
     ld = ROOT / "firmware" / "ld"
-    bc.sh(["arm-none-eabi-gcc", *bc.M4, "-nostartfiles", "-specs=nano.specs", f"-L{ld}", f"-T{ld / 'mps2_an386.ld'}",
-           "-Wl,--gc-sections", "-Wl,--no-warn-rwx-segments", *objs, "-lm", "-lc", "-lgcc", "-o", "bench_m4.elf"], out)
-    run = fw_pil.run_qemu(out / "bench_m4.elf", [], out, cpu="m4", timeout=600.0)
+    elf = f"bench_{core}.elf"
+    bc.sh(["arm-none-eabi-gcc", *CORES[core], "-nostartfiles", "-specs=nano.specs", f"-L{ld}",
+           f"-T{ld / 'mps2_an386.ld'}", "-Wl,--gc-sections", "-Wl,--no-warn-rwx-segments", *objs, "-lm", "-lc",
+           "-lgcc", "-o", elf], out)
+    run = fw_pil.run_qemu(out / elf, [], out, cpu=core, timeout=600.0)
     if run.returncode != 0:
-        raise SystemExit(f"bench_casadi: the M4 bench image failed ({run.returncode}): {run.console[-800:]}")
+        raise SystemExit(f"bench_casadi: the {core} bench image failed ({run.returncode}): {run.console[-800:]}")
     calib, w = run.windows[0], run.windows[1:]
     if len(w) != STEPS * len(order):
         raise SystemExit(f"bench_casadi: {len(w)} instruction windows, expected {STEPS * len(order)}")
@@ -464,15 +477,17 @@ def main() -> int:
             finally:
                 os.chdir(cwd)
         qemu = m4_qemu(out, gen.axes, datas, with_casadi=(numeric == "float32"))
+        qemu3 = m4_qemu(out, gen.axes, datas, with_casadi=(numeric == "float32"), core="m3")
         for ax in gen.axes:
             p, d = ax.prefix, ax.discrete
             exe = bc.build_driver(out, p)
             host, in_rows = bc.callgrind_ir(out, exe, p, datas[p], "scenario")
             lk = m4_linked(out, f"crm_{p}", [f"{p}.c", "crm_runtime.c"], f"{p}_step", [])
             ctl = m4_sizeof(out, f"{p}.h", f"{p}_t")
+            lk3 = m4_linked(out, f"crm_{p}", [f"{p}.c", "crm_runtime.c"], f"{p}_step", [], core="m3")
             rows.append({"side": f"crmgen {numeric}", "axis": ax.name, "host": host, "m4": qemu[("crmgen", ax.name)],
                          "text": lk["text"], "stack": lk["stack"], "ram": ctl + lk["stack"], "doubles": lk["doubles"],
-                         "macs": ax.ir["macs"]["nonzero"]})
+                         "macs": ax.ir["macs"]["nonzero"], "m3": qemu3[("crmgen", ax.name)], "text3": lk3["text"]})
             macrows.append((f"crmgen {numeric}", ax.name, in_rows / ax.ir["macs"]["nonzero"]))
             if numeric != "float32":
                 continue
@@ -482,9 +497,11 @@ def main() -> int:
             cmac = callgrind(out, cexe, f"{p}_casadi_macs", datas[p], ["macs"])
             lkc = m4_linked(out, f"cas_{p}", casadi_srcs(p), f"cas_{p}_step", CASADI_FLAGS)
             cctl = m4_sizeof(out, f"cas_{p}.h", f"cas_{p}_t")
+            lkc3 = m4_linked(out, f"cas_{p}", casadi_srcs(p), f"cas_{p}_step", CASADI_FLAGS, core="m3")
             rows.append({"side": "casadi float32", "axis": ax.name, "host": chost, "m4": qemu[("casadi", ax.name)],
                          "text": lkc["text"], "stack": lkc["stack"], "ram": cctl + lkc["stack"],
-                         "doubles": lkc["doubles"], "macs": ax.ir["macs"]["nonzero"]})
+                         "doubles": lkc["doubles"], "macs": ax.ir["macs"]["nonzero"], "m3": qemu3[("casadi", ax.name)],
+                         "text3": lkc3["text"]})
             macrows.append(("casadi float32", ax.name, cmac / ax.ir["macs"]["nonzero"]))
             bc.sh(["gcc", *HOST_FLAGS, "-DSTEP_DRIVER_WRITE_OUTPUTS", f'-DHEADER="{p}.h"', f"-DPFX={p}", "drv.c",
                    f"{p}.c", "crm_runtime.c", "-o", f"out_{p}"], out)
@@ -531,6 +548,13 @@ def main() -> int:
             w["doubles"] += len(r["doubles"])
         if r["doubles"]:
             print(f"{'':<29}double helpers: {', '.join(r['doubles'])}")
+    print("Cortex-M3, no FPU (QEMU mps2-an385, -Os, float in software as on the cores the fixed back-end is for; "
+          "no target, for comparison): instructions per step (mean, max), text linked from the step")
+    print(f"{'side':<16}{'axis':<13}{'M3 mean':>9}{'M3 max':>8}{'text':>7}  {'M3 x':>6}{'text x':>8}")
+    for r in rows:
+        c = cas[r["axis"]]
+        print(f"{r['side']:<16}{r['axis']:<13}{r['m3']['mean']:>9.1f}{r['m3']['max']:>8d}{r['text3']:>7d}  "
+              f"{r['m3']['mean'] / c['m3']['mean']:>6.2f}{r['text3'] / c['text3']:>8.2f}")
     print("the same computation (crmgen float32 C against CasADi C, same inputs):")
     print("\n".join(notes))
     print(f"MAC rows alone (host callgrind, instructions per nonzero MAC; floor {FLOOR_PER_MAC:g}: one load and one "

@@ -2,9 +2,13 @@
 
 * instructions per step (valgrind --tool=callgrind, host x86-64 gcc -O2, inclusive cost of P_step over
   2000 steps of a typical scenario and of a stress sequence, adaptation on), against the multiply-accumulate count of the
-  algorithm (nonzero MACs as emitted; dense MACs as written). Target: <= 3 instructions per MAC.
+  algorithm (nonzero MACs as emitted; dense MACs as written).
 * text/data/bss of the axis module (cortex-m4, -Os, float32 with the hard-float ABI), worst-case stack of
-  P_step with everything it calls (gcc -fcallgraph-info=su over the module and crm_runtime) and sizeof(P_t). Target: <= 2 KB text and <= 256 B RAM (sizeof(P_t) + step stack) per axis.
+  P_step with everything it calls (gcc -fcallgraph-info=su over the module and crm_runtime) and sizeof(P_t);
+  RAM = sizeof(P_t) + step stack.
+
+No targets here: the flight code's targets are ratios to CasADi's generated step, measured side by side by
+bench/bench_casadi.py (an absolute count of instructions or bytes depends on the compiler and the core).
 
 Design: vehicles/ghv_m6_80kft_linearized.toml (the default of make codegen: both axes pass), or the
 file given as the first argument (generated with force=True: size and speed do not depend on whether the
@@ -35,7 +39,6 @@ from generator.codegen.source import load_design  # noqa: E402
 DESIGN = "vehicles/ghv_m6_80kft_linearized.toml"
 OUT = ROOT / "build" / "bench-codegen"
 STEPS = 2000
-TARGET_IPM, TARGET_TEXT, TARGET_RAM = 3.0, 2048, 256
 M4 = ["-mcpu=cortex-m4", "-mthumb", "-mfloat-abi=hard", "-mfpu=fpv4-sp-d16"]
 
 DRIVER = (ROOT / "tests" / "step_driver.c").read_text()
@@ -156,12 +159,11 @@ def main() -> int:
             raise SystemExit(f"bench_codegen: {tool} not found (make setup installs it)")
     path = sys.argv[1] if len(sys.argv) > 1 else DESIGN
     design = load_design(path)
-    print(f"bench_codegen: {path}, {STEPS} steps per run; targets <= {TARGET_IPM:g} instr/MAC, "
-          f"<= {TARGET_TEXT} B text, <= {TARGET_RAM} B RAM per axis")
-    print("instr/step: typical scenario (stress run in brackets); instr/MAC and its ratio from the scenario")
-    print(f"{'axis':<13}{'numeric':<9}{'instr/step':>19}{'MACs nz/dense':>15}{'instr/MAC':>11}{'ratio':>7}"
-          f"{'text':>7}{'data':>6}{'bss':>5}{'stack':>7}{'ctl':>6}{'RAM':>6}{'ratio':>7}")
-    worst = 0.0
+    print(f"bench_codegen: {path}, {STEPS} steps per run; figures without targets: the flight code's targets are "
+          "stated against CasADi's generated step, side by side (bench/bench_casadi.py)")
+    print("instr/step: typical scenario (stress run in brackets); instr/MAC from the scenario")
+    print(f"{'axis':<13}{'numeric':<9}{'instr/step':>19}{'MACs nz/dense':>15}{'instr/MAC':>11}"
+          f"{'text':>7}{'data':>6}{'bss':>5}{'stack':>7}{'ctl':>6}{'RAM':>6}")
     rows = []
     for numeric in ("float32", "fixed"):
         gen = generate(design, numeric=numeric, force=True)
@@ -177,21 +179,15 @@ def main() -> int:
             ipm = ipstep / macs["nonzero"]
             s = m4_sizes(out, r.prefix, rt_nodes, rt_edges)
             ram = s["ctl"] + s["stack"]
-            rows.append(f"{r.name:<13}{numeric:<9}{in_rows / macs['nonzero']:>9.2f}"
-                        f"{in_rows / macs['nonzero'] / TARGET_IPM:>7.2f}{ipstep - in_rows:>9.1f}")
+            rows.append(f"{r.name:<13}{numeric:<9}{in_rows / macs['nonzero']:>9.2f}{ipstep - in_rows:>9.1f}")
             print(f"{r.name:<13}{numeric:<9}{ipstep:>10.1f} [{stress:>6.1f}]{macs['nonzero']:>8d}/{macs['dense']:<6d}{ipm:>11.2f}"
-                  f"{ipm / TARGET_IPM:>7.2f}{s['text']:>7d}{s['data']:>6d}{s['bss']:>5d}{s['stack']:>7d}{s['ctl']:>6d}"
-                  f"{ram:>6d}{max(s['text'] / TARGET_TEXT, ram / TARGET_RAM):>7.2f}")
-            # the verdict also holds the stress run (the worst step) to the target
-            worst = max(worst, max(ipstep, stress) / macs["nonzero"] / TARGET_IPM, s["text"] / TARGET_TEXT,
-                        ram / TARGET_RAM)
+                  f"{s['text']:>7d}{s['data']:>6d}{s['bss']:>5d}{s['stack']:>7d}{s['ctl']:>6d}{ram:>6d}")
         print(f"  crm_runtime ({numeric} build, shared by all axes, gc-sections keeps what is used): "
               f"text {rt_text} B")
     print("where the instructions go (scenario run): the MAC rows' source lines per nonzero MAC, and the rest of the "
           "step (input checks, rounding and saturation, limits, status, counters)")
-    print(f"{'axis':<13}{'numeric':<9}{'rows/MAC':>9}{'ratio':>7}{'rest':>9}")
+    print(f"{'axis':<13}{'numeric':<9}{'rows/MAC':>9}{'rest':>9}")
     print("\n".join(rows))
-    print(f"worst ratio to target (scenario and stress runs, text, RAM): {worst:.2f} ({'met' if worst <= 1.0 else 'NOT met'})")
     return 0
 
 

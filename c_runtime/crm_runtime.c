@@ -59,10 +59,23 @@ uint32_t crm_isqrt_ceil64(uint64_t x)
 
 void crm_project_q(int32_t *t, unsigned count, uint64_t sumsq, int32_t bound)
 {
-    uint32_t r = crm_isqrt_ceil64(sumsq);
-    /* factor = floor(bound * 2^31 / r) < 2^31 because r > bound */
-    int64_t factor = (int64_t)((((uint64_t)(uint32_t)bound) << 31) / (uint64_t)r);
+    const uint64_t r = (uint64_t)crm_isqrt_ceil64(sumsq);
+    /* factor = floor(bound * 2^31 / r) < 2^31 because r > bound, by restoring long division: 31 quotient
+     * bits, each one shift, one compare and at most one subtract (rem < 2 r < 2^33 throughout). No 64-bit
+     * division: libgcc's would add about 700 bytes of text to a core without a 64-bit divide. */
+    uint64_t rem = (uint64_t)(uint32_t)bound;
+    uint32_t q = 0u;
+    int64_t factor;
     unsigned i;
+    for (i = 0u; i < 31u; ++i) {
+        rem <<= 1;
+        q <<= 1;
+        if (rem >= r) {
+            rem -= r;
+            q |= 1u;
+        }
+    }
+    factor = (int64_t)q;
     for (i = 0u; i < count; ++i) {
         int64_t v = (int64_t)t[i];
         int64_t mag = (v < 0) ? -v : v;

@@ -151,7 +151,7 @@ uint32_t crm_isqrt_ceil64(uint64_t x);
 
 /* Projection in fixed point: scale every entry of t[0..count-1] by bound / ceil(sqrt(sumsq)) (Q31 factor,
  * truncated toward zero so that the result is inside the ball). Precondition: sumsq > bound^2, bound > 0.
- * Cost: one 64-bit division and count 64-bit multiplies. */
+ * Cost: 31 shift-and-subtract steps (no division) and count 64-bit multiplies. */
 void crm_project_q(int32_t *t, unsigned count, uint64_t sumsq, int32_t bound);
 
 #ifdef __cplusplus

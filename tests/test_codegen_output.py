@@ -139,6 +139,8 @@ def test_compiles_warning_free_natively_and_for_cortex_m(numeric, tmp_path):
                        for s in undefined), undefined
         if numeric == "fixed" and src != "crm_runtime.c":   # the runtime's float helper is unused, gc'd at link
             assert not any(s.startswith("__aeabi_f") for s in undefined), undefined
+        # no integer division helper: the fixed projection's quotient is a shift-and-subtract loop
+        assert not any(s.startswith(("__aeabi_uldivmod", "__aeabi_ldivmod", "__udivmoddi", "__divdi")) for s in undefined), undefined
 
 
 def test_refuses_to_build_against_another_runtime_abi(tmp_path):

@@ -222,3 +222,21 @@ def test_symmetric_clamps_return_exact_values_and_whether_they_clamped(rt):
         assert rt.lib.rt_clamp_sym_f(f, 2.5) == flag and f[0] == want, v
     assert [rt.lib.rt_in_range_f(v, -1.0, 1.0) for v in (-1.0, 1.0, 0.0, 1.0000001, math.nan, math.inf)] == \
         [1, 1, 1, 0, 0, 0]
+
+
+def test_fixed_projection_is_the_integer_formula_at_the_extremes(rt):
+    """crm_project_q against Python's exact integers: factor floor(bound 2^31 / ceil(sqrt(sumsq))), each entry
+    scaled by it and truncated toward zero; bounds and norms up to the int32 and 2^63 limits."""
+    rng = np.random.default_rng(3)
+    cases = [(2 ** 31 - 1, 2 ** 63 - 1), (2 ** 31 - 1, (2 ** 31 - 1) ** 2 + 1), (1, 2), (1, 2 ** 63 - 1)]
+    cases += [(int(b), int(b) ** 2 + int(d)) for b, d in zip(rng.integers(1, 2 ** 31, size=300),
+                                                             rng.integers(1, 2 ** 40, size=300))]
+    for bound, sumsq in cases:
+        t = [int(v) for v in rng.integers(-(2 ** 31) + 1, 2 ** 31, size=4)]
+        buf = rt.ffi.new("int32_t[]", t)
+        rt.lib.crm_project_q(buf, 4, sumsq, bound)
+        r = math.isqrt(sumsq)
+        r = r if r * r == sumsq else r + 1
+        factor = (bound << 31) // r
+        want = [(1 if v >= 0 else -1) * ((abs(v) * factor) >> 31) for v in t]
+        assert [buf[i] for i in range(4)] == want, (bound, sumsq)

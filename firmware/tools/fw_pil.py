@@ -48,9 +48,9 @@ STATUS = {
     "integrator_held": reference.INTEGRATOR_HELD,
 }
 
-# QEMU boards: AN386 is the Cortex-M4F; the micro:bit's nRF51 is a Cortex-M0, ARMv6-M like the M0+ (QEMU 7.2
+# QEMU boards: AN386 is the Cortex-M4F, AN385 the same board with a Cortex-M3 (no FPU); the micro:bit's nRF51 is a Cortex-M0, ARMv6-M like the M0+ (QEMU 7.2
 # has no M0+ board), so it executes the cortex-m0plus image instruction for instruction. Its RAM is 16 KiB.
-MACHINES = {"m4": ("mps2-an386", None), "m0plus": ("microbit", 0x20004000)}
+MACHINES = {"m4": ("mps2-an386", None), "m3": ("mps2-an385", None), "m0plus": ("microbit", 0x20004000)}
 ICOUNT = "shift=5,sleep=off"  # 32 ns of virtual time per instruction; idle time is skipped, not slept
 
 
