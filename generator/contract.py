@@ -8,12 +8,14 @@ What a consumer may rely on (manifest schema 3):
 
 - ``axes``: an ordered list of axis objects, in the design file's order. Every consumer steps, indexes and
   lists axes in this order (:attr:`Manifest.axes`, :attr:`Manifest.names`) and finds one by name with
-  :meth:`Manifest.axis`; nobody sorts axis names. Each object has:
-- ``name``, and ``role``: what the axis does for the flight computer, one of :data:`ROLES`
-  (``longitudinal``: the pitch axis, ``lateral``: roll and yaw; ``other``: an axis the SIL's adapter has no
-  surface for). Consumers read the role; they never guess it from the axis name.
-- ``signals``: measured outputs ``y`` and regulated outputs ``z`` with units and ranges, surfaces ``u`` with
-  limits, states ``x``; ``formats`` (fixed back-end): every vector's bound and fractional bits.
+  :meth:`Manifest.axis`; nobody sorts axis names. Each object has
+
+  - ``name``, and ``role``: what the axis does for the flight computer, one of :data:`ROLES`
+    (``longitudinal``: the pitch axis, ``lateral``: roll and yaw; ``other``: an axis the SIL's adapter has
+    no surface for). Consumers read the role; they never guess it from the axis name;
+  - ``signals``: measured outputs ``y`` and regulated outputs ``z`` with units and ranges, surfaces ``u``
+    with limits, states ``x``; ``formats`` (fixed back-end): every vector's bound and fractional bits.
+
 - ``period_us``: the sample period in whole microseconds (the design file's rate was checked to be one when
   it was read), and ``rate_hz``.
 - ``design_sha256``: SHA-256 of the canonical design; ``runtime_abi``: ``CRM_RUNTIME_ABI`` the code was made
