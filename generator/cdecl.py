@@ -1,0 +1,334 @@
+"""Constants and declarations read from the project's C headers, so that Python never repeats them.
+
+A header is read by the C compiler itself (``gcc -E``), so that ``#include``, ``#if`` and ``#error`` mean what
+they mean in the build:
+
+* :func:`macros`: the object-like macros of ``gcc -dM -E`` whose value is an integer constant expression
+  (``0x01u``, ``(-4)``, ``(1u << 3)``, other macros), evaluated to Python ints;
+* :func:`enums`: the enumeration constants the header declares, with their values;
+* :func:`cdef`: the header's typedefs, function prototypes, enums and extern objects as text cffi's
+  ``FFI.cdef`` accepts: only the text of the project's own headers is kept (the preprocessor's line markers
+  say where each line came from; cffi knows the standard types), parsed with pycparser and printed again
+  with every array length evaluated to a number. A ``static inline`` function becomes a prototype (callable
+  through cffi's API mode) or, with ``inline=False``, nothing (ABI mode: not in the library's symbols).
+
+Every reading is cached per process by the header's path, the include directories, the definitions and the
+contents of every file the preprocessor read, so a header is preprocessed once per process however many
+callers ask.
+"""
+
+from __future__ import annotations
+
+import ast
+import functools
+import hashlib
+import re
+import shutil
+import subprocess
+from dataclasses import dataclass
+from pathlib import Path
+
+from .errors import CrmgenError
+
+CC = "gcc"
+# Standard types a project header may use without declaring them: cffi knows them natively, pycparser only
+# needs to know that they name types.
+_STD_TYPES = ("int8_t", "int16_t", "int32_t", "int64_t", "uint8_t", "uint16_t", "uint32_t", "uint64_t",
+              "intptr_t", "uintptr_t", "intmax_t", "uintmax_t", "size_t", "ptrdiff_t", "wchar_t", "bool")
+_PRELUDE = "".join(f"typedef int {t};\n" for t in _STD_TYPES)
+_LINEMARK = re.compile(r'^# (\d+) "((?:[^"\\]|\\.)*)"')
+_INT = re.compile(r"\b(0[xX][0-9A-Fa-f]+|0[0-7]*|[1-9][0-9]*)([uU]?[lL]{0,2}|[lL]{1,2}[uU])(?![\w.])")
+
+
+class CdeclError(CrmgenError, RuntimeError):
+    """A header could not be read: no compiler, a preprocessor error, or a declaration cffi cannot take."""
+
+
+@dataclass(frozen=True)
+class _Key:
+    header: str
+    include: tuple[str, ...]
+    defines: tuple[str, ...]
+    digest: str
+
+
+def _args(include, defines) -> list[str]:
+    out = ["-std=c99"]
+    for d in include:
+        out += ["-I", str(d)]
+    for d in defines:
+        out.append(f"-D{d}")
+    return out
+
+
+def _run(cmd: list[str], header: Path) -> str:
+    if shutil.which(cmd[0]) is None:
+        raise CdeclError(f"{cmd[0]}: C compiler not found (needed to read {header})")
+    res = subprocess.run(cmd, capture_output=True, text=True)
+    if res.returncode != 0:
+        first = next((ln for ln in res.stderr.splitlines() if "error" in ln), res.stderr.strip()[:300])
+        raise CdeclError(f"{header}: the preprocessor refused it: {first}")
+    return res.stdout
+
+
+def _key(header, include=(), defines=()) -> _Key:
+    """Cache key: the inputs and the bytes of every file the preprocessor reads (gcc -M lists them)."""
+    header = Path(header).resolve()
+    if not header.is_file():
+        raise CdeclError(f"{header}: no such header")
+    include = tuple(str(Path(d).resolve()) for d in include)
+    h = hashlib.sha256()
+    for p in _deps(str(header), include, tuple(defines)):
+        h.update(str(p).encode())
+        h.update(p.read_bytes() if p.is_file() else b"")
+    return _Key(str(header), include, tuple(defines), h.hexdigest())
+
+
+@functools.lru_cache(maxsize=None)
+def _deps(header: str, include: tuple[str, ...], defines: tuple[str, ...]) -> tuple[Path, ...]:
+    """The files the preprocessor reads for ``header`` (gcc -M), once per process."""
+    text = _run([CC, *_args(include, defines), "-M", "-MG", header], Path(header))
+    return tuple(Path(t) for t in text.replace("\\\n", " ").split()[1:])
+
+
+# ---- macros ------------------------------------------------------------------------------------------------
+
+def _c_to_py(expr: str) -> str:
+    def lit(m):
+        digits = m.group(1)
+        if len(digits) > 1 and digits[0] == "0" and digits[1] not in "xX":
+            return "0o" + digits[1:]
+        return digits
+    return _INT.sub(lit, expr)
+
+
+_OPS = (ast.Expression, ast.BinOp, ast.UnaryOp, ast.Constant, ast.Name, ast.Load, ast.Add, ast.Sub, ast.Mult,
+        ast.FloorDiv, ast.Mod, ast.LShift, ast.RShift, ast.BitOr, ast.BitAnd, ast.BitXor, ast.USub, ast.UAdd,
+        ast.Invert)
+
+
+def _eval(expr: str, raw: dict[str, str], seen: tuple[str, ...] = ()) -> int | None:
+    """Value of an integer constant expression of C (macros expanded from ``raw``), None if it is not one."""
+    py = _c_to_py(expr.strip()).replace("/", "//")
+    try:
+        tree = ast.parse(py, mode="eval")
+    except SyntaxError:
+        return None
+    for node in ast.walk(tree):
+        if not isinstance(node, _OPS):
+            return None
+        if isinstance(node, ast.Constant) and not isinstance(node.value, int):
+            return None
+    env = {}
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Name):
+            if node.id in seen or node.id not in raw:
+                return None
+            v = _eval(raw[node.id], raw, seen + (node.id,))
+            if v is None:
+                return None
+            env[node.id] = v
+    try:
+        return int(eval(compile(tree, "<macro>", "eval"), {"__builtins__": {}}, env))  # nodes checked above
+    except (ArithmeticError, TypeError):
+        return None
+
+
+@functools.lru_cache(maxsize=None)
+def _macros(key: _Key) -> dict[str, int]:
+    text = _run([CC, *_args(key.include, key.defines), "-dM", "-E", key.header], Path(key.header))
+    raw = {}
+    for line in text.splitlines():
+        m = re.match(r"#define ([A-Za-z_]\w*) (.*)$", line)
+        if m:
+            raw[m.group(1)] = m.group(2)
+    out = {}
+    for name, val in raw.items():
+        v = _eval(val, raw)
+        if v is not None:
+            out[name] = v
+    return out
+
+
+def macros(header, prefixes: tuple[str, ...] | str, include=(), defines=()) -> dict[str, int]:
+    """Integer-valued object-like macros of ``header`` whose names start with one of ``prefixes``.
+
+    Raises
+    ------
+    CdeclError
+        No compiler, a preprocessor error, or no integer macro with any of the prefixes.
+    """
+    prefixes = (prefixes,) if isinstance(prefixes, str) else tuple(prefixes)
+    got = {k: v for k, v in _macros(_key(header, include, defines)).items() if k.startswith(prefixes)}
+    if not got:
+        raise CdeclError(f"{header}: no integer macro named {' or '.join(p + '*' for p in prefixes)}")
+    return dict(sorted(got.items(), key=lambda kv: (kv[1], kv[0])))
+
+
+def macro(header, name: str, include=(), defines=()) -> int:
+    """One integer macro of ``header`` (CdeclError naming the header and the macro if it has none)."""
+    got = _macros(_key(header, include, defines))
+    if name not in got:
+        raise CdeclError(f"{header}: no integer macro {name}")
+    return got[name]
+
+
+# ---- declarations ------------------------------------------------------------------------------------------
+
+def _own_text(pre: str, own: tuple[str, ...]) -> str:
+    """The lines of ``gcc -E`` output that come from files under the ``own`` directories (line count kept)."""
+    out = []
+    keep = False
+    for line in pre.splitlines():
+        m = _LINEMARK.match(line)
+        if m:
+            path = str(Path(m.group(2)).resolve()) if not m.group(2).startswith("<") else ""
+            keep = any(path == d or path.startswith(d.rstrip("/") + "/") for d in own)
+            out.append("")
+            continue
+        out.append(line if keep else "")
+    return "\n".join(out) + "\n"
+
+
+class _Printer:
+    """pycparser AST -> cffi cdef text, array lengths evaluated, inline bodies dropped."""
+
+    def __init__(self, consts: dict[str, int], inline: bool, where: str):
+        from pycparser import c_ast, c_generator
+
+        self.c_ast = c_ast
+        self.gen = c_generator.CGenerator()
+        self.consts = consts
+        self.inline = inline
+        self.where = where
+
+    def value(self, node) -> int:
+        c = self.c_ast
+        if isinstance(node, c.Constant) and node.type in ("int", "unsigned int", "long int", "unsigned long int",
+                                                           "long long int", "unsigned long long int", "char"):
+            v = _eval(node.value, {})
+            if v is not None:
+                return v
+        if isinstance(node, c.ID) and node.name in self.consts:
+            return self.consts[node.name]
+        if isinstance(node, c.UnaryOp) and node.op in ("-", "+", "~"):
+            v = self.value(node.expr)
+            return {"-": -v, "+": v, "~": ~v}[node.op]
+        if isinstance(node, c.Cast):
+            return self.value(node.expr)
+        if isinstance(node, c.BinaryOp):
+            a, b = self.value(node.left), self.value(node.right)
+            ops = {"+": a + b, "-": a - b, "*": a * b, "<<": a << b if b >= 0 else 0, ">>": a >> b if b >= 0 else 0,
+                   "|": a | b, "&": a & b, "^": a ^ b}
+            if node.op in ops:
+                return ops[node.op]
+            if node.op in ("/", "%") and b != 0:
+                q = abs(a) // abs(b) * (1 if (a >= 0) == (b >= 0) else -1)
+                return q if node.op == "/" else a - q * b
+        raise CdeclError(f"{self.where}: not an integer constant: {self.gen.visit(node)}")
+
+    def fold(self, node) -> None:
+        """Replace every array length under ``node`` by its value; note enum values."""
+        c = self.c_ast
+        for _, child in node.children():
+            self.fold(child)
+        if isinstance(node, c.ArrayDecl) and node.dim is not None:
+            node.dim = c.Constant("int", str(self.value(node.dim)))
+        if isinstance(node, c.Enum) and node.values is not None:
+            nxt = 0
+            for e in node.values.enumerators:
+                nxt = self.value(e.value) if e.value is not None else nxt
+                self.consts[e.name] = nxt
+                e.value = c.Constant("int", str(nxt))
+                nxt += 1
+
+    def decl(self, ext) -> str | None:
+        c = self.c_ast
+        if isinstance(ext, c.FuncDef):
+            if not self.inline:
+                self.fold(ext.decl)
+                return None
+            ext = ext.decl
+        if isinstance(ext, c.Pragma):
+            return None
+        self.fold(ext)
+        if isinstance(ext, c.Decl):
+            ext.storage = [s for s in ext.storage if s != "static"]
+            ext.funcspec = [f for f in ext.funcspec if f != "inline"]
+            if isinstance(ext.type, c.FuncDecl) and "extern" in ext.storage:
+                ext.storage.remove("extern")
+        return self.gen.visit(ext) + ";"
+
+
+def _parse(text: str, where: str):
+    from pycparser import c_parser
+
+    try:
+        ParseError = c_parser.ParseError                     # pycparser 3
+    except AttributeError:
+        from pycparser.plyparser import ParseError           # pycparser 2
+    try:
+        return c_parser.CParser().parse(_PRELUDE + text, filename=where)
+    except ParseError as exc:
+        raise CdeclError(f"{where}: pycparser cannot read a declaration: {exc}") from None
+
+
+@functools.lru_cache(maxsize=None)
+def _cdef(key: _Key, own: tuple[str, ...], inline: bool) -> tuple[str, tuple[tuple[str, int], ...]]:
+    header = Path(key.header)
+    # gcc's own attribute spellings never appear in the project's headers; the line markers do.
+    pre = _run([CC, *_args(key.include, key.defines), "-E", str(header)], header)
+    text = _own_text(pre, own)
+    ast_ = _parse(text, str(header))
+    printer = _Printer({}, inline, str(header))
+    lines = []
+    for ext in ast_.ext[len(_STD_TYPES):]:
+        s = printer.decl(ext)
+        if s is not None:
+            lines.append(s)
+    return "\n".join(lines) + "\n", tuple(sorted(printer.consts.items()))
+
+
+def _own(header: Path, include, own) -> tuple[str, ...]:
+    if own is None:
+        own = [header.parent, *include]
+    return tuple(str(Path(d).resolve()) for d in own)
+
+
+def cdef(header, include=(), defines=(), own=None, inline: bool = False) -> str:
+    """cffi declarations of ``header`` and of the project headers it includes.
+
+    ``own``: the directories whose headers' text is kept (default: the header's directory and ``include``);
+    anything else the preprocessor reads (the C library's headers) is left to cffi, which knows its types.
+    ``inline``: True prints each ``static inline`` function as a prototype (cffi API mode: the compiled
+    module calls it); False drops it (ABI mode: a shared library exports no inline function).
+    """
+    header = Path(header).resolve()
+    return _cdef(_key(header, include, defines), _own(header, include, own), inline)[0]
+
+
+def enums(header, prefixes: tuple[str, ...] | str, include=(), defines=(), own=None) -> dict[str, int]:
+    """Enumeration constants declared in the project headers read by ``header``, by prefix, in value order."""
+    prefixes = (prefixes,) if isinstance(prefixes, str) else tuple(prefixes)
+    header = Path(header).resolve()
+    consts = _cdef(_key(header, include, defines), _own(header, include, own), False)[1]
+    got = {k: v for k, v in consts if k.startswith(prefixes)}
+    if not got:
+        raise CdeclError(f"{header}: no enumeration constant named {' or '.join(p + '*' for p in prefixes)}")
+    return dict(sorted(got.items(), key=lambda kv: (kv[1], kv[0])))
+
+
+def names(header, prefix: str, count: str | None = None, include=()) -> tuple[str, ...]:
+    """The suffixes of an enumeration ``PREFIX_<NAME> = 0, 1, ...`` in lower case, in value order: the names
+    of a list C indexes (``FCU_SIG_P, FCU_SIG_Q, ...`` -> ``("p", "q", ...)``). ``count``: the enumerator
+    that counts them (``FCU_N_SIG``), left out and checked against the list's length."""
+    got = enums(header, prefix, include=include)
+    vals = list(got.values())
+    if vals != list(range(len(vals))):
+        raise CdeclError(f"{header}: {prefix}* are not 0, 1, ... in order ({got})")
+    out = tuple(k[len(prefix):].lower() for k in got)
+    if count is not None:
+        n = enums(header, count, include=include).get(count)
+        if n != len(out):
+            raise CdeclError(f"{header}: {count} = {n}, but {len(out)} {prefix}* constants")
+    return out
