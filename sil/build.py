@@ -23,7 +23,7 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
-from generator import contract
+from generator import cdecl, contract
 from generator.errors import CrmgenError
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -44,10 +44,15 @@ CFLAGS = ["-std=c99", "-O2", "-fPIC", "-fno-fast-math", "-ffp-contract=off"]
 CFLAGS_STRICT = ["-Wall", "-Wextra", "-Werror", "-pedantic", "-Wconversion", "-Wdouble-promotion", "-Wshadow"]
 CFLAGS_CODEC = ["-Wall"]
 
-# Sensor signals of the FCU (sil/fcu/fcu_axes.h), by the names a design uses for its measured outputs.
-SIGNALS = ("p", "q", "r", "phi", "theta", "psi", "ax", "ay", "az", "alpha", "beta", "mach")
+# Sensor signals and set-points of the FCU, read from sil/fcu/fcu_axes.h (FCU_SIG_P ... -> "p", ...): the names
+# a design uses for its measured and regulated outputs, in the order of the C arrays.
+FCU_AXES_H = FCU_DIR / "fcu_axes.h"
+SIGNALS = cdecl.names(FCU_AXES_H, "FCU_SIG_", "FCU_N_SIG")
+COMMANDS = cdecl.names(FCU_AXES_H, "FCU_CMD_", "FCU_N_CMD")
+# Surfaces in bus order (FCU_SURF_ELEV, _AIL, _RUD), by the names of the design files.
 SURFACES = ("elevator", "aileron", "rudder")
-COMMANDS = ("phi", "q")
+if tuple(s[:3] for s in SURFACES) != tuple(n[:3] for n in cdecl.names(FCU_AXES_H, "FCU_SURF_", "FCU_N_SURF")):
+    raise CrmgenError(f"{FCU_AXES_H}: FCU_SURF_* are not {', '.join(SURFACES)} in this order")
 
 
 class BuildError(CrmgenError, RuntimeError):

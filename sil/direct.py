@@ -13,7 +13,7 @@ import numpy as np
 
 from generator.errors import CrmgenError
 
-from .build import SIGNALS
+from .build import COMMANDS, SIGNALS
 
 
 class TrimRefused(CrmgenError, RuntimeError):
@@ -27,11 +27,10 @@ class TrimRefused(CrmgenError, RuntimeError):
 class Direct:
     def __init__(self, lib):
         self.lib = lib   # sil.campaign.cbatch.BatchLib
-        ffi = lib.ffi
-        self._veh = ffi.new("char[]", lib.vehicle_size)
+        self._veh_mem, self._veh = lib.vehicles(1)
         n_axes = len(lib.axes)
         self.sig = np.zeros((1, len(SIGNALS)), dtype=np.float32)
-        self.cmd = np.zeros((1, 2), dtype=np.float32)
+        self.cmd = np.zeros((1, len(COMMANDS)), dtype=np.float32)
         self.adapt = np.zeros(1, dtype=np.uint8)
         self.u = np.zeros((1, 3), dtype=np.float32)
         self.theta = np.zeros((1, n_axes), dtype=np.float32)     # ||Theta||_F per axis (manifest order)

@@ -115,15 +115,14 @@ def test_batch_flight_computer_commands_equal_the_sil_fcu_bit_for_bit(numeric):
     phi_cmd = math.radians(45.0)
     fcu = Fcu(b.lib)
     fcu.init(tp.commands_deg, y_trim, [30.0] * 3, phi_cmd, 0.0, True)
-    ffi = lib.ffi
-    veh = ffi.new("char[]", lib.vehicle_size)
+    veh_mem, veh = lib.vehicles(1)
     yt = np.array([[y_trim[s] for s in SIGNALS]], dtype=np.float32)
     ut = np.array([tp.commands_deg], dtype=np.float32)
     refused = np.ones(1, dtype=np.uint8)
     lib.lib.cb_init(veh, 1, lib.ptr(yt, "float"), lib.ptr(ut, "float"), lib.ptr(refused, "uint8_t"))
     assert refused[0] == 0
     rng = np.random.default_rng(3)
-    sig = np.zeros((1, 12), dtype=np.float32)
+    sig = np.zeros((1, len(SIGNALS)), dtype=np.float32)
     cmd = np.array([[phi_cmd, 0.0]], dtype=np.float32)
     adapt = np.ones(1, dtype=np.uint8)
     u = np.zeros((1, 3), dtype=np.float32)
@@ -139,7 +138,7 @@ def test_batch_flight_computer_commands_equal_the_sil_fcu_bit_for_bit(numeric):
         s["q"] = y_trim["q"] + 2e-3 * rng.standard_normal()
         s["r"] = 1e-3 * rng.standard_normal()
         sig[0] = [s[n] for n in SIGNALS]
-        fcu.lib.fcu_step_sample(k * 2500, ffi_fcu.new("float[12]", [float(v) for v in sig[0]]))
+        fcu.lib.fcu_step_sample(k * 2500, ffi_fcu.new("float[]", [float(v) for v in sig[0]]))
         lib.lib.cb_step(veh, 1, lib.ptr(sig, "float"), lib.ptr(cmd, "float"), lib.ptr(adapt, "uint8_t"),
                         lib.ptr(u, "float"), lib.ptr(th, "float"), lib.ptr(fa, "uint32_t"))
         st = fcu.status()

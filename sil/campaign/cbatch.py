@@ -21,31 +21,17 @@ from pathlib import Path
 import cffi
 import numpy as np
 
+from generator import cdecl
 from generator.errors import CrmgenError
 
 HERE = Path(__file__).resolve().parent
 TEMPLATE = HERE / "batch.c.j2"
 
-CDEF = """
-size_t cb_sizeof_vehicle(void);
-void cb_init(void *v, uint32_t n, const float *y_trim, const float *u_trim_deg, uint8_t *refused);
-void cb_step(void *v, uint32_t n, const float *sig, const float *cmd, const uint8_t *adapt, float *u_deg,
-             float *theta_norm, uint32_t *faults);
-void cb_plant_aux(uint32_t n, const double *x, const double *u, const double *P, double *aux);
-typedef struct {
-    uint32_t n;
-    int32_t n_ticks, k0, k1, substeps, dmax, k_final;
-    double dt_plant_s, rad, env_alpha_deg, env_beta_deg, limit_deg;
-    const double *phi_cmd;
-    const double *q_cmd;
-    const uint8_t *bias_on;
-    const uint8_t *noise_on;
-} cb_run_t;
-void cb_run(const cb_run_t *c, void *veh, double *x, double *u, const double *P, double *aux, double *hist,
-            const int32_t *delay, const double *bias, const double *sigma, const double *z, const uint8_t *adapt,
-            const double *alpha0, uint8_t *state, int32_t *ended_k, int32_t *code, double *code_value,
-            double *acc, int64_t *cnt, float *theta, uint32_t *faults);
-"""
+HEADER = HERE / "batch.h"
+# The interface of batch.c, read from batch.h (generator/cdecl.py): cb_run_t, the functions, and the codes and
+# record columns (CB_* enumeration constants) that sim.py reads back.
+CDEF = cdecl.cdef(HEADER)
+CODES = cdecl.enums(HEADER, "CB_")
 
 _ffi = cffi.FFI()
 _ffi.cdef(CDEF)
@@ -92,6 +78,12 @@ class BatchLib:
         self.manifest = manifest
         self.vehicle_size = int(self.lib.cb_sizeof_vehicle())
 
+    def vehicles(self, n: int):
+        """(buffer, pointer): zeroed memory for ``n`` vehicles and the ``cb_vehicle_t *`` into it (keep the
+        buffer alive while the pointer is used)."""
+        buf = _ffi.new("char[]", self.vehicle_size * n)
+        return buf, _ffi.cast("cb_vehicle_t *", buf)
+
     def ptr(self, a: np.ndarray, ctype: str):
         if not a.flags.c_contiguous:
             raise ValueError("batch arrays must be C-contiguous")
@@ -122,7 +114,7 @@ def build(gen: str | Path, cc: str = "gcc") -> BatchLib:
         raise BatchBuildError(f"{gen}: no generated C files")
     ksrc = kernel.source()
     h = hashlib.sha256()
-    for part in (text, ksrc, json.dumps([cc, CFLAGS, kernel.CFLAGS])):
+    for part in (text, HEADER.read_text(), ksrc, json.dumps([cc, CFLAGS, kernel.CFLAGS])):
         h.update(part.encode())
     for p in [*c_gen, *sorted(gen.glob("*.h"))]:
         h.update(p.name.encode())
@@ -143,7 +135,7 @@ def build(gen: str | Path, cc: str = "gcc") -> BatchLib:
                 objs = []
                 for src in [t / "batch.c", *c_gen]:
                     obj = t / (src.stem + ".o")
-                    run([cc, *CFLAGS, "-fPIC", "-I", str(gen), "-c", str(src), "-o", str(obj)], f"gcc {src.name}")
+                    run([cc, *CFLAGS, "-fPIC", "-I", str(HERE), "-I", str(gen), "-c", str(src), "-o", str(obj)], f"gcc {src.name}")
                     objs.append(obj)
                 kobj = t / "plant_kernel.o"
                 run([cc, *kernel.CFLAGS, "-fPIC", "-Dghv_step=cbk_ghv_step", "-Dghv_derivative=cbk_ghv_derivative",

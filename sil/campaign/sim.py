@@ -245,6 +245,7 @@ def _fly(lib, scenario, flown, ctl, mach, alt, T, n_ticks, duration, results) ->
     from sil.build import SIGNALS
     from sil.plant import PlantConfig, SensorModel
     from sil.plant.sixdof import NAUX, NPARAM, NSTATE
+    from .cbatch import CODES as CB
 
     ffi, C = lib.ffi, lib.lib
     n_c = len(ctl)
@@ -291,7 +292,7 @@ def _fly(lib, scenario, flown, ctl, mach, alt, T, n_ticks, duration, results) ->
     # channels the FCU does not read are taken from the same stream and dropped
     cols = [(i, SIGNALS.index(n)) for i, n in enumerate(noise_names) if n in SIGNALS]
     n_axes = len(lib.axes)
-    veh = ffi.new("char[]", lib.vehicle_size * V)
+    veh_mem, veh = lib.vehicles(V)
     refused = np.zeros(V, dtype=np.uint8)
     C.cb_init(veh, V, lib.ptr(y_trim, "float"), lib.ptr(u_trim, "float"), lib.ptr(refused, "uint8_t"))
     aux = np.zeros((V, NAUX))
@@ -299,12 +300,12 @@ def _fly(lib, scenario, flown, ctl, mach, alt, T, n_ticks, duration, results) ->
     dmax = int(delay.max())
     hist = np.zeros((V, dmax + 1, NS))
     state = np.zeros(V, dtype=np.uint8)
-    state[refused != 0] = 1                                      # CB_ENDED before the first tick: not flown
+    state[refused != 0] = CB["CB_ENDED"]                         # before the first tick: not flown
     ended_k = np.full(V, -1, dtype=np.int32)
     code = np.zeros(V, dtype=np.int32)
     code_value = np.zeros(V)
-    acc = np.zeros((V, 6))
-    cnt = np.zeros((V, 4), dtype=np.int64)
+    acc = np.zeros((V, CB["CB_N_ACC"]))
+    cnt = np.zeros((V, CB["CB_N_CNT"]), dtype=np.int64)
     theta = np.zeros((V, n_axes), dtype=np.float32)
     faults = np.zeros((V, n_axes), dtype=np.uint32)
     dt_plant = PlantConfig().dt_s
@@ -325,7 +326,7 @@ def _fly(lib, scenario, flown, ctl, mach, alt, T, n_ticks, duration, results) ->
     limit = float(PlantConfig().actuators.pos_max_deg)
     chunk = 400
     ptr = lib.ptr
-    keep = [x, u, P, aux, hist, delay, bias, sigma, adapt, alpha0, state, ended_k, code, code_value, acc, cnt,
+    keep = [veh_mem, x, u, P, aux, hist, delay, bias, sigma, adapt, alpha0, state, ended_k, code, code_value, acc, cnt,
             theta, faults, bias_on, noise_on]                    # buffers the C side points into
     for k0 in range(0, n_ticks + 1, chunk):
         k1 = min(k0 + chunk, n_ticks + 1)
@@ -346,7 +347,7 @@ def _fly(lib, scenario, flown, ctl, mach, alt, T, n_ticks, duration, results) ->
                  ptr(z, "double"), ptr(adapt, "uint8_t"), ptr(alpha0, "double"), ptr(state, "uint8_t"),
                  ptr(ended_k, "int32_t"), ptr(code, "int32_t"), ptr(code_value, "double"), ptr(acc, "double"),
                  ptr(cnt, "int64_t"), ptr(theta, "float"), ptr(faults, "uint32_t"))
-        if not np.any(state == 0):
+        if not np.any(state == CB["CB_FLYING"]):
             break
     del keep
     ax_idx = {name: i for i, name in enumerate(lib.axes)}
@@ -356,16 +357,18 @@ def _fly(lib, scenario, flown, ctl, mach, alt, T, n_ticks, duration, results) ->
             if refused[j]:
                 results[(c.index, name)] = _lost_row(_trim_refused(int(refused[j])))
                 continue
-            lost = bool(code[j] != 0)
+            lost = bool(code[j] != CB["CB_END_NONE"])
             k_end = int(ended_k[j]) if lost else n_ticks
-            n = max(int(cnt[j, 0]), 1)
+            a, c_ = acc[j], cnt[j]
+            n = max(int(c_[CB["CB_CNT_N"]]), 1)
+            fin = c_[CB["CB_CNT_FIN"]]
             row = {
                 "lost": lost, "reason": _reason(int(code[j]), float(code_value[j]), scenario), "t_end_s": k_end * T,
-                "phi_rmse_deg": math.sqrt(acc[j, 0] / n),
-                "phi_err_final_deg": (acc[j, 1] / cnt[j, 1]) if (not lost and cnt[j, 1]) else math.nan,
-                "max_abs_q_deg_s": acc[j, 2], "max_abs_alpha_dev_deg": acc[j, 3], "max_abs_beta_deg": acc[j, 4],
-                "max_abs_surface_deg": acc[j, 5], "surface_limit_frac": cnt[j, 2] / n,
-                "elevator_limit_frac": cnt[j, 3] / n,
+                "phi_rmse_deg": math.sqrt(a[CB["CB_ACC_SQ"]] / n),
+                "phi_err_final_deg": (a[CB["CB_ACC_FIN"]] / fin) if (not lost and fin) else math.nan,
+                "max_abs_q_deg_s": a[CB["CB_ACC_Q"]], "max_abs_alpha_dev_deg": a[CB["CB_ACC_ALPHA"]],
+                "max_abs_beta_deg": a[CB["CB_ACC_BETA"]], "max_abs_surface_deg": a[CB["CB_ACC_SURF"]],
+                "surface_limit_frac": c_[CB["CB_CNT_LIMIT"]] / n, "elevator_limit_frac": c_[CB["CB_CNT_ELEV"]] / n,
                 "theta_norm_lon": float(theta[j, ax_idx["longitudinal"]]) if "longitudinal" in ax_idx else math.nan,
                 "theta_norm_lat": float(theta[j, ax_idx["lateral"]]) if "lateral" in ax_idx else math.nan,
                 "faults_lon": int(faults[j, ax_idx["longitudinal"]]) if "longitudinal" in ax_idx else 0,
@@ -382,14 +385,16 @@ def _trim_refused(n_axes: int) -> str:
 
 
 def _reason(code: int, value: float, scenario) -> str:
-    """cb_run's end codes as the flight core words them (sil/flight.py _diverged)."""
-    if code == 0:
+    """cb_run's end codes (CB_END_* of batch.h) as the flight core words them (sil/flight.py _diverged)."""
+    from .cbatch import CODES as CB
+
+    if code == CB["CB_END_NONE"]:
         return ""
-    if code == 1:
+    if code == CB["CB_END_NONFINITE"]:
         return "non-finite plant state"
-    if code == 2:
+    if code == CB["CB_END_ALPHA"]:
         return f"|alpha| = {value:.2f} deg beyond the envelope {scenario.abs_alpha_deg:g} deg"
-    if code == 3:
+    if code == CB["CB_END_BETA"]:
         return f"|beta| = {value:.2f} deg beyond the envelope {scenario.abs_beta_deg:g} deg"
     return LOST_MODEL
 
