@@ -175,6 +175,10 @@ def macro(header, name: str, include=(), defines=()) -> int:
 
 # ---- declarations ------------------------------------------------------------------------------------------
 
+def _under(path: str, dirs: tuple[str, ...]) -> bool:
+    return any(path == d or path.startswith(d.rstrip("/") + "/") for d in dirs)
+
+
 def _own_text(pre: str, own: tuple[str, ...]) -> str:
     """The lines of ``gcc -E`` output that come from files under the ``own`` directories (line count kept)."""
     out = []
@@ -183,8 +187,8 @@ def _own_text(pre: str, own: tuple[str, ...]) -> str:
         m = _LINEMARK.match(line)
         if m:
             path = str(Path(m.group(2)).resolve()) if not m.group(2).startswith("<") else ""
-            keep = any(path == d or path.startswith(d.rstrip("/") + "/") for d in own)
-            out.append("")
+            keep = _under(path, own)
+            out.append(f'# {m.group(1)} "{path}"' if keep else "")
             continue
         out.append(line if keep else "")
     return "\n".join(out) + "\n"
@@ -274,7 +278,8 @@ def _parse(text: str, where: str):
 
 
 @functools.lru_cache(maxsize=None)
-def _cdef(key: _Key, own: tuple[str, ...], inline: bool) -> tuple[str, tuple[tuple[str, int], ...]]:
+def _cdef(key: _Key, own: tuple[str, ...], emit: tuple[str, ...],
+          inline: bool) -> tuple[str, tuple[tuple[str, int], ...]]:
     header = Path(key.header)
     # gcc's own attribute spellings never appear in the project's headers; the line markers do.
     pre = _run([CC, *_args(key.include, key.defines), "-E", str(header)], header)
@@ -284,7 +289,7 @@ def _cdef(key: _Key, own: tuple[str, ...], inline: bool) -> tuple[str, tuple[tup
     lines = []
     for ext in ast_.ext[len(_STD_TYPES):]:
         s = printer.decl(ext)
-        if s is not None:
+        if s is not None and _under(str(ext.coord.file) if ext.coord else "", emit):
             lines.append(s)
     return "\n".join(lines) + "\n", tuple(sorted(printer.consts.items()))
 
@@ -295,23 +300,28 @@ def _own(header: Path, include, own) -> tuple[str, ...]:
     return tuple(str(Path(d).resolve()) for d in own)
 
 
-def cdef(header, include=(), defines=(), own=None, inline: bool = False) -> str:
+def cdef(header, include=(), defines=(), own=None, emit=None, inline: bool = False) -> str:
     """cffi declarations of ``header`` and of the project headers it includes.
 
-    ``own``: the directories whose headers' text is kept (default: the header's directory and ``include``);
+    ``own``: the directories whose headers' text is read (default: the header's directory and ``include``);
     anything else the preprocessor reads (the C library's headers) is left to cffi, which knows its types.
+    ``emit``: the directories whose declarations are printed (default: ``own``), e.g. a generated header's
+    own without the runtime's it uses.
     ``inline``: True prints each ``static inline`` function as a prototype (cffi API mode: the compiled
     module calls it); False drops it (ABI mode: a shared library exports no inline function).
     """
     header = Path(header).resolve()
-    return _cdef(_key(header, include, defines), _own(header, include, own), inline)[0]
+    own_ = _own(header, include, own)
+    emit_ = own_ if emit is None else tuple(str(Path(d).resolve()) for d in emit)
+    return _cdef(_key(header, include, defines), own_, emit_, inline)[0]
 
 
 def enums(header, prefixes: tuple[str, ...] | str, include=(), defines=(), own=None) -> dict[str, int]:
     """Enumeration constants declared in the project headers read by ``header``, by prefix, in value order."""
     prefixes = (prefixes,) if isinstance(prefixes, str) else tuple(prefixes)
     header = Path(header).resolve()
-    consts = _cdef(_key(header, include, defines), _own(header, include, own), False)[1]
+    own_ = _own(header, include, own)
+    consts = _cdef(_key(header, include, defines), own_, own_, False)[1]
     got = {k: v for k, v in consts if k.startswith(prefixes)}
     if not got:
         raise CdeclError(f"{header}: no enumeration constant named {' or '.join(p + '*' for p in prefixes)}")

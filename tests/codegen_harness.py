@@ -14,6 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
+from generator import cdecl
+from generator.codegen import reference
 from generator.codegen.generate import Generated, generate
 from generator.codegen.render import write_outputs
 from generator.codegen.source import load_design
@@ -42,26 +44,6 @@ def write(gen: Generated, outdir: Path) -> Path:
     return outdir
 
 
-def _cdef(prefix: str, dims: dict, real: str) -> str:
-    d = dims
-    return f"""
-typedef struct {{ uint32_t steps; uint32_t input_faults; uint32_t limited_steps; uint32_t projections;
-                 uint32_t integrator_held; }} crm_counters_t;
-typedef struct {{ {real} y[{d['NY']}]; {real} z_cmd[{d['NZ']}]; int adapt; }} {prefix}_in_t;
-typedef struct {{ {real} u[{d['NU']}]; uint32_t status; }} {prefix}_out_t;
-typedef struct {{
-    {real} y_trim[{d['NY']}]; {real} u_trim[{d['NU']}]; crm_counters_t counters;
-    uint32_t y_faults[{d['NY']}]; uint32_t z_faults[{d['NZ']}];
-    {real} xc[{d['NC']}]; {real} theta[{d['NX']}][{d['NU']}]; {real} u_prev[{d['NU']}];
-    ...;
-}} {prefix}_t;
-void {prefix}_init({prefix}_t *ctl);
-int {prefix}_set_trim({prefix}_t *ctl, const {real} *y_trim, const {real} *u_trim);
-void {prefix}_step({prefix}_t *ctl, const {prefix}_in_t *in, {prefix}_out_t *out);
-void {prefix}_reset_adaptation({prefix}_t *ctl);
-"""
-
-
 class Compiled:
     """A generated axis compiled as a CPython extension (cffi API mode: struct layouts checked by cffi)."""
 
@@ -75,7 +57,7 @@ class Compiled:
         tag = hashlib.sha256(b"".join(f.read_bytes() for f in src) + " ".join(extra_cflags).encode()).hexdigest()[:12]
         modname = f"_cg_{p}_{tag}"
         ffi = cffi.FFI()
-        ffi.cdef(_cdef(p, ir["dims"], self.real))
+        ffi.cdef(cdecl.cdef(gendir / f"{p}.h"))   # the generated header as the compiler reads it
         ffi.set_source(modname, f'#include "{p}.h"', sources=[str(s) for s in src], include_dirs=[str(gendir)],
                        extra_compile_args=["-std=c99", "-O2", *extra_cflags])
         build = gendir / "_cffi"
@@ -266,7 +248,7 @@ def step_frequency_response_error(c: "Compiled", r, ax: dict) -> float:
                 if fixed:
                     z, y = [round(v) for v in z], [round(v) for v in y]
                 u, status = c.step(y, z, False)
-                if status & (0x0002 | 0x0004 | 0x0040):        # position, rate limit, integrator held
+                if status & (reference.POS_LIMITED | reference.RATE_LIMITED | reference.INTEGRATOR_HELD):
                     linear = False
                     break
                 h[k] = (u * scale_u - u_trim) / a

@@ -8,6 +8,9 @@ import numpy as np
 import pytest
 
 from codegen_harness import ROOT
+from generator import cdecl
+
+RUNTIME_H = ROOT / "c_runtime" / "crm_runtime.h"
 
 
 @pytest.fixture(scope="module")
@@ -17,37 +20,10 @@ def rt(tmp_path_factory):
 
     out = tmp_path_factory.mktemp("rt")
     ffi = cffi.FFI()
-    ffi.cdef("""
-        uint32_t crm_isqrt_ceil64(uint64_t x);
-        void crm_project_q(int32_t *t, unsigned count, uint64_t sumsq, int32_t bound);
-        float crm_proj_scale_f(float sumsq, float bound);
-        int32_t rt_rshift_rnd64(int64_t acc, unsigned s);
-        int32_t rt_sat32(int64_t x);
-        float rt_limit_f(float cmd, float prev, float lo, float hi, float du, uint32_t *status);
-        int crm_all_in_range_f(const float x[], const float lo[], const float hi[], unsigned n);
-        void crm_project_f(float t[], unsigned count, float sumsq, float bound);
-        int32_t crm_limit_q(int32_t cmd, int32_t prev, int32_t lo, int32_t hi, int32_t du, uint32_t *status);
-        int32_t rt_add_sat32(int32_t a, int32_t b);
-        int32_t rt_sub_sat32(int32_t a, int32_t b);
-        void rt_count(uint32_t *c);
-        int rt_clamp_sym_q(int32_t *x, int32_t lim);
-        int rt_clamp_sym_f(float *x, float lim);
-        int rt_in_range_f(float x, float lo, float hi);
-    """)
-    ffi.set_source("_crm_rt_test", """
-        #include "crm_runtime.h"
-        int32_t rt_rshift_rnd64(int64_t acc, unsigned s) { return crm_rshift_rnd64(acc, s); }
-        int32_t rt_sat32(int64_t x) { return crm_sat32(x); }
-        float rt_limit_f(float cmd, float prev, float lo, float hi, float du, uint32_t *status)
-        { return crm_limit_f(cmd, prev, lo, hi, du, status); }
-        int32_t rt_add_sat32(int32_t a, int32_t b) { return crm_add_sat32(a, b); }
-        int32_t rt_sub_sat32(int32_t a, int32_t b) { return crm_sub_sat32(a, b); }
-        void rt_count(uint32_t *c) { crm_count(c); }
-        int rt_clamp_sym_q(int32_t *x, int32_t lim) { return crm_clamp_sym_q(x, lim); }
-        int rt_clamp_sym_f(float *x, float lim) { return crm_clamp_sym_f(x, lim); }
-        int rt_in_range_f(float x, float lo, float hi) { return crm_in_range_f(x, lo, hi); }
-    """, sources=[str(ROOT / "c_runtime" / "crm_runtime.c")], include_dirs=[str(ROOT / "c_runtime")],
-                   extra_compile_args=["-std=c99", "-O2"])
+    # every declaration of the header, its static inline helpers as prototypes: cffi's API mode calls them
+    ffi.cdef(cdecl.cdef(RUNTIME_H, inline=True))
+    ffi.set_source("_crm_rt_test", '#include "crm_runtime.h"', sources=[str(ROOT / "c_runtime" / "crm_runtime.c")],
+                   include_dirs=[str(ROOT / "c_runtime")], extra_compile_args=["-std=c99", "-O2"])
     path = ffi.compile(tmpdir=str(out))
     spec = importlib.util.spec_from_file_location("_crm_rt_test", path)
     mod = importlib.util.module_from_spec(spec)
@@ -95,9 +71,9 @@ def test_float_projection_scale_is_accurate_and_never_too_large(rt):
 
 def test_rounding_shift_and_saturation(rt):
     for acc, s in [(5, 1), (-5, 1), (3, 2), (-3, 2), (2 ** 40 + 2 ** 9, 10), (-(2 ** 40) - 2 ** 9, 10)]:
-        assert rt.lib.rt_rshift_rnd64(acc, s) == max(-2 ** 31, min(2 ** 31 - 1, (acc + 2 ** (s - 1)) >> s))
+        assert rt.lib.crm_rshift_rnd64(acc, s) == max(-2 ** 31, min(2 ** 31 - 1, (acc + 2 ** (s - 1)) >> s))
     for x in (2 ** 31 - 1, 2 ** 31, -(2 ** 31), -(2 ** 31) - 1, 2 ** 62, -(2 ** 62), 0, -1):
-        assert rt.lib.rt_sat32(x) == max(-2 ** 31, min(2 ** 31 - 1, x))
+        assert rt.lib.crm_sat32(x) == max(-2 ** 31, min(2 ** 31 - 1, x))
 
 
 def test_float_limiter_never_emits_nan_or_out_of_limit(rt):
@@ -105,10 +81,10 @@ def test_float_limiter_never_emits_nan_or_out_of_limit(rt):
     for cmd in (float("nan"), float("inf"), -float("inf"), 1e30, -1e30, 3.0):
         for prev in (0.0, 29.9, -29.9):
             st[0] = 0
-            u = rt.lib.rt_limit_f(cmd, prev, -30.0, 30.0, 0.25, st)
+            u = rt.lib.crm_limit_f(cmd, prev, -30.0, 30.0, 0.25, st)
             assert -30.0 <= u <= 30.0 and abs(u - prev) <= 0.25 + 1e-6
     st[0] = 0
-    assert rt.lib.rt_limit_f(float("nan"), float("nan"), -30.0, 30.0, 0.25, st) == -30.0   # broken contract: still in limits
+    assert rt.lib.crm_limit_f(float("nan"), float("nan"), -30.0, 30.0, 0.25, st) == -30.0   # broken contract: still in limits
 
 
 def test_range_check_of_a_vector_fails_on_any_value_outside_nan_or_inf(rt):
@@ -138,7 +114,7 @@ def test_float_projection_of_a_matrix_lands_inside_the_ball(rt):
         np.testing.assert_allclose(got, t * (bound / math.sqrt(sumsq)), rtol=1e-5, atol=1e-30)
 
 
-POS, RATE = 0x0002, 0x0004          # CRM_STATUS_POS_LIMITED, CRM_STATUS_RATE_LIMITED
+POS, RATE = (cdecl.macro(RUNTIME_H, f"CRM_STATUS_{n}_LIMITED") for n in ("POS", "RATE"))
 I32_MIN, I32_MAX, U32_MAX = -2 ** 31, 2 ** 31 - 1, 2 ** 32 - 1
 
 
@@ -163,7 +139,7 @@ def test_fixed_limiter_gives_exact_values_and_flags_on_every_case_of_a_grid(rt):
     prevs = [-1000, -999, -976, -975, -1, 0, 1, 975, 976, 999, 1000]
     for cmd in cmds:
         for prev in prevs:
-            st[0] = 0x0100                       # a flag set before the call stays set
+            st[0] = 0x0100                       # a flag set before the call stays set (a bit no flag uses)
             got = rt.lib.crm_limit_q(cmd, prev, lo, hi, du, st)
             want, flags = _limit_reference(cmd, prev, lo, hi, du)
             assert (got, st[0]) == (want, flags | 0x0100), (cmd, prev)
@@ -184,29 +160,29 @@ def test_float_limiter_gives_exact_values_and_flags_and_holds_prev_on_nan(rt):
     for cmd in (-31.0, -30.0, -29.5, -0.5, -0.25, 0.0, 0.125, 0.25, 0.5, 29.875, 30.0, 31.0, 1e30, -1e30):
         for prev in (-30.0, -29.75, -0.5, 0.0, 0.5, 29.75, 30.0):
             st[0] = 0
-            got = rt.lib.rt_limit_f(cmd, prev, lo, hi, du, st)
+            got = rt.lib.crm_limit_f(cmd, prev, lo, hi, du, st)
             want, flags = _limit_reference(cmd, prev, lo, hi, du)     # every value here is exact in float32
             assert (got, st[0]) == (want, flags), (cmd, prev)
     for prev in (-30.0, 0.5, 30.0):
         st[0] = 0
-        assert rt.lib.rt_limit_f(math.nan, prev, lo, hi, du, st) == prev and st[0] == POS
+        assert rt.lib.crm_limit_f(math.nan, prev, lo, hi, du, st) == prev and st[0] == POS
 
 
 def test_saturating_add_and_subtract_are_exact_at_and_beyond_the_ends_of_int32(rt):
     vals = [I32_MIN, I32_MIN + 1, -(2 ** 30), -1, 0, 1, 2 ** 30, I32_MAX - 1, I32_MAX]
     for a in vals:
         for b in vals:
-            assert rt.lib.rt_add_sat32(a, b) == min(I32_MAX, max(I32_MIN, a + b)), (a, b)
-            assert rt.lib.rt_sub_sat32(a, b) == min(I32_MAX, max(I32_MIN, a - b)), (a, b)
+            assert rt.lib.crm_add_sat32(a, b) == min(I32_MAX, max(I32_MIN, a + b)), (a, b)
+            assert rt.lib.crm_sub_sat32(a, b) == min(I32_MAX, max(I32_MIN, a - b)), (a, b)
 
 
 def test_counters_count_up_to_their_maximum_and_stay_there(rt):
     c = rt.ffi.new("uint32_t *")
     for start, want in ((0, 1), (41, 42), (U32_MAX - 2, U32_MAX - 1), (U32_MAX - 1, U32_MAX), (U32_MAX, U32_MAX)):
         c[0] = start
-        rt.lib.rt_count(c)
+        rt.lib.crm_count(c)
         assert c[0] == want, start
-    rt.lib.rt_count(c)
+    rt.lib.crm_count(c)
     assert c[0] == U32_MAX
 
 
@@ -215,10 +191,10 @@ def test_symmetric_clamps_return_exact_values_and_whether_they_clamped(rt):
     for v, lim, want, flag in ((5, 5, 5, 0), (6, 5, 5, 1), (-5, 5, -5, 0), (-6, 5, -5, 1), (I32_MIN, I32_MAX, -I32_MAX, 1),
                                (I32_MAX, 0, 0, 1), (0, 0, 0, 0)):
         x[0] = v
-        assert rt.lib.rt_clamp_sym_q(x, lim) == flag and x[0] == want, (v, lim)
+        assert rt.lib.crm_clamp_sym_q(x, lim) == flag and x[0] == want, (v, lim)
     f = rt.ffi.new("float *")
     for v, want, flag in ((2.5, 2.5, 0), (2.5000002, 2.5, 1), (-3.0, -2.5, 1), (math.inf, 2.5, 1), (-math.inf, -2.5, 1)):
         f[0] = v
-        assert rt.lib.rt_clamp_sym_f(f, 2.5) == flag and f[0] == want, v
-    assert [rt.lib.rt_in_range_f(v, -1.0, 1.0) for v in (-1.0, 1.0, 0.0, 1.0000001, math.nan, math.inf)] == \
+        assert rt.lib.crm_clamp_sym_f(f, 2.5) == flag and f[0] == want, v
+    assert [rt.lib.crm_in_range_f(v, -1.0, 1.0) for v in (-1.0, 1.0, 0.0, 1.0000001, math.nan, math.inf)] == \
         [1, 1, 1, 0, 0, 0]

@@ -29,24 +29,33 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
-from generator import contract  # noqa: E402
+from generator import cdecl, contract  # noqa: E402
 from generator.codegen import reference  # noqa: E402
 
 FW = ROOT / "build" / "fw"
 
-PIL_MAGIC_IN = 0x4E494C50
-PIL_MAGIC_OUT = 0x54554F50
-PIL_FORMAT = 1
-CTL_ADAPT = 0x1
-CTL_RESET_ADAPTATION = 0x2
+PIL_CORE_H = ROOT / "firmware" / "src" / "pil_core.h"
+# The file format and control bits of firmware/src/pil_core.h (PIL_MAGIC_*, PIL_FORMAT, PIL_CTL_*), read from
+# the header (generator/cdecl.py).
+_PIL = cdecl.macros(PIL_CORE_H, "PIL_")
+PIL_MAGIC_IN, PIL_MAGIC_OUT, PIL_FORMAT = _PIL["PIL_MAGIC_IN"], _PIL["PIL_MAGIC_OUT"], _PIL["PIL_FORMAT"]
+CTL_ADAPT, CTL_RESET_ADAPTATION = _PIL["PIL_CTL_ADAPT"], _PIL["PIL_CTL_RESET_ADAPTATION"]
 
-# Status flags of c_runtime/crm_runtime.h (P_out_t.status), as the generator's reference model names them.
-STATUS = {
-    "input_fault": reference.INPUT_FAULT, "pos_limited": reference.POS_LIMITED,
-    "rate_limited": reference.RATE_LIMITED, "adapt_frozen": reference.ADAPT_FROZEN,
-    "deadzone": reference.DEADZONE, "projected": reference.PROJECTED,
-    "integrator_held": reference.INTEGRATOR_HELD,
-}
+
+def _header_format(name: str) -> str:
+    """struct format of a file header of pil_core.h: little-endian words, one per uint32_t field."""
+    import cffi
+
+    ffi = cffi.FFI()
+    ffi.cdef(cdecl.cdef(PIL_CORE_H))
+    kinds = {f.type.cname for _, f in ffi.typeof(name).fields}
+    if kinds != {"uint32_t"}:
+        raise PilError(f"{PIL_CORE_H}: {name} has fields of types {sorted(kinds)}; the PIL tools read uint32_t")
+    return f"<{len(ffi.typeof(name).fields)}I"
+
+
+# Status flags of c_runtime/crm_runtime.h (P_out_t.status): CRM_STATUS_POS_LIMITED -> "pos_limited", ...
+STATUS = {k.lower(): v for k, v in reference.status_flags().items()}
 
 # QEMU boards: AN386 is the Cortex-M4F; the micro:bit's nRF51 is a Cortex-M0, ARMv6-M like the M0+ (QEMU 7.2
 # has no M0+ board), so it executes the cortex-m0plus image instruction for instruction. Its RAM is 16 KiB.
@@ -56,6 +65,9 @@ ICOUNT = "shift=5,sleep=off"  # 32 ns of virtual time per instruction; idle time
 
 class PilError(RuntimeError):
     """A PIL run could not be made or did not finish."""
+
+
+HEAD_IN, HEAD_OUT = _header_format("pil_in_header_t"), _header_format("pil_out_header_t")
 
 
 # ---------------------------------------------------------------------------------------------------------
@@ -230,16 +242,16 @@ def sequence(build: Build, n_ticks: int = 1600, seed: int = 8) -> tuple[np.ndarr
 
 
 def write_input(path: Path, build: Build, trim: np.ndarray, frames: np.ndarray) -> None:
-    head = struct.pack("<5I", PIL_MAGIC_IN, PIL_FORMAT, len(build.axes), frames.shape[0], build.words_in)
+    head = struct.pack(HEAD_IN, PIL_MAGIC_IN, PIL_FORMAT, len(build.axes), frames.shape[0], build.words_in)
     path.write_bytes(head + trim.astype("<u4").tobytes() + frames.astype("<u4").tobytes())
 
 
 def read_input(path: Path, build: Build) -> tuple[np.ndarray, np.ndarray]:
     data = path.read_bytes()
-    magic, fmt, n_axes, n_ticks, words_in = struct.unpack_from("<5I", data)
+    magic, fmt, n_axes, n_ticks, words_in = struct.unpack_from(HEAD_IN, data)
     if (magic, fmt, n_axes, words_in) != (PIL_MAGIC_IN, PIL_FORMAT, len(build.axes), build.words_in):
         raise PilError(f"{path}: not a PIL input for this build ({n_axes} axes, {words_in} words per frame)")
-    words = np.frombuffer(data, dtype="<u4", offset=20)
+    words = np.frombuffer(data, dtype="<u4", offset=struct.calcsize(HEAD_IN))
     trim = words[:build.trim_words]
     frames = words[build.trim_words:].reshape(n_ticks, words_in)
     return trim.copy(), frames.copy()
@@ -253,10 +265,10 @@ class Output:
 
 def read_output(path: Path, build: Build) -> Output:
     data = path.read_bytes()
-    magic, fmt, n_axes, n_ticks, words_out = struct.unpack_from("<5I", data)
+    magic, fmt, n_axes, n_ticks, words_out = struct.unpack_from(HEAD_OUT, data)
     if (magic, fmt, n_axes, words_out) != (PIL_MAGIC_OUT, PIL_FORMAT, len(build.axes), build.words_out):
         raise PilError(f"{path}: not a PIL output of this build")
-    words = np.frombuffer(data, dtype="<u4", offset=20)
+    words = np.frombuffer(data, dtype="<u4", offset=struct.calcsize(HEAD_OUT))
     if words.size != n_axes + n_ticks * words_out:
         raise PilError(f"{path}: {words.size} words, expected {n_axes + n_ticks * words_out} (run cut short?)")
     return Output(state_bytes=[int(w) for w in words[:n_axes]],

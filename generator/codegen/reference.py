@@ -9,6 +9,7 @@ of :class:`FloatModel`.
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -16,9 +17,41 @@ import numpy as np
 from .discretize import DiscreteAxis
 from .ir import Step, step_matrices
 
-# Status flags, as in c_runtime/crm_runtime.h.
-INPUT_FAULT, POS_LIMITED, RATE_LIMITED, ADAPT_FROZEN, DEADZONE, PROJECTED, INTEGRATOR_HELD = (
-    0x01, 0x02, 0x04, 0x08, 0x10, 0x20, 0x40)
+
+
+@functools.lru_cache(maxsize=None)
+def status_flags() -> dict[str, int]:
+    """The status flags of c_runtime/crm_runtime.h (CRM_STATUS_INPUT_FAULT -> "INPUT_FAULT": 0x1, ...), read
+    from the header on first use (generator/cdecl.py: the C compiler's preprocessor), so that generating code
+    needs no compiler and the models never carry a copy."""
+    from generator import cdecl
+
+    from .render import RUNTIME
+
+    got = cdecl.macros(RUNTIME / "crm_runtime.h", "CRM_STATUS_")
+    return {k[len("CRM_STATUS_"):]: v for k, v in got.items()}
+
+
+class _Flags:
+    """``_flag.POS_LIMITED``: the header's value, read on first use and then kept as a plain attribute."""
+
+    def __getattr__(self, name: str) -> int:
+        try:
+            value = status_flags()[name]
+        except KeyError:
+            raise AttributeError(f"crm_runtime.h defines no CRM_STATUS_{name}") from None
+        setattr(self, name, value)
+        return value
+
+
+_flag = _Flags()
+
+
+def __getattr__(name: str) -> int:
+    """``reference.INPUT_FAULT`` and the other flags, as module attributes (read on first use)."""
+    if name.isupper() and name in status_flags():
+        return status_flags()[name]
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 class FloatModel:
@@ -79,13 +112,13 @@ class FloatModel:
                 self.z_faults[i] += 1
                 valid = False
         if not valid:
-            status |= INPUT_FAULT
+            status |= _flag.INPUT_FAULT
         dy = self.y_hold - self.y_trim
         zc = self.z_hold.copy()
         z = st.Ez @ np.concatenate([dy, self.u_prev])
         v = np.zeros(n_e) if self.limited else zc - z
         if self.limited:
-            status |= INTEGRATOR_HELD
+            status |= _flag.INTEGRATOR_HELD
         xm = self.xc[:n]
         ey = np.concatenate([dy, self.xc[n:]]) - st.Cy @ xm
         s = st.S1l @ ey
@@ -95,24 +128,24 @@ class FloatModel:
             lim = d.xe_max[j]
             if abs(xn[n + j]) > lim:
                 xn[n + j] = math.copysign(lim, xn[n + j])
-                status |= INTEGRATOR_HELD
+                status |= _flag.INTEGRATOR_HELD
         if not adapt or not valid:
-            status |= ADAPT_FROZEN
+            status |= _flag.ADAPT_FROZEN
         elif float(s @ s) <= d.deadzone ** 2:
-            status |= DEADZONE
+            status |= _flag.DEADZONE
         else:
             self.theta = self.theta - np.outer(g, s)
             sumsq = float(np.sum(self.theta ** 2))
             if sumsq > d.theta_max ** 2:
                 self.theta *= d.theta_max / math.sqrt(sumsq)
-                status |= PROJECTED
+                status |= _flag.PROJECTED
         self.xc = xn
         uc = st.KxT @ xn[:n] + self.theta.T @ xn[:n]
         out = np.empty(d.m)
         for j in range(d.m):
             out[j], status = _limit(self.u_trim[j] + uc[j], self.u_prev[j], d.u_min[j], d.u_max[j], d.du_max[j], status)
         self.u_prev = out.copy()
-        self.limited = bool(status & (POS_LIMITED | RATE_LIMITED))
+        self.limited = bool(status & (_flag.POS_LIMITED | _flag.RATE_LIMITED))
         return out, status
 
 
@@ -120,16 +153,16 @@ def _limit(cmd, prev, lo, hi, du, status):
     out = cmd
     if not out >= lo:
         out = prev if out != out else lo
-        status |= POS_LIMITED
+        status |= _flag.POS_LIMITED
     elif out > hi:
         out = hi
-        status |= POS_LIMITED
+        status |= _flag.POS_LIMITED
     if out > prev + du:
         out = prev + du
-        status |= RATE_LIMITED
+        status |= _flag.RATE_LIMITED
     elif out < prev - du:
         out = prev - du
-        status |= RATE_LIMITED
+        status |= _flag.RATE_LIMITED
     if not out >= lo:
         out = lo
     elif out > hi:
@@ -166,16 +199,16 @@ def limit_q(cmd: int, prev: int, lo: int, hi: int, du: int, status: int) -> tupl
     out = cmd
     if out < lo:
         out = lo
-        status |= POS_LIMITED
+        status |= _flag.POS_LIMITED
     elif out > hi:
         out = hi
-        status |= POS_LIMITED
+        status |= _flag.POS_LIMITED
     if out > prev + du:
         out = sat32(prev + du)
-        status |= RATE_LIMITED
+        status |= _flag.RATE_LIMITED
     elif out < prev - du:
         out = sat32(prev - du)
-        status |= RATE_LIMITED
+        status |= _flag.RATE_LIMITED
     return out, status
 
 
@@ -252,11 +285,11 @@ class FixedModel:
                 self.z_faults[i] += 1
                 valid = False
         if not valid:
-            status |= INPUT_FAULT
+            status |= _flag.INPUT_FAULT
         vec = {"dy": [sat32(a - b) for a, b in zip(self.y_hold, self.y_trim)], "zc": list(self.z_hold),
                "u_prev": self.u_prev, "xc": self.xc}
         if self.limited:
-            status |= INTEGRATOR_HELD
+            status |= _flag.INTEGRATOR_HELD
             vec["v"] = [0] * n_e
         else:
             vec["v"] = [self._row(r, vec) for r in fm.rows["v"]]
@@ -268,11 +301,11 @@ class FixedModel:
             lim = I["xe_max"][j]
             if abs(xn[n + j]) > lim:
                 xn[n + j] = lim if xn[n + j] > 0 else -lim
-                status |= INTEGRATOR_HELD
+                status |= _flag.INTEGRATOR_HELD
         if not adapt or not valid:
-            status |= ADAPT_FROZEN
+            status |= _flag.ADAPT_FROZEN
         elif sum(x * x for x in s) <= I["deadzone_sq"][0]:
-            status |= DEADZONE
+            status |= _flag.DEADZONE
         else:
             tmax = I["theta_max"][0]
             sumsq = 0
@@ -290,7 +323,7 @@ class FixedModel:
                         t = self.theta[i][j]
                         mag = (abs(t) * factor) >> 31
                         self.theta[i][j] = -mag if t < 0 else mag
-                status |= PROJECTED
+                status |= _flag.PROJECTED
         self.xc = xn
         vec["xn"] = xn
         out = []
@@ -305,7 +338,7 @@ class FixedModel:
                                 status)
             out.append(u)
         self.u_prev = list(out)
-        self.limited = bool(status & (POS_LIMITED | RATE_LIMITED))
+        self.limited = bool(status & (_flag.POS_LIMITED | _flag.RATE_LIMITED))
         return out, status
 
 

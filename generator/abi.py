@@ -1,0 +1,147 @@
+"""The runtime ABI lock: a change of the runtime's or the generated API's declarations bumps CRM_RUNTIME_ABI.
+
+The fingerprint is the SHA-256 of a normalised text of the declarations, as the C compiler and pycparser read
+them (generator/cdecl.py), so comments and layout do not count:
+
+* ``c_runtime/crm_runtime.h``: every typedef and prototype (its static inline helpers included) and every
+  integer macro with its value, except ``CRM_RUNTIME_ABI`` itself;
+* the generated headers of the committed golden designs (``tests/golden/**/*.h``): their own typedefs and
+  prototypes with the axis prefix replaced by ``P`` and every array length by ``N``, and the names of their
+  macros: the shape of the generated API, not the numbers of a design.
+
+``tests/golden/abi.lock`` names the ABI number and the fingerprint; ``tests/golden/abi.decl`` holds the
+normalised text, so that a change reads as a diff. ``python -m generator.abi`` checks; ``--update``
+(``make abi-lock``) rewrites both files, and only when the declarations are unchanged or the number was bumped.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import re
+import sys
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+from . import cdecl
+from .errors import CrmgenError
+
+ROOT = Path(__file__).resolve().parents[1]
+RUNTIME_H = ROOT / "c_runtime" / "crm_runtime.h"
+GOLDEN = ROOT / "tests" / "golden"
+LOCK = GOLDEN / "abi.lock"
+DECL = GOLDEN / "abi.decl"
+UPDATE = "make abi-lock"
+
+
+class AbiLockError(CrmgenError):
+    """The declarations changed without a bump of CRM_RUNTIME_ABI, or the lock file is unreadable."""
+
+
+@dataclass(frozen=True)
+class Fingerprint:
+    abi: int
+    sha256: str
+    text: str
+
+
+def golden_headers(golden: Path = GOLDEN) -> list[Path]:
+    return sorted(golden.rglob("*.h"))
+
+
+def _generated_api(header: Path, runtime_dir: Path) -> str:
+    prefix = header.stem
+    decl = cdecl.cdef(header, include=[runtime_dir], emit=[header.parent])
+    names = [k for k in cdecl.macros(header, prefix.upper() + "_", include=[runtime_dir])]
+    text = decl + "".join(f"#define {n}\n" for n in sorted(names))
+    text = re.sub(rf"\b{re.escape(prefix)}_", "P_", text)
+    text = re.sub(rf"\b{re.escape(prefix.upper())}_", "P_", text)
+    return re.sub(r"\[\d+\]", "[N]", text)
+
+
+def fingerprint(runtime_h: Path = RUNTIME_H, generated: list[Path] | None = None) -> Fingerprint:
+    """The ABI number of ``runtime_h`` and the fingerprint of the declarations (see the module's text)."""
+    runtime_h = Path(runtime_h)
+    generated = golden_headers() if generated is None else generated
+    abi = cdecl.macro(runtime_h, "CRM_RUNTIME_ABI")
+    macros = {k: v for k, v in cdecl.macros(runtime_h, "CRM_").items() if k != "CRM_RUNTIME_ABI"}
+    parts = ["/* c_runtime/crm_runtime.h */\n", cdecl.cdef(runtime_h, inline=True)]
+    parts += [f"#define {k} {v}\n" for k, v in sorted(macros.items())]
+    apis = sorted({_generated_api(h, runtime_h.parent) for h in generated})
+    for i, api in enumerate(apis):
+        parts += [f"/* generated API, form {i + 1} of {len(apis)} */\n", api]
+    text = "".join(parts)
+    return Fingerprint(abi, hashlib.sha256(text.encode()).hexdigest(), text)
+
+
+def read_lock(lock: Path = LOCK) -> tuple[int, str]:
+    try:
+        data = tomllib.loads(lock.read_text())
+        return int(data["abi"]), str(data["fingerprint"])
+    except (OSError, tomllib.TOMLDecodeError, KeyError, ValueError) as exc:
+        raise AbiLockError(f"{lock}: unreadable ABI lock ({exc}); run `{UPDATE}`") from None
+
+
+def check(fp: Fingerprint, lock: Path = LOCK) -> str:
+    """'ok': the lock holds; 'stale': the number was bumped (or only it changed): the lock needs `make abi-lock`.
+
+    Raises
+    ------
+    AbiLockError
+        The declarations differ from the lock's and CRM_RUNTIME_ABI did not change.
+    """
+    abi, sha = read_lock(lock)
+    if fp.sha256 == sha and fp.abi == abi:
+        return "ok"
+    if fp.sha256 != sha and fp.abi == abi:
+        raise AbiLockError(
+            f"the declarations of c_runtime/crm_runtime.h or of the generated API changed (fingerprint "
+            f"{fp.sha256[:12]}, {lock.name} has {sha[:12]}) but CRM_RUNTIME_ABI is still {abi}: bump "
+            f"CRM_RUNTIME_ABI in c_runtime/crm_runtime.h, refresh the golden files (make codegen-golden), then "
+            f"run `{UPDATE}` (`python -m generator.abi --diff` shows what changed)")
+    return "stale"
+
+
+def update(fp: Fingerprint, lock: Path = LOCK, decl: Path = DECL) -> str:
+    """Rewrite the lock and the declaration text; refused (AbiLockError) when the declarations changed under
+    the same number. Returns what it did."""
+    if lock.exists():
+        if check(fp, lock) == "ok":
+            return f"{lock}: up to date (ABI {fp.abi})"
+    lock.write_text("# Runtime ABI lock (generator/abi.py): CRM_RUNTIME_ABI and the SHA-256 of the normalised\n"
+                    f"# declarations in {decl.name}. Rewritten by `{UPDATE}` only after CRM_RUNTIME_ABI was bumped.\n"
+                    f"abi = {fp.abi}\nfingerprint = \"{fp.sha256}\"\n")
+    decl.write_text(fp.text)
+    return f"{lock}: written (ABI {fp.abi}, {fp.sha256[:12]})"
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m generator.abi", description=__doc__.splitlines()[0])
+    ap.add_argument("--update", action="store_true", help="rewrite the lock after CRM_RUNTIME_ABI was bumped")
+    ap.add_argument("--diff", action="store_true", help=f"the declarations now against {DECL.name}")
+    args = ap.parse_args(argv)
+    try:
+        fp = fingerprint()
+        if args.diff:
+            import difflib
+
+            old = DECL.read_text() if DECL.exists() else ""
+            sys.stdout.writelines(difflib.unified_diff(old.splitlines(True), fp.text.splitlines(True),
+                                                       str(DECL.relative_to(ROOT)), "now"))
+            return 0
+        if args.update:
+            print(update(fp))
+            return 0
+        if check(fp) == "stale":
+            print(f"{LOCK}: CRM_RUNTIME_ABI is {fp.abi}, the lock is older: run `{UPDATE}`", file=sys.stderr)
+            return 1
+        print(f"{LOCK}: ABI {fp.abi} holds")
+        return 0
+    except CrmgenError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
