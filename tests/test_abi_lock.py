@@ -1,0 +1,93 @@
+"""The runtime ABI lock (generator/abi.py, tests/golden/abi.lock): a change of a declaration of the runtime or
+of the generated API fails unless CRM_RUNTIME_ABI was bumped."""
+
+from __future__ import annotations
+
+import re
+import shutil
+from pathlib import Path
+
+import pytest
+
+from generator import abi
+
+ABI_NOW = int(re.search(r"^#define CRM_RUNTIME_ABI (\d+)", abi.RUNTIME_H.read_text(), re.M).group(1))
+
+
+def test_the_committed_lock_holds_for_the_runtime_and_the_golden_generated_headers():
+    fp = abi.fingerprint()
+    try:
+        state = abi.check(fp)
+    except abi.AbiLockError as exc:
+        pytest.fail(str(exc))
+    assert state == "ok", (f"CRM_RUNTIME_ABI is {fp.abi} but {abi.LOCK.name} was written for another number: run "
+                           f"`{abi.UPDATE}`")
+    assert fp.abi == ABI_NOW and len(abi.golden_headers()) >= 2
+
+
+def _copy(tmp: Path, runtime_edit=None, generated_edit=None, bump: bool = False):
+    """A copy of the runtime header and of the golden headers in tmp, edited; the fingerprint of the copy."""
+    rt = tmp / "rt"
+    rt.mkdir(parents=True)
+    text = abi.RUNTIME_H.read_text()
+    if runtime_edit:
+        old, new = runtime_edit
+        assert old in text
+        text = text.replace(old, new)
+    if bump:
+        text = text.replace(f"#define CRM_RUNTIME_ABI {ABI_NOW}", f"#define CRM_RUNTIME_ABI {ABI_NOW + 1}")
+    (rt / "crm_runtime.h").write_text(text)
+    heads = []
+    for h in abi.golden_headers():
+        dst = tmp / "gold" / h.relative_to(abi.GOLDEN)
+        dst.parent.mkdir(parents=True, exist_ok=True)
+        g = h.read_text()
+        if generated_edit:
+            g = g.replace(*generated_edit)
+        if bump:   # the golden files regenerated for the new number
+            g = g.replace(f"CRM_RUNTIME_ABI != {ABI_NOW}", f"CRM_RUNTIME_ABI != {ABI_NOW + 1}")
+        dst.write_text(g)
+        heads.append(dst)
+    return abi.fingerprint(rt / "crm_runtime.h", heads)
+
+
+PROTOTYPE = ("uint32_t crm_isqrt_ceil64(uint64_t x);", "uint32_t crm_isqrt_ceil64(uint64_t x, unsigned bits);")
+
+
+def test_a_changed_runtime_prototype_under_the_same_abi_number_fails_with_what_to_do(tmp_path):
+    fp = _copy(tmp_path, runtime_edit=PROTOTYPE)
+    with pytest.raises(abi.AbiLockError, match=rf"CRM_RUNTIME_ABI is still {ABI_NOW}: bump CRM_RUNTIME_ABI .*"
+                                               r"make abi-lock"):
+        abi.check(fp)
+    lock = tmp_path / "abi.lock"
+    shutil.copy(abi.LOCK, lock)
+    with pytest.raises(abi.AbiLockError):
+        abi.update(fp, lock, tmp_path / "abi.decl")            # the update mode refuses it too
+    assert lock.read_text() == abi.LOCK.read_text()
+
+
+def test_the_same_change_with_the_number_bumped_passes_and_the_lock_is_then_rewritten(tmp_path):
+    fp = _copy(tmp_path, runtime_edit=PROTOTYPE, bump=True)
+    assert fp.abi == ABI_NOW + 1
+    lock, decl = tmp_path / "abi.lock", tmp_path / "abi.decl"
+    shutil.copy(abi.LOCK, lock)
+    assert abi.check(fp, lock) == "stale"                     # not refused: the lock needs `make abi-lock`
+    abi.update(fp, lock, decl)
+    assert abi.check(fp, lock) == "ok"
+    assert "crm_isqrt_ceil64(uint64_t x, unsigned bits)" in decl.read_text()
+
+
+def test_a_changed_status_flag_or_generated_api_member_fails_and_comments_do_not(tmp_path):
+    flag = _copy(tmp_path / "a", runtime_edit=("CRM_STATUS_DEADZONE        0x0010u", "CRM_STATUS_DEADZONE 0x0080u"))
+    member = _copy(tmp_path / "b", generated_edit=("    uint8_t primed;", "    uint16_t primed;"))
+    comment = _copy(tmp_path / "c", runtime_edit=("/* calls of the step since init */", "/* steps */"),
+                    generated_edit=("Cannot fail.", "Never fails."))
+    for fp in (flag, member):
+        with pytest.raises(abi.AbiLockError):
+            abi.check(fp)
+    assert abi.check(comment) == "ok" and comment.sha256 == abi.fingerprint().sha256
+
+
+def test_the_command_line_check_exits_0_and_names_the_abi(capsys):
+    assert abi.main([]) == 0
+    assert f"ABI {ABI_NOW} holds" in capsys.readouterr().out
