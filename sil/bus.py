@@ -16,7 +16,9 @@ from dataclasses import dataclass
 import can
 import cantools
 
-from .build import DBC
+from generator import cdecl
+
+from .build import DBC, FCU_DIR
 
 SURFACES = ("elevator", "aileron", "rudder")
 _SURF_TAG = {"elevator": "ELEV", "aileron": "AIL", "rudder": "RUD"}
@@ -28,7 +30,10 @@ SENSOR_FRAMES = {
     "IMU_ACC": {"AX": "ax", "AY": "ay", "AZ": "az"},
     "ADS_AIR": {"ALPHA": "alpha", "BETA": "beta", "MACH": "mach"},
 }
-VALID_BITS = {"IMU_RATES": 1, "IMU_ATT": 2, "IMU_ACC": 4, "ADS_AIR": 8}
+# IMU_TIME.VALID: the bit of each sensor frame's group (FCU_VALID_* of sil/fcu/fcu.h).
+_VALID = cdecl.macros(FCU_DIR / "fcu.h", "FCU_VALID_")
+VALID_BITS = {frame: _VALID[f"FCU_VALID_{group}"]
+              for frame, group in (("IMU_RATES", "RATES"), ("IMU_ATT", "ATT"), ("IMU_ACC", "ACC"), ("ADS_AIR", "AIR"))}
 
 
 def _crc_table() -> tuple[int, ...]:

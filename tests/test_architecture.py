@@ -85,8 +85,9 @@ def test_arithmetic_check_sees_operators_and_numeric_filters(tmp_path):
 
 # -- the plant never imports the synthesis ---------------------------------------------------------------------
 
-# What the plant may take from the generator: its errors, and the design-file schema it writes (crmgen linearize).
-PLANT_MAY_IMPORT = {"generator.errors", "generator.model", "generator.tomlio"}
+# What the plant may take from the generator: its errors, the design-file schema it writes (crmgen linearize),
+# and the reader of C headers (its kernel's cffi declarations come from kernel.h).
+PLANT_MAY_IMPORT = {"generator.errors", "generator.model", "generator.tomlio", "generator.cdecl"}
 
 
 def _generator_imports(path: Path) -> set[str]:

@@ -3,6 +3,7 @@ and offsets of the parsed declarations against sizeof/offsetof, and the headers'
 
 from __future__ import annotations
 
+import ast
 import subprocess
 from pathlib import Path
 
@@ -180,3 +181,30 @@ def test_signal_lists_are_the_fcu_headers_enumerations_and_the_dbc_carries_each_
     carried = {s.name for m in cantools.database.load_file(str(DBC)).messages if m.senders == ["IMU"]
                for s in m.signals}
     assert {n.upper() for n in SIGNALS} <= carried
+
+
+def _literal_cdefs(source: str) -> list[int]:
+    """Lines where ``<x>.cdef(...)`` is given text written in Python (a string or f-string literal, or a name
+    bound to one in the module) instead of a header's declarations."""
+    tree = ast.parse(source)
+    literal_names = {t.id for n in ast.walk(tree) if isinstance(n, ast.Assign)
+                     and isinstance(n.value, (ast.Constant, ast.JoinedStr)) for t in n.targets if isinstance(t, ast.Name)}
+    out = []
+    for n in ast.walk(tree):
+        if isinstance(n, ast.Call) and isinstance(n.func, ast.Attribute) and n.func.attr == "cdef" and n.args:
+            a = n.args[0]
+            if isinstance(a, (ast.Constant, ast.JoinedStr)) or (isinstance(a, ast.Name) and a.id in literal_names):
+                out.append(n.lineno)
+    return out
+
+
+def test_no_python_file_declares_c_for_cffi_by_hand():
+    files = [f for d in ("sil", "generator", "tests", "firmware", "verify", "bench", "tools", "review")
+             for f in sorted((ROOT / d).rglob("*.py"))]
+    bad = [f"{f.relative_to(ROOT)}:{ln}" for f in files for ln in _literal_cdefs(f.read_text())]
+    assert not bad, f"cffi declarations written in Python instead of read from a header (generator/cdecl.py): {bad}"
+
+
+def test_the_hand_declaration_check_sees_a_literal_and_a_name_bound_to_one():
+    src = 'import cffi\nCDEF = """int f(void);"""\nffi = cffi.FFI()\nffi.cdef(CDEF)\nffi.cdef(f"int {x};")\nffi.cdef(t)\n'
+    assert _literal_cdefs(src) == [4, 5]

@@ -8,7 +8,7 @@ import pytest
 
 from sil import bus
 from sil.build import SIGNALS
-from sil.fcu_lib import Fcu
+from sil.fcu_lib import RX, Fcu
 from sil_support import built
 
 
@@ -54,15 +54,15 @@ def test_fcu_rejects_bad_frames_and_counts_each_reason(fcu):
     db = bus.load_dbc()
     before = fcu.counters()
     fid, good = _frame(db, "IMU_RATES", {"P": 0.1, "Q": 0.0, "R": 0.0}, counter=3)
-    assert fcu.can_rx(fid, good) == 0
-    assert fcu.can_rx(fid, good) == -4                      # same counter again: stale data
+    assert fcu.can_rx(fid, good) == RX["FCU_RX_OK"]
+    assert fcu.can_rx(fid, good) == RX["FCU_RX_REPEATED"]   # same counter again: stale data
     bad_crc = bytearray(good)
     bad_crc[0] ^= 0x01
-    assert fcu.can_rx(fid, bytes(bad_crc)) == -3
-    assert fcu.can_rx(fid, good[:7]) == -2
-    assert fcu.can_rx(0x7FF, good) == -1
+    assert fcu.can_rx(fid, bytes(bad_crc)) == RX["FCU_RX_BAD_CRC"]
+    assert fcu.can_rx(fid, good[:7]) == RX["FCU_RX_BAD_LEN"]
+    assert fcu.can_rx(0x7FF, good) == RX["FCU_RX_BAD_ID"]
     _, skipped = _frame(db, "IMU_RATES", {"P": 0.1, "Q": 0.0, "R": 0.0}, counter=9)
-    assert fcu.can_rx(fid, skipped) == 0                    # a jump is accepted but counted
+    assert fcu.can_rx(fid, skipped) == RX["FCU_RX_OK"]      # a jump is accepted but counted
     after = fcu.counters()
     d = {k: after[k] - before[k] for k in after}
     assert (d["can_repeated"], d["can_bad_crc"], d["can_bad_len"], d["can_bad_id"]) == (1, 1, 1, 1)

@@ -58,7 +58,8 @@ class Bench:
         """One sample set (rates, attitude, time); returns what fcu_can_rx answered on IMU_TIME."""
         self.fcu.can_rx(*self.frame("IMU_RATES", {"P": roll_rate, "Q": 0.0, "R": 0.0}))
         self.fcu.can_rx(*self.frame("IMU_ATT", {"PHI": 0.0, "THETA": 0.0, "PSI": 0.0}))
-        rc = self.fcu.can_rx(*self.frame("IMU_TIME", {"TIME_US": t_us & 0xFFFFFFFF, "VALID": 3}))
+        valid = bus.VALID_BITS["IMU_RATES"] | bus.VALID_BITS["IMU_ATT"]
+        rc = self.fcu.can_rx(*self.frame("IMU_TIME", {"TIME_US": t_us & 0xFFFFFFFF, "VALID": valid}))
         list(self.fcu.can_tx())
         return rc
 

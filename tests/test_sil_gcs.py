@@ -11,12 +11,14 @@ import struct
 import subprocess
 import sys
 from pathlib import Path
+from xml.etree import ElementTree
 
 import can
 import numpy as np
 import pytest
 
 from sil import runner, scenario
+from sil.build import DIALECT
 from sil.fcu_lib import Fcu, _ffi
 from sil.ground import load_dialect
 from sil_support import ROOT, SCENARIOS, built
@@ -24,7 +26,11 @@ from sil_support import ROOT, SCENARIOS, built
 PERIOD_US = 2500
 LIMIT_DEG = 30.0
 TRIM_DEG = [7.8, 0.0, 0.0]
-MODE_BASELINE, MODE_ADAPTIVE, MODE_ADAPT_FROZEN, MODE_HOLD = 100, 101, 102, 103
+# the dialect's CRM_MODE, as a ground station reads it (sil/mavlink/crmgen.xml)
+_MODES = {e.get("name"): int(e.get("value")) for en in ElementTree.parse(DIALECT).iter("enum")
+          if en.get("name") == "CRM_MODE" for e in en.iter("entry")}
+MODE_BASELINE, MODE_ADAPTIVE, MODE_ADAPT_FROZEN, MODE_HOLD = (
+    _MODES[f"CRM_MODE_{n}"] for n in ("BASELINE", "ADAPTIVE", "ADAPT_FROZEN", "HOLD"))
 # common.xml
 MAV_CMD_DO_SET_MODE, MAV_CMD_COMPONENT_ARM_DISARM, MAV_CMD_REQUEST_MESSAGE = 176, 400, 512
 MAV_RESULT_ACCEPTED, MAV_RESULT_DENIED, MAV_RESULT_UNSUPPORTED = 0, 2, 3

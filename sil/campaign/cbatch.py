@@ -114,7 +114,7 @@ def build(gen: str | Path, cc: str = "gcc") -> BatchLib:
         raise BatchBuildError(f"{gen}: no generated C files")
     ksrc = kernel.source()
     h = hashlib.sha256()
-    for part in (text, HEADER.read_text(), ksrc, json.dumps([cc, CFLAGS, kernel.CFLAGS])):
+    for part in (text, HEADER.read_text(), kernel.HEADER.read_text(), ksrc, json.dumps([cc, CFLAGS, kernel.CFLAGS])):
         h.update(part.encode())
     for p in [*c_gen, *sorted(gen.glob("*.h"))]:
         h.update(p.name.encode())
@@ -135,11 +135,12 @@ def build(gen: str | Path, cc: str = "gcc") -> BatchLib:
                 objs = []
                 for src in [t / "batch.c", *c_gen]:
                     obj = t / (src.stem + ".o")
-                    run([cc, *CFLAGS, "-fPIC", "-I", str(HERE), "-I", str(gen), "-c", str(src), "-o", str(obj)], f"gcc {src.name}")
+                    run([cc, *CFLAGS, "-fPIC", "-I", str(HERE), "-I", str(kernel.HERE), "-I", str(gen), "-c", str(src),
+                         "-o", str(obj)], f"gcc {src.name}")
                     objs.append(obj)
                 kobj = t / "plant_kernel.o"
                 run([cc, *kernel.CFLAGS, "-fPIC", "-Dghv_step=cbk_ghv_step", "-Dghv_derivative=cbk_ghv_derivative",
-                     "-c", str(t / "plant_kernel.c"), "-o", str(kobj)], "gcc plant kernel")
+                     "-I", str(kernel.HERE), "-c", str(t / "plant_kernel.c"), "-o", str(kobj)], "gcc plant kernel")
                 run([cc, "-shared", *map(str, objs), str(kobj), "-lm", "-o", str(t / "libcbatch.so")],
                     "gcc (libcbatch.so)")
                 tmp_out = t / "out"

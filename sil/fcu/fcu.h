@@ -93,6 +93,12 @@
 #define FCU_FLAG_SAMPLE_LATE 0x10u
 #define FCU_FLAG_TRIM_REFUSED 0x20u
 
+/* IMU_TIME.VALID: a bit per sensor group, set when the sensor vouches for the group's sample of that time. */
+#define FCU_VALID_RATES 0x1u   /* IMU_RATES: p, q, r */
+#define FCU_VALID_ATT 0x2u     /* IMU_ATT: phi, theta, psi */
+#define FCU_VALID_ACC 0x4u     /* IMU_ACC: ax, ay, az */
+#define FCU_VALID_AIR 0x8u     /* ADS_AIR: alpha, beta, Mach */
+
 /* Telemetry period, in controller steps: ATTITUDE, CRM_SURFACES, CRM_ADAPT. */
 #ifndef FCU_TELEM_DIV
 #define FCU_TELEM_DIV 8u

@@ -8,11 +8,11 @@
 
 #include "ghv.h"
 
-/* Sensor groups of a sample set. */
-#define GRP_RATES 0x1u
-#define GRP_ATT 0x2u
-#define GRP_ACC 0x4u
-#define GRP_AIR 0x8u
+/* Sensor groups of a sample set: the bits of IMU_TIME.VALID (fcu.h). */
+#define GRP_RATES FCU_VALID_RATES
+#define GRP_ATT FCU_VALID_ATT
+#define GRP_ACC FCU_VALID_ACC
+#define GRP_AIR FCU_VALID_AIR
 #define GRP_CONTROL (GRP_RATES | GRP_ATT) /* what the controllers need every step */
 
 void fcu_can_init(void)

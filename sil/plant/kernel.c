@@ -6,6 +6,8 @@
  */
 #include <math.h>
 
+#include "kernel.h"
+
 static double clipd(double v, double lo, double hi)
 {
     /* numpy.clip(v, lo, hi) == minimum(maximum(v, lo), hi) */
@@ -168,8 +170,7 @@ static int is_lost(const double *x)
     return fabs(x[7]) > THETA_LOST_RAD || alt < ATM_ALT_MIN_FT || alt > ATM_ALT_MAX_FT;
 }
 
-/* n RK4 steps of dt with the commands u held. Returns -1 when all were taken, else the number of steps
- * taken before the state left the model (x holds the last valid state). Cost: 4 n derivative evaluations. */
+/* n RK4 steps of dt with the commands u held (kernel.h). */
 int ghv_step(double *x, const double *u, const double *P, double dt, int n)
 {
     double k1[NSTATE], k2[NSTATE], k3[NSTATE], k4[NSTATE], xt[NSTATE], xn[NSTATE];

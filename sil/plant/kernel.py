@@ -25,10 +25,7 @@ from .errors import PlantBuildError
 
 HERE = Path(__file__).resolve().parent
 BUILD = HERE.parents[1] / "build" / "plant-kernel"
-CDEF = """
-int ghv_step(double *x, const double *u, const double *P, double dt, int n);
-void ghv_derivative(const double *x, const double *u, const double *P, double *d, double *aux);
-"""
+HEADER = HERE / "kernel.h"
 CFLAGS = ["-O2", "-std=c99", "-ffp-contract=off", "-fno-fast-math"]
 
 
@@ -79,7 +76,7 @@ def load() -> Kernel:
     if _LOADED is not None:
         return _LOADED
     src = source()
-    digest = hashlib.sha256((src + " ".join(CFLAGS)).encode()).hexdigest()[:16]
+    digest = hashlib.sha256((src + HEADER.read_text() + " ".join(CFLAGS)).encode()).hexdigest()[:16]
     name = f"_ghv_kernel_{digest}"
     BUILD.mkdir(parents=True, exist_ok=True)
     with open(BUILD / ".lock", "w") as lock:
@@ -87,9 +84,11 @@ def load() -> Kernel:
         found = sorted(BUILD.glob(f"{name}*.so"))
         if not found:
             import cffi
+
+            from generator import cdecl
             ffi = cffi.FFI()
-            ffi.cdef(CDEF)
-            ffi.set_source(name, src, extra_compile_args=CFLAGS, libraries=["m"])
+            ffi.cdef(cdecl.cdef(HEADER))
+            ffi.set_source(name, src, extra_compile_args=CFLAGS, include_dirs=[str(HERE)], libraries=["m"])
             with tempfile.TemporaryDirectory(dir=BUILD) as tmp:
                 try:
                     built = Path(ffi.compile(tmpdir=tmp, verbose=False))
