@@ -102,40 +102,51 @@ def _c_to_py(expr: str) -> str:
     return _INT.sub(lit, expr)
 
 
-_OPS = (ast.Expression, ast.BinOp, ast.UnaryOp, ast.Constant, ast.Name, ast.Load, ast.Add, ast.Sub, ast.Mult,
-        ast.FloorDiv, ast.Mod, ast.LShift, ast.RShift, ast.BitOr, ast.BitAnd, ast.BitXor, ast.USub, ast.UAdd,
-        ast.Invert)
+def _cdiv(a: int, b: int) -> int:
+    """C's integer division: truncated toward zero."""
+    q = abs(a) // abs(b)
+    return q if (a >= 0) == (b >= 0) else -q
+
+
+_BIN = {ast.Add: lambda a, b: a + b, ast.Sub: lambda a, b: a - b, ast.Mult: lambda a, b: a * b,
+        ast.Div: _cdiv, ast.Mod: lambda a, b: a - _cdiv(a, b) * b, ast.LShift: lambda a, b: a << b,
+        ast.RShift: lambda a, b: a >> b, ast.BitOr: lambda a, b: a | b, ast.BitAnd: lambda a, b: a & b,
+        ast.BitXor: lambda a, b: a ^ b}
+_C_BIN = {"+": ast.Add, "-": ast.Sub, "*": ast.Mult, "/": ast.Div, "%": ast.Mod, "<<": ast.LShift,
+          ">>": ast.RShift, "|": ast.BitOr, "&": ast.BitAnd, "^": ast.BitXor}
+_UN = {ast.USub: lambda a: -a, ast.UAdd: lambda a: a, ast.Invert: lambda a: ~a}
 
 
 def _eval(expr: str, raw: dict[str, str], seen: tuple[str, ...] = ()) -> int | None:
-    """Value of an integer constant expression of C (macros expanded from ``raw``), None if it is not one."""
-    py = _c_to_py(expr.strip()).replace("/", "//")
+    """Value of an integer constant expression of C (macros expanded from ``raw``), None if it is not one:
+    numbers (suffixes u, l), other macros, + - * / % << >> & | ^ ~ and parentheses."""
     try:
-        tree = ast.parse(py, mode="eval")
+        tree = ast.parse(_c_to_py(expr.strip()), mode="eval")
     except SyntaxError:
         return None
-    for node in ast.walk(tree):
-        if not isinstance(node, _OPS):
-            return None
-        if isinstance(node, ast.Constant) and not isinstance(node.value, int):
-            return None
-    env = {}
-    for node in ast.walk(tree):
-        if isinstance(node, ast.Name):
-            if node.id in seen or node.id not in raw:
-                return None
-            v = _eval(raw[node.id], raw, seen + (node.id,))
+
+    def ev(n):
+        if isinstance(n, ast.Constant) and type(n.value) is int:
+            return n.value
+        if isinstance(n, ast.Name) and n.id in raw and n.id not in seen:
+            v = _eval(raw[n.id], raw, seen + (n.id,))
             if v is None:
-                return None
-            env[node.id] = v
+                raise ValueError(n.id)
+            return v
+        if isinstance(n, ast.BinOp) and type(n.op) in _BIN:
+            return _BIN[type(n.op)](ev(n.left), ev(n.right))
+        if isinstance(n, ast.UnaryOp) and type(n.op) in _UN:
+            return _UN[type(n.op)](ev(n.operand))
+        raise ValueError(ast.dump(n))
+
     try:
-        return int(eval(compile(tree, "<macro>", "eval"), {"__builtins__": {}}, env))  # nodes checked above
-    except (ArithmeticError, TypeError):
+        return ev(tree.body)
+    except (ValueError, ArithmeticError):
         return None
 
 
 @functools.lru_cache(maxsize=None)
-def _macros(key: _Key) -> dict[str, int]:
+def _macros(key: _Key) -> tuple[dict[str, int], dict[str, str]]:
     text = _run([CC, *_args(key.include, key.defines), "-dM", "-E", key.header], Path(key.header))
     raw = {}
     for line in text.splitlines():
@@ -147,7 +158,7 @@ def _macros(key: _Key) -> dict[str, int]:
         v = _eval(val, raw)
         if v is not None:
             out[name] = v
-    return out
+    return out, raw
 
 
 def macros(header, prefixes: tuple[str, ...] | str, include=(), defines=()) -> dict[str, int]:
@@ -159,7 +170,7 @@ def macros(header, prefixes: tuple[str, ...] | str, include=(), defines=()) -> d
         No compiler, a preprocessor error, or no integer macro with any of the prefixes.
     """
     prefixes = (prefixes,) if isinstance(prefixes, str) else tuple(prefixes)
-    got = {k: v for k, v in _macros(_key(header, include, defines)).items() if k.startswith(prefixes)}
+    got = {k: v for k, v in _macros(_key(header, include, defines))[0].items() if k.startswith(prefixes)}
     if not got:
         raise CdeclError(f"{header}: no integer macro named {' or '.join(p + '*' for p in prefixes)}")
     return dict(sorted(got.items(), key=lambda kv: (kv[1], kv[0])))
@@ -167,8 +178,11 @@ def macros(header, prefixes: tuple[str, ...] | str, include=(), defines=()) -> d
 
 def macro(header, name: str, include=(), defines=()) -> int:
     """One integer macro of ``header`` (CdeclError naming the header and the macro if it has none)."""
-    got = _macros(_key(header, include, defines))
+    got, raw = _macros(_key(header, include, defines))
     if name not in got:
+        if name in raw:
+            raise CdeclError(f"{header}: {name} is `{raw[name]}`, not an integer constant expression (a number, "
+                             "macros, + - * / % << >> & | ^ ~)")
         raise CdeclError(f"{header}: no integer macro {name}")
     return got[name]
 
@@ -216,19 +230,14 @@ class _Printer:
         if isinstance(node, c.ID) and node.name in self.consts:
             return self.consts[node.name]
         if isinstance(node, c.UnaryOp) and node.op in ("-", "+", "~"):
-            v = self.value(node.expr)
-            return {"-": -v, "+": v, "~": ~v}[node.op]
+            return _UN[{"-": ast.USub, "+": ast.UAdd, "~": ast.Invert}[node.op]](self.value(node.expr))
         if isinstance(node, c.Cast):
             return self.value(node.expr)
-        if isinstance(node, c.BinaryOp):
-            a, b = self.value(node.left), self.value(node.right)
-            ops = {"+": a + b, "-": a - b, "*": a * b, "<<": a << b if b >= 0 else 0, ">>": a >> b if b >= 0 else 0,
-                   "|": a | b, "&": a & b, "^": a ^ b}
-            if node.op in ops:
-                return ops[node.op]
-            if node.op in ("/", "%") and b != 0:
-                q = abs(a) // abs(b) * (1 if (a >= 0) == (b >= 0) else -1)
-                return q if node.op == "/" else a - q * b
+        if isinstance(node, c.BinaryOp) and node.op in _C_BIN:
+            try:
+                return _BIN[_C_BIN[node.op]](self.value(node.left), self.value(node.right))
+            except ArithmeticError:
+                pass
         raise CdeclError(f"{self.where}: not an integer constant: {self.gen.visit(node)}")
 
     def fold(self, node) -> None:

@@ -208,3 +208,9 @@ def test_no_python_file_declares_c_for_cffi_by_hand():
 def test_the_hand_declaration_check_sees_a_literal_and_a_name_bound_to_one():
     src = 'import cffi\nCDEF = """int f(void);"""\nffi = cffi.FFI()\nffi.cdef(CDEF)\nffi.cdef(f"int {x};")\nffi.cdef(t)\n'
     assert _literal_cdefs(src) == [4, 5]
+
+
+def test_a_macro_that_is_no_integer_is_named_with_its_text(new_style):
+    with pytest.raises(cdecl.CdeclError, match=r"T_SCALE is `2.5f`, not an integer constant expression"):
+        cdecl.macro(new_style, "T_SCALE")
+    assert cdecl.macro(new_style, "T_FLAG_B") == 8
