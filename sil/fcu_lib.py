@@ -28,8 +28,8 @@ CDEF = cdecl.cdef(HEADER)
 _ffi = cffi.FFI()
 _ffi.cdef(CDEF)
 _loaded: dict[str, object] = {}
-# fcu_sizeof(which): the public types in the order fcu.h gives
-SIZED = ("fcu_status_t", "fcu_config_t", "fcu_can_frame_t")
+# fcu_sizeof(which): FCU_SIZEOF_<TYPE> -> fcu_<type>_t
+SIZED = {f"fcu_{k[len('FCU_SIZEOF_'):].lower()}_t": v for k, v in cdecl.enums(HEADER, "FCU_SIZEOF_").items()}
 
 
 class Fcu:
@@ -42,7 +42,7 @@ class Fcu:
         if path not in _loaded:
             _loaded[path] = _ffi.dlopen(path)
         self.lib = _loaded[path]
-        for which, name in enumerate(SIZED):
+        for name, which in SIZED.items():
             c_size = self.lib.fcu_sizeof(which)
             if c_size != _ffi.sizeof(name):
                 raise RuntimeError(f"{path}: {name} is {c_size} bytes in C, {_ffi.sizeof(name)} as declared by "

@@ -84,9 +84,9 @@ void fcu_get_status(fcu_status_t *s)
 size_t fcu_sizeof(int which)
 {
     switch (which) {
-    case 0: return sizeof(fcu_status_t);
-    case 1: return sizeof(fcu_config_t);
-    case 2: return sizeof(fcu_can_frame_t);
+    case FCU_SIZEOF_STATUS: return sizeof(fcu_status_t);
+    case FCU_SIZEOF_CONFIG: return sizeof(fcu_config_t);
+    case FCU_SIZEOF_CAN_FRAME: return sizeof(fcu_can_frame_t);
     default: return 0u;
     }
 }

@@ -262,8 +262,9 @@ size_t fcu_hil_status(uint8_t *buf, size_t cap);
 /* Copy of the status. */
 void fcu_get_status(fcu_status_t *s);
 
-/* sizeof of the public types (0: fcu_status_t, 1: fcu_config_t, 2: fcu_can_frame_t), for bindings that
- * declare them again (cffi in ABI mode) to check they agree with this header. */
+/* sizeof of the public types (FCU_SIZEOF_<TYPE> for fcu_<type>_t; 0 for another value), for bindings that
+ * declare them again (cffi in ABI mode) to check that the library was built from this header. */
+enum { FCU_SIZEOF_STATUS = 0, FCU_SIZEOF_CONFIG, FCU_SIZEOF_CAN_FRAME };
 size_t fcu_sizeof(int which);
 
 /* CRC-8/SAE-J1850 over the frame ID (low byte, high byte) and data[0..6]; the value for data[7]. */
