@@ -71,8 +71,18 @@ def fingerprint(runtime_h: Path = RUNTIME_H, generated: list[Path] | None = None
     apis = sorted({_generated_api(h, runtime_h.parent) for h in generated})
     for i, api in enumerate(apis):
         parts += [f"/* generated API, form {i + 1} of {len(apis)} */\n", api]
-    text = "".join(parts)
+    text = _normalise("".join(parts))
     return Fingerprint(abi, hashlib.sha256(text.encode()).hexdigest(), text)
+
+
+def _normalise(text: str) -> str:
+    """One declaration, comment or macro per line, blanks only where a token needs one: the layout of the
+    printer (pycparser's version) does not count."""
+    flat = " ".join(text.split())
+    flat = re.sub(r"\s*([()\[\],;{}])\s*", r"\1", flat)
+    flat = flat.replace(",", ", ").replace("{", " { ").replace("}", " } ")
+    flat = re.sub(r"(/\*.*?\*/|#define \S+(?: -?\d+)?)", r"\n\1\n", flat).replace(";", ";\n")
+    return "\n".join(" ".join(ln.split()) for ln in flat.splitlines() if ln.strip()) + "\n"
 
 
 def read_lock(lock: Path = LOCK) -> tuple[int, str]:
