@@ -290,7 +290,6 @@ def _parse(text: str, where: str):
 def _cdef(key: _Key, own: tuple[str, ...], emit: tuple[str, ...],
           inline: bool) -> tuple[str, tuple[tuple[str, int], ...]]:
     header = Path(key.header)
-    # gcc's own attribute spellings never appear in the project's headers; the line markers do.
     pre = _run([CC, *_args(key.include, key.defines), "-E", str(header)], header)
     text = _own_text(pre, own)
     ast_ = _parse(text, str(header))
