@@ -3,8 +3,8 @@
 A header is read by the C compiler itself (``gcc -E``), so that ``#include``, ``#if`` and ``#error`` mean what
 they mean in the build:
 
-* :func:`macros`: the object-like macros of ``gcc -dM -E`` whose value is an integer constant expression
-  (``0x01u``, ``(-4)``, ``(1u << 3)``, other macros), evaluated to Python ints;
+* :func:`macros`: the object-like macros defined when the preprocessor is done, whose value is an integer
+  constant expression (``0x01u``, ``(-4)``, ``(1u << 3)``, other macros), evaluated to Python ints;
 * :func:`enums`: the enumeration constants the header declares, with their values;
 * :func:`cdef`: the header's typedefs, function prototypes, enums and extern objects as text cffi's
   ``FFI.cdef`` accepts: only the text of the project's own headers is kept (the preprocessor's line markers
@@ -12,9 +12,8 @@ they mean in the build:
   with every array length evaluated to a number. A ``static inline`` function becomes a prototype (callable
   through cffi's API mode) or, with ``inline=False``, nothing (ABI mode: not in the library's symbols).
 
-Every reading is cached per process by the header's path, the include directories, the definitions and the
-contents of every file the preprocessor read, so a header is preprocessed once per process however many
-callers ask.
+A header is preprocessed once per process (one ``gcc -E -dD`` gives the text and the macros) however many
+callers ask, and again only when a file the preprocessor read has changed (its bytes' digest).
 """
 
 from __future__ import annotations
@@ -25,6 +24,7 @@ import hashlib
 import re
 import shutil
 import subprocess
+import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -44,12 +44,15 @@ class CdeclError(CrmgenError, RuntimeError):
     """A header could not be read: no compiler, a preprocessor error, or a declaration cffi cannot take."""
 
 
-@dataclass(frozen=True)
-class _Key:
+@dataclass(frozen=True, eq=False)
+class _Pre:
+    """One reading of a header by the preprocessor (``gcc -E -dD``: the text and the macro definitions in one
+    run), and the digests of the files it read. Compared by identity: a new reading is a new
+    key of the caches below."""
     header: str
-    include: tuple[str, ...]
-    defines: tuple[str, ...]
-    digest: str
+    text: str
+    raw: dict[str, str]
+    stamps: tuple[tuple[str, bytes], ...]
 
 
 def _args(include, defines) -> list[str]:
@@ -71,24 +74,43 @@ def _run(cmd: list[str], header: Path) -> str:
     return res.stdout
 
 
-def _key(header, include=(), defines=()) -> _Key:
-    """Cache key: the inputs and the bytes of every file the preprocessor reads (gcc -M lists them)."""
+def _stamp(path: str) -> bytes:
+    """The digest of a file's bytes (empty if it is gone): a time stamp could not tell two writes within its
+    resolution apart."""
+    try:
+        return hashlib.sha256(Path(path).read_bytes()).digest()
+    except OSError:
+        return b""
+
+
+_READ: dict[tuple, _Pre] = {}
+
+
+def _pre(header, include=(), defines=()) -> _Pre:
+    """The header preprocessed, once per process unless a file it read has changed since."""
     header = Path(header).resolve()
     if not header.is_file():
         raise CdeclError(f"{header}: no such header")
     include = tuple(str(Path(d).resolve()) for d in include)
-    h = hashlib.sha256()
-    for p in _deps(str(header), include, tuple(defines)):
-        h.update(str(p).encode())
-        h.update(p.read_bytes() if p.is_file() else b"")
-    return _Key(str(header), include, tuple(defines), h.hexdigest())
-
-
-@functools.lru_cache(maxsize=None)
-def _deps(header: str, include: tuple[str, ...], defines: tuple[str, ...]) -> tuple[Path, ...]:
-    """The files the preprocessor reads for ``header`` (gcc -M), once per process."""
-    text = _run([CC, *_args(include, defines), "-M", "-MG", header], Path(header))
-    return tuple(Path(t) for t in text.replace("\\\n", " ").split()[1:])
+    k = (str(header), include, tuple(defines))
+    hit = _READ.get(k)
+    if hit is not None and all(_stamp(p) == st for p, st in hit.stamps):
+        return hit
+    with tempfile.TemporaryDirectory() as tmp:
+        dep = Path(tmp) / "h.d"
+        text = _run([CC, *_args(include, defines), "-E", "-dD", "-MD", "-MF", str(dep), str(header)], header)
+        deps = dep.read_text().replace("\\\n", " ").split()[1:]
+    raw: dict[str, str] = {}
+    for line in text.splitlines():
+        if line.startswith("#define "):
+            m = re.match(r"#define ([A-Za-z_]\w*) (.*)$", line)
+            if m:
+                raw[m.group(1)] = m.group(2)
+        elif line.startswith("#undef "):
+            raw.pop(line.split()[1], None)
+    pre = _Pre(str(header), text, raw, tuple((str(Path(d).resolve()), _stamp(d)) for d in deps))
+    _READ[k] = pre
+    return pre
 
 
 # ---- macros ------------------------------------------------------------------------------------------------
@@ -146,19 +168,13 @@ def _eval(expr: str, raw: dict[str, str], seen: tuple[str, ...] = ()) -> int | N
 
 
 @functools.lru_cache(maxsize=None)
-def _macros(key: _Key) -> tuple[dict[str, int], dict[str, str]]:
-    text = _run([CC, *_args(key.include, key.defines), "-dM", "-E", key.header], Path(key.header))
-    raw = {}
-    for line in text.splitlines():
-        m = re.match(r"#define ([A-Za-z_]\w*) (.*)$", line)
-        if m:
-            raw[m.group(1)] = m.group(2)
+def _macros(pre: _Pre) -> dict[str, int]:
     out = {}
-    for name, val in raw.items():
-        v = _eval(val, raw)
+    for name, val in pre.raw.items():
+        v = _eval(val, pre.raw)
         if v is not None:
             out[name] = v
-    return out, raw
+    return out
 
 
 def macros(header, prefixes: tuple[str, ...] | str, include=(), defines=()) -> dict[str, int]:
@@ -170,7 +186,7 @@ def macros(header, prefixes: tuple[str, ...] | str, include=(), defines=()) -> d
         No compiler, a preprocessor error, or no integer macro with any of the prefixes.
     """
     prefixes = (prefixes,) if isinstance(prefixes, str) else tuple(prefixes)
-    got = {k: v for k, v in _macros(_key(header, include, defines))[0].items() if k.startswith(prefixes)}
+    got = {k: v for k, v in _macros(_pre(header, include, defines)).items() if k.startswith(prefixes)}
     if not got:
         raise CdeclError(f"{header}: no integer macro named {' or '.join(p + '*' for p in prefixes)}")
     return dict(sorted(got.items(), key=lambda kv: (kv[1], kv[0])))
@@ -178,7 +194,8 @@ def macros(header, prefixes: tuple[str, ...] | str, include=(), defines=()) -> d
 
 def macro(header, name: str, include=(), defines=()) -> int:
     """One integer macro of ``header`` (CdeclError naming the header and the macro if it has none)."""
-    got, raw = _macros(_key(header, include, defines))
+    pre = _pre(header, include, defines)
+    got, raw = _macros(pre), pre.raw
     if name not in got:
         if name in raw:
             raise CdeclError(f"{header}: {name} is `{raw[name]}`, not an integer constant expression (a number, "
@@ -204,7 +221,7 @@ def _own_text(pre: str, own: tuple[str, ...]) -> str:
             keep = _under(path, own)
             out.append(f'# {m.group(1)} "{path}"' if keep else "")
             continue
-        out.append(line if keep else "")
+        out.append(line if keep and not line.startswith(("#define ", "#undef ")) else "")
     return "\n".join(out) + "\n"
 
 
@@ -287,11 +304,10 @@ def _parse(text: str, where: str):
 
 
 @functools.lru_cache(maxsize=None)
-def _cdef(key: _Key, own: tuple[str, ...], emit: tuple[str, ...],
+def _cdef(pre: _Pre, own: tuple[str, ...], emit: tuple[str, ...],
           inline: bool) -> tuple[str, tuple[tuple[str, int], ...]]:
-    header = Path(key.header)
-    pre = _run([CC, *_args(key.include, key.defines), "-E", str(header)], header)
-    text = _own_text(pre, own)
+    header = Path(pre.header)
+    text = _own_text(pre.text, own)
     ast_ = _parse(text, str(header))
     printer = _Printer({}, inline, str(header))
     lines = []
@@ -321,7 +337,7 @@ def cdef(header, include=(), defines=(), own=None, emit=None, inline: bool = Fal
     header = Path(header).resolve()
     own_ = _own(header, include, own)
     emit_ = own_ if emit is None else tuple(str(Path(d).resolve()) for d in emit)
-    return _cdef(_key(header, include, defines), own_, emit_, inline)[0]
+    return _cdef(_pre(header, include, defines), own_, emit_, inline)[0]
 
 
 def enums(header, prefixes: tuple[str, ...] | str, include=(), defines=(), own=None) -> dict[str, int]:
@@ -329,7 +345,7 @@ def enums(header, prefixes: tuple[str, ...] | str, include=(), defines=(), own=N
     prefixes = (prefixes,) if isinstance(prefixes, str) else tuple(prefixes)
     header = Path(header).resolve()
     own_ = _own(header, include, own)
-    consts = _cdef(_key(header, include, defines), own_, own_, False)[1]
+    consts = _cdef(_pre(header, include, defines), own_, own_, False)[1]
     got = {k: v for k, v in consts if k.startswith(prefixes)}
     if not got:
         raise CdeclError(f"{header}: no enumeration constant named {' or '.join(p + '*' for p in prefixes)}")
