@@ -104,7 +104,11 @@ def _layout_probe(ffi: cffi.FFI, types: list[str]) -> tuple[str, dict[str, int]]
     (PIL_H, ["pil_in_header_t", "pil_out_header_t"], ()),
     (BATCH_H, ["cb_run_t"], ()),
     (RUNTIME_H, ["crm_counters_t"], ()),
-], ids=["fcu", "pil", "batch", "runtime"])
+    (ROOT / "tests" / "golden" / "float32" / "ghv_lon.h", ["ghv_lon_t", "ghv_lon_in_t", "ghv_lon_out_t"],
+     (RUNTIME_H.parent,)),
+    (ROOT / "tests" / "golden" / "fixed" / "linearized" / "ghv_lat.h", ["ghv_lat_t", "ghv_lat_in_t", "ghv_lat_out_t"],
+     (RUNTIME_H.parent,)),
+], ids=["fcu", "pil", "batch", "runtime", "generated-float32", "generated-fixed"])
 def test_struct_sizes_and_offsets_of_the_parsed_declarations_are_the_compilers(header, types, include, tmp_path):
     ffi = cffi.FFI()
     ffi.cdef(cdecl.cdef(header, include=include))
