@@ -23,7 +23,7 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
-from generator import contract
+from generator import cdecl, contract
 from generator.errors import CrmgenError
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -44,10 +44,15 @@ CFLAGS = ["-std=c99", "-O2", "-fPIC", "-fno-fast-math", "-ffp-contract=off"]
 CFLAGS_STRICT = ["-Wall", "-Wextra", "-Werror", "-pedantic", "-Wconversion", "-Wdouble-promotion", "-Wshadow"]
 CFLAGS_CODEC = ["-Wall"]
 
-# Sensor signals of the FCU (sil/fcu/fcu_axes.h), by the names a design uses for its measured outputs.
-SIGNALS = ("p", "q", "r", "phi", "theta", "psi", "ax", "ay", "az", "alpha", "beta", "mach")
+# Sensor signals and set-points of the FCU, read from sil/fcu/fcu_axes.h (FCU_SIG_P ... -> "p", ...): the names
+# a design uses for its measured and regulated outputs, in the order of the C arrays.
+FCU_AXES_H = FCU_DIR / "fcu_axes.h"
+SIGNALS = cdecl.names(FCU_AXES_H, "FCU_SIG_", "FCU_N_SIG")
+COMMANDS = cdecl.names(FCU_AXES_H, "FCU_CMD_", "FCU_N_CMD")
+# Surfaces in bus order (FCU_SURF_ELEV, _AIL, _RUD), by the names of the design files.
 SURFACES = ("elevator", "aileron", "rudder")
-COMMANDS = ("phi", "q")
+if tuple(s[:3] for s in SURFACES) != tuple(n[:3] for n in cdecl.names(FCU_AXES_H, "FCU_SURF_", "FCU_N_SURF")):
+    raise CrmgenError(f"{FCU_AXES_H}: FCU_SURF_* are not {', '.join(SURFACES)} in this order")
 
 
 class BuildError(CrmgenError, RuntimeError):
@@ -87,7 +92,7 @@ def period_us(manifest: dict) -> int:
 
 def contract_of(manifest: dict, where: str = "manifest.json", error: type[Exception] = BuildError) -> contract.Manifest:
     """The checked view (generator/contract.py) of a manifest already loaded; ``error`` with its one-line
-    message if it is not a schema-2 manifest."""
+    message if it is not a schema-3 manifest."""
     try:
         return contract.parse(manifest, where)
     except contract.ManifestError as exc:
@@ -110,7 +115,7 @@ def check_dbc(db) -> None:
 
 def load_manifest(gen: Path, error: type[Exception] = BuildError) -> dict:
     """The codegen manifest of the flight code in ``gen``, checked by the one reader (generator/contract.py);
-    ``error`` if it is missing, not JSON or not a schema-2 manifest. Returned as the parsed JSON object."""
+    ``error`` if it is missing, not JSON or not a schema-3 manifest. Returned as the parsed JSON object."""
     try:
         return contract.read(Path(gen) / "manifest.json").raw
     except contract.ManifestError as exc:
@@ -130,14 +135,14 @@ def axes_ir(manifest: dict, where: str) -> list[dict]:
     """The adapter's view of each axis: prefix, and the index into the FCU's signals/surfaces/commands."""
     out = []
     m = contract_of(manifest, where)
-    for axis in m.axes:
+    for k, axis in enumerate(m.axes):
         name, ax, sig = axis.name, axis.raw, axis.signals
         outs, ins, regs = axis.names("y"), axis.names("u"), axis.names("z")
         for label, names, known in (("y", outs, SIGNALS), ("u", ins, SURFACES),
                                     ("z", regs, COMMANDS)):
             for n in names:
                 if n not in known:
-                    raise BuildError(f"{where}: axes.{name}.signals.{label}: {n!r} is not one the FCU provides "
+                    raise BuildError(f"{where}: axes[{k}].signals.{label}: {n!r} ({name} axis) is not one the FCU provides "
                                      f"({', '.join(known)})")
         out.append({
             "name": name, "role": axis.role, "prefix": ax["prefix"], "PREFIX": ax["prefix"].upper(),

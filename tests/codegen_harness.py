@@ -14,6 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
+from generator import cdecl
+from generator.codegen import reference
 from generator.codegen.generate import Generated, generate
 from generator.codegen.render import write_outputs
 from generator.codegen.source import load_design
@@ -42,38 +44,6 @@ def write(gen: Generated, outdir: Path) -> Path:
     return outdir
 
 
-def _cdef(prefix: str, dims: dict, real: str) -> str:
-    d = dims
-    sentinel = f"#define {prefix.upper()}_SAMPLE_INVALID ..." if real == "int32_t" else ""
-    return f"""
-#define CRM_OK ...
-#define CRM_ERR_INVALID_ARGUMENT ...
-#define CRM_ERR_Y_TRIM_RANGE ...
-#define CRM_ERR_U_TRIM_RANGE ...
-{sentinel}
-typedef struct {{ uint32_t steps; uint32_t input_faults; uint32_t limited_steps; uint32_t projections;
-                 uint32_t integrator_held; }} crm_counters_t;
-typedef struct {{ _Bool adapting; _Bool frozen; _Bool deadzone; _Bool projected; uint32_t projections; }}
-    crm_adapt_status_t;
-typedef struct {{ {real} y[{d['NY']}]; {real} z_cmd[{d['NZ']}]; _Bool adapt; }} {prefix}_in_t;
-typedef struct {{ {real} u[{d['NU']}]; uint32_t status; }} {prefix}_out_t;
-typedef struct {{
-    {real} y_trim[{d['NY']}]; {real} u_trim[{d['NU']}]; crm_counters_t counters;
-    uint32_t y_faults[{d['NY']}]; uint32_t z_faults[{d['NZ']}];
-    {real} xc[{d['NC']}]; {real} theta[{d['NX']}][{d['NU']}]; {real} u_prev[{d['NU']}];
-    {real} y_hold[{d['NY']}];
-    ...;
-}} {prefix}_t;
-void {prefix}_init({prefix}_t *ctl);
-int32_t {prefix}_set_trim({prefix}_t *ctl, const {real} *y_trim, const {real} *u_trim);
-void {prefix}_step({prefix}_t *ctl, const {prefix}_in_t *in, {prefix}_out_t *out);
-void {prefix}_reset_adaptation({prefix}_t *ctl);
-int32_t {prefix}_get_theta_norm(const {prefix}_t *ctl, {real} *norm);
-int32_t {prefix}_get_adapt_status(const {prefix}_t *ctl, crm_adapt_status_t *status);
-const crm_counters_t *{prefix}_get_counters(const {prefix}_t *ctl);
-"""
-
-
 class Compiled:
     """A generated axis compiled as a CPython extension (cffi API mode: struct layouts checked by cffi)."""
 
@@ -87,7 +57,8 @@ class Compiled:
         tag = hashlib.sha256(b"".join(f.read_bytes() for f in src) + " ".join(extra_cflags).encode()).hexdigest()[:12]
         modname = f"_cg_{p}_{tag}"
         ffi = cffi.FFI()
-        ffi.cdef(_cdef(p, ir["dims"], self.real))
+        ffi.cdef(cdecl.cdef(gendir / f"{p}.h"))   # the generated header as the compiler reads it
+        self.const = cdecl.macros(gendir / f"{p}.h", ("CRM_", f"{p.upper()}_"))   # its integer macros
         ffi.set_source(modname, f'#include "{p}.h"', sources=[str(s) for s in src], include_dirs=[str(gendir)],
                        extra_compile_args=["-std=c99", "-O2", *extra_cflags])
         build = gendir / "_cffi"
@@ -120,7 +91,7 @@ class Compiled:
             self.inp.y[i] = self._conv(v)
         for i, v in enumerate(z_cmd):
             self.inp.z_cmd[i] = self._conv(v)
-        self.inp.adapt = bool(adapt)
+        self.inp.adapt = 1 if adapt else 0
         self.fn("step")(self.ctl, self.inp, self.out)
         nu = self.ir["dims"]["NU"]
         return np.array([self.out.u[j] for j in range(nu)]), int(self.out.status)
@@ -278,7 +249,7 @@ def step_frequency_response_error(c: "Compiled", r, ax: dict) -> float:
                 if fixed:
                     z, y = [round(v) for v in z], [round(v) for v in y]
                 u, status = c.step(y, z, False)
-                if status & (0x0002 | 0x0004 | 0x0040):        # position, rate limit, integrator held
+                if status & (reference.POS_LIMITED | reference.RATE_LIMITED | reference.INTEGRATOR_HELD):
                     linear = False
                     break
                 h[k] = (u * scale_u - u_trim) / a

@@ -192,13 +192,13 @@ def _state_bytes(c) -> bytes:
 @pytest.mark.parametrize("numeric", ["float32", "fixed"])
 def test_set_trim_returns_the_named_error_of_each_case_and_leaves_the_state_unchanged(numeric, tmp_path_factory):
     c, r = _build(*_axis("lateral"), numeric, tmp_path_factory)
-    lib, ffi, api = c.lib, c.ffi, r.ir["api"]
+    k, ffi, api = c.const, c.ffi, r.ir["api"]
     d = r.discrete
     if numeric == "fixed":
         y_ok = [int(s["raw_min"]) for s in api["y"]]
         u_ok = [int(s["raw_max"]) for s in api["u"]]
         y_bad = {"below": int(api["y"][1]["raw_min"]) - 1, "above": int(api["y"][1]["raw_max"]) + 1,
-                 "sentinel": getattr(lib, f"{c.prefix.upper()}_SAMPLE_INVALID")}
+                 "sentinel": c.const[f"{c.prefix.upper()}_SAMPLE_INVALID"]}
         u_bad = {"below": int(api["u"][1]["raw_min"]) - 1, "above": int(api["u"][1]["raw_max"]) + 1}
         assert y_bad["sentinel"] == -2 ** 31
     else:
@@ -210,26 +210,26 @@ def test_set_trim_returns_the_named_error_of_each_case_and_leaves_the_state_unch
     c.init()
     for _ in range(5):
         c.step(y_ok, [0] * len(api["z"]), False)
-    assert c.set_trim(y_ok, u_ok) == lib.CRM_OK           # the bounds themselves are inside
+    assert c.set_trim(y_ok, u_ok) == k["CRM_OK"]           # the bounds themselves are inside
     before = _state_bytes(c)
     for case, v in y_bad.items():
         y = list(y_ok)
         y[1] = v
-        assert c.set_trim(y, u_ok) == lib.CRM_ERR_Y_TRIM_RANGE, case
+        assert c.set_trim(y, u_ok) == k["CRM_ERR_Y_TRIM_RANGE"], case
         assert _state_bytes(c) == before, case
     for case, v in u_bad.items():
         u = list(u_ok)
         u[1] = v
-        assert c.set_trim(y_ok, u) == lib.CRM_ERR_U_TRIM_RANGE, case
+        assert c.set_trim(y_ok, u) == k["CRM_ERR_U_TRIM_RANGE"], case
         assert _state_bytes(c) == before, case
     yt = ffi.new(f"{c.real}[]", [c._conv(v) for v in y_ok])
     ut = ffi.new(f"{c.real}[]", [c._conv(v) for v in u_ok])
     set_trim = c.fn("set_trim")
     for args in ((ffi.NULL, yt, ut), (c.ctl, ffi.NULL, ut), (c.ctl, yt, ffi.NULL)):
-        assert set_trim(*args) == lib.CRM_ERR_INVALID_ARGUMENT
+        assert set_trim(*args) == k["CRM_ERR_INVALID_ARGUMENT"]
         assert _state_bytes(c) == before
-    codes = {lib.CRM_OK, lib.CRM_ERR_INVALID_ARGUMENT, lib.CRM_ERR_Y_TRIM_RANGE, lib.CRM_ERR_U_TRIM_RANGE}
-    assert len(codes) == 4 and lib.CRM_OK == 0 and all(e < 0 for e in codes - {0})
+    codes = {k["CRM_OK"], k["CRM_ERR_INVALID_ARGUMENT"], k["CRM_ERR_Y_TRIM_RANGE"], k["CRM_ERR_U_TRIM_RANGE"]}
+    assert len(codes) == 4 and k["CRM_OK"] == 0 and all(e < 0 for e in codes - {0})
 
 
 @pytest.mark.parametrize("numeric", ["float32", "fixed"])
@@ -240,7 +240,7 @@ def test_theta_norm_accessor_agrees_with_numpy_norm_of_the_state(numeric, tmp_pa
     norm = c.ffi.new(f"{c.real} *")
     get = c.fn("get_theta_norm")
     c.init()
-    assert get(c.ctl, norm) == c.lib.CRM_OK and norm[0] == 0
+    assert get(c.ctl, norm) == c.const["CRM_OK"] and norm[0] == 0
     Y, Z, A = sequences(d, 600, 11, "saturating")
     seen = 0
     for k in range(600):
@@ -248,7 +248,7 @@ def test_theta_norm_accessor_agrees_with_numpy_norm_of_the_state(numeric, tmp_pa
         if k % 7:
             continue
         th = c.theta()
-        assert get(c.ctl, norm) == c.lib.CRM_OK
+        assert get(c.ctl, norm) == c.const["CRM_OK"]
         if numeric == "fixed":
             ss = int(sum(int(v) ** 2 for v in th.ravel()))
             root = math.isqrt(ss)
@@ -259,8 +259,8 @@ def test_theta_norm_accessor_agrees_with_numpy_norm_of_the_state(numeric, tmp_pa
             assert abs(norm[0] - exact) <= (th.size + 3) * np.finfo(np.float32).eps * exact
         seen += norm[0] > 0
     assert seen > 10
-    assert get(c.ffi.NULL, norm) == c.lib.CRM_ERR_INVALID_ARGUMENT
-    assert get(c.ctl, c.ffi.NULL) == c.lib.CRM_ERR_INVALID_ARGUMENT
+    assert get(c.ffi.NULL, norm) == c.const["CRM_ERR_INVALID_ARGUMENT"]
+    assert get(c.ctl, c.ffi.NULL) == c.const["CRM_ERR_INVALID_ARGUMENT"]
 
 
 @pytest.mark.parametrize("numeric", ["float32", "fixed"])
@@ -271,12 +271,12 @@ def test_adapt_status_and_counters_accessors_report_the_last_step(numeric, tmp_p
     st = c.ffi.new("crm_adapt_status_t *")
     get = c.fn("get_adapt_status")
     c.init()
-    assert get(c.ctl, st) == c.lib.CRM_OK
+    assert get(c.ctl, st) == c.const["CRM_OK"]
     assert not (st.adapting or st.frozen or st.deadzone or st.projected) and st.projections == 0
     Y, Z, A = sequences(d, 800, 12, "faults")
     for k in range(800):
         _, status = c.step(*conv(Y[k], Z[k]), A[k])
-        assert get(c.ctl, st) == c.lib.CRM_OK
+        assert get(c.ctl, st) == c.const["CRM_OK"]
         assert st.frozen == bool(status & ADAPT_FROZEN) and st.deadzone == bool(status & DEADZONE)
         assert st.projected == bool(status & PROJECTED)
         assert st.adapting == (not st.frozen and not st.deadzone)
@@ -284,12 +284,12 @@ def test_adapt_status_and_counters_accessors_report_the_last_step(numeric, tmp_p
     counters = c.fn("get_counters")(c.ctl)
     assert counters == c.ffi.addressof(c.ctl.counters) and counters.steps == 800
     assert c.fn("get_counters")(c.ffi.NULL) == c.ffi.NULL
-    assert get(c.ffi.NULL, st) == c.lib.CRM_ERR_INVALID_ARGUMENT and get(c.ctl, c.ffi.NULL) == c.lib.CRM_ERR_INVALID_ARGUMENT
+    assert get(c.ffi.NULL, st) == c.const["CRM_ERR_INVALID_ARGUMENT"] and get(c.ctl, c.ffi.NULL) == c.const["CRM_ERR_INVALID_ARGUMENT"]
 
 
 def test_fixed_invalid_sample_marker_is_rejected_held_and_counted(tmp_path_factory):
     c, r = _build(*_axis("lateral"), "fixed", tmp_path_factory)
-    invalid = getattr(c.lib, f"{c.prefix.upper()}_SAMPLE_INVALID")
+    invalid = c.const[f"{c.prefix.upper()}_SAMPLE_INVALID"]
     api = r.ir["api"]
     y_ok = [(int(s["raw_min"]) + int(s["raw_max"])) // 2 + 1000 for s in api["y"]]
     c.init()

@@ -110,7 +110,8 @@ def test_manifest_lists_files_prefixes_backend_rate_hash_and_formats(tmp_path):
     assert man["design_sha256"] == ghv_design()["design_sha256"]
     names = {f["path"] for f in man["files"]}
     assert {"ghv_lon.h", "ghv_lon.c", "crm_runtime.h", "crm_runtime.c"} <= names
-    ax = man["axes"]["longitudinal"]
+    assert [a["name"] for a in man["axes"]] == ["longitudinal"]
+    ax = man["axes"][0]
     assert ax["prefix"] == "ghv_lon" and ax["formats"]["xm"][0]["frac_bits"] > 0
     assert ax["discrete_closed_loop"]["stable"] is True
 
@@ -140,6 +141,8 @@ def test_compiles_warning_free_natively_and_for_cortex_m(numeric, tmp_path):
                        for s in undefined), undefined
         if numeric == "fixed" and src != "crm_runtime.c":   # the runtime's float helper is unused, gc'd at link
             assert not any(s.startswith("__aeabi_f") for s in undefined), undefined
+        # no integer division helper: the fixed projection's quotient is a shift-and-subtract loop
+        assert not any(s.startswith(("__aeabi_uldivmod", "__aeabi_ldivmod", "__udivmoddi", "__divdi")) for s in undefined), undefined
 
 
 def test_refuses_to_build_against_another_runtime_abi(tmp_path):
@@ -271,7 +274,8 @@ def linearized_fixed():
 def test_fixed_header_gives_each_signal_its_raw_type_q_format_units_and_ranges_as_in_the_manifest(linearized_fixed):
     man = linearized_fixed.manifest
     vec = {"y": ("y", "y", "min", "max"), "z_cmd": ("zc", "z", "cmd_min", "cmd_max"), "u": ("u", "u", "min", "max")}
-    for name, ax in man["axes"].items():
+    for ax in man["axes"]:
+        name = ax["name"]
         hdr = linearized_fixed.files[f"{ax['prefix']}.h"][1]
         rows = _SIGNAL_ROW.findall(hdr)
         want = sum(len(ax["signals"][vec[k][1]]) for k in vec)
