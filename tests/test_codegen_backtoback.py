@@ -207,20 +207,21 @@ def test_set_trim_returns_the_named_error_of_each_case_and_leaves_the_state_unch
                  "above": float(np.nextafter(np.float32(d.y_max[1]), np.float32(np.inf))),
                  "nan": np.nan, "inf": np.inf}
         u_bad = {"below": d.u_min[1] - 0.01, "above": d.u_max[1] + 0.01, "nan": np.nan}
+    model = FixedModel(d, r.formats) if numeric == "fixed" else FloatModel(d)
     c.init()
     for _ in range(5):
         c.step(y_ok, [0] * len(api["z"]), False)
-    assert c.set_trim(y_ok, u_ok) == k["CRM_OK"]           # the bounds themselves are inside
+    assert c.set_trim(y_ok, u_ok) == k["CRM_OK"] == model.set_trim(y_ok, u_ok)   # the bounds are inside
     before = _state_bytes(c)
     for case, v in y_bad.items():
         y = list(y_ok)
         y[1] = v
-        assert c.set_trim(y, u_ok) == k["CRM_ERR_Y_TRIM_RANGE"], case
+        assert c.set_trim(y, u_ok) == k["CRM_ERR_Y_TRIM_RANGE"] == model.set_trim(y, u_ok), case
         assert _state_bytes(c) == before, case
     for case, v in u_bad.items():
         u = list(u_ok)
         u[1] = v
-        assert c.set_trim(y_ok, u) == k["CRM_ERR_U_TRIM_RANGE"], case
+        assert c.set_trim(y_ok, u) == k["CRM_ERR_U_TRIM_RANGE"] == model.set_trim(y_ok, u), case
         assert _state_bytes(c) == before, case
     yt = ffi.new(f"{c.real}[]", [c._conv(v) for v in y_ok])
     ut = ffi.new(f"{c.real}[]", [c._conv(v) for v in u_ok])

@@ -32,6 +32,18 @@ def status_flags() -> dict[str, int]:
     return {k[len("CRM_STATUS_"):]: v for k, v in got.items()}
 
 
+@functools.lru_cache(maxsize=None)
+def error_codes() -> dict[str, int]:
+    """The error codes of c_runtime/crm_runtime.h (CRM_OK -> "OK": 0, CRM_ERR_Y_TRIM_RANGE -> "Y_TRIM_RANGE",
+    ...), read from the header like the status flags, for the models' set_trim."""
+    from generator import cdecl
+
+    from .render import RUNTIME
+
+    got = cdecl.macros(RUNTIME / "crm_runtime.h", ("CRM_OK", "CRM_ERR_"))
+    return {k[len("CRM_ERR_"):] if k.startswith("CRM_ERR_") else "OK": v for k, v in got.items()}
+
+
 class _Flags:
     """``_flag.POS_LIMITED``: the header's value, read on first use and then kept as a plain attribute."""
 
@@ -80,13 +92,13 @@ class FloatModel:
         d = self.d
         y_trim, u_trim = np.asarray(y_trim, float), np.asarray(u_trim, float)
         if not (np.all(y_trim >= d.y_min) and np.all(y_trim <= d.y_max)):
-            return -1
+            return error_codes()["Y_TRIM_RANGE"]
         if not (np.all(u_trim >= d.u_min) and np.all(u_trim <= d.u_max)):
-            return -1
+            return error_codes()["U_TRIM_RANGE"]
         self.y_trim, self.y_hold, self.u_trim = y_trim.copy(), y_trim.copy(), u_trim.copy()
         if not self.primed:
             self.u_prev = u_trim.copy()
-        return 0
+        return error_codes()["OK"]
 
     def reset_adaptation(self) -> None:
         self.theta[:] = 0.0
@@ -241,13 +253,13 @@ class FixedModel:
     def set_trim(self, y_trim, u_trim) -> int:
         I = self.fm.ints
         if any(not I["y_lo"][i] <= v <= I["y_hi"][i] for i, v in enumerate(y_trim)):
-            return -1
+            return error_codes()["Y_TRIM_RANGE"]
         if any(not I["u_lo"][i] <= v <= I["u_hi"][i] for i, v in enumerate(u_trim)):
-            return -1
+            return error_codes()["U_TRIM_RANGE"]
         self.y_trim, self.y_hold, self.u_trim = list(y_trim), list(y_trim), list(u_trim)
         if not self.primed:
             self.u_prev = list(u_trim)
-        return 0
+        return error_codes()["OK"]
 
     def reset_adaptation(self) -> None:
         self.theta = [[0] * self.d.m for _ in range(self.d.n)]
