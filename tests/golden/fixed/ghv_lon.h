@@ -142,10 +142,11 @@ typedef struct {
 /* Zero state, Theta = 0, trim = 0, counters = 0. Cost: O(sizeof). A NULL ctl is ignored. */
 void ghv_lon_init(ghv_lon_t *ctl);
 
-/* Set the trim point (see "Trim"): y_trim[GHV_LON_NY] in the raw formats of y, u_trim[GHV_LON_NU] in the raw format of u.
- * Returns CRM_OK, or (the state unchanged):
+/* Set the trim point (see "Trim"): y_trim[GHV_LON_NY] raw, in the formats of y; u_trim[GHV_LON_NU] raw, in
+ * the format of u. Returns CRM_OK, or (the state unchanged):
  *   CRM_ERR_INVALID_ARGUMENT  ctl, y_trim or u_trim is NULL;
- *   CRM_ERR_Y_TRIM_RANGE      a y_trim[i] is outside the declared range of y[i] (GHV_LON_SAMPLE_INVALID always is);
+ *   CRM_ERR_Y_TRIM_RANGE      a y_trim[i] is outside the declared range of y[i]
+ *                             (GHV_LON_SAMPLE_INVALID always is);
  *   CRM_ERR_U_TRIM_RANGE      a u_trim[j] is outside the position limits of u[j].
  * On success the held y restarts from y_trim. Before the first step the rate limiter starts from u_trim.
  * After the first step the new trim applies from the next step: the CRM, the integrator and Theta are kept,
