@@ -1,4 +1,6 @@
 /* crm_runtime: out-of-line helpers (see crm_runtime.h for the contracts). */
+#include <math.h>   /* INFINITY only: no libm function is called */
+
 #include "crm_runtime.h"
 
 /* 1 / sqrt(x) for a finite x > 1: scale x into (1, 4] by powers of 4 (exact in binary floating point:
@@ -41,14 +43,66 @@ float crm_rsqrt_f(float x)
     return crm_rsqrt_above_1_f(v) * scale;
 }
 
+/* sqrt(x) for a finite x >= 0, without libm: x = v 4^e with v in (1, 4] (exact), sqrt(x) = v / sqrt(v) 2^e.
+ * Every factor is bounded whatever x is (v r <= 4, 2^e <= 2^64), so the result is finite for an analysis that
+ * does not relate them either; the two clamps below never change a value, they state those bounds. */
+static float crm_sqrt_nonneg_f(float x)
+{
+    float v = x;
+    float scale = 1.0f;
+    float r;
+    unsigned k;
+    if (!(x > 0.0f)) {
+        return 0.0f;
+    }
+    for (k = 0u; k < 64u; ++k) {          /* bounded: a finite float is below 4^64 */
+        if (v <= 4.0f) {
+            break;
+        }
+        v *= 0.25f;
+        scale *= 2.0f;
+    }
+    for (k = 0u; k < 75u; ++k) {          /* bounded: the smallest subnormal float is 4^-74.5 */
+        if (v > 1.0f) {
+            break;
+        }
+        v *= 4.0f;
+        scale *= 0.5f;
+    }
+    v = (v > 4.0f) ? 4.0f : v;
+    r = crm_rsqrt_above_1_f(v);           /* within 2 ulp of 1 / sqrt(v), in [0.5, 1) */
+    r = (r > 1.0f) ? 1.0f : ((r < 0.0f) ? 0.0f : r);
+    return (v * r) * scale;
+}
+
 float crm_norm_f(const float t[], unsigned count)
 {
+    /* The entries scaled by 2^-70 (exact but where a scaled entry underflows, below 2^-79 of the largest one
+     * when this sum is used) square without overflow for any finite entry: each square is below 2^116. */
+    const float down = 8.47032947e-22f;     /* 2^-70 */
+    const float up = 1.18059162e21f;        /* 2^70 */
+    const float big = 1.12589991e15f;       /* 2^50 */
     float sumsq = 0.0f;
     unsigned i;
     for (i = 0u; i < count; ++i) {
-        sumsq += t[i] * t[i];
+        const float a = t[i] * down;
+        sumsq += a * a;
     }
-    return (sumsq > 0.0f) ? (sumsq * crm_rsqrt_f(sumsq)) : 0.0f;
+    if (!(sumsq <= 3.40282347e38f)) {
+        return INFINITY;                    /* a NaN or infinite entry */
+    }
+    if (sumsq > 8.67361738e-19f) {          /* 2^-60: the norm exceeds 2^40, use the scaled sum */
+        const float r = crm_sqrt_nonneg_f(sumsq);
+        return (r <= 0x1.fffffep57f) ? (r * up) : 3.40282347e38f;   /* FLT_MAX 2^-70: r up <= FLT_MAX */
+    }
+    /* Every entry is at most about 2^40 here: the clamp at 2^50 changes nothing, and it bounds each square
+     * (count <= 256 of them below 2^100) for a reader without that relation, such as an interval analysis. */
+    sumsq = 0.0f;
+    for (i = 0u; i < count; ++i) {
+        const float a = (t[i] > big) ? big : ((t[i] < -big) ? -big : t[i]);
+        sumsq += a * a;
+    }
+    return crm_sqrt_nonneg_f(sumsq);
 }
 
 float crm_proj_scale_f(float sumsq, float bound)

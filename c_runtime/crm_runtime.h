@@ -127,8 +127,10 @@ float crm_rsqrt_f(float x);
 
 /* Frobenius norm sqrt(sum t[i]^2) of t[0..count-1], float32, without libm (sumsq * crm_rsqrt_f(sumsq)); 0
  * for a zero matrix. Accuracy: within (count + 3) float32 rounding errors of the exact norm, and 2^-75
- * sqrt(2 count) absolute where the squares underflow (entries below about 1e-19). Precondition: every entry
- * finite and the sum of squares finite. Cost: count multiply-adds and crm_rsqrt_f. */
+ * sqrt(2 count) absolute where the squares underflow (entries below about 1e-19). Any finite entries give a
+ * finite result (FLT_MAX where the norm exceeds the float range; entries above 2^40 are summed scaled by
+ * 2^-70, exactly); a NaN or infinite entry gives +Inf, never NaN, so that a comparison with a limit trips.
+ * count <= 256. Cost: count multiply-adds (2 count below a norm of 2^40) and crm_rsqrt_f. */
 float crm_norm_f(const float t[], unsigned count);
 
 /* Scale factor that maps a matrix of squared Frobenius norm sumsq > bound^2 onto the ball of radius bound:

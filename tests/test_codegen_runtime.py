@@ -239,6 +239,28 @@ def test_float_frobenius_norm_agrees_with_numpy_to_float_rounding(rt):
         assert abs(rt.lib.crm_norm_f(t.tolist(), 10) - exact) <= 2.0 ** -75 * math.sqrt(20) + 13 * 1.2e-7 * exact
 
 
+def test_float_frobenius_norm_is_finite_for_every_finite_theta_and_infinite_for_a_nan_or_infinite_entry(rt):
+    """Entries up to FLT_MAX: the norm from float64 (numpy) to the same float rounding while it fits a float,
+    FLT_MAX beyond; a NaN or +-Inf entry anywhere gives +Inf (never NaN: a limit check must trip)."""
+    rng = np.random.default_rng(8)
+    fmax = float(np.finfo(np.float32).max)
+    for _ in range(500):
+        t = np.clip(rng.standard_normal(10) * 10.0 ** rng.uniform(10, 38.5), -fmax, fmax).astype(np.float32)
+        exact = float(np.linalg.norm(t.astype(np.float64)))
+        got = rt.lib.crm_norm_f(t.tolist(), len(t))
+        assert math.isfinite(got)
+        if exact < fmax * (1 - 1e-6):
+            assert abs(got - exact) <= (len(t) + 3) * float(np.finfo(np.float32).eps) * exact, (t, got, exact)
+        else:
+            assert got >= fmax * (1 - 13 * 1.2e-7), (t, got, exact)
+    assert rt.lib.crm_norm_f([fmax] * 10, 10) == fmax
+    for bad in (math.nan, math.inf, -math.inf):
+        for k in (0, 9):
+            t = [1.0] * 10
+            t[k] = bad
+            assert rt.lib.crm_norm_f(t, 10) == math.inf, (bad, k)
+
+
 def test_fixed_frobenius_norm_is_the_exact_ceiling_of_the_integer_square_root(rt):
     rng = np.random.default_rng(7)
     assert rt.lib.crm_norm_q([0] * 10, 10) == 0

@@ -1,7 +1,9 @@
 """Frama-C Eva on the generated steps (verify/eva.py). Fixed point: from the range analysis' box (which one step
 maps into itself) with any input, zero alarms, the state back in its box (x_c, Theta, u_prev, held inputs), the
 commands within limits and no saturation that alters the algorithm; from any state, zero alarms. float32: zero
-alarms on finite inputs, commands finite and within limits."""
+alarms on finite inputs, commands finite and within limits. P_set_trim and the accessors from any state (the
+state read-only, so a write to it is an alarm): zero alarms, set_trim's code for every case of its inputs and the
+state untouched on error, the norm non-negative (float32 from finite values: finite)."""
 
 import sys
 from pathlib import Path
@@ -20,8 +22,8 @@ def results():
     return eva.run(any_state=True)
 
 
-def _by(results, numeric, state):
-    rs = [r for r in results if r.numeric == numeric and r.state == state]
+def _by(results, numeric, state, kind="step"):
+    rs = [r for r in results if r.numeric == numeric and r.state == state and r.kind == kind]
     assert len(rs) == 2, f"{numeric} {state}: {len(rs)} runs"
     return rs
 
@@ -85,3 +87,45 @@ def test_float32_step_commands_are_proved_finite_and_within_limits_with_zero_ala
         # the held inputs, against the float32 roundings of their declared bounds, are proved too
         held = {k: v for k, v in r.assertions.items() if k.endswith("_held_in_range")}
         assert held and all(v == "Valid" for v in held.values()), held
+
+
+def test_set_trim_and_accessors_are_proved_from_any_state_with_the_state_untouched_on_error(results):
+    m = {n: eva.manifest(eva.codegen(n)) for n in ("fixed", "float32")}
+    for numeric, states in eva.API_STATES.items():
+        dims = {ax.prefix: ax.raw["dims"] for ax in m[numeric].axes}
+        for state in states:
+            for r in _by(results, numeric, state, kind="api"):
+                assert r.alarms == 0 and r.preconditions_open == 0, (r.prefix, state, r.alarm_lines)
+                unproved = {k: v for k, v in r.gated.items() if v != "Valid"}
+                assert not unproved, f"{numeric} {r.prefix} ({state}): {unproved}"
+                # every case of set_trim's inputs is there: NULL, each entry below and above its range (and
+                # +-Inf from any bits), all within
+                d = dims[r.prefix]
+                sides = 4 if state == "any-bits" else 2
+                cases = [k for k in r.gated if k.startswith("set_trim_") and not k.startswith("set_trim_stores_")]
+                assert len(cases) == 2 + sides * (d["NY"] + d["NU"]), cases
+                norm = [k for k in r.gated if k.startswith("theta_norm_") and ("nonneg" in k)]
+                assert norm, r.gated
+                assert r.proven
+
+
+def test_api_driver_catches_a_set_trim_that_writes_the_state_before_refusing(tmp_path):
+    """The read-only state is what proves "unchanged on error": a set_trim that stores y_trim before its range
+    check must fail the gate (an invalid memcpy precondition or alarm), not pass it."""
+    gen = eva.codegen("fixed")
+    bad = tmp_path / "gen"
+    bad.mkdir()
+    for f in gen.iterdir():
+        if f.is_file():
+            (bad / f.name).write_bytes(f.read_bytes())
+    m = eva.manifest(gen)
+    ax = m.axes[0]
+    src = (bad / f"{ax.prefix}.c").read_text()
+    guard = "    if ((ctl == NULL) || (y_trim == NULL) || (u_trim == NULL)) {\n        return CRM_ERR_INVALID_ARGUMENT;\n    }\n"
+    assert src.count(guard) == 1
+    src = src.replace(guard, guard + "    (void)memcpy(ctl->y_trim, y_trim, sizeof ctl->y_trim);\n")
+    (bad / f"{ax.prefix}.c").write_text(src)
+    bounds = ax.formats
+    r = eva.run_one(bad, "fixed", ax.name, bounds, tmp_path / "eva", state="any", kind="api")
+    assert not r.proven
+    assert r.alarms + r.preconditions_open > 0

@@ -5,6 +5,7 @@ from __future__ import annotations
 import contextlib
 import fcntl
 import hashlib
+import math
 import shutil
 import subprocess
 import sys
@@ -35,6 +36,24 @@ def c_num(v: float | int, fixed: bool = False, outward: bool = False) -> str:
     if not any(c in t for c in ".en"):
         t += ".0"
     return t + "f"
+
+def declared_ranges(ax: dict, formats: dict, fixed: bool) -> dict[str, tuple[list, list]]:
+    """The declared ranges of y, z_cmd and u of one manifest axis (``ax``: its raw dict) as (lo, hi) lists, in
+    the back-end's number format: fixed point raw, rounded inward (lo up, hi down) as the generator does, so
+    that a verifier's idea of "valid" is the flight code's; float32 the declared reals."""
+    sig = ax["signals"]
+    keys = {"y": ("y", "min", "max"), "z": ("zc", "cmd_min", "cmd_max"), "u": ("u", "min", "max")}
+    out = {}
+    for name, (fmt, kmin, kmax) in keys.items():
+        sigs = sig[name]
+        if fixed:
+            fr = [e["frac_bits"] for e in formats[fmt]]
+            out[name] = ([math.ceil(s[kmin] * 2.0 ** f) for s, f in zip(sigs, fr)],
+                         [math.floor(s[kmax] * 2.0 ** f) for s, f in zip(sigs, fr)])
+        else:
+            out[name] = ([s[kmin] for s in sigs], [s[kmax] for s in sigs])
+    return out
+
 
 def need(tool: str) -> str:
     path = shutil.which(tool)

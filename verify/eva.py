@@ -50,7 +50,8 @@ from pathlib import Path
 
 from generator import contract
 
-from .common import DESIGN, NUMERICS, OUT, VerifyError, axis_names, c_num, codegen, manifest, need, rel
+from .common import (DESIGN, NUMERICS, OUT, VerifyError, axis_names, c_num, codegen, declared_ranges, manifest, need,
+                     rel)
 
 MACHDEP = "x86_32"
 # "out.u - prev within one rate step" relates two values; Eva's interval domain (and its octagons, which do
@@ -100,6 +101,15 @@ class EvaResult:
     sat_sites: list = field(default_factory=list)
 
     box_invariant: bool = False         # the manifest's x_c bounds are a box one step maps into itself
+    kind: str = "step"                  # "step" (render_driver) or "api" (render_api_driver)
+    preconditions_open: int = 0         # preconditions of called functions not proved (unknown or invalid)
+
+    @property
+    def function(self) -> str:
+        """What the run analyses, as the report names it."""
+        if self.kind == "api":
+            return f"{self.prefix}_set_trim, _get_theta_norm, _get_adapt_status, _get_counters"
+        return f"{self.prefix}_step"
 
     @property
     def gated(self) -> dict[str, str]:
@@ -107,6 +117,8 @@ class EvaResult:
         (RELATIONAL) and the saturations a clamp follows (CLAMPED). float32: what the README claims, commands
         finite and within their limits (the others are reported, with the reason they stay unproved, in
         UNPROVED_FLOAT32). Fixed point from any state: none (the gate is no alarm: no run-time error)."""
+        if self.kind == "api":
+            return {k: v for k, v in self.assertions.items() if not k.endswith(tuple(x for x, _ in API_UNGATED))}
         if self.state == "any":
             return {}
         if self.numeric == "float32":
@@ -118,6 +130,10 @@ class EvaResult:
         """Every run is gated: no alarm, no analyser error, every gated assertion valid; and, for the fixed
         point from the box, the box is the invariant one (else a one-step proof says nothing of step two)."""
         clean = self.alarms == 0 and self.kernel_errors == 0 and self.eva_errors == 0
+        if self.kind == "api":
+            # a write to the read-only state is a precondition of memcpy or an alarm: both gated
+            return clean and self.preconditions_open == 0 and bool(self.gated) and \
+                all(v == "Valid" for v in self.gated.values())
         if self.state == "any":
             return clean
         ok = clean and bool(self.gated) and all(v == "Valid" for v in self.gated.values())
@@ -244,6 +260,179 @@ def render_driver(m: contract.Manifest, axis: str, bounds: dict, state: str = "b
     return "\n".join(L)
 
 
+# The accessors and P_set_trim, analysed from any state (render_api_driver). The state is an `extern const`
+# object that -lib-entry leaves with every byte any value: read-only, so a write to it is an alarm (the
+# accessors, and P_set_trim on every error, must not write the state); P_set_trim's success case writes to a
+# copy. float32 runs twice: every float field finite (non-finite results are alarms, the norm must be finite)
+# and every field any bit pattern, NaN and infinities included (non-finite values are then not alarms; the
+# contract still excludes a NaN norm).
+API_STATES = {"fixed": ("any",), "float32": ("any", "any-bits")}
+API_EVA_FLAGS = ["-lib-entry"]
+# API assertions reported, not gated, and why Eva leaves them unknown
+API_UNGATED = (
+    ("_for_theta_within_bound", "the bit-by-bit integer square root (32 iterations) loses the bound in Eva's "
+     "intervals; the step fuzzer checks the exact ceiling of the square root on every step"),
+)
+
+
+def _f32_next(v: float, up: bool) -> str:
+    """The float32 neighbour of float32(v), above or below it, as a C literal (exact: 9 significant digits)."""
+    import numpy as np
+    f = np.float32(v)
+    n = np.nextafter(f, np.float32(np.inf) if up else np.float32(-np.inf))
+    return f"{float(n):.9g}f"
+
+
+def render_api_driver(m: contract.Manifest, axis: str, bounds: dict, state: str = "any") -> str:
+    """The driver of one axis' P_set_trim and accessors from any state (see API_STATES).
+
+    P_set_trim's inputs are split into cases whose union is every input: a NULL argument; y_trim[k] outside
+    its range for each k (the rest any); every y_trim within range and u_trim[k] outside for each k; all within
+    range. Each case asserts the code the header promises; the error cases run on the read-only state."""
+    ax = m.axis(axis).raw
+    p, P = ax["prefix"], ax["prefix"].upper()
+    d = ax["dims"]
+    fixed = m.numeric == "fixed"
+    bits = state == "any-bits"
+    rng = declared_ranges(ax, bounds, fixed)
+    real = f"{p}_real_t"
+    L = [f"/* Frama-C Eva driver of {p}_set_trim and the accessors ({m.numeric}, state {state}), rendered by",
+         f" * verify/eva.py from the codegen manifest of {m.design_file} -- do not edit. Contract: verify/eva.py. */",
+         "#include \"__fc_builtin.h\"", "#include <float.h>", "#include <math.h>", "#include <stdbool.h>",
+         "#include <stddef.h>",
+         "#include <stdint.h>", f"#include \"{p}.h\"", "",
+         f"extern const {p}_t any_state;   /* -lib-entry: every byte any value; read-only */",
+         f"static {p}_t ctl;", ""]
+    if fixed:
+        L += [f"static {real} any(void) {{ return Frama_C_interval(INT32_MIN, INT32_MAX); }}",
+              f"static {real} within({real} lo, {real} hi) {{ return Frama_C_interval(lo, hi); }}"]
+    else:
+        if bits:
+            L += ["static float any(void) { float v; Frama_C_make_unknown((char *)&v, sizeof v); return v; }"]
+        else:
+            L += ["static float any(void) { return Frama_C_float_interval(-FLT_MAX, FLT_MAX); }"]
+        L += ["static float within(float lo, float hi) { return Frama_C_float_interval(lo, hi); }"]
+
+    def _outside(side: str, lo: str, hi: str, blo: str, bhi: str, fixed: bool) -> str:
+        if side == "below":
+            return f"Frama_C_interval(INT32_MIN, {lo} - 1)" if fixed else f"Frama_C_float_interval(-FLT_MAX, {blo})"
+        if side == "above":
+            return f"Frama_C_interval({hi} + 1, INT32_MAX)" if fixed else f"Frama_C_float_interval({bhi}, FLT_MAX)"
+        return {"plus_inf": "INFINITY", "minus_inf": "-INFINITY"}[side]
+
+    def lim(name: str, k: int) -> tuple[str, str, str, str]:
+        lo, hi = rng[name][0][k], rng[name][1][k]
+        if fixed:
+            return str(lo), str(hi), str(lo), str(hi)
+        return c_num(lo), c_num(hi), _f32_next(lo, False), _f32_next(hi, True)
+
+    def fill(arr: str, name: str, n: int, how: str, bad: int = -1, side: str = "") -> list[str]:
+        out = []
+        for k in range(n):
+            lo, hi, blo, bhi = lim(name, k)
+            if k == bad:
+                out.append(f"        {arr}[{k}] = {_outside(side, lo, hi, blo, bhi, fixed)};")
+            elif how == "within":
+                out.append(f"        {arr}[{k}] = within({lo}, {hi});")
+            else:
+                out.append(f"        {arr}[{k}] = any();")
+        return out
+
+    ro = f"(({p}_t *)&any_state)"
+    L += ["", "int main(void)", "{", f"    {real} yt[{P}_NY];", f"    {real} ut[{P}_NU];", "    int32_t rc;",
+          "    unsigned i;", f"    {real} norm;", "    crm_adapt_status_t st;", "    const crm_counters_t *cnt;",
+          f"    const {p}_t *s;", "",
+          "    /* P_set_trim: a NULL argument (at least one), the rest any; on the read-only state */",
+          "    {", "        bool cn = (Frama_C_interval(0, 1) != 0);", "        bool yn = (Frama_C_interval(0, 1) != 0);",
+          "        bool un = !cn && !yn ? true : (Frama_C_interval(0, 1) != 0);",
+          *fill("yt", "y", d["NY"], "any"), *fill("ut", "u", d["NU"], "any"),
+          f"        rc = {p}_set_trim(cn ? NULL : {ro}, yn ? NULL : yt, un ? NULL : ut);",
+          "        /*@ assert set_trim_null_is_invalid_argument: rc == CRM_ERR_INVALID_ARGUMENT; */", "    }"]
+    # float32 from any bits: the infinities too. Not NaN: Eva evaluates a comparison with NaN to "true or false"
+    # (25.0), so it cannot follow the check; the step fuzzer feeds NaN trims and checks the code and the state.
+    sides = ("below", "above", "plus_inf", "minus_inf") if bits else ("below", "above")
+    for k in range(d["NY"]):
+        for side in sides:
+            L += [f"    /* P_set_trim: y_trim[{k}] {side} its range, the rest any; on the read-only state */", "    {",
+                  *fill("yt", "y", d["NY"], "any", bad=k, side=side), *fill("ut", "u", d["NU"], "any"),
+                  f"        rc = {p}_set_trim({ro}, yt, ut);",
+                  f"        /*@ assert set_trim_y{k}_{side}_is_y_trim_range: rc == CRM_ERR_Y_TRIM_RANGE; */", "    }"]
+    for k in range(d["NU"]):
+        for side in sides:
+            L += [f"    /* P_set_trim: y_trim within range, u_trim[{k}] {side} its range, the rest any; on the "
+                  "read-only state */",
+                  "    {", *fill("yt", "y", d["NY"], "within"), *fill("ut", "u", d["NU"], "any", bad=k, side=side),
+                  f"        rc = {p}_set_trim({ro}, yt, ut);",
+                  f"        /*@ assert set_trim_u{k}_{side}_is_u_trim_range: rc == CRM_ERR_U_TRIM_RANGE; */", "    }"]
+    L += ["    /* P_set_trim: everything within range; on a copy of the state (bool fields false or true) */", "    {",
+          "        ctl = any_state;", "        ctl.limited = (Frama_C_interval(0, 1) != 0);",
+          "        ctl.primed = (Frama_C_interval(0, 1) != 0);",
+          *fill("yt", "y", d["NY"], "within"), *fill("ut", "u", d["NU"], "within"),
+          f"        rc = {p}_set_trim(&ctl, yt, ut);",
+          "        /*@ assert set_trim_within_range_is_ok: rc == CRM_OK; */"]
+    for k in range(d["NY"]):
+        lo, hi, _, _ = lim("y", k)
+        L.append(f"        /*@ assert set_trim_stores_y{k}_in_range: {lo} <= ctl.y_trim[{k}] <= {hi} && "
+                 f"{lo} <= ctl.y_hold[{k}] <= {hi}; */")
+    for k in range(d["NU"]):
+        lo, hi, _, _ = lim("u", k)
+        L.append(f"        /*@ assert set_trim_stores_u{k}_in_range: {lo} <= ctl.u_trim[{k}] <= {hi}; */")
+    L.append("    }")
+    # the accessors: on the read-only state, except float32 from finite values (a copy whose floats are set)
+    L += ["    /* the accessors: a copy of the state with its bool fields false or true (a _Bool holds no other",
+          "     * value)" + ("" if fixed or bits else ", every float field any finite value") + " */",
+          "    ctl = any_state;", "    ctl.limited = (Frama_C_interval(0, 1) != 0);",
+          "    ctl.primed = (Frama_C_interval(0, 1) != 0);"]
+    if not (fixed or bits):
+        L += [
+              f"    for (i = 0u; i < {P}_NC; ++i) {{ ctl.xc[i] = any(); }}",
+              f"    for (i = 0u; i < {P}_NU; ++i) {{ ctl.u_trim[i] = any(); ctl.u_prev[i] = any(); }}",
+              f"    for (i = 0u; i < {P}_NY; ++i) {{ ctl.y_trim[i] = any(); ctl.y_hold[i] = any(); }}",
+              f"    for (i = 0u; i < {P}_NZ; ++i) {{ ctl.z_hold[i] = any(); }}",
+              f"    for (i = 0u; i < {P}_NX; ++i) {{",
+              f"        unsigned j;", f"        for (j = 0u; j < {P}_NU; ++j) {{ ctl.theta[i][j] = any(); }}", "    }"]
+    L.append("    s = &ctl;")
+    sentinel = "12345" if fixed else "12345.0f"
+    L += [f"    norm = {sentinel};", f"    rc = {p}_get_theta_norm(NULL, &norm);",
+          f"    /*@ assert theta_norm_null_state_is_invalid_argument: rc == CRM_ERR_INVALID_ARGUMENT && norm == {sentinel}; */",
+          f"    rc = {p}_get_theta_norm(s, NULL);",
+          "    /*@ assert theta_norm_null_out_is_invalid_argument: rc == CRM_ERR_INVALID_ARGUMENT; */",
+          f"    rc = {p}_get_theta_norm(s, &norm);",
+          "    /*@ assert theta_norm_ok: rc == CRM_OK; */"]
+    if fixed:
+        L.append("    /*@ assert theta_norm_nonnegative: 0 <= norm; */")
+        th = math.floor(float(bounds["theta"][0]["bound"]) * 2.0 ** bounds["theta"][0]["frac_bits"])
+        nth = d["NX"] * d["NU"]
+        bound = math.isqrt(nth * th * th - 1) + 1 if th else 0     # ceil(sqrt(NX NU) th): the ball's worst case
+        L += ["    /* a Theta within its bound (each entry within +-theta_max, raw): the norm within sqrt(NX NU)",
+              "     * theta_max, rounded up */",
+              f"    for (i = 0u; i < {P}_NX; ++i) {{",
+              "        unsigned j;",
+              f"        for (j = 0u; j < {P}_NU; ++j) {{ ctl.theta[i][j] = Frama_C_interval({-th}, {th}); }}", "    }",
+              f"    rc = {p}_get_theta_norm(&ctl, &norm);",
+              f"    /*@ assert theta_norm_within_bound_for_theta_within_bound: rc == CRM_OK && 0 <= norm <= {bound}; */"]
+    elif bits:
+        L.append("    /*@ assert theta_norm_not_nan_and_nonnegative: norm >= 0.0f; */")
+    else:
+        L.append("    /*@ assert theta_norm_finite_and_nonnegative: \\is_finite(norm) && norm >= 0.0f; */")
+    L += [f"    rc = {p}_get_adapt_status(NULL, &st);",
+          "    /*@ assert adapt_status_null_state_is_invalid_argument: rc == CRM_ERR_INVALID_ARGUMENT; */",
+          f"    rc = {p}_get_adapt_status(s, NULL);",
+          "    /*@ assert adapt_status_null_out_is_invalid_argument: rc == CRM_ERR_INVALID_ARGUMENT; */",
+          f"    rc = {p}_get_adapt_status(s, &st);",
+          "    /*@ assert adapt_status_ok: rc == CRM_OK; */",
+          "    ctl.primed = false;",
+          f"    rc = {p}_get_adapt_status(&ctl, &st);",
+          "    /*@ assert adapt_status_all_false_before_the_first_step: rc == CRM_OK && !st.adapting && !st.frozen "
+          "&& !st.deadzone && !st.projected; */",
+          f"    cnt = {p}_get_counters(NULL);",
+          "    /*@ assert counters_null_state_is_null: cnt == \\null; */",
+          f"    cnt = {p}_get_counters(s);",
+          "    /*@ assert counters_are_the_state_s: cnt == &s->counters; */",
+          "    return 0;", "}", ""]
+    return "\n".join(L)
+
+
 _STATUS = re.compile(r"^\[\s*(Valid|Unknown|Invalid|Partial|Dead|Alarm|Unreachable)[^\]]*\]\s*Assertion '([A-Za-z0-9_]+)'")
 
 
@@ -295,22 +484,32 @@ def instrument_saturations(src: str, header: str) -> tuple[str, list[SatSite]]:
     return "\n".join(lines), sites
 
 
-def run_one(gen: Path, numeric: str, axis: str, bounds: dict, out: Path, state: str = "bounds") -> EvaResult:
+def run_one(gen: Path, numeric: str, axis: str, bounds: dict, out: Path, state: str = "bounds",
+            kind: str = "step") -> EvaResult:
+    """Eva on one axis: its step (``kind`` "step", state "bounds" or "any") or its P_set_trim and accessors
+    (``kind`` "api", a state of API_STATES)."""
     m = manifest(gen)
     prefix = m.axis(axis).prefix
     out.mkdir(parents=True, exist_ok=True)
-    drv = out / f"{prefix}_driver.c"
-    drv.write_text(render_driver(m, axis, bounds, state))
-    log = out / f"{prefix}_eva.log"
-    csvf = out / f"{prefix}_report.csv"
+    tag = "" if kind == "step" else "_api"
+    drv = out / f"{prefix}{tag}_driver.c"
+    drv.write_text(render_driver(m, axis, bounds, state) if kind == "step" else
+                   render_api_driver(m, axis, bounds, state))
+    log = out / f"{prefix}{tag}_eva.log"
+    csvf = out / f"{prefix}{tag}_report.csv"
     src = gen / f"{prefix}.c"
     sites: list[SatSite] = []
-    if numeric == "fixed" and state == "bounds":
+    flags = list(EVA_FLAGS)
+    if kind == "api":
+        flags += API_EVA_FLAGS
+        if state == "any-bits":
+            flags[flags.index("-warn-special-float") + 1] = "none"
+    if kind == "step" and numeric == "fixed" and state == "bounds":
         text, sites = instrument_saturations(src.read_text(), f"{prefix}.h")
         src = out / f"{prefix}_satcheck.c"
         src.write_text(text)
     cmd = [need("frama-c"), "-machdep", MACHDEP, "-cpp-extra-args=-I" + str(gen), str(drv),
-           str(src), str(gen / "crm_runtime.c"), *EVA_FLAGS, "-then", "-report",
+           str(src), str(gen / "crm_runtime.c"), *flags, "-then", "-report",
            "-report-csv", str(csvf)]
     t0 = time.perf_counter()
     proc = subprocess.run(cmd, capture_output=True, text=True)
@@ -322,6 +521,7 @@ def run_one(gen: Path, numeric: str, axis: str, bounds: dict, out: Path, state: 
     alarms = int(re.search(r"(\d+) alarms? generated by the analysis", text).group(1))
     kern = re.search(r"by the Frama-C kernel:\s+(\d+) errors", text)
     eva = re.search(r"by the Eva analyzer:\s+(\d+) errors", text)
+    pre = re.search(r"Preconditions\s+\d+ valid\s+(\d+) unknown\s+(\d+) invalid", text)
     # each alarm is "file:line: Warning: <kind>. assert ..." possibly on the following line
     lines = text.splitlines()
     alarm_lines = []
@@ -364,12 +564,15 @@ def run_one(gen: Path, numeric: str, axis: str, bounds: dict, out: Path, state: 
     return EvaResult(numeric=numeric, prefix=prefix, state=state, alarms=alarms, alarm_lines=alarm_lines, assertions=assertions,
                      kernel_errors=int(kern.group(1)) if kern else -1, eva_errors=int(eva.group(1)) if eva else -1,
                      seconds=secs, log=log, final=final, sat_sites=sites,
-                     box_invariant=bool(m.axis(axis).raw.get("xc_box_invariant", False)) if numeric == "fixed" else False)
+                     box_invariant=bool(m.axis(axis).raw.get("xc_box_invariant", False)) if numeric == "fixed" else False,
+                     kind=kind, preconditions_open=int(pre.group(1)) + int(pre.group(2)) if pre else 0)
 
 
-def run(numerics=NUMERICS, design: Path = DESIGN, out: Path = OUT, any_state: bool = True) -> list[EvaResult]:
+def run(numerics=NUMERICS, design: Path = DESIGN, out: Path = OUT, any_state: bool = True,
+        api: bool = True) -> list[EvaResult]:
     """Eva on every axis of each back-end; with ``any_state`` also the fixed-point steps from any x_c
-    (state ``any``, gated on no alarm; two more Frama-C runs)."""
+    (state ``any``, gated on no alarm; two more Frama-C runs); with ``api`` P_set_trim and the accessors
+    from any state (API_STATES: one run per axis and state, a few seconds each)."""
     fixed_gen = codegen("fixed", design, out)
     bounds_by_axis = {a.name: a.formats for a in manifest(fixed_gen).axes}
     results = []
@@ -381,19 +584,33 @@ def run(numerics=NUMERICS, design: Path = DESIGN, out: Path = OUT, any_state: bo
             for axis in axis_names(gen):
                 results.append(run_one(gen, numeric, axis, bounds_by_axis[axis], out / "eva" / "fixed-anystate",
                                        state="any"))
+        if api:
+            for state in API_STATES[numeric]:
+                for axis in axis_names(gen):
+                    results.append(run_one(gen, numeric, axis, bounds_by_axis[axis],
+                                           out / "eva" / f"{numeric}-api-{state}", state=state, kind="api"))
     return results
 
 
 def report(results: list[EvaResult], path: Path) -> str:
-    L = ["# Frama-C Eva on the generated step functions", "",
+    L = ["# Frama-C Eva on the generated flight code", "",
          f"Design {rel(DESIGN)}, machine model {MACHDEP}, `frama-c {' '.join(EVA_FLAGS)}`; drivers and logs in "
          f"{rel(path.parent)}/eva/. Contract of each driver: verify/eva.py.", "",
          "State `bounds`: x_c within the range analysis' box, which one step maps into itself (fixed point: no "
          "alarm, the step leaves x_c, Theta, u_prev and the held inputs in their boxes, and no saturation of "
          "the step alters the algorithm; float32: no alarm with finite inputs, commands finite and within "
          "their limits). State `any`: x_c anywhere in int32 (gated: no alarm, i.e. no run-time error from any "
-         "state). Every row is gated.", "",
-         "| back-end | step | state | alarms | assertions valid | time, s | verdict |",
+         "state).", "",
+         "P_set_trim and the accessors (`-lib-entry`): the state is a read-only object whose every byte is any "
+         "value (a write to it is an alarm), copied with its bool fields false or true where a function must "
+         "write or read a bool; state `any`: fixed point every int32, float32 every finite float; "
+         "`any-bits`: float32 any bit pattern, NaN and infinities included (`-warn-special-float none`). "
+         "Gated: no alarm, every precondition of a called function proved (memcpy into the read-only state "
+         "would fail one), set_trim's code in every case of its inputs (a NULL argument; each y_trim[k] and "
+         "u_trim[k] below or above its range; all within), the state untouched on every error (the "
+         "read-only object), the norm >= 0 (float32 from finite values: finite), NULL arguments refused.", "",
+         "Every row is gated.", "",
+         "| back-end | function(s) | state | alarms | assertions valid | time, s | verdict |",
          "|---|---|---|---|---|---|---|"]
     for r in results:
         ok = sum(1 for v in r.assertions.values() if v == "Valid")
@@ -401,19 +618,23 @@ def report(results: list[EvaResult], path: Path) -> str:
         verdict = "proved" if r.proven else "NOT PROVED"
         if r.numeric == "fixed" and r.state == "bounds" and not r.box_invariant:
             verdict += " (the manifest's x_c box is not invariant: no step-to-step proof)"
-        L.append(f"| {r.numeric} | {r.prefix}_step | {r.state} | {r.alarms} | {okg}/{len(r.gated)} gated, {ok}/"
+        L.append(f"| {r.numeric} | {r.function} | {r.state} | {r.alarms} | {okg}/{len(r.gated)} gated, {ok}/"
                  f"{len(r.assertions)} all | {r.seconds:.1f} | {verdict} |")
     L += ["", f"Assertions ending in `{RELATIONAL}` (|u - u_prev| <= one rate step) are relational: Eva's "
           "domains do not carry the relation through the limiter, so they are reported and not gated; the "
           "step fuzzers check them on every execution."]
     for r in results:
-        L += ["", f"## {r.numeric} {r.prefix}_step, state {r.state}", ""]
+        L += ["", f"## {r.numeric} {r.function}, state {r.state}", ""]
         for a in r.alarm_lines:
             L.append(f"- alarm: `{a}`")
+        if r.preconditions_open:
+            L.append(f"- preconditions not proved: {r.preconditions_open} (log {rel(r.log)})")
         clamps = {site.name: site for site in r.sat_sites}
         for name in sorted(r.assertions):
             if name in r.gated:
                 gate = ""
+            elif r.kind == "api":
+                gate = " (not gated: " + next(why for suf, why in API_UNGATED if name.endswith(suf)) + ")"
             elif name.endswith(CLAMPED):
                 site = clamps[name[: -len(CLAMPED)]]
                 gate = f" (line {site.line}, {site.call}: not gated, {site.clamped_by})"
@@ -444,7 +665,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"report: {rel(path)}")
     bad = [r for r in results if not r.proven]
     if bad:
-        print("verify.eva: FAILED: not proved: " + ", ".join(f"{r.numeric} {r.prefix} ({r.state})" for r in bad),
+        print("verify.eva: FAILED: not proved: " + ", ".join(f"{r.numeric} {r.function} ({r.state})" for r in bad),
               file=sys.stderr)
         return 1
     return 0

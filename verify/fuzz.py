@@ -29,8 +29,8 @@ from pathlib import Path
 
 from generator import contract
 
-from .common import (DESIGN, NUMERICS, OUT, ROOT, VerifyError, axis_names, c_num, codegen, locked, manifest, need,
-                     rel)
+from .common import (DESIGN, NUMERICS, OUT, ROOT, VerifyError, axis_names, c_num, codegen, declared_ranges, locked,
+                     manifest, need, rel)
 
 SRC = ROOT / "verify" / "fuzz"
 CORPUS = SRC / "corpus"
@@ -89,23 +89,14 @@ def render_step_limits(m: contract.Manifest, axis: str, formats: dict) -> str:
     fixed = m.numeric == "fixed"
     rate = m.rate_hz
     theta_max = float(formats["theta"][0]["bound"])
+    r = declared_ranges(ax, formats, fixed)
+    (y_lo, y_hi), (z_lo, z_hi), (u_lo, u_hi) = r["y"], r["z"], r["u"]
     if fixed:
-        fy = [e["frac_bits"] for e in formats["y"]]
-        fz = [e["frac_bits"] for e in formats["zc"]]
         fu = [e["frac_bits"] for e in formats["u"]]
         ft = formats["theta"][0]["frac_bits"]
-        y_lo = [math.ceil(s["min"] * 2.0 ** f) for s, f in zip(sig["y"], fy)]
-        y_hi = [math.floor(s["max"] * 2.0 ** f) for s, f in zip(sig["y"], fy)]
-        z_lo = [math.ceil(s["cmd_min"] * 2.0 ** f) for s, f in zip(sig["z"], fz)]
-        z_hi = [math.floor(s["cmd_max"] * 2.0 ** f) for s, f in zip(sig["z"], fz)]
-        u_lo = [math.ceil(s["min"] * 2.0 ** f) for s, f in zip(sig["u"], fu)]
-        u_hi = [math.floor(s["max"] * 2.0 ** f) for s, f in zip(sig["u"], fu)]
         du = [max(1, math.floor(s["rate_max"] / rate * 2.0 ** f)) for s, f in zip(sig["u"], fu)]
         th = math.floor(theta_max * 2.0 ** ft)
     else:
-        y_lo, y_hi = [s["min"] for s in sig["y"]], [s["max"] for s in sig["y"]]
-        z_lo, z_hi = [s["cmd_min"] for s in sig["z"]], [s["cmd_max"] for s in sig["z"]]
-        u_lo, u_hi = [s["min"] for s in sig["u"]], [s["max"] for s in sig["u"]]
         du = [s["rate_max"] / rate for s in sig["u"]]
         th = theta_max
     t = f"{p}_real_t"

@@ -134,8 +134,9 @@ void ghv_lon_reset_adaptation(ghv_lon_t *ctl);
 
 /* ||Theta||_F into *norm, float32 without libm (crm_norm_f: the sum of squares times its reciprocal square
  * root; within 7.2e-07 relative of the exact norm, or 1e-21 absolute for a Theta so small that
- * its squares underflow). Returns CRM_OK or CRM_ERR_INVALID_ARGUMENT
- * (a NULL argument; *norm unchanged). Cost: 3 multiply-adds and crm_rsqrt_f (no division). */
+ * its squares underflow); finite for every finite Theta (FLT_MAX beyond the float range) and +Inf, never
+ * NaN, for a NaN or infinite entry (only by writing the private state). Returns CRM_OK or CRM_ERR_INVALID_ARGUMENT
+ * (a NULL argument; *norm unchanged). Cost: 2 x 3 multiply-adds and crm_rsqrt_f (no division). */
 int32_t ghv_lon_get_theta_norm(const ghv_lon_t *ctl, float *norm);
 
 /* The adaptation on the last step (crm_adapt_status_t: adapting / frozen / dead-zone / projected, and the

@@ -181,8 +181,9 @@ void ghv_lat_reset_adaptation(ghv_lat_t *ctl);
 
 /* ||Theta||_F into *norm_raw, in Theta's format (Q10.21: the norm is *norm_raw * 2^-21),
  * rounded up (crm_isqrt_ceil64 of the exact integer sum of squares: within one LSB of the exact norm of the
- * raw entries), integers only. Returns CRM_OK or CRM_ERR_INVALID_ARGUMENT (a NULL argument; *norm_raw
- * unchanged). Cost: 10 64-bit multiply-adds and one crm_isqrt_ceil64 (about 200 instructions). */
+ * raw entries), integers only; a Theta written beyond its bound (only by writing the private state) gives
+ * at most INT32_MAX, never a negative value. Returns CRM_OK or CRM_ERR_INVALID_ARGUMENT (a NULL argument;
+ * *norm_raw unchanged). Cost: 10 64-bit multiply-adds and one crm_isqrt_ceil64 (about 200 instructions). */
 int32_t ghv_lat_get_theta_norm(const ghv_lat_t *ctl, int32_t *norm_raw);
 
 /* The adaptation on the last step (crm_adapt_status_t: adapting / frozen / dead-zone / projected, and the

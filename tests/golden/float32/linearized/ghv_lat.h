@@ -139,8 +139,9 @@ void ghv_lat_reset_adaptation(ghv_lat_t *ctl);
 
 /* ||Theta||_F into *norm, float32 without libm (crm_norm_f: the sum of squares times its reciprocal square
  * root; within 1.5e-06 relative of the exact norm, or 1e-21 absolute for a Theta so small that
- * its squares underflow). Returns CRM_OK or CRM_ERR_INVALID_ARGUMENT
- * (a NULL argument; *norm unchanged). Cost: 10 multiply-adds and crm_rsqrt_f (no division). */
+ * its squares underflow); finite for every finite Theta (FLT_MAX beyond the float range) and +Inf, never
+ * NaN, for a NaN or infinite entry (only by writing the private state). Returns CRM_OK or CRM_ERR_INVALID_ARGUMENT
+ * (a NULL argument; *norm unchanged). Cost: 2 x 10 multiply-adds and crm_rsqrt_f (no division). */
 int32_t ghv_lat_get_theta_norm(const ghv_lat_t *ctl, float *norm);
 
 /* The adaptation on the last step (crm_adapt_status_t: adapting / frozen / dead-zone / projected, and the
