@@ -108,24 +108,3 @@ def test_set_trim_and_accessors_are_proved_from_any_state_with_the_state_untouch
                 assert norm, r.gated
                 assert r.proven
 
-
-def test_api_driver_catches_a_set_trim_that_writes_the_state_before_refusing(tmp_path):
-    """The read-only state is what proves "unchanged on error": a set_trim that stores y_trim before its range
-    check must fail the gate (an invalid memcpy precondition or alarm), not pass it."""
-    gen = eva.codegen("fixed")
-    bad = tmp_path / "gen"
-    bad.mkdir()
-    for f in gen.iterdir():
-        if f.is_file():
-            (bad / f.name).write_bytes(f.read_bytes())
-    m = eva.manifest(gen)
-    ax = m.axes[0]
-    src = (bad / f"{ax.prefix}.c").read_text()
-    guard = "    if ((ctl == NULL) || (y_trim == NULL) || (u_trim == NULL)) {\n        return CRM_ERR_INVALID_ARGUMENT;\n    }\n"
-    assert src.count(guard) == 1
-    src = src.replace(guard, guard + "    (void)memcpy(ctl->y_trim, y_trim, sizeof ctl->y_trim);\n")
-    (bad / f"{ax.prefix}.c").write_text(src)
-    bounds = ax.formats
-    r = eva.run_one(bad, "fixed", ax.name, bounds, tmp_path / "eva", state="any", kind="api")
-    assert not r.proven
-    assert r.alarms + r.preconditions_open > 0

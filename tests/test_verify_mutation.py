@@ -61,3 +61,13 @@ def test_seeded_defect_is_caught_by_the_back_to_back_check(base, name, numeric, 
     gen = mutation.apply(m, base.gen[numeric], tmp_path / "gen", base.prefix)
     ok, detail = mutation.check_back_to_back(base, numeric, gen)
     assert not ok, f"{name} ({numeric}) not caught: {detail}"
+
+
+def test_a_set_trim_that_changes_the_state_before_refusing_is_caught_by_eva_from_any_state(base, tmp_path):
+    """The read-only state of the API analysis (verify/eva.py) is what proves "unchanged on error": the mutant
+    that stores y_trim before its range checks must fail Eva's gate."""
+    m = next(x for x in mutation.MUTANTS if x.name == "set_trim_writes_before_refusing")
+    gen = mutation.apply(m, base.gen[m.numeric], tmp_path / "gen", base.prefix)
+    ok, detail = mutation.check_eva(base, m.numeric, gen, tmp_path / "eva")
+    assert not ok, detail
+    assert "_set_trim" in detail and "open precondition" in detail, detail

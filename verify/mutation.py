@@ -137,6 +137,19 @@ MUTANTS: tuple[Mutant, ...] = (
            (Sub("{p}.c", r"^(        v\[i\] = )ctl->limited \? 0\.0f : \((zc\[i\] - z\[i\])\);$", r"\1\2;"),)),
     Mutant("shift_off_by_one", "fixed", "the rounding shift of the CRM row x_m[1] one bit short",
            (Sub("{p}.c", r"^(    xn\[1\] = crm_rshift_rnd64\(.*, )(\d+)(u\);)$", _plus(-1)),)),
+    # defects in the accessors and set_trim
+    Mutant("set_trim_writes_before_refusing", "fixed",
+           "set_trim stores y_trim before its range checks (a refused trim changes the state)",
+           (Sub("{p}.c", r"^(    if \(\(ctl == NULL\) \|\| \(y_trim == NULL\) \|\| \(u_trim == NULL\)\) \{\n"
+                r"        return CRM_ERR_INVALID_ARGUMENT;\n    \}\n)",
+                r"\1    (void)memcpy(ctl->y_trim, y_trim, sizeof ctl->y_trim);\n"),)),
+    Mutant("norm_q_returns_the_square", "fixed", "crm_norm_q returns the squared norm (saturated to uint32)",
+           (Sub("crm_runtime.c", r"^    return crm_isqrt_ceil64\(sumsq\);$",
+                "    return (sumsq > UINT32_MAX) ? UINT32_MAX : (uint32_t)sumsq;"),)),
+    # One or two Newton steps fewer are no defect (the error is below float rounding after 4 of the 6: 0.24 ->
+    # 0.086 -> 0.011 -> 1.9e-4 -> 5e-8); three fewer leave 1.9e-4 relative.
+    Mutant("rsqrt_three_newton_steps", "float32", "crm_rsqrt_f takes 3 Newton steps instead of 6",
+           (Sub("crm_runtime.c", r"^(    for \(k = 0u; k < )6(u; \+\+k\) \{\n        r = r \* \(1\.5f)", r"\g<1>3\2"),)),
 )
 
 
@@ -249,11 +262,18 @@ def check_frequency(base: Baseline, numeric: str, gen: Path) -> tuple[bool, str]
 def check_eva(base: Baseline, numeric: str, gen: Path, out: Path) -> tuple[bool, str]:
     from . import eva
 
-    r = eva.run_one(gen, numeric, AXIS, base.fixed_formats, out)
+    # the step from the invariant box, then P_set_trim and the accessors from any state (eva.API_STATES)
+    runs = [eva.run_one(gen, numeric, AXIS, base.fixed_formats, out)]
+    runs += [eva.run_one(gen, numeric, AXIS, base.fixed_formats, out / f"api-{state}", state=state, kind="api")
+             for state in eva.API_STATES[numeric]]
+    bad = [r for r in runs if not r.proven]
+    if not bad:
+        return True, f"{sum(r.alarms for r in runs)} alarms, {sum(len(r.gated) for r in runs)} gated assertions " \
+                     f"valid ({len(runs)} runs)"
+    r = bad[0]
     unproved = sorted(k for k, v in r.gated.items() if v != "Valid")
-    if r.proven:
-        return True, f"{r.alarms} alarms, {len(r.gated)} gated assertions valid"
-    return False, f"{r.alarms} alarm(s), unproved: {', '.join(unproved[:4]) or '-'}"
+    return False, f"{r.function} ({r.state}): {r.alarms} alarm(s), {r.preconditions_open} open precondition(s), " \
+                  f"unproved: {', '.join(unproved[:4]) or '-'}"
 
 
 def check_fuzz(base: Baseline, numeric: str, gen: Path, out: Path) -> tuple[bool, str]:

@@ -12,7 +12,11 @@
  *   - the accessors agree with the state: <prefix>_get_theta_norm with the norm computed here (fixed: the
  *     exact ceiling of the integer square root; float32: within 2e-6 relative, the rounding of a sum of squares, or 1e-21 where
  *     the squares underflow), <prefix>_get_adapt_status
- *     with the status word, and <prefix>_set_trim returns the error code of the range a trim breaks.
+ *     with the status word (exactly one mode, projected only when adapting), <prefix>_get_counters with the
+ *     state's counters and the step count; every accessor refuses a NULL argument;
+ *   - <prefix>_set_trim (at the start and, by a flag bit, before any step) with arbitrary bytes and, by flag
+ *     bits, NULL arguments returns the code of the first rule the call breaks and leaves the state bit for bit
+ *     unchanged on error (memcmp against a copy).
  * White-box: Theta is read from the private state, to check it bit for bit and entry by entry.
  */
 #include <float.h>
@@ -52,43 +56,60 @@ static int in_range(real_t v, real_t lo, real_t hi)
 
 static FZ(_t) ctl;
 
+/* P_set_trim with a trim read from the input (arbitrary bytes, or with a flag bit mapped into the declared
+ * ranges) and, by flag bits, NULL arguments: the code is the one the header names for the first range the
+ * trim breaks, an error leaves the state bit for bit unchanged, a success stores the trim (and, before the
+ * first step, starts the rate limiter there: prev follows). */
+static void set_trim_checked(fz_reader_t *r, real_t prev[FZ_NU], unsigned steps)
+{
+    static FZ(_t) before;
+    real_t ytrim[FZ_NY];
+    real_t utrim[FZ_NU];
+    unsigned i;
+    uint8_t tf = fz_u8(r);
+    int y_ok = 1;
+    int u_ok = 1;
+    for (i = 0u; i < FZ_NY; ++i) {
+        ytrim[i] = value_in(r, (tf & 1u) != 0u, fz_y_lo[i], fz_y_hi[i]);
+        y_ok = y_ok && in_range(ytrim[i], fz_y_lo[i], fz_y_hi[i]);
+    }
+    for (i = 0u; i < FZ_NU; ++i) {
+        utrim[i] = value_in(r, (tf & 2u) != 0u, fz_u_lo[i], fz_u_hi[i]);
+        u_ok = u_ok && in_range(utrim[i], fz_u_lo[i], fz_u_hi[i]);
+    }
+    int nulls = (tf & 0x70u) != 0u;
+    int32_t want = nulls ? CRM_ERR_INVALID_ARGUMENT :
+                   (!y_ok ? CRM_ERR_Y_TRIM_RANGE : (!u_ok ? CRM_ERR_U_TRIM_RANGE : CRM_OK));
+    memcpy(&before, &ctl, sizeof before);
+    int32_t rc = FZ(_set_trim)(((tf & 0x10u) != 0u) ? NULL : &ctl, ((tf & 0x20u) != 0u) ? NULL : ytrim,
+                               ((tf & 0x40u) != 0u) ? NULL : utrim);
+    FZ_CHECK(rc == want, "set_trim returned %ld, expected %ld", (long)rc, (long)want);
+    if (rc != CRM_OK) {
+        FZ_CHECK(memcmp(&before, &ctl, sizeof ctl) == 0, "set_trim changed the state on error %ld", (long)rc);
+        return;
+    }
+    FZ_CHECK(memcmp(ctl.y_trim, ytrim, sizeof ytrim) == 0 && memcmp(ctl.u_trim, utrim, sizeof utrim) == 0 &&
+             memcmp(ctl.y_hold, ytrim, sizeof ytrim) == 0, "set_trim did not store the trim");
+    if (steps == 0u) {
+        for (i = 0u; i < FZ_NU; ++i) {
+            prev[i] = utrim[i];   /* the rate limiter starts from the trim */
+        }
+    }
+}
+
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
 {
     fz_reader_t r = { data, size, 0u };
     FZ(_in_t) in;
     FZ(_out_t) out;
-    real_t prev[FZ_NU];
-    real_t ytrim[FZ_NY];
-    real_t utrim[FZ_NU];
+    real_t prev[FZ_NU] = { 0 };
     real_t theta_before[FZ_NX][FZ_NU];
     unsigned i;
     unsigned j;
     unsigned steps = 0u;
 
     FZ(_init)(&ctl);
-    {
-        uint8_t tf = fz_u8(&r);
-        for (i = 0u; i < FZ_NY; ++i) {
-            ytrim[i] = value_in(&r, (tf & 1u) != 0u, fz_y_lo[i], fz_y_hi[i]);
-        }
-        for (i = 0u; i < FZ_NU; ++i) {
-            utrim[i] = value_in(&r, (tf & 2u) != 0u, fz_u_lo[i], fz_u_hi[i]);
-        }
-        int y_ok = 1;
-        int u_ok = 1;
-        for (i = 0u; i < FZ_NY; ++i) {
-            y_ok = y_ok && in_range(ytrim[i], fz_y_lo[i], fz_y_hi[i]);
-        }
-        for (i = 0u; i < FZ_NU; ++i) {
-            u_ok = u_ok && in_range(utrim[i], fz_u_lo[i], fz_u_hi[i]);
-        }
-        int32_t want = !y_ok ? CRM_ERR_Y_TRIM_RANGE : (!u_ok ? CRM_ERR_U_TRIM_RANGE : CRM_OK);
-        int32_t rc = FZ(_set_trim)(&ctl, ytrim, utrim);
-        FZ_CHECK(rc == want, "set_trim returned %ld, expected %ld", (long)rc, (long)want);
-        for (i = 0u; i < FZ_NU; ++i) {
-            prev[i] = (rc == CRM_OK) ? utrim[i] : (real_t)0;   /* the rate limiter starts from the trim */
-        }
-    }
+    set_trim_checked(&r, prev, 0u);
     while (fz_more(&r) && steps < 20000u) {
         uint8_t flags = fz_u8(&r);
         unsigned reps = 1u + (unsigned)fz_u8(&r);
@@ -102,6 +123,9 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
             valid = valid && in_range(in.z_cmd[i], fz_z_lo[i], fz_z_hi[i]);
         }
         in.adapt = (flags & 4u) != 0u;
+        if ((flags & 8u) != 0u) {
+            set_trim_checked(&r, prev, steps);   /* a new trim in flight */
+        }
         for (unsigned k = 0u; k < reps && steps < 20000u; ++k, ++steps) {
             memcpy(theta_before, ctl.theta, sizeof theta_before);
             FZ(_step)(&ctl, &in, &out);
@@ -130,7 +154,16 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
             }
             {
                 crm_adapt_status_t a;
+                const crm_counters_t *c = FZ(_get_counters)(&ctl);
+                FZ_CHECK(FZ(_get_adapt_status)(NULL, &a) == CRM_ERR_INVALID_ARGUMENT &&
+                         FZ(_get_adapt_status)(&ctl, NULL) == CRM_ERR_INVALID_ARGUMENT, "get_adapt_status took a NULL");
                 FZ_CHECK(FZ(_get_adapt_status)(&ctl, &a) == CRM_OK, "get_adapt_status failed");
+                FZ_CHECK(c == &ctl.counters && FZ(_get_counters)(NULL) == NULL, "get_counters: wrong pointer");
+                FZ_CHECK(c->steps == steps + 1u && a.projections == c->projections,
+                         "counters: %lu steps counted after %u, projections %lu vs %lu", (unsigned long)c->steps,
+                         steps + 1u, (unsigned long)a.projections, (unsigned long)c->projections);
+                FZ_CHECK(a.adapting + a.frozen + a.deadzone == 1 && (!a.projected || a.adapting),
+                         "adapt status: not exactly one mode after a step");
                 FZ_CHECK(a.frozen == (!in.adapt || !valid), "adapt status frozen = %d", (int)a.frozen);
                 FZ_CHECK(a.deadzone == ((out.status & CRM_STATUS_DEADZONE) != 0u) &&
                          a.projected == ((out.status & CRM_STATUS_PROJECTED) != 0u) &&
@@ -157,7 +190,9 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
 #endif
                 }
             }
-            real_t norm;
+            real_t norm = (real_t)7;
+            FZ_CHECK(FZ(_get_theta_norm)(NULL, &norm) == CRM_ERR_INVALID_ARGUMENT && norm == (real_t)7 &&
+                     FZ(_get_theta_norm)(&ctl, NULL) == CRM_ERR_INVALID_ARGUMENT, "get_theta_norm took a NULL");
             FZ_CHECK(FZ(_get_theta_norm)(&ctl, &norm) == CRM_OK, "get_theta_norm failed");
 #if FZ_FIXED
             FZ_CHECK(ss <= (long long)fz_theta_max * fz_theta_max, "||Theta||_F^2 = %lld beyond the ball", ss);
