@@ -43,36 +43,21 @@ float crm_rsqrt_f(float x)
     return crm_rsqrt_above_1_f(v) * scale;
 }
 
-/* sqrt(x) for a finite x >= 0, without libm: x = v 4^e with v in (1, 4] (exact), sqrt(x) = v / sqrt(v) 2^e.
- * Every factor is bounded whatever x is (v r <= 4, 2^e <= 2^64), so the result is finite for an analysis that
- * does not relate them either; the two clamps below never change a value, they state those bounds. */
+/* sqrt(x) = x / sqrt(x) for a finite x >= 0. The factor 1 / sqrt(x) lies in [0, 1] for x >= 1 and in
+ * [0, 2^75] below (the smallest subnormal is 2^-149); it is clamped there, which changes no value, so that
+ * the product is bounded on each path also for an analysis that does not relate the factor to x. */
 static float crm_sqrt_nonneg_f(float x)
 {
-    float v = x;
-    float scale = 1.0f;
-    float r;
-    unsigned k;
+    float k;
     if (!(x > 0.0f)) {
         return 0.0f;
     }
-    for (k = 0u; k < 64u; ++k) {          /* bounded: a finite float is below 4^64 */
-        if (v <= 4.0f) {
-            break;
-        }
-        v *= 0.25f;
-        scale *= 2.0f;
+    k = crm_rsqrt_f(x);
+    k = (k < 0.0f) ? 0.0f : k;
+    if (x >= 1.0f) {
+        return x * ((k > 1.0f) ? 1.0f : k);
     }
-    for (k = 0u; k < 75u; ++k) {          /* bounded: the smallest subnormal float is 4^-74.5 */
-        if (v > 1.0f) {
-            break;
-        }
-        v *= 4.0f;
-        scale *= 0.5f;
-    }
-    v = (v > 4.0f) ? 4.0f : v;
-    r = crm_rsqrt_above_1_f(v);           /* within 2 ulp of 1 / sqrt(v), in [0.5, 1) */
-    r = (r > 1.0f) ? 1.0f : ((r < 0.0f) ? 0.0f : r);
-    return (v * r) * scale;
+    return x * ((k > 3.77789319e22f) ? 3.77789319e22f : k);   /* 2^75 */
 }
 
 float crm_norm_f(const float t[], unsigned count)
