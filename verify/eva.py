@@ -1,4 +1,4 @@
-"""Frama-C Eva on the generated step functions (the overflow proof).
+"""Frama-C Eva on the generated step functions (the overflow proof), P_set_trim and the accessors.
 
 For every axis of the SIL's design and each back-end, a driver is rendered from the codegen manifest
 (``build/verify/eva/<numeric>/<prefix>_driver.c``): the controller state is set to every value it can hold
@@ -31,6 +31,18 @@ from any state, whatever the state's history.
 float32 (gated: no alarm, commands finite and within limits): the same state box, finite inputs over the
 whole float range (Eva alarms on any non-finite intermediate, ``-warn-special-float non-finite``), the same
 assertions; those that stay unknown are listed in UNPROVED_FLOAT32 with the reason.
+
+P_set_trim and the accessors (gated; render_api_driver, one run per axis and state of API_STATES, about a
+second each): the state is an ``extern const`` object that ``-lib-entry`` leaves with every byte any value.
+It is read-only, so a write to it is an alarm (an invalid memcpy precondition counts: every precondition of a
+called function must be proved): set_trim's error paths run on it, which proves that a refused call leaves
+the state unchanged (Eva's relational domains cannot prove "equal to a copy" of a state this wide). Its
+inputs are split into cases whose union is every input (a NULL argument; each y_trim[k] and u_trim[k] below
+or above its range, float32 from any bits also +-Inf; all within range) and each case asserts the code the
+header names. The accessors read a copy with its bool fields false or true; they must refuse NULL arguments,
+give a norm >= 0 (fixed: saturated at INT32_MAX beyond the bound; float32 from finite values: finite; from any
+bits: never NaN), and get_counters the state's own counters. NaN trims are left to the step fuzzer: Eva 25
+evaluates a comparison with NaN to "true or false".
 
 Machine model: x86_32 (ILP32, the data model of a Cortex-M with the arm-none-eabi ABI: int and long 32 bits,
 long long 64). Exit status: 0 if every run passes its gate; 1 otherwise; 2 if Eva could not run.
