@@ -564,7 +564,7 @@ def run_one(gen: Path, numeric: str, axis: str, bounds: dict, out: Path, state: 
         assertions[f"{site.name}{NO_SAT}" if not site.clamped_by else f"{site.name}{CLAMPED}"] = sat_status[site.name]
     final = []
     grab = False
-    for ln in lines:
+    for ln in lines if kind == "step" else []:      # the state after the step; an API run has no step
         if ln.startswith("[eva:final-states] Values at end of function main"):
             grab = True
             continue
