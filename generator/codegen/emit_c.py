@@ -125,11 +125,35 @@ def _limits(entries: list[dict], lit) -> list[dict]:
     return [{k: (v if k == "i" else lit(v)) for k, v in e.items()} for e in entries]
 
 
+def c_list(values) -> str:
+    """The elements of a C initialiser list: ``a, b, c``."""
+    return ", ".join(values)
+
+
+def deadzone_sum(nu: int, wide: bool) -> str:
+    """||s||^2 as one C expression, term by term (the fixed back-end's products in int64)."""
+    cast = "(int64_t)" if wide else ""
+    return " + ".join(f"{cast}s[{j}] * s[{j}]" for j in range(nu))
+
+
+def q_theta_term(i: int, j: int, shift: int) -> str:
+    """Theta[i][j] x_m[i] of the fixed control law in int64, aligned to the row's accumulator by an arithmetic
+    right shift (MISRA 10.1 deviation, see crm_runtime.h) when the row's format is coarser."""
+    prod = f"(int64_t)ctl->theta[{i}][{j}] * xn[{i}]"
+    return f"({prod}) >> {shift}" if shift > 0 else prod
+
+
+def q_out_of_range(name: str, checks: list[dict]) -> str:
+    """The fixed set_trim's test that some name[i] is outside [lo, hi]: one disjunction, a line per entry (the
+    continuation lines start in column 1, as the generated files have always had them)."""
+    return " ||\n".join(f"({name}[{c['i']}] < {c['lo']}) || ({name}[{c['i']}] > {c['hi']})" for c in checks)
+
+
 def _settings(s: dict) -> dict:
     gamma = ("diag(" + ", ".join(f"{g:g}" for g in s["gamma_diag"]) + ")" if s["gamma_diag"] is not None
              else "a full matrix (design object)")
     return {"theta_max": f"{s['theta_max']:g}", "deadzone": f"{s['deadzone']:g}", "gamma": gamma,
-            "xe_max": [f"{v:.6g}" for v in s["xe_max"]], "lambda_sign": ", ".join(f"{v:+g}" for v in s["lambda_sign"])}
+            "xe_max": ", ".join(f"{v:.6g}" for v in s["xe_max"]), "lambda_sign": ", ".join(f"{v:+g}" for v in s["lambda_sign"])}
 
 
 def context(ir: dict) -> dict:
@@ -149,9 +173,19 @@ def context(ir: dict) -> dict:
         ctx["theta_shifts"] = ", ".join(f"{v}u" for v in ir["theta_shifts"])
         ctx["theta_q"] = q_format(ir["theta_frac"])
         ctx["u_rows"] = [{"j": u["j"], "acc": q_sum(u["row"].terms), "shift": u["shift"],
-                          "theta_terms": u["theta_terms"]} for u in ir["u_rows"]]
+                          "theta_terms": [q_theta_term(t["i"], u["j"], t["shift"]) for t in u["theta_terms"]]}
+                         for u in ir["u_rows"]]
     for key in ("y_checks", "z_checks", "u_limits", "xe_clamp"):
         ctx[key] = _limits(ir[key], lit)
+    if ir["numeric"] == "float32":
+        # the initialisers of the float32 step's constant tables
+        ctx["tables"] = {k: c_list(c[field] for c in ctx[key]) for k, key, field in
+                         (("y_lo", "y_checks", "lo"), ("y_hi", "y_checks", "hi"), ("u_lo", "u_limits", "lo"),
+                          ("u_hi", "u_limits", "hi"), ("du", "u_limits", "du"))}
+    else:
+        ctx["y_trim_out_of_range"] = q_out_of_range("y_trim", ctx["y_checks"])
+        ctx["u_trim_out_of_range"] = q_out_of_range("u_trim", ctx["u_limits"])
+    ctx["deadzone_sum"] = deadzone_sum(ir["dims"]["NU"], wide=ir["numeric"] == "fixed")
     ctx["theta_max"] = lit(ir["theta_max"])
     ctx["theta_max_sq"] = wide(ir["theta_max_sq"])
     ctx["deadzone_sq"] = wide(ir["deadzone_sq"])

@@ -19,10 +19,14 @@ RUNTIME_FILES = ("crm_runtime.h", "crm_runtime.c")
 RUNTIME_ABI = int(re.search(r"^#define CRM_RUNTIME_ABI (\d+)$", (RUNTIME / "crm_runtime.h").read_text(), re.M).group(1))
 
 
+# The source template and the header's partial (the back-end's paragraphs, as macros) of each back-end.
+SOURCE_TEMPLATE = {"float32": "controller_float32.c.j2", "fixed": "controller_fixed.c.j2"}
+HEADER_PARTIAL = {"float32": "controller_header_float32.j2", "fixed": "controller_header_fixed.j2"}
+
+
 def pairs(ir: dict) -> list[tuple[str, str]]:
     """(template, output file) of one axis, in emission order."""
-    src = "controller_float32.c.j2" if ir["numeric"] == "float32" else "controller_fixed.c.j2"
-    return [("controller.h.j2", f"{ir['prefix']}.h"), (src, f"{ir['prefix']}.c")]
+    return [("controller.h.j2", f"{ir['prefix']}.h"), (SOURCE_TEMPLATE[ir["numeric"]], f"{ir['prefix']}.c")]
 
 
 def environment() -> jinja2.Environment:
@@ -35,7 +39,8 @@ def render_axis(ir: dict, env: jinja2.Environment | None = None) -> dict[str, tu
     """{output file: (template, text)} for one axis: the emit stage prints the IR as C, the templates place it."""
     env = env or environment()
     ctx = emit_c.context(ir)
-    return {out: (tpl, env.get_template(tpl).render(**ctx, runtime_abi=RUNTIME_ABI)) for tpl, out in pairs(ir)}
+    ctx.update(runtime_abi=RUNTIME_ABI, backend_header=HEADER_PARTIAL[ir["numeric"]])
+    return {out: (tpl, env.get_template(tpl).render(**ctx)) for tpl, out in pairs(ir)}
 
 
 def sha256_text(text: str | bytes) -> str:
