@@ -86,6 +86,129 @@ def test_arithmetic_check_sees_operators_and_numeric_filters(tmp_path):
     assert sorted(kinds) == ["Mul", "Neg", "Sub", "filter sum"]    # string concatenation and join are printing
 
 
+# Templates decide nothing: the controller's templates (templates/*.j2) take no decision either. The rule, on the
+# Jinja2 syntax tree (docs/architecture.md, "Templates compute nothing"): a lookup is a context name, or an
+# attribute or item of one (``dims.NU``, ``ij[0]``); then
+# - an ``{% if %}`` / ``{% elif %}`` test, and the test of an inline ``a if t else b``, is a lookup or ``not`` of one;
+# - no comparison, ``and``/``or``, ``is`` test, filter (``{% filter %}`` blocks included) or slice anywhere;
+# - ``{% for %}`` iterates over a lookup, without an inline ``if``;
+# - ``{% set %}`` and ``{% with %}`` only name a lookup (no computed value, no ``{% set x %}...{% endset %}``);
+# - a call is only of a macro (defined in the template or imported), without arguments (no ``range(n)``,
+#   no method such as ``.format()`` or ``.join()``, no ``{% call %}`` block);
+# - of the loop variable only ``loop.index0`` and ``loop.index`` are read (no ``loop.first``/``loop.last`` to place
+#   separators, no ``loop.length``, ``loop.cycle``, ...).
+DECIDING_TEMPLATES = sorted((ROOT / "templates").glob("*.j2"))
+LOOP_ATTRIBUTES_READ = {"index0", "index"}
+
+
+def _is_lookup(node: nodes.Node) -> bool:
+    while isinstance(node, (nodes.Getattr, nodes.Getitem)):
+        if isinstance(node, nodes.Getitem) and isinstance(node.arg, nodes.Slice):
+            return False
+        node = node.node
+    return isinstance(node, nodes.Name) and node.name != "loop"
+
+
+def _decisions_in(source: str) -> list[str]:
+    """Where a template decides or computes beyond placing a string or iterating a list: 'line N: what'."""
+    tree = jinja2.Environment().parse(source)
+    found = []
+
+    def at(n: nodes.Node, what: str) -> None:
+        found.append(f"line {n.lineno}: {what}")
+
+    def plain_test(n: nodes.Node) -> bool:
+        return _is_lookup(n.node if isinstance(n, nodes.Not) else n)
+
+    macros = {m.name for m in tree.find_all(nodes.Macro)}
+    modules = {i.target for i in tree.find_all(nodes.Import)}
+    macros |= {(name if isinstance(name, str) else name[-1]) for i in tree.find_all(nodes.FromImport)
+               for name in i.names}
+    for n in tree.find_all(nodes.If):
+        if not plain_test(n.test):
+            at(n, "if on a computed condition")
+    for n in tree.find_all(nodes.CondExpr):
+        if not plain_test(n.test):
+            at(n, "inline if on a computed condition")
+    for kind, what in ((nodes.Compare, "comparison"), (nodes.And, "and"), (nodes.Or, "or"), (nodes.Test, "is test"),
+                       (nodes.Filter, "filter"), (nodes.FilterBlock, "filter block"), (nodes.Slice, "slice"),
+                       (nodes.AssignBlock, "set block"), (nodes.CallBlock, "call block")):
+        for n in tree.find_all(kind):
+            at(n, what + (f" {n.name}" if isinstance(n, (nodes.Filter, nodes.Test)) else ""))
+    for n in tree.find_all(nodes.For):
+        if not _is_lookup(n.iter):
+            at(n, "for over a computed sequence")
+        if n.test is not None:
+            at(n, "for with an inline if")
+    for n in tree.find_all(nodes.Assign):
+        if not _is_lookup(n.node):
+            at(n, "set of a computed value")
+    for n in tree.find_all(nodes.With):
+        if not all(_is_lookup(v) for v in n.values):
+            at(n, "with of a computed value")
+    for n in tree.find_all(nodes.Call):
+        f = n.node
+        is_macro = (isinstance(f, nodes.Name) and f.name in macros) or (
+            isinstance(f, nodes.Getattr) and isinstance(f.node, nodes.Name) and f.node.name in modules)
+        if not is_macro or n.args or n.kwargs or n.dyn_args or n.dyn_kwargs:
+            at(n, "call")
+    for n in tree.find_all(nodes.Getattr):
+        if isinstance(n.node, nodes.Name) and n.node.name == "loop" and n.attr not in LOOP_ATTRIBUTES_READ:
+            at(n, f"loop.{n.attr}")
+    return sorted(found, key=lambda f: int(f.split(":")[0].split()[1]))
+
+
+@pytest.mark.parametrize("template", DECIDING_TEMPLATES, ids=lambda p: str(p.relative_to(ROOT)))
+def test_template_takes_no_decision(template):
+    found = _decisions_in(template.read_text())
+    assert not found, (f"{template.relative_to(ROOT)} decides or computes (hand it the string from "
+                       f"generator/codegen/emit_c.py, or a per-back-end partial from render.py): {found}")
+
+
+@pytest.mark.parametrize("source, what", [
+    ('{% if numeric == "fixed" %}a{% endif %}', "comparison"),
+    ('{% if numeric == "fixed" %}a{% endif %}', "if on a computed condition"),
+    ("{% if t.shift > 0 %}a{% endif %}", "if on a computed condition"),
+    ("{% if x is defined %}a{% endif %}", "is test defined"),
+    ("{% if not (a or b) %}a{% endif %}", "if on a computed condition"),
+    ("{% if a and b %}a{% endif %}", "and"),
+    ("{% if xs | length %}a{% endif %}", "filter length"),
+    ("{% if f() %}a{% endif %}", "call"),
+    ("{% if 1 %}a{% endif %}", "if on a computed condition"),
+    ("{% for x in xs %}{% if not loop.first %} + {% endif %}{{ x }}{% endfor %}", "loop.first"),
+    ("{% for x in xs %}{{ x }}{{ ', ' if not loop.last }}{% endfor %}", "loop.last"),
+    ("{% for x in xs %}{{ x }}{{ loop.cycle('a', 'b') }}{% endfor %}", "loop.cycle"),
+    ("{% for x in xs %}{{ loop.length }}{% endfor %}", "loop.length"),
+    ("{{ a if b > 0 else c }}", "inline if on a computed condition"),
+    ("{% for j in range(dims.NU) %}s[{{ j }}]{% endfor %}", "for over a computed sequence"),
+    ("{% for j in range(dims.NU) %}s[{{ j }}]{% endfor %}", "call"),
+    ("{% for x in xs[1:] %}{{ x }}{% endfor %}", "slice"),
+    ("{% for x in xs if x.on %}{{ x }}{% endfor %}", "for with an inline if"),
+    ("{% set n = dims.NU ~ 'u' %}{{ n }}", "set of a computed value"),
+    ("{% set n = 3 %}{{ n }}", "set of a computed value"),
+    ("{% set t %}{{ a }}{% endset %}{{ t }}", "set block"),
+    ('{% with part = "init" %}{{ part }}{% endwith %}', "with of a computed value"),
+    ("{{ xs | join(', ') }}", "filter join"),
+    ("{{ x | round(3) }}", "filter round"),
+    ('{{ "%.9g" | format(v) }}', "filter format"),
+    ("{% filter indent(4) %}{{ a }}{% endfilter %}", "filter block"),
+    ("{{ ', '.join(xs) }}", "call"),
+    ("{% macro m(a) %}{{ a }}{% endmacro %}{{ m(x) }}", "call"),
+    ("{% macro m() %}{{ caller() }}{% endmacro %}{% call m() %}x{% endcall %}", "call block"),
+])
+def test_decision_check_catches_each_forbidden_form(source, what):
+    assert what in [f.split(": ", 1)[1] for f in _decisions_in(source)]
+
+
+def test_decision_check_lets_templates_place_strings_and_iterate_lists():
+    source = ('{% import backend_header as backend with context %}{% from "p.j2" import note %}'
+              '{% macro m() %}{{ prefix }}{% endmacro %}{% set p = api.y %}{% with q = dims.NU %}{% endwith %}'
+              '{{ backend.units() }}{{ note() }}{{ m() }}{% if settings.gamma_diag %}x{% elif not flag %}y{% endif %}'
+              '{% for ij in theta_index %}t[{{ ij[0] }}][{{ ij[1] }}] {{ loop.index0 }} {{ a ~ b }}{% endfor %}'
+              '{% include "controller_api_init.c.j2" %}')
+    assert _decisions_in(source) == []
+
+
 # -- the IR is data, the emit stage prints C -------------------------------------------------------------------
 
 # C spellings that must not be found in any string of the IR: a state or pointer access, an indexed operand, an
