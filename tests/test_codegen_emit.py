@@ -3,10 +3,12 @@ models read them."""
 
 from __future__ import annotations
 
+import subprocess
+
 import numpy as np
 import pytest
 
-from codegen_harness import linearized_generated
+from codegen_harness import WARN, linearized_generated
 from generator.codegen import emit_c
 from generator.codegen.fixedpoint import Row
 from generator.codegen.ir import FloatRow, float32_coefficients, step_matrices
@@ -103,3 +105,84 @@ def test_fixed_ir_coefficients_are_the_step_matrices_rounded_in_each_rows_accumu
                         assert c_int == round(A[i, cols.index(ref)] * 2.0 ** e), (key, i, ref)
                         checked += 1
         assert checked >= 20, checked
+
+
+# -- the strings the templates place as they are (the emit stage takes every decision) ---------------------------
+
+def _run_c(tmp_path, body: str, decls: str) -> list[str]:
+    """Compile and run a C99 program that prints one value a line; its output lines."""
+    src = tmp_path / "expr.c"
+    src.write_text("#include <stdint.h>\n#include <stdio.h>\n" + decls +
+                   "int main(void)\n{\n" + body + "    return 0;\n}\n")
+    exe = tmp_path / "expr"
+    cc = subprocess.run(["gcc", *WARN, "-o", str(exe), str(src)], capture_output=True, text=True)
+    assert cc.returncode == 0, cc.stderr[:2000]
+    return subprocess.run([str(exe)], check=True, capture_output=True, text=True).stdout.split()
+
+
+def test_fixed_strings_mean_in_c_the_sum_of_squares_the_shifted_theta_products_and_the_trim_range_test(tmp_path):
+    """Compiled by gcc and run on random integers: the dead-zone sum is sum_j s_j^2 exactly (int64), a Theta
+    term is floor(Theta[i][j] xn[i] / 2^shift) with the shift the fixed-point analysis gave that entry, and the
+    set_trim test is true exactly when some entry is outside its raw range (tried at lo-1, lo, hi, hi+1)."""
+    gen = linearized_generated("fixed")
+    rng = np.random.default_rng(7)
+    for r in gen.axes:
+        ir, fm = r.ir, r.formats
+        ctx = emit_c.context(ir)
+        n, m = ir["dims"]["NX"], ir["dims"]["NU"]
+        decls = f"struct ctl_s {{ int32_t theta[{n}][{m}]; }};\n"
+        body, expect = [], []
+        for _ in range(20):
+            s = rng.integers(-2 ** 30, 2 ** 30, m)
+            theta = rng.integers(-2 ** 31, 2 ** 31, (n, m))
+            xn = rng.integers(-2 ** 31, 2 ** 31, n)
+            init = lambda v: ", ".join(f"{int(x)}" for x in v)
+            body.append("    {\n"
+                        f"        const int32_t s[{m}] = {{ {init(s)} }};\n"
+                        f"        const int32_t xn[{n}] = {{ {init(xn)} }};\n"
+                        "        struct ctl_s c = { { " + ", ".join("{ " + init(t) + " }" for t in theta) + " } };\n"
+                        "        const struct ctl_s *ctl = &c;\n"
+                        f"        printf(\"%lld\\n\", (long long)({ctx['deadzone_sum']}));\n")
+            expect.append(str(sum(int(x) ** 2 for x in s)))
+            for u in ctx["u_rows"]:
+                j = u["j"]
+                assert len(u["theta_terms"]) == n
+                for i, term in enumerate(u["theta_terms"]):
+                    body.append(f"        printf(\"%lld\\n\", (long long)({term}));\n")
+                    expect.append(str((int(theta[i, j]) * int(xn[i])) // 2 ** fm.u_theta_shift[j][i]))
+            body.append("    }\n")
+        for name, checks, test in (("y_trim", ir["y_checks"], ctx["y_trim_out_of_range"]),
+                                   ("u_trim", ir["u_limits"], ctx["u_trim_out_of_range"])):
+            for k in range(4 * len(checks)):
+                vals = [int(rng.integers(c["lo"], c["hi"] + 1)) for c in checks]
+                c = checks[k // 4]
+                vals[c["i"]] = (c["lo"] - 1, c["lo"], c["hi"], c["hi"] + 1)[k % 4]
+                body.append(f"    {{ const int32_t {name}[{len(vals)}] = {{ {', '.join(map(str, vals))} }};\n"
+                            f"      printf(\"%d\\n\", ({test}) ? 1 : 0); }}\n")
+                expect.append(str(int(any(v < e["lo"] or v > e["hi"] for v, e in zip(vals, checks)))))
+        assert any(sh > 0 for row in fm.u_theta_shift for sh in row), "no shifted Theta term to try"
+        assert _run_c(tmp_path, "".join(body), decls) == expect, r.name
+
+
+def test_float32_strings_are_the_sum_of_squares_in_float32_and_the_limit_tables(tmp_path):
+    gen = linearized_generated("float32")
+    rng = np.random.default_rng(8)
+    for r in gen.axes:
+        ir = r.ir
+        ctx = emit_c.context(ir)
+        m = ir["dims"]["NU"]
+        body, expect = [], []
+        for _ in range(50):
+            s = (rng.standard_normal(m) * 10.0 ** rng.integers(-3, 3)).astype(np.float32)
+            body.append(f"    {{ const float s[{m}] = {{ {', '.join(emit_c.f32_literal(float(x)) for x in s)} }};\n"
+                        f"      printf(\"%a\\n\", (double)({ctx['deadzone_sum']})); }}\n")
+            acc = np.float32(0.0)
+            for x in s:
+                acc = np.float32(acc + np.float32(x * x))
+            expect.append(float(acc).hex())
+        got = [float.fromhex(v).hex() for v in _run_c(tmp_path, "".join(body), "")]
+        assert got == expect, r.name
+        for key, checks, field in (("y_lo", "y_checks", "lo"), ("y_hi", "y_checks", "hi"), ("u_lo", "u_limits", "lo"),
+                                   ("u_hi", "u_limits", "hi"), ("du", "u_limits", "du")):
+            lits = ctx["tables"][key].split(", ")
+            assert [np.float32(float(v[:-1])) for v in lits] == [np.float32(c[field]) for c in ir[checks]], key
