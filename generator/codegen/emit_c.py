@@ -149,6 +149,24 @@ def q_out_of_range(name: str, checks: list[dict]) -> str:
     return " ||\n".join(f"({name}[{c['i']}] < {c['lo']}) || ({name}[{c['i']}] > {c['hi']})" for c in checks)
 
 
+def _api(api: dict) -> dict:
+    """The header's table of API signals: ranges and rates as the design file gives them (``%g``), and for the
+    fixed back-end the Q notation and raw integers."""
+    def signal(e: dict) -> dict:
+        out = {k: (f"{v:g}" if k in ("min", "max", "rate") else str(v) if k.startswith("raw_") else v)
+               for k, v in e.items()}
+        if "frac" in e:
+            out["q"] = q_format(e["frac"])
+        return out
+
+    out = {key: [signal(e) for e in api[key]] for key in ("y", "z", "u")}
+    out["norm_rel_err"] = f"{api['norm_rel_err']:.2g}"
+    if "theta_frac" in api:
+        out["theta_frac"] = api["theta_frac"]
+        out["theta_q"] = q_format(api["theta_frac"])
+    return out
+
+
 def _settings(s: dict) -> dict:
     gamma = ("diag(" + ", ".join(f"{g:g}" for g in s["gamma_diag"]) + ")" if s["gamma_diag"] is not None
              else "a full matrix (design object)")
@@ -163,6 +181,7 @@ def context(ir: dict) -> dict:
     ctx["rate_hz"] = f"{ir['rate_hz']:g}"
     ctx["period_us"] = f"{ir['period_us']:d}"
     ctx["settings"] = _settings(ir["settings"])
+    ctx["api"] = _api(ir["api"])
     if ir["numeric"] == "float32":
         lit, row, wide = f32_literal, f32_row, f32_literal
         rows = ("z_rows", "ey_rows", "s_rows", "g_rows", "crm_rows", "u_rows")

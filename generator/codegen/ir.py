@@ -182,13 +182,13 @@ def api_fields(d: DiscreteAxis, sig: dict, numeric: str, formats=None) -> dict:
     invalid sample, so that the step always rejects it; a format that leaves no room is a SynthesisError.
     """
     def entry(s: dict, lo: float, hi: float, vec: str, i: int, raw_lo=None, raw_hi=None) -> dict:
-        e = {"name": s["name"], "unit": s["unit"], "min": f"{lo:g}", "max": f"{hi:g}"}
+        e = {"name": s["name"], "unit": s["unit"], "min": float(lo), "max": float(hi)}
         if numeric == "fixed":
             frac = formats.frac[vec][i]
             if raw_lo is not None and raw_lo <= INT32_MIN:
                 raise SynthesisError(f"axis {d.name}: {vec}[{i}] ({s['name']}): raw range starts at {raw_lo}, "
                                      "no room below it for the invalid-sample marker INT32_MIN")
-            e.update({"q": f"Q{31 - frac}.{frac}", "frac": frac, "raw_min": str(raw_lo), "raw_max": str(raw_hi)})
+            e.update({"frac": frac, "raw_min": int(raw_lo), "raw_max": int(raw_hi)})
         return e
 
     I = formats.ints if numeric == "fixed" else {}
@@ -200,14 +200,13 @@ def api_fields(d: DiscreteAxis, sig: dict, numeric: str, formats=None) -> dict:
     u = []
     for i, s in enumerate(sig["inputs"]):
         e = entry(s, d.u_min[i], d.u_max[i], "u", i, raw("u_lo", i), raw("u_hi", i))
-        e["rate"] = f"{s['rate_max']:g}"
+        e["rate"] = float(s["rate_max"])
         if numeric == "fixed":
-            e["raw_du"] = str(I["du"][i])
+            e["raw_du"] = int(I["du"][i])
         u.append(e)
     out = {"y": y, "z": z, "u": u}
     # crm_norm_f: (count + 3) float32 rounding errors (the sum of squares, the reciprocal root, the product)
-    out["norm_rel_err"] = f"{(d.n * d.m + 3) * 2.0 ** -23:.2g}"
+    out["norm_rel_err"] = (d.n * d.m + 3) * 2.0 ** -23
     if numeric == "fixed":
         out["theta_frac"] = formats.theta_frac
-        out["theta_q"] = f"Q{31 - formats.theta_frac}.{formats.theta_frac}"
     return out
