@@ -24,8 +24,9 @@ from sil.campaign.config import CampaignError
 BIN = Path(sys.executable).parent
 
 
-def _dask(args, cwd: Path, log: Path):
+def _dask(args, cwd: Path, log: Path, extra_env: dict | None = None):
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}   # the installed package only
+    env.update(extra_env or {})
     return subprocess.Popen([str(BIN / "dask"), *args], cwd=cwd, env=env, stdout=open(log, "w"),
                             stderr=subprocess.STDOUT)
 
@@ -46,8 +47,10 @@ def _scheduler(where: Path):
     """A scheduler on a port the system picks (--port 0), its address read from its scheduler file."""
     where.mkdir(parents=True, exist_ok=True)
     sfile = where / "scheduler.json"
+    # No work stealing: a task given to the cold worker (no --preload: its first task imports the flight stack)
+    # stays there instead of moving to the warm one under load, so both workers fly from their own copy.
     p = _dask(["scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard", "--scheduler-file", str(sfile)],
-              where, where / "scheduler.log")
+              where, where / "scheduler.log", {"DASK_DISTRIBUTED__SCHEDULER__WORK_STEALING": "False"})
     deadline = time.monotonic() + 60
     while not sfile.exists() or not sfile.read_text().strip():
         if p.poll() is not None or time.monotonic() > deadline:
@@ -78,6 +81,9 @@ def cluster(tmp_path_factory):
 
         with Client(address, timeout=30) as c:
             c.wait_for_workers(2, timeout=60)
+            # registered is not yet answering: each worker runs a no-op (the preloaded one once its warm-up is
+            # over), so that the campaign below finds both ready and gives each of them tasks
+            assert len(c.run(int, 0)) == 2
         yield address, locals_
     finally:
         _stop(procs[1:])
