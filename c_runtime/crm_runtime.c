@@ -78,7 +78,10 @@ float crm_norm_f(const float t[], unsigned count)
     }
     if (sumsq > 8.67361738e-19f) {          /* 2^-60: the norm exceeds 2^40, use the scaled sum */
         const float r = crm_sqrt_nonneg_f(sumsq);
-        return (r <= 0x1.fffffep57f) ? (r * up) : 3.40282347e38f;   /* FLT_MAX 2^-70: r up <= FLT_MAX */
+        if (r > 2.88230358971842560e17f) {   /* FLT_MAX 2^-70, exact: below it r up <= FLT_MAX */
+            return 3.40282347e38f;
+        }
+        return r * up;
     }
     /* Every entry is at most about 2^40 here: the clamp at 2^50 changes nothing, and it bounds each square
      * (count <= 256 of them below 2^100) for a reader without that relation, such as an interval analysis. */
