@@ -54,7 +54,8 @@ extern "C" {
  * Cost: one step is straight-line code of 42 multiply-accumulates (59 with
  * the zeros of the dense algorithm), no loops except bounded ones over the surfaces and Theta
  * (3 entries), calls only to crm_runtime (limiter, projection), no division except in the
- * projection (taken only when ||Theta||_F exceeds its bound), no libm, no recursion.
+ * projection (taken only when ||Theta||_F exceeds its bound), no libm,
+ * no recursion.
  * Memory: sizeof(ghv_lon_t), static or on the caller's stack.
  */
 

@@ -54,8 +54,9 @@ extern "C" {
  *
  * Cost: one step is straight-line code of 111 multiply-accumulates (164 with
  * the zeros of the dense algorithm), no loops except bounded ones over the surfaces and Theta
- * (10 entries), calls only to crm_runtime (limiter, projection), no division except in the
- * projection (taken only when ||Theta||_F exceeds its bound), no libm, no recursion.
+ * (10 entries), calls only to crm_runtime (limiter, projection), no division (the projection,
+ * taken only when ||Theta||_F exceeds its bound, finds its scale factor by shift and subtract), no libm,
+ * no recursion.
  * Memory: sizeof(ghv_lat_t), static or on the caller's stack.
  */
 
