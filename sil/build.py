@@ -132,7 +132,8 @@ def template_env(*folders: Path):
 
 
 def axes_ir(manifest: dict, where: str) -> list[dict]:
-    """The adapter's view of each axis: prefix, and the index into the FCU's signals/surfaces/commands."""
+    """The adapter's view of each axis: its index in the manifest, prefix, and the index into the FCU's
+    signals/surfaces/commands."""
     out = []
     m = contract_of(manifest, where)
     for k, axis in enumerate(m.axes):
@@ -145,7 +146,7 @@ def axes_ir(manifest: dict, where: str) -> list[dict]:
                     raise BuildError(f"{where}: axes[{k}].signals.{label}: {n!r} ({name} axis) is not one the FCU provides "
                                      f"({', '.join(known)})")
         out.append({
-            "name": name, "role": axis.role, "prefix": ax["prefix"], "PREFIX": ax["prefix"].upper(),
+            "index": k, "name": name, "role": axis.role, "prefix": ax["prefix"], "PREFIX": ax["prefix"].upper(),
             "y_sig": [SIGNALS.index(n) for n in outs],
             "u_surf": [SURFACES.index(n) for n in ins],
             "z_cmd": [COMMANDS.index(n) for n in regs],
@@ -156,9 +157,27 @@ def axes_ir(manifest: dict, where: str) -> list[dict]:
     return out
 
 
+def _indent(text: str, width: int) -> str:
+    """``text`` without its leading and trailing white space, every line that is not blank indented by
+    ``width`` spaces."""
+    return "\n".join(" " * width + line if line else line for line in text.strip().splitlines())
+
+
+def adapter_blocks(env, axes: list[dict], numeric: str, width: int, **names: str) -> dict[str, str]:
+    """The C the FCU's adapter and the campaign's batch step share (the macros of sil/fcu/fcu_axes_common.j2)
+    as finished strings for their templates: ``conversions`` (at column 0), ``init`` and ``step`` (indented by
+    ``width`` spaces). ``names``: the C expressions the macros place (ctl, y_trim, u_trim, z_trim, refused,
+    sig, cmd, adapt, u_deg) and ``record``, the adapter's partial that records an axis after its step."""
+    common = env.get_template("fcu_axes_common.j2").make_module(
+        {"axes": axes, "fixed": numeric == "fixed", **names})
+    return {"conversions": str(common.conversions()), "init": _indent(str(common.init()), width),
+            "step": _indent(str(common.step()), width)}
+
+
 def _render_axes(manifest: dict, where: str) -> str:
     env = template_env(FCU_DIR)
     axes = axes_ir(manifest, where)
+    numeric = manifest.get("numeric", "float32")
     cmd_min, cmd_max = [0.0] * len(COMMANDS), [0.0] * len(COMMANDS)
     for ax in axes:
         for i, c in enumerate(ax["z_cmd"]):
@@ -166,10 +185,14 @@ def _render_axes(manifest: dict, where: str) -> str:
     m = contract_of(manifest, where)
     roles = {"lon": m.index("longitudinal"), "lat": m.index("lateral")}
     sha = m.design_sha256
+    blocks = adapter_blocks(env, axes, numeric, 4, ctl="ctl_", y_trim="y_trim", u_trim="u_trim_deg",
+                            z_trim="z_trim", refused="refused", sig="sig", cmd="cmd", adapt="adapt", u_deg="u_deg",
+                            record="fcu_axes_record.j2")
     return env.get_template("fcu_axes.c.j2").render(
         design_sha256=[", ".join(f"0x{sha[i + j:i + j + 2]}u" for j in range(0, 16, 2)) for i in range(0, 64, 16)],
-        axes=axes, numeric=manifest.get("numeric", "float32"), cmd_min=cmd_min, cmd_max=cmd_max,
-        lon_index=roles["lon"], lat_index=roles["lat"], n_cmd=len(COMMANDS))
+        axes=axes, later_axes=axes[1:], n_axes=len(axes), numeric=numeric, numeric_fixed=int(numeric == "fixed"),
+        cmd_min=", ".join(f"{v:.9g}f" for v in cmd_min), cmd_max=", ".join(f"{v:.9g}f" for v in cmd_max),
+        lon_index=roles["lon"], lat_index=roles["lat"], **blocks)
 
 
 def _sha(paths: list[Path], extra: str) -> str:
@@ -229,8 +252,7 @@ def build(gen: Path, out: Path, cc: str = "gcc", sanitize: bool = False) -> Buil
         raise BuildError(f"{gen}: no generated C files")
     # codegen copies c_runtime/ beside the generated modules: compile that copy, the one the code was made for
     runtime_c = [] if (gen / "crm_runtime.c").exists() else sorted(RUNTIME.glob("*.c"))
-    fcu_src = [*FCU_SOURCES, *FCU_HEADERS, FCU_DIR / "fcu_axes.c.j2", FCU_DIR / "fcu_axes_common.j2",
-               FCU_DIR / "fcu_main.c"]
+    fcu_src = [*FCU_SOURCES, *FCU_HEADERS, *sorted(FCU_DIR.glob("*.j2")), FCU_DIR / "fcu_main.c"]
     inputs = [DBC, DIALECT, *fcu_src, *c_gen, *sorted(gen.glob("*.h")), gen / "manifest.json", *runtime_c]
     import cantools
     import pymavlink

@@ -23,7 +23,9 @@ from generator.codegen import emit_c
 from generator.codegen.generate import generate
 
 RUNTIME = ROOT / "c_runtime"
-TEMPLATES = sorted((ROOT / "templates").glob("*.j2")) + sorted((ROOT / "sil" / "fcu").glob("*.j2"))
+# The controller's templates and the SIL adapter's (the FCU's axes, the campaign's batch step).
+TEMPLATES = sorted((ROOT / "templates").glob("*.j2")) + sorted((ROOT / "sil" / "fcu").glob("*.j2")) + \
+    sorted((ROOT / "sil" / "campaign").glob("*.j2"))
 
 
 # -- the runtime knows no vehicle ------------------------------------------------------------------------------
@@ -86,9 +88,9 @@ def test_arithmetic_check_sees_operators_and_numeric_filters(tmp_path):
     assert sorted(kinds) == ["Mul", "Neg", "Sub", "filter sum"]    # string concatenation and join are printing
 
 
-# Templates decide nothing: the controller's templates (templates/*.j2) take no decision either. The rule, on the
-# Jinja2 syntax tree (docs/architecture.md, "Templates compute nothing"): a lookup is a context name, or an
-# attribute or item of one (``dims.NU``, ``ij[0]``); then
+# Templates decide nothing: the controller's templates and the SIL adapter's (TEMPLATES) take no decision either.
+# The rule, on the Jinja2 syntax tree (docs/architecture.md, "Templates compute nothing"): a lookup is a context
+# name, or an attribute or item of one (``dims.NU``, ``ij[0]``); then
 # - an ``{% if %}`` / ``{% elif %}`` test, and the test of an inline ``a if t else b``, is a lookup or ``not`` of one;
 # - no comparison, ``and``/``or``, ``is`` test, filter (``{% filter %}`` blocks included) or slice anywhere;
 # - ``{% for %}`` iterates over a lookup, without an inline ``if``;
@@ -97,7 +99,6 @@ def test_arithmetic_check_sees_operators_and_numeric_filters(tmp_path):
 #   no method such as ``.format()`` or ``.join()``, no ``{% call %}`` block);
 # - of the loop variable only ``loop.index0`` and ``loop.index`` are read (no ``loop.first``/``loop.last`` to place
 #   separators, no ``loop.length``, ``loop.cycle``, ...).
-DECIDING_TEMPLATES = sorted((ROOT / "templates").glob("*.j2"))
 LOOP_ATTRIBUTES_READ = {"index0", "index"}
 
 
@@ -158,11 +159,12 @@ def _decisions_in(source: str) -> list[str]:
     return sorted(found, key=lambda f: int(f.split(":")[0].split()[1]))
 
 
-@pytest.mark.parametrize("template", DECIDING_TEMPLATES, ids=lambda p: str(p.relative_to(ROOT)))
+@pytest.mark.parametrize("template", TEMPLATES, ids=lambda p: str(p.relative_to(ROOT)))
 def test_template_takes_no_decision(template):
     found = _decisions_in(template.read_text())
     assert not found, (f"{template.relative_to(ROOT)} decides or computes (hand it the string from "
-                       f"generator/codegen/emit_c.py, or a per-back-end partial from render.py): {found}")
+                       f"generator/codegen/emit_c.py or sil/build.py, or a per-back-end partial from render.py): "
+                       f"{found}")
 
 
 @pytest.mark.parametrize("source, what", [

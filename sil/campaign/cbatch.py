@@ -43,7 +43,7 @@ class BatchBuildError(CrmgenError, RuntimeError):
 
 
 def _render(manifest: dict, where: str) -> tuple[str, list[dict]]:
-    from sil.build import COMMANDS, FCU_DIR, SIGNALS, axes_ir, template_env
+    from sil.build import COMMANDS, FCU_DIR, SIGNALS, adapter_blocks, axes_ir, template_env
     from sil.plant import sixdof
 
     env = template_env(HERE, FCU_DIR)
@@ -57,8 +57,12 @@ def _render(manifest: dict, where: str) -> tuple[str, list[dict]]:
     if set(truth) != set(SIGNALS):
         raise BatchBuildError(f"sil.build.SIGNALS ({', '.join(SIGNALS)}) and the true signals of cb_run "
                               f"({', '.join(truth)}) differ: update {Path(__file__).name}")
+    numeric = manifest.get("numeric", "float32")
+    blocks = adapter_blocks(env, axes, numeric, 8, ctl="w->ctl_", y_trim="yt_all", u_trim="ut_all",
+                            z_trim="w->z_trim", refused="refused[i]", sig="sig", cmd="cmd", adapt="adapt[i]",
+                            u_deg="u_deg", record="batch_record.j2")
     text = env.get_template(TEMPLATE.name).render(
-        axes=axes, numeric=manifest.get("numeric", "float32"), n_sig=len(SIGNALS), n_cmd=len(COMMANDS),
+        axes=axes, n_axes=len(axes), numeric=numeric, n_sig=len(SIGNALS), n_cmd=len(COMMANDS), **blocks,
         nstate=sixdof.NSTATE, nparam=sixdof.NPARAM, naux=sixdof.NAUX, truth=[truth[n] for n in SIGNALS],
         phi=SIGNALS.index("phi"), q=SIGNALS.index("q"), alpha=SIGNALS.index("alpha"), beta=SIGNALS.index("beta"))
     return text, axes
