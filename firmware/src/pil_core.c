@@ -29,8 +29,8 @@ static uint32_t pil_fnv1a(const void *p, size_t n)
     typedef char p##_u_is_words[(sizeof(((p##_out_t *)0)->u) == 4u * (P##_NU)) ? 1 : -1];
 FW_AXES(PIL_AXIS_STATE)
 
-#define PIL_AXIS_WORDS_IN(p, P) + (P##_NY) + (P##_NZ) + 1u
-#define PIL_AXIS_WORDS_OUT(p, P) + (P##_NU) + 2u
+#define PIL_AXIS_WORDS_IN(p, P) + (P##_NY) + (P##_NZ) + PIL_IN_CTL_WORDS
+#define PIL_AXIS_WORDS_OUT(p, P) + (P##_NU) + PIL_OUT_TAIL_WORDS
 #define PIL_AXIS_ONE(p, P) + 1u
 #define PIL_AXIS_TRIM_WORDS(p, P) + (P##_NY) + (P##_NU)
 
@@ -122,7 +122,7 @@ void pil_tick(const uint32_t *in, uint32_t *out)
         memcpy(p##_in.z_cmd, src, sizeof p##_in.z_cmd); \
         src += (P##_NZ); \
         p##_ctl = *src; \
-        src += 1; \
+        src += PIL_IN_CTL_WORDS; \
         p##_in.adapt = (p##_ctl & PIL_CTL_ADAPT) != 0u; \
         if ((p##_ctl & PIL_CTL_RESET_ADAPTATION) != 0u) { \
             p##_reset_adaptation(&p##_state); \
@@ -134,7 +134,7 @@ void pil_tick(const uint32_t *in, uint32_t *out)
         dst += (P##_NU); \
         dst[0] = (uint32_t)p##_out.status; \
         dst[1] = pil_fnv1a(&p##_state, sizeof p##_state); \
-        dst += 2; \
+        dst += PIL_OUT_TAIL_WORDS; \
     }
     FW_AXES(PIL_AXIS_TICK)
 #undef PIL_AXIS_TICK

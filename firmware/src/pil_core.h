@@ -24,6 +24,13 @@
 #define PIL_CTL_ADAPT 0x1u
 #define PIL_CTL_RESET_ADAPTATION 0x2u
 
+/* Frame layout of one axis, axes in the build's order (fw_axes.h):
+ *   in:  y[NY], z_cmd[NZ], then PIL_IN_CTL_WORDS control word (PIL_CTL_* flags);
+ *   out: u[NU], then PIL_OUT_TAIL_WORDS words: the status word and the FNV-1a hash of the axis' state.
+ * The trim block before the frames holds y_trim[NY], u_trim[NU] of every axis. */
+#define PIL_IN_CTL_WORDS 1u
+#define PIL_OUT_TAIL_WORDS 2u
+
 typedef struct {
     uint32_t magic;
     uint32_t format;

@@ -40,6 +40,7 @@ PIL_CORE_H = ROOT / "firmware" / "src" / "pil_core.h"
 _PIL = cdecl.macros(PIL_CORE_H, "PIL_")
 PIL_MAGIC_IN, PIL_MAGIC_OUT, PIL_FORMAT = _PIL["PIL_MAGIC_IN"], _PIL["PIL_MAGIC_OUT"], _PIL["PIL_FORMAT"]
 CTL_ADAPT, CTL_RESET_ADAPTATION = _PIL["PIL_CTL_ADAPT"], _PIL["PIL_CTL_RESET_ADAPTATION"]
+IN_CTL_WORDS, OUT_TAIL_WORDS = _PIL["PIL_IN_CTL_WORDS"], _PIL["PIL_OUT_TAIL_WORDS"]   # per axis, after the signals
 
 
 def _header_format(name: str) -> str:
@@ -90,11 +91,11 @@ class Axis:
 
     @property
     def words_in(self) -> int:
-        return self.ny + self.nz + 1
+        return self.ny + self.nz + IN_CTL_WORDS
 
     @property
     def words_out(self) -> int:
-        return self.nu + 2
+        return self.nu + OUT_TAIL_WORDS
 
 
 @dataclass(frozen=True)
