@@ -24,6 +24,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from generator import cdecl, contract
+from generator.codegen.literals import f32_literal
 from generator.errors import CrmgenError
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -191,7 +192,7 @@ def _render_axes(manifest: dict, where: str) -> str:
     return env.get_template("fcu_axes.c.j2").render(
         design_sha256=[", ".join(f"0x{sha[i + j:i + j + 2]}u" for j in range(0, 16, 2)) for i in range(0, 64, 16)],
         axes=axes, later_axes=axes[1:], n_axes=len(axes), numeric=numeric, numeric_fixed=int(numeric == "fixed"),
-        cmd_min=", ".join(f"{v:.9g}f" for v in cmd_min), cmd_max=", ".join(f"{v:.9g}f" for v in cmd_max),
+        cmd_min=", ".join(map(f32_literal, cmd_min)), cmd_max=", ".join(map(f32_literal, cmd_max)),
         lon_index=roles["lon"], lat_index=roles["lat"], **blocks)
 
 

@@ -31,6 +31,10 @@ def manifest(request, tmp_path_factory):
     return build.load_manifest(out), str(out / "manifest.json")
 
 
+# a C99 decimal floating constant with the f suffix
+C_FLOAT = re.compile(r"-?(\d+\.\d*|\.\d+)([eE][+-]?\d+)?f|-?\d+[eE][+-]?\d+f")
+
+
 def _c_array(text: str, name: str) -> list[str]:
     return re.search(rf"{name}\[FCU_N_CMD\] = \{{ (.*) \}};", text).group(1).split(", ")
 
@@ -45,8 +49,24 @@ def test_fcu_axes_command_limits_are_the_manifests_as_float32_literals(manifest)
                 want[key][build.COMMANDS.index(s["name"])] = s[key]
     for key, values in want.items():
         got = _c_array(text, f"fcu_axes_{key}")
-        assert all(g.endswith("f") for g in got)
+        assert all(C_FLOAT.fullmatch(g) for g in got), got
         assert [np.float32(float(g[:-1])) for g in got] == [np.float32(v) for v in values]
+
+
+def test_fcu_axes_command_limits_of_whole_numbers_are_float_literals(manifest):
+    """A command range of whole numbers (and the 0 of a command no axis regulates) still gives C float
+    literals: '1f' or '0f' would not compile."""
+    import copy
+
+    m, where = manifest
+    m = copy.deepcopy(m)
+    z = m["axes"][0]["signals"]["z"][0]
+    z["cmd_min"], z["cmd_max"] = -1.0, 1.0
+    text = build._render_axes(m, where)
+    for key in ("cmd_min", "cmd_max"):
+        got = _c_array(text, f"fcu_axes_{key}")
+        assert all(C_FLOAT.fullmatch(g) for g in got), got
+        assert got[build.COMMANDS.index(z["name"])] == ("-1.0f" if key == "cmd_min" else "1.0f")
 
 
 def test_fcu_axes_checks_every_later_axis_rate_against_the_first_and_flags_the_back_end(manifest):

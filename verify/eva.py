@@ -61,6 +61,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from generator import contract
+from generator.codegen.literals import f32_literal
 
 from .common import (DESIGN, NUMERICS, OUT, VerifyError, axis_names, c_num, codegen, declared_ranges, manifest, need,
                      rel)
@@ -292,7 +293,7 @@ def _f32_next(v: float, up: bool) -> str:
     import numpy as np
     f = np.float32(v)
     n = np.nextafter(f, np.float32(np.inf) if up else np.float32(-np.inf))
-    return f"{float(n):.9g}f"
+    return f32_literal(float(n))
 
 
 def render_api_driver(m: contract.Manifest, axis: str, bounds: dict, state: str = "any") -> str:

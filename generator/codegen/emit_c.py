@@ -8,12 +8,9 @@ these strings as they are. The context has the IR's keys (plus ``theta_q``, the 
 
 from __future__ import annotations
 
-import math
-
-import numpy as np
-
 from .fixedpoint import Row
 from .ir import FloatRow, Ref
+from .literals import f32_literal
 
 # How each operand vector of a row is spelled in the generated step (locals, or the controller state).
 OPERAND_C = {"dy": "dy[{i}]", "zc": "zc[{i}]", "u_prev": "ctl->u_prev[{i}]", "xc": "ctl->xc[{i}]", "v": "v[{i}]",
@@ -31,20 +28,6 @@ def c_operand(ref: Ref) -> str:
 
 
 # -- float32 ---------------------------------------------------------------------------------------------------
-
-def f32_literal(x: float) -> str:
-    """A float literal that rounds to the same float32 as x, with the f suffix (no double in the code)."""
-    with np.errstate(over="ignore"):
-        v = float(np.float32(x))
-    if v == 0.0:
-        return "0.0f"
-    if not math.isfinite(v):
-        raise ValueError(f"non-finite coefficient {x!r}")
-    s = f"{v:.9g}"
-    if "e" not in s and "." not in s:
-        s += ".0"
-    return s + "f"
-
 
 def f32_sum(terms) -> str:
     """C expression of sum_k c_k x_k in float32, in term order: a unit coefficient is dropped, a negative one
