@@ -65,7 +65,7 @@ def new_style(tmp_path_factory) -> Path:
 
 
 @pytest.mark.parametrize("header, prefixes", [(RUNTIME_H, ("CRM_",)), (FCU_H, ("FCU_FLAG_", "FCU_RX_", "FCU_GCS_",
-                                                                              "FCU_MODE_", "FCU_SENSOR_")),
+                                                                              "FCU_MODE_", "FCU_SENSOR_", "FCU_VALID_")),
                                               (PIL_H, ("PIL_",))], ids=["runtime", "fcu", "pil"])
 def test_macro_values_are_what_a_compiled_program_prints(header, prefixes, tmp_path):
     got = cdecl.macros(header, prefixes)
@@ -179,9 +179,13 @@ def test_signal_lists_are_the_fcu_headers_enumerations_and_the_dbc_carries_each_
 
     from sil.build import COMMANDS, DBC, SIGNALS
 
+    from sil import bus
+
     sig = cdecl.enums(ROOT / "sil" / "fcu" / "fcu_axes.h", ("FCU_SIG_", "FCU_CMD_"))
     assert [SIGNALS[sig[f"FCU_SIG_{n.upper()}"]] for n in SIGNALS] == list(SIGNALS)
     assert [COMMANDS[sig[f"FCU_CMD_{n.upper()}"]] for n in COMMANDS] == list(COMMANDS)
+    # the sensor frames the bus packs (sil/bus.py's own table) carry exactly the FCU's signals
+    assert set(SIGNALS) == {v for f in bus.SENSOR_FRAMES.values() for v in f.values()}
     carried = {s.name for m in cantools.database.load_file(str(DBC)).messages if m.senders == ["IMU"]
                for s in m.signals}
     assert {n.upper() for n in SIGNALS} <= carried
@@ -218,3 +222,27 @@ def test_a_macro_that_is_no_integer_is_named_with_its_text(new_style):
     with pytest.raises(cdecl.CdeclError, match=r"T_SCALE is `2.5f`, not an integer constant expression"):
         cdecl.macro(new_style, "T_SCALE")
     assert cdecl.macro(new_style, "T_FLAG_B") == 8
+
+
+def test_the_generators_compiler_free_reading_of_the_runtime_header_gives_the_compilers_values():
+    """generator/codegen/render.py reads the runtime's integer macros from the header's text (codegen needs no C
+    compiler): the ABI, the status flags and the error codes it reads are what the preprocessor gives."""
+    from generator.codegen import render
+
+    text = render.runtime_macros("CRM_")
+    cc = cdecl.macros(RUNTIME_H, "CRM_")
+    need = {k for k in cc if k.startswith(("CRM_STATUS_", "CRM_ERR_")) or k in ("CRM_OK", "CRM_RUNTIME_ABI")}
+    assert len(need) >= 12 and need <= set(text)
+    assert text == {k: cc[k] for k in text}
+
+
+def test_generating_code_needs_no_c_compiler(monkeypatch):
+    """crmgen codegen reads what it needs of the runtime header as text: with no compiler, it still generates."""
+    from generator.codegen.generate import generate
+    from generator.codegen.source import load_design
+
+    monkeypatch.setattr(cdecl, "CC", "no-such-compiler")
+    monkeypatch.setattr(cdecl, "_READ", {})            # nothing read earlier in this process helps
+    monkeypatch.chdir(ROOT)
+    gen = generate(load_design("vehicles/ghv_m6_80kft_linearized.toml"), numeric="float32")
+    assert {"ghv_lon.h", "ghv_lon.c", "ghv_lat.h", "ghv_lat.c"} <= set(gen.files)

@@ -56,7 +56,7 @@ def _header_format(name: str) -> str:
 
 
 # Status flags of c_runtime/crm_runtime.h (P_out_t.status): CRM_STATUS_POS_LIMITED -> "pos_limited", ...
-STATUS = {k.lower(): v for k, v in reference.status_flags().items()}
+STATUS = {k.lower(): v for k, v in reference.STATUS_FLAGS.items()}
 
 # QEMU boards: AN386 is the Cortex-M4F, AN385 the same board with a Cortex-M3 (no FPU); the micro:bit's nRF51 is a Cortex-M0, ARMv6-M like the M0+ (QEMU 7.2
 # has no M0+ board), so it executes the cortex-m0plus image instruction for instruction. Its RAM is 16 KiB.

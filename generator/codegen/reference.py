@@ -9,60 +9,29 @@ of :class:`FloatModel`.
 
 from __future__ import annotations
 
-import functools
 import math
+import types
 
 import numpy as np
 
+from . import render
 from .discretize import DiscreteAxis
 from .ir import Step, float32_coefficients, step_matrices
 
 
 
-@functools.lru_cache(maxsize=None)
-def status_flags() -> dict[str, int]:
-    """The status flags of c_runtime/crm_runtime.h (CRM_STATUS_INPUT_FAULT -> "INPUT_FAULT": 0x1, ...), read
-    from the header on first use (generator/cdecl.py: the C compiler's preprocessor), so that generating code
-    needs no compiler and the models never carry a copy."""
-    from generator import cdecl
-
-    from .render import RUNTIME
-
-    got = cdecl.macros(RUNTIME / "crm_runtime.h", "CRM_STATUS_")
-    return {k[len("CRM_STATUS_"):]: v for k, v in got.items()}
-
-
-@functools.lru_cache(maxsize=None)
-def error_codes() -> dict[str, int]:
-    """The error codes of c_runtime/crm_runtime.h (CRM_OK -> "OK": 0, CRM_ERR_Y_TRIM_RANGE -> "Y_TRIM_RANGE",
-    ...), read from the header like the status flags, for the models' set_trim."""
-    from generator import cdecl
-
-    from .render import RUNTIME
-
-    got = cdecl.macros(RUNTIME / "crm_runtime.h", ("CRM_OK", "CRM_ERR_"))
-    return {k[len("CRM_ERR_"):] if k.startswith("CRM_ERR_") else "OK": v for k, v in got.items()}
-
-
-class _Flags:
-    """``_flag.POS_LIMITED``: the header's value, read on first use and then kept as a plain attribute."""
-
-    def __getattr__(self, name: str) -> int:
-        try:
-            value = status_flags()[name]
-        except KeyError:
-            raise AttributeError(f"crm_runtime.h defines no CRM_STATUS_{name}") from None
-        setattr(self, name, value)
-        return value
-
-
-_flag = _Flags()
+# The status flags and error codes of c_runtime/crm_runtime.h (CRM_STATUS_INPUT_FAULT -> "INPUT_FAULT": 0x1;
+# CRM_OK -> "OK", CRM_ERR_Y_TRIM_RANGE -> "Y_TRIM_RANGE", ...): read from the header, never copied here.
+STATUS_FLAGS = {k[len("CRM_STATUS_"):]: v for k, v in render.runtime_macros("CRM_STATUS_").items()}
+ERROR_CODES = {("OK" if k == "CRM_OK" else k[len("CRM_ERR_"):]): v
+               for k, v in render.runtime_macros("CRM_OK", "CRM_ERR_").items()}
+_flag = types.SimpleNamespace(**STATUS_FLAGS)
 
 
 def __getattr__(name: str) -> int:
-    """``reference.INPUT_FAULT`` and the other flags, as module attributes (read on first use)."""
-    if name.isupper() and name in status_flags():
-        return status_flags()[name]
+    """``reference.INPUT_FAULT`` and the other flags, as module attributes."""
+    if name in STATUS_FLAGS:
+        return STATUS_FLAGS[name]
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
@@ -92,13 +61,13 @@ class FloatModel:
         d = self.d
         y_trim, u_trim = np.asarray(y_trim, float), np.asarray(u_trim, float)
         if not (np.all(y_trim >= d.y_min) and np.all(y_trim <= d.y_max)):
-            return error_codes()["Y_TRIM_RANGE"]
+            return ERROR_CODES["Y_TRIM_RANGE"]
         if not (np.all(u_trim >= d.u_min) and np.all(u_trim <= d.u_max)):
-            return error_codes()["U_TRIM_RANGE"]
+            return ERROR_CODES["U_TRIM_RANGE"]
         self.y_trim, self.y_hold, self.u_trim = y_trim.copy(), y_trim.copy(), u_trim.copy()
         if not self.primed:
             self.u_prev = u_trim.copy()
-        return error_codes()["OK"]
+        return ERROR_CODES["OK"]
 
     def reset_adaptation(self) -> None:
         self.theta[:] = 0.0
@@ -253,13 +222,13 @@ class FixedModel:
     def set_trim(self, y_trim, u_trim) -> int:
         I = self.fm.ints
         if any(not I["y_lo"][i] <= v <= I["y_hi"][i] for i, v in enumerate(y_trim)):
-            return error_codes()["Y_TRIM_RANGE"]
+            return ERROR_CODES["Y_TRIM_RANGE"]
         if any(not I["u_lo"][i] <= v <= I["u_hi"][i] for i, v in enumerate(u_trim)):
-            return error_codes()["U_TRIM_RANGE"]
+            return ERROR_CODES["U_TRIM_RANGE"]
         self.y_trim, self.y_hold, self.u_trim = list(y_trim), list(y_trim), list(u_trim)
         if not self.primed:
             self.u_prev = list(u_trim)
-        return error_codes()["OK"]
+        return ERROR_CODES["OK"]
 
     def reset_adaptation(self) -> None:
         self.theta = [[0] * self.d.m for _ in range(self.d.n)]

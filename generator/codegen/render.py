@@ -15,8 +15,20 @@ ROOT = Path(__file__).resolve().parents[2]
 TEMPLATES = ROOT / "templates"
 RUNTIME = ROOT / "c_runtime"
 RUNTIME_FILES = ("crm_runtime.h", "crm_runtime.c")
+
+
+def runtime_macros(*prefixes: str) -> dict[str, int]:
+    """The integer-literal macros of c_runtime/crm_runtime.h whose names start with one of ``prefixes``
+    (``#define NAME 0x0002u`` or ``(-2)``), read from its text: generating code needs no C compiler.
+    tests/test_cdecl.py holds these values equal to the compiler's."""
+    text = (RUNTIME / "crm_runtime.h").read_text()
+    return {name: int(value, 0) for name, value in
+            re.findall(r"^#define (\w+)\s+\(?(-?(?:0[xX][0-9A-Fa-f]+|\d+))[uU]?\)?(?=\s|$)", text, re.M)
+            if name.startswith(prefixes)}
+
+
 # The runtime ABI the generated code is checked against at compile time: the runtime header's own number.
-RUNTIME_ABI = int(re.search(r"^#define CRM_RUNTIME_ABI (\d+)$", (RUNTIME / "crm_runtime.h").read_text(), re.M).group(1))
+RUNTIME_ABI = runtime_macros("CRM_RUNTIME_ABI")["CRM_RUNTIME_ABI"]
 
 
 # The source template and the header's partial (the back-end's paragraphs, as macros) of each back-end.
