@@ -201,8 +201,8 @@ uint32_t crm_isqrt_ceil64(uint64_t x);
 
 /* Frobenius norm of t[0..count-1] in the entries' own format: ceil(sqrt(sum t[i]^2)) by crm_isqrt_ceil64,
  * integers only, no division. The sum of squares saturates at INT64_MAX (the result is then 3037000500, a
- * bound, not the norm); for Theta, whose ball keeps the sum below theta_max^2 < 2^62, it is exact. Cost: count 64-bit multiply-adds and
- * crm_isqrt_ceil64. */
+ * bound, not the norm); for Theta, whose ball keeps the sum below theta_max^2 < 2^62, it is exact.
+ * Cost: count 64-bit multiply-adds and crm_isqrt_ceil64. */
 uint32_t crm_norm_q(const int32_t t[], unsigned count);
 
 /* Projection in fixed point: scale every entry of t[0..count-1] by bound / ceil(sqrt(sumsq)) (Q31 factor,

@@ -13,7 +13,7 @@ import numpy as np
 
 from generator.errors import CrmgenError
 
-from .build import COMMANDS, SIGNALS
+from .build import COMMANDS, SIGNALS, SURFACES
 
 
 class TrimRefused(CrmgenError, RuntimeError):
@@ -32,7 +32,7 @@ class Direct:
         self.sig = np.zeros((1, len(SIGNALS)), dtype=np.float32)
         self.cmd = np.zeros((1, len(COMMANDS)), dtype=np.float32)
         self.adapt = np.zeros(1, dtype=np.uint8)
-        self.u = np.zeros((1, 3), dtype=np.float32)
+        self.u = np.zeros((1, len(SURFACES)), dtype=np.float32)
         self.theta = np.zeros((1, n_axes), dtype=np.float32)     # ||Theta||_F per axis (manifest order)
         self.faults = np.zeros((1, n_axes), dtype=np.uint32)     # refused inputs per axis
         p = lib.ptr

@@ -3,7 +3,6 @@ of the generated API fails unless CRM_RUNTIME_ABI was bumped."""
 
 from __future__ import annotations
 
-import re
 import shutil
 from pathlib import Path
 
@@ -11,7 +10,7 @@ import pytest
 
 from generator import abi
 
-ABI_NOW = int(re.search(r"^#define CRM_RUNTIME_ABI (\d+)", abi.RUNTIME_H.read_text(), re.M).group(1))
+from generator.codegen.render import RUNTIME_ABI as ABI_NOW  # noqa: E402
 
 
 def test_the_committed_lock_holds_for_the_runtime_and_the_golden_generated_headers():
@@ -37,17 +36,19 @@ def _copy(tmp: Path, runtime_edit=None, generated_edit=None, bump: bool = False)
     if bump:
         text = text.replace(f"#define CRM_RUNTIME_ABI {ABI_NOW}", f"#define CRM_RUNTIME_ABI {ABI_NOW + 1}")
     (rt / "crm_runtime.h").write_text(text)
-    heads = []
+    heads, edited = [], False
     for h in abi.golden_headers():
         dst = tmp / "gold" / h.relative_to(abi.GOLDEN)
         dst.parent.mkdir(parents=True, exist_ok=True)
         g = h.read_text()
         if generated_edit:
+            edited = edited or generated_edit[0] in g
             g = g.replace(*generated_edit)
         if bump:   # the golden files regenerated for the new number
             g = g.replace(f"CRM_RUNTIME_ABI != {ABI_NOW}", f"CRM_RUNTIME_ABI != {ABI_NOW + 1}")
         dst.write_text(g)
         heads.append(dst)
+    assert edited or not generated_edit, f"no golden header holds {generated_edit[0]!r}"
     return abi.fingerprint(rt / "crm_runtime.h", heads)
 
 

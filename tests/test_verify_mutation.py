@@ -2,6 +2,7 @@
 applies to the code the generator writes today (a template change that removes a pattern fails here, never
 leaves a mutant silently unapplied), and a short subset is caught by the back-to-back check."""
 
+import re
 import sys
 from dataclasses import replace
 from pathlib import Path
@@ -70,4 +71,5 @@ def test_a_set_trim_that_changes_the_state_before_refusing_is_caught_by_eva_from
     gen = mutation.apply(m, base.gen[m.numeric], tmp_path / "gen", base.prefix)
     ok, detail = mutation.check_eva(base, m.numeric, gen, tmp_path / "eva")
     assert not ok, detail
-    assert "_set_trim" in detail and "open precondition" in detail, detail
+    # caught by what the read-only state makes of a write: an open precondition (memcpy's) or an alarm
+    assert "_set_trim" in detail and re.search(r"([1-9]\d* alarm|[1-9]\d* open precondition)", detail), detail

@@ -578,7 +578,7 @@ def run_one(gen: Path, numeric: str, axis: str, bounds: dict, out: Path, state: 
                      kernel_errors=int(kern.group(1)) if kern else -1, eva_errors=int(eva.group(1)) if eva else -1,
                      seconds=secs, log=log, final=final, sat_sites=sites,
                      box_invariant=bool(m.axis(axis).raw.get("xc_box_invariant", False)) if numeric == "fixed" else False,
-                     kind=kind, preconditions_open=int(pre.group(1)) + int(pre.group(2)) if pre else 0)
+                     kind=kind, preconditions_open=int(pre.group(1)) + int(pre.group(2)) if pre else -1)
 
 
 def run(numerics=NUMERICS, design: Path = DESIGN, out: Path = OUT, any_state: bool = True,

@@ -28,6 +28,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from generator import contract
+from generator.codegen.ir import theta_norm_rel_err
 
 from .common import (DESIGN, NUMERICS, OUT, ROOT, VerifyError, axis_names, c_num, codegen, declared_ranges, locked,
                      manifest, need, rel)
@@ -105,6 +106,7 @@ def render_step_limits(m: contract.Manifest, axis: str, formats: dict) -> str:
         "#ifndef CRMGEN_FUZZ_LIMITS_H", "#define CRMGEN_FUZZ_LIMITS_H", f"#include \"{p}.h\"",
         f"#define FZ_FIXED {1 if fixed else 0}", f"#define FZ_NY {d['NY']}u", f"#define FZ_NZ {d['NZ']}u",
         f"#define FZ_NU {d['NU']}u", f"#define FZ_NX {d['NX']}u",
+        f"#define FZ_NORM_REL_ERR {theta_norm_rel_err(d['NX'] * d['NU'])!r}   /* the header's float32 norm contract */",
         _arr("fz_y_lo", t, y_lo, fixed), _arr("fz_y_hi", t, y_hi, fixed),
         _arr("fz_z_lo", t, z_lo, fixed), _arr("fz_z_hi", t, z_hi, fixed),
         _arr("fz_u_lo", t, u_lo, fixed), _arr("fz_u_hi", t, u_hi, fixed), _arr("fz_du", t, du, fixed),

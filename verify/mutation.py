@@ -148,7 +148,8 @@ MUTANTS: tuple[Mutant, ...] = (
                 "    return (sumsq > UINT32_MAX) ? UINT32_MAX : (uint32_t)sumsq;"),)),
     # One or two Newton steps fewer are no defect (the error is below float rounding after 4 of the 6: 0.24 ->
     # 0.086 -> 0.011 -> 1.9e-4 -> 5e-8); three fewer leave 1.9e-4 relative.
-    Mutant("rsqrt_three_newton_steps", "float32", "crm_rsqrt_f takes 3 Newton steps instead of 6",
+    Mutant("rsqrt_three_newton_steps", "float32", "the reciprocal square root shared by crm_rsqrt_f and the projection's scale "
+           "(crm_rsqrt_above_1_f) takes 3 Newton steps instead of 6",
            (Sub("crm_runtime.c", r"^(    for \(k = 0u; k < )6(u; \+\+k\) \{\n        r = r \* \(1\.5f)", r"\g<1>3\2"),)),
 )
 

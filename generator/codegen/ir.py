@@ -55,6 +55,12 @@ class FloatRow:
     minuend: Ref | None = None
 
 
+def theta_norm_rel_err(count: int) -> float:
+    """The relative error that the float32 P_get_theta_norm promises (crm_norm_f over ``count`` entries):
+    count + 3 float32 rounding errors (the sum of squares, the reciprocal root, the product)."""
+    return (count + 3) * 2.0 ** -23
+
+
 def _prune(A: np.ndarray) -> np.ndarray:
     B = np.array(A, dtype=float)
     B[np.abs(B) < PRUNE_ABS] = 0.0
@@ -205,8 +211,7 @@ def api_fields(d: DiscreteAxis, sig: dict, numeric: str, formats=None) -> dict:
             e["raw_du"] = int(I["du"][i])
         u.append(e)
     out = {"y": y, "z": z, "u": u}
-    # crm_norm_f: (count + 3) float32 rounding errors (the sum of squares, the reciprocal root, the product)
-    out["norm_rel_err"] = (d.n * d.m + 3) * 2.0 ** -23
+    out["norm_rel_err"] = theta_norm_rel_err(d.n * d.m)
     if numeric == "fixed":
         out["theta_frac"] = formats.theta_frac
     return out

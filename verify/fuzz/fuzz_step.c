@@ -10,8 +10,8 @@
  *     (bit for bit unchanged) and the status says CRM_STATUS_ADAPT_FROZEN;
  *   - Theta stays inside the projection ball, ||Theta||_F <= theta_max (float32: up to rounding, 1e-5);
  *   - the accessors agree with the state: <prefix>_get_theta_norm with the norm computed here (fixed: the
- *     exact ceiling of the integer square root; float32: within 2e-6 relative, the rounding of a sum of squares, or 1e-21 where
- *     the squares underflow), <prefix>_get_adapt_status
+ *     exact ceiling of the integer square root; float32: within the header's relative error FZ_NORM_REL_ERR,
+ *     or 1e-21 where the squares underflow), <prefix>_get_adapt_status
  *     with the status word (exactly one mode, projected only when adapting), <prefix>_get_counters with the
  *     state's counters and the step count; every accessor refuses a NULL argument;
  *   - <prefix>_set_trim (at the start and, by a flag bit, before any step) with arbitrary bytes and, by flag
@@ -167,7 +167,8 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
                 FZ_CHECK(a.frozen == (!in.adapt || !valid), "adapt status frozen = %d", (int)a.frozen);
                 FZ_CHECK(a.deadzone == ((out.status & CRM_STATUS_DEADZONE) != 0u) &&
                          a.projected == ((out.status & CRM_STATUS_PROJECTED) != 0u) &&
-                         a.adapting == (!a.frozen && !a.deadzone), "adapt status disagrees with the status word");
+                         a.adapting == (in.adapt && valid && ((out.status & CRM_STATUS_DEADZONE) == 0u)),
+                         "adapt status disagrees with the status word and the step's inputs");
             }
 #if FZ_FIXED
             long long ss = 0;
@@ -201,8 +202,8 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
 #else
             FZ_CHECK(ss <= (double)fz_theta_max * (double)fz_theta_max * 1.00002, "||Theta||_F^2 = %g beyond the ball",
                      ss);
-            FZ_CHECK(fabs((double)norm - sqrt(ss)) <= 2e-6 * sqrt(ss) + 1e-21, "get_theta_norm = %.9g, sqrt = %.9g",
-                     (double)norm, sqrt(ss));
+            FZ_CHECK(fabs((double)norm - sqrt(ss)) <= FZ_NORM_REL_ERR * sqrt(ss) + 1e-21,
+                     "get_theta_norm = %.9g, sqrt = %.9g", (double)norm, sqrt(ss));
 #endif
         }
     }

@@ -185,9 +185,9 @@ int32_t ghv_lon_get_theta_norm(const ghv_lon_t *ctl, int32_t *norm_raw)
     if ((ctl == NULL) || (norm_raw == NULL)) {
         return CRM_ERR_INVALID_ARGUMENT;
     }
-    /* Each entry is within +-theta_max (clamped, then projected), so the norm is at most theta_max
-     * sqrt(NX NU), below 2^31 by the choice of Theta's format: the conversion keeps the value. A Theta
-     * written beyond its bound (only by writing the private state) saturates at INT32_MAX. */
+    /* The projection keeps ||Theta||_F <= theta_max (raw), below 2^31 by the choice of Theta's format: the
+     * conversion keeps the value. A Theta written beyond its bound (only by writing the private state)
+     * saturates at INT32_MAX. */
     const uint32_t norm = crm_norm_q(&ctl->theta[0][0], GHV_LON_NX * GHV_LON_NU);
     *norm_raw = (norm > (uint32_t)INT32_MAX) ? INT32_MAX : (int32_t)norm;
     return CRM_OK;

@@ -217,9 +217,9 @@ int32_t ghv_lat_get_theta_norm(const ghv_lat_t *ctl, int32_t *norm_raw)
     if ((ctl == NULL) || (norm_raw == NULL)) {
         return CRM_ERR_INVALID_ARGUMENT;
     }
-    /* Each entry is within +-theta_max (clamped, then projected), so the norm is at most theta_max
-     * sqrt(NX NU), below 2^31 by the choice of Theta's format: the conversion keeps the value. A Theta
-     * written beyond its bound (only by writing the private state) saturates at INT32_MAX. */
+    /* The projection keeps ||Theta||_F <= theta_max (raw), below 2^31 by the choice of Theta's format: the
+     * conversion keeps the value. A Theta written beyond its bound (only by writing the private state)
+     * saturates at INT32_MAX. */
     const uint32_t norm = crm_norm_q(&ctl->theta[0][0], GHV_LAT_NX * GHV_LAT_NU);
     *norm_raw = (norm > (uint32_t)INT32_MAX) ? INT32_MAX : (int32_t)norm;
     return CRM_OK;
