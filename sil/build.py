@@ -50,10 +50,11 @@ CFLAGS_CODEC = ["-Wall"]
 FCU_AXES_H = FCU_DIR / "fcu_axes.h"
 SIGNALS = cdecl.names(FCU_AXES_H, "FCU_SIG_", "FCU_N_SIG")
 COMMANDS = cdecl.names(FCU_AXES_H, "FCU_CMD_", "FCU_N_CMD")
-# Surfaces in bus order (FCU_SURF_ELEV, _AIL, _RUD), by the names of the design files.
+# Surfaces in bus order, by the names of the design files, and their tags (FCU_SURF_<tag>, the DBC's names).
 SURFACES = ("elevator", "aileron", "rudder")
-if tuple(s[:3] for s in SURFACES) != tuple(n[:3] for n in cdecl.names(FCU_AXES_H, "FCU_SURF_", "FCU_N_SURF")):
-    raise CrmgenError(f"{FCU_AXES_H}: FCU_SURF_* are not {', '.join(SURFACES)} in this order")
+SURFACE_TAGS = {"elevator": "ELEV", "aileron": "AIL", "rudder": "RUD"}
+if tuple(SURFACE_TAGS[s].lower() for s in SURFACES) != cdecl.names(FCU_AXES_H, "FCU_SURF_", "FCU_N_SURF"):
+    raise CrmgenError(f"{FCU_AXES_H}: FCU_SURF_* are not {', '.join(SURFACE_TAGS.values())} in this order")
 
 
 class BuildError(CrmgenError, RuntimeError):

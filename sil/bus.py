@@ -19,9 +19,7 @@ import cantools
 from generator import cdecl
 
 from .build import DBC, FCU_DIR
-
-SURFACES = ("elevator", "aileron", "rudder")
-_SURF_TAG = {"elevator": "ELEV", "aileron": "AIL", "rudder": "RUD"}
+from .build import SURFACE_TAGS as _SURF_TAG
 
 # Sensor frames: DBC signal -> key of the sensor sample dict the flight core builds from the plant's sensors.
 SENSOR_FRAMES = {

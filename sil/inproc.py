@@ -10,8 +10,8 @@ from __future__ import annotations
 import itertools
 from pathlib import Path
 
-from .build import Build
-from .bus import SURFACES, BusMonitor, FcuNode, SensorNode, ServoNode, load_dbc
+from .build import SURFACES, Build
+from .bus import BusMonitor, FcuNode, SensorNode, ServoNode, load_dbc
 from .fcu_lib import Fcu
 from .ground import FcuGroundPort, LinkError
 

@@ -43,12 +43,9 @@ CTL_ADAPT, CTL_RESET_ADAPTATION = _PIL["PIL_CTL_ADAPT"], _PIL["PIL_CTL_RESET_ADA
 IN_CTL_WORDS, OUT_TAIL_WORDS = _PIL["PIL_IN_CTL_WORDS"], _PIL["PIL_OUT_TAIL_WORDS"]   # per axis, after the signals
 
 
-def _header_format(name: str) -> str:
-    """struct format of a file header of pil_core.h: little-endian words, one per uint32_t field."""
-    import cffi
-
-    ffi = cffi.FFI()
-    ffi.cdef(cdecl.cdef(PIL_CORE_H))
+def _header_format(ffi, name: str) -> str:
+    """struct format of a file header of pil_core.h (``ffi``: its declarations): little-endian words, one per
+    uint32_t field."""
     kinds = {f.type.cname for _, f in ffi.typeof(name).fields}
     if kinds != {"uint32_t"}:
         raise PilError(f"{PIL_CORE_H}: {name} has fields of types {sorted(kinds)}; the PIL tools read uint32_t")
@@ -68,7 +65,16 @@ class PilError(RuntimeError):
     """A PIL run could not be made or did not finish."""
 
 
-HEAD_IN, HEAD_OUT = _header_format("pil_in_header_t"), _header_format("pil_out_header_t")
+def _pil_ffi():
+    import cffi
+
+    ffi = cffi.FFI()
+    ffi.cdef(cdecl.cdef(PIL_CORE_H))
+    return ffi
+
+
+_FFI = _pil_ffi()
+HEAD_IN, HEAD_OUT = _header_format(_FFI, "pil_in_header_t"), _header_format(_FFI, "pil_out_header_t")
 
 
 # ---------------------------------------------------------------------------------------------------------
