@@ -46,15 +46,15 @@ class Fingerprint:
     text: str
 
 
-def golden_headers(golden: Path = GOLDEN) -> list[Path]:
-    return sorted(golden.rglob("*.h"))
+def golden_headers() -> list[Path]:
+    return sorted(GOLDEN.rglob("*.h"))
 
 
 def _generated_api(header: Path, runtime_dir: Path) -> str:
     prefix = header.stem
     decl = cdecl.cdef(header, include=[runtime_dir], emit=[header.parent])
-    names = [k for k in cdecl.macros(header, prefix.upper() + "_", include=[runtime_dir])]
-    text = decl + "".join(f"#define {n}\n" for n in sorted(names))
+    names = sorted(cdecl.macros(header, prefix.upper() + "_", include=[runtime_dir]))
+    text = decl + "".join(f"#define {n}\n" for n in names)
     text = re.sub(rf"\b{re.escape(prefix)}_", "P_", text)
     text = re.sub(rf"\b{re.escape(prefix.upper())}_", "P_", text)
     return re.sub(r"\[\d+\]", "[N]", text)
@@ -116,9 +116,8 @@ def check(fp: Fingerprint, lock: Path = LOCK) -> str:
 def update(fp: Fingerprint, lock: Path = LOCK, decl: Path = DECL) -> str:
     """Rewrite the lock and the declaration text; refused (AbiLockError) when the declarations changed under
     the same number. Returns what it did."""
-    if lock.exists():
-        if check(fp, lock) == "ok":
-            return f"{lock}: up to date (ABI {fp.abi})"
+    if lock.exists() and check(fp, lock) == "ok":
+        return f"{lock}: up to date (ABI {fp.abi})"
     lock.write_text("# Runtime ABI lock (generator/abi.py): CRM_RUNTIME_ABI and the SHA-256 of the normalised\n"
                     f"# declarations in {decl.name}. Rewritten by `{UPDATE}` only after CRM_RUNTIME_ABI was bumped.\n"
                     f"abi = {fp.abi}\nfingerprint = \"{fp.sha256}\"\n")

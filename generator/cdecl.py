@@ -55,12 +55,10 @@ class _Pre:
     stamps: tuple[tuple[str, bytes], ...]
 
 
-def _args(include, defines) -> list[str]:
+def _args(include) -> list[str]:
     out = ["-std=c99"]
     for d in include:
         out += ["-I", str(d)]
-    for d in defines:
-        out.append(f"-D{d}")
     return out
 
 
@@ -86,19 +84,19 @@ def _stamp(path: str) -> bytes:
 _READ: dict[tuple, _Pre] = {}
 
 
-def _pre(header, include=(), defines=()) -> _Pre:
+def _pre(header, include=()) -> _Pre:
     """The header preprocessed, once per process unless a file it read has changed since."""
     header = Path(header).resolve()
     if not header.is_file():
         raise CdeclError(f"{header}: no such header")
     include = tuple(str(Path(d).resolve()) for d in include)
-    k = (str(header), include, tuple(defines))
+    k = (str(header), include)
     hit = _READ.get(k)
     if hit is not None and all(_stamp(p) == st for p, st in hit.stamps):
         return hit
     with tempfile.TemporaryDirectory() as tmp:
         dep = Path(tmp) / "h.d"
-        text = _run([CC, *_args(include, defines), "-E", "-dD", "-MD", "-MF", str(dep), str(header)], header)
+        text = _run([CC, *_args(include), "-E", "-dD", "-MD", "-MF", str(dep), str(header)], header)
         deps = dep.read_text().replace("\\\n", " ").split()[1:]
     raw: dict[str, str] = {}
     for line in text.splitlines():
@@ -177,7 +175,7 @@ def _macros(pre: _Pre) -> dict[str, int]:
     return out
 
 
-def macros(header, prefixes: tuple[str, ...] | str, include=(), defines=()) -> dict[str, int]:
+def macros(header, prefixes: tuple[str, ...] | str, include=()) -> dict[str, int]:
     """Integer-valued object-like macros of ``header`` whose names start with one of ``prefixes``.
 
     Raises
@@ -186,15 +184,15 @@ def macros(header, prefixes: tuple[str, ...] | str, include=(), defines=()) -> d
         No compiler, a preprocessor error, or no integer macro with any of the prefixes.
     """
     prefixes = (prefixes,) if isinstance(prefixes, str) else tuple(prefixes)
-    got = {k: v for k, v in _macros(_pre(header, include, defines)).items() if k.startswith(prefixes)}
+    got = {k: v for k, v in _macros(_pre(header, include)).items() if k.startswith(prefixes)}
     if not got:
         raise CdeclError(f"{header}: no integer macro named {' or '.join(p + '*' for p in prefixes)}")
     return dict(sorted(got.items(), key=lambda kv: (kv[1], kv[0])))
 
 
-def macro(header, name: str, include=(), defines=()) -> int:
+def macro(header, name: str, include=()) -> int:
     """One integer macro of ``header`` (CdeclError naming the header and the macro if it has none)."""
-    pre = _pre(header, include, defines)
+    pre = _pre(header, include)
     got, raw = _macros(pre), pre.raw
     if name not in got:
         if name in raw:
@@ -318,34 +316,33 @@ def _cdef(pre: _Pre, own: tuple[str, ...], emit: tuple[str, ...],
     return "\n".join(lines) + "\n", tuple(sorted(printer.consts.items()))
 
 
-def _own(header: Path, include, own) -> tuple[str, ...]:
-    if own is None:
-        own = [header.parent, *include]
-    return tuple(str(Path(d).resolve()) for d in own)
+def _own(header: Path, include) -> tuple[str, ...]:
+    """The directories whose headers' text is read: the header's own and ``include``."""
+    return tuple(str(Path(d).resolve()) for d in (header.parent, *include))
 
 
-def cdef(header, include=(), defines=(), own=None, emit=None, inline: bool = False) -> str:
+def cdef(header, include=(), emit=None, inline: bool = False) -> str:
     """cffi declarations of ``header`` and of the project headers it includes.
 
-    ``own``: the directories whose headers' text is read (default: the header's directory and ``include``);
-    anything else the preprocessor reads (the C library's headers) is left to cffi, which knows its types.
-    ``emit``: the directories whose declarations are printed (default: ``own``), e.g. a generated header's
+    The text of the headers under the header's directory and ``include`` is read; anything else the
+    preprocessor reads (the C library's headers) is left to cffi, which knows its types.
+    ``emit``: the directories whose declarations are printed (default: those read), e.g. a generated header's
     own without the runtime's it uses.
     ``inline``: True prints each ``static inline`` function as a prototype (cffi API mode: the compiled
     module calls it); False drops it (ABI mode: a shared library exports no inline function).
     """
     header = Path(header).resolve()
-    own_ = _own(header, include, own)
+    own_ = _own(header, include)
     emit_ = own_ if emit is None else tuple(str(Path(d).resolve()) for d in emit)
-    return _cdef(_pre(header, include, defines), own_, emit_, inline)[0]
+    return _cdef(_pre(header, include), own_, emit_, inline)[0]
 
 
-def enums(header, prefixes: tuple[str, ...] | str, include=(), defines=(), own=None) -> dict[str, int]:
+def enums(header, prefixes: tuple[str, ...] | str, include=()) -> dict[str, int]:
     """Enumeration constants declared in the project headers read by ``header``, by prefix, in value order."""
     prefixes = (prefixes,) if isinstance(prefixes, str) else tuple(prefixes)
     header = Path(header).resolve()
-    own_ = _own(header, include, own)
-    consts = _cdef(_pre(header, include, defines), own_, own_, False)[1]
+    own_ = _own(header, include)
+    consts = _cdef(_pre(header, include), own_, own_, False)[1]
     got = {k: v for k, v in consts if k.startswith(prefixes)}
     if not got:
         raise CdeclError(f"{header}: no enumeration constant named {' or '.join(p + '*' for p in prefixes)}")
