@@ -20,6 +20,7 @@ from .errors import CrmgenError
 # Subcommand modules, in the order `crmgen --help` lists them. A module that is not present yet is skipped.
 SUBCOMMANDS = (
     "generator.cmd_design",
+    "generator.cmd_record",
     "generator.codegen.cli",
     "sil.plant.cli",
     "sil.cli",
@@ -57,6 +58,11 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("crmgen: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:                 # the reader of stdout went away (`crmgen ... | head`): not an error
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
 
 
 if __name__ == "__main__":

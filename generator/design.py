@@ -113,16 +113,11 @@ def design_axis(ax: model.Axis) -> dict[str, Any]:
     }
 
 
-def display_path(path: str) -> str:
-    """The design file as generated code and reports name it: relative to the working directory when it lies
-    below it (no absolute paths in generated files: the same design gives the same bytes in any checkout)."""
-    p = Path(path)
-    if p.is_absolute():
-        try:
-            return str(p.resolve().relative_to(Path.cwd().resolve()))
-        except ValueError:
-            return str(p)
-    return str(p)
+def design_name(path: str | Path) -> str:
+    """The design file as generated code, records and reports name it: its file name. Neither the folder it lies
+    in nor the working directory reaches a generated file (the same design gives the same bytes wherever it
+    is); the design's SHA-256 says which design it is."""
+    return Path(path).name
 
 
 def design_vehicle(vehicle: model.Vehicle) -> dict[str, Any]:
@@ -131,7 +126,7 @@ def design_vehicle(vehicle: model.Vehicle) -> dict[str, Any]:
     return {
         "vehicle": vehicle.vehicle,
         "description": vehicle.description,
-        "design_file": display_path(vehicle.path),
+        "design_file": design_name(vehicle.path),
         "design_sha256": vehicle.sha256,
         "rate_hz": vehicle.rate_hz,
         "condition": vehicle.condition,

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from generator import cdecl
+from generator import cdecl, record
 from generator.codegen import reference
 from generator.codegen.generate import Generated, generate
 from generator.codegen.render import write_outputs
@@ -22,21 +22,34 @@ from generator.codegen.source import load_design
 from generator.codegen.reference import closed_loop_sequence  # noqa: F401  (re-exported for the tests)
 
 ROOT = Path(__file__).resolve().parents[1]
-GHV = str(ROOT / "vehicles" / "ghv_m6_80kft.toml")
+GHV_FILE = "vehicles/ghv_m6_80kft.toml"
+GHV = str(ROOT / GHV_FILE)
 WARN = ["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-Wconversion", "-Wdouble-promotion", "-Wshadow"]
 
 
 @functools.lru_cache(maxsize=None)
 def ghv_design() -> dict:
-    """The Appendix design, loaded by its repository-relative path (the banner and golden files name it)."""
+    """The Appendix design, synthesised on this machine (a design object: tests change it and generate again)."""
     with contextlib.chdir(ROOT):
         return load_design("vehicles/ghv_m6_80kft.toml")
 
 
 @functools.lru_cache(maxsize=None)
+def committed_record(design_file: str) -> dict:
+    """The committed design record of a design file of vehicles/ (what `crmgen codegen` generates from)."""
+    return record.read(record.path_for(ROOT / design_file))
+
+
+def generate_committed(design_file: str, numeric: str, axes: list[str] | None = None) -> Generated:
+    """What `crmgen codegen` writes for a committed design: generated from its record, the same on any machine."""
+    rec = committed_record(design_file)
+    return generate(rec, numeric=numeric, axes=axes, record_sha256=record.sha256(rec))
+
+
+@functools.lru_cache(maxsize=None)
 def ghv_generated(numeric: str) -> Generated:
     """The GHV longitudinal axis of the Appendix design (its lateral axis as printed is refused)."""
-    return generate(ghv_design(), numeric=numeric, axes=["longitudinal"])
+    return generate_committed(GHV_FILE, numeric, axes=["longitudinal"])
 
 
 def write(gen: Generated, outdir: Path) -> Path:
@@ -163,8 +176,8 @@ def linearized_design() -> dict:
 
 @functools.lru_cache(maxsize=None)
 def linearized_generated(numeric: str) -> Generated:
-    """Both axes of the SIL's design (the lateral axis is the one with two inputs)."""
-    return generate(linearized_design(), numeric=numeric)
+    """Both axes of the SIL's design (the lateral axis is the one with two inputs), from its committed record."""
+    return generate_committed(LINEARIZED, numeric)
 
 
 def design_with(design: dict, axis: str, **adaptive) -> dict:

@@ -20,8 +20,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from codegen_harness import (ROOT, WARN, closed_loop_sequence, ghv_design, ghv_generated, linearized_design,
-                             linearized_generated, sequences, write)
+from codegen_harness import (ROOT, WARN, closed_loop_sequence, committed_record, ghv_design, ghv_generated,
+                             linearized_design, linearized_generated, sequences, write)
+from generator import record
 from generator.codegen.generate import generate
 from generator.codegen.reference import FixedModel, FloatModel, to_raw
 from generator.errors import CertificateError, DesignFileError
@@ -32,8 +33,10 @@ NUMERICS = ("float32", "fixed")
 
 @pytest.mark.parametrize("numeric", NUMERICS)
 def test_generation_is_deterministic(numeric, tmp_path):
+    """The same record gives the same bytes (tests/test_record.py: on any machine, from any folder)."""
     a = ghv_generated(numeric)
-    b = generate(copy.deepcopy(ghv_design()), numeric=numeric, axes=["longitudinal"])
+    rec = copy.deepcopy(committed_record("vehicles/ghv_m6_80kft.toml"))
+    b = generate(rec, numeric=numeric, axes=["longitudinal"], record_sha256=record.sha256(rec))
     assert {k: v[1] for k, v in a.files.items()} == {k: v[1] for k, v in b.files.items()}
     write(a, tmp_path / "a")
     write(b, tmp_path / "b")

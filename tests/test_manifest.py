@@ -33,13 +33,13 @@ def _toml_axis_order(path: Path) -> list[str]:
 def test_reader_gives_axes_in_the_design_files_order_not_sorted_by_name():
     m = contract.read(TWO_AXES)
     assert m.names == ["longitudinal", "lateral"]          # sorted by name it would be lateral first
-    assert m.names == _toml_axis_order(ROOT / m.design_file)
+    assert m.names == _toml_axis_order(ROOT / "vehicles" / m.design_file)
 
 
 def test_manifest_lists_the_axes_in_order_each_object_naming_its_axis():
     data = _two_axes()
     assert data["manifest_schema"] == 3 and "axis_order" not in data
-    assert [a["name"] for a in data["axes"]] == _toml_axis_order(ROOT / data["design_file"])
+    assert [a["name"] for a in data["axes"]] == _toml_axis_order(ROOT / "vehicles" / data["design_file"])
     m = contract.parse(data, "gen/manifest.json")
     assert [m.axis(n).raw is a for n, a in zip(m.names, data["axes"])] == [True, True]
 
@@ -71,7 +71,7 @@ def test_reader_gives_signal_names_units_and_fixed_point_formats_of_an_axis():
 def test_period_is_the_whole_microseconds_of_the_design_rate_and_the_sha_is_the_canonical_designs():
     m = contract.read(TWO_AXES)
     assert m.period_us * m.rate_hz == 1e6 and m.period_us == 2500
-    assert m.design_sha256 == model.load(ROOT / m.design_file).sha256
+    assert m.design_sha256 == model.load(ROOT / "vehicles" / m.design_file).sha256
     assert m.runtime_abi >= 1 and m.numeric == "fixed"
 
 

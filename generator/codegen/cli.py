@@ -15,6 +15,9 @@ def register(subparsers) -> None:
     p.add_argument("--force", action="store_true",
                    help="generate even if a certificate or the discrete closed-loop check fails")
     p.add_argument("--axis", action="append", default=None, help="generate this axis only (repeatable)")
+    p.add_argument("--record", default=None, metavar="FILE",
+                   help="the design record to generate from (default: the design file's, x.toml -> "
+                        "x.record.json, when it exists; it is held to a fresh synthesis)")
     p.set_defaults(func=run)
 
 
@@ -26,16 +29,24 @@ def _fmt_margin(m: dict) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    import sys
     from pathlib import Path
 
+    from .. import record
     from .generate import generate
     from .render import write_outputs
-    from .source import load_design
 
-    design = load_design(args.design)
-    gen = generate(design, numeric=args.numeric, force=args.force, axes=args.axis)
+    res = record.resolve(args.design, args.record)
+    design = res.record
+    gen = generate(design, numeric=args.numeric, force=args.force, axes=args.axis,
+                   record_sha256=record.sha256(design) if res.path else None)
     names = write_outputs(Path(args.output), gen.files, gen.manifest)
     print(f"crmgen codegen: {design['design_file']} -> {args.output} ({args.numeric}, {design['rate_hz']:g} Hz)")
+    if res.path:
+        print(f"  from the design record {res.path} (held to a fresh synthesis within {record.TOLERANCE:g})")
+    else:
+        print(f"crmgen codegen: note: {args.design} has no design record ({record.path_for(args.design)}): the "
+              f"numbers are this machine's synthesis; `crmgen record {args.design}` keeps them", file=sys.stderr)
     for r in gen.axes:
         mg = r.loop.margins
         line = f"  {r.name:<13} {r.prefix}.c/.h  spectral radius {r.loop.rho:.6f}"

@@ -89,8 +89,15 @@ def _mat(ax: dict, key: str, where: str) -> np.ndarray:
         raise DesignFileError(f"{where}: design object has no key {key!r}") from None
 
 
-def build(design: dict, axis: str) -> DiscreteAxis:
-    """The discrete algorithm of one axis of a design object (the dict of ``crmgen design --json``).
+def build(design: dict, axis: str, recorded: dict | None = None) -> DiscreteAxis:
+    """The discrete algorithm of one axis of a design object (the dict of ``crmgen design --json``) or of a
+    design record (generator/record.py).
+
+    The matrices that take floating-point linear algebra (``Ad``, ``Bd`` by the matrix exponential, ``E`` by a
+    pseudo-inverse, the integrator clamp ``xe_max`` by a solve) are computed here, or taken from ``recorded``
+    (the ``discrete`` entry of a record's axis, see :func:`recorded`) as they are: then nothing of the flight
+    code's numbers depends on this machine's arithmetic. ``Ac`` and ``Bc``, the continuous compensator that
+    checks and tests compare against, are always computed.
 
     Raises
     ------
@@ -110,21 +117,25 @@ def build(design: dict, axis: str) -> DiscreteAxis:
     ell = len(sig["outputs"])
     n_p = n - n_e
     Cp = C[:ell, :n_p]
-    # z from the measurements: Cpz = E Cp must hold exactly (to rounding).
-    E = Cpz @ np.linalg.pinv(Cp)
-    resid = np.linalg.norm(E @ Cp - Cpz) / max(1.0, np.linalg.norm(Cpz))
-    if resid > 1e-9:
-        raise DesignFileError(f"{where}.Cpz: the regulated output z cannot be computed from the measured outputs "
-                              f"y_p (||E Cp - Cpz|| / ||Cpz|| = {resid:.3g}); measure it or change Cpz")
-    E[np.abs(E) < 1e-14] = 0.0
     Lp, Le = L[:, :ell], L[:, ell:]
     Acrm = A + B @ Kx.T + L @ C
     Ac = np.block([[Acrm, -Le], [np.zeros((n_e, n)), np.zeros((n_e, n_e))]])
     Bc = np.block([[Bcmd, -Lp, np.zeros((n, n_e))], [np.zeros((n_e, n_e + ell)), np.eye(n_e)]])
-    Ad, Bd = zoh(Ac, Bc, T)
-    # The integrator rows are exact by construction; remove the rounding of expm there.
-    Ad[n:, :] = np.hstack([np.zeros((n_e, n)), np.eye(n_e)])
-    Bd[n:, :] = np.hstack([np.zeros((n_e, n_e + ell)), T * np.eye(n_e)])
+    if recorded is None:
+        # z from the measurements: Cpz = E Cp must hold exactly (to rounding).
+        E = Cpz @ np.linalg.pinv(Cp)
+        resid = np.linalg.norm(E @ Cp - Cpz) / max(1.0, np.linalg.norm(Cpz))
+        if resid > 1e-9:
+            raise DesignFileError(f"{where}.Cpz: the regulated output z cannot be computed from the measured "
+                                  f"outputs y_p (||E Cp - Cpz|| / ||Cpz|| = {resid:.3g}); measure it or change Cpz")
+        E[np.abs(E) < 1e-14] = 0.0
+        Ad, Bd = zoh(Ac, Bc, T)
+        # The integrator rows are exact by construction; remove the rounding of expm there.
+        Ad[n:, :] = np.hstack([np.zeros((n_e, n)), np.eye(n_e)])
+        Bd[n:, :] = np.hstack([np.zeros((n_e, n_e + ell)), T * np.eye(n_e)])
+    else:
+        E, Ad, Bd = (np.array(recorded[k], dtype=float).reshape(shape) for k, shape in
+                     (("E", (n_e, ell)), ("Ad", (n + n_e, n + n_e)), ("Bd", (n + n_e, n_e + ell + n_e))))
 
     ins, outs, regs = sig["inputs"], sig["outputs"], sig["regulated"]
     u_min = np.array([s["min"] for s in ins], dtype=float)
@@ -138,7 +149,8 @@ def build(design: dict, axis: str) -> DiscreteAxis:
                        ("regulated", np.concatenate([z_min, z_max]))):
         if not np.all(np.isfinite(arr)):
             raise DesignFileError(f"{where}.{label}: every signal needs finite limits for code generation")
-    xe_max = integrator_clamp(Acrm, Le, Kx, u_max - u_min)
+    xe_max = (integrator_clamp(Acrm, Le, Kx, u_max - u_min) if recorded is None
+              else np.array(recorded["xe_max"], dtype=float))
     adp = ax["adaptive"]
     return DiscreteAxis(
         name=axis, prefix=ax["prefix"], T=T, n=n, n_p=n_p, n_e=n_e, m=m, ell=ell, Ac=Ac, Bc=Bc, Ad=Ad, Bd=Bd,
@@ -148,6 +160,12 @@ def build(design: dict, axis: str) -> DiscreteAxis:
         z_min=z_min, z_max=z_max, xe_max=xe_max, Ap=A[:n_p, :n_p], Bp=B[:n_p, :], Cp=Cp,
         margins_continuous={"singular_value": ax["margins"]["output_feedback"],
                             "classical": ax["margins"]["classical_output_feedback"]})
+
+
+def record_entry(d: DiscreteAxis) -> dict:
+    """What a design record holds of the discrete axis: the matrices :func:`build` computes with floating-point
+    linear algebra, as lists (each float reads back exactly from JSON)."""
+    return {"Ad": d.Ad.tolist(), "Bd": d.Bd.tolist(), "E": d.E.tolist(), "xe_max": d.xe_max.tolist()}
 
 
 def integrator_clamp(Acrm: np.ndarray, Le: np.ndarray, Kx: np.ndarray, u_span: np.ndarray) -> np.ndarray:
@@ -247,6 +265,11 @@ class LoopCheck:
     margins: dict
 
 
+def unstable_message(axis: str, rho: float, rate_hz: float) -> str:
+    return (f"axis {axis}: the discrete closed loop (design plant + flight code at {rate_hz:g} Hz) is unstable: "
+            f"spectral radius {rho:.4g} >= 1")
+
+
 def check_closed_loop(d: DiscreteAxis, force: bool = False) -> LoopCheck:
     """Stability of design plant + discrete flight code at the design rate.
 
@@ -258,9 +281,7 @@ def check_closed_loop(d: DiscreteAxis, force: bool = False) -> LoopCheck:
     rho = float(np.max(np.abs(np.linalg.eigvals(closed_loop_discrete(d)))))
     ok = rho < 1.0
     if not ok and not force:
-        raise CertificateError(f"axis {d.name}: the discrete closed loop (design plant + flight code at "
-                               f"{1.0 / d.T:g} Hz) is unstable: spectral radius {rho:.4g} >= 1 "
-                               "(use --force to generate anyway)")
+        raise CertificateError(unstable_message(d.name, rho, 1.0 / d.T) + " (use --force to generate anyway)")
     try:
         marg = margins(d) if ok else {}
     except (np.linalg.LinAlgError, ValueError) as exc:

@@ -17,6 +17,10 @@ Ranges (proven bounds on |x|), from the declared input ranges:
 * e_y, s, g, v: interval bounds of their rows; Theta: the projection bound theta_max.
 The x_m bound is then re-proven with the quantisation of its rows (rounding and coefficient errors) as an
 extra bounded disturbance, and must still fit the chosen format. Every format keeps one guard bit.
+
+The bounds take floating-point linear algebra (a power series, a linear solve), whose last bits differ between
+machines; everything chosen from them (formats, shifts, integer coefficients, limits) takes exact operations
+only. A design record (generator/record.py) holds the bounds, so the integers are the same on every machine.
 """
 
 from __future__ import annotations
@@ -40,7 +44,19 @@ def frac_for(bound: float, guard: int = 1, limit: float = I32) -> int:
     """Fractional bits so that bound 2^F <= limit / 2^guard."""
     if bound <= 0.0 or not math.isfinite(bound):
         return FRAC_MAX
-    return min(FRAC_MAX, math.floor(math.log2(limit / (bound * (1.0 + 1e-9)))) - guard)
+    return min(FRAC_MAX, floor_log2(limit / (bound * (1.0 + 1e-9))) - guard)
+
+
+def floor_log2(x: float) -> int:
+    """floor(log2(x)) for x > 0, exactly (from the binary exponent: no libm, the same on every machine)."""
+    mant, exp = math.frexp(x)
+    return exp - 1
+
+
+def ceil_log2(x: float) -> int:
+    """ceil(log2(x)) for x > 0, exactly."""
+    mant, exp = math.frexp(x)
+    return exp - 1 if mant == 0.5 else exp
 
 
 def l1_series(A: np.ndarray, B: np.ndarray, tol: float = 1e-12, block: int = 256) -> tuple[np.ndarray, np.ndarray, float]:
@@ -130,6 +146,9 @@ class Formats:
     xm_err: list[float] = field(default_factory=list)   # proven |x_m fixed - x_m exact| bound per state
     xc_invariant: bool = False          # the x_m bounds form a box that one step maps into itself
     notes: list[str] = field(default_factory=list)
+    # What floating-point linear algebra gave (the bounds before quantisation, the quantised x_m bound and its
+    # error, the box flag): a design record holds it, and analyse(..., recorded=...) rebuilds these Formats.
+    recorded: dict = field(default_factory=dict)
 
     # -- reporting -------------------------------------------------------------------------------------
     def table(self) -> list[dict]:
@@ -140,7 +159,7 @@ class Formats:
             for k, (f, b) in enumerate(zip(self.frac[vec], self.bound[vec])):
                 err = self.xm_err[k] if vec == "xm" and self.xm_err else None
                 out.append({"vector": vec, "index": k, "frac": f, "int_bits": 31 - f, "bound": float(b),
-                            "resolution": 2.0 ** -f, "rounding_error": err})
+                            "resolution": math.ldexp(1.0, -f), "rounding_error": err})
         return out
 
     def manifest(self) -> dict:
@@ -186,9 +205,10 @@ def _acc_shift(terms: list[tuple[float, tuple[str, int]]], frac: dict, bound: di
     coefficient round(c_j 2^(F_out + S - F_j)) fits int32, and the accumulator, bounded by
     sum_j |c_j| (|x_j| + 1 LSB) + extra_bound, fits int64 with a guard bit; at most ``cap``."""
     fx = lambda ref: frac[ref[0]][ref[1]]
-    s_coef = min((math.floor(math.log2(I32 / abs(c))) - f_out + fx(ref) for c, ref in terms), default=62)
-    acc_bound = sum(abs(c) * (bound[ref[0]][ref[1]] + 2.0 ** -fx(ref)) for c, ref in terms) + extra_bound
-    s_acc = 61 - f_out - math.ceil(math.log2(max(acc_bound, 2.0 ** -60)))
+    s_coef = min((floor_log2(I32 / abs(c)) - f_out + fx(ref) for c, ref in terms), default=62)
+    acc_bound = math.fsum([abs(c) * (bound[ref[0]][ref[1]] + math.ldexp(1.0, -fx(ref))) for c, ref in terms]
+                          + [extra_bound])
+    s_acc = 61 - f_out - ceil_log2(max(acc_bound, math.ldexp(1.0, -60)))
     return min(s_coef, s_acc, cap, 62)
 
 
@@ -209,7 +229,7 @@ def _row(out: tuple[str, int], coefs: list[tuple[float, tuple[str, int]]], frac:
     fx = lambda ref: frac[ref[0]][ref[1]]
     # Small coefficients (fewer than 20 significant bits at this shift) go to a second accumulator with a
     # larger shift, if that gains at least 4 bits.
-    small = [(c, ref) for c, ref in terms if abs(c) * 2.0 ** (f_out + S - fx(ref)) < 2.0 ** 20] if fine else []
+    small = [(c, ref) for c, ref in terms if math.ldexp(abs(c), f_out + S - fx(ref)) < 2.0 ** 20] if fine else []
     fine_shift = 0
     if small:
         S2 = _acc_shift(small, frac, bound, f_out)
@@ -218,57 +238,99 @@ def _row(out: tuple[str, int], coefs: list[tuple[float, tuple[str, int]]], frac:
     ints, fine_terms, err = [], [], 0.0
     for c, ref in terms:
         e = f_out + S - fx(ref) + (fine_shift if ref in small_refs else 0)
-        ci = int(round(c * 2.0 ** e))
+        ci = int(round(math.ldexp(c, e)))
         if ci != 0:
             (fine_terms if ref in small_refs else ints).append((ci, ref))
-        err = max(err, abs(ci * 2.0 ** -e - c) / cmax)
+        err = max(err, abs(math.ldexp(ci, -e) - c) / cmax)
     return Row(out=out, terms=ints, shift=S, coef_err=err, acc_frac=f_out + S, fine=fine_terms, fine_shift=fine_shift)
 
 
-def analyse(d: DiscreteAxis, st: Step | None = None) -> Formats:
-    """Range analysis and formats of one axis (see the module docstring)."""
+def ranges(d: DiscreteAxis, st: Step, series=None) -> tuple[dict[str, list[float]], bool]:
+    """The proven bound of every vector before quantisation, and whether the x_m bound is a box that one step
+    maps into itself (see the module docstring). Floating-point linear algebra: its results are what a design
+    record holds (generator/record.py), so that the formats chosen from them do not depend on the machine."""
+    n, n_e = d.n, d.n_e
+    y_abs = np.maximum(np.abs(d.y_min), np.abs(d.y_max))
+    span = d.y_max - d.y_min
+    z_abs = np.maximum(np.abs(d.z_min), np.abs(d.z_max))
+    u_abs = np.maximum(np.abs(d.u_min), np.abs(d.u_max))
+    # v = z_cmd - Ez [dy; u_prev]
+    Bv = z_abs + np.abs(st.Ez) @ np.concatenate([span, u_abs])
+    # x_e: clamp, and one step beyond it before the clamp acts.
+    Bxe = d.xe_max + d.T * Bv
+    # x_m: the box invariant under one step (interval arithmetic), else the l1 bound of the CRM rows.
+    Amm, Bw = st.M[:n, :n], st.M[:n, n:]
+    wmax = np.concatenate([Bxe, z_abs, span, Bv])
+    SB, SA, q_tail = series or l1_series(Amm, Bw)
+    Bxm_l1 = l1_bound(SB, wmax, q_tail) * (1.0 + 1e-6)
+    Binv = invariant_box(Amm, Bw, wmax)
+    Bxm = np.maximum(Binv * (1.0 + 1e-6), Bxm_l1) if Binv is not None else Bxm_l1
+    Bey = np.concatenate([span, Bxe]) + np.abs(st.Cy) @ Bxm
+    B = {"y": y_abs, "dy": span, "zc": z_abs, "u": u_abs, "v": Bv, "xe": Bxe, "xm": Bxm, "xm_reachable": Bxm_l1,
+         "ey": Bey, "s": np.abs(st.S1l) @ Bey, "g": np.abs(st.TG) @ Bxm, "theta": np.array([d.theta_max])}
+    return {k: [float(x) for x in v] for k, v in B.items()}, Binv is not None
+
+
+def _quantised_xm(d: DiscreteAxis, st: Step, bound: dict, dist: list[float], invariant: bool,
+                  series) -> tuple[list[float], list[float], bool]:
+    """The x_m bound with the quantisation disturbance ``dist`` of the CRM rows added, the proven deviation of
+    the fixed-point x_m from the exact recursion, and whether the bound is still an invariant box (floating-point
+    linear algebra, recorded as :func:`ranges` is)."""
+    n = d.n
+    Amm, Bw = st.M[:n, :n], st.M[:n, n:]
+    SB, SA, q_tail = series
+    w = np.concatenate([bound["xe"], bound["zc"], bound["dy"], bound["v"]])
+    dv = np.asarray(dist, dtype=float)
+    Bxm_q = l1_bound(np.hstack([SB, SA]), np.concatenate([w, dv]), q_tail) * (1.0 + 1e-6)
+    if invariant:
+        Binv_q = invariant_box(Amm, np.hstack([Bw, np.eye(n)]), np.concatenate([w, dv]))
+        invariant = Binv_q is not None
+        if invariant:
+            Bxm_q = np.maximum(Binv_q * (1.0 + 1e-6), Bxm_q)
+    # Deviation of the fixed-point x_m from the exact CRM recursion driven by the same inputs (x_e, z_cmd, dy,
+    # v as computed): the l1 norm of the CRM applied to the same quantisation disturbance. It includes the dead
+    # band of the slow modes (a state decaying with pole lambda stops within about 0.5 / (1 - lambda) LSB).
+    xm_err = l1_bound(SA, dv, q_tail)
+    return [float(x) for x in Bxm_q], [float(x) for x in xm_err], bool(invariant)
+
+
+RECORD_KEYS = ("bound", "xm_quantised", "xm_err", "xc_invariant")
+
+
+def analyse(d: DiscreteAxis, st: Step | None = None, recorded: dict | None = None) -> Formats:
+    """Range analysis and formats of one axis (see the module docstring).
+
+    The bounds come from floating-point linear algebra (:func:`ranges`, :func:`_quantised_xm`), or from
+    ``recorded``, the ``Formats.recorded`` of an earlier analysis as a design record holds it. Everything made
+    from the bounds (formats, shifts, integer coefficients, limits) uses exact operations only (powers of two by
+    ``ldexp``, exponents by ``frexp``, sums by ``fsum``, integer rounding), so the same bounds give the same
+    integers on any machine.
+    """
     st = st or step_matrices(d)
     n, n_e, m, ell = d.n, d.n_e, d.m, d.ell
     p = ell + n_e
-    B: dict[str, list[float]] = {}
+    series = None
+    if recorded is None:
+        series = l1_series(st.M[:n, :n], st.M[:n, n:])     # one pass serves both floating-point stages
+        bound, invariant = ranges(d, st, series)
+    else:
+        bound = {k: [float(x) for x in v] for k, v in recorded["bound"].items()}
+        invariant = bool(recorded["xc_invariant"])
+    B: dict[str, list[float]] = {k: list(bound[k]) for k in ("y", "dy", "zc", "u", "v", "xe", "xm", "ey", "s", "g",
+                                                              "theta")}
     F: dict[str, list[int]] = {}
-    y_abs = np.maximum(np.abs(d.y_min), np.abs(d.y_max))
-    span = d.y_max - d.y_min
-    fy = frac_for(float(np.max(np.maximum(span, y_abs))))
-    B["y"], F["y"] = y_abs.tolist(), [fy] * ell
-    B["dy"], F["dy"] = span.tolist(), [fy] * ell
-    z_abs = np.maximum(np.abs(d.z_min), np.abs(d.z_max))
-    fz = frac_for(float(np.max(z_abs)))
-    B["zc"], F["zc"] = z_abs.tolist(), [fz] * n_e
-    u_abs = np.maximum(np.abs(d.u_min), np.abs(d.u_max))
-    fu = frac_for(float(np.max(u_abs)) * 2.0)          # room for u_trim + u before the limiter saturates it
-    B["u"], F["u"] = u_abs.tolist(), [fu] * m
-    # v = z_cmd - Ez [dy; u_prev]
-    Bv = z_abs + np.abs(st.Ez) @ np.concatenate([span, u_abs])
-    B["v"], F["v"] = Bv.tolist(), [frac_for(b) for b in Bv]
-    # x_e: clamp, and one step beyond it before the clamp acts.
-    Bxe = d.xe_max + d.T * Bv
-    B["xe"], F["xe"] = Bxe.tolist(), [frac_for(b) for b in Bxe]
-    # x_m: the box invariant under one step (interval arithmetic), else the l1 bound of the CRM rows.
-    Amm = st.M[:n, :n]
-    Bw = st.M[:n, n:]
-    wmax = np.concatenate([Bxe, z_abs, span, Bv])
-    SB, SA, q_tail = l1_series(Amm, Bw)     # one pass serves the bounds below and the quantisation ones
-    Bxm_l1 = l1_bound(SB, wmax, q_tail) * (1.0 + 1e-6)
-    Binv = invariant_box(Amm, Bw, wmax)
-    invariant = Binv is not None
-    Bxm = np.maximum(Binv * (1.0 + 1e-6), Bxm_l1) if invariant else Bxm_l1
-    B["xm"], F["xm"] = Bxm.tolist(), [frac_for(b) for b in Bxm]
-    yfull = np.concatenate([span, Bxe])
-    Bey = yfull + np.abs(st.Cy) @ Bxm
-    B["ey"], F["ey"] = Bey.tolist(), [frac_for(b) for b in Bey]
-    Bs = np.abs(st.S1l) @ Bey
-    fs = frac_for(float(np.max(Bs)), guard=0, limit=2.0 ** 29)    # s_int < 2^29: sum of squares fits int64
-    B["s"], F["s"] = Bs.tolist(), [fs] * m
-    Bg = np.abs(st.TG) @ Bxm
-    B["g"], F["g"] = Bg.tolist(), [frac_for(b) for b in Bg]
+    fy = frac_for(max(max(a, b) for a, b in zip(B["dy"], B["y"])))
+    F["y"], F["dy"] = [fy] * ell, [fy] * ell
+    fz = frac_for(max(B["zc"]))
+    F["zc"] = [fz] * n_e
+    fu = frac_for(max(B["u"]) * 2.0)          # room for u_trim + u before the limiter saturates it
+    F["u"] = [fu] * m
+    for vec in ("v", "xe", "xm", "ey", "g"):
+        F[vec] = [frac_for(b) for b in B[vec]]
+    fs = frac_for(max(B["s"]), guard=0, limit=2.0 ** 29)    # s_int < 2^29: sum of squares fits int64
+    F["s"] = [fs] * m
     ftheta = frac_for(d.theta_max * math.sqrt(n * m), guard=0)     # sum of n m squares < 2^62
-    B["theta"], F["theta"] = [d.theta_max], [ftheta]
+    F["theta"] = [ftheta]
     F["xc"] = F["xm"] + F["xe"]
     B["xc"] = B["xm"] + B["xe"]
     F["xn"], B["xn"] = F["xc"], B["xc"]
@@ -300,60 +362,57 @@ def analyse(d: DiscreteAxis, st: Step | None = None) -> Formats:
     # Quantisation as a disturbance of the CRM rows: rounding of each row (1/2 LSB of x_m) and the
     # coefficient errors (at most 1/2 LSB of each integer coefficient times its input's bound). The x_m
     # bound must still fit its format with this disturbance added; it is the bound the header states.
-    dist = np.zeros(n)
+    dist = []
     for i, r in enumerate(rows["xn"][:n]):
         fine_refs = {ref for _, ref in r.fine}
-        err = 0.0
+        terms = [math.ldexp(1.0, -(F["xc"][i] + 1))]                 # the row's own rounding
         for c, ref in zip(st.M[i], win):
             if c == 0.0:
                 continue
             e = F["xc"][i] + r.shift - F[ref[0]][ref[1]] + (r.fine_shift if ref in fine_refs else 0)
-            err += 2.0 ** -(e + 1) * B[ref[0]][ref[1]]         # half an LSB of the integer coefficient
-        dist[i] = 2.0 ** -(F["xc"][i] + 1) + err              # + the row's own rounding
-    Bxm_q = l1_bound(np.hstack([SB, SA]), np.concatenate([wmax, dist]), q_tail) * (1.0 + 1e-6)
-    if invariant:
-        Binv_q = invariant_box(Amm, np.hstack([Bw, np.eye(n)]), np.concatenate([wmax, dist]))
-        invariant = Binv_q is not None
-        if invariant:
-            Bxm_q = np.maximum(Binv_q * (1.0 + 1e-6), Bxm_q)
+            terms.append(math.ldexp(B[ref[0]][ref[1]], -(e + 1)))   # half an LSB of the integer coefficient
+        dist.append(math.fsum(terms))
+    if recorded is None:
+        xm_q, xm_err, invariant = _quantised_xm(d, st, bound, dist, invariant, series)
+    else:
+        xm_q, xm_err = [float(x) for x in recorded["xm_quantised"]], [float(x) for x in recorded["xm_err"]]
     for i in range(n):
-        if Bxm_q[i] * 2.0 ** F["xm"][i] >= 2.0 ** 31:
-            raise CrmgenError(f"fixed point: x_m[{i}] bound {Bxm_q[i]:.6g} with quantisation exceeds its format "
+        if math.ldexp(xm_q[i], F["xm"][i]) >= 2.0 ** 31:
+            raise CrmgenError(f"fixed point: x_m[{i}] bound {xm_q[i]:.6g} with quantisation exceeds its format "
                               f"Q{31 - F['xm'][i]}.{F['xm'][i]}")
-    B["xm"] = Bxm_q.tolist()
-    # Deviation of the fixed-point x_m from the exact CRM recursion driven by the same inputs (x_e, z_cmd,
-    # dy, v as computed): the l1 norm of
-    # the CRM applied to the same quantisation disturbance. It includes the dead band of the slow modes
-    # (a state decaying with pole lambda stops within about 0.5 / (1 - lambda) LSB).
-    xm_err = l1_bound(SA, dist, q_tail).tolist()
+    B["xm"] = list(xm_q)
     B["xc"] = B["xm"] + B["xe"]
     B["xn"] = B["xc"]
     theta_shift = [F["g"][i] + fs - ftheta for i in range(n)]   # s has one format for every j
     if min(theta_shift) < 1:
         raise CrmgenError("fixed point: Theta increment format finer than g s (shift < 1)")
 
-    q = lambda x, f: int(round(x * 2.0 ** f))
+    q = lambda x, f: int(round(math.ldexp(x, f)))
+    up = lambda vs, f: [math.ceil(math.ldexp(v, f)) for v in vs]
+    down = lambda vs, f: [math.floor(math.ldexp(v, f)) for v in vs]
     ints = {
-        "y_lo": [math.ceil(v * 2.0 ** fy) for v in d.y_min], "y_hi": [math.floor(v * 2.0 ** fy) for v in d.y_max],
-        "z_lo": [math.ceil(v * 2.0 ** fz) for v in d.z_min], "z_hi": [math.floor(v * 2.0 ** fz) for v in d.z_max],
-        "u_lo": [math.ceil(v * 2.0 ** fu) for v in d.u_min], "u_hi": [math.floor(v * 2.0 ** fu) for v in d.u_max],
-        "du": [max(1, math.floor(v * 2.0 ** fu)) for v in d.du_max],
-        "xe_max": [math.floor(v * 2.0 ** f) for v, f in zip(d.xe_max, F["xe"])],
-        "theta_max": [math.floor(d.theta_max * 2.0 ** ftheta)],
+        "y_lo": up(d.y_min, fy), "y_hi": down(d.y_max, fy),
+        "z_lo": up(d.z_min, fz), "z_hi": down(d.z_max, fz),
+        "u_lo": up(d.u_min, fu), "u_hi": down(d.u_max, fu),
+        "du": [max(1, v) for v in down(d.du_max, fu)],
+        "xe_max": [math.floor(math.ldexp(v, f)) for v, f in zip(d.xe_max, F["xe"])],
+        "theta_max": down([d.theta_max], ftheta),
         "deadzone_sq": [min(2 ** 62, q(d.deadzone, fs) ** 2)],
     }
     ints["theta_max_sq"] = [ints["theta_max"][0] ** 2]
     fm = Formats(frac=F, bound=B, rows=rows, theta_frac=ftheta, theta_shift=theta_shift,
-                 u_theta_shift=u_theta_shift, ints=ints, xm_err=xm_err, xc_invariant=invariant)
+                 u_theta_shift=u_theta_shift, ints=ints, xm_err=xm_err, xc_invariant=invariant,
+                 recorded={"bound": bound, "xm_quantised": xm_q, "xm_err": xm_err, "xc_invariant": invariant})
     worst = max(r.coef_err for rs in rows.values() for r in rs)
-    typical = 0.1 * float(np.max(Bxm[: d.n])) * d.T * float(np.max(np.abs(np.diag(d.gamma))))
+    typical = 0.1 * max(bound["xm"]) * d.T * float(np.max(np.abs(np.diag(d.gamma))))
+    box_ratio = max(a / b for a, b in zip(xm_q, bound["xm_reachable"]))
     fm.notes = [
-        f"fixed point: Theta resolution 2^-{ftheta} = {2.0 ** -ftheta:.3g}; an update at 10 % of the x_m bound "
-        f"is lost below |S1 e_y| = {2.0 ** -ftheta / max(typical, 1e-300):.3g}",
+        f"fixed point: Theta resolution 2^-{ftheta} = {math.ldexp(1.0, -ftheta):.3g}; an update at 10 % of the x_m "
+        f"bound is lost below |S1 e_y| = {math.ldexp(1.0, -ftheta) / max(typical, 1e-300):.3g}",
         f"fixed point: largest relative coefficient quantisation error {worst:.3g} (of the row's largest); "
         f"x_m rounding error (CRM rows, given their inputs) within [{', '.join(f'{e:.2g}' for e in xm_err)}]",
         f"fixed point: formats y Q{31 - fy}.{fy}, z_cmd Q{31 - fz}.{fz}, u Q{31 - fu}.{fu}, Theta Q{31 - ftheta}.{ftheta}",
-        (f"fixed point: x_m box invariant under the step (rho(|A_mm|) < 1), {np.max(Bxm_q / Bxm_l1):.3g} x the "
+        (f"fixed point: x_m box invariant under the step (rho(|A_mm|) < 1), {box_ratio:.3g} x the "
          "states reachable from 0 at most" if invariant else
          "fixed point: no box is invariant under the step's interval arithmetic (rho(|A_mm|) >= 1): x_m bound "
          "from the states reachable from x_m = 0 (a one-step proof cannot carry it from step to step)"),
@@ -369,8 +428,8 @@ def _control_row(j: int, kx: np.ndarray, F: dict, B: dict, fu: int, ftheta: int,
     sum |Kx_ij| |xn_i| + theta_max ||xn||_2 below 2^61.
     """
     n = kx.size
-    xm_b = np.array(B["xm"])
-    theta_bound = theta_max * float(np.linalg.norm(xm_b + 2.0 ** -np.array(F["xm"], dtype=float))) + n
+    xm_lsb = [b + math.ldexp(1.0, -f) for b, f in zip(B["xm"], F["xm"])]
+    theta_bound = theta_max * math.sqrt(math.fsum(v * v for v in xm_lsb)) + n
     s_theta = min(ftheta + F["xm"][i] - fu for i in range(n))
     # xn[i] for i < n is x_m[i]: the same format and bound.
     xm = {"xn": F["xm"]}, {"xn": B["xm"]}

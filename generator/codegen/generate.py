@@ -1,15 +1,18 @@
-"""From a design object to the generated files: the checks, the IR of every axis, rendering, the manifest."""
+"""From a design record to the generated files: the checks, the IR of every axis, rendering, the manifest.
+
+Every number of the generated files is the record's or is made from it by exact operations (rounding to
+float32, scaling by powers of two, integer rounding): the same record gives the same bytes on any machine.
+"""
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from .. import __version__, contract
+from .. import __version__, contract, record as records
 from ..model import period_us
 from ..errors import CertificateError, CrmgenError
-from . import discretize, render
+from . import discretize, fixedpoint, render
 from .ir import build_ir, step_matrices
-from .reference import quantisation_effect
 
 NUMERICS = ("float32", "fixed")
 
@@ -37,9 +40,27 @@ def _failed_checks(ax: dict) -> list[str]:
     return sorted(name for name, c in ax.get("checks", {}).items() if not c.get("ok", False))
 
 
+def flight_axis(rec: dict, name: str, numeric: str) -> tuple[discretize.DiscreteAxis, object | None]:
+    """The discrete axis of a record, and for the fixed back-end its formats, rebuilt from the record's numbers
+    (the matrices as recorded, the formats from the recorded bounds by exact operations).
+
+    Raises CrmgenError when the record holds the fixed-point analysis' own failure for this axis."""
+    fc = rec["axes"][name]["flight_code"]
+    d = discretize.build(rec, name, recorded=fc["discrete"])
+    if numeric != "fixed":
+        return d, None
+    if "error" in fc["fixed"]:
+        raise CrmgenError(fc["fixed"]["error"])
+    return d, fixedpoint.analyse(d, step_matrices(d), recorded=fc["fixed"])
+
+
 def generate(design: dict, numeric: str = "float32", force: bool = False,
-             axes: list[str] | None = None) -> Generated:
+             axes: list[str] | None = None, record_sha256: str | None = None) -> Generated:
     """Generate the flight code of the selected axes (all, in design order, by default).
+
+    ``design`` is a design record (generator/record.py), or a design object, whose record is then built here
+    (its numbers are this machine's). ``record_sha256`` names the record file the record was read from, for the
+    manifest.
 
     Raises
     ------
@@ -50,6 +71,8 @@ def generate(design: dict, numeric: str = "float32", force: bool = False,
     """
     if numeric not in NUMERICS:
         raise CrmgenError(f"--numeric: expected one of {', '.join(NUMERICS)}, got {numeric!r}")
+    if not records.is_record(design):
+        design = records.build(design)
     names = list(design["axes"])
     if axes:
         unknown = [a for a in axes if a not in design["axes"]]
@@ -70,18 +93,19 @@ def generate(design: dict, numeric: str = "float32", force: bool = False,
             if not force:
                 raise CertificateError(msg)
             warnings.append("forced: " + msg)
-        d = discretize.build(design, name)
-        loop = discretize.check_closed_loop(d, force=force)
+        cl = ax["flight_code"]["closed_loop"]
+        loop = discretize.LoopCheck(rho=cl["spectral_radius"], ok=cl["stable"], margins=cl["margins"])
         if not loop.ok:
+            msg = discretize.unstable_message(name, loop.rho, float(design["rate_hz"]))
+            if not force:
+                raise CertificateError(msg + " (use --force to generate anyway)")
             warnings.append(f"forced: axis {name}: discrete closed loop unstable (spectral radius {loop.rho:.4g})")
+        d, formats = flight_axis(design, name, numeric)
         st = step_matrices(d)               # the step's matrices, for every stage below
-        formats = None
-        if numeric == "fixed":
-            from .fixedpoint import analyse
-
-            formats = analyse(d, st)
         ir = build_ir(design, d, numeric, sha, __version__, formats, st)
-        quant = quantisation_effect(d, numeric, formats, st=st)
+        quant = ax["flight_code"]["quantisation"][numeric]
+        if "error" in quant:
+            raise CrmgenError(quant["error"])
         results.append(AxisResult(name=name, prefix=d.prefix, discrete=d, loop=loop, ir=ir, formats=formats,
                                   quantisation=quant))
         files.update(render.render_axis(ir, env))
@@ -97,6 +121,7 @@ def generate(design: dict, numeric: str = "float32", force: bool = False,
         "condition": {k: float(v) for k, v in sorted(design.get("condition", {}).items())},
         **({"plant": dict(sorted(design["plant"].items()))} if design.get("plant") else {}),
         "runtime_abi": render.RUNTIME_ABI,
+        "design_record_sha256": record_sha256,
         "forced": bool(warnings),
         "warnings": warnings,
         "axes": [_manifest_axis(r) for r in results],   # a list: the design file's order

@@ -68,7 +68,7 @@ def _prune(A: np.ndarray) -> np.ndarray:
 
 
 def step_matrices(d: DiscreteAxis) -> Step:
-    return Step(Ez=_prune(np.hstack([d.E, d.Dz])), Cy=_prune(d.C), S1l=_prune(np.diag(d.lambda_sign) @ d.S1),
+    return Step(Ez=_prune(np.hstack([d.E, d.Dz])), Cy=_prune(d.C), S1l=_prune(d.lambda_sign[:, None] * d.S1),
                 TG=_prune(d.T * d.gamma), M=_prune(np.hstack([d.Ad, d.Bd])), KxT=_prune(d.Kx.T))
 
 
