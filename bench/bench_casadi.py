@@ -463,7 +463,7 @@ def main() -> int:
     rows, macrows, notes = [], [], []
     for numeric, gen in gens.items():
         out = OUT / numeric
-        write_outputs(out, gen.files, gen.manifest)
+        write_outputs(out, gen.files, gen.manifest, gen.record_text)
         (out / "drv.c").write_text(bc.DRIVER)
         datas = {ax.prefix: bc.inputs(ax, numeric, "scenario") for ax in gen.axes}
         if numeric == "float32":

@@ -168,7 +168,7 @@ def main() -> int:
     for numeric in ("float32", "fixed"):
         gen = generate(design, numeric=numeric, force=True)
         out = OUT / numeric
-        write_outputs(out, gen.files, gen.manifest)
+        write_outputs(out, gen.files, gen.manifest, gen.record_text)
         (out / "drv.c").write_text(DRIVER)
         rt_text, rt_nodes, rt_edges = runtime_graph(out)
         for r in gen.axes:

@@ -20,6 +20,9 @@ What a consumer may rely on (manifest schema 3):
   it was read), and ``rate_hz``.
 - ``design_sha256``: SHA-256 of the canonical design; ``runtime_abi``: ``CRM_RUNTIME_ABI`` the code was made
   for.
+- ``design_record``: ``path`` of the design record written beside the code (every number the code is made
+  of; :meth:`Manifest.record` reads it) and ``source``, the committed record file it is a copy of (null: a
+  record of the machine's own synthesis, the design having none).
 
 Schema 2 (an object of axes keyed by name beside an ``axis_order`` list) and older are refused with one line
 naming the file and ``manifest_schema``: regenerate with ``crmgen codegen``.
@@ -99,6 +102,31 @@ class Manifest:
     def index(self, role: str) -> int:
         """Position of the axis of ``role`` in manifest order, -1 if the design has none."""
         return next((i for i, a in enumerate(self.axes) if a.role == role), -1)
+
+    def record(self) -> dict:
+        """The design record the code beside this manifest was made from (``design_record``), checked to be
+        the file the manifest lists (SHA-256) and of the manifest's design: what a model of this code (the
+        PIL reference, a verifier) must be built from, so that it has the code's numbers to the last bit."""
+        import hashlib
+
+        from . import record
+
+        ref = self.raw.get("design_record")
+        if not isinstance(ref, dict) or not isinstance(ref.get("path"), str):
+            raise ManifestError(f"{self.path}: design_record: missing (regenerate with `crmgen codegen`)")
+        path = Path(self.path).parent / ref["path"]
+        listed = next((f.get("sha256") for f in self.raw.get("files", []) if f.get("path") == ref["path"]), None)
+        try:
+            data = path.read_bytes()
+        except FileNotFoundError:
+            raise ManifestError(f"{path}: missing (the manifest names it as the design record)") from None
+        if listed != hashlib.sha256(data).hexdigest():
+            raise ManifestError(f"{path}: not the design record the manifest lists (sha256 differs): "
+                                "regenerate with `crmgen codegen`")
+        rec = record.read(path)
+        if rec["design_sha256"] != self.design_sha256:
+            raise ManifestError(f"{path}: a record of another design than the manifest's")
+        return rec
 
 
 def read(path: str | Path) -> Manifest:

@@ -134,8 +134,9 @@ def build(design: dict) -> dict:
         entry["checks"] = {k: {"ok": bool(c.get("ok", False))} for k, c in sorted(ax.get("checks", {}).items())}
         entry["flight_code"] = _flight_code(design, name)
         axes[name] = entry
-    out = {"record_schema": SCHEMA, "crmgen_version": __version__, **{k: design[k] for k in _TOP_KEYS},
-           "axes": axes}
+    top = {"description": "", "condition": {}, "certificate_ok": all(a["certificate_ok"] for a in axes.values())}
+    top.update({k: design[k] for k in _TOP_KEYS if k in design})
+    out = {"record_schema": SCHEMA, "crmgen_version": __version__, **top, "axes": axes}
     if design.get("plant"):
         out["plant"] = design["plant"]
     return _finite_or_none(json.loads(json.dumps(_finite_or_none(out))))

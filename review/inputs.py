@@ -43,6 +43,20 @@ def load_design(path: str) -> dict:
     return design.run(path)
 
 
+def load_design_and_record(path: str) -> tuple[dict, dict, str | None]:
+    """The design object, the design record codegen makes the flight code from, and the name of the record
+    file it came from (None: a record of this machine's synthesis). A design file is resolved as
+    ``crmgen codegen`` resolves it (its record beside it, held to a fresh synthesis); a design object's record
+    is built from it."""
+    from generator import record
+
+    if Path(path).suffix == ".json":
+        d = load_design(path)
+        return d, record.build(d), None
+    res = record.resolve(path)
+    return res.design, res.record, res.path.name if res.path else None
+
+
 @dataclass
 class GenFile:
     path: str

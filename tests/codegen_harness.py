@@ -43,7 +43,7 @@ def committed_record(design_file: str) -> dict:
 def generate_committed(design_file: str, numeric: str, axes: list[str] | None = None) -> Generated:
     """What `crmgen codegen` writes for a committed design: generated from its record, the same on any machine."""
     rec = committed_record(design_file)
-    return generate(rec, numeric=numeric, axes=axes, record_sha256=record.sha256(rec))
+    return generate(rec, numeric=numeric, axes=axes, record_source=record.path_for(ROOT / design_file).name)
 
 
 @functools.lru_cache(maxsize=None)
@@ -53,7 +53,7 @@ def ghv_generated(numeric: str) -> Generated:
 
 
 def write(gen: Generated, outdir: Path) -> Path:
-    write_outputs(outdir, gen.files, gen.manifest)
+    write_outputs(outdir, gen.files, gen.manifest, gen.record_text)
     return outdir
 
 

@@ -36,7 +36,7 @@ def test_generation_is_deterministic(numeric, tmp_path):
     """The same record gives the same bytes (tests/test_record.py: on any machine, from any folder)."""
     a = ghv_generated(numeric)
     rec = copy.deepcopy(committed_record("vehicles/ghv_m6_80kft.toml"))
-    b = generate(rec, numeric=numeric, axes=["longitudinal"], record_sha256=record.sha256(rec))
+    b = generate(rec, numeric=numeric, axes=["longitudinal"], record_source="ghv_m6_80kft.record.json")
     assert {k: v[1] for k, v in a.files.items()} == {k: v[1] for k, v in b.files.items()}
     write(a, tmp_path / "a")
     write(b, tmp_path / "b")
@@ -76,6 +76,9 @@ def test_generated_files_and_manifest_match_golden_bytes(which, numeric, tmp_pat
     for name in names:
         assert (tmp_path / name).read_bytes() == (gold / name).read_bytes(), \
             f"{name} differs from {gold.relative_to(ROOT) / name}: review, then make codegen-golden"
+    # beside the code, the record it was made from: the committed one, byte for byte
+    committed = ROOT / "vehicles" / json.loads((tmp_path / "manifest.json").read_text())["design_record"]["source"]
+    assert (tmp_path / "design.record.json").read_bytes() == committed.read_bytes()
 
 
 ABI = int(re.search(r"#define CRM_RUNTIME_ABI (\d+)", (ROOT / "c_runtime" / "crm_runtime.h").read_text()).group(1))

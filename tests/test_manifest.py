@@ -143,7 +143,7 @@ def test_codegen_writes_the_axes_in_design_order_with_roles(tmp_path):
     from generator.codegen.render import write_outputs
 
     gen = generate(linearized_design(), numeric="float32")
-    write_outputs(tmp_path, gen.files, gen.manifest)
+    write_outputs(tmp_path, gen.files, gen.manifest, gen.record_text)
     m = contract.read(tmp_path)
     design = ROOT / LINEARIZED
     assert m.names == _toml_axis_order(design)

@@ -1,5 +1,6 @@
-"""The PIL reference (firmware/tools/fw_pil.py) models the controller of the design the firmware was generated from:
-a design file whose canonical SHA-256 differs from the manifest's is refused before any synthesis."""
+"""The PIL reference (firmware/tools/fw_pil.py) models the controller the firmware was generated from: it is built
+from the design record codegen wrote beside the code, and a record that is missing, changed since codegen, or of
+another design is refused in one line before any model is built."""
 
 from __future__ import annotations
 
@@ -15,42 +16,53 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "firmware" / "tools"))
 import fw_pil as pil  # noqa: E402
 
-from generator import model  # noqa: E402
-
-GOLDEN = ROOT / "tests" / "golden" / "fixed" / "manifest.json"
-
-
-def _build_with_design(tmp_path: Path, design: Path):
-    manifest = json.loads(GOLDEN.read_text())
-    manifest["design_file"] = str(design)
-    (tmp_path / "manifest.json").write_text(json.dumps(manifest))
-    return pil.load_build("fixed", tmp_path)
+from codegen_harness import ghv_generated, write  # noqa: E402
+from generator import record  # noqa: E402
 
 
-def test_reference_refuses_a_design_file_changed_since_codegen(tmp_path):
-    design = tmp_path / "ghv.toml"
-    text = (ROOT / "vehicles" / "ghv_m6_80kft.toml").read_text()
-    design.write_text(text.replace('description = "GHV at Mach 6', 'description = "Edited GHV at Mach 6', 1))
-    assert model.load(design).sha256 != json.loads(GOLDEN.read_text())["design_sha256"]   # really another design
-    build = _build_with_design(tmp_path, design)
+@pytest.fixture()
+def gen(tmp_path):
+    return write(ghv_generated("fixed"), tmp_path / "gen")
+
+
+def _reference(gen_dir: Path):
+    build = pil.load_build("fixed", gen_dir)
+    return pil.reference_outputs(build, np.zeros(4, dtype=np.uint32), np.zeros((3, 4), dtype=np.uint32))
+
+
+def test_reference_is_built_from_the_record_beside_the_code(gen):
+    build = pil.load_build("fixed", gen)
+    assert pil.design_record(build) == record.read(ROOT / "vehicles" / "ghv_m6_80kft.record.json")
+    assert _reference(gen).shape == (3, 2)
+
+
+def test_reference_refuses_a_record_changed_since_codegen(gen):
+    rp = gen / "design.record.json"
+    rec = record.read(rp)
+    rec["axes"]["longitudinal"]["L"][0][0] *= 1.5
+    record.write(rec, rp)
     with pytest.raises(pil.PilError) as exc:
-        pil.reference_outputs(build, np.zeros(8, dtype=np.uint32), np.zeros((1, 8), dtype=np.uint32))
+        _reference(gen)
     msg = str(exc.value)
-    assert "\n" not in msg and msg.startswith(f"{design}: design sha256 ")
-    assert "differs from the manifest's 5f2edacf85d8" in msg
+    assert "\n" not in msg and msg.startswith(f"{rp}: not the design record the manifest lists")
 
 
-def test_reference_accepts_the_design_file_the_manifest_names(tmp_path):
-    design = tmp_path / "ghv.toml"
-    shutil.copyfile(ROOT / "vehicles" / "ghv_m6_80kft.toml", design)
-    build = _build_with_design(tmp_path, design)
-    pil.check_design_matches(design, build.manifest)     # the same canonical design: no error
+def test_reference_refuses_a_record_of_another_design(gen):
+    other = ROOT / "vehicles" / "ghv_m6_80kft_linearized.record.json"
+    shutil.copyfile(other, gen / "design.record.json")
+    manifest = json.loads((gen / "manifest.json").read_text())
+    for f in manifest["files"]:
+        if f["path"] == "design.record.json":
+            f["sha256"] = record.sha256(record.read(other))
+    (gen / "manifest.json").write_text(json.dumps(manifest))
+    with pytest.raises(pil.PilError, match=r"design\.record\.json: a record of another design"):
+        _reference(gen)
 
 
-def test_reference_reports_a_missing_design_file_in_one_line(tmp_path):
-    build = _build_with_design(tmp_path, tmp_path / "gone.toml")
-    with pytest.raises(pil.PilError, match=r"gone\.toml"):
-        pil.check_design_matches(tmp_path / "gone.toml", build.manifest)
+def test_reference_reports_a_missing_record_in_one_line(gen):
+    (gen / "design.record.json").unlink()
+    with pytest.raises(pil.PilError, match=r"design\.record\.json: missing \(the manifest names it"):
+        _reference(gen)
 
 
 def test_firmware_axis_list_follows_the_manifest_order_and_refuses_an_old_manifest(tmp_path):

@@ -243,12 +243,18 @@ def test_codegen_without_a_record_says_so_and_generates_from_the_fresh_synthesis
     assert r.returncode == 0
     assert "no design record" in r.stderr and f"crmgen record {d}" in r.stderr
     manifest = json.loads((tmp_path / "out" / "manifest.json").read_text())
-    assert manifest["design_record_sha256"] is None
+    assert manifest["design_record"] == {"path": "design.record.json", "source": None}
+    # the record written beside the code is the fresh one the code was made from
+    assert record.read(tmp_path / "out" / "design.record.json")["design_sha256"] == manifest["design_sha256"]
 
 
-def test_the_manifest_names_the_record_it_was_generated_from(tmp_path):
+def test_codegen_writes_the_record_it_generated_from_beside_the_code_and_names_it(tmp_path):
     rp = record.path_for(LINEARIZED)
     _codegen(LINEARIZED, tmp_path / "out", "float32", tmp_path)
     manifest = json.loads((tmp_path / "out" / "manifest.json").read_text())
-    assert manifest["design_record_sha256"] == hashlib.sha256(rp.read_bytes()).hexdigest()
+    assert manifest["design_record"] == {"path": "design.record.json", "source": rp.name}
     assert manifest["design_file"] == LINEARIZED.name
+    copy_of = tmp_path / "out" / "design.record.json"
+    assert copy_of.read_bytes() == rp.read_bytes()
+    entry = next(f for f in manifest["files"] if f["path"] == "design.record.json")
+    assert entry["sha256"] == hashlib.sha256(rp.read_bytes()).hexdigest()

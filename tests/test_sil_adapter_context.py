@@ -27,7 +27,7 @@ def manifest(request, tmp_path_factory):
     with contextlib.chdir(ROOT):
         gen = generate(load_design(DESIGN), numeric=request.param)
     out = tmp_path_factory.mktemp(f"gen-{request.param}")
-    write_outputs(out, gen.files, gen.manifest)
+    write_outputs(out, gen.files, gen.manifest, gen.record_text)
     return build.load_manifest(out), str(out / "manifest.json")
 
 

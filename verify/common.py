@@ -68,10 +68,11 @@ def crmgen() -> list[str]:
 
 
 def _inputs_sha(design: Path, numeric: str) -> str:
-    """SHA-256 of everything codegen reads: the design (and what it extends), generator, templates, runtime."""
+    """SHA-256 of everything codegen reads: the design (and what it extends), the design records beside it,
+    generator, templates, runtime."""
     h = hashlib.sha256(numeric.encode())
     h.update(rel(design.resolve()).encode())   # which design of its folder (they share the file set below)
-    files = sorted(design.parent.glob("*.toml")) + sorted(
+    files = sorted(design.parent.glob("*.toml")) + sorted(design.parent.glob("*.record.json")) + sorted(
         p for d in ("generator", "templates", "c_runtime") for p in (ROOT / d).rglob("*")
         if p.is_file() and p.suffix in (".py", ".j2", ".c", ".h"))
     for p in files:

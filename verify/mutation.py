@@ -206,7 +206,7 @@ class Baseline:
             d = out / f"gen-{numeric}"
             if d.exists():
                 shutil.rmtree(d)
-            write_outputs(d, g.files, g.manifest)
+            write_outputs(d, g.files, g.manifest, g.record_text)
             self.gen[numeric], self.result[numeric] = d, g.axes[0]
         self.prefix = self.result["fixed"].prefix
         self.fixed_formats = _manifest(self.gen["fixed"]).axis(AXIS).formats

@@ -30,6 +30,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 from generator import cdecl, contract  # noqa: E402
+from generator.errors import CrmgenError  # noqa: E402
 from generator.codegen import reference  # noqa: E402
 
 FW = ROOT / "build" / "fw"
@@ -109,6 +110,7 @@ class Build:
     numeric: str
     manifest: dict
     axes: list[Axis]
+    contract: contract.Manifest
 
     @property
     def words_in(self) -> int:
@@ -158,7 +160,7 @@ def load_build(numeric: str, gen_dir: Path | None = None) -> Build:
             y_frac=_fracs(ax, "y", d["NY"]) if fixed else None,
             z_frac=_fracs(ax, "z", d["NZ"]) if fixed else None,
             u_frac=_fracs(ax, "u", d["NU"]) if fixed else None))
-    return Build(numeric=manifest["numeric"], manifest=manifest, axes=axes)
+    return Build(numeric=manifest["numeric"], manifest=manifest, axes=axes, contract=m)
 
 
 # ---------------------------------------------------------------------------------------------------------
@@ -410,21 +412,14 @@ def compare(build: Build, host: Output, target: Output, run: TargetRun | None = 
                       insns=insns)
 
 
-def check_design_matches(design_file: Path, manifest: dict) -> None:
-    """PilError unless ``design_file`` is the design the firmware was generated from (the SHA-256 of its
-    canonical design equals the manifest's): the reference would otherwise model another controller than
-    the one on the target. A missing or invalid design file is a PilError too."""
-    from generator import model
-    from generator.errors import CrmgenError
-
+def design_record(build: Build) -> dict:
+    """The design record the firmware's code was generated from (written beside it by codegen, checked by the
+    manifest's reader): the reference models exactly the controller on the target, whatever the design file
+    has become since. A missing, changed or foreign record is a PilError naming the file."""
     try:
-        sha = model.load(design_file).sha256
+        return build.contract.record()
     except CrmgenError as exc:
         raise PilError(str(exc)) from None
-    if sha != manifest["design_sha256"]:
-        raise PilError(f"{design_file}: design sha256 {sha[:12]}... differs from the "
-                       f"manifest's {manifest['design_sha256'][:12]}... (the file changed since codegen: rebuild "
-                       "the firmware with make firmware)")
 
 
 def reference_outputs(build: Build, trim: np.ndarray, frames: np.ndarray) -> np.ndarray:
@@ -434,19 +429,14 @@ def reference_outputs(build: Build, trim: np.ndarray, frames: np.ndarray) -> np.
     An answer independent of any C compiler: the target must equal it bit for bit."""
     if build.numeric != "fixed":
         raise PilError("the bit-exact reference model exists for the fixed back-end only")
-    from generator.codegen import discretize
-    from generator.codegen.fixedpoint import analyse
-    from generator.codegen.source import load_design
+    from generator.codegen.generate import flight_axis
 
-    # The same path as generator.codegen.generate for the fixed back-end: discrete axis, then formats.
-    design_file = ROOT / build.manifest["design_file"]
-    check_design_matches(design_file, build.manifest)      # before the synthesis, which takes seconds
-    design = load_design(str(design_file))
+    # The same path as generator.codegen.generate for the fixed back-end: the record's discrete axis and formats.
+    rec = design_record(build)
     out = np.zeros((frames.shape[0], sum(ax.nu + 1 for ax in build.axes)), dtype=np.uint32)
     ti, col_in, col_out = 0, 0, 0
     for ax in build.axes:
-        d = discretize.build(design, ax.name)
-        model = reference.FixedModel(d, analyse(d))
+        model = reference.FixedModel(*flight_axis(rec, ax.name, "fixed"))
         y_trim = [int(v) for v in trim[ti:ti + ax.ny].view(np.int32)]
         u_trim = [int(v) for v in trim[ti + ax.ny:ti + ax.ny + ax.nu].view(np.int32)]
         ti += ax.ny + ax.nu

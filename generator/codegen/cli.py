@@ -39,8 +39,8 @@ def run(args: argparse.Namespace) -> int:
     res = record.resolve(args.design, args.record)
     design = res.record
     gen = generate(design, numeric=args.numeric, force=args.force, axes=args.axis,
-                   record_sha256=record.sha256(design) if res.path else None)
-    names = write_outputs(Path(args.output), gen.files, gen.manifest)
+                   record_source=res.path.name if res.path else None)
+    names = write_outputs(Path(args.output), gen.files, gen.manifest, gen.record_text)
     print(f"crmgen codegen: {design['design_file']} -> {args.output} ({args.numeric}, {design['rate_hz']:g} Hz)")
     if res.path:
         print(f"  from the design record {res.path} (held to a fresh synthesis within {record.TOLERANCE:g})")

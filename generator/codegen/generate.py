@@ -32,6 +32,7 @@ class AxisResult:
 class Generated:
     files: dict[str, tuple[str, str]]          # output name -> (template, text)
     manifest: dict
+    record_text: str = ""                      # the design record the files were made from, as written
     axes: list[AxisResult] = field(default_factory=list)
     warnings: list[str] = field(default_factory=list)
 
@@ -55,12 +56,12 @@ def flight_axis(rec: dict, name: str, numeric: str) -> tuple[discretize.Discrete
 
 
 def generate(design: dict, numeric: str = "float32", force: bool = False,
-             axes: list[str] | None = None, record_sha256: str | None = None) -> Generated:
+             axes: list[str] | None = None, record_source: str | None = None) -> Generated:
     """Generate the flight code of the selected axes (all, in design order, by default).
 
     ``design`` is a design record (generator/record.py), or a design object, whose record is then built here
-    (its numbers are this machine's). ``record_sha256`` names the record file the record was read from, for the
-    manifest.
+    (its numbers are this machine's). ``record_source`` names the record file it was read from, for the
+    manifest (None: a record of this machine's synthesis).
 
     Raises
     ------
@@ -121,12 +122,13 @@ def generate(design: dict, numeric: str = "float32", force: bool = False,
         "condition": {k: float(v) for k, v in sorted(design.get("condition", {}).items())},
         **({"plant": dict(sorted(design["plant"].items()))} if design.get("plant") else {}),
         "runtime_abi": render.RUNTIME_ABI,
-        "design_record_sha256": record_sha256,
+        "design_record": {"path": render.RECORD_FILE, "source": record_source},
         "forced": bool(warnings),
         "warnings": warnings,
         "axes": [_manifest_axis(r) for r in results],   # a list: the design file's order
     }
-    return Generated(files=files, manifest=manifest, axes=results, warnings=warnings)
+    return Generated(files=files, manifest=manifest, axes=results, warnings=warnings,
+                     record_text=records.dumps(design))
 
 
 def _manifest_axis(r: AxisResult) -> dict:

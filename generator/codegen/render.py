@@ -60,14 +60,24 @@ def sha256_text(text: str | bytes) -> str:
     return hashlib.sha256(data).hexdigest()
 
 
-def write_outputs(outdir: Path, files: dict[str, tuple[str, str]], manifest: dict) -> list[str]:
-    """Write the generated files, a byte copy of the runtime and manifest.json; returns the file names."""
+RECORD_FILE = "design.record.json"
+
+
+def write_outputs(outdir: Path, files: dict[str, tuple[str, str]], manifest: dict,
+                  record_text: str | None = None) -> list[str]:
+    """Write the generated files, a byte copy of the runtime, the design record the code was made from
+    (``record_text``, as RECORD_FILE: the numbers every consumer's model of this code must use) and
+    manifest.json; returns the file names."""
     outdir.mkdir(parents=True, exist_ok=True)
     entries = []
     for name in sorted(files):
         tpl, text = files[name]
         (outdir / name).write_text(text, encoding="utf-8", newline="\n")
         entries.append({"path": name, "template": f"templates/{tpl}", "sha256": sha256_text(text)})
+    if record_text is not None:
+        (outdir / RECORD_FILE).write_text(record_text, encoding="utf-8", newline="\n")
+        entries.append({"path": RECORD_FILE, "template": "design record (crmgen record)",
+                        "sha256": sha256_text(record_text)})
     for name in RUNTIME_FILES:
         data = (RUNTIME / name).read_bytes()
         (outdir / name).write_bytes(data)
