@@ -5,13 +5,14 @@ them (generator/cdecl.py), so comments and layout do not count:
 
 * ``c_runtime/crm_runtime.h``: every typedef and prototype (its static inline helpers included) and every
   integer macro with its value, except ``CRM_RUNTIME_ABI`` itself;
-* the generated headers of the committed golden designs (``tests/golden/**/*.h``): their own typedefs and
-  prototypes with the axis prefix replaced by ``P`` and every array length by ``N``, and the names of their
-  macros: the shape of the generated API, not the numbers of a design.
+* the headers generated from the bundled designs' records (``vehicles/*.record.json``, both back-ends, every
+  axis codegen accepts): their own typedefs and prototypes with the axis prefix replaced by ``P`` and every
+  array length by ``N``, and the names of their macros: the shape of the generated API, not the numbers of a
+  design.
 
-``tests/golden/abi.lock`` names the ABI number and the fingerprint; ``tests/golden/abi.decl`` holds the
-normalised text, so that a change reads as a diff. ``python -m generator.abi`` checks; ``--update``
-(``make abi-lock``) rewrites both files, and only when the declarations are unchanged or the number was bumped.
+``c_runtime/abi.lock`` names the ABI number and the fingerprint; ``c_runtime/abi.decl`` holds the normalised
+text, so that a change reads as a diff. ``python -m generator.abi`` checks; ``--update`` (``make abi-lock``)
+rewrites both files, and only when the declarations are unchanged or the number was bumped.
 """
 
 from __future__ import annotations
@@ -27,11 +28,11 @@ from pathlib import Path
 from . import cdecl
 from .errors import CrmgenError
 
-ROOT = Path(__file__).resolve().parents[1]
-RUNTIME_H = ROOT / "c_runtime" / "crm_runtime.h"
-GOLDEN = ROOT / "tests" / "golden"
-LOCK = GOLDEN / "abi.lock"
-DECL = GOLDEN / "abi.decl"
+from . import resources
+
+RUNTIME_H = resources.folder("c_runtime") / "crm_runtime.h"
+LOCK = RUNTIME_H.with_name("abi.lock")
+DECL = RUNTIME_H.with_name("abi.decl")
 UPDATE = "make abi-lock"
 
 
@@ -46,8 +47,28 @@ class Fingerprint:
     text: str
 
 
-def golden_headers() -> list[Path]:
-    return sorted(GOLDEN.rglob("*.h"))
+def generated_headers(folder: Path) -> list[Path]:
+    """The headers of the bundled designs' records, generated into ``folder`` (one subfolder per design and
+    back-end): every form of the generated API the designs give."""
+    from . import record
+    from .codegen.generate import generate
+
+    out = []
+    for rp in sorted(resources.folder("vehicles").glob("*" + record.SUFFIX)):
+        rec = record.read(rp)
+        for numeric in ("float32", "fixed"):
+            for name in rec["axes"]:
+                try:
+                    gen = generate(rec, numeric=numeric, axes=[name])
+                except CrmgenError:
+                    continue                    # an axis codegen refuses has no API
+                sub = folder / f"{rp.name.removesuffix(record.SUFFIX)}-{numeric}"
+                sub.mkdir(parents=True, exist_ok=True)
+                for fname, (_, text) in gen.files.items():
+                    if fname.endswith(".h"):
+                        (sub / fname).write_text(text)
+                        out.append(sub / fname)
+    return sorted(out)
 
 
 def _generated_api(header: Path, runtime_dir: Path) -> str:
@@ -63,7 +84,11 @@ def _generated_api(header: Path, runtime_dir: Path) -> str:
 def fingerprint(runtime_h: Path = RUNTIME_H, generated: list[Path] | None = None) -> Fingerprint:
     """The ABI number of ``runtime_h`` and the fingerprint of the declarations (see the module's text)."""
     runtime_h = Path(runtime_h)
-    generated = golden_headers() if generated is None else generated
+    if generated is None:
+        import tempfile
+
+        with tempfile.TemporaryDirectory() as tmp:
+            return fingerprint(runtime_h, generated_headers(Path(tmp)))
     abi = cdecl.macro(runtime_h, "CRM_RUNTIME_ABI")
     macros = {k: v for k, v in cdecl.macros(runtime_h, "CRM_").items() if k != "CRM_RUNTIME_ABI"}
     parts = ["/* c_runtime/crm_runtime.h */\n", cdecl.cdef(runtime_h, inline=True)]
@@ -108,8 +133,8 @@ def check(fp: Fingerprint, lock: Path = LOCK) -> str:
         raise AbiLockError(
             f"the declarations of c_runtime/crm_runtime.h or of the generated API changed (fingerprint "
             f"{fp.sha256[:12]}, {lock.name} has {sha[:12]}) but CRM_RUNTIME_ABI is still {abi}: bump "
-            f"CRM_RUNTIME_ABI in c_runtime/crm_runtime.h, refresh the golden files (make codegen-golden), then "
-            f"run `{UPDATE}` (`python -m generator.abi --diff` shows what changed)")
+            f"CRM_RUNTIME_ABI in c_runtime/crm_runtime.h, then run `{UPDATE}` and refresh the golden files (make "
+            f"codegen-golden) (`python -m generator.abi --diff` shows what changed)")
     return "stale"
 
 
@@ -137,7 +162,7 @@ def main(argv: list[str] | None = None) -> int:
 
             old = DECL.read_text() if DECL.exists() else ""
             sys.stdout.writelines(difflib.unified_diff(old.splitlines(True), fp.text.splitlines(True),
-                                                       str(DECL.relative_to(ROOT)), "now"))
+                                                       f"c_runtime/{DECL.name}", "now"))
             return 0
         if args.update:
             print(update(fp))

@@ -21,6 +21,7 @@ from .errors import CrmgenError
 SUBCOMMANDS = (
     "generator.cmd_design",
     "generator.cmd_record",
+    "generator.cmd_examples",
     "generator.codegen.cli",
     "sil.plant.cli",
     "sil.cli",

@@ -14,10 +14,10 @@ codegen-golden: venv
 bench-codegen: setup
 	$(PY) bench/bench_codegen.py
 
-# The runtime ABI lock (generator/abi.py): `make abi-lock` rewrites tests/golden/abi.lock and abi.decl, and
+# The runtime ABI lock (generator/abi.py): `make abi-lock` rewrites c_runtime/abi.lock and abi.decl, and
 # refuses while the declarations changed under the same CRM_RUNTIME_ABI. Run after bumping the number and
 # refreshing the golden files (codegen-golden); review the diff of abi.decl.
 .PHONY: abi-lock
 abi-lock: venv
 	$(PY) -m generator.abi --update
-	git diff --stat -- tests/golden/abi.lock tests/golden/abi.decl
+	git diff --stat -- c_runtime/abi.lock c_runtime/abi.decl

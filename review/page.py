@@ -20,12 +20,12 @@ from pathlib import Path
 import jinja2
 import numpy as np
 
-from generator import __version__, certificate, linsys
+from generator import __version__, certificate, linsys, resources
 from generator.errors import CrmgenError
 
 from . import figures, inputs
 
-TEMPLATE = Path(__file__).with_name("report.html.j2")
+TEMPLATE = resources.package_folder("review", "report.html.j2")
 
 
 def num(x, src: str | None = None, spec: str = ".4g", none: str = "none") -> dict:

@@ -23,12 +23,11 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
-from generator import cdecl, contract
+from generator import cdecl, contract, resources
 from generator.codegen.literals import f32_literal
 from generator.errors import CrmgenError
 
-ROOT = Path(__file__).resolve().parent.parent
-SIL = ROOT / "sil"
+SIL = resources.package_folder("sil")
 DBC = SIL / "can" / "ghv.dbc"
 DIALECT = SIL / "mavlink" / "crmgen.xml"
 FCU_DIR = SIL / "fcu"
@@ -36,7 +35,7 @@ FCU_DIR = SIL / "fcu"
 # process around it, linked into fcu_sil only.
 FCU_SOURCES = [FCU_DIR / f for f in ("fcu.c", "fcu_can.c", "fcu_gcs.c", "fcu_surface.c", "fcu_time.c")]
 FCU_HEADERS = [FCU_DIR / f for f in ("fcu.h", "fcu_internal.h", "fcu_axes.h")]
-RUNTIME = ROOT / "c_runtime"
+RUNTIME = resources.folder("c_runtime")
 
 # Our C (the FCU layer, its adapter) and the generated controllers: the flags firmware would use. The codecs
 # that cantools and mavgen generate are included as system headers (-isystem) and cantools' ghv.c is compiled
@@ -105,7 +104,7 @@ def check_dbc(db) -> None:
     """Every frame carries COUNTER in bits 48-51 and CHECKSUM in byte 7 (little endian), as fcu_can.c assumes."""
     for msg in db.messages:
         sig = {s.name: s for s in msg.signals}
-        where = f"{DBC.relative_to(ROOT)}: {msg.name}"
+        where = f"{DBC.relative_to(SIL.parent)}: {msg.name}"
         if msg.length != 8:
             raise BuildError(f"{where}: frames must be 8 bytes, got {msg.length}")
         c, k = sig.get("COUNTER"), sig.get("CHECKSUM")
@@ -200,7 +199,7 @@ def _render_axes(manifest: dict, where: str) -> str:
 def _sha(paths: list[Path], extra: str) -> str:
     h = hashlib.sha256(extra.encode())
     for p in sorted(paths):
-        h.update(str(p.relative_to(ROOT) if p.is_relative_to(ROOT) else p).encode())
+        h.update(str(p.relative_to(SIL) if p.is_relative_to(SIL) else p).encode())
         h.update(p.read_bytes())
     return h.hexdigest()
 

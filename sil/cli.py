@@ -15,7 +15,15 @@ from __future__ import annotations
 
 import argparse
 
-DEFAULT_DESIGN = "vehicles/ghv_m6_80kft_linearized.toml"
+# The design flown when none is given: the bundled GHV design (generator/resources.py finds it, installed or in a
+# checkout; `crmgen examples DIR` writes a copy to edit).
+DEFAULT_DESIGN = "ghv_m6_80kft_linearized.toml"
+
+
+def default_design() -> str:
+    from generator import resources
+
+    return str(resources.folder("vehicles") / DEFAULT_DESIGN)
 
 
 def register(subparsers) -> None:
@@ -27,7 +35,9 @@ def register(subparsers) -> None:
 
     def common(q):
         g = q.add_mutually_exclusive_group()
-        g.add_argument("--design", default=None, help=f"design file to generate from (default {DEFAULT_DESIGN})")
+        g.add_argument("--design", default=None,
+                       help=f"design file to generate from (default: the bundled {DEFAULT_DESIGN}, of which "
+                            "`crmgen examples DIR` writes a copy)")
         g.add_argument("--gen", default=None, help="use flight code already generated in this directory")
         q.add_argument("--numeric", default="float32", choices=("float32", "fixed"), help="back-end")
         q.add_argument("--out", default="build/sil", help="output directory (default build/sil)")
@@ -114,7 +124,7 @@ def _build(args):
         gen = Path(args.gen)
     else:
         gen = out / "gen" / args.numeric
-        codegen(Path(args.design or DEFAULT_DESIGN), gen, args.numeric)
+        codegen(Path(args.design or default_design()), gen, args.numeric)
     b = build(gen, out / "fcu" / args.numeric)
     if b.numeric != args.numeric:
         from .build import BuildError

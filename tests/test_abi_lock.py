@@ -1,4 +1,4 @@
-"""The runtime ABI lock (generator/abi.py, tests/golden/abi.lock): a change of a declaration of the runtime or
+"""The runtime ABI lock (generator/abi.py, c_runtime/abi.lock): a change of a declaration of the runtime or
 of the generated API fails unless CRM_RUNTIME_ABI was bumped."""
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ from generator import abi
 from generator.codegen.render import RUNTIME_ABI as ABI_NOW  # noqa: E402
 
 
-def test_the_committed_lock_holds_for_the_runtime_and_the_golden_generated_headers():
+def test_the_committed_lock_holds_for_the_runtime_and_the_generated_headers(tmp_path):
     fp = abi.fingerprint()
     try:
         state = abi.check(fp)
@@ -21,11 +21,16 @@ def test_the_committed_lock_holds_for_the_runtime_and_the_golden_generated_heade
         pytest.fail(str(exc))
     assert state == "ok", (f"CRM_RUNTIME_ABI is {fp.abi} but {abi.LOCK.name} was written for another number: run "
                            f"`{abi.UPDATE}`")
-    assert fp.abi == ABI_NOW and len(abi.golden_headers()) >= 2
+    heads = abi.generated_headers(tmp_path)
+    assert fp.abi == ABI_NOW and len(heads) >= 4
+    # both back-ends' forms of the API, and nothing but the API's shape: the fingerprint of other designs' headers
+    # (the F-16's alone) is the same
+    assert {h.parent.name.rsplit("-", 1)[1] for h in heads} == {"float32", "fixed"}
+    assert abi.fingerprint(abi.RUNTIME_H, [h for h in heads if h.parent.name.startswith("f16")]).sha256 == fp.sha256
 
 
 def _copy(tmp: Path, runtime_edit=None, generated_edit=None, bump: bool = False):
-    """A copy of the runtime header and of the golden headers in tmp, edited; the fingerprint of the copy."""
+    """A copy of the runtime header and of the generated headers in tmp, edited; the fingerprint of the copy."""
     rt = tmp / "rt"
     rt.mkdir(parents=True)
     text = abi.RUNTIME_H.read_text()
@@ -37,18 +42,19 @@ def _copy(tmp: Path, runtime_edit=None, generated_edit=None, bump: bool = False)
         text = text.replace(f"#define CRM_RUNTIME_ABI {ABI_NOW}", f"#define CRM_RUNTIME_ABI {ABI_NOW + 1}")
     (rt / "crm_runtime.h").write_text(text)
     heads, edited = [], False
-    for h in abi.golden_headers():
-        dst = tmp / "gold" / h.relative_to(abi.GOLDEN)
+    made = tmp / "made"
+    for h in abi.generated_headers(made):
+        dst = tmp / "gold" / h.relative_to(made)
         dst.parent.mkdir(parents=True, exist_ok=True)
         g = h.read_text()
         if generated_edit:
             edited = edited or generated_edit[0] in g
             g = g.replace(*generated_edit)
-        if bump:   # the golden files regenerated for the new number
+        if bump:   # the headers regenerated for the new number
             g = g.replace(f"CRM_RUNTIME_ABI != {ABI_NOW}", f"CRM_RUNTIME_ABI != {ABI_NOW + 1}")
         dst.write_text(g)
         heads.append(dst)
-    assert edited or not generated_edit, f"no golden header holds {generated_edit[0]!r}"
+    assert edited or not generated_edit, f"no generated header holds {generated_edit[0]!r}"
     return abi.fingerprint(rt / "crm_runtime.h", heads)
 
 

@@ -261,8 +261,10 @@ def test_ir_check_sees_each_c_spelling():
 # -- the plant never imports the synthesis ---------------------------------------------------------------------
 
 # What the plant may take from the generator: its errors, the design-file schema it writes (crmgen linearize),
-# and the reader of C headers (its kernel's cffi declarations come from kernel.h).
-PLANT_MAY_IMPORT = {"generator.errors", "generator.model", "generator.tomlio", "generator.cdecl"}
+# the reader of C headers (its kernel's cffi declarations come from kernel.h), and where its data and cache
+# folders are (generator/resources.py: the bundled base design, the kernel's cache).
+PLANT_MAY_IMPORT = {"generator.errors", "generator.model", "generator.tomlio", "generator.cdecl",
+                    "generator.resources"}
 
 
 def _generator_imports(path: Path) -> set[str]:

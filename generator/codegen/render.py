@@ -11,9 +11,10 @@ import jinja2
 
 from . import emit_c
 
-ROOT = Path(__file__).resolve().parents[2]
-TEMPLATES = ROOT / "templates"
-RUNTIME = ROOT / "c_runtime"
+from .. import resources
+
+TEMPLATES = resources.folder("templates")
+RUNTIME = resources.folder("c_runtime")
 RUNTIME_FILES = ("crm_runtime.h", "crm_runtime.c")
 
 

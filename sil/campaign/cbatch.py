@@ -21,10 +21,10 @@ from pathlib import Path
 import cffi
 import numpy as np
 
-from generator import cdecl
+from generator import cdecl, resources
 from generator.errors import CrmgenError
 
-HERE = Path(__file__).resolve().parent
+HERE = resources.package_folder("sil", "campaign")
 TEMPLATE = HERE / "batch.c.j2"
 
 HEADER = HERE / "batch.h"

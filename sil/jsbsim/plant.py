@@ -91,9 +91,10 @@ class JsbsimUncertainty:
 
 
 def default_cache_dir() -> Path:
-    """Where generated aircraft copies go: $CRMGEN_JSBSIM_CACHE, else build/jsbsim of this checkout."""
-    env = os.environ.get("CRMGEN_JSBSIM_CACHE")
-    return Path(env) if env else Path(__file__).resolve().parents[2] / "build" / "jsbsim"
+    """Where generated aircraft copies go: ``jsbsim/`` of the per-user cache (generator/resources.py)."""
+    from generator import resources
+
+    return resources.cache_dir("jsbsim")
 
 
 @dataclass

@@ -45,7 +45,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--cg-shift-ft", type=float, default=0.0, help="CG shift, ft, positive aft (paper 1.6)")
     p.add_argument("--roll-scale", type=float, default=1.0, help="scale of C_lb, C_lp, C_lr (paper 0.1)")
     p.add_argument("--roll-scale-controls", action="store_true", help="also scale C_lda, C_ldr by --roll-scale")
-    p.add_argument("--base", default=DEFAULT_BASE, help=f"design file whose settings are kept (default {DEFAULT_BASE})")
+    p.add_argument("--base", default=DEFAULT_BASE,
+                   help=f"design file whose settings are kept (default {DEFAULT_BASE}, the bundled Appendix design)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override a setting of the base, KEY a dotted path, VALUE a TOML value "
                         "(e.g. axes.lateral.tuning.X22='\"eq34\"'); repeatable")
@@ -74,6 +75,16 @@ def _compact(text: str) -> str:
         _NUMBER_ARRAY = re.compile(r"\[\n(?:[ ]*" + num + r",\n)+[ ]*\]")
     return _NUMBER_ARRAY.sub(lambda m: "[" + ", ".join(v.strip().rstrip(",") for v in m.group(0)[1:-1].split("\n")
                                                         if v.strip()) + "]", text)
+
+
+def _base_file(base: str) -> str:
+    """The base design file: as given, or the bundled Appendix design when it is the default (named by its
+    repository path in the output, wherever crmgen is installed)."""
+    if base == DEFAULT_BASE:
+        from generator import resources
+
+        return str(resources.folder("vehicles") / Path(DEFAULT_BASE).name)
+    return base
 
 
 def _command(args: argparse.Namespace) -> str:
@@ -157,8 +168,9 @@ def run_ghv(args: argparse.Namespace) -> int:
     except ValueError as exc:
         raise CrmgenError(f"linearize: {exc}") from None
 
-    base = model.load(args.base)
-    raw = tomlio.read_extending(args.base, DesignFileError)   # the base file's settings as written
+    base_file = _base_file(args.base)
+    base = model.load(base_file)
+    raw = tomlio.read_extending(base_file, DesignFileError)   # the base file's settings as written
     for name, axis in base.axes.items():
         if name not in AXES:
             raise DesignFileError(f"{args.base}: axes.{name}: the plant linearises only the axes "

@@ -1,8 +1,9 @@
 """Build and load the compiled single-vehicle kernel (kernel.c) through cffi.
 
 The C source gets its indices and constants from the Python definitions (sixdof.PARAMS, atmosphere), and is
-compiled once per content hash into build/plant-kernel/ at the repository root (a build artefact, never
-committed). A file lock makes concurrent first uses (campaign workers) build it once.
+compiled once per content hash into the per-user cache (``plant-kernel/``, generator/resources.py: never the
+installed package or the working directory). A file lock makes concurrent first uses (campaign workers) build
+it once.
 """
 
 from __future__ import annotations
@@ -23,8 +24,9 @@ from . import atmosphere as atm
 from . import sixdof
 from .errors import PlantBuildError
 
-HERE = Path(__file__).resolve().parent
-BUILD = HERE.parents[1] / "build" / "plant-kernel"
+from generator import resources
+
+HERE = resources.package_folder("sil", "plant")
 HEADER = HERE / "kernel.h"
 CFLAGS = ["-O2", "-std=c99", "-ffp-contract=off", "-fno-fast-math"]
 
@@ -78,7 +80,7 @@ def load() -> Kernel:
     src = source()
     digest = hashlib.sha256((src + HEADER.read_text() + " ".join(CFLAGS)).encode()).hexdigest()[:16]
     name = f"_ghv_kernel_{digest}"
-    BUILD.mkdir(parents=True, exist_ok=True)
+    BUILD = resources.cache_dir("plant-kernel")
     with open(BUILD / ".lock", "w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)
         found = sorted(BUILD.glob(f"{name}*.so"))
