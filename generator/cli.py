@@ -30,6 +30,22 @@ SUBCOMMANDS = (
 )
 
 
+# The optional dependencies (pyproject.toml's extras) by the top-level module a command imports from them.
+EXTRA_OF_MODULE = {"cantools": "sil", "can": "sil", "pymavlink": "sil", "cffi": "sil", "pycparser": "sil",
+                   "platformdirs": "sil", "tomli_w": "sil", "jsbsim": "jsbsim", "dask": "campaign",
+                   "distributed": "campaign", "tqdm": "campaign", "markdown": "report"}
+
+
+def missing_extra(exc: ModuleNotFoundError, command: str | None) -> str | None:
+    """The one-line message for a command that needs an extra this installation lacks, else None."""
+    top = (exc.name or "").split(".")[0]
+    extra = EXTRA_OF_MODULE.get(top)
+    if extra is None:
+        return None
+    return (f"crmgen {command or ''} needs the optional dependencies '{extra}' (module {top} is not installed): "
+            f"pip install 'crmgen[{extra}]'").replace("crmgen  needs", "crmgen needs")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="crmgen", description="CRM adaptive output-feedback flight-code generator")
     parser.add_argument("--version", action="version", version=f"crmgen {__version__}")
@@ -55,6 +71,12 @@ def main(argv: list[str] | None = None) -> int:
         return int(args.func(args) or 0)
     except CrmgenError as exc:
         print(f"crmgen: {exc}", file=sys.stderr)
+        return 2
+    except ModuleNotFoundError as exc:
+        msg = missing_extra(exc, args.command)
+        if msg is None:
+            raise
+        print(f"crmgen: {msg}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("crmgen: interrupted", file=sys.stderr)
