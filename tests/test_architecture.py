@@ -21,6 +21,7 @@ from jinja2 import nodes
 from codegen_harness import ROOT, linearized_design, write
 from generator.codegen import emit_c
 from generator.codegen.generate import generate
+import tools
 
 RUNTIME = ROOT / "c_runtime"
 # The controller's templates and the SIL adapter's (the FCU's axes, the campaign's batch step).
@@ -310,8 +311,7 @@ def _symbols(obj: Path) -> list[tuple[str, str]]:
 
 @pytest.fixture(scope="module")
 def compiled_controllers(tmp_path_factory):
-    if shutil.which("gcc") is None or shutil.which("nm") is None:
-        pytest.fail("gcc and nm (binutils) are needed to inspect the generated controllers")
+    tools.need("gcc", "nm")
     out = {}
     for numeric in ("float32", "fixed"):
         gen = write(generate(linearized_design(), numeric=numeric), tmp_path_factory.mktemp(numeric))
@@ -420,3 +420,25 @@ def test_the_architecture_check_catches_each_way_of_sorting_axes():
     src = ('a = sorted(manifest["axes"])\nb = sorted(m["axes"].items())\naxes = m.get("axes")\nc = sorted(axes)\n'
            'd = sorted(m.get("axes", {}))\ne = sorted(lib.axes)\nf = sorted(m["signals"])\n')
     assert _sorted_axes(src, "example.py") == [1, 2, 4, 5, 6]
+
+
+def test_a_tool_is_taken_from_wherever_path_has_it(tmp_path, monkeypatch):
+    fake = tmp_path / "bin" / "chromium"
+    fake.parent.mkdir()
+    fake.write_text("#!/bin/sh\n")
+    fake.chmod(0o755)
+    monkeypatch.setenv("PATH", str(fake.parent))
+    assert tools.need("chromium") == [str(fake)]
+
+
+def test_a_tool_missing_from_path_fails_the_test_with_the_line_that_installs_it(tmp_path, monkeypatch):
+    monkeypatch.setenv("PATH", str(tmp_path))
+    with pytest.raises(pytest.fail.Exception, match=r"qemu-system-arm is not on PATH: .*sudo apt-get install -y "
+                                                     r"qemu-system-arm"):
+        tools.need("qemu-system-arm")
+
+
+def test_every_tool_the_tests_drive_is_installed_by_the_makefile():
+    debs = re.search(r"DEBS_TEST := (.*?)\n\n", (ROOT / "Makefile").read_text(), re.S).group(1)
+    listed = set(debs.replace("\\", " ").replace("$(DEBS_SIL)", "gcc make").split()) | {"binutils"}  # gcc needs it
+    assert set(tools.PACKAGES.values()) <= listed, sorted(set(tools.PACKAGES.values()) - listed)

@@ -23,6 +23,7 @@ import pytest
 from codegen_harness import (ROOT, WARN, closed_loop_sequence, committed_record, ghv_design, ghv_generated,
                              linearized_design, linearized_generated, sequences, write)
 from generator import record
+import tools
 from generator.codegen.generate import generate
 from generator.codegen.reference import FixedModel, FloatModel, to_raw
 from generator.errors import CertificateError, DesignFileError
@@ -128,6 +129,7 @@ def _gcc(args, cwd):
 
 @pytest.mark.parametrize("numeric", NUMERICS)
 def test_compiles_warning_free_natively_and_for_cortex_m(numeric, tmp_path):
+    tools.need("gcc", "arm-none-eabi-gcc", "arm-none-eabi-nm")
     gen = generate(linearized_design(), numeric=numeric)   # both axes: one and two inputs
     out = write(gen, tmp_path)
     for src in ("ghv_lon.c", "ghv_lat.c", "crm_runtime.c"):

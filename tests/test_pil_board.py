@@ -10,6 +10,7 @@ import zlib
 from pathlib import Path
 
 import pytest
+import tools
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "firmware" / "tools"))
@@ -20,6 +21,7 @@ FW = ROOT / "build" / "fw"
 
 @pytest.fixture(scope="module")
 def images():
+    tools.need("make", "arm-none-eabi-gcc", "qemu-system-arm")
     subprocess.run(["make", "-s", "--no-print-directory", "fw-selftest", "fw-plugin"], cwd=ROOT, check=True,
                    capture_output=True)
     return {cpu: FW / f"{cpu}-selftest" / "image.elf" for cpu in ("m4", "m0plus")}

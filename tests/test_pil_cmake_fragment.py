@@ -9,6 +9,7 @@ import shutil
 import subprocess
 import sys
 from pathlib import Path
+import tools
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "firmware" / "tools"))
@@ -18,6 +19,7 @@ FW = ROOT / "build" / "fw"
 
 
 def test_pil_image_built_with_the_cmake_fragment_matches_the_host_twin():
+    tools.need("make", "cmake", "arm-none-eabi-gcc", "qemu-system-arm")
     r = subprocess.run(["make", "-s", "--no-print-directory", "build/fw/glue-float32/fw_axes.h",
                         "build/fw/host-float32/image.elf", "fw-plugin"], cwd=ROOT, capture_output=True, text=True)
     assert r.returncode == 0, r.stdout + r.stderr

@@ -18,6 +18,7 @@ import numpy as np
 import pytest
 
 from generator import contract
+import tools
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "firmware" / "tools"))
@@ -31,6 +32,7 @@ N_TICKS = 1600
 
 @pytest.fixture(scope="module")
 def built():
+    tools.need("make", "arm-none-eabi-gcc", "qemu-system-arm")
     targets = [f"build/fw/{cpu}-{num}/image.elf" for num, cpu in RUNS] + \
               [f"build/fw/host-{num}/image.elf" for num in ("float32", "fixed")] + ["fw-plugin"]
     r = subprocess.run(["make", "-s", "--no-print-directory", *targets], cwd=ROOT, capture_output=True, text=True)

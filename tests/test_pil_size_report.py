@@ -11,6 +11,7 @@ from pathlib import Path
 import pytest
 
 from generator import contract
+import tools
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "firmware" / "tools"))
@@ -22,6 +23,7 @@ IMAGES = ["m4-float32", "m4-fixed", "m0plus-fixed", "m4-selftest", "m0plus-selft
 
 @pytest.fixture(scope="module")
 def reports():
+    tools.need("make", "arm-none-eabi-gcc", "arm-none-eabi-size", "arm-none-eabi-objdump")
     r = subprocess.run(["make", "-s", "--no-print-directory", *[f"build/fw/{i}/image.elf" for i in IMAGES]],
                        cwd=ROOT, capture_output=True, text=True)
     assert r.returncode == 0, r.stdout + r.stderr

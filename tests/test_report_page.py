@@ -25,8 +25,8 @@ from sil_support import DESIGN, ROOT, SCENARIOS
 
 from generator import contract
 from generator.cli import main as crmgen
+import tools
 
-CHROMIUM = "/usr/bin/chromium"
 APPENDIX = ROOT / "vehicles" / "ghv_m6_80kft.toml"
 
 
@@ -88,9 +88,9 @@ def failing(tmp_path_factory):
 def browser():
     from playwright.sync_api import sync_playwright
 
-    assert Path(CHROMIUM).exists(), "Debian's chromium is missing: make setup installs it (DEBS_TEST)"
+    chromium, = tools.need("chromium")          # Debian's chromium, wherever PATH has it
     with sync_playwright() as p:
-        b = p.chromium.launch(executable_path=CHROMIUM, args=["--no-sandbox"])
+        b = p.chromium.launch(executable_path=chromium, args=["--no-sandbox"])
         yield b
         b.close()
 

@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import math
 import re
+import shutil
 import struct
 import subprocess
 import sys
@@ -321,6 +322,8 @@ def run_qemu(elf: Path, args: list[str], cwd: Path, cpu: str = "m4", timeout: fl
     for a in args:
         if "," in a or " " in a:
             raise PilError(f"semihosting argument {a!r}: no commas or spaces")
+    if shutil.which("qemu-system-arm") is None:
+        raise PilError("qemu-system-arm is not on PATH (make setup installs it: Debian package qemu-system-arm)")
     cmd = ["qemu-system-arm", "-M", machine, "-nographic", "-monitor", "none", "-serial", "none",
            "-semihosting-config", "enable=on,target=native," + ",".join(f"arg={a}" for a in args),
            "-icount", ICOUNT, "-kernel", str(elf)]
