@@ -45,9 +45,9 @@ SCHEMA = 1
 SUFFIX = ".record.json"
 
 # How far a fresh synthesis may move from the record: relative to the largest entry of each key. Measured
-# between machines and OpenBLAS kernels: up to 1.4e-7 (a CRM coefficient of the GHV longitudinal axis, AMD
-# EPYC against the machine the record was made on), 2.4e-7 (the F-16's integrator clamp, with the plant's
-# matrices perturbed by 1e-15 relative). The LMI solver stops at a duality gap of 1e-8, which leaves its
+# between machines: 1.4e-7 (a CRM coefficient of the GHV longitudinal axis, AMD EPYC against the machine the
+# record was made on); with the plant's matrices moved by two units in the last place the F-16's record moves
+# by less than 1e-6 (tests/test_record.py). The LMI solver stops at a duality gap of 1e-8, which leaves its
 # solution accurate to about the square root of that where the problem is badly conditioned: hence 1e-4.
 # A change of the design file is caught by its SHA-256; a change of the synthesis moves the numbers by more.
 TOLERANCE = 1e-4

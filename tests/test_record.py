@@ -258,3 +258,25 @@ def test_codegen_writes_the_record_it_generated_from_beside_the_code_and_names_i
     assert copy_of.read_bytes() == rp.read_bytes()
     entry = next(f for f in manifest["files"] if f["path"] == "design.record.json")
     assert entry["sha256"] == hashlib.sha256(rp.read_bytes()).hexdigest()
+
+
+def test_a_perturbation_of_the_plant_at_rounding_level_stays_far_inside_the_tolerance(monkeypatch):
+    """What machines differ by, made here: the F-16's augmented A and B moved by 4e-16 relative (two units in the
+    last place at most) move every compared number of its record by less than a hundredth of its tolerance."""
+    import numpy as np
+
+    from generator import linsys
+
+    base = record.build(design.run(F16))
+    augment = linsys.augment
+    rng = np.random.default_rng(0)
+
+    def perturbed(ax):
+        aug = augment(ax)
+        for M in (aug.A, aug.B):
+            M *= 1.0 + 4e-16 * rng.standard_normal(M.shape)
+        return aug
+    monkeypatch.setattr(linsys, "augment", perturbed)
+    fresh = record.build(design.run(F16))
+    assert record.differences(fresh, base, 0.0, 0.0), "the perturbation moved nothing: it did not reach the synthesis"
+    assert record.differences(fresh, base, record.TOLERANCE / 100, record.QUANTISATION_TOLERANCE / 100) == []
