@@ -2,7 +2,8 @@
 
 * codegen of a committed design, run as a user runs it (the CLI, in a subprocess, from a folder of its own),
   gives the same bytes under several OpenBLAS kernels (those this CPU can run; the kernel in use is read back
-  from OpenBLAS itself) and two BLAS thread counts, and from two working directories;
+  from OpenBLAS itself), two BLAS thread counts, several time zones and locales, and from other working
+  directories;
 * a record written and read back is the record (every float exactly), and gives the same bytes;
 * every committed design's record matches a fresh synthesis within the stated tolerance;
 * a record of another design, a record moved beyond the tolerance, a missing or malformed record: one line
@@ -75,7 +76,8 @@ def kernels() -> list[str]:
     return list(usable)[:3]
 
 
-def test_codegen_gives_the_same_bytes_under_every_blas_kernel_thread_count_and_working_directory(kernels, tmp_path):
+def test_codegen_gives_the_same_bytes_under_every_blas_kernel_thread_count_working_directory_and_locale(kernels,
+                                                                                                       tmp_path):
     seen: dict[tuple[str, str], dict[str, bytes]] = {}
     runs = [(k, t) for k in kernels for t in ("1", "2")]
     for i, (k, threads) in enumerate(runs):
@@ -83,7 +85,8 @@ def test_codegen_gives_the_same_bytes_under_every_blas_kernel_thread_count_and_w
             out = tmp_path / f"{k}-{threads}-{numeric}"
             # each run from a folder of its own, the design named by its absolute path
             _codegen(LINEARIZED, out, numeric, tmp_path / f"cwd{i}" / "deeper" if i % 2 else tmp_path / f"cwd{i}",
-                     OPENBLAS_CORETYPE=k, OPENBLAS_NUM_THREADS=threads, OMP_NUM_THREADS=threads)
+                     OPENBLAS_CORETYPE=k, OPENBLAS_NUM_THREADS=threads, OMP_NUM_THREADS=threads,
+                     TZ=("UTC", "Pacific/Chatham", "America/St_Johns")[i % 3], LC_ALL=("C.UTF-8", "POSIX")[i % 2])
             files = _files(out)
             first = seen.setdefault(("ghv", numeric), files)
             assert files == first, f"{k}, {threads} thread(s), {numeric}: " + ", ".join(
