@@ -39,6 +39,10 @@ CRITERIA = {
     "spr_high_frequency": "lambda_min(-(S1 C (A+LC) B + (.)^T)) > 0",
     "remark5_crm_hurwitz": "max Re eig(A + L C + B Kx^T) < 0, 1/s (Remark 5)",
     "cond_P": f"cond(P) < {COND_P_MAX:g}",
+    # from the design's requirements (generator/design.py, verify_axis), where they are set to fail:
+    "flight_check": "no flight of the design-time flight check fails (generator/flightcheck.py); value: failed",
+    "margin_requirement": "loop-at-a-time margins at each surface, continuous and sampled, at least the "
+                          "requirement (MIL-F-9490D 6 dB, 45 deg by default); value: the smallest gain margin, dB",
 }
 
 

@@ -14,6 +14,7 @@ Downstream code (codegen, SIL) consumes only this object; it never re-runs the s
 
 from __future__ import annotations
 
+import math
 import time
 from pathlib import Path
 from typing import Any
@@ -22,6 +23,7 @@ import numpy as np
 
 from . import __version__
 from . import certificate, linsys, margins, model, synthesis
+from .errors import CrmgenError
 
 
 def _mat(M: np.ndarray) -> list[list[float]]:
@@ -89,6 +91,7 @@ def design_axis(ax: model.Axis) -> dict[str, Any]:
     timing["synthesis"] = crm.timing_s["lqr"] + crm.timing_s["nine_steps"] + crm.timing_s["lmi"]
     return {
         "prefix": ax.prefix,
+        "requirements": ax.requirements.as_dict(),
         "A": _mat(aug.A), "B": _mat(aug.B), "C": _mat(aug.C), "Bcmd": _mat(aug.Bcmd),
         "Cpz": _mat(ax.Cpz), "Dpz": _mat(ax.Dpz),
         "Kx": _mat(crm.Kx), "S1": _mat(crm.S1), "L": _mat(crm.L), "P": _mat(crm.P), "X": _mat(crm.X),
@@ -121,9 +124,10 @@ def design_name(path: str | Path) -> str:
 
 
 def design_vehicle(vehicle: model.Vehicle) -> dict[str, Any]:
-    """Synthesise every axis of a validated design file (axes in file order; JSON is written sorted)."""
+    """Synthesise every axis of a validated design file (axes in file order; JSON is written sorted), then hold
+    each to its requirements (:func:`verify_axis`)."""
     axes = {name: design_axis(ax) for name, ax in vehicle.axes.items()}
-    return {
+    out = {
         "vehicle": vehicle.vehicle,
         "description": vehicle.description,
         "design_file": design_name(vehicle.path),
@@ -132,9 +136,76 @@ def design_vehicle(vehicle: model.Vehicle) -> dict[str, Any]:
         "condition": vehicle.condition,
         **({"plant": vehicle.plant} if vehicle.plant else {}),   # the nonlinear plant the SIL rebuilds
         "crmgen_version": __version__,
-        "certificate_ok": all(a["certificate_ok"] for a in axes.values()),
         "axes": axes,
     }
+    for name in axes:
+        verify_axis(out, name)
+    out["certificate_ok"] = all(a["certificate_ok"] for a in axes.values())
+    return out
+
+
+def _margin_text(mg: dict) -> tuple[float, float, float]:
+    lo, hi = mg["gain_margin_db"]
+    pm = mg["phase_margin_deg"]
+    return (-math.inf if lo is None else lo, math.inf if hi is None else hi, math.inf if pm is None else pm)
+
+
+def verify_axis(design: dict[str, Any], name: str) -> None:
+    """Hold a synthesised axis to its requirements (model.Requirements), in its entry of ``design``: the
+    loop-at-a-time margins at each surface (continuous, and of the sampled loop the flight code makes), the
+    design-time flight check (generator/flightcheck.py) and the trim's headroom. What is set to fail becomes a
+    certificate item (``margin_requirement``, ``flight_check``); the rest, and every shortfall, a warning. Adds
+    ``sampled_margins``, ``flight_check`` and ``trim_headroom`` to the entry."""
+    from . import flightcheck
+    from .codegen import discretize
+
+    ax = design["axes"][name]
+    req = ax["requirements"]
+    t0 = time.perf_counter()
+    try:
+        d = discretize.build(design, name)
+    except CrmgenError as exc:          # no flight code can be made: the flight check cannot fly (codegen says why)
+        ax["warnings"].append(f"flight check not flown: {exc}")
+        ax["flight_check"] = None
+        return
+    loop = discretize.check_closed_loop(d, force=True)
+    ax["sampled_margins"] = loop.margins.get("discrete") if loop.ok else None
+    short, worst_gm = [], math.inf
+    kinds = (("continuous", ax["margins"]["classical_output_feedback"]),
+             ("sampled", ax["sampled_margins"]["classical"] if ax["sampled_margins"] else None))
+    for label, mg in kinds:
+        if mg is None:
+            short.append(f"{label}: the sampled loop at {design['rate_hz']:g} Hz is unstable")
+            worst_gm = -math.inf
+            continue
+        lo, hi, pm = _margin_text(mg)
+        worst_gm = min(worst_gm, -lo, hi)
+        if lo > -req["gain_margin_db"] or hi < req["gain_margin_db"] or pm < req["phase_margin_deg"]:
+            short.append(f"{label} [{lo:+.1f}, {hi:+.1f}] dB, {pm:.1f} deg")
+    if req["margins"] == "fail":
+        ax["checks"]["margin_requirement"] = {"value": None if not math.isfinite(worst_gm) else float(worst_gm),
+                                              "ok": not short}
+    if short:
+        ax["warnings"].append(f"margins below the requirement of +-{req['gain_margin_db']:g} dB and "
+                              f"{req['phase_margin_deg']:g} deg (output feedback, loop at a time at each surface): "
+                              + "; ".join(short))
+    fc = flightcheck.check_axis(design, name, d)
+    ax["flight_check"] = fc
+    if req["flight_check"] == "fail":
+        ax["checks"]["flight_check"] = {"value": float(len(fc["failures"])), "ok": fc["ok"]}
+    for f in fc["failures"]:
+        ax["warnings"].append(f"flight check: {f}")
+    headroom = []
+    for i, s in enumerate(ax["signals"]["inputs"]):
+        trim = fc["trim_deg"][i]
+        share = max(trim / s["max"] if trim > 0 else 0.0, trim / s["min"] if trim < 0 else 0.0)
+        headroom.append({"surface": s["name"], "trim_deg": trim, "share": share})
+        if share > req["trim_headroom"]:
+            ax["warnings"].append(f"trim: {s['name']} at {trim:+.2f} deg uses {share:.0%} of its travel on that side "
+                                  f"(more than {req['trim_headroom']:.0%})")
+    ax["trim_headroom"] = headroom
+    ax["certificate_ok"] = all(item["ok"] for item in ax["checks"].values())
+    ax["timing_s"]["requirements"] = time.perf_counter() - t0
 
 
 def run(path: str | Path) -> dict[str, Any]:

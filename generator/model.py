@@ -35,6 +35,36 @@ class Signal:
     rate_max: float | None = None  # inputs only: rate limit, unit/s
 
 
+ON_FAIL = ("fail", "warn")
+
+
+@dataclass(frozen=True)
+class Requirements:
+    """What ``crmgen design`` holds an axis to besides the paper's certificate ([axes.NAME.requirements]).
+
+    The margins are the output-feedback loop's, loop at a time at each surface, continuous and sampled;
+    MIL-F-9490D's 6 dB and 45 deg are the default level, below which the design warns (``margins = "fail"``:
+    the certificate fails). The design-time flight check (generator/flightcheck.py) flies the nominal plant and
+    the plant with ``effectiveness``; a failed flight fails the certificate (``flight_check = "warn"``: it warns).
+    ``overshoot_pct`` and ``settling_s`` (none by default) apply to its nominal flights; ``duration_s`` (None:
+    six times the nominal loop's settling, 8 to 30 s) is the length of each flight. A trim (``<surface>_trim_deg``
+    in [condition]) using more than ``trim_headroom`` of a surface's travel on one side is a warning.
+    """
+
+    gain_margin_db: float = 6.0
+    phase_margin_deg: float = 45.0
+    margins: str = "warn"
+    effectiveness: float = 0.5
+    flight_check: str = "fail"
+    overshoot_pct: float | None = None
+    settling_s: float | None = None
+    duration_s: float | None = None
+    trim_headroom: float = 0.8
+
+    def as_dict(self) -> dict[str, Any]:
+        return {k: getattr(self, k) for k in self.__dataclass_fields__}
+
+
 @dataclass(frozen=True)
 class Axis:
     """One axis of a design file, validated. Matrices are float64 numpy arrays (read-only)."""
@@ -65,6 +95,7 @@ class Axis:
     kalman_w0: float
     u_weight: float            # weight of the reduced state-feedback problem of step 3
     reference: dict            # published margins to report beside ours: {loop: {gain_margin_db, phase_margin_deg}}
+    requirements: Requirements = field(default_factory=Requirements)
 
     @property
     def n_p(self) -> int:
@@ -334,13 +365,14 @@ def _axis(r: _Reader, name: str) -> tuple[Axis, dict[str, Any]]:
     lt.finish()
     tu.finish()
     reference = _reference(r.sub("reference", optional=True))
+    requirements = _requirements(r.sub("requirements", optional=True))
     r.finish()
 
     axis = Axis(name=name, prefix=prefix, states=states, inputs=inputs, outputs=outputs, regulated=regulated,
                 Ap=Ap, Bp=Bp, Cp=Cp, Cpz=Cpz, Dpz=Dpz, lqr_Q=lqr_Q, lqr_R=lqr_R, omega=omega,
                 lambda_sign=lambda_sign, gamma=gamma, theta_max=theta_max, deadzone=deadzone, X11=X11,
                 X22=X22, q_eps_factor=q_eps_factor, L_objective=objective, kalman_q=kalman_q,
-                kalman_w0=kalman_w0, u_weight=u_weight, reference=reference)
+                kalman_w0=kalman_w0, u_weight=u_weight, reference=reference, requirements=requirements)
     canonical = {
         "prefix": prefix,
         "states": [s.__dict__ for s in states], "inputs": [s.__dict__ for s in inputs],
@@ -352,8 +384,32 @@ def _axis(r: _Reader, name: str) -> tuple[Axis, dict[str, Any]]:
         "tuning": {"X11": X11.tolist(), "X22": "eq34" if X22 is None else X22.tolist(),
                    "q_eps_factor": q_eps_factor, "u_weight": u_weight,
                    "L": {"objective": objective, "kalman_q": kalman_q, "kalman_w0": kalman_w0}},
+        "requirements": requirements.as_dict(),
     }
     return axis, canonical
+
+
+def _requirements(r: _Reader) -> Requirements:
+    d = Requirements()
+    out = {}
+    for key in ("gain_margin_db", "phase_margin_deg"):
+        out[key] = r.number(key, default=getattr(d, key), nonneg=True)
+    for key in ("margins", "flight_check"):
+        out[key] = r.string(key, default=getattr(d, key))
+        if out[key] not in ON_FAIL:
+            raise r.error(key, f"expected one of {', '.join(ON_FAIL)}, got {out[key]!r}")
+    out["effectiveness"] = r.number("effectiveness", default=d.effectiveness, positive=True)
+    if out["effectiveness"] > 1.0:
+        raise r.error("effectiveness", f"the uncertain control effectiveness is a fraction of the nominal one, at most "
+                                       f"1, got {out['effectiveness']:g}")
+    for key in ("overshoot_pct", "settling_s", "duration_s"):
+        if key in r.table:
+            out[key] = r.number(key, positive=True)
+    out["trim_headroom"] = r.number("trim_headroom", default=d.trim_headroom, positive=True)
+    if out["trim_headroom"] > 1.0:
+        raise r.error("trim_headroom", f"a share of the travel, at most 1, got {out['trim_headroom']:g}")
+    r.finish()
+    return Requirements(**out)
 
 
 def _reference(r: _Reader) -> dict:

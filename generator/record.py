@@ -14,7 +14,7 @@ Layout (schema 1; matrices as lists of rows, infinite margins as null)::
 
     {"record_schema", "crmgen_version", "vehicle", "description", "design_file" (its name), "design_sha256",
      "rate_hz", "condition", "plant" (if any), "certificate_ok",
-     "axes": [{"name", "prefix", "signals", "adaptive", "A", "B", "C", "Bcmd", "Cpz", "Dpz", "Kx", "S1", "L",
+     "axes": [{"name", "prefix", "signals", "adaptive", "requirements", "A", "B", "C", "Bcmd", "Cpz", "Dpz", "Kx", "S1", "L",
                      "margins", "checks": {NAME: {"ok"}}, "certificate_ok",
                      "flight_code": {"discrete": {"Ad", "Bd", "E", "xe_max"},
                                      "closed_loop": {"spectral_radius", "stable", "margins"},
@@ -59,7 +59,7 @@ _ABS_FLOOR = 1e-12           # entries at or below this (in their own unit) coun
 _UNCOMPARED = frozenset({"cross_check", "crmgen_version", "design_file"})
 _UNCOMPARED_PREFIX = "w_"
 
-_AXIS_KEYS = ("prefix", "signals", "adaptive", "A", "B", "C", "Bcmd", "Cpz", "Dpz", "Kx", "S1", "L",
+_AXIS_KEYS = ("prefix", "signals", "adaptive", "requirements", "A", "B", "C", "Bcmd", "Cpz", "Dpz", "Kx", "S1", "L",
               "certificate_ok")
 _TOP_KEYS = ("vehicle", "description", "design_file", "design_sha256", "rate_hz", "condition", "certificate_ok")
 

@@ -35,6 +35,28 @@ def _num(x: Any) -> str:
     return f"{x:.4g}"
 
 
+def _flight_check(ax: dict) -> list[str]:
+    """The flight check's flights as a table: per regulated output, step and effectiveness, baseline | adaptive."""
+    fc = ax.get("flight_check")
+    if not fc:
+        return []
+    lines = [f"  flight check ({fc['duration_s']:.1f} s flights, design plant, surfaces' limits, trim "
+             + ", ".join(f"{n} {t:+.2f} deg" for n, t in zip(fc["surfaces"], fc["trim_deg"])) + "):",
+             f"    {'output':8s} {'step':>9s} {'eff':>5s}   {'baseline: outcome, overshoot %, settle s':44s} adaptive"]
+
+    def cell(r):
+        if r["outcome"] in ("diverged", "not holdable"):
+            return r["outcome"]
+        st = "never" if r["settling_s"] is None else f"{r['settling_s']:.2f}"
+        return f"{r['outcome']}, {r['overshoot_pct']:.1f}, {st}"
+    rows: dict = {}
+    for r in fc["flights"]:
+        rows.setdefault((r["output"], r["command"], r["effectiveness"]), {})[r["adaptive"]] = r
+    for (j, cmd, eff), pair in rows.items():
+        lines.append(f"    {fc['outputs'][j]:8s} {cmd:+9.4g} {eff:5.0%}   {cell(pair[False]):44s} {cell(pair[True])}")
+    return lines
+
+
 def render(design: dict[str, Any]) -> str:
     lines = [f"crmgen {design['crmgen_version']} design report: {design['vehicle']} ({design['design_file']})",
              f"design sha256 {design['design_sha256'][:16]}...  flight-code rate {design['rate_hz']:g} Hz", ""]
@@ -75,9 +97,20 @@ def render(design: dict[str, Any]) -> str:
         cc = ax["margins"]["classical"]["cross_check"]
         lines.append(f"  python-control cross-check: max |dGM| {_diff(cc['max_gain_margin_diff_db'], 'dB')}, "
                      f"max |dPM| {_diff(cc['max_phase_margin_diff_deg'], 'deg')}")
+        sm = ax.get("sampled_margins")
+        if sm is not None:
+            lines.append(f"  {'sampled loop (loop at a time)':34s} {_gm(sm['classical']['gain_margin_db']):>22s} "
+                         f"{_pm(sm['classical']['phase_margin_deg']):>10s}")
+        req = ax["requirements"]
+        lines.append(f"  requirements: margins +-{req['gain_margin_db']:g} dB, {req['phase_margin_deg']:g} deg "
+                     f"({req['margins']}); flight check at {req['effectiveness']:.0%} effectiveness "
+                     f"({req['flight_check']})")
+        lines.extend(_flight_check(ax))
         t = ax["timing_s"]
         lines.append(f"  timing: synthesis {1e3 * t['synthesis']:.1f} ms (LMI {1e3 * t['lmi']:.1f} ms), "
-                     f"margins {1e3 * t['margins']:.1f} ms")
+                     f"margins {1e3 * t['margins']:.1f} ms"
+                     + (f", requirements and flight check {1e3 * t['requirements']:.0f} ms" if "requirements" in t
+                        else ""))
         for w in ax["warnings"]:
             lines.append(f"  warning: {w}")
         lines.append("")

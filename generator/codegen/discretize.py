@@ -149,8 +149,12 @@ def build(design: dict, axis: str, recorded: dict | None = None) -> DiscreteAxis
                        ("regulated", np.concatenate([z_min, z_max]))):
         if not np.all(np.isfinite(arr)):
             raise DesignFileError(f"{where}.{label}: every signal needs finite limits for code generation")
-    xe_max = (integrator_clamp(Acrm, Le, Kx, u_max - u_min) if recorded is None
-              else np.array(recorded["xe_max"], dtype=float))
+    if recorded is None:
+        effectiveness = float((ax.get("requirements") or {}).get("effectiveness", 1.0))
+        held = steady_integrator(Ad, Bd, E, Dpz, Kx, A[:n_p, :n_p], B[:n_p, :], Cp, T, effectiveness)
+        xe_max = integrator_clamp(Acrm, Le, Kx, u_max - u_min, held, np.maximum(np.abs(z_min), np.abs(z_max)))
+    else:
+        xe_max = np.array(recorded["xe_max"], dtype=float)
     adp = ax["adaptive"]
     return DiscreteAxis(
         name=axis, prefix=ax["prefix"], T=T, n=n, n_p=n_p, n_e=n_e, m=m, ell=ell, Ac=Ac, Bc=Bc, Ad=Ad, Bd=Bd,
@@ -168,12 +172,64 @@ def record_entry(d: DiscreteAxis) -> dict:
     return {"Ad": d.Ad.tolist(), "Bd": d.Bd.tolist(), "E": d.E.tolist(), "xe_max": d.xe_max.tolist()}
 
 
-def integrator_clamp(Acrm: np.ndarray, Le: np.ndarray, Kx: np.ndarray, u_span: np.ndarray) -> np.ndarray:
-    """Bound on |x_e| beyond which the integrator can only wind up.
+def steady_state(Ad, Bd, E, Dz, Kx, Phi, Gam, Cp, r: np.ndarray, u_offset: np.ndarray):
+    """(x_c, u) at rest of the linear closed loop of a sampled plant (Phi, Gam: effectiveness included) and the
+    discrete flight code without limits or adaptation, under the constant command ``r``; ``u`` is the flight
+    code's total command, ``u_offset`` its trim (it enters only through the regulated output's feedthrough).
+    None where the loop has no unique steady state."""
+    n_e, m, n_p = r.size, Kx.shape[1], Phi.shape[0]
+    ell = Cp.shape[0]
+    nc = Ad.shape[0]
+    Kc = np.hstack([Kx.T, np.zeros((m, n_e))])
+    Bz, By, Bv = Bd[:, :n_e], Bd[:, n_e:n_e + ell], Bd[:, n_e + ell:]
+    M = np.block([[np.eye(n_p) - Phi, -Gam @ Kc], [-(By - Bv @ E) @ Cp, np.eye(nc) - Ad + Bv @ Dz @ Kc]])
+    rhs = np.concatenate([np.zeros(n_p), (Bz + Bv) @ r - Bv @ Dz @ u_offset])
+    try:
+        if np.linalg.cond(M) > 1e14:
+            return None
+        sol = np.linalg.solve(M, rhs)
+    except np.linalg.LinAlgError:
+        return None
+    if not np.all(np.isfinite(sol)):
+        return None
+    xc = sol[n_p:]
+    return xc, u_offset + Kc @ xc
+
+
+def steady_integrator(Ad, Bd, E, Dz, Kx, Ap, Bp, Cp, T: float, effectiveness: float) -> list[np.ndarray]:
+    """The integral states at rest per unit command (n_e x n_e, column k: a unit step of command k), on the
+    design plant at full effectiveness and at ``effectiveness``: one matrix per effectiveness whose loop has a
+    steady state."""
+    n_e = (Bd.shape[1] - Cp.shape[0]) // 2
+    n = Ad.shape[0] - n_e
+    out = []
+    for lam in sorted({1.0, effectiveness}):
+        Phi, Gam = zoh(Ap, Bp * lam, T)
+        cols = []
+        for k in range(n_e):
+            r = np.zeros(n_e)
+            r[k] = 1.0
+            ss = steady_state(Ad, Bd, E, Dz, Kx, Phi, Gam, Cp, r, np.zeros(Kx.shape[1]))
+            if ss is None:
+                break
+            cols.append(ss[0][n:])
+        if len(cols) == n_e:
+            out.append(np.column_stack(cols))
+    return out
+
+
+def integrator_clamp(Acrm: np.ndarray, Le: np.ndarray, Kx: np.ndarray, u_span: np.ndarray,
+                     held: list[np.ndarray] = (), z_abs: np.ndarray | None = None) -> np.ndarray:
+    """Bound on |x_e|: the larger of what any command of the range needs at rest and what alone would command
+    twice a surface's full travel.
 
     G = Kx^T Acrm^-1 L_e is the steady command per unit x_e through the CRM (y held); an integral state that
-    alone would command twice a surface's full travel carries no more information, so x_e is clamped at
-    2 max_i(span_i / |G_ij|). This also gives the fixed-point range analysis a finite bound on x_e.
+    alone would command twice a surface's full travel carries no more information, so x_e may be clamped at
+    2 max_i(span_i / |G_ij|). But the clamp must never cut off a set-point the loop can reach: at rest under a
+    command r the integral states are H r (``held``: H per effectiveness, :func:`steady_integrator`), so over the
+    command range (|r_k| <= z_abs_k) they need sum_k |H_jk| z_abs_k; the clamp is at least 1.5 times that, on the
+    nominal plant and on the design's uncertain one. This also gives the fixed-point range analysis a finite
+    bound on x_e.
     """
     G = Kx.T @ np.linalg.solve(Acrm, Le)
     out = np.empty(G.shape[1])
@@ -181,6 +237,8 @@ def integrator_clamp(Acrm: np.ndarray, Le: np.ndarray, Kx: np.ndarray, u_span: n
         g = np.abs(G[:, j])
         ok = g > 1e-12 * max(1.0, float(np.max(g)))
         out[j] = 2.0 * float(np.max(u_span[ok] / g[ok])) if np.any(ok) else math.inf
+    for H in held:
+        out = np.maximum(out, 1.5 * (np.abs(H) @ z_abs))
     if not np.all(np.isfinite(out)):
         raise DesignFileError("integrator has no steady effect on any surface: cannot bound x_e")
     return out

@@ -130,6 +130,101 @@ class FloatModel:
         return out, status
 
 
+class FloatBatch:
+    """:class:`FloatModel`'s step for a batch of independent flights at once (arrays with a leading batch
+    dimension B): the same algorithm and decisions, its products grouped by operand (so equal to FloatModel to
+    rounding, not bit for bit). It flies the design-time flight check (generator/flightcheck.py);
+    tests/test_flight_check.py holds it to FloatModel run flight by flight."""
+
+    def __init__(self, d: DiscreteAxis, batch: int, st: Step | None = None):
+        self.d, self.B = d, batch
+        st = st or step_matrices(d)
+        B, n, n_e, m, ell = batch, d.n, d.n_e, d.m, d.ell
+        nc = n + n_e
+        # Every row that reads [dy; x_c; u_prev] as one matrix over that operand vector, once:
+        # z = Ez [dy; u_prev], s = S1l ([dy; x_e] - Cy x_m), g = T Gamma x_m, and the CRM's x_c and dy terms.
+        k = ell + nc + m
+        Gz, Gs, Gg, Gx = (np.zeros((k, n_e)), np.zeros((k, d.m)), np.zeros((k, n)), np.zeros((k, nc)))
+        Gz[:ell], Gz[ell + nc:] = st.Ez[:, :ell].T, st.Ez[:, ell:].T
+        Gs[:ell] = st.S1l[:, :ell].T
+        Gs[ell + n:ell + nc] = st.S1l[:, ell:].T
+        Gs[ell:ell + n] = -(st.S1l @ st.Cy).T
+        Gg[ell:ell + n] = st.TG.T
+        M = st.M
+        Gx[:ell], Gx[ell:ell + nc] = M[:, nc + n_e:nc + n_e + ell].T, M[:, :nc].T
+        self._G = np.hstack([Gz, Gs, Gg, Gx])
+        self._cut = np.cumsum([n_e, d.m, n])
+        self._MzT, self._MvT = M[:, nc:nc + n_e].T.copy(), M[:, nc + n_e + ell:].T.copy()
+        self._KxT = st.KxT.T.copy()
+        self._xe_max = np.broadcast_to(d.xe_max, (B, n_e))
+        self.xc = np.zeros((B, nc))
+        self.theta = np.zeros((B, n, m))
+        self.u_trim = np.zeros((B, m))
+        self.u_prev = np.zeros((B, m))
+        self.y_hold = np.zeros((B, ell))
+        self.z_hold = np.zeros((B, n_e))
+        self.limited = np.zeros(B, dtype=bool)
+
+    def set_trim(self, u_trim) -> None:
+        """The surfaces' trim of every flight (B x m), before the first step; y_trim is 0 (perturbations)."""
+        self.u_trim = np.array(u_trim, dtype=float).reshape(self.B, self.d.m)
+        self.u_prev = self.u_trim.copy()
+
+    def step(self, y: np.ndarray, z_cmd: np.ndarray, adapt: np.ndarray,
+             status: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
+        """One step of every flight: y (B x ell), z_cmd (B x n_e), adapt (B,) -> u (B x m) and the status word
+        (B,), or None when ``status`` is false (the flight check needs no status)."""
+        d, n = self.d, self.d.n
+        y_ok = (y >= d.y_min) & (y <= d.y_max)
+        z_ok = (z_cmd >= d.z_min) & (z_cmd <= d.z_max)
+        self.y_hold = np.where(y_ok, y, self.y_hold)
+        self.z_hold = np.where(z_ok, z_cmd, self.z_hold)
+        valid = y_ok.all(axis=1) & z_ok.all(axis=1)
+        zc, held = self.z_hold, self.limited
+        w = np.concatenate([self.y_hold, self.xc, self.u_prev], axis=1) @ self._G
+        c1, c2, c3 = self._cut
+        z, s, g, xn = w[:, :c1], w[:, c1:c2], w[:, c2:c3], w[:, c3:]
+        v = (zc - z) * ~held[:, None]
+        xn += zc @ self._MzT + v @ self._MvT
+        xe = xn[:, n:]
+        over = np.abs(xe) > self._xe_max
+        xn[:, n:] = np.where(over, np.copysign(self._xe_max, xe), xe)
+        frozen = ~(adapt & valid)
+        dead = ~frozen & (np.einsum("bj,bj->b", s, s) <= d.deadzone ** 2)
+        upd = ~frozen & ~dead
+        theta = self.theta - (g * upd[:, None])[:, :, None] * s[:, None, :]
+        sumsq = np.einsum("bij,bij->b", theta, theta)
+        proj = upd & (sumsq > d.theta_max ** 2)
+        if proj.any():
+            theta = theta * np.where(proj, d.theta_max / np.sqrt(np.where(proj, sumsq, 1.0)), 1.0)[:, None, None]
+        self.theta = theta
+        self.xc = xn
+        xnm = xn[:, :n]
+        uc = xnm @ self._KxT + np.einsum("bij,bi->bj", theta, xnm)
+        out, pos, rate = _limit_batch(self.u_trim + uc, self.u_prev, d.u_min, d.u_max, d.du_max)
+        self.u_prev = out
+        self.limited = pos | rate
+        if not status:
+            return out, None
+        word = (np.where(valid, 0, _flag.INPUT_FAULT) | np.where(held | over.any(axis=1), _flag.INTEGRATOR_HELD, 0)
+                | np.where(frozen, _flag.ADAPT_FROZEN, 0) | np.where(dead, _flag.DEADZONE, 0)
+                | np.where(proj, _flag.PROJECTED, 0) | np.where(pos, _flag.POS_LIMITED, 0)
+                | np.where(rate, _flag.RATE_LIMITED, 0))
+        return out, word
+
+
+def _limit_batch(cmd, prev, lo, hi, du):
+    """:func:`_limit` on arrays (B x m): the same decisions, element by element; (out, position limited, rate
+    limited) per flight."""
+    low = ~(cmd >= lo)
+    high = cmd > hi
+    out = np.where(low, np.where(cmd != cmd, prev, lo), np.where(high, hi, cmd))
+    up, dn = out > prev + du, out < prev - du
+    out = np.where(up, prev + du, np.where(dn, prev - du, out))
+    out = np.where(~(out >= lo), lo, np.where(out > hi, hi, out))
+    return out, (low | high).any(axis=1), (up | dn).any(axis=1)
+
+
 def _limit(cmd, prev, lo, hi, du, status):
     out = cmd
     if not out >= lo:

@@ -143,12 +143,19 @@ class DaskEngine:
                 raise CampaignError(f"--scheduler {self.address}: no worker joined within {self.timeout_s:g} s "
                                     f"(start one with `dask worker {self.address}`)") from None
             shipped = client.scatter(payload(flight), broadcast=True, hash=False)
-            threads = sum(w.get("nthreads", 1) for w in client.scheduler_info()["workers"].values())
+            workers = client.scheduler_info()["workers"]
+            threads = sum(w.get("nthreads", 1) for w in workers.values())
             tasks = recut(tasks, threads)
+            # The first task of every worker thread goes to that worker (a loose restriction: another takes it
+            # if the worker leaves), so that every worker flies from the start, a cold one too, instead of a warm
+            # worker taking the whole campaign while a cold one still imports; the rest go to whoever is free.
+            first = [a for a in sorted(workers) for _ in range(max(1, workers[a].get("nthreads", 1)))]
             futures = [client.submit(fly_shipped, shipped, flight.campaign, idx,
                                      key=f"campaign-{flight.campaign.name}-{idx[0]}-{idx[-1]}-{os.getpid()}",
-                                     pure=False)
-                       for idx in tasks]
+                                     pure=False,
+                                     **({"workers": [first[i]], "allow_other_workers": True} if i < len(first)
+                                        else {}))
+                       for i, idx in enumerate(tasks)]
             for fut in as_completed(futures):
                 on_rows(fut.result())
         except BaseException:

@@ -201,7 +201,7 @@ def run_ghv(args: argparse.Namespace) -> int:
                           f"{unc.describe()}; settings from {args.base}")
     cond = dict(raw.get("condition", {}))
     cond.update(mach=float(args.mach), altitude_ft=float(args.altitude_ft),
-                dynamic_pressure_psf=round(tp.qbar_psf, 3))
+                dynamic_pressure_psf=round(tp.qbar_psf, 3), elevator_trim_deg=round(tp.surfaces_deg[0], 4))
     out["condition"] = cond
     out["axes"] = {k: dict(v) for k, v in raw["axes"].items()}
     results = {}
