@@ -59,3 +59,18 @@ def test_pil_every_controller_step_has_a_bounded_stack(reports, image):
     assert prefixes and set(rep["steps"]) == {f"{p}_step" for p in prefixes}
     for step in rep["steps"].values():
         assert step["unbounded"] == [] and step["bytes"] > 0
+
+
+@pytest.mark.parametrize("image", ["m4-fixed", "m0plus-fixed"])
+def test_each_copy_of_a_static_header_function_is_its_own_node_of_the_call_graph(reports, image):
+    """crm_count (static inline in crm_runtime.h) is kept out of line at -Os, one copy per axis module, all
+    named alike: every copy is a function of the graph, so no branch into one resolves to its neighbour (which
+    made ghv_lat_step "call" main when the first copy followed main)."""
+    elf = FW / image / "image.elf"
+    syms = subprocess.run(["arm-none-eabi-nm", str(elf)], check=True, capture_output=True, text=True).stdout
+    copies = sorted(int(a, 16) for a, t, n in (ln.split() for ln in syms.splitlines() if len(ln.split()) == 3)
+                    if n == "crm_count" and t in "tT")
+    assert len(copies) >= 2, copies
+    funcs = stack_report.parse_disassembly(elf)
+    assert sorted(f.addr for f in funcs.values() if f.name.split("@")[0] == "crm_count") == copies
+    assert [n for n, f in funcs.items() if "main" in f.calls] == ["fw_reset_handler"]

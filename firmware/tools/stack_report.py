@@ -173,7 +173,13 @@ def parse_disassembly(elf: Path) -> dict[str, Function]:
     for line in text.splitlines():
         m = _FUNC.match(line)
         if m:
-            cur = Function(name=m.group(2), addr=int(m.group(1), 16))
+            addr, name = int(m.group(1), 16), m.group(2)
+            # A static function of a header (crm_count of crm_runtime.h, kept out of line at -Os) has one copy
+            # per object, all under one name: each copy is a function of its own, or the branches into the
+            # first copy would resolve to whatever function precedes it.
+            if name in funcs:
+                name = f"{name}@{addr:x}"
+            cur = Function(name=name, addr=addr)
             funcs[cur.name] = cur
             in_prologue = True
             continue
@@ -264,7 +270,8 @@ def module_of(obj: str) -> str:
         return {"c_nano": "newlib libc", "c": "newlib libc", "m": "newlib libm", "gcc": "libgcc"}.get(
             lib.group(1), "lib" + lib.group(1))
     p = Path(obj)
-    if "/c_runtime/" in f"/{obj}" or p.stem == "crm_runtime":  # codegen copies the runtime beside its output
+    # codegen copies its back-end's runtime (crm_runtime_float32.c or crm_runtime_fixed.c) beside its output
+    if "/c_runtime/" in f"/{obj}" or p.stem.startswith("crm_runtime"):
         return "crm runtime"
     if p.parent.name.startswith("gen-") or "/gen" in str(p.parent):
         return f"controller {p.stem}"
