@@ -59,7 +59,7 @@ for p in (ROOT, ROOT / "tests", ROOT / "bench", ROOT / "firmware" / "tools"):
 import bench_codegen as bc  # noqa: E402
 from generator.codegen.generate import generate  # noqa: E402
 from generator.codegen.ir import step_matrices  # noqa: E402
-from generator.codegen.render import write_outputs  # noqa: E402
+from generator.codegen.render import runtime_sources, write_outputs  # noqa: E402
 from generator.codegen.source import load_design  # noqa: E402
 
 OUT = ROOT / "build" / "bench-casadi"
@@ -416,7 +416,7 @@ def m4_qemu(out: Path, axes, datas: dict, with_casadi: bool, core: str = "m4") -
     (out / "bench_m4.c").write_text(M4_MAIN.format(includes="\n".join(includes), tables="\n".join(tables),
                                                    body="".join(body)))
     board = [fw / f for f in ("startup.c", "semihost.c", "fw_text.c", "fw_window.c")]
-    srcs = [*map(str, board), "bench_m4.c", "crm_runtime.c"] + [f"{ax.prefix}.c" for ax in axes]
+    srcs = [*map(str, board), "bench_m4.c", *runtime_sources(axes[0].ir["numeric"])] + [f"{ax.prefix}.c" for ax in axes]
     objs = []
     for s in srcs:
         o = f"{core}img.{Path(s).stem}.o"
@@ -480,11 +480,11 @@ def main() -> int:
         qemu3 = m4_qemu(out, gen.axes, datas, with_casadi=(numeric == "float32"), core="m3")
         for ax in gen.axes:
             p, d = ax.prefix, ax.discrete
-            exe = bc.build_driver(out, p)
+            exe = bc.build_driver(out, p, numeric)
             host, in_rows = bc.callgrind_ir(out, exe, p, datas[p], "scenario")
-            lk = m4_linked(out, f"crm_{p}", [f"{p}.c", "crm_runtime.c"], f"{p}_step", [])
+            lk = m4_linked(out, f"crm_{p}", [f"{p}.c", *runtime_sources(numeric)], f"{p}_step", [])
             ctl = m4_sizeof(out, f"{p}.h", f"{p}_t")
-            lk3 = m4_linked(out, f"crm_{p}", [f"{p}.c", "crm_runtime.c"], f"{p}_step", [], core="m3")
+            lk3 = m4_linked(out, f"crm_{p}", [f"{p}.c", *runtime_sources(numeric)], f"{p}_step", [], core="m3")
             rows.append({"side": f"crmgen {numeric}", "axis": ax.name, "host": host, "m4": qemu[("crmgen", ax.name)],
                          "text": lk["text"], "stack": lk["stack"], "ram": ctl + lk["stack"], "doubles": lk["doubles"],
                          "macs": ax.ir["macs"]["nonzero"], "m3": qemu3[("crmgen", ax.name)], "text3": lk3["text"]})
@@ -504,7 +504,7 @@ def main() -> int:
                          "text3": lkc3["text"]})
             macrows.append(("casadi float32", ax.name, cmac / ax.ir["macs"]["nonzero"]))
             bc.sh(["gcc", *HOST_FLAGS, "-DSTEP_DRIVER_WRITE_OUTPUTS", f'-DHEADER="{p}.h"', f"-DPFX={p}", "drv.c",
-                   f"{p}.c", "crm_runtime.c", "-o", f"out_{p}"], out)
+                   f"{p}.c", *runtime_sources(numeric), "-o", f"out_{p}"], out)
             host_exe(out, f"out_cas_{p}", [f"drv_cas_{p}.c", *casadi_srcs(p)], [*CASADI_FLAGS, "-DWRITE_OUTPUTS"])
             for kind in ("scenario", "stress"):
                 data = bc.inputs(ax, numeric, kind)

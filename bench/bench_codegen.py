@@ -33,7 +33,7 @@ sys.path.insert(0, str(ROOT / "tests"))
 
 from generator.codegen.generate import generate  # noqa: E402
 from generator.codegen.reference import to_raw  # noqa: E402
-from generator.codegen.render import write_outputs  # noqa: E402
+from generator.codegen.render import runtime_sources, write_outputs  # noqa: E402
 from generator.codegen.source import load_design  # noqa: E402
 
 DESIGN = "vehicles/ghv_m6_80kft_linearized.toml"
@@ -81,18 +81,18 @@ MAC_LINE = re.compile(r"^\s*((xn|s|ey|g|z|v|uc)\[\d+\] \+?= |acc \+?= |ctl->thet
                       r"int64_t t = |\(int64_t\)crm_rshift_rnd64\(\(int64_t\)g)")
 
 
-def build_driver(out: Path, prefix: str) -> str:
+def build_driver(out: Path, prefix: str, numeric: str) -> str:
     """The host step driver of one axis (x86-64 gcc -O2; -g does not change gcc's code, it gives callgrind
     the source lines)."""
     exe = f"drv_{prefix}"
     sh(["gcc", "-std=c99", "-O2", "-g", f'-DHEADER="{prefix}.h"', f"-DPFX={prefix}", "drv.c", f"{prefix}.c",
-        "crm_runtime.c", "-o", exe], out)
+        *runtime_sources(numeric), "-o", exe], out)
     return exe
 
 
 def callgrind_ir(out: Path, exe: str, prefix: str, data: bytes, kind: str) -> tuple[float, float]:
     """Instructions per step of P_step with its callees, and the part spent on the MAC rows' source lines
-    (the rows' rounding and saturation, inlined from crm_runtime.h, count as the rest)."""
+    (the rows' rounding and saturation, inlined from crm_runtime_fixed.h, count as the rest)."""
     cg = out / f"callgrind.{prefix}.{kind}.out"
     r = subprocess.run(["valgrind", "--tool=callgrind", f"--callgrind-out-file={cg}",
                         f"--toggle-collect={prefix}_step", f"./{exe}"], cwd=out, input=data, capture_output=True)
@@ -132,12 +132,14 @@ def _m4_object(out: Path, src: str, obj: str, nodes: dict, edges: dict) -> list[
     return sh(["arm-none-eabi-size", obj], out).stdout.splitlines()[1].split()
 
 
-def runtime_graph(out: Path) -> tuple[int, dict, dict]:
-    """crm_runtime on the M4, once per back-end: its text and its call graph (shared by every axis)."""
+def runtime_graph(out: Path, numeric: str) -> tuple[int, dict, dict]:
+    """The back-end's runtime on the M4: its text and its call graph (shared by every axis)."""
     nodes: dict = {}
     edges: dict = {}
-    sz = _m4_object(out, "crm_runtime.c", "rt.m4.o", nodes, edges)
-    return int(sz[0]), nodes, edges
+    text = 0
+    for src in runtime_sources(numeric):
+        text += int(_m4_object(out, src, f"{Path(src).stem}.m4.o", nodes, edges)[0])
+    return text, nodes, edges
 
 
 def m4_sizes(out: Path, prefix: str, rt_nodes: dict, rt_edges: dict) -> dict:
@@ -170,9 +172,9 @@ def main() -> int:
         out = OUT / numeric
         write_outputs(out, gen.files, gen.manifest)
         (out / "drv.c").write_text(DRIVER)
-        rt_text, rt_nodes, rt_edges = runtime_graph(out)
+        rt_text, rt_nodes, rt_edges = runtime_graph(out, numeric)
         for r in gen.axes:
-            exe = build_driver(out, r.prefix)
+            exe = build_driver(out, r.prefix, numeric)
             ipstep, in_rows = callgrind_ir(out, exe, r.prefix, inputs(r, numeric, "scenario"), "scenario")
             stress, _ = callgrind_ir(out, exe, r.prefix, inputs(r, numeric, "stress"), "stress")
             macs = r.ir["macs"]
@@ -182,7 +184,7 @@ def main() -> int:
             rows.append(f"{r.name:<13}{numeric:<9}{in_rows / macs['nonzero']:>9.2f}{ipstep - in_rows:>9.1f}")
             print(f"{r.name:<13}{numeric:<9}{ipstep:>10.1f} [{stress:>6.1f}]{macs['nonzero']:>8d}/{macs['dense']:<6d}{ipm:>11.2f}"
                   f"{s['text']:>7d}{s['data']:>6d}{s['bss']:>5d}{s['stack']:>7d}{s['ctl']:>6d}{ram:>6d}")
-        print(f"  crm_runtime ({numeric} build, shared by all axes, gc-sections keeps what is used): "
+        print(f"  runtime ({', '.join(runtime_sources(numeric))}, shared by all axes, gc-sections keeps what is used): "
               f"text {rt_text} B")
     print("where the instructions go (scenario run): the MAC rows' source lines per nonzero MAC, and the rest of the "
           "step (input checks, rounding and saturation, limits, status, counters)")

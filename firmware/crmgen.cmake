@@ -6,11 +6,14 @@
 #       RUNTIME_DIR ${CMAKE_SOURCE_DIR}/c_runtime)     # optional: codegen copies the runtime into GEN_DIR
 #   target_link_libraries(my_firmware PRIVATE flight_control)
 #
-# The target is a static library of the C sources that GEN_DIR/manifest.json lists, compiled as C99 with
-# the firmware's own CPU and optimisation flags plus -ffp-contract=off (GCC, Clang): no fused multiply-adds,
-# the assumption under which the float32 flight code matches its host build bit for bit. Its include
-# directories are PUBLIC: the firmware includes <prefix>.h. CMake re-configures when codegen rewrites the
-# manifest. Requires CMake 3.19 (string(JSON)).
+# The target is a static library of the C sources that GEN_DIR/manifest.json lists: the generated modules and
+# the runtime source of their back-end only (crm_runtime_float32.c or crm_runtime_fixed.c), so a fixed-point
+# image holds no float code and needs no float helper of libgcc, with or without --gc-sections. A listed
+# file that is not in GEN_DIR is taken from RUNTIME_DIR. They are compiled as C99 with the firmware's own
+# CPU and optimisation flags plus -ffp-contract=off (GCC, Clang): no fused multiply-adds, the assumption
+# under which the float32 flight code matches its host build bit for bit. Its include directories are PUBLIC:
+# the firmware includes <prefix>.h. CMake re-configures when codegen rewrites the manifest. Requires CMake 3.19
+# (string(JSON)).
 
 cmake_minimum_required(VERSION 3.19)
 
@@ -32,25 +35,29 @@ function(crmgen_add_library target)
     string(JSON runtime_abi GET "${manifest}" runtime_abi)
     string(JSON n_files LENGTH "${manifest}" files)
     set(sources "")
-    set(has_runtime OFF)
+    set(includes "${ARG_GEN_DIR}")
     math(EXPR last "${n_files} - 1")
     foreach(i RANGE 0 ${last})
         string(JSON path GET "${manifest}" files ${i} path)
-        if(path MATCHES "\\.c$")
-            list(APPEND sources "${ARG_GEN_DIR}/${path}")
+        # codegen copies its back-end's runtime files beside the modules: that copy wins, so the code builds
+        # against the runtime it was generated with
+        if(EXISTS "${ARG_GEN_DIR}/${path}")
+            set(file "${ARG_GEN_DIR}/${path}")
+        elseif(ARG_RUNTIME_DIR AND EXISTS "${ARG_RUNTIME_DIR}/${path}")
+            set(file "${ARG_RUNTIME_DIR}/${path}")
+            list(APPEND includes "${ARG_RUNTIME_DIR}")
+        else()
+            message(FATAL_ERROR "crmgen_add_library(${target}): ${manifest_path} lists ${path}, which is not in "
+                                "${ARG_GEN_DIR} (nor in RUNTIME_DIR)")
         endif()
-        if(path STREQUAL "crm_runtime.c")
-            set(has_runtime ON)
+        if(path MATCHES "\\.c$")
+            list(APPEND sources "${file}")
         endif()
     endforeach()
-    set(includes "${ARG_GEN_DIR}")
-    if(NOT has_runtime)
-        if(NOT ARG_RUNTIME_DIR)
-            message(FATAL_ERROR "crmgen_add_library(${target}): the manifest lists no crm_runtime.c; give RUNTIME_DIR")
-        endif()
-        list(APPEND sources "${ARG_RUNTIME_DIR}/crm_runtime.c")
-        list(APPEND includes "${ARG_RUNTIME_DIR}")
+    if(NOT sources)
+        message(FATAL_ERROR "crmgen_add_library(${target}): ${manifest_path} lists no C source")
     endif()
+    list(REMOVE_DUPLICATES includes)
     add_library(${target} STATIC ${sources})
     target_include_directories(${target} PUBLIC ${includes})
     set_target_properties(${target} PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON C_EXTENSIONS OFF)

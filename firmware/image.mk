@@ -27,9 +27,12 @@ endif
 
 FW_WARN := -Wall -Wextra -Werror -pedantic -Wconversion -Wdouble-promotion -Wshadow
 FW_OPT := -Os -g -ffunction-sections -fdata-sections -fno-common -fstack-usage
+# --gc-sections drops what nothing reaches; FW_GC= (empty) links every object whole, as a firmware without the
+# flag does (tests/test_pil_float_free.py: a fixed-point image then still references no float helper).
+FW_GC ?= -Wl,--gc-sections
 CFLAGS := -std=c99 -ffp-contract=off $(FW_CPU_$(CPU)) $(FW_OPT) $(FW_WARN) -Ifirmware/src
 LDFLAGS := $(FW_CPU_$(CPU)) -nostartfiles -specs=nano.specs -Lfirmware/ld -T$(FW_LD_$(CPU)) \
-           -Wl,--gc-sections -Wl,-Map=$(OUT)/image.map -Wl,--no-warn-rwx-segments
+           $(FW_GC) -Wl,-Map=$(OUT)/image.map -Wl,--no-warn-rwx-segments
 LDLIBS := -lm -lc -lgcc
 ifeq ($(CPU),host)
 # Same language and float rules as the target; -O2 rather than -Os: the host run is only the reference.

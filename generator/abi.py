@@ -3,8 +3,10 @@
 The fingerprint is the SHA-256 of a normalised text of the declarations, as the C compiler and pycparser read
 them (generator/cdecl.py), so comments and layout do not count:
 
-* ``c_runtime/crm_runtime.h``: every typedef and prototype (its static inline helpers included) and every
-  integer macro with its value, except ``CRM_RUNTIME_ABI`` itself;
+* each runtime header (``c_runtime/crm_runtime*.h``: the common part and each back-end's), under its own
+  name: the typedefs and prototypes it declares itself (its static inline helpers included) and the integer
+  macros it defines, with their values, except ``CRM_RUNTIME_ABI`` itself; a declaration moved from one
+  header to another is a change (code generated for the old layout would include the wrong header);
 * the generated headers of the committed golden designs (``tests/golden/**/*.h``): their own typedefs and
   prototypes with the axis prefix replaced by ``P`` and every array length by ``N``, and the names of their
   macros: the shape of the generated API, not the numbers of a design.
@@ -28,7 +30,8 @@ from . import cdecl
 from .errors import CrmgenError
 
 ROOT = Path(__file__).resolve().parents[1]
-RUNTIME_H = ROOT / "c_runtime" / "crm_runtime.h"
+RUNTIME_DIR = ROOT / "c_runtime"
+RUNTIME_H = RUNTIME_DIR / "crm_runtime.h"       # the common header: it holds CRM_RUNTIME_ABI
 GOLDEN = ROOT / "tests" / "golden"
 LOCK = GOLDEN / "abi.lock"
 DECL = GOLDEN / "abi.decl"
@@ -60,15 +63,27 @@ def _generated_api(header: Path, runtime_dir: Path) -> str:
     return re.sub(r"\[\d+\]", "[N]", text)
 
 
-def fingerprint(runtime_h: Path = RUNTIME_H, generated: list[Path] | None = None) -> Fingerprint:
-    """The ABI number of ``runtime_h`` and the fingerprint of the declarations (see the module's text)."""
-    runtime_h = Path(runtime_h)
+def runtime_headers(runtime_dir: Path = RUNTIME_DIR) -> list[Path]:
+    """The runtime's headers (``crm_runtime.h`` and each back-end's ``crm_runtime_*.h``), sorted by name."""
+    return sorted(Path(runtime_dir).glob("crm_runtime*.h"))
+
+
+def _runtime_part(header: Path) -> str:
+    """The declarations and integer macros of one runtime header itself (not of the headers it includes)."""
+    own = set(re.findall(r"^\s*#\s*define\s+(\w+)", header.read_text(), re.M)) - {"CRM_RUNTIME_ABI"}
+    values = {k: v for k, v in cdecl.macros(header, "CRM_").items() if k in own}
+    return (f"/* c_runtime/{header.name} */\n" + cdecl.cdef(header, inline=True, emit=[header])
+            + "".join(f"#define {k} {v}\n" for k, v in sorted(values.items())))
+
+
+def fingerprint(runtime_dir: Path = RUNTIME_DIR, generated: list[Path] | None = None) -> Fingerprint:
+    """The ABI number of the runtime in ``runtime_dir`` and the fingerprint of the declarations (see the
+    module's text)."""
+    runtime_dir = Path(runtime_dir)
     generated = golden_headers() if generated is None else generated
-    abi = cdecl.macro(runtime_h, "CRM_RUNTIME_ABI")
-    macros = {k: v for k, v in cdecl.macros(runtime_h, "CRM_").items() if k != "CRM_RUNTIME_ABI"}
-    parts = ["/* c_runtime/crm_runtime.h */\n", cdecl.cdef(runtime_h, inline=True)]
-    parts += [f"#define {k} {v}\n" for k, v in sorted(macros.items())]
-    apis = sorted({_generated_api(h, runtime_h.parent) for h in generated})
+    abi = cdecl.macro(runtime_dir / RUNTIME_H.name, "CRM_RUNTIME_ABI")
+    parts = [_runtime_part(h) for h in runtime_headers(runtime_dir)]
+    apis = sorted({_generated_api(h, runtime_dir) for h in generated})
     for i, api in enumerate(apis):
         parts += [f"/* generated API, form {i + 1} of {len(apis)} */\n", api]
     text = _normalise("".join(parts))
@@ -106,8 +121,8 @@ def check(fp: Fingerprint, lock: Path = LOCK) -> str:
         return "ok"
     if fp.sha256 != sha and fp.abi == abi:
         raise AbiLockError(
-            f"the declarations of c_runtime/crm_runtime.h or of the generated API changed (fingerprint "
-            f"{fp.sha256[:12]}, {lock.name} has {sha[:12]}) but CRM_RUNTIME_ABI is still {abi}: bump "
+            f"the declarations of the runtime headers (c_runtime/crm_runtime*.h) or of the generated API changed "
+            f"(fingerprint {fp.sha256[:12]}, {lock.name} has {sha[:12]}) but CRM_RUNTIME_ABI is still {abi}: bump "
             f"CRM_RUNTIME_ABI in c_runtime/crm_runtime.h, refresh the golden files (make codegen-golden), then "
             f"run `{UPDATE}` (`python -m generator.abi --diff` shows what changed)")
     return "stale"

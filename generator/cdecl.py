@@ -326,8 +326,9 @@ def cdef(header, include=(), emit=None, inline: bool = False) -> str:
 
     The text of the headers under the header's directory and ``include`` is read; anything else the
     preprocessor reads (the C library's headers) is left to cffi, which knows its types.
-    ``emit``: the directories whose declarations are printed (default: those read), e.g. a generated header's
-    own without the runtime's it uses.
+    ``emit``: the directories, or single headers, whose declarations are printed (default: those read), e.g.
+    a generated header's own without the runtime's it uses, or one runtime header without the common one it
+    includes.
     ``inline``: True prints each ``static inline`` function as a prototype (cffi API mode: the compiled
     module calls it); False drops it (ABI mode: a shared library exports no inline function).
     """

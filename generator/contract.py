@@ -20,6 +20,10 @@ What a consumer may rely on (manifest schema 3):
   it was read), and ``rate_hz``.
 - ``design_sha256``: SHA-256 of the canonical design; ``runtime_abi``: ``CRM_RUNTIME_ABI`` the code was made
   for.
+- ``files``: every file codegen wrote beside the manifest, by name: the generated modules and the copy of
+  the runtime files of its back-end (``generator/codegen/render.py``, ``RUNTIME_FILES``), nothing of the
+  other back-end. :attr:`Manifest.sources` are the C sources to compile, in that order; a build compiles
+  those, not every ``.c`` file it finds.
 
 Schema 2 (an object of axes keyed by name beside an ``axis_order`` list) and older are refused with one line
 naming the file and ``manifest_schema``: regenerate with ``crmgen codegen``.
@@ -83,6 +87,7 @@ class Manifest:
     forced: bool
     warnings: tuple[str, ...]
     axes: tuple[Axis, ...]            # in the design file's order
+    files: tuple[str, ...]            # every file codegen wrote beside the manifest, by name
     raw: dict[str, Any]
 
     def axis(self, name: str) -> Axis:
@@ -95,6 +100,18 @@ class Manifest:
     def names(self) -> list[str]:
         """Axis names in manifest order."""
         return [a.name for a in self.axes]
+
+    @property
+    def sources(self) -> tuple[str, ...]:
+        """The C sources of the flight code, by name, in manifest order: the generated modules and the
+        back-end's runtime source."""
+        return tuple(f for f in self.files if f.endswith(".c"))
+
+    @property
+    def runtime_sources(self) -> tuple[str, ...]:
+        """The runtime's C sources among :attr:`sources` (those of no axis): the back-end's runtime copy."""
+        modules = {a.source for a in self.axes}
+        return tuple(f for f in self.sources if f not in modules)
 
     def index(self, role: str) -> int:
         """Position of the axis of ``role`` in manifest order, -1 if the design has none."""
@@ -183,7 +200,14 @@ def parse(data: Any, where: str) -> Manifest:
         axes.append(Axis(name=name, role=role, prefix=_need(ax, "prefix", str, wa),
                          header=_need(ax, "header", str, wa), source=_need(ax, "source", str, wa),
                          signals=signals, formats=formats, raw=ax))
+    files: list[str] = []
+    for k, f in enumerate(_need(data, "files", list, at)):
+        path = f.get("path") if isinstance(f, dict) else None
+        if not isinstance(path, str) or not path or "/" in path or "\\" in path:
+            raise ManifestError(f"{at}files[{k}].path: needs a file name in the manifest's directory, got "
+                                f"{json.dumps(path)[:40]}")
+        files.append(path)
     return Manifest(path=where.removesuffix(": "), numeric=numeric, rate_hz=rate_hz, period_us=period,
                     design_file=str(data.get("design_file", "")), design_sha256=sha, runtime_abi=abi,
                     vehicle=str(data.get("vehicle", "")), forced=bool(data.get("forced", False)),
-                    warnings=tuple(data.get("warnings", [])), axes=tuple(axes), raw=data)
+                    warnings=tuple(data.get("warnings", [])), axes=tuple(axes), files=tuple(files), raw=data)

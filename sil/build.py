@@ -249,11 +249,18 @@ def build(gen: Path, out: Path, cc: str = "gcc", sanitize: bool = False) -> Buil
     gen, out = Path(gen), Path(out)
     manifest = load_manifest(gen)
     where = str(gen / "manifest.json")
-    c_gen = sorted(gen.glob("*.c"))
+    # The C sources the manifest lists: the generated modules and the copy of its back-end's runtime that codegen
+    # wrote beside them, the one the code was made for. A listed file that is not there comes from c_runtime/.
+    c_gen, runtime_c = [], []
+    for name in contract_of(manifest, where).sources:
+        if (gen / name).exists():
+            c_gen.append(gen / name)
+        elif (RUNTIME / name).exists():
+            runtime_c.append(RUNTIME / name)
+        else:
+            raise BuildError(f"{where}: lists {name}, which is neither in {gen} nor in {RUNTIME}")
     if not c_gen:
         raise BuildError(f"{gen}: no generated C files")
-    # codegen copies c_runtime/ beside the generated modules: compile that copy, the one the code was made for
-    runtime_c = [] if (gen / "crm_runtime.c").exists() else sorted(RUNTIME.glob("*.c"))
     fcu_src = [*FCU_SOURCES, *FCU_HEADERS, *sorted(FCU_DIR.glob("*.j2")), FCU_DIR / "fcu_main.c"]
     inputs = [DBC, DIALECT, *fcu_src, *c_gen, *sorted(gen.glob("*.h")), gen / "manifest.json", *runtime_c]
     import cantools

@@ -17,7 +17,7 @@ import numpy as np
 from generator import cdecl
 from generator.codegen import reference
 from generator.codegen.generate import Generated, generate
-from generator.codegen.render import write_outputs
+from generator.codegen.render import runtime_sources, write_outputs
 from generator.codegen.source import load_design
 from generator.codegen.reference import closed_loop_sequence  # noqa: F401  (re-exported for the tests)
 
@@ -53,7 +53,7 @@ class Compiled:
         self.ir = ir
         self.prefix = p = ir["prefix"]
         self.real = "float" if ir["numeric"] == "float32" else "int32_t"
-        src = [(gendir / f"{p}.c"), (gendir / "crm_runtime.c")]
+        src = [gendir / f"{p}.c"] + [gendir / f for f in runtime_sources(ir["numeric"])]
         tag = hashlib.sha256(b"".join(f.read_bytes() for f in src) + " ".join(extra_cflags).encode()).hexdigest()[:12]
         modname = f"_cg_{p}_{tag}"
         ffi = cffi.FFI()

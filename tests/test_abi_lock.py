@@ -24,18 +24,26 @@ def test_the_committed_lock_holds_for_the_runtime_and_the_golden_generated_heade
     assert fp.abi == ABI_NOW and len(abi.golden_headers()) >= 2
 
 
-def _copy(tmp: Path, runtime_edit=None, generated_edit=None, bump: bool = False):
-    """A copy of the runtime header and of the golden headers in tmp, edited; the fingerprint of the copy."""
+def _copy(tmp: Path, runtime_edit=None, generated_edit=None, bump: bool = False, runtime_edits=()):
+    """A copy of the runtime headers and of the golden headers in tmp, edited; the fingerprint of the copy.
+    ``runtime_edit``: (old, new) in the one runtime header that holds ``old``; ``runtime_edits``: (header name,
+    old, new) each."""
     rt = tmp / "rt"
     rt.mkdir(parents=True)
-    text = abi.RUNTIME_H.read_text()
+    texts = {h.name: h.read_text() for h in abi.runtime_headers()}
+    edits = list(runtime_edits)
     if runtime_edit:
-        old, new = runtime_edit
-        assert old in text
-        text = text.replace(old, new)
+        holders = [name for name, t in texts.items() if runtime_edit[0] in t]
+        assert len(holders) == 1, (runtime_edit[0], holders)
+        edits.append((holders[0], *runtime_edit))
+    for name, old, new in edits:
+        assert old in texts[name], (name, old)
+        texts[name] = texts[name].replace(old, new)
     if bump:
-        text = text.replace(f"#define CRM_RUNTIME_ABI {ABI_NOW}", f"#define CRM_RUNTIME_ABI {ABI_NOW + 1}")
-    (rt / "crm_runtime.h").write_text(text)
+        texts[abi.RUNTIME_H.name] = texts[abi.RUNTIME_H.name].replace(f"#define CRM_RUNTIME_ABI {ABI_NOW}",
+                                                                      f"#define CRM_RUNTIME_ABI {ABI_NOW + 1}")
+    for name, text in texts.items():
+        (rt / name).write_text(text)
     heads, edited = [], False
     for h in abi.golden_headers():
         dst = tmp / "gold" / h.relative_to(abi.GOLDEN)
@@ -49,7 +57,7 @@ def _copy(tmp: Path, runtime_edit=None, generated_edit=None, bump: bool = False)
         dst.write_text(g)
         heads.append(dst)
     assert edited or not generated_edit, f"no golden header holds {generated_edit[0]!r}"
-    return abi.fingerprint(rt / "crm_runtime.h", heads)
+    return abi.fingerprint(rt, heads)
 
 
 PROTOTYPE = ("uint32_t crm_isqrt_ceil64(uint64_t x);", "uint32_t crm_isqrt_ceil64(uint64_t x, unsigned bits);")
@@ -87,6 +95,17 @@ def test_a_changed_status_flag_or_generated_api_member_fails_and_comments_do_not
         with pytest.raises(abi.AbiLockError):
             abi.check(fp)
     assert abi.check(comment) == "ok" and comment.sha256 == abi.fingerprint().sha256
+
+
+def test_a_declaration_moved_to_another_runtime_header_under_the_same_abi_number_fails(tmp_path):
+    """Code generated for the old layout includes the header that no longer declares the function (under gcc 12
+    without -Werror an implicit int declaration, silently wrong for a float result): a move is a change."""
+    proto = "uint32_t crm_isqrt_ceil64(uint64_t x);"
+    moved = _copy(tmp_path, runtime_edits=[("crm_runtime_fixed.h", proto, ""),
+                                           ("crm_runtime.h", "#ifdef __cplusplus\n}", proto + "\n#ifdef __cplusplus\n}")])
+    assert proto in moved.text.split("/* c_runtime/crm_runtime_fixed.h */")[0]
+    with pytest.raises(abi.AbiLockError, match=rf"CRM_RUNTIME_ABI is still {ABI_NOW}"):
+        abi.check(moved)
 
 
 def test_the_command_line_check_exits_0_and_names_the_abi(capsys):

@@ -19,6 +19,7 @@ import pytest
 from jinja2 import nodes
 
 from codegen_harness import ROOT, linearized_design, write
+from generator import contract
 from generator.codegen import emit_c
 from generator.codegen.generate import generate
 
@@ -57,9 +58,34 @@ def test_runtime_sources_name_no_vehicle_axis_or_signal():
 
 
 def test_runtime_includes_only_the_c_standard_library_and_itself():
+    own = {f'"{f.name}"' for f in RUNTIME.glob("*.h")}
+    assert {'"crm_runtime.h"', '"crm_runtime_float32.h"', '"crm_runtime_fixed.h"'} <= own
     for f in sorted(RUNTIME.iterdir()):
         for inc in re.findall(r'^\s*#\s*include\s+([<"][^>"]+[>"])', f.read_text(), re.MULTILINE):
-            assert inc in ('"crm_runtime.h"', "<stdbool.h>", "<stdint.h>", "<stddef.h>", "<string.h>", "<math.h>"), (f.name, inc)
+            assert inc in own | {"<stdbool.h>", "<stdint.h>", "<stddef.h>", "<string.h>", "<math.h>"}, (f.name, inc)
+
+
+def _float_words(path: Path) -> list[str]:
+    """The float and double type names in a C file's code (comments and string literals left out)."""
+    code = re.sub(r'/\*.*?\*/|//[^\n]*|"(?:[^"\\\n]|\\.)*"', " ", path.read_text(), flags=re.S)
+    return [f"{path.name}:{code[:m.start()].count(chr(10)) + 1}: {m.group(0)}"
+            for m in re.finditer(r"\b(float|double|INFINITY|NAN)\b", code)]
+
+
+def test_the_common_runtime_header_and_the_fixed_point_runtime_use_no_float():
+    """An image of the fixed-point back-end for a core without an FPU must hold no float code: its part of the
+    runtime and the header both back-ends share declare and compute in integers only."""
+    files = [RUNTIME / "crm_runtime.h", *sorted(RUNTIME.glob("crm_runtime_fixed.*"))]
+    assert len(files) == 3
+    hits = [h for f in files for h in _float_words(f)]
+    assert not hits, "float in the fixed-point back-end's runtime: " + ", ".join(hits)
+
+
+def test_the_float_check_sees_a_float_in_code_and_not_in_a_comment(tmp_path):
+    assert _float_words(RUNTIME / "crm_runtime_float32.h")          # the float32 part is all float
+    f = tmp_path / "x.c"
+    f.write_text('/* float in a comment */\nconst char *s = "double";\nstatic double d;\n')
+    assert _float_words(f) == ["x.c:3: double"]
 
 
 # -- templates compute nothing ---------------------------------------------------------------------------------
@@ -313,29 +339,35 @@ def compiled_controllers(tmp_path_factory):
     out = {}
     for numeric in ("float32", "fixed"):
         gen = write(generate(linearized_design(), numeric=numeric), tmp_path_factory.mktemp(numeric))
-        rt = gen / "crm_runtime.o"
-        subprocess.run(["gcc", "-std=c99", "-O2", "-c", str(gen / "crm_runtime.c"), "-o", str(rt)], check=True)
-        for c in sorted(gen.glob("*.c")):
-            if c.name == "crm_runtime.c":
-                continue
+        man = contract.read(gen)
+        rts = []
+        for src in man.runtime_sources:                 # the back-end's runtime copy, as the manifest lists it
+            rt = (gen / src).with_suffix(".o")
+            subprocess.run(["gcc", "-std=c99", "-O2", "-c", str(gen / src), "-o", str(rt)], check=True)
+            rts.append(rt)
+        assert [r.name for r in rts] == [f"crm_runtime_{numeric}.o"]
+        for ax in man.axes:
+            c = gen / ax.source
             o = c.with_suffix(".o")
             subprocess.run(["gcc", "-std=c99", "-O2", "-c", str(c), "-o", str(o)], check=True)
-            out[f"{numeric}/{c.name}"] = (c, o, rt)
+            out[f"{numeric}/{c.name}"] = (c, o, rts)
     assert len(out) == 4, sorted(out)
     return out
 
 
 def test_controller_calls_only_the_runtime_and_string_h(compiled_controllers):
-    for name, (_, obj, rt) in compiled_controllers.items():
-        runtime_defs = {s for s, t in _symbols(rt) if t in "TtRr"}
+    for name, (_, obj, rts) in compiled_controllers.items():
+        runtime_defs = {s for rt in rts for s, t in _symbols(rt) if t in "TtRr"}
         undefined = {s for s, t in _symbols(obj) if t == "U"}
         assert undefined <= runtime_defs | ALLOWED_EXTERNAL, (name, sorted(undefined - runtime_defs))
 
 
 def test_runtime_calls_nothing_outside_itself_but_string_h(compiled_controllers):
-    _, _, rt = next(iter(compiled_controllers.values()))
-    undefined = {s for s, t in _symbols(rt) if t == "U"}
-    assert undefined <= ALLOWED_EXTERNAL, sorted(undefined)
+    rts = {rt for _, _, objs in compiled_controllers.values() for rt in objs}
+    assert len(rts) == 2                                  # the float32 and the fixed-point part
+    for rt in sorted(rts):
+        undefined = {s for s, t in _symbols(rt) if t == "U"}
+        assert undefined <= ALLOWED_EXTERNAL, (rt.name, sorted(undefined))
 
 
 def test_controller_has_no_storage_of_its_own_all_state_is_the_callers(compiled_controllers):
@@ -350,10 +382,11 @@ def test_controller_includes_only_its_header_the_runtime_and_the_c_library(compi
         text = src.read_text()
         incs = set(re.findall(r'^\s*#\s*include\s+([<"][^>"]+[>"])', text, re.MULTILINE))
         header = f'"{src.stem}.h"'
-        assert incs <= {header, '"crm_runtime.h"', "<stdbool.h>", "<stdint.h>", "<string.h>"}, (name, sorted(incs))
+        assert incs <= {header, "<stdbool.h>", "<stdint.h>", "<string.h>"}, (name, sorted(incs))
         own = src.with_suffix(".h").read_text()
         incs_h = set(re.findall(r'^\s*#\s*include\s+([<"][^>"]+[>"])', own, re.MULTILINE))
-        assert incs_h <= {'"crm_runtime.h"', "<stdbool.h>", "<stdint.h>"}, (name, sorted(incs_h))
+        runtime = f'"crm_runtime_{name.split("/")[0]}.h"'    # its back-end's part (which includes crm_runtime.h)
+        assert runtime in incs_h and incs_h <= {runtime, "<stdbool.h>", "<stdint.h>"}, (name, sorted(incs_h))
 
 
 # -- one manifest, one reader -------------------------------------------------------------------------------

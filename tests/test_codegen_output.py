@@ -22,8 +22,10 @@ import pytest
 
 from codegen_harness import (ROOT, WARN, closed_loop_sequence, ghv_design, ghv_generated, linearized_design,
                              linearized_generated, sequences, write)
+from generator import contract
 from generator.codegen.generate import generate
 from generator.codegen.reference import FixedModel, FloatModel, to_raw
+from generator.codegen.render import RUNTIME_FILES, runtime_sources
 from generator.errors import CertificateError, DesignFileError
 
 GOLDEN = ROOT / "tests" / "golden"
@@ -108,8 +110,9 @@ def test_manifest_lists_files_prefixes_backend_rate_hash_and_formats(tmp_path):
     man = json.loads((tmp_path / "manifest.json").read_text())
     assert man["numeric"] == "fixed" and man["rate_hz"] == 400.0 and man["runtime_abi"] == ABI
     assert man["design_sha256"] == ghv_design()["design_sha256"]
-    names = {f["path"] for f in man["files"]}
-    assert {"ghv_lon.h", "ghv_lon.c", "crm_runtime.h", "crm_runtime.c"} <= names
+    names = [f["path"] for f in man["files"]]
+    assert names == ["ghv_lon.c", "ghv_lon.h", "crm_runtime.h", "crm_runtime_fixed.h", "crm_runtime_fixed.c"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(names + ["manifest.json"])
     assert [a["name"] for a in man["axes"]] == ["longitudinal"]
     ax = man["axes"][0]
     assert ax["prefix"] == "ghv_lon" and ax["formats"]["xm"][0]["frac_bits"] > 0
@@ -120,18 +123,29 @@ def _gcc(args, cwd):
     return subprocess.run(args, cwd=cwd, capture_output=True, text=True)
 
 
+def test_each_back_end_gets_the_common_runtime_header_and_its_own_part_and_every_runtime_file_serves_one():
+    """Codegen copies crm_runtime.h and its back-end's part, nothing of the other back-end's; and no file of
+    c_runtime/ is left out of every back-end."""
+    for numeric in NUMERICS:
+        want = ["crm_runtime.h", f"crm_runtime_{numeric}.h", f"crm_runtime_{numeric}.c"]
+        assert list(RUNTIME_FILES[numeric]) == want and runtime_sources(numeric) == [want[2]]
+    assert {f for files in RUNTIME_FILES.values() for f in files} == {p.name for p in (ROOT / "c_runtime").iterdir()}
+
+
 @pytest.mark.parametrize("numeric", NUMERICS)
 def test_compiles_warning_free_natively_and_for_cortex_m(numeric, tmp_path):
     gen = generate(linearized_design(), numeric=numeric)   # both axes: one and two inputs
     out = write(gen, tmp_path)
-    for src in ("ghv_lon.c", "ghv_lat.c", "crm_runtime.c"):
+    sources = ["ghv_lat.c", "ghv_lon.c", f"crm_runtime_{numeric}.c"]
+    assert contract.read(out).sources == tuple(sources)
+    for src in sources:
         r = _gcc(["gcc", *WARN, "-O2", "-c", src, "-o", f"{src}.o"], out)
         assert r.returncode == 0, r.stderr
     if numeric == "float32":
         cross = ["-mcpu=cortex-m4", "-mthumb", "-mfloat-abi=hard", "-mfpu=fpv4-sp-d16"]
     else:
         cross = ["-mcpu=cortex-m0plus", "-mthumb"]
-    for src in ("ghv_lon.c", "ghv_lat.c", "crm_runtime.c"):
+    for src in sources:
         r = _gcc(["arm-none-eabi-gcc", *WARN, *cross, "-Os", "-c", src, "-o", f"{src}.arm.o"], out)
         assert r.returncode == 0, r.stderr
         syms = _gcc(["arm-none-eabi-nm", "-u", f"{src}.arm.o"], out).stdout
@@ -139,8 +153,8 @@ def test_compiles_warning_free_natively_and_for_cortex_m(numeric, tmp_path):
         # no double arithmetic, no libm, no allocation
         assert not any(s.startswith("__aeabi_d") or s in {"sqrt", "sqrtf", "malloc", "free", "exp", "expf"}
                        for s in undefined), undefined
-        if numeric == "fixed" and src != "crm_runtime.c":   # the runtime's float helper is unused, gc'd at link
-            assert not any(s.startswith("__aeabi_f") for s in undefined), undefined
+        if numeric == "fixed":   # the runtime too: its float32 part is not in a fixed-point output at all
+            assert not any(s.startswith(("__aeabi_f", "__aeabi_cf")) for s in undefined), (src, undefined)
         # no integer division helper: the fixed projection's quotient is a shift-and-subtract loop
         assert not any(s.startswith(("__aeabi_uldivmod", "__aeabi_ldivmod", "__udivmoddi", "__divdi")) for s in undefined), undefined
 
@@ -166,7 +180,8 @@ def test_back_to_back_again_under_asan_and_ubsan(numeric, tmp_path):
     (out / "driver.c").write_text(DRIVER)
     exe = out / "driver"
     b = _gcc(["gcc", "-std=c99", "-O1", "-g", "-fsanitize=address,undefined", "-fno-sanitize-recover=all",
-              "-DHEADER=\"ghv_lon.h\"", "-DPFX=ghv_lon", "-DSTEP_DRIVER_WRITE_OUTPUTS", "driver.c", "ghv_lon.c", "crm_runtime.c", "-o", str(exe)], out)
+              "-DHEADER=\"ghv_lon.h\"", "-DPFX=ghv_lon", "-DSTEP_DRIVER_WRITE_OUTPUTS", "driver.c", "ghv_lon.c",
+              *runtime_sources(numeric), "-o", str(exe)], out)
     assert b.returncode == 0, b.stderr
     real = np.float32 if numeric == "float32" else np.int32
     rec = []

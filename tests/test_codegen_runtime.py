@@ -1,4 +1,5 @@
-"""The model-independent runtime (c_runtime/), compiled with cffi and checked against exact answers."""
+"""The model-independent runtime (c_runtime/: the common header and both back-ends' parts), compiled with cffi
+and checked against exact answers."""
 
 from __future__ import annotations
 
@@ -11,7 +12,9 @@ import pytest
 from codegen_harness import ROOT
 from generator import cdecl
 
-RUNTIME_H = ROOT / "c_runtime" / "crm_runtime.h"
+RUNTIME = ROOT / "c_runtime"
+RUNTIME_H = RUNTIME / "crm_runtime.h"
+PARTS = ("crm_runtime_float32", "crm_runtime_fixed")
 
 
 @pytest.fixture(scope="module")
@@ -20,11 +23,13 @@ def rt(tmp_path_factory):
     import importlib.util
 
     out = tmp_path_factory.mktemp("rt")
+    umbrella = out / "crm_runtime_all.h"
+    umbrella.write_text("".join(f'#include "{p}.h"\n' for p in PARTS))
     ffi = cffi.FFI()
-    # every declaration of the header, its static inline helpers as prototypes: cffi's API mode calls them
-    ffi.cdef(cdecl.cdef(RUNTIME_H, inline=True))
-    ffi.set_source("_crm_rt_test", '#include "crm_runtime.h"', sources=[str(ROOT / "c_runtime" / "crm_runtime.c")],
-                   include_dirs=[str(ROOT / "c_runtime")], extra_compile_args=["-std=c99", "-O2"])
+    # every declaration of the headers, their static inline helpers as prototypes: cffi's API mode calls them
+    ffi.cdef(cdecl.cdef(umbrella, include=[RUNTIME], inline=True))
+    ffi.set_source("_crm_rt_test", f'#include "{umbrella.name}"', sources=[str(RUNTIME / f"{p}.c") for p in PARTS],
+                   include_dirs=[str(out), str(RUNTIME)], extra_compile_args=["-std=c99", "-O2"])
     path = ffi.compile(tmpdir=str(out))
     spec = importlib.util.spec_from_file_location("_crm_rt_test", path)
     mod = importlib.util.module_from_spec(spec)
@@ -206,7 +211,7 @@ def test_runtime_predicates_and_clamps_return_bool(tmp_path):
     src = tmp_path / "is_bool.c"
     checks = ["crm_in_range_f(0.0f, 0.0f, 1.0f)", "crm_all_in_range_f(&f, &f, &f, 1u)", "crm_clamp_sym_f(&f, 1.0f)",
               "crm_clamp_sym_q(&q, 1)", "crm_adapt_status(0u, true, 0u).adapting"]
-    src.write_text('#include "crm_runtime.h"\nstatic float f;\nstatic int32_t q;\nvoid probe(void);\nvoid probe(void)\n{\n' +
+    src.write_text('#include "crm_runtime_float32.h"\n#include "crm_runtime_fixed.h"\nstatic float f;\nstatic int32_t q;\nvoid probe(void);\nvoid probe(void)\n{\n' +
                    "".join(f'    _Static_assert(_Generic(({c}), _Bool: 1, default: 0), "{c} is not bool");\n'
                            for c in checks) + "}\n")
     r = subprocess.run(["gcc", "-std=c11", "-Wall", "-Werror", "-c", str(src), "-o", str(tmp_path / "o.o"),
@@ -290,3 +295,4 @@ def test_fixed_projection_is_the_integer_formula_at_the_extremes(rt):
         factor = (bound << 31) // r
         want = [(1 if v >= 0 else -1) * ((abs(v) * factor) >> 31) for v in t]
         assert [buf[i] for i in range(4)] == want, (bound, sumsq)
+

@@ -75,6 +75,17 @@ def test_period_is_the_whole_microseconds_of_the_design_rate_and_the_sha_is_the_
     assert m.runtime_abi >= 1 and m.numeric == "fixed"
 
 
+def test_reader_lists_the_files_and_the_c_sources_a_build_compiles_with_only_the_back_ends_runtime():
+    for numeric, m in (("fixed", contract.read(TWO_AXES)),
+                       ("float32", contract.read(GOLDEN / "float32" / "linearized" / "manifest.json"))):
+        assert m.files == tuple(f["path"] for f in json.loads(Path(m.path).read_text())["files"])
+        assert m.sources == ("ghv_lat.c", "ghv_lon.c", f"crm_runtime_{numeric}.c")
+        assert m.runtime_sources == (f"crm_runtime_{numeric}.c",)
+        assert {"crm_runtime.h", f"crm_runtime_{numeric}.h"} <= set(m.files)
+        assert not any("float32" in f for f in m.files) if numeric == "fixed" else \
+            not any("fixed" in f for f in m.files)
+
+
 def test_unknown_axis_is_a_one_line_error_naming_the_file():
     m = contract.read(TWO_AXES)
     with pytest.raises(contract.ManifestError, match=r"manifest\.json: axes: no axis 'roll'"):
@@ -124,6 +135,9 @@ def _schema2(d: dict) -> None:
     (lambda d: d["axes"][0]["signals"]["y"][0].pop("name"), "axes[0].signals.y[0]: needs"),
     (lambda d: d["axes"][0].pop("formats"), "axes[0].formats: missing"),
     (lambda d: d["axes"][1]["formats"].pop("theta"), "axes[1].formats.theta[0].frac_bits: missing"),
+    (lambda d: d.pop("files"), "gen/manifest.json: files: missing"),
+    (lambda d: d["files"][0].pop("path"), "gen/manifest.json: files[0].path: needs a file name"),
+    (lambda d: d["files"][1].update(path="../c_runtime/crm_runtime.h"), "files[1].path: needs a file name in the"),
 ])
 def test_malformed_manifest_is_a_one_line_error_naming_file_and_key(change, message):
     assert message in _error(_with(change))

@@ -28,10 +28,10 @@ def test_deviation_list_refuses_an_entry_without_justification(tmp_path):
 
 
 def test_a_deviation_covers_only_its_construct():
-    d = static.Deviation("cppcheck", "misra-c2012-10.1", "crm_runtime.h", r">> s\);", "x" * 30, 1)
-    hit = static.Finding("cppcheck", "misra-c2012-10.1", "c_runtime", "crm_runtime.h", 1, "m",
+    d = static.Deviation("cppcheck", "misra-c2012-10.1", "crm_runtime_fixed.h", r">> s\);", "x" * 30, 1)
+    hit = static.Finding("cppcheck", "misra-c2012-10.1", "c_runtime", "crm_runtime_fixed.h", 1, "m",
                          "return crm_sat32((acc + ((int64_t)1 << (s - 1u))) >> s);")
-    other = static.Finding("cppcheck", "misra-c2012-10.1", "c_runtime", "crm_runtime.h", 2, "m", "x = y >> 3;")
+    other = static.Finding("cppcheck", "misra-c2012-10.1", "c_runtime", "crm_runtime_fixed.h", 2, "m", "x = y >> 3;")
     assert d.matches(hit) and not d.matches(other)
 
 

@@ -154,7 +154,7 @@ def build(design: Path = DESIGN, out: Path = FUZZ_OUT) -> list[Target]:
     for numeric in NUMERICS:
         gen = codegen(numeric, design, OUT)
         m = manifest(gen)
-        runtime = [str(gen / "crm_runtime.c")]
+        runtime = [str(gen / f) for f in m.runtime_sources]
         # the FCU: cantools/mavgen codecs and the axis adapter, as the SIL builds them
         with locked():
             sb = silbuild.build(gen, OUT / f"sil-{numeric}")
@@ -189,7 +189,8 @@ def build_step(gen: Path, axis: str, fixed_formats: dict, out: Path = FUZZ_OUT) 
     binary = out / "bin" / name
     binary.parent.mkdir(parents=True, exist_ok=True)
     _clang([*CFLAGS, *SAN, "-I", str(d), "-I", str(SRC), "-I", str(gen), f"-DFZ_PREFIX={p}",
-            str(SRC / "fuzz_step.c"), str(gen / f"{p}.c"), str(gen / "crm_runtime.c"), "-lm", "-o", str(binary)], name)
+            str(SRC / "fuzz_step.c"), str(gen / f"{p}.c"), *(str(gen / f) for f in m.runtime_sources), "-lm", "-o",
+            str(binary)], name)
     return Target(name, "step", numeric, binary)
 
 

@@ -112,19 +112,19 @@ MUTANTS: tuple[Mutant, ...] = (
     Mutant("input_check_removed", "float32", "the range (and NaN) check of the roll-rate measurement y[1] removed",
            (Sub("{p}.c", r"^    if \(crm_in_range_f\(in->y\[1\], [^)]*\)\) \{$", "    if (1) {"),)),
     Mutant("position_limit_removed", "fixed", "the runtime's position limit (crm_limit_q) never clips",
-           (Sub("crm_runtime.c", r"^(int32_t crm_limit_q\(.*\n\{\n    int32_t out = cmd;\n)    if \(out < lo\) \{$",
+           (Sub("crm_runtime_fixed.c", r"^(int32_t crm_limit_q\(.*\n\{\n    int32_t out = cmd;\n)    if \(out < lo\) \{$",
                 r"\1    if (0) {"),
-            Sub("crm_runtime.c", r"^(        \*status \|= CRM_STATUS_POS_LIMITED;\n    \} else if )\(out > hi\)( \{\n"
+            Sub("crm_runtime_fixed.c", r"^(        \*status \|= CRM_STATUS_POS_LIMITED;\n    \} else if )\(out > hi\)( \{\n"
                 r"        out = hi;\n        \*status \|= CRM_STATUS_POS_LIMITED;\n    \} else \{\n"
                 r"        /\* within limits \*/\n    \}\n    if \(\(int64_t\)out)", r"\1(0)\2"))),
     Mutant("position_limit_removed", "float32", "the runtime's position limit (crm_limit_f) never clips high",
-           (Sub("crm_runtime.c", r"^(        \*status \|= CRM_STATUS_POS_LIMITED;\n    \} else if )\(out > hi\)( \{\n"
+           (Sub("crm_runtime_float32.c", r"^(        \*status \|= CRM_STATUS_POS_LIMITED;\n    \} else if )\(out > hi\)( \{\n"
                 r"        out = hi;\n        \*status \|= CRM_STATUS_POS_LIMITED;\n    \} else \{\n"
                 r"        /\* within limits \*/\n    \}\n    if \(out > prev \+ du\))", r"\1(0)\2"),
-            Sub("crm_runtime.c", r"^(    if \(!\(out >= lo\)\) \{ +/\* only if prev broke its contract.*\n"
+            Sub("crm_runtime_float32.c", r"^(    if \(!\(out >= lo\)\) \{ +/\* only if prev broke its contract.*\n"
                 r"        out = lo;\n    \} else if )\(out > hi\)", r"\1(0)"))),
     Mutant("saturation_removed", "fixed", "crm_sat32 truncates instead of saturating (int32 wrap-around)",
-           (Sub("crm_runtime.h", r"^(static inline int32_t crm_sat32\(int64_t x\)\n\{\n)(?:.*\n){6}(    return \(int32_t\)x;)$",
+           (Sub("crm_runtime_fixed.h", r"^(static inline int32_t crm_sat32\(int64_t x\)\n\{\n)(?:.*\n){6}(    return \(int32_t\)x;)$",
                 r"\1\2"),)),
     Mutant("rate_limit_off_by_one_lsb", "fixed", "the surface rate limit one LSB per step looser",
            (Sub("{p}.c", r"^(    out->u\[0\] = crm_limit_q\(.*, )(\d+)(, &status\);)$", _plus(1)),)),
@@ -144,13 +144,13 @@ MUTANTS: tuple[Mutant, ...] = (
                 r"        return CRM_ERR_INVALID_ARGUMENT;\n    \}\n)",
                 r"\1    (void)memcpy(ctl->y_trim, y_trim, sizeof ctl->y_trim);\n"),)),
     Mutant("norm_q_returns_the_square", "fixed", "crm_norm_q returns the squared norm (saturated to uint32)",
-           (Sub("crm_runtime.c", r"^    return crm_isqrt_ceil64\(sumsq\);$",
+           (Sub("crm_runtime_fixed.c", r"^    return crm_isqrt_ceil64\(sumsq\);$",
                 "    return (sumsq > UINT32_MAX) ? UINT32_MAX : (uint32_t)sumsq;"),)),
     # One or two Newton steps fewer are no defect (the error is below float rounding after 4 of the 6: 0.24 ->
     # 0.086 -> 0.011 -> 1.9e-4 -> 5e-8); three fewer leave 1.9e-4 relative.
     Mutant("rsqrt_three_newton_steps", "float32", "the reciprocal square root shared by crm_rsqrt_f and the projection's scale "
            "(crm_rsqrt_above_1_f) takes 3 Newton steps instead of 6",
-           (Sub("crm_runtime.c", r"^(    for \(k = 0u; k < )6(u; \+\+k\) \{\n        r = r \* \(1\.5f)", r"\g<1>3\2"),)),
+           (Sub("crm_runtime_float32.c", r"^(    for \(k = 0u; k < )6(u; \+\+k\) \{\n        r = r \* \(1\.5f)", r"\g<1>3\2"),)),
 )
 
 

@@ -78,7 +78,7 @@ def q_sum(terms) -> str:
 def q_row(r: Row) -> str:
     """C expression of a fixed-point row: its accumulator (and fine accumulator), shifted and rounded to int32."""
     if r.fine:
-        # MISRA 10.1 deviation: arithmetic right shift of the fine accumulator (see crm_runtime.h).
+        # MISRA 10.1 deviation: arithmetic right shift of the fine accumulator (see crm_runtime_fixed.h).
         return f"crm_rshift_rnd64({q_sum(r.terms)} + (({q_sum(r.fine)}) >> {r.fine_shift}), {r.shift}u)"
     return f"crm_rshift_rnd64({q_sum(r.terms)}, {r.shift}u)"
 
@@ -121,7 +121,7 @@ def deadzone_sum(nu: int, wide: bool) -> str:
 
 def q_theta_term(i: int, j: int, shift: int) -> str:
     """Theta[i][j] x_m[i] of the fixed control law in int64, aligned to the row's accumulator by an arithmetic
-    right shift (MISRA 10.1 deviation, see crm_runtime.h) when the row's format is coarser."""
+    right shift (MISRA 10.1 deviation, see crm_runtime_fixed.h) when the row's format is coarser."""
     prod = f"(int64_t)ctl->theta[{i}][{j}] * xn[{i}]"
     return f"({prod}) >> {shift}" if shift > 0 else prod
 

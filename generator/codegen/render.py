@@ -14,7 +14,22 @@ from . import emit_c
 ROOT = Path(__file__).resolve().parents[2]
 TEMPLATES = ROOT / "templates"
 RUNTIME = ROOT / "c_runtime"
-RUNTIME_FILES = ("crm_runtime.h", "crm_runtime.c")
+# The runtime files codegen copies beside the generated modules, per back-end: the common header and the
+# back-end's own part, nothing of the other. A fixed-point image then holds no float code whether or not the
+# firmware links with --gc-sections. The manifest lists them; consumers read that list.
+RUNTIME_FILES = {
+    "float32": ("crm_runtime.h", "crm_runtime_float32.h", "crm_runtime_float32.c"),
+    "fixed": ("crm_runtime.h", "crm_runtime_fixed.h", "crm_runtime_fixed.c"),
+}
+
+
+def runtime_sources(numeric: str) -> list[str]:
+    """The runtime's C sources of a back-end, by name: what a build compiles beside the generated modules."""
+    return [f for f in RUNTIME_FILES[numeric] if f.endswith(".c")]
+
+
+# The runtime header a generated module includes (it includes crm_runtime.h).
+RUNTIME_HEADER = {"float32": "crm_runtime_float32.h", "fixed": "crm_runtime_fixed.h"}
 
 
 def runtime_macros(*prefixes: str) -> dict[str, int]:
@@ -51,7 +66,8 @@ def render_axis(ir: dict, env: jinja2.Environment | None = None) -> dict[str, tu
     """{output file: (template, text)} for one axis: the emit stage prints the IR as C, the templates place it."""
     env = env or environment()
     ctx = emit_c.context(ir)
-    ctx.update(runtime_abi=RUNTIME_ABI, backend_header=HEADER_PARTIAL[ir["numeric"]])
+    ctx.update(runtime_abi=RUNTIME_ABI, backend_header=HEADER_PARTIAL[ir["numeric"]],
+               runtime_header=RUNTIME_HEADER[ir["numeric"]])
     return {out: (tpl, env.get_template(tpl).render(**ctx)) for tpl, out in pairs(ir)}
 
 
@@ -61,14 +77,15 @@ def sha256_text(text: str | bytes) -> str:
 
 
 def write_outputs(outdir: Path, files: dict[str, tuple[str, str]], manifest: dict) -> list[str]:
-    """Write the generated files, a byte copy of the runtime and manifest.json; returns the file names."""
+    """Write the generated files, a byte copy of the back-end's runtime files and manifest.json; returns the
+    file names."""
     outdir.mkdir(parents=True, exist_ok=True)
     entries = []
     for name in sorted(files):
         tpl, text = files[name]
         (outdir / name).write_text(text, encoding="utf-8", newline="\n")
         entries.append({"path": name, "template": f"templates/{tpl}", "sha256": sha256_text(text)})
-    for name in RUNTIME_FILES:
+    for name in RUNTIME_FILES[manifest["numeric"]]:
         data = (RUNTIME / name).read_bytes()
         (outdir / name).write_bytes(data)
         entries.append({"path": name, "template": f"c_runtime/{name} (copied)", "sha256": sha256_text(data)})
