@@ -108,8 +108,10 @@ void crm_project_f(float t[], unsigned count, float sumsq, float bound)
 float crm_limit_f(float cmd, float prev, float lo, float hi, float du, uint32_t *status)
 {
     float out = cmd;
-    if (!(out >= lo)) {            /* also catches NaN */
-        out = (out != out) ? prev : lo;
+    if (!(out >= lo)) {            /* below lo, or NaN */
+        /* Here out < lo fails for a NaN only, which holds prev. An ordered comparison, not out != out: no
+         * float equality, so that builds with -Wfloat-equal -Werror (PX4's) take the file unchanged. */
+        out = (out < lo) ? lo : prev;
         *status |= CRM_STATUS_POS_LIMITED;
     } else if (out > hi) {
         out = hi;

@@ -9,6 +9,22 @@
 
 #include "crm_runtime.h"
 
+/* The input checks, the limiter and crm_norm_f rely on NaN and the infinities behaving as IEEE 754 says:
+ * every comparison with a NaN is false, so a NaN fails every range check and the limiter holds the last
+ * command. A compiler told that no NaN or infinity occurs may fold those comparisons: gcc 12 turns
+ * crm_limit_f(NaN, prev = 1, lo = -30, hi = 30, du = 0.25), which gives 1 with CRM_STATUS_POS_LIMITED, into
+ * 30 with no flag under -ffast-math (a surface command out of its rate limit, unflagged) and into NaN under
+ * -ffinite-math-only. Both compilers name these flags with a predefined macro; the files that use these
+ * helpers refuse to build under them. Measured to keep the results, and accepted: -freciprocal-math,
+ * -fno-signed-zeros, -fno-trapping-math, -fno-math-errno (bit for bit the default build's), and
+ * -fassociative-math, -funsafe-math-optimizations, -ffp-contract=fast (within the float32 tolerance of the
+ * back-to-back tests, not bit for bit): firmware/README.md, "Compiler flags". */
+#if defined(__FAST_MATH__)
+#error "crm_runtime_float32: built with -ffast-math (or -Ofast), which implies -ffinite-math-only: NaN inputs would pass the checks and limits; build the flight code with -fno-fast-math"
+#elif defined(__FINITE_MATH_ONLY__) && (__FINITE_MATH_ONLY__ != 0)
+#error "crm_runtime_float32: built with -ffinite-math-only: NaN inputs would pass the checks and limits; build the flight code with -fno-finite-math-only"
+#endif
+
 #ifdef __cplusplus
 extern "C" {
 #endif

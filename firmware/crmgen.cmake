@@ -11,9 +11,11 @@
 # image holds no float code and needs no float helper of libgcc, with or without --gc-sections. A listed
 # file that is not in GEN_DIR is taken from RUNTIME_DIR. They are compiled as C99 with the firmware's own
 # CPU and optimisation flags plus -ffp-contract=off (GCC, Clang): no fused multiply-adds, the assumption
-# under which the float32 flight code matches its host build bit for bit. Its include directories are PUBLIC:
-# the firmware includes <prefix>.h. CMake re-configures when codegen rewrites the manifest. Requires CMake 3.19
-# (string(JSON)).
+# under which the float32 flight code matches its host build bit for bit. The float32 runtime refuses to
+# compile under -ffast-math (-Ofast) and -ffinite-math-only: in a firmware built with them, add
+# target_compile_options(<target> PRIVATE -fno-fast-math) (firmware/README.md, "Compiler flags"). Its include
+# directories are PUBLIC: the firmware includes <prefix>.h. CMake re-configures when codegen rewrites the
+# manifest. Requires CMake 3.19 (string(JSON)).
 
 cmake_minimum_required(VERSION 3.19)
 

@@ -9,7 +9,9 @@
 #
 # The generated code is plain C99 with static memory: compile it with the firmware's own CPU and
 # optimisation flags. CRMGEN_CFLAGS holds only what its numerics depend on: C99, and no contraction of
-# float expressions into fused multiply-adds (the PIL comparison against the host run assumes it).
+# float expressions into fused multiply-adds (the PIL comparison against the host run assumes it). The
+# float32 runtime refuses to compile under -ffast-math (-Ofast) and -ffinite-math-only: a firmware built with
+# them compiles CRMGEN_SOURCES with -fno-fast-math (firmware/README.md, "Compiler flags").
 #
 # CRMGEN_SOURCES are the C files manifest.json lists: the generated modules and the runtime source of their
 # back-end only (crm_runtime_float32.c or crm_runtime_fixed.c), so a fixed-point image holds no float code

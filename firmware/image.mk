@@ -49,7 +49,9 @@ else ifeq ($(APP),pil)
 CRMGEN_GEN_DIR := $(GEN_DIR)
 CRMGEN_RUNTIME_DIR := c_runtime
 include firmware/crmgen.mk
-CFLAGS += $(CRMGEN_CFLAGS) $(CRMGEN_INCLUDES) -I$(GLUE_DIR)
+# FW_MATH_CFLAGS: floating-point flags added after crmgen's, to build an image as a firmware with other math
+# flags would (tests/test_pil_controllers.py: PX4's, fused multiply-adds).
+CFLAGS += $(CRMGEN_CFLAGS) $(CRMGEN_INCLUDES) -I$(GLUE_DIR) $(FW_MATH_CFLAGS)
 LDLIBS := $(CRMGEN_LDLIBS) $(LDLIBS)
 ifeq ($(CPU),host)
 SRCS := firmware/host/pil_host.c firmware/src/pil_core.c $(CRMGEN_SOURCES)

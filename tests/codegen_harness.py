@@ -25,6 +25,43 @@ ROOT = Path(__file__).resolve().parents[1]
 GHV = str(ROOT / "vehicles" / "ghv_m6_80kft.toml")
 WARN = ["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-Wconversion", "-Wdouble-promotion", "-Wshadow"]
 
+# Compiler flags against the flight code's contract (firmware/README.md, "Compiler flags"), gcc 12 and clang 14.
+# Refused: the float32 runtime stops the build with an #error that names the flag (flag given -> flag named).
+REFUSED_FLOAT32_FLAGS = {"-ffast-math": "-ffast-math", "-Ofast": "-Ofast", "-ffinite-math-only": "-ffinite-math-only"}
+# PX4's math flags (PX4-Autopilot's px4_add_common_flags: every module is built with them).
+PX4_MATH_FLAGS = ("-fno-signed-zeros", "-fno-trapping-math", "-freciprocal-math", "-fno-math-errno")
+# Accepted, float32 results bit for bit the default build's.
+BIT_EXACT_FLAGS = (("-freciprocal-math",), ("-fno-signed-zeros",), ("-fno-trapping-math",), ("-fno-math-errno",),
+                   PX4_MATH_FLAGS, ("-ffast-math", "-fno-fast-math"))
+# Accepted, float32 results within the back-to-back tolerance of the float64 model but not bit for bit the
+# default build's (reassociated sums, fused multiply-adds: -mfma gives the host the FMA unit the Cortex-M4F has).
+TOLERANCE_FLAGS = (("-fassociative-math", "-fno-signed-zeros", "-fno-trapping-math"), ("-funsafe-math-optimizations",),
+                   ("-ffast-math", "-fno-finite-math-only"), ("-ffp-contract=fast", "-mfma"))
+# PX4's other flags of every module, as px4_add_common_flags sets them for C (its -include visibility.h, a PX4
+# header, left out): for every compiler, for gcc only, for clang only.
+PX4_COMMON_FLAGS = ("-fdata-sections", "-ffunction-sections", "-fomit-frame-pointer", "-fmerge-all-constants",
+                    "-fno-strict-aliasing", "-fvisibility=hidden", "-Wall", "-Wextra", "-Werror", "-Warray-bounds",
+                    "-Wcast-align", "-Wdisabled-optimization", "-Wdouble-promotion", "-Wfatal-errors",
+                    "-Wfloat-equal", "-Wformat-security", "-Winit-self", "-Wlogical-op", "-Wpointer-arith",
+                    "-Wshadow", "-Wuninitialized", "-Wunknown-pragmas", "-Wunused-variable",
+                    "-Wno-missing-field-initializers", "-Wno-missing-include-dirs", "-Wno-unused-parameter",
+                    "-fno-common", "-Wbad-function-cast", "-Wnested-externs", "-Wstrict-prototypes")
+PX4_GCC_FLAGS = ("-fno-builtin-printf", "-fno-strength-reduce", "-Wformat=1", "-Wunused-but-set-variable",
+                 "-Wno-format-truncation")
+PX4_CLANG_FLAGS = ("-Qunused-arguments", "-Wno-unknown-warning-option", "-Wno-unused-const-variable", "-Wno-varargs")
+
+
+def host_has_fma() -> bool:
+    """Whether this x86-64 host has the FMA unit that -mfma code needs (else it would die on SIGILL)."""
+    try:
+        return " fma " in f" {Path('/proc/cpuinfo').read_text().replace(chr(10), ' ')} "
+    except OSError:
+        return False
+
+
+def flag_id(flags) -> str:
+    return " ".join(flags) or "default"
+
 
 @functools.lru_cache(maxsize=None)
 def ghv_design() -> dict:

@@ -7,6 +7,10 @@
 
 Axes: the GHV longitudinal axis (one input) and the lateral axis of the plant's own linearisation
 (vehicles/ghv_m6_80kft_linearized.toml: two inputs, three measurements).
+
+The same step built with other compiler flags (firmware/README.md, "Compiler flags"): bit for bit the default
+build under the flags that keep float32 results, within the float32 tolerance under those that reassociate or
+fuse, and the fixed-point step bit for bit the model under every float flag.
 """
 
 from __future__ import annotations
@@ -16,7 +20,8 @@ import math
 import numpy as np
 import pytest
 
-from codegen_harness import (Compiled, closed_loop_sequence, design_with, ghv_design, linearized_design,
+from codegen_harness import (BIT_EXACT_FLAGS, PX4_MATH_FLAGS, REFUSED_FLOAT32_FLAGS, TOLERANCE_FLAGS, Compiled,
+                             closed_loop_sequence, design_with, flag_id, ghv_design, host_has_fma, linearized_design,
                              run_pair, sequences, write)
 from generator.codegen.generate import generate
 from generator.codegen.reference import (ADAPT_FROZEN, DEADZONE, INPUT_FAULT, POS_LIMITED, PROJECTED, RATE_LIMITED,
@@ -307,3 +312,96 @@ def test_fixed_invalid_sample_marker_is_rejected_held_and_counted(tmp_path_facto
         assert c.ctl.y_hold[i] == y_ok[i]                      # the last accepted value is held
     _, status = c.step(y_ok, [invalid], True)
     assert status & INPUT_FAULT and c.ctl.z_faults[0] == 1
+
+
+# ---- the same step built with other compiler flags (firmware/README.md, "Compiler flags") ---------------------
+
+_GEN: dict = {}
+
+
+def _compiled_with(axis_kind, numeric, flags, tmp_path_factory):
+    """The generated step of one test axis compiled with extra compiler flags (one generation per axis and
+    back-end), and its generated result."""
+    if "-mfma" in flags and not host_has_fma():
+        pytest.skip("this host has no FMA unit: -mfma code cannot run here")
+    key = (axis_kind, numeric)
+    if key not in _GEN:
+        design, axis = _axis(axis_kind)
+        gen = generate(design, numeric=numeric, axes=[axis])
+        _GEN[key] = (write(gen, tmp_path_factory.mktemp(f"{axis}_{numeric}_flags")), gen.axes[0])
+    out, r = _GEN[key]
+    return Compiled(out, r.ir, extra_cflags=tuple(flags)), r
+
+
+def _edge_sequence(d, steps: int = 120):
+    """Zeros, negative zeros and subnormals from the zero state, then a small command step: where a flag that
+    drops the sign of zero or flushes subnormals would show."""
+    Y, Z, A = np.zeros((steps, d.ell)), np.zeros((steps, d.n_e)), np.ones(steps, dtype=bool)
+    third = steps // 3
+    A[:third:2] = False
+    Y[third:2 * third], Z[third:2 * third] = -0.0, -0.0
+    Y[2 * third:] = 1e-40 * (-1.0) ** np.arange(steps - 2 * third)[:, None]
+    Z[2 * third:] = -1e-41
+    Z[-third // 2:] = 0.01 * d.z_max
+    return Y, Z, A
+
+
+def _float32_bits(c, seqs) -> list[tuple]:
+    """Every command and status word, and Theta and x_c after each sequence, as float32 bit patterns."""
+    out = []
+    for Y, Z, A in seqs:
+        c.init()
+        for k in range(len(A)):
+            u, status = c.step(Y[k], Z[k], A[k])
+            out.append((np.asarray(u, np.float32).view(np.uint32).tobytes(), status))
+        out.append((np.asarray(c.theta(), np.float32).view(np.uint32).tobytes(),
+                    np.asarray(c.xc(), np.float32).view(np.uint32).tobytes()))
+    return out
+
+
+@pytest.mark.parametrize("flags", BIT_EXACT_FLAGS, ids=flag_id)
+@pytest.mark.parametrize("axis_kind", ["longitudinal", "lateral"])
+def test_float32_step_built_with_an_accepted_math_flag_is_bit_for_bit_the_default_build(axis_kind, flags,
+                                                                                      tmp_path_factory):
+    """-freciprocal-math, -fno-signed-zeros, -fno-trapping-math, -fno-math-errno, PX4's four together, and
+    -ffast-math -fno-fast-math (the per-file override for a firmware built with -ffast-math): the same command,
+    status, Theta and CRM state bits as the default build, on every back-to-back scenario and on signed zeros and
+    subnormals."""
+    base, r = _compiled_with(axis_kind, "float32", (), tmp_path_factory)
+    c, _ = _compiled_with(axis_kind, "float32", flags, tmp_path_factory)
+    seqs = [*_scenarios(r.discrete, 12).values(), _edge_sequence(r.discrete)]
+    want, got = _float32_bits(base, seqs), _float32_bits(c, seqs)
+    assert len(got) == len(want) > 6000
+    assert got == want, f"first difference at record {next(k for k, (a, b) in enumerate(zip(got, want)) if a != b)}"
+
+
+@pytest.mark.parametrize("flags", TOLERANCE_FLAGS, ids=flag_id)
+@pytest.mark.parametrize("axis_kind", ["longitudinal", "lateral"])
+def test_float32_step_built_with_reassociation_or_contraction_stays_within_the_float32_tolerance(axis_kind, flags,
+                                                                                              tmp_path_factory):
+    """-fassociative-math (with the two flags it needs), -funsafe-math-optimizations, -ffast-math
+    -fno-finite-math-only and -ffp-contract=fast with an FMA unit change float32 rounding (not bit for bit the
+    default build: nor the Cortex-M4F's PIL twin, built with -ffp-contract=off), yet stay within the tolerance of
+    the float32 back-to-back test against the float64 model, every command within its position and rate limits."""
+    c, r = _compiled_with(axis_kind, "float32", flags, tmp_path_factory)
+    d = r.discrete
+    # prev +- du rounded to float32: at most half a float32 spacing at the largest surface limit beyond du
+    rate_slack = float(np.spacing(np.float32(np.max(np.abs([d.u_min, d.u_max]))))) / 2.0
+    for kind, (Y, Z, A) in _scenarios(d, 12).items():
+        Uc, Sc, Um, Sm, tc, tm = run_pair(c, FloatModel(d), Y, Z, A)
+        assert np.all(np.isfinite(Uc)), kind
+        assert np.max(np.abs(Uc - Um)) <= 2e-3, (kind, float(np.max(np.abs(Uc - Um))))
+        assert np.mean(Sc == Sm) >= 0.99, kind
+        assert np.max(np.abs(tc - tm)) <= 1e-3 * max(1.0, float(np.max(np.abs(tm)))), kind
+        assert np.all(Uc >= d.u_min) and np.all(Uc <= d.u_max), kind
+        assert np.all(np.abs(np.diff(Uc, axis=0)) <= d.du_max + rate_slack), kind
+
+
+@pytest.mark.parametrize("flags", [(f,) for f in sorted(REFUSED_FLOAT32_FLAGS)] + [PX4_MATH_FLAGS], ids=flag_id)
+@pytest.mark.parametrize("axis_kind", ["longitudinal", "lateral"])
+def test_fixed_point_step_built_with_any_float_flag_matches_the_model_bit_for_bit(axis_kind, flags, tmp_path_factory):
+    """The fixed-point back-end has no float: the flags the float32 part refuses, and PX4's, leave it exact."""
+    c, r = _compiled_with(axis_kind, "fixed", flags, tmp_path_factory)
+    for kind, (Y, Z, A) in _scenarios(r.discrete, 11).items():
+        Uc, Sc, Um, Sm, tc, tm = run_pair(c, FixedModel(r.discrete, r.formats), Y, Z, A, _fixed_inputs(r.formats))
+        assert np.array_equal(Uc, Um) and np.array_equal(Sc, Sm) and np.array_equal(tc, tm), kind

@@ -20,8 +20,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from codegen_harness import (ROOT, WARN, closed_loop_sequence, ghv_design, ghv_generated, linearized_design,
-                             linearized_generated, sequences, write)
+from codegen_harness import (PX4_CLANG_FLAGS, PX4_COMMON_FLAGS, PX4_GCC_FLAGS, PX4_MATH_FLAGS, ROOT, WARN,
+                             closed_loop_sequence, ghv_design, ghv_generated, linearized_design, linearized_generated,
+                             sequences, write)
 from generator import contract
 from generator.codegen.generate import generate
 from generator.codegen.reference import FixedModel, FloatModel, to_raw
@@ -157,6 +158,27 @@ def test_compiles_warning_free_natively_and_for_cortex_m(numeric, tmp_path):
             assert not any(s.startswith(("__aeabi_f", "__aeabi_cf")) for s in undefined), (src, undefined)
         # no integer division helper: the fixed projection's quotient is a shift-and-subtract loop
         assert not any(s.startswith(("__aeabi_uldivmod", "__aeabi_ldivmod", "__udivmoddi", "__divdi")) for s in undefined), undefined
+
+
+CORE_FLAGS = {"float32": ["-mcpu=cortex-m4", "-mthumb", "-mfloat-abi=hard", "-mfpu=fpv4-sp-d16"],
+              "fixed": ["-mcpu=cortex-m0plus", "-mthumb", "-mfloat-abi=soft"]}
+
+
+@pytest.mark.parametrize("cc", ["gcc", "arm-none-eabi-gcc", "clang"])
+@pytest.mark.parametrize("numeric", NUMERICS)
+def test_both_back_ends_build_clean_under_px4s_module_flags(numeric, cc, tmp_path):
+    """Every generated module and its runtime under the flags PX4 builds each module with: its warnings as
+    errors (-Wfloat-equal among them: the runtime tests NaN without float equality), its math flags
+    (-freciprocal-math, -fno-signed-zeros, ...: accepted, bit for bit, test_codegen_backtoback.py) and its
+    options; for the Cortex-M cross compiler the back-end's core (M4F float32, M0+ fixed point)."""
+    out = write(generate(linearized_design(), numeric=numeric), tmp_path)
+    own = PX4_CLANG_FLAGS if cc == "clang" else PX4_GCC_FLAGS
+    core = CORE_FLAGS[numeric] if cc.startswith("arm-") else []
+    for std in ("c99", "gnu11"):                  # ours, and the C standard a PX4 module's C is built with
+        for src in contract.read(out).sources:
+            r = _gcc([cc, f"-std={std}", "-Os", *core, *PX4_COMMON_FLAGS, *own, *PX4_MATH_FLAGS, "-c", src, "-o",
+                      f"{src}.o"], out)
+            assert r.returncode == 0, (std, src, r.stderr)
 
 
 def test_refuses_to_build_against_another_runtime_abi(tmp_path):

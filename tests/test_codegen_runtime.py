@@ -1,40 +1,54 @@
-"""The model-independent runtime (c_runtime/: the common header and both back-ends' parts), compiled with cffi
-and checked against exact answers."""
+"""The model-independent runtime (c_runtime/), compiled with cffi and checked against exact answers: with the
+default flags and again with every compiler flag measured to keep its contract; the flags that break it
+(NaN handling of the float32 part) refused at compile time with an #error naming them."""
 
 from __future__ import annotations
 
 import math
+import re
+import shutil
 import subprocess
 
 import numpy as np
 import pytest
 
-from codegen_harness import ROOT
+from codegen_harness import (BIT_EXACT_FLAGS, REFUSED_FLOAT32_FLAGS, ROOT, TOLERANCE_FLAGS, flag_id,
+                             host_has_fma, linearized_design, write)
 from generator import cdecl
+from generator.codegen.generate import generate
 
 RUNTIME = ROOT / "c_runtime"
 RUNTIME_H = RUNTIME / "crm_runtime.h"
 PARTS = ("crm_runtime_float32", "crm_runtime_fixed")
 
+# The exact-answer tests below run on the runtime built with each of these (the default flags first).
+FLAG_SETS = ((),) + BIT_EXACT_FLAGS + TOLERANCE_FLAGS
 
-@pytest.fixture(scope="module")
-def rt(tmp_path_factory):
+
+def _build(out, flags):
     import cffi
     import importlib.util
 
-    out = tmp_path_factory.mktemp("rt")
+    if "-mfma" in flags and not host_has_fma():
+        pytest.skip("this host has no FMA unit: -mfma code cannot run here")
     umbrella = out / "crm_runtime_all.h"
     umbrella.write_text("".join(f'#include "{p}.h"\n' for p in PARTS))
+    name = "_crm_rt_test_" + re.sub(r"\W", "_", flag_id(flags))
     ffi = cffi.FFI()
     # every declaration of the headers, their static inline helpers as prototypes: cffi's API mode calls them
     ffi.cdef(cdecl.cdef(umbrella, include=[RUNTIME], inline=True))
-    ffi.set_source("_crm_rt_test", f'#include "{umbrella.name}"', sources=[str(RUNTIME / f"{p}.c") for p in PARTS],
-                   include_dirs=[str(out), str(RUNTIME)], extra_compile_args=["-std=c99", "-O2"])
+    ffi.set_source(name, f'#include "{umbrella.name}"', sources=[str(RUNTIME / f"{p}.c") for p in PARTS],
+                   include_dirs=[str(out), str(RUNTIME)], extra_compile_args=["-std=c99", "-O2", *flags])
     path = ffi.compile(tmpdir=str(out))
-    spec = importlib.util.spec_from_file_location("_crm_rt_test", path)
+    spec = importlib.util.spec_from_file_location(name, path)
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     return mod
+
+
+@pytest.fixture(scope="module", params=FLAG_SETS, ids=flag_id)
+def rt(request, tmp_path_factory):
+    return _build(tmp_path_factory.mktemp("rt"), request.param)
 
 
 def test_isqrt_ceil_is_exact(rt):
@@ -296,3 +310,132 @@ def test_fixed_projection_is_the_integer_formula_at_the_extremes(rt):
         want = [(1 if v >= 0 else -1) * ((abs(v) * factor) >> 31) for v in t]
         assert [buf[i] for i in range(4)] == want, (bound, sumsq)
 
+
+# ---- compiler flags that break the float32 runtime's NaN handling -------------------------------------------
+
+@pytest.fixture(scope="module")
+def float32_lateral(tmp_path_factory):
+    """The generated float32 code of the SIL's design (its lateral module has two surfaces)."""
+    return write(generate(linearized_design(), numeric="float32", axes=["lateral"]), tmp_path_factory.mktemp("f32"))
+
+
+def _cc(cc: str):
+    if shutil.which(cc) is None:
+        pytest.fail(f"{cc} is needed to check the refused flags")
+    return cc
+
+
+@pytest.mark.parametrize("flag", sorted(REFUSED_FLOAT32_FLAGS))
+@pytest.mark.parametrize("cc", ["gcc", "clang"])
+def test_float32_runtime_and_generated_code_refuse_to_build_under_a_flag_that_breaks_nan_handling_naming_it(
+        cc, flag, float32_lateral, tmp_path):
+    for src in (RUNTIME / "crm_runtime_float32.c", float32_lateral / "ghv_lat.c"):
+        r = subprocess.run([_cc(cc), "-std=c99", "-O2", flag, "-I", str(float32_lateral), "-c", str(src), "-o",
+                            str(tmp_path / "x.o")], capture_output=True, text=True)
+        assert r.returncode != 0, (cc, flag, src.name)
+        err = [ln for ln in r.stderr.splitlines() if "error" in ln and "crm_runtime_float32:" in ln]
+        assert err and REFUSED_FLOAT32_FLAGS[flag] in err[0], (cc, flag, src.name, r.stderr)
+
+
+@pytest.mark.parametrize("flag", sorted(REFUSED_FLOAT32_FLAGS))
+def test_the_fixed_point_runtime_builds_under_the_float_flags_the_float32_part_refuses(flag, tmp_path):
+    """Integers only: no float flag changes it (bit for bit against the model: test_codegen_backtoback.py)."""
+    r = subprocess.run(["gcc", "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", flag, "-I", str(RUNTIME), "-c",
+                        str(RUNTIME / "crm_runtime_fixed.c"), "-o", str(tmp_path / "x.o")],
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+
+
+LIMIT_NAN = r"""
+#include <stdio.h>
+#include <string.h>
+#include "crm_runtime_float32.h"
+int main(void)
+{
+    const unsigned bits = 0x7fc00000u;        /* a quiet NaN, made at run time so no flag folds it */
+    volatile float cmd;
+    float nan_value;
+    uint32_t status = 0u;
+    float u;
+    memcpy(&nan_value, &bits, sizeof nan_value);
+    cmd = nan_value;
+    u = crm_limit_f(cmd, 1.0f, -30.0f, 30.0f, 0.25f, &status);
+    printf("%a %u\n", (double)u, (unsigned)status);
+    return 0;
+}
+"""
+
+
+@pytest.mark.parametrize("flag", ["-ffast-math", "-ffinite-math-only"])
+def test_without_the_refusal_gcc_would_let_a_nan_command_through_the_limiter_under_the_refused_flags(flag, tmp_path):
+    """Why the flags are refused, measured: the runtime with its #error taken out, built by gcc with the flag.
+    crm_limit_f(NaN, prev = 1, -30, 30, du = 0.25) must hold 1 and flag POS_LIMITED; it does not."""
+    for f in RUNTIME.iterdir():
+        text = f.read_text()
+        if f.name == "crm_runtime_float32.h":
+            text, n = re.subn(r"#if defined\(__FAST_MATH__\).*?#endif\n", "", text, flags=re.S)
+            assert n == 1
+        (tmp_path / f.name).write_text(text)
+    (tmp_path / "limit_nan.c").write_text(LIMIT_NAN)
+    pos = cdecl.macro(RUNTIME_H, "CRM_STATUS_POS_LIMITED")
+    got = {}
+    for flags in ((), (flag,)):
+        exe = tmp_path / f"limit_nan{len(flags)}"
+        subprocess.run(["gcc", "-std=c99", "-O2", *flags, "-I", str(tmp_path), str(tmp_path / "limit_nan.c"),
+                        str(tmp_path / "crm_runtime_float32.c"), "-o", str(exe)], check=True)
+        u, status = subprocess.run([str(exe)], check=True, capture_output=True, text=True).stdout.split()
+        got[flags] = (float.fromhex(u), int(status))
+    assert got[()] == (1.0, pos)
+    u, status = got[(flag,)]
+    assert not (u == 1.0 and status == pos), got    # the NaN passed: a command out of limits, or unflagged
+
+
+FAST_MATH_MAKEFILE = """\
+CRMGEN_GEN_DIR := {gen}
+CRMGEN_RUNTIME_DIR := {runtime}
+include {root}/firmware/crmgen.mk
+CFLAGS := -O2 -ffast-math $(CRMGEN_CFLAGS) $(CRMGEN_INCLUDES)
+all: $(CRMGEN_SOURCES:.c=.o)
+{override}
+%.o: %.c
+\tgcc $(CFLAGS) -c $< -o $@
+"""
+
+FAST_MATH_CMAKE = """\
+cmake_minimum_required(VERSION 3.19)
+project(fast_math_firmware C)
+include({root}/firmware/crmgen.cmake)
+crmgen_add_library(flight_control GEN_DIR {gen} RUNTIME_DIR {runtime})
+{override}
+"""
+
+
+@pytest.mark.parametrize("fragment", ["make", "cmake"])
+def test_a_firmware_built_with_fast_math_builds_the_flight_code_with_the_per_file_override_of_the_readme(
+        fragment, float32_lateral, tmp_path):
+    """firmware/README.md, "Compiler flags": without the override the float32 flight code refuses -ffast-math;
+    with -fno-fast-math on its files only (Make: a target-specific variable; CMake: on crmgen's library) it
+    builds."""
+    if shutil.which("make" if fragment == "make" else "cmake") is None:
+        pytest.fail(f"{fragment} is needed for the integration fragments")
+    results = {}
+    for override in (False, True):
+        d = tmp_path / f"{fragment}{int(override)}"
+        gen = d / "gen"
+        shutil.copytree(float32_lateral, gen, ignore=shutil.ignore_patterns("*.o", "_cffi"))
+        fmt = dict(gen=gen, runtime=RUNTIME, root=ROOT)
+        if fragment == "make":
+            (d / "Makefile").write_text(FAST_MATH_MAKEFILE.format(
+                **fmt, override="$(CRMGEN_SOURCES:.c=.o): CFLAGS += -fno-fast-math" if override else ""))
+            r = subprocess.run(["make", "-C", str(d)], capture_output=True, text=True)
+        else:
+            (d / "CMakeLists.txt").write_text(FAST_MATH_CMAKE.format(
+                **fmt, override="target_compile_options(flight_control PRIVATE -fno-fast-math)" if override else ""))
+            r = subprocess.run(["cmake", "-S", str(d), "-B", str(d / "build"), "-DCMAKE_C_COMPILER=gcc",
+                                "-DCMAKE_C_FLAGS=-O2 -ffast-math"], capture_output=True, text=True)
+            assert r.returncode == 0, r.stdout + r.stderr
+            r = subprocess.run(["cmake", "--build", str(d / "build")], capture_output=True, text=True)
+        results[override] = r
+    assert results[False].returncode != 0 and "crm_runtime_float32: built with -ffast-math" in \
+        results[False].stdout + results[False].stderr
+    assert results[True].returncode == 0, results[True].stdout + results[True].stderr

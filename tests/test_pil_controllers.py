@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from codegen_harness import PX4_MATH_FLAGS
 from generator import contract
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -98,3 +99,31 @@ def test_pil_fixed_target_matches_the_generators_bit_exact_python_model(built):
     ref = pil.reference_outputs(build, trim, frames)
     diff = target != ref
     assert not diff.any(), f"first difference at step {int(np.argwhere(diff)[0][0])}"
+
+
+def _m4_float32_image_with(name: str, math_flags: tuple[str, ...]) -> Path:
+    """The float32 PIL image for the Cortex-M4F built as a firmware with these math flags would build it."""
+    out = FW / f"m4-float32-{name}"
+    r = subprocess.run(["make", "-s", "--no-print-directory", "-f", "firmware/image.mk", f"OUT=build/fw/{out.name}",
+                        "CPU=m4", "APP=pil", "GEN_DIR=build/fw/gen-float32", "GLUE_DIR=build/fw/glue-float32",
+                        f"FW_MATH_CFLAGS={' '.join(math_flags)}"], cwd=ROOT, capture_output=True, text=True)
+    assert r.returncode == 0, r.stdout + r.stderr
+    return out / "image.elf"
+
+
+def test_pil_float32_image_built_with_px4s_math_flags_matches_the_host_twin_bit_for_bit(built):
+    """On the target PX4 flies: -fno-signed-zeros -fno-trapping-math -freciprocal-math -fno-math-errno change
+    the M4F's code but no output word of the PIL sequence (the host twin keeps the default flags)."""
+    build, cmp, run = pil.pil_run("float32", "m4", N_TICKS, elf=_m4_float32_image_with("px4", PX4_MATH_FLAGS))
+    assert cmp.identical, cmp.first
+
+
+def test_pil_float32_image_with_fused_multiply_adds_stays_within_tolerance_of_its_host_twin_not_bit_for_bit(built):
+    """-ffp-contract=fast fuses into the M4F's VFMA: the outputs are no longer the host twin's, bit for bit
+    (why the fragments set -ffp-contract=off), but within the float32 tolerance of the back-to-back tests."""
+    elf = _m4_float32_image_with("fma", ("-ffp-contract=fast",))
+    dis = subprocess.run(["arm-none-eabi-objdump", "-d", str(elf)], check=True, capture_output=True, text=True).stdout
+    assert "vfma" in dis
+    build, cmp, run = pil.pil_run("float32", "m4", N_TICKS, elf=elf)
+    assert not cmp.identical and cmp.mismatches > 0
+    assert 0.0 < cmp.max_abs_diff_u <= 2e-3, cmp.max_abs_diff_u
