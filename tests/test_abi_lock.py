@@ -26,21 +26,29 @@ def test_the_committed_lock_holds_for_the_runtime_and_the_generated_headers(tmp_
     # both back-ends' forms of the API, and nothing but the API's shape: the fingerprint of other designs' headers
     # (the F-16's alone) is the same
     assert {h.parent.name.rsplit("-", 1)[1] for h in heads} == {"float32", "fixed"}
-    assert abi.fingerprint(abi.RUNTIME_H, [h for h in heads if h.parent.name.startswith("f16")]).sha256 == fp.sha256
+    assert abi.fingerprint(abi.RUNTIME_DIR, [h for h in heads if h.parent.name.startswith("f16")]).sha256 == fp.sha256
 
 
-def _copy(tmp: Path, runtime_edit=None, generated_edit=None, bump: bool = False):
-    """A copy of the runtime header and of the generated headers in tmp, edited; the fingerprint of the copy."""
+def _copy(tmp: Path, runtime_edit=None, generated_edit=None, bump: bool = False, runtime_edits=()):
+    """A copy of the runtime headers and of the generated headers in tmp, edited; the fingerprint of the copy.
+    ``runtime_edit``: (old, new) in the one runtime header that holds ``old``; ``runtime_edits``: (header name,
+    old, new) each."""
     rt = tmp / "rt"
     rt.mkdir(parents=True)
-    text = abi.RUNTIME_H.read_text()
+    texts = {h.name: h.read_text() for h in abi.runtime_headers()}
+    edits = list(runtime_edits)
     if runtime_edit:
-        old, new = runtime_edit
-        assert old in text
-        text = text.replace(old, new)
+        holders = [name for name, t in texts.items() if runtime_edit[0] in t]
+        assert len(holders) == 1, (runtime_edit[0], holders)
+        edits.append((holders[0], *runtime_edit))
+    for name, old, new in edits:
+        assert old in texts[name], (name, old)
+        texts[name] = texts[name].replace(old, new)
     if bump:
-        text = text.replace(f"#define CRM_RUNTIME_ABI {ABI_NOW}", f"#define CRM_RUNTIME_ABI {ABI_NOW + 1}")
-    (rt / "crm_runtime.h").write_text(text)
+        texts[abi.RUNTIME_H.name] = texts[abi.RUNTIME_H.name].replace(f"#define CRM_RUNTIME_ABI {ABI_NOW}",
+                                                                      f"#define CRM_RUNTIME_ABI {ABI_NOW + 1}")
+    for name, text in texts.items():
+        (rt / name).write_text(text)
     heads, edited = [], False
     made = tmp / "made"
     for h in abi.generated_headers(made):
@@ -55,7 +63,7 @@ def _copy(tmp: Path, runtime_edit=None, generated_edit=None, bump: bool = False)
         dst.write_text(g)
         heads.append(dst)
     assert edited or not generated_edit, f"no generated header holds {generated_edit[0]!r}"
-    return abi.fingerprint(rt / "crm_runtime.h", heads)
+    return abi.fingerprint(rt, heads)
 
 
 PROTOTYPE = ("uint32_t crm_isqrt_ceil64(uint64_t x);", "uint32_t crm_isqrt_ceil64(uint64_t x, unsigned bits);")
@@ -93,6 +101,17 @@ def test_a_changed_status_flag_or_generated_api_member_fails_and_comments_do_not
         with pytest.raises(abi.AbiLockError):
             abi.check(fp)
     assert abi.check(comment) == "ok" and comment.sha256 == abi.fingerprint().sha256
+
+
+def test_a_declaration_moved_to_another_runtime_header_under_the_same_abi_number_fails(tmp_path):
+    """Code generated for the old layout includes the header that no longer declares the function (under gcc 12
+    without -Werror an implicit int declaration, silently wrong for a float result): a move is a change."""
+    proto = "uint32_t crm_isqrt_ceil64(uint64_t x);"
+    moved = _copy(tmp_path, runtime_edits=[("crm_runtime_fixed.h", proto, ""),
+                                           ("crm_runtime.h", "#ifdef __cplusplus\n}", proto + "\n#ifdef __cplusplus\n}")])
+    assert proto in moved.text.split("/* c_runtime/crm_runtime_fixed.h */")[0]
+    with pytest.raises(abi.AbiLockError, match=rf"CRM_RUNTIME_ABI is still {ABI_NOW}"):
+        abi.check(moved)
 
 
 def test_the_command_line_check_exits_0_and_names_the_abi(capsys):

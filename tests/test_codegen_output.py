@@ -20,12 +20,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from codegen_harness import (ROOT, WARN, closed_loop_sequence, committed_record, ghv_design, ghv_generated,
-                             linearized_design, linearized_generated, sequences, write)
-from generator import record
+from codegen_harness import (PX4_CLANG_FLAGS, PX4_COMMON_FLAGS, PX4_GCC_FLAGS, PX4_MATH_FLAGS, ROOT, WARN,
+                             closed_loop_sequence, committed_record, ghv_design, ghv_generated, linearized_design,
+                             linearized_generated, sequences, write)
+from generator import contract, record
 import tools
 from generator.codegen.generate import generate
 from generator.codegen.reference import FixedModel, FloatModel, to_raw
+from generator.codegen.render import RUNTIME_FILES, runtime_sources
 from generator.errors import CertificateError, DesignFileError
 
 GOLDEN = ROOT / "tests" / "golden"
@@ -115,8 +117,10 @@ def test_manifest_lists_files_prefixes_backend_rate_hash_and_formats(tmp_path):
     man = json.loads((tmp_path / "manifest.json").read_text())
     assert man["numeric"] == "fixed" and man["rate_hz"] == 400.0 and man["runtime_abi"] == ABI
     assert man["design_sha256"] == ghv_design()["design_sha256"]
-    names = {f["path"] for f in man["files"]}
-    assert {"ghv_lon.h", "ghv_lon.c", "crm_runtime.h", "crm_runtime.c"} <= names
+    names = [f["path"] for f in man["files"]]
+    assert names == ["ghv_lon.c", "ghv_lon.h", "design.record.json", "crm_runtime.h", "crm_runtime_fixed.h",
+                     "crm_runtime_fixed.c"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(names + ["manifest.json"])
     assert [a["name"] for a in man["axes"]] == ["longitudinal"]
     ax = man["axes"][0]
     assert ax["prefix"] == "ghv_lon" and ax["formats"]["xm"][0]["frac_bits"] > 0
@@ -127,19 +131,31 @@ def _gcc(args, cwd):
     return subprocess.run(args, cwd=cwd, capture_output=True, text=True)
 
 
+def test_each_back_end_gets_the_common_runtime_header_and_its_own_part_and_every_runtime_file_serves_one():
+    """Codegen copies crm_runtime.h and its back-end's part, nothing of the other back-end's; and no file of
+    c_runtime/ is left out of every back-end."""
+    for numeric in NUMERICS:
+        want = ["crm_runtime.h", f"crm_runtime_{numeric}.h", f"crm_runtime_{numeric}.c"]
+        assert list(RUNTIME_FILES[numeric]) == want and runtime_sources(numeric) == [want[2]]
+    assert {f for files in RUNTIME_FILES.values() for f in files} == {p.name for p in (ROOT / "c_runtime").iterdir()
+                                                                      if p.suffix in (".c", ".h")}
+
+
 @pytest.mark.parametrize("numeric", NUMERICS)
 def test_compiles_warning_free_natively_and_for_cortex_m(numeric, tmp_path):
     tools.need("gcc", "arm-none-eabi-gcc", "arm-none-eabi-nm")
     gen = generate(linearized_design(), numeric=numeric)   # both axes: one and two inputs
     out = write(gen, tmp_path)
-    for src in ("ghv_lon.c", "ghv_lat.c", "crm_runtime.c"):
+    sources = ["ghv_lat.c", "ghv_lon.c", f"crm_runtime_{numeric}.c"]
+    assert contract.read(out).sources == tuple(sources)
+    for src in sources:
         r = _gcc(["gcc", *WARN, "-O2", "-c", src, "-o", f"{src}.o"], out)
         assert r.returncode == 0, r.stderr
     if numeric == "float32":
         cross = ["-mcpu=cortex-m4", "-mthumb", "-mfloat-abi=hard", "-mfpu=fpv4-sp-d16"]
     else:
         cross = ["-mcpu=cortex-m0plus", "-mthumb"]
-    for src in ("ghv_lon.c", "ghv_lat.c", "crm_runtime.c"):
+    for src in sources:
         r = _gcc(["arm-none-eabi-gcc", *WARN, *cross, "-Os", "-c", src, "-o", f"{src}.arm.o"], out)
         assert r.returncode == 0, r.stderr
         syms = _gcc(["arm-none-eabi-nm", "-u", f"{src}.arm.o"], out).stdout
@@ -147,10 +163,31 @@ def test_compiles_warning_free_natively_and_for_cortex_m(numeric, tmp_path):
         # no double arithmetic, no libm, no allocation
         assert not any(s.startswith("__aeabi_d") or s in {"sqrt", "sqrtf", "malloc", "free", "exp", "expf"}
                        for s in undefined), undefined
-        if numeric == "fixed" and src != "crm_runtime.c":   # the runtime's float helper is unused, gc'd at link
-            assert not any(s.startswith("__aeabi_f") for s in undefined), undefined
+        if numeric == "fixed":   # the runtime too: its float32 part is not in a fixed-point output at all
+            assert not any(s.startswith(("__aeabi_f", "__aeabi_cf")) for s in undefined), (src, undefined)
         # no integer division helper: the fixed projection's quotient is a shift-and-subtract loop
         assert not any(s.startswith(("__aeabi_uldivmod", "__aeabi_ldivmod", "__udivmoddi", "__divdi")) for s in undefined), undefined
+
+
+CORE_FLAGS = {"float32": ["-mcpu=cortex-m4", "-mthumb", "-mfloat-abi=hard", "-mfpu=fpv4-sp-d16"],
+              "fixed": ["-mcpu=cortex-m0plus", "-mthumb", "-mfloat-abi=soft"]}
+
+
+@pytest.mark.parametrize("cc", ["gcc", "arm-none-eabi-gcc", "clang"])
+@pytest.mark.parametrize("numeric", NUMERICS)
+def test_both_back_ends_build_clean_under_px4s_module_flags(numeric, cc, tmp_path):
+    """Every generated module and its runtime under the flags PX4 builds each module with: its warnings as
+    errors (-Wfloat-equal among them: the runtime tests NaN without float equality), its math flags
+    (-freciprocal-math, -fno-signed-zeros, ...: accepted, bit for bit, test_codegen_backtoback.py) and its
+    options; for the Cortex-M cross compiler the back-end's core (M4F float32, M0+ fixed point)."""
+    out = write(generate(linearized_design(), numeric=numeric), tmp_path)
+    own = PX4_CLANG_FLAGS if cc == "clang" else PX4_GCC_FLAGS
+    core = CORE_FLAGS[numeric] if cc.startswith("arm-") else []
+    for std in ("c99", "gnu11"):                  # ours, and the C standard a PX4 module's C is built with
+        for src in contract.read(out).sources:
+            r = _gcc([cc, f"-std={std}", "-Os", *core, *PX4_COMMON_FLAGS, *own, *PX4_MATH_FLAGS, "-c", src, "-o",
+                      f"{src}.o"], out)
+            assert r.returncode == 0, (std, src, r.stderr)
 
 
 def test_refuses_to_build_against_another_runtime_abi(tmp_path):
@@ -174,7 +211,8 @@ def test_back_to_back_again_under_asan_and_ubsan(numeric, tmp_path):
     (out / "driver.c").write_text(DRIVER)
     exe = out / "driver"
     b = _gcc(["gcc", "-std=c99", "-O1", "-g", "-fsanitize=address,undefined", "-fno-sanitize-recover=all",
-              "-DHEADER=\"ghv_lon.h\"", "-DPFX=ghv_lon", "-DSTEP_DRIVER_WRITE_OUTPUTS", "driver.c", "ghv_lon.c", "crm_runtime.c", "-o", str(exe)], out)
+              "-DHEADER=\"ghv_lon.h\"", "-DPFX=ghv_lon", "-DSTEP_DRIVER_WRITE_OUTPUTS", "driver.c", "ghv_lon.c",
+              *runtime_sources(numeric), "-o", str(exe)], out)
     assert b.returncode == 0, b.stderr
     real = np.float32 if numeric == "float32" else np.int32
     rec = []

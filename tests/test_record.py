@@ -114,8 +114,8 @@ def test_no_generated_file_names_a_folder_of_the_machine(tmp_path):
     a, b = _files(tmp_path / "a"), _files(tmp_path / "b")
     assert a == b
     for name, data in a.items():
-        for folder in (str(tmp_path), str(ROOT), "vehicles/"):
-            assert folder.encode() not in data, f"{name} names {folder}"
+        for folder in (str(tmp_path), str(ROOT)) + (("vehicles/",) if name != "design.record.json" else ()):
+            assert folder.encode() not in data, f"{name} names {folder}"   # (the record holds the description)
         if name.endswith((".c", ".h")) and not name.startswith("crm_runtime"):
             assert data.splitlines()[1].startswith(b" * Design: ghv_m6_80kft_linearized.toml,"), name
 

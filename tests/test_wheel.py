@@ -103,7 +103,8 @@ def installed(tmp_path_factory):
 def test_the_wheel_holds_what_crmgen_reads_at_run_time(installed):
     names = set(zipfile.ZipFile(installed["wheel"]).namelist())
     for must in ("generator/data/templates/controller.h.j2", "generator/data/c_runtime/crm_runtime.h",
-                 "generator/data/c_runtime/crm_runtime.c", "generator/data/vehicles/ghv_m6_80kft_linearized.toml",
+                 "generator/data/c_runtime/crm_runtime_float32.c", "generator/data/c_runtime/crm_runtime_fixed.c",
+                 "generator/data/vehicles/ghv_m6_80kft_linearized.toml",
                  "generator/data/vehicles/ghv_m6_80kft_linearized.record.json",
                  "generator/data/scenarios/a_nominal_baseline.toml", "generator/data/scenarios/f16/a_nominal_roll30.toml",
                  "generator/data/scenarios/faults/f01_rates_dropout.toml", "generator/data/campaigns/ghv_roll45.toml",

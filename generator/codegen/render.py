@@ -15,7 +15,22 @@ from .. import resources
 
 TEMPLATES = resources.folder("templates")
 RUNTIME = resources.folder("c_runtime")
-RUNTIME_FILES = ("crm_runtime.h", "crm_runtime.c")
+# The runtime files codegen copies beside the generated modules, per back-end: the common header and the
+# back-end's own part, nothing of the other. A fixed-point image then holds no float code whether or not the
+# firmware links with --gc-sections. The manifest lists them; consumers read that list.
+RUNTIME_FILES = {
+    "float32": ("crm_runtime.h", "crm_runtime_float32.h", "crm_runtime_float32.c"),
+    "fixed": ("crm_runtime.h", "crm_runtime_fixed.h", "crm_runtime_fixed.c"),
+}
+
+
+def runtime_sources(numeric: str) -> list[str]:
+    """The runtime's C sources of a back-end, by name: what a build compiles beside the generated modules."""
+    return [f for f in RUNTIME_FILES[numeric] if f.endswith(".c")]
+
+
+# The runtime header a generated module includes (it includes crm_runtime.h).
+RUNTIME_HEADER = {"float32": "crm_runtime_float32.h", "fixed": "crm_runtime_fixed.h"}
 
 
 def runtime_macros(*prefixes: str) -> dict[str, int]:
@@ -52,7 +67,8 @@ def render_axis(ir: dict, env: jinja2.Environment | None = None) -> dict[str, tu
     """{output file: (template, text)} for one axis: the emit stage prints the IR as C, the templates place it."""
     env = env or environment()
     ctx = emit_c.context(ir)
-    ctx.update(runtime_abi=RUNTIME_ABI, backend_header=HEADER_PARTIAL[ir["numeric"]])
+    ctx.update(runtime_abi=RUNTIME_ABI, backend_header=HEADER_PARTIAL[ir["numeric"]],
+               runtime_header=RUNTIME_HEADER[ir["numeric"]])
     return {out: (tpl, env.get_template(tpl).render(**ctx)) for tpl, out in pairs(ir)}
 
 
@@ -66,8 +82,8 @@ RECORD_FILE = "design.record.json"
 
 def write_outputs(outdir: Path, files: dict[str, tuple[str, str]], manifest: dict,
                   record_text: str | None = None) -> list[str]:
-    """Write the generated files, a byte copy of the runtime, the design record the code was made from
-    (``record_text``, as RECORD_FILE: the numbers every consumer's model of this code must use) and
+    """Write the generated files, a byte copy of the back-end's runtime files, the design record the code was
+    made from (``record_text``, as RECORD_FILE: the numbers every consumer's model of this code must use) and
     manifest.json; returns the file names."""
     outdir.mkdir(parents=True, exist_ok=True)
     entries = []
@@ -79,7 +95,7 @@ def write_outputs(outdir: Path, files: dict[str, tuple[str, str]], manifest: dic
         (outdir / RECORD_FILE).write_text(record_text, encoding="utf-8", newline="\n")
         entries.append({"path": RECORD_FILE, "template": "design record (crmgen record)",
                         "sha256": sha256_text(record_text)})
-    for name in RUNTIME_FILES:
+    for name in RUNTIME_FILES[manifest["numeric"]]:
         data = (RUNTIME / name).read_bytes()
         (outdir / name).write_bytes(data)
         entries.append({"path": name, "template": f"c_runtime/{name} (copied)", "sha256": sha256_text(data)})
