@@ -53,7 +53,7 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-for p in (ROOT, ROOT / "tests", ROOT / "bench", ROOT / "firmware" / "tools"):
+for p in (ROOT, ROOT / "bench", ROOT / "firmware" / "tools"):
     sys.path.insert(0, str(p))
 
 import bench_codegen as bc  # noqa: E402
@@ -223,7 +223,7 @@ float cas_{prefix}_macs(cas_{prefix}_t *c, const float *w, const float *dy)
 }}
 """
 
-HOST_DRIVER = """/* Host driver of the CasADi step: the records of tests/step_driver.c on stdin. */
+HOST_DRIVER = """/* Host driver of the CasADi step: the records of verify/step_driver.c on stdin. */
 #include <stdio.h>
 #include <stdint.h>
 #include "cas_{prefix}.h"

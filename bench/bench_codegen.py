@@ -29,11 +29,11 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
-sys.path.insert(0, str(ROOT / "tests"))
 
 from generator.codegen.generate import generate  # noqa: E402
 from generator.codegen.reference import to_raw  # noqa: E402
 from generator.codegen.render import runtime_sources, write_outputs  # noqa: E402
+from verify.harness import STEP_DRIVER  # noqa: E402
 from generator.codegen.source import load_design  # noqa: E402
 
 DESIGN = "vehicles/ghv_m6_80kft_linearized.toml"
@@ -41,7 +41,7 @@ OUT = ROOT / "build" / "bench-codegen"
 STEPS = 2000
 M4 = ["-mcpu=cortex-m4", "-mthumb", "-mfloat-abi=hard", "-mfpu=fpv4-sp-d16"]
 
-DRIVER = (ROOT / "tests" / "step_driver.c").read_text()
+DRIVER = STEP_DRIVER.read_text()
 
 SIZEOF = "#include HEADER\n#define CAT_(a, b) a##b\n#define CAT(a, b) CAT_(a, b)\nchar sizeof_ctl[sizeof(CAT(PFX, _t))];\n"
 
@@ -57,7 +57,7 @@ def inputs(r, numeric: str, kind: str) -> bytes:
     """Input records of one of two runs: "scenario" (the float64 model flies the design plant through a
     z_cmd step: typical flight, adaptation on) or "stress" (large random inputs that keep the surfaces on
     their limits and Theta growing)."""
-    from codegen_harness import sequences
+    from verify.harness import sequences
     from generator.codegen.reference import FloatModel, closed_loop_sequence
 
     d = r.discrete

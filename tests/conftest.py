@@ -14,6 +14,7 @@ settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "repeatable"))
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(Path(__file__).parent))
+sys.path.insert(1, str(ROOT))              # verify/ (the checks the tests share with make verify)
 
 GHV = ROOT / "vehicles" / "ghv_m6_80kft.toml"
 

@@ -475,3 +475,24 @@ def test_every_tool_the_tests_drive_is_installed_by_the_makefile():
     debs = re.search(r"DEBS_TEST := (.*?)\n\n", (ROOT / "Makefile").read_text(), re.S).group(1)
     listed = set(debs.replace("\\", " ").replace("$(DEBS_SIL)", "gcc make").split()) | {"binutils"}  # gcc needs it
     assert set(tools.PACKAGES.values()) <= listed, sorted(set(tools.PACKAGES.values()) - listed)
+
+
+_READS_TESTS = (r'ROOT\s*/\s*"tests"', r"\bimport codegen_harness\b", r"\bfrom codegen_harness\b", r'"tests/',
+                r"\bsil_support\b", r"\bcampaign_support\b")
+
+
+def _reads_tests(text: str) -> list[str]:
+    return [pat for pat in _READS_TESTS if re.search(pat, text)]
+
+
+def test_no_product_module_reads_the_tests():
+    """What the product needs lives in the product: nothing in generator/, sil/, review/, verify/, firmware/tools/
+    or bench/ imports from tests/, puts tests/ on sys.path or reads a file under tests/."""
+    bad = [f"{f.relative_to(ROOT)}: {pat}" for folder in ("generator", "sil", "review", "verify", "bench", "firmware/tools")
+           for f in sorted((ROOT / folder).rglob("*.py")) for pat in _reads_tests(f.read_text())]
+    assert not bad, bad
+
+
+def test_the_rule_against_reading_tests_sees_a_product_module_that_does():
+    assert len(_reads_tests('import sys\nsys.path.insert(0, str(ROOT / "tests"))\nimport codegen_harness\n')) == 2
+    assert _reads_tests('DRIVER = Path("tests/step_driver.c")\n') and not _reads_tests("from verify import harness\n")

@@ -20,9 +20,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from codegen_harness import (PX4_CLANG_FLAGS, PX4_COMMON_FLAGS, PX4_GCC_FLAGS, PX4_MATH_FLAGS, ROOT, WARN,
-                             closed_loop_sequence, committed_record, ghv_design, ghv_generated, linearized_design,
-                             linearized_generated, sequences, write)
+from codegen_harness import (PX4_CLANG_FLAGS, PX4_COMMON_FLAGS, PX4_GCC_FLAGS, PX4_MATH_FLAGS, ROOT, STEP_DRIVER,
+                             WARN, closed_loop_sequence, committed_record, ghv_design, ghv_generated,
+                             linearized_design, linearized_generated, sequences, write)
 from generator import contract, record
 import tools
 from generator.codegen.generate import generate
@@ -199,7 +199,7 @@ def test_refuses_to_build_against_another_runtime_abi(tmp_path):
     assert r.returncode != 0 and f"generated for crm_runtime ABI {ABI}" in r.stderr
 
 
-DRIVER = (Path(__file__).parent / "step_driver.c").read_text()
+DRIVER = STEP_DRIVER.read_text()
 
 
 @pytest.mark.parametrize("numeric", NUMERICS)

@@ -7,9 +7,9 @@ unapplied. Each mutant is applied to a fresh copy of the generated code and put 
 
 - ``back-to-back``: the compiled step against the generator's Python model of the same discrete algorithm
   (fixed point bit for bit, float32 within 2e-3 deg / 1e-3 of Theta / 99 % equal status words) on random,
-  saturating, faulty and closed-loop input sequences (tests/codegen_harness.py, as in the test suite);
+  saturating, faulty and closed-loop input sequences (verify/harness.py, as in the test suite);
 - ``frequency``: the step's frequency response against the continuous compensator built with python-control
-  from the design object (codegen_harness.step_frequency_response_error);
+  from the design object (verify/harness.py, step_frequency_response_error);
 - ``eva``: Frama-C Eva's gate on the step (verify/eva.py: the fixed point's invariant-box proof, the float32
   limits);
 - ``fuzz``: the step harness (verify/fuzz/fuzz_step.c, ASan + UBSan + its invariants) on the committed seeds
@@ -175,12 +175,9 @@ def apply(mutant: Mutant, gen: Path, dst: Path, prefix: str) -> Path:
 # ---- the checks ----------------------------------------------------------------------------------------------
 
 def _harness():
-    tests = str(ROOT / "tests")
-    if tests not in sys.path:
-        sys.path.insert(0, tests)
-    import codegen_harness
+    from . import harness
 
-    return codegen_harness
+    return harness
 
 
 def mutation_design() -> dict:
