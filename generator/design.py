@@ -123,9 +123,10 @@ def design_name(path: str | Path) -> str:
     return Path(path).name
 
 
-def design_vehicle(vehicle: model.Vehicle) -> dict[str, Any]:
+def design_vehicle(vehicle: model.Vehicle, requirements: bool = True) -> dict[str, Any]:
     """Synthesise every axis of a validated design file (axes in file order; JSON is written sorted), then hold
-    each to its requirements (:func:`verify_axis`)."""
+    each to its requirements (:func:`verify_axis`; ``requirements=False``: the paper's synthesis and certificate
+    only, as the property tests check them on random plants)."""
     axes = {name: design_axis(ax) for name, ax in vehicle.axes.items()}
     out = {
         "vehicle": vehicle.vehicle,
@@ -138,7 +139,7 @@ def design_vehicle(vehicle: model.Vehicle) -> dict[str, Any]:
         "crmgen_version": __version__,
         "axes": axes,
     }
-    for name in axes:
+    for name in axes if requirements else ():
         verify_axis(out, name)
     out["certificate_ok"] = all(a["certificate_ok"] for a in axes.values())
     return out
@@ -208,6 +209,7 @@ def verify_axis(design: dict[str, Any], name: str) -> None:
     ax["timing_s"]["requirements"] = time.perf_counter() - t0
 
 
-def run(path: str | Path) -> dict[str, Any]:
-    """Load, validate and synthesise a design file. Raises CrmgenError subclasses on bad input."""
-    return design_vehicle(model.load(path))
+def run(path: str | Path, requirements: bool = True) -> dict[str, Any]:
+    """Load, validate and synthesise a design file, and hold it to its requirements (see design_vehicle).
+    Raises CrmgenError subclasses on bad input."""
+    return design_vehicle(model.load(path), requirements)

@@ -11,8 +11,9 @@ Flights, per regulated output: command steps of 25, 50 and 100 % of the command 
 toward ``cmd_min``, at the nominal effectiveness and at the design's uncertainty
 (``requirements.effectiveness``, 50 % by default), baseline and adaptive: 24 flights of
 ``requirements.duration_s`` per regulated output (by default six times the settling time of the nominal linear
-loop, 8 to 30 s), flown as one batch; a flight still swinging at its end is flown again for 30 s, so that a limit
-cycle is told from a slow settling.
+loop, 8 to 30 s), flown as one batch; the batch ends early once every flight has been at rest for 1 s (output
+and surfaces within 0.2 % of the step and of the travel), and a flight still swinging at its end is flown again for
+30 s, so that a limit cycle is told from a slow settling.
 
 What is measured of each flight, on the regulated output z against the command r (a simulated criterion):
 
@@ -50,6 +51,9 @@ CYCLE_CROSSINGS = 4
 SURFACE_SWING = 0.10
 DIVERGED_FACTOR = 3.0
 LONG_FLIGHT_S = 30.0          # a flight still swinging at its end is flown again this long
+QUIET = 0.002                 # a flight whose output and surfaces move less than this share of the step and
+QUIET_WINDOW_S = 1.0          # of the travel over this window, from QUIET_FROM_S on, is at rest: when every
+QUIET_FROM_S = 2.0            # flight of the batch is, the batch ends there
 
 
 @dataclass(frozen=True)
@@ -129,8 +133,19 @@ def fly(d, cases: list[Flight], duration_s: float, u_trim: np.ndarray, Cpz: np.n
     U = np.empty((steps, B, d.m))
     left = np.zeros(B, dtype=bool)
     CpzB = Cpz[[c.output for c in cases]]                          # each flight's commanded output row
+    mag = np.abs(r[np.arange(B), [c.output for c in cases]])
+    span = d.u_max - d.u_min
+    window, every, earliest = int(round(QUIET_WINDOW_S / d.T)), int(round(0.25 / d.T)), int(round(QUIET_FROM_S / d.T))
     with np.errstate(all="ignore"):
         for k in range(steps):
+            if k >= earliest and k % every == 0:
+                # every flight at rest (or departed) for a while: the rest of the flight would repeat it
+                quiet = ((np.ptp(Z[k - window:k], axis=0) <= QUIET * mag)
+                         & np.all(np.ptp(U[k - window:k], axis=0) <= QUIET * span, axis=1))
+                if np.all(quiet | left):
+                    steps = k
+                    Z, U = Z[:k], U[:k]
+                    break
             y = x @ d.Cp.T
             out = ~((y >= d.y_min) & (y <= d.y_max)).all(axis=1)
             if out.any():               # a departure: the outcome is decided; stop that plant before it overflows

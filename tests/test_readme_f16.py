@@ -40,19 +40,22 @@ def test_readme_f16_design_margins():
 
 # README tuning table: (override of the F-16 design, axis, output-feedback margins (lo dB, hi dB, PM deg) or
 # ||L|| and the fastest CRM mode)
+# ||L|| and the fastest CRM mode), and whether the design-time flight check passes
 TUNING = [
-    ('[axes.lateral.tuning]\nq_eps_factor = 1.001', "lateral", (-5.4, 3.5, 26.7)),
-    ('[axes.lateral.tuning.L]\nobjective = "feasibility"', "lateral", (-0.1, 0.1, 0.5)),
-    ('[axes.longitudinal.lqr]\nQ = [0.0, 0.0, 1e9]', "longitudinal", (-10.7, 11.9, None)),
+    ('[axes.lateral.tuning]\nq_eps_factor = 1.001', "lateral", (-5.4, 3.5, 26.7), True),
+    ('[axes.lateral.tuning.L]\nobjective = "feasibility"', "lateral", (-0.1, 0.1, 0.5), False),
+    ('[axes.longitudinal.lqr]\nQ = [0.0, 0.0, 1e9]', "longitudinal", (-10.7, 11.9, None), False),
 ]
 
 
-@pytest.mark.parametrize("override, axis, want", TUNING)
-def test_readme_tuning_table_margins(tmp_path, override, axis, want):
+@pytest.mark.parametrize("override, axis, want, flies", TUNING)
+def test_readme_tuning_table_margins(tmp_path, override, axis, want, flies):
     p = tmp_path / "tuned.toml"
     p.write_text(f'extends = "{DESIGN}"\n{override}\n')
     m, d = _margins(p)
-    assert d["certificate_ok"]
+    checks = d["axes"][axis]["checks"]
+    assert all(c["ok"] for k, c in checks.items() if k != "flight_check")     # the paper's items certify it
+    assert checks["flight_check"]["ok"] is flies and d["certificate_ok"] is flies
     got = (*m[axis]["gain_margin_db"], m[axis]["phase_margin_deg"])
     for g, w in zip(got, want):
         if w is not None:

@@ -36,7 +36,7 @@ def test_every_certificate_item_holds_on_random_tall_plants(tmp_path_factory, ca
     f = tmp_path_factory.mktemp("rnd") / "plant.toml"
     f.write_text(design_toml(Ap, Bp, Cp, Cpz))
     try:
-        d = design.run(f)
+        d = design.run(f, requirements=False)     # the paper's certificate (the flight check: test_flight_check.py)
     except SynthesisError as exc:
         # The one refusal allowed: a P so badly conditioned (from steps 3-8) that neither Clarabel nor SCS
         # returns a point inside the strict LMI in double precision. It must say so, with cond(P).
