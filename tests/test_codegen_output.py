@@ -362,3 +362,15 @@ def test_flags_and_predicates_of_the_generated_api_are_bool(numeric, tmp_path):
     assert r.returncode == 0, r.stderr
     src = gen.files[f"{p}.c"][1]
     assert "bool valid = true;" in src and "int valid" not in src
+
+
+def test_codegen_into_a_folder_it_wrote_before_removes_what_it_no_longer_writes(tmp_path):
+    """A folder generated for the fixed back-end, then for float32: nothing of the fixed runtime is left for a
+    build to pick up; a file codegen never wrote stays."""
+    write(linearized_generated("fixed"), tmp_path)
+    (tmp_path / "mine.txt").write_text("kept")
+    write(linearized_generated("float32"), tmp_path)
+    names = sorted(p.name for p in tmp_path.iterdir())
+    assert "crm_runtime_fixed.c" not in names and "crm_runtime_fixed.h" not in names
+    listed = sorted(f["path"] for f in contract.read(tmp_path).raw["files"]) + ["manifest.json", "mine.txt"]
+    assert names == sorted(listed)

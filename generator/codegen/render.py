@@ -80,12 +80,28 @@ def sha256_text(text: str | bytes) -> str:
 RECORD_FILE = "design.record.json"
 
 
+def _remove_stale(outdir: Path, keep: set[str]) -> None:
+    """Remove what an earlier codegen into ``outdir`` wrote (the files its manifest lists) and this one does not
+    write: a folder regenerated for another design, back-end or runtime layout holds no leftover a build could
+    pick up. Nothing the manifest does not list is touched."""
+    old = outdir / "manifest.json"
+    try:
+        listed = [f["path"] for f in json.loads(old.read_text(encoding="utf-8")).get("files", [])]
+    except (OSError, ValueError, AttributeError, TypeError, KeyError):
+        return
+    for name in listed:
+        p = outdir / name
+        if name not in keep and isinstance(name, str) and p.parent == outdir and p.is_file():
+            p.unlink()
+
+
 def write_outputs(outdir: Path, files: dict[str, tuple[str, str]], manifest: dict,
                   record_text: str | None = None) -> list[str]:
     """Write the generated files, a byte copy of the back-end's runtime files, the design record the code was
     made from (``record_text``, as RECORD_FILE: the numbers every consumer's model of this code must use) and
     manifest.json; returns the file names."""
     outdir.mkdir(parents=True, exist_ok=True)
+    _remove_stale(outdir, set(files) | set(RUNTIME_FILES[manifest["numeric"]]) | {RECORD_FILE})
     entries = []
     for name in sorted(files):
         tpl, text = files[name]

@@ -21,7 +21,7 @@ from pathlib import Path
 import cffi
 import numpy as np
 
-from generator import cdecl, resources
+from generator import cdecl, contract, resources
 from generator.errors import CrmgenError
 
 HERE = resources.package_folder("sil", "campaign")
@@ -113,14 +113,15 @@ def build(gen: str | Path, cc: str = "gcc") -> BatchLib:
         text, axes = _render(manifest, str(mpath))
     except CrmgenError as exc:
         raise BatchBuildError(str(exc)) from None
-    c_gen = sorted(gen.glob("*.c"))
+    # the C sources the manifest lists (the generated modules and the back-end's runtime), not every .c there
+    c_gen = [gen / f for f in contract.parse(manifest, str(mpath)).sources]
     if not c_gen:
         raise BatchBuildError(f"{gen}: no generated C files")
     ksrc = kernel.source()
     h = hashlib.sha256()
     for part in (text, HEADER.read_text(), kernel.HEADER.read_text(), ksrc, json.dumps([cc, CFLAGS, kernel.CFLAGS])):
         h.update(part.encode())
-    for p in [*c_gen, *sorted(gen.glob("*.h"))]:
+    for p in [*c_gen, *sorted(gen.glob("*.h"))]:      # (an extra header is only hashed, never compiled)
         h.update(p.name.encode())
         h.update(p.read_bytes())
     digest = h.hexdigest()[:16]
