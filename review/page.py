@@ -142,6 +142,51 @@ def _margin_rows(ax_name: str, ax: dict) -> list[dict]:
     return rows
 
 
+def _requirement_rows(ax_name: str, ax: dict) -> list[dict]:
+    """What the axis is held to besides the paper's certificate (the design object's requirements), the trim's
+    headroom per surface, and the sampled loop's loop-at-a-time margins the margin requirement reads."""
+    req, src = ax["requirements"], f"design::axes.{ax_name}"
+    rows = [{"label": "margin level, loop at a time (continuous and sampled)",
+             "cells": [num(req["gain_margin_db"], f"{src}.requirements.gain_margin_db", "g"),
+                       num(req["phase_margin_deg"], f"{src}.requirements.phase_margin_deg", "g")],
+             "note": f"dB, deg; below it the design {'fails' if req['margins'] == 'fail' else 'warns'}"},
+            {"label": "control effectiveness flown by the flight check",
+             "cells": [num(req["effectiveness"], f"{src}.requirements.effectiveness", "g")],
+             "note": f"beside 1; a failed flight {'fails the certificate' if req['flight_check'] == 'fail' else 'warns'}"}]
+    sm = ax.get("sampled_margins")
+    if sm:
+        rows.append({"label": "sampled loop, loop at a time",
+                     "cells": _gm(sm["classical"]["gain_margin_db"], f"{src}.sampled_margins.classical.gain_margin_db")
+                     + [num(sm["classical"]["phase_margin_deg"], f"{src}.sampled_margins.classical.phase_margin_deg",
+                            ".2f", "inf")], "note": "GM low, GM high (dB), PM (deg) at the flight code's rate"})
+    for i, t in enumerate(ax.get("trim_headroom") or []):
+        rows.append({"label": f"trim of {t['surface']}",
+                     "cells": [num(t["trim_deg"], f"{src}.trim_headroom.{i}.trim_deg", "+.2f"),
+                               num(t["share"], f"{src}.trim_headroom.{i}.share", ".2f")],
+                     "note": f"deg, share of that side's travel (warning above {req['trim_headroom']:g})"})
+    return rows
+
+
+def _flight_check_rows(ax_name: str, ax: dict) -> dict | None:
+    """The design-time flight check's flights (generator/flightcheck.py), as the design object holds them."""
+    fc = ax.get("flight_check")
+    if not fc:
+        return None
+    src = f"design::axes.{ax_name}.flight_check.flights"
+    rows = []
+    for k, f in enumerate(fc["flights"]):
+        rows.append({"output": fc["outputs"][f["output"]], "mode": "adaptive" if f["adaptive"] else "baseline",
+                     "outcome": f["outcome"], "ok": f["outcome"] == "ok",
+                     "cells": [num(f["command"], f"{src}.{k}.command", "+.4g"),
+                               num(f["effectiveness"], f"{src}.{k}.effectiveness", "g"),
+                               num(f["overshoot_pct"], f"{src}.{k}.overshoot_pct", ".1f", "-"),
+                               num(f["settling_s"], f"{src}.{k}.settling_s", ".2f", "never"),
+                               num(f["steady_state_error_pct"], f"{src}.{k}.steady_state_error_pct", "+.2f", "-")]})
+    return {"ok": fc["ok"], "rows": rows, "failures": fc["failures"],
+            "duration": num(fc["duration_s"], f"design::axes.{ax_name}.flight_check.duration_s", ".1f"),
+            "trim": ", ".join(f"{n} {t:+.2f} deg" for n, t in zip(fc["surfaces"], fc["trim_deg"]))}
+
+
 def _channel_rows(ax_name: str, ax: dict) -> list[dict]:
     """Loop-at-a-time margins per input channel (the design object's), python-control's answer beside them."""
     rows = []
@@ -253,6 +298,8 @@ def _axis(design: dict, name: str, outdir: Path) -> dict:
                                                        if solver.get("retries") else ""),
         "margins": _margin_rows(name, ax),
         "channels": _channel_rows(name, ax),
+        "requirements": _requirement_rows(name, ax),
+        "flight_check": _flight_check_rows(name, ax),
         "reference_source": (ax.get("reference") or {}).get("source"),
         "warnings": list(ax["warnings"]),
         "sampled": {"rho": sampled.get("rho"), "stable": sampled.get("stable"), "error": sampled.get("error")},
