@@ -1,5 +1,5 @@
 # JSBSim plant (sil/jsbsim): regenerate the committed F-16 design file, run the plant's tests and benchmark.
-.PHONY: jsbsim-linearized jsbsim-test jsbsim-bench
+.PHONY: jsbsim-linearized jsbsim-test jsbsim-bench jsbsim-limits
 
 # JSBSim's F-16 at Mach 0.6, 15,000 ft: trim, both linearisations and the starting tuning (docs/jsbsim-plant.md).
 jsbsim-linearized: venv
@@ -11,3 +11,8 @@ jsbsim-test: venv
 
 jsbsim-bench: venv
 	$(PY) bench/bench_jsbsim.py
+
+# Every installed aircraft's surface limits against JSBSim flying the unmodified aircraft (also part of `make
+# test`, about 10 s): here alone, each aircraft named.
+jsbsim-limits: venv
+	$(PY) -m pytest -v tests/test_jsbsim_limits.py

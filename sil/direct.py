@@ -41,7 +41,8 @@ class Direct:
         self.steps = 0
         self.gcs_addr = None
 
-    def start(self, u_trim_deg, y_trim, limits_deg, phi_cmd_rad, q_cmd_rad_s, adapt) -> None:
+    def start(self, u_trim_deg, y_trim, limits_deg, phi_cmd_rad, q_cmd_rad_s, adapt,
+              surface_limits_deg=None) -> None:
         lib = self.lib
         y32 = np.array([[y_trim.get(s, 0.0) for s in SIGNALS]], dtype=np.float32)
         u32 = np.asarray(u_trim_deg, dtype=np.float32).reshape(1, -1).copy()

@@ -318,11 +318,12 @@ class FaultHook(Hook):
         self._ground_faults(ctx, t_us, t_s)
         st = fcu.status()
         ucmd = [float(st.u_cmd_deg[i]) for i in range(3)]
-        limits = ctx.limits_deg
+        travel = ctx.surface_limits_deg
         for i in range(3):
+            lo, hi = travel[i]
             if not math.isfinite(ucmd[i]) or not math.isfinite(u[i]):
                 self.nonfinite += 1
-            elif abs(ucmd[i]) > limits[i] + 1e-6 or abs(u[i]) > limits[i] + 1e-3:
+            elif not (lo - 1e-6 <= ucmd[i] <= hi + 1e-6 and lo - 1e-3 <= u[i] <= hi + 1e-3):
                 self.violations += 1
         for i in range(self.n_axes):
             if int(st.axes.faults[i]) != f0[i]:

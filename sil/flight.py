@@ -65,7 +65,8 @@ class RunResult:
     plant: str = "ghv"
     trim: str = ""
     left_model: bool = False        # the flight ended because the plant's state left its model (VehicleLost)
-    limits_deg: tuple[float, ...] = ()   # the plant's surface position limits
+    limits_deg: tuple[float, ...] = ()   # the larger side of each surface's travel (plant.limits_deg)
+    surface_limits_deg: tuple[tuple[float, float], ...] = ()   # the plant's travel per side (min, max)
 
 
 @dataclass(frozen=True)
@@ -129,6 +130,7 @@ class Context:
     y_trim: dict[str, float]
     period_us: int
     limits_deg: tuple[float, float, float]
+    surface_limits_deg: tuple[tuple[float, float], ...] = ()
     phi_cmd: float = 0.0
     q_cmd: float = 0.0
     acks: dict[str, int] = field(default_factory=dict)   # label -> the FCU's answer (0 accepted), in order
@@ -282,6 +284,7 @@ def fly(scenario: Scenario, build: Build, out_dir: Path, plant: FlightPlant, fcu
     if n_ticks is None:
         n_ticks = int(round(scenario.duration_s / (tick_us * 1e-6)))
     limits = tuple(float(v) for v in plant.limits_deg)
+    travel = tuple((float(lo), float(hi)) for lo, hi in plant.surface_limits_deg)
     sp0 = scenario.setpoints[0]
 
     if mode == "direct":
@@ -300,12 +303,13 @@ def fly(scenario: Scenario, build: Build, out_dir: Path, plant: FlightPlant, fcu
                                    outside_gcs=gcs_mirror)
     try:
         link.start(u_trim_deg=fcu_trim, y_trim=y_trim, limits_deg=list(limits), phi_cmd_rad=sp0.phi_deg * RAD,
-                   q_cmd_rad_s=sp0.q_deg_s * RAD, adapt=scenario.adapt)
+                   q_cmd_rad_s=sp0.q_deg_s * RAD, adapt=scenario.adapt, surface_limits_deg=travel)
         if ground is not None:
             ground.fcu_addr = link.gcs_addr
             link.set_ground(ground.addr)
         ctx = Context(scenario=scenario, build=build, plant=plant, link=link, ground=ground,
-                      fcu_trim=tuple(fcu_trim), y_trim=dict(y_trim), period_us=tick_us, limits_deg=limits)
+                      fcu_trim=tuple(fcu_trim), y_trim=dict(y_trim), period_us=tick_us, limits_deg=limits,
+                      surface_limits_deg=travel)
         for h in hooks:
             h.start(ctx)
         res = _loop(ctx, mode, out_dir, n_ticks, pace, sensor_model, tuple(hooks))
@@ -405,7 +409,8 @@ def _loop(ctx: Context, mode, out_dir, n_ticks, pace, sensor_model, hooks) -> Ru
     return RunResult(scenario=scenario, mode=mode, numeric=str(build.manifest.get("numeric", "float32")),
                      out_dir=out_dir, diverged=diverged, reason=reason, t_end_s=k_end * T, traces=traces,
                      telemetry=_telemetry(ground), counts=counts, wall_s=wall, files=files, plant=plant.model,
-                     left_model=left_model, limits_deg=ctx.limits_deg)
+                     left_model=left_model, limits_deg=ctx.limits_deg,
+                     surface_limits_deg=ctx.surface_limits_deg)
 
 
 def _diverged(scenario: Scenario, tr: Truth) -> str:

@@ -88,7 +88,10 @@ class SeparateProcess:
         self._tlog = open(self.tlog_path, "wb")
         self._t_last = 0
 
-    def start(self, u_trim_deg, y_trim, limits_deg, phi_cmd_rad, q_cmd_rad_s, adapt) -> None:
+    def start(self, u_trim_deg, y_trim, limits_deg, phi_cmd_rad, q_cmd_rad_s, adapt,
+              surface_limits_deg=None) -> None:
+        """``limits_deg``: the scale of HIL's normalised controls (each surface's larger side, as the FCU divides
+        by it); the travel per side is the plant's to enforce, HIL carries no stop flag."""
         from .build import SIGNALS
 
         self.limits = [float(v) for v in limits_deg]

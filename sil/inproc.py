@@ -32,14 +32,18 @@ class InProcess:
         self.port = FcuGroundPort(self.fcu)
         self.gcs_addr = self.port.addr
         self.outside = None if outside_gcs is None else FcuGroundPort(self.fcu, link=1, peer=outside_gcs)
-        self.limits_deg: list[float] = []
+        self.travel_deg: list[tuple[float, float]] = []
 
-    def start(self, u_trim_deg, y_trim, limits_deg, phi_cmd_rad, q_cmd_rad_s, adapt) -> None:
+    def start(self, u_trim_deg, y_trim, limits_deg, phi_cmd_rad, q_cmd_rad_s, adapt,
+              surface_limits_deg=None) -> None:
+        """``limits_deg``: the FCU's scale of each surface (the larger side); ``surface_limits_deg``: the travel
+        per side, (min, max), which the servos report their stops against (symmetric if not given)."""
         self.fcu.init(u_trim_deg, y_trim, limits_deg, phi_cmd_rad, q_cmd_rad_s, adapt)
         if self.outside is not None:
             self.fcu.gcs_link_enable(1)
             self.outside.flush()
-        self.limits_deg = [float(v) for v in limits_deg]
+        self.travel_deg = ([(float(lo), float(hi)) for lo, hi in surface_limits_deg] if surface_limits_deg else
+                           [(-float(v), float(v)) for v in limits_deg])
 
     def set_ground(self, addr) -> None:
         self.port.peer = addr
@@ -59,7 +63,8 @@ class InProcess:
         """Each servo reports the surface's true position and rate (sil.plant.interface.Truth)."""
         for i, servo in enumerate(self.servos):
             pos, rate = truth.surface_deg[i], truth.surface_rate_deg_s[i]
-            servo.feedback(k, t_s, pos, rate, abs(pos) >= self.limits_deg[i] - 1e-9)
+            lo, hi = self.travel_deg[i]
+            servo.feedback(k, t_s, pos, rate, pos >= hi - 1e-9 or pos <= lo + 1e-9)
 
     def send_sensor_frame(self, frame_id: int, data: bytes, t_s: float) -> None:
         """A frame put on the bus as the sensor node would (a fault injector's own frames)."""

@@ -9,19 +9,21 @@ bytes; the installed jsbsim package is never written), a copy in which:
   position or command, are removed; the channels of its flight control that only drive engine controls
   (throttle, mixture, ...) are kept;
 - one channel per surface takes the command ``fcs/crm/<surface>-cmd-deg`` plus JSBSim's normalised command and
-  trim (``fcs/elevator-cmd-norm + fcs/pitch-trim-cmd-norm``, scaled by the position limit: JSBSim's own trim
-  and FGLinearization drive the surfaces through them), clips it to the position limit, and moves an
-  ``<actuator>`` rate-limited at the surface's rate limit (no lag: the aircraft's own actuators are rate
-  limiters, and the design plant has no actuator dynamics). The actuator's position ``fcs/crm/<surface>-pos-deg``
-  is the servo feedback; the aerodynamics read it times ``fcs/crm/<surface>-effectiveness``;
+  trim (``fcs/elevator-cmd-norm + fcs/pitch-trim-cmd-norm``, mapped as the aircraft maps a full command: +1 to
+  the upper limit, -1 to the lower one; JSBSim's own trim and FGLinearization drive the surfaces through them),
+  clips it to the surface's travel, and moves an ``<actuator>`` rate-limited at the surface's rate limit (no
+  lag: the aircraft's own actuators are rate limiters, and the design plant has no actuator dynamics). The
+  actuator's position ``fcs/crm/<surface>-pos-deg`` is the servo feedback; the aerodynamics read it times
+  ``fcs/crm/<surface>-effectiveness`` (and, where they read a normalised position too, that over the limit of
+  its side);
 - every other ``fcs/`` property the aerodynamics read that nothing writes any more (flaps, leading-edge
   flaps, speed brake) is declared and held at 0: the clean configuration;
 - the CG shift and mass knobs are written into ``<mass_balance>`` (every mass item moved aft by the shift:
   the inertia about the CG is unchanged; the empty weight and empty inertias scaled by the mass factor).
 
-Position and rate limits come from the aircraft's flight-control system where it defines them on the path to
-the aerodynamic property (an ``aerosurface_scale`` range or a ``clipto`` for the position, a ``kinematic`` or an
-``actuator`` upstream for the rate, scaled by the gains between); otherwise from the caller's fallbacks, and
+Position and rate limits are those the aircraft's flight control gives the surface (sil/jsbsim/fcs.py: where a
+full normalised command puts it, per side, and the slowest rate of the rate limiters above it, through every
+range, gain, clipto and unit conversion on the way); otherwise the caller's fallbacks, and
 ``Surface.position_source`` / ``rate_source`` say which.
 """
 
@@ -40,16 +42,26 @@ from pathlib import Path
 
 from generator.errors import CrmgenError
 
+from . import fcs
+
 SURFACES = ("elevator", "aileron", "rudder")
 
 #: Aerodynamic properties a surface may drive, with the sign of the command (JSBSim's convention: the right
-#: aileron deflects opposite to the left one).
+#: aileron deflects opposite to the left one). A surface needs one in rad or deg; a normalised position the
+#: aerodynamics read beside it (the Concorde's drag reads ``fcs/elevator-pos-norm``) is driven too, as the
+#: deflection over the limit of its side (what the aircraft's own normaliser writes).
 CANDIDATES = {
     "elevator": (("fcs/elevator-pos-rad", 1.0), ("fcs/elevator-pos-deg", 1.0)),
     "aileron": (("fcs/aileron-pos-rad", 1.0), ("fcs/aileron-pos-deg", 1.0),
                 ("fcs/left-aileron-pos-rad", 1.0), ("fcs/left-aileron-pos-deg", 1.0),
                 ("fcs/right-aileron-pos-rad", -1.0), ("fcs/right-aileron-pos-deg", -1.0)),
     "rudder": (("fcs/rudder-pos-rad", 1.0), ("fcs/rudder-pos-deg", 1.0)),
+}
+NORM_CANDIDATES = {
+    "elevator": (("fcs/elevator-pos-norm", 1.0),),
+    "aileron": (("fcs/aileron-pos-norm", 1.0), ("fcs/left-aileron-pos-norm", 1.0),
+                ("fcs/right-aileron-pos-norm", -1.0)),
+    "rudder": (("fcs/rudder-pos-norm", 1.0),),
 }
 #: JSBSim's normalised command and trim of each surface (FGFCS), which its trim and FGLinearization move.
 NORM_COMMANDS = {
@@ -60,17 +72,28 @@ NORM_COMMANDS = {
 #: Engine controls: a channel of the aircraft's flight control that writes only these is kept.
 ENGINE_CONTROL = re.compile(r"^(fcs/(throttle|mixture|advance|feather|propeller|magneto|starter|cutoff|"
                             r"augmentation|injection|reverser)|propulsion/)")
-#: Properties JSBSim's FGFCS defines itself (commands, and positions of the standard surfaces): at 0 unless
-#: written, never declared again.
-STANDARD = re.compile(r"^fcs/((elevator|aileron|rudder|flap|speedbrake|spoiler|steer|throttle|mixture|"
-                      r"pitch-trim|roll-trim|yaw-trim)-cmd-norm|(left-aileron|right-aileron|elevator|rudder|flap|"
-                      r"speedbrake|spoiler)-pos-(rad|deg|norm|mag)|(throttle|mixture)-pos-norm)|^gear/gear-(cmd|pos)-norm$")
-COMPONENTS = ("actuator", "aerosurface_scale", "kinematic", "pure_gain", "summer", "scheduled_gain", "switch",
-              "fcs_function", "pid", "lag_filter", "lead_lag_filter", "washout_filter", "second_order_filter",
-              "integrator", "deadband", "gradient", "distributor", "linear_actuator", "magnetometer",
-              "accelerometer", "gyro", "sensor", "angle", "waypoint_heading", "waypoint_distance")
+#: The properties JSBSim's FGFCS defines itself in every aircraft (commands, and the positions of the surfaces
+#: it ties, with their magnitudes ``fcs/mag-...-pos-rad``, which it computes from the position): never declared
+#: again, never said to be held at 0 (tests/test_jsbsim_plant.py holds the list to a model that declares
+#: nothing). The engine controls have one per engine.
+STANDARD = frozenset(
+    [f"fcs/{s}-cmd-norm" for s in ("aileron", "elevator", "rudder", "flap", "speedbrake", "spoiler", "pitch-trim",
+                                   "roll-trim", "yaw-trim", "steer", "left-brake", "right-brake", "center-brake")]
+    + [f"fcs/{s}-pos-{u}" for s in fcs.TIED_SURFACES for u in ("rad", "deg", "norm")]
+    + [f"fcs/mag-{s}-pos-rad" for s in fcs.TIED_SURFACES if s != "flap"]
+    + ["fcs/wing-fold-pos-norm", "fcs/parachute_reef_pos_norm", "gear/gear-cmd-norm", "gear/gear-pos-norm",
+       "gear/tailhook-pos-norm"])
+ENGINE_STANDARD = re.compile(r"^fcs/(throttle|mixture|advance|feather)-(cmd|pos)-norm(\[\d+\])?$")
+#: The rates of the aerodynamic angles an aircraft's aerodynamics may read (C_L_alpha-dot, C_m_alpha-dot, ...):
+#: where they do, JSBSim's FGLinearization is known to differ from the central differences (docs/jsbsim-plant.md).
+ANGLE_RATES = ("aero/alphadot-rad_sec", "aero/alphadot-deg_sec", "aero/betadot-rad_sec", "aero/betadot-deg_sec")
 DEG = 180.0 / math.pi
-FORMAT = 1   # bump when the generated copy changes, so that cached copies are rebuilt
+FORMAT = 2   # bump when the generated copy changes, so that cached copies are rebuilt
+
+
+def standard(prop: str) -> bool:
+    """A property JSBSim defines itself (STANDARD, ENGINE_STANDARD)."""
+    return prop in STANDARD or bool(ENGINE_STANDARD.match(prop))
 
 
 class AircraftError(CrmgenError, ValueError):
@@ -79,16 +102,26 @@ class AircraftError(CrmgenError, ValueError):
 
 @dataclass(frozen=True)
 class Surface:
-    """One commanded surface of the copy."""
+    """One commanded surface of the copy: its travel per side (deg; min <= 0 <= max) and rate limit."""
 
     name: str
-    aero_properties: tuple[tuple[str, float], ...]   # (property, sign) the aerodynamics read
-    position_limit_deg: float
+    aero_properties: tuple[tuple[str, float], ...]   # (property, sign) the aerodynamics read, in rad or deg
+    position_min_deg: float
+    position_max_deg: float
     rate_limit_deg_s: float
-    position_source: str                             # where the limit came from, one line
+    position_source: str                             # where the limits came from, one line
     rate_source: str
+    norm_properties: tuple[tuple[str, float], ...] = ()   # normalised positions the aerodynamics also read
 
+    @property
+    def position_limit_deg(self) -> float:
+        """The larger side of the travel (the FCU's normalised-command scale and its SURF_LIM parameter)."""
+        return max(-self.position_min_deg, self.position_max_deg)
 
+    @property
+    def travel(self) -> str:
+        """The travel as the output prints it: "-27.99/+23 deg"."""
+        return f"{self.position_min_deg:+.4g}/{self.position_max_deg:+.4g} deg"
 @dataclass(frozen=True)
 class Knobs:
     """What the copy bakes in: CG shift (ft, positive aft) and mass factor of the empty aircraft."""
@@ -109,6 +142,7 @@ class Copy:
     held_at_zero: tuple[str, ...]        # aerodynamic fcs/ properties nothing drives (clean configuration)
     removed: tuple[str, ...]             # what of the aircraft's own FCS was removed, one entry per item
     gear_retractable: bool               # the plant flies a retractable gear up
+    angle_rates: tuple[str, ...] = ()    # rates of the aerodynamic angles the aerodynamics read (ANGLE_RATES)
 
 
 def default_root() -> Path:
@@ -141,141 +175,52 @@ def _parse(path: Path) -> ET.Element:
         raise AircraftError(f"{path}: not readable as XML ({exc})") from None
 
 
-def _system_root(elem: ET.Element, folder: Path, root: Path) -> ET.Element | None:
-    """The content of a <system>/<flight_control>/<autopilot> element, read from its file= if it has one."""
-    name = elem.get("file")
-    if name is None:
-        return elem
-    for cand in (folder / "Systems" / f"{name}.xml", folder / f"{name}.xml", root / "systems" / f"{name}.xml"):
-        if cand.is_file():
-            return _parse(cand)
-    return None
-
-
-def _prop(text: str | None) -> str:
-    t = (text or "").strip()
-    return t[1:] if t.startswith("-") else t
-
-
-def _components(fcs: ET.Element) -> list[ET.Element]:
-    return [c for ch in fcs.iter("channel") for c in ch if c.tag in COMPONENTS]
-
-
-def _written(comp: ET.Element) -> list[str]:
-    """Properties a component writes: its name (when it is a property path) and its <output>s."""
-    out = [_prop(o.text) for o in comp.findall("output")]
-    name = comp.get("name", "")
-    if "/" in name:
-        out.append(name.strip())
-    return out
-
-
-def _read(comp: ET.Element) -> list[str]:
-    return [_prop(i.text) for i in comp.findall("input")]
-
-
 def _number(elem: ET.Element | None) -> float | None:
     if elem is None:
         return None
     try:
         value = float((elem.text or "").strip())
     except ValueError:
-        return None               # a property, not a constant: not a limit this code can read
+        return None               # a property, not a constant
     return value if math.isfinite(value) else None
 
 
-def _minmax(elem: ET.Element | None) -> tuple[float, float] | None:
-    if elem is None:
-        return None
-    lo, hi = _number(elem.find("min")), _number(elem.find("max"))
-    return None if lo is None or hi is None else (lo, hi)
-
-
-def _limits(fcs: ET.Element | None, prop: str) -> tuple[float | None, str, float | None, str]:
-    """Position limit and rate limit of the aerodynamic property ``prop`` (in its own unit, and per s) as the
-    aircraft's flight control defines them, with a one-line source for each (None where it defines none)."""
-    if fcs is None:
-        return None, "the aircraft has no flight-control system", None, "the aircraft has no flight-control system"
-    comps = _components(fcs)
-    writers = [i for i, c in enumerate(comps) if prop in _written(c)]
-    if not writers:
-        return None, f"its flight control does not write {prop}", None, f"its flight control does not write {prop}"
-    i = writers[-1]
-    comp = comps[i]
-    pos = pos_src = None
-    rng = _minmax(comp.find("range"))
-    clip = _minmax(comp.find("clipto"))
-    label = f"{comp.tag} {comp.get('name', '?')!r}"
-    if comp.tag == "aerosurface_scale" and rng is not None:
-        pos, pos_src = min(-rng[0], rng[1]), f"range of {label}"
-    elif clip is not None:
-        pos, pos_src = min(-clip[0], clip[1]), f"clipto of {label}"
-    if pos is not None and pos <= 0.0:
-        pos = None
-    if pos is None:
-        pos_src = f"{label} writes {prop} without a constant range or clipto"
-    # Rate: walk upstream through single-input scaling components to a rate limiter.
-    gain, path = 1.0, [label]
-    while True:
-        if comp.tag == "kinematic":
-            pts = [(_number(s.find("position")), _number(s.find("time"))) for s in comp.iter("setting")]
-            rates = [abs(p1 - p0) / t1 for (p0, _), (p1, t1) in zip(pts, pts[1:])
-                     if None not in (p0, p1, t1) and t1 > 0.0]
-            if rates:
-                return pos, pos_src, gain * min(rates), "traverse of " + " <- ".join(path)
-            break
-        if comp.tag == "actuator":
-            rate = _number(comp.find("rate_limit"))
-            if rate is not None and rate > 0.0:
-                return pos, pos_src, gain * rate, "rate_limit of " + " <- ".join(path)
-        inputs = _read(comp)
-        if len(inputs) != 1:
-            break
-        if comp.tag == "pure_gain":
-            g = _number(comp.find("gain"))
-            if g is None:
-                break
-            gain *= abs(g)
-        elif comp.tag == "aerosurface_scale":
-            r = _minmax(comp.find("range")) or (-1.0, 1.0)
-            d = _minmax(comp.find("domain")) or (-1.0, 1.0)
-            gain *= (r[1] - r[0]) / (d[1] - d[0])
-        elif comp.tag != "actuator":
-            break
-        up = [j for j in range(i) if inputs[0] in _written(comps[j])]
-        if not up:
-            break
-        i = up[-1]
-        comp = comps[i]
-        path.append(f"{comp.tag} {comp.get('name', '?')!r}")
-    return pos, pos_src, None, "no rate limiter on the path " + " <- ".join(path)
+def _written(comp: ET.Element) -> list[str]:
+    """Properties a component writes: its <output>s and the property its name binds to (fcs.property_name)."""
+    return [fcs._signed(o.text)[0] for o in comp.findall("output")] + [fcs.property_name(comp.get("name", "?"))]
 
 
 def _components_of(part: ET.Element) -> list[ET.Element]:
     """The components of a channel, or of every channel of a system."""
     if part.tag == "channel":
-        return [c for c in part if c.tag in COMPONENTS]
-    return _components(part)
+        return [c for c in part if c.tag in fcs.COMPONENTS]
+    return fcs.channel_components(part)
 
 
 def _reads(part: ET.Element) -> set[str]:
     """Properties a flight-control part reads: inputs, function properties, table variables, and the
     property paths of its switch tests (``velocities/mach gt 0.9``)."""
-    names = {_prop(e.text) for tag in ("input", "property", "independentVar") for e in part.iter(tag)}
+    names = {fcs._signed(e.text)[0] for tag in ("input", "property", "independentVar") for e in part.iter(tag)}
     for test in part.iter("test"):
         names.update(tok.lstrip("-") for tok in (test.text or "").split() if "/" in tok)
     return {n for n in names if n}
 
 
-def _aero_reads(tree: ET.Element) -> set[str]:
+def _aerodynamics(tree: ET.Element, folder: Path, root: Path) -> ET.Element | None:
+    """The aircraft's <aerodynamics>, read from its file= where it has one (the Submarine Scout's)."""
     aero = tree.find("aerodynamics")
     if aero is None:
+        return None
+    try:
+        return fcs.include(aero, folder, root, systems=False)
+    except fcs.FcsError as exc:
+        raise AircraftError(str(exc)) from None
+
+
+def _aero_reads(aero: ET.Element | None) -> set[str]:
+    if aero is None:
         return set()
-    names = set()
-    for tag in ("property", "independentVar"):
-        for e in aero.iter(tag):
-            names.add(_prop(e.text))
-    return names
+    return {fcs._signed(e.text)[0] for tag in ("property", "independentVar") for e in aero.iter(tag)}
 
 
 def _sub(parent: ET.Element, tag: str, text: str | None = None, **attrs) -> ET.Element:
@@ -289,6 +234,12 @@ def _fmt(x: float) -> str:
     return repr(float(x))
 
 
+def _clipto(parent: ET.Element, lo: float, hi: float) -> None:
+    clip = _sub(parent, "clipto")
+    _sub(clip, "min", _fmt(lo))
+    _sub(clip, "max", _fmt(hi))
+
+
 def _pass_through(surfaces: tuple[Surface, ...], held: tuple[str, ...], kept: list[ET.Element]) -> ET.Element:
     fc = ET.Element("flight_control", {"name": "crmgen pass-through"})
     for s in surfaces:
@@ -298,33 +249,48 @@ def _pass_through(surfaces: tuple[Surface, ...], held: tuple[str, ...], kept: li
         _sub(fc, "property", p, value="0")
     for s in surfaces:
         ch = _sub(fc, "channel", name=f"crmgen {s.name}")
-        lim = s.position_limit_deg
-        demand = _sub(ch, "fcs_function", name=f"fcs/crm/{s.name}-demand-deg")
-        fn = _sub(demand, "function")
-        total = _sub(fn, "sum")
-        _sub(total, "property", f"fcs/crm/{s.name}-cmd-deg")
-        prod = _sub(total, "product")
-        _sub(prod, "value", _fmt(lim))
-        norms = _sub(prod, "sum")
+        lo, hi = s.position_min_deg, s.position_max_deg
+        # JSBSim's normalised command and trim, mapped as the aircraft maps a full command: +1 to the upper
+        # limit, -1 to the lower one (a zero-centred scale, one slope per side), added to the flight code's.
+        norm = _sub(ch, "summer", name=f"fcs/crm/{s.name}-norm-sum")
         for p in NORM_COMMANDS[s.name]:
-            _sub(norms, "property", p)
-        clip = _sub(demand, "clipto")
-        _sub(clip, "min", _fmt(-lim))
-        _sub(clip, "max", _fmt(lim))
+            _sub(norm, "input", p)
+        scale = _sub(ch, "aerosurface_scale", name=f"fcs/crm/{s.name}-norm-deg")
+        _sub(scale, "input", f"fcs/crm/{s.name}-norm-sum")
+        dom = _sub(scale, "domain")
+        _sub(dom, "min", "-1")
+        _sub(dom, "max", "1")
+        rng = _sub(scale, "range")
+        _sub(rng, "min", _fmt(lo))
+        _sub(rng, "max", _fmt(hi))
+        demand = _sub(ch, "summer", name=f"fcs/crm/{s.name}-demand-deg")
+        _sub(demand, "input", f"fcs/crm/{s.name}-cmd-deg")
+        _sub(demand, "input", f"fcs/crm/{s.name}-norm-deg")
+        _clipto(demand, lo, hi)
         act = _sub(ch, "actuator", name=f"fcs/crm/{s.name}-pos-deg")
         _sub(act, "input", f"fcs/crm/{s.name}-demand-deg")
         _sub(act, "rate_limit", _fmt(s.rate_limit_deg_s))
-        clip = _sub(act, "clipto")
-        _sub(clip, "min", _fmt(-lim))
-        _sub(clip, "max", _fmt(lim))
+        _clipto(act, lo, hi)
+        seen = _sub(ch, "fcs_function", name=f"fcs/crm/{s.name}-seen-deg")   # what the aerodynamics see
+        prod = _sub(_sub(seen, "function"), "product")
+        _sub(prod, "property", f"fcs/crm/{s.name}-pos-deg")
+        _sub(prod, "property", f"fcs/crm/{s.name}-effectiveness")
         for prop, sign in s.aero_properties:
             unit = prop.rsplit("-", 1)[-1]
-            f = _sub(ch, "fcs_function", name=f"fcs/crm/{s.name}-to-{prop.replace('/', '-')}")
-            fn = _sub(f, "function")
-            prod = _sub(fn, "product")
-            _sub(prod, "property", f"fcs/crm/{s.name}-pos-deg")
-            _sub(prod, "property", f"fcs/crm/{s.name}-effectiveness")
-            _sub(prod, "value", _fmt(sign * (1.0 / DEG if unit == "rad" else 1.0)))
+            f = _sub(ch, "pure_gain", name=f"fcs/crm/{s.name}-to-{prop.replace('/', '-')}")
+            _sub(f, "input", f"fcs/crm/{s.name}-seen-deg")
+            _sub(f, "gain", _fmt(sign * (1.0 / DEG if unit == "rad" else 1.0)))
+            _sub(f, "output", prop)
+        for prop, sign in s.norm_properties:
+            f = _sub(ch, "aerosurface_scale", name=f"fcs/crm/{s.name}-to-{prop.replace('/', '-')}")
+            _sub(f, "input", f"fcs/crm/{s.name}-seen-deg")
+            _sub(f, "gain", _fmt(sign))
+            dom = _sub(f, "domain")
+            _sub(dom, "min", _fmt(lo))
+            _sub(dom, "max", _fmt(hi))
+            rng = _sub(f, "range")
+            _sub(rng, "min", "-1")
+            _sub(rng, "max", "1")
             _sub(f, "output", prop)
     for ch in kept:
         fc.append(copy.deepcopy(ch))
@@ -364,77 +330,90 @@ def _apply_knobs(tree: ET.Element, knobs: Knobs, src: Path) -> None:
             x.text = f" {_fmt(v + knobs.cg_shift_ft * per_ft)} "
 
 
+def _tied_forms(prop: str) -> set[str]:
+    """``prop`` and, for a surface position JSBSim ties in rad and deg, its other unit."""
+    t = fcs._tied(prop)
+    return {prop} if t is None else {f"fcs/{t[0]}-pos-rad", f"fcs/{t[0]}-pos-deg"}
+
+
 def plan(aircraft: str, aircraft_dir=None, fallback_limit_deg: float = 25.0,
          fallback_rate_deg_s: float = 60.0) -> tuple[ET.Element, Path, tuple[Surface, ...], tuple[str, ...],
-                                                    list[ET.Element], tuple[str, ...]]:
-    """Read the aircraft and decide the copy (without writing it)."""
+                                                    list[ET.Element], tuple[str, ...], frozenset[str]]:
+    """Read the aircraft and decide the copy (without writing it): the tree, its file, the surfaces, the
+    properties held at 0, the channels kept, what was removed, and what the aerodynamics read."""
     src = source_file(aircraft, aircraft_dir)
     folder, root = src.parent, default_root()
     tree = _parse(src)
     if tree.tag != "fdm_config":
         raise AircraftError(f"{src}: not a JSBSim aircraft (root element <{tree.tag}>, expected <fdm_config>)")
-    reads = _aero_reads(tree)
-    fcs_elem = tree.find("flight_control")
-    fcs = _system_root(fcs_elem, folder, root) if fcs_elem is not None else None
+    reads = _aero_reads(_aerodynamics(tree, folder, root))
+    try:
+        comps = fcs.components(tree, folder, root)
+        rest = fcs.declared(tree, folder, root)
+    except fcs.FcsError as exc:
+        raise AircraftError(str(exc)) from None
     surfaces = []
     for name in SURFACES:
         props = tuple((p, sgn) for p, sgn in CANDIDATES[name] if p in reads)
+        norms = tuple((p, sgn) for p, sgn in NORM_CANDIDATES[name] if p in reads)
         if not props:
-            raise AircraftError(f"{src}: the aerodynamics read none of {', '.join(p for p, _ in CANDIDATES[name])}: "
-                                f"the aircraft has no {name} the flight code can command")
+            also = (f" (they read {', '.join(p for p, _ in norms)}, a normalised position with no deflection in "
+                    f"degrees)" if norms else "")
+            raise AircraftError(f"{src}: the aerodynamics read none of {', '.join(p for p, _ in CANDIDATES[name])}"
+                                f"{also}: the aircraft has no {name} the flight code can command")
         pos = rate = None
         pos_src = rate_src = ""
-        for prop, _ in props:
-            p, ps, r, rs = _limits(fcs, prop)
-            scale = DEG if prop.endswith("-rad") else 1.0
-            if pos is None and p is not None:
-                pos, pos_src = p * scale, f"the aircraft's FCS ({ps})"
-            if rate is None and r is not None:
-                rate, rate_src = r * scale, f"the aircraft's FCS ({rs})"
+        for prop, sign in props:
+            lim = fcs.surface_limits(comps, prop, name, rest, sign)
+            if pos is None and lim.position_deg is not None:
+                pos, pos_src = lim.position_deg, f"the aircraft's FCS ({lim.position_source})"
+            if rate is None and lim.rate_deg_s is not None:
+                rate, rate_src = lim.rate_deg_s, f"the aircraft's FCS ({lim.rate_source})"
             if pos is None:
-                pos_src = ps
+                pos_src = lim.position_source
             if rate is None:
-                rate_src = rs
+                rate_src = lim.rate_source
         if pos is None:
-            pos, pos_src = fallback_limit_deg, f"fallback --fallback-limit-deg ({pos_src})"
+            pos, pos_src = (-fallback_limit_deg, fallback_limit_deg), f"fallback --fallback-limit-deg ({pos_src})"
         if rate is None:
             rate, rate_src = fallback_rate_deg_s, f"fallback --fallback-rate-deg-s ({rate_src})"
-        surfaces.append(Surface(name=name, aero_properties=props, position_limit_deg=float(pos),
-                                rate_limit_deg_s=float(rate), position_source=pos_src, rate_source=rate_src))
+        surfaces.append(Surface(name=name, aero_properties=props, position_min_deg=float(pos[0]),
+                                position_max_deg=float(pos[1]), rate_limit_deg_s=float(rate),
+                                position_source=pos_src, rate_source=rate_src, norm_properties=norms))
     surfaces = tuple(surfaces)
-    driven = {p for s in surfaces for p, _ in s.aero_properties}
+    driven = {p for s in surfaces for p, _ in (*s.aero_properties, *s.norm_properties)}
     kept, removed = [], []
     removed_written: set[str] = set()      # what the removed parts wrote: read elsewhere, it is held at 0
     kept_parts: list[ET.Element] = []
-    if fcs is not None:
-        for ch in fcs.iter("channel"):
-            written = [p for c in ch if c.tag in COMPONENTS for p in _written(c)]
-            if written and all(ENGINE_CONTROL.match(p) for p in written):
-                kept.append(ch)
-                kept_parts.append(ch)
-            else:
-                removed.append(f"flight_control channel {ch.get('name', '?')!r}")
-                removed_written.update(written)
-    watched = driven | {p for s in SURFACES for p in NORM_COMMANDS[s]}
-    for tag in ("system", "autopilot"):
-        for elem in tree.findall(tag):
-            content = _system_root(elem, folder, root)
-            if tag == "autopilot":
-                removed.append(f"autopilot {elem.get('file') or elem.get('name', '?')!r}")
-                continue
-            if content is None:
-                continue        # JSBSim will report a system file it cannot find itself
-            written = [p for c in _components(content) for p in _written(c)]
+    watched = {f for p in driven for f in _tied_forms(p)} | {p for s in SURFACES for p in NORM_COMMANDS[s]}
+    for where, elem, content in fcs.parts(tree, folder, root):
+        if where == "flight_control":
+            for ch in (content.iter("channel") if content is not None else ()):
+                written = [p for c in ch if c.tag in fcs.COMPONENTS for p in _written(c)]
+                # what the channel hands the rest of the aircraft: its outputs and the properties named as
+                # paths (a name without a path binds a property only the channel's own steps read)
+                handed = [p for c in ch if c.tag in fcs.COMPONENTS for p in _written(c)[:-1] +
+                          ([c.get("name").strip()] if "/" in c.get("name", "") else [])]
+                if handed and all(ENGINE_CONTROL.match(p) for p in handed):
+                    kept.append(ch)
+                    kept_parts.append(ch)
+                else:
+                    removed.append(f"flight_control channel {ch.get('name', '?')!r}")
+                    removed_written.update(written)
+        elif where == "autopilot":
+            removed.append(f"autopilot {elem.get('file') or elem.get('name', '?')!r}")
+        elif content is not None:    # a system file JSBSim cannot find it reports itself when loading
+            written = [p for c in fcs.channel_components(content) for p in _written(c)]
             if any(p in watched for p in written):
-                removed.append(f"system {elem.get('file') or elem.get('name', '?')!r}")
+                removed.append(where)
                 removed_written.update(written)
             else:
                 kept_parts.append(content)
     kept_written = {p for part in kept_parts for c in _components_of(part) for p in _written(c)}
     still_read = reads | {p for part in kept_parts for p in _reads(part)}
     held = tuple(sorted(p for p in (still_read & removed_written) | {r for r in reads if r.startswith("fcs/")}
-                        if p not in driven and p not in kept_written and not STANDARD.match(p)))
-    return tree, src, surfaces, held, kept, tuple(removed)
+                        if p not in driven and p not in kept_written and not standard(p)))
+    return tree, src, surfaces, held, kept, tuple(removed), frozenset(reads)
 
 
 #: Copies kept in a cache folder (about 80 kB each for the F-16): a campaign that disperses the CG or the mass
@@ -465,7 +444,8 @@ def build(aircraft: str, cache_dir: str | os.PathLike, aircraft_dir=None, knobs:
     for name, v in (("fallback_limit_deg", fallback_limit_deg), ("fallback_rate_deg_s", fallback_rate_deg_s)):
         if not (math.isfinite(v) and v > 0.0):
             raise AircraftError(f"{name}: expected a positive number, got {v!r}")
-    tree, src, surfaces, held, kept, removed = plan(aircraft, aircraft_dir, fallback_limit_deg, fallback_rate_deg_s)
+    tree, src, surfaces, held, kept, removed, reads = plan(aircraft, aircraft_dir, fallback_limit_deg,
+                                                           fallback_rate_deg_s)
     out = copy.deepcopy(tree)
     for tag in ("flight_control", "autopilot"):
         for e in out.findall(tag):
@@ -513,4 +493,5 @@ def build(aircraft: str, cache_dir: str | os.PathLike, aircraft_dir=None, knobs:
     root = default_root()
     retractable = any((_number(c.find("retractable")) or 0.0) != 0.0 for c in tree.iter("contact"))
     return Copy(name=aircraft, root_dir=str(root), aircraft_path=str(base / "aircraft"), surfaces=surfaces,
-                held_at_zero=held, removed=removed, gear_retractable=retractable)
+                held_at_zero=held, removed=removed, gear_retractable=retractable,
+                angle_rates=tuple(p for p in ANGLE_RATES if p in reads))

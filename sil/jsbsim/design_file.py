@@ -192,12 +192,12 @@ def write(path: Path, args, plant, lin: Linearization, tuning: dict) -> str:
         for s, unit in spec["states"]:
             w.lines.append(f"    {_toml({'name': s, 'unit': unit})},")
         w.lines.append("]")
-        w.comment("surface limits: those of the plant's actuators (see the header for where each comes from)")
+        w.comment("surface limits: those of the plant's actuators, per side (see the header for where each comes from)")
         w.lines.append("inputs = [")
         for s in spec["inputs"]:
             surf = plant.surfaces[s]
-            lim = round(surf.position_limit_deg, 4)
-            w.lines.append("    " + _toml({"name": s, "unit": "deg", "min": -lim, "max": lim,
+            w.lines.append("    " + _toml({"name": s, "unit": "deg", "min": round(surf.position_min_deg, 4),
+                                            "max": round(surf.position_max_deg, 4),
                                             "rate_max": round(surf.rate_limit_deg_s, 4)}) + ",")
         w.lines.append("]")
         w.lines.append("outputs = [")

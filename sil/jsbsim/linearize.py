@@ -10,8 +10,8 @@ rad/s, ft), inputs the surface deflections (deg, the actuators at rest: the desi
   balances the O(h^2) truncation against the O(eps/h) rounding; the inputs go through the flight code's own
   command properties (fcs/crm/<surface>-cmd-deg).
 - ``fglinearization``: JSBSim's FGLinearization (FGStateSpace: fourth-order differences with h = 1e-4 in its own
-  state and input units; its inputs are JSBSim's normalised commands, which the pass-through copy scales by
-  the surface's position limit, so its B is divided by the limit to give per degree).
+  state and input units; its inputs are JSBSim's normalised commands, which the pass-through copy maps onto
+  the surface's travel, one slope per side, so its B is divided by the mean of the two to give per degree).
 
 ``linearize`` returns both, their largest disagreement on the design axes, and the cross-coupling between the
 axes that the design files drop.
@@ -119,9 +119,15 @@ def fglinearization(plant) -> tuple[np.ndarray, np.ndarray]:
         for j_name, wj in FGL_STATES.items():
             A[IW[wi], IW[wj]] = Af[xs.index(i_name), xs.index(j_name)]
         for u_name, s in FGL_INPUTS.items():
-            B[IW[wi], IS[s]] = Bf[xs.index(i_name), us.index(u_name)] / plant.surfaces[s].position_limit_deg
+            B[IW[wi], IS[s]] = Bf[xs.index(i_name), us.index(u_name)] / _deg_per_norm(plant.surfaces[s])
     plant.set_initial({})
     return A, B
+
+
+def _deg_per_norm(surface) -> float:
+    """Degrees per unit of JSBSim's normalised command about 0 as FGLinearization sees it: the copy maps +1 to
+    the upper limit and -1 to the lower one, and its central differences about 0 average the two slopes."""
+    return 0.5 * (surface.position_max_deg - surface.position_min_deg)
 
 
 @dataclass(frozen=True)

@@ -160,6 +160,9 @@ class JsbsimPlant:
         self.retract_gear = retract_gear
         self.model = f"jsbsim:{aircraft}"
         self.surfaces = {s.name: s for s in self.copy.surfaces}
+        # the travel per side (the design file's min and max) and, for the FCU, its larger side
+        self.surface_limits_deg = tuple((self.surfaces[n].position_min_deg, self.surfaces[n].position_max_deg)
+                                        for n in SURFACES)
         self.limits_deg = tuple(self.surfaces[n].position_limit_deg for n in SURFACES)
         self.rate_limits_deg_s = tuple(self.surfaces[n].rate_limit_deg_s for n in SURFACES)
         self.rate_hz = float(rate_hz)
@@ -368,9 +371,9 @@ class JsbsimPlant:
                  f"integration: {self.rate_hz:g} Hz, {INTEGRATOR_NAME}; fuel frozen; knobs: "
                  f"{self.uncertainty.describe()}"]
         for s in self.copy.surfaces:
-            lines.append(f"{s.name}: drives {', '.join(p for p, _ in s.aero_properties)}; limit "
-                         f"+-{s.position_limit_deg:.4g} deg from {s.position_source}; rate {s.rate_limit_deg_s:.4g} "
-                         f"deg/s from {s.rate_source}")
+            driven = ", ".join(p for p, _ in (*s.aero_properties, *s.norm_properties))
+            lines.append(f"{s.name}: drives {driven}; travel {s.travel} from {s.position_source}; rate "
+                         f"{s.rate_limit_deg_s:.4g} deg/s from {s.rate_source}")
         if self.copy.held_at_zero:
             lines.append(f"held at 0 (clean configuration): {', '.join(self.copy.held_at_zero)}")
         if self.copy.removed:

@@ -99,7 +99,7 @@ def trim(plant, mach: float, altitude_ft: float, gamma_deg: float = 0.0):
     if abs(gamma_deg) >= 60.0:
         raise TrimError(f"trim: gamma_deg must lie within +-60 deg, got {gamma_deg:g}")
     where = f"Mach {mach:g}, {altitude_ft:g} ft, gamma {gamma_deg:g} deg"
-    limits = plant.limits_deg
+    limits = plant.surface_limits_deg      # (min, max) per surface, deg
 
     def point(kind, alpha_deg, surfaces, throttle, note="", ic=None):
         ic = level_ic(plant, mach, altitude_ft, gamma_deg, alpha_deg) if ic is None else ic
@@ -124,11 +124,11 @@ def trim(plant, mach: float, altitude_ft: float, gamma_deg: float = 0.0):
         tp = point("jsbsim", alpha_deg, surfaces, throttle, ic=current_ic(plant))
         if all(abs(tp.residuals[k]) < ACCEPT[0] for k in ("udot", "vdot", "wdot")) and \
                 all(abs(tp.residuals[k]) < ACCEPT[1] for k in ("pdot", "qdot", "rdot")) and \
-                all(abs(s) < lim for s, lim in zip(tp.surfaces_deg, limits)):
+                all(_inside(s, lim) for s, lim in zip(tp.surfaces_deg, limits)):
             return tp
         failed = (f"its residuals {_worst(tp):.1e} exceed the accepted {ACCEPT[0]:g} ft/s^2, {ACCEPT[1]:g} "
                   f"rad/s^2 or a surface is at its limit")
-        if all(abs(s) < lim for s, lim in zip(tp.surfaces_deg, limits)):
+        if all(_inside(s, lim) for s, lim in zip(tp.surfaces_deg, limits)):
             jsbsim_tp = tp
 
     # 2. Newton on alpha, elevator, throttle; 3. frozen-point where the throttle leaves [0, 1].
@@ -174,6 +174,11 @@ def trim(plant, mach: float, altitude_ft: float, gamma_deg: float = 0.0):
     return tp
 
 
+def _inside(s: float, limits: tuple[float, float]) -> bool:
+    """A trim surface position off its stops (0, where the design's travel must include it, is always in)."""
+    return limits[0] < s < limits[1] or s == 0.0
+
+
 def _worst(tp) -> float:
     return max(abs(v) for v in tp.residuals.values())
 
@@ -204,7 +209,7 @@ def _jsbsim_trim(plant, mach, altitude_ft, gamma_deg) -> str | None:
 
 def _newton(residual, z0, elev_limit, iterations=40):
     """Damped Newton on z = [alpha deg, elevator deg] for residual(z) = [alpha-dot V, q-dot] = 0 (forward-
-    difference Jacobian). Returns (z, converged, why-not)."""
+    difference Jacobian), the elevator inside ``elev_limit`` (min, max deg). Returns (z, converged, why-not)."""
     z = np.array(z0, dtype=float)
     tol = np.array(NEWTON_TOL[1:])
     steps = np.array([1e-4, 1e-4])
@@ -231,9 +236,9 @@ def _newton(residual, z0, elev_limit, iterations=40):
         z, r = zn, rn
         if abs(z[0]) > ALPHA_MAX_DEG:
             return z, False, f"alpha would exceed {ALPHA_MAX_DEG:g} deg"
-        if abs(z[1]) > elev_limit:
+        if not elev_limit[0] <= z[1] <= elev_limit[1]:
             return z, False, (f"beyond the pitch control's authority: the elevator would need {z[1]:.1f} deg, "
-                              f"its limit is +-{elev_limit:.4g} deg")
+                              f"its travel is {elev_limit[0]:+.4g}/{elev_limit[1]:+.4g} deg")
     if np.all(np.abs(r) < tol):
         return z, True, ""
     return z, False, f"the Newton iteration did not converge (residual {np.abs(r).max():.2e})"

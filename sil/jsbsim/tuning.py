@@ -1,6 +1,7 @@
 """Starting tuning for a design file of a JSBSim aircraft, each default with the reason it was chosen.
 
-The LQR weights follow Bryson's rule for the inputs (a full deflection costs 1: R = 1 / limit^2) and put a
+The LQR weights follow Bryson's rule for the inputs (a full deflection costs 1: R = 1 / limit^2, the limit the
+shorter side of the surface's travel) and put a
 small weight on the measured rates for damping; the weight on the integral of the tracking error is then
 chosen (bisection on its logarithm) so that the state-feedback loop of the design plant answers a command
 step with the time constant TARGET_TAU_S (the time to 63 % of the step): the bandwidth a newcomer expects of
@@ -85,7 +86,9 @@ def tuning_defaults(plant, lin: Linearization) -> dict:
                                     ("lateral", ("beta", "p", "r", "phi"), ("aileron", "rudder"), "phi")):
         Ap, Bp = axis_matrices(lin.A, lin.B, axis)
         Cpz = np.array([[1.0 if s == z else 0.0 for s in states]])
-        lims = [plant.surfaces[s].position_limit_deg for s in inputs]
+        # Bryson's full deflection: the shorter side of each surface's travel (a surface that moves -28 and +23
+        # deg costs 1 at 23 deg either way)
+        lims = [min(-plant.surfaces[s].position_min_deg, plant.surfaces[s].position_max_deg) for s in inputs]
         R = np.diag([float(f"{1.0 / lim ** 2:.4g}") for lim in lims])
         rates = {"q", "p", "r"}
         Qx = np.array([RATE_WEIGHT if s in rates and s != z else 1.0 / BETA_REF_RAD ** 2 if s == "beta" else 0.0
@@ -102,8 +105,8 @@ def tuning_defaults(plant, lin: Linearization) -> dict:
                      if "beta" in states else "")
                   + f", 0 on the rest;\nthe integral weight by bisection for a state-feedback step time constant of "
                     f"{TARGET_TAU_S[axis]:g} s (achieved {tau:.3f} s)"),
-            "R": (np.diag(R).tolist(), "Bryson's rule: 1 / limit^2 per surface (deg^-2), a full deflection "
-                                        "costs 1"),
+            "R": (np.diag(R).tolist(), "Bryson's rule: 1 / limit^2 per surface (deg^-2, the shorter side of "
+                                        "its travel), a full deflection costs 1"),
         }
         adaptive = {
             "omega": (0.6, f"as the GHV design ({GHV}): the bound on ||Psi|| of Assumption 1E-b"),

@@ -61,7 +61,10 @@ class Trim:
 class FlightPlant(Protocol):
     #: "ghv" or "jsbsim:<aircraft>"
     model: str
-    #: surface position limits, deg (symmetric), order SURFACES
+    #: surface travel per side, deg: (min, max) each, order SURFACES (a surface may move further one way)
+    surface_limits_deg: tuple[tuple[float, float], ...]
+    #: the larger side of each surface's travel, deg, order SURFACES: the scale of the FCU's normalised servo
+    #: commands (HIL) and of its SURF_LIM parameters
     limits_deg: tuple[float, float, float]
     #: the plant's integration step, s: ``step(u, dt_s)`` needs dt_s a whole multiple of it
     dt_s: float

@@ -44,6 +44,7 @@ class Plant:
             self._kernel = load()
         self.dt_s = self.config.dt_s
         self.limits_deg = (float(self.config.actuators.pos_max_deg),) * 3
+        self.surface_limits_deg = tuple((-lim, lim) for lim in self.limits_deg)
         self.t_s = 0.0
         self.trim_point: TrimPoint | None = None
         self._sensed: dict[str, float] | None = None   # sensors() at the current state, until it changes
