@@ -352,7 +352,10 @@ METRIC_LABELS = {"diverged": "lost", "t_end_s": "flown, s", "phi_rmse_deg": "phi
                  "phi_overshoot_pct": "phi overshoot, %", "settle_time_s": "phi settle (band), s",
                  "q_rmse_deg_s": "q RMSE, deg/s", "q_overshoot_pct": "q overshoot, %",
                  "q_settle_time_s": "q settle (band), s",
-                 "max_abs_q_deg_s": "max |q|, deg/s", "max_surface_deg": "peak surface, deg",
+                 "max_abs_q_deg_s": "max |q|, deg/s", "max_surface_deg": "peak surface position, deg",
+                 "max_elevator_from_trim_deg": "peak elevator from trim, deg",
+                 "max_aileron_from_trim_deg": "peak aileron from trim, deg",
+                 "max_rudder_from_trim_deg": "peak rudder from trim, deg",
                  "max_surface_rate_deg_s": "peak surface rate, deg/s", "theta_norm_end": "||Theta|| end",
                  "can_frames_sent": "CAN frames sent", "can_frames_rejected": "CAN frames rejected",
                  "mavlink_msgs": "MAVLink messages", "wall_s": "wall time, s", "realtime_factor": "x real time"}
@@ -363,7 +366,7 @@ METRIC_LABELS = {"diverged": "lost", "t_end_s": "flown, s", "phi_rmse_deg": "phi
 SUMMARY_METRICS = (("t_end_s", "flown", "s"),)
 SUMMARY_TRACKING = {"phi": (("phi_overshoot_pct", "phi overshoot", "%"), ("settle_time_s", "phi settle", "s")),
                     "q": (("q_overshoot_pct", "q overshoot", "%"), ("q_settle_time_s", "q settle", "s"))}
-SUMMARY_PEAKS = (("max_surface_deg", "peak surface", "deg"), ("theta_norm_end", "||Theta|| end", ""))
+SUMMARY_PEAKS = (("max_surface_deg", "peak surface position", "deg"), ("theta_norm_end", "||Theta|| end", ""))
 
 
 def _short(v, unit: str) -> str:
@@ -388,12 +391,13 @@ def _sil(sil: inputs.Sil) -> dict:
         for key in keys:
             v = r.metrics.get(key)
             spec = "d" if isinstance(v, int) and not isinstance(v, bool) else ".3g"
-            never = "never" if key.endswith("settle_time_s") else "none"
+            never = ("never" if key.endswith("settle_time_s") else
+                     "lost" if key.endswith("overshoot_pct") and r.metrics.get("diverged") else "none")
             cells.append(num(v, f"metrics:{r.name}:{key}", spec, never) if key in r.metrics
                          else {"text": "-", "src": None})
         m = r.metrics
         said = list(SUMMARY_METRICS)
-        for cmd in r.run.get("commanded", ["phi"]):
+        for cmd in ([] if m.get("diverged") else r.run.get("commanded", ["phi"])):   # a lost run has no response
             said += SUMMARY_TRACKING.get(cmd, ())
         said += SUMMARY_PEAKS
         brief = ", ".join(f"{label} {_short(m[k], unit)}" for k, label, unit in said if k in m)

@@ -4,13 +4,15 @@ Metric definitions (all from the plant's true state, not from what the FCU belie
 
 - ``phi_rmse_deg``: RMS of phi - phi_cmd over the whole flight (phi_cmd: the set-point schedule);
 - ``phi_overshoot_pct``: for the last roll step, the largest excursion past the new command, in % of the step
-  (0 if phi never passes it);
+  (0 if phi never passes it; null when the run diverged: the excursion of a lost vehicle is no overshoot);
 - ``settle_time_s``: time from the last roll step until |phi - phi_cmd| stays inside the scenario's band
   (``settle_band_pct`` of the step) to the end of the flight; null if it never does (or the run diverged);
 - ``q_rmse_deg_s``, ``q_overshoot_pct``, ``q_settle_time_s``: the same for the pitch rate q against q_cmd
   (its last step in the schedule; 0 and null when the schedule has no pitch-rate step);
 - ``max_abs_q_deg_s``, ``max_surface_deg``, ``max_surface_rate_deg_s``: peaks of the plant's q and of the
-  actuator positions and rates (all three surfaces);
+  actuator positions (trim included: how near a stop a surface came) and rates (all three surfaces);
+- ``max_elevator_from_trim_deg``, ``max_aileron_from_trim_deg``, ``max_rudder_from_trim_deg``: each surface's
+  largest deflection from where it started (the trim the plant was flown from): what the flight code moved;
 - ``theta_norm_end``: sqrt(||Theta_lon||_F^2 + ||Theta_lat||_F^2) in the last CRM_ADAPT telemetry;
 - ``can_frames_sent``: CAN frames sent by every node; ``can_frames_rejected``: rejected by any receiver;
 - ``mavlink_msgs``: MAVLink messages on the ground link (both ways) plus the HIL link (separate-process mode);
@@ -29,9 +31,12 @@ import numpy as np
 #: file against it).
 METRIC_KEYS = ("scenario", "diverged", "t_end_s", "phi_rmse_deg", "phi_overshoot_pct", "settle_time_s",
                "q_rmse_deg_s", "q_overshoot_pct", "q_settle_time_s", "max_abs_q_deg_s", "max_surface_deg",
+               "max_elevator_from_trim_deg", "max_aileron_from_trim_deg", "max_rudder_from_trim_deg",
                "max_surface_rate_deg_s", "theta_norm_end",
                "can_frames_sent", "can_frames_rejected", "mavlink_msgs", "wall_s", "realtime_factor")
 DEG = 180.0 / math.pi
+#: The surfaces, by their trace names and their names in the design files.
+SURFACE_TRACES = (("elev", "elevator"), ("ail", "aileron"), ("rud", "rudder"))
 
 
 def _finite_max(a: np.ndarray) -> float:
@@ -40,13 +45,14 @@ def _finite_max(a: np.ndarray) -> float:
 
 
 def step_response(t: np.ndarray, y_deg: np.ndarray, steps, t_end_s: float, band_pct: float,
-                  diverged: bool) -> tuple[float, float | None]:
+                  diverged: bool) -> tuple[float | None, float | None]:
     """Overshoot (%) and settling time (s, None: never) of the last step of ``steps`` ((t_s, value) of the
     set-point schedule, values in the unit of ``y_deg``) that the flight reached by ``t_end_s``.
 
     Overshoot: the largest excursion of y past the new command after the step, in % of the step (0 if y never
-    passes it). Settling: from the step until |y - command| stays within ``band_pct`` % of the step to the end of
-    the flight (None if it never does, or the flight diverged). No step reached: (0, None)."""
+    passes it; None if the flight diverged: what a vehicle does while it is lost is no overshoot). Settling:
+    from the step until |y - command| stays within ``band_pct`` % of the step to the end of the flight (None if
+    it never does, or the flight diverged). No step reached: (0, None)."""
     overshoot, settle = 0.0, None
     prev = 0.0
     step_t, step_from, step_to = None, 0.0, 0.0
@@ -61,6 +67,8 @@ def step_response(t: np.ndarray, y_deg: np.ndarray, steps, t_end_s: float, band_
     ya = y_deg[after]
     past = (ya - step_to) * math.copysign(1.0, amp)
     overshoot = max(0.0, float(np.nanmax(past)) / abs(amp) * 100.0) if past.size else 0.0
+    if diverged:
+        overshoot = None
     band = band_pct / 100.0 * abs(amp)
     outside = np.nonzero(~(np.abs(ya - step_to) <= band))[0]
     if not diverged:
@@ -100,6 +108,8 @@ def metrics(result) -> dict:
         "q_settle_time_s": q_settle,
         "max_abs_q_deg_s": _finite_max(tr["q"] * DEG),
         "max_surface_deg": _finite_max(surf),
+        **{f"max_{name}_from_trim_deg": _finite_max(tr[f"pos_{tag}"] - tr[f"pos_{tag}"][0]) if t.size else float("nan")
+           for tag, name in SURFACE_TRACES},
         "max_surface_rate_deg_s": _finite_max(rate),
         "theta_norm_end": theta_end,
         "can_frames_sent": int(c.get("can_frames_sent", 0)),
@@ -122,9 +132,30 @@ def tracking(sc, m: dict) -> str:
     for name, field, unit, rmse, over, settle in TRACKED:
         if not any(getattr(sp, field) != 0.0 for sp in sc.setpoints):
             continue
+        if m["diverged"]:
+            parts.append(f"{name} RMSE {m[rmse]:.2f} {unit} until lost")
+            continue
         st = "never" if m[settle] is None else f"{m[settle]:.2f} s"
         parts.append(f"{name} RMSE {m[rmse]:.2f} {unit}, overshoot {m[over]:.1f} %, settle {st}")
     return "; ".join(parts) if parts else "no command step"
+
+
+def peak_deflection(m: dict) -> tuple[str, float]:
+    """The surface that moved furthest from its trim, and how far (deg)."""
+    name = max((n for _, n in SURFACE_TRACES), key=lambda n: _nan_low(m[f"max_{n}_from_trim_deg"]))
+    return name, m[f"max_{name}_from_trim_deg"]
+
+
+def _nan_low(v: float) -> float:
+    return v if isinstance(v, float) and math.isfinite(v) else -math.inf
+
+
+def surfaces_line(m: dict) -> str:
+    """"peak deflection from trim 11.2 deg (aileron), peak position 11.5 deg": what the flight code moved, and
+    how near a stop any surface came (the position includes the trim)."""
+    name, dev = peak_deflection(m)
+    return (f"peak deflection from trim {dev:.1f} deg ({name}), peak surface position {m['max_surface_deg']:.1f} "
+            f"deg")
 
 
 def _json_safe(v):
@@ -207,6 +238,16 @@ def _fmt(v) -> str:
     return str(v)
 
 
+def _travel(result) -> tuple[tuple[float, float], ...]:
+    """The plant's travel per side (symmetric about its limits where the run does not carry it)."""
+    return tuple(result.surface_limits_deg) or tuple((-v, v) for v in result.limits_deg)
+
+
+def _on_stop(pos: np.ndarray, lo: float, hi: float) -> bool:
+    p = pos[np.isfinite(pos)]
+    return bool(p.size) and (float(p.max()) >= hi - 1e-6 or float(p.min()) <= lo + 1e-6)
+
+
 def summary(results: list[tuple[object, dict]], path: Path, numeric: str, design: str) -> None:
     """One Markdown page with the scenarios side by side, their plots, and what the numbers say."""
     names = [m["scenario"] for _, m in results]
@@ -232,12 +273,11 @@ def summary(results: list[tuple[object, dict]], path: Path, numeric: str, design
                            if m[settle] is not None else f"{what} did **not** settle within the band")
                 parts.append(f"{tracked}, overshoot {m[over]:.1f} %")
             verdict = "; ".join(parts)
-        on = [s for s, name, lim in zip(("elevator", "aileron", "rudder"), ("elev", "ail", "rud"), r.limits_deg)
-              if _finite_max(r.traces[f"pos_{name}"]) >= lim - 1e-6]
+        on = [name for (tag, name), (lo, hi) in zip(SURFACE_TRACES, _travel(r))
+              if _on_stop(r.traces[f"pos_{tag}"], lo, hi)]
         limits = f"**on the stop**: {', '.join(on)}" if on else "within every surface's limit"
-        lines.append(f"- `{sc.name}` ({sc.description}): {verdict}; peak surface {m['max_surface_deg']:.1f} deg "
-                     f"({limits}), peak rate {m['max_surface_rate_deg_s']:.0f} deg/s, "
-                     f"||Theta|| at the end {m['theta_norm_end']:.3g}.")
+        lines.append(f"- `{sc.name}` ({sc.description}): {verdict}; {surfaces_line(m)} ({limits}), peak rate "
+                     f"{m['max_surface_rate_deg_s']:.0f} deg/s, ||Theta|| at the end {m['theta_norm_end']:.3g}.")
     by = {m["scenario"]: (r, m) for r, m in results}
     if "b_uncertain_baseline" in by and not by["b_uncertain_baseline"][1]["diverged"]:
         m = by["b_uncertain_baseline"][1]

@@ -26,6 +26,7 @@ def f16_design():
 
 def test_committed_design_file_is_what_the_command_writes(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)           # the same relative --out, so the recorded command is the same
+    (tmp_path / "vehicles").mkdir()       # the command writes into a folder, it creates none
     assert cli.main([*COMMAND, "--quiet"]) == 0
     assert (tmp_path / "vehicles" / "f16_m06_15kft.toml").read_bytes() == COMMITTED.read_bytes()
 

@@ -22,10 +22,12 @@ def register(subparsers) -> None:
 
 
 def _fmt_margin(m: dict) -> str:
+    """As `crmgen design` prints a margin (generator/report.py): a missing lower gain margin is -inf dB (no gain
+    reduction destabilises the loop), a missing upper one +inf."""
     g = m["gain_margin_db"]
-    f = lambda x: "inf" if x is None else f"{x:+.1f}"
+    f = lambda x, inf: inf if x is None else f"{x:+.1f}"  # noqa: E731
     pm = m["phase_margin_deg"]
-    return f"[{f(g[0])}, {f(g[1])}] dB, {'inf' if pm is None else f'{pm:.1f}'} deg"
+    return f"[{f(g[0], '-inf')}, {f(g[1], 'inf')}] dB, {'inf' if pm is None else f'{pm:.1f}'} deg"
 
 
 def run(args: argparse.Namespace) -> int:

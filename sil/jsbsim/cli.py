@@ -15,6 +15,18 @@ from pathlib import Path
 
 from generator.errors import CrmgenError
 
+from sil.plant.cli import out_file
+
+
+def differ(plant, lin, axis: str) -> str:
+    """One line on where the two linearisations of ``axis`` differ, and what is known of why."""
+    from .linearize import AGREE, known_cause
+
+    row, col, a, b = lin.worst[axis]
+    return (f"{axis}: the two linearisations differ by {lin.disagreement[axis]:.1e} of a row's largest entry "
+            f"(beyond {AGREE:g}), most in d({row}-dot)/d({col}): central differences {a:.6g}, FGLinearization "
+            f"{b:.6g}; the file carries the central differences; {known_cause(plant, axis, row)}")
+
 
 def run(args: argparse.Namespace) -> int:
     import numpy as np
@@ -24,7 +36,7 @@ def run(args: argparse.Namespace) -> int:
     from . import design_file
     from .linearize import AGREE, axis_matrices, linearize
     from .plant import JsbsimPlant
-    from .tuning import tuning_defaults
+    from .tuning import restate, tuning_defaults
 
     if not args.out:
         raise CrmgenError("linearize: --out FILE is required")
@@ -45,6 +57,7 @@ def run(args: argparse.Namespace) -> int:
             raise CrmgenError(f"linearize: {flag} must be finite, got {value!r}")
     if args.aircraft_dir is not None and not Path(args.aircraft_dir).is_dir():
         raise CrmgenError(f"linearize: --aircraft-dir {args.aircraft_dir!r}: not a folder")
+    path = out_file(args.out)
 
     plant = JsbsimPlant(args.aircraft, aircraft_dir=args.aircraft_dir, fallback_limit_deg=args.fallback_limit_deg,
                         fallback_rate_deg_s=args.fallback_rate_deg_s)
@@ -52,7 +65,7 @@ def run(args: argparse.Namespace) -> int:
     lin = linearize(plant)
     tuning = tuning_defaults(plant, lin)
     design_file.apply_sets(tuning, args.set)
-    path = Path(args.out)
+    restate(tuning, lin)
     design_file.write(path, args, plant, lin, tuning)
     model.load(path)   # the file must be a valid design file; a failure here is a bug, shown as such
 
@@ -67,9 +80,7 @@ def run(args: argparse.Namespace) -> int:
               + ", ".join(f"{k} {v:.1e}" for k, v in lin.disagreement.items()) + " (of the row's largest entry)")
         for name, d in lin.disagreement.items():
             if d > AGREE:
-                print(f"warning: {name}: the two linearisations differ by {d:.1e} (beyond {AGREE:g}); the file "
-                      f"carries the central differences (where JSBSim's aerodynamics have alpha-dot terms, "
-                      f"FGLinearization's alpha row is off: docs/jsbsim-plant.md)")
+                print(f"warning: {differ(plant, lin, name)}")
         print("dropped cross-coupling: " + ", ".join(f"{k} {v:.1e}" for k, v in lin.coupling.items()))
         for name in ("longitudinal", "lateral"):
             Ap, Bp = axis_matrices(lin.A, lin.B, name)

@@ -12,13 +12,16 @@ from __future__ import annotations
 
 import math
 import shlex
+import textwrap
 from pathlib import Path
 
 import numpy as np
 
 from generator.errors import CrmgenError
 
+from .cli import differ
 from .linearize import AGREE, Linearization, axis_matrices
+from .tuning import SET
 
 #: Design axes: states, inputs, measured outputs (with declared ranges), regulated output and command range.
 AXES = {
@@ -144,11 +147,11 @@ def write(path: Path, args, plant, lin: Linearization, tuning: dict) -> str:
               f"Linearisation: central differences (written below), cross-checked with JSBSim's FGLinearization: "
               f"largest difference\n  " + ", ".join(f"{k} {_below(v)}" for k, v in lin.disagreement.items())
               + " of the row's largest entry"
-              + ("" if max(lin.disagreement.values()) <= AGREE else
-                 f" (beyond {AGREE:g}: the central differences are written; where the aerodynamics have alpha-dot "
-                 f"terms FGLinearization's alpha row is off)")
               + ".\n"
-              "Dropped cross-coupling (||other axis' columns|| / ||own [Ap Bp]||, 2-norms): "
+              + "".join("\n".join(textwrap.wrap(differ(plant, lin, k) + ".", 114, initial_indent="  warning: ",
+                                                 subsequent_indent="    ")) + "\n"
+                        for k, v in lin.disagreement.items() if v > AGREE)
+              + "Dropped cross-coupling (||other axis' columns|| / ||own [Ap Bp]||, 2-norms): "
               + ", ".join(f"{k} {v:.1e}" for k, v in lin.coupling.items()) + ".")
     for line in plant.describe()[1:]:
         w.comment(line)
@@ -217,8 +220,7 @@ def write(path: Path, args, plant, lin: Linearization, tuning: dict) -> str:
             for key, (value, why) in t[section].items():
                 w.key(key, value, why)
     text = w.text()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(text)
+    path.write_text(text)         # its folder was checked before the trim (sil.plant.cli.out_file)
     return text
 
 
@@ -251,4 +253,4 @@ def apply_sets(tuning: dict, items: list[str]) -> None:
             value = tomllib.loads(f"v = {text}")["v"]
         except tomllib.TOMLDecodeError as exc:
             raise CrmgenError(f"linearize: --set {key}: value {text!r} is not a TOML value ({exc})") from None
-        tuning[parts[1]][section][leaf] = (value, f"set on the command line (--set {key}=...)")
+        tuning[parts[1]][section][leaf] = (value, f"{SET} (--set {key}=...)")

@@ -139,6 +139,7 @@ class Linearization:
     A_fgl: np.ndarray              # JSBSim's FGLinearization
     B_fgl: np.ndarray
     disagreement: dict[str, float]   # per axis: max |difference| / max |entry| over the axis' Ap and Bp
+    worst: dict[str, tuple[str, str, float, float]]   # per axis, where: (row, column, central, FGLinearization)
     coupling: dict[str, float]       # dropped cross-axis terms, relative (see ``cross_coupling``)
 
     def axis(self, name: str, fgl: bool = False) -> tuple[np.ndarray, np.ndarray]:
@@ -155,11 +156,32 @@ def axis_matrices(A: np.ndarray, B: np.ndarray, axis: str) -> tuple[np.ndarray, 
 def disagreement(A1, B1, A2, B2, axis: str) -> float:
     """Largest entry-wise difference of the axis' [Ap Bp] between two linearisations, relative to the largest
     entry of each row (a row's rates have one unit, so a row is the natural scale)."""
+    return disagreement_at(A1, B1, A2, B2, axis)[0]
+
+
+def disagreement_at(A1, B1, A2, B2, axis: str) -> tuple[float, str, str, float, float]:
+    """``disagreement`` and where it is: (relative difference, row state, column (state or surface), entry of the
+    first linearisation, of the second)."""
     a1, b1 = axis_matrices(A1, B1, axis)
     a2, b2 = axis_matrices(A2, B2, axis)
     M1, M2 = np.hstack([a1, b1]), np.hstack([a2, b2])
     scale = np.maximum(np.abs(M1).max(axis=1, keepdims=True), 1e-12)
-    return float((np.abs(M1 - M2) / scale).max())
+    rel = np.abs(M1 - M2) / scale
+    i, j = np.unravel_index(int(np.argmax(rel)), rel.shape)
+    states, inputs = AXES[axis]
+    return float(rel[i, j]), states[i], (*states, *inputs)[j], float(M1[i, j]), float(M2[i, j])
+
+
+def known_cause(plant, axis: str, row: str) -> str:
+    """What is known of why the two linearisations differ in ``row`` of ``axis``: the one cause measured (angle
+    rates the aerodynamics read, on the longitudinal axis), or that none is known."""
+    alphadot = [p for p in plant.copy.angle_rates if "alphadot" in p]
+    if axis == "longitudinal" and row in ("alpha", "q") and alphadot:
+        return (f"the aerodynamics read {alphadot[0]}, and with alpha-dot terms FGLinearization's alpha row is "
+                f"known to be off (the F-15: docs/jsbsim-plant.md)")
+    return ("no cause is known here: the methods differ in their steps and in the inputs' path (FGLinearization "
+            "moves the normalised commands through the surfaces' travel); compare the entry with a small doublet "
+            "on the nonlinear plant before trusting either")
 
 
 def cross_coupling(A: np.ndarray, B: np.ndarray) -> dict[str, float]:
@@ -182,9 +204,10 @@ def linearize(plant) -> Linearization:
         raise RuntimeError("linearize needs a trimmed plant")
     A, B = central(plant)
     Af, Bf = fglinearization(plant)
-    dis = {name: disagreement(A, B, Af, Bf, name) for name in AXES}
-    return Linearization(A=A, B=B, A_fgl=Af, B_fgl=Bf, disagreement=dis, coupling=cross_coupling(A, B))
+    at = {name: disagreement_at(A, B, Af, Bf, name) for name in AXES}
+    return Linearization(A=A, B=B, A_fgl=Af, B_fgl=Bf, disagreement={k: v[0] for k, v in at.items()},
+                         worst={k: v[1:] for k, v in at.items()}, coupling=cross_coupling(A, B))
 
 
-__all__ = ["Linearization", "axis_matrices", "central", "cross_coupling", "fglinearization", "linearize",
+__all__ = ["Linearization", "axis_matrices", "central", "cross_coupling", "fglinearization", "known_cause", "linearize",
            "SURFACES", "WIND"]

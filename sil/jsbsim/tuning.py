@@ -13,6 +13,7 @@ sampled-loop check then judge for this plant.
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 import scipy.linalg
@@ -29,6 +30,8 @@ BETA_REF_RAD = math.radians(1.0)
 
 
 GHV = "vehicles/ghv_m6_80kft.toml"
+#: How design_file.apply_sets marks a setting given on the command line.
+SET = "set on the command line"
 
 
 def _augmented(Ap, Bp, Cpz):
@@ -77,6 +80,41 @@ def _integral_weight(Ap, Bp, Cpz, Qx, R, tau_target) -> tuple[float, float]:
     w = float(f"{10.0 ** hi:.3g}")
     Q = np.diag(np.concatenate([Qx, [w]]))
     return w, step_tau(Ap, Bp, Cpz, Q, R)
+
+
+def _matrix(value, n: int) -> np.ndarray | None:
+    """A weight as the design file takes it (a matrix, or a list: its diagonal) as an n x n array; None if it is
+    not one (the design file's reader then says why)."""
+    try:
+        a = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        return None
+    a = np.diag(a) if a.ndim == 1 else a
+    return a if a.shape == (n, n) and np.all(np.isfinite(a)) else None
+
+
+def restate(tuning: dict, lin: Linearization) -> None:
+    """After --set: the integral weight's comment says the time constant it achieved with the default weights;
+    where Q or R was set on the command line, it says the one the file's weights give (or, if they are not
+    valid weights, nothing the design file's reader will not say itself)."""
+    for axis, states, z in (("longitudinal", ("alpha", "q"), "q"), ("lateral", ("beta", "p", "r", "phi"), "phi")):
+        lqr = tuning[axis]["lqr"]
+        (q, q_why), (r, r_why) = lqr["Q"], lqr["R"]
+        if SET not in q_why and SET not in r_why:
+            continue
+        Ap, Bp = axis_matrices(lin.A, lin.B, axis)
+        Cpz = np.array([[1.0 if s == z else 0.0 for s in states]])
+        Q, R = _matrix(q, len(states) + 1), _matrix(r, Bp.shape[1])
+        if Q is None or R is None or np.any(np.linalg.eigvalsh(0.5 * (R + R.T)) <= 0.0) or \
+                np.any(np.linalg.eigvalsh(0.5 * (Q + Q.T)) < 0.0):
+            continue
+        tau = step_tau(Ap, Bp, Cpz, Q, R)
+        now = f"{tau:.3f} s" if math.isfinite(tau) else "not reached in 10 s"
+        if SET in q_why:
+            lqr["Q"] = (q, f"{q_why}; with this file's Q and R the state-feedback step time constant is {now}")
+        else:
+            lqr["Q"] = (q, re.sub(r"\(achieved ([^)]*)\)", lambda m: f"(achieved {m.group(1)} with Bryson's R; "
+                                  f"{now} with the R set on the command line below)", q_why))
 
 
 def tuning_defaults(plant, lin: Linearization) -> dict:

@@ -127,6 +127,19 @@ def _override(data: dict, item: str) -> None:
     table[path[-1]] = value
 
 
+def out_file(out: str) -> Path:
+    """``--out`` as a file to write: its folder must exist (the command creates none), and it must not be a
+    folder itself; checked before the plant is trimmed."""
+    from generator.errors import CrmgenError
+
+    p = Path(out)
+    if p.is_dir():
+        raise CrmgenError(f"linearize: --out {out}: is a folder, expected the design file to write")
+    if not p.parent.is_dir():
+        raise CrmgenError(f"linearize: --out {out}: no folder {p.parent} (the command creates none)")
+    return p
+
+
 def run(args: argparse.Namespace) -> int:
     if args.fdm == "jsbsim":
         from sil.jsbsim.cli import run as run_jsbsim
@@ -157,6 +170,7 @@ def run_ghv(args: argparse.Namespace) -> int:
     for flag, given in jsbsim_only:
         if given:
             raise CrmgenError(f"linearize: {flag} needs --fdm jsbsim")
+    path = out_file(args.out)
     args.mach = 6.0 if args.mach is None else args.mach
     args.altitude_ft = 80000.0 if args.altitude_ft is None else args.altitude_ft
     for name in ("mach", "altitude_ft"):
@@ -219,8 +233,6 @@ def run_ghv(args: argparse.Namespace) -> int:
               f"# linearisation at its trim (alpha {math.degrees(tp.alpha_rad):.4f} deg, elevator "
               f"{tp.surfaces_deg[0]:.4f} deg, thrust {tp.thrust_lbf:.2f} lbf, residual {tp.residual:.1e}).\n"
               f"# Settings other than the condition and Ap, Bp, Cp, Cpz are those of {args.base}. Regenerate, do not edit.\n")
-    path = Path(args.out)
-    path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(header + _compact(tomli_w.dumps(out)))
     model.load(path)   # the file must be a valid design file; a failure here is a bug, shown as such
 
