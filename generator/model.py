@@ -378,7 +378,7 @@ def _reference(r: _Reader) -> dict:
 #: The optional [plant] table: which nonlinear plant the file was linearised from, so that the SIL can rebuild it.
 PLANT_FDMS = ("ghv", "jsbsim")
 PLANT_STRINGS = ("fdm", "aircraft", "aircraft_dir")
-PLANT_NUMBERS = ("gamma_deg", "fallback_limit_deg", "fallback_rate_deg_s", "rate_hz")
+PLANT_NUMBERS = ("gamma_deg", "fallback_limit_deg", "fallback_rate_deg_s", "rate_hz", "max_residual_g")
 
 
 def _plant(r: _Reader) -> dict[str, Any]:

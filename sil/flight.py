@@ -212,8 +212,8 @@ def jsbsim_options(manifest: dict) -> dict:
     """The JSBSim plant's build options the design was linearised with (its [plant]: integration rate, fallback
     surface limits, flight-path angle), so that the SIL flies the plant the design describes."""
     plant = manifest.get("plant", {})
-    return {k: float(plant[k]) for k in ("rate_hz", "fallback_limit_deg", "fallback_rate_deg_s", "gamma_deg")
-            if k in plant}
+    return {k: float(plant[k]) for k in ("rate_hz", "fallback_limit_deg", "fallback_rate_deg_s", "gamma_deg",
+                                         "max_residual_g") if k in plant}
 
 
 def _check_knobs(scenario: Scenario, knobs: dict, supported, what: str) -> None:

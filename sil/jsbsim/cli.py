@@ -18,6 +18,40 @@ from generator.errors import CrmgenError
 from sil.plant.cli import out_file
 
 
+def lateral_residual(plant, lin) -> str:
+    """The roll and yaw accelerations the trim leaves, where balancing them takes more than LATERAL_SHARE_WARN of
+    the aileron's or rudder's travel (the lateral B of the linearisation gives the deflections): one line, or ''.
+    Beyond the whole travel there is no trim, and that is an error."""
+    import numpy as np
+
+    from sil.plant.errors import TrimError
+
+    from .linearize import axis_matrices
+    from .trim import LATERAL_SHARE_WARN
+
+    tp = plant.trim_point
+    _, Bp = axis_matrices(lin.A, lin.B, "lateral")         # rows beta, p, r, phi; columns aileron, rudder
+    res = np.array([tp.residuals["pdot"], tp.residuals["rdot"]])
+    try:
+        du = np.linalg.solve(Bp[1:3], -res)
+    except np.linalg.LinAlgError:
+        return ""                                           # no lateral control to balance with: nothing to say
+    shares = []
+    for name, d in zip(("aileron", "rudder"), du):
+        s = plant.surfaces[name]
+        side = s.position_max_deg if d > 0.0 else -s.position_min_deg
+        shares.append((name, float(d), abs(d) / side if side > 0.0 else float("inf")))
+    worst = max(sh for _, _, sh in shares)
+    if worst <= LATERAL_SHARE_WARN:
+        return ""
+    said = (f"the trim leaves p-dot {res[0]:+.3g} and r-dot {res[1]:+.3g} rad/s^2 (roll and yaw) unbalanced: "
+            f"balancing them takes " + ", ".join(f"{d:+.2f} deg of {n} ({100 * sh:.0f} % of its travel)"
+                                                  for n, d, sh in shares))
+    if worst > 1.0:
+        raise TrimError(f"no trim at Mach {tp.mach:g}, {tp.altitude_ft:g} ft, gamma {tp.gamma_deg:g} deg: {said}")
+    return said
+
+
 def differ(plant, lin, axis: str) -> str:
     """One line on where the two linearisations of ``axis`` differ, and what is known of why."""
     from .linearize import AGREE, known_cause
@@ -55,18 +89,21 @@ def run(args: argparse.Namespace) -> int:
                         ("--fallback-rate-deg-s", args.fallback_rate_deg_s)):
         if not math.isfinite(value):
             raise CrmgenError(f"linearize: {flag} must be finite, got {value!r}")
+    if args.max_residual_g is not None and not (math.isfinite(args.max_residual_g) and args.max_residual_g > 0.0):
+        raise CrmgenError(f"linearize: --max-residual-g must be a positive number, got {args.max_residual_g!r}")
     if args.aircraft_dir is not None and not Path(args.aircraft_dir).is_dir():
         raise CrmgenError(f"linearize: --aircraft-dir {args.aircraft_dir!r}: not a folder")
     path = out_file(args.out)
 
     plant = JsbsimPlant(args.aircraft, aircraft_dir=args.aircraft_dir, fallback_limit_deg=args.fallback_limit_deg,
-                        fallback_rate_deg_s=args.fallback_rate_deg_s)
+                        fallback_rate_deg_s=args.fallback_rate_deg_s, max_residual_g=args.max_residual_g)
     plant.trim(args.mach, args.altitude_ft, args.gamma_deg)
     lin = linearize(plant)
+    lateral = lateral_residual(plant, lin)
     tuning = tuning_defaults(plant, lin)
     design_file.apply_sets(tuning, args.set)
     restate(tuning, lin)
-    design_file.write(path, args, plant, lin, tuning)
+    design_file.write(path, args, plant, lin, tuning, lateral)
     model.load(path)   # the file must be a valid design file; a failure here is a bug, shown as such
 
     if not args.quiet:
@@ -76,6 +113,8 @@ def run(args: argparse.Namespace) -> int:
         tp = plant.trim_point
         print(f"trim: {tp.summary()}")
         print("  residuals (ft/s^2, rad/s^2): " + ", ".join(f"{k} {v:.1e}" for k, v in tp.residuals.items()))
+        if lateral:
+            print(f"warning: {lateral}")
         print("linearisation: central differences against JSBSim's FGLinearization, largest difference "
               + ", ".join(f"{k} {v:.1e}" for k, v in lin.disagreement.items()) + " (of the row's largest entry)")
         for name, d in lin.disagreement.items():

@@ -115,7 +115,8 @@ def command_line(args) -> str:
     if args.gamma_deg != 0.0:
         parts += ["--gamma-deg", f"{args.gamma_deg:g}"]
     for flag, value, default in (("--fallback-limit-deg", args.fallback_limit_deg, 25.0),
-                                 ("--fallback-rate-deg-s", args.fallback_rate_deg_s, 60.0)):
+                                 ("--fallback-rate-deg-s", args.fallback_rate_deg_s, 60.0),
+                                 ("--max-residual-g", args.max_residual_g, None)):
         if value != default:
             parts += [flag, f"{value:g}"]
     for item in args.set:
@@ -133,8 +134,9 @@ def vehicle_name(aircraft: str, mach: float, altitude_ft: float) -> str:
     return f"{name}_m{m}_{h}kft"
 
 
-def write(path: Path, args, plant, lin: Linearization, tuning: dict) -> str:
-    """Write the design file and return its text."""
+def write(path: Path, args, plant, lin: Linearization, tuning: dict, lateral: str = "") -> str:
+    """Write the design file and return its text (``lateral``: the warning on the trim's roll and yaw
+    residuals, if any)."""
     tp = plant.trim_point
     w = _Writer()
     res = ", ".join(f"{k} {v:.1e}" if abs(v) >= 1e-12 else f"{k} < 1e-12" for k, v in tp.residuals.items())
@@ -144,6 +146,9 @@ def write(path: Path, args, plant, lin: Linearization, tuning: dict) -> str:
               f"Regenerate, do not edit.\n"
               f"Trim: {tp.summary()}.\n"
               f"  residuals (ft/s^2, rad/s^2): {res}; throttle fcs/throttle-cmd-norm {tp.throttle_cmd:.6f}.\n"
+              + ("".join(line + "\n" for line in textwrap.wrap(lateral + ".", 114, initial_indent="  warning: ",
+                                                              subsequent_indent="    ")) if lateral else "")
+              + 
               f"Linearisation: central differences (written below), cross-checked with JSBSim's FGLinearization: "
               f"largest difference\n  " + ", ".join(f"{k} {_below(v)}" for k, v in lin.disagreement.items())
               + " of the row's largest entry"
@@ -170,6 +175,9 @@ def write(path: Path, args, plant, lin: Linearization, tuning: dict) -> str:
     w.key("rate_hz", plant.rate_hz, "JSBSim's integration rate (a whole multiple of flight_code.rate_hz)")
     w.key("fallback_limit_deg", float(args.fallback_limit_deg))
     w.key("fallback_rate_deg_s", float(args.fallback_rate_deg_s))
+    if args.max_residual_g is not None:
+        w.key("max_residual_g", float(args.max_residual_g), "the trim's bound on unbalanced acceleration, g "
+                                                             "(--max-residual-g; default 1)")
 
     w.table("condition")
     w.key("mach", float(args.mach))

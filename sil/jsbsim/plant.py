@@ -115,12 +115,13 @@ class TrimPoint:
     axial_ft_s2: float                # dV/dt left at trim (a frozen-point trim keeps it)
     note: str = ""
     ic: dict[str, float] = field(default_factory=dict)   # the JSBSim initial condition that reproduces it
+    thrust_lbf: float = 0.0            # every engine's thrust at the trim, lbf
 
     def summary(self) -> str:
         worst = max(abs(v) for v in self.residuals.values())
         s = (f"{self.kind} trim at Mach {self.mach:g}, {self.altitude_ft:g} ft, gamma {self.gamma_deg:g} deg: "
              f"alpha {self.alpha_deg:.4f} deg, elevator {self.surfaces_deg[0]:.4f} deg, throttle "
-             f"{self.throttle_cmd:.4f}, largest residual {worst:.1e}")
+             f"{self.throttle_cmd:.4f} (thrust {self.thrust_lbf:.0f} lbf), largest residual {worst:.1e}")
         if self.kind == "frozen-point":
             s += f", axial acceleration kept {self.axial_ft_s2:.3f} ft/s^2"
         return s + (f" ({self.note})" if self.note else "")
@@ -135,7 +136,8 @@ class JsbsimPlant:
     def __init__(self, aircraft: str = "f16", aircraft_dir: str | os.PathLike | None = None,
                  uncertainty: "JsbsimUncertainty | Mapping[str, float] | None" = None, rate_hz: float = RATE_HZ,
                  cache_dir: str | os.PathLike | None = None, fallback_limit_deg: float = 25.0,
-                 fallback_rate_deg_s: float = 60.0, gamma_deg: float = 0.0, retract_gear: bool = False):
+                 fallback_rate_deg_s: float = 60.0, gamma_deg: float = 0.0, retract_gear: bool = False,
+                 max_residual_g: float | None = None):
         import jsbsim
 
         if not (isinstance(rate_hz, (int, float)) and math.isfinite(rate_hz) and rate_hz > 0.0):
@@ -144,8 +146,14 @@ class JsbsimPlant:
             self.uncertainty = JsbsimUncertainty.of(uncertainty)
         except ValueError as exc:
             raise acft.AircraftError(str(exc)) from None
+        from .trim import MAX_RESIDUAL_G
+
         self.aircraft = aircraft
         self.gamma_deg = float(gamma_deg)
+        self.max_residual_g = MAX_RESIDUAL_G if max_residual_g is None else max_residual_g
+        if not (isinstance(self.max_residual_g, (int, float)) and math.isfinite(self.max_residual_g)
+                and self.max_residual_g > 0.0):
+            raise acft.AircraftError(f"max_residual_g: expected a positive number, got {max_residual_g!r}")
         if not isinstance(retract_gear, bool):
             raise acft.AircraftError(f"retract_gear: expected true or false, got {retract_gear!r}")
         self.aircraft_dir = None if aircraft_dir is None else str(aircraft_dir)
@@ -210,13 +218,15 @@ class JsbsimPlant:
     # -- set-up ---------------------------------------------------------------------------------------------
     def trim(self, mach: float, altitude_ft: float, gamma_deg: float | None = None):
         """Trim at the flight condition (trim.trim: JSBSim's own, else Newton, else frozen-point), set the state
-        to it and reset the time to 0. Raises sil.plant.TrimError (one line) where no trim exists. ``gamma_deg``:
-        the flight-path angle (default: the plant's own, given when it was built; level unless said)."""
+        to it and reset the time to 0. Raises sil.plant.TrimError (one line) where no trim exists, or where it
+        leaves more than the plant's ``max_residual_g`` unbalanced. ``gamma_deg``: the flight-path angle
+        (default: the plant's own, given when it was built; level unless said)."""
         from sil.plant.interface import Trim
 
         from .trim import trim
 
-        tp = trim(self, mach, altitude_ft, self.gamma_deg if gamma_deg is None else gamma_deg)
+        tp = trim(self, mach, altitude_ft, self.gamma_deg if gamma_deg is None else gamma_deg,
+                  self.max_residual_g)
         self.trim_point = tp
         self.set_initial({})
         return Trim(commands_deg=tp.surfaces_deg, alpha_rad=tp.alpha_deg * RAD, summary=tp.summary())

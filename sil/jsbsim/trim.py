@@ -16,8 +16,10 @@ Three kinds, tried in this order (TrimPoint.kind says which was found):
    balance and alpha and elevator trim lift and pitch alone; the axial acceleration dV/dt is kept and stated
    (the way flight control is designed along accelerating trajectories).
 
-No trim (alpha beyond ALPHA_MAX_DEG, an elevator beyond its position limit, no convergence) is a TrimError of one
-line naming the condition.
+No trim (alpha beyond ALPHA_MAX_DEG, an elevator beyond its travel, no convergence, or a trim that leaves more
+than MAX_RESIDUAL_G of translational acceleration unbalanced: a frozen-point trim's axial acceleration too) is a
+TrimError of one line naming the condition. The trim point states the thrust the engines give there (and, for a
+frozen-point trim, at both ends of the throttle, or that the engines give none and why).
 """
 
 from __future__ import annotations
@@ -38,6 +40,15 @@ ACCEPT = (1e-2, 1e-3)
 NEWTON_TOL = (1e-6, 1e-6, 1e-8)
 ALPHA_MAX_DEG = 30.0
 RAD = math.pi / 180.0
+G_FT_S2 = 32.174
+#: The largest translational acceleration a trim may leave unbalanced by default, g (the magnitude of the body
+#: accelerations at trim: the axial one a frozen-point trim keeps, and what the others leave): beyond it the
+#: condition is one the aircraft passes through within seconds, not one to design about. The X-15 at Mach 4,
+#: 70,000 ft, its rocket without propellant, keeps 0.76 g; the c172p at Mach 0.9 would keep 4 g.
+MAX_RESIDUAL_G = 1.0
+#: A roll or yaw acceleration a trim leaves that takes more than this share of the aileron's or rudder's travel
+#: to balance is said (a Newton trim keeps the wings level with both centred; a propeller's torque is left).
+LATERAL_SHARE_WARN = 0.1
 
 
 def level_ic(plant, mach: float, altitude_ft: float, gamma_deg: float, alpha_deg: float) -> dict[str, float]:
@@ -86,7 +97,41 @@ def _wind_residual(plant, acc: dict[str, float]) -> tuple[float, float, float]:
     return vdot, adot_v, acc["qdot"]
 
 
-def trim(plant, mach: float, altitude_ft: float, gamma_deg: float = 0.0):
+def trim(plant, mach: float, altitude_ft: float, gamma_deg: float = 0.0, max_residual_g: float = MAX_RESIDUAL_G):
+    """The trim (module docstring), refused where it leaves more than ``max_residual_g`` of translational
+    acceleration unbalanced (a TrimError naming the acceleration and the bound)."""
+    if not (isinstance(max_residual_g, (int, float)) and math.isfinite(max_residual_g) and max_residual_g > 0.0):
+        raise TrimError(f"trim: max_residual_g must be a positive number, got {max_residual_g!r}")
+    tp = _trim(plant, mach, altitude_ft, gamma_deg)
+    r = tp.residuals
+    acc = math.sqrt(r["udot"] ** 2 + r["vdot"] ** 2 + r["wdot"] ** 2)
+    if acc > max_residual_g * G_FT_S2:
+        what = (f"keeps {tp.axial_ft_s2:+.1f} ft/s^2 along the flight path ({tp.note.split('; ', 1)[-1]})"
+                if tp.kind == "frozen-point" else f"leaves udot {r['udot']:+.3g}, vdot {r['vdot']:+.3g}, wdot "
+                                                 f"{r['wdot']:+.3g} ft/s^2")
+        raise TrimError(f"no trim at Mach {mach:g}, {altitude_ft:g} ft, gamma {gamma_deg:g} deg: the {tp.kind} trim "
+                        f"{what}: {acc / G_FT_S2:.2f} g unbalanced, beyond the {max_residual_g:g} g a trim may "
+                        f"leave (--max-residual-g)")
+    return tp
+
+
+def thrust_lbf(plant) -> float:
+    """The thrust of every engine at the current state, lbf."""
+    return float(sum(plant.fdm[f"propulsion/engine[{i}]/thrust-lbs"] for i in range(plant.n_engines)))
+
+
+def empty_tanks(plant) -> list[int]:
+    """The tanks that hold nothing (an engine they feed gives no thrust)."""
+    pm = plant.fdm.get_property_manager()
+    out, i = [], 0
+    while (node := pm.get_node(f"propulsion/tank[{i}]/contents-lbs", False)) is not None:
+        if node.get_double_value() <= 0.0:
+            out.append(i)
+        i += 1
+    return out
+
+
+def _trim(plant, mach: float, altitude_ft: float, gamma_deg: float = 0.0):
     from .plant import TrimPoint
 
     for name, v in (("mach", mach), ("altitude_ft", altitude_ft), ("gamma_deg", gamma_deg)):
@@ -111,7 +156,7 @@ def trim(plant, mach: float, altitude_ft: float, gamma_deg: float = 0.0):
                          airspeed_ft_s=float(f["velocities/vt-fps"]), qbar_psf=float(f["aero/qbar-psf"]),
                          alpha_deg=float(f["aero/alpha-deg"]), theta_deg=float(f["attitude/theta-deg"]),
                          surfaces_deg=tuple(float(s) for s in surfaces), throttle_cmd=float(throttle),
-                         residuals=acc, axial_ft_s2=float(vdot), note=note, ic=ic)
+                         residuals=acc, axial_ft_s2=float(vdot), note=note, ic=ic, thrust_lbf=thrust_lbf(plant))
 
     # 1. JSBSim's own trim.
     failed = _jsbsim_trim(plant, mach, altitude_ft, gamma_deg)
@@ -138,6 +183,7 @@ def trim(plant, mach: float, altitude_ft: float, gamma_deg: float = 0.0):
         return np.array(_wind_residual(plant, accelerations(plant)))
 
     state = {"z": np.array([2.0, 0.0])}
+    thrust: dict[float, float] = {}        # lbf at the throttles tried
 
     def lift_pitch(throttle: float) -> float:
         """Trim alpha and elevator for alpha-dot V = q-dot = 0 at this throttle; return dV/dt there."""
@@ -145,7 +191,9 @@ def trim(plant, mach: float, altitude_ft: float, gamma_deg: float = 0.0):
         if not ok:
             raise TrimError(f"no trim at {where}: {why}")
         state["z"] = z
-        return float(residual(z, throttle)[0])
+        vdot = float(residual(z, throttle)[0])
+        thrust[throttle] = thrust_lbf(plant)
+        return vdot
 
     kind, note = "newton", f"JSBSim's own trim failed: {failed}"
     try:
@@ -154,15 +202,23 @@ def trim(plant, mach: float, altitude_ft: float, gamma_deg: float = 0.0):
         if jsbsim_tp is None:
             raise
         return _kept(jsbsim_tp, f"the Newton trim found none ({exc})")
-    if lo > 0.0 or hi < 0.0:
-        # Thrust cannot balance drag: hold the throttle at the bound nearest to it, trim lift and pitch alone.
-        throttle = 0.0 if lo > 0.0 else 1.0
+    if (lo > 0.0) == (hi > 0.0) and lo != 0.0 and hi != 0.0:
+        # Thrust cannot balance drag: hold the throttle at the bound nearer to a balance (the smaller |dV/dt|: a
+        # windmilling propeller drags more at full throttle), trim lift and pitch alone.
+        throttle = 0.0 if abs(lo) < abs(hi) else 1.0
         kind = "frozen-point"
+        t_lo, t_hi = thrust[0.0], thrust[1.0]
+        if t_lo == t_hi == 0.0:
+            empty = empty_tanks(plant)
+            why = f"tanks {', '.join(map(str, empty))} empty" if empty else "not running"
+            engines = f"the engines give no thrust at any throttle ({why}), the throttle command left at {throttle:g}"
+        else:
+            engines = (f"thrust {t_lo:.0f} lbf at the minimum throttle, {t_hi:.0f} at the maximum; throttle held at "
+                       f"its {'minimum' if throttle == 0.0 else 'maximum'}")
         note += (f"; thrust cannot balance drag (dV/dt {lo:+.3g} ft/s^2 at the minimum throttle, {hi:+.3g} at "
-                 f"the maximum), throttle held at its {'minimum' if throttle == 0.0 else 'maximum'}, lift and "
-                 f"pitch trimmed alone")
+                 f"the maximum; {engines}), lift and pitch trimmed alone")
     else:
-        # dV/dt rises with the throttle (thrust does): a bracketed root.
+        # dV/dt changes sign over the throttle's range: a bracketed root.
         throttle = brentq(lift_pitch, 0.0, 1.0, xtol=1e-12, rtol=4 * np.finfo(float).eps, maxiter=100)
     lift_pitch(throttle)
     z = state["z"]

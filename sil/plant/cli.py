@@ -39,6 +39,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="--fdm jsbsim: surface position limit where the aircraft's FCS defines none (default 25)")
     p.add_argument("--fallback-rate-deg-s", type=float, default=60.0,
                    help="--fdm jsbsim: surface rate limit where the aircraft's FCS defines none (default 60)")
+    p.add_argument("--max-residual-g", type=float, default=None,
+                   help="--fdm jsbsim: the largest translational acceleration the trim may leave unbalanced, g "
+                        "(default 1: a frozen-point trim keeps its axial acceleration)")
     p.add_argument("--mach", type=float, default=None, help="flight Mach number (GHV default 6)")
     p.add_argument("--altitude-ft", type=float, default=None, help="geometric altitude, ft (GHV default 80000)")
     p.add_argument("--effectiveness", type=float, default=1.0, help="control effectiveness, fraction (paper 0.6)")
@@ -166,7 +169,8 @@ def run_ghv(args: argparse.Namespace) -> int:
         raise CrmgenError("linearize: --out FILE is required")
     jsbsim_only = (("--aircraft", args.aircraft is not None), ("--aircraft-dir", args.aircraft_dir is not None),
                    ("--gamma-deg", args.gamma_deg != 0.0), ("--fallback-limit-deg", args.fallback_limit_deg != 25.0),
-                   ("--fallback-rate-deg-s", args.fallback_rate_deg_s != 60.0))
+                   ("--fallback-rate-deg-s", args.fallback_rate_deg_s != 60.0),
+                   ("--max-residual-g", args.max_residual_g is not None))
     for flag, given in jsbsim_only:
         if given:
             raise CrmgenError(f"linearize: {flag} needs --fdm jsbsim")
