@@ -159,6 +159,17 @@ def cmd_run(args: argparse.Namespace) -> int:
     names = [s.name for s in scenarios]
     if len(set(names)) != len(names):
         raise ScenarioError(f"{scenarios[0].path}: two scenarios named the same ({', '.join(names)})")
+    # the plant of every scenario decided (the design's, sil/plantspec.py) before anything is generated or built
+    from . import plantspec
+
+    if args.gen is not None:
+        from .build import load_manifest
+
+        designed = plantspec.of_manifest(load_manifest(Path(args.gen)))
+    else:
+        designed = plantspec.of_design_file(args.design or default_design())
+    for sc in scenarios:
+        plantspec.decide(sc, *designed)
     if args.one_core:
         import os
         os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})   # the FCU process inherits it

@@ -172,55 +172,32 @@ def condition(scenario: Scenario, manifest: dict) -> tuple[float, float]:
 
 
 def make_plant(scenario: Scenario, manifest: dict, uncertain: bool = True) -> FlightPlant:
-    """The plant a scenario flies ([plant] model), with its uncertainty knobs (``uncertain``) or nominal.
+    """The plant a scenario flies with the flight code of ``manifest`` (sil.plantspec decides: the design's
+    [plant], which the scenario may restate but not change), with the scenario's uncertainty knobs
+    (``uncertain``) or nominal.
 
-    Raises ScenarioError when the scenario sets a knob the plant does not implement, or flies a plant other
-    than the one the design was linearised from (the manifest's plant.fdm / plant.aircraft, from the design
-    file's [plant])."""
-    knobs = scenario.knobs() if uncertain else {}
-    designed = manifest.get("plant", {})   # the plant the design was linearised from
-    fdm = designed.get("fdm")
-    if fdm is not None and fdm != scenario.plant_model:
-        raise ScenarioError(f"{scenario.path}: plant.model: {scenario.plant_model!r}, but the design "
-                            f"{manifest.get('design_file')} was linearised from {fdm!r}")
-    if scenario.plant_model == "ghv":
-        from .plant import Plant, PlantConfig, Uncertainty
+    Raises ScenarioError when the scenario names another plant, aircraft or folder than the design, sets a knob
+    the plant does not implement, or names an aircraft JSBSim cannot fly."""
+    from .plantspec import decide, of_manifest
 
-        _check_knobs(scenario, knobs, Plant.knobs, "the GHV plant")
-        eff = knobs.get("effectiveness", 1.0)
-        unc = Uncertainty(effectiveness=eff, cg_shift_ft=knobs.get("cg_shift_ft", 0.0),
-                          roll_scale=knobs.get("cl_scale", 1.0),
-                          roll_scale_controls=knobs.get("cl_scale_controls", False))
-        return Plant(PlantConfig(uncertainty=unc))   # the plant's compiled kernel (its default)
-    from .jsbsim import JsbsimPlant
-
-    ac = designed.get("aircraft")
-    if ac is not None and ac != scenario.aircraft:
-        raise ScenarioError(f"{scenario.path}: plant.aircraft: {scenario.aircraft!r}, but the design "
-                            f"{manifest.get('design_file')} was linearised from {ac!r}")
-    _check_knobs(scenario, knobs, JsbsimPlant.knobs, f"the JSBSim plant ({scenario.aircraft})")
+    spec = decide(scenario, *of_manifest(manifest))
+    if spec.model == "ghv":
+        return spec.build(scenario.knobs() if uncertain else {})
     from .jsbsim import AircraftError
 
     try:
-        return JsbsimPlant(aircraft=scenario.aircraft, aircraft_dir=scenario.aircraft_dir, uncertainty=knobs,
-                           **jsbsim_options(manifest))
+        return spec.build(scenario.knobs() if uncertain else {})
     except AircraftError as exc:
         raise ScenarioError(f"{scenario.path}: plant: {exc}") from None
 
 
 def jsbsim_options(manifest: dict) -> dict:
     """The JSBSim plant's build options the design was linearised with (its [plant]: integration rate, fallback
-    surface limits, flight-path angle), so that the SIL flies the plant the design describes."""
+    surface limits, flight-path angle, the trim's bound), so that the SIL flies the plant the design describes."""
+    from .plantspec import JSBSIM_OPTIONS
+
     plant = manifest.get("plant", {})
-    return {k: float(plant[k]) for k in ("rate_hz", "fallback_limit_deg", "fallback_rate_deg_s", "gamma_deg",
-                                         "max_residual_g") if k in plant}
-
-
-def _check_knobs(scenario: Scenario, knobs: dict, supported, what: str) -> None:
-    for name in sorted(knobs):
-        if name not in supported:
-            raise ScenarioError(f"{scenario.path}: plant.{name}: not an uncertainty {what} implements "
-                                f"(it has: {', '.join(sorted(supported))})")
+    return {k: float(plant[k]) for k in JSBSIM_OPTIONS if k in plant}
 
 
 def fcu_trim(scenario: Scenario, manifest: dict, plant: FlightPlant, trim) -> tuple[tuple, dict]:

@@ -10,8 +10,10 @@ Schema (every key is checked; an unknown key is an error, a typo must not fall b
     name = "c_uncertain_adaptive"        # output directory build/sil/<name>/
     description = "..."
     duration_s = 10.0                    # > 0
-    [plant]
-    model = "ghv"                        # "ghv" (default: the GHV 6-DOF of sil/plant) or "jsbsim"
+    [plant]                              # the plant is the design's (sil/plantspec.py): model, aircraft and
+                                         #   aircraft_dir restate it, and a scenario naming another is refused
+    model = "ghv"                        # "ghv" (the GHV 6-DOF of sil/plant) or "jsbsim"; without it the design's
+                                         #   (the GHV where the design names none)
     aircraft = "f16"                     # jsbsim: an aircraft of the jsbsim package, or of aircraft_dir
     aircraft_dir = "../aircraft"         # jsbsim: a folder of the user's own aircraft (relative to the file)
     mach = 0.65                          # optional: fly off the design's condition (default: the design's
@@ -25,8 +27,8 @@ Schema (every key is checked; an unknown key is an error, a typo must not fall b
     cl_scale = 0.1                       # rolling-moment coefficient scale (airframe terms, ghv), (0, 1]
     cl_scale_controls = false            # also scale the control rolling terms (ghv)
 
-A knob the chosen plant does not implement, set away from its nominal value, is an error when the scenario
-is flown (sil.flight.make_plant), never a silent nominal flight.
+A knob the plant does not implement, set away from its nominal value, is an error before anything is built
+(sil.plantspec.decide), never a silent nominal flight.
     [fcu]
     adapt = true                         # adaptive laws on (Theta evolves) or baseline only (Theta = 0)
     trim = "nominal"                     # trim the FCU works about: "nominal" vehicle or "plant" (engaged at
@@ -81,7 +83,7 @@ class Scenario:
     abs_alpha_deg: float
     abs_beta_deg: float
     settle_band_pct: float
-    plant_model: str = "ghv"
+    plant_model: str | None = None       # None: the design's plant (the GHV where the design names none)
     aircraft: str | None = None
     aircraft_dir: str | None = None
     effectiveness_elevator: float = 1.0
@@ -105,7 +107,7 @@ _KNOBS = {"effectiveness": 1.0, "effectiveness_elevator": 1.0, "effectiveness_ai
           "effectiveness_rudder": 1.0, "cg_shift_ft": 0.0, "mass_scale": 1.0, "cl_scale": 1.0,
           "cl_scale_controls": False}
 _ABSENT = object()   # default of an optional key without a value of its own
-_PLANT = {"model": "ghv", "aircraft": "", "aircraft_dir": "", "mach": _ABSENT, "altitude_ft": _ABSENT, **_KNOBS}
+_PLANT = {"model": _ABSENT, "aircraft": "", "aircraft_dir": "", "mach": _ABSENT, "altitude_ft": _ABSENT, **_KNOBS}
 PLANTS = ("ghv", "jsbsim")
 _FCU = {"adapt": None, "trim": "nominal"}
 _DIVERGED = {"abs_alpha_deg": None, "abs_beta_deg": None, "nonfinite": True}
@@ -179,8 +181,8 @@ def load(path: str | Path) -> Scenario:
     duration = _num(doc["duration_s"], p, "duration_s", lo=0.0, lo_open=True, hi=3600.0)
 
     plant = _table(doc, "plant", _PLANT, p)
-    model = plant["model"]
-    if model not in PLANTS:
+    model = None if plant["model"] is _ABSENT else plant["model"]
+    if model is not None and model not in PLANTS:
         raise _fail(p, "plant.model", f"expected one of {', '.join(PLANTS)}, got {model!r}")
     aircraft = aircraft_dir = None
     for k in ("aircraft", "aircraft_dir"):
@@ -197,7 +199,8 @@ def load(path: str | Path) -> Scenario:
     else:
         for k in ("aircraft", "aircraft_dir"):
             if plant[k]:
-                raise _fail(p, f"plant.{k}", f"only for model = \"jsbsim\" (model is {model!r})")
+                raise _fail(p, f"plant.{k}", f"only for model = \"jsbsim\" "
+                                             f"({'model is ' + repr(model) if model else 'no model given'})")
     eff = _num(plant["effectiveness"], p, "plant.effectiveness", lo=0.0, lo_open=True, hi=1.0)
     eff_s = {s: _num(plant[f"effectiveness_{s}"], p, f"plant.effectiveness_{s}", lo=0.0, lo_open=True, hi=1.0)
              for s in ("elevator", "aileron", "rudder")}

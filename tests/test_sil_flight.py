@@ -115,10 +115,16 @@ def test_only_one_hook_may_take_the_exchange_over(fcu_build, adaptive, tmp_path)
 
 
 def test_a_design_linearised_from_another_plant_is_refused(adaptive):
+    """A scenario naming the GHV is refused with the F-16's design; one naming no plant flies the design's, where
+    the GHV's C_l knob does not exist."""
+    import dataclasses
+
     manifest = {"condition": {"mach": 0.6, "altitude_ft": 15000.0}, "plant": {"fdm": "jsbsim", "aircraft": "f16"},
                 "design_file": "vehicles/f16_m06_15kft.toml"}
     with pytest.raises(scenario.ScenarioError, match=r"plant\.model: 'ghv', but the design .* was linearised "
                                                      r"from 'jsbsim'"):
+        flight.make_plant(dataclasses.replace(adaptive, plant_model="ghv"), manifest)
+    with pytest.raises(scenario.ScenarioError, match=r"plant\.cl_scale: not an uncertainty the JSBSim plant \(f16\)"):
         flight.make_plant(adaptive, manifest)
 
 

@@ -75,12 +75,14 @@ class Case:
             v[f"effectiveness_{s}"] for s in SURFACES))
 
     def plant(self, scenario, manifest: dict):
-        """This case's vehicle as a flight-core plant (sil.plant.interface.FlightPlant) of the scenario's
-        model, untrimmed."""
+        """This case's vehicle as a flight-core plant (sil.plant.interface.FlightPlant) of the plant the flight
+        code's design names (sil.plantspec decides), untrimmed."""
         from sil.plant import Plant
+        from sil.plantspec import decide, of_manifest
 
         v = self.values
-        if scenario.plant_model == "ghv":
+        spec = decide(scenario, *of_manifest(manifest))
+        if spec.model == "ghv":
             if v.get("mass_scale", 1.0) != 1.0:
                 raise CampaignError(f"{scenario.path}: dispersions.mass_scale: the GHV plant has no mass knob")
             return Plant(self.plant_config(scenario.cl_scale_controls), backend="c")
@@ -91,10 +93,7 @@ class Case:
                                 f"(knobs: {', '.join(sorted(JsbsimPlant.knobs))})")
         knobs = {k: v[k] for k in ("effectiveness", "effectiveness_elevator", "effectiveness_aileron",
                                    "effectiveness_rudder", "cg_shift_ft", "mass_scale") if k in v}
-        from sil.flight import jsbsim_options
-
-        return JsbsimPlant(aircraft=scenario.aircraft, aircraft_dir=scenario.aircraft_dir, uncertainty=knobs,
-                           **jsbsim_options(manifest))
+        return spec.build(knobs)
 
     def set_initial_state(self, plant) -> None:
         """Move a trimmed plant to this case's initial condition (offsets from its trim)."""
@@ -137,11 +136,13 @@ def _centre(campaign: Campaign) -> dict[str, float]:
     """Values of the quantities no distribution is given for: the scenario's plant knobs, nominal otherwise."""
     from sil.scenario import load as load_scenario
 
+    from sil.plantspec import decide, of_design_file
+
     sc = load_scenario(campaign.scenario_path)
     centre = {"cg_shift_ft": sc.cg_shift_ft, "effectiveness": sc.effectiveness,
               "effectiveness_elevator": sc.effectiveness_elevator, "effectiveness_aileron": sc.effectiveness_aileron,
               "effectiveness_rudder": sc.effectiveness_rudder, "delay_s": 0.0}
-    if sc.plant_model == "ghv":
+    if decide(sc, *of_design_file(campaign.design_path)).model == "ghv":
         centre["cl_scale"] = sc.cl_scale
     else:
         centre["mass_scale"] = sc.mass_scale

@@ -218,7 +218,9 @@ def fly_batch(flight: Flight, indices: list[int]) -> list[dict]:
     duration = scenario.duration_s if camp.duration_s is None else camp.duration_s
     n_ticks = int(round(duration / T))
     cases = make_cases(camp, indices)
-    if scenario.plant_model != "ghv":
+    from sil.plantspec import decide, of_manifest
+
+    if decide(scenario, *of_manifest(manifest)).model != "ghv":
         # no batch kernel for this plant: each flight through the flight core, one at a time (fly_one)
         return [{"case": c.index, "seed": c.seed, "controller": name, **c.values,
                  **fly_one(lib, scenario, c, name, n_ticks, duration)} for c in cases for name in camp.controllers]

@@ -170,7 +170,8 @@ def write(path: Path, args, plant, lin: Linearization, tuning: dict, lateral: st
     w.key("fdm", "jsbsim")
     w.key("aircraft", args.aircraft)
     if args.aircraft_dir:
-        w.key("aircraft_dir", args.aircraft_dir)
+        w.key("aircraft_dir", str(Path(args.aircraft_dir).resolve()),
+              "the folder the aircraft was read from, resolved: the SIL flies the aircraft there")
     w.key("gamma_deg", float(args.gamma_deg))
     w.key("rate_hz", plant.rate_hz, "JSBSim's integration rate (a whole multiple of flight_code.rate_hz)")
     w.key("fallback_limit_deg", float(args.fallback_limit_deg))
