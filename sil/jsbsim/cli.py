@@ -58,8 +58,8 @@ def differ(plant, lin, axis: str) -> str:
 
     row, col, a, b = lin.worst[axis]
     return (f"{axis}: the two linearisations differ by {lin.disagreement[axis]:.1e} of a row's largest entry "
-            f"(beyond {AGREE:g}), most in d({row}-dot)/d({col}): central differences {a:.6g}, FGLinearization "
-            f"{b:.6g}; the file carries the central differences; {known_cause(plant, axis, row)}")
+            f"(beyond {AGREE:g}), most in d({row}-dot)/d({col}): central differences {a:.8g}, FGLinearization "
+            f"{b:.8g}; the file carries the central differences; {known_cause(plant, axis, row)}")
 
 
 def run(args: argparse.Namespace) -> int:
