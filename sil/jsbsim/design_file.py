@@ -12,13 +12,16 @@ from __future__ import annotations
 
 import math
 import shlex
+import textwrap
 from pathlib import Path
 
 import numpy as np
 
 from generator.errors import CrmgenError
 
+from .cli import differ
 from .linearize import AGREE, Linearization, axis_matrices
+from .tuning import SET
 
 #: Design axes: states, inputs, measured outputs (with declared ranges), regulated output and command range.
 AXES = {
@@ -112,7 +115,8 @@ def command_line(args) -> str:
     if args.gamma_deg != 0.0:
         parts += ["--gamma-deg", f"{args.gamma_deg:g}"]
     for flag, value, default in (("--fallback-limit-deg", args.fallback_limit_deg, 25.0),
-                                 ("--fallback-rate-deg-s", args.fallback_rate_deg_s, 60.0)):
+                                 ("--fallback-rate-deg-s", args.fallback_rate_deg_s, 60.0),
+                                 ("--max-residual-g", args.max_residual_g, None)):
         if value != default:
             parts += [flag, f"{value:g}"]
     for item in args.set:
@@ -130,8 +134,9 @@ def vehicle_name(aircraft: str, mach: float, altitude_ft: float) -> str:
     return f"{name}_m{m}_{h}kft"
 
 
-def write(path: Path, args, plant, lin: Linearization, tuning: dict) -> str:
-    """Write the design file and return its text."""
+def write(path: Path, args, plant, lin: Linearization, tuning: dict, lateral: str = "") -> str:
+    """Write the design file and return its text (``lateral``: the warning on the trim's roll and yaw
+    residuals, if any)."""
     tp = plant.trim_point
     w = _Writer()
     res = ", ".join(f"{k} {v:.1e}" if abs(v) >= 1e-12 else f"{k} < 1e-12" for k, v in tp.residuals.items())
@@ -141,14 +146,17 @@ def write(path: Path, args, plant, lin: Linearization, tuning: dict) -> str:
               f"Regenerate, do not edit.\n"
               f"Trim: {tp.summary()}.\n"
               f"  residuals (ft/s^2, rad/s^2): {res}; throttle fcs/throttle-cmd-norm {tp.throttle_cmd:.6f}.\n"
+              + ("".join(line + "\n" for line in textwrap.wrap(lateral + ".", 114, initial_indent="  warning: ",
+                                                              subsequent_indent="    ")) if lateral else "")
+              + 
               f"Linearisation: central differences (written below), cross-checked with JSBSim's FGLinearization: "
               f"largest difference\n  " + ", ".join(f"{k} {_below(v)}" for k, v in lin.disagreement.items())
               + " of the row's largest entry"
-              + ("" if max(lin.disagreement.values()) <= AGREE else
-                 f" (beyond {AGREE:g}: the central differences are written; where the aerodynamics have alpha-dot "
-                 f"terms FGLinearization's alpha row is off)")
               + ".\n"
-              "Dropped cross-coupling (||other axis' columns|| / ||own [Ap Bp]||, 2-norms): "
+              + "".join("\n".join(textwrap.wrap(differ(plant, lin, k) + ".", 114, initial_indent="  warning: ",
+                                                 subsequent_indent="    ")) + "\n"
+                        for k, v in lin.disagreement.items() if v > AGREE)
+              + "Dropped cross-coupling (||other axis' columns|| / ||own [Ap Bp]||, 2-norms): "
               + ", ".join(f"{k} {v:.1e}" for k, v in lin.coupling.items()) + ".")
     for line in plant.describe()[1:]:
         w.comment(line)
@@ -162,11 +170,15 @@ def write(path: Path, args, plant, lin: Linearization, tuning: dict) -> str:
     w.key("fdm", "jsbsim")
     w.key("aircraft", args.aircraft)
     if args.aircraft_dir:
-        w.key("aircraft_dir", args.aircraft_dir)
+        w.key("aircraft_dir", str(Path(args.aircraft_dir).resolve()),
+              "the folder the aircraft was read from, resolved: the SIL flies the aircraft there")
     w.key("gamma_deg", float(args.gamma_deg))
     w.key("rate_hz", plant.rate_hz, "JSBSim's integration rate (a whole multiple of flight_code.rate_hz)")
     w.key("fallback_limit_deg", float(args.fallback_limit_deg))
     w.key("fallback_rate_deg_s", float(args.fallback_rate_deg_s))
+    if args.max_residual_g is not None:
+        w.key("max_residual_g", float(args.max_residual_g), "the trim's bound on unbalanced acceleration, g "
+                                                             "(--max-residual-g; default 1)")
 
     w.table("condition")
     w.key("mach", float(args.mach))
@@ -192,12 +204,12 @@ def write(path: Path, args, plant, lin: Linearization, tuning: dict) -> str:
         for s, unit in spec["states"]:
             w.lines.append(f"    {_toml({'name': s, 'unit': unit})},")
         w.lines.append("]")
-        w.comment("surface limits: those of the plant's actuators (see the header for where each comes from)")
+        w.comment("surface limits: those of the plant's actuators, per side (see the header for where each comes from)")
         w.lines.append("inputs = [")
         for s in spec["inputs"]:
             surf = plant.surfaces[s]
-            lim = round(surf.position_limit_deg, 4)
-            w.lines.append("    " + _toml({"name": s, "unit": "deg", "min": -lim, "max": lim,
+            w.lines.append("    " + _toml({"name": s, "unit": "deg", "min": round(surf.position_min_deg, 4),
+                                            "max": round(surf.position_max_deg, 4),
                                             "rate_max": round(surf.rate_limit_deg_s, 4)}) + ",")
         w.lines.append("]")
         w.lines.append("outputs = [")
@@ -217,8 +229,7 @@ def write(path: Path, args, plant, lin: Linearization, tuning: dict) -> str:
             for key, (value, why) in t[section].items():
                 w.key(key, value, why)
     text = w.text()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(text)
+    path.write_text(text)         # its folder was checked before the trim (sil.plant.cli.out_file)
     return text
 
 
@@ -251,4 +262,4 @@ def apply_sets(tuning: dict, items: list[str]) -> None:
             value = tomllib.loads(f"v = {text}")["v"]
         except tomllib.TOMLDecodeError as exc:
             raise CrmgenError(f"linearize: --set {key}: value {text!r} is not a TOML value ({exc})") from None
-        tuning[parts[1]][section][leaf] = (value, f"set on the command line (--set {key}=...)")
+        tuning[parts[1]][section][leaf] = (value, f"{SET} (--set {key}=...)")

@@ -10,8 +10,8 @@ rad/s, ft), inputs the surface deflections (deg, the actuators at rest: the desi
   balances the O(h^2) truncation against the O(eps/h) rounding; the inputs go through the flight code's own
   command properties (fcs/crm/<surface>-cmd-deg).
 - ``fglinearization``: JSBSim's FGLinearization (FGStateSpace: fourth-order differences with h = 1e-4 in its own
-  state and input units; its inputs are JSBSim's normalised commands, which the pass-through copy scales by
-  the surface's position limit, so its B is divided by the limit to give per degree).
+  state and input units; its inputs are JSBSim's normalised commands, which the pass-through copy maps onto
+  the surface's travel, one slope per side, so its B is divided by the mean of the two to give per degree).
 
 ``linearize`` returns both, their largest disagreement on the design axes, and the cross-coupling between the
 axes that the design files drop.
@@ -119,9 +119,15 @@ def fglinearization(plant) -> tuple[np.ndarray, np.ndarray]:
         for j_name, wj in FGL_STATES.items():
             A[IW[wi], IW[wj]] = Af[xs.index(i_name), xs.index(j_name)]
         for u_name, s in FGL_INPUTS.items():
-            B[IW[wi], IS[s]] = Bf[xs.index(i_name), us.index(u_name)] / plant.surfaces[s].position_limit_deg
+            B[IW[wi], IS[s]] = Bf[xs.index(i_name), us.index(u_name)] / _deg_per_norm(plant.surfaces[s])
     plant.set_initial({})
     return A, B
+
+
+def _deg_per_norm(surface) -> float:
+    """Degrees per unit of JSBSim's normalised command about 0 as FGLinearization sees it: the copy maps +1 to
+    the upper limit and -1 to the lower one, and its central differences about 0 average the two slopes."""
+    return 0.5 * (surface.position_max_deg - surface.position_min_deg)
 
 
 @dataclass(frozen=True)
@@ -133,6 +139,7 @@ class Linearization:
     A_fgl: np.ndarray              # JSBSim's FGLinearization
     B_fgl: np.ndarray
     disagreement: dict[str, float]   # per axis: max |difference| / max |entry| over the axis' Ap and Bp
+    worst: dict[str, tuple[str, str, float, float]]   # per axis, where: (row, column, central, FGLinearization)
     coupling: dict[str, float]       # dropped cross-axis terms, relative (see ``cross_coupling``)
 
     def axis(self, name: str, fgl: bool = False) -> tuple[np.ndarray, np.ndarray]:
@@ -149,11 +156,32 @@ def axis_matrices(A: np.ndarray, B: np.ndarray, axis: str) -> tuple[np.ndarray, 
 def disagreement(A1, B1, A2, B2, axis: str) -> float:
     """Largest entry-wise difference of the axis' [Ap Bp] between two linearisations, relative to the largest
     entry of each row (a row's rates have one unit, so a row is the natural scale)."""
+    return disagreement_at(A1, B1, A2, B2, axis)[0]
+
+
+def disagreement_at(A1, B1, A2, B2, axis: str) -> tuple[float, str, str, float, float]:
+    """``disagreement`` and where it is: (relative difference, row state, column (state or surface), entry of the
+    first linearisation, of the second)."""
     a1, b1 = axis_matrices(A1, B1, axis)
     a2, b2 = axis_matrices(A2, B2, axis)
     M1, M2 = np.hstack([a1, b1]), np.hstack([a2, b2])
     scale = np.maximum(np.abs(M1).max(axis=1, keepdims=True), 1e-12)
-    return float((np.abs(M1 - M2) / scale).max())
+    rel = np.abs(M1 - M2) / scale
+    i, j = np.unravel_index(int(np.argmax(rel)), rel.shape)
+    states, inputs = AXES[axis]
+    return float(rel[i, j]), states[i], (*states, *inputs)[j], float(M1[i, j]), float(M2[i, j])
+
+
+def known_cause(plant, axis: str, row: str) -> str:
+    """What is known of why the two linearisations differ in ``row`` of ``axis``: the one cause measured (angle
+    rates the aerodynamics read, on the longitudinal axis), or that none is known."""
+    alphadot = [p for p in plant.copy.angle_rates if "alphadot" in p]
+    if axis == "longitudinal" and row in ("alpha", "q") and alphadot:
+        return (f"the aerodynamics read {alphadot[0]}, and with alpha-dot terms FGLinearization's alpha row is "
+                f"known to be off (the F-15: docs/jsbsim-plant.md)")
+    return ("no cause is known here: the methods differ in their steps and in the inputs' path (FGLinearization "
+            "moves the normalised commands through the surfaces' travel); compare the entry with a small doublet "
+            "on the nonlinear plant before trusting either")
 
 
 def cross_coupling(A: np.ndarray, B: np.ndarray) -> dict[str, float]:
@@ -176,9 +204,10 @@ def linearize(plant) -> Linearization:
         raise RuntimeError("linearize needs a trimmed plant")
     A, B = central(plant)
     Af, Bf = fglinearization(plant)
-    dis = {name: disagreement(A, B, Af, Bf, name) for name in AXES}
-    return Linearization(A=A, B=B, A_fgl=Af, B_fgl=Bf, disagreement=dis, coupling=cross_coupling(A, B))
+    at = {name: disagreement_at(A, B, Af, Bf, name) for name in AXES}
+    return Linearization(A=A, B=B, A_fgl=Af, B_fgl=Bf, disagreement={k: v[0] for k, v in at.items()},
+                         worst={k: v[1:] for k, v in at.items()}, coupling=cross_coupling(A, B))
 
 
-__all__ = ["Linearization", "axis_matrices", "central", "cross_coupling", "fglinearization", "linearize",
+__all__ = ["Linearization", "axis_matrices", "central", "cross_coupling", "fglinearization", "known_cause", "linearize",
            "SURFACES", "WIND"]

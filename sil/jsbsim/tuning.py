@@ -1,6 +1,7 @@
 """Starting tuning for a design file of a JSBSim aircraft, each default with the reason it was chosen.
 
-The LQR weights follow Bryson's rule for the inputs (a full deflection costs 1: R = 1 / limit^2) and put a
+The LQR weights follow Bryson's rule for the inputs (a full deflection costs 1: R = 1 / limit^2, the limit the
+shorter side of the surface's travel) and put a
 small weight on the measured rates for damping; the weight on the integral of the tracking error is then
 chosen (bisection on its logarithm) so that the state-feedback loop of the design plant answers a command
 step with the time constant TARGET_TAU_S (the time to 63 % of the step): the bandwidth a newcomer expects of
@@ -12,6 +13,7 @@ sampled-loop check then judge for this plant.
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 import scipy.linalg
@@ -28,6 +30,8 @@ BETA_REF_RAD = math.radians(1.0)
 
 
 GHV = "vehicles/ghv_m6_80kft.toml"
+#: How design_file.apply_sets marks a setting given on the command line.
+SET = "set on the command line"
 
 
 def _augmented(Ap, Bp, Cpz):
@@ -78,6 +82,41 @@ def _integral_weight(Ap, Bp, Cpz, Qx, R, tau_target) -> tuple[float, float]:
     return w, step_tau(Ap, Bp, Cpz, Q, R)
 
 
+def _matrix(value, n: int) -> np.ndarray | None:
+    """A weight as the design file takes it (a matrix, or a list: its diagonal) as an n x n array; None if it is
+    not one (the design file's reader then says why)."""
+    try:
+        a = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        return None
+    a = np.diag(a) if a.ndim == 1 else a
+    return a if a.shape == (n, n) and np.all(np.isfinite(a)) else None
+
+
+def restate(tuning: dict, lin: Linearization) -> None:
+    """After --set: the integral weight's comment says the time constant it achieved with the default weights;
+    where Q or R was set on the command line, it says the one the file's weights give (or, if they are not
+    valid weights, nothing the design file's reader will not say itself)."""
+    for axis, states, z in (("longitudinal", ("alpha", "q"), "q"), ("lateral", ("beta", "p", "r", "phi"), "phi")):
+        lqr = tuning[axis]["lqr"]
+        (q, q_why), (r, r_why) = lqr["Q"], lqr["R"]
+        if SET not in q_why and SET not in r_why:
+            continue
+        Ap, Bp = axis_matrices(lin.A, lin.B, axis)
+        Cpz = np.array([[1.0 if s == z else 0.0 for s in states]])
+        Q, R = _matrix(q, len(states) + 1), _matrix(r, Bp.shape[1])
+        if Q is None or R is None or np.any(np.linalg.eigvalsh(0.5 * (R + R.T)) <= 0.0) or \
+                np.any(np.linalg.eigvalsh(0.5 * (Q + Q.T)) < 0.0):
+            continue
+        tau = step_tau(Ap, Bp, Cpz, Q, R)
+        now = f"{tau:.3f} s" if math.isfinite(tau) else "not reached in 10 s"
+        if SET in q_why:
+            lqr["Q"] = (q, f"{q_why}; with this file's Q and R the state-feedback step time constant is {now}")
+        else:
+            lqr["Q"] = (q, re.sub(r"\(achieved ([^)]*)\)", lambda m: f"(achieved {m.group(1)} with Bryson's R; "
+                                  f"{now} with the R set on the command line below)", q_why))
+
+
 def tuning_defaults(plant, lin: Linearization) -> dict:
     """{axis: {section: {key: (value, why)}}} for the design file."""
     out = {}
@@ -85,7 +124,9 @@ def tuning_defaults(plant, lin: Linearization) -> dict:
                                     ("lateral", ("beta", "p", "r", "phi"), ("aileron", "rudder"), "phi")):
         Ap, Bp = axis_matrices(lin.A, lin.B, axis)
         Cpz = np.array([[1.0 if s == z else 0.0 for s in states]])
-        lims = [plant.surfaces[s].position_limit_deg for s in inputs]
+        # Bryson's full deflection: the shorter side of each surface's travel (a surface that moves -28 and +23
+        # deg costs 1 at 23 deg either way)
+        lims = [min(-plant.surfaces[s].position_min_deg, plant.surfaces[s].position_max_deg) for s in inputs]
         R = np.diag([float(f"{1.0 / lim ** 2:.4g}") for lim in lims])
         rates = {"q", "p", "r"}
         Qx = np.array([RATE_WEIGHT if s in rates and s != z else 1.0 / BETA_REF_RAD ** 2 if s == "beta" else 0.0
@@ -102,8 +143,8 @@ def tuning_defaults(plant, lin: Linearization) -> dict:
                      if "beta" in states else "")
                   + f", 0 on the rest;\nthe integral weight by bisection for a state-feedback step time constant of "
                     f"{TARGET_TAU_S[axis]:g} s (achieved {tau:.3f} s)"),
-            "R": (np.diag(R).tolist(), "Bryson's rule: 1 / limit^2 per surface (deg^-2), a full deflection "
-                                        "costs 1"),
+            "R": (np.diag(R).tolist(), "Bryson's rule: 1 / limit^2 per surface (deg^-2, the shorter side of "
+                                        "its travel), a full deflection costs 1"),
         }
         adaptive = {
             "omega": (0.6, f"as the GHV design ({GHV}): the bound on ||Psi|| of Assumption 1E-b"),

@@ -39,6 +39,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="--fdm jsbsim: surface position limit where the aircraft's FCS defines none (default 25)")
     p.add_argument("--fallback-rate-deg-s", type=float, default=60.0,
                    help="--fdm jsbsim: surface rate limit where the aircraft's FCS defines none (default 60)")
+    p.add_argument("--max-residual-g", type=float, default=None,
+                   help="--fdm jsbsim: the largest translational acceleration the trim may leave unbalanced, g "
+                        "(default 1: a frozen-point trim keeps its axial acceleration)")
     p.add_argument("--mach", type=float, default=None, help="flight Mach number (GHV default 6)")
     p.add_argument("--altitude-ft", type=float, default=None, help="geometric altitude, ft (GHV default 80000)")
     p.add_argument("--effectiveness", type=float, default=1.0, help="control effectiveness, fraction (paper 0.6)")
@@ -127,6 +130,19 @@ def _override(data: dict, item: str) -> None:
     table[path[-1]] = value
 
 
+def out_file(out: str) -> Path:
+    """``--out`` as a file to write: its folder must exist (the command creates none), and it must not be a
+    folder itself; checked before the plant is trimmed."""
+    from generator.errors import CrmgenError
+
+    p = Path(out)
+    if p.is_dir():
+        raise CrmgenError(f"linearize: --out {out}: is a folder, expected the design file to write")
+    if not p.parent.is_dir():
+        raise CrmgenError(f"linearize: --out {out}: no folder {p.parent} (the command creates none)")
+    return p
+
+
 def run(args: argparse.Namespace) -> int:
     if args.fdm == "jsbsim":
         from sil.jsbsim.cli import run as run_jsbsim
@@ -153,10 +169,12 @@ def run_ghv(args: argparse.Namespace) -> int:
         raise CrmgenError("linearize: --out FILE is required")
     jsbsim_only = (("--aircraft", args.aircraft is not None), ("--aircraft-dir", args.aircraft_dir is not None),
                    ("--gamma-deg", args.gamma_deg != 0.0), ("--fallback-limit-deg", args.fallback_limit_deg != 25.0),
-                   ("--fallback-rate-deg-s", args.fallback_rate_deg_s != 60.0))
+                   ("--fallback-rate-deg-s", args.fallback_rate_deg_s != 60.0),
+                   ("--max-residual-g", args.max_residual_g is not None))
     for flag, given in jsbsim_only:
         if given:
             raise CrmgenError(f"linearize: {flag} needs --fdm jsbsim")
+    path = out_file(args.out)
     args.mach = 6.0 if args.mach is None else args.mach
     args.altitude_ft = 80000.0 if args.altitude_ft is None else args.altitude_ft
     for name in ("mach", "altitude_ft"):
@@ -219,8 +237,6 @@ def run_ghv(args: argparse.Namespace) -> int:
               f"# linearisation at its trim (alpha {math.degrees(tp.alpha_rad):.4f} deg, elevator "
               f"{tp.surfaces_deg[0]:.4f} deg, thrust {tp.thrust_lbf:.2f} lbf, residual {tp.residual:.1e}).\n"
               f"# Settings other than the condition and Ap, Bp, Cp, Cpz are those of {args.base}. Regenerate, do not edit.\n")
-    path = Path(args.out)
-    path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(header + _compact(tomli_w.dumps(out)))
     model.load(path)   # the file must be a valid design file; a failure here is a bug, shown as such
 
