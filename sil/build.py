@@ -2,7 +2,10 @@
 
 Everything lands in one build directory (``build/sil/<numeric>/`` by default), never in the repository:
 
-- ``can/ghv.h, ghv.c``: ``cantools generate_c_source --use-round --use-float`` of ``sil/can/ghv.dbc``;
+- ``can/ghv.dbc``: the bus database of this design: ``sil/can/ghv.dbc`` with the scale of every surface's
+  command and position (and rate) chosen from the design's travel (:func:`design_database`), so that the bus
+  encodes every command the flight code can emit; ``can/ghv.h, ghv.c``: ``cantools generate_c_source
+  --use-round --use-float`` of it;
 - ``mavlink/``: mavgen's C headers of ``sil/mavlink/crmgen.xml`` (which includes pymavlink's common.xml),
   and ``pymav/crmgen.py``, the Python side from the same XML;
 - ``fcu_axes.c``: rendered from ``sil/fcu/fcu_axes.c.j2`` and the codegen manifest (which axis drives which
@@ -14,6 +17,7 @@ A stamp file holds the SHA-256 of every input and of the compiler command; an un
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import os
@@ -70,6 +74,7 @@ class Build:
     exe: Path
     pymav: Path
     manifest: dict
+    dbc: Path = DBC                 # the bus database of this build (design_database)
 
     @property
     def numeric(self) -> str:
@@ -112,6 +117,52 @@ def check_dbc(db) -> None:
             raise BuildError(f"{where}: COUNTER must be bits 48-51, little endian")
         if k is None or (k.start, k.length, k.byte_order) != (56, 8, "little_endian"):
             raise BuildError(f"{where}: CHECKSUM must be byte 7, little endian")
+
+
+BUS_STEPS = (1.0, 2.0, 5.0)
+
+
+def bus_scale(limit: float, counts: int = 32767, finest: float = 1e-3) -> float:
+    """The scale of a signed 16-bit bus signal that encodes +-``limit``: the finest of 1, 2 and 5 times a power of
+    ten, not finer than ``finest``, with ``counts`` steps reaching it."""
+    import math
+
+    need = max(float(limit), 0.0) / counts
+    scale = finest
+    while scale < need * (1.0 - 1e-12):
+        exp = math.floor(math.log10(scale) + 1e-9)
+        steps = [m * 10.0 ** exp for m in BUS_STEPS] + [10.0 ** (exp + 1)]
+        scale = next(v for v in steps if v > scale * (1.0 + 1e-9))
+    return float(f"{scale:.12g}")
+
+
+def design_database(manifest: dict, where: str = "manifest.json"):
+    """The bus database of a design: the template ``sil/can/ghv.dbc`` with the scale and range of each surface's
+    command (SRV_CMD_* CMD), position (SRV_FB_* POS) and rate (SRV_FB_* RATE) chosen from the travel and rate
+    limit the design gives it (:func:`bus_scale`; a surface no axis drives keeps the template's). The template's
+    0.001 deg covers travels up to 32.767 deg; a design with more gets a coarser step, never a clamp."""
+    import cantools
+    from cantools.database.conversion import BaseConversion
+
+    db = cantools.database.load_file(str(DBC))
+    m = contract_of(manifest, where)
+    travel: dict[str, float] = {}
+    rate: dict[str, float] = {}
+    for axis in m.axes:
+        for sig in axis.signals["u"]:
+            travel[sig["name"]] = max(travel.get(sig["name"], 0.0), abs(float(sig["min"])), abs(float(sig["max"])))
+            rate[sig["name"]] = max(rate.get(sig["name"], 0.0), abs(float(sig["rate_max"])))
+    for surface, tag in SURFACE_TAGS.items():
+        if surface not in travel:
+            continue
+        for msg, name, limit, finest in ((f"SRV_CMD_{tag}", "CMD", travel[surface], 1e-3),
+                                         (f"SRV_FB_{tag}", "POS", travel[surface], 1e-3),
+                                         (f"SRV_FB_{tag}", "RATE", 2.0 * rate[surface], 1e-2)):
+            sig = db.get_message_by_name(msg).get_signal_by_name(name)
+            scale = bus_scale(limit, finest=finest)
+            sig.conversion = BaseConversion.factory(scale=scale, offset=0, is_float=False)
+            sig.minimum, sig.maximum = float(f"{-32768 * scale:.12g}"), float(f"{32767 * scale:.12g}")
+    return db
 
 
 def load_manifest(gen: Path, error: type[Exception] = BuildError) -> dict:
@@ -186,6 +237,9 @@ def _render_axes(manifest: dict, where: str) -> str:
     m = contract_of(manifest, where)
     roles = {"lon": m.index("longitudinal"), "lat": m.index("lateral")}
     sha = m.design_sha256
+    db = design_database(manifest, where)
+    can_cmd_max = [db.get_message_by_name(f"SRV_CMD_{SURFACE_TAGS[s]}").get_signal_by_name("CMD").maximum
+                   for s in SURFACES]
     blocks = adapter_blocks(env, axes, numeric, 4, ctl="ctl_", y_trim="y_trim", u_trim="u_trim_deg",
                             z_trim="z_trim", refused="refused", sig="sig", cmd="cmd", adapt="adapt", u_deg="u_deg",
                             record="fcu_axes_record.j2")
@@ -193,6 +247,7 @@ def _render_axes(manifest: dict, where: str) -> str:
         design_sha256=[", ".join(f"0x{sha[i + j:i + j + 2]}u" for j in range(0, 16, 2)) for i in range(0, 64, 16)],
         axes=axes, later_axes=axes[1:], n_axes=len(axes), numeric=numeric, numeric_fixed=int(numeric == "fixed"),
         cmd_min=", ".join(map(f32_literal, cmd_min)), cmd_max=", ".join(map(f32_literal, cmd_max)),
+        can_cmd_max=", ".join(map(f32_literal, can_cmd_max)),
         lon_index=roles["lon"], lat_index=roles["lat"], **blocks)
 
 
@@ -271,17 +326,19 @@ def build(gen: Path, out: Path, cc: str = "gcc", sanitize: bool = False) -> Buil
               manifest=manifest)
     stamp = out / "build.stamp"
     if stamp.exists() and stamp.read_text() == key and b.lib.exists() and b.exe.exists():
-        return b
+        return dataclasses.replace(b, dbc=out / "can" / DBC.name)
     if shutil.which(cc) is None:
         raise BuildError(f"{cc}: compiler not found (run `make setup-sil`)")
     out.mkdir(parents=True, exist_ok=True)
 
-    db = cantools.database.load_file(str(DBC))
+    db = design_database(manifest, where)
     check_dbc(db)
     can_dir = out / "can"
     can_dir.mkdir(exist_ok=True)
+    b = dataclasses.replace(b, dbc=can_dir / DBC.name)
+    b.dbc.write_text(db.as_dbc_string())
     run_tool([sys.executable, "-m", "cantools", "generate_c_source", "--use-round", "--use-float",
-          "-o", str(can_dir), str(DBC)], "cantools generate_c_source")
+              "-o", str(can_dir), str(b.dbc)], "cantools generate_c_source")
 
     xml = dialect_xml(out / "mavlink_xml")
     mav_dir = out / "mavlink"

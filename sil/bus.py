@@ -55,8 +55,9 @@ def crc8(frame_id: int, data: bytes) -> int:
     return c ^ 0xFF
 
 
-def load_dbc() -> cantools.database.can.Database:
-    return cantools.database.load_file(str(DBC))
+def load_dbc(path: str | Path | None = None) -> cantools.database.can.Database:
+    """A bus database: a build's (``Build.dbc``: the design's scales) or the template ``sil/can/ghv.dbc``."""
+    return cantools.database.load_file(str(DBC if path is None else path))
 
 
 def tick_divider(msg: cantools.database.can.Message) -> int:

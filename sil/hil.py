@@ -47,14 +47,17 @@ def _i16(v: float) -> int:
     return r if -32768 <= r <= 32767 else (32767 if r > 0 else -32768)
 
 
-def _can_lsb() -> dict[str, float]:
-    """Resolutions of the signals the controllers use, from the DBC (the CAN path's quantisation)."""
+def _can_lsb(dbc) -> dict:
+    """Resolutions of the signals the controllers use, from the build's bus database (the CAN path's
+    quantisation): per sensor signal, and per surface command (``cmd``, in the FCU's surface order)."""
+    from .build import SURFACE_TAGS, SURFACES
     from .bus import load_dbc
 
-    db = load_dbc()
+    db = load_dbc(dbc)
     lsb = {k.lower(): db.get_message_by_name("IMU_RATES").get_signal_by_name(k).scale for k in ("P", "Q", "R")}
     lsb |= {k.lower(): db.get_message_by_name("IMU_ATT").get_signal_by_name(k).scale for k in ("PHI", "THETA", "PSI")}
-    lsb["cmd"] = db.get_message_by_name("SRV_CMD_ELEV").get_signal_by_name("CMD").scale
+    lsb["cmd"] = [db.get_message_by_name(f"SRV_CMD_{SURFACE_TAGS[s]}").get_signal_by_name("CMD").scale
+                  for s in SURFACES]
     return lsb
 
 
@@ -63,7 +66,7 @@ class SeparateProcess:
                  outside_gcs: tuple[str, int] | None = None):
         self.outside_gcs = outside_gcs   # ground link 1 of the FCU executable (--gcs-out)
         self.build = build
-        self.lsb = _can_lsb() if quantise_like_can else None
+        self.lsb = _can_lsb(build.dbc) if quantise_like_can else None
         self.d = dialect
         self.tlog_path = Path(hil_tlog)
         self.sock = udp_socket()
@@ -172,7 +175,7 @@ class SeparateProcess:
         c, lim = m.controls, self.limits
         u = [c[0] * lim[0], c[1] * lim[1], c[2] * lim[2]]
         if self.lsb is not None:
-            u = [round(v / self.lsb["cmd"]) * self.lsb["cmd"] for v in u]
+            u = [round(v / q) * q for v, q in zip(u, self.lsb["cmd"])]
         return u
 
     def finish(self, ground) -> dict[str, int]:

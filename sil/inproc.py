@@ -23,7 +23,7 @@ class InProcess:
                  outside_gcs: tuple[str, int] | None = None):
         self.can_log = Path(can_log)
         self.fcu = Fcu(build.lib)
-        db = load_dbc()
+        db = load_dbc(build.dbc)
         channel = f"crmgen-sil-{next(_run_ids)}"
         self.monitor = BusMonitor(channel, str(self.can_log))
         self.sensor = SensorNode(db, channel)

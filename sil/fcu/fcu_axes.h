@@ -47,6 +47,11 @@ void fcu_axes_step(const float sig[FCU_N_SIG], const float cmd[FCU_N_CMD], uint8
 /* Declared range of each set-point (from the design's regulated outputs); a set-point outside is refused. */
 extern const float fcu_axes_cmd_min[FCU_N_CMD];
 extern const float fcu_axes_cmd_max[FCU_N_CMD];
+/* The largest surface command (and position) the design's CAN database encodes, deg, per surface: the scale of
+ * SRV_CMD_* CMD and SRV_FB_* POS is chosen from the design's travel (sil/build.py, bus_scale), so this bound lies
+ * beyond every command the flight code can emit; fcu_can.c clamps to it only to keep the int16 conversion
+ * defined. */
+extern const float fcu_axes_can_cmd_max_deg[FCU_N_SURF];
 /* Telemetry of the axes after the last step. */
 void fcu_axes_telemetry(fcu_axes_telem_t *t);
 /* Sample period of the flight code, us (every axis' P_PERIOD_us: they must agree). */

@@ -70,15 +70,16 @@ int fcu_can_tx(fcu_can_frame_t *f)
     return 1;
 }
 
-/* The flight code never emits NaN or a command beyond +-30 deg (its contract); the clamp and the NaN check
- * keep the float-to-int16 conversion defined whatever arrives (NaN sends 0, with ENABLE 0: servo holds). */
-static float cmd_clamp(float deg, uint8_t *enable)
+/* The flight code never emits NaN or a command beyond the design's travel (its contract), which the design's
+ * CAN database encodes (fcu_axes_can_cmd_max_deg); the clamp and the NaN check keep the float-to-int16
+ * conversion defined whatever arrives (NaN sends 0, with ENABLE 0: servo holds). */
+static float cmd_clamp(float deg, float max_deg, uint8_t *enable)
 {
     if (!(deg == deg)) {
         *enable = 0u;
         return 0.0f;
     }
-    return (deg > 32.7f) ? 32.7f : ((deg < -32.7f) ? -32.7f : deg);
+    return (deg > max_deg) ? max_deg : ((deg < -max_deg) ? -max_deg : deg);
 }
 
 void fcu_can_send_commands(void)
@@ -87,7 +88,7 @@ void fcu_can_send_commands(void)
     uint8_t en[FCU_N_SURF] = { 1u, 1u, 1u };
     float cmd_deg[FCU_N_SURF];
     for (uint32_t i = 0u; i < FCU_N_SURF; i++) {
-        cmd_deg[i] = cmd_clamp(fcu_state.status.u_cmd_deg[i], &en[i]);
+        cmd_deg[i] = cmd_clamp(fcu_state.status.u_cmd_deg[i], fcu_axes_can_cmd_max_deg[i], &en[i]);
     }
     struct ghv_srv_cmd_elev_t e = { ghv_srv_cmd_elev_cmd_encode(cmd_deg[FCU_SURF_ELEV]), en[FCU_SURF_ELEV],
                                     fcu_state.cmd_tx_counter[0], 0u };
