@@ -70,7 +70,8 @@ def run(args: argparse.Namespace) -> int:
     from . import design_file
     from .linearize import AGREE, axis_matrices, linearize
     from .plant import JsbsimPlant
-    from .tuning import restate, tuning_defaults
+    from .fit import fit
+    from .tuning import TARGET_TAU_S, restate, tuning_defaults
 
     if not args.out:
         raise CrmgenError("linearize: --out FILE is required")
@@ -100,11 +101,20 @@ def run(args: argparse.Namespace) -> int:
     plant.trim(args.mach, args.altitude_ft, args.gamma_deg)
     lin = linearize(plant)
     lateral = lateral_residual(plant, lin)
-    tuning = tuning_defaults(plant, lin)
-    design_file.apply_sets(tuning, args.set)
-    restate(tuning, lin)
-    design_file.write(path, args, plant, lin, tuning, lateral)
-    model.load(path)   # the file must be a valid design file; a failure here is a bug, shown as such
+    def tuning_for(tau_s, why_tau):
+        tuning = tuning_defaults(plant, lin, tau_s, why_tau)
+        design_file.apply_sets(tuning, args.set)
+        restate(tuning, lin)
+        return tuning
+
+    def write(tuning, commands):
+        design_file.write(path, args, plant, lin, tuning, lateral, commands)
+        model.load(path)   # the file must be a valid design file; a failure here is a bug, shown as such
+        return path
+
+    user_set = {item.split(".")[1] for item in args.set if item.startswith("axes.") and ".lqr." in item.split("=")[0]}
+    axes = {a: (design_file.AXES[a]["regulated"][3], TARGET_TAU_S[a]) for a in design_file.AXES}
+    _, fitted = fit(write, tuning_for, axes, user_set)
 
     if not args.quiet:
         np.set_printoptions(precision=5, suppress=False, linewidth=120)
@@ -124,5 +134,7 @@ def run(args: argparse.Namespace) -> int:
         for name in ("longitudinal", "lateral"):
             Ap, Bp = axis_matrices(lin.A, lin.B, name)
             print(f"{name}: Ap =\n{Ap}\nBp (per deg) =\n{Bp}")
+        for note in fitted:
+            print(f"fitted to the actuators: {note}")
         print(f"wrote {path}")
     return 0

@@ -134,9 +134,12 @@ def vehicle_name(aircraft: str, mach: float, altitude_ft: float) -> str:
     return f"{name}_m{m}_{h}kft"
 
 
-def write(path: Path, args, plant, lin: Linearization, tuning: dict, lateral: str = "") -> str:
+def write(path: Path, args, plant, lin: Linearization, tuning: dict, lateral: str = "",
+          commands: dict | None = None) -> str:
     """Write the design file and return its text (``lateral``: the warning on the trim's roll and yaw
-    residuals, if any)."""
+    residuals, if any; ``commands``: {axis: (cmd_max, why)}, the command range +-cmd_max where it is not the
+    default of AXES)."""
+    commands = commands or {}
     tp = plant.trim_point
     w = _Writer()
     res = ", ".join(f"{k} {v:.1e}" if abs(v) >= 1e-12 else f"{k} < 1e-12" for k, v in tp.residuals.items())
@@ -217,6 +220,10 @@ def write(path: Path, args, plant, lin: Linearization, tuning: dict, lateral: st
             w.lines.append("    " + _toml({"name": s, "unit": unit, "min": lo, "max": hi}) + ",")
         w.lines.append("]")
         z, unit, lo, hi = spec["regulated"]
+        if axis in commands:
+            hi, why = commands[axis]
+            lo = -hi
+            w.comment(why)
         w.lines.append("regulated = [")
         w.lines.append("    " + _toml({"name": z, "unit": unit, "cmd_min": lo, "cmd_max": hi}) + ",")
         w.lines.append("]")

@@ -117,8 +117,11 @@ def restate(tuning: dict, lin: Linearization) -> None:
                                   f"{now} with the R set on the command line below)", q_why))
 
 
-def tuning_defaults(plant, lin: Linearization) -> dict:
-    """{axis: {section: {key: (value, why)}}} for the design file."""
+def tuning_defaults(plant, lin: Linearization, tau_s: dict | None = None, why_tau: dict | None = None) -> dict:
+    """{axis: {section: {key: (value, why)}}} for the design file; ``tau_s``: the state-feedback step time
+    constant per axis (default TARGET_TAU_S), ``why_tau``: why it differs from the default."""
+    tau_s = {**TARGET_TAU_S, **(tau_s or {})}
+    why_tau = why_tau or {}
     out = {}
     for axis, states, inputs, z in (("longitudinal", ("alpha", "q"), ("elevator",), "q"),
                                     ("lateral", ("beta", "p", "r", "phi"), ("aileron", "rudder"), "phi")):
@@ -131,7 +134,7 @@ def tuning_defaults(plant, lin: Linearization) -> dict:
         rates = {"q", "p", "r"}
         Qx = np.array([RATE_WEIGHT if s in rates and s != z else 1.0 / BETA_REF_RAD ** 2 if s == "beta" else 0.0
                        for s in states])
-        w, tau = _integral_weight(Ap, Bp, Cpz, Qx, R, TARGET_TAU_S[axis])
+        w, tau = _integral_weight(Ap, Bp, Cpz, Qx, R, tau_s[axis])
         n = len(states) + 1
         m = len(inputs)
         ell = 1 if axis == "longitudinal" else 3
@@ -142,7 +145,7 @@ def tuning_defaults(plant, lin: Linearization) -> dict:
                   + (f", 1 / ({math.degrees(BETA_REF_RAD):g} deg)^2 on beta (the rudder coordinates the roll)"
                      if "beta" in states else "")
                   + f", 0 on the rest;\nthe integral weight by bisection for a state-feedback step time constant of "
-                    f"{TARGET_TAU_S[axis]:g} s (achieved {tau:.3f} s)"),
+                    f"{tau_s[axis]:g} s (achieved {tau:.3f} s)" + (f": {why_tau[axis]}" if axis in why_tau else "")),
             "R": (np.diag(R).tolist(), "Bryson's rule: 1 / limit^2 per surface (deg^-2, the shorter side of "
                                         "its travel), a full deflection costs 1"),
         }
