@@ -33,3 +33,12 @@ F16_DESIGN ?= vehicles/f16_m06_15kft.toml
 sil-f16: setup-sil
 	$(CRMGEN) sil run $(sort $(wildcard scenarios/f16/*.toml)) --design $(F16_DESIGN) --numeric float32 \
 	    --out $(SIL_OUT)/f16
+
+# The held-out aircraft of the README (vehicles/{c172p_m015_5kft,737_m078_35kft,concorde_m2_55kft}.toml): nominal
+# roll and pitch-rate steps and the 50 %-effectiveness pair, baseline and adaptive.
+.PHONY: sil-aircraft
+sil-aircraft: setup-sil
+	$(CRMGEN) sil run $(sort $(wildcard scenarios/c172p/*.toml)) --design vehicles/c172p_m015_5kft.toml --out $(SIL_OUT)/c172p
+	$(CRMGEN) sil run $(sort $(wildcard scenarios/737/*.toml)) --design vehicles/737_m078_35kft.toml --out $(SIL_OUT)/737
+	$(CRMGEN) sil run $(sort $(wildcard scenarios/concorde/*.toml)) --design vehicles/concorde_m2_55kft.toml \
+	    --out $(SIL_OUT)/concorde

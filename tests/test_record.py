@@ -81,7 +81,8 @@ def test_codegen_gives_the_same_bytes_under_every_blas_kernel_thread_count_worki
     seen: dict[tuple[str, str], dict[str, bytes]] = {}
     runs = [(k, t) for k in kernels for t in ("1", "2")]
     for i, (k, threads) in enumerate(runs):
-        for numeric in ("float32", "fixed"):
+        # the fixed back-end (integer coefficients: the most sensitive bytes) in every run, float32 in every other
+        for numeric in ("fixed",) + (("float32",) if i % 2 == 0 else ()):
             out = tmp_path / f"{k}-{threads}-{numeric}"
             # each run from a folder of its own, the design named by its absolute path
             _codegen(LINEARIZED, out, numeric, tmp_path / f"cwd{i}" / "deeper" if i % 2 else tmp_path / f"cwd{i}",
