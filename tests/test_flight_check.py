@@ -23,6 +23,8 @@ from generator.errors import DesignFileError
 
 COMMITTED = ["vehicles/ghv_m6_80kft_linearized.toml", "vehicles/f16_m06_15kft.toml",
              "vehicles/ghv_m6_80kft_linearized_deadzone.toml"]
+# every committed design whose certificate passes (the Appendix as printed fails on its lateral axis' cond P)
+PASSING = sorted(str(p.relative_to(ROOT)) for p in (ROOT / "vehicles").glob("*.toml") if p.name != "ghv_m6_80kft.toml")
 
 
 def _axis(design_file: str, axis: str):
@@ -79,7 +81,7 @@ def test_the_steady_state_is_the_continuous_closed_loops(design_file):
             assert np.allclose(u, Kc @ sol[d.n_p:], rtol=1e-6, atol=1e-9)
 
 
-@pytest.mark.parametrize("design_file", COMMITTED)
+@pytest.mark.parametrize("design_file", PASSING)
 def test_every_holdable_step_of_a_committed_design_reaches_its_command(design_file):
     d_obj = design.run(ROOT / design_file)
     for name, ax in d_obj["axes"].items():

@@ -51,3 +51,14 @@ def test_a_transport_gets_a_roll_loop_its_rate_limited_ailerons_follow(tmp_path,
     assert "slowed from 0.6 s until the flight check's steps fly (limit cycle at 0.6 s" in text
     d = design.run(out)
     assert d["axes"]["lateral"]["flight_check"]["ok"] and d["certificate_ok"]
+
+
+def test_an_aircraft_whose_design_fails_an_assumption_is_still_written_and_said_so(tmp_path, capsys):
+    """The PA-28 at Mach 0.15 has a right-half-plane transmission zero: no fitting, the file as the starting
+    tuning makes it, and the command says why (crmgen design then refuses it in one line)."""
+    out = tmp_path / "pa28.toml"
+    assert crmgen(["linearize", "--fdm", "jsbsim", "--aircraft", "pa28", "--mach", "0.15", "--altitude-ft", "3000",
+                   "--out", str(out)]) == 0
+    said = capsys.readouterr().out
+    assert "fitted to the actuators: not fitted: the file does not design (" in said and "Assumption 2d" in said
+    assert out.exists() and crmgen(["design", str(out), "--quiet"]) == 2

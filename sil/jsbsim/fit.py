@@ -13,7 +13,8 @@ flies the design-time flight check (generator/flightcheck.py) on it, and where a
 
 and writes the file again, at most FIT_ROUNDS times. Each change is said in the file beside its key and on the
 command's output; a setting given with --set is never changed. What still fails is left to ``crmgen design``,
-which reports it (the certificate fails, or warns as the file chooses).
+which reports it (the certificate fails, or warns as the file chooses); a file that does not design at all (an
+assumption of the paper fails, e.g. a transmission zero in the right half-plane) is written as it is.
 """
 
 from __future__ import annotations
@@ -21,6 +22,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
+
+from generator.errors import CrmgenError
 
 FIT_ROUNDS = 6
 SLOWER = 1.6
@@ -77,7 +80,11 @@ def fit(write, tuning_for, axes: dict, user_set: set[str]) -> tuple[dict, list[s
     notes: list[str] = []
     for _ in range(FIT_ROUNDS):
         path = write(tuning_for(tau, why_tau), commands)
-        d = design.run(path)
+        try:
+            d = design.run(path)
+        except CrmgenError as exc:     # the design fails before any flight (an assumption): crmgen design says so
+            notes.append(f"not fitted: the file does not design ({exc})")
+            break
         changed = False
         for axis in axes:
             fc = d["axes"][axis].get("flight_check")
