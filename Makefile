@@ -36,8 +36,11 @@ setup: venv
 codegen: venv
 	$(CRMGEN) codegen $(DESIGN) -o $(GEN) --numeric $(NUMERIC)
 
+# The suite on every core (pytest-xdist, at most 4 workers: each holds its own session fixtures; the groups of
+# tests that share a folder of build/ are in tests/conftest.py); TEST_JOBS=0 runs it in this process.
+TEST_JOBS ?= auto
 test: setup
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q -n $(TEST_JOBS) --maxprocesses=4 --dist loadgroup
 
 # Benchmarks: every bench/bench_*.py, in name order, each printing its figures and target ratios. Each generates
 # the flight code it measures into a folder of its own (none reads build/gen), so no codegen prerequisite.

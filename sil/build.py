@@ -18,6 +18,7 @@ A stamp file holds the SHA-256 of every input and of the compiler command; an un
 from __future__ import annotations
 
 import dataclasses
+import fcntl
 import hashlib
 import json
 import os
@@ -324,12 +325,21 @@ def build(gen: Path, out: Path, cc: str = "gcc", sanitize: bool = False) -> Buil
                                    Path(__file__).read_text()]))
     b = Build(out=out, gen=gen, lib=out / "libfcu.so", exe=out / "fcu_sil", pymav=out / "pymav",
               manifest=manifest)
+    out.mkdir(parents=True, exist_ok=True)
+    # One build of a folder at a time: a second process asking for the same build waits, then finds the stamp.
+    with open(out / ".lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        return _build(b, key, manifest, where, c_gen, runtime_c, cc, sanitize)
+
+
+def _build(b: Build, key: str, manifest, where: str, c_gen: list, runtime_c: list, cc: str, sanitize: bool) -> Build:
+    """build()'s work, under its lock: skipped when the stamp holds ``key``."""
+    out, gen = b.out, b.gen
     stamp = out / "build.stamp"
     if stamp.exists() and stamp.read_text() == key and b.lib.exists() and b.exe.exists():
         return dataclasses.replace(b, dbc=out / "can" / DBC.name)
     if shutil.which(cc) is None:
         raise BuildError(f"{cc}: compiler not found (run `make setup-sil`)")
-    out.mkdir(parents=True, exist_ok=True)
 
     db = design_database(manifest, where)
     check_dbc(db)

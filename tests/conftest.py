@@ -25,3 +25,27 @@ def ghv_design():
     from generator import design
 
     return design.run(GHV)
+
+
+# `make test` runs the suite on pytest-xdist workers (--dist loadgroup). The tests that build into one folder of
+# the checkout's build/ by make or by a fixed path (the firmware and PIL images in build/fw, the verification
+# tools' outputs in build/verify) run on one worker, each group in order; so do the tests of a module that share
+# a module-scoped fixture (it is computed once, not once per worker). The SIL's builds are locked and skipped
+# when unchanged (sil.build); codegen leaves an unchanged file alone and replaces a changed one whole.
+XDIST_GROUPS = {"test_pil_": "firmware", "test_verify_": "verify"}
+
+
+def _module_scoped(item) -> bool:
+    info = getattr(item, "_fixtureinfo", None)
+    return info is not None and any(defs and defs[-1].scope in ("module", "class", "package")
+                                    for defs in info.name2fixturedefs.values())
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        module = item.module.__name__.rpartition(".")[2] if item.module else ""
+        group = next((g for prefix, g in XDIST_GROUPS.items() if module.startswith(prefix)), None)
+        if group is None and _module_scoped(item):
+            group = module
+        if group is not None:
+            item.add_marker(pytest.mark.xdist_group(group))

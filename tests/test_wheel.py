@@ -5,9 +5,10 @@ The wheel is installed without its dependencies (pip --no-deps --no-index: no ne
 environment is given distributions of this test run's environment as links in its site-packages: first only
 those the core requirements name, with their own requirements, then all of them. With the core alone, design, record and codegen work (and give the golden bytes), and every
 command that needs an extra says which in one line. With everything, the SIL flies a bundled scenario, the
-report is written and a JSBSim aircraft is linearised. Throughout, the checkout is untouched (git status, and
-no new file under build/), the installed package is unchanged, the working folder holds only what --out named,
-and the caches are in the per-user cache folder.
+report is written and a JSBSim aircraft is linearised. The tree the wheel was built from (a copy of the checkout's
+files) is deleted once the wheel is built and nothing makes it again; the checkout is untouched (git status),
+the installed package is unchanged, the working folder holds only what --out named, and the caches are in the
+per-user cache folder.
 """
 
 from __future__ import annotations
@@ -87,6 +88,7 @@ def installed(tmp_path_factory):
     _run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "--no-index", "-q",
           "-w", tmp / "dist", src], tmp, env)
     wheel = next((tmp / "dist").glob("crmgen-*.whl"))
+    shutil.rmtree(src)                    # what the installed crmgen reads or writes, it cannot find here
     venv = tmp / "venv"
     _run([sys.executable, "-m", "venv", venv], tmp, env)
     py = venv / "bin" / "python"
@@ -97,7 +99,7 @@ def installed(tmp_path_factory):
     work.mkdir()
     env = {**env, "XDG_CACHE_HOME": str(tmp / "xdg"), "PATH": f"{venv / 'bin'}{os.pathsep}{env['PATH']}"}
     return {"py": py, "crmgen": venv / "bin" / "crmgen", "env": env, "work": work, "purelib": purelib,
-            "wheel": wheel, "tmp": tmp}
+            "wheel": wheel, "tmp": tmp, "src": src}
 
 
 def test_the_wheel_holds_what_crmgen_reads_at_run_time(installed):
@@ -111,6 +113,9 @@ def test_the_wheel_holds_what_crmgen_reads_at_run_time(installed):
                  "sil/fcu/fcu.c", "sil/fcu/fcu_axes.c.j2", "sil/can/ghv.dbc", "sil/mavlink/crmgen.xml",
                  "sil/campaign/batch.c.j2", "sil/plant/kernel.c", "review/report.html.j2"):
         assert must in names, must
+    with zipfile.ZipFile(installed["wheel"]) as whl:       # no file of it names the folders it was built from
+        named = [n for n in names if any(str(p).encode() in whl.read(n) for p in (ROOT, installed["src"]))]
+    assert named == [], named
     for folder in ("templates", "c_runtime", "vehicles", "scenarios", "campaigns"):
         committed = {p.relative_to(ROOT / folder).as_posix() for p in (ROOT / folder).rglob("*") if p.is_file()}
         packed = {n.removeprefix(f"generator/data/{folder}/") for n in names if n.startswith(f"generator/data/{folder}/")}
@@ -123,7 +128,6 @@ def test_with_the_core_dependencies_design_and_codegen_work_and_the_other_comman
     core = [Requirement(r).name for r in md.distribution("crmgen").requires or [] if "extra ==" not in r]
     _link(installed["purelib"], _closure(core))
     git_before = subprocess.run(["git", "status", "--porcelain"], cwd=ROOT, capture_output=True, text=True).stdout
-    build_before = _tree(ROOT / "build")
     where = _run([py, "-c", "import generator, sys; print(generator.__file__); print(sys.path)"], work, env).stdout
     assert where.startswith(str(installed["purelib"])) and str(ROOT) not in where, where
     for gone in ("dask", "jsbsim", "can", "cantools", "pymavlink", "playwright", "markdown"):
@@ -158,7 +162,7 @@ def test_with_the_core_dependencies_design_and_codegen_work_and_the_other_comman
     assert (work / "r2" / "index.html").exists()
     assert subprocess.run(["git", "status", "--porcelain"], cwd=ROOT, capture_output=True, text=True).stdout == \
         git_before
-    assert _tree(ROOT / "build") - build_before == set()
+    assert not installed["src"].exists()
 
 
 def test_with_every_extra_the_sil_the_report_and_jsbsim_work_from_outside_the_checkout(installed):
@@ -166,7 +170,6 @@ def test_with_every_extra_the_sil_the_report_and_jsbsim_work_from_outside_the_ch
     work.mkdir()
     _link(installed["purelib"], {d.metadata["Name"] for d in md.distributions()} - {"crmgen"})
     git_before = subprocess.run(["git", "status", "--porcelain"], cwd=ROOT, capture_output=True, text=True).stdout
-    build_before = _tree(ROOT / "build")
     package_before = {p: _tree(installed["purelib"] / p) for p in ("generator", "sil", "review")}
     where = _run([py, "-c", "import generator, sil, review; print(generator.__file__, sil.__file__)"], work, env)
     assert str(ROOT) not in where.stdout and where.stdout.startswith(str(installed["purelib"])), where.stdout
@@ -189,4 +192,4 @@ def test_with_every_extra_the_sil_the_report_and_jsbsim_work_from_outside_the_ch
     assert {p: _tree(installed["purelib"] / p) for p in package_before} == package_before
     assert subprocess.run(["git", "status", "--porcelain"], cwd=ROOT, capture_output=True, text=True).stdout == \
         git_before
-    assert _tree(ROOT / "build") - build_before == set()
+    assert not installed["src"].exists()

@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
 import re
+import tempfile
 from pathlib import Path
 
 import jinja2
@@ -95,6 +97,26 @@ def _remove_stale(outdir: Path, keep: set[str]) -> None:
             p.unlink()
 
 
+def _put(path: Path, data: bytes) -> None:
+    """Write ``data`` to ``path`` unless it already holds exactly these bytes (its time stamp kept, so a build
+    rebuilds nothing); a changed file is replaced whole (a temporary file renamed over it), so a build or a
+    second codegen reading the folder meanwhile never sees a part-written file."""
+    try:
+        if path.read_bytes() == data:
+            return
+    except OSError:
+        pass
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
 def write_outputs(outdir: Path, files: dict[str, tuple[str, str]], manifest: dict,
                   record_text: str | None = None) -> list[str]:
     """Write the generated files, a byte copy of the back-end's runtime files, the design record the code was
@@ -105,18 +127,17 @@ def write_outputs(outdir: Path, files: dict[str, tuple[str, str]], manifest: dic
     entries = []
     for name in sorted(files):
         tpl, text = files[name]
-        (outdir / name).write_text(text, encoding="utf-8", newline="\n")
+        _put(outdir / name, text.encode("utf-8"))
         entries.append({"path": name, "template": f"templates/{tpl}", "sha256": sha256_text(text)})
     if record_text is not None:
-        (outdir / RECORD_FILE).write_text(record_text, encoding="utf-8", newline="\n")
+        _put(outdir / RECORD_FILE, record_text.encode("utf-8"))
         entries.append({"path": RECORD_FILE, "template": "design record (crmgen record)",
                         "sha256": sha256_text(record_text)})
     for name in RUNTIME_FILES[manifest["numeric"]]:
         data = (RUNTIME / name).read_bytes()
-        (outdir / name).write_bytes(data)
+        _put(outdir / name, data)
         entries.append({"path": name, "template": f"c_runtime/{name} (copied)", "sha256": sha256_text(data)})
     manifest = dict(manifest)
     manifest["files"] = entries
-    (outdir / "manifest.json").write_text(json.dumps(manifest, indent=2, sort_keys=True) + "\n", encoding="utf-8",
-                                          newline="\n")
+    _put(outdir / "manifest.json", (json.dumps(manifest, indent=2, sort_keys=True) + "\n").encode("utf-8"))
     return [e["path"] for e in entries] + ["manifest.json"]
