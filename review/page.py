@@ -137,8 +137,8 @@ def _margin_rows(ax_name: str, ax: dict) -> list[dict]:
                      + [num(mg["phase_margin_deg"], f"{src}.phase_margin_deg", ".2f", "inf")],
                      "ref": (_gm(r["gain_margin_db"], f"{rsrc}.gain_margin_db", "+.1f")
                              + [num(r["phase_margin_deg"], f"{rsrc}.phase_margin_deg", ".1f", "inf")]) if r else None,
-                     "freq": [num(mg.get("w_alpha_rad_s"), f"{src}.w_alpha_rad_s"),
-                              num(mg.get("w_beta_rad_s"), f"{src}.w_beta_rad_s")] if "alpha" in mg else None})
+                     "freq": [_freq(mg.get("w_alpha_rad_s"), f"{src}.w_alpha_rad_s"),
+                              _freq(mg.get("w_beta_rad_s"), f"{src}.w_beta_rad_s")] if "alpha" in mg else None})
     return rows
 
 
@@ -153,6 +153,12 @@ def _requirement_rows(ax_name: str, ax: dict) -> list[dict]:
             {"label": "control effectiveness flown by the flight check",
              "cells": [num(req["effectiveness"], f"{src}.requirements.effectiveness", "g")],
              "note": f"beside 1; a failed flight {'fails the certificate' if req['flight_check'] == 'fail' else 'warns'}"}]
+    for key, what, unit in (("overshoot_pct", "largest overshoot of a flight-check step", "%"),
+                            ("settling_s", "longest settling time (5 %) of a flight-check step", "s"),
+                            ("duration_s", "flight-check flight duration", "s")):
+        if req.get(key) is not None:
+            rows.append({"label": what, "cells": [num(req[key], f"{src}.requirements.{key}", "g")],
+                         "note": f"{unit}; the design file's requirement"})
     sm = ax.get("sampled_margins")
     if sm:
         rows.append({"label": "sampled loop, loop at a time",
@@ -198,12 +204,189 @@ def _channel_rows(ax_name: str, ax: dict) -> list[dict]:
             rows.append({"label": f"{sig['name']} loop, {label}",
                          "cells": _gm(ch["gain_margin_db"], f"{src}.gain_margin_db")
                          + [num(ch["phase_margin_deg"], f"{src}.phase_margin_deg", ".2f", "inf"),
-                            num(ch["w_gain_crossover_rad_s"], f"{src}.w_gain_crossover_rad_s", ".4g", "-")]
-                         + [num(w, f"{src}.w_phase_crossover_rad_s.{k}", ".4g", "-")
+                            _freq(ch["w_gain_crossover_rad_s"], f"{src}.w_gain_crossover_rad_s")]
+                         + [_freq(w, f"{src}.w_phase_crossover_rad_s.{k}")
                             for k, w in enumerate(ch["w_phase_crossover_rad_s"])]
                          + _gm(pc["gain_margin_db"], f"{src}.python_control.gain_margin_db")
                          + [num(pc["phase_margin_deg"], f"{src}.python_control.phase_margin_deg", ".2f", "inf")]})
     return rows
+
+
+def _freq(w, src: str, w_max: float = figures.gm.W_MAX) -> dict:
+    """A margin's frequency: the number, or what a grid end means ("at DC": the value of omega -> 0; "beyond the
+    grid": that of omega -> infinity); the cell keeps its data-src and says which in ``at``."""
+    end = figures.grid_end(w, w_max)
+    if end == "DC" or w == 0.0:
+        return {"text": "at DC (w = 0)" if w == 0.0 else "at DC (grid start)", "src": src, "at": "DC"}
+    if end == "inf":
+        return {"text": "beyond the grid (w -> inf)", "src": src, "at": "inf"}
+    return num(w, src, ".4g", "-")
+
+
+def _flag(rows, reason: str | None, keys=("ours", "freq", "cells")) -> None:
+    """Mark every number cell of ``rows`` as coming from an invalid loop (the page and its print say so)."""
+    if not reason:
+        return
+    for r in rows:
+        for k in keys:
+            for c in r.get(k) or []:
+                c["invalid"] = reason
+
+
+def damping_rows(ax: dict) -> list[dict]:
+    """Damping and natural frequency of the closed-loop poles: the reference model eig(A + B Kx^T) and the CRM
+    observer eig(A + B Kx^T + L C) (together the poles of the loop with the compensator, by separation); a
+    conjugate pair once. Computed by the report from the design's matrices."""
+    A, B, C, Kx, L = (np.array(ax[k], dtype=float) for k in ("A", "B", "C", "Kx", "L"))
+    Am = A + B @ Kx.T
+    rows = []
+    for label, M in (("reference model", Am), ("CRM observer (A_m + L C)", Am + L @ C)):
+        poles = [p for p in np.linalg.eigvals(M) if p.imag >= 0.0 or abs(p.imag) < 1e-12 * max(1.0, abs(p))]
+        for p in sorted(poles, key=lambda p: (abs(p), p.imag)):
+            wn = abs(p)
+            zeta = -p.real / wn if wn > 0.0 else 1.0
+            rows.append({"set": label, "cells": [num(p.real, None, ".5g"), num(abs(p.imag), None, ".5g"),
+                                                 num(wn, None, ".5g"), num(zeta, None, ".4f"),
+                                                 num(1.0 / -p.real if p.real < 0.0 else None, None, ".4g", "-")],
+                         "stable": p.real < 0.0})
+    return rows
+
+
+def observability_index(A: np.ndarray, C: np.ndarray) -> int:
+    """The smallest nu with rank [C; C A; ...; C A^(nu-1)] = n (n when the pair is not observable)."""
+    n = A.shape[0]
+    O = C
+    for nu in range(1, n + 1):
+        if np.linalg.matrix_rank(O) == n:
+            return nu
+        O = np.vstack([O, C @ np.linalg.matrix_power(A, nu)])
+    return n
+
+
+def _adaptive(name: str, ax: dict, lqr: dict | None) -> dict:
+    """The adaptive law's settings, the weights, the surfaces' limits and the controller's size."""
+    src = f"design::axes.{name}"
+    ad = ax["adaptive"]
+    G = np.array(ad["gamma"], dtype=float)
+    diag = not np.count_nonzero(G - np.diag(np.diag(G)))
+    sig = ax["signals"]
+    states, _ = _state_names(ax)
+    settings = [("Gamma (adaptation gain, diagonal per state of x_m)" if diag else "Gamma (adaptation gain)",
+                 [num(G[i, i], f"{src}.adaptive.gamma.{i}.{i}", "g") for i in range(G.shape[0])] if diag else
+                 [num(v, f"{src}.adaptive.gamma.{i}.{j}", "g") for i, r in enumerate(ad["gamma"]) for j, v in
+                  enumerate(r)]),
+                ("theta_max (projection bound on ||Theta||_F)", [num(ad["theta_max"], f"{src}.adaptive.theta_max", "g")]),
+                ("Omega (bound on ||Psi||_2, Assumption 1E-b)", [num(ad["omega"], f"{src}.adaptive.omega", "g")]),
+                ("dead-zone on ||S1 e_y||", [num(ad["deadzone"], f"{src}.adaptive.deadzone", "g")]),
+                ("sgn(Lambda) (diagonal)", [num(v, f"{src}.adaptive.lambda_sign.{i}", "+g")
+                                            for i, v in enumerate(ad["lambda_sign"])])]
+    limits = ([{"signal": f"u {s['name']}", "unit": s["unit"], "kind": "surface",
+                "cells": [num(s["min"], f"{src}.signals.inputs.{i}.min", "g"),
+                          num(s["max"], f"{src}.signals.inputs.{i}.max", "g"),
+                          num(s.get("rate_max"), f"{src}.signals.inputs.{i}.rate_max", "g", "-")]}
+               for i, s in enumerate(sig["inputs"])]
+              + [{"signal": f"y {s['name']}", "unit": s["unit"], "kind": "measurement (refused outside)",
+                  "cells": [num(s["min"], f"{src}.signals.outputs.{i}.min", "g"),
+                            num(s["max"], f"{src}.signals.outputs.{i}.max", "g"), num(None, None, "g", "-")]}
+                 for i, s in enumerate(sig["outputs"])]
+              + [{"signal": f"z_cmd {s['name']}", "unit": s["unit"], "kind": "command (accepted range)",
+                  "cells": [num(s["cmd_min"], f"{src}.signals.regulated.{i}.cmd_min", "g"),
+                            num(s["cmd_max"], f"{src}.signals.regulated.{i}.cmd_max", "g"), num(None, None, "g", "-")]}
+                 for i, s in enumerate(sig["regulated"])])
+    A, C = np.array(ax["A"], dtype=float), np.array(ax["C"], dtype=float)
+    n, m, p = A.shape[0], len(ax["B"][0]), C.shape[0]
+    n_e = len(sig["regulated"])
+    nu = observability_index(A, C)
+    weights = [_matrix(name, ax, "Q", states, states)]
+    if lqr and name in lqr:
+        ins = [f"{s['name']} [{s['unit']}]" for s in sig["inputs"]]
+        for key, rows, cols in (("Q", states, states), ("R", ins, ins)):
+            weights.append({"name": f"LQR {key} (design file {lqr[name]['file']})", "cols": cols,
+                            "rows": [{"label": rows[i], "cells": [num(v) for v in r]}
+                                     for i, r in enumerate(lqr[name][key])]})
+    return {"settings": settings, "limits": limits, "weights": weights, "lqr_given": bool(lqr and name in lqr),
+            "size": {"n": n, "m": m, "p": p, "n_e": n_e, "nu": nu, "code_states": n + n_e, "params": n * m,
+                     "classical_states": 2 * m * nu, "classical_params": 2 * m * m * nu, "square": p == m}}
+
+
+def _robustness(name: str, ax: dict) -> list[dict] | None:
+    """The robustness figures of the design object (``robustness``: per loop, continuous and sampled), as
+    tables; None when the design object has none."""
+    rob = ax.get("robustness")
+    if not rob:
+        return None
+    out = []
+    for loop, label in (("state_feedback", "state feedback (LQR)"), ("output_feedback", "output feedback (CRM)")):
+        for how in ("continuous", "sampled"):
+            R = (rob.get(loop) or {}).get(how)
+            if not R:
+                continue
+            src = f"design::axes.{name}.robustness.{loop}.{how}"
+            rows = []
+            for i, d in enumerate(R.get("disk_loop_at_a_time") or []):
+                s = f"{src}.disk_loop_at_a_time.{i}"
+                rows.append({"label": f"disk margin, {d.get('channel')} loop at a time (skew {d.get('skew')})",
+                             "cells": [_val(d.get("alpha"), f"{s}.alpha", ".4g")] + _rgm(d.get("gm_db"), f"{s}.gm_db")
+                             + [_val(d.get("pm_deg"), f"{s}.pm_deg", ".2f"), _val(d.get("omega_rad_s"),
+                                                                                 f"{s}.omega_rad_s", ".4g")]})
+            d = R.get("disk_multiloop")
+            if d:
+                s = f"{src}.disk_multiloop"
+                rows.append({"label": "disk margin, multiloop (all inputs at once)",
+                             "cells": [_val(d.get("alpha"), f"{s}.alpha", ".4g")] + _rgm(d.get("gm_db"), f"{s}.gm_db")
+                             + [_val(d.get("pm_deg"), f"{s}.pm_deg", ".2f"), _val(d.get("omega_rad_s"),
+                                                                                 f"{s}.omega_rad_s", ".4g")]})
+            o = R.get("output") or {}
+            sv = o.get("singular_value")
+            if sv:
+                s = f"{src}.output.singular_value"
+                rows.append({"label": "at the plant output, singular value",
+                             "cells": [_val(sv.get("alpha"), f"{s}.alpha", ".4g")] + _rgm(sv.get("gain_margin_db"),
+                                                                                       f"{s}.gain_margin_db")
+                             + [_val(sv.get("phase_margin_deg"), f"{s}.phase_margin_deg", ".2f"),
+                                _val(sv.get("w_alpha_rad_s"), f"{s}.w_alpha_rad_s", ".4g")]})
+            for i, ch in enumerate(o.get("classical") or []):
+                s = f"{src}.output.classical.{i}"
+                rows.append({"label": f"at the plant output, {ch.get('channel', f'output {i}')} loop at a time",
+                             "cells": [num(None, None, "g", "-")] + _rgm(ch.get("gain_margin_db"), f"{s}.gain_margin_db")
+                             + [_val(ch.get("phase_margin_deg"), f"{s}.phase_margin_deg", ".2f"),
+                                _val(ch.get("w_gain_crossover_rad_s"), f"{s}.w_gain_crossover_rad_s", ".4g")]})
+            peaks = []
+            for key, what in (("peak_S", "peak |S| = max sigma_max(S)"), ("peak_T", "peak |T| = max sigma_max(T)")):
+                pk = R.get(key)
+                if pk:
+                    s = f"{src}.{key}"
+                    peaks.append({"label": what, "cells": [_val(pk.get("value"), f"{s}.value", ".4g"),
+                                                           _val(pk.get("db"), f"{s}.db", "+.2f"),
+                                                           _val(pk.get("omega_rad_s"), f"{s}.omega_rad_s", ".4g")]})
+            dm = R.get("delay_margin_s")
+            if dm:
+                s = f"{src}.delay_margin_s"
+                peaks.append({"label": f"time-delay margin at the plant input, s (channels: {dm.get('channel')})",
+                              "cells": [_val(dm.get("value"), f"{s}.value", ".4g"), num(None, None, "g", "-"),
+                                        _val(dm.get("omega_rad_s"), f"{s}.omega_rad_s", ".4g")]})
+            out.append({"loop": label, "how": how, "id": f"robust-{name}-{loop}-{how}", "rows": rows,
+                        "peaks": peaks})
+    return out
+
+
+def _val(x, src: str, spec: str) -> dict:
+    """A robustness figure: a number, "inf" (the design object's word for an unbounded one) or null."""
+    if isinstance(x, str):
+        return {"text": "+inf" if x.strip("+") == "inf" else x, "src": src}
+    return num(x, src, spec, "none")
+
+
+def _rgm(pair, src: str) -> list[dict]:
+    """A robustness gain-margin interval: an absent or infinite bound is -inf below and +inf above."""
+    lo, hi = pair if pair else (None, None)
+    cells = []
+    for k, (v, inf) in enumerate(((lo, "-inf"), (hi, "+inf"))):
+        if v is None or isinstance(v, str) or not math.isfinite(float(v)):
+            cells.append({"text": inf, "src": f"{src}.{k}"})
+        else:
+            cells.append(num(v, f"{src}.{k}", "+.2f"))
+    return cells
 
 
 def sampled_loops(design: dict, name: str) -> dict:
@@ -221,7 +404,7 @@ def sampled_loops(design: dict, name: str) -> dict:
     return {"d": d, "sf": sf, "of": discretize.loop_at_input(d), "rho": rho, "stable": rho < 1.0}
 
 
-def _axis(design: dict, name: str, outdir: Path) -> dict:
+def _axis(design: dict, name: str, outdir: Path, lqr: dict | None = None) -> dict:
     ax = design["axes"][name]
     A = np.array(ax["A"])
     n_e = len(ax["signals"]["regulated"])
@@ -233,11 +416,20 @@ def _axis(design: dict, name: str, outdir: Path) -> dict:
     cert_keys = sorted(k for k in ax["checks"] if k not in linsys.CRITERIA)
     sampled = sampled_loops(design, name)
     figs = []
+    ok_sampled = "d" in sampled
+    invalid = (None if ok_sampled and sampled["stable"] else
+               f"sampled loop unstable (rho {sampled['rho']:.4g})" if ok_sampled else "no sampled loop")
+
+    def export(fig, fname: str) -> str:
+        if invalid:
+            figures.stamp_invalid(fig, invalid)
+        return figures.export(fig, fname, outdir)
+
     fig = figures.pole_map(name, ax)
     figs.append(Figure(f"{name}_poles", "Poles and zeros. The closed loop with the compensator has the reference "
-                       "model's poles and those of A + L C (separation); the CRM's own poles are those of Remark 5.",
-                       figures.export(fig, f"{name}_poles", outdir)))
-    ok_sampled = "d" in sampled
+                       "model's poles and those of A + L C (separation); the CRM's own poles are those of Remark 5. "
+                       "Every pole in the right half-plane is labelled with its value.",
+                       export(fig, f"{name}_poles")))
     curves = figures.sigma_curves(ax, sampled if ok_sampled else None)
     nyq = math.pi * float(design["rate_hz"]) if ok_sampled else None
     cap = ("Singular values behind the margins at the plant input: alpha = min sigma(I + L), beta = min sigma(I + "
@@ -248,8 +440,8 @@ def _axis(design: dict, name: str, outdir: Path) -> dict:
                 "margins.")
     if not ok_sampled:
         cap += f" No sampled curves: {sampled['error']}"
-    figs.append(Figure(f"{name}_sigma", cap, figures.export(figures.sigma_plot(name, curves, nyq), f"{name}_sigma",
-                                                            outdir)))
+    figs.append(Figure(f"{name}_sigma", cap, export(figures.sigma_plot(name, curves, nyq,
+                                                                       figures.frequency_range(ax)), f"{name}_sigma")))
     sampled_ok = sampled if ok_sampled and sampled["stable"] else None
     how = ("continuous state-feedback and output-feedback loops with the design object's classical margins, and "
            "the flight code's sampled loop (up to Nyquist) with the margins found on it" if sampled_ok else
@@ -257,9 +449,14 @@ def _axis(design: dict, name: str, outdir: Path) -> dict:
            "(no sampled loop: " + (sampled.get("error") or "unstable at the design rate") + ")")
     figs.append(Figure(f"{name}_bode", f"Each input loop broken with the others closed: {how}; the margins marked "
                        "at their crossovers.",
-                       figures.export(figures.bode_plot(name, ax, sampled_ok), f"{name}_bode", outdir)))
+                       export(figures.bode_plot(name, ax, sampled_ok), f"{name}_bode")))
     figs.append(Figure(f"{name}_nichols", "The same loops in the Nichols plane, the same margins marked.",
-                       figures.export(figures.nichols_plot(name, ax, sampled_ok), f"{name}_nichols", outdir)))
+                       export(figures.nichols_plot(name, ax, sampled_ok), f"{name}_nichols")))
+    figs.append(Figure(f"{name}_step", "Step of each command (its largest accepted value) through the reference "
+                       "model and through the linear closed loop of the plant with the CRM compensator (continuous, "
+                       "adaptation off; simulated with python-control from the design's matrices). By separation the "
+                       "two coincide: the observer error is not excited by the command.",
+                       export(figures.step_plot(name, ax), f"{name}_step")))
     P, Kx, U, X = (np.array(ax[k]) for k in ("P", "Kx", "U", "X"))
     tun = ax["tuning"]
     src = f"design::axes.{name}"
@@ -278,6 +475,13 @@ def _axis(design: dict, name: str, outdir: Path) -> dict:
         ("cond(X)", num(float(np.linalg.cond(X))), "computed by the report from X"),
     ]
     solver = tun["solver"]
+    margins, channels, requirements = _margin_rows(name, ax), _channel_rows(name, ax), _requirement_rows(name, ax)
+    robustness = _robustness(name, ax)
+    _flag(margins, invalid)
+    _flag(channels, invalid)
+    _flag([r for r in requirements if r["label"].startswith("sampled loop")], invalid)
+    for blk in robustness or []:
+        _flag(blk["rows"] + blk["peaks"], invalid)
     return {
         "name": name, "prefix": ax["prefix"], "n": A.shape[0], "m": len(ax["B"][0]), "p": len(ax["C"]),
         "n_p": n_p, "n_e": n_e,
@@ -296,9 +500,11 @@ def _axis(design: dict, name: str, outdir: Path) -> dict:
         "solver": f"{solver.get('name')} {solver.get('status')}, {solver.get('iterations')} iterations, objective "
                   f"{solver.get('objective_used')}" + (f"; retries: {'; '.join(solver['retries'])}"
                                                        if solver.get("retries") else ""),
-        "margins": _margin_rows(name, ax),
-        "channels": _channel_rows(name, ax),
-        "requirements": _requirement_rows(name, ax),
+        "margins": margins, "channels": channels, "requirements": requirements,
+        "invalid": invalid,
+        "damping": damping_rows(ax),
+        "adaptive": _adaptive(name, ax, lqr),
+        "robustness": robustness,
         "flight_check": _flight_check_rows(name, ax),
         "reference_source": (ax.get("reference") or {}).get("source"),
         "warnings": list(ax["warnings"]),
@@ -511,10 +717,10 @@ class Page:
 
 def build(design: dict, outdir: Path, *, flight_code: list[inputs.FlightCode], sil: inputs.Sil | None,
           campaigns: list[inputs.CampaignResult] | None, verify: list[Path] | None, given: Inputs,
-          notes: list[str]) -> Page:
+          notes: list[str], lqr: dict | None = None) -> Page:
     """Compose the page. ``notes`` are facts about the inputs (missing folders, refused codegen) for the summary;
     ``None`` for sil/campaigns/verify means the input was not given or not found (the note says which)."""
-    axes = [_axis(design, name, outdir) for name in design["axes"]]
+    axes = [_axis(design, name, outdir, lqr) for name in design["axes"]]
     fcs = [_flight_code(design, fc) for fc in flight_code]
     warnings = open_warnings(design, axes, fcs)
     sil_page = _sil(sil) if sil is not None else None
