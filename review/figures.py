@@ -299,8 +299,7 @@ def sigma_plot(name: str, curves: list[dict], nyquist_rad_s: float | None, xlim:
         st = STYLES[k]
         for a, key in ((axs[0], "a"), (axs[1], "b")):
             a.loglog(c["w"], c[key], color=st["color"], ls=st["ls"], lw=1.2, label=c["label"])
-    if xlim:
-        axs[0].set_xlim(*xlim)
+    axs[0].set_xlim(*(xlim or axs[0].get_xlim()))     # fixed before the marks at its edges are drawn
     lo, hi = axs[0].get_xlim()
     for a, key, mark in ((axs[0], "a", "alpha"), (axs[1], "b", "beta")):   # the ordinate spans the range drawn
         vals = np.concatenate([c[key][(c["w"] >= lo) & (c["w"] <= hi)] for c in curves] + [[c[mark][1] for c in curves]])
