@@ -28,8 +28,12 @@ from . import figures, inputs
 TEMPLATE = resources.package_folder("review", "report.html.j2")
 
 
-def num(x, src: str | None = None, spec: str = ".4g", none: str = "none") -> dict:
-    """A table cell: the number as shown and where it came from. Integers exactly, floats to ``spec``."""
+def num(x, src: str | None = None, spec: str = ".4g", none: str = "none", calc: str | None = None) -> dict:
+    """A table cell: the number as shown and where it came from (``src``), or for a number the report computes
+    how (``calc``, "KIND:ARGS": sub:A|B is B - A, pow2neg:A is 2^-A, per:A is 1e6 / A, norm2:M and cond:M of a
+    matrix, damp:AXIS:SET:FIELD a closed-loop pole's, count:AXIS:WHAT the controller's size, lqr:AXIS:KEY:i:j the
+    design file's weight, bytes:NUMERIC:PATH a file's size, blank an empty place). Integers exactly, floats to
+    ``spec``."""
     if x is None:
         text = none
     elif isinstance(x, bool):
@@ -38,7 +42,7 @@ def num(x, src: str | None = None, spec: str = ".4g", none: str = "none") -> dic
         text = str(x)
     else:
         text = format(float(x) + 0.0, spec)    # + 0.0: a negative zero shows as 0
-    return {"text": text, "src": src}
+    return {"text": text, "src": src, "calc": calc}
 
 
 def _gm(pair, src: str | None, spec: str = "+.2f") -> list[dict]:
@@ -233,21 +237,24 @@ def _flag(rows, reason: str | None, keys=("ours", "freq", "cells")) -> None:
                 c["invalid"] = reason
 
 
-def damping_rows(ax: dict) -> list[dict]:
+def damping_rows(ax: dict, name: str = "") -> list[dict]:
     """Damping and natural frequency of the closed-loop poles: the reference model eig(A + B Kx^T) and the CRM
     observer eig(A + B Kx^T + L C) (together the poles of the loop with the compensator, by separation); a
     conjugate pair once. Computed by the report from the design's matrices."""
     A, B, C, Kx, L = (np.array(ax[k], dtype=float) for k in ("A", "B", "C", "Kx", "L"))
     Am = A + B @ Kx.T
     rows = []
-    for label, M in (("reference model", Am), ("CRM observer (A_m + L C)", Am + L @ C)):
+    for label, M, key in (("reference model", Am, "reference"), ("CRM observer (A_m + L C)", Am + L @ C, "crm")):
         poles = [p for p in np.linalg.eigvals(M) if p.imag >= 0.0 or abs(p.imag) < 1e-12 * max(1.0, abs(p))]
         for p in sorted(poles, key=lambda p: (abs(p), p.imag)):
             wn = abs(p)
             zeta = -p.real / wn if wn > 0.0 else 1.0
-            rows.append({"set": label, "cells": [num(p.real, None, ".5g"), num(abs(p.imag), None, ".5g"),
-                                                 num(wn, None, ".5g"), num(zeta, None, ".4f"),
-                                                 num(1.0 / -p.real if p.real < 0.0 else None, None, ".4g", "-")],
+            c = f"damp:{name}:{key}:"
+            rows.append({"set": label, "cells": [num(p.real, None, ".5g", calc=c + "re"),
+                                                 num(abs(p.imag), None, ".5g", calc=c + "im"),
+                                                 num(wn, None, ".5g", calc=c + "wn"), num(zeta, None, ".4f", calc=c + "zeta"),
+                                                 num(1.0 / -p.real if p.real < 0.0 else None, None, ".4g", "-",
+                                                     c + "tau")],
                          "stable": p.real < 0.0})
     return rows
 
@@ -287,11 +294,11 @@ def _adaptive(name: str, ax: dict, lqr: dict | None) -> dict:
                for i, s in enumerate(sig["inputs"])]
               + [{"signal": f"y {s['name']}", "unit": s["unit"], "kind": "measurement (refused outside)",
                   "cells": [num(s["min"], f"{src}.signals.outputs.{i}.min", "g"),
-                            num(s["max"], f"{src}.signals.outputs.{i}.max", "g"), num(None, None, "g", "-")]}
+                            num(s["max"], f"{src}.signals.outputs.{i}.max", "g"), num(None, None, "g", "-", "blank")]}
                  for i, s in enumerate(sig["outputs"])]
               + [{"signal": f"z_cmd {s['name']}", "unit": s["unit"], "kind": "command (accepted range)",
                   "cells": [num(s["cmd_min"], f"{src}.signals.regulated.{i}.cmd_min", "g"),
-                            num(s["cmd_max"], f"{src}.signals.regulated.{i}.cmd_max", "g"), num(None, None, "g", "-")]}
+                            num(s["cmd_max"], f"{src}.signals.regulated.{i}.cmd_max", "g"), num(None, None, "g", "-", "blank")]}
                  for i, s in enumerate(sig["regulated"])])
     A, C = np.array(ax["A"], dtype=float), np.array(ax["C"], dtype=float)
     n, m, p = A.shape[0], len(ax["B"][0]), C.shape[0]
@@ -302,9 +309,13 @@ def _adaptive(name: str, ax: dict, lqr: dict | None) -> dict:
         ins = [f"{s['name']} [{s['unit']}]" for s in sig["inputs"]]
         for key, rows, cols in (("Q", states, states), ("R", ins, ins)):
             weights.append({"name": f"LQR {key} (design file {lqr[name]['file']})", "cols": cols,
-                            "rows": [{"label": rows[i], "cells": [num(v) for v in r]}
+                            "rows": [{"label": rows[i], "cells": [num(v, calc=f"lqr:{name}:{key}:{i}:{j}")
+                                                                  for j, v in enumerate(r)]}
                                      for i, r in enumerate(lqr[name][key])]})
+    sizes = {"n": n, "params": n * m, "code_states": n + n_e, "classical_states": 2 * m * nu,
+             "classical_params": 2 * m * m * nu}
     return {"settings": settings, "limits": limits, "weights": weights, "lqr_given": bool(lqr and name in lqr),
+            "cells": {k: num(v, calc=f"count:{name}:{k}") for k, v in sizes.items()},
             "size": {"n": n, "m": m, "p": p, "n_e": n_e, "nu": nu, "code_states": n + n_e, "params": n * m,
                      "classical_states": 2 * m * nu, "classical_params": 2 * m * m * nu, "square": p == m}}
 
@@ -348,7 +359,7 @@ def _robustness(name: str, ax: dict) -> list[dict] | None:
             for i, ch in enumerate(o.get("classical") or []):
                 s = f"{src}.output.classical.{i}"
                 rows.append({"label": f"at the plant output, {ch.get('channel', f'output {i}')} loop at a time",
-                             "cells": [num(None, None, "g", "-")] + _rgm(ch.get("gain_margin_db"), f"{s}.gain_margin_db")
+                             "cells": [num(None, None, "g", "-", "blank")] + _rgm(ch.get("gain_margin_db"), f"{s}.gain_margin_db")
                              + [_val(ch.get("phase_margin_deg"), f"{s}.phase_margin_deg", ".2f"),
                                 _val(ch.get("w_gain_crossover_rad_s"), f"{s}.w_gain_crossover_rad_s", ".4g")]})
             peaks = []
@@ -363,7 +374,7 @@ def _robustness(name: str, ax: dict) -> list[dict] | None:
             if dm:
                 s = f"{src}.delay_margin_s"
                 peaks.append({"label": f"time-delay margin at the plant input, s (channels: {dm.get('channel')})",
-                              "cells": [_val(dm.get("value"), f"{s}.value", ".4g"), num(None, None, "g", "-"),
+                              "cells": [_val(dm.get("value"), f"{s}.value", ".4g"), num(None, None, "g", "-", "blank"),
                                         _val(dm.get("omega_rad_s"), f"{s}.omega_rad_s", ".4g")]})
             out.append({"loop": label, "how": how, "id": f"robust-{name}-{loop}-{how}", "rows": rows,
                         "peaks": peaks})
@@ -469,10 +480,10 @@ def _axis(design: dict, name: str, outdir: Path, lqr: dict | None = None) -> dic
         ("LMI strictness margin (relative)", num(tun["solver"].get("strictness_margin_rel"),
                                                  f"{src}.tuning.solver.strictness_margin_rel"), "solver set-up"),
         ("Q_eps factor", num(tun["q_eps_factor"], f"{src}.tuning.q_eps_factor"), "design file"),
-        ("||Kx||_2", num(float(np.linalg.norm(Kx, 2))), "computed by the report from Kx"),
-        ("||P||_2", num(float(np.linalg.norm(P, 2))), "computed by the report from P"),
-        ("||U||_2", num(float(np.linalg.norm(U, 2))), "computed by the report from U"),
-        ("cond(X)", num(float(np.linalg.cond(X))), "computed by the report from X"),
+        ("||Kx||_2", num(float(np.linalg.norm(Kx, 2)), calc=f"norm2:{src}.Kx"), "computed by the report from Kx"),
+        ("||P||_2", num(float(np.linalg.norm(P, 2)), calc=f"norm2:{src}.P"), "computed by the report from P"),
+        ("||U||_2", num(float(np.linalg.norm(U, 2)), calc=f"norm2:{src}.U"), "computed by the report from U"),
+        ("cond(X)", num(float(np.linalg.cond(X)), calc=f"cond:{src}.X"), "computed by the report from X"),
     ]
     solver = tun["solver"]
     margins, channels, requirements = _margin_rows(name, ax), _channel_rows(name, ax), _requirement_rows(name, ax)
@@ -502,7 +513,7 @@ def _axis(design: dict, name: str, outdir: Path, lqr: dict | None = None) -> dic
                                                        if solver.get("retries") else ""),
         "margins": margins, "channels": channels, "requirements": requirements,
         "invalid": invalid,
-        "damping": damping_rows(ax),
+        "damping": damping_rows(ax, name),
         "adaptive": _adaptive(name, ax, lqr),
         "robustness": robustness,
         "flight_check": _flight_check_rows(name, ax),
@@ -565,7 +576,10 @@ def _flight_code(design: dict, fc: inputs.FlightCode) -> dict:
                          + [num(c["phase_margin_deg"], f"{asrc}.margins.continuous.{kind}.phase_margin_deg", ".2f", "inf")],
                          "disc": _gm(dd["gain_margin_db"], f"{asrc}.margins.discrete.{kind}.gain_margin_db")
                          + [num(dd["phase_margin_deg"], f"{asrc}.margins.discrete.{kind}.phase_margin_deg", ".2f", "inf")],
-                         "loss": [num(loss[0], None, "+.2f", "-"), num(loss[1], None, "+.2f", "-")]})
+                         "loss": [num(loss[0], None, "+.2f", "-", f"sub:{asrc}.margins.continuous.{kind}.gain_margin_db.1"
+                                                                  f"|{asrc}.margins.discrete.{kind}.gain_margin_db.1"),
+                                  num(loss[1], None, "+.2f", "-", f"sub:{asrc}.margins.continuous.{kind}.phase_margin_deg"
+                                                                  f"|{asrc}.margins.discrete.{kind}.phase_margin_deg")]})
         formats = []
         if "formats" in ma:
             dax = design["axes"].get(name)
@@ -577,7 +591,7 @@ def _flight_code(design: dict, fc: inputs.FlightCode) -> dict:
                     fsrc = f"{src}:axes.{pos}.formats.{vec}.{k}"
                     formats.append({"signal": sig, "unit": unit, "format": f"Q{31 - f}.{f} (int32)",
                                     "frac": num(f, f"{fsrc}.frac_bits"), "bound": num(e["bound"], f"{fsrc}.bound"),
-                                    "res": num(2.0 ** -f, None, ".3g")})
+                                    "res": num(2.0 ** -f, None, ".3g", calc=f"pow2neg:{fsrc}.frac_bits")})
         q = ma.get("quantisation_effect") or {}
         axes.append({"name": name, "prefix": ma["prefix"],
                      "rho": num(dcl["spectral_radius"], f"{asrc}.spectral_radius", ".6f"), "stable": dcl["stable"],
@@ -589,10 +603,12 @@ def _flight_code(design: dict, fc: inputs.FlightCode) -> dict:
                                "max": num(q.get("max_command_deg"),
                                           f"{src}:axes.{pos}.quantisation_effect.max_command_deg", ".3g"),
                                "scenario": q.get("scenario", "")}})
-    files = [{"path": f.path, "template": f.template, "size": num(f.size_bytes, None, "d", "missing"),
+    files = [{"path": f.path, "template": f.template, "size": num(f.size_bytes, None, "d", "missing",
+                                                                          f"bytes:{fc.numeric}:{f.path}"),
               "sha256": f.sha256_disk or "missing", "ok": f.sha256_disk == f.sha256_manifest} for f in fc.files]
     return {"numeric": fc.numeric, "folder": fc.folder, "origin": fc.origin,
-            "rate": num(m["rate_hz"], f"{src}:rate_hz", "g"), "period_us": num(1e6 / float(m["rate_hz"]), None, "g"),
+            "rate": num(m["rate_hz"], f"{src}:rate_hz", "g"),
+            "period_us": num(1e6 / float(m["rate_hz"]), None, "g", calc=f"per:{src}:rate_hz"),
             "runtime_abi": m.get("runtime_abi"), "generator": m.get("generator", ""), "axes": axes, "files": files,
             "warnings": list(m.get("warnings", [])),
             "same_design": m.get("design_sha256") == design["design_sha256"],
@@ -647,7 +663,7 @@ def _sil(sil: inputs.Sil) -> dict:
             never = ("never" if key.endswith("settle_time_s") else
                      "lost" if key.endswith("overshoot_pct") and r.metrics.get("diverged") else "none")
             cells.append(num(v, f"metrics:{r.name}:{key}", spec, never) if key in r.metrics
-                         else {"text": "-", "src": None})
+                         else num(None, None, spec, "-", "blank"))
         m = r.metrics
         said = list(SUMMARY_METRICS)
         for cmd in ([] if m.get("diverged") else r.run.get("commanded", ["phi"])):   # a lost run has no response

@@ -30,11 +30,18 @@ import tools
 APPENDIX = ROOT / "vehicles" / "ghv_m6_80kft.toml"
 
 
-def _report(tmp: Path, design: Path, *args: str, from_json: bool = False) -> tuple[int, Path, dict]:
+def _report(tmp: Path, design: Path, *args: str, from_json: bool = False, robustness: bool = False
+            ) -> tuple[int, Path, dict]:
     """The design JSON of ``crmgen design`` (run on its own) and the report of the design file, or of that
-    JSON when ``from_json``."""
+    JSON when ``from_json`` (with the robustness figures of ROBUSTNESS added to each axis when
+    ``robustness``)."""
     truth = tmp / "design.json"
     crmgen(["design", str(design), "--json", str(truth), "--quiet"])
+    if robustness:
+        d = json.loads(truth.read_text())
+        for ax in d["axes"].values():
+            ax["robustness"] = _robustness_figures(ax)
+        truth.write_text(json.dumps(d))
     out = tmp / "report"
     rc = crmgen(["report", str(truth if from_json else design), "-o", str(out), *args])
     return rc, out, json.loads(truth.read_text())
@@ -77,10 +84,34 @@ def _verify_folder(d: Path) -> Path:
     return d
 
 
+def _robustness_figures(ax: dict) -> dict:
+    """Robustness figures in the shape ``crmgen design --json`` gives them per axis (numbers made up for the
+    page, with the null and "inf" a figure may be)."""
+    chans = [s["name"] for s in ax["signals"]["inputs"]]
+
+    def R(k: float) -> dict:
+        return {"disk_loop_at_a_time": [{"channel": c, "alpha": 0.8 * k + 0.01 * i, "skew": 0,
+                                         "gm_db": [-5.1 * k, 7.3 * k + i], "pm_deg": 39.5 * k, "omega_rad_s": 3.1 + i}
+                                        for i, c in enumerate(chans)],
+                "disk_multiloop": {"alpha": 0.61 * k, "gm_db": [-4.4 * k, None], "pm_deg": 31.25 * k,
+                                   "omega_rad_s": 2.7},
+                "output": {"classical": [{"channel": f"y{i}", "gain_margin_db": [None, 12.5 + i],
+                                          "phase_margin_deg": 64.0 + i, "w_gain_crossover_rad_s": 5.5}
+                                         for i in range(2)],
+                           "singular_value": {"alpha": 0.7, "gain_margin_db": [-4.6, 10.4], "phase_margin_deg": 41.0,
+                                              "w_alpha_rad_s": 8.25}},
+                "peak_S": {"value": 1.62 * k, "db": 20 * math.log10(1.62 * k), "omega_rad_s": 4.4},
+                "peak_T": {"value": 1.31, "db": 20 * math.log10(1.31), "omega_rad_s": None},
+                "delay_margin_s": {"value": "inf" if k > 1 else 0.0375 * k, "omega_rad_s": 12.0, "channel": "all"}}
+
+    return {"state_feedback": {"continuous": R(1.0), "sampled": R(0.9)},
+            "output_feedback": {"continuous": R(1.2), "sampled": R(0.8)}}
+
+
 @pytest.fixture(scope="module")
 def failing(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("report_fail")
-    rc, out, truth = _report(tmp, APPENDIX, "--sil", str(tmp / "no_such_sil"), from_json=True)
+    rc, out, truth = _report(tmp, APPENDIX, "--sil", str(tmp / "no_such_sil"), from_json=True, robustness=True)
     return {"rc": rc, "out": out, "design": truth}
 
 
@@ -122,20 +153,38 @@ def fail_page(browser, failing):
 
 
 def _cells(page) -> list[tuple[str, str]]:
-    return page.eval_on_selector_all("[data-src]", "els => els.map(e => [e.dataset.src, e.textContent.trim()])")
+    """(data-src, text) of every sourced number; a frequency at a grid end as ("SRC@DC" or "SRC@inf", text)."""
+    return [(s + (f"@{at}" if at else ""), t) for s, t, at in page.eval_on_selector_all(
+        "[data-src]", "els => els.map(e => [e.dataset.src, e.textContent.trim(), e.dataset.at || ''])")]
 
 
 def _at(obj, path: str):
+    path = path.split("@")[0]
     for part in path.split("."):
         obj = obj[int(part)] if isinstance(obj, list) else obj[part]
     return obj
 
 
-ABSENT = {"none", "inf", "+inf", "-inf", "never", "-"}   # how the page shows None: infinite or absent
+ABSENT = {"none", "never", "-", "lost"}   # how the page shows an absent figure
 
 
-def _agrees(shown: str, value) -> bool:
-    """The shown text is the value rounded to the digits shown (None: an infinite or absent figure)."""
+def _agrees(shown: str, value, src: str = "") -> bool:
+    """The shown text is the value rounded to the digits shown. None is an infinite bound where the source is
+    one (a gain margin's lower bound -inf, its upper bound +inf, a phase margin inf), else an absent figure; a
+    frequency at the margin grid's end (``src`` ending @DC or @inf) is worded so, never shown as a number."""
+    from generator.margins import W_MAX, W_MIN
+
+    path = src.split("@")[0]
+    if src.endswith("@DC"):
+        return shown.startswith("at DC") and value is not None and (value == 0.0 or value <= W_MIN * 1.01)
+    if src.endswith("@inf"):
+        return shown.startswith("beyond the grid") and value is not None and value >= W_MAX * 0.99
+    if value == "inf" or value is None and re.search(r"(gain_margin_db|gm_db)\.1$", path):
+        return shown == "+inf"
+    if value is None and re.search(r"(gain_margin_db|gm_db)\.0$", path):
+        return shown == "-inf"
+    if value is None and path.endswith("phase_margin_deg"):
+        return shown == "inf"
     if value is None:
         return shown in ABSENT
     if isinstance(value, bool):
@@ -187,7 +236,7 @@ def test_each_inline_figure_has_its_png_beside_the_page(passing, pass_page):
     figs = pass_page["page"].eval_on_selector_all(
         "figure.plot[id^=fig-] svg", "els => els.map(e => [e.closest('figure').id.slice(4),"
         " e.viewBox.baseVal.width, e.viewBox.baseVal.height])")
-    assert len(figs) == 4 * len(passing["design"]["axes"])
+    assert len(figs) == 5 * len(passing["design"]["axes"])
     for name, w, h in figs:
         img = mpimg.imread(passing["out"] / f"{name}.png")
         assert img.shape[1] / img.shape[0] == pytest.approx(w / h, rel=0.02), name
@@ -220,7 +269,7 @@ def test_verification_reports_are_rendered_with_their_images_inline(passing, pas
 def test_table_numbers_equal_the_design_json(passing, pass_page):
     cells = [(s, t) for s, t in _cells(pass_page["page"]) if s.startswith("design::")]
     design = passing["design"]
-    bad = [(s, t, _at(design, s[8:])) for s, t in cells if not _agrees(t, _at(design, s[8:]))]
+    bad = [(s, t, _at(design, s[8:])) for s, t in cells if not _agrees(t, _at(design, s[8:]), s)]
     assert bad == []
     shown = {s[8:] for s, _ in cells}
     # every check has the pass criterion the generator states for it
@@ -243,7 +292,7 @@ def test_table_numbers_equal_the_manifest_sil_metrics_and_campaign_summary(passi
     assert kinds == {"manifest", "metrics", "campaign"}
     for s, t in cells:
         kind, tag, path = s.split(":", 2)
-        assert _agrees(t, _at(src[kind][tag], path)), (s, t)
+        assert _agrees(t, _at(src[kind][tag], path), s), (s, t)
     # the fixed-point formats table: one row per signal element of the manifest, none left out
     for ax in src["manifest"]["fixed"]["axes"]:
         name = ax["name"]
@@ -301,7 +350,7 @@ def test_failed_certificate_and_missing_sil_folder_are_stated_on_the_page(failin
     assert page.is_visible("#no-sil")
     assert "codegen (float32) refuses axis lateral" in page.inner_text("#notes")
     bad = [(s, t) for s, t in _cells(page) if s.startswith("design::")
-           and not _agrees(t, _at(failing["design"], s[8:]))]
+           and not _agrees(t, _at(failing["design"], s[8:]), s)]
     assert bad == []
     # with no flight code given, codegen generated the axis it accepts into the report's folder
     for numeric in ("float32", "fixed"):
@@ -316,7 +365,7 @@ def test_the_same_inputs_give_the_same_bytes(failing, tmp_path):
     crmgen(["report", str(failing["out"].parent / "design.json"), "-o", str(again), "--sil",
             str(failing["out"].parent / "no_such_sil")])
     names = sorted(p.name for p in failing["out"].glob("*.*"))
-    assert "index.html" in names and len(names) == 1 + 4 * len(failing["design"]["axes"])
+    assert "index.html" in names and len(names) == 1 + 5 * len(failing["design"]["axes"])
     assert sorted(p.name for p in again.glob("*.*")) == names
     for n in names:
         assert (again / n).read_bytes() == (failing["out"] / n).read_bytes(), n
@@ -366,3 +415,221 @@ def test_a_file_that_is_not_a_design_object_is_refused_with_exit_2(tmp_path, cap
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and str(bad) in err[0] and "design_file" in err[0]
     assert not (tmp_path / "o" / "index.html").exists()
+
+
+# -- the checks themselves bite -----------------------------------------------------------------------------
+
+@pytest.mark.parametrize("shown,value,src,ok", [
+    ("+inf", None, "design::axes.x.margins.classical.gain_margin_db.1", True),
+    ("-inf", None, "design::axes.x.margins.classical.gain_margin_db.1", False),   # +inf shown as -inf
+    ("-inf", None, "design::axes.x.margins.classical.gain_margin_db.0", True),
+    ("+inf", None, "design::axes.x.margins.classical.gain_margin_db.0", False),
+    ("inf", None, "design::axes.x.margins.classical.phase_margin_deg", True),
+    ("none", None, "design::axes.x.margins.classical.phase_margin_deg", False),
+    ("-8.21", -8.2149, "design::x", True), ("-8.22", -8.2149, "design::x", False),
+    ("at DC (grid start)", 1.0001e-4, "design::x.w_beta_rad_s@DC", True),
+    ("at DC (grid start)", 2.0, "design::x.w_beta_rad_s@DC", False),
+    ("beyond the grid (w -> inf)", 9.999e6, "design::x.w_alpha_rad_s@inf", True),
+    ("beyond the grid (w -> inf)", 1e3, "design::x.w_alpha_rad_s@inf", False),
+])
+def test_the_page_check_tells_signs_and_grid_ends_apart(shown, value, src, ok):
+    assert _agrees(shown, value, src) is ok
+
+
+def _lqr_weights(design_file: Path) -> dict:
+    import tomllib
+
+    d = tomllib.loads(design_file.read_text())
+    out = {}
+    for name, ax in d["axes"].items():
+        for key in ("Q", "R"):
+            v = np.array(ax["lqr"][key], dtype=float)
+            out[(name, key)] = np.diag(v) if v.ndim == 1 else v
+    return out
+
+
+def calc_problems(cells: list[tuple[str, str]], design: dict, sources: dict, design_file: Path | None) -> list:
+    """Each number the report computes (data-calc), recomputed here from its inputs with numpy, scipy and
+    python-control; the cells whose text is not that number to the digits shown."""
+    import control
+    import scipy.linalg
+
+    lqr = _lqr_weights(design_file) if design_file else {}
+    bad = []
+    for calc, text in cells:
+        kind, _, arg = calc.partition(":")
+        if kind == "blank":
+            truth = None
+        elif kind == "sub":
+            a, b = (_at(sources["manifest"][x.split(":")[1]], x.split(":", 2)[2]) for x in arg.split("|"))
+            truth = None if a is None or b is None else b - a
+        elif kind == "pow2neg":
+            truth = 2.0 ** -_at(sources["manifest"][arg.split(":")[1]], arg.split(":", 2)[2])
+        elif kind == "per":
+            truth = 1e6 / _at(sources["manifest"][arg.split(":")[1]], arg.split(":", 2)[2])
+        elif kind in ("norm2", "cond"):
+            M = np.array(_at(design, arg.split("::")[1]), dtype=float)
+            truth = float(scipy.linalg.svdvals(M)[0] if kind == "norm2" else np.linalg.cond(M))
+        elif kind == "damp":
+            name, which, field = arg.split(":")
+            ax = design["axes"][name]
+            A, B, C, Kx, L = (np.array(ax[k], dtype=float) for k in ("A", "B", "C", "Kx", "L"))
+            M = A + B @ Kx.T + (L @ C if which == "crm" else 0.0)
+            wn, zeta, poles = control.damp(control.ss(M, np.zeros((M.shape[0], 1)), np.zeros((1, M.shape[0])), 0),
+                                           doprint=False)
+            vals = {"re": poles.real, "im": np.abs(poles.imag), "wn": wn, "zeta": zeta,
+                    "tau": [1.0 / -p.real if p.real < 0 else None for p in poles]}[field]
+            if not any(_agrees(text, v) for v in vals):
+                bad.append((calc, text))
+            continue
+        elif kind == "count":
+            name, what = arg.split(":")
+            ax = design["axes"][name]
+            A, C = np.array(ax["A"]), np.array(ax["C"])
+            n, m, n_e = A.shape[0], np.array(ax["B"]).shape[1], len(ax["signals"]["regulated"])
+            nu = next(k for k in range(1, n + 1) if np.linalg.matrix_rank(
+                np.vstack([C @ np.linalg.matrix_power(A, i) for i in range(k)])) == n)
+            truth = {"n": n, "params": n * m, "code_states": n + n_e, "classical_states": 2 * m * nu,
+                     "classical_params": 2 * m * m * nu}[what]
+            if text != str(truth):
+                bad.append((calc, text, truth))
+            continue
+        elif kind == "lqr":
+            name, key, i, j = arg.split(":")
+            truth = float(lqr[(name, key)][int(i), int(j)])
+        elif kind == "bytes":
+            numeric, path = arg.split(":", 1)
+            truth = (sources["gen_folders"][numeric] / path).stat().st_size
+            if text != str(truth):
+                bad.append((calc, text, truth))
+            continue
+        elif kind == "rho":
+            ax = next((a for a in sources["manifest"]["float32"]["axes"] if a["name"] == arg), None)
+            if ax is None:
+                continue            # no flight code of that axis: no second figure to hold the page's to
+            truth = ax["discrete_closed_loop"]["spectral_radius"]
+        else:
+            bad.append((calc, text, "unknown kind"))
+            continue
+        if not _agrees(text, truth):
+            bad.append((calc, text, truth))
+    return bad
+
+
+def _calc_cells(page) -> list[tuple[str, str]]:
+    return page.eval_on_selector_all("[data-calc]", "els => els.map(e => [e.dataset.calc, e.textContent.trim()])")
+
+
+def test_every_number_is_sourced_or_computed_and_each_computed_one_agrees(passing, pass_page):
+    page = pass_page["page"]
+    unsourced = page.eval_on_selector_all(".num:not([data-src]):not([data-calc])", "els => els.map(e => e.outerHTML)")
+    assert unsourced == []
+    src = _sources(passing)
+    src["gen_folders"] = {"float32": passing["gen"], "fixed": passing["gen_fixed"]}
+    cells = _calc_cells(page)
+    kinds = {c.split(":")[0] for c, _ in cells}
+    assert {"sub", "pow2neg", "per", "norm2", "cond", "damp", "count", "lqr", "bytes", "rho"} <= kinds
+    assert calc_problems(cells, passing["design"], src, DESIGN) == []
+    # and the check sees a computed number that is off in its last digit shown
+    c, t = next((c, t) for c, t in cells if c.startswith("damp:"))
+    d = Decimal(t)
+    wrong = str(d + Decimal(3).scaleb(d.as_tuple().exponent))
+    assert calc_problems([(c, wrong)], passing["design"], src, DESIGN) != []
+
+
+# -- print layout -----------------------------------------------------------------------------------------------
+
+#: A4 less the @page margins (12 mm each side), in CSS pixels (96 per inch).
+PRINT_WIDTH_PX = int((210 - 2 * 12) / 25.4 * 96)
+
+
+def print_overflow(page) -> list:
+    """Every table, figure or cell whose rendered box runs past the printed page's width (print media, the
+    width of A4 inside the @page margins): (id or tag, right edge px)."""
+    page.emulate_media(media="print")
+    page.set_viewport_size({"width": PRINT_WIDTH_PX, "height": 1000})
+    return page.eval_on_selector_all(
+        "table, figure, th, td, pre, img, svg",
+        f"els => els.map(e => [e.id || e.closest('[id]')?.id || e.tagName, e.getBoundingClientRect().right])"
+        f".filter(x => x[1] > {PRINT_WIDTH_PX} + 0.5)")
+
+
+@pytest.mark.parametrize("which", ["passing", "failing"])
+def test_no_table_is_cut_in_print(which, request, browser, tmp_path):
+    s = _open(browser, request.getfixturevalue(which)["out"] / "index.html")
+    page = s["page"]
+    try:
+        assert "@page" in page.content()
+        assert print_overflow(page) == []
+        # the check sees a table wider than the page
+        page.evaluate("() => { const t = document.createElement('table'); t.id = 'too-wide';"
+                      " t.innerHTML = '<tr><td class=num style=\"min-width: 1200px\">1</td></tr>';"
+                      " document.body.appendChild(t); }")
+        assert any(x[0] == "too-wide" for x in print_overflow(page))
+        pdf = page.pdf(path=str(tmp_path / "r.pdf"), format="A4", print_background=True)
+        assert pdf[:5] == b"%PDF-"
+    finally:
+        page.close()
+
+
+def test_table_of_contents_links_every_section(pass_page):
+    page = pass_page["page"]
+    hrefs = page.eval_on_selector_all("nav#toc a[href]", "as => as.map(a => a.getAttribute('href'))")
+    ids = set(page.eval_on_selector_all("[id]", "els => els.map(e => e.id)"))
+    assert len(hrefs) > 10 and all(h.startswith("#") and h[1:] in ids for h in hrefs)
+    assert {"#summary", "#flight-code", "#sil", "#campaign", "#verification"} <= set(hrefs)
+
+
+# -- the failing design: every number of its invalid loop flagged ------------------------------------------
+
+def test_every_margin_of_the_unstable_sampled_loop_is_flagged(failing, fail_page):
+    import matplotlib.image as mpimg
+
+    from review import figures
+
+    page = fail_page["page"]
+    assert "INVALID" in page.inner_text("#invalid-lateral") and "1.042" in page.inner_text("#invalid-lateral")
+    for tid in ("margins-lateral", "channels-lateral") + tuple(
+            f"robust-lateral-{lp}-{how}" for lp in ("state_feedback", "output_feedback")
+            for how in ("continuous", "sampled")):
+        # every number of ours (the paper's published reference beside them is not of this loop)
+        flags = page.eval_on_selector_all(f"#{tid} td[data-src]:not([data-src*='.reference.'])",
+                                          "tds => tds.map(t => t.dataset.invalid || '')")
+        assert flags and all("unstable" in f for f in flags), tid
+    # the summary's lateral margins too, and nothing of the stable axis
+    rows = page.eval_on_selector_all("#summary-margins tr", "rs => rs.slice(1).map(r => [r.cells[0].textContent,"
+                                     " Array.from(r.querySelectorAll('td[data-src]:not([data-src*=\".reference.\"])'))"
+                                     ".map(t => !!t.dataset.invalid)])")
+    assert rows and all(all(f) == (ax == "lateral") and f for ax, f in rows)
+    assert page.eval_on_selector_all("#margins-longitudinal td[data-invalid]", "t => t.length") == 0
+    rgb = tuple(int(figures.STAMP_COLOR[i:i + 2], 16) / 255 for i in (1, 3, 5))
+    for kind in ("poles", "sigma", "bode", "nichols", "step"):
+        for name, stamped in (("lateral", True), ("longitudinal", False)):
+            img = mpimg.imread(failing["out"] / f"{name}_{kind}.png")[..., :3]
+            n = np.count_nonzero(np.all(np.abs(img - rgb) < 1 / 255, axis=-1))
+            assert bool(n > 200) == stamped, (name, kind, n)
+
+
+def test_robustness_figures_are_shown_when_the_design_object_has_them(failing, fail_page, pass_page):
+    page = fail_page["page"]
+    shown = dict(_cells(page))
+    for name, ax in failing["design"]["axes"].items():
+        def leaves(obj, path):
+            if isinstance(obj, dict):
+                for k, v in obj.items():
+                    if k not in ("channel", "skew"):
+                        yield from leaves(v, f"{path}.{k}")
+            elif isinstance(obj, list):
+                for i, v in enumerate(obj):
+                    yield from leaves(v, f"{path}.{i}")
+            else:
+                yield path, obj
+        paths = list(leaves(ax["robustness"], f"axes.{name}.robustness"))
+        assert len(paths) > 40
+        for path, value in paths:
+            text = shown.get(f"design::{path}")
+            assert text is not None, path
+            assert _agrees(text, value, path), (path, text, value)
+        assert shown[f"design::axes.{name}.robustness.output_feedback.continuous.delay_margin_s.value"] == "+inf"
+    # a design object without them (the passing page's) shows no robustness block
+    assert pass_page["page"].eval_on_selector_all("table[id^=robust-]", "t => t.length") == 0
