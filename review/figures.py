@@ -187,7 +187,8 @@ def _label(a, x, y, text, color, info: dict, marker: str | None = None, **mk):
         ln, = a.plot([x], [y], marker, ms=mk.pop("ms", 5), mfc="none", mec=color, mew=1.2, zorder=4, **mk)
         ln.crm_mark = info
     t = a.annotate(text, (x, y), textcoords="offset points", xytext=(6, 5), ha="left", va="bottom", fontsize=7.5,
-                   color=color, annotation_clip=False,
+                   color=color, annotation_clip=False, bbox={"boxstyle": "square,pad=0.1", "fc": "white", "ec": "none",
+                                                             "alpha": 0.8},
                    arrowprops={"arrowstyle": "-", "color": color, "lw": 0.6, "shrinkA": 0, "shrinkB": 3})
     t.set_in_layout(False)
     t.crm_mark = info
@@ -233,7 +234,7 @@ def layout_labels(fig) -> None:
                 t.set_position((dx, dy))
                 t.set_ha("left" if dx > 0 else "right")
                 t.set_va("bottom" if dy > 0 else "top")
-                bb = text_extent(t, renderer).padded(2.0)
+                bb = text_extent(t, renderer).padded(5.0)   # a margin for hinting at the PNG resolution
                 inside = (bb.x0 >= box.x0 and bb.x1 <= box.x1 and bb.y0 >= box.y0 and bb.y1 <= box.y1)
                 hits = sum(bb.overlaps(o) for o in placed) + sum(
                     bb.x0 - 2 <= p[0] <= bb.x1 + 2 and bb.y0 - 2 <= p[1] <= bb.y1 + 2 for p in points)
@@ -247,6 +248,8 @@ def layout_labels(fig) -> None:
             t.set_ha("left" if dx > 0 else "right")
             t.set_va("bottom" if dy > 0 else "top")
             placed.append(text_extent(t, renderer))
+    # the layout the labels were placed in is the one exported: a new layout would move the points under them
+    fig.set_layout_engine("none")
 
 
 def _phase_deg(Lw: np.ndarray) -> np.ndarray:

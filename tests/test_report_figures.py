@@ -143,7 +143,9 @@ def bode_problems(fig, ax: dict) -> list[str]:
 
 
 def label_collisions(fig) -> list[str]:
-    """Pairs of margin or pole labels whose rendered text boxes overlap, or a label outside its axes."""
+    """Pairs of margin or pole labels whose rendered text boxes overlap, or a label outside its axes, at the
+    resolution of the PNG (text is hinted per resolution: its extent does not scale exactly)."""
+    fig.set_dpi(figures.DPI_PNG)
     fig.canvas.draw()
     r = fig.canvas.get_renderer()
     out = []
