@@ -143,6 +143,15 @@ def _margin_rows(ax_name: str, ax: dict) -> list[dict]:
                              + [num(r["phase_margin_deg"], f"{rsrc}.phase_margin_deg", ".1f", "inf")]) if r else None,
                      "freq": [_freq(mg.get("w_alpha_rad_s"), f"{src}.w_alpha_rad_s"),
                               _freq(mg.get("w_beta_rad_s"), f"{src}.w_beta_rad_s")] if "alpha" in mg else None})
+    # the flight code's sampled loop (the design object's, where the synthesis could discretise the axis)
+    for kind, label in (("singular_value", "singular value"), ("classical", "loop at a time")):
+        sm = (ax.get("sampled_margins") or {}).get(kind)
+        if sm:
+            src = f"design::axes.{ax_name}.sampled_margins.{kind}"
+            rows.append({"label": f"output feedback, {label}, sampled (flight code's rate)",
+                         "ours": _gm(sm["gain_margin_db"], f"{src}.gain_margin_db")
+                         + [num(sm["phase_margin_deg"], f"{src}.phase_margin_deg", ".2f", "inf")],
+                         "ref": None, "freq": None})
     return rows
 
 
@@ -356,9 +365,17 @@ def _robustness(name: str, ax: dict) -> list[dict] | None:
                                                                                        f"{s}.gain_margin_db")
                              + [_val(sv.get("phase_margin_deg"), f"{s}.phase_margin_deg", ".2f"),
                                 _val(sv.get("w_alpha_rad_s"), f"{s}.w_alpha_rad_s", ".4g")]})
-            for i, ch in enumerate(o.get("classical") or []):
+            cl = o.get("classical") or []
+            # a list of channels, or the input side's shape: {"channels": {"0": ..., ...}, worst over them}
+            chans = (list(enumerate(cl)) if isinstance(cl, list) else
+                     [(f"channels.{k}", v) for k, v in (cl.get("channels") or {}).items()])
+            outputs = [o_["name"] for o_ in ax["signals"]["outputs"]] + [f"x_e {r['name']}" for r in
+                                                                        ax["signals"]["regulated"]]
+            for i, ch in chans:
                 s = f"{src}.output.classical.{i}"
-                rows.append({"label": f"at the plant output, {ch.get('channel', f'output {i}')} loop at a time",
+                k = str(i).split(".")[-1]
+                who = ch.get("channel") or (outputs[int(k)] if k.isdigit() and int(k) < len(outputs) else f"output {k}")
+                rows.append({"label": f"at the plant output, {who} loop at a time",
                              "cells": [num(None, None, "g", "-", "blank")] + _rgm(ch.get("gain_margin_db"), f"{s}.gain_margin_db")
                              + [_val(ch.get("phase_margin_deg"), f"{s}.phase_margin_deg", ".2f"),
                                 _val(ch.get("w_gain_crossover_rad_s"), f"{s}.w_gain_crossover_rad_s", ".4g")]})

@@ -357,3 +357,21 @@ def test_controller_size_counts(ghv_design):
     O = np.vstack([C @ np.linalg.matrix_power(np.array(ax["A"]), k) for k in range(z["nu"])])
     assert np.linalg.matrix_rank(O) == n and (z["nu"] == 1 or np.linalg.matrix_rank(O[:-C.shape[0]]) < n)
     assert (z["classical_states"], z["classical_params"]) == (2 * m * z["nu"], 2 * m * m * z["nu"])
+
+
+def test_robustness_output_margins_in_the_input_side_shape_are_shown_per_channel(ghv_design):
+    ax = dict(ghv_design["axes"]["longitudinal"])
+    cl = ax["margins"]["classical"]            # the input side's shape, reused at the output
+    ax["robustness"] = {"state_feedback": {"continuous": {"output": {"classical": cl}}}}
+    blocks = page._robustness("longitudinal", ax)
+    assert len(blocks) == 1
+    rows = blocks[0]["rows"]
+    assert len(rows) == len(cl["channels"])
+    for r, (k, ch) in zip(rows, cl["channels"].items()):
+        src = f"design::axes.longitudinal.robustness.state_feedback.continuous.output.classical.channels.{k}"
+        lo, hi = ch["gain_margin_db"]
+        assert r["cells"][1]["src"] == f"{src}.gain_margin_db.0"
+        assert r["cells"][1]["text"] == ("-inf" if lo is None else f"{lo:+.2f}")
+        assert r["cells"][2]["text"] == ("+inf" if hi is None else f"{hi:+.2f}")
+    # no robustness figures: no block, no failure
+    assert page._robustness("longitudinal", ghv_design["axes"]["longitudinal"]) is None

@@ -280,6 +280,9 @@ def test_table_numbers_equal_the_design_json(passing, pass_page):
         for key in ("A", "B", "C", "Kx"):
             M = ax[key]
             assert all(f"axes.{name}.{key}.{i}.{j}" in shown for i in range(len(M)) for j in range(len(M[0])))
+        if ax.get("sampled_margins"):      # the sampled margins beside the continuous ones
+            assert {f"axes.{name}.sampled_margins.{k}.gain_margin_db.{i}" for k in ("classical", "singular_value")
+                    for i in (0, 1)} <= shown
         for loop in ("state_feedback", "output_feedback", "classical", "classical_output_feedback"):
             assert f"axes.{name}.margins.{loop}.phase_margin_deg" in shown
             assert f"axes.{name}.margins.{loop}.gain_margin_db.0" in shown
