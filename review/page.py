@@ -343,6 +343,10 @@ def _robustness(name: str, ax: dict) -> list[dict] | None:
                 continue
             src = f"design::axes.{name}.robustness.{loop}.{how}"
             rows = []
+            if R.get("stable") is False:       # no margin exists: the figures' own reason says why
+                out.append({"loop": label, "how": how, "id": f"robust-{name}-{loop}-{how}", "rows": [], "peaks": [],
+                            "unstable": R.get("reason", "the closed loop is unstable")})
+                continue
             for i, d in enumerate(R.get("disk_loop_at_a_time") or []):
                 s = f"{src}.disk_loop_at_a_time.{i}"
                 rows.append({"label": f"disk margin, {d.get('channel')} loop at a time (skew {d.get('skew')})",
@@ -363,8 +367,8 @@ def _robustness(name: str, ax: dict) -> list[dict] | None:
                 rows.append({"label": "at the plant output, singular value",
                              "cells": [_val(sv.get("alpha"), f"{s}.alpha", ".4g")] + _rgm(sv.get("gain_margin_db"),
                                                                                        f"{s}.gain_margin_db")
-                             + [_val(sv.get("phase_margin_deg"), f"{s}.phase_margin_deg", ".2f"),
-                                _val(sv.get("w_alpha_rad_s"), f"{s}.w_alpha_rad_s", ".4g")]})
+                             + [_val(sv.get("phase_margin_deg"), f"{s}.phase_margin_deg", ".2f", "inf"),
+                                _freq(sv.get("w_alpha_rad_s"), f"{s}.w_alpha_rad_s")]})
             cl = o.get("classical") or []
             # a list of channels, or the input side's shape: {"channels": {"0": ..., ...}, worst over them}
             chans = (list(enumerate(cl)) if isinstance(cl, list) else
@@ -374,11 +378,11 @@ def _robustness(name: str, ax: dict) -> list[dict] | None:
             for i, ch in chans:
                 s = f"{src}.output.classical.{i}"
                 k = str(i).split(".")[-1]
-                who = ch.get("channel") or (outputs[int(k)] if k.isdigit() and int(k) < len(outputs) else f"output {k}")
+                who = ch.get("channel") or ch.get("name") or (outputs[int(k)] if k.isdigit() and int(k) < len(outputs) else f"output {k}")
                 rows.append({"label": f"at the plant output, {who} loop at a time",
                              "cells": [num(None, None, "g", "-", "blank")] + _rgm(ch.get("gain_margin_db"), f"{s}.gain_margin_db")
-                             + [_val(ch.get("phase_margin_deg"), f"{s}.phase_margin_deg", ".2f"),
-                                _val(ch.get("w_gain_crossover_rad_s"), f"{s}.w_gain_crossover_rad_s", ".4g")]})
+                             + [_val(ch.get("phase_margin_deg"), f"{s}.phase_margin_deg", ".2f", "inf"),
+                                _freq(ch.get("w_gain_crossover_rad_s"), f"{s}.w_gain_crossover_rad_s")]})
             peaks = []
             for key, what in (("peak_S", "peak |S| = max sigma_max(S)"), ("peak_T", "peak |T| = max sigma_max(T)")):
                 pk = R.get(key)
@@ -388,21 +392,24 @@ def _robustness(name: str, ax: dict) -> list[dict] | None:
                                                            _val(pk.get("db"), f"{s}.db", "+.2f"),
                                                            _val(pk.get("omega_rad_s"), f"{s}.omega_rad_s", ".4g")]})
             dm = R.get("delay_margin_s")
-            if dm:
-                s = f"{src}.delay_margin_s"
-                peaks.append({"label": f"time-delay margin at the plant input, s (channels: {dm.get('channel')})",
-                              "cells": [_val(dm.get("value"), f"{s}.value", ".4g"), num(None, None, "g", "-", "blank"),
-                                        _val(dm.get("omega_rad_s"), f"{s}.omega_rad_s", ".4g")]})
+            for s, d in ([(f"{src}.delay_margin_s", dm)] if dm else []) + [
+                    (f"{src}.delay_margin_s.channels.{i}", c) for i, c in enumerate((dm or {}).get("channels") or [])]:
+                peaks.append({"label": f"time-delay margin at the plant input, s (delayed: {d.get('channel')})",
+                              "cells": [_val(d.get("value"), f"{s}.value", ".4g"),
+                                        num(d["samples"], f"{s}.samples") if "samples" in d
+                                        else num(None, None, "g", "-", "blank"),
+                                        _val(d.get("omega_rad_s"), f"{s}.omega_rad_s", ".4g")]})
             out.append({"loop": label, "how": how, "id": f"robust-{name}-{loop}-{how}", "rows": rows,
-                        "peaks": peaks})
+                        "peaks": peaks, "unstable": None})
     return out
 
 
-def _val(x, src: str, spec: str) -> dict:
-    """A robustness figure: a number, "inf" (the design object's word for an unbounded one) or null."""
+def _val(x, src: str, spec: str, none: str = "none") -> dict:
+    """A robustness figure: a number, "inf" (the design object's word for an unbounded one) or null (shown as
+    ``none``: "inf" for a phase margin, the margins' convention for a loop without gain crossover)."""
     if isinstance(x, str):
         return {"text": "+inf" if x.strip("+") == "inf" else x, "src": src}
-    return num(x, src, spec, "none")
+    return num(x, src, spec, none)
 
 
 def _rgm(pair, src: str) -> list[dict]:

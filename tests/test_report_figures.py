@@ -375,3 +375,20 @@ def test_robustness_output_margins_in_the_input_side_shape_are_shown_per_channel
         assert r["cells"][2]["text"] == ("+inf" if hi is None else f"{hi:+.2f}")
     # no robustness figures: no block, no failure
     assert page._robustness("longitudinal", ghv_design["axes"]["longitudinal"]) is None
+
+
+def test_robustness_of_an_unstable_loop_says_why_and_per_channel_delays_are_shown(ghv_design):
+    ax = dict(ghv_design["axes"]["longitudinal"])
+    ax["robustness"] = {"output_feedback": {
+        "continuous": {"stable": False, "reason": "the closed loop is unstable (largest real part 0.3): no margin"},
+        "sampled": {"delay_margin_s": {"value": 0.0125, "samples": 4, "omega_rad_s": 30.0, "channel": "all",
+                                       "channels": [{"channel": "elevator", "value": "inf", "samples": None,
+                                                     "omega_rad_s": None}]}}}}
+    cont, samp = page._robustness("longitudinal", ax)
+    assert cont["unstable"].startswith("the closed loop is unstable") and cont["rows"] == []
+    cells = [c for r in samp["peaks"] for c in r["cells"]]
+    src = "design::axes.longitudinal.robustness.output_feedback.sampled.delay_margin_s"
+    shown = {c["src"]: c["text"] for c in cells if c["src"]}
+    assert shown == {f"{src}.value": "0.0125", f"{src}.samples": "4", f"{src}.omega_rad_s": "30",
+                     f"{src}.channels.0.value": "+inf", f"{src}.channels.0.samples": "none",
+                     f"{src}.channels.0.omega_rad_s": "none"}
