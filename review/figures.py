@@ -1,4 +1,4 @@
-"""The report's figures: pole map, singular-value curves, Bode and Nichols of each loop at a time.
+"""The report's figures: pole map, singular-value curves, Bode and Nichols of each loop at a time, step responses.
 
 Every curve is evaluated with the generator's own functions from the design object: the loops of
 ``generator.margins`` (continuous) and ``generator.codegen.discretize`` (sampled), on the margin functions' own
@@ -6,7 +6,9 @@ frequency grids. A marked margin is the design object's number where it has one 
 ``generator.margins`` finds on the sampled loop (the function codegen's sampled margins come from).
 
 Figures are drawn for print (black on white, line styles as well as colours, 9 pt text) and exported twice: SVG
-text for the page (fonts as paths: the page needs no font) and PNG beside it.
+text for the page (fonts as paths: the page needs no font) and PNG beside it. Each marked point and each curve
+keeps what it shows on its artist (``crm_mark``: kind, series, value, frequency, where on the axis;
+``crm_series``), so that a test can hold the drawing to an independent computation.
 """
 
 from __future__ import annotations
@@ -112,10 +114,10 @@ def _decade_range(freqs, lo_max: float, hi_max: float, pad: float = 2.0) -> tupl
     return max(lo, lo_max), min(hi, hi_max)
 
 
-def frequency_range(ax: dict, sampled: dict | None = None) -> tuple[float, float]:
+def frequency_range(ax: dict) -> tuple[float, float]:
     """The plotted frequency range of an axis: two decades either side of its loops' own gain and phase
     crossovers (omega = 0 and grid ends excepted) and of the moduli of the plant's and the reference model's
-    poles; within the margin functions' grid (to Nyquist when a sampled loop is drawn)."""
+    poles, in whole decades; within the margin functions' grid."""
     A, B, Kx = (_arr(ax, k) for k in ("A", "B", "Kx"))
     n_p = A.shape[0] - len(ax["signals"]["regulated"])
     f = list(np.abs(np.linalg.eigvals(A[:n_p, :n_p]))) + list(np.abs(np.linalg.eigvals(A + B @ Kx.T)))
@@ -157,8 +159,8 @@ def pole_map(name: str, ax: dict):
             if p.real > 0.0 and key not in seen:   # a conjugate pair is labelled once
                 seen.add(key)
                 text = f"{p.real:+.3g}" + (f" +- {abs(p.imag):.3g}j" if abs(p.imag) > 1e-9 else "")
-                _label(a, p.real, p.imag, text, st["color"], {"kind": "unstable pole", "series": label,
-                                                               "value": [p.real, abs(p.imag)]})
+                _mark(a, p.real, p.imag, text, st["color"], {"kind": "unstable pole", "series": label,
+                                                              "value": [p.real, abs(p.imag)]}, None)
     a.set_xscale("symlog", linthresh=0.01)
     a.set_yscale("symlog", linthresh=0.1)
     lo, hi = a.get_xlim()
@@ -179,7 +181,7 @@ def pole_map(name: str, ax: dict):
     return fig
 
 
-def _label(a, x, y, text, color, info: dict, marker: str | None = None, **mk):
+def _mark(a, x, y, text, color, info: dict, marker: str | None = "o", **mk):
     """A marked point (``marker`` None: the point is drawn already) and its label, placed later by
     layout_labels. ``info`` is kept on the marker and the label (``crm_mark``) for the tests to read."""
     ln = None
@@ -194,10 +196,6 @@ def _label(a, x, y, text, color, info: dict, marker: str | None = None, **mk):
     t.crm_mark = info
     a.crm_labels.append(t)
     return ln
-
-
-def _mark(a, x, y, text, color, info: dict, marker: str = "o", **mk):
-    return _label(a, x, y, text, color, info, marker, **mk)
 
 
 #: Offsets (points) a label may take from its point, tried in order: beside it first, then further away.
@@ -278,7 +276,7 @@ def sigma_curves(ax: dict, sampled: dict | None) -> list[dict]:
     return out
 
 
-def _freq_mark(a, w, y, text, color, info: dict, w_max: float, k: int = 0):
+def _freq_mark(a, w, y, text, color, info: dict, w_max: float):
     """A margin point at frequency w on a log frequency axis: where it is, or at the axis' left edge with a
     left-pointing marker when it is at omega = 0 (DC), or at the right edge with a right-pointing one when the
     margin is that of omega -> infinity (the end of a continuous loop's grid)."""
@@ -305,7 +303,8 @@ def sigma_plot(name: str, curves: list[dict], nyquist_rad_s: float | None, xlim:
     axs[0].set_xlim(*(xlim or axs[0].get_xlim()))     # fixed before the marks at its edges are drawn
     lo, hi = axs[0].get_xlim()
     for a, key, mark in ((axs[0], "a", "alpha"), (axs[1], "b", "beta")):   # the ordinate spans the range drawn
-        vals = np.concatenate([c[key][(c["w"] >= lo) & (c["w"] <= hi)] for c in curves] + [[c[mark][1] for c in curves]])
+        vals = np.concatenate([c[key][(c["w"] >= lo) & (c["w"] <= hi)] for c in curves]
+                              + [[c[mark][1] for c in curves]])
         vals = vals[np.isfinite(vals) & (vals > 0)]
         a.set_ylim(float(vals.min()) / 4.0, float(vals.max()) * 8.0)
     for k, c in enumerate(curves):
@@ -314,7 +313,7 @@ def sigma_plot(name: str, curves: list[dict], nyquist_rad_s: float | None, xlim:
             wm, v = c[mark]
             _freq_mark(a, wm, v, f"{mark} = {v:.3g}", st["color"], {"kind": mark, "series": c["label"],
                                                                      "value": v, "w": wm},
-                       math.inf if "sampled" in c["label"] else gm.W_MAX, k)
+                       math.inf if "sampled" in c["label"] else gm.W_MAX)
     for a, what in ((axs[0], "sigma_min(I + L(jw))"), (axs[1], "sigma_min(I + L(jw)^-1)")):
         if nyquist_rad_s:
             a.axvline(nyquist_rad_s, color="0.3", lw=0.8, ls=":")

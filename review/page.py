@@ -261,7 +261,8 @@ def damping_rows(ax: dict, name: str = "") -> list[dict]:
             c = f"damp:{name}:{key}:"
             rows.append({"set": label, "cells": [num(p.real, None, ".5g", calc=c + "re"),
                                                  num(abs(p.imag), None, ".5g", calc=c + "im"),
-                                                 num(wn, None, ".5g", calc=c + "wn"), num(zeta, None, ".4f", calc=c + "zeta"),
+                                                 num(wn, None, ".5g", calc=c + "wn"),
+                                                 num(zeta, None, ".4f", calc=c + "zeta"),
                                                  num(1.0 / -p.real if p.real < 0.0 else None, None, ".4g", "-",
                                                      c + "tau")],
                          "stable": p.real < 0.0})
@@ -291,7 +292,8 @@ def _adaptive(name: str, ax: dict, lqr: dict | None) -> dict:
                  [num(G[i, i], f"{src}.adaptive.gamma.{i}.{i}", "g") for i in range(G.shape[0])] if diag else
                  [num(v, f"{src}.adaptive.gamma.{i}.{j}", "g") for i, r in enumerate(ad["gamma"]) for j, v in
                   enumerate(r)]),
-                ("theta_max (projection bound on ||Theta||_F)", [num(ad["theta_max"], f"{src}.adaptive.theta_max", "g")]),
+                ("theta_max (projection bound on ||Theta||_F)",
+                 [num(ad["theta_max"], f"{src}.adaptive.theta_max", "g")]),
                 ("Omega (bound on ||Psi||_2, Assumption 1E-b)", [num(ad["omega"], f"{src}.adaptive.omega", "g")]),
                 ("dead-zone on ||S1 e_y||", [num(ad["deadzone"], f"{src}.adaptive.deadzone", "g")]),
                 ("sgn(Lambda) (diagonal)", [num(v, f"{src}.adaptive.lambda_sign.{i}", "+g")
@@ -307,7 +309,8 @@ def _adaptive(name: str, ax: dict, lqr: dict | None) -> dict:
                  for i, s in enumerate(sig["outputs"])]
               + [{"signal": f"z_cmd {s['name']}", "unit": s["unit"], "kind": "command (accepted range)",
                   "cells": [num(s["cmd_min"], f"{src}.signals.regulated.{i}.cmd_min", "g"),
-                            num(s["cmd_max"], f"{src}.signals.regulated.{i}.cmd_max", "g"), num(None, None, "g", "-", "blank")]}
+                            num(s["cmd_max"], f"{src}.signals.regulated.{i}.cmd_max", "g"),
+                            num(None, None, "g", "-", "blank")]}
                  for i, s in enumerate(sig["regulated"])])
     A, C = np.array(ax["A"], dtype=float), np.array(ax["C"], dtype=float)
     n, m, p = A.shape[0], len(ax["B"][0]), C.shape[0]
@@ -378,9 +381,11 @@ def _robustness(name: str, ax: dict) -> list[dict] | None:
             for i, ch in chans:
                 s = f"{src}.output.classical.{i}"
                 k = str(i).split(".")[-1]
-                who = ch.get("channel") or ch.get("name") or (outputs[int(k)] if k.isdigit() and int(k) < len(outputs) else f"output {k}")
+                who = (ch.get("channel") or ch.get("name")
+                       or (outputs[int(k)] if k.isdigit() and int(k) < len(outputs) else f"output {k}"))
                 rows.append({"label": f"at the plant output, {who} loop at a time",
-                             "cells": [num(None, None, "g", "-", "blank")] + _rgm(ch.get("gain_margin_db"), f"{s}.gain_margin_db")
+                             "cells": [num(None, None, "g", "-", "blank")]
+                             + _rgm(ch.get("gain_margin_db"), f"{s}.gain_margin_db")
                              + [_val(ch.get("phase_margin_deg"), f"{s}.phase_margin_deg", ".2f", "inf"),
                                 _freq(ch.get("w_gain_crossover_rad_s"), f"{s}.w_gain_crossover_rad_s")]})
             peaks = []
@@ -600,10 +605,12 @@ def _flight_code(design: dict, fc: inputs.FlightCode) -> dict:
                          + [num(c["phase_margin_deg"], f"{asrc}.margins.continuous.{kind}.phase_margin_deg", ".2f", "inf")],
                          "disc": _gm(dd["gain_margin_db"], f"{asrc}.margins.discrete.{kind}.gain_margin_db")
                          + [num(dd["phase_margin_deg"], f"{asrc}.margins.discrete.{kind}.phase_margin_deg", ".2f", "inf")],
-                         "loss": [num(loss[0], None, "+.2f", "-", f"sub:{asrc}.margins.continuous.{kind}.gain_margin_db.1"
-                                                                  f"|{asrc}.margins.discrete.{kind}.gain_margin_db.1"),
-                                  num(loss[1], None, "+.2f", "-", f"sub:{asrc}.margins.continuous.{kind}.phase_margin_deg"
-                                                                  f"|{asrc}.margins.discrete.{kind}.phase_margin_deg")]})
+                         "loss": [num(loss[0], None, "+.2f", "-",
+                                      f"sub:{asrc}.margins.continuous.{kind}.gain_margin_db.1"
+                                      f"|{asrc}.margins.discrete.{kind}.gain_margin_db.1"),
+                                  num(loss[1], None, "+.2f", "-",
+                                      f"sub:{asrc}.margins.continuous.{kind}.phase_margin_deg"
+                                      f"|{asrc}.margins.discrete.{kind}.phase_margin_deg")]})
         formats = []
         if "formats" in ma:
             dax = design["axes"].get(name)

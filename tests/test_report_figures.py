@@ -234,7 +234,7 @@ def test_the_bode_check_reports_each_defect(defect, ghv_design):
 
 
 def test_the_bode_check_sees_margins_at_omega_0_dropped(ghv_design, monkeypatch):
-    """The defect the figures once had: a phase crossover at omega = 0 is false in ``if wpc``."""
+    """A margin whose phase crossover is at omega = 0 dropped (0.0 is false in ``if wpc``): the check sees it."""
     ax = ghv_design["axes"]["lateral"]
     real = figures._gm_marks
     monkeypatch.setattr(figures, "_gm_marks", lambda mg: [(g, w) for g, w in real(mg) if w])
