@@ -36,6 +36,7 @@ def run(args: argparse.Namespace) -> int:
 
     from .. import record
     from .generate import generate
+    from .reference import QUANTISATION_SHARE
     from .render import write_outputs
 
     res = record.resolve(args.design, args.record)
@@ -60,6 +61,11 @@ def run(args: argparse.Namespace) -> int:
         q = r.quantisation
         print(f"    quantisation: max |u - u_float64| = {q['max_command_difference_deg']:.3g} deg "
               f"(of {q['max_command_deg']:.3g} deg) on {q['scenario']}")
+        if q.get("step"):
+            s = q["step"]
+            print(f"    quantisation: {100 * s['max_command_difference_deg'] / s['max_command_deg']:.3g} % of the "
+                  f"command response ({s['max_command_difference_deg']:.3g} of {s['max_command_deg']:.3g} deg) on "
+                  f"{s['scenario']} (limit {100 * QUANTISATION_SHARE:g} %)")
         if r.formats is not None:
             for line in r.formats.summary():
                 print("    " + line)

@@ -14,11 +14,11 @@ from .literals import f32_literal
 
 # How each operand vector of a row is spelled in the generated step (locals, or the controller state).
 OPERAND_C = {"dy": "dy[{i}]", "zc": "zc[{i}]", "u_prev": "ctl->u_prev[{i}]", "xc": "ctl->xc[{i}]", "v": "v[{i}]",
-             "ey": "ey[{i}]", "xn": "xn[{i}]"}
+             "ey": "ey[{i}]", "xn": "xn[{i}]", "xo": "xo[{i}]"}
 
 # Labels of the fixed back-end's format table in the header, per vector.
 _TABLE_LABEL = {"y": "y[{i}]", "dy": "dy[{i}] (y - y_trim)", "zc": "z_cmd[{i}]", "u": "u[{i}]",
-                "v": "v[{i}] (z_cmd - z)", "xm": "x_m[{i}]", "xe": "x_e[{i}]", "ey": "e_y[{i}]",
+                "v": "v[{i}] (z_cmd - z)", "xm": "x_m[{i}]", "xo": "x_m[{i}] (T z)", "xe": "x_e[{i}]", "ey": "e_y[{i}]",
                 "s": "s[{i}] (sgn(Lambda) S1 e_y)", "g": "g[{i}] (T Gamma x_m)", "theta": "Theta[i][j]"}
 
 
@@ -92,12 +92,14 @@ def q_format(frac: int) -> str:
     return f"Q{31 - frac}.{frac}"
 
 
-def format_table(table: list[dict]) -> list[dict]:
-    """The header's format table: one line's fields per element of :meth:`.fixedpoint.Formats.table`."""
+def format_table(table: list[dict], modal: bool = False) -> list[dict]:
+    """The header's format table: one line's fields per element of :meth:`.fixedpoint.Formats.table` (``modal``:
+    the CRM state is z, x_m = T z)."""
     out = []
     for e in table:
         err = "" if e["rounding_error"] is None else f", rounding error <= {e['rounding_error']:.3g} given its inputs"
-        out.append({"name": _TABLE_LABEL[e["vector"]].format(i=e["index"]), "frac": e["frac"],
+        label = "z[{i}] (CRM state, modal coordinates)" if modal and e["vector"] == "xm" else _TABLE_LABEL[e["vector"]]
+        out.append({"name": label.format(i=e["index"]), "frac": e["frac"],
                     "int_bits": e["int_bits"], "bound": f"{e['bound']:.6g}", "res": f"{e['resolution']:.3g}{err}"})
     return out
 
@@ -119,10 +121,11 @@ def deadzone_sum(nu: int, wide: bool) -> str:
     return " + ".join(f"{cast}s[{j}] * s[{j}]" for j in range(nu))
 
 
-def q_theta_term(i: int, j: int, shift: int) -> str:
+def q_theta_term(i: int, j: int, shift: int, xm: str = "xn") -> str:
     """Theta[i][j] x_m[i] of the fixed control law in int64, aligned to the row's accumulator by an arithmetic
-    right shift (MISRA 10.1 deviation, see crm_runtime_fixed.h) when the row's format is coarser."""
-    prod = f"(int64_t)ctl->theta[{i}][{j}] * xn[{i}]"
+    right shift (MISRA 10.1 deviation, see crm_runtime_fixed.h) when the row's format is coarser; ``xm`` the
+    vector that holds x_m (the new state, or xo = T z in modal coordinates)."""
+    prod = f"(int64_t)ctl->theta[{i}][{j}] * {xm}[{i}]"
     return f"({prod}) >> {shift}" if shift > 0 else prod
 
 
@@ -170,12 +173,15 @@ def context(ir: dict) -> dict:
         rows = ("z_rows", "ey_rows", "s_rows", "g_rows", "crm_rows", "u_rows")
     else:
         lit, row, wide = str, q_row, q_int64
-        rows = ("v_rows", "ey_rows", "s_rows", "g_rows", "crm_rows")
-        ctx["format_table"] = format_table(ir["format_table"])
+        rows = ("v_rows", "ey_rows", "s_rows", "g_rows", "crm_rows", "xo_rows")
+        ctx["format_table"] = format_table(ir["format_table"], modal=ir["realization"] == "modal")
+        xm = "xo" if ir["xo_rows"] else "xn"
+        ctx["xm_transform"] = ([", ".join(f"{v:.9g}" for v in row) for row in ir["xm_transform"]]
+                               if ir["xm_transform"] else None)
         ctx["theta_shifts"] = ", ".join(f"{v}u" for v in ir["theta_shifts"])
         ctx["theta_q"] = q_format(ir["theta_frac"])
         ctx["u_rows"] = [{"j": u["j"], "acc": q_sum(u["row"].terms), "shift": u["shift"],
-                          "theta_terms": [q_theta_term(t["i"], u["j"], t["shift"]) for t in u["theta_terms"]]}
+                          "theta_terms": [q_theta_term(t["i"], u["j"], t["shift"], xm) for t in u["theta_terms"]]}
                          for u in ir["u_rows"]]
     for key in ("y_checks", "z_checks", "u_limits", "xe_clamp"):
         ctx[key] = _limits(ir[key], lit)

@@ -8,19 +8,30 @@ S is the largest shift for which every coefficient fits int32 and the accumulato
 Ranges (proven bounds on |x|), from the declared input ranges:
 * dy: the span of each measurement range (y and its trim both inside the declared range);
 * z_cmd, u_prev: their declared ranges; x_e: the integrator clamp (plus one step before the clamp);
-* x_m: the smallest box invariant under one step in interval arithmetic: b = |A_mm| b + |B_w| wmax for
-  x_m+ = A_mm x_m + B_w w, w = [x_e; z_cmd; dy; v], i.e. b = (I - |A_mm|)^-1 |B_w| wmax, which exists when the
-  spectral radius of |A_mm| is below 1. A state in that box stays in it for every admissible input, which is
+* the CRM state: the smallest box invariant under one step in interval arithmetic: b = |A_zz| b + |B_z| wmax
+  for z+ = A_zz z + B_z w, w = [x_e; z_cmd; dy; v], i.e. b = (I - |A_zz|)^-1 |B_z| wmax, which exists when the
+  spectral radius of |A_zz| is below 1. A state in that box stays in it for every admissible input, which is
   what a one-step proof (Frama-C Eva) can carry from step to step. It contains the l1 bound (the states
-  reachable from x_m = 0: sum_k |A^k B_w| wmax, a finite sum plus a geometric tail bound), which is used
-  instead, with a note, for a design with no invariant box (rho(|A_mm|) >= 1);
+  reachable from z = 0: sum_k |A^k B_z| wmax, a finite sum plus a geometric tail bound), which is used
+  instead, with a note, for a design with no invariant box (rho(|A_zz|) >= 1);
+* the realization: the fixed back-end holds the CRM state in real modal coordinates z, x_m = T z
+  (:func:`modal_transform`: A_zz = T^-1 A_mm T block diagonal, a 1 x 1 block per real pole, a 2 x 2 block
+  [[a, b], [-b, a]] per pair a +- jb). |A_zz| then has spectral radius max(|lambda|, |a| + |b|): below 1 for
+  every pole with |a| + |b| < 1 (a sampled pole of damping above about 0.7 at the sample's angle, or any
+  real pole), where |A_mm| of the design coordinates often has it above 1; and a real mode's box is its
+  reachable bound, so the formats are tight. The rows that read x_m read z through T (C x_m = (C T) z,
+  T Gamma x_m, Kx^T x_m); Theta stays in the design coordinates and multiplies x_m = T z, computed once per
+  step (rows ``xo``). The design coordinates (T = I) are kept when they give an invariant box and the modal
+  ones do not;
+* x_m = T z: the interval image |T| b of the state's box;
 * e_y, s, g, v: interval bounds of their rows; Theta: the projection bound theta_max.
-The x_m bound is then re-proven with the quantisation of its rows (rounding and coefficient errors) as an
+The state bound is then re-proven with the quantisation of its rows (rounding and coefficient errors) as an
 extra bounded disturbance, and must still fit the chosen format. Every format keeps one guard bit.
 
-The bounds take floating-point linear algebra (a power series, a linear solve), whose last bits differ between
-machines; everything chosen from them (formats, shifts, integer coefficients, limits) takes exact operations
-only. A design record (generator/record.py) holds the bounds, so the integers are the same on every machine.
+The bounds and T take floating-point linear algebra (an eigen-decomposition, a power series, a linear solve),
+whose last bits differ between machines; everything made from them (the transformed matrices, by correctly
+rounded sums of products; formats, shifts, integer coefficients, limits) takes exact operations only. A design
+record (generator/record.py) holds the bounds and T, so the integers are the same on every machine.
 """
 
 from __future__ import annotations
@@ -37,7 +48,7 @@ from .ir import Step, step_matrices
 I32 = 2 ** 31 - 1
 FRAC_MAX = 40
 # The vectors of the format table, in the order the header lists them.
-TABLE_VECTORS = ("y", "dy", "zc", "u", "v", "xm", "xe", "ey", "s", "g", "theta")
+TABLE_VECTORS = ("y", "dy", "zc", "u", "v", "xm", "xo", "xe", "ey", "s", "g", "theta")
 
 
 def frac_for(bound: float, guard: int = 1, limit: float = I32) -> int:
@@ -112,6 +123,93 @@ def l1_bound(S: np.ndarray, w: np.ndarray, q: float) -> np.ndarray:
     return head + q / (1.0 - q) * float(np.max(head))
 
 
+def modal_transform(A: np.ndarray) -> tuple[np.ndarray, np.ndarray, list[int]] | None:
+    """(T, T^-1, block sizes) of the real modal form of A: T^-1 A T block diagonal, a 1 x 1 block per real
+    eigenvalue, a 2 x 2 block [[a, b], [-b, a]] per pair a +- jb (columns Re v, Im v of the eigenvector v of
+    a + jb). Canonical, so that a fresh synthesis reproduces a record's T to its own accuracy: modes by
+    decreasing modulus (then real, imaginary part), each eigenvector of unit 2-norm with its largest entry real
+    and positive. None where A is defective or nearly so (cond T > 1e8): then no modal form is usable."""
+    n = A.shape[0]
+    lam, V = np.linalg.eig(A)
+    order = sorted(range(n), key=lambda i: (-round(float(abs(lam[i])), 12), float(lam[i].real), float(lam[i].imag)))
+    cols, blocks, used = [], [], set()
+    for i in order:
+        if i in used:
+            continue
+        if abs(lam[i].imag) <= 1e-12 * max(1.0, abs(lam[i])):
+            v = V[:, i].real / np.linalg.norm(V[:, i].real)
+            cols.append(v * math.copysign(1.0, v[int(np.argmax(np.abs(v)))]))
+            blocks.append(1)
+            used.add(i)
+            continue
+        j = min((k for k in range(n) if k not in used and k != i), key=lambda k: abs(lam[k] - np.conj(lam[i])))
+        if lam[i].imag < 0.0:
+            i, j = j, i
+        v = V[:, i] / np.linalg.norm(V[:, i])
+        k = int(np.argmax(np.abs(v)))
+        v = v * (abs(v[k]) / v[k])
+        cols += [v.real, v.imag]
+        blocks.append(2)
+        used |= {i, j}
+    T = np.column_stack(cols)
+    if not np.all(np.isfinite(T)) or np.linalg.cond(T) > 1e8:
+        return None
+    return T, np.linalg.inv(T), blocks
+
+
+def exact_dot(A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """A B with every entry a correctly rounded sum (math.fsum) of the IEEE products: the same bits on every
+    machine, whatever BLAS would do."""
+    A, B = np.asarray(A, dtype=float), np.asarray(B, dtype=float)
+    return np.array([[math.fsum([float(a) * float(b) for a, b in zip(A[i], B[:, j])]) for j in range(B.shape[1])]
+                     for i in range(A.shape[0])]).reshape(A.shape[0], B.shape[1])
+
+
+def block_mask(blocks: list[int]) -> np.ndarray:
+    """The block-diagonal pattern of a modal form with these block sizes (True where an entry may be nonzero)."""
+    n = sum(blocks)
+    mask = np.zeros((n, n), dtype=bool)
+    k = 0
+    for b in blocks:
+        mask[k:k + b, k:k + b] = True
+        k += b
+    return mask
+
+
+def transformed_step(st: Step, n: int, T: np.ndarray, Tinv: np.ndarray, blocks: list[int]) -> Step:
+    """The step's matrices in the coordinates z of x_m = T z (exact_dot: machine-independent): the CRM rows
+    z+ = T^-1 (A_mm T z + B_w w), A_zz cut to its block-diagonal pattern (the entries outside it are the
+    eigen-solver's residual, zero in exact arithmetic), the rows that read x_m multiplied by T."""
+    M = np.array(st.M, dtype=float)
+    top = exact_dot(Tinv, M[:n])
+    top[:, :n] = np.where(block_mask(blocks), exact_dot(top[:, :n], T), 0.0)
+    bottom = M[n:].copy()
+    bottom[:, :n] = exact_dot(bottom[:, :n], T)
+    return Step(Ez=st.Ez, Cy=exact_dot(st.Cy, T), S1l=st.S1l, TG=exact_dot(st.TG, T), M=np.vstack([top, bottom]),
+                KxT=exact_dot(st.KxT, T))
+
+
+def choose_realization(st: Step, n: int) -> dict:
+    """The coordinates the fixed back-end computes the CRM in (floating-point: a record holds the result): the
+    modal ones when their |A_zz| has spectral radius below 1, else the design coordinates (T = I)."""
+    Amm = st.M[:n, :n]
+    rho = lambda A: float(np.max(np.abs(np.linalg.eigvals(np.abs(A)))))
+    modal = modal_transform(Amm)
+    if modal is not None:
+        T, Tinv, blocks = modal
+        if rho(transformed_step(st, n, T, Tinv, blocks).M[:n, :n]) < 1.0 - 1e-12 or rho(Amm) >= 1.0 - 1e-12:
+            return {"coordinates": "modal", "T": T.tolist(), "T_inv": Tinv.tolist(), "blocks": list(blocks)}
+    return {"coordinates": "design", "T": np.eye(n).tolist(), "T_inv": np.eye(n).tolist(), "blocks": [n]}
+
+
+def realized_step(st: Step, n: int, realization: dict) -> Step:
+    """The step's matrices in the recorded realization's coordinates (the design's own for T = I)."""
+    if realization["coordinates"] == "design":
+        return st
+    T, Tinv = (np.array(realization[k], dtype=float).reshape(n, n) for k in ("T", "T_inv"))
+    return transformed_step(st, n, T, Tinv, [int(b) for b in realization["blocks"]])
+
+
 @dataclass
 class Row:
     """out = sat32(round((sum_j c_j x_j + (sum_k f_k x_k >> fine_shift)) 2^-shift)).
@@ -143,8 +241,10 @@ class Formats:
     theta_shift: list[int]              # Theta update: (g_i s_j) >> shift[i] lands in Theta's format (any j)
     u_theta_shift: list[list[int]]      # control law: (Theta_ij xn_i) >> shift[j][i] lands in u_j's accumulator
     ints: dict[str, list[int]]          # integer constants: limits, clamps, theta_max, deadzone^2
-    xm_err: list[float] = field(default_factory=list)   # proven |x_m fixed - x_m exact| bound per state
-    xc_invariant: bool = False          # the x_m bounds form a box that one step maps into itself
+    xm_err: list[float] = field(default_factory=list)   # proven |x_m fixed - x_m exact| bound per x_m entry
+    xc_invariant: bool = False          # the CRM state's bounds form a box that one step maps into itself
+    state_err: list[float] = field(default_factory=list)  # the same for the CRM state as the C holds it (z)
+    realization: dict = field(default_factory=dict)       # coordinates ("modal" or "design"), T, blocks
     notes: list[str] = field(default_factory=list)
     # What floating-point linear algebra gave (the bounds before quantisation, the quantised x_m bound and its
     # error, the box flag): a design record holds it, and analyse(..., recorded=...) rebuilds these Formats.
@@ -153,11 +253,15 @@ class Formats:
     # -- reporting -------------------------------------------------------------------------------------
     def table(self) -> list[dict]:
         """Every element's format, as data: vector and index, fractional and integer bits, proven bound,
-        resolution, and for x_m the proven rounding error given its inputs (None elsewhere)."""
+        resolution, and for the CRM state (``xm``: z, x_m = T z) and x_m (``xo``) the proven rounding error given
+        their inputs (None elsewhere). ``xo`` is listed only where the state is in modal coordinates."""
         out = []
+        errs = {"xm": self.state_err or self.xm_err, "xo": self.xm_err}
         for vec in TABLE_VECTORS:
+            if vec == "xo" and not self.modal:
+                continue
             for k, (f, b) in enumerate(zip(self.frac[vec], self.bound[vec])):
-                err = self.xm_err[k] if vec == "xm" and self.xm_err else None
+                err = errs[vec][k] if vec in errs and errs[vec] else None
                 out.append({"vector": vec, "index": k, "frac": f, "int_bits": 31 - f, "bound": float(b),
                             "resolution": math.ldexp(1.0, -f), "rounding_error": err})
         return out
@@ -165,9 +269,19 @@ class Formats:
     def manifest(self) -> dict:
         out = {vec: [{"frac_bits": f, "bound": b} for f, b in zip(self.frac[vec], self.bound[vec])]
                for vec in sorted(self.frac)}
-        for k, e in enumerate(self.xm_err):
+        if not self.modal:
+            out.pop("xo", None)
+        for k, e in enumerate(self.state_err or self.xm_err):
             out["xm"][k]["quantisation_error"] = e
+        if self.modal:
+            for k, e in enumerate(self.xm_err):
+                out["xo"][k]["quantisation_error"] = e
         return out
+
+    @property
+    def modal(self) -> bool:
+        """The CRM state is held in modal coordinates z (x_m = T z), not in the design's."""
+        return self.realization.get("coordinates") == "modal"
 
     def summary(self) -> list[str]:
         return list(self.notes)
@@ -192,6 +306,9 @@ class Formats:
             "s_rows": list(self.rows["s"]),
             "g_rows": list(self.rows["g"]),
             "crm_rows": list(self.rows["xn"]),
+            "xo_rows": list(self.rows["xo"]),
+            "realization": self.realization.get("coordinates", "design"),
+            "xm_transform": ([[float(v) for v in row] for row in self.realization["T"]] if self.modal else None),
             "theta_shifts": list(self.theta_shift),
             "u_rows": [{"j": j, "row": r, "shift": r.shift,
                         "theta_terms": [{"i": i, "shift": self.u_theta_shift[j][i]} for i in range(n)]}
@@ -294,7 +411,7 @@ def _quantised_xm(d: DiscreteAxis, st: Step, bound: dict, dist: list[float], inv
     return [float(x) for x in Bxm_q], [float(x) for x in xm_err], bool(invariant)
 
 
-RECORD_KEYS = ("bound", "xm_quantised", "xm_err", "xc_invariant")
+RECORD_KEYS = ("bound", "xm_quantised", "xm_err", "xc_invariant", "realization")
 
 
 def analyse(d: DiscreteAxis, st: Step | None = None, recorded: dict | None = None) -> Formats:
@@ -304,12 +421,17 @@ def analyse(d: DiscreteAxis, st: Step | None = None, recorded: dict | None = Non
     ``recorded``, the ``Formats.recorded`` of an earlier analysis as a design record holds it. Everything made
     from the bounds (formats, shifts, integer coefficients, limits) uses exact operations only (powers of two by
     ``ldexp``, exponents by ``frexp``, sums by ``fsum``, integer rounding), so the same bounds give the same
-    integers on any machine.
+    integers on any machine. ``st`` is the step in the design coordinates; the rows are made in those of the
+    realization (:func:`choose_realization`, or the recorded one).
     """
     st = st or step_matrices(d)
     n, n_e, m, ell = d.n, d.n_e, d.m, d.ell
     p = ell + n_e
     series = None
+    realization = choose_realization(st, n) if recorded is None else recorded["realization"]
+    Tm = np.array(realization["T"], dtype=float).reshape(n, n)
+    modal = realization["coordinates"] == "modal"
+    st = realized_step(st, n, realization)
     if recorded is None:
         series = l1_series(st.M[:n, :n], st.M[:n, n:])     # one pass serves both floating-point stages
         bound, invariant = ranges(d, st, series)
@@ -352,13 +474,6 @@ def analyse(d: DiscreteAxis, st: Step | None = None, recorded: dict | None = Non
     rows["g"] = [_row(("g", i), list(zip(st.TG[i], ref("xc", n))), F, B, F["g"][i]) for i in range(n)]
     win = ref("xc", n + n_e) + ref("zc", n_e) + ref("dy", ell) + ref("v", n_e)
     rows["xn"] = [_row(("xn", i), list(zip(st.M[i], win)), F, B, F["xc"][i]) for i in range(n + n_e)]
-    # Control law: acc_j = sum_i Kx_ij xn_i (coefficient rows) + sum_i (Theta_ij xn_i) >> shift; the row's
-    # accumulator must also hold the Theta terms: enlarge its bound by theta_max ||x_m||_2.
-    rows["u"] = []
-    u_theta_shift = []
-    for j in range(m):
-        rows["u"].append(_control_row(j, st.KxT[j], F, B, fu, ftheta, d.theta_max))
-        u_theta_shift.append([ftheta + F["xm"][i] - (fu + rows["u"][j].shift) for i in range(n)])
     # Quantisation as a disturbance of the CRM rows: rounding of each row (1/2 LSB of x_m) and the
     # coefficient errors (at most 1/2 LSB of each integer coefficient times its input's bound). The x_m
     # bound must still fit its format with this disturbance added; it is the bound the header states.
@@ -383,6 +498,31 @@ def analyse(d: DiscreteAxis, st: Step | None = None, recorded: dict | None = Non
     B["xm"] = list(xm_q)
     B["xc"] = B["xm"] + B["xe"]
     B["xn"] = B["xc"]
+    # x_m = T z for the Theta terms of the control law (modal coordinates; the design's: x_m is the state).
+    state_err = list(xm_err)
+    if modal:
+        absT = np.abs(Tm)
+        B["xo"] = [math.fsum([float(a) * b for a, b in zip(absT[i], xm_q)]) * (1.0 + 1e-9) for i in range(n)]
+        F["xo"] = [frac_for(b) for b in B["xo"]]
+        xn_refs = [("xn", k) for k in range(n)]
+        rows["xo"] = [_row(("xo", i), list(zip(Tm[i], xn_refs)), F, B, F["xo"][i]) for i in range(n)]
+        # its error: T carries the state's, plus the row's rounding and coefficient errors
+        xm_err = []
+        for i, r in enumerate(rows["xo"]):
+            terms = [float(a) * e for a, e in zip(absT[i], state_err)] + [math.ldexp(1.0, -(F["xo"][i] + 1))]
+            for c, rf in zip(Tm[i], xn_refs):
+                if c != 0.0:
+                    terms.append(math.ldexp(B["xn"][rf[1]], -(F["xo"][i] + r.shift - F["xn"][rf[1]] + 1)))
+            xm_err.append(math.fsum(terms))
+    else:
+        B["xo"], F["xo"], rows["xo"] = list(B["xm"]), list(F["xm"]), []
+    # Control law: acc_j = sum_i (Kx^T T)_ji z_i (coefficient rows on the new state) + sum_i (Theta_ij x_m,i)
+    # >> shift; the row's accumulator must also hold the Theta terms: enlarge its bound by theta_max ||x_m||_2.
+    rows["u"] = []
+    u_theta_shift = []
+    for j in range(m):
+        rows["u"].append(_control_row(j, st.KxT[j], F, B, fu, ftheta, d.theta_max))
+        u_theta_shift.append([ftheta + F["xo"][i] - (fu + rows["u"][j].shift) for i in range(n)])
     theta_shift = [F["g"][i] + fs - ftheta for i in range(n)]   # s has one format for every j
     if min(theta_shift) < 1:
         raise CrmgenError("fixed point: Theta increment format finer than g s (shift < 1)")
@@ -402,20 +542,25 @@ def analyse(d: DiscreteAxis, st: Step | None = None, recorded: dict | None = Non
     ints["theta_max_sq"] = [ints["theta_max"][0] ** 2]
     fm = Formats(frac=F, bound=B, rows=rows, theta_frac=ftheta, theta_shift=theta_shift,
                  u_theta_shift=u_theta_shift, ints=ints, xm_err=xm_err, xc_invariant=invariant,
-                 recorded={"bound": bound, "xm_quantised": xm_q, "xm_err": xm_err, "xc_invariant": invariant})
+                 state_err=state_err, realization=realization,
+                 recorded={"bound": bound, "xm_quantised": xm_q, "xm_err": state_err, "xc_invariant": invariant,
+                           "realization": realization})
     worst = max(r.coef_err for rs in rows.values() for r in rs)
     typical = 0.1 * max(bound["xm"]) * d.T * float(np.max(np.abs(np.diag(d.gamma))))
     box_ratio = max(a / b for a, b in zip(xm_q, bound["xm_reachable"]))
+    where = (f"modal coordinates z (x_m = T z, blocks {'+'.join(str(b) for b in realization['blocks'])})" if modal
+             else "the design's coordinates")
     fm.notes = [
         f"fixed point: Theta resolution 2^-{ftheta} = {math.ldexp(1.0, -ftheta):.3g}; an update at 10 % of the x_m "
         f"bound is lost below |S1 e_y| = {math.ldexp(1.0, -ftheta) / max(typical, 1e-300):.3g}",
         f"fixed point: largest relative coefficient quantisation error {worst:.3g} (of the row's largest); "
         f"x_m rounding error (CRM rows, given their inputs) within [{', '.join(f'{e:.2g}' for e in xm_err)}]",
         f"fixed point: formats y Q{31 - fy}.{fy}, z_cmd Q{31 - fz}.{fz}, u Q{31 - fu}.{fu}, Theta Q{31 - ftheta}.{ftheta}",
-        (f"fixed point: x_m box invariant under the step (rho(|A_mm|) < 1), {box_ratio:.3g} x the "
-         "states reachable from 0 at most" if invariant else
-         "fixed point: no box is invariant under the step's interval arithmetic (rho(|A_mm|) >= 1): x_m bound "
-         "from the states reachable from x_m = 0 (a one-step proof cannot carry it from step to step)"),
+        (f"fixed point: CRM state in {where}: its box is invariant under the step (rho(|A_zz|) < 1), "
+         f"{box_ratio:.3g} x the states reachable from 0 at most" if invariant else
+         f"fixed point: CRM state in {where}: no box is invariant under the step's interval arithmetic "
+         "(rho(|A_zz|) >= 1): state bound from the states reachable from 0 (a one-step proof cannot carry it "
+         "from step to step)"),
     ]
     return fm
 
@@ -424,13 +569,14 @@ def _control_row(j: int, kx: np.ndarray, F: dict, B: dict, fu: int, ftheta: int,
     """Control law row of u_j: Kx coefficients plus room for sum_i (Theta_ij xn_i) >> shift_i.
 
     The accumulator format is F_u + S. S must let every Kx coefficient fit int32, the Theta products be
-    aligned by right shifts (S <= F_theta + F_xm_i - F_u), and the accumulator hold
-    sum |Kx_ij| |xn_i| + theta_max ||xn||_2 below 2^61.
+    aligned by right shifts (S <= F_theta + F_xo_i - F_u), and the accumulator hold
+    sum |Kx_ij| |xn_i| + theta_max ||x_m||_2 below 2^61 (x_m: ``xo``, T z; the state itself in the design's
+    coordinates).
     """
     n = kx.size
-    xm_lsb = [b + math.ldexp(1.0, -f) for b, f in zip(B["xm"], F["xm"])]
+    xm_lsb = [b + math.ldexp(1.0, -f) for b, f in zip(B["xo"], F["xo"])]
     theta_bound = theta_max * math.sqrt(math.fsum(v * v for v in xm_lsb)) + n
-    s_theta = min(ftheta + F["xm"][i] - fu for i in range(n))
+    s_theta = min(ftheta + F["xo"][i] - fu for i in range(n))
     # xn[i] for i < n is x_m[i]: the same format and bound.
     xm = {"xn": F["xm"]}, {"xn": B["xm"]}
     return _row(("u", j), [(c, ("xn", i)) for i, c in enumerate(kx)], xm[0], xm[1], fu, extra_bound=theta_bound,

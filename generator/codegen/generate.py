@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 from .. import __version__, contract, record as records
 from ..model import period_us
 from ..errors import CertificateError, CrmgenError
-from . import discretize, fixedpoint, render
+from . import discretize, fixedpoint, reference, render
 from .ir import build_ir, step_matrices
 
 NUMERICS = ("float32", "fixed")
@@ -107,6 +107,11 @@ def generate(design: dict, numeric: str = "float32", force: bool = False,
         quant = ax["flight_code"]["quantisation"][numeric]
         if "error" in quant:
             raise CrmgenError(quant["error"])
+        share = reference.quantisation_share(quant)
+        if share is not None and share > reference.QUANTISATION_SHARE:
+            warnings.append(f"axis {name}: {numeric} quantisation takes {100 * share:.3g} % of the command response "
+                            f"to a z_cmd step of {100 * reference.QUANTISATION_STEP:g} % of its range (limit "
+                            f"{100 * reference.QUANTISATION_SHARE:g} %)")
         results.append(AxisResult(name=name, prefix=d.prefix, discrete=d, loop=loop, ir=ir, formats=formats,
                                   quantisation=quant))
         files.update(render.render_axis(ir, env))
@@ -145,8 +150,11 @@ def _manifest_axis(r: AxisResult) -> dict:
         "discrete_closed_loop": {"spectral_radius": r.loop.rho, "stable": r.loop.ok, "margins": r.loop.margins},
         "integrator_clamp": r.discrete.xe_max.tolist(),
         "quantisation_effect": r.quantisation,
+        "quantisation_share": reference.quantisation_share(r.quantisation),
     }
     if r.formats is not None:
         out["formats"] = r.formats.manifest()
         out["xc_box_invariant"] = r.formats.xc_invariant   # formats.xc bounds: a box one step maps into itself
+        real = r.formats.realization
+        out["realization"] = {"coordinates": real["coordinates"], "blocks": real["blocks"], "T": real["T"]}
     return out

@@ -21,7 +21,7 @@ from .discretize import DiscreteAxis
 PRUNE_ABS = 1e-30          # coefficients below this are exact zeros for the flight code (|c x| < 1e-24)
 
 # The vectors a row's operand can name: the step's locals and the controller state it reads.
-OPERANDS = ("dy", "zc", "u_prev", "xc", "v", "ey", "xn")
+OPERANDS = ("dy", "zc", "u_prev", "xc", "v", "ey", "xn", "xo")
 
 Ref = tuple[str, int]      # an operand: (vector of OPERANDS, index)
 
@@ -153,6 +153,8 @@ def build_ir(design: dict, d: DiscreteAxis, numeric: str, sha256: str, version: 
         },
     }
     if numeric == "float32":
+        ir["realization"] = "design"
+        ir["xm_transform"] = None
         ir["y_checks"] = [{"i": i, "lo": f32(d.y_min[i]), "hi": f32(d.y_max[i])} for i in range(ell)]
         ir["z_checks"] = [{"i": i, "lo": f32(d.z_min[i]), "hi": f32(d.z_max[i])} for i in range(n_e)]
         ir["u_limits"] = [{"i": i, "lo": f32(d.u_min[i]), "hi": f32(d.u_max[i]), "du": f32(d.du_max[i])}

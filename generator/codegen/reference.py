@@ -402,13 +402,15 @@ class FixedModel:
                 status |= _flag.PROJECTED
         self.xc = xn
         vec["xn"] = xn
+        # x_m = T z when the state is in modal coordinates (rows "xo"), else the state itself
+        xo = [self._row(r, vec) for r in fm.rows["xo"]] if fm.rows["xo"] else xn
         out = []
         for j, r in enumerate(fm.rows["u"]):
             acc = 0
             for c, (name, i) in r.terms:
                 acc = _chk64(acc + c * vec[name][i])
             for i in range(n):
-                acc = _chk64(acc + ((self.theta[i][j] * xn[i]) >> fm.u_theta_shift[j][i]))
+                acc = _chk64(acc + ((self.theta[i][j] * xo[i]) >> fm.u_theta_shift[j][i]))
             uc = rshift_rnd64(acc, r.shift)
             u, status = limit_q(sat32(self.u_trim[j] + uc), self.u_prev[j], I["u_lo"][j], I["u_hi"][j], I["du"][j],
                                 status)
@@ -448,14 +450,35 @@ def closed_loop_sequence(d: DiscreteAxis, model, steps: int, z_step: float, nois
     return Y, Z, A
 
 
+# The share of the command response that the quantisation may take: at most this for a z_cmd step of
+# QUANTISATION_STEP of the command range (codegen warns with the number where an axis exceeds it).
+QUANTISATION_SHARE = 0.01
+QUANTISATION_STEP = 0.10
+
+
 def quantisation_effect(d: DiscreteAxis, numeric: str, formats=None, steps: int = 800, st: Step | None = None) -> dict:
     """Largest command difference between the float64 model and the back-end's quantised model on a fixed
-    scenario (design plant, z_cmd step of 5 % of its range, adaptation on, seed 0).
+    scenario (design plant, z_cmd step of 5 % of its range, adaptation on, seed 0), and under ``step`` the same
+    for a step of QUANTISATION_STEP of the range (its share of the command is held to QUANTISATION_SHARE).
 
     float32: the float64 model with float32-rounded coefficients (the coefficient effect; float32
     arithmetic is measured against it in the back-to-back tests). fixed: the bit-exact fixed-point model.
     """
-    z_step = 0.05 * float(np.min(d.z_max - d.z_min))
+    out = _quantisation_run(d, numeric, formats, steps, st, 0.05)
+    out["step"] = _quantisation_run(d, numeric, formats, steps, st, QUANTISATION_STEP)
+    return out
+
+
+def quantisation_share(q: dict) -> float | None:
+    """The share of the command response the quantisation takes in ``q["step"]`` (None: not measured)."""
+    s = (q or {}).get("step") or {}
+    if s.get("max_command_deg") in (None, 0.0) or s.get("max_command_difference_deg") is None:
+        return None
+    return s["max_command_difference_deg"] / s["max_command_deg"]
+
+
+def _quantisation_run(d: DiscreteAxis, numeric: str, formats, steps: int, st: Step | None, share: float) -> dict:
+    z_step = share * float(np.min(d.z_max - d.z_min))
     U0: list = []                           # the float64 model's commands on its own flight
     st = st or step_matrices(d)
     Y, Z, A = closed_loop_sequence(d, FloatModel(d, st), steps, z_step, 0.0, 0, commands=U0)

@@ -78,26 +78,37 @@ extern "C" {
  *   x_m[2]   xe_q [rad/s*s] (internal)
  */
 
+/* CRM state. ctl->xc[0 .. GHV_LON_NX - 1] holds z, the CRM state in real modal coordinates (one 1x1 block
+ * per real pole, one 2x2 block per complex pair), in the formats of z below; the CRM state of the design is
+ * x_m = T z (in the units of x_m above), ctl->xc[GHV_LON_NX ..] holds x_e; Theta multiplies x_m. T, by rows:
+ *   [0.999999999, 0.00375738609, 0.000541079869]
+ *   [-4.01830234e-05, 0.234702536, 0.999999854]
+ *   [-5.8832287e-08, 0.972059978, -2.00439087e-06]
+ */
+
 /* Internal formats. A raw value r of a signal with F fractional bits means r * 2^-F; Qm.F has m integer
  * bits (negative for a signal below 0.5), F fractional bits and a sign bit.
  * Every internal signal: format, proven range (|value| bound from the range analysis of the discrete system
- * and the declared input ranges: x_m in a box that one step maps into itself, see generator/codegen/
+ * and the declared input ranges: the CRM state in a box that one step maps into itself, see generator/codegen/
  * fixedpoint.py; Theta from the projection), resolution.
  *   y[0]: Q3.28 (28 fractional bits), |x| <= 1, resolution 3.73e-09
  *   dy[0] (y - y_trim): Q3.28 (28 fractional bits), |x| <= 2, resolution 3.73e-09
  *   z_cmd[0]: Q-2.33 (33 fractional bits), |x| <= 0.12, resolution 1.16e-10
  *   u[0]: Q7.24 (24 fractional bits), |x| <= 30, resolution 5.96e-08
  *   v[0] (z_cmd - z): Q3.28 (28 fractional bits), |x| <= 2.12, resolution 3.73e-09
- *   x_m[0]: Q5.26 (26 fractional bits), |x| <= 11.9907, resolution 1.49e-08, rounding error <= 2e-05 given its inputs
- *   x_m[1]: Q3.28 (28 fractional bits), |x| <= 2.29096, resolution 3.73e-09, rounding error <= 9.35e-08 given its inputs
- *   x_m[2]: Q2.29 (29 fractional bits), |x| <= 1.41307, resolution 1.86e-09, rounding error <= 3.7e-07 given its inputs
+ *   z[0] (CRM state, modal coordinates): Q5.26 (26 fractional bits), |x| <= 8.28879, resolution 1.49e-08, rounding error <= 1.86e-05 given its inputs
+ *   z[1] (CRM state, modal coordinates): Q2.29 (29 fractional bits), |x| <= 1.45185, resolution 1.86e-09, rounding error <= 3.72e-07 given its inputs
+ *   z[2] (CRM state, modal coordinates): Q2.29 (29 fractional bits), |x| <= 1.95219, resolution 1.86e-09, rounding error <= 2.51e-09 given its inputs
+ *   x_m[0] (T z): Q5.26 (26 fractional bits), |x| <= 8.2953, resolution 1.49e-08, rounding error <= 1.86e-05 given its inputs
+ *   x_m[1] (T z): Q3.28 (28 fractional bits), |x| <= 2.29328, resolution 3.73e-09, rounding error <= 9.45e-08 given its inputs
+ *   x_m[2] (T z): Q2.29 (29 fractional bits), |x| <= 1.41129, resolution 1.86e-09, rounding error <= 3.63e-07 given its inputs
  *   x_e[0]: Q-2.33 (33 fractional bits), |x| <= 0.0995776, resolution 1.16e-10
- *   e_y[0]: Q4.27 (27 fractional bits), |x| <= 4.29096, resolution 7.45e-09
- *   e_y[1]: Q2.29 (29 fractional bits), |x| <= 1.51264, resolution 1.86e-09
- *   s[0] (sgn(Lambda) S1 e_y): Q7.24 (24 fractional bits), |x| <= 23.1181, resolution 5.96e-08
- *   g[0] (T Gamma x_m): Q6.25 (25 fractional bits), |x| <= 29.9766, resolution 2.98e-08
- *   g[1] (T Gamma x_m): Q4.27 (27 fractional bits), |x| <= 5.7274, resolution 7.45e-09
- *   g[2] (T Gamma x_m): Q3.28 (28 fractional bits), |x| <= 3.53266, resolution 3.73e-09
+ *   e_y[0]: Q4.27 (27 fractional bits), |x| <= 4.29328, resolution 7.45e-09
+ *   e_y[1]: Q2.29 (29 fractional bits), |x| <= 1.51087, resolution 1.86e-09
+ *   s[0] (sgn(Lambda) S1 e_y): Q7.24 (24 fractional bits), |x| <= 23.1306, resolution 5.96e-08
+ *   g[0] (T Gamma x_m): Q6.25 (25 fractional bits), |x| <= 20.7382, resolution 2.98e-08
+ *   g[1] (T Gamma x_m): Q4.27 (27 fractional bits), |x| <= 5.73319, resolution 7.45e-09
+ *   g[2] (T Gamma x_m): Q3.28 (28 fractional bits), |x| <= 3.52824, resolution 3.73e-09
  *   Theta[i][j]: Q10.21 (21 fractional bits), |x| <= 400, resolution 4.77e-07
  */
 #define GHV_LON_Y_FRAC_BITS 28
@@ -130,7 +141,7 @@ typedef struct {
     /* Private. */
     ghv_lon_real_t y_trim[GHV_LON_NY];  /* set by ghv_lon_set_trim() */
     ghv_lon_real_t u_trim[GHV_LON_NU];
-    ghv_lon_real_t xc[GHV_LON_NC];      /* [x_m; x_e] */
+    ghv_lon_real_t xc[GHV_LON_NC];      /* [z; x_e], x_m = T z (see "CRM state") */
     ghv_lon_real_t theta[GHV_LON_NX][GHV_LON_NU];  /* adaptive gain Theta (row: x_m entry) */
     ghv_lon_real_t u_prev[GHV_LON_NU];  /* last emitted command, total */
     ghv_lon_real_t y_hold[GHV_LON_NY];  /* last accepted y */

@@ -57,6 +57,7 @@ void ghv_lat_step(ghv_lat_t *ctl, const ghv_lat_in_t *in, ghv_lat_out_t *out)
     int32_t v[GHV_LAT_NZ];
     int32_t s[GHV_LAT_NU];
     int32_t xn[GHV_LAT_NC];
+    int32_t xo[GHV_LAT_NX];
     int32_t uc[GHV_LAT_NU];
     int64_t acc;
     uint32_t status = 0u;
@@ -116,21 +117,23 @@ void ghv_lat_step(ghv_lat_t *ctl, const ghv_lat_in_t *in, ghv_lat_out_t *out)
      * s = sgn(Lambda) S1 e_y. */
     {
         int32_t ey[4];
-        ey[0] = crm_rshift_rnd64((int64_t)dy[0] * 1073741824 - (int64_t)ctl->xc[1] * 1073741824, 31u);
-        ey[1] = crm_rshift_rnd64((int64_t)dy[1] * 1073741824 - (int64_t)ctl->xc[2] * 1073741824, 30u);
-        ey[2] = crm_rshift_rnd64((int64_t)dy[2] * 134217728 - (int64_t)ctl->xc[3] * 1073741824, 30u);
-        ey[3] = crm_rshift_rnd64((int64_t)ctl->xc[5] * 1073741824 - (int64_t)ctl->xc[4] * 1073741824, 31u);
+        ey[0] = crm_rshift_rnd64((int64_t)dy[0] * 1073741824 + (int64_t)ctl->xc[0] * 97031721 + (int64_t)ctl->xc[1] * 18371296 - (int64_t)ctl->xc[2] * 25094742 - (int64_t)ctl->xc[3] * 14162506 - (int64_t)ctl->xc[4] * 1073553934, 31u);
+        ey[1] = crm_rshift_rnd64((int64_t)dy[1] * 1073741824 - (int64_t)ctl->xc[0] * 470252973 + (int64_t)ctl->xc[1] * 2530586 - (int64_t)ctl->xc[2] * 4870569 - (int64_t)ctl->xc[3] * 536683497 + (int64_t)ctl->xc[4] * 20086183, 30u);
+        ey[2] = crm_rshift_rnd64((int64_t)dy[2] * 268435456 - (int64_t)ctl->xc[1] * 1518495606 + ((-((int64_t)ctl->xc[0] * 1150665185) + (int64_t)ctl->xc[3] * 8841107 + (int64_t)ctl->xc[4] * 145885) >> 17), 31u);
+        ey[3] = crm_rshift_rnd64((int64_t)ctl->xc[5] * 1073741824 - (int64_t)ctl->xc[2] * 1518494271 + (((int64_t)ctl->xc[0] * 1612741900 - (int64_t)ctl->xc[1] * 209718055 - (int64_t)ctl->xc[3] * 7268113 - (int64_t)ctl->xc[4] * 110476) >> 18), 31u);
         s[0] = crm_rshift_rnd64(-((int64_t)ey[0] * 77279486) - (int64_t)ey[1] * 1400891656, 32u);
         s[1] = crm_rshift_rnd64(-((int64_t)ey[0] * 8574700) - (int64_t)ey[1] * 1086213554, 32u);
     }
 
     /* CRM, eq. (5), with the integral state of eq. (3): exact ZOH of x_c' = A_c x_c + B_c [z_cmd; dy; v]
-     * at 400 Hz (the CRM's fastest modes make explicit integration unusable). */
-    xn[0] = crm_rshift_rnd64((int64_t)ctl->xc[0] * 2147051794 + (((int64_t)ctl->xc[1] * 6726839 + (int64_t)ctl->xc[2] * 559016721 - (int64_t)ctl->xc[3] * 6631468 + (int64_t)ctl->xc[4] * 4205648 + (int64_t)ctl->xc[5] * 14198 + (int64_t)zc[0] * 152 - (int64_t)dy[0] * 21673349 - (int64_t)dy[1] * 1926576935 + (int64_t)dy[2] * 7323201 + (int64_t)v[0]) >> 12), 31u);
-    xn[1] = crm_rshift_rnd64(-((int64_t)ctl->xc[0] * 403905939) + (int64_t)ctl->xc[2] * 17426121 - (int64_t)ctl->xc[3] * 51590387 + (int64_t)ctl->xc[4] * 35153297 + (int64_t)dy[0] * 2142676443 - (int64_t)dy[1] * 2386745 + (((int64_t)ctl->xc[1] * 1336172217 + (int64_t)ctl->xc[5] * 970065413 + (int64_t)zc[0] * 11155817 + (int64_t)dy[2] * 70302717 + (int64_t)v[0] * 150174) >> 12), 31u);
-    xn[2] = crm_rshift_rnd64((int64_t)ctl->xc[0] * 1305263556 + (int64_t)ctl->xc[1] * 12383287 + (int64_t)ctl->xc[2] * 661883921 - (int64_t)ctl->xc[3] * 4925397 + (int64_t)ctl->xc[4] * 4629846 - (int64_t)dy[0] * 13268073 + (int64_t)dy[1] * 1433525319 + (((int64_t)ctl->xc[5] * 1316286656 + (int64_t)zc[0] * 12814996 + (int64_t)dy[2] * 1494454501 + (int64_t)v[0] * 158901) >> 16), 31u);
-    xn[3] = crm_rshift_rnd64((int64_t)ctl->xc[3] * 2136865782 + (int64_t)ctl->xc[4] * 2671086 - (int64_t)ctl->xc[5] * 2671084 + (int64_t)dy[2] * 1326815 + (((int64_t)ctl->xc[0] * 70529 + (int64_t)ctl->xc[1] * 5810 + (int64_t)ctl->xc[2] * 189374 + (int64_t)zc[0] * 214040 + (int64_t)dy[0] * 1370982830 - (int64_t)dy[1] * 14310482 - (int64_t)v[0] * 856161) >> 11), 31u);
-    xn[4] = crm_rshift_rnd64(-((int64_t)ctl->xc[3] * 2671082) + (int64_t)ctl->xc[4] * 2136865787 + (int64_t)ctl->xc[5] * 10617859 + ((-((int64_t)ctl->xc[0] * 122383) - (int64_t)ctl->xc[1] * 9289 - (int64_t)ctl->xc[2] * 312522 + (int64_t)zc[0] * 685494596 - (int64_t)dy[0] * 1702187 + (int64_t)dy[1] * 335208 - (int64_t)dy[2] * 1374383533 + (int64_t)v[0] * 6800686) >> 12), 31u);
+     * at 400 Hz (the CRM's fastest modes make explicit integration unusable). The CRM state
+     * is held in real modal coordinates z, x_m = T z (one 1x1 or 2x2 block per mode: a box of z is invariant
+     * under the step, see ghv_lat.h); the rows that read x_m read z through T. */
+    xn[0] = crm_rshift_rnd64((int64_t)ctl->xc[0] * 2147171228 + (((int64_t)ctl->xc[5] * 6277053 + (int64_t)zc[0] * 59039 - (int64_t)dy[0] * 15955455 - (int64_t)dy[1] * 1389019052 + (int64_t)dy[2] * 5974241 + (int64_t)v[0] * 981) >> 11), 31u);
+    xn[1] = crm_rshift_rnd64((int64_t)ctl->xc[1] * 2136865784 + (int64_t)ctl->xc[2] * 5342167 - (int64_t)ctl->xc[5] * 3777494 + (int64_t)dy[2] * 1876405 + (((int64_t)zc[0] * 302699 + (int64_t)dy[0] * 1938876631 - (int64_t)dy[1] * 19969338 - (int64_t)v[0] * 1210798) >> 11), 31u);
+    xn[2] = crm_rshift_rnd64(-((int64_t)ctl->xc[1] * 1335542) + (int64_t)ctl->xc[2] * 2136865784 + (int64_t)ctl->xc[5] * 7507992 + (((int64_t)zc[0] * 484719786 - (int64_t)dy[0] * 1212252 + (int64_t)dy[1] * 11415 - (int64_t)dy[2] * 971843748 + (int64_t)v[0] * 4808832) >> 12), 31u);
+    xn[3] = crm_rshift_rnd64((int64_t)ctl->xc[3] * 331045351 + (int64_t)dy[0] * 26823439 + (int64_t)dy[1] * 1433569408 + ((-((int64_t)ctl->xc[5] * 795260903) - (int64_t)zc[0] * 11605604 + (int64_t)dy[2] * 919174880 - (int64_t)v[0] * 148083) >> 15), 30u);
+    xn[4] = crm_rshift_rnd64((int64_t)dy[0] * 2142359232 - (int64_t)dy[1] * 40272413 + ((-((int64_t)ctl->xc[5] * 77128940) - (int64_t)zc[0] * 907493 + (int64_t)dy[2] * 1780831729 - (int64_t)v[0] * 23860) >> 15), 31u);
     xn[5] = crm_rshift_rnd64((int64_t)ctl->xc[5] * 1073741824 + (((int64_t)v[0] * 1374389535) >> 12), 30u);
     if (crm_clamp_sym_q(&xn[5], 752272761)) {
         status |= CRM_STATUS_INTEGRATOR_HELD;
@@ -145,16 +148,16 @@ void ghv_lat_step(ghv_lat_t *ctl, const ghv_lat_in_t *in, ghv_lat_out_t *out)
         status |= CRM_STATUS_DEADZONE;
     } else {
         /* (g_i s_j) >> k_theta_shift[i] is in Theta's format (Q10.21). */
-        static const uint8_t k_theta_shift[GHV_LAT_NX] = { 24u, 27u, 28u, 25u, 24u };
+        static const uint8_t k_theta_shift[GHV_LAT_NX] = { 25u, 27u, 28u, 25u, 24u };
         int64_t sumsq = 0;
         int32_t g[GHV_LAT_NX];
         unsigned j;
         /* g = T Gamma x_m[k] (the Euler step of eq. 45 uses the state of sample k: ctl->xc is not yet updated). */
-        g[0] = crm_rshift_rnd64((int64_t)ctl->xc[0] * 1342177280, 30u);
-        g[1] = crm_rshift_rnd64((int64_t)ctl->xc[1] * 1342177280, 31u);
-        g[2] = crm_rshift_rnd64((int64_t)ctl->xc[2] * 1342177280, 30u);
-        g[3] = crm_rshift_rnd64((int64_t)ctl->xc[3] * 1342177280, 30u);
-        g[4] = crm_rshift_rnd64((int64_t)ctl->xc[4] * 1342177280, 31u);
+        g[0] = crm_rshift_rnd64((int64_t)ctl->xc[0] * 1340078772 + (((int64_t)ctl->xc[1] * 894415197 - (int64_t)ctl->xc[2] * 669459647 - (int64_t)ctl->xc[3] * 252624732 + (int64_t)ctl->xc[4] * 2332784) >> 11), 30u);
+        g[1] = crm_rshift_rnd64(-((int64_t)ctl->xc[0] * 121289652) - (int64_t)ctl->xc[1] * 22964120 + (int64_t)ctl->xc[2] * 31368428 + (int64_t)ctl->xc[3] * 17703132 + (int64_t)ctl->xc[4] * 1341942418, 31u);
+        g[2] = crm_rshift_rnd64((int64_t)ctl->xc[0] * 1175632432 - (int64_t)ctl->xc[1] * 6326465 + (int64_t)ctl->xc[2] * 12176422 + (int64_t)ctl->xc[3] * 1341708743 - (int64_t)ctl->xc[4] * 50215456, 31u);
+        g[3] = crm_rshift_rnd64((int64_t)ctl->xc[1] * 1898119507 + (((int64_t)ctl->xc[0] * 1438331482 - (int64_t)ctl->xc[3] * 11051384 - (int64_t)ctl->xc[4] * 182357) >> 17), 31u);
+        g[4] = crm_rshift_rnd64((int64_t)ctl->xc[2] * 1898117839 + ((-((int64_t)ctl->xc[0] * 2015927375) + (int64_t)ctl->xc[1] * 262147569 + (int64_t)ctl->xc[3] * 9085141 + (int64_t)ctl->xc[4] * 138095) >> 18), 31u);
         for (i = 0u; i < GHV_LAT_NX; ++i) {
             for (j = 0u; j < GHV_LAT_NU; ++j) {
                 /* |Theta| <= theta_max < 2^31 and the increment is int32: the difference fits int64, and one
@@ -180,22 +183,29 @@ void ghv_lat_step(ghv_lat_t *ctl, const ghv_lat_in_t *in, ghv_lat_out_t *out)
     }
     (void)memcpy(ctl->xc, xn, sizeof ctl->xc);
 
+    /* x_m = T z of the updated CRM state, for the Theta terms of the control law. */
+    xo[0] = crm_rshift_rnd64((int64_t)xn[0] * 2144126035 + (((int64_t)xn[1] * 1431064316 - (int64_t)xn[2] * 1071135435 - (int64_t)xn[3] * 404199571 + (int64_t)xn[4] * 3732455) >> 11), 31u);
+    xo[1] = crm_rshift_rnd64(-((int64_t)xn[0] * 194063443) - (int64_t)xn[1] * 36742592 + (int64_t)xn[2] * 50189484 + (int64_t)xn[3] * 28325012 + (int64_t)xn[4] * 2147107869, 31u);
+    xo[2] = crm_rshift_rnd64((int64_t)xn[0] * 940505946 - (int64_t)xn[1] * 5061172 + (int64_t)xn[2] * 9741138 + (int64_t)xn[3] * 1073366995 - (int64_t)xn[4] * 40172365, 31u);
+    xo[3] = crm_rshift_rnd64((int64_t)xn[1] * 1518495606 + (((int64_t)xn[0] * 1150665185 - (int64_t)xn[3] * 8841107 - (int64_t)xn[4] * 145885) >> 17), 31u);
+    xo[4] = crm_rshift_rnd64((int64_t)xn[2] * 1518494271 + ((-((int64_t)xn[0] * 1612741900) + (int64_t)xn[1] * 209718055 + (int64_t)xn[3] * 7268113 + (int64_t)xn[4] * 110476) >> 18), 30u);
+
     /* Control law, eq. (7): u = (Kx + Theta)^T x_m, on the updated CRM state. The Theta products are
      * aligned to the row's accumulator by arithmetic right shifts (MISRA 10.1 deviation, see crm_runtime_fixed.h). */
-    acc = -((int64_t)xn[0] * 612576541) + (int64_t)xn[1] * 669293 + (int64_t)xn[2] * 9328394 + (int64_t)xn[3] * 6994359 - (int64_t)xn[4] * 5114885;
-    acc += (int64_t)ctl->theta[0][0] * xn[0];
-    acc += ((int64_t)ctl->theta[1][0] * xn[1]) >> 4;
-    acc += ((int64_t)ctl->theta[2][0] * xn[2]) >> 4;
-    acc += ((int64_t)ctl->theta[3][0] * xn[3]) >> 1;
-    acc += ((int64_t)ctl->theta[4][0] * xn[4]) >> 1;
-    uc[0] = crm_rshift_rnd64(acc, 20u);
-    acc = -((int64_t)xn[0] * 309649091) - (int64_t)xn[1] * 486902 + (int64_t)xn[2] * 11021765 - (int64_t)xn[3] * 6471165 + (int64_t)xn[4] * 4221187;
-    acc += (int64_t)ctl->theta[0][1] * xn[0];
-    acc += ((int64_t)ctl->theta[1][1] * xn[1]) >> 4;
-    acc += ((int64_t)ctl->theta[2][1] * xn[2]) >> 4;
-    acc += ((int64_t)ctl->theta[3][1] * xn[3]) >> 1;
-    acc += ((int64_t)ctl->theta[4][1] * xn[4]) >> 1;
-    uc[1] = crm_rshift_rnd64(acc, 20u);
+    acc = -((int64_t)xn[0] * 603568745) + (int64_t)xn[1] * 9625283 - (int64_t)xn[2] * 14201917 + (int64_t)xn[3] * 9399091 + (int64_t)xn[4] * 988824;
+    acc += (int64_t)ctl->theta[0][0] * xo[0];
+    acc += ((int64_t)ctl->theta[1][0] * xo[1]) >> 3;
+    acc += ((int64_t)ctl->theta[2][0] * xo[2]) >> 3;
+    acc += (int64_t)ctl->theta[3][0] * xo[3];
+    acc += (int64_t)ctl->theta[4][0] * xo[4];
+    uc[0] = crm_rshift_rnd64(acc, 21u);
+    acc = -((int64_t)xn[0] * 299422929) - (int64_t)xn[1] * 9287622 + (int64_t)xn[2] * 12091919 + (int64_t)xn[3] * 11033532 - (int64_t)xn[4] * 1386258;
+    acc += (int64_t)ctl->theta[0][1] * xo[0];
+    acc += ((int64_t)ctl->theta[1][1] * xo[1]) >> 3;
+    acc += ((int64_t)ctl->theta[2][1] * xo[2]) >> 3;
+    acc += (int64_t)ctl->theta[3][1] * xo[3];
+    acc += (int64_t)ctl->theta[4][1] * xo[4];
+    uc[1] = crm_rshift_rnd64(acc, 21u);
 
     /* Position and rate limits on the total command (Table 1). */
     out->u[0] = crm_limit_q(crm_add_sat32(ctl->u_trim[0], uc[0]), ctl->u_prev[0], -503316480, 503316480, 4194304, &status);

@@ -83,10 +83,20 @@ extern "C" {
  *   x_m[4]   xe_phi [rad*s] (internal)
  */
 
+/* CRM state. ctl->xc[0 .. GHV_LAT_NX - 1] holds z, the CRM state in real modal coordinates (one 1x1 block
+ * per real pole, one 2x2 block per complex pair), in the formats of z below; the CRM state of the design is
+ * x_m = T z (in the units of x_m above), ctl->xc[GHV_LAT_NX ..] holds x_e; Theta multiplies x_m. T, by rows:
+ *   [0.99843649, 0.000325386353, -0.000121774, -0.00147046947, 6.78929614e-06]
+ *   [-0.0112959791, -0.00213870036, 0.00146070623, 0.0263797229, 0.999825014]
+ *   [0.0547446512, -0.00029459899, 0.000283504421, 0.999650913, -0.0187067152]
+ *   [4.08798394e-06, 0.707104619, 0, -5.02558744e-07, -4.14631158e-09]
+ *   [-5.72961021e-06, 7.45068202e-07, 0.707103997, 4.13144374e-07, 3.13991326e-09]
+ */
+
 /* Internal formats. A raw value r of a signal with F fractional bits means r * 2^-F; Qm.F has m integer
  * bits (negative for a signal below 0.5), F fractional bits and a sign bit.
  * Every internal signal: format, proven range (|value| bound from the range analysis of the discrete system
- * and the declared input ranges: x_m in a box that one step maps into itself, see generator/codegen/
+ * and the declared input ranges: the CRM state in a box that one step maps into itself, see generator/codegen/
  * fixedpoint.py; Theta from the projection), resolution.
  *   y[0]: Q4.27 (27 fractional bits), |x| <= 3, resolution 7.45e-09
  *   y[1]: Q4.27 (27 fractional bits), |x| <= 1, resolution 7.45e-09
@@ -98,23 +108,28 @@ extern "C" {
  *   u[0]: Q7.24 (24 fractional bits), |x| <= 30, resolution 5.96e-08
  *   u[1]: Q7.24 (24 fractional bits), |x| <= 30, resolution 5.96e-08
  *   v[0] (z_cmd - z): Q4.27 (27 fractional bits), |x| <= 7.6, resolution 7.45e-09
- *   x_m[0]: Q8.23 (23 fractional bits), |x| <= 66.3382, resolution 1.19e-07, rounding error <= 0.000517 given its inputs
- *   x_m[1]: Q4.27 (27 fractional bits), |x| <= 7.03546, resolution 7.45e-09, rounding error <= 5.92e-06 given its inputs
- *   x_m[2]: Q4.27 (27 fractional bits), |x| <= 5.72131, resolution 7.45e-09, rounding error <= 2.83e-05 given its inputs
- *   x_m[3]: Q7.24 (24 fractional bits), |x| <= 34.7702, resolution 5.96e-08, rounding error <= 1.69e-05 given its inputs
- *   x_m[4]: Q7.24 (24 fractional bits), |x| <= 55.8402, resolution 5.96e-08, rounding error <= 1.52e-05 given its inputs
+ *   z[0] (CRM state, modal coordinates): Q7.24 (24 fractional bits), |x| <= 36.8534, resolution 5.96e-08, rounding error <= 0.000264 given its inputs
+ *   z[1] (CRM state, modal coordinates): Q7.24 (24 fractional bits), |x| <= 49.1715, resolution 5.96e-08, rounding error <= 1.97e-05 given its inputs
+ *   z[2] (CRM state, modal coordinates): Q8.23 (23 fractional bits), |x| <= 78.9692, resolution 1.19e-07, rounding error <= 2.67e-05 given its inputs
+ *   z[3] (CRM state, modal coordinates): Q3.28 (28 fractional bits), |x| <= 2.03879, resolution 3.73e-09, rounding error <= 6.76e-09 given its inputs
+ *   z[4] (CRM state, modal coordinates): Q4.27 (27 fractional bits), |x| <= 6.02336, resolution 7.45e-09, rounding error <= 6.99e-09 given its inputs
+ *   x_m[0] (T z): Q7.24 (24 fractional bits), |x| <= 36.8244, resolution 5.96e-08, rounding error <= 0.000264 given its inputs
+ *   x_m[1] (T z): Q4.27 (27 fractional bits), |x| <= 6.7129, resolution 7.45e-09, rounding error <= 3.08e-06 given its inputs
+ *   x_m[2] (T z): Q4.27 (27 fractional bits), |x| <= 4.20515, resolution 7.45e-09, rounding error <= 1.45e-05 given its inputs
+ *   x_m[3] (T z): Q7.24 (24 fractional bits), |x| <= 34.7696, resolution 5.96e-08, rounding error <= 1.4e-05 given its inputs
+ *   x_m[4] (T z): Q7.24 (24 fractional bits), |x| <= 55.8397, resolution 5.96e-08, rounding error <= 1.9e-05 given its inputs
  *   x_e[0]: Q7.24 (24 fractional bits), |x| <= 44.858, resolution 5.96e-08
- *   e_y[0]: Q5.26 (26 fractional bits), |x| <= 13.0355, resolution 1.49e-08
- *   e_y[1]: Q4.27 (27 fractional bits), |x| <= 7.72128, resolution 7.45e-09
- *   e_y[2]: Q7.24 (24 fractional bits), |x| <= 41.1702, resolution 5.96e-08
+ *   e_y[0]: Q5.26 (26 fractional bits), |x| <= 12.7129, resolution 1.49e-08
+ *   e_y[1]: Q4.27 (27 fractional bits), |x| <= 6.20514, resolution 7.45e-09
+ *   e_y[2]: Q7.24 (24 fractional bits), |x| <= 41.1695, resolution 5.96e-08
  *   e_y[3]: Q8.23 (23 fractional bits), |x| <= 100.698, resolution 1.19e-07
- *   s[0] (sgn(Lambda) S1 e_y): Q8.23 (23 fractional bits), |x| <= 42.1716, resolution 1.19e-07
- *   s[1] (sgn(Lambda) S1 e_y): Q8.23 (23 fractional bits), |x| <= 31.4521, resolution 1.19e-07
- *   g[0] (T Gamma x_m): Q9.22 (22 fractional bits), |x| <= 165.844, resolution 2.38e-07
- *   g[1] (T Gamma x_m): Q6.25 (25 fractional bits), |x| <= 17.5886, resolution 2.98e-08
- *   g[2] (T Gamma x_m): Q5.26 (26 fractional bits), |x| <= 14.3032, resolution 1.49e-08
- *   g[3] (T Gamma x_m): Q8.23 (23 fractional bits), |x| <= 86.9255, resolution 1.19e-07
- *   g[4] (T Gamma x_m): Q9.22 (22 fractional bits), |x| <= 139.6, resolution 2.38e-07
+ *   s[0] (sgn(Lambda) S1 e_y): Q8.23 (23 fractional bits), |x| <= 34.2129, resolution 1.19e-07
+ *   s[1] (sgn(Lambda) S1 e_y): Q8.23 (23 fractional bits), |x| <= 25.3119, resolution 1.19e-07
+ *   g[0] (T Gamma x_m): Q8.23 (23 fractional bits), |x| <= 92.0603, resolution 1.19e-07
+ *   g[1] (T Gamma x_m): Q6.25 (25 fractional bits), |x| <= 16.7822, resolution 2.98e-08
+ *   g[2] (T Gamma x_m): Q5.26 (26 fractional bits), |x| <= 10.5128, resolution 1.49e-08
+ *   g[3] (T Gamma x_m): Q8.23 (23 fractional bits), |x| <= 86.9239, resolution 1.19e-07
+ *   g[4] (T Gamma x_m): Q9.22 (22 fractional bits), |x| <= 139.599, resolution 2.38e-07
  *   Theta[i][j]: Q10.21 (21 fractional bits), |x| <= 200, resolution 4.77e-07
  */
 #define GHV_LAT_Y_FRAC_BITS 27
@@ -147,7 +162,7 @@ typedef struct {
     /* Private. */
     ghv_lat_real_t y_trim[GHV_LAT_NY];  /* set by ghv_lat_set_trim() */
     ghv_lat_real_t u_trim[GHV_LAT_NU];
-    ghv_lat_real_t xc[GHV_LAT_NC];      /* [x_m; x_e] */
+    ghv_lat_real_t xc[GHV_LAT_NC];      /* [z; x_e], x_m = T z (see "CRM state") */
     ghv_lat_real_t theta[GHV_LAT_NX][GHV_LAT_NU];  /* adaptive gain Theta (row: x_m entry) */
     ghv_lat_real_t u_prev[GHV_LAT_NU];  /* last emitted command, total */
     ghv_lat_real_t y_hold[GHV_LAT_NY];  /* last accepted y */

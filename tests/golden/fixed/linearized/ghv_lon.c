@@ -54,6 +54,7 @@ void ghv_lon_step(ghv_lon_t *ctl, const ghv_lon_in_t *in, ghv_lon_out_t *out)
     int32_t v[GHV_LON_NZ];
     int32_t s[GHV_LON_NU];
     int32_t xn[GHV_LON_NC];
+    int32_t xo[GHV_LON_NX];
     int32_t uc[GHV_LON_NU];
     int64_t acc;
     uint32_t status = 0u;
@@ -101,16 +102,18 @@ void ghv_lon_step(ghv_lon_t *ctl, const ghv_lon_in_t *in, ghv_lon_out_t *out)
      * s = sgn(Lambda) S1 e_y. */
     {
         int32_t ey[2];
-        ey[0] = crm_rshift_rnd64((int64_t)dy[0] * 1073741824 - (int64_t)ctl->xc[1] * 1073741824, 31u);
-        ey[1] = crm_rshift_rnd64((int64_t)ctl->xc[3] * 67108864 - (int64_t)ctl->xc[2] * 1073741824, 30u);
+        ey[0] = crm_rshift_rnd64((int64_t)dy[0] * 1073741824 - (int64_t)ctl->xc[1] * 126004965 - (int64_t)ctl->xc[2] * 536870833 + (((int64_t)ctl->xc[0] * 1413814447) >> 13), 31u);
+        ey[1] = crm_rshift_rnd64((int64_t)ctl->xc[3] * 134217728 - (int64_t)ctl->xc[1] * 2087482908 + (((int64_t)ctl->xc[0] * 264957066 + (int64_t)ctl->xc[2] * 1128371748) >> 18), 31u);
         s[0] = crm_rshift_rnd64(-((int64_t)ey[0] * 1446233802), 31u);
     }
 
     /* CRM, eq. (5), with the integral state of eq. (3): exact ZOH of x_c' = A_c x_c + B_c [z_cmd; dy; v]
-     * at 400 Hz (the CRM's fastest modes make explicit integration unusable). */
-    xn[0] = crm_rshift_rnd64((int64_t)ctl->xc[0] * 2146183368 + (int64_t)dy[0] * 1602302 + ((-((int64_t)ctl->xc[1] * 1093402961) + (int64_t)ctl->xc[2] * 117400163 + (int64_t)ctl->xc[3] * 774701 + (int64_t)zc[0] * 13106 + (int64_t)v[0] * 30299) >> 12), 31u);
-    xn[1] = crm_rshift_rnd64((int64_t)ctl->xc[1] * 172766586 + (int64_t)ctl->xc[2] * 237348915 + (int64_t)dy[0] * 1926048146 + ((-((int64_t)ctl->xc[0] * 1298758483) - (int64_t)ctl->xc[3] * 79210761 + (int64_t)zc[0] * 105044445 - (int64_t)v[0] * 8461740) >> 12), 31u);
-    xn[2] = crm_rshift_rnd64((int64_t)ctl->xc[2] * 2138805163 - (int64_t)dy[0] * 10723921 + ((-((int64_t)ctl->xc[0] * 4518) + (int64_t)ctl->xc[1] * 16141158 + (int64_t)ctl->xc[3] * 1111057095 + (int64_t)zc[0] * 685805215 + (int64_t)v[0] * 44472285) >> 11), 31u);
+     * at 400 Hz (the CRM's fastest modes make explicit integration unusable). The CRM state
+     * is held in real modal coordinates z, x_m = T z (one 1x1 or 2x2 block per mode: a box of z is invariant
+     * under the step, see ghv_lon.h); the rows that read x_m read z through T. */
+    xn[0] = crm_rshift_rnd64((int64_t)ctl->xc[0] * 2146183410 + (int64_t)dy[0] * 1346768 + ((-((int64_t)ctl->xc[3] * 516016092) - (int64_t)zc[0] * 1313647021 - (int64_t)v[0] * 20642727) >> 23), 31u);
+    xn[1] = crm_rshift_rnd64((int64_t)ctl->xc[1] * 2138806115 - (int64_t)dy[0] * 11024210 + (((int64_t)ctl->xc[3] * 1142991609 + (int64_t)zc[0] * 705517261 + (int64_t)v[0] * 45750517) >> 11), 31u);
+    xn[2] = crm_rshift_rnd64((int64_t)ctl->xc[2] * 86382796 + (int64_t)dy[0] * 1927342350 + ((-((int64_t)ctl->xc[3] * 1389895526) - (int64_t)zc[0] * 242169432 - (int64_t)v[0] * 76798028) >> 14), 30u);
     xn[3] = crm_rshift_rnd64((int64_t)ctl->xc[3] * 1073741824 + (int64_t)v[0] * 85899346, 30u);
     if (crm_clamp_sym_q(&xn[3], 809838571)) {
         status |= CRM_STATUS_INTEGRATOR_HELD;
@@ -130,9 +133,9 @@ void ghv_lon_step(ghv_lon_t *ctl, const ghv_lon_in_t *in, ghv_lon_out_t *out)
         int32_t g[GHV_LON_NX];
         unsigned j;
         /* g = T Gamma x_m[k] (the Euler step of eq. 45 uses the state of sample k: ctl->xc is not yet updated). */
-        g[0] = crm_rshift_rnd64((int64_t)ctl->xc[0] * 1342177280, 30u);
-        g[1] = crm_rshift_rnd64((int64_t)ctl->xc[1] * 1342177280, 30u);
-        g[2] = crm_rshift_rnd64((int64_t)ctl->xc[2] * 1342177280, 30u);
+        g[0] = crm_rshift_rnd64((int64_t)ctl->xc[0] * 1342177279 + (((int64_t)ctl->xc[1] * 1291028031 + (int64_t)ctl->xc[2] * 185913628) >> 11), 30u);
+        g[1] = crm_rshift_rnd64((int64_t)ctl->xc[1] * 315012412 + (int64_t)ctl->xc[2] * 1342177084 + ((-((int64_t)ctl->xc[0] * 1767268058)) >> 12), 31u);
+        g[2] = crm_rshift_rnd64((int64_t)ctl->xc[1] * 1304676818 + ((-((int64_t)ctl->xc[0] * 331196332) - (int64_t)ctl->xc[2] * 1410464685) >> 19), 30u);
         for (i = 0u; i < GHV_LON_NX; ++i) {
             for (j = 0u; j < GHV_LON_NU; ++j) {
                 /* |Theta| <= theta_max < 2^31 and the increment is int32: the difference fits int64, and one
@@ -158,12 +161,17 @@ void ghv_lon_step(ghv_lon_t *ctl, const ghv_lon_in_t *in, ghv_lon_out_t *out)
     }
     (void)memcpy(ctl->xc, xn, sizeof ctl->xc);
 
+    /* x_m = T z of the updated CRM state, for the Theta terms of the control law. */
+    xo[0] = crm_rshift_rnd64((int64_t)xn[0] * 2147483646 + (((int64_t)xn[1] * 2065644850 + (int64_t)xn[2] * 297461804) >> 11), 31u);
+    xo[1] = crm_rshift_rnd64((int64_t)xn[1] * 252009930 + (int64_t)xn[2] * 1073741667 + ((-((int64_t)xn[0] * 1413814447)) >> 12), 31u);
+    xo[2] = crm_rshift_rnd64((int64_t)xn[1] * 2087482908 + ((-((int64_t)xn[0] * 264957066) - (int64_t)xn[2] * 1128371748) >> 18), 31u);
+
     /* Control law, eq. (7): u = (Kx + Theta)^T x_m, on the updated CRM state. The Theta products are
      * aligned to the row's accumulator by arithmetic right shifts (MISRA 10.1 deviation, see crm_runtime_fixed.h). */
-    acc = (int64_t)xn[0] * 52080035 + (int64_t)xn[1] * 68657704 - (int64_t)xn[2] * 341793959;
-    acc += (int64_t)ctl->theta[0][0] * xn[0];
-    acc += ((int64_t)ctl->theta[1][0] * xn[1]) >> 2;
-    acc += ((int64_t)ctl->theta[2][0] * xn[2]) >> 3;
+    acc = (int64_t)xn[0] * 52069160 - (int64_t)xn[1] * 324162699 + (int64_t)xn[2] * 34333055;
+    acc += (int64_t)ctl->theta[0][0] * xo[0];
+    acc += ((int64_t)ctl->theta[1][0] * xo[1]) >> 2;
+    acc += ((int64_t)ctl->theta[2][0] * xo[2]) >> 3;
     uc[0] = crm_rshift_rnd64(acc, 23u);
 
     /* Position and rate limits on the total command (Table 1). */
