@@ -188,6 +188,57 @@ def step_frequency_response_error(c: "Compiled", r, ax: dict) -> float:
     """
     d = r.discrete
     fixed = r.ir["numeric"] == "fixed"
+    H, amps, comp, sigma, N = _impulse_responses(c, r, ax)
+    T = d.T
+    # Fixed point: the x_m of the step differs from the exact recursion by at most the range analysis' proven
+    # rounding bound (manifest xm_err), so u by at most du = |Kx^T| xm_err per step, whose z-transform on
+    # |z| = e^(sigma T) is at most du / (1 - e^(-sigma T)); divided by the impulse's amplitude it adds to the
+    # tolerance. float32: no such term (its rounding is far below the ZOH term).
+    du = np.abs(np.array(ax["Kx"], dtype=float)).T @ np.array(r.formats.xm_err) if fixed else np.zeros(d.m)
+    wsum = 1.0 / (1.0 - np.exp(-sigma * T))
+    worst = 0.0
+    for w in FREQ_W:
+        s = sigma + 1j * w
+        zk = np.exp(-s * T * np.arange(N))
+        Gc = np.atleast_2d(comp(s))
+        for ch, h in enumerate(H):
+            Gd = zk @ h
+            ref = np.abs(Gc[:, ch])
+            allowed = 0.6 * abs(s) * T * np.maximum(ref, 1e-6 * float(np.max(ref))) + du * wsum / amps[ch]
+            worst = max(worst, float(np.max(np.abs(Gd - Gc[:, ch]) / allowed)))
+    return worst
+
+
+def step_gain_phase_error(c: "Compiled", r, ax: dict, significant: float = 1e-2,
+                          freqs: tuple[float, ...] = FREQ_W) -> tuple[float, float]:
+    """The compiled step's largest gain error (relative) and phase error (deg) against the continuous
+    compensator, over ``freqs`` and every input/output pair whose |Gc| is at least ``significant`` of its column's
+    largest: the impulse responses of :func:`step_frequency_response_error` (adaptation off), z-transformed on
+    |z| = e^(sigma T) and compared at s = sigma + j w. The sampling itself (ZOH, the command from x_m[k+1])
+    accounts for about |s| T / 2 of it (0.04 at 60 rad/s and 400 Hz); the rest is the back-end's."""
+    d = r.discrete
+    H, amps, comp, sigma, N = _impulse_responses(c, r, ax)
+    gain, phase = 0.0, 0.0
+    for w in freqs:
+        s = sigma + 1j * w
+        zk = np.exp(-s * d.T * np.arange(N))
+        Gc = np.atleast_2d(comp(s))
+        for ch, h in enumerate(H):
+            Gd = zk @ h
+            ref = np.abs(Gc[:, ch])
+            for i in np.flatnonzero(ref >= significant * float(np.max(ref))):
+                ratio = Gd[i] / Gc[i, ch]
+                gain = max(gain, abs(abs(ratio) - 1.0))
+                phase = max(phase, abs(float(np.degrees(np.angle(ratio)))))
+    return gain, phase
+
+
+def _impulse_responses(c: "Compiled", r, ax: dict):
+    """The compiled step's impulse response per input channel (adaptation off, each impulse halved until no
+    limiter acts), with the impulses' amplitudes, the continuous compensator, sigma and the length N (see
+    :func:`step_frequency_response_error`)."""
+    d = r.discrete
+    fixed = r.ir["numeric"] == "fixed"
     if fixed:
         fy, fz, fu = (r.formats.frac[k][0] for k in ("y", "zc", "u"))
         scale_in, scale_u = {"y": 2.0 ** fy, "z": 2.0 ** fz}, 2.0 ** -fu
@@ -222,20 +273,4 @@ def step_frequency_response_error(c: "Compiled", r, ax: dict) -> float:
             raise AssertionError(f"channel {ch}: the step limits even a tiny impulse")
         H.append(h)
         amps.append(a)
-    # Fixed point: the x_m of the step differs from the exact recursion by at most the range analysis' proven
-    # rounding bound (manifest xm_err), so u by at most du = |Kx^T| xm_err per step, whose z-transform on
-    # |z| = e^(sigma T) is at most du / (1 - e^(-sigma T)); divided by the impulse's amplitude it adds to the
-    # tolerance. float32: no such term (its rounding is far below the ZOH term).
-    du = np.abs(np.array(ax["Kx"], dtype=float)).T @ np.array(r.formats.xm_err) if fixed else np.zeros(d.m)
-    wsum = 1.0 / (1.0 - np.exp(-sigma * T))
-    worst = 0.0
-    for w in FREQ_W:
-        s = sigma + 1j * w
-        zk = np.exp(-s * T * np.arange(N))
-        Gc = np.atleast_2d(comp(s))
-        for ch, h in enumerate(H):
-            Gd = zk @ h
-            ref = np.abs(Gc[:, ch])
-            allowed = 0.6 * abs(s) * T * np.maximum(ref, 1e-6 * float(np.max(ref))) + du * wsum / amps[ch]
-            worst = max(worst, float(np.max(np.abs(Gd - Gc[:, ch]) / allowed)))
-    return worst
+    return H, amps, comp, sigma, N

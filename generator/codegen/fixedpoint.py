@@ -202,6 +202,21 @@ def choose_realization(st: Step, n: int) -> dict:
     return {"coordinates": "design", "T": np.eye(n).tolist(), "T_inv": np.eye(n).tolist(), "blocks": [n]}
 
 
+def box_spectral_radius(A: np.ndarray, blocks: list[int]) -> float:
+    """rho(|A|) of a block-diagonal A (1 x 1 and 2 x 2 blocks), in closed form per block (the Perron root of a
+    nonnegative 2 x 2 matrix: (p + t) / 2 + sqrt(((p - t) / 2)^2 + q s)), from IEEE operations only: the same
+    value on every machine."""
+    out, k = 0.0, 0
+    for b in blocks:
+        if b == 1:
+            out = max(out, abs(float(A[k, k])))
+        else:
+            p, q, r, t = (abs(float(A[k + i, k + j])) for i, j in ((0, 0), (0, 1), (1, 0), (1, 1)))
+            out = max(out, (p + t) / 2.0 + math.sqrt(((p - t) / 2.0) ** 2 + q * r))
+        k += b
+    return out
+
+
 def realized_step(st: Step, n: int, realization: dict) -> Step:
     """The step's matrices in the recorded realization's coordinates (the design's own for T = I)."""
     if realization["coordinates"] == "design":
@@ -245,6 +260,7 @@ class Formats:
     xc_invariant: bool = False          # the CRM state's bounds form a box that one step maps into itself
     state_err: list[float] = field(default_factory=list)  # the same for the CRM state as the C holds it (z)
     realization: dict = field(default_factory=dict)       # coordinates ("modal" or "design"), T, blocks
+    box_rho: float | None = None        # rho(|A_zz|) of the modal form (below 1: a box is invariant)
     notes: list[str] = field(default_factory=list)
     # What floating-point linear algebra gave (the bounds before quantisation, the quantised x_m bound and its
     # error, the box flag): a design record holds it, and analyse(..., recorded=...) rebuilds these Formats.
@@ -548,6 +564,8 @@ def analyse(d: DiscreteAxis, st: Step | None = None, recorded: dict | None = Non
     worst = max(r.coef_err for rs in rows.values() for r in rs)
     typical = 0.1 * max(bound["xm"]) * d.T * float(np.max(np.abs(np.diag(d.gamma))))
     box_ratio = max(a / b for a, b in zip(xm_q, bound["xm_reachable"]))
+    if modal:
+        fm.box_rho = box_spectral_radius(st.M[:n, :n], [int(b) for b in realization["blocks"]])
     where = (f"modal coordinates z (x_m = T z, blocks {'+'.join(str(b) for b in realization['blocks'])})" if modal
              else "the design's coordinates")
     fm.notes = [
@@ -559,8 +577,9 @@ def analyse(d: DiscreteAxis, st: Step | None = None, recorded: dict | None = Non
         (f"fixed point: CRM state in {where}: its box is invariant under the step (rho(|A_zz|) < 1), "
          f"{box_ratio:.3g} x the states reachable from 0 at most" if invariant else
          f"fixed point: CRM state in {where}: no box is invariant under the step's interval arithmetic "
-         "(rho(|A_zz|) >= 1): state bound from the states reachable from 0 (a one-step proof cannot carry it "
-         "from step to step)"),
+         f"(rho(|A_zz|) {'= %.6g' % fm.box_rho if fm.box_rho is not None else '>= 1'}: a pole pair a +- jb with "
+         "|a| + |b| >= 1, damped too lightly for a box): state bound from the states reachable from 0 (a one-step "
+         "proof cannot carry it from step to step)"),
     ]
     return fm
 

@@ -107,6 +107,11 @@ def generate(design: dict, numeric: str = "float32", force: bool = False,
         quant = ax["flight_code"]["quantisation"][numeric]
         if "error" in quant:
             raise CrmgenError(quant["error"])
+        if formats is not None and not formats.xc_invariant:
+            rho = f" = {formats.box_rho:.6g}" if formats.box_rho is not None else " >= 1"
+            warnings.append(f"axis {name}: fixed point: no box of the CRM state is invariant under the step "
+                            f"(rho(|A_zz|){rho} in {formats.realization['coordinates']} coordinates): its range "
+                            "proof holds for the states reachable from 0, not from step to step")
         share = reference.quantisation_share(quant)
         if share is not None and share > reference.QUANTISATION_SHARE:
             warnings.append(f"axis {name}: {numeric} quantisation takes {100 * share:.3g} % of the command response "
@@ -128,7 +133,7 @@ def generate(design: dict, numeric: str = "float32", force: bool = False,
         **({"plant": dict(sorted(design["plant"].items()))} if design.get("plant") else {}),
         "runtime_abi": render.RUNTIME_ABI,
         "design_record": {"path": render.RECORD_FILE, "source": record_source},
-        "forced": bool(warnings),
+        "forced": any(w.startswith("forced: ") for w in warnings),
         "warnings": warnings,
         "axes": [_manifest_axis(r) for r in results],   # a list: the design file's order
     }
