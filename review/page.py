@@ -309,22 +309,26 @@ def _axis(design: dict, name: str, outdir: Path) -> dict:
 
 #: The order of the formats table (the generated header's, then the step's working vectors); a vector of the
 #: manifest not named here follows in name order, so none is left out.
-FORMAT_VECTORS = ("y", "dy", "zc", "u", "v", "xm", "xe", "ey", "s", "g", "theta", "xc", "xn", "u_prev")
+FORMAT_VECTORS = ("y", "dy", "zc", "u", "v", "xm", "xo", "xe", "ey", "s", "g", "theta", "xc", "xn", "u_prev")
 
 
-def _format_names(ax: dict, vec: str, k: int) -> tuple[str, str]:
-    """(signal, unit) of element k of a fixed-point vector, from the design object's signal list."""
+def _format_names(ax: dict, vec: str, k: int, modal: bool = False) -> tuple[str, str]:
+    """(signal, unit) of element k of a fixed-point vector, from the design object's signal list (``modal``: the
+    CRM state is held in modal coordinates z, x_m = T z)."""
     sig = ax["signals"]
     states, outputs = _augmented(ax)
     reg = sig["regulated"]
-    # the flight code's controller state x_c = [x_m; x_e]: the CRM state, then the integrator
-    xc = [(f"x_m {n}", u) for n, u in states] + [(f"x_e {r['name']}", f"{r['unit']}*s") for r in reg]
+    # the flight code's controller state x_c = [x_m; x_e] (modal: [z; x_e]): the CRM state, then the integrator
+    crm = [(f"z[{i}] (CRM state, modal coordinates)", "") for i in range(len(states))] if modal else \
+        [(f"x_m {n}", u) for n, u in states]
+    xc = crm + [(f"x_e {r['name']}", f"{r['unit']}*s") for r in reg]
     table = {"y": [(f"y {s['name']}", s["unit"]) for s in sig["outputs"]],
              "dy": [(f"dy {s['name']} (y - y_trim)", s["unit"]) for s in sig["outputs"]],
              "zc": [(f"z_cmd {s['name']}", s["unit"]) for s in reg],
              "u": [(f"u {s['name']}", s["unit"]) for s in sig["inputs"]],
              "v": [(f"v {s['name']} (z_cmd - z)", s["unit"]) for s in reg],
-             "xm": [(f"x_m {n}", u) for n, u in states],
+             "xm": crm,
+             "xo": [(f"x_m {n} (T z)", u) for n, u in states],
              "xe": [(f"x_e {s['name']}", f"{s['unit']}*s") for s in reg],
              "ey": [(f"e_y {n} (y - y_m)", u) for n, u in outputs],
              "s": [(f"s[{i}] (sgn(Lambda) S1 e_y)", "") for i in range(len(sig["inputs"]))],
@@ -366,7 +370,8 @@ def _flight_code(design: dict, fc: inputs.FlightCode) -> dict:
             vecs = [v for v in FORMAT_VECTORS if v in ma["formats"]]
             for vec in vecs + sorted(set(ma["formats"]) - set(vecs)):
                 for k, e in enumerate(ma["formats"][vec]):
-                    sig, unit = _format_names(dax, vec, k) if dax else (f"{vec}[{k}]", "")
+                    modal = (ma.get("realization") or {}).get("coordinates") == "modal"
+                    sig, unit = _format_names(dax, vec, k, modal) if dax else (f"{vec}[{k}]", "")
                     f = e["frac_bits"]
                     fsrc = f"{src}:axes.{pos}.formats.{vec}.{k}"
                     formats.append({"signal": sig, "unit": unit, "format": f"Q{31 - f}.{f} (int32)",

@@ -10,7 +10,7 @@ import pytest
 
 from codegen_harness import WARN, linearized_generated
 from generator.codegen import emit_c
-from generator.codegen.fixedpoint import Row
+from generator.codegen.fixedpoint import Row, realized_step
 from generator.codegen.ir import FloatRow, float32_coefficients, step_matrices
 
 
@@ -86,17 +86,24 @@ def test_fixed_ir_rows_are_the_rows_the_bit_exact_model_runs():
 
 
 def test_fixed_ir_coefficients_are_the_step_matrices_rounded_in_each_rows_accumulator_format():
-    """c_int = round(c 2^(acc_frac - F_in)) (fine terms: a further 2^fine_shift), against the float64 step."""
+    """c_int = round(c 2^(acc_frac - F_in)) (fine terms: a further 2^fine_shift), against the float64 step in the
+    realization's coordinates (x_m = T z: the generator's exact products, held to numpy's to 1e-12)."""
     gen = linearized_generated("fixed")
     for r in gen.axes:
         d, fm, ir = r.discrete, r.formats, r.ir
-        st = step_matrices(d)
         n, n_e, ell = d.n, d.n_e, d.ell
+        st0 = step_matrices(d)
+        st = realized_step(st0, n, fm.realization)
+        T = np.array(fm.realization["T"])
+        Tinv = np.linalg.inv(T)
+        M_np = np.vstack([Tinv @ np.hstack([st0.M[:n, :n] @ T, st0.M[:n, n:]]), st0.M[n:]])
+        for ours, theirs in ((st.M, M_np), (st.TG, st0.TG @ T), (st.KxT, st0.KxT @ T), (st.Cy, st0.Cy @ T)):
+            assert np.allclose(ours, theirs, rtol=0, atol=1e-12 * np.max(np.abs(theirs)))
         refs = lambda vec, count, start=0: [(vec, start + i) for i in range(count)]
         w = refs("xc", n + n_e) + refs("zc", n_e) + refs("dy", ell) + refs("v", n_e)
         checked = 0
         for key, A, cols in (("crm_rows", st.M, w), ("g_rows", st.TG, refs("xc", n)),
-                             ("s_rows", st.S1l, refs("ey", ell + n_e))):
+                             ("s_rows", st.S1l, refs("ey", ell + n_e)), ("xo_rows", T, refs("xn", n))):
             for i, row in enumerate(ir[key]):
                 assert row.acc_frac == fm.frac[row.out[0]][row.out[1]] + row.shift
                 for extra, terms in ((0, row.terms), (row.fine_shift, row.fine)):
@@ -137,9 +144,10 @@ def test_fixed_strings_mean_in_c_the_sum_of_squares_the_shifted_theta_products_a
             theta = rng.integers(-2 ** 31, 2 ** 31, (n, m))
             xn = rng.integers(-2 ** 31, 2 ** 31, n)
             init = lambda v: ", ".join(f"{int(x)}" for x in v)
+            xm = "xo" if ir["xo_rows"] else "xn"      # the vector that holds x_m (modal state: xo = T z)
             body.append("    {\n"
                         f"        const int32_t s[{m}] = {{ {init(s)} }};\n"
-                        f"        const int32_t xn[{n}] = {{ {init(xn)} }};\n"
+                        f"        const int32_t {xm}[{n}] = {{ {init(xn)} }};\n"
                         "        struct ctl_s c = { { " + ", ".join("{ " + init(t) + " }" for t in theta) + " } };\n"
                         "        const struct ctl_s *ctl = &c;\n"
                         f"        printf(\"%lld\\n\", (long long)({ctx['deadzone_sum']}));\n")
