@@ -78,9 +78,19 @@ def test_every_committed_axis_has_a_box_one_step_maps_into_itself(design_file, a
     w = np.array([e["bound"] for vec in ("xe", "zc", "dy", "v") for e in f[vec]])
     assert w.size == n_e + n_e + ell + n_e
     assert np.all(np.abs(A_zz) @ b + np.abs(B_z) @ w <= b * (1.0 + 1e-9))
-    # and in the design's coordinates (the state as it was held before) the F-16 lateral axis has none
-    if design_file == "vehicles/f16_m06_15kft.toml" and axis == "lateral":
-        assert np.max(np.abs(np.linalg.eigvals(np.abs(Ad[:n, :n])))) > 1.0
+
+
+def test_the_committed_axes_without_a_box_in_the_designs_coordinates_are_the_f16_and_concorde_lateral_axes():
+    """What the README says: in the design's coordinates (rho(|A_mm|) >= 1, numpy) the F-16's and the
+    Concorde's lateral axes have no invariant box; in modal coordinates every certified axis has one (above)."""
+    none = set()
+    for design_file, axis in AXES:
+        fc = committed_record(design_file)["axes"][axis]["flight_code"]
+        n = len(committed_record(design_file)["axes"][axis]["A"])
+        Amm = np.array(fc["discrete"]["Ad"])[:n, :n]
+        if np.max(np.abs(np.linalg.eigvals(np.abs(Amm)))) >= 1.0:
+            none.add((design_file, axis))
+    assert none == {("vehicles/f16_m06_15kft.toml", "lateral"), ("vehicles/concorde_m2_55kft.toml", "lateral")}
 
 
 @pytest.mark.parametrize("design_file,axis", AXES, ids=lambda v: str(v).replace("vehicles/", ""))
