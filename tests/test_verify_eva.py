@@ -108,3 +108,17 @@ def test_set_trim_and_accessors_are_proved_from_any_state_with_the_state_untouch
                 assert norm, r.gated
                 assert r.proven
 
+
+
+def test_f16_fixed_point_steps_are_proved_from_their_modal_box_the_lateral_axis_included():
+    """The F-16's design coordinates have no invariant box on the lateral axis (rho(|A_mm|) > 1); in the modal
+    coordinates the fixed back-end computes in, Eva proves both steps from the box with zero alarms, the state
+    back in its box and no saturation in range: the one-step proof carries from step to step."""
+    f16 = ROOT / "vehicles" / "f16_m06_15kft.toml"
+    rs = [r for r in eva.run(numerics=("fixed",), design=f16, out=eva.OUT / "f16", any_state=False)
+          if r.kind == "step" and r.state == "bounds"]
+    assert sorted(r.prefix for r in rs) == ["f16_lat", "f16_lon"]
+    for r in rs:
+        assert r.box_invariant and r.alarms == 0, (r.prefix, r.alarm_lines)
+        assert any(k.endswith(eva.INVARIANT) for k in r.gated)
+        assert r.proven, {k: v for k, v in r.gated.items() if v != "Valid"}
