@@ -6,6 +6,10 @@ Layout of the object (matrices as lists of rows, infinite margins as null)::
      "axes": {AXIS: {"A","B","C","Bcmd": augmented matrices, "Kx","S1","L","P","X","U","Q": matrices,
                      "Cpz","Dpz", "prefix", "signals": {...}, "adaptive": {...},
                      "margins": {"state_feedback", "output_feedback", "classical", "classical_output_feedback"},
+                     "sampled_margins": {"singular_value", "classical", "state_feedback": {...}},
+                     "robustness": {"state_feedback"|"output_feedback": {"continuous"|"sampled": R}}
+                         (disk margins, margins at the plant output, peaks of S and T, delay margin:
+                          generator/robustness.py),
                      "checks": {NAME: {"value", "ok"}}, "figures": {NAME: value}, "certificate_ok": bool,
                      "zeros": [[re, im]...], "warnings": [str], "timing_s": {...}}}}
 
@@ -156,9 +160,12 @@ def verify_axis(design: dict[str, Any], name: str) -> None:
     loop-at-a-time margins at each surface (continuous, and of the sampled loop the flight code makes), the
     design-time flight check (generator/flightcheck.py) and the trim's headroom. What is set to fail becomes a
     certificate item (``margin_requirement``, ``flight_check``); the rest, and every shortfall, a warning. Adds
-    ``sampled_margins``, ``flight_check`` and ``trim_headroom`` to the entry."""
+    ``sampled_margins`` (the flight code's output-feedback loop; ``state_feedback``: the LQR loop sampled),
+    ``robustness`` (generator/robustness.py), ``flight_check`` and ``trim_headroom`` to the entry."""
     from . import flightcheck
     from .codegen import discretize
+
+    from . import robustness
 
     ax = design["axes"][name]
     req = ax["requirements"]
@@ -168,9 +175,19 @@ def verify_axis(design: dict[str, Any], name: str) -> None:
     except CrmgenError as exc:          # no flight code can be made: the flight check cannot fly (codegen says why)
         ax["warnings"].append(f"flight check not flown: {exc}")
         ax["flight_check"] = None
+        ax["robustness"] = robustness.axis_robustness(ax, design["rate_hz"], None)
         return
     loop = discretize.check_closed_loop(d, force=True)
-    ax["sampled_margins"] = loop.margins.get("discrete") if loop.ok else None
+    ax["sampled_margins"] = dict(loop.margins["discrete"]) if loop.ok else None
+    if ax["sampled_margins"] is not None:
+        sf = discretize.sampled_state_feedback_loop(*(np.array(ax[k], dtype=float) for k in ("A", "B", "Kx")),
+                                                     1.0 / design["rate_hz"])
+        pick = lambda mg: {"gain_margin_db": mg["gain_margin_db"], "phase_margin_deg": mg["phase_margin_deg"]}
+        ax["sampled_margins"]["state_feedback"] = {"singular_value": pick(margins.singular_value_margins(sf)),
+                                                   "classical": pick(margins.classical_margins(sf))}
+    t1 = time.perf_counter()
+    ax["robustness"] = robustness.axis_robustness(ax, design["rate_hz"], d)
+    ax["timing_s"]["robustness"] = time.perf_counter() - t1
     short, worst_gm = [], math.inf
     kinds = (("continuous", ax["margins"]["classical_output_feedback"]),
              ("sampled", ax["sampled_margins"]["classical"] if ax["sampled_margins"] else None))

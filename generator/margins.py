@@ -176,7 +176,8 @@ def _siso_margins(loop: Loop) -> dict:
         dc = float((-loop.C @ np.linalg.solve(A0, loop.B))[0, 0])
         if dc < 0.0:
             g = 1.0 / abs(dc)
-            (upper if g > 1.0 else lower).append((g, 0.0))
+            if 1.0 / GM_INF < g < GM_INF:
+                (upper if g > 1.0 else lower).append((g, 0.0))
     if loop.dt is not None and abs(Lw[-1].imag) <= 1e-9 * abs(Lw[-1]) and Lw[-1].real < 0.0:
         g = 1.0 / abs(Lw[-1].real)
         if g < GM_INF:

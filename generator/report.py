@@ -35,6 +35,64 @@ def _num(x: Any) -> str:
     return f"{x:.4g}"
 
 
+def _w(w) -> str:
+    if w is None:
+        return ""
+    return " at w inf" if w == "inf" else f" at {w:.3g} rad/s"
+
+
+def _disk(dk: dict) -> str:
+    lo, hi = dk["gm_db"]
+    gm = "+-inf dB" if hi is None else f"+-{hi:.1f} dB"
+    return f"alpha {dk['alpha']:.3f}: {gm}, {dk['pm_deg']:.1f} deg{_w(dk['omega_rad_s'])}"
+
+
+def _delay(dm: dict) -> str:
+    v = dm.get("value")
+    if v is None:
+        return "none (" + dm.get("reason", "") + ")"
+    if v == "inf":
+        return "inf"
+    txt = f"{1e3 * v:.2f} ms{_w(dm.get('omega_rad_s'))}"
+    if "samples" in dm and dm["samples"] is not None:
+        txt += f" ({dm['samples']} whole samples stable)"
+    return txt
+
+
+def _robustness(ax: dict, rate_hz: float) -> list[str]:
+    """The robustness figures (generator/robustness.py), continuous and sampled, per loop."""
+    rb = ax.get("robustness")
+    if not rb:
+        return []
+    lines = [f"  robustness (disk margins balanced, skew 0; input side unless said; sampled at {rate_hz:g} Hz):"]
+    for loop, label in (("state_feedback", "state feedback"), ("output_feedback", "output feedback")):
+        for kind in ("continuous", "sampled"):
+            R = rb[loop].get(kind)
+            head = f"    {label}, {kind}:"
+            if R is None:
+                lines.append(f"{head} none ({rb[loop].get(kind + '_reason', '')})")
+                continue
+            if not R.get("stable", True):
+                lines.append(f"{head} none ({R['reason']})")
+                continue
+            lines.append(head)
+            lines.append(f"      disk multiloop           {_disk(R['disk_multiloop'])}")
+            for c in R["disk_loop_at_a_time"]:
+                lines.append(f"      disk at {c['channel']:16s} {_disk(c)}")
+            o = R["output"]
+            lines.append(f"      at the plant output      loop at a time {_gm(o['classical']['gain_margin_db'])}, "
+                         f"{_pm(o['classical']['phase_margin_deg'])}; singular value "
+                         f"{_gm(o['singular_value']['gain_margin_db'])}, {_pm(o['singular_value']['phase_margin_deg'])}")
+            for key, name in (("peak_S", "S"), ("peak_T", "T")):
+                pk = R[key]
+                lines.append(f"      peak sigma_max({name})       {pk['value']:.4g} ({pk['db']:+.2f} dB){_w(pk['omega_rad_s'])}")
+            dm = R["delay_margin_s"]
+            lines.append(f"      delay margin, all inputs {_delay(dm)}")
+            for c in dm.get("channels", []):
+                lines.append(f"      delay margin, {c['channel']:10s} {_delay(c)}")
+    return lines
+
+
 def _flight_check(ax: dict) -> list[str]:
     """The flight check's flights as a table: per regulated output, step and effectiveness, baseline | adaptive."""
     fc = ax.get("flight_check")
@@ -82,7 +140,13 @@ def render(design: dict[str, Any]) -> str:
         lines.append(f"  certificate: {'PASS' if ax['certificate_ok'] else 'FAIL'}")
         lines.append("")
         ref = ax.get("reference") or {}
-        lines.append(f"  {'margins at the plant input':34s} {'gain margin':>22s} {'phase':>10s}   reference")
+        sm = ax.get("sampled_margins")
+        smk = {"state_feedback": (sm or {}).get("state_feedback", {}).get("singular_value"),
+               "output_feedback": (sm or {}).get("singular_value"),
+               "classical": (sm or {}).get("state_feedback", {}).get("classical"),
+               "classical_output_feedback": (sm or {}).get("classical")}
+        lines.append(f"  {'margins at the plant input':34s} {'gain margin':>22s} {'phase':>10s}   "
+                     f"{'sampled (' + format(design['rate_hz'], 'g') + ' Hz)':>34s}   reference")
         rows = (("state feedback (singular value)", "state_feedback", "state_feedback"),
                 ("output feedback (singular value)", "output_feedback", "output_feedback"),
                 ("state feedback (loop at a time)", "classical", "classical"),
@@ -91,16 +155,17 @@ def render(design: dict[str, Any]) -> str:
             mg = ax["margins"][key]
             r = ref.get(refkey) if refkey else None
             rtxt = f"{_gm(r['gain_margin_db'])}, {_pm(r['phase_margin_deg'])}" if r else ""
-            lines.append(f"  {label:34s} {_gm(mg['gain_margin_db']):>22s} {_pm(mg['phase_margin_deg']):>10s}   {rtxt}")
+            s_mg = smk[key]
+            stxt = (f"{_gm(s_mg['gain_margin_db'])}, {_pm(s_mg['phase_margin_deg'])}" if s_mg
+                    else ("unstable" if sm is None and "sampled_margins" in ax else "-"))
+            lines.append(f"  {label:34s} {_gm(mg['gain_margin_db']):>22s} {_pm(mg['phase_margin_deg']):>10s}   "
+                         f"{stxt:>34s}   {rtxt}")
         if ref.get("source"):
             lines.append(f"  (reference: {ref['source']})")
         cc = ax["margins"]["classical"]["cross_check"]
         lines.append(f"  python-control cross-check: max |dGM| {_diff(cc['max_gain_margin_diff_db'], 'dB')}, "
                      f"max |dPM| {_diff(cc['max_phase_margin_diff_deg'], 'deg')}")
-        sm = ax.get("sampled_margins")
-        if sm is not None:
-            lines.append(f"  {'sampled loop (loop at a time)':34s} {_gm(sm['classical']['gain_margin_db']):>22s} "
-                         f"{_pm(sm['classical']['phase_margin_deg']):>10s}")
+        lines.extend(_robustness(ax, design["rate_hz"]))
         req = ax["requirements"]
         lines.append(f"  requirements: margins +-{req['gain_margin_db']:g} dB, {req['phase_margin_deg']:g} deg "
                      f"({req['margins']}); flight check at {req['effectiveness']:.0%} effectiveness "
