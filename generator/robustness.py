@@ -27,7 +27,9 @@ Figures:
   with arg(lambda) = pi + w tau (mod 2 pi); over every crossing of an eigenvalue of L_i with the unit circle the
   smallest such tau. Sampled: the plant input delayed by tau = d T + theta (0 <= theta < T) in the sampled-data
   loop, exactly (the zero-order-hold input split at theta), the smallest tau whose closed loop has spectral
-  radius >= 1; also the largest whole number of samples of delay that keeps it stable.
+  radius >= 1; also the largest whole number of samples of delay that keeps it stable. (Beyond 64 samples the
+  delay as e^(-jw tau) on the sampled loop's frequency response, exact at whole samples for the z^-d it
+  becomes there, stands for it.)
 """
 
 from __future__ import annotations
@@ -41,6 +43,7 @@ from scipy.optimize import brentq
 from . import margins
 from .margins import Loop
 
+EXACT_MAX_SAMPLES = 64   # sampled delay margins beyond this many samples are the frequency-response estimate
 INF = "inf"        # an infinite figure in the JSON (a stable loop whose eigenvalues never cross the unit circle)
 
 
@@ -93,7 +96,7 @@ def zoh(A: np.ndarray, B: np.ndarray, T: float) -> tuple[np.ndarray, np.ndarray]
 # ------------------------------------------------------------------------------------------------------------
 # Disk margins
 
-def mu_upper(M: np.ndarray, iters: int = 40, sweeps: int = 3) -> np.ndarray:
+def mu_upper(M: np.ndarray, iters: int = 30, sweeps: int = 2) -> np.ndarray:
     """min over positive diagonal D of sigma_max(D M D^-1), for a stack of square matrices (N, m, m): the upper
     bound of mu over diagonal complex scalar perturbations (equal to mu for m <= 3). log sigma_max(e^X M e^-X)
     is convex in the diagonal X, so each coordinate is found by a golden-section search (coordinate descent)."""
@@ -178,9 +181,23 @@ def _disk(loop: Loop, mu) -> dict:
     return {**disk_from_alpha(1.0 / peak), "omega_rad_s": omega}
 
 
+def mu_for_peak(M: np.ndarray) -> np.ndarray:
+    """Values whose maximum over the stack is that of mu_upper: mu_upper where it can reach the maximum, and
+    the spectral radius (a lower bound of mu) where even sigma_max (an upper bound) stays below the largest
+    spectral radius of the stack."""
+    if M.shape[1] <= 2 or M.shape[0] == 1:
+        return mu_upper(M)
+    sv = np.linalg.svd(M, compute_uv=False)[:, 0]
+    lb = np.max(np.abs(np.linalg.eigvals(M)), axis=1)
+    need = sv >= lb.max()
+    out = lb.copy()
+    out[need] = mu_upper(M[need])
+    return out
+
+
 def disk_multiloop(loop: Loop) -> dict:
     """Balanced disk margin for simultaneous perturbations at every channel."""
-    return _disk(loop, mu_upper)
+    return _disk(loop, mu_for_peak)
 
 
 def disk_loop_at_a_time(loop: Loop, names: list[str]) -> list[dict]:
@@ -347,11 +364,17 @@ def delay_margin_sampled(Ap: np.ndarray, Bp: np.ndarray, Cp: np.ndarray, K: Cont
     too, so the loop first goes unstable where its spectral radius first reaches 1. The search runs in steps of
     T / 2 up to twice the estimate from the sampled loop's frequency response
     (eigenvalues of L(e^(jwT)) on the unit circle with the delay as e^(-jw tau)) plus four samples, then bisects
-    the first step that is unstable. No crossing of the unit circle by an eigenvalue of L: infinite."""
+    the first step that is unstable (``method`` "exact"). No crossing of the unit circle by an eigenvalue of L:
+    infinite. An estimate beyond EXACT_MAX_SAMPLES samples (160 ms at 400 Hz) is reported as it is (``method``
+    "frequency response"): the exact loop would need that many delayed inputs as states."""
     sub = loop if channels is None else margins.loop_at_a_time(loop, channels[0])
-    est, _ = delay_from_crossings(_eig_crossings(sub))
+    est, w_est = delay_from_crossings(_eig_crossings(sub))
     if not math.isfinite(est):
-        return {"value": INF, "samples": INF, "omega_rad_s": None}
+        return {"value": INF, "samples": INF, "omega_rad_s": None, "method": "frequency response"}
+    if est > EXACT_MAX_SAMPLES * T:
+        # the exact loop would carry est / T delayed inputs as states: the estimate is given, said as such
+        return {"value": est, "samples": int(math.ceil(est / T - 1e-9)) - 1, "omega_rad_s": w_est,
+                "method": "frequency response"}
     cache: dict = {}
     rho = lambda tau: _rho(sampled_delay_closed_loop(Ap, Bp, Cp, K, T, tau, channels, cache))
     r0, _ = rho(0.0)
@@ -378,7 +401,8 @@ def delay_margin_sampled(Ap: np.ndarray, Bp: np.ndarray, Cp: np.ndarray, K: Cont
     _, zc = rho_b(hi)
     # every delay below hi is stable: the whole samples strictly below it
     samples = int(math.ceil(hi / T - 1e-9)) - 1
-    return {"value": hi, "samples": samples, "omega_rad_s": abs(math.atan2(zc.imag, zc.real)) / T}
+    return {"value": hi, "samples": samples, "omega_rad_s": abs(math.atan2(zc.imag, zc.real)) / T,
+            "method": "exact"}
 
 
 # ------------------------------------------------------------------------------------------------------------
