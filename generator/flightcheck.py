@@ -112,9 +112,11 @@ def flights(d, effectiveness: float) -> list[Flight]:
             for e in (1.0, effectiveness) for a in (False, True)]
 
 
-def fly(d, cases: list[Flight], duration_s: float, u_trim: np.ndarray, Cpz: np.ndarray):
+def fly(d, cases: list[Flight], duration_s: float, u_trim: np.ndarray, Cpz: np.ndarray,
+        delay_steps: np.ndarray | None = None):
     """Fly every case at once; returns (t, z of the commanded output [steps x B], r [B], u [steps x B x m],
-    left_range [B]: a measured output left its declared range)."""
+    left_range [B]: a measured output left its declared range). ``delay_steps`` (per flight, whole samples):
+    the plant sees the flight code's command that many steps late (at trim before the first one arrives)."""
     from .codegen.discretize import zoh
     from .codegen.reference import FloatBatch
 
@@ -136,6 +138,11 @@ def fly(d, cases: list[Flight], duration_s: float, u_trim: np.ndarray, Cpz: np.n
     mag = np.abs(r[np.arange(B), [c.output for c in cases]])
     span = d.u_max - d.u_min
     window, every, earliest = int(round(QUIET_WINDOW_S / d.T)), int(round(0.25 / d.T)), int(round(QUIET_FROM_S / d.T))
+    line = None
+    if delay_steps is not None and np.any(delay_steps):
+        delay_steps = np.asarray(delay_steps, dtype=int)
+        depth = int(delay_steps.max()) + 1
+        line = np.tile(np.asarray(u_trim, dtype=float), (depth, B, 1))
     with np.errstate(all="ignore"):
         for k in range(steps):
             if k >= earliest and k % every == 0:
@@ -154,6 +161,9 @@ def fly(d, cases: list[Flight], duration_s: float, u_trim: np.ndarray, Cpz: np.n
                 y[out] = 0.0
             u, _ = model.step(y, r, adapt, status=False)
             U[k] = u
+            if line is not None:
+                line[k % depth] = u
+                u = line[(k - delay_steps) % depth, np.arange(B)]
             x = np.einsum("bi,bij->bj", x, PhiT) + np.einsum("bi,bij->bj", u - u_trim, GamT)
             Z[k] = np.einsum("bi,bi->b", x, CpzB)
     return np.arange(1, steps + 1) * d.T, Z, r[np.arange(B), [c.output for c in cases]], U, left

@@ -130,6 +130,17 @@ def mu_upper(M: np.ndarray, iters: int = 30, sweeps: int = 2) -> np.ndarray:
                 b = np.where(left, dd, b)
                 a = np.where(left, a, c)
             x[:, i] = 0.5 * (a + b)
+    if N <= 4:
+        # a few matrices (a peak being refined): polish the scaling jointly from the coordinate-descent point
+        from scipy.optimize import minimize
+
+        for k in range(N):
+            f = lambda z, k=k: float(np.linalg.svd(np.exp(np.r_[0.0, z])[:, None] * M[k]
+                                                   / np.exp(np.r_[0.0, z])[None, :], compute_uv=False)[0])
+            res = minimize(f, x[k, 1:], method="Nelder-Mead", options={"xatol": 1e-10, "fatol": 1e-14,
+                                                                          "maxiter": 4000})
+            if res.fun < f(x[k, 1:]):
+                x[k, 1:] = res.x
     return np.minimum(smax(x), np.linalg.svd(M, compute_uv=False)[:, 0])
 
 
@@ -151,11 +162,23 @@ def dc_gain(loop: Loop) -> np.ndarray | None:
     return -loop.C @ np.linalg.solve(A0, loop.B)
 
 
-def _max_with_dc(loop: Loop, f_grid, f_one, f_mat) -> tuple[float, float]:
+def _max_with_dc(loop: Loop, f_grid, f_one, f_mat, candidates: int = 0) -> tuple[float, float]:
     """The maximum over w of a function of L(jw): on the grid, refined, and at w = 0 when L is finite there
     (a maximum approached towards the grid's lower end is the DC value, reported at w = 0)."""
     w = margins.grid(loop)
     vals = f_grid(w)
+    if candidates:
+        # the grid's values may stand above the function (a bound of mu from a search that stops early): the
+        # largest local maxima of the grid are evaluated exactly and the best of them refined
+        loc = [k for k in range(w.size) if (k == 0 or vals[k] >= vals[k - 1]) and (k == w.size - 1 or vals[k] >= vals[k + 1])]
+        loc = sorted(loc, key=lambda k: -vals[k])[:candidates]
+        exact = vals.copy()
+        for k in loc:
+            exact[k] = f_one(w[k])
+        keep = np.zeros(w.size, dtype=bool)
+        keep[loc] = True
+        exact[~keep] = -np.inf
+        vals = exact
     peak, wpk = margins._refine_max(f_one, w, vals)
     if int(np.argmax(vals)) == 0 and wpk <= w[0] * (1.0 + 1e-9):
         # the maximum is approached towards w = 0: its limit, taken at w = W_MIN * 1e-5 (the loop's pole at w = 0
@@ -173,7 +196,7 @@ def _disk(loop: Loop, mu) -> dict:
     eye = np.eye(loop.m)[None]
     f_mat = lambda Lw: mu(np.linalg.inv(eye + Lw) - 0.5 * eye)
     peak, wpk = _max_with_dc(loop, lambda w: f_mat(loop.freq(w)), lambda x: float(f_mat(loop.freq(np.array([x])))[0]),
-                             f_mat)
+                             f_mat, candidates=12 if loop.m > 2 else 0)
     omega: float | str = wpk
     if loop.dt is None and peak < 0.5:
         # As w -> infinity S - I/2 -> I/2 for a strictly proper loop: mu -> 1/2, attained at infinity.
