@@ -218,6 +218,12 @@ def _closed_with_pade(Lsys, tau, order=12):
     return float(np.max(np.linalg.eigvals(cl.A).real))
 
 
+def _growth(peaks: np.ndarray) -> float:
+    """Peak over the last fifth of a run over the peak over its second fifth: > 1 growing, < 1 decaying."""
+    q = peaks.size // 5
+    return float(peaks[4 * q:].max() / peaks[q:2 * q].max())
+
+
 def _simulate_delay(Lsys, tau, periods, w):
     """x' = A x + B v, v(t) = -C x(t - tau) exactly delayed (a delay line of N steps of h = tau / N, the plant
     by ZOH over h): ratio of the state's peak over the last fifth of the run to that over its second fifth."""
@@ -239,8 +245,7 @@ def _simulate_delay(Lsys, tau, periods, w):
         line[k % N] = -C @ x
         x = Phi @ x + Gam @ v
         peaks[k] = np.linalg.norm(C @ x)
-    q = steps // 5
-    return peaks[4 * q:].max() / peaks[q:2 * q].max()
+    return _growth(peaks)
 
 
 @pytest.mark.parametrize("axis", ["longitudinal", "lateral"])
@@ -330,8 +335,7 @@ def _simulate_sampled(Ap, Bp, Cp, Kd, T, tau, seconds):
         v = line[(j - N) % (N + 1)]
         x = Phi @ x + Gam @ v
         peaks[j] = np.linalg.norm(Cp @ x)
-    q = steps // 5
-    return peaks[4 * q:].max() / peaks[q:2 * q].max()
+    return _growth(peaks)
 
 
 @pytest.mark.parametrize("axis", ["longitudinal", "lateral"])
