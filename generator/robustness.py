@@ -180,10 +180,12 @@ def _max_with_dc(loop: Loop, f_grid, f_one, f_mat, candidates: int = 0) -> tuple
         exact[~keep] = -np.inf
         vals = exact
     peak, wpk = margins._refine_max(f_one, w, vals)
-    if int(np.argmax(vals)) == 0 and wpk <= w[0] * (1.0 + 1e-9):
-        # the maximum is approached towards w = 0: its limit, taken at w = W_MIN * 1e-5 (the loop's pole at w = 0
-        # dominates there), is reported at w = 0
-        return max(peak, f_one(w[0] * 1e-5)), 0.0
+    if int(np.argmax(vals)) == 0:
+        # the grid's maximum is at its lower end: when the function keeps (or grows to) that value towards w = 0,
+        # its limit, taken at w = W_MIN * 1e-5 (the loop's pole at w = 0 dominates there), is reported at w = 0
+        v_lim = f_one(w[0] * 1e-5)
+        if v_lim >= peak * (1.0 - 1e-6):
+            return max(peak, v_lim), 0.0
     L0 = dc_gain(loop)
     if L0 is not None:
         v0 = float(f_mat(L0[None].astype(complex))[0])

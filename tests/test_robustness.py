@@ -419,3 +419,22 @@ def test_design_json_shape_and_text_report(ghv):
     rep = report.render(ghv)
     assert rep.count("delay margin, all inputs") == 8 and rep.count("disk multiloop") == 8
     assert "sampled (400 Hz)" in rep
+
+
+def test_an_unstable_sampled_loop_has_no_figures_and_says_why():
+    """The Appendix lateral axis as printed: its sampled loop at 400 Hz is unstable (spectral radius 1.04)."""
+    from codegen_harness import ghv_design
+
+    fig = ghv_design()["axes"]["lateral"]["robustness"]["output_feedback"]["sampled"]
+    assert fig["stable"] is False and "spectral radius 1.04" in fig["reason"]
+    assert set(fig) == {"stable", "reason"}
+
+
+def test_delay_tolerance_refuses_a_bad_design_file_in_one_line(tmp_path, capsys):
+    from generator import delaytolerance
+
+    bad = tmp_path / "bad.toml"
+    bad.write_text("schema = 1\nvehicle = \"x\"\n[axes.a]\nprefix = 3\n")
+    assert delaytolerance.main([str(bad)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "bad.toml" in err[0] and "Traceback" not in err[0]
