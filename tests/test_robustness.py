@@ -262,7 +262,6 @@ def test_continuous_delay_margin_is_where_the_delayed_closed_loop_goes_unstable(
     assert _simulate_delay(Li, 0.97 * tau, 60, w) < 1.0 < _simulate_delay(Li, 1.03 * tau, 60, w)
     # per channel: that channel delayed, the others not (a Pade delay on one input)
     for i, c in enumerate(dm["channels"]):
-        num, den = control.pade(c["value"], 12)
         for k, sign in ((0.98, -1), (1.02, 1)):
             num, den = control.pade(k * c["value"], 12)
             D = control.tf2ss(num, den)
