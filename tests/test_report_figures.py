@@ -374,7 +374,8 @@ def test_robustness_output_margins_in_the_input_side_shape_are_shown_per_channel
         assert r["cells"][1]["text"] == ("-inf" if lo is None else f"{lo:+.2f}")
         assert r["cells"][2]["text"] == ("+inf" if hi is None else f"{hi:+.2f}")
     # no robustness figures: no block, no failure
-    assert page._robustness("longitudinal", ghv_design["axes"]["longitudinal"]) is None
+    bare = {k: v for k, v in ghv_design["axes"]["longitudinal"].items() if k != "robustness"}
+    assert page._robustness("longitudinal", bare) is None
 
 
 def test_robustness_of_an_unstable_loop_says_why_and_per_channel_delays_are_shown(ghv_design):
