@@ -7,8 +7,11 @@
 #                          exit non-zero on any unlisted finding, Eva alarm on the fixed-point step or crash
 #   make fuzz FUZZ_S=60    each fuzzer for FUZZ_S seconds (default 60)
 #   make sil-faults        fault scenarios and the parameter-drift runs in the SIL, both back-ends: build/sil/faults.md
-#   make mutation          seeded defects x checks (back-to-back, frequency response, Eva, fuzz):
-#                          build/verify/mutation.md; exit non-zero if a defect is caught by no check
+#   make mutation          seeded defects at every stage (synthesis, discretisation, IR, fixed point, C, runtime),
+#                          both axes, x checks (codegen, back-to-back, frequency, the record-based checks of
+#                          verify/independent.py, Eva, fuzz): build/verify/mutation.md; exit non-zero if a defect is
+#                          caught by no check or by other checks than verify/mutation.py CAUGHT_BY says.
+#                          MUTATION_ARGS narrows it (e.g. --skip eva --skip fuzz, --stage IR, --axis lateral)
 FUZZ_S ?= 60
 VERIFY_FUZZ_S ?= 20
 
@@ -39,5 +42,6 @@ verify: setup
 sil-faults: setup
 	$(PY) -m verify.faults
 
+MUTATION_ARGS ?=
 mutation: setup
-	$(PY) -m verify.mutation
+	$(PY) -m verify.mutation $(MUTATION_ARGS)

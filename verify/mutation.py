@@ -1,47 +1,78 @@
 """Seeded defects: does the evidence catch what a user could plausibly break? (`make mutation`)
 
-A fixed set of defects (MUTANTS), each a small, explicit, named source substitution on the generated C of one
-axis or on the runtime copied beside it. A substitution whose pattern is not found as often as it says fails
-the run loudly (MutationError): a template or runtime change must be noticed, never leave a mutant silently
-unapplied. Each mutant is applied to a fresh copy of the generated code and put through the checks:
+A fixed set of defects (MUTANTS), each named, at one stage of the chain from the synthesis to the runtime, on one
+axis (lateral or longitudinal) and one back-end:
 
-- ``back-to-back``: the compiled step against the generator's Python model of the same discrete algorithm
-  (fixed point bit for bit, float32 within 2e-3 deg / 1e-3 of Theta / 99 % equal status words) on random,
-  saturating, faulty and closed-loop input sequences (verify/harness.py, as in the test suite);
-- ``frequency``: the step's frequency response against the continuous compensator built with python-control
-  from the design object (verify/harness.py, step_frequency_response_error);
-- ``eva``: Frama-C Eva's gate on the step (verify/eva.py: the fixed point's invariant-box proof, the float32
-  limits);
-- ``fuzz``: the step harness (verify/fuzz/fuzz_step.c, ASan + UBSan + its invariants) on the committed seeds
-  and a fixed number of executions from a fixed seed.
+- ``synthesis``, ``discretisation``, ``IR``, ``fixed-point``: a small named substitution of the generator's
+  Python (a record entry changed before codegen, or a function of generator/codegen wrapped while codegen runs
+  and restored after it: :func:`patched`), never an edit of the committed code;
+- ``C`` and ``runtime``: a source substitution on the generated C or on the runtime copied beside it. A
+  substitution whose pattern is not found as often as it says fails the run loudly (MutationError).
 
-The checks run on the lateral axis (two inputs) of the design the SIL flies, with the projection bound and a
-dead-zone made small enough that the input sequences reach both (MUTATION_ADAPTIVE): a defect in code the
-sequences never run could not be caught by anything. The unmutated code must pass every check (the control
-row of the matrix) or the run stops. build/verify/mutation.md is the kill matrix (defect x check); a defect
-no check catches fails the run (exit 1) and the matrix names it.
+The design is the one the SIL flies (verify.common.DESIGN, from its committed record), both axes. Its dead-zone
+is 0 and its projection bounds (200 and 400) are beyond what the input sequences reach, so the mutants of those
+two pieces of code run on stated variants (VARIANTS): the committed dead-zone design, and the flying design
+with theta_max 0.5 on the lateral axis.
+
+Checks (CHECKS), each on the compiled step:
+
+- ``codegen``: the generator's own refusal (`crmgen codegen` without --force: certificate, sampled closed
+  loop, range analysis); the other checks then run on the code --force gives;
+- ``back-to-back``: the compiled step against the generator's Python model of the same discrete algorithm,
+  as the generator built it (fixed point bit for bit, float32 within 2e-3 deg / 1e-3 of Theta / 99 % equal
+  status words) on random, saturating, faulty and closed-loop input sequences;
+- ``frequency``: verify/harness.py's check against the continuous compensator (tolerance 0.6 |s| T);
+- ``freq-record-off`` / ``freq-record-on``: verify/independent.py, the step's frequency response against the
+  exact ZOH of the continuous compensator built from the design record, adaptation off / on, with a tolerance
+  derived from the back-end's error bound;
+- ``update-law``: every step's Theta against the closed form of the sampled law from the record;
+- ``closed-loop``: the step flying the record's plant with lost effectiveness (tests/test_adaptive_law.py's
+  criteria);
+- ``contract``: position and rate limits, trim, input checks and status bits against the record's limits;
+- ``eva``: Frama-C Eva's gate on the step (verify/eva.py);
+- ``fuzz``: the step harness (verify/fuzz/fuzz_step.c, ASan + UBSan) on the committed seeds and a fixed number
+  of executions from a fixed seed.
+
+The unmutated code must pass every check (the control rows) or the run stops. build/verify/mutation.md is the
+kill matrix (defect x check); a defect no check catches, or one whose set of catching checks differs from the
+``caught_by`` its entry declares, fails the run (exit 1).
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import copy
+import importlib
 import re
 import shutil
 import sys
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 
 from .common import DESIGN, OUT, ROOT, VerifyError, rel
 
 MUT_OUT = OUT / "mutation"
-AXIS = "lateral"
-# the lateral axis' adaptive settings for the mutation runs: a bound and a dead-zone the sequences reach
-MUTATION_ADAPTIVE = {"theta_max": 0.5, "deadzone": 0.02}
-CHECKS = ("back-to-back", "frequency", "eva", "fuzz")
+AXES = ("lateral", "longitudinal")
+STAGES = ("synthesis", "discretisation", "IR", "fixed-point", "C", "runtime")
+# The variants the dead-zone and projection mutants run on (the flying design reaches neither): name ->
+# (design file, adaptive settings changed per axis; the flight-code numbers of a changed axis are recomputed).
+VARIANTS = {
+    "deadzone": ("vehicles/ghv_m6_80kft_linearized_deadzone.toml", {}),
+    "projection": ("vehicles/ghv_m6_80kft_linearized.toml", {"lateral": {"theta_max": 0.5}}),
+}
+CHECKS = ("codegen", "back-to-back", "frequency", "freq-record-off", "freq-record-on", "update-law", "closed-loop", "contract",
+          "eva", "fuzz")
+# The closed-loop check asks what adaptation does on the flying design's own settings (tests/test_adaptive_law.py):
+# a dead-zone of 0.1 or a projection bound of 0.5 stops adaptation before it keeps the 30 % lateral case, so it is
+# not run on the variants (the matrix says "not run").
+NOT_ON_VARIANTS = ("closed-loop",)
+# the checks that share nothing with the generator's model (verify/independent.py)
+INDEPENDENT = ("freq-record-off", "freq-record-on", "update-law", "closed-loop", "contract")
 FUZZ_RUNS = 20000
 FUZZ_SEED = 1
 
@@ -62,11 +93,123 @@ class Sub:
 
 
 @dataclass(frozen=True)
+class Patch:
+    """A function of the generator wrapped while codegen runs: ``target`` "module:attribute" is replaced by
+    ``wrap(original)``."""
+
+    target: str
+    wrap: Callable
+
+
+@dataclass(frozen=True)
 class Mutant:
     name: str
     numeric: str            # the back-end whose code it mutates
     what: str               # the defect, as a reviewer would describe it
-    subs: tuple[Sub, ...]
+    subs: tuple[Sub, ...] = ()
+    axis: str = "lateral"
+    stage: str = "C"
+    variant: str | None = None                  # a key of VARIANTS, or None: the flying design
+    edit: Callable | None = None                # generator stage: changes the record's axis (a dict) in place
+    patches: tuple[Patch, ...] = ()             # generator stage: functions wrapped during codegen
+    rebuild: bool = False                       # recompute the axis' flight-code numbers (under the patches)
+    why_single: str = ""                        # why no second check can see it, if only one does
+
+    @property
+    def generator_stage(self) -> bool:
+        return self.stage not in ("C", "runtime")
+
+    @property
+    def key(self) -> str:
+        return f"{self.name}-{self.axis}-{self.numeric}"
+
+
+@contextlib.contextmanager
+def patched(patches):
+    """The generator with ``patches`` applied; every original restored on exit, whatever happens."""
+    saved = []
+    try:
+        for p in patches:
+            mod_name, attr = p.target.split(":")
+            mod = importlib.import_module(mod_name)
+            saved.append((mod, attr, getattr(mod, attr)))
+            setattr(mod, attr, p.wrap(getattr(mod, attr)))
+        yield
+    finally:
+        for mod, attr, orig in reversed(saved):
+            setattr(mod, attr, orig)
+
+
+# -- generator-stage substitutions ---------------------------------------------------------------------------
+
+def _scale_adaptive(key: str, f: float):
+    def edit(ax):
+        ax["adaptive"][key] = (np.array(ax["adaptive"][key], dtype=float) * f).tolist()
+    return edit
+
+
+def _scale_entry(key: str, i: int, j: int, f: float):
+    def edit(ax):
+        M = np.array(ax[key], dtype=float)
+        M[i, j] *= f
+        ax[key] = M.tolist()
+    return edit
+
+
+def _euler(orig):
+    def zoh(A, B, T):
+        return np.eye(A.shape[0]) + A * T, B * T
+    return zoh
+
+
+def _period(f: float):
+    return lambda orig: (lambda A, B, T: orig(A, B, T * f))
+
+
+def _step_matrices(change: Callable):
+    """Wrap generate.step_matrices: ``change(d, st)`` returns the changed Step."""
+    def wrap(orig):
+        return lambda d: change(d, orig(d))
+    return wrap
+
+
+def _replace(st, **kw):
+    from dataclasses import replace
+    return replace(st, **kw)
+
+
+def _swap_rows(A, i, j):
+    B = A.copy()
+    B[[i, j]] = B[[j, i]]
+    return B
+
+
+def _swap_cols(A, i, j):
+    B = A.copy()
+    B[:, [i, j]] = B[:, [j, i]]
+    return B
+
+
+def _transpose_ad(d, st):
+    nc = d.n + d.n_e
+    M = st.M.copy()
+    M[:, :nc] = st.M[:, :nc].T
+    return _replace(st, M=M)
+
+
+def _declared_frac(vec: str, delta: int):
+    """Wrap fixedpoint.analyse: the format it declares for ``vec`` (header, manifest) moved by ``delta`` bits,
+    the arithmetic (rows, limits) left in the format analysed."""
+    def wrap(orig):
+        def analyse(*a, **k):
+            fm = orig(*a, **k)
+            fm.frac[vec] = [f + delta for f in fm.frac[vec]]
+            return fm
+        return analyse
+    return wrap
+
+
+_SM = "generator.codegen.generate:step_matrices"
 
 
 def _plus(k: int):
@@ -95,10 +238,10 @@ MUTANTS: tuple[Mutant, ...] = (
            (Sub("{p}.c", r"^(\s+ctl->theta\[\d\]\[\d\]) -= (g\[\d\] \* s\[\d\];)$", r"\1 += \2", count=10),)),
     Mutant("deadzone_doubled", "fixed", "the dead-zone on ||S1 e_y|| twice the design's (its square 4x)",
            (Sub("{p}.c", r"^(    \} else if \(\(int64_t\)s\[0\] \* s\[0\] \+ \(int64_t\)s\[1\] \* s\[1\] <= INT64_C\()"
-                r"(\d+)(\)\) \{)$", _times(4.0)),)),
+                r"(\d+)(\)\) \{)$", _times(4.0)),), variant="deadzone"),
     Mutant("deadzone_doubled", "float32", "the dead-zone on ||S1 e_y|| twice the design's (its square 4x)",
            (Sub("{p}.c", r"^(    \} else if \(s\[0\] \* s\[0\] \+ s\[1\] \* s\[1\] <= )([0-9.e+-]+)(f\) \{)$",
-                _times(4.0, True)),)),
+                _times(4.0, True)),), variant="deadzone"),
     Mutant("projection_bound_doubled", "fixed", "the projection onto ||Theta||_F <= 2 theta_max",
            (Sub("{p}.c", r"^(        if \(sumsq > INT64_C\()(\d+)(\)\) \{)$", _times(4.0)),
             Sub("{p}.c", r"^(            crm_project_q\(&ctl->theta\[0\]\[0\], \w+ \* \w+, \(uint64_t\)sumsq, )(\d+)(\);)$",
@@ -106,7 +249,7 @@ MUTANTS: tuple[Mutant, ...] = (
     Mutant("projection_bound_doubled", "float32", "the projection onto ||Theta||_F <= 2 theta_max",
            (Sub("{p}.c", r"^(        if \(sumsq > )([0-9.e+-]+)(f\) \{)$", _times(4.0, True)),
             Sub("{p}.c", r"^(            crm_project_f\(&ctl->theta\[0\]\[0\], \w+ \* \w+, sumsq, )([0-9.e+-]+)(f\);)$",
-                _times(2.0, True)))),
+                _times(2.0, True))), variant="projection"),
     Mutant("input_check_removed", "fixed", "the range check of the roll-rate measurement y[1] removed",
            (Sub("{p}.c", r"^    if \(\(in->y\[1\] >= -?\d+\) && \(in->y\[1\] <= \d+\)\) \{$", "    if (1) {"),)),
     Mutant("input_check_removed", "float32", "the range (and NaN) check of the roll-rate measurement y[1] removed",
@@ -151,11 +294,101 @@ MUTANTS: tuple[Mutant, ...] = (
     Mutant("rsqrt_three_newton_steps", "float32", "the reciprocal square root shared by crm_rsqrt_f and the projection's scale "
            "(crm_rsqrt_above_1_f) takes 3 Newton steps instead of 6",
            (Sub("crm_runtime_float32.c", r"^(    for \(k = 0u; k < )6(u; \+\+k\) \{\n        r = r \* \(1\.5f)", r"\g<1>3\2"),)),
+    # -- C: the step's logic (both axes)
+    Mutant("update_law_sign_flipped", "fixed", "Theta += instead of -= Gamma x_m (S1 e_y)^T sgn(Lambda) T",
+           (Sub("{p}.c", r"^(\s+int64_t t = \(int64_t\)ctl->theta\[i\]\[j\]) -$", r"\1 +"),), axis="longitudinal"),
+    Mutant("update_law_sign_flipped", "float32", "Theta += instead of -= Gamma x_m (S1 e_y)^T sgn(Lambda) T",
+           (Sub("{p}.c", r"^(\s+ctl->theta\[\d\]\[\d\]) -= (g\[\d\] \* s\[\d\];)$", r"\1 += \2", count=3),),
+           axis="longitudinal"),
+    Mutant("input_check_removed", "float32", "the range (and NaN) check of the pitch-rate measurement y[0] removed",
+           (Sub("{p}.c", r"^    if \(crm_in_range_f\(in->y\[0\], [^)]*\)\) \{$", "    if (1) {"),), axis="longitudinal"),
+    Mutant("adapt_ignored", "fixed", "the adapt input ignored: Theta adapts with adapt = 0",
+           (Sub("{p}.c", r"^    if \(!in->adapt \|\| !valid\) \{$", "    if (!valid) {"),)),
+    Mutant("adapt_ignored", "float32", "the adapt input ignored: Theta adapts with adapt = 0",
+           (Sub("{p}.c", r"^    if \(!in->adapt \|\| !valid\) \{$", "    if (!valid) {"),), axis="longitudinal"),
+    Mutant("theta_not_frozen_on_refused_input", "fixed", "Theta adapts on a step whose input was refused",
+           (Sub("{p}.c", r"^    if \(!in->adapt \|\| !valid\) \{$", "    if (!in->adapt) {"),), axis="longitudinal"),
+    Mutant("theta_not_frozen_on_refused_input", "float32", "Theta adapts on a step whose input was refused",
+           (Sub("{p}.c", r"^    if \(!in->adapt \|\| !valid\) \{$", "    if (!in->adapt) {"),)),
+    Mutant("antiwindup_inverted", "fixed", "the integral error frozen while NOT limited, integrating while limited",
+           (Sub("{p}.c", r"^    if \(ctl->limited\) \{(\n        status \|= CRM_STATUS_INTEGRATOR_HELD;\n"
+                r"        \(void\)memset\(v, 0, sizeof v\);)", r"    if (!ctl->limited) {\1"),), axis="longitudinal"),
+    Mutant("antiwindup_inverted", "float32", "the integral error frozen while NOT limited, integrating while limited",
+           (Sub("{p}.c", r"^(        v\[i\] = )ctl->limited \? 0\.0f : \((zc\[i\] - z\[i\])\);$", r"\1ctl->limited ? (\2) : 0.0f;"),)),
+    Mutant("deadzone_inverted", "float32", "adaptation runs only inside the dead-zone (<= became >)",
+           (Sub("{p}.c", r"^(    \} else if \(s\[0\] \* s\[0\] \+ s\[1\] \* s\[1\]) <= ", r"\1 > "),), variant="deadzone"),
+    Mutant("deadzone_inverted", "fixed", "adaptation runs only inside the dead-zone (<= became >)",
+           (Sub("{p}.c", r"^(    \} else if \(\(int64_t\)s\[0\] \* s\[0\]) <= ", r"\1 > "),), axis="longitudinal",
+           variant="deadzone"),
+    Mutant("rate_limiter_state_not_updated", "fixed", "u_prev never updated: the rate limit measured from trim",
+           (Sub("{p}.c", r"^    \(void\)memcpy\(ctl->u_prev, out->u, sizeof ctl->u_prev\);\n", ""),)),
+    Mutant("rate_limiter_state_not_updated", "float32", "u_prev never updated: the rate limit measured from trim",
+           (Sub("{p}.c", r"^    \(void\)memcpy\(ctl->u_prev, out->u, sizeof ctl->u_prev\);\n", ""),), axis="longitudinal"),
+    Mutant("u_trim_not_added", "fixed", "the surface trim not added to the command",
+           (Sub("{p}.c", r"crm_add_sat32\(ctl->u_trim\[(\d)\], (uc\[\d\])\)", r"\2", count=2),)),
+    Mutant("y_trim_not_subtracted", "float32", "the output trim not subtracted from the measurements",
+           (Sub("{p}.c", r"^(        dy\[i\] = ctl->y_hold\[i\]) - ctl->y_trim\[i\];$", r"\1;"),), axis="longitudinal"),
+    Mutant("nan_command_accepted", "float32", "the command check lets NaN through (two comparisons instead of crm_in_range_f)",
+           (Sub("{p}.c", r"^    if \(crm_in_range_f\(in->z_cmd\[0\], ([^,]+), ([^)]+)\)\) \{$",
+                r"    if (!(in->z_cmd[0] < \1) && !(in->z_cmd[0] > \2)) {"),)),
+    Mutant("status_input_fault_dropped", "fixed", "the INPUT_FAULT status bit never set",
+           (Sub("{p}.c", r"^        status \|= CRM_STATUS_INPUT_FAULT;\n", ""),), axis="longitudinal"),
+    Mutant("status_adapt_frozen_dropped", "float32", "the ADAPT_FROZEN status bit never set",
+           (Sub("{p}.c", r"^        status \|= CRM_STATUS_ADAPT_FROZEN;\n", ""),)),
+    # -- synthesis: the record's numbers as the synthesis would have written them (flight code rebuilt)
+    Mutant("lambda_sign_flipped", "float32", "sgn(Lambda) flipped by the synthesis", axis="lateral",
+           stage="synthesis", edit=_scale_adaptive("lambda_sign", -1.0), rebuild=True),
+    Mutant("lambda_sign_flipped", "fixed", "sgn(Lambda) flipped by the synthesis", axis="longitudinal",
+           stage="synthesis", edit=_scale_adaptive("lambda_sign", -1.0), rebuild=True),
+    Mutant("gamma_x400", "fixed", "Gamma 400 times the design's", stage="synthesis",
+           edit=_scale_adaptive("gamma", 400.0), rebuild=True),
+    Mutant("gamma_div10", "float32", "Gamma a tenth of the design's", axis="longitudinal", stage="synthesis",
+           edit=_scale_adaptive("gamma", 0.1), rebuild=True),
+    Mutant("kx_perturbed", "float32", "Kx[0][0] 10 % off", axis="longitudinal", stage="synthesis",
+           edit=_scale_entry("Kx", 0, 0, 1.1), rebuild=True),
+    Mutant("l_perturbed", "fixed", "the observer gain L[0][0] 10 % off", stage="synthesis",
+           edit=_scale_entry("L", 0, 0, 1.1), rebuild=True),
+    # -- discretisation (the record's discrete matrices rebuilt under the patch)
+    Mutant("euler_for_zoh", "float32", "forward Euler (I + A T, B T) instead of the exact ZOH",
+           stage="discretisation", patches=(Patch("generator.codegen.discretize:zoh", _euler),), rebuild=True),
+    Mutant("euler_for_zoh", "float32", "forward Euler (I + A T, B T) instead of the exact ZOH", axis="longitudinal",
+           stage="discretisation", patches=(Patch("generator.codegen.discretize:zoh", _euler),), rebuild=True),
+    Mutant("wrong_period", "fixed", "the compensator sampled at 1.25 T (320 Hz) while the code runs at 400 Hz",
+           axis="longitudinal", stage="discretisation",
+           patches=(Patch("generator.codegen.discretize:zoh", _period(1.25)),), rebuild=True),
+    Mutant("wrong_period", "float32", "the compensator sampled at 1.25 T (320 Hz) while the code runs at 400 Hz",
+           stage="discretisation", patches=(Patch("generator.codegen.discretize:zoh", _period(1.25)),), rebuild=True),
+    Mutant("T_missing_from_update_law", "float32", "the update law's gain Gamma instead of T Gamma",
+           stage="discretisation", patches=(Patch(_SM, _step_matrices(lambda d, st: _replace(st, TG=st.TG / d.T))),)),
+    Mutant("T_missing_from_update_law", "float32", "the update law's gain Gamma instead of T Gamma",
+           axis="longitudinal", stage="discretisation",
+           patches=(Patch(_SM, _step_matrices(lambda d, st: _replace(st, TG=st.TG / d.T))),)),
+    # -- IR: the step's matrices as the IR holds them
+    Mutant("crm_rows_swapped", "float32", "the CRM rows x_m[0] and x_m[1] swapped", stage="IR",
+           patches=(Patch(_SM, _step_matrices(lambda d, st: _replace(st, M=_swap_rows(st.M, 0, 1)))),)),
+    Mutant("ad_transposed", "fixed", "the CRM's state matrix transposed", axis="longitudinal", stage="IR",
+           patches=(Patch(_SM, _step_matrices(_transpose_ad)),)),
+    Mutant("u_channels_swapped", "fixed", "the control law's rows swapped (aileron and rudder commands exchanged)",
+           stage="IR", patches=(Patch(_SM, _step_matrices(lambda d, st: _replace(st, KxT=_swap_rows(st.KxT, 0, 1)))),)),
+    Mutant("y_channels_swapped", "float32", "the CRM's inputs dy[0] (p) and dy[1] (r) exchanged", stage="IR",
+           patches=(Patch(_SM, _step_matrices(lambda d, st: _replace(st, M=_swap_cols(st.M, d.n + 2 * d.n_e, d.n + 2 * d.n_e + 1)))),)),
+    Mutant("ey_rows_swapped", "float32", "the output errors e_y[0] and e_y[1] exchanged (an index swap in C x_m)",
+           axis="longitudinal", stage="IR",
+           patches=(Patch(_SM, _step_matrices(lambda d, st: _replace(st, Cy=_swap_rows(st.Cy, 0, 1)))),)),
+    # -- fixed point: the Q format declared in the header and manifest one bit off the one computed in
+    Mutant("y_format_one_bit_finer", "fixed", "y declared Q(f+1) while the step computes in Q f", stage="fixed-point",
+           patches=(Patch("generator.codegen.fixedpoint:analyse", _declared_frac("y", 1)),)),
+    Mutant("u_format_one_bit_coarser", "fixed", "u declared Q(f-1) while the step computes in Q f",
+           axis="longitudinal", stage="fixed-point",
+           patches=(Patch("generator.codegen.fixedpoint:analyse", _declared_frac("u", -1)),)),
 )
+
+MUTANTS = tuple(replace(m, stage="runtime") if m.subs and all(s.file.startswith("crm_runtime") for s in m.subs)
+                else m for m in MUTANTS)
 
 
 def apply(mutant: Mutant, gen: Path, dst: Path, prefix: str) -> Path:
-    """A copy of ``gen`` in ``dst`` with the mutant's substitutions applied. Raises MutationError if a
+    """A copy of ``gen`` in ``dst`` with the mutant's source substitutions applied. Raises MutationError if a
     pattern matches other than ``count`` times, or if the substitution changed nothing."""
     if dst.exists():
         shutil.rmtree(dst)
@@ -165,11 +398,38 @@ def apply(mutant: Mutant, gen: Path, dst: Path, prefix: str) -> Path:
         text = path.read_text()
         new, n = re.subn(sub.pattern, sub.repl, text, flags=re.MULTILINE)
         if n != sub.count or new == text:
-            raise MutationError(f"mutant {mutant.name} ({mutant.numeric}): pattern {sub.pattern!r} matched {n} "
+            raise MutationError(f"mutant {mutant.key}: pattern {sub.pattern!r} matched {n} "
                                 f"time(s) in {path.name}, expected {sub.count}: the generated code or runtime "
                                 "changed; rewrite the mutant")
         path.write_text(new)
     return dst
+
+
+def generate_mutant(mutant: Mutant, rec: dict, dst: Path):
+    """The generator-stage mutant's code in ``dst``: the record's axis edited and/or its flight-code numbers
+    rebuilt and the code generated with the patches applied (restored after). Returns the AxisResult."""
+    from generator import record as records
+    from generator.codegen.generate import generate
+    from generator.codegen.render import write_outputs
+
+    from generator.errors import CrmgenError
+
+    rec = copy.deepcopy(rec)
+    with patched(mutant.patches), np.errstate(all="ignore"):
+        if mutant.edit is not None:
+            mutant.edit(rec["axes"][mutant.axis])
+        if mutant.rebuild:
+            rec["axes"][mutant.axis]["flight_code"] = records._flight_code(rec, mutant.axis)
+        try:
+            generate(copy.deepcopy(rec), numeric=mutant.numeric, axes=[mutant.axis])
+            refusal = None
+        except CrmgenError as exc:
+            refusal = str(exc)
+        g = generate(rec, numeric=mutant.numeric, axes=[mutant.axis], force=True)
+    if dst.exists():
+        shutil.rmtree(dst)
+    write_outputs(dst, g.files, g.manifest, g.record_text)
+    return g.axes[0], refusal
 
 
 # ---- the checks ----------------------------------------------------------------------------------------------
@@ -180,33 +440,48 @@ def _harness():
     return harness
 
 
-def mutation_design() -> dict:
-    """The design object the mutants are checked on (see MUTATION_ADAPTIVE)."""
-    from generator.design import run
+def variant_record(variant: str | None) -> dict:
+    """The design record the mutants of ``variant`` run on (None: the flying design's committed record)."""
+    from generator import record as records
 
-    h = _harness()
-    return h.design_with(run(DESIGN), AXIS, **MUTATION_ADAPTIVE)
+    if variant is None:
+        return records.read(records.path_for(DESIGN))
+    design_file, changes = VARIANTS[variant]
+    rec = records.read(records.path_for(ROOT / design_file))
+    for axis, adaptive in changes.items():
+        rec["axes"][axis]["adaptive"].update(adaptive)
+        rec["axes"][axis]["flight_code"] = records._flight_code(rec, axis)
+    return rec
 
 
 class Baseline:
-    """The unmutated generated code of both back-ends (the mutation design) and what the checks need."""
+    """The unmutated generated code of every (variant, axis, back-end) the mutants use, made on demand, with
+    the record each was generated from."""
 
     def __init__(self, out: Path = MUT_OUT):
+        self.out = out
+        self.records: dict = {}
+        self.cache: dict = {}
+
+    def record(self, variant):
+        if variant not in self.records:
+            self.records[variant] = variant_record(variant)
+        return self.records[variant]
+
+    def get(self, variant, axis: str, numeric: str):
+        """(gen directory, AxisResult) of the unmutated code."""
         from generator.codegen.generate import generate
         from generator.codegen.render import write_outputs
 
-        self.design = mutation_design()
-        self.out = out
-        self.gen, self.result = {}, {}
-        for numeric in ("fixed", "float32"):
-            g = generate(copy.deepcopy(self.design), numeric=numeric, axes=[AXIS])
-            d = out / f"gen-{numeric}"
+        key = (variant, axis, numeric)
+        if key not in self.cache:
+            g = generate(copy.deepcopy(self.record(variant)), numeric=numeric, axes=[axis])
+            d = self.out / f"gen-{variant or 'flying'}-{axis}-{numeric}"
             if d.exists():
                 shutil.rmtree(d)
             write_outputs(d, g.files, g.manifest, g.record_text)
-            self.gen[numeric], self.result[numeric] = d, g.axes[0]
-        self.prefix = self.result["fixed"].prefix
-        self.fixed_formats = _manifest(self.gen["fixed"]).axis(AXIS).formats
+            self.cache[key] = (d, g.axes[0])
+        return self.cache[key]
 
 
 def _manifest(gen: Path):
@@ -215,16 +490,23 @@ def _manifest(gen: Path):
     return contract.read(gen)
 
 
-def check_back_to_back(base: Baseline, numeric: str, gen: Path) -> tuple[bool, str]:
+def _sequences(d, steps: int = 1500):
+    h = _harness()
+    return {kind: h.sequences(d, steps, 11, kind) for kind in ("random", "saturating", "faults")}
+
+
+def check_back_to_back(r, numeric: str, gen: Path) -> tuple[bool, str]:
+    """The compiled step against the generator's model built from ``r`` (the AxisResult the code was generated
+    with: for a generator-stage mutant, its own)."""
     from generator.codegen.reference import FixedModel, FloatModel, closed_loop_sequence, to_raw
 
     h = _harness()
-    r = base.result[numeric]
     c = h.Compiled(gen, r.ir)
     d = r.discrete
     zstep = 0.05 * float(np.min(d.z_max - d.z_min))
-    seqs = {kind: h.sequences(d, 1500, 11, kind) for kind in ("random", "saturating", "faults")}
-    seqs["closed_loop"] = closed_loop_sequence(d, FloatModel(d), 1500, zstep, 1e-4, 11)
+    seqs = _sequences(d)
+    with np.errstate(all="ignore"):
+        seqs["closed_loop"] = closed_loop_sequence(d, FloatModel(d), 1500, zstep, 1e-4, 11)
     if numeric == "fixed":
         fy, fz = r.formats.frac["y"][0], r.formats.frac["zc"][0]
         bad = 2 ** 31 - 1
@@ -237,32 +519,61 @@ def check_back_to_back(base: Baseline, numeric: str, gen: Path) -> tuple[bool, s
                 return False, f"{kind}: differs from the bit-exact model (first at step {k})"
         return True, "bit for bit on 4 x 1500 steps"
     for kind, (Y, Z, A) in seqs.items():
-        Uc, Sc, Um, Sm, tc, tm = h.run_pair(c, FloatModel(d), Y, Z, A)
-        du = float(np.max(np.abs(Uc - Um))) if np.all(np.isfinite(Uc)) else float("inf")
-        dth = float(np.max(np.abs(tc - tm)))
-        if du > 2e-3 or dth > 1e-3 * max(1.0, float(np.max(np.abs(tm)))) or np.mean(Sc == Sm) < 0.99:
+        with np.errstate(all="ignore"):
+            Uc, Sc, Um, Sm, tc, tm = h.run_pair(c, FloatModel(d), Y, Z, A)
+        du = float(np.max(np.abs(Uc - Um))) if np.all(np.isfinite(Uc)) and np.all(np.isfinite(Um)) else float("inf")
+        dth = float(np.max(np.abs(tc - tm))) if np.all(np.isfinite(tc)) and np.all(np.isfinite(tm)) else float("inf")
+        if not du <= 2e-3 or not dth <= 1e-3 * max(1.0, float(np.max(np.abs(tm)))) or np.mean(Sc == Sm) < 0.99:
             return False, f"{kind}: |u - model| {du:.3g} deg, |Theta - model| {dth:.3g}, status equal on " \
                           f"{100 * np.mean(Sc == Sm):.1f} %"
     return True, "within tolerance on 4 x 1500 steps"
 
 
-def check_frequency(base: Baseline, numeric: str, gen: Path) -> tuple[bool, str]:
+def check_frequency(r, rec: dict, gen: Path) -> tuple[bool, str]:
     h = _harness()
-    r = base.result[numeric]
     c = h.Compiled(gen, r.ir)
     try:
-        err = h.step_frequency_response_error(c, r, base.design["axes"][AXIS])
+        with np.errstate(all="ignore"):
+            err = h.step_frequency_response_error(c, r, rec["axes"][r.name])
     except AssertionError as exc:
         return False, str(exc)
-    return err <= 1.0, f"{err:.3g} x the tolerance"
+    return bool(err <= 1.0), f"{err:.3g} x the tolerance"
 
 
-def check_eva(base: Baseline, numeric: str, gen: Path, out: Path) -> tuple[bool, str]:
+def independent_io(r, gen: Path, numeric: str):
+    from . import independent
+
+    c = _harness().Compiled(gen, r.ir)
+    return independent.Io(c, _manifest(gen).axis(r.name), numeric)
+
+
+def check_independent(name: str, r, rec: dict, numeric: str, gen: Path, truth) -> tuple[bool, str]:
+    """One of the checks of verify/independent.py: expected values from the record ``rec`` (the unmutated
+    design), the compiled step read through its API and manifest."""
+    from . import independent as ind
+
+    io = independent_io(r, gen, numeric)
+    with np.errstate(all="ignore"):
+        try:
+            if name in ("freq-record-off", "freq-record-on"):
+                ok, detail, _ = ind.frequency(io, truth, adapt=name.endswith("on"))
+            elif name == "update-law":
+                ok, detail, _ = ind.update_law(io, truth, _sequences(r.discrete, 600))
+            elif name == "closed-loop":
+                ok, detail = ind.closed_loop(io, truth, r.name)
+            else:
+                ok, detail = ind.contract(io, truth, _sequences(r.discrete, 600))
+        except AssertionError as exc:
+            return False, str(exc)
+    return bool(ok), detail
+
+
+def check_eva(gen: Path, numeric: str, axis: str, formats: dict, out: Path) -> tuple[bool, str]:
     from . import eva
 
     # the step from the invariant box, then P_set_trim and the accessors from any state (eva.API_STATES)
-    runs = [eva.run_one(gen, numeric, AXIS, base.fixed_formats, out)]
-    runs += [eva.run_one(gen, numeric, AXIS, base.fixed_formats, out / f"api-{state}", state=state, kind="api")
+    runs = [eva.run_one(gen, numeric, axis, formats, out)]
+    runs += [eva.run_one(gen, numeric, axis, formats, out / f"api-{state}", state=state, kind="api")
              for state in eva.API_STATES[numeric]]
     bad = [r for r in runs if not r.proven]
     if not bad:
@@ -274,10 +585,10 @@ def check_eva(base: Baseline, numeric: str, gen: Path, out: Path) -> tuple[bool,
                   f"unproved: {', '.join(unproved[:4]) or '-'}"
 
 
-def check_fuzz(base: Baseline, numeric: str, gen: Path, out: Path) -> tuple[bool, str]:
+def check_fuzz(gen: Path, axis: str, formats: dict, out: Path) -> tuple[bool, str]:
     from . import fuzz
 
-    t = fuzz.build_step(gen, AXIS, base.fixed_formats, out)
+    t = fuzz.build_step(gen, axis, formats, out)
     rep = fuzz.replay(t, out)
     if rep.crashed:
         return False, f"a committed seed crashes it (log {rel(rep.log)})"
@@ -287,35 +598,74 @@ def check_fuzz(base: Baseline, numeric: str, gen: Path, out: Path) -> tuple[bool
     return True, f"{r.executions} executions, no crash"
 
 
-def run_checks(base: Baseline, numeric: str, gen: Path, work: Path, checks=CHECKS) -> dict[str, tuple[bool, str]]:
-    """Every check on the generated code in ``gen``: name -> (passed, detail)."""
+@dataclass
+class Case:
+    """What the checks of one compiled axis need: its code, the AxisResult it was generated with, the record
+    that says what it must compute (the unmutated design's), and the fixed-point formats for Eva and the fuzzer."""
+
+    variant: str | None
+    axis: str
+    numeric: str
+    gen: Path
+    result: object
+    rec: dict
+    formats: dict
+
+
+def run_checks(case: Case, work: Path, checks=CHECKS, refusal: str | None = None) -> dict[str, tuple[bool, str]]:
+    """Every check on the generated code of ``case``: name -> (passed, detail); ``refusal``: what codegen
+    without --force said, if it refused."""
+    from . import independent
+
     try:
-        return _run_checks(base, numeric, gen, work, checks)
+        truth = independent.truth(case.rec, case.axis)
+        out = {}
+        for name in checks:
+            if name == "codegen":
+                out[name] = (refusal is None, refusal or "generates")
+            elif name == "back-to-back":
+                out[name] = check_back_to_back(case.result, case.numeric, case.gen)
+            elif name == "frequency":
+                out[name] = check_frequency(case.result, case.rec, case.gen)
+            elif name == "closed-loop" and case.variant is not None:
+                continue        # not run: see NOT_ON_VARIANTS
+            elif name in INDEPENDENT:
+                out[name] = check_independent(name, case.result, case.rec, case.numeric, case.gen, truth)
+            elif name == "eva":
+                out[name] = check_eva(case.gen, case.numeric, case.axis, case.formats, work / "eva")
+            elif name == "fuzz":
+                out[name] = check_fuzz(case.gen, case.axis, case.formats, work / "fuzz")
+            else:
+                raise VerifyError(f"unknown check {name!r} (checks: {', '.join(CHECKS)})")
+        return out
     except Exception as exc:    # noqa: BLE001 - a mutant the C compiler refuses is a broken mutant, not a kill
         if type(exc).__name__ in ("VerificationError", "CompileError"):
-            raise MutationError(f"{gen}: the mutated code does not compile ({exc}); rewrite the mutant") from exc
+            raise MutationError(f"{case.gen}: the mutated code does not compile ({exc}); rewrite the mutant") from exc
         raise
 
 
-def _run_checks(base: Baseline, numeric: str, gen: Path, work: Path, checks) -> dict[str, tuple[bool, str]]:
-    out = {}
-    for name in checks:
-        if name == "back-to-back":
-            out[name] = check_back_to_back(base, numeric, gen)
-        elif name == "frequency":
-            out[name] = check_frequency(base, numeric, gen)
-        elif name == "eva":
-            out[name] = check_eva(base, numeric, gen, work / "eva")
-        elif name == "fuzz":
-            out[name] = check_fuzz(base, numeric, gen, work / "fuzz")
-        else:
-            raise VerifyError(f"unknown check {name!r} (checks: {', '.join(CHECKS)})")
-    return out
+def control_case(base: Baseline, variant, axis: str, numeric: str) -> Case:
+    gen, r = base.get(variant, axis, numeric)
+    fixed_gen, _ = base.get(variant, axis, "fixed")
+    return Case(variant, axis, numeric, gen, r, base.record(variant), _manifest(fixed_gen).axis(axis).formats)
+
+
+def mutant_case(base: Baseline, m: Mutant, work: Path) -> tuple[Case, str | None]:
+    """The mutated code of ``m`` in work/gen and its Case; codegen's refusal without --force, if any."""
+    ctl = control_case(base, m.variant, m.axis, m.numeric)
+    if m.generator_stage:
+        r, refusal = generate_mutant(m, ctl.rec, work / "gen")
+        formats = _manifest(work / "gen").axis(m.axis).formats if m.numeric == "fixed" else ctl.formats
+        return Case(m.variant, m.axis, m.numeric, work / "gen", r, ctl.rec, formats), refusal
+    gen = apply(m, ctl.gen, work / "gen", ctl.result.prefix)
+    return Case(m.variant, m.axis, m.numeric, gen, ctl.result, ctl.rec, ctl.formats), None
 
 
 @dataclass
 class Row:
     mutant: Mutant | None       # None: the unmutated code (control)
+    variant: str | None
+    axis: str
     numeric: str
     results: dict[str, tuple[bool, str]]
     seconds: float
@@ -325,73 +675,177 @@ class Row:
         return [k for k, (ok, _) in self.results.items() if not ok]
 
 
-def run(mutants=MUTANTS, checks=CHECKS, out: Path = MUT_OUT) -> tuple[list[Row], list[Row]]:
+def run(mutants=MUTANTS, checks=CHECKS, out: Path = MUT_OUT, log=None) -> tuple[list[Row], list[Row]]:
     """(control rows, mutant rows). Raises VerifyError if the unmutated code fails a check."""
     base = Baseline(out)
     controls = []
-    for numeric in sorted({m.numeric for m in mutants}):
+    for variant, axis, numeric in sorted({(m.variant or "", m.axis, m.numeric) for m in mutants}):
+        variant = variant or None
         t0 = time.perf_counter()
-        res = run_checks(base, numeric, base.gen[numeric], out / f"control-{numeric}", checks)
-        controls.append(Row(None, numeric, res, time.perf_counter() - t0))
+        res = run_checks(control_case(base, variant, axis, numeric), out / f"control-{variant or 'flying'}-{axis}-{numeric}",
+                         checks)
+        controls.append(Row(None, variant, axis, numeric, res, time.perf_counter() - t0))
         bad = {k: v[1] for k, v in res.items() if not v[0]}
         if bad:
-            raise VerifyError(f"the unmutated {numeric} code fails {', '.join(bad)}: {bad}")
+            raise VerifyError(f"the unmutated {numeric} code ({axis}, {variant or 'flying design'}) fails "
+                              f"{', '.join(bad)}: {bad}")
+        if log:
+            log(f"control {variant or 'flying'} {axis} {numeric}: passes ({controls[-1].seconds:.0f} s)")
     rows = []
     for m in mutants:
-        work = out / f"{m.name}-{m.numeric}"
-        gen = apply(m, base.gen[m.numeric], work / "gen", base.prefix)
+        work = out / m.key
         t0 = time.perf_counter()
-        rows.append(Row(m, m.numeric, run_checks(base, m.numeric, gen, work, checks), time.perf_counter() - t0))
+        case, refusal = mutant_case(base, m, work)
+        rows.append(Row(m, m.variant, m.axis, m.numeric, run_checks(case, work, checks, refusal),
+                        time.perf_counter() - t0))
+        if log:
+            log(f"{m.key}: {', '.join(rows[-1].killed_by) or 'NOT CAUGHT'} ({rows[-1].seconds:.0f} s)")
     return controls, rows
+
+
+def rows_to_json(controls: list[Row], rows: list[Row]) -> list[dict]:
+    return [{"key": r.mutant.key if r.mutant else None, "variant": r.variant, "axis": r.axis, "numeric": r.numeric,
+             "results": {k: list(v) for k, v in r.results.items()}, "seconds": r.seconds} for r in controls + rows]
+
+
+def rows_from_json(parts: list[list[dict]]) -> tuple[list[Row], list[Row]]:
+    """Rows of several partial runs (each a subset of the checks) merged per defect, in MUTANTS order."""
+    by_key = {m.key: m for m in MUTANTS}
+    merged: dict = {}
+    for part in parts:
+        for e in part:
+            k = (e["key"], e["variant"], e["axis"], e["numeric"])
+            row = merged.setdefault(k, Row(by_key[e["key"]] if e["key"] else None, e["variant"], e["axis"],
+                                           e["numeric"], {}, 0.0))
+            row.results.update({c: (bool(v[0]), v[1]) for c, v in e["results"].items()})
+            row.seconds += e["seconds"]
+    controls = sorted((r for r in merged.values() if r.mutant is None),
+                      key=lambda r: (r.variant or "", r.axis, r.numeric))
+    order = {m.key: i for i, m in enumerate(MUTANTS)}
+    rows = sorted((r for r in merged.values() if r.mutant is not None), key=lambda r: order[r.mutant.key])
+    return controls, rows
+
+
+def _where(variant, axis) -> str:
+    return f"{axis}{'' if variant is None else ', ' + variant + ' variant'}"
 
 
 def report(controls: list[Row], rows: list[Row], path: Path, checks=CHECKS) -> str:
     L = ["# Seeded defects: kill matrix", "",
-         f"Design {rel(DESIGN)}, axis {AXIS}, adaptive settings {MUTATION_ADAPTIVE} (so that the projection and "
-         "the dead-zone act in the sequences). Mutants: verify/mutation.py MUTANTS. `killed` = the check fails on "
-         "the mutated code; `-` = it still passes.", "",
-         "| defect | back-end | " + " | ".join(checks) + " | verdict |",
-         "|---|---|" + "---|" * len(checks) + "---|"]
+         f"Design {rel(DESIGN)} (the one the SIL flies, from its committed record), both axes. Variants: "
+         + "; ".join(f"{k}: {v[0]}" + (f" with {v[1]}" if v[1] else "") for k, v in VARIANTS.items())
+         + " (the flying design's dead-zone is 0 and its projection bounds are not reached by the sequences). "
+         "Mutants: verify/mutation.py MUTANTS. `killed` = the check fails on the mutated code; `-` = it still "
+         "passes; `not run` = not run on this row (closed-loop: not on the variants, whose dead-zone or bound stops "
+         "adaptation by design; eva and fuzz: see the run's scope below). Checks that share nothing with the generator's model: " + ", ".join(INDEPENDENT) + ".", "",
+         "| defect | stage | axis | back-end | " + " | ".join(checks) + " | caught by |",
+         "|---|---|---|---|" + "---|" * len(checks) + "---|"]
     for r in controls:
-        L.append(f"| (none: the generated code) | {r.numeric} | " + " | ".join(
-            "passes" if r.results[c][0] else "FAILS" for c in checks) + " | control |")
+        L.append(f"| (none: the generated code) | - | {_where(r.variant, r.axis)} | {r.numeric} | " + " | ".join(
+            ("passes" if r.results[c][0] else "FAILS") if c in r.results else "not run" for c in checks) + " | control |")
     for r in rows:
-        cells = ["killed" if not r.results[c][0] else "-" for c in checks]
-        verdict = f"caught by {', '.join(r.killed_by)}" if r.killed_by else "**NOT CAUGHT: a gap in the evidence**"
-        L.append(f"| {r.mutant.name} | {r.numeric} | " + " | ".join(cells) + f" | {verdict} |")
+        cells = [("killed" if not r.results[c][0] else "-") if c in r.results else "not run" for c in checks]
+        verdict = ", ".join(r.killed_by) if r.killed_by else "**NOT CAUGHT: a gap in the evidence**"
+        L.append(f"| {r.mutant.name} | {r.mutant.stage} | {_where(r.variant, r.axis)} | {r.numeric} | "
+                 + " | ".join(cells) + f" | {verdict} |")
+    L += ["", "## Summary", ""] + summary(rows, checks)
+    L += ["", "## Share of the tolerance the unmutated code uses", ""]
+    for r in controls:
+        L.append(f"- {_where(r.variant, r.axis)}, {r.numeric}: " + "; ".join(
+            f"{c}: {r.results[c][1]}" for c in ("frequency", "freq-record-off", "freq-record-on", "update-law")
+            if c in r.results))
     L += ["", "## Details", ""]
     for r in rows:
-        L.append(f"- {r.mutant.name} ({r.numeric}): {r.mutant.what}. " + "; ".join(
-            f"{c}: {r.results[c][1]}" for c in checks) + f" ({r.seconds:.0f} s)")
+        L.append(f"- {r.mutant.key} ({r.mutant.stage}): {r.mutant.what}. " + "; ".join(
+            f"{c}: {r.results[c][1]}" for c in checks if c in r.results)
+            + (f"; single check: {r.mutant.why_single}" if r.mutant.why_single else "") + f" ({r.seconds:.0f} s)")
     text = "\n".join(L) + "\n"
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(text)
     return text
 
 
+def summary(rows: list[Row], checks=CHECKS) -> list[str]:
+    """Counts per stage: mutants, caught, caught by an independent check, caught by one check only."""
+    L = ["| stage | mutants | caught | by an independent check | by back-to-back | by one check only |",
+         "|---|---|---|---|---|---|"]
+    for stage in STAGES:
+        sel = [r for r in rows if r.mutant.stage == stage]
+        if not sel:
+            continue
+        L.append(f"| {stage} | {len(sel)} | {sum(bool(r.killed_by) for r in sel)} | "
+                 f"{sum(any(c in INDEPENDENT for c in r.killed_by) for r in sel)} | "
+                 f"{sum('back-to-back' in r.killed_by for r in sel)} | "
+                 f"{sum(len(r.killed_by) == 1 for r in sel)} |")
+    return L
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m verify.mutation", description=__doc__.splitlines()[0])
     ap.add_argument("--only", action="append", help="mutant name(s)")
     ap.add_argument("--numeric", choices=("fixed", "float32"), action="append", help="back-end(s)")
+    ap.add_argument("--stage", choices=STAGES, action="append", help="stage(s)")
+    ap.add_argument("--axis", choices=AXES, action="append", help="axis (axes)")
+    ap.add_argument("--skip", choices=CHECKS, action="append", default=[], help="check(s) to leave out")
+    ap.add_argument("--check", choices=CHECKS, action="append", help="run only these check(s)")
+    ap.add_argument("--work", type=Path, default=MUT_OUT, help="folder for the generated code (default %(default)s)")
+    ap.add_argument("--tag", default="all", help="name of this run's rows file (build/verify/mutation/rows-TAG.json)")
+    ap.add_argument("--merge", nargs="+", metavar="TAG", help="no run: the matrix of the rows files of these tags")
     args = ap.parse_args(argv)
+    if args.merge:
+        import json
+
+        try:
+            parts = [json.loads((MUT_OUT / f"rows-{t}.json").read_text()) for t in args.merge]
+        except (OSError, ValueError) as exc:
+            print(f"verify.mutation: --merge: {exc}", file=sys.stderr)
+            return 2
+        controls, rows = rows_from_json(parts)
+        return _finish(controls, rows, CHECKS, None)
     mutants = [m for m in MUTANTS if (not args.only or m.name in args.only)
-               and (not args.numeric or m.numeric in args.numeric)]
+               and (not args.numeric or m.numeric in args.numeric) and (not args.stage or m.stage in args.stage)
+               and (not args.axis or m.axis in args.axis)]
+    checks = tuple(c for c in CHECKS if c not in args.skip and (not args.check or c in args.check))
     if not mutants:
         print("verify.mutation: no mutant selected", file=sys.stderr)
         return 2
     try:
-        controls, rows = run(mutants)
+        t0 = time.perf_counter()
+        controls, rows = run(mutants, checks, out=args.work.resolve(), log=lambda msg: print(msg, file=sys.stderr, flush=True))
     except VerifyError as exc:
         print(f"verify.mutation: {exc}", file=sys.stderr)
         return 2
+    import json
+
+    MUT_OUT.mkdir(parents=True, exist_ok=True)
+    (MUT_OUT / f"rows-{args.tag}.json").write_text(json.dumps(rows_to_json(controls, rows), indent=1))
+    return _finish(controls, rows, checks, time.perf_counter() - t0)
+
+
+def differences(rows: list[Row]) -> list[str]:
+    """Where a run's kills differ from CAUGHT_BY, over the checks the run made."""
+    out = []
+    for r in rows:
+        declared = set(CAUGHT_BY.get(r.mutant.key, ())) & set(r.results)
+        if set(r.killed_by) != declared:
+            out.append(f"{r.mutant.key}: caught by {', '.join(r.killed_by) or 'nothing'}, CAUGHT_BY says "
+                       f"{', '.join(sorted(declared)) or 'nothing'}")
+    return out
+
+
+def _finish(controls, rows, checks, seconds) -> int:
     path = OUT / "mutation.md"
-    print(report(controls, rows, path), end="")
-    print(f"report: {rel(path)}")
-    gaps = [f"{r.mutant.name} ({r.numeric})" for r in rows if not r.killed_by]
+    print(report(controls, rows, path, checks), end="")
+    print(f"report: {rel(path)} ({len(rows)} mutants" + (f", {seconds:.0f} s)" if seconds is not None else ")"))
+    rc = 0
+    gaps = [r.mutant.key for r in rows if not r.killed_by]
     if gaps:
         print(f"verify.mutation: FAILED: not caught by any check: {', '.join(gaps)}", file=sys.stderr)
-        return 1
-    return 0
+        rc = 1
+    for d in differences(rows):
+        print(f"verify.mutation: FAILED: {d}", file=sys.stderr)
+        rc = 1
+    return rc
 
 
 if __name__ == "__main__":
