@@ -62,9 +62,9 @@ def test_the_mutant_set_covers_every_stage_on_both_axes():
                    "rate_limiter_state_not_updated", "u_trim_not_added", "y_trim_not_subtracted",
                    "nan_command_accepted", "status_input_fault_dropped", "update_law_sign_flipped"):
         assert defect in names, defect
-    # only the dead-zone and projection mutants run on a variant
+    # only the dead-zone and projection mutants (the rsqrt is the projection's scale) run on a variant
     assert {m.name for m in mutation.MUTANTS if m.variant} <= {"deadzone_doubled", "deadzone_inverted",
-                                                               "projection_bound_doubled"}
+                                                               "projection_bound_doubled", "rsqrt_three_newton_steps"}
 
 
 @pytest.mark.parametrize("m", [m for m in mutation.MUTANTS if not m.generator_stage], ids=lambda m: m.key)

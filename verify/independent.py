@@ -246,11 +246,12 @@ def _valid(tr: Truth, y, z) -> bool:
                 and np.all((z >= tr.z_lo) & (z <= tr.z_hi)))
 
 
-def expected_theta(tr: Truth, theta, xc, y, z, adapt: bool) -> np.ndarray:
+def expected_theta(tr: Truth, theta, xc, y, z, adapt: bool, clip_entries: bool = False) -> np.ndarray:
     """Theta after one step, from the closed form of the sampled law (trim 0): Euler step of
     Theta' = -Gamma x_m (S1 e_y)^T sgn(Lambda), e_y = [y; x_e] - C x_m at sample k; frozen with adaptation off
     or an input refused; no change inside the dead-zone ||S1 e_y|| <= deadzone; projected radially onto
-    ||Theta||_F <= theta_max."""
+    ||Theta||_F <= theta_max. ``clip_entries``: each entry first clamped to +-theta_max (what the ball implies;
+    the fixed back-end does it to keep the increment's sum in range), then the projection."""
     if not adapt or not _valid(tr, y, z):
         return theta.copy()
     xm, xe = xc[:tr.n], xc[tr.n:]
@@ -259,6 +260,8 @@ def expected_theta(tr: Truth, theta, xc, y, z, adapt: bool) -> np.ndarray:
     if float(s @ s) <= tr.deadzone ** 2:
         return theta.copy()
     new = theta - tr.T * np.outer(tr.gamma @ xm, s)
+    if clip_entries:
+        new = np.clip(new, -tr.theta_max, tr.theta_max)
     nrm = float(np.linalg.norm(new))
     return new * (tr.theta_max / nrm) if nrm > tr.theta_max else new
 
@@ -273,7 +276,7 @@ def update_law(io: Io, tr: Truth, sequences) -> tuple[bool, str, float]:
         io.c.init()
         for k in range(len(A)):
             th0, xc0 = io.theta(), io.xc()
-            exp = expected_theta(tr, th0, xc0, Y[k], Z[k], bool(A[k]))
+            exp = expected_theta(tr, th0, xc0, Y[k], Z[k], bool(A[k]), clip_entries=io.fixed)
             io.step(Y[k], Z[k], bool(A[k]))
             th1 = io.theta()
             if not np.all(np.isfinite(th1)):
@@ -362,18 +365,24 @@ def contract(io: Io, tr: Truth, sequences) -> tuple[bool, str]:
     step of the previous; POS_LIMITED only with an output on a limit (or a rate step off it), RATE_LIMITED
     only with a full rate step; INPUT_FAULT set exactly when an input is outside its declared range or not
     finite; ADAPT_FROZEN exactly when adaptation is off or an input was refused, and then Theta unchanged;
-    DEADZONE and PROJECTED never with ADAPT_FROZEN. Then trim: after set_trim(y0, u0) in range, a step with
+    DEADZONE and PROJECTED never with ADAPT_FROZEN; the integral state x_e unchanged on the step after a limited
+    one (anti-windup). Then trim: after set_trim(y0, u0) in range, a step with
     y = y0 and no command outputs u0 (within 2 LSB); a set_trim out of range is refused and changes nothing."""
     lsb_u = io.lsb("u")
     B = io.bit
-    slack = lambda: (2 * lsb_u if io.fixed else 1e-6 * np.maximum(np.abs(tr.u_lo), np.abs(tr.u_hi)))
+    # fixed point: u is a whole number of LSB and the limits are rounded to the nearest one
+    slack = lambda: (0.5 * lsb_u if io.fixed else 1e-6 * np.maximum(np.abs(tr.u_lo), np.abs(tr.u_hi)))
     for kind, (Y, Z, A) in sequences.items():
         io.c.init()
         prev = np.zeros(tr.m)
+        limited = False
         for k in range(len(A)):
-            th0 = io.theta()
+            th0, xe0 = io.theta(), io.xc()[tr.n:]
             u, st = io.step(Y[k], Z[k], bool(A[k]))
-            th1 = io.theta()
+            th1, xe1 = io.theta(), io.xc()[tr.n:]
+            if limited and not np.array_equal(xe0, xe1):
+                return False, f"{kind} step {k}: the integral state moved after a limited step (anti-windup)"
+            limited = bool(st & (B["POS_LIMITED"] | B["RATE_LIMITED"]))
             valid = _valid(tr, Y[k], Z[k])
             where = f"{kind} step {k}"
             if not np.all(np.isfinite(u)):

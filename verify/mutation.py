@@ -48,7 +48,7 @@ import re
 import shutil
 import sys
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Callable
 
@@ -156,6 +156,14 @@ def _scale_entry(key: str, i: int, j: int, f: float):
     return edit
 
 
+def _scale_column(key: str, j: int, f: float):
+    def edit(ax):
+        M = np.array(ax[key], dtype=float)
+        M[:, j] *= f
+        ax[key] = M.tolist()
+    return edit
+
+
 def _euler(orig):
     def zoh(A, B, T):
         return np.eye(A.shape[0]) + A * T, B * T
@@ -231,7 +239,8 @@ def _fmt(v: float, real: bool) -> str:
 MUTANTS: tuple[Mutant, ...] = (
     Mutant("crm_coefficient_off_by_one_lsb", "fixed",
            "the first coefficient of the CRM row x_m[0] (A_d[0][0]) one resolution step too large",
-           (Sub("{p}.c", r"^(    xn\[0\] = crm_rshift_rnd64\(\(int64_t\)ctl->xc\[0\] \* )(\d+)()", _plus(1)),)),
+           (Sub("{p}.c", r"^(    xn\[0\] = crm_rshift_rnd64\(\(int64_t\)ctl->xc\[0\] \* )(\d+)()", _plus(1)),),
+           why_single='one LSB of one coefficient moves the response far less than the quantisation error every tolerance that admits correct fixed-point code must allow: only the bit-exact comparison sees it'),
     Mutant("update_law_sign_flipped", "fixed", "Theta += instead of -= Gamma x_m (S1 e_y)^T sgn(Lambda) T",
            (Sub("{p}.c", r"^(\s+int64_t t = \(int64_t\)ctl->theta\[i\]\[j\]) -$", r"\1 +"),)),
     Mutant("update_law_sign_flipped", "float32", "Theta += instead of -= Gamma x_m (S1 e_y)^T sgn(Lambda) T",
@@ -245,7 +254,7 @@ MUTANTS: tuple[Mutant, ...] = (
     Mutant("projection_bound_doubled", "fixed", "the projection onto ||Theta||_F <= 2 theta_max",
            (Sub("{p}.c", r"^(        if \(sumsq > INT64_C\()(\d+)(\)\) \{)$", _times(4.0)),
             Sub("{p}.c", r"^(            crm_project_q\(&ctl->theta\[0\]\[0\], \w+ \* \w+, \(uint64_t\)sumsq, )(\d+)(\);)$",
-                _times(2.0)))),
+                _times(2.0))), variant="projection"),
     Mutant("projection_bound_doubled", "float32", "the projection onto ||Theta||_F <= 2 theta_max",
            (Sub("{p}.c", r"^(        if \(sumsq > )([0-9.e+-]+)(f\) \{)$", _times(4.0, True)),
             Sub("{p}.c", r"^(            crm_project_f\(&ctl->theta\[0\]\[0\], \w+ \* \w+, sumsq, )([0-9.e+-]+)(f\);)$",
@@ -288,12 +297,14 @@ MUTANTS: tuple[Mutant, ...] = (
                 r"\1    (void)memcpy(ctl->y_trim, y_trim, sizeof ctl->y_trim);\n"),)),
     Mutant("norm_q_returns_the_square", "fixed", "crm_norm_q returns the squared norm (saturated to uint32)",
            (Sub("crm_runtime_fixed.c", r"^    return crm_isqrt_ceil64\(sumsq\);$",
-                "    return (sumsq > UINT32_MAX) ? UINT32_MAX : (uint32_t)sumsq;"),)),
+                "    return (sumsq > UINT32_MAX) ? UINT32_MAX : (uint32_t)sumsq;"),),
+           why_single="P_get_theta_norm is an accessor no step-level check calls; the fuzzer's invariant compares it with the state"),
     # One or two Newton steps fewer are no defect (the error is below float rounding after 4 of the 6: 0.24 ->
     # 0.086 -> 0.011 -> 1.9e-4 -> 5e-8); three fewer leave 1.9e-4 relative.
     Mutant("rsqrt_three_newton_steps", "float32", "the reciprocal square root shared by crm_rsqrt_f and the projection's scale "
            "(crm_rsqrt_above_1_f) takes 3 Newton steps instead of 6",
-           (Sub("crm_runtime_float32.c", r"^(    for \(k = 0u; k < )6(u; \+\+k\) \{\n        r = r \* \(1\.5f)", r"\g<1>3\2"),)),
+           (Sub("crm_runtime_float32.c", r"^(    for \(k = 0u; k < )6(u; \+\+k\) \{\n        r = r \* \(1\.5f)", r"\g<1>3\2"),), variant="projection",
+           why_single="1.9e-4 relative error in the projection's scale is inside back-to-back's float32 tolerance (1e-3 of Theta) and changes no frequency response or flight; the update-law check holds each projected step to 1e-6"),
     # -- C: the step's logic (both axes)
     Mutant("update_law_sign_flipped", "fixed", "Theta += instead of -= Gamma x_m (S1 e_y)^T sgn(Lambda) T",
            (Sub("{p}.c", r"^(\s+int64_t t = \(int64_t\)ctl->theta\[i\]\[j\]) -$", r"\1 +"),), axis="longitudinal"),
@@ -325,9 +336,11 @@ MUTANTS: tuple[Mutant, ...] = (
     Mutant("rate_limiter_state_not_updated", "float32", "u_prev never updated: the rate limit measured from trim",
            (Sub("{p}.c", r"^    \(void\)memcpy\(ctl->u_prev, out->u, sizeof ctl->u_prev\);\n", ""),), axis="longitudinal"),
     Mutant("u_trim_not_added", "fixed", "the surface trim not added to the command",
-           (Sub("{p}.c", r"crm_add_sat32\(ctl->u_trim\[(\d)\], (uc\[\d\])\)", r"\2", count=2),)),
+           (Sub("{p}.c", r"crm_add_sat32\(ctl->u_trim\[(\d)\], (uc\[\d\])\)", r"\2", count=2),),
+           why_single="every other check runs at trim 0 (the sequences and the flights start at the trimmed point): only the contract's trim case sets a trim"),
     Mutant("y_trim_not_subtracted", "float32", "the output trim not subtracted from the measurements",
-           (Sub("{p}.c", r"^(        dy\[i\] = ctl->y_hold\[i\]) - ctl->y_trim\[i\];$", r"\1;"),), axis="longitudinal"),
+           (Sub("{p}.c", r"^(        dy\[i\] = ctl->y_hold\[i\]) - ctl->y_trim\[i\];$", r"\1;"),), axis="longitudinal",
+           why_single="every other check runs at trim 0 (the sequences and the flights start at the trimmed point): only the contract's trim case sets a trim"),
     Mutant("nan_command_accepted", "float32", "the command check lets NaN through (two comparisons instead of crm_in_range_f)",
            (Sub("{p}.c", r"^    if \(crm_in_range_f\(in->z_cmd\[0\], ([^,]+), ([^)]+)\)\) \{$",
                 r"    if (!(in->z_cmd[0] < \1) && !(in->z_cmd[0] > \2)) {"),)),
@@ -341,13 +354,14 @@ MUTANTS: tuple[Mutant, ...] = (
     Mutant("lambda_sign_flipped", "fixed", "sgn(Lambda) flipped by the synthesis", axis="longitudinal",
            stage="synthesis", edit=_scale_adaptive("lambda_sign", -1.0), rebuild=True),
     Mutant("gamma_x400", "fixed", "Gamma 400 times the design's", stage="synthesis",
-           edit=_scale_adaptive("gamma", 400.0), rebuild=True),
+           edit=_scale_adaptive("gamma", 400.0), rebuild=True,
+           why_single="Gamma only scales adaptation: the linear response is unchanged, the generator's model is built with the same Gamma, and the closed loop still keeps the axis with the larger gain; the one-step law sees the 400x step"),
     Mutant("gamma_div10", "float32", "Gamma a tenth of the design's", axis="longitudinal", stage="synthesis",
            edit=_scale_adaptive("gamma", 0.1), rebuild=True),
     Mutant("kx_perturbed", "float32", "Kx[0][0] 10 % off", axis="longitudinal", stage="synthesis",
            edit=_scale_entry("Kx", 0, 0, 1.1), rebuild=True),
-    Mutant("l_perturbed", "fixed", "the observer gain L[0][0] 10 % off", stage="synthesis",
-           edit=_scale_entry("L", 0, 0, 1.1), rebuild=True),
+    Mutant("l_perturbed", "fixed", "the observer gain's third column (the bank-angle measurement's) doubled",
+           stage="synthesis", edit=_scale_column("L", 2, 2.0), rebuild=True),
     # -- discretisation (the record's discrete matrices rebuilt under the patch)
     Mutant("euler_for_zoh", "float32", "forward Euler (I + A T, B T) instead of the exact ZOH",
            stage="discretisation", patches=(Patch("generator.codegen.discretize:zoh", _euler),), rebuild=True),
@@ -562,7 +576,7 @@ def check_independent(name: str, r, rec: dict, numeric: str, gen: Path, truth) -
             elif name == "closed-loop":
                 ok, detail = ind.closed_loop(io, truth, r.name)
             else:
-                ok, detail = ind.contract(io, truth, _sequences(r.discrete, 600))
+                ok, detail = ind.contract(io, truth, _sequences(r.discrete, 1500))
         except AssertionError as exc:
             return False, str(exc)
     return bool(ok), detail
@@ -715,6 +729,9 @@ def rows_from_json(parts: list[list[dict]]) -> tuple[list[Row], list[Row]]:
     for part in parts:
         for e in part:
             k = (e["key"], e["variant"], e["axis"], e["numeric"])
+            if e["key"] is not None:        # a later part's row of a mutant replaces one on another variant
+                for stale in [x for x in merged if x[0] == e["key"] and x != k]:
+                    del merged[stale]
             row = merged.setdefault(k, Row(by_key[e["key"]] if e["key"] else None, e["variant"], e["axis"],
                                            e["numeric"], {}, 0.0))
             row.results.update({c: (bool(v[0]), v[1]) for c, v in e["results"].items()})
@@ -737,7 +754,8 @@ def report(controls: list[Row], rows: list[Row], path: Path, checks=CHECKS) -> s
          + " (the flying design's dead-zone is 0 and its projection bounds are not reached by the sequences). "
          "Mutants: verify/mutation.py MUTANTS. `killed` = the check fails on the mutated code; `-` = it still "
          "passes; `not run` = not run on this row (closed-loop: not on the variants, whose dead-zone or bound stops "
-         "adaptation by design; eva and fuzz: see the run's scope below). Checks that share nothing with the generator's model: " + ", ".join(INDEPENDENT) + ".", "",
+         "adaptation by design; any other: a partial run that left the check out, --skip or --check). "
+         "Checks that share nothing with the generator's model: " + ", ".join(INDEPENDENT) + ".", "",
          "| defect | stage | axis | back-end | " + " | ".join(checks) + " | caught by |",
          "|---|---|---|---|" + "---|" * len(checks) + "---|"]
     for r in controls:
@@ -820,6 +838,70 @@ def main(argv: list[str] | None = None) -> int:
     MUT_OUT.mkdir(parents=True, exist_ok=True)
     (MUT_OUT / f"rows-{args.tag}.json").write_text(json.dumps(rows_to_json(controls, rows), indent=1))
     return _finish(controls, rows, checks, time.perf_counter() - t0)
+
+
+# What `make mutation` measured, per defect: every check that caught it (build/verify/mutation.md). A run whose
+# kills differ from this, over the checks it made, fails: a change of the code or of a check that moves a kill is
+# seen, and the README's figures (tests/test_verify_mutation.py) are the ones measured.
+CAUGHT_BY: dict[str, tuple[str, ...]] = {
+    'crm_coefficient_off_by_one_lsb-lateral-fixed': ('back-to-back',),
+    'update_law_sign_flipped-lateral-fixed': ('back-to-back', 'update-law', 'closed-loop'),
+    'update_law_sign_flipped-lateral-float32': ('back-to-back', 'update-law', 'closed-loop'),
+    'deadzone_doubled-lateral-fixed': ('back-to-back', 'update-law'),
+    'deadzone_doubled-lateral-float32': ('back-to-back', 'update-law'),
+    'projection_bound_doubled-lateral-fixed': ('back-to-back', 'update-law'),
+    'projection_bound_doubled-lateral-float32': ('back-to-back', 'update-law'),
+    'input_check_removed-lateral-fixed': ('back-to-back', 'update-law', 'contract'),
+    'input_check_removed-lateral-float32': ('back-to-back', 'update-law', 'contract'),
+    'position_limit_removed-lateral-fixed': ('back-to-back', 'contract'),
+    'position_limit_removed-lateral-float32': ('back-to-back', 'contract'),
+    'saturation_removed-lateral-fixed': ('back-to-back', 'eva'),
+    'rate_limit_off_by_one_lsb-lateral-fixed': ('back-to-back', 'contract'),
+    'rate_limit_off_by_one_step-lateral-float32': ('back-to-back', 'contract'),
+    'antiwindup_dropped-lateral-fixed': ('back-to-back', 'contract'),
+    'antiwindup_dropped-lateral-float32': ('back-to-back', 'contract'),
+    'shift_off_by_one-lateral-fixed': ('back-to-back', 'update-law', 'closed-loop'),
+    'set_trim_writes_before_refusing-lateral-fixed': ('contract', 'eva', 'fuzz'),
+    'norm_q_returns_the_square-lateral-fixed': ('fuzz',),
+    'rsqrt_three_newton_steps-lateral-float32': ('update-law',),
+    'update_law_sign_flipped-longitudinal-fixed': ('back-to-back', 'update-law', 'closed-loop'),
+    'update_law_sign_flipped-longitudinal-float32': ('back-to-back', 'update-law', 'closed-loop'),
+    'input_check_removed-longitudinal-float32': ('back-to-back', 'update-law', 'contract'),
+    'adapt_ignored-lateral-fixed': ('back-to-back', 'update-law', 'closed-loop', 'contract'),
+    'adapt_ignored-longitudinal-float32': ('back-to-back', 'update-law', 'closed-loop', 'contract'),
+    'theta_not_frozen_on_refused_input-longitudinal-fixed': ('back-to-back', 'update-law', 'contract'),
+    'theta_not_frozen_on_refused_input-lateral-float32': ('back-to-back', 'update-law', 'contract'),
+    'antiwindup_inverted-longitudinal-fixed': ('back-to-back', 'frequency', 'freq-record-off', 'freq-record-on', 'contract'),
+    'antiwindup_inverted-lateral-float32': ('back-to-back', 'frequency', 'freq-record-off', 'freq-record-on', 'closed-loop', 'contract'),
+    'deadzone_inverted-lateral-float32': ('back-to-back', 'update-law'),
+    'deadzone_inverted-longitudinal-fixed': ('back-to-back', 'update-law'),
+    'rate_limiter_state_not_updated-lateral-fixed': ('back-to-back', 'closed-loop', 'contract'),
+    'rate_limiter_state_not_updated-longitudinal-float32': ('back-to-back', 'closed-loop', 'contract'),
+    'u_trim_not_added-lateral-fixed': ('contract',),
+    'y_trim_not_subtracted-longitudinal-float32': ('contract',),
+    'nan_command_accepted-lateral-float32': ('back-to-back', 'update-law', 'contract'),
+    'status_input_fault_dropped-longitudinal-fixed': ('back-to-back', 'contract'),
+    'status_adapt_frozen_dropped-lateral-float32': ('back-to-back', 'contract'),
+    'lambda_sign_flipped-lateral-float32': ('update-law', 'closed-loop'),
+    'lambda_sign_flipped-longitudinal-fixed': ('update-law', 'closed-loop'),
+    'gamma_x400-lateral-fixed': ('update-law',),
+    'gamma_div10-longitudinal-float32': ('update-law', 'closed-loop'),
+    'kx_perturbed-longitudinal-float32': ('frequency', 'freq-record-off', 'freq-record-on'),
+    'l_perturbed-lateral-fixed': ('freq-record-off', 'freq-record-on'),
+    'euler_for_zoh-lateral-float32': ('codegen', 'back-to-back', 'frequency', 'freq-record-off', 'freq-record-on', 'update-law', 'closed-loop', 'contract'),
+    'euler_for_zoh-longitudinal-float32': ('codegen', 'back-to-back', 'frequency', 'freq-record-off', 'freq-record-on', 'update-law', 'closed-loop', 'contract'),
+    'wrong_period-longitudinal-fixed': ('frequency', 'freq-record-off', 'freq-record-on'),
+    'wrong_period-lateral-float32': ('frequency', 'freq-record-off', 'freq-record-on', 'closed-loop'),
+    'T_missing_from_update_law-lateral-float32': ('back-to-back', 'freq-record-on', 'update-law'),
+    'T_missing_from_update_law-longitudinal-float32': ('back-to-back', 'update-law', 'closed-loop'),
+    'crm_rows_swapped-lateral-float32': ('back-to-back', 'frequency', 'freq-record-off', 'freq-record-on', 'closed-loop'),
+    'ad_transposed-longitudinal-fixed': ('frequency', 'freq-record-off', 'freq-record-on', 'update-law', 'closed-loop', 'contract'),
+    'u_channels_swapped-lateral-fixed': ('freq-record-off', 'freq-record-on', 'closed-loop'),
+    'y_channels_swapped-lateral-float32': ('back-to-back', 'frequency', 'freq-record-off', 'freq-record-on', 'closed-loop'),
+    'ey_rows_swapped-longitudinal-float32': ('back-to-back', 'update-law', 'closed-loop'),
+    'y_format_one_bit_finer-lateral-fixed': ('freq-record-off', 'freq-record-on', 'update-law', 'closed-loop', 'contract'),
+    'u_format_one_bit_coarser-longitudinal-fixed': ('frequency', 'freq-record-off', 'freq-record-on', 'contract'),
+}
 
 
 def differences(rows: list[Row]) -> list[str]:
