@@ -98,18 +98,27 @@ def truth(rec: dict, axis: str) -> Truth:
 class Io:
     """The compiled step in design units, converted as its manifest declares (fixed: raw = round(x 2^frac))."""
 
-    def __init__(self, c, manifest_axis, numeric: str):
+    def __init__(self, c, manifest_axis: dict, numeric: str):
+        """``manifest_axis``: the axis' entry of the generated manifest.json (a dict)."""
         self.c = c
         self.fixed = numeric == "fixed"
         self.bit = {b: int(c.const[f"CRM_STATUS_{b}"]) for b in STATUS_BITS}
+        n = c.ir["dims"]["NX"]
+        nc = c.ir["dims"]["NC"]
+        # the state's coordinates: x_m = T z (the manifest's realization; T = I in the design coordinates)
+        real = manifest_axis.get("realization") or {}
+        T = np.array(real["T"], dtype=float).reshape(n, n) if real.get("coordinates") == "modal" else np.eye(n)
+        self.Tc = np.eye(nc)
+        self.Tc[:n, :n] = T
         if self.fixed:
-            f = manifest_axis.formats
+            f = manifest_axis["formats"]
             self.fy = [e["frac_bits"] for e in f["y"]]
             self.fz = [e["frac_bits"] for e in f["zc"]]
             self.fu = [e["frac_bits"] for e in f["u"]]
             self.fxc = [e["frac_bits"] for e in f["xc"]]
             self.fth = f["theta"][0]["frac_bits"]
-            self.xm_err = np.array([e["quantisation_error"] for e in f["xm"]])
+            # the proven error of x_m in the design coordinates ("xo" where the state is modal)
+            self.xm_err = np.array([e["quantisation_error"] for e in f.get("xo", f["xm"])])
 
     def _raw(self, v: float, frac: int, bad: int) -> int:
         if not math.isfinite(v):
@@ -135,8 +144,10 @@ class Io:
         return t * 2.0 ** -self.fth if self.fixed else t
 
     def xc(self) -> np.ndarray:
+        """The controller state [x_m; x_e] in the design coordinates."""
         x = self.c.xc().astype(float)
-        return x * np.array([2.0 ** -f for f in self.fxc]) if self.fixed else x
+        x = x * np.array([2.0 ** -f for f in self.fxc]) if self.fixed else x
+        return self.Tc @ x
 
     def lsb(self, what: str) -> np.ndarray | float:
         if not self.fixed:
@@ -187,9 +198,10 @@ def frequency(io: Io, tr: Truth, adapt: bool = False) -> tuple[bool, str, float]
     both. Tolerance, per output j and channel: sum_k e^(-sigma T k) e_j(k) / a, e_j(k) the bound on
     |u_j[k] - u_j exact[k]| that the back-end guarantees:
 
-    * fixed point, tighter than the stationary bound: e_j(k) = sum_{i<=k} |Kc Ad^i|_j delta + 1 LSB of u_j,
-      delta = 1 LSB of every x_c per step (0.5 LSB of rounding and the coefficients' quantisation on an
-      impulse-sized input) carried by the exact recursion up to sample k; the range analysis' proven x_m bound
+    * fixed point, tighter than the stationary bound: e_j(k) = sum_{i<=k} |Kc Ad^i T_c|_j delta + 1 LSB of
+      u_j, delta = 1 LSB of every state per step in the coordinates the state is held in (x_c = T_c z, the
+      manifest's realization; 0.5 LSB of rounding and the coefficients' quantisation on an impulse-sized input)
+      carried by the exact recursion up to sample k; the range analysis' proven x_m bound
       (manifest quantisation_error) is its limit k -> infinity, far above it inside the e^(-sigma T k) window;
     * float32 (a stated bound, no proof): F32_BOUND u (u = 2^-24) times the largest |u_k| of the exact
       model's response, per sample: rounding of a stable recursion carried to u.
@@ -209,14 +221,15 @@ def frequency(io: Io, tr: Truth, adapt: bool = False) -> tuple[bool, str, float]
         X = tr.Ad @ X
     decay = np.exp(-sigma * tr.T * np.arange(N))
     if io.fixed:
-        # e(k) = sum_{i<=k} |Kc Ad^i| delta + 1 LSB of u: delta = 1 LSB of every x_c per step (its rounding,
-        # 0.5 LSB, and its coefficients' quantisation on an impulse-sized input) carried by the exact recursion
+        # e(k) = sum_{i<=k} |Kc Ad^i T_c| delta + 1 LSB of u: delta = 1 LSB of every state per step (its rounding,
+        # 0.5 LSB, and its coefficients' quantisation on an impulse-sized input, in the state's coordinates: x_c =
+        # T_c z) carried by the exact recursion
         lsb_xc = np.array([2.0 ** -f for f in io.fxc])
         e = np.zeros((N, tr.m))
         acc = np.zeros(tr.m)
         P = np.eye(tr.n + tr.n_e)
         for k in range(N):
-            acc = acc + np.abs(tr.Kc @ P) @ lsb_xc
+            acc = acc + np.abs(tr.Kc @ P @ io.Tc) @ lsb_xc
             e[k] = acc + io.lsb("u")
             P = tr.Ad @ P
     else:

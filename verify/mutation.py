@@ -557,8 +557,11 @@ def check_frequency(r, rec: dict, gen: Path) -> tuple[bool, str]:
 def independent_io(r, gen: Path, numeric: str):
     from . import independent
 
+    import json
+
     c = _harness().Compiled(gen, r.ir)
-    return independent.Io(c, _manifest(gen).axis(r.name), numeric)
+    axes = json.loads((gen / "manifest.json").read_text())["axes"]
+    return independent.Io(c, next(a for a in axes if a["name"] == r.name), numeric)
 
 
 def check_independent(name: str, r, rec: dict, numeric: str, gen: Path, truth) -> tuple[bool, str]:
