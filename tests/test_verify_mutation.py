@@ -133,8 +133,13 @@ def test_the_unmutated_code_passes_the_independent_checks_with_a_stated_share_of
     assert ok, detail
     # correct code uses a meaningful share of the frequency tolerance (the bound is not 100x loose)
     assert 0.01 <= share <= 1.0, detail
-    ok, detail, share = independent.update_law(io, tr, mutation._sequences(case.result.discrete, 300))
+    want_freq, want_law = README_SHARES.get((axis, numeric), (None, None))
+    if want_freq:
+        assert f"{100 * share:.2g} %" == want_freq, detail
+    ok, detail, share = independent.update_law(io, tr, mutation._sequences(case.result.discrete, 600))
     assert ok and share > 0.01, detail
+    if want_law:
+        assert f"{round(100 * share)} %" == want_law, detail
     ok, detail = independent.contract(io, tr, mutation._sequences(case.result.discrete, 300))
     assert ok, detail
 
@@ -187,3 +192,24 @@ def test_the_readme_states_what_the_kill_matrix_shows():
     assert f"{b2b} by back-to-back" in para
     assert f"{gen_b2b} of the {n_gen} generator-stage ones" in para
     assert f"{single} by a single check" in para
+    count = lambda check: sum(check in v for v in mutation.CAUGHT_BY.values())
+    assert f"the old frequency check catches {count('frequency')}, Eva and the fuzzer {count('eva')} each" in para
+    assert count("eva") == count("fuzz")
+    assert f"codegen's refusal {count('codegen')}" in para
+    ran_eva = sum("eva" in mutation.CAUGHT_BY[k] or "fuzz" in mutation.CAUGHT_BY[k] for k in mutation.CAUGHT_BY)
+    assert ran_eva == 3 and "three runtime and accessor defects" in para
+    assert f"catches {len({k for k, _ in SHORT})} defects of every stage" in para
+    assert f"({len(SHORT)} defect-check pairs" in para
+    assert mutation.VARIANTS["projection"][1] == {"lateral": {"theta_max": 0.5}}
+    assert "theta_max 0.5 on the lateral axis" in para
+    assert {m.name for m in mutation.MUTANTS if m.name == "gamma_x400" or m.name == "gamma_div10"} == \
+        {"gamma_x400", "gamma_div10"} and "Gamma x400 or /10" in para
+    for (axis, numeric), (freq, law) in README_SHARES.items():
+        for share in (freq, law):
+            if share is not None:
+                assert share in para, share
+
+
+# The shares of their tolerance the unmutated code uses, as the README states them (frequency, update law).
+README_SHARES = {("lateral", "fixed"): ("1.5 %", "4 %"), ("longitudinal", "float32"): ("40 %", None),
+                 ("longitudinal", "fixed"): (None, "24 %")}
