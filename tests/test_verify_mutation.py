@@ -211,5 +211,6 @@ def test_the_readme_states_what_the_kill_matrix_shows():
 
 
 # The shares of their tolerance the unmutated code uses, as the README states them (frequency, update law).
-README_SHARES = {("lateral", "fixed"): ("1.5 %", "4 %"), ("longitudinal", "float32"): ("40 %", None),
+README_SHARES = {("lateral", "fixed"): ("1.3 %", None), ("lateral", "float32"): (None, "4 %"),
+                 ("longitudinal", "float32"): ("40 %", None),
                  ("longitudinal", "fixed"): (None, "24 %")}
