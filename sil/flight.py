@@ -15,8 +15,11 @@ Per tick k (t = k T, T the flight-code period of the manifest):
    ``sample``) and handed to the FCU through the transport (CAN sample set closed by IMU_TIME, or HIL_SENSOR),
    stamped t; the FCU steps once and answers with the servo commands; a hook may take this exchange over
    (a frame injector) - at most one;
-4. hooks may change the commands the plant receives (a stuck surface, a disturbance); telemetry is polled;
-   the plant integrates to t + T holding them (``VehicleLost``: the flight ends at t + T).
+4. the commands go through the scenario's input delay line (``plant.input_delay_ms``, d whole periods: the
+   plant receives at tick k what the FCU commanded at tick k - d, and for k < d the surface positions the
+   trimmed plant started with); hooks may change what the plant receives (a stuck surface, a disturbance);
+   telemetry is polled; the plant integrates to t + T holding them (``VehicleLost``: the flight ends at t + T).
+   The delay line is the core's, so it is the same in every mode (in-process, separate-process, direct).
 
 Nothing here depends on wall-clock time (``pace`` only sleeps), so a flight is the same at any speed and when
 repeated. The loop only executes the scenario: set-points, plant, uncertainty and limits come from the
@@ -27,6 +30,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections import deque
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -80,7 +84,7 @@ class Tick:
     sensors: dict[str, float]      # true channels
     sample: dict[str, float]       # what the FCU was handed (sensor model and sample hooks applied)
     u: list[float] | None          # the FCU's surface commands, deg (order SURFACES)
-    u_plant: list[float] | None    # what the plant was given (hooks' plant_commands applied)
+    u_plant: list[float] | None    # what the plant was given (input delay and hooks' plant_commands applied)
     phi_cmd: float
     q_cmd: float
 
@@ -131,6 +135,7 @@ class Context:
     period_us: int
     limits_deg: tuple[float, float, float]
     surface_limits_deg: tuple[tuple[float, float], ...] = ()
+    input_delay_samples: int = 0   # the scenario's input delay in flight-code periods
     phi_cmd: float = 0.0
     q_cmd: float = 0.0
     acks: dict[str, int] = field(default_factory=dict)   # label -> the FCU's answer (0 accepted), in order
@@ -255,9 +260,10 @@ def fly(scenario: Scenario, build: Build, out_dir: Path, plant: FlightPlant, fcu
     if mode not in CORE_MODES:
         raise ValueError(f"mode must be one of {CORE_MODES}, got {mode!r}")
     out_dir = Path(out_dir)
+    tick_us = period_us(build.manifest)
+    input_delay = scenario.input_delay_samples(tick_us)   # a delay that is no whole number of periods: refused
     if mode != "direct":   # a direct flight writes no logs
         out_dir.mkdir(parents=True, exist_ok=True)
-    tick_us = period_us(build.manifest)
     if n_ticks is None:
         n_ticks = int(round(scenario.duration_s / (tick_us * 1e-6)))
     limits = tuple(float(v) for v in plant.limits_deg)
@@ -286,7 +292,7 @@ def fly(scenario: Scenario, build: Build, out_dir: Path, plant: FlightPlant, fcu
             link.set_ground(ground.addr)
         ctx = Context(scenario=scenario, build=build, plant=plant, link=link, ground=ground,
                       fcu_trim=tuple(fcu_trim), y_trim=dict(y_trim), period_us=tick_us, limits_deg=limits,
-                      surface_limits_deg=travel)
+                      surface_limits_deg=travel, input_delay_samples=input_delay)
         for h in hooks:
             h.start(ctx)
         res = _loop(ctx, mode, out_dir, n_ticks, pace, sensor_model, tuple(hooks))
@@ -319,6 +325,8 @@ def _loop(ctx: Context, mode, out_dir, n_ticks, pace, sensor_model, hooks) -> Ru
     observers = [h for h in hooks if type(h).tick is not Hook.tick]
     pre = [h for h in hooks if type(h).before_tick is not Hook.before_tick]
     post = [h for h in hooks if type(h).after_exchange is not Hook.after_exchange]
+    # the commands on their way to the plant, oldest first: before engagement, those holding the trimmed plant
+    delay_line = deque(list(plant.truth().surface_deg) for _ in range(ctx.input_delay_samples))
     wall0 = time.perf_counter()
     for k in range(n_ticks + 1):
         t_us = k * tick_us
@@ -359,6 +367,9 @@ def _loop(ctx: Context, mode, out_dir, n_ticks, pace, sensor_model, hooks) -> Ru
             h.after_exchange(ctx, k, t_s, t_us)
         rows.append(head + tuple(u) + tail)
         u_plant = u
+        if delay_line:
+            delay_line.append(list(u))
+            u_plant = delay_line.popleft()
         for h in shapers:
             u_plant = h.plant_commands(ctx, k, t_s, u_plant, tr)
         for h in observers:

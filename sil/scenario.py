@@ -26,6 +26,9 @@ Schema (every key is checked; an unknown key is an error, a typo must not fall b
     mass_scale = 1.0                     # mass (and inertias) scale (jsbsim), [0.5, 2]
     cl_scale = 0.1                       # rolling-moment coefficient scale (airframe terms, ghv), (0, 1]
     cl_scale_controls = false            # also scale the control rolling terms (ghv)
+    input_delay_ms = 7.5                 # transport delay of the surface commands on their way to the plant, ms,
+                                         #   [0, 1000], a whole number of flight-code periods (checked when the
+                                         #   flight starts: the period is the manifest's); 0: none
 
 A knob the plant does not implement, set away from its nominal value, is an error before anything is built
 (sil.plantspec.decide), never a silent nominal flight.
@@ -92,6 +95,17 @@ class Scenario:
     mass_scale: float = 1.0
     mach: float | None = None            # None: the design's flight condition
     altitude_ft: float | None = None
+    input_delay_ms: float = 0.0          # transport delay of the surface commands reaching the plant
+
+    def input_delay_samples(self, period_us: int) -> int:
+        """The input delay in whole flight-code periods of ``period_us``.
+
+        Raises ScenarioError when the delay is not a whole number of periods."""
+        n = int(round(self.input_delay_ms * 1e3 / period_us))
+        if abs(n * period_us - self.input_delay_ms * 1e3) > 1e-6:
+            raise _fail(self.path, "plant.input_delay_ms", f"{self.input_delay_ms:g} ms is not a whole number of "
+                        f"the flight code's {period_us * 1e-3:g} ms periods")
+        return n
 
     @property
     def uncertain(self) -> bool:
@@ -107,7 +121,10 @@ _KNOBS = {"effectiveness": 1.0, "effectiveness_elevator": 1.0, "effectiveness_ai
           "effectiveness_rudder": 1.0, "cg_shift_ft": 0.0, "mass_scale": 1.0, "cl_scale": 1.0,
           "cl_scale_controls": False}
 _ABSENT = object()   # default of an optional key without a value of its own
-_PLANT = {"model": _ABSENT, "aircraft": "", "aircraft_dir": "", "mach": _ABSENT, "altitude_ft": _ABSENT, **_KNOBS}
+_PLANT = {"model": _ABSENT, "aircraft": "", "aircraft_dir": "", "mach": _ABSENT, "altitude_ft": _ABSENT,
+          "input_delay_ms": 0.0, **_KNOBS}
+#: The largest input delay a scenario may state, ms.
+MAX_INPUT_DELAY_MS = 1000.0
 PLANTS = ("ghv", "jsbsim")
 _FCU = {"adapt": None, "trim": "nominal"}
 _DIVERGED = {"abs_alpha_deg": None, "abs_beta_deg": None, "nonfinite": True}
@@ -211,6 +228,7 @@ def load(path: str | Path) -> Scenario:
     alt = (None if plant["altitude_ft"] is _ABSENT else
            _num(plant["altitude_ft"], p, "plant.altitude_ft", lo=-1000.0, hi=300000.0))
     clc = _bool(plant["cl_scale_controls"], p, "plant.cl_scale_controls")
+    delay = _num(plant["input_delay_ms"], p, "plant.input_delay_ms", lo=0.0, hi=MAX_INPUT_DELAY_MS)
 
     fcu = _table(doc, "fcu", _FCU, p)
     adapt = _bool(fcu["adapt"], p, "fcu.adapt")
@@ -252,4 +270,5 @@ def load(path: str | Path) -> Scenario:
                     setpoints=tuple(setpoints), abs_alpha_deg=a, abs_beta_deg=b, settle_band_pct=band,
                     plant_model=model, aircraft=aircraft, aircraft_dir=aircraft_dir,
                     effectiveness_elevator=eff_s["elevator"], effectiveness_aileron=eff_s["aileron"],
-                    effectiveness_rudder=eff_s["rudder"], mass_scale=mass, mach=mach, altitude_ft=alt)
+                    effectiveness_rudder=eff_s["rudder"], mass_scale=mass, mach=mach, altitude_ft=alt,
+                    input_delay_ms=delay)

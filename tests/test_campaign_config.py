@@ -114,3 +114,16 @@ def test_surface_effectiveness_on_all_surfaces_is_the_plant_effectiveness_knob()
     c = trim(dispersions.DispersedConfig(surface_effectiveness=(0.5, 1.0, 1.0)), 6.0, 80000.0)
     n = trim(PlantConfig(), 6.0, 80000.0)
     assert c.surfaces_deg[0] == pytest.approx(n.surfaces_deg[0] / 0.5, rel=1e-6)
+
+
+def test_a_scenario_with_an_input_delay_is_refused_by_a_campaign(tmp_path):
+    # the campaign's batch flights have no input delay line: flying such a scenario would silently drop it
+    scen = tmp_path / "late.toml"
+    scen.write_text(SCENARIO.read_text().replace("[plant]\n", "[plant]\ninput_delay_ms = 5.0\n"))
+    p = tmp_path / "c.toml"
+    p.write_text(f'schema = 1\nname = "t"\nscenario = "{scen}"\ndesign = "{DESIGN}"\ncases = 4\nseed = 1\n')
+    with pytest.raises(CampaignError) as e:
+        config.load(p)
+    assert str(e.value).startswith(f"{p}: scenario: {scen}: plant.input_delay_ms: a campaign's batch flights have "
+                                   f"no input delay line")
+    assert "\n" not in str(e.value)

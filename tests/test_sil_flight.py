@@ -154,3 +154,66 @@ def test_both_plants_linearise_through_the_interface_to_their_design_files(which
             want = np.asarray(want)
             assert got.shape == want.shape
             assert np.max(np.abs(got - want)) <= tol * np.max(np.abs(want))
+
+
+def _with_delay(tmp_path, name: str, line: str | None):
+    """scenario (c) with ``line`` added to its [plant] table (None: the file as it is), written as ``name``."""
+    text = (SCENARIOS / "c_uncertain_adaptive.toml").read_text()
+    p = tmp_path / f"{name}.toml"
+    p.write_text(text if line is None else text.replace("[plant]\n", f"[plant]\n{line}\n"))
+    return scenario.load(p)
+
+
+def test_an_input_delay_of_zero_flies_the_same_bytes_as_no_delay_key(fcu_build, tmp_path):
+    plain, zero = _with_delay(tmp_path, "plain", None), _with_delay(tmp_path, "zero", "input_delay_ms = 0.0")
+    res = {}
+    for tag, sc in (("plain", plain), ("zero", zero)):
+        res[tag] = _fly(sc, fcu_build, tmp_path / f"fly_{tag}", 400)     # 1 s: the 45 deg step at 0.5 s included
+    for log in ("can.blf", "ground.tlog"):
+        assert (tmp_path / "fly_plain" / log).read_bytes() == (tmp_path / "fly_zero" / log).read_bytes(), log
+    for n in flight.TRACE_NAMES:
+        assert np.array_equal(res["plain"].traces[n], res["zero"].traces[n], equal_nan=True), n
+
+
+def test_an_input_delay_of_k_samples_gives_the_plant_the_fcu_s_commands_k_ticks_late(fcu_build, tmp_path):
+    k_delay, n = 3, 400
+    sc = _with_delay(tmp_path, "late", f"input_delay_ms = {2.5 * k_delay}")
+    rec = Recorder()
+    res = _fly(sc, fcu_build, tmp_path / "fly", n, hooks=(rec,))
+    assert not res.diverged
+    sent = np.array([t.u for t in rec.ticks[:-1]])
+    given = np.array([t.u_plant for t in rec.ticks[:-1]])
+    start = np.array(rec.ticks[0].truth.surface_deg)
+    assert np.array_equal(given[k_delay:], sent[:-k_delay])
+    assert np.all(given[:k_delay] == start)               # before: what held the trimmed plant
+    assert np.ptp(sent[:, 1]) > 0.1                          # the roll step moves the aileron
+    # an independent replay: a fresh plant, trimmed the same way, fed the FCU's commands shifted by k ticks,
+    # reaches the flight's surface positions and attitude at every tick
+    plant, _, _, _ = flight.trimmed(sc, fcu_build)
+    T = 1.0 / 400.0
+    shifted = np.vstack([np.repeat(start[None, :], k_delay, axis=0), sent[:-k_delay]])
+    pos, phi = [], []
+    for u in shifted:
+        pos.append(plant.truth().surface_deg)
+        phi.append(plant.truth().phi)
+        plant.step([float(v) for v in u], T)
+    pos.append(plant.truth().surface_deg)
+    phi.append(plant.truth().phi)
+    pos = np.array(pos)
+    for i, tag in enumerate(("elev", "ail", "rud")):
+        assert np.array_equal(res.traces[f"pos_{tag}"], pos[:, i]), tag
+    assert np.array_equal(res.traces["phi"], phi)
+    # and the plant's surfaces answer the commands k ticks late: the aileron's first move off trim comes k
+    # ticks after the FCU's first aileron command off trim
+    moved_cmd = int(np.argmax(np.abs(sent[:, 1] - start[1]) > 1e-6))
+    moved_pos = int(np.argmax(np.abs(res.traces["pos_ail"] - start[1]) > 1e-9))
+    assert moved_pos == moved_cmd + k_delay + 1              # +1: a command acts over the step after it
+
+
+def test_an_input_delay_that_is_no_whole_number_of_periods_is_refused_before_the_flight(fcu_build, tmp_path):
+    sc = _with_delay(tmp_path, "odd", "input_delay_ms = 3.0")
+    with pytest.raises(scenario.ScenarioError) as exc:
+        _fly(sc, fcu_build, tmp_path / "fly", 10)
+    assert str(exc.value) == (f"{sc.path}: plant.input_delay_ms: 3 ms is not a whole number of the flight code's "
+                              f"2.5 ms periods")
+    assert not (tmp_path / "fly").exists()

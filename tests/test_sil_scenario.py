@@ -47,6 +47,11 @@ def test_paper_scenarios_load_with_the_uncertainties_of_section_v_c():
     (lambda t: t.replace("[plant]", "[plant]\nmach = false"), "plant.mach: expected a number"),
     (lambda t: t.replace("[plant]", "[plant]\naltitude_ft = 1e6"), "plant.altitude_ft: must be <= 300000"),
     (lambda t: t.replace("[plant]", "[plant]\neffectiveness_rudder = 0.0"), "plant.effectiveness_rudder: must be > 0"),
+    (lambda t: t.replace("[plant]", "[plant]\ninput_delay_ms = -2.5"), "plant.input_delay_ms: must be >= 0"),
+    (lambda t: t.replace("[plant]", '[plant]\ninput_delay_ms = "5"'), "plant.input_delay_ms: expected a number"),
+    (lambda t: t.replace("[plant]", "[plant]\ninput_delay_ms = inf"), "plant.input_delay_ms: must be finite"),
+    (lambda t: t.replace("[plant]", "[plant]\ninput_delay_ms = 1002.5"), "plant.input_delay_ms: must be <= 1000"),
+    (lambda t: t.replace("[plant]", "[plant]\ninput_delay_ms = true"), "plant.input_delay_ms: expected a number"),
 ])
 def test_scenario_mistakes_name_the_file_and_key(tmp_path, edit, key):
     p = tmp_path / "bad.toml"
@@ -55,6 +60,19 @@ def test_scenario_mistakes_name_the_file_and_key(tmp_path, edit, key):
         scenario.load(p)
     msg = str(exc.value)
     assert msg.startswith(f"{p}: ") and key in msg and "\n" not in msg
+
+
+def test_input_delay_is_read_in_ms_and_counted_in_whole_periods(tmp_path):
+    p = tmp_path / "d.toml"
+    p.write_text(GOOD.replace("[plant]", "[plant]\ninput_delay_ms = 7.5"))
+    sc = scenario.load(p)
+    assert sc.input_delay_ms == 7.5 and sc.input_delay_samples(2500) == 3 and sc.input_delay_samples(1250) == 6
+    assert not scenario.load(ROOT / "scenarios" / "a_nominal_baseline.toml").input_delay_ms
+    assert "input_delay_ms" not in sc.knobs()      # a property of the link, not an uncertainty of the vehicle
+    with pytest.raises(ScenarioError) as exc:
+        sc.input_delay_samples(2000)
+    assert str(exc.value) == (f"{p}: plant.input_delay_ms: 7.5 ms is not a whole number of the flight code's "
+                              f"2 ms periods")
 
 
 def test_f16_scenarios_load_as_jsbsim_flights_with_their_knobs():

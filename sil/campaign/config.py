@@ -298,7 +298,9 @@ def load(path: str | Path, cases: int | None = None) -> Campaign:
     scen = _path(doc["scenario"], base, p, "scenario")
     design = _path(doc["design"], base, p, "design")
     from sil.scenario import load as load_scenario
-    load_scenario(scen)   # a bad scenario is reported before anything is built
+    if load_scenario(scen).input_delay_ms != 0.0:   # a bad scenario is reported before anything is built
+        raise _fail(p, "scenario", f"{scen}: plant.input_delay_ms: a campaign's batch flights have no input delay "
+                                   f"line (a scenario's input delay is flown by `crmgen sil run`)")
     return Campaign(path=p, name=name, description=desc, scenario_path=scen, design_path=design, numeric=numeric,
                     cases=n, seed=seed, duration_s=duration, controllers=tuple(ctl), batch_size=batch,
                     full_stack_sample=sample, dispersions=tuple(dists))
