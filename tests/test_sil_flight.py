@@ -175,11 +175,12 @@ def test_an_input_delay_of_zero_flies_the_same_bytes_as_no_delay_key(fcu_build, 
         assert np.array_equal(res["plain"].traces[n], res["zero"].traces[n], equal_nan=True), n
 
 
-def test_an_input_delay_of_k_samples_gives_the_plant_the_fcu_s_commands_k_ticks_late(fcu_build, tmp_path):
+@pytest.mark.parametrize("mode", flight.MODES)
+def test_an_input_delay_of_k_samples_gives_the_plant_the_fcu_s_commands_k_ticks_late(fcu_build, tmp_path, mode):
     k_delay, n = 3, 400
     sc = _with_delay(tmp_path, "late", f"input_delay_ms = {2.5 * k_delay}")
     rec = Recorder()
-    res = _fly(sc, fcu_build, tmp_path / "fly", n, hooks=(rec,))
+    res = _fly(sc, fcu_build, tmp_path / "fly", n, hooks=(rec,), mode=mode)
     assert not res.diverged
     sent = np.array([t.u for t in rec.ticks[:-1]])
     given = np.array([t.u_plant for t in rec.ticks[:-1]])
