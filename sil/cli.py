@@ -174,6 +174,10 @@ def cmd_run(args: argparse.Namespace) -> int:
         import os
         os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})   # the FCU process inherits it
     b = _build(args)
+    from .build import period_us
+
+    for sc in scenarios:   # an input delay that is no whole number of the flight code's periods, before any flight
+        sc.input_delay_samples(period_us(b.manifest))
     out = Path(args.out) if args.numeric == "float32" else Path(args.out) / args.numeric
     if args.mode == "process":
         out = out / "process"

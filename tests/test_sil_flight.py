@@ -218,3 +218,20 @@ def test_an_input_delay_that_is_no_whole_number_of_periods_is_refused_before_the
     assert str(exc.value) == (f"{sc.path}: plant.input_delay_ms: 3 ms is not a whole number of the flight code's "
                               f"2.5 ms periods")
     assert not (tmp_path / "fly").exists()
+
+
+def test_crmgen_sil_run_refuses_such_a_delay_in_one_line_before_any_scenario_flies(fcu_build, tmp_path):
+    import subprocess
+    import sys
+
+    from sil_support import ROOT
+
+    odd = _with_delay(tmp_path, "odd", "input_delay_ms = 3.0")
+    proc = subprocess.run([sys.executable, "-m", "generator.cli", "sil", "run",
+                           str(SCENARIOS / "a_nominal_baseline.toml"), str(odd.path), "--gen", str(fcu_build.gen),
+                           "--out", str(tmp_path / "out"), "--duration", "0.1"], capture_output=True, text=True,
+                          cwd=ROOT)
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr
+    assert proc.stderr.strip() == (f"crmgen: {odd.path}: plant.input_delay_ms: 3 ms is not a whole number of the "
+                                   f"flight code's 2.5 ms periods")
+    assert not (tmp_path / "out" / "a_nominal_baseline").exists()     # the first scenario did not fly either
