@@ -2,7 +2,7 @@
 
 Each row flies one scenario's plant (nominal, or with the paper's uncertainty: its ``[plant]`` knobs) with the
 FCU in baseline only (adaptation off) or adaptive, through the SIL in-process (the FCU over CAN and the MAVLink
-ground link, the 6-DOF plant with its actuators), with the surface commands delayed on their way to the plant
+ground link, the 6-DOF plant with its actuators; ``--mode process``: the FCU as a process over MAVLink HIL), with the surface commands delayed on their way to the plant
 by d whole flight-code periods (the scenario key ``plant.input_delay_ms``, applied by the flight core).
 
 Criterion: a flight **meets** it when it keeps the vehicle for the scenario's whole duration (no envelope
@@ -25,6 +25,8 @@ from pathlib import Path
 import numpy as np
 
 from generator.errors import CrmgenError
+
+from .flight import MODES
 
 #: Roll overshoot allowed, % of the step.
 MAX_OVERSHOOT_PCT = 25.0
@@ -72,25 +74,25 @@ def judge(result) -> tuple[bool, str, float | None, float | None]:
     return True, "", overshoot, settle
 
 
-def fly(scenario, build, samples: int, out: Path) -> Outcome:
-    """Fly ``scenario`` with the input delayed by ``samples`` periods; judge it."""
+def fly(scenario, build, samples: int, out: Path, mode: str = "inproc") -> Outcome:
+    """Fly ``scenario`` with the input delayed by ``samples`` periods (``mode``: sil.flight.MODES); judge it."""
     from .build import period_us
     from .runner import run
 
     ms = samples * period_us(build.manifest) * 1e-3
     sc = replace(scenario, input_delay_ms=ms)
-    res = run(sc, build, out / f"{scenario.name}_d{samples:03d}")
+    res = run(sc, build, out / f"{scenario.name}_d{samples:03d}", mode=mode)
     ok, why, over, settle = judge(res)
     return Outcome(samples, ok, why, over, settle, res)
 
 
-def tolerated(scenario, build, out: Path, max_samples: int = MAX_SAMPLES, log=None) -> dict:
+def tolerated(scenario, build, out: Path, max_samples: int = MAX_SAMPLES, log=None, mode: str = "inproc") -> dict:
     """The largest d such that every delay 0..d meets the criterion (bisection, then the delays below confirmed)."""
     flown: dict[int, Outcome] = {}
 
     def at(d: int) -> Outcome:
         if d not in flown:
-            flown[d] = fly(scenario, build, d, out)
+            flown[d] = fly(scenario, build, d, out, mode)
             if log:
                 o = flown[d]
                 log(f"  {scenario.name}: {d} samples: {'meets' if o.ok else 'fails: ' + o.why}")
@@ -115,7 +117,8 @@ def tolerated(scenario, build, out: Path, max_samples: int = MAX_SAMPLES, log=No
             "first_failure": first, "searched_to": max_samples, "flown": sorted(flown)}
 
 
-def rows_for(scenario_files, build, out: Path, max_samples: int = MAX_SAMPLES, log=None) -> list[dict]:
+def rows_for(scenario_files, build, out: Path, max_samples: int = MAX_SAMPLES, log=None,
+             mode: str = "inproc") -> list[dict]:
     from .scenario import load
 
     rows = []
@@ -123,7 +126,7 @@ def rows_for(scenario_files, build, out: Path, max_samples: int = MAX_SAMPLES, l
         base = load(f)
         for adapt in (False, True):
             sc = replace(base, adapt=adapt, name=f"{base.name}_{'adaptive' if adapt else 'baseline'}")
-            r = tolerated(sc, build, out, max_samples, log)
+            r = tolerated(sc, build, out, max_samples, log, mode)
             r["uncertain"] = base.knobs()
             rows.append(r)
     return rows
@@ -180,6 +183,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", default="build/delay-margin-sil")
     p.add_argument("--md", default="build/delay-margin-sil.md")
     p.add_argument("--max-samples", type=int, default=MAX_SAMPLES)
+    p.add_argument("--mode", default="inproc", choices=MODES,
+                   help="in-process (CAN, default) or separate-process (MAVLink HIL) SIL")
     args = p.parse_args(argv)
     from . import build as sil_build
     from .build import period_us
@@ -197,12 +202,13 @@ def main(argv: list[str] | None = None) -> int:
         b = sil_build.build(gen, out / "fcu" / args.numeric)
         period_ms = period_us(b.manifest) * 1e-3
         rows = rows_for(args.scenarios, b, out / "flights", args.max_samples,
-                        log=lambda s: print(s, file=sys.stderr, flush=True))
+                        log=lambda s: print(s, file=sys.stderr, flush=True), mode=args.mode)
     except CrmgenError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     text = "\n".join([
-        f"# Input delay tolerated in the SIL ({args.design}, {args.numeric}, in-process, "
+        f"# Input delay tolerated in the SIL ({args.design}, {args.numeric}, "
+        f"{'in-process' if args.mode == 'inproc' else 'separate-process'}, "
         f"{1e3 / period_ms:g} Hz)", "",
         f"Scenarios: {', '.join(args.scenarios)}, each flown baseline only and adaptive. "
         + criterion_text(period_ms), "",
