@@ -2,7 +2,8 @@
 
 The full sweep (bisection, then every delay below the edge) is `make delay-margin-sil` (`python -m
 sil.delaymargin`); here each cell of the README's table is flown at its stated edge: d periods of input delay
-meet the criterion and d + 1 fail it, for the reason the table states. Any change that moves an edge or changes
+meet the criterion and d + 1 fail it, for the reason the table states, in-process and (the edge only) in
+separate-process mode. Any change that moves an edge or changes
 how a flight fails fails this test.
 """
 
@@ -82,6 +83,17 @@ def test_readme_delay_edges_fly_as_stated(fcu_build, tmp_path, plant, adaptive):
         tel = past.result.telemetry
         lat = tel["theta_norm_lat"]
         assert lat[-1] > 10.0 * lat[np.searchsorted(tel["t"], 4.0)]
+
+
+@pytest.mark.parametrize("plant", sorted(PLANTS))
+@pytest.mark.parametrize("adaptive", [False, True], ids=["baseline", "adaptive"])
+def test_separate_process_mode_tolerates_the_same_delays(fcu_build, tmp_path, plant, adaptive):
+    """What the README says of ``--mode process``: the same edge in every cell (MAVLink HIL, no CAN encoding)."""
+    d = int(re.search(r"\((\d+)\)", TABLE[plant][2 if adaptive else 1]).group(1))
+    base = scenario.load(ROOT / PLANTS[plant])
+    sc = replace(base, adapt=adaptive, name=f"{base.name}_{'adaptive' if adaptive else 'baseline'}")
+    assert delaymargin.fly(sc, fcu_build, d, tmp_path, mode="process").ok
+    assert not delaymargin.fly(sc, fcu_build, d + 1, tmp_path, mode="process").ok
 
 
 def test_the_criterion_fails_a_lost_an_unsettled_and_an_overshooting_flight():
