@@ -3,8 +3,7 @@
 The full sweep (bisection, then every delay below the edge) is `make delay-margin-sil` (`python -m
 sil.delaymargin`); here each cell of the README's table is flown at its stated edge: d periods of input delay
 meet the criterion and d + 1 fail it, for the reason the table states, in-process and (the edge only) in
-separate-process mode. Any change that moves an edge or changes
-how a flight fails fails this test.
+separate-process mode. Any change that moves an edge or changes how a flight fails fails this test.
 """
 
 from __future__ import annotations
