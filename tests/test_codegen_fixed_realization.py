@@ -12,6 +12,7 @@ import pytest
 
 from codegen_harness import ROOT, Compiled, committed_record, generate_committed, step_frequency_response_error, write
 from generator.codegen import fixedpoint, reference
+from generator.codegen.ir import step_matrices
 from generator.codegen.reference import FixedModel, FloatModel, closed_loop_sequence, to_raw
 from randplants import design_toml, tall_plant
 
@@ -149,8 +150,36 @@ def test_f16_lateral_c_step_matches_the_continuous_compensator(numeric, tmp_path
     assert err <= 1.0, err
 
 
-# Random tall plants (tests/randplants.py) as held-out designs: (seed, n_p, m, ell).
-RANDOM = [(0, 3, 1, 2), (1, 4, 2, 3), (2, 5, 1, 3), (5, 4, 2, 4), (6, 5, 1, 2), (8, 3, 1, 3)]
+@pytest.mark.parametrize("k", [2, 3, 5, 10, 16])
+@pytest.mark.parametrize("r,theta", [(0.999, 0.004), (0.99, 0.3), (0.95, 2.5), (0.9, -1.2)])
+def test_lifted_pair_satisfies_g_c_equals_c_a_with_the_polygon_norm_in_closed_form(r, theta, k):
+    """lift_block against numpy and the closed form: for the pair r e^(j theta), G C = C A, C^+ C = I, and
+    ||G||_inf = r cos(pi/2k - delta) / cos(pi/2k) (delta = theta mod pi/k), at most r sec(pi/2k); with k = 2 the
+    lift is the modal block itself (C = I, G = A)."""
+    a, b = r * np.cos(theta), r * np.sin(theta)
+    A = np.array([[a, b], [-b, a]])
+    C, Cp, G = fixedpoint.lift_block(a, b, k)
+    phi = np.pi * np.arange(k) / k
+    assert np.allclose(C, np.column_stack([np.cos(phi), np.sin(phi)]), atol=1e-15)
+    assert np.max(np.abs(G @ C - C @ A)) < 1e-14
+    assert np.max(np.abs(Cp @ C - np.eye(2))) < 1e-14
+    delta = np.mod(theta, np.pi / k)
+    assert np.max(np.abs(G).sum(axis=1)) == pytest.approx(r * np.cos(np.pi / (2 * k) - delta) / np.cos(np.pi / (2 * k)),
+                                                          rel=1e-12)
+    assert np.max(np.abs(G).sum(axis=1)) <= r / np.cos(np.pi / (2 * k)) * (1 + 1e-12)
+    if k == 2:
+        assert np.allclose(C, np.eye(2), atol=1e-15) and np.allclose(G, A, atol=1e-15)
+    # the fewest directions that keep half the pole's decay (lift_directions), checked by brute force
+    norm = lambda kk: np.max(np.abs(fixedpoint.lift_block(a, b, kk)[2]).sum(axis=1))
+    fit = [kk for kk in range(2, fixedpoint.LIFT_MAX + 1) if norm(kk) <= 1 - fixedpoint.LIFT_DECAY * (1 - r)]
+    assert fixedpoint.lift_directions(a, b) == (fit[0] if fit else min(range(2, fixedpoint.LIFT_MAX + 1), key=norm))
+
+
+# Random tall plants (tests/randplants.py) as held-out designs: (seed, n_p, m, ell), seeds 0 to 11. Seeds 1, 3, 4, 6
+# have a CRM pole pair of damping 0.29 to 0.50 (no box of its two modal coordinates is invariant), seeds 2, 7, 11
+# one whose box is many times its reachable set (11.7 x on seed 2 without the lift).
+RANDOM = [(0, 3, 1, 2), (1, 4, 2, 3), (2, 5, 1, 3), (3, 3, 2, 3), (4, 4, 2, 3), (5, 4, 2, 4), (6, 5, 1, 2),
+          (7, 4, 1, 3), (8, 3, 1, 3), (9, 3, 2, 3), (10, 4, 2, 3), (11, 5, 2, 4)]
 
 
 @pytest.fixture(scope="module")
@@ -166,32 +195,71 @@ def random_designs(tmp_path_factory):
 
 
 @pytest.mark.parametrize("seed", [c[0] for c in RANDOM])
-def test_random_plant_gets_a_box_exactly_when_every_crm_pole_allows_one_and_codegen_warns_otherwise(seed,
-                                                                                                   random_designs):
-    """A box of the modal state is invariant under interval arithmetic exactly when every CRM pole a +- jb has
-    |a| + |b| < 1 (numpy's eigenvalues of the record's A_mm); where one does not, codegen warns with rho(|A_zz|);
-    where the quantisation takes more than 1 % of the response to a 10 % step, it warns with the share."""
+def test_random_plant_gets_an_invariant_box_and_quantisation_within_one_percent(seed, random_designs):
+    """Every held-out random plant: the manifest's box of the CRM state is mapped into itself by one step
+    (numpy: |A_zz| b + |B_z| w <= b with the manifest's bounds), where A_zz, B_z realize the record's CRM (numpy:
+    T A_zz = A_mm T and T B_z = B_w, T the manifest's n x N map x_m = T z); a pole pair a +- jb with |a| + |b| >= 1
+    (no box of its two modal coordinates is invariant) is lifted onto more directions; the quantisation takes at
+    most 1 % of the response to a 10 % step, and codegen warns of neither."""
     from generator.codegen.generate import generate
 
     rec = random_designs[seed]
     gen = generate(rec, numeric="fixed")
     r = gen.axes[0]
-    n = r.discrete.n
-    lam = np.linalg.eigvals(r.discrete.Ad[:n, :n])
-    allowed = bool(np.all(np.abs(lam.real) + np.abs(lam.imag) < 1.0))
-    assert r.formats.xc_invariant == allowed
-    box = [w for w in gen.warnings if "no box of the CRM state is invariant" in w]
-    if allowed:
-        assert not box
-        # the design's coordinates had none on these plants
-        assert np.max(np.abs(np.linalg.eigvals(np.abs(r.discrete.Ad[:n, :n])))) >= 1.0
-    else:
-        assert len(box) == 1
-        rho = float(box[0].split("rho(|A_zz|) = ")[1].split()[0])
-        assert rho == pytest.approx(float(np.max(np.abs(lam.real) + np.abs(lam.imag))), rel=1e-5) and rho >= 1.0
+    n, n_e = r.discrete.n, r.discrete.n_e
+    ma = gen.manifest["axes"][0]
+    assert ma["xc_box_invariant"] is True and r.formats.xc_invariant
+    T = np.array(ma["realization"]["T"])
+    N = T.shape[1]
+    assert ma["dims"]["NC"] == N + n_e
+    st = fixedpoint.realized_step(step_matrices(r.discrete), n, r.formats.realization)
+    A_zz, B_z = st.M[:N, :N], st.M[:N, N:]
+    fc = rec["axes"]["a"]["flight_code"]["discrete"]
+    Ad, Bd = np.array(fc["Ad"]), np.array(fc["Bd"])
+    A_mm, B_w = Ad[:n, :n], np.hstack([Ad[:n, n:], Bd[:n]])
+    assert np.max(np.abs(T @ A_zz - A_mm @ T)) <= 1e-9 * max(1.0, np.max(np.abs(A_mm)))
+    assert np.max(np.abs(T @ B_z - B_w)) <= 1e-9 * max(1.0, np.max(np.abs(B_w)))
+    f = ma["formats"]
+    b = np.array([e["bound"] for e in f["xm"]])
+    w = np.array([e["bound"] for vec in ("xe", "zc", "dy", "v") for e in f[vec]])
+    assert b.size == N and np.all(np.abs(A_zz) @ b + np.abs(B_z) @ w <= b * (1.0 + 1e-9))
+    lam = np.linalg.eigvals(A_mm)
+    pairs = lam[lam.imag > 1e-12]
+    if np.any(np.abs(pairs.real) + np.abs(pairs.imag) >= 1.0):
+        assert N > n and ma["realization"]["directions"] != ma["realization"]["blocks"]
     share = reference.quantisation_share(r.quantisation)
-    said = [w for w in gen.warnings if "of the command response" in w]
-    assert bool(said) == (share > reference.QUANTISATION_SHARE)
-    if said:
-        assert f"{100 * share:.3g} %" in said[0]
-    assert gen.manifest["forced"] is False
+    assert share <= reference.QUANTISATION_SHARE, f"seed {seed}: {100 * share:.3g} %"
+    assert gen.warnings == [] and gen.manifest["forced"] is False
+
+
+def test_lifted_random_plant_c_is_the_fixed_model_bit_for_bit_and_the_continuous_compensator(random_designs, tmp_path):
+    """Seed 6 (a CRM pair of damping 0.30, lifted): the compiled fixed C step equals the bit-exact model on random
+    sequences, its state taken back through T follows the float64 model in the design's coordinates within the
+    proven x_m error, and its frequency response meets the continuous compensator from the record within the
+    harness' tolerance."""
+    from codegen_harness import sequences
+    from generator.codegen.generate import generate
+    from verify.harness import run_pair
+
+    rec = random_designs[6]
+    gen = generate(rec, numeric="fixed")
+    r = gen.axes[0]
+    d, fm = r.discrete, r.formats
+    assert fm.state_entries > d.n
+    c = Compiled(write(gen, tmp_path), r.ir)
+    fy, fz = fm.frac["y"][0], fm.frac["zc"][0]
+    Y, Z, A = sequences(d, 1500, 3, "random")
+    raw = lambda y, z: ([to_raw(v, fy) for v in y], [to_raw(v, fz) for v in z])
+    Uc, Sc, Um, Sm, th_c, th_m = run_pair(c, FixedModel(d, fm), Y, Z, A, to_c=raw)
+    assert np.array_equal(Uc, Um) and np.array_equal(Sc, Sm) and np.array_equal(th_c, th_m)
+    T = np.array(fm.realization["T"])
+    fl, fx = FloatModel(d), FixedModel(d, fm)
+    worst = 0.0
+    for k in range(len(Y)):
+        yr, zr = raw(Y[k], Z[k])
+        fx.step(yr, zr, False)
+        fl.step(np.array(yr) * 2.0 ** -fy, np.array(zr) * 2.0 ** -fz, False)
+        z = np.array(fx.xc[:fm.state_entries], dtype=float) * 2.0 ** -np.array(fm.frac["xm"], dtype=float)
+        worst = max(worst, float(np.max(np.abs(T @ z - fl.xc[:d.n]) / np.array(fm.xm_err))))
+    assert 0.0 < worst <= 1.0, worst
+    assert step_frequency_response_error(c, r, rec["axes"]["a"]) <= 1.0

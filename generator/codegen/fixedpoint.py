@@ -176,40 +176,135 @@ def block_mask(blocks: list[int]) -> np.ndarray:
     return mask
 
 
-def transformed_step(st: Step, n: int, T: np.ndarray, Tinv: np.ndarray, blocks: list[int]) -> Step:
+# Directions of a lifted pole pair: at most this many, and the fewest whose lifted block contracts at least
+# LIFT_DECAY of the pole's own decay: ||G||_inf <= 1 - LIFT_DECAY (1 - |lambda|).
+LIFT_MAX = 16
+LIFT_DECAY = 0.5
+
+
+def lift_block(a: float, b: float, k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The lift of a modal 2 x 2 block A = [[a, b], [-b, a]] (pole r e^(j theta)) onto k >= 2 directions
+    c_i = (cos(pi i / k), sin(pi i / k)): (C, C^+, G) with p = C z (k x 2), z = C^+ p (C^+ = (2 / k) C^T, a left
+    inverse) and G C = C A. Row i of C A is r c(phi_i + theta), which lies between two neighbouring directions
+    (c_(i+k) = -c_i): G holds its two coefficients, r sin(pi/k - delta) / sin(pi/k) and r sin(delta) / sin(pi/k),
+    delta = theta mod pi/k. Then ||G||_inf = r cos(pi/2k - delta) / cos(pi/2k), at most r sec(pi/2k) (the ratio
+    of the regular 2k-gon's circumscribed to inscribed circle): a box of p is invariant under p+ = G p + C B w
+    once that is below 1, which a box of z (k = 2: C = I, G = A, ||G||_inf = |a| + |b|) is not for a pole of
+    damping below about 0.7. The box of p is the polygon |c_i^T z| <= b_i of z."""
+    r, theta = math.hypot(a, b), math.atan2(b, a)
+    phi = np.pi * np.arange(k) / k
+    C = np.column_stack([np.cos(phi), np.sin(phi)])
+    G = np.zeros((k, k))
+    w = math.pi / k
+    for i in range(k):
+        psi = float(phi[i]) + theta
+        j = math.floor(psi / w)
+        delta = psi - j * w
+        for jj, coef in ((j, math.sin(w - delta)), (j + 1, math.sin(delta))):
+            sign = -1.0 if (jj // k) % 2 else 1.0
+            G[i, jj % k] += sign * r * coef / math.sin(w)
+    return C, (2.0 / k) * C.T, G
+
+
+def lift_directions(a: float, b: float) -> int:
+    """The fewest directions (2 .. LIFT_MAX) whose lifted block of the pair a +- jb has
+    ||G||_inf <= 1 - LIFT_DECAY (1 - r); if none reaches it, the one with the smallest ||G||_inf."""
+    r = math.hypot(a, b)
+    norms = {k: float(np.max(np.sum(np.abs(lift_block(a, b, k)[2]), axis=1))) for k in range(2, LIFT_MAX + 1)}
+    fit = [k for k, v in norms.items() if v <= 1.0 - LIFT_DECAY * (1.0 - r)]
+    return fit[0] if fit else min(norms, key=lambda k: (norms[k], k))
+
+
+def directions_of(realization: dict) -> list[int]:
+    """The state entries per block of a realization: 1 per real pole, 2 per pair, k per pair lifted onto k
+    directions (a realization without the key has no lifted pair)."""
+    return [int(k) for k in realization.get("directions", realization["blocks"])]
+
+
+def transformed_step(st: Step, n: int, T: np.ndarray, Tinv: np.ndarray, blocks: list[int],
+                     lifted: list | None = None) -> Step:
     """The step's matrices in the coordinates z of x_m = T z (exact_dot: machine-independent): the CRM rows
     z+ = T^-1 (A_mm T z + B_w w), A_zz cut to its block-diagonal pattern (the entries outside it are the
-    eigen-solver's residual, zero in exact arithmetic), the rows that read x_m multiplied by T."""
+    eigen-solver's residual, zero in exact arithmetic), the rows that read x_m multiplied by T.
+
+    ``blocks`` are the state entries per block (:func:`directions_of`); T is n x N and T^-1 N x n (a left
+    inverse's transpose role: T T^-1 = I_n) when a pair is lifted onto k > 2 directions, and ``lifted`` then
+    holds each lifted block's G (:func:`lift_block`), in block order, which replaces L A_zz C^+ there."""
     M = np.array(st.M, dtype=float)
+    N = sum(blocks)
     top = exact_dot(Tinv, M[:n])
-    top[:, :n] = np.where(block_mask(blocks), exact_dot(top[:, :n], T), 0.0)
-    bottom = M[n:].copy()
-    bottom[:, :n] = exact_dot(bottom[:, :n], T)
+    Azz = np.where(block_mask(blocks), exact_dot(top[:, :n], T), 0.0)
+    k, it = 0, iter(lifted or [])
+    for b in blocks:
+        if b > 2:
+            Azz[k:k + b, k:k + b] = np.array(next(it), dtype=float).reshape(b, b)
+        k += b
+    top = np.hstack([Azz, top[:, n:]])
+    bottom = np.hstack([exact_dot(M[n:, :n], T), M[n:, n:]])
+    assert top.shape[1] == N + M.shape[1] - n
     return Step(Ez=st.Ez, Cy=exact_dot(st.Cy, T), S1l=st.S1l, TG=exact_dot(st.TG, T), M=np.vstack([top, bottom]),
                 KxT=exact_dot(st.KxT, T))
 
 
 def choose_realization(st: Step, n: int) -> dict:
     """The coordinates the fixed back-end computes the CRM in (floating-point: a record holds the result): the
-    modal ones when their |A_zz| has spectral radius below 1, else the design coordinates (T = I)."""
+    modal ones, each pole pair lifted onto the directions :func:`lift_directions` picks (T then n x N), when
+    their |A_zz| has spectral radius below 1, else the design coordinates (T = I)."""
     Amm = st.M[:n, :n]
-    rho = lambda A: float(np.max(np.abs(np.linalg.eigvals(np.abs(A)))))
+    rho = lambda A: float(np.max(np.abs(np.linalg.eigvals(np.abs(A))))) if A.size else 0.0
     modal = modal_transform(Amm)
     if modal is not None:
         T, Tinv, blocks = modal
-        if rho(transformed_step(st, n, T, Tinv, blocks).M[:n, :n]) < 1.0 - 1e-12 or rho(Amm) >= 1.0 - 1e-12:
-            return {"coordinates": "modal", "T": T.tolist(), "T_inv": Tinv.tolist(), "blocks": list(blocks)}
+        Azz = transformed_step(st, n, T, Tinv, blocks).M[:n, :n]
+        dirs, lifted, L, Lp, k = [], [], [], [], 0
+        for b in blocks:
+            if b == 1:
+                dirs.append(1)
+                L.append(np.eye(1))
+                Lp.append(np.eye(1))
+            else:
+                a_, b_ = float(Azz[k, k]), float(Azz[k, k + 1])
+                kd = lift_directions(a_, b_)
+                C, Cp, G = lift_block(a_, b_, kd)
+                dirs.append(kd)
+                L.append(C if kd > 2 else np.eye(2))
+                Lp.append(Cp if kd > 2 else np.eye(2))
+                if kd > 2:
+                    lifted.append(G.tolist())
+            k += b
+        N = sum(dirs)
+        Lm, Lpm = np.zeros((N, n)), np.zeros((n, N))
+        r = c = 0
+        for Li, Lpi in zip(L, Lp):
+            Lm[r:r + Li.shape[0], c:c + Li.shape[1]] = Li
+            Lpm[c:c + Li.shape[1], r:r + Li.shape[0]] = Lpi
+            r, c = r + Li.shape[0], c + Li.shape[1]
+        TL, TLinv = T @ Lpm, Lm @ Tinv
+        Azl = transformed_step(st, n, TL, TLinv, dirs, lifted).M[:N, :N]
+        if rho(Azl) < 1.0 - 1e-12 or rho(Amm) >= 1.0 - 1e-12:
+            out = {"coordinates": "modal", "T": TL.tolist(), "T_inv": TLinv.tolist(), "blocks": list(blocks)}
+            if N > n:
+                out.update({"directions": dirs, "lifted": lifted})
+            return out
     return {"coordinates": "design", "T": np.eye(n).tolist(), "T_inv": np.eye(n).tolist(), "blocks": [n]}
+
+
+def state_size(realization: dict, n: int) -> int:
+    """The number of CRM state entries the fixed back-end holds: n, or more where a pair is lifted."""
+    return sum(directions_of(realization)) if realization.get("coordinates") == "modal" else n
 
 
 def box_spectral_radius(A: np.ndarray, blocks: list[int]) -> float:
     """rho(|A|) of a block-diagonal A (1 x 1 and 2 x 2 blocks), in closed form per block (the Perron root of a
     nonnegative 2 x 2 matrix: (p + t) / 2 + sqrt(((p - t) / 2)^2 + q s)), from IEEE operations only: the same
-    value on every machine."""
+    value on every machine. A lifted block (k > 2 entries) gives its largest row sum of |G| (math.fsum), an upper
+    bound of its Perron root."""
     out, k = 0.0, 0
     for b in blocks:
         if b == 1:
             out = max(out, abs(float(A[k, k])))
+        elif b > 2:
+            out = max(out, max(math.fsum(abs(float(x)) for x in A[k + i, k:k + b]) for i in range(b)))
         else:
             p, q, r, t = (abs(float(A[k + i, k + j])) for i, j in ((0, 0), (0, 1), (1, 0), (1, 1)))
             out = max(out, (p + t) / 2.0 + math.sqrt(((p - t) / 2.0) ** 2 + q * r))
@@ -221,8 +316,9 @@ def realized_step(st: Step, n: int, realization: dict) -> Step:
     """The step's matrices in the recorded realization's coordinates (the design's own for T = I)."""
     if realization["coordinates"] == "design":
         return st
-    T, Tinv = (np.array(realization[k], dtype=float).reshape(n, n) for k in ("T", "T_inv"))
-    return transformed_step(st, n, T, Tinv, [int(b) for b in realization["blocks"]])
+    N = state_size(realization, n)
+    T, Tinv = np.array(realization["T"], dtype=float).reshape(n, N), np.array(realization["T_inv"], dtype=float).reshape(N, n)
+    return transformed_step(st, n, T, Tinv, directions_of(realization), realization.get("lifted"))
 
 
 @dataclass
@@ -295,6 +391,11 @@ class Formats:
         return out
 
     @property
+    def state_entries(self) -> int:
+        """The CRM state entries the step holds (ctl->xc before x_e): n, or more where a pair is lifted."""
+        return len(self.frac["xm"])
+
+    @property
     def modal(self) -> bool:
         """The CRM state is held in modal coordinates z (x_m = T z), not in the design's."""
         return self.realization.get("coordinates") == "modal"
@@ -313,7 +414,7 @@ class Formats:
             "y_checks": [{"i": i, "lo": I["y_lo"][i], "hi": I["y_hi"][i]} for i in range(d.ell)],
             "z_checks": [{"i": i, "lo": I["z_lo"][i], "hi": I["z_hi"][i]} for i in range(d.n_e)],
             "u_limits": [{"i": i, "lo": I["u_lo"][i], "hi": I["u_hi"][i], "du": I["du"][i]} for i in range(m)],
-            "xe_clamp": [{"i": n + j, "lim": I["xe_max"][j]} for j in range(d.n_e)],
+            "xe_clamp": [{"i": self.state_entries + j, "lim": I["xe_max"][j]} for j in range(d.n_e)],
             "theta_max": I["theta_max"][0],
             "theta_max_sq": I["theta_max_sq"][0],
             "deadzone_sq": I["deadzone_sq"][0],
@@ -325,6 +426,9 @@ class Formats:
             "xo_rows": list(self.rows["xo"]),
             "realization": self.realization.get("coordinates", "design"),
             "xm_transform": ([[float(v) for v in row] for row in self.realization["T"]] if self.modal else None),
+            "xm_lift": ({"entries": self.state_entries,
+                         "directions": ", ".join(str(k) for k in directions_of(self.realization))}
+                        if self.modal and self.state_entries > n else None),
             "theta_shifts": list(self.theta_shift),
             "u_rows": [{"j": j, "row": r, "shift": r.shift,
                         "theta_terms": [{"i": i, "shift": self.u_theta_shift[j][i]} for i in range(n)]}
@@ -382,7 +486,7 @@ def ranges(d: DiscreteAxis, st: Step, series=None) -> tuple[dict[str, list[float
     """The proven bound of every vector before quantisation, and whether the x_m bound is a box that one step
     maps into itself (see the module docstring). Floating-point linear algebra: its results are what a design
     record holds (generator/record.py), so that the formats chosen from them do not depend on the machine."""
-    n, n_e = d.n, d.n_e
+    n, n_e = st.M.shape[0] - d.n_e, d.n_e       # CRM state entries (more than d.n where a pair is lifted)
     y_abs = np.maximum(np.abs(d.y_min), np.abs(d.y_max))
     span = d.y_max - d.y_min
     z_abs = np.maximum(np.abs(d.z_min), np.abs(d.z_max))
@@ -409,7 +513,7 @@ def _quantised_xm(d: DiscreteAxis, st: Step, bound: dict, dist: list[float], inv
     """The x_m bound with the quantisation disturbance ``dist`` of the CRM rows added, the proven deviation of
     the fixed-point x_m from the exact recursion, and whether the bound is still an invariant box (floating-point
     linear algebra, recorded as :func:`ranges` is)."""
-    n = d.n
+    n = st.M.shape[0] - d.n_e
     Amm, Bw = st.M[:n, :n], st.M[:n, n:]
     SB, SA, q_tail = series
     w = np.concatenate([bound["xe"], bound["zc"], bound["dy"], bound["v"]])
@@ -445,11 +549,12 @@ def analyse(d: DiscreteAxis, st: Step | None = None, recorded: dict | None = Non
     p = ell + n_e
     series = None
     realization = choose_realization(st, n) if recorded is None else recorded["realization"]
-    Tm = np.array(realization["T"], dtype=float).reshape(n, n)
+    N = state_size(realization, n)          # CRM state entries held: z (n, or more where a pair is lifted)
+    Tm = np.array(realization["T"], dtype=float).reshape(n, N)
     modal = realization["coordinates"] == "modal"
     st = realized_step(st, n, realization)
     if recorded is None:
-        series = l1_series(st.M[:n, :n], st.M[:n, n:])     # one pass serves both floating-point stages
+        series = l1_series(st.M[:N, :N], st.M[:N, N:])     # one pass serves both floating-point stages
         bound, invariant = ranges(d, st, series)
     else:
         bound = {k: [float(x) for x in v] for k, v in recorded["bound"].items()}
@@ -483,18 +588,18 @@ def analyse(d: DiscreteAxis, st: Step | None = None, recorded: dict | None = Non
     # e_y = [dy; x_e] - Cy x_m
     rows["ey"] = []
     for i in range(p):
-        first = ("dy", i) if i < ell else ("xc", n + i - ell)
-        coefs = [(1.0, first)] + list(zip(-st.Cy[i], ref("xc", n)))
+        first = ("dy", i) if i < ell else ("xc", N + i - ell)
+        coefs = [(1.0, first)] + list(zip(-st.Cy[i], ref("xc", N)))
         rows["ey"].append(_row(("ey", i), coefs, F, B, F["ey"][i]))
     rows["s"] = [_row(("s", j), list(zip(st.S1l[j], ref("ey", p))), F, B, fs) for j in range(m)]
-    rows["g"] = [_row(("g", i), list(zip(st.TG[i], ref("xc", n))), F, B, F["g"][i]) for i in range(n)]
-    win = ref("xc", n + n_e) + ref("zc", n_e) + ref("dy", ell) + ref("v", n_e)
-    rows["xn"] = [_row(("xn", i), list(zip(st.M[i], win)), F, B, F["xc"][i]) for i in range(n + n_e)]
+    rows["g"] = [_row(("g", i), list(zip(st.TG[i], ref("xc", N))), F, B, F["g"][i]) for i in range(n)]
+    win = ref("xc", N + n_e) + ref("zc", n_e) + ref("dy", ell) + ref("v", n_e)
+    rows["xn"] = [_row(("xn", i), list(zip(st.M[i], win)), F, B, F["xc"][i]) for i in range(N + n_e)]
     # Quantisation as a disturbance of the CRM rows: rounding of each row (1/2 LSB of x_m) and the
     # coefficient errors (at most 1/2 LSB of each integer coefficient times its input's bound). The x_m
     # bound must still fit its format with this disturbance added; it is the bound the header states.
     dist = []
-    for i, r in enumerate(rows["xn"][:n]):
+    for i, r in enumerate(rows["xn"][:N]):
         fine_refs = {ref for _, ref in r.fine}
         terms = [math.ldexp(1.0, -(F["xc"][i] + 1))]                 # the row's own rounding
         for c, ref in zip(st.M[i], win):
@@ -507,7 +612,7 @@ def analyse(d: DiscreteAxis, st: Step | None = None, recorded: dict | None = Non
         xm_q, xm_err, invariant = _quantised_xm(d, st, bound, dist, invariant, series)
     else:
         xm_q, xm_err = [float(x) for x in recorded["xm_quantised"]], [float(x) for x in recorded["xm_err"]]
-    for i in range(n):
+    for i in range(N):
         if math.ldexp(xm_q[i], F["xm"][i]) >= 2.0 ** 31:
             raise CrmgenError(f"fixed point: x_m[{i}] bound {xm_q[i]:.6g} with quantisation exceeds its format "
                               f"Q{31 - F['xm'][i]}.{F['xm'][i]}")
@@ -520,7 +625,7 @@ def analyse(d: DiscreteAxis, st: Step | None = None, recorded: dict | None = Non
         absT = np.abs(Tm)
         B["xo"] = [math.fsum([float(a) * b for a, b in zip(absT[i], xm_q)]) * (1.0 + 1e-9) for i in range(n)]
         F["xo"] = [frac_for(b) for b in B["xo"]]
-        xn_refs = [("xn", k) for k in range(n)]
+        xn_refs = [("xn", k) for k in range(N)]
         rows["xo"] = [_row(("xo", i), list(zip(Tm[i], xn_refs)), F, B, F["xo"][i]) for i in range(n)]
         # its error: T carries the state's, plus the row's rounding and coefficient errors
         xm_err = []
@@ -565,9 +670,12 @@ def analyse(d: DiscreteAxis, st: Step | None = None, recorded: dict | None = Non
     typical = 0.1 * max(bound["xm"]) * d.T * float(np.max(np.abs(np.diag(d.gamma))))
     box_ratio = max(a / b for a, b in zip(xm_q, bound["xm_reachable"]))
     if modal:
-        fm.box_rho = box_spectral_radius(st.M[:n, :n], [int(b) for b in realization["blocks"]])
-    where = (f"modal coordinates z (x_m = T z, blocks {'+'.join(str(b) for b in realization['blocks'])})" if modal
-             else "the design's coordinates")
+        fm.box_rho = box_spectral_radius(st.M[:N, :N], directions_of(realization))
+    lift = (f"; {sum(1 for k in directions_of(realization) if k > 2)} pole pair(s) lifted onto "
+            f"{'+'.join(str(k) for k in directions_of(realization) if k > 2)} directions, {N} state entries"
+            if N > n else "")
+    where = (f"modal coordinates z (x_m = T z, blocks {'+'.join(str(b) for b in realization['blocks'])}{lift})"
+             if modal else "the design's coordinates")
     fm.notes = [
         f"fixed point: Theta resolution 2^-{ftheta} = {math.ldexp(1.0, -ftheta):.3g}; an update at 10 % of the x_m "
         f"bound is lost below |S1 e_y| = {math.ldexp(1.0, -ftheta) / max(typical, 1e-300):.3g}",
@@ -592,7 +700,7 @@ def _control_row(j: int, kx: np.ndarray, F: dict, B: dict, fu: int, ftheta: int,
     sum |Kx_ij| |xn_i| + theta_max ||x_m||_2 below 2^61 (x_m: ``xo``, T z; the state itself in the design's
     coordinates).
     """
-    n = kx.size
+    n = len(F["xo"])                    # x_m entries (kx reads the N >= n state entries)
     xm_lsb = [b + math.ldexp(1.0, -f) for b, f in zip(B["xo"], F["xo"])]
     theta_bound = theta_max * math.sqrt(math.fsum(v * v for v in xm_lsb)) + n
     s_theta = min(ftheta + F["xo"][i] - fu for i in range(n))

@@ -162,4 +162,6 @@ def _manifest_axis(r: AxisResult) -> dict:
         out["xc_box_invariant"] = r.formats.xc_invariant   # formats.xc bounds: a box one step maps into itself
         real = r.formats.realization
         out["realization"] = {"coordinates": real["coordinates"], "blocks": real["blocks"], "T": real["T"]}
+        if "directions" in real:        # state entries per block where a pole pair is lifted (T is n x N)
+            out["realization"]["directions"] = real["directions"]
     return out

@@ -131,7 +131,8 @@ def build_ir(design: dict, d: DiscreteAxis, numeric: str, sha256: str, version: 
         "numeric": numeric,
         "rate_hz": 1.0 / d.T,
         "period_us": int(round(d.T * 1e6)),
-        "dims": {"NY": ell, "NZ": n_e, "NU": m, "NX": n, "NC": n + n_e, "NP": p,
+        "dims": {"NY": ell, "NZ": n_e, "NU": m, "NX": n,
+                 "NC": (formats.state_entries if numeric == "fixed" else n) + n_e, "NP": p,
                  "NTHETA": n * m},
         "signals": {
             "y": _sig_list(sig["outputs"], ("min", "max")),
@@ -155,6 +156,7 @@ def build_ir(design: dict, d: DiscreteAxis, numeric: str, sha256: str, version: 
     if numeric == "float32":
         ir["realization"] = "design"
         ir["xm_transform"] = None
+        ir["xm_lift"] = None
         ir["y_checks"] = [{"i": i, "lo": f32(d.y_min[i]), "hi": f32(d.y_max[i])} for i in range(ell)]
         ir["z_checks"] = [{"i": i, "lo": f32(d.z_min[i]), "hi": f32(d.z_max[i])} for i in range(n_e)]
         ir["u_limits"] = [{"i": i, "lo": f32(d.u_min[i]), "hi": f32(d.u_max[i]), "du": f32(d.du_max[i])}

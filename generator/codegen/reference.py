@@ -302,7 +302,7 @@ class FixedModel:
 
     def init(self) -> None:
         d = self.d
-        self.xc = [0] * (d.n + d.n_e)
+        self.xc = [0] * (self.fm.state_entries + d.n_e)     # [z; x_e]: z has more than n entries where a pair is lifted
         self.theta = [[0] * d.m for _ in range(d.n)]
         self.u_prev = [0] * d.m
         self.y_hold = [0] * d.ell
@@ -373,10 +373,11 @@ class FixedModel:
         s = [self._row(r, vec) for r in fm.rows["s"]]
         g = [self._row(r, vec) for r in fm.rows["g"]]
         xn = [self._row(r, vec) for r in fm.rows["xn"]]
+        nz = fm.state_entries
         for j in range(n_e):
             lim = I["xe_max"][j]
-            if abs(xn[n + j]) > lim:
-                xn[n + j] = lim if xn[n + j] > 0 else -lim
+            if abs(xn[nz + j]) > lim:
+                xn[nz + j] = lim if xn[nz + j] > 0 else -lim
                 status |= _flag.INTEGRATOR_HELD
         if not adapt or not valid:
             status |= _flag.ADAPT_FROZEN
