@@ -122,3 +122,25 @@ def test_f16_fixed_point_steps_are_proved_from_their_modal_box_the_lateral_axis_
         assert r.box_invariant and r.alarms == 0, (r.prefix, r.alarm_lines)
         assert any(k.endswith(eva.INVARIANT) for k in r.gated)
         assert r.proven, {k: v for k, v in r.gated.items() if v != "Valid"}
+
+
+def test_fixed_step_of_a_lifted_random_plant_is_proven_from_its_box(tmp_path):
+    """A held-out random tall plant (tests/randplants.py, seed 6) whose CRM pair of damping 0.30 has no invariant
+    box in its two modal coordinates and is lifted onto more directions (generator/codegen/fixedpoint.py): Eva
+    from the manifest's box, zero alarms, every state entry back in its box, no saturation in range."""
+    from codegen_harness import write
+    from generator import design, record
+    from generator.codegen.generate import generate
+    from randplants import design_toml, tall_plant
+
+    f = tmp_path / "plant.toml"
+    f.write_text(design_toml(*tall_plant(np.random.default_rng(6), 5, 1, 2)))
+    gen = generate(record.build(design.run(f, requirements=False)), numeric="fixed")
+    ma = gen.manifest["axes"][0]
+    assert ma["dims"]["NC"] > ma["dims"]["NX"] + ma["dims"]["NZ"]       # the lift holds more state entries
+    g = write(gen, tmp_path / "gen")
+    r = eva.run_one(g, "fixed", "a", eva.manifest(g).axis("a").formats, tmp_path / "eva")
+    assert r.alarms == 0 and r.kernel_errors == 0 and r.eva_errors == 0, r.alarm_lines
+    inv = {k: v for k, v in r.gated.items() if k.endswith(eva.INVARIANT)}
+    assert r.box_invariant and len(inv) == ma["dims"]["NC"]
+    assert all(v == "Valid" for v in r.gated.values()) and r.proven
