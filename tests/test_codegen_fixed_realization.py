@@ -66,6 +66,7 @@ def test_every_committed_axis_has_a_box_one_step_maps_into_itself(design_file, a
     ma = gen.manifest["axes"][0]
     assert ma["xc_box_invariant"] is True
     assert ma["realization"]["coordinates"] == "modal"
+    assert "directions" not in ma["realization"]       # no committed pair needs a lift (README)
     fc = committed_record(design_file)["axes"][axis]["flight_code"]
     r = gen.axes[0]
     n, n_e, ell = r.discrete.n, r.discrete.n_e, r.discrete.ell
@@ -230,6 +231,42 @@ def test_random_plant_gets_an_invariant_box_and_quantisation_within_one_percent(
     share = reference.quantisation_share(r.quantisation)
     assert share <= reference.QUANTISATION_SHARE, f"seed {seed}: {100 * share:.3g} %"
     assert gen.warnings == [] and gen.manifest["forced"] is False
+
+
+def test_four_random_plants_have_a_pair_too_lightly_damped_for_a_box_of_its_modal_coordinates(random_designs):
+    """What the README says of the twelve: seeds 1, 3, 4 and 6 have a CRM pole pair with |a| + |b| >= 1 (numpy's
+    eigenvalues of the record's A_mm), of damping 0.29 to 0.50 (zeta = -ln|lambda| / |ln lambda|)."""
+    light, zetas = set(), []
+    for seed, rec in random_designs.items():
+        Ad = np.array(rec["axes"]["a"]["flight_code"]["discrete"]["Ad"])
+        n = len(rec["axes"]["a"]["A"])
+        lam = np.linalg.eigvals(Ad[:n, :n])
+        bad = [l for l in lam if l.imag > 1e-12 and abs(l.real) + abs(l.imag) >= 1.0]
+        if bad:
+            light.add(seed)
+            zetas += [-np.log(abs(l)) / abs(np.log(l)) for l in bad]
+    assert light == {1, 3, 4, 6}
+    assert 0.285 <= min(zetas) and max(zetas) <= 0.50
+
+
+def test_codegen_warns_with_rho_where_no_lift_gives_a_box(monkeypatch, tmp_path):
+    """Seed 6 with the lift capped at 2 directions (the plain modal block): no box is invariant, and codegen
+    says so with rho(|A_zz|), which is |a| + |b| of the pair (numpy's eigenvalues of the record's A_mm)."""
+    from generator import design, record
+    from generator.codegen.generate import generate
+
+    monkeypatch.setattr(fixedpoint, "LIFT_MAX", 2)
+    f = tmp_path / "plant.toml"
+    f.write_text(design_toml(*tall_plant(np.random.default_rng(6), 5, 1, 2)))
+    gen = generate(record.build(design.run(f, requirements=False)), numeric="fixed")
+    r = gen.axes[0]
+    n = r.discrete.n
+    assert not r.formats.xc_invariant and r.formats.state_entries == n
+    lam = np.linalg.eigvals(r.discrete.Ad[:n, :n])
+    box = [w for w in gen.warnings if "no box of the CRM state is invariant" in w]
+    assert len(box) == 1
+    rho = float(box[0].split("rho(|A_zz|) = ")[1].split()[0])
+    assert rho == pytest.approx(float(np.max(np.abs(lam.real) + np.abs(lam.imag))), rel=1e-5) and rho >= 1.0
 
 
 def test_lifted_random_plant_c_is_the_fixed_model_bit_for_bit_and_the_continuous_compensator(random_designs, tmp_path):

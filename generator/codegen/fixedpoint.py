@@ -23,6 +23,11 @@ Ranges (proven bounds on |x|), from the declared input ranges:
   T Gamma x_m, Kx^T x_m); Theta stays in the design coordinates and multiplies x_m = T z, computed once per
   step (rows ``xo``). The design coordinates (T = I) are kept when they give an invariant box and the modal
   ones do not;
+* a lifted pair: a pair with |a| + |b| too close to 1 (or above it) is held as its projections p = C z on k
+  directions (:func:`lift_block`), stepped by a k x k G with G C = C A and ||G||_inf <= |lambda| sec(pi/2k),
+  so that a box of p (a polygon of the pair) is invariant; x_m = T C^+ p. k is the fewest, up to LIFT_MAX,
+  that keeps LIFT_DECAY of the pole's decay (:func:`lift_directions`), which also keeps the box within a few
+  times the reachable states; T is then n x N with N > n state entries;
 * x_m = T z: the interval image |T| b of the state's box;
 * e_y, s, g, v: interval bounds of their rows; Theta: the projection bound theta_max.
 The state bound is then re-proven with the quantisation of its rows (rounding and coefficient errors) as an
@@ -685,8 +690,8 @@ def analyse(d: DiscreteAxis, st: Step | None = None, recorded: dict | None = Non
         (f"fixed point: CRM state in {where}: its box is invariant under the step (rho(|A_zz|) < 1), "
          f"{box_ratio:.3g} x the states reachable from 0 at most" if invariant else
          f"fixed point: CRM state in {where}: no box is invariant under the step's interval arithmetic "
-         f"(rho(|A_zz|) {'= %.6g' % fm.box_rho if fm.box_rho is not None else '>= 1'}: a pole pair a +- jb with "
-         "|a| + |b| >= 1, damped too lightly for a box): state bound from the states reachable from 0 (a one-step "
+         f"(rho(|A_zz|) {'= %.6g' % fm.box_rho if fm.box_rho is not None else '>= 1'}: a pole pair damped too "
+         f"lightly for a box, even of its polygon of {LIFT_MAX} directions): state bound from the states reachable from 0 (a one-step "
          "proof cannot carry it from step to step)"),
     ]
     return fm
