@@ -300,3 +300,18 @@ def test_lifted_random_plant_c_is_the_fixed_model_bit_for_bit_and_the_continuous
         worst = max(worst, float(np.max(np.abs(T @ z - fl.xc[:d.n]) / np.array(fm.xm_err))))
     assert 0.0 < worst <= 1.0, worst
     assert step_frequency_response_error(c, r, rec["axes"]["a"]) <= 1.0
+
+
+def test_lifted_realization_survives_the_record_file(random_designs, tmp_path):
+    """Seed 6: the record written and read back (its T, T^-1, directions and G as JSON) generates the same fixed
+    C bytes as the record in memory, so the lift's integers come from the record alone."""
+    from generator import record
+    from generator.codegen.generate import generate
+
+    rec = random_designs[6]
+    p = tmp_path / "plant.record.json"
+    p.write_text(record.dumps(rec))
+    back = record.read(p)
+    assert back["axes"]["a"]["flight_code"]["fixed"]["realization"]["directions"][0] > 2
+    g1, g2 = generate(rec, numeric="fixed"), generate(back, numeric="fixed")
+    assert g1.files.keys() == g2.files.keys() and all(g1.files[k] == g2.files[k] for k in g1.files)
