@@ -167,6 +167,8 @@ def context(ir: dict) -> dict:
     ctx["rate_hz"] = f"{ir['rate_hz']:g}"
     ctx["period_us"] = f"{ir['period_us']:d}"
     ctx["settings"] = _settings(ir["settings"])
+    # the header's note on the controller state's layout
+    ctx["xc_layout"] = '[z; x_e], x_m = T z (see "CRM state")' if ir["realization"] == "modal" else "[x_m; x_e]"
     ctx["api"] = _api(ir["api"])
     if ir["numeric"] == "float32":
         lit, row, wide = f32_literal, f32_row, f32_literal

@@ -431,7 +431,7 @@ class Formats:
             "xo_rows": list(self.rows["xo"]),
             "realization": self.realization.get("coordinates", "design"),
             "xm_transform": ([[float(v) for v in row] for row in self.realization["T"]] if self.modal else None),
-            "xm_lift": ({"entries": self.state_entries,
+            "xm_lift": ({"entries": self.state_entries, "last": self.state_entries - 1,
                          "directions": ", ".join(str(k) for k in directions_of(self.realization))}
                         if self.modal and self.state_entries > n else None),
             "theta_shifts": list(self.theta_shift),
