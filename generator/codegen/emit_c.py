@@ -170,9 +170,6 @@ def context(ir: dict) -> dict:
     # the header's note on the controller state's layout
     ctx["xc_layout"] = '[z; x_e], x_m = T z (see "CRM state")' if ir["realization"] == "modal" else "[x_m; x_e]"
     ctx["api"] = _api(ir["api"])
-    # the controller state's layout, as the header comments it
-    ctx["xc_layout"] = ('[z; x_e], x_m = T z (see "CRM state")' if ir.get("realization") == "modal"
-                        else "[x_m; x_e]")
     if ir["numeric"] == "float32":
         lit, row, wide = f32_literal, f32_row, f32_literal
         rows = ("z_rows", "ey_rows", "s_rows", "g_rows", "crm_rows", "u_rows")
