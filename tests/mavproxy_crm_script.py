@@ -2,11 +2,14 @@
 the one before has come (MAVProxy runs headless, --non-interactive, so nobody types).
 
 Loaded with ``--load-module=mavproxy_crm_script`` (this folder on PYTHONPATH). The steps come from the
-environment: CRM_SCRIPT_PHI_RAD (the roll set-point), CRM_SCRIPT_MODE (the custom mode to set). Each step and
-what answered it is printed as a line starting with "crm-script:".
+environment: CRM_SCRIPT_PHI_RAD (the roll set-point), CRM_SCRIPT_MODE (the custom mode to set); with
+CRM_SCRIPT_PARAMS_ONLY=1 the session ends once the parameters are in. Each step and what answered it is printed
+as a line starting with "crm-script:"; the parameters' line gives the seconds from `param fetch` to the last
+of them.
 """
 
 import os
+import time
 
 from MAVProxy.modules.lib import mp_module
 
@@ -14,8 +17,10 @@ from MAVProxy.modules.lib import mp_module
 class CrmScript(mp_module.MPModule):
     def __init__(self, mpstate):
         super().__init__(mpstate, "crm_script", "scripted ground-station session for the tests")
-        self.phi = float(os.environ["CRM_SCRIPT_PHI_RAD"])
-        self.mode = int(os.environ["CRM_SCRIPT_MODE"])
+        self.params_only = os.environ.get("CRM_SCRIPT_PARAMS_ONLY") == "1"
+        self.phi = 0.0 if self.params_only else float(os.environ["CRM_SCRIPT_PHI_RAD"])
+        self.mode = 0 if self.params_only else int(os.environ["CRM_SCRIPT_MODE"])
+        self.t_fetch = None
         self.step = "wait-vehicle"
         self.params: dict[int, str] = {}
         self.count = None
@@ -28,12 +33,16 @@ class CrmScript(mp_module.MPModule):
         if self.step == "wait-vehicle" and t == "HEARTBEAT" and m.get_srcSystem() == 1:
             self.say(f"vehicle custom_mode {m.custom_mode}")
             self.step = "params"
+            self.t_fetch = time.monotonic()
             self.mpstate.functions.process_stdin("param fetch")
         elif self.step == "params" and t == "PARAM_VALUE":
             self.count = m.param_count
             self.params[m.param_index] = m.param_id
             if len(self.params) == self.count:
-                self.say(f"params {self.count}")
+                self.say(f"params {self.count} in {time.monotonic() - self.t_fetch:.3f} s")
+                if self.params_only:
+                    self.step = "finished"
+                    return
                 self.step = "setpoint"
                 self.mpstate.functions.process_stdin(f"message CRM_SETPOINT 1 1 77 {self.phi!r} 0.0 1")
         elif self.step == "setpoint" and t == "CRM_SETPOINT_ACK" and m.seq == 77:

@@ -334,7 +334,8 @@ def test_mavproxy_fetches_parameters_and_sets_the_roll_setpoint_and_the_mode_of_
         mp.terminate()
         out = mp.communicate(timeout=20)[0]
     script = [ln.split("crm-script: ", 1)[1] for ln in out.splitlines() if "crm-script: " in ln]  # after a prompt
-    assert len(script) == 5 and script[:2] == ["vehicle custom_mode 101", "params 29"], out
+    assert len(script) == 5 and script[0] == "vehicle custom_mode 101", out
+    assert script[1].startswith("params 29 in "), out
     assert script[2].startswith("setpoint ack result 0 ") and script[3] == "mode ack result 0", out
     assert script[4] == "vehicle custom_mode 100" and "Mode(100)" in out, out
     t_cmd_ms = int(script[2].rsplit(" ", 1)[1])
@@ -367,6 +368,60 @@ def test_mavproxy_fetches_parameters_and_sets_the_roll_setpoint_and_the_mode_of_
     assert frames(r) == frames(ref)
     k_cut = int(t_cut // PERIOD_US)
     np.testing.assert_array_equal(r.traces["phi"][:k_cut], ref.traces["phi"][:k_cut])
+
+
+def test_stock_mavproxy_gets_every_parameter_within_2_s_of_param_fetch(b, d, tmp_path):
+    """MAVProxy at its default settings and modules asks for the parameter file over MAVLink FTP first; the FCU
+    does not serve FTP and answers each request with a NAK, as ArduPilot and PX4 do, so MAVProxy falls back to
+    PARAM_REQUEST_LIST at once instead of retrying its FTP request."""
+    import MAVProxy  # noqa: F401
+    dialect = tmp_path / "dialect"
+    subprocess.run([sys.executable, "-m", "generator.cli", "mavlink-dialect", "--out", str(dialect)], check=True,
+                   capture_output=True, cwd=tmp_path)
+    sc = scenario.load(SCENARIOS / "c_uncertain_adaptive.toml")
+    port = _free_udp_port()
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT / "tests"), str(ROOT)]),
+           "CRM_SCRIPT_PARAMS_ONLY": "1"}
+    mp = subprocess.Popen([sys.executable, "-c", MAVPROXY_LAUNCH, str(dialect), f"--master=udpin:127.0.0.1:{port}",
+                           "--non-interactive", "--dialect=crmgen", "--load-module=mavproxy_crm_script",
+                           f"--state-basedir={tmp_path / 'mavproxy'}"],
+                          stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env, cwd=tmp_path)
+    try:
+        r = runner.run(sc, b, tmp_path / "live", duration_s=6.0, pace=1.0, gcs_mirror=("127.0.0.1", port))
+    finally:
+        mp.terminate()
+        out = mp.communicate(timeout=20)[0]
+    script = [ln.split("crm-script: ", 1)[1] for ln in out.splitlines() if "crm-script: " in ln]
+    assert len(script) == 2 and script[1].startswith("params 29 in "), out
+    took_s = float(script[1].split()[3])
+    assert took_s < 2.0, out
+    # the refusals went to MAVProxy alone and are no fault of the link
+    assert r.counts["fcu_gcs_out_rx"] > 0
+
+
+def test_ftp_requests_are_answered_with_the_nak_of_a_vehicle_that_does_not_serve_ftp(b, d):
+    """Every FILE_TRANSFER_PROTOCOL request gets one answer on its own link, addressed to its sender: a NAK
+    (MAVLink FTP: opcode 129, size 1, the request's opcode, sequence + 1, same session) with
+    ERR_UnknownCommand; TerminateSession and ResetSessions are acknowledged (there is no session to end)."""
+    fcu = _fcu(b, True)
+    own, gcs = Station(d, fcu, 0, compid=190), Station(d, fcu, 1)
+    _step(fcu, 0)
+    own.receive(), gcs.receive()
+    for opcode, want in ((4, (129, 1, 7)), (3, (129, 1, 7)), (15, (129, 1, 7)), (1, (128, 0, None)),
+                         (2, (128, 0, None))):
+        name = b"@PARAM/param.pck?withdefaults=1"
+        req = struct.pack("<HBBBBBBI", 41, 3, opcode, len(name), 0, 0, 0, 0) + name
+        gcs.send(gcs.mav.file_transfer_protocol_encode(0, 1, 1, list(req.ljust(251, b"\0"))))
+        ans = _of(gcs.receive()[1], "FILE_TRANSFER_PROTOCOL")
+        assert len(ans) == 1 and (ans[0].target_system, ans[0].target_component) == (255, 230), opcode
+        seq, session, op, size, req_op, burst, _pad, offset = struct.unpack("<HBBBBBBI", bytes(ans[0].payload[:12]))
+        assert (seq, session, req_op, burst, offset) == (42, 3, opcode, 0, 0)
+        assert (op, size) == want[:2] and (want[2] is None or ans[0].payload[12] == want[2]), opcode
+    # addressed to another vehicle: no answer
+    gcs.send(gcs.mav.file_transfer_protocol_encode(0, 7, 1, [0] * 251))
+    assert not _of(gcs.receive()[1], "FILE_TRANSFER_PROTOCOL") and not _of(own.receive()[1], "FILE_TRANSFER_PROTOCOL")
+    c = fcu.counters()
+    assert c["gcs_out_bad_command"] == 0 and c["gcs_out_parse_errors"] == 0 and c["gcs_out_rx"] == 6
 
 
 def test_the_fcu_process_serves_an_outside_station_on_its_own_port(b, d, tmp_path):

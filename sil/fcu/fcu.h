@@ -44,6 +44,9 @@
  * MAV_CMD_REQUEST_MESSAGE (HEARTBEAT, SYS_STATUS, CRM_STATUS), anything else answered UNSUPPORTED; SET_MODE;
  * and the parameter protocol, read-only (PARAM_REQUEST_LIST, PARAM_REQUEST_READ, PARAM_SET answered with
  * the unchanged value): the design's SHA-256, rate, back-end, surface limits and trim, set-point ranges.
+ * MAVLink FTP is not served: each FILE_TRANSFER_PROTOCOL request is answered with a NAK (ERR_UnknownCommand;
+ * TerminateSession and ResetSessions with an ACK), so that a ground station falls back to the parameter
+ * protocol at once.
  */
 #ifndef CRMGEN_FCU_H
 #define CRMGEN_FCU_H

@@ -396,6 +396,45 @@ static void on_param(uint32_t link, const mavlink_message_t *msg)
     }
 }
 
+/* MAVLink FTP (FILE_TRANSFER_PROTOCOL): not served. As ArduPilot and PX4 do when they do not serve it, each
+ * request is answered at once, so that a ground station falls back to the parameter protocol instead of
+ * retrying: a NAK with ERR_UnknownCommand, except TerminateSession and ResetSessions, which are acknowledged
+ * (there is no session to end). The answer's header: the request's sequence + 1, its session and opcode. */
+enum {
+    FTP_OP_TERMINATE_SESSION = 1, FTP_OP_RESET_SESSIONS = 2, FTP_OP_ACK = 128, FTP_OP_NAK = 129,
+    FTP_ERR_UNKNOWN_COMMAND = 7,
+    FTP_HDR_LEN = 12
+};
+
+static void on_ftp(uint32_t link, const mavlink_message_t *msg)
+{
+    mavlink_file_transfer_protocol_t r;
+    mavlink_msg_file_transfer_protocol_decode(msg, &r);
+    if (((r.target_system != 0u) && (r.target_system != FCU_SYSID))
+        || ((r.target_component != 0u) && (r.target_component != FCU_COMPID))) {
+        return;
+    }
+    uint8_t payload[sizeof r.payload];
+    memset(payload, 0, sizeof payload);
+    const uint16_t seq = (uint16_t)((uint16_t)r.payload[0] | ((uint16_t)r.payload[1] << 8)) + 1u;
+    const uint8_t opcode = r.payload[3];
+    payload[0] = (uint8_t)(seq & 0xFFu);
+    payload[1] = (uint8_t)(seq >> 8);
+    payload[2] = r.payload[2];               /* session */
+    payload[5] = opcode;                     /* req_opcode */
+    if ((opcode == (uint8_t)FTP_OP_TERMINATE_SESSION) || (opcode == (uint8_t)FTP_OP_RESET_SESSIONS)) {
+        payload[3] = (uint8_t)FTP_OP_ACK;
+    } else {
+        payload[3] = (uint8_t)FTP_OP_NAK;
+        payload[4] = 1u;                     /* size: the error code */
+        payload[FTP_HDR_LEN] = (uint8_t)FTP_ERR_UNKNOWN_COMMAND;
+    }
+    mavlink_message_t ans;
+    (void)mavlink_msg_file_transfer_protocol_pack_chan(FCU_SYSID, FCU_COMPID, PACK_CHAN, &ans, 0u, msg->sysid,
+                                                       msg->compid, payload);
+    gcs_queue_on(link, &ans);
+}
+
 uint32_t fcu_gcs_link_rx(uint32_t link, const uint8_t *buf, size_t len)
 {
     if ((link >= FCU_GCS_LINKS) || (fcu_state.links[link].enabled == 0u)) {
@@ -427,6 +466,7 @@ uint32_t fcu_gcs_link_rx(uint32_t link, const uint8_t *buf, size_t len)
         case MAVLINK_MSG_ID_PARAM_REQUEST_LIST:
         case MAVLINK_MSG_ID_PARAM_REQUEST_READ:
         case MAVLINK_MSG_ID_PARAM_SET: on_param(link, &l->rx_msg); break;
+        case MAVLINK_MSG_ID_FILE_TRANSFER_PROTOCOL: on_ftp(link, &l->rx_msg); break;
         default: break; /* the ground station's HEARTBEAT and the rest: nothing to do */
         }
     }
