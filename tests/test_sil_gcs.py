@@ -424,6 +424,65 @@ def test_ftp_requests_are_answered_with_the_nak_of_a_vehicle_that_does_not_serve
     assert c["gcs_out_bad_command"] == 0 and c["gcs_out_parse_errors"] == 0 and c["gcs_out_rx"] == 6
 
 
+def _frame(msgid: int, payload: bytes, crc_extra: int, seq: int = 0) -> bytes:
+    """A MAVLink 2 packet of any length and message id, CRC by pymavlink's x25crc (not the FCU's codec)."""
+    from pymavlink.generator.mavcrc import x25crc
+    body = bytes([len(payload), 0, 0, seq, 255, 230]) + struct.pack("<I", msgid)[:3] + payload
+    crc = x25crc(body)
+    crc.accumulate(bytes([crc_extra]))
+    return b"\xFD" + body + struct.pack("<H", crc.crc)
+
+
+@pytest.mark.parametrize("link", [0, 1])
+def test_no_parser_state_carries_from_one_datagram_into_the_next(b, d, link):
+    """Over UDP a MAVLink packet never spans datagrams: what a datagram leaves unfinished (half a packet, the
+    3 bytes FD 05 00) is one parse error, and the next datagram's packet is answered."""
+    fcu = _fcu(b, True)
+    gcs = Station(d, fcu, link)
+    _step(fcu, 0)
+    gcs.receive()
+    errors = "gcs_parse_errors" if link == 0 else "gcs_out_parse_errors"
+
+    def answered():
+        gcs.send(gcs.mav.command_long_encode(1, 1, MAV_CMD_REQUEST_MESSAGE, 0, 0, 0, 0, 0, 0, 0, 0))
+        return [a.result for a in _of(gcs.receive()[1], "COMMAND_ACK")] == [MAV_RESULT_ACCEPTED]
+
+    whole = gcs.mav.crm_setpoint_encode(1, 0, 3, 0.1, 0.0, 1).pack(gcs.mav)
+    for junk in (whole[:len(whole) // 2], b"\xFD\x05\x00", b"\xFD", whole[:-1]):
+        before = fcu.counters()[errors]
+        assert fcu.gcs_rx(junk, link) == 0
+        assert fcu.counters()[errors] == before + 1, junk.hex()
+        assert answered(), junk.hex()
+    rng = np.random.default_rng(23)
+    for trial in range(40):
+        for _ in range(20):
+            fcu.gcs_rx(bytes(rng.integers(0, 256, int(rng.integers(1, 300)), dtype=np.uint8)), link)
+        assert [answered() for _ in range(3)] == [True] * 3, trial
+
+
+def test_a_payload_longer_than_its_message_is_a_parse_error_and_an_unknown_id_is_not(b, d):
+    """"Bad length": a packet whose payload is longer than its message's (CRC good) is refused and counted. A
+    message id the dialect does not have is skipped and not counted (its CRC cannot be checked: it may be
+    another dialect's message, as MAVLink routing expects)."""
+    fcu = _fcu(b, False)
+    gcs = Station(d, fcu, 0)
+    _step(fcu, 0)
+    gcs.receive()
+    cl = d.MAVLink_command_long_message
+    good = gcs.mav.command_long_encode(1, 1, MAV_CMD_REQUEST_MESSAGE, 0, 0, 0, 0, 0, 0, 0, 0)
+    payload = good.pack(gcs.mav)[10:-2]
+    assert fcu.gcs_rx(_frame(cl.id, payload, cl.crc_extra), 0) == 1           # the frame builder is right
+    assert _of(gcs.receive()[1], "COMMAND_ACK")
+    assert fcu.gcs_rx(_frame(cl.id, payload.ljust(40, b"\0"), cl.crc_extra), 0) == 0
+    assert not _of(gcs.receive()[1], "COMMAND_ACK")
+    c = fcu.counters()
+    assert c["gcs_parse_errors"] == 1 and c["gcs_rx"] == 1
+    assert d.mavlink_map.get(42424) is None
+    assert fcu.gcs_rx(_frame(42424, b"\x01\x02\x03", 99), 0) == 0
+    c = fcu.counters()
+    assert c["gcs_parse_errors"] == 1 and c["gcs_rx"] == 1
+
+
 def test_the_fcu_process_serves_an_outside_station_on_its_own_port(b, d, tmp_path):
     """Separate-process mode: the FCU executable's ground link 1 (--gcs-out), a plain UDP socket as the
     station: it answers the parameter fetch and the mode change from its own port, and the flight takes it."""

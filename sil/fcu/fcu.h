@@ -147,8 +147,10 @@ typedef struct {
     uint32_t faults_lat;      /* fault count of the lateral flight code */
     uint32_t can_tx_dropped;  /* servo command frames not queued: queue full (not drained since last step) */
     uint32_t trim_refused;    /* axes whose flight code refused the configured trim (fcu_init): do not fly */
-    uint32_t gcs_parse_errors;/* ground-link parse errors (mavlink_parse_char: bad CRC or signature, bad
-                               * length, incompatible flags); bytes outside a packet are skipped, not counted */
+    uint32_t gcs_parse_errors;/* ground-link parse errors: bad CRC or signature, bad length (a length byte
+                               * over the parser's maximum, or a payload longer than its message's),
+                               * incompatible flags, a packet cut at its datagram's end; bytes outside a
+                               * packet and messages of an id the dialect lacks are skipped, not counted */
     uint32_t time_stale;      /* samples refused: time stamp repeated, older, or less than a period later */
     uint32_t time_gap;        /* sample periods skipped by the stamps of accepted samples */
     uint32_t sample_missed;   /* sample periods of the scheduler's time without an accepted sample (fcu_tick) */
@@ -217,7 +219,8 @@ int fcu_can_rx(uint32_t id, const uint8_t *data, uint8_t len);
 /* Pop the next frame to send (servo commands). Returns 1 and fills *f, or 0 when the queue is empty. */
 int fcu_can_tx(fcu_can_frame_t *f);
 
-/* Bytes received on ground link 0 (any split; MAVLink v2 parser). Returns messages completed. */
+/* One datagram received on ground link 0 (MAVLink v2 parser): whole packets; one cut at the datagram's end
+ * is a parse error, and nothing of it carries into the next call. Returns messages completed. */
 uint32_t fcu_gcs_rx(const uint8_t *buf, size_t len);
 
 /* Pop the next message to send on ground link 0, as one datagram: returns its length (0: none). */

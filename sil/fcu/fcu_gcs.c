@@ -435,26 +435,46 @@ static void on_ftp(uint32_t link, const mavlink_message_t *msg)
     gcs_queue_on(link, &ans);
 }
 
+/* The framing result of one byte (mavlink_frame_char_buffer), counted: the parse errors it shows, and whether
+ * it completes a message to serve. */
+static uint8_t rx_byte(gcs_link_t *l, uint8_t c)
+{
+    mavlink_status_t st;
+    const uint8_t r = mavlink_frame_char_buffer(&l->rx_buf, &l->rx_status, c, &l->rx_msg, &st);
+    /* the parser's own errors on this byte: bad length byte, incompatible flags */
+    uint64_t errors = st.packet_rx_drop_count;
+    uint8_t ok = 0u;
+    if (r == (uint8_t)MAVLINK_FRAMING_OK) {
+        const mavlink_msg_entry_t *e = mavlink_get_msg_entry(l->rx_msg.msgid);
+        if ((e != NULL) && (l->rx_msg.len <= e->max_msg_len)) {
+            ok = 1u;
+        } else {
+            errors++;    /* bad length: a payload longer than its message's */
+        }
+    } else if (r == (uint8_t)MAVLINK_FRAMING_BAD_CRC) {
+        /* a message id the dialect does not have: the parser cannot check its CRC and reports it as bad;
+         * it is another dialect's message, skipped, not an error */
+        if (mavlink_get_msg_entry(l->rx_msg.msgid) != NULL) {
+            errors++;
+        }
+    } else if (r == (uint8_t)MAVLINK_FRAMING_BAD_SIGNATURE) {
+        errors++;
+    } else {
+        /* not framed yet */
+    }
+    fcu_count_add(l->parse_errors, errors);
+    return ok;
+}
+
 uint32_t fcu_gcs_link_rx(uint32_t link, const uint8_t *buf, size_t len)
 {
     if ((link >= FCU_GCS_LINKS) || (fcu_state.links[link].enabled == 0u)) {
         return 0u;
     }
     gcs_link_t *l = &fcu_state.links[link];
-    const mavlink_channel_t chan = (mavlink_channel_t)gcs_chan[link];
     uint32_t done = 0u;
-    const mavlink_status_t *cs = mavlink_get_channel_status(chan);
     for (size_t i = 0u; i < len; i++) {
-        const uint8_t got = mavlink_parse_char(chan, buf[i], &l->rx_msg, &l->rx_status);
-        /* mavlink_helpers reports in packet_rx_drop_count the parse errors since the previous byte (bad
-         * length, incompatible flags, and the previous byte's bad CRC or signature, which it counts after
-         * its per-byte reset); this byte's bad CRC stays in the channel's parse_error until the next byte.
-         * Count each error once, when it happens. */
-        const uint32_t now_err = cs->parse_error;
-        fcu_count_add(l->parse_errors,
-                  (uint64_t)l->rx_status.packet_rx_drop_count - (uint64_t)l->err_carry + (uint64_t)now_err);
-        l->err_carry = (uint8_t)now_err;
-        if (got == 0u) {
+        if (rx_byte(l, buf[i]) == 0u) {
             continue;
         }
         fcu_count_add(l->rx, 1u);
@@ -469,6 +489,13 @@ uint32_t fcu_gcs_link_rx(uint32_t link, const uint8_t *buf, size_t len)
         case MAVLINK_MSG_ID_FILE_TRANSFER_PROTOCOL: on_ftp(link, &l->rx_msg); break;
         default: break; /* the ground station's HEARTBEAT and the rest: nothing to do */
         }
+    }
+    /* A datagram holds whole packets: one it leaves unfinished is cut, a parse error, and the next datagram
+     * starts afresh. */
+    if ((l->rx_status.parse_state != MAVLINK_PARSE_STATE_UNINIT)
+        && (l->rx_status.parse_state != MAVLINK_PARSE_STATE_IDLE)) {
+        fcu_count_add(l->parse_errors, 1u);
+        l->rx_status.parse_state = MAVLINK_PARSE_STATE_IDLE;
     }
     return done;
 }

@@ -36,9 +36,9 @@ typedef struct {
 typedef struct {
     gcs_slot_t txq[GCS_TXQ];
     uint32_t txq_head, txq_len;     /* oldest queued message, number queued */
-    mavlink_message_t rx_msg;       /* message being parsed */
-    mavlink_status_t rx_status;
-    uint8_t err_carry;              /* parse error of the last byte not yet reported by the parser */
+    mavlink_message_t rx_buf;       /* message being parsed (the parser's buffer) */
+    mavlink_message_t rx_msg;       /* the last message framed */
+    mavlink_status_t rx_status;     /* the parser's state: this link's own, reset at every datagram's end */
     uint8_t enabled;
     uint16_t param_next;            /* next PARAM_VALUE of a list request (FCU_N_PARAMS: none pending) */
     /* this link's counters, in fcu_state.status.counters (gcs_* for link 0, gcs_out_* for link 1) */

@@ -1,8 +1,8 @@
-/* libFuzzer harness: the FCU's ground link (mavlink_parse_char of the mavgen-generated C headers of
+/* libFuzzer harness: the FCU's ground link (the MAVLink parser of the mavgen-generated C headers of
  * sil/mavlink/crmgen.xml, then the FCU's CRM_SETPOINT handling: target check, range and NaN refusal,
  * adaptation switch), interleaved with steps so that accepted set-points reach the controllers.
- * The input is a sequence of chunks; a chunk's first byte selects: raw bytes to the parser (garbage, split
- * or corrupted packets), a well-framed CRM_SETPOINT with fuzzed fields (any float bit patterns), or a
+ * The input is a sequence of chunks, each one datagram; a chunk's first byte selects: raw bytes to the
+ * parser (garbage, cut or corrupted packets), a well-framed CRM_SETPOINT with fuzzed fields (any float bit patterns), or a
  * number of steps on a nominal sample. Checks: fuzz_fcu.h after every step; the FCU's set-point is always
  * one it may accept (finite, within the design's command range). */
 #include "fuzz_fcu.h"
