@@ -483,6 +483,37 @@ def test_a_payload_longer_than_its_message_is_a_parse_error_and_an_unknown_id_is
     assert c["gcs_parse_errors"] == 1 and c["gcs_rx"] == 1
 
 
+def test_the_fcu_process_takes_a_datagram_of_any_size_whole(b, d):
+    """Separate-process mode: a datagram far over 2048 bytes (98 HEARTBEATs, 2058 bytes; 3000 of them, 63000
+    bytes, near UDP's limit) is read whole: every packet counted, no parse error, and the next datagram's
+    request answered."""
+    proc = subprocess.Popen([str(b.exe), "--hil", "0", "--gcs", "0"], stdout=subprocess.PIPE, text=True)
+    gcs = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        gcs.bind(("127.0.0.1", 0))
+        gcs.settimeout(5.0)
+        fcu_addr = ("127.0.0.1", int(proc.stdout.readline().split()[3]))
+        mav = d.MAVLink(None, srcSystem=255, srcComponent=230)
+        mav.robust_parsing = True
+        n_sent = 0
+        for n in (98, 3000):
+            hb = b"".join(mav.heartbeat_encode(6, 8, 0, 0, 0, 3).pack(mav) for _ in range(n))
+            assert len(hb) == 21 * n
+            gcs.sendto(hb, fcu_addr)
+            n_sent += n
+            gcs.sendto(mav.command_long_encode(1, 1, MAV_CMD_REQUEST_MESSAGE, 0, 54004, 0, 0, 0, 0, 0, 0).pack(mav),
+                       fcu_addr)
+            n_sent += 1
+            st = None
+            while st is None:
+                st = next((m for m in mav.parse_buffer(gcs.recv(65535)) or [] if m.get_type() == "CRM_STATUS"), None)
+            assert (st.gcs_rx, st.gcs_parse_errors) == (n_sent, 0), n
+    finally:
+        gcs.close()
+        proc.kill()
+        proc.wait()
+
+
 def test_the_fcu_process_serves_an_outside_station_on_its_own_port(b, d, tmp_path):
     """Separate-process mode: the FCU executable's ground link 1 (--gcs-out), a plain UDP socket as the
     station: it answers the parameter fetch and the mode change from its own port, and the flight takes it."""

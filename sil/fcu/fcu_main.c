@@ -214,7 +214,8 @@ int main(int argc, char **argv)
     uint32_t hil_tx = 0u;
     uint64_t sim_us = 0u;   /* newest simulation time heard on the HIL link */
     int sim_heard = 0;
-    uint8_t buf[2048];
+    /* room for the largest UDP datagram (65507 bytes over IPv4): a datagram is always read whole */
+    static uint8_t buf[65536];
     for (;;) {
         struct pollfd pf[3] = { { hil.fd, POLLIN, 0 }, { gcs.fd, POLLIN, 0 }, { gout.fd, POLLIN, 0 } };
         if (poll(pf, (gout.fd >= 0) ? 3u : 2u, -1) < 0) {
