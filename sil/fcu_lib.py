@@ -32,6 +32,22 @@ _loaded: dict[str, object] = {}
 SIZED = {f"fcu_{k[len('FCU_SIZEOF_'):].lower()}_t": v for k, v in cdecl.enums(HEADER, "FCU_SIZEOF_").items()}
 
 
+# fcu_counters_t's fields, in order; ground link 1's are the gcs_out_* ones
+COUNTERS = tuple(k for k, _ in _ffi.typeof("fcu_counters_t").fields)
+OUT_LINK = {k: "gcs_" + k[len("gcs_out_"):] for k in COUNTERS if k.startswith("gcs_out_")}
+
+
+def fcu_counts(link0, link1=None) -> dict[str, int]:
+    """Every FCU counter and the flags as ``fcu_<name>``, from CRM_STATUS-like records: ``link0`` carries
+    ground link 0's gcs_* counters and all the others, ``link1`` (None: link 1 not served, its counters 0)
+    ground link 1's as gcs_*. Attribute access (a CRM_STATUS message) or a mapping (Fcu.counters())."""
+    get = (lambda r, k: r[k]) if isinstance(link0, dict) else getattr
+    out = {f"fcu_{k}": int(get(link0, k)) for k in (*COUNTERS, "flags") if k not in OUT_LINK}
+    for k, k_as in OUT_LINK.items():
+        out[f"fcu_{k}"] = 0 if link1 is None else int(get(link1, k_as))
+    return out
+
+
 class Fcu:
     """Thin wrapper of the C FCU: frames in, frames out, ground-link bytes in and out, status."""
 

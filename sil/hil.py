@@ -25,6 +25,7 @@ import subprocess
 from pathlib import Path
 
 from .build import Build
+from .fcu_lib import fcu_counts
 from .ground import WAIT_S, LinkError, parse_datagram, udp_socket
 
 SIM_COMPID = 200   # the simulator's component ID on the HIL link
@@ -182,15 +183,14 @@ class SeparateProcess:
         t_us = self._t_last
         self._send(t_us, self.mav.command_long_encode(1, 1, self.d.MAV_CMD_REQUEST_MESSAGE, 0,
                                                       float(self.d.MAVLINK_MSG_ID_CRM_STATUS), 0, 0, 0, 0, 0, 0))
-        st = self._recv_until("CRM_STATUS", t_us)
+        st = self._recv_until("CRM_STATUS", t_us, lambda m: m.link == 0)
+        # ground link 1's counters follow in a CRM_STATUS of their own when it is served
+        st1 = None if self.outside_gcs is None else self._recv_until("CRM_STATUS", t_us, lambda m: m.link == 1)
         ground.wait(lambda: ground.received >= st.gcs_tx, what="final telemetry")
         return {
             "can_frames_sent": 0, "can_frames_rejected": 0,
-            "fcu_steps": st.steps, "fcu_stale": st.stale, "fcu_gcs_rx": st.gcs_rx, "fcu_gcs_tx": st.gcs_tx,
-            "fcu_gcs_bad_setpoint": st.gcs_bad_setpoint, "fcu_gcs_bad_command": st.gcs_bad_command,
-            "fcu_faults_lon": st.faults_lon, "fcu_faults_lat": st.faults_lat,
             "hil_sent": self.sent, "hil_received": self.received,
-            "fcu_hil_rx": st.hil_rx, "fcu_hil_tx": st.hil_tx,
+            **fcu_counts(st, st1),
         }
 
     def files(self) -> dict[str, str]:

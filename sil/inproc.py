@@ -12,7 +12,7 @@ from pathlib import Path
 
 from .build import SURFACES, Build
 from .bus import BusMonitor, FcuNode, SensorNode, ServoNode, load_dbc
-from .fcu_lib import Fcu
+from .fcu_lib import OUT_LINK, Fcu, fcu_counts
 from .ground import FcuGroundPort, LinkError
 
 _run_ids = itertools.count()
@@ -101,6 +101,7 @@ class InProcess:
         ground.wait(lambda: ground.received >= self.port.tx, pump=self.port.pump, what="final telemetry")
         self.monitor.poll()
         c = self.fcu.counters()
+        link1 = {k_as: c[k] for k, k_as in OUT_LINK.items()}
         plant_sent = self.sensor.counts.sent + sum(s.counts.sent for s in self.servos)
         return {
             "can_frames_sent": plant_sent + self.node.counts.sent,
@@ -113,19 +114,9 @@ class InProcess:
             "can_frames_rejected": c["can_rejected"] + sum(s.counts.rejected for s in self.servos),
             "can_counter_skips": c["can_skipped"],
             "can_fcu_tx_dropped": c["can_tx_dropped"],
-            "fcu_steps": c["steps"],
-            "fcu_stale": c["stale"],
-            "fcu_gcs_rx": c["gcs_rx"],
-            "fcu_gcs_tx": c["gcs_tx"],
-            "fcu_gcs_dropped": c["gcs_dropped"],
-            "fcu_faults_lon": c["faults_lon"],
-            "fcu_faults_lat": c["faults_lat"],
-            "fcu_gcs_bad_setpoint": c["gcs_bad_setpoint"],
-            "fcu_gcs_bad_command": c["gcs_bad_command"],
-            "fcu_gcs_out_rx": c["gcs_out_rx"],
-            "fcu_gcs_out_tx": c["gcs_out_tx"],
             "hil_sent": 0,
             "hil_received": 0,
+            **fcu_counts({**c, "flags": self.fcu.status().flags}, link1),
         }
 
     def files(self) -> dict[str, str]:

@@ -514,6 +514,58 @@ def test_the_fcu_process_takes_a_datagram_of_any_size_whole(b, d):
         proc.wait()
 
 
+@pytest.mark.parametrize("mode", ["inproc", "process"])
+def test_run_json_holds_every_fcu_counter_of_both_links(b, d, tmp_path, mode):
+    """run.json's counts carry every counter of fcu_counters_t and the flags as fcu_<name>, in both modes:
+    link 0's equal the last CRM_STATUS of ground.tlog, link 1's (fcu_gcs_out_*) what an outside station did."""
+    import json
+    import threading
+
+    gcs = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    gcs.bind(("127.0.0.1", 0))
+    gcs.settimeout(3.0)
+    mav = d.MAVLink(None, srcSystem=255, srcComponent=230)
+    got = {"n": 0}
+
+    def station():
+        fcu_port = None
+        try:
+            while True:
+                data, addr = gcs.recvfrom(65535)
+                got["n"] += sum(1 for m in mav.parse_buffer(data) or [] if m.get_type() != "BAD_DATA")
+                if fcu_port is None:
+                    fcu_port = addr
+                    for buf in (mav.heartbeat_encode(6, 8, 0, 0, 0, 3).pack(mav), b"\xFD\x05\x00",
+                                mav.crm_setpoint_encode(1, 0, 1, 3.0, 0.0, 1).pack(mav),
+                                mav.param_set_encode(1, 1, b"FCU_RATE_HZ", 50.0, 9).pack(mav),
+                                mav.heartbeat_encode(6, 8, 0, 0, 0, 3).pack(mav)):
+                        gcs.sendto(buf, fcu_port)
+                        mav.seq += 1
+        except (TimeoutError, OSError):
+            pass
+
+    th = threading.Thread(target=station)
+    th.start()
+    sc = scenario.load(SCENARIOS / "c_uncertain_adaptive.toml")
+    r = runner.run(sc, b, tmp_path, mode=mode, duration_s=1.5, pace=1.0, gcs_mirror=gcs.getsockname())
+    th.join(timeout=10)
+    gcs.close()
+    from sil import report
+    report.write(r)
+    counts = json.loads((tmp_path / "run.json").read_text())["counts"]
+    names = [k for k, _ in _ffi.typeof("fcu_counters_t").fields] + ["flags"]
+    assert [k for k in names if f"fcu_{k}" not in counts] == []
+    mav0 = d.MAVLink(None)
+    st = [m for _, buf in _tlog(r.out_dir / "ground.tlog") for m in mav0.parse_buffer(buf) or []
+          if m.get_type() == "CRM_STATUS"][-1]
+    for k in names:
+        if not k.startswith("gcs_out_"):
+            assert counts[f"fcu_{k}"] == getattr(st, k), k
+    out = {k: counts[f"fcu_gcs_out_{k}"] for k in ("rx", "parse_errors", "bad_setpoint", "bad_command")}
+    assert out == {"rx": 4, "parse_errors": 1, "bad_setpoint": 1, "bad_command": 1}
+    assert counts["fcu_gcs_out_tx"] >= got["n"] > 0 and counts["fcu_gcs_out_dropped"] == 0
+
+
 def test_the_fcu_process_serves_an_outside_station_on_its_own_port(b, d, tmp_path):
     """Separate-process mode: the FCU executable's ground link 1 (--gcs-out), a plain UDP socket as the
     station: it answers the parameter fetch and the mode change from its own port, and the flight takes it."""

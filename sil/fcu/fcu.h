@@ -262,8 +262,11 @@ void fcu_count_add(uint32_t *counter, uint64_t n);
 void fcu_gcs_send_status(void);
 
 /* CRM_STATUS packed for the HIL link (MAVLink channel 1) into buf, as one datagram: returns its length, or
- * 0 if cap is too small (MAVLINK_MAX_PACKET_LEN is enough). Sent by the caller, counted in hil_tx by it. */
+ * 0 if cap is too small (MAVLINK_MAX_PACKET_LEN is enough). Sent by the caller, counted in hil_tx by it.
+ * fcu_hil_status carries ground link 0's gcs_* counters, fcu_hil_status_link those of ground link `link`
+ * (CRM_STATUS.link; another link: 0 returned). */
 size_t fcu_hil_status(uint8_t *buf, size_t cap);
+size_t fcu_hil_status_link(uint32_t link, uint8_t *buf, size_t cap);
 
 /* Copy of the status. */
 void fcu_get_status(fcu_status_t *s);

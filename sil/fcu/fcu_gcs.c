@@ -629,6 +629,7 @@ static void status_fill(mavlink_crm_status_t *m, uint32_t link, uint32_t gcs_tx)
     m->surf_fault_rud = counters->surf_fault_rud;
     m->trim_refused = counters->trim_refused;
     m->gcs_bad_command = *fcu_state.links[link].bad_command;
+    m->link = (uint8_t)link;
 }
 
 /* CRM_STATUS on one link, with its own counters, and SYS_STATUS after it if with_sys. */
@@ -664,16 +665,21 @@ void fcu_gcs_send_status(void)
     status_send_on(0u, 1u);
 }
 
-size_t fcu_hil_status(uint8_t *buf, size_t cap)
+size_t fcu_hil_status_link(uint32_t link, uint8_t *buf, size_t cap)
 {
     mavlink_message_t msg;
     mavlink_crm_status_t m;
-    if (cap < (size_t)MAVLINK_MAX_PACKET_LEN) {
+    if ((cap < (size_t)MAVLINK_MAX_PACKET_LEN) || (link >= FCU_GCS_LINKS)) {
         return 0u;
     }
-    status_fill(&m, 0u, fcu_state.status.counters.gcs_tx);
+    status_fill(&m, link, *fcu_state.links[link].tx);
     (void)mavlink_msg_crm_status_encode_chan(FCU_SYSID, FCU_COMPID, MAVLINK_COMM_1, &msg, &m);
     return (size_t)mavlink_msg_to_send_buffer(buf, &msg);
+}
+
+size_t fcu_hil_status(uint8_t *buf, size_t cap)
+{
+    return fcu_hil_status_link(0u, buf, cap);
 }
 
 void fcu_hil_counted(uint32_t rx, uint32_t tx)

@@ -3,7 +3,8 @@
  * The simulator sends HIL_STATE_QUATERNION then HIL_SENSOR per tick; the FCU steps once on HIL_SENSOR and
  * answers HIL_ACTUATOR_CONTROLS (controls[0..2] = elevator, aileron, rudder over their limits, -1..1).
  * A COMMAND_LONG MAV_CMD_REQUEST_MESSAGE for CRM_STATUS is answered on both links with the counters
- * (the ground copy first, so that the simulator knows how many ground messages to wait for).
+ * (the ground copy first, so that the simulator knows how many ground messages to wait for); on the HIL
+ * link with ground link 1's as well when it is served (a second CRM_STATUS, link = 1).
  * The ground link (CRM_SETPOINT in; telemetry out) is a second socket. Replies go to whoever sent last.
  * With --gcs-out PORT a third socket is ground link 1, to an outside ground station listening on
  * 127.0.0.1:PORT (MAVProxy --master=udpin:127.0.0.1:PORT): the FCU sends its telemetry there and takes
@@ -297,13 +298,17 @@ int main(int argc, char **argv)
                 mavlink_command_long_t c;
                 mavlink_msg_command_long_decode(&hil.msg, &c);
                 if ((c.command == MAV_CMD_REQUEST_MESSAGE) && ((int)c.param1 == MAVLINK_MSG_ID_CRM_STATUS)) {
+                    /* answered with link 0's counters, and then ground link 1's when it is served */
+                    const uint32_t n_status = (gcs_out_link != NULL) ? 2u : 1u;
                     uint32_t hil_tx_next = hil_tx;   /* with the CRM_STATUS answered now */
-                    fcu_count_add(&hil_tx_next, 1u);
+                    fcu_count_add(&hil_tx_next, n_status);
                     fcu_hil_counted(hil_rx, hil_tx_next);
                     fcu_gcs_send_status();
                     flush_gcs(&gcs);
-                    link_send(&hil, tx, fcu_hil_status(tx, sizeof tx));
-                    fcu_count_add(&hil_tx, 1u);
+                    for (uint32_t l = 0u; l < n_status; l++) {
+                        link_send(&hil, tx, fcu_hil_status_link(l, tx, sizeof tx));
+                        fcu_count_add(&hil_tx, 1u);
+                    }
                 }
                 break;
             }
