@@ -566,6 +566,24 @@ def test_run_json_holds_every_fcu_counter_of_both_links(b, d, tmp_path, mode):
     assert counts["fcu_gcs_out_tx"] >= got["n"] > 0 and counts["fcu_gcs_out_dropped"] == 0
 
 
+def test_a_parameter_write_of_an_unknown_name_is_answered_and_counted(b, d):
+    """PARAM_SET of a name the FCU does not have: PARAM_ERROR MAV_PARAM_ERROR_DOES_NOT_EXIST with that name and
+    index -1, on the link it came on, counted in gcs_bad_command like any refused write."""
+    fcu = _fcu(b, True)
+    own, gcs = Station(d, fcu, 0, compid=190), Station(d, fcu, 1)
+    _step(fcu, 0)
+    own.receive(), gcs.receive()
+    gcs.send(gcs.mav.param_set_encode(1, 1, b"NO_SUCH_PARAM", 1.0, 9))
+    msgs = gcs.receive()[1]
+    err = _of(msgs, "PARAM_ERROR")
+    assert len(err) == 1 and not _of(msgs, "PARAM_VALUE")
+    assert (err[0].target_system, err[0].target_component, err[0].param_id, err[0].param_index, err[0].error) == (
+        255, 230, "NO_SUCH_PARAM", -1, d.MAV_PARAM_ERROR_DOES_NOT_EXIST)
+    assert not _of(own.receive()[1], "PARAM_ERROR")
+    c = fcu.counters()
+    assert (c["gcs_out_bad_command"], c["gcs_bad_command"]) == (1, 0)
+
+
 def test_the_fcu_process_serves_an_outside_station_on_its_own_port(b, d, tmp_path):
     """Separate-process mode: the FCU executable's ground link 1 (--gcs-out), a plain UDP socket as the
     station: it answers the parameter fetch and the mode change from its own port, and the flight takes it."""

@@ -387,9 +387,14 @@ static void on_param(uint32_t link, const mavlink_message_t *msg)
             break;
         }
         const int i = param_find(r.param_id);
+        fcu_count_add(fcu_state.links[link].bad_command, 1u);
         if (i >= 0) {
-            fcu_count_add(fcu_state.links[link].bad_command, 1u);
             param_send(link, (uint32_t)i);
+        } else {   /* no such parameter: the protocol's PARAM_ERROR */
+            mavlink_message_t err;
+            (void)mavlink_msg_param_error_pack_chan(FCU_SYSID, FCU_COMPID, PACK_CHAN, &err, msg->sysid, msg->compid,
+                                                    r.param_id, -1, (uint8_t)MAV_PARAM_ERROR_DOES_NOT_EXIST);
+            gcs_queue_on(link, &err);
         }
         break;
     }
