@@ -185,8 +185,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         results.append((r, m))
         state = f"DIVERGED at {m['t_end_s']:.3f} s ({r.reason})" if m["diverged"] else f"flew {m['t_end_s']:.2f} s"
         print(f"crmgen sil: {sc.name}: {r.plant}, {r.trim}")
-        print(f"crmgen sil: {sc.name}: {state}; {report.tracking(sc, m)}; {report.surfaces_line(m)}, "
-              f"||Theta|| {m['theta_norm_end']:.3g}; CAN {m['can_frames_sent']} sent / "
+        print(f"crmgen sil: {sc.name}: {state}; {report.tracking(sc, m, report.schedule(r))}; "
+              f"{report.surfaces_line(m)}, ||Theta|| {m['theta_norm_end']:.3g}; CAN {m['can_frames_sent']} sent / "
               f"{m['can_frames_rejected']} rejected, MAVLink {m['mavlink_msgs']}; {m['realtime_factor']:.1f}x "
               f"real time -> {out / sc.name}")
     design = b.manifest.get("design_file", str(b.gen))

@@ -67,6 +67,40 @@ class RunResult:
     left_model: bool = False        # the flight ended because the plant's state left its model (VehicleLost)
     limits_deg: tuple[float, ...] = ()   # the larger side of each surface's travel (plant.limits_deg)
     surface_limits_deg: tuple[tuple[float, float], ...] = ()   # the plant's travel per side (min, max)
+    # the commands the FCU took (CRM_COMMAND on the SIL's ground link), in order: each a Command
+    commands: tuple = ()
+
+
+@dataclass(frozen=True)
+class Command:
+    """A command the FCU took, from the step at ``t_s`` on: a set-point or a mode command, from ground link
+    ``link`` (0 the SIL's own station, 1 an outside one)."""
+
+    t_s: float
+    link: int
+    kind: str           # "setpoint" or "mode"
+    phi_deg: float
+    q_deg_s: float
+    adapt: int
+
+
+def _commands_flown(ground, traces: dict[str, np.ndarray]) -> tuple[Command, ...]:
+    """The FCU's own record of what it was commanded (CRM_COMMAND), each at the time of the step that took it;
+    the traces' phi_cmd and q_cmd become what the FCU flew (the scenario's schedule and any outside station's
+    set-points alike). A command announces the step's time in whole ms: it is the first step at or after it."""
+    if ground is None or not ground.commands:
+        return ()
+    t_us = np.round(traces["t"] * 1e6)
+    out = []
+    for ms, phi, q, adapt, link, kind in sorted(ground.commands, key=lambda c: c[0]):
+        i = int(np.searchsorted(t_us, ms * 1000, side="left"))
+        if i >= t_us.size:
+            continue   # taken after the flight's last step
+        traces["phi_cmd"][i:] = phi
+        traces["q_cmd"][i:] = q
+        out.append(Command(float(traces["t"][i]), int(link), "mode" if kind == 1 else "setpoint",
+                           float(phi) / RAD, float(q) / RAD, int(adapt)))
+    return tuple(out)
 
 
 @dataclass(frozen=True)
@@ -383,11 +417,12 @@ def _loop(ctx: Context, mode, out_dir, n_ticks, pace, sensor_model, hooks) -> Ru
         files["ground_tlog"] = str(ground.tlog_path)
     arr = np.array(rows, dtype=float)
     traces = {n: arr[:, i].copy() for i, n in enumerate(TRACE_NAMES)}
+    commands = _commands_flown(ground, traces)
     return RunResult(scenario=scenario, mode=mode, numeric=str(build.manifest.get("numeric", "float32")),
                      out_dir=out_dir, diverged=diverged, reason=reason, t_end_s=k_end * T, traces=traces,
                      telemetry=_telemetry(ground), counts=counts, wall_s=wall, files=files, plant=plant.model,
                      left_model=left_model, limits_deg=ctx.limits_deg,
-                     surface_limits_deg=ctx.surface_limits_deg)
+                     surface_limits_deg=ctx.surface_limits_deg, commands=commands)
 
 
 def _diverged(scenario: Scenario, tr: Truth) -> str:

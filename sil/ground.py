@@ -140,6 +140,8 @@ class GroundStation:
         self._sent_at: dict[int, int] = {}      # set-point seq -> stamp it was sent at (us)
         self.last: dict[str, object] = {}       # last message of each type
         self.adapt: list[tuple[int, float, float]] = []  # each CRM_ADAPT: (stamp_us, theta_norm_lon, _lat)
+        # each CRM_COMMAND (a command the FCU took, from either link): (step ms, phi_cmd, q_cmd, adapt, link, kind)
+        self.commands: list[tuple[int, float, float, int, int, int]] = []
 
     def send_setpoint(self, t_us: int, phi_rad: float, q_rad_s: float, adapt: bool) -> int:
         self.seq = (self.seq + 1) & 0xFFFF
@@ -187,6 +189,8 @@ class GroundStation:
             self.acks[m.seq] = m.result
         elif t == "CRM_ADAPT":
             self.adapt.append((self._rx_stamp, m.theta_norm_lon, m.theta_norm_lat))
+        elif t == "CRM_COMMAND":
+            self.commands.append((m.time_boot_ms, m.phi_cmd, m.q_cmd, m.adapt, m.link, m.kind))
 
     def wait(self, done, pump=None, what: str = "answer") -> None:
         """Poll (and run ``pump``, the FCU side in-process) until ``done()``; LinkError after WAIT_S."""

@@ -2,7 +2,9 @@
 
 Metric definitions (all from the plant's true state, not from what the FCU believes):
 
-- ``phi_rmse_deg``: RMS of phi - phi_cmd over the whole flight (phi_cmd: the set-point schedule);
+- ``phi_rmse_deg``: RMS of phi - phi_cmd over the whole flight (phi_cmd: the commands the FCU took, from the
+  FCU's own record of them, CRM_COMMAND: the scenario's schedule and any outside station's set-points; the
+  scenario's schedule where there is no such record);
 - ``phi_overshoot_pct``: for the last roll step, the largest excursion past the new command, in % of the step
   (0 if phi never passes it; null when the run diverged: the excursion of a lost vehicle is no overshoot);
 - ``settle_time_s``: time from the last roll step until |phi - phi_cmd| stays inside the scenario's band
@@ -79,16 +81,27 @@ def step_response(t: np.ndarray, y_deg: np.ndarray, steps, t_end_s: float, band_
     return overshoot, settle
 
 
+def schedule(result):
+    """The set-points flown, (t_s, phi_deg, q_deg_s) each: the commands the FCU took (result.commands), else
+    the scenario's schedule."""
+    from .scenario import Setpoint
+
+    if getattr(result, "commands", ()):
+        return tuple(Setpoint(c.t_s, c.phi_deg, c.q_deg_s) for c in result.commands)
+    return tuple(result.scenario.setpoints)
+
+
 def metrics(result) -> dict:
     tr, sc = result.traces, result.scenario
+    flown = schedule(result)
     t = tr["t"]
     err = (tr["phi"] - tr["phi_cmd"]) * DEG
     rmse = float(np.sqrt(np.mean(err ** 2))) if t.size else float("nan")
     q_err = (tr["q"] - tr["q_cmd"]) * DEG
     q_rmse = float(np.sqrt(np.mean(q_err ** 2))) if t.size else float("nan")
-    overshoot, settle = step_response(t, tr["phi"] * DEG, [(sp.t_s, sp.phi_deg) for sp in sc.setpoints],
+    overshoot, settle = step_response(t, tr["phi"] * DEG, [(sp.t_s, sp.phi_deg) for sp in flown],
                                       result.t_end_s, sc.settle_band_pct, result.diverged)
-    q_overshoot, q_settle = step_response(t, tr["q"] * DEG, [(sp.t_s, sp.q_deg_s) for sp in sc.setpoints],
+    q_overshoot, q_settle = step_response(t, tr["q"] * DEG, [(sp.t_s, sp.q_deg_s) for sp in flown],
                                           result.t_end_s, sc.settle_band_pct, result.diverged)
     surf = np.concatenate([tr["pos_elev"], tr["pos_ail"], tr["pos_rud"]])
     rate = np.concatenate([tr["rate_elev"], tr["rate_ail"], tr["rate_rud"]])
@@ -126,11 +139,12 @@ TRACKED = (("phi", "phi_deg", "deg", "phi_rmse_deg", "phi_overshoot_pct", "settl
            ("q", "q_deg_s", "deg/s", "q_rmse_deg_s", "q_overshoot_pct", "q_settle_time_s"))
 
 
-def tracking(sc, m: dict) -> str:
-    """One line on the tracking of each command the scenario steps (RMSE, overshoot, settling)."""
+def tracking(sc, m: dict, flown=None) -> str:
+    """One line on the tracking of each command stepped (RMSE, overshoot, settling): in ``flown`` (the
+    set-points flown, report.schedule), else in the scenario's schedule."""
     parts = []
     for name, field, unit, rmse, over, settle in TRACKED:
-        if not any(getattr(sp, field) != 0.0 for sp in sc.setpoints):
+        if not any(getattr(sp, field) != 0.0 for sp in (sc.setpoints if flown is None else flown)):
             continue
         if m["diverged"]:
             parts.append(f"{name} RMSE {m[rmse]:.2f} {unit} until lost")
@@ -165,18 +179,32 @@ def _json_safe(v):
 
 
 def write(result, out_dir: Path | None = None) -> dict:
-    """Write metrics.json, counts.json (every counter of both sides) and the plot; return the metrics."""
+    """Write metrics.json, run.json (every counter of both sides), commands.csv and the plot; return the
+    metrics."""
     out = Path(out_dir or result.out_dir)
     out.mkdir(parents=True, exist_ok=True)
     m = metrics(result)
     (out / "metrics.json").write_text(json.dumps({k: _json_safe(v) for k, v in m.items()}, indent=2) + "\n")
     sc = result.scenario
-    commanded = [name for name, field, *_ in TRACKED if any(getattr(sp, field) != 0.0 for sp in sc.setpoints)]
+    flown = schedule(result)
+    commanded = [name for name, field, *_ in TRACKED if any(getattr(sp, field) != 0.0 for sp in flown)]
+    write_commands(result, out / "commands.csv")
     extra = {"mode": result.mode, "numeric": result.numeric, "reason": result.reason, "counts": result.counts,
              "files": result.files, "plant": result.plant, "trim": result.trim, "commanded": commanded}
     (out / "run.json").write_text(json.dumps(extra, indent=2, sort_keys=True) + "\n")
     plot(result, out / "response.png")
     return m
+
+
+def write_commands(result, path: Path) -> None:
+    """commands.csv: every command the FCU took, set-points and mode commands, from either ground link, with
+    the time of the step that took it (the FCU's own record, CRM_COMMAND). Written for every run; only the
+    header where the run has no such record."""
+    lines = ["t_s,link,source,kind,phi_deg,q_deg_s,adapt"]
+    for c in getattr(result, "commands", ()):
+        src = "sil" if c.link == 0 else "outside"
+        lines.append(f"{c.t_s:.6f},{c.link},{src},{c.kind},{c.phi_deg:.6g},{c.q_deg_s:.6g},{c.adapt}")
+    path.write_text("\n".join(lines) + "\n")
 
 
 def plot(result, path: Path) -> None:
@@ -266,7 +294,7 @@ def summary(results: list[tuple[object, dict]], path: Path, numeric: str, design
         else:
             parts = [f"kept the vehicle for {m['t_end_s']:.1f} s"]
             for name, key, _, _, over, settle in TRACKED:
-                if not any(getattr(sp, key) != 0.0 for sp in sc.setpoints):
+                if not any(getattr(sp, key) != 0.0 for sp in schedule(r)):
                     continue   # no step of this command in the schedule
                 what = {"phi": "roll", "q": "pitch rate"}[name]
                 tracked = (f"{what} settled within {sc.settle_band_pct:g} % in {m[settle]:.2f} s"

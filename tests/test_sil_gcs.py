@@ -584,6 +584,75 @@ def test_a_parameter_write_of_an_unknown_name_is_answered_and_counted(b, d):
     assert (c["gcs_out_bad_command"], c["gcs_bad_command"]) == (1, 0)
 
 
+@pytest.mark.parametrize("mode", ["inproc", "process"])
+def test_outside_commands_are_recorded_and_the_flight_is_scored_against_them(b, d, tmp_path, mode):
+    """An outside station's 20 deg set-point and its mode change: commands.csv records both with the time of
+    the step that took them (the times its acknowledgements gave it), phi_cmd in the traces is what the FCU
+    flew, and metrics.json's phi RMSE is the RMS of phi against that schedule, built here from the answers the
+    station got."""
+    import csv
+    import json
+    import threading
+
+    from sil import report
+
+    gcs = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    gcs.bind(("127.0.0.1", 0))
+    gcs.settimeout(3.0)
+    mav = d.MAVLink(None, srcSystem=255, srcComponent=230)
+    acks = {}
+
+    def station():
+        sent = False
+        try:
+            while True:
+                data, fcu_port = gcs.recvfrom(65535)
+                for m in mav.parse_buffer(data) or []:
+                    if not sent and m.get_type() == "ATTITUDE" and m.time_boot_ms > 600:
+                        # after the scenario's last set-point (0.5 s)
+                        gcs.sendto(mav.crm_setpoint_encode(1, 0, 9, math.radians(20.0), 0.0, 1).pack(mav), fcu_port)
+                        sent = True
+                    elif m.get_type() == "CRM_SETPOINT_ACK":
+                        acks["setpoint"] = (m.time_boot_ms, m.result)
+                        gcs.sendto(mav.command_long_encode(1, 1, MAV_CMD_DO_SET_MODE, 0,
+                                                           MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, MODE_BASELINE,
+                                                           0, 0, 0, 0, 0).pack(mav), fcu_port)
+                    elif m.get_type() == "COMMAND_ACK" and m.command == MAV_CMD_DO_SET_MODE:
+                        acks["mode"] = m.result
+                    elif m.get_type() == "CRM_COMMAND" and m.kind == 1:
+                        acks["mode_ms"] = m.time_boot_ms
+        except (TimeoutError, OSError):
+            pass
+
+    th = threading.Thread(target=station)
+    th.start()
+    sc = scenario.load(SCENARIOS / "c_uncertain_adaptive.toml")
+    r = runner.run(sc, b, tmp_path, mode=mode, duration_s=2.0, pace=1.0, gcs_mirror=gcs.getsockname())
+    th.join(timeout=10)
+    gcs.close()
+    m = report.write(r)
+    assert acks["setpoint"][1] == 0 and acks["mode"] == MAV_RESULT_ACCEPTED, acks
+    rows = list(csv.DictReader((tmp_path / "commands.csv").open()))
+    outside = [row for row in rows if row["source"] == "outside"]
+    assert [(row["kind"], row["link"]) for row in outside] == [("setpoint", "1"), ("mode", "1")], rows
+    t_sp, t_mode = float(outside[0]["t_s"]), float(outside[1]["t_s"])
+    assert math.floor(t_sp * 1e3 + 1e-6) == acks["setpoint"][0] and math.floor(t_mode * 1e3 + 1e-6) == acks["mode_ms"]
+    assert float(outside[0]["phi_deg"]) == pytest.approx(20.0, abs=1e-4) and outside[1]["adapt"] == "0"
+    assert [float(row["t_s"]) for row in rows if row["source"] == "sil"] == [s_.t_s for s_ in sc.setpoints
+                                                                           if s_.t_s < 2.0]
+    # the schedule flown, from the scenario and the station's acknowledgement alone
+    t = r.traces["t"]
+    cmd = np.zeros_like(t)
+    events = sorted([(s_.t_s, s_.phi_deg) for s_ in sc.setpoints] + [(t_sp, 20.0)])
+    for ts, phi in events:
+        cmd[t >= ts - 1e-9] = math.radians(phi)
+    assert t_sp > 0.6 and cmd[-1] == pytest.approx(math.radians(20.0))
+    np.testing.assert_allclose(r.traces["phi_cmd"], cmd, rtol=0, atol=1e-6)
+    rmse = math.degrees(float(np.sqrt(np.mean((r.traces["phi"] - cmd) ** 2))))
+    assert json.loads((tmp_path / "metrics.json").read_text())["phi_rmse_deg"] == pytest.approx(rmse, rel=1e-6)
+    assert m["phi_rmse_deg"] == pytest.approx(rmse, rel=1e-6)
+
+
 def test_the_fcu_process_serves_an_outside_station_on_its_own_port(b, d, tmp_path):
     """Separate-process mode: the FCU executable's ground link 1 (--gcs-out), a plain UDP socket as the
     station: it answers the parameter fetch and the mode change from its own port, and the flight takes it."""

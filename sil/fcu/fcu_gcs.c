@@ -237,6 +237,16 @@ static void set_adapt(uint8_t adapt)
     }
 }
 
+/* A command taken (kind CRM_COMMAND_SETPOINT or _MODE, from `link`): announced on every link. */
+static void command_announce(uint32_t link, uint8_t kind)
+{
+    mavlink_message_t msg;
+    (void)mavlink_msg_crm_command_pack_chan(FCU_SYSID, FCU_COMPID, PACK_CHAN, &msg, fcu_time_next_step_ms(),
+                                            fcu_state.status.phi_cmd_rad, fcu_state.status.q_cmd_rad_s,
+                                            fcu_state.status.adapt, (uint8_t)link, kind);
+    gcs_queue(&msg);
+}
+
 static void on_setpoint(uint32_t link, const mavlink_message_t *msg)
 {
     mavlink_crm_setpoint_t sp;
@@ -265,6 +275,7 @@ static void on_setpoint(uint32_t link, const mavlink_message_t *msg)
         fcu_state.status.phi_cmd_rad = cmd[FCU_CMD_PHI];
         fcu_state.status.q_cmd_rad_s = cmd[FCU_CMD_Q];
         set_adapt(sp.adapt);
+        command_announce(link, (uint8_t)CRM_COMMAND_SETPOINT);
     } else {
         fcu_count_add(fcu_state.links[link].bad_setpoint, 1u);
     }
@@ -331,6 +342,7 @@ static void on_command(uint32_t link, const mavlink_message_t *msg)
     command_ack(link, msg, cmd.command, result);
     if ((cmd.command == MAV_CMD_DO_SET_MODE) && (result == (uint8_t)MAV_RESULT_ACCEPTED)) {
         set_adapt(adapt);
+        command_announce(link, (uint8_t)CRM_COMMAND_MODE);
     }
     if (want != 0u) {
         if (reply == (uint32_t)MAVLINK_MSG_ID_HEARTBEAT) {
@@ -354,6 +366,7 @@ static void on_set_mode(uint32_t link, const mavlink_message_t *msg)
     command_ack(link, msg, (uint16_t)MAV_CMD_DO_SET_MODE, result);
     if (result == (uint8_t)MAV_RESULT_ACCEPTED) {
         set_adapt((uint8_t)(m.custom_mode == FCU_MODE_ADAPTIVE));
+        command_announce(link, (uint8_t)CRM_COMMAND_MODE);
     }
 }
 

@@ -18,6 +18,11 @@
       <entry value="102" name="CRM_MODE_ADAPT_FROZEN"><description>Adaptation enabled but frozen: the flight code refused the last step's input (a missing or invalid measurement) and held its command and Theta.</description></entry>
       <entry value="103" name="CRM_MODE_HOLD"><description>Sensors lost (CRM_STATUS_SENSOR_LOST): no step runs, the servos hold the last command, Theta does not move.</description></entry>
     </enum>
+    <enum name="CRM_COMMAND_KIND">
+      <description>What gave the command a CRM_COMMAND announces.</description>
+      <entry value="0" name="CRM_COMMAND_SETPOINT"><description>A CRM_SETPOINT taken.</description></entry>
+      <entry value="1" name="CRM_COMMAND_MODE"><description>A mode command taken: MAV_CMD_DO_SET_MODE or SET_MODE.</description></entry>
+    </enum>
     <enum name="CRM_STATUS_FLAGS" bitmask="true">
       <description>Faults the flight computer declares now (CRM_STATUS.flags). Each has a counter of its own in CRM_STATUS that keeps what happened after the flag clears.</description>
       <entry value="1" name="CRM_STATUS_SENSOR_LOST"><description>No sensor sample accepted for FCU_SENSOR_LOST_PERIODS sample periods of the scheduler's time: the FCU does not step, the servos hold the last command, adaptation does not run. Clears at the next accepted sample.</description></entry>
@@ -43,6 +48,15 @@
       <field type="uint32_t" name="time_boot_ms" units="ms">Simulation time of the step that takes the set-point: the sample period after the last step (or the scheduler's last tick, whichever is later), the first step's time 0 before any</field>
       <field type="uint16_t" name="seq">Sequence number of the answered CRM_SETPOINT</field>
       <field type="uint8_t" name="result" enum="CRM_SETPOINT_RESULT">Result</field>
+    </message>
+    <message id="54005" name="CRM_COMMAND">
+      <description>Flight computer to ground, on every ground link: the command it flies from the step at time_boot_ms on, sent whenever it takes a set-point or a mode command from any link, so that every station, and the SIL's record, knows what was commanded and when.</description>
+      <field type="uint32_t" name="time_boot_ms" units="ms">Simulation time of the step that takes it (as CRM_SETPOINT_ACK.time_boot_ms)</field>
+      <field type="float" name="phi_cmd" units="rad">Roll-angle command from then on</field>
+      <field type="float" name="q_cmd" units="rad/s">Pitch-rate command from then on</field>
+      <field type="uint8_t" name="adapt">1: adaptive laws run from then on; 0: baseline</field>
+      <field type="uint8_t" name="link">Ground link that gave the command: 0 the SIL's own ground station, 1 the outside one</field>
+      <field type="uint8_t" name="kind" enum="CRM_COMMAND_KIND">What gave it</field>
     </message>
     <message id="54002" name="CRM_SURFACES">
       <description>Surface commands of the flight code and positions reported by the servos.</description>
