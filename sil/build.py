@@ -244,7 +244,11 @@ def _render_axes(manifest: dict, where: str) -> str:
     blocks = adapter_blocks(env, axes, numeric, 4, ctl="ctl_", y_trim="y_trim", u_trim="u_trim_deg",
                             z_trim="z_trim", refused="refused", sig="sig", cmd="cmd", adapt="adapt", u_deg="u_deg",
                             record="fcu_axes_record.j2")
-    return env.get_template("fcu_axes.c.j2").render(
+    # the same step on the baseline copy of each axis during a fade (fcu_axes.c.j2), into u_bl
+    fade = adapter_blocks(env, axes, numeric, 8, ctl="ctl_bl_", y_trim="y_trim", u_trim="u_trim_deg",
+                          z_trim="z_trim", refused="refused", sig="sig", cmd="cmd", adapt="0u", u_deg="u_bl",
+                          record="fcu_axes_record_fade.j2")
+    return env.get_template("fcu_axes.c.j2").render(step_fade=fade["step"],
         design_sha256=[", ".join(f"0x{sha[i + j:i + j + 2]}u" for j in range(0, 16, 2)) for i in range(0, 64, 16)],
         axes=axes, later_axes=axes[1:], n_axes=len(axes), numeric=numeric, numeric_fixed=int(numeric == "fixed"),
         cmd_min=", ".join(map(f32_literal, cmd_min)), cmd_max=", ".join(map(f32_literal, cmd_max)),

@@ -653,6 +653,43 @@ def test_outside_commands_are_recorded_and_the_flight_is_scored_against_them(b, 
     assert m["phi_rmse_deg"] == pytest.approx(rmse, rel=1e-6)
 
 
+def test_a_change_to_baseline_fades_theta_out_without_a_surface_rate_step(b, tmp_path):
+    """Adaptive -> baseline in flight (scenario (c), at 3 s, ||Theta|| about 0.7): Theta is not zeroed at once
+    but faded out over FCU_ADAPT_FADE_US (the command blends from the adaptive law, Theta held, to the baseline,
+    Theta 0). The surfaces' peak rate during the change stays below twice the largest of the second of adaptive
+    flight before it (measured, float32: 1.58 / 1.38 / 1.20 deg/s before, 2.63 / 2.17 / 1.58 during, elevator /
+    aileron / rudder; Theta zeroed at once gave 2.47 / 33.9 / 28.6), and Theta is 0 once the fade is over."""
+    from sil.flight import Hook
+
+    fade_s = _fcu_define(b, "FCU_ADAPT_FADE_US") * 1e-6
+    t_sw = 3.0
+
+    class Switch(Hook):
+        def before_tick(self, ctx, k, t_s, t_us):
+            if abs(t_s - t_sw) < 1e-9:
+                assert ctx.send_setpoint(t_us, ctx.phi_cmd, ctx.q_cmd, False, "baseline") == 0
+
+    sc = scenario.load(SCENARIOS / "c_uncertain_adaptive.toml")
+    r = runner.run(sc, b, tmp_path, duration_s=t_sw + fade_s + 0.5, hooks=[Switch()])
+    t, tr = r.traces["t"], r.traces
+    rate = np.abs(np.stack([tr["rate_elev"], tr["rate_ail"], tr["rate_rud"]]))
+    before = rate[:, (t >= t_sw - 1.0) & (t < t_sw)].max(axis=1)
+    during = rate[:, (t >= t_sw) & (t < t_sw + fade_s + 0.25)].max(axis=1)
+    assert np.all(during < 2.0 * before.max()), (before, during)
+    tel = r.telemetry
+    assert tel["theta_norm_lat"][tel["t"] < t_sw].max() > 0.3
+    assert tel["theta_norm_lat"][(tel["t"] > t_sw) & (tel["t"] < t_sw + 0.05)].min() > 0.3   # held, not zeroed
+    assert np.all(tel["theta_norm_lat"][tel["t"] > t_sw + fade_s + 0.05] == 0.0)
+    assert np.all(tel["theta_norm_lon"][tel["t"] > t_sw + fade_s + 0.05] == 0.0)
+
+
+def _fcu_define(b, name: str) -> int:
+    """A #define of sil/fcu/fcu.h, read from the header (an integer with a u suffix)."""
+    import re
+    text = (ROOT / "sil" / "fcu" / "fcu.h").read_text()
+    return int(re.search(rf"#define {name} (\d+)u", text).group(1))
+
+
 def test_the_fcu_process_serves_an_outside_station_on_its_own_port(b, d, tmp_path):
     """Separate-process mode: the FCU executable's ground link 1 (--gcs-out), a plain UDP socket as the
     station: it answers the parameter fetch and the mode change from its own port, and the flight takes it."""

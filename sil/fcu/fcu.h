@@ -66,6 +66,16 @@
 #define FCU_SENSOR_LOST_PERIODS 4u
 #endif
 
+/* Bumpless change from adaptive to baseline: Theta is not zeroed at once (a step of the command, a surface-rate
+ * step) but faded out over FCU_ADAPT_FADE_US: from the change on, the adaptive law stops (Theta held) and the
+ * command blends linearly, step by step, from that law's to the baseline's (Theta = 0, the same controller
+ * state otherwise), ending on the baseline alone. 1 s: the command's change is spread over 400 steps, a rate
+ * well below the surfaces' 100 deg/s for any Theta the adaptive law reaches here. A change back to adaptive
+ * during the fade ends it: adaptation resumes from the Theta held. */
+#ifndef FCU_ADAPT_FADE_US
+#define FCU_ADAPT_FADE_US 1000000u
+#endif
+
 /* Surface monitor: a surface is declared not following (stuck, failed, disconnected) when |command - reported
  * position| exceeds FCU_SURF_BAND_deg on FCU_SURF_FAULT_SAMPLES SRV_FB samples in a row (100 Hz: 30 ms), and
  * cleared after as many samples inside the band. The command compared is the one sent last, which the

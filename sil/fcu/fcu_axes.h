@@ -38,8 +38,14 @@ typedef struct {
 int fcu_axes_init(const float y_trim[FCU_N_SIG], const float u_trim_deg[FCU_N_SURF]);
 /* (returns the number of axes whose flight code refused the trim as outside its declared ranges; such an
  * axis flies about zero trim, and the caller must not fly it) */
-/* P_reset_adaptation on every axis. */
+/* P_reset_adaptation on every axis (and an ongoing fade ended). */
 void fcu_axes_reset_adaptation(void);
+/* A fade of Theta to 0 over `steps` steps (0: at once, as fcu_axes_reset_adaptation): each axis steps on as
+ * it is (adaptation off: Theta held) and as a copy with Theta = 0; the commands blend linearly from the first
+ * to the second, which replaces the first after the last step of the fade. fcu_axes_fade_cancel ends a fade
+ * where it is (the first flies on, Theta held). */
+void fcu_axes_fade_adaptation(uint32_t steps);
+void fcu_axes_fade_cancel(void);
 /* One step of every axis: sig[] the sample (NaN where missing), cmd[] set-points, adapt switch;
  * u_deg[] receives the total limited commands of the surfaces the axes drive (others untouched). */
 void fcu_axes_step(const float sig[FCU_N_SIG], const float cmd[FCU_N_CMD], uint8_t adapt,

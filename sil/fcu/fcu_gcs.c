@@ -226,7 +226,12 @@ static void sys_status_on(uint32_t link);
 static void set_adapt(uint8_t adapt)
 {
     if ((fcu_state.status.adapt != 0u) && (adapt == 0u)) {
-        fcu_axes_reset_adaptation(); /* baseline only means Theta = 0, not a frozen Theta */
+        /* baseline means Theta = 0, not a frozen Theta: faded out, bumpless (FCU_ADAPT_FADE_US) */
+        fcu_axes_fade_adaptation(FCU_ADAPT_FADE_US / fcu_axes_period_us);
+    } else if ((fcu_state.status.adapt == 0u) && (adapt != 0u)) {
+        fcu_axes_fade_cancel();
+    } else {
+        /* no change */
     }
     const uint8_t changed = (uint8_t)(fcu_state.status.adapt != adapt);
     fcu_state.status.adapt = adapt;

@@ -13,7 +13,7 @@
     </enum>
     <enum name="CRM_MODE">
       <description>HEARTBEAT.custom_mode of the flight computer (with MAV_MODE_FLAG_CUSTOM_MODE_ENABLED in base_mode). Numbered from 100: pymavlink's mode_string_v10, and so MAVProxy, read every fixed-wing custom mode below that as an ArduPlane mode name; these show as Mode(100) to Mode(103). A ground station sets BASELINE or ADAPTIVE with COMMAND_LONG MAV_CMD_DO_SET_MODE (param1 MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, param2 the mode), SET_MODE, or CRM_SETPOINT.adapt; the other two are states the flight computer enters by itself.</description>
-      <entry value="100" name="CRM_MODE_BASELINE"><description>Baseline flight code only: the adaptive laws off, Theta held at 0.</description></entry>
+      <entry value="100" name="CRM_MODE_BASELINE"><description>Baseline flight code only: the adaptive laws off, Theta held at 0 (on a change from ADAPTIVE, faded out to 0 over the flight computer's FCU_ADAPT_FADE_US, 1 s, so that the surfaces do not step).</description></entry>
       <entry value="101" name="CRM_MODE_ADAPTIVE"><description>Adaptive laws running (eq. 45).</description></entry>
       <entry value="102" name="CRM_MODE_ADAPT_FROZEN"><description>Adaptation enabled but frozen: the flight code refused the last step's input (a missing or invalid measurement) and held its command and Theta.</description></entry>
       <entry value="103" name="CRM_MODE_HOLD"><description>Sensors lost (CRM_STATUS_SENSOR_LOST): no step runs, the servos hold the last command, Theta does not move.</description></entry>
