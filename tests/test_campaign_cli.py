@@ -84,3 +84,19 @@ def test_full_stack_sample_agrees_with_the_batch_flight(run):
             # the CAN encoding's resolution is all that separates the two flights
             assert math.isclose(r["phi_rmse_deg"], r["direct_phi_rmse_deg"], rel_tol=0, abs_tol=0.02)
     assert "Full CAN/MAVLink SIL stack" in (out / "summary.md").read_text()
+
+
+def test_the_task_count_printed_is_the_number_of_tasks_flown(tmp_path, capsys, monkeypatch):
+    """The engines cut small campaigns finer than batch_size: the count told is the one after that cut, each
+    task counted here as the store takes its rows."""
+    cfg = small(tmp_path / "c.toml", cases=8, duration=0.5, batch=4, sample=0)
+    appended = []
+    real = store.Store.append
+    monkeypatch.setattr(store.Store, "append", lambda self, rows: (appended.append(len(rows)), real(self, rows)))
+    assert crmgen(["campaign", str(cfg), "--out", str(tmp_path / "out"), "--gen", str(gen()), "--no-progress",
+                   "--workers", "2"]) == 0
+    out = capsys.readouterr().out
+    told = [ln for ln in out.splitlines() if " tasks of up to " in ln]
+    assert len(told) == 1, out
+    n = int(told[0].split(" tasks of up to ")[0].rsplit(" ", 1)[1])
+    assert n == len(appended) > 2, (out, appended)

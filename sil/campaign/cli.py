@@ -83,8 +83,11 @@ def cmd_campaign(args: argparse.Namespace) -> int:
     tasks = engine.batches(todo, camp.batch_size)
     n_done = camp.cases - len(todo)
     print(f"crmgen campaign: {camp.name}: {camp.cases} cases x {len(camp.controllers)} controllers, "
-          f"{len(todo)} to fly ({n_done} already in {st.csv}), {len(tasks)} tasks of up to {camp.batch_size} "
-          f"cases on {eng.describe()}", flush=True)
+          f"{len(todo)} to fly ({n_done} already in {st.csv}) on {eng.describe()}", flush=True)
+
+    def on_plan(flown):
+        print(f"crmgen campaign: {camp.name}: {len(flown)} tasks of up to {max(map(len, flown))} cases",
+              flush=True)
     from tqdm import tqdm
 
     bar = tqdm(total=camp.cases, initial=n_done, unit="case", disable=args.no_progress, file=sys.stderr,
@@ -96,7 +99,7 @@ def cmd_campaign(args: argparse.Namespace) -> int:
             rows.extend(new)
             bar.update(len({r["case"] for r in new}))
 
-        eng.run(flight, tasks, on_rows)
+        eng.run(flight, tasks, on_rows, on_plan)
     finally:
         bar.close()
     wall = time.perf_counter() - t0

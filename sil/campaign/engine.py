@@ -52,14 +52,19 @@ class LocalEngine:
     def describe(self) -> str:
         return f"local processes ({self.workers})"
 
-    def run(self, flight: Flight, tasks: list[list[int]], on_rows: Callable[[list[dict]], None]) -> None:
+    def run(self, flight: Flight, tasks: list[list[int]], on_rows: Callable[[list[dict]], None],
+            on_plan: Callable[[list[list[int]]], None] | None = None) -> None:
+        """Fly ``tasks`` (cut again for the workers, :func:`recut`), ``on_rows`` with each task's rows as it
+        ends; ``on_plan`` with the tasks as they are flown, before the first."""
         if not tasks:
             return
         if self.workers == 1 or len(tasks) == 1:
+            _plan(on_plan, tasks)
             for idx in tasks:
                 on_rows(fly_batch(flight, idx))
             return
         tasks = recut(tasks, self.workers)
+        _plan(on_plan, tasks)
         import multiprocessing as mp
 
         ctx = mp.get_context("fork")
@@ -125,7 +130,9 @@ class DaskEngine:
             raise CampaignError(f"{where}: not a Dask scheduler (it answered {str(info)[:60]!r})")
         return info
 
-    def run(self, flight: Flight, tasks: list[list[int]], on_rows: Callable[[list[dict]], None]) -> None:
+    def run(self, flight: Flight, tasks: list[list[int]], on_rows: Callable[[list[dict]], None],
+            on_plan: Callable[[list[list[int]]], None] | None = None) -> None:
+        """As LocalEngine.run, cut for the worker threads the scheduler has when the run starts."""
         if not tasks:
             return
         self.probe()
@@ -146,6 +153,7 @@ class DaskEngine:
             workers = client.scheduler_info()["workers"]
             threads = sum(w.get("nthreads", 1) for w in workers.values())
             tasks = recut(tasks, threads)
+            _plan(on_plan, tasks)
             # The first task of every worker thread goes to that worker (a loose restriction: another takes it
             # if the worker leaves), so that every worker flies from the start, a cold one too, instead of a warm
             # worker taking the whole campaign while a cold one still imports; the rest go to whoever is free.
@@ -164,6 +172,11 @@ class DaskEngine:
             raise
         finally:
             client.close()
+
+
+def _plan(on_plan, tasks: list[list[int]]) -> None:
+    if on_plan is not None:
+        on_plan(tasks)
 
 
 TASKS_PER_THREAD = 4
