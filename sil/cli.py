@@ -88,21 +88,33 @@ def out_folder(path, option: str = "--out"):
     return p
 
 
-def cmd_dialect(args: argparse.Namespace) -> int:
+def install_dialect(dialects):
+    """The dialect's pymavlink module and XML into ``dialects`` (pymavlink's ``dialects`` folder): as
+    ``v20.crmgen``, and the same MAVLink 2 module as ``v10.crmgen``, where mavutil looks without MAVLINK20 set
+    (the dialect's message ids are above 255, which MAVLink 1 cannot carry: there is no MAVLink 1 module to
+    make). Returns the v20 folder."""
     import tempfile
     from pathlib import Path
 
+    from .build import dialect_xml, mavgen
+
+    dialects = Path(dialects)
+    with tempfile.TemporaryDirectory() as tmp:
+        xml = dialect_xml(Path(tmp))
+        mavgen(xml, "Python3", Path(tmp) / "crmgen.py")
+        for version in ("v20", "v10"):
+            for name in ("crmgen.py", "crmgen.xml"):
+                (dialects / version / name).write_bytes((Path(tmp) / name).read_bytes())
+    return dialects / "v20"
+
+
+def cmd_dialect(args: argparse.Namespace) -> int:
     from .build import INCLUDED_XML, _mavlink_xml_dir, dialect_xml, mavgen
 
     if args.install:
-        dest = _mavlink_xml_dir()
-        with tempfile.TemporaryDirectory() as tmp:
-            xml = dialect_xml(Path(tmp))
-            mavgen(xml, "Python3", Path(tmp) / "crmgen.py")
-            for name in ("crmgen.py", "crmgen.xml"):
-                (dest / name).write_bytes((Path(tmp) / name).read_bytes())
-        print(f"crmgen mavlink-dialect: installed {dest / 'crmgen.py'} (pymavlink.dialects.v20.crmgen): "
-              f"mavproxy.py --dialect=crmgen, mavutil.mavlink_connection(..., dialect=\"crmgen\") with MAVLINK20=1")
+        dest = install_dialect(_mavlink_xml_dir().parent)
+        print(f"crmgen mavlink-dialect: installed {dest / 'crmgen.py'} (pymavlink.dialects.v20.crmgen, and as "
+              f"v10.crmgen): mavproxy.py --dialect=crmgen, mavutil.mavlink_connection(..., dialect=\"crmgen\")")
         return 0
     out = out_folder(args.out)
     xml = dialect_xml(out)

@@ -275,6 +275,31 @@ def test_the_dialect_cli_gives_mavgen_a_folder_it_can_build_and_pymavlink_a_modu
     assert p.returncode == 0 and int(p.stdout) == n_status > 5, p.stderr
 
 
+def test_the_installed_dialect_reads_a_log_with_mavutil_without_mavlink20(b, d, tmp_path, short_runs):
+    """`crmgen mavlink-dialect --install` (here into a copy of pymavlink's dialect folders, put first on their
+    packages' paths in a fresh interpreter without MAVLINK20): mavutil.mavlink_connection(tlog,
+    dialect="crmgen") reads the SIL's ground log (with the v20 module alone mavutil looks for v10.crmgen and
+    raises)."""
+    from sil.cli import install_dialect
+
+    for v in ("v10", "v20"):
+        (tmp_path / v).mkdir()
+    install_dialect(tmp_path)
+    tlog = short_runs["inproc"].out_dir / "ground.tlog"
+    code = ("import sys, pymavlink.dialects.v10 as a, pymavlink.dialects.v20 as b; a.__path__.insert(0, sys.argv[1]); "
+            "b.__path__.insert(0, sys.argv[2]); from pymavlink import mavutil; "
+            "m = mavutil.mavlink_connection(sys.argv[3], dialect='crmgen'); n = 0\n"
+            "while (x := m.recv_match(type='CRM_STATUS')) is not None: n += 1\n"
+            "print(n)")
+    env = {k: v for k, v in os.environ.items() if k != "MAVLINK20"}
+    run = lambda: subprocess.run([sys.executable, "-c", code, str(tmp_path / "v10"), str(tmp_path / "v20"), str(tlog)],
+                                 capture_output=True, text=True, env=env, cwd=tmp_path)
+    mav = d.MAVLink(None)
+    n_status = sum(1 for _, buf in _tlog(tlog) for m in mav.parse_buffer(buf) or [] if m.get_type() == "CRM_STATUS")
+    p = run()
+    assert p.returncode == 0 and int(p.stdout) == n_status > 5, p.stderr
+
+
 def test_the_dbc_states_each_frames_cycle_time_as_its_tick_divider_at_the_flight_code_rate(b):
     from sil.bus import load_dbc, tick_divider
 
