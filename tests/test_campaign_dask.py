@@ -160,8 +160,8 @@ def test_a_port_that_answers_but_is_not_a_dask_scheduler_is_a_one_line_error_not
         finally:
             srv.close()
         assert p.returncode == 2 and p.stderr.count("\n") == 1, p.stderr
-        assert ("no Dask scheduler answered" in p.stderr) if not reply else ("not a Dask scheduler" in p.stderr), \
-            p.stderr
+        assert ("sent nothing on connecting: not a Dask scheduler" in p.stderr) if not reply else (
+            "answered in HTTP: not a Dask scheduler" in p.stderr), p.stderr
 
 
 def test_the_engine_refuses_malformed_scheduler_addresses():

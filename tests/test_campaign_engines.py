@@ -127,3 +127,48 @@ def test_results_of_another_campaign_are_not_mixed_in(tmp_path):
     # the case count is not part of the identity: more cases extend the same campaign
     more = config.load(small(tmp_path / "c.toml", seed=1, cases=20))
     assert store.Store(tmp_path / "o", more).open() == []
+
+
+@pytest.mark.parametrize("kind", ["http", "silent", "garbage"])
+def test_a_port_that_is_not_a_scheduler_is_told_as_such_at_once(kind):
+    """A Dask scheduler speaks first (its handshake, on connecting); an HTTP server (the dashboard's port, any
+    web server) waits for a request, or answers HTTP. Each is told for what it is, well before the timeout."""
+    import socket
+    import threading
+
+    from sil.campaign.config import CampaignError
+
+    srv = socket.socket()
+    srv.bind(("127.0.0.1", 0))
+    srv.listen(4)
+    held = []
+
+    def serve():
+        while True:
+            try:
+                c, _ = srv.accept()
+            except OSError:
+                return
+            held.append(c)
+            if kind == "http":       # as a web server answers bytes that are no HTTP request
+                c.recv(65536)
+                c.sendall(b"HTTP/1.1 400 Bad Request\r\nContent-Length: 0\r\nConnection: close\r\n\r\n")
+            elif kind == "garbage":
+                c.sendall(b"\xff" * 64)
+
+    th = threading.Thread(target=serve, daemon=True)
+    th.start()
+    addr = f"tcp://127.0.0.1:{srv.getsockname()[1]}"
+    want = {"http": r"answered in HTTP: not a Dask scheduler \(a dashboard or web server\?",
+            "silent": r"sent nothing on connecting: not a Dask scheduler \(a Dask scheduler speaks first",
+            "garbage": r"not a Dask scheduler \(its first bytes are not Dask's handshake"}[kind]
+    t0 = time.monotonic()
+    try:
+        with pytest.raises(CampaignError, match=want) as exc:
+            engine.DaskEngine(addr, timeout_s=10.0).probe()
+    finally:
+        srv.close()
+        for c in held:
+            c.close()
+    assert time.monotonic() - t0 < 5.0
+    assert "\n" not in str(exc.value) and "EiB" not in str(exc.value)

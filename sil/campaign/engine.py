@@ -115,9 +115,11 @@ class DaskEngine:
 
         host, _, port = self.address.partition("://")[2].rpartition(":")
         try:
-            socket.create_connection((host, int(port)), timeout=self.timeout_s).close()
+            sock = socket.create_connection((host, int(port)), timeout=self.timeout_s)
         except OSError as exc:
             raise CampaignError(f"{where}: cannot connect ({exc})") from None
+        with sock:
+            first_bytes(sock, min(self.timeout_s, FIRST_BYTES_S), where)
         try:
             info = asyncio.run(ask())
         except (asyncio.TimeoutError, TimeoutError):
@@ -172,6 +174,50 @@ class DaskEngine:
             raise
         finally:
             client.close()
+
+
+#: How long a server may stay silent on connecting before it is told not to be a Dask scheduler (which sends
+#: its handshake at once), and how long an HTTP server then has to answer a request.
+FIRST_BYTES_S = 2.0
+#: A Dask handshake's first 8 bytes: the little-endian byte count of the frames that follow, small.
+HANDSHAKE_MAX_BYTES = 1 << 20
+
+
+def first_bytes(sock, wait_s: float, where: str) -> None:
+    """What a server sends on connecting, checked to be the start of Dask's handshake (a uint64 byte count):
+    a server that sends nothing (the dashboard, a web server: they wait for a request) is asked for an HTTP
+    page, so that an HTTP server is told as one; CampaignError otherwise. Bounded by ``wait_s`` twice."""
+    import struct
+
+    def recv() -> bytes:
+        sock.settimeout(wait_s)
+        got = b""
+        try:
+            while len(got) < 8:
+                chunk = sock.recv(8 - len(got))
+                if not chunk:
+                    break
+                got += chunk
+        except (TimeoutError, OSError):
+            pass
+        return got
+
+    got = recv()
+    if not got:
+        try:
+            sock.sendall(b"GET / HTTP/1.0\r\n\r\n")
+        except OSError:
+            pass
+        got = recv()
+        if not got.startswith(b"HTTP/"):
+            raise CampaignError(f"{where}: sent nothing on connecting: not a Dask scheduler (a Dask scheduler "
+                                f"speaks first, at once)")
+    if got.startswith(b"HTTP/"):
+        raise CampaignError(f"{where}: answered in HTTP: not a Dask scheduler (a dashboard or web server? a "
+                            f"scheduler listens on a port of its own, 8786 by default)")
+    if len(got) < 8 or struct.unpack("<Q", got)[0] > HANDSHAKE_MAX_BYTES:
+        raise CampaignError(f"{where}: not a Dask scheduler (its first bytes are not Dask's handshake: "
+                            f"{got[:16]!r})")
 
 
 def _plan(on_plan, tasks: list[list[int]]) -> None:
