@@ -179,3 +179,56 @@ def test_a_small_campaign_is_cut_into_at_least_four_tasks_per_worker_and_no_case
     big = engine.batches(range(1000), 25)
     assert engine.recut(big, 2) == big                                  # a large campaign keeps its batches
     assert engine.recut([], 2) == []
+
+
+def test_a_worker_that_leaves_is_told_and_losing_every_worker_is_a_one_line_error(tmp_path):
+    """Two workers: one killed mid-campaign is told on stderr and the other flies on; the second killed too,
+    the campaign ends with a one-line error that says what is kept and how to go on, no traceback; the store
+    holds what was flown."""
+    sched, address, sfile = _scheduler(tmp_path / "scheduler")
+    workers = []
+    try:
+        for i in range(2):
+            d = tmp_path / f"worker{i}"
+            d.mkdir()
+            workers.append(_dask(["worker", "--scheduler-file", str(sfile), "--nthreads", "1", "--no-nanny",
+                                  "--no-dashboard", "--host", "127.0.0.1", "--local-directory", str(d / "local")],
+                                 d, d / "worker.log"))
+        from distributed import Client
+
+        with Client(address, timeout=30) as c:
+            c.wait_for_workers(2, timeout=60)
+            assert len(c.run(int, 0)) == 2
+        cfg = small(tmp_path / "c.toml", cases=60, duration=10.0, batch=1)
+        out = tmp_path / "o"
+        p = subprocess.Popen([sys.executable, "-m", "generator.cli", "campaign", str(cfg), "--gen", str(gen()),
+                              "--out", str(out), "--no-progress", "--scheduler", address],
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        csv = out / "results.csv"
+
+        def wait_rows(n):
+            t0 = time.monotonic()
+            while (not csv.exists() or csv.read_text().count("\n") < n) and time.monotonic() - t0 < 120:
+                assert p.poll() is None, p.communicate()
+                time.sleep(0.05)
+
+        wait_rows(5)
+        workers[0].kill()
+        workers[0].wait()
+        n_then = csv.read_text().count("\n")
+        wait_rows(n_then + 6)       # the other flies on
+        workers[1].kill()
+        workers[1].wait()
+        stdout, err = p.communicate(timeout=120)
+    finally:
+        _stop(workers)
+        _stop([sched])
+    assert p.returncode == 2, err
+    assert "Traceback" not in err, err
+    lines = err.strip().splitlines()
+    assert any("left the cluster; its tasks go to the others" in ln for ln in lines), err
+    assert "lost the campaign's tasks" in lines[-1] and "the same command flies the rest" in lines[-1], err
+    camp = config.load(cfg)
+    kept = store.completed(store.Store(out, camp).read(), camp.controllers)
+    n_told = int(lines[-1].split("): ")[1].split(" of ")[0])
+    assert 6 <= len(kept) < 60 and n_told == len(kept), (len(kept), lines[-1])

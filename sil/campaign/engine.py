@@ -166,8 +166,24 @@ class DaskEngine:
                                      **({"workers": [first[i]], "allow_other_workers": True} if i < len(first)
                                         else {}))
                        for i, idx in enumerate(tasks)]
+            import concurrent.futures
+
+            from distributed import KilledWorker
+
+            done = 0
             for fut in as_completed(futures):
-                on_rows(fut.result())
+                try:
+                    rows = fut.result()
+                except (concurrent.futures.CancelledError, KilledWorker) as exc:
+                    # the scheduler gave the task up: every worker left (FutureCancelledError), or the task
+                    # killed the workers it ran on (KilledWorker)
+                    raise CampaignError(
+                        f"--scheduler {self.address}: the cluster lost the campaign's tasks "
+                        f"({type(exc).__name__}: {str(exc)[:80]}; did every worker leave?): {done} of "
+                        f"{len(tasks)} tasks flown, their results kept; the same command flies the rest") from None
+                on_rows(rows)
+                done += 1
+                workers = _workers_changed(client, workers)
         except BaseException:
             if futures:
                 client.cancel(futures)
@@ -218,6 +234,23 @@ def first_bytes(sock, wait_s: float, where: str) -> None:
     if len(got) < 8 or struct.unpack("<Q", got)[0] > HANDSHAKE_MAX_BYTES:
         raise CampaignError(f"{where}: not a Dask scheduler (its first bytes are not Dask's handshake: "
                             f"{got[:16]!r})")
+
+
+def _workers_changed(client, before: dict) -> dict:
+    """The scheduler's workers now; each that left or joined since ``before`` told on stderr (a worker that
+    dies and is replaced: its tasks are flown again by the others)."""
+    import sys
+
+    try:
+        now = client.scheduler_info()["workers"]
+    except Exception:   # the scheduler's answer is for the message only
+        return before
+    for a in sorted(set(before) - set(now)):
+        print(f"crmgen campaign: worker {a} left the cluster; its tasks go to the others", file=sys.stderr,
+              flush=True)
+    for a in sorted(set(now) - set(before)):
+        print(f"crmgen campaign: worker {a} joined the cluster", file=sys.stderr, flush=True)
+    return now
 
 
 def _plan(on_plan, tasks: list[list[int]]) -> None:
