@@ -13,9 +13,9 @@ from verify import fuzz  # noqa: E402
 
 # executions per target from a fixed seed: the same inputs on every run, no wall clock (the FCU harnesses run
 # the cantools/MAVLink paths, about ten times slower per input than the step)
-RUNS = {"step": 20000, "can": 3000, "mavlink": 3000}
+RUNS = {"step": 20000, "can": 3000, "mavlink": 3000, "datagrams": 3000}
 SEED = 1
-TARGETS = [f"{k}-{n}" for n in ("fixed", "float32") for k in ("can", "mavlink")] + [
+TARGETS = [f"{k}-{n}" for n in ("fixed", "float32") for k in ("can", "mavlink", "datagrams")] + [
     f"step-{n}-{p}" for n in ("fixed", "float32") for p in ("ghv_lat", "ghv_lon")]
 
 

@@ -3,7 +3,9 @@
 Targets (sources in verify/fuzz/, binaries and working corpora in build/verify/fuzz/):
 
 - ``can-<numeric>``: the FCU's CAN receive path (frame checks, cantools decoders) and the steps it triggers;
-- ``mavlink-<numeric>``: mavlink_parse_char and the FCU's CRM_SETPOINT handling, interleaved with steps;
+- ``mavlink-<numeric>``: the FCU's MAVLink parser and CRM_SETPOINT handling, interleaved with steps;
+- ``datagrams-<numeric>``: the ground link as sequences of datagrams (garbage, cut packets, valid requests):
+  a valid request alone in its datagram is always parsed and answered, whatever came before it;
 - ``step-<numeric>-<prefix>``: one generated controller step fed arbitrary bytes as inputs.
 
 Each harness aborts on a violated invariant (non-finite or out-of-limit command, a rate step exceeded, an
@@ -165,7 +167,7 @@ def build(design: Path = DESIGN, out: Path = FUZZ_OUT) -> list[Target]:
                "-I", str(sb.out / "can"), "-I", str(sb.out / "mavlink")]
         fcu_src = [*map(str, silbuild.FCU_SOURCES), str(sb.out / "fcu_axes.c"), str(sb.out / "can" / "ghv.c"),
                    *map(str, sorted(gen.glob("ghv_*.c"))), *runtime]
-        for kind in ("can", "mavlink"):
+        for kind in ("can", "mavlink", "datagrams"):
             name = f"{kind}-{numeric}"
             binary = out / "bin" / name
             binary.parent.mkdir(parents=True, exist_ok=True)
@@ -303,6 +305,13 @@ def _mavlink_seeds() -> dict[str, bytes]:
             "garbage": bytes([0x7F]) + bytes((i * 37) & 0xFF for i in range(128)) + steps}
 
 
+def _datagram_seeds() -> dict[str, bytes]:
+    probe, steps = bytes([0x80]), bytes([0xC3])
+    return {"cut_then_probe": bytes([0xA5]) + probe + steps + bytes([2, 0xFD, 0x05, 0x00]) + probe,
+            "garbage_then_probes": bytes([0x3F]) + bytes((i * 53 + 7) & 0xFF for i in range(64)) + probe * 3 + steps,
+            "half_packet": bytes([0x10]) + bytes([0xFD, 0x21, 0, 0, 0, 0xFF, 0xE6, 0x4C, 0, 0]) + bytes(7) + probe}
+
+
 def _step_seeds() -> dict[str, bytes]:
     def rec(flags: int, reps: int, n_vals: int, pattern: bytes) -> bytes:
         return bytes([flags, reps]) + (pattern * n_vals)[: 4 * n_vals]
@@ -317,7 +326,8 @@ def _step_seeds() -> dict[str, bytes]:
 
 def write_seeds(targets: list[Target]) -> None:
     for t in targets:
-        seeds = {"can": _can_seeds, "mavlink": _mavlink_seeds, "step": _step_seeds}[t.kind]()
+        seeds = {"can": _can_seeds, "mavlink": _mavlink_seeds, "datagrams": _datagram_seeds,
+                 "step": _step_seeds}[t.kind]()
         d = CORPUS / t.name
         d.mkdir(parents=True, exist_ok=True)
         for name, data in seeds.items():
