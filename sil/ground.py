@@ -82,6 +82,10 @@ def pack(mav, msg) -> bytes:
     return buf
 
 
+# Linux's socket option for the count of datagrams the kernel dropped (not in every Python's socket module)
+SO_RXQ_OVFL = getattr(socket, "SO_RXQ_OVFL", 40)
+
+
 def udp_socket() -> socket.socket:
     s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     s.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
@@ -224,6 +228,8 @@ class FcuGroundPort:
         self.fcu = fcu
         self.link = link
         self.sock = udp_socket()
+        # the kernel's count of datagrams it dropped on this socket, carried with each datagram received
+        self.sock.setsockopt(socket.SOL_SOCKET, SO_RXQ_OVFL, 1)
         self.addr = self.sock.getsockname()
         self.peer = peer
         self.fixed_peer = peer is not None
@@ -236,11 +242,14 @@ class FcuGroundPort:
             select.select([self.sock], [], [], timeout_s)
         while True:
             try:
-                data, peer = self.sock.recvfrom(65535)
+                data, anc, _, peer = self.sock.recvmsg(65535, socket.CMSG_SPACE(4))
             except (BlockingIOError, ConnectionRefusedError):   # refused: an ICMP error of an earlier send
                 break
             if not self.fixed_peer:
                 self.peer = peer
+            for level, kind, value in anc:
+                if level == socket.SOL_SOCKET and kind == SO_RXQ_OVFL and len(value) >= 4:
+                    self.fcu.lib.fcu_gcs_link_kernel_dropped(self.link, struct.unpack("=I", value[:4])[0])
             self.rx += self.fcu.gcs_rx(data, self.link)
         self.flush()
 

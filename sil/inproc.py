@@ -98,6 +98,8 @@ class InProcess:
         """Ask for the final CRM_STATUS, wait until the ground has every message the FCU sent; the counts."""
         self.fcu.lib.fcu_gcs_send_status()
         self.port.flush()
+        if self.outside is not None:   # what the last tick queued for the outside station goes out too
+            self.outside.flush()
         ground.wait(lambda: ground.received >= self.port.tx, pump=self.port.pump, what="final telemetry")
         self.monitor.poll()
         c = self.fcu.counters()

@@ -21,8 +21,8 @@
     X(can_skipped) X(gcs_rx) X(gcs_tx) X(gcs_dropped) X(gcs_bad_setpoint) X(hil_rx) X(hil_tx) X(stale) \
     X(faults_lon) X(faults_lat) X(can_tx_dropped) X(trim_refused) X(gcs_parse_errors) X(time_stale) \
     X(time_gap) X(sample_missed) X(sample_late) X(sensor_lost) X(surf_fault_elev) X(surf_fault_ail) \
-    X(surf_fault_rud) X(gcs_bad_command) X(gcs_out_rx) X(gcs_out_tx) X(gcs_out_dropped) \
-    X(gcs_out_parse_errors) X(gcs_out_bad_setpoint) X(gcs_out_bad_command)
+    X(surf_fault_rud) X(gcs_bad_command) X(gcs_kernel_dropped) X(gcs_out_rx) X(gcs_out_tx) X(gcs_out_dropped) \
+    X(gcs_out_parse_errors) X(gcs_out_bad_setpoint) X(gcs_out_bad_command) X(gcs_out_kernel_dropped)
 
 enum { ID_IMU_RATES = 256, ID_IMU_ATT = 257, ID_IMU_TIME = 271, ID_FB_ELEV = 640, ID_FB_AIL = 641,
        ID_FB_RUD = 642 };

@@ -17,9 +17,10 @@ from sil_support import ROOT, built
 
 U32_MAX = 2**32 - 1
 # Values the FCU copies or is told, not counts it makes: the flight code's own fault counts, the axes that
-# refused the trim (fcu_init) and the HIL process's counts (fcu_hil_counted; fcu_main.c counts them with the
-# same fcu_count_add).
-NOT_COUNTED_HERE = {"faults_lon", "faults_lat", "trim_refused", "hil_rx", "hil_tx"}
+# refused the trim (fcu_init), the HIL process's counts (fcu_hil_counted; fcu_main.c counts them with the
+# same fcu_count_add) and the kernel's drop counts of the ground sockets (fcu_gcs_link_kernel_dropped).
+NOT_COUNTED_HERE = {"faults_lon", "faults_lat", "trim_refused", "hil_rx", "hil_tx", "gcs_kernel_dropped",
+                    "gcs_out_kernel_dropped"}
 
 
 @pytest.fixture(scope="module")

@@ -715,6 +715,69 @@ def _fcu_define(b, name: str) -> int:
     return int(re.search(rf"#define {name} (\d+)u", text).group(1))
 
 
+N_FLOOD = 20000
+
+
+def _flood(mav, addr):
+    """N_FLOOD HEARTBEATs to addr, one datagram each, faster than anything reads them."""
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    hb = mav.heartbeat_encode(6, 8, 0, 0, 0, 3).pack(mav)
+    for _ in range(N_FLOOD):
+        s.sendto(hb, addr)
+    s.close()
+
+
+def test_datagrams_the_kernel_drops_in_a_flood_are_counted_in_process(b, d):
+    """The in-process FCU's UDP port (link 0), flooded while nobody reads it: what the kernel drops is counted
+    (SO_RXQ_OVFL) in gcs_kernel_dropped, so that received plus dropped is what was sent (all valid packets)."""
+    from sil.ground import FcuGroundPort
+
+    fcu = _fcu(b, False)
+    port = FcuGroundPort(fcu, link=0)
+    try:
+        mav = d.MAVLink(None, srcSystem=255, srcComponent=230)
+        _flood(mav, port.addr)
+        port.pump()
+        # the kernel tells the count with each datagram it queues: one more after the flood carries it all
+        s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        s.sendto(mav.heartbeat_encode(6, 8, 0, 0, 0, 3).pack(mav), port.addr)
+        s.close()
+        port.pump(0.5)
+    finally:
+        port.close()
+    c = fcu.counters()
+    assert c["gcs_kernel_dropped"] > 0 and c["gcs_rx"] + c["gcs_kernel_dropped"] == N_FLOOD + 1, c
+
+
+def test_datagrams_the_kernel_drops_in_a_flood_are_counted_by_the_fcu_process(b, d):
+    """The same on the FCU process's ground port: stopped (SIGSTOP) while flooded, then asked for its status."""
+    import signal
+
+    proc = subprocess.Popen([str(b.exe), "--hil", "0", "--gcs", "0"], stdout=subprocess.PIPE, text=True)
+    gcs = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        gcs.bind(("127.0.0.1", 0))
+        gcs.settimeout(10.0)
+        fcu_addr = ("127.0.0.1", int(proc.stdout.readline().split()[3]))
+        mav = d.MAVLink(None, srcSystem=255, srcComponent=230)
+        proc.send_signal(signal.SIGSTOP)
+        _flood(mav, fcu_addr)
+        proc.send_signal(signal.SIGCONT)
+        import time
+        time.sleep(0.5)
+        gcs.sendto(mav.command_long_encode(1, 1, MAV_CMD_REQUEST_MESSAGE, 0, 54004, 0, 0, 0, 0, 0, 0).pack(mav),
+                   fcu_addr)
+        st = None
+        while st is None:
+            st = next((m for m in mav.parse_buffer(gcs.recv(65535)) or [] if m.get_type() == "CRM_STATUS"), None)
+    finally:
+        gcs.close()
+        proc.kill()
+        proc.wait()
+    assert st.gcs_kernel_dropped > 0 and st.gcs_rx + st.gcs_kernel_dropped == N_FLOOD + 1, (st.gcs_rx,
+                                                                                          st.gcs_kernel_dropped)
+
+
 def test_the_fcu_process_serves_an_outside_station_on_its_own_port(b, d, tmp_path):
     """Separate-process mode: the FCU executable's ground link 1 (--gcs-out), a plain UDP socket as the
     station: it answers the parameter fetch and the mode change from its own port, and the flight takes it."""

@@ -170,12 +170,15 @@ typedef struct {
     uint32_t surf_fault_ail;
     uint32_t surf_fault_rud;
     uint32_t gcs_bad_command; /* ground link 0: commands refused (mode not settable, disarm, PARAM_SET) */
-    uint32_t gcs_out_rx;      /* gcs_rx, gcs_tx, gcs_dropped, gcs_parse_errors, gcs_bad_setpoint and */
-    uint32_t gcs_out_tx;      /* gcs_bad_command of ground link 1 (outside) */
+    uint32_t gcs_kernel_dropped; /* ground link 0: datagrams its socket's kernel dropped, as the scheduler
+                               * was told (fcu_gcs_link_kernel_dropped) */
+    uint32_t gcs_out_rx;      /* gcs_rx, gcs_tx, gcs_dropped, gcs_parse_errors, gcs_bad_setpoint, */
+    uint32_t gcs_out_tx;      /* gcs_bad_command and gcs_kernel_dropped of ground link 1 (outside) */
     uint32_t gcs_out_dropped;
     uint32_t gcs_out_parse_errors;
     uint32_t gcs_out_bad_setpoint;
     uint32_t gcs_out_bad_command;
+    uint32_t gcs_out_kernel_dropped;
 } fcu_counters_t;
 
 /* Configuration: nominal trim of the vehicle the flight code was designed for (the controllers work in
@@ -262,6 +265,10 @@ void fcu_tick(uint64_t now_us);
 
 /* The HIL transport's counters (separate-process mode), reported in CRM_STATUS. */
 void fcu_hil_counted(uint32_t rx, uint32_t tx);
+
+/* Datagrams of ground link `link` that its socket's kernel dropped since the socket was opened, as the
+ * scheduler reads it (Linux SO_RXQ_OVFL, carried with each datagram received), reported in CRM_STATUS. */
+void fcu_gcs_link_kernel_dropped(uint32_t link, uint32_t total);
 
 /* The FCU's one way to count: *counter + n, saturating at UINT32_MAX. Every counter of fcu_counters_t is
  * incremented or added to with it, and so are the scheduler's own (fcu_main.c's HIL counts). */

@@ -54,12 +54,14 @@ void fcu_gcs_init(void)
     inside->parse_errors = &counters->gcs_parse_errors;
     inside->bad_setpoint = &counters->gcs_bad_setpoint;
     inside->bad_command = &counters->gcs_bad_command;
+    inside->kernel_dropped = &counters->gcs_kernel_dropped;
     outside->rx = &counters->gcs_out_rx;
     outside->tx = &counters->gcs_out_tx;
     outside->dropped = &counters->gcs_out_dropped;
     outside->parse_errors = &counters->gcs_out_parse_errors;
     outside->bad_setpoint = &counters->gcs_out_bad_setpoint;
     outside->bad_command = &counters->gcs_out_bad_command;
+    outside->kernel_dropped = &counters->gcs_out_kernel_dropped;
     for (uint32_t i = 0u; i < FCU_GCS_LINKS; i++) {
         fcu_state.links[i].param_next = (uint16_t)FCU_N_PARAMS;
     }
@@ -652,6 +654,7 @@ static void status_fill(mavlink_crm_status_t *m, uint32_t link, uint32_t gcs_tx)
     m->surf_fault_rud = counters->surf_fault_rud;
     m->trim_refused = counters->trim_refused;
     m->gcs_bad_command = *fcu_state.links[link].bad_command;
+    m->gcs_kernel_dropped = *fcu_state.links[link].kernel_dropped;
     m->link = (uint8_t)link;
 }
 
@@ -703,6 +706,13 @@ size_t fcu_hil_status_link(uint32_t link, uint8_t *buf, size_t cap)
 size_t fcu_hil_status(uint8_t *buf, size_t cap)
 {
     return fcu_hil_status_link(0u, buf, cap);
+}
+
+void fcu_gcs_link_kernel_dropped(uint32_t link, uint32_t total)
+{
+    if (link < FCU_GCS_LINKS) {
+        *fcu_state.links[link].kernel_dropped = total;
+    }
 }
 
 void fcu_hil_counted(uint32_t rx, uint32_t tx)

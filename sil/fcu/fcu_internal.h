@@ -42,7 +42,7 @@ typedef struct {
     uint8_t enabled;
     uint16_t param_next;            /* next PARAM_VALUE of a list request (FCU_N_PARAMS: none pending) */
     /* this link's counters, in fcu_state.status.counters (gcs_* for link 0, gcs_out_* for link 1) */
-    uint32_t *rx, *tx, *dropped, *parse_errors, *bad_setpoint, *bad_command;
+    uint32_t *rx, *tx, *dropped, *parse_errors, *bad_setpoint, *bad_command, *kernel_dropped;
 } gcs_link_t;
 
 typedef struct {

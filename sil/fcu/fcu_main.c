@@ -18,6 +18,7 @@
  * Binds 127.0.0.1 only (PORT 0: any free port). Prints "fcu_sil ready HIL_PORT GCS_PORT" on stdout once
  * both sockets are bound. */
 #define _POSIX_C_SOURCE 200809L
+#define _DEFAULT_SOURCE   /* Linux's SO_RXQ_OVFL (the kernel's drop count) */
 #include <arpa/inet.h>
 #include <errno.h>
 #include <math.h>
@@ -57,6 +58,8 @@ static int bind_udp(int port)
         close(fd);
         return -1;
     }
+    const int on = 1;   /* the kernel's drop count with each datagram (recv_counted) */
+    (void)setsockopt(fd, SOL_SOCKET, SO_RXQ_OVFL, &on, sizeof on);
     return fd;
 }
 
@@ -101,6 +104,36 @@ static void link_send(link_t *l, const uint8_t *buf, size_t n)
 }
 
 static link_t *gcs_out_link = NULL;   /* ground link 1, when --gcs-out is given */
+
+/* One datagram of ground link `link` from l->fd into buf, its sender into l->peer; the kernel's count of the
+ * datagrams it dropped on the socket (SO_RXQ_OVFL, with each datagram) told to the FCU. */
+static ssize_t recv_counted(link_t *l, uint32_t link, uint8_t *buf, size_t cap)
+{
+    struct iovec iov = { buf, cap };
+    union {
+        struct cmsghdr align;
+        uint8_t space[CMSG_SPACE(sizeof(uint32_t))];
+    } ctl;
+    struct msghdr mh;
+    memset(&mh, 0, sizeof mh);
+    mh.msg_name = &l->peer;
+    mh.msg_namelen = sizeof l->peer;
+    mh.msg_iov = &iov;
+    mh.msg_iovlen = 1;
+    mh.msg_control = ctl.space;
+    mh.msg_controllen = sizeof ctl.space;
+    const ssize_t n = recvmsg(l->fd, &mh, 0);
+    if (n > 0) {
+        for (struct cmsghdr *c = CMSG_FIRSTHDR(&mh); c != NULL; c = CMSG_NXTHDR(&mh, c)) {
+            if ((c->cmsg_level == SOL_SOCKET) && (c->cmsg_type == SO_RXQ_OVFL)) {
+                uint32_t dropped;
+                memcpy(&dropped, CMSG_DATA(c), sizeof dropped);
+                fcu_gcs_link_kernel_dropped(link, dropped);
+            }
+        }
+    }
+    return n;
+}
 
 /* Send what the FCU queued on both ground links. */
 static void flush_gcs(link_t *gcs)
@@ -226,8 +259,7 @@ int main(int argc, char **argv)
             return 1;
         }
         if ((pf[1].revents & POLLIN) != 0) {
-            socklen_t al = sizeof gcs.peer;
-            ssize_t n = recvfrom(gcs.fd, buf, sizeof buf, 0, (struct sockaddr *)&gcs.peer, &al);
+            ssize_t n = recv_counted(&gcs, 0u, buf, sizeof buf);
             if (n > 0) {
                 gcs.have_peer = 1;
                 (void)fcu_gcs_rx(buf, (size_t)n);
@@ -235,7 +267,10 @@ int main(int argc, char **argv)
             }
         }
         if ((gout.fd >= 0) && ((pf[2].revents & POLLIN) != 0)) {
-            ssize_t n = recv(gout.fd, buf, sizeof buf, 0);
+            link_t from;   /* link 1 answers its fixed peer, whoever sent */
+            memset(&from, 0, sizeof from);
+            from.fd = gout.fd;
+            ssize_t n = recv_counted(&from, 1u, buf, sizeof buf);
             if (n > 0) {
                 (void)fcu_gcs_link_rx(1u, buf, (size_t)n);
                 flush_gcs(&gcs);

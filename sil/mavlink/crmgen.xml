@@ -108,6 +108,7 @@
       <field type="uint32_t" name="surf_fault_rud">Rudder tracking-fault declarations</field>
       <field type="uint32_t" name="trim_refused">Axes whose flight code refused the configured trim</field>
       <field type="uint32_t" name="gcs_bad_command">Commands refused on this ground link: MAV_CMD_DO_SET_MODE or SET_MODE to a mode that cannot be set, disarm in flight, PARAM_SET (the parameters are read-only). Unsupported commands are answered MAV_RESULT_UNSUPPORTED and not counted.</field>
+      <field type="uint32_t" name="gcs_kernel_dropped">Datagrams for this ground link that the receiving socket's kernel dropped (receive buffer full, a flood), as the FCU's scheduler reads it (SO_RXQ_OVFL)</field>
       <field type="uint8_t" name="link">The ground link whose gcs_* counters this message carries: 0 the SIL's own ground station, 1 the outside one</field>
     </message>
   </messages>
