@@ -4,6 +4,7 @@ The FCU library is driven directly through cffi for exact answers (commands, par
 link gets); short SIL runs check the set-point answers and that a healthy run reports no fault; MAVProxy from
 PyPI, headless, commands a paced run."""
 
+import contextlib
 import math
 import os
 import socket
@@ -512,71 +513,94 @@ def test_the_fcu_process_takes_a_datagram_of_any_size_whole(b, d):
     """Separate-process mode: a datagram far over 2048 bytes (98 HEARTBEATs, 2058 bytes; 3000 of them, 63000
     bytes, near UDP's limit) is read whole: every packet counted, no parse error, and the next datagram's
     request answered."""
-    proc = subprocess.Popen([str(b.exe), "--hil", "0", "--gcs", "0"], stdout=subprocess.PIPE, text=True)
-    gcs = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    try:
-        gcs.bind(("127.0.0.1", 0))
-        gcs.settimeout(5.0)
-        fcu_addr = ("127.0.0.1", int(proc.stdout.readline().split()[3]))
-        mav = d.MAVLink(None, srcSystem=255, srcComponent=230)
-        mav.robust_parsing = True
+    with _fcu_process(b, d) as (proc, gcs, fcu_addr, mav):
         n_sent = 0
         for n in (98, 3000):
             hb = b"".join(mav.heartbeat_encode(6, 8, 0, 0, 0, 3).pack(mav) for _ in range(n))
             assert len(hb) == 21 * n
             gcs.sendto(hb, fcu_addr)
             n_sent += n
-            gcs.sendto(mav.command_long_encode(1, 1, MAV_CMD_REQUEST_MESSAGE, 0, 54004, 0, 0, 0, 0, 0, 0).pack(mav),
-                       fcu_addr)
+            st = _status(gcs, fcu_addr, mav)
             n_sent += 1
-            st = None
-            while st is None:
-                st = next((m for m in mav.parse_buffer(gcs.recv(65535)) or [] if m.get_type() == "CRM_STATUS"), None)
             assert (st.gcs_rx, st.gcs_parse_errors) == (n_sent, 0), n
+
+
+@contextlib.contextmanager
+def _fcu_process(b, d):
+    """The FCU executable on free ports, and a station's socket: (process, socket, FCU's ground address,
+    the station's MAVLink). The process is killed on leaving."""
+    proc = subprocess.Popen([str(b.exe), "--hil", "0", "--gcs", "0"], stdout=subprocess.PIPE, text=True)
+    gcs = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        gcs.bind(("127.0.0.1", 0))
+        gcs.settimeout(10.0)
+        fcu_addr = ("127.0.0.1", int(proc.stdout.readline().split()[3]))
+        yield proc, gcs, fcu_addr, d.MAVLink(None, srcSystem=255, srcComponent=230)
     finally:
         gcs.close()
         proc.kill()
         proc.wait()
 
 
-@pytest.mark.parametrize("mode", ["inproc", "process"])
-def test_run_json_holds_every_fcu_counter_of_both_links(b, d, tmp_path, mode):
-    """run.json's counts carry every counter of fcu_counters_t and the flags as fcu_<name>, in both modes:
-    link 0's equal the last CRM_STATUS of ground.tlog, link 1's (fcu_gcs_out_*) what an outside station did."""
-    import json
+def _status(gcs, fcu_addr, mav):
+    """The FCU's CRM_STATUS on request (MAV_CMD_REQUEST_MESSAGE), as the station's socket gets it."""
+    gcs.sendto(mav.command_long_encode(1, 1, MAV_CMD_REQUEST_MESSAGE, 0, 54004, 0, 0, 0, 0, 0, 0).pack(mav), fcu_addr)
+    while True:
+        st = next((m for m in mav.parse_buffer(gcs.recv(65535)) or [] if m.get_type() == "CRM_STATUS"), None)
+        if st is not None:
+            return st
+
+
+def _fly_with_station(b, d, out, mode, duration_s, on_datagram):
+    """Scenario (c) flown at real time with an outside station on a thread: ``on_datagram(data, addr, mav,
+    sock)`` for every datagram the FCU sends it, until the link has been quiet for 3 s. The run's outputs are
+    written (report.write); returns the run."""
     import threading
+
+    from sil import report
 
     gcs = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     gcs.bind(("127.0.0.1", 0))
     gcs.settimeout(3.0)
     mav = d.MAVLink(None, srcSystem=255, srcComponent=230)
-    got = {"n": 0}
 
     def station():
-        fcu_port = None
         try:
             while True:
                 data, addr = gcs.recvfrom(65535)
-                got["n"] += sum(1 for m in mav.parse_buffer(data) or [] if m.get_type() != "BAD_DATA")
-                if fcu_port is None:
-                    fcu_port = addr
-                    for buf in (mav.heartbeat_encode(6, 8, 0, 0, 0, 3).pack(mav), b"\xFD\x05\x00",
-                                mav.crm_setpoint_encode(1, 0, 1, 3.0, 0.0, 1).pack(mav),
-                                mav.param_set_encode(1, 1, b"FCU_RATE_HZ", 50.0, 9).pack(mav),
-                                mav.heartbeat_encode(6, 8, 0, 0, 0, 3).pack(mav)):
-                        gcs.sendto(buf, fcu_port)
-                        mav.seq += 1
+                on_datagram(data, addr, mav, gcs)
         except (TimeoutError, OSError):
             pass
 
     th = threading.Thread(target=station)
     th.start()
     sc = scenario.load(SCENARIOS / "c_uncertain_adaptive.toml")
-    r = runner.run(sc, b, tmp_path, mode=mode, duration_s=1.5, pace=1.0, gcs_mirror=gcs.getsockname())
+    r = runner.run(sc, b, out, mode=mode, duration_s=duration_s, pace=1.0, gcs_mirror=gcs.getsockname())
     th.join(timeout=10)
     gcs.close()
-    from sil import report
     report.write(r)
+    return r
+
+@pytest.mark.parametrize("mode", ["inproc", "process"])
+def test_run_json_holds_every_fcu_counter_of_both_links(b, d, tmp_path, mode):
+    """run.json's counts carry every counter of fcu_counters_t and the flags as fcu_<name>, in both modes:
+    link 0's equal the last CRM_STATUS of ground.tlog, link 1's (fcu_gcs_out_*) what an outside station did."""
+    import json
+
+    got = {"n": 0, "port": None}
+
+    def on_datagram(data, addr, mav, sock):
+        got["n"] += sum(1 for m in mav.parse_buffer(data) or [] if m.get_type() != "BAD_DATA")
+        if got["port"] is None:
+            got["port"] = addr
+            for buf in (mav.heartbeat_encode(6, 8, 0, 0, 0, 3).pack(mav), b"\xFD\x05\x00",
+                        mav.crm_setpoint_encode(1, 0, 1, 3.0, 0.0, 1).pack(mav),
+                        mav.param_set_encode(1, 1, b"FCU_RATE_HZ", 50.0, 9).pack(mav),
+                        mav.heartbeat_encode(6, 8, 0, 0, 0, 3).pack(mav)):
+                sock.sendto(buf, addr)
+                mav.seq += 1
+
+    r = _fly_with_station(b, d, tmp_path, mode, 1.5, on_datagram)
     counts = json.loads((tmp_path / "run.json").read_text())["counts"]
     names = [k for k, _ in _ffi.typeof("fcu_counters_t").fields] + ["flags"]
     assert [k for k in names if f"fcu_{k}" not in counts] == []
@@ -617,45 +641,27 @@ def test_outside_commands_are_recorded_and_the_flight_is_scored_against_them(b, 
     station got."""
     import csv
     import json
-    import threading
 
-    from sil import report
+    acks = {"sent": False}
 
-    gcs = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    gcs.bind(("127.0.0.1", 0))
-    gcs.settimeout(3.0)
-    mav = d.MAVLink(None, srcSystem=255, srcComponent=230)
-    acks = {}
+    def on_datagram(data, fcu_port, mav, sock):
+        for m in mav.parse_buffer(data) or []:
+            if not acks["sent"] and m.get_type() == "ATTITUDE" and m.time_boot_ms > 600:
+                # after the scenario's last set-point (0.5 s)
+                sock.sendto(mav.crm_setpoint_encode(1, 0, 9, math.radians(20.0), 0.0, 1).pack(mav), fcu_port)
+                acks["sent"] = True
+            elif m.get_type() == "CRM_SETPOINT_ACK":
+                acks["setpoint"] = (m.time_boot_ms, m.result)
+                sock.sendto(mav.command_long_encode(1, 1, MAV_CMD_DO_SET_MODE, 0, MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+                                                    MODE_BASELINE, 0, 0, 0, 0, 0).pack(mav), fcu_port)
+            elif m.get_type() == "COMMAND_ACK" and m.command == MAV_CMD_DO_SET_MODE:
+                acks["mode"] = m.result
+            elif m.get_type() == "CRM_COMMAND" and m.kind == 1:
+                acks["mode_ms"] = m.time_boot_ms
 
-    def station():
-        sent = False
-        try:
-            while True:
-                data, fcu_port = gcs.recvfrom(65535)
-                for m in mav.parse_buffer(data) or []:
-                    if not sent and m.get_type() == "ATTITUDE" and m.time_boot_ms > 600:
-                        # after the scenario's last set-point (0.5 s)
-                        gcs.sendto(mav.crm_setpoint_encode(1, 0, 9, math.radians(20.0), 0.0, 1).pack(mav), fcu_port)
-                        sent = True
-                    elif m.get_type() == "CRM_SETPOINT_ACK":
-                        acks["setpoint"] = (m.time_boot_ms, m.result)
-                        gcs.sendto(mav.command_long_encode(1, 1, MAV_CMD_DO_SET_MODE, 0,
-                                                           MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, MODE_BASELINE,
-                                                           0, 0, 0, 0, 0).pack(mav), fcu_port)
-                    elif m.get_type() == "COMMAND_ACK" and m.command == MAV_CMD_DO_SET_MODE:
-                        acks["mode"] = m.result
-                    elif m.get_type() == "CRM_COMMAND" and m.kind == 1:
-                        acks["mode_ms"] = m.time_boot_ms
-        except (TimeoutError, OSError):
-            pass
-
-    th = threading.Thread(target=station)
-    th.start()
-    sc = scenario.load(SCENARIOS / "c_uncertain_adaptive.toml")
-    r = runner.run(sc, b, tmp_path, mode=mode, duration_s=2.0, pace=1.0, gcs_mirror=gcs.getsockname())
-    th.join(timeout=10)
-    gcs.close()
-    m = report.write(r)
+    r = _fly_with_station(b, d, tmp_path, mode, 2.0, on_datagram)
+    sc = r.scenario
+    m = json.loads((tmp_path / "metrics.json").read_text())
     assert acks["setpoint"][1] == 0 and acks["mode"] == MAV_RESULT_ACCEPTED, acks
     rows = list(csv.DictReader((tmp_path / "commands.csv").open()))
     outside = [row for row in rows if row["source"] == "outside"]
@@ -674,7 +680,6 @@ def test_outside_commands_are_recorded_and_the_flight_is_scored_against_them(b, 
     assert t_sp > 0.6 and cmd[-1] == pytest.approx(math.radians(20.0))
     np.testing.assert_allclose(r.traces["phi_cmd"], cmd, rtol=0, atol=1e-6)
     rmse = math.degrees(float(np.sqrt(np.mean((r.traces["phi"] - cmd) ** 2))))
-    assert json.loads((tmp_path / "metrics.json").read_text())["phi_rmse_deg"] == pytest.approx(rmse, rel=1e-6)
     assert m["phi_rmse_deg"] == pytest.approx(rmse, rel=1e-6)
 
 
@@ -752,28 +757,14 @@ def test_datagrams_the_kernel_drops_in_a_flood_are_counted_in_process(b, d):
 def test_datagrams_the_kernel_drops_in_a_flood_are_counted_by_the_fcu_process(b, d):
     """The same on the FCU process's ground port: stopped (SIGSTOP) while flooded, then asked for its status."""
     import signal
+    import time
 
-    proc = subprocess.Popen([str(b.exe), "--hil", "0", "--gcs", "0"], stdout=subprocess.PIPE, text=True)
-    gcs = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    try:
-        gcs.bind(("127.0.0.1", 0))
-        gcs.settimeout(10.0)
-        fcu_addr = ("127.0.0.1", int(proc.stdout.readline().split()[3]))
-        mav = d.MAVLink(None, srcSystem=255, srcComponent=230)
+    with _fcu_process(b, d) as (proc, gcs, fcu_addr, mav):
         proc.send_signal(signal.SIGSTOP)
         _flood(mav, fcu_addr)
         proc.send_signal(signal.SIGCONT)
-        import time
         time.sleep(0.5)
-        gcs.sendto(mav.command_long_encode(1, 1, MAV_CMD_REQUEST_MESSAGE, 0, 54004, 0, 0, 0, 0, 0, 0).pack(mav),
-                   fcu_addr)
-        st = None
-        while st is None:
-            st = next((m for m in mav.parse_buffer(gcs.recv(65535)) or [] if m.get_type() == "CRM_STATUS"), None)
-    finally:
-        gcs.close()
-        proc.kill()
-        proc.wait()
+        st = _status(gcs, fcu_addr, mav)
     assert st.gcs_kernel_dropped > 0 and st.gcs_rx + st.gcs_kernel_dropped == N_FLOOD + 1, (st.gcs_rx,
                                                                                           st.gcs_kernel_dropped)
 
