@@ -56,7 +56,9 @@
 
 #include "fcu_axes.h"
 
-#define FCU_ABI 3
+/* The FCU library's interface version (parameter FCU_ABI): raised with each change of its public types or
+ * functions. */
+#define FCU_ABI 4
 
 /* Sample periods of the scheduler's time with no accepted sample after which the FCU declares sensor loss.
  * 4 periods (10 ms at 400 Hz): the period of the slow sensor groups (IMU_ACC, ADS_AIR at 100 Hz), about the
