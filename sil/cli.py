@@ -88,21 +88,33 @@ def out_folder(path, option: str = "--out"):
     return p
 
 
-def cmd_dialect(args: argparse.Namespace) -> int:
+def install_dialect(dialects):
+    """The dialect's pymavlink module and XML into ``dialects`` (pymavlink's ``dialects`` folder): as
+    ``v20.crmgen``, and the same MAVLink 2 module as ``v10.crmgen``, where mavutil looks without MAVLINK20 set
+    (the dialect's message ids are above 255, which MAVLink 1 cannot carry: there is no MAVLink 1 module to
+    make). Returns the v20 folder."""
     import tempfile
     from pathlib import Path
 
+    from .build import dialect_xml, mavgen
+
+    dialects = Path(dialects)
+    with tempfile.TemporaryDirectory() as tmp:
+        xml = dialect_xml(Path(tmp))
+        mavgen(xml, "Python3", Path(tmp) / "crmgen.py")
+        for version in ("v20", "v10"):
+            for name in ("crmgen.py", "crmgen.xml"):
+                (dialects / version / name).write_bytes((Path(tmp) / name).read_bytes())
+    return dialects / "v20"
+
+
+def cmd_dialect(args: argparse.Namespace) -> int:
     from .build import INCLUDED_XML, _mavlink_xml_dir, dialect_xml, mavgen
 
     if args.install:
-        dest = _mavlink_xml_dir()
-        with tempfile.TemporaryDirectory() as tmp:
-            xml = dialect_xml(Path(tmp))
-            mavgen(xml, "Python3", Path(tmp) / "crmgen.py")
-            for name in ("crmgen.py", "crmgen.xml"):
-                (dest / name).write_bytes((Path(tmp) / name).read_bytes())
-        print(f"crmgen mavlink-dialect: installed {dest / 'crmgen.py'} (pymavlink.dialects.v20.crmgen): "
-              f"mavproxy.py --dialect=crmgen, mavutil.mavlink_connection(..., dialect=\"crmgen\") with MAVLINK20=1")
+        dest = install_dialect(_mavlink_xml_dir().parent)
+        print(f"crmgen mavlink-dialect: installed {dest / 'crmgen.py'} (pymavlink.dialects.v20.crmgen, and as "
+              f"v10.crmgen): mavproxy.py --dialect=crmgen, mavutil.mavlink_connection(..., dialect=\"crmgen\")")
         return 0
     out = out_folder(args.out)
     xml = dialect_xml(out)
@@ -189,8 +201,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         results.append((r, m))
         state = f"DIVERGED at {m['t_end_s']:.3f} s ({r.reason})" if m["diverged"] else f"flew {m['t_end_s']:.2f} s"
         print(f"crmgen sil: {sc.name}: {r.plant}, {r.trim}")
-        print(f"crmgen sil: {sc.name}: {state}; {report.tracking(sc, m)}; {report.surfaces_line(m)}, "
-              f"||Theta|| {m['theta_norm_end']:.3g}; CAN {m['can_frames_sent']} sent / "
+        print(f"crmgen sil: {sc.name}: {state}; {report.tracking(sc, m, report.schedule(r))}; "
+              f"{report.surfaces_line(m)}, ||Theta|| {m['theta_norm_end']:.3g}; CAN {m['can_frames_sent']} sent / "
               f"{m['can_frames_rejected']} rejected, MAVLink {m['mavlink_msgs']}; {m['realtime_factor']:.1f}x "
               f"real time -> {out / sc.name}")
     design = b.manifest.get("design_file", str(b.gen))

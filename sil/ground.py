@@ -82,6 +82,10 @@ def pack(mav, msg) -> bytes:
     return buf
 
 
+# Linux's socket option for the count of datagrams the kernel dropped (not in every Python's socket module)
+SO_RXQ_OVFL = getattr(socket, "SO_RXQ_OVFL", 40)
+
+
 def udp_socket() -> socket.socket:
     s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     s.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
@@ -140,6 +144,8 @@ class GroundStation:
         self._sent_at: dict[int, int] = {}      # set-point seq -> stamp it was sent at (us)
         self.last: dict[str, object] = {}       # last message of each type
         self.adapt: list[tuple[int, float, float]] = []  # each CRM_ADAPT: (stamp_us, theta_norm_lon, _lat)
+        # each CRM_COMMAND (a command the FCU took, from either link): (step ms, phi_cmd, q_cmd, adapt, link, kind)
+        self.commands: list[tuple[int, float, float, int, int, int]] = []
 
     def send_setpoint(self, t_us: int, phi_rad: float, q_rad_s: float, adapt: bool) -> int:
         self.seq = (self.seq + 1) & 0xFFFF
@@ -187,6 +193,8 @@ class GroundStation:
             self.acks[m.seq] = m.result
         elif t == "CRM_ADAPT":
             self.adapt.append((self._rx_stamp, m.theta_norm_lon, m.theta_norm_lat))
+        elif t == "CRM_COMMAND":
+            self.commands.append((m.time_boot_ms, m.phi_cmd, m.q_cmd, m.adapt, m.link, m.kind))
 
     def wait(self, done, pump=None, what: str = "answer") -> None:
         """Poll (and run ``pump``, the FCU side in-process) until ``done()``; LinkError after WAIT_S."""
@@ -220,6 +228,8 @@ class FcuGroundPort:
         self.fcu = fcu
         self.link = link
         self.sock = udp_socket()
+        # the kernel's count of datagrams it dropped on this socket, carried with each datagram received
+        self.sock.setsockopt(socket.SOL_SOCKET, SO_RXQ_OVFL, 1)
         self.addr = self.sock.getsockname()
         self.peer = peer
         self.fixed_peer = peer is not None
@@ -232,11 +242,14 @@ class FcuGroundPort:
             select.select([self.sock], [], [], timeout_s)
         while True:
             try:
-                data, peer = self.sock.recvfrom(65535)
+                data, anc, _, peer = self.sock.recvmsg(65535, socket.CMSG_SPACE(4))
             except (BlockingIOError, ConnectionRefusedError):   # refused: an ICMP error of an earlier send
                 break
             if not self.fixed_peer:
                 self.peer = peer
+            for level, kind, value in anc:
+                if level == socket.SOL_SOCKET and kind == SO_RXQ_OVFL and len(value) >= 4:
+                    self.fcu.lib.fcu_gcs_link_kernel_dropped(self.link, struct.unpack("=I", value[:4])[0])
             self.rx += self.fcu.gcs_rx(data, self.link)
         self.flush()
 

@@ -52,14 +52,19 @@ class LocalEngine:
     def describe(self) -> str:
         return f"local processes ({self.workers})"
 
-    def run(self, flight: Flight, tasks: list[list[int]], on_rows: Callable[[list[dict]], None]) -> None:
+    def run(self, flight: Flight, tasks: list[list[int]], on_rows: Callable[[list[dict]], None],
+            on_plan: Callable[[list[list[int]]], None] | None = None) -> None:
+        """Fly ``tasks`` (cut again for the workers, :func:`recut`), ``on_rows`` with each task's rows as it
+        ends; ``on_plan`` with the tasks as they are flown, before the first."""
         if not tasks:
             return
         if self.workers == 1 or len(tasks) == 1:
+            _plan(on_plan, tasks)
             for idx in tasks:
                 on_rows(fly_batch(flight, idx))
             return
         tasks = recut(tasks, self.workers)
+        _plan(on_plan, tasks)
         import multiprocessing as mp
 
         ctx = mp.get_context("fork")
@@ -110,9 +115,11 @@ class DaskEngine:
 
         host, _, port = self.address.partition("://")[2].rpartition(":")
         try:
-            socket.create_connection((host, int(port)), timeout=self.timeout_s).close()
+            sock = socket.create_connection((host, int(port)), timeout=self.timeout_s)
         except OSError as exc:
             raise CampaignError(f"{where}: cannot connect ({exc})") from None
+        with sock:
+            first_bytes(sock, min(self.timeout_s, FIRST_BYTES_S), where)
         try:
             info = asyncio.run(ask())
         except (asyncio.TimeoutError, TimeoutError):
@@ -125,7 +132,9 @@ class DaskEngine:
             raise CampaignError(f"{where}: not a Dask scheduler (it answered {str(info)[:60]!r})")
         return info
 
-    def run(self, flight: Flight, tasks: list[list[int]], on_rows: Callable[[list[dict]], None]) -> None:
+    def run(self, flight: Flight, tasks: list[list[int]], on_rows: Callable[[list[dict]], None],
+            on_plan: Callable[[list[list[int]]], None] | None = None) -> None:
+        """As LocalEngine.run, cut for the worker threads the scheduler has when the run starts."""
         if not tasks:
             return
         self.probe()
@@ -146,6 +155,7 @@ class DaskEngine:
             workers = client.scheduler_info()["workers"]
             threads = sum(w.get("nthreads", 1) for w in workers.values())
             tasks = recut(tasks, threads)
+            _plan(on_plan, tasks)
             # The first task of every worker thread goes to that worker (a loose restriction: another takes it
             # if the worker leaves), so that every worker flies from the start, a cold one too, instead of a warm
             # worker taking the whole campaign while a cold one still imports; the rest go to whoever is free.
@@ -156,14 +166,96 @@ class DaskEngine:
                                      **({"workers": [first[i]], "allow_other_workers": True} if i < len(first)
                                         else {}))
                        for i, idx in enumerate(tasks)]
+            import concurrent.futures
+
+            from distributed import KilledWorker
+
+            done = 0
             for fut in as_completed(futures):
-                on_rows(fut.result())
+                try:
+                    rows = fut.result()
+                except (concurrent.futures.CancelledError, KilledWorker) as exc:
+                    # the scheduler gave the task up: every worker left (FutureCancelledError), or the task
+                    # killed the workers it ran on (KilledWorker)
+                    raise CampaignError(
+                        f"--scheduler {self.address}: the cluster lost the campaign's tasks "
+                        f"({type(exc).__name__}: {str(exc)[:80]}; did every worker leave?): {done} of "
+                        f"{len(tasks)} tasks flown, their results kept; the same command flies the rest") from None
+                on_rows(rows)
+                done += 1
+                workers = _workers_changed(client, workers)
         except BaseException:
             if futures:
                 client.cancel(futures)
             raise
         finally:
             client.close()
+
+
+#: How long a server may stay silent on connecting before it is told not to be a Dask scheduler (which sends
+#: its handshake at once), and how long an HTTP server then has to answer a request.
+FIRST_BYTES_S = 2.0
+#: A Dask handshake's first 8 bytes: the little-endian byte count of the frames that follow, small.
+HANDSHAKE_MAX_BYTES = 1 << 20
+
+
+def first_bytes(sock, wait_s: float, where: str) -> None:
+    """What a server sends on connecting, checked to be the start of Dask's handshake (a uint64 byte count):
+    a server that sends nothing (the dashboard, a web server: they wait for a request) is asked for an HTTP
+    page, so that an HTTP server is told as one; CampaignError otherwise. Bounded by ``wait_s`` twice."""
+    import struct
+
+    def recv() -> bytes:
+        sock.settimeout(wait_s)
+        got = b""
+        try:
+            while len(got) < 8:
+                chunk = sock.recv(8 - len(got))
+                if not chunk:
+                    break
+                got += chunk
+        except (TimeoutError, OSError):
+            pass
+        return got
+
+    got = recv()
+    if not got:
+        try:
+            sock.sendall(b"GET / HTTP/1.0\r\n\r\n")
+        except OSError:
+            pass
+        got = recv()
+        if not got.startswith(b"HTTP/"):
+            raise CampaignError(f"{where}: sent nothing on connecting: not a Dask scheduler (a Dask scheduler "
+                                f"speaks first, at once)")
+    if got.startswith(b"HTTP/"):
+        raise CampaignError(f"{where}: answered in HTTP: not a Dask scheduler (a dashboard or web server? a "
+                            f"scheduler listens on a port of its own, 8786 by default)")
+    if len(got) < 8 or struct.unpack("<Q", got)[0] > HANDSHAKE_MAX_BYTES:
+        raise CampaignError(f"{where}: not a Dask scheduler (its first bytes are not Dask's handshake: "
+                            f"{got[:16]!r})")
+
+
+def _workers_changed(client, before: dict) -> dict:
+    """The scheduler's workers now; each that left or joined since ``before`` told on stderr (a worker that
+    dies and is replaced: its tasks are flown again by the others)."""
+    import sys
+
+    try:
+        now = client.scheduler_info()["workers"]
+    except Exception:   # the scheduler's answer is for the message only
+        return before
+    for a in sorted(set(before) - set(now)):
+        print(f"crmgen campaign: worker {a} left the cluster; its tasks go to the others", file=sys.stderr,
+              flush=True)
+    for a in sorted(set(now) - set(before)):
+        print(f"crmgen campaign: worker {a} joined the cluster", file=sys.stderr, flush=True)
+    return now
+
+
+def _plan(on_plan, tasks: list[list[int]]) -> None:
+    if on_plan is not None:
+        on_plan(tasks)
 
 
 TASKS_PER_THREAD = 4

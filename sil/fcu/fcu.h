@@ -44,6 +44,9 @@
  * MAV_CMD_REQUEST_MESSAGE (HEARTBEAT, SYS_STATUS, CRM_STATUS), anything else answered UNSUPPORTED; SET_MODE;
  * and the parameter protocol, read-only (PARAM_REQUEST_LIST, PARAM_REQUEST_READ, PARAM_SET answered with
  * the unchanged value): the design's SHA-256, rate, back-end, surface limits and trim, set-point ranges.
+ * MAVLink FTP is not served: each FILE_TRANSFER_PROTOCOL request is answered with a NAK (ERR_UnknownCommand;
+ * TerminateSession and ResetSessions with an ACK), so that a ground station falls back to the parameter
+ * protocol at once.
  */
 #ifndef CRMGEN_FCU_H
 #define CRMGEN_FCU_H
@@ -53,7 +56,9 @@
 
 #include "fcu_axes.h"
 
-#define FCU_ABI 3
+/* The FCU library's interface version (parameter FCU_ABI): raised with each change of its public types or
+ * functions. */
+#define FCU_ABI 4
 
 /* Sample periods of the scheduler's time with no accepted sample after which the FCU declares sensor loss.
  * 4 periods (10 ms at 400 Hz): the period of the slow sensor groups (IMU_ACC, ADS_AIR at 100 Hz), about the
@@ -61,6 +66,16 @@
  * designed with. */
 #ifndef FCU_SENSOR_LOST_PERIODS
 #define FCU_SENSOR_LOST_PERIODS 4u
+#endif
+
+/* Bumpless change from adaptive to baseline: Theta is not zeroed at once (a step of the command, a surface-rate
+ * step) but faded out over FCU_ADAPT_FADE_US: from the change on, the adaptive law stops (Theta held) and the
+ * command blends linearly, step by step, from that law's to the baseline's (Theta = 0, the same controller
+ * state otherwise), ending on the baseline alone. 1 s: the command's change is spread over 400 steps, a rate
+ * well below the surfaces' 100 deg/s for any Theta the adaptive law reaches here. A change back to adaptive
+ * during the fade ends it: adaptation resumes from the Theta held. */
+#ifndef FCU_ADAPT_FADE_US
+#define FCU_ADAPT_FADE_US 1000000u
 #endif
 
 /* Surface monitor: a surface is declared not following (stuck, failed, disconnected) when |command - reported
@@ -144,8 +159,10 @@ typedef struct {
     uint32_t faults_lat;      /* fault count of the lateral flight code */
     uint32_t can_tx_dropped;  /* servo command frames not queued: queue full (not drained since last step) */
     uint32_t trim_refused;    /* axes whose flight code refused the configured trim (fcu_init): do not fly */
-    uint32_t gcs_parse_errors;/* ground-link parse errors (mavlink_parse_char: bad CRC or signature, bad
-                               * length, incompatible flags); bytes outside a packet are skipped, not counted */
+    uint32_t gcs_parse_errors;/* ground-link parse errors: bad CRC or signature, bad length (a length byte
+                               * over the parser's maximum, or a payload longer than its message's),
+                               * incompatible flags, a packet cut at its datagram's end; bytes outside a
+                               * packet and messages of an id the dialect lacks are skipped, not counted */
     uint32_t time_stale;      /* samples refused: time stamp repeated, older, or less than a period later */
     uint32_t time_gap;        /* sample periods skipped by the stamps of accepted samples */
     uint32_t sample_missed;   /* sample periods of the scheduler's time without an accepted sample (fcu_tick) */
@@ -155,12 +172,15 @@ typedef struct {
     uint32_t surf_fault_ail;
     uint32_t surf_fault_rud;
     uint32_t gcs_bad_command; /* ground link 0: commands refused (mode not settable, disarm, PARAM_SET) */
-    uint32_t gcs_out_rx;      /* gcs_rx, gcs_tx, gcs_dropped, gcs_parse_errors, gcs_bad_setpoint and */
-    uint32_t gcs_out_tx;      /* gcs_bad_command of ground link 1 (outside) */
+    uint32_t gcs_kernel_dropped; /* ground link 0: datagrams its socket's kernel dropped, as the scheduler
+                               * was told (fcu_gcs_link_kernel_dropped) */
+    uint32_t gcs_out_rx;      /* gcs_rx, gcs_tx, gcs_dropped, gcs_parse_errors, gcs_bad_setpoint, */
+    uint32_t gcs_out_tx;      /* gcs_bad_command and gcs_kernel_dropped of ground link 1 (outside) */
     uint32_t gcs_out_dropped;
     uint32_t gcs_out_parse_errors;
     uint32_t gcs_out_bad_setpoint;
     uint32_t gcs_out_bad_command;
+    uint32_t gcs_out_kernel_dropped;
 } fcu_counters_t;
 
 /* Configuration: nominal trim of the vehicle the flight code was designed for (the controllers work in
@@ -214,7 +234,8 @@ int fcu_can_rx(uint32_t id, const uint8_t *data, uint8_t len);
 /* Pop the next frame to send (servo commands). Returns 1 and fills *f, or 0 when the queue is empty. */
 int fcu_can_tx(fcu_can_frame_t *f);
 
-/* Bytes received on ground link 0 (any split; MAVLink v2 parser). Returns messages completed. */
+/* One datagram received on ground link 0 (MAVLink v2 parser): whole packets; one cut at the datagram's end
+ * is a parse error, and nothing of it carries into the next call. Returns messages completed. */
 uint32_t fcu_gcs_rx(const uint8_t *buf, size_t len);
 
 /* Pop the next message to send on ground link 0, as one datagram: returns its length (0: none). */
@@ -247,6 +268,10 @@ void fcu_tick(uint64_t now_us);
 /* The HIL transport's counters (separate-process mode), reported in CRM_STATUS. */
 void fcu_hil_counted(uint32_t rx, uint32_t tx);
 
+/* Datagrams of ground link `link` that its socket's kernel dropped since the socket was opened, as the
+ * scheduler reads it (Linux SO_RXQ_OVFL, carried with each datagram received), reported in CRM_STATUS. */
+void fcu_gcs_link_kernel_dropped(uint32_t link, uint32_t total);
+
 /* The FCU's one way to count: *counter + n, saturating at UINT32_MAX. Every counter of fcu_counters_t is
  * incremented or added to with it, and so are the scheduler's own (fcu_main.c's HIL counts). */
 void fcu_count_add(uint32_t *counter, uint64_t n);
@@ -256,8 +281,11 @@ void fcu_count_add(uint32_t *counter, uint64_t n);
 void fcu_gcs_send_status(void);
 
 /* CRM_STATUS packed for the HIL link (MAVLink channel 1) into buf, as one datagram: returns its length, or
- * 0 if cap is too small (MAVLINK_MAX_PACKET_LEN is enough). Sent by the caller, counted in hil_tx by it. */
+ * 0 if cap is too small (MAVLINK_MAX_PACKET_LEN is enough). Sent by the caller, counted in hil_tx by it.
+ * fcu_hil_status carries ground link 0's gcs_* counters, fcu_hil_status_link those of ground link `link`
+ * (CRM_STATUS.link; another link: 0 returned). */
 size_t fcu_hil_status(uint8_t *buf, size_t cap);
+size_t fcu_hil_status_link(uint32_t link, uint8_t *buf, size_t cap);
 
 /* Copy of the status. */
 void fcu_get_status(fcu_status_t *s);

@@ -54,12 +54,14 @@ void fcu_gcs_init(void)
     inside->parse_errors = &counters->gcs_parse_errors;
     inside->bad_setpoint = &counters->gcs_bad_setpoint;
     inside->bad_command = &counters->gcs_bad_command;
+    inside->kernel_dropped = &counters->gcs_kernel_dropped;
     outside->rx = &counters->gcs_out_rx;
     outside->tx = &counters->gcs_out_tx;
     outside->dropped = &counters->gcs_out_dropped;
     outside->parse_errors = &counters->gcs_out_parse_errors;
     outside->bad_setpoint = &counters->gcs_out_bad_setpoint;
     outside->bad_command = &counters->gcs_out_bad_command;
+    outside->kernel_dropped = &counters->gcs_out_kernel_dropped;
     for (uint32_t i = 0u; i < FCU_GCS_LINKS; i++) {
         fcu_state.links[i].param_next = (uint16_t)FCU_N_PARAMS;
     }
@@ -226,7 +228,12 @@ static void sys_status_on(uint32_t link);
 static void set_adapt(uint8_t adapt)
 {
     if ((fcu_state.status.adapt != 0u) && (adapt == 0u)) {
-        fcu_axes_reset_adaptation(); /* baseline only means Theta = 0, not a frozen Theta */
+        /* baseline means Theta = 0, not a frozen Theta: faded out, bumpless (FCU_ADAPT_FADE_US) */
+        fcu_axes_fade_adaptation(FCU_ADAPT_FADE_US / fcu_axes_period_us);
+    } else if ((fcu_state.status.adapt == 0u) && (adapt != 0u)) {
+        fcu_axes_fade_cancel();
+    } else {
+        /* no change */
     }
     const uint8_t changed = (uint8_t)(fcu_state.status.adapt != adapt);
     fcu_state.status.adapt = adapt;
@@ -235,6 +242,16 @@ static void set_adapt(uint8_t adapt)
             heartbeat_on(i);
         }
     }
+}
+
+/* A command taken (kind CRM_COMMAND_SETPOINT or _MODE, from `link`): announced on every link. */
+static void command_announce(uint32_t link, uint8_t kind)
+{
+    mavlink_message_t msg;
+    (void)mavlink_msg_crm_command_pack_chan(FCU_SYSID, FCU_COMPID, PACK_CHAN, &msg, fcu_time_next_step_ms(),
+                                            fcu_state.status.phi_cmd_rad, fcu_state.status.q_cmd_rad_s,
+                                            fcu_state.status.adapt, (uint8_t)link, kind);
+    gcs_queue(&msg);
 }
 
 static void on_setpoint(uint32_t link, const mavlink_message_t *msg)
@@ -265,6 +282,7 @@ static void on_setpoint(uint32_t link, const mavlink_message_t *msg)
         fcu_state.status.phi_cmd_rad = cmd[FCU_CMD_PHI];
         fcu_state.status.q_cmd_rad_s = cmd[FCU_CMD_Q];
         set_adapt(sp.adapt);
+        command_announce(link, (uint8_t)CRM_COMMAND_SETPOINT);
     } else {
         fcu_count_add(fcu_state.links[link].bad_setpoint, 1u);
     }
@@ -331,6 +349,7 @@ static void on_command(uint32_t link, const mavlink_message_t *msg)
     command_ack(link, msg, cmd.command, result);
     if ((cmd.command == MAV_CMD_DO_SET_MODE) && (result == (uint8_t)MAV_RESULT_ACCEPTED)) {
         set_adapt(adapt);
+        command_announce(link, (uint8_t)CRM_COMMAND_MODE);
     }
     if (want != 0u) {
         if (reply == (uint32_t)MAVLINK_MSG_ID_HEARTBEAT) {
@@ -354,6 +373,7 @@ static void on_set_mode(uint32_t link, const mavlink_message_t *msg)
     command_ack(link, msg, (uint16_t)MAV_CMD_DO_SET_MODE, result);
     if (result == (uint8_t)MAV_RESULT_ACCEPTED) {
         set_adapt((uint8_t)(m.custom_mode == FCU_MODE_ADAPTIVE));
+        command_announce(link, (uint8_t)CRM_COMMAND_MODE);
     }
 }
 
@@ -387,13 +407,88 @@ static void on_param(uint32_t link, const mavlink_message_t *msg)
             break;
         }
         const int i = param_find(r.param_id);
+        fcu_count_add(fcu_state.links[link].bad_command, 1u);
         if (i >= 0) {
-            fcu_count_add(fcu_state.links[link].bad_command, 1u);
             param_send(link, (uint32_t)i);
+        } else {   /* no such parameter: the protocol's PARAM_ERROR */
+            mavlink_message_t err;
+            (void)mavlink_msg_param_error_pack_chan(FCU_SYSID, FCU_COMPID, PACK_CHAN, &err, msg->sysid, msg->compid,
+                                                    r.param_id, -1, (uint8_t)MAV_PARAM_ERROR_DOES_NOT_EXIST);
+            gcs_queue_on(link, &err);
         }
         break;
     }
     }
+}
+
+/* MAVLink FTP (FILE_TRANSFER_PROTOCOL): not served. As ArduPilot and PX4 do when they do not serve it, each
+ * request is answered at once, so that a ground station falls back to the parameter protocol instead of
+ * retrying: a NAK with ERR_UnknownCommand, except TerminateSession and ResetSessions, which are acknowledged
+ * (there is no session to end). The answer's header: the request's sequence + 1, its session and opcode. */
+enum {
+    FTP_OP_TERMINATE_SESSION = 1, FTP_OP_RESET_SESSIONS = 2, FTP_OP_ACK = 128, FTP_OP_NAK = 129,
+    FTP_ERR_UNKNOWN_COMMAND = 7,
+    FTP_HDR_LEN = 12
+};
+
+static void on_ftp(uint32_t link, const mavlink_message_t *msg)
+{
+    mavlink_file_transfer_protocol_t r;
+    mavlink_msg_file_transfer_protocol_decode(msg, &r);
+    if (((r.target_system != 0u) && (r.target_system != FCU_SYSID))
+        || ((r.target_component != 0u) && (r.target_component != FCU_COMPID))) {
+        return;
+    }
+    uint8_t payload[sizeof r.payload];
+    memset(payload, 0, sizeof payload);
+    const uint16_t seq = (uint16_t)((uint16_t)r.payload[0] | ((uint16_t)r.payload[1] << 8)) + 1u;
+    const uint8_t opcode = r.payload[3];
+    payload[0] = (uint8_t)(seq & 0xFFu);
+    payload[1] = (uint8_t)(seq >> 8);
+    payload[2] = r.payload[2];               /* session */
+    payload[5] = opcode;                     /* req_opcode */
+    if ((opcode == (uint8_t)FTP_OP_TERMINATE_SESSION) || (opcode == (uint8_t)FTP_OP_RESET_SESSIONS)) {
+        payload[3] = (uint8_t)FTP_OP_ACK;
+    } else {
+        payload[3] = (uint8_t)FTP_OP_NAK;
+        payload[4] = 1u;                     /* size: the error code */
+        payload[FTP_HDR_LEN] = (uint8_t)FTP_ERR_UNKNOWN_COMMAND;
+    }
+    mavlink_message_t ans;
+    (void)mavlink_msg_file_transfer_protocol_pack_chan(FCU_SYSID, FCU_COMPID, PACK_CHAN, &ans, 0u, msg->sysid,
+                                                       msg->compid, payload);
+    gcs_queue_on(link, &ans);
+}
+
+/* The framing result of one byte (mavlink_frame_char_buffer), counted: the parse errors it shows, and whether
+ * it completes a message to serve. */
+static uint8_t rx_byte(gcs_link_t *l, uint8_t c)
+{
+    mavlink_status_t st;
+    const uint8_t r = mavlink_frame_char_buffer(&l->rx_buf, &l->rx_status, c, &l->rx_msg, &st);
+    /* the parser's own errors on this byte: bad length byte, incompatible flags */
+    uint64_t errors = st.packet_rx_drop_count;
+    uint8_t ok = 0u;
+    if (r == (uint8_t)MAVLINK_FRAMING_OK) {
+        const mavlink_msg_entry_t *e = mavlink_get_msg_entry(l->rx_msg.msgid);
+        if ((e != NULL) && (l->rx_msg.len <= e->max_msg_len)) {
+            ok = 1u;
+        } else {
+            errors++;    /* bad length: a payload longer than its message's */
+        }
+    } else if (r == (uint8_t)MAVLINK_FRAMING_BAD_CRC) {
+        /* a message id the dialect does not have: the parser cannot check its CRC and reports it as bad;
+         * it is another dialect's message, skipped, not an error */
+        if (mavlink_get_msg_entry(l->rx_msg.msgid) != NULL) {
+            errors++;
+        }
+    } else if (r == (uint8_t)MAVLINK_FRAMING_BAD_SIGNATURE) {
+        errors++;
+    } else {
+        /* not framed yet */
+    }
+    fcu_count_add(l->parse_errors, errors);
+    return ok;
 }
 
 uint32_t fcu_gcs_link_rx(uint32_t link, const uint8_t *buf, size_t len)
@@ -402,20 +497,9 @@ uint32_t fcu_gcs_link_rx(uint32_t link, const uint8_t *buf, size_t len)
         return 0u;
     }
     gcs_link_t *l = &fcu_state.links[link];
-    const mavlink_channel_t chan = (mavlink_channel_t)gcs_chan[link];
     uint32_t done = 0u;
-    const mavlink_status_t *cs = mavlink_get_channel_status(chan);
     for (size_t i = 0u; i < len; i++) {
-        const uint8_t got = mavlink_parse_char(chan, buf[i], &l->rx_msg, &l->rx_status);
-        /* mavlink_helpers reports in packet_rx_drop_count the parse errors since the previous byte (bad
-         * length, incompatible flags, and the previous byte's bad CRC or signature, which it counts after
-         * its per-byte reset); this byte's bad CRC stays in the channel's parse_error until the next byte.
-         * Count each error once, when it happens. */
-        const uint32_t now_err = cs->parse_error;
-        fcu_count_add(l->parse_errors,
-                  (uint64_t)l->rx_status.packet_rx_drop_count - (uint64_t)l->err_carry + (uint64_t)now_err);
-        l->err_carry = (uint8_t)now_err;
-        if (got == 0u) {
+        if (rx_byte(l, buf[i]) == 0u) {
             continue;
         }
         fcu_count_add(l->rx, 1u);
@@ -427,8 +511,16 @@ uint32_t fcu_gcs_link_rx(uint32_t link, const uint8_t *buf, size_t len)
         case MAVLINK_MSG_ID_PARAM_REQUEST_LIST:
         case MAVLINK_MSG_ID_PARAM_REQUEST_READ:
         case MAVLINK_MSG_ID_PARAM_SET: on_param(link, &l->rx_msg); break;
+        case MAVLINK_MSG_ID_FILE_TRANSFER_PROTOCOL: on_ftp(link, &l->rx_msg); break;
         default: break; /* the ground station's HEARTBEAT and the rest: nothing to do */
         }
+    }
+    /* A datagram holds whole packets: one it leaves unfinished is cut, a parse error, and the next datagram
+     * starts afresh. */
+    if ((l->rx_status.parse_state != MAVLINK_PARSE_STATE_UNINIT)
+        && (l->rx_status.parse_state != MAVLINK_PARSE_STATE_IDLE)) {
+        fcu_count_add(l->parse_errors, 1u);
+        l->rx_status.parse_state = MAVLINK_PARSE_STATE_IDLE;
     }
     return done;
 }
@@ -562,6 +654,8 @@ static void status_fill(mavlink_crm_status_t *m, uint32_t link, uint32_t gcs_tx)
     m->surf_fault_rud = counters->surf_fault_rud;
     m->trim_refused = counters->trim_refused;
     m->gcs_bad_command = *fcu_state.links[link].bad_command;
+    m->gcs_kernel_dropped = *fcu_state.links[link].kernel_dropped;
+    m->link = (uint8_t)link;
 }
 
 /* CRM_STATUS on one link, with its own counters, and SYS_STATUS after it if with_sys. */
@@ -597,16 +691,28 @@ void fcu_gcs_send_status(void)
     status_send_on(0u, 1u);
 }
 
-size_t fcu_hil_status(uint8_t *buf, size_t cap)
+size_t fcu_hil_status_link(uint32_t link, uint8_t *buf, size_t cap)
 {
     mavlink_message_t msg;
     mavlink_crm_status_t m;
-    if (cap < (size_t)MAVLINK_MAX_PACKET_LEN) {
+    if ((cap < (size_t)MAVLINK_MAX_PACKET_LEN) || (link >= FCU_GCS_LINKS)) {
         return 0u;
     }
-    status_fill(&m, 0u, fcu_state.status.counters.gcs_tx);
+    status_fill(&m, link, *fcu_state.links[link].tx);
     (void)mavlink_msg_crm_status_encode_chan(FCU_SYSID, FCU_COMPID, MAVLINK_COMM_1, &msg, &m);
     return (size_t)mavlink_msg_to_send_buffer(buf, &msg);
+}
+
+size_t fcu_hil_status(uint8_t *buf, size_t cap)
+{
+    return fcu_hil_status_link(0u, buf, cap);
+}
+
+void fcu_gcs_link_kernel_dropped(uint32_t link, uint32_t total)
+{
+    if (link < FCU_GCS_LINKS) {
+        *fcu_state.links[link].kernel_dropped = total;
+    }
 }
 
 void fcu_hil_counted(uint32_t rx, uint32_t tx)
