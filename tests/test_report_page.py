@@ -613,7 +613,7 @@ def test_every_margin_of_the_unstable_sampled_loop_is_flagged(failing, fail_page
             assert bool(n > 200) == stamped, (name, kind, n)
 
 
-def test_robustness_figures_are_shown_when_the_design_object_has_them(failing, fail_page, pass_page):
+def test_robustness_figures_are_shown_when_the_design_object_has_them(failing, fail_page, passing, pass_page):
     page = fail_page["page"]
     shown = dict(_cells(page))
     for name, ax in failing["design"]["axes"].items():
@@ -634,5 +634,9 @@ def test_robustness_figures_are_shown_when_the_design_object_has_them(failing, f
             assert text is not None, path
             assert _agrees(text, value, path), (path, text, value)
         assert shown[f"design::axes.{name}.robustness.output_feedback.continuous.delay_margin_s.value"] == "+inf"
-    # a design object without them (the passing page's) shows no robustness block
-    assert pass_page["page"].eval_on_selector_all("table[id^=robust-]", "t => t.length") == 0
+    # the passing page: one block per axis, loop and kind of loop the design object holds (a design object
+    # without the key shows none: tests/test_report_figures.py)
+    want = sum(1 for ax in passing["design"]["axes"].values() for loop in ax["robustness"].values()
+               for how in ("continuous", "sampled") if loop.get(how))
+    assert want == 8
+    assert pass_page["page"].eval_on_selector_all("table[id^=robust-]", "t => t.length") == want
