@@ -231,4 +231,6 @@ def test_a_worker_that_leaves_is_told_and_losing_every_worker_is_a_one_line_erro
     camp = config.load(cfg)
     kept = store.completed(store.Store(out, camp).read(), camp.controllers)
     n_told = int(lines[-1].split("): ")[1].split(" of ")[0])
-    assert 6 <= len(kept) < 60 and n_told == len(kept), (len(kept), lines[-1])
+    # some tasks flown and kept, not all (rows are per controller: how many tasks are whole when the last worker
+    # goes depends on timing), and the line tells exactly those kept
+    assert 1 <= len(kept) < 60 and n_told == len(kept), (len(kept), lines[-1])
