@@ -1,7 +1,8 @@
 """The ``crmgen`` command line.
 
-Each subcommand lives in its own module, which provides ``register(subparsers)``: it adds its parser and
-sets ``func`` (called with the parsed arguments, returning an exit code). Modules keep heavy imports (cvxpy,
+Each subcommand lives in its own module, registered in the entry-point group ``crmgen.commands`` by the
+package it belongs to (pyproject.toml), which provides ``register(subparsers)``: it adds its parser and sets
+``func`` (called with the parsed arguments, returning an exit code). Modules keep heavy imports (cvxpy,
 matplotlib, the plant) inside ``func`` so that ``crmgen --help`` stays fast.
 
 Exit codes: 0 success, 1 a check or run failed (e.g. certificate), 2 bad input (design file, assumption).
@@ -13,21 +14,33 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
+from pathlib import Path
 
 from . import __version__
 from .errors import CrmgenError
 
-# Subcommand modules, in the order `crmgen --help` lists them. A module that is not present yet is skipped.
-SUBCOMMANDS = (
-    "generator.cmd_design",
-    "generator.cmd_record",
-    "generator.cmd_examples",
-    "generator.codegen.cli",
-    "sil.plant.cli",
-    "sil.cli",
-    "sil.campaign.cli",
-    "review.cli",
-)
+# The entry-point group in which each package registers its subcommand modules (pyproject.toml): the command
+# line names no package but its own, so generator depends on neither sil nor review.
+COMMAND_GROUP = "crmgen.commands"
+
+
+def subcommand_modules() -> list[str]:
+    """The modules of the registered subcommands, by entry name (the order of `crmgen --help`; the metadata of
+    an installation keeps no other). In a checkout (pyproject.toml beside
+    the package) the checkout's own declaration, so that a stale installation's metadata cannot hide a command;
+    installed, the distribution's entry points."""
+    pyproject = Path(__file__).resolve().parent.parent / "pyproject.toml"
+    if pyproject.is_file():
+        import tomllib
+
+        with pyproject.open("rb") as f:
+            project = tomllib.load(f).get("project", {})
+        if project.get("name") == "crmgen":
+            group = project.get("entry-points", {}).get(COMMAND_GROUP, {})
+            return [group[name] for name in sorted(group)]
+    from importlib.metadata import entry_points
+
+    return [ep.value for ep in sorted(entry_points(group=COMMAND_GROUP), key=lambda ep: ep.name)]
 
 
 # The optional dependencies (pyproject.toml's extras) by the top-level module a command imports from them.
@@ -50,7 +63,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="crmgen", description="CRM adaptive output-feedback flight-code generator")
     parser.add_argument("--version", action="version", version=f"crmgen {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    for name in SUBCOMMANDS:
+    for name in subcommand_modules():
         try:
             module = importlib.import_module(name)
         except ModuleNotFoundError as exc:

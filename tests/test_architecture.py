@@ -325,6 +325,47 @@ def test_import_check_sees_a_forbidden_import(tmp_path):
     assert _generator_imports(f) == {"generator.synthesis", "generator.margins"}
 
 
+# -- the generator depends on neither the SIL nor the report ------------------------------------------------------
+
+DOWNSTREAM = ("sil", "review", "verify", "firmware", "bench", "tools")
+
+
+def _downstream_references(path: Path) -> list[str]:
+    """Imports of a downstream package, and string constants that name one of its modules ("sil.cli"), which
+    importlib would load: the package cycles the command line must not make."""
+    out = []
+    for n in ast.walk(ast.parse(path.read_text(), filename=str(path))):
+        names = []
+        if isinstance(n, ast.Import):
+            names = [a.name for a in n.names]
+        elif isinstance(n, ast.ImportFrom) and n.level == 0 and n.module:
+            names = [n.module]
+        elif isinstance(n, ast.Constant) and isinstance(n.value, str) and re.fullmatch(r"[a-z_]+(\.[a-z_]+)+", n.value):
+            names = [n.value]
+        out += [f"line {n.lineno}: {m}" for m in names if m.split(".")[0] in DOWNSTREAM]
+    return out
+
+
+def test_the_generator_names_no_downstream_package_commands_register_themselves():
+    bad = {f"{f.relative_to(ROOT)} {r}" for f in sorted((ROOT / "generator").rglob("*.py"))
+           if "data" not in f.relative_to(ROOT).parts for r in _downstream_references(f)}
+    assert not bad, f"generator reaches into downstream packages: {sorted(bad)}"
+    # every command module of the entry-point group is found, the downstream ones among them
+    from generator import cli
+
+    modules = cli.subcommand_modules()
+    assert {"sil.cli", "sil.campaign.cli", "sil.plant.cli", "review.cli"} <= set(modules), modules
+    commands = set(cli.build_parser()._subparsers._group_actions[0].choices)
+    assert {"design", "record", "codegen", "linearize", "sil", "campaign", "report"} <= commands, commands
+
+
+def test_the_package_rule_sees_an_import_and_a_module_named_in_a_string(tmp_path):
+    f = tmp_path / "m.py"
+    f.write_text("import importlib\nMODS = ('sil.cli',)\ndef f():\n    from review import page\n"
+                 "    return 'a.b is not a module of ours'\n")
+    assert sorted(r.split(": ")[1] for r in _downstream_references(f)) == ["review", "sil.cli"]
+
+
 # -- the controller reads no clock, bus or parameter -----------------------------------------------------------
 
 ALLOWED_EXTERNAL = {"memset", "memcpy"}   # string.h; everything else must be the runtime's own crm_ functions
