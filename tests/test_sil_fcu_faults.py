@@ -1,4 +1,4 @@
-"""The FCU's fault detection (verify/FINDINGS.md items 8-12): the sample-period watchdog, the time-stamp check,
+"""The FCU's fault detection (verify/FINDINGS.md, rows 8-12): the sample-period watchdog, the time-stamp check,
 ground-link parse errors, the surface monitor, and every counter in CRM_STATUS; and no false alarm in a clean
 flight. The FCU library is driven directly through cffi (exact counts), and short SIL runs close the loop."""
 
