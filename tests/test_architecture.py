@@ -425,11 +425,11 @@ def test_controller_includes_only_its_header_the_runtime_and_the_c_library(compi
         text = src.read_text()
         incs = set(re.findall(r'^\s*#\s*include\s+([<"][^>"]+[>"])', text, re.MULTILINE))
         header = f'"{src.stem}.h"'
-        assert incs <= {header, "<stdbool.h>", "<stdint.h>", "<string.h>"}, (name, sorted(incs))
+        assert incs == {header, "<string.h>"}, (name, sorted(incs))
         own = src.with_suffix(".h").read_text()
         incs_h = set(re.findall(r'^\s*#\s*include\s+([<"][^>"]+[>"])', own, re.MULTILINE))
         runtime = f'"crm_runtime_{name.split("/")[0]}.h"'    # its back-end's part (which includes crm_runtime.h)
-        assert runtime in incs_h and incs_h <= {runtime, "<stdbool.h>", "<stdint.h>"}, (name, sorted(incs_h))
+        assert incs_h == {runtime, "<stdbool.h>", "<stdint.h>"}, (name, sorted(incs_h))
 
 
 # -- one manifest, one reader -------------------------------------------------------------------------------
