@@ -244,77 +244,83 @@ def fly_batch(flight: Flight, indices: list[int]) -> list[dict]:
 def _fly(lib, scenario, flown, ctl, mach, alt, T, n_ticks, duration, results) -> None:
     """Every (case, controller) of ``flown`` as one vehicle of the batch; cb_run steps them a chunk of ticks
     per call. Vehicle j = case j // len(ctl), controller j % len(ctl)."""
-    from sil.build import SIGNALS
-    from sil.plant import PlantConfig, SensorModel
-    from sil.plant.sixdof import NAUX, NPARAM, NSTATE
-    from .cbatch import CODES as CB
+    b = _batch_inputs(flown, ctl, scenario, mach, alt, T)
+    out = _run_batch(lib, b, scenario, T, n_ticks, duration)
+    _batch_rows(lib, flown, ctl, scenario, T, n_ticks, out, results)
 
-    ffi, C = lib.ffi, lib.lib
+
+@dataclass
+class _BatchInputs:
+    """The per-vehicle arrays the batch step reads (row j: vehicle j) and the sensor noise's streams."""
+
+    x: np.ndarray             # plant state
+    P: np.ndarray             # plant parameters
+    u: np.ndarray             # surface commands at trim, deg
+    y_trim: np.ndarray        # the FCU's trims (float32)
+    u_trim: np.ndarray
+    adapt: np.ndarray         # 1: the adaptive controller
+    alpha0: np.ndarray        # trim angle of attack, rad
+    delay: np.ndarray         # sensor delay, whole samples
+    bias: np.ndarray          # sensor bias per signal
+    sigma: np.ndarray         # sensor noise per signal
+    gens: list                # one seeded generator per case
+    noise_names: list[str]    # the noisy channels, in the sensor model's order (sorted names)
+    bias_on: np.ndarray       # per signal: some case has a bias on it
+    noise_on: np.ndarray      # per signal: noisy
+
+    @property
+    def noise_columns(self) -> list[tuple[int, int]]:
+        """(draw column, signal index) of every noisy channel the FCU reads: one draw per noisy channel and
+        read, in the sensor model's order; draws of channels the FCU does not read are taken from the same
+        stream and dropped."""
+        from sil.build import SIGNALS
+
+        return [(i, SIGNALS.index(n)) for i, n in enumerate(self.noise_names) if n in SIGNALS]
+
+
+def _batch_inputs(flown, ctl, scenario, mach, alt, T) -> _BatchInputs:
+    from sil.build import SIGNALS
+    from sil.plant import SensorModel
+    from sil.plant.sixdof import NPARAM, NSTATE
+
     n_c = len(ctl)
     V = len(flown) * n_c
     NS = len(SIGNALS)
     cache: dict = {}
-    x = np.zeros((V, NSTATE))
-    P = np.zeros((V, NPARAM))
-    u = np.zeros((V, 3))
-    y_trim = np.zeros((V, NS), dtype=np.float32)
-    u_trim = np.zeros((V, 3), dtype=np.float32)
-    adapt = np.zeros(V, dtype=np.uint8)
-    alpha0 = np.zeros(V)
-    delay = np.zeros(V, dtype=np.int32)
-    bias = np.zeros((V, NS))
-    sigma = np.zeros((V, NS))
-    gens = []
-    noise_names: list[str] = []
+    b = _BatchInputs(x=np.zeros((V, NSTATE)), P=np.zeros((V, NPARAM)), u=np.zeros((V, 3)),
+                     y_trim=np.zeros((V, NS), dtype=np.float32), u_trim=np.zeros((V, 3), dtype=np.float32),
+                     adapt=np.zeros(V, dtype=np.uint8), alpha0=np.zeros(V), delay=np.zeros(V, dtype=np.int32),
+                     bias=np.zeros((V, NS)), sigma=np.zeros((V, NS)), gens=[], noise_names=[],
+                     bias_on=np.zeros(NS, dtype=np.uint8), noise_on=np.zeros(NS, dtype=np.uint8))
     bias_names: set[str] = set()
     for ci, (c, tp) in enumerate(flown):
         ut, yt = _fcu_trim(tp, scenario, mach, alt, cache)
         x0 = c.initial_state(tp.state)
         err = c.sensor_errors()
         d = SensorModel(err, rate_hz=1.0 / T).delay_samples      # the sensor model's own rounding of the delay
-        noise_names = sorted(err.noise)                          # the same channels in every case of a campaign
+        b.noise_names = sorted(err.noise)                        # the same channels in every case of a campaign
         bias_names |= set(err.bias)
-        gens.append(np.random.default_rng(err.seed))
+        b.gens.append(np.random.default_rng(err.seed))
         for k, name in enumerate(ctl):
             j = ci * n_c + k
-            x[j], P[j], u[j] = x0, tp.params, tp.commands_deg
-            y_trim[j], u_trim[j] = yt, ut
-            adapt[j] = 1 if name == "adaptive" else 0
-            alpha0[j] = tp.alpha_rad
-            delay[j] = d
+            b.x[j], b.P[j], b.u[j] = x0, tp.params, tp.commands_deg
+            b.y_trim[j], b.u_trim[j] = yt, ut
+            b.adapt[j] = 1 if name == "adaptive" else 0
+            b.alpha0[j] = tp.alpha_rad
+            b.delay[j] = d
             for n, v in err.bias.items():
                 if n in SIGNALS:
-                    bias[j, SIGNALS.index(n)] = v
+                    b.bias[j, SIGNALS.index(n)] = v
             for n, v in err.noise.items():
                 if n in SIGNALS:
-                    sigma[j, SIGNALS.index(n)] = v
-    bias_on = np.array([n in bias_names for n in SIGNALS], dtype=np.uint8)
-    noise_on = np.array([n in noise_names for n in SIGNALS], dtype=np.uint8)
-    # one draw per noisy channel and read, in the sensor model's order (sorted channel names); draws of
-    # channels the FCU does not read are taken from the same stream and dropped
-    cols = [(i, SIGNALS.index(n)) for i, n in enumerate(noise_names) if n in SIGNALS]
-    n_axes = len(lib.axes)
-    veh_mem, veh = lib.vehicles(V)
-    refused = np.zeros(V, dtype=np.uint8)
-    C.cb_init(veh, V, lib.ptr(y_trim, "float"), lib.ptr(u_trim, "float"), lib.ptr(refused, "uint8_t"))
-    aux = np.zeros((V, NAUX))
-    C.cb_plant_aux(V, lib.ptr(x, "double"), lib.ptr(u, "double"), lib.ptr(P, "double"), lib.ptr(aux, "double"))
-    dmax = int(delay.max())
-    hist = np.zeros((V, dmax + 1, NS))
-    state = np.zeros(V, dtype=np.uint8)
-    state[refused != 0] = CB["CB_ENDED"]                         # before the first tick: not flown
-    ended_k = np.full(V, -1, dtype=np.int32)
-    code = np.zeros(V, dtype=np.int32)
-    code_value = np.zeros(V)
-    acc = np.zeros((V, CB["CB_N_ACC"]))
-    cnt = np.zeros((V, CB["CB_N_CNT"]), dtype=np.int64)
-    theta = np.zeros((V, n_axes), dtype=np.float32)
-    faults = np.zeros((V, n_axes), dtype=np.uint32)
-    dt_plant = PlantConfig().dt_s
-    substeps = int(round(T / dt_plant))
-    if not math.isclose(substeps * dt_plant, T, rel_tol=1e-9):
-        raise ValueError(f"flight-code period {T:g} s is not a whole number of plant steps {dt_plant:g} s")
-    # set-point of every tick, as the flight core takes them (due at t_s <= t + 1e-12)
+                    b.sigma[j, SIGNALS.index(n)] = v
+    b.bias_on = np.array([n in bias_names for n in SIGNALS], dtype=np.uint8)
+    b.noise_on = np.array([n in b.noise_names for n in SIGNALS], dtype=np.uint8)
+    return b
+
+
+def _setpoints_per_tick(scenario, T: float, n_ticks: int) -> tuple[np.ndarray, np.ndarray]:
+    """The set-point of every tick (phi, q; rad, rad/s), as the flight core takes them (due at t_s <= t + 1e-12)."""
     phi_cmd = np.zeros(n_ticks + 1)
     q_cmd = np.zeros(n_ticks + 1)
     cur = (0.0, 0.0)
@@ -324,57 +330,112 @@ def _fly(lib, scenario, flown, ctl, mach, alt, T, n_ticks, duration, results) ->
             cur = (sps[nxt].phi_deg * RAD, sps[nxt].q_deg_s * RAD)
             nxt += 1
         phi_cmd[k], q_cmd[k] = cur
+    return phi_cmd, q_cmd
+
+
+@dataclass
+class _BatchOutputs:
+    """What cb_run leaves per vehicle: the trim refusals, how and when a flight ended, the accumulated
+    metrics and counts, ||Theta|| and the input-fault counts per axis."""
+
+    refused: np.ndarray
+    ended_k: np.ndarray
+    code: np.ndarray
+    code_value: np.ndarray
+    acc: np.ndarray
+    cnt: np.ndarray
+    theta: np.ndarray
+    faults: np.ndarray
+
+
+def _run_batch(lib, b: _BatchInputs, scenario, T, n_ticks, duration) -> _BatchOutputs:
+    """Initialise every vehicle's flight computers and fly the batch, a chunk of ticks per cb_run call, until
+    the end or until no vehicle flies."""
+    from sil.build import SIGNALS
+    from sil.plant import PlantConfig
+    from sil.plant.sixdof import NAUX
+    from .cbatch import CODES as CB
+
+    ffi, C, ptr = lib.ffi, lib.lib, lib.ptr
+    V, NS = b.x.shape[0], len(SIGNALS)
+    n_c = V // len(b.gens)
+    n_axes = len(lib.axes)
+    cols = b.noise_columns
+    veh_mem, veh = lib.vehicles(V)
+    o = _BatchOutputs(refused=np.zeros(V, dtype=np.uint8), ended_k=np.full(V, -1, dtype=np.int32),
+                      code=np.zeros(V, dtype=np.int32), code_value=np.zeros(V),
+                      acc=np.zeros((V, CB["CB_N_ACC"])), cnt=np.zeros((V, CB["CB_N_CNT"]), dtype=np.int64),
+                      theta=np.zeros((V, n_axes), dtype=np.float32), faults=np.zeros((V, n_axes), dtype=np.uint32))
+    C.cb_init(veh, V, ptr(b.y_trim, "float"), ptr(b.u_trim, "float"), ptr(o.refused, "uint8_t"))
+    aux = np.zeros((V, NAUX))
+    C.cb_plant_aux(V, ptr(b.x, "double"), ptr(b.u, "double"), ptr(b.P, "double"), ptr(aux, "double"))
+    dmax = int(b.delay.max())
+    hist = np.zeros((V, dmax + 1, NS))
+    state = np.zeros(V, dtype=np.uint8)
+    state[o.refused != 0] = CB["CB_ENDED"]                       # before the first tick: not flown
+    dt_plant = PlantConfig().dt_s
+    substeps = int(round(T / dt_plant))
+    if not math.isclose(substeps * dt_plant, T, rel_tol=1e-9):
+        raise ValueError(f"flight-code period {T:g} s is not a whole number of plant steps {dt_plant:g} s")
+    phi_cmd, q_cmd = _setpoints_per_tick(scenario, T, n_ticks)
     k_final = int(math.ceil((duration - FINAL_WINDOW_S) / T - 1e-9))
     limit = float(PlantConfig().actuators.pos_max_deg)
     chunk = 400
-    ptr = lib.ptr
-    keep = [veh_mem, x, u, P, aux, hist, delay, bias, sigma, adapt, alpha0, state, ended_k, code, code_value, acc, cnt,
-            theta, faults, bias_on, noise_on]                    # buffers the C side points into
+    keep = [veh_mem, b, aux, hist, state, o]                     # buffers the C side points into
     for k0 in range(0, n_ticks + 1, chunk):
         k1 = min(k0 + chunk, n_ticks + 1)
         z = np.zeros((V, k1 - k0, NS))
         if cols:
-            for ci, g in enumerate(gens):
-                draws = g.standard_normal((k1 - k0, len(noise_names)))
+            for ci, g in enumerate(b.gens):
+                draws = g.standard_normal((k1 - k0, len(b.noise_names)))
                 for col, si in cols:
                     z[ci * n_c:(ci + 1) * n_c, :, si] = draws[:, col]
         pc, qc = np.ascontiguousarray(phi_cmd[k0:k1]), np.ascontiguousarray(q_cmd[k0:k1])
         run = ffi.new("cb_run_t *", dict(
             n=V, n_ticks=n_ticks, k0=k0, k1=k1, substeps=substeps, dmax=dmax, k_final=k_final,
             dt_plant_s=dt_plant, rad=RAD, env_alpha_deg=scenario.abs_alpha_deg, env_beta_deg=scenario.abs_beta_deg,
-            limit_deg=limit, phi_cmd=ptr(pc, "double"), q_cmd=ptr(qc, "double"), bias_on=ptr(bias_on, "uint8_t"),
-            noise_on=ptr(noise_on, "uint8_t")))
-        C.cb_run(run, veh, ptr(x, "double"), ptr(u, "double"), ptr(P, "double"), ptr(aux, "double"),
-                 ptr(hist, "double"), ptr(delay, "int32_t"), ptr(bias, "double"), ptr(sigma, "double"),
-                 ptr(z, "double"), ptr(adapt, "uint8_t"), ptr(alpha0, "double"), ptr(state, "uint8_t"),
-                 ptr(ended_k, "int32_t"), ptr(code, "int32_t"), ptr(code_value, "double"), ptr(acc, "double"),
-                 ptr(cnt, "int64_t"), ptr(theta, "float"), ptr(faults, "uint32_t"))
+            limit_deg=limit, phi_cmd=ptr(pc, "double"), q_cmd=ptr(qc, "double"), bias_on=ptr(b.bias_on, "uint8_t"),
+            noise_on=ptr(b.noise_on, "uint8_t")))
+        C.cb_run(run, veh, ptr(b.x, "double"), ptr(b.u, "double"), ptr(b.P, "double"), ptr(aux, "double"),
+                 ptr(hist, "double"), ptr(b.delay, "int32_t"), ptr(b.bias, "double"), ptr(b.sigma, "double"),
+                 ptr(z, "double"), ptr(b.adapt, "uint8_t"), ptr(b.alpha0, "double"), ptr(state, "uint8_t"),
+                 ptr(o.ended_k, "int32_t"), ptr(o.code, "int32_t"), ptr(o.code_value, "double"),
+                 ptr(o.acc, "double"), ptr(o.cnt, "int64_t"), ptr(o.theta, "float"), ptr(o.faults, "uint32_t"))
         if not np.any(state == CB["CB_FLYING"]):
             break
     del keep
+    return o
+
+
+def _batch_rows(lib, flown, ctl, scenario, T, n_ticks, o: _BatchOutputs, results) -> None:
+    """The result row of every (case, controller) of the batch, into ``results``."""
+    from .cbatch import CODES as CB
+
+    n_c = len(ctl)
     ax_idx = {name: i for i, name in enumerate(lib.axes)}
     for ci, (c, tp) in enumerate(flown):
         for kk, name in enumerate(ctl):
             j = ci * n_c + kk
-            if refused[j]:
-                results[(c.index, name)] = _lost_row(_trim_refused(int(refused[j])))
+            if o.refused[j]:
+                results[(c.index, name)] = _lost_row(_trim_refused(int(o.refused[j])))
                 continue
-            lost = bool(code[j] != CB["CB_END_NONE"])
-            k_end = int(ended_k[j]) if lost else n_ticks
-            a, c_ = acc[j], cnt[j]
+            lost = bool(o.code[j] != CB["CB_END_NONE"])
+            k_end = int(o.ended_k[j]) if lost else n_ticks
+            a, c_ = o.acc[j], o.cnt[j]
             n = max(int(c_[CB["CB_CNT_N"]]), 1)
             fin = c_[CB["CB_CNT_FIN"]]
             row = {
-                "lost": lost, "reason": _reason(int(code[j]), float(code_value[j]), scenario), "t_end_s": k_end * T,
+                "lost": lost, "reason": _reason(int(o.code[j]), float(o.code_value[j]), scenario),
+                "t_end_s": k_end * T,
                 "phi_rmse_deg": math.sqrt(a[CB["CB_ACC_SQ"]] / n),
                 "phi_err_final_deg": (a[CB["CB_ACC_FIN"]] / fin) if (not lost and fin) else math.nan,
                 "max_abs_q_deg_s": a[CB["CB_ACC_Q"]], "max_abs_alpha_dev_deg": a[CB["CB_ACC_ALPHA"]],
                 "max_abs_beta_deg": a[CB["CB_ACC_BETA"]], "max_abs_surface_deg": a[CB["CB_ACC_SURF"]],
                 "surface_limit_frac": c_[CB["CB_CNT_LIMIT"]] / n, "elevator_limit_frac": c_[CB["CB_CNT_ELEV"]] / n,
-                "theta_norm_lon": float(theta[j, ax_idx["longitudinal"]]) if "longitudinal" in ax_idx else math.nan,
-                "theta_norm_lat": float(theta[j, ax_idx["lateral"]]) if "lateral" in ax_idx else math.nan,
-                "faults_lon": int(faults[j, ax_idx["longitudinal"]]) if "longitudinal" in ax_idx else 0,
-                "faults_lat": int(faults[j, ax_idx["lateral"]]) if "lateral" in ax_idx else 0,
+                "theta_norm_lon": float(o.theta[j, ax_idx["longitudinal"]]) if "longitudinal" in ax_idx else math.nan,
+                "theta_norm_lat": float(o.theta[j, ax_idx["lateral"]]) if "lateral" in ax_idx else math.nan,
+                "faults_lon": int(o.faults[j, ax_idx["longitudinal"]]) if "longitudinal" in ax_idx else 0,
+                "faults_lat": int(o.faults[j, ax_idx["lateral"]]) if "lateral" in ax_idx else 0,
             }
             results[(c.index, name)] = _plain(row)
 
