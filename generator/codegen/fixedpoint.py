@@ -551,7 +551,6 @@ def analyse(d: DiscreteAxis, st: Step | None = None, recorded: dict | None = Non
     """
     st = st or step_matrices(d)
     n, n_e, m, ell = d.n, d.n_e, d.m, d.ell
-    p = ell + n_e
     series = None
     realization = choose_realization(st, n) if recorded is None else recorded["realization"]
     N = state_size(realization, n)          # CRM state entries held: z (n, or more where a pair is lifted)
@@ -564,6 +563,44 @@ def analyse(d: DiscreteAxis, st: Step | None = None, recorded: dict | None = Non
     else:
         bound = {k: [float(x) for x in v] for k, v in recorded["bound"].items()}
         invariant = bool(recorded["xc_invariant"])
+    F, B = _formats(d, bound, ell, n_e, m, n)
+    rows, win = _linear_rows(st, F, B, N, n, n_e, m, ell)
+    dist = _crm_disturbance(rows["xn"][:N], st.M, win, F, B)
+    if recorded is None:
+        xm_q, xm_err, invariant = _quantised_xm(d, st, bound, dist, invariant, series)
+    else:
+        xm_q, xm_err = [float(x) for x in recorded["xm_quantised"]], [float(x) for x in recorded["xm_err"]]
+    for i in range(N):
+        if math.ldexp(xm_q[i], F["xm"][i]) >= 2.0 ** 31:
+            raise CrmgenError(f"fixed point: x_m[{i}] bound {xm_q[i]:.6g} with quantisation exceeds its format "
+                              f"Q{31 - F['xm'][i]}.{F['xm'][i]}")
+    B["xm"] = list(xm_q)
+    B["xc"] = B["xm"] + B["xe"]
+    B["xn"] = B["xc"]
+    # x_m = T z for the Theta terms of the control law (modal coordinates; the design's: x_m is the state).
+    state_err = list(xm_err)
+    if modal:
+        xm_err = _modal_output_rows(Tm, xm_q, state_err, rows, F, B, n, N)
+    else:
+        B["xo"], F["xo"], rows["xo"] = list(B["xm"]), list(F["xm"]), []
+    ftheta = F["theta"][0]
+    rows["u"], u_theta_shift, theta_shift = _control_rows(st, F, B, d.theta_max, n, m)
+    fm = Formats(frac=F, bound=B, rows=rows, theta_frac=ftheta, theta_shift=theta_shift,
+                 u_theta_shift=u_theta_shift, ints=_integer_limits(d, F), xm_err=xm_err, xc_invariant=invariant,
+                 state_err=state_err, realization=realization,
+                 recorded={"bound": bound, "xm_quantised": xm_q, "xm_err": state_err, "xc_invariant": invariant,
+                           "realization": realization})
+    if modal:
+        fm.box_rho = box_spectral_radius(st.M[:N, :N], directions_of(realization))
+    fm.notes = _notes(fm, d, bound, xm_q, N, n)
+    return fm
+
+
+def _formats(d: DiscreteAxis, bound: dict, ell: int, n_e: int, m: int, n: int) -> tuple[dict, dict]:
+    """Fractional bits (``F``) and bounds (``B``) of every vector, from the proven bounds: one format for the
+    measurements and their deviations, one for the commands, one for the surface commands (with room for
+    u_trim + u before the limiter), one per element of the internal vectors, s and Theta sized so that their
+    sums of squares fit int64."""
     B: dict[str, list[float]] = {k: list(bound[k]) for k in ("y", "dy", "zc", "u", "v", "xe", "xm", "ey", "s", "g",
                                                               "theta")}
     F: dict[str, list[int]] = {}
@@ -583,9 +620,16 @@ def analyse(d: DiscreteAxis, st: Step | None = None, recorded: dict | None = Non
     B["xc"] = B["xm"] + B["xe"]
     F["xn"], B["xn"] = F["xc"], B["xc"]
     F["u_prev"], B["u_prev"] = F["u"], B["u"]
+    return F, B
 
+
+def _linear_rows(st: Step, F: dict, B: dict, N: int, n: int, n_e: int, m: int, ell: int) -> tuple[dict, list]:
+    """The fixed-point rows of v, e_y, s, g and the new CRM and integrator state (``xn``), and the operands of
+    the state rows (``win``)."""
+    p = ell + n_e
+    fs = F["s"][0]
     rows: dict[str, list[Row]] = {}
-    ref = lambda vec, count: [(vec, i) for i in range(count)]
+    ref = lambda vec, count: [(vec, i) for i in range(count)]  # noqa: E731
     # v = [I, -Ez] [zc; dy; u_prev]
     vin = ref("zc", n_e) + ref("dy", ell) + ref("u_prev", m)
     rows["v"] = [_row(("v", i), list(zip(np.concatenate([np.eye(n_e)[i], -st.Ez[i]]), vin)), F, B, F["v"][i])
@@ -600,62 +644,68 @@ def analyse(d: DiscreteAxis, st: Step | None = None, recorded: dict | None = Non
     rows["g"] = [_row(("g", i), list(zip(st.TG[i], ref("xc", N))), F, B, F["g"][i]) for i in range(n)]
     win = ref("xc", N + n_e) + ref("zc", n_e) + ref("dy", ell) + ref("v", n_e)
     rows["xn"] = [_row(("xn", i), list(zip(st.M[i], win)), F, B, F["xc"][i]) for i in range(N + n_e)]
-    # Quantisation as a disturbance of the CRM rows: rounding of each row (1/2 LSB of x_m) and the
-    # coefficient errors (at most 1/2 LSB of each integer coefficient times its input's bound). The x_m
-    # bound must still fit its format with this disturbance added; it is the bound the header states.
+    return rows, win
+
+
+def _crm_disturbance(crm_rows: list, M: np.ndarray, win: list, F: dict, B: dict) -> list[float]:
+    """Quantisation as a disturbance of the CRM rows: rounding of each row (1/2 LSB of x_m) and the
+    coefficient errors (at most 1/2 LSB of each integer coefficient times its input's bound). The x_m
+    bound must still fit its format with this disturbance added; it is the bound the header states."""
     dist = []
-    for i, r in enumerate(rows["xn"][:N]):
+    for i, r in enumerate(crm_rows):
         fine_refs = {ref for _, ref in r.fine}
         terms = [math.ldexp(1.0, -(F["xc"][i] + 1))]                 # the row's own rounding
-        for c, ref in zip(st.M[i], win):
+        for c, ref in zip(M[i], win):
             if c == 0.0:
                 continue
             e = F["xc"][i] + r.shift - F[ref[0]][ref[1]] + (r.fine_shift if ref in fine_refs else 0)
             terms.append(math.ldexp(B[ref[0]][ref[1]], -(e + 1)))   # half an LSB of the integer coefficient
         dist.append(math.fsum(terms))
-    if recorded is None:
-        xm_q, xm_err, invariant = _quantised_xm(d, st, bound, dist, invariant, series)
-    else:
-        xm_q, xm_err = [float(x) for x in recorded["xm_quantised"]], [float(x) for x in recorded["xm_err"]]
-    for i in range(N):
-        if math.ldexp(xm_q[i], F["xm"][i]) >= 2.0 ** 31:
-            raise CrmgenError(f"fixed point: x_m[{i}] bound {xm_q[i]:.6g} with quantisation exceeds its format "
-                              f"Q{31 - F['xm'][i]}.{F['xm'][i]}")
-    B["xm"] = list(xm_q)
-    B["xc"] = B["xm"] + B["xe"]
-    B["xn"] = B["xc"]
-    # x_m = T z for the Theta terms of the control law (modal coordinates; the design's: x_m is the state).
-    state_err = list(xm_err)
-    if modal:
-        absT = np.abs(Tm)
-        B["xo"] = [math.fsum([float(a) * b for a, b in zip(absT[i], xm_q)]) * (1.0 + 1e-9) for i in range(n)]
-        F["xo"] = [frac_for(b) for b in B["xo"]]
-        xn_refs = [("xn", k) for k in range(N)]
-        rows["xo"] = [_row(("xo", i), list(zip(Tm[i], xn_refs)), F, B, F["xo"][i]) for i in range(n)]
-        # its error: T carries the state's, plus the row's rounding and coefficient errors
-        xm_err = []
-        for i, r in enumerate(rows["xo"]):
-            terms = [float(a) * e for a, e in zip(absT[i], state_err)] + [math.ldexp(1.0, -(F["xo"][i] + 1))]
-            for c, rf in zip(Tm[i], xn_refs):
-                if c != 0.0:
-                    terms.append(math.ldexp(B["xn"][rf[1]], -(F["xo"][i] + r.shift - F["xn"][rf[1]] + 1)))
-            xm_err.append(math.fsum(terms))
-    else:
-        B["xo"], F["xo"], rows["xo"] = list(B["xm"]), list(F["xm"]), []
-    # Control law: acc_j = sum_i (Kx^T T)_ji z_i (coefficient rows on the new state) + sum_i (Theta_ij x_m,i)
-    # >> shift; the row's accumulator must also hold the Theta terms: enlarge its bound by theta_max ||x_m||_2.
-    rows["u"] = []
+    return dist
+
+
+def _modal_output_rows(Tm: np.ndarray, xm_q: list, state_err: list, rows: dict, F: dict, B: dict, n: int,
+                       N: int) -> list[float]:
+    """The rows of x_m = T z (``xo``: what the Theta terms of the control law read, in modal coordinates), their
+    formats and bounds into ``rows``, ``F``, ``B``; returns x_m's error: T carries the state's, plus the rows'
+    rounding and coefficient errors."""
+    absT = np.abs(Tm)
+    B["xo"] = [math.fsum([float(a) * b for a, b in zip(absT[i], xm_q)]) * (1.0 + 1e-9) for i in range(n)]
+    F["xo"] = [frac_for(b) for b in B["xo"]]
+    xn_refs = [("xn", k) for k in range(N)]
+    rows["xo"] = [_row(("xo", i), list(zip(Tm[i], xn_refs)), F, B, F["xo"][i]) for i in range(n)]
+    xm_err = []
+    for i, r in enumerate(rows["xo"]):
+        terms = [float(a) * e for a, e in zip(absT[i], state_err)] + [math.ldexp(1.0, -(F["xo"][i] + 1))]
+        for c, rf in zip(Tm[i], xn_refs):
+            if c != 0.0:
+                terms.append(math.ldexp(B["xn"][rf[1]], -(F["xo"][i] + r.shift - F["xn"][rf[1]] + 1)))
+        xm_err.append(math.fsum(terms))
+    return xm_err
+
+
+def _control_rows(st: Step, F: dict, B: dict, theta_max: float, n: int, m: int) -> tuple[list, list, list]:
+    """Control law: acc_j = sum_i (Kx^T T)_ji z_i (coefficient rows on the new state) + sum_i (Theta_ij x_m,i)
+    >> shift; the row's accumulator must also hold the Theta terms: enlarge its bound by theta_max ||x_m||_2.
+    Returns the rows, the Theta terms' shifts per row and the Theta update's shifts."""
+    fu, ftheta, fs = F["u"][0], F["theta"][0], F["s"][0]
+    rows = []
     u_theta_shift = []
     for j in range(m):
-        rows["u"].append(_control_row(j, st.KxT[j], F, B, fu, ftheta, d.theta_max))
-        u_theta_shift.append([ftheta + F["xo"][i] - (fu + rows["u"][j].shift) for i in range(n)])
+        rows.append(_control_row(j, st.KxT[j], F, B, fu, ftheta, theta_max))
+        u_theta_shift.append([ftheta + F["xo"][i] - (fu + rows[j].shift) for i in range(n)])
     theta_shift = [F["g"][i] + fs - ftheta for i in range(n)]   # s has one format for every j
     if min(theta_shift) < 1:
         raise CrmgenError("fixed point: Theta increment format finer than g s (shift < 1)")
+    return rows, u_theta_shift, theta_shift
 
-    q = lambda x, f: int(round(math.ldexp(x, f)))
-    up = lambda vs, f: [math.ceil(math.ldexp(v, f)) for v in vs]
-    down = lambda vs, f: [math.floor(math.ldexp(v, f)) for v in vs]
+
+def _integer_limits(d: DiscreteAxis, F: dict) -> dict[str, list[int]]:
+    """The limits, clamps, theta_max and dead-zone as integers of their formats (rounded inwards)."""
+    fy, fz, fu, fs, ftheta = F["y"][0], F["zc"][0], F["u"][0], F["s"][0], F["theta"][0]
+    q = lambda x, f: int(round(math.ldexp(x, f)))  # noqa: E731
+    up = lambda vs, f: [math.ceil(math.ldexp(v, f)) for v in vs]  # noqa: E731
+    down = lambda vs, f: [math.floor(math.ldexp(v, f)) for v in vs]  # noqa: E731
     ints = {
         "y_lo": up(d.y_min, fy), "y_hi": down(d.y_max, fy),
         "z_lo": up(d.z_min, fz), "z_hi": down(d.z_max, fz),
@@ -666,22 +716,24 @@ def analyse(d: DiscreteAxis, st: Step | None = None, recorded: dict | None = Non
         "deadzone_sq": [min(2 ** 62, q(d.deadzone, fs) ** 2)],
     }
     ints["theta_max_sq"] = [ints["theta_max"][0] ** 2]
-    fm = Formats(frac=F, bound=B, rows=rows, theta_frac=ftheta, theta_shift=theta_shift,
-                 u_theta_shift=u_theta_shift, ints=ints, xm_err=xm_err, xc_invariant=invariant,
-                 state_err=state_err, realization=realization,
-                 recorded={"bound": bound, "xm_quantised": xm_q, "xm_err": state_err, "xc_invariant": invariant,
-                           "realization": realization})
+    return ints
+
+
+def _notes(fm: Formats, d: DiscreteAxis, bound: dict, xm_q: list, N: int, n: int) -> list[str]:
+    """What codegen prints of an axis' analysis: Theta's resolution, the quantisation errors, the formats, the
+    realization and whether its box is invariant."""
+    F, rows, realization, invariant, xm_err = fm.frac, fm.rows, fm.realization, fm.xc_invariant, fm.xm_err
+    ftheta, fy, fz, fu = fm.theta_frac, F["y"][0], F["zc"][0], F["u"][0]
+    modal = realization["coordinates"] == "modal"
     worst = max(r.coef_err for rs in rows.values() for r in rs)
     typical = 0.1 * max(bound["xm"]) * d.T * float(np.max(np.abs(np.diag(d.gamma))))
     box_ratio = max(a / b for a, b in zip(xm_q, bound["xm_reachable"]))
-    if modal:
-        fm.box_rho = box_spectral_radius(st.M[:N, :N], directions_of(realization))
     lift = (f"; {sum(1 for k in directions_of(realization) if k > 2)} pole pair(s) lifted onto "
             f"{'+'.join(str(k) for k in directions_of(realization) if k > 2)} directions, {N} state entries"
             if N > n else "")
     where = (f"modal coordinates z (x_m = T z, blocks {'+'.join(str(b) for b in realization['blocks'])}{lift})"
              if modal else "the design's coordinates")
-    fm.notes = [
+    return [
         f"fixed point: Theta resolution 2^-{ftheta} = {math.ldexp(1.0, -ftheta):.3g}; an update at 10 % of the x_m "
         f"bound is lost below |S1 e_y| = {math.ldexp(1.0, -ftheta) / max(typical, 1e-300):.3g}",
         f"fixed point: largest relative coefficient quantisation error {worst:.3g} (of the row's largest); "
@@ -694,7 +746,6 @@ def analyse(d: DiscreteAxis, st: Step | None = None, recorded: dict | None = Non
          f"lightly for a box, even of its polygon of {LIFT_MAX} directions): state bound from the states reachable from 0 (a one-step "
          "proof cannot carry it from step to step)"),
     ]
-    return fm
 
 
 def _control_row(j: int, kx: np.ndarray, F: dict, B: dict, fu: int, ftheta: int, theta_max: float) -> Row:
