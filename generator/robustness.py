@@ -146,6 +146,7 @@ def mu_upper(M: np.ndarray, iters: int = 30, sweeps: int = 2) -> np.ndarray:
 
 def disk_from_alpha(alpha: float) -> dict:
     """The balanced disk's gain range (dB, null for an infinite bound) and phase margin (deg)."""
+    gm: list[float | None]
     if alpha >= 2.0:
         gm = [None, None]
     else:
@@ -453,6 +454,8 @@ def figures(P: Plant, K: Controller, in_names: list[str], out_names: list[str], 
     if T is None:
         dm = delay_margin_continuous(li, in_names)
     else:
+        if Pc is None:
+            raise ValueError("figures: a sampled loop needs the continuous plant it samples (Pc)")
         dm = delay_margin_sampled(Pc.A, Pc.B, Pc.C, K, T, li)
         chans = []
         for i, name in enumerate(in_names):
@@ -492,7 +495,7 @@ def continuous_output_feedback(ax: dict) -> tuple[Plant, Controller] | str:
     n_p = n - n_e
     Ap, Bp, Cp = A[:n_p, :n_p], B[:n_p], C[:ell, :n_p]
     E = Cpz @ np.linalg.pinv(Cp)
-    if np.linalg.norm(E @ Cp - Cpz) > 1e-9 * max(1.0, np.linalg.norm(Cpz)):
+    if np.linalg.norm(E @ Cp - Cpz) > 1e-9 * max(1.0, float(np.linalg.norm(Cpz))):
         return "z is not a function of the measured outputs (Cpz not in the row space of Cp)"
     Lp, Le = L[:, :ell], L[:, ell:]
     Acrm = A + B @ Kx.T + L @ C
@@ -517,7 +520,7 @@ def axis_robustness(ax: dict, rate_hz: float, d=None) -> dict:
     sf_plant = Plant(A, B, np.eye(n))
     sf_K = Controller(None, None, None, Kx.T)
     Phi, Gam = zoh(A, B, T)
-    out = {"state_feedback": {"continuous": figures(sf_plant, sf_K, ins, states, None),
+    out: dict[str, dict] = {"state_feedback": {"continuous": figures(sf_plant, sf_K, ins, states, None),
                               "sampled": figures(Plant(Phi, Gam, np.eye(n)), sf_K, ins, states, T, sf_plant)},
            "output_feedback": {}}
     of = continuous_output_feedback(ax)

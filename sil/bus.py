@@ -11,7 +11,9 @@ to, and the virtual bus is told to keep them (``preserve_timestamps``), so the l
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
+from pathlib import Path
 
 import can
 import cantools
@@ -47,7 +49,7 @@ def _crc_table() -> tuple[int, ...]:
 _CRC = _crc_table()
 
 
-def crc8(frame_id: int, data: bytes) -> int:
+def crc8(frame_id: int, data: bytes | bytearray) -> int:
     """CRC-8/SAE-J1850 over the frame ID (low byte, high byte) and data[0:7]: the DBC's CHECKSUM (byte 7)."""
     c = 0xFF
     for b in (frame_id & 0xFF, (frame_id >> 8) & 0xFF, *data[:7]):
@@ -57,7 +59,10 @@ def crc8(frame_id: int, data: bytes) -> int:
 
 def load_dbc(path: str | Path | None = None) -> cantools.database.can.Database:
     """A bus database: a build's (``Build.dbc``: the design's scales) or the template ``sil/can/ghv.dbc``."""
-    return cantools.database.load_file(str(DBC if path is None else path))
+    db = cantools.database.load_file(str(DBC if path is None else path))
+    if not isinstance(db, cantools.database.can.Database):
+        raise ValueError(f"{DBC if path is None else path}: not a CAN database")
+    return db
 
 
 def tick_divider(msg: cantools.database.can.Message) -> int:
@@ -73,10 +78,12 @@ class _Framer:
         self.id = msg.frame_id
         self.counter = 0
         self.last_rx: int | None = None
-        self.limits = {s.name: (s.minimum, s.maximum) for s in msg.signals}
+        # a signal without a declared range is not clipped
+        self.limits = {s.name: (-math.inf if s.minimum is None else s.minimum,
+                                math.inf if s.maximum is None else s.maximum) for s in msg.signals}
 
     def encode(self, values: dict[str, float]) -> bytearray:
-        v = {}
+        v: dict[str, float] = {}
         for k, x in values.items():
             lo, hi = self.limits[k]
             v[k] = lo if x < lo else hi if x > hi else x  # a sensor saturates at its range
@@ -87,7 +94,7 @@ class _Framer:
         data[7] = crc8(self.id, data)
         return data
 
-    def check(self, data: bytes) -> str | None:
+    def check(self, data: bytes | bytearray) -> str | None:
         """None if the frame is good, else why it is rejected (length, checksum, repeated counter)."""
         if len(data) != 8:
             return "length"

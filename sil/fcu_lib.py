@@ -9,6 +9,7 @@ One FCU per process: the C layer keeps its state in static memory, as firmware d
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import cffi
 
@@ -27,7 +28,7 @@ CDEF = cdecl.cdef(HEADER)
 
 _ffi = cffi.FFI()
 _ffi.cdef(CDEF)
-_loaded: dict[str, object] = {}
+_loaded: dict[str, Any] = {}
 # fcu_sizeof(which): FCU_SIZEOF_<TYPE> -> fcu_<type>_t
 SIZED = {f"fcu_{k[len('FCU_SIZEOF_'):].lower()}_t": v for k, v in cdecl.enums(HEADER, "FCU_SIZEOF_").items()}
 

@@ -33,12 +33,17 @@ import time
 from collections import deque
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .build import Build, period_us
 from .plant.interface import SURFACES, FlightPlant, Truth
 from .scenario import Scenario, ScenarioError
+from .transport import Transport
+
+if TYPE_CHECKING:
+    from .ground import GroundStation
 
 MODES = ("inproc", "process")
 #: Modes of the core: the two SIL transports, and "direct" (no bus: the campaign's flights, sil/direct.py)
@@ -162,12 +167,12 @@ class Context:
     scenario: Scenario
     build: Build
     plant: FlightPlant
-    link: object
-    ground: object
-    fcu_trim: tuple[float, float, float]
+    link: Transport
+    ground: GroundStation | None
+    fcu_trim: tuple[float, ...]
     y_trim: dict[str, float]
     period_us: int
-    limits_deg: tuple[float, float, float]
+    limits_deg: tuple[float, ...]
     surface_limits_deg: tuple[tuple[float, float], ...] = ()
     input_delay_samples: int = 0   # the scenario's input delay in flight-code periods
     phi_cmd: float = 0.0
@@ -180,6 +185,9 @@ class Context:
         code as it is."""
         g = self.ground
         if g is None:
+            from .direct import Direct
+
+            assert isinstance(self.link, Direct), "only the direct transport has no ground link"
             self.acks[label] = self.link.setpoint(phi_rad, q_rad_s, adapt)
             return self.acks[label]
         seq = g.send_setpoint(t_us, phi_rad, q_rad_s, adapt)
@@ -304,6 +312,8 @@ def fly(scenario: Scenario, build: Build, out_dir: Path, plant: FlightPlant, fcu
     travel = tuple((float(lo), float(hi)) for lo, hi in plant.surface_limits_deg)
     sp0 = scenario.setpoints[0]
 
+    link: Transport
+    ground: GroundStation | None
     if mode == "direct":
         from .direct import Direct
         ground, link = None, Direct(build)
@@ -344,7 +354,7 @@ def _loop(ctx: Context, mode, out_dir, n_ticks, pace, sensor_model, hooks) -> Ru
     scenario, build, plant, link, ground = ctx.scenario, ctx.build, ctx.plant, ctx.link, ctx.ground
     tick_us = ctx.period_us
     T = tick_us * 1e-6
-    rows = []   # one tuple of floats per tick, in the order of TRACE_NAMES
+    rows: list[tuple[float, ...]] = []   # one tuple of floats per tick, in the order of TRACE_NAMES
     no_cmd = (math.nan,) * 3
     setpoints = list(scenario.setpoints)
     sp_next = 0

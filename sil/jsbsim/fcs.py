@@ -163,9 +163,9 @@ def parts(tree: ET.Element, folder: Path, root: Path) -> list[tuple[str, ET.Elem
     for e in tree.findall("system"):
         out.append((f"system {(e.get('file') or e.get('name') or '?')!r}", e, include(e, folder, root, True)))
     for tag in ("autopilot", "flight_control"):
-        e = tree.find(tag)
-        if e is not None:
-            out.append((tag, e, include(e, folder, root, True)))
+        found = tree.find(tag)
+        if found is not None:
+            out.append((tag, found, include(found, folder, root, True)))
     return out
 
 
@@ -210,13 +210,16 @@ def writers(comps: list[Component], prop: str) -> list[tuple[Component, float]]:
     """The components that write ``prop``, in execution order, with the factor from what they write to
     ``prop`` (a writer of a tied surface's other unit counts, converted)."""
     tied = _tied(prop)
-    other = None if tied is None else f"fcs/{tied[0]}-pos-{'deg' if tied[1] == 'rad' else 'rad'}"
+    other, factor = None, 1.0
+    if tied is not None:
+        other = f"fcs/{tied[0]}-pos-{'deg' if tied[1] == 'rad' else 'rad'}"
+        factor = 1.0 / DEG if tied[1] == "rad" else DEG
     out = []
     for c in comps:
         if prop in c.writes:
             out.append((c, 1.0))
         elif other is not None and other in c.writes:
-            out.append((c, 1.0 / DEG if tied[1] == "rad" else DEG))
+            out.append((c, factor))
     return out
 
 
@@ -308,17 +311,19 @@ class _Evaluator:
             out = ZERO if out is None else out
         else:                            # pid, integrator, fcs_function, sensors, ...: anything when driven
             out = ZERO if quiet and tag in ("pid", "integrator") else ANY
-        clip = _minmax(e.find("clipto"))
-        if clip is not None and clip[0] <= clip[1] and e.find("clipto").get("type") != "cyclic":
+        clip_e = e.find("clipto")
+        clip = _minmax(clip_e)
+        if clip is not None and clip_e is not None and clip[0] <= clip[1] and clip_e.get("type") != "cyclic":
             out = out.clip(*clip)
         return out
 
 
 def _detents(e: ET.Element) -> list[tuple[float, float]] | None:
     pts = [(_num(s.find("position")), _num(s.find("time"))) for s in e.iter("setting")]
-    if len(pts) < 2 or any(p is None or t is None for p, t in pts):
+    out = [(p, t) for p, t in pts if p is not None and t is not None]
+    if len(pts) < 2 or len(out) != len(pts):
         return None
-    return pts
+    return out
 
 
 def _domain_range(e: ET.Element) -> tuple[tuple[float, float], tuple[float, float]] | None:
@@ -352,9 +357,9 @@ def scale_function(e: ET.Element):
 
 def _scale_image(e: ET.Element, x: Interval) -> Interval:
     f = scale_function(e)
-    if f is None:
-        return ANY
     dr = _domain_range(e)
+    if f is None or dr is None:
+        return ANY
     if not x.bounded:                   # an input this reading cannot bound: the domain it is made for
         x = Interval(*dr[0])
     pts = [x.lo, x.hi] + ([0.0] if x.lo < 0.0 < x.hi else [])
@@ -364,16 +369,14 @@ def _scale_image(e: ET.Element, x: Interval) -> Interval:
 
 def _dc_gain(e: ET.Element) -> float | None:
     c = {k: _num(e.find(k)) for k in ("c1", "c2", "c3", "c4", "c5", "c6")}
-    try:
-        if e.tag == "lag_filter":
-            return 1.0
-        if e.tag == "washout_filter":
-            return 0.0
-        if e.tag == "lead_lag_filter":
-            return c["c2"] / c["c4"]
-        return c["c3"] / c["c6"]
-    except (TypeError, ZeroDivisionError):
+    if e.tag == "lag_filter":
+        return 1.0
+    if e.tag == "washout_filter":
+        return 0.0
+    num, den = (c["c2"], c["c4"]) if e.tag == "lead_lag_filter" else (c["c3"], c["c6"])
+    if num is None or den is None or den == 0.0:
         return None
+    return num / den
 
 
 # -- what a surface gets -----------------------------------------------------------------------------------

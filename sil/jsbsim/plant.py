@@ -77,6 +77,8 @@ class JsbsimUncertainty:
         if isinstance(value, cls):
             return value
         known = {f.name for f in fields(cls)}
+        if not isinstance(value, Mapping):
+            raise ValueError(f"uncertainty: a table of knobs is expected, got {type(value).__name__}")
         for k in value:
             if k not in known:
                 raise ValueError(f"uncertainty: the JSBSim plant has no knob {k!r} (knobs: {', '.join(sorted(known))})")
@@ -195,7 +197,14 @@ class JsbsimPlant:
         fdm.set_dt(self.dt_s)
         self.n_engines = fdm.get_propulsion().get_num_engines()
         pm = fdm.get_property_manager()
-        node = lambda p: pm.get_node(p, False)  # noqa: E731
+
+        def node(path: str):
+            got = pm.get_node(path, False)
+            if got is None:
+                raise acft.AircraftError(f"aircraft {aircraft!r}: the property {path} the plant reads is missing "
+                                         "in the copy")
+            return got
+
         for n in SURFACES:
             fdm[f"fcs/crm/{n}-effectiveness"] = self.uncertainty.surface(n)
         self._cmd = [node(f"fcs/crm/{n}-cmd-deg") for n in SURFACES]
@@ -208,8 +217,6 @@ class JsbsimPlant:
         self._nodes = [node(p) for p in names]
         self._acc = [node(f"accelerations/{a}") for a in ("udot-ft_sec2", "vdot-ft_sec2", "wdot-ft_sec2",
                                                           "pdot-rad_sec2", "qdot-rad_sec2", "rdot-rad_sec2")]
-        if any(n is None for n in self._cmd + self._pos + self._nodes + self._acc):
-            raise acft.AircraftError(f"aircraft {aircraft!r}: a property the plant reads is missing in the copy")
         self._prev_pos = [0.0, 0.0, 0.0]
         self._rate = (0.0, 0.0, 0.0)
         self.t_s = 0.0
