@@ -291,10 +291,11 @@ class _Printer:
 def _parse(text: str, where: str):
     from pycparser import c_parser
 
-    try:
-        ParseError = c_parser.ParseError                     # pycparser 3
-    except AttributeError:
-        from pycparser.plyparser import ParseError           # pycparser 2
+    ParseError = getattr(c_parser, "ParseError", None)      # pycparser 3
+    if ParseError is None:
+        from pycparser import plyparser                       # pycparser 2
+
+        ParseError = plyparser.ParseError
     try:
         return c_parser.CParser().parse(_PRELUDE + text, filename=where)
     except ParseError as exc:

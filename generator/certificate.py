@@ -60,7 +60,7 @@ def certify(A: np.ndarray, B: np.ndarray, C: np.ndarray, Kx: np.ndarray, S1: np.
     PB = P @ B
     # Relative to ||P|| ||B||: P = Cs^T (Cs B)^-T Cs + N^T X N meets (16) only to rounding in N B = 0, whose size
     # grows with ||N^T X N|| ~ ||P||, not with ||P B||.
-    rel = np.linalg.norm(PB - (S1 @ C).T, 2) / max(np.linalg.norm(P, 2) * np.linalg.norm(B, 2), 1e-300)
+    rel = np.linalg.norm(PB - (S1 @ C).T, 2) / max(float(np.linalg.norm(P, 2) * np.linalg.norm(B, 2)), 1e-300)
     checks["PB_minus_S1C_T"] = _item(rel, rel < PB_REL_TOL)
     Acl = A + L @ C
     M = Acl.T @ P + P @ Acl + Q

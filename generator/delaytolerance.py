@@ -80,7 +80,7 @@ def table(design: dict, results: list[dict]) -> str:
             "linear delay margin (sampled, output feedback) | first failure (samples) |", "|---|---|---|---|---|---|---|"]
     for r in results:
         dm = design["axes"][r["axis"]]["robustness"]["output_feedback"]["sampled"]["delay_margin_s"]
-        by = {}
+        by: dict = {}
         for c in r["controllers"]:
             by.setdefault(c["effectiveness"], {})[c["adaptive"]] = c
         for e, pair in by.items():

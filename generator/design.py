@@ -180,8 +180,8 @@ def verify_axis(design: dict[str, Any], name: str) -> None:
     loop = discretize.check_closed_loop(d, force=True)
     ax["sampled_margins"] = dict(loop.margins["discrete"]) if loop.ok else None
     if ax["sampled_margins"] is not None:
-        sf = discretize.sampled_state_feedback_loop(*(np.array(ax[k], dtype=float) for k in ("A", "B", "Kx")),
-                                                     1.0 / design["rate_hz"])
+        A, B, Kx = (np.array(ax[k], dtype=float) for k in ("A", "B", "Kx"))
+        sf = discretize.sampled_state_feedback_loop(A, B, Kx, 1.0 / design["rate_hz"])
         pick = lambda mg: {"gain_margin_db": mg["gain_margin_db"], "phase_margin_deg": mg["phase_margin_deg"]}
         ax["sampled_margins"]["state_feedback"] = {"singular_value": pick(margins.singular_value_margins(sf)),
                                                    "classical": pick(margins.classical_margins(sf))}

@@ -139,9 +139,10 @@ def fly(d, cases: list[Flight], duration_s: float, u_trim: np.ndarray, Cpz: np.n
     span = d.u_max - d.u_min
     window, every, earliest = int(round(QUIET_WINDOW_S / d.T)), int(round(0.25 / d.T)), int(round(QUIET_FROM_S / d.T))
     line = None
+    lag = np.zeros(B, dtype=int)                 # per flight, the input delay in whole steps
     if delay_steps is not None and np.any(delay_steps):
-        delay_steps = np.asarray(delay_steps, dtype=int)
-        depth = int(delay_steps.max()) + 1
+        lag = np.asarray(delay_steps, dtype=int)
+        depth = int(lag.max()) + 1
         line = np.tile(np.asarray(u_trim, dtype=float), (depth, B, 1))
     with np.errstate(all="ignore"):
         for k in range(steps):
@@ -163,7 +164,7 @@ def fly(d, cases: list[Flight], duration_s: float, u_trim: np.ndarray, Cpz: np.n
             U[k] = u
             if line is not None:
                 line[k % depth] = u
-                u = line[(k - delay_steps) % depth, np.arange(B)]
+                u = line[(k - lag) % depth, np.arange(B)]
             x = np.einsum("bi,bij->bj", x, PhiT) + np.einsum("bi,bij->bj", u - u_trim, GamT)
             Z[k] = np.einsum("bi,bi->b", x, CpzB)
     return np.arange(1, steps + 1) * d.T, Z, r[np.arange(B), [c.output for c in cases]], U, left
@@ -266,8 +267,8 @@ def check_axis(design: dict, axis: str, d=None) -> dict:
                             f"{c.effectiveness:.0%} effectiveness, {'adaptive' if c.adaptive else 'baseline'}: "
                             f"{res['outcome']}" + (f" ({res['steady_state_error_pct']:+.1f} % of the step)"
                                                    if res["outcome"] == "steady-state error" else ""))
-    for key in ("overshoot_pct", "settling_s"):
-        limit = req.get(key)
+    for req_key in ("overshoot_pct", "settling_s"):
+        limit = req.get(req_key)
         if limit is None:
             continue
         for res in results:

@@ -137,7 +137,7 @@ def zeros_by_minors(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray |
         # has every s as a "zero": it says nothing and is skipped.
         if any(pencil_margin(A, B, C[r], D[r], s0) < 1e-10 for s0 in (0.3711 + 1.2917j, -2.113 + 0.517j)):
             continue
-        w = w[np.isfinite(w) & (np.abs(w) < 1e8 * max(1.0, np.linalg.norm(A, 2)))]
+        w = w[np.isfinite(w) & (np.abs(w) < 1e8 * max(1.0, float(np.linalg.norm(A, 2))))]
         if common is None:
             common = list(w)
         else:

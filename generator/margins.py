@@ -164,7 +164,8 @@ def _siso_margins(loop: Loop) -> dict:
     Lw = loop.freq(w)[:, 0, 0]
     ph = np.unwrap(np.angle(Lw))
     mag = np.abs(Lw)
-    lower, upper = [], []
+    lower: list[tuple[float, float]] = []
+    upper: list[tuple[float, float]] = []
     f_im = lambda x: loop.freq(np.array([x]))[0, 0, 0]
     from scipy.optimize import brentq
 
@@ -203,12 +204,12 @@ def _siso_margins(loop: Loop) -> dict:
             pm = math.degrees(math.atan2(val.imag, val.real)) + 180.0
             pm = (pm + 180.0) % 360.0 - 180.0
             pms.append((pm, 10.0 ** wc))
-    gm_lo = max(lower, default=(0.0, None))
-    gm_hi = min(upper, default=(math.inf, None))
-    pm = min(pms, key=lambda t: abs(t[0]), default=(math.inf, None))
+    gm_lo: tuple[float, float | None] = max(lower, default=(0.0, None))
+    gm_hi: tuple[float, float | None] = min(upper, default=(math.inf, None))
+    pm_w: tuple[float, float | None] = min(pms, key=lambda t: abs(t[0]), default=(math.inf, None))
     return {"gain_margin_db": [db(gm_lo[0]) if gm_lo[0] > 0.0 else None, db(gm_hi[0])],
-            "phase_margin_deg": None if not np.isfinite(pm[0]) else abs(pm[0]),
-            "w_phase_crossover_rad_s": [gm_lo[1], gm_hi[1]], "w_gain_crossover_rad_s": pm[1]}
+            "phase_margin_deg": None if not np.isfinite(pm_w[0]) else abs(pm_w[0]),
+            "w_phase_crossover_rad_s": [gm_lo[1], gm_hi[1]], "w_gain_crossover_rad_s": pm_w[1]}
 
 
 def classical_margins(loop: Loop) -> dict:

@@ -174,8 +174,9 @@ def read(path: str | Path) -> dict:
     if not isinstance(data["axes"], list) or not all(isinstance(a, dict) and isinstance(a.get("name"), str)
                                                      for a in data["axes"]):
         raise RecordError(f"{p}: axes: expected a list of axis objects, each with its name")
-    data["axes"] = {a["name"]: {k: v for k, v in a.items() if k != "name"} for a in data["axes"]}
-    for name, ax in data["axes"].items():
+    axes: dict[str, dict] = {a["name"]: {k: v for k, v in a.items() if k != "name"} for a in data["axes"]}
+    data["axes"] = axes
+    for name, ax in axes.items():
         for key in (*_AXIS_KEYS, "margins", "checks", "flight_code"):
             if key not in ax:
                 raise RecordError(f"{p}: axes.{name}.{key}: missing")

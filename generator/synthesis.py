@@ -91,7 +91,7 @@ def _stabilise_reduced(G: np.ndarray, H: np.ndarray, weight: float) -> np.ndarra
     k = G.shape[0]
     if k == 0:                      # n = p: the whole state is measured, there is no A32 to stabilise
         return np.zeros((0, H.shape[0]))
-    if H.size == 0 or np.linalg.norm(H) <= 1e-14 * max(1.0, np.linalg.norm(G)):
+    if H.size == 0 or np.linalg.norm(H) <= 1e-14 * max(1.0, float(np.linalg.norm(G))):
         U = np.zeros((k, H.shape[0]))
     else:
         # Scale the input so the Riccati equation is well posed even for a tiny H (lateral as printed). The

@@ -223,11 +223,11 @@ def layout_labels(fig) -> None:
             continue
         box = a.get_window_extent(renderer)
         points = [a.transData.transform(t.xy) for t in labels]
-        placed = []
+        placed: list = []
         order = sorted(range(len(labels)), key=lambda i: (points[i][0], points[i][1]))
         for i in order:
             t = labels[i]
-            best = None
+            best: tuple[int, int, int] | None = None
             for dx, dy in OFFSETS:
                 t.set_position((dx, dy))
                 t.set_ha("left" if dx > 0 else "right")
@@ -241,6 +241,7 @@ def layout_labels(fig) -> None:
                     best = (score, dx, dy)
                 if score == 0:
                     break
+            assert best is not None            # OFFSETS is not empty
             _, dx, dy = best
             t.set_position((dx, dy))
             t.set_ha("left" if dx > 0 else "right")
@@ -464,10 +465,10 @@ def step_responses(ax: dict) -> dict:
                                                          np.hstack([np.zeros_like(Kx.T), Kx.T])]), 0)
     slow = min(abs(e.real) for e in np.linalg.eigvals(Am))
     t = np.linspace(0.0, float(np.clip(6.0 / max(slow, 1e-9), 2.0, 60.0)), 1201)
-    out = {"t": t, "commands": []}
+    out: dict = {"t": t, "commands": []}
     for j, r in enumerate(ax["signals"]["regulated"]):
         size = float(r["cmd_max"])
-        resp = {}
+        resp: dict[str, dict] = {}
         for key, sys_ in (("reference model", ref), ("closed loop", cl)):
             y = control.forced_response(sys_, t, np.full((n_e, t.size), 0.0) + size * (np.arange(n_e) == j)[:, None]).y
             resp[key] = {"z": y[:n_e], "u": y[n_e:]}

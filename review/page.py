@@ -110,8 +110,8 @@ def _matrix(ax_name: str, ax: dict, key: str, rows: list[str], cols: list[str]) 
                                                   for j, v in enumerate(r)]} for i, r in enumerate(M)]}
 
 
-def _eig_text(z: np.ndarray) -> str:
-    z = sorted(z, key=lambda v: (v.real, v.imag))
+def _eig_text(eigs: np.ndarray) -> str:
+    z = sorted(eigs, key=lambda v: (v.real, v.imag))
     return ", ".join(f"{v.real:.4g}" + (f" {'+' if v.imag >= 0 else '-'} {abs(v.imag):.4g}j" if abs(v.imag) > 1e-12
                                         else "") for v in z)
 
@@ -374,13 +374,13 @@ def _robustness(name: str, ax: dict) -> list[dict] | None:
                                 _freq(sv.get("w_alpha_rad_s"), f"{s}.w_alpha_rad_s")]})
             cl = o.get("classical") or []
             # a list of channels, or the input side's shape: {"channels": {"0": ..., ...}, worst over them}
-            chans = (list(enumerate(cl)) if isinstance(cl, list) else
+            chans: list[tuple[int | str, dict]] = (list(enumerate(cl)) if isinstance(cl, list) else
                      [(f"channels.{k}", v) for k, v in (cl.get("channels") or {}).items()])
             outputs = [o_["name"] for o_ in ax["signals"]["outputs"]] + [f"x_e {r['name']}" for r in
                                                                         ax["signals"]["regulated"]]
-            for i, ch in chans:
-                s = f"{src}.output.classical.{i}"
-                k = str(i).split(".")[-1]
+            for where, ch in chans:
+                s = f"{src}.output.classical.{where}"
+                k = str(where).split(".")[-1]
                 who = (ch.get("channel") or ch.get("name")
                        or (outputs[int(k)] if k.isdigit() and int(k) < len(outputs) else f"output {k}"))
                 rows.append({"label": f"at the plant output, {who} loop at a time",

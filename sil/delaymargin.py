@@ -69,7 +69,7 @@ def judge(result) -> tuple[bool, str, float | None, float | None]:
     if settle is None or t_step + settle > result.t_end_s - SETTLED_BY_S:
         return (False, f"roll not settled within {sc.settle_band_pct:g} % by {result.t_end_s - SETTLED_BY_S:g} s",
                 overshoot, settle)
-    if overshoot > MAX_OVERSHOOT_PCT:
+    if overshoot is None or overshoot > MAX_OVERSHOOT_PCT:
         return False, f"roll overshoot {overshoot:.1f} % > {MAX_OVERSHOOT_PCT:g} %", overshoot, settle
     return True, "", overshoot, settle
 

@@ -26,8 +26,12 @@ from __future__ import annotations
 import json
 import math
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from .flight import RunResult
 
 #: The keys of metrics.json, in order (metrics() builds them in this order, tests/test_sil_run.py checks the
 #: file against it).
@@ -55,7 +59,8 @@ def step_response(t: np.ndarray, y_deg: np.ndarray, steps, t_end_s: float, band_
     passes it; None if the flight diverged: what a vehicle does while it is lost is no overshoot). Settling:
     from the step until |y - command| stays within ``band_pct`` % of the step to the end of the flight (None if
     it never does, or the flight diverged). No step reached: (0, None)."""
-    overshoot, settle = 0.0, None
+    overshoot: float | None = 0.0
+    settle: float | None = None
     prev = 0.0
     step_t, step_from, step_to = None, 0.0, 0.0
     for ts, v in steps:
@@ -276,7 +281,7 @@ def _on_stop(pos: np.ndarray, lo: float, hi: float) -> bool:
     return bool(p.size) and (float(p.max()) >= hi - 1e-6 or float(p.min()) <= lo + 1e-6)
 
 
-def summary(results: list[tuple[object, dict]], path: Path, numeric: str, design: str) -> None:
+def summary(results: list[tuple[RunResult, dict]], path: Path, numeric: str, design: str) -> None:
     """One Markdown page with the scenarios side by side, their plots, and what the numbers say."""
     names = [m["scenario"] for _, m in results]
     plants = sorted({r.plant for r, _ in results})

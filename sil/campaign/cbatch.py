@@ -17,6 +17,7 @@ import os
 import shutil
 import tempfile
 from pathlib import Path
+from typing import Any
 
 import cffi
 import numpy as np
@@ -35,7 +36,7 @@ CODES = cdecl.enums(HEADER, "CB_")
 
 _ffi = cffi.FFI()
 _ffi.cdef(CDEF)
-_LOADED: dict[str, object] = {}
+_LOADED: dict[str, Any] = {}
 
 
 class BatchBuildError(CrmgenError, RuntimeError):

@@ -37,7 +37,7 @@ class DispersedConfig(PlantConfig):
     (Lambda = diag). Trim, the batch and the single step all read ``params``, so all see the same vehicle.
     """
 
-    surface_effectiveness: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    surface_effectiveness: tuple[float, ...] = (1.0, 1.0, 1.0)   # per surface, in SURFACES order
 
     def params(self, thrust_lbf: float) -> np.ndarray:
         P = super().params(thrust_lbf)

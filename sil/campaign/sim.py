@@ -164,7 +164,7 @@ def _trims(cases: list[Case], scenario, mach: float, alt: float):
     """Trim of every case (trim.trim, one by one: a case's trim must not depend on its batch), or the error."""
     from sil.plant import TrimError, trim
 
-    out = []
+    out: list = []                          # a trim point, or why the case has none
     for c in cases:
         try:
             out.append(trim(c.plant_config(scenario.cl_scale_controls), mach, alt))
@@ -193,7 +193,7 @@ def _fcu_trim(tp, scenario, mach: float, alt: float, cache: dict):
 
 
 def _lost_row(reason: str) -> dict:
-    row = {m: math.nan for m in METRICS}
+    row: dict = {m: math.nan for m in METRICS}
     row.update(lost=True, reason=reason, t_end_s=0.0, faults_lon=0, faults_lat=0)
     return row
 

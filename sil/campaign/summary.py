@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -41,7 +42,7 @@ def summarise(campaign: Campaign, rows: list[dict]) -> dict:
     """The summary as data (what summary.json holds)."""
     by = {c: [r for r in rows if r["controller"] == c] for c in campaign.controllers}
     cases = sorted({r["case"] for r in rows})
-    out = {"campaign": campaign.name, "cases": len(cases), "controllers": {}, "dispersions": {
+    out: dict = {"campaign": campaign.name, "cases": len(cases), "controllers": {}, "dispersions": {
         d.key.removeprefix("dispersions."): d.describe() for d in campaign.dispersions}}
     shown = [k for k in ("cg_shift_ft", "effectiveness", "cl_scale") if k in rows[0]] if rows else []
     shown += [k for k in dispersed(campaign) if k not in shown and "." not in k]   # scalar knobs, not noise etc.
@@ -81,6 +82,15 @@ def summarise(campaign: Campaign, rows: list[dict]) -> dict:
 BINS = 4
 
 
+def _equal_to(v: float) -> Callable[[float], bool]:
+    return lambda x: x == v
+
+
+def _in_bin(a: float, b: float, last: bool) -> Callable[[float], bool]:
+    """[a, b), and [a, b] for the last bin."""
+    return lambda x: a <= x < b or (last and x == b)
+
+
 def _bins(campaign: Campaign, rows: list[dict]) -> list[dict]:
     """Loss rate of the flown cases per controller in BINS equal bins of each dispersed map quantity, and per
     value of each dispersed quantity drawn from a choice (e.g. the sensor delay)."""
@@ -90,16 +100,17 @@ def _bins(campaign: Campaign, rows: list[dict]) -> list[dict]:
              and d.key.removeprefix("dispersions.") not in keys]
     for key in keys:
         d = campaign.dist(f"dispersions.{key}")
+        if d is None:
+            continue
         lo, hi = d.support
         if not hi > lo:
             continue
+        cells: list[tuple[float, float, Callable[[float], bool]]]
         if d.kind == "choice":
-            cells = [(v, v, lambda x, v=v: x == v) for v in sorted(set(d.params))]
+            cells = [(v, v, _equal_to(v)) for v in sorted(set(d.params))]
         else:
             edges = np.linspace(lo, hi, BINS + 1)
-            cells = [(edges[i], edges[i + 1],
-                      lambda x, a=edges[i], b=edges[i + 1], last=(i == BINS - 1): a <= x < b or (last and x == b))
-                     for i in range(BINS)]
+            cells = [(edges[i], edges[i + 1], _in_bin(edges[i], edges[i + 1], i == BINS - 1)) for i in range(BINS)]
         for a, b, inside in cells:
             cell = {"key": key, "low": float(a), "high": float(b)}
             for c in campaign.controllers:

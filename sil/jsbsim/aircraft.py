@@ -321,7 +321,7 @@ def _apply_knobs(tree: ET.Element, knobs: Knobs, src: Path) -> None:
                 continue
             x = loc.find("x")
             v = _number(x)
-            if v is None:
+            if x is None or v is None:
                 raise AircraftError(f"{src}: a mass location's x is not a number")
             unit = loc.get("unit", "IN").upper()
             per_ft = {"IN": 12.0, "FT": 1.0, "M": 0.3048}.get(unit)
@@ -352,7 +352,7 @@ def plan(aircraft: str, aircraft_dir=None, fallback_limit_deg: float = 25.0,
         rest = fcs.declared(tree, folder, root)
     except fcs.FcsError as exc:
         raise AircraftError(str(exc)) from None
-    surfaces = []
+    found: list[Surface] = []
     for name in SURFACES:
         props = tuple((p, sgn) for p, sgn in CANDIDATES[name] if p in reads)
         norms = tuple((p, sgn) for p, sgn in NORM_CANDIDATES[name] if p in reads)
@@ -377,10 +377,10 @@ def plan(aircraft: str, aircraft_dir=None, fallback_limit_deg: float = 25.0,
             pos, pos_src = (-fallback_limit_deg, fallback_limit_deg), f"fallback --fallback-limit-deg ({pos_src})"
         if rate is None:
             rate, rate_src = fallback_rate_deg_s, f"fallback --fallback-rate-deg-s ({rate_src})"
-        surfaces.append(Surface(name=name, aero_properties=props, position_min_deg=float(pos[0]),
+        found.append(Surface(name=name, aero_properties=props, position_min_deg=float(pos[0]),
                                 position_max_deg=float(pos[1]), rate_limit_deg_s=float(rate),
                                 position_source=pos_src, rate_source=rate_src, norm_properties=norms))
-    surfaces = tuple(surfaces)
+    surfaces = tuple(found)
     driven = {p for s in surfaces for p, _ in (*s.aero_properties, *s.norm_properties)}
     kept, removed = [], []
     removed_written: set[str] = set()      # what the removed parts wrote: read elsewhere, it is held at 0
@@ -393,7 +393,7 @@ def plan(aircraft: str, aircraft_dir=None, fallback_limit_deg: float = 25.0,
                 # what the channel hands the rest of the aircraft: its outputs and the properties named as
                 # paths (a name without a path binds a property only the channel's own steps read)
                 handed = [p for c in ch if c.tag in fcs.COMPONENTS for p in _written(c)[:-1] +
-                          ([c.get("name").strip()] if "/" in c.get("name", "") else [])]
+                          ([c.get("name", "").strip()] if "/" in c.get("name", "") else [])]
                 if handed and all(ENGINE_CONTROL.match(p) for p in handed):
                     kept.append(ch)
                     kept_parts.append(ch)

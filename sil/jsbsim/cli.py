@@ -121,6 +121,7 @@ def run(args: argparse.Namespace) -> int:
         for line in plant.describe():
             print(line)
         tp = plant.trim_point
+        assert tp is not None                   # the plant was trimmed when it was made
         print(f"trim: {tp.summary()}")
         print("  residuals (ft/s^2, rad/s^2): " + ", ".join(f"{k} {v:.1e}" for k, v in tp.residuals.items()))
         if lateral:

@@ -102,6 +102,8 @@ def load() -> Kernel:
                 os.chmod(target, 0o755)
             found = [target]
     spec = importlib.util.spec_from_file_location(name, found[0])
+    if spec is None or spec.loader is None:
+        raise ImportError(f"{found[0]}: not a loadable extension module")
     module = importlib.util.module_from_spec(spec)
     sys.modules[name] = module
     spec.loader.exec_module(module)
