@@ -77,7 +77,8 @@ def tolerated(design: dict, axis: str, max_samples: int, d=None, min_samples: in
 
 def table(design: dict, results: list[dict]) -> str:
     rows = ["| axis | effectiveness | baseline tolerates | adaptive tolerates | adaptive / baseline | "
-            "linear delay margin (sampled, output feedback) | first failure (samples) |", "|---|---|---|---|---|---|---|"]
+            "linear delay margin (sampled, output feedback) | first failure (samples) |",
+            "|---|---|---|---|---|---|---|"]
     for r in results:
         dm = design["axes"][r["axis"]]["robustness"]["output_feedback"]["sampled"]["delay_margin_s"]
         by: dict = {}

@@ -46,7 +46,7 @@ class Augmented:
 
 def augment(ax: Axis) -> Augmented:
     """Integral augmentation, eqs. (3)-(4), with the erratum B_cmd = [0_{n_p x n_e}; I]."""
-    n_p, n_e, m, ell = ax.n_p, ax.n_e, ax.m, ax.ell
+    n_p, n_e, ell = ax.n_p, ax.n_e, ax.ell
     A = np.block([[ax.Ap, np.zeros((n_p, n_e))], [-ax.Cpz, np.zeros((n_e, n_e))]])
     B = np.vstack([ax.Bp, -ax.Dpz])
     C = np.block([[ax.Cp, np.zeros((ell, n_e))], [np.zeros((n_e, n_p)), np.eye(n_e)]])
@@ -173,7 +173,8 @@ def check_assumptions(ax: Axis, aug: Augmented) -> AssumptionReport:
     # is reported with the others.
     rep.checks["assumption_2f_tall"] = {"value": p - m, "ok": p > m}
 
-    # 1D rank condition on the plant (first: without it the augmentation loses controllability, Remark 1): rank [[Ap, Bp], [-Cpz, Dpz]] = n_p + n_e.
+    # 1D rank condition on the plant (first: without it the augmentation loses controllability, Remark 1):
+    # rank [[Ap, Bp], [-Cpz, Dpz]] = n_p + n_e.
     R1d = np.block([[ax.Ap, ax.Bp], [-ax.Cpz, ax.Dpz]])
     r, rel = rank_and_margin(R1d)
     rep.checks["assumption_1d_rank"] = {"value": r, "ok": r == ax.n_p + ax.n_e}

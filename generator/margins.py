@@ -162,7 +162,6 @@ def _siso_margins(loop: Loop) -> dict:
     sampled loops with poles near z = 0."""
     w = grid(loop)
     Lw = loop.freq(w)[:, 0, 0]
-    ph = np.unwrap(np.angle(Lw))
     mag = np.abs(Lw)
     lower: list[tuple[float, float]] = []
     upper: list[tuple[float, float]] = []

@@ -14,12 +14,13 @@ Layout (schema 1; matrices as lists of rows, infinite margins as null)::
 
     {"record_schema", "crmgen_version", "vehicle", "description", "design_file" (its name), "design_sha256",
      "rate_hz", "condition", "plant" (if any), "certificate_ok",
-     "axes": [{"name", "prefix", "signals", "adaptive", "requirements", "A", "B", "C", "Bcmd", "Cpz", "Dpz", "Kx", "S1", "L",
-                     "margins", "checks": {NAME: {"ok"}}, "certificate_ok",
+     "axes": [{"name", "prefix", "signals", "adaptive", "requirements", "A", "B", "C", "Bcmd", "Cpz", "Dpz", "Kx",
+               "S1", "L", "margins", "checks": {NAME: {"ok"}}, "certificate_ok",
                      "flight_code": {"discrete": {"Ad", "Bd", "E", "xe_max"},
                                      "closed_loop": {"spectral_radius", "stable", "margins"},
                                      "fixed": {"bound", "xm_quantised", "xm_err", "xc_invariant",
-                                               "realization": {"coordinates", "T", "T_inv", "blocks", ["directions", "lifted"]}} | {"error"},
+                                               "realization": {"coordinates", "T", "T_inv", "blocks",
+                                                               ["directions", "lifted"]}} | {"error"},
                                      "quantisation": {"float32": {...}, "fixed": {...} | {"error"}}}}, ...]}
 
 The axes are a list in the design file's order; in memory (:func:`read`) they are a dict in that order, as a
@@ -56,7 +57,8 @@ TOLERANCE = 1e-4
 QUANTISATION_TOLERANCE = 1e-3
 _ABS_FLOOR = 1e-12           # entries at or below this (in their own unit) count as zero
 # Keys not held to the tolerance: the cross-checks' own residuals (method against method), provenance (the
-# design's name: its SHA-256 is compared), and where a margin is attained (``w_*``, rad/s: the minimum of a flat curve moves with the last digits).
+# design's name: its SHA-256 is compared), and where a margin is attained (``w_*``, rad/s: the minimum of a flat
+# curve moves with the last digits).
 _UNCOMPARED = frozenset({"cross_check", "crmgen_version", "design_file"})
 _UNCOMPARED_PREFIX = "w_"
 

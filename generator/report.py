@@ -82,10 +82,12 @@ def _robustness(ax: dict, rate_hz: float) -> list[str]:
             o = R["output"]
             lines.append(f"      at the plant output      loop at a time {_gm(o['classical']['gain_margin_db'])}, "
                          f"{_pm(o['classical']['phase_margin_deg'])}; singular value "
-                         f"{_gm(o['singular_value']['gain_margin_db'])}, {_pm(o['singular_value']['phase_margin_deg'])}")
+                         f"{_gm(o['singular_value']['gain_margin_db'])}, "
+                         f"{_pm(o['singular_value']['phase_margin_deg'])}")
             for key, name in (("peak_S", "S"), ("peak_T", "T")):
                 pk = R[key]
-                lines.append(f"      peak sigma_max({name})       {pk['value']:.4g} ({pk['db']:+.2f} dB){_w(pk['omega_rad_s'])}")
+                lines.append(f"      peak sigma_max({name})       {pk['value']:.4g} ({pk['db']:+.2f} dB)"
+                             f"{_w(pk['omega_rad_s'])}")
             dm = R["delay_margin_s"]
             lines.append(f"      delay margin, all inputs {_delay(dm)}")
             for c in dm.get("channels", []):

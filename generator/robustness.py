@@ -171,7 +171,8 @@ def _max_with_dc(loop: Loop, f_grid, f_one, f_mat, candidates: int = 0) -> tuple
     if candidates:
         # the grid's values may stand above the function (a bound of mu from a search that stops early): the
         # largest local maxima of the grid are evaluated exactly and the best of them refined
-        loc = [k for k in range(w.size) if (k == 0 or vals[k] >= vals[k - 1]) and (k == w.size - 1 or vals[k] >= vals[k + 1])]
+        loc = [k for k in range(w.size)
+               if (k == 0 or vals[k] >= vals[k - 1]) and (k == w.size - 1 or vals[k] >= vals[k + 1])]
         loc = sorted(loc, key=lambda k: -vals[k])[:candidates]
         exact = vals.copy()
         for k in loc:
@@ -242,9 +243,11 @@ def peaks(loop: Loop) -> tuple[dict, dict]:
     """max_w sigma_max(S) and max_w sigma_max(T), with their frequencies."""
     out = []
     for k in range(2):
-        f_mat = lambda Lw, k=k: margins.sigma_max_S_T(Lw)[k]
-        v, wv = _max_with_dc(loop, lambda w: f_mat(loop.freq(w)), lambda x: float(f_mat(loop.freq(np.array([x])))[0]),
-                             f_mat)
+        def f_mat(Lw, k=k):
+            return margins.sigma_max_S_T(Lw)[k]
+
+        v, wv = _max_with_dc(loop, lambda w, f=f_mat: f(loop.freq(w)),
+                             lambda x, f=f_mat: float(f(loop.freq(np.array([x])))[0]), f_mat)
         omega: float | str = wv
         if k == 0 and loop.dt is None and v < 1.0:      # S -> I at infinite frequency
             v, omega = 1.0, INF

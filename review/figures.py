@@ -70,7 +70,8 @@ def _arr(ax: dict, key: str) -> np.ndarray:
 def loops(ax: dict) -> dict[str, gm.Loop]:
     """The two continuous loops at the plant input, built by the generator's functions from the design object."""
     A, B, C, Kx, L = (_arr(ax, k) for k in ("A", "B", "C", "Kx", "L"))
-    return {"state_feedback": gm.state_feedback_loop(A, B, Kx), "output_feedback": gm.output_feedback_loop(A, B, C, Kx, L)}
+    return {"state_feedback": gm.state_feedback_loop(A, B, Kx),
+            "output_feedback": gm.output_feedback_loop(A, B, C, Kx, L)}
 
 
 LOOP_LABEL = {"state_feedback": "state feedback (LQR)", "output_feedback": "output feedback (CRM observer)"}

@@ -165,7 +165,8 @@ def _requirement_rows(ax_name: str, ax: dict) -> list[dict]:
              "note": f"dB, deg; below it the design {'fails' if req['margins'] == 'fail' else 'warns'}"},
             {"label": "control effectiveness flown by the flight check",
              "cells": [num(req["effectiveness"], f"{src}.requirements.effectiveness", "g")],
-             "note": f"beside 1; a failed flight {'fails the certificate' if req['flight_check'] == 'fail' else 'warns'}"}]
+             "note": "beside 1; a failed flight "
+                     + ("fails the certificate" if req["flight_check"] == "fail" else "warns")}]
     for key, what, unit in (("overshoot_pct", "largest overshoot of a flight-check step", "%"),
                             ("settling_s", "longest settling time (5 %) of a flight-check step", "s"),
                             ("duration_s", "flight-check flight duration", "s")):
@@ -503,7 +504,8 @@ def _axis(design: dict, name: str, outdir: Path, lqr: dict | None = None) -> dic
     conditioning = [
         ("cond(P)", num(ax["checks"]["cond_P"]["value"], f"{src}.checks.cond_P.value"), "certificate item"),
         ("||L||_2", num(ax["figures"]["norm_L"], f"{src}.figures.norm_L"), "observer gain"),
-        ("fastest CRM mode, rad/s", num(ax["figures"]["fastest_crm_mode_rad_s"], f"{src}.figures.fastest_crm_mode_rad_s"),
+        ("fastest CRM mode, rad/s",
+         num(ax["figures"]["fastest_crm_mode_rad_s"], f"{src}.figures.fastest_crm_mode_rad_s"),
          "max |eig(A + B Kx^T + L C)|"),
         ("LMI (18) margin", num(tun["lmi_margin"], f"{src}.tuning.lmi_margin"), "-lambda_max of (18)"),
         ("LMI strictness margin (relative)", num(tun["solver"].get("strictness_margin_rel"),
@@ -606,9 +608,11 @@ def _flight_code(design: dict, fc: inputs.FlightCode) -> dict:
                                  (c["phase_margin_deg"], dd["phase_margin_deg"]))]
             rows.append({"label": label,
                          "cont": _gm(c["gain_margin_db"], f"{asrc}.margins.continuous.{kind}.gain_margin_db")
-                         + [num(c["phase_margin_deg"], f"{asrc}.margins.continuous.{kind}.phase_margin_deg", ".2f", "inf")],
+                         + [num(c["phase_margin_deg"], f"{asrc}.margins.continuous.{kind}.phase_margin_deg",
+                                ".2f", "inf")],
                          "disc": _gm(dd["gain_margin_db"], f"{asrc}.margins.discrete.{kind}.gain_margin_db")
-                         + [num(dd["phase_margin_deg"], f"{asrc}.margins.discrete.{kind}.phase_margin_deg", ".2f", "inf")],
+                         + [num(dd["phase_margin_deg"], f"{asrc}.margins.discrete.{kind}.phase_margin_deg",
+                                ".2f", "inf")],
                          "loss": [num(loss[0], None, "+.2f", "-",
                                       f"sub:{asrc}.margins.continuous.{kind}.gain_margin_db.1"
                                       f"|{asrc}.margins.discrete.{kind}.gain_margin_db.1"),
@@ -723,7 +727,8 @@ def _campaign(c: inputs.CampaignResult) -> dict:
         pr = v.get("phi_rmse_deg_kept") or {}
         ctrls.append({"name": name, "flights": num(v["flights"], f"{src}.flights"),
                       "untrimmable": num(v.get("untrimmable"), f"{src}.untrimmable"),
-                      "lost": num(v["lost"], f"{src}.lost"), "loss_rate": num(v["loss_rate"], f"{src}.loss_rate", ".3g"),
+                      "lost": num(v["lost"], f"{src}.lost"),
+                      "loss_rate": num(v["loss_rate"], f"{src}.loss_rate", ".3g"),
                       "p50": num(pr.get("p50"), f"{src}.phi_rmse_deg_kept.p50", ".3g"),
                       "p90": num(pr.get("p90"), f"{src}.phi_rmse_deg_kept.p90", ".3g"),
                       "reasons": ", ".join(f"{k} {n}" for k, n in sorted((v.get("reasons") or {}).items()))})

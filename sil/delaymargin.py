@@ -2,8 +2,9 @@
 
 Each row flies one scenario's plant (nominal, or with the paper's uncertainty: its ``[plant]`` knobs) with the
 FCU in baseline only (adaptation off) or adaptive, through the SIL in-process (the FCU over CAN and the MAVLink
-ground link, the 6-DOF plant with its actuators; ``--mode process``: the FCU as a process over MAVLink HIL), with the surface commands delayed on their way to the plant
-by d whole flight-code periods (the scenario key ``plant.input_delay_ms``, applied by the flight core).
+ground link, the 6-DOF plant with its actuators; ``--mode process``: the FCU as a process over MAVLink HIL),
+with the surface commands delayed on their way to the plant by d whole flight-code periods (the scenario key
+``plant.input_delay_ms``, applied by the flight core).
 
 Criterion: a flight **meets** it when it keeps the vehicle for the scenario's whole duration (no envelope
 exit, no non-finite state, the plant's state never leaves its model), its roll angle settles within the

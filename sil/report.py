@@ -190,7 +190,6 @@ def write(result, out_dir: Path | None = None) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     m = metrics(result)
     (out / "metrics.json").write_text(json.dumps({k: _json_safe(v) for k, v in m.items()}, indent=2) + "\n")
-    sc = result.scenario
     flown = schedule(result)
     commanded = [name for name, field, *_ in TRACKED if any(getattr(sp, field) != 0.0 for sp in flown)]
     write_commands(result, out / "commands.csv")

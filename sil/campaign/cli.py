@@ -120,7 +120,8 @@ def cmd_campaign(args: argparse.Namespace) -> int:
     if "paired" in s:
         p = s["paired"]
         print(f"crmgen campaign: lost by the baseline and kept by the adaptive code: "
-              f"{len(p['lost_by_baseline_kept_by_adaptive'])}; the reverse: {len(p['lost_by_adaptive_kept_by_baseline'])}")
+              f"{len(p['lost_by_baseline_kept_by_adaptive'])}; the reverse: "
+              f"{len(p['lost_by_adaptive_kept_by_baseline'])}")
     print(f"crmgen campaign: {wall:.1f} s wall; summary {out / 'summary.md'}; maps "
           f"{', '.join(s['maps']) or 'none (fewer than two dispersed knobs of a map)'}")
     return 0

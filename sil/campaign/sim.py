@@ -23,7 +23,8 @@ works about the trim the scenario says ("plant": the trim of the vehicle flown, 
 What it records per flight (METRICS): lost and why (the flight core's words), the end time, the roll-tracking RMS
 error over the flight (true phi against the command, deg: the 45 deg step included), the mean |error| over the
 last second (kept flights), peaks of |q|, |alpha - alpha_trim|, |beta| and surface deflection, the fractions of
-ticks with any surface and with the elevator on its stop, ||Theta|| per axis and the flight code's input-fault counts at the end.
+ticks with any surface and with the elevator on its stop, ||Theta|| per axis and the flight code's input-fault
+counts at the end.
 """
 
 from __future__ import annotations
@@ -413,7 +414,7 @@ def _batch_rows(lib, flown, ctl, scenario, T, n_ticks, o: _BatchOutputs, results
 
     n_c = len(ctl)
     ax_idx = {name: i for i, name in enumerate(lib.axes)}
-    for ci, (c, tp) in enumerate(flown):
+    for ci, (c, _) in enumerate(flown):
         for kk, name in enumerate(ctl):
             j = ci * n_c + kk
             if o.refused[j]:

@@ -185,10 +185,11 @@ def markdown(campaign: Campaign, s: dict, map_files: list[Path], rows: list[dict
     lines = [f"# Campaign {campaign.name}", "", campaign.description, "",
              f"{s['cases']} cases, each flown with: {', '.join(campaign.controllers)}. Config `{campaign.path}`, "
              f"seed {campaign.seed}.", "", "Dispersions: " + "; ".join(f"{k} {v}" for k, v in s["dispersions"].items()),
-             "", "Flights: cases that trim within the surface limits (the others cannot be flown by any flight code and "
-             "are counted as untrimmable). Lost: left the scenario's envelope or the model.", "",
-             "| controller | untrimmable | flights | lost | loss rate | why lost | phi RMSE p50 / p90 / p99 / max (kept), deg "
-             "| final phi error p50 / p90 / max (kept), deg |", "|---|---|---|---|---|---|---|---|"]
+             "", "Flights: cases that trim within the surface limits (the others cannot be flown by any flight code "
+             "and are counted as untrimmable). Lost: left the scenario's envelope or the model.", "",
+             "| controller | untrimmable | flights | lost | loss rate | why lost "
+             "| phi RMSE p50 / p90 / p99 / max (kept), deg | final phi error p50 / p90 / max (kept), deg |",
+             "|---|---|---|---|---|---|---|---|"]
     for c, d in s["controllers"].items():
         r, f = d["phi_rmse_deg_kept"], d["phi_err_final_deg_kept"]
         why = ", ".join(f"{k} {n}" for k, n in d["reasons"].items()) or "-"

@@ -113,8 +113,12 @@ def restate(tuning: dict, lin: Linearization) -> None:
         if SET in q_why:
             lqr["Q"] = (q, f"{q_why}; with this file's Q and R the state-feedback step time constant is {now}")
         else:
-            lqr["Q"] = (q, re.sub(r"\(achieved ([^)]*)\)", lambda m: f"(achieved {m.group(1)} with Bryson's R; "
-                                  f"{now} with the R set on the command line below)", q_why))
+            lqr["Q"] = (q, re.sub(r"\(achieved ([^)]*)\)", _achieved_with_r(now), q_why))
+
+
+def _achieved_with_r(now: str):
+    """re.sub's replacement of "(achieved X)" in a Q default's reason, once the command line sets R."""
+    return lambda m: f"(achieved {m.group(1)} with Bryson's R; {now} with the R set on the command line below)"
 
 
 def tuning_defaults(plant, lin: Linearization, tau_s: dict | None = None, why_tau: dict | None = None) -> dict:

@@ -94,8 +94,11 @@ class CalibratedAero:
     thrust_lbf: float        # trim thrust at the calibration point
 
 
-def calibrate(mg: MassGeometry = MassGeometry(), cal: Calibration = Calibration()) -> CalibratedAero:
-    """Coefficients that reproduce the Appendix A_p, B_p at the paper's trim (closed form, see module doc)."""
+def calibrate(mg: MassGeometry | None = None, cal: Calibration | None = None) -> CalibratedAero:
+    """Coefficients that reproduce the Appendix A_p, B_p at the paper's trim (closed form, see module doc);
+    ``mg`` and ``cal`` default to the paper's mass and geometry and calibration point."""
+    mg = MassGeometry() if mg is None else mg
+    cal = Calibration() if cal is None else cal
     _, _, rho, a = atmosphere(cal.altitude_ft)
     V = cal.mach * a
     qbar = 0.5 * rho * V * V
@@ -140,12 +143,16 @@ def calibrate(mg: MassGeometry = MassGeometry(), cal: Calibration = Calibration(
     CYda = Bla[0][0] * kF
     CYdr = Bla[0][1] * kF
     Ixx, Izz, Ixz = mg.ixx_slug_ft2, mg.izz_slug_ft2, mg.ixz_slug_ft2
-    L_row = [Ixx * Ala[1][j] - Ixz * Ala[2][j] for j in range(3)] + [Ixx * Bla[1][j] - Ixz * Bla[2][j] for j in range(2)]
-    N_row = [Izz * Ala[2][j] - Ixz * Ala[1][j] for j in range(3)] + [Izz * Bla[2][j] - Ixz * Bla[1][j] for j in range(2)]
+    L_row = ([Ixx * Ala[1][j] - Ixz * Ala[2][j] for j in range(3)]
+             + [Ixx * Bla[1][j] - Ixz * Bla[2][j] for j in range(2)])
+    N_row = ([Izz * Ala[2][j] - Ixz * Ala[1][j] for j in range(3)]
+             + [Izz * Bla[2][j] - Ixz * Bla[1][j] for j in range(2)])
     qSb = qS * b
     rate = 2.0 * V / b
-    Clb, Clp, Clr, Clda, Cldr = L_row[0] / qSb, L_row[1] / qSb * rate, L_row[2] / qSb * rate, L_row[3] / qSb, L_row[4] / qSb
-    Cnb, Cnp, Cnr, Cnda, Cndr = N_row[0] / qSb, N_row[1] / qSb * rate, N_row[2] / qSb * rate, N_row[3] / qSb, N_row[4] / qSb
+    Clb, Clp, Clr = L_row[0] / qSb, L_row[1] / qSb * rate, L_row[2] / qSb * rate
+    Clda, Cldr = L_row[3] / qSb, L_row[4] / qSb
+    Cnb, Cnp, Cnr = N_row[0] / qSb, N_row[1] / qSb * rate, N_row[2] / qSb * rate
+    Cnda, Cndr = N_row[3] / qSb, N_row[4] / qSb
 
     coeffs = Coefficients(CL0=CL0, CLa=CLa, CLq=CLq, CLde=CLde, CD0=cal.cd0, KD=cal.kd,
                           Cm0=Cm0, Cma=Cma, Cmq=Cmq, Cmde=Cmde,

@@ -73,7 +73,10 @@ def atmosphere(altitude_ft: float) -> tuple[float, float, float, float]:
     i = max(k for k in range(len(H_BASE)) if H_BASE[k] <= h)
     lapse, dh = LAPSE[i], h - H_BASE[i]
     t = T_BASE[i] + lapse * dh
-    p = P_BASE[i] * math.exp(-G_M_R * dh / T_BASE[i]) if lapse == 0.0 else P_BASE[i] * (T_BASE[i] / t) ** (G_M_R / lapse)
+    if lapse == 0.0:
+        p = P_BASE[i] * math.exp(-G_M_R * dh / T_BASE[i])
+    else:
+        p = P_BASE[i] * (T_BASE[i] / t) ** (G_M_R / lapse)
     rho = p / (R_AIR * t)
     a = math.sqrt(GAMMA * R_AIR * t)
     return t, p / PSF, rho / SLUG_FT3, a / FT

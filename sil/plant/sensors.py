@@ -67,8 +67,8 @@ class SensorErrors:
                 if name not in CHANNELS:
                     raise ValueError(f"sensor {kind}: unknown channel {name!r} (channels: {', '.join(CHANNELS)})")
                 if not math.isfinite(value) or (kind == "noise" and value < 0.0):
-                    raise ValueError(f"sensor {kind}.{name}: expected a finite{' non-negative' if kind == 'noise' else ''}"
-                                     f" number, got {value!r}")
+                    what = "finite non-negative" if kind == "noise" else "finite"
+                    raise ValueError(f"sensor {kind}.{name}: expected a {what} number, got {value!r}")
         if not (math.isfinite(self.delay_s) and self.delay_s >= 0.0):
             raise ValueError(f"sensor delay_s: expected a non-negative number, got {self.delay_s!r}")
 

@@ -133,7 +133,8 @@ def derivative(x: np.ndarray, u: np.ndarray, P: np.ndarray, aux: np.ndarray | No
     gam = ixx * izz - ixz * ixz
     dx_[9] = (izz * Lm + ixz * Nm + ixz * (ixx - iyy + izz) * (p * q) - (izz * (izz - iyy) + ixz * ixz) * (q * r)) / gam
     dx_[10] = (Mm + (izz - ixx) * (p * r) - ixz * (p * p - r * r)) / iyy
-    dx_[11] = (ixz * Lm + ixx * Nm + (ixx * (ixx - iyy) + ixz * ixz) * (p * q) - ixz * (ixx - iyy + izz) * (q * r)) / gam
+    dx_[11] = (ixz * Lm + ixx * Nm + (ixx * (ixx - iyy) + ixz * ixz) * (p * q)
+               - ixz * (ixx - iyy + izz) * (q * r)) / gam
     # Actuators: rate-limited second order. The rate demand wn/(2 zeta) (cmd - pos) is limited, and the rate
     # follows it with time constant 1/(2 zeta wn): unlimited, this is pos'' = wn^2 (cmd - pos) - 2 zeta wn pos'.
     cmd = np.clip(u, -pos_max, pos_max)
