@@ -120,8 +120,6 @@ def synthesise(ax: Axis, aug: Augmented) -> CrmDesign:
     AssumptionError, SynthesisError
     """
     A, B, C = aug.A, aug.B, aug.C
-    n, m = B.shape
-    p = C.shape[0]
     timing: dict[str, float] = {}
     notes: list[str] = []
 
@@ -131,6 +129,36 @@ def synthesise(ax: Axis, aug: Augmented) -> CrmDesign:
     timing["lqr"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
+    st = _nine_steps(ax, A, B, C)
+    timing["nine_steps"] = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    L, delta, solver, L_target = _observer_gain(ax, A, B, C, Kx, st.P, st.Q, notes)
+    timing["lmi"] = time.perf_counter() - t0
+    return CrmDesign(Kx=Kx, S1=st.S1, U=st.U, A32=st.A32, Q=st.Q, Q_eps=st.Q_eps, X=st.X, P=st.P, L=L,
+                     L_target=L_target, remark4=st.remark4, lmi_margin=delta, solver=solver, timing_s=timing,
+                     warnings=notes)
+
+
+@dataclass
+class _Steps:
+    """What steps 1 to 8 give: S1, U and A32 of step 3, Q and Q_eps of (43), X of (33) and P of (22)."""
+
+    S1: np.ndarray
+    U: np.ndarray
+    A32: np.ndarray
+    Q: np.ndarray
+    Q_eps: np.ndarray
+    X: np.ndarray
+    P: np.ndarray
+    remark4: bool
+
+
+def _nine_steps(ax: Axis, A: np.ndarray, B: np.ndarray, C: np.ndarray) -> _Steps:
+    """Steps 1 to 8 of Section IV-B: S1, the annihilators, U (step 3, or Remark 4's X22), K and N2, F, N, X22
+    and X, and P."""
+    n, m = B.shape
+    p = C.shape[0]
     # Step 1: S1 as the left inverse of CB, eq. (17).
     CB = C @ B
     S1 = np.linalg.solve(CB.T @ CB, CB.T)
@@ -190,10 +218,13 @@ def synthesise(ax: Axis, aug: Augmented) -> CrmDesign:
     # Step 8: P of (22).
     P = Cs.T @ np.linalg.solve((Cs @ B).T, Cs) + N.T @ X @ N
     P = 0.5 * (P + P.T)
-    timing["nine_steps"] = time.perf_counter() - t0
+    return _Steps(S1=S1, U=U, A32=A32, Q=Q, Q_eps=Q_eps, X=X, P=P, remark4=remark4)
 
-    # Step 9: L from LMI (18).
-    t0 = time.perf_counter()
+
+def _observer_gain(ax: Axis, A: np.ndarray, B: np.ndarray, C: np.ndarray, Kx: np.ndarray, P: np.ndarray,
+                   Q: np.ndarray, notes: list[str]) -> tuple[np.ndarray, float, dict, np.ndarray | None]:
+    """Step 9: L from LMI (18), towards the Kalman target when tuning.L asks for one, with Remark 5 enforced;
+    (L, the LMI's margin, the solver's report, the target used). What it had to do is added to ``notes``."""
     L_target = None
     if ax.L_objective == "kalman":
         try:
@@ -228,9 +259,7 @@ def synthesise(ax: Axis, aug: Augmented) -> CrmDesign:
                              f"{ax.kalman_q:g}")
                 L, delta, solver, L_target = L2, delta2, solver2, Lt2
                 break
-    timing["lmi"] = time.perf_counter() - t0
-    return CrmDesign(Kx=Kx, S1=S1, U=U, A32=A32, Q=Q, Q_eps=Q_eps, X=X, P=P, L=L, L_target=L_target, remark4=remark4,
-                     lmi_margin=delta, solver=solver, timing_s=timing, warnings=notes)
+    return L, delta, solver, L_target
 
 
 def solve_lmi_18(A: np.ndarray, C: np.ndarray, P: np.ndarray, Q: np.ndarray,
