@@ -54,6 +54,10 @@ def register(subparsers) -> None:
                    help="an outside ground station listening there, e.g. MAVProxy with "
                         "--master=udpin:127.0.0.1:PORT: the FCU sends it its telemetry and serves what it sends "
                         "back (set-points, mode, parameters); use with --pace 1 to fly live")
+    r.add_argument("--signing-key", default=None, metavar="FILE",
+                   help="MAVLink 2 message signing on both ground links with the key in FILE (64 hex digits, or a "
+                        "passphrase as MAVProxy's `signing setup PASSPHRASE` takes it): the FCU takes only "
+                        "commands signed with it and signs what it sends; no default key")
     r.add_argument("--one-core", action="store_true",
                    help="run the simulator and the FCU process on one CPU (the lowest this process may use): the "
                         "lockstep then costs no cross-core wake-up per message (separate-process mode about 3x "
@@ -166,6 +170,10 @@ def cmd_run(args: argparse.Namespace) -> int:
     if args.gcs is not None:
         from .ground import loopback_address
         mirror = loopback_address(args.gcs, "--gcs")
+    key = None
+    if args.signing_key is not None:
+        from .signing import load_key
+        key = load_key(args.signing_key)
     out_folder(args.out)
     scenarios = [scenario.load(p) for p in args.scenarios]   # every file checked before anything flies
     names = [s.name for s in scenarios]
@@ -196,7 +204,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     results = []
     for sc in scenarios:
         r = runner.run(sc, b, out / sc.name, mode=args.mode, duration_s=args.duration, pace=args.pace,
-                       gcs_mirror=mirror)
+                       gcs_mirror=mirror, signing_key=key)
         m = report.write(r)
         results.append((r, m))
         state = f"DIVERGED at {m['t_end_s']:.3f} s ({r.reason})" if m["diverged"] else f"flew {m['t_end_s']:.2f} s"

@@ -273,7 +273,7 @@ def trimmed(scenario: Scenario, build: Build, plant: FlightPlant | None = None):
 def fly(scenario: Scenario, build: Build, out_dir: Path, plant: FlightPlant, fcu_trim, y_trim,
         mode: str = "inproc", n_ticks: int | None = None, pace: float | None = None,
         gcs_mirror: tuple[str, int] | None = None, hil_quantise_like_can: bool = False,
-        sensor_model=None, hooks=(), trim_summary: str = "") -> RunResult:
+        sensor_model=None, hooks=(), trim_summary: str = "", signing_key: bytes | None = None) -> RunResult:
     """Fly ``plant`` (built and trimmed: its state is the initial condition) with the FCU of ``build``,
     engaged about ``fcu_trim`` (surfaces, deg) and ``y_trim`` (sensor values); logs into ``out_dir``.
 
@@ -282,6 +282,8 @@ def fly(scenario: Scenario, build: Build, out_dir: Path, plant: FlightPlant, fcu
     compute. ``gcs_mirror`` (127.0.0.1, port): an outside ground station (MAVProxy: ``mavproxy.py
     --master=udpin:127.0.0.1:PORT``), the FCU's ground link 1: the FCU sends its telemetry there and serves what
     comes back (sil/ground.py).
+    ``signing_key`` (32 bytes, sil/signing.py): MAVLink 2 message signing on both ground links, the FCU's and
+    the SIL's ground station's (None: no signing, unsigned messages taken).
     ``hil_quantise_like_can`` (separate-process mode): the HIL values rounded to the CAN resolutions.
     ``sensor_model`` (sil.plant.SensorModel): measurement errors between the plant's true sensors and the FCU.
     ``hooks``: :class:`Hook` objects (observers, injectors). ``mode="direct"``: no bus and no ground link,
@@ -309,15 +311,15 @@ def fly(scenario: Scenario, build: Build, out_dir: Path, plant: FlightPlant, fcu
         ground, link = None, Direct(build)
     else:
         dialect = load_dialect(build.pymav)
-        ground = GroundStation(dialect, None, out_dir / "ground.tlog")
+        ground = GroundStation(dialect, None, out_dir / "ground.tlog", key=signing_key)
         if mode == "inproc":
             from .inproc import InProcess
             link = InProcess(build, out_dir / "can.blf", tick_us=tick_us, initial_cmd_deg=fcu_trim,
-                             outside_gcs=gcs_mirror)
+                             outside_gcs=gcs_mirror, key=signing_key)
         else:
             from .hil import SeparateProcess
             link = SeparateProcess(build, out_dir / "hil.tlog", dialect, quantise_like_can=hil_quantise_like_can,
-                                   outside_gcs=gcs_mirror)
+                                   outside_gcs=gcs_mirror, key=signing_key)
     try:
         link.start(u_trim_deg=fcu_trim, y_trim=y_trim, limits_deg=list(limits), phi_cmd_rad=sp0.phi_deg * RAD,
                    q_cmd_rad_s=sp0.q_deg_s * RAD, adapt=scenario.adapt, surface_limits_deg=travel)

@@ -14,6 +14,12 @@ ground.tlog, is the same with or without it, but for what its own commands chang
 C FCU's MAVLink parser, and which sends what the C FCU queued. (In separate-process mode the FCU executable
 owns those sockets itself.)
 
+With a signing key (``key``: 32 bytes, sil/signing.py) the station signs every packet it sends, link id 0, and
+takes only packets signed with the key (pymavlink's check: signature, and time stamp newer than the stream's
+last); the signature's time stamp is the tick's simulation time in the signing unit of 10 us, at least one more
+than the last one sent, so that a run's bytes do not depend on the wall clock (the FCU stamps its own packets
+from its time the same way: sil/fcu/fcu.h, fcu_gcs_link_set_key).
+
 Time stamps in the .tlog are simulation time: a set-point is stamped with the tick it was sent at; a received
 message with its own ``time_boot_ms`` (or, for a message without one, the stamp of the one before it on the
 same stream). The log is therefore the same however fast the run went and however the datagrams were drained.
@@ -126,13 +132,18 @@ def _drain(sock: socket.socket, source: tuple[str, int] | None = None) -> list[b
 class GroundStation:
     """Set-points out, telemetry in, everything to a .tlog."""
 
-    def __init__(self, dialect, fcu_addr: tuple[str, int] | None, tlog_path: Path):
+    def __init__(self, dialect, fcu_addr: tuple[str, int] | None, tlog_path: Path, key: bytes | None = None):
         self.d = dialect
         self.sock = udp_socket()
         self.addr = self.sock.getsockname()
         self.fcu_addr = fcu_addr
         self.mav = dialect.MAVLink(None, srcSystem=GCS_SYSID, srcComponent=GCS_COMPID)
         self.mav.robust_parsing = True
+        self.key = key
+        self._sign_last = -1                    # signing time stamp of the last packet sent (10 us units)
+        if key is not None:
+            sg = self.mav.signing
+            sg.secret_key, sg.sign_outgoing, sg.link_id, sg.timestamp = bytes(key), True, 0, 0
         self.tlog_path = Path(tlog_path)
         self._records: list[tuple[int, int, int, bytes]] = []   # (stamp_us, direction, index, bytes)
         self._rx_stamp = 0
@@ -151,8 +162,17 @@ class GroundStation:
         self.seq = (self.seq + 1) & 0xFFFF
         msg = self.mav.crm_setpoint_encode(FCU_SYSID, 0, self.seq, phi_rad, q_rad_s, 1 if adapt else 0)
         self._sent_at[self.seq] = t_us
-        self._send(t_us, pack(self.mav, msg))
+        self._send(t_us, self.pack(t_us, msg))
         return self.seq
+
+    def pack(self, t_us: int, msg) -> bytes:
+        """``msg`` packed as sent at simulation time ``t_us``: with the link's next sequence number and, with a
+        key, signed with the time stamp of that time (10 us units; one more than the last, if that is not
+        newer): pymavlink's own would follow the wall clock and what was last received."""
+        if self.key is not None:
+            self._sign_last = max(self._sign_last + 1, int(t_us) // 10)
+            self.mav.signing.timestamp = self._sign_last
+        return pack(self.mav, msg)
 
     def send_raw(self, t_us: int, buf: bytes) -> None:
         """Bytes sent to the FCU as they are (a fault scenario's garbage or malformed packets), logged."""

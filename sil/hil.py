@@ -18,6 +18,7 @@ that float32 and float64 rounding resolve differently and float32 rounding of th
 from __future__ import annotations
 
 import math
+import os
 import select
 import socket
 import struct
@@ -64,8 +65,9 @@ def _can_lsb(dbc) -> dict:
 
 class SeparateProcess:
     def __init__(self, build: Build, hil_tlog: Path, dialect, quantise_like_can: bool = False,
-                 outside_gcs: tuple[str, int] | None = None):
+                 outside_gcs: tuple[str, int] | None = None, key: bytes | None = None):
         self.outside_gcs = outside_gcs   # ground link 1 of the FCU executable (--gcs-out)
+        self.key = key                   # both ground links sign with it (--key-file)
         self.build = build
         self.lsb = _can_lsb(build.dbc) if quantise_like_can else None
         self.d = dialect
@@ -106,7 +108,19 @@ class SeparateProcess:
                "--adapt", "1" if adapt else "0"]
         if self.outside_gcs is not None:
             cmd += ["--gcs-out", str(int(self.outside_gcs[1]))]
-        self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        fds = ()
+        if self.key is not None:
+            # the key through a pipe the FCU reads as its key file: never on a command line, never on disk
+            r, w = os.pipe()
+            os.write(w, self.key.hex().encode() + b"\n")
+            os.close(w)
+            fds = (r,)
+            cmd += ["--key-file", f"/dev/fd/{r}"]
+        try:
+            self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, pass_fds=fds)
+        finally:
+            for fd in fds:
+                os.close(fd)
         ready, _, _ = select.select([self.proc.stdout], [], [], WAIT_S)
         line = self.proc.stdout.readline().split() if ready else []
         if len(line) != 4 or line[:2] != ["fcu_sil", "ready"]:

@@ -20,8 +20,9 @@ _run_ids = itertools.count()
 
 class InProcess:
     def __init__(self, build: Build, can_log: Path, tick_us: int, initial_cmd_deg,
-                 outside_gcs: tuple[str, int] | None = None):
+                 outside_gcs: tuple[str, int] | None = None, key: bytes | None = None):
         self.can_log = Path(can_log)
+        self.key = key
         self.fcu = Fcu(build.lib)
         db = load_dbc(build.dbc)
         channel = f"crmgen-sil-{next(_run_ids)}"
@@ -39,6 +40,9 @@ class InProcess:
         """``limits_deg``: the FCU's scale of each surface (the larger side); ``surface_limits_deg``: the travel
         per side, (min, max), which the servos report their stops against (symmetric if not given)."""
         self.fcu.init(u_trim_deg, y_trim, limits_deg, phi_cmd_rad, q_cmd_rad_s, adapt)
+        if self.key is not None:   # both ground links sign (fcu_init cleared any key)
+            self.fcu.set_key(0, self.key)
+            self.fcu.set_key(1, self.key)
         if self.outside is not None:
             self.fcu.gcs_link_enable(1)
             self.outside.flush()

@@ -19,12 +19,12 @@ __all__ = ["MODES", "RunResult", "flight_condition", "run"]
 def run(scenario: Scenario, build: Build, out_dir: Path, mode: str = "inproc",
         duration_s: float | None = None, pace: float | None = None,
         gcs_mirror: tuple[str, int] | None = None, hil_quantise_like_can: bool = False,
-        hooks=()) -> RunResult:
+        hooks=(), signing_key: bytes | None = None) -> RunResult:
     """Fly ``scenario`` with the FCU of ``build``; write the logs into ``out_dir``.
 
     ``duration_s`` shortens the flight (tests); the scenario's own duration otherwise. ``pace``, ``gcs_mirror``
-    (an outside ground station: the FCU's ground link 1), ``hil_quantise_like_can`` and ``hooks``: see
-    sil.flight.fly.
+    (an outside ground station: the FCU's ground link 1), ``hil_quantise_like_can``, ``hooks`` and
+    ``signing_key`` (MAVLink 2 signing on both ground links): see sil.flight.fly.
     """
     from .build import period_us
 
@@ -33,4 +33,4 @@ def run(scenario: Scenario, build: Build, out_dir: Path, mode: str = "inproc",
     plant, fcu_trim, y_trim, summary = trimmed(scenario, build)
     return fly(scenario, build, out_dir, plant, fcu_trim, y_trim, mode=mode, n_ticks=int(round(duration / T)),
                pace=pace, gcs_mirror=gcs_mirror, hil_quantise_like_can=hil_quantise_like_can, hooks=hooks,
-               trim_summary=summary)
+               trim_summary=summary, signing_key=signing_key)

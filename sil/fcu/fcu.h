@@ -28,6 +28,9 @@
  *   and Theta does not move; the flag clears at the next accepted sample;
  * - a sample older than the scheduler's time (transport delay): stepped, counted (sample_late, flag);
  * - a surface that does not follow its command: FCU_FLAG_SURF_* and surf_fault_* (see FCU_SURF_BAND_deg);
+ * - with a signing key on a ground link (fcu_gcs_link_set_key): a message unsigned, signed with another key,
+ *   or replayed (time stamp not newer than its stream's last): refused, not answered, counted by kind
+ *   (gcs_unsigned, gcs_bad_signature, gcs_replay);
  * - bytes on the ground link the MAVLink parser cannot frame: gcs_parse_errors; a set-point out of range
  *   or not finite: refused, answered REJECTED, counted (gcs_bad_setpoint); a command it cannot carry out (a
  *   mode that cannot be set, disarm in flight, a parameter write): refused, answered, counted
@@ -58,7 +61,7 @@
 
 /* The FCU library's interface version (parameter FCU_ABI): raised with each change of its public types or
  * functions. */
-#define FCU_ABI 4
+#define FCU_ABI 5
 
 /* Sample periods of the scheduler's time with no accepted sample after which the FCU declares sensor loss.
  * 4 periods (10 ms at 400 Hz): the period of the slow sensor groups (IMU_ACC, ADS_AIR at 100 Hz), about the
@@ -159,7 +162,7 @@ typedef struct {
     uint32_t faults_lat;      /* fault count of the lateral flight code */
     uint32_t can_tx_dropped;  /* servo command frames not queued: queue full (not drained since last step) */
     uint32_t trim_refused;    /* axes whose flight code refused the configured trim (fcu_init): do not fly */
-    uint32_t gcs_parse_errors;/* ground-link parse errors: bad CRC or signature, bad length (a length byte
+    uint32_t gcs_parse_errors;/* ground-link parse errors: bad CRC, bad length (a length byte
                                * over the parser's maximum, or a payload longer than its message's),
                                * incompatible flags, a packet cut at its datagram's end; bytes outside a
                                * packet and messages of an id the dialect lacks are skipped, not counted */
@@ -174,13 +177,22 @@ typedef struct {
     uint32_t gcs_bad_command; /* ground link 0: commands refused (mode not settable, disarm, PARAM_SET) */
     uint32_t gcs_kernel_dropped; /* ground link 0: datagrams its socket's kernel dropped, as the scheduler
                                * was told (fcu_gcs_link_kernel_dropped) */
+    uint32_t gcs_unsigned;    /* ground link 0, signing on (fcu_gcs_link_set_key): messages refused unsigned */
+    uint32_t gcs_bad_signature; /* ... refused: signed, but not with the link's key */
+    uint32_t gcs_replay;      /* ... refused: signed with the key, but the time stamp is not newer than the last
+                               * accepted one of its stream, or a new stream's is more than 60 s older than
+                               * the link's own (or a 17th stream: its time stamp cannot be checked) */
     uint32_t gcs_out_rx;      /* gcs_rx, gcs_tx, gcs_dropped, gcs_parse_errors, gcs_bad_setpoint, */
-    uint32_t gcs_out_tx;      /* gcs_bad_command and gcs_kernel_dropped of ground link 1 (outside) */
+    uint32_t gcs_out_tx;      /* gcs_bad_command, gcs_kernel_dropped, gcs_unsigned, gcs_bad_signature and */
+                              /* gcs_replay of ground link 1 (outside) */
     uint32_t gcs_out_dropped;
     uint32_t gcs_out_parse_errors;
     uint32_t gcs_out_bad_setpoint;
     uint32_t gcs_out_bad_command;
     uint32_t gcs_out_kernel_dropped;
+    uint32_t gcs_out_unsigned;
+    uint32_t gcs_out_bad_signature;
+    uint32_t gcs_out_replay;
 } fcu_counters_t;
 
 /* Configuration: nominal trim of the vehicle the flight code was designed for (the controllers work in
@@ -249,6 +261,19 @@ size_t fcu_gcs_link_tx(uint32_t link, uint8_t *buf, size_t cap);
 
 /* Link 1 gets telemetry and is served only once enabled (fcu_init disables it); link 0 always is. */
 void fcu_gcs_link_enable(uint32_t link, int enabled);
+
+/* MAVLink 2 message signing on ground link `link` with the 32-byte secret key `key` (NULL: signing off, as
+ * after fcu_init, which clears every key; a key set before fcu_init is forgotten by it). With a key the link
+ * takes only messages signed with it (RADIO_STATUS excepted, as ArduPilot does: a radio's own report, unsigned)
+ * and refuses, counting each by kind (gcs_unsigned, gcs_bad_signature, gcs_replay and link 1's gcs_out_*):
+ * unsigned messages, messages signed with another key, and messages whose time stamp is not newer than the
+ * last accepted one of their stream (sysid, compid, link id) or, for a new stream, more than 60 s older than the
+ * link's own time stamp. Every message the link sends is signed (link id: the link's number), with a time
+ * stamp that never goes back: the FCU's time (the later of the last sample's and the scheduler's last tick's,
+ * fcu_time_now_us) in the signing unit of 10 us, counted from 0 at the FCU's time 0, raised to the newest time
+ * stamp accepted on the link and by one per message sent. Each link has its own key, stream table and time
+ * stamp. Returns 0, or -1 for a link the FCU does not have (nothing done). */
+int fcu_gcs_link_set_key(uint32_t link, const uint8_t *key);
 
 /* Step on a sample given directly (the HIL path): sig in design units, NaN where missing. Returns 1 if the
  * FCU stepped, 0 if it refused the sample for its time stamp (time_stale): the first sample after

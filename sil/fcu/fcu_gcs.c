@@ -55,6 +55,9 @@ void fcu_gcs_init(void)
     inside->bad_setpoint = &counters->gcs_bad_setpoint;
     inside->bad_command = &counters->gcs_bad_command;
     inside->kernel_dropped = &counters->gcs_kernel_dropped;
+    inside->unsigned_refused = &counters->gcs_unsigned;
+    inside->bad_signature = &counters->gcs_bad_signature;
+    inside->replay = &counters->gcs_replay;
     outside->rx = &counters->gcs_out_rx;
     outside->tx = &counters->gcs_out_tx;
     outside->dropped = &counters->gcs_out_dropped;
@@ -62,6 +65,9 @@ void fcu_gcs_init(void)
     outside->bad_setpoint = &counters->gcs_out_bad_setpoint;
     outside->bad_command = &counters->gcs_out_bad_command;
     outside->kernel_dropped = &counters->gcs_out_kernel_dropped;
+    outside->unsigned_refused = &counters->gcs_out_unsigned;
+    outside->bad_signature = &counters->gcs_out_bad_signature;
+    outside->replay = &counters->gcs_out_replay;
     for (uint32_t i = 0u; i < FCU_GCS_LINKS; i++) {
         fcu_state.links[i].param_next = (uint16_t)FCU_N_PARAMS;
     }
@@ -120,6 +126,50 @@ static int param_find(const char *id)
     return -1;
 }
 
+/* Signing: the link's own time stamp (10 us units) is at least the FCU's time, so that it moves with the
+ * flight's clock (a run's bytes do not depend on the wall clock); mavlink_sign_packet adds one per message
+ * sent and mavlink_signature_check raises it to the newest time stamp accepted. */
+static void sign_clock(gcs_link_t *l)
+{
+    const uint64_t t = fcu_time_now_us() / 10u;
+    if (l->signing.timestamp < t) {
+        l->signing.timestamp = t;
+    }
+}
+
+/* Unsigned messages a keyed link still takes: a radio's own RADIO_STATUS, as ArduPilot does (not acted on). */
+static bool accept_unsigned(const mavlink_status_t *status, uint32_t msgid)
+{
+    (void)status;
+    return msgid == (uint32_t)MAVLINK_MSG_ID_RADIO_STATUS;
+}
+
+int fcu_gcs_link_set_key(uint32_t link, const uint8_t *key)
+{
+    if (link >= FCU_GCS_LINKS) {
+        return -1;
+    }
+    gcs_link_t *l = &fcu_state.links[link];
+    mavlink_status_t *tx = mavlink_get_channel_status(gcs_chan[link]);
+    memset(&l->signing, 0, sizeof l->signing);
+    memset(&l->streams, 0, sizeof l->streams);
+    if (key == NULL) {
+        l->rx_status.signing = NULL;
+        l->rx_status.signing_streams = NULL;
+        tx->signing = NULL;
+        return 0;
+    }
+    memcpy(l->signing.secret_key, key, sizeof l->signing.secret_key);
+    l->signing.link_id = (uint8_t)link;
+    l->signing.flags = (uint8_t)MAVLINK_SIGNING_FLAG_SIGN_OUTGOING;
+    l->signing.accept_unsigned_callback = accept_unsigned;
+    sign_clock(l);
+    l->rx_status.signing = &l->signing;
+    l->rx_status.signing_streams = &l->streams;
+    tx->signing = &l->signing;   /* mavlink_finalize_message_chan signs on the link's channel */
+    return 0;
+}
+
 static void link_slot_put(gcs_link_t *l, const mavlink_message_t *msg)
 {
     if (l->txq_len >= GCS_TXQ) {
@@ -145,6 +195,7 @@ static void gcs_queue_on(uint32_t link, const mavlink_message_t *msg)
     if (e == NULL) {
         return;
     }
+    sign_clock(l);
     mavlink_message_t m = *msg;
     if (m.len < e->max_msg_len) {
         memset(&_MAV_PAYLOAD_NON_CONST(&m)[m.len], 0, (size_t)e->max_msg_len - (size_t)m.len);
@@ -483,7 +534,14 @@ static uint8_t rx_byte(gcs_link_t *l, uint8_t c)
             errors++;
         }
     } else if (r == (uint8_t)MAVLINK_FRAMING_BAD_SIGNATURE) {
-        errors++;
+        /* signing on (the parser reports this only then): refused, counted by kind */
+        if ((l->rx_msg.incompat_flags & MAVLINK_IFLAG_SIGNED) == 0u) {
+            fcu_count_add(l->unsigned_refused, 1u);
+        } else if (l->signing.last_status == MAVLINK_SIGNING_STATUS_BAD_SIGNATURE) {
+            fcu_count_add(l->bad_signature, 1u);
+        } else {   /* REPLAY, OLD_TIMESTAMP (a new stream far older than the link), TOO_MANY_STREAMS */
+            fcu_count_add(l->replay, 1u);
+        }
     } else {
         /* not framed yet */
     }
@@ -498,6 +556,7 @@ uint32_t fcu_gcs_link_rx(uint32_t link, const uint8_t *buf, size_t len)
     }
     gcs_link_t *l = &fcu_state.links[link];
     uint32_t done = 0u;
+    sign_clock(l);   /* a new stream is judged against the FCU's time now */
     for (size_t i = 0u; i < len; i++) {
         if (rx_byte(l, buf[i]) == 0u) {
             continue;
@@ -656,6 +715,9 @@ static void status_fill(mavlink_crm_status_t *m, uint32_t link, uint32_t gcs_tx)
     m->gcs_bad_command = *fcu_state.links[link].bad_command;
     m->gcs_kernel_dropped = *fcu_state.links[link].kernel_dropped;
     m->link = (uint8_t)link;
+    m->gcs_unsigned = *fcu_state.links[link].unsigned_refused;
+    m->gcs_bad_signature = *fcu_state.links[link].bad_signature;
+    m->gcs_replay = *fcu_state.links[link].replay;
 }
 
 /* CRM_STATUS on one link, with its own counters, and SYS_STATUS after it if with_sys. */

@@ -41,8 +41,13 @@ typedef struct {
     mavlink_status_t rx_status;     /* the parser's state: this link's own, reset at every datagram's end */
     uint8_t enabled;
     uint16_t param_next;            /* next PARAM_VALUE of a list request (FCU_N_PARAMS: none pending) */
+    /* MAVLink 2 signing (fcu_gcs_link_set_key): the link's key, its own time stamp, and the last time stamp
+     * accepted from each stream that sent to it; in use while rx_status.signing points to signing */
+    mavlink_signing_t signing;
+    mavlink_signing_streams_t streams;
     /* this link's counters, in fcu_state.status.counters (gcs_* for link 0, gcs_out_* for link 1) */
     uint32_t *rx, *tx, *dropped, *parse_errors, *bad_setpoint, *bad_command, *kernel_dropped;
+    uint32_t *unsigned_refused, *bad_signature, *replay;
 } gcs_link_t;
 
 typedef struct {
@@ -99,6 +104,7 @@ void fcu_surface_check(uint32_t surface, float pos_deg);
 int fcu_time_accept(uint64_t t_us);
 uint64_t fcu_time_unwrap_us(uint32_t stamp);
 uint32_t fcu_time_msg_ms(void);
+uint64_t fcu_time_now_us(void);
 uint32_t fcu_time_next_step_ms(void);
 
 #endif

@@ -13,8 +13,11 @@
  * The simulator owns time: after each HIL datagram the FCU's watchdog is ticked (fcu_tick) with the
  * time_usec of the newest HIL_STATE_QUATERNION or HIL_SENSOR in it, after the sample was stepped on.
  *
+ * With --key-file FILE both ground links sign and take only signed messages (fcu_gcs_link_set_key): FILE
+ * holds the 32-byte key as 64 hex digits (white space around them allowed); the HIL link is not signed.
+ *
  * Usage: fcu_sil --hil PORT --gcs PORT [--gcs-out PORT] [--u-trim E,A,R] [--y-trim V0,..,V11] [--limit E,A,R]
- *                 [--phi-cmd RAD] [--q-cmd RAD_S] [--adapt 0|1]
+ *                 [--phi-cmd RAD] [--q-cmd RAD_S] [--adapt 0|1] [--key-file FILE]
  * Binds 127.0.0.1 only (PORT 0: any free port). Prints "fcu_sil ready HIL_PORT GCS_PORT" on stdout once
  * both sockets are bound. */
 #define _POSIX_C_SOURCE 200809L
@@ -80,6 +83,45 @@ static int parse_list(const char *s, float *out, int n)
         }
     }
     return (*s == '\0') ? 0 : -1;
+}
+
+/* The signing key of --key-file: 64 hex digits, white space before and after them allowed. 0, or -1. */
+static int read_key(const char *path, uint8_t key[32])
+{
+    FILE *f = fopen(path, "r");
+    if (f == NULL) {
+        return -1;
+    }
+    char text[130];
+    const size_t n = fread(text, 1u, sizeof text - 1u, f);
+    const int more = (fgetc(f) != EOF);
+    fclose(f);
+    if (more != 0) {
+        return -1;
+    }
+    text[n] = '\0';
+    size_t i = 0u;
+    while ((i < n) && ((text[i] == ' ') || (text[i] == '\t') || (text[i] == '\n') || (text[i] == '\r'))) {
+        i++;
+    }
+    for (size_t k = 0u; k < 64u; k++, i++) {
+        const char c = text[i];
+        int v;
+        if ((c >= '0') && (c <= '9')) {
+            v = c - '0';
+        } else if ((c >= 'a') && (c <= 'f')) {
+            v = c - 'a' + 10;
+        } else if ((c >= 'A') && (c <= 'F')) {
+            v = c - 'A' + 10;
+        } else {
+            return -1;
+        }
+        key[k / 2u] = (uint8_t)(((k % 2u) == 0u) ? (v << 4) : (key[k / 2u] | v));
+    }
+    while ((i < n) && ((text[i] == ' ') || (text[i] == '\t') || (text[i] == '\n') || (text[i] == '\r'))) {
+        i++;
+    }
+    return (i == n) ? 0 : -1;
 }
 
 static int usage(const char *why)
@@ -165,6 +207,8 @@ int main(int argc, char **argv)
     int hil_port = 0;
     int gcs_port = 0;
     int out_port = -1;
+    const char *key_file = NULL;
+    uint8_t key[32];
     fcu_config_t cfg;
     memset(&cfg, 0, sizeof cfg);
     for (int i = 0; i < FCU_N_SURF; i++) {
@@ -196,6 +240,12 @@ int main(int argc, char **argv)
             bad = parse_list(v, &cfg.q_cmd_rad_s, 1);
         } else if (strcmp(k, "--adapt") == 0) {
             cfg.adapt = (uint8_t)(atoi(v) != 0);
+        } else if (strcmp(k, "--key-file") == 0) {
+            key_file = v;
+            if (read_key(v, key) != 0) {
+                fprintf(stderr, "fcu_sil: --key-file %s: not readable or not 64 hex digits (a 32-byte key)\n", v);
+                return 2;
+            }
         } else {
             return usage("unknown option");
         }
@@ -237,6 +287,11 @@ int main(int argc, char **argv)
         return 2;
     }
     fcu_gcs_link_enable(1u, out_port > 0);
+    if (key_file != NULL) {
+        (void)fcu_gcs_link_set_key(0u, key);
+        (void)fcu_gcs_link_set_key(1u, key);
+        memset(key, 0, sizeof key);
+    }
     printf("fcu_sil ready %d %d\n", bound_port(hil.fd), bound_port(gcs.fd));
     fflush(stdout);
 

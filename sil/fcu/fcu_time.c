@@ -90,13 +90,18 @@ void fcu_tick(uint64_t now_us)
     }
 }
 
-/* Time of a message: the scheduler's, when it is ahead of the last sample (a message sent while the sensors
- * are lost or late says when it was sent). */
-uint32_t fcu_time_msg_ms(void)
+/* The FCU's time now: the scheduler's, when it is ahead of the last sample. */
+uint64_t fcu_time_now_us(void)
 {
     const fcu_status_t *const s = &fcu_state.status;
-    const uint64_t t = (s->tick_us > s->t_us) ? s->tick_us : s->t_us;
-    return (uint32_t)(t / 1000u);
+    return (s->tick_us > s->t_us) ? s->tick_us : s->t_us;
+}
+
+/* Time of a message: the FCU's time now (a message sent while the sensors are lost or late says when it was
+ * sent). */
+uint32_t fcu_time_msg_ms(void)
+{
+    return (uint32_t)(fcu_time_now_us() / 1000u);
 }
 
 /* Time of the step that will take a command received now: one period after the last accepted sample or

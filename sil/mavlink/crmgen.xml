@@ -110,6 +110,9 @@
       <field type="uint32_t" name="gcs_bad_command">Commands refused on this ground link: MAV_CMD_DO_SET_MODE or SET_MODE to a mode that cannot be set, disarm in flight, PARAM_SET (the parameters are read-only). Unsupported commands are answered MAV_RESULT_UNSUPPORTED and not counted.</field>
       <field type="uint32_t" name="gcs_kernel_dropped">Datagrams for this ground link that the receiving socket's kernel dropped (receive buffer full, a flood), as the FCU's scheduler reads it (SO_RXQ_OVFL)</field>
       <field type="uint8_t" name="link">The ground link whose gcs_* counters this message carries: 0 the SIL's own ground station, 1 the outside one</field>
+      <field type="uint32_t" name="gcs_unsigned">Signing on (a key configured for the link): messages refused because they were not signed</field>
+      <field type="uint32_t" name="gcs_bad_signature">Signing on: messages refused because they were signed with another key (or their signature was damaged)</field>
+      <field type="uint32_t" name="gcs_replay">Signing on: messages refused for their time stamp: not newer than the last accepted one of their stream (system, component, link id), or, for a new stream, more than 60 s older than the link's own</field>
     </message>
   </messages>
 </mavlink>
