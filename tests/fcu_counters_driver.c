@@ -7,7 +7,8 @@
  * surface feedback far from the command on every surface, a repeated, an unknown, a short and a corrupted
  * frame, a rolling-counter jump, a repeated and a far later time stamp with a missing sensor group, the
  * watchdog through a late sample and a sensor loss, and on both ground links a refused set-point, a refused
- * command, a packet with a bad checksum and requests until the link's queue overflows. Built by
+ * command, a packet with a bad checksum and requests until the link's queue overflows, then, with a signing
+ * key on the link, an unsigned message, one signed with another key and a replayed one. Built by
  * tests/test_sil_fcu_counters.py against libfcu.so. */
 #include <math.h>
 #include <stdio.h>
@@ -21,8 +22,10 @@
     X(can_skipped) X(gcs_rx) X(gcs_tx) X(gcs_dropped) X(gcs_bad_setpoint) X(hil_rx) X(hil_tx) X(stale) \
     X(faults_lon) X(faults_lat) X(can_tx_dropped) X(trim_refused) X(gcs_parse_errors) X(time_stale) \
     X(time_gap) X(sample_missed) X(sample_late) X(sensor_lost) X(surf_fault_elev) X(surf_fault_ail) \
-    X(surf_fault_rud) X(gcs_bad_command) X(gcs_kernel_dropped) X(gcs_out_rx) X(gcs_out_tx) X(gcs_out_dropped) \
-    X(gcs_out_parse_errors) X(gcs_out_bad_setpoint) X(gcs_out_bad_command) X(gcs_out_kernel_dropped)
+    X(surf_fault_rud) X(gcs_bad_command) X(gcs_kernel_dropped) X(gcs_unsigned) X(gcs_bad_signature) \
+    X(gcs_replay) X(gcs_out_rx) X(gcs_out_tx) X(gcs_out_dropped) X(gcs_out_parse_errors) X(gcs_out_bad_setpoint) \
+    X(gcs_out_bad_command) X(gcs_out_kernel_dropped) X(gcs_out_unsigned) X(gcs_out_bad_signature) \
+    X(gcs_out_replay)
 
 enum { ID_IMU_RATES = 256, ID_IMU_ATT = 257, ID_IMU_TIME = 271, ID_FB_ELEV = 640, ID_FB_AIL = 641,
        ID_FB_RUD = 642 };
@@ -82,6 +85,33 @@ static void ground(uint32_t link)
     }
 }
 
+/* Signing on `link`: an unsigned HEARTBEAT, one signed with another key, one signed with the key twice (the
+ * second a replay); signed on MAVLink channel 1, which libfcu does not use, then signing off again. */
+static void ground_signed(uint32_t link)
+{
+    static const uint8_t key[32] = { 1u, 2u, 3u };
+    static const uint8_t other[32] = { 9u };
+    mavlink_signing_t sg;
+    mavlink_message_t msg;
+    mavlink_status_t *st = mavlink_get_channel_status(MAVLINK_COMM_1);
+    (void)fcu_gcs_link_set_key(link, key);
+    (void)mavlink_msg_heartbeat_pack_chan(255u, 190u, MAVLINK_COMM_3, &msg, 6u, 8u, 0u, 0u, 0u);
+    mav_send(link, &msg, 0);                                                    /* unsigned */
+    memset(&sg, 0, sizeof sg);
+    sg.flags = (uint8_t)MAVLINK_SIGNING_FLAG_SIGN_OUTGOING;
+    sg.timestamp = 1000000u;
+    memcpy(sg.secret_key, other, sizeof other);
+    st->signing = &sg;
+    (void)mavlink_msg_heartbeat_pack_chan(255u, 190u, MAVLINK_COMM_1, &msg, 6u, 8u, 0u, 0u, 0u);
+    mav_send(link, &msg, 0);                                                    /* another key */
+    memcpy(sg.secret_key, key, sizeof key);
+    (void)mavlink_msg_heartbeat_pack_chan(255u, 190u, MAVLINK_COMM_1, &msg, 6u, 8u, 0u, 0u, 0u);
+    mav_send(link, &msg, 0);                                                    /* taken */
+    mav_send(link, &msg, 0);                                                    /* the same again: replay */
+    st->signing = NULL;
+    (void)fcu_gcs_link_set_key(link, NULL);
+}
+
 int main(int argc, char **argv)
 {
     if (argc != 2) {
@@ -137,6 +167,8 @@ int main(int argc, char **argv)
     }
     ground(0u);
     ground(1u);
+    ground_signed(0u);
+    ground_signed(1u);
 
 #define PRINT(name) printf(#name " %lu\n", (unsigned long)c->name);
     COUNTERS(PRINT)

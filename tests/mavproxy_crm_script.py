@@ -3,7 +3,11 @@ the one before has come (MAVProxy runs headless, --non-interactive, so nobody ty
 
 Loaded with ``--load-module=mavproxy_crm_script`` (this folder on PYTHONPATH). The steps come from the
 environment: CRM_SCRIPT_PHI_RAD (the roll set-point), CRM_SCRIPT_MODE (the custom mode to set); with
-CRM_SCRIPT_PARAMS_ONLY=1 the session ends once the parameters are in. Each step and what answered it is printed
+CRM_SCRIPT_PARAMS_ONLY=1 the session ends once the parameters are in. With CRM_SCRIPT_SIGNING=PASSPHRASE the
+first thing typed once the vehicle is seen is `signing key PASSPHRASE` (MAVLink 2 signing, the key kept in
+MAVProxy only); with CRM_SCRIPT_UNSIGNED=1 (a station without the vehicle's key) the fetch, the set-point and the
+mode command are all typed at once, and every PARAM_VALUE, CRM_SETPOINT_ACK and COMMAND_ACK that still comes is
+printed. Each step and what answered it is printed
 as a line starting with "crm-script:"; the parameters' line gives the seconds from `param fetch` to the last
 of them.
 """
@@ -20,6 +24,8 @@ class CrmScript(mp_module.MPModule):
         self.params_only = os.environ.get("CRM_SCRIPT_PARAMS_ONLY") == "1"
         self.phi = 0.0 if self.params_only else float(os.environ["CRM_SCRIPT_PHI_RAD"])
         self.mode = 0 if self.params_only else int(os.environ["CRM_SCRIPT_MODE"])
+        self.passphrase = os.environ.get("CRM_SCRIPT_SIGNING")
+        self.unsigned = os.environ.get("CRM_SCRIPT_UNSIGNED") == "1"
         self.t_fetch = None
         self.step = "wait-vehicle"
         self.params: dict[int, str] = {}
@@ -30,8 +36,21 @@ class CrmScript(mp_module.MPModule):
 
     def mavlink_packet(self, m):
         t = m.get_type()
+        if self.unsigned and self.step != "wait-vehicle":
+            if t in ("PARAM_VALUE", "CRM_SETPOINT_ACK", "COMMAND_ACK"):
+                self.say(f"got {t}")
+            return
         if self.step == "wait-vehicle" and t == "HEARTBEAT" and m.get_srcSystem() == 1:
             self.say(f"vehicle custom_mode {m.custom_mode}")
+            if self.unsigned:
+                self.step = "refused"
+                for line in ("param fetch", f"message CRM_SETPOINT 1 1 77 {self.phi!r} 0.0 1", f"mode {self.mode}"):
+                    self.mpstate.functions.process_stdin(line)
+                self.say("commands sent")
+                return
+            if self.passphrase is not None:
+                self.mpstate.functions.process_stdin(f"signing key {self.passphrase}")
+                self.say("signing key set")
             self.step = "params"
             self.t_fetch = time.monotonic()
             self.mpstate.functions.process_stdin("param fetch")
