@@ -105,11 +105,12 @@ class Fcu:
         """A sample handed straight to the FCU's sample path (fcu_step_sample; floats in SIGNALS order)."""
         self.lib.fcu_step_sample(sample_us, _ffi.new("float[]", [float(v) for v in signals]))
 
-    def set_key(self, link: int, key: bytes | None) -> None:
-        """MAVLink 2 signing on ground link ``link`` with the 32-byte ``key`` (None: off; fcu_init clears it)."""
+    def set_key(self, link: int, key: bytes | None, t0: int = 0) -> None:
+        """MAVLink 2 signing on ground link ``link`` with the 32-byte ``key`` (None: off; fcu_init clears it);
+        ``t0``: the signing time stamp of the FCU's time 0 (10 us units since 2015-01-01, fcu.h)."""
         if key is not None and len(key) != 32:
             raise ValueError(f"a signing key is 32 bytes, got {len(key)}")
-        if self.lib.fcu_gcs_link_set_key(link, _ffi.NULL if key is None else bytes(key)) != 0:
+        if self.lib.fcu_gcs_link_set_key(link, _ffi.NULL if key is None else bytes(key), int(t0)) != 0:
             raise ValueError(f"ground link {link}: the FCU has no such link")
 
     def gcs_link_enable(self, link: int, enabled: bool = True) -> None:

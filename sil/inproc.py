@@ -41,8 +41,9 @@ class InProcess:
         per side, (min, max), which the servos report their stops against (symmetric if not given)."""
         self.fcu.init(u_trim_deg, y_trim, limits_deg, phi_cmd_rad, q_cmd_rad_s, adapt)
         if self.key is not None:   # both ground links sign (fcu_init cleared any key)
-            self.fcu.set_key(0, self.key)
-            self.fcu.set_key(1, self.key)
+            from .signing import wall_clock_stamp
+            self.fcu.set_key(0, self.key)                       # from the simulation's time alone
+            self.fcu.set_key(1, self.key, wall_clock_stamp())   # an outside station judges it by its clock
         if self.outside is not None:
             self.fcu.gcs_link_enable(1)
             self.outside.flush()

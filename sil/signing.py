@@ -12,6 +12,7 @@ from __future__ import annotations
 import hashlib
 import re
 import string
+import time
 from pathlib import Path
 
 from generator.errors import CrmgenError
@@ -23,6 +24,14 @@ _PASSPHRASE_CHARS = set(string.printable) - set(string.whitespace)
 
 class SigningKeyError(CrmgenError, ValueError):
     """A key file that is missing, unreadable, or holds neither a key nor a passphrase."""
+
+
+EPOCH_UNIX_S = 1420070400   # MAVLink 2 signing's epoch, 2015-01-01 00:00:00 GMT
+
+
+def wall_clock_stamp() -> int:
+    """The signing time stamp of now by the wall clock: 10 us units since 2015-01-01 GMT."""
+    return max(0, int((time.time() - EPOCH_UNIX_S) * 100_000))
 
 
 def passphrase_key(passphrase: str) -> bytes:

@@ -94,7 +94,7 @@ static void ground_signed(uint32_t link)
     mavlink_signing_t sg;
     mavlink_message_t msg;
     mavlink_status_t *st = mavlink_get_channel_status(MAVLINK_COMM_1);
-    (void)fcu_gcs_link_set_key(link, key);
+    (void)fcu_gcs_link_set_key(link, key, 0u);
     (void)mavlink_msg_heartbeat_pack_chan(255u, 190u, MAVLINK_COMM_3, &msg, 6u, 8u, 0u, 0u, 0u);
     mav_send(link, &msg, 0);                                                    /* unsigned */
     memset(&sg, 0, sizeof sg);
@@ -109,7 +109,7 @@ static void ground_signed(uint32_t link)
     mav_send(link, &msg, 0);                                                    /* taken */
     mav_send(link, &msg, 0);                                                    /* the same again: replay */
     st->signing = NULL;
-    (void)fcu_gcs_link_set_key(link, NULL);
+    (void)fcu_gcs_link_set_key(link, NULL, 0u);
 }
 
 int main(int argc, char **argv)

@@ -362,13 +362,12 @@ def _fly_with_station(b, d, out, mode, duration_s, on_datagram, key):
 @pytest.mark.parametrize("mode", ["inproc", "process"])
 def test_run_json_counts_each_refusal_by_kind_on_the_outside_link(b, d, tmp_path, mode):
     state = {"sent": False, "acks": []}
-    good = _signer(d, KEY)
-    reader = _signer(d, None)   # no key: reads the FCU's packets from its first on (see the README on time stamps)
+    good = _signer(d, KEY)      # its own time stamp from the wall clock, as pymavlink's setup_signing sets it
 
     def on_datagram(data, addr, sock):
-        state["acks"] += [m.seq for m in good.parse_buffer(data) or [] if m.get_type() == "CRM_SETPOINT_ACK"]
-        if state["sent"] or not any(m.get_type() == "ATTITUDE" and m.time_boot_ms > 600
-                                    for m in reader.parse_buffer(data) or []):
+        msgs = good.parse_buffer(data) or []
+        state["acks"] += [m.seq for m in msgs if m.get_type() == "CRM_SETPOINT_ACK"]
+        if state["sent"] or not any(m.get_type() == "ATTITUDE" and m.time_boot_ms > 600 for m in msgs):
             return   # after the scenario's last set-point (0.5 s)
         state["sent"] = True
         first = _pack(good, d.MAVLink_crm_setpoint_message(1, 0, 21, math.radians(20.0), 0.0, 1))
@@ -384,6 +383,8 @@ def test_run_json_counts_each_refusal_by_kind_on_the_outside_link(b, d, tmp_path
     assert got == {"rx": 1, "unsigned": 2, "bad_signature": 1, "replay": 1}
     assert all(counts[f"fcu_gcs_{k}"] == 0 for k in ("unsigned", "bad_signature", "replay"))
     assert state["acks"] == [21]
+    # link 1 signs from the wall clock at the start on: a station with a clock takes its first packet already
+    assert good.signing.badsig_count == 0 and good.signing.goodsig_count > 100
     assert r.traces["phi_cmd"][-1] == pytest.approx(math.radians(20.0), abs=1e-6)
 
 
@@ -435,8 +436,6 @@ def test_mavproxy_with_the_passphrase_fetches_parameters_and_its_signed_commands
     assert script[4] == "mode ack result 0" and script[5] == "vehicle custom_mode 100", out
     c = r.counts
     assert c["fcu_gcs_out_rx"] > 3 and c["fcu_gcs_out_bad_signature"] == 0 and c["fcu_gcs_out_replay"] == 0
-    # its heartbeats before the key was set were unsigned, and refused
-    assert c["fcu_gcs_out_unsigned"] >= 0
     phi_end = math.degrees(r.traces["phi"][-1])
     assert abs(r.traces["phi_cmd"][-1] - math.radians(20.0)) < 1e-6 and abs(phi_end - 20.0) < abs(phi_end - 45.0)
 
@@ -450,4 +449,10 @@ def test_mavproxy_without_the_key_sees_the_vehicle_but_its_commands_are_refused_
     c = r.counts
     assert c["fcu_gcs_out_rx"] == 0 and c["fcu_gcs_out_unsigned"] >= 3, c   # heartbeats, fetch, set-point, mode
     assert c["fcu_gcs_out_tx"] > 100                                         # its telemetry went out
-    assert np.all(r.traces["phi_cmd"] == r.traces["phi_cmd"][0])             # nothing of its commands flown
+    # nothing of its commands flown: every command the FCU announced came from link 0, the mode stayed adaptive
+    mav = d.MAVLink(None)
+    msgs = [m for _, p in _tlog_packets(r.out_dir / "ground.tlog") for m in mav.parse_buffer(p) or []]
+    cmds = [m for m in msgs if m.get_type() == "CRM_COMMAND"]
+    assert cmds and {m.link for m in cmds} == {0}
+    assert {m.custom_mode for m in msgs if m.get_type() == "HEARTBEAT"} == {101}
+    assert r.traces["phi_cmd"][-1] == pytest.approx(math.radians(45.0), abs=1e-6)

@@ -268,12 +268,15 @@ void fcu_gcs_link_enable(uint32_t link, int enabled);
  * and refuses, counting each by kind (gcs_unsigned, gcs_bad_signature, gcs_replay and link 1's gcs_out_*):
  * unsigned messages, messages signed with another key, and messages whose time stamp is not newer than the
  * last accepted one of their stream (sysid, compid, link id) or, for a new stream, more than 60 s older than the
- * link's own time stamp. Every message the link sends is signed (link id: the link's number), with a time
- * stamp that never goes back: the FCU's time (the later of the last sample's and the scheduler's last tick's,
- * fcu_time_now_us) in the signing unit of 10 us, counted from 0 at the FCU's time 0, raised to the newest time
- * stamp accepted on the link and by one per message sent. Each link has its own key, stream table and time
- * stamp. Returns 0, or -1 for a link the FCU does not have (nothing done). */
-int fcu_gcs_link_set_key(uint32_t link, const uint8_t *key);
+ * link's own time stamp. Every message the link sends is signed (link id: the link's number) with a time stamp
+ * that never goes back: t0 + the FCU's time (fcu_time_now_us: the later of the last sample's and the
+ * scheduler's last tick's) in the signing unit of 10 us, raised to the newest time stamp accepted on the link
+ * and by one per message sent. t0 is the time stamp of the FCU's time 0 (10 us since 2015-01-01 GMT, the
+ * specification's epoch), which the scheduler gives as ArduPilot takes it from GPS time: 0 keeps the link's
+ * bytes independent of the wall clock (the SIL's own station, link 0); the wall clock at the start for a
+ * station that judges a new stream against its own clock (pymavlink, MAVProxy: link 1). Each link has its
+ * own key, stream table and time stamp. Returns 0, or -1 for a link the FCU does not have (nothing done). */
+int fcu_gcs_link_set_key(uint32_t link, const uint8_t *key, uint64_t t0);
 
 /* Step on a sample given directly (the HIL path): sig in design units, NaN where missing. Returns 1 if the
  * FCU stepped, 0 if it refused the sample for its time stamp (time_stale): the first sample after

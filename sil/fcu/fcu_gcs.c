@@ -131,7 +131,7 @@ static int param_find(const char *id)
  * sent and mavlink_signature_check raises it to the newest time stamp accepted. */
 static void sign_clock(gcs_link_t *l)
 {
-    const uint64_t t = fcu_time_now_us() / 10u;
+    const uint64_t t = l->sign_t0 + (fcu_time_now_us() / 10u);
     if (l->signing.timestamp < t) {
         l->signing.timestamp = t;
     }
@@ -144,7 +144,7 @@ static bool accept_unsigned(const mavlink_status_t *status, uint32_t msgid)
     return msgid == (uint32_t)MAVLINK_MSG_ID_RADIO_STATUS;
 }
 
-int fcu_gcs_link_set_key(uint32_t link, const uint8_t *key)
+int fcu_gcs_link_set_key(uint32_t link, const uint8_t *key, uint64_t t0)
 {
     if (link >= FCU_GCS_LINKS) {
         return -1;
@@ -159,6 +159,7 @@ int fcu_gcs_link_set_key(uint32_t link, const uint8_t *key)
         tx->signing = NULL;
         return 0;
     }
+    l->sign_t0 = t0;
     memcpy(l->signing.secret_key, key, sizeof l->signing.secret_key);
     l->signing.link_id = (uint8_t)link;
     l->signing.flags = (uint8_t)MAVLINK_SIGNING_FLAG_SIGN_OUTGOING;

@@ -45,6 +45,7 @@ typedef struct {
      * accepted from each stream that sent to it; in use while rx_status.signing points to signing */
     mavlink_signing_t signing;
     mavlink_signing_streams_t streams;
+    uint64_t sign_t0;               /* signing time stamp of the FCU's time 0 (fcu_gcs_link_set_key) */
     /* this link's counters, in fcu_state.status.counters (gcs_* for link 0, gcs_out_* for link 1) */
     uint32_t *rx, *tx, *dropped, *parse_errors, *bad_setpoint, *bad_command, *kernel_dropped;
     uint32_t *unsigned_refused, *bad_signature, *replay;

@@ -14,7 +14,8 @@
  * time_usec of the newest HIL_STATE_QUATERNION or HIL_SENSOR in it, after the sample was stepped on.
  *
  * With --key-file FILE both ground links sign and take only signed messages (fcu_gcs_link_set_key): FILE
- * holds the 32-byte key as 64 hex digits (white space around them allowed); the HIL link is not signed.
+ * holds the 32-byte key as 64 hex digits (white space around them allowed); the HIL link is not signed. Link 0
+ * signs with time stamps from the simulation's time alone, link 1 from the wall clock at the start on.
  *
  * Usage: fcu_sil --hil PORT --gcs PORT [--gcs-out PORT] [--u-trim E,A,R] [--y-trim V0,..,V11] [--limit E,A,R]
  *                 [--phi-cmd RAD] [--q-cmd RAD_S] [--adapt 0|1] [--key-file FILE]
@@ -31,6 +32,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include <sys/socket.h>
+#include <time.h>
 #include <unistd.h>
 
 #include "fcu.h"
@@ -84,6 +86,8 @@ static int parse_list(const char *s, float *out, int n)
     }
     return (*s == '\0') ? 0 : -1;
 }
+
+#define SIGNING_EPOCH_S 1420070400   /* MAVLink 2 signing's epoch, 2015-01-01 00:00:00 GMT, in Unix time */
 
 /* The signing key of --key-file: 64 hex digits, white space before and after them allowed. 0, or -1. */
 static int read_key(const char *path, uint8_t key[32])
@@ -288,8 +292,15 @@ int main(int argc, char **argv)
     }
     fcu_gcs_link_enable(1u, out_port > 0);
     if (key_file != NULL) {
-        (void)fcu_gcs_link_set_key(0u, key);
-        (void)fcu_gcs_link_set_key(1u, key);
+        /* link 0 signs from the FCU's time alone (its bytes do not depend on the wall clock); link 1 from the
+         * wall clock at the start, as a ground station with a clock expects a new stream to be */
+        struct timespec now;
+        uint64_t t0 = 0u;
+        if ((clock_gettime(CLOCK_REALTIME, &now) == 0) && (now.tv_sec > SIGNING_EPOCH_S)) {
+            t0 = (uint64_t)(now.tv_sec - SIGNING_EPOCH_S) * 100000u + (uint64_t)now.tv_nsec / 10000u;
+        }
+        (void)fcu_gcs_link_set_key(0u, key, 0u);
+        (void)fcu_gcs_link_set_key(1u, key, t0);
         memset(key, 0, sizeof key);
     }
     printf("fcu_sil ready %d %d\n", bound_port(hil.fd), bound_port(gcs.fd));
