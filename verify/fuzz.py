@@ -4,8 +4,10 @@ Targets (sources in verify/fuzz/, binaries and working corpora in build/verify/f
 
 - ``can-<numeric>``: the FCU's CAN receive path (frame checks, cantools decoders) and the steps it triggers;
 - ``mavlink-<numeric>``: the FCU's MAVLink parser and CRM_SETPOINT handling, interleaved with steps;
-- ``datagrams-<numeric>``: the ground link as sequences of datagrams (garbage, cut packets, valid requests):
-  a valid request alone in its datagram is always parsed and answered, whatever came before it;
+- ``datagrams-<numeric>``: the ground link as sequences of datagrams (garbage, cut packets, valid requests),
+  without and with a MAVLink 2 signing key: a valid request alone in its datagram is always parsed and
+  answered, whatever came before it; with a key, unsigned, wrongly signed and replayed requests never are, each
+  counts in its own counter, and everything the FCU sends verifies with the key;
 - ``step-<numeric>-<prefix>``: one generated controller step fed arbitrary bytes as inputs.
 
 Each harness aborts on a violated invariant (non-finite or out-of-limit command, a rate step exceeded, an
@@ -306,10 +308,16 @@ def _mavlink_seeds() -> dict[str, bytes]:
 
 
 def _datagram_seeds() -> dict[str, bytes]:
-    probe, steps = bytes([0x80]), bytes([0xC3])
-    return {"cut_then_probe": bytes([0xA5]) + probe + steps + bytes([2, 0xFD, 0x05, 0x00]) + probe,
-            "garbage_then_probes": bytes([0x3F]) + bytes((i * 53 + 7) & 0xFF for i in range(64)) + probe * 3 + steps,
-            "half_packet": bytes([0x10]) + bytes([0xFD, 0x21, 0, 0, 0, 0xFF, 0xE6, 0x4C, 0, 0]) + bytes(7) + probe}
+    # first byte: 0 no key, 1 link 0 keyed (fuzz_datagrams.c); 0xE0..0xE3 the probes a keyed link refuses
+    probe, steps, refused = bytes([0x80]), bytes([0xC3]), bytes([0xE0, 0xE1, 0xE2, 0xE3])
+    plain = {"cut_then_probe": bytes([0xA5]) + probe + steps + bytes([2, 0xFD, 0x05, 0x00]) + probe,
+             "garbage_then_probes": bytes([0x3F]) + bytes((i * 53 + 7) & 0xFF for i in range(64)) + probe * 3 + steps,
+             "half_packet": bytes([0x10]) + bytes([0xFD, 0x21, 0, 0, 0, 0xFF, 0xE6, 0x4C, 0, 0]) + bytes(7) + probe}
+    seeds = {name: bytes([0]) + data for name, data in plain.items()}
+    seeds |= {f"keyed_{name}": bytes([1]) + data for name, data in plain.items()}
+    seeds["keyed_refusals"] = bytes([1]) + refused + probe + steps + refused + probe + refused + steps
+    seeds["unkeyed_refusals"] = bytes([0]) + refused + probe + steps + refused
+    return seeds
 
 
 def _step_seeds() -> dict[str, bytes]:
