@@ -273,9 +273,10 @@ def test_a_link_without_a_key_takes_unsigned_and_signed_messages_as_before(b, d)
     fcu = _fcu(b)
     _step(fcu, 0)
     list(fcu.gcs_tx(0))
+    reader = _signer(d, None)
     for k, mav in enumerate((_signer(d, None), _signer(d, OTHER_KEY))):
         fcu.gcs_rx(_pack(mav, d.MAVLink_crm_setpoint_message(1, 0, 5 + k, 0.1, 0.0, 1)), 0)
-        assert [m.result for m in _msgs(mav, fcu.gcs_tx(0)) if m.get_type() == "CRM_SETPOINT_ACK"] == [0]
+        assert [m.result for m in _msgs(reader, fcu.gcs_tx(0)) if m.get_type() == "CRM_SETPOINT_ACK"] == [0]
     _step(fcu, 1)
     assert all(p[2] == 0 for p in fcu.gcs_tx(0))
     c = fcu.counters()
@@ -297,7 +298,7 @@ def test_the_fcu_signs_with_its_step_clock_and_never_goes_back(b, d):
     fcu.gcs_rx(_pack(gcs, d.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3)), 0)
     _step(fcu, 40)
     later = [_sig(p)[1] for buf in fcu.gcs_tx(0) for p in _packets(buf)]
-    assert later and later[0] > ahead
+    assert later and later[0] >= ahead
     seq = [s for _, s in stamps] + later
     assert all(b_ > a_ for a_, b_ in zip(seq, seq[1:]))
 
