@@ -457,3 +457,43 @@ def test_mavproxy_without_the_key_sees_the_vehicle_but_its_commands_are_refused_
     assert cmds and {m.link for m in cmds} == {0}
     assert {m.custom_mode for m in msgs if m.get_type() == "HEARTBEAT"} == {101}
     assert r.traces["phi_cmd"][-1] == pytest.approx(math.radians(45.0), abs=1e-6)
+
+
+def test_a_keyed_link_takes_an_unsigned_radio_status_and_refuses_a_17th_stream(b, d):
+    """ArduPilot's exception: a radio's RADIO_STATUS, unsigned, is taken (and not acted on). Each link tracks
+    16 streams (sysid, compid, link id); a message of a 17th cannot have its time stamp checked: refused,
+    counted with the replays."""
+    fcu = _fcu(b, key1=KEY)
+    _step(fcu, 0)
+    fcu.gcs_rx(_pack(_signer(d, None), d.MAVLink_radio_status_message(200, 190, 50, 10, 5, 0, 0)), 1)
+    c = fcu.counters()
+    assert (c["gcs_out_rx"], c["gcs_out_unsigned"]) == (1, 0)
+    stamp = 10**9
+    for compid in range(100, 116):                                   # 16 streams: all taken
+        fcu.gcs_rx(_pack(_signer(d, KEY, compid=compid, timestamp=stamp), d.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3)), 1)
+    assert fcu.counters()["gcs_out_rx"] == 17
+    fcu.gcs_rx(_pack(_signer(d, KEY, compid=116, timestamp=stamp + 5), d.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3)), 1)
+    c = fcu.counters()
+    assert (c["gcs_out_rx"], c["gcs_out_replay"], c["gcs_out_bad_signature"]) == (17, 1, 0)
+    # a stream already known goes on being taken
+    fcu.gcs_rx(_pack(_signer(d, KEY, compid=100, timestamp=stamp + 9), d.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3)), 1)
+    assert fcu.counters()["gcs_out_rx"] == 18
+
+
+def test_crmgen_sil_run_signing_key_takes_a_mavproxy_passphrase_file(b, d, tmp_path, monkeypatch):
+    """`crmgen sil run --signing-key FILE` (in this process, on the tests' build): the passphrase file keys both
+    ground links; every packet of ground.tlog verifies with SHA-256 of the passphrase."""
+    from generator import cli
+    from sil import cli as sil_cli
+
+    monkeypatch.setattr(sil_cli, "_build", lambda args: b)
+    f = tmp_path / "passphrase"
+    f.write_text(PASSPHRASE + "\n")
+    rc = cli.main(["sil", "run", str(SCENARIOS / "c_uncertain_adaptive.toml"), "--duration", "0.3",
+                   "--signing-key", str(f), "--out", str(tmp_path / "out")])
+    assert rc == 0
+    pk = _tlog_packets(tmp_path / "out" / "c_uncertain_adaptive" / "ground.tlog")
+    assert len(pk) > 20 and all(_sig_ok(p, KEY) for _, p in pk)
+    counts = json.loads((tmp_path / "out" / "c_uncertain_adaptive" / "run.json").read_text())["counts"]
+    sent = [sp for sp in scenario.load(SCENARIOS / "c_uncertain_adaptive.toml").setpoints if sp.t_s <= 0.3]
+    assert counts["fcu_gcs_rx"] == len(sent) > 0 and counts["fcu_gcs_unsigned"] == 0
