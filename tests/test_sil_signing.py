@@ -469,14 +469,15 @@ def test_a_keyed_link_takes_an_unsigned_radio_status_and_refuses_a_17th_stream(b
     c = fcu.counters()
     assert (c["gcs_out_rx"], c["gcs_out_unsigned"]) == (1, 0)
     stamp = 10**9
+    hb = d.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3)
     for compid in range(100, 116):                                   # 16 streams: all taken
-        fcu.gcs_rx(_pack(_signer(d, KEY, compid=compid, timestamp=stamp), d.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3)), 1)
+        fcu.gcs_rx(_pack(_signer(d, KEY, compid=compid, timestamp=stamp), hb), 1)
     assert fcu.counters()["gcs_out_rx"] == 17
-    fcu.gcs_rx(_pack(_signer(d, KEY, compid=116, timestamp=stamp + 5), d.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3)), 1)
+    fcu.gcs_rx(_pack(_signer(d, KEY, compid=116, timestamp=stamp + 5), hb), 1)
     c = fcu.counters()
     assert (c["gcs_out_rx"], c["gcs_out_replay"], c["gcs_out_bad_signature"]) == (17, 1, 0)
     # a stream already known goes on being taken
-    fcu.gcs_rx(_pack(_signer(d, KEY, compid=100, timestamp=stamp + 9), d.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3)), 1)
+    fcu.gcs_rx(_pack(_signer(d, KEY, compid=100, timestamp=stamp + 9), hb), 1)
     assert fcu.counters()["gcs_out_rx"] == 18
 
 

@@ -121,14 +121,15 @@ static void refused_probe(unsigned which)
     const fcu_counters_t *c = &st.counters;
     if (keyed) {
         /* the old new stream is refused only once the link's own time stamp is a minute ahead of it */
-        const int old_refusable = (which < 2u) || ((which == 2u) && (last_signed_len > 0u))
+        const int must_refuse = (which < 2u) || ((which == 2u) && (last_signed_len > 0u))
                                   || (rx_signing.timestamp > 6000001u);
-        if (old_refusable) {
+        if (must_refuse) {
             FZ_CHECK(got == 0u && acks == 0u, "keyed, refused probe %u parsed as %u, answered %u times", which,
                      (unsigned)got, acks);
             FZ_CHECK(c->gcs_unsigned == before.gcs_unsigned + expect_u
                      && c->gcs_bad_signature == before.gcs_bad_signature + expect_b
-                     && c->gcs_replay == before.gcs_replay + expect_r, "keyed, refused probe %u counted wrongly", which);
+                     && c->gcs_replay == before.gcs_replay + expect_r,
+                     "keyed, refused probe %u counted wrongly", which);
         }
     } else {
         FZ_CHECK(got == 1u && acks == 1u, "no key, probe %u parsed as %u, answered %u times", which, (unsigned)got,
