@@ -17,3 +17,51 @@ def built(numeric: str = "float32"):
     gen = OUT / "gen" / numeric
     build.codegen(DESIGN, gen, numeric)
     return build.build(gen, OUT / "fcu" / numeric)
+
+
+# MAVProxy from PyPI, run as `mavproxy.py` in a fresh interpreter, the dialect module of a folder that
+# `crmgen mavlink-dialect --out` wrote (argv[1]) registered first
+MAVPROXY_LAUNCH = ("import runpy, sys; from sil.ground import load_dialect; load_dialect(sys.argv.pop(1)); "
+                   "sys.argv[0] = 'mavproxy.py'; runpy.run_module('MAVProxy.mavproxy', run_name='__main__')")
+
+
+def free_udp_port() -> int:
+    import socket
+
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()
+    return port
+
+
+def fly_with_station(b, out, mode, duration_s, on_datagram, quiet_s=3.0, signing_key=None):
+    """Scenario (c) flown at real time with an outside station on a thread: ``on_datagram(data, addr, sock)``
+    for every datagram the FCU sends it, until the link has been quiet for ``quiet_s``. ``signing_key``: the
+    run's (sil.runner.run). The run's outputs are written (report.write); returns the run."""
+    import socket
+    import threading
+
+    from sil import report, runner, scenario
+
+    gcs = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    gcs.bind(("127.0.0.1", 0))
+    gcs.settimeout(quiet_s)
+
+    def station():
+        try:
+            while True:
+                data, addr = gcs.recvfrom(65535)
+                on_datagram(data, addr, gcs)
+        except (TimeoutError, OSError):
+            pass
+
+    th = threading.Thread(target=station)
+    th.start()
+    sc = scenario.load(SCENARIOS / "c_uncertain_adaptive.toml")
+    r = runner.run(sc, b, out, mode=mode, duration_s=duration_s, pace=1.0, gcs_mirror=gcs.getsockname(),
+                   signing_key=signing_key)
+    th.join(timeout=10)
+    gcs.close()
+    report.write(r)
+    return r

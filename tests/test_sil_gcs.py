@@ -22,7 +22,7 @@ from sil import runner, scenario
 from sil.build import DIALECT
 from sil.fcu_lib import Fcu, _ffi
 from sil.ground import load_dialect
-from sil_support import ROOT, SCENARIOS, built
+from sil_support import MAVPROXY_LAUNCH, ROOT, SCENARIOS, built, free_udp_port, fly_with_station
 
 PERIOD_US = 2500
 LIMIT_DEG = 30.0
@@ -323,18 +323,6 @@ def test_out_naming_an_existing_file_is_a_one_line_error(tmp_path, args):
 
 # ---- MAVProxy ------------------------------------------------------------------------------------------
 
-MAVPROXY_LAUNCH = ("import runpy, sys; from sil.ground import load_dialect; load_dialect(sys.argv.pop(1)); "
-                   "sys.argv[0] = 'mavproxy.py'; runpy.run_module('MAVProxy.mavproxy', run_name='__main__')")
-
-
-def _free_udp_port() -> int:
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.bind(("127.0.0.1", 0))
-    port = s.getsockname()[1]
-    s.close()
-    return port
-
-
 def test_mavproxy_fetches_parameters_and_sets_the_roll_setpoint_and_the_mode_of_a_live_run(b, d, tmp_path):
     """MAVProxy (PyPI), headless, on the dialect `crmgen mavlink-dialect` writes: it sees the vehicle, fetches
     the parameters, sends a 20 deg roll set-point and then the baseline mode (tests/mavproxy_crm_script.py
@@ -346,7 +334,7 @@ def test_mavproxy_fetches_parameters_and_sets_the_roll_setpoint_and_the_mode_of_
                    capture_output=True, cwd=tmp_path)
     sc = scenario.load(SCENARIOS / "c_uncertain_adaptive.toml")
     flight_s = 8.0
-    port = _free_udp_port()
+    port = free_udp_port()
     state = tmp_path / "mavproxy"
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT / "tests"), str(ROOT)]),
            "CRM_SCRIPT_PHI_RAD": repr(math.radians(20.0)), "CRM_SCRIPT_MODE": str(MODE_BASELINE)}
@@ -405,7 +393,7 @@ def test_stock_mavproxy_gets_every_parameter_within_2_s_of_param_fetch(b, d, tmp
     subprocess.run([sys.executable, "-m", "generator.cli", "mavlink-dialect", "--out", str(dialect)], check=True,
                    capture_output=True, cwd=tmp_path)
     sc = scenario.load(SCENARIOS / "c_uncertain_adaptive.toml")
-    port = _free_udp_port()
+    port = free_udp_port()
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT / "tests"), str(ROOT)]),
            "CRM_SCRIPT_PARAMS_ONLY": "1"}
     mp = subprocess.Popen([sys.executable, "-c", MAVPROXY_LAUNCH, str(dialect), f"--master=udpin:127.0.0.1:{port}",
@@ -552,34 +540,11 @@ def _status(gcs, fcu_addr, mav):
 
 
 def _fly_with_station(b, d, out, mode, duration_s, on_datagram):
-    """Scenario (c) flown at real time with an outside station on a thread: ``on_datagram(data, addr, mav,
-    sock)`` for every datagram the FCU sends it, until the link has been quiet for 3 s. The run's outputs are
-    written (report.write); returns the run."""
-    import threading
-
-    from sil import report
-
-    gcs = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    gcs.bind(("127.0.0.1", 0))
-    gcs.settimeout(3.0)
+    """sil_support.fly_with_station, ``on_datagram(data, addr, mav, sock)`` given the station's MAVLink (255/230),
+    quiet for 3 s."""
     mav = d.MAVLink(None, srcSystem=255, srcComponent=230)
+    return fly_with_station(b, out, mode, duration_s, lambda data, addr, sock: on_datagram(data, addr, mav, sock))
 
-    def station():
-        try:
-            while True:
-                data, addr = gcs.recvfrom(65535)
-                on_datagram(data, addr, mav, gcs)
-        except (TimeoutError, OSError):
-            pass
-
-    th = threading.Thread(target=station)
-    th.start()
-    sc = scenario.load(SCENARIOS / "c_uncertain_adaptive.toml")
-    r = runner.run(sc, b, out, mode=mode, duration_s=duration_s, pace=1.0, gcs_mirror=gcs.getsockname())
-    th.join(timeout=10)
-    gcs.close()
-    report.write(r)
-    return r
 
 @pytest.mark.parametrize("mode", ["inproc", "process"])
 def test_run_json_holds_every_fcu_counter_of_both_links(b, d, tmp_path, mode):

@@ -9,10 +9,8 @@ import hashlib
 import json
 import math
 import os
-import socket
 import subprocess
 import sys
-import threading
 import time
 
 import numpy as np
@@ -22,7 +20,7 @@ from sil import runner, scenario
 from sil.fcu_lib import Fcu, _ffi
 from sil.ground import load_dialect
 from sil.signing import SigningKeyError, key_from_text, load_key
-from sil_support import ROOT, SCENARIOS, built
+from sil_support import MAVPROXY_LAUNCH, ROOT, SCENARIOS, built, free_udp_port, fly_with_station
 
 PASSPHRASE = "crm-signing-test"
 KEY = hashlib.sha256(PASSPHRASE.encode()).digest()
@@ -332,34 +330,6 @@ def test_with_a_key_the_sils_own_station_signs_the_flight_is_the_same_and_repeat
     assert keyed[0].counts["fcu_gcs_unsigned"] == keyed[0].counts["fcu_gcs_replay"] == 0
 
 
-def _fly_with_station(b, d, out, mode, duration_s, on_datagram, key):
-    """Scenario (c) at real time, a keyed FCU, an outside station on a thread (``on_datagram(data, addr, sock)``
-    for every datagram it gets) until its link is quiet for 2 s; the run's outputs written."""
-    from sil import report
-
-    gcs = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    gcs.bind(("127.0.0.1", 0))
-    gcs.settimeout(2.0)
-
-    def station():
-        try:
-            while True:
-                data, addr = gcs.recvfrom(65535)
-                on_datagram(data, addr, gcs)
-        except (TimeoutError, OSError):
-            pass
-
-    th = threading.Thread(target=station)
-    th.start()
-    sc = scenario.load(SCENARIOS / "c_uncertain_adaptive.toml")
-    r = runner.run(sc, b, out, mode=mode, duration_s=duration_s, pace=1.0, gcs_mirror=gcs.getsockname(),
-                   signing_key=key)
-    th.join(timeout=10)
-    gcs.close()
-    report.write(r)
-    return r
-
-
 @pytest.mark.parametrize("mode", ["inproc", "process"])
 def test_run_json_counts_each_refusal_by_kind_on_the_outside_link(b, d, tmp_path, mode):
     state = {"sent": False, "acks": []}
@@ -378,7 +348,7 @@ def test_run_json_counts_each_refusal_by_kind_on_the_outside_link(b, d, tmp_path
                     first, first):
             sock.sendto(buf, addr)
 
-    r = _fly_with_station(b, d, tmp_path, mode, 1.2, on_datagram, KEY)
+    r = fly_with_station(b, tmp_path, mode, 1.2, on_datagram, quiet_s=2.0, signing_key=KEY)
     counts = json.loads((tmp_path / "run.json").read_text())["counts"]
     got = {k: counts[f"fcu_gcs_out_{k}"] for k in ("rx", "unsigned", "bad_signature", "replay")}
     assert got == {"rx": 1, "unsigned": 2, "bad_signature": 1, "replay": 1}
@@ -391,25 +361,13 @@ def test_run_json_counts_each_refusal_by_kind_on_the_outside_link(b, d, tmp_path
 
 # ---- MAVProxy -----------------------------------------------------------------------------------------------
 
-MAVPROXY_LAUNCH = ("import runpy, sys; from sil.ground import load_dialect; load_dialect(sys.argv.pop(1)); "
-                   "sys.argv[0] = 'mavproxy.py'; runpy.run_module('MAVProxy.mavproxy', run_name='__main__')")
-
-
-def _free_udp_port() -> int:
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.bind(("127.0.0.1", 0))
-    port = s.getsockname()[1]
-    s.close()
-    return port
-
-
 def _mavproxy_run(b, tmp_path, flight_s, script_env, key):
     import MAVProxy  # noqa: F401  (the test extra installs it)
     dialect = tmp_path / "dialect"
     subprocess.run([sys.executable, "-m", "generator.cli", "mavlink-dialect", "--out", str(dialect)], check=True,
                    capture_output=True, cwd=tmp_path)
     sc = scenario.load(SCENARIOS / "c_uncertain_adaptive.toml")
-    port = _free_udp_port()
+    port = free_udp_port()
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT / "tests"), str(ROOT)]), **script_env}
     mp = subprocess.Popen([sys.executable, "-c", MAVPROXY_LAUNCH, str(dialect), f"--master=udpin:127.0.0.1:{port}",
                            "--non-interactive", "--dialect=crmgen", "--default-modules=link,signing,param,mode,message",
