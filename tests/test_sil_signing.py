@@ -19,7 +19,7 @@ import pytest
 from sil import runner, scenario
 from sil.fcu_lib import Fcu, _ffi
 from sil.ground import load_dialect
-from sil.signing import SigningKeyError, key_from_text, load_key
+from sil.signing import SigningKeyError, load_key
 from sil_support import MAVPROXY_LAUNCH, ROOT, SCENARIOS, built, free_udp_port, fly_with_station
 
 PASSPHRASE = "crm-signing-test"
@@ -124,8 +124,6 @@ def test_a_missing_key_file_is_a_one_line_error(tmp_path):
                         "--signing-key", str(f), "--out", str(tmp_path / "out")], capture_output=True, text=True,
                        cwd=ROOT)
     assert p.returncode == 2 and p.stderr.count("\n") == 1 and str(f) in p.stderr, p.stderr
-    with pytest.raises(SigningKeyError):
-        key_from_text("no good", "x")
 
 
 @pytest.mark.parametrize("content", ["", "abc", KEY.hex()[:-1], KEY.hex() + "0", KEY.hex() + " x"])
