@@ -41,12 +41,16 @@ def test_fixed_point_step_has_zero_eva_alarms_from_the_box_and_from_any_state(re
 def test_fixed_point_step_leaves_the_state_in_its_box_and_never_saturates_in_range(results):
     m = eva.manifest(eva.codegen("fixed"))
     n_c = {ax.prefix: ax.raw["dims"]["NC"] for ax in m.axes}
+    n_u = {ax.prefix: ax.raw["dims"]["NU"] for ax in m.axes}
     for r in _by(results, "fixed", "bounds"):
         assert r.box_invariant, f"{r.prefix}: the manifest's x_c box is not the invariant one"
         inv = {k: v for k, v in r.gated.items() if k.endswith(eva.INVARIANT)}
         nosat = {k: v for k, v in r.gated.items() if k.endswith(eva.NO_SAT)}
         # one invariant assertion per controller state, one no-saturation assertion per gated call site
         assert len(inv) == n_c[r.prefix]
+        # and the rate limiter's state, one per surface, back within the position limits
+        prev = {k for k in r.gated if k.startswith("u_prev") and k.endswith("_within_limits")}
+        assert len(prev) == n_u[r.prefix], sorted(r.gated)
         assert len(nosat) == len([s for s in r.sat_sites if not s.clamped_by]) >= 10
         unproved = {k: v for k, v in r.gated.items() if v != "Valid"}
         assert not unproved, f"{r.prefix}: assertions Eva did not prove: {unproved}"
@@ -84,6 +88,7 @@ def test_float32_step_commands_are_proved_finite_and_within_limits_with_zero_ala
         assert r.alarms == 0, r.alarm_lines
         cmds = {k: v for k, v in r.assertions.items() if k.endswith(("_finite", "_within_limits"))}
         assert len(cmds) == len(r.gated) and cmds and all(v == "Valid" for v in cmds.values()), f"{r.prefix}: {cmds}"
+        assert len([k for k in cmds if k.startswith("u_prev")]) == len([k for k in cmds if k.endswith("_finite")])
         # the held inputs, against the float32 roundings of their declared bounds, are proved too
         held = {k: v for k, v in r.assertions.items() if k.endswith("_held_in_range")}
         assert held and all(v == "Valid" for v in held.values()), held

@@ -19,8 +19,8 @@ Fixed point, state ``bounds`` (gated):
 - checked: signed overflow, shifts, out-of-bounds accesses, uninitialised reads, invalid pointers (Eva's
   default alarms) and, with ``-warn-signed-downcast``, every narrowing conversion that changes a value;
 - asserted after the step: each command within its position limits and within one rate step of the last
-  command; each Theta entry within +-theta_max; each held input within its declared range; each x_c back in
-  its starting box. Together: the state the step leaves satisfies the assumptions the step started from, so
+  command; the rate limiter's state u_prev within the position limits; each Theta entry within +-theta_max;
+  each held input within its declared range; each x_c back in its starting box. Together: the state the step leaves satisfies the assumptions the step started from, so
   the one-step proof holds for every step of a flight;
 - no saturation alters the algorithm: the step is analysed in a copy whose every saturating call asserts
   that its exact result fits int32 (instrument_saturations; the sites a clamp follows are reported).
@@ -245,6 +245,14 @@ def render_driver(m: contract.Manifest, axis: str, bounds: dict, state: str = "b
             # one float32 ulp of the limit of slack: prev +- du is rounded
             L.append(f"    /*@ assert u{j}_within_rate: -{du * (1 + 2e-7)!r} <= out.u[{j}] - prev[{j}] <= "
                      f"{du * (1 + 2e-7)!r}; */")
+    # the rate limiter's state is back in the box it started from (within the position limits), as the next
+    # step's proof assumes
+    for j, u in enumerate(sig["u"]):
+        if fixed:
+            lo, hi = _raw_range(u["min"], u["max"], fr["u"][j])
+        else:
+            lo, hi = repr(u["min"]), repr(u["max"])
+        L.append(f"    /*@ assert u_prev{j}_within_limits: {lo} <= ctl.u_prev[{j}] <= {hi}; */")
     # float32: the step accepts what lies within the float32 roundings of the declared bounds (3.2f is above
     # 3.2), so that is the range a held input is asserted to be in
     held = [("y", "y_hold", "y", "min", "max", i, sig_i) for i, sig_i in enumerate(sig["y"])] + \

@@ -335,6 +335,39 @@ MUTANTS: tuple[Mutant, ...] = (
            (Sub("{p}.c", r"^    \(void\)memcpy\(ctl->u_prev, out->u, sizeof ctl->u_prev\);\n", ""),)),
     Mutant("rate_limiter_state_not_updated", "float32", "u_prev never updated: the rate limit measured from trim",
            (Sub("{p}.c", r"^    \(void\)memcpy\(ctl->u_prev, out->u, sizeof ctl->u_prev\);\n", ""),), axis="longitudinal"),
+    # the limiter's ordering: a position limit the rate stage then overrides, and a rate limiter whose state is
+    # taken before the position clamp (a rate-limiter block followed by a saturation block, each with its own
+    # state: the state winds up beyond the limit and holds the surface there after the command comes back)
+    Mutant("rate_limit_overrides_position_limit", "fixed",
+           "the rate stage of crm_limit_q compares and limits the raw command, not the position-limited one: a "
+           "rate-limited output goes past the position limit",
+           (Sub("crm_runtime_fixed.c", r"^    if \(\(int64_t\)out > \(int64_t\)prev \+ \(int64_t\)du\) \{$",
+                "    if ((int64_t)cmd > (int64_t)prev + (int64_t)du) {"),
+            Sub("crm_runtime_fixed.c", r"^    \} else if \(\(int64_t\)out < \(int64_t\)prev - \(int64_t\)du\) \{$",
+                "    } else if ((int64_t)cmd < (int64_t)prev - (int64_t)du) {"))),
+    Mutant("rate_limit_overrides_position_limit", "float32",
+           "the rate stage of crm_limit_f compares and limits the raw command, not the position-limited one (its "
+           "final clamp then puts the output back inside the limits)",
+           (Sub("crm_runtime_float32.c", r"^    if \(out > prev \+ du\) \{$", "    if (cmd > prev + du) {"),
+            Sub("crm_runtime_float32.c", r"^    \} else if \(out < prev - du\) \{$", "    } else if (cmd < prev - du) {")),
+           axis="longitudinal"),
+    Mutant("rate_state_before_position_clamp", "fixed",
+           "rate limit first, its state u_prev kept before the position clamp (rate limiter then saturation): "
+           "u_prev winds up past the limit",
+           (Sub("{p}.c", r"^    out->u\[(\d)\] = crm_limit_q\((.*), ctl->u_prev\[\d\], (-?\d+), (-?\d+), (\d+), &status\);$",
+                r"    ctl->u_prev[\1] = crm_limit_q(\2, ctl->u_prev[\1], INT32_MIN, INT32_MAX, \5, &status);\n"
+                r"    out->u[\1] = crm_limit_q(ctl->u_prev[\1], ctl->u_prev[\1], \3, \4, INT32_MAX, &status);"),
+            Sub("{p}.c", r"^    \(void\)memcpy\(ctl->u_prev, out->u, sizeof ctl->u_prev\);\n", "")),
+           axis="longitudinal"),
+    Mutant("rate_state_before_position_clamp", "float32",
+           "rate limit first, its state u_prev kept before the position clamp (rate limiter then saturation): "
+           "u_prev winds up past the limit",
+           (Sub("{p}.c", r"^            out->u\[i\] = crm_limit_f\((ctl->u_trim\[i\] \+ uc\[i\]), ctl->u_prev\[i\], "
+                r"(\w+_u_lo\[i\]), (\w+_u_hi\[i\]), du\[i\],\n *&status\);$",
+                r"            ctl->u_prev[i] = crm_limit_f(\1, ctl->u_prev[i], -FLT_MAX, FLT_MAX, du[i], &status);\n"
+                r"            out->u[i] = crm_limit_f(ctl->u_prev[i], ctl->u_prev[i], \2, \3, FLT_MAX, &status);"),
+            Sub("{p}.c", r"^    \(void\)memcpy\(ctl->u_prev, out->u, sizeof ctl->u_prev\);\n", ""),
+            Sub("{p}.c", r"^(#include <string\.h>)$", r"\1\n#include <float.h>"))),
     Mutant("u_trim_not_added", "fixed", "the surface trim not added to the command",
            (Sub("{p}.c", r"crm_add_sat32\(ctl->u_trim\[(\d)\], (uc\[\d\])\)", r"\2", count=2),),
            why_single="every other check runs at trim 0 (the sequences and the flights start at the trimmed point): only the contract's trim case sets a trim"),
