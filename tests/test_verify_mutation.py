@@ -40,6 +40,7 @@ SHORT = [
     ("input_check_removed-lateral-float32", "contract"),
     ("position_limit_removed-lateral-float32", "contract"),
     ("position_limit_removed-lateral-float32", "back-to-back"),
+    ("rate_state_before_position_clamp-longitudinal-fixed", "contract"),
 ]
 
 
@@ -121,6 +122,8 @@ def test_the_independent_model_is_the_generators_sampling_by_another_method(base
         Bw = np.hstack([Bd[:, :n_e] + Bd[:, n_e + ell:], Bd[:, n_e:n_e + ell] - Bd[:, n_e + ell:] @ E])
         assert np.max(np.abs(tr.Ad - Ad)) < 1e-9 * max(1.0, np.max(np.abs(Ad)))
         assert np.max(np.abs(tr.Bd - Bw)) < 1e-9 * max(1.0, np.max(np.abs(Bw)))
+        # and in the step's own form (inputs [z_cmd; dy; v]), to what the float32 bound counts as a coefficient error
+        assert independent.sampling_disagreement(tr, disc) <= independent.SAMPLING_AGREEMENT
 
 
 @pytest.mark.parametrize("axis", mutation.AXES)
@@ -193,11 +196,15 @@ def test_the_readme_states_what_the_kill_matrix_shows():
     assert f"{gen_b2b} of the {n_gen} generator-stage ones" in para
     assert f"{single} by a single check" in para
     count = lambda check: sum(check in v for v in mutation.CAUGHT_BY.values())
-    assert f"the old frequency check catches {count('frequency')}, Eva and the fuzzer {count('eva')} each" in para
-    assert count("eva") == count("fuzz")
+    assert f"the old frequency check catches {count('frequency')}, Eva {count('eva')} and the fuzzer {count('fuzz')}," \
+        in para
     assert f"codegen's refusal {count('codegen')}" in para
-    ran_eva = sum("eva" in mutation.CAUGHT_BY[k] or "fuzz" in mutation.CAUGHT_BY[k] for k in mutation.CAUGHT_BY)
-    assert ran_eva == 3 and "three runtime and accessor defects" in para
+    # Eva and the fuzzer ran on these only (EVA_FUZZ_RUN): every kill of theirs is one of them
+    assert {k for k, v in mutation.CAUGHT_BY.items() if {"eva", "fuzz"} & set(v)} <= set(EVA_FUZZ_RUN) <= set(BY_KEY)
+    ordering = [k for k in EVA_FUZZ_RUN if BY_KEY[k].name in ("rate_limit_overrides_position_limit",
+                                                               "rate_state_before_position_clamp")]
+    assert len(ordering) == 4 and len(EVA_FUZZ_RUN) == 3 + 4
+    assert "three runtime and accessor defects and the four of the limiter's ordering" in para
     assert f"catches {len({k for k, _ in SHORT})} defects of every stage" in para
     assert f"({len(SHORT)} defect-check pairs" in para
     assert mutation.VARIANTS["projection"][1] == {"lateral": {"theta_max": 0.5}}
@@ -211,6 +218,14 @@ def test_the_readme_states_what_the_kill_matrix_shows():
 
 
 # The shares of their tolerance the unmutated code uses, as the README states them (frequency, update law).
-README_SHARES = {("lateral", "fixed"): ("1.3 %", None), ("lateral", "float32"): (None, "4 %"),
-                 ("longitudinal", "float32"): ("40 %", None),
-                 ("longitudinal", "fixed"): (None, "24 %")}
+README_SHARES = {("lateral", "fixed"): ("1.3 %", None), ("lateral", "float32"): ("2.5 %", "4 %"),
+                 ("longitudinal", "float32"): ("6.3 %", None),
+                 ("longitudinal", "fixed"): ("6.7 %", "24 %")}
+# The defects the matrix as measured ran Eva and the fuzzer on (besides the controls): the runtime and accessor
+# defects those two catch and the limiter's ordering.
+EVA_FUZZ_RUN = ("saturation_removed-lateral-fixed", "set_trim_writes_before_refusing-lateral-fixed",
+                "norm_q_returns_the_square-lateral-fixed",
+                "rate_limit_overrides_position_limit-lateral-fixed",
+                "rate_limit_overrides_position_limit-longitudinal-float32",
+                "rate_state_before_position_clamp-longitudinal-fixed",
+                "rate_state_before_position_clamp-lateral-float32")
