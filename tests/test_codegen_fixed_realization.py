@@ -315,3 +315,92 @@ def test_lifted_realization_survives_the_record_file(random_designs, tmp_path):
     assert back["axes"]["a"]["flight_code"]["fixed"]["realization"]["directions"][0] > 2
     g1, g2 = generate(rec, numeric="fixed"), generate(back, numeric="fixed")
     assert g1.files.keys() == g2.files.keys() and all(g1.files[k] == g2.files[k] for k in g1.files)
+
+
+# The share of the derived float32 rounding bound (verify.independent.f32_window_bound) that correct float32
+# code uses in the frequency check against the exact ZOH of the record, as the README states it.
+README_F32_SHARES = {"f16": "1.8 % to 13 %", "random": "0.68 % to 5.6 %"}
+
+
+def _frequency_shares(rec: dict, numeric: str, outdir) -> dict[str, float]:
+    """verify.independent.frequency (adaptation off) on every axis of ``rec``'s generated code: axis -> share of
+    the tolerance used; fails if an axis exceeds it."""
+    import copy
+
+    from generator.codegen.generate import generate
+    from verify import independent
+
+    gen = generate(copy.deepcopy(rec), numeric=numeric)
+    d = write(gen, outdir)
+    out = {}
+    for r, ma in zip(gen.axes, gen.manifest["axes"]):
+        io = independent.Io(Compiled(d, r.ir), ma, numeric)
+        tr = independent.truth(rec, r.name)
+        # the float32 bound counts the generator's sampling as scipy's within SAMPLING_AGREEMENT
+        disc = rec["axes"][r.name]["flight_code"]["discrete"]
+        assert independent.sampling_disagreement(tr, disc) <= independent.SAMPLING_AGREEMENT, r.name
+        ok, detail, share = independent.frequency(io, tr)
+        assert ok, f"{r.name}, {numeric}: {detail}"
+        out[r.name] = share
+    return out
+
+
+def _share_range(shares) -> str:
+    return f"{100 * min(shares):.2g} % to {100 * max(shares):.2g} %"
+
+
+def _readme() -> str:
+    import re
+
+    return re.sub(r"\s+", " ", (ROOT / "README.md").read_text())
+
+
+def test_both_back_ends_of_every_random_plant_meet_the_derived_frequency_tolerance(random_designs, tmp_path):
+    """Seeds 0 to 11, fixed point and float32: the compiled step's frequency response against scipy's exact ZOH
+    of the record's compensator, within the back-end's error bound (verify/independent.py), the lifted and the
+    lightly damped plants (1, 3, 4, 6) included; float32 uses a stated share of its derived bound."""
+    f32 = []
+    for seed, rec in random_designs.items():
+        for numeric in ("fixed", "float32"):
+            share = _frequency_shares(rec, numeric, tmp_path / f"{seed}-{numeric}")["a"]
+            assert share >= 1e-3, f"seed {seed}, {numeric}: the bound is {1 / share:.3g} x what the code uses"
+            if numeric == "float32":
+                f32.append(share)
+    assert _share_range(f32) == README_F32_SHARES["random"]
+    assert f"{README_F32_SHARES['random']} on the twelve random tall plants" in _readme()
+
+
+def test_float32_f16_uses_the_stated_share_of_the_derived_frequency_tolerance(tmp_path):
+    shares = _frequency_shares(committed_record("vehicles/f16_m06_15kft.toml"), "float32", tmp_path)
+    assert _share_range(shares.values()) == README_F32_SHARES["f16"]
+    assert f"{README_F32_SHARES['f16']} on the F-16" in _readme()
+
+
+def test_the_exact_zoh_itself_exceeds_the_harness_sampling_tolerance_on_two_random_plants(random_designs):
+    """verify/harness.py's tolerance, 0.6 |s| T of each entry of the continuous compensator (float32: sigma = 0.5
+    1/s, N = 40 / (sigma T)), applied to scipy's exact ZOH of the record in float64 (no rounding of the step at
+    all): random plants 1 and 3 exceed it by the factors the README states."""
+    from verify import harness, independent
+
+    stated = {1: "14.8", 3: "1.39"}
+    for seed, want in stated.items():
+        rec = random_designs[seed]
+        tr = independent.truth(rec, "a")
+        comp = harness.continuous_compensator(rec["axes"]["a"])
+        sigma = 0.5
+        N = int(np.ceil(40.0 / (sigma * tr.T)))
+        hm = np.zeros((N, tr.m, tr.n_e + tr.ell))
+        X = tr.Bd.copy()
+        for k in range(N):
+            hm[k] = tr.Kc @ X
+            X = tr.Ad @ X
+        worst = 0.0
+        for w in harness.FREQ_W:
+            s = sigma + 1j * w
+            Gd = np.einsum("k,kjc->jc", np.exp(-s * tr.T * np.arange(N)), hm)
+            Gc = np.atleast_2d(comp(s))
+            ref = np.abs(Gc)
+            allowed = 0.6 * abs(s) * tr.T * np.maximum(ref, 1e-6 * np.max(ref, axis=0))
+            worst = max(worst, float(np.max(np.abs(Gd - Gc) / allowed)))
+        assert f"{worst:.3g}" == want, (seed, worst)
+    assert "exceeds it on random plants 1 and 3 (14.8 and 1.39 times)" in _readme()

@@ -29,8 +29,11 @@ import scipy.signal
 STATUS_BITS = ("POS_LIMITED", "RATE_LIMITED", "INTEGRATOR_HELD", "INPUT_FAULT", "ADAPT_FROZEN", "DEADZONE",
                "PROJECTED")
 F32_EPS = 2.0 ** -24              # float32 unit roundoff
-# The float32 frequency tolerance, in units of u per unit of the response's peak (a stated bound, not proven).
-F32_BOUND = 256.0
+# How far the generator's sampled matrices may be from scipy's ZOH of the same record, entry by entry, as a
+# fraction of the matrix's largest entry (at least 1): the float32 bound counts it as a coefficient error.
+# tests/test_verify_mutation.py and tests/test_codegen_fixed_realization.py hold the generator to it
+# (sampling_disagreement) on the flying design, the F-16 and the random tall plants.
+SAMPLING_AGREEMENT = 1e-9
 # Frequencies of the frequency check: 40 per channel, log-spaced from 0.01 rad/s to 0.9 x Nyquist.
 N_FREQ = 40
 
@@ -46,6 +49,8 @@ class Truth:
     ell: int
     Ad: np.ndarray        # exact ZOH of the compensator, x_c = [x_m; x_e], inputs [z_cmd; dy]
     Bd: np.ndarray
+    Bd3: np.ndarray       # the same with the integral error v = z_cmd - E dy as an input: [z_cmd; dy; v]
+    E: np.ndarray         # z = E dy
     Kc: np.ndarray        # u = Kc x_c[k+1]
     C: np.ndarray
     S1: np.ndarray
@@ -83,9 +88,12 @@ def truth(rec: dict, axis: str) -> Truth:
     Bk = np.block([[Bcmd, -L[:, :ell]], [np.eye(n_e), -E]])
     T = 1.0 / float(rec["rate_hz"])
     Ad, Bd, *_ = scipy.signal.cont2discrete((Ak, Bk, np.eye(n + n_e), np.zeros((n + n_e, n_e + ell))), T, "zoh")
+    # the step's own form: x_e' = v, v = z_cmd - E dy computed first
+    Bk3 = np.block([[Bcmd, -L[:, :ell], np.zeros((n, n_e))], [np.zeros((n_e, n_e + ell)), np.eye(n_e)]])
+    _, Bd3, *_ = scipy.signal.cont2discrete((Ak, Bk3, np.eye(n + n_e), np.zeros((n + n_e, 2 * n_e + ell))), T, "zoh")
     adp = ax["adaptive"]
     arr = lambda key, lst: np.array([s[key] for s in lst], dtype=float)
-    return Truth(T=T, n=n, n_e=n_e, m=m, ell=ell, Ad=Ad, Bd=Bd, Kc=np.hstack([Kx.T, np.zeros((m, n_e))]), C=C,
+    return Truth(T=T, n=n, n_e=n_e, m=m, ell=ell, Ad=Ad, Bd=Bd, Bd3=Bd3, E=E, Kc=np.hstack([Kx.T, np.zeros((m, n_e))]), C=C,
                  S1=S1, Kx=Kx, gamma=np.array(adp["gamma"], dtype=float),
                  lam=np.array(adp["lambda_sign"], dtype=float).reshape(-1), theta_max=float(adp["theta_max"]),
                  deadzone=float(adp["deadzone"]), Ap=A[:n_p, :n_p], Bp=B[:n_p, :], Cp=Cp,
@@ -93,6 +101,14 @@ def truth(rec: dict, axis: str) -> Truth:
                  du=arr("rate_max", sig["inputs"]) * T, y_lo=arr("min", sig["outputs"]),
                  y_hi=arr("max", sig["outputs"]), z_lo=arr("cmd_min", sig["regulated"]),
                  z_hi=arr("cmd_max", sig["regulated"]))
+
+
+def sampling_disagreement(tr: Truth, discrete: dict) -> float:
+    """The largest entry of |[Ad Bd3] - [Ad Bd]| between scipy's sampling here and a record's
+    (``flight_code.discrete``, the generator's), over the largest entry (at least 1): what
+    SAMPLING_AGREEMENT bounds. For the tests: the checks never read the record's discrete matrices."""
+    M = np.hstack([np.array(discrete["Ad"], dtype=float), np.array(discrete["Bd"], dtype=float)])
+    return float(np.max(np.abs(np.hstack([tr.Ad, tr.Bd3]) - M))) / max(1.0, float(np.max(np.abs(M))))
 
 
 class Io:
@@ -105,11 +121,14 @@ class Io:
         self.bit = {b: int(c.const[f"CRM_STATUS_{b}"]) for b in STATUS_BITS}
         n = c.ir["dims"]["NX"]
         nc = c.ir["dims"]["NC"]
-        # the state's coordinates: x_m = T z (the manifest's realization; T = I in the design coordinates)
+        # the state's coordinates: x_m = T z (the manifest's realization, n x N: N > n where a pole pair is
+        # lifted onto more directions; T = I in the design coordinates)
         real = manifest_axis.get("realization") or {}
-        T = np.array(real["T"], dtype=float).reshape(n, n) if real.get("coordinates") == "modal" else np.eye(n)
-        self.Tc = np.eye(nc)
-        self.Tc[:n, :n] = T
+        T = np.array(real["T"], dtype=float).reshape(n, -1) if real.get("coordinates") == "modal" else np.eye(n)
+        n_e = nc - T.shape[1]
+        self.Tc = np.zeros((n + n_e, nc))
+        self.Tc[:n, :T.shape[1]] = T
+        self.Tc[n:, T.shape[1]:] = np.eye(n_e)
         if self.fixed:
             f = manifest_axis["formats"]
             self.fy = [e["frac_bits"] for e in f["y"]]
@@ -189,6 +208,67 @@ def _impulses(io: Io, tr: Truth, N: int, adapt: bool):
     return out
 
 
+def gamma(k: int, u: float = F32_EPS) -> float:
+    """gamma_k = k u / (1 - k u): the relative error bound of a k-term sum of products in the standard model."""
+    return k * u / (1.0 - k * u)
+
+
+def f32_window_bound(tr: Truth, decay: np.ndarray, adapt: bool) -> np.ndarray:
+    """A bound, per input channel ch ([z_cmd; dy]) and output j (array channels x m), on
+    sum_k decay_k |u_j[k] - u_j exact[k]| for a unit impulse on ch of the float32 step as generated
+    (templates/controller_float32.c.j2, c_runtime/crm_runtime_float32.c), decay_k = e^(-sigma T k).
+
+    Model: fl(a op b) = (a op b)(1 + d), |d| <= u = 2^-24, and a sum of t products, in any order and with or
+    without fused multiply-adds, |fl(sum c_i w_i) - sum c_i w_i| <= gamma_t sum |c_i| |w_i|,
+    gamma_t = t u / (1 - t u). The step computes
+
+    - z = E dy (ell products), then v = z_cmd - z: |v^ - v| <= gamma_(ell+1) (|z_cmd| + |E| |dy|);
+    - each state row x_c+[i] = sum_j M_ij w_j, w = [x_c; z_cmd; dy; v], M = [Ad Bz By Bv] (:attr:`Truth.Bd3`),
+      t = n_c + 2 n_e + ell terms (the zero coefficients the C leaves out only lower it), its coefficients the
+      float32 roundings (u |M_ij|) of the generator's sampling, which is within SAMPLING_AGREEMENT max(1, max |M|)
+      of scipy's (that also covers subnormal coefficients, below 2^-126): the row's error is at most
+      r_i = (u + (1 + u) gamma_t) (|M| |w|)_i + SAMPLING_AGREEMENT max(1, max |M|) sum |w| + (|Bv| |v^ - v|)_i;
+    - the command u = Kx^T x_c+ (n products; with adaptation 2n: the Theta terms are added one at a time) with
+      Kx rounded to float32: (u + (1 + u) gamma_n) |Kc| |x_c+|; then u_trim + u and the limiter, exact at trim 0
+      on a response no limiter acts on.
+
+    The state's error obeys E[k+1] = Ad E[k] + r[k], so the command's error at sample k is at most
+    sum_(i<=k) |Kc Ad^i| r[k-i] plus its own rounding. |w| is the exact model's impulse response (first order in
+    u: the rounding of the rounding error, O(u^2), is left out, and so is float32 underflow, below 2^-149 per
+    operation). Windowed, with decay_(i+l) = decay_i decay_l and the sum over i + l < N widened to i, l < N (an
+    upper bound): (sum_i decay_i |Kc Ad^i|) (sum_l decay_l r[l]) + sum_k decay_k (the command's rounding at k).
+    Theta's own contribution with adaptation on is second order in the impulse (see :func:`frequency`) and not
+    in it."""
+    u = F32_EPS
+    nc, n_e, ell, n = tr.n + tr.n_e, tr.n_e, tr.ell, tr.n
+    nch = n_e + ell
+    aM = np.abs(np.hstack([tr.Ad, tr.Bd3]))
+    g_row = u + (1 + u) * gamma(nc + 2 * n_e + ell)
+    g_out = u + (1 + u) * gamma(2 * n if adapt else n)
+    coef = SAMPLING_AGREEMENT * max(1.0, float(np.max(aM)))
+    # the inputs of sample 0, one column per channel: [z_cmd; dy; v] for a unit impulse
+    sel_z, sel_e = np.hstack([np.eye(n_e), np.zeros((n_e, ell))]), np.hstack([np.zeros((n_e, n_e)), tr.E])
+    W0 = np.vstack([np.eye(nch), sel_z - sel_e])
+    dv = gamma(ell + 1) * (np.abs(sel_z) + np.abs(sel_e))
+    aBv = np.abs(tr.Bd3[:, n_e + ell:])
+    aKc = np.abs(tr.Kc)
+    X = tr.Bd3 @ W0                               # the state after sample 0, per channel
+    # sample 0 (x_c = 0): the inputs' terms and v's rounding; then only the state's terms
+    Rw = decay[0] * (g_row * (aM[:, nc:] @ np.abs(W0)) + coef * np.abs(W0).sum(axis=0) + aBv @ dv)
+    Ow = decay[0] * g_out * (aKc @ np.abs(X))
+    Pw = decay[0] * aKc
+    P = tr.Kc.copy()
+    aAd = aM[:, :nc]
+    for k in range(1, len(decay)):
+        aX = np.abs(X)
+        Rw += decay[k] * (g_row * (aAd @ aX) + coef * aX.sum(axis=0))
+        X = tr.Ad @ X
+        Ow += decay[k] * g_out * (aKc @ np.abs(X))
+        P = P @ tr.Ad
+        Pw += decay[k] * np.abs(P)
+    return (Pw @ Rw + Ow).T
+
+
 def frequency(io: Io, tr: Truth, adapt: bool = False) -> tuple[bool, str, float]:
     """The compiled step's frequency response against the exact ZOH of the record's continuous compensator.
 
@@ -203,8 +283,8 @@ def frequency(io: Io, tr: Truth, adapt: bool = False) -> tuple[bool, str, float]
       manifest's realization; 0.5 LSB of rounding and the coefficients' quantisation on an impulse-sized input)
       carried by the exact recursion up to sample k; the range analysis' proven x_m bound
       (manifest quantisation_error) is its limit k -> infinity, far above it inside the e^(-sigma T k) window;
-    * float32 (a stated bound, no proof): F32_BOUND u (u = 2^-24) times the largest |u_k| of the exact
-      model's response, per sample: rounding of a stable recursion carried to u.
+    * float32: :func:`f32_window_bound`, a rounding-error bound of the C step derived in the same structure
+      (each state's rounding per step carried by the exact recursion, plus the output's own rounding).
 
     With ``adapt`` the same impulses run with adaptation on, from Theta = 0: Theta's change is the product of
     two signals of the impulse's size (second order), so it leaves the linear response (the linearisation of
@@ -235,15 +315,13 @@ def frequency(io: Io, tr: Truth, adapt: bool = False) -> tuple[bool, str, float]
     else:
         e = None
     ws = np.logspace(-2, math.log10(0.9 * math.pi / tr.T), N_FREQ)
+    Zk = decay * np.exp(-1j * np.outer(ws, tr.T * np.arange(N)))
+    f32 = None if io.fixed else f32_window_bound(tr, decay, adapt)
     worst, where = 0.0, ""
     for ch, (a, h) in enumerate(H):
-        if e is not None:
-            allowed = decay @ e / a
-        else:
-            allowed = F32_BOUND * F32_EPS * np.max(np.abs(hm[:, :, ch]), axis=0) * float(np.sum(decay))
-        for w in ws:
-            zk = decay * np.exp(-1j * w * tr.T * np.arange(N))
-            err = np.abs(zk @ h - zk @ hm[:, :, ch])
+        allowed = decay @ e / a if io.fixed else f32[ch]
+        errs = np.abs(Zk @ (h - hm[:, :, ch]))
+        for w, err in zip(ws, errs):
             r = float(np.max(err / allowed))
             if r > worst:
                 worst, where = r, f"channel {ch}, w = {w:.3g} rad/s"
