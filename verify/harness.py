@@ -193,7 +193,9 @@ def step_frequency_response_error(c: "Compiled", r, ax: dict) -> float:
     # Fixed point: the x_m of the step differs from the exact recursion by at most the range analysis' proven
     # rounding bound (manifest xm_err), so u by at most du = |Kx^T| xm_err per step, whose z-transform on
     # |z| = e^(sigma T) is at most du / (1 - e^(-sigma T)); divided by the impulse's amplitude it adds to the
-    # tolerance. float32: no such term (its rounding is far below the ZOH term).
+    # tolerance. float32: no such term, its rounding is not counted here (verify/independent.py's frequency check
+    # holds it to a derived bound); and 0.6 |s| T is a sampling tolerance, not a bound: the exact ZOH in float64
+    # exceeds it on some random plants (tests/test_codegen_fixed_realization.py).
     du = np.abs(np.array(ax["Kx"], dtype=float)).T @ np.array(r.formats.xm_err) if fixed else np.zeros(d.m)
     wsum = 1.0 / (1.0 - np.exp(-sigma * T))
     worst = 0.0
