@@ -4,6 +4,7 @@ Layout of the object (matrices as lists of rows, infinite margins as null)::
 
     {"vehicle", "design_file", "design_sha256", "rate_hz", "crmgen_version", "certificate_ok",
      "axes": {AXIS: {"A","B","C","Bcmd": augmented matrices, "Kx","S1","L","P","X","U","Q": matrices,
+                     "lqr": {"Q", "R"}: the LQR weights the synthesis used for Kx (full matrices),
                      "Cpz","Dpz", "prefix", "signals": {...}, "adaptive": {...},
                      "margins": {"state_feedback", "output_feedback", "classical", "classical_output_feedback"},
                      "sampled_margins": {"singular_value", "classical", "state_feedback": {...}},
@@ -99,6 +100,7 @@ def design_axis(ax: model.Axis) -> dict[str, Any]:
         "A": _mat(aug.A), "B": _mat(aug.B), "C": _mat(aug.C), "Bcmd": _mat(aug.Bcmd),
         "Cpz": _mat(ax.Cpz), "Dpz": _mat(ax.Dpz),
         "Kx": _mat(crm.Kx), "S1": _mat(crm.S1), "L": _mat(crm.L), "P": _mat(crm.P), "X": _mat(crm.X),
+        "lqr": {"Q": _mat(ax.lqr_Q), "R": _mat(ax.lqr_R)},
         "U": _mat(crm.U), "Q": _mat(crm.Q), "Q_eps": _mat(crm.Q_eps), "A32": _mat(crm.A32),
         "L_target": None if crm.L_target is None else _mat(crm.L_target),
         "signals": {"states": [_signal(s) for s in ax.states], "inputs": [_signal(s) for s in ax.inputs],

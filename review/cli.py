@@ -83,11 +83,12 @@ def run(args: argparse.Namespace) -> int:
         (args.verify, "verification", "--verify", inputs.load_verify)))
     fcs = _flight_code(rec, source, args, sil, outdir, notes)
     given = page.Inputs(design_arg=args.design, sil=args.sil, campaign=args.campaign, verify=args.verify)
-    lqr = inputs.load_lqr(args.design, design)
-    if lqr is None:
-        notes.append(f"LQR weights: no design file of this design beside {args.design}: Q and R of the LQR not shown")
+    bare = [name for name, ax in design["axes"].items() if not ax.get("lqr")]
+    if bare:
+        notes.append(f"LQR weights: {args.design}: axes {', '.join(bare)} carry no lqr Q and R (a design object of "
+                     "an older crmgen): not shown")
     pg = page.build(design, outdir, flight_code=fcs, sil=sil, campaigns=campaigns, verify=verify, given=given,
-                    notes=notes, lqr=lqr)
+                    notes=notes)
     (outdir / "index.html").write_text(pg.html, encoding="utf-8", newline="\n")
     print(f"crmgen report: {outdir / 'index.html'} ({len(pg.figures)} figures, PNG beside it); certificate "
           f"{'PASS' if pg.certificate_ok else 'FAIL'}")

@@ -152,22 +152,3 @@ def load_campaigns(folder: Path) -> list[CampaignResult]:
 def load_verify(folder: Path) -> list[Path]:
     """The verification reports (every *.md in the folder and one level below: static, eva, fuzz/...)."""
     return sorted(folder.glob("*.md")) + sorted(folder.glob("*/*.md"))
-
-
-def load_lqr(design_arg: str, design: dict) -> dict | None:
-    """The LQR weights Q and R per axis from the design file (the design object holds the gain Kx, not its
-    weights): the file given, or for a design object the file it names beside it; None when there is no such
-    file or it is not the design the object was made from (its canonical SHA-256 differs)."""
-    from generator import model
-
-    p = Path(design_arg)
-    path = p if p.suffix != ".json" else p.parent / str(design.get("design_file", ""))
-    if not path.is_file() or path.suffix != ".toml":
-        return None
-    try:
-        v = model.load(path)
-    except CrmgenError:
-        return None
-    if v.sha256 != design.get("design_sha256"):
-        return None
-    return {name: {"Q": ax.lqr_Q.tolist(), "R": ax.lqr_R.tolist(), "file": path.name} for name, ax in v.axes.items()}

@@ -31,8 +31,8 @@ TEMPLATE = resources.package_folder("review", "report.html.j2")
 def num(x, src: str | None = None, spec: str = ".4g", none: str = "none", calc: str | None = None) -> dict:
     """A table cell: the number as shown and where it came from (``src``), or for a number the report computes
     how (``calc``, "KIND:ARGS": sub:A|B is B - A, pow2neg:A is 2^-A, per:A is 1e6 / A, norm2:M and cond:M of a
-    matrix, damp:AXIS:SET:FIELD a closed-loop pole's, count:AXIS:WHAT the controller's size, lqr:AXIS:KEY:i:j the
-    design file's weight, bytes:NUMERIC:PATH a file's size, blank an empty place). Integers exactly, floats to
+    matrix, damp:AXIS:SET:FIELD a closed-loop pole's, count:AXIS:WHAT the controller's size,
+    bytes:NUMERIC:PATH a file's size, blank an empty place). Integers exactly, floats to
     ``spec``."""
     if x is None:
         text = none
@@ -280,7 +280,7 @@ def observability_index(A: np.ndarray, C: np.ndarray) -> int:
     return n
 
 
-def _adaptive(name: str, ax: dict, lqr: dict | None) -> dict:
+def _adaptive(name: str, ax: dict) -> dict:
     """The adaptive law's settings, the weights, the surfaces' limits and the controller's size."""
     src = f"design::axes.{name}"
     ad = ax["adaptive"]
@@ -317,16 +317,17 @@ def _adaptive(name: str, ax: dict, lqr: dict | None) -> dict:
     n_e = len(sig["regulated"])
     nu = observability_index(A, C)
     weights = [_matrix(name, ax, "Q", states, states)]
-    if lqr and name in lqr:
+    lqr = ax.get("lqr")
+    if lqr:
         ins = [f"{s['name']} [{s['unit']}]" for s in sig["inputs"]]
         for key, rows, cols in (("Q", states, states), ("R", ins, ins)):
-            weights.append({"name": f"LQR {key} (design file {lqr[name]['file']})", "cols": cols,
-                            "rows": [{"label": rows[i], "cells": [num(v, calc=f"lqr:{name}:{key}:{i}:{j}")
+            weights.append({"name": f"LQR {key} (the weight the synthesis used for Kx)", "cols": cols,
+                            "rows": [{"label": rows[i], "cells": [num(v, f"{src}.lqr.{key}.{i}.{j}")
                                                                   for j, v in enumerate(r)]}
-                                     for i, r in enumerate(lqr[name][key])]})
+                                     for i, r in enumerate(lqr[key])]})
     sizes = {"n": n, "params": n * m, "code_states": n + n_e, "classical_states": 2 * m * nu,
              "classical_params": 2 * m * m * nu}
-    return {"settings": settings, "limits": limits, "weights": weights, "lqr_given": bool(lqr and name in lqr),
+    return {"settings": settings, "limits": limits, "weights": weights, "lqr_given": bool(lqr),
             "cells": {k: num(v, calc=f"count:{name}:{k}") for k, v in sizes.items()},
             "size": {"n": n, "m": m, "p": p, "n_e": n_e, "nu": nu, "code_states": n + n_e, "params": n * m,
                      "classical_states": 2 * m * nu, "classical_params": 2 * m * m * nu, "square": p == m}}
@@ -444,7 +445,7 @@ def sampled_loops(design: dict, name: str) -> dict:
     return {"d": d, "sf": sf, "of": discretize.loop_at_input(d), "rho": rho, "stable": rho < 1.0}
 
 
-def _axis(design: dict, name: str, outdir: Path, lqr: dict | None = None) -> dict:
+def _axis(design: dict, name: str, outdir: Path) -> dict:
     ax = design["axes"][name]
     A = np.array(ax["A"])
     n_e = len(ax["signals"]["regulated"])
@@ -543,7 +544,7 @@ def _axis(design: dict, name: str, outdir: Path, lqr: dict | None = None) -> dic
         "margins": margins, "channels": channels, "requirements": requirements,
         "invalid": invalid,
         "damping": damping_rows(ax, name),
-        "adaptive": _adaptive(name, ax, lqr),
+        "adaptive": _adaptive(name, ax),
         "robustness": robustness,
         "flight_check": _flight_check_rows(name, ax),
         "reference_source": (ax.get("reference") or {}).get("source"),
@@ -769,10 +770,10 @@ class Page:
 
 def build(design: dict, outdir: Path, *, flight_code: list[inputs.FlightCode], sil: inputs.Sil | None,
           campaigns: list[inputs.CampaignResult] | None, verify: list[Path] | None, given: Inputs,
-          notes: list[str], lqr: dict | None = None) -> Page:
+          notes: list[str]) -> Page:
     """Compose the page. ``notes`` are facts about the inputs (missing folders, refused codegen) for the summary;
     ``None`` for sil/campaigns/verify means the input was not given or not found (the note says which)."""
-    axes = [_axis(design, name, outdir, lqr) for name in design["axes"]]
+    axes = [_axis(design, name, outdir) for name in design["axes"]]
     fcs = [_flight_code(design, fc) for fc in flight_code]
     warnings = open_warnings(design, axes, fcs)
     sil_page = _sil(sil) if sil is not None else None

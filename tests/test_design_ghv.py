@@ -2,6 +2,7 @@
 
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -102,6 +103,27 @@ def test_design_json_has_documented_shape(tmp_path):
         assert set(ax["figures"]) == {"norm_L", "fastest_crm_mode_rad_s"}
         assert all(v > 0.0 for v in ax["figures"].values())
         assert isinstance(ax["warnings"], list) and "lmi" in ax["timing_s"]
+    _lqr_weights_are_the_ones_that_give_kx(d, GHV)
+
+
+def _lqr_weights_are_the_ones_that_give_kx(d: dict, design_file) -> None:
+    """Each axis' lqr Q and R in the design object: the design file's weights (a diagonal given as its list,
+    read here with tomllib), full n x n and m x m, and the ones that give Kx: -R^-1 B^T P with P scipy's
+    solution of the continuous Riccati equation for the object's A, B, Q, R."""
+    import tomllib
+
+    import scipy.linalg
+
+    src = tomllib.loads(Path(design_file).read_text())["axes"]
+    for name, ax in d["axes"].items():
+        A, B, Kx = (np.array(ax[k], dtype=float) for k in ("A", "B", "Kx"))
+        Q, R = (np.array(ax["lqr"][k], dtype=float) for k in ("Q", "R"))
+        for key, M in (("Q", Q), ("R", R)):
+            given = np.array(src[name]["lqr"][key], dtype=float)
+            assert np.array_equal(M, np.diag(given) if given.ndim == 1 else given), (name, key)
+        P = scipy.linalg.solve_continuous_are(A, B, Q, R)
+        K = np.linalg.solve(R, B.T @ P)
+        assert np.max(np.abs(Kx.T + K)) <= 1e-6 * np.max(np.abs(K)), name
 
 
 def test_design_json_is_deterministic_apart_from_timing(ghv_design):

@@ -451,13 +451,29 @@ def _lqr_weights(design_file: Path) -> dict:
     return out
 
 
-def calc_problems(cells: list[tuple[str, str]], design: dict, sources: dict, design_file: Path | None) -> list:
+@pytest.mark.parametrize("which,design_file", [("pass_page", DESIGN), ("fail_page", APPENDIX)])
+def test_the_lqr_weights_are_read_from_the_design_object_and_are_the_design_files(which, design_file, request):
+    """Q and R of the LQR per axis, sourced from the design object (the failing page is made from a design JSON
+    with no design file beside it), every entry shown and equal to the design file's weight (tomllib: a
+    diagonal given as its list)."""
+    want = _lqr_weights(design_file)
+    seen = set()
+    for src, text in _cells(request.getfixturevalue(which)["page"]):
+        parts = src.split("::")[-1].split(".")
+        if len(parts) == 6 and parts[0] == "axes" and parts[2] == "lqr":
+            name, key, i, j = parts[1], parts[3], int(parts[4]), int(parts[5])
+            assert _agrees(text, float(want[(name, key)][i, j])), (src, text)
+            seen.add((name, key, i, j))
+    assert seen == {(name, key, i, j) for (name, key), M in want.items()
+                    for i in range(M.shape[0]) for j in range(M.shape[1])}
+
+
+def calc_problems(cells: list[tuple[str, str]], design: dict, sources: dict) -> list:
     """Each number the report computes (data-calc), recomputed here from its inputs with numpy, scipy and
     python-control; the cells whose text is not that number to the digits shown."""
     import control
     import scipy.linalg
 
-    lqr = _lqr_weights(design_file) if design_file else {}
     bad = []
     for calc, text in cells:
         kind, _, arg = calc.partition(":")
@@ -497,9 +513,6 @@ def calc_problems(cells: list[tuple[str, str]], design: dict, sources: dict, des
             if text != str(truth):
                 bad.append((calc, text, truth))
             continue
-        elif kind == "lqr":
-            name, key, i, j = arg.split(":")
-            truth = float(lqr[(name, key)][int(i), int(j)])
         elif kind == "bytes":
             numeric, path = arg.split(":", 1)
             truth = (sources["gen_folders"][numeric] / path).stat().st_size
@@ -531,13 +544,13 @@ def test_every_number_is_sourced_or_computed_and_each_computed_one_agrees(passin
     src["gen_folders"] = {"float32": passing["gen"], "fixed": passing["gen_fixed"]}
     cells = _calc_cells(page)
     kinds = {c.split(":")[0] for c, _ in cells}
-    assert {"sub", "pow2neg", "per", "norm2", "cond", "damp", "count", "lqr", "bytes", "rho"} <= kinds
-    assert calc_problems(cells, passing["design"], src, DESIGN) == []
+    assert {"sub", "pow2neg", "per", "norm2", "cond", "damp", "count", "bytes", "rho"} <= kinds
+    assert calc_problems(cells, passing["design"], src) == []
     # and the check sees a computed number that is off in its last digit shown
     c, t = next((c, t) for c, t in cells if c.startswith("damp:"))
     d = Decimal(t)
     wrong = str(d + Decimal(3).scaleb(d.as_tuple().exponent))
-    assert calc_problems([(c, wrong)], passing["design"], src, DESIGN) != []
+    assert calc_problems([(c, wrong)], passing["design"], src) != []
 
 
 # -- print layout -----------------------------------------------------------------------------------------------
@@ -640,3 +653,26 @@ def test_robustness_figures_are_shown_when_the_design_object_has_them(failing, f
                for how in ("continuous", "sampled") if loop.get(how))
     assert want == 8
     assert pass_page["page"].eval_on_selector_all("table[id^=robust-]", "t => t.length") == want
+
+
+def test_an_axis_without_lqr_weights_shows_none_and_one_with_them_sources_each_entry():
+    """review.page._adaptive on a committed record's axis (a record carries no lqr key, like a design object of
+    an older crmgen): only the LMI's Q and lqr_given false; with an lqr entry, Q (n x n) and R (m x m) appear, every
+    entry sourced from the design object's axes.AXIS.lqr."""
+    from generator import record
+    from review import page
+
+    ax = record.read(record.path_for(DESIGN))["axes"]["lateral"]
+    assert "lqr" not in ax
+    ax = dict(ax, Q=np.eye(len(ax["A"])).tolist())        # the LMI's Q, which a record does not carry either
+    bare = page._adaptive("lateral", ax)
+    assert not bare["lqr_given"] and len(bare["weights"]) == 1
+    n, m = len(ax["A"]), len(ax["B"][0])
+    Q, R = np.arange(n * n, dtype=float).reshape(n, n), np.arange(m * m, dtype=float).reshape(m, m) + 1.0
+    full = page._adaptive("lateral", dict(ax, lqr={"Q": Q.tolist(), "R": R.tolist()}))
+    assert full["lqr_given"] and len(full["weights"]) == 3
+    for w, M, key in ((full["weights"][1], Q, "Q"), (full["weights"][2], R, "R")):
+        cells = [c for row in w["rows"] for c in row["cells"]]
+        assert len(cells) == M.size
+        assert all(c["src"] == f"design::axes.lateral.lqr.{key}.{k // M.shape[1]}.{k % M.shape[1]}"
+                   for k, c in enumerate(cells)), cells[:3]
