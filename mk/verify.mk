@@ -12,6 +12,8 @@
 #                          verify/independent.py, Eva, fuzz): build/verify/mutation.md; exit non-zero if a defect is
 #                          caught by no check or by other checks than verify/mutation.py CAUGHT_BY says.
 #                          MUTATION_ARGS narrows it (e.g. --skip eva --skip fuzz, --stage IR, --axis lateral)
+#                          or goes on with an interrupted run (--resume: build/verify/mutation/rows-all.json is
+#                          written after every defect)
 FUZZ_S ?= 60
 VERIFY_FUZZ_S ?= 20
 

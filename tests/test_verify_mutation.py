@@ -229,3 +229,42 @@ EVA_FUZZ_RUN = ("saturation_removed-lateral-fixed", "set_trim_writes_before_refu
                 "rate_limit_overrides_position_limit-longitudinal-float32",
                 "rate_state_before_position_clamp-longitudinal-fixed",
                 "rate_state_before_position_clamp-lateral-float32")
+
+
+def test_a_resumed_run_runs_only_what_its_rows_file_lacks_and_refuses_other_checks(tmp_path, monkeypatch, capsys):
+    """`make mutation` takes hours with Eva and the fuzzer: its rows file is written after every defect, and
+    --resume goes on from it. Checks are replaced by a stub that records what it is asked to run (the bookkeeping
+    is under test here, not the checks)."""
+    ran = []
+
+    def fake_checks(case, work, checks=mutation.CHECKS, refusal=None):
+        ran.append(case)
+        return {c: (case != "mutant", "stub") for c in checks}
+
+    class FakeBase:
+        def __init__(self, out):
+            pass
+
+    monkeypatch.setattr(mutation, "MUT_OUT", tmp_path)
+    monkeypatch.setattr(mutation, "OUT", tmp_path)
+    monkeypatch.setattr(mutation, "Baseline", FakeBase)
+    monkeypatch.setattr(mutation, "control_case", lambda base, variant, axis, numeric: "control")
+    monkeypatch.setattr(mutation, "mutant_case", lambda base, m, work: ("mutant", None))
+    monkeypatch.setattr(mutation, "run_checks", fake_checks)
+    first, second = "gamma_x400", "lambda_sign_flipped"
+    args = ["--only", first, "--check", "contract", "--tag", "t", "--work", str(tmp_path / "w")]
+    mutation.main(args)
+    n_first = len(ran)
+    rows = __import__("json").loads((tmp_path / "rows-t.json").read_text())
+    assert {r["key"].split("-")[0] for r in rows if r["key"]} == {first}
+    mutation.main(["--only", first, "--only", second, "--check", "contract", "--tag", "t", "--work",
+                   str(tmp_path / "w"), "--resume"])
+    again = ran[n_first:]
+    want = sum(1 for m in mutation.MUTANTS if m.name == second)
+    # the first defect's rows and the controls it shares are not run again; the second's are
+    assert again.count("mutant") == want, again
+    rows = __import__("json").loads((tmp_path / "rows-t.json").read_text())
+    assert {r["key"].split("-")[0] for r in rows if r["key"]} == {first, second}
+    capsys.readouterr()
+    rc = mutation.main(["--only", first, "--check", "update-law", "--tag", "t", "--resume"])
+    assert rc == 2 and "was run with the checks contract" in capsys.readouterr().err

@@ -44,6 +44,7 @@ import argparse
 import contextlib
 import copy
 import importlib
+import math
 import re
 import shutil
 import sys
@@ -725,12 +726,18 @@ class Row:
         return [k for k, (ok, _) in self.results.items() if not ok]
 
 
-def run(mutants=MUTANTS, checks=CHECKS, out: Path = MUT_OUT, log=None) -> tuple[list[Row], list[Row]]:
-    """(control rows, mutant rows). Raises VerifyError if the unmutated code fails a check."""
+def run(mutants=MUTANTS, checks=CHECKS, out: Path = MUT_OUT, log=None, save=None,
+        done: tuple[list[Row], list[Row]] = ([], [])) -> tuple[list[Row], list[Row]]:
+    """(control rows, mutant rows). Raises VerifyError if the unmutated code fails a check. ``save(controls,
+    rows)`` is called after every control and defect (the rows file of a run that can be resumed); ``done``
+    holds the rows of an earlier run of the same checks, whose controls and defects are not run again."""
     base = Baseline(out)
-    controls = []
+    controls = list(done[0])
+    have = {(r.variant, r.axis, r.numeric) for r in controls}
     for variant, axis, numeric in sorted({(m.variant or "", m.axis, m.numeric) for m in mutants}):
         variant = variant or None
+        if (variant, axis, numeric) in have:
+            continue
         t0 = time.perf_counter()
         res = run_checks(control_case(base, variant, axis, numeric), out / f"control-{variant or 'flying'}-{axis}-{numeric}",
                          checks)
@@ -741,8 +748,13 @@ def run(mutants=MUTANTS, checks=CHECKS, out: Path = MUT_OUT, log=None) -> tuple[
                               f"{', '.join(bad)}: {bad}")
         if log:
             log(f"control {variant or 'flying'} {axis} {numeric}: passes ({controls[-1].seconds:.0f} s)")
-    rows = []
+        if save:
+            save(controls, [])
+    rows = [r for r in done[1] if r.mutant in mutants]
+    finished = {r.mutant.key for r in rows}
     for m in mutants:
+        if m.key in finished:
+            continue
         work = out / m.key
         t0 = time.perf_counter()
         case, refusal = mutant_case(base, m, work)
@@ -750,6 +762,10 @@ def run(mutants=MUTANTS, checks=CHECKS, out: Path = MUT_OUT, log=None) -> tuple[
                         time.perf_counter() - t0))
         if log:
             log(f"{m.key}: {', '.join(rows[-1].killed_by) or 'NOT CAUGHT'} ({rows[-1].seconds:.0f} s)")
+        if save:
+            save(controls, rows)
+    order = {m.key: i for i, m in enumerate(MUTANTS)}
+    rows.sort(key=lambda r: order[r.mutant.key])
     return controls, rows
 
 
@@ -845,6 +861,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--work", type=Path, default=MUT_OUT, help="folder for the generated code (default %(default)s)")
     ap.add_argument("--tag", default="all", help="name of this run's rows file (build/verify/mutation/rows-TAG.json)")
     ap.add_argument("--merge", nargs="+", metavar="TAG", help="no run: the matrix of the rows files of these tags")
+    ap.add_argument("--resume", action="store_true",
+                    help="go on with the rows file of --tag, written after every defect: what it holds (with the "
+                         "same checks) is not run again")
     args = ap.parse_args(argv)
     if args.merge:
         import json
@@ -863,17 +882,36 @@ def main(argv: list[str] | None = None) -> int:
     if not mutants:
         print("verify.mutation: no mutant selected", file=sys.stderr)
         return 2
-    try:
-        t0 = time.perf_counter()
-        controls, rows = run(mutants, checks, out=args.work.resolve(), log=lambda msg: print(msg, file=sys.stderr, flush=True))
-    except VerifyError as exc:
-        print(f"verify.mutation: {exc}", file=sys.stderr)
-        return 2
     import json
 
     MUT_OUT.mkdir(parents=True, exist_ok=True)
-    (MUT_OUT / f"rows-{args.tag}.json").write_text(json.dumps(rows_to_json(controls, rows), indent=1))
-    return _finish(controls, rows, checks, time.perf_counter() - t0)
+    rows_file, checks_file = MUT_OUT / f"rows-{args.tag}.json", MUT_OUT / f"rows-{args.tag}.checks.json"
+    done: tuple[list[Row], list[Row]] = ([], [])
+    if args.resume and rows_file.exists():
+        try:
+            before = json.loads(checks_file.read_text())
+            done = rows_from_json([json.loads(rows_file.read_text())])
+        except (OSError, ValueError, KeyError) as exc:
+            print(f"verify.mutation: --resume: {rows_file}: {exc}", file=sys.stderr)
+            return 2
+        if before != list(checks):
+            print(f"verify.mutation: --resume: {rows_file} was run with the checks {', '.join(before)}, not "
+                  f"{', '.join(checks)}", file=sys.stderr)
+            return 2
+    checks_file.write_text(json.dumps(list(checks)))
+
+    def save(controls, rows):
+        rows_file.write_text(json.dumps(rows_to_json(controls, rows), indent=1))
+
+    try:
+        controls, rows = run(mutants, checks, out=args.work.resolve(),
+                             log=lambda msg: print(msg, file=sys.stderr, flush=True), save=save, done=done)
+    except VerifyError as exc:
+        print(f"verify.mutation: {exc}", file=sys.stderr)
+        return 2
+    save(controls, rows)
+    # the run's time: every control and defect it holds, over however many invocations made them
+    return _finish(controls, rows, checks, math.fsum(r.seconds for r in controls + rows))
 
 
 # What `make mutation` measured, per defect: every check that caught it (build/verify/mutation.md). A run whose
