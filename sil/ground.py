@@ -119,7 +119,7 @@ def parse_datagram(d, mav, data: bytes) -> list:
 
 def _drain(sock: socket.socket, source: tuple[str, int] | None = None) -> list[bytes]:
     """Every datagram waiting on ``sock`` (non-blocking), those from ``source`` only when it is given."""
-    out = []
+    out: list[bytes] = []
     while True:
         try:
             data, addr = sock.recvfrom(65535)

@@ -56,7 +56,7 @@ def _can_lsb(dbc) -> dict:
     from .bus import load_dbc
 
     db = load_dbc(dbc)
-    lsb = {k.lower(): db.get_message_by_name("IMU_RATES").get_signal_by_name(k).scale for k in ("P", "Q", "R")}
+    lsb: dict = {k.lower(): db.get_message_by_name("IMU_RATES").get_signal_by_name(k).scale for k in ("P", "Q", "R")}
     lsb |= {k.lower(): db.get_message_by_name("IMU_ATT").get_signal_by_name(k).scale for k in ("PHI", "THETA", "PSI")}
     lsb["cmd"] = [db.get_message_by_name(f"SRV_CMD_{SURFACE_TAGS[s]}").get_signal_by_name("CMD").scale
                   for s in SURFACES]
@@ -86,8 +86,8 @@ class SeparateProcess:
         self._sensor = self.mav.hil_sensor_encode(0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
                                                   0x3F, 0)   # fields_updated: accelerometer and gyro axes
         self.proc: subprocess.Popen | None = None
-        self.fcu_addr = None
-        self.gcs_addr = None
+        self.fcu_addr: tuple[str, int] | None = None
+        self.gcs_addr: tuple[str, int] | None = None
         self.limits = [30.0, 30.0, 30.0]
         self.sent = 0
         self.received = 0
@@ -108,7 +108,7 @@ class SeparateProcess:
                "--adapt", "1" if adapt else "0"]
         if self.outside_gcs is not None:
             cmd += ["--gcs-out", str(int(self.outside_gcs[1]))]
-        fds = ()
+        fds: tuple[int, ...] = ()
         if self.key is not None:
             # the key through a pipe the FCU reads as its key file: never on a command line, never on disk
             r, w = os.pipe()
@@ -117,14 +117,16 @@ class SeparateProcess:
             fds = (r,)
             cmd += ["--key-file", f"/dev/fd/{r}"]
         try:
-            self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, pass_fds=fds)
+            proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, pass_fds=fds)
         finally:
             for fd in fds:
                 os.close(fd)
-        ready, _, _ = select.select([self.proc.stdout], [], [], WAIT_S)
-        line = self.proc.stdout.readline().split() if ready else []
+        self.proc = proc
+        assert proc.stdout is not None and proc.stderr is not None     # both are pipes
+        ready, _, _ = select.select([proc.stdout], [], [], WAIT_S)
+        line = proc.stdout.readline().split() if ready else []
         if len(line) != 4 or line[:2] != ["fcu_sil", "ready"]:
-            err = self.proc.stderr.read() if self.proc.poll() is not None else ""
+            err = proc.stderr.read() if proc.poll() is not None else ""
             raise LinkError(f"{self.build.exe}: did not start ({err.strip() or 'no ready line'})")
         self.fcu_addr = ("127.0.0.1", int(line[2]))
         self.sock.connect(self.fcu_addr)   # send without an address; receive from the FCU only
@@ -154,8 +156,8 @@ class SeparateProcess:
                 data = self.sock.recv(65535)
             except (BlockingIOError, ConnectionRefusedError):   # nothing for WAIT_S; nobody at the FCU's port
                 if self.proc is not None and self.proc.poll() is not None:
-                    raise LinkError(f"{self.build.exe}: exited with {self.proc.returncode} "
-                                    f"({self.proc.stderr.read().strip()})") from None
+                    err = self.proc.stderr.read().strip() if self.proc.stderr is not None else ""
+                    raise LinkError(f"{self.build.exe}: exited with {self.proc.returncode} ({err})") from None
                 raise LinkError(f"HIL link: no {want} within {WAIT_S:g} s at t = {t_us * 1e-6:.4f} s") from None
             for m in parse_datagram(self.d, self.mav, data):
                 kind = m.get_type()
@@ -170,8 +172,8 @@ class SeparateProcess:
         self._t_last = t_us
         if self.lsb is not None:
             s = dict(s)
-            for k in ("p", "q", "r", "phi", "theta", "psi"):
-                s[k] = round(s[k] / self.lsb[k]) * self.lsb[k]
+            for name in ("p", "q", "r", "phi", "theta", "psi"):
+                s[name] = round(s[name] / self.lsb[name]) * self.lsb[name]
         p, q, r, ax, ay, az = s["p"], s["q"], s["r"], s["ax"], s["ay"], s["az"]
         tas = min(65535, round(s["airspeed"] * FT * 100.0))
         st, se = self._state, self._sensor

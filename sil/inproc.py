@@ -131,8 +131,8 @@ class InProcess:
 
     def close(self) -> None:
         self.monitor.close()
-        for node in (self.sensor, self.node, *self.servos):
-            node.bus.shutdown()
+        for bus in (self.sensor.bus, self.node.bus, *(s.bus for s in self.servos)):
+            bus.shutdown()
         self.port.close()
         if self.outside is not None:
             self.outside.close()
