@@ -206,17 +206,37 @@ static void quat_to_euler(const float q[4], float *phi, float *theta, float *psi
     *psi = atan2f(2.0f * (q[0] * q[3] + q[1] * q[2]), 1.0f - 2.0f * (q[2] * q[2] + q[3] * q[3]));
 }
 
-int main(int argc, char **argv)
+/* A whole decimal integer within [lo, hi] (strtol, the whole string read), or -1: "abc", "12x" and "" are
+ * refused, never read as 0. */
+static int parse_int(const char *s, long lo, long hi, long *out)
 {
-    int hil_port = 0;
-    int gcs_port = 0;
-    int out_port = -1;
-    const char *key_file = NULL;
+    char *end = NULL;
+    errno = 0;
+    const long v = strtol(s, &end, 10);
+    if ((end == s) || (*end != '\0') || (errno != 0) || (v < lo) || (v > hi)) {
+        return -1;
+    }
+    *out = v;
+    return 0;
+}
+
+/* What the command line asks for. */
+typedef struct {
+    long hil_port;
+    long gcs_port;
+    long out_port;      /* -1: no ground link 1 */
+    int have_key;
     uint8_t key[32];
     fcu_config_t cfg;
-    memset(&cfg, 0, sizeof cfg);
+} options_t;
+
+/* The command line into o; 0, or the exit code (2) after saying why on stderr. */
+static int parse_options(int argc, char **argv, options_t *o)
+{
+    memset(o, 0, sizeof *o);
+    o->out_port = -1;
     for (int i = 0; i < FCU_N_SURF; i++) {
-        cfg.surf_limit_deg[i] = 30.0f;
+        o->cfg.surf_limit_deg[i] = 30.0f;
     }
     for (int i = 1; i < argc; i++) {
         const char *k = argv[i];
@@ -224,202 +244,270 @@ int main(int argc, char **argv)
             return usage("option without a value");
         }
         const char *v = argv[++i];
-        int bad = 0;
+        long adapt = 0;
         if (strcmp(k, "--hil") == 0) {
-            hil_port = atoi(v);
+            if (parse_int(v, 0, 65535, &o->hil_port) != 0) {
+                return usage("--hil PORT: a whole number 0 to 65535 (0: any free port)");
+            }
         } else if (strcmp(k, "--gcs") == 0) {
-            gcs_port = atoi(v);
+            if (parse_int(v, 0, 65535, &o->gcs_port) != 0) {
+                return usage("--gcs PORT: a whole number 0 to 65535 (0: any free port)");
+            }
         } else if (strcmp(k, "--gcs-out") == 0) {
-            out_port = atoi(v);
-            bad = ((out_port < 1) || (out_port > 65535)) ? -1 : 0;
+            if (parse_int(v, 1, 65535, &o->out_port) != 0) {
+                return usage("--gcs-out PORT: a whole number 1 to 65535");
+            }
         } else if (strcmp(k, "--u-trim") == 0) {
-            bad = parse_list(v, cfg.u_trim_deg, FCU_N_SURF);
+            if (parse_list(v, o->cfg.u_trim_deg, FCU_N_SURF) != 0) {
+                return usage("--u-trim: bad list value");
+            }
         } else if (strcmp(k, "--y-trim") == 0) {
-            bad = parse_list(v, cfg.y_trim, FCU_N_SIG);
+            if (parse_list(v, o->cfg.y_trim, FCU_N_SIG) != 0) {
+                return usage("--y-trim: bad list value");
+            }
         } else if (strcmp(k, "--limit") == 0) {
-            bad = parse_list(v, cfg.surf_limit_deg, FCU_N_SURF);
+            if (parse_list(v, o->cfg.surf_limit_deg, FCU_N_SURF) != 0) {
+                return usage("--limit: bad list value");
+            }
         } else if (strcmp(k, "--phi-cmd") == 0) {
-            bad = parse_list(v, &cfg.phi_cmd_rad, 1);
+            if (parse_list(v, &o->cfg.phi_cmd_rad, 1) != 0) {
+                return usage("--phi-cmd: bad value");
+            }
         } else if (strcmp(k, "--q-cmd") == 0) {
-            bad = parse_list(v, &cfg.q_cmd_rad_s, 1);
+            if (parse_list(v, &o->cfg.q_cmd_rad_s, 1) != 0) {
+                return usage("--q-cmd: bad value");
+            }
         } else if (strcmp(k, "--adapt") == 0) {
-            cfg.adapt = (uint8_t)(atoi(v) != 0);
+            if (parse_int(v, 0, 1, &adapt) != 0) {
+                return usage("--adapt: 0 or 1");
+            }
+            o->cfg.adapt = (uint8_t)adapt;
         } else if (strcmp(k, "--key-file") == 0) {
-            key_file = v;
-            if (read_key(v, key) != 0) {
+            if (read_key(v, o->key) != 0) {
                 fprintf(stderr, "fcu_sil: --key-file %s: not readable or not 64 hex digits (a 32-byte key)\n", v);
                 return 2;
             }
+            o->have_key = 1;
         } else {
             return usage("unknown option");
         }
-        if (bad != 0) {
-            return usage("bad list value");
-        }
     }
-    if ((hil_port < 0) || (gcs_port < 0) || (hil_port > 65535) || (gcs_port > 65535)) {
-        return usage("--hil PORT and --gcs PORT must be 0 to 65535");
-    }
-    link_t hil;
-    link_t gcs;
-    memset(&hil, 0, sizeof hil);
-    memset(&gcs, 0, sizeof gcs);
-    hil.fd = bind_udp(hil_port);
-    gcs.fd = bind_udp(gcs_port);
-    if ((hil.fd < 0) || (gcs.fd < 0)) {
+    o->cfg.servo_hil = 1u;
+    return 0;
+}
+
+/* The three sockets: HIL, ground link 0 and, with --gcs-out, ground link 1 to its fixed peer. 0, or the exit
+ * code (1) after saying why. */
+static int open_links(const options_t *o, link_t *hil, link_t *gcs, link_t *gout)
+{
+    memset(hil, 0, sizeof *hil);
+    memset(gcs, 0, sizeof *gcs);
+    memset(gout, 0, sizeof *gout);
+    gout->fd = -1;
+    hil->fd = bind_udp((int)o->hil_port);
+    gcs->fd = bind_udp((int)o->gcs_port);
+    if ((hil->fd < 0) || (gcs->fd < 0)) {
         fprintf(stderr, "fcu_sil: cannot bind 127.0.0.1 (%s)\n", strerror(errno));
         return 1;
     }
-    cfg.servo_hil = 1u;
-    link_t gout;
-    memset(&gout, 0, sizeof gout);
-    gout.fd = -1;
-    if (out_port > 0) {
-        gout.fd = bind_udp(0);
-        if (gout.fd < 0) {
+    if (o->out_port > 0) {
+        gout->fd = bind_udp(0);
+        if (gout->fd < 0) {
             fprintf(stderr, "fcu_sil: cannot bind 127.0.0.1 (%s)\n", strerror(errno));
             return 1;
         }
-        gout.peer.sin_family = AF_INET;
-        gout.peer.sin_port = htons((uint16_t)out_port);
-        gout.peer.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-        gout.have_peer = 1;
-        gcs_out_link = &gout;
+        gout->peer.sin_family = AF_INET;
+        gout->peer.sin_port = htons((uint16_t)o->out_port);
+        gout->peer.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+        gout->have_peer = 1;
+        gcs_out_link = gout;
     }
-    if (fcu_init(&cfg) != 0) {
-        fprintf(stderr, "fcu_sil: the flight code refused the trim (outside the declared ranges)\n");
-        return 2;
-    }
-    fcu_gcs_link_enable(1u, out_port > 0);
-    if (key_file != NULL) {
-        /* link 0 signs from the FCU's time alone (its bytes do not depend on the wall clock); link 1 from the
-         * wall clock at the start, as a ground station with a clock expects a new stream to be */
-        struct timespec now;
-        uint64_t t0 = 0u;
-        if ((clock_gettime(CLOCK_REALTIME, &now) == 0) && (now.tv_sec > SIGNING_EPOCH_S)) {
-            t0 = (uint64_t)(now.tv_sec - SIGNING_EPOCH_S) * 100000u + (uint64_t)now.tv_nsec / 10000u;
-        }
-        (void)fcu_gcs_link_set_key(0u, key, 0u);
-        (void)fcu_gcs_link_set_key(1u, key, t0);
-        memset(key, 0, sizeof key);
-    }
-    printf("fcu_sil ready %d %d\n", bound_port(hil.fd), bound_port(gcs.fd));
-    fflush(stdout);
+    return 0;
+}
 
-    float sig[FCU_N_SIG];
-    for (int i = 0; i < FCU_N_SIG; i++) {
-        sig[i] = NAN;
+/* Both ground links sign with the key: link 0 from the FCU's time alone (its bytes do not depend on the wall
+ * clock); link 1 from the wall clock at the start, as a ground station with a clock expects a new stream to be. */
+static void start_signing(uint8_t key[32])
+{
+    struct timespec now;
+    uint64_t t0 = 0u;
+    if ((clock_gettime(CLOCK_REALTIME, &now) == 0) && (now.tv_sec > SIGNING_EPOCH_S)) {
+        t0 = (uint64_t)(now.tv_sec - SIGNING_EPOCH_S) * 100000u + (uint64_t)now.tv_nsec / 10000u;
     }
-    uint32_t hil_rx = 0u;
-    uint32_t hil_tx = 0u;
-    uint64_t sim_us = 0u;   /* newest simulation time heard on the HIL link */
-    int sim_heard = 0;
+    (void)fcu_gcs_link_set_key(0u, key, 0u);
+    (void)fcu_gcs_link_set_key(1u, key, t0);
+    memset(key, 0, 32u);
+}
+
+/* What the HIL link has delivered: the latest signals, its counters, the newest simulation time. */
+typedef struct {
+    float sig[FCU_N_SIG];
+    uint32_t rx;
+    uint32_t tx;
+    uint64_t sim_us;    /* newest simulation time heard on the HIL link */
+    int sim_heard;
+} hil_state_t;
+
+/* HIL_SENSOR: the sample stepped on, answered with HIL_ACTUATOR_CONTROLS (each surface over its limit). */
+static void hil_sensor(const mavlink_message_t *msg, hil_state_t *h, link_t *hil, link_t *gcs,
+                       const fcu_config_t *cfg)
+{
+    mavlink_hil_sensor_t s;
+    mavlink_msg_hil_sensor_decode(msg, &s);
+    h->sig[FCU_SIG_P] = s.xgyro;
+    h->sig[FCU_SIG_Q] = s.ygyro;
+    h->sig[FCU_SIG_R] = s.zgyro;
+    /* HIL_SENSOR carries m/s^2; the FCU's signals are in the vehicle's ft/s^2 */
+    h->sig[FCU_SIG_AX] = s.xacc / 0.3048f;
+    h->sig[FCU_SIG_AY] = s.yacc / 0.3048f;
+    h->sig[FCU_SIG_AZ] = s.zacc / 0.3048f;
+    h->sim_us = (s.time_usec > h->sim_us) ? s.time_usec : h->sim_us;
+    h->sim_heard = 1;
+    (void)fcu_step_sample(s.time_usec, h->sig); /* refused (time_stale): the last command is answered */
+    flush_gcs(gcs);
+    fcu_status_t st;
+    fcu_get_status(&st);
+    float controls[16] = { 0.0f };
+    for (int k = 0; k < FCU_N_SURF; k++) {
+        controls[k] = st.u_cmd_deg[k] / cfg->surf_limit_deg[k];
+    }
+    mavlink_message_t out;
+    uint8_t tx[MAVLINK_MAX_PACKET_LEN];
+    (void)mavlink_msg_hil_actuator_controls_pack_chan(
+        FCU_SYSID, FCU_COMPID, MAVLINK_COMM_1, &out, s.time_usec, controls,
+        (uint8_t)(MAV_MODE_FLAG_SAFETY_ARMED | MAV_MODE_FLAG_HIL_ENABLED),
+        (uint64_t)HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP);
+    link_send(hil, tx, mavlink_msg_to_send_buffer(tx, &out));
+    fcu_count_add(&h->tx, 1u);
+}
+
+/* COMMAND_LONG MAV_CMD_REQUEST_MESSAGE for CRM_STATUS: answered with link 0's counters, and then ground link
+ * 1's when it is served. */
+static void hil_command(const mavlink_message_t *msg, hil_state_t *h, link_t *hil, link_t *gcs)
+{
+    mavlink_command_long_t c;
+    mavlink_msg_command_long_decode(msg, &c);
+    if ((c.command != MAV_CMD_REQUEST_MESSAGE) || ((int)c.param1 != MAVLINK_MSG_ID_CRM_STATUS)) {
+        return;
+    }
+    uint8_t tx[MAVLINK_MAX_PACKET_LEN];
+    const uint32_t n_status = (gcs_out_link != NULL) ? 2u : 1u;
+    uint32_t hil_tx_next = h->tx;   /* with the CRM_STATUS answered now */
+    fcu_count_add(&hil_tx_next, n_status);
+    fcu_hil_counted(h->rx, hil_tx_next);
+    fcu_gcs_send_status();
+    flush_gcs(gcs);
+    for (uint32_t l = 0u; l < n_status; l++) {
+        link_send(hil, tx, fcu_hil_status_link(l, tx, sizeof tx));
+        fcu_count_add(&h->tx, 1u);
+    }
+}
+
+/* One HIL datagram, message by message. */
+static void hil_datagram(const uint8_t *buf, size_t n, hil_state_t *h, link_t *hil, link_t *gcs,
+                         const fcu_config_t *cfg)
+{
+    for (size_t i = 0; i < n; i++) {
+        if (mavlink_parse_char(MAVLINK_COMM_1, buf[i], &hil->msg, &hil->status) == 0u) {
+            continue;
+        }
+        fcu_count_add(&h->rx, 1u);
+        switch (hil->msg.msgid) {
+        case MAVLINK_MSG_ID_HIL_STATE_QUATERNION: {
+            mavlink_hil_state_quaternion_t s;
+            mavlink_msg_hil_state_quaternion_decode(&hil->msg, &s);
+            h->sim_us = (s.time_usec > h->sim_us) ? s.time_usec : h->sim_us;
+            h->sim_heard = 1;
+            quat_to_euler(s.attitude_quaternion, &h->sig[FCU_SIG_PHI], &h->sig[FCU_SIG_THETA],
+                          &h->sig[FCU_SIG_PSI]);
+            break;
+        }
+        case MAVLINK_MSG_ID_HIL_SENSOR:
+            hil_sensor(&hil->msg, h, hil, gcs, cfg);
+            break;
+        case MAVLINK_MSG_ID_COMMAND_LONG:
+            hil_command(&hil->msg, h, hil, gcs);
+            break;
+        default:
+            break;
+        }
+    }
+    if (h->sim_heard != 0) {
+        fcu_tick(h->sim_us);
+        flush_gcs(gcs);
+    }
+}
+
+/* Until killed: ground datagrams of both links, HIL datagrams stepped on. Returns 1 if poll fails. */
+static int serve(link_t *hil, link_t *gcs, link_t *gout, const fcu_config_t *cfg)
+{
+    hil_state_t h;
+    memset(&h, 0, sizeof h);
+    for (int i = 0; i < FCU_N_SIG; i++) {
+        h.sig[i] = NAN;
+    }
     /* room for the largest UDP datagram (65507 bytes over IPv4): a datagram is always read whole */
     static uint8_t buf[65536];
     for (;;) {
-        struct pollfd pf[3] = { { hil.fd, POLLIN, 0 }, { gcs.fd, POLLIN, 0 }, { gout.fd, POLLIN, 0 } };
-        if (poll(pf, (gout.fd >= 0) ? 3u : 2u, -1) < 0) {
+        struct pollfd pf[3] = { { hil->fd, POLLIN, 0 }, { gcs->fd, POLLIN, 0 }, { gout->fd, POLLIN, 0 } };
+        if (poll(pf, (gout->fd >= 0) ? 3u : 2u, -1) < 0) {
             if (errno == EINTR) {
                 continue;
             }
             return 1;
         }
         if ((pf[1].revents & POLLIN) != 0) {
-            ssize_t n = recv_counted(&gcs, 0u, buf, sizeof buf);
+            ssize_t n = recv_counted(gcs, 0u, buf, sizeof buf);
             if (n > 0) {
-                gcs.have_peer = 1;
+                gcs->have_peer = 1;
                 (void)fcu_gcs_rx(buf, (size_t)n);
-                flush_gcs(&gcs);
+                flush_gcs(gcs);
             }
         }
-        if ((gout.fd >= 0) && ((pf[2].revents & POLLIN) != 0)) {
+        if ((gout->fd >= 0) && ((pf[2].revents & POLLIN) != 0)) {
             link_t from;   /* link 1 answers its fixed peer, whoever sent */
             memset(&from, 0, sizeof from);
-            from.fd = gout.fd;
+            from.fd = gout->fd;
             ssize_t n = recv_counted(&from, 1u, buf, sizeof buf);
             if (n > 0) {
                 (void)fcu_gcs_link_rx(1u, buf, (size_t)n);
-                flush_gcs(&gcs);
+                flush_gcs(gcs);
             }
         }
         if ((pf[0].revents & POLLIN) == 0) {
             continue;
         }
-        socklen_t al = sizeof hil.peer;
-        ssize_t n = recvfrom(hil.fd, buf, sizeof buf, 0, (struct sockaddr *)&hil.peer, &al);
-        if (n <= 0) {
-            continue;
-        }
-        hil.have_peer = 1;
-        for (ssize_t i = 0; i < n; i++) {
-            if (mavlink_parse_char(MAVLINK_COMM_1, buf[i], &hil.msg, &hil.status) == 0u) {
-                continue;
-            }
-            fcu_count_add(&hil_rx, 1u);
-            mavlink_message_t out;
-            uint8_t tx[MAVLINK_MAX_PACKET_LEN];
-            switch (hil.msg.msgid) {
-            case MAVLINK_MSG_ID_HIL_STATE_QUATERNION: {
-                mavlink_hil_state_quaternion_t s;
-                mavlink_msg_hil_state_quaternion_decode(&hil.msg, &s);
-                sim_us = (s.time_usec > sim_us) ? s.time_usec : sim_us;
-                sim_heard = 1;
-                quat_to_euler(s.attitude_quaternion, &sig[FCU_SIG_PHI], &sig[FCU_SIG_THETA], &sig[FCU_SIG_PSI]);
-                break;
-            }
-            case MAVLINK_MSG_ID_HIL_SENSOR: {
-                mavlink_hil_sensor_t s;
-                mavlink_msg_hil_sensor_decode(&hil.msg, &s);
-                sig[FCU_SIG_P] = s.xgyro;
-                sig[FCU_SIG_Q] = s.ygyro;
-                sig[FCU_SIG_R] = s.zgyro;
-                /* HIL_SENSOR carries m/s^2; the FCU's signals are in the vehicle's ft/s^2 */
-                sig[FCU_SIG_AX] = s.xacc / 0.3048f;
-                sig[FCU_SIG_AY] = s.yacc / 0.3048f;
-                sig[FCU_SIG_AZ] = s.zacc / 0.3048f;
-                sim_us = (s.time_usec > sim_us) ? s.time_usec : sim_us;
-                sim_heard = 1;
-                (void)fcu_step_sample(s.time_usec, sig); /* refused (time_stale): the last command is answered */
-                flush_gcs(&gcs);
-                fcu_status_t st;
-                fcu_get_status(&st);
-                float controls[16] = { 0.0f };
-                for (int k = 0; k < FCU_N_SURF; k++) {
-                    controls[k] = st.u_cmd_deg[k] / cfg.surf_limit_deg[k];
-                }
-                (void)mavlink_msg_hil_actuator_controls_pack_chan(
-                    FCU_SYSID, FCU_COMPID, MAVLINK_COMM_1, &out, s.time_usec, controls,
-                    (uint8_t)(MAV_MODE_FLAG_SAFETY_ARMED | MAV_MODE_FLAG_HIL_ENABLED),
-                    (uint64_t)HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP);
-                link_send(&hil, tx, mavlink_msg_to_send_buffer(tx, &out));
-                fcu_count_add(&hil_tx, 1u);
-                break;
-            }
-            case MAVLINK_MSG_ID_COMMAND_LONG: {
-                mavlink_command_long_t c;
-                mavlink_msg_command_long_decode(&hil.msg, &c);
-                if ((c.command == MAV_CMD_REQUEST_MESSAGE) && ((int)c.param1 == MAVLINK_MSG_ID_CRM_STATUS)) {
-                    /* answered with link 0's counters, and then ground link 1's when it is served */
-                    const uint32_t n_status = (gcs_out_link != NULL) ? 2u : 1u;
-                    uint32_t hil_tx_next = hil_tx;   /* with the CRM_STATUS answered now */
-                    fcu_count_add(&hil_tx_next, n_status);
-                    fcu_hil_counted(hil_rx, hil_tx_next);
-                    fcu_gcs_send_status();
-                    flush_gcs(&gcs);
-                    for (uint32_t l = 0u; l < n_status; l++) {
-                        link_send(&hil, tx, fcu_hil_status_link(l, tx, sizeof tx));
-                        fcu_count_add(&hil_tx, 1u);
-                    }
-                }
-                break;
-            }
-            default:
-                break;
-            }
-        }
-        if (sim_heard != 0) {
-            fcu_tick(sim_us);
-            flush_gcs(&gcs);
+        socklen_t al = sizeof hil->peer;
+        ssize_t n = recvfrom(hil->fd, buf, sizeof buf, 0, (struct sockaddr *)&hil->peer, &al);
+        if (n > 0) {
+            hil->have_peer = 1;
+            hil_datagram(buf, (size_t)n, &h, hil, gcs, cfg);
         }
     }
+}
+
+int main(int argc, char **argv)
+{
+    static options_t o;
+    const int bad = parse_options(argc, argv, &o);
+    if (bad != 0) {
+        return bad;
+    }
+    link_t hil;
+    link_t gcs;
+    static link_t gout;
+    if (open_links(&o, &hil, &gcs, &gout) != 0) {
+        return 1;
+    }
+    if (fcu_init(&o.cfg) != 0) {
+        fprintf(stderr, "fcu_sil: the flight code refused the trim (outside the declared ranges)\n");
+        return 2;
+    }
+    fcu_gcs_link_enable(1u, o.out_port > 0);
+    if (o.have_key != 0) {
+        start_signing(o.key);
+    }
+    printf("fcu_sil ready %d %d\n", bound_port(hil.fd), bound_port(gcs.fd));
+    fflush(stdout);
+    return serve(&hil, &gcs, &gout, &o.cfg);
 }
