@@ -5,7 +5,8 @@ Loaded with ``--load-module=mavproxy_crm_script`` (this folder on PYTHONPATH). T
 environment: CRM_SCRIPT_PHI_RAD (the roll set-point), CRM_SCRIPT_MODE (the custom mode to set); with
 CRM_SCRIPT_PARAMS_ONLY=1 the session ends once the parameters are in. With CRM_SCRIPT_SIGNING=PASSPHRASE the
 first thing typed once the vehicle is seen is `signing key PASSPHRASE` (MAVLink 2 signing, the key kept in
-MAVProxy only); with CRM_SCRIPT_UNSIGNED=1 (a station without the vehicle's key) the fetch, the set-point and the
+MAVProxy only), or with CRM_SCRIPT_SIGNING_COMMAND=setup `signing setup PASSPHRASE` (which also sends the key to
+the vehicle in a SETUP_SIGNING); with CRM_SCRIPT_UNSIGNED=1 (a station without the vehicle's key) the fetch, the set-point and the
 mode command are all typed at once, and every PARAM_VALUE, CRM_SETPOINT_ACK and COMMAND_ACK that still comes is
 printed. Each step and what answered it is printed
 as a line starting with "crm-script:"; the parameters' line gives the seconds from `param fetch` to the last
@@ -25,6 +26,7 @@ class CrmScript(mp_module.MPModule):
         self.phi = 0.0 if self.params_only else float(os.environ["CRM_SCRIPT_PHI_RAD"])
         self.mode = 0 if self.params_only else int(os.environ["CRM_SCRIPT_MODE"])
         self.passphrase = os.environ.get("CRM_SCRIPT_SIGNING")
+        self.signing_command = os.environ.get("CRM_SCRIPT_SIGNING_COMMAND", "key")
         self.unsigned = os.environ.get("CRM_SCRIPT_UNSIGNED") == "1"
         self.t_fetch = None
         self.step = "wait-vehicle"
@@ -49,8 +51,8 @@ class CrmScript(mp_module.MPModule):
                 self.say("commands sent")
                 return
             if self.passphrase is not None:
-                self.mpstate.functions.process_stdin(f"signing key {self.passphrase}")
-                self.say("signing key set")
+                self.mpstate.functions.process_stdin(f"signing {self.signing_command} {self.passphrase}")
+                self.say(f"signing {self.signing_command} set")
             self.step = "params"
             self.t_fetch = time.monotonic()
             self.mpstate.functions.process_stdin("param fetch")

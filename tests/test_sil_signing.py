@@ -381,18 +381,24 @@ def _mavproxy_run(b, tmp_path, flight_s, script_env, key):
     return r, script, out
 
 
-def test_mavproxy_with_the_passphrase_fetches_parameters_and_its_signed_commands_are_flown(b, d, tmp_path):
-    """MAVProxy's own `signing key PASSPHRASE` (typed by tests/mavproxy_crm_script.py once it sees the vehicle)
-    against an FCU keyed with the same passphrase: every parameter, a 20 deg roll set-point and the baseline
-    mode, all flown."""
+@pytest.mark.parametrize("command", ["key", "setup"])
+def test_mavproxy_with_the_passphrase_fetches_parameters_and_its_signed_commands_are_flown(b, d, tmp_path, command):
+    """MAVProxy's own `signing key PASSPHRASE` or `signing setup PASSPHRASE` (typed by tests/mavproxy_crm_script.py
+    once it sees the vehicle) against an FCU keyed with the same passphrase: every parameter, a 20 deg roll
+    set-point and the baseline mode, all flown. `signing setup` also sends the key in a SETUP_SIGNING, unsigned:
+    a keyed link takes no key over the air, so that one is refused and counted, and the rest is signed."""
     r, script, out = _mavproxy_run(b, tmp_path, 7.0, {"CRM_SCRIPT_SIGNING": PASSPHRASE,
+                                                      "CRM_SCRIPT_SIGNING_COMMAND": command,
                                                       "CRM_SCRIPT_PHI_RAD": repr(math.radians(20.0)),
                                                       "CRM_SCRIPT_MODE": "100"}, KEY)
-    assert len(script) == 6 and script[0] == "vehicle custom_mode 101" and script[1] == "signing key set", out
+    assert len(script) == 6 and script[0] == "vehicle custom_mode 101" and script[1] == f"signing {command} set", \
+        out
     assert script[2].startswith("params 29 in ") and script[3].startswith("setpoint ack result 0 "), out
     assert script[4] == "mode ack result 0" and script[5] == "vehicle custom_mode 100", out
     c = r.counts
     assert c["fcu_gcs_out_rx"] > 3 and c["fcu_gcs_out_bad_signature"] == 0 and c["fcu_gcs_out_replay"] == 0
+    if command == "setup":
+        assert c["fcu_gcs_out_unsigned"] >= 1, c        # at least the SETUP_SIGNING, refused
     phi_end = math.degrees(r.traces["phi"][-1])
     assert abs(r.traces["phi_cmd"][-1] - math.radians(20.0)) < 1e-6 and abs(phi_end - 20.0) < abs(phi_end - 45.0)
 
