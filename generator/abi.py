@@ -54,12 +54,13 @@ def generated_headers(folder: Path) -> list[Path]:
     """The headers of the bundled designs' records, generated into ``folder`` (one subfolder per design and
     back-end): every form of the generated API the designs give."""
     from . import record
+    from .codegen import backends
     from .codegen.generate import generate
 
     out = []
     for rp in sorted(resources.folder("vehicles").glob("*" + record.SUFFIX)):
         rec = record.read(rp)
-        for numeric in ("float32", "fixed"):
+        for numeric in backends.names():
             for name in rec["axes"]:
                 try:
                     gen = generate(rec, numeric=numeric, axes=[name])

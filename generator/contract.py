@@ -24,8 +24,8 @@ What a consumer may rely on (manifest schema 3):
   of; :meth:`Manifest.record` reads it) and ``source``, the committed record file it is a copy of (null: a
   record of the machine's own synthesis, the design having none).
 - ``files``: every file codegen wrote beside the manifest, by name: the generated modules and the copy of
-  the runtime files of its back-end (``generator/codegen/render.py``, ``RUNTIME_FILES``), nothing of the
-  other back-end. :attr:`Manifest.sources` are the C sources to compile, in that order; a build compiles
+  the runtime files of its back-end (its ``runtime_files``, generator/codegen/backends/), nothing of
+  another back-end. :attr:`Manifest.sources` are the C sources to compile, in that order; a build compiles
   those, not every ``.c`` file it finds.
 
 Schema 2 (an object of axes keyed by name beside an ``axis_order`` list) and older are refused with one line
@@ -187,9 +187,12 @@ def parse(data: Any, where: str) -> Manifest:
     if schema != SCHEMA:
         raise ManifestError(f"{at}manifest_schema: {schema!r}, this crmgen reads {SCHEMA} (regenerate with "
                             "`crmgen codegen`)")
+    from .codegen import backends
+
     numeric = _need(data, "numeric", str, at)
-    if numeric not in ("float32", "fixed"):
-        raise ManifestError(f"{at}numeric: {numeric!r} is not float32 or fixed")
+    if numeric not in backends.names():
+        raise ManifestError(f"{at}numeric: {numeric!r} is not {' or '.join(backends.names())}")
+    backend = backends.get(numeric)
     rate_hz = float(_need(data, "rate_hz", (int, float), at))
     period = _need(data, "period_us", int, at)
     if period < 1 or abs(period * rate_hz - 1e6) > 1e-9 * 1e6:
@@ -219,12 +222,7 @@ def parse(data: Any, where: str) -> Manifest:
             for i, s in enumerate(_need(signals, kind, list, f"{wa}signals.")):
                 if not isinstance(s, dict) or not isinstance(s.get("name"), str):
                     raise ManifestError(f"{wa}signals.{kind}[{i}]: needs a name")
-        formats = ax.get("formats")
-        if numeric == "fixed":
-            formats = _need(ax, "formats", dict, wa)
-            theta = formats.get("theta")
-            if not (isinstance(theta, list) and theta and isinstance(theta[0].get("frac_bits"), int)):
-                raise ManifestError(f"{wa}formats.theta[0].frac_bits: missing (fixed back-end)")
+        formats = backend.check_manifest_axis(ax, wa, _need)
         axes.append(Axis(name=name, role=role, prefix=_need(ax, "prefix", str, wa),
                          header=_need(ax, "header", str, wa), source=_need(ax, "source", str, wa),
                          signals=signals, formats=formats, raw=ax))

@@ -18,9 +18,10 @@ Layout (schema 1; matrices as lists of rows, infinite margins as null)::
                      "margins", "checks": {NAME: {"ok"}}, "certificate_ok",
                      "flight_code": {"discrete": {"Ad", "Bd", "E", "xe_max"},
                                      "closed_loop": {"spectral_radius", "stable", "margins"},
-                                     "fixed": {"bound", "xm_quantised", "xm_err", "xc_invariant",
-                                               "realization": {"coordinates", "T", "T_inv", "blocks", ["directions", "lifted"]}} | {"error"},
-                                     "quantisation": {"float32": {...}, "fixed": {...} | {"error"}}}}, ...]}
+                                     BACKEND: {...} | {"error"} (a back-end's analysis, where it keeps one:
+                                               the fixed back-end's {"bound", "xm_quantised", "xm_err", "xc_invariant",
+                                               "realization": {"coordinates", "T", "T_inv", "blocks", ["directions", "lifted"]}}),
+                                     "quantisation": {BACKEND: {...} | {"error"}, ...}}}, ...]}
 
 The axes are a list in the design file's order; in memory (:func:`read`) they are a dict in that order, as a
 design object's are.
@@ -93,36 +94,64 @@ def _finite_or_none(x):
     return x
 
 
-def _flight_code(design: dict, name: str) -> dict:
-    """The numbers of one axis' flight code that take floating-point linear algebra (see the module text)."""
-    from .codegen import discretize, fixedpoint
-    from .codegen.ir import step_matrices
+def _backend_figures(backend, d, st) -> tuple[dict | None, dict]:
+    """What the record keeps of one back-end for one axis: its analysis' entry (None: it keeps none) and its
+    quantisation figures (each ``{"error"}`` where the analysis or its model fails)."""
     from .codegen.reference import quantisation_effect
+
+    try:
+        analysis = backend.analyse(d, st)
+    except CrmgenError as exc:
+        return {"error": str(exc)}, {"error": str(exc)}
+    with np.errstate(all="ignore"):             # a forced, unstable axis diverges: its figures are then null
+        try:
+            quant = quantisation_effect(d, backend.name, analysis, st=st)
+        except (CrmgenError, OverflowError) as exc:
+            quant = {"error": str(exc)}
+    return backend.recorded(analysis), quant
+
+
+def _flight_code(design: dict, name: str) -> dict:
+    """The numbers of one axis' flight code that take floating-point linear algebra (see the module text): for
+    every back-end its analysis' record (under its name, where it keeps one) and its quantisation figures."""
+    from .codegen import backends, discretize
+    from .codegen.ir import step_matrices
 
     d = discretize.build(design, name)
     loop = discretize.check_closed_loop(d, force=True)
     st = step_matrices(d)
-    try:
-        fm = fixedpoint.analyse(d, st)
-        fixed = fm.recorded
-    except CrmgenError as exc:
-        fm, fixed = None, {"error": str(exc)}
+    own: dict = {}
     quant = {}
-    with np.errstate(all="ignore"):             # a forced, unstable axis diverges: its figures are then null
-        for numeric in ("float32", "fixed"):
-            if numeric == "fixed" and fm is None:
-                quant[numeric] = {"error": fixed["error"]}
-                continue
-            try:
-                quant[numeric] = quantisation_effect(d, numeric, fm, st=st)
-            except (CrmgenError, OverflowError) as exc:
-                quant[numeric] = {"error": str(exc)}
+    for backend in backends.all_backends():
+        entry, quant[backend.name] = _backend_figures(backend, d, st)
+        if entry is not None:
+            own[backend.name] = entry
     return _finite_or_none({
         "discrete": discretize.record_entry(d),
         "closed_loop": {"spectral_radius": loop.rho, "stable": loop.ok, "margins": loop.margins},
-        "fixed": fixed,
+        **own,
         "quantisation": quant,
     })
+
+
+def with_backend(rec: dict, name: str) -> dict:
+    """A copy of a record with the figures of back-end ``name`` (one registered after the record was written)
+    made from the record's own discrete matrices, as :func:`build` makes them; the other back-ends' untouched."""
+    import copy
+
+    from .codegen import backends, discretize
+    from .codegen.ir import step_matrices
+
+    backend = backends.get(name)
+    out = copy.deepcopy(rec)
+    for axis, ax in out["axes"].items():
+        fc = ax["flight_code"]
+        d = discretize.build(out, axis, recorded=fc["discrete"])
+        entry, quant = _backend_figures(backend, d, step_matrices(d))
+        if entry is not None:
+            fc[name] = _finite_or_none(json.loads(json.dumps(_finite_or_none(entry))))
+        fc["quantisation"][name] = _finite_or_none(json.loads(json.dumps(_finite_or_none(quant))))
+    return out
 
 
 def build(design: dict) -> dict:
@@ -341,14 +370,15 @@ def sha256(rec: dict) -> str:
 
 
 def summary(rec: dict) -> list[str]:
-    """One line per axis: certificate, sampled loop, fixed-point analysis."""
+    """One line per axis: certificate, sampled loop, each back-end's analysis (the fixed back-end's)."""
+    from .codegen import backends
+
     lines = []
     for name, ax in rec["axes"].items():
         fc = ax["flight_code"]
-        fixed = fc["fixed"].get("error") or ("box invariant" if fc["fixed"].get("xc_invariant") else
-                                             "no invariant box")
+        own = [p for b in backends.all_backends() if b.name in fc for p in [b.record_summary(fc[b.name])] if p]
         lines.append(f"  {name:<13} certificate {'PASS' if ax['certificate_ok'] else 'FAIL'}, sampled loop spectral "
-                     f"radius {fc['closed_loop']['spectral_radius']:.6f}, fixed point: {fixed}")
+                     f"radius {fc['closed_loop']['spectral_radius']:.6f}" + "".join(f", {p}" for p in own))
     return lines
 
 

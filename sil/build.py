@@ -29,6 +29,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from generator import cdecl, contract, resources
+from generator.codegen import backends
 from generator.codegen.literals import f32_literal
 from generator.errors import CrmgenError
 
@@ -79,7 +80,7 @@ class Build:
 
     @property
     def numeric(self) -> str:
-        return str(self.manifest.get("numeric", "float32"))
+        return str(self.manifest.get("numeric") or backends.default().name)
 
 
 def run_tool(cmd: list[str], what: str, error: type[Exception] = BuildError) -> None:
@@ -216,13 +217,24 @@ def _indent(text: str, width: int) -> str:
     return "\n".join(" " * width + line if line else line for line in text.strip().splitlines())
 
 
+def adapter_backend(numeric: str) -> backends.Backend:
+    """The back-end of the generated code, if the adapter speaks its API: float signals in design units, or raw
+    int32 signals of Q formats (``integer``); BuildError otherwise."""
+    backend = backends.get(numeric)
+    scalar = backend.printer.scalar
+    if scalar != ("int32_t" if backend.integer else "float"):
+        raise BuildError(f"back-end {numeric}: its signals are {scalar}; the FCU's adapter passes float signals "
+                         "in design units or raw int32 signals of Q formats")
+    return backend
+
+
 def adapter_blocks(env, axes: list[dict], numeric: str, width: int, **names: str) -> dict[str, str]:
     """The C the FCU's adapter and the campaign's batch step share (the macros of sil/fcu/fcu_axes_common.j2)
     as finished strings for their templates: ``conversions`` (at column 0), ``init`` and ``step`` (indented by
     ``width`` spaces). ``names``: the C expressions the macros place (ctl, y_trim, u_trim, z_trim, refused,
     sig, cmd, adapt, u_deg) and ``record``, the adapter's partial that records an axis after its step."""
     common = env.get_template("fcu_axes_common.j2").make_module(
-        {"axes": axes, "fixed": numeric == "fixed", **names})
+        {"axes": axes, "integer": adapter_backend(numeric).integer, **names})
     return {"conversions": str(common.conversions()), "init": _indent(str(common.init()), width),
             "step": _indent(str(common.step()), width)}
 
@@ -230,7 +242,7 @@ def adapter_blocks(env, axes: list[dict], numeric: str, width: int, **names: str
 def _render_axes(manifest: dict, where: str) -> str:
     env = template_env(FCU_DIR)
     axes = axes_ir(manifest, where)
-    numeric = manifest.get("numeric", "float32")
+    numeric = contract_of(manifest, where).numeric
     cmd_min, cmd_max = [0.0] * len(COMMANDS), [0.0] * len(COMMANDS)
     for ax in axes:
         for i, c in enumerate(ax["z_cmd"]):
@@ -250,7 +262,8 @@ def _render_axes(manifest: dict, where: str) -> str:
                           record="fcu_axes_record_fade.j2")
     return env.get_template("fcu_axes.c.j2").render(step_fade=fade["step"],
         design_sha256=[", ".join(f"0x{sha[i + j:i + j + 2]}u" for j in range(0, 16, 2)) for i in range(0, 64, 16)],
-        axes=axes, later_axes=axes[1:], n_axes=len(axes), numeric=numeric, numeric_fixed=int(numeric == "fixed"),
+        axes=axes, later_axes=axes[1:], n_axes=len(axes), numeric=numeric,
+        numeric_fixed=int(adapter_backend(numeric).integer),
         cmd_min=", ".join(map(f32_literal, cmd_min)), cmd_max=", ".join(map(f32_literal, cmd_max)),
         can_cmd_max=", ".join(map(f32_literal, can_cmd_max)),
         lon_index=roles["lon"], lat_index=roles["lat"], **blocks)

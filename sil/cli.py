@@ -15,6 +15,8 @@ from __future__ import annotations
 
 import argparse
 
+from generator.codegen import backends
+
 # The design flown when none is given: the bundled GHV design (generator/resources.py finds it, installed or in a
 # checkout; `crmgen examples DIR` writes a copy to edit).
 DEFAULT_DESIGN = "ghv_m6_80kft_linearized.toml"
@@ -39,7 +41,7 @@ def register(subparsers) -> None:
                        help=f"design file to generate from (default: the bundled {DEFAULT_DESIGN}, of which "
                             "`crmgen examples DIR` writes a copy)")
         g.add_argument("--gen", default=None, help="use flight code already generated in this directory")
-        q.add_argument("--numeric", default="float32", choices=("float32", "fixed"), help="back-end")
+        q.add_argument("--numeric", default=backends.default().name, choices=backends.names(), help="back-end")
         q.add_argument("--out", default="build/sil", help="output directory (default build/sil)")
 
     r = sub.add_parser("run", help="fly scenario files")
@@ -190,7 +192,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 
     for sc in scenarios:   # an input delay that is no whole number of the flight code's periods, before any flight
         sc.input_delay_samples(period_us(b.manifest))
-    out = Path(args.out) if args.numeric == "float32" else Path(args.out) / args.numeric
+    out = Path(args.out) if args.numeric == backends.default().name else Path(args.out) / args.numeric
     if args.mode == "process":
         out = out / "process"
     results = []

@@ -24,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
+from generator.codegen import backends
 from generator.errors import CrmgenError
 
 from .flight import MODES
@@ -179,7 +180,7 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m sil.delaymargin", description=__doc__.splitlines()[0])
     p.add_argument("scenarios", nargs="*", default=list(SCENARIOS))
     p.add_argument("--design", default=DESIGN)
-    p.add_argument("--numeric", default="float32", choices=("float32", "fixed"))
+    p.add_argument("--numeric", default=backends.default().name, choices=backends.names())
     p.add_argument("--out", default="build/delay-margin-sil")
     p.add_argument("--md", default="build/delay-margin-sil.md")
     p.add_argument("--max-samples", type=int, default=MAX_SAMPLES)

@@ -429,7 +429,7 @@ def _loop(ctx: Context, mode, out_dir, n_ticks, pace, sensor_model, hooks) -> Ru
     arr = np.array(rows, dtype=float)
     traces = {n: arr[:, i].copy() for i, n in enumerate(TRACE_NAMES)}
     commands = _commands_flown(ground, traces)
-    return RunResult(scenario=scenario, mode=mode, numeric=str(build.manifest.get("numeric", "float32")),
+    return RunResult(scenario=scenario, mode=mode, numeric=build.numeric,
                      out_dir=out_dir, diverged=diverged, reason=reason, t_end_s=k_end * T, traces=traces,
                      telemetry=_telemetry(ground), counts=counts, wall_s=wall, files=files, plant=plant.model,
                      left_model=left_model, limits_deg=ctx.limits_deg,

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from generator import cdecl
-from generator.codegen import reference
+from generator.codegen import backends, reference
 from generator.codegen.render import runtime_sources
 
 # The host driver of one generated axis (input records on stdin): verify/step_driver.c.
@@ -31,7 +31,9 @@ class Compiled:
 
         self.ir = ir
         self.prefix = p = ir["prefix"]
-        self.real = "float" if ir["numeric"] == "float32" else "int32_t"
+        backend = backends.get(ir["numeric"])
+        self.real = backend.printer.scalar          # the C type of the API's signals
+        self.integer = backend.integer
         src = [gendir / f"{p}.c"] + [gendir / f for f in runtime_sources(ir["numeric"])]
         tag = hashlib.sha256(b"".join(f.read_bytes() for f in src) + " ".join(extra_cflags).encode()).hexdigest()[:12]
         modname = f"_cg_{p}_{tag}"
@@ -63,7 +65,7 @@ class Compiled:
         return int(self.fn("set_trim")(self.ctl, yt, ut))
 
     def _conv(self, v):
-        return float(v) if self.real == "float" else int(v)
+        return int(v) if self.integer else float(v)
 
     def step(self, y, z_cmd, adapt) -> tuple[np.ndarray, int]:
         for i, v in enumerate(y):
@@ -187,7 +189,7 @@ def step_frequency_response_error(c: "Compiled", r, ax: dict) -> float:
     bound of x_m carried to u (see below).
     """
     d = r.discrete
-    fixed = r.ir["numeric"] == "fixed"
+    fixed = backends.get(r.ir["numeric"]).integer
     H, amps, comp, sigma, N = _impulse_responses(c, r, ax)
     T = d.T
     # Fixed point: the x_m of the step differs from the exact recursion by at most the range analysis' proven
@@ -238,7 +240,7 @@ def _impulse_responses(c: "Compiled", r, ax: dict):
     limiter acts), with the impulses' amplitudes, the continuous compensator, sigma and the length N (see
     :func:`step_frequency_response_error`)."""
     d = r.discrete
-    fixed = r.ir["numeric"] == "fixed"
+    fixed = backends.get(r.ir["numeric"]).integer
     if fixed:
         fy, fz, fu = (r.formats.frac[k][0] for k in ("y", "zc", "u"))
         scale_in, scale_u = {"y": 2.0 ** fy, "z": 2.0 ** fz}, 2.0 ** -fu

@@ -1,4 +1,4 @@
-"""``crmgen codegen FILE -o DIR [--numeric float32|fixed] [--force] [--axis NAME]``."""
+"""``crmgen codegen FILE -o DIR [--numeric BACKEND] [--force] [--axis NAME]`` (the back-ends: generator/codegen/backends)."""
 
 from __future__ import annotations
 
@@ -6,12 +6,15 @@ import argparse
 
 
 def register(subparsers) -> None:
+    from . import backends
+
     p = subparsers.add_parser("codegen", help="generate the C99 flight code of a design",
                               description="Generate C99 flight code (one module per axis), the runtime and "
                                           "manifest.json from a design file.")
     p.add_argument("design", help="design file (TOML)")
     p.add_argument("-o", "--output", default="build/gen", help="output directory (default build/gen)")
-    p.add_argument("--numeric", default="float32", choices=("float32", "fixed"), help="back-end (default float32)")
+    p.add_argument("--numeric", default=backends.default().name, choices=backends.names(),
+                   help=f"back-end (default {backends.default().name})")
     p.add_argument("--force", action="store_true",
                    help="generate even if a certificate or the discrete closed-loop check fails")
     p.add_argument("--axis", action="append", default=None, help="generate this axis only (repeatable)")
@@ -66,9 +69,8 @@ def run(args: argparse.Namespace) -> int:
             print(f"    quantisation: {100 * s['max_command_difference_deg'] / s['max_command_deg']:.3g} % of the "
                   f"command response ({s['max_command_difference_deg']:.3g} of {s['max_command_deg']:.3g} deg) on "
                   f"{s['scenario']} (limit {100 * QUANTISATION_SHARE:g} %)")
-        if r.formats is not None:
-            for line in r.formats.summary():
-                print("    " + line)
+        for line in r.backend.summary(r.formats):
+            print("    " + line)
     print("  files: " + " ".join(names))
     for w in gen.warnings:
         print(f"  warning: {w}")

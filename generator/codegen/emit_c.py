@@ -8,6 +8,7 @@ these strings as they are. The context has the IR's keys (plus ``theta_q``, the 
 
 from __future__ import annotations
 
+from . import backends
 from .fixedpoint import Row
 from .ir import FloatRow, Ref
 from .literals import f32_literal
@@ -27,11 +28,11 @@ def c_operand(ref: Ref) -> str:
     return OPERAND_C[ref[0]].format(i=ref[1])
 
 
-# -- float32 ---------------------------------------------------------------------------------------------------
+# -- floating point (float32; another floating type through ``literal``) ---------------------------------------
 
-def f32_sum(terms) -> str:
-    """C expression of sum_k c_k x_k in float32, in term order: a unit coefficient is dropped, a negative one
-    printed as a subtraction."""
+def float_sum(terms, literal=f32_literal, zero: str = "0.0f") -> str:
+    """C expression of sum_k c_k x_k in a floating type, in term order: a unit coefficient is dropped, a negative
+    one printed as a subtraction; ``literal`` spells a coefficient (float32: with the f suffix)."""
     parts = []
     for c, ref in terms:
         x = c_operand(ref)
@@ -40,11 +41,11 @@ def f32_sum(terms) -> str:
         elif c == -1.0:
             parts.append(("-", x))
         elif c < 0.0:
-            parts.append(("-", f"{f32_literal(-c)} * {x}"))
+            parts.append(("-", f"{literal(-c)} * {x}"))
         else:
-            parts.append(("+", f"{f32_literal(c)} * {x}"))
+            parts.append(("+", f"{literal(c)} * {x}"))
     if not parts:
-        return "0.0f"
+        return zero
     first_sign, first = parts[0]
     out = first if first_sign == "+" else f"-{first}"
     for sign, t in parts[1:]:
@@ -52,11 +53,16 @@ def f32_sum(terms) -> str:
     return out
 
 
+def float_row_c(row: FloatRow, literal=f32_literal, zero: str = "0.0f") -> str:
+    """C expression of a floating-point row (see :class:`.ir.FloatRow`)."""
+    if row.minuend is not None:
+        return f"{c_operand(row.minuend)} - ({float_sum(row.terms, literal, zero)})"
+    return float_sum(row.terms, literal, zero)
+
+
 def f32_row(row: FloatRow) -> str:
     """C expression of a float32 row (see :class:`.ir.FloatRow`)."""
-    if row.minuend is not None:
-        return f"{c_operand(row.minuend)} - ({f32_sum(row.terms)})"
-    return f32_sum(row.terms)
+    return float_row_c(row)
 
 
 # -- fixed point -----------------------------------------------------------------------------------------------
@@ -162,7 +168,7 @@ def _settings(s: dict) -> dict:
 
 def context(ir: dict) -> dict:
     """The template context of one axis: the IR's keys, with every number, row and format printed as C (or as
-    the header's text). Keys the emit stage does not print are handed on as they are."""
+    the header's text) by the back-end's printer. Keys the emit stage does not print are handed on as they are."""
     ctx = dict(ir)
     ctx["rate_hz"] = f"{ir['rate_hz']:g}"
     ctx["period_us"] = f"{ir['period_us']:d}"
@@ -170,35 +176,15 @@ def context(ir: dict) -> dict:
     # the header's note on the controller state's layout
     ctx["xc_layout"] = '[z; x_e], x_m = T z (see "CRM state")' if ir["realization"] == "modal" else "[x_m; x_e]"
     ctx["api"] = _api(ir["api"])
-    if ir["numeric"] == "float32":
-        lit, row, wide = f32_literal, f32_row, f32_literal
-        rows = ("z_rows", "ey_rows", "s_rows", "g_rows", "crm_rows", "u_rows")
-    else:
-        lit, row, wide = str, q_row, q_int64
-        rows = ("v_rows", "ey_rows", "s_rows", "g_rows", "crm_rows", "xo_rows")
-        ctx["format_table"] = format_table(ir["format_table"], modal=ir["realization"] == "modal")
-        xm = "xo" if ir["xo_rows"] else "xn"
-        ctx["xm_transform"] = ([", ".join(f"{v:.9g}" for v in row) for row in ir["xm_transform"]]
-                               if ir["xm_transform"] else None)
-        ctx["theta_shifts"] = ", ".join(f"{v}u" for v in ir["theta_shifts"])
-        ctx["theta_q"] = q_format(ir["theta_frac"])
-        ctx["u_rows"] = [{"j": u["j"], "acc": q_sum(u["row"].terms), "shift": u["shift"],
-                          "theta_terms": [q_theta_term(t["i"], u["j"], t["shift"], xm) for t in u["theta_terms"]]}
-                         for u in ir["u_rows"]]
+    p = backends.get(ir["numeric"]).printer
     for key in ("y_checks", "z_checks", "u_limits", "xe_clamp"):
-        ctx[key] = _limits(ir[key], lit)
-    if ir["numeric"] == "float32":
-        # the initialisers of the float32 step's constant tables
-        ctx["tables"] = {k: c_list(c[field] for c in ctx[key]) for k, key, field in
-                         (("y_lo", "y_checks", "lo"), ("y_hi", "y_checks", "hi"), ("u_lo", "u_limits", "lo"),
-                          ("u_hi", "u_limits", "hi"), ("du", "u_limits", "du"))}
-    else:
-        ctx["y_trim_out_of_range"] = q_out_of_range("y_trim", ctx["y_checks"])
-        ctx["u_trim_out_of_range"] = q_out_of_range("u_trim", ctx["u_limits"])
-    ctx["deadzone_sum"] = deadzone_sum(ir["dims"]["NU"], wide=ir["numeric"] == "fixed")
-    ctx["theta_max"] = lit(ir["theta_max"])
-    ctx["theta_max_sq"] = wide(ir["theta_max_sq"])
-    ctx["deadzone_sq"] = wide(ir["deadzone_sq"])
-    for key in rows:
-        ctx[key] = [row(r) for r in ir[key]]
+        ctx[key] = _limits(ir[key], p.literal)
+    ctx["deadzone_sum"] = deadzone_sum(ir["dims"]["NU"], wide=p.wide_products)
+    ctx["theta_max"] = p.literal(ir["theta_max"])
+    ctx["theta_max_sq"] = p.wide(ir["theta_max_sq"])
+    ctx["deadzone_sq"] = p.wide(ir["deadzone_sq"])
+    for key in p.rows:
+        ctx[key] = [p.row(r) for r in ir[key]]
+    if p.extra is not None:
+        p.extra(ir, ctx)
     return ctx

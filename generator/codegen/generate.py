@@ -11,10 +11,8 @@ from dataclasses import dataclass, field
 from .. import __version__, contract, record as records
 from ..model import period_us
 from ..errors import CertificateError, CrmgenError
-from . import discretize, fixedpoint, reference, render
+from . import backends, discretize, reference, render
 from .ir import build_ir, step_matrices
-
-NUMERICS = ("float32", "fixed")
 
 
 @dataclass
@@ -24,8 +22,9 @@ class AxisResult:
     discrete: discretize.DiscreteAxis
     loop: discretize.LoopCheck
     ir: dict
-    formats: object | None = None
+    formats: object | None = None             # the back-end's analysis of the axis (fixed: its Formats)
     quantisation: dict | None = None
+    backend: backends.Backend | None = None
 
 
 @dataclass
@@ -42,23 +41,22 @@ def _failed_checks(ax: dict) -> list[str]:
 
 
 def flight_axis(rec: dict, name: str, numeric: str) -> tuple[discretize.DiscreteAxis, object | None]:
-    """The discrete axis of a record, and for the fixed back-end its formats, rebuilt from the record's numbers
-    (the matrices as recorded, the formats from the recorded bounds by exact operations).
+    """The discrete axis of a record, and the back-end's analysis of it (the fixed back-end: its formats),
+    rebuilt from the record's numbers (the matrices as recorded, the formats from the recorded bounds by exact
+    operations).
 
-    Raises CrmgenError when the record holds the fixed-point analysis' own failure for this axis."""
+    Raises CrmgenError when the record holds the back-end's analysis' own failure for this axis."""
+    backend = backends.get(numeric)
     fc = rec["axes"][name]["flight_code"]
     d = discretize.build(rec, name, recorded=fc["discrete"])
-    if numeric != "fixed":
-        return d, None
-    if "error" in fc["fixed"]:
-        raise CrmgenError(fc["fixed"]["error"])
-    return d, fixedpoint.analyse(d, step_matrices(d), recorded=fc["fixed"])
+    return d, backend.analyse(d, step_matrices(d), recorded=fc.get(backend.name))
 
 
-def generate(design: dict, numeric: str = "float32", force: bool = False,
+def generate(design: dict, numeric: str | None = None, force: bool = False,
              axes: list[str] | None = None, record_source: str | None = None) -> Generated:
     """Generate the flight code of the selected axes (all, in design order, by default).
 
+    ``numeric`` names the back-end (generator/codegen/backends; None: the default, float32).
     ``design`` is a design record (generator/record.py), or a design object, whose record is then built here
     (its numbers are this machine's). ``record_source`` names the record file it was read from, for the
     manifest (None: a record of this machine's synthesis).
@@ -70,8 +68,8 @@ def generate(design: dict, numeric: str = "float32", force: bool = False,
     CrmgenError
         For an unknown back-end or axis.
     """
-    if numeric not in NUMERICS:
-        raise CrmgenError(f"--numeric: expected one of {', '.join(NUMERICS)}, got {numeric!r}")
+    backend = backends.get(numeric) if numeric is not None else backends.default()
+    numeric = backend.name
     if not records.is_record(design):
         design = records.build(design)
     names = list(design["axes"])
@@ -84,7 +82,7 @@ def generate(design: dict, numeric: str = "float32", force: bool = False,
     warnings: list[str] = []
     results: list[AxisResult] = []
     files: dict[str, tuple[str, str]] = {}
-    env = render.environment()
+    env = render.environment(backend)
     for name in names:
         ax = design["axes"][name]
         if not ax.get("certificate_ok", False):
@@ -103,22 +101,21 @@ def generate(design: dict, numeric: str = "float32", force: bool = False,
             warnings.append(f"forced: axis {name}: discrete closed loop unstable (spectral radius {loop.rho:.4g})")
         d, formats = flight_axis(design, name, numeric)
         st = step_matrices(d)               # the step's matrices, for every stage below
-        ir = build_ir(design, d, numeric, sha, __version__, formats, st)
-        quant = ax["flight_code"]["quantisation"][numeric]
+        ir = build_ir(design, d, backend, sha, __version__, formats, st)
+        quant = ax["flight_code"]["quantisation"].get(numeric)
+        if quant is None:
+            raise CrmgenError(f"axis {name}: the design record holds no quantisation figures of the {numeric} "
+                              "back-end: write it again with `crmgen record` (with the back-end registered)")
         if "error" in quant:
             raise CrmgenError(quant["error"])
-        if formats is not None and not formats.xc_invariant:
-            rho = f" = {formats.box_rho:.6g}" if formats.box_rho is not None else " >= 1"
-            warnings.append(f"axis {name}: fixed point: no box of the CRM state is invariant under the step "
-                            f"(rho(|A_zz|){rho} in {formats.realization['coordinates']} coordinates): its range "
-                            "proof holds for the states reachable from 0, not from step to step")
+        warnings += backend.warnings(name, formats)
         share = reference.quantisation_share(quant)
         if share is not None and share > reference.QUANTISATION_SHARE:
             warnings.append(f"axis {name}: {numeric} quantisation takes {100 * share:.3g} % of the command response "
                             f"to a z_cmd step of {100 * reference.QUANTISATION_STEP:g} % of its range (limit "
                             f"{100 * reference.QUANTISATION_SHARE:g} %)")
         results.append(AxisResult(name=name, prefix=d.prefix, discrete=d, loop=loop, ir=ir, formats=formats,
-                                  quantisation=quant))
+                                  quantisation=quant, backend=backend))
         files.update(render.render_axis(ir, env))
     manifest = {
         "generator": f"crmgen {__version__}",
@@ -157,11 +154,5 @@ def _manifest_axis(r: AxisResult) -> dict:
         "quantisation_effect": r.quantisation,
         "quantisation_share": reference.quantisation_share(r.quantisation),
     }
-    if r.formats is not None:
-        out["formats"] = r.formats.manifest()
-        out["xc_box_invariant"] = r.formats.xc_invariant   # formats.xc bounds: a box one step maps into itself
-        real = r.formats.realization
-        out["realization"] = {"coordinates": real["coordinates"], "blocks": real["blocks"], "T": real["T"]}
-        if "directions" in real:        # state entries per block where a pole pair is lifted (T is n x N)
-            out["realization"]["directions"] = real["directions"]
+    out.update(r.backend.manifest_axis(r.formats))
     return out

@@ -1,7 +1,7 @@
 """The intermediate representation of one axis: every number computed, every name chosen, as data.
 
-:func:`build_ir` turns a :class:`~.discretize.DiscreteAxis` (and, for the fixed back-end, its
-:class:`~.fixedpoint.Formats`) into plain dicts, lists, numbers and names in a fixed order. It holds no C:
+:func:`build_ir` turns a :class:`~.discretize.DiscreteAxis` (and the back-end's analysis of it, for the fixed
+back-end its :class:`~.fixedpoint.Formats`) into plain dicts, lists, numbers and names in a fixed order. It holds no C:
 a linear row is its list of (coefficient, operand) terms, an operand is a (vector, index) reference, a limit
 is a number, a fixed-point row carries its accumulator shift. :mod:`.emit_c` prints C from it; the templates
 place what the emit stage printed. The same data (after pruning of negligible coefficients, and for float32
@@ -15,7 +15,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import SynthesisError
 from .discretize import DiscreteAxis
 
 PRUNE_ABS = 1e-30          # coefficients below this are exact zeros for the flight code (|c x| < 1e-24)
@@ -96,10 +95,38 @@ def _refs(vec: str, count: int, start: int = 0) -> list[Ref]:
     return [(vec, start + i) for i in range(count)]
 
 
-def float_row(coefs: np.ndarray, refs: list[Ref], minuend: Ref | None = None) -> FloatRow:
-    """The row sum_j coefs[j] refs[j] over the coefficients that are nonzero in float32, in operand order."""
-    terms = tuple((f32(c), ref) for c, ref in zip(coefs, refs) if f32(c) != 0.0)
+def float_row(coefs: np.ndarray, refs: list[Ref], minuend: Ref | None = None, rnd=f32) -> FloatRow:
+    """The row sum_j coefs[j] refs[j] over the coefficients that are nonzero once rounded by ``rnd`` (float32 by
+    default), in operand order."""
+    terms = tuple((rnd(c), ref) for c, ref in zip(coefs, refs) if rnd(c) != 0.0)
     return FloatRow(terms=terms, minuend=minuend)
+
+
+def float_fields(d: DiscreteAxis, st: Step, rnd=f32) -> dict:
+    """The IR fields of a floating-point back-end (the design's realization): the limits and the rows of the
+    step, every number rounded by ``rnd`` as the back-end stores it (float32: :func:`f32`; ``float``: as is)."""
+    n, n_e, m, ell = d.n, d.n_e, d.m, d.ell
+    p = ell + n_e
+    ir: dict = {"realization": "design", "xm_transform": None, "xm_lift": None}
+    ir["y_checks"] = [{"i": i, "lo": rnd(d.y_min[i]), "hi": rnd(d.y_max[i])} for i in range(ell)]
+    ir["z_checks"] = [{"i": i, "lo": rnd(d.z_min[i]), "hi": rnd(d.z_max[i])} for i in range(n_e)]
+    ir["u_limits"] = [{"i": i, "lo": rnd(d.u_min[i]), "hi": rnd(d.u_max[i]), "du": rnd(d.du_max[i])}
+                      for i in range(m)]
+    ir["xe_clamp"] = [{"i": n + j, "lim": rnd(d.xe_max[j])} for j in range(n_e)]
+    ir["theta_max"] = rnd(d.theta_max)
+    ir["theta_max_sq"] = rnd(d.theta_max ** 2)
+    ir["deadzone_sq"] = rnd(d.deadzone ** 2)
+    xm = _refs("xc", n)
+    row = lambda coefs, refs, minuend=None: float_row(coefs, refs, minuend, rnd)  # noqa: E731
+    ir["z_rows"] = [row(st.Ez[i], _refs("dy", ell) + _refs("u_prev", m)) for i in range(n_e)]
+    yfull = _refs("dy", ell) + _refs("xc", n_e, start=n)
+    ir["ey_rows"] = [row(st.Cy[i], xm, minuend=yfull[i]) for i in range(p)]
+    ir["s_rows"] = [row(st.S1l[j], _refs("ey", p)) for j in range(m)]
+    ir["g_rows"] = [row(st.TG[i], xm) for i in range(n)]
+    w = _refs("xc", n + n_e) + _refs("zc", n_e) + _refs("dy", ell) + _refs("v", n_e)
+    ir["crm_rows"] = [row(st.M[i], w) for i in range(n + n_e)]
+    ir["u_rows"] = [row(st.KxT[j], _refs("xn", n)) for j in range(m)]
+    return ir
 
 
 def _sig_list(signals: list[dict], keys: tuple[str, ...]) -> list[dict]:
@@ -110,9 +137,13 @@ def _floats(v) -> list[float]:
     return [float(x) for x in v]
 
 
-def build_ir(design: dict, d: DiscreteAxis, numeric: str, sha256: str, version: str, formats=None,
+def build_ir(design: dict, d: DiscreteAxis, backend, sha256: str, version: str, analysis=None,
              st: Step | None = None) -> dict:
-    """The IR of one axis for one back-end ("float32" or "fixed"); ``st``: its step_matrices, if at hand."""
+    """The IR of one axis for one back-end (a name or a :class:`~.backends.Backend`; ``analysis``: its analysis
+    of the axis, if it has one); ``st``: its step_matrices, if at hand."""
+    from . import backends
+
+    backend = backends.get(backend) if isinstance(backend, str) else backend
     st = st or step_matrices(d)
     ax = design["axes"][d.name]
     sig = ax["signals"]
@@ -128,11 +159,11 @@ def build_ir(design: dict, d: DiscreteAxis, numeric: str, sha256: str, version: 
         "design_file": design["design_file"],
         "sha256": sha256,
         "version": version,
-        "numeric": numeric,
+        "numeric": backend.name,
         "rate_hz": 1.0 / d.T,
         "period_us": int(round(d.T * 1e6)),
         "dims": {"NY": ell, "NZ": n_e, "NU": m, "NX": n,
-                 "NC": (formats.state_entries if numeric == "fixed" else n) + n_e, "NP": p,
+                 "NC": backend.state_entries(d, analysis) + n_e, "NP": p,
                  "NTHETA": n * m},
         "signals": {
             "y": _sig_list(sig["outputs"], ("min", "max")),
@@ -153,69 +184,28 @@ def build_ir(design: dict, d: DiscreteAxis, numeric: str, sha256: str, version: 
             "lambda_sign": _floats(d.lambda_sign),
         },
     }
-    if numeric == "float32":
-        ir["realization"] = "design"
-        ir["xm_transform"] = None
-        ir["xm_lift"] = None
-        ir["y_checks"] = [{"i": i, "lo": f32(d.y_min[i]), "hi": f32(d.y_max[i])} for i in range(ell)]
-        ir["z_checks"] = [{"i": i, "lo": f32(d.z_min[i]), "hi": f32(d.z_max[i])} for i in range(n_e)]
-        ir["u_limits"] = [{"i": i, "lo": f32(d.u_min[i]), "hi": f32(d.u_max[i]), "du": f32(d.du_max[i])}
-                          for i in range(m)]
-        ir["xe_clamp"] = [{"i": n + j, "lim": f32(d.xe_max[j])} for j in range(n_e)]
-        ir["theta_max"] = f32(d.theta_max)
-        ir["theta_max_sq"] = f32(d.theta_max ** 2)
-        ir["deadzone_sq"] = f32(d.deadzone ** 2)
-        st = float32_coefficients(st)     # the coefficients the float32 C and its reference model hold
-        xm = _refs("xc", n)
-        ir["z_rows"] = [float_row(st.Ez[i], _refs("dy", ell) + _refs("u_prev", m)) for i in range(n_e)]
-        yfull = _refs("dy", ell) + _refs("xc", n_e, start=n)
-        ir["ey_rows"] = [float_row(st.Cy[i], xm, minuend=yfull[i]) for i in range(p)]
-        ir["s_rows"] = [float_row(st.S1l[j], _refs("ey", p)) for j in range(m)]
-        ir["g_rows"] = [float_row(st.TG[i], xm) for i in range(n)]
-        w = _refs("xc", n + n_e) + _refs("zc", n_e) + _refs("dy", ell) + _refs("v", n_e)
-        ir["crm_rows"] = [float_row(st.M[i], w) for i in range(n + n_e)]
-        ir["u_rows"] = [float_row(st.KxT[j], _refs("xn", n)) for j in range(m)]
-    else:
-        ir.update(formats.ir_fields(d, st))
-    ir["api"] = api_fields(d, sig, numeric, formats)
+    ir.update(backend.ir_fields(d, st, analysis))
+    ir["api"] = api_fields(d, sig, backend, analysis)
     return ir
 
 
-INT32_MIN = -(2 ** 31)
-
-
-def api_fields(d: DiscreteAxis, sig: dict, numeric: str, formats=None) -> dict:
-    """What the generated header documents per API signal: name, unit, declared range (real, and for the
-    fixed back-end raw int32 with its Q format), and the rate limit of each surface.
-
-    For the fixed back-end every raw range must lie above ``CRM_Q_INVALID`` (INT32_MIN), the marker of an
-    invalid sample, so that the step always rejects it; a format that leaves no room is a SynthesisError.
-    """
-    def entry(s: dict, lo: float, hi: float, vec: str, i: int, raw_lo=None, raw_hi=None) -> dict:
+def api_fields(d: DiscreteAxis, sig: dict, backend, analysis=None) -> dict:
+    """What the generated header documents per API signal: name, unit, declared range, the rate limit of each
+    surface, and what the back-end adds (the fixed back-end: raw int32 range and Q format)."""
+    def entry(s: dict, lo: float, hi: float, vec: str, i: int, key: str) -> dict:
         e = {"name": s["name"], "unit": s["unit"], "min": float(lo), "max": float(hi)}
-        if numeric == "fixed":
-            frac = formats.frac[vec][i]
-            if raw_lo is not None and raw_lo <= INT32_MIN:
-                raise SynthesisError(f"axis {d.name}: {vec}[{i}] ({s['name']}): raw range starts at {raw_lo}, "
-                                     "no room below it for the invalid-sample marker INT32_MIN")
-            e.update({"frac": frac, "raw_min": int(raw_lo), "raw_max": int(raw_hi)})
+        e.update(backend.api_signal(d, analysis, s, vec, i, key))
         return e
 
-    I = formats.ints if numeric == "fixed" else {}
-    raw = (lambda key, i: I[key][i]) if numeric == "fixed" else (lambda key, i: None)
-    y = [entry(s, d.y_min[i], d.y_max[i], "y", i, raw("y_lo", i), raw("y_hi", i))
-         for i, s in enumerate(sig["outputs"])]
-    z = [entry(s, d.z_min[i], d.z_max[i], "zc", i, raw("z_lo", i), raw("z_hi", i))
-         for i, s in enumerate(sig["regulated"])]
+    y = [entry(s, d.y_min[i], d.y_max[i], "y", i, "y") for i, s in enumerate(sig["outputs"])]
+    z = [entry(s, d.z_min[i], d.z_max[i], "zc", i, "z") for i, s in enumerate(sig["regulated"])]
     u = []
     for i, s in enumerate(sig["inputs"]):
-        e = entry(s, d.u_min[i], d.u_max[i], "u", i, raw("u_lo", i), raw("u_hi", i))
+        e = entry(s, d.u_min[i], d.u_max[i], "u", i, "u")
         e["rate"] = float(s["rate_max"])
-        if numeric == "fixed":
-            e["raw_du"] = int(I["du"][i])
+        e.update(backend.api_rate(analysis, i))
         u.append(e)
     out = {"y": y, "z": z, "u": u}
     out["norm_rel_err"] = theta_norm_rel_err(d.n * d.m)
-    if numeric == "fixed":
-        out["theta_frac"] = formats.theta_frac
+    out.update(backend.api_extra(analysis))
     return out

@@ -16,7 +16,7 @@ import numpy as np
 
 from . import render
 from .discretize import DiscreteAxis
-from .ir import Step, float32_coefficients, step_matrices
+from .ir import Step, step_matrices
 
 
 
@@ -458,9 +458,10 @@ QUANTISATION_STEP = 0.10
 
 
 def quantisation_effect(d: DiscreteAxis, numeric: str, formats=None, steps: int = 800, st: Step | None = None) -> dict:
-    """Largest command difference between the float64 model and the back-end's quantised model on a fixed
-    scenario (design plant, z_cmd step of 5 % of its range, adaptation on, seed 0), and under ``step`` the same
-    for a step of QUANTISATION_STEP of the range (its share of the command is held to QUANTISATION_SHARE).
+    """Largest command difference between the float64 model and the back-end's quantised model
+    (``Backend.quantised_model``; ``formats``: the back-end's analysis of the axis) on a fixed scenario (design
+    plant, z_cmd step of 5 % of its range, adaptation on, seed 0), and under ``step`` the same for a step of
+    QUANTISATION_STEP of the range (its share of the command is held to QUANTISATION_SHARE).
 
     float32: the float64 model with float32-rounded coefficients (the coefficient effect; float32
     arithmetic is measured against it in the back-to-back tests). fixed: the bit-exact fixed-point model.
@@ -483,15 +484,9 @@ def _quantisation_run(d: DiscreteAxis, numeric: str, formats, steps: int, st: St
     U0: list = []                           # the float64 model's commands on its own flight
     st = st or step_matrices(d)
     Y, Z, A = closed_loop_sequence(d, FloatModel(d, st), steps, z_step, 0.0, 0, commands=U0)
-    if numeric == "float32":
-        q = FloatModel(d, float32_coefficients(st))
-        conv = lambda y, z: (y, z)
-        scale = 1.0
-    else:
-        q = FixedModel(d, formats)
-        fy, fz, fu = formats.frac["y"][0], formats.frac["zc"][0], formats.frac["u"][0]
-        conv = lambda y, z: ([to_raw(v, fy) for v in y], [to_raw(v, fz) for v in z])
-        scale = 2.0 ** -fu
+    from . import backends
+
+    q, conv, scale = backends.get(numeric).quantised_model(d, formats, st)
     du = 0.0
     umax = 0.0
     for k in range(steps):

@@ -11,28 +11,25 @@ from pathlib import Path
 
 import jinja2
 
-from . import emit_c
+from . import backends, emit_c
 
 from .. import resources
 
 TEMPLATES = resources.folder("templates")
 RUNTIME = resources.folder("c_runtime")
-# The runtime files codegen copies beside the generated modules, per back-end: the common header and the
-# back-end's own part, nothing of the other. A fixed-point image then holds no float code whether or not the
-# firmware links with --gc-sections. The manifest lists them; consumers read that list.
-RUNTIME_FILES = {
-    "float32": ("crm_runtime.h", "crm_runtime_float32.h", "crm_runtime_float32.c"),
-    "fixed": ("crm_runtime.h", "crm_runtime_fixed.h", "crm_runtime_fixed.c"),
-}
+# The runtime files codegen copies beside the generated modules, per back-end (its ``runtime_files``): the
+# common header and the back-end's own part, nothing of another's. A fixed-point image then holds no float code
+# whether or not the firmware links with --gc-sections. The manifest lists them; consumers read that list.
+RUNTIME_FILES = backends.view("runtime_files")
 
 
 def runtime_sources(numeric: str) -> list[str]:
     """The runtime's C sources of a back-end, by name: what a build compiles beside the generated modules."""
-    return [f for f in RUNTIME_FILES[numeric] if f.endswith(".c")]
+    return backends.get(numeric).runtime_sources()
 
 
-# The runtime header a generated module includes (it includes crm_runtime.h).
-RUNTIME_HEADER = {"float32": "crm_runtime_float32.h", "fixed": "crm_runtime_fixed.h"}
+# The runtime header a generated module includes (it includes crm_runtime.h), per back-end.
+RUNTIME_HEADER = backends.view("runtime_header")
 
 
 def runtime_macros(*prefixes: str) -> dict[str, int]:
@@ -50,27 +47,30 @@ RUNTIME_ABI = runtime_macros("CRM_RUNTIME_ABI")["CRM_RUNTIME_ABI"]
 
 
 # The source template and the header's partial (the back-end's paragraphs, as macros) of each back-end.
-SOURCE_TEMPLATE = {"float32": "controller_float32.c.j2", "fixed": "controller_fixed.c.j2"}
-HEADER_PARTIAL = {"float32": "controller_header_float32.j2", "fixed": "controller_header_fixed.j2"}
+SOURCE_TEMPLATE = backends.view("source_template")
+HEADER_PARTIAL = backends.view("header_partial")
 
 
 def pairs(ir: dict) -> list[tuple[str, str]]:
     """(template, output file) of one axis, in emission order."""
-    return [("controller.h.j2", f"{ir['prefix']}.h"), (SOURCE_TEMPLATE[ir["numeric"]], f"{ir['prefix']}.c")]
+    return [("controller.h.j2", f"{ir['prefix']}.h"),
+            (backends.get(ir["numeric"]).source_template, f"{ir['prefix']}.c")]
 
 
-def environment() -> jinja2.Environment:
-    return jinja2.Environment(loader=jinja2.FileSystemLoader(str(TEMPLATES)), undefined=jinja2.StrictUndefined,
-                              trim_blocks=True, lstrip_blocks=True, keep_trailing_newline=True,
-                              autoescape=False)
+def environment(backend: backends.Backend | None = None) -> jinja2.Environment:
+    """The templates of ``backend`` (its own folder first, then templates/; None: the default back-end's)."""
+    backend = backend or backends.default()
+    return jinja2.Environment(loader=jinja2.FileSystemLoader([str(d) for d in backend.template_dirs()]),
+                              undefined=jinja2.StrictUndefined, trim_blocks=True, lstrip_blocks=True,
+                              keep_trailing_newline=True, autoescape=False)
 
 
 def render_axis(ir: dict, env: jinja2.Environment | None = None) -> dict[str, tuple[str, str]]:
     """{output file: (template, text)} for one axis: the emit stage prints the IR as C, the templates place it."""
-    env = env or environment()
+    backend = backends.get(ir["numeric"])
+    env = env or environment(backend)
     ctx = emit_c.context(ir)
-    ctx.update(runtime_abi=RUNTIME_ABI, backend_header=HEADER_PARTIAL[ir["numeric"]],
-               runtime_header=RUNTIME_HEADER[ir["numeric"]])
+    ctx.update(runtime_abi=RUNTIME_ABI, backend_header=backend.header_partial, runtime_header=backend.runtime_header)
     return {out: (tpl, env.get_template(tpl).render(**ctx)) for tpl, out in pairs(ir)}
 
 
@@ -122,21 +122,22 @@ def write_outputs(outdir: Path, files: dict[str, tuple[str, str]], manifest: dic
     """Write the generated files, a byte copy of the back-end's runtime files, the design record the code was
     made from (``record_text``, as RECORD_FILE: the numbers every consumer's model of this code must use) and
     manifest.json; returns the file names."""
+    backend = backends.get(manifest["numeric"])
     outdir.mkdir(parents=True, exist_ok=True)
-    _remove_stale(outdir, set(files) | set(RUNTIME_FILES[manifest["numeric"]]) | {RECORD_FILE})
+    _remove_stale(outdir, set(files) | set(backend.runtime_files) | {RECORD_FILE})
     entries = []
     for name in sorted(files):
         tpl, text = files[name]
         _put(outdir / name, text.encode("utf-8"))
-        entries.append({"path": name, "template": f"templates/{tpl}", "sha256": sha256_text(text)})
+        entries.append({"path": name, "template": backend.template_origin(tpl), "sha256": sha256_text(text)})
     if record_text is not None:
         _put(outdir / RECORD_FILE, record_text.encode("utf-8"))
         entries.append({"path": RECORD_FILE, "template": "design record (crmgen record)",
                         "sha256": sha256_text(record_text)})
-    for name in RUNTIME_FILES[manifest["numeric"]]:
-        data = (RUNTIME / name).read_bytes()
+    for name in backend.runtime_files:
+        data = backend.runtime_path(name).read_bytes()
         _put(outdir / name, data)
-        entries.append({"path": name, "template": f"c_runtime/{name} (copied)", "sha256": sha256_text(data)})
+        entries.append({"path": name, "template": backend.runtime_origin(name), "sha256": sha256_text(data)})
     manifest = dict(manifest)
     manifest["files"] = entries
     _put(outdir / "manifest.json", (json.dumps(manifest, indent=2, sort_keys=True) + "\n").encode("utf-8"))

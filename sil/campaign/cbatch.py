@@ -57,7 +57,7 @@ def _render(manifest: dict, where: str) -> tuple[str, list[dict]]:
     if set(truth) != set(SIGNALS):
         raise BatchBuildError(f"sil.build.SIGNALS ({', '.join(SIGNALS)}) and the true signals of cb_run "
                               f"({', '.join(truth)}) differ: update {Path(__file__).name}")
-    numeric = manifest.get("numeric", "float32")
+    numeric = contract.parse(manifest, where).numeric
     blocks = adapter_blocks(env, axes, numeric, 8, ctl="w->ctl_", y_trim="yt_all", u_trim="ut_all",
                             z_trim="w->z_trim", refused="refused[i]", sig="sig", cmd="cmd", adapt="adapt[i]",
                             u_deg="u_deg", record="batch_record.j2")

@@ -44,6 +44,7 @@ from pathlib import Path
 from typing import Any
 
 from generator import tomlio
+from generator.codegen import backends
 from generator.errors import CrmgenError
 
 
@@ -52,7 +53,6 @@ class CampaignError(CrmgenError, ValueError):
 
 
 CONTROLLERS = ("baseline", "adaptive")
-NUMERICS = ("float32", "fixed")
 DISTS = {"constant": ("value",), "uniform": ("low", "high"), "normal": ("mean", "std", "low", "high"),
          "choice": ("values",)}
 
@@ -241,9 +241,9 @@ def load(path: str | Path, cases: int | None = None) -> Campaign:
     desc = doc.get("description", "")
     if not isinstance(desc, str):
         raise _fail(p, "description", "expected a string")
-    numeric = doc.get("numeric", "float32")
-    if numeric not in NUMERICS:
-        raise _fail(p, "numeric", f"expected one of {', '.join(NUMERICS)}, got {numeric!r}")
+    numeric = doc.get("numeric", backends.default().name)
+    if numeric not in backends.names():
+        raise _fail(p, "numeric", f"expected one of {', '.join(backends.names())}, got {numeric!r}")
     n = _int(doc["cases"], p, "cases", 1, 10_000_000)
     if cases is not None:
         if isinstance(cases, bool) or not isinstance(cases, int) or cases < 1:
