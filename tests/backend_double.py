@@ -51,12 +51,10 @@ class Double(Backend):
 
     @property
     def printer(self) -> Printer:
-        from generator.codegen.emit_c import c_list, float_row_c
+        from generator.codegen.emit_c import float_row_c, float_tables
 
         def extra(ir: dict, ctx: dict) -> None:
-            ctx["tables"] = {k: c_list(c[field] for c in ctx[key]) for k, key, field in
-                             (("y_lo", "y_checks", "lo"), ("y_hi", "y_checks", "hi"), ("u_lo", "u_limits", "lo"),
-                              ("u_hi", "u_limits", "hi"), ("du", "u_limits", "du"))}
+            ctx["tables"] = float_tables(ctx)     # the initialisers of the step's constant tables
 
         return Printer(literal=d_literal, wide=d_literal, row=lambda r: float_row_c(r, d_literal, "0.0"),
                        rows=("z_rows", "ey_rows", "s_rows", "g_rows", "crm_rows", "u_rows"), scalar="double",

@@ -121,6 +121,14 @@ def c_list(values) -> str:
     return ", ".join(values)
 
 
+def float_tables(ctx: dict) -> dict:
+    """The initialisers of a floating-point step's constant tables (y and u limits, rate limits), from the
+    printed limits of the context."""
+    return {k: c_list(c[field] for c in ctx[key]) for k, key, field in
+            (("y_lo", "y_checks", "lo"), ("y_hi", "y_checks", "hi"), ("u_lo", "u_limits", "lo"),
+             ("u_hi", "u_limits", "hi"), ("du", "u_limits", "du"))}
+
+
 def deadzone_sum(nu: int, wide: bool) -> str:
     """||s||^2 as one C expression, term by term (the fixed back-end's products in int64)."""
     cast = "(int64_t)" if wide else ""

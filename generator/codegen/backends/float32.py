@@ -26,14 +26,11 @@ class Float32(Backend):
 
     @property
     def printer(self) -> Printer:
-        from ..emit_c import c_list, float_row_c
+        from ..emit_c import float_row_c, float_tables
         from ..literals import f32_literal
 
         def extra(ir: dict, ctx: dict) -> None:
-            # the initialisers of the float32 step's constant tables
-            ctx["tables"] = {k: c_list(c[field] for c in ctx[key]) for k, key, field in
-                             (("y_lo", "y_checks", "lo"), ("y_hi", "y_checks", "hi"), ("u_lo", "u_limits", "lo"),
-                              ("u_hi", "u_limits", "hi"), ("du", "u_limits", "du"))}
+            ctx["tables"] = float_tables(ctx)     # the initialisers of the step's constant tables
 
         return Printer(literal=f32_literal, wide=f32_literal, row=lambda r: float_row_c(r, f32_literal),
                        rows=("z_rows", "ey_rows", "s_rows", "g_rows", "crm_rows", "u_rows"), scalar="float",
