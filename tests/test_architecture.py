@@ -537,3 +537,64 @@ def test_no_product_module_reads_the_tests():
 def test_the_rule_against_reading_tests_sees_a_product_module_that_does():
     assert len(_reads_tests('import sys\nsys.path.insert(0, str(ROOT / "tests"))\nimport codegen_harness\n')) == 2
     assert _reads_tests('DRIVER = Path("tests/step_driver.c")\n') and not _reads_tests("from verify import harness\n")
+
+
+# -- the back-ends are named in their own modules only ------------------------------------------------------------
+
+BACKEND_MODULES = ROOT / "generator" / "codegen" / "backends"
+
+
+def _docstrings(tree: ast.AST) -> set[int]:
+    """ids of the docstring constants of a module, its classes and functions."""
+    out = set()
+    for n in ast.walk(tree):
+        if isinstance(n, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef)) and n.body:
+            first = n.body[0]
+            if isinstance(first, ast.Expr) and isinstance(first.value, ast.Constant) and isinstance(first.value.value, str):
+                out.add(id(first.value))
+    return out
+
+
+def _backend_names_in(source: str, name: str, names: tuple[str, ...]) -> list[str]:
+    """Lines of ``source`` whose string constants name a back-end: the name itself ("fixed", as a key, a default,
+    a comparison, an element of a list of back-ends) or one of its files ("controller_fixed.c.j2",
+    "crm_runtime_float32.h"). Docstrings describe and are not read; no other exception is needed (the error
+    messages that list back-ends take the registry's names)."""
+    tree = ast.parse(source, name)
+    docs = _docstrings(tree)
+    own_file = re.compile(r"[\w./-]*_(" + "|".join(map(re.escape, names)) + r")\.(c|h|j2|c\.j2)")
+    hits = [n for n in ast.walk(tree) if isinstance(n, ast.Constant) and isinstance(n.value, str)
+            and id(n) not in docs and (n.value in names or own_file.fullmatch(n.value))]
+    return [f"line {n.lineno}: {n.value!r}" for n in sorted(hits, key=lambda n: (n.lineno, n.col_offset))]
+
+
+def test_no_product_module_outside_the_back_ends_names_a_back_end():
+    """The back-ends are the registry's (generator/codegen/backends): generator/, sil/ and review/ ask it for the
+    names, the default and each back-end's properties, and name none of them (nor its files) themselves."""
+    from generator.codegen import backends
+
+    names = backends.names()
+    assert {"float32", "fixed"} <= set(names)
+    files = [f for top in ("generator", "sil", "review") for f in sorted((ROOT / top).rglob("*.py"))
+             if BACKEND_MODULES not in f.parents and "data" not in f.relative_to(ROOT).parts]
+    assert len(files) > 50
+    bad = [f"{f.relative_to(ROOT)} {hit}" for f in files for hit in _backend_names_in(f.read_text(), str(f), names)]
+    assert not bad, "a back-end named outside generator/codegen/backends (ask the registry): " + "; ".join(bad)
+    # and each back-end module names its own
+    for b in backends.all_backends():
+        if BACKEND_MODULES in Path(sys.modules[type(b).__module__].__file__).parents:
+            own = (BACKEND_MODULES / f"{type(b).__module__.rsplit('.', 1)[1]}.py").read_text()
+            assert _backend_names_in(own, b.name, (b.name,)), b.name
+
+
+def test_the_back_end_rule_sees_a_name_a_list_and_a_file_of_a_back_end_and_not_a_docstring():
+    src = ('"""The fixed back-end: see float32."""\n'
+           'NUMERICS = ("float32", "fixed")\n'
+           'def f(numeric="float32"):\n'
+           '    """fixed"""\n'
+           '    if numeric == "fixed":\n'
+           '        return {"fixed": 1}\n'
+           '    return "templates/controller_fixed.c.j2", "crm_runtime_float32.h", "a fixed point", "float"\n')
+    hits = _backend_names_in(src, "example.py", ("float32", "fixed"))
+    assert [h.split(":")[0] for h in hits] == ["line 2", "line 2", "line 3", "line 5", "line 6",
+                                               "line 7", "line 7"], hits
