@@ -36,6 +36,8 @@ from pathlib import Path
 
 import numpy as np
 
+from generator.codegen import backends
+
 from .build import Build, period_us
 from .plant.interface import SURFACES, FlightPlant, Truth
 from .scenario import Scenario, ScenarioError
@@ -429,7 +431,8 @@ def _loop(ctx: Context, mode, out_dir, n_ticks, pace, sensor_model, hooks) -> Ru
     arr = np.array(rows, dtype=float)
     traces = {n: arr[:, i].copy() for i, n in enumerate(TRACE_NAMES)}
     commands = _commands_flown(ground, traces)
-    return RunResult(scenario=scenario, mode=mode, numeric=build.numeric,
+    numeric = str(build.manifest.get("numeric") or backends.default().name)
+    return RunResult(scenario=scenario, mode=mode, numeric=numeric,
                      out_dir=out_dir, diverged=diverged, reason=reason, t_end_s=k_end * T, traces=traces,
                      telemetry=_telemetry(ground), counts=counts, wall_s=wall, files=files, plant=plant.model,
                      left_model=left_model, limits_deg=ctx.limits_deg,
