@@ -19,8 +19,9 @@ Layout (schema 1; matrices as lists of rows, infinite margins as null)::
                      "flight_code": {"discrete": {"Ad", "Bd", "E", "xe_max"},
                                      "closed_loop": {"spectral_radius", "stable", "margins"},
                                      BACKEND: {...} | {"error"} (a back-end's analysis, where it keeps one:
-                                               the fixed back-end's {"bound", "xm_quantised", "xm_err", "xc_invariant",
-                                               "realization": {"coordinates", "T", "T_inv", "blocks", ["directions", "lifted"]}}),
+                                               the fixed back-end's {"bound", "xm_quantised", "xm_err",
+                                               "xc_invariant", "realization": {"coordinates", "T", "T_inv",
+                                               "blocks", ["directions", "lifted"]}}),
                                      "quantisation": {BACKEND: {...} | {"error"}, ...}}}, ...]}
 
 The axes are a list in the design file's order; in memory (:func:`read`) they are a dict in that order, as a

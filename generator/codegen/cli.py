@@ -1,4 +1,6 @@
-"""``crmgen codegen FILE -o DIR [--numeric BACKEND] [--force] [--axis NAME]`` (the back-ends: generator/codegen/backends)."""
+"""``crmgen codegen FILE -o DIR [--numeric BACKEND] [--force] [--axis NAME]``.
+
+The back-ends (``--numeric``) are the registry's: generator/codegen/backends."""
 
 from __future__ import annotations
 
