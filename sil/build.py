@@ -147,6 +147,8 @@ def design_database(manifest: dict, where: str = "manifest.json"):
     from cantools.database.conversion import BaseConversion
 
     db = cantools.database.load_file(str(DBC))
+    if not isinstance(db, cantools.database.can.Database):
+        raise CrmgenError(f"{DBC}: not a CAN database")
     m = contract_of(manifest, where)
     travel: dict[str, float] = {}
     rate: dict[str, float] = {}
@@ -160,10 +162,10 @@ def design_database(manifest: dict, where: str = "manifest.json"):
         for msg, name, limit, finest in ((f"SRV_CMD_{tag}", "CMD", travel[surface], 1e-3),
                                          (f"SRV_FB_{tag}", "POS", travel[surface], 1e-3),
                                          (f"SRV_FB_{tag}", "RATE", 2.0 * rate[surface], 1e-2)):
-            sig = db.get_message_by_name(msg).get_signal_by_name(name)
+            signal = db.get_message_by_name(msg).get_signal_by_name(name)
             scale = bus_scale(limit, finest=finest)
-            sig.conversion = BaseConversion.factory(scale=scale, offset=0, is_float=False)
-            sig.minimum, sig.maximum = float(f"{-32768 * scale:.12g}"), float(f"{32767 * scale:.12g}")
+            signal.conversion = BaseConversion.factory(scale=scale, offset=0, is_float=False)
+            signal.minimum, signal.maximum = float(f"{-32768 * scale:.12g}"), float(f"{32767 * scale:.12g}")
     return db
 
 
@@ -181,8 +183,9 @@ def template_env(*folders: Path):
     trimmed)."""
     import jinja2
 
-    return jinja2.Environment(loader=jinja2.FileSystemLoader([str(f) for f in folders]), undefined=jinja2.StrictUndefined,
-                              trim_blocks=True, lstrip_blocks=True, keep_trailing_newline=True)
+    return jinja2.Environment(loader=jinja2.FileSystemLoader([str(f) for f in folders]),
+                              undefined=jinja2.StrictUndefined, trim_blocks=True, lstrip_blocks=True,
+                              keep_trailing_newline=True)
 
 
 def axes_ir(manifest: dict, where: str) -> list[dict]:
@@ -197,8 +200,8 @@ def axes_ir(manifest: dict, where: str) -> list[dict]:
                                     ("z", regs, COMMANDS)):
             for n in names:
                 if n not in known:
-                    raise BuildError(f"{where}: axes[{k}].signals.{label}: {n!r} ({name} axis) is not one the FCU provides "
-                                     f"({', '.join(known)})")
+                    raise BuildError(f"{where}: axes[{k}].signals.{label}: {n!r} ({name} axis) is not one the "
+                                     f"FCU provides ({', '.join(known)})")
         out.append({
             "index": k, "name": name, "role": axis.role, "prefix": ax["prefix"], "PREFIX": ax["prefix"].upper(),
             "y_sig": [SIGNALS.index(n) for n in outs],

@@ -18,6 +18,7 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from .scenario import Scenario, ScenarioError
 
@@ -65,8 +66,10 @@ class PlantSpec:
             return Plant(PlantConfig(uncertainty=unc))   # the plant's compiled kernel (its default)
         from .jsbsim import JsbsimPlant
 
-        return JsbsimPlant(aircraft=self.aircraft, aircraft_dir=self.aircraft_dir, uncertainty=knobs,
-                           **dict(self.options))
+        if self.aircraft is None:
+            raise ValueError(f"{self.decided_by or 'plant'}: a JSBSim plant needs its aircraft")
+        options: dict[str, Any] = dict(self.options)
+        return JsbsimPlant(aircraft=self.aircraft, aircraft_dir=self.aircraft_dir, uncertainty=knobs, **options)
 
 
 def _same_folder(a: str, b: str) -> bool:
@@ -93,8 +96,8 @@ def decide(scenario: Scenario, design_plant: dict, design: str) -> PlantSpec:
                                   f"linearize` writes the folder resolved; the SIL cannot tell what it is relative to)")
         theirs = f"the design {design} was linearised from"
         if sc.plant_model is not None and sc.plant_model != model:
-            raise ScenarioError(f"{sc.path}: plant.model: {sc.plant_model!r}, but {theirs} {model!r} (the SIL flies the "
-                                f"design's plant: leave plant.model out, or name {model!r})")
+            raise ScenarioError(f"{sc.path}: plant.model: {sc.plant_model!r}, but {theirs} {model!r} (the SIL flies "
+                                f"the design's plant: leave plant.model out, or name {model!r})")
         if model == "jsbsim":
             if sc.aircraft is not None and sc.aircraft != aircraft:
                 raise ScenarioError(f"{sc.path}: plant.aircraft: {sc.aircraft!r}, but {theirs} {aircraft!r} (the SIL "
@@ -124,7 +127,7 @@ def of_design_file(path: str | os.PathLike) -> tuple[dict, str]:
     """The ``[plant]`` of a design file and its name, read without synthesis (for deciding before codegen)."""
     from generator import model
 
-    v = model.load(path)
+    v = model.load(Path(path))
     return dict(v.plant), Path(path).name
 
 

@@ -124,7 +124,7 @@ def build(design: dict, axis: str, recorded: dict | None = None) -> DiscreteAxis
     if recorded is None:
         # z from the measurements: Cpz = E Cp must hold exactly (to rounding).
         E = Cpz @ np.linalg.pinv(Cp)
-        resid = np.linalg.norm(E @ Cp - Cpz) / max(1.0, np.linalg.norm(Cpz))
+        resid = np.linalg.norm(E @ Cp - Cpz) / max(1.0, float(np.linalg.norm(Cpz)))
         if resid > 1e-9:
             raise DesignFileError(f"{where}.Cpz: the regulated output z cannot be computed from the measured "
                                   f"outputs y_p (||E Cp - Cpz|| / ||Cpz|| = {resid:.3g}); measure it or change Cpz")
@@ -219,7 +219,8 @@ def steady_integrator(Ad, Bd, E, Dz, Kx, Ap, Bp, Cp, T: float, effectiveness: fl
 
 
 def integrator_clamp(Acrm: np.ndarray, Le: np.ndarray, Kx: np.ndarray, u_span: np.ndarray,
-                     held: list[np.ndarray] = (), z_abs: np.ndarray | None = None) -> np.ndarray:
+                     held: tuple[np.ndarray, ...] | list[np.ndarray] = (),
+                     z_abs: np.ndarray | None = None) -> np.ndarray:
     """Bound on |x_e|: the larger of what any command of the range needs at rest and what alone would command
     twice a surface's full travel.
 
@@ -249,7 +250,7 @@ def integrator_clamp(Acrm: np.ndarray, Le: np.ndarray, Kx: np.ndarray, u_span: n
 
 def _controller_ss(d: DiscreteAxis, discrete: bool):
     """The compensator from dy to u (z_cmd = 0, adaptation off, no limits) as (A, B, C, D)."""
-    n, n_e, ell = d.n, d.n_e, d.ell
+    n_e, ell = d.n_e, d.ell
     Kc = np.hstack([d.Kx.T, np.zeros((d.m, n_e))])
     if discrete:
         Ad, Bd = d.Ad, d.Bd

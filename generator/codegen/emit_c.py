@@ -159,7 +159,7 @@ def _api(api: dict) -> dict:
             out["q"] = q_format(e["frac"])
         return out
 
-    out = {key: [signal(e) for e in api[key]] for key in ("y", "z", "u")}
+    out: dict = {key: [signal(e) for e in api[key]] for key in ("y", "z", "u")}
     out["norm_rel_err"] = f"{api['norm_rel_err']:.2g}"
     if "theta_frac" in api:
         out["theta_frac"] = api["theta_frac"]
@@ -171,7 +171,8 @@ def _settings(s: dict) -> dict:
     gamma = ("diag(" + ", ".join(f"{g:g}" for g in s["gamma_diag"]) + ")" if s["gamma_diag"] is not None
              else "a full matrix (design object)")
     return {"theta_max": f"{s['theta_max']:g}", "deadzone": f"{s['deadzone']:g}", "gamma": gamma,
-            "xe_max": ", ".join(f"{v:.6g}" for v in s["xe_max"]), "lambda_sign": ", ".join(f"{v:+g}" for v in s["lambda_sign"])}
+            "xe_max": ", ".join(f"{v:.6g}" for v in s["xe_max"]),
+            "lambda_sign": ", ".join(f"{v:+g}" for v in s["lambda_sign"])}
 
 
 def context(ir: dict) -> dict:

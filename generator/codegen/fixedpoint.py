@@ -75,7 +75,8 @@ def ceil_log2(x: float) -> int:
     return exp - 1 if mant == 0.5 else exp
 
 
-def l1_series(A: np.ndarray, B: np.ndarray, tol: float = 1e-12, block: int = 256) -> tuple[np.ndarray, np.ndarray, float]:
+def l1_series(A: np.ndarray, B: np.ndarray, tol: float = 1e-12,
+              block: int = 256) -> tuple[np.ndarray, np.ndarray, float]:
     """The power series of a stable x+ = A x + B w: (sum_k |A^k B|, sum_k |A^k|, q), summed over k < K where K
     is the first power with q = ||A^K||_inf < tol. With them, for any input bound wmax, sum_k |A^k B| wmax
     and sum_k |A^k| d (quantisation disturbance d) follow without another pass (l1_bound).
@@ -83,10 +84,10 @@ def l1_series(A: np.ndarray, B: np.ndarray, tol: float = 1e-12, block: int = 256
     The powers are formed a block at a time (A^j A^(bK) for j < block, one batched product), not one by one.
     """
     n = A.shape[0]
-    pw = [np.eye(n)]
+    powers = [np.eye(n)]
     for _ in range(block - 1):
-        pw.append(pw[-1] @ A)
-    pw = np.stack(pw)                       # A^0 .. A^(block-1)
+        powers.append(powers[-1] @ A)
+    pw = np.stack(powers)                   # A^0 .. A^(block-1)
     step = pw[-1] @ A                       # A^block
     SB = np.zeros((n, B.shape[1]))
     SA = np.zeros((n, n))
@@ -322,7 +323,8 @@ def realized_step(st: Step, n: int, realization: dict) -> Step:
     if realization["coordinates"] == "design":
         return st
     N = state_size(realization, n)
-    T, Tinv = np.array(realization["T"], dtype=float).reshape(n, N), np.array(realization["T_inv"], dtype=float).reshape(N, n)
+    T = np.array(realization["T"], dtype=float).reshape(n, N)
+    Tinv = np.array(realization["T_inv"], dtype=float).reshape(N, n)
     return transformed_step(st, n, T, Tinv, directions_of(realization), realization.get("lifted"))
 
 
@@ -477,7 +479,9 @@ def _row(out: tuple[str, int], coefs: list[tuple[float, tuple[str, int]]], frac:
         S2 = _acc_shift(small, frac, bound, f_out)
         fine_shift = S2 - S if S2 - S >= 4 else 0
     small_refs = {ref for _, ref in small} if fine_shift else set()
-    ints, fine_terms, err = [], [], 0.0
+    ints: list[tuple[int, tuple[str, int]]] = []
+    fine_terms: list = []
+    err = 0.0
     for c, ref in terms:
         e = f_out + S - fx(ref) + (fine_shift if ref in small_refs else 0)
         ci = int(round(math.ldexp(c, e)))
@@ -491,7 +495,7 @@ def ranges(d: DiscreteAxis, st: Step, series=None) -> tuple[dict[str, list[float
     """The proven bound of every vector before quantisation, and whether the x_m bound is a box that one step
     maps into itself (see the module docstring). Floating-point linear algebra: its results are what a design
     record holds (generator/record.py), so that the formats chosen from them do not depend on the machine."""
-    n, n_e = st.M.shape[0] - d.n_e, d.n_e       # CRM state entries (more than d.n where a pair is lifted)
+    n = st.M.shape[0] - d.n_e                   # CRM state entries (more than d.n where a pair is lifted)
     y_abs = np.maximum(np.abs(d.y_min), np.abs(d.y_max))
     span = d.y_max - d.y_min
     z_abs = np.maximum(np.abs(d.z_min), np.abs(d.z_max))
@@ -527,7 +531,7 @@ def _quantised_xm(d: DiscreteAxis, st: Step, bound: dict, dist: list[float], inv
     if invariant:
         Binv_q = invariant_box(Amm, np.hstack([Bw, np.eye(n)]), np.concatenate([w, dv]))
         invariant = Binv_q is not None
-        if invariant:
+        if Binv_q is not None:
             Bxm_q = np.maximum(Binv_q * (1.0 + 1e-6), Bxm_q)
     # Deviation of the fixed-point x_m from the exact CRM recursion driven by the same inputs (x_e, z_cmd, dy,
     # v as computed): the l1 norm of the CRM applied to the same quantisation disturbance. It includes the dead
@@ -738,13 +742,14 @@ def _notes(fm: Formats, d: DiscreteAxis, bound: dict, xm_q: list, N: int, n: int
         f"bound is lost below |S1 e_y| = {math.ldexp(1.0, -ftheta) / max(typical, 1e-300):.3g}",
         f"fixed point: largest relative coefficient quantisation error {worst:.3g} (of the row's largest); "
         f"x_m rounding error (CRM rows, given their inputs) within [{', '.join(f'{e:.2g}' for e in xm_err)}]",
-        f"fixed point: formats y Q{31 - fy}.{fy}, z_cmd Q{31 - fz}.{fz}, u Q{31 - fu}.{fu}, Theta Q{31 - ftheta}.{ftheta}",
+        f"fixed point: formats y Q{31 - fy}.{fy}, z_cmd Q{31 - fz}.{fz}, u Q{31 - fu}.{fu}, "
+        f"Theta Q{31 - ftheta}.{ftheta}",
         (f"fixed point: CRM state in {where}: its box is invariant under the step (rho(|A_zz|) < 1), "
          f"{box_ratio:.3g} x the states reachable from 0 at most" if invariant else
          f"fixed point: CRM state in {where}: no box is invariant under the step's interval arithmetic "
          f"(rho(|A_zz|) {'= %.6g' % fm.box_rho if fm.box_rho is not None else '>= 1'}: a pole pair damped too "
-         f"lightly for a box, even of its polygon of {LIFT_MAX} directions): state bound from the states reachable from 0 (a one-step "
-         "proof cannot carry it from step to step)"),
+         f"lightly for a box, even of its polygon of {LIFT_MAX} directions): state bound from the states "
+         "reachable from 0 (a one-step proof cannot carry it from step to step)"),
     ]
 
 

@@ -22,9 +22,9 @@ class AxisResult:
     discrete: discretize.DiscreteAxis
     loop: discretize.LoopCheck
     ir: dict
-    formats: object | None = None             # the back-end's analysis of the axis (fixed: its Formats)
-    quantisation: dict | None = None
-    backend: backends.Backend | None = None
+    formats: object | None                    # the back-end's analysis of the axis (fixed: its Formats)
+    quantisation: dict                        # what the back-end's rounding does to the commands
+    backend: backends.Backend
 
 
 @dataclass

@@ -205,7 +205,7 @@ def api_fields(d: DiscreteAxis, sig: dict, backend, analysis=None) -> dict:
         e["rate"] = float(s["rate_max"])
         e.update(backend.api_rate(analysis, i))
         u.append(e)
-    out = {"y": y, "z": z, "u": u}
+    out: dict = {"y": y, "z": z, "u": u}
     out["norm_rel_err"] = theta_norm_rel_err(d.n * d.m)
     out.update(backend.api_extra(analysis))
     return out
