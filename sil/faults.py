@@ -61,6 +61,9 @@ from pathlib import Path
 import numpy as np
 
 from generator import tomlio
+from generator.schema import faults as schema
+from generator.schema.common import validate
+from generator.schema.faults import COUNTERS, FRAMES, KINDS
 
 from .build import SIGNALS
 from . import build as silbuild
@@ -69,13 +72,7 @@ from .plant.interface import SURFACES
 from .scenario import Scenario, ScenarioError
 from .scenario import load as load_scenario
 
-KINDS = ("drop", "repeat", "skip_counter", "bad_crc", "bad_length", "unknown_id", "value", "nonfinite", "flood",
-         "delay", "jitter", "gcs_garbage", "gcs_malformed", "surface_stuck", "setpoint")
-FRAMES = ("IMU_RATES", "IMU_ATT", "IMU_ACC", "ADS_AIR", "IMU_TIME", "ALL")
-COUNTERS = ("stale", "faults_lon", "faults_lat", "can_rejected", "can_bad_id", "can_bad_len", "can_bad_crc",
-            "can_repeated", "can_skipped", "gcs_bad_setpoint", "gcs_rx", "gcs_parse_errors", "time_stale",
-            "time_gap", "sample_missed", "sample_late", "sensor_lost", "surf_fault_elev", "surf_fault_ail",
-            "surf_fault_rud")
+FRAMES = (*FRAMES, "ALL")
 RAD = math.pi / 180.0
 
 
@@ -113,94 +110,34 @@ def _fail(path, key, msg):
     return ScenarioError(f"{path}: {key}: {msg}")
 
 
-def _num(v, path, key, lo=None, hi=None):
-    if isinstance(v, bool) or not isinstance(v, (int, float)):
-        raise _fail(path, key, f"expected a number, got {v!r}")
-    if lo is not None and not v >= lo:
-        raise _fail(path, key, f"must be >= {lo:g}, got {v!r}")
-    if hi is not None and not v <= hi:
-        raise _fail(path, key, f"must be <= {hi:g}, got {v!r}")
-    return float(v)
-
-
-_PARAMS = {
-    "drop": {"frame"}, "repeat": {"frame"}, "skip_counter": {"frame"}, "bad_crc": {"frame"},
-    "bad_length": {"frame"}, "unknown_id": {"id", "count"}, "value": {"frame", "signal", "value"},
-    "nonfinite": {"signal", "value"}, "flood": {"factor"}, "delay": {"ticks"}, "jitter": {"max_ticks", "seed"},
-    "gcs_garbage": {"bytes", "seed"}, "gcs_malformed": set(), "surface_stuck": {"surface", "at_deg"},
-    "setpoint": {"phi_deg", "q_deg_s"},
-}
-_OPTIONAL = {"at_deg"}
+_WINDOW = ("kind", "t_start_s", "t_end_s")
 
 
 def load(path: str | Path) -> FaultScenario:
-    """Load and check a fault scenario; ScenarioError names the file and the key."""
+    """Load and check a fault scenario (the schema: generator/schema/faults.py); ScenarioError names the file
+    and the key."""
     p = str(path)
-    doc = tomlio.read(p, ScenarioError, "fault scenario")
-    tomlio.check_top(p, doc, {"schema", "name", "description", "base", "duration_s", "fault", "expect", "drift",
-                              "design"}, ScenarioError)
-    for k in ("name", "base"):
-        if not isinstance(doc.get(k), str) or not doc[k]:
-            raise _fail(p, k, "missing or not a string")
-    base = load_scenario(Path(p).parent / doc["base"])
-    duration = _num(doc.get("duration_s", base.duration_s), p, "duration_s", lo=0.01, hi=3600.0)
+    doc = validate(schema.FaultScenario, tomlio.read(p, ScenarioError, "fault scenario"), p, ScenarioError)
+    base = load_scenario(Path(p).parent / doc.base)
+    duration = base.duration_s if doc.duration_s is None else doc.duration_s
     faults = []
-    for i, f in enumerate(doc.get("fault", [])):
+    for i, f in enumerate(doc.fault):
         key = f"fault[{i}]"
-        kind = f.get("kind")
-        if kind not in KINDS:
-            raise _fail(p, f"{key}.kind", f"expected one of {', '.join(KINDS)}, got {kind!r}")
-        params = {k: v for k, v in f.items() if k not in ("kind", "t_start_s", "t_end_s")}
-        for k in sorted(params):
-            if k not in _PARAMS[kind]:
-                raise _fail(p, f"{key}.{k}", f"unknown for kind {kind!r} (known: {', '.join(sorted(_PARAMS[kind]))})")
-        for k in sorted(_PARAMS[kind] - _OPTIONAL):
-            if k not in params:
-                raise _fail(p, f"{key}.{k}", "missing")
-        if "frame" in params and params["frame"] not in FRAMES:
-            raise _fail(p, f"{key}.frame", f"expected one of {', '.join(FRAMES)}")
-        if params.get("frame") == "ALL" and kind != "drop":
-            raise _fail(p, f"{key}.frame", "ALL only for kind drop")
-        if "signal" in params and params["signal"] not in SIGNALS:
-            raise _fail(p, f"{key}.signal", f"expected one of {', '.join(SIGNALS)}")
-        if kind == "nonfinite" and math.isfinite(_num(params["value"], p, f"{key}.value")):
-            raise _fail(p, f"{key}.value", "expected nan, inf or -inf")
-        for k in ("ticks", "max_ticks"):
-            if k in params and (not isinstance(params[k], int) or not 0 <= params[k] <= 255):
-                raise _fail(p, f"{key}.{k}", f"expected a whole number of ticks 0..255, got {params[k]!r}")
-        t0 = _num(f.get("t_start_s"), p, f"{key}.t_start_s", lo=0.0, hi=duration)
-        t1 = _num(f.get("t_end_s", duration), p, f"{key}.t_end_s", lo=t0, hi=duration)
-        faults.append(Fault(kind, t0, t1, params))
-    exp = doc.get("expect", {})
-    for k in sorted(exp):
-        if k not in ("counters", "undetectable", "outcome"):
-            raise _fail(p, f"expect.{k}", "unknown key (known: counters, outcome, undetectable)")
-    counters = tuple(exp.get("counters", ()))
-    for c in counters:
-        if c not in COUNTERS:
-            raise _fail(p, "expect.counters", f"{c!r} is not an FCU counter ({', '.join(COUNTERS)})")
-    undetectable = exp.get("undetectable", "")
-    if faults and not counters and not undetectable:
-        raise _fail(p, "expect", "name the counters that detect the fault, or say why it is undetectable")
-    outcome = exp.get("outcome", "flies")
-    if outcome not in ("flies", "lost"):
-        raise _fail(p, "expect.outcome", f"expected flies or lost, got {outcome!r}")
-    drift = doc.get("drift", {})
-    for k in sorted(drift):
-        if k not in ("noise", "disturbance_deg", "disturbance_period_s", "seed", "max_growth_per_s"):
-            raise _fail(p, f"drift.{k}", "unknown key (known: disturbance_deg, disturbance_period_s, "
-                                         "max_growth_per_s, noise, seed)")
-    if "max_growth_per_s" in drift:
-        _num(drift["max_growth_per_s"], p, "drift.max_growth_per_s", lo=0.0)
+        if f.t_start_s > duration:
+            raise _fail(p, f"{key}.t_start_s", f"must be <= {duration:g}, got {f.t_start_s:g}")
+        t1 = duration if f.t_end_s is None else f.t_end_s
+        if not f.t_start_s <= t1 <= duration:
+            raise _fail(p, f"{key}.t_end_s", f"must be in [{f.t_start_s:g}, {duration:g}], got {t1:g}")
+        params = {k: getattr(f, k) for k in type(f).model_fields if k not in _WINDOW and k in f.model_fields_set}
+        faults.append(Fault(f.kind, f.t_start_s, t1, params))
     design = ""
-    if "design" in doc:
-        if not isinstance(doc["design"], str):
-            raise _fail(p, "design", "a design file name (relative to this file)")
-        design = str((Path(p).parent / doc["design"]).resolve())
+    if doc.design is not None:
+        design = str((Path(p).parent / doc.design).resolve())
         if not Path(design).is_file():
             raise _fail(p, "design", f"no such design file {design}")
-    return FaultScenario(p, doc["name"], str(doc.get("description", "")), base, duration, tuple(faults), counters,
-                         str(undetectable), outcome, drift, design)
+    drift = doc.drift.model_dump(exclude_unset=True) if doc.drift is not None else {}
+    return FaultScenario(p, doc.name, doc.description, base, duration, tuple(faults), tuple(doc.expect.counters),
+                         doc.expect.undetectable, doc.expect.outcome, drift, design)
 
 
 # ---- the run ---------------------------------------------------------------------------------------------------
