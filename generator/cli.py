@@ -22,6 +22,7 @@ SUBCOMMANDS = (
     "generator.cmd_design",
     "generator.cmd_record",
     "generator.cmd_examples",
+    "generator.cmd_schema",
     "generator.codegen.cli",
     "sil.plant.cli",
     "sil.cli",

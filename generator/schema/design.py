@@ -311,17 +311,17 @@ class Axis(Schema):
     prefix: Name
     """C prefix of the generated module (lower-case identifier, unique among the axes)."""
     states: list[State] = Field(min_length=1)
-    """The states x_p: [{name, unit}]."""
+    """The states x_p."""
     inputs: list[Input] = Field(min_length=1)
-    """The surfaces u: [{name, unit, min, max, rate_max}]: position limits (deg, must contain 0), rate limit (deg/s)."""
+    """The surfaces u: position limits (deg, the range contains 0) and rate limit (deg/s)."""
     outputs: list[Output] = Field(min_length=1)
-    """The measured outputs y_p: [{name, unit, min, max}] with their declared ranges."""
+    """The measured outputs y_p with their declared ranges (values outside are rejected by the flight code)."""
     regulated: list[Regulated] = Field(min_length=1)
-    """The regulated outputs z: [{name, unit, cmd_min, cmd_max}] and the command range."""
+    """The regulated outputs z and their command ranges."""
     Ap: Matrix
     """State matrix, n_p x n_p, a list of rows."""
     Bp: Matrix
-    """Input matrix, n_p x m (per degree of surface)."""
+    """Input matrix, n_p x m (B per degree of surface)."""
     Cp: Matrix
     """Measurement matrix, l x n_p."""
     Cpz: Matrix
@@ -434,7 +434,7 @@ class Design(Schema):
 
     extends: str | None = None
     """Another design file this one starts from (a path relative to it); its tables and keys are overridden here."""
-    schema_: int = Field(SCHEMA_VERSION, alias="schema")
+    schema_: int = Field(SCHEMA_VERSION, alias="schema", json_schema_extra={"const": SCHEMA_VERSION})
     """The schema version, 1."""
     vehicle: Name
     """Identifier of the vehicle."""
