@@ -33,7 +33,7 @@ SUBCOMMANDS = (
 
 # The optional dependencies (pyproject.toml's extras) by the top-level module a command imports from them.
 EXTRA_OF_MODULE = {"cantools": "sil", "can": "sil", "pymavlink": "sil", "cffi": "sil", "pycparser": "sil",
-                   "platformdirs": "sil", "tomli_w": "sil", "jsbsim": "jsbsim", "dask": "campaign",
+                   "platformdirs": "sil", "tomlkit": "sil", "jsbsim": "jsbsim", "dask": "campaign",
                    "distributed": "campaign", "tqdm": "campaign", "markdown": "report"}
 
 

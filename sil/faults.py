@@ -63,7 +63,7 @@ import numpy as np
 from generator import tomlio
 from generator.schema import faults as schema
 from generator.schema.common import validate
-from generator.schema.faults import COUNTERS, FRAMES, KINDS
+from generator.schema.faults import COUNTERS, FRAMES, KINDS  # noqa: F401 (KINDS: callers read faults.KINDS)
 
 from .build import SIGNALS
 from . import build as silbuild
@@ -98,7 +98,7 @@ class FaultScenario:
     counters: tuple[str, ...]
     undetectable: str
     outcome: str
-    drift: dict = field(default_factory=dict)
+    drift: schema.Drift = field(default_factory=schema.Drift)  # a long run's noise and disturbance (none)
     design: str = ""              # the design file to fly (default: the fault table's), resolved path
 
     @property
@@ -135,7 +135,7 @@ def load(path: str | Path) -> FaultScenario:
         design = str((Path(p).parent / doc.design).resolve())
         if not Path(design).is_file():
             raise _fail(p, "design", f"no such design file {design}")
-    drift = doc.drift.model_dump(exclude_unset=True) if doc.drift is not None else {}
+    drift = doc.drift if doc.drift is not None else schema.Drift()
     return FaultScenario(p, doc.name, doc.description, base, duration, tuple(faults), tuple(doc.expect.counters),
                          doc.expect.undetectable, doc.expect.outcome, drift, design)
 
@@ -188,8 +188,8 @@ def run(fs: FaultScenario, build, out_dir: Path, duration_s: float | None = None
     T = silbuild.period_us(build.manifest) * 1e-6
     duration = fs.duration_s if duration_s is None else min(duration_s, fs.duration_s)
     plant, fcu_trim, y_trim, summary = trimmed(sc, build)
-    noise = SensorModel(SensorErrors(noise=dict(fs.drift.get("noise", {})), seed=int(fs.drift.get("seed", 0))),
-                        rate_hz) if fs.drift.get("noise") else None
+    noise = SensorModel(SensorErrors(noise=dict(fs.drift.noise), seed=fs.drift.seed), rate_hz) \
+        if fs.drift.noise else None
     hook = FaultHook(fs, build)
     res = fly(sc, build, out_dir, plant, fcu_trim, y_trim, mode="inproc", n_ticks=int(round(duration / T)),
               sensor_model=noise, hooks=(hook,), trim_summary=summary)
@@ -217,8 +217,8 @@ class FaultHook(Hook):
         self.worst_phi = self.worst_q = 0.0
         self.rows: list[tuple] = []
         self.stuck: dict[int, float] = {}
-        self.dist_amp = float(fs.drift.get("disturbance_deg", 0.0))
-        self.dist_period = float(fs.drift.get("disturbance_period_s", 7.0))
+        self.dist_amp = fs.drift.disturbance_deg
+        self.dist_period = fs.drift.disturbance_period_s
         # the adapter's axis order is the manifest's (sil/build.py), the roles are the manifest's
         m = silbuild.contract_of(build.manifest)
         self.n_axes = len(m.axes)

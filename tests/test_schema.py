@@ -12,11 +12,13 @@ from pathlib import Path
 
 import pytest
 
-from generator import cli
+from generator import cli, tomlio
 from generator.schema import KINDS, docs, file_name, json_schema, json_text
 
 ROOT = Path(__file__).resolve().parents[1]
 SCHEMAS = ROOT / "docs" / "schema"
+#: The Markdown files with generated key tables, and which.
+READMES = {"README.md": ["design"], "sil/README.md": ["scenario", "faults"], "campaigns/README.md": ["campaign"]}
 
 
 # ---- a JSON Schema validator (draft 2020-12, the keywords the schemas use; any other is an error) -------------
@@ -176,14 +178,15 @@ def test_glob_matches_as_taplo_globs_do():
 @pytest.mark.parametrize("kind", list(KINDS))
 def test_committed_json_schema_is_the_generated_one(kind):
     assert (SCHEMAS / file_name(kind)).read_text() == json_text(kind), \
-        f"regenerate with `crmgen schema --readme README.md`"
+        "regenerate with `crmgen schema`"
 
 
 def test_crmgen_schema_writes_the_committed_files_and_check_sees_a_stale_one(tmp_path, capsys):
     assert cli.main(["schema", "--out", str(tmp_path)]) == 0
     for kind in KINDS:
         assert (tmp_path / file_name(kind)).read_bytes() == (SCHEMAS / file_name(kind)).read_bytes()
-    assert cli.main(["schema", "--out", str(tmp_path), "--check", "--readme", str(ROOT / "README.md")]) == 0
+    readmes = [a for r in READMES for a in ("--readme", str(ROOT / r))]
+    assert cli.main(["schema", "--out", str(tmp_path), "--check", *readmes]) == 0
     (tmp_path / "scenario.schema.json").write_text("{}\n")
     capsys.readouterr()
     assert cli.main(["schema", "--out", str(tmp_path), "--check"]) == 1
@@ -193,10 +196,11 @@ def test_crmgen_schema_writes_the_committed_files_and_check_sees_a_stale_one(tmp
     assert err.startswith("crmgen: schema: --out ") and "\n" not in err
 
 
-def test_readme_key_table_is_the_generated_one():
-    readme = ROOT / "README.md"
-    assert "design" in docs.tables_in(readme)
-    assert docs.check(readme) == [], "regenerate with `crmgen schema --readme README.md`"
+@pytest.mark.parametrize("readme", sorted(READMES))
+def test_readme_key_tables_are_the_generated_ones(readme):
+    path = ROOT / readme
+    assert docs.tables_in(path) == READMES[readme]
+    assert docs.check(path) == [], f"regenerate with `crmgen schema --readme {readme}`"
 
 
 def test_key_table_has_a_row_per_leaf_key_with_its_bounds_and_default():
@@ -271,8 +275,6 @@ MUTATIONS = [
 
 @pytest.mark.parametrize("kind, rel, edit", MUTATIONS)
 def test_json_schema_refuses_what_the_loader_refuses(kind, rel, edit, tmp_path):
-    import tomli_w
-
     from generator.errors import CrmgenError
     from generator import model
     from sil import faults, scenario
@@ -290,7 +292,7 @@ def test_json_schema_refuses_what_the_loader_refuses(kind, rel, edit, tmp_path):
         if isinstance(bad.get(key), str):
             bad[key] = str((ROOT / rel).parent / bad[key])
     f = tmp_path / "bad.toml"
-    f.write_text(tomli_w.dumps(bad))
+    f.write_text(tomlio.dumps(bad))
     load = {"design": model.load, "scenario": scenario.load, "campaign": config.load, "faults": faults.load}
     with pytest.raises(CrmgenError) as exc:
         load[kind](f)

@@ -98,7 +98,7 @@ def verdict(r, dev, bounds=None) -> list[str]:
             th = r.traces[f"theta_norm_{role}"]
             if th.size and not np.all(th <= bounds[role] * (1.0 + 1e-5)):
                 bad.append(f"||Theta_{role}|| {np.nanmax(th):.6g} beyond the bound {bounds[role]:g}")
-    limit = fs.drift.get("max_growth_per_s")
+    limit = fs.drift.max_growth_per_s
     if limit is not None:
         for role, slope in growth(r).items():
             if slope > limit:
@@ -264,7 +264,7 @@ def report(rows, drift, path: Path) -> str:
             rates.append(f"{role} {slope:.3g} /s over the second half"
                          + (f" (the bound would be reached after another {eta:.3g} h at that rate)"
                             if math.isfinite(eta) else ""))
-        limit = r.scenario.drift.get("max_growth_per_s")
+        limit = r.scenario.drift.max_growth_per_s
         if limit is not None:
             rates.append(f"required at most {limit:g} /s")
         dz = {name: ax["adaptive"]["deadzone"] for name, ax in _design_of(r).items()}
