@@ -15,7 +15,7 @@ from typing import Annotated, Any, Literal, Union
 from pydantic import Discriminator, Field, Tag, create_model, field_validator, model_validator
 
 from .common import TAG, Schema, fail
-from .scenario import Version, version
+from .scenario import Named
 
 CONTROLLERS = ("baseline", "adaptive")
 NUMERICS = ("float32", "fixed")
@@ -200,11 +200,9 @@ class Engine(Schema):
     """The first K cases are also flown through the CAN/MAVLink SIL."""
 
 
-class Campaign(Schema):
+class Campaign(Named):
     """A campaign file. Unknown keys are errors."""
 
-    schema_: Version
-    """The schema version, 1."""
     name: str
     """Output directory build/campaign/<name>/ unless --out: letters, digits, '_' or '-'."""
     description: str = ""
@@ -228,18 +226,6 @@ class Campaign(Schema):
     """How the cases are flown."""
     dispersions: Dispersions = Dispersions()
     """What is dispersed."""
-
-    @field_validator("schema_")
-    @classmethod
-    def _version(cls, v: int) -> int:
-        return version(v)
-
-    @field_validator("name")
-    @classmethod
-    def _name(cls, v: str) -> str:
-        if not v or not all(c.isalnum() or c in "_-" for c in v):
-            raise fail(f"expected letters, digits, '_' or '-', got {v!r}")
-        return v
 
     @field_validator("controllers")
     @classmethod

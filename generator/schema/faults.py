@@ -13,7 +13,7 @@ from typing import Annotated, Any, Literal, Union
 from pydantic import Discriminator, Field, Tag, field_validator, model_validator
 
 from .common import TAG, Schema, fail
-from .scenario import Version, file_name, version
+from .scenario import Named
 
 FRAMES = ("IMU_RATES", "IMU_ATT", "IMU_ACC", "ADS_AIR", "IMU_TIME")
 COUNTERS = ("stale", "faults_lon", "faults_lat", "can_rejected", "can_bad_id", "can_bad_len", "can_bad_crc",
@@ -210,11 +210,9 @@ class Drift(Schema):
     """Largest growth of ||Theta|| per second over the run's second half."""
 
 
-class FaultScenario(Schema):
+class FaultScenario(Named):
     """A fault scenario file. Unknown keys are errors."""
 
-    schema_: Version
-    """The schema version, 1."""
     name: str
     """Name of the run (letters, digits, '_' or '-')."""
     description: str = ""
@@ -231,16 +229,6 @@ class FaultScenario(Schema):
     """How the fault is detected."""
     drift: Drift | None = None
     """Optional: a long run's measurement errors and disturbance."""
-
-    @field_validator("schema_")
-    @classmethod
-    def _version(cls, v: int) -> int:
-        return version(v)
-
-    @field_validator("name")
-    @classmethod
-    def _name(cls, v: str) -> str:
-        return file_name(v)
 
     @model_validator(mode="after")
     def _detected(self) -> "FaultScenario":

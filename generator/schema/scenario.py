@@ -37,6 +37,25 @@ def version(v: int) -> int:
 Version = Annotated[int, Field(alias="schema", json_schema_extra={"const": SCHEMA_VERSION})]
 
 
+class Named(Schema):
+    """What a scenario, fault scenario and campaign file start with: the schema version and a name."""
+
+    schema_: Version
+    """The schema version, 1."""
+    name: str
+    """Letters, digits, '_' or '-'."""
+
+    @field_validator("schema_")
+    @classmethod
+    def _version(cls, v: int) -> int:
+        return version(v)
+
+    @field_validator("name")
+    @classmethod
+    def _name(cls, v: str) -> str:
+        return file_name(v)
+
+
 class Plant(Schema):
     """The plant flown and its uncertainty knobs. A knob the plant does not implement, set away from its nominal
     value, is an error before anything is built (sil.plantspec.decide), never a silent nominal flight."""
@@ -131,11 +150,9 @@ class Metrics(Schema):
     """Settling band around the final roll command, % of the step."""
 
 
-class Scenario(Schema):
+class Scenario(Named):
     """A scenario file. Unknown keys are errors."""
 
-    schema_: Version
-    """The schema version, 1."""
     name: str
     """Output directory build/sil/<name>/: letters, digits, '_' or '-'."""
     description: str = ""
@@ -152,16 +169,6 @@ class Scenario(Schema):
     """What ends the run as diverged."""
     metrics: Metrics = Metrics()
     """How the flight is scored."""
-
-    @field_validator("schema_")
-    @classmethod
-    def _version(cls, v: int) -> int:
-        return version(v)
-
-    @field_validator("name")
-    @classmethod
-    def _name(cls, v: str) -> str:
-        return file_name(v)
 
     @model_validator(mode="after")
     def _schedule(self) -> "Scenario":
