@@ -297,3 +297,38 @@ def test_json_schema_refuses_what_the_loader_refuses(kind, rel, edit, tmp_path):
     with pytest.raises(CrmgenError) as exc:
         load[kind](f)
     assert str(exc.value).startswith(f"{f}: ") and "\n" not in str(exc.value)
+
+
+@pytest.mark.parametrize("rel, edit, line", [
+    ("vehicles/ghv_m6_80kft.toml", lambda d: d["axes"]["longitudinal"]["lqr"].update(Q=[0.0, "x", 1.0]),
+     "axes.longitudinal.lqr.Q[1]: expected a number, got str 'x'"),
+    ("vehicles/ghv_m6_80kft.toml", lambda d: d["axes"]["lateral"]["adaptive"].update(omgea=1.0),
+     "axes.lateral.adaptive.omgea: unknown key (known: deadzone, gamma, lambda_sign, omega, theta_max)"),
+    ("scenarios/c_uncertain_adaptive.toml", lambda d: d["setpoint"][1].update(phi_deg=200.0),
+     "setpoint[1].phi_deg: must be <= 180, got 200"),
+    ("scenarios/faults/f01_rates_dropout.toml", lambda d: d["fault"][0].update(colour=3),
+     "fault[0].colour: unknown key (known: frame, kind, t_end_s, t_start_s)"),
+    ("scenarios/faults/f01_rates_dropout.toml", lambda d: d["fault"][0].update(kind="dorp"),
+     "fault[0].kind: expected one of drop, repeat, "),
+    ("campaigns/ghv_roll45.toml", lambda d: d["dispersions"]["initial"].update(phi_deg={"dist": "uniform",
+                                                                                        "low": 0.0}),
+     "dispersions.initial.phi_deg.high: missing key"),
+])
+def test_a_message_names_the_key_path_as_the_file_writes_it(rel, edit, line, tmp_path):
+    from generator.errors import CrmgenError
+    from generator import model
+    from sil import faults, scenario
+    from sil.campaign import config
+
+    doc = tomllib.loads((ROOT / rel).read_text())
+    edit(doc)
+    for key in ("scenario", "design", "base"):
+        if isinstance(doc.get(key), str):
+            doc[key] = str((ROOT / rel).parent / doc[key])
+    f = tmp_path / "bad.toml"
+    f.write_text(tomlio.dumps(doc))
+    load = {"vehicles": model.load, "scenarios": faults.load if "/faults/" in rel else scenario.load,
+            "campaigns": config.load}[rel.split("/")[0]]
+    with pytest.raises(CrmgenError) as exc:
+        load(f)
+    assert str(exc.value).startswith(f"{f}: {line}")
