@@ -22,11 +22,11 @@ SUBCOMMANDS = (
     "generator.cmd_design",
     "generator.cmd_record",
     "generator.cmd_examples",
-    "generator.cmd_schema",
     "generator.codegen.cli",
     "sil.plant.cli",
     "sil.cli",
     "sil.campaign.cli",
+    "sil.schema.cli",
     "review.cli",
 )
 

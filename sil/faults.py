@@ -61,9 +61,7 @@ from pathlib import Path
 import numpy as np
 
 from generator import tomlio
-from generator.schema import faults as schema
 from generator.schema.common import validate
-from generator.schema.faults import COUNTERS, FRAMES, KINDS  # noqa: F401 (KINDS: callers read faults.KINDS)
 
 from .build import SIGNALS
 from . import build as silbuild
@@ -71,6 +69,8 @@ from .flight import Hook
 from .plant.interface import SURFACES
 from .scenario import Scenario, ScenarioError
 from .scenario import load as load_scenario
+from .schema import faults as schema
+from .schema.faults import COUNTERS, FRAMES, KINDS  # noqa: F401 (KINDS: callers read faults.KINDS)
 
 FRAMES = (*FRAMES, "ALL")
 RAD = math.pi / 180.0
@@ -114,7 +114,7 @@ _WINDOW = ("kind", "t_start_s", "t_end_s")
 
 
 def load(path: str | Path) -> FaultScenario:
-    """Load and check a fault scenario (the schema: generator/schema/faults.py); ScenarioError names the file
+    """Load and check a fault scenario (the schema: sil/schema/faults.py); ScenarioError names the file
     and the key."""
     p = str(path)
     doc = validate(schema.FaultScenario, tomlio.read(p, ScenarioError, "fault scenario"), p, ScenarioError)

@@ -4,7 +4,7 @@ A scenario names the flight (duration), the plant (uncertainty knobs, initial co
 (adaptation on or off at start, which trim it works about), the set-points the ground station sends and when,
 and what "diverged" means. Nothing of it is code: the harness loop only executes what the file says.
 
-The schema is generator/schema/scenario.py (every key is checked; an unknown key is an error, a typo must not
+The schema is sil/schema/scenario.py (every key is checked; an unknown key is an error, a typo must not
 fall back to a default); docs/schema/scenario.schema.json is its JSON Schema, for editors. An example::
 
     schema = 1
@@ -39,9 +39,10 @@ from pathlib import Path
 
 from generator import tomlio
 from generator.errors import CrmgenError
-from generator.schema import scenario as schema
 from generator.schema.common import validate
-from generator.schema.scenario import MAX_INPUT_DELAY_MS, PLANTS, TRIMS
+
+from .schema import scenario as schema
+from .schema.scenario import MAX_INPUT_DELAY_MS, PLANTS, TRIMS
 
 __all__ = ["MAX_INPUT_DELAY_MS", "PLANTS", "TRIMS", "Scenario", "ScenarioError", "Setpoint", "load"]
 

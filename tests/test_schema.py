@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 
 from generator import cli, tomlio
-from generator.schema import KINDS, docs, file_name, json_schema, json_text
+from sil.schema import KINDS, docs, file_name, json_schema, json_text
 
 ROOT = Path(__file__).resolve().parents[1]
 SCHEMAS = ROOT / "docs" / "schema"

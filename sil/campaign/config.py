@@ -1,6 +1,6 @@
 """Campaign files (``campaigns/*.toml``): which scenario, which flight code, how many cases, what is dispersed.
 
-The schema is generator/schema/campaign.py (every key is checked; an unknown key is an error, so that a typo
+The schema is sil/schema/campaign.py (every key is checked; an unknown key is an error, so that a typo
 never falls back to a default); docs/schema/campaign.schema.json is its JSON Schema, for editors. An example::
 
     schema = 1
@@ -36,9 +36,9 @@ from pathlib import Path
 
 from generator import tomlio
 from generator.errors import CrmgenError
-from generator.schema import campaign as schema
-from generator.schema.campaign import CONTROLLERS, GROUPS, INITIAL, NUMERICS, SCALARS
 from generator.schema.common import validate
+from sil.schema import campaign as schema
+from sil.schema.campaign import CONTROLLERS, GROUPS, INITIAL, NUMERICS, SCALARS
 
 __all__ = ["CONTROLLERS", "Campaign", "CampaignError", "Dist", "INITIAL", "NUMERICS", "SCALARS", "load"]
 

@@ -12,7 +12,7 @@ from typing import Annotated, Literal
 
 from pydantic import Field, field_validator, model_validator
 
-from .common import Schema, fail
+from generator.schema.common import Schema, fail
 
 SCHEMA_VERSION = 1
 #: The largest input delay a scenario may state, ms.

@@ -9,7 +9,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("schema", help="write the input files' JSON Schemas (for TOML editors) and key tables",
                        description="Write the JSON Schema of each input file kind (design, scenario, campaign, "
                                    "faults) as DIR/<kind>.schema.json, generated from the models that validate "
-                                   "them (generator/schema/), and rewrite the generated key tables of the given "
+                                   "them (generator/schema/, sil/schema/), and rewrite the generated key tables of the given "
                                    "Markdown files. Exit 0 written or up to date, 1 with --check when a file "
                                    "differs from the generated one, 2 on bad input.")
     p.add_argument("--out", default="docs/schema", metavar="DIR", help="folder of the JSON Schemas (default "
@@ -23,8 +23,9 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from .errors import CrmgenError
-    from .schema import KINDS, docs, file_name, json_text
+    from generator.errors import CrmgenError
+
+    from . import KINDS, docs, file_name, json_text
 
     out = Path(args.out)
     if not out.is_dir():

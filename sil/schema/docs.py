@@ -17,7 +17,7 @@ NAME = {"axes": "NAME", "condition": "NAME", "noise": "CHANNEL"}
 
 
 def markers(kind: str) -> tuple[str, str]:
-    return (f"<!-- key table of the {kind} file: generated from generator/schema/ by `crmgen schema --readme`, "
+    return (f"<!-- key table of the {kind} file: generated from its schema by `crmgen schema --readme`, "
             f"do not edit -->", f"<!-- end of the {kind} key table -->")
 
 

@@ -12,7 +12,7 @@ from typing import Annotated, Any, Literal, Union
 
 from pydantic import Discriminator, Field, Tag, field_validator, model_validator
 
-from .common import TAG, Schema, fail
+from generator.schema.common import TAG, Schema, fail
 from .scenario import Named
 
 FRAMES = ("IMU_RATES", "IMU_ATT", "IMU_ACC", "ADS_AIR", "IMU_TIME")

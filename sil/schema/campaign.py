@@ -14,7 +14,7 @@ from typing import Annotated, Any, Literal, Union
 
 from pydantic import Discriminator, Field, Tag, create_model, field_validator, model_validator
 
-from .common import TAG, Schema, fail
+from generator.schema.common import TAG, Schema, fail
 from .scenario import Named
 
 CONTROLLERS = ("baseline", "adaptive")
