@@ -45,7 +45,8 @@ def test_design_file_carries_the_plant_the_trim_and_the_aircrafts_limits():
     lines = text.splitlines()
     for i, line in enumerate(lines):
         if line.startswith("[axes.") and any(line.endswith(s + "]") for s in (".lqr", ".adaptive", ".tuning", ".L")):
-            keys = [j for j in range(i + 1, len(lines)) if lines[j] and not lines[j].startswith("#")]
+            # the lines that start a key (a matrix' rows below its key are not keys)
+            keys = [j for j in range(i + 1, len(lines)) if lines[j] and not lines[j].startswith(("#", " ", "]"))]
             for j in keys:
                 if lines[j].startswith("["):
                     break
