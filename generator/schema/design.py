@@ -97,6 +97,11 @@ class State(Schema):
         return v
 
 
+def _ordered(lo: float, hi: float, lo_key: str, hi_key: str) -> None:
+    if not lo < hi:
+        raise fail(f"{hi_key} ({hi:g}) must exceed {lo_key} ({lo:g})", key=hi_key)
+
+
 class Input(State):
     """One surface: position and rate limits."""
 
@@ -109,8 +114,7 @@ class Input(State):
 
     @model_validator(mode="after")
     def _range(self) -> "Input":
-        if not self.min < self.max:
-            raise fail(f"max ({self.max:g}) must exceed min ({self.min:g})", key="max")
+        _ordered(self.min, self.max, "min", "max")
         if not self.min < 0.0 < self.max:
             raise fail("a surface's position range must contain 0 (the trim offset)", key="min")
         return self
@@ -126,8 +130,7 @@ class Output(State):
 
     @model_validator(mode="after")
     def _range(self) -> "Output":
-        if not self.min < self.max:
-            raise fail(f"max ({self.max:g}) must exceed min ({self.min:g})", key="max")
+        _ordered(self.min, self.max, "min", "max")
         return self
 
 
@@ -141,8 +144,7 @@ class Regulated(State):
 
     @model_validator(mode="after")
     def _range(self) -> "Regulated":
-        if not self.cmd_min < self.cmd_max:
-            raise fail(f"cmd_max ({self.cmd_max:g}) must exceed cmd_min ({self.cmd_min:g})", key="cmd_max")
+        _ordered(self.cmd_min, self.cmd_max, "cmd_min", "cmd_max")
         return self
 
 
