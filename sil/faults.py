@@ -65,14 +65,13 @@ from generator.schema.common import validate
 
 from .build import SIGNALS
 from . import build as silbuild
-from .flight import Hook
+from .flight import Context, Hook
 from .plant.interface import SURFACES
 from .scenario import Scenario, ScenarioError
 from .scenario import load as load_scenario
 from .schema import faults as schema
-from .schema.faults import COUNTERS, FRAMES, KINDS  # noqa: F401 (KINDS: callers read faults.KINDS)
+from .schema.faults import COUNTERS, KINDS  # noqa: F401 (KINDS: callers read faults.KINDS)
 
-FRAMES = (*FRAMES, "ALL")
 RAD = math.pi / 180.0
 
 
@@ -225,7 +224,7 @@ class FaultHook(Hook):
         self.lon_i, self.lat_i = m.index("longitudinal"), m.index("lateral")
         self._ucmd: list[float] = []
         self._theta: list[float] = []
-        self._ctx = None
+        self._ctx: Context | None = None
 
     def _active(self, t_s: float, kind: str):
         return [f for f in self.fs.faults if f.kind == kind and f.active(t_s)]
@@ -307,7 +306,13 @@ class FaultHook(Hook):
     def result(self, res) -> FaultResult:
         """The FaultResult of the flight ``res`` (sil.flight.RunResult) this hook was part of."""
         ctx = self._ctx
+        if ctx is None or self.before is None:
+            raise RuntimeError("FaultHook.result: the hook was not part of a flight")
+        from .inproc import InProcess
+
         link, ground = ctx.link, ctx.ground
+        if not isinstance(link, InProcess) or ground is None:
+            raise RuntimeError("FaultHook.result: fault scenarios fly in-process, with the ground link")
         counts = res.counts
         end = link.fcu.counters()
         wire = link.monitor.frames
@@ -370,7 +375,7 @@ class FaultHook(Hook):
                 valid |= VALID_BITS[fr.msg.name]
             frames.append((sensor.time, {"TIME_US": sample_us & 0xFFFFFFFF, "VALID": valid}))
             drop_all = any(f.params["frame"] == "ALL" for f in self._active(t_s, "drop"))
-            wire = []
+            wire: list[tuple[int, bytes]] = []
             for fr, values in frames:
                 name = fr.msg.name
                 if drop_all or any(f.params["frame"] == name for f in self._active(t_s, "drop")):
@@ -390,13 +395,13 @@ class FaultHook(Hook):
             for f in self._active(t_s, "unknown_id"):
                 wire[:0] = [(int(f.params["id"]), bytes(8))] * int(f.params["count"])
             for f in self._active(t_s, "flood"):
-                extra = []
-                for fid, data in wire:
-                    extra += [(fid, data)] * (int(f.params["factor"]) - 1)
+                extra: list[tuple[int, bytes]] = []
+                for fid, payload in wire:
+                    extra += [(fid, payload)] * (int(f.params["factor"]) - 1)
                     extra += [(0x7F0, bytes(8))] * (int(f.params["factor"]) - 1)
                 wire += extra
-            for fid, data in wire:
-                link.send_sensor_frame(fid, data, t_s)
+            for fid, payload in wire:
+                link.send_sensor_frame(fid, payload, t_s)
                 self.sent += 1
             stepped = link.node.poll(t_s)
             if stepped > 1:

@@ -12,6 +12,7 @@ from __future__ import annotations
 import re
 import types
 import typing
+from collections.abc import Mapping
 from typing import Any
 
 from pydantic import BaseModel, ConfigDict, Tag, ValidationError
@@ -110,7 +111,7 @@ def _num(v: Any) -> str:
     return f"{v:g}" if isinstance(v, (int, float)) and not isinstance(v, bool) else repr(v)
 
 
-def message(root: type[BaseModel], err: dict) -> tuple[str, str, str]:
+def message(root: type[BaseModel], err: Mapping[str, Any]) -> tuple[str, str, str]:
     """(key path, message, kind) of one pydantic error of validating ``root``; kind is "file" or "assumption"."""
     kind, loc, ctx, v = err["type"], tuple(err["loc"]), err.get("ctx") or {}, err.get("input")
     if kind in ("crmgen", "assumption"):

@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 import shlex
 import textwrap
+from typing import Any
 from pathlib import Path
 
 import numpy as np
@@ -25,7 +26,7 @@ from .linearize import AGREE, Linearization, axis_matrices
 from .tuning import SET
 
 #: Design axes: states, inputs, measured outputs (with declared ranges), regulated output and command range.
-AXES = {
+AXES: dict[str, dict[str, Any]] = {
     "longitudinal": {"prefix": "lon", "states": (("alpha", "rad"), ("q", "rad/s")), "inputs": ("elevator",),
                      "outputs": (("q", "rad/s", -2.0, 2.0),), "regulated": ("q", "rad/s", -0.5, 0.5)},
     "lateral": {"prefix": "lat", "states": (("beta", "rad"), ("p", "rad/s"), ("r", "rad/s"), ("phi", "rad")),
@@ -140,7 +141,7 @@ def write(path: Path, args, plant, lin: Linearization, tuning: dict, lateral: st
     if args.max_residual_g is not None:
         pl["max_residual_g"] = float(args.max_residual_g)
         notes["plant.max_residual_g"] = "the trim's bound on unbalanced acceleration, g (--max-residual-g; default 1)"
-    doc = {"schema": 1, "vehicle": name,
+    doc: dict[str, Any] = {"schema": 1, "vehicle": name,
            "description": f"JSBSim {args.aircraft} linearised at Mach {args.mach:g}, {args.altitude_ft:g} ft, gamma "
                           f"{args.gamma_deg:g} deg ({tp.kind} trim)",
            "plant": pl,
@@ -174,7 +175,7 @@ def write(path: Path, args, plant, lin: Linearization, tuning: dict, lateral: st
               "Cp": [[1.0 if s == o[0] else 0.0 for s in states] for o in spec["outputs"]],
               "Cpz": [[1.0 if s == z else 0.0 for s in states]]}
         for section in ("lqr", "adaptive", "tuning", "tuning.L"):
-            table = ax
+            table: dict[str, Any] = ax
             for part in section.split("."):
                 table = table.setdefault(part, {})
             for k, (value, why) in t[section].items():

@@ -2,8 +2,9 @@
 
 ``design`` (vehicles/*.toml: generator/schema/design.py), ``scenario`` (scenarios/**/*.toml), ``campaign``
 (campaigns/*.toml) and ``faults`` (the fault scenarios of scenarios/**/faults/), the last three here. Each loader
-validates with its model (generator/schema/common.py's ``validate``) and reads typed objects from it. ``crmgen schema`` writes the JSON Schema of each (docs/schema/<kind>.schema.json),
-which TOML editors (Taplo, Even Better TOML: .taplo.toml) use for completion and validation while a user types.
+validates with its model (generator/schema/common.py's ``validate``) and reads typed objects from it.
+``crmgen schema`` writes the JSON Schema of each (docs/schema/<kind>.schema.json), which TOML editors (Taplo,
+Even Better TOML: .taplo.toml) use for completion and validation while a user types.
 """
 
 from __future__ import annotations

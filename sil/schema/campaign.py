@@ -10,7 +10,7 @@ support leaves it is an error. Relative paths are relative to the campaign file.
 from __future__ import annotations
 
 import math
-from typing import Annotated, Any, Literal, Union
+from typing import TYPE_CHECKING, Annotated, Any, Literal, Union
 
 from pydantic import Discriminator, Field, Tag, create_model, field_validator, model_validator
 
@@ -111,11 +111,15 @@ def _dist(v: Any) -> str | None:
     return TAG + kind if isinstance(kind, str) and kind in DISTS else None
 
 
-Dispersion = Annotated[Union[(Annotated[float, Tag(TAG + "number")],  # type: ignore[misc]
-                              *(Annotated[m, Tag(TAG + k)] for k, m in DISTS.items()))],
-                       Discriminator(_dist, custom_error_type="crmgen", custom_error_message="unknown dist",
-                                     custom_error_context={"msg": f"expected one of {', '.join(DISTS)}",
-                                                           "key": "dist"})]
+# the union is made from DISTS at import: a type checker sees any value
+if TYPE_CHECKING:
+    Dispersion = Any
+else:
+    Dispersion = Annotated[Union[(Annotated[float, Tag(TAG + "number")],
+                                  *(Annotated[m, Tag(TAG + k)] for k, m in DISTS.items()))],
+                           Discriminator(_dist, custom_error_type="crmgen", custom_error_message="unknown dist",
+                                         custom_error_context={"msg": f"expected one of {', '.join(DISTS)}",
+                                                               "key": "dist"})]
 """A number (a constant) or a distribution table."""
 
 
@@ -159,8 +163,8 @@ def _group(name: str, doc: str, keys, ranges, unit) -> type[Schema]:
                     raise fail(ctx.get("msg", str(exc)), key=f"{k}.{ctx['key']}" if "key" in ctx else k) from None
         return self
 
-    return create_model(name, __base__=Schema, __doc__=doc, __validators__={"_ranges": model_validator(mode="after")(
-        _ranges)}, **fields)
+    return create_model(name, __base__=Schema, __doc__=doc,  # type: ignore[call-overload]
+                        __validators__={"_ranges": model_validator(mode="after")(_ranges)}, **fields)
 
 
 def _channels() -> tuple[str, ...]:

@@ -9,8 +9,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("schema", help="write the input files' JSON Schemas (for TOML editors) and key tables",
                        description="Write the JSON Schema of each input file kind (design, scenario, campaign, "
                                    "faults) as DIR/<kind>.schema.json, generated from the models that validate "
-                                   "them (generator/schema/, sil/schema/), and rewrite the generated key tables of the given "
-                                   "Markdown files. Exit 0 written or up to date, 1 with --check when a file "
+                                   "them (generator/schema/, sil/schema/), and rewrite the generated key tables of "
+                                   "the given Markdown files. Exit 0 written or up to date, 1 with --check when a file "
                                    "differs from the generated one, 2 on bad input.")
     p.add_argument("--out", default="docs/schema", metavar="DIR", help="folder of the JSON Schemas (default "
                                                                          "docs/schema)")

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import re
+from collections.abc import Callable
 from pathlib import Path
 from . import KINDS, json_schema
 
@@ -64,8 +65,8 @@ def _value(s: dict, root: dict) -> str:
         if "properties" in items:
             return "[{" + ", ".join(items["properties"]) + "}]"
         if "oneOf" in items or "anyOf" in items:
-            return "[[tables]], one of: " + "; ".join(_table_words(x, root) for x in items.get("oneOf", items.get(
-                "anyOf")))
+            return "[[tables]], one of: " + "; ".join(_table_words(x, root)
+                                                       for x in items.get("oneOf") or items.get("anyOf") or [])
         if items.get("type") == "array":
             return "matrix (list of rows)"
         if "prefixItems" in s or ("minItems" in s and s.get("minItems") == s.get("maxItems")):
@@ -144,12 +145,17 @@ def key_table(kind: str) -> str:
     return "\n".join([*lines, end]) + "\n"
 
 
+def _literally(text: str) -> Callable[[re.Match], str]:
+    return lambda _: text
+
+
 def replace_tables(text: str, kinds=None) -> str:
     """``text`` with every generated key table in it replaced by the current one."""
     for kind in kinds or KINDS:
         begin, end = markers(kind)
         pattern = re.compile(re.escape(begin) + r".*?" + re.escape(end) + r"\n", re.S)
-        text = pattern.sub(lambda m: key_table(kind), text)
+        # the table as a literal replacement (a function: re would read backslashes in it as escapes)
+        text = pattern.sub(_literally(key_table(kind)), text)
     return text
 
 

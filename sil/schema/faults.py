@@ -8,7 +8,7 @@ names are the flight computer's (sil/build.py reads the signals from its header)
 from __future__ import annotations
 
 import math
-from typing import Annotated, Any, Literal, Union
+from typing import TYPE_CHECKING, Annotated, Any, Literal, Union
 
 from pydantic import Discriminator, Field, Tag, field_validator, model_validator
 
@@ -29,8 +29,13 @@ def _signals() -> tuple[str, ...]:
     return tuple(SIGNALS)
 
 
-Frame = Literal[FRAMES]  # type: ignore[valid-type]
-Signal = Literal[_signals()]  # type: ignore[valid-type]
+# literals made from the bus's lists at import: a type checker sees strings
+if TYPE_CHECKING:
+    Frame = str
+    Signal = str
+else:
+    Frame = Literal[FRAMES]
+    Signal = Literal[_signals()]
 Ticks = Annotated[int, Field(ge=0, le=255)]
 Count = Annotated[int, Field(ge=1)]
 
@@ -170,7 +175,7 @@ class SetpointFault(_Fault):
 
 FAULTS = (Drop, Repeat, SkipCounter, BadCrc, BadLength, UnknownId, Value, Nonfinite, Flood, Delay, Jitter,
           GcsGarbage, GcsMalformed, SurfaceStuck, SetpointFault)
-KINDS = tuple(m.model_fields["kind"].annotation.__args__[0] for m in FAULTS)
+KINDS = tuple(m.model_fields["kind"].annotation.__args__[0] for m in FAULTS)  # type: ignore[union-attr]
 
 
 def _kind(v: Any) -> str | None:
@@ -178,10 +183,14 @@ def _kind(v: Any) -> str | None:
     return TAG + kind if isinstance(kind, str) and kind in KINDS else None
 
 
-Fault = Annotated[Union[tuple(Annotated[m, Tag(TAG + k)] for m, k in zip(FAULTS, KINDS))],  # type: ignore[misc]
-                  Discriminator(_kind, custom_error_type="crmgen",
-                                custom_error_message=f"expected one of {', '.join(KINDS)}",
-                                custom_error_context={"msg": f"expected one of {', '.join(KINDS)}", "key": "kind"})]
+# the union is made from FAULTS at import: a type checker sees any table
+if TYPE_CHECKING:
+    Fault = Any
+else:
+    Fault = Annotated[Union[tuple(Annotated[m, Tag(TAG + k)] for m, k in zip(FAULTS, KINDS))],
+                      Discriminator(_kind, custom_error_type="crmgen",
+                                    custom_error_message=f"expected one of {', '.join(KINDS)}",
+                                    custom_error_context={"msg": f"expected one of {', '.join(KINDS)}", "key": "kind"})]
 
 
 class Expect(Schema):
