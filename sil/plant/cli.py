@@ -136,16 +136,40 @@ def run(args: argparse.Namespace) -> int:
 
 
 def run_ghv(args: argparse.Namespace) -> int:
-    import math
-
-    import numpy as np
-
+    """`crmgen linearize` of the GHV plant: the base design file with the plant's own Ap, Bp, Cp, Cpz at its
+    trim written over its axes."""
     from generator import model, tomlio
-    from generator.errors import CrmgenError, DesignFileError
+    from generator.errors import DesignFileError
 
     from .config import PlantConfig
-    from .linearize import AXES, axis_matrices, jacobian, lambda_psi
+    from .linearize import jacobian
     from .trim import trim
+
+    path, unc = _ghv_arguments(args)
+    base_file = _base_file(args.base)
+    base = model.load(base_file)
+    _check_ghv_axes(base, args.base)
+    raw = tomlio.read_extending(base_file, DesignFileError)   # the base file's settings as written
+    for item in args.set:
+        _override(raw, item)
+    tp = trim(PlantConfig(uncertainty=unc), args.mach, args.altitude_ft)
+    A, B = jacobian(tp)
+    out, results = _ghv_design(args, base, raw, unc, tp, A, B)
+    path.write_text(tomlio.dumps(out, header=_ghv_header(args, tp)))
+    model.load(path)   # the file must be a valid design file; a failure here is a bug, shown as such
+    if not args.quiet:
+        _print_ghv(args, unc, tp, results)
+        print(f"wrote {path}")
+    return 0
+
+
+def _ghv_arguments(args: argparse.Namespace):
+    """The output file and the uncertainty of a GHV linearisation; refuses the JSBSim-only options, a missing
+    --out and a condition that is not finite. Sets the default condition (Mach 6, 80,000 ft) in ``args``."""
+    import math
+
+    from generator.errors import CrmgenError
+
     from .uncertainty import Uncertainty
 
     if not args.out:
@@ -168,33 +192,41 @@ def run_ghv(args: argparse.Namespace) -> int:
                           roll_scale=args.roll_scale, roll_scale_controls=args.roll_scale_controls)
     except ValueError as exc:
         raise CrmgenError(f"linearize: {exc}") from None
+    return path, unc
 
-    base_file = _base_file(args.base)
-    base = model.load(base_file)
-    raw = tomlio.read_extending(base_file, DesignFileError)   # the base file's settings as written
-    for name, axis in base.axes.items():
-        if name not in AXES:
-            raise DesignFileError(f"{args.base}: axes.{name}: the plant linearises only the axes "
+
+def _check_ghv_axes(base, name: str) -> None:
+    """The base file's axes must be the plant's: its axis names, states and inputs, outputs among the states."""
+    from generator.errors import DesignFileError
+
+    from .linearize import AXES
+
+    for axis_name, axis in base.axes.items():
+        if axis_name not in AXES:
+            raise DesignFileError(f"{name}: axes.{axis_name}: the plant linearises only the axes "
                                   f"{', '.join(sorted(AXES))}")
-        states, inputs = AXES[name]
+        states, inputs = AXES[axis_name]
         have = tuple(s.name for s in axis.states)
         if have != states:
-            raise DesignFileError(f"{args.base}: axes.{name}.states: the plant's are {list(states)}, got {list(have)}")
+            raise DesignFileError(f"{name}: axes.{axis_name}.states: the plant's are {list(states)}, got "
+                                  f"{list(have)}")
         have = tuple(s.name for s in axis.inputs)
         if have != inputs:
-            raise DesignFileError(f"{args.base}: axes.{name}.inputs: the plant's are {list(inputs)}, got {list(have)}")
+            raise DesignFileError(f"{name}: axes.{axis_name}.inputs: the plant's are {list(inputs)}, got "
+                                  f"{list(have)}")
         for key, sigs in (("outputs", axis.outputs), ("regulated", axis.regulated)):
             for s in sigs:
                 if s.name not in states:
-                    raise DesignFileError(f"{args.base}: axes.{name}.{key}: {s.name!r} is not a state of the axis "
+                    raise DesignFileError(f"{name}: axes.{axis_name}.{key}: {s.name!r} is not a state of the axis "
                                           f"({', '.join(states)}); the plant measures states directly")
 
-    for item in args.set:
-        _override(raw, item)
 
-    config = PlantConfig(uncertainty=unc)
-    tp = trim(config, args.mach, args.altitude_ft)
-    A, B = jacobian(tp)
+def _ghv_design(args, base, raw: dict, unc, tp, A, B) -> tuple[dict, dict]:
+    """The design file's document: the base file's settings with the condition and each axis' Ap, Bp, Cp, Cpz
+    of the linearisation; and (Ap, Bp) per axis."""
+    import numpy as np
+
+    from .linearize import AXES, axis_matrices
 
     out = dict(raw)
     out["vehicle"] = f"{base.vehicle}_linearized"
@@ -214,31 +246,42 @@ def run_ghv(args: argparse.Namespace) -> int:
         sig = lambda M: [[float(f"{v:.10g}") for v in row] for row in M]  # noqa: E731 (FD noise is ~1e-10)
         out["axes"][name].update(Ap=sig(Ap), Bp=sig(Bp), Cp=Cp.tolist(), Cpz=Cpz.tolist())
         results[name] = (Ap, Bp)
+    return out, results
 
-    cmd = _command(args)
-    header = (f"Generated by `{cmd}` from the GHV 6-DOF plant (sil/plant, docs/ghv-model.md): the plant's own\n"
-              f"linearisation at its trim (alpha {math.degrees(tp.alpha_rad):.4f} deg, elevator "
-              f"{tp.surfaces_deg[0]:.4f} deg, thrust {tp.thrust_lbf:.2f} lbf, residual {tp.residual:.1e}).\n"
-              f"Settings other than the condition and Ap, Bp, Cp, Cpz are those of {args.base}. "
-              "Regenerate, do not edit.")
-    path.write_text(tomlio.dumps(out, header=header))
-    model.load(path)   # the file must be a valid design file; a failure here is a bug, shown as such
 
-    if not args.quiet:
-        np.set_printoptions(precision=5, suppress=False, linewidth=120)
-        print(f"trim: Mach {args.mach:g}, {args.altitude_ft:g} ft, {unc.describe()}: alpha "
-              f"{math.degrees(tp.alpha_rad):.4f} deg, elevator {tp.surfaces_deg[0]:.4f} deg, thrust "
-              f"{tp.thrust_lbf:.2f} lbf, qbar {tp.qbar_psf:.2f} psf, residual {tp.residual:.1e}")
-        nominal = None
-        if unc != Uncertainty():
-            nominal = jacobian(trim(PlantConfig(), args.mach, args.altitude_ft))
-        for name, (Ap, Bp) in results.items():
-            print(f"{name}: Ap =\n{Ap}\nBp =\n{Bp}")
-            if nominal is not None:
-                A0, B0 = axis_matrices(*nominal, name)
-                lp = lambda_psi(A0, B0, Ap, Bp)
-                print(f"  against the nominal plant: Lambda =\n{lp.Lambda}\n  Psi (n_p x m) =\n{lp.Psi}\n"
-                      f"  ||Psi||_2 = {lp.psi_norm:.4g}, unmatched ||dA - B Psi^T|| = {lp.psi_residual:.3g}, "
-                      f"||B1 - B0 Lambda|| = {lp.lambda_residual:.3g}")
-        print(f"wrote {path}")
-    return 0
+def _ghv_header(args, tp) -> str:
+    import math
+
+    return (f"Generated by `{_command(args)}` from the GHV 6-DOF plant (sil/plant, docs/ghv-model.md): the plant's "
+            f"own\nlinearisation at its trim (alpha {math.degrees(tp.alpha_rad):.4f} deg, elevator "
+            f"{tp.surfaces_deg[0]:.4f} deg, thrust {tp.thrust_lbf:.2f} lbf, residual {tp.residual:.1e}).\n"
+            f"Settings other than the condition and Ap, Bp, Cp, Cpz are those of {args.base}. "
+            "Regenerate, do not edit.")
+
+
+def _print_ghv(args, unc, tp, results: dict) -> None:
+    """The trim and each axis' matrices; with an uncertain plant, its Lambda and Psi against the nominal one."""
+    import math
+
+    import numpy as np
+
+    from .config import PlantConfig
+    from .linearize import axis_matrices, jacobian, lambda_psi
+    from .trim import trim
+    from .uncertainty import Uncertainty
+
+    np.set_printoptions(precision=5, suppress=False, linewidth=120)
+    print(f"trim: Mach {args.mach:g}, {args.altitude_ft:g} ft, {unc.describe()}: alpha "
+          f"{math.degrees(tp.alpha_rad):.4f} deg, elevator {tp.surfaces_deg[0]:.4f} deg, thrust "
+          f"{tp.thrust_lbf:.2f} lbf, qbar {tp.qbar_psf:.2f} psf, residual {tp.residual:.1e}")
+    nominal = None
+    if unc != Uncertainty():
+        nominal = jacobian(trim(PlantConfig(), args.mach, args.altitude_ft))
+    for name, (Ap, Bp) in results.items():
+        print(f"{name}: Ap =\n{Ap}\nBp =\n{Bp}")
+        if nominal is not None:
+            A0, B0 = axis_matrices(*nominal, name)
+            lp = lambda_psi(A0, B0, Ap, Bp)
+            print(f"  against the nominal plant: Lambda =\n{lp.Lambda}\n  Psi (n_p x m) =\n{lp.Psi}\n"
+                  f"  ||Psi||_2 = {lp.psi_norm:.4g}, unmatched ||dA - B Psi^T|| = {lp.psi_residual:.3g}, "
+                  f"||B1 - B0 Lambda|| = {lp.lambda_residual:.3g}")
