@@ -15,7 +15,7 @@ DEBS_SIL  := gcc make
 DEBS_TEST := $(DEBS_SIL) gcc-arm-none-eabi libnewlib-arm-none-eabi clang clang-tidy valgrind \
              frama-c-base cppcheck qemu-system-arm libclang-rt-14-dev libfuzzer-14-dev cmake chromium
 
-.PHONY: all setup setup-sil venv codegen sil test firmware verify bench fuzz clean distclean
+.PHONY: all setup setup-sil venv codegen sil test test-long firmware verify bench fuzz clean distclean
 
 all: codegen
 
@@ -38,9 +38,14 @@ codegen: venv
 
 # The suite on every core (pytest-xdist, at most 4 workers: each holds its own session fixtures; the groups of
 # tests that share a folder of build/ are in tests/conftest.py); TEST_JOBS=0 runs it in this process.
+# `make test` leaves out the tests marked long (the full sweeps: every BLAS kernel, the fuzzers' full runs, the
+# random plants' full count), each of which has a short run in the suite; `make test-long` runs those.
 TEST_JOBS ?= auto
 test: setup
-	$(PY) -m pytest -q -n $(TEST_JOBS) --maxprocesses=4 --dist loadgroup
+	$(PY) -m pytest -q -n $(TEST_JOBS) --maxprocesses=4 --dist loadgroup -m "not long"
+
+test-long: setup
+	$(PY) -m pytest -q -n $(TEST_JOBS) --maxprocesses=4 --dist loadgroup -m long
 
 # Benchmarks: every bench/bench_*.py, in name order, each printing its figures and target ratios. Each generates
 # the flight code it measures into a folder of its own (none reads build/gen), so no codegen prerequisite.

@@ -320,12 +320,13 @@ def resolve(design_path: str | Path, record_path: str | Path | None = None) -> R
     """
     from . import design as design_mod
 
+    rp = Path(record_path) if record_path is not None else path_for(design_path)
+    # an unreadable record is said before the synthesis it would be held to is run
+    recorded = read(rp) if record_path is not None or rp.exists() else None
     fresh_design = design_mod.run(design_path)
     fresh = build(fresh_design)
-    rp = Path(record_path) if record_path is not None else path_for(design_path)
-    if record_path is None and not rp.exists():
+    if recorded is None:
         return Resolved(record=fresh, design=fresh_design, path=None, fresh=fresh)
-    recorded = read(rp)
     check(fresh, recorded, rp, design_path)
     # The file is named as given (its name, not its folder): a record copied with its design under another
     # name generates code that names the file it was given (the SHA-256 says it is the same design).

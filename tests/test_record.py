@@ -1,9 +1,9 @@
 """The design record: flight code made from it is the same on any machine, and a stale record is refused.
 
 * codegen of a committed design, run as a user runs it (the CLI, in a subprocess, from a folder of its own),
-  gives the same bytes under several OpenBLAS kernels (those this CPU can run; the kernel in use is read back
-  from OpenBLAS itself), two BLAS thread counts, several time zones and locales, and from other working
-  directories;
+  gives the same bytes under two OpenBLAS kernels, the oldest and the newest this CPU runs (the kernel in use
+  is read back from OpenBLAS itself), two BLAS thread counts, two time zones and locales, and from other working
+  directories; `make test-long` runs every kernel this CPU runs, each with both thread counts;
 * a record written and read back is the record (every float exactly), and gives the same bytes;
 * every committed design's record matches a fresh synthesis within the stated tolerance;
 * a record of another design, a record moved beyond the tolerance, a missing or malformed record: one line
@@ -61,25 +61,22 @@ def _codegen(design_file: Path, out: Path, numeric: str, cwd: Path, **env) -> No
     assert r.returncode == 0, r.stderr
 
 
-@pytest.fixture(scope="module")
-def kernels() -> list[str]:
-    """Three OpenBLAS kernels this CPU runs, each a different one as OpenBLAS itself names it in use (it names
-    some by their family: Prescott runs as Katmai)."""
+def _usable_kernels() -> list[str]:
+    """The OpenBLAS kernels this CPU runs, oldest first, each a different one as OpenBLAS itself names it in use
+    (it names some by their family: Prescott runs as Katmai)."""
     usable: dict[str, str] = {}
     for k in KERNELS.get(platform.machine(), ()):
         r = subprocess.run([sys.executable, "-c", _CORENAME], env={**os.environ, "OPENBLAS_CORETYPE": k},
                            capture_output=True, text=True)
         if r.returncode == 0 and r.stdout.strip() not in usable.values():   # SIGILL: not for this CPU
             usable[k] = r.stdout.strip()
-    assert len(usable) >= 3, f"only {usable} of {KERNELS.get(platform.machine())} run on this CPU: cannot show " \
-                             "that the bytes do not depend on the BLAS kernel"
-    return list(usable)[:3]
+    return list(usable)
 
 
-def test_codegen_gives_the_same_bytes_under_every_blas_kernel_thread_count_working_directory_and_locale(kernels,
-                                                                                                       tmp_path):
+def _same_bytes_under(kernels: list[str], runs: list[tuple[str, str]], tmp_path: Path) -> None:
+    """codegen of the GHV under each (kernel, BLAS threads) of ``runs`` and of the F-16 under each kernel gives
+    the same bytes, time zone, locale and working directory changing from run to run."""
     seen: dict[tuple[str, str], dict[str, bytes]] = {}
-    runs = [(k, t) for k in kernels for t in ("1", "2")]
     for i, (k, threads) in enumerate(runs):
         # the fixed back-end (integer coefficients: the most sensitive bytes) in every run, float32 in every other
         for numeric in ("fixed",) + (("float32",) if i % 2 == 0 else ()):
@@ -101,6 +98,25 @@ def test_codegen_gives_the_same_bytes_under_every_blas_kernel_thread_count_worki
     gen = generate_committed("vehicles/ghv_m6_80kft_linearized.toml", "fixed")
     assert {n: t.encode() for n, (_, t) in gen.files.items()} == \
         {n: b for n, b in seen[("ghv", "fixed")].items() if n in gen.files}
+
+
+def test_codegen_gives_the_same_bytes_under_two_blas_kernels_both_thread_counts_working_directories_and_locales(
+        tmp_path):
+    """The short run: the oldest and the newest kernel this CPU runs (the most apart), the first with one BLAS
+    thread, the second with two; every kernel with both thread counts is the test below, marked long."""
+    usable = _usable_kernels()
+    assert len(usable) >= 2, f"only {usable} of {KERNELS.get(platform.machine())} run on this CPU: cannot show " \
+                             "that the bytes do not depend on the BLAS kernel"
+    kernels = [usable[0], usable[-1]]
+    _same_bytes_under(kernels, [(kernels[0], "1"), (kernels[1], "2")], tmp_path)
+
+
+@pytest.mark.long
+def test_codegen_gives_the_same_bytes_under_every_blas_kernel_thread_count_working_directory_and_locale(tmp_path):
+    kernels = _usable_kernels()
+    assert len(kernels) >= 3, f"only {kernels} of {KERNELS.get(platform.machine())} run on this CPU: cannot show " \
+                              "that the bytes do not depend on the BLAS kernel"
+    _same_bytes_under(kernels, [(k, t) for k in kernels for t in ("1", "2")], tmp_path)
 
 
 def test_no_generated_file_names_a_folder_of_the_machine(tmp_path):
