@@ -38,8 +38,9 @@ codegen: venv
 
 # The suite on every core (pytest-xdist, at most 4 workers: each holds its own session fixtures; the groups of
 # tests that share a folder of build/ are in tests/conftest.py); TEST_JOBS=0 runs it in this process.
-# `make test` leaves out the tests marked long (the full sweeps: every BLAS kernel, the fuzzers' full runs, the
-# random plants' full count), each of which has a short run in the suite; `make test-long` runs those.
+# `make test` leaves out the tests marked long, each of which has a short run in the suite; `make test-long` runs
+# them: codegen's bytes under every OpenBLAS kernel this CPU runs with 1 and 2 threads, the flight-step fuzz
+# targets' full 20,000 executions, the certificate on forty random tall plants.
 TEST_JOBS ?= auto
 test: setup
 	$(PY) -m pytest -q -n $(TEST_JOBS) --maxprocesses=4 --dist loadgroup -m "not long"

@@ -12,6 +12,7 @@ import pytest
 from generator import design
 from generator.cli import main as crmgen
 from sil import build, report, runner, scenario
+from sil_support import generated
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -59,8 +60,7 @@ def flown(tmp_path_factory):
     out = {}
     for key, (name, *_rest) in AIRCRAFT.items():
         tmp = tmp_path_factory.mktemp(key)
-        build.codegen(ROOT / "vehicles" / f"{name}.toml", tmp / "gen", "float32")
-        b = build.build(tmp / "gen", tmp / "fcu")
+        b = build.build(generated(ROOT / "vehicles" / f"{name}.toml", tmp / "gen", "float32"), tmp / "fcu")
         for scen in TABLE[key]:
             out[(key, scen)] = runner.run(scenario.load(ROOT / "scenarios" / key / f"{scen}.toml"), b, tmp / scen)
     return out

@@ -23,7 +23,7 @@ from pathlib import Path
 
 import pytest
 
-from codegen_harness import ROOT, committed_record, generate_committed
+from codegen_harness import ROOT, committed_record, generate_committed, write
 from generator import design, record
 from generator.codegen.generate import generate
 
@@ -94,10 +94,13 @@ def _same_bytes_under(kernels: list[str], runs: list[tuple[str, str]], tmp_path:
         out = tmp_path / f"f16-{k}"
         _codegen(F16, out, "fixed", tmp_path / "f16cwd", OPENBLAS_CORETYPE=k)
         assert _files(out) == seen.setdefault(("f16", "fixed"), _files(out)), k
-    # and what a test of the suite generates in-process is what the command wrote
-    gen = generate_committed("vehicles/ghv_m6_80kft_linearized.toml", "fixed")
-    assert {n: t.encode() for n, (_, t) in gen.files.items()} == \
-        {n: b for n, b in seen[("ghv", "fixed")].items() if n in gen.files}
+    # and what the tests generate in-process from the committed record (the SIL tests fly it) is the folder the
+    # command wrote, file for file
+    for (key, numeric), want in seen.items():
+        design_file = {"ghv": LINEARIZED, "f16": F16}[key]
+        got = write(generate_committed(str(design_file.relative_to(ROOT)), numeric), tmp_path / f"in-{key}-{numeric}")
+        assert _files(got) == want, f"{key} {numeric}: " + ", ".join(
+            sorted(n for n in set(want) | set(_files(got)) if _files(got).get(n) != want.get(n)))
 
 
 def test_codegen_gives_the_same_bytes_under_two_blas_kernels_both_thread_counts_working_directories_and_locales(

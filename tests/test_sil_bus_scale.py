@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 
 from sil import build, bus
-from sil_support import DESIGN, ROOT
+from sil_support import DESIGN, ROOT, generated
 
 
 def _design(tmp_path: Path, travel: float) -> Path:
@@ -45,8 +45,7 @@ def test_the_scale_of_a_surface_is_the_finest_that_encodes_its_travel():
 
 
 def test_a_design_within_the_template_keeps_its_database(tmp_path):
-    gen = tmp_path / "gen"
-    build.codegen(Path(DESIGN), gen, "float32")
+    gen = generated(Path(DESIGN), tmp_path / "gen", "float32")
     db = build.design_database(build.load_manifest(gen))
     tpl = bus.load_dbc()
     for m in tpl.messages:

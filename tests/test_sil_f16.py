@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from sil import faults, report, runner, scenario
+from sil_support import generated
 
 ROOT = Path(__file__).resolve().parents[1]
 DESIGN = ROOT / "vehicles" / "f16_m06_15kft.toml"
@@ -22,8 +23,7 @@ DEG = 180.0 / math.pi
 def built(numeric: str = "float32"):
     from sil import build
 
-    gen = OUT / "gen" / numeric
-    build.codegen(DESIGN, gen, numeric)
+    gen = generated(DESIGN, OUT / "gen" / numeric, numeric)
     return build.build(gen, OUT / "fcu" / numeric)
 
 

@@ -1,5 +1,6 @@
 """Property tests: on random tall plants satisfying Assumption 2, every certificate item holds, and every design
-goes through the user's whole path: the text report, the JSON object and codegen of both back-ends."""
+goes through the user's whole path: the text report, the JSON object and codegen of both back-ends (ten plants in
+`make test`, forty in `make test-long`)."""
 
 import io
 import json
@@ -27,9 +28,20 @@ def plants(draw):
     return tall_plant(rng, n_p, m, ell, zero), zero
 
 
-@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=10, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(plants())
 def test_every_certificate_item_holds_on_random_tall_plants(tmp_path_factory, case):
+    _certificate_items_hold(tmp_path_factory, case)
+
+
+@pytest.mark.long
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(plants())
+def test_every_certificate_item_holds_on_forty_random_tall_plants(tmp_path_factory, case):
+    _certificate_items_hold(tmp_path_factory, case)
+
+
+def _certificate_items_hold(tmp_path_factory, case):
     from generator import design
 
     (Ap, Bp, Cp, Cpz), zero = case
