@@ -6,15 +6,14 @@ Not a test module; imported by tests/test_codegen_*.py.
 
 from __future__ import annotations
 
-import contextlib
+import copy
 import functools
 from pathlib import Path
 
-from generator import record
+from generator import design, record
 from generator.codegen import reference
 from generator.codegen.generate import Generated, generate
 from generator.codegen.render import write_outputs
-from generator.codegen.source import load_design
 from generator.codegen.reference import closed_loop_sequence  # noqa: F401  (re-exported for the tests)
 from verify.harness import (FREQ_W, STEP_DRIVER, Compiled, continuous_compensator, design_with, run_pair,  # noqa: F401
                             sequences, step_frequency_response_error)
@@ -63,10 +62,20 @@ def flag_id(flags) -> str:
 
 
 @functools.lru_cache(maxsize=None)
+def _synthesised(design_file: str) -> dict:
+    return design.run(ROOT / design_file)
+
+
+def committed_design(design_file: str) -> dict:
+    """A fresh synthesis on this machine of a committed design file of vehicles/ (what ``crmgen design`` makes of
+    it), run once per test process; each caller gets a copy of its own to change."""
+    return copy.deepcopy(_synthesised(design_file))
+
+
+@functools.lru_cache(maxsize=None)
 def ghv_design() -> dict:
     """The Appendix design, synthesised on this machine (a design object: tests change it and generate again)."""
-    with contextlib.chdir(ROOT):
-        return load_design("vehicles/ghv_m6_80kft.toml")
+    return committed_design(GHV_FILE)
 
 
 @functools.lru_cache(maxsize=None)
@@ -99,8 +108,7 @@ LINEARIZED = "vehicles/ghv_m6_80kft_linearized.toml"
 def linearized_design() -> dict:
     """The design built from the plant's own linearisation (physical phi row): both axes pass their
     certificates and the discrete closed-loop check, so the lateral (two-input) axis is generated unforced."""
-    with contextlib.chdir(ROOT):
-        return load_design(LINEARIZED)
+    return committed_design(LINEARIZED)
 
 
 @functools.lru_cache(maxsize=None)

@@ -22,9 +22,9 @@ GHV = ROOT / "vehicles" / "ghv_m6_80kft.toml"
 @pytest.fixture(scope="session")
 def ghv_design():
     """The synthesised Appendix design (both axes), computed once per session."""
-    from generator import design
+    from codegen_harness import committed_design
 
-    return design.run(GHV)
+    return committed_design(str(GHV.relative_to(ROOT)))
 
 
 # `make test` runs the suite on pytest-xdist workers (--dist loadgroup). The tests that build into one folder of

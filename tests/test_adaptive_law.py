@@ -16,10 +16,10 @@ DESIGN = ROOT / "vehicles" / "ghv_m6_80kft_linearized.toml"
 
 @pytest.fixture(scope="module")
 def discrete_axes():
-    from generator import design
+    from codegen_harness import committed_design
     from generator.codegen import discretize
 
-    d = design.run(DESIGN)
+    d = committed_design("vehicles/ghv_m6_80kft_linearized.toml")
     return {axis: discretize.build(d, axis) for axis in ("longitudinal", "lateral")}
 
 

@@ -15,7 +15,7 @@ import math
 import numpy as np
 import pytest
 
-from codegen_harness import ROOT, committed_record, sequences
+from codegen_harness import ROOT, committed_design, committed_record, sequences
 from generator import design, flightcheck, record
 from generator.codegen import discretize
 from generator.codegen.reference import FloatBatch, FloatModel
@@ -83,7 +83,7 @@ def test_the_steady_state_is_the_continuous_closed_loops(design_file):
 
 @pytest.mark.parametrize("design_file", PASSING)
 def test_every_holdable_step_of_a_committed_design_reaches_its_command(design_file):
-    d_obj = design.run(ROOT / design_file)
+    d_obj = committed_design(design_file)
     for name, ax in d_obj["axes"].items():
         fc = ax["flight_check"]
         assert fc["ok"], (name, fc["failures"])
@@ -142,7 +142,7 @@ def test_an_integrator_clamped_below_what_a_step_needs_is_a_steady_state_error()
 
 def test_the_integrator_clamp_covers_what_every_command_of_the_range_needs_at_rest():
     for design_file in COMMITTED[:2]:
-        d_obj = design.run(ROOT / design_file)
+        d_obj = committed_design(design_file)
         for name in d_obj["axes"]:
             d = discretize.build(d_obj, name)
             eff = d_obj["axes"][name]["requirements"]["effectiveness"]

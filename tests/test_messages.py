@@ -34,9 +34,9 @@ def test_out_into_a_missing_folder_or_onto_a_folder_is_one_line_and_exit_2_with_
 def test_codegen_prints_a_missing_lower_gain_margin_as_minus_inf_as_design_does(tmp_path, capsys):
     """The F-16's longitudinal loop-at-a-time margins have no lower gain margin (the design JSON's None): both
     commands print -inf dB."""
-    from generator import design
+    from codegen_harness import committed_design
 
-    d = design.run(F16)
+    d = committed_design("vehicles/f16_m06_15kft.toml")
     classical = d["axes"]["longitudinal"]["margins"]["classical_output_feedback"]
     assert classical["gain_margin_db"][0] is None
     assert cli.main(["design", str(F16)]) == 0

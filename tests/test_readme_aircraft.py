@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from generator import design
+from codegen_harness import committed_design
 from generator.cli import main as crmgen
 from sil import build, report, runner, scenario
 from sil_support import generated
@@ -51,7 +51,7 @@ def test_the_committed_design_is_what_linearize_writes_with_its_fitted_commands(
     text = committed.read_text()
     assert f'{{ name = "q", unit = "rad/s", cmd_min = -{q_max:g}, cmd_max = {q_max:g} }}' in text
     assert re.search(rf"state-feedback step time constant of {tau:g} s \(achieved", text)
-    d = design.run(committed)
+    d = committed_design(f"vehicles/{name}.toml")
     assert d["certificate_ok"] and all(ax["flight_check"]["ok"] for ax in d["axes"].values())
 
 

@@ -22,9 +22,10 @@ def _near(got, want, digits):
 
 
 def _margins(path):
+    from codegen_harness import committed_design
     from generator import design
 
-    d = design.run(str(path))
+    d = committed_design(str(DESIGN.relative_to(ROOT))) if path == DESIGN else design.run(str(path))
     return {ax: d["axes"][ax]["margins"]["output_feedback"] for ax in ("longitudinal", "lateral")}, d
 
 
@@ -63,9 +64,10 @@ def test_readme_tuning_table_margins(tmp_path, override, axis, want, flies):
 
 
 def test_readme_tuning_table_kalman_weight_sets_the_size_of_l(tmp_path):
+    from codegen_harness import committed_design
     from generator import design
 
-    assert _near(design.run(str(DESIGN))["axes"]["lateral"]["figures"]["norm_L"], 615, 0)
+    assert _near(committed_design(str(DESIGN.relative_to(ROOT)))["axes"]["lateral"]["figures"]["norm_L"], 615, 0)
     p = tmp_path / "fast.toml"
     p.write_text(f'extends = "{DESIGN}"\n[axes.lateral.tuning.L]\nkalman_q = 1e8\n')
     f = design.run(str(p))["axes"]["lateral"]["figures"]

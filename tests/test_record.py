@@ -23,7 +23,7 @@ from pathlib import Path
 
 import pytest
 
-from codegen_harness import ROOT, committed_record, generate_committed, write
+from codegen_harness import ROOT, committed_design, committed_record, generate_committed, write
 from generator import design, record
 from generator.codegen.generate import generate
 
@@ -141,7 +141,7 @@ def test_no_generated_file_names_a_folder_of_the_machine(tmp_path):
 
 
 def test_a_record_reads_back_exactly_and_gives_the_same_bytes(tmp_path):
-    fresh = record.build(design.run(LINEARIZED))
+    fresh = record.build(committed_design("vehicles/ghv_m6_80kft_linearized.toml"))
     path = tmp_path / "x.record.json"
     record.write(fresh, path)
     back = record.read(path)
@@ -172,7 +172,7 @@ def test_every_committed_design_has_a_record_that_a_fresh_synthesis_matches(desi
     assert rp.exists(), f"{rp.relative_to(ROOT)} missing: crmgen record {design_file.relative_to(ROOT)}"
     recorded = record.read(rp)
     assert rp.read_text() == record.dumps(recorded), f"{rp.name} is not as crmgen record writes it"
-    fresh = record.build(design.run(design_file))
+    fresh = record.build(committed_design(str(design_file.relative_to(ROOT))))
     record.check(fresh, recorded, rp, design_file)
     # and the tolerance leaves room: this machine's synthesis sits well inside it (a canary on a new machine)
     worst = max((d.relative for d in record.differences(fresh, recorded, 0.0, 0.0)), default=0.0)
@@ -290,7 +290,7 @@ def test_a_perturbation_of_the_plant_at_rounding_level_stays_far_inside_the_tole
 
     from generator import linsys
 
-    base = record.build(design.run(F16))
+    base = record.build(committed_design("vehicles/f16_m06_15kft.toml"))
     augment = linsys.augment
     rng = np.random.default_rng(0)
 
