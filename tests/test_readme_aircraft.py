@@ -9,9 +9,10 @@ from pathlib import Path
 
 import pytest
 
-from generator import design
+from codegen_harness import committed_design
 from generator.cli import main as crmgen
 from sil import build, report, runner, scenario
+from sil_support import generated
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -50,7 +51,7 @@ def test_the_committed_design_is_what_linearize_writes_with_its_fitted_commands(
     text = committed.read_text()
     assert f'{{ name = "q", unit = "rad/s", cmd_min = -{q_max:g}, cmd_max = {q_max:g} }}' in text
     assert re.search(rf"state-feedback step time constant of {tau:g} s \(achieved", text)
-    d = design.run(committed)
+    d = committed_design(f"vehicles/{name}.toml")
     assert d["certificate_ok"] and all(ax["flight_check"]["ok"] for ax in d["axes"].values())
 
 
@@ -59,8 +60,7 @@ def flown(tmp_path_factory):
     out = {}
     for key, (name, *_rest) in AIRCRAFT.items():
         tmp = tmp_path_factory.mktemp(key)
-        build.codegen(ROOT / "vehicles" / f"{name}.toml", tmp / "gen", "float32")
-        b = build.build(tmp / "gen", tmp / "fcu")
+        b = build.build(generated(ROOT / "vehicles" / f"{name}.toml", tmp / "gen", "float32"), tmp / "fcu")
         for scen in TABLE[key]:
             out[(key, scen)] = runner.run(scenario.load(ROOT / "scenarios" / key / f"{scen}.toml"), b, tmp / scen)
     return out
