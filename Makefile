@@ -15,7 +15,7 @@ DEBS_SIL  := gcc make
 DEBS_TEST := $(DEBS_SIL) gcc-arm-none-eabi libnewlib-arm-none-eabi clang clang-tidy valgrind \
              frama-c-base cppcheck qemu-system-arm libclang-rt-14-dev libfuzzer-14-dev cmake chromium
 
-.PHONY: all setup setup-sil venv codegen sil test test-long firmware verify bench fuzz clean distclean
+.PHONY: all setup setup-sil venv codegen sil test test-long lint firmware verify bench fuzz clean distclean
 
 all: codegen
 
@@ -47,6 +47,12 @@ test: setup
 
 test-long: setup
 	$(PY) -m pytest -q -n $(TEST_JOBS) --maxprocesses=4 --dist loadgroup -m long
+
+# The linter and the type checker on the product code (pyproject.toml [tool.ruff], [tool.mypy]); make test runs
+# both too (tests/test_lint.py).
+lint: venv
+	$(PY) -m ruff check generator sil review
+	$(PY) -m mypy
 
 # Benchmarks: every bench/bench_*.py, in name order, each printing its figures and target ratios. Each generates
 # the flight code it measures into a folder of its own (none reads build/gen), so no codegen prerequisite.
