@@ -52,11 +52,10 @@ def kalman_gain(A: np.ndarray, B: np.ndarray, C: np.ndarray, q: float, w0: float
 
 
 @dataclass
-class CrmDesign:
-    """What the nine steps produce for the design (named as in the paper); the intermediate quantities of the
-    steps (Bperp, M, G, H, J, K, N2, F, Xi, N) stay local to synthesise()."""
+class Steps:
+    """What steps 1 to 8 give: S1, U and A32 of step 3, Q and Q_eps of (43), X of (33) and P of (22); whether
+    Remark 4's X22 chose U."""
 
-    Kx: np.ndarray
     S1: np.ndarray
     U: np.ndarray
     A32: np.ndarray
@@ -64,9 +63,18 @@ class CrmDesign:
     Q_eps: np.ndarray
     X: np.ndarray
     P: np.ndarray
+    remark4: bool
+
+
+@dataclass
+class CrmDesign(Steps):
+    """What the nine steps produce for the design (named as in the paper): the steps' results and the LQR gain,
+    L of step 9 and its LMI's report; the intermediate quantities of the steps (Bperp, M, G, H, J, K, N2, F, Xi,
+    N) stay local to the synthesis."""
+
+    Kx: np.ndarray
     L: np.ndarray
     L_target: np.ndarray | None
-    remark4: bool
     lmi_margin: float          # delta of the strict LMI (18): lambda_max(...) <= -delta
     solver: dict = field(default_factory=dict)
     timing_s: dict = field(default_factory=dict)
@@ -135,26 +143,11 @@ def synthesise(ax: Axis, aug: Augmented) -> CrmDesign:
     t0 = time.perf_counter()
     L, delta, solver, L_target = _observer_gain(ax, A, B, C, Kx, st.P, st.Q, notes)
     timing["lmi"] = time.perf_counter() - t0
-    return CrmDesign(Kx=Kx, S1=st.S1, U=st.U, A32=st.A32, Q=st.Q, Q_eps=st.Q_eps, X=st.X, P=st.P, L=L,
-                     L_target=L_target, remark4=st.remark4, lmi_margin=delta, solver=solver, timing_s=timing,
+    return CrmDesign(**vars(st), Kx=Kx, L=L, L_target=L_target, lmi_margin=delta, solver=solver, timing_s=timing,
                      warnings=notes)
 
 
-@dataclass
-class _Steps:
-    """What steps 1 to 8 give: S1, U and A32 of step 3, Q and Q_eps of (43), X of (33) and P of (22)."""
-
-    S1: np.ndarray
-    U: np.ndarray
-    A32: np.ndarray
-    Q: np.ndarray
-    Q_eps: np.ndarray
-    X: np.ndarray
-    P: np.ndarray
-    remark4: bool
-
-
-def _nine_steps(ax: Axis, A: np.ndarray, B: np.ndarray, C: np.ndarray) -> _Steps:
+def _nine_steps(ax: Axis, A: np.ndarray, B: np.ndarray, C: np.ndarray) -> Steps:
     """Steps 1 to 8 of Section IV-B: S1, the annihilators, U (step 3, or Remark 4's X22), K and N2, F, N, X22
     and X, and P."""
     n, m = B.shape
@@ -218,7 +211,7 @@ def _nine_steps(ax: Axis, A: np.ndarray, B: np.ndarray, C: np.ndarray) -> _Steps
     # Step 8: P of (22).
     P = Cs.T @ np.linalg.solve((Cs @ B).T, Cs) + N.T @ X @ N
     P = 0.5 * (P + P.T)
-    return _Steps(S1=S1, U=U, A32=A32, Q=Q, Q_eps=Q_eps, X=X, P=P, remark4=remark4)
+    return Steps(S1=S1, U=U, A32=A32, Q=Q, Q_eps=Q_eps, X=X, P=P, remark4=remark4)
 
 
 def _observer_gain(ax: Axis, A: np.ndarray, B: np.ndarray, C: np.ndarray, Kx: np.ndarray, P: np.ndarray,
