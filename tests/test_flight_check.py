@@ -180,7 +180,7 @@ def test_a_trim_near_a_stop_warns_with_the_share_of_travel_it_uses(tmp_path):
 
 
 @pytest.mark.parametrize("line,msg", [('flight_check = "maybe"', "flight_check: expected one of fail, warn"),
-                                       ("effectiveness = 1.5", "effectiveness: the uncertain control effectiveness"),
+                                       ("effectiveness = 1.5", "effectiveness: must be <= 1, got 1.5"),
                                        ("trim_headroom = 0", "trim_headroom"),
                                        ("speed = 1", "speed")])
 def test_a_bad_requirement_is_a_one_line_error_naming_the_key(tmp_path, line, msg):

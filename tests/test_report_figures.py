@@ -350,7 +350,7 @@ def test_damping_table_matches_python_control(ghv_design):
 
 def test_controller_size_counts(ghv_design):
     ax = ghv_design["axes"]["lateral"]
-    z = page._adaptive("lateral", ax, None)["size"]
+    z = page._adaptive("lateral", ax)["size"]
     n, m = np.array(ax["A"]).shape[0], np.array(ax["B"]).shape[1]
     assert (z["params"], z["code_states"]) == (n * m, n + len(ax["signals"]["regulated"]))
     C = np.array(ax["C"])
