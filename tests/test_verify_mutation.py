@@ -199,12 +199,9 @@ def test_the_readme_states_what_the_kill_matrix_shows():
     assert f"the old frequency check catches {count('frequency')}, Eva {count('eva')} and the fuzzer {count('fuzz')}," \
         in para
     assert f"codegen's refusal {count('codegen')}" in para
-    # Eva and the fuzzer ran on these only (EVA_FUZZ_RUN): every kill of theirs is one of them
-    assert {k for k, v in mutation.CAUGHT_BY.items() if {"eva", "fuzz"} & set(v)} <= set(EVA_FUZZ_RUN) <= set(BY_KEY)
-    ordering = [k for k in EVA_FUZZ_RUN if BY_KEY[k].name in ("rate_limit_overrides_position_limit",
-                                                               "rate_state_before_position_clamp")]
-    assert len(ordering) == 4 and len(EVA_FUZZ_RUN) == 3 + 4
-    assert "three runtime and accessor defects and the four of the limiter's ordering" in para
+    assert f"ran every check on every defect ({len(mutation.MUTANTS)} defects" in para
+    assert not any(m.why_single for m in mutation.MUTANTS if len(mutation.CAUGHT_BY[m.key]) > 1), \
+        "a reason for a single check on a defect more than one check catches"
     assert f"catches {len({k for k, _ in SHORT})} defects of every stage" in para
     assert f"({len(SHORT)} defect-check pairs" in para
     assert mutation.VARIANTS["projection"][1] == {"lateral": {"theta_max": 0.5}}
@@ -221,16 +218,6 @@ def test_the_readme_states_what_the_kill_matrix_shows():
 README_SHARES = {("lateral", "fixed"): ("1.3 %", None), ("lateral", "float32"): ("2.5 %", "4 %"),
                  ("longitudinal", "float32"): ("6.3 %", None),
                  ("longitudinal", "fixed"): ("6.7 %", "24 %")}
-# The defects the matrix as measured ran Eva and the fuzzer on (besides the controls): the runtime and accessor
-# defects those two catch and the limiter's ordering.
-EVA_FUZZ_RUN = ("saturation_removed-lateral-fixed", "set_trim_writes_before_refusing-lateral-fixed",
-                "norm_q_returns_the_square-lateral-fixed",
-                "rate_limit_overrides_position_limit-lateral-fixed",
-                "rate_limit_overrides_position_limit-longitudinal-float32",
-                "rate_state_before_position_clamp-longitudinal-fixed",
-                "rate_state_before_position_clamp-lateral-float32")
-
-
 def test_a_resumed_run_runs_only_what_its_rows_file_lacks_and_refuses_other_checks(tmp_path, monkeypatch, capsys):
     """`make mutation` takes hours with Eva and the fuzzer: its rows file is written after every defect, and
     --resume goes on from it. Checks are replaced by a stub that records what it is asked to run (the bookkeeping
