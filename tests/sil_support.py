@@ -6,6 +6,8 @@ from __future__ import annotations
 import functools
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
 DESIGN = ROOT / "vehicles" / "ghv_m6_80kft_linearized.toml"
 SCENARIOS = ROOT / "scenarios"
@@ -29,6 +31,19 @@ def built(numeric: str = "float32"):
 
     gen = generated(DESIGN, OUT / "gen" / numeric, numeric)
     return build.build(gen, OUT / "fcu" / numeric)
+
+
+# Fixtures of the ground-link tests (imported by them): the float32 SIL build and its MAVLink dialect.
+@pytest.fixture(scope="module")
+def b():
+    return built()
+
+
+@pytest.fixture(scope="module")
+def d(b):
+    from sil.ground import load_dialect
+
+    return load_dialect(b.pymav)
 
 
 # MAVProxy from PyPI, run as `mavproxy.py` in a fresh interpreter, the dialect module of a folder that

@@ -22,7 +22,7 @@ from sil import runner, scenario
 from sil.build import DIALECT
 from sil.fcu_lib import Fcu, _ffi
 from sil.ground import load_dialect
-from sil_support import MAVPROXY_LAUNCH, ROOT, SCENARIOS, built, free_udp_port, fly_with_station
+from sil_support import b, d, MAVPROXY_LAUNCH, ROOT, SCENARIOS, built, free_udp_port, fly_with_station
 
 PERIOD_US = 2500
 LIMIT_DEG = 30.0
@@ -41,16 +41,6 @@ FAULT_COUNTERS = ("can_rejected", "can_bad_id", "can_bad_len", "can_bad_crc", "c
                   "can_tx_dropped", "gcs_dropped", "gcs_bad_setpoint", "gcs_parse_errors", "gcs_bad_command",
                   "stale", "faults_lon", "faults_lat", "time_stale", "time_gap", "sample_missed", "sample_late",
                   "sensor_lost", "surf_fault_elev", "surf_fault_ail", "surf_fault_rud", "trim_refused")
-
-
-@pytest.fixture(scope="module")
-def b():
-    return built()
-
-
-@pytest.fixture(scope="module")
-def d(b):
-    return load_dialect(b.pymav)
 
 
 class Station:

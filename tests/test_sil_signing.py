@@ -20,7 +20,7 @@ from sil import runner, scenario
 from sil.fcu_lib import Fcu, _ffi
 from sil.ground import load_dialect
 from sil.signing import SigningKeyError, load_key
-from sil_support import MAVPROXY_LAUNCH, ROOT, SCENARIOS, built, free_udp_port, fly_with_station
+from sil_support import b, d, MAVPROXY_LAUNCH, ROOT, SCENARIOS, built, free_udp_port, fly_with_station
 
 PASSPHRASE = "crm-signing-test"
 KEY = hashlib.sha256(PASSPHRASE.encode()).digest()
@@ -30,16 +30,6 @@ MAV_CMD_DO_SET_MODE, MAV_CMD_REQUEST_MESSAGE = 176, 512
 CRM_STATUS_ID = 54004
 EPOCH_2015 = 1420070400
 MINUTE = 60 * 100_000          # the signing unit is 10 us
-
-
-@pytest.fixture(scope="module")
-def b():
-    return built()
-
-
-@pytest.fixture(scope="module")
-def d(b):
-    return load_dialect(b.pymav)
 
 
 def _packets(data: bytes) -> list[bytes]:

@@ -28,10 +28,6 @@ def runtime_sources(numeric: str) -> list[str]:
     return backends.get(numeric).runtime_sources()
 
 
-# The runtime header a generated module includes (it includes crm_runtime.h), per back-end.
-RUNTIME_HEADER = backends.view("runtime_header")
-
-
 def runtime_macros(*prefixes: str) -> dict[str, int]:
     """The integer-literal macros of c_runtime/crm_runtime.h whose names start with one of ``prefixes``
     (``#define NAME 0x0002u`` or ``(-2)``), read from its text: generating code needs no C compiler.
@@ -44,11 +40,6 @@ def runtime_macros(*prefixes: str) -> dict[str, int]:
 
 # The runtime ABI the generated code is checked against at compile time: the runtime header's own number.
 RUNTIME_ABI = runtime_macros("CRM_RUNTIME_ABI")["CRM_RUNTIME_ABI"]
-
-
-# The source template and the header's partial (the back-end's paragraphs, as macros) of each back-end.
-SOURCE_TEMPLATE = backends.view("source_template")
-HEADER_PARTIAL = backends.view("header_partial")
 
 
 def pairs(ir: dict) -> list[tuple[str, str]]:
